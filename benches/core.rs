@@ -1,0 +1,2 @@
+//! Benchmarks of the core evaluation (filled in by the core issue).
+fn main() {}

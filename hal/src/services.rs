@@ -1,0 +1,96 @@
+//! The iceoryx2 services that carry [`crate::msg`], built in one place so that
+//! both processes ask for the same QoS (an opener asking for more than the
+//! creator fixed fails; see `shared/docs/iceoryx2.md`).
+//!
+//! Names are `dsguard/<prefix>/<stream>`; the prefix separates runs (parallel
+//! tests use a unique one).
+
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
+
+use crate::msg::{Event, JointRateCmd, Telemetry, VehicleState};
+
+/// Error type of service creation.
+pub type Error = Box<dyn std::error::Error + Send + Sync>;
+
+/// The four streams of one run.
+#[derive(Debug, Clone)]
+pub struct ServiceNames {
+    /// Vehicle state, sim → flight.
+    pub state: ServiceName,
+    /// Joint-rate commands, flight → sim.
+    pub cmd: ServiceName,
+    /// Events, both directions.
+    pub event: ServiceName,
+    /// Flight telemetry.
+    pub telemetry: ServiceName,
+}
+
+impl ServiceNames {
+    /// Names for run `prefix` (non-empty, short: it is part of file names).
+    ///
+    /// # Errors
+    /// An invalid service name.
+    pub fn new(prefix: &str) -> Result<Self, Error> {
+        let mk = |s: &str| {
+            ServiceName::new(&format!("dsguard/{prefix}/{s}"))
+                .map_err(|e| -> Error { format!("{e:?}").into() })
+        };
+        Ok(ServiceNames {
+            state: mk("state")?,
+            cmd: mk("cmd")?,
+            event: mk("event")?,
+            telemetry: mk("telemetry")?,
+        })
+    }
+}
+
+/// QoS shared by every stream: latest-value semantics (safe overflow, so a
+/// slow or dead subscriber never blocks the sender), a small history for late
+/// joiners.
+fn open<T: core::fmt::Debug + ZeroCopySend + 'static>(
+    node: &Node<ipc::Service>,
+    name: &ServiceName,
+    buffer: usize,
+) -> Result<PortFactory<ipc::Service, T, ()>, Error> {
+    node.service_builder(name)
+        .publish_subscribe::<T>()
+        .max_publishers(2)
+        .max_subscribers(4)
+        .max_nodes(8)
+        .history_size(1)
+        .subscriber_max_buffer_size(buffer)
+        .subscriber_max_borrowed_samples(2)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| -> Error { format!("service {name}: {e:?}").into() })
+}
+
+/// Vehicle-state stream (buffer 8: the flight side sees reordering and gaps).
+pub fn state(
+    node: &Node<ipc::Service>,
+    n: &ServiceNames,
+) -> Result<PortFactory<ipc::Service, VehicleState, ()>, Error> {
+    open(node, &n.state, 8)
+}
+/// Joint-rate command stream.
+pub fn cmd(
+    node: &Node<ipc::Service>,
+    n: &ServiceNames,
+) -> Result<PortFactory<ipc::Service, JointRateCmd, ()>, Error> {
+    open(node, &n.cmd, 8)
+}
+/// Event stream (buffer 64: events must not be lost).
+pub fn event(
+    node: &Node<ipc::Service>,
+    n: &ServiceNames,
+) -> Result<PortFactory<ipc::Service, Event, ()>, Error> {
+    open(node, &n.event, 64)
+}
+/// Telemetry stream (buffer 256: a ground reader polls it in bursts).
+pub fn telemetry(
+    node: &Node<ipc::Service>,
+    n: &ServiceNames,
+) -> Result<PortFactory<ipc::Service, Telemetry, ()>, Error> {
+    open(node, &n.telemetry, 256)
+}

@@ -1,0 +1,1 @@
+//! dsguard ground side: simulator and tools (see the sim and URDF issues).

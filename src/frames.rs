@@ -1,0 +1,345 @@
+//! Frames, rotations and the base-attitude quaternion.
+//!
+//! Conventions (fixed project-wide, see `shared/docs/model.md` section 2):
+//!
+//! * The inertial frame `I` has its origin at the system centre of mass.
+//! * The base attitude is a unit quaternion, Hamilton product, scalar first
+//!   `[w, x, y, z]`, mapping base-frame coordinates to inertial ones:
+//!   `v_I = R0 v_B`, `R0 = R(quat)`:
+//!
+//!   ```text
+//!   R = [ 1-2(y²+z²)   2(xy-wz)     2(xz+wy)  ]
+//!       [ 2(xy+wz)     1-2(x²+z²)   2(yz-wx)  ]
+//!       [ 2(xz-wy)     2(yz+wx)     1-2(x²+y²)]
+//!   ```
+//! * Attitude kinematics with the base rate in base coordinates:
+//!   `d(quat)/dt = 0.5 quat ⊗ (0, w0_B)`.
+//! * `[v]x` is the cross-product matrix: `[v]x u = v × u`.
+
+use nalgebra::{SMatrix, SVector};
+
+/// 3-vector (m, m/s, rad/s, ... as documented where used).
+pub type Vec3 = SVector<f64, 3>;
+/// 6-vector; a twist is `[linear; angular]`.
+pub type Vec6 = SVector<f64, 6>;
+/// 3 x 3 matrix (rotations, inertias).
+pub type Mat3 = SMatrix<f64, 3, 3>;
+
+/// Tolerance on `|q| - 1` accepted by [`Attitude::try_new`].
+pub const UNIT_NORM_TOL: f64 = 1e-6;
+/// Tolerance on `R^T R - I` (max abs entry) for a rotation matrix.
+pub const ORTHONORMAL_TOL: f64 = 1e-9;
+
+/// Errors of frame quantities.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum FrameError {
+    /// A component is NaN or infinite.
+    NonFinite,
+    /// The quaternion norm is too far from one (norm given).
+    NotUnit {
+        /// Norm of the rejected quaternion.
+        norm: f64,
+    },
+    /// The quaternion is (close to) zero and has no direction.
+    ZeroNorm,
+    /// A matrix that should be a proper rotation is not (max deviation given).
+    NotRotation {
+        /// Largest absolute entry of `R^T R - I`, or `|det R - 1|`.
+        deviation: f64,
+    },
+}
+
+impl core::fmt::Display for FrameError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            FrameError::NonFinite => write!(f, "non-finite component"),
+            FrameError::NotUnit { norm } => write!(f, "quaternion is not unit (norm {norm})"),
+            FrameError::ZeroNorm => write!(f, "quaternion has zero norm"),
+            FrameError::NotRotation { deviation } => {
+                write!(
+                    f,
+                    "matrix is not a proper rotation (deviation {deviation:e})"
+                )
+            }
+        }
+    }
+}
+
+/// Cross-product matrix `[v]x`, so that `skew(v) * u == v.cross(&u)`.
+#[inline]
+pub fn skew(v: &Vec3) -> Mat3 {
+    Mat3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
+}
+
+/// Rotation by `angle` (rad) about the unit vector `axis` (Rodrigues).
+#[inline]
+pub fn rot_axis_angle(axis: &Vec3, angle: f64) -> Mat3 {
+    let (s, c) = (libm::sin(angle), libm::cos(angle));
+    let k = skew(axis);
+    Mat3::identity() + k * s + k * k * (1.0 - c)
+}
+
+/// Rotation by `theta` (rad) about z.
+#[inline]
+pub fn rot_z(theta: f64) -> Mat3 {
+    let (s, c) = (libm::sin(theta), libm::cos(theta));
+    Mat3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+}
+
+/// Rotation matrix from roll-pitch-yaw (URDF convention: `Rz(yaw) Ry(pitch) Rx(roll)`).
+pub fn rot_rpy(roll: f64, pitch: f64, yaw: f64) -> Mat3 {
+    let x = Vec3::new(1.0, 0.0, 0.0);
+    let y = Vec3::new(0.0, 1.0, 0.0);
+    rot_z(yaw) * rot_axis_angle(&y, pitch) * rot_axis_angle(&x, roll)
+}
+
+/// Checks that `r` is a proper rotation matrix (orthonormal, det +1).
+pub fn check_rotation(r: &Mat3) -> Result<(), FrameError> {
+    if r.iter().any(|v| !v.is_finite()) {
+        return Err(FrameError::NonFinite);
+    }
+    let e = r.transpose() * r - Mat3::identity();
+    let dev = e.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    let det_dev = (r.determinant() - 1.0).abs();
+    let deviation = dev.max(det_dev);
+    if deviation > ORTHONORMAL_TOL {
+        return Err(FrameError::NotRotation { deviation });
+    }
+    Ok(())
+}
+
+/// Base attitude: a unit quaternion `[w, x, y, z]` (Hamilton, scalar first)
+/// mapping base coordinates to inertial coordinates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Attitude {
+    w: f64,
+    x: f64,
+    y: f64,
+    z: f64,
+}
+
+impl Attitude {
+    /// The identity attitude (base frame aligned with the inertial frame).
+    pub const IDENTITY: Attitude = Attitude {
+        w: 1.0,
+        x: 0.0,
+        y: 0.0,
+        z: 0.0,
+    };
+
+    /// Validates a quaternion `[w, x, y, z]`: finite, `| |q| - 1 | <= UNIT_NORM_TOL`.
+    /// The accepted value is renormalised exactly.
+    ///
+    /// # Errors
+    /// [`FrameError::NonFinite`], [`FrameError::NotUnit`].
+    pub fn try_new(wxyz: [f64; 4]) -> Result<Self, FrameError> {
+        let n = norm4(&wxyz)?;
+        if (n - 1.0).abs() > UNIT_NORM_TOL {
+            return Err(FrameError::NotUnit { norm: n });
+        }
+        Ok(Self::scaled(wxyz, 1.0 / n))
+    }
+
+    /// Normalises any finite quaternion whose norm is at least `min_norm`.
+    ///
+    /// # Errors
+    /// [`FrameError::NonFinite`], [`FrameError::ZeroNorm`] when `|q| < min_norm`.
+    pub fn normalize(wxyz: [f64; 4], min_norm: f64) -> Result<Self, FrameError> {
+        let n = norm4(&wxyz)?;
+        if !(n >= min_norm) || n == 0.0 {
+            return Err(FrameError::ZeroNorm);
+        }
+        Ok(Self::scaled(wxyz, 1.0 / n))
+    }
+
+    fn scaled(q: [f64; 4], s: f64) -> Self {
+        let [w, x, y, z] = q;
+        Attitude {
+            w: w * s,
+            x: x * s,
+            y: y * s,
+            z: z * s,
+        }
+    }
+
+    /// Rotation by `theta` (rad) about the inertial z axis (planar base angle).
+    pub fn from_rot_z(theta: f64) -> Self {
+        let h = 0.5 * theta;
+        Attitude {
+            w: libm::cos(h),
+            x: 0.0,
+            y: 0.0,
+            z: libm::sin(h),
+        }
+    }
+
+    /// Rotation by `angle` (rad) about a unit `axis`. The axis is normalised;
+    /// a zero axis gives the identity.
+    pub fn from_axis_angle(axis: &Vec3, angle: f64) -> Self {
+        let n = axis.norm();
+        if !(n > 0.0) {
+            return Self::IDENTITY;
+        }
+        let h = 0.5 * angle;
+        let s = libm::sin(h) / n;
+        Attitude {
+            w: libm::cos(h),
+            x: axis.x * s,
+            y: axis.y * s,
+            z: axis.z * s,
+        }
+    }
+
+    /// Components `[w, x, y, z]`.
+    #[inline]
+    pub fn wxyz(&self) -> [f64; 4] {
+        [self.w, self.x, self.y, self.z]
+    }
+
+    /// `R0`, mapping base coordinates to inertial ones.
+    #[inline]
+    pub fn rotation(&self) -> Mat3 {
+        let (w, x, y, z) = (self.w, self.x, self.y, self.z);
+        Mat3::new(
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y - w * z),
+            2.0 * (x * z + w * y),
+            2.0 * (x * y + w * z),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z - w * x),
+            2.0 * (x * z - w * y),
+            2.0 * (y * z + w * x),
+            1.0 - 2.0 * (x * x + y * y),
+        )
+    }
+
+    /// Hamilton product `self ⊗ other`.
+    #[inline]
+    pub fn mul(&self, o: &Attitude) -> Attitude {
+        let [w, x, y, z] = hamilton(self.wxyz(), o.wxyz());
+        Attitude { w, x, y, z }
+    }
+
+    /// Conjugate (the inverse rotation).
+    #[inline]
+    pub fn conjugate(&self) -> Attitude {
+        Attitude {
+            w: self.w,
+            x: -self.x,
+            y: -self.y,
+            z: -self.z,
+        }
+    }
+
+    /// `d(quat)/dt = 0.5 quat ⊗ (0, w0_B)`, with `omega0_body` in rad/s, base frame.
+    #[inline]
+    pub fn derivative(&self, omega0_body: &Vec3) -> [f64; 4] {
+        let d = hamilton(
+            self.wxyz(),
+            [0.0, omega0_body.x, omega0_body.y, omega0_body.z],
+        );
+        [0.5 * d[0], 0.5 * d[1], 0.5 * d[2], 0.5 * d[3]]
+    }
+
+    /// Rotation angle (rad, in `[0, pi]`) between two attitudes; `q` and `-q` are the same.
+    pub fn angle_to(&self, o: &Attitude) -> f64 {
+        let d = self.w * o.w + self.x * o.x + self.y * o.y + self.z * o.z;
+        2.0 * libm::acos(d.abs().min(1.0))
+    }
+
+    /// Planar base angle (rad, in `(-pi, pi]`) of an attitude about z.
+    pub fn yaw_z(&self) -> f64 {
+        let r = self.rotation();
+        libm::atan2(r[(1, 0)], r[(0, 0)])
+    }
+}
+
+impl Default for Attitude {
+    fn default() -> Self {
+        Self::IDENTITY
+    }
+}
+
+/// Hamilton product of `[w, x, y, z]` quaternions.
+#[inline]
+pub fn hamilton(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    let [aw, ax, ay, az] = a;
+    let [bw, bx, by, bz] = b;
+    [
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    ]
+}
+
+fn norm4(q: &[f64; 4]) -> Result<f64, FrameError> {
+    if q.iter().any(|v| !v.is_finite()) {
+        return Err(FrameError::NonFinite);
+    }
+    Ok(libm::sqrt(q.iter().map(|v| v * v).sum::<f64>()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn quaternion_matches_rodrigues() {
+        let axis = Vec3::new(1.0, -2.0, 0.5).normalize();
+        let q = Attitude::from_axis_angle(&axis, 0.7);
+        assert_relative_eq!(q.rotation(), rot_axis_angle(&axis, 0.7), epsilon = 1e-14);
+        // 90 deg about z maps base x to inertial y.
+        let r = Attitude::from_rot_z(core::f64::consts::FRAC_PI_2).rotation();
+        assert_relative_eq!(r * Vec3::x(), Vec3::y(), epsilon = 1e-15);
+    }
+
+    #[test]
+    fn product_composes_rotations() {
+        let a = Attitude::from_axis_angle(&Vec3::new(0.3, 0.2, 1.0), 0.4);
+        let b = Attitude::from_axis_angle(&Vec3::new(-1.0, 0.5, 0.1), 1.1);
+        assert_relative_eq!(
+            a.mul(&b).rotation(),
+            a.rotation() * b.rotation(),
+            epsilon = 1e-14
+        );
+    }
+
+    #[test]
+    fn derivative_is_body_rate() {
+        // Finite difference of R(q(t)) against R [w]x (body rate).
+        let q = Attitude::from_axis_angle(&Vec3::new(0.3, 0.2, 1.0), 0.4);
+        let w = Vec3::new(0.1, -0.3, 0.2);
+        let dt = 1e-7;
+        let d = q.derivative(&w);
+        let raw = [
+            q.w + d[0] * dt,
+            q.x + d[1] * dt,
+            q.y + d[2] * dt,
+            q.z + d[3] * dt,
+        ];
+        let q2 = Attitude::normalize(raw, 0.5).unwrap();
+        let rdot = (q2.rotation() - q.rotation()) / dt;
+        assert_relative_eq!(rdot, q.rotation() * skew(&w), epsilon = 1e-6);
+    }
+
+    #[test]
+    fn rejects_bad_quaternions() {
+        assert_eq!(
+            Attitude::try_new([f64::NAN, 0.0, 0.0, 0.0]),
+            Err(FrameError::NonFinite)
+        );
+        assert!(matches!(
+            Attitude::try_new([1.1, 0.0, 0.0, 0.0]),
+            Err(FrameError::NotUnit { .. })
+        ));
+        assert_eq!(
+            Attitude::normalize([0.0; 4], 1e-3),
+            Err(FrameError::ZeroNorm)
+        );
+        assert!(check_rotation(&(Mat3::identity() * 1.01)).is_err());
+        assert!(check_rotation(&rot_rpy(0.1, 0.2, 0.3)).is_ok());
+    }
+}

@@ -1,0 +1,119 @@
+//! Forward kinematics relative to the system centre of mass (model.md §3).
+//!
+//! All vectors are in base coordinates (frame `F_0`). With `rho_k(q)` the
+//! centre of mass of body k relative to the base frame origin, `rho_E(q)` the
+//! end-effector point and `M` the total mass:
+//!
+//! ```text
+//! c(q)   = (1/M) Σ_{k=0..N} m_k rho_k(q)          system CM, base coordinates
+//! p_k(q) = rho_k(q) - c(q)                        body CM from the system CM
+//! p_E(q) = rho_E(q) - c(q)
+//! d rho_k / d q_j = k_j × (rho_k - o_j)    (j <= k, else 0)
+//! d p_E  / d q_j  = k_j × (rho_E - o_j) - d c / d q_j
+//! ```
+//!
+//! `k_j` is the unit axis of joint j and `o_j` a point on it, both in base
+//! coordinates. The base frame origin is arbitrary: nothing below depends on
+//! it. `r_E = R0 p_E` is the inertial end-effector position.
+
+use nalgebra::SMatrix;
+
+use crate::frames::{rot_axis_angle, Mat3, Vec3};
+use crate::model::RobotModel;
+
+/// Positions, orientations and position Jacobians of one configuration.
+#[derive(Clone, Copy, Debug)]
+pub struct Kinematics<const N: usize> {
+    /// Orientation `R_k` of each link frame in base coordinates.
+    pub rot_link_base: [Mat3; N],
+    /// Origin `o_k` of each link frame (on joint k's axis), base coordinates (m).
+    pub o_joint_base: [Vec3; N],
+    /// Unit axis `k_k` of each joint, base coordinates.
+    pub axis_base: [Vec3; N],
+    /// Link centres of mass from the base frame origin, base coordinates (m).
+    pub rho_link_base: [Vec3; N],
+    /// System centre of mass from the base frame origin, base coordinates (m).
+    pub c_base: Vec3,
+    /// Base centre of mass from the system CM, base coordinates (m).
+    pub p_base_cm: Vec3,
+    /// Link centres of mass from the system CM, base coordinates (m).
+    pub p_link: [Vec3; N],
+    /// End-effector point from the system CM, base coordinates (m).
+    pub p_e: Vec3,
+    /// End-effector point from the base frame origin, base coordinates (m).
+    pub rho_e: Vec3,
+    /// Orientation of the end-effector frame in base coordinates.
+    pub rot_e_base: Mat3,
+    /// `d c / d q` (m/rad), 3 x N.
+    pub dc_dq: SMatrix<f64, 3, N>,
+    /// `d p_E / d q` (m/rad), 3 x N.
+    pub dpe_dq: SMatrix<f64, 3, N>,
+}
+
+impl<const N: usize> Default for Kinematics<N> {
+    fn default() -> Self {
+        Kinematics {
+            rot_link_base: [Mat3::identity(); N],
+            o_joint_base: [Vec3::zeros(); N],
+            axis_base: [Vec3::z(); N],
+            rho_link_base: [Vec3::zeros(); N],
+            c_base: Vec3::zeros(),
+            p_base_cm: Vec3::zeros(),
+            p_link: [Vec3::zeros(); N],
+            p_e: Vec3::zeros(),
+            rho_e: Vec3::zeros(),
+            rot_e_base: Mat3::identity(),
+            dc_dq: SMatrix::zeros(),
+            dpe_dq: SMatrix::zeros(),
+        }
+    }
+}
+
+impl<const N: usize> Kinematics<N> {
+    /// Recomputes everything for joint angles `q` (rad). Inputs are assumed
+    /// finite (checked by the caller, [`crate::genjac::Evaluation::update`]).
+    pub fn update(&mut self, model: &RobotModel<N>, q: &[f64; N]) {
+        let mut r_parent = Mat3::identity();
+        let mut o_parent = Vec3::zeros();
+        let m_total = model.total_mass();
+        let mut c_sum = model.base().com() * model.base().mass();
+        for k in 0..N {
+            let j = &model.joints()[k];
+            let link = &model.links()[k];
+            let r_joint = r_parent * j.rot();
+            let axis = r_joint * j.axis();
+            let o = o_parent + r_parent * j.origin();
+            let r_k = r_joint * rot_axis_angle(j.axis(), q[k]);
+            let rho = o + r_k * link.com();
+            self.rot_link_base[k] = r_k;
+            self.o_joint_base[k] = o;
+            self.axis_base[k] = axis;
+            self.rho_link_base[k] = rho;
+            c_sum += rho * link.mass();
+            r_parent = r_k;
+            o_parent = o;
+        }
+        self.c_base = c_sum / m_total;
+        self.p_base_cm = model.base().com() - self.c_base;
+        for k in 0..N {
+            self.p_link[k] = self.rho_link_base[k] - self.c_base;
+        }
+        self.rho_e = o_parent + r_parent * model.ee().point();
+        self.rot_e_base = r_parent * model.ee().rot();
+        self.p_e = self.rho_e - self.c_base;
+
+        // Jacobians: dc/dq_j = (1/M) Σ_{k>=j} m_k k_j × (rho_k - o_j)
+        for j in 0..N {
+            let kj = self.axis_base[j];
+            let oj = self.o_joint_base[j];
+            let mut s = Vec3::zeros();
+            for k in j..N {
+                s += kj.cross(&(self.rho_link_base[k] - oj)) * model.links()[k].mass();
+            }
+            let dc = s / m_total;
+            let dpe = kj.cross(&(self.rho_e - oj)) - dc;
+            self.dc_dq.set_column(j, &dc);
+            self.dpe_dq.set_column(j, &dpe);
+        }
+    }
+}

@@ -1,0 +1,48 @@
+//! # dsguard
+//!
+//! Dynamic-singularity guard for free-floating space manipulators.
+//!
+//! A `#![no_std]`, allocation-free core that evaluates, for a joint
+//! configuration of a spacecraft carrying an `N`-joint arm with thrusters and
+//! attitude control off, the generalized Jacobian `J*` and the singularity
+//! measure `S = det(D) det(J*)`, and watches `S` against a margin `S0`.
+//!
+//! Conventions (see `shared/docs/model.md`): SI units, `f64`, base attitude as
+//! a unit quaternion `[w, x, y, z]` (Hamilton, base → inertial), base rate in
+//! base coordinates, end-effector twist `[linear; angular]` in the inertial
+//! frame, positions from the system centre of mass.
+//!
+//! Modules, one physical concept each:
+//!
+//! * [`frames`]: vectors, rotations, the attitude quaternion.
+//! * [`model`]: the robot and its validating constructors.
+//! * [`kinematics`]: positions from the system CM and their Jacobians.
+//! * [`momentum`]: `D`, `Dq`, the angular-momentum equation.
+//! * [`genjac`]: `J11`, `J12`, `J*`, `S`, `det J*`, conditioning.
+//! * [`motion`]: resolved rates (joint and base rates from a twist) and back.
+//! * [`linalg`]: small bounded, panic-free linear algebra.
+//! * [`robots`]: the two example systems, built in code.
+#![no_std]
+#![deny(missing_docs)]
+#![cfg_attr(
+    not(test),
+    deny(
+        clippy::unwrap_used,
+        clippy::expect_used,
+        clippy::panic,
+        clippy::indexing_slicing
+    )
+)]
+
+pub mod frames;
+pub mod genjac;
+pub mod kinematics;
+pub mod linalg;
+pub mod model;
+pub mod momentum;
+pub mod motion;
+pub mod robots;
+
+pub use frames::{Attitude, Mat3, Vec3, Vec6};
+pub use genjac::{EvalError, Evaluation, Measures, PlanarEvaluation};
+pub use model::{Body, EndEffector, Joint, ModelError, PlanarModel, RobotModel};
