@@ -20,6 +20,7 @@
 //! * [`momentum`]: `D`, `Dq`, the angular-momentum equation.
 //! * [`genjac`]: `J11`, `J12`, `J*`, `S`, `det J*`, conditioning.
 //! * [`motion`]: resolved rates (joint and base rates from a twist) and back.
+//! * [`margin`]: S against S0 every tick: rate, hysteresis states, stop prediction.
 //! * [`linalg`]: small bounded, panic-free linear algebra.
 //! * [`robots`]: the two example systems, built in code.
 #![no_std]
@@ -38,6 +39,7 @@ pub mod frames;
 pub mod genjac;
 pub mod kinematics;
 pub mod linalg;
+pub mod margin;
 pub mod model;
 pub mod momentum;
 pub mod motion;
