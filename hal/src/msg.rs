@@ -112,6 +112,10 @@ pub mod event_kind {
     pub const REARMED: u32 = 4;
     /// The monitored path completed.
     pub const COMPLETED: u32 = 5;
+    /// Ground → flight: clear a latched fault and start the scenario path again.
+    pub const REARM_CMD: u32 = 6;
+    /// Ground → flight: abort now (`code` is reported back in the ABORT event).
+    pub const ABORT_CMD: u32 = 7;
     /// The simulator restarted.
     pub const SIM_RESTART: u32 = 16;
     /// The simulator switched thrusters off (contingency).
@@ -192,4 +196,26 @@ pub struct Telemetry {
     pub r_e: [f64; 3],
     /// Base attitude used this tick `[w, x, y, z]`.
     pub quat_wxyz: [f64; 4],
+    /// Predicted time to reach S0 at the current rate (s; +inf when receding).
+    pub t_reach: f64,
+    /// Time the arm needs to stop under its deceleration limits (s).
+    pub t_stop: f64,
+    /// Predicted signed margin `sign(S0) (S - S0)` when a stop started now ends.
+    pub margin_after_stop: f64,
+    /// Time into the followed plan (s).
+    pub t_plan: f64,
+    /// Ticks without a fresh joint sample so far.
+    pub missed: u64,
+    /// Simulator restarts seen so far.
+    pub restarts: u64,
+    /// HAL errors (reads, clock, actuator) so far.
+    pub hal_errors: u64,
+    /// Events dropped (pending queue full) so far.
+    pub events_lost: u64,
+    /// Replans since the last start.
+    pub replans: u32,
+    /// Strategy of the last replan (0 none, 1 retime, 2 new path, 3 retreat).
+    pub strategy: u32,
+    /// Angular momentum estimated from the measured state, inertial (N m s).
+    pub h_est: [f64; 3],
 }

@@ -1,0 +1,335 @@
+//! Reference end-effector motions for the executive: up to [`MAX_LEGS`]
+//! legs, each a curve traversed with the quintic time law (model.md §6)
+//! `λ(τ) = 10τ³ − 15τ⁴ + 6τ⁵`, `τ = t / T`, over a sub-range
+//! `[σ_from, σ_to]` of the curve's parameter (a sub-range is how the
+//! remaining part of a path is retimed).
+//!
+//! Curves (inertial, from the system CM): a straight line, a circular arc
+//! through both ends with signed sagitta `h` along a unit direction `u`
+//! perpendicular to the chord, and a polyline of recorded poses (the
+//! executed path, for the retreat). Orientation is interpolated by the
+//! rotation vector between the end orientations (slerp).
+//!
+//! This small module stands in the executive until the planner's
+//! `dsguard::path` lands; [`Reference`] is the seam.
+
+use dsguard::frames::{Vec3, Vec6};
+
+use super::arm::{rotate_by, rotation_vector, Pose};
+
+/// Legs per plan.
+pub const MAX_LEGS: usize = 3;
+/// Points of a recorded polyline.
+pub const POLY: usize = 48;
+
+/// What the executive follows: pose and twist at time `t` (s) from the start.
+pub trait Reference {
+    /// Total duration (s).
+    fn duration(&self) -> f64;
+    /// Desired pose and feed-forward twist at `t`; after the end, the final
+    /// pose with zero twist.
+    fn sample(&self, t: f64) -> (Pose, Vec6);
+}
+
+/// Quintic time law: `(λ, dλ/dτ)` for `τ` clamped to `[0, 1]`.
+pub fn quintic(tau: f64) -> (f64, f64) {
+    let t = tau.clamp(0.0, 1.0);
+    let t2 = t * t;
+    let t3 = t2 * t;
+    (
+        t3 * (10.0 - 15.0 * t + 6.0 * t2),
+        30.0 * t2 * (1.0 - 2.0 * t + t2),
+    )
+}
+
+/// A recorded polyline (fixed capacity).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Polyline {
+    pts: [Pose; POLY],
+    n: usize,
+}
+
+impl Polyline {
+    /// From at most [`POLY`] poses (extra ones are ignored); needs two.
+    pub fn from_poses(poses: &[Pose]) -> Option<Self> {
+        let first = *poses.first()?;
+        let mut pts = [first; POLY];
+        let mut n = 0;
+        for (d, s) in pts.iter_mut().zip(poses.iter()) {
+            *d = *s;
+            n += 1;
+        }
+        (n >= 2).then_some(Polyline { pts, n })
+    }
+    /// The points in use.
+    pub fn points(&self) -> &[Pose] {
+        self.pts.get(..self.n).unwrap_or(&[])
+    }
+}
+
+/// Geometric curve of one leg, parameter `σ ∈ [0, 1]`.
+// fixed-size by design (no allocation): the polyline is stored inline
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Curve {
+    /// Straight segment from `a` to `b`.
+    Line {
+        /// Start pose.
+        a: Pose,
+        /// End pose.
+        b: Pose,
+    },
+    /// Circular arc from `a` to `b`; mid-chord bulge `sagitta` (m, signed)
+    /// along unit `u` (perpendicular to the chord). `|sagitta| < chord / 2`.
+    Arc {
+        /// Start pose.
+        a: Pose,
+        /// End pose.
+        b: Pose,
+        /// Unit bulge direction.
+        u: Vec3,
+        /// Signed sagitta (m).
+        sagitta: f64,
+    },
+    /// Piecewise-straight through recorded poses, uniform in σ per segment.
+    Poly(Polyline),
+}
+
+impl Curve {
+    /// Pose, `dr/dσ` and `dθ/dσ` (rotation vector rate) at `σ`.
+    pub fn eval(&self, sigma: f64) -> (Pose, Vec3, Vec3) {
+        let s = sigma.clamp(0.0, 1.0);
+        match self {
+            Curve::Line { a, b } => {
+                let rv = rotation_vector(&a.att, &b.att);
+                let d = b.r - a.r;
+                (
+                    Pose {
+                        r: a.r + d * s,
+                        att: rotate_by(&a.att, &(rv * s)),
+                    },
+                    d,
+                    rv,
+                )
+            }
+            Curve::Arc { a, b, u, sagitta } => {
+                let rv = rotation_vector(&a.att, &b.att);
+                let att = rotate_by(&a.att, &(rv * s));
+                let chord = b.r - a.r;
+                let l = 0.5 * chord.norm();
+                if l.is_nan() || l <= 1e-12 || sagitta.abs() < 1e-12 {
+                    return (
+                        Pose {
+                            r: a.r + chord * s,
+                            att,
+                        },
+                        chord,
+                        rv,
+                    );
+                }
+                let c_hat = chord / (2.0 * l);
+                let phi = 2.0 * libm::atan(sagitta / l);
+                let radius = l / libm::sin(phi);
+                let mid = a.r + chord * 0.5;
+                let centre = mid - u * (radius * libm::cos(phi));
+                let alpha = phi * (2.0 * s - 1.0);
+                let (sa, ca) = (libm::sin(alpha), libm::cos(alpha));
+                let r = centre + (c_hat * sa + u * ca) * radius;
+                let dr = (c_hat * ca - u * sa) * (radius * 2.0 * phi);
+                (Pose { r, att }, dr, rv)
+            }
+            Curve::Poly(p) => {
+                let pts = p.points();
+                let segs = pts.len().saturating_sub(1).max(1);
+                let x = s * segs as f64;
+                let i = (libm::floor(x) as usize).min(segs - 1);
+                let f = x - i as f64;
+                let (Some(pa), Some(pb)) = (pts.get(i), pts.get(i + 1)) else {
+                    let p0 = pts.first().copied().unwrap_or(Pose {
+                        r: Vec3::zeros(),
+                        att: dsguard::frames::Attitude::IDENTITY,
+                    });
+                    return (p0, Vec3::zeros(), Vec3::zeros());
+                };
+                let rv = rotation_vector(&pa.att, &pb.att);
+                let d = pb.r - pa.r;
+                let k = segs as f64;
+                (
+                    Pose {
+                        r: pa.r + d * f,
+                        att: rotate_by(&pa.att, &(rv * f)),
+                    },
+                    d * k,
+                    rv * k,
+                )
+            }
+        }
+    }
+
+    /// Length of the position path (m), by 32 chords.
+    pub fn length(&self) -> f64 {
+        let mut len = 0.0;
+        let mut prev = self.eval(0.0).0.r;
+        for k in 1..=32 {
+            let p = self.eval(f64::from(k) / 32.0).0.r;
+            len += (p - prev).norm();
+            prev = p;
+        }
+        len
+    }
+}
+
+/// One leg: a curve, its traversed sub-range and duration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Leg {
+    /// The curve.
+    pub curve: Curve,
+    /// Start of the traversed range of σ.
+    pub s_from: f64,
+    /// End of the traversed range of σ.
+    pub s_to: f64,
+    /// Duration (s), > 0.
+    pub duration: f64,
+}
+
+impl Leg {
+    /// A whole curve in `duration` seconds.
+    pub fn whole(curve: Curve, duration: f64) -> Self {
+        Leg {
+            curve,
+            s_from: 0.0,
+            s_to: 1.0,
+            duration,
+        }
+    }
+
+    fn sample(&self, t: f64) -> (Pose, Vec6) {
+        let dur = self.duration.max(1e-9);
+        let (lam, dlam) = quintic(t / dur);
+        let span = self.s_to - self.s_from;
+        let (pose, dr, dth) = self.curve.eval(self.s_from + span * lam);
+        let sdot = span * dlam / dur;
+        let v = dr * sdot;
+        let w = dth * sdot;
+        (pose, Vec6::new(v.x, v.y, v.z, w.x, w.y, w.z))
+    }
+}
+
+/// A plan already holds [`MAX_LEGS`] legs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PlanFull;
+
+/// A sequence of legs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Plan {
+    legs: [Leg; MAX_LEGS],
+    n: usize,
+}
+
+impl Plan {
+    /// A plan of one leg.
+    pub fn single(leg: Leg) -> Self {
+        Plan {
+            legs: [leg; MAX_LEGS],
+            n: 1,
+        }
+    }
+    /// Appends a leg.
+    ///
+    /// # Errors
+    /// [`PlanFull`] when the plan already has [`MAX_LEGS`] legs.
+    pub fn push(&mut self, leg: Leg) -> Result<(), PlanFull> {
+        match self.legs.get_mut(self.n) {
+            Some(slot) => {
+                *slot = leg;
+                self.n += 1;
+                Ok(())
+            }
+            None => Err(PlanFull),
+        }
+    }
+    /// The legs in use.
+    pub fn legs(&self) -> &[Leg] {
+        self.legs.get(..self.n).unwrap_or(&[])
+    }
+    /// Final pose.
+    pub fn goal(&self) -> Pose {
+        self.sample(self.duration()).0
+    }
+    /// Where leg `i` starts in time (s), and the leg.
+    fn locate(&self, t: f64) -> (f64, &Leg) {
+        let mut t0 = 0.0;
+        let legs = self.legs();
+        for (i, leg) in legs.iter().enumerate() {
+            if t < t0 + leg.duration || i + 1 == legs.len() {
+                return (t0, leg);
+            }
+            t0 += leg.duration;
+        }
+        (0.0, &self.legs[0])
+    }
+}
+
+impl Reference for Plan {
+    fn duration(&self) -> f64 {
+        self.legs().iter().map(|l| l.duration).sum()
+    }
+    fn sample(&self, t: f64) -> (Pose, Vec6) {
+        let (t0, leg) = self.locate(t.max(0.0));
+        leg.sample(t - t0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dsguard::frames::Attitude;
+
+    fn pose(x: f64, y: f64, yaw: f64) -> Pose {
+        Pose {
+            r: Vec3::new(x, y, 0.0),
+            att: Attitude::from_rot_z(yaw),
+        }
+    }
+
+    #[test]
+    fn arc_passes_through_ends_and_sagitta() {
+        let c = Curve::Arc {
+            a: pose(0.0, 0.0, 0.0),
+            b: pose(2.0, 0.0, 0.0),
+            u: Vec3::y(),
+            sagitta: 0.5,
+        };
+        assert!((c.eval(0.0).0.r - Vec3::new(0.0, 0.0, 0.0)).norm() < 1e-12);
+        assert!((c.eval(1.0).0.r - Vec3::new(2.0, 0.0, 0.0)).norm() < 1e-12);
+        assert!((c.eval(0.5).0.r - Vec3::new(1.0, 0.5, 0.0)).norm() < 1e-12);
+        // derivative against a central difference
+        let (_, dr, _) = c.eval(0.3);
+        let fd = (c.eval(0.3 + 1e-6).0.r - c.eval(0.3 - 1e-6).0.r) / 2e-6;
+        assert!((dr - fd).norm() < 1e-6);
+    }
+
+    #[test]
+    fn leg_twist_is_derivative_of_pose() {
+        let leg = Leg {
+            curve: Curve::Line {
+                a: pose(0.0, 0.0, 0.0),
+                b: pose(1.0, 2.0, 1.0),
+            },
+            s_from: 0.2,
+            s_to: 1.0,
+            duration: 10.0,
+        };
+        let (p, v) = leg.sample(4.0);
+        let (pa, _) = leg.sample(4.0 - 1e-5);
+        let (pb, _) = leg.sample(4.0 + 1e-5);
+        let fd = (pb.r - pa.r) / 2e-5;
+        assert!((Vec3::new(v[0], v[1], v[2]) - fd).norm() < 1e-8);
+        let wz = (pb.att.yaw_z() - pa.att.yaw_z()) / 2e-5;
+        assert!((v[5] - wz).abs() < 1e-8);
+        // at the ends: zero twist, range ends
+        let (p0, v0) = leg.sample(0.0);
+        assert!((p0.r.x - 0.2).abs() < 1e-12 && v0.norm() < 1e-12);
+        assert!(p.r.x > 0.2);
+    }
+}

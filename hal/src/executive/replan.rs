@@ -1,0 +1,425 @@
+//! The replanning job: after a stop for a predicted breach, a search from the
+//! measured state for a plan that keeps `S` beyond `S0` (with the reserve)
+//! and inside the joint limits. It is stepped in bounded slices between
+//! ticks ([`ReplanJob::step`]); the tick never runs it.
+//!
+//! Strategies, tried in this order; within a strategy every candidate is
+//! predicted and the one with the largest smallest margin wins; the first
+//! strategy with a clear candidate is used:
+//!
+//! 1. [`Strategy::Retime`]: the remaining part of the interrupted path, from
+//!    the point nearest the measured end-effector position, over the
+//!    remaining time scaled by 0.75, 1.5, 2, 3, 4 (with `h != 0` the joint
+//!    motion depends on the duration).
+//! 2. [`Strategy::NewPath`]: from the measured pose to the goal: circular
+//!    arcs of sagitta 0, ±0.15, ±0.3, ±0.45 chord on either side (two bulge
+//!    planes for a spatial arm), then detours through waypoints at distance
+//!    `piw_radius` from the system CM (inside the path-independent
+//!    workspace): 8 directions in the plane, or the 6 axis directions.
+//! 3. [`Strategy::Retreat`]: back along the executed path reversed, to its
+//!    start (by the reversal property this undoes the motion when `h = 0`;
+//!    the prediction checks it for the actual `h`), then a line or an arc
+//!    (sagitta 0, ±0.2, ±0.4 chord) from there to the goal.
+
+use dsguard::frames::{Attitude, Vec3};
+use dsguard::margin::MarginConfig;
+
+use super::arm::{rotate_by, rotation_vector, Arm, Pose};
+use super::plan::{Curve, Leg, Plan, Polyline, Reference};
+use super::predict::{Outcome, Prediction, Predictor};
+use super::Limits;
+
+/// Which recovery was used (wire value in `Event::code` of `REPLAN_DONE`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u32)]
+pub enum Strategy {
+    /// Retime the remaining path.
+    Retime = 1,
+    /// A new path to the goal (arc or waypoint detour).
+    NewPath = 2,
+    /// Retreat along the executed path reversed, then a new path.
+    Retreat = 3,
+}
+
+const RETIME: [f64; 5] = [1.5, 2.0, 3.0, 4.0, 0.75];
+const ARC: [f64; 7] = [0.0, 0.15, -0.15, 0.3, -0.3, 0.45, -0.45];
+const RETREAT_ARC: [f64; 5] = [0.0, 0.2, -0.2, 0.4, -0.4];
+
+/// Everything the search starts from (copied in at start).
+#[derive(Clone, Copy, Debug)]
+pub struct ReplanInput<const N: usize> {
+    /// Measured joint angles (rad).
+    pub q: [f64; N],
+    /// Measured base attitude.
+    pub att: Attitude,
+    /// Inertial momentum (N m s) estimated from the measured state.
+    pub h: Vec3,
+    /// The interrupted plan.
+    pub plan: Plan,
+    /// Time into it (s) at the stop decision.
+    pub t_plan: f64,
+    /// Measured end-effector pose.
+    pub pose: Pose,
+    /// Executed path (poses from the plan's start to now), if recorded.
+    pub executed: Option<Polyline>,
+    /// Duration of the executed part (s).
+    pub executed_time: f64,
+}
+
+/// The chosen recovery.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Found {
+    /// The strategy.
+    pub strategy: Strategy,
+    /// Candidate index within the strategy.
+    pub index: u16,
+    /// Its parameter (time scale, sagitta fraction, waypoint direction index).
+    pub param: f64,
+    /// Smallest predicted margin `σ (S - S0)`.
+    pub min_margin: f64,
+    /// The plan, starting at the measured pose.
+    pub plan: Plan,
+    /// Candidates predicted in all.
+    pub tried: u16,
+}
+
+/// Why no recovery was found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NotFound {
+    /// Candidates predicted.
+    pub tried: u16,
+    /// Best smallest margin seen over all candidates (may be negative).
+    pub best_margin: f64,
+    /// The last failing outcome.
+    pub last: Option<Outcome>,
+}
+
+/// State of the job.
+// fixed-size by design (no allocation): a found plan travels by value
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum JobStatus {
+    /// Nothing to do.
+    Idle,
+    /// Searching.
+    Running,
+    /// A recovery was found (taken by the executive).
+    Found(Found),
+    /// None keeps the margin.
+    Failed(NotFound),
+}
+
+/// The search, a bounded state machine.
+#[derive(Clone, Debug)]
+pub struct ReplanJob<const N: usize, A: Arm<N>> {
+    arm: A,
+    input: Option<ReplanInput<N>>,
+    strategy: Strategy,
+    index: u16,
+    pred: Option<(Predictor<N, A>, f64)>,
+    best: Option<Found>,
+    tried: u16,
+    best_margin: f64,
+    last: Option<Outcome>,
+    status: JobStatus,
+    pred_dt: f64,
+    piw_radius: f64,
+}
+
+fn perpendicular(chord: &Vec3, hint: &Vec3) -> Option<Vec3> {
+    let c = chord.try_normalize(1e-12)?;
+    (hint - c * c.dot(hint)).try_normalize(1e-9)
+}
+
+impl<const N: usize, A: Arm<N>> ReplanJob<N, A> {
+    /// A job predicting with `arm`, integration step `pred_dt` (s), waypoint
+    /// distance `piw_radius` (m).
+    pub fn new(arm: A, pred_dt: f64, piw_radius: f64) -> Self {
+        ReplanJob {
+            arm,
+            input: None,
+            strategy: Strategy::Retime,
+            index: 0,
+            pred: None,
+            best: None,
+            tried: 0,
+            best_margin: f64::NEG_INFINITY,
+            last: None,
+            status: JobStatus::Idle,
+            pred_dt,
+            piw_radius,
+        }
+    }
+
+    /// Current status.
+    pub fn status(&self) -> JobStatus {
+        self.status
+    }
+
+    /// Starts a search (replacing any running one).
+    pub fn start(&mut self, input: ReplanInput<N>) {
+        self.input = Some(input);
+        self.strategy = Strategy::Retime;
+        self.index = 0;
+        self.pred = None;
+        self.best = None;
+        self.tried = 0;
+        self.best_margin = f64::NEG_INFINITY;
+        self.last = None;
+        self.status = JobStatus::Running;
+    }
+
+    /// Drops the search and its result.
+    pub fn cancel(&mut self) {
+        self.input = None;
+        self.pred = None;
+        self.status = JobStatus::Idle;
+    }
+
+    /// Duration (s) for a new leg of length `len`, at the interrupted plan's
+    /// mean speed, at least 20 % of its duration.
+    fn duration_for(plan: &Plan, len: f64) -> f64 {
+        let dur = plan.duration();
+        let plen: f64 = plan.legs().iter().map(|l| l.curve.length()).sum();
+        if plen.is_nan() || plen <= 1e-9 {
+            return dur.max(1.0);
+        }
+        (dur * len / plen).max(0.2 * dur).max(0.5)
+    }
+
+    fn arc_leg(&self, from: Pose, goal: Pose, frac: f64, plane: usize, plan: &Plan) -> Option<Leg> {
+        let chord = goal.r - from.r;
+        let hint = if self.arm.planar() {
+            Vec3::z().cross(&chord)
+        } else if plane == 0 {
+            // bulge in the plane containing the CM direction, else the other
+            let mid = (from.r + goal.r) * 0.5;
+            let h = chord.cross(&mid).cross(&chord);
+            if h.norm() > 1e-9 {
+                h
+            } else {
+                chord.cross(&Vec3::z())
+            }
+        } else {
+            chord.cross(&(from.r + goal.r))
+        };
+        let u = perpendicular(&chord, &hint)?;
+        let curve = if frac == 0.0 {
+            Curve::Line { a: from, b: goal }
+        } else {
+            Curve::Arc {
+                a: from,
+                b: goal,
+                u,
+                sagitta: frac * chord.norm(),
+            }
+        };
+        Some(Leg::whole(curve, Self::duration_for(plan, curve.length())))
+    }
+
+    /// Candidate `index` of `strategy`: `None` past the last one,
+    /// `Some(None)` for one that cannot be built here.
+    fn candidate(
+        &self,
+        inp: &ReplanInput<N>,
+        strategy: Strategy,
+        index: u16,
+    ) -> Option<Option<(Plan, f64)>> {
+        let i = usize::from(index);
+        let goal = inp.plan.goal();
+        match strategy {
+            Strategy::Retime => {
+                let scale = *RETIME.get(i)?;
+                Some(retime(&inp.plan, inp.t_plan, &inp.pose, scale).map(|p| (p, scale)))
+            }
+            Strategy::NewPath => {
+                let planes = if self.arm.planar() { 1 } else { 2 };
+                let n_arc = 1 + (ARC.len() - 1) * planes;
+                if i < n_arc {
+                    let (frac, plane) = if i == 0 {
+                        (0.0, 0)
+                    } else {
+                        let k = i - 1;
+                        (
+                            ARC.get(1 + k % (ARC.len() - 1)).copied().unwrap_or(0.0),
+                            k / (ARC.len() - 1),
+                        )
+                    };
+                    return Some(
+                        self.arc_leg(inp.pose, goal, frac, plane, &inp.plan)
+                            .map(|l| (Plan::single(l), frac)),
+                    );
+                }
+                let w = i - n_arc;
+                let dirs = if self.arm.planar() { 8 } else { 6 };
+                if w >= dirs {
+                    return None;
+                }
+                let dir = if self.arm.planar() {
+                    let a = core::f64::consts::TAU * w as f64 / 8.0;
+                    Vec3::new(libm::cos(a), libm::sin(a), 0.0)
+                } else {
+                    let mut d = Vec3::zeros();
+                    if let Some(c) = d.get_mut(w / 2) {
+                        *c = if w.is_multiple_of(2) { 1.0 } else { -1.0 };
+                    }
+                    d
+                };
+                let half = rotation_vector(&inp.pose.att, &goal.att) * 0.5;
+                let wp = Pose {
+                    r: dir * self.piw_radius,
+                    att: rotate_by(&inp.pose.att, &half),
+                };
+                let c1 = Curve::Line { a: inp.pose, b: wp };
+                let c2 = Curve::Line { a: wp, b: goal };
+                let mut plan =
+                    Plan::single(Leg::whole(c1, Self::duration_for(&inp.plan, c1.length())));
+                let ok = plan
+                    .push(Leg::whole(c2, Self::duration_for(&inp.plan, c2.length())))
+                    .is_ok();
+                Some(ok.then_some((plan, w as f64)))
+            }
+            Strategy::Retreat => {
+                let frac = *RETREAT_ARC.get(i)?;
+                let Some(poly) = inp.executed else {
+                    return Some(None);
+                };
+                let pts = poly.points();
+                let Some(start) = pts.last().copied() else {
+                    return Some(None);
+                };
+                let back = Leg::whole(Curve::Poly(poly), inp.executed_time.max(0.5));
+                let Some(fwd) = self.arc_leg(start, goal, frac, 0, &inp.plan) else {
+                    return Some(None);
+                };
+                let mut plan = Plan::single(back);
+                Some(plan.push(fwd).is_ok().then_some((plan, frac)))
+            }
+        }
+    }
+
+    fn advance_candidate(&mut self) {
+        self.index = self.index.saturating_add(1);
+    }
+
+    /// Does at most `budget` integration steps of work. Returns the status.
+    pub fn step(&mut self, margin: &MarginConfig, limits: &Limits<N>, budget: u32) -> JobStatus {
+        let Some(inp) = self.input else {
+            return self.status;
+        };
+        let mut left = budget;
+        // bounded: every pass either consumes budget or advances a candidate
+        let max_passes = budget.saturating_add(64);
+        for _ in 0..max_passes {
+            if self.status != JobStatus::Running || left == 0 {
+                break;
+            }
+            if let Some((pred, param)) = self.pred.as_mut() {
+                let before = left;
+                let chunk = left.min(256);
+                let res = pred.run(margin, limits, chunk);
+                left = left.saturating_sub(chunk);
+                let _ = before;
+                if let Some(p) = res {
+                    let plan = *pred.plan();
+                    let param = *param;
+                    self.pred = None;
+                    self.finish_candidate(p, plan, param);
+                    self.advance_candidate();
+                }
+                continue;
+            }
+            match self.candidate(&inp, self.strategy, self.index) {
+                Some(Some((plan, param))) => {
+                    let p =
+                        Predictor::new(self.arm.clone(), plan, inp.q, inp.att, inp.h, self.pred_dt);
+                    self.pred = Some((p, param));
+                }
+                Some(None) => self.advance_candidate(),
+                None => self.next_strategy(),
+            }
+        }
+        self.status
+    }
+
+    fn finish_candidate(&mut self, p: Prediction, plan: Plan, param: f64) {
+        self.tried = self.tried.saturating_add(1);
+        self.best_margin = self.best_margin.max(p.min_margin);
+        if p.outcome != Outcome::Clear {
+            self.last = Some(p.outcome);
+            return;
+        }
+        let better = self.best.is_none_or(|b| p.min_margin > b.min_margin);
+        if better {
+            self.best = Some(Found {
+                strategy: self.strategy,
+                index: self.index,
+                param,
+                min_margin: p.min_margin,
+                plan,
+                tried: self.tried,
+            });
+        }
+    }
+
+    fn next_strategy(&mut self) {
+        if let Some(mut f) = self.best {
+            f.tried = self.tried;
+            self.status = JobStatus::Found(f);
+            self.input = None;
+            return;
+        }
+        self.index = 0;
+        match self.strategy {
+            Strategy::Retime => self.strategy = Strategy::NewPath,
+            Strategy::NewPath => self.strategy = Strategy::Retreat,
+            Strategy::Retreat => {
+                self.status = JobStatus::Failed(NotFound {
+                    tried: self.tried,
+                    best_margin: self.best_margin,
+                    last: self.last,
+                });
+                self.input = None;
+            }
+        }
+    }
+}
+
+/// The remaining part of `plan` after `t_plan`, from the point nearest
+/// `pose` (searched forward on the current leg), with the remaining time
+/// scaled by `scale`.
+pub fn retime(plan: &Plan, t_plan: f64, pose: &Pose, scale: f64) -> Option<Plan> {
+    let mut t0 = 0.0;
+    let mut out: Option<Plan> = None;
+    for leg in plan.legs() {
+        let t_end = t0 + leg.duration;
+        if out.is_none() && (t_plan < t_end || t_end >= plan.duration()) {
+            let tau = ((t_plan - t0) / leg.duration.max(1e-9)).clamp(0.0, 1.0);
+            let span = leg.s_to - leg.s_from;
+            let sig_ref = leg.s_from + span * super::plan::quintic(tau).0;
+            // nearest point at or after the reference (64 samples)
+            let mut best = (f64::INFINITY, sig_ref);
+            for k in 0..=64u32 {
+                let s = sig_ref + (leg.s_to - sig_ref) * f64::from(k) / 64.0;
+                let d = (leg.curve.eval(s).0.r - pose.r).norm();
+                if d < best.0 {
+                    best = (d, s);
+                }
+            }
+            let remaining = (1.0 - tau) * leg.duration;
+            let new = Leg {
+                curve: leg.curve,
+                s_from: best.1,
+                s_to: leg.s_to,
+                duration: (remaining * scale).max(0.5),
+            };
+            out = Some(Plan::single(new));
+        } else if let Some(p) = out.as_mut() {
+            let mut l = *leg;
+            l.duration *= scale;
+            p.push(l).ok()?;
+        }
+        t0 = t_end;
+    }
+    out
+}

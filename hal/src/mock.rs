@@ -1,0 +1,264 @@
+//! Scriptable, call-counting mock backend for testbenches (no_std, fixed
+//! capacities): queued sensor samples, a hand-advanced clock, recording
+//! actuator and sinks, and scripted failures.
+
+use heapless::Deque;
+
+use crate::msg::{Event, Telemetry};
+use crate::traits::{
+    AttitudeSample, AttitudeSensor, Error, ErrorKind, ErrorType, EventSink, JointActuator,
+    JointSample, JointSensor, MonotonicClock, RateCommand, TelemetrySink,
+};
+
+/// Samples a mock sensor can hold.
+pub const QUEUE: usize = 64;
+/// Events a mock sink keeps.
+pub const EVENTS: usize = 64;
+
+/// The mock's error: just a kind.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MockError(pub ErrorKind);
+
+impl Error for MockError {
+    fn kind(&self) -> ErrorKind {
+        self.0
+    }
+}
+
+/// Scripted failures: the next `n` calls fail with `kind`.
+#[derive(Clone, Copy, Debug, Default)]
+struct Failures {
+    n: u32,
+    kind: Option<ErrorKind>,
+}
+
+impl Failures {
+    fn take(&mut self) -> Result<(), MockError> {
+        match self.kind {
+            Some(kind) if self.n > 0 => {
+                self.n -= 1;
+                Err(MockError(kind))
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
+/// A sensor fed from a queue of samples.
+#[derive(Debug)]
+pub struct MockSensor<T> {
+    queue: Deque<T, QUEUE>,
+    fail: Failures,
+    /// Calls made.
+    pub calls: u64,
+}
+
+impl<T> Default for MockSensor<T> {
+    fn default() -> Self {
+        MockSensor {
+            queue: Deque::new(),
+            fail: Failures::default(),
+            calls: 0,
+        }
+    }
+}
+
+impl<T> MockSensor<T> {
+    /// Queues a sample; gives it back when the queue is full.
+    ///
+    /// # Errors
+    /// The rejected sample.
+    pub fn push(&mut self, s: T) -> Result<(), T> {
+        self.queue.push_back(s)
+    }
+    /// Samples still queued.
+    pub fn pending(&self) -> usize {
+        self.queue.len()
+    }
+    /// The next `n` reads fail with `kind`.
+    pub fn fail_next(&mut self, n: u32, kind: ErrorKind) {
+        self.fail = Failures {
+            n,
+            kind: Some(kind),
+        };
+    }
+    fn next(&mut self) -> Result<Option<T>, MockError> {
+        self.calls += 1;
+        self.fail.take()?;
+        Ok(self.queue.pop_front())
+    }
+}
+
+impl<T> ErrorType for MockSensor<T> {
+    type Error = MockError;
+}
+
+impl<const N: usize> JointSensor<N> for MockSensor<JointSample<N>> {
+    fn read_joints(&mut self) -> Result<Option<JointSample<N>>, MockError> {
+        self.next()
+    }
+}
+
+impl AttitudeSensor for MockSensor<AttitudeSample> {
+    fn read_attitude(&mut self) -> Result<Option<AttitudeSample>, MockError> {
+        self.next()
+    }
+}
+
+/// An actuator that records its commands.
+#[derive(Debug)]
+pub struct MockActuator<const N: usize> {
+    /// The last command accepted.
+    pub last: Option<RateCommand<N>>,
+    /// Commands accepted.
+    pub count: u64,
+    /// Calls made (including failed ones).
+    pub calls: u64,
+    fail: Failures,
+}
+
+impl<const N: usize> Default for MockActuator<N> {
+    fn default() -> Self {
+        MockActuator {
+            last: None,
+            count: 0,
+            calls: 0,
+            fail: Failures::default(),
+        }
+    }
+}
+
+impl<const N: usize> MockActuator<N> {
+    /// The next `n` commands fail with `kind`.
+    pub fn fail_next(&mut self, n: u32, kind: ErrorKind) {
+        self.fail = Failures {
+            n,
+            kind: Some(kind),
+        };
+    }
+}
+
+impl<const N: usize> ErrorType for MockActuator<N> {
+    type Error = MockError;
+}
+
+impl<const N: usize> JointActuator<N> for MockActuator<N> {
+    fn command(&mut self, cmd: &RateCommand<N>) -> Result<(), MockError> {
+        self.calls += 1;
+        self.fail.take()?;
+        self.last = Some(*cmd);
+        self.count += 1;
+        Ok(())
+    }
+}
+
+/// A clock that moves only when told to.
+#[derive(Debug, Default)]
+pub struct MockClock {
+    now: u64,
+    /// Reads made.
+    pub calls: u64,
+    /// Added to the time at every read (simulates execution time), ns.
+    pub per_read_ns: u64,
+}
+
+impl MockClock {
+    /// A clock at `t_ns`.
+    pub fn at(t_ns: u64) -> Self {
+        MockClock {
+            now: t_ns,
+            calls: 0,
+            per_read_ns: 0,
+        }
+    }
+    /// Moves the clock forward (saturating).
+    pub fn advance_ns(&mut self, dt: u64) {
+        self.now = self.now.saturating_add(dt);
+    }
+    /// The current time without counting a read.
+    pub fn peek(&self) -> u64 {
+        self.now
+    }
+}
+
+impl ErrorType for MockClock {
+    type Error = MockError;
+}
+
+impl MonotonicClock for MockClock {
+    fn now_ns(&mut self) -> Result<u64, MockError> {
+        self.calls += 1;
+        let t = self.now;
+        self.now = self.now.saturating_add(self.per_read_ns);
+        Ok(t)
+    }
+}
+
+/// A telemetry sink that keeps the last record and counts.
+#[derive(Debug, Default)]
+pub struct MockTelemetry {
+    /// The last record delivered.
+    pub last: Option<Telemetry>,
+    /// Records delivered.
+    pub count: u64,
+    fail: Failures,
+}
+
+impl MockTelemetry {
+    /// The next `n` publishes fail with `kind`.
+    pub fn fail_next(&mut self, n: u32, kind: ErrorKind) {
+        self.fail = Failures {
+            n,
+            kind: Some(kind),
+        };
+    }
+}
+
+impl ErrorType for MockTelemetry {
+    type Error = MockError;
+}
+
+impl TelemetrySink for MockTelemetry {
+    fn publish(&mut self, tm: &Telemetry) -> Result<(), MockError> {
+        self.fail.take()?;
+        self.last = Some(*tm);
+        self.count += 1;
+        Ok(())
+    }
+}
+
+/// An event sink that keeps the events delivered (up to [`EVENTS`]; then
+/// it reports [`ErrorKind::Overflow`] until drained).
+#[derive(Debug, Default)]
+pub struct MockEvents {
+    /// Events delivered, oldest first.
+    pub events: Deque<Event, EVENTS>,
+    fail: Failures,
+}
+
+impl MockEvents {
+    /// The next `n` emits fail with `kind`.
+    pub fn fail_next(&mut self, n: u32, kind: ErrorKind) {
+        self.fail = Failures {
+            n,
+            kind: Some(kind),
+        };
+    }
+    /// Number of delivered events of `kind`.
+    pub fn count_kind(&self, kind: u32) -> usize {
+        self.events.iter().filter(|e| e.kind == kind).count()
+    }
+}
+
+impl ErrorType for MockEvents {
+    type Error = MockError;
+}
+
+impl EventSink for MockEvents {
+    fn emit(&mut self, ev: &Event) -> Result<(), MockError> {
+        self.fail.take()?;
+        self.events
+            .push_back(*ev)
+            .map_err(|_| MockError(ErrorKind::Overflow))
+    }
+}
