@@ -1,1 +1,450 @@
+//! iceoryx2 backend of the HAL traits (feature `iceoryx2`, std), over the
+//! services of [`crate::services`].
+//!
+//! One [`Link`] owns the ports of a run. [`Link::ports`] lends the trait
+//! objects for one tick: the joint port receives `VehicleState` samples and
+//! hands their attitude part to the attitude port through a small queue, so
+//! both sensors see the same samples in the same order.
+//!
+//! Time stamps: in real-time mode the sender's clock need not be this
+//! process's; the joint port maps each `t_ns` into the local clock by the
+//! smallest observed (receive time − send time), re-learnt after a restart,
+//! so staleness is judged in one clock domain. In lockstep mode the stamps
+//! pass unchanged and the flight uses [`LockstepClock`].
 
+use core::cell::RefCell;
+use std::time::Instant;
+
+use ::iceoryx2::port::publisher::Publisher;
+use ::iceoryx2::port::subscriber::Subscriber;
+use ::iceoryx2::prelude::*;
+use heapless::Deque;
+
+use crate::msg::{state_flags, Event, JointRateCmd, Telemetry, VehicleState, MAX_JOINTS};
+use crate::services::{self, ServiceNames};
+use crate::traits::{
+    AttitudeSample, AttitudeSensor, Error, ErrorKind, ErrorType, EventSink, JointActuator,
+    JointSample, JointSensor, MonotonicClock, RateCommand, TelemetrySink,
+};
+
+/// Backend error: a kind and what failed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct IoxError {
+    /// Kind.
+    pub kind: ErrorKind,
+    /// What failed.
+    pub what: &'static str,
+}
+
+impl Error for IoxError {
+    fn kind(&self) -> ErrorKind {
+        self.kind
+    }
+}
+
+impl core::fmt::Display for IoxError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "{}: {}", self.what, self.kind)
+    }
+}
+
+fn err(kind: ErrorKind, what: &'static str) -> IoxError {
+    IoxError { kind, what }
+}
+
+/// Local monotonic clock (ns since the link was opened).
+#[derive(Debug, Clone, Copy)]
+pub struct StdClock {
+    origin: Instant,
+}
+
+impl StdClock {
+    /// A clock starting now.
+    pub fn new() -> Self {
+        StdClock {
+            origin: Instant::now(),
+        }
+    }
+    /// The time without the trait.
+    pub fn now(&self) -> u64 {
+        u64::try_from(self.origin.elapsed().as_nanos()).unwrap_or(u64::MAX)
+    }
+}
+
+impl Default for StdClock {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl ErrorType for StdClock {
+    type Error = IoxError;
+}
+
+impl MonotonicClock for StdClock {
+    fn now_ns(&mut self) -> Result<u64, IoxError> {
+        Ok(self.now())
+    }
+}
+
+/// Lockstep clock: set to the first sample's time, then advanced by one
+/// period per tick by the caller (exactly like a hand-advanced clock).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LockstepClock {
+    /// Current time (ns).
+    pub now: u64,
+}
+
+impl ErrorType for LockstepClock {
+    type Error = IoxError;
+}
+
+impl MonotonicClock for LockstepClock {
+    fn now_ns(&mut self) -> Result<u64, IoxError> {
+        Ok(self.now)
+    }
+}
+
+#[derive(Debug, Default)]
+struct Shared {
+    att: Deque<AttitudeSample, 32>,
+    offset: Option<i128>,
+}
+
+/// Receive statistics.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LinkStats {
+    /// States received.
+    pub states: u64,
+    /// States with a bad joint count.
+    pub malformed: u64,
+    /// Local time of the last state received (ns, [`StdClock`] domain of the link).
+    pub last_rx_ns: Option<u64>,
+    /// Last state sequence number received.
+    pub last_seq: Option<u64>,
+    /// Last state time stamp as sent (ns).
+    pub last_t_ns: u64,
+    /// Commands published.
+    pub cmds: u64,
+    /// Telemetry records published.
+    pub telemetry: u64,
+}
+
+/// The ports of one run.
+pub struct Link<const N: usize> {
+    state: Subscriber<ipc::Service, VehicleState, ()>,
+    cmd: Publisher<ipc::Service, JointRateCmd, ()>,
+    event_pub: Publisher<ipc::Service, Event, ()>,
+    event_sub: Subscriber<ipc::Service, Event, ()>,
+    tm: Publisher<ipc::Service, Telemetry, ()>,
+    shared: RefCell<Shared>,
+    joints: RefCell<Deque<JointSample<N>, 32>>,
+    clock: StdClock,
+    map_time: bool,
+    stats: RefCell<LinkStats>,
+}
+
+impl<const N: usize> Link<N> {
+    /// Opens (or creates) the four services of `names` and their ports.
+    /// `map_time`: map sender time stamps into the local clock (real time).
+    ///
+    /// # Errors
+    /// Service or port creation failed (message says which).
+    pub fn open(
+        node: &Node<ipc::Service>,
+        names: &ServiceNames,
+        map_time: bool,
+    ) -> Result<Self, services::Error> {
+        fn e<X: core::fmt::Debug>(what: &'static str) -> impl Fn(X) -> services::Error {
+            move |x| format!("{what}: {x:?}").into()
+        }
+        let st = services::state(node, names)?;
+        let cm = services::cmd(node, names)?;
+        let ev = services::event(node, names)?;
+        let tm = services::telemetry(node, names)?;
+        Ok(Link {
+            state: st
+                .subscriber_builder()
+                .create()
+                .map_err(e("state subscriber"))?,
+            cmd: cm
+                .publisher_builder()
+                .create()
+                .map_err(e("cmd publisher"))?,
+            event_pub: ev
+                .publisher_builder()
+                .create()
+                .map_err(e("event publisher"))?,
+            event_sub: ev
+                .subscriber_builder()
+                .create()
+                .map_err(e("event subscriber"))?,
+            tm: tm
+                .publisher_builder()
+                .create()
+                .map_err(e("telemetry publisher"))?,
+            shared: RefCell::new(Shared::default()),
+            joints: RefCell::new(Deque::new()),
+            clock: StdClock::new(),
+            map_time,
+            stats: RefCell::new(LinkStats::default()),
+        })
+    }
+
+    /// The link's local clock (the time domain of mapped stamps).
+    pub fn clock(&self) -> StdClock {
+        self.clock
+    }
+
+    /// Receive statistics.
+    pub fn stats(&self) -> LinkStats {
+        self.stats.try_borrow().map(|s| *s).unwrap_or_default()
+    }
+
+    /// Whether a state sample is waiting.
+    pub fn has_state(&self) -> bool {
+        self.state.has_samples().unwrap_or(false)
+    }
+
+    /// The next event from the event stream that is not our own (ground or
+    /// sim commands), or `None`.
+    pub fn next_event(&self) -> Option<Event> {
+        loop {
+            let s = self.event_sub.receive().ok()??;
+            let ev = *s;
+            // our own events come back on the shared stream: skip them
+            let own = matches!(
+                ev.kind,
+                crate::msg::event_kind::ABORT
+                    | crate::msg::event_kind::REPLAN_STARTED
+                    | crate::msg::event_kind::REPLAN_DONE
+                    | crate::msg::event_kind::REARMED
+                    | crate::msg::event_kind::COMPLETED
+            );
+            if !own {
+                return Some(ev);
+            }
+        }
+    }
+
+    /// Borrows the trait objects for one tick.
+    pub fn ports(
+        &self,
+    ) -> (
+        JointPort<'_, N>,
+        AttitudePort<'_, N>,
+        CmdPort<'_, N>,
+        TmPort<'_, N>,
+        EventPort<'_, N>,
+    ) {
+        (
+            JointPort(self),
+            AttitudePort(self),
+            CmdPort(self),
+            TmPort(self),
+            EventPort(self),
+        )
+    }
+}
+
+/// Joint sensor over the state stream.
+pub struct JointPort<'a, const N: usize>(&'a Link<N>);
+/// Attitude sensor fed by the joint port.
+pub struct AttitudePort<'a, const N: usize>(&'a Link<N>);
+/// Joint actuator over the command stream.
+pub struct CmdPort<'a, const N: usize>(&'a Link<N>);
+/// Telemetry sink.
+pub struct TmPort<'a, const N: usize>(&'a Link<N>);
+/// Event sink.
+pub struct EventPort<'a, const N: usize>(&'a Link<N>);
+
+macro_rules! err_type {
+    ($($t:ident),*) => {$(
+        impl<const N: usize> ErrorType for $t<'_, N> {
+            type Error = IoxError;
+        }
+    )*};
+}
+err_type!(JointPort, AttitudePort, CmdPort, TmPort, EventPort);
+
+fn pick<const N: usize>(a: &[f64; MAX_JOINTS]) -> [f64; N] {
+    let mut o = [0.0; N];
+    o.iter_mut().zip(a.iter()).for_each(|(d, s)| *d = *s);
+    o
+}
+
+impl<const N: usize> Link<N> {
+    fn receive_one(&self) -> Result<Option<JointSample<N>>, IoxError> {
+        let sample = self
+            .state
+            .receive()
+            .map_err(|_| err(ErrorKind::Disconnected, "state receive"))?;
+        let Some(sample) = sample else {
+            return Ok(None);
+        };
+        let v: VehicleState = *sample;
+        drop(sample);
+        let rx = self.clock.now();
+        let mut stats = self
+            .stats
+            .try_borrow_mut()
+            .map_err(|_| err(ErrorKind::Other, "stats busy"))?;
+        stats.states += 1;
+        stats.last_rx_ns = Some(rx);
+        stats.last_seq = Some(v.seq);
+        stats.last_t_ns = v.t_ns;
+        if usize::try_from(v.n_joints).ok() != Some(N) {
+            stats.malformed += 1;
+            return Err(err(ErrorKind::Malformed, "joint count"));
+        }
+        drop(stats);
+        let mut sh = self
+            .shared
+            .try_borrow_mut()
+            .map_err(|_| err(ErrorKind::Other, "link busy"))?;
+        let map = |t: u64, off: i128| -> u64 {
+            u64::try_from((i128::from(t) + off).max(0)).unwrap_or(u64::MAX)
+        };
+        let off = if self.map_time {
+            let d = i128::from(rx) - i128::from(v.t_ns);
+            let restart = v.flags & state_flags::RESTARTED != 0 && v.seq == 0;
+            let o = match sh.offset {
+                Some(o) if !restart => o.min(d),
+                _ => d,
+            };
+            sh.offset = Some(o);
+            o
+        } else {
+            0
+        };
+        let att = AttitudeSample {
+            seq: v.seq,
+            t_ns: map(v.t_att_ns, off),
+            quat_wxyz: v.quat_wxyz,
+            omega0_body: v.omega0_body,
+        };
+        if sh.att.is_full() {
+            sh.att.pop_front();
+        }
+        let _ = sh.att.push_back(att);
+        Ok(Some(JointSample {
+            seq: v.seq,
+            t_ns: map(v.t_ns, off),
+            flags: v.flags,
+            q: pick(&v.q),
+            qdot: pick(&v.qdot),
+        }))
+    }
+
+    /// Receives every waiting state into the link's queue (read by the
+    /// joint port in order); returns the newest joint time stamp received.
+    pub fn prefetch(&self) -> Option<u64> {
+        let mut newest = None;
+        for _ in 0..32 {
+            match self.receive_one() {
+                Ok(Some(j)) => {
+                    newest = Some(j.t_ns);
+                    let Ok(mut q) = self.joints.try_borrow_mut() else {
+                        break;
+                    };
+                    if q.is_full() {
+                        q.pop_front();
+                    }
+                    let _ = q.push_back(j);
+                }
+                Ok(None) => break,
+                Err(_) => {}
+            }
+        }
+        newest
+    }
+}
+
+impl<const N: usize> JointSensor<N> for JointPort<'_, N> {
+    fn read_joints(&mut self) -> Result<Option<JointSample<N>>, IoxError> {
+        let queued = self
+            .0
+            .joints
+            .try_borrow_mut()
+            .map_err(|_| err(ErrorKind::Other, "link busy"))?
+            .pop_front();
+        match queued {
+            Some(j) => Ok(Some(j)),
+            None => self.0.receive_one(),
+        }
+    }
+}
+
+impl<const N: usize> AttitudeSensor for AttitudePort<'_, N> {
+    fn read_attitude(&mut self) -> Result<Option<AttitudeSample>, IoxError> {
+        let mut sh = self
+            .0
+            .shared
+            .try_borrow_mut()
+            .map_err(|_| err(ErrorKind::Other, "link busy"))?;
+        Ok(sh.att.pop_front())
+    }
+}
+
+impl<const N: usize> JointActuator<N> for CmdPort<'_, N> {
+    fn command(&mut self, c: &RateCommand<N>) -> Result<(), IoxError> {
+        let mut qdot = [0.0; MAX_JOINTS];
+        qdot.iter_mut()
+            .zip(c.qdot.iter())
+            .for_each(|(d, s)| *d = *s);
+        let msg = JointRateCmd {
+            seq: c.seq,
+            t_ns: c.t_ns,
+            state_seq: c.state_seq,
+            mode: c.mode as u32,
+            n_joints: u32::try_from(N).unwrap_or(0),
+            qdot,
+        };
+        self.0
+            .cmd
+            .send_copy(msg)
+            .map_err(|_| err(ErrorKind::Overflow, "cmd send"))?;
+        if let Ok(mut s) = self.0.stats.try_borrow_mut() {
+            s.cmds += 1;
+        }
+        Ok(())
+    }
+}
+
+impl<const N: usize> TelemetrySink for TmPort<'_, N> {
+    fn publish(&mut self, tm: &Telemetry) -> Result<(), IoxError> {
+        self.0
+            .tm
+            .send_copy(*tm)
+            .map_err(|_| err(ErrorKind::Overflow, "telemetry send"))?;
+        if let Ok(mut s) = self.0.stats.try_borrow_mut() {
+            s.telemetry += 1;
+        }
+        Ok(())
+    }
+}
+
+impl<const N: usize> EventSink for EventPort<'_, N> {
+    fn emit(&mut self, ev: &Event) -> Result<(), IoxError> {
+        self.0
+            .event_pub
+            .send_copy(*ev)
+            .map(|_| ())
+            .map_err(|_| err(ErrorKind::Overflow, "event send"))
+    }
+}
+
+/// Removes the stale resources of dead nodes; returns (dead found, removed).
+pub fn cleanup_dead_nodes(node: &Node<ipc::Service>) -> (u32, u32) {
+    let (mut dead, mut removed) = (0, 0);
+    let _ = Node::<ipc::Service>::list(node.config(), |n| {
+        if let NodeState::Dead(v) = n {
+            dead += 1;
+            if v.try_remove_stale_resources().is_ok() {
+                removed += 1;
+            }
+        }
+        CallbackProgression::Continue
+    });
+    (dead, removed)
+}

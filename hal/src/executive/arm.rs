@@ -40,6 +40,9 @@ pub trait Arm<const N: usize>: Clone {
     /// Inertial angular momentum from the measured state:
     /// `h = R0 (D w0_B + Dq q_dot)`.
     fn momentum(&self, base: &Attitude, qdot: &[f64; N], omega0_body: &Vec3) -> Vec3;
+    /// Base rate (base frame, rad/s) from the momentum equation for joint
+    /// rates `qdot`: `w0_B = D^-1 (R0^T h - Dq q_dot)`.
+    fn base_rate(&self, base: &Attitude, h: &Vec3, qdot: &[f64; N]) -> Vec3;
     /// True for a planar arm (motion in the inertial xy plane).
     fn planar(&self) -> bool;
 }
@@ -91,6 +94,9 @@ impl Arm<6> for SpatialArm {
     }
     fn momentum(&self, base: &Attitude, qdot: &[f64; 6], w: &Vec3) -> Vec3 {
         momentum_of(&self.eval, base, qdot, w)
+    }
+    fn base_rate(&self, base: &Attitude, h: &Vec3, qdot: &[f64; 6]) -> Vec3 {
+        motion::base_rate(&self.eval, &(base.rotation().transpose() * h), qdot)
     }
     fn planar(&self) -> bool {
         false
@@ -145,6 +151,11 @@ impl Arm<3> for PlanarArm {
     fn momentum(&self, base: &Attitude, qdot: &[f64; 3], w: &Vec3) -> Vec3 {
         let h = momentum_of(self.eval.spatial(), base, qdot, w);
         Vec3::new(0.0, 0.0, h.z)
+    }
+    fn base_rate(&self, _base: &Attitude, h: &Vec3, qdot: &[f64; 3]) -> Vec3 {
+        let qd = nalgebra::SMatrix::<f64, 3, 1>::from_column_slice(qdot);
+        let dq = (self.eval.dq_z() * qd).x;
+        Vec3::new(0.0, 0.0, (h.z - dq) / self.eval.d_zz())
     }
     fn planar(&self) -> bool {
         true

@@ -1,0 +1,523 @@
+//! `dsguard-flight`: the flight process. Runs the executive at a fixed rate
+//! (or in lockstep with the simulator) over iceoryx2. See the README section
+//! "Flight process" for modes, reason codes, the scenario format and the CLI.
+
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use clap::Parser;
+use dsguard::frames::Vec3;
+use dsguard::margin::MarginConfig;
+use dsguard_hal::executive::arm::{Arm, PlanarArm, SpatialArm};
+use dsguard_hal::executive::{reason, Config, Executive, Limits, Mode, PathSpec};
+use dsguard_hal::iceoryx2::{cleanup_dead_nodes, Link, LockstepClock};
+use dsguard_hal::msg::event_kind;
+use dsguard_hal::services::ServiceNames;
+use iceoryx2::prelude::*;
+use serde::Deserialize;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "dsguard-flight",
+    about = "dsguard flight process (executive over iceoryx2)"
+)]
+struct Cli {
+    /// Built-in robot: planar3 or spatial6 (default: the scenario's, else planar3).
+    #[arg(long)]
+    robot: Option<String>,
+    /// Scenario file (TOML); built-in defaults when absent.
+    #[arg(long)]
+    scenario: Option<std::path::PathBuf>,
+    /// Control rate (Hz); overrides the scenario.
+    #[arg(long)]
+    rate: Option<f64>,
+    /// Service-name prefix of the run (must match the simulator's).
+    #[arg(long, default_value = "default")]
+    prefix: String,
+    /// Lockstep: tick once per vehicle state (the sim advances on each command).
+    #[arg(long)]
+    lockstep: bool,
+    /// Silence of the sim (ms) after which it is declared lost.
+    #[arg(long, default_value_t = 500)]
+    deadline_ms: u64,
+    /// How long to wait for the first state (s) before giving up.
+    #[arg(long, default_value_t = 30.0)]
+    connect_timeout: f64,
+    /// Exit this long (s) after the path completed or a fault latched (negative: never).
+    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
+    exit_after: f64,
+    /// Stop after this many seconds of running (0: no limit).
+    #[arg(long, default_value_t = 0.0)]
+    max_time: f64,
+    /// Print a progress line every this many seconds (0: never).
+    #[arg(long, default_value_t = 1.0)]
+    progress: f64,
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(untagged)]
+enum PerJoint {
+    All(f64),
+    Each(Vec<f64>),
+}
+
+impl PerJoint {
+    fn get<const N: usize>(&self, what: &str) -> Result<[f64; N], String> {
+        match self {
+            PerJoint::All(v) => Ok([*v; N]),
+            PerJoint::Each(v) => <[f64; N]>::try_from(v.as_slice())
+                .map_err(|_| format!("limits.{what}: {} values for {N} joints", v.len())),
+        }
+    }
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields, default)]
+struct PathToml {
+    delta: [f64; 3],
+    rotation: [f64; 3],
+    sagitta: f64,
+    bulge: [f64; 3],
+}
+impl Default for PathToml {
+    fn default() -> Self {
+        PathToml {
+            delta: [0.3, -0.3, 0.0],
+            rotation: [0.0; 3],
+            sagitta: 0.0,
+            bulge: [0.0, 0.0, 1.0],
+        }
+    }
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields, default)]
+struct LimitsToml {
+    q_min: PerJoint,
+    q_max: PerJoint,
+    v_max: PerJoint,
+    a_max: PerJoint,
+    decel: PerJoint,
+}
+impl Default for LimitsToml {
+    fn default() -> Self {
+        LimitsToml {
+            q_min: PerJoint::All(-3.1),
+            q_max: PerJoint::All(3.1),
+            v_max: PerJoint::All(0.5),
+            a_max: PerJoint::All(1.0),
+            decel: PerJoint::All(1.0),
+        }
+    }
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields, default)]
+struct MonitorToml {
+    caution: f64,
+    hysteresis: f64,
+    reserve: f64,
+    rate_tau: f64,
+}
+impl Default for MonitorToml {
+    fn default() -> Self {
+        MonitorToml {
+            caution: 0.5,
+            hysteresis: 0.1,
+            reserve: 0.05,
+            rate_tau: 0.03,
+        }
+    }
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields, default)]
+struct ControlToml {
+    kp_pos: f64,
+    kp_rot: f64,
+    track_err_max: f64,
+    done_tol: f64,
+    settle_time: f64,
+}
+impl Default for ControlToml {
+    fn default() -> Self {
+        ControlToml {
+            kp_pos: 2.0,
+            kp_rot: 2.0,
+            track_err_max: 0.2,
+            done_tol: 0.01,
+            settle_time: 5.0,
+        }
+    }
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields, default)]
+struct ReplanToml {
+    enabled: bool,
+    max: u32,
+    pred_dt: f64,
+    piw_radius: f64,
+}
+impl Default for ReplanToml {
+    fn default() -> Self {
+        ReplanToml {
+            enabled: true,
+            max: 3,
+            pred_dt: 0.05,
+            piw_radius: 1.0,
+        }
+    }
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields, default)]
+struct ValidationToml {
+    stale_periods: u32,
+    att_stale_periods: u32,
+    quat_renorm_tol: f64,
+    quat_min_norm: f64,
+    actuator_failures: u32,
+}
+impl Default for ValidationToml {
+    fn default() -> Self {
+        ValidationToml {
+            stale_periods: 5,
+            att_stale_periods: 20,
+            quat_renorm_tol: 0.05,
+            quat_min_norm: 0.1,
+            actuator_failures: 3,
+        }
+    }
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields, default)]
+struct Scenario {
+    robot: Option<String>,
+    rate_hz: f64,
+    t_f: f64,
+    h: [f64; 3],
+    s0: f64,
+    path: PathToml,
+    limits: LimitsToml,
+    monitor: MonitorToml,
+    control: ControlToml,
+    replan: ReplanToml,
+    validation: ValidationToml,
+}
+impl Default for Scenario {
+    fn default() -> Self {
+        Scenario {
+            robot: None,
+            rate_hz: 100.0,
+            t_f: 10.0,
+            h: [0.0; 3],
+            s0: 10.0,
+            path: PathToml::default(),
+            limits: LimitsToml::default(),
+            monitor: MonitorToml::default(),
+            control: ControlToml::default(),
+            replan: ReplanToml::default(),
+            validation: ValidationToml::default(),
+        }
+    }
+}
+
+impl Scenario {
+    fn config<const N: usize>(&self, rate: f64) -> Result<Config<N>, String> {
+        if !(rate.is_finite() && rate > 0.0 && rate <= 10_000.0) {
+            return Err(format!("rate {rate} Hz must be in (0, 10000]"));
+        }
+        let period_ns = (1e9 / rate).round() as u64;
+        let m = &self.monitor;
+        let margin = MarginConfig::try_new(
+            self.s0,
+            m.caution,
+            m.hysteresis,
+            m.reserve,
+            m.rate_tau,
+            1.0 / rate,
+        )
+        .map_err(|e| format!("monitor: {e}"))?;
+        let l = &self.limits;
+        let c = Config {
+            period_ns,
+            stale_periods: self.validation.stale_periods,
+            att_stale_periods: self.validation.att_stale_periods,
+            quat_renorm_tol: self.validation.quat_renorm_tol,
+            quat_min_norm: self.validation.quat_min_norm,
+            limits: Limits {
+                q_min: l.q_min.get("q_min")?,
+                q_max: l.q_max.get("q_max")?,
+                v_max: l.v_max.get("v_max")?,
+                a_max: l.a_max.get("a_max")?,
+                decel: l.decel.get("decel")?,
+            },
+            kp_pos: self.control.kp_pos,
+            kp_rot: self.control.kp_rot,
+            track_err_max: self.control.track_err_max,
+            done_tol: self.control.done_tol,
+            settle_time: self.control.settle_time,
+            h: Vec3::from(self.h),
+            margin,
+            replan: self.replan.enabled,
+            max_replans: self.replan.max,
+            pred_dt: self.replan.pred_dt,
+            piw_radius: self.replan.piw_radius,
+            actuator_failures: self.validation.actuator_failures,
+        };
+        c.validate().map_err(|e| format!("scenario: {e}"))?;
+        Ok(c)
+    }
+
+    fn spec(&self) -> PathSpec {
+        PathSpec {
+            delta_r: Vec3::from(self.path.delta),
+            delta_rot: Vec3::from(self.path.rotation),
+            sagitta: self.path.sagitta,
+            bulge: Vec3::from(self.path.bulge),
+            t_f: self.t_f,
+        }
+    }
+}
+
+/// Codes passed with `reason::EXTERNAL`.
+const PEER_DEAD: u32 = 1;
+const PEER_SILENT: u32 = 2;
+
+fn run<const N: usize, A: Arm<N>>(cli: &Cli, sc: &Scenario, arm: A) -> Result<ExitCode, String> {
+    let rate = cli.rate.unwrap_or(sc.rate_hz);
+    let cfg = sc.config::<N>(rate)?;
+    let period = Duration::from_nanos(cfg.period_ns);
+    set_log_level_from_env_or(LogLevel::Warn);
+    let node = NodeBuilder::new()
+        .name(&NodeName::new("dsguard-flight").map_err(|e| format!("{e:?}"))?)
+        .create::<ipc::Service>()
+        .map_err(|e| format!("iceoryx2 node: {e:?}"))?;
+    let (dead, removed) = cleanup_dead_nodes(&node);
+    eprintln!("[flight] dead nodes at start: {dead}, cleaned: {removed}");
+    let names = ServiceNames::new(&cli.prefix).map_err(|e| e.to_string())?;
+    let link = Link::<N>::open(&node, &names, !cli.lockstep).map_err(|e| e.to_string())?;
+    let mut exec = Executive::new(cfg, arm).map_err(|e| format!("executive: {e}"))?;
+    exec.request_start(sc.spec());
+    let mut rt_clock = link.clock();
+    let mut ls_clock = LockstepClock::default();
+
+    // wait for the simulator
+    let t_conn = Instant::now();
+    while !link.has_state() {
+        if node.wait(Duration::from_millis(1)).is_err() {
+            eprintln!("[flight] terminated while waiting for the simulator");
+            return Ok(ExitCode::SUCCESS);
+        }
+        if t_conn.elapsed().as_secs_f64() > cli.connect_timeout {
+            return Err(format!(
+                "no vehicle state on prefix '{}' within {} s",
+                cli.prefix, cli.connect_timeout
+            ));
+        }
+    }
+    eprintln!(
+        "[flight] simulator connected ({} Hz{})",
+        rate,
+        if cli.lockstep { ", lockstep" } else { "" }
+    );
+
+    let start = Instant::now();
+    let mut next = start;
+    let mut last_progress = start;
+    let mut ended_at: Option<Instant> = None;
+    let mut peer_lost_reported = false;
+    let mut ticks: u64 = 0;
+    let deadline = Duration::from_millis(cli.deadline_ms);
+    let mut last_rx_wall = Instant::now();
+    let mut seen_rx = 0u64;
+    let exit = loop {
+        // ground / sim commands
+        while let Some(ev) = link.next_event() {
+            match ev.kind {
+                event_kind::REARM_CMD => {
+                    eprintln!("[flight] re-arm command");
+                    exec.request_rearm();
+                    exec.request_start(sc.spec());
+                    ended_at = None;
+                    peer_lost_reported = false;
+                }
+                event_kind::ABORT_CMD => exec.request_abort(ev.code),
+                _ => {}
+            }
+        }
+        if cli.lockstep {
+            // tick when the next state arrives, or at the deadline without one
+            let t_wait = Instant::now();
+            while !link.has_state() && t_wait.elapsed() < deadline {
+                if node.wait(Duration::from_micros(100)).is_err() {
+                    break;
+                }
+            }
+        } else {
+            let now = Instant::now();
+            if next > now && node.wait(next - now).is_err() {
+                break ExitCode::SUCCESS;
+            }
+            next += period;
+            // after a long stall, do not burst: re-anchor (slips are counted by the executive)
+            if Instant::now() > next + period * 10 {
+                next = Instant::now() + period;
+            }
+        }
+        if node.wait(Duration::ZERO).is_err() {
+            break ExitCode::SUCCESS;
+        }
+        let report = {
+            let (mut j, mut a, mut c, mut t, mut e) = link.ports();
+            if cli.lockstep {
+                // simulated time: the newest state's stamp, else one period on
+                match link.prefetch() {
+                    Some(t) => ls_clock.now = ls_clock.now.max(t),
+                    None => ls_clock.now = ls_clock.now.saturating_add(cfg.period_ns),
+                }
+                exec.tick(&mut j, &mut a, &mut c, &mut ls_clock, &mut t, &mut e)
+            } else {
+                exec.tick(&mut j, &mut a, &mut c, &mut rt_clock, &mut t, &mut e)
+            }
+        };
+        ticks += 1;
+        // liveness of the simulator
+        let st = link.stats();
+        if st.states != seen_rx {
+            seen_rx = st.states;
+            last_rx_wall = Instant::now();
+        } else if last_rx_wall.elapsed() > deadline && !peer_lost_reported {
+            peer_lost_reported = true;
+            let (dead, removed) = cleanup_dead_nodes(&node);
+            let code = if dead > 0 { PEER_DEAD } else { PEER_SILENT };
+            eprintln!(
+                "[flight] simulator {} for {} ms (dead nodes {dead}, cleaned {removed}): safe state",
+                if dead > 0 { "dead" } else { "silent" },
+                last_rx_wall.elapsed().as_millis()
+            );
+            exec.request_abort(code);
+        }
+        // replanning between ticks, never delaying the next one
+        if exec.mode() == Mode::Replan {
+            let budget_end = if cli.lockstep {
+                Instant::now() + period / 2
+            } else {
+                next.checked_sub(period / 4).unwrap_or(next)
+            };
+            let mut slices = 0;
+            while Instant::now() < budget_end && slices < 10_000 {
+                exec.plan_slice(16);
+                slices += 1;
+            }
+        }
+        if cli.progress > 0.0 && last_progress.elapsed().as_secs_f64() >= cli.progress {
+            last_progress = Instant::now();
+            let a = report.assessment;
+            eprintln!(
+                "[flight] t {:7.2} s  tick {ticks}  mode {:?}  S {:10.4}  dS/dt {:9.4}  margin {:?}  exec max {} us  slips {}  rejected {}  gaps {}",
+                start.elapsed().as_secs_f64(),
+                report.mode,
+                a.map_or(f64::NAN, |a| a.s),
+                a.map_or(f64::NAN, |a| a.s_rate),
+                a.map(|a| a.state),
+                exec.exec_max_ns() / 1000,
+                exec.counters().slips,
+                exec.counters().rejected_total(),
+                exec.counters().gaps,
+            );
+        }
+        if matches!(exec.mode(), Mode::Done | Mode::Fault) {
+            let t = *ended_at.get_or_insert_with(Instant::now);
+            if cli.exit_after >= 0.0 && t.elapsed().as_secs_f64() >= cli.exit_after {
+                break if exec.mode() == Mode::Done {
+                    ExitCode::SUCCESS
+                } else {
+                    ExitCode::from(2)
+                };
+            }
+        }
+        if cli.max_time > 0.0 && start.elapsed().as_secs_f64() >= cli.max_time {
+            break ExitCode::from(3);
+        }
+    };
+    // leave the arm holding
+    {
+        let (_, _, mut c, _, _) = link.ports();
+        use dsguard_hal::traits::{JointActuator, RateCommand};
+        let _ = c.command(&RateCommand {
+            seq: u64::MAX,
+            t_ns: 0,
+            state_seq: link.stats().last_seq.unwrap_or(0),
+            mode: dsguard_hal::msg::CmdMode::Hold,
+            qdot: [0.0; N],
+        });
+    }
+    let c = exec.counters();
+    let f = exec.fault();
+    println!(
+        "{{\"outcome\":\"{:?}\",\"fault_code\":{},\"fault_tick\":{},\"fault_s\":{},\"strategy\":{},\"replans\":{},\"ticks\":{},\"exec_max_ns\":{},\"slips\":{},\"rejected\":{},\"gaps\":{},\"restarts\":{},\"missed\":{},\"hal_errors\":{},\"telemetry_lost\":{},\"events_lost\":{},\"t_plan\":{:.4}}}",
+        exec.mode(),
+        f.map_or(reason::NONE, |f| f.reason),
+        f.map_or(-1, |f| f.tick as i64),
+        f.map_or("null".to_string(), |f| if f.s.is_finite() { format!("{}", f.s) } else { "null".into() }),
+        exec.last_strategy(),
+        c.replans,
+        c.ticks,
+        exec.exec_max_ns(),
+        c.slips,
+        c.rejected_total(),
+        c.gaps,
+        c.restarts,
+        c.missed,
+        c.hal_errors,
+        c.telemetry_lost,
+        c.events_lost,
+        exec.t_plan(),
+    );
+    Ok(exit)
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let sc = match &cli.scenario {
+        None => Scenario::default(),
+        Some(p) => match std::fs::read_to_string(p)
+            .map_err(|e| e.to_string())
+            .and_then(|s| toml::from_str::<Scenario>(&s).map_err(|e| e.to_string()))
+        {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("dsguard-flight: scenario {}: {e}", p.display());
+                return ExitCode::from(64);
+            }
+        },
+    };
+    let robot = cli
+        .robot
+        .clone()
+        .or_else(|| sc.robot.clone())
+        .unwrap_or_else(|| "planar3".to_string());
+    let res = match robot.as_str() {
+        "planar3" => match dsguard::robots::planar3() {
+            Ok(m) => run::<3, _>(&cli, &sc, PlanarArm::new(m)),
+            Err(e) => Err(format!("planar3: {e}")),
+        },
+        "spatial6" => match dsguard::robots::spatial6() {
+            Ok(m) => run::<6, _>(&cli, &sc, SpatialArm::new(m)),
+            Err(e) => Err(format!("spatial6: {e}")),
+        },
+        other => Err(format!(
+            "unknown robot '{other}' (built-in: planar3, spatial6)"
+        )),
+    };
+    match res {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("dsguard-flight: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
