@@ -37,6 +37,7 @@ use crate::traits::{
 };
 use arm::{pose_error, Arm, Pose};
 use plan::{Curve, Leg, Plan, Polyline, Reference, POLY};
+use predict::Outcome;
 use replan::{JobStatus, ReplanInput, ReplanJob};
 use validate::{Reject, SeqStep, SeqTracker, REJECT_KINDS};
 
@@ -60,7 +61,8 @@ pub mod reason {
     /// A measured joint outside its range [joint (1-based), q, q_min, q_max].
     pub const JOINT_LIMIT: u32 = 6;
     /// After a stop for a predicted breach, no recovery keeps the margin
-    /// [candidates tried, best margin, 0, 0].
+    /// [candidates tried, best smallest margin, last failure (1 margin,
+    /// 2 singular, 3 joint limit, 4 rate limit), its time into the candidate s].
     pub const REPLAN_FAILED: u32 = 7;
     /// The simulator restarted while the arm was moving [old seq, new seq, 0, 0].
     pub const SIM_RESTART: u32 = 8;
@@ -1265,11 +1267,18 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             }
             JobStatus::Failed(nf) => {
                 self.job.cancel();
+                let (code, t) = match nf.last {
+                    Some(Outcome::Margin { t, .. }) => (1.0, t),
+                    Some(Outcome::Singular { t }) => (2.0, t),
+                    Some(Outcome::JointLimit { t, .. }) => (3.0, t),
+                    Some(Outcome::RateLimit { t, .. }) => (4.0, t),
+                    Some(Outcome::Clear) | None => (0.0, 0.0),
+                };
                 self.latch(
                     reason::REPLAN_FAILED,
                     tick,
                     now,
-                    [f64::from(nf.tried), nf.best_margin, 0.0, 0.0],
+                    [f64::from(nf.tried), nf.best_margin, code, t],
                 );
                 self.mode = Mode::Fault;
             }

@@ -214,3 +214,4 @@ pub fn line(dx: f64, dy: f64, t_f: f64) -> PathSpec {
         t_f,
     }
 }
+pub mod toy;

@@ -1,0 +1,398 @@
+//! Testbenches of the executive: mock HAL, hand-advanced clock, kinematic
+//! truth vehicle. Validation rules, abort sequence, re-arm, telemetry.
+mod common;
+
+use common::toy::{Dip, Toy};
+use common::*;
+use dsguard::frames::{Attitude, Vec3};
+use dsguard_hal::executive::arm::Arm;
+use dsguard_hal::executive::{reason, Mode};
+use dsguard_hal::msg::{event_kind, state_flags};
+use dsguard_hal::traits::ErrorKind;
+
+fn toy_bench() -> Bench<3, Toy> {
+    let toy = Toy::new(vec![]);
+    let cfg = config(5.0, limits::<3>(1.0, 1.0, 1.0), Vec3::zeros());
+    Bench::new(cfg, toy, [0.5, 0.0, 0.0], Attitude::IDENTITY, Vec3::zeros())
+}
+
+/// A toy bench already tracking a slow line.
+fn toy_tracking() -> Bench<3, Toy> {
+    let mut b = toy_bench();
+    b.exec.request_start(line(1.0, 0.0, 20.0));
+    for _ in 0..50 {
+        b.step();
+    }
+    assert_eq!(b.exec.mode(), Mode::Track);
+    b
+}
+
+#[test]
+fn planar_line_completes_within_limits() {
+    let lim = limits::<3>(0.5, 1.0, 1.0);
+    let cfg = config(10.0, lim, Vec3::zeros());
+    let mut b = Bench::new(
+        cfg,
+        planar_arm(),
+        [0.0, 1.5, 0.3],
+        Attitude::IDENTITY,
+        Vec3::zeros(),
+    );
+    b.clock.per_read_ns = 1_000; // each clock read costs 1 us of "execution"
+    b.exec.request_start(line(0.3, -0.3, 10.0));
+    let n = b.run_until(1600, |m| m == Mode::Done);
+    assert_eq!(
+        b.exec.mode(),
+        Mode::Done,
+        "after {n} ticks: {:?}",
+        b.exec.fault()
+    );
+    assert_eq!(b.ev.count_kind(event_kind::COMPLETED), 1);
+    assert_eq!(b.ev.count_kind(event_kind::ABORT), 0);
+    let s_min = b.s_true.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(s_min > 10.0 * 1.5, "S min {s_min}");
+    assert!(b.worst_accel_ratio(1, &lim.a_max) <= 1.0 + 1e-9);
+    assert!(b.cmds.iter().flatten().all(|v| v.abs() <= 0.5 + 1e-12));
+    // telemetry every tick, execution time measured with the tick's clock
+    let tm = b.tm.last.expect("telemetry");
+    assert_eq!(b.tm.count, n as u64);
+    assert_eq!(tm.exec_ns, 1_000);
+    assert_eq!(tm.exec_max_ns, 1_000);
+    assert_eq!(tm.exec_mode, Mode::Done as u32);
+    assert_eq!(tm.slips, 0);
+    assert!(tm.s > 10.0 && tm.s_rate.is_finite());
+    // the end-effector reached the goal
+    let mut arm = planar_arm();
+    arm.update(&b.q).unwrap();
+    let p = arm.ee_pose(&b.base);
+    let goal = b.exec.plan().unwrap().goal();
+    assert!(
+        (p.r - goal.r).norm() < 0.011,
+        "final error {}",
+        (p.r - goal.r).norm()
+    );
+}
+
+/// Outward (towards the stretched singular arm) from `q0`.
+fn outward(q0: [f64; 3], dist: f64) -> Vec3 {
+    let mut arm = planar_arm();
+    arm.update(&q0).unwrap();
+    arm.ee_pose(&Attitude::IDENTITY).r.normalize() * dist
+}
+
+#[test]
+fn abort_sequence_stops_before_s0_and_rearms() {
+    let q0 = [0.5, 1.0, 0.3];
+    let lim = limits::<3>(0.5, 1.0, 0.8);
+    let s0 = 25.0;
+    let mut cfg = config(s0, lim, Vec3::zeros());
+    cfg.replan = false;
+    let mut b = Bench::new(cfg, planar_arm(), q0, Attitude::IDENTITY, Vec3::zeros());
+    let d = outward(q0, 0.25);
+    b.exec.request_start(line(d.x, d.y, 8.0));
+    b.run_until(2000, |m| m == Mode::Fault);
+    let f = *b.exec.fault().expect("fault latched");
+    assert_eq!(f.reason, reason::PREDICTED_BREACH);
+    assert_eq!(f.s0, s0);
+    assert!(f.s > s0, "latched with S {} above S0", f.s);
+    // values: t_reach, t_stop, margin after stop (< reserve 1.25), dS/dt (< 0)
+    assert!(f.values[0].is_finite() && f.values[1] > 0.0);
+    assert!(
+        f.values[2] < 0.05 * s0 && f.values[3] < 0.0,
+        "{:?}",
+        f.values
+    );
+    let latch = f.tick as usize;
+    // decelerated within the limit, to zero, within t_stop + 2 ticks
+    let ratio = b.worst_accel_ratio(latch, &lim.decel);
+    assert!(ratio <= 1.0 + 1e-9, "deceleration ratio {ratio}");
+    let t_stop_ticks = (f.values[1] / DT).ceil() as usize + 2;
+    let zero_at = b.cmds[latch..]
+        .iter()
+        .position(|c| c.iter().all(|v| *v == 0.0))
+        .expect("stopped");
+    assert!(
+        zero_at <= t_stop_ticks,
+        "zero after {zero_at} ticks, bound {t_stop_ticks}"
+    );
+    // the stop ended before S reached S0
+    let s_min = b.s_true.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(s_min > s0, "true S min {s_min} <= S0");
+    // holds, latched, one event
+    for _ in 0..300 {
+        b.step();
+    }
+    assert_eq!(b.exec.mode(), Mode::Fault);
+    assert!(b.cmds.last().unwrap().iter().all(|v| *v == 0.0));
+    assert_eq!(b.ev.count_kind(event_kind::ABORT), 1);
+    let ev =
+        b.ev.events
+            .iter()
+            .find(|e| e.kind == event_kind::ABORT)
+            .unwrap();
+    assert_eq!(
+        (ev.code, ev.tick, ev.s0),
+        (reason::PREDICTED_BREACH, f.tick, s0)
+    );
+    // a start request alone does not leave Fault
+    b.exec.request_start(line(-d.x, -d.y, 8.0));
+    b.step();
+    assert_eq!(b.exec.mode(), Mode::Fault);
+    // re-arm: Standby, REARMED, then the pending start runs (back inwards)
+    b.exec.request_rearm();
+    b.step();
+    assert!(b.exec.fault().is_none());
+    assert_eq!(b.ev.count_kind(event_kind::REARMED), 1);
+    b.run_until(2000, |m| m == Mode::Done);
+    assert_eq!(b.exec.mode(), Mode::Done, "{:?}", b.exec.fault());
+}
+
+#[test]
+fn rejects_non_finite_and_keeps_last_good_sample() {
+    let mut b = toy_bench();
+    b.step();
+    let (mut j, a) = b.samples();
+    j.q[1] = f64::NAN;
+    b.push(j, a);
+    b.tick();
+    assert_eq!(b.exec.counters().rejected[2], 1);
+    assert_eq!(
+        b.tm.last.unwrap().state_seq,
+        0,
+        "the NaN sample (seq 1) was not used"
+    );
+    let (j, mut a) = b.samples();
+    a.omega0_body[2] = f64::INFINITY;
+    b.push(j, a);
+    b.tick();
+    assert_eq!(b.exec.counters().rejected[2], 2);
+}
+
+#[test]
+fn sequence_rules_repeat_reorder_gap() {
+    let mut b = toy_bench();
+    let (j0, a0) = b.samples();
+    b.push(j0, a0);
+    b.push(j0, a0); // repeat
+    b.tick();
+    assert_eq!(
+        b.exec.counters().rejected[0],
+        2,
+        "joint and attitude repeats"
+    );
+    let (mut j, mut a) = b.samples();
+    (j.seq, a.seq) = (5, 5);
+    b.push(j, a);
+    let (mut j, mut a) = b.samples();
+    (j.seq, a.seq) = (3, 3); // older than 5
+    b.push(j, a);
+    b.tick();
+    let c = b.exec.counters();
+    assert_eq!(c.gaps, 4, "0 -> 5 lost 1..4");
+    assert_eq!(c.rejected[1], 2);
+    assert_eq!(b.tm.last.unwrap().state_seq, 5);
+}
+
+#[test]
+fn stale_and_future_samples_rejected() {
+    let mut b = toy_bench();
+    let now = b.clock.peek();
+    let (mut j, mut a) = b.samples();
+    j.t_ns = now - 6 * PERIOD_NS; // K = 5
+    a.t_ns = now - 11 * PERIOD_NS; // K_att = 10
+    b.push(j, a);
+    let (mut j, mut a) = b.samples();
+    j.t_ns = now + 6 * PERIOD_NS;
+    a.t_ns = now + 11 * PERIOD_NS;
+    b.push(j, a);
+    b.tick();
+    let c = b.exec.counters();
+    assert_eq!(c.rejected[3], 2);
+    assert_eq!(c.rejected[4], 2);
+    // exactly at the limit is still accepted
+    let (mut j, a) = b.samples();
+    j.t_ns = now - 5 * PERIOD_NS;
+    b.push(j, a);
+    b.tick();
+    assert_eq!(b.exec.counters().rejected_total(), 4);
+}
+
+#[test]
+fn quaternion_drift_zero_and_sign() {
+    let mut b = toy_bench();
+    let base = Attitude::from_rot_z(0.4);
+    b.base = base;
+    b.step();
+    // small drift: renormalised
+    let (j, mut a) = b.samples();
+    a.quat_wxyz.iter_mut().for_each(|v| *v *= 1.01);
+    b.push(j, a);
+    b.tick();
+    assert_eq!(b.exec.counters().renormalised, 1);
+    let q = b.tm.last.unwrap().quat_wxyz;
+    assert!((q.iter().map(|v| v * v).sum::<f64>() - 1.0).abs() < 1e-12);
+    // near zero and far from unit: rejected
+    let (j, mut a) = b.samples();
+    a.quat_wxyz = [1e-3, 0.0, 0.0, 0.0];
+    b.push(j, a);
+    let (j, mut a) = b.samples();
+    a.quat_wxyz.iter_mut().for_each(|v| *v *= 1.5);
+    b.push(j, a);
+    b.tick();
+    assert_eq!(b.exec.counters().rejected[5], 1);
+    assert_eq!(b.exec.counters().rejected[6], 1);
+    // -q: the same attitude, kept continuous
+    let (j, mut a) = b.samples();
+    a.quat_wxyz.iter_mut().for_each(|v| *v = -*v);
+    b.push(j, a);
+    b.tick();
+    assert_eq!(b.exec.counters().sign_flips, 1);
+    let q = b.tm.last.unwrap().quat_wxyz;
+    let w = base.wxyz();
+    assert!(
+        q.iter().zip(w.iter()).all(|(a, b)| (a - b).abs() < 1e-12),
+        "{q:?} vs {w:?}"
+    );
+}
+
+#[test]
+fn joint_limit_latches_fault_with_numbers() {
+    let mut b = toy_tracking();
+    b.q[1] = 3.2; // q_max 3.0
+    b.step();
+    let f = *b.exec.fault().expect("fault");
+    assert_eq!(f.reason, reason::JOINT_LIMIT);
+    assert_eq!(f.values, [2.0, 3.2, -3.0, 3.0]);
+    assert_eq!(b.ev.count_kind(event_kind::ABORT), 1);
+}
+
+#[test]
+fn restart_while_moving_latches_in_standby_resyncs() {
+    let mut b = toy_bench();
+    for _ in 0..5 {
+        b.step();
+    }
+    b.seq = 0;
+    let (mut j, a) = b.samples();
+    j.flags |= state_flags::RESTARTED;
+    b.push(j, a);
+    b.tick();
+    assert_eq!(b.exec.counters().restarts, 1);
+    assert!(b.exec.fault().is_none(), "standby: resynchronised only");
+    assert_eq!(b.exec.counters().rejected_total(), 0, "seq 0 accepted");
+    // seq 0 without the flag is out of order
+    let mut b = toy_tracking();
+    b.seq = 0;
+    let (j, a) = b.samples();
+    b.push(j, a);
+    b.tick();
+    assert_eq!(b.exec.counters().rejected[1], 1);
+    assert!(b.exec.fault().is_none());
+    // with the flag while tracking: deliberate stop, latched
+    b.seq = 0;
+    let (mut j, a) = b.samples();
+    j.flags |= state_flags::RESTARTED;
+    b.push(j, a);
+    b.tick();
+    let f = *b.exec.fault().expect("fault");
+    assert_eq!(f.reason, reason::SIM_RESTART);
+    assert_eq!(f.values[1], 0.0);
+}
+
+#[test]
+fn silent_sensor_goes_to_safe_state_open_loop() {
+    let mut b = toy_tracking();
+    let lim = b.exec.config().limits;
+    b.publish = false;
+    let start = b.cmds.len();
+    let mut latched_after = None;
+    for i in 0..200 {
+        b.step();
+        if latched_after.is_none() && b.exec.fault().is_some() {
+            latched_after = Some(i + 1);
+        }
+    }
+    let f = *b.exec.fault().expect("fault");
+    assert_eq!(f.reason, reason::STALE_STATE);
+    // K = 5 periods: the sample of the last published tick becomes stale 6 ticks later
+    assert_eq!(latched_after, Some(6));
+    assert!(b.worst_accel_ratio(start, &lim.decel) <= 1.0 + 1e-9);
+    assert!(b.cmds.last().unwrap().iter().all(|v| *v == 0.0));
+    assert_eq!(b.exec.mode(), Mode::Fault);
+    assert!(b.exec.counters().missed >= 200);
+}
+
+#[test]
+fn actuator_failures_latch_after_k() {
+    let mut b = toy_tracking();
+    b.act.fail_next(3, ErrorKind::Disconnected);
+    b.step();
+    b.step();
+    assert!(b.exec.fault().is_none());
+    b.step();
+    assert_eq!(b.exec.fault().unwrap().reason, reason::ACTUATOR);
+}
+
+#[test]
+fn events_are_kept_until_delivered_and_telemetry_losses_counted() {
+    let mut b = toy_tracking();
+    b.ev.fail_next(5, ErrorKind::Overflow);
+    b.tm.fail_next(2, ErrorKind::Overflow);
+    b.exec.request_abort(42);
+    for _ in 0..10 {
+        b.step();
+    }
+    assert_eq!(
+        b.ev.count_kind(event_kind::ABORT),
+        1,
+        "delivered once the sink recovered"
+    );
+    let ev =
+        b.ev.events
+            .iter()
+            .find(|e| e.kind == event_kind::ABORT)
+            .unwrap();
+    assert_eq!((ev.code, ev.values[0]), (reason::EXTERNAL, 42.0));
+    assert_eq!(b.exec.counters().telemetry_lost, 2);
+}
+
+#[test]
+fn cycle_slips_counted() {
+    let mut b = toy_bench();
+    b.step();
+    b.step();
+    b.clock.advance_ns(3 * PERIOD_NS); // three periods lost
+    b.step();
+    assert_eq!(b.exec.counters().slips, 3);
+    assert_eq!(b.tm.last.unwrap().slips, 3);
+}
+
+#[test]
+fn negative_s0_guarded_from_below() {
+    // S = 10 - dips; with S0 = -1 the guard keeps S below -1: at S = 10 it
+    // is already in breach, so tracking never starts moving
+    let toy = Toy::new(vec![]);
+    let cfg = config(-1.0, limits::<3>(1.0, 1.0, 1.0), Vec3::zeros());
+    let mut b = Bench::new(cfg, toy, [0.5, 0.0, 0.0], Attitude::IDENTITY, Vec3::zeros());
+    b.exec.request_start(line(1.0, 0.0, 10.0));
+    b.run_until(20, |m| m == Mode::Fault);
+    assert_eq!(b.exec.fault().unwrap().reason, reason::BREACH);
+    assert_eq!(b.tm.last.unwrap().margin_state, 2);
+}
+
+#[test]
+fn config_rejects_bad_limits() {
+    let mut cfg = config(5.0, limits::<3>(1.0, 1.0, 1.0), Vec3::zeros());
+    cfg.limits.decel[2] = 0.0;
+    let e = dsguard_hal::executive::Executive::new(cfg, Toy::new(vec![])).err();
+    assert_eq!(
+        e,
+        Some(dsguard_hal::executive::ConfigError::Limit { joint: 2, field: 3 })
+    );
+    let _ = Dip::Blob {
+        x: 0.0,
+        y: 0.0,
+        w: 1.0,
+        d: 0.0,
+    };
+}

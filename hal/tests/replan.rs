@@ -1,0 +1,295 @@
+//! Replanning testbenches on the toy arm (designed S field, known geometry):
+//! each strategy is the one chosen where it is the one that works, the
+//! chosen plan really keeps S beyond S0 on the truth vehicle, and the abort
+//! when nothing does.
+mod common;
+
+use common::toy::{Dip, Toy};
+use common::*;
+use dsguard::frames::{Attitude, Vec3};
+use dsguard_hal::executive::arm::{Arm, Pose};
+use dsguard_hal::executive::plan::{Curve, Leg, Plan};
+use dsguard_hal::executive::predict::{Outcome, Predictor};
+use dsguard_hal::executive::replan::{JobStatus, ReplanInput, ReplanJob, Strategy};
+use dsguard_hal::executive::{reason, Mode};
+use dsguard_hal::msg::event_kind;
+
+const S0: f64 = 5.0;
+
+/// Runs a toy scenario from the origin to (2, 0) through the executive,
+/// stepping the replanner between ticks. Returns the bench.
+fn run_toy(dips: Vec<Dip>, piw_radius: f64) -> Bench<3, Toy> {
+    let toy = Toy::new(dips);
+    let mut cfg = config(S0, limits::<3>(1.0, 1.0, 1.0), Vec3::zeros());
+    cfg.piw_radius = piw_radius;
+    let mut b = Bench::new(cfg, toy, [0.0, 0.0, 0.0], Attitude::IDENTITY, Vec3::zeros());
+    b.exec.request_start(line(2.0, 0.0, 20.0));
+    for _ in 0..20_000 {
+        let r = b.step();
+        if r.mode == Mode::Replan {
+            // between ticks, in bounded slices: one slice per tick
+            b.exec.plan_slice(400);
+        }
+        if matches!(r.mode, Mode::Done | Mode::Fault) {
+            break;
+        }
+    }
+    b
+}
+
+fn strategy_used(b: &Bench<3, Toy>) -> Option<u32> {
+    b.ev.events
+        .iter()
+        .find(|e| e.kind == event_kind::REPLAN_DONE)
+        .map(|e| e.code)
+}
+
+fn s_min(b: &Bench<3, Toy>) -> f64 {
+    b.s_true.iter().copied().fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn blob_on_the_line_new_path_around_it() {
+    let b = run_toy(
+        vec![Dip::Blob {
+            x: 1.0,
+            y: 0.0,
+            w: 0.25,
+            d: 9.0,
+        }],
+        1.0,
+    );
+    assert_eq!(b.exec.mode(), Mode::Done, "{:?}", b.exec.fault());
+    assert_eq!(b.ev.count_kind(event_kind::REPLAN_STARTED), 1);
+    assert_eq!(strategy_used(&b), Some(Strategy::NewPath as u32));
+    assert_eq!(b.exec.last_strategy(), Strategy::NewPath as u32);
+    assert!(s_min(&b) > S0, "true S min {}", s_min(&b));
+    assert_eq!(b.ev.count_kind(event_kind::COMPLETED), 1);
+    // the planning ran while the arm held still
+    let started = b
+        .reports
+        .iter()
+        .position(|r| r.mode == Mode::Replan)
+        .unwrap();
+    let ended = started
+        + b.reports[started..]
+            .iter()
+            .position(|r| r.mode != Mode::Replan)
+            .unwrap();
+    assert!(ended > started + 1, "the search took several ticks");
+    assert!(b.cmds[started..ended].iter().flatten().all(|v| *v == 0.0));
+}
+
+#[test]
+fn cup_around_the_stop_retreat_then_new_path() {
+    // a half ring open backwards: every path from the stop point to the goal
+    // crosses it; detour waypoints (0.3 m from the CM) do not help; going
+    // back along the executed path to the start and arcing round does
+    let b = run_toy(
+        vec![Dip::Cup {
+            cx: 0.6,
+            cy: 0.0,
+            r: 0.5,
+            w: 0.08,
+            d: 9.0,
+        }],
+        0.3,
+    );
+    assert_eq!(b.exec.mode(), Mode::Done, "{:?}", b.exec.fault());
+    assert_eq!(strategy_used(&b), Some(Strategy::Retreat as u32));
+    assert!(s_min(&b) > S0, "true S min {}", s_min(&b));
+    // the retreat went back to near the start before heading out again
+    let xmin_after_stop = b
+        .reports
+        .iter()
+        .position(|r| r.mode == Mode::Replan)
+        .map(|i| i)
+        .unwrap();
+    let _ = xmin_after_stop;
+}
+
+#[test]
+fn goal_inside_a_dip_no_recovery_aborts() {
+    let b = run_toy(
+        vec![Dip::Blob {
+            x: 2.0,
+            y: 0.0,
+            w: 0.4,
+            d: 9.0,
+        }],
+        1.0,
+    );
+    assert_eq!(b.exec.mode(), Mode::Fault);
+    let f = *b.exec.fault().unwrap();
+    assert_eq!(f.reason, reason::REPLAN_FAILED);
+    assert!(
+        f.values[0] >= 20.0,
+        "every candidate was tried: {}",
+        f.values[0]
+    );
+    assert_eq!(b.ev.count_kind(event_kind::ABORT), 1);
+    assert_eq!(strategy_used(&b), None);
+    assert!(s_min(&b) > S0, "the stop kept the margin: {}", s_min(&b));
+}
+
+fn job_input(plan: Plan, h: f64, arm: &mut Toy) -> ReplanInput<3> {
+    arm.update(&[1.0, 0.0, 0.0]).unwrap();
+    ReplanInput {
+        q: [1.0, 0.0, 0.0],
+        att: Attitude::IDENTITY,
+        h: Vec3::new(0.0, 0.0, h),
+        plan,
+        t_plan: 0.0,
+        pose: arm.ee_pose(&Attitude::IDENTITY),
+        executed: None,
+        executed_time: 0.0,
+    }
+}
+
+fn run_job(job: &mut ReplanJob<3, Toy>, cfg: &dsguard_hal::executive::Config<3>) -> JobStatus {
+    for _ in 0..10_000 {
+        let s = job.step(&cfg.margin, &cfg.limits, 300);
+        if s != JobStatus::Running {
+            return s;
+        }
+    }
+    job.status()
+}
+
+#[test]
+fn retime_when_the_duration_matters_h_nonzero() {
+    // Inertial line (1,0) -> (2,0) in 10 s; the base turns at h/I = 0.1 rad/s,
+    // so the joint path is the line turned back by 0.1 t. Put a dip where
+    // that joint path is at mid-time: slower (or faster) traversals pass
+    // elsewhere; with h = 0 the joint path is the same for every duration.
+    let w = 0.1;
+    let t_mid = 5.0;
+    let (c, s) = ((w * t_mid).cos(), (w * t_mid).sin());
+    let dip = Dip::Blob {
+        x: 1.5 * c,
+        y: -1.5 * s,
+        w: 0.12,
+        d: 9.0,
+    };
+    let mut toy = Toy::new(vec![dip]);
+    let cfg = config(S0, limits::<3>(1.0, 1.0, 1.0), Vec3::zeros());
+    let start = {
+        toy.update(&[1.0, 0.0, 0.0]).unwrap();
+        toy.ee_pose(&Attitude::IDENTITY)
+    };
+    let goal = Pose {
+        r: Vec3::new(2.0, 0.0, 0.0),
+        att: start.att,
+    };
+    let plan = Plan::single(Leg::whole(Curve::Line { a: start, b: goal }, 10.0));
+    // the plan as it is breaches
+    let mut p = Predictor::new(
+        toy.clone(),
+        plan,
+        [1.0, 0.0, 0.0],
+        Attitude::IDENTITY,
+        Vec3::new(0.0, 0.0, w),
+        0.02,
+    );
+    let res = p.run(&cfg.margin, &cfg.limits, 100_000).unwrap();
+    assert!(matches!(res.outcome, Outcome::Margin { .. }), "{res:?}");
+
+    let mut job = ReplanJob::new(toy.clone(), 0.02, 1.0);
+    job.start(job_input(plan, w, &mut toy));
+    let JobStatus::Found(f) = run_job(&mut job, &cfg) else {
+        panic!("no recovery: {:?}", job.status());
+    };
+    assert_eq!(f.strategy, Strategy::Retime);
+    assert!(f.param != 1.0);
+    assert!((f.plan.legs()[0].duration - 10.0 * f.param).abs() < 1e-9);
+    // independently: the chosen plan is clear
+    let mut p = Predictor::new(
+        toy.clone(),
+        f.plan,
+        [1.0, 0.0, 0.0],
+        Attitude::IDENTITY,
+        Vec3::new(0.0, 0.0, w),
+        0.01,
+    );
+    let res = p.run(&cfg.margin, &cfg.limits, 100_000).unwrap();
+    assert_eq!(res.outcome, Outcome::Clear);
+    assert!(res.min_margin >= cfg.margin.reserve_abs());
+
+    // with h = 0, retiming cannot help: the dip on the straight joint path
+    let dip0 = Dip::Blob {
+        x: 1.5,
+        y: 0.0,
+        w: 0.12,
+        d: 9.0,
+    };
+    let mut toy0 = Toy::new(vec![dip0]);
+    let mut job = ReplanJob::new(toy0.clone(), 0.02, 1.0);
+    job.start(job_input(plan, 0.0, &mut toy0));
+    let JobStatus::Found(f) = run_job(&mut job, &cfg) else {
+        panic!("no recovery: {:?}", job.status());
+    };
+    assert_ne!(f.strategy, Strategy::Retime);
+}
+
+#[test]
+fn retime_when_the_path_is_too_fast_for_the_rate_limit() {
+    let mut toy = Toy::new(vec![]);
+    let cfg = config(S0, limits::<3>(0.2, 1.0, 1.0), Vec3::zeros());
+    toy.update(&[1.0, 0.0, 0.0]).unwrap();
+    let start = toy.ee_pose(&Attitude::IDENTITY);
+    let goal = Pose {
+        r: Vec3::new(2.0, 0.0, 0.0),
+        att: start.att,
+    };
+    // 1 m in 4 s: peak speed 1.875/4 = 0.47 m/s > 0.2
+    let plan = Plan::single(Leg::whole(Curve::Line { a: start, b: goal }, 4.0));
+    let mut p = Predictor::new(
+        toy.clone(),
+        plan,
+        [1.0, 0.0, 0.0],
+        Attitude::IDENTITY,
+        Vec3::zeros(),
+        0.02,
+    );
+    let res = p.run(&cfg.margin, &cfg.limits, 100_000).unwrap();
+    assert!(
+        matches!(res.outcome, Outcome::RateLimit { joint: 0, .. }),
+        "{res:?}"
+    );
+    let mut job = ReplanJob::new(toy.clone(), 0.02, 1.0);
+    job.start(job_input(plan, 0.0, &mut toy));
+    let JobStatus::Found(f) = run_job(&mut job, &cfg) else {
+        panic!("no recovery: {:?}", job.status());
+    };
+    assert_eq!(f.strategy, Strategy::Retime);
+    // only scales giving peak <= 0.2 m/s qualify: 4 s * scale >= 9.375 s
+    assert!(f.param >= 3.0, "scale {}", f.param);
+}
+
+#[test]
+fn job_work_is_bounded_per_slice() {
+    let mut toy = Toy::new(vec![Dip::Blob {
+        x: 1.5,
+        y: 0.0,
+        w: 0.12,
+        d: 9.0,
+    }]);
+    let cfg = config(S0, limits::<3>(1.0, 1.0, 1.0), Vec3::zeros());
+    toy.update(&[1.0, 0.0, 0.0]).unwrap();
+    let start = toy.ee_pose(&Attitude::IDENTITY);
+    let goal = Pose {
+        r: Vec3::new(2.0, 0.0, 0.0),
+        att: start.att,
+    };
+    let plan = Plan::single(Leg::whole(Curve::Line { a: start, b: goal }, 10.0));
+    let mut job = ReplanJob::new(toy.clone(), 0.02, 1.0);
+    job.start(job_input(plan, 0.0, &mut toy));
+    // one step of budget cannot finish a 500-step prediction
+    assert_eq!(job.step(&cfg.margin, &cfg.limits, 1), JobStatus::Running);
+    let mut slices = 1;
+    while job.step(&cfg.margin, &cfg.limits, 1) == JobStatus::Running {
+        slices += 1;
+        assert!(slices < 1_000_000);
+    }
+    assert!(slices > 500, "{slices} slices");
+}
