@@ -18,9 +18,12 @@
 //! `t_lat` (the command reaches the servos one period later). Along such a
 //! stop the joint path is a straight segment and, to first order, `dS/dt`
 //! falls linearly with the rates, so `S` moves by half of what it would at
-//! constant rate. A stop is required when `m_end` would fall below the reserve
-//! `reserve_frac |S0|`: the decision comes early enough for the stop to end
-//! before `S` reaches `S0`.
+//! constant rate. A stop is required when `S` approaches `S0` (`m_dot < 0`)
+//! and `m_end` would fall below the reserve `reserve_frac |S0|`: the
+//! decision comes early enough for the stop to end before `S` reaches `S0`.
+//! Receding from `S0`, or at rest (`t_stop = 0`), never requires a stop,
+//! even inside the reserve (a recovery that starts there must be allowed to
+//! move away).
 //!
 //! States, with hysteresis (fractions of `|S0|`):
 //!
@@ -350,7 +353,9 @@ impl MarginMonitor {
         };
         let ds_stop = s_rate * (self.cfg.latency + 0.5 * t_stop);
         let margin_after_stop = m + side * ds_stop;
-        let stop_required = margin_after_stop < self.cfg.reserve_abs();
+        // only while moving towards S0: at rest or receding, a stop cannot help
+        let stop_required =
+            m_dot < 0.0 && t_stop > 0.0 && margin_after_stop < self.cfg.reserve_abs();
         self.s_prev = Some(s);
         self.s_rate = s_rate;
         self.state = self.next_state(m);
@@ -431,6 +436,19 @@ mod tests {
         // Receding: S falls, t_reach infinite.
         let a = m.update(-5.0, 0.1, &[0.0], &[1.0]).unwrap();
         assert_eq!(a.t_reach, f64::INFINITY);
+        // inside the reserve (0.05): approaching and moving: stop; at rest or
+        // receding: no stop
+        let a = m.update(-1.04, 0.1, &[0.1], &[1.0]).unwrap();
+        assert!(a.stop_required, "approaching at margin {}", a.margin);
+        let a = m.update(-1.035, 0.1, &[0.0], &[1.0]).unwrap();
+        assert!(a.margin < 0.05 && a.s_rate > 0.0 && !a.stop_required);
+        let a = m.update(-1.03, 0.1, &[0.0], &[1.0]).unwrap();
+        assert!(!a.stop_required, "at rest");
+        let a = m.update(-1.045, 0.1, &[0.1], &[1.0]).unwrap();
+        assert!(
+            a.margin < 0.05 && a.s_rate < 0.0 && !a.stop_required,
+            "receding"
+        );
     }
 
     #[test]

@@ -286,7 +286,11 @@ fn restart_while_moving_latches_in_standby_resyncs() {
     let (j, a) = b.samples();
     b.push(j, a);
     b.tick();
-    assert_eq!(b.exec.counters().rejected[1], 1);
+    assert_eq!(
+        b.exec.counters().rejected[1],
+        2,
+        "joint and attitude samples"
+    );
     assert!(b.exec.fault().is_none());
     // with the flag while tracking: deliberate stop, latched
     b.seq = 0;

@@ -95,7 +95,12 @@ fn cup_around_the_stop_retreat_then_new_path() {
         }],
         0.3,
     );
-    assert_eq!(b.exec.mode(), Mode::Done, "{:?}", b.exec.fault());
+    let evs: Vec<_> =
+        b.ev.events
+            .iter()
+            .map(|e| (e.tick, e.kind, e.code, e.values))
+            .collect();
+    assert_eq!(b.exec.mode(), Mode::Done, "{:?} {evs:?}", b.exec.fault());
     assert_eq!(strategy_used(&b), Some(Strategy::Retreat as u32));
     assert!(s_min(&b) > S0, "true S min {}", s_min(&b));
     // the retreat went back to near the start before heading out again
@@ -162,8 +167,8 @@ fn retime_when_the_duration_matters_h_nonzero() {
     // so the joint path is the line turned back by 0.1 t. Put a dip where
     // that joint path is at mid-time: slower (or faster) traversals pass
     // elsewhere; with h = 0 the joint path is the same for every duration.
-    let w = 0.1;
-    let t_mid = 5.0;
+    let w: f64 = 0.1;
+    let t_mid: f64 = 5.0;
     let (c, s) = ((w * t_mid).cos(), (w * t_mid).sin());
     let dip = Dip::Blob {
         x: 1.5 * c,

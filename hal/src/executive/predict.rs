@@ -1,7 +1,8 @@
 //! Prediction of a candidate plan from a measured state: fixed-step RK4 of
 //! the joint angles and the base attitude under resolved rates (model.md §4)
 //! with the inertial momentum `h`, checking at every step that `S` keeps
-//! the reserve beyond `S0`, that `J*` stays regular and that joint angles and
+//! the reserve beyond `S0` (or, when the start is already inside the
+//! reserve, never falls below the starting margin), that `J*` stays regular and that joint angles and
 //! rates stay inside their limits. Work is done in caller-bounded slices.
 
 use dsguard::frames::{Attitude, Vec3};
@@ -69,6 +70,7 @@ pub struct Predictor<const N: usize, A: Arm<N>> {
     dt: f64,
     min_margin: f64,
     steps: u32,
+    floor: Option<f64>,
     /// Joint angles at the end (valid once finished with `Clear`).
     pub q_end: [f64; N],
     /// Base attitude at the end.
@@ -88,6 +90,7 @@ impl<const N: usize, A: Arm<N>> Predictor<N, A> {
             dt: dt.max(1e-4),
             min_margin: f64::INFINITY,
             steps: 0,
+            floor: None,
             q_end: q,
             att_end: att,
         }
@@ -154,7 +157,16 @@ impl<const N: usize, A: Arm<N>> Predictor<N, A> {
         max_steps: u32,
     ) -> Option<Prediction> {
         let dur = self.plan.duration();
-        let reserve = margin.reserve_abs();
+        // the reserve, or the starting margin when the start is already
+        // inside it (a recovery must not make things worse)
+        if self.floor.is_none() {
+            let m0 = match self.arm.update(&self.q) {
+                Ok(()) => margin.margin_of(self.arm.s()),
+                Err(_) => f64::NEG_INFINITY,
+            };
+            self.floor = Some(margin.reserve_abs().min(m0 - 1e-9));
+        }
+        let reserve = self.floor.unwrap_or(margin.reserve_abs());
         for _ in 0..max_steps {
             let t = self.t;
             let done = |outcome, p: &Self| {
