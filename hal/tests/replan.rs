@@ -103,14 +103,20 @@ fn cup_around_the_stop_retreat_then_new_path() {
     assert_eq!(b.exec.mode(), Mode::Done, "{:?} {evs:?}", b.exec.fault());
     assert_eq!(strategy_used(&b), Some(Strategy::Retreat as u32));
     assert!(s_min(&b) > S0, "true S min {}", s_min(&b));
-    // the retreat went back to near the start before heading out again
-    let xmin_after_stop = b
+    // the retreat went back to near the start (x < 0.1 m; the stop was
+    // inside the cup, x > 0.6 m) before heading out again
+    let replan_at = b
         .reports
         .iter()
         .position(|r| r.mode == Mode::Replan)
-        .map(|i| i)
         .unwrap();
-    let _ = xmin_after_stop;
+    let x_stop = b.q_hist[replan_at][0];
+    let x_min = b.q_hist[replan_at..]
+        .iter()
+        .map(|q| q[0])
+        .fold(f64::INFINITY, f64::min);
+    assert!(x_stop > 0.6, "stopped at x = {x_stop}");
+    assert!(x_min < 0.1, "retreated to x = {x_min}");
 }
 
 #[test]

@@ -33,6 +33,8 @@ pub struct Bench<const N: usize, A: Arm<N>> {
     /// True S after each tick's motion.
     pub s_true: Vec<f64>,
     pub reports: Vec<TickReport>,
+    /// True joint angles after each tick's motion.
+    pub q_hist: Vec<[f64; N]>,
     /// Whether `step` publishes a sample.
     pub publish: bool,
 }
@@ -56,6 +58,7 @@ impl<const N: usize, A: Arm<N>> Bench<N, A> {
             cmds: Vec::new(),
             s_true: Vec::new(),
             reports: Vec::new(),
+            q_hist: Vec::new(),
             publish: true,
         }
     }
@@ -120,6 +123,7 @@ impl<const N: usize, A: Arm<N>> Bench<N, A> {
         }
         self.truth.update(&self.q).expect("truth eval");
         self.s_true.push(self.truth.s());
+        self.q_hist.push(self.q);
         self.cmds.push(cmd);
     }
 
