@@ -400,3 +400,46 @@ fn config_rejects_bad_limits() {
         d: 0.0,
     };
 }
+
+#[test]
+fn spatial_line_with_rotation_completes_and_tick_time_is_measured() {
+    let q0 = [0.2, 0.5, -1.0, 0.3, 0.8, 0.1];
+    let mut arm = spatial_arm();
+    arm.update(&q0).unwrap();
+    let s_start = arm.s();
+    assert!(s_start.abs() > 0.0);
+    // guard the side S starts on, at a tenth of its value
+    let s0 = 0.1 * s_start;
+    let lim = limits::<6>(0.5, 1.0, 1.0);
+    let cfg = config(s0, lim, Vec3::new(0.5, -0.2, 1.0));
+    let base = Attitude::from_axis_angle(&Vec3::new(0.3, -0.5, 1.0), 0.7);
+    let mut b = Bench::new(cfg, spatial_arm(), q0, base, Vec3::new(0.5, -0.2, 1.0));
+    b.exec.request_start(dsguard_hal::executive::PathSpec {
+        delta_r: Vec3::new(0.1, 0.05, -0.05),
+        delta_rot: Vec3::new(0.0, 0.0, 0.1),
+        sagitta: 0.0,
+        bulge: Vec3::z(),
+        t_f: 5.0,
+    });
+    let t = std::time::Instant::now();
+    let n = b.run_until(1500, |m| m == Mode::Done);
+    let per_step = t.elapsed().as_secs_f64() / n as f64;
+    assert_eq!(b.exec.mode(), Mode::Done, "{:?}", b.exec.fault());
+    let side = s0.signum();
+    assert!(b.s_true.iter().all(|s| side * (s - s0) > 0.0));
+    assert!(b.worst_accel_ratio(1, &lim.a_max) <= 1.0 + 1e-9);
+    let mut arm = spatial_arm();
+    arm.update(&b.q).unwrap();
+    let p = arm.ee_pose(&b.base);
+    let goal = b.exec.plan().unwrap().goal();
+    assert!((p.r - goal.r).norm() < 0.011);
+    assert!(
+        p.att.angle_to(&goal.att) < 0.05,
+        "orientation error {}",
+        p.att.angle_to(&goal.att)
+    );
+    eprintln!(
+        "spatial6: {n} ticks, {:.1} us per bench step (tick + truth), debug build",
+        per_step * 1e6
+    );
+}

@@ -282,10 +282,6 @@ impl Scenario {
     }
 }
 
-/// Codes passed with `reason::EXTERNAL`.
-const PEER_DEAD: u32 = 1;
-const PEER_SILENT: u32 = 2;
-
 fn run<const N: usize, A: Arm<N>>(cli: &Cli, sc: &Scenario, arm: A) -> Result<ExitCode, String> {
     let rate = cli.rate.unwrap_or(sc.rate_hz);
     let cfg = sc.config::<N>(rate)?;
@@ -392,13 +388,16 @@ fn run<const N: usize, A: Arm<N>>(cli: &Cli, sc: &Scenario, arm: A) -> Result<Ex
         } else if last_rx_wall.elapsed() > deadline && !peer_lost_reported {
             peer_lost_reported = true;
             let (dead, removed) = cleanup_dead_nodes(&node);
-            let code = if dead > 0 { PEER_DEAD } else { PEER_SILENT };
             eprintln!(
                 "[flight] simulator {} for {} ms (dead nodes {dead}, cleaned {removed}): safe state",
                 if dead > 0 { "dead" } else { "silent" },
                 last_rx_wall.elapsed().as_millis()
             );
-            exec.request_abort(code);
+            exec.request_peer_lost(
+                dead > 0,
+                last_rx_wall.elapsed().as_secs_f64() * 1e3,
+                deadline.as_secs_f64() * 1e3,
+            );
         }
         // replanning between ticks, never delaying the next one
         if exec.mode() == Mode::Replan {

@@ -74,6 +74,9 @@ pub mod reason {
     pub const EXTERNAL: u32 = 11;
     /// More replans than allowed [replans, limit, 0, 0].
     pub const REPLAN_LIMIT: u32 = 12;
+    /// The simulator (vehicle link) is lost: no state within the process
+    /// deadline [1 dead node found / 2 silent, silence ms, deadline ms, 0].
+    pub const PEER_LOST: u32 = 13;
 }
 
 /// Executive modes.
@@ -386,14 +389,14 @@ pub struct Executive<const N: usize, A: Arm<N>> {
     t_plan: f64,
     start_req: Option<PathSpec>,
     rearm_req: bool,
-    abort_req: Option<u32>,
+    abort_req: Option<(u32, [f64; 4])>,
     joints_seq: SeqTracker,
     att_seq: SeqTracker,
     joint: Option<JointSample<N>>,
     att: Option<(Attitude, AttitudeSample)>,
     qdot_cmd: [f64; N],
     stop_decel: [f64; N],
-    stop_then_replan: bool,
+    after_stop: Mode,
     hold_ticks: u32,
     fault: Option<FaultRecord>,
     counters: Counters,
@@ -444,7 +447,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             att: None,
             qdot_cmd: [0.0; N],
             stop_decel: [0.0; N],
-            stop_then_replan: false,
+            after_stop: Mode::Fault,
             hold_ticks: 0,
             fault: None,
             counters: Counters::default(),
@@ -526,7 +529,12 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     /// Latches an [`reason::EXTERNAL`] fault at the next tick (`code` is
     /// reported in the event's first value).
     pub fn request_abort(&mut self, code: u32) {
-        self.abort_req = Some(code);
+        self.abort_req = Some((reason::EXTERNAL, [f64::from(code), 0.0, 0.0, 0.0]));
+    }
+    /// Latches a [`reason::PEER_LOST`] fault at the next tick.
+    pub fn request_peer_lost(&mut self, dead: bool, silence_ms: f64, deadline_ms: f64) {
+        let kind = if dead { 1.0 } else { 2.0 };
+        self.abort_req = Some((reason::PEER_LOST, [kind, silence_ms, deadline_ms, 0.0]));
     }
 
     /// Runs at most `budget` prediction steps of the replanner. Call between
@@ -569,10 +577,12 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         });
         self.queue_event(event_kind::ABORT, reason, tick, t_ns, values);
         self.job.cancel();
-        self.begin_stop(false);
+        self.begin_stop(Mode::Fault);
     }
 
-    fn begin_stop(&mut self, then_replan: bool) {
+    /// Starts a synchronised stop; `then` is the mode once at rest
+    /// (Fault, Replan or Done).
+    fn begin_stop(&mut self, then: Mode) {
         let t_stop = margin::stop_time(&self.qdot_cmd, &self.cfg.limits.decel).unwrap_or(0.0);
         for ((d, v), a) in self
             .stop_decel
@@ -586,13 +596,18 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                 *a
             };
         }
-        self.stop_then_replan = then_replan;
+        // a fault overrides whatever the stop was for
+        self.after_stop = if self.fault.is_some() {
+            Mode::Fault
+        } else {
+            then
+        };
         self.hold_ticks = 0;
         if matches!(self.mode, Mode::Track | Mode::Stop) || self.qdot_cmd.iter().any(|v| *v != 0.0)
         {
             self.mode = Mode::Stop;
-        } else if !then_replan {
-            self.mode = Mode::Fault;
+        } else if self.after_stop != Mode::Replan {
+            self.mode = self.after_stop;
         }
     }
 
@@ -802,13 +817,8 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         let moving = matches!(self.mode, Mode::Track | Mode::Stop | Mode::Replan);
 
         // 2. external requests and structural faults
-        if let Some(code) = self.abort_req.take() {
-            self.latch(
-                reason::EXTERNAL,
-                tick,
-                now,
-                [f64::from(code), 0.0, 0.0, 0.0],
-            );
+        if let Some((code, values)) = self.abort_req.take() {
+            self.latch(code, tick, now, values);
         }
         if let Some((old, new)) = restart {
             if moving {
@@ -1094,7 +1104,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                     now,
                     [a.t_reach, a.t_stop, a.margin_after_stop, a.s_rate],
                 );
-                self.begin_stop(true);
+                self.begin_stop(Mode::Replan);
             } else if self.cfg.replan {
                 let v = [
                     f64::from(self.counters.replans),
@@ -1129,7 +1139,8 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         }
         if self.t_plan >= dur {
             if e_pos <= self.cfg.done_tol {
-                self.mode = Mode::Done;
+                // come to rest within the deceleration limits, then Done
+                self.begin_stop(Mode::Done);
                 self.queue_event(
                     event_kind::COMPLETED,
                     self.last_strategy,
@@ -1212,8 +1223,12 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         att: Option<(Attitude, AttitudeSample)>,
         pose: Option<Pose>,
     ) {
-        if !self.stop_then_replan || self.fault.is_some() {
+        if self.fault.is_some() {
             self.mode = Mode::Fault;
+            return;
+        }
+        if self.after_stop != Mode::Replan {
+            self.mode = self.after_stop;
             return;
         }
         let (Some(js), Some((att, _)), Some(pose), Some(plan)) = (js, att, pose, self.plan) else {
