@@ -147,7 +147,8 @@ impl Attitude {
     /// [`FrameError::NonFinite`], [`FrameError::ZeroNorm`] when `|q| < min_norm`.
     pub fn normalize(wxyz: [f64; 4], min_norm: f64) -> Result<Self, FrameError> {
         let n = norm4(&wxyz)?;
-        if !(n >= min_norm) || n == 0.0 {
+        // NaN `min_norm` rejects everything; `n` itself is finite here.
+        if min_norm.is_nan() || n < min_norm || n == 0.0 {
             return Err(FrameError::ZeroNorm);
         }
         Ok(Self::scaled(wxyz, 1.0 / n))
@@ -178,7 +179,8 @@ impl Attitude {
     /// a zero axis gives the identity.
     pub fn from_axis_angle(axis: &Vec3, angle: f64) -> Self {
         let n = axis.norm();
-        if !(n > 0.0) {
+        // Also catches a NaN norm (a NaN axis gives the identity).
+        if n.is_nan() || n <= 0.0 {
             return Self::IDENTITY;
         }
         let h = 0.5 * angle;
@@ -248,10 +250,21 @@ impl Attitude {
         2.0 * libm::acos(d.abs().min(1.0))
     }
 
-    /// Planar base angle (rad, in `(-pi, pi]`) of an attitude about z.
+    /// Planar base angle (rad, in `(-pi, pi]`) of an attitude about z:
+    /// `atan2(R_10, R_00)`.
     pub fn yaw_z(&self) -> f64 {
-        let r = self.rotation();
-        libm::atan2(r[(1, 0)], r[(0, 0)])
+        let (w, x, y, z) = (self.w, self.x, self.y, self.z);
+        libm::atan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z))
+    }
+
+    /// `true` when every component is finite. Always true for attitudes from
+    /// [`Attitude::try_new`] and [`Attitude::normalize`]; the infallible
+    /// constructors ([`Attitude::from_rot_z`], [`Attitude::from_axis_angle`])
+    /// give a non-finite attitude for a non-finite angle, which the
+    /// evaluation entry points reject.
+    #[inline]
+    pub fn is_finite(&self) -> bool {
+        self.w.is_finite() && self.x.is_finite() && self.y.is_finite() && self.z.is_finite()
     }
 }
 
@@ -274,11 +287,17 @@ pub fn hamilton(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
     ]
 }
 
+/// Euclidean norm of a finite quaternion, scaled so that components up to
+/// `f64::MAX` do not overflow.
 fn norm4(q: &[f64; 4]) -> Result<f64, FrameError> {
     if q.iter().any(|v| !v.is_finite()) {
         return Err(FrameError::NonFinite);
     }
-    Ok(libm::sqrt(q.iter().map(|v| v * v).sum::<f64>()))
+    let m = q.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    if m == 0.0 {
+        return Ok(0.0);
+    }
+    Ok(m * libm::sqrt(q.iter().map(|v| (v / m) * (v / m)).sum::<f64>()))
 }
 
 #[cfg(test)]

@@ -144,20 +144,23 @@ impl<const N: usize> Evaluation<N> {
             .fixed_view_mut::<3, 3>(3, 0)
             .copy_from(&Mat3::identity());
         // J12 = [dp_E/dq; k_1..k_N]
-        for j in 0..N {
-            let top = self.kin.dpe_dq.column(j).into_owned();
-            let bottom = self.kin.axis_base[j];
-            self.j12.fixed_view_mut::<3, 1>(0, j).copy_from(&top);
-            self.j12.fixed_view_mut::<3, 1>(3, j).copy_from(&bottom);
-        }
         // J* = J12 - J11 D^-1 Dq: top rows dp_E/dq + p_E × X, bottom rows K - X, X = D^-1 Dq.
         let x = d_inv * dq;
-        for j in 0..N {
-            let xj: Vec3 = x.column(j).into_owned();
-            let top = self.kin.dpe_dq.column(j).into_owned() + pe.cross(&xj);
-            let bottom = self.kin.axis_base[j] - xj;
-            self.jstar.fixed_view_mut::<3, 1>(0, j).copy_from(&top);
-            self.jstar.fixed_view_mut::<3, 1>(3, j).copy_from(&bottom);
+        let columns = self.j12.column_iter_mut().zip(self.jstar.column_iter_mut());
+        let sources = self
+            .kin
+            .dpe_dq
+            .column_iter()
+            .zip(self.kin.axis_base.iter())
+            .zip(x.column_iter());
+        for ((mut j12_col, mut jstar_col), ((dpe, axis), xj)) in columns.zip(sources) {
+            let xj: Vec3 = xj.into_owned();
+            j12_col.fixed_rows_mut::<3>(0).copy_from(&dpe);
+            j12_col.fixed_rows_mut::<3>(3).copy_from(axis);
+            jstar_col
+                .fixed_rows_mut::<3>(0)
+                .copy_from(&(dpe + pe.cross(&xj)));
+            jstar_col.fixed_rows_mut::<3>(3).copy_from(&(axis - xj));
         }
         if self.jstar.iter().any(|v| !v.is_finite()) || self.d.iter().any(|v| !v.is_finite()) {
             return Err(EvalError::NonFiniteResult);
@@ -205,11 +208,11 @@ impl<const N: usize> Evaluation<N> {
     /// `[vx vy vz wx wy wz]`), for base rotation `r0` (base → inertial).
     pub fn jstar_inertial(&self, r0: &Mat3) -> Jac6<N> {
         let mut out = self.jstar;
-        for j in 0..N {
-            let top: Vec3 = self.jstar.fixed_view::<3, 1>(0, j).into_owned();
-            let bottom: Vec3 = self.jstar.fixed_view::<3, 1>(3, j).into_owned();
-            out.fixed_view_mut::<3, 1>(0, j).copy_from(&(r0 * top));
-            out.fixed_view_mut::<3, 1>(3, j).copy_from(&(r0 * bottom));
+        for mut col in out.column_iter_mut() {
+            let top: Vec3 = r0 * col.fixed_rows::<3>(0);
+            let bottom: Vec3 = r0 * col.fixed_rows::<3>(3);
+            col.fixed_rows_mut::<3>(0).copy_from(&top);
+            col.fixed_rows_mut::<3>(3).copy_from(&bottom);
         }
         out
     }
@@ -277,19 +280,19 @@ impl PlanarEvaluation {
     pub fn update(&mut self, model: &PlanarModel, q: &[f64; 3]) -> Result<(), EvalError> {
         self.inner.update(model.model(), q)?;
         let e = &self.inner;
-        self.d_zz = e.d[(2, 2)];
-        if !(self.d_zz > 0.0) {
+        self.d_zz = e.d.m33;
+        if !self.d_zz.is_finite() || self.d_zz <= 0.0 {
             return Err(EvalError::SingularInertia);
         }
-        self.dq_z = e.dq.fixed_view::<1, 3>(2, 0).into_owned();
+        self.dq_z = e.dq.fixed_rows::<1>(2).into_owned();
         let pe = e.kin.p_e;
         let j11p = Vec3::new(-pe.y, pe.x, 1.0);
+        // Rows [vx vy wz] of J12.
         let mut j12p = SMatrix::<f64, 3, 3>::zeros();
-        for j in 0..3 {
-            j12p[(0, j)] = e.j12[(0, j)];
-            j12p[(1, j)] = e.j12[(1, j)];
-            j12p[(2, j)] = e.j12[(5, j)];
-        }
+        j12p.fixed_rows_mut::<2>(0)
+            .copy_from(&e.j12.fixed_rows::<2>(0));
+        j12p.fixed_rows_mut::<1>(2)
+            .copy_from(&e.j12.fixed_rows::<1>(5));
         self.jstar = j12p - j11p * (self.dq_z / self.d_zz);
         Ok(())
     }
@@ -341,7 +344,7 @@ impl PlanarEvaluation {
         [
             k.p_e.x,
             k.p_e.y,
-            libm::atan2(k.rot_e_base[(1, 0)], k.rot_e_base[(0, 0)]),
+            libm::atan2(k.rot_e_base.m21, k.rot_e_base.m11),
         ]
     }
 }

@@ -77,43 +77,54 @@ impl<const N: usize> Kinematics<N> {
         let mut o_parent = Vec3::zeros();
         let m_total = model.total_mass();
         let mut c_sum = model.base().com() * model.base().mass();
-        for k in 0..N {
-            let j = &model.joints()[k];
-            let link = &model.links()[k];
+        let outputs = self
+            .rot_link_base
+            .iter_mut()
+            .zip(self.o_joint_base.iter_mut())
+            .zip(self.axis_base.iter_mut())
+            .zip(self.rho_link_base.iter_mut());
+        let inputs = model.joints().iter().zip(model.links().iter()).zip(q);
+        for ((((rot_out, o_out), axis_out), rho_out), ((j, link), &qk)) in outputs.zip(inputs) {
             let r_joint = r_parent * j.rot();
-            let axis = r_joint * j.axis();
             let o = o_parent + r_parent * j.origin();
-            let r_k = r_joint * rot_axis_angle(j.axis(), q[k]);
+            let r_k = r_joint * rot_axis_angle(j.axis(), qk);
             let rho = o + r_k * link.com();
-            self.rot_link_base[k] = r_k;
-            self.o_joint_base[k] = o;
-            self.axis_base[k] = axis;
-            self.rho_link_base[k] = rho;
+            *rot_out = r_k;
+            *o_out = o;
+            *axis_out = r_joint * j.axis();
+            *rho_out = rho;
             c_sum += rho * link.mass();
             r_parent = r_k;
             o_parent = o;
         }
         self.c_base = c_sum / m_total;
         self.p_base_cm = model.base().com() - self.c_base;
-        for k in 0..N {
-            self.p_link[k] = self.rho_link_base[k] - self.c_base;
+        for (p, rho) in self.p_link.iter_mut().zip(self.rho_link_base.iter()) {
+            *p = rho - self.c_base;
         }
         self.rho_e = o_parent + r_parent * model.ee().point();
         self.rot_e_base = r_parent * model.ee().rot();
         self.p_e = self.rho_e - self.c_base;
 
         // Jacobians: dc/dq_j = (1/M) Σ_{k>=j} m_k k_j × (rho_k - o_j)
-        for j in 0..N {
-            let kj = self.axis_base[j];
-            let oj = self.o_joint_base[j];
-            let mut s = Vec3::zeros();
-            for k in j..N {
-                s += kj.cross(&(self.rho_link_base[k] - oj)) * model.links()[k].mass();
-            }
+        let columns = self
+            .dc_dq
+            .column_iter_mut()
+            .zip(self.dpe_dq.column_iter_mut());
+        let axes = self.axis_base.iter().zip(self.o_joint_base.iter());
+        for (j, ((mut dc_col, mut dpe_col), (kj, oj))) in columns.zip(axes).enumerate() {
+            let s = self
+                .rho_link_base
+                .iter()
+                .zip(model.links().iter())
+                .skip(j)
+                .fold(Vec3::zeros(), |s, (rho, link)| {
+                    s + kj.cross(&(rho - oj)) * link.mass()
+                });
             let dc = s / m_total;
             let dpe = kj.cross(&(self.rho_e - oj)) - dc;
-            self.dc_dq.set_column(j, &dc);
-            self.dpe_dq.set_column(j, &dpe);
+            dc_col.copy_from(&dc);
+            dpe_col.copy_from(&dpe);
         }
     }
 }

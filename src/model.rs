@@ -67,6 +67,8 @@ pub enum Fault {
     OutOfPlane(f64),
     /// Planar model: an inertia has xz or yz products (kg m²).
     InertiaNotPlanar(f64),
+    /// The model has no joints (`N = 0`).
+    NoJoints,
 }
 
 /// A model validation error: which part and what is wrong.
@@ -121,6 +123,7 @@ impl core::fmt::Display for ModelError {
                 f,
                 "planar model needs offsets in the motion plane (z offset {z} m)"
             ),
+            Fault::NoJoints => write!(f, "the arm needs at least one joint"),
             Fault::InertiaNotPlanar(p) => write!(
                 f,
                 "planar model needs zero xz/yz inertia products (got {p:e})"
@@ -164,7 +167,8 @@ impl Body {
         {
             return Err(Fault::NonFinite);
         }
-        if !(mass > 0.0) {
+        // `mass` is finite here.
+        if mass <= 0.0 {
             return Err(Fault::NonPositiveMass(mass));
         }
         check_inertia(&inertia)?;
@@ -204,7 +208,7 @@ pub fn check_inertia(i: &Mat3) -> Result<(), Fault> {
     }
     let sym = (i + i.transpose()) * 0.5;
     let [e0, e1, e2] = sym3_eigenvalues(&sym);
-    if !(e0 > 0.0) {
+    if e0.is_nan() || e0 <= 0.0 {
         return Err(Fault::InertiaNotPositiveDefinite(e0));
     }
     let excess = e2 - (e0 + e1);
@@ -314,22 +318,29 @@ pub struct RobotModel<const N: usize> {
 
 impl<const N: usize> RobotModel<N> {
     /// Builds the model from validated parts. Parts are validated by their own
-    /// constructors; this one checks the whole (N >= 1).
+    /// constructors; this one checks the whole.
     ///
     /// # Errors
-    /// `ModelError { part: Part::Model, .. }` for N = 0 (reported as
-    /// [`Fault::NonFinite`] is never used for that; see [`Fault`]).
+    /// With `part: Part::Model`: [`Fault::NoJoints`] for `N = 0`,
+    /// [`Fault::NonFinite`] when the total mass overflows.
     pub fn try_new(
         base: Body,
         joints: [Joint; N],
         links: [Body; N],
         ee: EndEffector,
     ) -> Result<Self, ModelError> {
-        let total_mass = base.mass + links.iter().map(|b| b.mass).sum::<f64>();
-        if N == 0 || !(total_mass > 0.0) || !total_mass.is_finite() {
+        if N == 0 {
             return Err(ModelError {
                 part: Part::Model,
-                fault: Fault::NonPositiveMass(total_mass),
+                fault: Fault::NoJoints,
+            });
+        }
+        // Every mass is finite and > 0, so the sum is > 0; it may overflow.
+        let total_mass = base.mass + links.iter().map(|b| b.mass).sum::<f64>();
+        if !total_mass.is_finite() {
+            return Err(ModelError {
+                part: Part::Model,
+                fault: Fault::NonFinite,
             });
         }
         Ok(RobotModel {
@@ -448,7 +459,7 @@ impl PlanarModel {
             |inertia: &Mat3, r_base: &Mat3, part: Part| -> Result<(), ModelError> {
                 let ib = r_base * inertia * r_base.transpose();
                 let scale = ib.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-                let p = ib[(0, 2)].abs().max(ib[(1, 2)].abs());
+                let p = ib.m13.abs().max(ib.m23.abs());
                 if p > t * scale {
                     return Err(ModelError {
                         part,

@@ -33,24 +33,29 @@ pub fn system_inertia<const N: usize>(
     let base = model.base();
     let mut d = base.inertia() + parallel_axis(&kin.p_base_cm) * base.mass();
     let mut inertia_base = [Mat3::zeros(); N];
-    for k in 0..N {
-        let link = &model.links()[k];
-        let r = &kin.rot_link_base[k];
-        let ib = r * link.inertia() * r.transpose();
-        inertia_base[k] = ib;
-        d += ib + parallel_axis(&kin.p_link[k]) * link.mass();
+    for (((ib, link), r), p) in inertia_base
+        .iter_mut()
+        .zip(model.links().iter())
+        .zip(kin.rot_link_base.iter())
+        .zip(kin.p_link.iter())
+    {
+        *ib = r * link.inertia() * r.transpose();
+        d += *ib + parallel_axis(p) * link.mass();
     }
     let mut dq = SMatrix::<f64, 3, N>::zeros();
-    for j in 0..N {
-        let kj = kin.axis_base[j];
-        let oj = kin.o_joint_base[j];
-        let mut col = Vec3::zeros();
-        for k in j..N {
-            let m = model.links()[k].mass();
-            let v = kj.cross(&(kin.rho_link_base[k] - oj));
-            col += inertia_base[k] * kj + kin.p_link[k].cross(&v) * m;
-        }
-        dq.set_column(j, &col);
+    let axes = kin.axis_base.iter().zip(kin.o_joint_base.iter());
+    for (j, (mut col, (kj, oj))) in dq.column_iter_mut().zip(axes).enumerate() {
+        // Bodies k >= j move with joint j.
+        let bodies = inertia_base
+            .iter()
+            .zip(model.links().iter())
+            .zip(kin.rho_link_base.iter().zip(kin.p_link.iter()))
+            .skip(j);
+        let c = bodies.fold(Vec3::zeros(), |c, ((ib, link), (rho, p))| {
+            let v = kj.cross(&(rho - oj));
+            c + ib * kj + p.cross(&v) * link.mass()
+        });
+        col.copy_from(&c);
     }
     (d, dq)
 }
@@ -63,6 +68,5 @@ pub fn momentum_base<const N: usize>(
     omega0_body: &Vec3,
     qdot: &[f64; N],
 ) -> Vec3 {
-    let qd = SMatrix::<f64, N, 1>::from_column_slice(qdot);
-    d * omega0_body + dq * qd
+    d * omega0_body + dq * SMatrix::<f64, N, 1>::from(*qdot)
 }

@@ -54,8 +54,7 @@ fn finite<const R: usize>(v: &SVector<f64, R>) -> bool {
 
 /// Base rate from momentum: `w0_B = D^-1 (R0^T h - Dq q_dot)`.
 pub fn base_rate<const N: usize>(eval: &Evaluation<N>, h_base: &Vec3, qdot: &[f64; N]) -> Vec3 {
-    let qd = SMatrix::<f64, N, 1>::from_column_slice(qdot);
-    eval.d_inv() * (h_base - eval.dq() * qd)
+    eval.d_inv() * (h_base - eval.dq() * SMatrix::<f64, N, 1>::from(*qdot))
 }
 
 /// Spatial resolved rates: the joint rates that give the inertial twist
@@ -80,7 +79,7 @@ pub fn resolved_rates(
     let rhs = twist_base - eval.drift_twist_base(&h_base);
     let (_, x) = linalg::solve_det(eval.jstar_base(), &rhs);
     let x = x.ok_or(MotionError::SingularJacobian)?;
-    let qdot = [x[0], x[1], x[2], x[3], x[4], x[5]];
+    let [qdot] = x.data.0;
     let omega0_body = base_rate(eval, &h_base, &qdot);
     if !finite(&x) || !finite(&omega0_body) {
         return Err(MotionError::NonFiniteResult);
@@ -104,7 +103,7 @@ pub fn ee_twist<const N: usize>(
     }
     let r0 = attitude.rotation();
     let h_base = r0.transpose() * h_inertial;
-    let qd = SMatrix::<f64, N, 1>::from_column_slice(qdot);
+    let qd = SMatrix::<f64, N, 1>::from(*qdot);
     let twist_base = eval.jstar_base() * qd + eval.drift_twist_base(&h_base);
     Ok(rotate_twist(&r0, &twist_base))
 }
@@ -149,8 +148,8 @@ pub fn planar_resolved_rates(
     let drift = SVector::<f64, 3>::new(-pe.y * w_drift, pe.x * w_drift, w_drift);
     let (_, x) = linalg::solve_det(eval.jstar_base(), &(v_base - drift));
     let x = x.ok_or(MotionError::SingularJacobian)?;
-    let qdot = [x[0], x[1], x[2]];
-    let omega0 = (h_z - (eval.dq_z() * x)[0]) / eval.d_zz();
+    let [qdot] = x.data.0;
+    let omega0 = (h_z - eval.dq_z().dot(&x.transpose())) / eval.d_zz();
     if !finite(&x) || !omega0.is_finite() {
         return Err(MotionError::NonFiniteResult);
     }
@@ -164,11 +163,11 @@ pub fn planar_ee_twist(
     h_z: f64,
     qdot: &[f64; 3],
 ) -> [f64; 3] {
-    let qd = SVector::<f64, 3>::new(qdot[0], qdot[1], qdot[2]);
+    let qd = SVector::<f64, 3>::from(*qdot);
     let pe = eval.spatial().p_e_base();
     let w_drift = h_z / eval.d_zz();
     let drift = SVector::<f64, 3>::new(-pe.y * w_drift, pe.x * w_drift, w_drift);
     let vb = eval.jstar_base() * qd + drift;
     let (s, c) = (libm::sin(theta0), libm::cos(theta0));
-    [c * vb[0] - s * vb[1], s * vb[0] + c * vb[1], vb[2]]
+    [c * vb.x - s * vb.y, s * vb.x + c * vb.y, vb.z]
 }

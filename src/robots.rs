@@ -82,11 +82,12 @@ pub fn planar3() -> Result<PlanarModel, ModelError> {
 pub fn spatial6() -> Result<RobotModel<6>, ModelError> {
     let (x, y, z) = (Vec3::x(), Vec3::y(), Vec3::z());
     let i = Mat3::identity();
-    let mut base_inertia = Mat3::from_diagonal(&Vec3::new(80.0, 95.0, 70.0));
-    base_inertia[(0, 1)] = 2.0;
-    base_inertia[(1, 0)] = 2.0;
-    base_inertia[(0, 2)] = -1.5;
-    base_inertia[(2, 0)] = -1.5;
+    #[rustfmt::skip]
+    let base_inertia = Mat3::new(
+        80.0, 2.0, -1.5,
+        2.0, 95.0, 0.0,
+        -1.5, 0.0, 70.0,
+    );
     let base = (500.0, Vec3::new(0.02, -0.01, 0.0), base_inertia);
     let joints = [
         (Vec3::new(0.3, 0.2, 0.7), i, z),

@@ -3,16 +3,20 @@
 //! and the end-effector twist against finite differences of the pose.
 
 use approx::assert_relative_eq;
-use dsguard::frames::{skew, Attitude, Mat3, Vec3, Vec6};
+use dsguard::frames::{Attitude, Mat3, Vec3, Vec6};
 use dsguard::motion::{base_rate, ee_twist, resolved_rates};
 use dsguard::{robots, Evaluation, RobotModel};
+
+/// One body in the inertial frame: mass, CM position, orientation, inertia
+/// about the CM in its own frame.
+type InertialBody = (f64, Vec3, Mat3, Mat3);
 
 /// Inertial pose of every body (CM position, orientation) and of the end-effector.
 fn inertial_bodies<const N: usize>(
     m: &RobotModel<N>,
     att: &Attitude,
     q: &[f64; N],
-) -> (Vec<(f64, Vec3, Mat3, Mat3)>, Vec3, Mat3) {
+) -> (Vec<InertialBody>, Vec3, Mat3) {
     let mut e = Evaluation::<N>::new();
     e.update(m, q).unwrap();
     let k = e.kinematics();
@@ -141,9 +145,8 @@ fn twist_matches_finite_difference_of_pose_with_nonzero_momentum() {
 
     // and resolved rates invert it
     let rates = resolved_rates(&e, &att, &h, &twist).unwrap();
-    for i in 0..6 {
-        assert_relative_eq!(rates.qdot[i], qdot[i], epsilon = 1e-9);
+    for (got, want) in rates.qdot.iter().zip(qdot.iter()) {
+        assert_relative_eq!(*got, *want, epsilon = 1e-9);
     }
     assert_relative_eq!(rates.omega0_body, w0, epsilon = 1e-12);
-    let _ = skew(&h);
 }
