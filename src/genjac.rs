@@ -251,6 +251,7 @@ impl Evaluation<6> {
     ///
     /// # Errors
     /// [`EvalError::NotConverged`].
+    #[cfg_attr(feature = "no-panic", no_panic::no_panic)]
     pub fn sigma_min(&self) -> Result<f64, EvalError> {
         let sv = self.singular_values()?;
         Ok(sv[5])
@@ -333,6 +334,7 @@ impl PlanarEvaluation {
     ///
     /// # Errors
     /// [`EvalError::NotConverged`].
+    #[cfg_attr(feature = "no-panic", no_panic::no_panic)]
     pub fn sigma_min(&self) -> Result<f64, EvalError> {
         let sv = linalg::singular_values(&self.jstar).ok_or(EvalError::NotConverged)?;
         Ok(sv[2])

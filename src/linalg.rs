@@ -240,7 +240,16 @@ pub fn singular_values<const R: usize, const C: usize>(a: &SMatrix<f64, R, C>) -
     if sv.iter().any(|v| !v.is_finite()) {
         return None;
     }
-    sv.sort_unstable_by(|x, y| y.total_cmp(x));
+    // Descending selection sort (C is small): no comparator contract to break.
+    let mut rest: &mut [f64] = &mut sv;
+    while let Some((head, tail)) = rest.split_first_mut() {
+        for x in tail.iter_mut() {
+            if *x > *head {
+                core::mem::swap(head, x);
+            }
+        }
+        rest = tail;
+    }
     Some(sv)
 }
 

@@ -53,6 +53,9 @@ fn finite<const R: usize>(v: &SVector<f64, R>) -> bool {
 }
 
 /// Base rate from momentum: `w0_B = D^-1 (R0^T h - Dq q_dot)`.
+///
+/// Unchecked: non-finite inputs give a non-finite result; see
+/// [`try_base_rate`] for the checked form.
 pub fn base_rate<const N: usize>(eval: &Evaluation<N>, h_base: &Vec3, qdot: &[f64; N]) -> Vec3 {
     eval.d_inv() * (h_base - eval.dq() * SMatrix::<f64, N, 1>::from(*qdot))
 }
@@ -70,7 +73,7 @@ pub fn resolved_rates(
     h_inertial: &Vec3,
     twist_inertial: &Vec6,
 ) -> Result<Rates<6>, MotionError> {
-    if !finite(h_inertial) || !finite(twist_inertial) {
+    if !attitude.is_finite() || !finite(h_inertial) || !finite(twist_inertial) {
         return Err(MotionError::NonFiniteInput);
     }
     let r0t = attitude.rotation().transpose();
@@ -91,21 +94,26 @@ pub fn resolved_rates(
 /// `qdot` with momentum `h_inertial`.
 ///
 /// # Errors
-/// [`MotionError::NonFiniteInput`].
+/// [`MotionError::NonFiniteInput`], [`MotionError::NonFiniteResult`].
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
 pub fn ee_twist<const N: usize>(
     eval: &Evaluation<N>,
     attitude: &Attitude,
     h_inertial: &Vec3,
     qdot: &[f64; N],
 ) -> Result<Vec6, MotionError> {
-    if !finite(h_inertial) || qdot.iter().any(|v| !v.is_finite()) {
+    if !attitude.is_finite() || !finite(h_inertial) || qdot.iter().any(|v| !v.is_finite()) {
         return Err(MotionError::NonFiniteInput);
     }
     let r0 = attitude.rotation();
     let h_base = r0.transpose() * h_inertial;
     let qd = SMatrix::<f64, N, 1>::from(*qdot);
     let twist_base = eval.jstar_base() * qd + eval.drift_twist_base(&h_base);
-    Ok(rotate_twist(&r0, &twist_base))
+    let twist = rotate_twist(&r0, &twist_base);
+    if !finite(&twist) {
+        return Err(MotionError::NonFiniteResult);
+    }
+    Ok(twist)
 }
 
 /// `blockdiag(r, r) v`.
@@ -156,7 +164,29 @@ pub fn planar_resolved_rates(
     Ok(PlanarRates { qdot, omega0 })
 }
 
+/// Checked [`base_rate`].
+///
+/// # Errors
+/// [`MotionError::NonFiniteInput`], [`MotionError::NonFiniteResult`].
+pub fn try_base_rate<const N: usize>(
+    eval: &Evaluation<N>,
+    h_base: &Vec3,
+    qdot: &[f64; N],
+) -> Result<Vec3, MotionError> {
+    if !finite(h_base) || qdot.iter().any(|v| !v.is_finite()) {
+        return Err(MotionError::NonFiniteInput);
+    }
+    let w = base_rate(eval, h_base, qdot);
+    if !finite(&w) {
+        return Err(MotionError::NonFiniteResult);
+    }
+    Ok(w)
+}
+
 /// Planar forward map: inertial `[x_dot, y_dot, theta_E_dot]` from joint rates.
+///
+/// Unchecked: non-finite inputs give a non-finite result; see
+/// [`try_planar_ee_twist`] for the checked form.
 pub fn planar_ee_twist(
     eval: &PlanarEvaluation,
     theta0: f64,
@@ -170,4 +200,25 @@ pub fn planar_ee_twist(
     let vb = eval.jstar_base() * qd + drift;
     let (s, c) = (libm::sin(theta0), libm::cos(theta0));
     [c * vb.x - s * vb.y, s * vb.x + c * vb.y, vb.z]
+}
+
+/// Checked [`planar_ee_twist`].
+///
+/// # Errors
+/// [`MotionError::NonFiniteInput`], [`MotionError::NonFiniteResult`].
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub fn try_planar_ee_twist(
+    eval: &PlanarEvaluation,
+    theta0: f64,
+    h_z: f64,
+    qdot: &[f64; 3],
+) -> Result<[f64; 3], MotionError> {
+    if !theta0.is_finite() || !h_z.is_finite() || qdot.iter().any(|v| !v.is_finite()) {
+        return Err(MotionError::NonFiniteInput);
+    }
+    let v = planar_ee_twist(eval, theta0, h_z, qdot);
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(MotionError::NonFiniteResult);
+    }
+    Ok(v)
 }

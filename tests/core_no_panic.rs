@@ -8,13 +8,18 @@
 //! cargo test -p dsguard --release --features no-panic --test core_no_panic
 //! ```
 //!
+//! Checked: `Evaluation::update`, `Evaluation::<6>::measures`,
+//! `Evaluation::<6>::sigma_min`, `motion::resolved_rates`,
+//! `motion::ee_twist`, and the planar `update`, `measures`, `sigma_min`,
+//! `planar_resolved_rates`, `try_planar_ee_twist`.
+//!
 //! The calls below are there to instantiate the generic entry points
 //! (`Evaluation::<6>::update`, `Evaluation::<3>::update`) in this binary; the
 //! values are checked so that the test also fails if the calls misbehave.
 #![cfg(feature = "no-panic")]
 
 use dsguard::frames::{Attitude, Vec3, Vec6};
-use dsguard::motion::{planar_resolved_rates, resolved_rates};
+use dsguard::motion::{ee_twist, planar_resolved_rates, resolved_rates, try_planar_ee_twist};
 use dsguard::{robots, Evaluation, PlanarEvaluation};
 
 #[test]
@@ -30,6 +35,9 @@ fn entry_points_link_with_no_panic() {
     let twist = Vec6::new(0.01, 0.02, -0.01, 0.0, 0.01, 0.0);
     let r = resolved_rates(&e6, &att, &Vec3::new(0.5, 0.3, 0.1), &twist).unwrap();
     assert!(r.qdot.iter().all(|v| v.is_finite()));
+    let v = ee_twist(&e6, &att, &Vec3::new(0.5, 0.3, 0.1), &r.qdot).unwrap();
+    assert!((v - twist).norm() < 1e-9);
+    assert!(e6.sigma_min().unwrap() > 0.0);
     assert!(e6.update(&m6, &[f64::NAN; 6]).is_err());
 
     let p3 = robots::planar3().unwrap();
@@ -39,4 +47,7 @@ fn entry_points_link_with_no_panic() {
     assert!(ep.measures().s != 0.0);
     let pr = planar_resolved_rates(&ep, 0.7, 2.0, &[0.01, -0.02, 0.03]).unwrap();
     assert!(pr.omega0.is_finite());
+    let v = try_planar_ee_twist(&ep, 0.7, 2.0, &pr.qdot).unwrap();
+    assert!((v[0] - 0.01).abs() < 1e-9 && (v[2] - 0.03).abs() < 1e-9);
+    assert!(ep.sigma_min().unwrap() > 0.0);
 }
