@@ -1,0 +1,440 @@
+//! Every model validation error (which part, which fault), and non-finite
+//! or overflowing inputs: always an `Err`, never a panic or a NaN output.
+
+use dsguard::frames::{rot_rpy, Attitude, FrameError, Mat3, Vec3, Vec6};
+use dsguard::genjac::EvalError;
+use dsguard::model::{Body, EndEffector, Fault, Joint, ModelError, Part, PlanarModel};
+use dsguard::motion::{
+    ee_twist, planar_resolved_rates, resolved_rates, try_base_rate, try_planar_ee_twist,
+    MotionError,
+};
+use dsguard::{robots, Evaluation, PlanarEvaluation, RobotModel};
+
+const NAN: f64 = f64::NAN;
+const INF: f64 = f64::INFINITY;
+
+fn diag(a: f64, b: f64, c: f64) -> Mat3 {
+    Mat3::from_diagonal(&Vec3::new(a, b, c))
+}
+
+type Raw2 = (
+    (f64, Vec3, Mat3),
+    [(Vec3, Mat3, Vec3); 2],
+    [(f64, Vec3, Mat3); 2],
+    (Vec3, Mat3),
+);
+
+fn good2() -> Raw2 {
+    let j = (Vec3::new(1.0, 0.0, 0.0), Mat3::identity(), Vec3::z());
+    let l = (10.0, Vec3::new(0.5, 0.1, 0.0), diag(0.1, 1.0, 1.0));
+    (
+        (100.0, Vec3::zeros(), diag(10.0, 12.0, 14.0)),
+        [j, j],
+        [l, l],
+        (Vec3::new(1.0, 0.0, 0.0), Mat3::identity()),
+    )
+}
+
+fn build(r: Raw2) -> Result<RobotModel<2>, ModelError> {
+    RobotModel::try_from_parts(r.0, r.1, r.2, r.3)
+}
+
+fn err(part: Part, fault: Fault) -> Result<RobotModel<2>, ModelError> {
+    Err(ModelError { part, fault })
+}
+
+#[test]
+fn body_faults() {
+    let i = diag(1.0, 1.0, 1.0);
+    assert_eq!(Body::try_new(NAN, Vec3::zeros(), i), Err(Fault::NonFinite));
+    assert_eq!(Body::try_new(INF, Vec3::zeros(), i), Err(Fault::NonFinite));
+    assert_eq!(
+        Body::try_new(1.0, Vec3::new(0.0, NAN, 0.0), i),
+        Err(Fault::NonFinite)
+    );
+    assert_eq!(
+        Body::try_new(1.0, Vec3::zeros(), diag(1.0, INF, 1.0)),
+        Err(Fault::NonFinite)
+    );
+    assert_eq!(
+        Body::try_new(0.0, Vec3::zeros(), i),
+        Err(Fault::NonPositiveMass(0.0))
+    );
+    assert_eq!(
+        Body::try_new(-2.0, Vec3::zeros(), i),
+        Err(Fault::NonPositiveMass(-2.0))
+    );
+    let mut asym = diag(2.0, 2.0, 2.0);
+    asym[(0, 1)] = 0.1;
+    match Body::try_new(1.0, Vec3::zeros(), asym) {
+        Err(Fault::InertiaNotSymmetric(e)) => assert!((e - 0.1).abs() < 1e-15),
+        other => panic!("{other:?}"),
+    }
+    match Body::try_new(1.0, Vec3::zeros(), diag(1.0, -1.0, 1.0)) {
+        Err(Fault::InertiaNotPositiveDefinite(e)) => assert!((e + 1.0).abs() < 1e-12),
+        other => panic!("{other:?}"),
+    }
+    // Semi-definite is rejected too.
+    assert!(matches!(
+        Body::try_new(1.0, Vec3::zeros(), diag(1.0, 1.0, 0.0)),
+        Err(Fault::InertiaNotPositiveDefinite(_))
+    ));
+    match Body::try_new(1.0, Vec3::zeros(), diag(1.0, 1.0, 3.0)) {
+        Err(Fault::InertiaTriangle(e)) => assert!((e - 1.0).abs() < 1e-12),
+        other => panic!("{other:?}"),
+    }
+    // The triangle limit itself (a flat plate, I_z = I_x + I_y) is accepted.
+    assert!(Body::try_new(1.0, Vec3::zeros(), diag(1.0, 2.0, 3.0)).is_ok());
+}
+
+#[test]
+fn joint_and_end_effector_faults() {
+    let i = Mat3::identity();
+    assert_eq!(
+        Joint::try_new(Vec3::new(NAN, 0.0, 0.0), i, Vec3::z()),
+        Err(Fault::NonFinite)
+    );
+    assert_eq!(
+        Joint::try_new(Vec3::zeros(), i, Vec3::new(0.0, 0.0, INF)),
+        Err(Fault::NonFinite)
+    );
+    assert_eq!(
+        Joint::try_new(Vec3::zeros(), diag(1.0, NAN, 1.0), Vec3::z()),
+        Err(Fault::NonFinite)
+    );
+    assert!(matches!(
+        Joint::try_new(Vec3::zeros(), diag(1.0, 1.0, -1.0), Vec3::z()),
+        Err(Fault::NotRotation(_))
+    ));
+    assert!(matches!(
+        Joint::try_new(Vec3::zeros(), i * 1.01, Vec3::z()),
+        Err(Fault::NotRotation(_))
+    ));
+    match Joint::try_at(Vec3::zeros(), Vec3::new(0.0, 0.0, 2.0)) {
+        Err(Fault::AxisNotUnit(n)) => assert_eq!(n, 2.0),
+        other => panic!("{other:?}"),
+    }
+    assert!(matches!(
+        Joint::try_at(Vec3::zeros(), Vec3::zeros()),
+        Err(Fault::AxisNotUnit(_))
+    ));
+    assert_eq!(
+        EndEffector::try_new(Vec3::new(0.0, 0.0, NAN), i),
+        Err(Fault::NonFinite)
+    );
+    assert!(matches!(
+        EndEffector::try_new(Vec3::zeros(), diag(1.0, -1.0, 1.0)),
+        Err(Fault::NotRotation(_))
+    ));
+    assert!(EndEffector::try_new(Vec3::zeros(), rot_rpy(0.1, 0.2, 0.3)).is_ok());
+}
+
+#[test]
+fn model_errors_name_the_part() {
+    assert!(build(good2()).is_ok());
+
+    let mut r = good2();
+    r.0 .0 = 0.0;
+    assert_eq!(build(r), err(Part::Base, Fault::NonPositiveMass(0.0)));
+
+    let mut r = good2();
+    r.1[1].2 = Vec3::new(0.0, 1.0, 1.0);
+    assert_eq!(
+        build(r),
+        err(Part::Joint(2), Fault::AxisNotUnit(2.0_f64.sqrt()))
+    );
+
+    let mut r = good2();
+    r.1[0].0 = Vec3::new(NAN, 0.0, 0.0);
+    assert_eq!(build(r), err(Part::Joint(1), Fault::NonFinite));
+
+    let mut r = good2();
+    r.2[1].0 = -1.0;
+    assert_eq!(build(r), err(Part::Link(2), Fault::NonPositiveMass(-1.0)));
+
+    let mut r = good2();
+    r.2[0].2 = diag(1.0, 1.0, 3.0);
+    assert!(matches!(
+        build(r),
+        Err(ModelError {
+            part: Part::Link(1),
+            fault: Fault::InertiaTriangle(_)
+        })
+    ));
+
+    let mut r = good2();
+    r.3 .0 = Vec3::new(INF, 0.0, 0.0);
+    assert_eq!(build(r), err(Part::EndEffector, Fault::NonFinite));
+
+    // Whole-model faults.
+    let r = good2();
+    let base = Body::try_new(r.0 .0, r.0 .1, r.0 .2).unwrap();
+    let ee = EndEffector::try_new(Vec3::zeros(), Mat3::identity()).unwrap();
+    assert_eq!(
+        RobotModel::<0>::try_new(base, [], [], ee),
+        Err(ModelError {
+            part: Part::Model,
+            fault: Fault::NoJoints
+        })
+    );
+    let heavy = Body::try_new(f64::MAX, Vec3::zeros(), diag(1.0, 1.0, 1.0)).unwrap();
+    let j = Joint::try_at(Vec3::zeros(), Vec3::z()).unwrap();
+    assert_eq!(
+        RobotModel::<1>::try_new(heavy, [j], [heavy], ee),
+        Err(ModelError {
+            part: Part::Model,
+            fault: Fault::NonFinite
+        })
+    );
+
+    // with_last_inertia attributes its error to the last link.
+    let m = build(good2()).unwrap();
+    assert!(matches!(
+        m.with_last_inertia(diag(1.0, 1.0, 5.0)),
+        Err(ModelError {
+            part: Part::Link(2),
+            fault: Fault::InertiaTriangle(_)
+        })
+    ));
+    // Display names part and fault.
+    let e = ModelError {
+        part: Part::Link(3),
+        fault: Fault::NonPositiveMass(-1.0),
+    };
+    assert_eq!(e.to_string(), "link 3: mass must be > 0 kg (got -1)");
+}
+
+fn planar_raw() -> (
+    (f64, Vec3, Mat3),
+    [(Vec3, Mat3, Vec3); 3],
+    [(f64, Vec3, Mat3); 3],
+    (Vec3, Mat3),
+) {
+    let j = (Vec3::new(1.0, 0.0, 0.0), Mat3::identity(), Vec3::z());
+    let l = (10.0, Vec3::new(0.5, 0.0, 0.0), diag(0.1, 1.0, 1.0));
+    (
+        (100.0, Vec3::zeros(), diag(10.0, 12.0, 14.0)),
+        [j, j, j],
+        [l, l, l],
+        (Vec3::new(1.0, 0.0, 0.0), Mat3::identity()),
+    )
+}
+
+fn planar(
+    r: (
+        (f64, Vec3, Mat3),
+        [(Vec3, Mat3, Vec3); 3],
+        [(f64, Vec3, Mat3); 3],
+        (Vec3, Mat3),
+    ),
+) -> Result<PlanarModel, ModelError> {
+    PlanarModel::try_new(RobotModel::try_from_parts(r.0, r.1, r.2, r.3)?)
+}
+
+#[test]
+fn planar_faults() {
+    assert!(planar(planar_raw()).is_ok());
+    // A joint axis along -z is still planar.
+    let mut r = planar_raw();
+    r.1[1].2 = -Vec3::z();
+    assert!(planar(r).is_ok());
+
+    let mut r = planar_raw();
+    r.1[1].2 = Vec3::y();
+    assert_eq!(
+        planar(r).unwrap_err(),
+        ModelError {
+            part: Part::Joint(2),
+            fault: Fault::AxisNotAlongZ
+        }
+    );
+    // Tilted joint frame with the axis along z of that frame.
+    let mut r = planar_raw();
+    r.1[2].1 = rot_rpy(0.3, 0.0, 0.0);
+    assert_eq!(planar(r).unwrap_err().part, Part::Joint(3));
+
+    let mut r = planar_raw();
+    r.2[0].1 = Vec3::new(0.5, 0.0, 0.2);
+    assert_eq!(
+        planar(r).unwrap_err(),
+        ModelError {
+            part: Part::Link(1),
+            fault: Fault::OutOfPlane(0.2)
+        }
+    );
+    let mut r = planar_raw();
+    r.3 .0 = Vec3::new(1.0, 0.0, -0.1);
+    assert_eq!(
+        planar(r).unwrap_err(),
+        ModelError {
+            part: Part::EndEffector,
+            fault: Fault::OutOfPlane(-0.1)
+        }
+    );
+    let tilt = |i: Mat3| {
+        let r = rot_rpy(0.2, 0.0, 0.0);
+        r * i * r.transpose()
+    };
+    let mut r = planar_raw();
+    r.0 .2 = tilt(diag(10.0, 12.0, 14.0));
+    assert!(matches!(
+        planar(r),
+        Err(ModelError {
+            part: Part::Base,
+            fault: Fault::InertiaNotPlanar(_)
+        })
+    ));
+    let mut r = planar_raw();
+    // (a body symmetric about x would not show the tilt about x)
+    r.2[2].2 = tilt(diag(0.1, 1.0, 1.05));
+    assert!(matches!(
+        planar(r),
+        Err(ModelError {
+            part: Part::Link(3),
+            fault: Fault::InertiaNotPlanar(_)
+        })
+    ));
+}
+
+#[test]
+fn attitude_faults() {
+    assert_eq!(
+        Attitude::try_new([NAN, 0.0, 0.0, 0.0]),
+        Err(FrameError::NonFinite)
+    );
+    assert!(matches!(
+        Attitude::try_new([1.1, 0.0, 0.0, 0.0]),
+        Err(FrameError::NotUnit { .. })
+    ));
+    assert_eq!(
+        Attitude::normalize([0.0; 4], 1e-3),
+        Err(FrameError::ZeroNorm)
+    );
+    assert_eq!(
+        Attitude::normalize([1.0, 0.0, 0.0, 0.0], NAN),
+        Err(FrameError::ZeroNorm)
+    );
+    // Huge but finite components normalise instead of overflowing to zero.
+    let a = Attitude::normalize([1e300, 1e300, 0.0, 0.0], 1e-3).unwrap();
+    let [w, x, _, _] = a.wxyz();
+    assert!((w - 0.5_f64.sqrt()).abs() < 1e-15 && (x - 0.5_f64.sqrt()).abs() < 1e-15);
+}
+
+fn finite6(v: &Vec6) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+#[test]
+fn non_finite_inputs_are_errors() {
+    let m = robots::spatial6().unwrap();
+    let mut e = Evaluation::<6>::new();
+    for i in 0..6 {
+        for bad in [NAN, INF, -INF] {
+            let mut q = [0.1; 6];
+            q[i] = bad;
+            assert_eq!(e.update(&m, &q), Err(EvalError::NonFiniteJoint(i as u8)));
+        }
+    }
+    e.update(&m, &[0.3, -0.7, 1.1, 0.4, -0.9, 0.6]).unwrap();
+    let att = Attitude::IDENTITY;
+    let h = Vec3::new(0.5, 0.3, 0.1);
+    let tw = Vec6::new(0.01, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let bad_att = Attitude::from_rot_z(NAN);
+    assert!(!bad_att.is_finite());
+    assert_eq!(
+        resolved_rates(&e, &bad_att, &h, &tw),
+        Err(MotionError::NonFiniteInput)
+    );
+    assert_eq!(
+        resolved_rates(&e, &att, &Vec3::new(NAN, 0.0, 0.0), &tw),
+        Err(MotionError::NonFiniteInput)
+    );
+    let mut bad_tw = tw;
+    bad_tw[4] = INF;
+    assert_eq!(
+        resolved_rates(&e, &att, &h, &bad_tw),
+        Err(MotionError::NonFiniteInput)
+    );
+    assert_eq!(
+        ee_twist(&e, &att, &h, &[0.0, 0.0, NAN, 0.0, 0.0, 0.0]),
+        Err(MotionError::NonFiniteInput)
+    );
+    assert_eq!(
+        ee_twist(&e, &bad_att, &h, &[0.0; 6]),
+        Err(MotionError::NonFiniteInput)
+    );
+    assert_eq!(
+        try_base_rate(&e, &Vec3::new(0.0, INF, 0.0), &[0.0; 6]),
+        Err(MotionError::NonFiniteInput)
+    );
+    assert!(finite6(&ee_twist(&e, &att, &h, &[0.1; 6]).unwrap()));
+
+    // A workspace that was never updated has J* = 0: singular, not a panic.
+    let fresh = Evaluation::<6>::new();
+    assert_eq!(
+        resolved_rates(&fresh, &att, &h, &tw),
+        Err(MotionError::SingularJacobian)
+    );
+
+    let p = robots::planar3().unwrap();
+    let mut ep = PlanarEvaluation::new();
+    assert_eq!(
+        ep.update(&p, &[0.0, NAN, 0.0]),
+        Err(EvalError::NonFiniteJoint(1))
+    );
+    ep.update(&p, &[0.4, 1.2, -0.8]).unwrap();
+    for (theta, hz, tw) in [
+        (NAN, 0.0, [0.0; 3]),
+        (0.0, INF, [0.0; 3]),
+        (0.0, 0.0, [0.0, NAN, 0.0]),
+    ] {
+        assert_eq!(
+            planar_resolved_rates(&ep, theta, hz, &tw),
+            Err(MotionError::NonFiniteInput)
+        );
+        assert_eq!(
+            try_planar_ee_twist(&ep, theta, hz, &tw),
+            Err(MotionError::NonFiniteInput)
+        );
+    }
+    assert_eq!(
+        planar_resolved_rates(&PlanarEvaluation::new(), 0.0, 0.0, &[0.0; 3]),
+        Err(MotionError::SingularJacobian)
+    );
+}
+
+#[test]
+fn overflowing_models_give_errors_not_nan() {
+    // Valid numbers whose D overflows f64.
+    let big = 1e200;
+    let m = RobotModel::<2>::try_from_parts(
+        (big, Vec3::zeros(), diag(big, big, big)),
+        [
+            (Vec3::new(big, 0.0, 0.0), Mat3::identity(), Vec3::z()),
+            (Vec3::new(big, 0.0, 0.0), Mat3::identity(), Vec3::z()),
+        ],
+        [
+            (big, Vec3::new(big, 0.0, 0.0), diag(big, big, big)),
+            (big, Vec3::new(big, 0.0, 0.0), diag(big, big, big)),
+        ],
+        (Vec3::zeros(), Mat3::identity()),
+    )
+    .unwrap();
+    let mut e = Evaluation::<2>::new();
+    let r = e.update(&m, &[0.1, 0.2]);
+    assert!(
+        matches!(
+            r,
+            Err(EvalError::SingularInertia) | Err(EvalError::NonFiniteResult)
+        ),
+        "{r:?}"
+    );
+    // Huge but finite joint angles are fine (angles are taken modulo 2 pi).
+    let m6 = robots::spatial6().unwrap();
+    let mut e6 = Evaluation::<6>::new();
+    e6.update(&m6, &[1e12, -1e15, 3e9, 1e300, 2.0, -7e100])
+        .unwrap();
+    let s = e6.measures();
+    assert!(s.s.is_finite() && s.det_jstar.is_finite());
+    assert!(e6.sigma_min().unwrap().is_finite());
+}
