@@ -204,12 +204,15 @@ fn model_errors_name_the_part() {
     assert_eq!(e.to_string(), "link 3: mass must be > 0 kg (got -1)");
 }
 
-fn planar_raw() -> (
+/// Raw parts of a planar 3-joint model: base, joints, links, end-effector.
+type Raw3 = (
     (f64, Vec3, Mat3),
     [(Vec3, Mat3, Vec3); 3],
     [(f64, Vec3, Mat3); 3],
     (Vec3, Mat3),
-) {
+);
+
+fn planar_raw() -> Raw3 {
     let j = (Vec3::new(1.0, 0.0, 0.0), Mat3::identity(), Vec3::z());
     let l = (10.0, Vec3::new(0.5, 0.0, 0.0), diag(0.1, 1.0, 1.0));
     (
@@ -220,14 +223,7 @@ fn planar_raw() -> (
     )
 }
 
-fn planar(
-    r: (
-        (f64, Vec3, Mat3),
-        [(Vec3, Mat3, Vec3); 3],
-        [(f64, Vec3, Mat3); 3],
-        (Vec3, Mat3),
-    ),
-) -> Result<PlanarModel, ModelError> {
+fn planar(r: Raw3) -> Result<PlanarModel, ModelError> {
     PlanarModel::try_new(RobotModel::try_from_parts(r.0, r.1, r.2, r.3)?)
 }
 

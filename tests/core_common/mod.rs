@@ -70,11 +70,27 @@ pub fn random_robot<const N: usize>(d: &mut Draw) -> RobotModel<N> {
         d.vec3(0.2),
         d.inertia(0.02 * base_mass, 0.2 * base_mass),
     );
-    let joints: [(Vec3, Mat3, Vec3); N] =
-        core::array::from_fn(|_| (d.vec3(0.9), d.rotation(), d.unit()));
+    // Random perturbations of a non-degenerate nominal arm (distinct joint
+    // origins, alternating axes, CMs off the axes), so that shrinking the
+    // random numbers towards zero keeps a valid, non-degenerate robot.
+    let nominal_axes = [
+        Vec3::z(),
+        Vec3::y(),
+        Vec3::y(),
+        Vec3::x(),
+        Vec3::y(),
+        Vec3::x(),
+    ];
+    let joints: [(Vec3, Mat3, Vec3); N] = core::array::from_fn(|k| {
+        let origin = Vec3::new(0.6, 0.1, 0.2) + d.vec3(0.5);
+        let rot = d.rotation();
+        let axis = (nominal_axes[k % 6] + d.vec3(0.8)).normalize();
+        (origin, rot, axis)
+    });
     let links: [(f64, Vec3, Mat3); N] = core::array::from_fn(|_| {
         let m = d.range(1.0, 40.0);
-        (m, d.vec3(0.5), d.inertia(0.002 * m, 0.08 * m))
+        let com = Vec3::new(0.3, 0.1, -0.05) + d.vec3(0.3);
+        (m, com, d.inertia(0.002 * m, 0.08 * m))
     });
     let ee = (d.vec3(0.5), d.rotation());
     RobotModel::try_from_parts(base, joints, links, ee).unwrap()
