@@ -2,12 +2,12 @@
 //! tools.
 //!
 //! * [`urdf`]: URDF robot files → the core's models.
-//! * [`plot`]: SVG plots (line plots with a margin line and shaded
-//!   intervals, heat maps with contour curves).
-//! * [`workspace`]: singular and margin sets of `S` and their distances from
-//!   the system centre of mass (PIW/PDW radii).
+//! * [`eval`]: the measures of listed configurations (`dsguard eval`).
 #![deny(missing_docs)]
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 
-// pub mod plot;
+pub mod eval;
 pub mod urdf;
-// pub mod workspace;

@@ -1,0 +1,264 @@
+//! `dsguard eval`: the measures of a list of configurations, as JSON.
+//!
+//! Input (`--configs FILE.json`):
+//!
+//! ```json
+//! {"configs": [{"q": [0.1, 0.2, 0.3, 0.4, 0.5, 0.6], "quat_wxyz": [1, 0, 0, 0]}]}
+//! ```
+//!
+//! `q` (rad) has one angle per joint in chain order; `quat_wxyz` is the base
+//! attitude (unit, Hamilton, scalar first, base → inertial; model.md §2).
+//!
+//! Output, one [`Record`] per configuration:
+//!
+//! | key | spatial (N = 6) | planar (N = 3) |
+//! | --- | --- | --- |
+//! | `S` | `det(D) det(J*)` | `D_zz det(J*p)` |
+//! | `det_jstar` | `det J*` | `det J*p` |
+//! | `jstar` | 6 x 6, rows `[vx vy vz wx wy wz]`, inertial frame | 3 x 3, rows `[vx vy wz]`, inertial frame |
+//! | `D` | 3 x 3 (kg m², base frame) | `D_zz` (kg m²) |
+//! | `Dq` | 3 x 6 (kg m²/rad, base frame) | z row, 3 values |
+//! | `sigma_min` | smallest singular value of `J*` | of `J*p` |
+//!
+//! The linear rows of `jstar` are the velocity of the end-effector point.
+//! Planar robots take base attitudes about z only; `jstar` is then rotated
+//! by the base angle `theta0 = 2 atan2(z, w)`.
+
+use std::fmt;
+use std::path::Path;
+
+use dsguard::frames::FrameError;
+use dsguard::{Attitude, EvalError, Evaluation, PlanarEvaluation};
+use serde::{Deserialize, Serialize};
+
+use crate::urdf::{LoadedModel, LoadedRobot};
+
+/// Largest `|x|`, `|y|` of a planar robot's base quaternion.
+pub const PLANAR_QUAT_TOL: f64 = 1e-9;
+
+/// One configuration: joint angles (rad) and base attitude.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// Joint angles (rad), chain order.
+    pub q: Vec<f64>,
+    /// Base attitude `[w, x, y, z]`.
+    pub quat_wxyz: [f64; 4],
+}
+
+/// The configurations file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConfigFile {
+    /// The configurations, evaluated in order.
+    pub configs: Vec<Config>,
+}
+
+/// A matrix in the output: a scalar, a row, or rows.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Matrix {
+    /// 1 x 1.
+    Scalar(f64),
+    /// One row.
+    Row(Vec<f64>),
+    /// Rows.
+    Rows(Vec<Vec<f64>>),
+}
+
+/// The output of one configuration (keys as in the module table).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Record {
+    /// Joint angles (rad), echoed.
+    pub q: Vec<f64>,
+    /// Base attitude, echoed as normalised.
+    pub quat_wxyz: [f64; 4],
+    /// The singularity measure.
+    #[serde(rename = "S")]
+    pub s: f64,
+    /// `det J*`.
+    pub det_jstar: f64,
+    /// `J*`, inertial frame, row by row.
+    pub jstar: Vec<Vec<f64>>,
+    /// `D` (base frame).
+    #[serde(rename = "D")]
+    pub d: Matrix,
+    /// `Dq` (base frame).
+    #[serde(rename = "Dq")]
+    pub dq: Matrix,
+    /// Smallest singular value of `J*`.
+    pub sigma_min: f64,
+}
+
+/// Errors of the configurations file and of the evaluation.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum ConfigError {
+    /// The file could not be read.
+    Io {
+        /// Path as given.
+        path: String,
+        /// The operating system's message.
+        msg: String,
+    },
+    /// Not valid JSON of the expected shape.
+    Json(String),
+    /// The file has no configuration.
+    Empty,
+    /// Wrong number of joint angles.
+    JointCount {
+        /// 1-based configuration index.
+        index: usize,
+        /// Angles given.
+        got: usize,
+        /// Joints of the robot.
+        want: usize,
+    },
+    /// A bad quaternion.
+    Quaternion {
+        /// 1-based configuration index.
+        index: usize,
+        /// What is wrong.
+        err: FrameError,
+    },
+    /// A planar robot got a base attitude that is not a rotation about z.
+    NotAboutZ {
+        /// 1-based configuration index.
+        index: usize,
+    },
+    /// The core could not evaluate the configuration.
+    Eval {
+        /// 1-based configuration index.
+        index: usize,
+        /// The core's reason.
+        err: EvalError,
+    },
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ConfigError::Io { path, msg } => write!(f, "cannot read '{path}': {msg}"),
+            ConfigError::Json(m) => write!(f, "configurations file: {m}"),
+            ConfigError::Empty => write!(f, "configurations file: \"configs\" is empty"),
+            ConfigError::JointCount { index, got, want } => write!(
+                f,
+                "configuration {index}: \"q\" has {got} angles, the robot has {want} joints"
+            ),
+            ConfigError::Quaternion { index, err } => {
+                write!(f, "configuration {index}: \"quat_wxyz\": {err}")
+            }
+            ConfigError::NotAboutZ { index } => write!(
+                f,
+                "configuration {index}: a planar robot's \"quat_wxyz\" must be a rotation about z (x = y = 0)"
+            ),
+            ConfigError::Eval { index, err } => write!(f, "configuration {index}: {err}"),
+        }
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+/// Parses a configurations file's text.
+///
+/// # Errors
+/// [`ConfigError::Json`], [`ConfigError::Empty`].
+pub fn parse_configs(text: &str) -> Result<Vec<Config>, ConfigError> {
+    let file: ConfigFile =
+        serde_json::from_str(text).map_err(|e| ConfigError::Json(e.to_string()))?;
+    if file.configs.is_empty() {
+        return Err(ConfigError::Empty);
+    }
+    Ok(file.configs)
+}
+
+/// Reads a configurations file.
+///
+/// # Errors
+/// [`ConfigError::Io`] and those of [`parse_configs`].
+pub fn read_configs(path: &Path) -> Result<Vec<Config>, ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
+        path: path.display().to_string(),
+        msg: e.to_string(),
+    })?;
+    parse_configs(&text)
+}
+
+fn rows<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Vec<Vec<f64>> {
+    m.row_iter().map(|r| r.iter().copied().collect()).collect()
+}
+
+/// Evaluates every configuration; stops at the first bad one.
+///
+/// # Errors
+/// [`ConfigError::JointCount`], [`ConfigError::Quaternion`],
+/// [`ConfigError::NotAboutZ`], [`ConfigError::Eval`] naming the
+/// configuration (1-based).
+pub fn evaluate(robot: &LoadedRobot, configs: &[Config]) -> Result<Vec<Record>, ConfigError> {
+    let mut out = Vec::with_capacity(configs.len());
+    let mut spatial = Evaluation::<6>::new();
+    let mut planar = PlanarEvaluation::new();
+    for (i, c) in configs.iter().enumerate() {
+        let index = i + 1;
+        let want = robot.joint_count();
+        if c.q.len() != want {
+            return Err(ConfigError::JointCount {
+                index,
+                got: c.q.len(),
+                want,
+            });
+        }
+        let att =
+            Attitude::try_new(c.quat_wxyz).map_err(|err| ConfigError::Quaternion { index, err })?;
+        let eval_err = |err| ConfigError::Eval { index, err };
+        let record = match &robot.model {
+            LoadedModel::Spatial6(m) => {
+                let q =
+                    <[f64; 6]>::try_from(c.q.as_slice()).map_err(|_| ConfigError::JointCount {
+                        index,
+                        got: c.q.len(),
+                        want,
+                    })?;
+                spatial.update(m, &q).map_err(eval_err)?;
+                let ms = spatial.measures();
+                Record {
+                    q: c.q.clone(),
+                    quat_wxyz: att.wxyz(),
+                    s: ms.s,
+                    det_jstar: ms.det_jstar,
+                    jstar: rows(&spatial.jstar_inertial(&att.rotation())),
+                    d: Matrix::Rows(rows(spatial.d())),
+                    dq: Matrix::Rows(rows(spatial.dq())),
+                    sigma_min: spatial.sigma_min().map_err(eval_err)?,
+                }
+            }
+            LoadedModel::Planar(m) => {
+                let [w, x, y, z] = att.wxyz();
+                if x.abs() > PLANAR_QUAT_TOL || y.abs() > PLANAR_QUAT_TOL {
+                    return Err(ConfigError::NotAboutZ { index });
+                }
+                let theta0 = 2.0 * z.atan2(w);
+                let q =
+                    <[f64; 3]>::try_from(c.q.as_slice()).map_err(|_| ConfigError::JointCount {
+                        index,
+                        got: c.q.len(),
+                        want,
+                    })?;
+                planar.update(m, &q).map_err(eval_err)?;
+                let ms = planar.measures();
+                Record {
+                    q: c.q.clone(),
+                    quat_wxyz: att.wxyz(),
+                    s: ms.s,
+                    det_jstar: ms.det_jstar,
+                    jstar: rows(&planar.jstar_inertial(theta0)),
+                    d: Matrix::Scalar(planar.d_zz()),
+                    dq: Matrix::Row(planar.dq_z().iter().copied().collect()),
+                    sigma_min: planar.sigma_min().map_err(eval_err)?,
+                }
+            }
+        };
+        out.push(record);
+    }
+    Ok(out)
+}
