@@ -369,6 +369,8 @@ pub struct RobotMeta {
 }
 
 /// The model kinds the measure `S` is defined for.
+// A robot is loaded once per run; boxing the larger variant buys nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum LoadedModel {
     /// Planar 3-joint arm (axes along base z): planar `S`, 3 x 3 `J*`.
@@ -674,7 +676,7 @@ pub fn chain_from_str(text: &str, ee_link: Option<&str>) -> Result<Chain, LoadEr
                     moving_from_body[here.body] = Some(ji);
                     let axis = finite3(&j.axis.xyz.0, || format!("joint '{}' <axis>", j.name))?;
                     let norm = axis.norm();
-                    if !((norm - 1.0).abs() <= AXIS_UNIT_TOL) {
+                    if (norm - 1.0).abs() > AXIS_UNIT_TOL {
                         return Err(LoadError::AxisNotUnit {
                             joint: j.name.clone(),
                             norm,
@@ -748,7 +750,7 @@ pub fn chain_from_str(text: &str, ee_link: Option<&str>) -> Result<Chain, LoadEr
         if !m.is_finite() || raw.iter().any(|v| !v.is_finite()) {
             return Err(LoadError::NonFinite { element: el() });
         }
-        if !(m > 0.0 || (!primary && m == 0.0)) {
+        if m < 0.0 || (primary && m == 0.0) {
             return Err(LoadError::BadMass {
                 link: link.name.clone(),
                 mass: m,
@@ -873,7 +875,7 @@ pub fn combine(parts: &[(f64, Vec3, Mat3)]) -> RawBody {
         return *one;
     }
     let m: f64 = parts.iter().map(|p| p.0).sum();
-    if !(m > 0.0) {
+    if !m.is_finite() || m <= 0.0 {
         return (m, Vec3::zeros(), Mat3::zeros());
     }
     let c = parts.iter().fold(Vec3::zeros(), |s, p| s + p.1 * p.0) / m;

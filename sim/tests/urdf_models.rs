@@ -160,7 +160,7 @@ fn shipped_planar3_is_robots_planar3_and_detected_planar() {
 /// rotated frame. Same physical system as `robots::spatial6`.
 #[test]
 fn rotated_and_merged_variant_is_the_same_system() {
-    let half = 1.570_796_326_794_896_6_f64;
+    let half = std::f64::consts::FRAC_PI_2;
     let mut t = read("spatial6.urdf");
     // Upper arm: inertia of a rod along z, rotated by pitch 90 deg onto x.
     t = t.replace(
