@@ -3,6 +3,10 @@
 //!
 //! * [`urdf`]: URDF robot files → the core's models.
 //! * [`eval`]: the measures of listed configurations (`dsguard eval`).
+//! * [`workspace`]: singular and margin sets of `S` and their distances from
+//!   the system centre of mass, PIW/PDW radii (`dsguard workspace`).
+//! * [`plot`]: SVG plots (line plots with a margin line and shaded
+//!   intervals, heat maps with contour curves).
 #![deny(missing_docs)]
 #![cfg_attr(
     not(test),
@@ -10,4 +14,6 @@
 )]
 
 pub mod eval;
+pub mod plot;
 pub mod urdf;
+pub mod workspace;

@@ -1,0 +1,758 @@
+//! Workspace maps: the singular set `S = 0`, the margin set `S = S0`, and
+//! their distances from the system centre of mass (PIW/PDW radii).
+//!
+//! The end-effector distance `|p_E(q)|` from the system CM depends on the
+//! joint angles only (model.md §3), so the reachable workspace is a shell
+//! `reach.r_min <= |r_E| <= reach.r_max` about the CM. The points the
+//! end-effector can occupy while `S = 0` lie in the shell
+//! `[singular.r_min, singular.r_max]`: the path-dependent workspace (PDW).
+//! The rest of the reachable shell is path independent (PIW): there no
+//! configuration is singular. The same radii for `S = S0` bound the points
+//! where the margin is reached.
+//!
+//! # Method
+//!
+//! Write `x = (q_1 .. q_{N-1})`. `S` does not depend on `q_N` (model.md §5,
+//! fact 2), so a level set `S = L` is a set in `x`, and each of its points
+//! carries a whole turn of `q_N`. Turning joint N moves `p_E` on a circle
+//! (the end-effector and the CM of body N rotate about axis N):
+//!
+//! ```text
+//! p_E(q_N) = C + cos(q_N) u1 + sin(q_N) u2,      |u1| = |u2|, u1 ⟂ u2
+//! |p_E|² = |C|² + |u1|² + 2 (C·u1 cos q_N + C·u2 sin q_N)
+//! ```
+//!
+//! with `C = (p_E(0) + p_E(π))/2`, `u1 = p_E(0) - C`, `u2 = p_E(π/2) - C`, so
+//! the least and greatest distance over `q_N` are closed-form
+//! ([`Probe::radii`]).
+//!
+//! The level sets are found on a periodic grid of `n` points per joint over
+//! `x ∈ [-π, π)^(N-1)` (planar: `n²` over `(q1, q2)`; spatial: `n⁵`): on
+//! every grid edge, in every direction, where `S - L` changes sign, the
+//! crossing is refined by the Illinois false-position method to
+//! `|S - L| <= 1e-12 max|S|`. The distance extremes over the crossings are
+//! then polished by a projected-gradient search on the level set
+//! (finite-difference gradients, Newton projection back onto `S = L`),
+//! started from the best few crossings. The reachable shell is found the
+//! same way without the constraint. Joint limits are not applied: every
+//! joint turns fully.
+
+use std::fmt;
+
+use dsguard::kinematics::Kinematics;
+use dsguard::{EvalError, Evaluation, PlanarEvaluation, PlanarModel, RobotModel, Vec3};
+use serde::{Deserialize, Serialize};
+
+use crate::urdf::LoadedModel;
+
+/// Relative tolerance `|S - L| / max|S|` of a point on a level set.
+pub const LEVEL_TOL: f64 = 1e-12;
+/// Default share of `max |S|` used as margin when `--s0` is not given.
+pub const DEFAULT_S0_FRACTION: f64 = 0.1;
+/// Crossings from which the extremes are polished.
+const POLISH_STARTS: usize = 6;
+
+/// Workspace errors.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum WorkspaceError {
+    /// The grid is too coarse or too fine (points per joint).
+    BadGrid(usize),
+    /// The margin is zero or not finite.
+    BadMargin(f64),
+    /// `S` is zero everywhere on the grid: no margin can be derived.
+    FlatMeasure,
+    /// The core failed on a configuration.
+    Eval(EvalError),
+}
+
+impl fmt::Display for WorkspaceError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            WorkspaceError::BadGrid(n) => write!(
+                f,
+                "grid of {n} points per joint: need 4..={} (planar) or 4..={} (spatial)",
+                MAX_GRID_PLANAR, MAX_GRID_SPATIAL
+            ),
+            WorkspaceError::BadMargin(s0) => {
+                write!(
+                    f,
+                    "margin S0 = {s0}: must be finite and non-zero (S = 0 is the singular set)"
+                )
+            }
+            WorkspaceError::FlatMeasure => write!(f, "S is zero on the whole grid"),
+            WorkspaceError::Eval(e) => write!(f, "evaluation failed: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for WorkspaceError {}
+
+/// Largest planar grid (points per joint).
+pub const MAX_GRID_PLANAR: usize = 4096;
+/// Largest spatial grid (points per joint; the grid has `n⁵` points).
+pub const MAX_GRID_SPATIAL: usize = 40;
+
+/// Distance range of the end-effector from the system CM over a turn of the
+/// last joint, for fixed `x`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Radii {
+    /// Least `|p_E|` (m).
+    pub r_min: f64,
+    /// Greatest `|p_E|` (m).
+    pub r_max: f64,
+    /// `q_N` (rad) at the least distance.
+    pub qn_at_min: f64,
+    /// `q_N` (rad) at the greatest distance.
+    pub qn_at_max: f64,
+}
+
+enum Sys {
+    Planar {
+        model: Box<PlanarModel>,
+        ev: Box<PlanarEvaluation>,
+        kin: Box<Kinematics<3>>,
+    },
+    Spatial {
+        model: Box<RobotModel<6>>,
+        ev: Box<Evaluation<6>>,
+        kin: Box<Kinematics<6>>,
+    },
+}
+
+/// Evaluates `S(x)` and the radii of a model; `x` holds joints 1..N-1.
+pub struct Probe {
+    sys: Sys,
+    evaluations: u64,
+}
+
+fn full_q<const N: usize>(x: &[f64], qn: f64) -> [f64; N] {
+    let mut q = [0.0; N];
+    for (d, s) in q.iter_mut().zip(x.iter()) {
+        *d = *s;
+    }
+    if let Some(last) = q.last_mut() {
+        *last = qn;
+    }
+    q
+}
+
+impl Probe {
+    /// A probe for a loaded model.
+    pub fn new(model: &LoadedModel) -> Self {
+        let sys = match model {
+            LoadedModel::Planar(m) => Sys::Planar {
+                model: Box::new(*m),
+                ev: Box::default(),
+                kin: Box::default(),
+            },
+            LoadedModel::Spatial6(m) => Sys::Spatial {
+                model: Box::new(*m),
+                ev: Box::default(),
+                kin: Box::default(),
+            },
+        };
+        Probe {
+            sys,
+            evaluations: 0,
+        }
+    }
+
+    /// Number of free coordinates `N - 1`.
+    pub fn dims(&self) -> usize {
+        match self.sys {
+            Sys::Planar { .. } => 2,
+            Sys::Spatial { .. } => 5,
+        }
+    }
+
+    /// Evaluations of `S` so far.
+    pub fn evaluations(&self) -> u64 {
+        self.evaluations
+    }
+
+    /// `S(x)` (the planar measure for planar models), `q_N = 0`.
+    ///
+    /// # Errors
+    /// The core's [`EvalError`].
+    pub fn s(&mut self, x: &[f64]) -> Result<f64, EvalError> {
+        self.evaluations += 1;
+        match &mut self.sys {
+            Sys::Planar { model, ev, .. } => {
+                ev.update(model, &full_q::<3>(x, 0.0))?;
+                Ok(ev.measures().s)
+            }
+            Sys::Spatial { model, ev, .. } => {
+                ev.update(model, &full_q::<6>(x, 0.0))?;
+                Ok(ev.measures().s)
+            }
+        }
+    }
+
+    /// End-effector position from the system CM, base frame (m), at
+    /// `q = (x, q_N)`.
+    pub fn p_e(&mut self, x: &[f64], qn: f64) -> Vec3 {
+        match &mut self.sys {
+            Sys::Planar { model, kin, .. } => {
+                kin.update(model.model(), &full_q::<3>(x, qn));
+                kin.p_e
+            }
+            Sys::Spatial { model, kin, .. } => {
+                kin.update(model, &full_q::<6>(x, qn));
+                kin.p_e
+            }
+        }
+    }
+
+    /// Least and greatest `|p_E|` over a turn of the last joint (closed
+    /// form, module docs).
+    pub fn radii(&mut self, x: &[f64]) -> Radii {
+        let p0 = self.p_e(x, 0.0);
+        let p90 = self.p_e(x, core::f64::consts::FRAC_PI_2);
+        let p180 = self.p_e(x, core::f64::consts::PI);
+        let c = (p0 + p180) * 0.5;
+        let u1 = p0 - c;
+        let u2 = p90 - c;
+        let (a, b) = (c.dot(&u1), c.dot(&u2));
+        let amp = a.hypot(b);
+        let base = c.norm_squared() + u1.norm_squared();
+        let phase = b.atan2(a);
+        Radii {
+            r_min: (base - 2.0 * amp).max(0.0).sqrt(),
+            r_max: (base + 2.0 * amp).max(0.0).sqrt(),
+            qn_at_min: wrap(phase + core::f64::consts::PI),
+            qn_at_max: wrap(phase),
+        }
+    }
+}
+
+/// Angle wrapped into `[-π, π)`.
+pub fn wrap(a: f64) -> f64 {
+    let t = core::f64::consts::TAU;
+    let w = (a + core::f64::consts::PI).rem_euclid(t) - core::f64::consts::PI;
+    if w >= core::f64::consts::PI {
+        w - t
+    } else {
+        w
+    }
+}
+
+/// A point of a level set and its distance range.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LevelPoint {
+    /// Joints 1..N-1 (rad).
+    pub x: Vec<f64>,
+    /// Distance range over the last joint.
+    pub r_min: f64,
+    /// Distance range over the last joint.
+    pub r_max: f64,
+}
+
+/// Extremes of `|p_E|` over one level set.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LevelExtremes {
+    /// The level `L` of `S = L`.
+    pub level: f64,
+    /// Grid-edge crossings found.
+    pub crossings: usize,
+    /// Least distance from the system CM (m); `None` when the set is empty.
+    pub r_min: Option<f64>,
+    /// Greatest distance from the system CM (m).
+    pub r_max: Option<f64>,
+    /// Full configuration (rad) at the least distance.
+    pub q_at_r_min: Option<Vec<f64>>,
+    /// Full configuration (rad) at the greatest distance.
+    pub q_at_r_max: Option<Vec<f64>>,
+}
+
+/// Reachable shell.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Reach {
+    /// Least `|p_E|` over all configurations (m).
+    pub r_min: f64,
+    /// Greatest `|p_E|` over all configurations (m).
+    pub r_max: f64,
+}
+
+/// The result of [`analyse`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Workspace {
+    /// Points per joint of the grid.
+    pub grid: usize,
+    /// Grid spacing (deg).
+    pub spacing_deg: f64,
+    /// Evaluations of `S`.
+    pub evaluations: u64,
+    /// Greatest `|S|` seen.
+    pub s_abs_max: f64,
+    /// The margin used.
+    pub s0: f64,
+    /// Reachable shell.
+    pub reach: Reach,
+    /// `S = 0`.
+    pub singular: LevelExtremes,
+    /// `S = S0`.
+    pub margin: LevelExtremes,
+    /// PDW `[r_lo, r_hi]` (m): radii of the singular set; `None` when empty.
+    pub pdw: Option<[f64; 2]>,
+    /// PIW (m): the reachable shell minus the PDW, one or two shells.
+    pub piw: Vec<[f64; 2]>,
+}
+
+/// The planar map of `S` over `(q1, q2)` and the level points, for plots.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlanarMap {
+    /// Grid angles (rad), `[-π, π)`.
+    pub q: Vec<f64>,
+    /// `S[i2 * n + i1]` at `(q[i1], q[i2])`.
+    pub s: Vec<f64>,
+    /// Crossings of `S = 0`.
+    pub singular: Vec<LevelPoint>,
+    /// Crossings of `S = S0`.
+    pub margin: Vec<LevelPoint>,
+}
+
+/// Progress reports: `(done, total)` of the grid sampling.
+pub type Progress<'a> = &'a mut dyn FnMut(&str, u64, u64);
+
+/// Periodic grid of `n^d` points over `[-π, π)^d`.
+struct Grid {
+    n: usize,
+    d: usize,
+    h: f64,
+}
+
+impl Grid {
+    fn len(&self) -> usize {
+        self.n.pow(u32::try_from(self.d).unwrap_or(u32::MAX))
+    }
+    fn angle(&self, i: usize) -> f64 {
+        -core::f64::consts::PI + self.h * i as f64
+    }
+    fn coords(&self, mut flat: usize, out: &mut [f64]) {
+        for v in out.iter_mut() {
+            *v = self.angle(flat % self.n);
+            flat /= self.n;
+        }
+    }
+    /// Flat index of the neighbour of `flat` one step up in direction `dir`
+    /// (periodic).
+    fn neighbour(&self, flat: usize, dir: usize) -> usize {
+        let stride = self.n.pow(u32::try_from(dir).unwrap_or(0));
+        let i = (flat / stride) % self.n;
+        if i + 1 == self.n {
+            flat - i * stride
+        } else {
+            flat + stride
+        }
+    }
+}
+
+/// Illinois false position for `g(t) = 0` on `[0, 1]` with `g(0) = ga`,
+/// `g(1) = gb` of opposite signs; at most 60 steps.
+fn illinois(
+    mut g: impl FnMut(f64) -> Result<f64, EvalError>,
+    ga: f64,
+    gb: f64,
+    tol: f64,
+) -> Result<f64, EvalError> {
+    let (mut a, mut b, mut fa, mut fb) = (0.0_f64, 1.0_f64, ga, gb);
+    let mut side = 0i8;
+    let mut t = 0.5;
+    for _ in 0..60 {
+        t = (a * fb - b * fa) / (fb - fa);
+        if !t.is_finite() || t <= a || t >= b {
+            t = 0.5 * (a + b);
+        }
+        let ft = g(t)?;
+        if ft.abs() <= tol || (b - a) < 1e-15 {
+            return Ok(t);
+        }
+        if (ft > 0.0) == (fb > 0.0) {
+            b = t;
+            fb = ft;
+            if side == 1 {
+                fa *= 0.5;
+            }
+            side = 1;
+        } else {
+            a = t;
+            fa = ft;
+            if side == -1 {
+                fb *= 0.5;
+            }
+            side = -1;
+        }
+    }
+    Ok(t)
+}
+
+/// Central-difference gradient.
+fn gradient(
+    mut f: impl FnMut(&[f64]) -> Result<f64, EvalError>,
+    x: &[f64],
+) -> Result<Vec<f64>, EvalError> {
+    let h = 1e-6;
+    let mut xp = x.to_vec();
+    let mut g = vec![0.0; x.len()];
+    for i in 0..x.len() {
+        let v = x[i];
+        xp[i] = v + h;
+        let fp = f(&xp)?;
+        xp[i] = v - h;
+        let fm = f(&xp)?;
+        xp[i] = v;
+        g[i] = (fp - fm) / (2.0 * h);
+    }
+    Ok(g)
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Newton projection of `x` onto `S = level` along `grad S`; `None` when it
+/// does not converge in 30 steps.
+fn project(
+    probe: &mut Probe,
+    x: &[f64],
+    level: f64,
+    tol: f64,
+) -> Result<Option<Vec<f64>>, EvalError> {
+    let mut x = x.to_vec();
+    for _ in 0..30 {
+        let v = probe.s(&x)? - level;
+        if v.abs() <= tol {
+            return Ok(Some(x));
+        }
+        let g = gradient(|y| probe.s(y), &x)?;
+        let gg = dot(&g, &g);
+        if gg <= 0.0 || !gg.is_finite() {
+            return Ok(None);
+        }
+        for (xi, gi) in x.iter_mut().zip(&g) {
+            *xi -= v / gg * gi;
+        }
+    }
+    Ok(None)
+}
+
+/// Which extreme a search looks for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Want {
+    Min,
+    Max,
+}
+
+fn objective(probe: &mut Probe, x: &[f64], want: Want) -> f64 {
+    let r = probe.radii(x);
+    match want {
+        Want::Min => -r.r_min,
+        Want::Max => r.r_max,
+    }
+}
+
+/// Projected-gradient ascent of the objective from `x0`, on `S = level`
+/// when `level` is given, free otherwise. Returns the best point.
+fn polish(
+    probe: &mut Probe,
+    x0: &[f64],
+    level: Option<(f64, f64)>,
+    want: Want,
+) -> Result<Vec<f64>, EvalError> {
+    let mut x = x0.to_vec();
+    let mut fx = objective(probe, &x, want);
+    let mut step = 0.05;
+    for _ in 0..400 {
+        let g = gradient(|y| Ok(objective(probe, y, want)), &x)?;
+        let mut t = g.clone();
+        if level.is_some() {
+            let n = gradient(|y| probe.s(y), &x)?;
+            let nn = dot(&n, &n);
+            if nn > 0.0 {
+                let k = dot(&g, &n) / nn;
+                for (ti, ni) in t.iter_mut().zip(&n) {
+                    *ti -= k * ni;
+                }
+            }
+        }
+        let tn = dot(&t, &t).sqrt();
+        if tn.is_nan() || tn <= 1e-12 {
+            break;
+        }
+        let mut improved = false;
+        while step > 1e-10 {
+            let trial: Vec<f64> = x
+                .iter()
+                .zip(&t)
+                .map(|(xi, ti)| xi + step * ti / tn)
+                .collect();
+            let trial = match level {
+                Some((l, tol)) => project(probe, &trial, l, tol)?,
+                None => Some(trial),
+            };
+            if let Some(y) = trial {
+                let fy = objective(probe, &y, want);
+                if fy > fx {
+                    x = y;
+                    fx = fy;
+                    step *= 1.5;
+                    improved = true;
+                    break;
+                }
+            }
+            step *= 0.5;
+        }
+        if !improved {
+            break;
+        }
+    }
+    Ok(x.into_iter().map(wrap).collect())
+}
+
+/// Samples `S` on the grid.
+fn sample(probe: &mut Probe, grid: &Grid, progress: Progress<'_>) -> Result<Vec<f64>, EvalError> {
+    let total = grid.len();
+    let mut s = Vec::with_capacity(total);
+    let mut x = vec![0.0; grid.d];
+    let every = (total / 100).max(1);
+    for flat in 0..total {
+        grid.coords(flat, &mut x);
+        s.push(probe.s(&x)?);
+        if flat % every == 0 {
+            progress("sampling S", flat as u64, total as u64);
+        }
+    }
+    progress("sampling S", total as u64, total as u64);
+    Ok(s)
+}
+
+/// All grid-edge crossings of `S = level`.
+fn crossings(
+    probe: &mut Probe,
+    grid: &Grid,
+    s: &[f64],
+    level: f64,
+    tol: f64,
+) -> Result<Vec<LevelPoint>, EvalError> {
+    let mut out = Vec::new();
+    let mut xa = vec![0.0; grid.d];
+    for (flat, &sa) in s.iter().enumerate() {
+        let ga = sa - level;
+        grid.coords(flat, &mut xa);
+        if ga == 0.0 {
+            let r = probe.radii(&xa);
+            out.push(LevelPoint {
+                x: xa.clone(),
+                r_min: r.r_min,
+                r_max: r.r_max,
+            });
+            continue;
+        }
+        for dir in 0..grid.d {
+            let nb = grid.neighbour(flat, dir);
+            let gb = s.get(nb).copied().unwrap_or(sa) - level;
+            if gb == 0.0 || (ga > 0.0) == (gb > 0.0) {
+                continue;
+            }
+            let base = xa.clone();
+            let mut xt = base.clone();
+            let h = grid.h;
+            let t = illinois(
+                |t| {
+                    xt[dir] = base[dir] + t * h;
+                    Ok(probe.s(&xt)? - level)
+                },
+                ga,
+                gb,
+                tol,
+            )?;
+            let mut x = base.clone();
+            x[dir] = wrap(base[dir] + t * h);
+            let r = probe.radii(&x);
+            out.push(LevelPoint {
+                x,
+                r_min: r.r_min,
+                r_max: r.r_max,
+            });
+        }
+    }
+    Ok(out)
+}
+
+fn extremes(
+    probe: &mut Probe,
+    points: &[LevelPoint],
+    level: f64,
+    tol: f64,
+) -> Result<LevelExtremes, EvalError> {
+    let mut result = LevelExtremes {
+        level,
+        crossings: points.len(),
+        r_min: None,
+        r_max: None,
+        q_at_r_min: None,
+        q_at_r_max: None,
+    };
+    if points.is_empty() {
+        return Ok(result);
+    }
+    for want in [Want::Min, Want::Max] {
+        let mut order: Vec<&LevelPoint> = points.iter().collect();
+        match want {
+            Want::Min => order.sort_by(|a, b| a.r_min.total_cmp(&b.r_min)),
+            Want::Max => order.sort_by(|a, b| b.r_max.total_cmp(&a.r_max)),
+        }
+        let mut best: Option<(f64, Vec<f64>)> = None;
+        for p in order.iter().take(POLISH_STARTS) {
+            let x = polish(probe, &p.x, Some((level, tol)), want)?;
+            // Keep only points that are on the level set.
+            let on_set = (probe.s(&x)? - level).abs() <= tol * 10.0;
+            let cand = if on_set { x } else { p.x.clone() };
+            let f = objective(probe, &cand, want);
+            if best.as_ref().is_none_or(|(bf, _)| f > *bf) {
+                best = Some((f, cand));
+            }
+        }
+        if let Some((_, x)) = best {
+            let r = probe.radii(&x);
+            let mut q = x.clone();
+            match want {
+                Want::Min => {
+                    q.push(r.qn_at_min);
+                    result.r_min = Some(r.r_min);
+                    result.q_at_r_min = Some(q);
+                }
+                Want::Max => {
+                    q.push(r.qn_at_max);
+                    result.r_max = Some(r.r_max);
+                    result.q_at_r_max = Some(q);
+                }
+            }
+        }
+    }
+    Ok(result)
+}
+
+fn reach(probe: &mut Probe, grid: &Grid, progress: Progress<'_>) -> Result<Reach, EvalError> {
+    let total = grid.len();
+    let mut x = vec![0.0; grid.d];
+    let (mut lo, mut hi) = ((f64::INFINITY, 0usize), (f64::NEG_INFINITY, 0usize));
+    let every = (total / 100).max(1);
+    for flat in 0..total {
+        grid.coords(flat, &mut x);
+        let r = probe.radii(&x);
+        if r.r_min < lo.0 {
+            lo = (r.r_min, flat);
+        }
+        if r.r_max > hi.0 {
+            hi = (r.r_max, flat);
+        }
+        if flat % every == 0 {
+            progress("reachable shell", flat as u64, total as u64);
+        }
+    }
+    progress("reachable shell", total as u64, total as u64);
+    grid.coords(lo.1, &mut x);
+    let xl = polish(probe, &x, None, Want::Min)?;
+    grid.coords(hi.1, &mut x);
+    let xh = polish(probe, &x, None, Want::Max)?;
+    Ok(Reach {
+        r_min: probe.radii(&xl).r_min.min(lo.0),
+        r_max: probe.radii(&xh).r_max.max(hi.0),
+    })
+}
+
+/// The margin: `s0` if given, else [`DEFAULT_S0_FRACTION`] of the largest
+/// `|S|` on the grid, with that value's sign.
+pub fn default_s0(s: &[f64]) -> Option<f64> {
+    let ext = s
+        .iter()
+        .copied()
+        .max_by(|a, b| a.abs().total_cmp(&b.abs()))?;
+    (ext != 0.0).then_some(DEFAULT_S0_FRACTION * ext)
+}
+
+/// Maps the workspace of `model` on a grid of `n` points per joint.
+/// `s0 = None` picks the default margin ([`default_s0`]).
+///
+/// Returns the radii and, for planar models, the map of `S`.
+///
+/// # Errors
+/// [`WorkspaceError`].
+pub fn analyse(
+    model: &LoadedModel,
+    n: usize,
+    s0: Option<f64>,
+    progress: Progress<'_>,
+) -> Result<(Workspace, Option<PlanarMap>), WorkspaceError> {
+    let mut probe = Probe::new(model);
+    let d = probe.dims();
+    let max = if d == 2 {
+        MAX_GRID_PLANAR
+    } else {
+        MAX_GRID_SPATIAL
+    };
+    if !(4..=max).contains(&n) {
+        return Err(WorkspaceError::BadGrid(n));
+    }
+    if let Some(v) = s0 {
+        if !v.is_finite() || v == 0.0 {
+            return Err(WorkspaceError::BadMargin(v));
+        }
+    }
+    let grid = Grid {
+        n,
+        d,
+        h: core::f64::consts::TAU / n as f64,
+    };
+    let e = WorkspaceError::Eval;
+    let s = sample(&mut probe, &grid, progress).map_err(e)?;
+    let s_abs_max = s.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    if s_abs_max.is_nan() || s_abs_max <= 0.0 {
+        return Err(WorkspaceError::FlatMeasure);
+    }
+    let s0 = match s0 {
+        Some(v) => v,
+        None => default_s0(&s).ok_or(WorkspaceError::FlatMeasure)?,
+    };
+    let tol = LEVEL_TOL * s_abs_max;
+    progress("singular set S = 0", 0, 2);
+    let sing_pts = crossings(&mut probe, &grid, &s, 0.0, tol).map_err(e)?;
+    let singular = extremes(&mut probe, &sing_pts, 0.0, tol).map_err(e)?;
+    progress("margin set S = S0", 1, 2);
+    let marg_pts = crossings(&mut probe, &grid, &s, s0, tol).map_err(e)?;
+    let margin = extremes(&mut probe, &marg_pts, s0, tol).map_err(e)?;
+    progress("margin set S = S0", 2, 2);
+    let reach = reach(&mut probe, &grid, progress).map_err(e)?;
+    let pdw = match (singular.r_min, singular.r_max) {
+        (Some(a), Some(b)) => Some([a, b]),
+        _ => None,
+    };
+    let piw = match pdw {
+        Some([a, b]) => [[reach.r_min, a], [b, reach.r_max]]
+            .into_iter()
+            .filter(|[lo, hi]| hi > lo)
+            .collect(),
+        None => vec![[reach.r_min, reach.r_max]],
+    };
+    let ws = Workspace {
+        grid: n,
+        spacing_deg: grid.h.to_degrees(),
+        evaluations: probe.evaluations(),
+        s_abs_max,
+        s0,
+        reach,
+        singular,
+        margin,
+        pdw,
+        piw,
+    };
+    let map = (d == 2).then(|| PlanarMap {
+        q: (0..n).map(|i| grid.angle(i)).collect(),
+        s,
+        singular: sing_pts,
+        margin: marg_pts,
+    });
+    Ok((ws, map))
+}

@@ -17,7 +17,10 @@ use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
 use dsguard_sim::eval::{self, ConfigError};
-use dsguard_sim::urdf::{self, LoadError, LoadOptions, LoadedRobot, PlanarMode};
+use dsguard_sim::plot::{self, Contour, Field, HeatMap};
+use dsguard_sim::urdf::{self, LoadError, LoadOptions, LoadedModel, LoadedRobot, PlanarMode};
+use dsguard_sim::workspace::{self, PlanarMap, Workspace, WorkspaceError};
+use serde::Serialize;
 
 /// Ground tool for dsguard: evaluates robots described in URDF.
 #[derive(Debug, Parser)]
@@ -32,6 +35,10 @@ enum Command {
     /// Print S, det J*, J* (inertial), D, Dq (base frame) and sigma_min for
     /// each configuration of a JSON file, as JSON.
     Eval(EvalArgs),
+    /// Print the PIW/PDW radii (least and greatest end-effector distance
+    /// from the system CM on S = 0 and on S = S0) as JSON; for planar robots
+    /// also write the map of S over (q1, q2) as SVG and CSV.
+    Workspace(WorkspaceArgs),
 }
 
 /// How to read the robot; shared by every subcommand.
@@ -75,11 +82,32 @@ struct EvalArgs {
     configs: PathBuf,
 }
 
+#[derive(Debug, Args)]
+struct WorkspaceArgs {
+    #[command(flatten)]
+    robot: RobotArgs,
+    /// Margin S0 (non-zero; its sign is the side of S to keep). Default:
+    /// 10 % of the largest |S| on the grid, with that value's sign.
+    #[arg(long, value_name = "S0", allow_negative_numbers = true)]
+    s0: Option<f64>,
+    /// Grid points per joint over [-pi, pi) (default: 360 planar, 16 spatial;
+    /// the spatial grid has n^5 points over joints 1..5).
+    #[arg(long, value_name = "N")]
+    grid: Option<usize>,
+    /// Directory for the planar map files (created if missing).
+    #[arg(long, value_name = "DIR", default_value = "out")]
+    out: PathBuf,
+    /// No progress on stderr.
+    #[arg(long)]
+    quiet: bool,
+}
+
 /// Everything that ends the program with an error.
 #[derive(Debug)]
 enum CliError {
     Robot { path: String, err: LoadError },
     Configs(ConfigError),
+    Workspace(WorkspaceError),
     Output(String),
 }
 
@@ -92,6 +120,7 @@ impl fmt::Display for CliError {
             } => write!(f, "robot: {err}"),
             CliError::Robot { path, err } => write!(f, "robot '{path}': {err}"),
             CliError::Configs(e) => write!(f, "{e}"),
+            CliError::Workspace(e) => write!(f, "workspace: {e}"),
             CliError::Output(m) => write!(f, "cannot write output: {m}"),
         }
     }
@@ -121,9 +150,206 @@ fn run_eval(args: &EvalArgs) -> Result<(), CliError> {
     print_text(&json_lines(&records)?)
 }
 
+/// What `dsguard workspace` prints.
+#[derive(Serialize)]
+struct WorkspaceOutput<'a> {
+    robot: &'a str,
+    kind: &'static str,
+    joints: &'a [String],
+    ee_link: &'a str,
+    s0_source: String,
+    joint_limits: &'static str,
+    #[serde(flatten)]
+    workspace: &'a Workspace,
+    files: Vec<String>,
+}
+
+/// Progress on stderr: a live percentage on a terminal, stage lines otherwise.
+fn progress_printer(quiet: bool) -> impl FnMut(&str, u64, u64) {
+    use std::io::IsTerminal;
+    let tty = std::io::stderr().is_terminal();
+    let mut last: (String, u64) = (String::new(), u64::MAX);
+    move |stage: &str, done: u64, total: u64| {
+        if quiet {
+            return;
+        }
+        let pct = (done * 100).checked_div(total).unwrap_or(100);
+        let new_stage = last.0 != stage;
+        if !new_stage && last.1 == pct {
+            return;
+        }
+        let mut err = std::io::stderr().lock();
+        if tty {
+            let _ = write!(err, "\rdsguard: workspace: {stage}: {pct:3}%");
+            if done >= total {
+                let _ = writeln!(err);
+            }
+        } else if new_stage || done >= total {
+            let _ = writeln!(err, "dsguard: workspace: {stage}: {done}/{total}");
+        }
+        last = (stage.to_owned(), pct);
+    }
+}
+
+fn io_err(what: &std::path::Path, e: impl fmt::Display) -> CliError {
+    CliError::Output(format!("{}: {e}", what.display()))
+}
+
+/// Writes the planar map files; returns their paths.
+fn write_planar_map(
+    dir: &std::path::Path,
+    name: &str,
+    ws: &Workspace,
+    map: &PlanarMap,
+) -> Result<Vec<String>, CliError> {
+    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+    let n = map.q.len();
+    // Close the periodic domain with the row and column at +pi.
+    let mut axis = map.q.clone();
+    axis.push(std::f64::consts::PI);
+    let at = |i: usize, j: usize| {
+        map.s
+            .get((j % n) * n + (i % n))
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
+    let full = Field {
+        x: axis.clone(),
+        y: axis.clone(),
+        z: (0..=n)
+            .flat_map(|j| (0..=n).map(move |i| (i, j)))
+            .map(|(i, j)| at(i, j))
+            .collect(),
+    };
+    let stride = n.div_ceil(120).max(1);
+    let mut idx: Vec<usize> = (0..=n).step_by(stride).collect();
+    if idx.last() != Some(&n) {
+        idx.push(n);
+    }
+    let cells = Field {
+        x: idx.iter().map(|&i| axis[i]).collect(),
+        y: idx.iter().map(|&i| axis[i]).collect(),
+        z: idx
+            .iter()
+            .flat_map(|&j| idx.iter().map(move |&i| (i, j)))
+            .map(|(i, j)| at(i, j))
+            .collect(),
+    };
+    let svg = dir.join(format!("{name}_S_map.svg"));
+    let heat = HeatMap {
+        title: format!("{name}: S(q1, q2), singular and margin curves"),
+        x_label: "q1 (rad)".into(),
+        y_label: "q2 (rad)".into(),
+        z_label: "S".into(),
+        cells,
+        contour_field: full,
+        contours: vec![
+            Contour {
+                level: 0.0,
+                label: "S = 0 (singular)".into(),
+                color: [0, 0, 0],
+            },
+            Contour {
+                level: ws.s0,
+                label: format!("S = S0 = {:.4e} (margin)", ws.s0),
+                color: [44, 160, 44],
+            },
+        ],
+    };
+    plot::heat_map(&svg, &heat, (900, 760)).map_err(|e| io_err(&svg, e))?;
+
+    let csv = dir.join(format!("{name}_S_map.csv"));
+    let mut text = String::from("q1_rad,q2_rad,S\n");
+    for j in 0..n {
+        for i in 0..n {
+            text.push_str(&format!("{},{},{}\n", map.q[i], map.q[j], at(i, j)));
+        }
+    }
+    std::fs::write(&csv, text).map_err(|e| io_err(&csv, e))?;
+
+    let levels = dir.join(format!("{name}_levels.csv"));
+    let mut text = String::from("set,level,q1_rad,q2_rad,r_min_m,r_max_m\n");
+    for (set, level, pts) in [
+        ("singular", 0.0, &map.singular),
+        ("margin", ws.s0, &map.margin),
+    ] {
+        for p in pts {
+            let (q1, q2) = (
+                p.x.first().copied().unwrap_or(f64::NAN),
+                p.x.get(1).copied().unwrap_or(f64::NAN),
+            );
+            text.push_str(&format!(
+                "{set},{level},{q1},{q2},{},{}\n",
+                p.r_min, p.r_max
+            ));
+        }
+    }
+    std::fs::write(&levels, text).map_err(|e| io_err(&levels, e))?;
+    Ok([svg, csv, levels]
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect())
+}
+
+fn run_workspace(args: &WorkspaceArgs) -> Result<(), CliError> {
+    let robot = args.robot.load()?;
+    let (kind, default_grid) = match robot.model {
+        LoadedModel::Planar(_) => ("planar", 360),
+        LoadedModel::Spatial6(_) => ("spatial6", 16),
+    };
+    let n = args.grid.unwrap_or(default_grid);
+    let limited = robot
+        .meta
+        .joint_limits
+        .iter()
+        .any(|l| matches!(l, Some((lo, hi)) if hi - lo < std::f64::consts::TAU));
+    if limited && !args.quiet {
+        eprintln!(
+            "dsguard: workspace: note: joint limits are not applied; every joint turns fully"
+        );
+    }
+    let mut progress = progress_printer(args.quiet);
+    let (ws, map) =
+        workspace::analyse(&robot.model, n, args.s0, &mut progress).map_err(CliError::Workspace)?;
+    let s0_source = match args.s0 {
+        Some(_) => "given (--s0)".to_owned(),
+        None => {
+            let note = format!(
+                "default: {} x the largest |S| on the grid ({:.6e})",
+                workspace::DEFAULT_S0_FRACTION,
+                ws.s_abs_max
+            );
+            if !args.quiet {
+                eprintln!(
+                    "dsguard: workspace: no --s0 given; using S0 = {:.6e} ({note})",
+                    ws.s0
+                );
+            }
+            note
+        }
+    };
+    let files = match &map {
+        Some(m) => write_planar_map(&args.out, &robot.meta.name, &ws, m)?,
+        None => Vec::new(),
+    };
+    let out = WorkspaceOutput {
+        robot: &robot.meta.name,
+        kind,
+        joints: &robot.meta.joint_names,
+        ee_link: &robot.meta.ee_link,
+        s0_source,
+        joint_limits: "not applied (full turns)",
+        workspace: &ws,
+        files,
+    };
+    let text = serde_json::to_string_pretty(&out).map_err(|e| CliError::Output(e.to_string()))?;
+    print_text(&text)
+}
+
 fn run(cli: &Cli) -> Result<(), CliError> {
     match &cli.command {
         Command::Eval(a) => run_eval(a),
+        Command::Workspace(a) => run_workspace(a),
     }
 }
 

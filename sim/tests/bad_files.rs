@@ -1,0 +1,302 @@
+//! Every unsupported or malformed robot file gives one specific error that
+//! names the element at fault.
+
+use dsguard_sim::urdf::{load_str, LoadError, LoadOptions, PlanarMode};
+
+const INERTIAL: &str = r#"<inertial><origin xyz="0.5 0 0" rpy="0 0 0"/><mass value="10"/>
+      <inertia ixx="0.1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#;
+const BASE: &str = r#"<link name="base"><inertial><mass value="200"/>
+      <inertia ixx="30" ixy="0" ixz="0" iyy="30" iyz="0" izz="30"/></inertial></link>"#;
+
+fn link(name: &str) -> String {
+    format!(r#"<link name="{name}">{INERTIAL}</link>"#)
+}
+
+fn joint(name: &str, kind: &str, parent: &str, child: &str, axis: &str) -> String {
+    format!(
+        r#"<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>
+      <origin xyz="1 0 0" rpy="0 0 0"/><axis xyz="{axis}"/></joint>"#
+    )
+}
+
+/// A planar 3-joint arm `base - l1 - l2 - l3` with joints `j1..j3` about z.
+fn arm3() -> String {
+    let mut s = String::from(BASE);
+    let names = ["base", "l1", "l2", "l3"];
+    for k in 1..4 {
+        s += &link(names[k]);
+        s += &joint(
+            &format!("j{k}"),
+            "revolute",
+            names[k - 1],
+            names[k],
+            "0 0 1",
+        );
+    }
+    s.replace(
+        "<axis xyz=\"0 0 1\"/>",
+        "<axis xyz=\"0 0 1\"/><limit lower=\"-3\" upper=\"3\" effort=\"1\" velocity=\"1\"/>",
+    )
+}
+
+fn robot(body: &str) -> String {
+    format!("<?xml version=\"1.0\"?>\n<robot name=\"t\">\n{body}\n</robot>")
+}
+
+fn load(body: &str) -> Result<(), LoadError> {
+    load_str(&robot(body), &LoadOptions::default()).map(|_| ())
+}
+
+fn load_with(body: &str, opts: LoadOptions) -> Result<(), LoadError> {
+    load_str(&robot(body), &opts).map(|_| ())
+}
+
+/// The error and its text, which must name `needle` and be one line.
+fn expect(err: Result<(), LoadError>, needle: &str) -> LoadError {
+    let e = err.expect_err("the file must be rejected");
+    let text = e.to_string();
+    assert!(text.contains(needle), "'{text}' should name '{needle}'");
+    assert!(!text.contains('\n'), "'{text}' should be one line");
+    e
+}
+
+#[test]
+fn the_good_arm_loads() {
+    load(&arm3()).unwrap();
+}
+
+#[test]
+fn not_xml_or_not_urdf() {
+    let e = load_str(
+        "<robot name=\"x\"><link name=\"a\">",
+        &LoadOptions::default(),
+    );
+    assert!(matches!(e, Err(LoadError::Parse(_))), "{e:?}");
+    let e = load_str("this is not xml", &LoadOptions::default());
+    assert!(matches!(e, Err(LoadError::Parse(_))), "{e:?}");
+    let e = load("");
+    assert!(matches!(e, Err(LoadError::NoLinks)), "{e:?}");
+}
+
+#[test]
+fn duplicate_and_dangling_names() {
+    let e = expect(load(&(arm3() + &link("l2"))), "l2");
+    assert_eq!(e, LoadError::DuplicateLink("l2".into()));
+    let e = expect(
+        load(&(arm3() + &link("l4") + &joint("j2", "fixed", "l3", "l4", "1 0 0"))),
+        "j2",
+    );
+    assert_eq!(e, LoadError::DuplicateJoint("j2".into()));
+    let e = expect(
+        load(&(arm3() + &joint("jx", "fixed", "l3", "ghost", "1 0 0"))),
+        "ghost",
+    );
+    assert!(matches!(e, LoadError::UnknownLink { .. }));
+}
+
+#[test]
+fn tree_shape_errors() {
+    // A second tree.
+    let e = expect(load(&(arm3() + &link("loose"))), "loose");
+    assert!(matches!(e, LoadError::SeveralRoots { .. }));
+    // A link with two parents.
+    let e = expect(
+        load(&(arm3() + &joint("j_extra", "fixed", "l1", "l3", "1 0 0"))),
+        "l3",
+    );
+    assert!(matches!(e, LoadError::TwoParents { .. }));
+    // Branching: two moving joints on l1.
+    let e = expect(
+        load(&(arm3() + &link("side") + &joint("j_side", "revolute", "l1", "side", "0 0 1"))),
+        "j_side",
+    );
+    assert!(matches!(e, LoadError::Branching { .. }));
+    // Branching through a fixed link is still branching.
+    let body = arm3()
+        + &link("mount")
+        + &joint("j_mount", "fixed", "l1", "mount", "1 0 0")
+        + &link("side")
+        + &joint("j_side", "continuous", "mount", "side", "0 0 1");
+    let e = expect(load(&body), "j_side");
+    assert!(matches!(e, LoadError::Branching { .. }));
+}
+
+#[test]
+fn loops_are_rejected() {
+    // base is the child of j_loop: no root at all.
+    let e = load(&(arm3() + &joint("j_loop", "fixed", "l3", "base", "1 0 0")));
+    assert!(matches!(e, Err(LoadError::NoRoot)), "{e:?}");
+    // A detached loop next to a valid tree.
+    let body = arm3()
+        + &link("a")
+        + &link("b")
+        + &joint("ja", "fixed", "a", "b", "1 0 0")
+        + &joint("jb", "fixed", "b", "a", "1 0 0");
+    let e = load(&body);
+    assert!(matches!(e, Err(LoadError::Unreachable(_))), "{e:?}");
+}
+
+#[test]
+fn unsupported_joint_types() {
+    for kind in ["prismatic", "floating", "planar"] {
+        let body = arm3().replacen("type=\"revolute\"", &format!("type=\"{kind}\""), 1);
+        let e = expect(load(&body), "j1");
+        assert!(
+            matches!(e, LoadError::UnsupportedJoint { kind: k, .. } if k == kind),
+            "{kind}: {e:?}"
+        );
+    }
+    let body = arm3().replacen(
+        "<axis xyz=\"0 0 1\"/>",
+        "<axis xyz=\"0 0 1\"/><mimic joint=\"j2\"/>",
+        1,
+    );
+    let e = expect(load(&body), "j1");
+    assert_eq!(e, LoadError::Mimic("j1".into()));
+}
+
+#[test]
+fn mass_and_inertia_errors() {
+    // A moving link without <inertial>.
+    let body = arm3().replacen(&link("l2"), "<link name=\"l2\"/>", 1);
+    let e = expect(load(&body), "l2");
+    assert_eq!(e, LoadError::MissingInertial("l2".into()));
+    // The base without <inertial>.
+    let body = arm3().replacen(BASE, "<link name=\"base\"/>", 1);
+    let e = expect(load(&body), "base");
+    assert_eq!(e, LoadError::MissingInertial("base".into()));
+    // Zero and negative mass on a moving link.
+    for m in ["0", "-2"] {
+        let body = arm3().replacen(
+            &link("l3"),
+            &link("l3").replace("<mass value=\"10\"/>", &format!("<mass value=\"{m}\"/>")),
+            1,
+        );
+        let e = expect(load(&body), "l3");
+        assert!(matches!(e, LoadError::BadMass { .. }), "{e:?}");
+    }
+    // Negative mass on a fixed link.
+    let body = arm3()
+        + r#"<link name="lump"><inertial><mass value="-1"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>"#
+        + &joint("j_lump", "fixed", "l3", "lump", "1 0 0");
+    let e = expect(load(&body), "lump");
+    assert!(matches!(e, LoadError::BadMass { .. }), "{e:?}");
+    // Not positive definite, and the triangle inequality.
+    for (inertia, what) in [
+        (
+            "ixx=\"0.1\" ixy=\"0\" ixz=\"0\" iyy=\"-1\" iyz=\"0\" izz=\"1\"",
+            "positive definite",
+        ),
+        (
+            "ixx=\"0.1\" ixy=\"0\" ixz=\"0\" iyy=\"1\" iyz=\"0\" izz=\"3\"",
+            "triangle",
+        ),
+        (
+            "ixx=\"0\" ixy=\"0\" ixz=\"0\" iyy=\"0\" iyz=\"0\" izz=\"0\"",
+            "positive definite",
+        ),
+    ] {
+        let body = arm3().replacen(
+            &link("l1"),
+            &link("l1").replace(
+                "ixx=\"0.1\" ixy=\"0\" ixz=\"0\" iyy=\"1\" iyz=\"0\" izz=\"1\"",
+                inertia,
+            ),
+            1,
+        );
+        let e = expect(load(&body), "l1");
+        assert!(matches!(e, LoadError::BadInertia { .. }), "{e:?}");
+        assert!(e.to_string().contains(what), "{e}");
+    }
+    // NaN in an inertial.
+    let body = arm3().replacen("<mass value=\"10\"/>", "<mass value=\"NaN\"/>", 1);
+    let e = expect(load(&body), "l1");
+    assert!(matches!(e, LoadError::NonFinite { .. }), "{e:?}");
+}
+
+#[test]
+fn axis_origin_and_limit_errors() {
+    let body = arm3().replacen("<axis xyz=\"0 0 1\"/>", "<axis xyz=\"0 0 2\"/>", 1);
+    let e = expect(load(&body), "j1");
+    assert!(
+        matches!(e, LoadError::AxisNotUnit { norm, .. } if norm == 2.0),
+        "{e:?}"
+    );
+    let body = arm3().replacen("<axis xyz=\"0 0 1\"/>", "<axis xyz=\"0 0 0\"/>", 1);
+    let e = expect(load(&body), "j1");
+    assert!(matches!(e, LoadError::AxisNotUnit { .. }), "{e:?}");
+    let body = arm3().replacen("<origin xyz=\"1 0 0\"", "<origin xyz=\"1 inf 0\"", 1);
+    let e = expect(load(&body), "j1");
+    assert!(matches!(e, LoadError::NonFinite { .. }), "{e:?}");
+    let body = arm3().replacen("lower=\"-3\" upper=\"3\"", "lower=\"1\" upper=\"-1\"", 1);
+    let e = expect(load(&body), "j1");
+    assert!(matches!(e, LoadError::BadLimit { .. }), "{e:?}");
+}
+
+#[test]
+fn end_effector_errors() {
+    let opts = |ee: &str| LoadOptions {
+        ee_link: Some(ee.into()),
+        planar: PlanarMode::Detect,
+    };
+    let e = expect(load_with(&arm3(), opts("nowhere")), "nowhere");
+    assert_eq!(e, LoadError::UnknownEeLink("nowhere".into()));
+    let e = expect(load_with(&arm3(), opts("l2")), "l2");
+    assert!(matches!(e, LoadError::EeNotOnLastBody { .. }), "{e:?}");
+    // Two leaves on the last body without --ee.
+    let body = arm3()
+        + "<link name=\"tip_a\"/><link name=\"tip_b\"/>"
+        + &joint("ja", "fixed", "l3", "tip_a", "1 0 0")
+        + &joint("jb", "fixed", "l3", "tip_b", "1 0 0");
+    let e = expect(load(&body), "tip_a");
+    assert!(matches!(e, LoadError::AmbiguousEe(_)), "{e:?}");
+    load_with(&body, opts("tip_b")).unwrap();
+}
+
+#[test]
+fn joint_count_and_planarity_errors() {
+    // 4 moving joints.
+    let body = arm3() + &link("l4") + &joint("j4", "continuous", "l3", "l4", "0 0 1");
+    let e = expect(load(&body), "4 moving joints");
+    assert!(matches!(e, LoadError::JointCount { found: 4, .. }), "{e:?}");
+    // No moving joint.
+    let e = expect(load(BASE), "0 moving joints");
+    assert!(matches!(e, LoadError::JointCount { found: 0, .. }), "{e:?}");
+    // 3 joints, one axis not along z: not planar, named.
+    let body = arm3().replacen("<axis xyz=\"0 0 1\"/>", "<axis xyz=\"0 1 0\"/>", 2);
+    let e = expect(load(&body), "j1");
+    assert!(matches!(e, LoadError::NotPlanar { .. }), "{e:?}");
+    // A centre of mass out of the plane.
+    let body = arm3().replacen(
+        &link("l2"),
+        &link("l2").replace("xyz=\"0.5 0 0\"", "xyz=\"0.5 0 0.1\""),
+        1,
+    );
+    let e = expect(load(&body), "l2");
+    assert!(matches!(e, LoadError::NotPlanar { .. }), "{e:?}");
+    // --planar on a 6-joint chain.
+    let mut six = arm3();
+    let names = ["l3", "l4", "l5", "l6"];
+    for k in 1..4 {
+        six += &link(names[k]);
+        six += &joint(
+            &format!("j{}", k + 3),
+            "continuous",
+            names[k - 1],
+            names[k],
+            "1 0 0",
+        );
+    }
+    load(&six).unwrap();
+    let e = expect(
+        load_with(
+            &six,
+            LoadOptions {
+                ee_link: None,
+                planar: PlanarMode::Force,
+            },
+        ),
+        "planar",
+    );
+    assert!(matches!(e, LoadError::JointCount { found: 6, .. }), "{e:?}");
+}
