@@ -1,1 +1,19 @@
-//! dsguard ground side: simulator and tools (see the sim and URDF issues).
+//! dsguard ground side: the thrusters-off vehicle simulator and the ground
+//! tools.
+//!
+//! * [`urdf`]: URDF robot files → the core's models.
+//! * [`eval`]: the measures of listed configurations (`dsguard eval`).
+//! * [`workspace`]: singular and margin sets of `S` and their distances from
+//!   the system centre of mass, PIW/PDW radii (`dsguard workspace`).
+//! * [`plot`]: SVG plots (line plots with a margin line and shaded
+//!   intervals, heat maps with contour curves).
+#![deny(missing_docs)]
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
+
+pub mod eval;
+pub mod plot;
+pub mod urdf;
+pub mod workspace;
