@@ -22,6 +22,9 @@
 //! * [`motion`]: resolved rates (joint and base rates from a twist) and back.
 //! * [`linalg`]: small bounded, panic-free linear algebra.
 //! * [`robots`]: the two example systems, built in code.
+//! * [`path`]: prescribed end-effector paths and the quintic time law.
+//! * [`ik`]: initial configuration for a given base attitude (planar closed form, spatial Newton).
+//! * [`follow`]: RK4 path following, S along the way, the reversal property.
 #![no_std]
 #![deny(missing_docs)]
 #![cfg_attr(
@@ -34,13 +37,16 @@
     )
 )]
 
+pub mod follow;
 pub mod frames;
 pub mod genjac;
+pub mod ik;
 pub mod kinematics;
 pub mod linalg;
 pub mod model;
 pub mod momentum;
 pub mod motion;
+pub mod path;
 pub mod robots;
 
 pub use frames::{Attitude, Mat3, Vec3, Vec6};

@@ -1,0 +1,430 @@
+//! The initial configuration for a given initial base attitude: inverse
+//! kinematics of the free-floating system, end-effector pose measured from
+//! the system CM (model.md §3: `r_E = R0 p_E(q)`, and `p_E` moves with `q`
+//! because the CM does).
+//!
+//! **Planar, closed form.** For a planar chain with joint axes `sigma_k z`
+//! (`sigma_k = ±1`), the end-effector position from the system CM is a sum of
+//! fixed *barycentric* vectors rotated by the absolute link angles
+//! (Vafa & Dubowsky's virtual manipulator):
+//!
+//! ```text
+//! p_E(q) = v0 + R(phi1) v1 + R(phi2) v2 + R(phi3) v3,   phi_k = Σ_{j<=k} sigma_j q_j
+//! theta_E_base(q) = alpha0 + phi3
+//! ```
+//!
+//! The vectors are identified from the model (`v_k = (p_E(0) - p_E(phi = pi e_k)) / 2`)
+//! and checked at other configurations. Given the inertial pose
+//! `[x, y, theta_E]` and `theta0`: `phi3 = theta_E - theta0 - alpha0`,
+//! `w = R(-theta0) [x, y] - v0 - R(phi3) v3 = R(phi1) (v1 + R(beta) v2)`, a
+//! two-link problem: `cos gamma = (|w|² - |v1|² - |v2|²) / (2 |v1| |v2|)`,
+//! `gamma = beta + arg v2 - arg v1`, and the elbow branch is the sign of
+//! `sin gamma`.
+//!
+//! **Spatial, iterative.** Damped Newton on `e = [R0^T r_E* - p_E(q);
+//! log(R0^T R_E* R_E(q)^T)]` (base frame) with the fixed-base Jacobian `J12`
+//! (`d p_E/dq` from the system CM, and the joint axes), a bounded iteration
+//! count and a step limit; [`IkError::NotConverged`] reports the residual
+//! when the pose is out of reach.
+
+use core::f64::consts::PI;
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::frames::{Attitude, Mat3, Vec3};
+use crate::genjac::{EvalError, Evaluation, PlanarEvaluation};
+use crate::linalg;
+use crate::model::{PlanarModel, RobotModel};
+use crate::path::wrap_pi;
+
+/// Inverse-kinematics errors.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum IkError {
+    /// The wrist point is out of the two-link annulus (distance and the
+    /// reachable range, m).
+    Unreachable {
+        /// Distance from the first barycentric joint to the wrist target (m).
+        distance: f64,
+        /// Smallest reachable distance (m).
+        min: f64,
+        /// Largest reachable distance (m).
+        max: f64,
+    },
+    /// The model is not a planar chain of the assumed form (largest
+    /// mismatch of the barycentric decomposition, m).
+    NotBarycentric {
+        /// Largest position mismatch (m).
+        mismatch: f64,
+    },
+    /// An input is not finite.
+    NonFinite,
+    /// Spatial iteration did not converge (residuals after `iterations`).
+    NotConverged {
+        /// Position residual (m).
+        position: f64,
+        /// Orientation residual (rad).
+        orientation: f64,
+        /// Iterations performed.
+        iterations: u32,
+    },
+    /// Evaluating a configuration failed.
+    Eval(EvalError),
+}
+
+impl core::fmt::Display for IkError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            IkError::Unreachable { distance, min, max } => write!(
+                f,
+                "pose unreachable: wrist distance {distance} m outside [{min}, {max}] m"
+            ),
+            IkError::NotBarycentric { mismatch } => write!(
+                f,
+                "model is not a planar barycentric chain (mismatch {mismatch:e} m)"
+            ),
+            IkError::NonFinite => write!(f, "non-finite input"),
+            IkError::NotConverged {
+                position,
+                orientation,
+                iterations,
+            } => write!(
+                f,
+                "inverse kinematics did not converge in {iterations} iterations \
+                 (residual {position:e} m, {orientation:e} rad)"
+            ),
+            IkError::Eval(e) => write!(f, "evaluation failed: {e}"),
+        }
+    }
+}
+
+impl From<EvalError> for IkError {
+    fn from(e: EvalError) -> Self {
+        IkError::Eval(e)
+    }
+}
+
+/// Planar elbow branch: the sign of `sin gamma` (see module docs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Elbow {
+    /// `sin gamma > 0`.
+    Positive,
+    /// `sin gamma < 0`.
+    Negative,
+}
+
+/// Tolerance of the barycentric identification check (m).
+pub const BARYCENTRIC_TOL: f64 = 1e-9;
+
+/// Closed-form planar inverse kinematics of a [`PlanarModel`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlanarIk {
+    v: [[f64; 2]; 4],
+    sigma: [f64; 3],
+    alpha0: f64,
+    len: [f64; 2],
+    arg: [f64; 2],
+}
+
+fn rot2(a: f64, v: [f64; 2]) -> [f64; 2] {
+    let (s, c) = (libm::sin(a), libm::cos(a));
+    [c * v[0] - s * v[1], s * v[0] + c * v[1]]
+}
+
+impl PlanarIk {
+    /// Identifies the barycentric vectors of `model` and checks them at
+    /// three further configurations.
+    ///
+    /// # Errors
+    /// [`IkError::NotBarycentric`], [`IkError::Eval`].
+    pub fn try_new(model: &PlanarModel) -> Result<Self, IkError> {
+        let mut ev = PlanarEvaluation::new();
+        ev.update(model, &[0.0; 3])?;
+        let k = ev.spatial().kinematics();
+        let sigma = [
+            sign(k.axis_base[0].z),
+            sign(k.axis_base[1].z),
+            sign(k.axis_base[2].z),
+        ];
+        let p0 = ev.ee_pose_base();
+        let alpha0 = p0[2];
+        let q_of_phi = |phi: [f64; 3]| -> [f64; 3] {
+            [
+                sigma[0] * phi[0],
+                sigma[1] * (phi[1] - phi[0]),
+                sigma[2] * (phi[2] - phi[1]),
+            ]
+        };
+        let mut v = [[0.0; 2]; 4];
+        let mut sum = [0.0; 2];
+        for (idx, vk) in v.iter_mut().skip(1).enumerate() {
+            let mut phi = [0.0; 3];
+            if let Some(p) = phi.get_mut(idx) {
+                *p = PI;
+            }
+            ev.update(model, &q_of_phi(phi))?;
+            let pk = ev.ee_pose_base();
+            *vk = [0.5 * (p0[0] - pk[0]), 0.5 * (p0[1] - pk[1])];
+            sum = [sum[0] + vk[0], sum[1] + vk[1]];
+        }
+        if let Some(v0) = v.first_mut() {
+            *v0 = [p0[0] - sum[0], p0[1] - sum[1]];
+        }
+        let [_, v1, v2, _] = v;
+        let ik = PlanarIk {
+            v,
+            sigma,
+            alpha0,
+            len: [libm::hypot(v1[0], v1[1]), libm::hypot(v2[0], v2[1])],
+            arg: [libm::atan2(v1[1], v1[0]), libm::atan2(v2[1], v2[0])],
+        };
+        let mut mismatch = 0.0_f64;
+        for q in [[0.3, -1.1, 2.0], [2.5, 0.7, -0.4], [-1.9, 2.8, 1.3]] {
+            ev.update(model, &q)?;
+            let p = ev.ee_pose_base();
+            let f = ik.forward(&q);
+            mismatch = mismatch
+                .max((p[0] - f[0]).abs())
+                .max((p[1] - f[1]).abs())
+                .max(wrap_pi(p[2] - f[2]).abs());
+        }
+        if mismatch.is_nan() || mismatch > BARYCENTRIC_TOL {
+            return Err(IkError::NotBarycentric { mismatch });
+        }
+        Ok(ik)
+    }
+
+    /// Base-frame end-effector pose `[x, y, theta_E]` (m, m, rad) from the
+    /// barycentric form (agrees with the kinematics to [`BARYCENTRIC_TOL`]).
+    pub fn forward(&self, q: &[f64; 3]) -> [f64; 3] {
+        let phi = self.phi(q);
+        let [v0, v1, v2, v3] = self.v;
+        let [a, b, c] = [rot2(phi[0], v1), rot2(phi[1], v2), rot2(phi[2], v3)];
+        [
+            v0[0] + a[0] + b[0] + c[0],
+            v0[1] + a[1] + b[1] + c[1],
+            wrap_pi(self.alpha0 + phi[2]),
+        ]
+    }
+
+    fn phi(&self, q: &[f64; 3]) -> [f64; 3] {
+        let [s1, s2, s3] = self.sigma;
+        let p1 = s1 * q[0];
+        let p2 = p1 + s2 * q[1];
+        [p1, p2, p2 + s3 * q[2]]
+    }
+
+    /// The elbow branch of configuration `q`.
+    pub fn elbow_of(&self, q: &[f64; 3]) -> Elbow {
+        let phi = self.phi(q);
+        let gamma = phi[1] - phi[0] + self.arg[1] - self.arg[0];
+        if libm::sin(gamma) >= 0.0 {
+            Elbow::Positive
+        } else {
+            Elbow::Negative
+        }
+    }
+
+    /// `sin gamma` of `q`: zero where the barycentric elbow is stretched or folded.
+    pub fn elbow_sine(&self, q: &[f64; 3]) -> f64 {
+        let phi = self.phi(q);
+        libm::sin(phi[1] - phi[0] + self.arg[1] - self.arg[0])
+    }
+
+    /// Joint angles (rad, each in `(-pi, pi]`) that put the end-effector at
+    /// the inertial pose `[x, y, theta_E]` (m, m, rad; from the system CM)
+    /// with base angle `theta0` (rad), on the given elbow branch.
+    ///
+    /// # Errors
+    /// [`IkError::NonFinite`], [`IkError::Unreachable`].
+    pub fn solve(&self, pose: &[f64; 3], theta0: f64, elbow: Elbow) -> Result<[f64; 3], IkError> {
+        if pose.iter().any(|v| !v.is_finite()) || !theta0.is_finite() {
+            return Err(IkError::NonFinite);
+        }
+        let [x, y, th_e] = *pose;
+        let [v0, _, v2, v3] = self.v;
+        let pb = rot2(-theta0, [x, y]);
+        let phi3 = th_e - theta0 - self.alpha0;
+        let r3 = rot2(phi3, v3);
+        let w = [pb[0] - v0[0] - r3[0], pb[1] - v0[1] - r3[1]];
+        let dist = libm::hypot(w[0], w[1]);
+        let [l1, l2] = self.len;
+        let c = (dist * dist - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
+        if c.is_nan() || c.abs() > 1.0 {
+            return Err(IkError::Unreachable {
+                distance: dist,
+                min: (l1 - l2).abs(),
+                max: l1 + l2,
+            });
+        }
+        let g = libm::acos(c);
+        let gamma = match elbow {
+            Elbow::Positive => g,
+            Elbow::Negative => -g,
+        };
+        let beta = gamma - self.arg[1] + self.arg[0];
+        let [_, v1, _, _] = self.v;
+        let r2 = rot2(beta, v2);
+        let u = [v1[0] + r2[0], v1[1] + r2[1]];
+        let phi1 = libm::atan2(w[1], w[0]) - libm::atan2(u[1], u[0]);
+        let phi2 = phi1 + beta;
+        let [s1, s2, s3] = self.sigma;
+        Ok([
+            wrap_pi(s1 * phi1),
+            wrap_pi(s2 * beta),
+            wrap_pi(s3 * (phi3 - phi2)),
+        ])
+    }
+}
+
+fn sign(v: f64) -> f64 {
+    if v < 0.0 {
+        -1.0
+    } else {
+        1.0
+    }
+}
+
+/// Limits of the spatial iteration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IkLimits {
+    /// Maximum number of Newton iterations.
+    pub max_iterations: u32,
+    /// Position tolerance (m).
+    pub tol_position: f64,
+    /// Orientation tolerance (rad).
+    pub tol_orientation: f64,
+    /// Largest joint change per iteration (rad, infinity norm).
+    pub max_step: f64,
+}
+
+impl Default for IkLimits {
+    fn default() -> Self {
+        IkLimits {
+            max_iterations: 50,
+            tol_position: 1e-10,
+            tol_orientation: 1e-10,
+            max_step: 0.5,
+        }
+    }
+}
+
+/// Rotation vector (axis times angle, rad) of a rotation matrix, via its quaternion.
+pub fn rotation_vector(r: &Mat3) -> Vec3 {
+    let q = quat_from_rotation(r);
+    let [w, x, y, z] = q.wxyz();
+    let (w, x, y, z) = if w < 0.0 {
+        (-w, -x, -y, -z)
+    } else {
+        (w, x, y, z)
+    };
+    let s = libm::sqrt(x * x + y * y + z * z);
+    if s < 1e-300 {
+        return Vec3::new(2.0 * x, 2.0 * y, 2.0 * z);
+    }
+    let angle = 2.0 * libm::atan2(s, w);
+    Vec3::new(x, y, z) * (angle / s)
+}
+
+/// The unit quaternion of a rotation matrix (Shepperd's method).
+pub fn quat_from_rotation(r: &Mat3) -> Attitude {
+    let (m00, m11, m22) = (r.m11, r.m22, r.m33);
+    let tr = m00 + m11 + m22;
+    let raw = if tr > m00.max(m11).max(m22) {
+        let s = 2.0 * libm::sqrt(1.0 + tr);
+        [
+            0.25 * s,
+            (r.m32 - r.m23) / s,
+            (r.m13 - r.m31) / s,
+            (r.m21 - r.m12) / s,
+        ]
+    } else if m00 >= m11 && m00 >= m22 {
+        let s = 2.0 * libm::sqrt((1.0 + m00 - m11 - m22).max(0.0));
+        [
+            (r.m32 - r.m23) / s,
+            0.25 * s,
+            (r.m12 + r.m21) / s,
+            (r.m13 + r.m31) / s,
+        ]
+    } else if m11 >= m22 {
+        let s = 2.0 * libm::sqrt((1.0 + m11 - m00 - m22).max(0.0));
+        [
+            (r.m13 - r.m31) / s,
+            (r.m12 + r.m21) / s,
+            0.25 * s,
+            (r.m23 + r.m32) / s,
+        ]
+    } else {
+        let s = 2.0 * libm::sqrt((1.0 + m22 - m00 - m11).max(0.0));
+        [
+            (r.m21 - r.m12) / s,
+            (r.m13 + r.m31) / s,
+            (r.m23 + r.m32) / s,
+            0.25 * s,
+        ]
+    };
+    Attitude::normalize(raw, 0.5).unwrap_or(Attitude::IDENTITY)
+}
+
+/// Spatial free-floating inverse kinematics: joint angles putting the
+/// end-effector point at `r_e_inertial` (m, from the system CM) with frame
+/// orientation `att_e` (end-effector → inertial), for base attitude
+/// `attitude`, starting from `seed` (rad).
+///
+/// # Errors
+/// [`IkError::NonFinite`], [`IkError::Eval`], [`IkError::NotConverged`]
+/// (the pose is out of reach from `seed`, or the iteration stalled).
+pub fn spatial_ik(
+    model: &RobotModel<6>,
+    eval: &mut Evaluation<6>,
+    attitude: &Attitude,
+    r_e_inertial: &Vec3,
+    att_e: &Attitude,
+    seed: &[f64; 6],
+    limits: &IkLimits,
+) -> Result<[f64; 6], IkError> {
+    if r_e_inertial.iter().any(|v| !v.is_finite()) || seed.iter().any(|v| !v.is_finite()) {
+        return Err(IkError::NonFinite);
+    }
+    let r0t = attitude.rotation().transpose();
+    let target_p = r0t * r_e_inertial;
+    let target_r = r0t * att_e.rotation();
+    let mut q = *seed;
+    let mut res = (f64::INFINITY, f64::INFINITY);
+    for it in 0..limits.max_iterations {
+        eval.update(model, &q)?;
+        let k = eval.kinematics();
+        let ep = target_p - k.p_e;
+        let eo = rotation_vector(&(target_r * k.rot_e_base.transpose()));
+        res = (ep.norm(), eo.norm());
+        if res.0 <= limits.tol_position && res.1 <= limits.tol_orientation {
+            return Ok(q.map(wrap_pi));
+        }
+        let e = SVector::<f64, 6>::new(ep.x, ep.y, ep.z, eo.x, eo.y, eo.z);
+        let j = eval.j12();
+        // Damped least squares: (J^T J + l² I) dq = J^T e, l grows with the residual.
+        let lambda2 = 1e-10 + 1e-4 * (res.0 + res.1).min(1.0);
+        let jtj: SMatrix<f64, 6, 6> =
+            j.transpose() * j + SMatrix::<f64, 6, 6>::identity() * lambda2;
+        let (_, dq) = linalg::solve_det(&jtj, &(j.transpose() * e));
+        let dq = dq.ok_or(IkError::NotConverged {
+            position: res.0,
+            orientation: res.1,
+            iterations: it,
+        })?;
+        let big = dq.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        let scale = if big > limits.max_step {
+            limits.max_step / big
+        } else {
+            1.0
+        };
+        for (qi, d) in q.iter_mut().zip(dq.iter()) {
+            *qi += scale * d;
+        }
+    }
+    Err(IkError::NotConverged {
+        position: res.0,
+        orientation: res.1,
+        iterations: limits.max_iterations,
+    })
+}
