@@ -550,8 +550,8 @@ mod tests {
             20.0,
         )
         .unwrap();
-        assert!(l.pose(0.0).1.angle_to(&qa) < 1e-12);
-        assert!(l.pose(20.0).1.angle_to(&qb) < 1e-12);
+        assert_relative_eq!(l.pose(0.0).1.rotation(), qa.rotation(), epsilon = 1e-14);
+        assert_relative_eq!(l.pose(20.0).1.rotation(), qb.rotation(), epsilon = 1e-14);
         let e = 1e-5;
         for k in 1..10 {
             let t = 2.0 * f64::from(k);
