@@ -24,6 +24,7 @@
 //! * [`robots`]: the two example systems, built in code.
 //! * [`path`]: prescribed end-effector paths and the quintic time law.
 //! * [`ik`]: initial configuration for a given base attitude (planar closed form, spatial Newton).
+//! * [`planner`]: feasible initial attitudes, planar exact (two algorithms) and spatial mapped.
 //! * [`follow`]: RK4 path following, S along the way, the reversal property.
 #![no_std]
 #![deny(missing_docs)]
@@ -47,6 +48,7 @@ pub mod model;
 pub mod momentum;
 pub mod motion;
 pub mod path;
+pub mod planner;
 pub mod robots;
 
 pub use frames::{Attitude, Mat3, Vec3, Vec6};

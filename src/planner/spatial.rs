@@ -1,0 +1,306 @@
+//! Spatial planner: feasible initial base attitudes over all of SO(3).
+//!
+//! The paper (Ex. 2) finds isolated feasible attitudes; here the set is
+//! mapped. For each attitude `quat_in` of a deterministic grid, the initial
+//! configuration comes from the free-floating IK ([`crate::ik::spatial_ik`],
+//! seeded with the problem's seed, then with the last solution found), the
+//! path is followed ([`crate::follow`]) and the worst margin
+//! `g = min_t sign(S0) (S - S0)` recorded; the attitude is feasible when the
+//! run completes with `g > 0`.
+//!
+//! Grid: the super-Fibonacci spiral of Alexa (CVPR 2022), `n` unit
+//! quaternions uniformly distributed on S³ (hence over SO(3), `q ~ -q`):
+//!
+//! ```text
+//! s = i + 1/2,  r = sqrt(s/n),  R = sqrt(1 - s/n)
+//! alpha = 2 pi s / sqrt(2),  beta = 2 pi s / psi,  psi⁴ = psi + 4 (psi ≈ 1.5337511687552)
+//! q_i = [r sin alpha, r cos alpha, R sin beta, R cos beta]       (as [w, x, y, z])
+//! ```
+//!
+//! The feasible fraction is the share of grid attitudes that are feasible
+//! (an estimate of the Haar measure of the feasible set). Refinement: a
+//! pattern search from the best grid attitude, `quat ⊗ exp(± delta e_k / 2)`
+//! about the base axes, halving `delta` when no neighbour improves the
+//! margin, for a bounded number of rounds.
+
+use core::f64::consts::PI;
+
+use crate::follow::{follow, join_spatial, Outcome, Run, RunSpec, Sample, SpatialFlow};
+use crate::frames::{Attitude, Vec3};
+use crate::genjac::Evaluation;
+use crate::ik::{spatial_ik, IkLimits};
+use crate::model::RobotModel;
+use crate::path::SpatialLine;
+use crate::planner::PlanError;
+
+/// `psi`, the real root of `x⁴ = x + 4`.
+const PSI: f64 = 1.533_751_168_755_204_3;
+
+/// Largest grid size accepted.
+pub const MAX_GRID: u32 = 10_000_000;
+
+/// The `i`-th of `n` super-Fibonacci attitudes.
+pub fn super_fibonacci(i: u32, n: u32) -> Attitude {
+    let n = f64::from(n.max(1));
+    let s = f64::from(i) + 0.5;
+    let r = libm::sqrt(s / n);
+    let big_r = libm::sqrt((1.0 - s / n).max(0.0));
+    let alpha = 2.0 * PI * s / core::f64::consts::SQRT_2;
+    let beta = 2.0 * PI * s / PSI;
+    let q = [
+        r * libm::sin(alpha),
+        r * libm::cos(alpha),
+        big_r * libm::sin(beta),
+        big_r * libm::cos(beta),
+    ];
+    Attitude::normalize(q, 0.5).unwrap_or(Attitude::IDENTITY)
+}
+
+/// The spatial planning problem.
+#[derive(Clone, Copy, Debug)]
+pub struct SpatialProblem<'a> {
+    /// The robot.
+    pub model: &'a RobotModel<6>,
+    /// The path (its `t_f` is the motion time).
+    pub path: &'a SpatialLine,
+    /// Angular momentum (N m s, inertial).
+    pub h: Vec3,
+    /// Margin `S0` (non-zero).
+    pub s0: f64,
+    /// RK4 steps over the path.
+    pub steps: u32,
+    /// IK seed (rad): selects the arm's branch.
+    pub seed: [f64; 6],
+    /// IK limits.
+    pub ik: IkLimits,
+}
+
+/// One evaluated attitude.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Candidate {
+    /// Initial base attitude.
+    pub attitude: Attitude,
+    /// Initial joint angles (rad), `None` when the start pose is unreachable.
+    pub q0: Option<[f64; 6]>,
+    /// Worst margin and its run time (s), `None` when unreachable.
+    pub margin: Option<(f64, f64)>,
+    /// How the run ended (`None` when unreachable).
+    pub outcome: Option<Outcome>,
+}
+
+impl Candidate {
+    /// `true` when the run completed with a positive worst margin.
+    pub fn feasible(&self) -> bool {
+        matches!(self.outcome, Some(Outcome::Completed))
+            && self.margin.is_some_and(|(m, _)| m > 0.0)
+    }
+    fn score(&self) -> f64 {
+        // A run stopped at a singularity has a margin <= -|S0| already.
+        self.margin.map_or(f64::NEG_INFINITY, |(m, _)| m)
+    }
+}
+
+/// Refinement parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Refine {
+    /// Pattern-search rounds (each evaluates up to six neighbours).
+    pub rounds: u32,
+    /// Initial rotation step (rad); `0` picks the grid spacing `2 (pi / n)^(1/3)`.
+    pub step: f64,
+}
+
+/// The result of [`map_attitudes`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpatialMap {
+    /// Grid size.
+    pub samples: u32,
+    /// Grid attitudes whose start pose was reachable.
+    pub reachable: u32,
+    /// Feasible grid attitudes.
+    pub feasible: u32,
+    /// Best grid attitude (largest worst margin).
+    pub best_grid: Option<Candidate>,
+    /// Best attitude after refinement.
+    pub best: Option<Candidate>,
+    /// Attitudes evaluated in all (grid and refinement).
+    pub evaluations: u32,
+}
+
+impl SpatialMap {
+    /// Share of the grid that is feasible.
+    pub fn feasible_fraction(&self) -> f64 {
+        if self.samples == 0 {
+            0.0
+        } else {
+            f64::from(self.feasible) / f64::from(self.samples)
+        }
+    }
+}
+
+/// Workspace of the spatial planner (IK seed memory, evaluation buffer).
+#[derive(Clone, Copy, Debug)]
+pub struct SpatialPlanner<'a> {
+    problem: SpatialProblem<'a>,
+    eval: Evaluation<6>,
+    last_q: Option<[f64; 6]>,
+}
+
+impl<'a> SpatialPlanner<'a> {
+    /// Validates the problem.
+    ///
+    /// # Errors
+    /// [`PlanError::BadParameter`].
+    pub fn try_new(problem: SpatialProblem<'a>) -> Result<Self, PlanError> {
+        if problem.s0 == 0.0 || !problem.s0.is_finite() {
+            return Err(PlanError::BadParameter {
+                name: "s0",
+                value: problem.s0,
+            });
+        }
+        if problem.steps == 0 {
+            return Err(PlanError::BadParameter {
+                name: "steps",
+                value: 0.0,
+            });
+        }
+        if problem.h.iter().any(|v| !v.is_finite()) {
+            return Err(PlanError::BadParameter {
+                name: "h",
+                value: f64::NAN,
+            });
+        }
+        Ok(SpatialPlanner {
+            problem,
+            eval: Evaluation::new(),
+            last_q: None,
+        })
+    }
+
+    /// The problem.
+    pub fn problem(&self) -> &SpatialProblem<'a> {
+        &self.problem
+    }
+
+    /// Initial joint angles for `attitude` (seed first, then the last solution).
+    pub fn initial_q(&mut self, attitude: &Attitude) -> Option<[f64; 6]> {
+        let p = self.problem;
+        let (r, att_e) = p.path.pose(0.0);
+        let seeds = [Some(p.seed), self.last_q];
+        for seed in seeds.iter().flatten() {
+            if let Ok(q) = spatial_ik(p.model, &mut self.eval, attitude, &r, &att_e, seed, &p.ik) {
+                self.last_q = Some(q);
+                return Some(q);
+            }
+        }
+        None
+    }
+
+    /// Evaluates one attitude, recording the run into `history`.
+    ///
+    /// # Errors
+    /// [`PlanError::Follow`].
+    pub fn evaluate(
+        &mut self,
+        attitude: &Attitude,
+        history: &mut [Sample<10>],
+    ) -> Result<(Candidate, Option<Run<10>>), PlanError> {
+        let Some(q0) = self.initial_q(attitude) else {
+            return Ok((
+                Candidate {
+                    attitude: *attitude,
+                    q0: None,
+                    margin: None,
+                    outcome: None,
+                },
+                None,
+            ));
+        };
+        let p = self.problem;
+        let mut flow = SpatialFlow::new(p.model, p.path, p.h, 0.0);
+        let spec = RunSpec {
+            duration: p.path.t_f(),
+            steps: p.steps,
+            s0: p.s0,
+            stop_on_breach: false,
+        };
+        let run = follow(&mut flow, &join_spatial(&q0, attitude), &spec, history)?;
+        Ok((
+            Candidate {
+                attitude: *attitude,
+                q0: Some(q0),
+                margin: Some(run.worst_margin),
+                outcome: Some(run.outcome),
+            },
+            Some(run),
+        ))
+    }
+
+    /// Maps `n` grid attitudes, then refines the best one. `on_sample` is
+    /// called with each grid index and its candidate (progress, per-candidate
+    /// output).
+    ///
+    /// # Errors
+    /// [`PlanError::BadParameter`] (`n` out of `1..=MAX_GRID`), [`PlanError::Follow`].
+    pub fn map_attitudes(
+        &mut self,
+        n: u32,
+        refine: &Refine,
+        mut on_sample: impl FnMut(u32, &Candidate),
+    ) -> Result<SpatialMap, PlanError> {
+        if n == 0 || n > MAX_GRID {
+            return Err(PlanError::BadParameter {
+                name: "n",
+                value: f64::from(n),
+            });
+        }
+        let mut out = SpatialMap {
+            samples: n,
+            reachable: 0,
+            feasible: 0,
+            best_grid: None,
+            best: None,
+            evaluations: 0,
+        };
+        for i in 0..n {
+            let att = super_fibonacci(i, n);
+            let (c, _) = self.evaluate(&att, &mut [])?;
+            out.evaluations += 1;
+            out.reachable += u32::from(c.q0.is_some());
+            out.feasible += u32::from(c.feasible());
+            if out.best_grid.is_none_or(|b| c.score() > b.score()) && c.q0.is_some() {
+                out.best_grid = Some(c);
+            }
+            on_sample(i, &c);
+        }
+        let Some(mut best) = out.best_grid else {
+            return Ok(out);
+        };
+        let mut step = if refine.step > 0.0 {
+            refine.step
+        } else {
+            2.0 * libm::cbrt(PI / f64::from(n))
+        };
+        let axes = [Vec3::x(), Vec3::y(), Vec3::z()];
+        for _ in 0..refine.rounds {
+            let mut improved = false;
+            for axis in axes.iter() {
+                for sgn in [1.0, -1.0] {
+                    let att = best
+                        .attitude
+                        .mul(&Attitude::from_axis_angle(axis, sgn * step));
+                    let (c, _) = self.evaluate(&att, &mut [])?;
+                    out.evaluations += 1;
+                    if c.q0.is_some() && c.score() > best.score() {
+                        best = c;
+                        improved = true;
+                    }
+                }
+            }
+            if !improved {
+                step *= 0.5;
+            }
+        }
+        out.best = Some(best);
+        Ok(out)
+    }
+}
