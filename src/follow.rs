@@ -40,7 +40,7 @@ pub const MAX_STEPS: u32 = 10_000_000;
 /// Number of interior node minima whose margin is refined between nodes.
 const REFINED_MINIMA: usize = 3;
 /// Golden-section iterations of the between-node refinement.
-const GOLDEN_ITERS: u32 = 48;
+const GOLDEN_ITERS: u32 = 32;
 /// Bisection iterations locating a crossing inside a step.
 const BISECT_ITERS: u32 = 48;
 /// Smallest quaternion norm accepted before renormalisation.
@@ -507,6 +507,12 @@ pub fn follow<F: Flow<D>, const D: usize>(
 
     // Refine the worst margin between nodes.
     for c in cands.iter() {
+        // A minimum between nodes lies at most the node spread below the node
+        // value: skip candidates that cannot beat the worst margin so far.
+        let spread = c.m_prev.max(c.m_next) - c.m;
+        if c.m - spread >= run.worst_margin.0 {
+            continue;
+        }
         if let Some((m, t)) = refine_min(flow, c, h, s0) {
             if m < run.worst_margin.0 {
                 run.worst_margin = (m, t);

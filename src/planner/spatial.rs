@@ -181,11 +181,29 @@ impl<'a> SpatialPlanner<'a> {
         &self.problem
     }
 
-    /// Initial joint angles for `attitude` (seed first, then the last solution).
+    /// Initial joint angles for `attitude`: IK from the seed, then from the
+    /// seed with joint 1 turned by the change of azimuth (about base z) of
+    /// the target, then from the last solution found.
     pub fn initial_q(&mut self, attitude: &Attitude) -> Option<[f64; 6]> {
         let p = self.problem;
         let (r, att_e) = p.path.pose(0.0);
-        let seeds = [Some(p.seed), self.last_q];
+        let mut turned = [None; 3];
+        if self.eval.update(p.model, &p.seed).is_ok() {
+            let pe = self.eval.kinematics().p_e;
+            let tb = attitude.rotation().transpose() * r;
+            let d = libm::atan2(tb.y, tb.x) - libm::atan2(pe.y, pe.x);
+            let elev = |v: &Vec3| libm::atan2(v.z, libm::hypot(v.x, v.y));
+            let de = elev(&tb) - elev(&pe);
+            for (slot, pitch) in turned.iter_mut().zip([0.0, de, -de]) {
+                let mut q = p.seed;
+                let [q1, q2, ..] = &mut q;
+                *q1 += d;
+                *q2 += pitch;
+                *slot = Some(q);
+            }
+        }
+        let [t0, t1, t2] = turned;
+        let seeds = [Some(p.seed), t0, t1, t2, self.last_q];
         for seed in seeds.iter().flatten() {
             if let Ok(q) = spatial_ik(p.model, &mut self.eval, attitude, &r, &att_e, seed, &p.ik) {
                 self.last_q = Some(q);
