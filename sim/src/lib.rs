@@ -1,1 +1,16 @@
 //! dsguard ground side: simulator and tools (see the sim and URDF issues).
+//!
+//! The thrusters-off vehicle simulator:
+//!
+//! * [`dynamics`]: floating-base multibody dynamics (CRBA, RNEA, RK4).
+//! * [`servo`]: joint-rate PI servos with torque and rate limits.
+//! * [`sensors`]: encoders, star tracker, gyro with seeded noise.
+//! * [`vehicle`]: the vehicle stepped one control period at a time (library lockstep).
+//! * [`robot`]: built-in robots by name.
+#![deny(missing_docs)]
+
+pub mod dynamics;
+pub mod robot;
+pub mod sensors;
+pub mod servo;
+pub mod vehicle;
