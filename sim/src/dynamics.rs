@@ -176,16 +176,10 @@ impl State {
     }
 }
 
+/// `R(quat)` of the normalised quaternion (RK4 stages are slightly off unit
+/// norm); identity for a degenerate one, which `check_state` never lets through.
 fn rotation(q: &[f64; 4]) -> Mat3 {
-    let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
-    let [w, x, y, z] = if n > 0.0 {
-        [q[0] / n, q[1] / n, q[2] / n, q[3] / n]
-    } else {
-        [1.0, 0.0, 0.0, 0.0]
-    };
-    // Same matrix as dsguard::Attitude::rotation, without its norm check
-    // (RK4 stages are slightly off unit norm).
-    Attitude::normalize([w, x, y, z], 0.5)
+    Attitude::normalize(*q, 1e-6)
         .map(|a| a.rotation())
         .unwrap_or_else(|_| Mat3::identity())
 }
@@ -741,7 +735,7 @@ impl Multibody {
         base: BaseMode,
         joints: &JointInput<'_>,
     ) -> Result<(), DynError> {
-        if !(dt > 0.0) || !dt.is_finite() {
+        if !dt.is_finite() || dt <= 0.0 {
             return Err(DynError::NonFinite("time step"));
         }
         let eval = |st: &State, tau_off: f64| -> Result<Deriv, DynError> {
