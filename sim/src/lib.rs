@@ -6,10 +6,12 @@
 //! * [`servo`]: joint-rate PI servos with torque and rate limits.
 //! * [`sensors`]: encoders, star tracker, gyro with seeded noise.
 //! * [`vehicle`]: the vehicle stepped one control period at a time (library lockstep).
+//! * [`faults`]: scripted fault injection on the state stream and sensors.
 //! * [`robot`]: built-in robots by name.
 #![deny(missing_docs)]
 
 pub mod dynamics;
+pub mod faults;
 pub mod robot;
 pub mod sensors;
 pub mod servo;
