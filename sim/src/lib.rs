@@ -8,11 +8,13 @@
 //! * [`vehicle`]: the vehicle stepped one control period at a time (library lockstep).
 //! * [`faults`]: scripted fault injection on the state stream and sensors.
 //! * [`robot`]: built-in robots by name.
+//! * [`scenario`]: the TOML scenario format.
 #![deny(missing_docs)]
 
 pub mod dynamics;
 pub mod faults;
 pub mod robot;
+pub mod scenario;
 pub mod sensors;
 pub mod servo;
 pub mod vehicle;

@@ -10,8 +10,8 @@
 //! ideal rate-holding controller applies whatever torque keeps the base
 //! angular velocity (base frame) at its initial value; no external force acts
 //! (linear momentum stays zero, the system CM stays at the inertial origin).
-//! At the first control period that starts at or after `thrusters_off_at`
-//! the torque goes to zero and the system floats freely with the angular
+//! From the first control-period boundary at or after `thrusters_off_at`
+//! the torque is zero and the system floats freely with the angular
 //! momentum it has at that instant.
 //!
 //! Each control period of `period_ns` is split into `substeps` equal RK4
@@ -137,7 +137,8 @@ pub enum CmdReject {
 /// What happened during one control period.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StepReport {
-    /// Thrusters and attitude control were switched off at the start of this period.
+    /// Thrusters and attitude control were switched off at the end of this
+    /// period (at the new [`Vehicle::time_ns`]); the next sample is free-floating.
     pub thrusters_off: bool,
     /// The command was rejected (servos held zero rate).
     pub rejected: Option<CmdRejectCode>,
@@ -403,11 +404,6 @@ impl Vehicle {
     }
 
     fn advance(&mut self) -> Result<bool, SimError> {
-        let mut switched = false;
-        if self.base_mode == BaseMode::RateHeld && self.thrusters_off_step == Some(self.step) {
-            self.base_mode = BaseMode::Free;
-            switched = true;
-        }
         let dt = self.period_ns as f64 * 1e-9 / f64::from(self.substeps);
         let mut s = self.state.clone();
         let mut servo = self.servo.clone();
@@ -421,7 +417,17 @@ impl Vehicle {
         self.servo = servo;
         self.last_tau = tau;
         self.step += 1;
-        Ok(switched || (self.step == 1 && self.thrusters_off_step == Some(0)))
+        if self.base_mode == BaseMode::RateHeld && self.thrusters_off_step == Some(self.step) {
+            self.base_mode = BaseMode::Free;
+            return Ok(true);
+        }
+        Ok(false)
+    }
+
+    /// The thrusters were off from t = 0 (`Start::AttitudeHeld` with
+    /// `thrusters_off_at` within the first period): no step reports it.
+    pub fn thrusters_off_at_start(&self) -> bool {
+        self.thrusters_off_step == Some(0)
     }
 
     /// Column names of [`Vehicle::truth_row`].

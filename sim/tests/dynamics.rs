@@ -287,7 +287,6 @@ fn attitude_held_start_leaves_the_momentum_of_the_switch_off() {
     let mut h_at_off = None;
     for i in 0..600 {
         let t = v.time_ns() as f64 * 1e-9;
-        let before = v.momentum().unwrap().h_inertial;
         let rep = v.step_rates(&rate_profile(6, t, 0.2)).unwrap();
         if i < 200 {
             // Held: the base rate stays at the set point, p stays zero.
@@ -296,11 +295,13 @@ fn attitude_held_start_leaves_the_momentum_of_the_switch_off() {
                 (w - Vec3::from(w_hold)).norm() < 1e-12,
                 "held rate moved: {w:?}"
             );
-            assert!(!rep.thrusters_off && !v.free_floating());
+            assert!(i == 199 || (!rep.thrusters_off && !v.free_floating()));
         }
         if rep.thrusters_off {
-            assert_eq!(i, 200, "switch-off at 2.0 s = step 200");
-            h_at_off = Some(before);
+            // The period from 1.99 s to 2.00 s ends with the switch-off.
+            assert_eq!((i, v.time_ns()), (199, 2_000_000_000));
+            assert!(v.free_floating());
+            h_at_off = Some(v.momentum().unwrap().h_inertial);
         }
         assert!(v.momentum().unwrap().p_inertial.norm() < 1e-9);
     }
