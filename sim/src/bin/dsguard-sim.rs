@@ -1,1 +1,142 @@
-fn main() {}
+//! `dsguard-sim`: the thrusters-off vehicle simulator as a process.
+//!
+//! Publishes the vehicle state and events, and takes joint-rate commands, over
+//! the iceoryx2 services `dsguard/<prefix>/{state,cmd,event}`; logs the true
+//! trajectory as CSV. See the README section "Simulator".
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+use clap::Parser;
+use dsguard_sim::faults::FaultInjector;
+use dsguard_sim::robot;
+use dsguard_sim::runner::{self, Clock, RunConfig};
+use dsguard_sim::scenario::Scenario;
+use dsguard_sim::vehicle::Vehicle;
+use iceoryx2::prelude::{set_log_level_from_env_or, LogLevel, SignalHandlingMode};
+
+/// The thrusters-off vehicle simulator (free-floating spacecraft with a robot arm).
+#[derive(Parser, Debug)]
+#[command(version, about)]
+struct Cli {
+    /// Robot: a built-in name (planar3, spatial6). Overrides the scenario's `robot`.
+    #[arg(long)]
+    robot: Option<String>,
+    /// Scenario file (TOML; see the README). Without it: built-in defaults.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Control rate (Hz). Overrides the scenario's `rate`.
+    #[arg(long)]
+    rate: Option<f64>,
+    /// Lockstep clock: advance one period per answered state (deterministic).
+    #[arg(long)]
+    lockstep: bool,
+    /// Service prefix: services are dsguard/<prefix>/{state,cmd,event}.
+    #[arg(long, default_value = "default")]
+    prefix: String,
+    /// Write the truth trajectory to this CSV file.
+    #[arg(long)]
+    truth: Option<PathBuf>,
+    /// Override the scenario duration (s).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Seconds to wait for a state subscriber before starting (0: start at once).
+    #[arg(long, default_value_t = 30.0)]
+    wait_subscriber: f64,
+    /// Lockstep: seconds to wait for the command of a period before holding the last one.
+    #[arg(long, default_value_t = 5.0)]
+    cmd_timeout: f64,
+}
+
+fn seconds(what: &str, v: f64) -> Result<Duration, String> {
+    Duration::try_from_secs_f64(v)
+        .map_err(|_| format!("--{what} must be a finite number >= 0 (got {v})"))
+}
+
+fn run(cli: Cli) -> Result<(), String> {
+    let mut scenario = match &cli.scenario {
+        Some(p) => Scenario::load(p)?,
+        None => Scenario::default(),
+    };
+    if let Some(d) = cli.duration {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(format!("--duration must be finite and > 0 (got {d})"));
+        }
+        scenario.duration = d;
+    }
+    let robot_name = cli
+        .robot
+        .clone()
+        .or_else(|| scenario.robot.clone())
+        .unwrap_or_else(|| "planar3".to_string());
+    let mb = robot::builtin(&robot_name)?;
+    let rate = cli.rate.unwrap_or(scenario.rate);
+    let period_ns = Scenario::period_ns(rate)?;
+    let n = mb.n_joints();
+    let vcfg = scenario.vehicle_config(n, period_ns)?;
+    let mut vehicle = Vehicle::new(mb, vcfg).map_err(|e| e.to_string())?;
+    let mut faults = FaultInjector::new(scenario.fault_script(period_ns))?;
+    let cfg = RunConfig {
+        prefix: cli.prefix.clone(),
+        clock: if cli.lockstep {
+            Clock::Lockstep {
+                cmd_timeout: seconds("cmd-timeout", cli.cmd_timeout)?,
+            }
+        } else {
+            Clock::RealTime
+        },
+        steps: scenario.steps(period_ns),
+        wait_subscriber: seconds("wait-subscriber", cli.wait_subscriber)?,
+        signals: SignalHandlingMode::HandleTerminationRequests,
+    };
+    let mut truth = match &cli.truth {
+        Some(p) => Some(BufWriter::new(
+            File::create(p).map_err(|e| format!("{}: {e}", p.display()))?,
+        )),
+        None => None,
+    };
+    eprintln!(
+        "dsguard-sim: {robot_name}, {n} joints, {rate} Hz ({} RK4 steps/period), {} steps, {}, services dsguard/{}/...",
+        vehicle.substeps(),
+        cfg.steps,
+        if cli.lockstep { "lockstep" } else { "real time" },
+        cli.prefix
+    );
+    let stop = AtomicBool::new(false);
+    let result = runner::run(
+        &mut vehicle,
+        &mut faults,
+        &cfg,
+        truth.as_mut().map(|w| w as &mut dyn Write),
+        &stop,
+    );
+    let summary = result.map_err(|e| e.to_string())?;
+    eprintln!(
+        "dsguard-sim: {} steps{}, {} states published, {} commands ({} rejected, {} timeouts), {} events, {} missed deadlines",
+        summary.steps,
+        if summary.interrupted { " (interrupted)" } else { "" },
+        summary.published,
+        summary.commands,
+        summary.rejected,
+        summary.cmd_timeouts,
+        summary.events,
+        summary.deadline_misses
+    );
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    set_log_level_from_env_or(LogLevel::Error);
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("dsguard-sim: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,149 @@
+//! The simulator's end of the iceoryx2 services (`dsguard_hal::services`):
+//! vehicle state and events out, joint-rate commands in.
+//!
+//! Opening a link creates a node (which cleans up the resources of dead
+//! nodes, the iceoryx2 default) and cleans the dead nodes attached to each
+//! service explicitly. Publishing never blocks: the shared QoS uses safe
+//! overflow (a slow or dead subscriber loses its oldest samples).
+
+use core::time::Duration;
+
+use dsguard_hal::msg::{Event, JointRateCmd, VehicleState};
+use dsguard_hal::services::{self, ServiceNames};
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
+use iceoryx2::service::port_factory::PortFactory as _;
+
+/// Link errors (iceoryx2 errors as text, with what was being done).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct LinkError(pub String);
+
+impl core::fmt::Display for LinkError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "iceoryx2: {}", self.0)
+    }
+}
+
+impl std::error::Error for LinkError {}
+
+fn err<E: core::fmt::Debug>(what: &str) -> impl FnOnce(E) -> LinkError + '_ {
+    move |e| LinkError(format!("{what}: {e:?}"))
+}
+
+/// The simulator's ports.
+pub struct Link {
+    state_svc: PortFactory<ipc::Service, VehicleState, ()>,
+    state_pub: Publisher<ipc::Service, VehicleState, ()>,
+    event_pub: Publisher<ipc::Service, Event, ()>,
+    cmd_sub: Subscriber<ipc::Service, JointRateCmd, ()>,
+    // Dropped last: the ports above belong to it.
+    node: Node<ipc::Service>,
+}
+
+impl core::fmt::Debug for Link {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Link")
+            .field("node", self.node.id())
+            .finish()
+    }
+}
+
+impl Link {
+    /// Opens the services of run `prefix` (`dsguard/<prefix>/...`).
+    /// `signals` decides whether SIGINT/SIGTERM are turned into
+    /// [`Link::termination_requested`] (binaries) or left alone (tests).
+    ///
+    /// # Errors
+    /// [`LinkError`] naming the step that failed.
+    pub fn open(prefix: &str, signals: SignalHandlingMode) -> Result<Self, LinkError> {
+        let names = ServiceNames::new(prefix).map_err(|e| LinkError(format!("names: {e}")))?;
+        let node = NodeBuilder::new()
+            .name(&NodeName::new("dsguard-sim").map_err(err("node name"))?)
+            .signal_handling_mode(signals)
+            .create::<ipc::Service>()
+            .map_err(err("create node"))?;
+        let _ = node.try_cleanup_dead_nodes();
+        let state_svc =
+            services::state(&node, &names).map_err(|e| LinkError(format!("state service: {e}")))?;
+        let cmd_svc =
+            services::cmd(&node, &names).map_err(|e| LinkError(format!("cmd service: {e}")))?;
+        let event_svc =
+            services::event(&node, &names).map_err(|e| LinkError(format!("event service: {e}")))?;
+        let _ = state_svc.try_cleanup_dead_nodes();
+        let _ = cmd_svc.try_cleanup_dead_nodes();
+        let _ = event_svc.try_cleanup_dead_nodes();
+        let state_pub = state_svc
+            .publisher_builder()
+            .create()
+            .map_err(err("state publisher"))?;
+        let event_pub = event_svc
+            .publisher_builder()
+            .create()
+            .map_err(err("event publisher"))?;
+        let cmd_sub = cmd_svc
+            .subscriber_builder()
+            .create()
+            .map_err(err("cmd subscriber"))?;
+        // Install the termination handler now (iceoryx2 does it on the first wait).
+        let _ = node.wait(Duration::ZERO);
+        Ok(Link {
+            state_svc,
+            state_pub,
+            event_pub,
+            cmd_sub,
+            node,
+        })
+    }
+
+    /// Publishes a vehicle state; returns the number of subscribers reached.
+    ///
+    /// # Errors
+    /// [`LinkError`] if no sample could be loaned or sent.
+    pub fn publish_state(&self, s: &VehicleState) -> Result<usize, LinkError> {
+        self.state_pub.send_copy(*s).map_err(err("send state"))
+    }
+
+    /// Publishes an event.
+    ///
+    /// # Errors
+    /// [`LinkError`] if no sample could be loaned or sent.
+    pub fn publish_event(&self, e: &Event) -> Result<usize, LinkError> {
+        self.event_pub.send_copy(*e).map_err(err("send event"))
+    }
+
+    /// Every command received since the last call, oldest first.
+    ///
+    /// # Errors
+    /// [`LinkError`] on a receive failure.
+    pub fn receive_cmds(&self) -> Result<Vec<JointRateCmd>, LinkError> {
+        let mut v = Vec::new();
+        while let Some(s) = self.cmd_sub.receive().map_err(err("receive cmd"))? {
+            v.push(*s);
+        }
+        Ok(v)
+    }
+
+    /// Subscribers of the state stream right now (dead ones count until cleaned).
+    pub fn state_subscribers(&self) -> usize {
+        self.state_svc.dynamic_config().number_of_subscribers()
+    }
+
+    /// Delivers history to newly connected subscribers.
+    pub fn update_connections(&self) {
+        let _ = self.state_pub.update_connections();
+        let _ = self.event_pub.update_connections();
+    }
+
+    /// Sleeps `d`; false if SIGINT/SIGTERM arrived (with signal handling on).
+    pub fn sleep(&self, d: Duration) -> bool {
+        self.node.wait(d).is_ok()
+    }
+
+    /// SIGINT/SIGTERM arrived (with signal handling on).
+    pub fn termination_requested(&self) -> bool {
+        self.node.wait(Duration::ZERO).is_err()
+    }
+}

@@ -1,0 +1,304 @@
+//! The simulator process loop: vehicle + fault injector + iceoryx2 link,
+//! in lockstep or real time.
+//!
+//! Each control period `k` (time `t_k = k T`):
+//!
+//! 1. start the faults due (sensor biases, restart of the link, events);
+//! 2. sample the sensors, log the truth row at `t_k`, publish the state
+//!    messages the injector lets through;
+//! 3. commands: in **lockstep**, if anything was published this period, wait
+//!    (wall clock, up to `cmd_timeout`) for a command whose `state_seq` is
+//!    one of the sequence numbers just published; in a period with nothing
+//!    published (drop, freeze, restart gap) the sim does not wait. In **real
+//!    time**, take whatever commands have arrived. The newest command
+//!    received is applied (held until the next one);
+//! 4. step the vehicle to `t_{k+1}`; publish `THRUSTERS_OFF` if it switched off;
+//! 5. real time only: sleep to the absolute deadline `t0 + (k+1) T`; a period
+//!    whose work ends after its deadline counts as a missed deadline.
+//!
+//! The loop ends after the scenario's steps, when `stop` is set, or on
+//! SIGINT/SIGTERM (with signal handling on); the truth writer is flushed in
+//! every case.
+
+use core::sync::atomic::{AtomicBool, Ordering};
+use core::time::Duration;
+use std::io::Write;
+use std::time::Instant;
+
+use dsguard_hal::msg::{event_kind, Event, JointRateCmd};
+use iceoryx2::prelude::SignalHandlingMode;
+
+use crate::faults::FaultInjector;
+use crate::link::{Link, LinkError};
+use crate::vehicle::{SimError, Vehicle};
+
+/// Clock mode.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Clock {
+    /// Advance one period per answered state; give up waiting after `cmd_timeout`.
+    Lockstep {
+        /// Longest wait for the command of a period (wall clock).
+        cmd_timeout: Duration,
+    },
+    /// Fixed rate with absolute deadlines.
+    RealTime,
+}
+
+/// Run settings.
+#[derive(Clone, Debug)]
+pub struct RunConfig {
+    /// Service prefix (`dsguard/<prefix>/...`).
+    pub prefix: String,
+    /// Clock mode.
+    pub clock: Clock,
+    /// Control steps to run.
+    pub steps: u64,
+    /// Wait this long for a state subscriber before starting (zero: don't wait).
+    pub wait_subscriber: Duration,
+    /// Signal handling of the node (binaries: `HandleTerminationRequests`).
+    pub signals: SignalHandlingMode,
+}
+
+/// What a run did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RunSummary {
+    /// Control steps done.
+    pub steps: u64,
+    /// State messages published.
+    pub published: u64,
+    /// Commands received.
+    pub commands: u64,
+    /// Lockstep periods whose command did not come within the timeout.
+    pub cmd_timeouts: u64,
+    /// Commands rejected by the vehicle.
+    pub rejected: u64,
+    /// Real-time periods that ended after their deadline.
+    pub deadline_misses: u64,
+    /// Events published.
+    pub events: u64,
+    /// Ended by SIGINT/SIGTERM or the stop flag.
+    pub interrupted: bool,
+}
+
+/// Run errors.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum RunError {
+    /// iceoryx2.
+    Link(LinkError),
+    /// The vehicle.
+    Sim(SimError),
+    /// No subscriber appeared on the state stream in time.
+    NoSubscriber(Duration),
+    /// Writing the truth file failed.
+    Truth(std::io::Error),
+}
+
+impl core::fmt::Display for RunError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            RunError::Link(e) => write!(f, "{e}"),
+            RunError::Sim(e) => write!(f, "{e}"),
+            RunError::NoSubscriber(d) => {
+                write!(f, "no subscriber on the vehicle-state stream after {d:?}")
+            }
+            RunError::Truth(e) => write!(f, "truth file: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for RunError {}
+
+impl From<LinkError> for RunError {
+    fn from(e: LinkError) -> Self {
+        RunError::Link(e)
+    }
+}
+impl From<SimError> for RunError {
+    fn from(e: SimError) -> Self {
+        RunError::Sim(e)
+    }
+}
+
+fn csv_line(w: &mut dyn Write, row: &[f64]) -> std::io::Result<()> {
+    let mut line = String::with_capacity(row.len() * 24);
+    for (i, v) in row.iter().enumerate() {
+        if i > 0 {
+            line.push(',');
+        }
+        line.push_str(&format!("{v:.17e}"));
+    }
+    line.push('\n');
+    w.write_all(line.as_bytes())
+}
+
+/// Runs the vehicle against the link until the end, `stop`, or a signal.
+/// `truth` receives the CSV truth log (header, then one row per period).
+///
+/// # Errors
+/// [`RunError`]; the truth writer is flushed before returning either way.
+pub fn run(
+    vehicle: &mut Vehicle,
+    faults: &mut FaultInjector,
+    cfg: &RunConfig,
+    mut truth: Option<&mut dyn Write>,
+    stop: &AtomicBool,
+) -> Result<RunSummary, RunError> {
+    let r = run_inner(vehicle, faults, cfg, &mut truth, stop);
+    let flushed = truth.as_mut().map(|w| w.flush()).transpose();
+    let summary = r?;
+    flushed.map_err(RunError::Truth)?;
+    Ok(summary)
+}
+
+fn run_inner(
+    vehicle: &mut Vehicle,
+    faults: &mut FaultInjector,
+    cfg: &RunConfig,
+    truth: &mut Option<&mut dyn Write>,
+    stop: &AtomicBool,
+) -> Result<RunSummary, RunError> {
+    let mut link = Some(Link::open(&cfg.prefix, cfg.signals)?);
+    let mut sum = RunSummary::default();
+    if let Some(w) = truth.as_mut() {
+        csv_line_header(*w, &vehicle.truth_header()).map_err(RunError::Truth)?;
+    }
+    // Startup race: do not start the clock before the flight side listens.
+    if !cfg.wait_subscriber.is_zero() {
+        let t0 = Instant::now();
+        loop {
+            let l = link_ref(&link)?;
+            if l.state_subscribers() > 0 {
+                break;
+            }
+            if stop.load(Ordering::Relaxed) || !l.sleep(Duration::from_millis(1)) {
+                sum.interrupted = true;
+                return Ok(sum);
+            }
+            if t0.elapsed() > cfg.wait_subscriber {
+                return Err(RunError::NoSubscriber(cfg.wait_subscriber));
+            }
+        }
+    }
+    let n = vehicle.multibody().n_joints();
+    let mut cmd = JointRateCmd {
+        n_joints: n as u32,
+        ..Default::default()
+    };
+    let start = Instant::now();
+    if vehicle.thrusters_off_at_start() {
+        let e = thrusters_off_event(faults, vehicle);
+        link_ref(&link)?.publish_event(&e)?;
+        sum.events += 1;
+    }
+    while sum.steps < cfg.steps {
+        let step = vehicle.step_count();
+        if stop.load(Ordering::Relaxed) || link_ref(&link)?.termination_requested() {
+            sum.interrupted = true;
+            break;
+        }
+        let ps = faults.begin_period(step, vehicle.time_ns());
+        if let Some(b) = ps.gyro_bias {
+            vehicle.sensors_mut().add_gyro_bias(b);
+        }
+        if let Some(b) = &ps.encoder_bias {
+            vehicle.sensors_mut().add_encoder_bias(b);
+        }
+        if ps.restart {
+            // A new node and new ports, as a restarted process would have.
+            drop(link.take());
+            link = Some(Link::open(&cfg.prefix, cfg.signals)?);
+        }
+        let l = link_ref(&link)?;
+        for e in &ps.events {
+            l.publish_event(e)?;
+            sum.events += 1;
+        }
+        let sample = vehicle.measure();
+        if let Some(w) = truth.as_mut() {
+            csv_line(*w, &vehicle.truth_row()?).map_err(RunError::Truth)?;
+        }
+        let out = faults.outgoing(step, sample);
+        for s in &out {
+            l.publish_state(s)?;
+        }
+        sum.published += out.len() as u64;
+        match cfg.clock {
+            Clock::Lockstep { cmd_timeout } => {
+                if !out.is_empty() {
+                    let t0 = Instant::now();
+                    let mut answered = false;
+                    while !answered {
+                        for c in l.receive_cmds()? {
+                            answered |= out.iter().any(|s| s.seq == c.state_seq);
+                            cmd = c;
+                            sum.commands += 1;
+                        }
+                        if answered {
+                            break;
+                        }
+                        if t0.elapsed() > cmd_timeout {
+                            sum.cmd_timeouts += 1;
+                            break;
+                        }
+                        // Late joiners get the history sample.
+                        l.update_connections();
+                        if stop.load(Ordering::Relaxed) || !l.sleep(Duration::from_micros(20)) {
+                            sum.interrupted = true;
+                            return Ok(sum);
+                        }
+                    }
+                }
+            }
+            Clock::RealTime => {
+                for c in l.receive_cmds()? {
+                    cmd = c;
+                    sum.commands += 1;
+                }
+            }
+        }
+        let rep = vehicle.step(&cmd)?;
+        if rep.rejected.is_some() {
+            sum.rejected += 1;
+        }
+        if rep.thrusters_off {
+            let e = thrusters_off_event(faults, vehicle);
+            l.publish_event(&e)?;
+            sum.events += 1;
+        }
+        sum.steps += 1;
+        if cfg.clock == Clock::RealTime {
+            let deadline =
+                start + Duration::from_nanos(vehicle.period_ns().saturating_mul(sum.steps));
+            let now = Instant::now();
+            if now > deadline {
+                sum.deadline_misses += 1;
+            } else if !l.sleep(deadline - now) {
+                sum.interrupted = true;
+                break;
+            }
+        }
+    }
+    Ok(sum)
+}
+
+fn link_ref(link: &Option<Link>) -> Result<&Link, RunError> {
+    link.as_ref()
+        .ok_or_else(|| RunError::Link(LinkError("link lost during restart".into())))
+}
+
+fn thrusters_off_event(faults: &mut FaultInjector, v: &Vehicle) -> Event {
+    let h = v.momentum().map(|m| m.h_inertial).unwrap_or_default();
+    Event {
+        seq: faults.next_event_seq(),
+        t_ns: v.time_ns(),
+        tick: v.step_count(),
+        kind: event_kind::THRUSTERS_OFF,
+        values: [h.x, h.y, h.z, 0.0],
+        ..Default::default()
+    }
+}
+
+fn csv_line_header(w: &mut dyn Write, names: &[String]) -> std::io::Result<()> {
+    writeln!(w, "{}", names.join(","))
+}
