@@ -53,9 +53,11 @@ fn finite<const R: usize>(v: &SVector<f64, R>) -> bool {
 }
 
 /// Base rate from momentum: `w0_B = D^-1 (R0^T h - Dq q_dot)`.
+///
+/// Unchecked: non-finite inputs give a non-finite result; see
+/// [`try_base_rate`] for the checked form.
 pub fn base_rate<const N: usize>(eval: &Evaluation<N>, h_base: &Vec3, qdot: &[f64; N]) -> Vec3 {
-    let qd = SMatrix::<f64, N, 1>::from_column_slice(qdot);
-    eval.d_inv() * (h_base - eval.dq() * qd)
+    eval.d_inv() * (h_base - eval.dq() * SMatrix::<f64, N, 1>::from(*qdot))
 }
 
 /// Spatial resolved rates: the joint rates that give the inertial twist
@@ -71,7 +73,7 @@ pub fn resolved_rates(
     h_inertial: &Vec3,
     twist_inertial: &Vec6,
 ) -> Result<Rates<6>, MotionError> {
-    if !finite(h_inertial) || !finite(twist_inertial) {
+    if !attitude.is_finite() || !finite(h_inertial) || !finite(twist_inertial) {
         return Err(MotionError::NonFiniteInput);
     }
     let r0t = attitude.rotation().transpose();
@@ -80,7 +82,7 @@ pub fn resolved_rates(
     let rhs = twist_base - eval.drift_twist_base(&h_base);
     let (_, x) = linalg::solve_det(eval.jstar_base(), &rhs);
     let x = x.ok_or(MotionError::SingularJacobian)?;
-    let qdot = [x[0], x[1], x[2], x[3], x[4], x[5]];
+    let [qdot] = x.data.0;
     let omega0_body = base_rate(eval, &h_base, &qdot);
     if !finite(&x) || !finite(&omega0_body) {
         return Err(MotionError::NonFiniteResult);
@@ -92,21 +94,26 @@ pub fn resolved_rates(
 /// `qdot` with momentum `h_inertial`.
 ///
 /// # Errors
-/// [`MotionError::NonFiniteInput`].
+/// [`MotionError::NonFiniteInput`], [`MotionError::NonFiniteResult`].
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
 pub fn ee_twist<const N: usize>(
     eval: &Evaluation<N>,
     attitude: &Attitude,
     h_inertial: &Vec3,
     qdot: &[f64; N],
 ) -> Result<Vec6, MotionError> {
-    if !finite(h_inertial) || qdot.iter().any(|v| !v.is_finite()) {
+    if !attitude.is_finite() || !finite(h_inertial) || qdot.iter().any(|v| !v.is_finite()) {
         return Err(MotionError::NonFiniteInput);
     }
     let r0 = attitude.rotation();
     let h_base = r0.transpose() * h_inertial;
-    let qd = SMatrix::<f64, N, 1>::from_column_slice(qdot);
+    let qd = SMatrix::<f64, N, 1>::from(*qdot);
     let twist_base = eval.jstar_base() * qd + eval.drift_twist_base(&h_base);
-    Ok(rotate_twist(&r0, &twist_base))
+    let twist = rotate_twist(&r0, &twist_base);
+    if !finite(&twist) {
+        return Err(MotionError::NonFiniteResult);
+    }
+    Ok(twist)
 }
 
 /// `blockdiag(r, r) v`.
@@ -149,26 +156,69 @@ pub fn planar_resolved_rates(
     let drift = SVector::<f64, 3>::new(-pe.y * w_drift, pe.x * w_drift, w_drift);
     let (_, x) = linalg::solve_det(eval.jstar_base(), &(v_base - drift));
     let x = x.ok_or(MotionError::SingularJacobian)?;
-    let qdot = [x[0], x[1], x[2]];
-    let omega0 = (h_z - (eval.dq_z() * x)[0]) / eval.d_zz();
+    let [qdot] = x.data.0;
+    let omega0 = (h_z - eval.dq_z().dot(&x.transpose())) / eval.d_zz();
     if !finite(&x) || !omega0.is_finite() {
         return Err(MotionError::NonFiniteResult);
     }
     Ok(PlanarRates { qdot, omega0 })
 }
 
+/// Checked [`base_rate`].
+///
+/// # Errors
+/// [`MotionError::NonFiniteInput`], [`MotionError::NonFiniteResult`].
+pub fn try_base_rate<const N: usize>(
+    eval: &Evaluation<N>,
+    h_base: &Vec3,
+    qdot: &[f64; N],
+) -> Result<Vec3, MotionError> {
+    if !finite(h_base) || qdot.iter().any(|v| !v.is_finite()) {
+        return Err(MotionError::NonFiniteInput);
+    }
+    let w = base_rate(eval, h_base, qdot);
+    if !finite(&w) {
+        return Err(MotionError::NonFiniteResult);
+    }
+    Ok(w)
+}
+
 /// Planar forward map: inertial `[x_dot, y_dot, theta_E_dot]` from joint rates.
+///
+/// Unchecked: non-finite inputs give a non-finite result; see
+/// [`try_planar_ee_twist`] for the checked form.
 pub fn planar_ee_twist(
     eval: &PlanarEvaluation,
     theta0: f64,
     h_z: f64,
     qdot: &[f64; 3],
 ) -> [f64; 3] {
-    let qd = SVector::<f64, 3>::new(qdot[0], qdot[1], qdot[2]);
+    let qd = SVector::<f64, 3>::from(*qdot);
     let pe = eval.spatial().p_e_base();
     let w_drift = h_z / eval.d_zz();
     let drift = SVector::<f64, 3>::new(-pe.y * w_drift, pe.x * w_drift, w_drift);
     let vb = eval.jstar_base() * qd + drift;
     let (s, c) = (libm::sin(theta0), libm::cos(theta0));
-    [c * vb[0] - s * vb[1], s * vb[0] + c * vb[1], vb[2]]
+    [c * vb.x - s * vb.y, s * vb.x + c * vb.y, vb.z]
+}
+
+/// Checked [`planar_ee_twist`].
+///
+/// # Errors
+/// [`MotionError::NonFiniteInput`], [`MotionError::NonFiniteResult`].
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub fn try_planar_ee_twist(
+    eval: &PlanarEvaluation,
+    theta0: f64,
+    h_z: f64,
+    qdot: &[f64; 3],
+) -> Result<[f64; 3], MotionError> {
+    if !theta0.is_finite() || !h_z.is_finite() || qdot.iter().any(|v| !v.is_finite()) {
+        return Err(MotionError::NonFiniteInput);
+    }
+    let v = planar_ee_twist(eval, theta0, h_z, qdot);
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(MotionError::NonFiniteResult);
+    }
+    Ok(v)
 }
