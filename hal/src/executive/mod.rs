@@ -388,6 +388,7 @@ pub struct Executive<const N: usize, A: Arm<N>> {
     plan: Option<Plan>,
     t_plan: f64,
     start_req: Option<PathSpec>,
+    start_plan_req: Option<Plan>,
     rearm_req: bool,
     abort_req: Option<(u32, [f64; 4])>,
     joints_seq: SeqTracker,
@@ -439,6 +440,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             plan: None,
             t_plan: 0.0,
             start_req: None,
+            start_plan_req: None,
             rearm_req: false,
             abort_req: None,
             joints_seq: SeqTracker::default(),
@@ -521,6 +523,13 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     /// `Standby` (ignored in other modes until they return to `Standby`).
     pub fn request_start(&mut self, spec: PathSpec) {
         self.start_req = Some(spec);
+    }
+    /// Asks for an absolute `plan` (for example a planner path through
+    /// [`plan::Leg::from_planar_path`]) to start at the next tick in
+    /// `Standby`. It must start within `track_err_max` of the measured pose,
+    /// else a [`reason::TRACKING`] fault latches (values: error, bound, 0, 1).
+    pub fn request_start_plan(&mut self, plan: Plan) {
+        self.start_plan_req = Some(plan);
     }
     /// Clears a latched fault at the next tick (only way out of `Fault`).
     pub fn request_rearm(&mut self) {
@@ -919,7 +928,18 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         let mut target = [0.0; N];
         match self.mode {
             Mode::Standby => {
-                if let (Some(spec), Some(p)) = (self.start_req, pose) {
+                if let (Some(plan), Some(p)) = (self.start_plan_req, pose) {
+                    self.start_plan_req = None;
+                    self.start_req = None;
+                    let e = (plan.sample(0.0).0.r - p.r).norm();
+                    if e <= self.cfg.track_err_max {
+                        self.counters.replans = 0;
+                        self.start_plan(plan);
+                    } else {
+                        let v = [e, self.cfg.track_err_max, 0.0, 1.0];
+                        self.latch(reason::TRACKING, tick, now, v);
+                    }
+                } else if let (Some(spec), Some(p)) = (self.start_req, pose) {
                     self.start_req = None;
                     match spec.build(&p) {
                         Some(plan) => {
@@ -936,7 +956,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                 }
             }
             Mode::Done | Mode::Fault => {
-                if self.mode == Mode::Done && self.start_req.is_some() {
+                if self.mode == Mode::Done
+                    && (self.start_req.is_some() || self.start_plan_req.is_some())
+                {
                     self.mode = Mode::Standby;
                 }
             }

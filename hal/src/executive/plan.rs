@@ -10,10 +10,18 @@
 //! executed path, for the retreat). Orientation is interpolated by the
 //! rotation vector between the end orientations (slerp).
 //!
-//! This small module stands in the executive until the planner's
-//! `dsguard::path` lands; [`Reference`] is the seam.
+//! The planner's paths (`dsguard::path`) fly through the same machinery: a
+//! [`dsguard::path::PlanarPath`] is a curve of its own ([`Curve::Planar`],
+//! parameter = the path's `u`, orientation by its law) and a
+//! [`dsguard::path::SpatialLine`] is a [`Curve::Line`] between its end poses
+//! ([`Leg::from_spatial_line`]); a one-leg plan then follows the path's own
+//! quintic time law over its `t_f`. [`Reference`] is the seam to the
+//! executive.
 
-use dsguard::frames::{Vec3, Vec6};
+use core::f64::consts::FRAC_PI_2;
+
+use dsguard::frames::{Attitude, Vec3, Vec6};
+use dsguard::path::{OrientationLaw, PlanarPath, SpatialLine};
 
 use super::arm::{rotate_by, rotation_vector, Pose};
 
@@ -93,6 +101,8 @@ pub enum Curve {
     },
     /// Piecewise-straight through recorded poses, uniform in σ per segment.
     Poly(Polyline),
+    /// A planner path (planar), σ = its curve parameter `u`.
+    Planar(PlanarPath),
 }
 
 impl Curve {
@@ -137,6 +147,30 @@ impl Curve {
                 let r = centre + (c_hat * sa + u * ca) * radius;
                 let dr = (c_hat * ca - u * sa) * (radius * 2.0 * phi);
                 (Pose { r, att }, dr, rv)
+            }
+            Curve::Planar(path) => {
+                let (p, dp, ddp) = path.curve().eval(s);
+                let (th, dth) = match *path.law() {
+                    OrientationLaw::Constant(c) => (c, 0.0),
+                    OrientationLaw::Linear { from, to } => (from + s * (to - from), to - from),
+                    OrientationLaw::NormalToPath { offset } => {
+                        let n2 = dp[0] * dp[0] + dp[1] * dp[1];
+                        let curv = if n2 > 0.0 {
+                            (dp[0] * ddp[1] - dp[1] * ddp[0]) / n2
+                        } else {
+                            0.0
+                        };
+                        (libm::atan2(dp[1], dp[0]) + FRAC_PI_2 + offset, curv)
+                    }
+                };
+                (
+                    Pose {
+                        r: Vec3::new(p[0], p[1], 0.0),
+                        att: Attitude::from_rot_z(th),
+                    },
+                    Vec3::new(dp[0], dp[1], 0.0),
+                    Vec3::new(0.0, 0.0, dth),
+                )
             }
             Curve::Poly(p) => {
                 let pts = p.points();
@@ -201,6 +235,27 @@ impl Leg {
             s_to: 1.0,
             duration,
         }
+    }
+
+    /// A planner path over its own duration.
+    pub fn from_planar_path(path: PlanarPath) -> Self {
+        Leg::whole(Curve::Planar(path), path.t_f())
+    }
+
+    /// A planner spatial line over its own duration (same geometry: straight
+    /// point path, orientation slerped between the end poses).
+    pub fn from_spatial_line(line: &SpatialLine) -> Self {
+        let pose = |t: f64| {
+            let (r, att) = line.pose(t);
+            Pose { r, att }
+        };
+        Leg::whole(
+            Curve::Line {
+                a: pose(0.0),
+                b: pose(line.t_f()),
+            },
+            line.t_f(),
+        )
     }
 
     fn sample(&self, t: f64) -> (Pose, Vec6) {
@@ -283,7 +338,67 @@ impl Reference for Plan {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use dsguard::frames::Attitude;
+    use dsguard::path::PlanarCurve;
+
+    #[test]
+    fn planner_planar_path_flies_its_own_time_law() {
+        for law in [
+            OrientationLaw::NormalToPath { offset: 0.1 },
+            OrientationLaw::Linear {
+                from: 0.2,
+                to: -0.4,
+            },
+        ] {
+            let path = PlanarPath::try_new(
+                PlanarCurve::Parabola {
+                    a: [1.0, 0.5],
+                    b: [1.8, 1.2],
+                    sag: 0.3,
+                },
+                law,
+                20.0,
+            )
+            .unwrap();
+            let plan = Plan::single(Leg::from_planar_path(path));
+            assert_eq!(plan.duration(), 20.0);
+            for t in [0.0, 3.0, 10.0, 17.5, 20.0] {
+                let (pose, tw) = plan.sample(t);
+                let p = path.pose(t);
+                let v = path.twist(t);
+                assert!((pose.r.x - p[0]).abs() < 1e-12 && (pose.r.y - p[1]).abs() < 1e-12);
+                let dth = dsguard::path::wrap_pi(pose.att.yaw_z() - p[2]);
+                assert!(dth.abs() < 1e-12, "orientation {dth} at t {t}");
+                assert!((tw[0] - v[0]).abs() < 1e-12 && (tw[1] - v[1]).abs() < 1e-12);
+                assert!((tw[5] - v[2]).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn planner_spatial_line_matches() {
+        let a = Attitude::from_axis_angle(&Vec3::new(1.0, 2.0, 0.5), 0.4);
+        let b = Attitude::from_axis_angle(&Vec3::new(-1.0, 0.3, 0.5), 1.1);
+        let line = SpatialLine::try_new(
+            Vec3::new(1.0, 0.0, 0.5),
+            Vec3::new(1.5, 0.4, 0.2),
+            a,
+            b,
+            8.0,
+        )
+        .unwrap();
+        let plan = Plan::single(Leg::from_spatial_line(&line));
+        for t in [0.0, 2.0, 4.0, 7.0, 8.0] {
+            let (pose, tw) = plan.sample(t);
+            let (r, att) = line.pose(t);
+            assert!((pose.r - r).norm() < 1e-12);
+            assert!(
+                pose.att.angle_to(&att) < 1e-6,
+                "t {t}: {}",
+                pose.att.angle_to(&att)
+            );
+            assert!((tw - line.twist(t)).norm() < 1e-9, "twist at {t}");
+        }
+    }
 
     fn pose(x: f64, y: f64, yaw: f64) -> Pose {
         Pose {
