@@ -13,8 +13,9 @@
 //!    time**, take whatever commands have arrived. The newest command
 //!    received is applied (held until the next one);
 //! 4. step the vehicle to `t_{k+1}`; publish `THRUSTERS_OFF` if it switched off;
-//! 5. real time only: sleep to the absolute deadline `t0 + (k+1) T`; a period
-//!    whose work ends after its deadline counts as a missed deadline.
+//! 5. real time only: sleep to the absolute deadline `t0 + (k+1) T` (the last
+//!    `spin` of it yielding the CPU in a loop); a period whose work ends after
+//!    its deadline counts as a missed deadline.
 //!
 //! The loop ends after the scenario's steps, when `stop` is set, or on
 //! SIGINT/SIGTERM (with signal handling on); the truth writer is flushed in
@@ -57,6 +58,10 @@ pub struct RunConfig {
     pub wait_subscriber: Duration,
     /// Signal handling of the node (binaries: `HandleTerminationRequests`).
     pub signals: SignalHandlingMode,
+    /// Real time: sleep until this long before each deadline, then yield the
+    /// CPU in a loop until the deadline (sleep overshoot on a loaded machine is
+    /// 0.1-3 ms); zero: sleep all the way.
+    pub spin: Duration,
 }
 
 /// What a run did.
@@ -74,6 +79,8 @@ pub struct RunSummary {
     pub rejected: u64,
     /// Real-time periods that ended after their deadline.
     pub deadline_misses: u64,
+    /// Real time: the latest a period ended after its deadline (ns).
+    pub max_overrun_ns: u64,
     /// Events published.
     pub events: u64,
     /// Ended by SIGINT/SIGTERM or the stop flag.
@@ -273,9 +280,17 @@ fn run_inner(
             let now = Instant::now();
             if now > deadline {
                 sum.deadline_misses += 1;
-            } else if !l.sleep(deadline - now) {
-                sum.interrupted = true;
-                break;
+                let late = u64::try_from((now - deadline).as_nanos()).unwrap_or(u64::MAX);
+                sum.max_overrun_ns = sum.max_overrun_ns.max(late);
+            } else {
+                let coarse = (deadline - now).saturating_sub(cfg.spin);
+                if !coarse.is_zero() && !l.sleep(coarse) {
+                    sum.interrupted = true;
+                    break;
+                }
+                while Instant::now() < deadline {
+                    std::thread::yield_now();
+                }
             }
         }
     }

@@ -84,6 +84,7 @@ fn run(tag: &str, start: Start, script: Vec<FaultSpec>, steps: u64) -> Run {
             steps,
             wait_subscriber: Duration::from_secs(10),
             signals: SignalHandlingMode::Disabled,
+            spin: Duration::ZERO,
         };
         let mut csv = Vec::new();
         let stop = AtomicBool::new(false);

@@ -50,6 +50,9 @@ struct Cli {
     /// Lockstep: seconds to wait for the command of a period before holding the last one.
     #[arg(long, default_value_t = 5.0)]
     cmd_timeout: f64,
+    /// Real time: yield-spin the last MICROSECONDS before each deadline instead of sleeping.
+    #[arg(long, default_value_t = 200)]
+    spin_us: u64,
 }
 
 fn seconds(what: &str, v: f64) -> Result<Duration, String> {
@@ -92,6 +95,7 @@ fn run(cli: Cli) -> Result<(), String> {
         steps: scenario.steps(period_ns),
         wait_subscriber: seconds("wait-subscriber", cli.wait_subscriber)?,
         signals: SignalHandlingMode::HandleTerminationRequests,
+        spin: Duration::from_micros(cli.spin_us),
     };
     let mut truth = match &cli.truth {
         Some(p) => Some(BufWriter::new(
@@ -116,7 +120,7 @@ fn run(cli: Cli) -> Result<(), String> {
     );
     let summary = result.map_err(|e| e.to_string())?;
     eprintln!(
-        "dsguard-sim: {} steps{}, {} states published, {} commands ({} rejected, {} timeouts), {} events, {} missed deadlines",
+        "dsguard-sim: {} steps{}, {} states published, {} commands ({} rejected, {} timeouts), {} events, {} missed deadlines (worst overrun {:.3} ms)",
         summary.steps,
         if summary.interrupted { " (interrupted)" } else { "" },
         summary.published,
@@ -124,7 +128,8 @@ fn run(cli: Cli) -> Result<(), String> {
         summary.rejected,
         summary.cmd_timeouts,
         summary.events,
-        summary.deadline_misses
+        summary.deadline_misses,
+        summary.max_overrun_ns as f64 * 1e-6
     );
     Ok(())
 }
