@@ -349,3 +349,75 @@ fn thrusters_off_event_carries_the_momentum_and_the_flag_turns_on() {
         assert!((s.omega0_body[2] - 0.01).abs() < tol, "{s:?}");
     }
 }
+
+#[test]
+fn real_time_mode_keeps_the_rate_and_applies_the_latest_command() {
+    set_log_level(LogLevel::Error);
+    let prefix = unique_prefix("rt");
+    let names = ServiceNames::new(&prefix).unwrap();
+    let node = NodeBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .unwrap();
+    let state_sub = services::state(&node, &names)
+        .unwrap()
+        .subscriber_builder()
+        .create()
+        .unwrap();
+    let cmd_pub = services::cmd(&node, &names)
+        .unwrap()
+        .publisher_builder()
+        .create()
+        .unwrap();
+    assert!(state_sub.receive().unwrap().is_none());
+    let steps = 200; // 2 s at 100 Hz
+    let sim = std::thread::spawn(move || {
+        let mut v = vehicle(free());
+        let mut f = FaultInjector::new(vec![]).unwrap();
+        let cfg = RunConfig {
+            prefix,
+            clock: Clock::RealTime,
+            steps,
+            wait_subscriber: Duration::from_secs(10),
+            signals: SignalHandlingMode::Disabled,
+            spin: Duration::from_micros(200),
+        };
+        let stop = AtomicBool::new(false);
+        let t0 = Instant::now();
+        let s = runner::run(&mut v, &mut f, &cfg, None, &stop).unwrap();
+        (s, t0.elapsed(), v.truth().qdot[0])
+    });
+    let mut received = 0;
+    while !sim.is_finished() {
+        while let Some(s) = state_sub.receive().unwrap() {
+            received += 1;
+            let mut c = JointRateCmd {
+                seq: received,
+                state_seq: s.seq,
+                mode: CmdMode::Track as u32,
+                n_joints: 3,
+                ..Default::default()
+            };
+            c.qdot[0] = 0.1;
+            cmd_pub.send_copy(c).unwrap();
+        }
+        std::thread::sleep(Duration::from_micros(200));
+    }
+    let (summary, elapsed, qdot1) = sim.join().unwrap();
+    println!(
+        "real time: {} steps in {elapsed:?}, {} missed deadlines (worst {:.3} ms), {received} states received",
+        summary.steps,
+        summary.deadline_misses,
+        summary.max_overrun_ns as f64 * 1e-6
+    );
+    assert_eq!(summary.steps, steps);
+    // Absolute deadlines: the run lasts steps x period, late by at most a few ms.
+    assert!(elapsed >= Duration::from_millis(2000), "{elapsed:?}");
+    assert!(elapsed < Duration::from_millis(2200), "{elapsed:?}");
+    assert!(
+        received >= steps - 2,
+        "{received} of {steps} states received"
+    );
+    assert!(summary.commands > 150, "{} commands", summary.commands);
+    assert!((qdot1 - 0.1).abs() < 2e-3, "joint 1 not tracking: {qdot1}");
+}
