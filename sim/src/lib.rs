@@ -1,4 +1,14 @@
-//! dsguard ground side: simulator and tools (see the sim and URDF issues).
+//! dsguard ground side: the thrusters-off vehicle simulator and the ground
+//! tools.
+//!
+//! Ground tools:
+//!
+//! * [`urdf`]: URDF robot files → the core's models.
+//! * [`eval`]: the measures of listed configurations (`dsguard eval`).
+//! * [`workspace`]: singular and margin sets of `S` and their distances from
+//!   the system centre of mass, PIW/PDW radii (`dsguard workspace`).
+//! * [`plot`]: SVG plots (line plots with a margin line and shaded
+//!   intervals, heat maps with contour curves).
 //!
 //! The thrusters-off vehicle simulator:
 //!
@@ -12,13 +22,18 @@
 //! * [`robot`]: built-in robots by name.
 //! * [`scenario`]: the TOML scenario format.
 #![deny(missing_docs)]
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
 pub mod dynamics;
+pub mod eval;
 pub mod faults;
 pub mod link;
+pub mod plot;
 pub mod robot;
 pub mod runner;
 pub mod scenario;
 pub mod sensors;
 pub mod servo;
+pub mod urdf;
 pub mod vehicle;
+pub mod workspace;
