@@ -1,6 +1,9 @@
-//! Robots the simulator can fly, by name.
+//! Robots the simulator can fly: built-in names or URDF files.
+
+use std::path::Path;
 
 use crate::dynamics::Multibody;
+use crate::urdf::{self, LoadOptions, LoadedModel};
 
 /// Names accepted by [`builtin`].
 pub const BUILTIN_NAMES: [&str; 2] = ["planar3", "spatial6"];
@@ -23,4 +26,29 @@ pub fn builtin(name: &str) -> Result<Multibody, String> {
             BUILTIN_NAMES.join(", ")
         )),
     }
+}
+
+/// The dynamics of `spec`: a built-in name ([`BUILTIN_NAMES`]) or the path of
+/// a URDF file (planar 3-joint or spatial 6-joint, see [`crate::urdf`]).
+///
+/// # Errors
+/// An unknown name that is not an existing file, or the URDF loader's error
+/// with the path.
+pub fn resolve(spec: &str) -> Result<Multibody, String> {
+    if BUILTIN_NAMES.contains(&spec) {
+        return builtin(spec);
+    }
+    let path = Path::new(spec);
+    if !path.exists() {
+        return Err(format!(
+            "unknown robot {spec:?}: not a built-in robot ({}) and no such file",
+            BUILTIN_NAMES.join(", ")
+        ));
+    }
+    let loaded = urdf::load_file(path, &LoadOptions::default())
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(match loaded.model {
+        LoadedModel::Planar(m) => Multibody::from_model(m.model()),
+        LoadedModel::Spatial6(m) => Multibody::from_model(&m),
+    })
 }

@@ -69,6 +69,7 @@ fn fails_with(args: &[&str], needle: &str) {
 #[test]
 fn bad_input_gives_clear_errors() {
     fails_with(&["--robot", "hexapod"], "unknown robot \"hexapod\"");
+    fails_with(&["--robot", "Cargo.toml"], "Cargo.toml");
     fails_with(
         &["--scenario", "/nonexistent/s.toml"],
         "/nonexistent/s.toml",

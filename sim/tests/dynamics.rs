@@ -313,3 +313,25 @@ fn attitude_held_start_leaves_the_momentum_of_the_switch_off() {
     );
     assert!(v.free_floating());
 }
+
+#[test]
+fn urdf_robots_have_the_builtin_dynamics() {
+    for name in ["planar3", "spatial6"] {
+        let path = format!("{}/../robots/{name}.urdf", env!("CARGO_MANIFEST_DIR"));
+        let from_file = dsguard_sim::robot::resolve(&path).unwrap();
+        let builtin = dsguard_sim::robot::resolve(name).unwrap();
+        let q: Vec<f64> = (0..builtin.n_joints())
+            .map(|k| 0.3 + 0.2 * k as f64)
+            .collect();
+        let (a, b) = (
+            from_file.mass_matrix(&q).unwrap(),
+            builtin.mass_matrix(&q).unwrap(),
+        );
+        let diff = (&a - &b).abs().max() / b.abs().max();
+        assert!(
+            diff < 1e-9,
+            "{name}: URDF and built-in mass matrices differ by {diff:e}"
+        );
+    }
+    assert!(dsguard_sim::robot::resolve("no-such-robot").is_err());
+}

@@ -23,7 +23,7 @@ use iceoryx2::prelude::{set_log_level_from_env_or, LogLevel, SignalHandlingMode}
 #[derive(Parser, Debug)]
 #[command(version, about)]
 struct Cli {
-    /// Robot: a built-in name (planar3, spatial6). Overrides the scenario's `robot`.
+    /// Robot: a built-in name (planar3, spatial6) or a URDF file. Overrides the scenario's `robot`.
     #[arg(long)]
     robot: Option<String>,
     /// Scenario file (TOML; see the README). Without it: built-in defaults.
@@ -76,7 +76,7 @@ fn run(cli: Cli) -> Result<(), String> {
         .clone()
         .or_else(|| scenario.robot.clone())
         .unwrap_or_else(|| "planar3".to_string());
-    let mb = robot::builtin(&robot_name)?;
+    let mb = robot::resolve(&robot_name)?;
     let rate = cli.rate.unwrap_or(scenario.rate);
     let period_ns = Scenario::period_ns(rate)?;
     let n = mb.n_joints();
