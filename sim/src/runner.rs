@@ -6,12 +6,17 @@
 //! 1. start the faults due (sensor biases, restart of the link, events);
 //! 2. sample the sensors, log the truth row at `t_k`, publish the state
 //!    messages the injector lets through;
-//! 3. commands: in **lockstep**, if anything was published this period, wait
-//!    (wall clock, up to `cmd_timeout`) for a command whose `state_seq` is
-//!    one of the sequence numbers just published; in a period with nothing
-//!    published (drop, freeze, restart gap) the sim does not wait. In **real
-//!    time**, take whatever commands have arrived. The newest command
-//!    received is applied (held until the next one);
+//! 3. commands: those received since the last period are taken first. In
+//!    **lockstep**, if anything was published this period, wait (wall clock,
+//!    up to `cmd_timeout`) for the next command: the flight ticks once per
+//!    state it receives, and its command may name an older `state_seq` when
+//!    it rejected the new sample, so any command received after the publish
+//!    is the answer. In a period with nothing published (drop, freeze,
+//!    restart gap) the sim does not wait. With a fault that publishes two
+//!    samples in one period (reorder, delay), a second answer can release
+//!    the next period early: the pairing slips by one period. In **real
+//!    time**, nothing waits. The newest command received is applied (held
+//!    until the next one);
 //! 4. step the vehicle to `t_{k+1}`; publish `THRUSTERS_OFF` if it switched off;
 //! 5. real time only: sleep to the absolute deadline `t0 + (k+1) T` (the last
 //!    `spin` of it yielding the CPU in a loop); a period whose work ends after
@@ -225,42 +230,38 @@ fn run_inner(
         if let Some(w) = truth.as_mut() {
             csv_line(*w, &vehicle.truth_row()?).map_err(RunError::Truth)?;
         }
+        // Commands that arrived since the last period (late answers, or
+        // commands the flight sent on its own deadline) are applied, but do
+        // not count as the answer to the states published below.
+        for c in l.receive_cmds()? {
+            cmd = c;
+            sum.commands += 1;
+        }
         let out = faults.outgoing(step, sample);
         for s in &out {
             l.publish_state(s)?;
         }
         sum.published += out.len() as u64;
-        match cfg.clock {
-            Clock::Lockstep { cmd_timeout } => {
-                if !out.is_empty() {
-                    let t0 = Instant::now();
-                    let mut answered = false;
-                    while !answered {
-                        for c in l.receive_cmds()? {
-                            answered |= out.iter().any(|s| s.seq == c.state_seq);
-                            cmd = c;
-                            sum.commands += 1;
-                        }
-                        if answered {
-                            break;
-                        }
-                        if t0.elapsed() > cmd_timeout {
-                            sum.cmd_timeouts += 1;
-                            break;
-                        }
-                        // Late joiners get the history sample.
-                        l.update_connections();
-                        if stop.load(Ordering::Relaxed) || !l.sleep(Duration::from_micros(20)) {
-                            sum.interrupted = true;
-                            return Ok(sum);
-                        }
+        if let Clock::Lockstep { cmd_timeout } = cfg.clock {
+            if !out.is_empty() {
+                let t0 = Instant::now();
+                loop {
+                    let got = l.receive_cmds()?;
+                    if let Some(c) = got.last() {
+                        cmd = *c;
+                        sum.commands += got.len() as u64;
+                        break;
                     }
-                }
-            }
-            Clock::RealTime => {
-                for c in l.receive_cmds()? {
-                    cmd = c;
-                    sum.commands += 1;
+                    if t0.elapsed() > cmd_timeout {
+                        sum.cmd_timeouts += 1;
+                        break;
+                    }
+                    // Late joiners get the history sample.
+                    l.update_connections();
+                    if stop.load(Ordering::Relaxed) || !l.sleep(Duration::from_micros(20)) {
+                        sum.interrupted = true;
+                        return Ok(sum);
+                    }
                 }
             }
         }

@@ -93,13 +93,19 @@ fn run(tag: &str, start: Start, script: Vec<FaultSpec>, steps: u64) -> Run {
     });
     let (mut states, mut events) = (Vec::new(), Vec::new());
     let mut cmd_seq = 0;
+    // Like the flight executive: answer with the sequence number of the last
+    // sample that passed validation (here: finite q), not the newest.
+    let mut last_valid = 0;
     let t0 = Instant::now();
     loop {
         let finished = sim.is_finished();
         while let Some(s) = state_sub.receive().unwrap() {
+            if s.q.iter().all(|v| v.is_finite()) {
+                last_valid = s.seq;
+            }
             let c = JointRateCmd {
                 seq: cmd_seq,
-                state_seq: s.seq,
+                state_seq: last_valid,
                 mode: CmdMode::Hold as u32,
                 n_joints: 3,
                 ..Default::default()
