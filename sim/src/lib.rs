@@ -21,6 +21,7 @@
 //! * [`runner`]: the process loop, lockstep or real time.
 //! * [`robot`]: built-in robots by name.
 //! * [`scenario`]: the TOML scenario format.
+//! * [`hil`]: the two-process harness (`dsguard-hil`): cases, roles, ground.
 #![deny(missing_docs)]
 #![cfg_attr(
     not(test),
@@ -30,6 +31,7 @@
 pub mod dynamics;
 pub mod eval;
 pub mod faults;
+pub mod hil;
 pub mod link;
 pub mod plot;
 pub mod robot;

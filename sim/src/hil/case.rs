@@ -1,0 +1,350 @@
+//! The built-in HIL cases: robot, momentum, margin, path, initial state and
+//! the flight configuration, all in code (no input files).
+//!
+//! * [`PLANAR_FEASIBLE`]: the planar example path (a parabola from the system
+//!   CM, end link normal to it, `t_f` = 100 s, `h_z` = 0.5 N m s, `S0` = 20)
+//!   from the initial base angle in the middle of the widest feasible
+//!   interval found by the planner (construction (b)).
+//! * [`PLANAR_INFEASIBLE`]: the same path from the middle of the widest
+//!   infeasible gap: the free run would cross `S0`.
+//! * [`SPATIAL`]: the spatial 6-joint straight line (0.3, -0.3, 0.2) m with a
+//!   0.4 rad turn about z, `h` = (0.5, 0.3, 0.1) N m s, `S0` = -1e6, from the
+//!   identity base attitude.
+//! * [`LINE`]: a 5 s relative straight line of the planar arm, for fault tests.
+//!
+//! Both processes build a case from its name with [`Case::build`], so they
+//! agree on every number without passing files.
+
+use std::fmt::Write as _;
+
+use dsguard::frames::{Attitude, Vec3};
+use dsguard::ik::{quat_from_rotation, Elbow, IkLimits};
+use dsguard::margin::MarginConfig;
+use dsguard::path::{wrap_2pi, OrientationLaw, PlanarCurve, PlanarPath, SpatialLine};
+use dsguard::planner::planar::{Grid, PlanarPlanner, PlanarProblem};
+use dsguard::planner::spatial::{SpatialPlanner, SpatialProblem};
+use dsguard::Evaluation;
+use dsguard_hal::executive::plan::{Leg, Plan};
+use dsguard_hal::executive::{Config, Limits, PathSpec};
+
+/// Case name: planar path from a feasible attitude.
+pub const PLANAR_FEASIBLE: &str = "planar-feasible";
+/// Case name: planar path from an infeasible attitude.
+pub const PLANAR_INFEASIBLE: &str = "planar-infeasible";
+/// Case name: spatial 6-joint line.
+pub const SPATIAL: &str = "spatial";
+/// Case name: short relative planar line (fault tests).
+pub const LINE: &str = "line";
+/// Every case name, in the order the main job runs the first three.
+pub const NAMES: [&str; 4] = [PLANAR_FEASIBLE, PLANAR_INFEASIBLE, SPATIAL, LINE];
+
+/// The path a case flies.
+#[derive(Clone, Copy, Debug)]
+pub enum CasePath {
+    /// A planner path, absolute (from the system CM).
+    Planar(PlanarPath),
+    /// A planner spatial line, absolute.
+    Spatial(SpatialLine),
+    /// Relative to the end-effector pose measured at the start.
+    Relative(PathSpec),
+}
+
+/// One HIL case.
+#[derive(Clone, Debug)]
+pub struct Case {
+    /// Name ([`NAMES`]).
+    pub name: &'static str,
+    /// Built-in robot (`planar3` or `spatial6`).
+    pub robot: &'static str,
+    /// Joints.
+    pub n: usize,
+    /// Inertial angular momentum (N m s).
+    pub h: [f64; 3],
+    /// Margin S0.
+    pub s0: f64,
+    /// Path duration (s).
+    pub t_f: f64,
+    /// The path.
+    pub path: CasePath,
+    /// Initial joint angles (rad).
+    pub q0: Vec<f64>,
+    /// Initial base attitude `[w, x, y, z]`.
+    pub quat0: [f64; 4],
+    /// What the planner said about the initial attitude, for the report.
+    pub planner_note: String,
+    /// The planner's worst margin `sign(S0)(S - S0)` over the free run from
+    /// this start (positive: feasible).
+    pub predicted_margin: f64,
+}
+
+fn planar_path() -> Result<PlanarPath, String> {
+    PlanarPath::try_new(
+        PlanarCurve::Parabola {
+            a: [1.5, 0.5],
+            b: [1.0, -1.5],
+            sag: 0.3,
+        },
+        OrientationLaw::NormalToPath { offset: 0.0 },
+        100.0,
+    )
+    .map_err(|e| format!("planar path: {e:?}"))
+}
+
+fn planar(feasible: bool) -> Result<Case, String> {
+    let model = dsguard::robots::planar3().map_err(|e| format!("planar3: {e}"))?;
+    let path = planar_path()?;
+    let (h_z, s0) = (0.5, 20.0);
+    let planner = PlanarPlanner::try_new(PlanarProblem {
+        model: &model,
+        path: &path,
+        h_z,
+        s0,
+        elbow: Elbow::Positive,
+        steps: 400,
+    })
+    .map_err(|e| format!("planner: {e:?}"))?;
+    let sol = planner
+        .feasible_by_construction(&Grid::default())
+        .map_err(|e| format!("planner (b): {e:?}"))?;
+    let iv = sol.set.intervals();
+    if iv.is_empty() || sol.set.is_full() {
+        return Err(format!(
+            "the planar example path should have feasible and infeasible attitudes (found {} intervals, full {})",
+            iv.len(),
+            sol.set.is_full()
+        ));
+    }
+    // widest interval, and widest gap between consecutive intervals
+    let widest = iv
+        .iter()
+        .copied()
+        .fold(iv[0], |a, b| if b.len > a.len { b } else { a });
+    let mut gap = (0.0, -1.0);
+    for (i, a) in iv.iter().enumerate() {
+        let b = iv[(i + 1) % iv.len()];
+        let len = wrap_2pi(b.lo - a.hi());
+        let len = if iv.len() == 1 {
+            2.0 * core::f64::consts::PI - a.len
+        } else {
+            len
+        };
+        if len > gap.1 {
+            gap = (a.hi() + 0.5 * len, len);
+        }
+    }
+    let theta = if feasible {
+        wrap_2pi(widest.lo + 0.5 * widest.len)
+    } else {
+        wrap_2pi(gap.0)
+    };
+    let (worst, t_worst) = planner
+        .worst_margin(theta)
+        .map_err(|e| format!("planner run: {e:?}"))?;
+    if (worst > 0.0) != feasible {
+        return Err(format!(
+            "planner inconsistency: theta {theta:.4} rad has worst margin {worst:.4}"
+        ));
+    }
+    let st = planner
+        .state_at(0.0, theta)
+        .map_err(|e| format!("start state: {e:?}"))?;
+    let mut note = String::new();
+    let _ = write!(
+        note,
+        "feasible set {} interval(s), {:.1} deg in all; theta0 = {:.2} deg ({} {:.1} deg wide), free-run worst margin {:.3} at t = {:.1} s; q0 = [{:.3}, {:.3}, {:.3}] rad",
+        iv.len(),
+        sol.set.measure().to_degrees(),
+        theta.to_degrees(),
+        if feasible { "middle of a feasible interval" } else { "middle of an infeasible gap" },
+        if feasible { widest.len } else { gap.1 }.to_degrees(),
+        worst,
+        t_worst,
+        st[0],
+        st[1],
+        st[2]
+    );
+    Ok(Case {
+        name: if feasible {
+            PLANAR_FEASIBLE
+        } else {
+            PLANAR_INFEASIBLE
+        },
+        robot: "planar3",
+        n: 3,
+        h: [0.0, 0.0, h_z],
+        s0,
+        t_f: path.t_f(),
+        path: CasePath::Planar(path),
+        q0: vec![st[0], st[1], st[2]],
+        quat0: Attitude::from_rot_z(theta).wxyz(),
+        planner_note: note,
+        predicted_margin: worst,
+    })
+}
+
+fn spatial() -> Result<Case, String> {
+    let model = dsguard::robots::spatial6().map_err(|e| format!("spatial6: {e}"))?;
+    let seed = [0.3, -1.0, 2.2, 0.4, 0.9, -0.5];
+    let mut ev = Evaluation::<6>::new();
+    ev.update(&model, &seed)
+        .map_err(|e| format!("spatial6 seed: {e:?}"))?;
+    let k = ev.kinematics();
+    let (pa, qa) = (k.p_e, quat_from_rotation(&k.rot_e_base));
+    let qb = Attitude::from_axis_angle(&Vec3::z(), 0.4).mul(&qa);
+    let t_f = 60.0;
+    let line = SpatialLine::try_new(pa, pa + Vec3::new(0.3, -0.3, 0.2), qa, qb, t_f)
+        .map_err(|e| format!("spatial line: {e:?}"))?;
+    let h = [0.5, 0.3, 0.1];
+    let s0 = -1.0e6;
+    let mut sp = SpatialPlanner::try_new(SpatialProblem {
+        model: &model,
+        path: &line,
+        h: Vec3::from(h),
+        s0,
+        steps: 100,
+        seed,
+        ik: IkLimits::default(),
+    })
+    .map_err(|e| format!("spatial planner: {e:?}"))?;
+    let att = Attitude::IDENTITY;
+    let (cand, _) = sp
+        .evaluate(&att, &mut [])
+        .map_err(|e| format!("spatial planner run: {e:?}"))?;
+    let q0 = cand.q0.ok_or("spatial start pose unreachable")?;
+    let (worst, t_worst) = cand.margin.unwrap_or((f64::NEG_INFINITY, 0.0));
+    Ok(Case {
+        name: SPATIAL,
+        robot: "spatial6",
+        n: 6,
+        h,
+        s0,
+        t_f,
+        path: CasePath::Spatial(line),
+        q0: q0.to_vec(),
+        quat0: att.wxyz(),
+        planner_note: format!(
+            "identity base attitude; planner free run: {:?}, worst margin {worst:.4e} at t = {t_worst:.1} s",
+            cand.outcome
+        ),
+        predicted_margin: worst,
+    })
+}
+
+fn line() -> Case {
+    Case {
+        name: LINE,
+        robot: "planar3",
+        n: 3,
+        h: [0.0; 3],
+        s0: 10.0,
+        t_f: 5.0,
+        path: CasePath::Relative(PathSpec {
+            delta_r: Vec3::new(0.15, -0.15, 0.0),
+            delta_rot: Vec3::zeros(),
+            sagitta: 0.0,
+            bulge: Vec3::z(),
+            t_f: 5.0,
+        }),
+        q0: vec![0.3, 1.2, -0.9],
+        quat0: [1.0, 0.0, 0.0, 0.0],
+        planner_note: "relative line from the measured start pose".into(),
+        predicted_margin: f64::NAN,
+    }
+}
+
+impl Case {
+    /// Builds case `name`.
+    ///
+    /// # Errors
+    /// An unknown name (the message lists the known ones), or a planner error.
+    pub fn build(name: &str) -> Result<Case, String> {
+        match name {
+            PLANAR_FEASIBLE => planar(true),
+            PLANAR_INFEASIBLE => planar(false),
+            SPATIAL => spatial(),
+            LINE => Ok(line()),
+            other => Err(format!(
+                "unknown case {other:?}; built-in cases: {}",
+                NAMES.join(", ")
+            )),
+        }
+    }
+
+    /// The plan to fly: absolute planner paths as plans, relative ones as specs.
+    pub fn plan(&self) -> (Option<Plan>, Option<PathSpec>) {
+        match self.path {
+            CasePath::Planar(p) => (Some(Plan::single(Leg::from_planar_path(p))), None),
+            CasePath::Spatial(l) => (Some(Plan::single(Leg::from_spatial_line(&l))), None),
+            CasePath::Relative(s) => (None, Some(s)),
+        }
+    }
+
+    /// Simulated duration long enough for the path, a stop, a replan and a
+    /// second attempt (the harness stops the simulator when the flight ends).
+    pub fn sim_duration(&self) -> f64 {
+        3.0 * self.t_f + 30.0
+    }
+
+    /// The simulator scenario (TOML for [`crate::scenario::Scenario`]) at
+    /// `rate_hz`, with `faults` (TOML `[[fault]]` tables) appended.
+    pub fn sim_toml(&self, rate_hz: f64, duration: f64, faults: &str) -> String {
+        let list = |v: &[f64]| {
+            v.iter()
+                .map(|x| format!("{x:e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        format!(
+            "robot = \"{}\"\nduration = {duration:e}\nrate = {rate_hz:e}\n[initial]\nq = [{}]\nquat = [{}]\nh = [{}]\n{faults}\n",
+            self.robot,
+            list(&self.q0),
+            list(&self.quat0),
+            list(&self.h)
+        )
+    }
+
+    /// The flight executive's configuration at `rate_hz`.
+    ///
+    /// # Errors
+    /// An invalid rate or a configuration the executive rejects.
+    pub fn flight_config<const N: usize>(&self, rate_hz: f64) -> Result<Config<N>, String> {
+        if N != self.n {
+            return Err(format!("case {} has {} joints, not {N}", self.name, self.n));
+        }
+        if !(rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 10_000.0) {
+            return Err(format!("rate {rate_hz} Hz must be in (0, 10000]"));
+        }
+        let margin = MarginConfig::try_new(self.s0, 0.5, 0.1, 0.05, 0.03, 1.0 / rate_hz)
+            .map_err(|e| format!("monitor: {e}"))?;
+        let cfg = Config {
+            period_ns: (1e9 / rate_hz).round() as u64,
+            stale_periods: 5,
+            att_stale_periods: 20,
+            quat_renorm_tol: 0.05,
+            quat_min_norm: 0.1,
+            // the joints are continuous (robots/*.urdf); the angle limit is a
+            // cable-wrap bound of two turns either way
+            limits: Limits {
+                q_min: [-4.0 * core::f64::consts::PI; N],
+                q_max: [4.0 * core::f64::consts::PI; N],
+                v_max: [0.5; N],
+                a_max: [1.0; N],
+                decel: [1.0; N],
+            },
+            kp_pos: 2.0,
+            kp_rot: 2.0,
+            track_err_max: 0.2,
+            done_tol: 0.01,
+            settle_time: 5.0,
+            h: Vec3::from(self.h),
+            margin,
+            replan: true,
+            max_replans: 3,
+            pred_dt: 0.05,
+            piw_radius: 1.0,
+            actuator_failures: 3,
+        };
+        cfg.validate().map_err(|e| format!("flight config: {e}"))?;
+        Ok(cfg)
+    }
+}

@@ -1,0 +1,218 @@
+//! The hardware-in-the-loop harness: the simulator and the flight process as
+//! two processes over iceoryx2, driven and watched by a ground process.
+//!
+//! * [`case`]: the built-in cases (planar feasible / infeasible, spatial,
+//!   a short line for fault tests), planned in code.
+//! * [`flight`]: the flight role (the executive over `dsguard_hal::iceoryx2`).
+//! * [`simrole`]: the simulator role (lockstep: [`crate::runner`]; real time:
+//!   a loop that also measures state→command latency and missed deadlines).
+//! * [`proc`]: child processes (re-executing the current binary in a role),
+//!   unique prefixes, a kill-on-drop guard.
+//! * [`ground`]: telemetry and events, progress, CSV log, SVG plots.
+//!
+//! A binary that hosts the roles calls [`role_main`] first in `main`.
+
+pub mod case;
+pub mod flight;
+pub mod ground;
+pub mod proc;
+pub mod simrole;
+
+use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+use iceoryx2::prelude::SignalHandlingMode;
+
+use case::Case;
+use flight::{FlightOptions, FlightSummary};
+use ground::Ground;
+use proc::{ChildGuard, RoleArgs};
+use simrole::{SimOptions, SimReport};
+
+/// Runs a role when the command line asks for one (`--role ...`): returns
+/// its exit code, or `None` for a normal start. Call it first in `main`.
+pub fn role_main() -> Option<ExitCode> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let r = match RoleArgs::parse(&args) {
+        Ok(None) => return None,
+        Ok(Some(r)) => r,
+        Err(e) => {
+            eprintln!("role: {e}");
+            return Some(ExitCode::from(64));
+        }
+    };
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+    let case = match Case::build(&r.case) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("{} role: {e}", r.role);
+            return Some(ExitCode::from(64));
+        }
+    };
+    let res = if r.role == "sim" {
+        let opt = SimOptions {
+            prefix: r.prefix.clone(),
+            rate_hz: r.rate_hz,
+            lockstep: r.lockstep,
+            duration: r.duration,
+            faults: r.faults.clone(),
+            signals: SignalHandlingMode::HandleTerminationRequests,
+        };
+        simrole::run(&case, &opt, &AtomicBool::new(false)).map(|s| s.to_line())
+    } else {
+        let mut opt = FlightOptions::new(&r.prefix, r.rate_hz, r.lockstep);
+        opt.signals = SignalHandlingMode::HandleTerminationRequests;
+        opt.progress = Duration::from_secs_f64(r.progress);
+        flight::run(&case, &opt).map(|s| s.to_line())
+    };
+    Some(match res {
+        Ok(line) => {
+            println!("{line}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("{} role: {e}", r.role);
+            ExitCode::FAILURE
+        }
+    })
+}
+
+/// Settings of one two-process run.
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// Control rate (Hz).
+    pub rate_hz: f64,
+    /// Lockstep (deterministic) or real time.
+    pub lockstep: bool,
+    /// Simulated duration (s; 0 = the case's default).
+    pub duration: f64,
+    /// Fault tables for the simulator (TOML).
+    pub faults: String,
+    /// Print progress every this often (zero: never).
+    pub progress: Duration,
+    /// Give up after this much wall time.
+    pub timeout: Duration,
+    /// Discard the children's standard error.
+    pub quiet: bool,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        RunOptions {
+            rate_hz: 100.0,
+            lockstep: true,
+            duration: 0.0,
+            faults: String::new(),
+            progress: Duration::from_millis(500),
+            timeout: Duration::from_secs(600),
+            quiet: false,
+        }
+    }
+}
+
+/// The outcome of one two-process run.
+pub struct CaseRun {
+    /// The case.
+    pub case: Case,
+    /// The flight process's summary.
+    pub flight: FlightSummary,
+    /// The simulator's report.
+    pub sim: SimReport,
+    /// Telemetry and events as received by the ground.
+    pub ground: Ground,
+    /// Wall time of the run (s).
+    pub wall_s: f64,
+}
+
+/// Runs `case` with the simulator and the flight as two child processes
+/// (this executable re-executed in its roles), the ground in this process.
+///
+/// # Errors
+/// Setup errors, a child that fails, or the timeout.
+pub fn run_case(case: Case, opt: &RunOptions) -> Result<CaseRun, String> {
+    let prefix = proc::unique_prefix("h");
+    let mut ground = Ground::open(&prefix)?;
+    let role = |r: &str| RoleArgs {
+        role: r.into(),
+        case: case.name.into(),
+        prefix: prefix.clone(),
+        rate_hz: opt.rate_hz,
+        lockstep: opt.lockstep,
+        duration: opt.duration,
+        faults: if r == "sim" {
+            opt.faults.clone()
+        } else {
+            String::new()
+        },
+        progress: 0.0,
+    };
+    let t0 = Instant::now();
+    let mut sim = ChildGuard::spawn_self("sim", &role("sim").to_args(), opt.quiet)?;
+    let mut fl = ChildGuard::spawn_self("flight", &role("flight").to_args(), opt.quiet)?;
+    let mut last = Instant::now();
+    loop {
+        if ground.poll() == 0 {
+            std::thread::sleep(Duration::from_micros(300));
+        }
+        if !opt.progress.is_zero() && last.elapsed() >= opt.progress {
+            last = Instant::now();
+            if let Some(l) = ground.progress_line(case.name) {
+                eprintln!("{l}");
+            }
+        }
+        if fl.exited() {
+            break;
+        }
+        if sim.exited() {
+            // the flight detects the silence and ends on its own; give it time
+            let (out, _) = fl.finish(Duration::from_secs(20));
+            ground.poll();
+            let f = FlightSummary::parse(&out);
+            let (sout, _) = sim.finish(Duration::ZERO);
+            let s = SimReport::parse(&sout);
+            return match (f, s) {
+                (Ok(flight), Ok(sim)) => Ok(CaseRun {
+                    case,
+                    flight,
+                    sim,
+                    ground,
+                    wall_s: t0.elapsed().as_secs_f64(),
+                }),
+                (f, s) => Err(format!(
+                    "{}: the simulator ended first (flight: {:?}, sim: {:?})",
+                    case.name,
+                    f.err(),
+                    s.err()
+                )),
+            };
+        }
+        if t0.elapsed() > opt.timeout {
+            return Err(format!("{}: no end within {:?}", case.name, opt.timeout));
+        }
+    }
+    let (out, ok) = fl.finish(Duration::from_secs(5));
+    // drain what is still in flight
+    let t_drain = Instant::now();
+    while t_drain.elapsed() < Duration::from_millis(100) {
+        if ground.poll() == 0 {
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+    let (sout, _) = sim.finish(Duration::ZERO);
+    let flight = FlightSummary::parse(&out).map_err(|e| {
+        format!(
+            "{}: flight process {}: {e}",
+            case.name,
+            if ok { "ended" } else { "failed" }
+        )
+    })?;
+    let sim = SimReport::parse(&sout).map_err(|e| format!("{}: simulator: {e}", case.name))?;
+    Ok(CaseRun {
+        case,
+        flight,
+        sim,
+        ground,
+        wall_s: t0.elapsed().as_secs_f64(),
+    })
+}

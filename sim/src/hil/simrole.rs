@@ -1,0 +1,272 @@
+//! The simulator role: the vehicle of a case over iceoryx2.
+//!
+//! * lockstep: [`crate::runner::run`] (the `dsguard-sim` loop);
+//! * real time: [`run_realtime`], the same vehicle at a fixed rate with
+//!   absolute deadlines `t0 + (k+1) T`, which also measures, for each state
+//!   it publishes, the latency until the command answering it
+//!   (`JointRateCmd::state_seq` = the state's `seq`) is received. A period
+//!   is a **missed deadline** when that command has not arrived by the
+//!   period's deadline, or the period's work (wait, vehicle step) ended after
+//!   it.
+
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+use dsguard_hal::msg::JointRateCmd;
+use iceoryx2::prelude::SignalHandlingMode;
+
+use super::case::Case;
+use crate::faults::FaultInjector;
+use crate::link::Link;
+use crate::runner::{self, Clock, RunConfig};
+use crate::scenario::Scenario;
+use crate::vehicle::Vehicle;
+
+/// Sim-role settings.
+#[derive(Clone, Debug)]
+pub struct SimOptions {
+    /// Service prefix.
+    pub prefix: String,
+    /// Control rate (Hz).
+    pub rate_hz: f64,
+    /// Lockstep (else real time).
+    pub lockstep: bool,
+    /// Simulated duration (s; 0 = the case's [`Case::sim_duration`]).
+    pub duration: f64,
+    /// `[[fault]]` tables (TOML) for the fault injector.
+    pub faults: String,
+    /// Signal handling of the node.
+    pub signals: SignalHandlingMode,
+}
+
+/// What a simulator run did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SimSummary {
+    /// Periods run.
+    pub steps: u64,
+    /// States published.
+    pub published: u64,
+    /// Commands received.
+    pub commands: u64,
+    /// Missed deadlines (real time; lockstep: command timeouts).
+    pub misses: u64,
+    /// Latency from state publish to receipt of its command (ns), sorted
+    /// (real time only).
+    pub latency_ns: Vec<u64>,
+    /// Latest end of a period after its deadline (ns, real time).
+    pub max_overrun_ns: u64,
+    /// Ended by a termination request.
+    pub interrupted: bool,
+}
+
+/// Percentile `p` (0..=1) of sorted `v` (nearest rank), 0 when empty.
+pub fn percentile(v: &[u64], p: f64) -> u64 {
+    if v.is_empty() {
+        return 0;
+    }
+    let k = ((p * v.len() as f64).ceil() as usize).clamp(1, v.len());
+    v[k - 1]
+}
+
+impl SimSummary {
+    /// One line of `key=value` pairs (latency as percentiles).
+    pub fn to_line(&self) -> String {
+        let l = &self.latency_ns;
+        format!(
+            "SIM steps={} published={} commands={} misses={} answered={} lat_p50={} lat_p99={} lat_p999={} lat_max={} max_overrun_ns={} interrupted={}",
+            self.steps,
+            self.published,
+            self.commands,
+            self.misses,
+            l.len(),
+            percentile(l, 0.5),
+            percentile(l, 0.99),
+            percentile(l, 0.999),
+            l.last().copied().unwrap_or(0),
+            self.max_overrun_ns,
+            u8::from(self.interrupted)
+        )
+    }
+}
+
+/// The parsed numbers of a [`SimSummary::to_line`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SimReport {
+    /// Periods run.
+    pub steps: u64,
+    /// Missed deadlines.
+    pub misses: u64,
+    /// Periods whose command arrived.
+    pub answered: u64,
+    /// Latency percentiles p50, p99, p99.9, max (ns).
+    pub latency: [u64; 4],
+    /// Latest period end after its deadline (ns).
+    pub max_overrun_ns: u64,
+}
+
+impl SimReport {
+    /// Parses the `SIM` line out of a process's output.
+    ///
+    /// # Errors
+    /// No such line or a malformed field.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let line = text
+            .lines()
+            .find(|l| l.starts_with("SIM "))
+            .ok_or("no SIM summary line in the simulator output")?;
+        let kv = super::proc::key_values(line);
+        let g = |k: &str| super::proc::field::<u64>(&kv, k);
+        Ok(SimReport {
+            steps: g("steps")?,
+            misses: g("misses")?,
+            answered: g("answered")?,
+            latency: [g("lat_p50")?, g("lat_p99")?, g("lat_p999")?, g("lat_max")?],
+            max_overrun_ns: g("max_overrun_ns")?,
+        })
+    }
+}
+
+/// Builds the vehicle and fault injector of `case` at `opt`.
+fn setup(case: &Case, opt: &SimOptions) -> Result<(Vehicle, FaultInjector, u64, u64), String> {
+    let duration = if opt.duration > 0.0 {
+        opt.duration
+    } else {
+        case.sim_duration()
+    };
+    let text = case.sim_toml(opt.rate_hz, duration, &opt.faults);
+    let sc = Scenario::from_toml(&text).map_err(|e| format!("sim scenario: {e}"))?;
+    let mb = crate::robot::builtin(case.robot)?;
+    let period_ns = Scenario::period_ns(opt.rate_hz)?;
+    let vcfg = sc.vehicle_config(mb.n_joints(), period_ns)?;
+    let vehicle = Vehicle::new(mb, vcfg).map_err(|e| e.to_string())?;
+    let faults = FaultInjector::new(sc.fault_script(period_ns))?;
+    Ok((vehicle, faults, sc.steps(period_ns), period_ns))
+}
+
+/// Runs the simulator role until its duration ends or `stop` is set.
+///
+/// # Errors
+/// Scenario, vehicle or iceoryx2 errors.
+pub fn run(case: &Case, opt: &SimOptions, stop: &AtomicBool) -> Result<SimSummary, String> {
+    let (mut vehicle, mut faults, steps, _) = setup(case, opt)?;
+    if !opt.lockstep {
+        return run_realtime(&mut vehicle, &opt.prefix, steps, opt.signals, stop);
+    }
+    let cfg = RunConfig {
+        prefix: opt.prefix.clone(),
+        clock: Clock::Lockstep {
+            cmd_timeout: Duration::from_secs(5),
+        },
+        steps,
+        wait_subscriber: Duration::from_secs(30),
+        signals: opt.signals,
+        spin: Duration::ZERO,
+    };
+    let s = runner::run(&mut vehicle, &mut faults, &cfg, None, stop).map_err(|e| e.to_string())?;
+    Ok(SimSummary {
+        steps: s.steps,
+        published: s.published,
+        commands: s.commands,
+        misses: s.cmd_timeouts,
+        latency_ns: Vec::new(),
+        max_overrun_ns: 0,
+        interrupted: s.interrupted,
+    })
+}
+
+/// Sleeps to `deadline`: a coarse sleep to `spin` before it, then yields the
+/// CPU in a loop (sleep overshoot on this kind of machine is 0.1-3 ms).
+fn sleep_until(link: &Link, deadline: Instant, spin: Duration) -> bool {
+    let now = Instant::now();
+    if deadline > now {
+        let coarse = (deadline - now).saturating_sub(spin);
+        if !coarse.is_zero() && !link.sleep(coarse) {
+            return false;
+        }
+    }
+    while Instant::now() < deadline {
+        std::thread::yield_now();
+    }
+    true
+}
+
+/// The real-time loop with latency measurement (see the module docs).
+///
+/// # Errors
+/// Vehicle or iceoryx2 errors, or no subscriber within 30 s.
+pub fn run_realtime(
+    vehicle: &mut Vehicle,
+    prefix: &str,
+    steps: u64,
+    signals: SignalHandlingMode,
+    stop: &AtomicBool,
+) -> Result<SimSummary, String> {
+    let link = Link::open(prefix, signals).map_err(|e| e.to_string())?;
+    let t_sub = Instant::now();
+    while link.state_subscribers() == 0 {
+        if !link.sleep(Duration::from_millis(1)) || stop.load(std::sync::atomic::Ordering::Relaxed)
+        {
+            return Ok(SimSummary {
+                interrupted: true,
+                ..Default::default()
+            });
+        }
+        if t_sub.elapsed() > Duration::from_secs(30) {
+            return Err("no subscriber on the vehicle-state stream after 30 s".into());
+        }
+    }
+    let period = Duration::from_nanos(vehicle.period_ns());
+    let spin = (period / 5).min(Duration::from_micros(300));
+    let mut cmd = JointRateCmd {
+        n_joints: u32::try_from(vehicle.multibody().n_joints()).unwrap_or(0),
+        ..Default::default()
+    };
+    let mut sum = SimSummary::default();
+    sum.latency_ns.reserve(usize::try_from(steps).unwrap_or(0));
+    let t0 = Instant::now();
+    for k in 0..steps {
+        if stop.load(std::sync::atomic::Ordering::Relaxed) || link.termination_requested() {
+            sum.interrupted = true;
+            break;
+        }
+        let deadline = t0 + period * u32::try_from(k + 1).unwrap_or(u32::MAX);
+        let mut state = vehicle.measure();
+        state.seq = k;
+        let t_pub = Instant::now();
+        link.publish_state(&state).map_err(|e| e.to_string())?;
+        sum.published += 1;
+        let mut answered = false;
+        while !answered {
+            for c in link.receive_cmds().map_err(|e| e.to_string())? {
+                sum.commands += 1;
+                if c.state_seq == state.seq && !answered {
+                    answered = true;
+                    let lat = u64::try_from(t_pub.elapsed().as_nanos()).unwrap_or(u64::MAX);
+                    sum.latency_ns.push(lat);
+                }
+                cmd = c;
+            }
+            if answered || Instant::now() >= deadline {
+                break;
+            }
+            std::thread::yield_now();
+        }
+        vehicle.step(&cmd).map_err(|e| e.to_string())?;
+        sum.steps += 1;
+        let now = Instant::now();
+        let late = now > deadline;
+        if late {
+            let ns = u64::try_from((now - deadline).as_nanos()).unwrap_or(u64::MAX);
+            sum.max_overrun_ns = sum.max_overrun_ns.max(ns);
+        }
+        if late || !answered {
+            sum.misses += 1;
+        }
+        if !sleep_until(&link, deadline, spin) {
+            sum.interrupted = true;
+            break;
+        }
+    }
+    sum.latency_ns.sort_unstable();
+    Ok(sum)
+}
