@@ -87,10 +87,12 @@ pub fn event(
 ) -> Result<PortFactory<ipc::Service, Event, ()>, Error> {
     open(node, &n.event, 64)
 }
-/// Telemetry stream (buffer 256: a ground reader polls it in bursts).
+/// Telemetry stream (buffer 4096: a ground reader polls it in bursts, and a
+/// lockstep run ticks several thousand times a second, so a ground process
+/// descheduled for a few hundred ms must not lose records).
 pub fn telemetry(
     node: &Node<ipc::Service>,
     n: &ServiceNames,
 ) -> Result<PortFactory<ipc::Service, Telemetry, ()>, Error> {
-    open(node, &n.telemetry, 256)
+    open(node, &n.telemetry, 4096)
 }

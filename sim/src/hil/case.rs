@@ -316,10 +316,13 @@ impl Case {
         }
         let margin = MarginConfig::try_new(self.s0, 0.5, 0.1, 0.05, 0.03, 1.0 / rate_hz)
             .map_err(|e| format!("monitor: {e}"))?;
+        // staleness by time: a joint sample older than 50 ms, an attitude
+        // older than 200 ms (5 and 20 periods at 100 Hz)
+        let periods = |s: f64| ((s * rate_hz).ceil() as u32).max(1);
         let cfg = Config {
             period_ns: (1e9 / rate_hz).round() as u64,
-            stale_periods: 5,
-            att_stale_periods: 20,
+            stale_periods: periods(0.05),
+            att_stale_periods: periods(0.2),
             quat_renorm_tol: 0.05,
             quat_min_norm: 0.1,
             // the joints are continuous (robots/*.urdf); the angle limit is a

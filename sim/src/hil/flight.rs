@@ -15,7 +15,7 @@
 //! * **real time**: the tick runs when a new state arrives (the simulator
 //!   paces the loop with absolute deadlines), or one period after the last
 //!   tick without one. Waiting sleeps until shortly before the next state is
-//!   due, then yields the CPU in a loop. The replanner gets the slack to the
+//!   due, then polls with 20 µs sleeps. The replanner gets the slack to the
 //!   next period, minus a quarter period.
 //!
 //! In both, a simulator silent for `peer_deadline` (wall clock) is declared
@@ -277,7 +277,9 @@ fn run_arm<const N: usize, A: Arm<N>>(
                 if now < coarse {
                     std::thread::sleep(coarse - now);
                 } else {
-                    std::thread::yield_now();
+                    // short sleeps, not a yield loop: on a shared machine the
+                    // scheduler favours a task that sleeps
+                    std::thread::sleep(Duration::from_micros(20));
                 }
             }
         }

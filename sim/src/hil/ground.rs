@@ -44,7 +44,7 @@ impl Ground {
         let tm = services::telemetry(&node, &names)
             .map_err(|e| e.to_string())?
             .subscriber_builder()
-            .buffer_size(256)
+            .buffer_size(4096)
             .create()
             .map_err(|e| format!("telemetry subscriber: {e:?}"))?;
         let ev = services::event(&node, &names)

@@ -9,6 +9,7 @@
 //! * [`proc`]: child processes (re-executing the current binary in a role),
 //!   unique prefixes, a kill-on-drop guard.
 //! * [`ground`]: telemetry and events, progress, CSV log, SVG plots.
+//! * [`rig`]: the executive against the mock HAL with a kinematic plant (timing).
 //!
 //! A binary that hosts the roles calls [`role_main`] first in `main`.
 
@@ -16,6 +17,7 @@ pub mod case;
 pub mod flight;
 pub mod ground;
 pub mod proc;
+pub mod rig;
 pub mod simrole;
 
 use std::process::ExitCode;
@@ -29,6 +31,11 @@ use flight::{FlightOptions, FlightSummary};
 use ground::Ground;
 use proc::{ChildGuard, RoleArgs};
 use simrole::{SimOptions, SimReport};
+
+/// `SCHED_FIFO` priority asked for by the real-time roles (the flight one
+/// above the simulator's would not matter: they run on different CPUs or
+/// hand over by sleeping).
+pub const REALTIME_PRIORITY: i32 = 50;
 
 /// Runs a role when the command line asks for one (`--role ...`): returns
 /// its exit code, or `None` for a normal start. Call it first in `main`.
@@ -50,6 +57,11 @@ pub fn role_main() -> Option<ExitCode> {
             return Some(ExitCode::from(64));
         }
     };
+    if !r.lockstep {
+        if let Err(e) = proc::try_realtime_priority(REALTIME_PRIORITY) {
+            eprintln!("{} role: running at normal priority ({e})", r.role);
+        }
+    }
     let res = if r.role == "sim" {
         let opt = SimOptions {
             prefix: r.prefix.clone(),

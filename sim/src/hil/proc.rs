@@ -270,3 +270,27 @@ impl Drop for ChildGuard {
         }
     }
 }
+
+/// Asks for `SCHED_FIFO` at `priority` for this process (real-time roles).
+/// Both real-time roles wait by sleeping, never by spinning, so they cannot
+/// starve the machine (and the kernel's RT throttling stays a backstop).
+///
+/// # Errors
+/// Not permitted (no `CAP_SYS_NICE`) or an invalid priority; the caller
+/// carries on at normal priority.
+pub fn try_realtime_priority(priority: i32) -> Result<(), String> {
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
+    // Safety: `param` is a valid sched_param that lives across the call; pid
+    // 0 is this process.
+    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(format!(
+            "SCHED_FIFO {priority}: {}",
+            std::io::Error::last_os_error()
+        ))
+    }
+}

@@ -174,8 +174,11 @@ pub fn run(case: &Case, opt: &SimOptions, stop: &AtomicBool) -> Result<SimSummar
     })
 }
 
-/// Sleeps to `deadline`: a coarse sleep to `spin` before it, then yields the
-/// CPU in a loop (sleep overshoot on this kind of machine is 0.1-3 ms).
+/// Poll interval while waiting for a command or the deadline.
+const POLL: Duration = Duration::from_micros(20);
+
+/// Sleeps to `deadline`: a coarse sleep to `spin` before it, then short
+/// sleeps (sleep overshoot on this kind of machine is 0.1-3 ms).
 fn sleep_until(link: &Link, deadline: Instant, spin: Duration) -> bool {
     let now = Instant::now();
     if deadline > now {
@@ -185,7 +188,7 @@ fn sleep_until(link: &Link, deadline: Instant, spin: Duration) -> bool {
         }
     }
     while Instant::now() < deadline {
-        std::thread::yield_now();
+        std::thread::sleep(POLL);
     }
     true
 }
@@ -215,6 +218,34 @@ pub fn run_realtime(
             return Err("no subscriber on the vehicle-state stream after 30 s".into());
         }
     }
+    // handshake: the clock starts once the flight answers a first state
+    // (its process may still be starting when its subscriber appears)
+    let mut hello = vehicle.measure();
+    hello.seq = 0;
+    // (published once, again only after 200 ms without an answer: the
+    // flight learns the clock offset from the first stamp it receives)
+    let t_hello = Instant::now();
+    let mut t_sent: Option<Instant> = None;
+    'hello: loop {
+        if t_sent.is_none_or(|t| t.elapsed() > Duration::from_millis(200)) {
+            link.publish_state(&hello).map_err(|e| e.to_string())?;
+            t_sent = Some(Instant::now());
+        }
+        for c in link.receive_cmds().map_err(|e| e.to_string())? {
+            if c.state_seq == 0 {
+                break 'hello;
+            }
+        }
+        if !link.sleep(Duration::from_micros(200)) {
+            return Ok(SimSummary {
+                interrupted: true,
+                ..Default::default()
+            });
+        }
+        if t_hello.elapsed() > Duration::from_secs(30) {
+            return Err("the flight did not answer within 30 s".into());
+        }
+    }
     let period = Duration::from_nanos(vehicle.period_ns());
     let spin = (period / 5).min(Duration::from_micros(300));
     let mut cmd = JointRateCmd {
@@ -231,7 +262,7 @@ pub fn run_realtime(
         }
         let deadline = t0 + period * u32::try_from(k + 1).unwrap_or(u32::MAX);
         let mut state = vehicle.measure();
-        state.seq = k;
+        state.seq = k + 1;
         let t_pub = Instant::now();
         link.publish_state(&state).map_err(|e| e.to_string())?;
         sum.published += 1;
@@ -249,7 +280,9 @@ pub fn run_realtime(
             if answered || Instant::now() >= deadline {
                 break;
             }
-            std::thread::yield_now();
+            // short sleeps, not a yield loop: on a machine shared with
+            // CPU-bound work the scheduler favours a task that sleeps
+            std::thread::sleep(POLL);
         }
         vehicle.step(&cmd).map_err(|e| e.to_string())?;
         sum.steps += 1;

@@ -1,0 +1,513 @@
+//! End-to-end tests of the two-process harness over iceoryx2 shared memory
+//! (`harness = false`: this binary runs its cases itself, one after the
+//! other, and also hosts the sim/flight roles it re-executes).
+//!
+//! * lockstep scenarios: the planar path from a feasible attitude completes
+//!   clear of S0; from an infeasible one the monitor stops before S0 and the
+//!   run replans or aborts safely; the spatial 6-joint line completes;
+//! * faults over shared memory (simulator killed, frozen, restarted; NaN
+//!   bursts; out-of-order and repeated samples): the flight side reaches the
+//!   safe state (Fault, zero command) within the stated number of ticks, and
+//!   the ground receives every tick's telemetry;
+//! * real time (release builds only): sim and flight at 1 kHz for 10 s with
+//!   absolute deadlines; at most 1 % missed deadlines; the state→command
+//!   latency distribution is printed.
+//!
+//! Every run uses a unique service prefix; children are ended by a guard on
+//! every exit path.
+
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use dsguard_hal::executive::reason;
+use dsguard_hal::msg::{event_kind, Telemetry};
+use dsguard_sim::hil::case::{Case, LINE, PLANAR_FEASIBLE, PLANAR_INFEASIBLE, SPATIAL};
+use dsguard_sim::hil::flight::{self, FlightOptions, FlightSummary};
+use dsguard_sim::hil::ground::Ground;
+use dsguard_sim::hil::proc::{unique_prefix, ChildGuard, RoleArgs};
+use dsguard_sim::hil::simrole::SimReport;
+use dsguard_sim::hil::{role_main, run_case, RunOptions};
+use iceoryx2::prelude::SignalHandlingMode;
+
+type TestResult = Result<(), String>;
+
+macro_rules! check {
+    ($cond:expr, $($fmt:tt)+) => {
+        if !$cond {
+            return Err(format!("{}: {}", stringify!($cond), format!($($fmt)+)));
+        }
+    };
+}
+
+const MODE_FAULT: u32 = 4;
+const MODE_DONE: u32 = 5;
+
+fn quiet() -> RunOptions {
+    RunOptions {
+        progress: Duration::ZERO,
+        quiet: true,
+        timeout: Duration::from_secs(240),
+        ..Default::default()
+    }
+}
+
+/// Every tick 0..ticks was received exactly once.
+fn no_telemetry_lost(g: &Ground, f: &FlightSummary) -> TestResult {
+    let (distinct, missing, dup) = g.tick_accounting(f.ticks);
+    check!(
+        missing == 0 && dup == 0 && distinct == f.ticks && f.telemetry_lost == 0,
+        "telemetry: {distinct} distinct of {} ticks, {missing} missing, {dup} duplicated, {} failed publishes",
+        f.ticks,
+        f.telemetry_lost
+    );
+    Ok(())
+}
+
+fn lockstep_planar_feasible() -> TestResult {
+    let case = Case::build(PLANAR_FEASIBLE)?;
+    let predicted = case.predicted_margin;
+    check!(predicted > 0.0, "planner margin {predicted}");
+    let r = run_case(case, &quiet())?;
+    let f = &r.flight;
+    check!(
+        f.mode == MODE_DONE && f.fault_code == 0,
+        "mode {} fault {}",
+        f.mode,
+        f.fault_code
+    );
+    check!(f.replans == 0, "replans {}", f.replans);
+    check!(f.min_margin > 0.0, "min margin {}", f.min_margin);
+    // the flown run (sim dynamics, feedback) and the planner's kinematic
+    // prediction agree on the worst margin to 10 % of S0
+    let s0 = r.case.s0.abs();
+    check!(
+        (f.min_margin - predicted).abs() < 0.1 * s0,
+        "flown min margin {} vs planner {predicted}",
+        f.min_margin
+    );
+    // 100 s at 100 Hz, plus the settling and the come-to-rest
+    check!(
+        (10_000..10_000 + 600).contains(&f.ticks),
+        "ticks {}",
+        f.ticks
+    );
+    check!(r.sim.misses == 0, "sim command timeouts {}", r.sim.misses);
+    check!(
+        r.ground.events_of(event_kind::COMPLETED).len() == 1,
+        "events {:?}",
+        r.ground.events
+    );
+    no_telemetry_lost(&r.ground, f)
+}
+
+fn lockstep_planar_infeasible() -> TestResult {
+    let case = Case::build(PLANAR_INFEASIBLE)?;
+    check!(
+        case.predicted_margin < 0.0,
+        "planner margin {}",
+        case.predicted_margin
+    );
+    let r = run_case(case, &quiet())?;
+    let f = &r.flight;
+    let stops = r.ground.events_of(event_kind::REPLAN_STARTED);
+    check!(
+        !stops.is_empty(),
+        "no predicted-breach stop; events {:?}",
+        r.ground.events
+    );
+    // the stop came in time: S never reached S0
+    check!(f.min_margin > 0.0, "min margin {}", f.min_margin);
+    let tm: Vec<&Telemetry> = r.ground.telemetry.iter().collect();
+    let crossed = tm
+        .iter()
+        .filter(|t| t.s.is_finite() && (t.s - t.s0) * t.s0.signum() <= 0.0)
+        .count();
+    check!(crossed == 0, "{crossed} ticks at or beyond S0");
+    let ok = match (f.mode, f.fault_code) {
+        (MODE_DONE, 0) => f.replans >= 1 && f.strategy != 0,
+        (MODE_FAULT, reason::REPLAN_FAILED | reason::REPLAN_LIMIT) => {
+            r.ground.events_of(event_kind::ABORT).len() == 1
+        }
+        _ => false,
+    };
+    check!(
+        ok,
+        "outcome mode {} fault {} replans {} strategy {}",
+        f.mode,
+        f.fault_code,
+        f.replans,
+        f.strategy
+    );
+    check!(f.safe_tick >= 0, "never at rest");
+    no_telemetry_lost(&r.ground, f)
+}
+
+fn lockstep_spatial() -> TestResult {
+    let case = Case::build(SPATIAL)?;
+    let t_f = case.t_f;
+    let r = run_case(case, &quiet())?;
+    let f = &r.flight;
+    check!(
+        f.mode == MODE_DONE && f.fault_code == 0,
+        "mode {} fault {} values {:?}",
+        f.mode,
+        f.fault_code,
+        f.fault_values
+    );
+    check!(f.min_margin > 0.0, "min margin {}", f.min_margin);
+    let end = r
+        .ground
+        .telemetry
+        .iter()
+        .map(|t| t.t_plan)
+        .fold(0.0, f64::max);
+    check!(end >= t_f, "plan time reached {end} of {t_f}");
+    no_telemetry_lost(&r.ground, f)
+}
+
+/// A lockstep run of the short line with the flight in a thread of this
+/// process and the simulator as a child; `act` is called on every poll with
+/// the telemetry so far and the simulator's guard, and returns once it acted.
+fn fault_run(
+    faults: &str,
+    mut act: impl FnMut(&Ground, &mut ChildGuard) -> Result<bool, String>,
+) -> Result<(FlightSummary, Ground, Case), String> {
+    let case = Case::build(LINE)?;
+    let prefix = unique_prefix("f");
+    let mut ground = Ground::open(&prefix)?;
+    let args = RoleArgs {
+        role: "sim".into(),
+        case: LINE.into(),
+        prefix: prefix.clone(),
+        rate_hz: 100.0,
+        lockstep: true,
+        duration: 0.0,
+        faults: faults.into(),
+        progress: 0.0,
+    };
+    let mut sim = ChildGuard::spawn_self("sim", &args.to_args(), true)?;
+    let fc = case.clone();
+    let fl = std::thread::spawn(move || {
+        let mut opt = FlightOptions::new(&prefix, 100.0, true);
+        opt.signals = SignalHandlingMode::Disabled;
+        opt.max_wall = Duration::from_secs(60);
+        flight::run(&fc, &opt)
+    });
+    let t0 = Instant::now();
+    let mut acted = false;
+    while !fl.is_finished() {
+        if ground.poll() == 0 {
+            std::thread::sleep(Duration::from_micros(300));
+        }
+        if !acted {
+            acted = act(&ground, &mut sim)?;
+        }
+        check!(t0.elapsed() < Duration::from_secs(90), "no end in 90 s");
+    }
+    let f = fl
+        .join()
+        .map_err(|_| "flight thread panicked".to_string())??;
+    let t_drain = Instant::now();
+    while t_drain.elapsed() < Duration::from_millis(100) {
+        if ground.poll() == 0 {
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+    // a stopped child must be continued before it can be ended cleanly
+    let _ = sim.signal("CONT");
+    let _ = sim.stop();
+    Ok((f, ground, case))
+}
+
+/// The stated bound: a fault latches at most `stale_periods + 1` ticks after
+/// the last valid sample (staleness; a lost peer latches earlier), and the
+/// stop then takes at most `ceil(v_max / (decel T)) + 1` ticks to rest.
+fn safe_bound(case: &Case) -> Result<(u64, u64), String> {
+    let c = case.flight_config::<3>(100.0)?;
+    let dt = c.period_ns as f64 * 1e-9;
+    let stop = c
+        .limits
+        .v_max
+        .iter()
+        .zip(c.limits.decel.iter())
+        .map(|(v, a)| (v / (a * dt)).ceil() as u64)
+        .max()
+        .unwrap_or(0)
+        + 1;
+    Ok((u64::from(c.stale_periods) + 1, stop))
+}
+
+/// The last tick that used a new state before tick `before`.
+fn last_fresh_tick(g: &Ground, before: u64) -> Option<u64> {
+    let mut rows: Vec<&Telemetry> = g.telemetry.iter().filter(|t| t.tick < before).collect();
+    rows.sort_by_key(|t| t.tick);
+    rows.windows(2)
+        .filter(|w| w[1].state_seq != w[0].state_seq && w[1].state_seq != 0)
+        .map(|w| w[1].tick)
+        .last()
+}
+
+/// Checks the safe state after a fault: latched with one of `reasons`, at
+/// rest within the bound, telemetry complete.
+fn assert_safe(
+    f: &FlightSummary,
+    g: &Ground,
+    case: &Case,
+    reasons: &[u32],
+    latch_bound: u64,
+) -> TestResult {
+    check!(
+        f.mode == MODE_FAULT && reasons.contains(&f.fault_code),
+        "mode {} fault {} values {:?}",
+        f.mode,
+        f.fault_code,
+        f.fault_values
+    );
+    let (_, stop) = safe_bound(case)?;
+    let latch = u64::try_from(f.fault_tick).map_err(|_| "no fault tick")?;
+    let fresh = last_fresh_tick(g, latch + 1).ok_or("no fresh tick before the fault")?;
+    check!(
+        latch - fresh <= latch_bound,
+        "fault latched {} ticks after the last valid sample (bound {latch_bound})",
+        latch - fresh
+    );
+    let safe = u64::try_from(f.safe_tick).map_err(|_| "never at rest")?;
+    check!(
+        safe >= latch && safe - latch <= stop,
+        "at rest {} ticks after the latch (bound {stop})",
+        safe as i64 - latch as i64
+    );
+    // and it stays there: every record from the safe tick on commands zero
+    let moving_after = g
+        .telemetry
+        .iter()
+        .filter(|t| t.tick >= safe && t.qdot_cmd.iter().any(|v| *v != 0.0))
+        .count();
+    check!(
+        moving_after == 0,
+        "{moving_after} records command motion after the safe tick"
+    );
+    check!(
+        g.events_of(event_kind::ABORT).len() == 1,
+        "ABORT events {:?}",
+        g.events_of(event_kind::ABORT)
+    );
+    no_telemetry_lost(g, f)
+}
+
+/// Acts once the arm is tracking at tick >= 150.
+fn moving(g: &Ground) -> bool {
+    g.telemetry
+        .last()
+        .is_some_and(|t| t.tick >= 150 && t.exec_mode == 1)
+}
+
+fn fault_sim_killed() -> TestResult {
+    let (f, g, case) = fault_run("", |g, sim| {
+        Ok(moving(g) && sim.signal("KILL").map(|_| true)?)
+    })?;
+    let (latch, _) = safe_bound(&case)?;
+    assert_safe(
+        &f,
+        &g,
+        &case,
+        &[reason::PEER_LOST, reason::STALE_STATE],
+        latch,
+    )?;
+    if f.fault_code == reason::PEER_LOST {
+        check!(
+            f.fault_values[0] == 1.0,
+            "peer reported as {:?}, not dead",
+            f.fault_values
+        );
+    }
+    Ok(())
+}
+
+fn fault_sim_frozen() -> TestResult {
+    let (f, g, case) = fault_run("", |g, sim| {
+        Ok(moving(g) && sim.signal("STOP").map(|_| true)?)
+    })?;
+    let (latch, _) = safe_bound(&case)?;
+    assert_safe(
+        &f,
+        &g,
+        &case,
+        &[reason::PEER_LOST, reason::STALE_STATE],
+        latch,
+    )?;
+    if f.fault_code == reason::PEER_LOST {
+        check!(
+            f.fault_values[0] == 2.0,
+            "peer reported as {:?}, not silent",
+            f.fault_values
+        );
+    }
+    Ok(())
+}
+
+fn fault_sim_restarted() -> TestResult {
+    let faults = "[[fault]]\nat_step = 200\nkind = \"restart\"\ngap_periods = 2\n";
+    let (f, g, case) = fault_run(faults, |_, _| Ok(true))?;
+    let (latch, _) = safe_bound(&case)?;
+    assert_safe(&f, &g, &case, &[reason::SIM_RESTART], latch)?;
+    check!(f.restarts == 1, "restarts {}", f.restarts);
+    Ok(())
+}
+
+fn fault_nan_burst_short() -> TestResult {
+    // three corrupted samples: rejected, the run goes on (the last valid
+    // sample is at most 4 periods old) and completes
+    let faults = "[[fault]]\nat_step = 200\nkind = \"non_finite\"\nfield = \"q\"\nvalue = \"nan\"\ncount = 3\n";
+    let (f, g, _) = fault_run(faults, |_, _| Ok(true))?;
+    check!(
+        f.mode == MODE_DONE && f.fault_code == 0,
+        "mode {} fault {} {:?}",
+        f.mode,
+        f.fault_code,
+        f.fault_values
+    );
+    check!(f.rejected == 3, "rejected {}", f.rejected);
+    no_telemetry_lost(&g, &f)
+}
+
+fn fault_nan_burst_long() -> TestResult {
+    // ten corrupted samples: the last valid one goes stale
+    let faults = "[[fault]]\nat_step = 200\nkind = \"non_finite\"\nfield = \"qdot\"\nvalue = \"inf\"\ncount = 10\n";
+    let (f, g, case) = fault_run(faults, |_, _| Ok(true))?;
+    let (latch, _) = safe_bound(&case)?;
+    assert_safe(&f, &g, &case, &[reason::STALE_STATE], latch)?;
+    check!(f.rejected >= 6, "rejected {}", f.rejected);
+    Ok(())
+}
+
+fn fault_out_of_order() -> TestResult {
+    let faults = "[[fault]]\nat_step = 150\nkind = \"reorder_seq\"\n[[fault]]\nat_step = 250\nkind = \"repeat_seq\"\ncount = 2\n";
+    let (f, g, _) = fault_run(faults, |_, _| Ok(true))?;
+    check!(
+        f.mode == MODE_DONE && f.fault_code == 0,
+        "mode {} fault {} {:?}",
+        f.mode,
+        f.fault_code,
+        f.fault_values
+    );
+    // the late sample of the swap and the two repeats are rejected, each
+    // twice: its joint part and its attitude part (both sequence-checked)
+    check!(f.rejected == 6, "rejected {}", f.rejected);
+    no_telemetry_lost(&g, &f)
+}
+
+fn realtime_1khz_10s() -> TestResult {
+    if cfg!(debug_assertions) {
+        println!("    skipped: timing is only meaningful in release builds (cargo test --release)");
+        return Ok(());
+    }
+    let case = Case::build(SPATIAL)?;
+    let opt = RunOptions {
+        rate_hz: 1000.0,
+        lockstep: false,
+        duration: 10.0,
+        ..quiet()
+    };
+    let r = run_case(case, &opt)?;
+    let s: &SimReport = &r.sim;
+    let rate = s.misses as f64 / s.steps.max(1) as f64;
+    let us = |ns: u64| ns as f64 * 1e-3;
+    println!(
+        "    real time 1 kHz, 10 s: {} periods, {} missed deadlines ({:.3} %), {} answered; state->command latency p50 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us; worst period overrun {:.1} us; flight tick max (wall) {:.1} us, slips {}",
+        s.steps,
+        s.misses,
+        100.0 * rate,
+        s.answered,
+        us(s.latency[0]),
+        us(s.latency[1]),
+        us(s.latency[2]),
+        us(s.latency[3]),
+        us(s.max_overrun_ns),
+        us(r.flight.exec_max_ns),
+        r.flight.slips
+    );
+    println!(
+        "    flight: mode {} fault {} {:?}, {} ticks",
+        r.flight.mode, r.flight.fault_code, r.flight.fault_values, r.flight.ticks
+    );
+    check!(s.steps >= 9_990, "only {} periods", s.steps);
+    check!(rate <= 0.01, "miss rate {:.3} % > 1 %", 100.0 * rate);
+    check!(
+        s.answered + s.misses >= s.steps,
+        "accounting: {} answered, {} missed of {}",
+        s.answered,
+        s.misses,
+        s.steps
+    );
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    if let Some(code) = role_main() {
+        return code;
+    }
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+    let tests: [(&str, fn() -> TestResult); 10] = [
+        ("lockstep_planar_feasible", lockstep_planar_feasible),
+        ("lockstep_planar_infeasible", lockstep_planar_infeasible),
+        ("lockstep_spatial", lockstep_spatial),
+        ("fault_sim_killed", fault_sim_killed),
+        ("fault_sim_frozen", fault_sim_frozen),
+        ("fault_sim_restarted", fault_sim_restarted),
+        ("fault_nan_burst_short", fault_nan_burst_short),
+        ("fault_nan_burst_long", fault_nan_burst_long),
+        ("fault_out_of_order", fault_out_of_order),
+        ("realtime_1khz_10s", realtime_1khz_10s),
+    ];
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.iter().any(|a| a == "--list") {
+        for (name, _) in &tests {
+            println!("{name}: test");
+        }
+        return ExitCode::SUCCESS;
+    }
+    let exact = args.iter().any(|a| a == "--exact");
+    let filters: Vec<&String> = args.iter().filter(|a| !a.starts_with("--")).collect();
+    let selected: Vec<_> = tests
+        .iter()
+        .filter(|(n, _)| {
+            filters.is_empty()
+                || filters.iter().any(|f| {
+                    if exact {
+                        n == f
+                    } else {
+                        n.contains(f.as_str())
+                    }
+                })
+        })
+        .collect();
+    println!(
+        "\nrunning {} tests (sequentially: each starts processes)",
+        selected.len()
+    );
+    let mut failed = Vec::new();
+    for (name, f) in &selected {
+        let t0 = Instant::now();
+        let res = f();
+        let dt = t0.elapsed().as_secs_f64();
+        match res {
+            Ok(()) => println!("test {name} ... ok ({dt:.1} s)"),
+            Err(e) => {
+                println!("test {name} ... FAILED ({dt:.1} s)\n    {e}");
+                failed.push(*name);
+            }
+        }
+    }
+    println!(
+        "\ntest result: {}. {} passed; {} failed",
+        if failed.is_empty() { "ok" } else { "FAILED" },
+        selected.len() - failed.len(),
+        failed.len()
+    );
+    if failed.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    }
+}

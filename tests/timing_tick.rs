@@ -1,0 +1,103 @@
+//! Timing of the whole flight tick (read, validate, evaluate, control,
+//! command, telemetry) for N = 6 against the mock HAL: 10^5 ticks back to
+//! back, the clock advanced by one 1 ms period per tick, a kinematic plant
+//! closing the loop (`dsguard_sim::hil::rig`). Execution time is the thread
+//! CPU time (`CLOCK_THREAD_CPUTIME_ID`) around each tick; the maximum must
+//! stay below 50 % of the period. Wall-clock outliers (preemption on a
+//! shared machine) are reported, not asserted. Release builds only.
+
+use std::time::Instant;
+
+use dsguard_hal::executive::Mode;
+use dsguard_sim::hil::rig::TickRig;
+
+fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // Safety: `ts` is a valid, writable timespec for the duration of the call.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID) failed");
+    u64::try_from(ts.tv_sec).unwrap_or(0) * 1_000_000_000 + u64::try_from(ts.tv_nsec).unwrap_or(0)
+}
+
+fn pct(sorted: &[u64], p: f64) -> u64 {
+    let k = ((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
+    sorted[k - 1]
+}
+
+#[test]
+fn tick_n6_cpu_time_below_half_period() {
+    if cfg!(debug_assertions) {
+        println!(
+            "skipped: tick timing is only meaningful in release builds (cargo test --release)"
+        );
+        return;
+    }
+    const TICKS: usize = 100_000;
+    const PERIOD_NS: u64 = 1_000_000;
+    let mut rig = TickRig::new(1000.0).expect("rig");
+    let mut cpu = Vec::with_capacity(TICKS);
+    let mut wall = Vec::with_capacity(TICKS);
+    let mut tracking = 0usize;
+    let mut restarts = 0usize;
+    for _ in 0..TICKS {
+        // the spatial line lasts 60 s: start it again when it ends, so that
+        // every measured tick runs the full control path
+        if matches!(rig.mode(), Mode::Done | Mode::Fault) {
+            assert_eq!(rig.mode(), Mode::Done, "the rig faulted");
+            rig = TickRig::new(1000.0).expect("rig");
+            restarts += 1;
+        }
+        rig.feed();
+        let w0 = Instant::now();
+        let c0 = thread_cpu_ns();
+        let rep = rig.tick();
+        let c1 = thread_cpu_ns();
+        let w1 = w0.elapsed();
+        cpu.push(c1 - c0);
+        wall.push(u64::try_from(w1.as_nanos()).unwrap_or(u64::MAX));
+        tracking += usize::from(rep.mode == Mode::Track);
+        rig.advance();
+    }
+    let outliers: Vec<(usize, u64)> = wall
+        .iter()
+        .copied()
+        .enumerate()
+        .filter(|(_, w)| *w > PERIOD_NS / 2)
+        .collect();
+    let mut c = cpu.clone();
+    c.sort_unstable();
+    let mut w = wall.clone();
+    w.sort_unstable();
+    println!(
+        "tick N=6, {TICKS} ticks ({tracking} tracking, {restarts} path restarts): CPU p50 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us; wall p50 {:.1} us, p99.9 {:.1} us, max {:.1} us",
+        pct(&c, 0.5) as f64 * 1e-3,
+        pct(&c, 0.99) as f64 * 1e-3,
+        pct(&c, 0.999) as f64 * 1e-3,
+        c[c.len() - 1] as f64 * 1e-3,
+        pct(&w, 0.5) as f64 * 1e-3,
+        pct(&w, 0.999) as f64 * 1e-3,
+        w[w.len() - 1] as f64 * 1e-3,
+    );
+    println!(
+        "wall-clock outliers above 50 % of the period: {} (tick, wall us, CPU us): {:?}",
+        outliers.len(),
+        outliers
+            .iter()
+            .take(20)
+            .map(|(i, w)| (*i, *w as f64 * 1e-3, cpu[*i] as f64 * 1e-3))
+            .collect::<Vec<_>>()
+    );
+    // the measured ticks ran the control path, not a holding executive
+    assert!(
+        tracking * 100 >= TICKS * 95,
+        "only {tracking} of {TICKS} ticks tracking"
+    );
+    let max = c[c.len() - 1];
+    assert!(
+        max < PERIOD_NS / 2,
+        "tick CPU time max {max} ns >= 50 % of the {PERIOD_NS} ns period"
+    );
+}
