@@ -30,10 +30,12 @@ use dsguard_sim::hil::{role_main, run_case, RunOptions};
 use iceoryx2::prelude::SignalHandlingMode;
 
 type TestResult = Result<(), String>;
+type TestCase = (&'static str, fn() -> TestResult);
 
 macro_rules! check {
     ($cond:expr, $($fmt:tt)+) => {
-        if !$cond {
+        let ok: bool = $cond;
+        if !ok {
             return Err(format!("{}: {}", stringify!($cond), format!($($fmt)+)));
         }
     };
@@ -244,7 +246,7 @@ fn last_fresh_tick(g: &Ground, before: u64) -> Option<u64> {
     rows.windows(2)
         .filter(|w| w[1].state_seq != w[0].state_seq && w[1].state_seq != 0)
         .map(|w| w[1].tick)
-        .last()
+        .next_back()
 }
 
 /// Checks the safe state after a fault: latched with one of `reasons`, at
@@ -448,7 +450,7 @@ fn main() -> ExitCode {
         return code;
     }
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
-    let tests: [(&str, fn() -> TestResult); 10] = [
+    let tests: [TestCase; 10] = [
         ("lockstep_planar_feasible", lockstep_planar_feasible),
         ("lockstep_planar_infeasible", lockstep_planar_infeasible),
         ("lockstep_spatial", lockstep_spatial),
