@@ -18,13 +18,14 @@
 //! (the end-effector and the CM of body N rotate about axis N):
 //!
 //! ```text
-//! p_E(q_N) = C + cos(q_N) u1 + sin(q_N) u2,      |u1| = |u2|, u1 ⟂ u2
-//! |p_E|² = |C|² + |u1|² + 2 (C·u1 cos q_N + C·u2 sin q_N)
+//! p_E(q_N) = C + cos(q_N) u1 + sin(q_N) u2,      |u1| = |u2| = r, u1 ⟂ u2
 //! ```
 //!
-//! with `C = (p_E(0) + p_E(π))/2`, `u1 = p_E(0) - C`, `u2 = p_E(π/2) - C`, so
-//! the least and greatest distance over `q_N` are closed-form
-//! ([`Probe::radii`]).
+//! with `C = (p_E(0) + p_E(π))/2`, `u1 = p_E(0) - C`, `u2 = p_E(π/2) - C`.
+//! Splitting `C` into `C_perp` in the plane of the circle and `C_par` normal
+//! to it, the least and greatest distance over `q_N` are
+//! `hypot(|C_par|, |C_perp| ∓ r)`, at `q_N = atan2(C·u2, C·u1) (+ π)`
+//! ([`Probe::radii`]; this form keeps full precision near zero distance).
 //!
 //! The level sets are found on a periodic grid of `n` points per joint over
 //! `x ∈ [-π, π)^(N-1)` (planar: `n²` over `(q1, q2)`; spatial: `n⁵`): on
@@ -213,13 +214,26 @@ impl Probe {
         let c = (p0 + p180) * 0.5;
         let u1 = p0 - c;
         let u2 = p90 - c;
-        let (a, b) = (c.dot(&u1), c.dot(&u2));
-        let amp = a.hypot(b);
-        let base = c.norm_squared() + u1.norm_squared();
+        let r = u1.norm();
+        let r2 = u2.norm();
+        if r.is_nan() || r2.is_nan() || r <= 0.0 || r2 <= 0.0 {
+            // Point on the axis: the distance does not change with q_N.
+            let d = c.norm();
+            return Radii {
+                r_min: d,
+                r_max: d,
+                qn_at_min: 0.0,
+                qn_at_max: 0.0,
+            };
+        }
+        let (a, b) = (c.dot(&u1) / r, c.dot(&u2) / r2);
+        // C = C_par + C_perp, C_perp = a e1 + b e2 in the plane of the circle.
+        let c_perp = a.hypot(b);
+        let c_par = (c - u1 * (a / r) - u2 * (b / r2)).norm();
         let phase = b.atan2(a);
         Radii {
-            r_min: (base - 2.0 * amp).max(0.0).sqrt(),
-            r_max: (base + 2.0 * amp).max(0.0).sqrt(),
+            r_min: c_par.hypot(c_perp - r),
+            r_max: c_par.hypot(c_perp + r),
             qn_at_min: wrap(phase + core::f64::consts::PI),
             qn_at_max: wrap(phase),
         }
@@ -724,7 +738,16 @@ pub fn analyse(
     let marg_pts = crossings(&mut probe, &grid, &s, s0, tol).map_err(e)?;
     let margin = extremes(&mut probe, &marg_pts, s0, tol).map_err(e)?;
     progress("margin set S = S0", 2, 2);
-    let reach = reach(&mut probe, &grid, progress).map_err(e)?;
+    let mut reach = reach(&mut probe, &grid, progress).map_err(e)?;
+    // Every level-set point is reachable: the shell contains them.
+    for set in [&singular, &margin] {
+        if let Some(r) = set.r_min {
+            reach.r_min = reach.r_min.min(r);
+        }
+        if let Some(r) = set.r_max {
+            reach.r_max = reach.r_max.max(r);
+        }
+    }
     let pdw = match (singular.r_min, singular.r_max) {
         (Some(a), Some(b)) => Some([a, b]),
         _ => None,

@@ -368,13 +368,23 @@ fn main() -> ExitCode {
                 return ExitCode::SUCCESS;
             }
             let text = e.to_string();
+            // clap's message without its usage block, on one line.
             let first = if e.kind() == K::DisplayHelpOnMissingArgumentOrSubcommand {
-                "missing subcommand"
+                "missing subcommand".to_owned()
             } else {
-                text.lines()
-                    .find(|l| !l.trim().is_empty())
-                    .unwrap_or("invalid arguments")
-                    .trim_start_matches("error: ")
+                let parts: Vec<&str> = text
+                    .lines()
+                    .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more"))
+                    .map(str::trim)
+                    .filter(|l| !l.is_empty())
+                    .collect();
+                let joined = parts.join(" ");
+                let msg = joined.trim_start_matches("error: ");
+                if msg.is_empty() {
+                    "invalid arguments".to_owned()
+                } else {
+                    msg.to_owned()
+                }
             };
             eprintln!("dsguard: error: {first} (see dsguard --help)");
             return ExitCode::from(2);
