@@ -28,13 +28,14 @@
 //! ([`Probe::radii`]; this form keeps full precision near zero distance).
 //!
 //! The level sets are found on a periodic grid of `n` points per joint over
-//! `x ∈ [-π, π)^(N-1)` (planar: `n²` over `(q1, q2)`; spatial: `n⁵`): on
-//! every grid edge, in every direction, where `S - L` changes sign, the
-//! crossing is refined by the Illinois false-position method to
-//! `|S - L| <= 1e-12 max|S|`. The distance extremes over the crossings are
-//! then polished by a projected-gradient search on the level set
-//! (finite-difference gradients, Newton projection back onto `S = L`),
-//! started from the best few crossings. The reachable shell is found the
+//! `x ∈ [-π, π)^(N-1)` (planar: `n²` over `(q1, q2)`; spatial: `n⁵`): every
+//! grid edge, in every direction, where `S - L` changes sign holds a
+//! crossing. Planar crossings (the plotted curves) are refined by the
+//! Illinois false-position method to `|S - L| <= 1e-12 max|S|`; spatial
+//! ones, far more numerous, are interpolated linearly. The distance
+//! extremes are then polished from the best few crossings: Newton
+//! projection onto `S = L`, then a projected-gradient search on the level
+//! set (finite-difference gradients, every step projected back). The reachable shell is found the
 //! same way without the constraint. Joint limits are not applied: every
 //! joint turns fully.
 
@@ -51,7 +52,7 @@ pub const LEVEL_TOL: f64 = 1e-12;
 /// Default share of `max |S|` used as margin when `--s0` is not given.
 pub const DEFAULT_S0_FRACTION: f64 = 0.1;
 /// Crossings from which the extremes are polished.
-const POLISH_STARTS: usize = 6;
+const POLISH_STARTS: usize = 16;
 
 /// Workspace errors.
 #[derive(Clone, Debug, PartialEq)]
@@ -297,8 +298,11 @@ pub struct Workspace {
     pub spacing_deg: f64,
     /// Evaluations of `S`.
     pub evaluations: u64,
-    /// Greatest `|S|` seen.
+    /// Greatest `|S|` over the joint space (grid and polished peak).
     pub s_abs_max: f64,
+    /// Peak of `S` on the side the default margin keeps (the greatest `S`
+    /// if `S` takes positive values, else the least), polished.
+    pub s_peak: f64,
     /// The margin used.
     pub s0: f64,
     /// Reachable shell.
@@ -454,20 +458,29 @@ fn project(
 /// Which extreme a search looks for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Want {
+    /// Least distance from the CM.
     Min,
+    /// Greatest distance from the CM.
     Max,
+    /// Greatest `S`.
+    SMax,
+    /// Least `S`.
+    SMin,
 }
 
-fn objective(probe: &mut Probe, x: &[f64], want: Want) -> f64 {
-    let r = probe.radii(x);
-    match want {
-        Want::Min => -r.r_min,
-        Want::Max => r.r_max,
-    }
+/// The quantity a search maximises.
+fn objective(probe: &mut Probe, x: &[f64], want: Want) -> Result<f64, EvalError> {
+    Ok(match want {
+        Want::Min => -probe.radii(x).r_min,
+        Want::Max => probe.radii(x).r_max,
+        Want::SMax => probe.s(x)?,
+        Want::SMin => -probe.s(x)?,
+    })
 }
 
 /// Projected-gradient ascent of the objective from `x0`, on `S = level`
-/// when `level` is given, free otherwise. Returns the best point.
+/// when `level` is given, free otherwise, finished by Newton steps
+/// ([`newton`]). Returns the best point.
 fn polish(
     probe: &mut Probe,
     x0: &[f64],
@@ -475,10 +488,10 @@ fn polish(
     want: Want,
 ) -> Result<Vec<f64>, EvalError> {
     let mut x = x0.to_vec();
-    let mut fx = objective(probe, &x, want);
+    let mut fx = objective(probe, &x, want)?;
     let mut step = 0.05;
     for _ in 0..400 {
-        let g = gradient(|y| Ok(objective(probe, y, want)), &x)?;
+        let g = gradient(|y| objective(probe, y, want), &x)?;
         let mut t = g.clone();
         if level.is_some() {
             let n = gradient(|y| probe.s(y), &x)?;
@@ -506,7 +519,7 @@ fn polish(
                 None => Some(trial),
             };
             if let Some(y) = trial {
-                let fy = objective(probe, &y, want);
+                let fy = objective(probe, &y, want)?;
                 if fy > fx {
                     x = y;
                     fx = fy;
@@ -521,7 +534,129 @@ fn polish(
             break;
         }
     }
+    let x = newton(probe, &x, level, want)?;
     Ok(x.into_iter().map(wrap).collect())
+}
+
+/// Central second differences of `f` at `x` (step `h`).
+fn hessian(
+    mut f: impl FnMut(&[f64]) -> Result<f64, EvalError>,
+    x: &[f64],
+) -> Result<Vec<Vec<f64>>, EvalError> {
+    let h = 1e-4;
+    let d = x.len();
+    let mut hm = vec![vec![0.0; d]; d];
+    let mut y = x.to_vec();
+    let f0 = f(x)?;
+    for i in 0..d {
+        for j in i..d {
+            let mut at = |si: f64, sj: f64| -> Result<f64, EvalError> {
+                y.copy_from_slice(x);
+                y[i] += si * h;
+                y[j] += sj * h;
+                f(&y)
+            };
+            let v = if i == j {
+                (at(1.0, 0.0)? - 2.0 * f0 + at(-1.0, 0.0)?) / (h * h)
+            } else {
+                (at(1.0, 1.0)? - at(1.0, -1.0)? - at(-1.0, 1.0)? + at(-1.0, -1.0)?) / (4.0 * h * h)
+            };
+            hm[i][j] = v;
+            hm[j][i] = v;
+        }
+    }
+    Ok(hm)
+}
+
+/// Solves `a z = b` by Gaussian elimination with partial pivoting; `None`
+/// when `a` is singular.
+fn solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Option<Vec<f64>> {
+    let n = b.len();
+    for c in 0..n {
+        let p = (c..n).max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))?;
+        if a[p][c].abs() < 1e-300 {
+            return None;
+        }
+        a.swap(c, p);
+        b.swap(c, p);
+        let pivot_row = a[c].clone();
+        for r in c + 1..n {
+            let k = a[r][c] / pivot_row[c];
+            for (v, p) in a[r].iter_mut().zip(&pivot_row).skip(c) {
+                *v -= k * p;
+            }
+            b[r] -= k * b[c];
+        }
+    }
+    let mut z = vec![0.0; n];
+    for r in (0..n).rev() {
+        let s: f64 = (r + 1..n).map(|c| a[r][c] * z[c]).sum();
+        z[r] = (b[r] - s) / a[r][r];
+    }
+    z.iter().all(|v| v.is_finite()).then_some(z)
+}
+
+/// Newton steps on the stationarity conditions, after the gradient phase:
+/// `∇f = λ ∇S, S = L` on a level set, `∇f = 0` free. A step is kept only if
+/// it does not lower the objective (the search wants a maximum).
+fn newton(
+    probe: &mut Probe,
+    x0: &[f64],
+    level: Option<(f64, f64)>,
+    want: Want,
+) -> Result<Vec<f64>, EvalError> {
+    let mut x = x0.to_vec();
+    let mut fx = objective(probe, &x, want)?;
+    let d = x.len();
+    for _ in 0..20 {
+        let g = gradient(|y| objective(probe, y, want), &x)?;
+        let hf = hessian(|y| objective(probe, y, want), &x)?;
+        let step = match level {
+            Some((l, _)) => {
+                let n = gradient(|y| probe.s(y), &x)?;
+                let nn = dot(&n, &n);
+                if nn <= 0.0 {
+                    break;
+                }
+                let lambda = dot(&g, &n) / nn;
+                let hs = hessian(|y| probe.s(y), &x)?;
+                let mut a = vec![vec![0.0; d + 1]; d + 1];
+                let mut b = vec![0.0; d + 1];
+                for i in 0..d {
+                    for j in 0..d {
+                        a[i][j] = hf[i][j] - lambda * hs[i][j];
+                    }
+                    a[i][d] = -n[i];
+                    a[d][i] = n[i];
+                    b[i] = -(g[i] - lambda * n[i]);
+                }
+                b[d] = l - probe.s(&x)?;
+                solve(a, b).map(|mut z| {
+                    z.truncate(d);
+                    z
+                })
+            }
+            None => solve(hf, g.iter().map(|v| -v).collect()),
+        };
+        let Some(dx) = step else { break };
+        let trial: Vec<f64> = x.iter().zip(&dx).map(|(a, b)| a + b).collect();
+        let trial = match level {
+            Some((l, tol)) => project(probe, &trial, l, tol)?,
+            None => Some(trial),
+        };
+        let Some(y) = trial else { break };
+        let fy = objective(probe, &y, want)?;
+        if fy < fx {
+            break;
+        }
+        let moved = dot(&dx, &dx).sqrt();
+        x = y;
+        fx = fy;
+        if moved < 1e-12 {
+            break;
+        }
+    }
+    Ok(x)
 }
 
 /// Samples `S` on the grid.
@@ -541,13 +676,15 @@ fn sample(probe: &mut Probe, grid: &Grid, progress: Progress<'_>) -> Result<Vec<
     Ok(s)
 }
 
-/// All grid-edge crossings of `S = level`.
+/// All grid-edge crossings of `S = level`: refined to `tol` when `refine`,
+/// else linearly interpolated (the polish projects its starts exactly).
 fn crossings(
     probe: &mut Probe,
     grid: &Grid,
     s: &[f64],
     level: f64,
     tol: f64,
+    refine: bool,
 ) -> Result<Vec<LevelPoint>, EvalError> {
     let mut out = Vec::new();
     let mut xa = vec![0.0; grid.d];
@@ -572,15 +709,19 @@ fn crossings(
             let base = xa.clone();
             let mut xt = base.clone();
             let h = grid.h;
-            let t = illinois(
-                |t| {
-                    xt[dir] = base[dir] + t * h;
-                    Ok(probe.s(&xt)? - level)
-                },
-                ga,
-                gb,
-                tol,
-            )?;
+            let t = if refine {
+                illinois(
+                    |t| {
+                        xt[dir] = base[dir] + t * h;
+                        Ok(probe.s(&xt)? - level)
+                    },
+                    ga,
+                    gb,
+                    tol,
+                )?
+            } else {
+                ga / (ga - gb)
+            };
             let mut x = base.clone();
             x[dir] = wrap(base[dir] + t * h);
             let r = probe.radii(&x);
@@ -594,11 +735,22 @@ fn crossings(
     Ok(out)
 }
 
+/// True when `x` is more than two grid steps away, in some joint, from
+/// every point of `taken` (angles compared modulo 2π).
+fn far_from_all(x: &[f64], taken: &[Vec<f64>], spacing: f64) -> bool {
+    taken.iter().all(|q| {
+        x.iter()
+            .zip(q)
+            .any(|(a, b)| wrap(a - b).abs() > 2.0 * spacing)
+    })
+}
+
 fn extremes(
     probe: &mut Probe,
     points: &[LevelPoint],
     level: f64,
     tol: f64,
+    spacing: f64,
 ) -> Result<LevelExtremes, EvalError> {
     let mut result = LevelExtremes {
         level,
@@ -613,17 +765,35 @@ fn extremes(
     }
     for want in [Want::Min, Want::Max] {
         let mut order: Vec<&LevelPoint> = points.iter().collect();
-        match want {
-            Want::Min => order.sort_by(|a, b| a.r_min.total_cmp(&b.r_min)),
-            Want::Max => order.sort_by(|a, b| b.r_max.total_cmp(&a.r_max)),
+        if want == Want::Min {
+            order.sort_by(|a, b| a.r_min.total_cmp(&b.r_min));
+        } else {
+            order.sort_by(|a, b| b.r_max.total_cmp(&a.r_max));
         }
         let mut best: Option<(f64, Vec<f64>)> = None;
-        for p in order.iter().take(POLISH_STARTS) {
-            let x = polish(probe, &p.x, Some((level, tol)), want)?;
-            // Keep only points that are on the level set.
+        // Starts from distinct regions: the best crossing, then the best one
+        // at least two grid steps (in some joint) from every start taken.
+        let mut starts: Vec<&LevelPoint> = Vec::new();
+        let mut taken: Vec<Vec<f64>> = Vec::new();
+        for p in &order {
+            if starts.len() == POLISH_STARTS {
+                break;
+            }
+            if far_from_all(&p.x, &taken, spacing) {
+                starts.push(p);
+                taken.push(p.x.clone());
+            }
+        }
+        for p in starts {
+            let Some(start) = project(probe, &p.x, level, tol)? else {
+                continue;
+            };
+            let x = polish(probe, &start, Some((level, tol)), want)?;
+            // The polish only accepts projected points; keep the start if
+            // rounding moved the result off the set.
             let on_set = (probe.s(&x)? - level).abs() <= tol * 10.0;
-            let cand = if on_set { x } else { p.x.clone() };
-            let f = objective(probe, &cand, want);
+            let cand = if on_set { x } else { start };
+            let f = objective(probe, &cand, want)?;
             if best.as_ref().is_none_or(|(bf, _)| f > *bf) {
                 best = Some((f, cand));
             }
@@ -631,17 +801,14 @@ fn extremes(
         if let Some((_, x)) = best {
             let r = probe.radii(&x);
             let mut q = x.clone();
-            match want {
-                Want::Min => {
-                    q.push(r.qn_at_min);
-                    result.r_min = Some(r.r_min);
-                    result.q_at_r_min = Some(q);
-                }
-                Want::Max => {
-                    q.push(r.qn_at_max);
-                    result.r_max = Some(r.r_max);
-                    result.q_at_r_max = Some(q);
-                }
+            if want == Want::Min {
+                q.push(r.qn_at_min);
+                result.r_min = Some(r.r_min);
+                result.q_at_r_min = Some(q);
+            } else {
+                q.push(r.qn_at_max);
+                result.r_max = Some(r.r_max);
+                result.q_at_r_max = Some(q);
             }
         }
     }
@@ -677,14 +844,12 @@ fn reach(probe: &mut Probe, grid: &Grid, progress: Progress<'_>) -> Result<Reach
     })
 }
 
-/// The margin: `s0` if given, else [`DEFAULT_S0_FRACTION`] of the largest
-/// `|S|` on the grid, with that value's sign.
-pub fn default_s0(s: &[f64]) -> Option<f64> {
-    let ext = s
-        .iter()
-        .copied()
-        .max_by(|a, b| a.abs().total_cmp(&b.abs()))?;
-    (ext != 0.0).then_some(DEFAULT_S0_FRACTION * ext)
+/// The default margin for the peak value `s_peak` of `S` on the side kept
+/// (the greatest `S` when `S` takes positive values, else the least):
+/// [`DEFAULT_S0_FRACTION`] of it. `None` when the peak is zero or not
+/// finite.
+pub fn default_s0(s_peak: f64) -> Option<f64> {
+    (s_peak.is_finite() && s_peak != 0.0).then_some(DEFAULT_S0_FRACTION * s_peak)
 }
 
 /// Maps the workspace of `model` on a grid of `n` points per joint.
@@ -722,21 +887,60 @@ pub fn analyse(
     };
     let e = WorkspaceError::Eval;
     let s = sample(&mut probe, &grid, progress).map_err(e)?;
-    let s_abs_max = s.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-    if s_abs_max.is_nan() || s_abs_max <= 0.0 {
+    let by_value = |a: &(usize, &f64), b: &(usize, &f64)| a.1.total_cmp(b.1);
+    let (Some((_, &s_hi)), Some((_, &s_lo))) = (
+        s.iter().enumerate().max_by(by_value),
+        s.iter().enumerate().min_by(by_value),
+    ) else {
+        return Err(WorkspaceError::FlatMeasure);
+    };
+    if s_hi <= 0.0 && s_lo >= 0.0 {
         return Err(WorkspaceError::FlatMeasure);
     }
+    // The default margin keeps the positive side of S when S takes positive
+    // values, else the negative side: 10 % of the polished peak, so that it
+    // does not depend on the grid.
+    let want = if s_hi > 0.0 { Want::SMax } else { Want::SMin };
+    let mut order: Vec<usize> = (0..s.len()).collect();
+    if want == Want::SMax {
+        order.sort_by(|&a, &b| s[b].total_cmp(&s[a]));
+    } else {
+        order.sort_by(|&a, &b| s[a].total_cmp(&s[b]));
+    }
+    let mut starts: Vec<Vec<f64>> = Vec::new();
+    let mut x = vec![0.0; d];
+    for &i in &order {
+        if starts.len() == POLISH_STARTS {
+            break;
+        }
+        grid.coords(i, &mut x);
+        if far_from_all(&x, &starts, grid.h) {
+            starts.push(x.clone());
+        }
+    }
+    let mut s_peak = if want == Want::SMax { s_hi } else { s_lo };
+    for st in &starts {
+        let y = polish(&mut probe, st, None, want).map_err(e)?;
+        let v = probe.s(&y).map_err(e)?;
+        if (want == Want::SMax && v > s_peak) || (want == Want::SMin && v < s_peak) {
+            s_peak = v;
+        }
+    }
+    let s_abs_max = s_hi.abs().max(s_lo.abs()).max(s_peak.abs());
     let s0 = match s0 {
         Some(v) => v,
-        None => default_s0(&s).ok_or(WorkspaceError::FlatMeasure)?,
+        None => default_s0(s_peak).ok_or(WorkspaceError::FlatMeasure)?,
     };
     let tol = LEVEL_TOL * s_abs_max;
     progress("singular set S = 0", 0, 2);
-    let sing_pts = crossings(&mut probe, &grid, &s, 0.0, tol).map_err(e)?;
-    let singular = extremes(&mut probe, &sing_pts, 0.0, tol).map_err(e)?;
+    // Planar crossings are the plotted curves: refine them all. Spatial ones
+    // only seed the polish.
+    let refine = d == 2;
+    let sing_pts = crossings(&mut probe, &grid, &s, 0.0, tol, refine).map_err(e)?;
+    let singular = extremes(&mut probe, &sing_pts, 0.0, tol, grid.h).map_err(e)?;
     progress("margin set S = S0", 1, 2);
-    let marg_pts = crossings(&mut probe, &grid, &s, s0, tol).map_err(e)?;
-    let margin = extremes(&mut probe, &marg_pts, s0, tol).map_err(e)?;
+    let marg_pts = crossings(&mut probe, &grid, &s, s0, tol, refine).map_err(e)?;
+    let margin = extremes(&mut probe, &marg_pts, s0, tol, grid.h).map_err(e)?;
     progress("margin set S = S0", 2, 2);
     let mut reach = reach(&mut probe, &grid, progress).map_err(e)?;
     // Every level-set point is reachable: the shell contains them.
@@ -764,6 +968,7 @@ pub fn analyse(
         spacing_deg: grid.h.to_degrees(),
         evaluations: probe.evaluations(),
         s_abs_max,
+        s_peak,
         s0,
         reach,
         singular,

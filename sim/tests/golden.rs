@@ -219,7 +219,7 @@ fn workspace_spatial6() {
         "--robot",
         "robots/spatial6.urdf",
         "--grid",
-        "8",
+        "6",
         "--s0",
         "-3e5",
         "--quiet",

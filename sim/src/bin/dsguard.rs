@@ -87,7 +87,7 @@ struct WorkspaceArgs {
     #[command(flatten)]
     robot: RobotArgs,
     /// Margin S0 (non-zero; its sign is the side of S to keep). Default:
-    /// 10 % of the largest |S| on the grid, with that value's sign.
+    /// 10 % of the greatest S (or of the least S when S is never positive).
     #[arg(long, value_name = "S0", allow_negative_numbers = true)]
     s0: Option<f64>,
     /// Grid points per joint over [-pi, pi) (default: 360 planar, 16 spatial;
@@ -315,9 +315,9 @@ fn run_workspace(args: &WorkspaceArgs) -> Result<(), CliError> {
         Some(_) => "given (--s0)".to_owned(),
         None => {
             let note = format!(
-                "default: {} x the largest |S| on the grid ({:.6e})",
+                "default: {} x the peak of S on the side kept ({:.6e})",
                 workspace::DEFAULT_S0_FRACTION,
-                ws.s_abs_max
+                ws.s_peak
             );
             if !args.quiet {
                 eprintln!(
