@@ -480,7 +480,7 @@ fn objective(probe: &mut Probe, x: &[f64], want: Want) -> Result<f64, EvalError>
 
 /// Projected-gradient ascent of the objective from `x0`, on `S = level`
 /// when `level` is given, free otherwise, finished by Newton steps
-/// ([`newton`]). Returns the best point.
+/// (`newton`). Returns the best point.
 fn polish(
     probe: &mut Probe,
     x0: &[f64],
@@ -669,10 +669,10 @@ fn sample(probe: &mut Probe, grid: &Grid, progress: Progress<'_>) -> Result<Vec<
         grid.coords(flat, &mut x);
         s.push(probe.s(&x)?);
         if flat % every == 0 {
-            progress("sampling S", flat as u64, total as u64);
+            progress("sampling S on the grid", flat as u64, total as u64);
         }
     }
-    progress("sampling S", total as u64, total as u64);
+    progress("sampling S on the grid", total as u64, total as u64);
     Ok(s)
 }
 
@@ -751,6 +751,8 @@ fn extremes(
     level: f64,
     tol: f64,
     spacing: f64,
+    stage: &str,
+    progress: Progress<'_>,
 ) -> Result<LevelExtremes, EvalError> {
     let mut result = LevelExtremes {
         level,
@@ -763,6 +765,9 @@ fn extremes(
     if points.is_empty() {
         return Ok(result);
     }
+    let total = 2 * POLISH_STARTS as u64;
+    let mut done = 0u64;
+    progress(stage, 0, total);
     for want in [Want::Min, Want::Max] {
         let mut order: Vec<&LevelPoint> = points.iter().collect();
         if want == Want::Min {
@@ -784,7 +789,10 @@ fn extremes(
                 taken.push(p.x.clone());
             }
         }
+        let skipped = (POLISH_STARTS - starts.len()) as u64;
         for p in starts {
+            done += 1;
+            progress(stage, done, total);
             let Some(start) = project(probe, &p.x, level, tol)? else {
                 continue;
             };
@@ -798,6 +806,8 @@ fn extremes(
                 best = Some((f, cand));
             }
         }
+        done += skipped;
+        progress(stage, done, total);
         if let Some((_, x)) = best {
             let r = probe.radii(&x);
             let mut q = x.clone();
@@ -932,16 +942,31 @@ pub fn analyse(
         None => default_s0(s_peak).ok_or(WorkspaceError::FlatMeasure)?,
     };
     let tol = LEVEL_TOL * s_abs_max;
-    progress("singular set S = 0", 0, 2);
     // Planar crossings are the plotted curves: refine them all. Spatial ones
     // only seed the polish.
     let refine = d == 2;
     let sing_pts = crossings(&mut probe, &grid, &s, 0.0, tol, refine).map_err(e)?;
-    let singular = extremes(&mut probe, &sing_pts, 0.0, tol, grid.h).map_err(e)?;
-    progress("margin set S = S0", 1, 2);
+    let singular = extremes(
+        &mut probe,
+        &sing_pts,
+        0.0,
+        tol,
+        grid.h,
+        "extremes on S = 0",
+        progress,
+    )
+    .map_err(e)?;
     let marg_pts = crossings(&mut probe, &grid, &s, s0, tol, refine).map_err(e)?;
-    let margin = extremes(&mut probe, &marg_pts, s0, tol, grid.h).map_err(e)?;
-    progress("margin set S = S0", 2, 2);
+    let margin = extremes(
+        &mut probe,
+        &marg_pts,
+        s0,
+        tol,
+        grid.h,
+        "extremes on S = S0",
+        progress,
+    )
+    .map_err(e)?;
     let mut reach = reach(&mut probe, &grid, progress).map_err(e)?;
     // Every level-set point is reachable: the shell contains them.
     for set in [&singular, &margin] {

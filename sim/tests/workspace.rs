@@ -190,3 +190,24 @@ fn bad_parameters_are_rejected() {
     let m = model("spatial6.urdf");
     assert!(analyse(&m, 41, None, &mut sink).is_err());
 }
+
+/// Two spatial grids give the same extremes: the multi-start polish, not
+/// the grid, sets the result.
+#[test]
+fn spatial_extremes_do_not_depend_on_the_grid() {
+    let m = model("spatial6.urdf");
+    let mut sink = quiet();
+    let s0 = Some(-3e5);
+    let (a, _) = analyse(&m, 6, s0, &mut sink).unwrap();
+    let (b, _) = analyse(&m, 9, s0, &mut sink).unwrap();
+    for (x, y) in [
+        (a.singular.r_max, b.singular.r_max),
+        (a.margin.r_max, b.margin.r_max),
+        (a.margin.r_min, b.margin.r_min),
+        (a.singular.r_min, b.singular.r_min),
+    ] {
+        let (x, y) = (x.unwrap(), y.unwrap());
+        assert!((x - y).abs() < 1e-7, "{x} vs {y}");
+    }
+    assert!((a.s_peak - b.s_peak).abs() < 1e-9 * a.s_peak.abs());
+}
