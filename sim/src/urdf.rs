@@ -19,6 +19,12 @@
 //! * The end-effector is the origin and frame of a link on the last moving
 //!   body, by default the one leaf link of that body (typically a massless
 //!   tool frame on a fixed joint).
+//! * A 3-joint chain must be planar in the core's sense
+//!   ([`dsguard::PlanarModel`]): every joint axis along the root link's z
+//!   axis (so all axes are parallel), every centre of mass and the
+//!   end-effector in the plane of the base centre of mass. A planar arm
+//!   drawn with its axes along another root axis is rejected with the joint
+//!   named; turn the root link's frame instead.
 //!
 //! # Conventions
 //!
@@ -300,9 +306,11 @@ impl fmt::Display for LoadError {
                 f,
                 "the chain has {found} moving joints; expected {expected}"
             ),
-            LoadError::NotPlanar { element, reason } => {
-                write!(f, "not a planar robot: {element}: {}", model_fault_text(reason))
-            }
+            LoadError::NotPlanar { element, reason } => write!(
+                f,
+                "not a planar robot (3 joints need the planar model): {element}: {}",
+                model_fault_text(reason)
+            ),
             LoadError::Model { element, reason } => {
                 write!(f, "{element}: {}", model_fault_text(reason))
             }
