@@ -12,10 +12,11 @@
 //!   are rejected.
 //! * `fixed` joints merge their child link into the parent's body. Fixed
 //!   side branches (a camera on the base, a tool frame) are allowed.
-//! * The link moved by a joint, and the root link, need an `<inertial>` with
-//!   a mass > 0 and a positive-definite inertia obeying the triangle
-//!   inequality. Links on fixed joints may have no `<inertial>` (massless),
-//!   or a point mass (all inertia entries zero).
+//! * The link moved by a joint needs an `<inertial>` with a mass > 0 and a
+//!   positive-definite inertia obeying the triangle inequality. Links on
+//!   fixed joints, and the root link, may have no `<inertial>` (massless)
+//!   or a point mass (all inertia entries zero); the base body (root plus
+//!   its fixed links) must have a mass and a positive-definite inertia.
 //! * The end-effector is the origin and frame of a link on the last moving
 //!   body, by default the one leaf link of that body (typically a massless
 //!   tool frame on a fixed joint).
@@ -167,9 +168,11 @@ pub enum LoadError {
         /// Upper limit (rad).
         upper: f64,
     },
-    /// A moving link (or the root) without `<inertial>`.
+    /// A moving link without `<inertial>`.
     MissingInertial(String),
-    /// A mass <= 0 on a moving link or the root, or < 0 anywhere.
+    /// Neither the root link nor any link fixed to it has a mass.
+    BaseWithoutMass(String),
+    /// A mass <= 0 on a moving link, or < 0 anywhere.
     BadMass {
         /// The link.
         link: String,
@@ -279,13 +282,16 @@ impl fmt::Display for LoadError {
                 f,
                 "joint '{joint}' <limit> has lower {lower} > upper {upper}"
             ),
-            LoadError::MissingInertial(l) => write!(
+            LoadError::MissingInertial(l) => {
+                write!(f, "link '{l}' is moved by a joint but has no <inertial>")
+            }
+            LoadError::BaseWithoutMass(l) => write!(
                 f,
-                "link '{l}' moves (or is the base) but has no <inertial>"
+                "the base (root link '{l}' and the links fixed to it) has no mass: give it an <inertial>"
             ),
             LoadError::BadMass { link, mass } => write!(
                 f,
-                "link '{link}' <mass> must be > 0 kg for the base and moving links, >= 0 kg otherwise (got {mass})"
+                "link '{link}' <mass> must be > 0 kg on a moving link, >= 0 kg otherwise (got {mass})"
             ),
             LoadError::BadInertia { link, fault } => {
                 write!(f, "link '{link}' <inertia>: {}", fault_text(fault))
@@ -741,7 +747,9 @@ pub fn chain_from_str(text: &str, ee_link: Option<&str>) -> Result<Chain, LoadEr
     for (li, link) in robot.links.iter().enumerate() {
         let Some(pl) = placement[li] else { continue };
         let rank = body_rank[pl.body];
-        let primary = body_links[pl.body].first() == Some(&link.name);
+        // The link moved by a joint must carry mass itself. The root may be
+        // a massless frame whose fixed links carry the base's mass.
+        let primary = pl.body != 0 && body_links[pl.body].first() == Some(&link.name);
         let has_inertial = with_inertial.iter().any(|n| n == &link.name);
         if !has_inertial {
             if primary {
@@ -778,6 +786,9 @@ pub fn chain_from_str(text: &str, ee_link: Option<&str>) -> Result<Chain, LoadEr
         parts[rank].push((m, pl.pose.t + pl.pose.r * c_in, r * inertia * r.transpose()));
     }
     let bodies: Vec<RawBody> = parts.iter().map(|p| combine(p)).collect();
+    if bodies.first().is_none_or(|b| b.0 <= 0.0) {
+        return Err(LoadError::BaseWithoutMass(robot.links[root].name.clone()));
+    }
 
     // End-effector.
     let last_body = order[n];

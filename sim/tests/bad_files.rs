@@ -161,10 +161,19 @@ fn mass_and_inertia_errors() {
     let body = arm3().replacen(&link("l2"), "<link name=\"l2\"/>", 1);
     let e = expect(load(&body), "l2");
     assert_eq!(e, LoadError::MissingInertial("l2".into()));
-    // The base without <inertial>.
+    // The base without any mass.
     let body = arm3().replacen(BASE, "<link name=\"base\"/>", 1);
     let e = expect(load(&body), "base");
-    assert_eq!(e, LoadError::MissingInertial("base".into()));
+    assert_eq!(e, LoadError::BaseWithoutMass("base".into()));
+    // A massless root frame whose fixed link carries the base mass is fine.
+    let body = arm3().replacen(
+        BASE,
+        &(String::from("<link name=\"base\"/>")
+            + &BASE.replace("name=\"base\"", "name=\"bus\"")
+            + &joint("bus_mount", "fixed", "base", "bus", "1 0 0")),
+        1,
+    );
+    load(&body).unwrap();
     // Zero and negative mass on a moving link.
     for m in ["0", "-2"] {
         let body = arm3().replacen(
