@@ -49,7 +49,10 @@ use crate::urdf::LoadedModel;
 
 /// Relative tolerance `|S - L| / max|S|` of a point on a level set.
 pub const LEVEL_TOL: f64 = 1e-12;
-/// Default share of `max |S|` used as margin when `--s0` is not given.
+/// Thinnest PIW shell reported (m). The radii are accurate to about 1e-9 m;
+/// a thinner gap between the reachable shell and the PDW is rounding.
+pub const PIW_MIN_WIDTH: f64 = 1e-6;
+/// Share of the peak of `S` used as margin when `--s0` is not given.
 pub const DEFAULT_S0_FRACTION: f64 = 0.1;
 /// Crossings from which the extremes are polished.
 const POLISH_STARTS: usize = 16;
@@ -313,7 +316,8 @@ pub struct Workspace {
     pub margin: LevelExtremes,
     /// PDW `[r_lo, r_hi]` (m): radii of the singular set; `None` when empty.
     pub pdw: Option<[f64; 2]>,
-    /// PIW (m): the reachable shell minus the PDW, one or two shells.
+    /// PIW (m): the reachable shell minus the PDW, zero, one or two shells
+    /// (shells thinner than [`PIW_MIN_WIDTH`] are dropped).
     pub piw: Vec<[f64; 2]>,
 }
 
@@ -984,7 +988,7 @@ pub fn analyse(
     let piw = match pdw {
         Some([a, b]) => [[reach.r_min, a], [b, reach.r_max]]
             .into_iter()
-            .filter(|[lo, hi]| hi > lo)
+            .filter(|[lo, hi]| hi - lo > PIW_MIN_WIDTH)
             .collect(),
         None => vec![[reach.r_min, reach.r_max]],
     };
