@@ -22,7 +22,10 @@
 //! * [`robot`]: built-in robots by name.
 //! * [`scenario`]: the TOML scenario format.
 #![deny(missing_docs)]
-#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 
 pub mod dynamics;
 pub mod eval;
