@@ -66,7 +66,11 @@ fn check_momentum<const N: usize>(m: &RobotModel<N>, d: &mut Draw) -> Result<(),
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 128, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig {
+        cases: 128,
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn momentum_matches_body_sum_6(v in numbers()) {
