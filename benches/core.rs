@@ -1,8 +1,8 @@
 //! Criterion benchmarks of the per-tick core evaluation.
 //!
-//! * `spatial6/full`: `Evaluation::update` (kinematics, D, Dq, J11, J12, J*)
-//!   + `measures` (S, det J*) + `resolved_rates` (LU solve for the joint
-//!   rates, base rate) for the 6-joint example arm.
+//! * `spatial6/full`: `Evaluation::update` (kinematics, D, Dq, J11, J12, J*),
+//!   then `measures` (S, det J*), then `resolved_rates` (LU solve for the
+//!   joint rates, base rate) for the 6-joint example arm.
 //! * `spatial6/update`, `spatial6/measures`, `spatial6/resolved_rates`: the
 //!   parts.
 //! * `spatial6/sigma_min`: the bounded Jacobi singular values of J*.
