@@ -87,6 +87,8 @@ pub struct Evaluation<const N: usize> {
     j11: Jac6x3,
     j12: Jac6<N>,
     jstar: Jac6<N>,
+    /// LU factorisation of `J*` when it is square (N = 6), else unused.
+    jstar_lu: linalg::Lu<6>,
 }
 
 impl<const N: usize> Default for Evaluation<N> {
@@ -107,18 +109,31 @@ impl<const N: usize> Evaluation<N> {
             j11: SMatrix::zeros(),
             j12: SMatrix::zeros(),
             jstar: SMatrix::zeros(),
+            jstar_lu: linalg::Lu::new(&SMatrix::zeros()),
         }
     }
 
     /// Evaluates configuration `q` (rad): kinematics, `D`, `Dq`, `J11`,
-    /// `J12`, `J*`. On error the workspace content is unspecified but finite
-    /// state from the previous call is not relied upon.
+    /// `J12`, `J*` and, for N = 6, the LU factorisation of `J*`.
+    ///
+    /// On error the matrices are unspecified and the stored factorisation is
+    /// marked singular, so a caller that ignores the error reads `S = 0`
+    /// and `det J* = 0` (the conservative value) and gets
+    /// `MotionError::SingularJacobian` from the resolved rates.
     ///
     /// # Errors
     /// [`EvalError::NonFiniteJoint`], [`EvalError::SingularInertia`],
     /// [`EvalError::NonFiniteResult`].
     #[cfg_attr(feature = "no-panic", no_panic::no_panic)]
     pub fn update(&mut self, model: &RobotModel<N>, q: &[f64; N]) -> Result<(), EvalError> {
+        let r = self.evaluate(model, q);
+        if r.is_err() {
+            self.jstar_lu = linalg::Lu::new(&SMatrix::zeros());
+        }
+        r
+    }
+
+    fn evaluate(&mut self, model: &RobotModel<N>, q: &[f64; N]) -> Result<(), EvalError> {
         for (i, v) in q.iter().enumerate() {
             if !v.is_finite() {
                 return Err(EvalError::NonFiniteJoint(
@@ -164,6 +179,14 @@ impl<const N: usize> Evaluation<N> {
         }
         if self.jstar.iter().any(|v| !v.is_finite()) || self.d.iter().any(|v| !v.is_finite()) {
             return Err(EvalError::NonFiniteResult);
+        }
+        if N == 6 {
+            // Factorise the square J* once: det J* for `measures` and the
+            // substitutions of `resolved_rates` reuse it.
+            let jstar = &self.jstar;
+            let square =
+                SMatrix::<f64, 6, 6>::from_fn(|r, c| jstar.get((r, c)).copied().unwrap_or(0.0));
+            self.jstar_lu = linalg::Lu::new(&square);
         }
         Ok(())
     }
@@ -225,16 +248,23 @@ impl<const N: usize> Evaluation<N> {
 }
 
 impl Evaluation<6> {
-    /// `S = det(D) det(J*)` and `det J*` (N = 6).
+    /// `S = det(D) det(J*)` and `det J*` (N = 6), from the factorisation
+    /// made by [`Evaluation::update`].
     #[cfg_attr(feature = "no-panic", no_panic::no_panic)]
     pub fn measures(&self) -> Measures {
-        let det_jstar = linalg::det(&self.jstar);
+        let det_jstar = self.jstar_lu.det();
         let det_d = self.d.determinant();
         Measures {
             s: det_d * det_jstar,
             det_jstar,
             det_d,
         }
+    }
+
+    /// The LU factorisation of `J*` (partial pivoting) made by the last
+    /// [`Evaluation::update`]; singular before the first one.
+    pub fn jstar_lu(&self) -> &linalg::Lu<6> {
+        &self.jstar_lu
     }
 
     /// Singular values of `J*` (descending), by bounded Jacobi sweeps.
@@ -273,12 +303,22 @@ impl PlanarEvaluation {
         Self::default()
     }
 
-    /// Evaluates configuration `q` (rad).
+    /// Evaluates configuration `q` (rad). On error the planar `J*` is
+    /// zeroed, so `measures` then reads `S = 0` (the conservative value)
+    /// and the resolved rates report a singular Jacobian.
     ///
     /// # Errors
     /// As [`Evaluation::update`].
     #[cfg_attr(feature = "no-panic", no_panic::no_panic)]
     pub fn update(&mut self, model: &PlanarModel, q: &[f64; 3]) -> Result<(), EvalError> {
+        let r = self.evaluate(model, q);
+        if r.is_err() {
+            self.jstar = SMatrix::zeros();
+        }
+        r
+    }
+
+    fn evaluate(&mut self, model: &PlanarModel, q: &[f64; 3]) -> Result<(), EvalError> {
         self.inner.update(model.model(), q)?;
         let e = &self.inner;
         self.d_zz = e.d.m33;

@@ -1,9 +1,9 @@
 //! Small fixed-size linear algebra with bounded work and no panics.
 //!
-//! * [`solve_det`]: Gaussian elimination with partial pivoting on `A x = b`,
-//!   returning `det A` and, when `A` is regular, `x`. No stored permutation
-//!   (rows of `A` and `b` are swapped together), so nothing can index out of
-//!   range.
+//! * [`Lu`]: LU factorisation with partial pivoting `P A = L U`, giving
+//!   `det A` and, when `A` is regular, solutions of `A x = b`;
+//!   [`solve_det`] does both at once. All access through iterators and
+//!   `get`, so nothing can index out of range.
 //! * [`inv3_spd`]: inverse of a symmetric positive definite 3 x 3 matrix by
 //!   its adjugate, after checking the leading minors (Sylvester).
 //! * [`sym3_eigenvalues`]: the closed-form (trigonometric) eigenvalues of a
@@ -24,86 +24,165 @@ fn strictly_above(x: f64, bound: f64) -> bool {
     matches!(x.partial_cmp(&bound), Some(core::cmp::Ordering::Greater))
 }
 
+/// LU factorisation with partial pivoting, `P A = L U`, kept for reuse:
+/// the determinant comes with the factorisation and each solve costs only
+/// the two triangular substitutions.
+///
+/// The elimination works on rows held as arrays: at step k the row with the
+/// largest |entry| in column k is swapped to the top of the remaining rows
+/// (each swap flips the sign of the determinant), recorded, and eliminated
+/// from the rows below it; the multipliers are stored where the zeros would
+/// be. Every access is through iterators or `get`, so nothing can index out
+/// of range.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lu<const M: usize> {
+    /// Pivoted rows: U on and above the diagonal, L's multipliers below.
+    rows: [[f64; M]; M],
+    /// Step k exchanged rows k and `pivots[k]` (>= k).
+    pivots: [usize; M],
+    det: f64,
+    regular: bool,
+}
+
+impl<const M: usize> Lu<M> {
+    /// Factorises `a`. A non-finite entry gives a singular factorisation
+    /// with a NaN determinant; a pivot at or below `PIVOT_TOL` times the
+    /// largest |entry| marks the matrix singular (the determinant is still
+    /// the product of the pivots).
+    pub fn new(a: &SMatrix<f64, M, M>) -> Self {
+        let mut rows: [[f64; M]; M] = a.transpose().data.0;
+        let mut pivots = [0usize; M];
+        if !a.iter().all(|v| v.is_finite()) {
+            return Lu {
+                rows,
+                pivots,
+                det: f64::NAN,
+                regular: false,
+            };
+        }
+        let scale = a.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        let tol = PIVOT_TOL * scale;
+        let mut det = 1.0;
+        let mut regular = scale > 0.0;
+        let mut rest: &mut [[f64; M]] = &mut rows;
+        let mut k = 0;
+        let mut pivot_slots = pivots.iter_mut();
+        while let Some((head, tail)) = rest.split_first_mut() {
+            let mut best = head.get(k).map_or(0.0, |v| v.abs());
+            let mut best_i = None;
+            for (i, r) in tail.iter().enumerate() {
+                let v = r.get(k).map_or(0.0, |v| v.abs());
+                if v > best {
+                    best = v;
+                    best_i = Some(i);
+                }
+            }
+            let mut p = k;
+            if let Some(r) = best_i.and_then(|i| tail.get_mut(i)) {
+                core::mem::swap(head, r);
+                det = -det;
+                p = k + 1 + best_i.unwrap_or(0);
+            }
+            if let Some(slot) = pivot_slots.next() {
+                *slot = p;
+            }
+            let piv = head.get(k).copied().unwrap_or(0.0);
+            det *= piv;
+            if strictly_above(piv.abs(), tol) {
+                for r in tail.iter_mut() {
+                    let f = r.get(k).copied().unwrap_or(0.0) / piv;
+                    for (x, h) in r.iter_mut().zip(head.iter()).skip(k + 1) {
+                        *x -= f * h;
+                    }
+                    if let Some(x) = r.get_mut(k) {
+                        *x = f;
+                    }
+                }
+            } else {
+                regular = false;
+            }
+            rest = tail;
+            k += 1;
+        }
+        Lu {
+            rows,
+            pivots,
+            det,
+            regular,
+        }
+    }
+
+    /// `det A`.
+    #[inline]
+    pub fn det(&self) -> f64 {
+        self.det
+    }
+
+    /// `true` when every pivot is above the singularity threshold.
+    #[inline]
+    pub fn is_regular(&self) -> bool {
+        self.regular
+    }
+
+    /// Solves `A x = b`; `None` when `A` is singular or `b` is not finite.
+    pub fn solve(&self, b: &SVector<f64, M>) -> Option<SVector<f64, M>> {
+        if !self.regular || !b.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let [mut y] = b.data.0;
+        // y = P b, applying the recorded exchanges in order.
+        for (k, &p) in self.pivots.iter().enumerate() {
+            swap_in(&mut y, k, p);
+        }
+        // Forward substitution with unit-diagonal L: y_r -= L_rk y_k.
+        for k in 0..M {
+            let yk = y.get(k).copied().unwrap_or(0.0);
+            for (yr, row) in y.iter_mut().zip(self.rows.iter()).skip(k + 1) {
+                *yr -= row.get(k).copied().unwrap_or(0.0) * yk;
+            }
+        }
+        // Back substitution with U.
+        let mut x = [0.0; M];
+        for (k, row) in self.rows.iter().enumerate().rev() {
+            let s = row
+                .iter()
+                .zip(x.iter())
+                .skip(k + 1)
+                .fold(y.get(k).copied().unwrap_or(0.0), |s, (a, xj)| s - a * xj);
+            let d = row.get(k).copied().unwrap_or(0.0);
+            if let Some(xk) = x.get_mut(k) {
+                *xk = s / d;
+            }
+        }
+        Some(SVector::from(x))
+    }
+}
+
+/// Swaps entries `i <= j` of `v` (no effect if out of range).
+fn swap_in(v: &mut [f64], i: usize, j: usize) {
+    if i < j {
+        if let Some((lo, hi)) = v.split_at_mut_checked(j) {
+            if let (Some(a), Some(b)) = (lo.get_mut(i), hi.first_mut()) {
+                core::mem::swap(a, b);
+            }
+        }
+    }
+}
+
 /// Determinant of `a` and, when `a` is regular (every pivot above
-/// `PIVOT_TOL` times the largest entry), the solution of `a x = b`.
-///
-/// A non-finite entry in `a` or `b` gives `(NaN, None)`.
-///
-/// The elimination works on rows held as arrays: the pivot row is brought to
-/// the top of the remaining rows by swapping (each swap flips the sign of the
-/// determinant), then eliminated from the rows below it. Every access is
-/// through iterators or `get`, so nothing can index out of range.
+/// `PIVOT_TOL` times the largest entry) and `b` finite, the solution of
+/// `a x = b` (see [`Lu`]). A non-finite entry in `a` gives `(NaN, None)`.
 pub fn solve_det<const M: usize>(
     a: &SMatrix<f64, M, M>,
     b: &SVector<f64, M>,
 ) -> (f64, Option<SVector<f64, M>>) {
-    if !a.iter().chain(b.iter()).all(|v| v.is_finite()) {
-        return (f64::NAN, None);
-    }
-    let scale = a.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-    let tol = PIVOT_TOL * scale;
-    // Augmented rows: (row of A, entry of b).
-    let at = a.transpose();
-    let mut rows: [([f64; M], f64); M] = [([0.0; M], 0.0); M];
-    for ((row, rhs), (src, bv)) in rows.iter_mut().zip(at.data.0.iter().zip(b.iter())) {
-        *row = *src;
-        *rhs = *bv;
-    }
-    let mut det = 1.0;
-    let mut regular = scale > 0.0;
-    let mut rest: &mut [([f64; M], f64)] = &mut rows;
-    let mut k = 0;
-    while let Some((head, tail)) = rest.split_first_mut() {
-        // Partial pivoting: move the largest |entry| of column k to the top.
-        let mut best = head.0.get(k).map_or(0.0, |v| v.abs());
-        for r in tail.iter_mut() {
-            let v = r.0.get(k).map_or(0.0, |v| v.abs());
-            if v > best {
-                best = v;
-                core::mem::swap(head, r);
-                det = -det;
-            }
-        }
-        let piv = head.0.get(k).copied().unwrap_or(0.0);
-        det *= piv;
-        if strictly_above(piv.abs(), tol) {
-            for r in tail.iter_mut() {
-                let f = r.0.get(k).copied().unwrap_or(0.0) / piv;
-                if f != 0.0 {
-                    for (x, h) in r.0.iter_mut().zip(head.0.iter()).skip(k) {
-                        *x -= f * h;
-                    }
-                    r.1 -= f * head.1;
-                }
-            }
-        } else {
-            regular = false;
-        }
-        rest = tail;
-        k += 1;
-    }
-    if !regular {
-        return (det, None);
-    }
-    // Back substitution on the upper-triangular rows.
-    let mut x = SVector::<f64, M>::zeros();
-    for (k, (row, rhs)) in rows.iter().enumerate().rev() {
-        let s = row
-            .iter()
-            .zip(x.iter())
-            .skip(k + 1)
-            .fold(*rhs, |s, (a, xj)| s - a * xj);
-        let d = row.get(k).copied().unwrap_or(0.0);
-        if let Some(xk) = x.get_mut(k) {
-            *xk = s / d;
-        }
-    }
-    (det, Some(x))
+    let lu = Lu::new(a);
+    (lu.det(), lu.solve(b))
 }
 
-/// Determinant only (see [`solve_det`]).
+/// Determinant only (see [`Lu`]).
 pub fn det<const M: usize>(a: &SMatrix<f64, M, M>) -> f64 {
-    solve_det(a, &SVector::<f64, M>::zeros()).0
+    Lu::new(a).det()
 }
 
 /// Inverse of a symmetric positive definite 3 x 3 matrix, or `None` when a
@@ -273,6 +352,30 @@ mod tests {
             1.0, 2.0, 3.0, 4.0, 2.0, 4.0, 6.0, 8.0, 0.0, 1.0, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0,
         );
         assert!(solve_det(&sing, &b).1.is_none());
+    }
+
+    #[test]
+    fn lu_pivots_and_reuses_the_factorisation() {
+        // (0,0) = 0 forces a row exchange at the first step.
+        let a = Matrix4::new(
+            0.0, 2.0, 1.0, -1.0, 3.0, 0.5, 0.0, 2.0, -1.0, 1.0, 4.0, 0.0, 2.0, -2.0, 1.0, 1.0,
+        );
+        let lu = Lu::new(&a);
+        assert!(lu.is_regular());
+        assert_relative_eq!(lu.det(), a.determinant(), epsilon = 1e-12);
+        for b in [
+            SVector::<f64, 4>::new(1.0, 0.0, 0.0, 0.0),
+            SVector::<f64, 4>::new(-2.0, 3.0, 0.5, 7.0),
+        ] {
+            let x = lu.solve(&b).unwrap();
+            assert_relative_eq!(a * x, b, epsilon = 1e-12);
+        }
+        assert!(lu
+            .solve(&SVector::<f64, 4>::new(f64::NAN, 0.0, 0.0, 0.0))
+            .is_none());
+        let bad = Matrix4::from_diagonal(&SVector::<f64, 4>::new(1.0, f64::NAN, 1.0, 1.0));
+        assert!(Lu::new(&bad).det().is_nan() && !Lu::new(&bad).is_regular());
+        assert_eq!(Lu::new(&Matrix4::zeros()).det(), 0.0);
     }
 
     #[test]

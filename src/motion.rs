@@ -80,8 +80,10 @@ pub fn resolved_rates(
     let h_base = r0t * h_inertial;
     let twist_base = rotate_twist(&r0t, twist_inertial);
     let rhs = twist_base - eval.drift_twist_base(&h_base);
-    let (_, x) = linalg::solve_det(eval.jstar_base(), &rhs);
-    let x = x.ok_or(MotionError::SingularJacobian)?;
+    let x = eval
+        .jstar_lu()
+        .solve(&rhs)
+        .ok_or(MotionError::SingularJacobian)?;
     let [qdot] = x.data.0;
     let omega0_body = base_rate(eval, &h_base, &qdot);
     if !finite(&x) || !finite(&omega0_body) {

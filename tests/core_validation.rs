@@ -365,6 +365,18 @@ fn non_finite_inputs_are_errors() {
     );
     assert!(finite6(&ee_twist(&e, &att, &h, &[0.1; 6]).unwrap()));
 
+    // After a failed update the workspace reads as singular (conservative).
+    let mut failed = Evaluation::<6>::new();
+    failed
+        .update(&m, &[0.3, -0.7, 1.1, 0.4, -0.9, 0.6])
+        .unwrap();
+    assert!(failed.measures().s != 0.0);
+    assert!(failed.update(&m, &[NAN; 6]).is_err());
+    assert_eq!(failed.measures().s, 0.0);
+    assert_eq!(
+        resolved_rates(&failed, &att, &h, &tw),
+        Err(MotionError::SingularJacobian)
+    );
     // A workspace that was never updated has J* = 0: singular, not a panic.
     let fresh = Evaluation::<6>::new();
     assert_eq!(
@@ -378,6 +390,7 @@ fn non_finite_inputs_are_errors() {
         ep.update(&p, &[0.0, NAN, 0.0]),
         Err(EvalError::NonFiniteJoint(1))
     );
+    assert_eq!(ep.measures().s, 0.0);
     ep.update(&p, &[0.4, 1.2, -0.8]).unwrap();
     for (theta, hz, tw) in [
         (NAN, 0.0, [0.0; 3]),
