@@ -1,24 +1,89 @@
 //! Criterion benchmarks of the per-tick core evaluation.
 //!
-//! * `spatial6/full`: `Evaluation::update` (kinematics, D, Dq, J11, J12, J*),
-//!   then `measures` (S, det J*), then `resolved_rates` (LU solve for the
-//!   joint rates, base rate) for the 6-joint example arm.
+//! * `spatial6/full`: `Evaluation::update` (kinematics, D, Dq, J11, J12, J*
+//!   and its LU factorisation), then `measures` (S, det J*), then
+//!   `resolved_rates` (triangular solves for the joint rates, base rate) for
+//!   the 6-joint example arm.
 //! * `spatial6/update`, `spatial6/measures`, `spatial6/resolved_rates`: the
 //!   parts.
 //! * `spatial6/sigma_min`: the bounded Jacobi singular values of J*.
 //! * `planar3/full`, `planar3/sigma_min`: the same for the planar arm.
+//!
+//! Every benchmark runs twice: with criterion's wall clock (groups
+//! `spatial6`, `planar3`) and with the calling thread's CPU clock
+//! (`CLOCK_THREAD_CPUTIME_ID`, groups `spatial6-cpu`, `planar3-cpu`), which
+//! does not count the time the thread spends descheduled when other jobs
+//! load the machine.
 //!
 //! Run with `cargo bench -p dsguard --bench core`; medians are in
 //! `target/criterion/<group>/<name>/new/estimates.json`.
 
 use std::hint::black_box;
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::measurement::{Measurement, ValueFormatter};
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use dsguard::frames::{Attitude, Vec3, Vec6};
 use dsguard::motion::{planar_resolved_rates, resolved_rates};
 use dsguard::{robots, Evaluation, PlanarEvaluation};
 
-fn spatial(c: &mut Criterion) {
+/// CPU time of the calling thread (ns).
+struct ThreadCpu;
+
+fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // Safety: `ts` is a valid, writable timespec; the clock id is a constant
+    // supported by Linux.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    assert_eq!(rc, 0, "clock_gettime failed");
+    u64::try_from(ts.tv_sec).unwrap_or(0) * 1_000_000_000 + u64::try_from(ts.tv_nsec).unwrap_or(0)
+}
+
+struct Nanos;
+
+impl ValueFormatter for Nanos {
+    fn scale_values(&self, _typical: f64, _values: &mut [f64]) -> &'static str {
+        "ns"
+    }
+    fn scale_throughputs(
+        &self,
+        _typical: f64,
+        _t: &Throughput,
+        _values: &mut [f64],
+    ) -> &'static str {
+        "ns"
+    }
+    fn scale_for_machines(&self, _values: &mut [f64]) -> &'static str {
+        "ns"
+    }
+}
+
+impl Measurement for ThreadCpu {
+    type Intermediate = u64;
+    type Value = u64;
+    fn start(&self) -> u64 {
+        thread_cpu_ns()
+    }
+    fn end(&self, i: u64) -> u64 {
+        thread_cpu_ns().saturating_sub(i)
+    }
+    fn add(&self, a: &u64, b: &u64) -> u64 {
+        a + b
+    }
+    fn zero(&self) -> u64 {
+        0
+    }
+    fn to_f64(&self, v: &u64) -> f64 {
+        *v as f64
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        &Nanos
+    }
+}
+
+fn spatial<M: Measurement>(c: &mut Criterion<M>, group: &str) {
     let m = robots::spatial6().expect("example robot");
     let att = Attitude::from_axis_angle(&Vec3::new(0.3, -0.5, 0.8), 1.3);
     let h = Vec3::new(0.5, 0.3, 0.1);
@@ -27,7 +92,7 @@ fn spatial(c: &mut Criterion) {
     let mut e = Evaluation::<6>::new();
     e.update(&m, &q).expect("regular configuration");
 
-    let mut g = c.benchmark_group("spatial6");
+    let mut g = c.benchmark_group(group);
     g.bench_function("full", |b| {
         b.iter(|| {
             let mut ok = e.update(black_box(&m), black_box(&q)).is_ok();
@@ -51,14 +116,14 @@ fn spatial(c: &mut Criterion) {
     g.finish();
 }
 
-fn planar(c: &mut Criterion) {
+fn planar<M: Measurement>(c: &mut Criterion<M>, group: &str) {
     let p = robots::planar3().expect("example robot");
     let q = [0.4, 1.2, -0.8];
     let twist = [0.01, -0.02, 0.03];
     let mut e = PlanarEvaluation::new();
     e.update(&p, &q).expect("regular configuration");
 
-    let mut g = c.benchmark_group("planar3");
+    let mut g = c.benchmark_group(group);
     g.bench_function("full", |b| {
         b.iter(|| {
             let mut ok = e.update(black_box(&p), black_box(&q)).is_ok();
@@ -74,5 +139,20 @@ fn planar(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, spatial, planar);
-criterion_main!(benches);
+fn wall(c: &mut Criterion) {
+    spatial(c, "spatial6");
+    planar(c, "planar3");
+}
+
+fn cpu(c: &mut Criterion<ThreadCpu>) {
+    spatial(c, "spatial6-cpu");
+    planar(c, "planar3-cpu");
+}
+
+criterion_group!(wall_clock, wall);
+criterion_group! {
+    name = cpu_clock;
+    config = Criterion::default().with_measurement(ThreadCpu);
+    targets = cpu
+}
+criterion_main!(wall_clock, cpu_clock);

@@ -72,12 +72,13 @@ pub fn skew(v: &Vec3) -> Mat3 {
     Mat3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
 
-/// Rotation by `angle` (rad) about the unit vector `axis` (Rodrigues).
+/// Rotation by `angle` (rad) about the unit vector `axis` (Rodrigues):
+/// `R = cos(a) I + sin(a) [k]x + (1 - cos(a)) k kᵀ` (for a unit `k` this is
+/// `I + sin(a) [k]x + (1 - cos(a)) [k]x²`).
 #[inline]
 pub fn rot_axis_angle(axis: &Vec3, angle: f64) -> Mat3 {
-    let (s, c) = (libm::sin(angle), libm::cos(angle));
-    let k = skew(axis);
-    Mat3::identity() + k * s + k * k * (1.0 - c)
+    let (s, c) = libm::sincos(angle);
+    Mat3::identity() * c + skew(axis) * s + axis * axis.transpose() * (1.0 - c)
 }
 
 /// Rotation by `theta` (rad) about z.

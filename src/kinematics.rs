@@ -9,8 +9,12 @@
 //! p_k(q) = rho_k(q) - c(q)                        body CM from the system CM
 //! p_E(q) = rho_E(q) - c(q)
 //! d rho_k / d q_j = k_j × (rho_k - o_j)    (j <= k, else 0)
+//! d c / d q_j     = (1/M) k_j × Σ_{k>=j} m_k (rho_k - o_j)
 //! d p_E  / d q_j  = k_j × (rho_E - o_j) - d c / d q_j
 //! ```
+//!
+//! The sums over `k >= j` are suffix sums, accumulated once from the last
+//! body down (O(N) work, not O(N²)).
 //!
 //! `k_j` is the unit axis of joint j and `o_j` a point on it, both in base
 //! coordinates. The base frame origin is arbitrary: nothing below depends on
@@ -107,23 +111,29 @@ impl<const N: usize> Kinematics<N> {
         self.p_e = self.rho_e - self.c_base;
 
         // Jacobians: dc/dq_j = (1/M) Σ_{k>=j} m_k k_j × (rho_k - o_j)
+        //                    = (1/M) k_j × (Σ_{k>=j} m_k rho_k - o_j Σ_{k>=j} m_k),
+        // with the suffix sums accumulated from the last body down.
+        let mut dc_cols = [Vec3::zeros(); N];
+        let mut m_rho = Vec3::zeros();
+        let mut m_sum = 0.0;
+        let bodies = self
+            .rho_link_base
+            .iter()
+            .zip(model.links().iter())
+            .zip(self.axis_base.iter().zip(self.o_joint_base.iter()));
+        for (dc, ((rho, link), (kj, oj))) in dc_cols.iter_mut().zip(bodies).rev() {
+            m_rho += rho * link.mass();
+            m_sum += link.mass();
+            *dc = kj.cross(&(m_rho - oj * m_sum)) / m_total;
+        }
         let columns = self
             .dc_dq
             .column_iter_mut()
             .zip(self.dpe_dq.column_iter_mut());
         let axes = self.axis_base.iter().zip(self.o_joint_base.iter());
-        for (j, ((mut dc_col, mut dpe_col), (kj, oj))) in columns.zip(axes).enumerate() {
-            let s = self
-                .rho_link_base
-                .iter()
-                .zip(model.links().iter())
-                .skip(j)
-                .fold(Vec3::zeros(), |s, (rho, link)| {
-                    s + kj.cross(&(rho - oj)) * link.mass()
-                });
-            let dc = s / m_total;
+        for (((mut dc_col, mut dpe_col), (kj, oj)), dc) in columns.zip(axes).zip(dc_cols.iter()) {
             let dpe = kj.cross(&(self.rho_e - oj)) - dc;
-            dc_col.copy_from(&dc);
+            dc_col.copy_from(dc);
             dpe_col.copy_from(&dpe);
         }
     }

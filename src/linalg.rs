@@ -52,7 +52,21 @@ impl<const M: usize> Lu<M> {
     pub fn new(a: &SMatrix<f64, M, M>) -> Self {
         let mut rows: [[f64; M]; M] = a.transpose().data.0;
         let mut pivots = [0usize; M];
-        if !a.iter().all(|v| v.is_finite()) {
+        // Largest |entry| and finiteness, accumulated per column (M
+        // independent chains instead of one serial NaN-aware max):
+        // `v * 0` is ±0 for a finite v and NaN otherwise.
+        let mut col_max = [0.0_f64; M];
+        let mut poison = [0.0_f64; M];
+        for row in rows.iter() {
+            for ((m, z), v) in col_max.iter_mut().zip(poison.iter_mut()).zip(row.iter()) {
+                let av = v.abs();
+                if av > *m {
+                    *m = av;
+                }
+                *z += v * 0.0;
+            }
+        }
+        if !poison.iter().all(|z| *z == 0.0) {
             return Lu {
                 rows,
                 pivots,
@@ -60,7 +74,9 @@ impl<const M: usize> Lu<M> {
                 regular: false,
             };
         }
-        let scale = a.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        let scale = col_max
+            .iter()
+            .fold(0.0_f64, |m, v| if *v > m { *v } else { m });
         let tol = PIVOT_TOL * scale;
         let mut det = 1.0;
         let mut regular = scale > 0.0;

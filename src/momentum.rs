@@ -7,6 +7,9 @@
 //! D w0_B + Dq q_dot = R0^T h
 //! ```
 //!
+//! The sums over bodies `k >= j` in `Dq` are accumulated once from the last
+//! body down, using `p × (k × r) = k (p·r) - r (p·k)` (O(N) work).
+//!
 //! `I_k` is body k's inertia about its own CM rotated into base coordinates,
 //! `Jw_k = [k_1 .. k_k 0 .. 0]`, and the second form of `Dq` (derivatives from
 //! the base frame, positions from the system CM) equals the first because
@@ -42,20 +45,31 @@ pub fn system_inertia<const N: usize>(
         *ib = r * link.inertia() * r.transpose();
         d += *ib + parallel_axis(p) * link.mass();
     }
+    // Dq column j = Σ_{k>=j} ( I_k k_j + m_k p_k × (k_j × (rho_k - o_j)) ).
+    // With p × (k × r) = k (p·r) - r (p·k) and the suffix sums over k >= j
+    //   I_s = Σ I_k,  T = Σ m_k rho_k p_kᵀ,  s1 = Σ m_k p_k·rho_k,  s2 = Σ m_k p_k:
+    //   column j = (I_s - T) k_j + k_j (s1 - s2·o_j) + o_j (s2·k_j).
+    let mut cols = [Vec3::zeros(); N];
+    let mut i_s = Mat3::zeros();
+    let mut t = Mat3::zeros();
+    let mut s1 = 0.0;
+    let mut s2 = Vec3::zeros();
+    let bodies = inertia_base
+        .iter()
+        .zip(model.links().iter())
+        .zip(kin.rho_link_base.iter().zip(kin.p_link.iter()))
+        .zip(kin.axis_base.iter().zip(kin.o_joint_base.iter()));
+    for (col, (((ib, link), (rho, p)), (kj, oj))) in cols.iter_mut().zip(bodies).rev() {
+        let m = link.mass();
+        i_s += ib;
+        t += (rho * m) * p.transpose();
+        s1 += m * p.dot(rho);
+        s2 += p * m;
+        *col = (i_s - t) * kj + kj * (s1 - s2.dot(oj)) + oj * s2.dot(kj);
+    }
     let mut dq = SMatrix::<f64, 3, N>::zeros();
-    let axes = kin.axis_base.iter().zip(kin.o_joint_base.iter());
-    for (j, (mut col, (kj, oj))) in dq.column_iter_mut().zip(axes).enumerate() {
-        // Bodies k >= j move with joint j.
-        let bodies = inertia_base
-            .iter()
-            .zip(model.links().iter())
-            .zip(kin.rho_link_base.iter().zip(kin.p_link.iter()))
-            .skip(j);
-        let c = bodies.fold(Vec3::zeros(), |c, ((ib, link), (rho, p))| {
-            let v = kj.cross(&(rho - oj));
-            c + ib * kj + p.cross(&v) * link.mass()
-        });
-        col.copy_from(&c);
+    for (mut out, col) in dq.column_iter_mut().zip(cols.iter()) {
+        out.copy_from(col);
     }
     (d, dq)
 }
