@@ -186,6 +186,24 @@ proptest! {
     }
 
     #[test]
+    fn singular_values_match_an_independent_svd(v in numbers()) {
+        let mut d = Draw::new(&v);
+        let m = random_robot::<6>(&mut d);
+        let q: [f64; 6] = d.angles();
+        let e = eval6(&m, &q);
+        let ours = e.singular_values().unwrap();
+        let mut theirs: Vec<f64> = e.jstar_base().svd(false, false).singular_values.iter().copied().collect();
+        theirs.sort_by(|a, b| b.total_cmp(a));
+        for (a, b) in ours.iter().zip(theirs.iter()) {
+            prop_assert!((a - b).abs() <= 1e-12 * theirs[0], "{ours:?} vs {theirs:?}");
+        }
+        prop_assert!(e.sigma_min().unwrap() == ours[5]);
+        // |det J*| is the product of the singular values.
+        let prod: f64 = ours.iter().product();
+        prop_assert!((prod - e.measures().det_jstar.abs()).abs() <= 1e-10 * prod + 1e-14 * theirs[0].powi(6));
+    }
+
+    #[test]
     fn axisymmetric_base_on_joint_1_axis(v in numbers()) {
         let mut d = Draw::new(&v);
         let m = random_robot::<6>(&mut d);
