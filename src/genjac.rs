@@ -8,6 +8,10 @@
 //! blockdiag(R0,R0)^T v_E = J* q_dot + J11 D^-1 R0^T h
 //! ```
 //!
+//! For N = 6, [`Evaluation::update`] also factorises `J*` (LU with partial
+//! pivoting, [`crate::linalg::Lu`]); `det J*` and the resolved-rate solve
+//! reuse that factorisation.
+//!
 //! Twists are `[linear; angular]`; the linear part is the velocity of the
 //! end-effector point. `J*` as stored here maps joint rates to the twist in
 //! **base** coordinates; [`Evaluation::jstar_inertial`] rotates it.

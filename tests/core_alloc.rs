@@ -4,10 +4,12 @@
 //! runs 10^4 spatial and 10^4 planar evaluations (update + measures +
 //! sigma_min + resolved rates + forward twist) and asserts that the counter
 //! did not move. The counter is checked to work (a `Vec` allocation moves it)
-//! so the test cannot pass vacuously. This file holds a single test so that
-//! no other test thread allocates while it counts.
+//! so the test cannot pass vacuously. Only allocations made by the thread
+//! running the loop are counted (a thread-local switch), so the test
+//! harness's own threads cannot disturb the count.
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use dsguard::frames::{Attitude, Vec3, Vec6};
@@ -18,21 +20,32 @@ struct Counting;
 
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    // `const` initialisation: reading it never allocates.
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    if COUNTING.with(Cell::get) {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
 // Safety: every call is forwarded unchanged to `System`, which upholds the
 // `GlobalAlloc` contract; the counter has no effect on the memory returned.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         // Safety: same contract as the caller's.
         unsafe { System.alloc(layout) }
     }
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         // Safety: same contract as the caller's.
         unsafe { System.alloc_zeroed(layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         // Safety: same contract as the caller's.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
@@ -56,6 +69,7 @@ fn ten_thousand_evaluations_allocate_nothing() {
     let h = Vec3::new(0.5, 0.3, 0.1);
     let twist = Vec6::new(0.01, 0.02, -0.01, 0.0, 0.01, 0.0);
 
+    COUNTING.with(|c| c.set(true));
     // The counter works: a heap allocation is seen.
     let before = ALLOCS.load(Ordering::SeqCst);
     let v = std::hint::black_box(vec![1u8; 64]);
@@ -88,6 +102,7 @@ fn ten_thousand_evaluations_allocate_nothing() {
         }
     }
     let end = ALLOCS.load(Ordering::SeqCst);
+    COUNTING.with(|c| c.set(false));
     std::hint::black_box(acc);
     assert_eq!(end - start, 0, "allocations in the per-tick path");
     // Most ticks must have done the full work (the sweep stays off DS).
