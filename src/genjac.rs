@@ -145,7 +145,6 @@ impl<const N: usize> Evaluation<N> {
                 ));
             }
         }
-        self.q = *q;
         self.kin.update(model, q);
         let (d, dq) = system_inertia(model, &self.kin);
         let d_inv = linalg::inv3_spd(&d).ok_or(EvalError::SingularInertia)?;
@@ -192,6 +191,7 @@ impl<const N: usize> Evaluation<N> {
                 SMatrix::<f64, 6, 6>::from_fn(|r, c| jstar.get((r, c)).copied().unwrap_or(0.0));
             self.jstar_lu = linalg::Lu::new(&square);
         }
+        self.q = *q;
         Ok(())
     }
 
