@@ -177,11 +177,20 @@ impl Attitude {
     }
 
     /// Rotation by `angle` (rad) about a unit `axis`. The axis is normalised;
-    /// a zero axis gives the identity.
+    /// a zero axis gives the identity. A non-finite axis or angle gives a
+    /// non-finite attitude (see [`Attitude::is_finite`]), which the
+    /// evaluation entry points reject, rather than a plausible-looking one.
     pub fn from_axis_angle(axis: &Vec3, angle: f64) -> Self {
         let n = axis.norm();
-        // Also catches a NaN norm (a NaN axis gives the identity).
-        if n.is_nan() || n <= 0.0 {
+        if !n.is_finite() {
+            return Attitude {
+                w: f64::NAN,
+                x: f64::NAN,
+                y: f64::NAN,
+                z: f64::NAN,
+            };
+        }
+        if n <= 0.0 {
             return Self::IDENTITY;
         }
         let h = 0.5 * angle;

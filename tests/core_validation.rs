@@ -337,6 +337,21 @@ fn non_finite_inputs_are_errors() {
     let tw = Vec6::new(0.01, 0.0, 0.0, 0.0, 0.0, 0.0);
     let bad_att = Attitude::from_rot_z(NAN);
     assert!(!bad_att.is_finite());
+    assert!(!Attitude::from_axis_angle(&Vec3::new(NAN, 0.0, 1.0), 0.3).is_finite());
+    assert!(!Attitude::from_axis_angle(&Vec3::z(), INF).is_finite());
+    assert_eq!(
+        Attitude::from_axis_angle(&Vec3::zeros(), 0.3),
+        Attitude::IDENTITY
+    );
+    assert_eq!(
+        ee_twist(
+            &e,
+            &Attitude::from_axis_angle(&Vec3::new(0.0, INF, 0.0), 0.1),
+            &h,
+            &[0.0; 6]
+        ),
+        Err(MotionError::NonFiniteInput)
+    );
     assert_eq!(
         resolved_rates(&e, &bad_att, &h, &tw),
         Err(MotionError::NonFiniteInput)
