@@ -315,3 +315,38 @@ fn evaluation_is_repeatable_and_unaffected_by_previous_state() {
     e.update(&m, &Q6).unwrap();
     assert_eq!(e.measures(), first);
 }
+
+#[test]
+fn inertial_jacobians_agree_with_the_forward_twist() {
+    use dsguard::motion::{ee_twist, planar_ee_twist, rotate_twist};
+    let m = spatial6_asym_last();
+    let e = eval6(&m, &Q6);
+    let att = Attitude::from_axis_angle(&Vec3::new(0.3, -0.5, 0.8), 1.3);
+    let r0 = att.rotation();
+    let h = Vec3::new(0.5, -0.3, 0.2);
+    let qdot = [0.1, -0.2, 0.3, 0.15, -0.05, 0.25];
+    let tw = ee_twist(&e, &att, &h, &qdot).unwrap();
+    let via = e.jstar_inertial(&r0) * SMatrix::<f64, 6, 1>::from(qdot)
+        + rotate_twist(&r0, &e.drift_twist_base(&(r0.transpose() * h)));
+    assert!((tw - via).norm() < 1e-12 * tw.norm());
+    // Drift alone: with q_dot = 0 the whole system turns rigidly at
+    // w = D^-1 R0^T h (base frame), so the EE point moves at w × p_E.
+    let w = e.d_inv() * (r0.transpose() * h);
+    let v_rigid = w.cross(e.p_e_base());
+    let drift = e.drift_twist_base(&(r0.transpose() * h));
+    assert!((Vec3::new(drift[0], drift[1], drift[2]) - v_rigid).norm() < 1e-14);
+    assert!((Vec3::new(drift[3], drift[4], drift[5]) - w).norm() < 1e-15);
+
+    let p = robots::planar3().unwrap();
+    let mut ep = PlanarEvaluation::new();
+    ep.update(&p, &[0.4, 1.2, -0.8]).unwrap();
+    let (theta0, hz, qd) = (0.7, 2.0, [0.2, -0.1, 0.3]);
+    let tw = planar_ee_twist(&ep, theta0, hz, &qd);
+    let w = hz / ep.d_zz();
+    let pe = ep.spatial().p_e_base();
+    let drift = dsguard::frames::rot_z(theta0) * Vec3::new(-pe.y * w, pe.x * w, 0.0);
+    let via = ep.jstar_inertial(theta0) * SMatrix::<f64, 3, 1>::from(qd);
+    assert!((via[0] + drift.x - tw[0]).abs() < 1e-14);
+    assert!((via[1] + drift.y - tw[1]).abs() < 1e-14);
+    assert!((via[2] + w - tw[2]).abs() < 1e-14);
+}
