@@ -5,6 +5,7 @@
 //! * [`eval`]: the measures of listed configurations (`dsguard eval`).
 //! * [`workspace`]: singular and margin sets of `S` and their distances from
 //!   the system centre of mass, PIW/PDW radii (`dsguard workspace`).
+//! * [`plan`]: feasible initial attitudes for a scenario file (`dsguard plan`).
 //! * [`plot`]: SVG plots (line plots with a margin line and shaded
 //!   intervals, heat maps with contour curves).
 #![deny(missing_docs)]
@@ -14,6 +15,7 @@
 )]
 
 pub mod eval;
+pub mod plan;
 pub mod plot;
 pub mod urdf;
 pub mod workspace;

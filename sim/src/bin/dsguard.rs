@@ -3,6 +3,7 @@
 //! ```text
 //! dsguard eval      --robot FILE.urdf --configs FILE.json     S, J*, D, Dq per configuration (JSON)
 //! dsguard workspace --robot FILE.urdf [--s0 S0] [--out DIR]   PIW/PDW radii (JSON), planar maps
+//! dsguard plan      --scenario FILE.toml [--out DIR]          feasible initial attitudes (JSON), plots
 //! ```
 //!
 //! Every failure prints one line `dsguard: error: ...` on stderr and exits
@@ -39,6 +40,23 @@ enum Command {
     /// from the system CM on S = 0 and on S = S0) as JSON; for planar robots
     /// also write the map of S over (q1, q2) as SVG and CSV.
     Workspace(WorkspaceArgs),
+    /// Plan feasible initial base attitudes for a scenario (TOML): the
+    /// feasible intervals (planar) or the SO(3) map (spatial) as JSON, and
+    /// SVG plots of S_min and of S along the path.
+    Plan(PlanArgs),
+}
+
+#[derive(Debug, Args)]
+struct PlanArgs {
+    /// Scenario file (TOML; format in the README).
+    #[arg(long, value_name = "FILE.toml")]
+    scenario: PathBuf,
+    /// Directory for the plots (created if missing).
+    #[arg(long, value_name = "DIR", default_value = "out")]
+    out: PathBuf,
+    /// No progress on stderr.
+    #[arg(long)]
+    quiet: bool,
 }
 
 /// How to read the robot; shared by every subcommand.
@@ -108,6 +126,7 @@ enum CliError {
     Robot { path: String, err: LoadError },
     Configs(ConfigError),
     Workspace(WorkspaceError),
+    Plan(dsguard_sim::plan::PlanCliError),
     Output(String),
 }
 
@@ -121,6 +140,7 @@ impl fmt::Display for CliError {
             CliError::Robot { path, err } => write!(f, "robot '{path}': {err}"),
             CliError::Configs(e) => write!(f, "{e}"),
             CliError::Workspace(e) => write!(f, "workspace: {e}"),
+            CliError::Plan(e) => write!(f, "plan: {e}"),
             CliError::Output(m) => write!(f, "cannot write output: {m}"),
         }
     }
@@ -165,7 +185,7 @@ struct WorkspaceOutput<'a> {
 }
 
 /// Progress on stderr: a live percentage on a terminal, stage lines otherwise.
-fn progress_printer(quiet: bool) -> impl FnMut(&str, u64, u64) {
+fn progress_printer(quiet: bool, command: &'static str) -> impl FnMut(&str, u64, u64) {
     use std::io::IsTerminal;
     let tty = std::io::stderr().is_terminal();
     let mut last: (String, u64) = (String::new(), u64::MAX);
@@ -180,12 +200,12 @@ fn progress_printer(quiet: bool) -> impl FnMut(&str, u64, u64) {
         }
         let mut err = std::io::stderr().lock();
         if tty {
-            let _ = write!(err, "\rdsguard: workspace: {stage}: {pct:3}%");
+            let _ = write!(err, "\rdsguard: {command}: {stage}: {pct:3}%");
             if done >= total {
                 let _ = writeln!(err);
             }
         } else if new_stage || done >= total {
-            let _ = writeln!(err, "dsguard: workspace: {stage}: {done}/{total}");
+            let _ = writeln!(err, "dsguard: {command}: {stage}: {done}/{total}");
         }
         last = (stage.to_owned(), pct);
     }
@@ -308,7 +328,7 @@ fn run_workspace(args: &WorkspaceArgs) -> Result<(), CliError> {
             "dsguard: workspace: note: joint limits are not applied; every joint turns fully"
         );
     }
-    let mut progress = progress_printer(args.quiet);
+    let mut progress = progress_printer(args.quiet, "workspace");
     let (ws, map) =
         workspace::analyse(&robot.model, n, args.s0, &mut progress).map_err(CliError::Workspace)?;
     let s0_source = match args.s0 {
@@ -346,10 +366,20 @@ fn run_workspace(args: &WorkspaceArgs) -> Result<(), CliError> {
     print_text(&text)
 }
 
+fn run_plan(args: &PlanArgs) -> Result<(), CliError> {
+    let mut progress = progress_printer(args.quiet, "plan");
+    let report =
+        dsguard_sim::plan::run(&args.scenario, &args.out, &mut progress).map_err(CliError::Plan)?;
+    let text =
+        serde_json::to_string_pretty(&report).map_err(|e| CliError::Output(e.to_string()))?;
+    print_text(&text)
+}
+
 fn run(cli: &Cli) -> Result<(), CliError> {
     match &cli.command {
         Command::Eval(a) => run_eval(a),
         Command::Workspace(a) => run_workspace(a),
+        Command::Plan(a) => run_plan(a),
     }
 }
 

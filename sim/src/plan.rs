@@ -1,0 +1,934 @@
+//! `dsguard plan`: feasible initial base attitudes for a scenario file
+//! (issue 4, item 7), on top of the core planner ([`dsguard::planner`]).
+//!
+//! A scenario is a TOML file (format in the README, "Planning scenarios"):
+//! the robot (URDF, path relative to the scenario file), the end-effector
+//! path, `t_f` (s), the angular momentum `h` (N m s; a number `h_z` for planar
+//! robots, `[hx, hy, hz]` inertial for spatial ones), the margin `S0`, and
+//! per-kind options (planar: elbow branch, scan and grid sizes; spatial: IK
+//! seed, grid size, refinement rounds).
+//!
+//! Planar robots: the feasible set of initial base angles by construction
+//! (b) and by scan (a), their largest disagreement, `S_min` against
+//! `theta0_in`, runs from a feasible and an infeasible attitude. Spatial
+//! robots: the SO(3) map (best attitude, feasible fraction, margin per grid
+//! attitude) and a witness run. Plots (SVG): `S_min` (or `S_max` when
+//! `S0 < 0`) against the initial attitude with `S0` and the feasible set
+//! shaded; `S` along the path for a feasible and an infeasible attitude;
+//! planar: the motion curves over the margin and singular curves in
+//! `(q1, q2)`.
+
+use std::f64::consts::PI;
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use dsguard::follow::{follow, join_spatial, Outcome, Run, RunSpec, Sample, SpatialFlow};
+use dsguard::frames::{Attitude, Vec3};
+use dsguard::ik::{quat_from_rotation, Elbow, IkLimits};
+use dsguard::path::{wrap_pi, OrientationLaw, PlanarCurve, PlanarPath, SpatialLine};
+use dsguard::planner::planar::{BoundaryKind, Grid, PlanarPlanner, PlanarProblem, PlanarSolution};
+use dsguard::planner::spatial::{Candidate, Refine, SpatialPlanner, SpatialProblem};
+use dsguard::planner::{FeasibleSet, PlanError};
+use dsguard::{Evaluation, PlanarModel, RobotModel};
+use plotters::prelude::*;
+use serde::{Deserialize, Serialize};
+use serde_json::{json, Value};
+
+use crate::plot::{self, HLine, LinePlot, Series, PALETTE};
+use crate::urdf::{self, LoadError, LoadOptions, LoadedModel, PlanarMode};
+
+/// Errors of `dsguard plan`.
+#[derive(Debug)]
+pub enum PlanCliError {
+    /// The scenario file cannot be read.
+    Io(String),
+    /// The scenario is not valid TOML or misses fields.
+    Toml(String),
+    /// A scenario value is out of range or inconsistent.
+    Invalid(String),
+    /// The robot file.
+    Robot(String, LoadError),
+    /// The planner failed.
+    Plan(PlanError),
+    /// A plot or output file cannot be written.
+    Output(String),
+}
+
+impl fmt::Display for PlanCliError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PlanCliError::Io(m) => write!(f, "scenario: {m}"),
+            PlanCliError::Toml(m) => write!(f, "scenario: {m}"),
+            PlanCliError::Invalid(m) => write!(f, "scenario: {m}"),
+            PlanCliError::Robot(p, e) => write!(f, "robot '{p}': {e}"),
+            PlanCliError::Plan(e) => write!(f, "planner: {e}"),
+            PlanCliError::Output(m) => write!(f, "cannot write output: {m}"),
+        }
+    }
+}
+
+impl From<PlanError> for PlanCliError {
+    fn from(e: PlanError) -> Self {
+        PlanCliError::Plan(e)
+    }
+}
+
+/// Angular momentum: `h_z` (planar) or `[hx, hy, hz]` (spatial), N m s.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum Momentum {
+    /// `h_z` (N m s).
+    Scalar(f64),
+    /// `[hx, hy, hz]` (N m s, inertial).
+    Vector([f64; 3]),
+}
+
+/// The `[path]` table.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PathSpec {
+    /// `line`, `parabola` or `arc` (planar); `line` (spatial).
+    pub kind: String,
+    /// Start point (m; `[x, y]` planar, `[x, y, z]` spatial; from the system CM).
+    pub a: Option<Vec<f64>>,
+    /// End point (m).
+    pub b: Option<Vec<f64>>,
+    /// Parabola: apex offset left of the chord midpoint (m).
+    pub sag: Option<f64>,
+    /// Arc: centre `[x, y]` (m).
+    pub center: Option<[f64; 2]>,
+    /// Arc: radius (m).
+    pub radius: Option<f64>,
+    /// Arc: start and end polar angles (deg).
+    pub phi_deg: Option<[f64; 2]>,
+    /// Planar orientation law: `constant`, `linear` or `normal`.
+    pub orientation: Option<String>,
+    /// `constant`: angle (deg); `linear`: `[from, to]` (deg); `normal`: offset (deg).
+    pub orientation_deg: Option<Vec<f64>>,
+    /// Spatial: end-effector orientation at the start `[w, x, y, z]`; default: that of the seed.
+    pub quat_a: Option<[f64; 4]>,
+    /// Spatial: end minus start (m), used when `b` is absent.
+    pub delta: Option<[f64; 3]>,
+    /// Spatial: orientation change `[axis_x, axis_y, axis_z, angle_deg]` (inertial axis).
+    pub turn: Option<[f64; 4]>,
+}
+
+/// The `[planar]` table.
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PlanarSpec {
+    /// `positive` (default) or `negative`.
+    pub elbow: Option<String>,
+    /// Scan points of algorithm (a) (default 72).
+    pub scan: Option<u32>,
+    /// Grid of algorithm (b): time slices (default 200).
+    pub grid_time: Option<u32>,
+    /// Grid of algorithm (b): base angles (default 180).
+    pub grid_angles: Option<u32>,
+    /// Points of the `S_min` plot (default 360).
+    pub plot_points: Option<u32>,
+}
+
+/// The `[spatial]` table.
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SpatialSpec {
+    /// IK seed (rad, 6 values; required for spatial robots).
+    pub seed: Option<[f64; 6]>,
+    /// Grid attitudes (default 10000).
+    pub grid: Option<u32>,
+    /// Refinement rounds (default 20).
+    pub refine_rounds: Option<u32>,
+}
+
+/// A scenario file.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Robot URDF file, relative to the scenario file.
+    pub robot: String,
+    /// End-effector link (default: the loader's).
+    pub ee_link: Option<String>,
+    /// Motion time (s).
+    pub t_f: f64,
+    /// Angular momentum (N m s).
+    pub h: Momentum,
+    /// Margin `S0` (non-zero).
+    pub s0: f64,
+    /// RK4 steps over the path (default: `4 t_f` planar, `t_f` spatial, per second).
+    pub steps: Option<u32>,
+    /// The path.
+    pub path: PathSpec,
+    /// Planar options.
+    #[serde(default)]
+    pub planar: PlanarSpec,
+    /// Spatial options.
+    #[serde(default)]
+    pub spatial: SpatialSpec,
+}
+
+/// Reads a scenario and resolves the robot path against its directory.
+///
+/// # Errors
+/// [`PlanCliError::Io`], [`PlanCliError::Toml`].
+pub fn read_scenario(path: &Path) -> Result<(Scenario, PathBuf), PlanCliError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| PlanCliError::Io(format!("{}: {e}", path.display())))?;
+    let sc: Scenario = toml::from_str(&text).map_err(|e| {
+        // One line: the message and where it is.
+        let at = e.span().map_or(String::new(), |sp| {
+            let line = text.get(..sp.start).map_or(0, |t| t.matches('\n').count()) + 1;
+            format!(" (line {line})")
+        });
+        PlanCliError::Toml(format!(
+            "{}: {}{at}",
+            path.display(),
+            e.message().replace('\n', " ")
+        ))
+    })?;
+    let dir = path.parent().unwrap_or_else(|| Path::new("."));
+    let robot = dir.join(&sc.robot);
+    Ok((sc, robot))
+}
+
+fn invalid(m: impl Into<String>) -> PlanCliError {
+    PlanCliError::Invalid(m.into())
+}
+
+fn pt2(v: &Option<Vec<f64>>, name: &str) -> Result<[f64; 2], PlanCliError> {
+    match v.as_deref() {
+        Some([x, y]) => Ok([*x, *y]),
+        _ => Err(invalid(format!("path.{name} must be [x, y] (m)"))),
+    }
+}
+
+fn planar_path(sc: &Scenario) -> Result<PlanarPath, PlanCliError> {
+    let p = &sc.path;
+    let curve = match p.kind.as_str() {
+        "line" => PlanarCurve::Line {
+            a: pt2(&p.a, "a")?,
+            b: pt2(&p.b, "b")?,
+        },
+        "parabola" => PlanarCurve::Parabola {
+            a: pt2(&p.a, "a")?,
+            b: pt2(&p.b, "b")?,
+            sag: p
+                .sag
+                .ok_or_else(|| invalid("path.sag (m) is required for a parabola"))?,
+        },
+        "arc" => {
+            let [pa, pb] = p.phi_deg.ok_or_else(|| {
+                invalid("path.phi_deg = [start, end] (deg) is required for an arc")
+            })?;
+            PlanarCurve::Arc {
+                center: p
+                    .center
+                    .ok_or_else(|| invalid("path.center is required for an arc"))?,
+                radius: p
+                    .radius
+                    .ok_or_else(|| invalid("path.radius is required for an arc"))?,
+                phi_a: pa.to_radians(),
+                phi_b: pb.to_radians(),
+            }
+        }
+        k => {
+            return Err(invalid(format!(
+                "path.kind '{k}': expected line, parabola or arc"
+            )))
+        }
+    };
+    let deg = p.orientation_deg.clone().unwrap_or_default();
+    let law = match p.orientation.as_deref().unwrap_or("normal") {
+        "constant" => match deg.as_slice() {
+            [c] => OrientationLaw::Constant(c.to_radians()),
+            _ => {
+                return Err(invalid(
+                    "orientation 'constant' needs orientation_deg = [angle]",
+                ))
+            }
+        },
+        "linear" => match deg.as_slice() {
+            [a, b] => OrientationLaw::Linear {
+                from: a.to_radians(),
+                to: b.to_radians(),
+            },
+            _ => {
+                return Err(invalid(
+                    "orientation 'linear' needs orientation_deg = [from, to]",
+                ))
+            }
+        },
+        "normal" => OrientationLaw::NormalToPath {
+            offset: deg.first().copied().unwrap_or(0.0).to_radians(),
+        },
+        o => {
+            return Err(invalid(format!(
+                "path.orientation '{o}': expected constant, linear or normal"
+            )))
+        }
+    };
+    PlanarPath::try_new(curve, law, sc.t_f).map_err(|e| invalid(format!("path: {e}")))
+}
+
+fn spatial_path(
+    sc: &Scenario,
+    model: &RobotModel<6>,
+    seed: &[f64; 6],
+) -> Result<SpatialLine, PlanCliError> {
+    let p = &sc.path;
+    if p.kind != "line" {
+        return Err(invalid(format!(
+            "path.kind '{}': spatial paths are 'line'",
+            p.kind
+        )));
+    }
+    let mut ev = Evaluation::<6>::new();
+    ev.update(model, seed)
+        .map_err(|e| invalid(format!("spatial.seed: {e}")))?;
+    let k = ev.kinematics();
+    let a = match p.a.as_deref() {
+        Some([x, y, z]) => Vec3::new(*x, *y, *z),
+        Some(_) => return Err(invalid("path.a must be [x, y, z] (m)")),
+        None => k.p_e,
+    };
+    let qa = match p.quat_a {
+        Some(q) => Attitude::try_new(q).map_err(|e| invalid(format!("path.quat_a: {e}")))?,
+        None => quat_from_rotation(&k.rot_e_base),
+    };
+    let b = match (p.b.as_deref(), p.delta) {
+        (Some([x, y, z]), _) => Vec3::new(*x, *y, *z),
+        (Some(_), _) => return Err(invalid("path.b must be [x, y, z] (m)")),
+        (None, Some([dx, dy, dz])) => a + Vec3::new(dx, dy, dz),
+        (None, None) => return Err(invalid("path.b or path.delta is required")),
+    };
+    let qb = match p.turn {
+        Some([x, y, z, ang]) => {
+            Attitude::from_axis_angle(&Vec3::new(x, y, z), ang.to_radians()).mul(&qa)
+        }
+        None => qa,
+    };
+    SpatialLine::try_new(a, b, qa, qb, sc.t_f).map_err(|e| invalid(format!("path: {e}")))
+}
+
+/// One line of progress on stderr.
+pub type Progress<'a> = &'a mut dyn FnMut(&str, u64, u64);
+
+/// Runs a scenario: returns the JSON report; writes the plots into `out`.
+///
+/// # Errors
+/// [`PlanCliError`].
+pub fn run(scenario: &Path, out: &Path, progress: Progress) -> Result<Value, PlanCliError> {
+    let (sc, robot_path) = read_scenario(scenario)?;
+    if sc.s0 == 0.0 || !sc.s0.is_finite() {
+        return Err(invalid("s0 must be finite and non-zero"));
+    }
+    let opts = LoadOptions {
+        ee_link: sc.ee_link.clone(),
+        planar: PlanarMode::Detect,
+    };
+    let robot = urdf::load_file(&robot_path, &opts)
+        .map_err(|e| PlanCliError::Robot(robot_path.display().to_string(), e))?;
+    std::fs::create_dir_all(out)
+        .map_err(|e| PlanCliError::Output(format!("{}: {e}", out.display())))?;
+    let stem = scenario
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "plan".into());
+    let mut report = match robot.model {
+        LoadedModel::Planar(m) => run_planar(&sc, &m, out, &stem, progress)?,
+        LoadedModel::Spatial6(m) => run_spatial(&sc, &m, out, &stem, progress)?,
+    };
+    if let Some(obj) = report.as_object_mut() {
+        obj.insert("scenario".into(), json!(scenario.display().to_string()));
+        obj.insert("robot".into(), json!(robot.meta.name));
+    }
+    Ok(report)
+}
+
+/// An arc `[lo, hi]` of initial base angles; `hi < lo` when it wraps through 0.
+#[derive(Serialize)]
+struct IntervalOut {
+    lo_deg: f64,
+    hi_deg: f64,
+    length_deg: f64,
+    lo_rad: f64,
+    hi_rad: f64,
+    wraps: bool,
+}
+
+fn intervals_json(set: &FeasibleSet) -> Vec<IntervalOut> {
+    if set.is_full() {
+        return vec![IntervalOut {
+            lo_deg: 0.0,
+            hi_deg: 360.0,
+            length_deg: 360.0,
+            lo_rad: 0.0,
+            hi_rad: 2.0 * PI,
+            wraps: false,
+        }];
+    }
+    set.intervals()
+        .iter()
+        .map(|i| {
+            let wraps = i.hi() > 2.0 * PI;
+            let hi = if wraps { i.hi() - 2.0 * PI } else { i.hi() };
+            IntervalOut {
+                lo_deg: i.lo.to_degrees(),
+                hi_deg: hi.to_degrees(),
+                length_deg: i.len.to_degrees(),
+                lo_rad: i.lo,
+                hi_rad: hi,
+                wraps,
+            }
+        })
+        .collect()
+}
+
+fn kind_json(k: &BoundaryKind) -> Value {
+    match *k {
+        BoundaryKind::Root { t } => json!({"kind": "root", "t_worst_s": t}),
+        BoundaryKind::Tangency { t, theta } => {
+            json!({"kind": "common_tangent", "t_s": t, "theta0_there_deg": theta.to_degrees()})
+        }
+        BoundaryKind::EndPoint { t, theta } => {
+            json!({"kind": "path_end", "t_s": t, "theta0_there_deg": theta.to_degrees()})
+        }
+    }
+}
+
+fn solution_json(s: &PlanarSolution, ms: f64) -> Value {
+    json!({
+        "intervals": intervals_json(&s.set),
+        "feasible_fraction": s.set.measure() / (2.0 * PI),
+        "candidates": s.candidates.iter().map(|c| {
+            let mut v = kind_json(&c.kind);
+            if let Some(o) = v.as_object_mut() {
+                o.insert("theta0_in_deg".into(), json!(c.theta_in.to_degrees()));
+                o.insert("bounds_set".into(), json!(s.set.boundaries().iter().any(|b| wrap_pi(b - c.theta_in).abs() < 1e-9)));
+            }
+            v
+        }).collect::<Vec<_>>(),
+        "runs": s.runs,
+        "segments": s.segments,
+        "time_ms": ms,
+    })
+}
+
+/// Largest distance (rad) between corresponding boundaries, or infinity when the counts differ.
+fn disagreement(a: &FeasibleSet, b: &FeasibleSet) -> f64 {
+    let (ba, bb) = (a.boundaries(), b.boundaries());
+    if ba.len() != bb.len() || a.is_full() != b.is_full() {
+        return f64::INFINITY;
+    }
+    ba.iter()
+        .zip(bb.iter())
+        .map(|(x, y)| wrap_pi(x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+fn extreme(s0: f64, margin: f64) -> f64 {
+    if s0 > 0.0 {
+        s0 + margin
+    } else {
+        s0 - margin
+    }
+}
+
+fn out_err(p: &Path, e: impl fmt::Display) -> PlanCliError {
+    PlanCliError::Output(format!("{}: {e}", p.display()))
+}
+
+/// Shaded x ranges (deg) of a feasible set, split at 360.
+fn shaded_deg(set: &FeasibleSet) -> Vec<(f64, f64)> {
+    if set.is_full() {
+        return vec![(0.0, 360.0)];
+    }
+    let mut v = Vec::new();
+    for i in set.intervals() {
+        let (lo, hi) = (i.lo.to_degrees(), i.hi().to_degrees());
+        if hi > 360.0 {
+            v.push((lo, 360.0));
+            v.push((0.0, hi - 360.0));
+        } else {
+            v.push((lo, hi));
+        }
+    }
+    v
+}
+
+fn run_planar(
+    sc: &Scenario,
+    m: &PlanarModel,
+    out: &Path,
+    stem: &str,
+    progress: Progress,
+) -> Result<Value, PlanCliError> {
+    let h_z = match sc.h {
+        Momentum::Scalar(h) => h,
+        Momentum::Vector([hx, hy, hz]) => {
+            if hx != 0.0 || hy != 0.0 {
+                return Err(invalid("planar robot: h must be along z (give h = h_z)"));
+            }
+            hz
+        }
+    };
+    let path = planar_path(sc)?;
+    let elbow = match sc.planar.elbow.as_deref().unwrap_or("positive") {
+        "positive" => Elbow::Positive,
+        "negative" => Elbow::Negative,
+        e => {
+            return Err(invalid(format!(
+                "planar.elbow '{e}': expected positive or negative"
+            )))
+        }
+    };
+    let steps = sc
+        .steps
+        .unwrap_or_else(|| (4.0 * sc.t_f).ceil().max(1.0) as u32);
+    let planner = PlanarPlanner::try_new(PlanarProblem {
+        model: m,
+        path: &path,
+        h_z,
+        s0: sc.s0,
+        elbow,
+        steps,
+    })?;
+    let grid = Grid {
+        time_slices: sc.planar.grid_time.unwrap_or(200),
+        angles: sc.planar.grid_angles.unwrap_or(180),
+    };
+    progress("construction (b)", 0, 2);
+    let t = Instant::now();
+    let b = planner.feasible_by_construction(&grid);
+    let ms_b = t.elapsed().as_secs_f64() * 1e3;
+    progress("scan (a)", 1, 2);
+    let t = Instant::now();
+    let a = planner.feasible_by_scan(sc.planar.scan.unwrap_or(72), 1e-9)?;
+    let ms_a = t.elapsed().as_secs_f64() * 1e3;
+    progress("scan (a)", 2, 2);
+    // (b) may legitimately be inapplicable (path unreachable for some attitudes).
+    let (set, b_json, agree) = match &b {
+        Ok(sb) => (
+            sb.set.clone(),
+            solution_json(sb, ms_b),
+            Some(disagreement(&a.set, &sb.set)),
+        ),
+        Err(e) => (a.set.clone(), json!({"error": e.to_string()}), None),
+    };
+
+    // S_min against theta0_in.
+    let n = sc.planar.plot_points.unwrap_or(360).max(8);
+    let mut curve = Vec::with_capacity(n as usize + 1);
+    for k in 0..=n {
+        if k % 36 == 0 {
+            progress("S_min curve", u64::from(k), u64::from(n));
+        }
+        let th = 2.0 * PI * f64::from(k) / f64::from(n);
+        let run = planner.run(th, false, &mut [])?;
+        curve.push((th, run));
+    }
+    let sref = |r: &Run<4>| extreme(sc.s0, r.worst_margin.0);
+    let pts: Vec<(f64, f64)> = curve
+        .iter()
+        .filter_map(|(th, r)| r.as_ref().map(|r| (th.to_degrees(), sref(r))))
+        .collect();
+    let ext = if sc.s0 > 0.0 { "S_min" } else { "S_max" };
+    let files_smin = out.join(format!("{stem}_smin.svg"));
+    plot::line_plot(
+        &files_smin,
+        &LinePlot {
+            title: format!("{stem}: {ext} along the path against the initial base angle"),
+            x_label: "theta0_in (deg)".into(),
+            y_label: ext.into(),
+            series: vec![Series {
+                label: format!("{ext} (refined between RK4 nodes)"),
+                points: pts,
+                color: PALETTE[0],
+            }],
+            hline: Some(HLine {
+                y: sc.s0,
+                label: format!("S0 = {}", sc.s0),
+            }),
+            shaded: shaded_deg(&set),
+            shaded_label: "feasible initial attitudes".into(),
+        },
+        (900, 520),
+    )
+    .map_err(|e| out_err(&files_smin, e))?;
+
+    // Feasible and infeasible witnesses: the deepest inside and the worst outside.
+    let inside = curve
+        .iter()
+        .filter(|(th, r)| set.contains(*th) && r.is_some())
+        .max_by(|x, y| margin_of(&x.1).total_cmp(&margin_of(&y.1)))
+        .map(|(th, _)| *th);
+    let outside = curve
+        .iter()
+        .filter(|(th, r)| !set.contains(*th) && r.is_some())
+        .min_by(|x, y| margin_of(&x.1).total_cmp(&margin_of(&y.1)))
+        .map(|(th, _)| *th);
+    let mut witnesses = Vec::new();
+    let mut series_s = Vec::new();
+    let mut motion = Vec::new();
+    for (label, th, color) in [
+        ("feasible", inside, PALETTE[2]),
+        ("infeasible", outside, PALETTE[1]),
+    ] {
+        let Some(th) = th else { continue };
+        let mut hist = vec![Sample::<4>::default(); 2001];
+        let Some(r) = planner.run(th, false, &mut hist)? else {
+            continue;
+        };
+        hist.truncate(r.recorded);
+        witnesses.push(json!({
+            "which": label,
+            "theta0_in_deg": th.to_degrees(),
+            "outcome": outcome_json(&r.outcome),
+            "s_min": r.s_min.0, "t_s_min_s": r.s_min.1,
+            "s_max": r.s_max.0, "t_s_max_s": r.s_max.1,
+            "worst_margin": r.worst_margin.0,
+            "theta0_final_deg": r.final_state[3].to_degrees(),
+        }));
+        series_s.push(Series {
+            label: format!("{label}: theta0_in = {:.2} deg", th.to_degrees()),
+            points: hist.iter().map(|s| (s.t, s.s)).collect(),
+            color,
+        });
+        motion.push((
+            format!("{label}: theta0_in = {:.2} deg", th.to_degrees()),
+            hist,
+            color,
+        ));
+    }
+    let files_s = out.join(format!("{stem}_s_along_path.svg"));
+    if !series_s.is_empty() {
+        plot::line_plot(
+            &files_s,
+            &LinePlot {
+                title: format!("{stem}: S along the path"),
+                x_label: "t (s)".into(),
+                y_label: "S".into(),
+                series: series_s,
+                hline: Some(HLine {
+                    y: sc.s0,
+                    label: format!("S0 = {}", sc.s0),
+                }),
+                shaded: Vec::new(),
+                shaded_label: String::new(),
+            },
+            (900, 520),
+        )
+        .map_err(|e| out_err(&files_s, e))?;
+    }
+    let files_q = out.join(format!("{stem}_motion_curves.svg"));
+    motion_plot(&files_q, stem, &planner, sc.s0, &motion).map_err(|e| out_err(&files_q, e))?;
+
+    Ok(json!({
+        "kind": "planar",
+        "t_f_s": sc.t_f,
+        "h_z_Nms": h_z,
+        "s0": sc.s0,
+        "steps": steps,
+        "elbow": format!("{elbow:?}").to_lowercase(),
+        "feasible": intervals_json(&set),
+        "feasible_fraction": set.measure() / (2.0 * PI),
+        "construction_b": b_json,
+        "scan_a": solution_json(&a, ms_a),
+        "max_disagreement_rad": agree,
+        "s_extreme_name": ext,
+        "s_extreme_per_theta0": curve.iter().map(|(th, r)| json!({
+            "theta0_in_deg": th.to_degrees(),
+            "value": r.as_ref().map(&sref),
+            "reachable": r.is_some(),
+        })).collect::<Vec<_>>(),
+        "witnesses": witnesses,
+        "files": [files_smin.display().to_string(), files_s.display().to_string(), files_q.display().to_string()],
+    }))
+}
+
+fn margin_of(r: &Option<Run<4>>) -> f64 {
+    r.as_ref().map_or(f64::NEG_INFINITY, |r| r.worst_margin.0)
+}
+
+fn outcome_json(o: &Outcome) -> Value {
+    match *o {
+        Outcome::Completed => json!({"kind": "completed"}),
+        Outcome::MarginBreach { t, s } => json!({"kind": "margin_breach", "t_s": t, "s": s}),
+        Outcome::Singular { t, s } => json!({"kind": "singular", "t_s": t, "s": s}),
+    }
+}
+
+/// Motion curves over the margin (S = S0) and singular (S = 0) curves in (q1, q2).
+fn motion_plot(
+    file: &Path,
+    stem: &str,
+    planner: &PlanarPlanner,
+    s0: f64,
+    motion: &[(String, Vec<Sample<4>>, [u8; 3])],
+) -> Result<(), String> {
+    let e = |x: &dyn fmt::Display| x.to_string();
+    let root = SVGBackend::new(file, (820, 760)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!("{stem}: motion curves over the margin curves"),
+            ("sans-serif", 20),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(55)
+        .build_cartesian_2d(-PI..PI, -PI..PI)
+        .map_err(|x| e(&x))?;
+    chart
+        .configure_mesh()
+        .x_desc("q1 (rad)")
+        .y_desc("q2 (rad)")
+        .draw()
+        .map_err(|x| e(&x))?;
+    let mc = planner.margin_curve();
+    for (level, label, col) in [
+        (s0, format!("S = S0 = {s0}"), RGBColor(44, 160, 44)),
+        (0.0, "S = 0 (singular)".to_string(), BLACK),
+    ] {
+        let pts: Vec<(f64, f64)> = (0..720)
+            .flat_map(|k| {
+                let q1 = -PI + 2.0 * PI * f64::from(k) / 720.0;
+                mc.q2_on_margin(q1, level)
+                    .map(|b| b.map(|q2| (q1, wrap_pi(q2))).to_vec())
+                    .unwrap_or_default()
+            })
+            .collect();
+        chart
+            .draw_series(
+                pts.into_iter()
+                    .map(move |p| Circle::new(p, 1, col.filled())),
+            )
+            .map_err(|x| e(&x))?
+            .label(label)
+            .legend(move |(x, y)| Circle::new((x + 8, y), 3, col.filled()));
+    }
+    for (label, hist, c) in motion {
+        let col = RGBColor(c[0], c[1], c[2]);
+        // Split the polyline where a wrapped angle jumps.
+        let mut segs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+        let mut last: Option<(f64, f64)> = None;
+        for s in hist {
+            let p = (wrap_pi(s.x[0]), wrap_pi(s.x[1]));
+            if let Some(l) = last {
+                if (p.0 - l.0).abs() > PI || (p.1 - l.1).abs() > PI {
+                    segs.push(Vec::new());
+                }
+            }
+            if let Some(v) = segs.last_mut() {
+                v.push(p);
+            }
+            last = Some(p);
+        }
+        let mut first = true;
+        for seg in segs.into_iter().filter(|s| s.len() > 1) {
+            let ann = chart
+                .draw_series(LineSeries::new(seg, col.stroke_width(2)))
+                .map_err(|x| e(&x))?;
+            if first {
+                ann.label(label.as_str()).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 16, y)], col.stroke_width(2))
+                });
+                first = false;
+            }
+        }
+        if let Some(s) = hist.first() {
+            chart
+                .draw_series(std::iter::once(Circle::new(
+                    (wrap_pi(s.x[0]), wrap_pi(s.x[1])),
+                    5,
+                    col.filled(),
+                )))
+                .map_err(|x| e(&x))?;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|x| e(&x))?;
+    root.present().map_err(|x| e(&x))
+}
+
+fn run_spatial(
+    sc: &Scenario,
+    m: &RobotModel<6>,
+    out: &Path,
+    stem: &str,
+    progress: Progress,
+) -> Result<Value, PlanCliError> {
+    let h = match sc.h {
+        Momentum::Vector([x, y, z]) => Vec3::new(x, y, z),
+        Momentum::Scalar(_) => return Err(invalid("spatial robot: give h = [hx, hy, hz] (N m s)")),
+    };
+    let seed = sc.spatial.seed.ok_or_else(|| {
+        invalid("spatial.seed (6 joint angles, rad) is required for a spatial robot")
+    })?;
+    let path = spatial_path(sc, m, &seed)?;
+    let steps = sc.steps.unwrap_or_else(|| sc.t_f.ceil().max(1.0) as u32);
+    let problem = SpatialProblem {
+        model: m,
+        path: &path,
+        h,
+        s0: sc.s0,
+        steps,
+        seed,
+        ik: IkLimits::default(),
+    };
+    let mut planner = SpatialPlanner::try_new(problem)?;
+    let n = sc.spatial.grid.unwrap_or(10_000);
+    let mut all: Vec<Candidate> = Vec::with_capacity(n as usize);
+    let t = Instant::now();
+    let step = (n / 20).max(1);
+    let map = planner.map_attitudes(
+        n,
+        &Refine {
+            rounds: sc.spatial.refine_rounds.unwrap_or(20),
+            step: 0.0,
+        },
+        |i, c| {
+            if i % step == 0 {
+                progress("SO(3) map", u64::from(i), u64::from(n));
+            }
+            all.push(*c);
+        },
+    )?;
+    progress("SO(3) map", u64::from(n), u64::from(n));
+    let secs = t.elapsed().as_secs_f64();
+    let ext = if sc.s0 > 0.0 { "S_min" } else { "S_max" };
+    let best = map.best.or(map.best_grid);
+    // S extreme against the rotation angle from the best attitude.
+    let mut pts: Vec<(f64, f64)> = all
+        .iter()
+        .filter_map(|c| {
+            let b = best?;
+            let (mg, _) = c.margin?;
+            Some((
+                c.attitude.angle_to(&b.attitude).to_degrees(),
+                extreme(sc.s0, mg),
+            ))
+        })
+        .collect();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let files_smin = out.join(format!("{stem}_smin.svg"));
+    if !pts.is_empty() {
+        plot::line_plot(
+            &files_smin,
+            &LinePlot {
+                title: format!("{stem}: {ext} per grid attitude against its angle from the best"),
+                x_label: "rotation angle from the best attitude (deg)".into(),
+                y_label: ext.into(),
+                series: vec![Series {
+                    label: format!("{ext} per grid attitude (sorted by angle)"),
+                    points: pts,
+                    color: PALETTE[0],
+                }],
+                hline: Some(HLine {
+                    y: sc.s0,
+                    label: format!("S0 = {}", sc.s0),
+                }),
+                shaded: Vec::new(),
+                shaded_label: String::new(),
+            },
+            (900, 520),
+        )
+        .map_err(|e| out_err(&files_smin, e))?;
+    }
+    // Witness runs: best attitude and the worst reachable grid attitude.
+    let worst = all
+        .iter()
+        .filter(|c| c.q0.is_some() && !c.feasible())
+        .min_by(|a, b| {
+            let ma = a.margin.map_or(f64::INFINITY, |m| m.0);
+            let mb = b.margin.map_or(f64::INFINITY, |m| m.0);
+            ma.total_cmp(&mb)
+        })
+        .copied();
+    let mut witnesses = Vec::new();
+    let mut series = Vec::new();
+    for (label, cand, color) in [
+        ("feasible (best)", best, PALETTE[2]),
+        ("infeasible", worst, PALETTE[1]),
+    ] {
+        let Some(c) = cand else { continue };
+        let Some(q0) = c.q0 else { continue };
+        let mut flow = SpatialFlow::new(m, &path, h, 0.0);
+        let spec = RunSpec {
+            duration: sc.t_f,
+            steps,
+            s0: sc.s0,
+            stop_on_breach: false,
+        };
+        let mut hist = vec![Sample::<10>::default(); 2001];
+        let r = follow(&mut flow, &join_spatial(&q0, &c.attitude), &spec, &mut hist)
+            .map_err(PlanError::from)?;
+        hist.truncate(r.recorded);
+        witnesses.push(json!({
+            "which": label,
+            "quat_wxyz": c.attitude.wxyz(),
+            "q0_rad": q0,
+            "outcome": outcome_json(&r.outcome),
+            "s_min": r.s_min.0, "s_max": r.s_max.0,
+            "worst_margin": r.worst_margin.0,
+        }));
+        series.push(Series {
+            label: label.into(),
+            points: hist.iter().map(|s| (s.t, s.s)).collect(),
+            color,
+        });
+    }
+    let files_s = out.join(format!("{stem}_s_along_path.svg"));
+    if !series.is_empty() {
+        plot::line_plot(
+            &files_s,
+            &LinePlot {
+                title: format!("{stem}: S along the path"),
+                x_label: "t (s)".into(),
+                y_label: "S".into(),
+                series,
+                hline: Some(HLine {
+                    y: sc.s0,
+                    label: format!("S0 = {}", sc.s0),
+                }),
+                shaded: Vec::new(),
+                shaded_label: String::new(),
+            },
+            (900, 520),
+        )
+        .map_err(|e| out_err(&files_s, e))?;
+    }
+    let cand_json = |c: &Candidate| {
+        json!({
+            "quat_wxyz": c.attitude.wxyz(),
+            "reachable": c.q0.is_some(),
+            "feasible": c.feasible(),
+            "worst_margin": c.margin.map(|m| m.0),
+            "s_extreme": c.margin.map(|m| extreme(sc.s0, m.0)),
+        })
+    };
+    Ok(json!({
+        "kind": "spatial6",
+        "t_f_s": sc.t_f,
+        "h_Nms": [h.x, h.y, h.z],
+        "s0": sc.s0,
+        "steps": steps,
+        "grid": map.samples,
+        "reachable": map.reachable,
+        "feasible": map.feasible,
+        "feasible_fraction": map.feasible_fraction(),
+        "evaluations": map.evaluations,
+        "time_s": secs,
+        "best_grid": map.best_grid.as_ref().map(cand_json),
+        "best": best.as_ref().map(cand_json),
+        "s_extreme_name": ext,
+        "candidates": all.iter().map(cand_json).collect::<Vec<_>>(),
+        "witnesses": witnesses,
+        "files": [files_smin.display().to_string(), files_s.display().to_string()],
+    }))
+}
