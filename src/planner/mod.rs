@@ -349,4 +349,22 @@ mod tests {
         assert!((i.measure() - (2.0 * PI + 0.1 - 5.0 + 0.2)).abs() < 1e-12);
         assert!(FeasibleSet::from_gaps(&[], &[], true).unwrap().is_full());
     }
+
+    #[test]
+    fn capacity_is_an_error() {
+        let n = 2 * (MAX_INTERVALS + 1);
+        let mut b = [0.0; 2 * (MAX_INTERVALS + 1)];
+        let mut g = [false; 2 * (MAX_INTERVALS + 1)];
+        for k in 0..n {
+            b[k] = 0.1 * k as f64;
+            g[k] = k % 2 == 0;
+        }
+        assert!(matches!(
+            FeasibleSet::from_gaps(&b, &g, false),
+            Err(PlanError::TooManyIntervals { needed }) if needed == MAX_INTERVALS + 1
+        ));
+        let ok = FeasibleSet::from_gaps(&b[..2 * MAX_INTERVALS], &g[..2 * MAX_INTERVALS], false)
+            .unwrap();
+        assert_eq!(ok.intervals().len(), MAX_INTERVALS);
+    }
 }

@@ -556,9 +556,14 @@ impl<'a> PlanarPlanner<'a> {
 
     /// `F(t, theta)` with the closed-form `S`.
     fn f_val(&self, t: f64, theta: f64) -> Result<f64, PlanError> {
+        self.f_at_pose(&self.problem.path.pose(t), t, theta)
+    }
+
+    /// `F` at a known path pose (the pose at path time `t`, s).
+    fn f_at_pose(&self, pose: &[f64; 3], t: f64, theta: f64) -> Result<f64, PlanError> {
         let q = self
             .ik
-            .solve(&self.problem.path.pose(t), theta, self.problem.elbow)
+            .solve(pose, theta, self.problem.elbow)
             .map_err(|_| PlanError::Unreachable { t, theta })?;
         let [q1, q2, _] = q;
         Ok(self.sign * (self.margin.s(q1, q2) - self.problem.s0))
@@ -580,24 +585,53 @@ impl<'a> PlanarPlanner<'a> {
         Ok(self.sign * (s1 * d1 + s2 * d2))
     }
 
-    /// Bisection for `F = 0` between two points of opposite sign (straight segment).
-    fn edge_root(&self, p0: (f64, f64), f0: f64, p1: (f64, f64)) -> Result<(f64, f64), PlanError> {
-        let (mut lo, mut hi) = (0.0, 1.0);
+    /// `F = 0` on the straight segment between two points where `F` has
+    /// opposite signs (`f0`, `f1`): Illinois steps, bisection as fallback,
+    /// to a parameter bracket of 1e-14.
+    fn edge_root(
+        &self,
+        p0: (f64, f64),
+        f0: f64,
+        p1: (f64, f64),
+        f1: f64,
+    ) -> Result<(f64, f64), PlanError> {
         let at = |s: f64| (p0.0 + s * (p1.0 - p0.0), p0.1 + s * (p1.1 - p0.1));
-        let pos0 = f0 > 0.0;
+        let ((mut a, mut fa), (mut b, mut fb)) = ((0.0, f0), (1.0, f1));
+        let mut side = 0i8;
         for _ in 0..ROOT_ITERS {
-            if hi - lo < 1e-14 {
+            if b - a < 1e-14 {
                 break;
             }
-            let mid = 0.5 * (lo + hi);
-            let (t, th) = at(mid);
-            if (self.f_val(t, th)? > 0.0) == pos0 {
-                lo = mid;
+            let mut c = b - fb * (b - a) / (fb - fa);
+            if c.is_nan() || c <= a || c >= b {
+                c = 0.5 * (a + b);
+            }
+            let (t, th) = at(c);
+            let fc = self.f_val(t, th)?;
+            if fc == 0.0 {
+                return Ok((t, th));
+            }
+            if (fc > 0.0) == (fb > 0.0) {
+                b = c;
+                fb = fc;
+                if side == 1 {
+                    fa *= 0.5;
+                }
+                side = 1;
             } else {
-                hi = mid;
+                a = c;
+                fa = fc;
+                if side == -1 {
+                    fb *= 0.5;
+                }
+                side = -1;
+            }
+            // Converged in value: stop at the sign-change bracket.
+            if fc.abs() < 1e-13 * self.problem.s0.abs() {
+                return Ok((t, th));
             }
         }
-        Ok(at(0.5 * (lo + hi)))
+        Ok(at(0.5 * (a + b)))
     }
 
     /// Newton on `(F, G) = 0` from `(t, theta)`, limited to `box_t` x `box_th` around the start.
@@ -698,8 +732,9 @@ impl<'a> PlanarPlanner<'a> {
         for i in 0..=nt {
             let t = if i == nt { tf } else { f64::from(i) * dt };
             let mut piw = true;
+            let pose = self.problem.path.pose(t);
             for (j, slot) in cur_f.iter_mut().take(na).enumerate() {
-                *slot = self.f_val(t, theta_of(j))?;
+                *slot = self.f_at_pose(&pose, t, theta_of(j))?;
                 piw &= *slot > 0.0;
             }
             // Segment bookkeeping: a segment spans the non-PIW slices and the
@@ -726,7 +761,8 @@ impl<'a> PlanarPlanner<'a> {
                 );
                 let slot = cur_h.get_mut(j);
                 let cross = if (fa > 0.0) != (fb > 0.0) {
-                    let (tc, thc) = self.edge_root((t, theta_of(j)), fa, (t, theta_of(j) + dth))?;
+                    let (tc, thc) =
+                        self.edge_root((t, theta_of(j)), fa, (t, theta_of(j) + dth), fb)?;
                     Some((tc, thc, self.g_val(&mut ev, tc, thc)?))
                 } else {
                     None
@@ -753,7 +789,7 @@ impl<'a> PlanarPlanner<'a> {
                     );
                     *v = if (fa > 0.0) != (fb > 0.0) {
                         let (tc, thc) =
-                            self.edge_root((t_prev, theta_of(j)), fa, (t, theta_of(j)))?;
+                            self.edge_root((t_prev, theta_of(j)), fa, (t, theta_of(j)), fb)?;
                         Some((tc, thc, self.g_val(&mut ev, tc, thc)?))
                     } else {
                         None
