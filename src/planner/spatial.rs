@@ -109,7 +109,7 @@ pub struct Refine {
     pub step: f64,
 }
 
-/// The result of [`map_attitudes`].
+/// The result of [`SpatialPlanner::map_attitudes`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SpatialMap {
     /// Grid size.
