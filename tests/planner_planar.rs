@@ -152,3 +152,65 @@ fn margin_curve_closed_form_is_on_the_margin() {
     }
     assert!(found > 20);
 }
+
+#[test]
+fn negative_branch_negative_margin_two_intervals() {
+    let m = robots::planar3().unwrap();
+    let path = parabola([1.5, 0.5], [1.0, -1.5], 0.3);
+    let p = PlanarPlanner::try_new(PlanarProblem {
+        model: &m,
+        path: &path,
+        h_z: 0.5,
+        s0: -20.0,
+        elbow: Elbow::Negative,
+        steps: 400,
+    })
+    .unwrap();
+    let (a, b) = solve_both(&p);
+    assert_agree(&a, &b);
+    // Two arcs, one of them narrow (a few degrees): the scan must not miss it.
+    assert_eq!(b.set.intervals().len(), 2, "{:?}", b.set);
+    let narrow = b
+        .set
+        .intervals()
+        .iter()
+        .map(|i| i.len)
+        .fold(f64::INFINITY, f64::min);
+    assert!(narrow < 0.1 && narrow > 0.01, "narrow arc {narrow} rad");
+    assert_brute_force(&p, &b);
+    // S stays below S0 < 0 inside.
+    let iv = b.set.intervals()[1];
+    let run = p.run(iv.lo + 0.5 * iv.len, true, &mut []).unwrap().unwrap();
+    assert_eq!(run.outcome, Outcome::Completed);
+    assert!(run.s_max.0 < -20.0);
+}
+
+#[test]
+fn construction_reports_unreachable_paths_and_scan_still_works() {
+    let m = robots::planar3().unwrap();
+    let path = PlanarPath::try_new(
+        PlanarCurve::Line {
+            a: [1.8, 0.4],
+            b: [0.6, -1.6],
+        },
+        OrientationLaw::NormalToPath { offset: 0.0 },
+        100.0,
+    )
+    .unwrap();
+    let p = PlanarPlanner::try_new(PlanarProblem {
+        model: &m,
+        path: &path,
+        h_z: 0.5,
+        s0: -15.0,
+        elbow: Elbow::Negative,
+        steps: 400,
+    })
+    .unwrap();
+    assert!(matches!(
+        p.feasible_by_construction(&Grid::default()),
+        Err(dsguard::planner::PlanError::Unreachable { .. })
+    ));
+    let a = p.feasible_by_scan(72, 1e-9).unwrap();
+    assert!(!a.set.is_empty() && !a.set.is_full());
+    assert_brute_force(&p, &a);
+}
