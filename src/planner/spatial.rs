@@ -183,7 +183,9 @@ impl<'a> SpatialPlanner<'a> {
 
     /// Initial joint angles for `attitude`: IK from the seed, then from the
     /// seed with joint 1 turned by the change of azimuth (about base z) of
-    /// the target, then from the last solution found.
+    /// the target (and joint 2 by ± its change of elevation), then from the
+    /// last solution found; the first solution with `S` on the side of `S0`
+    /// is taken, else the first solution found (infeasible at `t = 0`).
     pub fn initial_q(&mut self, attitude: &Attitude) -> Option<[f64; 6]> {
         let p = self.problem;
         let (r, att_e) = p.path.pose(0.0);
@@ -204,13 +206,24 @@ impl<'a> SpatialPlanner<'a> {
         }
         let [t0, t1, t2] = turned;
         let seeds = [Some(p.seed), t0, t1, t2, self.last_q];
+        let mut other_side = None;
         for seed in seeds.iter().flatten() {
             if let Ok(q) = spatial_ik(p.model, &mut self.eval, attitude, &r, &att_e, seed, &p.ik) {
-                self.last_q = Some(q);
-                return Some(q);
+                // Prefer a solution on the margin's side of S = 0 (the
+                // seed's branch); one beyond the singular surface can only
+                // be infeasible, so it is the last resort.
+                let side_ok = self
+                    .eval
+                    .update(p.model, &q)
+                    .is_ok_and(|()| (self.eval.measures().s > 0.0) == (p.s0 > 0.0));
+                if side_ok {
+                    self.last_q = Some(q);
+                    return Some(q);
+                }
+                other_side = other_side.or(Some(q));
             }
         }
-        None
+        other_side
     }
 
     /// Evaluates one attitude, recording the run into `history`.
