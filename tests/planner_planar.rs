@@ -214,3 +214,59 @@ fn construction_reports_unreachable_paths_and_scan_still_works() {
     assert!(!a.set.is_empty() && !a.set.is_full());
     assert_brute_force(&p, &a);
 }
+
+/// Case I points satisfy the paper's conditions, checked with full
+/// evaluations: the point is on the closed-form margin curve, and the motion
+/// direction `lambda2 = q2_dot / q1_dot` equals the margin curve's slope
+/// `lambda1 = -S_q1 / S_q2` (finite differences of S).
+#[test]
+fn common_tangent_points_meet_the_paper_conditions() {
+    use dsguard::motion::planar_resolved_rates;
+    let m = robots::planar3().unwrap();
+    let path = parabola([1.5, 0.5], [1.0, -1.5], 0.3);
+    let s0 = 25.0;
+    let p = planner(&m, &path, s0);
+    let b = p.feasible_by_construction(&Grid::default()).unwrap();
+    let mut ev = PlanarEvaluation::new();
+    let s_at = |ev: &mut PlanarEvaluation, q1: f64, q2: f64| {
+        ev.update(&m, &[q1, q2, 0.0]).unwrap();
+        ev.measures().s
+    };
+    let mut tangents = 0;
+    for c in b.candidates.iter() {
+        let (t, theta, q) = match c.kind {
+            BoundaryKind::Tangency { t, theta, q } => (t, theta, q),
+            BoundaryKind::EndPoint { q, .. } => {
+                // On the margin curve too.
+                assert!((s_at(&mut ev, q[0], q[1]) - s0).abs() < 1e-9 * s0);
+                continue;
+            }
+            BoundaryKind::Root { .. } => unreachable!("(b) produces no roots"),
+        };
+        tangents += 1;
+        let [q1, q2] = q;
+        assert!((s_at(&mut ev, q1, q2) - s0).abs() < 1e-9 * s0);
+        let br = p.margin_curve().q2_on_margin(q1, s0).unwrap();
+        assert!(
+            br.iter().any(|b| wrap_pi(b - q2).abs() < 1e-8),
+            "{q2} not on {br:?}"
+        );
+        let x = p.state_at(t, theta).unwrap();
+        ev.update(&m, &[x[0], x[1], x[2]]).unwrap();
+        let r = planar_resolved_rates(&ev, theta, 0.5, &path.twist(t)).unwrap();
+        let e = 1e-6;
+        let s1 = (s_at(&mut ev, q1 + e, q2) - s_at(&mut ev, q1 - e, q2)) / (2.0 * e);
+        let s2 = (s_at(&mut ev, q1, q2 + e) - s_at(&mut ev, q1, q2 - e)) / (2.0 * e);
+        // lambda1 = lambda2  <=>  S_q1 q1_dot + S_q2 q2_dot = 0 (relative to the terms).
+        let scale = (s1 * r.qdot[0]).abs() + (s2 * r.qdot[1]).abs();
+        assert!(scale > 0.0);
+        let resid = (s1 * r.qdot[0] + s2 * r.qdot[1]).abs() / scale;
+        assert!(resid < 1e-6, "common tangent residual {resid:e} at t = {t}");
+        let (l1, l2) = (-s1 / s2, r.qdot[1] / r.qdot[0]);
+        assert!(
+            (l1 - l2).abs() < 1e-5 * (1.0 + l1.abs()),
+            "lambda1 {l1} lambda2 {l2}"
+        );
+    }
+    assert!(tangents >= 2, "{:?}", b.candidates);
+}

@@ -16,7 +16,7 @@
 //! `S0 < 0`) against the initial attitude with `S0` and the feasible set
 //! shaded; `S` along the path for a feasible and an infeasible attitude;
 //! planar: the motion curves over the margin and singular curves in
-//! `(q1, q2)`.
+//! `(q1, q2)`, with the touch points found by construction (b).
 
 use std::f64::consts::PI;
 use std::fmt;
@@ -388,12 +388,14 @@ fn intervals_json(set: &FeasibleSet) -> Vec<IntervalOut> {
 fn kind_json(k: &BoundaryKind) -> Value {
     match *k {
         BoundaryKind::Root { t } => json!({"kind": "root", "t_worst_s": t}),
-        BoundaryKind::Tangency { t, theta } => {
-            json!({"kind": "common_tangent", "t_s": t, "theta0_there_deg": theta.to_degrees()})
-        }
-        BoundaryKind::EndPoint { t, theta } => {
-            json!({"kind": "path_end", "t_s": t, "theta0_there_deg": theta.to_degrees()})
-        }
+        BoundaryKind::Tangency { t, theta, q } => json!({
+            "kind": "common_tangent", "t_s": t, "theta0_there_deg": theta.to_degrees(),
+            "margin_point_q_rad": q,
+        }),
+        BoundaryKind::EndPoint { t, theta, q } => json!({
+            "kind": "path_end", "t_s": t, "theta0_there_deg": theta.to_degrees(),
+            "margin_point_q_rad": q,
+        }),
     }
 }
 
@@ -622,7 +624,20 @@ fn run_planar(
         .map_err(|e| out_err(&files_s, e))?;
     }
     let files_q = out.join(format!("{stem}_motion_curves.svg"));
-    motion_plot(&files_q, stem, &planner, sc.s0, &motion).map_err(|e| out_err(&files_q, e))?;
+    let touches: Vec<[f64; 2]> = b
+        .as_ref()
+        .map(|sb| {
+            sb.candidates
+                .iter()
+                .filter_map(|c| match c.kind {
+                    BoundaryKind::Tangency { q, .. } | BoundaryKind::EndPoint { q, .. } => Some(q),
+                    BoundaryKind::Root { .. } => None,
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    motion_plot(&files_q, stem, &planner, sc.s0, &motion, &touches)
+        .map_err(|e| out_err(&files_q, e))?;
 
     Ok(json!({
         "kind": "planar",
@@ -666,6 +681,7 @@ fn motion_plot(
     planner: &PlanarPlanner,
     s0: f64,
     motion: &[(String, Vec<Sample<4>>, [u8; 3])],
+    touches: &[[f64; 2]],
 ) -> Result<(), String> {
     let e = |x: &dyn fmt::Display| x.to_string();
     let root = SVGBackend::new(file, (820, 760)).into_drawing_area();
@@ -746,6 +762,18 @@ fn motion_plot(
                 )))
                 .map_err(|x| e(&x))?;
         }
+    }
+    if !touches.is_empty() {
+        let col = RGBColor(148, 103, 189);
+        chart
+            .draw_series(
+                touches
+                    .iter()
+                    .map(move |q| Cross::new((q[0], q[1]), 6, col.stroke_width(2))),
+            )
+            .map_err(|x| e(&x))?
+            .label("touch points of (b): common tangent, path end")
+            .legend(move |(x, y)| Cross::new((x + 8, y), 4, col.stroke_width(2)));
     }
     chart
         .configure_series_labels()

@@ -211,19 +211,25 @@ pub enum BoundaryKind {
         /// Path time of the worst margin (s).
         t: f64,
     },
-    /// (b) case I: a common tangent at path time `t` (s), base angle `theta` there (rad).
+    /// (b) case I: a common tangent at path time `t` (s), base angle `theta`
+    /// there (rad), at the point `q` = `(q1, q2)` (rad) of the margin curve.
     Tangency {
         /// Path time of the tangency (s).
         t: f64,
         /// Base angle at the tangency (rad).
         theta: f64,
+        /// The touching point `(q1, q2)` on the margin curve (rad).
+        q: [f64; 2],
     },
-    /// (b) case II: the path end at path time `t` (s; 0 or a segment end) touches the margin.
+    /// (b) case II: the path end at path time `t` (s; 0 or `t_f`) touches
+    /// the margin curve at `q` = `(q1, q2)` (rad).
     EndPoint {
         /// Path time (s).
         t: f64,
         /// Base angle there (rad).
         theta: f64,
+        /// The touching point `(q1, q2)` on the margin curve (rad).
+        q: [f64; 2],
     },
 }
 
@@ -569,6 +575,12 @@ impl<'a> PlanarPlanner<'a> {
         Ok(self.sign * (self.margin.s(q1, q2) - self.problem.s0))
     }
 
+    /// `(q1, q2)` (rad, wrapped to `(-pi, pi]`) of the configuration at `(t, theta)`.
+    fn margin_point(&self, t: f64, theta: f64) -> Result<[f64; 2], PlanError> {
+        let [q1, q2, _, _] = self.state_at(t, theta)?;
+        Ok([crate::path::wrap_pi(q1), crate::path::wrap_pi(q2)])
+    }
+
     /// `G(t, theta)`: `sign(S0) dS/dt` along the motion.
     fn g_val(&self, ev: &mut PlanarEvaluation, t: f64, theta: f64) -> Result<f64, PlanError> {
         let q = self
@@ -774,7 +786,16 @@ impl<'a> PlanarPlanner<'a> {
                     if i == 0 || i == nt {
                         push(
                             &mut cands,
-                            (tc, thc, BoundaryKind::EndPoint { t: tc, theta: thc }, seg),
+                            (
+                                tc,
+                                thc,
+                                BoundaryKind::EndPoint {
+                                    t: tc,
+                                    theta: thc,
+                                    q: self.margin_point(tc, thc)?,
+                                },
+                                seg,
+                            ),
                         )?;
                     }
                 }
@@ -836,6 +857,7 @@ impl<'a> PlanarPlanner<'a> {
                                         BoundaryKind::Tangency {
                                             t: tt,
                                             theta: wrap_2pi(tth),
+                                            q: self.margin_point(tt, tth)?,
                                         },
                                         s_idx,
                                     ),
