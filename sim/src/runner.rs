@@ -20,7 +20,8 @@
 //! 4. step the vehicle to `t_{k+1}`; publish `THRUSTERS_OFF` if it switched off;
 //! 5. real time only: sleep to the absolute deadline `t0 + (k+1) T` (the last
 //!    `spin` of it yielding the CPU in a loop); a period whose work ends after
-//!    its deadline counts as a missed deadline.
+//!    its deadline counts as a missed deadline; one more than
+//!    [`RESYNC_PERIODS`] late re-anchors the schedule (no catch-up burst).
 //!
 //! The loop ends after the scenario's steps, when `stop` is set, or on
 //! SIGINT/SIGTERM (with signal handling on); the truth writer is flushed in
@@ -37,6 +38,10 @@ use iceoryx2::prelude::SignalHandlingMode;
 use crate::faults::FaultInjector;
 use crate::link::{Link, LinkError};
 use crate::vehicle::{SimError, Vehicle};
+
+/// Real time: a run more than this many periods behind its schedule
+/// re-anchors the schedule at the present instead of bursting to catch up.
+pub const RESYNC_PERIODS: u64 = 10;
 
 /// Clock mode.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -86,6 +91,9 @@ pub struct RunSummary {
     pub deadline_misses: u64,
     /// Real time: the latest a period ended after its deadline (ns).
     pub max_overrun_ns: u64,
+    /// Real time: schedule re-anchored after falling more than
+    /// [`RESYNC_PERIODS`] behind (simulated time then lags the wall clock).
+    pub resyncs: u64,
     /// Events published.
     pub events: u64,
     /// Ended by SIGINT/SIGTERM or the stop flag.
@@ -197,7 +205,8 @@ fn run_inner(
         n_joints: n as u32,
         ..Default::default()
     };
-    let start = Instant::now();
+    // Real time: deadline of period k is `anchor + (k + 1 - anchor_step) T`.
+    let (mut anchor, mut anchor_step) = (Instant::now(), 0_u64);
     if vehicle.thrusters_off_at_start() {
         let e = thrusters_off_event(faults, vehicle);
         link_ref(&link)?.publish_event(&e)?;
@@ -276,13 +285,21 @@ fn run_inner(
         }
         sum.steps += 1;
         if cfg.clock == Clock::RealTime {
+            let periods = sum.steps - anchor_step;
             let deadline =
-                start + Duration::from_nanos(vehicle.period_ns().saturating_mul(sum.steps));
+                anchor + Duration::from_nanos(vehicle.period_ns().saturating_mul(periods));
             let now = Instant::now();
             if now > deadline {
                 sum.deadline_misses += 1;
                 let late = u64::try_from((now - deadline).as_nanos()).unwrap_or(u64::MAX);
                 sum.max_overrun_ns = sum.max_overrun_ns.max(late);
+                // More than RESYNC_PERIODS behind (a stall of the machine):
+                // re-anchor instead of bursting to catch up.
+                if late > vehicle.period_ns().saturating_mul(RESYNC_PERIODS) {
+                    anchor = now;
+                    anchor_step = sum.steps;
+                    sum.resyncs += 1;
+                }
             } else {
                 let coarse = (deadline - now).saturating_sub(cfg.spin);
                 if !coarse.is_zero() && !l.sleep(coarse) {

@@ -120,7 +120,7 @@ fn run(cli: Cli) -> Result<(), String> {
     );
     let summary = result.map_err(|e| e.to_string())?;
     eprintln!(
-        "dsguard-sim: {} steps{}, {} states published, {} commands ({} rejected, {} timeouts), {} events, {} missed deadlines (worst overrun {:.3} ms)",
+        "dsguard-sim: {} steps{}, {} states published, {} commands ({} rejected, {} timeouts), {} events, {} missed deadlines (worst overrun {:.3} ms, {} resyncs)",
         summary.steps,
         if summary.interrupted { " (interrupted)" } else { "" },
         summary.published,
@@ -129,7 +129,8 @@ fn run(cli: Cli) -> Result<(), String> {
         summary.cmd_timeouts,
         summary.events,
         summary.deadline_misses,
-        summary.max_overrun_ns as f64 * 1e-6
+        summary.max_overrun_ns as f64 * 1e-6,
+        summary.resyncs
     );
     Ok(())
 }
