@@ -6,6 +6,7 @@
 //! service explicitly. Publishing never blocks: the shared QoS uses safe
 //! overflow (a slow or dead subscriber loses its oldest samples).
 
+use core::sync::atomic::{AtomicBool, Ordering};
 use core::time::Duration;
 
 use dsguard_hal::msg::{Event, JointRateCmd, VehicleState};
@@ -16,6 +17,19 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 use iceoryx2::service::port_factory::PortFactory as _;
+
+/// A SIGINT/SIGTERM seen by any node of this process. iceoryx2 reports a
+/// termination request once (reading it clears it), so it is latched here.
+static TERMINATION: AtomicBool = AtomicBool::new(false);
+
+/// Installs the SIGINT/SIGTERM handler now (iceoryx2 installs it lazily, on
+/// the first wait of a node in `HandleTerminationRequests` mode; a signal
+/// before that kills the process). Call it first thing in a binary.
+pub fn install_signal_handlers() {
+    if iceoryx2_bb_posix::signal::SignalHandler::termination_requested() {
+        TERMINATION.store(true, Ordering::Relaxed);
+    }
+}
 
 /// Link errors (iceoryx2 errors as text, with what was being done).
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -39,6 +53,7 @@ pub struct Link {
     state_pub: Publisher<ipc::Service, VehicleState, ()>,
     event_pub: Publisher<ipc::Service, Event, ()>,
     cmd_sub: Subscriber<ipc::Service, JointRateCmd, ()>,
+    cmd_svc: PortFactory<ipc::Service, JointRateCmd, ()>,
     // Dropped last: the ports above belong to it.
     node: Node<ipc::Service>,
 }
@@ -88,12 +103,15 @@ impl Link {
             .create()
             .map_err(err("cmd subscriber"))?;
         // Install the termination handler now (iceoryx2 does it on the first wait).
-        let _ = node.wait(Duration::ZERO);
+        if node.wait(Duration::ZERO).is_err() {
+            TERMINATION.store(true, Ordering::Relaxed);
+        }
         Ok(Link {
             state_svc,
             state_pub,
             event_pub,
             cmd_sub,
+            cmd_svc,
             node,
         })
     }
@@ -139,11 +157,21 @@ impl Link {
 
     /// Sleeps `d`; false if SIGINT/SIGTERM arrived (with signal handling on).
     pub fn sleep(&self, d: Duration) -> bool {
-        self.node.wait(d).is_ok()
+        if self.node.wait(d).is_err() {
+            TERMINATION.store(true, Ordering::Relaxed);
+        }
+        !TERMINATION.load(Ordering::Relaxed)
     }
 
     /// SIGINT/SIGTERM arrived (with signal handling on).
     pub fn termination_requested(&self) -> bool {
-        self.node.wait(Duration::ZERO).is_err()
+        !self.sleep(Duration::ZERO)
+    }
+
+    /// Publishers of the command stream after cleaning up dead nodes (0: the
+    /// flight side is gone).
+    pub fn cmd_publishers(&self) -> usize {
+        let _ = self.cmd_svc.try_cleanup_dead_nodes();
+        self.cmd_svc.dynamic_config().number_of_publishers()
     }
 }

@@ -14,7 +14,9 @@
 //!    is the answer. In a period with nothing published (drop, freeze,
 //!    restart gap) the sim does not wait. With a fault that publishes two
 //!    samples in one period (reorder, delay), a second answer can release
-//!    the next period early: the pairing slips by one period. In **real
+//!    the next period early: the pairing slips by one period. A timeout with
+//!    no publisher left on the command stream (after at least one command)
+//!    ends the run (`flight_gone`). In **real
 //!    time**, nothing waits. The newest command received is applied (held
 //!    until the next one);
 //! 4. step the vehicle to `t_{k+1}`; publish `THRUSTERS_OFF` if it switched off;
@@ -98,6 +100,9 @@ pub struct RunSummary {
     pub events: u64,
     /// Ended by SIGINT/SIGTERM or the stop flag.
     pub interrupted: bool,
+    /// Lockstep: ended because the command stream lost its last publisher
+    /// (after at least one command, at a timeout).
+    pub flight_gone: bool,
 }
 
 /// Run errors.
@@ -263,6 +268,11 @@ fn run_inner(
                     }
                     if t0.elapsed() > cmd_timeout {
                         sum.cmd_timeouts += 1;
+                        if sum.commands > 0 && l.cmd_publishers() == 0 {
+                            // The flight side has gone: nobody will answer.
+                            sum.flight_gone = true;
+                            return Ok(sum);
+                        }
                         break;
                     }
                     // Late joiners get the history sample.

@@ -434,3 +434,70 @@ fn real_time_mode_keeps_the_rate_and_applies_the_latest_command() {
     assert!(summary.commands > 150, "{} commands", summary.commands);
     assert!((qdot1 - 0.1).abs() < 2e-3, "joint 1 not tracking: {qdot1}");
 }
+
+#[test]
+fn lockstep_run_ends_when_the_flight_side_goes_away() {
+    set_log_level(LogLevel::Error);
+    let prefix = unique_prefix("gone");
+    let names = ServiceNames::new(&prefix).unwrap();
+    let node = NodeBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .unwrap();
+    let state_sub = services::state(&node, &names)
+        .unwrap()
+        .subscriber_builder()
+        .create()
+        .unwrap();
+    let cmd_pub = services::cmd(&node, &names)
+        .unwrap()
+        .publisher_builder()
+        .create()
+        .unwrap();
+    assert!(state_sub.receive().unwrap().is_none());
+    let sim = std::thread::spawn(move || {
+        let mut v = vehicle(free());
+        let mut f = FaultInjector::new(vec![]).unwrap();
+        let cfg = RunConfig {
+            prefix,
+            clock: Clock::Lockstep {
+                cmd_timeout: Duration::from_millis(300),
+            },
+            steps: 1000,
+            wait_subscriber: Duration::from_secs(10),
+            signals: SignalHandlingMode::Disabled,
+            spin: Duration::ZERO,
+        };
+        let stop = AtomicBool::new(false);
+        runner::run(&mut v, &mut f, &cfg, None, &stop).unwrap()
+    });
+    let mut answered = 0;
+    let t0 = Instant::now();
+    while answered < 5 {
+        assert!(t0.elapsed() < Duration::from_secs(20));
+        while let Some(s) = state_sub.receive().unwrap() {
+            let c = JointRateCmd {
+                seq: answered,
+                state_seq: s.seq,
+                n_joints: 3,
+                ..Default::default()
+            };
+            cmd_pub.send_copy(c).unwrap();
+            answered += 1;
+        }
+        std::thread::sleep(Duration::from_micros(100));
+    }
+    drop(cmd_pub);
+    drop(state_sub);
+    let t_gone = Instant::now();
+    let summary = sim.join().unwrap();
+    assert!(summary.flight_gone, "{summary:?}");
+    assert!(!summary.interrupted);
+    assert!((5..=6).contains(&summary.steps), "{summary:?}");
+    assert_eq!(summary.cmd_timeouts, 1);
+    assert!(
+        t_gone.elapsed() < Duration::from_secs(3),
+        "{:?}",
+        t_gone.elapsed()
+    );
+}

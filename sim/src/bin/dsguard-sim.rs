@@ -122,7 +122,13 @@ fn run(cli: Cli) -> Result<(), String> {
     eprintln!(
         "dsguard-sim: {} steps{}, {} states published, {} commands ({} rejected, {} timeouts), {} events, {} missed deadlines (worst overrun {:.3} ms, {} resyncs)",
         summary.steps,
-        if summary.interrupted { " (interrupted)" } else { "" },
+        if summary.interrupted {
+            " (interrupted)"
+        } else if summary.flight_gone {
+            " (flight gone)"
+        } else {
+            ""
+        },
         summary.published,
         summary.commands,
         summary.rejected,
@@ -136,6 +142,7 @@ fn run(cli: Cli) -> Result<(), String> {
 }
 
 fn main() -> ExitCode {
+    dsguard_sim::link::install_signal_handlers();
     set_log_level_from_env_or(LogLevel::Error);
     let cli = Cli::parse();
     match run(cli) {
