@@ -5,7 +5,9 @@
 //!
 //! 1. start the faults due (sensor biases, restart of the link, events);
 //! 2. sample the sensors, log the truth row at `t_k`, publish the state
-//!    messages the injector lets through;
+//!    messages the injector lets through. Stamps (`t_ns`, `t_att_ns`) are
+//!    simulated time in lockstep and this process's monotonic clock (ns since
+//!    the run started) in real time (`dsguard_hal::msg`'s convention);
 //! 3. commands: those received since the last period are taken first. In
 //!    **lockstep**, if anything was published this period, wait (wall clock,
 //!    up to `cmd_timeout`) for the next command: the flight ticks once per
@@ -183,6 +185,7 @@ fn run_inner(
     truth: &mut Option<&mut dyn Write>,
     stop: &AtomicBool,
 ) -> Result<RunSummary, RunError> {
+    let run_start = Instant::now();
     let mut link = Some(Link::open(&cfg.prefix, cfg.signals)?);
     let mut sum = RunSummary::default();
     if let Some(w) = truth.as_mut() {
@@ -240,7 +243,16 @@ fn run_inner(
             l.publish_event(e)?;
             sum.events += 1;
         }
-        let sample = vehicle.measure();
+        let mut sample = vehicle.measure();
+        if cfg.clock == Clock::RealTime {
+            // Real time: stamps are this process's monotonic clock at the
+            // sample (ns since the run started), so the receiver judges
+            // staleness in wall time even when the simulation lags.
+            let mono = u64::try_from(run_start.elapsed().as_nanos()).unwrap_or(u64::MAX);
+            let att_age = sample.t_ns.saturating_sub(sample.t_att_ns);
+            sample.t_ns = mono;
+            sample.t_att_ns = mono.saturating_sub(att_age);
+        }
         if let Some(w) = truth.as_mut() {
             csv_line(*w, &vehicle.truth_row()?).map_err(RunError::Truth)?;
         }

@@ -394,9 +394,17 @@ fn real_time_mode_keeps_the_rate_and_applies_the_latest_command() {
         (s, t0.elapsed(), v.truth().qdot[0])
     });
     let mut received = 0;
+    let mut last_t = 0;
     while !sim.is_finished() {
         while let Some(s) = state_sub.receive().unwrap() {
             received += 1;
+            // Monotonic wall-clock stamps, one period apart on schedule.
+            assert!(
+                s.t_ns > last_t || received == 1,
+                "{} after {last_t}",
+                s.t_ns
+            );
+            last_t = s.t_ns;
             let mut c = JointRateCmd {
                 seq: received,
                 state_seq: s.seq,
@@ -418,6 +426,10 @@ fn real_time_mode_keeps_the_rate_and_applies_the_latest_command() {
         summary.resyncs
     );
     assert_eq!(summary.steps, steps);
+    assert!(
+        last_t >= 1_980_000_000 && u128::from(last_t) <= elapsed.as_nanos(),
+        "{last_t}"
+    );
     // Absolute deadlines: the run lasts steps x period, plus start-up and any
     // stall of this shared machine (re-anchored, at most RESYNC_PERIODS of
     // catch-up burst, of which the 8-deep subscriber buffer may lose some).
