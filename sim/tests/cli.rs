@@ -1,98 +1,183 @@
-//! The `dsguard-sim` binary: real-time run stopped by SIGTERM with the truth
-//! file flushed, and clear errors for bad input.
+//! Bad files and bad arguments: one line `dsguard: error: ...` on stderr, a
+//! non-zero exit status, nothing on stdout, never a panic trace.
 
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::path::PathBuf;
+use std::process::Command;
 
-const BIN: &str = env!("CARGO_BIN_EXE_dsguard-sim");
-
-fn tmp(name: &str) -> std::path::PathBuf {
-    std::env::temp_dir().join(format!("dsguard-sim-{}-{name}", std::process::id()))
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
+
+/// A scratch file with `text`, removed by the caller's directory cleanup.
+fn scratch(dir: &PathBuf, name: &str, text: &str) -> String {
+    std::fs::create_dir_all(dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.display().to_string()
+}
+
+/// Runs dsguard; asserts the failure contract and returns the error line.
+fn fails(args: &[&str], status: i32) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_dsguard"))
+        .args(args)
+        .current_dir(root())
+        .env("RUST_BACKTRACE", "1")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(
+        out.status.code(),
+        Some(status),
+        "dsguard {args:?}: {stderr}"
+    );
+    assert!(out.stdout.is_empty(), "dsguard {args:?} wrote to stdout");
+    let lines: Vec<&str> = stderr.lines().collect();
+    assert_eq!(
+        lines.len(),
+        1,
+        "dsguard {args:?}: one line expected, got {stderr:?}"
+    );
+    assert!(lines[0].starts_with("dsguard: error: "), "{stderr}");
+    assert!(
+        !stderr.contains("panicked") && !stderr.contains("backtrace"),
+        "{stderr}"
+    );
+    lines[0].to_owned()
+}
+
+const GOOD_CFG: &str = r#"{"configs": [{"q": [0.1, 0.2, 0.3], "quat_wxyz": [1, 0, 0, 0]}]}"#;
 
 #[test]
-fn sigterm_stops_a_real_time_run_and_flushes_the_truth_file() {
-    let truth = tmp("truth.csv");
-    let prefix = format!("cli{}", std::process::id());
-    let mut child = Command::new(BIN)
-        .args(["--robot", "spatial6", "--rate", "200", "--duration", "100"])
-        .args(["--wait-subscriber", "0", "--prefix", &prefix, "--truth"])
-        .arg(&truth)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(Duration::from_millis(1500));
-    let killed = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success());
-    let t0 = Instant::now();
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s;
-        }
-        if t0.elapsed() > Duration::from_secs(10) {
-            let _ = child.kill();
-            panic!("dsguard-sim ignored SIGTERM");
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    };
-    let mut err = String::new();
-    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
-    assert!(status.success(), "exit {status:?}: {err}");
-    assert!(err.contains("(interrupted)"), "{err}");
-    let csv = std::fs::read_to_string(&truth).unwrap();
-    let _ = std::fs::remove_file(&truth);
-    let lines: Vec<&str> = csv.lines().collect();
-    let cols = lines[0].split(',').count();
-    assert_eq!(cols, 1 + 6 + 6 + 4 + 3 + 3 + 3 + 3 + 2 + 6 + 1);
-    // About 1.5 s at 200 Hz (process start-up takes part of it).
-    let rows = lines.len() - 1;
-    assert!((150..=330).contains(&rows), "{rows} rows");
-    for l in &lines[1..] {
-        let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
-        assert_eq!(v.len(), cols, "truncated row {l}");
-    }
-    let last: Vec<f64> = lines[rows].split(',').map(|x| x.parse().unwrap()).collect();
-    assert!((last[0] - (rows - 1) as f64 * 0.005).abs() < 1e-9);
-}
-
-fn fails_with(args: &[&str], needle: &str) {
-    let out = Command::new(BIN).args(args).output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "{args:?} succeeded");
-    assert!(err.contains(needle), "{args:?}: {err}");
-    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
-}
-
-#[test]
-fn bad_input_gives_clear_errors() {
-    fails_with(&["--robot", "hexapod"], "unknown robot \"hexapod\"");
-    fails_with(&["--robot", "Cargo.toml"], "Cargo.toml");
-    fails_with(
-        &["--scenario", "/nonexistent/s.toml"],
-        "/nonexistent/s.toml",
+fn bad_arguments() {
+    let e = fails(&[], 2);
+    assert!(e.contains("subcommand"), "{e}");
+    let e = fails(&["frobnicate"], 2);
+    assert!(e.contains("frobnicate"), "{e}");
+    let e = fails(&["eval", "--configs", "x.json"], 2);
+    assert!(e.contains("--robot"), "{e}");
+    let e = fails(
+        &["workspace", "--robot", "robots/planar3.urdf", "--s0", "abc"],
+        2,
     );
-    fails_with(&["--rate=-5"], "rate must be finite and > 0");
-    let bad = tmp("bad.toml");
-    std::fs::write(&bad, "[initial]\nq = [0.1, 0.2]\n").unwrap();
-    fails_with(
-        &["--robot", "spatial6", "--scenario", bad.to_str().unwrap()],
-        "6 joints, got 2",
-    );
-    std::fs::write(&bad, "[[fault]]\nat = 1.0\nkind = \"drop\"\n").unwrap();
-    fails_with(&["--scenario", bad.to_str().unwrap()], "fault 1");
-    let _ = std::fs::remove_file(&bad);
-    let prefix = format!("clinosub{}", std::process::id());
-    fails_with(
+    assert!(e.contains("abc"), "{e}");
+    let e = fails(
         &[
-            "--lockstep",
-            "--wait-subscriber",
-            "0.2",
-            "--prefix",
-            &prefix,
+            "workspace",
+            "--robot",
+            "robots/planar3.urdf",
+            "--grid",
+            "-3",
         ],
-        "no subscriber",
+        2,
     );
+    assert!(e.contains("-3"), "{e}");
+}
+
+#[test]
+fn bad_robot_files() {
+    let dir = std::env::temp_dir().join(format!("dsguard-cli-robot-{}", std::process::id()));
+    let cfg = scratch(&dir, "c.json", GOOD_CFG);
+    let e = fails(&["eval", "--robot", "no/such.urdf", "--configs", &cfg], 1);
+    assert!(e.contains("no/such.urdf"), "{e}");
+    let junk = scratch(&dir, "junk.urdf", "<robot name='x'><link name='a'>");
+    let e = fails(&["eval", "--robot", &junk, "--configs", &cfg], 1);
+    assert!(e.contains("not a valid URDF"), "{e}");
+    let prismatic = std::fs::read_to_string(root().join("robots/planar3.urdf"))
+        .unwrap()
+        .replacen("type=\"continuous\"", "type=\"prismatic\"", 1);
+    let p = scratch(&dir, "prismatic.urdf", &prismatic);
+    let e = fails(&["eval", "--robot", &p, "--configs", &cfg], 1);
+    assert!(e.contains("'shoulder'") && e.contains("prismatic"), "{e}");
+    let e = fails(
+        &[
+            "eval",
+            "--robot",
+            "robots/planar3.urdf",
+            "--ee",
+            "nose",
+            "--configs",
+            &cfg,
+        ],
+        1,
+    );
+    assert!(e.contains("'nose'"), "{e}");
+    let e = fails(
+        &[
+            "workspace",
+            "--robot",
+            "robots/spatial6.urdf",
+            "--planar",
+            "--quiet",
+        ],
+        1,
+    );
+    assert!(e.contains("planar"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_configuration_files() {
+    let dir = std::env::temp_dir().join(format!("dsguard-cli-cfg-{}", std::process::id()));
+    let robot = "robots/planar3.urdf";
+    for (name, text, needle) in [
+        ("notjson.json", "{configs: oops", "configurations file"),
+        ("empty.json", r#"{"configs": []}"#, "empty"),
+        (
+            "typo.json",
+            r#"{"configs": [{"q": [0, 0, 0], "quat": [1, 0, 0, 0]}]}"#,
+            "quat",
+        ),
+        (
+            "count.json",
+            r#"{"configs": [{"q": [0, 0, 0], "quat_wxyz": [1, 0, 0, 0]}, {"q": [0, 0], "quat_wxyz": [1, 0, 0, 0]}]}"#,
+            "configuration 2",
+        ),
+        (
+            "norm.json",
+            r#"{"configs": [{"q": [0, 0, 0], "quat_wxyz": [2, 0, 0, 0]}]}"#,
+            "not unit",
+        ),
+        (
+            "tilt.json",
+            r#"{"configs": [{"q": [0, 0, 0], "quat_wxyz": [0.7071067811865476, 0.7071067811865476, 0, 0]}]}"#,
+            "about z",
+        ),
+    ] {
+        let f = scratch(&dir, name, text);
+        let e = fails(&["eval", "--robot", robot, "--configs", &f], 1);
+        assert!(e.contains(needle), "{name}: {e}");
+    }
+    let e = fails(&["eval", "--robot", robot, "--configs", "no/such.json"], 1);
+    assert!(e.contains("no/such.json"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_workspace_parameters() {
+    let robot = "robots/planar3.urdf";
+    let e = fails(&["workspace", "--robot", robot, "--s0", "0", "--quiet"], 1);
+    assert!(e.contains("S0"), "{e}");
+    let e = fails(
+        &["workspace", "--robot", robot, "--grid", "2", "--quiet"],
+        1,
+    );
+    assert!(e.contains("grid"), "{e}");
+    // An output directory that cannot be created (a file is in the way).
+    let dir = std::env::temp_dir().join(format!("dsguard-cli-ws-{}", std::process::id()));
+    let blocker = scratch(&dir, "blocker", "not a directory");
+    let e = fails(
+        &[
+            "workspace",
+            "--robot",
+            robot,
+            "--grid",
+            "24",
+            "--quiet",
+            "--out",
+            &blocker,
+        ],
+        1,
+    );
+    assert!(e.contains("blocker"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
 }
