@@ -84,6 +84,7 @@ fn run(tag: &str, start: Start, script: Vec<FaultSpec>, steps: u64) -> Run {
             steps,
             wait_subscriber: Duration::from_secs(10),
             signals: SignalHandlingMode::Disabled,
+            spin: Duration::ZERO,
         };
         let mut csv = Vec::new();
         let stop = AtomicBool::new(false);
@@ -92,13 +93,19 @@ fn run(tag: &str, start: Start, script: Vec<FaultSpec>, steps: u64) -> Run {
     });
     let (mut states, mut events) = (Vec::new(), Vec::new());
     let mut cmd_seq = 0;
+    // Like the flight executive: answer with the sequence number of the last
+    // sample that passed validation (here: finite q), not the newest.
+    let mut last_valid = 0;
     let t0 = Instant::now();
     loop {
         let finished = sim.is_finished();
         while let Some(s) = state_sub.receive().unwrap() {
+            if s.q.iter().all(|v| v.is_finite()) {
+                last_valid = s.seq;
+            }
             let c = JointRateCmd {
                 seq: cmd_seq,
-                state_seq: s.seq,
+                state_seq: last_valid,
                 mode: CmdMode::Hold as u32,
                 n_joints: 3,
                 ..Default::default()
@@ -347,4 +354,162 @@ fn thrusters_off_event_carries_the_momentum_and_the_flag_turns_on() {
         let tol = if s.seq < 5 { 1e-15 } else { 1e-6 };
         assert!((s.omega0_body[2] - 0.01).abs() < tol, "{s:?}");
     }
+}
+
+#[test]
+fn real_time_mode_keeps_the_rate_and_applies_the_latest_command() {
+    set_log_level(LogLevel::Error);
+    let prefix = unique_prefix("rt");
+    let names = ServiceNames::new(&prefix).unwrap();
+    let node = NodeBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .unwrap();
+    let state_sub = services::state(&node, &names)
+        .unwrap()
+        .subscriber_builder()
+        .create()
+        .unwrap();
+    let cmd_pub = services::cmd(&node, &names)
+        .unwrap()
+        .publisher_builder()
+        .create()
+        .unwrap();
+    assert!(state_sub.receive().unwrap().is_none());
+    let steps = 200; // 2 s at 100 Hz
+    let sim = std::thread::spawn(move || {
+        let mut v = vehicle(free());
+        let mut f = FaultInjector::new(vec![]).unwrap();
+        let cfg = RunConfig {
+            prefix,
+            clock: Clock::RealTime,
+            steps,
+            wait_subscriber: Duration::from_secs(10),
+            signals: SignalHandlingMode::Disabled,
+            spin: Duration::from_micros(200),
+        };
+        let stop = AtomicBool::new(false);
+        let t0 = Instant::now();
+        let s = runner::run(&mut v, &mut f, &cfg, None, &stop).unwrap();
+        (s, t0.elapsed(), v.truth().qdot[0])
+    });
+    let mut received = 0;
+    let mut last_t = 0;
+    while !sim.is_finished() {
+        while let Some(s) = state_sub.receive().unwrap() {
+            received += 1;
+            // Monotonic wall-clock stamps, one period apart on schedule.
+            assert!(
+                s.t_ns > last_t || received == 1,
+                "{} after {last_t}",
+                s.t_ns
+            );
+            last_t = s.t_ns;
+            let mut c = JointRateCmd {
+                seq: received,
+                state_seq: s.seq,
+                mode: CmdMode::Track as u32,
+                n_joints: 3,
+                ..Default::default()
+            };
+            c.qdot[0] = 0.1;
+            cmd_pub.send_copy(c).unwrap();
+        }
+        std::thread::sleep(Duration::from_micros(200));
+    }
+    let (summary, elapsed, qdot1) = sim.join().unwrap();
+    println!(
+        "real time: {} steps in {elapsed:?}, {} missed deadlines (worst {:.3} ms), {} resyncs, {received} states received",
+        summary.steps,
+        summary.deadline_misses,
+        summary.max_overrun_ns as f64 * 1e-6,
+        summary.resyncs
+    );
+    assert_eq!(summary.steps, steps);
+    assert!(
+        last_t >= 1_980_000_000 && u128::from(last_t) <= elapsed.as_nanos(),
+        "{last_t}"
+    );
+    // Absolute deadlines: the run lasts steps x period, plus start-up and any
+    // stall of this shared machine (re-anchored, at most RESYNC_PERIODS of
+    // catch-up burst, of which the 8-deep subscriber buffer may lose some).
+    assert!(elapsed >= Duration::from_millis(2000), "{elapsed:?}");
+    let stalls = Duration::from_nanos(summary.max_overrun_ns * (summary.resyncs + 1));
+    assert!(
+        elapsed < Duration::from_millis(2200) + stalls,
+        "{elapsed:?}"
+    );
+    assert!(
+        received + 2 * runner::RESYNC_PERIODS * (summary.resyncs + 1) >= steps,
+        "{received} of {steps} states received"
+    );
+    assert!(summary.commands > 150, "{} commands", summary.commands);
+    assert!((qdot1 - 0.1).abs() < 2e-3, "joint 1 not tracking: {qdot1}");
+}
+
+#[test]
+fn lockstep_run_ends_when_the_flight_side_goes_away() {
+    set_log_level(LogLevel::Error);
+    let prefix = unique_prefix("gone");
+    let names = ServiceNames::new(&prefix).unwrap();
+    let node = NodeBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .unwrap();
+    let state_sub = services::state(&node, &names)
+        .unwrap()
+        .subscriber_builder()
+        .create()
+        .unwrap();
+    let cmd_pub = services::cmd(&node, &names)
+        .unwrap()
+        .publisher_builder()
+        .create()
+        .unwrap();
+    assert!(state_sub.receive().unwrap().is_none());
+    let sim = std::thread::spawn(move || {
+        let mut v = vehicle(free());
+        let mut f = FaultInjector::new(vec![]).unwrap();
+        let cfg = RunConfig {
+            prefix,
+            clock: Clock::Lockstep {
+                cmd_timeout: Duration::from_millis(300),
+            },
+            steps: 1000,
+            wait_subscriber: Duration::from_secs(10),
+            signals: SignalHandlingMode::Disabled,
+            spin: Duration::ZERO,
+        };
+        let stop = AtomicBool::new(false);
+        runner::run(&mut v, &mut f, &cfg, None, &stop).unwrap()
+    });
+    let mut answered = 0;
+    let t0 = Instant::now();
+    while answered < 5 {
+        assert!(t0.elapsed() < Duration::from_secs(20));
+        while let Some(s) = state_sub.receive().unwrap() {
+            let c = JointRateCmd {
+                seq: answered,
+                state_seq: s.seq,
+                n_joints: 3,
+                ..Default::default()
+            };
+            cmd_pub.send_copy(c).unwrap();
+            answered += 1;
+        }
+        std::thread::sleep(Duration::from_micros(100));
+    }
+    drop(cmd_pub);
+    drop(state_sub);
+    let t_gone = Instant::now();
+    let summary = sim.join().unwrap();
+    assert!(summary.flight_gone, "{summary:?}");
+    assert!(!summary.interrupted);
+    assert!((5..=6).contains(&summary.steps), "{summary:?}");
+    assert_eq!(summary.cmd_timeouts, 1);
+    assert!(
+        t_gone.elapsed() < Duration::from_secs(3),
+        "{:?}",
+        t_gone.elapsed()
+    );
 }
