@@ -500,3 +500,46 @@ fn flies_a_planner_parabola_and_rejects_a_far_start() {
     assert_eq!((f.reason, f.values[3]), (reason::TRACKING, 1.0));
     assert!(f.values[0] > 0.2);
 }
+
+#[test]
+fn tick_time_spatial6_back_to_back() {
+    // 3000 ticks of the N = 6 executive tracking a slow path; the tick alone
+    // is timed (wall clock), the truth vehicle is not
+    let q0 = [0.2, 0.5, -1.0, 0.3, 0.8, 0.1];
+    let mut arm = spatial_arm();
+    arm.update(&q0).unwrap();
+    let cfg = config(0.1 * arm.s(), limits::<6>(0.5, 1.0, 1.0), Vec3::zeros());
+    let mut b = Bench::new(cfg, spatial_arm(), q0, Attitude::IDENTITY, Vec3::zeros());
+    b.exec.request_start(dsguard_hal::executive::PathSpec {
+        delta_r: Vec3::new(0.05, 0.0, 0.0),
+        delta_rot: Vec3::zeros(),
+        sagitta: 0.0,
+        bulge: Vec3::z(),
+        t_f: 100.0,
+    });
+    let mut times = Vec::with_capacity(3000);
+    for _ in 0..3000 {
+        let (j, a) = b.samples();
+        b.push(j, a);
+        let t = std::time::Instant::now();
+        b.tick();
+        times.push(t.elapsed().as_nanos() as u64);
+        b.apply();
+        b.clock.advance_ns(PERIOD_NS);
+    }
+    assert_eq!(b.exec.mode(), Mode::Track, "{:?}", b.exec.fault());
+    assert_eq!(b.tm.count, 3000);
+    times.sort_unstable();
+    let p = |f: f64| times[((times.len() - 1) as f64 * f) as usize];
+    eprintln!(
+        "spatial6 tick: p50 {} ns, p99 {} ns, max {} ns ({} build)",
+        p(0.5),
+        p(0.99),
+        times[times.len() - 1],
+        if cfg!(debug_assertions) {
+            "debug"
+        } else {
+            "release"
+        }
+    );
+}
