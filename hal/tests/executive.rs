@@ -439,8 +439,13 @@ fn spatial_line_with_rotation_completes_and_tick_time_is_measured() {
         p.att.angle_to(&goal.att)
     );
     eprintln!(
-        "spatial6: {n} ticks, {:.1} us per bench step (tick + truth), debug build",
-        per_step * 1e6
+        "spatial6: {n} ticks, {:.1} us per bench step (tick + truth), {} build",
+        per_step * 1e6,
+        if cfg!(debug_assertions) {
+            "debug"
+        } else {
+            "release"
+        }
     );
 }
 
