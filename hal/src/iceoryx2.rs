@@ -87,12 +87,35 @@ impl MonotonicClock for StdClock {
     }
 }
 
-/// Lockstep clock: set to the first sample's time, then advanced by one
-/// period per tick by the caller (exactly like a hand-advanced clock).
-#[derive(Debug, Clone, Copy, Default)]
+/// Lockstep clock: simulated time. The caller sets it once per tick
+/// ([`LockstepClock::set`], from the newest state or one period on); reads
+/// within the tick add the wall time elapsed since, so the executive's
+/// execution-time telemetry stays real.
+#[derive(Debug, Clone, Copy)]
 pub struct LockstepClock {
-    /// Current time (ns).
-    pub now: u64,
+    sim_ns: u64,
+    set_at: Instant,
+}
+
+impl Default for LockstepClock {
+    fn default() -> Self {
+        LockstepClock {
+            sim_ns: 0,
+            set_at: Instant::now(),
+        }
+    }
+}
+
+impl LockstepClock {
+    /// Sets the simulated time (ns) at this instant.
+    pub fn set(&mut self, sim_ns: u64) {
+        self.sim_ns = sim_ns;
+        self.set_at = Instant::now();
+    }
+    /// The simulated time last set (ns).
+    pub fn sim_ns(&self) -> u64 {
+        self.sim_ns
+    }
 }
 
 impl ErrorType for LockstepClock {
@@ -101,7 +124,8 @@ impl ErrorType for LockstepClock {
 
 impl MonotonicClock for LockstepClock {
     fn now_ns(&mut self) -> Result<u64, IoxError> {
-        Ok(self.now)
+        let wall = u64::try_from(self.set_at.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        Ok(self.sim_ns.saturating_add(wall))
     }
 }
 

@@ -456,10 +456,11 @@ fn run<const N: usize, A: Arm<N>>(cli: &Cli, sc: &Scenario, arm: A) -> Result<Ex
             let (mut j, mut a, mut c, mut t, mut e) = link.ports();
             if cli.lockstep {
                 // simulated time: the newest state's stamp, else one period on
-                match link.prefetch() {
-                    Some(t) => ls_clock.now = ls_clock.now.max(t),
-                    None => ls_clock.now = ls_clock.now.saturating_add(cfg.period_ns),
-                }
+                let sim_t = match link.prefetch() {
+                    Some(t_new) => ls_clock.sim_ns().max(t_new),
+                    None => ls_clock.sim_ns().saturating_add(cfg.period_ns),
+                };
+                ls_clock.set(sim_t);
                 exec.tick(&mut j, &mut a, &mut c, &mut ls_clock, &mut t, &mut e)
             } else {
                 exec.tick(&mut j, &mut a, &mut c, &mut rt_clock, &mut t, &mut e)

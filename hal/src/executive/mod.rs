@@ -394,6 +394,7 @@ pub struct Executive<const N: usize, A: Arm<N>> {
     joints_seq: SeqTracker,
     att_seq: SeqTracker,
     joint: Option<JointSample<N>>,
+    rx_seq: Option<u64>,
     att: Option<(Attitude, AttitudeSample)>,
     qdot_cmd: [f64; N],
     stop_decel: [f64; N],
@@ -446,6 +447,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             joints_seq: SeqTracker::default(),
             att_seq: SeqTracker::default(),
             joint: None,
+            rx_seq: None,
             att: None,
             qdot_cmd: [0.0; N],
             stop_decel: [0.0; N],
@@ -687,6 +689,15 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                     break;
                 }
             };
+            // the command answers the newest sample received, valid or not
+            // (a lockstep sender waits for it)
+            self.rx_seq = Some(self.rx_seq.map_or(s.seq, |r| {
+                if s.seq == 0 && s.flags & state_flags::RESTARTED != 0 {
+                    0
+                } else {
+                    r.max(s.seq)
+                }
+            }));
             let old = self.joints_seq.last();
             let res = self
                 .joints_seq
@@ -1010,7 +1021,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         let cmd = RateCommand {
             seq: self.cmd_seq,
             t_ns: now,
-            state_seq: self.joint.as_ref().map_or(0, |s| s.seq),
+            state_seq: self.rx_seq.unwrap_or(0),
             mode: mode_cmd,
             qdot,
         };
