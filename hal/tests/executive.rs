@@ -161,6 +161,11 @@ fn rejects_non_finite_and_keeps_last_good_sample() {
         0,
         "the NaN sample (seq 1) was not used"
     );
+    assert_eq!(
+        b.act.last.unwrap().state_seq,
+        1,
+        "the command answers the newest sample received (lockstep)"
+    );
     let (j, mut a) = b.samples();
     a.omega0_body[2] = f64::INFINITY;
     b.push(j, a);
