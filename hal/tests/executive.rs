@@ -553,3 +553,27 @@ fn tick_time_spatial6_back_to_back() {
         }
     );
 }
+
+#[test]
+fn extreme_inputs_do_not_panic() {
+    let mut b = toy_tracking();
+    let (mut j, mut a) = b.samples();
+    (j.seq, a.seq) = (u64::MAX, u64::MAX);
+    j.qdot = [f64::MAX; 3];
+    b.push(j, a);
+    b.tick();
+    let gaps = b.exec.counters().gaps;
+    assert!(gaps > 1 << 60, "gap counted: {gaps}");
+    b.clock.advance_ns(u64::MAX / 2);
+    b.step();
+    b.clock.advance_ns(u64::MAX);
+    b.step();
+    let c = *b.exec.counters();
+    assert!(c.slips > 0);
+    // the arm ends up stopped and latched (stale data after the clock jump)
+    for _ in 0..400 {
+        b.tick();
+    }
+    assert_eq!(b.exec.mode(), Mode::Fault, "{:?}", b.exec.fault());
+    assert!(b.act.last.unwrap().qdot.iter().all(|v| *v == 0.0));
+}

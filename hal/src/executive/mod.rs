@@ -568,9 +568,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             s0: self.cfg.margin.s0(),
             values,
         };
-        self.event_seq += 1;
+        self.event_seq = self.event_seq.saturating_add(1);
         if self.pending.push_back(ev).is_err() {
-            self.counters.events_lost += 1;
+            self.counters.events_lost = self.counters.events_lost.saturating_add(1);
         }
     }
 
@@ -685,7 +685,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                 Ok(Some(s)) => s,
                 Ok(None) => break,
                 Err(_) => {
-                    self.counters.hal_errors += 1;
+                    self.counters.hal_errors = self.counters.hal_errors.saturating_add(1);
                     break;
                 }
             };
@@ -711,9 +711,11 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             match res {
                 Ok(step) => {
                     match step {
-                        SeqStep::Gap { missing } => self.counters.gaps += missing,
+                        SeqStep::Gap { missing } => {
+                            self.counters.gaps = self.counters.gaps.saturating_add(missing)
+                        }
                         SeqStep::Restart => {
-                            self.counters.restarts += 1;
+                            self.counters.restarts = self.counters.restarts.saturating_add(1);
                             *restart = Some((old.unwrap_or(0), s.seq));
                             self.att_seq = SeqTracker::default();
                             self.monitor.reset();
@@ -731,7 +733,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
 
     fn reject(&mut self, r: Reject) {
         if let Some(c) = self.counters.rejected.get_mut(r.slot()) {
-            *c += 1;
+            *c = c.saturating_add(1);
         }
     }
 
@@ -745,7 +747,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                 Ok(Some(s)) => s,
                 Ok(None) => break,
                 Err(_) => {
-                    self.counters.hal_errors += 1;
+                    self.counters.hal_errors = self.counters.hal_errors.saturating_add(1);
                     break;
                 }
             };
@@ -794,11 +796,11 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         let period = self.cfg.period_ns;
         let dt_nom = period as f64 * 1e-9;
         let tick = self.counters.ticks;
-        self.counters.ticks += 1;
+        self.counters.ticks = self.counters.ticks.saturating_add(1);
         let now = match clock.now_ns() {
             Ok(t) => t,
             Err(_) => {
-                self.counters.hal_errors += 1;
+                self.counters.hal_errors = self.counters.hal_errors.saturating_add(1);
                 self.last_start_ns.map_or(0, |t| t.saturating_add(period))
             }
         };
@@ -806,8 +808,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             Some(prev) if now > prev => {
                 let el = now - prev;
                 // a slip: a whole period (or more) skipped between tick starts
-                if el >= period + period / 2 {
-                    self.counters.slips += (el + period / 2) / period - 1;
+                if el >= period.saturating_add(period / 2) {
+                    let skipped = el.saturating_add(period / 2) / period - 1;
+                    self.counters.slips = self.counters.slips.saturating_add(skipped);
                 }
                 el as f64 * 1e-9
             }
@@ -820,7 +823,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         let fresh = self.read_joints(joints, now, &mut restart);
         self.read_attitude(attitude, now);
         if !fresh {
-            self.counters.missed += 1;
+            self.counters.missed = self.counters.missed.saturating_add(1);
         }
         let j_limit = period.saturating_mul(u64::from(self.cfg.stale_periods));
         let a_limit = period.saturating_mul(u64::from(self.cfg.att_stale_periods));
@@ -1002,7 +1005,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                     };
                 }
                 if q.iter().all(|v| *v == 0.0) {
-                    self.hold_ticks += 1;
+                    self.hold_ticks = self.hold_ticks.saturating_add(1);
                     let settled = joint_ok.is_none_or(|s| {
                         s.qdot
                             .iter()
@@ -1025,12 +1028,12 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             mode: mode_cmd,
             qdot,
         };
-        self.cmd_seq += 1;
+        self.cmd_seq = self.cmd_seq.saturating_add(1);
         match actuator.command(&cmd) {
             Ok(()) => self.actuator_fail_run = 0,
             Err(_) => {
-                self.counters.hal_errors += 1;
-                self.actuator_fail_run += 1;
+                self.counters.hal_errors = self.counters.hal_errors.saturating_add(1);
+                self.actuator_fail_run = self.actuator_fail_run.saturating_add(1);
                 if self.actuator_fail_run >= self.cfg.actuator_failures.max(1)
                     && self.fault.is_none()
                 {
@@ -1095,7 +1098,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             h_est: [self.h_est.x, self.h_est.y, self.h_est.z],
         };
         if telemetry.publish(&tm).is_err() {
-            self.counters.telemetry_lost += 1;
+            self.counters.telemetry_lost = self.counters.telemetry_lost.saturating_add(1);
         }
         TickReport {
             mode: self.mode,
@@ -1273,7 +1276,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             );
             return;
         };
-        self.counters.replans += 1;
+        self.counters.replans = self.counters.replans.saturating_add(1);
         let executed_time = self.t_plan;
         self.job.start(ReplanInput {
             q: js.q,

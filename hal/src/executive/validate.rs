@@ -134,9 +134,9 @@ impl SeqTracker {
             Some(_) if restarted && seq == 0 => SeqStep::Restart,
             Some(last) if seq == last => return Err(Reject::Repeated { seq }),
             Some(last) if seq < last => return Err(Reject::OutOfOrder { seq, last }),
-            Some(last) if seq == last + 1 => SeqStep::Next,
+            Some(last) if last.checked_add(1) == Some(seq) => SeqStep::Next,
             Some(last) => SeqStep::Gap {
-                missing: seq - last - 1,
+                missing: seq.saturating_sub(last).saturating_sub(1),
             },
         };
         self.last = Some(seq);
@@ -212,4 +212,42 @@ pub fn quaternion(
         att
     };
     Ok((att, renormalised, flip))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sequence_extremes_do_not_overflow() {
+        let mut t = SeqTracker::default();
+        assert_eq!(t.check(u64::MAX, false), Ok(SeqStep::Next));
+        assert_eq!(
+            t.check(u64::MAX, false),
+            Err(Reject::Repeated { seq: u64::MAX })
+        );
+        assert_eq!(
+            t.check(7, false),
+            Err(Reject::OutOfOrder {
+                seq: 7,
+                last: u64::MAX
+            })
+        );
+        let mut t = SeqTracker::default();
+        t.check(0, false).unwrap();
+        assert_eq!(
+            t.check(u64::MAX, false),
+            Ok(SeqStep::Gap {
+                missing: u64::MAX - 1
+            })
+        );
+        assert_eq!(
+            age(u64::MAX, 0, 10),
+            Err(Reject::Future { ahead_ns: u64::MAX })
+        );
+        assert_eq!(
+            age(0, u64::MAX, 10),
+            Err(Reject::Stale { age_ns: u64::MAX })
+        );
+    }
 }
