@@ -9,7 +9,8 @@
 //! m_dot  = σ dS/dt               (dS/dt: low-pass filtered finite difference)
 //! t_reach = m / (-m_dot)         time to reach S0 at the current rate (∞ when receding)
 //! t_stop  = max_i |q_dot_i| / a_i    synchronised stop under the deceleration limits a_i
-//! ΔS_stop = dS/dt (t_lat + t_stop / 2)
+//! τ       = t_lat + t_stop / 2    time-equivalent of the distance still covered
+//! ΔS_stop = dS/dt τ + ½ d²S/dt² τ²   (curvature term only when it hurts: σ d²S/dt² < 0)
 //! m_end   = m + σ ΔS_stop         margin left when the arm is at rest
 //! ```
 //!
@@ -18,7 +19,11 @@
 //! `t_lat` (the command reaches the servos one period later). Along such a
 //! stop the joint path is a straight segment and, to first order, `dS/dt`
 //! falls linearly with the rates, so `S` moves by half of what it would at
-//! constant rate. A stop is required when `S` approaches `S0` (`m_dot < 0`)
+//! constant rate; the joint displacement still to come is `q_dot τ`, and
+//! the second-order term uses the filtered second derivative of `S`
+//! (along the present motion `d²S/dt² ≈ q_dotᵀ ∇²S q_dot`), counted only
+//! when it bends `S` towards `S0`, so that a dip that steepens ahead is not
+//! underestimated. A stop is required when `S` approaches `S0` (`m_dot < 0`)
 //! and `m_end` would fall below the reserve `reserve_frac |S0|`: the
 //! decision comes early enough for the stop to end before `S` reaches `S0`.
 //! Receding from `S0`, or at rest (`t_stop = 0`), never requires a stop,
@@ -202,6 +207,10 @@ impl MarginConfig {
     pub fn margin_of(&self, s: f64) -> f64 {
         self.side() * (s - self.s0)
     }
+    /// Latency (s) between a decision and the start of the deceleration.
+    pub fn latency(&self) -> f64 {
+        self.latency
+    }
     /// Margin that must remain when a stop ends, in units of S.
     pub fn reserve_abs(&self) -> f64 {
         self.reserve * self.s0.abs()
@@ -215,6 +224,8 @@ pub struct Assessment {
     pub s: f64,
     /// Filtered dS/dt (units of S per s).
     pub s_rate: f64,
+    /// Filtered d²S/dt² (units of S per s²; 0 until three samples).
+    pub s_acc: f64,
     /// Signed margin `σ (S - S0)`.
     pub margin: f64,
     /// State after hysteresis.
@@ -227,6 +238,9 @@ pub struct Assessment {
     pub ds_stop: f64,
     /// Predicted margin when the arm is at rest after a stop started now.
     pub margin_after_stop: f64,
+    /// Smallest margin a caller found by evaluating the model along the stop
+    /// path ([`stop_path`]); `f64::INFINITY` when not probed.
+    pub margin_probe: f64,
     /// A stop must start now so that it ends before S reaches S0 (with the reserve).
     pub stop_required: bool,
 }
@@ -256,6 +270,39 @@ pub fn stop_time(qdot: &[f64], decel: &[f64]) -> Result<f64, MarginError> {
     Ok(t)
 }
 
+/// Points a synchronised stop passes through: the joint configurations at
+/// `t_lat + k T / POINTS` (k = 1..=POINTS) of a stop from rates `qdot` (rad/s)
+/// under `decel` (rad/s²) after latency `latency` (s), starting at `q` (rad).
+/// Along it every joint rate falls linearly to zero in `T = max |qdot_i| /
+/// decel_i`, so the joint path is the straight segment
+/// `q + qdot (t_lat + t - t² / (2T))`. Evaluating `S` at these points (a
+/// model call each) sees a dip ahead that the local derivatives cannot.
+///
+/// # Errors
+/// As [`stop_time`].
+pub fn stop_path<const N: usize, const POINTS: usize>(
+    q: &[f64; N],
+    qdot: &[f64; N],
+    decel: &[f64; N],
+    latency: f64,
+) -> Result<[[f64; N]; POINTS], MarginError> {
+    let t_stop = stop_time(qdot, decel)?;
+    let mut out = [*q; POINTS];
+    for (k, p) in out.iter_mut().enumerate() {
+        let t = t_stop * (k as f64 + 1.0) / POINTS as f64;
+        let f = latency
+            + if t_stop > 0.0 {
+                t - t * t / (2.0 * t_stop)
+            } else {
+                0.0
+            };
+        for (x, v) in p.iter_mut().zip(qdot.iter()) {
+            *x += v * f;
+        }
+    }
+    Ok(out)
+}
+
 /// The per-tick margin monitor. Keeps the previous sample, the filtered rate
 /// and the state; no allocation.
 #[derive(Clone, Copy, Debug)]
@@ -264,6 +311,8 @@ pub struct MarginMonitor {
     state: MarginState,
     s_prev: Option<f64>,
     s_rate: f64,
+    rate_prev: Option<f64>,
+    s_acc: f64,
 }
 
 impl MarginMonitor {
@@ -274,6 +323,8 @@ impl MarginMonitor {
             state: MarginState::Nominal,
             s_prev: None,
             s_rate: 0.0,
+            rate_prev: None,
+            s_acc: 0.0,
         }
     }
 
@@ -292,6 +343,8 @@ impl MarginMonitor {
     pub fn reset(&mut self) {
         self.s_prev = None;
         self.s_rate = 0.0;
+        self.rate_prev = None;
+        self.s_acc = 0.0;
         self.state = MarginState::Nominal;
     }
 
@@ -341,6 +394,15 @@ impl MarginMonitor {
                 self.s_rate + alpha * (raw - self.s_rate)
             }
         };
+        let alpha = dt / (self.cfg.rate_tau + dt);
+        let (rate_prev, s_acc) = match (self.s_prev, self.rate_prev) {
+            (Some(_), Some(r0)) => (
+                Some(s_rate),
+                self.s_acc + alpha * ((s_rate - r0) / dt - self.s_acc),
+            ),
+            (Some(_), None) => (Some(s_rate), 0.0),
+            (None, _) => (None, 0.0),
+        };
         let side = self.cfg.side();
         let m = self.cfg.margin_of(s);
         let m_dot = side * s_rate;
@@ -351,23 +413,29 @@ impl MarginMonitor {
         } else {
             f64::INFINITY
         };
-        let ds_stop = s_rate * (self.cfg.latency + 0.5 * t_stop);
+        let tau = self.cfg.latency + 0.5 * t_stop;
+        let adverse_acc = if side * s_acc < 0.0 { s_acc } else { 0.0 };
+        let ds_stop = s_rate * tau + 0.5 * adverse_acc * tau * tau;
         let margin_after_stop = m + side * ds_stop;
         // only while moving towards S0: at rest or receding, a stop cannot help
         let stop_required =
             m_dot < 0.0 && t_stop > 0.0 && margin_after_stop < self.cfg.reserve_abs();
         self.s_prev = Some(s);
         self.s_rate = s_rate;
+        self.rate_prev = rate_prev;
+        self.s_acc = s_acc;
         self.state = self.next_state(m);
         Ok(Assessment {
             s,
             s_rate,
+            s_acc,
             margin: m,
             state: self.state,
             t_reach,
             t_stop,
             ds_stop,
             margin_after_stop,
+            margin_probe: f64::INFINITY,
             stop_required,
         })
     }
@@ -419,6 +487,40 @@ mod tests {
         assert!((a.t_stop - 2.0).abs() < 1e-12);
         assert!((a.margin_after_stop - (7.8 - 10.1)).abs() < 1e-9);
         assert!(a.stop_required);
+    }
+
+    #[test]
+    fn stop_path_points_by_hand() {
+        // qdot (1, -0.5), decel (0.5, 0.5): T = 2 s; latency 0.1 s
+        let p: [[f64; 2]; 2] = stop_path(&[0.0, 1.0], &[1.0, -0.5], &[0.5, 0.5], 0.1).unwrap();
+        // t = 1: 0.1 + 1 - 1/4 = 0.85; t = 2: 0.1 + 2 - 1 = 1.1
+        assert!((p[0][0] - 0.85).abs() < 1e-12 && (p[0][1] - (1.0 - 0.425)).abs() < 1e-12);
+        assert!((p[1][0] - 1.1).abs() < 1e-12 && (p[1][1] - 0.45).abs() < 1e-12);
+        let z: [[f64; 1]; 3] = stop_path(&[2.0], &[0.0], &[1.0], 0.1).unwrap();
+        assert!(z.iter().all(|p| p[0] == 2.0));
+        assert!(stop_path::<1, 1>(&[0.0], &[1.0], &[0.0], 0.0).is_err());
+    }
+
+    #[test]
+    fn curvature_counts_only_when_it_bends_towards_s0() {
+        // S0 = 2, no filter, latency 0.01 s, t_stop = 1 s: tau = 0.51 s
+        let mut m = MarginMonitor::new(cfg(2.0));
+        m.update(10.0, 0.01, &[1.0], &[1.0]).unwrap();
+        m.update(9.9, 0.01, &[1.0], &[1.0]).unwrap(); // rate -10
+        let a = m.update(9.7, 0.01, &[1.0], &[1.0]).unwrap(); // rate -20, acc -1000
+        assert!((a.s_acc + 1000.0).abs() < 1e-6);
+        // -20 * 0.51 + 0.5 * (-1000) * 0.51^2 = -10.2 - 130.05
+        assert!((a.ds_stop + 140.25).abs() < 1e-6, "{}", a.ds_stop);
+        assert!(a.stop_required);
+        let mut m = MarginMonitor::new(cfg(2.0));
+        m.update(10.0, 0.01, &[1.0], &[1.0]).unwrap();
+        m.update(9.9, 0.01, &[1.0], &[1.0]).unwrap(); // rate -10
+        let a = m.update(9.85, 0.01, &[1.0], &[1.0]).unwrap(); // rate -5, acc +500
+        assert!((a.s_acc - 500.0).abs() < 1e-6);
+        assert!(
+            (a.ds_stop + 2.55).abs() < 1e-9,
+            "favourable curvature ignored"
+        );
     }
 
     #[test]

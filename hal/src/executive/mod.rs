@@ -363,6 +363,9 @@ impl Counters {
     }
 }
 
+/// Model evaluations per tick that probe the stop path.
+pub const STOP_PROBES: usize = 3;
+
 /// Samples read per sensor per tick at most (a backlog beyond it waits).
 pub const MAX_READS: usize = 16;
 const PENDING_EVENTS: usize = 16;
@@ -383,6 +386,7 @@ pub struct TickReport {
 pub struct Executive<const N: usize, A: Arm<N>> {
     cfg: Config<N>,
     arm: A,
+    probe: A,
     monitor: MarginMonitor,
     mode: Mode,
     plan: Option<Plan>,
@@ -416,6 +420,7 @@ pub struct Executive<const N: usize, A: Arm<N>> {
     last_s: f64,
     last_pose: Option<Pose>,
     last_strategy: u32,
+    replan_att: Option<Attitude>,
     job: ReplanJob<N, A>,
 }
 
@@ -436,6 +441,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         Ok(Executive {
             monitor: MarginMonitor::new(cfg.margin),
             cfg,
+            probe: arm.clone(),
             arm,
             mode: Mode::Standby,
             plan: None,
@@ -472,6 +478,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             last_s: f64::NAN,
             last_pose: None,
             last_strategy: 0,
+            replan_att: None,
             job,
         })
     }
@@ -911,7 +918,8 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                     assessment = self
                         .monitor
                         .update(s, dt, &q_stop, &self.cfg.limits.decel)
-                        .ok();
+                        .ok()
+                        .map(|a| self.probe_stop(a, &js.q, &q_stop));
                     if let Some((att, a_s)) = att_ok {
                         let p = self.arm.ee_pose(&att);
                         pose = Some(p);
@@ -1223,6 +1231,40 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         self.t_plan += dt;
     }
 
+    /// Checks the stop that would start now against the model: `S` at
+    /// [`STOP_PROBES`] points of its straight joint path
+    /// ([`margin::stop_path`]). A probe nearer to S0 than both the present
+    /// margin and the reserve requires the stop (the local derivatives cannot
+    /// see a dip that lies ahead within the stopping distance).
+    fn probe_stop(&mut self, mut a: Assessment, q: &[f64; N], q_stop: &[f64; N]) -> Assessment {
+        if a.t_stop <= 0.0 {
+            return a;
+        }
+        let latency = self.cfg.margin.latency();
+        let Ok(points) =
+            margin::stop_path::<N, STOP_PROBES>(q, q_stop, &self.cfg.limits.decel, latency)
+        else {
+            return a;
+        };
+        let mut worst = f64::INFINITY;
+        for p in points.iter() {
+            worst = match self.probe.update(p) {
+                Ok(()) => worst.min(self.cfg.margin.margin_of(self.probe.s())),
+                // a singular or invalid configuration ahead counts as no margin
+                Err(_) => f64::NEG_INFINITY,
+            };
+            if worst == f64::NEG_INFINITY {
+                break;
+            }
+        }
+        a.margin_probe = worst;
+        if worst < a.margin && worst < self.cfg.margin.reserve_abs() {
+            a.stop_required = true;
+        }
+        a.margin_after_stop = a.margin_after_stop.min(worst);
+        a
+    }
+
     /// Rate limit (uniform scaling) then acceleration limit (uniform scaling
     /// of the change), both keeping the direction.
     fn shape(&mut self, target: &[f64; N], dt: f64) -> [f64; N] {
@@ -1278,6 +1320,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         };
         self.counters.replans = self.counters.replans.saturating_add(1);
         let executed_time = self.t_plan;
+        self.replan_att = Some(att);
         self.job.start(ReplanInput {
             q: js.q,
             att,
@@ -1301,20 +1344,28 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     ) {
         match self.job.status() {
             JobStatus::Found(f) => {
-                let _ = (js, att);
+                let _ = (js, pose);
                 self.job.cancel();
-                // the plan starts at the pose measured when the search began;
-                // the arm has been holding since, so feedback absorbs any drift
-                let _ = pose;
+                // The plan starts at the pose measured when the search began.
+                // Holding its joints, the system has turned rigidly about its
+                // CM since (h != 0): turn the plan with it, so that it starts
+                // at the present pose (exact when h is along the turn axis,
+                // as in the planar case).
+                let plan = match (att, self.replan_att) {
+                    (Some((now_att, _)), Some(then)) => {
+                        f.plan.rotated(&now_att.mul(&then.conjugate()))
+                    }
+                    _ => f.plan,
+                };
                 self.last_strategy = f.strategy as u32;
                 self.queue_event(
                     event_kind::REPLAN_DONE,
                     f.strategy as u32,
                     tick,
                     now,
-                    [f64::from(f.index), f.param, f.min_margin, f.plan.duration()],
+                    [f64::from(f.index), f.param, f.min_margin, plan.duration()],
                 );
-                self.start_plan(f.plan);
+                self.start_plan(plan);
             }
             JobStatus::Failed(nf) => {
                 self.job.cancel();

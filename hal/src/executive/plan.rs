@@ -21,7 +21,7 @@
 use core::f64::consts::FRAC_PI_2;
 
 use dsguard::frames::{Attitude, Vec3, Vec6};
-use dsguard::path::{OrientationLaw, PlanarPath, SpatialLine};
+use dsguard::path::{OrientationLaw, PlanarCurve, PlanarPath, SpatialLine};
 
 use super::arm::{rotate_by, rotation_vector, Pose};
 
@@ -213,6 +213,79 @@ impl Curve {
     }
 }
 
+fn rot_pose(p: &Pose, d: &Attitude) -> Pose {
+    Pose {
+        r: d.rotation() * p.r,
+        att: d.mul(&p.att),
+    }
+}
+
+fn rot2(v: [f64; 2], a: f64) -> [f64; 2] {
+    let (s, c) = (libm::sin(a), libm::cos(a));
+    [c * v[0] - s * v[1], s * v[0] + c * v[1]]
+}
+
+impl Curve {
+    /// The curve turned rigidly by `d` about the system CM (inertial). A
+    /// planner planar path turns by the z angle of `d` only.
+    pub fn rotated(&self, d: &Attitude) -> Curve {
+        match self {
+            Curve::Line { a, b } => Curve::Line {
+                a: rot_pose(a, d),
+                b: rot_pose(b, d),
+            },
+            Curve::Arc { a, b, u, sagitta } => Curve::Arc {
+                a: rot_pose(a, d),
+                b: rot_pose(b, d),
+                u: d.rotation() * u,
+                sagitta: *sagitta,
+            },
+            Curve::Poly(p) => {
+                let mut q = *p;
+                q.pts.iter_mut().for_each(|x| *x = rot_pose(x, d));
+                Curve::Poly(q)
+            }
+            Curve::Planar(path) => {
+                let a = d.yaw_z();
+                let curve = match *path.curve() {
+                    PlanarCurve::Line { a: p, b: q } => PlanarCurve::Line {
+                        a: rot2(p, a),
+                        b: rot2(q, a),
+                    },
+                    PlanarCurve::Parabola { a: p, b: q, sag } => PlanarCurve::Parabola {
+                        a: rot2(p, a),
+                        b: rot2(q, a),
+                        sag,
+                    },
+                    PlanarCurve::Arc {
+                        center,
+                        radius,
+                        phi_a,
+                        phi_b,
+                    } => PlanarCurve::Arc {
+                        center: rot2(center, a),
+                        radius,
+                        phi_a: phi_a + a,
+                        phi_b: phi_b + a,
+                    },
+                };
+                let law = match *path.law() {
+                    OrientationLaw::Constant(c) => OrientationLaw::Constant(c + a),
+                    OrientationLaw::Linear { from, to } => OrientationLaw::Linear {
+                        from: from + a,
+                        to: to + a,
+                    },
+                    l @ OrientationLaw::NormalToPath { .. } => l,
+                };
+                match PlanarPath::try_new(curve, law, path.t_f()) {
+                    Ok(p) => Curve::Planar(p),
+                    Err(_) => *self,
+                }
+            }
+        }
+    }
+}
+
 /// One leg: a curve, its traversed sub-range and duration.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Leg {
@@ -307,6 +380,13 @@ impl Plan {
     pub fn legs(&self) -> &[Leg] {
         self.legs.get(..self.n).unwrap_or(&[])
     }
+    /// The plan turned rigidly by `d` about the system CM (see
+    /// [`Curve::rotated`]).
+    pub fn rotated(&self, d: &Attitude) -> Plan {
+        let mut p = *self;
+        p.legs.iter_mut().for_each(|l| l.curve = l.curve.rotated(d));
+        p
+    }
     /// Final pose.
     pub fn goal(&self) -> Pose {
         self.sample(self.duration()).0
@@ -338,7 +418,51 @@ impl Reference for Plan {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use dsguard::path::PlanarCurve;
+
+    #[test]
+    fn rotated_plan_is_the_plan_turned() {
+        let d = Attitude::from_rot_z(0.3);
+        let path = PlanarPath::try_new(
+            PlanarCurve::Arc {
+                center: [0.2, 0.1],
+                radius: 1.5,
+                phi_a: 0.1,
+                phi_b: 0.9,
+            },
+            OrientationLaw::NormalToPath { offset: 0.0 },
+            10.0,
+        )
+        .unwrap();
+        let a = Pose {
+            r: Vec3::new(1.0, 0.5, 0.0),
+            att: Attitude::from_rot_z(0.2),
+        };
+        let b = Pose {
+            r: Vec3::new(1.5, -0.5, 0.0),
+            att: Attitude::from_rot_z(-0.4),
+        };
+        let mut plan = Plan::single(Leg::from_planar_path(path));
+        plan.push(Leg::whole(
+            Curve::Arc {
+                a,
+                b,
+                u: Vec3::y(),
+                sagitta: 0.2,
+            },
+            5.0,
+        ))
+        .unwrap();
+        let r = plan.rotated(&d);
+        for t in [0.0, 2.5, 7.0, 11.0, 14.0] {
+            let (p, v) = plan.sample(t);
+            let (q, w) = r.sample(t);
+            assert!((d.rotation() * p.r - q.r).norm() < 1e-12, "t {t}");
+            assert!(d.mul(&p.att).angle_to(&q.att) < 1e-6);
+            let vr = d.rotation() * Vec3::new(v[0], v[1], v[2]);
+            assert!((vr - Vec3::new(w[0], w[1], w[2])).norm() < 1e-12);
+            assert!((v[5] - w[5]).abs() < 1e-12);
+        }
+    }
 
     #[test]
     fn planner_planar_path_flies_its_own_time_law() {
