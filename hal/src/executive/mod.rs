@@ -37,6 +37,7 @@ use crate::traits::{
 };
 use arm::{pose_error, Arm, Pose};
 use plan::{Curve, Leg, Plan, Polyline, Reference, POLY};
+use predict::Outcome;
 use replan::{JobStatus, ReplanInput, ReplanJob};
 use validate::{Reject, SeqStep, SeqTracker, REJECT_KINDS};
 
@@ -60,7 +61,8 @@ pub mod reason {
     /// A measured joint outside its range [joint (1-based), q, q_min, q_max].
     pub const JOINT_LIMIT: u32 = 6;
     /// After a stop for a predicted breach, no recovery keeps the margin
-    /// [candidates tried, best margin, 0, 0].
+    /// [candidates tried, best smallest margin, last failure (1 margin,
+    /// 2 singular, 3 joint limit, 4 rate limit), its time into the candidate s].
     pub const REPLAN_FAILED: u32 = 7;
     /// The simulator restarted while the arm was moving [old seq, new seq, 0, 0].
     pub const SIM_RESTART: u32 = 8;
@@ -72,6 +74,9 @@ pub mod reason {
     pub const EXTERNAL: u32 = 11;
     /// More replans than allowed [replans, limit, 0, 0].
     pub const REPLAN_LIMIT: u32 = 12;
+    /// The simulator (vehicle link) is lost: no state within the process
+    /// deadline [1 dead node found / 2 silent, silence ms, deadline ms, 0].
+    pub const PEER_LOST: u32 = 13;
 }
 
 /// Executive modes.
@@ -358,6 +363,9 @@ impl Counters {
     }
 }
 
+/// Model evaluations per tick that probe the stop path.
+pub const STOP_PROBES: usize = 3;
+
 /// Samples read per sensor per tick at most (a backlog beyond it waits).
 pub const MAX_READS: usize = 16;
 const PENDING_EVENTS: usize = 16;
@@ -378,20 +386,23 @@ pub struct TickReport {
 pub struct Executive<const N: usize, A: Arm<N>> {
     cfg: Config<N>,
     arm: A,
+    probe: A,
     monitor: MarginMonitor,
     mode: Mode,
     plan: Option<Plan>,
     t_plan: f64,
     start_req: Option<PathSpec>,
+    start_plan_req: Option<Plan>,
     rearm_req: bool,
-    abort_req: Option<u32>,
+    abort_req: Option<(u32, [f64; 4])>,
     joints_seq: SeqTracker,
     att_seq: SeqTracker,
     joint: Option<JointSample<N>>,
+    rx_seq: Option<u64>,
     att: Option<(Attitude, AttitudeSample)>,
     qdot_cmd: [f64; N],
     stop_decel: [f64; N],
-    stop_then_replan: bool,
+    after_stop: Mode,
     hold_ticks: u32,
     fault: Option<FaultRecord>,
     counters: Counters,
@@ -409,6 +420,7 @@ pub struct Executive<const N: usize, A: Arm<N>> {
     last_s: f64,
     last_pose: Option<Pose>,
     last_strategy: u32,
+    replan_att: Option<Attitude>,
     job: ReplanJob<N, A>,
 }
 
@@ -429,20 +441,23 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         Ok(Executive {
             monitor: MarginMonitor::new(cfg.margin),
             cfg,
+            probe: arm.clone(),
             arm,
             mode: Mode::Standby,
             plan: None,
             t_plan: 0.0,
             start_req: None,
+            start_plan_req: None,
             rearm_req: false,
             abort_req: None,
             joints_seq: SeqTracker::default(),
             att_seq: SeqTracker::default(),
             joint: None,
+            rx_seq: None,
             att: None,
             qdot_cmd: [0.0; N],
             stop_decel: [0.0; N],
-            stop_then_replan: false,
+            after_stop: Mode::Fault,
             hold_ticks: 0,
             fault: None,
             counters: Counters::default(),
@@ -463,6 +478,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             last_s: f64::NAN,
             last_pose: None,
             last_strategy: 0,
+            replan_att: None,
             job,
         })
     }
@@ -517,6 +533,13 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     pub fn request_start(&mut self, spec: PathSpec) {
         self.start_req = Some(spec);
     }
+    /// Asks for an absolute `plan` (for example a planner path through
+    /// [`plan::Leg::from_planar_path`]) to start at the next tick in
+    /// `Standby`. It must start within `track_err_max` of the measured pose,
+    /// else a [`reason::TRACKING`] fault latches (values: error, bound, 0, 1).
+    pub fn request_start_plan(&mut self, plan: Plan) {
+        self.start_plan_req = Some(plan);
+    }
     /// Clears a latched fault at the next tick (only way out of `Fault`).
     pub fn request_rearm(&mut self) {
         self.rearm_req = true;
@@ -524,7 +547,12 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     /// Latches an [`reason::EXTERNAL`] fault at the next tick (`code` is
     /// reported in the event's first value).
     pub fn request_abort(&mut self, code: u32) {
-        self.abort_req = Some(code);
+        self.abort_req = Some((reason::EXTERNAL, [f64::from(code), 0.0, 0.0, 0.0]));
+    }
+    /// Latches a [`reason::PEER_LOST`] fault at the next tick.
+    pub fn request_peer_lost(&mut self, dead: bool, silence_ms: f64, deadline_ms: f64) {
+        let kind = if dead { 1.0 } else { 2.0 };
+        self.abort_req = Some((reason::PEER_LOST, [kind, silence_ms, deadline_ms, 0.0]));
     }
 
     /// Runs at most `budget` prediction steps of the replanner. Call between
@@ -547,9 +575,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             s0: self.cfg.margin.s0(),
             values,
         };
-        self.event_seq += 1;
+        self.event_seq = self.event_seq.saturating_add(1);
         if self.pending.push_back(ev).is_err() {
-            self.counters.events_lost += 1;
+            self.counters.events_lost = self.counters.events_lost.saturating_add(1);
         }
     }
 
@@ -567,10 +595,12 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         });
         self.queue_event(event_kind::ABORT, reason, tick, t_ns, values);
         self.job.cancel();
-        self.begin_stop(false);
+        self.begin_stop(Mode::Fault);
     }
 
-    fn begin_stop(&mut self, then_replan: bool) {
+    /// Starts a synchronised stop; `then` is the mode once at rest
+    /// (Fault, Replan or Done).
+    fn begin_stop(&mut self, then: Mode) {
         let t_stop = margin::stop_time(&self.qdot_cmd, &self.cfg.limits.decel).unwrap_or(0.0);
         for ((d, v), a) in self
             .stop_decel
@@ -584,13 +614,18 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                 *a
             };
         }
-        self.stop_then_replan = then_replan;
+        // a fault overrides whatever the stop was for
+        self.after_stop = if self.fault.is_some() {
+            Mode::Fault
+        } else {
+            then
+        };
         self.hold_ticks = 0;
         if matches!(self.mode, Mode::Track | Mode::Stop) || self.qdot_cmd.iter().any(|v| *v != 0.0)
         {
             self.mode = Mode::Stop;
-        } else if !then_replan {
-            self.mode = Mode::Fault;
+        } else if self.after_stop != Mode::Replan {
+            self.mode = self.after_stop;
         }
     }
 
@@ -657,10 +692,19 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                 Ok(Some(s)) => s,
                 Ok(None) => break,
                 Err(_) => {
-                    self.counters.hal_errors += 1;
+                    self.counters.hal_errors = self.counters.hal_errors.saturating_add(1);
                     break;
                 }
             };
+            // the command answers the newest sample received, valid or not
+            // (a lockstep sender waits for it)
+            self.rx_seq = Some(self.rx_seq.map_or(s.seq, |r| {
+                if s.seq == 0 && s.flags & state_flags::RESTARTED != 0 {
+                    0
+                } else {
+                    r.max(s.seq)
+                }
+            }));
             let old = self.joints_seq.last();
             let res = self
                 .joints_seq
@@ -674,9 +718,11 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             match res {
                 Ok(step) => {
                     match step {
-                        SeqStep::Gap { missing } => self.counters.gaps += missing,
+                        SeqStep::Gap { missing } => {
+                            self.counters.gaps = self.counters.gaps.saturating_add(missing)
+                        }
                         SeqStep::Restart => {
-                            self.counters.restarts += 1;
+                            self.counters.restarts = self.counters.restarts.saturating_add(1);
                             *restart = Some((old.unwrap_or(0), s.seq));
                             self.att_seq = SeqTracker::default();
                             self.monitor.reset();
@@ -694,7 +740,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
 
     fn reject(&mut self, r: Reject) {
         if let Some(c) = self.counters.rejected.get_mut(r.slot()) {
-            *c += 1;
+            *c = c.saturating_add(1);
         }
     }
 
@@ -708,7 +754,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                 Ok(Some(s)) => s,
                 Ok(None) => break,
                 Err(_) => {
-                    self.counters.hal_errors += 1;
+                    self.counters.hal_errors = self.counters.hal_errors.saturating_add(1);
                     break;
                 }
             };
@@ -757,11 +803,11 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         let period = self.cfg.period_ns;
         let dt_nom = period as f64 * 1e-9;
         let tick = self.counters.ticks;
-        self.counters.ticks += 1;
+        self.counters.ticks = self.counters.ticks.saturating_add(1);
         let now = match clock.now_ns() {
             Ok(t) => t,
             Err(_) => {
-                self.counters.hal_errors += 1;
+                self.counters.hal_errors = self.counters.hal_errors.saturating_add(1);
                 self.last_start_ns.map_or(0, |t| t.saturating_add(period))
             }
         };
@@ -769,8 +815,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             Some(prev) if now > prev => {
                 let el = now - prev;
                 // a slip: a whole period (or more) skipped between tick starts
-                if el >= period + period / 2 {
-                    self.counters.slips += (el + period / 2) / period - 1;
+                if el >= period.saturating_add(period / 2) {
+                    let skipped = el.saturating_add(period / 2) / period - 1;
+                    self.counters.slips = self.counters.slips.saturating_add(skipped);
                 }
                 el as f64 * 1e-9
             }
@@ -783,7 +830,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         let fresh = self.read_joints(joints, now, &mut restart);
         self.read_attitude(attitude, now);
         if !fresh {
-            self.counters.missed += 1;
+            self.counters.missed = self.counters.missed.saturating_add(1);
         }
         let j_limit = period.saturating_mul(u64::from(self.cfg.stale_periods));
         let a_limit = period.saturating_mul(u64::from(self.cfg.att_stale_periods));
@@ -800,13 +847,8 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         let moving = matches!(self.mode, Mode::Track | Mode::Stop | Mode::Replan);
 
         // 2. external requests and structural faults
-        if let Some(code) = self.abort_req.take() {
-            self.latch(
-                reason::EXTERNAL,
-                tick,
-                now,
-                [f64::from(code), 0.0, 0.0, 0.0],
-            );
+        if let Some((code, values)) = self.abort_req.take() {
+            self.latch(code, tick, now, values);
         }
         if let Some((old, new)) = restart {
             if moving {
@@ -876,7 +918,8 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                     assessment = self
                         .monitor
                         .update(s, dt, &q_stop, &self.cfg.limits.decel)
-                        .ok();
+                        .ok()
+                        .map(|a| self.probe_stop(a, &js.q, &q_stop));
                     if let Some((att, a_s)) = att_ok {
                         let p = self.arm.ee_pose(&att);
                         pose = Some(p);
@@ -907,7 +950,18 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         let mut target = [0.0; N];
         match self.mode {
             Mode::Standby => {
-                if let (Some(spec), Some(p)) = (self.start_req, pose) {
+                if let (Some(plan), Some(p)) = (self.start_plan_req, pose) {
+                    self.start_plan_req = None;
+                    self.start_req = None;
+                    let e = (plan.sample(0.0).0.r - p.r).norm();
+                    if e <= self.cfg.track_err_max {
+                        self.counters.replans = 0;
+                        self.start_plan(plan);
+                    } else {
+                        let v = [e, self.cfg.track_err_max, 0.0, 1.0];
+                        self.latch(reason::TRACKING, tick, now, v);
+                    }
+                } else if let (Some(spec), Some(p)) = (self.start_req, pose) {
                     self.start_req = None;
                     match spec.build(&p) {
                         Some(plan) => {
@@ -924,7 +978,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                 }
             }
             Mode::Done | Mode::Fault => {
-                if self.mode == Mode::Done && self.start_req.is_some() {
+                if self.mode == Mode::Done
+                    && (self.start_req.is_some() || self.start_plan_req.is_some())
+                {
                     self.mode = Mode::Standby;
                 }
             }
@@ -957,7 +1013,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                     };
                 }
                 if q.iter().all(|v| *v == 0.0) {
-                    self.hold_ticks += 1;
+                    self.hold_ticks = self.hold_ticks.saturating_add(1);
                     let settled = joint_ok.is_none_or(|s| {
                         s.qdot
                             .iter()
@@ -976,16 +1032,16 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         let cmd = RateCommand {
             seq: self.cmd_seq,
             t_ns: now,
-            state_seq: self.joint.as_ref().map_or(0, |s| s.seq),
+            state_seq: self.rx_seq.unwrap_or(0),
             mode: mode_cmd,
             qdot,
         };
-        self.cmd_seq += 1;
+        self.cmd_seq = self.cmd_seq.saturating_add(1);
         match actuator.command(&cmd) {
             Ok(()) => self.actuator_fail_run = 0,
             Err(_) => {
-                self.counters.hal_errors += 1;
-                self.actuator_fail_run += 1;
+                self.counters.hal_errors = self.counters.hal_errors.saturating_add(1);
+                self.actuator_fail_run = self.actuator_fail_run.saturating_add(1);
                 if self.actuator_fail_run >= self.cfg.actuator_failures.max(1)
                     && self.fault.is_none()
                 {
@@ -1050,7 +1106,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             h_est: [self.h_est.x, self.h_est.y, self.h_est.z],
         };
         if telemetry.publish(&tm).is_err() {
-            self.counters.telemetry_lost += 1;
+            self.counters.telemetry_lost = self.counters.telemetry_lost.saturating_add(1);
         }
         TickReport {
             mode: self.mode,
@@ -1092,7 +1148,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                     now,
                     [a.t_reach, a.t_stop, a.margin_after_stop, a.s_rate],
                 );
-                self.begin_stop(true);
+                self.begin_stop(Mode::Replan);
             } else if self.cfg.replan {
                 let v = [
                     f64::from(self.counters.replans),
@@ -1127,7 +1183,8 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         }
         if self.t_plan >= dur {
             if e_pos <= self.cfg.done_tol {
-                self.mode = Mode::Done;
+                // come to rest within the deceleration limits, then Done
+                self.begin_stop(Mode::Done);
                 self.queue_event(
                     event_kind::COMPLETED,
                     self.last_strategy,
@@ -1174,6 +1231,40 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         self.t_plan += dt;
     }
 
+    /// Checks the stop that would start now against the model: `S` at
+    /// [`STOP_PROBES`] points of its straight joint path
+    /// ([`margin::stop_path`]). A probe nearer to S0 than both the present
+    /// margin and the reserve requires the stop (the local derivatives cannot
+    /// see a dip that lies ahead within the stopping distance).
+    fn probe_stop(&mut self, mut a: Assessment, q: &[f64; N], q_stop: &[f64; N]) -> Assessment {
+        if a.t_stop <= 0.0 {
+            return a;
+        }
+        let latency = self.cfg.margin.latency();
+        let Ok(points) =
+            margin::stop_path::<N, STOP_PROBES>(q, q_stop, &self.cfg.limits.decel, latency)
+        else {
+            return a;
+        };
+        let mut worst = f64::INFINITY;
+        for p in points.iter() {
+            worst = match self.probe.update(p) {
+                Ok(()) => worst.min(self.cfg.margin.margin_of(self.probe.s())),
+                // a singular or invalid configuration ahead counts as no margin
+                Err(_) => f64::NEG_INFINITY,
+            };
+            if worst == f64::NEG_INFINITY {
+                break;
+            }
+        }
+        a.margin_probe = worst;
+        if worst < a.margin && worst < self.cfg.margin.reserve_abs() {
+            a.stop_required = true;
+        }
+        a.margin_after_stop = a.margin_after_stop.min(worst);
+        a
+    }
+
     /// Rate limit (uniform scaling) then acceleration limit (uniform scaling
     /// of the change), both keeping the direction.
     fn shape(&mut self, target: &[f64; N], dt: f64) -> [f64; N] {
@@ -1210,8 +1301,12 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         att: Option<(Attitude, AttitudeSample)>,
         pose: Option<Pose>,
     ) {
-        if !self.stop_then_replan || self.fault.is_some() {
+        if self.fault.is_some() {
             self.mode = Mode::Fault;
+            return;
+        }
+        if self.after_stop != Mode::Replan {
+            self.mode = self.after_stop;
             return;
         }
         let (Some(js), Some((att, _)), Some(pose), Some(plan)) = (js, att, pose, self.plan) else {
@@ -1223,8 +1318,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             );
             return;
         };
-        self.counters.replans += 1;
+        self.counters.replans = self.counters.replans.saturating_add(1);
         let executed_time = self.t_plan;
+        self.replan_att = Some(att);
         self.job.start(ReplanInput {
             q: js.q,
             att,
@@ -1248,28 +1344,43 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     ) {
         match self.job.status() {
             JobStatus::Found(f) => {
-                let _ = (js, att);
+                let _ = (js, pose);
                 self.job.cancel();
-                // the plan starts at the pose measured when the search began;
-                // the arm has been holding since, so feedback absorbs any drift
-                let _ = pose;
+                // The plan starts at the pose measured when the search began.
+                // Holding its joints, the system has turned rigidly about its
+                // CM since (h != 0): turn the plan with it, so that it starts
+                // at the present pose (exact when h is along the turn axis,
+                // as in the planar case).
+                let plan = match (att, self.replan_att) {
+                    (Some((now_att, _)), Some(then)) => {
+                        f.plan.rotated(&now_att.mul(&then.conjugate()))
+                    }
+                    _ => f.plan,
+                };
                 self.last_strategy = f.strategy as u32;
                 self.queue_event(
                     event_kind::REPLAN_DONE,
                     f.strategy as u32,
                     tick,
                     now,
-                    [f64::from(f.index), f.param, f.min_margin, f.plan.duration()],
+                    [f64::from(f.index), f.param, f.min_margin, plan.duration()],
                 );
-                self.start_plan(f.plan);
+                self.start_plan(plan);
             }
             JobStatus::Failed(nf) => {
                 self.job.cancel();
+                let (code, t) = match nf.last {
+                    Some(Outcome::Margin { t, .. }) => (1.0, t),
+                    Some(Outcome::Singular { t }) => (2.0, t),
+                    Some(Outcome::JointLimit { t, .. }) => (3.0, t),
+                    Some(Outcome::RateLimit { t, .. }) => (4.0, t),
+                    Some(Outcome::Clear) | None => (0.0, 0.0),
+                };
                 self.latch(
                     reason::REPLAN_FAILED,
                     tick,
                     now,
-                    [f64::from(nf.tried), nf.best_margin, 0.0, 0.0],
+                    [f64::from(nf.tried), nf.best_margin, code, t],
                 );
                 self.mode = Mode::Fault;
             }

@@ -10,10 +10,18 @@
 //! executed path, for the retreat). Orientation is interpolated by the
 //! rotation vector between the end orientations (slerp).
 //!
-//! This small module stands in the executive until the planner's
-//! `dsguard::path` lands; [`Reference`] is the seam.
+//! The planner's paths (`dsguard::path`) fly through the same machinery: a
+//! [`dsguard::path::PlanarPath`] is a curve of its own ([`Curve::Planar`],
+//! parameter = the path's `u`, orientation by its law) and a
+//! [`dsguard::path::SpatialLine`] is a [`Curve::Line`] between its end poses
+//! ([`Leg::from_spatial_line`]); a one-leg plan then follows the path's own
+//! quintic time law over its `t_f`. [`Reference`] is the seam to the
+//! executive.
 
-use dsguard::frames::{Vec3, Vec6};
+use core::f64::consts::FRAC_PI_2;
+
+use dsguard::frames::{Attitude, Vec3, Vec6};
+use dsguard::path::{OrientationLaw, PlanarCurve, PlanarPath, SpatialLine};
 
 use super::arm::{rotate_by, rotation_vector, Pose};
 
@@ -93,6 +101,8 @@ pub enum Curve {
     },
     /// Piecewise-straight through recorded poses, uniform in σ per segment.
     Poly(Polyline),
+    /// A planner path (planar), σ = its curve parameter `u`.
+    Planar(PlanarPath),
 }
 
 impl Curve {
@@ -138,6 +148,30 @@ impl Curve {
                 let dr = (c_hat * ca - u * sa) * (radius * 2.0 * phi);
                 (Pose { r, att }, dr, rv)
             }
+            Curve::Planar(path) => {
+                let (p, dp, ddp) = path.curve().eval(s);
+                let (th, dth) = match *path.law() {
+                    OrientationLaw::Constant(c) => (c, 0.0),
+                    OrientationLaw::Linear { from, to } => (from + s * (to - from), to - from),
+                    OrientationLaw::NormalToPath { offset } => {
+                        let n2 = dp[0] * dp[0] + dp[1] * dp[1];
+                        let curv = if n2 > 0.0 {
+                            (dp[0] * ddp[1] - dp[1] * ddp[0]) / n2
+                        } else {
+                            0.0
+                        };
+                        (libm::atan2(dp[1], dp[0]) + FRAC_PI_2 + offset, curv)
+                    }
+                };
+                (
+                    Pose {
+                        r: Vec3::new(p[0], p[1], 0.0),
+                        att: Attitude::from_rot_z(th),
+                    },
+                    Vec3::new(dp[0], dp[1], 0.0),
+                    Vec3::new(0.0, 0.0, dth),
+                )
+            }
             Curve::Poly(p) => {
                 let pts = p.points();
                 let segs = pts.len().saturating_sub(1).max(1);
@@ -179,6 +213,79 @@ impl Curve {
     }
 }
 
+fn rot_pose(p: &Pose, d: &Attitude) -> Pose {
+    Pose {
+        r: d.rotation() * p.r,
+        att: d.mul(&p.att),
+    }
+}
+
+fn rot2(v: [f64; 2], a: f64) -> [f64; 2] {
+    let (s, c) = (libm::sin(a), libm::cos(a));
+    [c * v[0] - s * v[1], s * v[0] + c * v[1]]
+}
+
+impl Curve {
+    /// The curve turned rigidly by `d` about the system CM (inertial). A
+    /// planner planar path turns by the z angle of `d` only.
+    pub fn rotated(&self, d: &Attitude) -> Curve {
+        match self {
+            Curve::Line { a, b } => Curve::Line {
+                a: rot_pose(a, d),
+                b: rot_pose(b, d),
+            },
+            Curve::Arc { a, b, u, sagitta } => Curve::Arc {
+                a: rot_pose(a, d),
+                b: rot_pose(b, d),
+                u: d.rotation() * u,
+                sagitta: *sagitta,
+            },
+            Curve::Poly(p) => {
+                let mut q = *p;
+                q.pts.iter_mut().for_each(|x| *x = rot_pose(x, d));
+                Curve::Poly(q)
+            }
+            Curve::Planar(path) => {
+                let a = d.yaw_z();
+                let curve = match *path.curve() {
+                    PlanarCurve::Line { a: p, b: q } => PlanarCurve::Line {
+                        a: rot2(p, a),
+                        b: rot2(q, a),
+                    },
+                    PlanarCurve::Parabola { a: p, b: q, sag } => PlanarCurve::Parabola {
+                        a: rot2(p, a),
+                        b: rot2(q, a),
+                        sag,
+                    },
+                    PlanarCurve::Arc {
+                        center,
+                        radius,
+                        phi_a,
+                        phi_b,
+                    } => PlanarCurve::Arc {
+                        center: rot2(center, a),
+                        radius,
+                        phi_a: phi_a + a,
+                        phi_b: phi_b + a,
+                    },
+                };
+                let law = match *path.law() {
+                    OrientationLaw::Constant(c) => OrientationLaw::Constant(c + a),
+                    OrientationLaw::Linear { from, to } => OrientationLaw::Linear {
+                        from: from + a,
+                        to: to + a,
+                    },
+                    l @ OrientationLaw::NormalToPath { .. } => l,
+                };
+                match PlanarPath::try_new(curve, law, path.t_f()) {
+                    Ok(p) => Curve::Planar(p),
+                    Err(_) => *self,
+                }
+            }
+        }
+    }
+}
+
 /// One leg: a curve, its traversed sub-range and duration.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Leg {
@@ -201,6 +308,27 @@ impl Leg {
             s_to: 1.0,
             duration,
         }
+    }
+
+    /// A planner path over its own duration.
+    pub fn from_planar_path(path: PlanarPath) -> Self {
+        Leg::whole(Curve::Planar(path), path.t_f())
+    }
+
+    /// A planner spatial line over its own duration (same geometry: straight
+    /// point path, orientation slerped between the end poses).
+    pub fn from_spatial_line(line: &SpatialLine) -> Self {
+        let pose = |t: f64| {
+            let (r, att) = line.pose(t);
+            Pose { r, att }
+        };
+        Leg::whole(
+            Curve::Line {
+                a: pose(0.0),
+                b: pose(line.t_f()),
+            },
+            line.t_f(),
+        )
     }
 
     fn sample(&self, t: f64) -> (Pose, Vec6) {
@@ -252,6 +380,13 @@ impl Plan {
     pub fn legs(&self) -> &[Leg] {
         self.legs.get(..self.n).unwrap_or(&[])
     }
+    /// The plan turned rigidly by `d` about the system CM (see
+    /// [`Curve::rotated`]).
+    pub fn rotated(&self, d: &Attitude) -> Plan {
+        let mut p = *self;
+        p.legs.iter_mut().for_each(|l| l.curve = l.curve.rotated(d));
+        p
+    }
     /// Final pose.
     pub fn goal(&self) -> Pose {
         self.sample(self.duration()).0
@@ -283,7 +418,111 @@ impl Reference for Plan {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use dsguard::frames::Attitude;
+
+    #[test]
+    fn rotated_plan_is_the_plan_turned() {
+        let d = Attitude::from_rot_z(0.3);
+        let path = PlanarPath::try_new(
+            PlanarCurve::Arc {
+                center: [0.2, 0.1],
+                radius: 1.5,
+                phi_a: 0.1,
+                phi_b: 0.9,
+            },
+            OrientationLaw::NormalToPath { offset: 0.0 },
+            10.0,
+        )
+        .unwrap();
+        let a = Pose {
+            r: Vec3::new(1.0, 0.5, 0.0),
+            att: Attitude::from_rot_z(0.2),
+        };
+        let b = Pose {
+            r: Vec3::new(1.5, -0.5, 0.0),
+            att: Attitude::from_rot_z(-0.4),
+        };
+        let mut plan = Plan::single(Leg::from_planar_path(path));
+        plan.push(Leg::whole(
+            Curve::Arc {
+                a,
+                b,
+                u: Vec3::y(),
+                sagitta: 0.2,
+            },
+            5.0,
+        ))
+        .unwrap();
+        let r = plan.rotated(&d);
+        for t in [0.0, 2.5, 7.0, 11.0, 14.0] {
+            let (p, v) = plan.sample(t);
+            let (q, w) = r.sample(t);
+            assert!((d.rotation() * p.r - q.r).norm() < 1e-12, "t {t}");
+            assert!(d.mul(&p.att).angle_to(&q.att) < 1e-6);
+            let vr = d.rotation() * Vec3::new(v[0], v[1], v[2]);
+            assert!((vr - Vec3::new(w[0], w[1], w[2])).norm() < 1e-12);
+            assert!((v[5] - w[5]).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn planner_planar_path_flies_its_own_time_law() {
+        for law in [
+            OrientationLaw::NormalToPath { offset: 0.1 },
+            OrientationLaw::Linear {
+                from: 0.2,
+                to: -0.4,
+            },
+        ] {
+            let path = PlanarPath::try_new(
+                PlanarCurve::Parabola {
+                    a: [1.0, 0.5],
+                    b: [1.8, 1.2],
+                    sag: 0.3,
+                },
+                law,
+                20.0,
+            )
+            .unwrap();
+            let plan = Plan::single(Leg::from_planar_path(path));
+            assert_eq!(plan.duration(), 20.0);
+            for t in [0.0, 3.0, 10.0, 17.5, 20.0] {
+                let (pose, tw) = plan.sample(t);
+                let p = path.pose(t);
+                let v = path.twist(t);
+                assert!((pose.r.x - p[0]).abs() < 1e-12 && (pose.r.y - p[1]).abs() < 1e-12);
+                let dth = dsguard::path::wrap_pi(pose.att.yaw_z() - p[2]);
+                assert!(dth.abs() < 1e-12, "orientation {dth} at t {t}");
+                assert!((tw[0] - v[0]).abs() < 1e-12 && (tw[1] - v[1]).abs() < 1e-12);
+                assert!((tw[5] - v[2]).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn planner_spatial_line_matches() {
+        let a = Attitude::from_axis_angle(&Vec3::new(1.0, 2.0, 0.5), 0.4);
+        let b = Attitude::from_axis_angle(&Vec3::new(-1.0, 0.3, 0.5), 1.1);
+        let line = SpatialLine::try_new(
+            Vec3::new(1.0, 0.0, 0.5),
+            Vec3::new(1.5, 0.4, 0.2),
+            a,
+            b,
+            8.0,
+        )
+        .unwrap();
+        let plan = Plan::single(Leg::from_spatial_line(&line));
+        for t in [0.0, 2.0, 4.0, 7.0, 8.0] {
+            let (pose, tw) = plan.sample(t);
+            let (r, att) = line.pose(t);
+            assert!((pose.r - r).norm() < 1e-12);
+            assert!(
+                pose.att.angle_to(&att) < 1e-6,
+                "t {t}: {}",
+                pose.att.angle_to(&att)
+            );
+            assert!((tw - line.twist(t)).norm() < 1e-9, "twist at {t}");
+        }
+    }
 
     fn pose(x: f64, y: f64, yaw: f64) -> Pose {
         Pose {
