@@ -1,2 +1,158 @@
-//! Benchmarks of the core evaluation (filled in by the core issue).
-fn main() {}
+//! Criterion benchmarks of the per-tick core evaluation.
+//!
+//! * `spatial6/full`: `Evaluation::update` (kinematics, D, Dq, J11, J12, J*
+//!   and its LU factorisation), then `measures` (S, det J*), then
+//!   `resolved_rates` (triangular solves for the joint rates, base rate) for
+//!   the 6-joint example arm.
+//! * `spatial6/update`, `spatial6/measures`, `spatial6/resolved_rates`: the
+//!   parts.
+//! * `spatial6/sigma_min`: the bounded Jacobi singular values of J*.
+//! * `planar3/full`, `planar3/sigma_min`: the same for the planar arm.
+//!
+//! Every benchmark runs twice: with criterion's wall clock (groups
+//! `spatial6`, `planar3`) and with the calling thread's CPU clock
+//! (`CLOCK_THREAD_CPUTIME_ID`, groups `spatial6-cpu`, `planar3-cpu`), which
+//! does not count the time the thread spends descheduled when other jobs
+//! load the machine.
+//!
+//! Run with `cargo bench -p dsguard --bench core`; medians are in
+//! `target/criterion/<group>/<name>/new/estimates.json`.
+
+use std::hint::black_box;
+
+use criterion::measurement::{Measurement, ValueFormatter};
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use dsguard::frames::{Attitude, Vec3, Vec6};
+use dsguard::motion::{planar_resolved_rates, resolved_rates};
+use dsguard::{robots, Evaluation, PlanarEvaluation};
+
+/// CPU time of the calling thread (ns).
+struct ThreadCpu;
+
+fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // Safety: `ts` is a valid, writable timespec; the clock id is a constant
+    // supported by Linux.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    assert_eq!(rc, 0, "clock_gettime failed");
+    u64::try_from(ts.tv_sec).unwrap_or(0) * 1_000_000_000 + u64::try_from(ts.tv_nsec).unwrap_or(0)
+}
+
+struct Nanos;
+
+impl ValueFormatter for Nanos {
+    fn scale_values(&self, _typical: f64, _values: &mut [f64]) -> &'static str {
+        "ns"
+    }
+    fn scale_throughputs(
+        &self,
+        _typical: f64,
+        _t: &Throughput,
+        _values: &mut [f64],
+    ) -> &'static str {
+        "ns"
+    }
+    fn scale_for_machines(&self, _values: &mut [f64]) -> &'static str {
+        "ns"
+    }
+}
+
+impl Measurement for ThreadCpu {
+    type Intermediate = u64;
+    type Value = u64;
+    fn start(&self) -> u64 {
+        thread_cpu_ns()
+    }
+    fn end(&self, i: u64) -> u64 {
+        thread_cpu_ns().saturating_sub(i)
+    }
+    fn add(&self, a: &u64, b: &u64) -> u64 {
+        a + b
+    }
+    fn zero(&self) -> u64 {
+        0
+    }
+    fn to_f64(&self, v: &u64) -> f64 {
+        *v as f64
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        &Nanos
+    }
+}
+
+fn spatial<M: Measurement>(c: &mut Criterion<M>, group: &str) {
+    let m = robots::spatial6().expect("example robot");
+    let att = Attitude::from_axis_angle(&Vec3::new(0.3, -0.5, 0.8), 1.3);
+    let h = Vec3::new(0.5, 0.3, 0.1);
+    let twist = Vec6::new(0.01, 0.02, -0.01, 0.0, 0.01, 0.0);
+    let q = [0.3, -0.7, 1.1, 0.4, -0.9, 0.6];
+    let mut e = Evaluation::<6>::new();
+    e.update(&m, &q).expect("regular configuration");
+
+    let mut g = c.benchmark_group(group);
+    g.bench_function("full", |b| {
+        b.iter(|| {
+            let mut ok = e.update(black_box(&m), black_box(&q)).is_ok();
+            let s = e.measures();
+            ok &= resolved_rates(&e, black_box(&att), black_box(&h), black_box(&twist)).is_ok();
+            black_box((ok, s))
+        })
+    });
+    g.bench_function("update", |b| {
+        b.iter(|| black_box(e.update(black_box(&m), black_box(&q)).is_ok()))
+    });
+    g.bench_function("measures", |b| {
+        b.iter(|| black_box(black_box(&e).measures()))
+    });
+    g.bench_function("resolved_rates", |b| {
+        b.iter(|| black_box(resolved_rates(black_box(&e), &att, &h, black_box(&twist))))
+    });
+    g.bench_function("sigma_min", |b| {
+        b.iter(|| black_box(black_box(&e).sigma_min()))
+    });
+    g.finish();
+}
+
+fn planar<M: Measurement>(c: &mut Criterion<M>, group: &str) {
+    let p = robots::planar3().expect("example robot");
+    let q = [0.4, 1.2, -0.8];
+    let twist = [0.01, -0.02, 0.03];
+    let mut e = PlanarEvaluation::new();
+    e.update(&p, &q).expect("regular configuration");
+
+    let mut g = c.benchmark_group(group);
+    g.bench_function("full", |b| {
+        b.iter(|| {
+            let mut ok = e.update(black_box(&p), black_box(&q)).is_ok();
+            let s = e.measures();
+            ok &= planar_resolved_rates(&e, black_box(0.7), black_box(2.0), black_box(&twist))
+                .is_ok();
+            black_box((ok, s))
+        })
+    });
+    g.bench_function("sigma_min", |b| {
+        b.iter(|| black_box(black_box(&e).sigma_min()))
+    });
+    g.finish();
+}
+
+fn wall(c: &mut Criterion) {
+    spatial(c, "spatial6");
+    planar(c, "planar3");
+}
+
+fn cpu(c: &mut Criterion<ThreadCpu>) {
+    spatial(c, "spatial6-cpu");
+    planar(c, "planar3-cpu");
+}
+
+criterion_group!(wall_clock, wall);
+criterion_group! {
+    name = cpu_clock;
+    config = Criterion::default().with_measurement(ThreadCpu);
+    targets = cpu
+}
+criterion_main!(wall_clock, cpu_clock);

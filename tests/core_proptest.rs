@@ -66,7 +66,11 @@ fn check_momentum<const N: usize>(m: &RobotModel<N>, d: &mut Draw) -> Result<(),
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 128, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig {
+        cases: 128,
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn momentum_matches_body_sum_6(v in numbers()) {
@@ -179,6 +183,24 @@ proptest! {
         let (j0, j2) = (e0.measures().det_jstar, e2.measures().det_jstar);
         prop_assert!(e0.measures().det_d == e2.measures().det_d);
         prop_assert!((j0 - j2).abs() * e0.measures().det_d <= 1e-10 * e0.measures().s.abs().max(e2.measures().s.abs()) + 1e-13 * (s_err_scale(&e0) + s_err_scale(&e2)));
+    }
+
+    #[test]
+    fn singular_values_match_an_independent_svd(v in numbers()) {
+        let mut d = Draw::new(&v);
+        let m = random_robot::<6>(&mut d);
+        let q: [f64; 6] = d.angles();
+        let e = eval6(&m, &q);
+        let ours = e.singular_values().unwrap();
+        let mut theirs: Vec<f64> = e.jstar_base().svd(false, false).singular_values.iter().copied().collect();
+        theirs.sort_by(|a, b| b.total_cmp(a));
+        for (a, b) in ours.iter().zip(theirs.iter()) {
+            prop_assert!((a - b).abs() <= 1e-12 * theirs[0], "{ours:?} vs {theirs:?}");
+        }
+        prop_assert!(e.sigma_min().unwrap() == ours[5]);
+        // |det J*| is the product of the singular values.
+        let prod: f64 = ours.iter().product();
+        prop_assert!((prod - e.measures().det_jstar.abs()).abs() <= 1e-10 * prod + 1e-14 * theirs[0].powi(6));
     }
 
     #[test]

@@ -337,6 +337,21 @@ fn non_finite_inputs_are_errors() {
     let tw = Vec6::new(0.01, 0.0, 0.0, 0.0, 0.0, 0.0);
     let bad_att = Attitude::from_rot_z(NAN);
     assert!(!bad_att.is_finite());
+    assert!(!Attitude::from_axis_angle(&Vec3::new(NAN, 0.0, 1.0), 0.3).is_finite());
+    assert!(!Attitude::from_axis_angle(&Vec3::z(), INF).is_finite());
+    assert_eq!(
+        Attitude::from_axis_angle(&Vec3::zeros(), 0.3),
+        Attitude::IDENTITY
+    );
+    assert_eq!(
+        ee_twist(
+            &e,
+            &Attitude::from_axis_angle(&Vec3::new(0.0, INF, 0.0), 0.1),
+            &h,
+            &[0.0; 6]
+        ),
+        Err(MotionError::NonFiniteInput)
+    );
     assert_eq!(
         resolved_rates(&e, &bad_att, &h, &tw),
         Err(MotionError::NonFiniteInput)
@@ -365,6 +380,18 @@ fn non_finite_inputs_are_errors() {
     );
     assert!(finite6(&ee_twist(&e, &att, &h, &[0.1; 6]).unwrap()));
 
+    // After a failed update the workspace reads as singular (conservative).
+    let mut failed = Evaluation::<6>::new();
+    failed
+        .update(&m, &[0.3, -0.7, 1.1, 0.4, -0.9, 0.6])
+        .unwrap();
+    assert!(failed.measures().s != 0.0);
+    assert!(failed.update(&m, &[NAN; 6]).is_err());
+    assert_eq!(failed.measures().s, 0.0);
+    assert_eq!(
+        resolved_rates(&failed, &att, &h, &tw),
+        Err(MotionError::SingularJacobian)
+    );
     // A workspace that was never updated has J* = 0: singular, not a panic.
     let fresh = Evaluation::<6>::new();
     assert_eq!(
@@ -378,6 +405,7 @@ fn non_finite_inputs_are_errors() {
         ep.update(&p, &[0.0, NAN, 0.0]),
         Err(EvalError::NonFiniteJoint(1))
     );
+    assert_eq!(ep.measures().s, 0.0);
     ep.update(&p, &[0.4, 1.2, -0.8]).unwrap();
     for (theta, hz, tw) in [
         (NAN, 0.0, [0.0; 3]),

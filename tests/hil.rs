@@ -186,6 +186,7 @@ fn fault_run(
         duration: 0.0,
         faults: faults.into(),
         progress: 0.0,
+        linger: 20,
     };
     let mut sim = ChildGuard::spawn_self("sim", &args.to_args(), true)?;
     let fc = case.clone();
@@ -409,6 +410,10 @@ fn realtime_1khz_10s() -> TestResult {
         rate_hz: 1000.0,
         lockstep: false,
         duration: 10.0,
+        // answer every period until the simulator stops, whatever the
+        // executive decided (a long stall on a shared machine latches a
+        // stale-state fault; the flight then holds and keeps answering)
+        linger_ticks: u64::MAX,
         ..quiet()
     };
     let r = run_case(case, &opt)?;
@@ -416,7 +421,8 @@ fn realtime_1khz_10s() -> TestResult {
     let rate = s.misses as f64 / s.steps.max(1) as f64;
     let us = |ns: u64| ns as f64 * 1e-3;
     println!(
-        "    real time 1 kHz, 10 s: {} periods, {} missed deadlines ({:.3} %), {} answered; state->command latency p50 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us; worst period overrun {:.1} us; flight tick max (wall) {:.1} us, slips {}",
+        "    real time 1 kHz, 10 s (sim SCHED_FIFO: {}): {} periods, {} missed deadlines ({:.3} %), {} answered; state->command latency p50 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us; worst period overrun {:.1} us; flight tick max (wall) {:.1} us, slips {}",
+        s.fifo,
         s.steps,
         s.misses,
         100.0 * rate,

@@ -5,7 +5,9 @@
 //!
 //! 1. start the faults due (sensor biases, restart of the link, events);
 //! 2. sample the sensors, log the truth row at `t_k`, publish the state
-//!    messages the injector lets through;
+//!    messages the injector lets through. Stamps (`t_ns`, `t_att_ns`) are
+//!    simulated time in lockstep and this process's monotonic clock (ns since
+//!    the run started) in real time (`dsguard_hal::msg`'s convention);
 //! 3. commands: those received since the last period are taken first. In
 //!    **lockstep**, if anything was published this period, wait (wall clock,
 //!    up to `cmd_timeout`) for the next command: the flight ticks once per
@@ -14,13 +16,16 @@
 //!    is the answer. In a period with nothing published (drop, freeze,
 //!    restart gap) the sim does not wait. With a fault that publishes two
 //!    samples in one period (reorder, delay), a second answer can release
-//!    the next period early: the pairing slips by one period. In **real
+//!    the next period early: the pairing slips by one period. A timeout with
+//!    no publisher left on the command stream (after at least one command)
+//!    ends the run (`flight_gone`). In **real
 //!    time**, nothing waits. The newest command received is applied (held
 //!    until the next one);
 //! 4. step the vehicle to `t_{k+1}`; publish `THRUSTERS_OFF` if it switched off;
 //! 5. real time only: sleep to the absolute deadline `t0 + (k+1) T` (the last
 //!    `spin` of it yielding the CPU in a loop); a period whose work ends after
-//!    its deadline counts as a missed deadline.
+//!    its deadline counts as a missed deadline; one more than
+//!    [`RESYNC_PERIODS`] late re-anchors the schedule (no catch-up burst).
 //!
 //! The loop ends after the scenario's steps, when `stop` is set, or on
 //! SIGINT/SIGTERM (with signal handling on); the truth writer is flushed in
@@ -37,6 +42,10 @@ use iceoryx2::prelude::SignalHandlingMode;
 use crate::faults::FaultInjector;
 use crate::link::{Link, LinkError};
 use crate::vehicle::{SimError, Vehicle};
+
+/// Real time: a run more than this many periods behind its schedule
+/// re-anchors the schedule at the present instead of bursting to catch up.
+pub const RESYNC_PERIODS: u64 = 10;
 
 /// Clock mode.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -86,10 +95,16 @@ pub struct RunSummary {
     pub deadline_misses: u64,
     /// Real time: the latest a period ended after its deadline (ns).
     pub max_overrun_ns: u64,
+    /// Real time: schedule re-anchored after falling more than
+    /// [`RESYNC_PERIODS`] behind (simulated time then lags the wall clock).
+    pub resyncs: u64,
     /// Events published.
     pub events: u64,
     /// Ended by SIGINT/SIGTERM or the stop flag.
     pub interrupted: bool,
+    /// Lockstep: ended because the command stream lost its last publisher
+    /// (after at least one command, at a timeout).
+    pub flight_gone: bool,
 }
 
 /// Run errors.
@@ -170,6 +185,7 @@ fn run_inner(
     truth: &mut Option<&mut dyn Write>,
     stop: &AtomicBool,
 ) -> Result<RunSummary, RunError> {
+    let run_start = Instant::now();
     let mut link = Some(Link::open(&cfg.prefix, cfg.signals)?);
     let mut sum = RunSummary::default();
     if let Some(w) = truth.as_mut() {
@@ -197,7 +213,8 @@ fn run_inner(
         n_joints: n as u32,
         ..Default::default()
     };
-    let start = Instant::now();
+    // Real time: deadline of period k is `anchor + (k + 1 - anchor_step) T`.
+    let (mut anchor, mut anchor_step) = (Instant::now(), 0_u64);
     if vehicle.thrusters_off_at_start() {
         let e = thrusters_off_event(faults, vehicle);
         link_ref(&link)?.publish_event(&e)?;
@@ -226,7 +243,16 @@ fn run_inner(
             l.publish_event(e)?;
             sum.events += 1;
         }
-        let sample = vehicle.measure();
+        let mut sample = vehicle.measure();
+        if cfg.clock == Clock::RealTime {
+            // Real time: stamps are this process's monotonic clock at the
+            // sample (ns since the run started), so the receiver judges
+            // staleness in wall time even when the simulation lags.
+            let mono = u64::try_from(run_start.elapsed().as_nanos()).unwrap_or(u64::MAX);
+            let att_age = sample.t_ns.saturating_sub(sample.t_att_ns);
+            sample.t_ns = mono;
+            sample.t_att_ns = mono.saturating_sub(att_age);
+        }
         if let Some(w) = truth.as_mut() {
             csv_line(*w, &vehicle.truth_row()?).map_err(RunError::Truth)?;
         }
@@ -254,6 +280,11 @@ fn run_inner(
                     }
                     if t0.elapsed() > cmd_timeout {
                         sum.cmd_timeouts += 1;
+                        if sum.commands > 0 && l.cmd_publishers() == 0 {
+                            // The flight side has gone: nobody will answer.
+                            sum.flight_gone = true;
+                            return Ok(sum);
+                        }
                         break;
                     }
                     // Late joiners get the history sample.
@@ -276,13 +307,21 @@ fn run_inner(
         }
         sum.steps += 1;
         if cfg.clock == Clock::RealTime {
+            let periods = sum.steps - anchor_step;
             let deadline =
-                start + Duration::from_nanos(vehicle.period_ns().saturating_mul(sum.steps));
+                anchor + Duration::from_nanos(vehicle.period_ns().saturating_mul(periods));
             let now = Instant::now();
             if now > deadline {
                 sum.deadline_misses += 1;
                 let late = u64::try_from((now - deadline).as_nanos()).unwrap_or(u64::MAX);
                 sum.max_overrun_ns = sum.max_overrun_ns.max(late);
+                // More than RESYNC_PERIODS behind (a stall of the machine):
+                // re-anchor instead of bursting to catch up.
+                if late > vehicle.period_ns().saturating_mul(RESYNC_PERIODS) {
+                    anchor = now;
+                    anchor_step = sum.steps;
+                    sum.resyncs += 1;
+                }
             } else {
                 let coarse = (deadline - now).saturating_sub(cfg.spin);
                 if !coarse.is_zero() && !l.sleep(coarse) {

@@ -394,9 +394,17 @@ fn real_time_mode_keeps_the_rate_and_applies_the_latest_command() {
         (s, t0.elapsed(), v.truth().qdot[0])
     });
     let mut received = 0;
+    let mut last_t = 0;
     while !sim.is_finished() {
         while let Some(s) = state_sub.receive().unwrap() {
             received += 1;
+            // Monotonic wall-clock stamps, one period apart on schedule.
+            assert!(
+                s.t_ns > last_t || received == 1,
+                "{} after {last_t}",
+                s.t_ns
+            );
+            last_t = s.t_ns;
             let mut c = JointRateCmd {
                 seq: received,
                 state_seq: s.seq,
@@ -411,19 +419,97 @@ fn real_time_mode_keeps_the_rate_and_applies_the_latest_command() {
     }
     let (summary, elapsed, qdot1) = sim.join().unwrap();
     println!(
-        "real time: {} steps in {elapsed:?}, {} missed deadlines (worst {:.3} ms), {received} states received",
+        "real time: {} steps in {elapsed:?}, {} missed deadlines (worst {:.3} ms), {} resyncs, {received} states received",
         summary.steps,
         summary.deadline_misses,
-        summary.max_overrun_ns as f64 * 1e-6
+        summary.max_overrun_ns as f64 * 1e-6,
+        summary.resyncs
     );
     assert_eq!(summary.steps, steps);
-    // Absolute deadlines: the run lasts steps x period, late by at most a few ms.
-    assert!(elapsed >= Duration::from_millis(2000), "{elapsed:?}");
-    assert!(elapsed < Duration::from_millis(2200), "{elapsed:?}");
     assert!(
-        received >= steps - 2,
+        last_t >= 1_980_000_000 && u128::from(last_t) <= elapsed.as_nanos(),
+        "{last_t}"
+    );
+    // Absolute deadlines: the run lasts steps x period, plus start-up and any
+    // stall of this shared machine (re-anchored, at most RESYNC_PERIODS of
+    // catch-up burst, of which the 8-deep subscriber buffer may lose some).
+    assert!(elapsed >= Duration::from_millis(2000), "{elapsed:?}");
+    let stalls = Duration::from_nanos(summary.max_overrun_ns * (summary.resyncs + 1));
+    assert!(
+        elapsed < Duration::from_millis(2200) + stalls,
+        "{elapsed:?}"
+    );
+    assert!(
+        received + 2 * runner::RESYNC_PERIODS * (summary.resyncs + 1) >= steps,
         "{received} of {steps} states received"
     );
     assert!(summary.commands > 150, "{} commands", summary.commands);
     assert!((qdot1 - 0.1).abs() < 2e-3, "joint 1 not tracking: {qdot1}");
+}
+
+#[test]
+fn lockstep_run_ends_when_the_flight_side_goes_away() {
+    set_log_level(LogLevel::Error);
+    let prefix = unique_prefix("gone");
+    let names = ServiceNames::new(&prefix).unwrap();
+    let node = NodeBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .unwrap();
+    let state_sub = services::state(&node, &names)
+        .unwrap()
+        .subscriber_builder()
+        .create()
+        .unwrap();
+    let cmd_pub = services::cmd(&node, &names)
+        .unwrap()
+        .publisher_builder()
+        .create()
+        .unwrap();
+    assert!(state_sub.receive().unwrap().is_none());
+    let sim = std::thread::spawn(move || {
+        let mut v = vehicle(free());
+        let mut f = FaultInjector::new(vec![]).unwrap();
+        let cfg = RunConfig {
+            prefix,
+            clock: Clock::Lockstep {
+                cmd_timeout: Duration::from_millis(300),
+            },
+            steps: 1000,
+            wait_subscriber: Duration::from_secs(10),
+            signals: SignalHandlingMode::Disabled,
+            spin: Duration::ZERO,
+        };
+        let stop = AtomicBool::new(false);
+        runner::run(&mut v, &mut f, &cfg, None, &stop).unwrap()
+    });
+    let mut answered = 0;
+    let t0 = Instant::now();
+    while answered < 5 {
+        assert!(t0.elapsed() < Duration::from_secs(20));
+        while let Some(s) = state_sub.receive().unwrap() {
+            let c = JointRateCmd {
+                seq: answered,
+                state_seq: s.seq,
+                n_joints: 3,
+                ..Default::default()
+            };
+            cmd_pub.send_copy(c).unwrap();
+            answered += 1;
+        }
+        std::thread::sleep(Duration::from_micros(100));
+    }
+    drop(cmd_pub);
+    drop(state_sub);
+    let t_gone = Instant::now();
+    let summary = sim.join().unwrap();
+    assert!(summary.flight_gone, "{summary:?}");
+    assert!(!summary.interrupted);
+    assert!((5..=6).contains(&summary.steps), "{summary:?}");
+    assert_eq!(summary.cmd_timeouts, 1);
+    assert!(
+        t_gone.elapsed() < Duration::from_secs(3),
+        "{:?}",
+        t_gone.elapsed()
+    );
 }

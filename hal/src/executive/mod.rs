@@ -363,6 +363,9 @@ impl Counters {
     }
 }
 
+/// Model evaluations per tick that probe the stop path.
+pub const STOP_PROBES: usize = 3;
+
 /// Samples read per sensor per tick at most (a backlog beyond it waits).
 pub const MAX_READS: usize = 16;
 const PENDING_EVENTS: usize = 16;
@@ -383,6 +386,7 @@ pub struct TickReport {
 pub struct Executive<const N: usize, A: Arm<N>> {
     cfg: Config<N>,
     arm: A,
+    probe: A,
     monitor: MarginMonitor,
     mode: Mode,
     plan: Option<Plan>,
@@ -394,6 +398,7 @@ pub struct Executive<const N: usize, A: Arm<N>> {
     joints_seq: SeqTracker,
     att_seq: SeqTracker,
     joint: Option<JointSample<N>>,
+    rx_seq: Option<u64>,
     att: Option<(Attitude, AttitudeSample)>,
     qdot_cmd: [f64; N],
     stop_decel: [f64; N],
@@ -415,6 +420,7 @@ pub struct Executive<const N: usize, A: Arm<N>> {
     last_s: f64,
     last_pose: Option<Pose>,
     last_strategy: u32,
+    replan_att: Option<Attitude>,
     job: ReplanJob<N, A>,
 }
 
@@ -435,6 +441,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         Ok(Executive {
             monitor: MarginMonitor::new(cfg.margin),
             cfg,
+            probe: arm.clone(),
             arm,
             mode: Mode::Standby,
             plan: None,
@@ -446,6 +453,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             joints_seq: SeqTracker::default(),
             att_seq: SeqTracker::default(),
             joint: None,
+            rx_seq: None,
             att: None,
             qdot_cmd: [0.0; N],
             stop_decel: [0.0; N],
@@ -470,6 +478,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             last_s: f64::NAN,
             last_pose: None,
             last_strategy: 0,
+            replan_att: None,
             job,
         })
     }
@@ -566,9 +575,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             s0: self.cfg.margin.s0(),
             values,
         };
-        self.event_seq += 1;
+        self.event_seq = self.event_seq.saturating_add(1);
         if self.pending.push_back(ev).is_err() {
-            self.counters.events_lost += 1;
+            self.counters.events_lost = self.counters.events_lost.saturating_add(1);
         }
     }
 
@@ -683,10 +692,19 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                 Ok(Some(s)) => s,
                 Ok(None) => break,
                 Err(_) => {
-                    self.counters.hal_errors += 1;
+                    self.counters.hal_errors = self.counters.hal_errors.saturating_add(1);
                     break;
                 }
             };
+            // the command answers the newest sample received, valid or not
+            // (a lockstep sender waits for it)
+            self.rx_seq = Some(self.rx_seq.map_or(s.seq, |r| {
+                if s.seq == 0 && s.flags & state_flags::RESTARTED != 0 {
+                    0
+                } else {
+                    r.max(s.seq)
+                }
+            }));
             let old = self.joints_seq.last();
             let res = self
                 .joints_seq
@@ -700,9 +718,11 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             match res {
                 Ok(step) => {
                     match step {
-                        SeqStep::Gap { missing } => self.counters.gaps += missing,
+                        SeqStep::Gap { missing } => {
+                            self.counters.gaps = self.counters.gaps.saturating_add(missing)
+                        }
                         SeqStep::Restart => {
-                            self.counters.restarts += 1;
+                            self.counters.restarts = self.counters.restarts.saturating_add(1);
                             *restart = Some((old.unwrap_or(0), s.seq));
                             self.att_seq = SeqTracker::default();
                             self.monitor.reset();
@@ -720,7 +740,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
 
     fn reject(&mut self, r: Reject) {
         if let Some(c) = self.counters.rejected.get_mut(r.slot()) {
-            *c += 1;
+            *c = c.saturating_add(1);
         }
     }
 
@@ -734,7 +754,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                 Ok(Some(s)) => s,
                 Ok(None) => break,
                 Err(_) => {
-                    self.counters.hal_errors += 1;
+                    self.counters.hal_errors = self.counters.hal_errors.saturating_add(1);
                     break;
                 }
             };
@@ -783,11 +803,11 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         let period = self.cfg.period_ns;
         let dt_nom = period as f64 * 1e-9;
         let tick = self.counters.ticks;
-        self.counters.ticks += 1;
+        self.counters.ticks = self.counters.ticks.saturating_add(1);
         let now = match clock.now_ns() {
             Ok(t) => t,
             Err(_) => {
-                self.counters.hal_errors += 1;
+                self.counters.hal_errors = self.counters.hal_errors.saturating_add(1);
                 self.last_start_ns.map_or(0, |t| t.saturating_add(period))
             }
         };
@@ -795,8 +815,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             Some(prev) if now > prev => {
                 let el = now - prev;
                 // a slip: a whole period (or more) skipped between tick starts
-                if el >= period + period / 2 {
-                    self.counters.slips += (el + period / 2) / period - 1;
+                if el >= period.saturating_add(period / 2) {
+                    let skipped = el.saturating_add(period / 2) / period - 1;
+                    self.counters.slips = self.counters.slips.saturating_add(skipped);
                 }
                 el as f64 * 1e-9
             }
@@ -809,7 +830,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         let fresh = self.read_joints(joints, now, &mut restart);
         self.read_attitude(attitude, now);
         if !fresh {
-            self.counters.missed += 1;
+            self.counters.missed = self.counters.missed.saturating_add(1);
         }
         let j_limit = period.saturating_mul(u64::from(self.cfg.stale_periods));
         let a_limit = period.saturating_mul(u64::from(self.cfg.att_stale_periods));
@@ -897,7 +918,8 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                     assessment = self
                         .monitor
                         .update(s, dt, &q_stop, &self.cfg.limits.decel)
-                        .ok();
+                        .ok()
+                        .map(|a| self.probe_stop(a, &js.q, &q_stop));
                     if let Some((att, a_s)) = att_ok {
                         let p = self.arm.ee_pose(&att);
                         pose = Some(p);
@@ -991,7 +1013,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                     };
                 }
                 if q.iter().all(|v| *v == 0.0) {
-                    self.hold_ticks += 1;
+                    self.hold_ticks = self.hold_ticks.saturating_add(1);
                     let settled = joint_ok.is_none_or(|s| {
                         s.qdot
                             .iter()
@@ -1010,16 +1032,16 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         let cmd = RateCommand {
             seq: self.cmd_seq,
             t_ns: now,
-            state_seq: self.joint.as_ref().map_or(0, |s| s.seq),
+            state_seq: self.rx_seq.unwrap_or(0),
             mode: mode_cmd,
             qdot,
         };
-        self.cmd_seq += 1;
+        self.cmd_seq = self.cmd_seq.saturating_add(1);
         match actuator.command(&cmd) {
             Ok(()) => self.actuator_fail_run = 0,
             Err(_) => {
-                self.counters.hal_errors += 1;
-                self.actuator_fail_run += 1;
+                self.counters.hal_errors = self.counters.hal_errors.saturating_add(1);
+                self.actuator_fail_run = self.actuator_fail_run.saturating_add(1);
                 if self.actuator_fail_run >= self.cfg.actuator_failures.max(1)
                     && self.fault.is_none()
                 {
@@ -1084,7 +1106,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             h_est: [self.h_est.x, self.h_est.y, self.h_est.z],
         };
         if telemetry.publish(&tm).is_err() {
-            self.counters.telemetry_lost += 1;
+            self.counters.telemetry_lost = self.counters.telemetry_lost.saturating_add(1);
         }
         TickReport {
             mode: self.mode,
@@ -1209,6 +1231,40 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         self.t_plan += dt;
     }
 
+    /// Checks the stop that would start now against the model: `S` at
+    /// [`STOP_PROBES`] points of its straight joint path
+    /// ([`margin::stop_path`]). A probe nearer to S0 than both the present
+    /// margin and the reserve requires the stop (the local derivatives cannot
+    /// see a dip that lies ahead within the stopping distance).
+    fn probe_stop(&mut self, mut a: Assessment, q: &[f64; N], q_stop: &[f64; N]) -> Assessment {
+        if a.t_stop <= 0.0 {
+            return a;
+        }
+        let latency = self.cfg.margin.latency();
+        let Ok(points) =
+            margin::stop_path::<N, STOP_PROBES>(q, q_stop, &self.cfg.limits.decel, latency)
+        else {
+            return a;
+        };
+        let mut worst = f64::INFINITY;
+        for p in points.iter() {
+            worst = match self.probe.update(p) {
+                Ok(()) => worst.min(self.cfg.margin.margin_of(self.probe.s())),
+                // a singular or invalid configuration ahead counts as no margin
+                Err(_) => f64::NEG_INFINITY,
+            };
+            if worst == f64::NEG_INFINITY {
+                break;
+            }
+        }
+        a.margin_probe = worst;
+        if worst < a.margin && worst < self.cfg.margin.reserve_abs() {
+            a.stop_required = true;
+        }
+        a.margin_after_stop = a.margin_after_stop.min(worst);
+        a
+    }
+
     /// Rate limit (uniform scaling) then acceleration limit (uniform scaling
     /// of the change), both keeping the direction.
     fn shape(&mut self, target: &[f64; N], dt: f64) -> [f64; N] {
@@ -1262,8 +1318,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             );
             return;
         };
-        self.counters.replans += 1;
+        self.counters.replans = self.counters.replans.saturating_add(1);
         let executed_time = self.t_plan;
+        self.replan_att = Some(att);
         self.job.start(ReplanInput {
             q: js.q,
             att,
@@ -1287,20 +1344,28 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     ) {
         match self.job.status() {
             JobStatus::Found(f) => {
-                let _ = (js, att);
+                let _ = (js, pose);
                 self.job.cancel();
-                // the plan starts at the pose measured when the search began;
-                // the arm has been holding since, so feedback absorbs any drift
-                let _ = pose;
+                // The plan starts at the pose measured when the search began.
+                // Holding its joints, the system has turned rigidly about its
+                // CM since (h != 0): turn the plan with it, so that it starts
+                // at the present pose (exact when h is along the turn axis,
+                // as in the planar case).
+                let plan = match (att, self.replan_att) {
+                    (Some((now_att, _)), Some(then)) => {
+                        f.plan.rotated(&now_att.mul(&then.conjugate()))
+                    }
+                    _ => f.plan,
+                };
                 self.last_strategy = f.strategy as u32;
                 self.queue_event(
                     event_kind::REPLAN_DONE,
                     f.strategy as u32,
                     tick,
                     now,
-                    [f64::from(f.index), f.param, f.min_margin, f.plan.duration()],
+                    [f64::from(f.index), f.param, f.min_margin, plan.duration()],
                 );
-                self.start_plan(f.plan);
+                self.start_plan(plan);
             }
             JobStatus::Failed(nf) => {
                 self.job.cancel();

@@ -120,21 +120,29 @@ fn run(cli: Cli) -> Result<(), String> {
     );
     let summary = result.map_err(|e| e.to_string())?;
     eprintln!(
-        "dsguard-sim: {} steps{}, {} states published, {} commands ({} rejected, {} timeouts), {} events, {} missed deadlines (worst overrun {:.3} ms)",
+        "dsguard-sim: {} steps{}, {} states published, {} commands ({} rejected, {} timeouts), {} events, {} missed deadlines (worst overrun {:.3} ms, {} resyncs)",
         summary.steps,
-        if summary.interrupted { " (interrupted)" } else { "" },
+        if summary.interrupted {
+            " (interrupted)"
+        } else if summary.flight_gone {
+            " (flight gone)"
+        } else {
+            ""
+        },
         summary.published,
         summary.commands,
         summary.rejected,
         summary.cmd_timeouts,
         summary.events,
         summary.deadline_misses,
-        summary.max_overrun_ns as f64 * 1e-6
+        summary.max_overrun_ns as f64 * 1e-6,
+        summary.resyncs
     );
     Ok(())
 }
 
 fn main() -> ExitCode {
+    dsguard_sim::link::install_signal_handlers();
     set_log_level_from_env_or(LogLevel::Error);
     let cli = Cli::parse();
     match run(cli) {

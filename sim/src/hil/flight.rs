@@ -52,7 +52,8 @@ pub struct FlightOptions {
     pub peer_deadline: Duration,
     /// Longest wait for the first state.
     pub connect_timeout: Duration,
-    /// Keep ticking this many ticks after Done or Fault, then return.
+    /// Keep ticking this many ticks after Done or Fault at rest, then return
+    /// (at most 20 once the simulator is lost).
     pub linger_ticks: u64,
     /// Give up after this much wall time (zero: no limit).
     pub max_wall: Duration,
@@ -292,10 +293,11 @@ fn run_arm<const N: usize, A: Arm<N>>(
         let report = {
             let (mut j, mut a, mut c, mut t, mut e) = link.ports();
             if opt.lockstep {
-                match link.prefetch() {
-                    Some(t) => ls_clock.now = ls_clock.now.max(t),
-                    None => ls_clock.now = ls_clock.now.saturating_add(cfg.period_ns),
-                }
+                let sim_t = match link.prefetch() {
+                    Some(t_new) => ls_clock.sim_ns().max(t_new),
+                    None => ls_clock.sim_ns().saturating_add(cfg.period_ns),
+                };
+                ls_clock.set(sim_t);
                 exec.tick(&mut j, &mut a, &mut c, &mut ls_clock, &mut t, &mut e)
             } else {
                 exec.tick(&mut j, &mut a, &mut c, &mut rt_clock, &mut t, &mut e)
@@ -357,7 +359,8 @@ fn run_arm<const N: usize, A: Arm<N>>(
                 exec.exec_max_ns() / 1000
             );
         }
-        if ended_ticks > opt.linger_ticks {
+        // a lost simulator will not come back: end after 20 ticks at rest
+        if ended_ticks > opt.linger_ticks || (peer_lost && ended_ticks > 20) {
             break;
         }
         if !opt.max_wall.is_zero() && start.elapsed() > opt.max_wall {

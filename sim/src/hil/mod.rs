@@ -76,6 +76,7 @@ pub fn role_main() -> Option<ExitCode> {
         let mut opt = FlightOptions::new(&r.prefix, r.rate_hz, r.lockstep);
         opt.signals = SignalHandlingMode::HandleTerminationRequests;
         opt.progress = Duration::from_secs_f64(r.progress);
+        opt.linger_ticks = r.linger;
         flight::run(&case, &opt).map(|s| s.to_line())
     };
     Some(match res {
@@ -107,6 +108,9 @@ pub struct RunOptions {
     pub timeout: Duration,
     /// Discard the children's standard error.
     pub quiet: bool,
+    /// Flight ticks after Done or Fault before it ends (a timing run keeps
+    /// the flight answering until the simulator stops).
+    pub linger_ticks: u64,
 }
 
 impl Default for RunOptions {
@@ -119,6 +123,7 @@ impl Default for RunOptions {
             progress: Duration::from_millis(500),
             timeout: Duration::from_secs(600),
             quiet: false,
+            linger_ticks: 20,
         }
     }
 }
@@ -158,6 +163,7 @@ pub fn run_case(case: Case, opt: &RunOptions) -> Result<CaseRun, String> {
             String::new()
         },
         progress: 0.0,
+        linger: opt.linger_ticks,
     };
     let t0 = Instant::now();
     let mut sim = ChildGuard::spawn_self("sim", &role("sim").to_args(), opt.quiet)?;

@@ -66,6 +66,8 @@ pub struct RoleArgs {
     pub faults: String,
     /// Flight: print progress every this many seconds (0 = never).
     pub progress: f64,
+    /// Flight: ticks to keep running after Done or Fault.
+    pub linger: u64,
 }
 
 impl RoleArgs {
@@ -84,6 +86,8 @@ impl RoleArgs {
             format!("{}", self.duration),
             "--progress".into(),
             format!("{}", self.progress),
+            "--linger".into(),
+            format!("{}", self.linger),
         ];
         if self.lockstep {
             v.push("--lockstep".into());
@@ -113,6 +117,7 @@ impl RoleArgs {
             duration: 0.0,
             faults: String::new(),
             progress: 0.0,
+            linger: 20,
         };
         let mut it = args.iter();
         while let Some(a) = it.next() {
@@ -131,6 +136,12 @@ impl RoleArgs {
                 "--duration" => r.duration = num(val()?)?,
                 "--progress" => r.progress = num(val()?)?,
                 "--faults" => r.faults = val()?,
+                "--linger" => {
+                    let v = val()?;
+                    r.linger = v
+                        .parse()
+                        .map_err(|_| format!("--linger: {v:?} is not a tick count"))?;
+                }
                 "--lockstep" => r.lockstep = true,
                 other => return Err(format!("unknown role option {other:?}")),
             }

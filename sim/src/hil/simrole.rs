@@ -57,6 +57,14 @@ pub struct SimSummary {
     pub max_overrun_ns: u64,
     /// Ended by a termination request.
     pub interrupted: bool,
+    /// The process runs at `SCHED_FIFO` (real-time roles ask for it).
+    pub fifo: bool,
+}
+
+/// Whether this process runs under `SCHED_FIFO`.
+pub fn is_fifo() -> bool {
+    // Safety: no arguments besides the pid (0 = this process).
+    unsafe { libc::sched_getscheduler(0) == libc::SCHED_FIFO }
 }
 
 /// Percentile `p` (0..=1) of sorted `v` (nearest rank), 0 when empty.
@@ -73,7 +81,7 @@ impl SimSummary {
     pub fn to_line(&self) -> String {
         let l = &self.latency_ns;
         format!(
-            "SIM steps={} published={} commands={} misses={} answered={} lat_p50={} lat_p99={} lat_p999={} lat_max={} max_overrun_ns={} interrupted={}",
+            "SIM steps={} published={} commands={} misses={} answered={} lat_p50={} lat_p99={} lat_p999={} lat_max={} max_overrun_ns={} interrupted={} fifo={}",
             self.steps,
             self.published,
             self.commands,
@@ -84,7 +92,8 @@ impl SimSummary {
             percentile(l, 0.999),
             l.last().copied().unwrap_or(0),
             self.max_overrun_ns,
-            u8::from(self.interrupted)
+            u8::from(self.interrupted),
+            u8::from(self.fifo)
         )
     }
 }
@@ -102,6 +111,8 @@ pub struct SimReport {
     pub latency: [u64; 4],
     /// Latest period end after its deadline (ns).
     pub max_overrun_ns: u64,
+    /// The simulator ran at `SCHED_FIFO`.
+    pub fifo: bool,
 }
 
 impl SimReport {
@@ -122,6 +133,7 @@ impl SimReport {
             answered: g("answered")?,
             latency: [g("lat_p50")?, g("lat_p99")?, g("lat_p999")?, g("lat_max")?],
             max_overrun_ns: g("max_overrun_ns")?,
+            fifo: g("fifo")? != 0,
         })
     }
 }
@@ -171,6 +183,7 @@ pub fn run(case: &Case, opt: &SimOptions, stop: &AtomicBool) -> Result<SimSummar
         latency_ns: Vec::new(),
         max_overrun_ns: 0,
         interrupted: s.interrupted,
+        fifo: is_fifo(),
     })
 }
 
@@ -220,14 +233,23 @@ pub fn run_realtime(
     }
     // handshake: the clock starts once the flight answers a first state
     // (its process may still be starting when its subscriber appears)
+    // stamps: this process's monotonic clock (ns since the run started),
+    // the real-time convention of `dsguard_hal::msg`
+    let run_start = Instant::now();
+    let stamp = |s: &mut dsguard_hal::msg::VehicleState| {
+        let mono = u64::try_from(run_start.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        let att_age = s.t_ns.saturating_sub(s.t_att_ns);
+        s.t_ns = mono;
+        s.t_att_ns = mono.saturating_sub(att_age);
+    };
     let mut hello = vehicle.measure();
     hello.seq = 0;
-    // (published once, again only after 200 ms without an answer: the
-    // flight learns the clock offset from the first stamp it receives)
+    // (published once, again only after 200 ms without an answer)
     let t_hello = Instant::now();
     let mut t_sent: Option<Instant> = None;
     'hello: loop {
         if t_sent.is_none_or(|t| t.elapsed() > Duration::from_millis(200)) {
+            stamp(&mut hello);
             link.publish_state(&hello).map_err(|e| e.to_string())?;
             t_sent = Some(Instant::now());
         }
@@ -263,6 +285,7 @@ pub fn run_realtime(
         let deadline = t0 + period * u32::try_from(k + 1).unwrap_or(u32::MAX);
         let mut state = vehicle.measure();
         state.seq = k + 1;
+        stamp(&mut state);
         let t_pub = Instant::now();
         link.publish_state(&state).map_err(|e| e.to_string())?;
         sum.published += 1;
@@ -301,5 +324,6 @@ pub fn run_realtime(
         }
     }
     sum.latency_ns.sort_unstable();
+    sum.fifo = is_fifo();
     Ok(sum)
 }
