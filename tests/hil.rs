@@ -167,6 +167,45 @@ fn lockstep_spatial() -> TestResult {
     no_telemetry_lost(&r.ground, f)
 }
 
+fn lockstep_is_deterministic() -> TestResult {
+    // the same case twice: the same ticks, the same fault tick, the same
+    // margins (the lockstep clock adds the wall time inside a tick to its
+    // reads, so floating-point results may differ in the last bits only)
+    let a = run_case(Case::build(PLANAR_INFEASIBLE)?, &quiet())?;
+    let b = run_case(Case::build(PLANAR_INFEASIBLE)?, &quiet())?;
+    let (fa, fb) = (&a.flight, &b.flight);
+    check!(
+        fa.ticks == fb.ticks && fa.fault_tick == fb.fault_tick && fa.mode == fb.mode,
+        "ticks {} / {}, fault tick {} / {}, mode {} / {}",
+        fa.ticks,
+        fb.ticks,
+        fa.fault_tick,
+        fb.fault_tick,
+        fa.mode,
+        fb.mode
+    );
+    let s0 = a.case.s0.abs();
+    check!(
+        (fa.min_margin - fb.min_margin).abs() < 1e-9 * s0,
+        "min margin {} / {}",
+        fa.min_margin,
+        fb.min_margin
+    );
+    let first_stop = |r: &dsguard_sim::hil::CaseRun| {
+        r.ground
+            .events_of(event_kind::REPLAN_STARTED)
+            .first()
+            .map(|e| e.tick)
+    };
+    check!(
+        first_stop(&a) == first_stop(&b),
+        "stop ticks {:?} / {:?}",
+        first_stop(&a),
+        first_stop(&b)
+    );
+    Ok(())
+}
+
 /// A lockstep run of the short line with the flight in a thread of this
 /// process and the simulator as a child; `act` is called on every poll with
 /// the telemetry so far and the simulator's guard, and returns once it acted.
@@ -421,7 +460,8 @@ fn realtime_1khz_10s() -> TestResult {
     let rate = s.misses as f64 / s.steps.max(1) as f64;
     let us = |ns: u64| ns as f64 * 1e-3;
     println!(
-        "    real time 1 kHz, 10 s (sim SCHED_FIFO: {}): {} periods, {} missed deadlines ({:.3} %), {} answered; state->command latency p50 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us; worst period overrun {:.1} us; flight tick max (wall) {:.1} us, slips {}",
+        "    real time 1 kHz, 10 s after a 1 s warm-up ({} missed in it; sim SCHED_FIFO: {}): {} periods, {} missed deadlines ({:.3} %), {} answered; state->command latency p50 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us; worst period overrun {:.1} us; flight tick max (wall) {:.1} us, slips {}",
+        s.warmup_misses,
         s.fifo,
         s.steps,
         s.misses,
@@ -456,10 +496,11 @@ fn main() -> ExitCode {
         return code;
     }
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
-    let tests: [TestCase; 10] = [
+    let tests: [TestCase; 11] = [
         ("lockstep_planar_feasible", lockstep_planar_feasible),
         ("lockstep_planar_infeasible", lockstep_planar_infeasible),
         ("lockstep_spatial", lockstep_spatial),
+        ("lockstep_is_deterministic", lockstep_is_deterministic),
         ("fault_sim_killed", fault_sim_killed),
         ("fault_sim_frozen", fault_sim_frozen),
         ("fault_sim_restarted", fault_sim_restarted),

@@ -13,9 +13,11 @@
 //!   replanner gets a fixed number of slices per tick, so a run is
 //!   deterministic.
 //! * **real time**: the tick runs when a new state arrives (the simulator
-//!   paces the loop with absolute deadlines), or one period after the last
-//!   tick without one. Waiting sleeps until shortly before the next state is
-//!   due, then polls with 20 µs sleeps. The replanner gets the slack to the
+//!   paces the loop with absolute deadlines), or half a period after the
+//!   state was due. The next state is due one period after the last one's
+//!   send time (its stamp mapped by the smallest observed delay). Waiting
+//!   sleeps until a quarter period before that, then polls with 20 µs
+//!   sleeps. The replanner gets the slack to the
 //!   next period, minus a quarter period.
 //!
 //! In both, a simulator silent for `peer_deadline` (wall clock) is declared
@@ -247,6 +249,7 @@ fn run_arm<const N: usize, A: Arm<N>>(
     let mut last_rx_wall = Instant::now();
     let mut seen_rx = 0u64;
     let mut peer_lost = false;
+    let mut offset: Option<i128> = None;
     let mut ended_ticks = 0u64;
     loop {
         while let Some(ev) = link.next_event() {
@@ -265,8 +268,35 @@ fn run_arm<const N: usize, A: Arm<N>>(
                 }
             }
         } else {
-            let due = last_tick_wall + period;
-            let coarse = due.checked_sub(period / 4).unwrap_or(due);
+            // The next state is expected one period after the last one was
+            // sent. The send time in this clock is the sender's stamp plus
+            // the smallest (receive - stamp) seen, so a late tick does not
+            // push the next wake-up later (no cascading lateness). Without
+            // a state, tick one period after the last tick.
+            let st = link.stats();
+            let now_local = i128::from(link.clock().now());
+            if let Some(rx) = st.last_rx_ns {
+                let d = i128::from(rx) - i128::from(st.last_t_ns);
+                offset = Some(offset.map_or(d, |o: i128| o.min(d)));
+            }
+            let p_ns = i128::from(cfg.period_ns);
+            // (only while that state is still ahead: once it is half a
+            // period overdue, the nominal period from the last tick rules)
+            let next_due = offset.map(|o| i128::from(st.last_t_ns) + p_ns + o);
+            let (coarse, due) = match (offset, next_due) {
+                (Some(o), Some(n)) if st.states > 0 && n + p_ns / 2 > now_local => {
+                    let next = i128::from(st.last_t_ns) + p_ns + o;
+                    let at = |t: i128| {
+                        let ahead = u64::try_from((t - now_local).max(0)).unwrap_or(0);
+                        Instant::now() + Duration::from_nanos(ahead)
+                    };
+                    (at(next - p_ns / 4), at(next + p_ns / 2))
+                }
+                _ => {
+                    let due = last_tick_wall + period;
+                    (due.checked_sub(period / 4).unwrap_or(due), due)
+                }
+            };
             loop {
                 if link.has_state() {
                     break;

@@ -7,7 +7,8 @@
 //!   (`JointRateCmd::state_seq` = the state's `seq`) is received. A period
 //!   is a **missed deadline** when that command has not arrived by the
 //!   period's deadline, or the period's work (wait, vehicle step) ended after
-//!   it.
+//!   it. The measured periods follow a [`WARMUP`] whose misses are counted
+//!   apart.
 
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
@@ -55,6 +56,8 @@ pub struct SimSummary {
     pub latency_ns: Vec<u64>,
     /// Latest end of a period after its deadline (ns, real time).
     pub max_overrun_ns: u64,
+    /// Missed deadlines during the warm-up (not in `misses`).
+    pub warmup_misses: u64,
     /// Ended by a termination request.
     pub interrupted: bool,
     /// The process runs at `SCHED_FIFO` (real-time roles ask for it).
@@ -81,11 +84,12 @@ impl SimSummary {
     pub fn to_line(&self) -> String {
         let l = &self.latency_ns;
         format!(
-            "SIM steps={} published={} commands={} misses={} answered={} lat_p50={} lat_p99={} lat_p999={} lat_max={} max_overrun_ns={} interrupted={} fifo={}",
+            "SIM steps={} published={} commands={} misses={} warmup_misses={} answered={} lat_p50={} lat_p99={} lat_p999={} lat_max={} max_overrun_ns={} interrupted={} fifo={}",
             self.steps,
             self.published,
             self.commands,
             self.misses,
+            self.warmup_misses,
             l.len(),
             percentile(l, 0.5),
             percentile(l, 0.99),
@@ -105,6 +109,8 @@ pub struct SimReport {
     pub steps: u64,
     /// Missed deadlines.
     pub misses: u64,
+    /// Missed deadlines during the warm-up.
+    pub warmup_misses: u64,
     /// Periods whose command arrived.
     pub answered: u64,
     /// Latency percentiles p50, p99, p99.9, max (ns).
@@ -130,6 +136,7 @@ impl SimReport {
         Ok(SimReport {
             steps: g("steps")?,
             misses: g("misses")?,
+            warmup_misses: g("warmup_misses")?,
             answered: g("answered")?,
             latency: [g("lat_p50")?, g("lat_p99")?, g("lat_p999")?, g("lat_max")?],
             max_overrun_ns: g("max_overrun_ns")?,
@@ -180,12 +187,17 @@ pub fn run(case: &Case, opt: &SimOptions, stop: &AtomicBool) -> Result<SimSummar
         published: s.published,
         commands: s.commands,
         misses: s.cmd_timeouts,
+        warmup_misses: 0,
         latency_ns: Vec::new(),
         max_overrun_ns: 0,
         interrupted: s.interrupted,
         fifo: is_fifo(),
     })
 }
+
+/// Real time: the loop runs this long before the measured periods (first
+/// use of code and data pages, caches); its misses are reported apart.
+pub const WARMUP: Duration = Duration::from_secs(1);
 
 /// Poll interval while waiting for a command or the deadline.
 const POLL: Duration = Duration::from_micros(20);
@@ -277,7 +289,9 @@ pub fn run_realtime(
     let mut sum = SimSummary::default();
     sum.latency_ns.reserve(usize::try_from(steps).unwrap_or(0));
     let t0 = Instant::now();
-    for k in 0..steps {
+    let warmup = (WARMUP.as_nanos() / u128::from(vehicle.period_ns().max(1))) as u64;
+    for k in 0..steps + warmup {
+        let measured = k >= warmup;
         if stop.load(std::sync::atomic::Ordering::Relaxed) || link.termination_requested() {
             sum.interrupted = true;
             break;
@@ -296,7 +310,9 @@ pub fn run_realtime(
                 if c.state_seq == state.seq && !answered {
                     answered = true;
                     let lat = u64::try_from(t_pub.elapsed().as_nanos()).unwrap_or(u64::MAX);
-                    sum.latency_ns.push(lat);
+                    if measured {
+                        sum.latency_ns.push(lat);
+                    }
                 }
                 cmd = c;
             }
@@ -308,15 +324,19 @@ pub fn run_realtime(
             std::thread::sleep(POLL);
         }
         vehicle.step(&cmd).map_err(|e| e.to_string())?;
-        sum.steps += 1;
+        sum.steps += u64::from(measured);
         let now = Instant::now();
         let late = now > deadline;
-        if late {
+        if late && measured {
             let ns = u64::try_from((now - deadline).as_nanos()).unwrap_or(u64::MAX);
             sum.max_overrun_ns = sum.max_overrun_ns.max(ns);
         }
         if late || !answered {
-            sum.misses += 1;
+            if measured {
+                sum.misses += 1;
+            } else {
+                sum.warmup_misses += 1;
+            }
         }
         if !sleep_until(&link, deadline, spin) {
             sum.interrupted = true;
