@@ -460,7 +460,7 @@ fn realtime_1khz_10s() -> TestResult {
     let rate = s.misses as f64 / s.steps.max(1) as f64;
     let us = |ns: u64| ns as f64 * 1e-3;
     println!(
-        "    real time 1 kHz, 10 s after a 1 s warm-up ({} missed in it; sim SCHED_FIFO: {}): {} periods, {} missed deadlines ({:.3} %), {} answered; state->command latency p50 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us; worst period overrun {:.1} us; flight tick max (wall) {:.1} us, slips {}",
+        "    real time 1 kHz, 10 s after a 1 s warm-up ({} missed in it; sim SCHED_FIFO: {}): {} periods, {} missed deadlines ({:.3} %), {} answered; state->command latency p50 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us; worst period overrun {:.1} us (period {}); flight tick max (wall) {:.1} us, slips {}",
         s.warmup_misses,
         s.fifo,
         s.steps,
@@ -472,6 +472,7 @@ fn realtime_1khz_10s() -> TestResult {
         us(s.latency[2]),
         us(s.latency[3]),
         us(s.max_overrun_ns),
+        s.worst_period,
         us(r.flight.exec_max_ns),
         r.flight.slips
     );

@@ -57,7 +57,7 @@ pub fn role_main() -> Option<ExitCode> {
             return Some(ExitCode::from(64));
         }
     };
-    if !r.lockstep {
+    if !r.lockstep && std::env::var_os("DSGUARD_HIL_NO_FIFO").is_none() {
         if let Err(e) = proc::try_realtime_priority(REALTIME_PRIORITY) {
             eprintln!("{} role: running at normal priority ({e})", r.role);
         }

@@ -234,10 +234,13 @@ impl ChildGuard {
         let t0 = Instant::now();
         let mut ok = false;
         let mut exited = false;
-        while t0.elapsed() < timeout {
+        loop {
             if let Ok(Some(st)) = child.try_wait() {
                 ok = st.success();
                 exited = true;
+                break;
+            }
+            if t0.elapsed() >= timeout {
                 break;
             }
             std::thread::sleep(Duration::from_millis(5));
@@ -259,6 +262,9 @@ impl ChildGuard {
 }
 
 fn end(child: &mut Child) {
+    if let Ok(Some(_)) = child.try_wait() {
+        return;
+    }
     let pid = child.id().to_string();
     let _ = Command::new("kill").args(["-TERM", &pid]).status();
     let t0 = Instant::now();

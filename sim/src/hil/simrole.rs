@@ -56,6 +56,8 @@ pub struct SimSummary {
     pub latency_ns: Vec<u64>,
     /// Latest end of a period after its deadline (ns, real time).
     pub max_overrun_ns: u64,
+    /// Measured period with the worst overrun.
+    pub worst_period: u64,
     /// Missed deadlines during the warm-up (not in `misses`).
     pub warmup_misses: u64,
     /// Ended by a termination request.
@@ -84,7 +86,7 @@ impl SimSummary {
     pub fn to_line(&self) -> String {
         let l = &self.latency_ns;
         format!(
-            "SIM steps={} published={} commands={} misses={} warmup_misses={} answered={} lat_p50={} lat_p99={} lat_p999={} lat_max={} max_overrun_ns={} interrupted={} fifo={}",
+            "SIM steps={} published={} commands={} misses={} warmup_misses={} answered={} lat_p50={} lat_p99={} lat_p999={} lat_max={} max_overrun_ns={} worst_period={} interrupted={} fifo={}",
             self.steps,
             self.published,
             self.commands,
@@ -96,6 +98,7 @@ impl SimSummary {
             percentile(l, 0.999),
             l.last().copied().unwrap_or(0),
             self.max_overrun_ns,
+            self.worst_period,
             u8::from(self.interrupted),
             u8::from(self.fifo)
         )
@@ -117,6 +120,8 @@ pub struct SimReport {
     pub latency: [u64; 4],
     /// Latest period end after its deadline (ns).
     pub max_overrun_ns: u64,
+    /// Measured period with the worst overrun.
+    pub worst_period: u64,
     /// The simulator ran at `SCHED_FIFO`.
     pub fifo: bool,
 }
@@ -140,6 +145,7 @@ impl SimReport {
             answered: g("answered")?,
             latency: [g("lat_p50")?, g("lat_p99")?, g("lat_p999")?, g("lat_max")?],
             max_overrun_ns: g("max_overrun_ns")?,
+            worst_period: g("worst_period")?,
             fifo: g("fifo")? != 0,
         })
     }
@@ -187,6 +193,7 @@ pub fn run(case: &Case, opt: &SimOptions, stop: &AtomicBool) -> Result<SimSummar
         published: s.published,
         commands: s.commands,
         misses: s.cmd_timeouts,
+        worst_period: 0,
         warmup_misses: 0,
         latency_ns: Vec::new(),
         max_overrun_ns: 0,
@@ -329,6 +336,9 @@ pub fn run_realtime(
         let late = now > deadline;
         if late && measured {
             let ns = u64::try_from((now - deadline).as_nanos()).unwrap_or(u64::MAX);
+            if ns > sum.max_overrun_ns {
+                sum.worst_period = k - warmup;
+            }
             sum.max_overrun_ns = sum.max_overrun_ns.max(ns);
         }
         if late || !answered {
