@@ -72,12 +72,13 @@ pub fn skew(v: &Vec3) -> Mat3 {
     Mat3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
 
-/// Rotation by `angle` (rad) about the unit vector `axis` (Rodrigues).
+/// Rotation by `angle` (rad) about the unit vector `axis` (Rodrigues):
+/// `R = cos(a) I + sin(a) [k]x + (1 - cos(a)) k kᵀ` (for a unit `k` this is
+/// `I + sin(a) [k]x + (1 - cos(a)) [k]x²`).
 #[inline]
 pub fn rot_axis_angle(axis: &Vec3, angle: f64) -> Mat3 {
-    let (s, c) = (libm::sin(angle), libm::cos(angle));
-    let k = skew(axis);
-    Mat3::identity() + k * s + k * k * (1.0 - c)
+    let (s, c) = libm::sincos(angle);
+    Mat3::identity() * c + skew(axis) * s + axis * axis.transpose() * (1.0 - c)
 }
 
 /// Rotation by `theta` (rad) about z.
@@ -176,11 +177,20 @@ impl Attitude {
     }
 
     /// Rotation by `angle` (rad) about a unit `axis`. The axis is normalised;
-    /// a zero axis gives the identity.
+    /// a zero axis gives the identity. A non-finite axis or angle gives a
+    /// non-finite attitude (see [`Attitude::is_finite`]), which the
+    /// evaluation entry points reject, rather than a plausible-looking one.
     pub fn from_axis_angle(axis: &Vec3, angle: f64) -> Self {
         let n = axis.norm();
-        // Also catches a NaN norm (a NaN axis gives the identity).
-        if n.is_nan() || n <= 0.0 {
+        if !n.is_finite() {
+            return Attitude {
+                w: f64::NAN,
+                x: f64::NAN,
+                y: f64::NAN,
+                z: f64::NAN,
+            };
+        }
+        if n <= 0.0 {
             return Self::IDENTITY;
         }
         let h = 0.5 * angle;

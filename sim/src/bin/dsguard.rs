@@ -105,7 +105,7 @@ struct WorkspaceArgs {
     #[command(flatten)]
     robot: RobotArgs,
     /// Margin S0 (non-zero; its sign is the side of S to keep). Default:
-    /// 10 % of the largest |S| on the grid, with that value's sign.
+    /// 10 % of the greatest S (or of the least S when S is never positive).
     #[arg(long, value_name = "S0", allow_negative_numbers = true)]
     s0: Option<f64>,
     /// Grid points per joint over [-pi, pi) (default: 360 planar, 16 spatial;
@@ -335,9 +335,9 @@ fn run_workspace(args: &WorkspaceArgs) -> Result<(), CliError> {
         Some(_) => "given (--s0)".to_owned(),
         None => {
             let note = format!(
-                "default: {} x the largest |S| on the grid ({:.6e})",
+                "default: {} x the peak of S on the side kept ({:.6e})",
                 workspace::DEFAULT_S0_FRACTION,
-                ws.s_abs_max
+                ws.s_peak
             );
             if !args.quiet {
                 eprintln!(
@@ -398,13 +398,23 @@ fn main() -> ExitCode {
                 return ExitCode::SUCCESS;
             }
             let text = e.to_string();
+            // clap's message without its usage block, on one line.
             let first = if e.kind() == K::DisplayHelpOnMissingArgumentOrSubcommand {
-                "missing subcommand"
+                "missing subcommand".to_owned()
             } else {
-                text.lines()
-                    .find(|l| !l.trim().is_empty())
-                    .unwrap_or("invalid arguments")
-                    .trim_start_matches("error: ")
+                let parts: Vec<&str> = text
+                    .lines()
+                    .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more"))
+                    .map(str::trim)
+                    .filter(|l| !l.is_empty())
+                    .collect();
+                let joined = parts.join(" ");
+                let msg = joined.trim_start_matches("error: ");
+                if msg.is_empty() {
+                    "invalid arguments".to_owned()
+                } else {
+                    msg.to_owned()
+                }
             };
             eprintln!("dsguard: error: {first} (see dsguard --help)");
             return ExitCode::from(2);
