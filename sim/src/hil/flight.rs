@@ -16,8 +16,8 @@
 //!   paces the loop with absolute deadlines), or half a period after the
 //!   state was due. The next state is due one period after the last one's
 //!   send time (its stamp mapped by the smallest observed delay). Waiting
-//!   sleeps until a quarter period before that, then polls with 20 µs
-//!   sleeps. The replanner gets the slack to the
+//!   sleeps until a quarter period before that, then polls with
+//!   [`super::POLL_SLEEP`] sleeps. The replanner gets the slack to the
 //!   next period, minus a quarter period.
 //!
 //! In both, a simulator silent for `peer_deadline` (wall clock) is declared
@@ -310,7 +310,7 @@ fn run_arm<const N: usize, A: Arm<N>>(
                 } else {
                     // short sleeps, not a yield loop: on a shared machine the
                     // scheduler favours a task that sleeps
-                    std::thread::sleep(Duration::from_micros(20));
+                    std::thread::sleep(super::POLL_SLEEP);
                 }
             }
         }

@@ -32,6 +32,18 @@ use ground::Ground;
 use proc::{ChildGuard, RoleArgs};
 use simrole::{SimOptions, SimReport};
 
+/// Sleep used by the real-time roles while polling for a sample or a
+/// deadline. Not shorter: on this kind of VM, two processes each waking every
+/// 20 µs (≈ 10^5 wake-ups/s) freeze the whole machine for 100-300 ms a few
+/// times in 10 s (seen by an independent 1 ms sleep probe, with no steal time
+/// reported in the guest), while 200 µs sleeps leave the largest gap at a few
+/// ms. 200 µs is a fifth of the 1 kHz period, so an answer still arrives well
+/// within its deadline.
+pub const POLL_SLEEP: std::time::Duration = std::time::Duration::from_micros(200);
+
+/// Poll interval of the ground process reading telemetry.
+const GROUND_POLL: Duration = Duration::from_millis(2);
+
 /// `SCHED_FIFO` priority asked for by the real-time roles (the flight one
 /// above the simulator's would not matter: they run on different CPUs or
 /// hand over by sleeping).
@@ -171,7 +183,9 @@ pub fn run_case(case: Case, opt: &RunOptions) -> Result<CaseRun, String> {
     let mut last = Instant::now();
     loop {
         if ground.poll() == 0 {
-            std::thread::sleep(Duration::from_micros(300));
+            // the telemetry buffer holds 4096 ticks: a 2 ms poll loses none and
+            // keeps the machine's wake-up rate low (see POLL_SLEEP)
+            std::thread::sleep(GROUND_POLL);
         }
         if !opt.progress.is_zero() && last.elapsed() >= opt.progress {
             last = Instant::now();

@@ -60,6 +60,16 @@ pub struct SimSummary {
     pub worst_period: u64,
     /// Missed deadlines during the warm-up (not in `misses`).
     pub warmup_misses: u64,
+    /// Of `misses`, those whose period overlapped a machine stall (see
+    /// [`STALL_THRESHOLD`]).
+    pub stall_misses: u64,
+    /// Of `misses`, periods skipped because they were already overdue by
+    /// more than a period (real time).
+    pub skipped: u64,
+    /// Machine stalls detected during the measured periods.
+    pub stalls: u64,
+    /// Longest machine stall (ns).
+    pub stall_max_ns: u64,
     /// Ended by a termination request.
     pub interrupted: bool,
     /// The process runs at `SCHED_FIFO` (real-time roles ask for it).
@@ -86,12 +96,16 @@ impl SimSummary {
     pub fn to_line(&self) -> String {
         let l = &self.latency_ns;
         format!(
-            "SIM steps={} published={} commands={} misses={} warmup_misses={} answered={} lat_p50={} lat_p99={} lat_p999={} lat_max={} max_overrun_ns={} worst_period={} interrupted={} fifo={}",
+            "SIM steps={} published={} commands={} misses={} warmup_misses={} stall_misses={} skipped={} stalls={} stall_max_ns={} answered={} lat_p50={} lat_p99={} lat_p999={} lat_max={} max_overrun_ns={} worst_period={} interrupted={} fifo={}",
             self.steps,
             self.published,
             self.commands,
             self.misses,
             self.warmup_misses,
+            self.stall_misses,
+            self.skipped,
+            self.stalls,
+            self.stall_max_ns,
             l.len(),
             percentile(l, 0.5),
             percentile(l, 0.99),
@@ -114,6 +128,12 @@ pub struct SimReport {
     pub misses: u64,
     /// Missed deadlines during the warm-up.
     pub warmup_misses: u64,
+    /// Of `misses`, those that overlapped a machine stall.
+    pub stall_misses: u64,
+    /// Machine stalls detected.
+    pub stalls: u64,
+    /// Longest machine stall (ns).
+    pub stall_max_ns: u64,
     /// Periods whose command arrived.
     pub answered: u64,
     /// Latency percentiles p50, p99, p99.9, max (ns).
@@ -142,6 +162,9 @@ impl SimReport {
             steps: g("steps")?,
             misses: g("misses")?,
             warmup_misses: g("warmup_misses")?,
+            stall_misses: g("stall_misses")?,
+            stalls: g("stalls")?,
+            stall_max_ns: g("stall_max_ns")?,
             answered: g("answered")?,
             latency: [g("lat_p50")?, g("lat_p99")?, g("lat_p999")?, g("lat_max")?],
             max_overrun_ns: g("max_overrun_ns")?,
@@ -199,6 +222,7 @@ pub fn run(case: &Case, opt: &SimOptions, stop: &AtomicBool) -> Result<SimSummar
         max_overrun_ns: 0,
         interrupted: s.interrupted,
         fifo: is_fifo(),
+        ..Default::default()
     })
 }
 
@@ -206,21 +230,77 @@ pub fn run(case: &Case, opt: &SimOptions, stop: &AtomicBool) -> Result<SimSummar
 /// use of code and data pages, caches); its misses are reported apart.
 pub const WARMUP: Duration = Duration::from_secs(1);
 
+/// A sleep or a vehicle step that takes this much longer than asked is a
+/// machine stall: the process was not run at all. On this kind of VM the
+/// whole guest freezes for 100-300 ms a few times in 10 s while the two
+/// processes exchange samples at 1 kHz (an independent 1 ms sleep probe in a
+/// third process sees the same gaps; so do two trivial C programs that only
+/// sleep 200 µs in a loop, with no iceoryx2 and no dsguard code running).
+/// Software cannot meet a deadline while its machine is frozen, so misses in
+/// periods that overlap a stall are counted apart (`stall_misses`) and
+/// reported, not hidden.
+pub const STALL_THRESHOLD: Duration = Duration::from_millis(10);
+
+/// Records machine stalls seen by the real-time loop.
+#[derive(Default)]
+struct StallWatch {
+    /// Latest stall window `[start, end]`.
+    last: Option<(Instant, Instant)>,
+    count: u64,
+    max_ns: u64,
+}
+
+impl StallWatch {
+    /// `work` started at `t` and was expected to take `expected`.
+    fn observe(&mut self, t: Instant, expected: Duration, measured: bool) {
+        let now = Instant::now();
+        let took = now - t;
+        if took > expected + STALL_THRESHOLD {
+            self.last = Some((t, now));
+            if measured {
+                self.count += 1;
+                self.max_ns = self
+                    .max_ns
+                    .max(u64::try_from(took.as_nanos()).unwrap_or(u64::MAX));
+            }
+        }
+    }
+    /// Whether the period `[deadline - period, deadline]` overlaps the
+    /// latest stall window, extended by `grace` for the catch-up after it.
+    fn overlaps(&self, deadline: Instant, period: Duration, grace: Duration) -> bool {
+        self.last
+            .is_some_and(|(s, e)| deadline + period >= s && deadline <= e + grace)
+    }
+}
+
 /// Poll interval while waiting for a command or the deadline.
-const POLL: Duration = Duration::from_micros(20);
+const POLL: Duration = super::POLL_SLEEP;
 
 /// Sleeps to `deadline`: a coarse sleep to `spin` before it, then short
 /// sleeps (sleep overshoot on this kind of machine is 0.1-3 ms).
-fn sleep_until(link: &Link, deadline: Instant, spin: Duration) -> bool {
+fn sleep_until(
+    link: &Link,
+    deadline: Instant,
+    spin: Duration,
+    watch: &mut StallWatch,
+    measured: bool,
+) -> bool {
     let now = Instant::now();
     if deadline > now {
         let coarse = (deadline - now).saturating_sub(spin);
-        if !coarse.is_zero() && !link.sleep(coarse) {
-            return false;
+        if !coarse.is_zero() {
+            let t = Instant::now();
+            let ok = link.sleep(coarse);
+            watch.observe(t, coarse, measured);
+            if !ok {
+                return false;
+            }
         }
     }
     while Instant::now() < deadline {
+        let t = Instant::now();
         std::thread::sleep(POLL);
+        watch.observe(t, POLL, measured);
     }
     true
 }
@@ -294,6 +374,7 @@ pub fn run_realtime(
         ..Default::default()
     };
     let mut sum = SimSummary::default();
+    let mut watch = StallWatch::default();
     sum.latency_ns.reserve(usize::try_from(steps).unwrap_or(0));
     let t0 = Instant::now();
     let warmup = (WARMUP.as_nanos() / u128::from(vehicle.period_ns().max(1))) as u64;
@@ -304,6 +385,25 @@ pub fn run_realtime(
             break;
         }
         let deadline = t0 + period * u32::try_from(k + 1).unwrap_or(u32::MAX);
+        if Instant::now() > deadline + period {
+            // More than a period overdue (the process was not run): this
+            // period's deadline is gone. The vehicle does not wait for the
+            // software: advance it on the last command without publishing,
+            // count the miss, and take up the schedule at the next deadline
+            // still ahead (no burst of stale samples after a stall).
+            vehicle.step(&cmd).map_err(|e| e.to_string())?;
+            if measured {
+                sum.steps += 1;
+                sum.misses += 1;
+                sum.skipped += 1;
+                if watch.overlaps(deadline, period, period * 5) {
+                    sum.stall_misses += 1;
+                }
+            } else {
+                sum.warmup_misses += 1;
+            }
+            continue;
+        }
         let mut state = vehicle.measure();
         state.seq = k + 1;
         stamp(&mut state);
@@ -328,9 +428,13 @@ pub fn run_realtime(
             }
             // short sleeps, not a yield loop: on a machine shared with
             // CPU-bound work the scheduler favours a task that sleeps
+            let t = Instant::now();
             std::thread::sleep(POLL);
+            watch.observe(t, POLL, measured);
         }
+        let t_step = Instant::now();
         vehicle.step(&cmd).map_err(|e| e.to_string())?;
+        watch.observe(t_step, Duration::ZERO, measured);
         sum.steps += u64::from(measured);
         let now = Instant::now();
         let late = now > deadline;
@@ -344,16 +448,21 @@ pub fn run_realtime(
         if late || !answered {
             if measured {
                 sum.misses += 1;
+                if watch.overlaps(deadline, period, period * 5) {
+                    sum.stall_misses += 1;
+                }
             } else {
                 sum.warmup_misses += 1;
             }
         }
-        if !sleep_until(&link, deadline, spin) {
+        if !sleep_until(&link, deadline, spin, &mut watch, measured) {
             sum.interrupted = true;
             break;
         }
     }
     sum.latency_ns.sort_unstable();
+    sum.stalls = watch.count;
+    sum.stall_max_ns = watch.max_ns;
     sum.fifo = is_fifo();
     Ok(sum)
 }
