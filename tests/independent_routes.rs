@@ -76,8 +76,8 @@ fn twist_matches_finite_difference_of_pose_with_nonzero_momentum() {
 
     // and the resolved rates invert it
     let rates = resolved_rates(&e, &att, &h, &twist).unwrap();
-    for i in 0..6 {
-        assert_relative_eq!(rates.qdot[i], qdot[i], epsilon = 1e-9);
+    for (got, want) in rates.qdot.iter().zip(qdot.iter()) {
+        assert_relative_eq!(*got, *want, epsilon = 1e-9);
     }
     assert_relative_eq!(rates.omega0_body, w0, epsilon = 1e-12);
 }
