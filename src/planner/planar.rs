@@ -500,7 +500,7 @@ impl<'a> PlanarPlanner<'a> {
         for (b, g) in cands.iter().zip(gaps.iter()) {
             let _ = order.push((b.theta_in, *g, *b));
         }
-        sort_by_angle(&mut order);
+        sort_by_first(&mut order, |x| x.0);
         let b: heapless::Vec<f64, MAX_CANDIDATES> = order.iter().map(|o| o.0).collect();
         let f: heapless::Vec<bool, MAX_CANDIDATES> = order.iter().map(|o| o.1).collect();
         let set = FeasibleSet::from_gaps(&b, &f, g0 > 0.0)?;
@@ -897,7 +897,7 @@ impl<'a> PlanarPlanner<'a> {
                 runs += u32::from(c.0 > ta);
                 let _ = at_start.push((wrap_2pi(th), c.2));
             }
-            sort_pairs(&mut at_start);
+            sort_by_first(&mut at_start, |x| x.0);
             dedupe_sorted(&mut at_start, 1e-9);
             let b: heapless::Vec<f64, MAX_CANDIDATES> = at_start.iter().map(|c| c.0).collect();
             let mut gaps: heapless::Vec<bool, MAX_CANDIDATES> = heapless::Vec::new();
@@ -935,7 +935,7 @@ impl<'a> PlanarPlanner<'a> {
                 }
                 let mut pairs: heapless::Vec<(f64, bool), { 2 * MAX_INTERVALS }> =
                     mapped.iter().copied().zip(feas.iter().copied()).collect();
-                sort_by_first(&mut pairs);
+                sort_by_first(&mut pairs, |x| x.0);
                 let b0: heapless::Vec<f64, { 2 * MAX_INTERVALS }> =
                     pairs.iter().map(|p| p.0).collect();
                 let f0: heapless::Vec<bool, { 2 * MAX_INTERVALS }> =
@@ -960,7 +960,7 @@ impl<'a> PlanarPlanner<'a> {
         }
         let mut order: heapless::Vec<(f64, bool, Boundary), MAX_CANDIDATES> =
             out.iter().map(|b| (b.theta_in, false, *b)).collect();
-        sort_by_angle(&mut order);
+        sort_by_first(&mut order, |x| x.0);
         Ok(PlanarSolution {
             set: total,
             candidates: order.iter().map(|o| o.2).collect(),
@@ -981,41 +981,13 @@ fn wrap_pi_abs(a: f64) -> f64 {
     crate::path::wrap_pi(a).abs()
 }
 
-fn sort_by_angle<const C: usize>(v: &mut heapless::Vec<(f64, bool, Boundary), C>) {
+/// Stable insertion sort of `v` by the angle or time in its first field
+/// (small fixed-capacity lists; no allocation, no panics).
+fn sort_by_first<T, const C: usize>(v: &mut heapless::Vec<T, C>, first: fn(&T) -> f64) {
     for i in 1..v.len() {
         let mut j = i;
         while j > 0 {
-            match (v.get(j - 1).map(|x| x.0), v.get(j).map(|x| x.0)) {
-                (Some(a), Some(b)) if a > b => {
-                    v.swap(j - 1, j);
-                    j -= 1;
-                }
-                _ => break,
-            }
-        }
-    }
-}
-
-fn sort_pairs<const C: usize>(v: &mut heapless::Vec<(f64, BoundaryKind), C>) {
-    for i in 1..v.len() {
-        let mut j = i;
-        while j > 0 {
-            match (v.get(j - 1).map(|x| x.0), v.get(j).map(|x| x.0)) {
-                (Some(a), Some(b)) if a > b => {
-                    v.swap(j - 1, j);
-                    j -= 1;
-                }
-                _ => break,
-            }
-        }
-    }
-}
-
-fn sort_by_first<const C: usize>(v: &mut heapless::Vec<(f64, bool), C>) {
-    for i in 1..v.len() {
-        let mut j = i;
-        while j > 0 {
-            match (v.get(j - 1).map(|x| x.0), v.get(j).map(|x| x.0)) {
+            match (v.get(j - 1).map(first), v.get(j).map(first)) {
                 (Some(a), Some(b)) if a > b => {
                     v.swap(j - 1, j);
                     j -= 1;
