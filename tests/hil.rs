@@ -509,6 +509,13 @@ fn realtime_run() -> TestResult {
         100.0 * own_rate
     );
     println!(
+        "    longest runs of missed periods (first period, length, stall): {:?}",
+        s.miss_runs
+            .iter()
+            .map(|m| (m.start, m.len, m.stall))
+            .collect::<Vec<_>>()
+    );
+    println!(
         "    flight: mode {} fault {} {:?}, {} ticks",
         r.flight.mode, r.flight.fault_code, r.flight.fault_values, r.flight.ticks
     );

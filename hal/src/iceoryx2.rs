@@ -6,6 +6,11 @@
 //! hands their attitude part to the attitude port through a small queue, so
 //! both sensors see the same samples in the same order.
 //!
+//! Wake-ups: the link listens on the `state-ready` event service, so
+//! [`Link::wait_state`] sleeps in the kernel until the simulator has
+//! published (no polling), and the command port notifies `cmd-ready` after
+//! each command it sends.
+//!
 //! Time stamps: in real-time mode the sender's clock need not be this
 //! process's; the joint port maps each `t_ns` into the local clock by the
 //! smallest observed (receive time − send time), re-learnt after a restart,
@@ -13,8 +18,10 @@
 //! pass unchanged and the flight uses [`LockstepClock`].
 
 use core::cell::RefCell;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
+use ::iceoryx2::port::listener::Listener;
+use ::iceoryx2::port::notifier::Notifier;
 use ::iceoryx2::port::publisher::Publisher;
 use ::iceoryx2::port::subscriber::Subscriber;
 use ::iceoryx2::prelude::*;
@@ -152,6 +159,9 @@ pub struct LinkStats {
     pub cmds: u64,
     /// Telemetry records published.
     pub telemetry: u64,
+    /// Wake-up notifications or waits that failed (the samples still went
+    /// out; the peer then finds them at its next timeout).
+    pub wake_errors: u64,
 }
 
 /// The ports of one run.
@@ -161,6 +171,8 @@ pub struct Link<const N: usize> {
     event_pub: Publisher<ipc::Service, Event, ()>,
     event_sub: Subscriber<ipc::Service, Event, ()>,
     tm: Publisher<ipc::Service, Telemetry, ()>,
+    state_ready: Listener<ipc::Service>,
+    cmd_ready: Notifier<ipc::Service>,
     shared: RefCell<Shared>,
     joints: RefCell<Deque<JointSample<N>, 32>>,
     clock: StdClock,
@@ -186,6 +198,8 @@ impl<const N: usize> Link<N> {
         let cm = services::cmd(node, names)?;
         let ev = services::event(node, names)?;
         let tm = services::telemetry(node, names)?;
+        let sr = services::state_ready(node, names)?;
+        let cr = services::cmd_ready(node, names)?;
         Ok(Link {
             state: st
                 .subscriber_builder()
@@ -207,6 +221,14 @@ impl<const N: usize> Link<N> {
                 .publisher_builder()
                 .create()
                 .map_err(e("telemetry publisher"))?,
+            state_ready: sr
+                .listener_builder()
+                .create()
+                .map_err(e("state-ready listener"))?,
+            cmd_ready: cr
+                .notifier_builder()
+                .create()
+                .map_err(e("cmd-ready notifier"))?,
             shared: RefCell::new(Shared::default()),
             joints: RefCell::new(Deque::new()),
             clock: StdClock::new(),
@@ -228,6 +250,26 @@ impl<const N: usize> Link<N> {
     /// Whether a state sample is waiting.
     pub fn has_state(&self) -> bool {
         self.state.has_samples().unwrap_or(false)
+    }
+
+    /// Sleeps until a state is waiting or `timeout` has passed, woken by
+    /// the simulator's `state-ready` notification; returns whether a state
+    /// is waiting. A wake-up left over from a state already read returns
+    /// early with `false`: callers loop to their own deadline.
+    pub fn wait_state(&self, timeout: Duration) -> bool {
+        if self.has_state() {
+            return true;
+        }
+        if wait_wakeup(&self.state_ready, timeout).is_err() {
+            self.count_wake_error();
+        }
+        self.has_state()
+    }
+
+    fn count_wake_error(&self) {
+        if let Ok(mut s) = self.stats.try_borrow_mut() {
+            s.wake_errors += 1;
+        }
     }
 
     /// The next event from the event stream that is not our own (ground or
@@ -431,6 +473,9 @@ impl<const N: usize> JointActuator<N> for CmdPort<'_, N> {
         if let Ok(mut s) = self.0.stats.try_borrow_mut() {
             s.cmds += 1;
         }
+        if self.0.cmd_ready.notify().is_err() {
+            self.0.count_wake_error();
+        }
         Ok(())
     }
 }
@@ -456,6 +501,50 @@ impl<const N: usize> EventSink for EventPort<'_, N> {
             .map(|_| ())
             .map_err(|_| err(ErrorKind::Overflow, "event send"))
     }
+}
+
+/// Sleeps until `listener` has a notification or `timeout` passes, then
+/// drains its notifications; returns whether one was there.
+///
+/// The wait is a `ppoll` on the listener's socket, with a ns timeout: the
+/// listener's own `timed_wait` is a socket receive timeout, which the kernel
+/// rounds up to its tick (4-8 ms here), far beyond a 1 ms period. A signal
+/// ends the wait early (`Ok(false)`: callers look at their termination flag).
+/// On an error the wait sleeps `timeout` (at most 500 µs), so that a broken
+/// listener cannot become a busy loop.
+///
+/// # Errors
+/// `ppoll` or the drain failed.
+pub fn wait_wakeup(listener: &Listener<ipc::Service>, timeout: Duration) -> Result<bool, IoxError> {
+    use iceoryx2_bb_posix::file_descriptor::FileDescriptorBased;
+    // Safety: the descriptor belongs to `listener`, which outlives the call.
+    let fd = unsafe { listener.file_descriptor().native_handle() };
+    let mut pfd = libc::pollfd {
+        fd,
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    let ts = libc::timespec {
+        tv_sec: libc::time_t::try_from(timeout.as_secs()).unwrap_or(libc::time_t::MAX),
+        // (below 10^9: fits a c_long of any width)
+        tv_nsec: timeout.subsec_nanos() as libc::c_long,
+    };
+    // Safety: one valid pollfd, a valid timespec, no signal mask.
+    let r = unsafe { libc::ppoll(&mut pfd, 1, &ts, core::ptr::null()) };
+    if r < 0 {
+        if std::io::Error::last_os_error().kind() == std::io::ErrorKind::Interrupted {
+            return Ok(false);
+        }
+        std::thread::sleep(timeout.min(Duration::from_micros(500)));
+        return Err(err(ErrorKind::Other, "wake-up wait"));
+    }
+    if r == 0 {
+        return Ok(false);
+    }
+    listener
+        .try_wait(|_| {})
+        .map(|n| n > 0)
+        .map_err(|_| err(ErrorKind::Other, "wake-up drain"))
 }
 
 /// Removes the stale resources of dead nodes; returns (dead found, removed).

@@ -4,8 +4,17 @@
 //!
 //! Names are `dsguard/<prefix>/<stream>`; the prefix separates runs (parallel
 //! tests use a unique one).
+//!
+//! Beside the four sample streams, two **wake-up** event services let a
+//! waiting process sleep in the kernel until its peer has published, instead
+//! of polling: the simulator notifies `state-ready` after each state it
+//! publishes, the flight notifies `cmd-ready` after each command. A
+//! notification only says "look now"; the samples themselves are always
+//! read from the streams, so a lost or spurious wake-up costs at most a
+//! timeout, never data.
 
 use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
 use crate::msg::{Event, JointRateCmd, Telemetry, VehicleState};
@@ -24,6 +33,10 @@ pub struct ServiceNames {
     pub event: ServiceName,
     /// Flight telemetry.
     pub telemetry: ServiceName,
+    /// Wake-up: a vehicle state was published (sim notifies, flight listens).
+    pub state_ready: ServiceName,
+    /// Wake-up: a command was published (flight notifies, sim listens).
+    pub cmd_ready: ServiceName,
 }
 
 impl ServiceNames {
@@ -41,6 +54,8 @@ impl ServiceNames {
             cmd: mk("cmd")?,
             event: mk("event")?,
             telemetry: mk("telemetry")?,
+            state_ready: mk("state-ready")?,
+            cmd_ready: mk("cmd-ready")?,
         })
     }
 }
@@ -95,4 +110,36 @@ pub fn telemetry(
     n: &ServiceNames,
 ) -> Result<PortFactory<ipc::Service, Telemetry, ()>, Error> {
     open(node, &n.telemetry, 4096)
+}
+
+/// A wake-up event service (no deadline: liveness is judged on the sample
+/// streams, where a silent peer is told apart from a dead one).
+fn wakeup(
+    node: &Node<ipc::Service>,
+    name: &ServiceName,
+) -> Result<EventFactory<ipc::Service>, Error> {
+    node.service_builder(name)
+        .event()
+        .max_notifiers(2)
+        .max_listeners(2)
+        .max_nodes(8)
+        .event_id_max_value(1)
+        .open_or_create()
+        .map_err(|e| -> Error { format!("service {name}: {e:?}").into() })
+}
+
+/// Wake-up after a vehicle state.
+pub fn state_ready(
+    node: &Node<ipc::Service>,
+    n: &ServiceNames,
+) -> Result<EventFactory<ipc::Service>, Error> {
+    wakeup(node, &n.state_ready)
+}
+
+/// Wake-up after a joint-rate command.
+pub fn cmd_ready(
+    node: &Node<ipc::Service>,
+    n: &ServiceNames,
+) -> Result<EventFactory<ipc::Service>, Error> {
+    wakeup(node, &n.cmd_ready)
 }

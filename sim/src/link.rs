@@ -5,12 +5,17 @@
 //! nodes, the iceoryx2 default) and cleans the dead nodes attached to each
 //! service explicitly. Publishing never blocks: the shared QoS uses safe
 //! overflow (a slow or dead subscriber loses its oldest samples).
+//!
+//! Each published state is followed by a `state-ready` notification, and
+//! [`Link::wait_cmd`] sleeps on `cmd-ready` until the flight has answered.
 
 use core::sync::atomic::{AtomicBool, Ordering};
 use core::time::Duration;
 
 use dsguard_hal::msg::{Event, JointRateCmd, VehicleState};
 use dsguard_hal::services::{self, ServiceNames};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -54,6 +59,9 @@ pub struct Link {
     event_pub: Publisher<ipc::Service, Event, ()>,
     cmd_sub: Subscriber<ipc::Service, JointRateCmd, ()>,
     cmd_svc: PortFactory<ipc::Service, JointRateCmd, ()>,
+    state_ready: Notifier<ipc::Service>,
+    cmd_ready: Listener<ipc::Service>,
+    wake_errors: core::cell::Cell<u64>,
     // Dropped last: the ports above belong to it.
     node: Node<ipc::Service>,
 }
@@ -90,6 +98,16 @@ impl Link {
         let _ = state_svc.try_cleanup_dead_nodes();
         let _ = cmd_svc.try_cleanup_dead_nodes();
         let _ = event_svc.try_cleanup_dead_nodes();
+        let state_ready = services::state_ready(&node, &names)
+            .map_err(|e| LinkError(format!("state-ready service: {e}")))?
+            .notifier_builder()
+            .create()
+            .map_err(err("state-ready notifier"))?;
+        let cmd_ready = services::cmd_ready(&node, &names)
+            .map_err(|e| LinkError(format!("cmd-ready service: {e}")))?
+            .listener_builder()
+            .create()
+            .map_err(err("cmd-ready listener"))?;
         let state_pub = state_svc
             .publisher_builder()
             .create()
@@ -112,6 +130,9 @@ impl Link {
             event_pub,
             cmd_sub,
             cmd_svc,
+            state_ready,
+            cmd_ready,
+            wake_errors: core::cell::Cell::new(0),
             node,
         })
     }
@@ -120,8 +141,30 @@ impl Link {
     ///
     /// # Errors
     /// [`LinkError`] if no sample could be loaned or sent.
+    /// The flight is then woken (`state-ready`); a failed notification is
+    /// counted ([`Link::wake_errors`]), not an error: the sample is out.
     pub fn publish_state(&self, s: &VehicleState) -> Result<usize, LinkError> {
-        self.state_pub.send_copy(*s).map_err(err("send state"))
+        let n = self.state_pub.send_copy(*s).map_err(err("send state"))?;
+        if self.state_ready.notify().is_err() {
+            self.wake_errors.set(self.wake_errors.get() + 1);
+        }
+        Ok(n)
+    }
+
+    /// Sleeps until the flight notifies a command (`cmd-ready`) or `timeout`
+    /// passes. A wake-up can be left over from a command already read, so
+    /// callers check the stream and loop to their own deadline. False if
+    /// SIGINT/SIGTERM arrived (with signal handling on).
+    pub fn wait_cmd(&self, timeout: Duration) -> bool {
+        if dsguard_hal::iceoryx2::wait_wakeup(&self.cmd_ready, timeout).is_err() {
+            self.wake_errors.set(self.wake_errors.get() + 1);
+        }
+        !self.termination_requested()
+    }
+
+    /// Wake-up notifications or waits that failed.
+    pub fn wake_errors(&self) -> u64 {
+        self.wake_errors.get()
     }
 
     /// Publishes an event.

@@ -10,7 +10,8 @@
 //!    the run started) in real time (`dsguard_hal::msg`'s convention);
 //! 3. commands: those received since the last period are taken first. In
 //!    **lockstep**, if anything was published this period, wait (wall clock,
-//!    up to `cmd_timeout`) for the next command: the flight ticks once per
+//!    up to `cmd_timeout`, asleep until the flight's `cmd-ready` wake-up)
+//!    for the next command: the flight ticks once per
 //!    state it receives, and its command may name an older `state_seq` when
 //!    it rejected the new sample, so any command received after the publish
 //!    is the answer. In a period with nothing published (drop, freeze,
@@ -289,7 +290,12 @@ fn run_inner(
                     }
                     // Late joiners get the history sample.
                     l.update_connections();
-                    if stop.load(Ordering::Relaxed) || !l.sleep(Duration::from_micros(20)) {
+                    // asleep until the flight's cmd-ready wake-up (in 1 ms
+                    // slices, for late joiners and the stop flag)
+                    let left = cmd_timeout.saturating_sub(t0.elapsed());
+                    if stop.load(Ordering::Relaxed)
+                        || !l.wait_cmd(left.min(Duration::from_millis(1)))
+                    {
                         sum.interrupted = true;
                         return Ok(sum);
                     }

@@ -431,10 +431,13 @@ fn run<const N: usize, A: Arm<N>>(cli: &Cli, sc: &Scenario, arm: A) -> Result<Ex
             }
         }
         if cli.lockstep {
-            // tick when the next state arrives, or at the deadline without one
+            // tick when the next state arrives (asleep until the sim's
+            // state-ready wake-up), or at the deadline without one
             let t_wait = Instant::now();
             while !link.has_state() && t_wait.elapsed() < deadline {
-                if node.wait(Duration::from_micros(100)).is_err() {
+                let left = deadline.saturating_sub(t_wait.elapsed());
+                link.wait_state(left.min(Duration::from_millis(5)));
+                if node.wait(Duration::ZERO).is_err() {
                     break;
                 }
             }

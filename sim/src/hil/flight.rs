@@ -16,9 +16,9 @@
 //!   paces the loop with absolute deadlines), or half a period after the
 //!   state was due. The next state is due one period after the last one's
 //!   send time (its stamp mapped by the smallest observed delay). Waiting
-//!   sleeps until a quarter period before that, then polls with
-//!   [`super::POLL_SLEEP`] sleeps. The replanner gets the slack to the
-//!   next period, minus a quarter period.
+//!   sleeps on the simulator's `state-ready` wake-up (iceoryx2 event), so
+//!   the tick starts within tens of µs of the publish, with no polling. The
+//!   replanner gets the slack to the next period, minus a quarter period.
 //!
 //! In both, a simulator silent for `peer_deadline` (wall clock) is declared
 //! lost (dead or silent, by the iceoryx2 node list) and the executive goes to
@@ -36,6 +36,10 @@ use dsguard_hal::traits::{JointActuator, RateCommand};
 use iceoryx2::prelude::*;
 
 use super::case::Case;
+
+/// Longest single sleep on the state wake-up before the termination flag is
+/// looked at again.
+const WAIT_SLICE: Duration = Duration::from_millis(5);
 
 /// Flight-role settings.
 #[derive(Clone, Debug)]
@@ -257,22 +261,18 @@ fn run_arm<const N: usize, A: Arm<N>>(
                 exec.request_abort(ev.code);
             }
         }
-        // wait for the next state (or its deadline)
-        if opt.lockstep {
+        // wait for the next state (or its deadline), asleep until the
+        // simulator's state-ready wake-up
+        let due = if opt.lockstep {
             // once the simulator is lost, tick at the nominal period
-            let wait = if peer_lost { period } else { opt.state_wait };
-            let t_wait = Instant::now();
-            while !link.has_state() && t_wait.elapsed() < wait {
-                if node.wait(Duration::from_micros(50)).is_err() {
-                    break;
-                }
-            }
+            Instant::now() + if peer_lost { period } else { opt.state_wait }
         } else {
             // The next state is expected one period after the last one was
             // sent. The send time in this clock is the sender's stamp plus
             // the smallest (receive - stamp) seen, so a late tick does not
-            // push the next wake-up later (no cascading lateness). Without
-            // a state, tick one period after the last tick.
+            // push the deadline later (no cascading lateness). The tick runs
+            // without a state half a period after it was due, or, once no
+            // state is ahead, one period after the last tick.
             let st = link.stats();
             let now_local = i128::from(link.clock().now());
             if let Some(rx) = st.last_rx_ns {
@@ -280,38 +280,27 @@ fn run_arm<const N: usize, A: Arm<N>>(
                 offset = Some(offset.map_or(d, |o: i128| o.min(d)));
             }
             let p_ns = i128::from(cfg.period_ns);
-            // (only while that state is still ahead: once it is half a
-            // period overdue, the nominal period from the last tick rules)
-            let next_due = offset.map(|o| i128::from(st.last_t_ns) + p_ns + o);
-            let (coarse, due) = match (offset, next_due) {
-                (Some(o), Some(n)) if st.states > 0 && n + p_ns / 2 > now_local => {
-                    let next = i128::from(st.last_t_ns) + p_ns + o;
-                    let at = |t: i128| {
-                        let ahead = u64::try_from((t - now_local).max(0)).unwrap_or(0);
-                        Instant::now() + Duration::from_nanos(ahead)
-                    };
-                    (at(next - p_ns / 4), at(next + p_ns / 2))
+            match offset {
+                Some(o)
+                    if st.states > 0
+                        && i128::from(st.last_t_ns) + p_ns + o + p_ns / 2 > now_local =>
+                {
+                    let late = i128::from(st.last_t_ns) + p_ns + o + p_ns / 2;
+                    let ahead = u64::try_from((late - now_local).max(0)).unwrap_or(0);
+                    Instant::now() + Duration::from_nanos(ahead)
                 }
-                _ => {
-                    let due = last_tick_wall + period;
-                    (due.checked_sub(period / 4).unwrap_or(due), due)
-                }
-            };
-            loop {
-                if link.has_state() {
-                    break;
-                }
-                let now = Instant::now();
-                if now >= due {
-                    break;
-                }
-                if now < coarse {
-                    std::thread::sleep(coarse - now);
-                } else {
-                    // short sleeps, not a yield loop: on a shared machine the
-                    // scheduler favours a task that sleeps
-                    std::thread::sleep(super::POLL_SLEEP);
-                }
+                _ => last_tick_wall + period,
+            }
+        };
+        loop {
+            let now = Instant::now();
+            if link.has_state() || now >= due {
+                break;
+            }
+            // (in slices, so that a termination request is seen)
+            link.wait_state((due - now).min(WAIT_SLICE));
+            if node.wait(Duration::ZERO).is_err() {
+                break;
             }
         }
         if node.wait(Duration::ZERO).is_err() {

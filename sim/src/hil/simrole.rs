@@ -70,10 +70,69 @@ pub struct SimSummary {
     pub stalls: u64,
     /// Longest machine stall (ns).
     pub stall_max_ns: u64,
+    /// Runs of consecutive missed periods (measured period of the first,
+    /// length, whether it overlapped a stall), longest first, at most
+    /// [`MISS_RUNS`].
+    pub miss_runs: Vec<MissRun>,
     /// Ended by a termination request.
     pub interrupted: bool,
     /// The process runs at `SCHED_FIFO` (real-time roles ask for it).
     pub fifo: bool,
+}
+
+/// How many runs of missed periods a report keeps.
+pub const MISS_RUNS: usize = 8;
+
+/// A run of consecutive missed periods.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MissRun {
+    /// Measured period of the first miss.
+    pub start: u64,
+    /// Consecutive misses.
+    pub len: u64,
+    /// Some of them overlapped a machine stall.
+    pub stall: bool,
+}
+
+impl MissRun {
+    fn text(&self) -> String {
+        format!("{}:{}:{}", self.start, self.len, u8::from(self.stall))
+    }
+    fn parse(t: &str) -> Option<Self> {
+        let mut it = t.split(':');
+        let start = it.next()?.parse().ok()?;
+        let len = it.next()?.parse().ok()?;
+        let stall = it.next()? == "1";
+        Some(MissRun { start, len, stall })
+    }
+}
+
+/// Collects runs of consecutive misses.
+#[derive(Default)]
+struct MissRuns {
+    all: Vec<MissRun>,
+}
+
+impl MissRuns {
+    fn miss(&mut self, period: u64, stall: bool) {
+        match self.all.last_mut() {
+            Some(r) if r.start + r.len == period => {
+                r.len += 1;
+                r.stall |= stall;
+            }
+            _ => self.all.push(MissRun {
+                start: period,
+                len: 1,
+                stall,
+            }),
+        }
+    }
+    fn longest(mut self) -> Vec<MissRun> {
+        self.all
+            .sort_by(|a, b| b.len.cmp(&a.len).then(a.start.cmp(&b.start)));
+        self.all.truncate(MISS_RUNS);
+        self.all
+    }
 }
 
 /// Whether this process runs under `SCHED_FIFO`.
@@ -96,7 +155,7 @@ impl SimSummary {
     pub fn to_line(&self) -> String {
         let l = &self.latency_ns;
         format!(
-            "SIM steps={} published={} commands={} misses={} warmup_misses={} stall_misses={} skipped={} stalls={} stall_max_ns={} answered={} lat_p50={} lat_p99={} lat_p999={} lat_max={} max_overrun_ns={} worst_period={} interrupted={} fifo={}",
+            "SIM steps={} published={} commands={} misses={} warmup_misses={} stall_misses={} skipped={} stalls={} stall_max_ns={} answered={} lat_p50={} lat_p99={} lat_p999={} lat_max={} max_overrun_ns={} worst_period={} miss_runs={} interrupted={} fifo={}",
             self.steps,
             self.published,
             self.commands,
@@ -113,6 +172,15 @@ impl SimSummary {
             l.last().copied().unwrap_or(0),
             self.max_overrun_ns,
             self.worst_period,
+            if self.miss_runs.is_empty() {
+                "-".to_string()
+            } else {
+                self.miss_runs
+                    .iter()
+                    .map(MissRun::text)
+                    .collect::<Vec<_>>()
+                    .join(",")
+            },
             u8::from(self.interrupted),
             u8::from(self.fifo)
         )
@@ -142,6 +210,8 @@ pub struct SimReport {
     pub max_overrun_ns: u64,
     /// Measured period with the worst overrun.
     pub worst_period: u64,
+    /// Runs of consecutive misses, longest first.
+    pub miss_runs: Vec<MissRun>,
     /// The simulator ran at `SCHED_FIFO`.
     pub fifo: bool,
 }
@@ -169,6 +239,10 @@ impl SimReport {
             latency: [g("lat_p50")?, g("lat_p99")?, g("lat_p999")?, g("lat_max")?],
             max_overrun_ns: g("max_overrun_ns")?,
             worst_period: g("worst_period")?,
+            miss_runs: kv
+                .get("miss_runs")
+                .map(|t| t.split(',').filter_map(MissRun::parse).collect())
+                .unwrap_or_default(),
             fifo: g("fifo")? != 0,
         })
     }
@@ -273,36 +347,18 @@ impl StallWatch {
     }
 }
 
-/// Poll interval while waiting for a command or the deadline.
-const POLL: Duration = super::POLL_SLEEP;
-
-/// Sleeps to `deadline`: a coarse sleep to `spin` before it, then short
-/// sleeps (sleep overshoot on this kind of machine is 0.1-3 ms).
-fn sleep_until(
-    link: &Link,
-    deadline: Instant,
-    spin: Duration,
-    watch: &mut StallWatch,
-    measured: bool,
-) -> bool {
+/// Sleeps to `deadline` in one sleep (the real-time roles run at
+/// `SCHED_FIFO`, where the overshoot is tens of µs; polling in short sleeps
+/// instead drives this kind of VM into whole-machine freezes).
+fn sleep_until(link: &Link, deadline: Instant, watch: &mut StallWatch, measured: bool) -> bool {
     let now = Instant::now();
-    if deadline > now {
-        let coarse = (deadline - now).saturating_sub(spin);
-        if !coarse.is_zero() {
-            let t = Instant::now();
-            let ok = link.sleep(coarse);
-            watch.observe(t, coarse, measured);
-            if !ok {
-                return false;
-            }
-        }
+    if deadline <= now {
+        return true;
     }
-    while Instant::now() < deadline {
-        let t = Instant::now();
-        std::thread::sleep(POLL);
-        watch.observe(t, POLL, measured);
-    }
-    true
+    let d = deadline - now;
+    let ok = link.sleep(d);
+    watch.observe(now, d, measured);
+    ok
 }
 
 /// The real-time loop with latency measurement (see the module docs).
@@ -368,13 +424,13 @@ pub fn run_realtime(
         }
     }
     let period = Duration::from_nanos(vehicle.period_ns());
-    let spin = (period / 5).min(Duration::from_micros(300));
     let mut cmd = JointRateCmd {
         n_joints: u32::try_from(vehicle.multibody().n_joints()).unwrap_or(0),
         ..Default::default()
     };
     let mut sum = SimSummary::default();
     let mut watch = StallWatch::default();
+    let mut runs = MissRuns::default();
     sum.latency_ns.reserve(usize::try_from(steps).unwrap_or(0));
     let t0 = Instant::now();
     let warmup = (WARMUP.as_nanos() / u128::from(vehicle.period_ns().max(1))) as u64;
@@ -396,9 +452,9 @@ pub fn run_realtime(
                 sum.steps += 1;
                 sum.misses += 1;
                 sum.skipped += 1;
-                if watch.overlaps(deadline, period, period * 5) {
-                    sum.stall_misses += 1;
-                }
+                let stall = watch.overlaps(deadline, period, period * 5);
+                sum.stall_misses += u64::from(stall);
+                runs.miss(k - warmup, stall);
             } else {
                 sum.warmup_misses += 1;
             }
@@ -423,14 +479,16 @@ pub fn run_realtime(
                 }
                 cmd = c;
             }
-            if answered || Instant::now() >= deadline {
+            let now = Instant::now();
+            if answered || now >= deadline {
                 break;
             }
-            // short sleeps, not a yield loop: on a machine shared with
-            // CPU-bound work the scheduler favours a task that sleeps
-            let t = Instant::now();
-            std::thread::sleep(POLL);
-            watch.observe(t, POLL, measured);
+            // sleep until the flight's cmd-ready wake-up (or the deadline)
+            if !link.wait_cmd(deadline - now) {
+                sum.interrupted = true;
+                break;
+            }
+            watch.observe(now, deadline - now, measured);
         }
         let t_step = Instant::now();
         vehicle.step(&cmd).map_err(|e| e.to_string())?;
@@ -448,19 +506,20 @@ pub fn run_realtime(
         if late || !answered {
             if measured {
                 sum.misses += 1;
-                if watch.overlaps(deadline, period, period * 5) {
-                    sum.stall_misses += 1;
-                }
+                let stall = watch.overlaps(deadline, period, period * 5);
+                sum.stall_misses += u64::from(stall);
+                runs.miss(k - warmup, stall);
             } else {
                 sum.warmup_misses += 1;
             }
         }
-        if !sleep_until(&link, deadline, spin, &mut watch, measured) {
+        if sum.interrupted || !sleep_until(&link, deadline, &mut watch, measured) {
             sum.interrupted = true;
             break;
         }
     }
     sum.latency_ns.sort_unstable();
+    sum.miss_runs = runs.longest();
     sum.stalls = watch.count;
     sum.stall_max_ns = watch.max_ns;
     sum.fifo = is_fifo();
