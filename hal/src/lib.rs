@@ -5,7 +5,8 @@
 //! `iceoryx2` feature, the shared-memory services that carry them
 //! ([`services`]), the HAL traits ([`traits`]) with a mock backend
 //! ([`mock`]) and an iceoryx2 one ([`iceoryx2`], feature `iceoryx2`), and the
-//! flight executive ([`executive`]). The crate is `no_std` unless a std
+//! flight executive ([`executive`]) with, over iceoryx2, its loop
+//! ([`flight`]). The crate is `no_std` unless a std
 //! feature is enabled; the traits and the executive never need std.
 #![cfg_attr(not(feature = "std"), no_std)]
 #![deny(missing_docs)]
@@ -20,6 +21,8 @@
 )]
 
 pub mod executive;
+#[cfg(feature = "iceoryx2")]
+pub mod flight;
 #[cfg(feature = "iceoryx2")]
 pub mod iceoryx2;
 pub mod mock;

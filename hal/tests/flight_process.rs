@@ -1,6 +1,9 @@
 //! The `dsguard-flight` binary against a small kinematic stand-in for the
 //! simulator over iceoryx2 (lockstep): a completed run, and a simulator that
 //! falls silent mid-path (the flight process must reach the safe state).
+//! The stand-in sends no `state-ready` wake-ups, so these runs also cover
+//! the flight loop's fallback: ticks on its own deadlines, found states read
+//! from the stream (the HIL tests cover the woken path).
 #![cfg(feature = "iceoryx2")]
 
 use std::process::{Command, Stdio};

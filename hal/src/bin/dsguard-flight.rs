@@ -10,9 +10,11 @@ use dsguard::frames::Vec3;
 use dsguard::margin::MarginConfig;
 use dsguard_hal::executive::arm::{Arm, PlanarArm, SpatialArm};
 use dsguard_hal::executive::plan::{Leg, Plan};
+use dsguard_hal::executive::TickReport;
 use dsguard_hal::executive::{reason, Config, Executive, Limits, Mode, PathSpec};
-use dsguard_hal::iceoryx2::{cleanup_dead_nodes, Link, LockstepClock};
-use dsguard_hal::msg::event_kind;
+use dsguard_hal::flight::{self, Exit, Hooks, LoopOptions, Pacing};
+use dsguard_hal::iceoryx2::{cleanup_dead_nodes, Link};
+use dsguard_hal::msg::{event_kind, Event};
 use dsguard_hal::services::ServiceNames;
 use iceoryx2::prelude::*;
 use serde::Deserialize;
@@ -38,13 +40,17 @@ struct Cli {
     /// Lockstep: tick once per vehicle state (the sim advances on each command).
     #[arg(long)]
     lockstep: bool,
+    /// Real time on the flight's own clock (absolute deadlines) instead of
+    /// ticking on each state's arrival.
+    #[arg(long, conflicts_with = "lockstep")]
+    fixed_rate: bool,
     /// Silence of the sim (ms) after which it is declared lost.
     #[arg(long, default_value_t = 500)]
     deadline_ms: u64,
     /// How long to wait for the first state (s) before giving up.
     #[arg(long, default_value_t = 30.0)]
     connect_timeout: f64,
-    /// Exit this long (s) after the path completed or a fault latched (negative: never).
+    /// Exit this long (s) at rest after the path completed or a fault latched (negative: never).
     #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
     exit_after: f64,
     /// Stop after this many seconds of running (0: no limit).
@@ -359,10 +365,58 @@ impl Scenario {
     }
 }
 
+/// Re-arm on the ground's command, progress lines, the peer-lost message.
+struct CliHooks<'a, F> {
+    request_path: &'a F,
+    every: f64,
+    last: Instant,
+    start: Instant,
+}
+
+impl<const N: usize, A: Arm<N>, F: Fn(&mut Executive<N, A>)> Hooks<N, A> for CliHooks<'_, F> {
+    fn event(&mut self, exec: &mut Executive<N, A>, ev: &Event) {
+        match ev.kind {
+            event_kind::REARM_CMD => {
+                eprintln!("[flight] re-arm command");
+                exec.request_rearm();
+                (self.request_path)(exec);
+            }
+            event_kind::ABORT_CMD => exec.request_abort(ev.code),
+            _ => {}
+        }
+    }
+    fn ticked(&mut self, exec: &Executive<N, A>, report: &TickReport, tick: u64) {
+        if self.every <= 0.0 || self.last.elapsed().as_secs_f64() < self.every {
+            return;
+        }
+        self.last = Instant::now();
+        let a = report.assessment;
+        let c = exec.counters();
+        eprintln!(
+            "[flight] t {:7.2} s  tick {tick}  mode {:?}  S {:10.4}  dS/dt {:9.4}  margin {:?}  exec max {} us  slips {}  rejected {}  gaps {}",
+            self.start.elapsed().as_secs_f64(),
+            report.mode,
+            a.map_or(f64::NAN, |a| a.s),
+            a.map_or(f64::NAN, |a| a.s_rate),
+            a.map(|a| a.state),
+            exec.exec_max_ns() / 1000,
+            c.slips,
+            c.rejected_total(),
+            c.gaps,
+        );
+    }
+    fn peer_lost(&mut self, dead: bool, silence: Duration) {
+        eprintln!(
+            "[flight] simulator {} for {} ms: safe state",
+            if dead { "dead" } else { "silent" },
+            silence.as_millis()
+        );
+    }
+}
+
 fn run<const N: usize, A: Arm<N>>(cli: &Cli, sc: &Scenario, arm: A) -> Result<ExitCode, String> {
     let rate = cli.rate.unwrap_or(sc.rate_hz);
     let cfg = sc.config::<N>(rate)?;
-    let period = Duration::from_nanos(cfg.period_ns);
     set_log_level_from_env_or(LogLevel::Warn);
     let node = NodeBuilder::new()
         .name(&NodeName::new("dsguard-flight").map_err(|e| format!("{e:?}"))?)
@@ -383,167 +437,52 @@ fn run<const N: usize, A: Arm<N>>(cli: &Cli, sc: &Scenario, arm: A) -> Result<Ex
     };
     let mut exec = Executive::new(cfg, arm).map_err(|e| format!("executive: {e}"))?;
     request_path(&mut exec);
-    let mut rt_clock = link.clock();
-    let mut ls_clock = LockstepClock::default();
-
-    // wait for the simulator
-    let t_conn = Instant::now();
-    while !link.has_state() {
-        if node.wait(Duration::from_millis(1)).is_err() {
+    match flight::wait_connected(&node, &link, Duration::from_secs_f64(cli.connect_timeout)) {
+        Ok(true) => {}
+        Ok(false) => {
             eprintln!("[flight] terminated while waiting for the simulator");
             return Ok(ExitCode::SUCCESS);
         }
-        if t_conn.elapsed().as_secs_f64() > cli.connect_timeout {
-            return Err(format!(
-                "no vehicle state on prefix '{}' within {} s",
-                cli.prefix, cli.connect_timeout
-            ));
-        }
+        Err(e) => return Err(format!("prefix '{}': {e}", cli.prefix)),
     }
     eprintln!(
         "[flight] simulator connected ({} Hz{})",
         rate,
         if cli.lockstep { ", lockstep" } else { "" }
     );
-
-    let start = Instant::now();
-    let mut next = start;
-    let mut last_progress = start;
-    let mut ended_at: Option<Instant> = None;
-    let mut peer_lost_reported = false;
-    let mut ticks: u64 = 0;
     let deadline = Duration::from_millis(cli.deadline_ms);
-    let mut last_rx_wall = Instant::now();
-    let mut seen_rx = 0u64;
-    let exit = loop {
-        // ground / sim commands
-        while let Some(ev) = link.next_event() {
-            match ev.kind {
-                event_kind::REARM_CMD => {
-                    eprintln!("[flight] re-arm command");
-                    exec.request_rearm();
-                    request_path(&mut exec);
-                    ended_at = None;
-                    peer_lost_reported = false;
-                }
-                event_kind::ABORT_CMD => exec.request_abort(ev.code),
-                _ => {}
+    let opt = LoopOptions {
+        pacing: if cli.lockstep {
+            Pacing::Lockstep {
+                state_wait: deadline,
             }
-        }
-        if cli.lockstep {
-            // tick when the next state arrives (asleep until the sim's
-            // state-ready wake-up), or at the deadline without one
-            let t_wait = Instant::now();
-            while !link.has_state() && t_wait.elapsed() < deadline {
-                let left = deadline.saturating_sub(t_wait.elapsed());
-                link.wait_state(left.min(Duration::from_millis(5)));
-                if node.wait(Duration::ZERO).is_err() {
-                    break;
-                }
-            }
+        } else if cli.fixed_rate {
+            Pacing::FixedRate
         } else {
-            let now = Instant::now();
-            if next > now && node.wait(next - now).is_err() {
-                break ExitCode::SUCCESS;
-            }
-            next += period;
-            // after a long stall, do not burst: re-anchor (slips are counted by the executive)
-            if Instant::now() > next + period * 10 {
-                next = Instant::now() + period;
-            }
-        }
-        if node.wait(Duration::ZERO).is_err() {
-            break ExitCode::SUCCESS;
-        }
-        let report = {
-            let (mut j, mut a, mut c, mut t, mut e) = link.ports();
-            if cli.lockstep {
-                // simulated time: the newest state's stamp, else one period on
-                let sim_t = match link.prefetch() {
-                    Some(t_new) => ls_clock.sim_ns().max(t_new),
-                    None => ls_clock.sim_ns().saturating_add(cfg.period_ns),
-                };
-                ls_clock.set(sim_t);
-                exec.tick(&mut j, &mut a, &mut c, &mut ls_clock, &mut t, &mut e)
-            } else {
-                exec.tick(&mut j, &mut a, &mut c, &mut rt_clock, &mut t, &mut e)
-            }
-        };
-        ticks += 1;
-        // liveness of the simulator
-        let st = link.stats();
-        if st.states != seen_rx {
-            seen_rx = st.states;
-            last_rx_wall = Instant::now();
-        } else if last_rx_wall.elapsed() > deadline && !peer_lost_reported {
-            peer_lost_reported = true;
-            let (dead, removed) = cleanup_dead_nodes(&node);
-            eprintln!(
-                "[flight] simulator {} for {} ms (dead nodes {dead}, cleaned {removed}): safe state",
-                if dead > 0 { "dead" } else { "silent" },
-                last_rx_wall.elapsed().as_millis()
-            );
-            exec.request_peer_lost(
-                dead > 0,
-                last_rx_wall.elapsed().as_secs_f64() * 1e3,
-                deadline.as_secs_f64() * 1e3,
-            );
-        }
-        // replanning between ticks, never delaying the next one
-        if exec.mode() == Mode::Replan {
-            let budget_end = if cli.lockstep {
-                Instant::now() + period / 2
-            } else {
-                next.checked_sub(period / 4).unwrap_or(next)
-            };
-            let mut slices = 0;
-            while Instant::now() < budget_end && slices < 10_000 {
-                exec.plan_slice(16);
-                slices += 1;
-            }
-        }
-        if cli.progress > 0.0 && last_progress.elapsed().as_secs_f64() >= cli.progress {
-            last_progress = Instant::now();
-            let a = report.assessment;
-            eprintln!(
-                "[flight] t {:7.2} s  tick {ticks}  mode {:?}  S {:10.4}  dS/dt {:9.4}  margin {:?}  exec max {} us  slips {}  rejected {}  gaps {}",
-                start.elapsed().as_secs_f64(),
-                report.mode,
-                a.map_or(f64::NAN, |a| a.s),
-                a.map_or(f64::NAN, |a| a.s_rate),
-                a.map(|a| a.state),
-                exec.exec_max_ns() / 1000,
-                exec.counters().slips,
-                exec.counters().rejected_total(),
-                exec.counters().gaps,
-            );
-        }
-        if matches!(exec.mode(), Mode::Done | Mode::Fault) {
-            let t = *ended_at.get_or_insert_with(Instant::now);
-            if cli.exit_after >= 0.0 && t.elapsed().as_secs_f64() >= cli.exit_after {
-                break if exec.mode() == Mode::Done {
-                    ExitCode::SUCCESS
-                } else {
-                    ExitCode::from(2)
-                };
-            }
-        }
-        if cli.max_time > 0.0 && start.elapsed().as_secs_f64() >= cli.max_time {
-            break ExitCode::from(3);
-        }
+            Pacing::StatePaced
+        },
+        peer_deadline: deadline,
+        // exit_after seconds at rest, in ticks (negative: never)
+        linger_ticks: if cli.exit_after < 0.0 {
+            u64::MAX
+        } else {
+            (cli.exit_after * rate).ceil() as u64
+        },
+        max_wall: Duration::from_secs_f64(cli.max_time.max(0.0)),
     };
-    // leave the arm holding
-    {
-        let (_, _, mut c, _, _) = link.ports();
-        use dsguard_hal::traits::{JointActuator, RateCommand};
-        let _ = c.command(&RateCommand {
-            seq: u64::MAX,
-            t_ns: 0,
-            state_seq: link.stats().last_seq.unwrap_or(0),
-            mode: dsguard_hal::msg::CmdMode::Hold,
-            qdot: [0.0; N],
-        });
-    }
+    let mut hooks = CliHooks {
+        request_path: &request_path,
+        every: cli.progress,
+        last: Instant::now(),
+        start: Instant::now(),
+    };
+    let stats = flight::run(&node, &link, &mut exec, &opt, &mut hooks);
+    let exit = match stats.exit {
+        Exit::Ended | Exit::PeerLost if exec.mode() == Mode::Done => ExitCode::SUCCESS,
+        Exit::Ended | Exit::PeerLost => ExitCode::from(2),
+        Exit::WallLimit => ExitCode::from(3),
+        Exit::Terminated => ExitCode::SUCCESS,
+    };
     let c = exec.counters();
     let f = exec.fault();
     println!(

@@ -1,0 +1,339 @@
+//! The flight loop: the executive over the iceoryx2 [`Link`] (feature
+//! `iceoryx2`, std). One loop serves the `dsguard-flight` binary and the
+//! flight role of the HIL harness.
+//!
+//! Each pass: take ground/simulator events, wait for the next vehicle state
+//! (or its deadline), run one [`Executive::tick`], judge the simulator's
+//! liveness, give a replan its slices, and decide whether to end.
+//!
+//! Pacing ([`Pacing`]):
+//!
+//! * **lockstep**: one tick per vehicle state; the flight time is the
+//!   state's stamp (simulated time, [`LockstepClock`]). Without a state
+//!   within `state_wait` (wall clock; keep it at least `peer_deadline` so
+//!   that only a lost simulator makes a tick without one) the tick runs
+//!   anyway with the clock one period on, so a dead or frozen simulator
+//!   ages the last sample exactly as at rate; once the simulator is lost,
+//!   ticks follow at the nominal period. A replan gets a fixed number of
+//!   slices per tick, so a run is deterministic.
+//! * **state-paced** (real time): the tick runs when a new state arrives, or
+//!   half a period after it was due. The next state is due one period after
+//!   the last one's send time (its stamp mapped into the local clock by the
+//!   smallest observed delay), so a late tick does not push the next
+//!   deadline later. Without states ahead, ticks follow one period after the
+//!   last.
+//! * **fixed rate** (real time): the flight's own absolute deadlines
+//!   `t0 + k T`, whatever the states do (a stall of more than ten periods
+//!   re-anchors instead of bursting).
+//!
+//! Waiting sleeps on the simulator's `state-ready` wake-up
+//! ([`Link::wait_state`]), in slices of at most [`WAIT_SLICE`] so that a
+//! termination request is seen; there is no polling.
+//!
+//! Liveness: a simulator silent for `peer_deadline` (wall clock) is declared
+//! lost, dead or silent by the iceoryx2 node list, and the executive goes to
+//! the safe state (`PEER_LOST`). States flowing again clear the verdict.
+//!
+//! End: `linger_ticks` ticks after the executive reached `Done` or `Fault`
+//! with a zero command (at most 20 once the simulator is lost), the wall
+//! limit, or a termination request. A re-arm (mode leaving `Done`/`Fault`)
+//! starts the count again. On the way out the arm is left holding.
+
+use std::time::{Duration, Instant};
+
+use ::iceoryx2::prelude::*;
+
+use crate::executive::arm::Arm;
+use crate::executive::{Executive, Mode, TickReport};
+use crate::iceoryx2::{cleanup_dead_nodes, Link, LockstepClock};
+use crate::msg::{event_kind, CmdMode, Event};
+use crate::traits::{JointActuator, RateCommand};
+
+/// Longest single sleep on the state wake-up before the termination flag
+/// is looked at again.
+pub const WAIT_SLICE: Duration = Duration::from_millis(5);
+
+/// Replan slices (of 16 steps) per lockstep tick.
+pub const LOCKSTEP_PLAN_SLICES: u32 = 64;
+
+/// Ticks at rest after the simulator was lost before the loop ends.
+pub const PEER_LOST_LINGER: u64 = 20;
+
+/// How ticks are paced (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Pacing {
+    /// One tick per vehicle state; without one within `state_wait`, one
+    /// period on.
+    Lockstep {
+        /// Longest wall-clock wait for a state.
+        state_wait: Duration,
+    },
+    /// Tick on each state's arrival, or half a period after it was due.
+    StatePaced,
+    /// The flight's own absolute deadlines.
+    FixedRate,
+}
+
+/// Loop settings.
+#[derive(Clone, Copy, Debug)]
+pub struct LoopOptions {
+    /// Pacing.
+    pub pacing: Pacing,
+    /// Silence after which the simulator is declared lost (wall clock).
+    pub peer_deadline: Duration,
+    /// Ticks at rest in `Done`/`Fault` before the loop ends (`u64::MAX`:
+    /// never, until the simulator is lost).
+    pub linger_ticks: u64,
+    /// Give up after this much wall time (zero: no limit).
+    pub max_wall: Duration,
+}
+
+/// Why the loop ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Exit {
+    /// `Done` or `Fault` at rest for the linger ticks.
+    Ended,
+    /// The simulator was lost and the arm came to rest.
+    PeerLost,
+    /// The wall-clock limit.
+    WallLimit,
+    /// SIGINT/SIGTERM (nodes in `HandleTerminationRequests` mode).
+    Terminated,
+}
+
+/// What the loop measured.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LoopStats {
+    /// Why it ended.
+    pub exit: Exit,
+    /// Worst tick execution time (ns, wall clock around `Executive::tick`,
+    /// in every pacing; the executive's own figure uses the HAL clock, which
+    /// stands still inside a lockstep tick).
+    pub exec_max_ns: u64,
+    /// Tick at which `Done` or `Fault` was first reached with a zero command.
+    pub safe_tick: Option<u64>,
+    /// Smallest signed margin `sign(S0)(S - S0)` seen (infinite: none).
+    pub min_margin: f64,
+}
+
+/// What the caller adds to the loop.
+pub trait Hooks<const N: usize, A: Arm<N>> {
+    /// An event from the ground or the simulator (the link filters out the
+    /// executive's own). Default: `ABORT_CMD` aborts with its code.
+    fn event(&mut self, exec: &mut Executive<N, A>, ev: &Event) {
+        if ev.kind == event_kind::ABORT_CMD {
+            exec.request_abort(ev.code);
+        }
+    }
+    /// After each tick (progress output, logging). Default: nothing.
+    fn ticked(&mut self, _exec: &Executive<N, A>, _report: &TickReport, _tick: u64) {}
+    /// The simulator was declared lost (`dead`: by the node list).
+    fn peer_lost(&mut self, _dead: bool, _silence: Duration) {}
+}
+
+/// Hooks that only take the default actions.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoHooks;
+impl<const N: usize, A: Arm<N>> Hooks<N, A> for NoHooks {}
+
+/// Waits for the first vehicle state: `Ok(true)` when one is there,
+/// `Ok(false)` on a termination request.
+///
+/// # Errors
+/// None within `timeout`.
+pub fn wait_connected<const N: usize>(
+    node: &Node<ipc::Service>,
+    link: &Link<N>,
+    timeout: Duration,
+) -> Result<bool, String> {
+    let t0 = Instant::now();
+    while !link.has_state() {
+        if node.wait(Duration::ZERO).is_err() {
+            return Ok(false);
+        }
+        let left = timeout.saturating_sub(t0.elapsed());
+        if left.is_zero() {
+            return Err(format!("no vehicle state within {timeout:?}"));
+        }
+        link.wait_state(left.min(WAIT_SLICE));
+    }
+    Ok(true)
+}
+
+/// Runs the loop until it ends (see the module docs). The executive should
+/// already hold its start request; the first state should be waiting
+/// ([`wait_connected`]).
+pub fn run<const N: usize, A: Arm<N>, H: Hooks<N, A>>(
+    node: &Node<ipc::Service>,
+    link: &Link<N>,
+    exec: &mut Executive<N, A>,
+    opt: &LoopOptions,
+    hooks: &mut H,
+) -> LoopStats {
+    let cfg = *exec.config();
+    let period = Duration::from_nanos(cfg.period_ns);
+    let sign = cfg.margin.s0().signum();
+    let mut stats = LoopStats {
+        exit: Exit::Ended,
+        exec_max_ns: 0,
+        safe_tick: None,
+        min_margin: f64::INFINITY,
+    };
+    let mut rt_clock = link.clock();
+    let mut ls_clock = LockstepClock::default();
+    let start = Instant::now();
+    let mut next_fixed = start;
+    let mut last_tick_wall = Instant::now();
+    let mut last_rx_wall = Instant::now();
+    let mut seen_rx = 0u64;
+    let mut peer_lost = false;
+    let mut offset: Option<i128> = None;
+    let mut ended_ticks = 0u64;
+    loop {
+        while let Some(ev) = link.next_event() {
+            hooks.event(exec, &ev);
+        }
+        let due = match opt.pacing {
+            // once the simulator is lost, tick at the nominal period
+            Pacing::Lockstep { state_wait } => {
+                Instant::now() + if peer_lost { period } else { state_wait }
+            }
+            Pacing::StatePaced => {
+                let st = link.stats();
+                if let Some(rx) = st.last_rx_ns {
+                    let d = i128::from(rx) - i128::from(st.last_t_ns);
+                    offset = Some(offset.map_or(d, |o: i128| o.min(d)));
+                }
+                let p_ns = i128::from(cfg.period_ns);
+                let now_local = i128::from(link.clock().now());
+                // half a period after the next state was due
+                let late = offset.map(|o| i128::from(st.last_t_ns) + p_ns + o + p_ns / 2);
+                match late {
+                    Some(l) if st.states > 0 && l > now_local => {
+                        let ahead = u64::try_from(l - now_local).unwrap_or(0);
+                        Instant::now() + Duration::from_nanos(ahead)
+                    }
+                    _ => last_tick_wall + period,
+                }
+            }
+            Pacing::FixedRate => {
+                let due = next_fixed;
+                next_fixed += period;
+                if Instant::now() > next_fixed + period * 10 {
+                    // a long stall: re-anchor (the executive counts the slips)
+                    next_fixed = Instant::now() + period;
+                }
+                due
+            }
+        };
+        let state_wakes = opt.pacing != Pacing::FixedRate;
+        loop {
+            let now = Instant::now();
+            if (state_wakes && link.has_state()) || now >= due {
+                break;
+            }
+            let slice = (due - now).min(WAIT_SLICE);
+            if state_wakes {
+                link.wait_state(slice);
+            } else if node.wait(slice).is_err() {
+                break;
+            }
+            if node.wait(Duration::ZERO).is_err() {
+                break;
+            }
+        }
+        if node.wait(Duration::ZERO).is_err() {
+            stats.exit = Exit::Terminated;
+            break;
+        }
+        last_tick_wall = Instant::now();
+        let report = {
+            let (mut j, mut a, mut c, mut t, mut e) = link.ports();
+            if let Pacing::Lockstep { .. } = opt.pacing {
+                // simulated time: the newest state's stamp, else one period on
+                let sim_t = match link.prefetch() {
+                    Some(t_new) => ls_clock.sim_ns().max(t_new),
+                    None => ls_clock.sim_ns().saturating_add(cfg.period_ns),
+                };
+                ls_clock.set(sim_t);
+                exec.tick(&mut j, &mut a, &mut c, &mut ls_clock, &mut t, &mut e)
+            } else {
+                exec.tick(&mut j, &mut a, &mut c, &mut rt_clock, &mut t, &mut e)
+            }
+        };
+        let wall_ns = u64::try_from(last_tick_wall.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        stats.exec_max_ns = stats.exec_max_ns.max(wall_ns);
+        let tick = exec.counters().ticks.saturating_sub(1);
+        if let Some(a) = report.assessment {
+            let m = sign * (a.s - cfg.margin.s0());
+            if m.is_finite() {
+                stats.min_margin = stats.min_margin.min(m);
+            }
+        }
+        // liveness of the simulator
+        let st = link.stats();
+        if st.states != seen_rx {
+            seen_rx = st.states;
+            last_rx_wall = Instant::now();
+            peer_lost = false;
+        } else if !peer_lost && last_rx_wall.elapsed() > opt.peer_deadline {
+            peer_lost = true;
+            let silence = last_rx_wall.elapsed();
+            let (dead, _) = cleanup_dead_nodes(node);
+            hooks.peer_lost(dead > 0, silence);
+            exec.request_peer_lost(
+                dead > 0,
+                silence.as_secs_f64() * 1e3,
+                opt.peer_deadline.as_secs_f64() * 1e3,
+            );
+        }
+        if exec.mode() == Mode::Replan {
+            if let Pacing::Lockstep { .. } = opt.pacing {
+                for _ in 0..LOCKSTEP_PLAN_SLICES {
+                    exec.plan_slice(16);
+                }
+            } else {
+                // the slack to the next period, less a quarter period
+                let budget_end = last_tick_wall + period - period / 4;
+                let mut slices = 0;
+                while Instant::now() < budget_end && slices < 10_000 {
+                    exec.plan_slice(16);
+                    slices += 1;
+                }
+            }
+        }
+        hooks.ticked(exec, &report, tick);
+        let at_rest = report.qdot_cmd.iter().all(|v| *v == 0.0);
+        if matches!(exec.mode(), Mode::Done | Mode::Fault) {
+            if at_rest {
+                stats.safe_tick.get_or_insert(tick);
+                ended_ticks += 1;
+            }
+        } else {
+            // re-armed: the count starts again
+            ended_ticks = 0;
+        }
+        if ended_ticks > opt.linger_ticks {
+            stats.exit = Exit::Ended;
+            break;
+        }
+        if peer_lost && ended_ticks > PEER_LOST_LINGER {
+            stats.exit = Exit::PeerLost;
+            break;
+        }
+        if !opt.max_wall.is_zero() && start.elapsed() > opt.max_wall {
+            stats.exit = Exit::WallLimit;
+            break;
+        }
+    }
+    // leave the arm holding
+    let (_, _, mut c, _, _) = link.ports();
+    let _ = c.command(&RateCommand {
+        seq: u64::MAX,
+        t_ns: 0,
+        state_seq: link.stats().last_seq.unwrap_or(0),
+        mode: CmdMode::Hold,
+        qdot: [0.0; N],
+    });
+    stats
+}
