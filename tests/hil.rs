@@ -26,6 +26,7 @@ use dsguard_sim::hil::flight::{self, FlightOptions, FlightSummary};
 use dsguard_sim::hil::ground::Ground;
 use dsguard_sim::hil::proc::{unique_prefix, ChildGuard, RoleArgs};
 use dsguard_sim::hil::simrole::SimReport;
+use dsguard_sim::hil::simrole::STALL_GRACE_PERIODS;
 use dsguard_sim::hil::{role_main, run_case, RunOptions};
 use iceoryx2::prelude::SignalHandlingMode;
 
@@ -452,6 +453,7 @@ fn realtime_1khz_10s() -> TestResult {
     let mut errors = Vec::new();
     for attempt in 1..=REALTIME_ATTEMPTS {
         println!("    attempt {attempt} of {REALTIME_ATTEMPTS}");
+        wait_for_quiet_machine();
         match realtime_run() {
             Ok(()) => return Ok(()),
             Err(e) => {
@@ -461,6 +463,64 @@ fn realtime_1khz_10s() -> TestResult {
         }
     }
     Err(errors.join("; "))
+}
+
+/// Length of one machine probe window.
+const PROBE_WINDOW: Duration = Duration::from_secs(2);
+/// Longest wait for a quiet probe window before an attempt.
+const QUIET_WAIT: Duration = Duration::from_secs(60);
+
+/// Sleeps 1 ms at a time for `window` and returns the wake-up gaps over
+/// 10 ms (count, longest): a frozen machine (the host not running this VM)
+/// shows as such gaps in any process.
+fn probe_machine(window: Duration) -> (u32, Duration) {
+    let t0 = Instant::now();
+    let mut last = t0;
+    let (mut gaps, mut longest) = (0, Duration::ZERO);
+    while t0.elapsed() < window {
+        std::thread::sleep(Duration::from_millis(1));
+        let now = Instant::now();
+        let g = now - last;
+        if g > Duration::from_millis(10) {
+            gaps += 1;
+        }
+        longest = longest.max(g);
+        last = now;
+    }
+    (gaps, longest)
+}
+
+/// Waits (at most [`QUIET_WAIT`]) for a probe window without machine stalls,
+/// so that an attempt measures the software rather than a host that is
+/// freezing this VM right now; prints what it saw. It never skips the run:
+/// without a quiet window the attempt runs anyway.
+fn wait_for_quiet_machine() {
+    let t0 = Instant::now();
+    let mut seen = Vec::new();
+    loop {
+        let (gaps, longest) = probe_machine(PROBE_WINDOW);
+        seen.push(format!(
+            "{gaps} (longest {:.0} ms)",
+            longest.as_secs_f64() * 1e3
+        ));
+        if gaps == 0 {
+            println!(
+                "    machine probe (1 ms sleeps, {} s windows), stalls over 10 ms per window: {}; quiet after {:.0} s",
+                PROBE_WINDOW.as_secs(),
+                seen.join(", "),
+                t0.elapsed().as_secs_f64()
+            );
+            return;
+        }
+        if t0.elapsed() >= QUIET_WAIT {
+            println!(
+                "    machine probe: no quiet window within {} s (stalls over 10 ms per window: {}); running anyway",
+                QUIET_WAIT.as_secs(),
+                seen.join(", ")
+            );
+            return;
+        }
+    }
 }
 
 fn realtime_run() -> TestResult {
@@ -478,10 +538,37 @@ fn realtime_run() -> TestResult {
     let r = run_case(case, &opt)?;
     let s: &SimReport = &r.sim;
     let rate = s.misses as f64 / s.steps.max(1) as f64;
-    // misses in periods that overlapped a machine stall (the whole VM frozen:
-    // see dsguard_sim::hil::simrole::STALL_THRESHOLD) are reported apart
-    let own = s.misses.saturating_sub(s.stall_misses);
+    // Misses in periods when one of the two SCHED_FIFO processes was not run
+    // (the VM frozen by its host) are reported apart: the simulator's stall
+    // windows (dsguard_sim::hil::simrole::STALL_THRESHOLD_FIFO), and the
+    // flight's own stalls (dsguard_hal::flight::STALL_THRESHOLD_FIFO), each
+    // excusing the states within its length on either side of the state it
+    // was seen at, plus the grace periods.
+    let period_ns = 1_000_000u64;
+    let grace = u64::from(STALL_GRACE_PERIODS);
+    let flight_excused = |seq: u64| {
+        r.flight.stalls.iter().any(|&(q, ns)| {
+            let w = ns.div_ceil(period_ns) + 1;
+            seq + w >= q && seq <= q + w + grace
+        })
+    };
+    let in_runs: u64 = s.miss_runs.iter().map(|m| m.len).sum();
+    let sim_stall: u64 = s.miss_runs.iter().filter(|m| m.stall).map(|m| m.len).sum();
+    let flight_stall: u64 = s
+        .miss_runs
+        .iter()
+        .filter(|m| !m.stall)
+        .flat_map(|m| m.start..m.start + m.len)
+        .filter(|p| flight_excused(s.seq_base + p))
+        .count() as u64;
+    // misses beyond the runs kept count as the software's
+    let own = s.misses - sim_stall - flight_stall;
     let own_rate = own as f64 / s.steps.max(1) as f64;
+    check!(
+        in_runs <= s.misses,
+        "runs hold {in_runs} misses of {}",
+        s.misses
+    );
     let us = |ns: u64| ns as f64 * 1e-3;
     println!(
         "    real time 1 kHz, 10 s after a 1 s warm-up ({} missed in it; sim SCHED_FIFO: {}): {} periods, {} missed deadlines ({:.3} %), {} answered; state->command latency p50 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us; worst period overrun {:.1} us (period {}); flight tick max (wall) {:.1} us, slips {}",
@@ -501,17 +588,23 @@ fn realtime_run() -> TestResult {
         r.flight.slips
     );
     println!(
-        "    machine stalls: {} (longest {:.1} ms), {} of the missed deadlines overlap one; outside stalls: {} missed ({:.3} %)",
+        "    simulator stalls: {} (longest {:.1} ms), {} missed deadlines in them; flight stalls: {} (longest {:.1} ms), {} missed deadlines in them; outside stalls: {} missed ({:.3} %)",
         s.stalls,
         s.stall_max_ns as f64 * 1e-6,
-        s.stall_misses,
+        sim_stall,
+        r.flight.stalls.len(),
+        r.flight.stalls.iter().map(|x| x.1).max().unwrap_or(0) as f64 * 1e-6,
+        flight_stall,
         own,
         100.0 * own_rate
     );
+    let mut longest = s.miss_runs.clone();
+    longest.sort_by_key(|m| core::cmp::Reverse(m.len));
     println!(
-        "    longest runs of missed periods (first period, length, stall): {:?}",
-        s.miss_runs
+        "    longest runs of missed periods (first period, length, in a simulator stall): {:?}",
+        longest
             .iter()
+            .take(8)
             .map(|m| (m.start, m.len, m.stall))
             .collect::<Vec<_>>()
     );

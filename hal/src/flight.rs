@@ -101,8 +101,51 @@ pub enum Exit {
     Terminated,
 }
 
+/// A stretch in which the flight process was not run although it should
+/// have been (see [`STALL_THRESHOLD_FIFO`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Stall {
+    /// Newest state sequence number received when it was seen.
+    pub seq: u64,
+    /// How long (ns).
+    pub ns: u64,
+}
+
+/// The flight process (at `SCHED_FIFO`) was not run for this long beyond
+/// what it asked: a tick whose wall time exceeds its thread CPU time by it
+/// (the tick never blocks), or a wake-up this late past its due time. Only the hypervisor takes the CPU from the
+/// guest's highest-priority task that long; the HIL real-time test excuses
+/// the periods it covers and reports them.
+pub const STALL_THRESHOLD_FIFO: Duration = Duration::from_millis(2);
+/// The same at normal priority (other processes may hold a scheduler slice).
+pub const STALL_THRESHOLD: Duration = Duration::from_millis(10);
+/// Stalls a loop keeps.
+pub const MAX_STALLS: usize = 512;
+
+/// CPU time of the calling thread (zero if the clock is unavailable).
+pub fn thread_cpu() -> Duration {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // Safety: a valid timespec to write to.
+    if unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) } != 0 {
+        return Duration::ZERO;
+    }
+    Duration::new(
+        u64::try_from(ts.tv_sec).unwrap_or(0),
+        u32::try_from(ts.tv_nsec).unwrap_or(0),
+    )
+}
+
+/// Whether this process runs at `SCHED_FIFO`.
+pub fn is_fifo() -> bool {
+    // Safety: no arguments besides the pid (0 = this process).
+    unsafe { libc::sched_getscheduler(0) == libc::SCHED_FIFO }
+}
+
 /// What the loop measured.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct LoopStats {
     /// Why it ended.
     pub exit: Exit,
@@ -114,6 +157,8 @@ pub struct LoopStats {
     pub safe_tick: Option<u64>,
     /// Smallest signed margin `sign(S0)(S - S0)` seen (infinite: none).
     pub min_margin: f64,
+    /// Stalls of this process seen in real time (at most [`MAX_STALLS`]).
+    pub stalls: Vec<Stall>,
 }
 
 /// What the caller adds to the loop.
@@ -178,6 +223,21 @@ pub fn run<const N: usize, A: Arm<N>, H: Hooks<N, A>>(
         exec_max_ns: 0,
         safe_tick: None,
         min_margin: f64::INFINITY,
+        stalls: Vec::new(),
+    };
+    let realtime = !matches!(opt.pacing, Pacing::Lockstep { .. });
+    let threshold = if is_fifo() {
+        STALL_THRESHOLD_FIFO
+    } else {
+        STALL_THRESHOLD
+    };
+    let stall = |stats: &mut LoopStats, seq: Option<u64>, d: Duration| {
+        if realtime && d > threshold && stats.stalls.len() < MAX_STALLS {
+            stats.stalls.push(Stall {
+                seq: seq.unwrap_or(0),
+                ns: u64::try_from(d.as_nanos()).unwrap_or(u64::MAX),
+            });
+        }
     };
     let mut rt_clock = link.clock();
     let mut ls_clock = LockstepClock::default();
@@ -247,6 +307,13 @@ pub fn run<const N: usize, A: Arm<N>, H: Hooks<N, A>>(
             break;
         }
         last_tick_wall = Instant::now();
+        // woken late past the due time
+        stall(
+            &mut stats,
+            link.stats().last_seq,
+            last_tick_wall.saturating_duration_since(due),
+        );
+        let cpu0 = thread_cpu();
         let report = {
             let (mut j, mut a, mut c, mut t, mut e) = link.ports();
             if let Pacing::Lockstep { .. } = opt.pacing {
@@ -261,8 +328,15 @@ pub fn run<const N: usize, A: Arm<N>, H: Hooks<N, A>>(
                 exec.tick(&mut j, &mut a, &mut c, &mut rt_clock, &mut t, &mut e)
             }
         };
-        let wall_ns = u64::try_from(last_tick_wall.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        let wall = last_tick_wall.elapsed();
+        let wall_ns = u64::try_from(wall.as_nanos()).unwrap_or(u64::MAX);
         stats.exec_max_ns = stats.exec_max_ns.max(wall_ns);
+        // not run during the tick
+        stall(
+            &mut stats,
+            link.stats().last_seq,
+            wall.saturating_sub(thread_cpu().saturating_sub(cpu0)),
+        );
         let tick = exec.counters().ticks.saturating_sub(1);
         if let Some(a) = report.assessment {
             let m = sign * (a.s - cfg.margin.s0());

@@ -105,6 +105,9 @@ pub struct FlightSummary {
     pub min_margin: f64,
     /// Ended by the wall-clock limit or a termination request.
     pub interrupted: bool,
+    /// Real time: stretches in which this process was not run
+    /// (`dsguard_hal::flight::Stall`: newest state seq, ns).
+    pub stalls: Vec<(u64, u64)>,
 }
 
 impl FlightSummary {
@@ -112,11 +115,20 @@ impl FlightSummary {
     pub fn to_line(&self) -> String {
         let v = &self.fault_values;
         format!(
-            "FLIGHT mode={} fault_code={} fault_tick={} fv0={:e} fv1={:e} fv2={:e} fv3={:e} strategy={} replans={} ticks={} telemetry={} telemetry_lost={} exec_max_ns={} slips={} rejected={} gaps={} restarts={} missed={} safe_tick={} min_margin={:e} interrupted={}",
+            "FLIGHT mode={} fault_code={} fault_tick={} fv0={:e} fv1={:e} fv2={:e} fv3={:e} strategy={} replans={} ticks={} telemetry={} telemetry_lost={} exec_max_ns={} slips={} rejected={} gaps={} restarts={} missed={} safe_tick={} min_margin={:e} interrupted={} stalls={}",
             self.mode, self.fault_code, self.fault_tick, v[0], v[1], v[2], v[3], self.strategy,
             self.replans, self.ticks, self.telemetry, self.telemetry_lost, self.exec_max_ns,
             self.slips, self.rejected, self.gaps, self.restarts, self.missed, self.safe_tick,
-            self.min_margin, u8::from(self.interrupted)
+            self.min_margin, u8::from(self.interrupted),
+            if self.stalls.is_empty() {
+                "-".to_string()
+            } else {
+                self.stalls
+                    .iter()
+                    .map(|(q, ns)| format!("{q}:{ns}"))
+                    .collect::<Vec<_>>()
+                    .join(",")
+            }
         )
     }
 
@@ -155,6 +167,17 @@ impl FlightSummary {
             safe_tick: field(&kv, "safe_tick")?,
             min_margin: field(&kv, "min_margin")?,
             interrupted: field::<u8>(&kv, "interrupted")? != 0,
+            stalls: kv
+                .get("stalls")
+                .map(|t| {
+                    t.split(',')
+                        .filter_map(|p| {
+                            let (q, ns) = p.split_once(':')?;
+                            Some((q.parse().ok()?, ns.parse().ok()?))
+                        })
+                        .collect()
+                })
+                .unwrap_or_default(),
         })
     }
 }
@@ -270,6 +293,7 @@ fn run_arm<const N: usize, A: Arm<N>>(
         safe_tick: ls.safe_tick.map_or(-1, |t| t as i64),
         min_margin: ls.min_margin,
         interrupted: matches!(ls.exit, Exit::Terminated | Exit::WallLimit),
+        stalls: ls.stalls.iter().map(|s| (s.seq, s.ns)).collect(),
     })
 }
 

@@ -32,16 +32,10 @@ use ground::Ground;
 use proc::{ChildGuard, RoleArgs};
 use simrole::{SimOptions, SimReport};
 
-/// Sleep used by the real-time roles while polling for a sample or a
-/// deadline. Not shorter: on this kind of VM, two processes each waking every
-/// 20 µs (≈ 10^5 wake-ups/s) freeze the whole machine for 100-300 ms a few
-/// times in 10 s (seen by an independent 1 ms sleep probe, with no steal time
-/// reported in the guest), while 200 µs sleeps leave the largest gap at a few
-/// ms. 200 µs is a fifth of the 1 kHz period, so an answer still arrives well
-/// within its deadline.
-pub const POLL_SLEEP: std::time::Duration = std::time::Duration::from_micros(200);
-
-/// Poll interval of the ground process reading telemetry.
+/// Poll interval of the ground process reading telemetry (the real-time
+/// roles never poll: they sleep on iceoryx2 wake-up events, see
+/// `dsguard_hal::services`). On this kind of VM, processes waking at a high
+/// rate make the host freeze the whole guest for tens to hundreds of ms.
 const GROUND_POLL: Duration = Duration::from_millis(2);
 
 /// `SCHED_FIFO` priority asked for by the real-time roles (the flight one
@@ -184,7 +178,7 @@ pub fn run_case(case: Case, opt: &RunOptions) -> Result<CaseRun, String> {
     loop {
         if ground.poll() == 0 {
             // the telemetry buffer holds 4096 ticks: a 2 ms poll loses none and
-            // keeps the machine's wake-up rate low (see POLL_SLEEP)
+            // keeps the machine's wake-up rate low (see GROUND_POLL)
             std::thread::sleep(GROUND_POLL);
         }
         if !opt.progress.is_zero() && last.elapsed() >= opt.progress {

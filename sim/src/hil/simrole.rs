@@ -8,11 +8,16 @@
 //!   is a **missed deadline** when that command has not arrived by the
 //!   period's deadline, or the period's work (wait, vehicle step) ended after
 //!   it. The measured periods follow a [`WARMUP`] whose misses are counted
-//!   apart.
+//!   apart. The loop never polls: it sleeps to each deadline in one sleep
+//!   and waits for the command on the flight's `cmd-ready` wake-up
+//!   (bounded by the deadline). Periods in which this process was not run
+//!   (machine stalls, [`STALL_THRESHOLD_FIFO`]) are recorded, and each
+//!   missed period is reported in runs inside or outside them.
 
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
+use dsguard_hal::flight::thread_cpu;
 use dsguard_hal::msg::JointRateCmd;
 use iceoryx2::prelude::SignalHandlingMode;
 
@@ -61,7 +66,7 @@ pub struct SimSummary {
     /// Missed deadlines during the warm-up (not in `misses`).
     pub warmup_misses: u64,
     /// Of `misses`, those whose period overlapped a machine stall (see
-    /// [`STALL_THRESHOLD`]).
+    /// [`STALL_THRESHOLD_FIFO`]).
     pub stall_misses: u64,
     /// Of `misses`, periods skipped because they were already overdue by
     /// more than a period (real time).
@@ -70,10 +75,13 @@ pub struct SimSummary {
     pub stalls: u64,
     /// Longest machine stall (ns).
     pub stall_max_ns: u64,
-    /// Runs of consecutive missed periods (measured period of the first,
-    /// length, whether it overlapped a stall), longest first, at most
-    /// [`MISS_RUNS`].
+    /// Runs of consecutive missed periods, each either all inside or all
+    /// outside the simulator's stall windows, in order (at most
+    /// [`MISS_RUNS`]; further misses are only counted).
     pub miss_runs: Vec<MissRun>,
+    /// Sequence number of the state of measured period 0 (measured period
+    /// `p` published state `seq_base + p`).
+    pub seq_base: u64,
     /// Ended by a termination request.
     pub interrupted: bool,
     /// The process runs at `SCHED_FIFO` (real-time roles ask for it).
@@ -81,7 +89,7 @@ pub struct SimSummary {
 }
 
 /// How many runs of missed periods a report keeps.
-pub const MISS_RUNS: usize = 8;
+pub const MISS_RUNS: usize = 512;
 
 /// A run of consecutive missed periods.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -90,7 +98,7 @@ pub struct MissRun {
     pub start: u64,
     /// Consecutive misses.
     pub len: u64,
-    /// Some of them overlapped a machine stall.
+    /// They overlapped a stall window of the simulator.
     pub stall: bool,
 }
 
@@ -115,11 +123,12 @@ struct MissRuns {
 
 impl MissRuns {
     fn miss(&mut self, period: u64, stall: bool) {
+        let full = self.all.len() >= MISS_RUNS;
         match self.all.last_mut() {
-            Some(r) if r.start + r.len == period => {
+            Some(r) if r.start + r.len == period && r.stall == stall => {
                 r.len += 1;
-                r.stall |= stall;
             }
+            _ if full => {}
             _ => self.all.push(MissRun {
                 start: period,
                 len: 1,
@@ -127,18 +136,14 @@ impl MissRuns {
             }),
         }
     }
-    fn longest(mut self) -> Vec<MissRun> {
-        self.all
-            .sort_by(|a, b| b.len.cmp(&a.len).then(a.start.cmp(&b.start)));
-        self.all.truncate(MISS_RUNS);
+    fn into_runs(self) -> Vec<MissRun> {
         self.all
     }
 }
 
 /// Whether this process runs under `SCHED_FIFO`.
 pub fn is_fifo() -> bool {
-    // Safety: no arguments besides the pid (0 = this process).
-    unsafe { libc::sched_getscheduler(0) == libc::SCHED_FIFO }
+    dsguard_hal::flight::is_fifo()
 }
 
 /// Percentile `p` (0..=1) of sorted `v` (nearest rank), 0 when empty.
@@ -155,7 +160,7 @@ impl SimSummary {
     pub fn to_line(&self) -> String {
         let l = &self.latency_ns;
         format!(
-            "SIM steps={} published={} commands={} misses={} warmup_misses={} stall_misses={} skipped={} stalls={} stall_max_ns={} answered={} lat_p50={} lat_p99={} lat_p999={} lat_max={} max_overrun_ns={} worst_period={} miss_runs={} interrupted={} fifo={}",
+            "SIM steps={} published={} commands={} misses={} warmup_misses={} stall_misses={} skipped={} stalls={} stall_max_ns={} answered={} lat_p50={} lat_p99={} lat_p999={} lat_max={} max_overrun_ns={} worst_period={} seq_base={} miss_runs={} interrupted={} fifo={}",
             self.steps,
             self.published,
             self.commands,
@@ -172,6 +177,7 @@ impl SimSummary {
             l.last().copied().unwrap_or(0),
             self.max_overrun_ns,
             self.worst_period,
+            self.seq_base,
             if self.miss_runs.is_empty() {
                 "-".to_string()
             } else {
@@ -210,8 +216,10 @@ pub struct SimReport {
     pub max_overrun_ns: u64,
     /// Measured period with the worst overrun.
     pub worst_period: u64,
-    /// Runs of consecutive misses, longest first.
+    /// Runs of consecutive misses, in order.
     pub miss_runs: Vec<MissRun>,
+    /// Sequence number of the state of measured period 0.
+    pub seq_base: u64,
     /// The simulator ran at `SCHED_FIFO`.
     pub fifo: bool,
 }
@@ -243,6 +251,7 @@ impl SimReport {
                 .get("miss_runs")
                 .map(|t| t.split(',').filter_map(MissRun::parse).collect())
                 .unwrap_or_default(),
+            seq_base: g("seq_base")?,
             fifo: g("fifo")? != 0,
         })
     }
@@ -304,20 +313,30 @@ pub fn run(case: &Case, opt: &SimOptions, stop: &AtomicBool) -> Result<SimSummar
 /// use of code and data pages, caches); its misses are reported apart.
 pub const WARMUP: Duration = Duration::from_secs(1);
 
-/// A sleep or a vehicle step that takes this much longer than asked is a
-/// machine stall: the process was not run at all. On this kind of VM the
-/// whole guest freezes for 100-300 ms a few times in 10 s while the two
-/// processes exchange samples at 1 kHz (an independent 1 ms sleep probe in a
-/// third process sees the same gaps; so do two trivial C programs that only
-/// sleep 200 µs in a loop, with no iceoryx2 and no dsguard code running).
-/// Software cannot meet a deadline while its machine is frozen, so misses in
-/// periods that overlap a stall are counted apart (`stall_misses`) and
+/// A sleep, wait or vehicle step of a `SCHED_FIFO` simulator that takes
+/// this much longer than asked is a **machine stall**: the highest-priority
+/// task of the guest was not run for two periods at 1 kHz. With two FIFO
+/// processes on two cores and no spinning, only the hypervisor (or an
+/// interrupt storm) takes the CPU away that long. On this kind of VM the
+/// guest freezes for 10-300 ms, at times several times a second, with no
+/// steal time reported; an independent 1 ms sleep probe sees the same gaps
+/// with no project code running. Software cannot meet a deadline while its
+/// machine is frozen, so misses in periods that overlap a stall (and its
+/// catch-up, plus [`STALL_GRACE_PERIODS`]) are counted apart (`stall_misses`) and
 /// reported, not hidden.
+pub const STALL_THRESHOLD_FIFO: Duration = Duration::from_millis(2);
+
+/// Periods after a stall (and its catch-up) whose misses are still the
+/// stall's: the flight's first tick after it.
+pub const STALL_GRACE_PERIODS: u32 = 2;
+
+/// The same at normal priority, where other processes may legitimately
+/// hold the CPU for a scheduler slice.
 pub const STALL_THRESHOLD: Duration = Duration::from_millis(10);
 
 /// Records machine stalls seen by the real-time loop.
-#[derive(Default)]
 struct StallWatch {
+    threshold: Duration,
     /// Latest stall window `[start, end]`.
     last: Option<(Instant, Instant)>,
     count: u64,
@@ -326,10 +345,22 @@ struct StallWatch {
 
 impl StallWatch {
     /// `work` started at `t` and was expected to take `expected`.
+    fn new(fifo: bool) -> Self {
+        StallWatch {
+            threshold: if fifo {
+                STALL_THRESHOLD_FIFO
+            } else {
+                STALL_THRESHOLD
+            },
+            last: None,
+            count: 0,
+            max_ns: 0,
+        }
+    }
     fn observe(&mut self, t: Instant, expected: Duration, measured: bool) {
         let now = Instant::now();
         let took = now - t;
-        if took > expected + STALL_THRESHOLD {
+        if took > expected + self.threshold {
             self.last = Some((t, now));
             if measured {
                 self.count += 1;
@@ -337,6 +368,12 @@ impl StallWatch {
                     .max_ns
                     .max(u64::try_from(took.as_nanos()).unwrap_or(u64::MAX));
             }
+        }
+    }
+    /// Extends the latest stall window to `t` (the catch-up after it).
+    fn stretch(&mut self, t: Instant) {
+        if let Some((_, e)) = self.last.as_mut() {
+            *e = (*e).max(t);
         }
     }
     /// Whether the period `[deadline - period, deadline]` overlaps the
@@ -429,7 +466,7 @@ pub fn run_realtime(
         ..Default::default()
     };
     let mut sum = SimSummary::default();
-    let mut watch = StallWatch::default();
+    let mut watch = StallWatch::new(is_fifo());
     let mut runs = MissRuns::default();
     sum.latency_ns.reserve(usize::try_from(steps).unwrap_or(0));
     let t0 = Instant::now();
@@ -447,12 +484,18 @@ pub fn run_realtime(
             // software: advance it on the last command without publishing,
             // count the miss, and take up the schedule at the next deadline
             // still ahead (no burst of stale samples after a stall).
+            // The catch-up after a stall (stepping the vehicle through the
+            // periods it missed) belongs to that stall: the stall window is
+            // stretched over it.
             vehicle.step(&cmd).map_err(|e| e.to_string())?;
+            let stall = watch.overlaps(deadline, period, period * STALL_GRACE_PERIODS);
+            if stall {
+                watch.stretch(Instant::now());
+            }
             if measured {
                 sum.steps += 1;
                 sum.misses += 1;
                 sum.skipped += 1;
-                let stall = watch.overlaps(deadline, period, period * 5);
                 sum.stall_misses += u64::from(stall);
                 runs.miss(k - warmup, stall);
             } else {
@@ -491,11 +534,20 @@ pub fn run_realtime(
             watch.observe(now, deadline - now, measured);
         }
         let t_step = Instant::now();
+        let cpu_step = thread_cpu();
         vehicle.step(&cmd).map_err(|e| e.to_string())?;
-        watch.observe(t_step, Duration::ZERO, measured);
+        // the step's own CPU time is the plant's cost, not a stall
+        let step_cpu = thread_cpu().saturating_sub(cpu_step);
+        watch.observe(t_step, step_cpu, measured);
         sum.steps += u64::from(measured);
         let now = Instant::now();
         let late = now > deadline;
+        // Nothing in a period waits past its deadline (the command wait is
+        // bounded by it): ending it more than the threshold late means this
+        // process was not run somewhere in it (publish, receive, step).
+        if now > deadline + watch.threshold + step_cpu {
+            watch.observe(deadline, Duration::ZERO, measured);
+        }
         if late && measured {
             let ns = u64::try_from((now - deadline).as_nanos()).unwrap_or(u64::MAX);
             if ns > sum.max_overrun_ns {
@@ -506,7 +558,7 @@ pub fn run_realtime(
         if late || !answered {
             if measured {
                 sum.misses += 1;
-                let stall = watch.overlaps(deadline, period, period * 5);
+                let stall = watch.overlaps(deadline, period, period * STALL_GRACE_PERIODS);
                 sum.stall_misses += u64::from(stall);
                 runs.miss(k - warmup, stall);
             } else {
@@ -519,7 +571,8 @@ pub fn run_realtime(
         }
     }
     sum.latency_ns.sort_unstable();
-    sum.miss_runs = runs.longest();
+    sum.miss_runs = runs.into_runs();
+    sum.seq_base = warmup + 1;
     sum.stalls = watch.count;
     sum.stall_max_ns = watch.max_ns;
     sum.fifo = is_fifo();
