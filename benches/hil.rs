@@ -7,13 +7,19 @@
 //! * `shm/round_trip`: a `VehicleState` published by one iceoryx2 node and
 //!   received by a second, which answers with a `JointRateCmd` received by
 //!   the first (both nodes in this thread: the shared-memory path without a
-//!   process switch; the two-process figure is the real-time test's latency).
+//!   process switch; the two-process figure is the real-time test's latency);
+//! * `shm/woken_round_trip`: the same with the harness's wake-ups between
+//!   two threads (each on its own node): the state is followed by a
+//!   `state-ready` notification, an echo thread asleep on its listener
+//!   (`dsguard_hal::iceoryx2::wait_wakeup`) answers and notifies `cmd-ready`,
+//!   on which this thread sleeps: two kernel wake-ups per round trip.
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use dsguard_hal::executive::Mode;
+use dsguard_hal::iceoryx2::wait_wakeup;
 use dsguard_hal::msg::{JointRateCmd, VehicleState};
 use dsguard_hal::services::{self, ServiceNames};
 use dsguard_sim::hil::proc::unique_prefix;
@@ -108,5 +114,115 @@ fn round_trip(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, tick, round_trip);
+fn woken_round_trip(c: &mut Criterion) {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    set_log_level(LogLevel::Error);
+    let names = ServiceNames::new(&unique_prefix("w")).expect("names");
+    let node = |n: &str| {
+        NodeBuilder::new()
+            .name(&NodeName::new(n).expect("name"))
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .expect("node")
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    let ready = Arc::new(AtomicBool::new(false));
+    // the flight side: ports are !Send, so they are made in the thread
+    let echo = {
+        let (names, stop, ready) = (names.clone(), stop.clone(), ready.clone());
+        std::thread::spawn(move || {
+            let flight = node("bench-flight-w");
+            let state_sub = services::state(&flight, &names)
+                .expect("state")
+                .subscriber_builder()
+                .create()
+                .expect("sub");
+            let cmd_pub = services::cmd(&flight, &names)
+                .expect("cmd")
+                .publisher_builder()
+                .create()
+                .expect("pub");
+            let woken = services::state_ready(&flight, &names)
+                .expect("state-ready")
+                .listener_builder()
+                .create()
+                .expect("listener");
+            let answered = services::cmd_ready(&flight, &names)
+                .expect("cmd-ready")
+                .notifier_builder()
+                .create()
+                .expect("notifier");
+            ready.store(true, Ordering::Release);
+            while !stop.load(Ordering::Acquire) {
+                while let Some(s) = state_sub.receive().expect("receive state") {
+                    cmd_pub
+                        .send_copy(JointRateCmd {
+                            seq: s.seq,
+                            state_seq: s.seq,
+                            n_joints: 6,
+                            ..Default::default()
+                        })
+                        .expect("send cmd");
+                    let _ = answered.notify();
+                }
+                let _ = wait_wakeup(&woken, Duration::from_millis(5));
+            }
+        })
+    };
+    let sim = node("bench-sim-w");
+    let state_pub = services::state(&sim, &names)
+        .expect("state")
+        .publisher_builder()
+        .create()
+        .expect("pub");
+    let cmd_sub = services::cmd(&sim, &names)
+        .expect("cmd")
+        .subscriber_builder()
+        .create()
+        .expect("sub");
+    let published = services::state_ready(&sim, &names)
+        .expect("state-ready")
+        .notifier_builder()
+        .create()
+        .expect("notifier");
+    let answer = services::cmd_ready(&sim, &names)
+        .expect("cmd-ready")
+        .listener_builder()
+        .create()
+        .expect("listener");
+    while !ready.load(Ordering::Acquire) {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let mut seq = 0u64;
+    let mut g = c.benchmark_group("shm");
+    g.bench_function("woken_round_trip", |b| {
+        b.iter(|| {
+            seq += 1;
+            state_pub
+                .send_copy(VehicleState {
+                    seq,
+                    n_joints: 6,
+                    ..Default::default()
+                })
+                .expect("send state");
+            let _ = published.notify();
+            loop {
+                if let Some(c) = cmd_sub.receive().expect("receive cmd") {
+                    if c.state_seq == seq {
+                        break black_box(c.state_seq);
+                    }
+                    continue;
+                }
+                let _ = wait_wakeup(&answer, Duration::from_millis(5));
+            }
+        })
+    });
+    g.finish();
+    stop.store(true, Ordering::Release);
+    let _ = published.notify();
+    echo.join().expect("echo thread");
+}
+
+criterion_group!(benches, tick, round_trip, woken_round_trip);
 criterion_main!(benches);
