@@ -45,7 +45,7 @@ impl Failures {
 }
 
 /// A sensor fed from a queue of samples.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct MockSensor<T> {
     queue: Deque<T, QUEUE>,
     fail: Failures,
@@ -106,7 +106,7 @@ impl AttitudeSensor for MockSensor<AttitudeSample> {
 }
 
 /// An actuator that records its commands.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct MockActuator<const N: usize> {
     /// The last command accepted.
     pub last: Option<RateCommand<N>>,
@@ -153,7 +153,7 @@ impl<const N: usize> JointActuator<N> for MockActuator<N> {
 }
 
 /// A clock that moves only when told to.
-#[derive(Debug, Default)]
+#[derive(Clone, Debug, Default)]
 pub struct MockClock {
     now: u64,
     /// Reads made.
@@ -195,7 +195,7 @@ impl MonotonicClock for MockClock {
 }
 
 /// A telemetry sink that keeps the last record and counts.
-#[derive(Debug, Default)]
+#[derive(Clone, Debug, Default)]
 pub struct MockTelemetry {
     /// The last record delivered.
     pub last: Option<Telemetry>,
@@ -229,7 +229,7 @@ impl TelemetrySink for MockTelemetry {
 
 /// An event sink that keeps the events delivered (up to [`EVENTS`]; then
 /// it reports [`ErrorKind::Overflow`] until drained).
-#[derive(Debug, Default)]
+#[derive(Clone, Debug, Default)]
 pub struct MockEvents {
     /// Events delivered, oldest first.
     pub events: Deque<Event, EVENTS>,

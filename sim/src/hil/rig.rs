@@ -18,7 +18,8 @@ use dsguard_hal::traits::{AttitudeSample, JointSample};
 
 use super::case::{Case, SPATIAL};
 
-/// The rig.
+/// The rig (cloned, it replays a tick from the same inputs).
+#[derive(Clone)]
 pub struct TickRig {
     exec: Executive<6, SpatialArm>,
     plant: SpatialArm,
