@@ -48,62 +48,78 @@ fn tick(c: &mut Criterion) {
     g.finish();
 }
 
+type Pub<T> = iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>;
+type Sub<T> = iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>;
+
+fn bench_node(name: &str) -> Node<ipc::Service> {
+    NodeBuilder::new()
+        .name(&NodeName::new(name).expect("name"))
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .expect("node")
+}
+
+/// The simulator's ports: state out, commands in.
+fn sim_ports(
+    node: &Node<ipc::Service>,
+    names: &ServiceNames,
+) -> (Pub<VehicleState>, Sub<JointRateCmd>) {
+    let state = services::state(node, names).expect("state");
+    let cmd = services::cmd(node, names).expect("cmd");
+    (
+        state.publisher_builder().create().expect("pub"),
+        cmd.subscriber_builder().create().expect("sub"),
+    )
+}
+
+/// The flight's ports: state in, commands out.
+fn flight_ports(
+    node: &Node<ipc::Service>,
+    names: &ServiceNames,
+) -> (Sub<VehicleState>, Pub<JointRateCmd>) {
+    let state = services::state(node, names).expect("state");
+    let cmd = services::cmd(node, names).expect("cmd");
+    (
+        state.subscriber_builder().create().expect("sub"),
+        cmd.publisher_builder().create().expect("pub"),
+    )
+}
+
+fn state_msg(seq: u64) -> VehicleState {
+    VehicleState {
+        seq,
+        n_joints: 6,
+        ..Default::default()
+    }
+}
+
+fn answer(s: &VehicleState) -> JointRateCmd {
+    JointRateCmd {
+        seq: s.seq,
+        state_seq: s.seq,
+        n_joints: 6,
+        ..Default::default()
+    }
+}
+
 fn round_trip(c: &mut Criterion) {
     set_log_level(LogLevel::Error);
     let names = ServiceNames::new(&unique_prefix("b")).expect("names");
-    let node = |n: &str| {
-        NodeBuilder::new()
-            .name(&NodeName::new(n).expect("name"))
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .expect("node")
-    };
-    let (sim, flight) = (node("bench-sim"), node("bench-flight"));
-    let state_pub = services::state(&sim, &names)
-        .expect("state")
-        .publisher_builder()
-        .create()
-        .expect("pub");
-    let cmd_sub = services::cmd(&sim, &names)
-        .expect("cmd")
-        .subscriber_builder()
-        .create()
-        .expect("sub");
-    let state_sub = services::state(&flight, &names)
-        .expect("state")
-        .subscriber_builder()
-        .create()
-        .expect("sub");
-    let cmd_pub = services::cmd(&flight, &names)
-        .expect("cmd")
-        .publisher_builder()
-        .create()
-        .expect("pub");
+    let (sim, flight) = (bench_node("bench-sim"), bench_node("bench-flight"));
+    let (state_pub, cmd_sub) = sim_ports(&sim, &names);
+    let (state_sub, cmd_pub) = flight_ports(&flight, &names);
     let mut seq = 0u64;
     let mut g = c.benchmark_group("shm");
     g.bench_function("round_trip", |b| {
         b.iter(|| {
             seq += 1;
-            state_pub
-                .send_copy(VehicleState {
-                    seq,
-                    n_joints: 6,
-                    ..Default::default()
-                })
-                .expect("send state");
+            state_pub.send_copy(state_msg(seq)).expect("send state");
             let s = loop {
                 if let Some(s) = state_sub.receive().expect("receive state") {
                     break *s;
                 }
             };
-            cmd_pub
-                .send_copy(JointRateCmd {
-                    seq: s.seq,
-                    state_seq: s.seq,
-                    n_joints: 6,
-                    ..Default::default()
-                })
-                .expect("send cmd");
+            cmd_pub.send_copy(answer(&s)).expect("send cmd");
             loop {
                 if let Some(c) = cmd_sub.receive().expect("receive cmd") {
                     break black_box(c.state_seq);
@@ -119,30 +135,14 @@ fn woken_round_trip(c: &mut Criterion) {
     use std::sync::Arc;
     set_log_level(LogLevel::Error);
     let names = ServiceNames::new(&unique_prefix("w")).expect("names");
-    let node = |n: &str| {
-        NodeBuilder::new()
-            .name(&NodeName::new(n).expect("name"))
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .expect("node")
-    };
     let stop = Arc::new(AtomicBool::new(false));
     let ready = Arc::new(AtomicBool::new(false));
     // the flight side: ports are !Send, so they are made in the thread
     let echo = {
         let (names, stop, ready) = (names.clone(), stop.clone(), ready.clone());
         std::thread::spawn(move || {
-            let flight = node("bench-flight-w");
-            let state_sub = services::state(&flight, &names)
-                .expect("state")
-                .subscriber_builder()
-                .create()
-                .expect("sub");
-            let cmd_pub = services::cmd(&flight, &names)
-                .expect("cmd")
-                .publisher_builder()
-                .create()
-                .expect("pub");
+            let flight = bench_node("bench-flight-w");
+            let (state_sub, cmd_pub) = flight_ports(&flight, &names);
             let woken = services::state_ready(&flight, &names)
                 .expect("state-ready")
                 .listener_builder()
@@ -156,31 +156,15 @@ fn woken_round_trip(c: &mut Criterion) {
             ready.store(true, Ordering::Release);
             while !stop.load(Ordering::Acquire) {
                 while let Some(s) = state_sub.receive().expect("receive state") {
-                    cmd_pub
-                        .send_copy(JointRateCmd {
-                            seq: s.seq,
-                            state_seq: s.seq,
-                            n_joints: 6,
-                            ..Default::default()
-                        })
-                        .expect("send cmd");
+                    cmd_pub.send_copy(answer(&s)).expect("send cmd");
                     let _ = answered.notify();
                 }
                 let _ = wait_wakeup(&woken, Duration::from_millis(5));
             }
         })
     };
-    let sim = node("bench-sim-w");
-    let state_pub = services::state(&sim, &names)
-        .expect("state")
-        .publisher_builder()
-        .create()
-        .expect("pub");
-    let cmd_sub = services::cmd(&sim, &names)
-        .expect("cmd")
-        .subscriber_builder()
-        .create()
-        .expect("sub");
+    let sim = bench_node("bench-sim-w");
+    let (state_pub, cmd_sub) = sim_ports(&sim, &names);
     let published = services::state_ready(&sim, &names)
         .expect("state-ready")
         .notifier_builder()
@@ -199,13 +183,7 @@ fn woken_round_trip(c: &mut Criterion) {
     g.bench_function("woken_round_trip", |b| {
         b.iter(|| {
             seq += 1;
-            state_pub
-                .send_copy(VehicleState {
-                    seq,
-                    n_joints: 6,
-                    ..Default::default()
-                })
-                .expect("send state");
+            state_pub.send_copy(state_msg(seq)).expect("send state");
             let _ = published.notify();
             loop {
                 if let Some(c) = cmd_sub.receive().expect("receive cmd") {
