@@ -174,6 +174,39 @@ fn rejects_non_finite_and_keeps_last_good_sample() {
 }
 
 #[test]
+fn rejects_implausible_joint_rates() {
+    // v_max 1 rad/s, rate_plausible 4: the bound is 4 rad/s, inclusive
+    let mut b = toy_bench();
+    b.step();
+    let (mut j, a) = b.samples();
+    j.qdot[2] = 4.0;
+    b.push(j, a);
+    b.tick();
+    assert_eq!(b.exec.counters().rejected[7], 0, "at the bound: accepted");
+    assert_eq!(b.tm.last.unwrap().state_seq, 1);
+    for (k, v) in [4.01, 1e6, -1e6].into_iter().enumerate() {
+        let (mut j, a) = b.samples();
+        j.qdot[1] = v;
+        b.push(j, a);
+        b.tick();
+        assert_eq!(b.exec.counters().rejected[7], k as u64 + 1, "qdot {v}");
+        assert_eq!(
+            b.tm.last.unwrap().state_seq,
+            1,
+            "the implausible sample was not used"
+        );
+    }
+    // the last good sample stays in use: still tracking-capable, no fault
+    assert!(b.exec.fault().is_none());
+    // and the configuration refuses a bound below v_max
+    let mut cfg = config(5.0, limits::<3>(1.0, 1.0, 1.0), Vec3::zeros());
+    for bad in [0.5, f64::NAN, f64::INFINITY] {
+        cfg.rate_plausible = bad;
+        assert!(cfg.validate().is_err(), "rate_plausible {bad}");
+    }
+}
+
+#[test]
 fn sequence_rules_repeat_reorder_gap() {
     let mut b = toy_bench();
     let (j0, a0) = b.samples();
@@ -557,9 +590,14 @@ fn tick_time_spatial6_back_to_back() {
 #[test]
 fn extreme_inputs_do_not_panic() {
     let mut b = toy_tracking();
+    // the largest finite rates: implausible, rejected
+    let (mut j, a) = b.samples();
+    j.qdot = [f64::MAX; 3];
+    b.push(j, a);
+    b.tick();
+    assert_eq!(b.exec.counters().rejected[7], 1);
     let (mut j, mut a) = b.samples();
     (j.seq, a.seq) = (u64::MAX, u64::MAX);
-    j.qdot = [f64::MAX; 3];
     b.push(j, a);
     b.tick();
     let gaps = b.exec.counters().gaps;

@@ -259,6 +259,7 @@ struct ValidationToml {
     quat_renorm_tol: f64,
     quat_min_norm: f64,
     actuator_failures: u32,
+    rate_plausible: f64,
 }
 impl Default for ValidationToml {
     fn default() -> Self {
@@ -268,6 +269,7 @@ impl Default for ValidationToml {
             quat_renorm_tol: 0.05,
             quat_min_norm: 0.1,
             actuator_failures: 3,
+            rate_plausible: 4.0,
         }
     }
 }
@@ -349,6 +351,7 @@ impl Scenario {
             pred_dt: self.replan.pred_dt,
             piw_radius: self.replan.piw_radius,
             actuator_failures: self.validation.actuator_failures,
+            rate_plausible: self.validation.rate_plausible,
         };
         c.validate().map_err(|e| format!("scenario: {e}"))?;
         Ok(c)

@@ -203,6 +203,9 @@ pub struct Config<const N: usize> {
     pub piw_radius: f64,
     /// Consecutive actuator failures before an ACTUATOR fault.
     pub actuator_failures: u32,
+    /// A measured joint rate beyond this many times its `v_max` is rejected
+    /// as implausible (at least 1: commanded rates never exceed `v_max`).
+    pub rate_plausible: f64,
 }
 
 impl<const N: usize> Config<N> {
@@ -249,6 +252,11 @@ impl<const N: usize> Config<N> {
         }
         if let Some(value) = self.h.iter().copied().find(|v| !v.is_finite()) {
             return Err(ConfigError::Gain { value });
+        }
+        if !(self.rate_plausible.is_finite() && self.rate_plausible >= 1.0) {
+            return Err(ConfigError::Gain {
+                value: self.rate_plausible,
+            });
         }
         if self.pred_dt.is_nan() || self.pred_dt <= 0.0 {
             return Err(ConfigError::Gain {
@@ -686,6 +694,10 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             .cfg
             .period_ns
             .saturating_mul(u64::from(self.cfg.stale_periods));
+        let mut rate_bound = self.cfg.limits.v_max;
+        rate_bound
+            .iter_mut()
+            .for_each(|b| *b *= self.cfg.rate_plausible);
         let mut fresh = false;
         for _ in 0..MAX_READS {
             let s = match dev.read_joints() {
@@ -712,6 +724,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                 .and_then(|step| {
                     validate::finite(&s.q, 0)?;
                     validate::finite(&s.qdot, 1)?;
+                    validate::plausible(&s.qdot, &rate_bound, 1)?;
                     validate::age(s.t_ns, now, limit)?;
                     Ok(step)
                 });

@@ -6,7 +6,9 @@
 //! 1. sequence: a repeat of the last accepted number or an older one is
 //!    rejected; a jump forward is accepted and its gap counted; `seq = 0`
 //!    with the `RESTARTED` flag is a deliberate resynchronisation (restart);
-//! 2. non-finite values (NaN, ±Inf) anywhere: rejected;
+//! 2. non-finite values (NaN, ±Inf) anywhere: rejected; so is a measured
+//!    joint rate beyond `rate_plausible` times its `v_max` (no commanded
+//!    motion reaches it: a corrupted but finite value);
 //! 3. time: older than `K` periods (stale) or newer than the local clock by
 //!    more than `K` periods (from the future): rejected;
 //! 4. attitude: `| |q| - 1 | <= renorm_tol` is renormalised; a norm below
@@ -61,6 +63,15 @@ pub enum Reject {
         /// Its norm.
         norm: f64,
     },
+    /// A finite value beyond its plausibility bound.
+    Implausible {
+        /// 1 qdot.
+        field: u8,
+        /// Index in the field.
+        index: u8,
+        /// The value.
+        value: f64,
+    },
 }
 
 impl Reject {
@@ -74,12 +85,13 @@ impl Reject {
             Reject::Future { .. } => 4,
             Reject::QuatNearZero { .. } => 5,
             Reject::QuatNorm { .. } => 6,
+            Reject::Implausible { .. } => 7,
         }
     }
 }
 
 /// Number of rejection counters.
-pub const REJECT_KINDS: usize = 7;
+pub const REJECT_KINDS: usize = 8;
 
 impl core::fmt::Display for Reject {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
@@ -95,6 +107,14 @@ impl core::fmt::Display for Reject {
             Reject::Future { ahead_ns } => write!(f, "sample {ahead_ns} ns in the future"),
             Reject::QuatNearZero { norm } => write!(f, "quaternion norm {norm} near zero"),
             Reject::QuatNorm { norm } => write!(f, "quaternion norm {norm} too far from 1"),
+            Reject::Implausible {
+                field,
+                index,
+                value,
+            } => write!(
+                f,
+                "implausible value {value} in field {field} index {index}"
+            ),
         }
     }
 }
@@ -153,6 +173,25 @@ pub fn finite(values: &[f64], field: u8) -> Result<(), Reject> {
         Some(i) => Err(Reject::NonFinite {
             field,
             index: u8::try_from(i).unwrap_or(u8::MAX),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Plausibility: `|values[i]| <= bound[i]` (after [`finite`]).
+///
+/// # Errors
+/// [`Reject::Implausible`] naming the first value beyond its bound.
+pub fn plausible(values: &[f64], bound: &[f64], field: u8) -> Result<(), Reject> {
+    match values
+        .iter()
+        .zip(bound.iter())
+        .position(|(v, b)| v.abs() > *b)
+    {
+        Some(i) => Err(Reject::Implausible {
+            field,
+            index: u8::try_from(i).unwrap_or(u8::MAX),
+            value: values.get(i).copied().unwrap_or(f64::NAN),
         }),
         None => Ok(()),
     }
@@ -217,6 +256,28 @@ pub fn quaternion(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn plausible_names_the_first_value_beyond_its_bound() {
+        assert_eq!(plausible(&[0.5, -2.0], &[2.0, 2.0], 1), Ok(()));
+        assert_eq!(
+            plausible(&[0.5, -2.5, 9.0], &[2.0, 2.0, 2.0], 1),
+            Err(Reject::Implausible {
+                field: 1,
+                index: 1,
+                value: -2.5
+            })
+        );
+        assert_eq!(
+            Reject::Implausible {
+                field: 1,
+                index: 0,
+                value: 3.0
+            }
+            .slot(),
+            REJECT_KINDS - 1
+        );
+    }
 
     #[test]
     fn sequence_extremes_do_not_overflow() {

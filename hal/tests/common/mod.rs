@@ -198,6 +198,7 @@ pub fn config<const N: usize>(s0: f64, limits: Limits<N>, h: Vec3) -> Config<N> 
         pred_dt: 0.05,
         piw_radius: 1.0,
         actuator_failures: 3,
+        rate_plausible: 4.0,
     }
 }
 

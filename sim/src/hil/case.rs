@@ -346,6 +346,7 @@ impl Case {
             pred_dt: 0.05,
             piw_radius: 1.0,
             actuator_failures: 3,
+            rate_plausible: 4.0,
         };
         cfg.validate().map_err(|e| format!("flight config: {e}"))?;
         Ok(cfg)
