@@ -10,7 +10,9 @@ use dsguard::frames::{Attitude, Vec3};
 use dsguard_hal::executive::arm::{Arm, Pose};
 use dsguard_hal::executive::plan::{Curve, Leg, Plan};
 use dsguard_hal::executive::predict::{Outcome, Predictor};
-use dsguard_hal::executive::replan::{JobStatus, ReplanInput, ReplanJob, Strategy};
+use dsguard_hal::executive::replan::{
+    join_duration, retime, JobStatus, ReplanInput, ReplanJob, Strategy, JOIN_TOL,
+};
 use dsguard_hal::executive::{reason, Mode};
 use dsguard_hal::msg::event_kind;
 
@@ -240,6 +242,53 @@ fn retime_when_the_duration_matters_h_nonzero() {
         panic!("no recovery: {:?}", job.status());
     };
     assert_ne!(f.strategy, Strategy::Retime);
+}
+
+#[test]
+fn retime_joins_the_measured_pose_when_off_the_path() {
+    let a = Pose {
+        r: Vec3::new(1.0, 0.0, 0.0),
+        att: Attitude::IDENTITY,
+    };
+    let b = Pose {
+        r: Vec3::new(2.0, 0.0, 0.0),
+        att: Attitude::from_axis_angle(&Vec3::z(), 0.2),
+    };
+    let plan = Plan::single(Leg::whole(Curve::Line { a, b }, 10.0));
+    // stopped at mid-time 3 cm beside the path
+    let off = Pose {
+        r: Vec3::new(1.5, 0.03, 0.0),
+        att: Attitude::from_axis_angle(&Vec3::z(), 0.1),
+    };
+    let p = retime(&plan, 5.0, &off, 2.0).expect("retime");
+    assert_eq!(p.legs().len(), 2);
+    let join = p.legs()[0];
+    let start = join.curve.eval(join.s_from).0;
+    assert!(
+        (start.r - off.r).norm() < 1e-12,
+        "starts at the measured pose"
+    );
+    assert!(start.att.angle_to(&off.att) < 1e-12);
+    let end = join.curve.eval(join.s_to).0;
+    let rest = p.legs()[1];
+    let path_point = rest.curve.eval(rest.s_from).0;
+    assert!((end.r - path_point.r).norm() < 1e-12, "ends on the path");
+    // the nearest of 64 samples of the rest of the line: (1.5, 0) within 1/128 m
+    assert!((path_point.r - Vec3::new(1.5, 0.0, 0.0)).norm() < 1.0 / 128.0);
+    assert!((join.duration - join_duration(0.03)).abs() < 1e-12);
+    assert!(join.duration >= 1.0);
+    // the rest keeps the remaining 5 s, scaled
+    assert!((rest.duration - 10.0).abs() < 1e-9);
+    // on the path (within JOIN_TOL): no joining leg
+    let on = Pose {
+        r: Vec3::new(1.5, 0.002, 0.0),
+        att: off.att,
+    };
+    assert_eq!(
+        retime(&plan, 5.0, &on, 2.0).expect("retime").legs().len(),
+        1
+    );
+    assert!(JOIN_TOL > 0.002);
 }
 
 #[test]

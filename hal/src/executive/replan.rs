@@ -8,7 +8,8 @@
 //! strategy with a clear candidate is used:
 //!
 //! 1. [`Strategy::Retime`]: the remaining part of the interrupted path, from
-//!    the point nearest the measured end-effector position, over the
+//!    the point nearest the measured end-effector position (joined to it by
+//!    a slow line when the stop left the arm off the path), over the
 //!    remaining time scaled by 0.75, 1.5, 2, 3, 4 (with `h != 0` the joint
 //!    motion depends on the duration).
 //! 2. [`Strategy::NewPath`]: from the measured pose to the goal: circular
@@ -385,9 +386,21 @@ impl<const N: usize, A: Arm<N>> ReplanJob<N, A> {
     }
 }
 
+/// A retimed path starts with a joining line when the measured pose is
+/// farther than this from the nearest path point (m).
+pub const JOIN_TOL: f64 = 0.005;
+
+/// Duration of a joining line of length `d` (m): at least 1 s, and slow
+/// (peak speed of the quintic law `1.875 d / T` at most 0.05 m/s).
+pub fn join_duration(d: f64) -> f64 {
+    (1.875 * d / 0.05).max(1.0)
+}
+
 /// The remaining part of `plan` after `t_plan`, from the point nearest
 /// `pose` (searched forward on the current leg), with the remaining time
-/// scaled by `scale`.
+/// scaled by `scale`; preceded by a joining line from `pose` when that
+/// point is more than [`JOIN_TOL`] away (the plan then holds one leg more,
+/// and `None` when that exceeds its capacity).
 pub fn retime(plan: &Plan, t_plan: f64, pose: &Pose, scale: f64) -> Option<Plan> {
     let mut t0 = 0.0;
     let mut out: Option<Plan> = None;
@@ -413,7 +426,23 @@ pub fn retime(plan: &Plan, t_plan: f64, pose: &Pose, scale: f64) -> Option<Plan>
                 s_to: leg.s_to,
                 duration: (remaining * scale).max(0.5),
             };
-            out = Some(Plan::single(new));
+            // The stop leaves the arm off the path (the stop follows a
+            // straight joint path): join the measured pose to the path
+            // point first, so that the candidate starts where the arm is.
+            let on_path = leg.curve.eval(best.1).0;
+            out = Some(if best.0 > JOIN_TOL {
+                let mut p = Plan::single(Leg::whole(
+                    Curve::Line {
+                        a: *pose,
+                        b: on_path,
+                    },
+                    join_duration(best.0),
+                ));
+                p.push(new).ok()?;
+                p
+            } else {
+                Plan::single(new)
+            });
         } else if let Some(p) = out.as_mut() {
             let mut l = *leg;
             l.duration *= scale;
