@@ -288,7 +288,7 @@ fn retime_joins_the_measured_pose_when_off_the_path() {
         retime(&plan, 5.0, &on, 2.0).expect("retime").legs().len(),
         1
     );
-    assert!(JOIN_TOL > 0.002);
+    const { assert!(JOIN_TOL > 0.002) };
 }
 
 #[test]
