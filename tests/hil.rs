@@ -345,9 +345,12 @@ fn moving(g: &Ground) -> bool {
         .is_some_and(|t| t.tick >= 150 && t.exec_mode == 1)
 }
 
-fn fault_sim_killed() -> TestResult {
+/// Sends `signal` to the simulator once the arm moves: the flight must
+/// reach the safe state, and a PEER_LOST must name the peer `dead` (1) or
+/// `silent` (2) as `expected`.
+fn fault_sim_signalled(signal: &str, expected: f64, what: &str) -> TestResult {
     let (f, g, case) = fault_run("", |g, sim| {
-        Ok(moving(g) && sim.signal("KILL").map(|_| true)?)
+        Ok(moving(g) && sim.signal(signal).map(|_| true)?)
     })?;
     let (latch, _) = safe_bound(&case)?;
     assert_safe(
@@ -359,34 +362,20 @@ fn fault_sim_killed() -> TestResult {
     )?;
     if f.fault_code == reason::PEER_LOST {
         check!(
-            f.fault_values[0] == 1.0,
-            "peer reported as {:?}, not dead",
+            f.fault_values[0] == expected,
+            "peer reported as {:?}, not {what}",
             f.fault_values
         );
     }
     Ok(())
 }
 
+fn fault_sim_killed() -> TestResult {
+    fault_sim_signalled("KILL", 1.0, "dead")
+}
+
 fn fault_sim_frozen() -> TestResult {
-    let (f, g, case) = fault_run("", |g, sim| {
-        Ok(moving(g) && sim.signal("STOP").map(|_| true)?)
-    })?;
-    let (latch, _) = safe_bound(&case)?;
-    assert_safe(
-        &f,
-        &g,
-        &case,
-        &[reason::PEER_LOST, reason::STALE_STATE],
-        latch,
-    )?;
-    if f.fault_code == reason::PEER_LOST {
-        check!(
-            f.fault_values[0] == 2.0,
-            "peer reported as {:?}, not silent",
-            f.fault_values
-        );
-    }
-    Ok(())
+    fault_sim_signalled("STOP", 2.0, "silent")
 }
 
 fn fault_sim_restarted() -> TestResult {
