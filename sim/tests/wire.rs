@@ -45,8 +45,12 @@ fn vehicle(start: Start) -> Vehicle {
     Vehicle::new(mb, cfg).unwrap()
 }
 
-/// Runs `steps` lockstep periods with `script`, answering every state.
-fn run(tag: &str, start: Start, script: Vec<FaultSpec>, steps: u64) -> Run {
+type StateSub = iceoryx2::port::subscriber::Subscriber<ipc::Service, VehicleState, ()>;
+type CmdPub = iceoryx2::port::publisher::Publisher<ipc::Service, JointRateCmd, ()>;
+
+/// The flight's end of a fresh run: its prefix, node, names, state
+/// subscriber and command publisher.
+fn flight_side(tag: &str) -> (String, Node<ipc::Service>, ServiceNames, StateSub, CmdPub) {
     set_log_level(LogLevel::Error);
     let prefix = unique_prefix(tag);
     let names = ServiceNames::new(&prefix).unwrap();
@@ -59,14 +63,20 @@ fn run(tag: &str, start: Start, script: Vec<FaultSpec>, steps: u64) -> Run {
         .subscriber_builder()
         .create()
         .unwrap();
-    let event_sub = services::event(&node, &names)
-        .unwrap()
-        .subscriber_builder()
-        .create()
-        .unwrap();
     let cmd_pub = services::cmd(&node, &names)
         .unwrap()
         .publisher_builder()
+        .create()
+        .unwrap();
+    (prefix, node, names, state_sub, cmd_pub)
+}
+
+/// Runs `steps` lockstep periods with `script`, answering every state.
+fn run(tag: &str, start: Start, script: Vec<FaultSpec>, steps: u64) -> Run {
+    let (prefix, node, names, state_sub, cmd_pub) = flight_side(tag);
+    let event_sub = services::event(&node, &names)
+        .unwrap()
+        .subscriber_builder()
         .create()
         .unwrap();
     // Connect before the sim starts publishing.
@@ -358,23 +368,7 @@ fn thrusters_off_event_carries_the_momentum_and_the_flag_turns_on() {
 
 #[test]
 fn real_time_mode_keeps_the_rate_and_applies_the_latest_command() {
-    set_log_level(LogLevel::Error);
-    let prefix = unique_prefix("rt");
-    let names = ServiceNames::new(&prefix).unwrap();
-    let node = NodeBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .unwrap();
-    let state_sub = services::state(&node, &names)
-        .unwrap()
-        .subscriber_builder()
-        .create()
-        .unwrap();
-    let cmd_pub = services::cmd(&node, &names)
-        .unwrap()
-        .publisher_builder()
-        .create()
-        .unwrap();
+    let (prefix, _node, _names, state_sub, cmd_pub) = flight_side("rt");
     assert!(state_sub.receive().unwrap().is_none());
     let steps = 200; // 2 s at 100 Hz
     let sim = std::thread::spawn(move || {
