@@ -7,6 +7,7 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use dsguard::follow::Tolerance;
 use dsguard::frames::{Attitude, Vec3};
 use dsguard::ik::{quat_from_rotation, Elbow, IkLimits};
 use dsguard::path::{OrientationLaw, PlanarCurve, PlanarPath, SpatialLine};
@@ -32,7 +33,7 @@ fn planar(c: &mut Criterion) {
         h_z: 0.5,
         s0: 20.0,
         elbow: Elbow::Positive,
-        steps: 400,
+        tol: Tolerance::for_steps(100.0, 400),
     })
     .expect("planner");
     let mut g = c.benchmark_group("planar_100s");
@@ -61,8 +62,9 @@ fn spatial(c: &mut Criterion) {
         path: &path,
         h: Vec3::new(0.5, 0.3, 0.1),
         s0: -1.0e6,
-        steps: 100,
+        tol: Tolerance::for_steps(100.0, 100),
         seed,
+        branch: None,
         ik: IkLimits::default(),
     };
     let mut g = c.benchmark_group("spatial_map");

@@ -1,5 +1,6 @@
-//! Following a prescribed end-effector path: fixed-step RK4 of the joint
-//! angles and the base attitude (model.md §4, §6).
+//! Following a prescribed end-effector path (model.md §4, §6): the run of
+//! one initial state under the adaptive integrator of [`crate::integrate`],
+//! with `S` along the way, its extremes, and the reversal property.
 //!
 //! The state is `x = [q; base attitude]`: planar `[q1, q2, q3, theta0]`
 //! (rad), spatial `[q1..q6, w, x, y, z]` (rad, unit quaternion base →
@@ -12,31 +13,41 @@
 //! quat_dot = 0.5 quat ⊗ (0, w0_B)        (planar: theta0_dot = w0_z)
 //! ```
 //!
-//! Classical RK4 with `steps` equal steps `dt = duration / steps`; after each
-//! step the quaternion is renormalised. `S` (model.md §5) is recorded at
-//! every node. The *margin* of a value is `m(S) = sign(S0) (S - S0)`:
-//! positive on the safe side for both signs of `S0`. The worst margin is
-//! refined between nodes: around each of the smallest interior node minima,
-//! `m` is minimised (golden section) over single RK4 steps of length
-//! `tau ∈ [0, 2 dt]` from the node before, so its value is that of the
-//! integrator's own step map, not just of the grid. Crossings of `S0` (and of
-//! zero: a dynamic singularity) are located inside their step the same way,
-//! by bisection.
+//! The *margin* of a value is `m(S) = sign(S0) (S - S0)`: positive on the
+//! safe side for both signs of `S0`. A run is **feasible** only when it
+//! completed (the whole duration integrated under error control, every
+//! stage on the guarded side of `S = 0`, the end-effector on the path at
+//! every node, see [`crate::integrate`]) with a positive worst margin.
+//!
+//! Extremes: `S_min`, `S_max` and the worst margin are taken over the nodes
+//! up to the end of the run; a run that ends **singular** adds `S = 0` at
+//! the event (the motion reaches the singular surface there), so the
+//! reported `S_min` (or `S_max` for `S0 < 0`) of a singular run is `0` and
+//! its worst margin `-|S0|`, the limit of the values of the runs around it.
+//! The worst margin is refined between nodes: around each of the smallest
+//! interior node minima, `m` is minimised (golden section) over single
+//! steps from the node before, no longer than the two accepted steps around
+//! the minimum. A crossing of `S0` (with `stop_on_breach`) is located inside
+//! its step the same way, by bisection, and the extremes then stop there.
 //!
 //! Run times are measured from the start of the run (s). A flow maps run
 //! time `tau` to path time `t0 + sigma tau`, `sigma = ±1`; `sigma = -1`
 //! runs the path backwards with the twist and `h` negated, which retraces a
-//! forward run exactly (model.md §6, reversal): the derivative satisfies
+//! forward run (model.md §6, reversal): the derivative satisfies
 //! `f(x, t; -v_E, -h) = -f(x, t; v_E, h)`.
 
 use crate::frames::{Attitude, Vec3};
-use crate::genjac::{EvalError, Evaluation, PlanarEvaluation};
+use crate::genjac::{Evaluation, PlanarEvaluation};
+pub use crate::integrate::{
+    Deriv, Deviation, FlowFault, FollowError, Ode, Residual, StartFault, StepEvent, Tolerance,
+};
+use crate::integrate::{trial_from, Attempt, Stepper, MAX_ATTEMPTS};
 use crate::model::{PlanarModel, RobotModel};
 use crate::motion::{planar_resolved_rates, resolved_rates, MotionError};
 use crate::path::{PlanarPath, SpatialLine};
 
-/// Largest step count a run accepts.
-pub const MAX_STEPS: u32 = 10_000_000;
+/// Largest attempt budget a run accepts.
+pub const MAX_STEPS: u32 = MAX_ATTEMPTS;
 /// Number of interior node minima whose margin is refined between nodes.
 const REFINED_MINIMA: usize = 3;
 /// Golden-section iterations of the between-node refinement.
@@ -46,83 +57,8 @@ const BISECT_ITERS: u32 = 48;
 /// Smallest quaternion norm accepted before renormalisation.
 const MIN_QUAT_NORM: f64 = 0.5;
 
-/// Errors that end a run before it produced an outcome.
-#[derive(Clone, Copy, Debug, PartialEq)]
-#[non_exhaustive]
-pub enum FollowError {
-    /// `steps` is zero or above [`MAX_STEPS`] (the value given).
-    BadStepCount(u32),
-    /// The duration (s) is not finite and positive.
-    BadDuration(f64),
-    /// The margin `S0` is zero or not finite (the value given).
-    BadMargin(f64),
-    /// The state is not finite or the quaternion degenerated (at run time `t`, s).
-    NonFiniteState {
-        /// Run time (s).
-        t: f64,
-    },
-    /// Evaluating the configuration failed.
-    Eval(EvalError),
-    /// The resolved rates failed for a reason other than a singular `J*`.
-    Motion(MotionError),
-}
-
-impl core::fmt::Display for FollowError {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        match self {
-            FollowError::BadStepCount(n) => {
-                write!(f, "step count {n} outside 1..={MAX_STEPS}")
-            }
-            FollowError::BadDuration(d) => write!(f, "run duration must be > 0 s (got {d})"),
-            FollowError::BadMargin(s0) => {
-                write!(f, "margin S0 must be finite and non-zero (got {s0})")
-            }
-            FollowError::NonFiniteState { t } => write!(f, "state became non-finite at t = {t} s"),
-            FollowError::Eval(e) => write!(f, "evaluation failed: {e}"),
-            FollowError::Motion(e) => write!(f, "resolved rates failed: {e}"),
-        }
-    }
-}
-
-impl From<EvalError> for FollowError {
-    fn from(e: EvalError) -> Self {
-        FollowError::Eval(e)
-    }
-}
-
-/// What one derivative evaluation can report instead of a derivative.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum FlowFault {
-    /// `J*` is singular at the state; `s` is `S` there.
-    Singular {
-        /// `S` at the state.
-        s: f64,
-    },
-    /// A hard error.
-    Error(FollowError),
-}
-
-/// The state derivative at a point and `S` there.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Deriv<const D: usize> {
-    /// `dx/dtau` (rad/s; quaternion components per second).
-    pub dx: [f64; D],
-    /// `S` at the state.
-    pub s: f64,
-}
-
-/// A system following a path: the right-hand side of the ODE.
-pub trait Flow<const D: usize> {
-    /// Derivative of the state `x` at run time `tau` (s), and `S` at `x`.
-    ///
-    /// # Errors
-    /// [`FlowFault::Singular`] where `J*` is singular, [`FlowFault::Error`] otherwise.
-    fn eval(&mut self, tau: f64, x: &[f64; D]) -> Result<Deriv<D>, FlowFault>;
-    /// Projects the state back onto its manifold (renormalises the quaternion).
-    ///
-    /// # Errors
-    /// [`FollowError::NonFiniteState`] (with `t = tau`).
-    fn project(&self, tau: f64, x: &mut [f64; D]) -> Result<(), FollowError>;
+/// A system following a path: the right-hand side of the ODE, and its reversal.
+pub trait Flow<const D: usize>: Ode<[f64; D]> {
     /// The flow that retraces a run of `duration` (s) made with `self`:
     /// path time reversed, twist and momentum negated.
     fn reversed(&self, duration: f64) -> Self
@@ -137,13 +73,13 @@ pub trait Flow<const D: usize> {
 pub struct RunSpec {
     /// Run duration (s).
     pub duration: f64,
-    /// Number of RK4 steps (1..=[`MAX_STEPS`]).
-    pub steps: u32,
     /// Margin `S0` (non-zero; its sign says which side is safe).
     pub s0: f64,
     /// Stop at the first crossing of `S0` (otherwise run on and stop only at
-    /// a sign change of `S` or a singular `J*`).
+    /// a singularity or another event).
     pub stop_on_breach: bool,
+    /// Error control and path-consistency bounds.
+    pub tol: Tolerance,
 }
 
 /// How a run ended.
@@ -159,13 +95,81 @@ pub enum Outcome {
         /// `S` at the crossing.
         s: f64,
     },
-    /// `S` changed sign or `J*` became singular: run time (s) and `S` there.
+    /// `S` reached zero or `J*` became singular: run time (s), and `S` at
+    /// the last accepted node before it (at the start: `S` there).
     Singular {
         /// Run time (s).
         t: f64,
-        /// `S` at that time.
+        /// `S` at the last node before the event.
         s: f64,
     },
+    /// The error control asked for a step below `h_min` (s) away from `S = 0`.
+    StepCollapse {
+        /// Run time (s).
+        t: f64,
+        /// The step asked for (s).
+        h: f64,
+        /// `S` at the last accepted node.
+        s: f64,
+    },
+    /// The integrated end-effector pose left the path (residuals m, rad).
+    LeftPath {
+        /// Run time (s).
+        t: f64,
+        /// Position residual (m).
+        position: f64,
+        /// Orientation residual (rad).
+        orientation: f64,
+    },
+    /// The attempt budget ran out at run time `t` (s).
+    Budget {
+        /// Run time (s).
+        t: f64,
+    },
+}
+
+impl Outcome {
+    /// A short name (`completed`, `margin_breach`, `singular`, `step_collapse`, `left_path`, `budget`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Outcome::Completed => "completed",
+            Outcome::MarginBreach { .. } => "margin_breach",
+            Outcome::Singular { .. } => "singular",
+            Outcome::StepCollapse { .. } => "step_collapse",
+            Outcome::LeftPath { .. } => "left_path",
+            Outcome::Budget { .. } => "budget",
+        }
+    }
+    /// Run time of the event (s); `None` for a completed run.
+    pub fn time(&self) -> Option<f64> {
+        match *self {
+            Outcome::Completed => None,
+            Outcome::MarginBreach { t, .. }
+            | Outcome::Singular { t, .. }
+            | Outcome::StepCollapse { t, .. }
+            | Outcome::LeftPath { t, .. }
+            | Outcome::Budget { t } => Some(t),
+        }
+    }
+}
+
+impl From<StepEvent> for Outcome {
+    fn from(e: StepEvent) -> Self {
+        match e {
+            StepEvent::Singular { t, s } => Outcome::Singular { t, s },
+            StepEvent::StepCollapse { t, h, s } => Outcome::StepCollapse { t, h, s },
+            StepEvent::LeftPath {
+                t,
+                position,
+                orientation,
+            } => Outcome::LeftPath {
+                t,
+                position,
+                orientation,
+            },
+            StepEvent::Budget { t } => Outcome::Budget { t },
+        }
+    }
 }
 
 /// One recorded node.
@@ -194,18 +198,23 @@ impl<const D: usize> Default for Sample<D> {
 pub struct Run<const D: usize> {
     /// How it ended.
     pub outcome: Outcome,
-    /// Smallest `S` at the nodes, and its run time (s).
+    /// Smallest `S` up to the end of the run, and its run time (s).
     pub s_min: (f64, f64),
-    /// Largest `S` at the nodes, and its run time (s).
+    /// Largest `S` up to the end of the run, and its run time (s).
     pub s_max: (f64, f64),
-    /// Worst margin `min sign(S0)(S - S0)`, refined between nodes, and its run time (s).
+    /// Worst margin `min sign(S0)(S - S0)` up to the end of the run, refined
+    /// between nodes, and its run time (s).
     pub worst_margin: (f64, f64),
     /// State at the end of the run (at the last node reached).
     pub final_state: [f64; D],
     /// Run time of `final_state` (s).
     pub t_final: f64,
-    /// RK4 steps taken.
+    /// Accepted steps.
     pub steps_taken: u32,
+    /// Step attempts (accepted and rejected).
+    pub attempts: u32,
+    /// Largest end-effector residuals against the path over the nodes (m, rad).
+    pub residual: Residual,
     /// Entries written into the history buffer.
     pub recorded: usize,
 }
@@ -225,78 +234,8 @@ fn margin(s: f64, s0: f64) -> f64 {
     }
 }
 
-/// One RK4 step of size `h` from `(tau, x)` whose first stage `k1` is known.
-fn rk4_step<F: Flow<D>, const D: usize>(
-    flow: &mut F,
-    tau: f64,
-    x: &[f64; D],
-    k1: &[f64; D],
-    h: f64,
-) -> Result<[f64; D], FlowFault> {
-    let stage = |x: &[f64; D], k: &[f64; D], a: f64| -> [f64; D] {
-        let mut out = *x;
-        for (o, kk) in out.iter_mut().zip(k.iter()) {
-            *o += a * kk;
-        }
-        out
-    };
-    let k2 = flow.eval(tau + 0.5 * h, &stage(x, k1, 0.5 * h))?.dx;
-    let k3 = flow.eval(tau + 0.5 * h, &stage(x, &k2, 0.5 * h))?.dx;
-    let k4 = flow.eval(tau + h, &stage(x, &k3, h))?.dx;
-    let mut out = *x;
-    for ((((o, a), b), c), d) in out
-        .iter_mut()
-        .zip(k1.iter())
-        .zip(k2.iter())
-        .zip(k3.iter())
-        .zip(k4.iter())
-    {
-        *o += h / 6.0 * (a + 2.0 * b + 2.0 * c + d);
-    }
-    flow.project(tau + h, &mut out).map_err(FlowFault::Error)?;
-    Ok(out)
-}
-
-/// `S` after a single RK4 step of size `h` from a node (`None` if the step fails).
-fn s_after<F: Flow<D>, const D: usize>(
-    flow: &mut F,
-    tau: f64,
-    x: &[f64; D],
-    k1: &[f64; D],
-    h: f64,
-) -> Option<f64> {
-    let y = rk4_step(flow, tau, x, k1, h).ok()?;
-    flow.eval(tau + h, &y).ok().map(|d| d.s)
-}
-
-/// Locates, by bisection on single RK4 steps from the node `(tau, x)`, the
-/// time in `(0, h]` where `level_margin(S)` first drops to zero. Returns the
-/// run time and `S` there.
-fn locate<F: Flow<D>, const D: usize>(
-    flow: &mut F,
-    tau: f64,
-    x: &[f64; D],
-    k1: &[f64; D],
-    h: f64,
-    s_end: f64,
-    level: impl Fn(f64) -> f64,
-) -> (f64, f64) {
-    let (mut lo, mut hi, mut s_hi) = (0.0, h, s_end);
-    for _ in 0..BISECT_ITERS {
-        let mid = 0.5 * (lo + hi);
-        match s_after(flow, tau, x, k1, mid) {
-            Some(s) if level(s) > 0.0 => lo = mid,
-            Some(s) => {
-                hi = mid;
-                s_hi = s;
-            }
-            None => hi = mid,
-        }
-    }
-    (tau + hi, s_hi)
-}
-
-/// A node minimum of the margin kept for refinement.
+/// A node kept for refinement: the margin minimum at node k, with node k-1
+/// and the span of the two steps around node k.
 #[derive(Clone, Copy)]
 struct Candidate<const D: usize> {
     m: f64,
@@ -305,170 +244,125 @@ struct Candidate<const D: usize> {
     tau_before: f64,
     x_before: [f64; D],
     k1_before: [f64; D],
+    span: f64,
 }
 
-/// Integrates `flow` from `x0` for `spec.duration` seconds in `spec.steps`
-/// RK4 steps, recording nodes into `history` (every `ceil((steps + 1) /
-/// history.len())`-th node, up to its length; pass `&mut []` for none).
+/// A node: run time, state, derivative, `S`.
+#[derive(Clone, Copy)]
+struct Node<const D: usize> {
+    tau: f64,
+    x: [f64; D],
+    k1: [f64; D],
+    s: f64,
+}
+
+fn node_of<const D: usize>(st: &Stepper<[f64; D]>) -> Node<D> {
+    Node {
+        tau: st.tau(),
+        x: *st.x(),
+        k1: *st.dx(),
+        s: st.s(),
+    }
+}
+
+/// Integrates `flow` from `x0` for `spec.duration` seconds under the error
+/// control of `spec.tol`, recording nodes into `history` (nodes about
+/// `duration / (history.len() - 1)` apart, and the last one; pass `&mut []`
+/// for none).
 ///
 /// # Errors
 /// [`FollowError`] for bad parameters or a hard evaluation failure; a
-/// dynamic singularity or a margin breach is an [`Outcome`], not an error.
+/// dynamic singularity, a margin breach, a step collapse, a departure from
+/// the path or an exhausted budget is an [`Outcome`], not an error.
 pub fn follow<F: Flow<D>, const D: usize>(
     flow: &mut F,
     x0: &[f64; D],
     spec: &RunSpec,
     history: &mut [Sample<D>],
 ) -> Result<Run<D>, FollowError> {
-    if spec.steps == 0 || spec.steps > MAX_STEPS {
-        return Err(FollowError::BadStepCount(spec.steps));
-    }
-    if !spec.duration.is_finite() || spec.duration <= 0.0 {
-        return Err(FollowError::BadDuration(spec.duration));
-    }
-    if spec.s0 == 0.0 || !spec.s0.is_finite() {
-        return Err(FollowError::BadMargin(spec.s0));
-    }
     let s0 = spec.s0;
-    let h = spec.duration / f64::from(spec.steps);
-    let nodes = usize::try_from(spec.steps)
-        .unwrap_or(usize::MAX)
-        .saturating_add(1);
-    let stride = if history.is_empty() {
-        usize::MAX
-    } else {
-        nodes.div_ceil(history.len()).max(1)
-    };
-    let mut recorded = 0usize;
-
-    let mut x = *x0;
-    flow.project(0.0, &mut x)?;
-    let mut tau = 0.0;
-    let first = match flow.eval(0.0, &x) {
-        Ok(d) => d,
-        Err(FlowFault::Singular { s }) => {
+    let mut st = match Stepper::start(flow, x0, spec.duration, s0, &spec.tol) {
+        Ok(st) => st,
+        Err(StartFault::Error(e)) => return Err(e),
+        Err(StartFault::Singular { s }) => {
+            let mut x = *x0;
+            flow.project(0.0, &mut x)?;
             return Ok(single_node_run(
                 Outcome::Singular { t: 0.0, s },
                 s,
                 s0,
                 x,
                 history,
-            ))
+            ));
         }
-        Err(FlowFault::Error(e)) => return Err(e),
     };
-    let mut k1 = first.dx;
-    let mut s = first.s;
+    let record_dt = if history.len() > 1 {
+        spec.duration / (history.len() - 1) as f64
+    } else {
+        f64::INFINITY
+    };
+    let mut recorded = 0usize;
+    let mut cur = node_of(&st);
     let mut run = Run {
         outcome: Outcome::Completed,
-        s_min: (s, 0.0),
-        s_max: (s, 0.0),
-        worst_margin: (margin(s, s0), 0.0),
-        final_state: x,
+        s_min: (cur.s, 0.0),
+        s_max: (cur.s, 0.0),
+        worst_margin: (margin(cur.s, s0), 0.0),
+        final_state: cur.x,
         t_final: 0.0,
         steps_taken: 0,
+        attempts: 0,
+        residual: Residual::default(),
         recorded: 0,
     };
     if let Some(slot) = history.first_mut() {
-        *slot = Sample { t: 0.0, s, x };
+        *slot = Sample {
+            t: 0.0,
+            s: cur.s,
+            x: cur.x,
+        };
         recorded = 1;
     }
-    if s == 0.0 || (s > 0.0) != (s0 > 0.0) {
-        run.outcome = Outcome::Singular { t: 0.0, s };
-        run.recorded = recorded;
-        return Ok(run);
-    }
-    if spec.stop_on_breach && margin(s, s0) <= 0.0 {
-        run.outcome = Outcome::MarginBreach { t: 0.0, s };
+    if spec.stop_on_breach && margin(cur.s, s0) <= 0.0 {
+        run.outcome = Outcome::MarginBreach { t: 0.0, s: cur.s };
         run.recorded = recorded;
         return Ok(run);
     }
 
-    // Previous node (for local-minimum detection) and refinement candidates.
-    let mut prev: Option<(f64, f64, [f64; D], [f64; D])> = None; // (m, tau, x, k1) of node k-1
+    // Node k-1 (with the step from it to node k) for local-minimum detection.
+    let mut prev: Option<(f64, Node<D>, f64)> = None;
     let mut cands: heapless::Vec<Candidate<D>, REFINED_MINIMA> = heapless::Vec::new();
-    let mut m_cur = margin(s, s0);
-
-    for step in 1..=spec.steps {
-        let x_next = match rk4_step(flow, tau, &x, &k1, h) {
-            Ok(v) => v,
-            Err(FlowFault::Singular { .. }) => {
-                run.outcome = Outcome::Singular { t: tau, s };
+    let mut m_cur = margin(cur.s, s0);
+    let budget = spec.tol.max_attempts.saturating_add(2);
+    for _ in 0..budget {
+        match st.attempt(flow)? {
+            Attempt::Rejected => continue,
+            Attempt::Finished => break,
+            Attempt::Ended(ev) => {
+                run.outcome = ev.into();
+                if let Outcome::Singular { t, .. } = run.outcome {
+                    // The motion reaches S = 0 there.
+                    update_extremes(&mut run, 0.0, t, s0);
+                }
                 break;
             }
-            Err(FlowFault::Error(e)) => return Err(e),
-        };
-        let tau_next = if step == spec.steps {
-            spec.duration
-        } else {
-            f64::from(step) * h
-        };
-        let d_next = match flow.eval(tau_next, &x_next) {
-            Ok(d) => d,
-            Err(FlowFault::Singular { s: s_sing }) => {
-                let (t, sl) = locate(
-                    flow,
-                    tau,
-                    &x,
-                    &k1,
-                    h,
-                    s_sing,
-                    |v| {
-                        if s0 > 0.0 {
-                            v
-                        } else {
-                            -v
-                        }
-                    },
-                );
-                run.outcome = Outcome::Singular { t, s: sl };
-                run.final_state = x_next;
-                run.t_final = tau_next;
-                run.steps_taken = step;
-                break;
-            }
-            Err(FlowFault::Error(e)) => return Err(e),
-        };
-        let s_next = d_next.s;
-        let m_next = margin(s_next, s0);
-        run.steps_taken = step;
-
-        // Sign change of S: a dynamic singularity between the nodes.
-        if s_next == 0.0 || (s_next > 0.0) != (s0 > 0.0) {
-            let (t, sl) = locate(
-                flow,
-                tau,
-                &x,
-                &k1,
-                h,
-                s_next,
-                |v| {
-                    if s0 > 0.0 {
-                        v
-                    } else {
-                        -v
-                    }
-                },
-            );
-            // Everything up to the crossing counts towards the extremes.
-            update_extremes(&mut run, s_next, tau_next, s0);
-            run.outcome = Outcome::Singular { t, s: sl };
-            run.final_state = x_next;
-            run.t_final = tau_next;
-            break;
+            Attempt::Accepted => {}
         }
+        let next = node_of(&st);
+        let h = st.h_last();
+        let m_next = margin(next.s, s0);
         if spec.stop_on_breach && m_next <= 0.0 {
-            let (t, sl) = locate(flow, tau, &x, &k1, h, s_next, |v| margin(v, s0));
-            update_extremes(&mut run, s_next, tau_next, s0);
+            let (t, sl) = locate(flow, &cur, h, s0, next.s, |v| margin(v, s0));
+            update_extremes(&mut run, sl, t, s0);
             run.outcome = Outcome::MarginBreach { t, s: sl };
-            run.final_state = x_next;
-            run.t_final = tau_next;
+            run.final_state = next.x;
+            run.t_final = next.tau;
             break;
         }
-        update_extremes(&mut run, s_next, tau_next, s0);
+        update_extremes(&mut run, next.s, next.tau, s0);
 
-        // Node k (= x, m_cur) is an interior local minimum of the margin?
-        if let Some((m_prev, tau_prev, x_prev, k1_prev)) = prev {
+        // Node k (= cur) is an interior local minimum of the margin?
+        if let Some((m_prev, before, h_before)) = prev {
             if m_cur <= m_prev && m_cur <= m_next {
                 keep_candidate(
                     &mut cands,
@@ -476,34 +370,39 @@ pub fn follow<F: Flow<D>, const D: usize>(
                         m: m_cur,
                         m_prev,
                         m_next,
-                        tau_before: tau_prev,
-                        x_before: x_prev,
-                        k1_before: k1_prev,
+                        tau_before: before.tau,
+                        x_before: before.x,
+                        k1_before: before.k1,
+                        span: h_before + h,
                     },
                 );
             }
         }
-        prev = Some((m_cur, tau, x, k1));
+        prev = Some((m_cur, cur, h));
 
-        let on_stride = usize::try_from(step).unwrap_or(usize::MAX) % stride == 0;
-        if recorded < history.len() && (on_stride || step == spec.steps) {
+        let due = recorded as f64 * record_dt <= next.tau * (1.0 + 1e-12);
+        if recorded < history.len() && (due || st.finished()) {
             if let Some(slot) = history.get_mut(recorded) {
                 *slot = Sample {
-                    t: tau_next,
-                    s: s_next,
-                    x: x_next,
+                    t: next.tau,
+                    s: next.s,
+                    x: next.x,
                 };
                 recorded += 1;
             }
         }
-        x = x_next;
-        tau = tau_next;
-        k1 = d_next.dx;
-        s = s_next;
+        cur = next;
         m_cur = m_next;
-        run.final_state = x;
-        run.t_final = tau;
+        run.final_state = cur.x;
+        run.t_final = cur.tau;
     }
+    if matches!(run.outcome, Outcome::Completed) && !st.finished() {
+        // The loop bound is the attempt budget plus the final calls.
+        run.outcome = Outcome::Budget { t: st.tau() };
+    }
+    run.steps_taken = st.accepted();
+    run.attempts = st.attempts();
+    run.residual = st.residual();
 
     // Refine the worst margin between nodes.
     for c in cands.iter() {
@@ -513,7 +412,7 @@ pub fn follow<F: Flow<D>, const D: usize>(
         if c.m - spread >= run.worst_margin.0 {
             continue;
         }
-        if let Some((m, t)) = refine_min(flow, c, h, s0) {
+        if let Some((m, t)) = refine_min(flow, c, s0) {
             if m < run.worst_margin.0 {
                 run.worst_margin = (m, t);
             }
@@ -521,6 +420,32 @@ pub fn follow<F: Flow<D>, const D: usize>(
     }
     run.recorded = recorded;
     Ok(run)
+}
+
+/// Locates, by bisection on single steps from the node `n`, the time in
+/// `(0, h]` where `level(S)` first drops to zero. Returns the run time and
+/// `S` there.
+fn locate<F: Flow<D>, const D: usize>(
+    flow: &mut F,
+    n: &Node<D>,
+    h: f64,
+    s0: f64,
+    s_end: f64,
+    level: impl Fn(f64) -> f64,
+) -> (f64, f64) {
+    let (mut lo, mut hi, mut s_hi) = (0.0, h, s_end);
+    for _ in 0..BISECT_ITERS {
+        let mid = 0.5 * (lo + hi);
+        match trial_from(flow, n.tau, &n.x, &n.k1, mid, s0) {
+            Some((_, s)) if level(s) > 0.0 => lo = mid,
+            Some((_, s)) => {
+                hi = mid;
+                s_hi = s;
+            }
+            None => hi = mid,
+        }
+    }
+    (n.tau + hi, s_hi)
 }
 
 fn single_node_run<const D: usize>(
@@ -545,6 +470,8 @@ fn single_node_run<const D: usize>(
         final_state: x,
         t_final: 0.0,
         steps_taken: 0,
+        attempts: 0,
+        residual: Residual::default(),
         recorded,
     }
 }
@@ -578,19 +505,18 @@ fn keep_candidate<const D: usize>(
     }
 }
 
-/// Golden-section minimum of the margin over single RK4 steps of length
-/// `[0, 2h]` from the node before a node minimum.
+/// Golden-section minimum of the margin over single steps of length
+/// `[0, span]` from the node before a node minimum.
 fn refine_min<F: Flow<D>, const D: usize>(
     flow: &mut F,
     c: &Candidate<D>,
-    h: f64,
     s0: f64,
 ) -> Option<(f64, f64)> {
     let g = 0.5 * (libm::sqrt(5.0) - 1.0);
     let f = |flow: &mut F, t: f64| -> Option<f64> {
-        s_after(flow, c.tau_before, &c.x_before, &c.k1_before, t).map(|s| margin(s, s0))
+        trial_from(flow, c.tau_before, &c.x_before, &c.k1_before, t, s0).map(|(_, s)| margin(s, s0))
     };
-    let (mut a, mut b) = (0.0, 2.0 * h);
+    let (mut a, mut b) = (0.0, c.span);
     let mut x1 = b - g * (b - a);
     let mut x2 = a + g * (b - a);
     let mut f1 = f(flow, x1)?;
@@ -612,24 +538,9 @@ fn refine_min<F: Flow<D>, const D: usize>(
     }
     let (t, m) = if f1 < f2 { (x1, f1) } else { (x2, f2) };
     // A smooth minimum between nodes lies within the node spread below the
-    // node value; a deeper value means the single long step did not resolve
-    // the motion (near a singularity): fall back to the parabola vertex.
+    // node value; anything else is not trusted (keep the node value).
     let spread = c.m_prev.max(c.m_next) - c.m;
-    if m >= c.m - spread && m <= c.m {
-        Some((m, c.tau_before + t))
-    } else {
-        let (a, b, cc) = (c.m_prev, c.m, c.m_next);
-        let curv = a - 2.0 * b + cc;
-        if curv > 0.0 {
-            let off = 0.5 * (a - cc) / curv;
-            Some((
-                b - (a - cc) * (a - cc) / (8.0 * curv),
-                c.tau_before + h * (1.0 + off),
-            ))
-        } else {
-            None
-        }
-    }
+    (m >= c.m - spread && m <= c.m).then_some((m, c.tau_before + t))
 }
 
 /// Result of [`round_trip`].
@@ -648,9 +559,9 @@ pub struct RoundTrip<const D: usize> {
 }
 
 /// The reversal property as a function: runs `flow` forward from `x0` for
-/// `spec.duration`, then [`Flow::reversed`] for the same duration and number
-/// of steps, and reports how far the system ends from where it started
-/// (quaternion sign-aligned component difference).
+/// `spec.duration`, then [`Flow::reversed`] for the same duration under the
+/// same tolerance, and reports how far the system ends from where it
+/// started (quaternion sign-aligned component difference).
 ///
 /// # Errors
 /// As [`follow`].
@@ -699,6 +610,8 @@ pub struct PlanarFlow<'a> {
     t0: f64,
     sigma: f64,
     eval: PlanarEvaluation,
+    /// Joint angles of the last successful evaluation.
+    evaluated: Option<[f64; 3]>,
 }
 
 impl<'a> PlanarFlow<'a> {
@@ -711,6 +624,7 @@ impl<'a> PlanarFlow<'a> {
             t0,
             sigma: 1.0,
             eval: PlanarEvaluation::new(),
+            evaluated: None,
         }
     }
     /// Flow running the path backwards from path time `t0` (s) with `-h_z`.
@@ -720,14 +634,23 @@ impl<'a> PlanarFlow<'a> {
             ..Self::new(model, path, h_z, t0)
         }
     }
+    fn update(&mut self, q: [f64; 3]) -> Result<(), FlowFault> {
+        if self.evaluated == Some(q) {
+            return Ok(());
+        }
+        self.evaluated = None;
+        self.eval
+            .update(self.model, &q)
+            .map_err(|e| FlowFault::Error(FollowError::Eval(e)))?;
+        self.evaluated = Some(q);
+        Ok(())
+    }
 }
 
-impl Flow<4> for PlanarFlow<'_> {
-    fn eval(&mut self, tau: f64, x: &[f64; 4]) -> Result<Deriv<4>, FlowFault> {
+impl Ode<[f64; 4]> for PlanarFlow<'_> {
+    fn eval(&mut self, tau: f64, x: &[f64; 4]) -> Result<Deriv<[f64; 4]>, FlowFault> {
         let [q1, q2, q3, th] = *x;
-        self.eval
-            .update(self.model, &[q1, q2, q3])
-            .map_err(|e| FlowFault::Error(FollowError::Eval(e)))?;
+        self.update([q1, q2, q3])?;
         let s = self.eval.measures().s;
         let t = self.t0 + self.sigma * tau;
         let [vx, vy, wz] = self.path.twist(t);
@@ -747,6 +670,20 @@ impl Flow<4> for PlanarFlow<'_> {
             Err(FollowError::NonFiniteState { t: tau })
         }
     }
+    fn deviation(&mut self, tau: f64, x: &[f64; 4]) -> Result<Deviation, FlowFault> {
+        let [q1, q2, q3, th] = *x;
+        self.update([q1, q2, q3])?;
+        let [xb, yb, phi_b] = self.eval.ee_pose_base();
+        let (s, c) = (libm::sin(th), libm::cos(th));
+        let [xp, yp, phi_p] = self.path.pose(self.t0 + self.sigma * tau);
+        Ok(Deviation {
+            dr: Vec3::new(c * xb - s * yb - xp, s * xb + c * yb - yp, 0.0),
+            rot: Attitude::from_rot_z(phi_b + th - phi_p),
+        })
+    }
+}
+
+impl Flow<4> for PlanarFlow<'_> {
     fn reversed(&self, duration: f64) -> Self {
         PlanarFlow {
             t0: self.t0 + self.sigma * duration,
@@ -769,6 +706,8 @@ pub struct SpatialFlow<'a> {
     t0: f64,
     sigma: f64,
     eval: Evaluation<6>,
+    /// Joint angles of the last successful evaluation.
+    evaluated: Option<[f64; 6]>,
 }
 
 impl<'a> SpatialFlow<'a> {
@@ -781,7 +720,19 @@ impl<'a> SpatialFlow<'a> {
             t0,
             sigma: 1.0,
             eval: Evaluation::new(),
+            evaluated: None,
         }
+    }
+    fn update(&mut self, q: [f64; 6]) -> Result<(), FlowFault> {
+        if self.evaluated == Some(q) {
+            return Ok(());
+        }
+        self.evaluated = None;
+        self.eval
+            .update(self.model, &q)
+            .map_err(|e| FlowFault::Error(FollowError::Eval(e)))?;
+        self.evaluated = Some(q);
+        Ok(())
     }
 }
 
@@ -803,13 +754,11 @@ pub fn join_spatial(q: &[f64; 6], att: &Attitude) -> [f64; 10] {
     [q1, q2, q3, q4, q5, q6, w, a, b, c]
 }
 
-impl Flow<10> for SpatialFlow<'_> {
-    fn eval(&mut self, tau: f64, x: &[f64; 10]) -> Result<Deriv<10>, FlowFault> {
+impl Ode<[f64; 10]> for SpatialFlow<'_> {
+    fn eval(&mut self, tau: f64, x: &[f64; 10]) -> Result<Deriv<[f64; 10]>, FlowFault> {
         let (q, att) = split_spatial(x)
             .map_err(|_| FlowFault::Error(FollowError::NonFiniteState { t: tau }))?;
-        self.eval
-            .update(self.model, &q)
-            .map_err(|e| FlowFault::Error(FollowError::Eval(e)))?;
+        self.update(q)?;
         let s = self.eval.measures().s;
         let t = self.t0 + self.sigma * tau;
         let tw = self.path.twist(t) * self.sigma;
@@ -830,6 +779,23 @@ impl Flow<10> for SpatialFlow<'_> {
         *x = join_spatial(&q, &att);
         Ok(())
     }
+    fn deviation(&mut self, tau: f64, x: &[f64; 10]) -> Result<Deviation, FlowFault> {
+        let (q, att) = split_spatial(x)
+            .map_err(|_| FlowFault::Error(FollowError::NonFiniteState { t: tau }))?;
+        self.update(q)?;
+        let r0 = att.rotation();
+        let k = self.eval.kinematics();
+        let r_state = r0 * k.p_e;
+        let att_state = crate::ik::quat_from_rotation(&(r0 * k.rot_e_base));
+        let (r_path, att_path) = self.path.pose(self.t0 + self.sigma * tau);
+        Ok(Deviation {
+            dr: r_state - r_path,
+            rot: att_state.mul(&att_path.conjugate()),
+        })
+    }
+}
+
+impl Flow<10> for SpatialFlow<'_> {
     fn reversed(&self, duration: f64) -> Self {
         SpatialFlow {
             t0: self.t0 + self.sigma * duration,

@@ -26,6 +26,22 @@
 //! (`d p_E/dq` from the system CM, and the joint axes), a bounded iteration
 //! count and a step limit; [`IkError::NotConverged`] reports the residual
 //! when the pose is out of reach.
+//!
+//! **Spatial branches.** A 6-joint arm whose joints 2 and 3 are parallel
+//! and whose last three axes form a wrist (the example arm: yaw, pitch,
+//! pitch, roll-pitch-roll) reaches a pose in up to eight configurations,
+//! told apart by three signs ([`Branch`]), each of a quantity that vanishes
+//! on one kind of kinematic singularity. With `k_i` the axes and `o_i` the
+//! joint origins in base coordinates, and the wrist centre `w = o_5`:
+//!
+//! ```text
+//! shoulder = sign((k1 × k2) · (w - o1))        (wrist centre on axis 1)
+//! elbow    = sign(k2 · ((o3 - o2) × (w - o3))) (arm stretched or folded)
+//! wrist    = sign((k4 × k5) · k6)              (axes 4 and 6 aligned)
+//! ```
+//!
+//! Continuation along a regular path keeps all three signs, so a map of
+//! initial attitudes compares like with like only on one branch.
 
 use core::f64::consts::PI;
 
@@ -282,6 +298,45 @@ fn sign(v: f64) -> f64 {
         -1.0
     } else {
         1.0
+    }
+}
+
+/// The configuration branch of a 6-joint arm (see the module doc): each
+/// field is `+1` or `-1`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Branch {
+    /// Side of axis 1 the wrist centre is on.
+    pub shoulder: i8,
+    /// Elbow up or down.
+    pub elbow: i8,
+    /// Wrist flipped or not.
+    pub wrist: i8,
+}
+
+impl Branch {
+    /// The three signs as `[shoulder, elbow, wrist]`.
+    pub fn signs(&self) -> [i8; 3] {
+        [self.shoulder, self.elbow, self.wrist]
+    }
+}
+
+fn sign_i8(v: f64) -> i8 {
+    if v < 0.0 {
+        -1
+    } else {
+        1
+    }
+}
+
+/// The branch of the configuration last evaluated into `kin`.
+pub fn branch_of(kin: &crate::kinematics::Kinematics<6>) -> Branch {
+    let [o1, o2, o3, _, o5, _] = kin.o_joint_base;
+    let [k1, k2, _, k4, k5, k6] = kin.axis_base;
+    let w = o5;
+    Branch {
+        shoulder: sign_i8(k1.cross(&k2).dot(&(w - o1))),
+        elbow: sign_i8(k2.dot(&(o3 - o2).cross(&(w - o3)))),
+        wrist: sign_i8(k4.cross(&k5).dot(&k6)),
     }
 }
 

@@ -26,7 +26,8 @@
 //! * [`path`]: prescribed end-effector paths and the quintic time law.
 //! * [`ik`]: initial configuration for a given base attitude (planar closed form, spatial Newton).
 //! * [`planner`]: feasible initial attitudes, planar exact (two algorithms) and spatial mapped.
-//! * [`follow`]: RK4 path following, S along the way, the reversal property.
+//! * [`integrate`]: the adaptive Dormand–Prince stepper with singularity and path-consistency checks.
+//! * [`follow`]: path following under that integrator, S along the way, the reversal property.
 #![no_std]
 #![deny(missing_docs)]
 #![cfg_attr(
@@ -43,6 +44,7 @@ pub mod follow;
 pub mod frames;
 pub mod genjac;
 pub mod ik;
+pub mod integrate;
 pub mod kinematics;
 pub mod linalg;
 pub mod margin;

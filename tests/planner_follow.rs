@@ -1,10 +1,10 @@
-//! Path following: RK4 accuracy against a 10x finer step, the reversal
+//! Path following: accuracy against a 100x tighter tolerance, the reversal
 //! property, margin-breach and singularity outcomes, and inverse kinematics
 //! (both planar elbow branches, spatial Newton) reproducing the pose.
 
 use dsguard::follow::{
     follow, join_spatial, round_trip, split_spatial, Flow, Outcome, PlanarFlow, RunSpec, Sample,
-    SpatialFlow,
+    SpatialFlow, Tolerance,
 };
 use dsguard::frames::{Attitude, Vec3};
 use dsguard::ik::{spatial_ik, Elbow, IkError, IkLimits, PlanarIk};
@@ -31,23 +31,27 @@ fn start_state(ik: &PlanarIk, path: &PlanarPath, theta0: f64, elbow: Elbow) -> [
 }
 
 #[test]
-fn planar_rk4_converges_against_tenfold_finer_step() {
+fn planar_run_converges_against_a_hundredfold_tighter_tolerance() {
     let m = robots::planar3().unwrap();
     let ik = PlanarIk::try_new(&m).unwrap();
     let path = planar_path();
     let x0 = start_state(&ik, &path, 1.0, Elbow::Positive);
-    let run = |steps: u32| {
+    let run = |tol: f64| {
         let mut f = PlanarFlow::new(&m, &path, 0.5, 0.0);
         let spec = RunSpec {
             duration: 100.0,
-            steps,
             s0: 5.0,
             stop_on_breach: false,
+            tol: Tolerance::for_steps(100.0, 400).with_tol(tol),
         };
         follow(&mut f, &x0, &spec, &mut []).unwrap()
     };
-    let (coarse, fine) = (run(400), run(4000));
+    let (coarse, fine) = (run(1e-10), run(1e-12));
     assert_eq!(coarse.outcome, Outcome::Completed);
+    assert_eq!(fine.outcome, Outcome::Completed);
+    // The pose residual stays far inside its bound on a regular run.
+    assert!(coarse.residual.position < 1e-8, "{:?}", coarse.residual);
+    assert!(coarse.residual.orientation < 1e-8, "{:?}", coarse.residual);
     let err = coarse
         .final_state
         .iter()
@@ -84,9 +88,9 @@ fn planar_reversal_returns_to_start() {
         let mut f = PlanarFlow::new(&m, &path, 0.5, 0.0);
         let spec = RunSpec {
             duration: 100.0,
-            steps: 400,
             s0: 1.0,
             stop_on_breach: false,
+            tol: Tolerance::for_steps(100.0, 400),
         };
         let rt = round_trip(&mut f, &x0, &spec).unwrap();
         assert_eq!(rt.forward, Outcome::Completed);
@@ -125,9 +129,9 @@ fn breach_and_history_are_reported() {
         &x0,
         &RunSpec {
             duration: 100.0,
-            steps: 400,
             s0: 15.0,
             stop_on_breach: false,
+            tol: Tolerance::for_steps(100.0, 400),
         },
         &mut [],
     )
@@ -144,9 +148,9 @@ fn breach_and_history_are_reported() {
         &x0,
         &RunSpec {
             duration: 100.0,
-            steps: 400,
             s0: 15.0,
             stop_on_breach: true,
+            tol: Tolerance::for_steps(100.0, 400),
         },
         &mut hist,
     )
@@ -159,20 +163,44 @@ fn breach_and_history_are_reported() {
         t > 0.0 && t < full.s_min.1,
         "breach at {t} s before the minimum"
     );
-    // History: every 4th node, times increasing, S consistent with the summary.
+    // History: a node about every second (the first node at or after each
+    // 1 s mark, steps at most 0.25 s), times increasing, S consistent with
+    // the summary.
     assert!(stop.recorded > 2);
     let rec = &hist[..stop.recorded];
     assert!(rec.windows(2).all(|w| w[1].t > w[0].t));
-    assert!((rec[1].t - 1.0).abs() < 1e-12);
+    assert!(rec[1].t >= 1.0 && rec[1].t <= 1.25 + 1e-12, "{}", rec[1].t);
     assert!(rec.iter().all(|r| r.s >= stop.s_min.0 - 1e-12));
     // Bad parameters are errors.
-    let bad = RunSpec {
-        duration: 100.0,
-        steps: 0,
-        s0: 15.0,
-        stop_on_breach: true,
-    };
-    assert!(follow(&mut f, &x0, &bad, &mut []).is_err());
+    let good = Tolerance::for_steps(100.0, 400);
+    for tol in [
+        Tolerance {
+            max_attempts: 0,
+            ..good
+        },
+        good.with_tol(0.0),
+        good.with_tol(f64::NAN),
+        Tolerance {
+            h_max: f64::INFINITY,
+            ..good
+        },
+        Tolerance {
+            h_min: 2.0 * good.h_max,
+            ..good
+        },
+        Tolerance {
+            position: -1.0,
+            ..good
+        },
+    ] {
+        let bad = RunSpec {
+            duration: 100.0,
+            s0: 15.0,
+            stop_on_breach: true,
+            tol,
+        };
+        assert!(follow(&mut f, &x0, &bad, &mut []).is_err(), "{tol:?}");
+    }
 }
 
 #[test]
@@ -240,9 +268,9 @@ fn spatial_ik_and_following() {
     let s_start = ev.measures().s;
     let spec = RunSpec {
         duration: 60.0,
-        steps: 300,
         s0: s_start.signum(),
         stop_on_breach: false,
+        tol: Tolerance::for_steps(60.0, 300),
     };
     let run = follow(&mut f, &x0, &spec, &mut []).unwrap();
     assert_eq!(run.outcome, Outcome::Completed);
@@ -250,7 +278,7 @@ fn spatial_ik_and_following() {
         &mut f,
         &x0,
         &RunSpec {
-            steps: 3000,
+            tol: spec.tol.with_tol(1e-12),
             ..spec
         },
         &mut [],
@@ -262,7 +290,7 @@ fn spatial_ik_and_following() {
         .zip(fine.final_state.iter())
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
-    assert!(err < 1e-7, "spatial RK4 vs 10x finer: {err:e}");
+    assert!(err < 1e-7, "spatial run vs 100x tighter tolerance: {err:e}");
     let (qe, atte) = split_spatial(&fine.final_state).unwrap();
     ev.update(&m, &qe).unwrap();
     assert!((atte.rotation() * ev.kinematics().p_e - b).norm() < 1e-8);

@@ -4,7 +4,7 @@
 //! link normal to it, t_f = 100 s) has a proper feasible set whose inside
 //! runs clear and whose outside breaches S0.
 
-use dsguard::follow::Outcome;
+use dsguard::follow::{Outcome, Tolerance};
 use dsguard::ik::Elbow;
 use dsguard::path::{wrap_pi, OrientationLaw, PlanarCurve, PlanarPath};
 use dsguard::planner::planar::{
@@ -33,7 +33,7 @@ fn planner<'a>(m: &'a PlanarModel, path: &'a PlanarPath, s0: f64) -> PlanarPlann
         h_z: 0.5,
         s0,
         elbow: Elbow::Positive,
-        steps: 400,
+        tol: Tolerance::for_steps(100.0, 400),
     })
     .unwrap()
 }
@@ -163,7 +163,7 @@ fn negative_branch_negative_margin_two_intervals() {
         h_z: 0.5,
         s0: -20.0,
         elbow: Elbow::Negative,
-        steps: 400,
+        tol: Tolerance::for_steps(100.0, 400),
     })
     .unwrap();
     let (a, b) = solve_both(&p);
@@ -203,7 +203,7 @@ fn construction_reports_unreachable_paths_and_scan_still_works() {
         h_z: 0.5,
         s0: -15.0,
         elbow: Elbow::Negative,
-        steps: 400,
+        tol: Tolerance::for_steps(100.0, 400),
     })
     .unwrap();
     assert!(matches!(

@@ -3,7 +3,7 @@
 //! margin, and the witness run from the best attitude is free of
 //! singularities while an infeasible grid attitude breaches S0.
 
-use dsguard::follow::{follow, join_spatial, Outcome, RunSpec, SpatialFlow};
+use dsguard::follow::{follow, join_spatial, Outcome, RunSpec, SpatialFlow, Tolerance};
 use dsguard::frames::{Attitude, Vec3};
 use dsguard::ik::{quat_from_rotation, IkLimits};
 use dsguard::path::SpatialLine;
@@ -53,8 +53,9 @@ fn map_counts_best_and_witness() {
         path: &path,
         h,
         s0: S0,
-        steps: 100,
+        tol: Tolerance::for_steps(100.0, 100),
         seed: SEED,
+        branch: None,
         ik: IkLimits::default(),
     };
     let mut planner = SpatialPlanner::try_new(problem).unwrap();
@@ -91,16 +92,16 @@ fn map_counts_best_and_witness() {
         let mut flow = SpatialFlow::new(&m, &path, h, 0.0);
         let spec = RunSpec {
             duration: 100.0,
-            steps: 100,
             s0: S0,
             stop_on_breach: true,
+            tol: Tolerance::for_steps(100.0, 100),
         };
         let run = follow(&mut flow, &join_spatial(&q0, &c.attitude), &spec, &mut []).unwrap();
         assert_eq!(run.outcome == Outcome::Completed, c.feasible(), "{c:?}");
     }
 
     // Refinement keeps or improves the margin; the witness is feasible with a
-    // 10x finer step too.
+    // 100x tighter tolerance too.
     let grid_best = map.best_grid.unwrap();
     let best = map.best.unwrap();
     assert!(best.margin.unwrap().0 >= grid_best.margin.unwrap().0);
@@ -111,9 +112,9 @@ fn map_counts_best_and_witness() {
     let mut flow = SpatialFlow::new(&m, &path, h, 0.0);
     let spec = RunSpec {
         duration: 100.0,
-        steps: 1000,
         s0: S0,
         stop_on_breach: true,
+        tol: Tolerance::for_steps(100.0, 100).with_tol(1e-12),
     };
     let run = follow(
         &mut flow,

@@ -23,9 +23,11 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use dsguard::follow::{follow, join_spatial, Outcome, Run, RunSpec, Sample, SpatialFlow};
+use dsguard::follow::{
+    follow, join_spatial, Outcome, Run, RunSpec, Sample, SpatialFlow, Tolerance,
+};
 use dsguard::frames::{Attitude, Vec3};
-use dsguard::ik::{quat_from_rotation, Elbow, IkLimits};
+use dsguard::ik::{quat_from_rotation, Branch, Elbow, IkLimits};
 use dsguard::path::{wrap_pi, OrientationLaw, PlanarCurve, PlanarPath, SpatialLine};
 use dsguard::planner::planar::{BoundaryKind, Grid, PlanarPlanner, PlanarProblem, PlanarSolution};
 use dsguard::planner::spatial::{Candidate, Refine, SpatialPlanner, SpatialProblem};
@@ -136,6 +138,9 @@ pub struct PlanarSpec {
 pub struct SpatialSpec {
     /// IK seed (rad, 6 values; required for spatial robots).
     pub seed: Option<[f64; 6]>,
+    /// Configuration branch `[shoulder, elbow, wrist]`, each `1` or `-1`
+    /// (default: the seed's).
+    pub branch: Option<[i8; 3]>,
     /// Grid attitudes (default 10000).
     pub grid: Option<u32>,
     /// Refinement rounds (default 20).
@@ -156,8 +161,11 @@ pub struct Scenario {
     pub h: Momentum,
     /// Margin `S0` (non-zero).
     pub s0: f64,
-    /// RK4 steps over the path (default: `4 t_f` planar, `t_f` spatial, per second).
+    /// Fewest integration steps over the path: the largest step is
+    /// `t_f / steps` (default: `t_f`, one step per second at the most).
     pub steps: Option<u32>,
+    /// Local error tolerance per step, relative and absolute (default 1e-10).
+    pub tol: Option<f64>,
     /// The path.
     pub path: PathSpec,
     /// Planar options.
@@ -485,16 +493,15 @@ fn run_planar(
             )))
         }
     };
-    let steps = sc
-        .steps
-        .unwrap_or_else(|| (4.0 * sc.t_f).ceil().max(1.0) as u32);
+    let steps = sc.steps.unwrap_or_else(|| sc.t_f.ceil().max(1.0) as u32);
+    let tol = tolerance(sc, steps);
     let planner = PlanarPlanner::try_new(PlanarProblem {
         model: m,
         path: &path,
         h_z,
         s0: sc.s0,
         elbow,
-        steps,
+        tol,
     })?;
     let grid = Grid {
         time_slices: sc.planar.grid_time.unwrap_or(200),
@@ -591,6 +598,8 @@ fn run_planar(
             "s_max": r.s_max.0, "t_s_max_s": r.s_max.1,
             "worst_margin": r.worst_margin.0,
             "theta0_final_deg": r.final_state[3].to_degrees(),
+            "steps_taken": r.steps_taken,
+            "residual_m_rad": [r.residual.position, r.residual.orientation],
         }));
         series_s.push(Series {
             label: format!("{label}: theta0_in = {:.2} deg", th.to_degrees()),
@@ -644,7 +653,7 @@ fn run_planar(
         "t_f_s": sc.t_f,
         "h_z_Nms": h_z,
         "s0": sc.s0,
-        "steps": steps,
+        "integration": tolerance_json(&tol),
         "elbow": format!("{elbow:?}").to_lowercase(),
         "feasible": intervals_json(&set),
         "feasible_fraction": set.measure() / (2.0 * PI),
@@ -656,6 +665,7 @@ fn run_planar(
             "theta0_in_deg": th.to_degrees(),
             "value": r.as_ref().map(&sref),
             "reachable": r.is_some(),
+            "outcome": r.as_ref().map(|r| r.outcome.name()),
         })).collect::<Vec<_>>(),
         "witnesses": witnesses,
         "files": [files_smin.display().to_string(), files_s.display().to_string(), files_q.display().to_string()],
@@ -667,11 +677,42 @@ fn margin_of(r: &Option<Run<4>>) -> f64 {
 }
 
 fn outcome_json(o: &Outcome) -> Value {
+    let kind = o.name();
     match *o {
-        Outcome::Completed => json!({"kind": "completed"}),
-        Outcome::MarginBreach { t, s } => json!({"kind": "margin_breach", "t_s": t, "s": s}),
-        Outcome::Singular { t, s } => json!({"kind": "singular", "t_s": t, "s": s}),
+        Outcome::Completed => json!({"kind": kind}),
+        Outcome::MarginBreach { t, s } | Outcome::Singular { t, s } => {
+            json!({"kind": kind, "t_s": t, "s": s})
+        }
+        Outcome::StepCollapse { t, h, s } => json!({"kind": kind, "t_s": t, "step_s": h, "s": s}),
+        Outcome::LeftPath {
+            t,
+            position,
+            orientation,
+        } => json!({"kind": kind, "t_s": t, "position_m": position, "orientation_rad": orientation}),
+        Outcome::Budget { t } => json!({"kind": kind, "t_s": t}),
     }
+}
+
+/// The integration tolerance of a scenario: largest step `t_f / steps`,
+/// local error `tol` (default [`dsguard::integrate::DEFAULT_RTOL`]).
+fn tolerance(sc: &Scenario, steps: u32) -> Tolerance {
+    let t = Tolerance::for_steps(sc.t_f, steps);
+    match sc.tol {
+        Some(v) => t.with_tol(v),
+        None => t,
+    }
+}
+
+fn tolerance_json(t: &Tolerance) -> Value {
+    json!({
+        "method": "Dormand-Prince 5(4), adaptive",
+        "rtol": t.rtol,
+        "atol": t.atol,
+        "h_max_s": t.h_max,
+        "h_min_s": t.h_min,
+        "max_attempts": t.max_attempts,
+        "residual_bounds_m_rad": [t.position, t.orientation],
+    })
 }
 
 /// Motion curves over the margin (S = S0) and singular (S = 0) curves in (q1, q2).
@@ -800,13 +841,30 @@ fn run_spatial(
     })?;
     let path = spatial_path(sc, m, &seed)?;
     let steps = sc.steps.unwrap_or_else(|| sc.t_f.ceil().max(1.0) as u32);
+    let tol = tolerance(sc, steps);
+    let branch = match sc.spatial.branch {
+        None => None,
+        Some([shoulder, elbow, wrist]) => {
+            if [shoulder, elbow, wrist].iter().any(|v| v.abs() != 1) {
+                return Err(invalid(
+                    "spatial.branch: give [shoulder, elbow, wrist], each 1 or -1",
+                ));
+            }
+            Some(Branch {
+                shoulder,
+                elbow,
+                wrist,
+            })
+        }
+    };
     let problem = SpatialProblem {
         model: m,
         path: &path,
         h,
         s0: sc.s0,
-        steps,
+        tol,
         seed,
+        branch,
         ik: IkLimits::default(),
     };
     let mut planner = SpatialPlanner::try_new(problem)?;
@@ -889,9 +947,9 @@ fn run_spatial(
         let mut flow = SpatialFlow::new(m, &path, h, 0.0);
         let spec = RunSpec {
             duration: sc.t_f,
-            steps,
             s0: sc.s0,
             stop_on_breach: false,
+            tol,
         };
         let mut hist = vec![Sample::<10>::default(); 2001];
         let r = follow(&mut flow, &join_spatial(&q0, &c.attitude), &spec, &mut hist)
@@ -904,6 +962,8 @@ fn run_spatial(
             "outcome": outcome_json(&r.outcome),
             "s_min": r.s_min.0, "s_max": r.s_max.0,
             "worst_margin": r.worst_margin.0,
+            "steps_taken": r.steps_taken,
+            "residual_m_rad": [r.residual.position, r.residual.orientation],
         }));
         series.push(Series {
             label: label.into(),
@@ -936,6 +996,8 @@ fn run_spatial(
             "quat_wxyz": c.attitude.wxyz(),
             "reachable": c.q0.is_some(),
             "feasible": c.feasible(),
+            "outcome": c.outcome.map(|o| o.name()),
+            "branch": c.branch.map(|b| b.signs()),
             "worst_margin": c.margin.map(|m| m.0),
             "s_extreme": c.margin.map(|m| extreme(sc.s0, m.0)),
         })
@@ -945,7 +1007,8 @@ fn run_spatial(
         "t_f_s": sc.t_f,
         "h_Nms": [h.x, h.y, h.z],
         "s0": sc.s0,
-        "steps": steps,
+        "integration": tolerance_json(&tol),
+        "branch": planner.branch().signs(),
         "grid": map.samples,
         "reachable": map.reachable,
         "feasible": map.feasible,

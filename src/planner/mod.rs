@@ -74,6 +74,17 @@ pub enum PlanError {
         /// Base angle (rad).
         theta: f64,
     },
+    /// A reversed run carrying base angle `theta` (rad) back from path time
+    /// `t` (s) did not complete (it met a singularity or left the path), so
+    /// the construction cannot map that point to an earlier time.
+    CarryBack {
+        /// Path time the run started from (s).
+        t: f64,
+        /// Base angle there (rad).
+        theta: f64,
+        /// How the reversed run ended.
+        outcome: &'static str,
+    },
     /// A run failed.
     Follow(FollowError),
     /// Inverse kinematics failed.
@@ -104,6 +115,10 @@ impl core::fmt::Display for PlanError {
             PlanError::Unresolved { t, theta } => write!(
                 f,
                 "tangency unresolved near t = {t} s, theta = {theta} rad: refine the grid"
+            ),
+            PlanError::CarryBack { t, theta, outcome } => write!(
+                f,
+                "reversed run from t = {t} s, theta0 = {theta} rad ended {outcome}: cannot carry it back"
             ),
             PlanError::Follow(e) => write!(f, "run failed: {e}"),
             PlanError::Ik(e) => write!(f, "inverse kinematics failed: {e}"),

@@ -48,7 +48,7 @@
 
 use core::f64::consts::{FRAC_PI_2, PI};
 
-use crate::follow::{follow, Outcome, PlanarFlow, Run, RunSpec, Sample};
+use crate::follow::{follow, Outcome, PlanarFlow, Run, RunSpec, Sample, Tolerance};
 use crate::genjac::PlanarEvaluation;
 use crate::ik::{Elbow, PlanarIk};
 use crate::model::PlanarModel;
@@ -199,8 +199,8 @@ pub struct PlanarProblem<'a> {
     pub s0: f64,
     /// Elbow branch of the initial configuration.
     pub elbow: Elbow,
-    /// RK4 steps over the whole path (runs over part of it use the same step).
-    pub steps: u32,
+    /// Integration tolerance of every run (full or partial path).
+    pub tol: Tolerance,
 }
 
 /// How a boundary was found.
@@ -304,12 +304,7 @@ impl<'a> PlanarPlanner<'a> {
                 value: problem.h_z,
             });
         }
-        if problem.steps == 0 {
-            return Err(PlanError::BadParameter {
-                name: "steps",
-                value: 0.0,
-            });
-        }
+        problem.tol.validate()?;
         Ok(PlanarPlanner {
             problem,
             ik: PlanarIk::try_new(problem.model)?,
@@ -343,18 +338,6 @@ impl<'a> PlanarPlanner<'a> {
         Ok([a, b, c, theta])
     }
 
-    fn steps_for(&self, duration: f64) -> u32 {
-        let tf = self.problem.path.t_f();
-        let n = libm::ceil(f64::from(self.problem.steps) * duration / tf - 1e-9);
-        if n < 1.0 {
-            1
-        } else if n > f64::from(self.problem.steps) {
-            self.problem.steps
-        } else {
-            n as u32
-        }
-    }
-
     /// Runs the path from `t_start` to `t_end` (s) starting with base angle
     /// `theta` (rad) at `t_start`, recording into `history`. `Ok(None)` when
     /// the start pose is unreachable.
@@ -377,9 +360,9 @@ impl<'a> PlanarPlanner<'a> {
         let mut flow = PlanarFlow::new(p.model, p.path, p.h_z, t_start);
         let spec = RunSpec {
             duration,
-            steps: self.steps_for(duration),
             s0: p.s0,
             stop_on_breach,
+            tol: p.tol,
         };
         Ok(Some(follow(&mut flow, &x0, &spec, history)?))
     }
@@ -419,7 +402,8 @@ impl<'a> PlanarPlanner<'a> {
     /// time `t_to < t_from` by the reversed run (returns the unwrapped angle).
     ///
     /// # Errors
-    /// [`PlanError::Ik`], [`PlanError::Follow`].
+    /// [`PlanError::Ik`], [`PlanError::Follow`], and [`PlanError::CarryBack`]
+    /// when the reversed run does not complete.
     pub fn carry_back(&self, t_from: f64, t_to: f64, theta: f64) -> Result<f64, PlanError> {
         if t_from - t_to <= 0.0 {
             return Ok(theta);
@@ -430,11 +414,18 @@ impl<'a> PlanarPlanner<'a> {
         let mut flow = PlanarFlow::backward(p.model, p.path, p.h_z, t_from);
         let spec = RunSpec {
             duration,
-            steps: self.steps_for(duration),
             s0: p.s0,
             stop_on_breach: false,
+            tol: p.tol,
         };
         let r = follow(&mut flow, &x, &spec, &mut [])?;
+        if !matches!(r.outcome, Outcome::Completed) {
+            return Err(PlanError::CarryBack {
+                t: t_from,
+                theta,
+                outcome: r.outcome.name(),
+            });
+        }
         let [_, _, _, th] = r.final_state;
         Ok(th)
     }

@@ -3,10 +3,14 @@
 //! The paper (Ex. 2) finds isolated feasible attitudes; here the set is
 //! mapped. For each attitude `quat_in` of a deterministic grid, the initial
 //! configuration comes from the free-floating IK ([`crate::ik::spatial_ik`],
-//! seeded with the problem's seed, then with the last solution found), the
-//! path is followed ([`crate::follow`]) and the worst margin
-//! `g = min_t sign(S0) (S - S0)` recorded; the attitude is feasible when the
-//! run completes with `g > 0`.
+//! seeded with the problem's seed, turned variants of it, then the last
+//! solution found), kept only on the problem's configuration branch
+//! ([`crate::ik::Branch`]: the seed's unless the problem names another), so
+//! that the whole map describes one arm configuration; the path is followed
+//! ([`crate::follow`]) and the worst margin `g = min_t sign(S0) (S - S0)`
+//! recorded; the attitude is feasible when the run completes with `g > 0`.
+//! An attitude whose start pose the IK cannot reach on the branch counts as
+//! unreachable.
 //!
 //! Grid: the super-Fibonacci spiral of Alexa (CVPR 2022), `n` unit
 //! quaternions uniformly distributed on S³ (hence over SO(3), `q ~ -q`):
@@ -25,10 +29,13 @@
 
 use core::f64::consts::PI;
 
-use crate::follow::{follow, join_spatial, Outcome, Run, RunSpec, Sample, SpatialFlow};
+use crate::follow::{
+    follow, join_spatial, Outcome, Run, RunSpec, Sample, SpatialFlow, Tolerance,
+};
 use crate::frames::{Attitude, Vec3};
 use crate::genjac::Evaluation;
-use crate::ik::{spatial_ik, IkLimits};
+use crate::follow::FollowError;
+use crate::ik::{branch_of, spatial_ik, Branch, IkLimits};
 use crate::model::RobotModel;
 use crate::path::SpatialLine;
 use crate::planner::PlanError;
@@ -67,10 +74,12 @@ pub struct SpatialProblem<'a> {
     pub h: Vec3,
     /// Margin `S0` (non-zero).
     pub s0: f64,
-    /// RK4 steps over the path.
-    pub steps: u32,
-    /// IK seed (rad): selects the arm's branch.
+    /// Integration tolerance of every run.
+    pub tol: Tolerance,
+    /// IK seed (rad): the starting guess, and the branch when `branch` is `None`.
     pub seed: [f64; 6],
+    /// Configuration branch of every initial configuration (`None`: the seed's).
+    pub branch: Option<Branch>,
     /// IK limits.
     pub ik: IkLimits,
 }
@@ -86,6 +95,8 @@ pub struct Candidate {
     pub margin: Option<(f64, f64)>,
     /// How the run ended (`None` when unreachable).
     pub outcome: Option<Outcome>,
+    /// Configuration branch of `q0` (`None` when unreachable).
+    pub branch: Option<Branch>,
 }
 
 impl Candidate {
@@ -143,13 +154,15 @@ pub struct SpatialPlanner<'a> {
     problem: SpatialProblem<'a>,
     eval: Evaluation<6>,
     last_q: Option<[f64; 6]>,
+    branch: Branch,
 }
 
 impl<'a> SpatialPlanner<'a> {
     /// Validates the problem.
     ///
     /// # Errors
-    /// [`PlanError::BadParameter`].
+    /// [`PlanError::BadParameter`]; [`PlanError::Follow`] when the seed
+    /// cannot be evaluated.
     pub fn try_new(problem: SpatialProblem<'a>) -> Result<Self, PlanError> {
         if problem.s0 == 0.0 || !problem.s0.is_finite() {
             return Err(PlanError::BadParameter {
@@ -157,22 +170,27 @@ impl<'a> SpatialPlanner<'a> {
                 value: problem.s0,
             });
         }
-        if problem.steps == 0 {
-            return Err(PlanError::BadParameter {
-                name: "steps",
-                value: 0.0,
-            });
-        }
+        problem.tol.validate()?;
         if problem.h.iter().any(|v| !v.is_finite()) {
             return Err(PlanError::BadParameter {
                 name: "h",
                 value: f64::NAN,
             });
         }
+        let mut eval = Evaluation::new();
+        let branch = match problem.branch {
+            Some(b) => b,
+            None => {
+                eval.update(problem.model, &problem.seed)
+                    .map_err(|e| PlanError::Follow(FollowError::Eval(e)))?;
+                branch_of(eval.kinematics())
+            }
+        };
         Ok(SpatialPlanner {
             problem,
-            eval: Evaluation::new(),
+            eval,
             last_q: None,
+            branch,
         })
     }
 
@@ -180,12 +198,16 @@ impl<'a> SpatialPlanner<'a> {
     pub fn problem(&self) -> &SpatialProblem<'a> {
         &self.problem
     }
+    /// The configuration branch every initial configuration is kept on.
+    pub fn branch(&self) -> Branch {
+        self.branch
+    }
 
-    /// Initial joint angles for `attitude`: IK from the seed, then from the
-    /// seed with joint 1 turned by the change of azimuth (about base z) of
-    /// the target (and joint 2 by ± its change of elevation), then from the
-    /// last solution found; the first solution with `S` on the side of `S0`
-    /// is taken, else the first solution found (infeasible at `t = 0`).
+    /// Initial joint angles for `attitude` on the planner's branch: IK from
+    /// the seed, then from the seed with joint 1 turned by the change of
+    /// azimuth (about base z) of the target (and joint 2 by ± its change of
+    /// elevation), then from the last solution found; the first solution on
+    /// the branch is taken (`None` when no seed reaches the pose on it).
     pub fn initial_q(&mut self, attitude: &Attitude) -> Option<[f64; 6]> {
         let p = self.problem;
         let (r, att_e) = p.path.pose(0.0);
@@ -206,24 +228,19 @@ impl<'a> SpatialPlanner<'a> {
         }
         let [t0, t1, t2] = turned;
         let seeds = [Some(p.seed), t0, t1, t2, self.last_q];
-        let mut other_side = None;
         for seed in seeds.iter().flatten() {
             if let Ok(q) = spatial_ik(p.model, &mut self.eval, attitude, &r, &att_e, seed, &p.ik) {
-                // Prefer a solution on the margin's side of S = 0 (the
-                // seed's branch); one beyond the singular surface can only
-                // be infeasible, so it is the last resort.
-                let side_ok = self
+                let on_branch = self
                     .eval
                     .update(p.model, &q)
-                    .is_ok_and(|()| (self.eval.measures().s > 0.0) == (p.s0 > 0.0));
-                if side_ok {
+                    .is_ok_and(|()| branch_of(self.eval.kinematics()) == self.branch);
+                if on_branch {
                     self.last_q = Some(q);
                     return Some(q);
                 }
-                other_side = other_side.or(Some(q));
             }
         }
-        other_side
+        None
     }
 
     /// Evaluates one attitude, recording the run into `history`.
@@ -242,6 +259,7 @@ impl<'a> SpatialPlanner<'a> {
                     q0: None,
                     margin: None,
                     outcome: None,
+                    branch: None,
                 },
                 None,
             ));
@@ -250,9 +268,9 @@ impl<'a> SpatialPlanner<'a> {
         let mut flow = SpatialFlow::new(p.model, p.path, p.h, 0.0);
         let spec = RunSpec {
             duration: p.path.t_f(),
-            steps: p.steps,
             s0: p.s0,
             stop_on_breach: false,
+            tol: p.tol,
         };
         let run = follow(&mut flow, &join_spatial(&q0, attitude), &spec, history)?;
         Ok((
@@ -261,6 +279,7 @@ impl<'a> SpatialPlanner<'a> {
                 q0: Some(q0),
                 margin: Some(run.worst_margin),
                 outcome: Some(run.outcome),
+                branch: Some(self.branch),
             },
             Some(run),
         ))

@@ -1387,6 +1387,8 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                     Some(Outcome::Singular { t }) => (2.0, t),
                     Some(Outcome::JointLimit { t, .. }) => (3.0, t),
                     Some(Outcome::RateLimit { t, .. }) => (4.0, t),
+                    Some(Outcome::LeftPath { t, .. }) => (5.0, t),
+                    Some(Outcome::Unresolved { t }) => (6.0, t),
                     Some(Outcome::Clear) | None => (0.0, 0.0),
                 };
                 self.latch(

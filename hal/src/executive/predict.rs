@@ -1,16 +1,33 @@
-//! Prediction of a candidate plan from a measured state: fixed-step RK4 of
-//! the joint angles and the base attitude under resolved rates (model.md §4)
-//! with the inertial momentum `h`, checking at every step that `S` keeps
+//! Prediction of a candidate plan from a measured state: the joint angles
+//! and the base attitude under resolved rates (model.md §4) with the
+//! inertial momentum `h`, integrated by the core's adaptive integrator
+//! ([`dsguard::integrate`]: error control, every stage on the guarded side
+//! of `S = 0`, the end-effector pose checked against the plan after every
+//! step). After every accepted step the prediction checks that `S` keeps
 //! the reserve beyond `S0` (or, when the start is already inside the
-//! reserve, never falls below the starting margin), that `J*` stays regular and that joint angles and
-//! rates stay inside their limits. Work is done in caller-bounded slices.
+//! reserve, never falls below the starting margin) and that joint angles and
+//! rates stay inside their limits. Work is done in caller-bounded slices:
+//! one unit of budget is one step attempt (at most six evaluations).
+//!
+//! The measured start is generally off the plan by the tracking error; the
+//! path-consistency check compares the pose offset with the offset at the
+//! start, which exact tracking keeps constant.
 
 use dsguard::frames::{Attitude, Vec3};
+use dsguard::integrate::{
+    Attempt, Deriv, Deviation, FlowFault, FollowError, Ode, State, StepEvent, Stepper, Tolerance,
+};
 use dsguard::margin::MarginConfig;
+use dsguard::motion::MotionError;
 
 use super::arm::Arm;
 use super::plan::{Plan, Reference};
 use super::Limits;
+
+/// Local error tolerance of a prediction (relative and absolute, per step).
+pub const PREDICT_TOL: f64 = 1e-9;
+/// Residual bounds of a prediction: end-effector position (m) and orientation (rad).
+pub const PREDICT_RESIDUAL: (f64, f64) = (1e-5, 1e-5);
 
 /// Why a prediction ended.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -24,7 +41,7 @@ pub enum Outcome {
         /// S there.
         s: f64,
     },
-    /// `J*` singular or the evaluation failed (time s).
+    /// `J*` singular, `S` reached zero, or the evaluation failed (time s).
     Singular {
         /// Time from the plan start (s).
         t: f64,
@@ -45,6 +62,124 @@ pub enum Outcome {
         /// The rate (rad/s).
         qdot: f64,
     },
+    /// The integrated end-effector left the plan (time s, position residual m).
+    LeftPath {
+        /// Time from the plan start (s).
+        t: f64,
+        /// Position residual (m).
+        position: f64,
+    },
+    /// The integration could not resolve the motion: the step size collapsed
+    /// away from `S = 0`, or the prediction's attempt budget ran out (time s).
+    Unresolved {
+        /// Time from the plan start (s).
+        t: f64,
+    },
+}
+
+impl From<StepEvent> for Outcome {
+    fn from(e: StepEvent) -> Self {
+        match e {
+            StepEvent::Singular { t, .. } => Outcome::Singular { t },
+            StepEvent::LeftPath { t, position, .. } => Outcome::LeftPath { t, position },
+            StepEvent::StepCollapse { t, .. } | StepEvent::Budget { t } => {
+                Outcome::Unresolved { t }
+            }
+        }
+    }
+}
+
+/// The predicted state: joint angles (rad) and base attitude quaternion.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ArmState<const N: usize> {
+    /// Joint angles (rad).
+    pub q: [f64; N],
+    /// Base attitude `[w, x, y, z]` (renormalised after every step).
+    pub quat: [f64; 4],
+}
+
+impl<const N: usize> State for ArmState<N> {
+    fn axpy(&self, a: f64, d: &Self) -> Self {
+        ArmState {
+            q: self.q.axpy(a, &d.q),
+            quat: self.quat.axpy(a, &d.quat),
+        }
+    }
+    fn error_ratio(e: &Self, x: &Self, y: &Self, atol: f64, rtol: f64) -> f64 {
+        <[f64; N]>::error_ratio(&e.q, &x.q, &y.q, atol, rtol).max(<[f64; 4]>::error_ratio(
+            &e.quat, &x.quat, &y.quat, atol, rtol,
+        ))
+    }
+    fn all_finite(&self) -> bool {
+        self.q.all_finite() && self.quat.all_finite()
+    }
+}
+
+/// The right-hand side of a prediction: the arm following `plan` with momentum `h`.
+struct PlanOde<'a, const N: usize, A: Arm<N>> {
+    arm: &'a mut A,
+    plan: &'a Plan,
+    h: Vec3,
+    /// Joint angles of the arm's last successful evaluation.
+    evaluated: &'a mut Option<[f64; N]>,
+}
+
+fn attitude_of(quat: &[f64; 4], tau: f64) -> Result<Attitude, FlowFault> {
+    Attitude::normalize(*quat, 0.5)
+        .map_err(|_| FlowFault::Error(FollowError::NonFiniteState { t: tau }))
+}
+
+impl<const N: usize, A: Arm<N>> PlanOde<'_, N, A> {
+    fn update(&mut self, q: &[f64; N]) -> Result<(), FlowFault> {
+        if *self.evaluated == Some(*q) {
+            return Ok(());
+        }
+        *self.evaluated = None;
+        self.arm
+            .update(q)
+            .map_err(|e| FlowFault::Error(FollowError::Eval(e)))?;
+        *self.evaluated = Some(*q);
+        Ok(())
+    }
+}
+
+impl<const N: usize, A: Arm<N>> Ode<ArmState<N>> for PlanOde<'_, N, A> {
+    fn eval(&mut self, tau: f64, x: &ArmState<N>) -> Result<Deriv<ArmState<N>>, FlowFault> {
+        let att = attitude_of(&x.quat, tau)?;
+        self.update(&x.q)?;
+        let s = self.arm.s();
+        let (_, twist) = self.plan.sample(tau);
+        let r = self.arm.rates(&att, &self.h, &twist).map_err(|e| match e {
+            MotionError::SingularJacobian => FlowFault::Singular { s },
+            other => FlowFault::Error(FollowError::Motion(other)),
+        })?;
+        Ok(Deriv {
+            dx: ArmState {
+                q: r.qdot,
+                quat: att.derivative(&r.omega0_body),
+            },
+            s,
+        })
+    }
+    fn project(&self, tau: f64, x: &mut ArmState<N>) -> Result<(), FollowError> {
+        let att = Attitude::normalize(x.quat, 0.5)
+            .map_err(|_| FollowError::NonFiniteState { t: tau })?;
+        if !x.q.all_finite() {
+            return Err(FollowError::NonFiniteState { t: tau });
+        }
+        x.quat = att.wxyz();
+        Ok(())
+    }
+    fn deviation(&mut self, tau: f64, x: &ArmState<N>) -> Result<Deviation, FlowFault> {
+        let att = attitude_of(&x.quat, tau)?;
+        self.update(&x.q)?;
+        let pose = self.arm.ee_pose(&att);
+        let (want, _) = self.plan.sample(tau);
+        Ok(Deviation {
+            dr: pose.r - want.r,
+            rot: pose.att.mul(&want.att.conjugate()),
+        })
+    }
 }
 
 /// A finished prediction.
@@ -63,11 +198,11 @@ pub struct Prediction {
 pub struct Predictor<const N: usize, A: Arm<N>> {
     arm: A,
     plan: Plan,
-    q: [f64; N],
-    att: Attitude,
+    start: ArmState<N>,
     h: Vec3,
-    t: f64,
-    dt: f64,
+    tol: Tolerance,
+    stepper: Option<Stepper<ArmState<N>>>,
+    evaluated: Option<[f64; N]>,
     min_margin: f64,
     steps: u32,
     floor: Option<f64>,
@@ -78,16 +213,22 @@ pub struct Predictor<const N: usize, A: Arm<N>> {
 }
 
 impl<const N: usize, A: Arm<N>> Predictor<N, A> {
-    /// Starts predicting `plan` from `q`, `att`, momentum `h` (inertial), step `dt` (s).
+    /// Starts predicting `plan` from `q`, `att`, momentum `h` (inertial),
+    /// with steps of at most `dt` (s) under [`PREDICT_TOL`].
     pub fn new(arm: A, plan: Plan, q: [f64; N], att: Attitude, h: Vec3, dt: f64) -> Self {
+        let mut tol = Tolerance::with_h_max(dt.max(1e-4)).with_tol(PREDICT_TOL);
+        (tol.position, tol.orientation) = PREDICT_RESIDUAL;
         Predictor {
             arm,
             plan,
-            q,
-            att,
+            start: ArmState {
+                q,
+                quat: att.wxyz(),
+            },
             h,
-            t: 0.0,
-            dt: dt.max(1e-4),
+            tol,
+            stepper: None,
+            evaluated: None,
             min_margin: f64::INFINITY,
             steps: 0,
             floor: None,
@@ -101,111 +242,90 @@ impl<const N: usize, A: Arm<N>> Predictor<N, A> {
         &self.plan
     }
 
-    /// Derivative of (q, quat) at time t; also the joint rates.
-    fn deriv(&mut self, t: f64, q: &[f64; N], att: &Attitude) -> Option<([f64; N], [f64; 4])> {
-        self.arm.update(q).ok()?;
-        let (_, twist) = self.plan.sample(t);
-        let r = self.arm.rates(att, &self.h, &twist).ok()?;
-        Some((r.qdot, att.derivative(&r.omega0_body)))
+    fn done(&self, outcome: Outcome) -> Option<Prediction> {
+        Some(Prediction {
+            outcome,
+            min_margin: self.min_margin,
+            steps: self.steps,
+        })
     }
 
-    fn rk4(&mut self) -> Option<([f64; N], Attitude, [f64; N])> {
-        let (t, h) = (self.t, self.dt);
-        let q0 = self.q;
-        let a0 = self.att.wxyz();
-        let add = |q: &[f64; N], k: &[f64; N], f: f64| {
-            let mut o = *q;
-            o.iter_mut().zip(k.iter()).for_each(|(x, d)| *x += f * d);
-            o
-        };
-        let add4 = |q: &[f64; 4], k: &[f64; 4], f: f64| {
-            let mut o = *q;
-            o.iter_mut().zip(k.iter()).for_each(|(x, d)| *x += f * d);
-            o
-        };
-        let att_of = |w: [f64; 4]| Attitude::normalize(w, 1e-6).ok();
-        let (k1, l1) = self.deriv(t, &q0, &self.att.clone())?;
-        let (k2, l2) = self.deriv(
-            t + 0.5 * h,
-            &add(&q0, &k1, 0.5 * h),
-            &att_of(add4(&a0, &l1, 0.5 * h))?,
-        )?;
-        let (k3, l3) = self.deriv(
-            t + 0.5 * h,
-            &add(&q0, &k2, 0.5 * h),
-            &att_of(add4(&a0, &l2, 0.5 * h))?,
-        )?;
-        let (k4, l4) = self.deriv(t + h, &add(&q0, &k3, h), &att_of(add4(&a0, &l3, h))?)?;
-        let mut q = q0;
-        for (i, x) in q.iter_mut().enumerate() {
-            let g = |k: &[f64; N]| k.get(i).copied().unwrap_or(0.0);
-            *x += h / 6.0 * (g(&k1) + 2.0 * g(&k2) + 2.0 * g(&k3) + g(&k4));
+    /// Limits and margin at the stepper's node; `Some` when one is broken.
+    fn check_node(&mut self, margin: &MarginConfig, limits: &Limits<N>) -> Option<Outcome> {
+        let st = self.stepper.as_ref()?;
+        let t = st.tau();
+        for (j, (v, vmax)) in st.dx().q.iter().zip(limits.v_max.iter()).enumerate() {
+            if v.abs() > *vmax {
+                let joint = u8::try_from(j).unwrap_or(u8::MAX);
+                return Some(Outcome::RateLimit { t, joint, qdot: *v });
+            }
         }
-        let mut a = a0;
-        for (i, x) in a.iter_mut().enumerate() {
-            let g = |k: &[f64; 4]| k.get(i).copied().unwrap_or(0.0);
-            *x += h / 6.0 * (g(&l1) + 2.0 * g(&l2) + 2.0 * g(&l3) + g(&l4));
+        if let Some(j) = limits.violated(&st.x().q) {
+            let joint = u8::try_from(j).unwrap_or(u8::MAX);
+            return Some(Outcome::JointLimit { t, joint });
         }
-        Some((q, att_of(a)?, k1))
+        let s = st.s();
+        let m = margin.margin_of(s);
+        self.min_margin = self.min_margin.min(m);
+        let reserve = self.floor.unwrap_or(margin.reserve_abs());
+        (m < reserve).then_some(Outcome::Margin { t, s })
     }
 
-    /// At most `max_steps` steps; `Some` when finished.
+    /// At most `max_steps` step attempts; `Some` when finished.
     pub fn run(
         &mut self,
         margin: &MarginConfig,
         limits: &Limits<N>,
         max_steps: u32,
     ) -> Option<Prediction> {
-        let dur = self.plan.duration();
-        // the reserve, or the starting margin when the start is already
-        // inside it (a recovery must not make things worse)
-        if self.floor.is_none() {
-            let m0 = match self.arm.update(&self.q) {
-                Ok(()) => margin.margin_of(self.arm.s()),
+        let mut ode = PlanOde {
+            arm: &mut self.arm,
+            plan: &self.plan,
+            h: self.h,
+            evaluated: &mut self.evaluated,
+        };
+        if self.stepper.is_none() {
+            // the reserve, or the starting margin when the start is already
+            // inside it (a recovery must not make things worse)
+            let m0 = match ode.eval(0.0, &self.start) {
+                Ok(d) => margin.margin_of(d.s),
                 Err(_) => f64::NEG_INFINITY,
             };
             self.floor = Some(margin.reserve_abs().min(m0 - 1e-9));
+            let dur = self.plan.duration().max(f64::MIN_POSITIVE);
+            match Stepper::start(&mut ode, &self.start, dur, margin.s0(), &self.tol) {
+                Ok(st) => self.stepper = Some(st),
+                Err(_) => return self.done(Outcome::Singular { t: 0.0 }),
+            }
+            if let Some(o) = self.check_node(margin, limits) {
+                return self.done(o);
+            }
         }
-        let reserve = self.floor.unwrap_or(margin.reserve_abs());
         for _ in 0..max_steps {
-            let t = self.t;
-            let done = |outcome, p: &Self| {
-                Some(Prediction {
-                    outcome,
-                    min_margin: p.min_margin,
-                    steps: p.steps,
-                })
+            let mut ode = PlanOde {
+                arm: &mut self.arm,
+                plan: &self.plan,
+                h: self.h,
+                evaluated: &mut self.evaluated,
             };
-            if t >= dur {
-                self.q_end = self.q;
-                self.att_end = self.att;
-                return done(Outcome::Clear, self);
-            }
-            let Some((q, att, qdot)) = self.rk4() else {
-                return done(Outcome::Singular { t }, self);
-            };
-            self.steps += 1;
-            for (j, (v, vmax)) in qdot.iter().zip(limits.v_max.iter()).enumerate() {
-                if v.abs() > *vmax {
-                    let joint = u8::try_from(j).unwrap_or(u8::MAX);
-                    return done(Outcome::RateLimit { t, joint, qdot: *v }, self);
+            let st = self.stepper.as_mut()?;
+            let t = st.tau();
+            let attempt = st.attempt(&mut ode);
+            match attempt {
+                Err(_) => return self.done(Outcome::Singular { t }),
+                Ok(Attempt::Ended(ev)) => return self.done(ev.into()),
+                Ok(Attempt::Finished) => {
+                    self.q_end = st.x().q;
+                    self.att_end = Attitude::normalize(st.x().quat, 0.5).unwrap_or(self.att_end);
+                    return self.done(Outcome::Clear);
                 }
-            }
-            self.q = q;
-            self.att = att;
-            self.t = (t + self.dt).min(dur);
-            if let Some(j) = limits.violated(&q) {
-                let joint = u8::try_from(j).unwrap_or(u8::MAX);
-                return done(Outcome::JointLimit { t: self.t, joint }, self);
-            }
-            if self.arm.update(&q).is_err() {
-                return done(Outcome::Singular { t: self.t }, self);
-            }
-            let s = self.arm.s();
-            let m = margin.margin_of(s);
-            self.min_margin = self.min_margin.min(m);
-            if m < reserve {
-                return done(Outcome::Margin { t: self.t, s }, self);
+                Ok(Attempt::Rejected) => self.steps += 1,
+                Ok(Attempt::Accepted) => {
+                    self.steps += 1;
+                    if let Some(o) = self.check_node(margin, limits) {
+                        return self.done(o);
+                    }
+                }
             }
         }
         None

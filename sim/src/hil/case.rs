@@ -17,6 +17,7 @@
 
 use std::fmt::Write as _;
 
+use dsguard::follow::Tolerance;
 use dsguard::frames::{Attitude, Vec3};
 use dsguard::ik::{quat_from_rotation, Elbow, IkLimits};
 use dsguard::margin::MarginConfig;
@@ -100,7 +101,7 @@ fn planar(feasible: bool) -> Result<Case, String> {
         h_z,
         s0,
         elbow: Elbow::Positive,
-        steps: 400,
+        tol: Tolerance::for_steps(path.t_f(), 100),
     })
     .map_err(|e| format!("planner: {e:?}"))?;
     let sol = planner
@@ -201,8 +202,9 @@ fn spatial() -> Result<Case, String> {
         path: &line,
         h: Vec3::from(h),
         s0,
-        steps: 100,
+        tol: Tolerance::for_steps(t_f, 100),
         seed,
+        branch: None,
         ik: IkLimits::default(),
     })
     .map_err(|e| format!("spatial planner: {e:?}"))?;
