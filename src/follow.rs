@@ -38,10 +38,10 @@
 
 use crate::frames::{Attitude, Vec3};
 use crate::genjac::{Evaluation, PlanarEvaluation};
+use crate::integrate::{trial_from, Attempt, Stepper, MAX_ATTEMPTS};
 pub use crate::integrate::{
     Deriv, Deviation, FlowFault, FollowError, Ode, Residual, StartFault, StepEvent, Tolerance,
 };
-use crate::integrate::{trial_from, Attempt, Stepper, MAX_ATTEMPTS};
 use crate::model::{PlanarModel, RobotModel};
 use crate::motion::{planar_resolved_rates, resolved_rates, MotionError};
 use crate::path::{PlanarPath, SpatialLine};

@@ -624,7 +624,7 @@ impl<X: State> Stepper<X> {
         let y = solution(&self.x, &k, h);
         let e = error_estimate(&self.x, &k, h);
         let r = X::error_ratio(&e, &self.x, &y, self.tol.atol, self.tol.rtol);
-        if !(r <= 1.0) {
+        if r.is_nan() || r > 1.0 {
             let f = if r.is_finite() {
                 (SAFETY * libm::pow(r, -0.2)).max(SHRINK_MIN)
             } else {
@@ -634,11 +634,7 @@ impl<X: State> Stepper<X> {
             return Ok(Attempt::Rejected);
         }
         let mut y = y;
-        let tau_new = if last {
-            self.duration
-        } else {
-            self.tau + h
-        };
+        let tau_new = if last { self.duration } else { self.tau + h };
         ode.project(tau_new, &mut y)?;
         // The seventh stage was evaluated at the new node (S depends on the
         // joint angles only, which the projection leaves alone), and its

@@ -79,7 +79,7 @@ fn fixed_rk4<O: Ode<[f64; D]>, const D: usize>(
             Ok(d) => d.s,
             Err(_) => f64::NAN,
         };
-        if !(s * side > 0.0) {
+        if s.is_nan() || s * side <= 0.0 {
             return Fixed {
                 completed: false,
                 worst,
@@ -222,11 +222,7 @@ fn spatial_line(m: &RobotModel<6>, seed: &[f64; 6]) -> SpatialLine {
 const SEED: [f64; 6] = [0.3, -1.0, 2.2, 0.4, 0.9, -0.5];
 const H: [f64; 3] = [0.5, 0.3, 0.1];
 
-fn spatial_planner<'a>(
-    m: &'a RobotModel<6>,
-    line: &'a SpatialLine,
-    s0: f64,
-) -> SpatialPlanner<'a> {
+fn spatial_planner<'a>(m: &'a RobotModel<6>, line: &'a SpatialLine, s0: f64) -> SpatialPlanner<'a> {
     SpatialPlanner::try_new(SpatialProblem {
         model: m,
         path: line,
@@ -358,7 +354,10 @@ fn fine_scan_equals_the_default_scan() {
             false_feasible += u32::from(r.completed && r.worst > 0.0 && !fine.contains(th));
         }
         if path.t_f() < 50.0 {
-            assert!(false_feasible > 0, "the old integrator had no false interval here");
+            assert!(
+                false_feasible > 0,
+                "the old integrator had no false interval here"
+            );
         }
         println!(
             "t_f {} s: {} interval(s), fixed-step RK4 feasible outside them at {false_feasible} of 720 attitudes",
@@ -459,7 +458,11 @@ fn a_state_that_leaves_the_path_ends_the_run_and_so_does_the_budget() {
         ..tol
     };
     let run = run_planar(&m, &path, 0.5, 20.0, 0.2, small).unwrap();
-    assert!(matches!(run.outcome, Outcome::Budget { .. }), "{:?}", run.outcome);
+    assert!(
+        matches!(run.outcome, Outcome::Budget { .. }),
+        "{:?}",
+        run.outcome
+    );
     assert!(!run.feasible());
 }
 
@@ -495,8 +498,18 @@ fn the_spatial_map_keeps_the_seeds_branch() {
     // (q4 + pi, -q5, q6 + pi) and elbow flip of the same wrist point.
     let b = seed_branch;
     let [q1, q2, q3, q4, q5, q6] = SEED;
-    ev.update(&m, &[q1, q2, q3, q4 + std::f64::consts::PI, -q5, q6 + std::f64::consts::PI])
-        .unwrap();
+    ev.update(
+        &m,
+        &[
+            q1,
+            q2,
+            q3,
+            q4 + std::f64::consts::PI,
+            -q5,
+            q6 + std::f64::consts::PI,
+        ],
+    )
+    .unwrap();
     let flipped = branch_of(ev.kinematics());
     assert_eq!((flipped.shoulder, flipped.elbow), (b.shoulder, b.elbow));
     assert_eq!(flipped.wrist, -b.wrist);

@@ -688,7 +688,9 @@ fn outcome_json(o: &Outcome) -> Value {
             t,
             position,
             orientation,
-        } => json!({"kind": kind, "t_s": t, "position_m": position, "orientation_rad": orientation}),
+        } => {
+            json!({"kind": kind, "t_s": t, "position_m": position, "orientation_rad": orientation})
+        }
         Outcome::Budget { t } => json!({"kind": kind, "t_s": t}),
     }
 }

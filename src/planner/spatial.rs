@@ -29,12 +29,10 @@
 
 use core::f64::consts::PI;
 
-use crate::follow::{
-    follow, join_spatial, Outcome, Run, RunSpec, Sample, SpatialFlow, Tolerance,
-};
+use crate::follow::FollowError;
+use crate::follow::{follow, join_spatial, Outcome, Run, RunSpec, Sample, SpatialFlow, Tolerance};
 use crate::frames::{Attitude, Vec3};
 use crate::genjac::Evaluation;
-use crate::follow::FollowError;
 use crate::ik::{branch_of, spatial_ik, Branch, IkLimits};
 use crate::model::RobotModel;
 use crate::path::SpatialLine;

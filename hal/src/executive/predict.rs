@@ -162,8 +162,8 @@ impl<const N: usize, A: Arm<N>> Ode<ArmState<N>> for PlanOde<'_, N, A> {
         })
     }
     fn project(&self, tau: f64, x: &mut ArmState<N>) -> Result<(), FollowError> {
-        let att = Attitude::normalize(x.quat, 0.5)
-            .map_err(|_| FollowError::NonFiniteState { t: tau })?;
+        let att =
+            Attitude::normalize(x.quat, 0.5).map_err(|_| FollowError::NonFiniteState { t: tau })?;
         if !x.q.all_finite() {
             return Err(FollowError::NonFiniteState { t: tau });
         }
