@@ -116,6 +116,12 @@ pub mod event_kind {
     pub const REARM_CMD: u32 = 6;
     /// Ground → flight: abort now (`code` is reported back in the ABORT event).
     pub const ABORT_CMD: u32 = 7;
+    /// A sequence-number anomaly on an input stream (flight → ground);
+    /// `code` 1 joint stream, 2 attitude stream; `values` = [number
+    /// received, last accepted before, 1 an implausible jump rejected (once
+    /// until a number is accepted again) / 2 the tracker resynchronised onto
+    /// a consistent run, resyncs of that stream so far].
+    pub const SEQUENCE: u32 = 8;
     /// The simulator restarted.
     pub const SIM_RESTART: u32 = 16;
     /// The simulator switched thrusters off (contingency).
@@ -218,4 +224,6 @@ pub struct Telemetry {
     pub strategy: u32,
     /// Angular momentum estimated from the measured state, inertial (N m s).
     pub h_est: [f64; 3],
+    /// Sequence resynchronisations so far (both streams).
+    pub resyncs: u64,
 }

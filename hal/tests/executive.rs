@@ -600,8 +600,9 @@ fn extreme_inputs_do_not_panic() {
     (j.seq, a.seq) = (u64::MAX, u64::MAX);
     b.push(j, a);
     b.tick();
-    let gaps = b.exec.counters().gaps;
-    assert!(gaps > 1 << 60, "gap counted: {gaps}");
+    let c = *b.exec.counters();
+    assert_eq!(c.rejected[9], 2, "an implausible jump on both streams");
+    assert_eq!(c.gaps, 0, "no phantom gap counted");
     b.clock.advance_ns(u64::MAX / 2);
     b.step();
     b.clock.advance_ns(u64::MAX);

@@ -260,6 +260,7 @@ struct ValidationToml {
     quat_min_norm: f64,
     actuator_failures: u32,
     rate_plausible: f64,
+    base_rate_max: Option<f64>,
 }
 impl Default for ValidationToml {
     fn default() -> Self {
@@ -270,6 +271,7 @@ impl Default for ValidationToml {
             quat_min_norm: 0.1,
             actuator_failures: 3,
             rate_plausible: 4.0,
+            base_rate_max: None,
         }
     }
 }
@@ -326,19 +328,21 @@ impl Scenario {
         )
         .map_err(|e| format!("monitor: {e}"))?;
         let l = &self.limits;
+        let limits = Limits {
+            q_min: l.q_min.get("q_min")?,
+            q_max: l.q_max.get("q_max")?,
+            v_max: l.v_max.get("v_max")?,
+            a_max: l.a_max.get("a_max")?,
+            decel: l.decel.get("decel")?,
+        };
+        let v = &self.validation;
         let c = Config {
             period_ns,
             stale_periods: self.validation.stale_periods,
             att_stale_periods: self.validation.att_stale_periods,
             quat_renorm_tol: self.validation.quat_renorm_tol,
             quat_min_norm: self.validation.quat_min_norm,
-            limits: Limits {
-                q_min: l.q_min.get("q_min")?,
-                q_max: l.q_max.get("q_max")?,
-                v_max: l.v_max.get("v_max")?,
-                a_max: l.a_max.get("a_max")?,
-                decel: l.decel.get("decel")?,
-            },
+            limits,
             kp_pos: self.control.kp_pos,
             kp_rot: self.control.kp_rot,
             track_err_max: self.control.track_err_max,
@@ -351,7 +355,10 @@ impl Scenario {
             pred_dt: self.replan.pred_dt,
             piw_radius: self.replan.piw_radius,
             actuator_failures: self.validation.actuator_failures,
-            rate_plausible: self.validation.rate_plausible,
+            rate_plausible: v.rate_plausible,
+            base_rate_max: v
+                .base_rate_max
+                .unwrap_or_else(|| limits.base_rate_bound(v.rate_plausible)),
         };
         c.validate().map_err(|e| format!("scenario: {e}"))?;
         Ok(c)

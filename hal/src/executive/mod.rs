@@ -77,6 +77,9 @@ pub mod reason {
     /// The simulator (vehicle link) is lost: no state within the process
     /// deadline [1 dead node found / 2 silent, silence ms, deadline ms, 0].
     pub const PEER_LOST: u32 = 13;
+    /// The clock did not advance for more than K ticks in a row while
+    /// moving, so no sample can be judged fresh [ticks, K, clock ms, 0].
+    pub const CLOCK: u32 = 14;
 }
 
 /// Executive modes.
@@ -118,6 +121,17 @@ impl<const N: usize> Limits<N> {
         q.iter()
             .zip(self.q_min.iter().zip(self.q_max.iter()))
             .position(|(v, (lo, hi))| v < lo || v > hi)
+    }
+
+    /// The documented default of [`Config::base_rate_max`]:
+    /// `rate_plausible * sum(v_max)` (rad/s). The momentum equation turns
+    /// joint rates into a base counter-rotation slower than their sum for
+    /// the shipped arms (worst over configurations with every `|q̇_i| = v`:
+    /// 1.42 v for planar3, 1.13 v for spatial6), and the momentum adds
+    /// `|h| / λmin(D)` (0.02 and 0.014 rad/s per N m s), so a measured
+    /// base rate beyond it comes from no plausible joint rates.
+    pub fn base_rate_bound(&self, rate_plausible: f64) -> f64 {
+        rate_plausible * self.v_max.iter().sum::<f64>()
     }
 }
 
@@ -206,6 +220,10 @@ pub struct Config<const N: usize> {
     /// A measured joint rate beyond this many times its `v_max` is rejected
     /// as implausible (at least 1: commanded rates never exceed `v_max`).
     pub rate_plausible: f64,
+    /// A measured base-rate component `|omega0_body_i|` beyond this is
+    /// rejected as implausible (rad/s, > 0; default
+    /// [`Limits::base_rate_bound`]).
+    pub base_rate_max: f64,
 }
 
 impl<const N: usize> Config<N> {
@@ -256,6 +274,11 @@ impl<const N: usize> Config<N> {
         if !(self.rate_plausible.is_finite() && self.rate_plausible >= 1.0) {
             return Err(ConfigError::Gain {
                 value: self.rate_plausible,
+            });
+        }
+        if !(self.base_rate_max.is_finite() && self.base_rate_max > 0.0) {
+            return Err(ConfigError::Gain {
+                value: self.base_rate_max,
             });
         }
         if self.pred_dt.is_nan() || self.pred_dt <= 0.0 {
@@ -362,6 +385,11 @@ pub struct Counters {
     pub limited: u64,
     /// Replans done since the last start.
     pub replans: u32,
+    /// Sequence resynchronisations ([`validate::SeqStep::Resync`]) of the
+    /// joint stream (0) and the attitude stream (1).
+    pub resyncs: [u64; 2],
+    /// Ticks whose clock reading was not after the previous tick's.
+    pub clock_stalls: u64,
 }
 
 impl Counters {
@@ -430,6 +458,9 @@ pub struct Executive<const N: usize, A: Arm<N>> {
     last_strategy: u32,
     replan_att: Option<Attitude>,
     job: ReplanJob<N, A>,
+    clock_stuck: u32,
+    seeded: bool,
+    seq_alarm: [bool; 2],
 }
 
 fn pad<const N: usize>(v: &[f64; N]) -> [f64; MAX_JOINTS] {
@@ -488,6 +519,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             last_strategy: 0,
             replan_att: None,
             job,
+            clock_stuck: 0,
+            seeded: false,
+            seq_alarm: [false; 2],
         })
     }
 
@@ -674,6 +708,19 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         Polyline::from_poses(pts.get(..n).unwrap_or(&[]))
     }
 
+    /// The command continues from the measured joint rates (each within
+    /// its `v_max`), for a start from a holding mode.
+    fn take_over(&mut self, qdot: &[f64; N]) {
+        for ((c, m), v) in self
+            .qdot_cmd
+            .iter_mut()
+            .zip(qdot.iter())
+            .zip(self.cfg.limits.v_max.iter())
+        {
+            *c = m.clamp(-v, *v);
+        }
+    }
+
     fn start_plan(&mut self, plan: Plan) {
         self.plan = Some(plan);
         self.t_plan = 0.0;
@@ -687,20 +734,19 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     fn read_joints<J: JointSensor<N>>(
         &mut self,
         dev: &mut J,
+        tick: u64,
         now: u64,
         restart: &mut Option<(u64, u64)>,
     ) -> bool {
-        let limit = self
-            .cfg
-            .period_ns
-            .saturating_mul(u64::from(self.cfg.stale_periods));
+        let period = self.cfg.period_ns;
+        let limit = period.saturating_mul(u64::from(self.cfg.stale_periods));
         let mut rate_bound = self.cfg.limits.v_max;
         rate_bound
             .iter_mut()
             .for_each(|b| *b *= self.cfg.rate_plausible);
         let mut fresh = false;
         for _ in 0..MAX_READS {
-            let s = match dev.read_joints() {
+            let mut s = match dev.read_joints() {
                 Ok(Some(s)) => s,
                 Ok(None) => break,
                 Err(_) => {
@@ -709,39 +755,39 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                 }
             };
             // the command answers the newest sample received, valid or not
-            // (a lockstep sender waits for it)
-            self.rx_seq = Some(self.rx_seq.map_or(s.seq, |r| {
-                if s.seq == 0 && s.flags & state_flags::RESTARTED != 0 {
-                    0
-                } else {
-                    r.max(s.seq)
-                }
-            }));
+            // (a lockstep sender waits for it): the last one read, so that
+            // one corrupted number does not stick
+            self.rx_seq = Some(s.seq);
             let old = self.joints_seq.last();
-            let res = self
-                .joints_seq
-                .check(s.seq, s.flags & state_flags::RESTARTED != 0)
-                .and_then(|step| {
-                    validate::finite(&s.q, 0)?;
-                    validate::finite(&s.qdot, 1)?;
-                    validate::plausible(&s.qdot, &rate_bound, 1)?;
-                    validate::age(s.t_ns, now, limit)?;
-                    Ok(step)
-                });
-            match res {
-                Ok(step) => {
-                    match step {
-                        SeqStep::Gap { missing } => {
-                            self.counters.gaps = self.counters.gaps.saturating_add(missing)
-                        }
-                        SeqStep::Restart => {
-                            self.counters.restarts = self.counters.restarts.saturating_add(1);
-                            *restart = Some((old.unwrap_or(0), s.seq));
-                            self.att_seq = SeqTracker::default();
-                            self.monitor.reset();
-                        }
-                        SeqStep::Next => {}
+            // the sequence step takes effect once the number is accepted,
+            // whatever the values (the sender did send it)
+            let seq_res =
+                self.joints_seq
+                    .check(s.seq, s.flags & state_flags::RESTARTED != 0, now, period);
+            self.seq_checked(0, tick, now, &seq_res);
+            let res = seq_res.and_then(|step| {
+                match step {
+                    SeqStep::Gap { missing } => {
+                        self.counters.gaps = self.counters.gaps.saturating_add(missing)
                     }
+                    SeqStep::Restart => {
+                        self.counters.restarts = self.counters.restarts.saturating_add(1);
+                        *restart = Some((old.unwrap_or(0), s.seq));
+                        self.att_seq = SeqTracker::default();
+                        self.monitor.reset();
+                    }
+                    SeqStep::Resync { .. } | SeqStep::Next => {}
+                }
+                validate::finite(&s.q, 0)?;
+                validate::finite(&s.qdot, 1)?;
+                validate::plausible(&s.qdot, &rate_bound, 1)?;
+                validate::age(s.t_ns, now, limit)
+            });
+            match res {
+                Ok(_) => {
+                    // a stamp ahead of the clock (within the tolerance)
+                    // ages from its arrival, not from the future
+                    s.t_ns = s.t_ns.min(now);
                     self.joint = Some(s);
                     fresh = true;
                 }
@@ -751,19 +797,64 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         fresh
     }
 
+    /// Bookkeeping of a sequence check on `stream` (0 joints, 1 attitude):
+    /// resyncs counted, `SEQUENCE` events for a resync and for the first
+    /// implausible jump of an episode (ended by the next accepted number).
+    fn seq_checked(&mut self, stream: usize, tick: u64, now: u64, res: &Result<SeqStep, Reject>) {
+        let alarm = self.seq_alarm.get_mut(stream);
+        let (seq, last, action) = match *res {
+            Ok(SeqStep::Resync { from, to }) => {
+                if let Some(a) = alarm {
+                    *a = false;
+                }
+                if let Some(c) = self.counters.resyncs.get_mut(stream) {
+                    *c = c.saturating_add(1);
+                }
+                (to, from, 2.0)
+            }
+            Err(Reject::SeqJump { seq, last, .. }) => match alarm {
+                Some(a) if !*a => {
+                    *a = true;
+                    (seq, last, 1.0)
+                }
+                _ => return,
+            },
+            Ok(_) => {
+                if let Some(a) = alarm {
+                    *a = false;
+                }
+                return;
+            }
+            Err(_) => return,
+        };
+        let n = self.counters.resyncs.get(stream).copied().unwrap_or(0);
+        let code = u32::try_from(stream).unwrap_or(u32::MAX).saturating_add(1);
+        // diagnostics: never crowd out an ABORT (kept for half the queue)
+        if self.pending.len() < PENDING_EVENTS / 2 {
+            self.queue_event(
+                event_kind::SEQUENCE,
+                code,
+                tick,
+                now,
+                [seq as f64, last as f64, action, n as f64],
+            );
+        } else {
+            self.counters.events_lost = self.counters.events_lost.saturating_add(1);
+        }
+    }
+
     fn reject(&mut self, r: Reject) {
         if let Some(c) = self.counters.rejected.get_mut(r.slot()) {
             *c = c.saturating_add(1);
         }
     }
 
-    fn read_attitude<S: AttitudeSensor>(&mut self, dev: &mut S, now: u64) {
-        let limit = self
-            .cfg
-            .period_ns
-            .saturating_mul(u64::from(self.cfg.att_stale_periods));
+    fn read_attitude<S: AttitudeSensor>(&mut self, dev: &mut S, tick: u64, now: u64) {
+        let period = self.cfg.period_ns;
+        let limit = period.saturating_mul(u64::from(self.cfg.att_stale_periods));
+        let rate_bound = [self.cfg.base_rate_max; 3];
         for _ in 0..MAX_READS {
-            let s = match dev.read_attitude() {
+            let mut s = match dev.read_attitude() {
                 Ok(Some(s)) => s,
                 Ok(None) => break,
                 Err(_) => {
@@ -773,8 +864,11 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             };
             let prev = self.att.as_ref().map(|a| a.0);
             // restart of the attitude stream follows the joint stream's flag
-            let res = self.att_seq.check(s.seq, false).and_then(|_| {
+            let seq_res = self.att_seq.check(s.seq, false, now, period);
+            self.seq_checked(1, tick, now, &seq_res);
+            let res = seq_res.and_then(|_| {
                 validate::finite(&s.omega0_body, 3)?;
+                validate::plausible(&s.omega0_body, &rate_bound, 3)?;
                 validate::age(s.t_ns, now, limit)?;
                 validate::quaternion(
                     s.quat_wxyz,
@@ -787,6 +881,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                 Ok((att, renorm, flip)) => {
                     self.counters.renormalised += u64::from(renorm);
                     self.counters.sign_flips += u64::from(flip);
+                    s.t_ns = s.t_ns.min(now);
                     self.att = Some((att, s));
                 }
                 Err(r) => self.reject(r),
@@ -817,11 +912,22 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         let dt_nom = period as f64 * 1e-9;
         let tick = self.counters.ticks;
         self.counters.ticks = self.counters.ticks.saturating_add(1);
-        let now = match clock.now_ns() {
-            Ok(t) => t,
-            Err(_) => {
+        // the executive's time never runs backwards: a reading not after
+        // the previous tick's is a stalled clock (counted; while moving,
+        // more than K in a row latch CLOCK: nothing can age meanwhile)
+        let now = match (clock.now_ns(), self.last_start_ns) {
+            (Ok(t), Some(prev)) if t <= prev => {
+                self.counters.clock_stalls = self.counters.clock_stalls.saturating_add(1);
+                self.clock_stuck = self.clock_stuck.saturating_add(1);
+                prev
+            }
+            (Ok(t), _) => {
+                self.clock_stuck = 0;
+                t
+            }
+            (Err(_), prev) => {
                 self.counters.hal_errors = self.counters.hal_errors.saturating_add(1);
-                self.last_start_ns.map_or(0, |t| t.saturating_add(period))
+                prev.map_or(0, |t| t.saturating_add(period))
             }
         };
         let dt = match self.last_start_ns {
@@ -840,8 +946,8 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
 
         // 1. read and validate
         let mut restart = None;
-        let fresh = self.read_joints(joints, now, &mut restart);
-        self.read_attitude(attitude, now);
+        let fresh = self.read_joints(joints, tick, now, &mut restart);
+        self.read_attitude(attitude, tick, now);
         if !fresh {
             self.counters.missed = self.counters.missed.saturating_add(1);
         }
@@ -862,6 +968,15 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         // 2. external requests and structural faults
         if let Some((code, values)) = self.abort_req.take() {
             self.latch(code, tick, now, values);
+        }
+        if moving && self.clock_stuck > self.cfg.stale_periods {
+            let v = [
+                f64::from(self.clock_stuck),
+                f64::from(self.cfg.stale_periods),
+                now as f64 * 1e-6,
+                0.0,
+            ];
+            self.latch(reason::CLOCK, tick, now, v);
         }
         if let Some((old, new)) = restart {
             if moving {
@@ -938,7 +1053,12 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                         pose = Some(p);
                         self.last_pose = Some(p);
                         let w = Vec3::from(a_s.omega0_body);
-                        self.h_est = self.arm.momentum(&att, &js.qdot, &w);
+                        let h = self.arm.momentum(&att, &js.qdot, &w);
+                        // the inputs are finite and bounded; keep the
+                        // previous estimate should the model still overflow
+                        if h.iter().all(|v| v.is_finite()) {
+                            self.h_est = h;
+                        }
                     }
                 }
                 Err(_) => {
@@ -949,6 +1069,13 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                     }
                 }
             }
+        }
+
+        // a (re)started executive takes over an arm that may be moving: its
+        // command starts from the measured rates, not from zero
+        if let (false, Some(js)) = (self.seeded, joint_ok) {
+            self.seeded = true;
+            self.take_over(&js.qdot);
         }
 
         // 4. decide
@@ -969,6 +1096,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                     let e = (plan.sample(0.0).0.r - p.r).norm();
                     if e <= self.cfg.track_err_max {
                         self.counters.replans = 0;
+                        if let Some(js) = joint_ok {
+                            self.take_over(&js.qdot);
+                        }
                         self.start_plan(plan);
                     } else {
                         let v = [e, self.cfg.track_err_max, 0.0, 1.0];
@@ -979,6 +1109,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                     match spec.build(&p) {
                         Some(plan) => {
                             self.counters.replans = 0;
+                            if let Some(js) = joint_ok {
+                                self.take_over(&js.qdot);
+                            }
                             self.start_plan(plan);
                         }
                         None => self.latch(
@@ -1010,6 +1143,13 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             }
             Mode::Replan => self.poll_replan(tick, now, joint_ok, att_ok, pose),
             _ => {}
+        }
+        // a holding mode never steps a moving command to zero: it stops
+        // within the deceleration limits first
+        if matches!(self.mode, Mode::Standby | Mode::Done | Mode::Fault)
+            && self.qdot_cmd.iter().any(|v| *v != 0.0)
+        {
+            self.begin_stop(self.mode);
         }
 
         // 5. command
@@ -1117,6 +1257,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             replans: self.counters.replans,
             strategy: self.last_strategy,
             h_est: [self.h_est.x, self.h_est.y, self.h_est.z],
+            resyncs: self.counters.resyncs.iter().sum(),
         };
         if telemetry.publish(&tm).is_err() {
             self.counters.telemetry_lost = self.counters.telemetry_lost.saturating_add(1);

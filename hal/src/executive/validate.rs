@@ -3,12 +3,20 @@
 //!
 //! Rules, in the order applied:
 //!
-//! 1. sequence: a repeat of the last accepted number or an older one is
-//!    rejected; a jump forward is accepted and its gap counted; `seq = 0`
-//!    with the `RESTARTED` flag is a deliberate resynchronisation (restart);
+//! 1. sequence ([`SeqTracker`]): a repeat of the last accepted number or an
+//!    older one is rejected; a jump forward is accepted and its gap counted
+//!    when no larger than the time since the last accepted sample allows
+//!    ([`SeqTracker::allowed_gap`]), else rejected as implausible; `seq = 0`
+//!    with the `RESTARTED` flag is a deliberate resynchronisation (restart).
+//!    [`SEQ_RESYNC`] consecutive numbers (each the previous one plus one)
+//!    that the tracker rejects resynchronise it onto them: a tracker misled
+//!    by one corrupted number that passed (a small upward flip) costs at
+//!    most `SEQ_RESYNC - 1` samples, and a sender whose numbering really
+//!    jumped is followed again;
 //! 2. non-finite values (NaN, ±Inf) anywhere: rejected; so is a measured
 //!    joint rate beyond `rate_plausible` times its `v_max` (no commanded
-//!    motion reaches it: a corrupted but finite value);
+//!    motion reaches it: a corrupted but finite value) and a base-rate
+//!    component beyond `base_rate_max`;
 //! 3. time: older than `K` periods (stale) or newer than the local clock by
 //!    more than `K` periods (from the future): rejected;
 //! 4. attitude: `| |q| - 1 | <= renorm_tol` is renormalised; a norm below
@@ -65,12 +73,22 @@ pub enum Reject {
     },
     /// A finite value beyond its plausibility bound.
     Implausible {
-        /// 1 qdot.
+        /// 1 qdot, 3 base rate.
         field: u8,
         /// Index in the field.
         index: u8,
         /// The value.
         value: f64,
+    },
+    /// A forward jump of the sequence number larger than the time since the
+    /// last accepted sample allows.
+    SeqJump {
+        /// Received.
+        seq: u64,
+        /// Last accepted.
+        last: u64,
+        /// Largest gap allowed at the time (samples).
+        allowed: u64,
     },
 }
 
@@ -85,13 +103,17 @@ impl Reject {
             Reject::Future { .. } => 4,
             Reject::QuatNearZero { .. } => 5,
             Reject::QuatNorm { .. } => 6,
+            Reject::Implausible { field: 3, .. } => 8,
             Reject::Implausible { .. } => 7,
+            Reject::SeqJump { .. } => 9,
         }
     }
 }
 
-/// Number of rejection counters.
-pub const REJECT_KINDS: usize = 8;
+/// Number of rejection counters: 0 repeated, 1 out of order, 2 non-finite,
+/// 3 stale, 4 future, 5 quaternion near zero, 6 quaternion norm,
+/// 7 implausible joint rate, 8 implausible base rate, 9 sequence jump.
+pub const REJECT_KINDS: usize = 10;
 
 impl core::fmt::Display for Reject {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
@@ -115,6 +137,10 @@ impl core::fmt::Display for Reject {
                 f,
                 "implausible value {value} in field {field} index {index}"
             ),
+            Reject::SeqJump { seq, last, allowed } => write!(
+                f,
+                "sequence number {seq} jumps beyond {allowed} missing after {last}"
+            ),
         }
     }
 }
@@ -131,12 +157,40 @@ pub enum SeqStep {
     },
     /// The sender restarted (sequence back to 0 with the flag).
     Restart,
+    /// The tracker moved onto a consistent run of numbers it had rejected.
+    Resync {
+        /// The last number accepted before.
+        from: u64,
+        /// The number accepted now (the end of the run).
+        to: u64,
+    },
 }
 
+/// Consecutive numbers (each the previous plus one) rejected by the tracker
+/// after which it resynchronises onto them (the last one is accepted).
+pub const SEQ_RESYNC: u32 = 3;
+
+/// Forward gap always allowed (samples), whatever the elapsed time.
+pub const SEQ_GAP_SLACK: u64 = 4;
+
+/// Forward gap allowed per control period elapsed since the last accepted
+/// sample (samples; a sender at up to this many times the control rate).
+pub const SEQ_GAP_PER_PERIOD: u64 = 4;
+
 /// Sequence tracking of one stream.
+///
+/// A forward jump is plausible when it is at most
+/// `SEQ_GAP_SLACK + SEQ_GAP_PER_PERIOD * ceil(elapsed / period)` missing
+/// samples, `elapsed` the local time since the last accepted number: a
+/// single flipped high bit of the number (2^k for k >= 4 within one
+/// period) is rejected and costs that sample only. Numbers rejected for
+/// their sequence (repeated, older, implausible jump) that form a run of
+/// [`SEQ_RESYNC`] consecutive values move the tracker onto the run.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct SeqTracker {
     last: Option<u64>,
+    at_ns: u64,
+    run: Option<(u64, u32)>,
 }
 
 impl SeqTracker {
@@ -144,22 +198,64 @@ impl SeqTracker {
     pub fn last(&self) -> Option<u64> {
         self.last
     }
-    /// Checks and (if accepted) records `seq`.
+
+    /// Largest forward gap (missing samples) accepted at local time
+    /// `now_ns` with control period `period_ns`.
+    pub fn allowed_gap(&self, now_ns: u64, period_ns: u64) -> u64 {
+        let elapsed = now_ns.saturating_sub(self.at_ns);
+        let periods = elapsed.div_ceil(period_ns.max(1));
+        SEQ_GAP_SLACK.saturating_add(SEQ_GAP_PER_PERIOD.saturating_mul(periods))
+    }
+
+    /// Checks and (if accepted) records `seq`, received at local time
+    /// `now_ns` (control period `period_ns`).
     ///
     /// # Errors
-    /// [`Reject::Repeated`], [`Reject::OutOfOrder`].
-    pub fn check(&mut self, seq: u64, restarted: bool) -> Result<SeqStep, Reject> {
-        let step = match self.last {
-            None => SeqStep::Next,
-            Some(_) if restarted && seq == 0 => SeqStep::Restart,
-            Some(last) if seq == last => return Err(Reject::Repeated { seq }),
-            Some(last) if seq < last => return Err(Reject::OutOfOrder { seq, last }),
-            Some(last) if last.checked_add(1) == Some(seq) => SeqStep::Next,
-            Some(last) => SeqStep::Gap {
-                missing: seq.saturating_sub(last).saturating_sub(1),
-            },
+    /// [`Reject::Repeated`], [`Reject::OutOfOrder`], [`Reject::SeqJump`].
+    pub fn check(
+        &mut self,
+        seq: u64,
+        restarted: bool,
+        now_ns: u64,
+        period_ns: u64,
+    ) -> Result<SeqStep, Reject> {
+        let verdict = match self.last {
+            None => Ok(SeqStep::Next),
+            Some(_) if restarted && seq == 0 => Ok(SeqStep::Restart),
+            Some(last) if seq == last => Err(Reject::Repeated { seq }),
+            Some(last) if seq < last => Err(Reject::OutOfOrder { seq, last }),
+            Some(last) => {
+                let missing = seq.saturating_sub(last).saturating_sub(1);
+                let allowed = self.allowed_gap(now_ns, period_ns);
+                if missing == 0 {
+                    Ok(SeqStep::Next)
+                } else if missing <= allowed {
+                    Ok(SeqStep::Gap { missing })
+                } else {
+                    Err(Reject::SeqJump { seq, last, allowed })
+                }
+            }
         };
+        let step = match verdict {
+            Ok(step) => step,
+            Err(r) => {
+                let n = match self.run {
+                    Some((prev, n)) if prev.checked_add(1) == Some(seq) => n.saturating_add(1),
+                    _ => 1,
+                };
+                if n < SEQ_RESYNC {
+                    self.run = Some((seq, n));
+                    return Err(r);
+                }
+                SeqStep::Resync {
+                    from: self.last.unwrap_or(0),
+                    to: seq,
+                }
+            }
+        };
+        self.run = None;
         self.last = Some(seq);
+        self.at_ns = now_ns;
         Ok(step)
     }
 }
@@ -191,7 +287,7 @@ pub fn plausible(values: &[f64], bound: &[f64], field: u8) -> Result<(), Reject>
         Some(i) => Err(Reject::Implausible {
             field,
             index: u8::try_from(i).unwrap_or(u8::MAX),
-            value: values.get(i).copied().unwrap_or(f64::NAN),
+            value: values.get(i).copied().unwrap_or(0.0),
         }),
         None => Ok(()),
     }
@@ -257,6 +353,8 @@ pub fn quaternion(
 mod tests {
     use super::*;
 
+    const P: u64 = 10_000_000;
+
     #[test]
     fn plausible_names_the_first_value_beyond_its_bound() {
         assert_eq!(plausible(&[0.5, -2.0], &[2.0, 2.0], 1), Ok(()));
@@ -268,40 +366,50 @@ mod tests {
                 value: -2.5
             })
         );
-        assert_eq!(
-            Reject::Implausible {
-                field: 1,
-                index: 0,
-                value: 3.0
-            }
-            .slot(),
-            REJECT_KINDS - 1
-        );
+        let joint = Reject::Implausible {
+            field: 1,
+            index: 0,
+            value: 3.0,
+        };
+        let base = Reject::Implausible {
+            field: 3,
+            index: 0,
+            value: 3.0,
+        };
+        assert_eq!((joint.slot(), base.slot()), (7, 8));
+        let jump = Reject::SeqJump {
+            seq: 9,
+            last: 1,
+            allowed: 4,
+        };
+        assert_eq!(jump.slot(), REJECT_KINDS - 1);
     }
 
     #[test]
     fn sequence_extremes_do_not_overflow() {
         let mut t = SeqTracker::default();
-        assert_eq!(t.check(u64::MAX, false), Ok(SeqStep::Next));
+        assert_eq!(t.check(u64::MAX, false, 0, P), Ok(SeqStep::Next));
         assert_eq!(
-            t.check(u64::MAX, false),
+            t.check(u64::MAX, false, 0, P),
             Err(Reject::Repeated { seq: u64::MAX })
         );
         assert_eq!(
-            t.check(7, false),
+            t.check(7, false, 0, P),
             Err(Reject::OutOfOrder {
                 seq: 7,
                 last: u64::MAX
             })
         );
         let mut t = SeqTracker::default();
-        t.check(0, false).unwrap();
+        t.check(0, false, 0, P).unwrap();
         assert_eq!(
-            t.check(u64::MAX, false),
+            t.check(u64::MAX, false, u64::MAX, 1),
             Ok(SeqStep::Gap {
                 missing: u64::MAX - 1
-            })
+            }),
+            "a saturated allowance lets any jump through"
         );
+        assert_eq!(SeqTracker::default().allowed_gap(u64::MAX, 0), u64::MAX);
         assert_eq!(
             age(u64::MAX, 0, 10),
             Err(Reject::Future { ahead_ns: u64::MAX })
@@ -309,6 +417,69 @@ mod tests {
         assert_eq!(
             age(0, u64::MAX, 10),
             Err(Reject::Stale { age_ns: u64::MAX })
+        );
+    }
+
+    #[test]
+    fn forward_jump_bounded_by_elapsed_time() {
+        let mut t = SeqTracker::default();
+        t.check(100, false, 0, P).unwrap();
+        // one period later: 4 + 4 missing allowed
+        assert_eq!(t.allowed_gap(P, P), 8);
+        assert_eq!(
+            t.check(100 + (1 << 40), false, P, P),
+            Err(Reject::SeqJump {
+                seq: 100 + (1 << 40),
+                last: 100,
+                allowed: 8
+            })
+        );
+        assert_eq!(t.check(101, false, P, P), Ok(SeqStep::Next));
+        assert_eq!(
+            t.check(110, false, 2 * P, P),
+            Ok(SeqStep::Gap { missing: 8 })
+        );
+        // the allowance grows with the time since the last acceptance
+        assert_eq!(
+            t.check(150, false, 12 * P, P),
+            Ok(SeqStep::Gap { missing: 39 })
+        );
+    }
+
+    #[test]
+    fn consistent_run_resynchronises() {
+        // a small upward flip passed: the genuine run brings the tracker back
+        let mut t = SeqTracker::default();
+        t.check(10, false, 0, P).unwrap();
+        assert_eq!(
+            t.check(11 + 4, false, P, P),
+            Ok(SeqStep::Gap { missing: 4 })
+        );
+        assert!(t.check(12, false, 2 * P, P).is_err());
+        assert!(t.check(13, false, 3 * P, P).is_err());
+        assert_eq!(
+            t.check(14, false, 4 * P, P),
+            Ok(SeqStep::Resync { from: 15, to: 14 })
+        );
+        assert_eq!(t.check(15, false, 5 * P, P), Ok(SeqStep::Next));
+        // scattered rejections never form a run
+        let mut t = SeqTracker::default();
+        t.check(10, false, 0, P).unwrap();
+        for (k, bad) in [3u64, 9, 1 << 40, 5, 1 << 50, 6].into_iter().enumerate() {
+            let now = (k as u64 + 1) * P;
+            assert!(t.check(bad, false, now, P).is_err(), "{bad}");
+        }
+        assert_eq!(t.last(), Some(10));
+        // a run that breaks restarts its count
+        let mut t = SeqTracker::default();
+        t.check(1000, false, 0, P).unwrap();
+        assert!(t.check(1, false, P, P).is_err());
+        assert!(t.check(2, false, P, P).is_err());
+        assert!(t.check(4, false, P, P).is_err());
+        assert!(t.check(5, false, P, P).is_err());
+        assert_eq!(
+            t.check(6, false, P, P),
+            Ok(SeqStep::Resync { from: 1000, to: 6 })
         );
     }
 }

@@ -185,7 +185,6 @@ pub fn config<const N: usize>(s0: f64, limits: Limits<N>, h: Vec3) -> Config<N> 
         att_stale_periods: 10,
         quat_renorm_tol: 0.05,
         quat_min_norm: 0.1,
-        limits,
         kp_pos: 2.0,
         kp_rot: 2.0,
         track_err_max: 0.2,
@@ -199,6 +198,8 @@ pub fn config<const N: usize>(s0: f64, limits: Limits<N>, h: Vec3) -> Config<N> 
         piw_radius: 1.0,
         actuator_failures: 3,
         rate_plausible: 4.0,
+        base_rate_max: limits.base_rate_bound(4.0),
+        limits,
     }
 }
 

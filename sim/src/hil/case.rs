@@ -347,6 +347,8 @@ impl Case {
             piw_radius: 1.0,
             actuator_failures: 3,
             rate_plausible: 4.0,
+            // rate_plausible x the sum of v_max (Limits::base_rate_bound)
+            base_rate_max: 4.0 * 0.5 * N as f64,
         };
         cfg.validate().map_err(|e| format!("flight config: {e}"))?;
         Ok(cfg)
