@@ -152,7 +152,8 @@ impl<const N: usize> JointActuator<N> for MockActuator<N> {
     }
 }
 
-/// A clock that moves only when told to.
+/// A clock that moves only when told to (forward, or anywhere with
+/// [`MockClock::set_ns`] to script clock faults).
 #[derive(Clone, Debug, Default)]
 pub struct MockClock {
     now: u64,
@@ -160,6 +161,7 @@ pub struct MockClock {
     pub calls: u64,
     /// Added to the time at every read (simulates execution time), ns.
     pub per_read_ns: u64,
+    fail: Failures,
 }
 
 impl MockClock {
@@ -169,7 +171,19 @@ impl MockClock {
             now: t_ns,
             calls: 0,
             per_read_ns: 0,
+            fail: Failures::default(),
         }
+    }
+    /// Sets the time, also backwards (a faulty clock).
+    pub fn set_ns(&mut self, t_ns: u64) {
+        self.now = t_ns;
+    }
+    /// The next `n` reads fail with `kind`.
+    pub fn fail_next(&mut self, n: u32, kind: ErrorKind) {
+        self.fail = Failures {
+            n,
+            kind: Some(kind),
+        };
     }
     /// Moves the clock forward (saturating).
     pub fn advance_ns(&mut self, dt: u64) {
@@ -188,6 +202,7 @@ impl ErrorType for MockClock {
 impl MonotonicClock for MockClock {
     fn now_ns(&mut self) -> Result<u64, MockError> {
         self.calls += 1;
+        self.fail.take()?;
         let t = self.now;
         self.now = self.now.saturating_add(self.per_read_ns);
         Ok(t)

@@ -14,6 +14,7 @@ use dsguard_hal::traits::{AttitudeSample, JointSample};
 pub const PERIOD_NS: u64 = 10_000_000; // 100 Hz
 pub const DT: f64 = 0.01;
 
+#[derive(Clone)]
 pub struct Bench<const N: usize, A: Arm<N>> {
     pub exec: Executive<N, A>,
     pub joints: MockSensor<JointSample<N>>,
