@@ -330,3 +330,26 @@ fn start_while_moving_commands_the_measured_rate_first() {
     assert_eq!(b.exec.mode(), Mode::Fault);
     assert!(b.cmds.last().unwrap().iter().all(|v| *v == 0.0));
 }
+
+#[test]
+fn future_stamp_does_not_extend_staleness() {
+    // the last sample is stamped K periods ahead (accepted, within the
+    // tolerance), then the sensor falls silent: it ages from its arrival,
+    // so STALE_STATE latches 6 ticks later as for a punctual one, not 11
+    let mut b = toy_tracking();
+    step_edit(&mut b, &mut |j, a| {
+        j.t_ns += 5 * PERIOD_NS;
+        a.t_ns += 5 * PERIOD_NS;
+    });
+    assert_eq!(b.exec.counters().rejected_total(), 0);
+    b.publish = false;
+    let mut latched_after = None;
+    for i in 0..20 {
+        b.step();
+        if latched_after.is_none() && b.exec.fault().is_some() {
+            latched_after = Some(i + 1);
+        }
+    }
+    assert_eq!(b.exec.fault().map(|f| f.reason), Some(reason::STALE_STATE));
+    assert_eq!(latched_after, Some(6));
+}
