@@ -67,8 +67,13 @@ fn joint_seq_bit40_flip_costs_one_sample_and_raises_the_event() {
     let (genuine, used) = step_edit(&mut b, &mut |j, _| j.seq ^= 1 << 40);
     assert!(!used, "the flipped sample is not used");
     let mut lost = 0;
-    for _ in 0..60 {
-        lost += usize::from(!step_edit(&mut b, &mut |_, _| {}).1);
+    for k in 0..60 {
+        let (g, used) = step_edit(&mut b, &mut |_, _| {});
+        lost += usize::from(!used);
+        if k == 0 {
+            // a lockstep sender is answered again at once
+            assert_eq!(b.act.last.unwrap().state_seq, g);
+        }
     }
     assert!(b.exec.fault().is_none(), "{:?}", b.exec.fault());
     assert_eq!(b.exec.mode(), Mode::Track);
