@@ -88,40 +88,37 @@ impl Case {
         }
     }
     fn random(rng: &mut Rng) -> Case {
-        {
-            let c = match rng.below(10) {
-                0 => Case::SeqFlips,
-                1 => Case::FieldFlips,
-                2 => Case::Silence {
-                    m: rng.range(1, 12),
-                },
-                3 => Case::SeqJump {
-                    by: rng.range(100, 1 << 61),
-                    down: rng.chance(0.5),
-                },
-                4 => {
-                    let d = rng.range(1, 12) as i64;
-                    Case::StampJump {
-                        d: if rng.chance(0.5) { d } else { -d },
-                    }
+        match rng.below(10) {
+            0 => Case::SeqFlips,
+            1 => Case::FieldFlips,
+            2 => Case::Silence {
+                m: rng.range(1, 12),
+            },
+            3 => Case::SeqJump {
+                by: rng.range(100, 1 << 61),
+                down: rng.chance(0.5),
+            },
+            4 => {
+                let d = rng.range(1, 12) as i64;
+                Case::StampJump {
+                    d: if rng.chance(0.5) { d } else { -d },
                 }
-                5 => Case::Garbage {
-                    len: rng.range(1, 12),
-                },
-                6 => Case::ClockStuck {
-                    m: rng.range(1, 12),
-                },
-                7 => Case::ClockBack {
-                    d: rng.range(1, 12),
-                },
-                8 => Case::ClockJump {
-                    d: rng.range(1, 12),
-                },
-                _ => Case::ClockErrors {
-                    m: rng.range(1, 12),
-                },
-            };
-            return c;
+            }
+            5 => Case::Garbage {
+                len: rng.range(1, 12),
+            },
+            6 => Case::ClockStuck {
+                m: rng.range(1, 12),
+            },
+            7 => Case::ClockBack {
+                d: rng.range(1, 12),
+            },
+            8 => Case::ClockJump {
+                d: rng.range(1, 12),
+            },
+            _ => Case::ClockErrors {
+                m: rng.range(1, 12),
+            },
         }
     }
     /// The documented latch (reason, tick index from the fault's start), or
