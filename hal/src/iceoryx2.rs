@@ -20,6 +20,7 @@
 use core::cell::RefCell;
 use std::time::{Duration, Instant};
 
+use ::iceoryx2::node::NodeView;
 use ::iceoryx2::port::listener::Listener;
 use ::iceoryx2::port::notifier::Notifier;
 use ::iceoryx2::port::publisher::Publisher;
@@ -94,30 +95,20 @@ impl MonotonicClock for StdClock {
     }
 }
 
-/// Lockstep clock: simulated time. The caller sets it once per tick
-/// ([`LockstepClock::set`], from the newest state or one period on); reads
-/// within the tick add the wall time elapsed since, so the executive's
-/// execution-time telemetry stays real.
-#[derive(Debug, Clone, Copy)]
+/// Lockstep clock: simulated time only. The caller sets it once per tick
+/// ([`LockstepClock::set`], from the newest state or one period on); every
+/// read within the tick returns that time, so a lockstep run does not depend
+/// on how fast the machine is. Execution time is measured apart, on the wall
+/// clock ([`Link::begin_tick`]).
+#[derive(Debug, Clone, Copy, Default)]
 pub struct LockstepClock {
     sim_ns: u64,
-    set_at: Instant,
-}
-
-impl Default for LockstepClock {
-    fn default() -> Self {
-        LockstepClock {
-            sim_ns: 0,
-            set_at: Instant::now(),
-        }
-    }
 }
 
 impl LockstepClock {
-    /// Sets the simulated time (ns) at this instant.
+    /// Sets the simulated time (ns).
     pub fn set(&mut self, sim_ns: u64) {
         self.sim_ns = sim_ns;
-        self.set_at = Instant::now();
     }
     /// The simulated time last set (ns).
     pub fn sim_ns(&self) -> u64 {
@@ -131,9 +122,21 @@ impl ErrorType for LockstepClock {
 
 impl MonotonicClock for LockstepClock {
     fn now_ns(&mut self) -> Result<u64, IoxError> {
-        let wall = u64::try_from(self.set_at.elapsed().as_nanos()).unwrap_or(u64::MAX);
-        Ok(self.sim_ns.saturating_add(wall))
+        Ok(self.sim_ns)
     }
+}
+
+/// How the simulator was last seen, judged when it falls silent
+/// ([`Link::peer_verdict`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PeerVerdict {
+    /// No live node publishes the state stream any more: the simulator's
+    /// node is dead (killed, crashed) or gone (its dead node already cleaned
+    /// up by any process, or it ended).
+    Gone,
+    /// A node that publishes the state stream is alive but sends nothing
+    /// (stopped, frozen, or busy).
+    Silent,
 }
 
 #[derive(Debug, Default)]
@@ -166,6 +169,8 @@ pub struct LinkStats {
 
 /// The ports of one run.
 pub struct Link<const N: usize> {
+    state_svc: services::StateFactory,
+    config: ::iceoryx2::config::Config,
     state: Subscriber<ipc::Service, VehicleState, ()>,
     cmd: Publisher<ipc::Service, JointRateCmd, ()>,
     event_pub: Publisher<ipc::Service, Event, ()>,
@@ -178,14 +183,24 @@ pub struct Link<const N: usize> {
     clock: StdClock,
     map_time: bool,
     stats: RefCell<LinkStats>,
+    /// Wall-clock start of the tick in progress ([`Link::begin_tick`]).
+    tick_start: core::cell::Cell<Option<Instant>>,
+    /// Worst wall-clock tick time measured by [`Link::begin_tick`] (ns).
+    exec_max_ns: core::cell::Cell<u64>,
 }
 
 impl<const N: usize> Link<N> {
-    /// Opens (or creates) the four services of `names` and their ports.
+    /// Opens (or creates) the services of `names` and their ports.
     /// `map_time`: map sender time stamps into the local clock (real time).
     ///
+    /// The command publisher is created first: the command stream takes one
+    /// publisher, so a second flight process on the same prefix is refused
+    /// here, before it holds any other port (and the simulator and the
+    /// first flight go on unharmed).
+    ///
     /// # Errors
-    /// Service or port creation failed (message says which).
+    /// Service or port creation failed (message says which); "another
+    /// flight process" when the prefix already has one.
     pub fn open(
         node: &Node<ipc::Service>,
         names: &ServiceNames,
@@ -194,8 +209,21 @@ impl<const N: usize> Link<N> {
         fn e<X: core::fmt::Debug>(what: &'static str) -> impl Fn(X) -> services::Error {
             move |x| format!("{what}: {x:?}").into()
         }
-        let st = services::state(node, names)?;
         let cm = services::cmd(node, names)?;
+        let cmd = cm.publisher_builder().create().map_err(|x| {
+            let text = format!("{x:?}");
+            let msg: services::Error = if services::is_role_taken(&text) {
+                format!(
+                    "another flight process already commands this vehicle ({} has its one publisher; {text})",
+                    names.cmd
+                )
+                .into()
+            } else {
+                format!("cmd publisher: {text}").into()
+            };
+            msg
+        })?;
+        let st = services::state(node, names)?;
         let ev = services::event(node, names)?;
         let tm = services::telemetry(node, names)?;
         let sr = services::state_ready(node, names)?;
@@ -205,10 +233,9 @@ impl<const N: usize> Link<N> {
                 .subscriber_builder()
                 .create()
                 .map_err(e("state subscriber"))?,
-            cmd: cm
-                .publisher_builder()
-                .create()
-                .map_err(e("cmd publisher"))?,
+            state_svc: st,
+            config: node.config().clone(),
+            cmd,
             event_pub: ev
                 .publisher_builder()
                 .create()
@@ -234,7 +261,61 @@ impl<const N: usize> Link<N> {
             clock: StdClock::new(),
             map_time,
             stats: RefCell::new(LinkStats::default()),
+            tick_start: core::cell::Cell::new(None),
+            exec_max_ns: core::cell::Cell::new(0),
         })
+    }
+
+    /// Judges a simulator that has fallen silent from the nodes that publish
+    /// the state stream (a dead node's port stays listed until some process
+    /// cleans it up): [`PeerVerdict::Silent`] when one of them is alive,
+    /// else [`PeerVerdict::Gone`]. Only this run's publishers count, so a
+    /// dead node of another program on the machine, or a cleanup of the
+    /// simulator's dead node by another program, does not change the
+    /// verdict. A node list that cannot be read is tried again (3 times),
+    /// then the peer counts as silent.
+    pub fn peer_verdict(&self) -> PeerVerdict {
+        let mut ids = heapless::Vec::<::iceoryx2::identifiers::UniqueNodeId, 4>::new();
+        self.state_svc.dynamic_config().list_publishers(|p| {
+            let _ = ids.push(p.node_id);
+            CallbackProgression::Continue
+        });
+        if ids.is_empty() {
+            return PeerVerdict::Gone;
+        }
+        for _ in 0..3 {
+            let mut alive = false;
+            let listed = Node::<ipc::Service>::list(&self.config, |n| {
+                if let NodeState::Alive(v) = &n {
+                    if ids.contains(v.id()) {
+                        alive = true;
+                        return CallbackProgression::Stop;
+                    }
+                }
+                CallbackProgression::Continue
+            });
+            if listed.is_ok() {
+                return if alive {
+                    PeerVerdict::Silent
+                } else {
+                    PeerVerdict::Gone
+                };
+            }
+        }
+        PeerVerdict::Silent
+    }
+
+    /// Marks the start of a tick on the wall clock. The telemetry record
+    /// that tick publishes then carries the wall time since as `exec_ns`
+    /// (and its maximum as `exec_max_ns`): lockstep, where the executive's
+    /// clock is simulated time and stands still within a tick.
+    pub fn begin_tick(&self) {
+        self.tick_start.set(Some(Instant::now()));
+    }
+
+    /// Worst tick time measured after [`Link::begin_tick`] (ns).
+    pub fn exec_max_ns(&self) -> u64 {
+        self.exec_max_ns.get()
     }
 
     /// The link's local clock (the time domain of mapped stamps).
@@ -482,9 +563,17 @@ impl<const N: usize> JointActuator<N> for CmdPort<'_, N> {
 
 impl<const N: usize> TelemetrySink for TmPort<'_, N> {
     fn publish(&mut self, tm: &Telemetry) -> Result<(), IoxError> {
+        let mut tm = *tm;
+        if let Some(t0) = self.0.tick_start.take() {
+            let ns = u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
+            let max = self.0.exec_max_ns.get().max(ns);
+            self.0.exec_max_ns.set(max);
+            tm.exec_ns = ns;
+            tm.exec_max_ns = max;
+        }
         self.0
             .tm
-            .send_copy(*tm)
+            .send_copy(tm)
             .map_err(|_| err(ErrorKind::Overflow, "telemetry send"))?;
         if let Ok(mut s) = self.0.stats.try_borrow_mut() {
             s.telemetry += 1;

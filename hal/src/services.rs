@@ -19,6 +19,9 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
 use crate::msg::{Event, JointRateCmd, Telemetry, VehicleState};
 
+/// The state stream's port factory.
+pub type StateFactory = PortFactory<ipc::Service, VehicleState, ()>;
+
 /// Error type of service creation.
 pub type Error = Box<dyn std::error::Error + Send + Sync>;
 
@@ -60,18 +63,40 @@ impl ServiceNames {
     }
 }
 
+/// Publishers of the streams that have exactly one sender (state: the
+/// simulator; commands and telemetry: the flight process). A second process
+/// in the same role is refused when it creates its publisher
+/// (`ExceedsMaxSupportedPublishers`, see [`is_role_taken`]) and takes no
+/// port of the others: the flight creates its command publisher first.
+pub const SINGLE_PUBLISHER: usize = 1;
+
+/// Publishers of the event stream: the simulator, the flight process, a
+/// ground process, and one spare (a refused duplicate never gets this far).
+pub const EVENT_PUBLISHERS: usize = 4;
+
+/// Subscribers of each stream (the state stream: the flight and a monitor
+/// of the run; events: flight, ground and monitors).
+pub const MAX_SUBSCRIBERS: usize = 4;
+
+/// Whether a port-creation error (as text) says that the stream already has
+/// its publisher: another process holds this role on the prefix.
+pub fn is_role_taken(err: &str) -> bool {
+    err.contains("ExceedsMaxSupportedPublishers")
+}
+
 /// QoS shared by every stream: latest-value semantics (safe overflow, so a
 /// slow or dead subscriber never blocks the sender), a small history for late
-/// joiners.
+/// joiners; `publishers` senders at most.
 fn open<T: core::fmt::Debug + ZeroCopySend + 'static>(
     node: &Node<ipc::Service>,
     name: &ServiceName,
     buffer: usize,
+    publishers: usize,
 ) -> Result<PortFactory<ipc::Service, T, ()>, Error> {
     node.service_builder(name)
         .publish_subscribe::<T>()
-        .max_publishers(2)
-        .max_subscribers(4)
+        .max_publishers(publishers)
+        .max_subscribers(MAX_SUBSCRIBERS)
         .max_nodes(8)
         .history_size(1)
         .subscriber_max_buffer_size(buffer)
@@ -81,35 +106,35 @@ fn open<T: core::fmt::Debug + ZeroCopySend + 'static>(
         .map_err(|e| -> Error { format!("service {name}: {e:?}").into() })
 }
 
-/// Vehicle-state stream (buffer 8: the flight side sees reordering and gaps).
-pub fn state(
-    node: &Node<ipc::Service>,
-    n: &ServiceNames,
-) -> Result<PortFactory<ipc::Service, VehicleState, ()>, Error> {
-    open(node, &n.state, 8)
+/// Vehicle-state stream (buffer 8: the flight side sees reordering and gaps;
+/// one publisher: the simulator).
+pub fn state(node: &Node<ipc::Service>, n: &ServiceNames) -> Result<StateFactory, Error> {
+    open(node, &n.state, 8, SINGLE_PUBLISHER)
 }
-/// Joint-rate command stream.
+/// Joint-rate command stream (one publisher: the flight process that
+/// commands the vehicle).
 pub fn cmd(
     node: &Node<ipc::Service>,
     n: &ServiceNames,
 ) -> Result<PortFactory<ipc::Service, JointRateCmd, ()>, Error> {
-    open(node, &n.cmd, 8)
+    open(node, &n.cmd, 8, SINGLE_PUBLISHER)
 }
 /// Event stream (buffer 64: events must not be lost).
 pub fn event(
     node: &Node<ipc::Service>,
     n: &ServiceNames,
 ) -> Result<PortFactory<ipc::Service, Event, ()>, Error> {
-    open(node, &n.event, 64)
+    open(node, &n.event, 64, EVENT_PUBLISHERS)
 }
 /// Telemetry stream (buffer 4096: a ground reader polls it in bursts, and a
 /// lockstep run ticks several thousand times a second, so a ground process
-/// descheduled for a few hundred ms must not lose records).
+/// descheduled for a few hundred ms must not lose records; one publisher:
+/// the flight process).
 pub fn telemetry(
     node: &Node<ipc::Service>,
     n: &ServiceNames,
 ) -> Result<PortFactory<ipc::Service, Telemetry, ()>, Error> {
-    open(node, &n.telemetry, 4096)
+    open(node, &n.telemetry, 4096, SINGLE_PUBLISHER)
 }
 
 /// A wake-up event service (no deadline: liveness is judged on the sample

@@ -1,12 +1,17 @@
 //! The `dsguard-flight` binary against a small kinematic stand-in for the
-//! simulator over iceoryx2 (lockstep): a completed run, and a simulator that
-//! falls silent mid-path (the flight process must reach the safe state).
+//! simulator over iceoryx2 (lockstep): a completed run, a simulator that
+//! falls silent mid-path (the flight process must reach the safe state, and
+//! with `--exit-after -1` keep holding), a second flight process on the same
+//! prefix (refused, the first one and the simulator unharmed), SIGTERM.
+//! Children are waited for on their readiness line on stderr, never a
+//! fixed sleep.
 //! The stand-in sends no `state-ready` wake-ups, so these runs also cover
 //! the flight loop's fallback: ticks on its own deadlines, found states read
 //! from the stream (the HIL tests cover the woken path).
 #![cfg(feature = "iceoryx2")]
 
-use std::process::{Command, Stdio};
+use std::io::{BufRead, BufReader};
+use std::process::{Child, ChildStderr, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -59,6 +64,12 @@ fn fake_sim_mode(
         let cm = services::cmd(&node, &names).expect("cmd");
         let tm = services::telemetry(&node, &names).expect("tm");
         let publ = st.publisher_builder().create().expect("pub");
+        // like the simulator: an event publisher of its own
+        let _events = services::event(&node, &names)
+            .expect("event")
+            .publisher_builder()
+            .create()
+            .expect("event pub (the simulator must not be locked out)");
         let sub = cm.subscriber_builder().create().expect("sub");
         let tm_sub = tm
             .subscriber_builder()
@@ -302,28 +313,134 @@ fn scenario_with_a_planner_parabola() {
     let _ = std::fs::remove_file(&file);
 }
 
-#[test]
-fn sigterm_while_waiting_exits_cleanly() {
-    let child = Command::new(env!("CARGO_BIN_EXE_dsguard-flight"))
-        .args(["--prefix", &prefix("term"), "--connect-timeout", "20"])
+/// Reads `child`'s stderr lines until one contains `needle` (or the
+/// stream ends / `timeout` passes); returns the lines read. The rest of the
+/// stream is drained in a thread so the child never blocks on it.
+fn wait_for_line(err: ChildStderr, needle: &str, timeout: Duration) -> (bool, Vec<String>) {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(err).lines() {
+            let Ok(l) = line else { break };
+            if tx.send(l).is_err() {
+                break;
+            }
+        }
+    });
+    let t0 = Instant::now();
+    let mut seen = Vec::new();
+    while let Some(left) = timeout.checked_sub(t0.elapsed()) {
+        match rx.recv_timeout(left) {
+            Ok(l) => {
+                let hit = l.contains(needle);
+                seen.push(l);
+                if hit {
+                    // keep draining in the background
+                    std::thread::spawn(move || while rx.recv().is_ok() {});
+                    return (true, seen);
+                }
+            }
+            Err(_) => break,
+        }
+    }
+    (false, seen)
+}
+
+/// Starts `dsguard-flight` with stderr piped and waits for its readiness
+/// line (`waiting for the simulator`: its SIGINT/SIGTERM handler is in place).
+fn spawn_ready(args: &[&str]) -> Child {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_dsguard-flight"))
+        .args(["--robot", "planar3", "--progress", "0"])
+        .args(args)
         .env("IOX2_LOG_LEVEL", "error")
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .expect("spawn");
-    std::thread::sleep(Duration::from_millis(800));
-    let t = Instant::now();
+    let err = child.stderr.take().expect("stderr");
+    let (ready, lines) = wait_for_line(err, "waiting for the simulator", Duration::from_secs(30));
+    assert!(ready, "no readiness line: {lines:?}");
+    child
+}
+
+fn sigterm(child: &Child) {
     let st = Command::new("kill")
         .args(["-TERM", &child.id().to_string()])
         .status()
         .unwrap();
     assert!(st.success());
+}
+
+#[test]
+fn sigterm_while_waiting_exits_cleanly() {
+    let child = spawn_ready(&["--prefix", &prefix("term"), "--connect-timeout", "20"]);
+    let t = Instant::now();
+    sigterm(&child);
     let out = child.wait_with_output().unwrap();
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_eq!(out.status.code(), Some(0));
     assert!(t.elapsed() < Duration::from_secs(3));
+}
+
+#[test]
+fn negative_exit_after_keeps_holding_after_the_simulator_is_lost() {
+    let p = prefix("hold");
+    let done = Arc::new(AtomicBool::new(false));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_dsguard-flight"))
+        .args(["--robot", "planar3", "--progress", "0", "--lockstep"])
+        .args(["--prefix", &p, "--deadline-ms", "100", "--exit-after", "-1"])
+        .args(["--max-time", "60"])
+        .env("IOX2_LOG_LEVEL", "error")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    let sim = fake_sim(p, 200, done.clone());
+    let err = child.stderr.take().expect("stderr");
+    let (lost, lines) = wait_for_line(err, "safe state", Duration::from_secs(60));
+    assert!(lost, "no peer-lost line: {lines:?}");
+    let t_lost = Instant::now();
+    // Before the fix the loop ended 20 ticks (0.2 s at 100 Hz) after the
+    // arm came to rest; it must hold for as long as it is asked to.
+    while t_lost.elapsed() < Duration::from_secs(2) {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "exited {:.2} s after the simulator was lost",
+            t_lost.elapsed().as_secs_f64()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    sigterm(&child);
+    let out = child.wait_with_output().unwrap();
+    done.store(true, Ordering::Relaxed);
+    let res = sim.join().expect("sim");
+    assert_eq!(res.steps, 200);
+    let json = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{json}");
+    assert!(json.contains("\"fault_code\":13"), "PEER_LOST expected: {json}");
+}
+
+#[test]
+fn a_second_flight_process_is_refused_and_harms_neither_peer() {
+    let p = prefix("dup");
+    // both flights start before the simulator
+    let first = spawn_ready(&["--lockstep", "--prefix", &p, "--exit-after", "0.05"]);
+    let second = Command::new(env!("CARGO_BIN_EXE_dsguard-flight"))
+        .args(["--robot", "planar3", "--progress", "0", "--lockstep"])
+        .args(["--prefix", &p, "--connect-timeout", "20"])
+        .env("IOX2_LOG_LEVEL", "error")
+        .output()
+        .expect("second flight");
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert_eq!(second.status.code(), Some(1), "{err}");
+    assert!(err.contains("another flight process"), "{err}");
+    // the simulator starts (its own event publisher included) and the
+    // first flight flies the default path
+    let done = Arc::new(AtomicBool::new(false));
+    let sim = fake_sim(p, u64::MAX, done.clone());
+    let out = first.wait_with_output().unwrap();
+    done.store(true, Ordering::Relaxed);
+    let res = sim.join().expect("sim");
+    let json = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{json}");
+    assert!(json.contains("\"outcome\":\"Done\""), "{json}");
+    assert!(res.steps >= 1000, "{res:?}");
 }

@@ -1,6 +1,12 @@
 //! The simulator's end of the iceoryx2 services (`dsguard_hal::services`):
 //! vehicle state and events out, joint-rate commands in.
 //!
+//! Roles: the state stream takes one publisher (this simulator), the command
+//! stream one (the flight process); a second process in either role on the
+//! same prefix is refused when it opens its link, and the event stream has
+//! room for the simulator, the flight, a ground process and a spare, so a
+//! refused duplicate never locks the simulator out.
+//!
 //! Opening a link creates a node (which cleans up the resources of dead
 //! nodes, the iceoryx2 default) and cleans the dead nodes attached to each
 //! service explicitly. Publishing never blocks: the shared QoS uses safe
@@ -108,10 +114,18 @@ impl Link {
             .listener_builder()
             .create()
             .map_err(err("cmd-ready listener"))?;
-        let state_pub = state_svc
-            .publisher_builder()
-            .create()
-            .map_err(err("state publisher"))?;
+        // the state stream takes one publisher: a second simulator on the
+        // prefix is refused here (the flight side holds no state publisher)
+        let state_pub = state_svc.publisher_builder().create().map_err(|e| {
+            let text = format!("{e:?}");
+            if services::is_role_taken(&text) {
+                LinkError(format!(
+                    "another simulator already publishes the vehicle state on prefix '{prefix}' ({text})"
+                ))
+            } else {
+                LinkError(format!("state publisher: {text}"))
+            }
+        })?;
         let event_pub = event_svc
             .publisher_builder()
             .create()

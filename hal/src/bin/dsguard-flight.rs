@@ -50,7 +50,9 @@ struct Cli {
     /// How long to wait for the first state (s) before giving up.
     #[arg(long, default_value_t = 30.0)]
     connect_timeout: f64,
-    /// Exit this long (s) at rest after the path completed or a fault latched (negative: never).
+    /// Exit this long (s) at rest after the path completed or a fault latched
+    /// (negative: never; the process keeps holding, also once the simulator
+    /// is lost, until SIGINT/SIGTERM or --max-time).
     #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
     exit_after: f64,
     /// Stop after this many seconds of running (0: no limit).
@@ -369,14 +371,17 @@ impl Scenario {
 }
 
 /// Re-arm on the ground's command, progress lines, the peer-lost message.
-struct CliHooks<'a, F> {
+struct CliHooks<'a, F, const N: usize> {
     request_path: &'a F,
+    link: &'a Link<N>,
     every: f64,
     last: Instant,
     start: Instant,
 }
 
-impl<const N: usize, A: Arm<N>, F: Fn(&mut Executive<N, A>)> Hooks<N, A> for CliHooks<'_, F> {
+impl<const N: usize, A: Arm<N>, F: Fn(&mut Executive<N, A>)> Hooks<N, A>
+    for CliHooks<'_, F, N>
+{
     fn event(&mut self, exec: &mut Executive<N, A>, ev: &Event) {
         match ev.kind {
             event_kind::REARM_CMD => {
@@ -402,7 +407,7 @@ impl<const N: usize, A: Arm<N>, F: Fn(&mut Executive<N, A>)> Hooks<N, A> for Cli
             a.map_or(f64::NAN, |a| a.s),
             a.map_or(f64::NAN, |a| a.s_rate),
             a.map(|a| a.state),
-            exec.exec_max_ns() / 1000,
+            self.link.exec_max_ns().max(exec.exec_max_ns()) / 1000,
             c.slips,
             c.rejected_total(),
             c.gaps,
@@ -440,6 +445,16 @@ fn run<const N: usize, A: Arm<N>>(cli: &Cli, sc: &Scenario, arm: A) -> Result<Ex
     };
     let mut exec = Executive::new(cfg, arm).map_err(|e| format!("executive: {e}"))?;
     request_path(&mut exec);
+    // the first wait installs the SIGINT/SIGTERM handler (iceoryx2 does it
+    // lazily); from this line on a signal ends the process cleanly
+    if node.wait(Duration::ZERO).is_err() {
+        eprintln!("[flight] terminated while starting");
+        return Ok(ExitCode::SUCCESS);
+    }
+    eprintln!(
+        "[flight] waiting for the simulator (prefix '{}')",
+        cli.prefix
+    );
     match flight::wait_connected(&node, &link, Duration::from_secs_f64(cli.connect_timeout)) {
         Ok(true) => {}
         Ok(false) => {
@@ -471,10 +486,13 @@ fn run<const N: usize, A: Arm<N>>(cli: &Cli, sc: &Scenario, arm: A) -> Result<Ex
         } else {
             (cli.exit_after * rate).ceil() as u64
         },
+        // negative --exit-after: keep holding after the simulator is lost
+        peer_lost_exit: cli.exit_after >= 0.0,
         max_wall: Duration::from_secs_f64(cli.max_time.max(0.0)),
     };
     let mut hooks = CliHooks {
         request_path: &request_path,
+        link: &link,
         every: cli.progress,
         last: Instant::now(),
         start: Instant::now(),
@@ -497,7 +515,7 @@ fn run<const N: usize, A: Arm<N>>(cli: &Cli, sc: &Scenario, arm: A) -> Result<Ex
         exec.last_strategy(),
         c.replans,
         c.ticks,
-        exec.exec_max_ns(),
+        stats.exec_max_ns,
         c.slips,
         c.rejected_total(),
         c.gaps,
