@@ -31,13 +31,21 @@
 //! termination request is seen; there is no polling.
 //!
 //! Liveness: a simulator silent for `peer_deadline` (wall clock) is declared
-//! lost, dead or silent by the iceoryx2 node list, and the executive goes to
-//! the safe state (`PEER_LOST`). States flowing again clear the verdict.
+//! lost, and the executive goes to the safe state (`PEER_LOST`). The verdict
+//! comes from the nodes that publish this run's state stream
+//! ([`Link::peer_verdict`]): gone (no live publisher: killed, crashed or
+//! ended) or silent (its node alive). States flowing again clear it.
+//!
+//! Clocks: in lockstep the executive's clock is simulated time only
+//! ([`LockstepClock`]), so a lockstep run is deterministic; the tick's
+//! execution time (telemetry `exec_ns`) and the stall accounting use the
+//! wall and thread CPU clocks, apart from the control clock.
 //!
 //! End: `linger_ticks` ticks after the executive reached `Done` or `Fault`
-//! with a zero command (at most 20 once the simulator is lost), the wall
-//! limit, or a termination request. A re-arm (mode leaving `Done`/`Fault`)
-//! starts the count again. On the way out the arm is left holding.
+//! with a zero command (with `peer_lost_exit`, at most 20 once the simulator
+//! is lost), the wall limit, or a termination request. A re-arm (mode
+//! leaving `Done`/`Fault`) starts the count again. On the way out the arm is
+//! left holding.
 
 use std::time::{Duration, Instant};
 
@@ -45,7 +53,7 @@ use ::iceoryx2::prelude::*;
 
 use crate::executive::arm::Arm;
 use crate::executive::{Executive, Mode, TickReport};
-use crate::iceoryx2::{cleanup_dead_nodes, Link, LockstepClock};
+use crate::iceoryx2::{cleanup_dead_nodes, Link, LockstepClock, PeerVerdict};
 use crate::msg::{event_kind, CmdMode, Event};
 use crate::traits::{JointActuator, RateCommand};
 
@@ -82,8 +90,12 @@ pub struct LoopOptions {
     /// Silence after which the simulator is declared lost (wall clock).
     pub peer_deadline: Duration,
     /// Ticks at rest in `Done`/`Fault` before the loop ends (`u64::MAX`:
-    /// never, until the simulator is lost).
+    /// never).
     pub linger_ticks: u64,
+    /// End [`PEER_LOST_LINGER`] ticks at rest after the simulator was lost
+    /// (or `linger_ticks`, if fewer). False: keep holding (and answering a
+    /// simulator that comes back) until a signal or the wall limit.
+    pub peer_lost_exit: bool,
     /// Give up after this much wall time (zero: no limit).
     pub max_wall: Duration,
 }
@@ -93,7 +105,7 @@ pub struct LoopOptions {
 pub enum Exit {
     /// `Done` or `Fault` at rest for the linger ticks.
     Ended,
-    /// The simulator was lost and the arm came to rest.
+    /// The simulator was lost and the arm came to rest (`peer_lost_exit`).
     PeerLost,
     /// The wall-clock limit.
     WallLimit,
@@ -172,7 +184,8 @@ pub trait Hooks<const N: usize, A: Arm<N>> {
     }
     /// After each tick (progress output, logging). Default: nothing.
     fn ticked(&mut self, _exec: &Executive<N, A>, _report: &TickReport, _tick: u64) {}
-    /// The simulator was declared lost (`dead`: by the node list).
+    /// The simulator was declared lost (`dead`: no live node publishes the
+    /// state stream, [`PeerVerdict::Gone`]).
     fn peer_lost(&mut self, _dead: bool, _silence: Duration) {}
 }
 
@@ -287,6 +300,8 @@ pub fn run<const N: usize, A: Arm<N>, H: Hooks<N, A>>(
             }
         };
         let state_wakes = opt.pacing != Pacing::FixedRate;
+        // iceoryx2 reports a termination request once: latch it
+        let mut terminated = false;
         loop {
             let now = Instant::now();
             if (state_wakes && link.has_state()) || now >= due {
@@ -296,13 +311,15 @@ pub fn run<const N: usize, A: Arm<N>, H: Hooks<N, A>>(
             if state_wakes {
                 link.wait_state(slice);
             } else if node.wait(slice).is_err() {
+                terminated = true;
                 break;
             }
             if node.wait(Duration::ZERO).is_err() {
+                terminated = true;
                 break;
             }
         }
-        if node.wait(Duration::ZERO).is_err() {
+        if terminated || node.wait(Duration::ZERO).is_err() {
             stats.exit = Exit::Terminated;
             break;
         }
@@ -323,6 +340,8 @@ pub fn run<const N: usize, A: Arm<N>, H: Hooks<N, A>>(
                     None => ls_clock.sim_ns().saturating_add(cfg.period_ns),
                 };
                 ls_clock.set(sim_t);
+                // execution time on the wall clock, apart from the control clock
+                link.begin_tick();
                 exec.tick(&mut j, &mut a, &mut c, &mut ls_clock, &mut t, &mut e)
             } else {
                 exec.tick(&mut j, &mut a, &mut c, &mut rt_clock, &mut t, &mut e)
@@ -353,10 +372,12 @@ pub fn run<const N: usize, A: Arm<N>, H: Hooks<N, A>>(
         } else if !peer_lost && last_rx_wall.elapsed() > opt.peer_deadline {
             peer_lost = true;
             let silence = last_rx_wall.elapsed();
-            let (dead, _) = cleanup_dead_nodes(node);
-            hooks.peer_lost(dead > 0, silence);
+            // this run's state publishers decide, before any cleanup
+            let dead = link.peer_verdict() == PeerVerdict::Gone;
+            let _ = cleanup_dead_nodes(node);
+            hooks.peer_lost(dead, silence);
             exec.request_peer_lost(
-                dead > 0,
+                dead,
                 silence.as_secs_f64() * 1e3,
                 opt.peer_deadline.as_secs_f64() * 1e3,
             );
@@ -391,7 +412,10 @@ pub fn run<const N: usize, A: Arm<N>, H: Hooks<N, A>>(
             stats.exit = Exit::Ended;
             break;
         }
-        if peer_lost && ended_ticks > PEER_LOST_LINGER {
+        if opt.peer_lost_exit
+            && peer_lost
+            && ended_ticks > opt.linger_ticks.min(PEER_LOST_LINGER)
+        {
             stats.exit = Exit::PeerLost;
             break;
         }

@@ -265,6 +265,7 @@ fn run_arm<const N: usize, A: Arm<N>>(
         },
         peer_deadline: opt.peer_deadline,
         linger_ticks: opt.linger_ticks,
+        peer_lost_exit: true,
         max_wall: opt.max_wall,
     };
     let mut hooks = Progress {
