@@ -122,6 +122,9 @@ pub mod event_kind {
     pub const THRUSTERS_OFF: u32 = 17;
     /// The simulator injected a fault (`code` = fault id).
     pub const FAULT_INJECTED: u32 = 18;
+    /// The simulator's joint servos went to Hold: no fresh command for the
+    /// watchdog's K periods (`values` = [K, period, 0, 0]).
+    pub const SERVO_WATCHDOG: u32 = 19;
 }
 
 /// Sporadic event, either direction.

@@ -21,7 +21,9 @@
 //!    no publisher left on the command stream (after at least one command)
 //!    ends the run (`flight_gone`). In **real
 //!    time**, nothing waits. The newest command received is applied (held
-//!    until the next one);
+//!    until the next one, for at most the servo command watchdog's K
+//!    periods in a row without a fresh command; the servos then hold, and a
+//!    `SERVO_WATCHDOG` event and a line on stderr say so);
 //! 4. step the vehicle to `t_{k+1}`; publish `THRUSTERS_OFF` if it switched off;
 //! 5. real time only: sleep to the absolute deadline `t0 + (k+1) T` (the last
 //!    `spin` of it yielding the CPU in a loop); a period whose work ends after
@@ -106,6 +108,13 @@ pub struct RunSummary {
     /// Lockstep: ended because the command stream lost its last publisher
     /// (after at least one command, at a timeout).
     pub flight_gone: bool,
+    /// Times the servo command watchdog tripped (K periods without a fresh
+    /// command: the servos went to Hold).
+    pub watchdog_trips: u64,
+    /// Step of the last watchdog trip.
+    pub watchdog_step: Option<u64>,
+    /// Step of the last period that had a fresh command.
+    pub last_cmd_step: Option<u64>,
 }
 
 /// Run errors.
@@ -260,9 +269,11 @@ fn run_inner(
         // Commands that arrived since the last period (late answers, or
         // commands the flight sent on its own deadline) are applied, but do
         // not count as the answer to the states published below.
+        let mut fresh = false;
         for c in l.receive_cmds()? {
             cmd = c;
             sum.commands += 1;
+            fresh = true;
         }
         let out = faults.outgoing(step, sample);
         for s in &out {
@@ -277,6 +288,7 @@ fn run_inner(
                     if let Some(c) = got.last() {
                         cmd = *c;
                         sum.commands += got.len() as u64;
+                        fresh = true;
                         break;
                     }
                     if t0.elapsed() > cmd_timeout {
@@ -302,9 +314,21 @@ fn run_inner(
                 }
             }
         }
-        let rep = vehicle.step(&cmd)?;
+        let rep = if fresh {
+            sum.last_cmd_step = Some(step);
+            vehicle.step(&cmd)?
+        } else {
+            vehicle.step_held()?
+        };
         if rep.rejected.is_some() {
             sum.rejected += 1;
+        }
+        if rep.watchdog {
+            let e = watchdog_event(faults.next_event_seq(), vehicle, step);
+            l.publish_event(&e)?;
+            sum.events += 1;
+            sum.watchdog_trips += 1;
+            sum.watchdog_step = Some(step);
         }
         if rep.thrusters_off {
             let e = thrusters_off_event(faults, vehicle);
@@ -346,6 +370,24 @@ fn run_inner(
 fn link_ref(link: &Option<Link>) -> Result<&Link, RunError> {
     link.as_ref()
         .ok_or_else(|| RunError::Link(LinkError("link lost during restart".into())))
+}
+
+/// The `SERVO_WATCHDOG` event of a trip in period `step` (and its line on
+/// stderr): `values` = [K, step, 0, 0].
+pub fn watchdog_event(seq: u64, v: &Vehicle, step: u64) -> Event {
+    let k = v.watchdog().limit();
+    eprintln!(
+        "[sim] servo watchdog: no fresh command for {k} periods (step {step}, t = {:.3} s): joints hold",
+        step as f64 * v.period_ns() as f64 * 1e-9
+    );
+    Event {
+        seq,
+        t_ns: v.time_ns(),
+        tick: step,
+        kind: event_kind::SERVO_WATCHDOG,
+        values: [f64::from(k), step as f64, 0.0, 0.0],
+        ..Default::default()
+    }
 }
 
 fn thrusters_off_event(faults: &mut FaultInjector, v: &Vehicle) -> Event {

@@ -17,8 +17,30 @@
 //! `t ≈ 5.8 / wn`. The integrator stops while the torque saturates in the
 //! direction of the error (conditional anti-windup). The servo is sampled
 //! once per integration step (zero-order hold).
+//!
+//! Command watchdog ([`CmdWatchdog`]): a real joint controller does not
+//! follow a command for ever. After `watchdog_periods` (K, default
+//! [`DEFAULT_WATCHDOG_PERIODS`]) control periods in a row without a fresh
+//! command the rate set points go to zero (Hold): the PI loop decelerates
+//! each joint to rest within its torque limit. The next fresh command is
+//! followed again.
 
 use nalgebra::DMatrix;
+
+/// A joint counts as at rest below this rate (rad/s): 2 % of the default
+/// rate limit.
+pub const REST_RATE: f64 = 0.01;
+
+/// Bound on the time from a watchdog trip to rest (every joint below
+/// [`REST_RATE`]) at the default tuning from the default rate limit:
+/// `1 - e^(-wn t) (1 + wn t)` of the rate step reaches 98 % at
+/// `t ≈ 5.8 / wn` = 0.29 s at 20 rad/s, plus the torque-limited part.
+pub const HOLD_SETTLE_S: f64 = 0.5;
+
+/// Default command watchdog: 20 control periods (0.2 s at 100 Hz, 20 ms at
+/// 1 kHz). A flight process answers every period; the flight executive
+/// itself gives up on a silent simulator after 5 stale periods.
+pub const DEFAULT_WATCHDOG_PERIODS: u32 = 20;
 
 /// Servo tuning and limits.
 #[derive(Clone, Debug, PartialEq)]
@@ -31,16 +53,21 @@ pub struct ServoConfig {
     pub torque_limit: Vec<f64>,
     /// Rate-command limit per joint (rad/s, > 0).
     pub rate_limit: Vec<f64>,
+    /// Command watchdog K: control periods without a fresh command before
+    /// the servos hold (>= 1).
+    pub watchdog_periods: u32,
 }
 
 impl ServoConfig {
-    /// Defaults for `n` joints: `wn` = 20 rad/s, `zeta` = 1, 50 N m, 0.5 rad/s.
+    /// Defaults for `n` joints: `wn` = 20 rad/s, `zeta` = 1, 50 N m,
+    /// 0.5 rad/s, watchdog [`DEFAULT_WATCHDOG_PERIODS`].
     pub fn default_for(n: usize) -> Self {
         ServoConfig {
             natural_frequency: 20.0,
             damping: 1.0,
             torque_limit: vec![50.0; n],
             rate_limit: vec![0.5; n],
+            watchdog_periods: DEFAULT_WATCHDOG_PERIODS,
         }
     }
 }
@@ -125,6 +152,12 @@ impl Servo {
                 return Err(ServoError::NotPositive { what, value: v });
             }
         }
+        if cfg.watchdog_periods == 0 {
+            return Err(ServoError::NotPositive {
+                what: "watchdog_periods",
+                value: 0.0,
+            });
+        }
         let j = effective_inertia(h);
         if let Some(bad) = j.iter().find(|x| !(x.is_finite() && **x > 0.0)) {
             return Err(ServoError::NotPositive {
@@ -184,6 +217,70 @@ impl Servo {
             tau.push(u.clamp(-tmax, tmax));
         }
         tau
+    }
+}
+
+/// The command watchdog of the joint controller (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CmdWatchdog {
+    limit: u32,
+    without: u32,
+    holding: bool,
+}
+
+/// What the watchdog decided for a control period.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Watch {
+    /// Follow the command in force.
+    Follow,
+    /// Hold: the K-th period in a row without a fresh command (this period
+    /// is the first one held).
+    Tripped,
+    /// Hold, tripped earlier.
+    Holding,
+}
+
+impl CmdWatchdog {
+    /// A watchdog of `limit` periods (at least 1).
+    pub fn new(limit: u32) -> Self {
+        CmdWatchdog {
+            limit: limit.max(1),
+            without: 0,
+            holding: false,
+        }
+    }
+
+    /// K.
+    pub fn limit(&self) -> u32 {
+        self.limit
+    }
+
+    /// Periods in a row without a fresh command so far.
+    pub fn periods_without(&self) -> u32 {
+        self.without
+    }
+
+    /// The servos are holding.
+    pub fn holding(&self) -> bool {
+        self.holding
+    }
+
+    /// One control period: `fresh` when a new command arrived for it.
+    pub fn period(&mut self, fresh: bool) -> Watch {
+        if fresh {
+            self.without = 0;
+            self.holding = false;
+            return Watch::Follow;
+        }
+        self.without = self.without.saturating_add(1);
+        if self.holding {
+            Watch::Holding
+        } else if self.without >= self.limit {
+            self.holding = true;
+            Watch::Tripped
+        } else {
+            Watch::Follow
+        }
     }
 }
 

@@ -17,13 +17,21 @@
 //! Each control period of `period_ns` is split into `substeps` equal RK4
 //! steps no longer than `max_step`; the servo torque is recomputed at each
 //! substep and held over it.
+//!
+//! Commands: [`Vehicle::step`] brings a fresh command for the period;
+//! [`Vehicle::step_held`] is a period without one (the IPC loops use it when
+//! nothing arrived): the command in force is followed until the joint
+//! controller's command watchdog ([`crate::servo::CmdWatchdog`], K =
+//! `ServoConfig::watchdog_periods`) trips at the K-th period in a row
+//! without a fresh command; the servos then hold (zero rate) until the next
+//! fresh command.
 
 use dsguard::frames::Vec3;
 use dsguard_hal::msg::{state_flags, CmdMode, JointRateCmd, VehicleState, MAX_JOINTS};
 
 use crate::dynamics::{BaseMode, DynError, JointInput, Momentum, Multibody, State};
 use crate::sensors::{SensorConfig, Sensors};
-use crate::servo::{Servo, ServoConfig, ServoError};
+use crate::servo::{CmdWatchdog, Servo, ServoConfig, ServoError, Watch};
 
 /// How the run starts.
 #[derive(Clone, Debug, PartialEq)]
@@ -142,6 +150,9 @@ pub struct StepReport {
     pub thrusters_off: bool,
     /// The command was rejected (servos held zero rate).
     pub rejected: Option<CmdRejectCode>,
+    /// The command watchdog tripped in this period: K periods in a row
+    /// without a fresh command; the servos hold from this period on.
+    pub watchdog: bool,
 }
 
 /// Wire-friendly code of a [`CmdReject`].
@@ -170,6 +181,8 @@ pub struct Vehicle {
     last_tau: Vec<f64>,
     rate_cmd: Vec<f64>,
     rejected: u64,
+    watchdog: CmdWatchdog,
+    watchdog_trips: u64,
 }
 
 /// Decodes a command into joint-rate set points for `n` joints.
@@ -264,6 +277,8 @@ impl Vehicle {
             last_tau: vec![0.0; n],
             rate_cmd: vec![0.0; n],
             rejected: 0,
+            watchdog: CmdWatchdog::new(cfg.servo.watchdog_periods),
+            watchdog_trips: 0,
         };
         if v.thrusters_off_step == Some(0) {
             v.base_mode = BaseMode::Free;
@@ -318,6 +333,14 @@ impl Vehicle {
     pub fn rejected_commands(&self) -> u64 {
         self.rejected
     }
+    /// The command watchdog.
+    pub fn watchdog(&self) -> &CmdWatchdog {
+        &self.watchdog
+    }
+    /// Times the command watchdog tripped so far.
+    pub fn watchdog_trips(&self) -> u64 {
+        self.watchdog_trips
+    }
     /// The servos.
     pub fn servo(&self) -> &Servo {
         &self.servo
@@ -360,13 +383,15 @@ impl Vehicle {
         out
     }
 
-    /// Advances one control period under the command `cmd`. A rejected
-    /// command makes the servos hold zero rate for the period.
+    /// Advances one control period under the fresh command `cmd` (it
+    /// re-arms the command watchdog). A rejected command makes the servos
+    /// hold zero rate for the period.
     ///
     /// # Errors
     /// [`SimError::Dynamics`] if the integration fails (state unchanged).
     pub fn step(&mut self, cmd: &JointRateCmd) -> Result<StepReport, SimError> {
         let mut report = StepReport::default();
+        self.watchdog.period(true);
         match command_rates(cmd, self.mb.n_joints()) {
             Ok(r) => self.rate_cmd = r,
             Err(e) => {
@@ -383,8 +408,29 @@ impl Vehicle {
         Ok(report)
     }
 
+    /// Advances one control period without a fresh command: the set points
+    /// in force are followed until the command watchdog trips (K periods in
+    /// a row without one), then the servos hold zero rate.
+    ///
+    /// # Errors
+    /// [`SimError::Dynamics`] if the integration fails (state unchanged).
+    pub fn step_held(&mut self) -> Result<StepReport, SimError> {
+        let mut report = StepReport::default();
+        match self.watchdog.period(false) {
+            Watch::Follow => {}
+            Watch::Tripped => {
+                report.watchdog = true;
+                self.watchdog_trips += 1;
+                self.rate_cmd.iter_mut().for_each(|r| *r = 0.0);
+            }
+            Watch::Holding => self.rate_cmd.iter_mut().for_each(|r| *r = 0.0),
+        }
+        report.thrusters_off = self.advance()?;
+        Ok(report)
+    }
+
     /// Advances one control period tracking the rate set points `rates`
-    /// (rad/s) directly.
+    /// (rad/s) directly (a fresh command for the watchdog).
     ///
     /// # Errors
     /// [`SimError::Config`] for a wrong length or non-finite rates,
@@ -397,9 +443,11 @@ impl Vehicle {
             )));
         }
         self.rate_cmd = rates.to_vec();
+        self.watchdog.period(true);
         Ok(StepReport {
             thrusters_off: self.advance()?,
             rejected: None,
+            watchdog: false,
         })
     }
 
@@ -464,5 +512,85 @@ impl Vehicle {
         r.extend(&self.last_tau);
         r.push(if self.free_floating() { 1.0 } else { 0.0 });
         Ok(r)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dsguard_hal::msg::CmdMode;
+
+    const K: u32 = 10;
+
+    fn vehicle() -> Vehicle {
+        let mb = crate::robot::builtin("planar3").unwrap();
+        let mut cfg = VehicleConfig::default_for(3);
+        cfg.q0 = vec![0.3, 1.2, -0.9];
+        cfg.servo.watchdog_periods = K;
+        Vehicle::new(mb, cfg).unwrap()
+    }
+
+    fn track(r: [f64; 3]) -> JointRateCmd {
+        let mut c = JointRateCmd {
+            mode: CmdMode::Track as u32,
+            n_joints: 3,
+            ..Default::default()
+        };
+        c.qdot[..3].copy_from_slice(&r);
+        c
+    }
+
+    #[test]
+    fn watchdog_holds_after_k_periods_without_a_command_and_rearms() {
+        let mut v = vehicle();
+        let cmd = track([0.3, -0.2, 0.25]);
+        // 1 s of tracking at 100 Hz: the joints follow the command
+        for _ in 0..100 {
+            assert!(!v.step(&cmd).unwrap().watchdog);
+        }
+        assert!((v.truth().qdot[0] - 0.3).abs() < 1e-3, "{:?}", v.truth().qdot);
+        // K - 1 periods without a command: still following
+        for k in 1..K {
+            let r = v.step_held().unwrap();
+            assert!(!r.watchdog, "tripped after {k} periods");
+            assert_eq!(v.rate_setpoint(), &[0.3, -0.2, 0.25]);
+        }
+        // the K-th trips, once; the set points are zero from then on
+        assert!(v.step_held().unwrap().watchdog);
+        assert_eq!(v.watchdog_trips(), 1);
+        assert!(v.watchdog().holding());
+        assert_eq!(v.rate_setpoint(), &[0.0; 3]);
+        // at rest (every |qdot| below REST_RATE from then on, over 2 s)
+        // within HOLD_SETTLE_S
+        let mut last_moving = 0;
+        for k in 1..=200 {
+            assert!(!v.step_held().unwrap().watchdog, "tripped twice");
+            let fast = v.truth().qdot.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+            if fast >= crate::servo::REST_RATE {
+                last_moving = k;
+            }
+        }
+        let settle = f64::from(last_moving + 1) * 0.01;
+        eprintln!("at rest {settle:.2} s after the trip");
+        assert!(
+            settle <= crate::servo::HOLD_SETTLE_S,
+            "at rest {settle} s after the trip"
+        );
+        assert!(last_moving < 190, "still moving at the end");
+        // a fresh command is followed again
+        for _ in 0..100 {
+            assert!(!v.step(&cmd).unwrap().watchdog);
+        }
+        assert!(!v.watchdog().holding());
+        assert!((v.truth().qdot[0] - 0.3).abs() < 1e-3);
+    }
+
+    #[test]
+    fn watchdog_of_zero_periods_is_refused() {
+        let mb = crate::robot::builtin("planar3").unwrap();
+        let mut cfg = VehicleConfig::default_for(3);
+        cfg.servo.watchdog_periods = 0;
+        let e = Vehicle::new(mb, cfg).unwrap_err();
+        assert!(e.to_string().contains("watchdog_periods"), "{e}");
     }
 }

@@ -86,6 +86,8 @@ pub struct SimSummary {
     pub interrupted: bool,
     /// The process runs at `SCHED_FIFO` (real-time roles ask for it).
     pub fifo: bool,
+    /// Times the servo command watchdog tripped.
+    pub watchdog_trips: u64,
 }
 
 /// How many runs of missed periods a report keeps.
@@ -160,7 +162,7 @@ impl SimSummary {
     pub fn to_line(&self) -> String {
         let l = &self.latency_ns;
         format!(
-            "SIM steps={} published={} commands={} misses={} warmup_misses={} stall_misses={} skipped={} stalls={} stall_max_ns={} answered={} lat_p50={} lat_p99={} lat_p999={} lat_max={} max_overrun_ns={} worst_period={} seq_base={} miss_runs={} interrupted={} fifo={}",
+            "SIM steps={} published={} commands={} misses={} warmup_misses={} stall_misses={} skipped={} stalls={} stall_max_ns={} answered={} lat_p50={} lat_p99={} lat_p999={} lat_max={} max_overrun_ns={} worst_period={} seq_base={} miss_runs={} interrupted={} fifo={} watchdog_trips={}",
             self.steps,
             self.published,
             self.commands,
@@ -188,7 +190,8 @@ impl SimSummary {
                     .join(",")
             },
             u8::from(self.interrupted),
-            u8::from(self.fifo)
+            u8::from(self.fifo),
+            self.watchdog_trips
         )
     }
 }
@@ -222,6 +225,8 @@ pub struct SimReport {
     pub seq_base: u64,
     /// The simulator ran at `SCHED_FIFO`.
     pub fifo: bool,
+    /// Times the servo command watchdog tripped.
+    pub watchdog_trips: u64,
 }
 
 impl SimReport {
@@ -253,6 +258,7 @@ impl SimReport {
                 .unwrap_or_default(),
             seq_base: g("seq_base")?,
             fifo: g("fifo")? != 0,
+            watchdog_trips: g("watchdog_trips")?,
         })
     }
 }
@@ -305,6 +311,7 @@ pub fn run(case: &Case, opt: &SimOptions, stop: &AtomicBool) -> Result<SimSummar
         max_overrun_ns: 0,
         interrupted: s.interrupted,
         fifo: is_fifo(),
+        watchdog_trips: s.watchdog_trips,
         ..Default::default()
     })
 }
@@ -398,6 +405,14 @@ fn sleep_until(link: &Link, deadline: Instant, watch: &mut StallWatch, measured:
     ok
 }
 
+/// Reports a servo watchdog trip in loop period `k` (event and stderr line).
+fn watchdog(link: &Link, v: &Vehicle, k: u64, sum: &mut SimSummary) -> Result<(), String> {
+    sum.watchdog_trips += 1;
+    let e = runner::watchdog_event(sum.watchdog_trips, v, k);
+    link.publish_event(&e).map_err(|e| e.to_string())?;
+    Ok(())
+}
+
 /// The real-time loop with latency measurement (see the module docs).
 ///
 /// # Errors
@@ -487,7 +502,10 @@ pub fn run_realtime(
             // The catch-up after a stall (stepping the vehicle through the
             // periods it missed) belongs to that stall: the stall window is
             // stretched over it.
-            vehicle.step(&cmd).map_err(|e| e.to_string())?;
+            let rep = vehicle.step_held().map_err(|e| e.to_string())?;
+            if rep.watchdog {
+                watchdog(&link, vehicle, k, &mut sum)?;
+            }
             let stall = watch.overlaps(deadline, period, period * STALL_GRACE_PERIODS);
             if stall {
                 watch.stretch(Instant::now());
@@ -510,9 +528,11 @@ pub fn run_realtime(
         link.publish_state(&state).map_err(|e| e.to_string())?;
         sum.published += 1;
         let mut answered = false;
+        let mut fresh = false;
         while !answered {
             for c in link.receive_cmds().map_err(|e| e.to_string())? {
                 sum.commands += 1;
+                fresh = true;
                 if c.state_seq == state.seq && !answered {
                     answered = true;
                     let lat = u64::try_from(t_pub.elapsed().as_nanos()).unwrap_or(u64::MAX);
@@ -535,9 +555,17 @@ pub fn run_realtime(
         }
         let t_step = Instant::now();
         let cpu_step = thread_cpu();
-        vehicle.step(&cmd).map_err(|e| e.to_string())?;
+        let rep = if fresh {
+            vehicle.step(&cmd)
+        } else {
+            vehicle.step_held()
+        }
+        .map_err(|e| e.to_string())?;
         // the step's own CPU time is the plant's cost, not a stall
         let step_cpu = thread_cpu().saturating_sub(cpu_step);
+        if rep.watchdog {
+            watchdog(&link, vehicle, k, &mut sum)?;
+        }
         watch.observe(t_step, step_cpu, measured);
         sum.steps += u64::from(measured);
         let now = Instant::now();
