@@ -5,13 +5,17 @@
 //! * lockstep scenarios: the planar path from a feasible attitude completes
 //!   clear of S0; from an infeasible one the monitor stops before S0 and the
 //!   run replans or aborts safely; the spatial 6-joint line completes;
+//! * lockstep determinism: the same case twice gives the same telemetry,
+//!   byte for byte, but for the execution-time fields;
 //! * faults over shared memory (simulator killed, frozen, restarted; NaN
 //!   bursts; out-of-order and repeated samples): the flight side reaches the
 //!   safe state (Fault, zero command) within the stated number of ticks, and
 //!   the ground receives every tick's telemetry;
+//! * flight process killed (SIGKILL) while tracking: the simulator's command
+//!   watchdog brings the joints to rest within the stated bound;
 //! * real time (release builds only): sim and flight at 1 kHz for 10 s with
-//!   absolute deadlines; at most 1 % missed deadlines; the state→command
-//!   latency distribution is printed.
+//!   absolute deadlines, one run; a bound on the missed deadlines outside
+//!   machine stalls; what it measured is printed.
 //!
 //! Every run uses a unique service prefix; children are ended by a guard on
 //! every exit path.
@@ -20,13 +24,16 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use dsguard_hal::executive::reason;
+use std::sync::atomic::AtomicBool;
+
 use dsguard_hal::msg::{event_kind, Telemetry};
 use dsguard_sim::hil::case::{Case, LINE, PLANAR_FEASIBLE, PLANAR_INFEASIBLE, SPATIAL};
 use dsguard_sim::hil::flight::{self, FlightOptions, FlightSummary};
 use dsguard_sim::hil::ground::Ground;
 use dsguard_sim::hil::proc::{unique_prefix, ChildGuard, RoleArgs};
-use dsguard_sim::hil::simrole::SimReport;
-use dsguard_sim::hil::simrole::STALL_GRACE_PERIODS;
+use dsguard_sim::hil::simrole::{self, SimOptions, SimReport, STALL_GRACE_PERIODS};
+use dsguard_sim::runner::{self, Clock, RunConfig};
+use dsguard_sim::servo::{HOLD_SETTLE_S, REST_RATE};
 use dsguard_sim::hil::{role_main, run_case, RunOptions};
 use iceoryx2::prelude::SignalHandlingMode;
 
@@ -168,41 +175,96 @@ fn lockstep_spatial() -> TestResult {
     no_telemetry_lost(&r.ground, f)
 }
 
+/// `Telemetry` fields whose values are execution-time measurements (wall
+/// clock), not results of the control: excluded from the comparison.
+const EXEC_TIME_FIELDS: [&str; 2] = ["exec_ns", "exec_max_ns"];
+
+/// Size of `Telemetry` as the sum of its fields' sizes (no padding, so its
+/// bytes are all initialised and a byte comparison is meaningful).
+const TELEMETRY_BYTES: usize = 3 * 8 + 3 * 8 + 4 * 4 + 6 * 8 + 5 * 8 + 3 * 8 + 4 * 8 + 4 * 8 + 4 * 8 + 2 * 4 + 3 * 8;
+const _: () = assert!(core::mem::size_of::<Telemetry>() == TELEMETRY_BYTES);
+
+/// The bytes of a telemetry record with the [`EXEC_TIME_FIELDS`] zeroed.
+fn control_bytes(t: &Telemetry) -> Vec<u8> {
+    let mut t = *t;
+    t.exec_ns = 0;
+    t.exec_max_ns = 0;
+    // Safety: `Telemetry` is `repr(C)` plain data without padding (checked
+    // above), so all its bytes are initialised.
+    unsafe {
+        std::slice::from_raw_parts((&t as *const Telemetry).cast::<u8>(), TELEMETRY_BYTES)
+    }
+    .to_vec()
+}
+
 fn lockstep_is_deterministic() -> TestResult {
-    // the same case twice: the same ticks, the same fault tick, the same
-    // margins (the lockstep clock adds the wall time inside a tick to its
-    // reads, so floating-point results may differ in the last bits only)
+    // the same case twice: the flight's clock is simulated time only, so the
+    // telemetry is the same byte for byte but for the execution times
     let a = run_case(Case::build(PLANAR_INFEASIBLE)?, &quiet())?;
     let b = run_case(Case::build(PLANAR_INFEASIBLE)?, &quiet())?;
+    let sorted = |r: &dsguard_sim::hil::CaseRun| {
+        let mut v = r.ground.telemetry.clone();
+        v.sort_by_key(|t| t.tick);
+        v
+    };
+    let (ta, tb) = (sorted(&a), sorted(&b));
+    check!(
+        ta.len() == tb.len(),
+        "{} / {} telemetry records",
+        ta.len(),
+        tb.len()
+    );
+    let differ: Vec<u64> = ta
+        .iter()
+        .zip(tb.iter())
+        .filter(|(x, y)| control_bytes(x) != control_bytes(y))
+        .map(|(x, _)| x.tick)
+        .collect();
+    check!(
+        differ.is_empty(),
+        "{} of {} records differ (fields other than {EXEC_TIME_FIELDS:?}), first at tick {:?}: {:?} / {:?}",
+        differ.len(),
+        ta.len(),
+        differ.first(),
+        differ.first().and_then(|k| ta.iter().find(|t| t.tick == *k)),
+        differ.first().and_then(|k| tb.iter().find(|t| t.tick == *k))
+    );
+    // the execution times were measured (wall clock), not left at zero
+    check!(
+        ta.iter().any(|t| t.exec_ns > 0),
+        "no execution time in the telemetry"
+    );
+    // the flight's events, in order, bit for bit
+    let flight_events = |r: &dsguard_sim::hil::CaseRun| {
+        r.ground
+            .events
+            .iter()
+            .filter(|e| e.kind <= event_kind::COMPLETED)
+            .map(|e| format!("{:?} {:?}", e, e.values.map(f64::to_bits)))
+            .collect::<Vec<_>>()
+    };
+    check!(
+        flight_events(&a) == flight_events(&b),
+        "events {:?} / {:?}",
+        flight_events(&a),
+        flight_events(&b)
+    );
     let (fa, fb) = (&a.flight, &b.flight);
     check!(
-        fa.ticks == fb.ticks && fa.fault_tick == fb.fault_tick && fa.mode == fb.mode,
-        "ticks {} / {}, fault tick {} / {}, mode {} / {}",
+        fa.ticks == fb.ticks
+            && fa.fault_tick == fb.fault_tick
+            && fa.min_margin.to_bits() == fb.min_margin.to_bits(),
+        "ticks {} / {}, fault tick {} / {}, min margin {} / {}",
         fa.ticks,
         fb.ticks,
         fa.fault_tick,
         fb.fault_tick,
-        fa.mode,
-        fb.mode
-    );
-    let s0 = a.case.s0.abs();
-    check!(
-        (fa.min_margin - fb.min_margin).abs() < 1e-9 * s0,
-        "min margin {} / {}",
         fa.min_margin,
         fb.min_margin
     );
-    let first_stop = |r: &dsguard_sim::hil::CaseRun| {
-        r.ground
-            .events_of(event_kind::REPLAN_STARTED)
-            .first()
-            .map(|e| e.tick)
-    };
-    check!(
-        first_stop(&a) == first_stop(&b),
-        "stop ticks {:?} / {:?}",
-        first_stop(&a),
-        first_stop(&b)
+    println!(
+        "    {} telemetry records identical but for {EXEC_TIME_FIELDS:?}",
+        ta.len()
     );
     Ok(())
 }
@@ -346,32 +408,24 @@ fn moving(g: &Ground) -> bool {
 }
 
 /// Sends `signal` to the simulator once the arm moves: the flight must
-/// reach the safe state, and a PEER_LOST must name the peer `dead` (1) or
-/// `silent` (2) as `expected`.
+/// reach the safe state by PEER_LOST, naming the peer gone (1: no live node
+/// publishes the state stream) or silent (2: its node alive) as `expected`.
 fn fault_sim_signalled(signal: &str, expected: f64, what: &str) -> TestResult {
     let (f, g, case) = fault_run("", |g, sim| {
         Ok(moving(g) && sim.signal(signal).map(|_| true)?)
     })?;
     let (latch, _) = safe_bound(&case)?;
-    assert_safe(
-        &f,
-        &g,
-        &case,
-        &[reason::PEER_LOST, reason::STALE_STATE],
-        latch,
-    )?;
-    if f.fault_code == reason::PEER_LOST {
-        check!(
-            f.fault_values[0] == expected,
-            "peer reported as {:?}, not {what}",
-            f.fault_values
-        );
-    }
+    assert_safe(&f, &g, &case, &[reason::PEER_LOST], latch)?;
+    check!(
+        f.fault_values[0] == expected,
+        "peer reported as {:?}, not {what}",
+        f.fault_values
+    );
     Ok(())
 }
 
 fn fault_sim_killed() -> TestResult {
-    fault_sim_signalled("KILL", 1.0, "dead")
+    fault_sim_signalled("KILL", 1.0, "gone")
 }
 
 fn fault_sim_frozen() -> TestResult {
@@ -429,87 +483,124 @@ fn fault_out_of_order() -> TestResult {
     no_telemetry_lost(&g, &f)
 }
 
-/// Attempts of the real-time run: on this VM one run in two to three meets
-/// the bound (see the README, "Timing and benchmarks"); every attempt's
-/// numbers are printed.
-const REALTIME_ATTEMPTS: usize = 3;
+/// The flight process is killed (SIGKILL) while the arm tracks; the
+/// simulator (real time, in a thread of this process) keeps running: its
+/// servo command watchdog trips K periods after the last fresh command and
+/// the joints come to rest within `HOLD_SETTLE_S`, and stay there.
+fn flight_killed_servos_hold() -> TestResult {
+    let case = Case::build(LINE)?;
+    let prefix = unique_prefix("w");
+    let mut ground = Ground::open(&prefix)?;
+    let opt = SimOptions {
+        prefix: prefix.clone(),
+        rate_hz: 100.0,
+        lockstep: false,
+        duration: 8.0,
+        faults: String::new(),
+        signals: SignalHandlingMode::Disabled,
+    };
+    let (mut vehicle, mut faults, steps, period_ns) = simrole::setup(&case, &opt)?;
+    let k = vehicle.watchdog().limit();
+    let cfg = RunConfig {
+        prefix: prefix.clone(),
+        clock: Clock::RealTime,
+        steps,
+        wait_subscriber: Duration::from_secs(30),
+        signals: SignalHandlingMode::Disabled,
+        spin: Duration::ZERO,
+    };
+    let sim = std::thread::spawn(move || {
+        let mut csv = Vec::new();
+        let r = runner::run(&mut vehicle, &mut faults, &cfg, Some(&mut csv), &AtomicBool::new(false));
+        r.map(|s| (s, String::from_utf8_lossy(&csv).into_owned()))
+            .map_err(|e| e.to_string())
+    });
+    // the flight ticks on each state (lockstep pacing: its clock is the
+    // states' stamps, so a loaded machine does not make samples stale)
+    let args = RoleArgs {
+        role: "flight".into(),
+        case: LINE.into(),
+        prefix,
+        rate_hz: 100.0,
+        lockstep: true,
+        duration: 0.0,
+        faults: String::new(),
+        progress: 0.0,
+        linger: 20,
+    };
+    let mut fl = ChildGuard::spawn_self("flight", &args.to_args(), true)?;
+    let t0 = Instant::now();
+    while !moving(&ground) {
+        if ground.poll() == 0 {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        check!(!fl.exited(), "the flight ended before tracking");
+        check!(t0.elapsed() < Duration::from_secs(60), "not tracking in 60 s");
+    }
+    fl.signal("KILL")?;
+    let (sum, csv) = sim
+        .join()
+        .map_err(|_| "sim thread panicked".to_string())??;
+    ground.poll();
+    let _ = fl.stop();
+    let cmd_step = sum.last_cmd_step.ok_or("no command reached the simulator")?;
+    let trip = sum.watchdog_step.ok_or("the watchdog never tripped")?;
+    // rows: t, q1..3, qdot1..3, ...; row j is the state at step j
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').filter_map(|x| x.parse().ok()).collect())
+        .collect();
+    let fastest = |j: u64| {
+        rows.get(j as usize)
+            .map_or(f64::NAN, |r| r[4..7].iter().fold(0.0_f64, |m, x| m.max(x.abs())))
+    };
+    let moving_at_kill = fastest(cmd_step + 1);
+    let last_moving = (0..rows.len() as u64)
+        .filter(|j| !(fastest(*j) < REST_RATE))
+        .max()
+        .unwrap_or(0);
+    let t = |j: u64| j as f64 * period_ns as f64 * 1e-9;
+    println!(
+        "    last command at step {cmd_step} (|qdot| max {moving_at_kill:.3} rad/s), watchdog (K = {k}) tripped at step {trip}, {} trip(s) in all; at rest (< {REST_RATE} rad/s) from step {} ({:.2} s after the trip); {} steps, {} deadline misses",
+        sum.watchdog_trips,
+        last_moving + 1,
+        t(last_moving + 1) - t(trip),
+        sum.steps,
+        sum.deadline_misses
+    );
+    check!(sum.steps == steps, "ran {} of {steps} steps", sum.steps);
+    check!(
+        moving_at_kill > 5.0 * REST_RATE,
+        "the arm was not moving when the flight died ({moving_at_kill} rad/s)"
+    );
+    check!(
+        trip == cmd_step + u64::from(k),
+        "tripped at step {trip}, K = {k} periods after the last command at {cmd_step} expected"
+    );
+    check!(
+        t(last_moving + 1) - t(trip) <= HOLD_SETTLE_S,
+        "at rest {:.3} s after the trip (bound {HOLD_SETTLE_S} s)",
+        t(last_moving + 1) - t(trip)
+    );
+    check!(
+        (rows.len() as u64) > last_moving + 100,
+        "the run ended before showing the joints at rest for 1 s"
+    );
+    let events = ground.events_of(event_kind::SERVO_WATCHDOG);
+    check!(
+        events.last().is_some_and(|e| e.tick == trip),
+        "SERVO_WATCHDOG events {events:?}"
+    );
+    Ok(())
+}
 
 fn realtime_1khz_10s() -> TestResult {
     if cfg!(debug_assertions) {
         println!("    skipped: timing is only meaningful in release builds (cargo test --release)");
         return Ok(());
     }
-    let mut errors = Vec::new();
-    for attempt in 1..=REALTIME_ATTEMPTS {
-        println!("    attempt {attempt} of {REALTIME_ATTEMPTS}");
-        wait_for_quiet_machine();
-        match realtime_run() {
-            Ok(()) => return Ok(()),
-            Err(e) => {
-                println!("    attempt {attempt} failed: {e}");
-                errors.push(e);
-            }
-        }
-    }
-    Err(errors.join("; "))
-}
-
-/// Length of one machine probe window.
-const PROBE_WINDOW: Duration = Duration::from_secs(2);
-/// Longest wait for a quiet probe window before an attempt.
-const QUIET_WAIT: Duration = Duration::from_secs(60);
-
-/// Sleeps 1 ms at a time for `window` and returns the wake-up gaps over
-/// 10 ms (count, longest): a frozen machine (the host not running this VM)
-/// shows as such gaps in any process.
-fn probe_machine(window: Duration) -> (u32, Duration) {
-    let t0 = Instant::now();
-    let mut last = t0;
-    let (mut gaps, mut longest) = (0, Duration::ZERO);
-    while t0.elapsed() < window {
-        std::thread::sleep(Duration::from_millis(1));
-        let now = Instant::now();
-        let g = now - last;
-        if g > Duration::from_millis(10) {
-            gaps += 1;
-        }
-        longest = longest.max(g);
-        last = now;
-    }
-    (gaps, longest)
-}
-
-/// Waits (at most [`QUIET_WAIT`]) for a probe window without machine stalls,
-/// so that an attempt measures the software rather than a host that is
-/// freezing this VM right now; prints what it saw. It never skips the run:
-/// without a quiet window the attempt runs anyway.
-fn wait_for_quiet_machine() {
-    let t0 = Instant::now();
-    let mut seen = Vec::new();
-    loop {
-        let (gaps, longest) = probe_machine(PROBE_WINDOW);
-        seen.push(format!(
-            "{gaps} (longest {:.0} ms)",
-            longest.as_secs_f64() * 1e3
-        ));
-        if gaps == 0 {
-            println!(
-                "    machine probe (1 ms sleeps, {} s windows), stalls over 10 ms per window: {}; quiet after {:.0} s",
-                PROBE_WINDOW.as_secs(),
-                seen.join(", "),
-                t0.elapsed().as_secs_f64()
-            );
-            return;
-        }
-        if t0.elapsed() >= QUIET_WAIT {
-            println!(
-                "    machine probe: no quiet window within {} s (stalls over 10 ms per window: {}); running anyway",
-                QUIET_WAIT.as_secs(),
-                seen.join(", ")
-            );
-            return;
-        }
-    }
+    realtime_run()
 }
 
 fn realtime_run() -> TestResult {
@@ -623,7 +714,7 @@ fn main() -> ExitCode {
         return code;
     }
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
-    let tests: [TestCase; 11] = [
+    let tests: [TestCase; 12] = [
         ("lockstep_planar_feasible", lockstep_planar_feasible),
         ("lockstep_planar_infeasible", lockstep_planar_infeasible),
         ("lockstep_spatial", lockstep_spatial),
@@ -634,6 +725,7 @@ fn main() -> ExitCode {
         ("fault_nan_burst_short", fault_nan_burst_short),
         ("fault_nan_burst_long", fault_nan_burst_long),
         ("fault_out_of_order", fault_out_of_order),
+        ("flight_killed_servos_hold", flight_killed_servos_hold),
         ("realtime_1khz_10s", realtime_1khz_10s),
     ];
     let args: Vec<String> = std::env::args().skip(1).collect();

@@ -263,8 +263,12 @@ impl SimReport {
     }
 }
 
-/// Builds the vehicle and fault injector of `case` at `opt`.
-fn setup(case: &Case, opt: &SimOptions) -> Result<(Vehicle, FaultInjector, u64, u64), String> {
+/// Builds the vehicle and fault injector of `case` at `opt`, with the
+/// steps and the period (ns) of the run.
+///
+/// # Errors
+/// Scenario or vehicle errors.
+pub fn setup(case: &Case, opt: &SimOptions) -> Result<(Vehicle, FaultInjector, u64, u64), String> {
     let duration = if opt.duration > 0.0 {
         opt.duration
     } else {
