@@ -544,10 +544,32 @@ fn flies_a_planner_parabola_and_rejects_a_far_start() {
     assert!(f.values[0] > 0.2);
 }
 
-#[test]
-fn tick_time_spatial6_back_to_back() {
-    // 3000 ticks of the N = 6 executive tracking a slow path; the tick alone
-    // is timed (wall clock), the truth vehicle is not
+/// `struct timespec` of 64-bit Linux.
+#[repr(C)]
+struct Timespec {
+    tv_sec: i64,
+    tv_nsec: i64,
+}
+
+extern "C" {
+    fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
+}
+
+/// CPU time of the calling thread (ns): `CLOCK_THREAD_CPUTIME_ID` (3 on
+/// Linux), from the C library every test binary links.
+fn thread_cpu_ns() -> u64 {
+    let mut ts = Timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // Safety: a valid, writable timespec for the duration of the call.
+    let rc = unsafe { clock_gettime(3, &mut ts) };
+    assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID) failed");
+    u64::try_from(ts.tv_sec).unwrap_or(0) * 1_000_000_000 + u64::try_from(ts.tv_nsec).unwrap_or(0)
+}
+
+/// The spatial bench tracking a slow line, run `ticks` ticks untimed.
+fn spatial_bench(ticks: usize) -> Bench<6, dsguard_hal::executive::arm::SpatialArm> {
     let q0 = [0.2, 0.5, -1.0, 0.3, 0.8, 0.1];
     let mut arm = spatial_arm();
     arm.update(&q0).unwrap();
@@ -560,30 +582,78 @@ fn tick_time_spatial6_back_to_back() {
         bulge: Vec3::z(),
         t_f: 100.0,
     });
-    let mut times = Vec::with_capacity(3000);
-    for _ in 0..3000 {
+    for _ in 0..ticks {
         let (j, a) = b.samples();
         b.push(j, a);
-        let t = std::time::Instant::now();
         b.tick();
-        times.push(t.elapsed().as_nanos() as u64);
+        b.apply();
+        b.clock.advance_ns(PERIOD_NS);
+    }
+    b
+}
+
+#[test]
+fn tick_time_spatial6_back_to_back() {
+    // 3000 ticks of the N = 6 executive tracking a slow path; the tick alone
+    // is timed on the thread's CPU clock (the truth vehicle is not). Bound:
+    // half of a 1 kHz period, the fastest rate the flight process runs at
+    // (the tick takes a few µs in release builds). This VM's host at times
+    // freezes the guest and the frozen time is charged to the running
+    // thread's CPU clock, so a tick over the bound is replayed 3 times (the
+    // bench rebuilt and run up to it untimed: the same inputs and state, the
+    // same work) and its least CPU time counts; replays are printed.
+    const TICKS: usize = 3000;
+    const BOUND_NS: u64 = 500_000;
+    let bound = if cfg!(debug_assertions) {
+        // unoptimised nalgebra is about 50 times slower
+        50 * BOUND_NS
+    } else {
+        BOUND_NS
+    };
+    let mut b = spatial_bench(0);
+    let mut times = Vec::with_capacity(TICKS);
+    let mut replayed = Vec::new();
+    for i in 0..TICKS {
+        let (j, a) = b.samples();
+        b.push(j, a);
+        let c0 = thread_cpu_ns();
+        b.tick();
+        let mut ns = thread_cpu_ns().saturating_sub(c0);
+        if ns >= bound {
+            let first = ns;
+            for _ in 0..3 {
+                let mut r = spatial_bench(i);
+                let (j, a) = r.samples();
+                r.push(j, a);
+                let c0 = thread_cpu_ns();
+                r.tick();
+                ns = ns.min(thread_cpu_ns().saturating_sub(c0));
+                assert_eq!(r.cmds.last(), b.cmds.last(), "a replay must do the same work");
+            }
+            replayed.push((i, first, ns));
+        }
+        times.push(ns);
         b.apply();
         b.clock.advance_ns(PERIOD_NS);
     }
     assert_eq!(b.exec.mode(), Mode::Track, "{:?}", b.exec.fault());
-    assert_eq!(b.tm.count, 3000);
+    assert_eq!(b.tm.count, TICKS as u64);
     times.sort_unstable();
     let p = |f: f64| times[((times.len() - 1) as f64 * f) as usize];
+    let max = times[times.len() - 1];
     eprintln!(
-        "spatial6 tick: p50 {} ns, p99 {} ns, max {} ns ({} build)",
+        "spatial6 tick (thread CPU time): p50 {} ns, p99 {} ns, max {max} ns ({} build); replayed (tick, first ns, least ns): {replayed:?}",
         p(0.5),
         p(0.99),
-        times[times.len() - 1],
         if cfg!(debug_assertions) {
             "debug"
         } else {
             "release"
         }
+    );
+    assert!(
+        max < bound,
+        "tick CPU time max {max} ns >= {bound} ns (half a 1 kHz period)"
     );
 }
 
