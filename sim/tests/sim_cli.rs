@@ -14,6 +14,7 @@ fn tmp(name: &str) -> std::path::PathBuf {
 fn sigterm_stops_a_real_time_run_and_flushes_the_truth_file() {
     let truth = tmp("truth.csv");
     let prefix = format!("cli{}", std::process::id());
+    let spawned = Instant::now();
     let mut child = Command::new(BIN)
         .args(["--robot", "spatial6", "--rate", "200", "--duration", "100"])
         .args(["--wait-subscriber", "0", "--prefix", &prefix, "--truth"])
@@ -21,7 +22,24 @@ fn sigterm_stops_a_real_time_run_and_flushes_the_truth_file() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(1500));
+    // Ready: the truth file holds 20 complete rows (the run is under way).
+    let ready = Instant::now();
+    loop {
+        let rows = std::fs::read_to_string(&truth)
+            .map(|c| c.matches('\n').count().saturating_sub(1))
+            .unwrap_or(0);
+        if rows >= 20 {
+            break;
+        }
+        if let Some(s) = child.try_wait().unwrap() {
+            panic!("dsguard-sim ended before it was ready: {s:?}");
+        }
+        assert!(
+            ready.elapsed() < Duration::from_secs(60),
+            "no 20 truth rows within 60 s"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
     let killed = Command::new("kill")
         .args(["-TERM", &child.id().to_string()])
         .status()
@@ -47,9 +65,11 @@ fn sigterm_stops_a_real_time_run_and_flushes_the_truth_file() {
     let lines: Vec<&str> = csv.lines().collect();
     let cols = lines[0].split(',').count();
     assert_eq!(cols, 1 + 6 + 6 + 4 + 3 + 3 + 3 + 3 + 2 + 6 + 1);
-    // At most 1.5 s at 200 Hz; start-up on a loaded machine takes part of it.
+    // At least the 20 rows waited for; real time cannot run ahead of the
+    // wall clock: at most 200 Hz times the time since the spawn, plus one.
     let rows = lines.len() - 1;
-    assert!((20..=330).contains(&rows), "{rows} rows");
+    let most = (spawned.elapsed().as_secs_f64() * 200.0).ceil() as usize + 1;
+    assert!((20..=most).contains(&rows), "{rows} rows (at most {most})");
     for l in &lines[1..] {
         let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
         assert_eq!(v.len(), cols, "truncated row {l}");
