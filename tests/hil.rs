@@ -32,9 +32,9 @@ use dsguard_sim::hil::flight::{self, FlightOptions, FlightSummary};
 use dsguard_sim::hil::ground::Ground;
 use dsguard_sim::hil::proc::{unique_prefix, ChildGuard, RoleArgs};
 use dsguard_sim::hil::simrole::{self, SimOptions, SimReport, STALL_GRACE_PERIODS};
+use dsguard_sim::hil::{role_main, run_case, RunOptions};
 use dsguard_sim::runner::{self, Clock, RunConfig};
 use dsguard_sim::servo::{HOLD_SETTLE_S, REST_RATE};
-use dsguard_sim::hil::{role_main, run_case, RunOptions};
 use iceoryx2::prelude::SignalHandlingMode;
 
 type TestResult = Result<(), String>;
@@ -181,7 +181,8 @@ const EXEC_TIME_FIELDS: [&str; 2] = ["exec_ns", "exec_max_ns"];
 
 /// Size of `Telemetry` as the sum of its fields' sizes (no padding, so its
 /// bytes are all initialised and a byte comparison is meaningful).
-const TELEMETRY_BYTES: usize = 3 * 8 + 3 * 8 + 4 * 4 + 6 * 8 + 5 * 8 + 3 * 8 + 4 * 8 + 4 * 8 + 4 * 8 + 2 * 4 + 3 * 8;
+const TELEMETRY_BYTES: usize =
+    3 * 8 + 3 * 8 + 4 * 4 + 6 * 8 + 5 * 8 + 3 * 8 + 4 * 8 + 4 * 8 + 4 * 8 + 2 * 4 + 3 * 8;
 const _: () = assert!(core::mem::size_of::<Telemetry>() == TELEMETRY_BYTES);
 
 /// The bytes of a telemetry record with the [`EXEC_TIME_FIELDS`] zeroed.
@@ -191,10 +192,8 @@ fn control_bytes(t: &Telemetry) -> Vec<u8> {
     t.exec_max_ns = 0;
     // Safety: `Telemetry` is `repr(C)` plain data without padding (checked
     // above), so all its bytes are initialised.
-    unsafe {
-        std::slice::from_raw_parts((&t as *const Telemetry).cast::<u8>(), TELEMETRY_BYTES)
-    }
-    .to_vec()
+    unsafe { std::slice::from_raw_parts((&t as *const Telemetry).cast::<u8>(), TELEMETRY_BYTES) }
+        .to_vec()
 }
 
 fn lockstep_is_deterministic() -> TestResult {
@@ -511,7 +510,13 @@ fn flight_killed_servos_hold() -> TestResult {
     };
     let sim = std::thread::spawn(move || {
         let mut csv = Vec::new();
-        let r = runner::run(&mut vehicle, &mut faults, &cfg, Some(&mut csv), &AtomicBool::new(false));
+        let r = runner::run(
+            &mut vehicle,
+            &mut faults,
+            &cfg,
+            Some(&mut csv),
+            &AtomicBool::new(false),
+        );
         r.map(|s| (s, String::from_utf8_lossy(&csv).into_owned()))
             .map_err(|e| e.to_string())
     });
@@ -535,7 +540,10 @@ fn flight_killed_servos_hold() -> TestResult {
             std::thread::sleep(Duration::from_millis(1));
         }
         check!(!fl.exited(), "the flight ended before tracking");
-        check!(t0.elapsed() < Duration::from_secs(60), "not tracking in 60 s");
+        check!(
+            t0.elapsed() < Duration::from_secs(60),
+            "not tracking in 60 s"
+        );
     }
     fl.signal("KILL")?;
     let (sum, csv) = sim
@@ -543,7 +551,9 @@ fn flight_killed_servos_hold() -> TestResult {
         .map_err(|_| "sim thread panicked".to_string())??;
     ground.poll();
     let _ = fl.stop();
-    let cmd_step = sum.last_cmd_step.ok_or("no command reached the simulator")?;
+    let cmd_step = sum
+        .last_cmd_step
+        .ok_or("no command reached the simulator")?;
     let trip = sum.watchdog_step.ok_or("the watchdog never tripped")?;
     // rows: t, q1..3, qdot1..3, ...; row j is the state at step j
     let rows: Vec<Vec<f64>> = csv
@@ -552,12 +562,13 @@ fn flight_killed_servos_hold() -> TestResult {
         .map(|l| l.split(',').filter_map(|x| x.parse().ok()).collect())
         .collect();
     let fastest = |j: u64| {
-        rows.get(j as usize)
-            .map_or(f64::NAN, |r| r[4..7].iter().fold(0.0_f64, |m, x| m.max(x.abs())))
+        rows.get(j as usize).map_or(f64::NAN, |r| {
+            r[4..7].iter().fold(0.0_f64, |m, x| m.max(x.abs()))
+        })
     };
     let moving_at_kill = fastest(cmd_step + 1);
     let last_moving = (0..rows.len() as u64)
-        .filter(|j| !(fastest(*j) < REST_RATE))
+        .filter(|j| fastest(*j).partial_cmp(&REST_RATE) != Some(core::cmp::Ordering::Less))
         .max()
         .unwrap_or(0);
     let t = |j: u64| j as f64 * period_ns as f64 * 1e-9;
@@ -689,8 +700,8 @@ fn realtime_run() -> TestResult {
             .collect::<Vec<_>>()
     );
     println!(
-        "    flight: mode {} fault {} {:?}, {} ticks",
-        r.flight.mode, r.flight.fault_code, r.flight.fault_values, r.flight.ticks
+        "    flight: mode {} fault {} {:?}, {} ticks; simulator servo watchdog trips: {}",
+        r.flight.mode, r.flight.fault_code, r.flight.fault_values, r.flight.ticks, s.watchdog_trips
     );
     check!(s.steps >= 9_990, "only {} periods", s.steps);
     check!(

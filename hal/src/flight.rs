@@ -412,10 +412,7 @@ pub fn run<const N: usize, A: Arm<N>, H: Hooks<N, A>>(
             stats.exit = Exit::Ended;
             break;
         }
-        if opt.peer_lost_exit
-            && peer_lost
-            && ended_ticks > opt.linger_ticks.min(PEER_LOST_LINGER)
-        {
+        if opt.peer_lost_exit && peer_lost && ended_ticks > opt.linger_ticks.min(PEER_LOST_LINGER) {
             stats.exit = Exit::PeerLost;
             break;
         }

@@ -628,7 +628,11 @@ fn tick_time_spatial6_back_to_back() {
                 let c0 = thread_cpu_ns();
                 r.tick();
                 ns = ns.min(thread_cpu_ns().saturating_sub(c0));
-                assert_eq!(r.cmds.last(), b.cmds.last(), "a replay must do the same work");
+                assert_eq!(
+                    r.cmds.last(),
+                    b.cmds.last(),
+                    "a replay must do the same work"
+                );
             }
             replayed.push((i, first, ns));
         }

@@ -415,7 +415,10 @@ fn negative_exit_after_keeps_holding_after_the_simulator_is_lost() {
     assert_eq!(res.steps, 200);
     let json = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(0), "{json}");
-    assert!(json.contains("\"fault_code\":13"), "PEER_LOST expected: {json}");
+    assert!(
+        json.contains("\"fault_code\":13"),
+        "PEER_LOST expected: {json}"
+    );
 }
 
 #[test]

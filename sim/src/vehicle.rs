@@ -548,7 +548,11 @@ mod tests {
         for _ in 0..100 {
             assert!(!v.step(&cmd).unwrap().watchdog);
         }
-        assert!((v.truth().qdot[0] - 0.3).abs() < 1e-3, "{:?}", v.truth().qdot);
+        assert!(
+            (v.truth().qdot[0] - 0.3).abs() < 1e-3,
+            "{:?}",
+            v.truth().qdot
+        );
         // K - 1 periods without a command: still following
         for k in 1..K {
             let r = v.step_held().unwrap();

@@ -379,9 +379,7 @@ struct CliHooks<'a, F, const N: usize> {
     start: Instant,
 }
 
-impl<const N: usize, A: Arm<N>, F: Fn(&mut Executive<N, A>)> Hooks<N, A>
-    for CliHooks<'_, F, N>
-{
+impl<const N: usize, A: Arm<N>, F: Fn(&mut Executive<N, A>)> Hooks<N, A> for CliHooks<'_, F, N> {
     fn event(&mut self, exec: &mut Executive<N, A>, ev: &Event) {
         match ev.kind {
             event_kind::REARM_CMD => {
