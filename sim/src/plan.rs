@@ -551,7 +551,7 @@ fn run_planar(
             x_label: "theta0_in (deg)".into(),
             y_label: ext.into(),
             series: vec![Series {
-                label: format!("{ext} (refined between RK4 nodes)"),
+                label: format!("{ext} (refined between integration nodes)"),
                 points: pts,
                 color: PALETTE[0],
             }],
