@@ -40,6 +40,79 @@
 //!
 //! `S` is in the unit of the measure (`det D det J*`); rates in that unit per
 //! second; times in s.
+//!
+//! # Configuration ranges
+//!
+//! [`MarginConfig::try_new`] accepts only finite values in these ranges
+//! (bands are fractions of `|S0|`):
+//!
+//! | value | range |
+//! | --- | --- |
+//! | `S0` | `1e-100 <= |S0| <= 1e100` (sign: guarded side) |
+//! | `hysteresis`, `caution` | `0 <= hysteresis < caution <= 100` |
+//! | `reserve` | `0 <= reserve <= 100` |
+//! | `rate_tau` | `0 ..= 10` s |
+//! | `latency` | `0 ..= 10` s |
+//!
+//! and sets the plausibility bounds below to their defaults;
+//! [`MarginConfig::with_plausibility`] sets them explicitly.
+//!
+//! # Rejected samples
+//!
+//! A sample is *implausible*, and rejected, when
+//!
+//! | rule | rejected when | default bound |
+//! | --- | --- | --- |
+//! | step | `dt` not finite, `dt <= 0`, or `dt > dt_max` | `dt_max = max(1 s, 100 latency)` |
+//! | measure | `S` not finite, or `|S| > s_max_rel |S0|` | `s_max_rel = 1e6` |
+//! | rate | the finite difference since the last accepted sample has `|dS/dt| > rate_max_rel |S0|` per s | `rate_max_rel = 1e6` |
+//! | overflow | a derived number (filtered rate, `d²S/dt²`, prediction) is not finite | |
+//!
+//! The defaults follow the usual choice of `S0` as a tenth of the largest
+//! `|S|` over the workspace: a physical `|S|` is then about `10 |S0|`, and
+//! `S` of a real arm crosses its margin in seconds, not microseconds, so the
+//! bounds sit several orders of magnitude above anything physical. Their
+//! purpose is that the filter never holds a non-finite or overflowing value,
+//! whatever the input.
+//!
+//! A rejected sample (reported in [`Assessment::rejected`] and counted in
+//! [`MarginMonitor::rejected`]) leaves the rate filter and the last accepted
+//! sample untouched and gets this defined reaction:
+//!
+//! * the assessment repeats the last accepted sample's numbers (`s`, rates,
+//!   margins, prediction) with the present `t_stop`;
+//! * `stop_required` is set whenever the arm moves (`t_stop > 0`): the margin
+//!   cannot be vouched for, so the arm is brought to rest;
+//! * the state never improves: it stays as it was, and becomes `Breach` when
+//!   the rejected value is finite and at or past `S0`, or when no sample has
+//!   been accepted yet (no evidence of margin; the reported margin is then 0);
+//! * time keeps running: a step that is itself valid adds to the interval
+//!   over which the next accepted sample is differenced. A rejected step, or
+//!   an interval that grows beyond `dt_max`, loses the time base: the next
+//!   sample is accepted without a rate update (the filtered rates are kept)
+//!   and starts a new difference.
+//!
+//! Argument errors (joint-rate and deceleration slices) are returned as
+//! [`MarginError`] and change nothing.
+
+
+/// Largest `|S0|` accepted by [`MarginConfig::try_new`] (and smallest: its inverse).
+pub const S0_MAX: f64 = 1e100;
+/// Largest caution or reserve band (fraction of `|S0|`).
+pub const BAND_MAX: f64 = 100.0;
+/// Largest rate filter time constant and latency (s).
+pub const TIME_MAX: f64 = 10.0;
+/// Largest synchronised stop time (s) accepted by [`stop_time`]: an arm stops
+/// in seconds; a longer "stop" means wrong rates or limits.
+pub const STOP_TIME_MAX: f64 = 1e6;
+/// Default `s_max_rel`: plausible `|S|` up to `1e6 |S0|`.
+pub const S_MAX_REL_DEFAULT: f64 = 1e6;
+/// Default `rate_max_rel`: plausible `|dS/dt|` up to `1e6 |S0|` per second.
+pub const RATE_MAX_REL_DEFAULT: f64 = 1e6;
+/// Largest plausibility factor (`s_max_rel`, `rate_max_rel`).
+pub const PLAUSIBLE_REL_MAX: f64 = 1e100;
+/// Largest `dt_max` (s).
+pub const DT_MAX_MAX: f64 = 1e6;
 
 /// Margin state (wire value in `Telemetry::margin_state`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -54,17 +127,18 @@ pub enum MarginState {
     Breach = 2,
 }
 
-/// Configuration and monitoring errors; each carries the offending numbers.
+/// Configuration and argument errors; each carries the offending numbers.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[non_exhaustive]
 pub enum MarginError {
-    /// `S0` must be finite and non-zero (its sign selects the guarded side).
+    /// `S0` must be finite, non-zero and within `1/S0_MAX ..= S0_MAX` in
+    /// magnitude (its sign selects the guarded side).
     BadS0 {
         /// The rejected margin.
         s0: f64,
     },
-    /// A band fraction is negative, non-finite, or the caution band is not
-    /// wider than the hysteresis.
+    /// A band fraction is out of range: need `0 <= hysteresis < caution <=
+    /// BAND_MAX`, `0 <= reserve <= BAND_MAX`, all finite.
     BadBand {
         /// Caution fraction.
         caution: f64,
@@ -73,20 +147,26 @@ pub enum MarginError {
         /// Reserve fraction.
         reserve: f64,
     },
-    /// The rate filter time constant or the latency is negative or not finite.
+    /// A time (the rate filter time constant, the latency) is not finite or
+    /// outside `0 ..= max`.
     BadTime {
+        /// Which time.
+        name: &'static str,
         /// The rejected value (s).
         value: f64,
+        /// The largest accepted value (s).
+        max: f64,
     },
-    /// The measure is NaN or infinite.
-    NonFiniteS {
-        /// The rejected value.
-        s: f64,
-    },
-    /// The time step is not finite and positive.
-    BadStep {
-        /// The rejected step (s).
-        dt: f64,
+    /// A plausibility bound is out of range: need `1 + caution + hysteresis
+    /// < s_max_rel <= PLAUSIBLE_REL_MAX`, `0 < rate_max_rel <=
+    /// PLAUSIBLE_REL_MAX`, `0 < dt_max <= DT_MAX_MAX`, all finite.
+    BadPlausibility {
+        /// Plausible `|S|` relative to `|S0|`.
+        s_max_rel: f64,
+        /// Plausible `|dS/dt|` relative to `|S0|` (per s).
+        rate_max_rel: f64,
+        /// Longest plausible time step (s).
+        dt_max: f64,
     },
     /// A joint rate is not finite, or a deceleration limit is not finite and positive.
     BadJoint {
@@ -96,6 +176,26 @@ pub enum MarginError {
         qdot: f64,
         /// Its deceleration limit (rad/s²).
         decel: f64,
+    },
+    /// A joint's stop time `|qdot| / decel` exceeds [`STOP_TIME_MAX`] (or
+    /// overflows).
+    StopTooLong {
+        /// 0-based joint index.
+        index: u8,
+        /// Its rate (rad/s).
+        qdot: f64,
+        /// Its deceleration limit (rad/s²).
+        decel: f64,
+    },
+    /// A point of the stop path is not finite (the joint's displacement
+    /// overflows).
+    NonFinitePath {
+        /// 0-based joint index.
+        index: u8,
+        /// Its starting angle (rad).
+        q: f64,
+        /// Its rate (rad/s).
+        qdot: f64,
     },
     /// Joint-rate and deceleration slices differ in length.
     LengthMismatch {
@@ -109,7 +209,10 @@ pub enum MarginError {
 impl core::fmt::Display for MarginError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match *self {
-            MarginError::BadS0 { s0 } => write!(f, "S0 = {s0} must be finite and non-zero"),
+            MarginError::BadS0 { s0 } => write!(
+                f,
+                "S0 = {s0} must be finite, non-zero and of magnitude 1e-100 ..= 1e100"
+            ),
             MarginError::BadBand {
                 caution,
                 hysteresis,
@@ -117,21 +220,94 @@ impl core::fmt::Display for MarginError {
             } => write!(
                 f,
                 "bad margin bands: caution {caution}, hysteresis {hysteresis}, reserve {reserve} \
-                 (need 0 <= hysteresis < caution, reserve >= 0, all finite)"
+                 (need 0 <= hysteresis < caution <= {BAND_MAX}, 0 <= reserve <= {BAND_MAX}, all finite)"
             ),
-            MarginError::BadTime { value } => {
-                write!(f, "time constant {value} s must be finite and >= 0")
+            MarginError::BadTime { name, value, max } => {
+                write!(f, "{name} {value} s must be finite and in 0 ..= {max} s")
             }
-            MarginError::NonFiniteS { s } => write!(f, "singularity measure S = {s} is not finite"),
-            MarginError::BadStep { dt } => write!(f, "time step {dt} s must be finite and > 0"),
+            MarginError::BadPlausibility {
+                s_max_rel,
+                rate_max_rel,
+                dt_max,
+            } => write!(
+                f,
+                "bad plausibility bounds: s_max_rel {s_max_rel}, rate_max_rel {rate_max_rel} /s, \
+                 dt_max {dt_max} s (need 1 + caution + hysteresis < s_max_rel <= 1e100, \
+                 0 < rate_max_rel <= 1e100, 0 < dt_max <= 1e6 s, all finite)"
+            ),
             MarginError::BadJoint { index, qdot, decel } => write!(
                 f,
                 "joint {}: rate {qdot} rad/s, deceleration limit {decel} rad/s^2 (need finite rate, limit > 0)",
                 u32::from(index) + 1
             ),
+            MarginError::StopTooLong { index, qdot, decel } => write!(
+                f,
+                "joint {}: rate {qdot} rad/s under deceleration limit {decel} rad/s^2 takes longer \
+                 than {STOP_TIME_MAX} s to stop",
+                u32::from(index) + 1
+            ),
+            MarginError::NonFinitePath { index, q, qdot } => write!(
+                f,
+                "joint {}: stop path from {q} rad at {qdot} rad/s is not finite",
+                u32::from(index) + 1
+            ),
             MarginError::LengthMismatch { rates, limits } => {
                 write!(f, "{rates} joint rates but {limits} deceleration limits")
             }
+        }
+    }
+}
+
+/// Why [`MarginMonitor::update`] rejected a sample (see the module doc for
+/// the rules and the reaction).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum Rejection {
+    /// The measure is NaN or infinite.
+    NonFiniteS {
+        /// The rejected value.
+        s: f64,
+    },
+    /// `|S|` beyond the plausible bound `s_max_rel |S0|`.
+    SOutOfRange {
+        /// The rejected value.
+        s: f64,
+        /// The bound.
+        bound: f64,
+    },
+    /// The time step is not finite, not positive, or beyond `dt_max`.
+    BadStep {
+        /// The rejected step (s).
+        dt: f64,
+        /// `dt_max` (s).
+        dt_max: f64,
+    },
+    /// The difference since the last accepted sample implies `|dS/dt|`
+    /// beyond `rate_max_rel |S0|` (or does not fit in an f64).
+    RateImplausible {
+        /// The implied rate (units of S per s).
+        rate: f64,
+        /// The bound.
+        bound: f64,
+    },
+    /// A derived number (filtered rate, `d²S/dt²`, stop prediction) is not finite.
+    Overflow,
+}
+
+impl core::fmt::Display for Rejection {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            Rejection::NonFiniteS { s } => write!(f, "singularity measure S = {s} is not finite"),
+            Rejection::SOutOfRange { s, bound } => {
+                write!(f, "singularity measure S = {s} beyond the plausible |S| <= {bound}")
+            }
+            Rejection::BadStep { dt, dt_max } => {
+                write!(f, "time step {dt} s must be finite and in (0, {dt_max}] s")
+            }
+            Rejection::RateImplausible { rate, bound } => {
+                write!(f, "implied dS/dt = {rate} /s beyond the plausible |dS/dt| <= {bound} /s")
+            }
+            Rejection::Overflow => write!(f, "the rate estimate or the stop prediction overflows"),
         }
     }
 }
@@ -145,6 +321,21 @@ pub struct MarginConfig {
     reserve: f64,
     rate_tau: f64,
     latency: f64,
+    s_max_rel: f64,
+    rate_max_rel: f64,
+    dt_max: f64,
+}
+
+fn check_time(name: &'static str, value: f64) -> Result<(), MarginError> {
+    if value.is_finite() && (0.0..=TIME_MAX).contains(&value) {
+        Ok(())
+    } else {
+        Err(MarginError::BadTime {
+            name,
+            value,
+            max: TIME_MAX,
+        })
+    }
 }
 
 impl MarginConfig {
@@ -153,7 +344,10 @@ impl MarginConfig {
     /// hysteresis of every transition, margin that must remain after a stop).
     /// `rate_tau`: time constant (s) of the first-order filter on `dS/dt`
     /// (0 = unfiltered). `latency`: delay (s) between the decision and the
-    /// start of the deceleration (typically one control period).
+    /// start of the deceleration (typically one control period). Ranges in
+    /// the module doc; the plausibility bounds take their defaults
+    /// (`s_max_rel` [`S_MAX_REL_DEFAULT`], `rate_max_rel`
+    /// [`RATE_MAX_REL_DEFAULT`], `dt_max = max(1 s, 100 latency)`).
     ///
     /// # Errors
     /// [`MarginError::BadS0`], [`MarginError::BadBand`], [`MarginError::BadTime`].
@@ -165,22 +359,19 @@ impl MarginConfig {
         rate_tau: f64,
         latency: f64,
     ) -> Result<Self, MarginError> {
-        if !s0.is_finite() || s0 == 0.0 {
+        if !(s0.is_finite() && (1.0 / S0_MAX..=S0_MAX).contains(&s0.abs())) {
             return Err(MarginError::BadS0 { s0 });
         }
-        let ok = |v: f64| v.is_finite() && v >= 0.0;
-        if !(ok(caution) && ok(hysteresis) && ok(reserve) && hysteresis < caution) {
+        let band = |v: f64| v.is_finite() && (0.0..=BAND_MAX).contains(&v);
+        if !(band(caution) && band(hysteresis) && band(reserve) && hysteresis < caution) {
             return Err(MarginError::BadBand {
                 caution,
                 hysteresis,
                 reserve,
             });
         }
-        for v in [rate_tau, latency] {
-            if !ok(v) {
-                return Err(MarginError::BadTime { value: v });
-            }
-        }
+        check_time("rate filter time constant", rate_tau)?;
+        check_time("latency", latency)?;
         Ok(MarginConfig {
             s0,
             caution,
@@ -188,6 +379,43 @@ impl MarginConfig {
             reserve,
             rate_tau,
             latency,
+            s_max_rel: S_MAX_REL_DEFAULT,
+            rate_max_rel: RATE_MAX_REL_DEFAULT,
+            dt_max: (100.0 * latency).max(1.0),
+        })
+    }
+
+    /// The same configuration with explicit plausibility bounds: `|S| <=
+    /// s_max_rel |S0|`, `|dS/dt| <= rate_max_rel |S0|` per second, time steps
+    /// up to `dt_max` (s).
+    ///
+    /// # Errors
+    /// [`MarginError::BadPlausibility`] (ranges in its doc).
+    pub fn with_plausibility(
+        self,
+        s_max_rel: f64,
+        rate_max_rel: f64,
+        dt_max: f64,
+    ) -> Result<Self, MarginError> {
+        let rel_ok = |v: f64| v.is_finite() && v > 0.0 && v <= PLAUSIBLE_REL_MAX;
+        if !(rel_ok(s_max_rel)
+            && s_max_rel > 1.0 + self.caution + self.hysteresis
+            && rel_ok(rate_max_rel)
+            && dt_max.is_finite()
+            && dt_max > 0.0
+            && dt_max <= DT_MAX_MAX)
+        {
+            return Err(MarginError::BadPlausibility {
+                s_max_rel,
+                rate_max_rel,
+                dt_max,
+            });
+        }
+        Ok(MarginConfig {
+            s_max_rel,
+            rate_max_rel,
+            dt_max,
+            ..self
         })
     }
 
@@ -203,7 +431,8 @@ impl MarginConfig {
             -1.0
         }
     }
-    /// Signed margin `σ (S - S0)` (positive on the safe side).
+    /// Signed margin `σ (S - S0)` (positive on the safe side; not finite
+    /// only when `s` is not).
     pub fn margin_of(&self, s: f64) -> f64 {
         self.side() * (s - self.s0)
     }
@@ -215,12 +444,24 @@ impl MarginConfig {
     pub fn reserve_abs(&self) -> f64 {
         self.reserve * self.s0.abs()
     }
+    /// Largest plausible `|S|` (units of S).
+    pub fn s_max(&self) -> f64 {
+        self.s_max_rel * self.s0.abs()
+    }
+    /// Largest plausible `|dS/dt|` (units of S per s).
+    pub fn rate_max(&self) -> f64 {
+        self.rate_max_rel * self.s0.abs()
+    }
+    /// Longest plausible time step (s).
+    pub fn dt_max(&self) -> f64 {
+        self.dt_max
+    }
 }
 
 /// Result of one monitor update.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Assessment {
-    /// The measure S this tick.
+    /// The measure S this tick (the last accepted one when the sample was rejected).
     pub s: f64,
     /// Filtered dS/dt (units of S per s).
     pub s_rate: f64,
@@ -241,14 +482,20 @@ pub struct Assessment {
     /// Smallest margin a caller found by evaluating the model along the stop
     /// path ([`stop_path`]); `f64::INFINITY` when not probed.
     pub margin_probe: f64,
-    /// A stop must start now so that it ends before S reaches S0 (with the reserve).
+    /// A stop must start now so that it ends before S reaches S0 (with the
+    /// reserve), or the sample was rejected while the arm moves.
     pub stop_required: bool,
+    /// `Some` when this tick's sample was rejected (module doc: the numbers
+    /// are then those of the last accepted sample); a caller may treat it as
+    /// a fault.
+    pub rejected: Option<Rejection>,
 }
 
-/// Synchronised stop time (s): `max_i |q_dot_i| / a_i`.
+/// Synchronised stop time (s): `max_i |q_dot_i| / a_i`, at most [`STOP_TIME_MAX`].
 ///
 /// # Errors
-/// [`MarginError::LengthMismatch`], [`MarginError::BadJoint`].
+/// [`MarginError::LengthMismatch`], [`MarginError::BadJoint`],
+/// [`MarginError::StopTooLong`].
 pub fn stop_time(qdot: &[f64], decel: &[f64]) -> Result<f64, MarginError> {
     if qdot.len() != decel.len() {
         return Err(MarginError::LengthMismatch {
@@ -258,14 +505,24 @@ pub fn stop_time(qdot: &[f64], decel: &[f64]) -> Result<f64, MarginError> {
     }
     let mut t = 0.0_f64;
     for (i, (&v, &a)) in qdot.iter().zip(decel.iter()).enumerate() {
+        let index = u8::try_from(i).unwrap_or(u8::MAX);
         if !v.is_finite() || !a.is_finite() || a <= 0.0 {
             return Err(MarginError::BadJoint {
-                index: u8::try_from(i).unwrap_or(u8::MAX),
+                index,
                 qdot: v,
                 decel: a,
             });
         }
-        t = t.max(v.abs() / a);
+        let ti = v.abs() / a;
+        // `!(ti <= MAX)` also catches an overflow to infinity
+        if !(ti <= STOP_TIME_MAX) {
+            return Err(MarginError::StopTooLong {
+                index,
+                qdot: v,
+                decel: a,
+            });
+        }
+        t = t.max(ti);
     }
     Ok(t)
 }
@@ -277,9 +534,12 @@ pub fn stop_time(qdot: &[f64], decel: &[f64]) -> Result<f64, MarginError> {
 /// decel_i`, so the joint path is the straight segment
 /// `q + qdot (t_lat + t - t² / (2T))`. Evaluating `S` at these points (a
 /// model call each) sees a dip ahead that the local derivatives cannot.
+/// Every returned point is finite.
 ///
 /// # Errors
-/// As [`stop_time`].
+/// As [`stop_time`]; [`MarginError::BadTime`] for a latency outside
+/// `0 ..= TIME_MAX`; [`MarginError::NonFinitePath`] for a start angle that
+/// is not finite or a displacement that overflows.
 pub fn stop_path<const N: usize, const POINTS: usize>(
     q: &[f64; N],
     qdot: &[f64; N],
@@ -287,32 +547,43 @@ pub fn stop_path<const N: usize, const POINTS: usize>(
     latency: f64,
 ) -> Result<[[f64; N]; POINTS], MarginError> {
     let t_stop = stop_time(qdot, decel)?;
+    check_time("latency", latency)?;
     let mut out = [*q; POINTS];
     for (k, p) in out.iter_mut().enumerate() {
-        let t = t_stop * (k as f64 + 1.0) / POINTS as f64;
-        let f = latency
-            + if t_stop > 0.0 {
-                t - t * t / (2.0 * t_stop)
-            } else {
-                0.0
-            };
+        // t - t²/(2T) with t = u T: T u (1 - u/2), u in (0, 1]
+        let u = (k as f64 + 1.0) / POINTS as f64;
+        let f = latency + t_stop * u * (1.0 - 0.5 * u);
         for (x, v) in p.iter_mut().zip(qdot.iter()) {
             *x += v * f;
+        }
+    }
+    for p in out.iter() {
+        if let Some(i) = p.iter().position(|x| !x.is_finite()) {
+            let g = |a: &[f64; N]| a.get(i).copied().unwrap_or(f64::NAN);
+            return Err(MarginError::NonFinitePath {
+                index: u8::try_from(i).unwrap_or(u8::MAX),
+                q: g(q),
+                qdot: g(qdot),
+            });
         }
     }
     Ok(out)
 }
 
-/// The per-tick margin monitor. Keeps the previous sample, the filtered rate
-/// and the state; no allocation.
+/// The per-tick margin monitor. Keeps the last accepted sample, the filtered
+/// rate and the state; no allocation.
 #[derive(Clone, Copy, Debug)]
 pub struct MarginMonitor {
     cfg: MarginConfig,
     state: MarginState,
-    s_prev: Option<f64>,
+    /// Last accepted sample while the time base holds, and the time since it.
+    anchor: Option<(f64, f64)>,
     s_rate: f64,
     rate_prev: Option<f64>,
     s_acc: f64,
+    /// The last accepted assessment (repeated for a rejected sample).
+    last: Option<Assessment>,
+    rejected: u32,
 }
 
 impl MarginMonitor {
@@ -321,10 +592,12 @@ impl MarginMonitor {
         MarginMonitor {
             cfg,
             state: MarginState::Nominal,
-            s_prev: None,
+            anchor: None,
             s_rate: 0.0,
             rate_prev: None,
             s_acc: 0.0,
+            last: None,
+            rejected: 0,
         }
     }
 
@@ -338,13 +611,30 @@ impl MarginMonitor {
         self.state
     }
 
+    /// The filtered `dS/dt` (always finite).
+    pub fn rate(&self) -> f64 {
+        self.s_rate
+    }
+
+    /// The filtered `d²S/dt²` (always finite).
+    pub fn acc(&self) -> f64 {
+        self.s_acc
+    }
+
+    /// Samples rejected since the monitor was made (saturating; [`reset`](Self::reset) keeps it).
+    pub fn rejected(&self) -> u32 {
+        self.rejected
+    }
+
     /// Forgets the history (after a gap in the data or a restart); the state
-    /// is re-derived from the next sample without hysteresis memory.
+    /// is re-derived from the next sample without hysteresis memory. The
+    /// rejection count is kept.
     pub fn reset(&mut self) {
-        self.s_prev = None;
+        self.anchor = None;
         self.s_rate = 0.0;
         self.rate_prev = None;
         self.s_acc = 0.0;
+        self.last = None;
         self.state = MarginState::Nominal;
     }
 
@@ -367,11 +657,14 @@ impl MarginMonitor {
 
     /// One update with measure `s`, time step `dt` (s) since the previous
     /// update, current joint rates `qdot` (rad/s) and deceleration limits
-    /// `decel` (rad/s²). On error nothing changes.
+    /// `decel` (rad/s²). An implausible sample is rejected with the reaction
+    /// of the module doc (`Ok` with [`Assessment::rejected`] set); every
+    /// number of an `Ok` assessment is finite except `t_reach` and
+    /// `margin_probe`, which may be `f64::INFINITY` as documented.
     ///
     /// # Errors
-    /// [`MarginError::NonFiniteS`], [`MarginError::BadStep`],
-    /// [`MarginError::BadJoint`], [`MarginError::LengthMismatch`].
+    /// [`MarginError::BadJoint`], [`MarginError::StopTooLong`],
+    /// [`MarginError::LengthMismatch`]; on error nothing changes.
     pub fn update(
         &mut self,
         s: f64,
@@ -379,32 +672,82 @@ impl MarginMonitor {
         qdot: &[f64],
         decel: &[f64],
     ) -> Result<Assessment, MarginError> {
-        if !s.is_finite() {
-            return Err(MarginError::NonFiniteS { s });
-        }
-        if !dt.is_finite() || dt <= 0.0 {
-            return Err(MarginError::BadStep { dt });
-        }
         let t_stop = stop_time(qdot, decel)?;
-        let s_rate = match self.s_prev {
-            None => 0.0,
-            Some(prev) => {
-                let raw = (s - prev) / dt;
-                let alpha = dt / (self.cfg.rate_tau + dt);
-                self.s_rate + alpha * (raw - self.s_rate)
+        let cfg = self.cfg;
+        if !(dt.is_finite() && dt > 0.0 && dt <= cfg.dt_max) {
+            // the time base is lost: the next sample starts a new difference
+            self.anchor = None;
+            return Ok(self.reject(
+                Rejection::BadStep {
+                    dt,
+                    dt_max: cfg.dt_max,
+                },
+                s,
+                t_stop,
+            ));
+        }
+        // time since the last accepted sample; too long a gap loses the time base
+        let anchor = match self.anchor {
+            Some((s_a, gap)) if gap + dt <= cfg.dt_max => Some((s_a, gap + dt)),
+            _ => None,
+        };
+        self.anchor = anchor;
+        match self.assess(s, anchor, t_stop) {
+            Ok((a, rate_prev)) => {
+                self.anchor = Some((s, 0.0));
+                self.s_rate = a.s_rate;
+                self.s_acc = a.s_acc;
+                self.rate_prev = rate_prev;
+                self.state = self.next_state(a.margin);
+                let a = Assessment {
+                    state: self.state,
+                    ..a
+                };
+                self.last = Some(a);
+                Ok(a)
+            }
+            Err(r) => Ok(self.reject(r, s, t_stop)),
+        }
+    }
+
+    /// The assessment of an accepted sample (state not yet applied) and the
+    /// next `rate_prev`, or why the sample is rejected.
+    fn assess(
+        &self,
+        s: f64,
+        anchor: Option<(f64, f64)>,
+        t_stop: f64,
+    ) -> Result<(Assessment, Option<f64>), Rejection> {
+        let cfg = &self.cfg;
+        if !s.is_finite() {
+            return Err(Rejection::NonFiniteS { s });
+        }
+        let s_max = cfg.s_max();
+        if s.abs() > s_max {
+            return Err(Rejection::SOutOfRange { s, bound: s_max });
+        }
+        let (s_rate, rate_prev, s_acc) = match anchor {
+            None => (self.s_rate, None, self.s_acc),
+            Some((s_a, gap)) => {
+                let raw = (s - s_a) / gap;
+                let rate_max = cfg.rate_max();
+                if !(raw.abs() <= rate_max) {
+                    return Err(Rejection::RateImplausible {
+                        rate: raw,
+                        bound: rate_max,
+                    });
+                }
+                let alpha = gap / (cfg.rate_tau + gap);
+                let s_rate = self.s_rate + alpha * (raw - self.s_rate);
+                let s_acc = match self.rate_prev {
+                    Some(r0) => self.s_acc + alpha * ((s_rate - r0) / gap - self.s_acc),
+                    None => self.s_acc,
+                };
+                (s_rate, Some(s_rate), s_acc)
             }
         };
-        let alpha = dt / (self.cfg.rate_tau + dt);
-        let (rate_prev, s_acc) = match (self.s_prev, self.rate_prev) {
-            (Some(_), Some(r0)) => (
-                Some(s_rate),
-                self.s_acc + alpha * ((s_rate - r0) / dt - self.s_acc),
-            ),
-            (Some(_), None) => (Some(s_rate), 0.0),
-            (None, _) => (None, 0.0),
-        };
-        let side = self.cfg.side();
-        let m = self.cfg.margin_of(s);
+        let side = cfg.side();
+        let m = cfg.margin_of(s);
         let m_dot = side * s_rate;
         let t_reach = if m_dot < 0.0 && m > 0.0 {
             m / -m_dot
@@ -413,31 +756,67 @@ impl MarginMonitor {
         } else {
             f64::INFINITY
         };
-        let tau = self.cfg.latency + 0.5 * t_stop;
+        let tau = cfg.latency + 0.5 * t_stop;
         let adverse_acc = if side * s_acc < 0.0 { s_acc } else { 0.0 };
         let ds_stop = s_rate * tau + 0.5 * adverse_acc * tau * tau;
         let margin_after_stop = m + side * ds_stop;
+        let finite = [s_rate, s_acc, m, ds_stop, margin_after_stop]
+            .iter()
+            .all(|v| v.is_finite());
+        if !finite || t_reach.is_nan() {
+            return Err(Rejection::Overflow);
+        }
         // only while moving towards S0: at rest or receding, a stop cannot help
-        let stop_required =
-            m_dot < 0.0 && t_stop > 0.0 && margin_after_stop < self.cfg.reserve_abs();
-        self.s_prev = Some(s);
-        self.s_rate = s_rate;
-        self.rate_prev = rate_prev;
-        self.s_acc = s_acc;
-        self.state = self.next_state(m);
-        Ok(Assessment {
-            s,
-            s_rate,
-            s_acc,
-            margin: m,
-            state: self.state,
-            t_reach,
+        let stop_required = m_dot < 0.0 && t_stop > 0.0 && margin_after_stop < cfg.reserve_abs();
+        Ok((
+            Assessment {
+                s,
+                s_rate,
+                s_acc,
+                margin: m,
+                state: self.state,
+                t_reach,
+                t_stop,
+                ds_stop,
+                margin_after_stop,
+                margin_probe: f64::INFINITY,
+                stop_required,
+                rejected: None,
+            },
+            rate_prev,
+        ))
+    }
+
+    /// Counts a rejected sample `s` and builds the conservative assessment
+    /// (module doc). The filters and the anchor are left as the caller set them.
+    fn reject(&mut self, why: Rejection, s: f64, t_stop: f64) -> Assessment {
+        self.rejected = self.rejected.saturating_add(1);
+        let breach_claimed = s.is_finite() && self.cfg.margin_of(s) <= 0.0;
+        if breach_claimed || self.last.is_none() {
+            self.state = MarginState::Breach;
+        }
+        let base = self.last.unwrap_or(Assessment {
+            s: self.cfg.s0,
+            s_rate: self.s_rate,
+            s_acc: self.s_acc,
+            margin: 0.0,
+            state: MarginState::Breach,
+            t_reach: 0.0,
             t_stop,
-            ds_stop,
-            margin_after_stop,
+            ds_stop: 0.0,
+            margin_after_stop: 0.0,
             margin_probe: f64::INFINITY,
-            stop_required,
-        })
+            stop_required: false,
+            rejected: None,
+        });
+        Assessment {
+            state: self.state,
+            t_stop,
+            margin_probe: f64::INFINITY,
+            stop_required: t_stop > 0.0,
+            rejected: Some(why),
+            ..base
+        }
     }
 }
 
@@ -462,7 +841,7 @@ mod tests {
         ));
         assert!(matches!(
             MarginConfig::try_new(1.0, 0.5, 0.1, 0.0, -1.0, 0.0),
-            Err(MarginError::BadTime { value }) if value == -1.0
+            Err(MarginError::BadTime { value, .. }) if value == -1.0
         ));
     }
 
@@ -577,13 +956,17 @@ mod tests {
         let a = m.update(4.9, 0.01, &[], &[]).unwrap(); // raw -10 -> -5
         assert!((a.s_rate + 5.0).abs() < 1e-9);
         assert!(matches!(
-            m.update(f64::NAN, 0.01, &[], &[]),
-            Err(MarginError::NonFiniteS { .. })
+            m.update(4.8, 0.01, &[1.0], &[0.0]),
+            Err(MarginError::BadJoint { index: 0, .. })
         ));
-        assert_eq!(
-            m.update(4.8, 0.0, &[], &[]),
-            Err(MarginError::BadStep { dt: 0.0 })
-        );
+        // a NaN sample is rejected; its step still counts (raw rate over 0.02 s)
+        let r = m.update(f64::NAN, 0.01, &[], &[]).unwrap();
+        assert!(matches!(r.rejected, Some(Rejection::NonFiniteS { .. })));
+        assert_eq!((r.s, r.s_rate), (4.9, a.s_rate));
+        assert_eq!(m.rejected(), 1);
+        // raw (4.7 - 4.9) / 0.02 = -10, alpha 0.02 / 0.03: -5 - (2/3) 5 = -25/3
+        let a = m.update(4.7, 0.01, &[], &[]).unwrap();
+        assert!((a.s_rate + 25.0 / 3.0).abs() < 1e-9, "{}", a.s_rate);
         assert!(matches!(
             m.update(4.8, 0.01, &[1.0], &[0.0]),
             Err(MarginError::BadJoint { index: 0, .. })
@@ -595,8 +978,9 @@ mod tests {
                 limits: 0
             })
         ));
-        // the failed updates did not touch the history: raw -10, filtered -7.5
-        let a = m.update(4.8, 0.01, &[], &[]).unwrap();
-        assert!((a.s_rate + 7.5).abs() < 1e-9);
+        // the failed updates did not touch the history: raw -10, alpha 0.5: -55/6
+        let a = m.update(4.6, 0.01, &[], &[]).unwrap();
+        assert!((a.s_rate + 55.0 / 6.0).abs() < 1e-9, "{}", a.s_rate);
+        assert_eq!(m.rejected(), 1);
     }
 }
