@@ -50,7 +50,8 @@ pub enum EvalError {
     /// `D` is not positive definite (cannot happen for a validated model
     /// unless the numbers overflow).
     SingularInertia,
-    /// An output turned out non-finite (overflow in an intermediate).
+    /// An output (`D`, `D^-1`, `Dq`, `J*`, `det D`, `det J*` or `S`) turned
+    /// out non-finite: the model's magnitudes overflow an f64 product.
     NonFiniteResult,
     /// The singular-value iteration did not converge within its sweep limit.
     NotConverged,
@@ -61,7 +62,10 @@ impl core::fmt::Display for EvalError {
         match self {
             EvalError::NonFiniteJoint(i) => write!(f, "joint angle {} is not finite", i + 1),
             EvalError::SingularInertia => write!(f, "system inertia D is not positive definite"),
-            EvalError::NonFiniteResult => write!(f, "non-finite result"),
+            EvalError::NonFiniteResult => write!(
+                f,
+                "non-finite result (D, Dq, J*, det D, det J* or S overflows: model magnitudes too large)"
+            ),
             EvalError::NotConverged => write!(f, "singular-value iteration did not converge"),
         }
     }
@@ -93,6 +97,18 @@ pub struct Evaluation<const N: usize> {
     jstar: Jac6<N>,
     /// LU factorisation of `J*` when it is square (N = 6), else unused.
     jstar_lu: linalg::Lu<6>,
+    /// `S`, `det J*`, `det D` when N = 6 (zero otherwise and after an error).
+    meas: Measures,
+}
+
+const ZERO_MEASURES: Measures = Measures {
+    s: 0.0,
+    det_jstar: 0.0,
+    det_d: 0.0,
+};
+
+fn all_finite<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> bool {
+    m.iter().all(|v| v.is_finite())
 }
 
 impl<const N: usize> Default for Evaluation<N> {
@@ -114,16 +130,20 @@ impl<const N: usize> Evaluation<N> {
             j12: SMatrix::zeros(),
             jstar: SMatrix::zeros(),
             jstar_lu: linalg::Lu::new(&SMatrix::zeros()),
+            meas: ZERO_MEASURES,
         }
     }
 
     /// Evaluates configuration `q` (rad): kinematics, `D`, `Dq`, `J11`,
-    /// `J12`, `J*` and, for N = 6, the LU factorisation of `J*`.
+    /// `J12`, `J*` and, for N = 6, the LU factorisation of `J*` and the
+    /// measures. `Ok` means every one of `D`, `D^-1`, `Dq`, `J*` and, for
+    /// N = 6, `det D`, `det J*` and `S` is finite.
     ///
-    /// On error the matrices are unspecified and the stored factorisation is
-    /// marked singular, so a caller that ignores the error reads `S = 0`
-    /// and `det J* = 0` (the conservative value) and gets
-    /// `MotionError::SingularJacobian` from the resolved rates.
+    /// On error `J*` is zeroed, the other matrices are unspecified and the
+    /// stored factorisation is marked singular, so a caller that ignores the
+    /// error reads `S = 0`, `det J* = 0` and `sigma_min = 0` (the
+    /// conservative values) and gets `MotionError::SingularJacobian` from
+    /// the resolved rates.
     ///
     /// # Errors
     /// [`EvalError::NonFiniteJoint`], [`EvalError::SingularInertia`],
@@ -132,7 +152,9 @@ impl<const N: usize> Evaluation<N> {
     pub fn update(&mut self, model: &RobotModel<N>, q: &[f64; N]) -> Result<(), EvalError> {
         let r = self.evaluate(model, q);
         if r.is_err() {
+            self.jstar = SMatrix::zeros();
             self.jstar_lu = linalg::Lu::new(&SMatrix::zeros());
+            self.meas = ZERO_MEASURES;
         }
         r
     }
@@ -180,7 +202,8 @@ impl<const N: usize> Evaluation<N> {
                 .copy_from(&(dpe + pe.cross(&xj)));
             jstar_col.fixed_rows_mut::<3>(3).copy_from(&(axis - xj));
         }
-        if self.jstar.iter().any(|v| !v.is_finite()) || self.d.iter().any(|v| !v.is_finite()) {
+        // D is finite (inv3_spd checked it)
+        if !(all_finite(&self.jstar) && all_finite(&self.d_inv) && all_finite(&self.dq)) {
             return Err(EvalError::NonFiniteResult);
         }
         if N == 6 {
@@ -190,6 +213,17 @@ impl<const N: usize> Evaluation<N> {
             let square =
                 SMatrix::<f64, 6, 6>::from_fn(|r, c| jstar.get((r, c)).copied().unwrap_or(0.0));
             self.jstar_lu = linalg::Lu::new(&square);
+            let det_jstar = self.jstar_lu.det();
+            let det_d = self.d.determinant();
+            let meas = Measures {
+                s: det_d * det_jstar,
+                det_jstar,
+                det_d,
+            };
+            if !(meas.s.is_finite() && det_jstar.is_finite() && det_d.is_finite()) {
+                return Err(EvalError::NonFiniteResult);
+            }
+            self.meas = meas;
         }
         self.q = *q;
         Ok(())
@@ -252,17 +286,12 @@ impl<const N: usize> Evaluation<N> {
 }
 
 impl Evaluation<6> {
-    /// `S = det(D) det(J*)` and `det J*` (N = 6), from the factorisation
-    /// made by [`Evaluation::update`].
+    /// `S = det(D) det(J*)` and `det J*` (N = 6), computed by the last
+    /// [`Evaluation::update`] from its factorisation: finite after an `Ok`,
+    /// zero after an error or before the first update.
     #[cfg_attr(feature = "no-panic", no_panic::no_panic)]
     pub fn measures(&self) -> Measures {
-        let det_jstar = self.jstar_lu.det();
-        let det_d = self.d.determinant();
-        Measures {
-            s: det_d * det_jstar,
-            det_jstar,
-            det_d,
-        }
+        self.meas
     }
 
     /// The LU factorisation of `J*` (partial pivoting) made by the last
@@ -299,6 +328,13 @@ pub struct PlanarEvaluation {
     d_zz: f64,
     dq_z: SMatrix<f64, 1, 3>,
     jstar: SMatrix<f64, 3, 3>,
+    meas: Measures,
+}
+
+impl Default for Measures {
+    fn default() -> Self {
+        ZERO_MEASURES
+    }
 }
 
 impl PlanarEvaluation {
@@ -307,9 +343,12 @@ impl PlanarEvaluation {
         Self::default()
     }
 
-    /// Evaluates configuration `q` (rad). On error the planar `J*` is
-    /// zeroed, so `measures` then reads `S = 0` (the conservative value)
-    /// and the resolved rates report a singular Jacobian.
+    /// Evaluates configuration `q` (rad). `Ok` means `D_zz`, `Dq_z`, the
+    /// planar `J*`, its determinant and `S_planar` are finite (and the
+    /// spatial quantities underneath, as [`Evaluation::update`]). On error
+    /// the planar `J*` and the measures are zeroed, so `measures` then reads
+    /// `S = 0` (the conservative value) and the resolved rates report a
+    /// singular Jacobian.
     ///
     /// # Errors
     /// As [`Evaluation::update`].
@@ -318,6 +357,7 @@ impl PlanarEvaluation {
         let r = self.evaluate(model, q);
         if r.is_err() {
             self.jstar = SMatrix::zeros();
+            self.meas = ZERO_MEASURES;
         }
         r
     }
@@ -339,6 +379,16 @@ impl PlanarEvaluation {
         j12p.fixed_rows_mut::<1>(2)
             .copy_from(&e.j12.fixed_rows::<1>(5));
         self.jstar = j12p - j11p * (self.dq_z / self.d_zz);
+        let det_jstar = self.jstar.determinant();
+        let meas = Measures {
+            s: self.d_zz * det_jstar,
+            det_jstar,
+            det_d: self.d_zz,
+        };
+        if !(all_finite(&self.jstar) && meas.s.is_finite() && det_jstar.is_finite()) {
+            return Err(EvalError::NonFiniteResult);
+        }
+        self.meas = meas;
         Ok(())
     }
 
@@ -364,15 +414,12 @@ impl PlanarEvaluation {
         let rot = SMatrix::<f64, 3, 3>::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
         rot * self.jstar
     }
-    /// `S_planar = D_zz det J*p` and `det J*p`.
+    /// `S_planar = D_zz det J*p` and `det J*p`, computed by the last
+    /// [`PlanarEvaluation::update`]: finite after an `Ok`, zero after an
+    /// error or before the first update.
     #[cfg_attr(feature = "no-panic", no_panic::no_panic)]
     pub fn measures(&self) -> Measures {
-        let det_jstar = self.jstar.determinant();
-        Measures {
-            s: self.d_zz * det_jstar,
-            det_jstar,
-            det_d: self.d_zz,
-        }
+        self.meas
     }
     /// Smallest singular value of the planar `J*`.
     ///

@@ -21,6 +21,14 @@
 //! inequality of principal moments. The end-effector is a point `p_ee` with a
 //! frame `R_ee` fixed in body N.
 //!
+//! Magnitudes are range-checked ([`range`]): masses in `1e-30 ..= 1e30` kg,
+//! every offset coordinate (joint origin, centre of mass, end-effector point)
+//! at most `1e30` m, every inertia entry at most `1e90` kg m². The bounds lie
+//! tens of orders of magnitude beyond any spacecraft and catch unit or scale
+//! mistakes whose products (`D ~ m l²`, `S ~ det D det J*`) would leave the
+//! f64 range; they do not make every product safe, so the evaluation also
+//! checks its outputs (`EvalError::NonFiniteResult`).
+//!
 //! A [`PlanarModel`] is a `RobotModel<3>` whose motion stays in the base xy
 //! plane: every joint axis along base z, every joint origin and centre of mass
 //! in one plane normal to z, and every inertia with no xz or yz products.
@@ -69,6 +77,12 @@ pub enum Fault {
     InertiaNotPlanar(f64),
     /// The model has no joints (`N = 0`).
     NoJoints,
+    /// Mass (kg) outside [`range::MASS_MIN`] ..= [`range::MASS_MAX`].
+    MassOutOfRange(f64),
+    /// An offset coordinate (m) beyond [`range::LENGTH_MAX`] in magnitude.
+    LengthOutOfRange(f64),
+    /// An inertia entry (kg m²) beyond [`range::INERTIA_MAX`] in magnitude.
+    InertiaOutOfRange(f64),
 }
 
 /// A model validation error: which part and what is wrong.
@@ -128,6 +142,22 @@ impl core::fmt::Display for ModelError {
                 f,
                 "planar model needs zero xz/yz inertia products (got {p:e})"
             ),
+            Fault::MassOutOfRange(m) => write!(
+                f,
+                "mass {m:e} kg outside {:e} ..= {:e} kg",
+                range::MASS_MIN,
+                range::MASS_MAX
+            ),
+            Fault::LengthOutOfRange(l) => write!(
+                f,
+                "offset {l:e} m beyond {:e} m in magnitude",
+                range::LENGTH_MAX
+            ),
+            Fault::InertiaOutOfRange(i) => write!(
+                f,
+                "inertia entry {i:e} kg m^2 beyond {:e} kg m^2 in magnitude",
+                range::INERTIA_MAX
+            ),
         }
     }
 }
@@ -144,6 +174,27 @@ pub mod tol {
     pub const PLANAR: f64 = 1e-9;
 }
 
+/// Magnitude ranges used by the validators (module doc).
+pub mod range {
+    /// Smallest mass (kg).
+    pub const MASS_MIN: f64 = 1e-30;
+    /// Largest mass (kg).
+    pub const MASS_MAX: f64 = 1e30;
+    /// Largest |coordinate| of an offset: joint origin, centre of mass,
+    /// end-effector point (m).
+    pub const LENGTH_MAX: f64 = 1e30;
+    /// Largest |entry| of an inertia matrix (kg m²).
+    pub const INERTIA_MAX: f64 = 1e90;
+}
+
+/// The first coordinate of `v` beyond [`range::LENGTH_MAX`] in magnitude.
+fn check_length(v: &Vec3) -> Result<(), Fault> {
+    match v.iter().find(|x| x.abs() > range::LENGTH_MAX) {
+        Some(&x) => Err(Fault::LengthOutOfRange(x)),
+        None => Ok(()),
+    }
+}
+
 /// A rigid body: mass (kg), centre of mass in its own frame (m), inertia about
 /// the centre of mass in its own frame (kg m²).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -158,8 +209,8 @@ impl Body {
     ///
     /// # Errors
     /// A [`Fault`] (the caller attaches the [`Part`]): non-finite values,
-    /// mass <= 0, inertia not symmetric / not positive definite / violating
-    /// the triangle inequality.
+    /// mass <= 0, a magnitude out of [`range`], inertia not symmetric / not
+    /// positive definite / violating the triangle inequality.
     pub fn try_new(mass: f64, com: Vec3, inertia: Mat3) -> Result<Self, Fault> {
         if !mass.is_finite()
             || com.iter().any(|v| !v.is_finite())
@@ -170,6 +221,13 @@ impl Body {
         // `mass` is finite here.
         if mass <= 0.0 {
             return Err(Fault::NonPositiveMass(mass));
+        }
+        if !(range::MASS_MIN..=range::MASS_MAX).contains(&mass) {
+            return Err(Fault::MassOutOfRange(mass));
+        }
+        check_length(&com)?;
+        if let Some(&i) = inertia.iter().find(|x| x.abs() > range::INERTIA_MAX) {
+            return Err(Fault::InertiaOutOfRange(i));
         }
         check_inertia(&inertia)?;
         let sym = (inertia + inertia.transpose()) * 0.5;
@@ -231,11 +289,13 @@ impl Joint {
     /// Validates and builds a joint.
     ///
     /// # Errors
-    /// [`Fault::NonFinite`], [`Fault::NotRotation`], [`Fault::AxisNotUnit`].
+    /// [`Fault::NonFinite`], [`Fault::LengthOutOfRange`],
+    /// [`Fault::NotRotation`], [`Fault::AxisNotUnit`].
     pub fn try_new(origin: Vec3, rot: Mat3, axis: Vec3) -> Result<Self, Fault> {
         if origin.iter().any(|v| !v.is_finite()) || axis.iter().any(|v| !v.is_finite()) {
             return Err(Fault::NonFinite);
         }
+        check_length(&origin)?;
         check_rotation(&rot).map_err(|e| match e {
             crate::frames::FrameError::NotRotation { deviation } => Fault::NotRotation(deviation),
             _ => Fault::NonFinite,
@@ -284,11 +344,12 @@ impl EndEffector {
     /// Validates and builds the end-effector frame.
     ///
     /// # Errors
-    /// [`Fault::NonFinite`], [`Fault::NotRotation`].
+    /// [`Fault::NonFinite`], [`Fault::LengthOutOfRange`], [`Fault::NotRotation`].
     pub fn try_new(point: Vec3, rot: Mat3) -> Result<Self, Fault> {
         if point.iter().any(|v| !v.is_finite()) {
             return Err(Fault::NonFinite);
         }
+        check_length(&point)?;
         check_rotation(&rot).map_err(|e| match e {
             crate::frames::FrameError::NotRotation { deviation } => Fault::NotRotation(deviation),
             _ => Fault::NonFinite,

@@ -177,14 +177,10 @@ fn model_errors_name_the_part() {
             fault: Fault::NoJoints
         })
     );
-    let heavy = Body::try_new(f64::MAX, Vec3::zeros(), diag(1.0, 1.0, 1.0)).unwrap();
-    let j = Joint::try_at(Vec3::zeros(), Vec3::z()).unwrap();
+    // a mass that would overflow the total is out of range on its own
     assert_eq!(
-        RobotModel::<1>::try_new(heavy, [j], [heavy], ee),
-        Err(ModelError {
-            part: Part::Model,
-            fault: Fault::NonFinite
-        })
+        Body::try_new(f64::MAX, Vec3::zeros(), diag(1.0, 1.0, 1.0)),
+        Err(Fault::MassOutOfRange(f64::MAX))
     );
 
     // with_last_inertia attributes its error to the last link.
@@ -427,34 +423,89 @@ fn non_finite_inputs_are_errors() {
     );
 }
 
+/// `m` with every length times `l`, every mass times `k` and every inertia
+/// times `k l²`.
+fn scaled<const N: usize>(m: &RobotModel<N>, l: f64, k: f64) -> Result<RobotModel<N>, ModelError> {
+    let body = |b: &Body| (b.mass() * k, b.com() * l, b.inertia() * (k * l * l));
+    let joints = core::array::from_fn(|i| {
+        let j = &m.joints()[i];
+        (j.origin() * l, *j.rot(), *j.axis())
+    });
+    let links = core::array::from_fn(|i| body(&m.links()[i]));
+    RobotModel::try_from_parts(
+        body(m.base()),
+        joints,
+        links,
+        (m.ee().point() * l, *m.ee().rot()),
+    )
+}
+
+#[test]
+fn magnitudes_out_of_range_are_rejected_naming_the_part() {
+    let m6 = robots::spatial6().unwrap();
+    // lengths x1e50, masses x1e-40: S = det D det J* would be -inf; the
+    // base's 500 kg become 5e-38 kg, below the smallest accepted mass
+    let e = scaled(&m6, 1e50, 1e-40).unwrap_err();
+    assert_eq!(e.part, Part::Base);
+    assert!(matches!(e.fault, Fault::MassOutOfRange(m) if (m - 5e-38).abs() < 1e-50), "{e}");
+    let text = e.to_string();
+    assert!(text.starts_with("base: mass 4.99"), "{text}");
+    assert!(text.ends_with("e-38 kg outside 1e-30 ..= 1e30 kg"), "{text}");
+    // lengths alone: the first offset beyond 1e30 m (base CM at 0.02 m x1e50)
+    let e = scaled(&m6, 1e50, 1.0).unwrap_err();
+    assert_eq!(e.part, Part::Base);
+    assert!(matches!(e.fault, Fault::LengthOutOfRange(x) if (x - 2e48).abs() < 1e36), "{e}");
+    // a joint origin, a link inertia, the end-effector point
+    let mut r = good2();
+    r.1[1].0 = Vec3::new(0.0, -2e30, 0.0);
+    assert_eq!(build(r), err(Part::Joint(2), Fault::LengthOutOfRange(-2e30)));
+    let mut r = good2();
+    r.2[0].2 = diag(1e91, 1e91, 1e91);
+    assert_eq!(build(r), err(Part::Link(1), Fault::InertiaOutOfRange(1e91)));
+    let mut r = good2();
+    r.3 .0 = Vec3::new(0.0, 0.0, 1.5e30);
+    assert_eq!(build(r), err(Part::EndEffector, Fault::LengthOutOfRange(1.5e30)));
+    let mut r = good2();
+    r.2[1].0 = 1e-31;
+    assert_eq!(build(r), err(Part::Link(2), Fault::MassOutOfRange(1e-31)));
+    // the bounds themselves are accepted
+    let mut r = good2();
+    r.0 .0 = 1e30;
+    r.2[0].0 = 1e-30;
+    r.1[0].0 = Vec3::new(1e30, 0.0, 0.0);
+    assert!(build(r).is_ok());
+}
+
 #[test]
 fn overflowing_models_give_errors_not_nan() {
-    // Valid numbers whose D overflows f64.
-    let big = 1e200;
-    let m = RobotModel::<2>::try_from_parts(
-        (big, Vec3::zeros(), diag(big, big, big)),
-        [
-            (Vec3::new(big, 0.0, 0.0), Mat3::identity(), Vec3::z()),
-            (Vec3::new(big, 0.0, 0.0), Mat3::identity(), Vec3::z()),
-        ],
-        [
-            (big, Vec3::new(big, 0.0, 0.0), diag(big, big, big)),
-            (big, Vec3::new(big, 0.0, 0.0), diag(big, big, big)),
-        ],
-        (Vec3::zeros(), Mat3::identity()),
-    )
-    .unwrap();
-    let mut e = Evaluation::<2>::new();
-    let r = e.update(&m, &[0.1, 0.2]);
-    assert!(
-        matches!(
-            r,
-            Err(EvalError::SingularInertia) | Err(EvalError::NonFiniteResult)
-        ),
-        "{r:?}"
-    );
-    // Huge but finite joint angles are fine (angles are taken modulo 2 pi).
     let m6 = robots::spatial6().unwrap();
+    // S scales as k^3 l^9 (det D ~ (k l^2)^3, det J* ~ l^3). Lengths x1e29,
+    // masses x1e25: every part is in range and D, J* are finite, but S
+    // (~1e7 x 1e75 x 1e261) overflows; before the output check update
+    // returned Ok and measures() read S = -inf.
+    let big = scaled(&m6, 1e29, 1e25).unwrap();
+    let q = [0.3, -0.7, 1.1, 0.4, -0.9, 0.6];
+    let mut e = Evaluation::<6>::new();
+    e.update(&m6, &q).unwrap();
+    assert_eq!(e.update(&big, &q), Err(EvalError::NonFiniteResult));
+    // a caller that ignores the error reads the conservative zeros
+    let ms = e.measures();
+    assert_eq!((ms.s, ms.det_jstar, ms.det_d), (0.0, 0.0, 0.0));
+    assert_eq!(e.sigma_min(), Ok(0.0));
+    let att = Attitude::from_axis_angle(&Vec3::z(), 0.0);
+    let twist = Vec6::new(0.01, 0.0, 0.0, 0.0, 0.0, 0.0);
+    assert_eq!(
+        resolved_rates(&e, &att, &Vec3::zeros(), &twist),
+        Err(MotionError::SingularJacobian)
+    );
+    // lengths x1e24: S ~ 1e7 x 1e75 x 1e216 fits: Ok, and every output finite
+    let fits = scaled(&m6, 1e24, 1e25).unwrap();
+    e.update(&fits, &q).unwrap();
+    let ms = e.measures();
+    assert!(ms.s.is_finite() && ms.s != 0.0, "{ms:?}");
+    assert!(ms.det_jstar.is_finite() && ms.det_d.is_finite());
+    assert!(e.jstar_base().iter().chain(e.dq().iter()).all(|v| v.is_finite()));
+    // Huge but finite joint angles are fine (angles are taken modulo 2 pi).
     let mut e6 = Evaluation::<6>::new();
     e6.update(&m6, &[1e12, -1e15, 3e9, 1e300, 2.0, -7e100])
         .unwrap();
