@@ -126,10 +126,15 @@ pub enum ConfigError {
         /// 1-based configuration index.
         index: usize,
     },
-    /// The core could not evaluate the configuration.
+    /// The core could not evaluate the configuration (the core returns an
+    /// error rather than a non-finite S, J*, D or Dq).
     Eval {
         /// 1-based configuration index.
         index: usize,
+        /// Its joint angles (rad), as given.
+        q: Vec<f64>,
+        /// Its base attitude, as given.
+        quat_wxyz: [f64; 4],
         /// The core's reason.
         err: EvalError,
     },
@@ -152,7 +157,15 @@ impl fmt::Display for ConfigError {
                 f,
                 "configuration {index}: a planar robot's \"quat_wxyz\" must be a rotation about z (x = y = 0)"
             ),
-            ConfigError::Eval { index, err } => write!(f, "configuration {index}: {err}"),
+            ConfigError::Eval {
+                index,
+                q,
+                quat_wxyz,
+                err,
+            } => write!(
+                f,
+                "configuration {index} (q = {q:?} rad, quat_wxyz = {quat_wxyz:?}): evaluation failed: {err}"
+            ),
         }
     }
 }
@@ -188,6 +201,20 @@ fn rows<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Vec
     m.row_iter().map(|r| r.iter().copied().collect()).collect()
 }
 
+fn record_finite(r: &Record) -> bool {
+    let matrix = |m: &Matrix| match m {
+        Matrix::Scalar(v) => v.is_finite(),
+        Matrix::Row(r) => r.iter().all(|v| v.is_finite()),
+        Matrix::Rows(rs) => rs.iter().flatten().all(|v| v.is_finite()),
+    };
+    r.s.is_finite()
+        && r.det_jstar.is_finite()
+        && r.sigma_min.is_finite()
+        && r.jstar.iter().flatten().all(|v| v.is_finite())
+        && matrix(&r.d)
+        && matrix(&r.dq)
+}
+
 /// Evaluates every configuration; stops at the first bad one.
 ///
 /// # Errors
@@ -210,7 +237,12 @@ pub fn evaluate(robot: &LoadedRobot, configs: &[Config]) -> Result<Vec<Record>, 
         }
         let att =
             Attitude::try_new(c.quat_wxyz).map_err(|err| ConfigError::Quaternion { index, err })?;
-        let eval_err = |err| ConfigError::Eval { index, err };
+        let eval_err = |err| ConfigError::Eval {
+            index,
+            q: c.q.clone(),
+            quat_wxyz: c.quat_wxyz,
+            err,
+        };
         let record = match &robot.model {
             LoadedModel::Spatial6(m) => {
                 let q =
@@ -258,6 +290,11 @@ pub fn evaluate(robot: &LoadedRobot, configs: &[Config]) -> Result<Vec<Record>, 
                 }
             }
         };
+        // the core's `Ok` already means finite S, J*, D, Dq; the inertial
+        // rotation and sigma_min must not spoil it either (JSON would print null)
+        if !record_finite(&record) {
+            return Err(eval_err(EvalError::NonFiniteResult));
+        }
         out.push(record);
     }
     Ok(out)
