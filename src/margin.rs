@@ -95,7 +95,6 @@
 //! Argument errors (joint-rate and deceleration slices) are returned as
 //! [`MarginError`] and change nothing.
 
-
 /// Largest `|S0|` accepted by [`MarginConfig::try_new`] (and smallest: its inverse).
 pub const S0_MAX: f64 = 1e100;
 /// Largest caution or reserve band (fraction of `|S0|`).
@@ -299,13 +298,19 @@ impl core::fmt::Display for Rejection {
         match *self {
             Rejection::NonFiniteS { s } => write!(f, "singularity measure S = {s} is not finite"),
             Rejection::SOutOfRange { s, bound } => {
-                write!(f, "singularity measure S = {s} beyond the plausible |S| <= {bound}")
+                write!(
+                    f,
+                    "singularity measure S = {s} beyond the plausible |S| <= {bound}"
+                )
             }
             Rejection::BadStep { dt, dt_max } => {
                 write!(f, "time step {dt} s must be finite and in (0, {dt_max}] s")
             }
             Rejection::RateImplausible { rate, bound } => {
-                write!(f, "implied dS/dt = {rate} /s beyond the plausible |dS/dt| <= {bound} /s")
+                write!(
+                    f,
+                    "implied dS/dt = {rate} /s beyond the plausible |dS/dt| <= {bound} /s"
+                )
             }
             Rejection::Overflow => write!(f, "the rate estimate or the stop prediction overflows"),
         }
@@ -514,8 +519,8 @@ pub fn stop_time(qdot: &[f64], decel: &[f64]) -> Result<f64, MarginError> {
             });
         }
         let ti = v.abs() / a;
-        // `!(ti <= MAX)` also catches an overflow to infinity
-        if !(ti <= STOP_TIME_MAX) {
+        // also catches an overflow to infinity
+        if ti > STOP_TIME_MAX {
             return Err(MarginError::StopTooLong {
                 index,
                 qdot: v,
@@ -731,7 +736,7 @@ impl MarginMonitor {
             Some((s_a, gap)) => {
                 let raw = (s - s_a) / gap;
                 let rate_max = cfg.rate_max();
-                if !(raw.abs() <= rate_max) {
+                if !raw.is_finite() || raw.abs() > rate_max {
                     return Err(Rejection::RateImplausible {
                         rate: raw,
                         bound: rate_max,

@@ -56,9 +56,14 @@ fn f64_max_does_not_poison_the_rate_estimate() {
     let mut m = MarginMonitor::new(cfg());
     step(&mut m, 100.0, DT);
     let a = step(&mut m, MAX, DT);
-    assert!(matches!(a.rejected, Some(Rejection::SOutOfRange { s, bound }) if s == MAX && bound == 1e7));
+    assert!(
+        matches!(a.rejected, Some(Rejection::SOutOfRange { s, bound }) if s == MAX && bound == 1e7)
+    );
     assert_eq!((a.s, a.s_rate, m.rate()), (100.0, 0.0, 0.0));
-    assert!(a.stop_required, "a rejected sample while moving asks for a stop");
+    assert!(
+        a.stop_required,
+        "a rejected sample while moving asks for a stop"
+    );
     assert_eq!(m.rejected(), 1);
     // Then S falls steadily at -20 /s towards S0 = 10 (4.5 s away).
     let mut first_stop = None;
@@ -74,7 +79,10 @@ fn f64_max_does_not_poison_the_rate_estimate() {
     }
     let (_, margin) = first_stop.expect("the approach must require a stop");
     // tau = 0.01 + 0.25 s: the stop is asked for once m < 20 x 0.26 + 0.5 = 5.7
-    assert!(margin > 5.0 && margin < 5.8, "stop asked at margin {margin}");
+    assert!(
+        margin > 5.0 && margin < 5.8,
+        "stop asked at margin {margin}"
+    );
     assert_eq!(last.state, MarginState::Breach);
     assert!((m.rate() + 20.0).abs() < 1e-6, "{}", m.rate());
     assert_eq!(m.rejected(), 1);
@@ -87,8 +95,14 @@ fn non_finite_samples_are_rejected_and_keep_the_estimate() {
     let before = step(&mut m, 49.8, DT);
     for (k, s) in [NAN, INF, -INF].into_iter().enumerate() {
         let a = step(&mut m, s, DT);
-        assert!(matches!(a.rejected, Some(Rejection::NonFiniteS { .. })), "{a:?}");
-        assert_eq!((a.s, a.margin, a.s_rate), (before.s, before.margin, before.s_rate));
+        assert!(
+            matches!(a.rejected, Some(Rejection::NonFiniteS { .. })),
+            "{a:?}"
+        );
+        assert_eq!(
+            (a.s, a.margin, a.s_rate),
+            (before.s, before.margin, before.s_rate)
+        );
         assert_eq!(a.state, before.state);
         assert!(a.stop_required);
         assert_eq!(m.rejected(), k as u32 + 1);
@@ -137,7 +151,10 @@ fn bad_time_steps_are_rejected_and_lose_the_time_base() {
     assert!((a.s_rate - want).abs() < 1e-9, "{} vs {want}", a.s_rate);
     // a tiny step that makes the rate implausible is rejected, not inf
     let a = step(&mut m, 48.0, 1e-300);
-    assert!(matches!(a.rejected, Some(Rejection::RateImplausible { .. })), "{a:?}");
+    assert!(
+        matches!(a.rejected, Some(Rejection::RateImplausible { .. })),
+        "{a:?}"
+    );
 }
 
 #[test]
@@ -157,7 +174,9 @@ fn a_rejected_sample_never_clears_a_breach_and_can_raise_one() {
     let mut m = MarginMonitor::new(cfg());
     step(&mut m, 100.0, DT);
     let a = step(&mut m, -2e5, DT); // -2e7 /s > the 1e7 /s bound
-    assert!(matches!(a.rejected, Some(Rejection::RateImplausible { rate, bound }) if rate < -2e7 && bound == 1e7));
+    assert!(
+        matches!(a.rejected, Some(Rejection::RateImplausible { rate, bound }) if rate < -2e7 && bound == 1e7)
+    );
     assert_eq!((a.state, a.s, a.s_rate), (MarginState::Breach, 100.0, 0.0));
     // An accepted sample clears it again, through the normal hysteresis.
     let a = step(&mut m, 100.0, DT);
@@ -218,7 +237,10 @@ fn config_values_are_range_checked() {
     for v in [-1.0, NAN, 11.0] {
         assert!(matches!(
             t(0.5, 0.1, 0.05, v, 0.01),
-            Err(MarginError::BadTime { name: "rate filter time constant", .. })
+            Err(MarginError::BadTime {
+                name: "rate filter time constant",
+                ..
+            })
         ));
     }
     for (c, h, r) in [
@@ -232,8 +254,14 @@ fn config_values_are_range_checked() {
         (0.5, 0.1, INF),
     ] {
         let e = t(c, h, r, 0.0, 0.0).unwrap_err();
-        assert!(matches!(e, MarginError::BadBand { .. }), "{c} {h} {r}: {e:?}");
-        assert!(e.to_string().contains("0 <= hysteresis < caution <= 100"), "{e}");
+        assert!(
+            matches!(e, MarginError::BadBand { .. }),
+            "{c} {h} {r}: {e:?}"
+        );
+        assert!(
+            e.to_string().contains("0 <= hysteresis < caution <= 100"),
+            "{e}"
+        );
     }
     for s0 in [0.0, 1e-101, -1e101, NAN, -INF] {
         assert!(matches!(
@@ -258,7 +286,10 @@ fn config_values_are_range_checked() {
         (10.0, 1.0, INF),
     ] {
         assert!(
-            matches!(c.with_plausibility(s, r, d), Err(MarginError::BadPlausibility { .. })),
+            matches!(
+                c.with_plausibility(s, r, d),
+                Err(MarginError::BadPlausibility { .. })
+            ),
             "{s} {r} {d}"
         );
     }
@@ -297,7 +328,10 @@ fn stop_time_and_path_never_return_non_finite_values() {
     // latency: the review's 1e300, negative, NaN
     for lat in [1e300, -1.0, NAN] {
         let p = stop_path::<1, 4>(&[0.0], &[1.0], &[1.0], lat);
-        assert!(matches!(p, Err(MarginError::BadTime { .. })), "{lat}: {p:?}");
+        assert!(
+            matches!(p, Err(MarginError::BadTime { .. })),
+            "{lat}: {p:?}"
+        );
     }
     // in range: finite points, by hand (T = 1e6 s, u = 1: 0.5e6 s of travel)
     let p = stop_path::<1, 2>(&[1.0], &[1.0], &[1e-6], 0.0).unwrap();

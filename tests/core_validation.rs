@@ -447,24 +447,39 @@ fn magnitudes_out_of_range_are_rejected_naming_the_part() {
     // base's 500 kg become 5e-38 kg, below the smallest accepted mass
     let e = scaled(&m6, 1e50, 1e-40).unwrap_err();
     assert_eq!(e.part, Part::Base);
-    assert!(matches!(e.fault, Fault::MassOutOfRange(m) if (m - 5e-38).abs() < 1e-50), "{e}");
+    assert!(
+        matches!(e.fault, Fault::MassOutOfRange(m) if (m - 5e-38).abs() < 1e-50),
+        "{e}"
+    );
     let text = e.to_string();
     assert!(text.starts_with("base: mass 4.99"), "{text}");
-    assert!(text.ends_with("e-38 kg outside 1e-30 ..= 1e30 kg"), "{text}");
+    assert!(
+        text.ends_with("e-38 kg outside 1e-30 ..= 1e30 kg"),
+        "{text}"
+    );
     // lengths alone: the first offset beyond 1e30 m (base CM at 0.02 m x1e50)
     let e = scaled(&m6, 1e50, 1.0).unwrap_err();
     assert_eq!(e.part, Part::Base);
-    assert!(matches!(e.fault, Fault::LengthOutOfRange(x) if (x - 2e48).abs() < 1e36), "{e}");
+    assert!(
+        matches!(e.fault, Fault::LengthOutOfRange(x) if (x - 2e48).abs() < 1e36),
+        "{e}"
+    );
     // a joint origin, a link inertia, the end-effector point
     let mut r = good2();
     r.1[1].0 = Vec3::new(0.0, -2e30, 0.0);
-    assert_eq!(build(r), err(Part::Joint(2), Fault::LengthOutOfRange(-2e30)));
+    assert_eq!(
+        build(r),
+        err(Part::Joint(2), Fault::LengthOutOfRange(-2e30))
+    );
     let mut r = good2();
     r.2[0].2 = diag(1e91, 1e91, 1e91);
     assert_eq!(build(r), err(Part::Link(1), Fault::InertiaOutOfRange(1e91)));
     let mut r = good2();
     r.3 .0 = Vec3::new(0.0, 0.0, 1.5e30);
-    assert_eq!(build(r), err(Part::EndEffector, Fault::LengthOutOfRange(1.5e30)));
+    assert_eq!(
+        build(r),
+        err(Part::EndEffector, Fault::LengthOutOfRange(1.5e30))
+    );
     let mut r = good2();
     r.2[1].0 = 1e-31;
     assert_eq!(build(r), err(Part::Link(2), Fault::MassOutOfRange(1e-31)));
@@ -504,7 +519,11 @@ fn overflowing_models_give_errors_not_nan() {
     let ms = e.measures();
     assert!(ms.s.is_finite() && ms.s != 0.0, "{ms:?}");
     assert!(ms.det_jstar.is_finite() && ms.det_d.is_finite());
-    assert!(e.jstar_base().iter().chain(e.dq().iter()).all(|v| v.is_finite()));
+    assert!(e
+        .jstar_base()
+        .iter()
+        .chain(e.dq().iter())
+        .all(|v| v.is_finite()));
     // Huge but finite joint angles are fine (angles are taken modulo 2 pi).
     let mut e6 = Evaluation::<6>::new();
     e6.update(&m6, &[1e12, -1e15, 3e9, 1e300, 2.0, -7e100])

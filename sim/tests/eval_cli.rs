@@ -89,7 +89,10 @@ fn unscaled_robot_evaluates() {
     // the scaling helper itself leaves a usable robot at scale 1
     let (status, stdout, stderr) = eval(&scratch("unit"), &scaled_spatial6(1.0, 1.0));
     assert_eq!(status, Some(0), "{stderr}");
-    assert!(stdout.contains("\"S\":") && !stdout.contains("null"), "{stdout}");
+    assert!(
+        stdout.contains("\"S\":") && !stdout.contains("null"),
+        "{stdout}"
+    );
 }
 
 #[test]
