@@ -64,6 +64,16 @@ use dsguard::{PlanarModel, RobotModel};
 /// Accepted `| |axis| - 1 |` for a joint axis (renormalised afterwards).
 pub const AXIS_UNIT_TOL: f64 = 1e-6;
 
+/// Largest URDF text accepted (bytes): 4 MiB.
+pub const MAX_URDF_BYTES: usize = 4 << 20;
+
+/// Deepest element nesting accepted (`<robot>` is depth 1). URDF itself
+/// needs 4 (`robot/link/inertial/origin`); the rest is room for extensions.
+pub const MAX_URDF_DEPTH: usize = 32;
+
+/// Most elements accepted in one file.
+pub const MAX_URDF_ELEMENTS: usize = 100_000;
+
 /// Where to take the planar model from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum PlanarMode {
@@ -96,6 +106,28 @@ pub enum LoadError {
     },
     /// Not well-formed URDF (urdf-rs's message).
     Parse(String),
+    /// The text is longer than [`MAX_URDF_BYTES`].
+    TooLarge {
+        /// Its length (bytes; for a file, at least this).
+        bytes: u64,
+    },
+    /// Elements nested deeper than [`MAX_URDF_DEPTH`].
+    TooDeep {
+        /// Line (1-based) of the first element too deep.
+        line: usize,
+    },
+    /// More elements than [`MAX_URDF_ELEMENTS`].
+    TooManyElements,
+    /// The text is not XML the pre-check can follow (unterminated tag,
+    /// comment or CDATA, a DOCTYPE, no root element, a second root).
+    Malformed {
+        /// Line (1-based) where the problem is.
+        line: usize,
+        /// What is wrong.
+        what: &'static str,
+    },
+    /// The root element is not `<robot>`.
+    RootNotRobot(String),
     /// The file has no `<link>`.
     NoLinks,
     /// Two links with the same name.
@@ -223,10 +255,59 @@ pub enum LoadError {
 }
 
 impl fmt::Display for LoadError {
+    /// One line: names taken from the file are written with their control
+    /// characters (line breaks among them) escaped.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let mut text = String::new();
+        self.write_raw(&mut text)?;
+        f.write_str(&escape_controls(&text))
+    }
+}
+
+/// `s` with every control character written as `\u{..}` (`\n` for line breaks).
+pub fn escape_controls(s: &str) -> String {
+    if !s
+        .chars()
+        .any(|c| c.is_control() || c == '\u{2028}' || c == '\u{2029}')
+    {
+        return s.to_owned();
+    }
+    s.chars()
+        .map(|c| match c {
+            '\n' => "\\n".to_owned(),
+            '\r' => "\\r".to_owned(),
+            '\t' => "\\t".to_owned(),
+            c if c.is_control() || c == '\u{2028}' || c == '\u{2029}' => {
+                c.escape_unicode().to_string()
+            }
+            c => c.to_string(),
+        })
+        .collect()
+}
+
+impl LoadError {
+    fn write_raw(&self, f: &mut impl fmt::Write) -> fmt::Result {
         match self {
             LoadError::Io { path, msg } => write!(f, "cannot read '{path}': {msg}"),
             LoadError::Parse(m) => write!(f, "not a valid URDF file: {}", one_line(m)),
+            LoadError::TooLarge { bytes } => write!(
+                f,
+                "the file has {bytes} bytes; at most {MAX_URDF_BYTES} are accepted"
+            ),
+            LoadError::TooDeep { line } => write!(
+                f,
+                "line {line}: elements nested deeper than {MAX_URDF_DEPTH} levels"
+            ),
+            LoadError::TooManyElements => {
+                write!(f, "more than {MAX_URDF_ELEMENTS} elements")
+            }
+            LoadError::Malformed { line, what } => {
+                write!(f, "not a valid URDF file: line {line}: {what}")
+            }
+            LoadError::RootNotRobot(name) => write!(
+                f,
+                "the root element is <{name}>; a URDF file has <robot>"
+            ),
             LoadError::NoLinks => write!(f, "the robot has no <link>"),
             LoadError::DuplicateLink(l) => write!(f, "link '{l}' is defined twice"),
             LoadError::DuplicateJoint(j) => write!(f, "joint '{j}' is defined twice"),
@@ -417,11 +498,159 @@ impl LoadedRobot {
 /// # Errors
 /// [`LoadError::Io`] and every error of [`load_str`].
 pub fn load_file(path: &Path, opts: &LoadOptions) -> Result<LoadedRobot, LoadError> {
-    let text = std::fs::read_to_string(path).map_err(|e| LoadError::Io {
+    let text = read_text(path)?;
+    load_str(&text, opts)
+}
+
+/// Reads at most [`MAX_URDF_BYTES`] (+1, to tell a longer file) of UTF-8
+/// text: a huge file or an endless one (a pipe, `/dev/zero`) is refused
+/// after that many bytes.
+///
+/// # Errors
+/// [`LoadError::Io`], [`LoadError::TooLarge`].
+pub fn read_text(path: &Path) -> Result<String, LoadError> {
+    use std::io::Read;
+    let io = |e: std::io::Error| LoadError::Io {
         path: path.display().to_string(),
         msg: e.to_string(),
-    })?;
-    load_str(&text, opts)
+    };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let mut bytes = Vec::new();
+    file.take(MAX_URDF_BYTES as u64 + 1)
+        .read_to_end(&mut bytes)
+        .map_err(io)?;
+    if bytes.len() > MAX_URDF_BYTES {
+        return Err(LoadError::TooLarge {
+            bytes: bytes.len() as u64,
+        });
+    }
+    String::from_utf8(bytes).map_err(|e| LoadError::Io {
+        path: path.display().to_string(),
+        msg: format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to()),
+    })
+}
+
+/// The bounded pre-check run before the XML parsers: one linear pass over
+/// the text that refuses more than [`MAX_URDF_BYTES`], nesting deeper than
+/// [`MAX_URDF_DEPTH`], more than [`MAX_URDF_ELEMENTS`] elements, a DOCTYPE
+/// (entities), unterminated markup, and a root element other than
+/// `<robot>`. Everything else (well-formedness in full) is the parsers'.
+///
+/// # Errors
+/// [`LoadError::TooLarge`], [`LoadError::TooDeep`],
+/// [`LoadError::TooManyElements`], [`LoadError::Malformed`],
+/// [`LoadError::RootNotRobot`].
+pub fn precheck(text: &str) -> Result<(), LoadError> {
+    if text.len() > MAX_URDF_BYTES {
+        return Err(LoadError::TooLarge {
+            bytes: text.len() as u64,
+        });
+    }
+    let b = text.as_bytes();
+    let line_at = |i: usize| {
+        b.get(..i)
+            .map_or(0, |s| s.iter().filter(|&&c| c == b'\n').count())
+            + 1
+    };
+    let find = |from: usize, pat: &[u8]| -> Option<usize> {
+        b.get(from..)?
+            .windows(pat.len())
+            .position(|w| w == pat)
+            .map(|p| from + p)
+    };
+    let malformed = |i: usize, what: &'static str| LoadError::Malformed {
+        line: line_at(i),
+        what,
+    };
+    let mut depth = 0usize;
+    let mut elements = 0usize;
+    let mut root_done = false;
+    let mut i = 0usize;
+    while let Some(off) = b.get(i..).and_then(|r| r.iter().position(|&c| c == b'<')) {
+        let start = i + off;
+        let rest = b.get(start..).unwrap_or_default();
+        if rest.starts_with(b"<!--") {
+            let end =
+                find(start + 4, b"-->").ok_or_else(|| malformed(start, "unterminated comment"))?;
+            i = end + 3;
+        } else if rest.starts_with(b"<![CDATA[") {
+            let end = find(start + 9, b"]]>")
+                .ok_or_else(|| malformed(start, "unterminated CDATA section"))?;
+            i = end + 3;
+        } else if rest.starts_with(b"<!") {
+            return Err(malformed(
+                start,
+                "a DOCTYPE or other declaration is not accepted in URDF",
+            ));
+        } else if rest.starts_with(b"<?") {
+            let end = find(start + 2, b"?>")
+                .ok_or_else(|| malformed(start, "unterminated processing instruction"))?;
+            i = end + 2;
+        } else {
+            // A tag: its end is the first '>' outside quotes.
+            let mut quote: Option<u8> = None;
+            let mut end = None;
+            for (k, &c) in rest.iter().enumerate().skip(1) {
+                match (quote, c) {
+                    (Some(q), c) if c == q => quote = None,
+                    (Some(_), _) => {}
+                    (None, b'"' | b'\'') => quote = Some(c),
+                    (None, b'>') => {
+                        end = Some(start + k);
+                        break;
+                    }
+                    (None, b'<') => return Err(malformed(start, "'<' inside a tag")),
+                    _ => {}
+                }
+            }
+            let end = end.ok_or_else(|| malformed(start, "unterminated tag"))?;
+            let tag = b.get(start + 1..end).unwrap_or_default();
+            if tag.starts_with(b"/") {
+                depth = depth
+                    .checked_sub(1)
+                    .ok_or_else(|| malformed(start, "a closing tag without its opening tag"))?;
+                if depth == 0 {
+                    root_done = true;
+                }
+            } else {
+                if depth == 0 {
+                    if root_done {
+                        return Err(malformed(start, "a second root element"));
+                    }
+                    let name_len = tag
+                        .iter()
+                        .position(|c| c.is_ascii_whitespace() || *c == b'/')
+                        .unwrap_or(tag.len());
+                    let name = String::from_utf8_lossy(tag.get(..name_len).unwrap_or_default());
+                    if name != "robot" {
+                        let shown: String = name.chars().take(40).collect();
+                        return Err(LoadError::RootNotRobot(shown));
+                    }
+                }
+                elements += 1;
+                if elements > MAX_URDF_ELEMENTS {
+                    return Err(LoadError::TooManyElements);
+                }
+                if tag.ends_with(b"/") {
+                    if depth == 0 {
+                        root_done = true;
+                    }
+                } else {
+                    depth += 1;
+                    if depth > MAX_URDF_DEPTH {
+                        return Err(LoadError::TooDeep {
+                            line: line_at(start),
+                        });
+                    }
+                }
+            }
+            i = end + 1;
+        }
+    }
+    if elements == 0 {
+        return Err(malformed(text.len(), "no root element"));
+    }
+    Ok(())
 }
 
 /// Converts URDF text into a planar-3 or spatial-6 model.
@@ -590,6 +819,7 @@ struct Placement {
 /// # Errors
 /// Every [`LoadError`] but `Io`, `JointCount`, `NotPlanar`, `Model`.
 pub fn chain_from_str(text: &str, ee_link: Option<&str>) -> Result<Chain, LoadError> {
+    precheck(text)?;
     let robot = urdf_rs::read_from_string(text).map_err(|e| LoadError::Parse(e.to_string()))?;
     let with_inertial = links_with_inertial(text)?;
     if robot.links.is_empty() {

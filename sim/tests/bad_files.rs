@@ -1,7 +1,10 @@
 //! Every unsupported or malformed robot file gives one specific error that
 //! names the element at fault.
 
-use dsguard_sim::urdf::{load_str, LoadError, LoadOptions, PlanarMode};
+use dsguard_sim::urdf::{
+    load_str, LoadError, LoadOptions, PlanarMode, MAX_URDF_BYTES, MAX_URDF_DEPTH,
+    MAX_URDF_ELEMENTS,
+};
 
 const INERTIAL: &str = r#"<inertial><origin xyz="0.5 0 0" rpy="0 0 0"/><mass value="10"/>
       <inertia ixx="0.1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#;
@@ -73,7 +76,10 @@ fn not_xml_or_not_urdf() {
     );
     assert!(matches!(e, Err(LoadError::Parse(_))), "{e:?}");
     let e = load_str("this is not xml", &LoadOptions::default());
-    assert!(matches!(e, Err(LoadError::Parse(_))), "{e:?}");
+    assert!(
+        matches!(e, Err(LoadError::Malformed { line: 1, .. })),
+        "{e:?}"
+    );
     let e = load("");
     assert!(matches!(e, Err(LoadError::NoLinks)), "{e:?}");
 }
@@ -308,4 +314,76 @@ fn joint_count_and_planarity_errors() {
         "planar",
     );
     assert!(matches!(e, LoadError::JointCount { found: 6, .. }), "{e:?}");
+}
+
+/// Elements nested `depth` deep inside `<robot>` (which is depth 1).
+fn nested(depth: usize) -> String {
+    let inner = depth - 1;
+    format!(
+        "<robot name=\"t\">{BASE}{}{}</robot>",
+        "<gazebo>".repeat(inner),
+        "</gazebo>".repeat(inner)
+    )
+}
+
+#[test]
+fn a_nesting_bomb_is_refused_before_parsing() {
+    // 21,000 levels overflowed the stack (SIGABRT) inside the XML parsers;
+    // the pre-check refuses them in one pass, naming the line (BASE ends on
+    // line 2).
+    let t = std::time::Instant::now();
+    let e = load_str(&nested(21_000), &LoadOptions::default()).map(|_| ());
+    let e = expect(e, "nested deeper than 32");
+    assert_eq!(e, LoadError::TooDeep { line: 2 });
+    // Linear: 21,000 levels take well under a second even on a loaded machine.
+    assert!(t.elapsed().as_secs_f64() < 1.0, "{:?}", t.elapsed());
+    // The limit itself: depth MAX passes the pre-check (and then fails for
+    // other reasons: the base is alone), MAX + 1 does not.
+    let ok = load_str(&nested(MAX_URDF_DEPTH), &LoadOptions::default()).map(|_| ());
+    assert!(!matches!(ok, Err(LoadError::TooDeep { .. })), "{ok:?}");
+    let deep = load_str(&nested(MAX_URDF_DEPTH + 1), &LoadOptions::default());
+    assert!(matches!(deep, Err(LoadError::TooDeep { .. })), "{deep:?}");
+}
+
+#[test]
+fn the_root_element_must_be_robot() {
+    let text = robot(&arm3());
+    load_str(&text, &LoadOptions::default()).unwrap();
+    let bad = text.replace("<robot", "<robt").replace("</robot>", "</robt>");
+    let e = load_str(&bad, &LoadOptions::default()).map(|_| ());
+    assert_eq!(expect(e, "<robt>"), LoadError::RootNotRobot("robt".into()));
+    let two = format!("{text}<robot name=\"u\"></robot>");
+    let e = load_str(&two, &LoadOptions::default()).map(|_| ());
+    expect(e, "a second root element");
+}
+
+#[test]
+fn size_element_count_and_declarations_are_bounded() {
+    let pad = format!("<!--{}-->", "x".repeat(MAX_URDF_BYTES));
+    let e = load_str(&robot(&(arm3() + &pad)), &LoadOptions::default()).map(|_| ());
+    assert!(matches!(expect(e, "bytes"), LoadError::TooLarge { .. }));
+    let many = "<gazebo/>".repeat(MAX_URDF_ELEMENTS);
+    let e = load_str(&robot(&(arm3() + &many)), &LoadOptions::default()).map(|_| ());
+    assert_eq!(expect(e, "elements"), LoadError::TooManyElements);
+    let doctype = format!(
+        "<!DOCTYPE r [<!ENTITY a \"aaaa\">]>{}",
+        robot(&arm3())
+    );
+    let e = load_str(&doctype, &LoadOptions::default()).map(|_| ());
+    expect(e, "DOCTYPE");
+    for (text, what) in [
+        ("<robot name=\"t\"><!-- no end", "unterminated comment"),
+        ("<robot name=\"t\"><link name=\"a", "unterminated tag"),
+        ("<robot name=\"t\"></link></robot></robot>", "closing tag"),
+    ] {
+        expect(load_str(text, &LoadOptions::default()).map(|_| ()), what);
+    }
+}
+
+#[test]
+fn names_with_line_breaks_stay_on_one_line() {
+    let body = arm3().replace("name=\"l2\"", "name=\"l&#10;2\"");
+    let e = load(&(body + &link("l2")));
+    let text = expect(e, "\\n").to_string();
+    assert!(!text.contains('\r'), "{text}");
 }
