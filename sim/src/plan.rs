@@ -168,28 +168,160 @@ pub struct Scenario {
     pub spatial: SpatialSpec,
 }
 
+/// Bounds of the scenario knobs, `(key, least, greatest)`: each keeps a run
+/// within minutes on its own (the cost of a run grows with the product of
+/// `steps` and the grid or scan sizes). The defaults are inside.
+pub const KNOB_BOUNDS: [(&str, u32, u32); 7] = [
+    ("steps", 1, MAX_STEPS),
+    ("planar.scan", 3, 3_600),
+    ("planar.grid_time", 2, 20_000),
+    ("planar.grid_angles", 8, 512),
+    ("planar.plot_points", 8, 3_600),
+    ("spatial.grid", 1, 100_000),
+    ("spatial.refine_rounds", 0, 1_000),
+];
+
+/// Most RK4 steps over the path, given or by default (`4 t_f` planar,
+/// `t_f` spatial; without `steps`, `t_f` is therefore at most
+/// `MAX_STEPS / 4` s).
+pub const MAX_STEPS: u32 = 20_000;
+
+/// Accepted motion times `t_f` (s).
+pub const T_F_RANGE: (f64, f64) = (0.1, 1e5);
+
+/// Shortest accepted `path.delta` (m): a line needs a length.
+pub const MIN_DELTA: f64 = 1e-6;
+
 /// Reads a scenario and resolves the robot path against its directory.
 ///
 /// # Errors
-/// [`PlanCliError::Io`], [`PlanCliError::Toml`].
+/// [`PlanCliError::Io`], [`PlanCliError::Toml`], [`PlanCliError::Invalid`]
+/// (from [`validate_scenario`]).
 pub fn read_scenario(path: &Path) -> Result<(Scenario, PathBuf), PlanCliError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| PlanCliError::Io(format!("{}: {e}", path.display())))?;
-    let sc: Scenario = toml::from_str(&text).map_err(|e| {
-        // One line: the message and where it is.
-        let at = e.span().map_or(String::new(), |sp| {
-            let line = text.get(..sp.start).map_or(0, |t| t.matches('\n').count()) + 1;
-            format!(" (line {line})")
-        });
-        PlanCliError::Toml(format!(
-            "{}: {}{at}",
-            path.display(),
-            e.message().replace('\n', " ")
-        ))
-    })?;
+    let text = crate::scenario::read_text_file(path, crate::scenario::MAX_SCENARIO_BYTES)
+        .map_err(PlanCliError::Io)?;
+    let sc = parse_scenario(&text, &path.display().to_string())?;
     let dir = path.parent().unwrap_or_else(|| Path::new("."));
     let robot = dir.join(&sc.robot);
     Ok((sc, robot))
+}
+
+/// Parses and validates scenario text; `origin` (the file name) prefixes
+/// syntax errors.
+///
+/// # Errors
+/// [`PlanCliError::Toml`] (one line, with the line number),
+/// [`PlanCliError::Invalid`] (from [`validate_scenario`]).
+pub fn parse_scenario(text: &str, origin: &str) -> Result<Scenario, PlanCliError> {
+    let sc: Scenario = toml::from_str(text).map_err(|e| {
+        // One line: the message and where it is.
+        PlanCliError::Toml(format!(
+            "{origin}: {}",
+            crate::scenario::toml_error_line(&e, Some(text))
+        ))
+    })?;
+    validate_scenario(&sc)?;
+    Ok(sc)
+}
+
+fn finite_all(key: &str, v: &[f64]) -> Result<(), PlanCliError> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(invalid(format!("{key} must be finite (got {v:?})")))
+    }
+}
+
+/// Checks the values of a parsed scenario that do not need the robot:
+/// finiteness of every number, `t_f` in [`T_F_RANGE`], `s0` non-zero, the
+/// knobs within [`KNOB_BOUNDS`] (the default `steps` too), a non-zero
+/// `path.delta` and `path.turn` axis. Each error names its key.
+///
+/// # Errors
+/// [`PlanCliError::Invalid`].
+pub fn validate_scenario(sc: &Scenario) -> Result<(), PlanCliError> {
+    let (lo, hi) = T_F_RANGE;
+    if !(sc.t_f.is_finite() && (lo..=hi).contains(&sc.t_f)) {
+        return Err(invalid(format!(
+            "t_f must be in [{lo}, {hi:e}] s (got {:?})",
+            sc.t_f
+        )));
+    }
+    match sc.h {
+        Momentum::Scalar(h) => finite_all("h", &[h])?,
+        Momentum::Vector(h) => finite_all("h", &h)?,
+    }
+    if sc.s0 == 0.0 || !sc.s0.is_finite() {
+        return Err(invalid(format!(
+            "s0 must be finite and non-zero (got {:?})",
+            sc.s0
+        )));
+    }
+    let p = &sc.path;
+    for (key, v) in [
+        ("path.a", p.a.as_deref()),
+        ("path.b", p.b.as_deref()),
+        ("path.orientation_deg", p.orientation_deg.as_deref()),
+        ("path.center", p.center.as_ref().map(|c| c.as_slice())),
+        ("path.phi_deg", p.phi_deg.as_ref().map(|c| c.as_slice())),
+        ("path.quat_a", p.quat_a.as_ref().map(|c| c.as_slice())),
+        ("path.delta", p.delta.as_ref().map(|c| c.as_slice())),
+        ("path.turn", p.turn.as_ref().map(|c| c.as_slice())),
+        ("path.sag", p.sag.as_ref().map(std::slice::from_ref)),
+        ("path.radius", p.radius.as_ref().map(std::slice::from_ref)),
+        (
+            "spatial.seed",
+            sc.spatial.seed.as_ref().map(|c| c.as_slice()),
+        ),
+    ] {
+        if let Some(v) = v {
+            finite_all(key, v)?;
+        }
+    }
+    if let Some(d) = p.delta {
+        let len = d.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if len < MIN_DELTA {
+            return Err(invalid(format!(
+                "path.delta must be a line of at least {MIN_DELTA:e} m (got {d:?})"
+            )));
+        }
+    }
+    if let Some([x, y, z, ang]) = p.turn {
+        if (x * x + y * y + z * z).sqrt() < 1e-9 {
+            return Err(invalid(format!(
+                "path.turn: the axis [{x}, {y}, {z}] is zero; give a direction (or leave turn out)"
+            )));
+        }
+        if ang.abs() > 360.0 {
+            return Err(invalid(format!(
+                "path.turn: the angle must be within [-360, 360] deg (got {ang})"
+            )));
+        }
+    }
+    // The default step count follows t_f (at most 4 t_f): check it too.
+    if sc.steps.is_none() && (4.0 * sc.t_f).ceil() > f64::from(MAX_STEPS) {
+        return Err(invalid(format!(
+            "steps: t_f = {} s needs steps (the default, up to 4 t_f, would exceed {MAX_STEPS})",
+            sc.t_f
+        )));
+    }
+    let given = [
+        sc.steps,
+        sc.planar.scan,
+        sc.planar.grid_time,
+        sc.planar.grid_angles,
+        sc.planar.plot_points,
+        sc.spatial.grid,
+        sc.spatial.refine_rounds,
+    ];
+    for ((key, lo, hi), v) in KNOB_BOUNDS.iter().zip(given) {
+        if let Some(v) = v {
+            if !(*lo..=*hi).contains(&v) {
+                return Err(invalid(format!("{key} must be in {lo}..={hi} (got {v})")));
+            }
+        }
+    }
+    Ok(())
 }
 
 fn invalid(m: impl Into<String>) -> PlanCliError {

@@ -178,13 +178,117 @@ fn positive(what: &str, v: f64) -> Result<f64, String> {
     }
 }
 
+/// Plausible ranges of the scenario's numbers, `(key, least, greatest)`
+/// (SI units, inclusive). Times, rates, limits and noise levels are also
+/// checked for sign (`> 0` or `>= 0`) by their own rules.
+pub const RANGES: [(&str, f64, f64); 24] = [
+    ("duration", 0.0, 1e7),
+    ("rate", 0.0, 1e6),
+    ("max_step", 1e-9, 1.0),
+    ("initial.q", -100.0, 100.0),
+    ("initial.qdot", -100.0, 100.0),
+    ("initial.quat", -1e3, 1e3),
+    ("initial.yaw", -100.0, 100.0),
+    ("initial.h", -1e4, 1e4),
+    ("initial.base_rate", -10.0, 10.0),
+    ("initial.thrusters_off", 0.0, 1e7),
+    ("servo.natural_frequency", 0.0, 1e4),
+    ("servo.damping", 0.0, 100.0),
+    ("servo.torque_limit", 0.0, 1e6),
+    ("servo.rate_limit", 0.0, 100.0),
+    ("sensors.encoder_resolution", 0.0, 1.0),
+    ("sensors.joint_rate_noise", 0.0, 10.0),
+    ("sensors.star_tracker_noise", 0.0, 1.0),
+    ("sensors.star_tracker_rate", 0.0, 1e6),
+    ("sensors.gyro_noise", 0.0, 10.0),
+    ("sensors.gyro_bias", -10.0, 10.0),
+    ("fault.at", 0.0, 1e7),
+    ("fault.scale", -1e6, 1e6),
+    ("fault.bias (gyro_bias)", -10.0, 10.0),
+    ("fault.bias (encoder_bias)", -100.0, 100.0),
+];
+
+/// Checks every value of `v` against the range of `key` in [`RANGES`].
+fn in_range(key: &str, v: &[f64]) -> Result<(), String> {
+    let (lo, hi) = RANGES
+        .iter()
+        .find(|r| r.0 == key)
+        .map_or((f64::NEG_INFINITY, f64::INFINITY), |r| (r.1, r.2));
+    match v
+        .iter()
+        .find(|x| !(x.is_finite() && (lo..=hi).contains(*x)))
+    {
+        None => Ok(()),
+        Some(x) => Err(format!(
+            "{key} must be finite and within [{lo:e}, {hi:e}] (got {x:?})"
+        )),
+    }
+}
+
+/// Largest scenario file accepted (bytes): 1 MiB.
+pub const MAX_SCENARIO_BYTES: usize = 1 << 20;
+
+/// Reads at most `max` bytes of UTF-8 text; a longer (or endless) file is
+/// an error naming the path, as are I/O errors.
+///
+/// # Errors
+/// One line: `<path>: <problem>`.
+pub fn read_text_file(path: &std::path::Path, max: usize) -> Result<String, String> {
+    use std::io::Read;
+    let err = |m: String| format!("{}: {m}", path.display());
+    let file = std::fs::File::open(path).map_err(|e| err(e.to_string()))?;
+    let mut bytes = Vec::new();
+    file.take(max as u64 + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| err(e.to_string()))?;
+    if bytes.len() > max {
+        return Err(err(format!("longer than {max} bytes")));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        err(format!(
+            "not UTF-8 text (byte {})",
+            e.utf8_error().valid_up_to()
+        ))
+    })
+}
+
+/// A TOML error on one line: its message and, when known, its line.
+pub fn toml_error_line(e: &toml::de::Error, text: Option<&str>) -> String {
+    // The line number and the line itself, which names the key.
+    let at = match (e.span(), text) {
+        (Some(sp), Some(t)) => {
+            let before = t.get(..sp.start).unwrap_or_default();
+            let line = before.matches('\n').count() + 1;
+            let start = before.rfind('\n').map_or(0, |i| i + 1);
+            let src: String = t
+                .get(start..)
+                .unwrap_or_default()
+                .lines()
+                .next()
+                .unwrap_or_default()
+                .trim()
+                .chars()
+                .take(60)
+                .collect();
+            if src.is_empty() {
+                format!(" (line {line})")
+            } else {
+                format!(" (line {line}: {src})")
+            }
+        }
+        _ => String::new(),
+    };
+    let msg = e.message().split_whitespace().collect::<Vec<_>>().join(" ");
+    format!("{}{at}", crate::urdf::escape_controls(&msg))
+}
+
 impl Scenario {
     /// Parses a scenario.
     ///
     /// # Errors
     /// TOML syntax errors, unknown keys, wrong types, invalid values.
     pub fn from_toml(text: &str) -> Result<Self, String> {
-        let raw: Raw = toml::from_str(text).map_err(|e| e.to_string())?;
+        let raw: Raw = toml::from_str(text).map_err(|e| toml_error_line(&e, Some(text)))?;
         let d = Scenario::default();
         let mut faults = Vec::with_capacity(raw.fault.len());
         for (i, mut t) in raw.fault.into_iter().enumerate() {
@@ -197,9 +301,7 @@ impl Scenario {
                         .as_float()
                         .or_else(|| a.as_integer().map(|v| v as f64))
                         .ok_or(format!("fault {id}: `at` must be a number of seconds"))?;
-                    if !(s.is_finite() && s >= 0.0) {
-                        return Err(format!("fault {id}: `at` must be >= 0 s (got {s})"));
-                    }
+                    in_range("fault.at", &[s]).map_err(|e| format!("fault {id}: {e}"))?;
                     FaultTime::Seconds(s)
                 }
                 (None, Some(k)) => {
@@ -217,8 +319,15 @@ impl Scenario {
             };
             let kind: FaultKind = toml::Value::Table(t)
                 .try_into()
-                .map_err(|e| format!("fault {id}: {e}"))?;
+                .map_err(|e| format!("fault {id}: {}", toml_error_line(&e, None)))?;
             kind.validate().map_err(|e| format!("fault {id}: {e}"))?;
+            match &kind {
+                FaultKind::QuatScale { scale, .. } => in_range("fault.scale", &[*scale]),
+                FaultKind::GyroBias { bias } => in_range("fault.bias (gyro_bias)", bias),
+                FaultKind::EncoderBias { bias } => in_range("fault.bias (encoder_bias)", bias),
+                _ => Ok(()),
+            }
+            .map_err(|e| format!("fault {id}: {e}"))?;
             faults.push((time, kind));
         }
         let s = Scenario {
@@ -232,6 +341,7 @@ impl Scenario {
             faults,
         };
         s.sensors.validate()?;
+        s.check_ranges()?;
         let i = &s.initial;
         if i.h.is_some() && i.base_rate.is_some() {
             return Err(
@@ -247,12 +357,128 @@ impl Scenario {
         Ok(s)
     }
 
+    /// Every number within [`RANGES`], with the key named.
+    fn check_ranges(&self) -> Result<(), String> {
+        let i = &self.initial;
+        let sv = &self.servo;
+        let se = &self.sensors;
+        let one = |v: Option<f64>| v.map(|x| vec![x]);
+        let per = |v: &Option<PerJoint>| {
+            v.as_ref().map(|p| match p {
+                PerJoint::One(x) => vec![*x],
+                PerJoint::Each(v) => v.clone(),
+            })
+        };
+        let checks: [(&str, Option<Vec<f64>>); 20] = [
+            ("duration", Some(vec![self.duration])),
+            ("rate", Some(vec![self.rate])),
+            ("max_step", Some(vec![self.max_step])),
+            ("initial.q", i.q.clone()),
+            ("initial.qdot", i.qdot.clone()),
+            ("initial.quat", i.quat.map(|q| q.to_vec())),
+            ("initial.yaw", one(i.yaw)),
+            ("initial.h", i.h.map(|v| v.to_vec())),
+            ("initial.base_rate", i.base_rate.map(|v| v.to_vec())),
+            ("initial.thrusters_off", one(i.thrusters_off)),
+            ("servo.natural_frequency", one(sv.natural_frequency)),
+            ("servo.damping", one(sv.damping)),
+            ("servo.torque_limit", per(&sv.torque_limit)),
+            ("servo.rate_limit", per(&sv.rate_limit)),
+            (
+                "sensors.encoder_resolution",
+                Some(vec![se.encoder_resolution]),
+            ),
+            ("sensors.joint_rate_noise", Some(vec![se.joint_rate_noise])),
+            (
+                "sensors.star_tracker_noise",
+                Some(vec![se.star_tracker_noise]),
+            ),
+            (
+                "sensors.star_tracker_rate",
+                Some(vec![se.star_tracker_rate]),
+            ),
+            ("sensors.gyro_noise", Some(vec![se.gyro_noise])),
+            ("sensors.gyro_bias", Some(se.gyro_bias.to_vec())),
+        ];
+        for (key, v) in checks {
+            if let Some(v) = v {
+                in_range(key, &v)?;
+            }
+        }
+        // Gains and limits must be > 0 (the ranges include their 0 bound).
+        for (key, v) in [
+            ("servo.natural_frequency", one(sv.natural_frequency)),
+            ("servo.damping", one(sv.damping)),
+            ("servo.torque_limit", per(&sv.torque_limit)),
+            ("servo.rate_limit", per(&sv.rate_limit)),
+        ] {
+            if let Some(x) = v.unwrap_or_default().iter().find(|x| **x <= 0.0) {
+                return Err(format!("{key} must be > 0 (got {x})"));
+            }
+        }
+        if let Some(q) = i.quat {
+            let n2: f64 = q.iter().map(|v| v * v).sum();
+            if n2 < 1e-12 {
+                return Err(format!("initial.quat must be non-zero (got {q:?})"));
+            }
+        }
+        if let (Some(t), true) = (i.thrusters_off, self.duration.is_finite()) {
+            if t > self.duration {
+                return Err(format!(
+                    "initial.thrusters_off = {t} s is after the end of the run (duration {} s)",
+                    self.duration
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks the list lengths that depend on the robot: `initial.q`,
+    /// `initial.qdot`, per-joint servo lists and `encoder_bias` faults must
+    /// have one value per joint.
+    ///
+    /// # Errors
+    /// The first list of the wrong length, named.
+    pub fn check_joints(&self, n: usize) -> Result<(), String> {
+        let i = &self.initial;
+        for (what, v) in [("initial.q", &i.q), ("initial.qdot", &i.qdot)] {
+            if let Some(v) = v {
+                if v.len() != n {
+                    return Err(format!(
+                        "{what}: the robot has {n} joints, got {} values",
+                        v.len()
+                    ));
+                }
+            }
+        }
+        for (what, v) in [
+            ("servo.torque_limit", &self.servo.torque_limit),
+            ("servo.rate_limit", &self.servo.rate_limit),
+        ] {
+            if let Some(v) = v {
+                v.expand(n, what)?;
+            }
+        }
+        for (k, (_, kind)) in self.faults.iter().enumerate() {
+            if let FaultKind::EncoderBias { bias } = kind {
+                if bias.len() != n {
+                    return Err(format!(
+                        "fault {}: encoder_bias: bias: the robot has {n} joints, got {} values",
+                        k + 1,
+                        bias.len()
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Reads and parses a scenario file.
     ///
     /// # Errors
     /// I/O errors and those of [`Scenario::from_toml`], prefixed with the path.
     pub fn load(path: &std::path::Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let text = read_text_file(path, MAX_SCENARIO_BYTES)?;
         Self::from_toml(&text).map_err(|e| format!("{}: {e}", path.display()))
     }
 
@@ -274,6 +500,7 @@ impl Scenario {
     /// # Errors
     /// Wrong list lengths and invalid values.
     pub fn vehicle_config(&self, n: usize, period_ns: u64) -> Result<VehicleConfig, String> {
+        self.check_joints(n)?;
         let mut c = VehicleConfig::default_for(n);
         c.period_ns = period_ns;
         c.max_step = self.max_step;
@@ -449,5 +676,53 @@ mod tests {
             .unwrap_err()
             .contains("3 joints"));
         assert!(Scenario::period_ns(0.0).is_err());
+    }
+
+    #[test]
+    fn lengths_follow_the_joint_count_and_numbers_are_plausible() {
+        let e = |t: &str| Scenario::from_toml(t).unwrap_err();
+        // One encoder bias for three joints used to be accepted.
+        let s = Scenario::from_toml("[[fault]]\nat = 1\nkind = \"encoder_bias\"\nbias = [0.1]")
+            .unwrap();
+        let err = s.vehicle_config(3, 1_000_000).unwrap_err();
+        assert!(
+            err.contains("encoder_bias") && err.contains("3 joints, got 1"),
+            "{err}"
+        );
+        assert!(s.vehicle_config(1, 1_000_000).is_ok());
+        for (text, key) in [
+            ("[initial]\nq = [1e300, 0, 0]", "initial.q"),
+            ("[initial]\nqdot = [0, 101, 0]", "initial.qdot"),
+            ("[initial]\nyaw = 1e9", "initial.yaw"),
+            ("[initial]\nh = [0, 0, 1e5]", "initial.h"),
+            ("[initial]\nquat = [0, 0, 0, 0]", "initial.quat"),
+            ("duration = 1e300", "duration"),
+            ("max_step = 5.0", "max_step"),
+            ("[servo]\ndamping = -1.0", "servo.damping"),
+            ("[servo]\ntorque_limit = [1, 0, 1]", "servo.torque_limit"),
+            ("[sensors]\ngyro_noise = 1e6", "sensors.gyro_noise"),
+            (
+                "[[fault]]\nat = 1e300\nkind = \"drop\"\ncount = 1",
+                "fault.at",
+            ),
+            (
+                "[[fault]]\nat = 1\nkind = \"gyro_bias\"\nbias = [0, 0, 1e9]",
+                "gyro_bias",
+            ),
+            (
+                "[[fault]]\nat = 1\nkind = \"quat_scale\"\nscale = 1e300",
+                "fault.scale",
+            ),
+            (
+                "duration = 5.0\n[initial]\nbase_rate = [0, 0, 0.1]\nthrusters_off = 9.0",
+                "thrusters_off",
+            ),
+        ] {
+            let err = e(text);
+            assert!(err.contains(key), "{text}: '{err}' should name {key}");
+            assert!(!err.contains('\n'), "{err}");
+        }
+        // The limits themselves are accepted.
+        Scenario::from_toml("[initial]\nq = [100.0, -100.0, 0.0]").unwrap();
     }
 }

@@ -141,3 +141,138 @@ fn bad_scenarios_fail_with_one_line() {
         assert_eq!(err.trim_end().lines().count(), 1, "{name}: {err}");
     }
 }
+
+fn shipped(name: &str) -> String {
+    std::fs::read_to_string(root().join("scenarios").join(name)).unwrap()
+}
+
+/// `text` with the line starting with `key =` replaced by `key = value`.
+fn set(text: &str, key: &str, value: &str) -> String {
+    let prefix = format!("{key} =");
+    let mut found = false;
+    let out: Vec<String> = text
+        .lines()
+        .map(|l| {
+            if l.starts_with(&prefix) {
+                found = true;
+                format!("{key} = {value}")
+            } else {
+                l.to_owned()
+            }
+        })
+        .collect();
+    assert!(found, "no '{key}' in the scenario");
+    out.join("\n")
+}
+
+fn parse(text: &str) -> Result<dsguard_sim::plan::Scenario, String> {
+    dsguard_sim::plan::parse_scenario(text, "t.toml").map_err(|e| e.to_string())
+}
+
+#[test]
+fn knobs_have_upper_bounds() {
+    use dsguard_sim::plan::KNOB_BOUNDS;
+    let planar = shipped("planar3_parabola.toml");
+    let spatial = shipped("spatial6_line.toml");
+    // Today's defaults (the shipped values) are valid.
+    parse(&planar).unwrap();
+    parse(&spatial).unwrap();
+    for (key, lo, hi) in KNOB_BOUNDS {
+        let (table, name) = key.split_once('.').unwrap_or(("", key));
+        let base = match table {
+            "spatial" => spatial.clone(),
+            _ => planar.clone(),
+        };
+        // Keys not in the shipped file go at the end of their table.
+        let with = |v: u32| {
+            if base.lines().any(|l| l.starts_with(&format!("{name} ="))) {
+                set(&base, name, &v.to_string())
+            } else if table.is_empty() {
+                format!("{name} = {v}\n{base}")
+            } else {
+                format!("{base}\n{name} = {v}\n")
+            }
+        };
+        parse(&with(lo)).unwrap_or_else(|e| panic!("{key} = {lo}: {e}"));
+        parse(&with(hi)).unwrap_or_else(|e| panic!("{key} = {hi}: {e}"));
+        for bad in [hi + 1, 100_000_000] {
+            let e = parse(&with(bad)).unwrap_err();
+            assert!(
+                e.contains(key) && e.contains(&format!("{lo}..={hi}")),
+                "{e}"
+            );
+            assert!(!e.contains('\n'), "{e}");
+        }
+        if lo > 0 {
+            let e = parse(&with(lo - 1)).unwrap_err();
+            assert!(e.contains(key), "{e}");
+        }
+    }
+}
+
+#[test]
+fn zero_turn_axis_zero_delta_and_tiny_t_f_are_rejected() {
+    let spatial = shipped("spatial6_line.toml");
+    let planar = shipped("planar3_parabola.toml");
+    for (text, needle) in [
+        (set(&spatial, "turn", "[0.0, 0.0, 0.0, 90.0]"), "path.turn"),
+        (set(&spatial, "turn", "[0.0, 0.0, 1.0, 1e9]"), "path.turn"),
+        (set(&spatial, "turn", "[0.0, 0.0, 1.0, nan]"), "path.turn"),
+        (set(&spatial, "delta", "[0.0, 0.0, 0.0]"), "path.delta"),
+        (set(&spatial, "delta", "[1e300, inf, 0.0]"), "path.delta"),
+        (set(&spatial, "t_f", "1e-300"), "t_f"),
+        (set(&spatial, "t_f", "-5.0"), "t_f"),
+        (set(&spatial, "t_f", "nan"), "t_f"),
+        (set(&planar, "t_f", "1e9"), "t_f"),
+        (set(&planar, "h", "inf"), "h"),
+        (set(&planar, "s0", "nan"), "s0"),
+        (set(&planar, "sag", "nan"), "path.sag"),
+        (
+            set(&set(&planar, "t_f", "6000.0"), "steps", "1"),
+            "unreachable-ok",
+        ),
+    ] {
+        let r = parse(&text);
+        if needle == "unreachable-ok" {
+            // t_f = 6000 s is fine with explicit steps ...
+            r.unwrap();
+            // ... and needs them otherwise (the default 4 t_f is too many).
+            let no_steps: String = text
+                .lines()
+                .filter(|l| !l.starts_with("steps ="))
+                .collect::<Vec<_>>()
+                .join("\n");
+            let e = parse(&no_steps).unwrap_err();
+            assert!(e.contains("steps") && e.contains("t_f"), "{e}");
+            continue;
+        }
+        let e = r.unwrap_err();
+        assert!(e.contains(needle), "'{e}' should name {needle}");
+        assert!(!e.contains('\n'), "{e}");
+    }
+}
+
+#[test]
+fn an_over_bound_grid_fails_fast_with_exit_1() {
+    // grid = 100000000 used to abort on a 13.6 GB allocation.
+    let out = tmp("huge_grid");
+    let text = shipped("spatial6_line.toml")
+        .replace("grid = 10000", "grid = 100000000")
+        .replace("../robots/", &format!("{}/robots/", root().display()));
+    let sc = out.join("huge.toml");
+    std::fs::write(&sc, text).unwrap();
+    let o = Command::new(bin())
+        .args(["plan", "--quiet", "--scenario"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("spatial.grid") && err.contains("huge.toml"),
+        "{err}"
+    );
+}
