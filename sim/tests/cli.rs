@@ -155,13 +155,33 @@ fn bad_configuration_files() {
 #[test]
 fn bad_workspace_parameters() {
     let robot = "robots/planar3.urdf";
-    let e = fails(&["workspace", "--robot", robot, "--s0", "0", "--quiet"], 1);
-    assert!(e.contains("S0"), "{e}");
+    // Bad argument values are bad arguments: status 2 (they were 1).
+    for (args, needle) in [
+        (["--s0", "0"], "--s0 0"),
+        (["--s0", "nan"], "--s0 NaN"),
+        (["--s0=-inf", "--planar"], "--s0 -inf"),
+        (["--grid", "0"], "--grid 0"),
+        (["--grid", "2"], "--grid 2"),
+        (["--grid", "4097"], "--grid 4097"),
+    ] {
+        let mut a = vec!["workspace", "--robot", robot, "--quiet"];
+        a.extend(args);
+        let e = fails(&a, 2);
+        assert!(e.contains(needle), "{e}");
+    }
+    // The spatial bound is known once the robot is read: still status 2.
     let e = fails(
-        &["workspace", "--robot", robot, "--grid", "2", "--quiet"],
-        1,
+        &[
+            "workspace",
+            "--robot",
+            "robots/spatial6.urdf",
+            "--grid",
+            "41",
+            "--quiet",
+        ],
+        2,
     );
-    assert!(e.contains("grid"), "{e}");
+    assert!(e.contains("--grid 41") && e.contains("4..=40"), "{e}");
     // An output directory that cannot be created (a file is in the way).
     let dir = std::env::temp_dir().join(format!("dsguard-cli-ws-{}", std::process::id()));
     let blocker = scratch(&dir, "blocker", "not a directory");
@@ -179,5 +199,82 @@ fn bad_workspace_parameters() {
         1,
     );
     assert!(e.contains("blocker"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Runs `bin` with stdout and stderr on a pipe whose reader is already gone
+/// (`2>&1 | head -c 0` without the race); returns the exit status.
+pub fn run_into_closed_pipe(bin: &str, args: &[&str]) -> std::process::ExitStatus {
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let err = writer.try_clone().unwrap();
+    Command::new(bin)
+        .args(args)
+        .current_dir(root())
+        .stdout(writer)
+        .stderr(err)
+        .status()
+        .unwrap()
+}
+
+#[test]
+fn a_closed_pipe_ends_the_program_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    let bin = env!("CARGO_BIN_EXE_dsguard");
+    // Output (exit 0), an error (exit 1) and a bad argument (exit 2) with
+    // both streams closed: the status only, never an abort (134) or a signal.
+    for (args, want) in [
+        (
+            &[
+                "eval",
+                "--robot",
+                "robots/spatial6.urdf",
+                "--configs",
+                "sim/tests/golden/spatial6_configs.json",
+            ][..],
+            0,
+        ),
+        (
+            &["eval", "--robot", "no/such.urdf", "--configs", "x.json"][..],
+            1,
+        ),
+        (
+            &["workspace", "--robot", "robots/planar3.urdf", "--s0", "0"][..],
+            2,
+        ),
+        (&["--help"][..], 0),
+    ] {
+        let st = run_into_closed_pipe(bin, args);
+        assert_eq!(st.signal(), None, "{args:?}: {st:?}");
+        assert_eq!(st.code(), Some(want), "{args:?}: {st:?}");
+    }
+}
+
+#[test]
+fn hostile_robot_files_fail_on_one_line() {
+    let dir = std::env::temp_dir().join(format!("dsguard-cli-hostile-{}", std::process::id()));
+    let cfg = scratch(&dir, "c.json", GOOD_CFG);
+    let n = 21_000;
+    let bomb = format!(
+        "<robot name=\"b\">{}{}</robot>",
+        "<a>".repeat(n),
+        "</a>".repeat(n)
+    );
+    let bomb = scratch(&dir, "bomb.urdf", &bomb);
+    let e = fails(&["eval", "--robot", &bomb, "--configs", &cfg], 1);
+    assert!(
+        e.contains("bomb.urdf") && e.contains("nested deeper"),
+        "{e}"
+    );
+    let robt = std::fs::read_to_string(root().join("robots/planar3.urdf"))
+        .unwrap()
+        .replace("<robot", "<robt")
+        .replace("</robot>", "</robt>");
+    let robt = scratch(&dir, "robt.urdf", &robt);
+    let e = fails(&["eval", "--robot", &robt, "--configs", &cfg], 1);
+    assert!(e.contains("robt.urdf") && e.contains("<robt>"), "{e}");
+    // An endless file is refused after the size limit, not read forever.
+    let e = fails(&["eval", "--robot", "/dev/zero", "--configs", &cfg], 1);
+    assert!(e.contains("bytes"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }

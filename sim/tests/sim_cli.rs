@@ -64,6 +64,92 @@ fn fails_with(args: &[&str], needle: &str) {
     assert!(!out.status.success(), "{args:?} succeeded");
     assert!(err.contains(needle), "{args:?}: {err}");
     assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    let errors = err.lines().filter(|l| l.contains("error")).count();
+    assert_eq!(errors, 1, "{args:?}: one error line expected: {err}");
+    assert!(
+        err.lines()
+            .last()
+            .unwrap_or("")
+            .starts_with("dsguard-sim: error: "),
+        "{err}"
+    );
+}
+
+/// The exit status and the one stderr line of a failing run.
+fn status_and_line(args: &[&str]) -> (Option<i32>, String) {
+    use std::os::unix::process::ExitStatusExt;
+    let out = Command::new(BIN).args(args).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.signal(), None, "{args:?}: {err}");
+    assert_eq!(err.lines().count(), 1, "{args:?}: one line expected: {err}");
+    assert!(err.starts_with("dsguard-sim: error: "), "{err}");
+    (out.status.code(), err)
+}
+
+#[test]
+fn bad_arguments_exit_2_and_bad_files_exit_1_on_one_line() {
+    // `--rate -100` is parsed as a number and then rejected (it was an
+    // "unexpected argument" with clap's usage block).
+    for (args, needle) in [
+        (
+            &["--rate", "-100"][..],
+            "--rate must be finite and > 0 (got -100)",
+        ),
+        (&["--rate", "nan"][..], "--rate"),
+        (&["--rate", "1e7"][..], "above 1 MHz"),
+        (&["--duration", "-1"][..], "--duration"),
+        (&["--duration", "1e300"][..], "--duration"),
+        (&["--wait-subscriber", "-1"][..], "--wait-subscriber"),
+        (&["--cmd-timeout", "inf"][..], "--cmd-timeout"),
+        (&["--spin-us", "99999999"][..], "--spin-us"),
+        (&["--bogus"][..], "--bogus"),
+        (&["--rate"][..], "--rate"),
+    ] {
+        let (code, err) = status_and_line(args);
+        assert_eq!(code, Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+    let bad = tmp("typed.toml");
+    for (text, needle) in [
+        // TOML diagnostics were several lines (a snippet with a caret).
+        ("rate = \"fast\"\n", "(line 1: rate = "),
+        ("[initial]\nq = [0.1, 0.2,\n", "typed.toml"),
+        ("duration = 1.0\nduration = 2.0\n", "duplicate"),
+        ("[servo]\ndamping = [1, 2]\n", "damping"),
+        ("[initial]\nq = [1e300, 0, 0]\n", "initial.q"),
+        (
+            "[[fault]]\nat = 1.0\nkind = \"encoder_bias\"\nbias = [0.1]\n",
+            "encoder_bias",
+        ),
+    ] {
+        std::fs::write(&bad, text).unwrap();
+        let (code, err) = status_and_line(&["--scenario", bad.to_str().unwrap()]);
+        assert_eq!(code, Some(1), "{text}: {err}");
+        assert!(
+            err.contains(needle) && err.contains("typed.toml"),
+            "{text}: {err}"
+        );
+    }
+    let _ = std::fs::remove_file(&bad);
+    let (code, err) = status_and_line(&["--scenario", "/dev/zero"]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("bytes"), "{err}");
+}
+
+#[test]
+fn a_closed_stderr_does_not_abort() {
+    use std::os::unix::process::ExitStatusExt;
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let err = writer.try_clone().unwrap();
+    let st = Command::new(BIN)
+        .args(["--rate", "-100"])
+        .stdout(writer)
+        .stderr(err)
+        .status()
+        .unwrap();
+    assert_eq!(st.signal(), None, "{st:?}");
+    assert_eq!(st.code(), Some(2), "{st:?}");
 }
 
 #[test]

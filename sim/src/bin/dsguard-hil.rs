@@ -5,6 +5,9 @@
 //! a spatial 6-joint line. Shows progress, prints a summary table, and
 //! writes the telemetry log (CSV) and plots (SVG) per case into `--out`.
 
+mod common;
+
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -29,10 +32,10 @@ struct Cli {
     #[arg(long)]
     realtime: bool,
     /// Control rate (Hz).
-    #[arg(long, default_value_t = 100.0)]
+    #[arg(long, default_value_t = 100.0, allow_negative_numbers = true)]
     rate: f64,
     /// Progress interval (s; 0 = none).
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
     progress: f64,
     /// Hide the children's diagnostics.
     #[arg(long)]
@@ -65,8 +68,11 @@ fn run(cli: Cli) -> Result<bool, String> {
             cli.rate
         ));
     }
-    if !(cli.progress.is_finite() && cli.progress >= 0.0) {
-        return Err(format!("--progress must be >= 0 s (got {})", cli.progress));
+    if !(cli.progress.is_finite() && (0.0..=1e6).contains(&cli.progress)) {
+        return Err(format!(
+            "--progress must be in [0, 1e6] s (got {})",
+            cli.progress
+        ));
     }
     let names: Vec<String> = if cli.cases.is_empty() {
         [PLANAR_FEASIBLE, PLANAR_INFEASIBLE, SPATIAL]
@@ -87,35 +93,41 @@ fn run(cli: Cli) -> Result<bool, String> {
     let mut runs = Vec::new();
     for name in &names {
         let case = Case::build(name)?;
-        eprintln!("== {}: {}", case.name, case.planner_note);
+        common::say(
+            "dsguard-hil",
+            &format!("== {}: {}", case.name, case.planner_note),
+        );
         let r = run_case(case, &opt)?;
         let dir = cli.out.join(r.case.name);
         std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         ground::write_csv(&dir.join("telemetry.csv"), &r.ground.telemetry, r.case.n)?;
         ground::write_plots(&dir, &r.case, &r.ground.telemetry)?;
-        eprintln!(
-            "== {}: {}{} after {} ticks ({:.1} s wall); files in {}",
-            r.case.name,
-            fmt_outcome(&r),
-            if r.flight.fault_code != 0 {
-                format!(
-                    " at tick {}, values {:?}",
-                    r.flight.fault_tick, r.flight.fault_values
-                )
-            } else {
-                String::new()
-            },
-            r.flight.ticks,
-            r.wall_s,
-            dir.display()
+        common::say(
+            "dsguard-hil",
+            &format!(
+                "== {}: {}{} after {} ticks ({:.1} s wall); files in {}",
+                r.case.name,
+                fmt_outcome(&r),
+                if r.flight.fault_code != 0 {
+                    format!(
+                        " at tick {}, values {:?}",
+                        r.flight.fault_tick, r.flight.fault_values
+                    )
+                } else {
+                    String::new()
+                },
+                r.flight.ticks,
+                r.wall_s,
+                dir.display()
+            ),
         );
         runs.push(r);
     }
-    println!();
-    println!(
-        "| case | outcome | ticks | t_plan end (s) | min margin sign(S0)(S-S0) | S0 | replans | strategy | stop events | telemetry rx / lost | rejected | exec max (us) | sim misses | wall (s) |"
+    let mut table = String::from("\n");
+    table.push_str(
+        "| case | outcome | ticks | t_plan end (s) | min margin sign(S0)(S-S0) | S0 | replans | strategy | stop events | telemetry rx / lost | rejected | exec max (us) | sim misses | wall (s) |\n",
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    table.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     let mut all_ok = true;
     for r in &runs {
         let f = &r.flight;
@@ -127,8 +139,8 @@ fn run(cli: Cli) -> Result<bool, String> {
             .map(|t| t.t_plan)
             .fold(0.0, f64::max);
         let stops = r.ground.events_of(event_kind::REPLAN_STARTED).len();
-        println!(
-            "| {} | {} | {} | {:.2} | {:.4e} | {:e} | {} | {} | {} | {} / {} | {} | {:.1} | {} | {:.1} |",
+        table.push_str(&format!(
+            "| {} | {} | {} | {:.2} | {:.4e} | {:e} | {} | {} | {} | {} / {} | {} | {:.1} | {} | {:.1} |\n",
             r.case.name,
             fmt_outcome(r),
             f.ticks,
@@ -144,13 +156,20 @@ fn run(cli: Cli) -> Result<bool, String> {
             f.exec_max_ns as f64 * 1e-3,
             r.sim.misses,
             r.wall_s
-        );
+        ));
         // the guard's contract: S never crossed S0, and the run ended safely
         let safe = f.min_margin > 0.0 && (f.mode == 5 || f.mode == 4) && f.safe_tick >= 0;
         all_ok &= safe && missing == 0;
     }
-    println!();
-    println!("output: {}", cli.out.display());
+    table.push_str(&format!("\noutput: {}\n", cli.out.display()));
+    // A closed stdout (`| head`) loses the table, nothing else: the status
+    // still tells the outcome.
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = out.write_all(table.as_bytes()).and_then(|()| out.flush()) {
+        if !common::closed_pipe(&e) {
+            return Err(format!("cannot write the table: {e}"));
+        }
+    }
     Ok(all_ok)
 }
 
@@ -158,15 +177,32 @@ fn main() -> ExitCode {
     if let Some(code) = role_main() {
         return code;
     }
+    common::install_panic_hook("dsguard-hil");
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
-    match run(Cli::parse()) {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let Some(msg) = common::clap_error_line(&e) else {
+                return ExitCode::SUCCESS;
+            };
+            common::say(
+                "dsguard-hil",
+                &format!("error: {msg} (see dsguard-hil --help)"),
+            );
+            return ExitCode::from(2);
+        }
+    };
+    match run(cli) {
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => {
-            eprintln!("dsguard-hil: a case crossed S0, did not end safely, or lost telemetry (see the table)");
+            common::say(
+                "dsguard-hil",
+                "a case crossed S0, did not end safely, or lost telemetry (see the table)",
+            );
             ExitCode::from(2)
         }
         Err(e) => {
-            eprintln!("dsguard-hil: error: {e}");
+            common::say("dsguard-hil", &format!("error: {e}"));
             ExitCode::FAILURE
         }
     }

@@ -4,6 +4,8 @@
 //! the iceoryx2 services `dsguard/<prefix>/{state,cmd,event}`; logs the true
 //! trajectory as CSV. See the README section "Simulator".
 
+mod common;
+
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
@@ -30,7 +32,7 @@ struct Cli {
     #[arg(long)]
     scenario: Option<PathBuf>,
     /// Control rate (Hz). Overrides the scenario's `rate`.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     rate: Option<f64>,
     /// Lockstep clock: advance one period per answered state (deterministic).
     #[arg(long)]
@@ -42,33 +44,77 @@ struct Cli {
     #[arg(long)]
     truth: Option<PathBuf>,
     /// Override the scenario duration (s).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     duration: Option<f64>,
     /// Seconds to wait for a state subscriber before starting (0: start at once).
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
     wait_subscriber: f64,
     /// Lockstep: seconds to wait for the command of a period before holding the last one.
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
     cmd_timeout: f64,
     /// Real time: yield-spin the last MICROSECONDS before each deadline instead of sleeping.
     #[arg(long, default_value_t = 200)]
     spin_us: u64,
 }
 
-fn seconds(what: &str, v: f64) -> Result<Duration, String> {
-    Duration::try_from_secs_f64(v)
-        .map_err(|_| format!("--{what} must be a finite number >= 0 (got {v})"))
+/// Longest accepted `--duration`, `--wait-subscriber`, `--cmd-timeout` (s).
+const MAX_SECONDS: f64 = 1e7;
+/// Longest accepted `--spin-us` (µs).
+const MAX_SPIN_US: u64 = 1_000_000;
+
+/// Why the run failed: a bad argument value (exit 2) or anything else,
+/// bad files first among them (exit 1).
+enum Failure {
+    Arg(String),
+    Other(String),
 }
 
-fn run(cli: Cli) -> Result<(), String> {
+impl From<String> for Failure {
+    fn from(m: String) -> Self {
+        Failure::Other(m)
+    }
+}
+
+fn seconds(what: &str, v: f64) -> Result<Duration, Failure> {
+    if !(v.is_finite() && (0.0..=MAX_SECONDS).contains(&v)) {
+        return Err(Failure::Arg(format!(
+            "--{what} must be a finite number in [0, {MAX_SECONDS:e}] s (got {v})"
+        )));
+    }
+    Duration::try_from_secs_f64(v)
+        .map_err(|_| Failure::Arg(format!("--{what} must be a finite number >= 0 (got {v})")))
+}
+
+/// The argument values, checked before any file is read.
+fn check_args(cli: &Cli) -> Result<(), Failure> {
+    if let Some(d) = cli.duration {
+        if !(d.is_finite() && d > 0.0 && d <= MAX_SECONDS) {
+            return Err(Failure::Arg(format!(
+                "--duration must be finite and in (0, {MAX_SECONDS:e}] s (got {d})"
+            )));
+        }
+    }
+    if let Some(r) = cli.rate {
+        Scenario::period_ns(r).map_err(|e| Failure::Arg(format!("--{e}")))?;
+    }
+    seconds("wait-subscriber", cli.wait_subscriber)?;
+    seconds("cmd-timeout", cli.cmd_timeout)?;
+    if cli.spin_us > MAX_SPIN_US {
+        return Err(Failure::Arg(format!(
+            "--spin-us must be at most {MAX_SPIN_US} (got {})",
+            cli.spin_us
+        )));
+    }
+    Ok(())
+}
+
+fn run(cli: Cli) -> Result<(), Failure> {
+    check_args(&cli)?;
     let mut scenario = match &cli.scenario {
         Some(p) => Scenario::load(p)?,
         None => Scenario::default(),
     };
     if let Some(d) = cli.duration {
-        if !(d.is_finite() && d > 0.0) {
-            return Err(format!("--duration must be finite and > 0 (got {d})"));
-        }
         scenario.duration = d;
     }
     let robot_name = cli
@@ -80,7 +126,12 @@ fn run(cli: Cli) -> Result<(), String> {
     let rate = cli.rate.unwrap_or(scenario.rate);
     let period_ns = Scenario::period_ns(rate)?;
     let n = mb.n_joints();
-    let vcfg = scenario.vehicle_config(n, period_ns)?;
+    let vcfg = scenario
+        .vehicle_config(n, period_ns)
+        .map_err(|e| match &cli.scenario {
+            Some(p) => format!("{}: {e}", p.display()),
+            None => e,
+        })?;
     let mut vehicle = Vehicle::new(mb, vcfg).map_err(|e| e.to_string())?;
     let mut faults = FaultInjector::new(scenario.fault_script(period_ns))?;
     let cfg = RunConfig {
@@ -103,12 +154,15 @@ fn run(cli: Cli) -> Result<(), String> {
         )),
         None => None,
     };
-    eprintln!(
-        "dsguard-sim: {robot_name}, {n} joints, {rate} Hz ({} RK4 steps/period), {} steps, {}, services dsguard/{}/...",
+    common::say(
+        "dsguard-sim",
+        &format!(
+        "{robot_name}, {n} joints, {rate} Hz ({} RK4 steps/period), {} steps, {}, services dsguard/{}/...",
         vehicle.substeps(),
         cfg.steps,
         if cli.lockstep { "lockstep" } else { "real time" },
         cli.prefix
+    ),
     );
     let stop = AtomicBool::new(false);
     let result = runner::run(
@@ -119,8 +173,10 @@ fn run(cli: Cli) -> Result<(), String> {
         &stop,
     );
     let summary = result.map_err(|e| e.to_string())?;
-    eprintln!(
-        "dsguard-sim: {} steps{}, {} states published, {} commands ({} rejected, {} timeouts), {} events, {} missed deadlines (worst overrun {:.3} ms, {} resyncs)",
+    common::say(
+        "dsguard-sim",
+        &format!(
+        "{} steps{}, {} states published, {} commands ({} rejected, {} timeouts), {} events, {} missed deadlines (worst overrun {:.3} ms, {} resyncs)",
         summary.steps,
         if summary.interrupted {
             " (interrupted)"
@@ -137,18 +193,39 @@ fn run(cli: Cli) -> Result<(), String> {
         summary.deadline_misses,
         summary.max_overrun_ns as f64 * 1e-6,
         summary.resyncs
+    ),
     );
     Ok(())
 }
 
 fn main() -> ExitCode {
     dsguard_sim::link::install_signal_handlers();
+    common::install_panic_hook("dsguard-sim");
     set_log_level_from_env_or(LogLevel::Error);
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let Some(msg) = common::clap_error_line(&e) else {
+                return ExitCode::SUCCESS;
+            };
+            common::say(
+                "dsguard-sim",
+                &format!("error: {msg} (see dsguard-sim --help)"),
+            );
+            return ExitCode::from(2);
+        }
+    };
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("dsguard-sim: error: {e}");
+        Err(Failure::Arg(e)) => {
+            common::say(
+                "dsguard-sim",
+                &format!("error: {e} (see dsguard-sim --help)"),
+            );
+            ExitCode::from(2)
+        }
+        Err(Failure::Other(e)) => {
+            common::say("dsguard-sim", &format!("error: {e}"));
             ExitCode::FAILURE
         }
     }

@@ -7,9 +7,12 @@
 //! ```
 //!
 //! Every failure prints one line `dsguard: error: ...` on stderr and exits
-//! with status 2 (bad arguments) or 1 (bad files, failed evaluation).
+//! with status 2 (bad arguments) or 1 (bad files, failed evaluation). A
+//! closed stdout (`| head`) ends the program quietly with status 0.
 #![deny(missing_docs)]
 #![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod common;
 
 use std::fmt;
 use std::io::Write;
@@ -18,6 +21,7 @@ use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
 use dsguard_sim::eval::{self, ConfigError};
+use dsguard_sim::plan::PlanCliError;
 use dsguard_sim::plot::{self, Contour, Field, HeatMap};
 use dsguard_sim::urdf::{self, LoadError, LoadOptions, LoadedModel, LoadedRobot, PlanarMode};
 use dsguard_sim::workspace::{self, PlanarMap, Workspace, WorkspaceError};
@@ -109,7 +113,8 @@ struct WorkspaceArgs {
     #[arg(long, value_name = "S0", allow_negative_numbers = true)]
     s0: Option<f64>,
     /// Grid points per joint over [-pi, pi) (default: 360 planar, 16 spatial;
-    /// the spatial grid has n^5 points over joints 1..5).
+    /// the spatial grid has n^5 points over joints 1..5; 4..=4096 planar,
+    /// 4..=40 spatial).
     #[arg(long, value_name = "N")]
     grid: Option<usize>,
     /// Directory for the planar map files (created if missing).
@@ -123,11 +128,21 @@ struct WorkspaceArgs {
 /// Everything that ends the program with an error.
 #[derive(Debug)]
 enum CliError {
-    Robot { path: String, err: LoadError },
+    Robot {
+        path: String,
+        err: LoadError,
+    },
     Configs(ConfigError),
     Workspace(WorkspaceError),
-    Plan(dsguard_sim::plan::PlanCliError),
+    Plan {
+        scenario: String,
+        err: PlanCliError,
+    },
     Output(String),
+    /// A bad argument value (exit status 2).
+    Arg(String),
+    /// stdout was closed by its reader: end quietly.
+    ClosedPipe,
 }
 
 impl fmt::Display for CliError {
@@ -140,8 +155,19 @@ impl fmt::Display for CliError {
             CliError::Robot { path, err } => write!(f, "robot '{path}': {err}"),
             CliError::Configs(e) => write!(f, "{e}"),
             CliError::Workspace(e) => write!(f, "workspace: {e}"),
-            CliError::Plan(e) => write!(f, "plan: {e}"),
+            // Io and Toml errors name the file already.
+            CliError::Plan {
+                err: err @ (PlanCliError::Io(_) | PlanCliError::Toml(_)),
+                ..
+            } => write!(f, "plan: {err}"),
+            CliError::Plan {
+                scenario,
+                err: PlanCliError::Invalid(m),
+            } => write!(f, "plan: scenario '{scenario}': {m}"),
+            CliError::Plan { scenario, err } => write!(f, "plan: '{scenario}': {err}"),
             CliError::Output(m) => write!(f, "cannot write output: {m}"),
+            CliError::Arg(m) => write!(f, "{m} (see dsguard --help)"),
+            CliError::ClosedPipe => write!(f, "stdout closed"),
         }
     }
 }
@@ -151,7 +177,13 @@ fn print_text(text: &str) -> Result<(), CliError> {
     let mut out = std::io::stdout().lock();
     writeln!(out, "{text}")
         .and_then(|()| out.flush())
-        .map_err(|e| CliError::Output(e.to_string()))
+        .map_err(|e| {
+            if common::closed_pipe(&e) {
+                CliError::ClosedPipe
+            } else {
+                CliError::Output(e.to_string())
+            }
+        })
 }
 
 /// A JSON array with one compact element per line.
@@ -312,6 +344,26 @@ fn write_planar_map(
 }
 
 fn run_workspace(args: &WorkspaceArgs) -> Result<(), CliError> {
+    // Argument values first (exit 2), before any file is read.
+    if let Some(v) = args.s0 {
+        if !v.is_finite() || v == 0.0 {
+            return Err(CliError::Arg(format!(
+                "--s0 {v}: must be finite and non-zero (S = 0 is the singular set)"
+            )));
+        }
+    }
+    let grid_text = |n: usize| {
+        format!(
+            "--grid {n}: need 4..={} (planar) or 4..={} (spatial)",
+            workspace::MAX_GRID_PLANAR,
+            workspace::MAX_GRID_SPATIAL
+        )
+    };
+    if let Some(n) = args.grid {
+        if !(4..=workspace::MAX_GRID_PLANAR).contains(&n) {
+            return Err(CliError::Arg(grid_text(n)));
+        }
+    }
     let robot = args.robot.load()?;
     let (kind, default_grid) = match robot.model {
         LoadedModel::Planar(_) => ("planar", 360),
@@ -324,13 +376,18 @@ fn run_workspace(args: &WorkspaceArgs) -> Result<(), CliError> {
         .iter()
         .any(|l| matches!(l, Some((lo, hi)) if hi - lo < std::f64::consts::TAU));
     if limited && !args.quiet {
-        eprintln!(
-            "dsguard: workspace: note: joint limits are not applied; every joint turns fully"
+        common::say(
+            "dsguard",
+            "workspace: note: joint limits are not applied; every joint turns fully",
         );
     }
     let mut progress = progress_printer(args.quiet, "workspace");
     let (ws, map) =
-        workspace::analyse(&robot.model, n, args.s0, &mut progress).map_err(CliError::Workspace)?;
+        workspace::analyse(&robot.model, n, args.s0, &mut progress).map_err(|e| match e {
+            // The spatial grid bound is known once the robot is.
+            WorkspaceError::BadGrid(n) => CliError::Arg(grid_text(n)),
+            e => CliError::Workspace(e),
+        })?;
     let s0_source = match args.s0 {
         Some(_) => "given (--s0)".to_owned(),
         None => {
@@ -340,9 +397,12 @@ fn run_workspace(args: &WorkspaceArgs) -> Result<(), CliError> {
                 ws.s_peak
             );
             if !args.quiet {
-                eprintln!(
-                    "dsguard: workspace: no --s0 given; using S0 = {:.6e} ({note})",
-                    ws.s0
+                common::say(
+                    "dsguard",
+                    &format!(
+                        "workspace: no --s0 given; using S0 = {:.6e} ({note})",
+                        ws.s0
+                    ),
                 );
             }
             note
@@ -369,7 +429,12 @@ fn run_workspace(args: &WorkspaceArgs) -> Result<(), CliError> {
 fn run_plan(args: &PlanArgs) -> Result<(), CliError> {
     let mut progress = progress_printer(args.quiet, "plan");
     let report =
-        dsguard_sim::plan::run(&args.scenario, &args.out, &mut progress).map_err(CliError::Plan)?;
+        dsguard_sim::plan::run(&args.scenario, &args.out, &mut progress).map_err(|err| {
+            CliError::Plan {
+                scenario: args.scenario.display().to_string(),
+                err,
+            }
+        })?;
     let text =
         serde_json::to_string_pretty(&report).map_err(|e| CliError::Output(e.to_string()))?;
     print_text(&text)
@@ -385,45 +450,25 @@ fn run(cli: &Cli) -> Result<(), CliError> {
 
 fn main() -> ExitCode {
     // A panic would be a bug; still report it on one line, without a trace.
-    std::panic::set_hook(Box::new(|info| {
-        let msg = info.to_string().replace('\n', " ");
-        eprintln!("dsguard: internal error: {msg}");
-    }));
+    common::install_panic_hook("dsguard");
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
-            use clap::error::ErrorKind as K;
-            if matches!(e.kind(), K::DisplayHelp | K::DisplayVersion) {
-                let _ = e.print();
+            let Some(msg) = common::clap_error_line(&e) else {
                 return ExitCode::SUCCESS;
-            }
-            let text = e.to_string();
-            // clap's message without its usage block, on one line.
-            let first = if e.kind() == K::DisplayHelpOnMissingArgumentOrSubcommand {
-                "missing subcommand".to_owned()
-            } else {
-                let parts: Vec<&str> = text
-                    .lines()
-                    .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more"))
-                    .map(str::trim)
-                    .filter(|l| !l.is_empty())
-                    .collect();
-                let joined = parts.join(" ");
-                let msg = joined.trim_start_matches("error: ");
-                if msg.is_empty() {
-                    "invalid arguments".to_owned()
-                } else {
-                    msg.to_owned()
-                }
             };
-            eprintln!("dsguard: error: {first} (see dsguard --help)");
+            common::say("dsguard", &format!("error: {msg} (see dsguard --help)"));
             return ExitCode::from(2);
         }
     };
     match run(&cli) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) | Err(CliError::ClosedPipe) => ExitCode::SUCCESS,
+        Err(e @ CliError::Arg(_)) => {
+            common::say("dsguard", &format!("error: {e}"));
+            ExitCode::from(2)
+        }
         Err(e) => {
-            eprintln!("dsguard: error: {e}");
+            common::say("dsguard", &format!("error: {e}"));
             ExitCode::from(1)
         }
     }

@@ -1,0 +1,54 @@
+//! What the ground binaries share: one-line diagnostics on stderr that never
+//! panic (a closed stderr is ignored), a quiet end on a closed stdout, and
+//! clap's errors on one line.
+
+use std::io::Write;
+
+/// Writes `prog: msg` as one line on stderr; write errors (a closed pipe)
+/// are ignored: there is nowhere left to report them.
+pub fn say(prog: &str, msg: &str) {
+    let line = dsguard_sim::urdf::escape_controls(msg);
+    let _ = writeln!(std::io::stderr().lock(), "{prog}: {line}");
+}
+
+/// Whether an output error is a closed pipe (the reader has gone, as with
+/// `| head`): the program then ends quietly with status 0.
+#[allow(dead_code)] // not every binary writes to stdout
+pub fn closed_pipe(e: &std::io::Error) -> bool {
+    e.kind() == std::io::ErrorKind::BrokenPipe
+}
+
+/// Reports a panic (a bug) on one line, without a trace, never panicking
+/// itself (which would abort).
+pub fn install_panic_hook(prog: &'static str) {
+    std::panic::set_hook(Box::new(move |info| {
+        say(prog, &format!("internal error: {info}"));
+    }));
+}
+
+/// clap's error as one line without its usage block; `None` for `--help`
+/// and `--version`, which are printed (to stdout) here.
+pub fn clap_error_line(e: &clap::Error) -> Option<String> {
+    use clap::error::ErrorKind as K;
+    if matches!(e.kind(), K::DisplayHelp | K::DisplayVersion) {
+        let _ = e.print();
+        return None;
+    }
+    if e.kind() == K::DisplayHelpOnMissingArgumentOrSubcommand {
+        return Some("missing subcommand".to_owned());
+    }
+    let text = e.to_string();
+    let parts: Vec<&str> = text
+        .lines()
+        .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more"))
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect();
+    let joined = parts.join(" ");
+    let msg = joined.trim_start_matches("error: ");
+    Some(if msg.is_empty() {
+        "invalid arguments".to_owned()
+    } else {
+        msg.to_owned()
+    })
+}
