@@ -279,7 +279,7 @@ pub fn toml_error_line(e: &toml::de::Error, text: Option<&str>) -> String {
         _ => String::new(),
     };
     let msg = e.message().split_whitespace().collect::<Vec<_>>().join(" ");
-    format!("{}{at}", crate::urdf::escape_controls(&msg))
+    crate::urdf::escape_controls(&format!("{msg}{at}"))
 }
 
 impl Scenario {

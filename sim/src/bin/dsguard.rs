@@ -132,7 +132,10 @@ enum CliError {
         path: String,
         err: LoadError,
     },
-    Configs(ConfigError),
+    Configs {
+        path: String,
+        err: ConfigError,
+    },
     Workspace(WorkspaceError),
     Plan {
         scenario: String,
@@ -153,7 +156,11 @@ impl fmt::Display for CliError {
                 ..
             } => write!(f, "robot: {err}"),
             CliError::Robot { path, err } => write!(f, "robot '{path}': {err}"),
-            CliError::Configs(e) => write!(f, "{e}"),
+            CliError::Configs {
+                err: err @ ConfigError::Io { .. },
+                ..
+            } => write!(f, "{err}"),
+            CliError::Configs { path, err } => write!(f, "configs '{path}': {err}"),
             CliError::Workspace(e) => write!(f, "workspace: {e}"),
             // Io and Toml errors name the file already.
             CliError::Plan {
@@ -197,8 +204,12 @@ fn json_lines<T: serde::Serialize>(items: &[T]) -> Result<String, CliError> {
 
 fn run_eval(args: &EvalArgs) -> Result<(), CliError> {
     let robot = args.robot.load()?;
-    let configs = eval::read_configs(&args.configs).map_err(CliError::Configs)?;
-    let records = eval::evaluate(&robot, &configs).map_err(CliError::Configs)?;
+    let configs_err = |err| CliError::Configs {
+        path: args.configs.display().to_string(),
+        err,
+    };
+    let configs = eval::read_configs(&args.configs).map_err(configs_err)?;
+    let records = eval::evaluate(&robot, &configs).map_err(configs_err)?;
     print_text(&json_lines(&records)?)
 }
 
