@@ -164,8 +164,8 @@ impl std::error::Error for ConfigError {}
 /// # Errors
 /// [`ConfigError::Json`], [`ConfigError::Empty`].
 pub fn parse_configs(text: &str) -> Result<Vec<Config>, ConfigError> {
-    let file: ConfigFile =
-        serde_json::from_str(text).map_err(|e| ConfigError::Json(e.to_string()))?;
+    let file: ConfigFile = serde_json::from_str(text)
+        .map_err(|e| ConfigError::Json(crate::urdf::escape_controls(&e.to_string())))?;
     if file.configs.is_empty() {
         return Err(ConfigError::Empty);
     }

@@ -2,8 +2,7 @@
 //! names the element at fault.
 
 use dsguard_sim::urdf::{
-    load_str, LoadError, LoadOptions, PlanarMode, MAX_URDF_BYTES, MAX_URDF_DEPTH,
-    MAX_URDF_ELEMENTS,
+    load_str, LoadError, LoadOptions, PlanarMode, MAX_URDF_BYTES, MAX_URDF_DEPTH, MAX_URDF_ELEMENTS,
 };
 
 const INERTIAL: &str = r#"<inertial><origin xyz="0.5 0 0" rpy="0 0 0"/><mass value="10"/>
@@ -349,7 +348,9 @@ fn a_nesting_bomb_is_refused_before_parsing() {
 fn the_root_element_must_be_robot() {
     let text = robot(&arm3());
     load_str(&text, &LoadOptions::default()).unwrap();
-    let bad = text.replace("<robot", "<robt").replace("</robot>", "</robt>");
+    let bad = text
+        .replace("<robot", "<robt")
+        .replace("</robot>", "</robt>");
     let e = load_str(&bad, &LoadOptions::default()).map(|_| ());
     assert_eq!(expect(e, "<robt>"), LoadError::RootNotRobot("robt".into()));
     let two = format!("{text}<robot name=\"u\"></robot>");
@@ -365,10 +366,7 @@ fn size_element_count_and_declarations_are_bounded() {
     let many = "<gazebo/>".repeat(MAX_URDF_ELEMENTS);
     let e = load_str(&robot(&(arm3() + &many)), &LoadOptions::default()).map(|_| ());
     assert_eq!(expect(e, "elements"), LoadError::TooManyElements);
-    let doctype = format!(
-        "<!DOCTYPE r [<!ENTITY a \"aaaa\">]>{}",
-        robot(&arm3())
-    );
+    let doctype = format!("<!DOCTYPE r [<!ENTITY a \"aaaa\">]>{}", robot(&arm3()));
     let e = load_str(&doctype, &LoadOptions::default()).map(|_| ());
     expect(e, "DOCTYPE");
     for (text, what) in [
