@@ -244,7 +244,7 @@ fn mutate(rng: &mut Rng, base: &[u8], syntax: Syntax) -> (Vec<u8>, &'static str)
                 return (base.to_vec(), "none");
             }
             let (s, e) = *rng.pick(&spans);
-            let with: &str = *match syntax {
+            let with: &&str = match syntax {
                 Syntax::Xml => rng.pick(&["x", "1 2", "", "0x10", "1,5"]),
                 Syntax::Json => rng.pick(&["\"x\"", "{}", "null", "[[1]]", "true"]),
                 Syntax::Toml => rng.pick(&["\"x\"", "{}", "true", "[[1]]", "1979-05-27"]),
@@ -287,6 +287,13 @@ fn campaign(
         let text = String::from_utf8_lossy(&bytes).into_owned();
         let r = catch_unwind(AssertUnwindSafe(|| check(&text)));
         t.inputs += 1;
+        if n >= 100_000 && (k + 1) % (n / 10) == 0 {
+            eprintln!(
+                "hostile {name}: {} of {n} inputs after {:.1} s",
+                k + 1,
+                start.elapsed().as_secs_f64()
+            );
+        }
         let bad = match r {
             Ok(Ok(())) => {
                 t.ok += 1;

@@ -139,7 +139,7 @@ enum CliError {
     Workspace(WorkspaceError),
     Plan {
         scenario: String,
-        err: PlanCliError,
+        err: Box<PlanCliError>,
     },
     Output(String),
     /// A bad argument value (exit status 2).
@@ -163,15 +163,11 @@ impl fmt::Display for CliError {
             CliError::Configs { path, err } => write!(f, "configs '{path}': {err}"),
             CliError::Workspace(e) => write!(f, "workspace: {e}"),
             // Io and Toml errors name the file already.
-            CliError::Plan {
-                err: err @ (PlanCliError::Io(_) | PlanCliError::Toml(_)),
-                ..
-            } => write!(f, "plan: {err}"),
-            CliError::Plan {
-                scenario,
-                err: PlanCliError::Invalid(m),
-            } => write!(f, "plan: scenario '{scenario}': {m}"),
-            CliError::Plan { scenario, err } => write!(f, "plan: '{scenario}': {err}"),
+            CliError::Plan { scenario, err } => match err.as_ref() {
+                err @ (PlanCliError::Io(_) | PlanCliError::Toml(_)) => write!(f, "plan: {err}"),
+                PlanCliError::Invalid(m) => write!(f, "plan: scenario '{scenario}': {m}"),
+                err => write!(f, "plan: '{scenario}': {err}"),
+            },
             CliError::Output(m) => write!(f, "cannot write output: {m}"),
             CliError::Arg(m) => write!(f, "{m} (see dsguard --help)"),
             CliError::ClosedPipe => write!(f, "stdout closed"),
@@ -443,7 +439,7 @@ fn run_plan(args: &PlanArgs) -> Result<(), CliError> {
         dsguard_sim::plan::run(&args.scenario, &args.out, &mut progress).map_err(|err| {
             CliError::Plan {
                 scenario: args.scenario.display().to_string(),
-                err,
+                err: Box::new(err),
             }
         })?;
     let text =
