@@ -324,8 +324,10 @@ pub fn validate_scenario(sc: &Scenario) -> Result<(), PlanCliError> {
     Ok(())
 }
 
+/// An invalid value; names echoed from the file (`path.kind`, ...) keep
+/// the message on one line with their control characters escaped.
 fn invalid(m: impl Into<String>) -> PlanCliError {
-    PlanCliError::Invalid(m.into())
+    PlanCliError::Invalid(crate::urdf::escape_controls(&m.into()))
 }
 
 fn pt2(v: &Option<Vec<f64>>, name: &str) -> Result<[f64; 2], PlanCliError> {

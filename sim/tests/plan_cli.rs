@@ -276,3 +276,26 @@ fn an_over_bound_grid_fails_fast_with_exit_1() {
         "{err}"
     );
 }
+
+#[test]
+fn a_path_kind_with_a_line_break_stays_on_one_line() {
+    let out = tmp("kind_nl");
+    let robot = root().join("robots/planar3.urdf").display().to_string();
+    let text = format!(
+        "robot = \"{robot}\"\nt_f = 1.0\nh = 0.5\ns0 = 1.0\n[path]\nkind = \"spi\\nral\"\n"
+    );
+    let sc = out.join("nl.toml");
+    std::fs::write(&sc, text).unwrap();
+    let (ok, _, err) = run_plan(&sc, &out);
+    assert!(!ok);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("spi\\nral") && err.contains("nl.toml"),
+        "{err}"
+    );
+    // The library's error itself is one line, not only the binary's output.
+    let e = dsguard_sim::plan::run(&sc, &out, &mut |_: &str, _: u64, _: u64| {})
+        .unwrap_err()
+        .to_string();
+    assert!(!e.contains('\n') && e.contains("spi\\nral"), "{e:?}");
+}
