@@ -189,10 +189,12 @@ pub const KNOB_BOUNDS: [(&str, u32, u32); 7] = [
     ("spatial.refine_rounds", 0, 1_000),
 ];
 
-/// Most RK4 steps over the path, given or by default (`4 t_f` planar,
-/// `t_f` spatial; without `steps`, `t_f` is therefore at most
-/// `MAX_STEPS / 4` s).
+/// Most integration steps asked for over the path, given or by default
+/// (`t_f`; without `steps`, `t_f` is therefore at most `MAX_STEPS` s).
 pub const MAX_STEPS: u32 = 20_000;
+
+/// Accepted local error tolerances `tol` (the integrator's range).
+pub const TOL_RANGE: (f64, f64) = (1e-14, 1e-2);
 
 /// Accepted motion times `t_f` (s).
 pub const T_F_RANGE: (f64, f64) = (0.1, 1e5);
@@ -306,12 +308,27 @@ pub fn validate_scenario(sc: &Scenario) -> Result<(), PlanCliError> {
             )));
         }
     }
-    // The default step count follows t_f (at most 4 t_f): check it too.
-    if sc.steps.is_none() && (4.0 * sc.t_f).ceil() > f64::from(MAX_STEPS) {
+    // The default step count follows t_f: check it too.
+    if sc.steps.is_none() && sc.t_f.ceil() > f64::from(MAX_STEPS) {
         return Err(invalid(format!(
-            "steps: t_f = {} s needs steps (the default, up to 4 t_f, would exceed {MAX_STEPS})",
+            "steps: t_f = {} s needs steps (the default, t_f, would exceed {MAX_STEPS})",
             sc.t_f
         )));
+    }
+    if let Some(tol) = sc.tol {
+        if !(TOL_RANGE.0..=TOL_RANGE.1).contains(&tol) {
+            return Err(invalid(format!(
+                "tol must be in {:e}..={:e} (got {tol})",
+                TOL_RANGE.0, TOL_RANGE.1
+            )));
+        }
+    }
+    if let Some(b) = sc.spatial.branch {
+        if b.iter().any(|v| v.abs() != 1) {
+            return Err(invalid(format!(
+                "spatial.branch: give [shoulder, elbow, wrist], each 1 or -1 (got {b:?})"
+            )));
+        }
     }
     let given = [
         sc.steps,

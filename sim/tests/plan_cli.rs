@@ -228,15 +228,15 @@ fn zero_turn_axis_zero_delta_and_tiny_t_f_are_rejected() {
         (set(&planar, "s0", "nan"), "s0"),
         (set(&planar, "sag", "nan"), "path.sag"),
         (
-            set(&set(&planar, "t_f", "6000.0"), "steps", "1"),
+            set(&set(&planar, "t_f", "30000.0"), "steps", "1"),
             "unreachable-ok",
         ),
     ] {
         let r = parse(&text);
         if needle == "unreachable-ok" {
-            // t_f = 6000 s is fine with explicit steps ...
+            // t_f = 30000 s is fine with explicit steps ...
             r.unwrap();
-            // ... and needs them otherwise (the default 4 t_f is too many).
+            // ... and needs them otherwise (the default t_f is too many).
             let no_steps: String = text
                 .lines()
                 .filter(|l| !l.starts_with("steps ="))
@@ -298,4 +298,31 @@ fn a_path_kind_with_a_line_break_stays_on_one_line() {
         .unwrap_err()
         .to_string();
     assert!(!e.contains('\n') && e.contains("spi\\nral"), "{e:?}");
+}
+
+#[test]
+fn integration_tolerance_and_branch_are_range_checked() {
+    let planar = shipped("planar3_parabola.toml");
+    let spatial = shipped("spatial6_line.toml");
+    let with_tol = |v: &str| set(&planar, "steps", &format!("100\ntol = {v}"));
+    parse(&with_tol("1e-8")).unwrap();
+    for bad in ["0.0", "1.0", "1e-20", "nan", "-1e-9"] {
+        let e = parse(&with_tol(bad)).unwrap_err();
+        assert!(e.contains("tol") && !e.contains('\n'), "{bad}: {e}");
+    }
+    let with_branch = |v: &str| {
+        set(
+            &spatial,
+            "seed",
+            &format!("[0.3, -1.0, 2.2, 0.4, 0.9, -0.5]\nbranch = {v}"),
+        )
+    };
+    parse(&with_branch("[-1, 1, -1]")).unwrap();
+    for bad in ["[0, 1, 1]", "[2, 1, -1]"] {
+        let e = parse(&with_branch(bad)).unwrap_err();
+        assert!(
+            e.contains("spatial.branch") && !e.contains('\n'),
+            "{bad}: {e}"
+        );
+    }
 }
