@@ -33,7 +33,7 @@ fn planar(c: &mut Criterion) {
         h_z: 0.5,
         s0: 20.0,
         elbow: Elbow::Positive,
-        tol: Tolerance::for_steps(100.0, 400),
+        tol: Tolerance::for_steps(100.0, 100),
     })
     .expect("planner");
     let mut g = c.benchmark_group("planar_100s");
