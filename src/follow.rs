@@ -26,8 +26,11 @@
 //! its worst margin `-|S0|`, the limit of the values of the runs around it.
 //! The worst margin is refined between nodes: around each of the smallest
 //! interior node minima, `m` is minimised (golden section) over single
-//! steps from the node before, no longer than the two accepted steps around
-//! the minimum. A crossing of `S0` (with `stop_on_breach`) is located inside
+//! trial steps, the step before the minimum from its start node and the
+//! step after it from the minimum node, each no longer than the accepted
+//! step (a trial that meets `S = 0` counts as `-|S0|`). The first and last
+//! nodes are not refined: the time law starts and ends at rest, where `S`
+//! is stationary. A crossing of `S0` (with `stop_on_breach`) is located inside
 //! its step the same way, by bisection, and the extremes then stop there.
 //!
 //! Run times are measured from the start of the run (s). A flow maps run
@@ -40,7 +43,7 @@ use crate::frames::{Attitude, Vec3};
 use crate::genjac::{Evaluation, PlanarEvaluation};
 use crate::integrate::{trial_from, Attempt, Stepper, MAX_ATTEMPTS};
 pub use crate::integrate::{
-    Deriv, Deviation, FlowFault, FollowError, Ode, Residual, StartFault, StepEvent, Tolerance,
+    Deriv, Deviation, FlowFault, FollowError, Ode, Outcome, Residual, StartFault, Tolerance,
 };
 use crate::model::{PlanarModel, RobotModel};
 use crate::motion::{planar_resolved_rates, resolved_rates, MotionError};
@@ -80,96 +83,6 @@ pub struct RunSpec {
     pub stop_on_breach: bool,
     /// Error control and path-consistency bounds.
     pub tol: Tolerance,
-}
-
-/// How a run ended.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Outcome {
-    /// The whole duration was integrated.
-    Completed,
-    /// `S` crossed `S0` (only with `stop_on_breach`): run time (s) of the
-    /// crossing and `S` there.
-    MarginBreach {
-        /// Run time of the crossing (s).
-        t: f64,
-        /// `S` at the crossing.
-        s: f64,
-    },
-    /// `S` reached zero or `J*` became singular: run time (s), and `S` at
-    /// the last accepted node before it (at the start: `S` there).
-    Singular {
-        /// Run time (s).
-        t: f64,
-        /// `S` at the last node before the event.
-        s: f64,
-    },
-    /// The error control asked for a step below `h_min` (s) away from `S = 0`.
-    StepCollapse {
-        /// Run time (s).
-        t: f64,
-        /// The step asked for (s).
-        h: f64,
-        /// `S` at the last accepted node.
-        s: f64,
-    },
-    /// The integrated end-effector pose left the path (residuals m, rad).
-    LeftPath {
-        /// Run time (s).
-        t: f64,
-        /// Position residual (m).
-        position: f64,
-        /// Orientation residual (rad).
-        orientation: f64,
-    },
-    /// The attempt budget ran out at run time `t` (s).
-    Budget {
-        /// Run time (s).
-        t: f64,
-    },
-}
-
-impl Outcome {
-    /// A short name (`completed`, `margin_breach`, `singular`, `step_collapse`, `left_path`, `budget`).
-    pub fn name(&self) -> &'static str {
-        match self {
-            Outcome::Completed => "completed",
-            Outcome::MarginBreach { .. } => "margin_breach",
-            Outcome::Singular { .. } => "singular",
-            Outcome::StepCollapse { .. } => "step_collapse",
-            Outcome::LeftPath { .. } => "left_path",
-            Outcome::Budget { .. } => "budget",
-        }
-    }
-    /// Run time of the event (s); `None` for a completed run.
-    pub fn time(&self) -> Option<f64> {
-        match *self {
-            Outcome::Completed => None,
-            Outcome::MarginBreach { t, .. }
-            | Outcome::Singular { t, .. }
-            | Outcome::StepCollapse { t, .. }
-            | Outcome::LeftPath { t, .. }
-            | Outcome::Budget { t } => Some(t),
-        }
-    }
-}
-
-impl From<StepEvent> for Outcome {
-    fn from(e: StepEvent) -> Self {
-        match e {
-            StepEvent::Singular { t, s } => Outcome::Singular { t, s },
-            StepEvent::StepCollapse { t, h, s } => Outcome::StepCollapse { t, h, s },
-            StepEvent::LeftPath {
-                t,
-                position,
-                orientation,
-            } => Outcome::LeftPath {
-                t,
-                position,
-                orientation,
-            },
-            StepEvent::Budget { t } => Outcome::Budget { t },
-        }
-    }
 }
 
 /// One recorded node.
@@ -234,17 +147,17 @@ fn margin(s: f64, s0: f64) -> f64 {
     }
 }
 
-/// A node kept for refinement: the margin minimum at node k, with node k-1
-/// and the span of the two steps around node k.
+/// A node kept for refinement: the margin minimum at node k, with node
+/// k-1, node k itself, and the steps from k-1 to k and from k to k+1.
 #[derive(Clone, Copy)]
 struct Candidate<const D: usize> {
     m: f64,
     m_prev: f64,
     m_next: f64,
-    tau_before: f64,
-    x_before: [f64; D],
-    k1_before: [f64; D],
-    span: f64,
+    before: Node<D>,
+    at: Node<D>,
+    h_before: f64,
+    h_after: f64,
 }
 
 /// A node: run time, state, derivative, `S`.
@@ -339,11 +252,15 @@ pub fn follow<F: Flow<D>, const D: usize>(
             Attempt::Rejected => continue,
             Attempt::Finished => break,
             Attempt::Ended(ev) => {
-                run.outcome = ev.into();
+                run.outcome = ev;
                 if let Outcome::Singular { t, .. } = run.outcome {
                     // The motion reaches S = 0 there.
                     update_extremes(&mut run, 0.0, t, s0);
                 }
+                // Where the stepper stopped (for a departure from the path,
+                // the node that failed the check; its S is not counted).
+                run.final_state = *st.x();
+                run.t_final = st.tau();
                 break;
             }
             Attempt::Accepted => {}
@@ -370,10 +287,10 @@ pub fn follow<F: Flow<D>, const D: usize>(
                         m: m_cur,
                         m_prev,
                         m_next,
-                        tau_before: before.tau,
-                        x_before: before.x,
-                        k1_before: before.k1,
-                        span: h_before + h,
+                        before,
+                        at: cur,
+                        h_before,
+                        h_after: h,
                     },
                 );
             }
@@ -406,16 +323,16 @@ pub fn follow<F: Flow<D>, const D: usize>(
 
     // Refine the worst margin between nodes.
     for c in cands.iter() {
-        // A minimum between nodes lies at most the node spread below the node
-        // value: skip candidates that cannot beat the worst margin so far.
+        // Skip a candidate that cannot beat the worst margin so far: the
+        // parabola through its three nodes (unequal steps) dips at most
+        // `depth` below the node value; one node spread more is allowed.
         let spread = c.m_prev.max(c.m_next) - c.m;
-        if c.m - spread >= run.worst_margin.0 {
+        if c.m - parabola_depth(c) - spread >= run.worst_margin.0 {
             continue;
         }
-        if let Some((m, t)) = refine_min(flow, c, s0) {
-            if m < run.worst_margin.0 {
-                run.worst_margin = (m, t);
-            }
+        let (m, t) = refine_min(flow, c, s0);
+        if m < run.worst_margin.0 {
+            run.worst_margin = (m, t);
         }
     }
     run.recorded = recorded;
@@ -505,42 +422,71 @@ fn keep_candidate<const D: usize>(
     }
 }
 
-/// Golden-section minimum of the margin over single steps of length
-/// `[0, span]` from the node before a node minimum.
-fn refine_min<F: Flow<D>, const D: usize>(
-    flow: &mut F,
-    c: &Candidate<D>,
-    s0: f64,
-) -> Option<(f64, f64)> {
+/// How far below the node value `m_k` the parabola through the three nodes
+/// of a candidate dips (`>= 0`).
+fn parabola_depth<const D: usize>(c: &Candidate<D>) -> f64 {
+    let (a, b) = (c.h_before, c.h_after);
+    let (da, db) = (c.m_prev - c.m, c.m_next - c.m);
+    // m(t) = m_k + alpha t + beta t², t from node k: m(-a) = m_k + da, m(b) = m_k + db.
+    let den = a * b * (a + b);
+    if den.is_nan() || den <= 0.0 {
+        return 0.0;
+    }
+    let beta = (da * b + db * a) / den;
+    let alpha = (db * a * a - da * b * b) / den;
+    if beta > 0.0 {
+        alpha * alpha / (4.0 * beta)
+    } else {
+        0.0
+    }
+}
+
+/// Golden-section minimum of the margin over the two steps around a node
+/// minimum, each searched by single trial steps from its own start node and
+/// no longer than the accepted step (so within the error control). A trial
+/// that meets `S = 0` counts as margin `-|S0|`. Returns the smallest margin
+/// found (at most the node value) and its run time.
+fn refine_min<F: Flow<D>, const D: usize>(flow: &mut F, c: &Candidate<D>, s0: f64) -> (f64, f64) {
+    let mut best = (c.m, c.at.tau);
+    for (n, span) in [(&c.before, c.h_before), (&c.at, c.h_after)] {
+        let (m, t) = golden(flow, n, span, s0);
+        if m < best.0 {
+            best = (m, t);
+        }
+    }
+    best
+}
+
+fn golden<F: Flow<D>, const D: usize>(flow: &mut F, n: &Node<D>, span: f64, s0: f64) -> (f64, f64) {
     let g = 0.5 * (libm::sqrt(5.0) - 1.0);
-    let f = |flow: &mut F, t: f64| -> Option<f64> {
-        trial_from(flow, c.tau_before, &c.x_before, &c.k1_before, t, s0).map(|(_, s)| margin(s, s0))
+    let f = |flow: &mut F, t: f64| -> f64 {
+        trial_from(flow, n.tau, &n.x, &n.k1, t, s0).map_or(-s0.abs(), |(_, s)| margin(s, s0))
     };
-    let (mut a, mut b) = (0.0, c.span);
+    let (mut a, mut b) = (0.0, span);
     let mut x1 = b - g * (b - a);
     let mut x2 = a + g * (b - a);
-    let mut f1 = f(flow, x1)?;
-    let mut f2 = f(flow, x2)?;
+    let mut f1 = f(flow, x1);
+    let mut f2 = f(flow, x2);
     for _ in 0..GOLDEN_ITERS {
         if f1 < f2 {
             b = x2;
             x2 = x1;
             f2 = f1;
             x1 = b - g * (b - a);
-            f1 = f(flow, x1)?;
+            f1 = f(flow, x1);
         } else {
             a = x1;
             x1 = x2;
             f1 = f2;
             x2 = a + g * (b - a);
-            f2 = f(flow, x2)?;
+            f2 = f(flow, x2);
         }
     }
-    let (t, m) = if f1 < f2 { (x1, f1) } else { (x2, f2) };
-    // A smooth minimum between nodes lies within the node spread below the
-    // node value; anything else is not trusted (keep the node value).
-    let spread = c.m_prev.max(c.m_next) - c.m;
-    (m >= c.m - spread && m <= c.m).then_some((m, c.tau_before + t))
+    if f1 < f2 {
+        (f1, n.tau + x1)
+    } else {
+        (f2, n.tau + x2)
+    }
 }
 
 /// Result of [`round_trip`].
@@ -561,7 +507,8 @@ pub struct RoundTrip<const D: usize> {
 /// The reversal property as a function: runs `flow` forward from `x0` for
 /// `spec.duration`, then [`Flow::reversed`] for the same duration under the
 /// same tolerance, and reports how far the system ends from where it
-/// started (quaternion sign-aligned component difference).
+/// started (largest component difference of the states; the integrated
+/// quaternion keeps its sign, so no sign alignment is needed).
 ///
 /// # Errors
 /// As [`follow`].
@@ -790,7 +737,7 @@ impl Ode<[f64; 10]> for SpatialFlow<'_> {
         let (r_path, att_path) = self.path.pose(self.t0 + self.sigma * tau);
         Ok(Deviation {
             dr: r_state - r_path,
-            rot: att_state.mul(&att_path.conjugate()),
+            rot: att_path.conjugate().mul(&att_state),
         })
     }
 }

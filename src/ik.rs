@@ -40,8 +40,11 @@
 //! wrist    = sign((k4 × k5) · k6)              (axes 4 and 6 aligned)
 //! ```
 //!
-//! Continuation along a regular path keeps all three signs, so a map of
-//! initial attitudes compares like with like only on one branch.
+//! The signs change only where the fixed-base Jacobian `J12` is singular
+//! (not `J*`), so a motion free of dynamic singularities can still change
+//! branch; the branch names the configuration a run starts from. A map of
+//! initial attitudes compares like with like only when every start is on
+//! one branch.
 
 use core::f64::consts::PI;
 

@@ -17,9 +17,10 @@
 //! The step is accepted when `r <= 1`; the next size is `h 0.9 r^(-1/5)`,
 //! kept within `[0.2 h, 5 h]` and at most `h_max`. Every stage also reports
 //! `S`, and a stage whose `S` is zero or on the other side of zero from `S0`
-//! (or whose `J*` is singular) rejects the step with `h / 4`: no accepted
-//! step can jump over a dynamic singularity, because the seven stage points
-//! of every accepted step have `S` on the guarded side. Near `S = 0` the joint
+//! (or whose `J*` is singular) rejects the step with `h / 4`: the seven
+//! stage points of every accepted step have `S` on the guarded side, and the
+//! error control keeps the step short where the motion changes fast, which
+//! a fold of the singular surface does (its rates grow like `1/S`). Near `S = 0` the joint
 //! rates grow without bound, the error estimate forces ever smaller steps,
 //! and a step below `h_min` ends the run:
 //!
@@ -31,10 +32,12 @@
 //!
 //! After every accepted step the end-effector pose of the integrated state
 //! (forward kinematics) is compared with the prescribed pose at that time:
-//! with the offset `d(t) = (r_state - r_path, R_state R_path^T)` the
-//! residuals are `|dr(t) - dr(0)|` (m) and the angle of `R(t) R(0)^T` (rad).
-//! Following the twist exactly keeps `d` constant, so a residual beyond the
-//! tolerance means the state no longer follows the path (**left path**).
+//! with the offset `d(t) = (r_state - r_path, R_path^T R_state)` the
+//! residuals are `|dr(t) - dr(0)|` (m) and the angle of `R(0)^T R(t)` (rad).
+//! Following the twist exactly keeps `d` constant (both points move with
+//! the same velocity, both frames turn with the same inertial rate), so a
+//! residual beyond the tolerance means the state no longer follows the path
+//! (**left path**).
 //! A hard budget of attempts bounds the work of a run (**budget**); each
 //! attempt costs at most six evaluations of the right-hand side plus one
 //! forward-kinematics check, so a caller can slice the work (the onboard
@@ -178,7 +181,9 @@ pub struct Deriv<X> {
 pub struct Deviation {
     /// `r_state - r_path` (m, inertial).
     pub dr: Vec3,
-    /// `R_state R_path^T` as a unit quaternion (inertial).
+    /// `R_path^T R_state` as a unit quaternion: the state's end-effector
+    /// frame seen from the path's. Both frames turning at the same inertial
+    /// rate leave it constant.
     pub rot: Attitude,
 }
 
@@ -322,27 +327,39 @@ impl Tolerance {
     }
 }
 
-/// How a run ended other than by completing.
+/// How a run ended. The stepper ends a run with the last four; a run
+/// that integrates its whole duration is `Completed`, and `MarginBreach` is
+/// for callers that stop at the first crossing of `S0`.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum StepEvent {
-    /// `S` reached zero or `J*` became singular within `h_min` of `t` (s);
-    /// `s` is `S` at the last accepted node.
+pub enum Outcome {
+    /// The whole duration was integrated.
+    Completed,
+    /// `S` crossed `S0` (only with `stop_on_breach`): run time (s) of the
+    /// crossing and `S` there.
+    MarginBreach {
+        /// Run time of the crossing (s).
+        t: f64,
+        /// `S` at the crossing.
+        s: f64,
+    },
+    /// `S` reached zero or `J*` became singular: run time (s), and `S` at
+    /// the last accepted node before it (at the start: `S` there).
     Singular {
         /// Run time (s).
         t: f64,
-        /// `S` at the last accepted node.
+        /// `S` at the last node before the event.
         s: f64,
     },
-    /// The error control asked for a step below `h_min` away from `S = 0`.
+    /// The error control asked for a step below `h_min` (s) away from `S = 0`.
     StepCollapse {
         /// Run time (s).
         t: f64,
-        /// The step it asked for (s).
+        /// The step asked for (s).
         h: f64,
         /// `S` at the last accepted node.
         s: f64,
     },
-    /// The end-effector left the prescribed path (residuals in m and rad).
+    /// The integrated end-effector pose left the path (residuals m, rad).
     LeftPath {
         /// Run time (s).
         t: f64,
@@ -358,6 +375,31 @@ pub enum StepEvent {
     },
 }
 
+impl Outcome {
+    /// A short name (`completed`, `margin_breach`, `singular`, `step_collapse`, `left_path`, `budget`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Outcome::Completed => "completed",
+            Outcome::MarginBreach { .. } => "margin_breach",
+            Outcome::Singular { .. } => "singular",
+            Outcome::StepCollapse { .. } => "step_collapse",
+            Outcome::LeftPath { .. } => "left_path",
+            Outcome::Budget { .. } => "budget",
+        }
+    }
+    /// Run time of the event (s); `None` for a completed run.
+    pub fn time(&self) -> Option<f64> {
+        match *self {
+            Outcome::Completed => None,
+            Outcome::MarginBreach { t, .. }
+            | Outcome::Singular { t, .. }
+            | Outcome::StepCollapse { t, .. }
+            | Outcome::LeftPath { t, .. }
+            | Outcome::Budget { t } => Some(t),
+        }
+    }
+}
+
 /// Result of one attempt.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Attempt {
@@ -367,8 +409,9 @@ pub enum Attempt {
     Rejected,
     /// The whole duration is integrated (no work done).
     Finished,
-    /// The run ended (see [`StepEvent`]); further attempts return it again.
-    Ended(StepEvent),
+    /// The run ended (singular, step collapse, left path or budget); further
+    /// attempts return it again.
+    Ended(Outcome),
 }
 
 /// The run's largest end-effector residuals so far (m, rad).
@@ -396,8 +439,10 @@ pub struct Stepper<X: State> {
     residual: Residual,
     accepted: u32,
     attempts: u32,
+    /// Rejections since the last accepted step.
+    streak: u32,
     singular_hint: bool,
-    ended: Option<StepEvent>,
+    ended: Option<Outcome>,
 }
 
 fn is_guarded(s: f64, side: f64) -> bool {
@@ -493,9 +538,9 @@ fn error_estimate<X: State>(x: &X, k: &[X; 7], h: f64) -> X {
 
 /// Residuals of `dev` against the starting offset `dev0` (m, rad).
 fn residual_of(dev: &Deviation, dev0: &Deviation) -> Residual {
-    // Angle of rot rot0^-1 from its vector part (accurate for small angles,
+    // Angle of rot0^-1 rot from its vector part (accurate for small angles,
     // unlike an arccosine of the scalar part).
-    let [w, x, y, z] = dev.rot.mul(&dev0.rot.conjugate()).wxyz();
+    let [w, x, y, z] = dev0.rot.conjugate().mul(&dev.rot).wxyz();
     let v = libm::sqrt(x * x + y * y + z * z);
     Residual {
         position: (dev.dr - dev0.dr).norm(),
@@ -569,6 +614,7 @@ impl<X: State> Stepper<X> {
             residual: Residual::default(),
             accepted: 0,
             attempts: 0,
+            streak: 0,
             singular_hint: false,
             ended: None,
         })
@@ -588,23 +634,25 @@ impl<X: State> Stepper<X> {
             return Ok(Attempt::Finished);
         }
         if self.attempts >= self.tol.max_attempts {
-            return Ok(self.end(StepEvent::Budget { t: self.tau }));
+            return Ok(self.end(Outcome::Budget { t: self.tau }));
         }
         let mut h = self.h.min(self.tol.h_max);
-        // Stretch to the end rather than leave a sliver below h_min.
-        let last = h >= remaining || remaining - h < self.tol.h_min;
+        // Stretch to the end rather than leave a sliver below h_min (not
+        // after a rejection: the shorter step asked for is then taken, and
+        // the sliver after it is a last step of its own).
+        let last = h >= remaining || (self.streak == 0 && remaining - h < self.tol.h_min);
         if last {
             h = remaining;
         }
         if h < self.tol.h_min && !last {
             let near_zero = self.s.abs() <= NEAR_ZERO * self.s0.abs();
             let ev = if self.singular_hint || near_zero {
-                StepEvent::Singular {
+                Outcome::Singular {
                     t: self.tau,
                     s: self.s,
                 }
             } else {
-                StepEvent::StepCollapse {
+                Outcome::StepCollapse {
                     t: self.tau,
                     h,
                     s: self.s,
@@ -618,6 +666,7 @@ impl<X: State> Stepper<X> {
             Err(singular) => {
                 self.singular_hint |= singular;
                 self.h = h * SHRINK_SINGULAR;
+                self.streak = self.streak.saturating_add(1);
                 return Ok(Attempt::Rejected);
             }
         };
@@ -631,6 +680,7 @@ impl<X: State> Stepper<X> {
                 SHRINK_MIN
             };
             self.h = h * f;
+            self.streak = self.streak.saturating_add(1);
             return Ok(Attempt::Rejected);
         }
         let mut y = y;
@@ -643,7 +693,7 @@ impl<X: State> Stepper<X> {
         let dev = match ode.deviation(tau_new, &y) {
             Ok(d) => d,
             Err(FlowFault::Singular { s }) => {
-                return Ok(self.end(StepEvent::Singular { t: tau_new, s }))
+                return Ok(self.end(Outcome::Singular { t: tau_new, s }))
             }
             Err(FlowFault::Error(e)) => return Err(e),
         };
@@ -656,6 +706,7 @@ impl<X: State> Stepper<X> {
         self.s = s_new;
         self.h_last = h;
         self.accepted += 1;
+        self.streak = 0;
         self.singular_hint = false;
         let grow = if r > 0.0 {
             (SAFETY * libm::pow(r, -0.2)).min(GROW_MAX)
@@ -664,7 +715,7 @@ impl<X: State> Stepper<X> {
         };
         self.h = (h * grow).min(self.tol.h_max);
         if !(res.position <= self.tol.position && res.orientation <= self.tol.orientation) {
-            return Ok(self.end(StepEvent::LeftPath {
+            return Ok(self.end(Outcome::LeftPath {
                 t: tau_new,
                 position: res.position,
                 orientation: res.orientation,
@@ -673,7 +724,7 @@ impl<X: State> Stepper<X> {
         Ok(Attempt::Accepted)
     }
 
-    fn end(&mut self, e: StepEvent) -> Attempt {
+    fn end(&mut self, e: Outcome) -> Attempt {
         self.ended = Some(e);
         Attempt::Ended(e)
     }

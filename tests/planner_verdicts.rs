@@ -443,7 +443,7 @@ fn a_state_that_leaves_the_path_ends_the_run_and_so_does_the_budget() {
             _ => {}
         }
     }
-    let Some(dsguard::integrate::StepEvent::LeftPath { t, position, .. }) = ended else {
+    let Some(Outcome::LeftPath { t, position, .. }) = ended else {
         panic!("{ended:?}");
     };
     // 0.01 rad/s of joint 1 moves the end-effector by centimetres per
@@ -518,4 +518,58 @@ fn the_spatial_map_keeps_the_seeds_branch() {
     ev.update(&m, &[q1 + std::f64::consts::PI, -q2, q3, q4, q5, q6])
         .unwrap();
     assert_eq!(branch_of(ev.kinematics()).shoulder, -b.shoulder);
+}
+
+#[test]
+fn a_start_off_the_path_in_orientation_follows_a_turning_path() {
+    // The residual is the change of the offset of the end-effector frame
+    // from the path's frame (seen from the path's frame), which exact
+    // tracking keeps constant even while both frames turn (the shipped line
+    // turns by 22.9 deg). A wrist-roll offset of 1e-3 rad at the start must
+    // therefore not end the run.
+    let m = robots::spatial6().unwrap();
+    let line = spatial_line(&m, &SEED);
+    let mut sp = spatial_planner(&m, &line, -1e6);
+    let att = Attitude::IDENTITY;
+    let (c, _) = sp.evaluate(&att, &mut []).unwrap();
+    assert!(c.feasible(), "{c:?}");
+    let mut q0 = c.q0.unwrap();
+    q0[5] += 1e-3;
+    let mut f = SpatialFlow::new(&m, &line, Vec3::from(H), 0.0);
+    let spec = RunSpec {
+        duration: 100.0,
+        s0: -1e6,
+        stop_on_breach: false,
+        tol: Tolerance::for_steps(100.0, 100),
+    };
+    let run = follow(&mut f, &join_spatial(&q0, &att), &spec, &mut []).unwrap();
+    assert_eq!(run.outcome, Outcome::Completed);
+    assert!(run.residual.orientation < 1e-8, "{:?}", run.residual);
+    assert!(run.residual.position < 1e-8, "{:?}", run.residual);
+}
+
+#[test]
+fn a_run_that_does_not_complete_never_counts_as_feasible() {
+    // With a budget too small to finish, every scan attitude is infeasible,
+    // whatever the margins of the nodes reached.
+    let m = robots::planar3().unwrap();
+    let path = path_b();
+    let p = PlanarPlanner::try_new(PlanarProblem {
+        model: &m,
+        path: &path,
+        h_z: B_HZ,
+        s0: B_S0,
+        elbow: Elbow::Positive,
+        tol: Tolerance {
+            max_attempts: 3,
+            ..tol_for(&path)
+        },
+    })
+    .unwrap();
+    let set = p.feasible_by_scan(72, 1e-9).unwrap().set;
+    assert!(set.is_empty(), "{set:?}");
+    for k in 0..36 {
+        let (g, _) = p.worst_margin(f64::from(k) * 0.17).unwrap();
+        assert!(g <= -B_S0, "{g}");
+    }
 }

@@ -386,15 +386,20 @@ impl<'a> PlanarPlanner<'a> {
         )
     }
 
-    /// `g(theta_in)`: the worst margin of the full run (`-|S0|` when the start
-    /// pose is unreachable) and the path time where it occurs.
+    /// `g(theta_in)`: the worst margin of the full run and the path time
+    /// where it occurs; at most `-|S0|` when the run did not complete, and
+    /// `-|S0|` when the start pose is unreachable.
     ///
     /// # Errors
     /// [`PlanError::Follow`].
     pub fn worst_margin(&self, theta_in: f64) -> Result<(f64, f64), PlanError> {
+        let floor = -self.problem.s0.abs();
         Ok(match self.run(theta_in, false, &mut [])? {
-            Some(r) => r.worst_margin,
-            None => (-self.problem.s0.abs(), 0.0),
+            Some(r) if matches!(r.outcome, Outcome::Completed) => r.worst_margin,
+            // A run that did not complete is not feasible, whatever margin
+            // its nodes had: at most -|S0|, as for a singular run.
+            Some(r) => (r.worst_margin.0.min(floor), r.worst_margin.1),
+            None => (floor, 0.0),
         })
     }
 

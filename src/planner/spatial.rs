@@ -103,9 +103,14 @@ impl Candidate {
         matches!(self.outcome, Some(Outcome::Completed))
             && self.margin.is_some_and(|(m, _)| m > 0.0)
     }
-    fn score(&self) -> f64 {
-        // A run stopped at a singularity has a margin <= -|S0| already.
-        self.margin.map_or(f64::NEG_INFINITY, |(m, _)| m)
+    fn score(&self, s0: f64) -> f64 {
+        // A run that did not complete ranks below every completed one: at
+        // most -|S0| (a singular run has exactly that already).
+        match (self.margin, self.outcome) {
+            (Some((m, _)), Some(Outcome::Completed)) => m,
+            (Some((m, _)), _) => m.min(-s0.abs()),
+            (None, _) => f64::NEG_INFINITY,
+        }
     }
 }
 
@@ -169,6 +174,14 @@ impl<'a> SpatialPlanner<'a> {
             });
         }
         problem.tol.validate()?;
+        if let Some(b) = problem.branch {
+            if let Some(v) = b.signs().iter().find(|v| v.abs() != 1) {
+                return Err(PlanError::BadParameter {
+                    name: "branch",
+                    value: f64::from(*v),
+                });
+            }
+        }
         if problem.h.iter().any(|v| !v.is_finite()) {
             return Err(PlanError::BadParameter {
                 name: "h",
@@ -315,7 +328,11 @@ impl<'a> SpatialPlanner<'a> {
             out.evaluations += 1;
             out.reachable += u32::from(c.q0.is_some());
             out.feasible += u32::from(c.feasible());
-            if out.best_grid.is_none_or(|b| c.score() > b.score()) && c.q0.is_some() {
+            if out
+                .best_grid
+                .is_none_or(|b| c.score(self.problem.s0) > b.score(self.problem.s0))
+                && c.q0.is_some()
+            {
                 out.best_grid = Some(c);
             }
             on_sample(i, &c);
@@ -338,7 +355,7 @@ impl<'a> SpatialPlanner<'a> {
                         .mul(&Attitude::from_axis_angle(axis, sgn * step));
                     let (c, _) = self.evaluate(&att, &mut [])?;
                     out.evaluations += 1;
-                    if c.q0.is_some() && c.score() > best.score() {
+                    if c.q0.is_some() && c.score(self.problem.s0) > best.score(self.problem.s0) {
                         best = c;
                         improved = true;
                     }

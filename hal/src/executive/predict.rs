@@ -15,7 +15,8 @@
 
 use dsguard::frames::{Attitude, Vec3};
 use dsguard::integrate::{
-    Attempt, Deriv, Deviation, FlowFault, FollowError, Ode, State, StepEvent, Stepper, Tolerance,
+    self as integrate, Attempt, Deriv, Deviation, FlowFault, FollowError, Ode, State, Stepper,
+    Tolerance,
 };
 use dsguard::margin::MarginConfig;
 use dsguard::motion::MotionError;
@@ -77,12 +78,14 @@ pub enum Outcome {
     },
 }
 
-impl From<StepEvent> for Outcome {
-    fn from(e: StepEvent) -> Self {
+impl From<integrate::Outcome> for Outcome {
+    fn from(e: integrate::Outcome) -> Self {
         match e {
-            StepEvent::Singular { t, .. } => Outcome::Singular { t },
-            StepEvent::LeftPath { t, position, .. } => Outcome::LeftPath { t, position },
-            StepEvent::StepCollapse { t, .. } | StepEvent::Budget { t } => {
+            integrate::Outcome::Completed => Outcome::Clear,
+            integrate::Outcome::MarginBreach { t, s } => Outcome::Margin { t, s },
+            integrate::Outcome::Singular { t, .. } => Outcome::Singular { t },
+            integrate::Outcome::LeftPath { t, position, .. } => Outcome::LeftPath { t, position },
+            integrate::Outcome::StepCollapse { t, .. } | integrate::Outcome::Budget { t } => {
                 Outcome::Unresolved { t }
             }
         }
@@ -177,7 +180,7 @@ impl<const N: usize, A: Arm<N>> Ode<ArmState<N>> for PlanOde<'_, N, A> {
         let (want, _) = self.plan.sample(tau);
         Ok(Deviation {
             dr: pose.r - want.r,
-            rot: pose.att.mul(&want.att.conjugate()),
+            rot: want.att.conjugate().mul(&pose.att),
         })
     }
 }
@@ -189,7 +192,7 @@ pub struct Prediction {
     pub outcome: Outcome,
     /// Smallest signed margin `σ (S - S0)` met.
     pub min_margin: f64,
-    /// Integration steps done.
+    /// Step attempts done (accepted and rejected).
     pub steps: u32,
 }
 
