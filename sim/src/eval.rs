@@ -190,12 +190,24 @@ pub fn parse_configs(text: &str) -> Result<Vec<Config>, ConfigError> {
 /// # Errors
 /// [`ConfigError::Io`] and those of [`parse_configs`].
 pub fn read_configs(path: &Path) -> Result<Vec<Config>, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
-        path: path.display().to_string(),
-        msg: e.to_string(),
+    let shown = path.display().to_string();
+    // Bounded: an endless or huge file (a device, a mistake) is an error,
+    // not a hang or an allocation failure.
+    let text = crate::scenario::read_text_file(path, MAX_CONFIGS_BYTES).map_err(|m| {
+        let msg = m
+            .strip_prefix(&format!("{shown}: "))
+            .unwrap_or(&m)
+            .to_owned();
+        ConfigError::Io {
+            path: shown.clone(),
+            msg,
+        }
     })?;
     parse_configs(&text)
 }
+
+/// Largest configurations file read (bytes).
+pub const MAX_CONFIGS_BYTES: usize = 16 << 20;
 
 fn rows<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Vec<Vec<f64>> {
     m.row_iter().map(|r| r.iter().copied().collect()).collect()

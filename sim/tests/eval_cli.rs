@@ -119,3 +119,21 @@ fn evaluation_overflow_names_the_configuration() {
         assert!(line.contains(needle), "'{line}' should contain '{needle}'");
     }
 }
+
+#[test]
+fn an_endless_configs_file_is_refused_not_read_forever() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_dsguard"))
+        .args([
+            "eval",
+            "--robot",
+            concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/spatial6.urdf"),
+            "--configs",
+            "/dev/zero",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1), "{out:?}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains("/dev/zero") && err.contains("longer than"), "{err}");
+}
