@@ -135,5 +135,8 @@ fn an_endless_configs_file_is_refused_not_read_forever() {
     assert_eq!(out.status.code(), Some(1), "{out:?}");
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
-    assert!(err.contains("/dev/zero") && err.contains("longer than"), "{err}");
+    assert!(
+        err.contains("/dev/zero") && err.contains("longer than"),
+        "{err}"
+    );
 }
