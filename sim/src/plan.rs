@@ -1080,14 +1080,22 @@ fn run_spatial(
         .map_err(|e| out_err(&files_smin, e))?;
     }
     // Witness runs: best attitude and the worst reachable grid attitude.
-    let worst = all
-        .iter()
-        .filter(|c| c.q0.is_some() && !c.feasible())
-        .min_by(|a, b| {
-            let ma = a.margin.map_or(f64::INFINITY, |m| m.0);
-            let mb = b.margin.map_or(f64::INFINITY, |m| m.0);
-            ma.total_cmp(&mb)
+    // The infeasible witness, the most telling first: the deepest breach of
+    // S0 by a run that completed; else the run that met a singularity
+    // latest; else any infeasible reachable attitude (one that starts beyond
+    // S = 0 ends at t = 0 and shows nothing along the path).
+    let infeasible = || all.iter().filter(|c| c.q0.is_some() && !c.feasible());
+    let margin_of = |c: &&Candidate| c.margin.map_or(f64::INFINITY, |m| m.0);
+    let event_time = |c: &&Candidate| c.outcome.and_then(|o| o.time()).unwrap_or(0.0);
+    let worst = infeasible()
+        .filter(|c| matches!(c.outcome, Some(Outcome::Completed)))
+        .min_by(|a, b| margin_of(a).total_cmp(&margin_of(b)))
+        .or_else(|| {
+            infeasible()
+                .filter(|c| event_time(c) > 0.0)
+                .max_by(|a, b| event_time(a).total_cmp(&event_time(b)))
         })
+        .or_else(|| infeasible().next())
         .copied();
     let mut witnesses = Vec::new();
     let mut series = Vec::new();
