@@ -1,6 +1,6 @@
 //! Frames, rotations and the base-attitude quaternion.
 //!
-//! Conventions (fixed project-wide, see `shared/docs/model.md` section 2):
+//! Conventions (fixed project-wide; every public API and message follows them):
 //!
 //! * The inertial frame `I` has its origin at the system centre of mass.
 //! * The base attitude is a unit quaternion, Hamilton product, scalar first

@@ -7,7 +7,7 @@
 //! attitude control off, the generalized Jacobian `J*` and the singularity
 //! measure `S = det(D) det(J*)`, and watches `S` against a margin `S0`.
 //!
-//! Conventions (see `shared/docs/model.md`): SI units, `f64`, base attitude as
+//! Conventions (project-wide): SI units, `f64`, base attitude as
 //! a unit quaternion `[w, x, y, z]` (Hamilton, base → inertial), base rate in
 //! base coordinates, end-effector twist `[linear; angular]` in the inertial
 //! frame, positions from the system centre of mass.

@@ -1,6 +1,6 @@
 //! The iceoryx2 services that carry [`crate::msg`], built in one place so that
 //! both processes ask for the same QoS (an opener asking for more than the
-//! creator fixed fails; see `shared/docs/iceoryx2.md`).
+//! creator fixed fails with an incompatible-QoS error).
 //!
 //! Names are `dsguard/<prefix>/<stream>`; the prefix separates runs (parallel
 //! tests use a unique one).

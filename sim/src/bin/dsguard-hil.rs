@@ -179,18 +179,9 @@ fn main() -> ExitCode {
     }
     common::install_panic_hook("dsguard-hil");
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
-    let cli = match Cli::try_parse() {
+    let cli: Cli = match common::parse_args("dsguard-hil") {
         Ok(c) => c,
-        Err(e) => {
-            let Some(msg) = common::clap_error_line(&e) else {
-                return ExitCode::SUCCESS;
-            };
-            common::say(
-                "dsguard-hil",
-                &format!("error: {msg} (see dsguard-hil --help)"),
-            );
-            return ExitCode::from(2);
-        }
+        Err(code) => return code,
     };
     match run(cli) {
         Ok(true) => ExitCode::SUCCESS,

@@ -202,18 +202,9 @@ fn main() -> ExitCode {
     dsguard_sim::link::install_signal_handlers();
     common::install_panic_hook("dsguard-sim");
     set_log_level_from_env_or(LogLevel::Error);
-    let cli = match Cli::try_parse() {
+    let cli: Cli = match common::parse_args("dsguard-sim") {
         Ok(c) => c,
-        Err(e) => {
-            let Some(msg) = common::clap_error_line(&e) else {
-                return ExitCode::SUCCESS;
-            };
-            common::say(
-                "dsguard-sim",
-                &format!("error: {msg} (see dsguard-sim --help)"),
-            );
-            return ExitCode::from(2);
-        }
+        Err(code) => return code,
     };
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,

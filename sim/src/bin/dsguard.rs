@@ -458,15 +458,9 @@ fn run(cli: &Cli) -> Result<(), CliError> {
 fn main() -> ExitCode {
     // A panic would be a bug; still report it on one line, without a trace.
     common::install_panic_hook("dsguard");
-    let cli = match Cli::try_parse() {
+    let cli: Cli = match common::parse_args("dsguard") {
         Ok(c) => c,
-        Err(e) => {
-            let Some(msg) = common::clap_error_line(&e) else {
-                return ExitCode::SUCCESS;
-            };
-            common::say("dsguard", &format!("error: {msg} (see dsguard --help)"));
-            return ExitCode::from(2);
-        }
+        Err(code) => return code,
     };
     match run(&cli) {
         Ok(()) | Err(CliError::ClosedPipe) => ExitCode::SUCCESS,

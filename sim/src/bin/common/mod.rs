@@ -26,6 +26,19 @@ pub fn install_panic_hook(prog: &'static str) {
     }));
 }
 
+/// Parses the command line of `prog`. `Err` carries the exit status to end
+/// with: 0 after `--help` / `--version` (printed here), 2 after an argument
+/// error (reported here on one line).
+pub fn parse_args<C: clap::Parser>(prog: &str) -> Result<C, std::process::ExitCode> {
+    C::try_parse().map_err(|e| match clap_error_line(&e) {
+        None => std::process::ExitCode::SUCCESS,
+        Some(msg) => {
+            say(prog, &format!("error: {msg} (see {prog} --help)"));
+            std::process::ExitCode::from(2)
+        }
+    })
+}
+
 /// clap's error as one line without its usage block; `None` for `--help`
 /// and `--version`, which are printed (to stdout) here.
 pub fn clap_error_line(e: &clap::Error) -> Option<String> {
