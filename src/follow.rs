@@ -548,6 +548,22 @@ fn map_motion(e: MotionError, s: f64) -> FlowFault {
     }
 }
 
+/// Evaluates `q` with `update` unless `evaluated` says the workspace holds
+/// it already (the last successful evaluation); an error clears the mark.
+fn update_cached<const N: usize>(
+    evaluated: &mut Option<[f64; N]>,
+    q: [f64; N],
+    update: impl FnOnce(&[f64; N]) -> Result<(), crate::genjac::EvalError>,
+) -> Result<(), FlowFault> {
+    if *evaluated == Some(q) {
+        return Ok(());
+    }
+    *evaluated = None;
+    update(&q).map_err(|e| FlowFault::Error(FollowError::Eval(e)))?;
+    *evaluated = Some(q);
+    Ok(())
+}
+
 /// The planar system following a [`PlanarPath`]. State `[q1, q2, q3, theta0]` (rad).
 #[derive(Clone, Copy, Debug)]
 pub struct PlanarFlow<'a> {
@@ -582,15 +598,8 @@ impl<'a> PlanarFlow<'a> {
         }
     }
     fn update(&mut self, q: [f64; 3]) -> Result<(), FlowFault> {
-        if self.evaluated == Some(q) {
-            return Ok(());
-        }
-        self.evaluated = None;
-        self.eval
-            .update(self.model, &q)
-            .map_err(|e| FlowFault::Error(FollowError::Eval(e)))?;
-        self.evaluated = Some(q);
-        Ok(())
+        let (eval, model) = (&mut self.eval, self.model);
+        update_cached(&mut self.evaluated, q, |q| eval.update(model, q))
     }
 }
 
@@ -671,15 +680,8 @@ impl<'a> SpatialFlow<'a> {
         }
     }
     fn update(&mut self, q: [f64; 6]) -> Result<(), FlowFault> {
-        if self.evaluated == Some(q) {
-            return Ok(());
-        }
-        self.evaluated = None;
-        self.eval
-            .update(self.model, &q)
-            .map_err(|e| FlowFault::Error(FollowError::Eval(e)))?;
-        self.evaluated = Some(q);
-        Ok(())
+        let (eval, model) = (&mut self.eval, self.model);
+        update_cached(&mut self.evaluated, q, |q| eval.update(model, q))
     }
 }
 
