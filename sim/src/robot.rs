@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use crate::dynamics::Multibody;
-use dsguard_files::urdf::{self, LoadOptions, LoadedModel};
+use dsguard_files::urdf::{self, LoadOptions, LoadedRobot, ModelVisitor};
 
 /// Names accepted by [`builtin`].
 pub const BUILTIN_NAMES: [&str; 2] = ["planar3", "spatial6"];
@@ -47,8 +47,29 @@ pub fn resolve(spec: &str) -> Result<Multibody, String> {
     }
     let loaded = urdf::load_file(path, &LoadOptions::default())
         .map_err(|e| format!("{}: {e}", path.display()))?;
-    Ok(match loaded.model {
-        LoadedModel::Planar(m) => Multibody::from_model(m.model()),
-        LoadedModel::Spatial6(m) => Multibody::from_model(&m),
-    })
+    Ok(multibody_of(&loaded))
+}
+
+/// The dynamics of a loaded robot file, any supported size (a planar arm
+/// is simulated as the spatial chain it is).
+pub fn multibody_of(loaded: &LoadedRobot) -> Multibody {
+    struct ToMultibody;
+    impl ModelVisitor for ToMultibody {
+        type Output = Multibody;
+        fn planar<const N: usize>(
+            self,
+            model: &dsguard::PlanarModel<N>,
+            _task: dsguard::Task,
+        ) -> Multibody {
+            Multibody::from_model(model.model())
+        }
+        fn spatial<const N: usize>(
+            self,
+            model: &dsguard::RobotModel<N>,
+            _task: dsguard::Task,
+        ) -> Multibody {
+            Multibody::from_model(model)
+        }
+    }
+    loaded.visit(ToMultibody)
 }

@@ -25,12 +25,18 @@
 //! * The end-effector is the origin and frame of a link on the last moving
 //!   body, by default the one leaf link of that body (typically a massless
 //!   tool frame on a fixed joint).
-//! * A 3-joint chain must be planar in the core's sense
-//!   ([`dsguard::PlanarModel`]): every joint axis along the root link's z
-//!   axis (so all axes are parallel), every centre of mass and the
-//!   end-effector in the plane of the base centre of mass. A planar arm
-//!   drawn with its axes along another root axis is rejected with the joint
-//!   named; turn the root link's frame instead.
+//! * Planar or spatial ([`PlanarMode`]): with [`PlanarMode::Detect`] a
+//!   chain whose joint count is in [`PLANAR_COUNTS`] and which the core's
+//!   [`dsguard::PlanarModel`] accepts (every joint axis along the root
+//!   link's z axis, every centre of mass and the end-effector in the plane
+//!   of the base centre of mass) is planar; any other chain with a count in
+//!   [`SPATIAL_COUNTS`] is spatial. [`PlanarMode::Force`] makes a chain
+//!   that is not planar an error naming the part at fault; a planar arm
+//!   drawn with its axes along another root axis is such a chain (turn the
+//!   root link's frame instead).
+//! * The task ([`LoadOptions::task`], parsed by [`parse_task`]) must not
+//!   have more rows than the arm has joints ([`dsguard::Task::check_joints`]);
+//!   a redundant task (fewer rows than joints) is accepted.
 //!
 //! # Conventions
 //!
@@ -63,9 +69,20 @@
 //! # Supported sizes
 //!
 //! [`Chain`] holds any number of joints and converts to `RobotModel<N>` for
-//! any `N` ([`Chain::to_model`]). [`load_str`] / [`load_file`] produce the
-//! two kinds the singularity measure is defined for: planar with 3 joints
-//! and spatial with 6 joints ([`LoadedModel`], [`SUPPORTED_COUNTS`]).
+//! any `N` ([`Chain::to_model`]). [`load_str`] / [`load_file`] produce one
+//! monomorphised size per [`LoadedModel`] variant: spatial `N` in
+//! [`SPATIAL_COUNTS`], planar `N` in [`PLANAR_COUNTS`]. A tool writes its
+//! body once, generic over `const N`, as a [`ModelVisitor`], and
+//! [`LoadedRobot::visit`] calls it with the loaded size and task.
+//!
+//! # Tasks
+//!
+//! [`parse_task`] reads the `--task` option and the `task` scenario key:
+//! `full` (also `pose`), `position`, or a comma list of twist rows
+//! (`vx,vy,vz,wx,wy,wz`). On a planar arm the named tasks mean the rows a
+//! planar arm produces: `full` / `pose` is `[vx vy wz]`, `position` is
+//! `[vx vy]` ([`planar_task`]); an explicit list is taken as written and
+//! must hold only `vx`, `vy`, `wz`. No task given: `full`.
 
 use std::collections::HashMap;
 use std::fmt;
@@ -73,7 +90,8 @@ use std::path::Path;
 
 use dsguard::frames::{rot_axis_angle, rot_rpy, Mat3, Vec3};
 use dsguard::model::{check_inertia, Fault, ModelError, Part};
-use dsguard::{PlanarModel, RobotModel};
+use dsguard::task::{Row, TaskError};
+use dsguard::{PlanarModel, RobotModel, Task};
 
 use crate::text::escape_controls;
 
@@ -86,9 +104,19 @@ pub const AXIS_UNIT_TOL: f64 = 1e-3;
 /// of a unit vector written with 16 or more digits).
 pub const AXIS_SILENT_TOL: f64 = 1e-9;
 
-/// Joint counts [`load_str`] turns into a model: planar 3 or spatial 6.
-/// The one place to widen when the core takes more sizes.
-pub const SUPPORTED_COUNTS: [usize; 2] = [3, 6];
+/// Spatial joint counts [`load_str`] turns into a model (one
+/// [`LoadedModel`] variant each). Widening it means adding variants.
+pub const SPATIAL_COUNTS: core::ops::RangeInclusive<usize> = 1..=7;
+
+/// Planar joint counts [`load_str`] turns into a model.
+pub const PLANAR_COUNTS: core::ops::RangeInclusive<usize> = 2..=4;
+
+/// What `--help` says about the sizes and tasks (one home for the text).
+pub const SIZES_HELP: &str = "Robots: URDF serial chains of 1 to 7 revolute joints (spatial) \
+or 2 to 4 joints moving in the base xy plane (planar, detected). Tasks (--task): \
+full (default: [vx vy vz wx wy wz], planar [vx vy wz]), position ([vx vy vz], \
+planar [vx vy]) or a comma list of twist rows (vx,vy,vz,wx,wy,wz); an arm with \
+more joints than task rows is redundant (S >= 0, S0 must be > 0).";
 
 /// Largest URDF text accepted (bytes): 4 MiB.
 pub const MAX_URDF_BYTES: usize = 4 << 20;
@@ -103,7 +131,8 @@ pub const MAX_URDF_ELEMENTS: usize = 100_000;
 /// Where to take the planar model from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum PlanarMode {
-    /// Planar when the file describes a planar 3-joint arm, spatial otherwise.
+    /// Planar when the chain has a count in [`PLANAR_COUNTS`] and is
+    /// planar, spatial otherwise.
     #[default]
     Detect,
     /// Planar or an error saying why the file is not planar.
@@ -119,6 +148,64 @@ pub struct LoadOptions {
     pub planar: PlanarMode,
     /// Moving joints held fixed at a value (`--lock JOINT=VALUE`).
     pub locks: Vec<Lock>,
+    /// The task ([`parse_task`]). `None`: [`Task::FULL`] (spatial) /
+    /// [`Task::PLANAR_POSE`] (planar).
+    pub task: Option<Task>,
+}
+
+/// Parses a task (`--task`, scenario key `task`): `full` or `pose` (the
+/// whole twist), `position`, or a comma list of rows `vx,vy,vz,wx,wy,wz`
+/// in the order wanted (spaces allowed). On a planar arm the loader maps
+/// the named tasks to their planar rows ([`planar_task`]).
+///
+/// # Errors
+/// One line naming the text: an unknown row name, an empty, duplicated or
+/// too long list.
+pub fn parse_task(text: &str) -> Result<Task, String> {
+    let shown = escape_controls(text);
+    match text.trim() {
+        "full" | "pose" => return Ok(Task::FULL),
+        "position" => return Ok(Task::POSITION),
+        _ => {}
+    }
+    let mut rows = Vec::new();
+    for name in text.split(',') {
+        let row = match name.trim() {
+            "vx" => Row::Vx,
+            "vy" => Row::Vy,
+            "vz" => Row::Vz,
+            "wx" => Row::Wx,
+            "wy" => Row::Wy,
+            "wz" => Row::Wz,
+            other => {
+                return Err(format!(
+                    "task '{shown}': '{}' is not full, pose, position or a twist row (vx vy vz wx wy wz)",
+                    escape_controls(other)
+                ))
+            }
+        };
+        rows.push(row);
+    }
+    Task::try_new(&rows).map_err(|e| format!("task '{shown}': {e}"))
+}
+
+/// The task a planar arm follows for `task`: [`Task::FULL`] becomes
+/// [`Task::PLANAR_POSE`] and [`Task::POSITION`] becomes
+/// [`Task::PLANAR_POSITION`] (a planar arm's `vz`, `wx`, `wy` are
+/// identically zero); any other task must hold planar rows only.
+///
+/// # Errors
+/// [`TaskError::NotPlanar`] naming the first other row.
+pub fn planar_task(task: Task) -> Result<Task, TaskError> {
+    let t = if task == Task::FULL {
+        Task::PLANAR_POSE
+    } else if task == Task::POSITION {
+        Task::PLANAR_POSITION
+    } else {
+        task
+    };
+    t.check_planar()?;
+    Ok(t)
 }
 
 /// A moving joint held fixed at a value (`--lock JOINT=VALUE`): the child
@@ -303,17 +390,44 @@ pub fn check_count(moving: &[MovingJoint], supported: &[usize]) -> Result<(), Lo
     })
 }
 
-/// `3 (planar) or 6 (spatial)` for the supported counts.
+/// Every joint count [`load_str`] accepts (spatial or planar), ascending.
+pub fn all_counts() -> Vec<usize> {
+    let mut all: Vec<usize> = SPATIAL_COUNTS.chain(PLANAR_COUNTS).collect();
+    all.sort_unstable();
+    all.dedup();
+    all
+}
+
+/// The supported counts as text: runs of consecutive counts as `a to b`,
+/// labelled when they are exactly the spatial or the planar set.
 fn count_text(supported: &[usize]) -> String {
-    let names: Vec<String> = supported
-        .iter()
-        .map(|&n| match n {
-            3 => "3 (planar)".to_owned(),
-            6 => "6 (spatial)".to_owned(),
-            n => n.to_string(),
-        })
-        .collect();
-    names.join(" or ")
+    let spatial: Vec<usize> = SPATIAL_COUNTS.collect();
+    let planar: Vec<usize> = PLANAR_COUNTS.collect();
+    let all = all_counts();
+    let runs = |set: &[usize]| -> String {
+        let mut parts: Vec<String> = Vec::new();
+        let mut i = 0;
+        while let Some(&a) = set.get(i) {
+            let mut j = i;
+            while set.get(j + 1) == Some(&(set[j] + 1)) {
+                j += 1;
+            }
+            parts.push(if j == i {
+                a.to_string()
+            } else {
+                format!("{a} to {}", set[j])
+            });
+            i = j + 1;
+        }
+        parts.join(" or ")
+    };
+    if supported == all.as_slice() {
+        format!("{} (spatial) or {} (planar)", runs(&spatial), runs(&planar))
+    } else if supported == planar.as_slice() {
+        format!("{} (planar)", runs(&planar))
+    } else {
+        runs(supported)
+    }
 }
 
 fn joint_count_text(found: usize, supported: &[usize], joints: &[MovingJoint]) -> String {
@@ -524,8 +638,8 @@ pub enum LoadError {
         /// Upper limit.
         upper: f64,
     },
-    /// A planar model was asked for (or a 3-joint arm found) but the file is
-    /// not planar.
+    /// A planar model was asked for ([`PlanarMode::Force`]) but the file
+    /// is not planar.
     NotPlanar {
         /// The element at fault.
         element: String,
@@ -539,6 +653,10 @@ pub enum LoadError {
         /// The core's reason.
         reason: ModelError,
     },
+    /// The task does not fit the arm: more rows than joints
+    /// ([`TaskError::TooFewJoints`], naming the task and the count) or a
+    /// row a planar arm cannot produce ([`TaskError::NotPlanar`]).
+    Task(TaskError),
 }
 
 impl fmt::Display for LoadError {
@@ -683,12 +801,17 @@ impl LoadError {
             ),
             LoadError::NotPlanar { element, reason } => write!(
                 f,
-                "not a planar robot (3 joints need the planar model): {element}: {}",
+                "not a planar robot (--planar): {element}: {}",
                 model_fault_text(reason)
             ),
             LoadError::Model { element, reason } => {
                 write!(f, "{element}: {}", model_fault_text(reason))
             }
+            LoadError::Task(e @ TaskError::TooFewJoints { .. }) => write!(
+                f,
+                "{e}: choose a smaller task with --task (position, or a list of rows)"
+            ),
+            LoadError::Task(e) => write!(f, "task: {e}"),
         }
     }
 }
@@ -754,18 +877,100 @@ pub struct RobotMeta {
     pub ee_link: String,
 }
 
-/// The model kinds the measure `S` is defined for.
-// A robot is loaded once per run; boxing the larger variant buys nothing.
+/// One variant per supported size ([`SPATIAL_COUNTS`], [`PLANAR_COUNTS`]);
+/// tools reach the model through [`LoadedRobot::visit`].
+// A robot is loaded once per run; boxing the larger variants buys nothing.
 #[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum LoadedModel {
-    /// Planar 3-joint arm (axes along base z): planar `S`, 3 x 3 `J*`.
-    Planar(PlanarModel),
-    /// Spatial 6-joint arm: 9 x 9 `S`, 6 x 6 `J*`.
+    /// Planar 2-joint arm (axes along base z).
+    Planar2(PlanarModel<2>),
+    /// Planar 3-joint arm.
+    Planar3(PlanarModel<3>),
+    /// Planar 4-joint arm.
+    Planar4(PlanarModel<4>),
+    /// Spatial 1-joint arm.
+    Spatial1(RobotModel<1>),
+    /// Spatial 2-joint arm.
+    Spatial2(RobotModel<2>),
+    /// Spatial 3-joint arm (not planar).
+    Spatial3(RobotModel<3>),
+    /// Spatial 4-joint arm.
+    Spatial4(RobotModel<4>),
+    /// Spatial 5-joint arm.
+    Spatial5(RobotModel<5>),
+    /// Spatial 6-joint arm.
     Spatial6(RobotModel<6>),
+    /// Spatial 7-joint arm.
+    Spatial7(RobotModel<7>),
 }
 
-/// A loaded robot: model and names.
+impl fmt::Display for LoadedModel {
+    /// `N-joint spatial` or `N-joint planar`.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let kind = if self.is_planar() {
+            "planar"
+        } else {
+            "spatial"
+        };
+        write!(f, "{}-joint {kind}", self.joint_count())
+    }
+}
+
+/// One body per tool, generic over the size: [`LoadedRobot::visit`] calls
+/// the method of the loaded kind with the model and the run's task.
+pub trait ModelVisitor {
+    /// What the tool returns.
+    type Output;
+    /// A planar arm of `N` joints.
+    fn planar<const N: usize>(self, model: &PlanarModel<N>, task: Task) -> Self::Output;
+    /// A spatial arm of `N` joints.
+    fn spatial<const N: usize>(self, model: &RobotModel<N>, task: Task) -> Self::Output;
+}
+
+impl LoadedModel {
+    /// Number of joints.
+    pub fn joint_count(&self) -> usize {
+        match self {
+            LoadedModel::Planar2(_) => 2,
+            LoadedModel::Planar3(_) => 3,
+            LoadedModel::Planar4(_) => 4,
+            LoadedModel::Spatial1(_) => 1,
+            LoadedModel::Spatial2(_) => 2,
+            LoadedModel::Spatial3(_) => 3,
+            LoadedModel::Spatial4(_) => 4,
+            LoadedModel::Spatial5(_) => 5,
+            LoadedModel::Spatial6(_) => 6,
+            LoadedModel::Spatial7(_) => 7,
+        }
+    }
+
+    /// Whether the model is planar.
+    pub fn is_planar(&self) -> bool {
+        matches!(
+            self,
+            LoadedModel::Planar2(_) | LoadedModel::Planar3(_) | LoadedModel::Planar4(_)
+        )
+    }
+
+    /// Calls the visitor's method for this size with `task`.
+    pub fn visit<V: ModelVisitor>(&self, task: Task, v: V) -> V::Output {
+        match self {
+            LoadedModel::Planar2(m) => v.planar(m, task),
+            LoadedModel::Planar3(m) => v.planar(m, task),
+            LoadedModel::Planar4(m) => v.planar(m, task),
+            LoadedModel::Spatial1(m) => v.spatial(m, task),
+            LoadedModel::Spatial2(m) => v.spatial(m, task),
+            LoadedModel::Spatial3(m) => v.spatial(m, task),
+            LoadedModel::Spatial4(m) => v.spatial(m, task),
+            LoadedModel::Spatial5(m) => v.spatial(m, task),
+            LoadedModel::Spatial6(m) => v.spatial(m, task),
+            LoadedModel::Spatial7(m) => v.spatial(m, task),
+        }
+    }
+}
+
+/// A loaded robot: model, task and names.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LoadedRobot {
     /// The model.
@@ -774,15 +979,25 @@ pub struct LoadedRobot {
     pub meta: RobotMeta,
     /// What the loader changed or assumed (print one line each).
     pub warnings: Vec<Warning>,
+    /// The run's task, checked against the joint count at load.
+    task: Task,
 }
 
 impl LoadedRobot {
     /// Number of joints.
     pub fn joint_count(&self) -> usize {
-        match self.model {
-            LoadedModel::Planar(_) => 3,
-            LoadedModel::Spatial6(_) => 6,
-        }
+        self.model.joint_count()
+    }
+
+    /// The run's task (planar rows for a planar arm), checked against the
+    /// joint count at load: never more rows than joints.
+    pub fn task(&self) -> Task {
+        self.task
+    }
+
+    /// Calls the visitor's method for the loaded size with the run's task.
+    pub fn visit<V: ModelVisitor>(&self, v: V) -> V::Output {
+        self.model.visit(self.task, v)
     }
 }
 
@@ -946,36 +1161,92 @@ pub fn precheck(text: &str) -> Result<(), LoadError> {
     Ok(())
 }
 
-/// Converts URDF text into a planar-3 or spatial-6 model.
+/// Converts URDF text into a model of one of the supported sizes
+/// ([`SPATIAL_COUNTS`], [`PLANAR_COUNTS`]) and checks the task against it.
 ///
 /// # Errors
 /// Every [`LoadError`] but `Io`; see the module docs for what is accepted.
 pub fn load_str(text: &str, opts: &LoadOptions) -> Result<LoadedRobot, LoadError> {
-    let supported: &[usize] = match opts.planar {
-        PlanarMode::Detect => &SUPPORTED_COUNTS,
-        PlanarMode::Force => &[3],
+    let supported: Vec<usize> = match opts.planar {
+        PlanarMode::Detect => all_counts(),
+        PlanarMode::Force => PLANAR_COUNTS.collect(),
     };
-    let chain = read_chain(text, opts, Some(supported))?;
-    let model = match chain.joints.len() {
-        3 => {
-            let m = chain.to_model::<3>()?;
-            LoadedModel::Planar(
-                PlanarModel::try_new(m).map_err(|reason| LoadError::NotPlanar {
-                    element: chain.element(reason.part),
-                    reason,
-                })?,
-            )
-        }
-        _ => LoadedModel::Spatial6(chain.to_model::<6>()?),
+    let chain = read_chain(text, opts, Some(&supported))?;
+    let model = chain.to_loaded(opts.planar)?;
+    let wanted = opts.task.unwrap_or(Task::FULL);
+    let task = if model.is_planar() {
+        planar_task(wanted).map_err(LoadError::Task)?
+    } else {
+        wanted
     };
+    task.check_joints(model.joint_count())
+        .map_err(LoadError::Task)?;
     Ok(LoadedRobot {
         model,
         meta: chain.meta,
         warnings: chain.warnings,
+        task,
     })
 }
 
 impl Chain {
+    /// The model of the chain's size: planar when its count is in
+    /// [`PLANAR_COUNTS`] and the core's planar checks pass (or an error
+    /// with [`PlanarMode::Force`]), spatial otherwise.
+    ///
+    /// # Errors
+    /// [`LoadError::JointCount`] for a count outside the supported sets,
+    /// [`LoadError::NotPlanar`] (forced planar only), [`LoadError::Model`].
+    pub fn to_loaded(&self, mode: PlanarMode) -> Result<LoadedModel, LoadError> {
+        let n = self.joints.len();
+        if PLANAR_COUNTS.contains(&n) {
+            let planar = match n {
+                2 => self.to_planar::<2>().map(|r| r.map(LoadedModel::Planar2)),
+                3 => self.to_planar::<3>().map(|r| r.map(LoadedModel::Planar3)),
+                _ => self.to_planar::<4>().map(|r| r.map(LoadedModel::Planar4)),
+            }?;
+            match (planar, mode) {
+                (Ok(m), _) => return Ok(m),
+                (Err(e), PlanarMode::Force) => return Err(e),
+                (Err(_), PlanarMode::Detect) => {}
+            }
+        } else if mode == PlanarMode::Force {
+            return Err(LoadError::JointCount {
+                found: n,
+                supported: PLANAR_COUNTS.collect(),
+                joints: Vec::new(),
+            });
+        }
+        Ok(match n {
+            1 => LoadedModel::Spatial1(self.to_model()?),
+            2 => LoadedModel::Spatial2(self.to_model()?),
+            3 => LoadedModel::Spatial3(self.to_model()?),
+            4 => LoadedModel::Spatial4(self.to_model()?),
+            5 => LoadedModel::Spatial5(self.to_model()?),
+            6 => LoadedModel::Spatial6(self.to_model()?),
+            7 => LoadedModel::Spatial7(self.to_model()?),
+            _ => {
+                return Err(LoadError::JointCount {
+                    found: n,
+                    supported: all_counts(),
+                    joints: Vec::new(),
+                })
+            }
+        })
+    }
+
+    /// The planar model with `N` joints: the outer `Err` is a model the
+    /// core rejects as a spatial one too, the inner one the planar checks.
+    fn to_planar<const N: usize>(&self) -> Result<Result<PlanarModel<N>, LoadError>, LoadError> {
+        let m = self.to_model::<N>()?;
+        Ok(
+            PlanarModel::try_new(m).map_err(|reason| LoadError::NotPlanar {
+                element: self.element(reason.part),
+                reason,
+            }),
+        )
+    }
+
     /// Builds the core model with `N` joints.
     ///
     /// # Errors
@@ -1621,4 +1892,54 @@ pub fn combine(parts: &[(f64, Vec3, Mat3)]) -> RawBody {
         s + p.2 + (Mat3::identity() * d.norm_squared() - d * d.transpose()) * p.0
     });
     (m, c, inertia)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parse_task_reads_names_and_row_lists() {
+        assert_eq!(parse_task("full"), Ok(Task::FULL));
+        assert_eq!(parse_task(" pose "), Ok(Task::FULL));
+        assert_eq!(parse_task("position"), Ok(Task::POSITION));
+        assert_eq!(parse_task("vx,vy,vz,wx,wy,wz"), Ok(Task::FULL));
+        assert_eq!(parse_task("vx, vy, vz"), Ok(Task::POSITION));
+        let t = parse_task("wz,vx").unwrap();
+        assert_eq!(t.rows(), &[Row::Wz, Row::Vx]);
+        assert_eq!(t.dim(), 2);
+        for (bad, needle) in [
+            ("vq", "'vq' is not full, pose, position"),
+            ("", "'' is not full"),
+            ("vx,,vy", "'' is not full"),
+            ("vx,vx", "vx appears twice"),
+            ("Full", "'Full' is not"),
+        ] {
+            let e = parse_task(bad).unwrap_err();
+            assert!(e.contains(needle), "{bad:?}: '{e}' should say '{needle}'");
+            assert!(e.starts_with("task '"), "{e}");
+        }
+    }
+
+    #[test]
+    fn planar_task_maps_the_named_tasks_and_checks_rows() {
+        assert_eq!(planar_task(Task::FULL), Ok(Task::PLANAR_POSE));
+        assert_eq!(planar_task(Task::POSITION), Ok(Task::PLANAR_POSITION));
+        let wz = Task::try_new(&[Row::Wz]).unwrap();
+        assert_eq!(planar_task(wz), Ok(wz));
+        let vxvz = Task::try_new(&[Row::Vx, Row::Vz]).unwrap();
+        assert_eq!(planar_task(vxvz), Err(TaskError::NotPlanar(Row::Vz)));
+    }
+
+    #[test]
+    fn count_text_names_the_sets() {
+        assert_eq!(
+            count_text(&all_counts()),
+            "1 to 7 (spatial) or 2 to 4 (planar)"
+        );
+        let planar: Vec<usize> = PLANAR_COUNTS.collect();
+        assert_eq!(count_text(&planar), "2 to 4 (planar)");
+        assert_eq!(count_text(&[6]), "6");
+        assert_eq!(count_text(&[1, 2, 5]), "1 to 2 or 5");
+    }
 }

@@ -12,10 +12,10 @@ use dsguard_files::urdf::{
     Warning,
 };
 
-/// Whether the loader turns 7-joint chains into models. The any-arm work
-/// flips this to `true`; `gen3_loads_up_to_the_count_check` then asserts a
-/// successful load instead of the count error.
-const SEVEN_JOINTS_SUPPORTED: bool = false;
+/// Whether the loader turns 7-joint chains into models (it does since the
+/// any-size loader); `gen3_loads_as_a_seven_joint_model` asserts the load
+/// and its model, and the count error for an 8-joint chain made from it.
+const SEVEN_JOINTS_SUPPORTED: bool = true;
 
 /// Published link masses (kg), UR20 (Universal Robots' DH table).
 const UR20_LINKS: [f64; 6] = [16.343, 29.632, 7.879, 3.054, 3.126, 0.846];
@@ -40,7 +40,7 @@ fn locks(pairs: &[(&str, f64)]) -> LoadOptions {
 fn spatial(r: &dsguard_files::urdf::LoadedRobot) -> RobotModel<6> {
     match r.model {
         LoadedModel::Spatial6(m) => m,
-        LoadedModel::Planar(_) => panic!("expected a spatial model"),
+        other => panic!("expected a spatial 6-joint model, got {other}"),
     }
 }
 
@@ -149,41 +149,59 @@ fn gen3_chain_has_the_published_masses() {
 }
 
 #[test]
-fn gen3_loads_up_to_the_count_check() {
-    let r = load_file(
-        &robot_file("gen3_7dof_spacecraft.urdf"),
-        &LoadOptions::default(),
-    );
-    if SEVEN_JOINTS_SUPPORTED {
-        let r = r.unwrap();
-        assert_eq!(r.joint_count(), 7);
-        return;
+fn gen3_loads_as_a_seven_joint_model() {
+    assert!(SEVEN_JOINTS_SUPPORTED);
+    let text = read("gen3_7dof_spacecraft.urdf");
+    let r = load_str(&text, &LoadOptions::default()).unwrap();
+    assert_eq!(r.joint_count(), 7);
+    // The default task is the full one: 7 joints make the arm redundant.
+    assert_eq!(r.task(), dsguard::Task::FULL);
+    assert!(r.task().is_redundant(7));
+    let LoadedModel::Spatial7(m) = r.model else {
+        panic!("expected the 7-joint spatial model, got {}", r.model);
+    };
+    // The loaded model is the chain's own 7-joint model, part for part.
+    let chain = chain_with(&text, &LoadOptions::default())
+        .unwrap()
+        .to_model::<7>()
+        .unwrap();
+    assert_eq!(m, chain);
+    for (k, (l, want)) in m.links().iter().zip(GEN3_LINKS).enumerate() {
+        near(l.mass(), want, 1e-12, &format!("link {} mass", k + 1));
     }
-    let e = r.unwrap_err();
+    assert_eq!(
+        r.meta.joint_names,
+        (1..=7).map(|k| format!("joint_{k}")).collect::<Vec<_>>()
+    );
+
+    // The same arm with one joint more (a small wrist link on the tool
+    // frame) exceeds every supported count: the error lists the joints and
+    // says how many to lock to get back to 7.
+    let eight = text.replacen(
+        "</robot>",
+        r#"<link name="wrist8"><inertial><mass value="0.2"/>
+      <inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial></link>
+  <joint name="joint_8" type="continuous"><parent link="tool"/><child link="wrist8"/>
+      <origin xyz="0 0 0.01" rpy="0 0 0"/><axis xyz="0 0 1"/></joint>
+</robot>"#,
+        1,
+    );
+    assert_ne!(eight, text, "the file changed");
+    let e = load_str(&eight, &LoadOptions::default()).unwrap_err();
     let LoadError::JointCount { found, joints, .. } = &e else {
         panic!("expected the count error, got {e:?}");
     };
-    assert_eq!(*found, 7);
+    assert_eq!(*found, 8);
     let listed: Vec<(&str, &str)> = joints.iter().map(|j| (j.name.as_str(), j.kind)).collect();
-    assert_eq!(
-        listed,
-        vec![
-            ("joint_1", "continuous"),
-            ("joint_2", "revolute"),
-            ("joint_3", "continuous"),
-            ("joint_4", "revolute"),
-            ("joint_5", "continuous"),
-            ("joint_6", "revolute"),
-            ("joint_7", "continuous"),
-        ]
-    );
+    assert_eq!(listed[0], ("joint_1", "continuous"));
+    assert_eq!(listed[6], ("joint_7", "continuous"));
     let text = e.to_string();
     for needle in [
-        "7 moving joints",
+        "8 moving joints",
         "joint_1 (continuous)",
         "joint_7 (continuous)",
-        "expected 3 (planar) or 6 (spatial)",
-        "lock 1 of them with --lock JOINT=VALUE to leave 6",
+        "expected 1 to 7 (spatial) or 2 to 4 (planar)",
+        "lock 1 of them with --lock JOINT=VALUE to leave 7",
     ] {
         assert!(text.contains(needle), "'{text}' should say '{needle}'");
     }
@@ -375,21 +393,25 @@ fn a_gripper_arm_lists_its_joints_and_what_to_lock() {
         "j1 (revolute)",
         "j7 (revolute), finger_joint1 (prismatic), finger_joint2 (prismatic, mimic)",
         "--lock finger_joint1=0 --lock finger_joint2=0",
-        "then lock 1 more with --lock JOINT=VALUE to leave 6",
+        "expected 1 to 7 (spatial) or 2 to 4 (planar)",
     ] {
         assert!(msg.contains(needle), "'{msg}' should say '{needle}'");
     }
+    // Locking the fingers leaves 7: nothing more to lock.
+    assert!(!msg.contains("more with --lock"), "{msg}");
     assert!(!msg.contains('\n'));
-    // Fingers locked: the 7 arm joints remain, and nothing to lock first.
+    // Fingers locked: the 7 arm joints remain and load, once the
+    // end-effector is named (the fingers are two leaves of the last body).
     let fingers = [("finger_joint1", 0.0), ("finger_joint2", 0.0)];
     let e = load_str(&text, &locks(&fingers)).unwrap_err();
-    let msg = e.to_string();
-    assert!(matches!(e, LoadError::JointCount { found: 7, .. }), "{e:?}");
-    assert!(!msg.contains("prismatic"), "{msg}");
-    assert!(
-        msg.contains("lock 1 of them with --lock JOINT=VALUE"),
-        "{msg}"
-    );
+    assert!(matches!(e, LoadError::AmbiguousEe(_)), "{e:?}");
+    let seven = LoadOptions {
+        ee_link: Some("l7".into()),
+        ..locks(&fingers)
+    };
+    let r = load_str(&text, &seven).unwrap();
+    assert_eq!(r.joint_count(), 7);
+    assert!(matches!(r.model, LoadedModel::Spatial7(_)), "{}", r.model);
     // And one arm joint more: a 6-joint model.
     // The fingers are two leaves of the last body: the end-effector is named.
     let opts = LoadOptions {
@@ -450,7 +472,7 @@ fn a_locked_prismatic_joint_is_offset_along_its_axis() {
             r#"<limit lower="0" upper="0.5" effort="1" velocity="1"/>"#,
         );
     let r = load_str(&robot(&body), &locks(&[("slide", 0.25)])).unwrap();
-    let LoadedModel::Planar(p) = r.model else {
+    let LoadedModel::Planar3(p) = r.model else {
         panic!("expected the planar model");
     };
     assert_eq!(r.meta.ee_link, "tip");

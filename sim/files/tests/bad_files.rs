@@ -253,6 +253,7 @@ fn end_effector_errors() {
         ee_link: Some(ee.into()),
         planar: PlanarMode::Detect,
         locks: Vec::new(),
+        task: None,
     };
     let e = expect(load_with(&arm3(), opts("nowhere")), "nowhere");
     assert_eq!(e, LoadError::UnknownEeLink("nowhere".into()));
@@ -270,16 +271,41 @@ fn end_effector_errors() {
 
 #[test]
 fn joint_count_and_planarity_errors() {
-    // 4 moving joints.
-    let body = arm3() + &link("l4") + &joint("j4", "continuous", "l3", "l4", "0 0 1");
-    let e = expect(load(&body), "4 moving joints");
-    assert!(matches!(e, LoadError::JointCount { found: 4, .. }), "{e:?}");
+    // 8 moving joints: above every supported count.
+    let mut eight = arm3();
+    let names = ["l3", "l4", "l5", "l6", "l7", "l8"];
+    for k in 1..6 {
+        eight += &link(names[k]);
+        eight += &joint(
+            &format!("j{}", k + 3),
+            "continuous",
+            names[k - 1],
+            names[k],
+            "1 0 0",
+        );
+    }
+    let e = expect(load(&eight), "8 moving joints");
+    assert!(matches!(e, LoadError::JointCount { found: 8, .. }), "{e:?}");
+    expect(load(&eight), "expected 1 to 7 (spatial) or 2 to 4 (planar)");
     // No moving joint.
     let e = expect(load(BASE), "0 moving joints");
     assert!(matches!(e, LoadError::JointCount { found: 0, .. }), "{e:?}");
-    // 3 joints, one axis not along z: not planar, named.
+    let force = LoadOptions {
+        planar: PlanarMode::Force,
+        ..LoadOptions::default()
+    };
+    // 3 joints, one axis not along z: detected as spatial (the full task
+    // needs 6 joints: the position task), and with --planar not planar,
+    // named.
+    let position = LoadOptions {
+        task: Some(dsguard::Task::POSITION),
+        ..LoadOptions::default()
+    };
     let body = arm3().replacen("<axis xyz=\"0 0 1\"/>", "<axis xyz=\"0 1 0\"/>", 2);
-    let e = expect(load(&body), "j1");
+    let e = expect(load(&body), "only 3 joints");
+    assert!(matches!(e, LoadError::Task(_)), "{e:?}");
+    load_with(&body, position.clone()).unwrap();
+    let e = expect(load_with(&body, force.clone()), "j1");
     assert!(matches!(e, LoadError::NotPlanar { .. }), "{e:?}");
     // A centre of mass out of the plane.
     let body = arm3().replacen(
@@ -287,9 +313,10 @@ fn joint_count_and_planarity_errors() {
         &link("l2").replace("xyz=\"0.5 0 0\"", "xyz=\"0.5 0 0.1\""),
         1,
     );
-    let e = expect(load(&body), "l2");
+    load_with(&body, position).unwrap();
+    let e = expect(load_with(&body, force.clone()), "l2");
     assert!(matches!(e, LoadError::NotPlanar { .. }), "{e:?}");
-    // --planar on a 6-joint chain.
+    // --planar on a 6-joint chain: not a planar count.
     let mut six = arm3();
     let names = ["l3", "l4", "l5", "l6"];
     for k in 1..4 {
@@ -303,17 +330,7 @@ fn joint_count_and_planarity_errors() {
         );
     }
     load(&six).unwrap();
-    let e = expect(
-        load_with(
-            &six,
-            LoadOptions {
-                ee_link: None,
-                planar: PlanarMode::Force,
-                locks: Vec::new(),
-            },
-        ),
-        "planar",
-    );
+    let e = expect(load_with(&six, force), "2 to 4 (planar)");
     assert!(matches!(e, LoadError::JointCount { found: 6, .. }), "{e:?}");
 }
 

@@ -105,7 +105,7 @@ fn spatial(text: &str) -> RobotModel<6> {
 
 fn planar(text: &str) -> PlanarModel {
     match load_str(text, &LoadOptions::default()).unwrap().model {
-        LoadedModel::Planar(m) => m,
+        LoadedModel::Planar3(m) => m,
         other => panic!("expected planar, got {other:?}"),
     }
 }
@@ -127,7 +127,7 @@ fn shipped_spatial6_is_robots_spatial6() {
 #[test]
 fn shipped_planar3_is_robots_planar3_and_detected_planar() {
     let loaded = load_file(&robot_file("planar3.urdf"), &LoadOptions::default()).unwrap();
-    let LoadedModel::Planar(m) = loaded.model else {
+    let LoadedModel::Planar3(m) = loaded.model else {
         panic!("planar3.urdf did not load as a planar model");
     };
     compare_planar(&m, &dsguard::robots::planar3().unwrap(), "planar3.urdf");
@@ -138,6 +138,7 @@ fn shipped_planar3_is_robots_planar3_and_detected_planar() {
             ee_link: None,
             planar: PlanarMode::Force,
             locks: Vec::new(),
+            task: None,
         },
     )
     .unwrap();
@@ -240,6 +241,7 @@ fn ee_by_name() {
         ee_link: Some("flange".into()),
         planar: PlanarMode::Detect,
         locks: Vec::new(),
+        task: None,
     };
     let loaded = load_str(&t, &opts).unwrap();
     assert_eq!(loaded.meta.ee_link, "flange");
@@ -285,10 +287,11 @@ fn point_mass_payload_is_merged() {
             ee_link: Some("tool".into()),
             planar: PlanarMode::Detect,
             locks: Vec::new(),
+            task: None,
         },
     )
     .unwrap();
-    let LoadedModel::Planar(p) = named.model else {
+    let LoadedModel::Planar3(p) = named.model else {
         panic!("not planar");
     };
     assert_eq!(p.model().ee().point().x, 0.5);

@@ -138,6 +138,8 @@ pub enum ConfigFileError {
         /// The core's reason.
         err: EvalError,
     },
+    /// The tool does not take this size yet (the model's kind).
+    Unsupported(String),
 }
 
 impl fmt::Display for ConfigFileError {
@@ -166,6 +168,9 @@ impl fmt::Display for ConfigFileError {
                 f,
                 "configuration {index} (q = {q:?} rad, quat_wxyz = {quat_wxyz:?}): evaluation failed: {err}"
             ),
+            ConfigFileError::Unsupported(kind) => {
+                write!(f, "eval: {kind} arms are not supported yet")
+            }
         }
     }
 }
@@ -280,7 +285,7 @@ pub fn evaluate(
                     sigma_min: spatial.sigma_min().map_err(eval_err)?,
                 }
             }
-            LoadedModel::Planar(m) => {
+            LoadedModel::Planar3(m) => {
                 let [w, x, y, z] = att.wxyz();
                 if x.abs() > PLANAR_QUAT_TOL || y.abs() > PLANAR_QUAT_TOL {
                     return Err(ConfigFileError::NotAboutZ { index });
@@ -306,6 +311,7 @@ pub fn evaluate(
                     sigma_min: planar.sigma_min().map_err(eval_err)?,
                 }
             }
+            other => return Err(ConfigFileError::Unsupported(other.to_string())),
         };
         // the core's `Ok` already means finite S, J*, D, Dq; the inertial
         // rotation and sigma_min must not spoil it either (JSON would print null)

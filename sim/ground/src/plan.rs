@@ -57,6 +57,8 @@ pub enum PlanCliError {
     Plan(PlanError),
     /// A plot or output file cannot be written.
     Output(String),
+    /// The planner does not take this size yet (the model's kind).
+    Unsupported(String),
 }
 
 impl fmt::Display for PlanCliError {
@@ -68,6 +70,9 @@ impl fmt::Display for PlanCliError {
             PlanCliError::Robot(p, e) => write!(f, "robot '{p}': {e}"),
             PlanCliError::Plan(e) => write!(f, "planner: {e}"),
             PlanCliError::Output(m) => write!(f, "cannot write output: {m}"),
+            PlanCliError::Unsupported(kind) => {
+                write!(f, "plan: {kind} arms are not supported yet")
+            }
         }
     }
 }
@@ -505,6 +510,7 @@ pub fn run_with(
         ee_link: sc.ee_link.clone(),
         planar: PlanarMode::Detect,
         locks,
+        task: None,
     };
     let robot = urdf::load_file(&robot_path, &opts)
         .map_err(|e| PlanCliError::Robot(robot_path.display().to_string(), e))?;
@@ -516,8 +522,9 @@ pub fn run_with(
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "plan".into());
     let mut report = match robot.model {
-        LoadedModel::Planar(m) => run_planar(&sc, &m, out, &stem, progress)?,
+        LoadedModel::Planar3(m) => run_planar(&sc, &m, out, &stem, progress)?,
         LoadedModel::Spatial6(m) => run_spatial(&sc, &m, out, &stem, progress)?,
+        other => return Err(PlanCliError::Unsupported(other.to_string())),
     };
     if let Some(obj) = report.as_object_mut() {
         obj.insert("scenario".into(), json!(scenario.display().to_string()));

@@ -70,6 +70,8 @@ pub enum WorkspaceError {
     FlatMeasure,
     /// The core failed on a configuration.
     Eval(EvalError),
+    /// The tool does not take this size yet (the model's kind).
+    Unsupported(String),
 }
 
 impl fmt::Display for WorkspaceError {
@@ -88,6 +90,9 @@ impl fmt::Display for WorkspaceError {
             }
             WorkspaceError::FlatMeasure => write!(f, "S is zero on the whole grid"),
             WorkspaceError::Eval(e) => write!(f, "evaluation failed: {e}"),
+            WorkspaceError::Unsupported(kind) => {
+                write!(f, "workspace: {kind} arms are not supported yet")
+            }
         }
     }
 }
@@ -145,9 +150,12 @@ fn full_q<const N: usize>(x: &[f64], qn: f64) -> [f64; N] {
 
 impl Probe {
     /// A probe for a loaded model.
-    pub fn new(model: &LoadedModel) -> Self {
+    ///
+    /// # Errors
+    /// [`WorkspaceError::Unsupported`] for a size the tool does not take.
+    pub fn new(model: &LoadedModel) -> Result<Self, WorkspaceError> {
         let sys = match model {
-            LoadedModel::Planar(m) => Sys::Planar {
+            LoadedModel::Planar3(m) => Sys::Planar {
                 model: Box::new(*m),
                 ev: Box::default(),
                 kin: Box::default(),
@@ -157,11 +165,12 @@ impl Probe {
                 ev: Box::default(),
                 kin: Box::default(),
             },
+            other => return Err(WorkspaceError::Unsupported(other.to_string())),
         };
-        Probe {
+        Ok(Probe {
             sys,
             evaluations: 0,
-        }
+        })
     }
 
     /// Number of free coordinates `N - 1`.
@@ -851,7 +860,7 @@ pub fn analyse(
     s0: Option<f64>,
     progress: Progress<'_>,
 ) -> Result<(Workspace, Option<PlanarMap>), WorkspaceError> {
-    let mut probe = Probe::new(model);
+    let mut probe = Probe::new(model)?;
     let d = probe.dims();
     let max = if d == 2 {
         MAX_GRID_PLANAR

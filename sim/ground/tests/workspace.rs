@@ -36,7 +36,7 @@ fn radii_match_a_dense_scan_of_the_last_joint() {
             ],
         ),
     ] {
-        let mut probe = Probe::new(&model(name));
+        let mut probe = Probe::new(&model(name)).unwrap();
         for x in xs {
             let r = probe.radii(&x);
             let steps = 20_000;
@@ -66,7 +66,7 @@ fn radii_match_a_dense_scan_of_the_last_joint() {
 /// The reported extreme configurations lie on their level set and have the
 /// reported distance.
 fn check_reported_points(m: &LoadedModel, ws: &Workspace) {
-    let mut probe = Probe::new(m);
+    let mut probe = Probe::new(m).unwrap();
     let d = probe.dims();
     for set in [&ws.singular, &ws.margin] {
         for (q, r) in [(&set.q_at_r_min, set.r_min), (&set.q_at_r_max, set.r_max)] {
@@ -115,7 +115,7 @@ fn planar_extremes_agree_with_the_closed_form_curves() {
     let (ws, map) = analyse(&m, 360, None, &mut sink).unwrap();
     let map = map.unwrap();
     check_reported_points(&m, &ws);
-    let mut probe = Probe::new(&m);
+    let mut probe = Probe::new(&m).unwrap();
     let tol = 1e-12 * ws.s_abs_max;
     for set in [&ws.singular, &ws.margin] {
         let curve = closed_form_curve(&mut probe, set.level, 4000);

@@ -13,7 +13,7 @@ use std::time::Duration;
 
 use clap::Parser;
 use dsguard_files::cli;
-use dsguard_files::urdf::{self, LoadOptions, LoadedModel, Lock};
+use dsguard_files::urdf::{self, LoadOptions, Lock};
 use dsguard_sim::dynamics::Multibody;
 use dsguard_sim::faults::FaultInjector;
 use dsguard_sim::robot;
@@ -132,10 +132,7 @@ fn load_robot(spec: &str, locks: &[Lock]) -> Result<Multibody, String> {
     };
     let loaded = urdf::load_file(path, &opts).map_err(|e| format!("{}: {e}", path.display()))?;
     cli::say_warnings("dsguard-sim", &loaded.warnings);
-    Ok(match loaded.model {
-        LoadedModel::Planar(m) => Multibody::from_model(m.model()),
-        LoadedModel::Spatial6(m) => Multibody::from_model(&m),
-    })
+    Ok(robot::multibody_of(&loaded))
 }
 
 fn run(cli: Cli) -> Result<(), Failure> {

@@ -20,6 +20,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
+use dsguard::Task;
 use dsguard_files::cli;
 use dsguard_files::urdf::{
     self, LoadError, LoadOptions, LoadedModel, LoadedRobot, Lock, PlanarMode,
@@ -93,6 +94,10 @@ struct RobotArgs {
     /// --lock finger_joint1=0; repeatable.
     #[arg(long, value_name = "JOINT=VALUE")]
     lock: Vec<Lock>,
+    /// The task: full (default; planar [vx vy wz]), position (planar
+    /// [vx vy]) or a comma list of twist rows, e.g. vx,vy,vz,wz.
+    #[arg(long, value_name = "TASK", value_parser = urdf::parse_task)]
+    task: Option<Task>,
 }
 
 impl RobotArgs {
@@ -106,6 +111,7 @@ impl RobotArgs {
                 PlanarMode::Detect
             },
             locks: self.lock.clone(),
+            task: self.task,
         };
         let robot = urdf::load_file(&self.robot, &opts).map_err(|e| CliError::Robot {
             path: self.robot.display().to_string(),
@@ -413,8 +419,13 @@ fn run_workspace(args: &WorkspaceArgs) -> Result<(), CliError> {
     }
     let robot = args.robot.load()?;
     let (kind, default_grid) = match robot.model {
-        LoadedModel::Planar(_) => ("planar", 360),
+        LoadedModel::Planar3(_) => ("planar", 360),
         LoadedModel::Spatial6(_) => ("spatial6", 16),
+        other => {
+            return Err(CliError::Workspace(WorkspaceError::Unsupported(
+                other.to_string(),
+            )))
+        }
     };
     let n = args.grid.unwrap_or(default_grid);
     let limited = robot
