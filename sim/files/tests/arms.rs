@@ -16,6 +16,7 @@ use dsguard_files::urdf::{
 /// any-size loader); `gen3_loads_as_a_seven_joint_model` asserts the load
 /// and its model, and the count error for an 8-joint chain made from it.
 const SEVEN_JOINTS_SUPPORTED: bool = true;
+const _: () = assert!(SEVEN_JOINTS_SUPPORTED, "the loader takes 7-joint arms");
 
 /// Published link masses (kg), UR20 (Universal Robots' DH table).
 const UR20_LINKS: [f64; 6] = [16.343, 29.632, 7.879, 3.054, 3.126, 0.846];
@@ -150,7 +151,6 @@ fn gen3_chain_has_the_published_masses() {
 
 #[test]
 fn gen3_loads_as_a_seven_joint_model() {
-    assert!(SEVEN_JOINTS_SUPPORTED);
     let text = read("gen3_7dof_spacecraft.urdf");
     let r = load_str(&text, &LoadOptions::default()).unwrap();
     assert_eq!(r.joint_count(), 7);
