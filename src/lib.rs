@@ -36,6 +36,7 @@
 //! * [`planner`]: feasible initial attitudes, planar exact (two algorithms) and spatial mapped.
 //! * [`integrate`]: the adaptive Dormand–Prince stepper with singularity and path-consistency checks.
 //! * [`follow`]: path following under that integrator, S along the way, the reversal property.
+//! * [`reorient`]: reaching a feasible base yaw without thrusters (arm loop or drift), planar.
 #![no_std]
 #![forbid(unsafe_code)]
 #![cfg_attr(
@@ -61,6 +62,7 @@ pub mod momentum;
 pub mod motion;
 pub mod path;
 pub mod planner;
+pub mod reorient;
 pub mod robots;
 pub mod roots;
 pub mod rotation;
