@@ -211,6 +211,10 @@ impl core::fmt::Display for ReorientError {
 pub enum Reason {
     /// The feasible set is empty.
     NoFeasibleSet,
+    /// `S` at the start is already on the wrong side of `S0` (or the start
+    /// configuration is outside the joint ranges): no maneuver from it stays
+    /// beyond `S0`.
+    StartBeyondMargin,
     /// No feasible arc is wider than twice the margin.
     NoTargetWithMargin,
     /// `h_z = 0`: waiting does not move the yaw (waiting option only).
@@ -237,6 +241,7 @@ impl Reason {
     pub fn name(&self) -> &'static str {
         match self {
             Reason::NoFeasibleSet => "no_feasible_set",
+            Reason::StartBeyondMargin => "start_beyond_margin",
             Reason::NoTargetWithMargin => "no_target_with_margin",
             Reason::NoDrift => "no_drift",
             Reason::Unreachable => "unreachable",
@@ -291,6 +296,15 @@ impl<const N: usize> JointLimits<N> {
             v_max,
             a_max,
         })
+    }
+}
+
+impl<const N: usize> JointLimits<N> {
+    /// `true` when a joint angle of `q` is outside its range (or not finite).
+    pub fn violated(&self, q: &[f64; N]) -> bool {
+        q.iter()
+            .zip(self.q_min.iter().zip(self.q_max.iter()))
+            .any(|(v, (lo, hi))| !(v >= lo && v <= hi))
     }
 }
 
@@ -818,6 +832,17 @@ impl<'a> Reorienter<'a> {
                 };
             }
         }
+        let mut eval = PlanarEvaluation::new();
+        eval.update(planner.problem().model, &q0)?;
+        let start_margin = margin_of(eval.measures().s, planner.problem().s0);
+        if status == Status::Running
+            && (start_margin.is_nan() || start_margin <= 0.0 || limits.violated(&q0))
+        {
+            status = Status::Failed {
+                arm: Reason::StartBeyondMargin,
+                wait: Reason::StartBeyondMargin,
+            };
+        }
         Ok(Reorienter {
             planner,
             limits,
@@ -859,11 +884,22 @@ impl<'a> Reorienter<'a> {
         t_wait: f64,
     ) -> Option<Maneuver> {
         let q_ik = self.q_at(theta)?;
-        // End angles nearest the start (the same configuration modulo 2 pi).
+        // The same configuration modulo 2 pi: per joint the angle nearest
+        // the start among those within the joint's range (else the nearest).
         let q_end = core::array::from_fn(|j| {
             let s = self.q0.get(j).copied().unwrap_or(0.0);
-            let e = q_ik.get(j).copied().unwrap_or(0.0);
-            s + wrap_pi(e - s)
+            let e = s + wrap_pi(q_ik.get(j).copied().unwrap_or(0.0) - s);
+            let lo = self
+                .limits
+                .q_min
+                .get(j)
+                .copied()
+                .unwrap_or(f64::NEG_INFINITY);
+            let hi = self.limits.q_max.get(j).copied().unwrap_or(f64::INFINITY);
+            [e, e - TAU, e + TAU]
+                .into_iter()
+                .find(|c| (lo..=hi).contains(c))
+                .unwrap_or(e)
         });
         let (u, v, turns) = match sh {
             Some(sh) => (
