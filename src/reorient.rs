@@ -684,6 +684,8 @@ pub struct Choice {
 }
 
 /// Search status after a [`Reorienter::step`].
+// fixed-size by design (no allocation): the result travels by value
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Status {
     /// More work to do.

@@ -160,16 +160,20 @@ fn joint_motion_matches_its_finite_differences_and_limits() {
         }
         let j0 = m.joints_at(0.0);
         let j1 = m.joints_at(t_b);
-        for k in 0..3 {
-            assert!((j0.q[k] - q0[k]).abs() < 1e-12);
-            assert!(wrap_pi(j1.q[k] - m.q_end[k]).abs() < 1e-12);
+        for ((a, b), (c, d)) in
+            j0.q.iter()
+                .zip(q0.iter())
+                .zip(j1.q.iter().zip(m.q_end.iter()))
+        {
+            assert!((a - b).abs() < 1e-12);
+            assert!(wrap_pi(c - d).abs() < 1e-12);
         }
         let q_ik = p
             .ik()
             .solve(&p.problem().path.pose(0.0), m.theta_target, Elbow::Positive)
             .unwrap();
-        for k in 0..3 {
-            assert!(wrap_pi(q_ik[k] - m.q_end[k]).abs() < 1e-9);
+        for (a, b) in q_ik.iter().zip(m.q_end.iter()) {
+            assert!(wrap_pi(a - b).abs() < 1e-9);
         }
         // Central differences, and the limits, along the move.
         let dt = 1e-4 * m.t_move;
