@@ -21,9 +21,11 @@
 //! at rest with `theta0(T) = theta*` (to [`Settings::yaw_tol`]) and the arm
 //! at `q_f = IK(theta*, pose_0)`, so the end-effector sits at the path's
 //! start pose, `S` beyond `S0` all along, joint angles, rates and
-//! accelerations within [`JointLimits`]. The arm target is the centre of a
-//! feasible arc (largest margin, at least [`Settings::margin_rad`] from its
-//! ends); the reached yaw is verified by running the whole path from it.
+//! accelerations within [`JointLimits`]. The arm targets three points of
+//! each of the [`MAX_TARGETS`] widest feasible arcs: [`Settings::margin_rad`]
+//! inside either end, and the centre; the reached yaw is verified by
+//! running the whole path from it. A start whose `S` is already on the
+//! wrong side of `S0` has no maneuver ([`Reason::StartBeyondMargin`]).
 //!
 //! **Arm maneuver.** Phase `sigma = quintic_unit(tau)`, `tau = t / T`
 //! ([`crate::path::quintic_unit`]: zero rate and acceleration at both
@@ -45,8 +47,11 @@
 //! change (for any lift `n`) is refined by [`crate::roots::illinois`], and
 //! the result is integrated once more and checked. Shapes: loops in the
 //! planes (q1, q2), (q2, q3), (q1, q3), both senses, 1 or 2 turns,
-//! `a_max` 0.4 or 0.8 rad ([`SHAPES`]), tried in order of increasing `T`:
-//! the first verified one is the shortest arm maneuver of the family.
+//! `a_max` 0.4 or 0.8 rad ([`SHAPES`]); the (target point, shape) pairs are
+//! tried in order of increasing `T`: the first verified one is the shortest
+//! arm maneuver of the family. End angles are `IK(theta*)` shifted by
+//! multiples of `2 pi` per joint to the value nearest the start inside the
+//! joint's range.
 //!
 //! **Waiting.** With `h_z != 0` and the arm held at `q_0`, the whole system
 //! turns rigidly about the CM at `omega = h_z / d_zz(q_0)`, the end-effector
@@ -87,7 +92,7 @@ use crate::follow::{Deriv, Deviation, FlowFault, FollowError, Ode, Outcome, Tole
 use crate::frames::{Attitude, Vec3};
 use crate::genjac::{EvalError, PlanarEvaluation};
 use crate::integrate::{Attempt, StartFault, Stepper};
-use crate::path::quintic_unit;
+use crate::path::{quintic_unit, wrap_2pi, wrap_pi};
 use crate::planner::planar::PlanarPlanner;
 use crate::planner::{FeasibleSet, PlanError};
 use crate::roots::{illinois, Bracket, RootTol};
@@ -748,10 +753,6 @@ fn unit(j: usize, s: f64) -> [f64; 3] {
     e
 }
 
-fn wrap_pi(a: f64) -> f64 {
-    crate::path::wrap_pi(a)
-}
-
 impl<'a> Reorienter<'a> {
     /// A search from joint angles `q0` (rad) and yaw `theta0` (rad) to the
     /// feasible set `set` of `planner`'s problem (the momentum is the
@@ -982,7 +983,7 @@ impl<'a> Reorienter<'a> {
     fn set_margin(&self, theta: f64) -> f64 {
         let mut best = f64::NEG_INFINITY;
         for t in self.targets.iter() {
-            let d = crate::path::wrap_2pi(theta - t.lo);
+            let d = wrap_2pi(theta - t.lo);
             let m = if d <= t.len {
                 d.min(t.len - d)
             } else {
@@ -1203,7 +1204,7 @@ impl<'a> Reorienter<'a> {
             // theta0 + omega t_w + delta = theta + 2 pi n, smallest t_w >= 0.
             let need = theta - self.theta0 - delta;
             let period = TAU / omega.abs();
-            let mut t_w = crate::path::wrap_2pi(need * omega.signum()) / omega.abs();
+            let mut t_w = wrap_2pi(need * omega.signum()) / omega.abs();
             if t_w >= period {
                 t_w = 0.0;
             }
