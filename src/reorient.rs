@@ -91,7 +91,7 @@ use core::f64::consts::{PI, TAU};
 use crate::follow::{Deriv, Deviation, FlowFault, FollowError, Ode, Outcome, Tolerance};
 use crate::frames::{Attitude, Vec3};
 use crate::genjac::{EvalError, PlanarEvaluation};
-use crate::integrate::{Attempt, StartFault, Stepper};
+use crate::integrate::{Attempt, StartFault, State, Stepper};
 use crate::path::{quintic_unit, wrap_2pi, wrap_pi};
 use crate::planner::planar::PlanarPlanner;
 use crate::planner::{FeasibleSet, PlanError};
@@ -546,11 +546,9 @@ impl Ode<[f64; 4]> for ManeuverFlow<'_> {
         })
     }
     fn project(&self, tau: f64, x: &mut [f64; 4]) -> Result<(), FollowError> {
-        if x.iter().all(|v| v.is_finite()) {
-            Ok(())
-        } else {
-            Err(FollowError::NonFiniteState { t: tau })
-        }
+        x.all_finite()
+            .then_some(())
+            .ok_or(FollowError::NonFiniteState { t: tau })
     }
     /// The integrated joint angles against the closed form: the
     /// end-effector of the state minus that of `q(tau)`, same yaw.
