@@ -216,9 +216,10 @@ impl core::fmt::Display for ReorientError {
 pub enum Reason {
     /// The feasible set is empty.
     NoFeasibleSet,
-    /// `S` at the start is already on the wrong side of `S0` (or the start
-    /// configuration is outside the joint ranges): no maneuver from it stays
-    /// beyond `S0`.
+    /// The start configuration is outside the joint ranges.
+    StartOutsideRange,
+    /// `S` at the start is already on the wrong side of `S0`: no maneuver
+    /// from it stays beyond `S0`.
     StartBeyondMargin,
     /// No feasible arc is wider than twice the margin.
     NoTargetWithMargin,
@@ -246,6 +247,7 @@ impl Reason {
     pub fn name(&self) -> &'static str {
         match self {
             Reason::NoFeasibleSet => "no_feasible_set",
+            Reason::StartOutsideRange => "start_outside_range",
             Reason::StartBeyondMargin => "start_beyond_margin",
             Reason::NoTargetWithMargin => "no_target_with_margin",
             Reason::NoDrift => "no_drift",
@@ -836,13 +838,15 @@ impl<'a> Reorienter<'a> {
         let mut eval = PlanarEvaluation::new();
         eval.update(planner.problem().model, &q0)?;
         let start_margin = margin_of(eval.measures().s, planner.problem().s0);
-        if status == Status::Running
-            && (start_margin.is_nan() || start_margin <= 0.0 || limits.violated(&q0))
-        {
-            status = Status::Failed {
-                arm: Reason::StartBeyondMargin,
-                wait: Reason::StartBeyondMargin,
-            };
+        let start = if limits.violated(&q0) {
+            Some(Reason::StartOutsideRange)
+        } else if start_margin.is_nan() || start_margin <= 0.0 {
+            Some(Reason::StartBeyondMargin)
+        } else {
+            None
+        };
+        if let (Status::Running, Some(r)) = (status, start) {
+            status = Status::Failed { arm: r, wait: r };
         }
         Ok(Reorienter {
             planner,

@@ -263,6 +263,36 @@ fn typed_reasons_when_there_is_no_maneuver() {
         }
         other => panic!("{other:?}"),
     }
+    // A start outside the joint ranges, and one already beyond S0 (the
+    // folded elbow, S < 0 < S0).
+    let tight = JointLimits::try_new([-0.1; 3], [0.1; 3], [0.1; 3], [0.05; 3]).unwrap();
+    let mut r = Reorienter::try_new(&p, &set, q0, th0, tight, s).unwrap();
+    let out = Reason::StartOutsideRange;
+    assert_eq!(
+        r.run().unwrap(),
+        Status::Failed {
+            arm: out,
+            wait: out
+        }
+    );
+    let pose = p.problem().path.pose(0.0);
+    let q_neg = p.ik().solve(&pose, th0, Elbow::Negative).unwrap();
+    let mut ev = dsguard::PlanarEvaluation::new();
+    ev.update(&e.model, &q_neg).unwrap();
+    assert!(
+        ev.measures().s < robots::PLANAR3_EXAMPLE_S0,
+        "{}",
+        ev.measures().s
+    );
+    let mut r = Reorienter::try_new(&p, &set, q_neg, th0, limits(), s).unwrap();
+    let beyond = Reason::StartBeyondMargin;
+    assert_eq!(
+        r.run().unwrap(),
+        Status::Failed {
+            arm: beyond,
+            wait: beyond
+        }
+    );
     // Bad inputs.
     let nan = Reorienter::try_new(&p, &set, [f64::NAN, 0.0, 0.0], th0, limits(), s);
     assert!(matches!(
