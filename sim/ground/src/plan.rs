@@ -132,6 +132,9 @@ pub struct PlanarSpec {
     pub grid_angles: Option<u32>,
     /// Points of the `S_min` plot (default 360).
     pub plot_points: Option<u32>,
+    /// An initial base angle (deg) to reorient from, the arm at the path
+    /// start pose: the report gets the maneuver (docs/reorient.md).
+    pub theta0_deg: Option<f64>,
 }
 
 /// The `[spatial]` table.
@@ -265,6 +268,9 @@ pub fn validate_scenario(sc: &PlanScenario) -> Result<(), PlanCliError> {
         urdf::locks_from_toml(v).map_err(invalid)?;
     }
     keys::nonzero("s0", sc.s0).map_err(invalid)?;
+    if let Some(t) = sc.planar.theta0_deg {
+        finite_all("planar.theta0_deg", &[t])?;
+    }
     let p = &sc.path;
     for (key, v) in [
         ("path.a", p.a.as_deref()),
@@ -834,10 +840,70 @@ fn run_planar(
             "reachable": r.is_some(),
             "outcome": r.as_ref().map(|r| r.outcome.name()),
         })).collect::<Vec<_>>(),
+        "reorientation": reorient_json(&planner, &set, sc.planar.theta0_deg)?,
         "witnesses": witnesses,
         "files": [files_smin.display().to_string(), files_s.display().to_string(), files_q.display().to_string()],
     }))
 }
+
+/// The reorientation from `theta0_deg` (arm at `IK` of the path start pose)
+/// into `set` under [`dsguard::reorient`] with [`REORIENT_LIMITS`]: both
+/// options and the chosen one, or the reasons; `null` without `theta0_deg`.
+fn reorient_json(
+    planner: &PlanarPlanner,
+    set: &FeasibleSet,
+    theta0_deg: Option<f64>,
+) -> Result<Value, PlanCliError> {
+    use dsguard::reorient::{JointLimits, Reason, Reorienter, Settings, Status, Verified};
+    let Some(deg) = theta0_deg else {
+        return Ok(Value::Null);
+    };
+    let th = deg.to_radians();
+    let p = planner.problem();
+    let Ok(q0) = planner.ik().solve(&p.path.pose(0.0), th, p.elbow) else {
+        return Ok(json!({"theta0_deg": deg, "error": "start pose unreachable at this angle"}));
+    };
+    let (lo, hi, v, a) = REORIENT_LIMITS;
+    let lim = JointLimits::try_new([lo; 3], [hi; 3], [v; 3], [a; 3])
+        .map_err(|e| invalid(e.to_string()))?;
+    let t = Instant::now();
+    let st = Reorienter::try_new(planner, set, q0, th, lim, Settings::default())
+        .and_then(|mut r| r.run())
+        .map_err(|e| invalid(e.to_string()))?;
+    let ms = t.elapsed().as_secs_f64() * 1e3;
+    let opt = |o: Result<Verified, Reason>| match o {
+        Ok(v) => json!({
+            "kind": format!("{:?}", v.maneuver.kind).to_lowercase(),
+            "duration_s": v.maneuver.duration(), "wait_s": v.maneuver.t_wait,
+            "move_s": v.maneuver.t_move, "amplitude_rad": v.maneuver.amp,
+            "turns": v.maneuver.turns, "joint_travel_rad": v.joint_travel,
+            "theta0_end_deg": v.run.theta_end.to_degrees().rem_euclid(360.0), "yaw_error_rad": v.yaw_error,
+            "pose_error_m": v.pose_error, "min_margin": v.min_margin,
+            "set_margin_deg": v.set_margin.to_degrees(), "path_margin": v.path_margin,
+        }),
+        Err(e) => json!({"reason": e.name()}),
+    };
+    let body = match st {
+        Status::Done(c) => json!({
+            "chosen": opt(Ok(c.chosen)), "arm": opt(c.arm), "wait": opt(c.wait),
+            "integrations": c.integrations,
+        }),
+        Status::Failed { arm, wait } => {
+            json!({"chosen": null, "arm": opt(Err(arm)), "wait": opt(Err(wait))})
+        }
+        Status::Running => json!({"chosen": null, "error": "search did not end"}),
+    };
+    let mut out = json!({"theta0_deg": deg, "search_ms": ms, "limits": {
+        "q_range_rad": [lo, hi], "rate_rad_s": v, "accel_rad_s2": a}});
+    if let (Value::Object(o), Value::Object(b)) = (&mut out, body) {
+        o.extend(b);
+    }
+    Ok(out)
+}
+
+/// Joint limits of the reorientation in `dsguard plan`: range (rad, both
+/// ends), rate (rad/s), acceleration (rad/s²), for every joint.
+pub const REORIENT_LIMITS: (f64, f64, f64, f64) = (-3.1, 3.1, 0.1, 0.05);
 
 /// Writes `<stem>_s_along_path.svg` (`S(t)` of the witness runs, `S0` with
 /// its safe side, the ends of runs that stopped early) unless there is no

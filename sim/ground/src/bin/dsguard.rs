@@ -533,6 +533,31 @@ fn plan_summary(r: &serde_json::Value, file: &std::path::Path) -> String {
             },
             100.0 * frac
         ));
+        let ro = &r["reorientation"];
+        if !ro.is_null() {
+            let d = |o: &serde_json::Value| match o["duration_s"].as_f64() {
+                Some(t) => format!(
+                    "{:.1} s ({}, hold {:.1} s, to {:.2} deg, joint travel {:.2} rad)",
+                    t,
+                    o["kind"].as_str().unwrap_or("?"),
+                    o["wait_s"].as_f64().unwrap_or(f64::NAN),
+                    o["theta0_end_deg"].as_f64().unwrap_or(f64::NAN),
+                    o["joint_travel_rad"].as_f64().unwrap_or(f64::NAN)
+                ),
+                None => format!("none ({})", o["reason"].as_str().unwrap_or("?")),
+            };
+            s.push_str(&format!(
+                "reorientation from {:.2} deg: arm {}, wait {}; chosen: {}\n",
+                ro["theta0_deg"].as_f64().unwrap_or(f64::NAN),
+                d(&ro["arm"]),
+                d(&ro["wait"]),
+                if ro["chosen"].is_null() {
+                    "none".into()
+                } else {
+                    d(&ro["chosen"])
+                }
+            ));
+        }
     } else {
         s.push_str(&format!(
             "feasible grid attitudes: {} of {} ({:.1} %), reachable {}\n",
