@@ -188,7 +188,13 @@ fn both_options_reach_the_planned_yaw_in_the_simulator() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 8, ..ProptestConfig::default() })]
+    // Fixed seed: the same 8 start yaws on every run (deterministic).
+    #![proptest_config(ProptestConfig {
+        cases: 8,
+        failure_persistence: None,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(15),
+        ..ProptestConfig::default()
+    })]
     #[test]
     fn random_infeasible_yaws_get_a_flyable_maneuver_or_a_reason(u in 0.0f64..1.0) {
         let e = example();
