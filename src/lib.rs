@@ -29,6 +29,7 @@
 //! * [`motion`]: resolved rates (joint and base rates from a twist, minimum
 //!   norm and null-space motion for a redundant arm) and back.
 //! * [`margin`]: S against S0 every tick: rate, hysteresis states, stop prediction.
+//! * [`limits`]: the margin `S0` implied by the joint-rate limits.
 //! * [`linalg`]: small bounded, panic-free linear algebra.
 //! * [`robots`]: the two example systems, built in code.
 //! * [`path`]: prescribed end-effector paths and the quintic time law.
@@ -54,6 +55,7 @@ pub mod genjac;
 pub mod ik;
 pub mod integrate;
 pub mod kinematics;
+pub mod limits;
 pub mod linalg;
 pub mod margin;
 pub mod model;

@@ -5,6 +5,7 @@
 //! * [`workspace`]: singular and margin sets of `S` and their distances from
 //!   the system centre of mass, PIW/PDW radii (`dsguard workspace`).
 //! * [`plan`]: feasible initial attitudes for a scenario file (`dsguard plan`).
+//! * [`robust`]: feasible attitudes under uncertainty, sharded campaigns (`dsguard robust`, `dsguard merge`).
 //! * [`plot`]: SVG plots (line plots with a margin line and shaded
 //!   intervals, heat maps with contour curves).
 //!
@@ -17,4 +18,5 @@
 pub mod eval;
 pub mod plan;
 pub mod plot;
+pub mod robust;
 pub mod workspace;

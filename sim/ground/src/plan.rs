@@ -360,7 +360,11 @@ fn pt2(v: &Option<Vec<f64>>, name: &str) -> Result<[f64; 2], PlanCliError> {
     }
 }
 
-fn planar_path(sc: &PlanScenario) -> Result<PlanarPath, PlanCliError> {
+/// The planar path of a scenario (`[path]` and `t_f`).
+///
+/// # Errors
+/// [`PlanCliError::Invalid`].
+pub fn planar_path(sc: &PlanScenario) -> Result<PlanarPath, PlanCliError> {
     let p = &sc.path;
     let curve = match p.kind.as_str() {
         "line" => PlanarCurve::Line {

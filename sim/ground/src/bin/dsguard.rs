@@ -52,6 +52,44 @@ enum Command {
     /// feasible intervals (planar) or the SO(3) map (spatial) as JSON, and
     /// SVG plots of S_min and of S along the path.
     Plan(PlanArgs),
+    /// Feasible initial attitudes under uncertainty (planar): the share of
+    /// sampled systems for which the motion stays clear, per attitude.
+    Robust(RobustArgs),
+    /// Merge the shard reports of `dsguard robust --shard` into the report
+    /// of the unsharded run.
+    Merge(MergeArgs),
+}
+
+#[derive(Debug, Args)]
+struct RobustArgs {
+    /// Robust scenario (TOML: `plan`, `scan`, `confidence`, `[dispersion]`).
+    #[arg(long, value_name = "FILE.toml")]
+    scenario: PathBuf,
+    /// Sampled systems K.
+    #[arg(long, default_value_t = 100)]
+    samples: u64,
+    /// Key of the per-sample random streams.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Run only the samples k with k mod n = i.
+    #[arg(long, value_name = "i/n")]
+    shard: Option<dsguard_ground::robust::Shard>,
+    /// Directory of the report and the plot.
+    #[arg(long, value_name = "DIR", default_value = "out/robust")]
+    out: PathBuf,
+    /// No progress on stderr.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Debug, Args)]
+struct MergeArgs {
+    /// The merged report (JSON).
+    #[arg(long, value_name = "FILE.json")]
+    out: PathBuf,
+    /// Shard reports.
+    #[arg(required = true)]
+    shards: Vec<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -163,6 +201,8 @@ enum CliError {
         err: Box<PlanCliError>,
     },
     Output(String),
+    /// `dsguard robust` or `dsguard merge` failed.
+    Robust(dsguard_ground::robust::RobustError),
     /// A bad argument value (exit status 2).
     Arg(String),
     /// stdout was closed by its reader: end quietly.
@@ -190,6 +230,7 @@ impl fmt::Display for CliError {
                 err => write!(f, "plan: '{scenario}': {err}"),
             },
             CliError::Output(m) => write!(f, "cannot write output: {m}"),
+            CliError::Robust(e) => write!(f, "robust: {e}"),
             CliError::Arg(m) => write!(f, "{m} (see dsguard --help)"),
             CliError::ClosedPipe => write!(f, "stdout closed"),
         }
@@ -563,6 +604,19 @@ fn run(cli: &Cli) -> Result<(), CliError> {
         Command::Eval(a) => run_eval(a),
         Command::Workspace(a) => run_workspace(a),
         Command::Plan(a) => run_plan(a),
+        Command::Robust(a) => dsguard_ground::robust::cli_robust(
+            &a.scenario,
+            a.samples,
+            a.seed,
+            a.shard,
+            &a.out,
+            a.quiet,
+        )
+        .map_err(CliError::Robust)
+        .and_then(|s| print_text(&s)),
+        Command::Merge(a) => dsguard_ground::robust::cli_merge(&a.shards, &a.out)
+            .map_err(CliError::Robust)
+            .and_then(|s| print_text(&s)),
     }
 }
 

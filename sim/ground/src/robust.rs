@@ -1,0 +1,725 @@
+//! `dsguard robust` and `dsguard merge`: feasible initial attitudes under
+//! uncertain mass properties, momentum and attitude knowledge (issue 19,
+//! items 2–4), planar robots.
+//!
+//! A robust scenario names a plan scenario (`plan`, relative to the robust
+//! file) and its dispersions, each the standard deviation of a normal error:
+//!
+//! ```text
+//! m_k'   = m_k (1 + mass_rel z)                 every body k = 0..N
+//! c_k'   = c_k + com_abs [z, z, 0]              (in the motion plane)
+//! I_k'   = I_k (1 + inertia_rel z)
+//! h'     = h + h_abs z                          (the estimate's error)
+//! theta' = theta_in + attitude_deg z            (initial attitude knowledge)
+//! ```
+//!
+//! Sample `k` is one system: its draws `z` come from the ChaCha8 stream
+//! `k` of the key `seed` (`ChaCha8Rng::seed_from_u64(seed)`, `set_stream(k)`),
+//! always in the order above (base first), so a sample's draws do not
+//! depend on which shard or thread runs it, and scaling every dispersion by
+//! one factor scales the same draws (common random numbers). For each scan
+//! attitude `theta_in` the sampled system runs the path from `theta'` with
+//! the core's planner run (`PlanarPlanner::worst_margin`, the adaptive
+//! integrator with its singularity and path checks); it is *clear* when that
+//! run completes with a positive worst margin. A run that errs, a model the
+//! draw makes invalid, or an unreachable start is not clear (and counted).
+//! The probability of an attitude is its clear count over `K`; the robust
+//! set at confidence `c` is the attitudes with probability at least `c`,
+//! beside the nominal set (the unperturbed system).
+//!
+//! Sharding: `--shard i/n` runs the samples `k` with `k mod n = i`; the
+//! shard reports carry integer counts, and [`merge`] sums them into the
+//! report of the unsharded run, byte for byte.
+
+use std::collections::BTreeSet;
+use std::f64::consts::PI;
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use dsguard::follow::Tolerance;
+use dsguard::ik::Elbow;
+use dsguard::model::Body;
+use dsguard::planner::planar::{PlanarPlanner, PlanarProblem};
+use dsguard::{PlanarModel, RobotModel, Vec3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::plan::{self, MomentumSpec, PlanCliError};
+use crate::plot::{self, HLine, LinePlot, Series, Side, PALETTE};
+use dsguard_files::text;
+use dsguard_files::urdf::{self, LoadOptions, LoadedModel, PlanarMode};
+
+/// Errors of `dsguard robust` and `dsguard merge`.
+#[derive(Debug)]
+pub enum RobustError {
+    /// A file cannot be read or written.
+    Io(String),
+    /// The robust scenario or a shard report does not parse.
+    Parse(String),
+    /// A value is out of range or inconsistent.
+    Invalid(String),
+    /// The plan scenario.
+    Plan(PlanCliError),
+}
+
+impl fmt::Display for RobustError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            RobustError::Io(m) | RobustError::Parse(m) | RobustError::Invalid(m) => {
+                write!(f, "{m}")
+            }
+            RobustError::Plan(e) => write!(f, "plan scenario: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for RobustError {}
+
+fn invalid(m: impl Into<String>) -> RobustError {
+    RobustError::Invalid(m.into())
+}
+
+/// The `[dispersion]` table: standard deviations (module doc); all default 0.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Dispersion {
+    /// Relative mass error of every body (1 sigma).
+    #[serde(default)]
+    pub mass_rel: f64,
+    /// CM position error of every body, per in-plane coordinate (m, 1 sigma).
+    #[serde(default)]
+    pub com_abs: f64,
+    /// Relative inertia error of every body (1 sigma).
+    #[serde(default)]
+    pub inertia_rel: f64,
+    /// Angular momentum error (N m s, 1 sigma).
+    #[serde(default)]
+    pub h_abs: f64,
+    /// Initial attitude knowledge error (deg, 1 sigma).
+    #[serde(default)]
+    pub attitude_deg: f64,
+}
+
+impl Dispersion {
+    /// Every dispersion times `f` (the common-random-numbers family).
+    pub fn scaled(&self, f: f64) -> Dispersion {
+        Dispersion {
+            mass_rel: self.mass_rel * f,
+            com_abs: self.com_abs * f,
+            inertia_rel: self.inertia_rel * f,
+            h_abs: self.h_abs * f,
+            attitude_deg: self.attitude_deg * f,
+        }
+    }
+    fn validate(&self) -> Result<(), RobustError> {
+        for (k, v, hi) in [
+            ("mass_rel", self.mass_rel, 0.3),
+            ("com_abs", self.com_abs, 1.0),
+            ("inertia_rel", self.inertia_rel, 0.3),
+            ("h_abs", self.h_abs, 1e3),
+            ("attitude_deg", self.attitude_deg, 180.0),
+        ] {
+            if !(v.is_finite() && (0.0..=hi).contains(&v)) {
+                return Err(invalid(format!("dispersion.{k} must be in 0..={hi} (got {v})")));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A robust scenario file.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RobustScenario {
+    /// The plan scenario (TOML), relative to this file.
+    pub plan: String,
+    /// Scan attitudes over `[0, 360)` deg (default 72).
+    pub scan: Option<u32>,
+    /// Confidence of the robust set (default 0.95).
+    pub confidence: Option<f64>,
+    /// The dispersions.
+    #[serde(default)]
+    pub dispersion: Dispersion,
+}
+
+/// A campaign: the planar problem, its scan and dispersions.
+#[derive(Clone, Debug)]
+pub struct Campaign {
+    model: PlanarModel,
+    path: dsguard::path::PlanarPath,
+    h_z: f64,
+    s0: f64,
+    elbow: Elbow,
+    tol: Tolerance,
+    /// Scan attitudes (rad).
+    pub attitudes: Vec<f64>,
+    /// Confidence of the robust set.
+    pub confidence: f64,
+    /// The dispersions.
+    pub dispersion: Dispersion,
+    /// The scenario as named on the command line.
+    pub scenario: String,
+}
+
+/// The draws of one sample (module doc), standard normal.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Draws {
+    /// Per body (base first): mass, CM x, CM y, inertia.
+    pub body: [[f64; 4]; 4],
+    /// Momentum.
+    pub h: f64,
+    /// Initial attitude.
+    pub attitude: f64,
+}
+
+impl Draws {
+    /// The draws of sample `k` under `seed`.
+    pub fn of(seed: u64, k: u64) -> Draws {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(k);
+        let mut z = || -> f64 { StandardNormal.sample(&mut rng) };
+        let mut body = [[0.0; 4]; 4];
+        for b in body.iter_mut() {
+            for v in b.iter_mut() {
+                *v = z();
+            }
+        }
+        let h = z();
+        let attitude = z();
+        Draws { body, h, attitude }
+    }
+}
+
+/// Verdict of one sampled run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    /// Completed with a positive worst margin.
+    Clear,
+    /// Completed or ended without keeping the margin.
+    NotClear,
+    /// The sampled model is invalid, or the run returned an error.
+    Failed,
+}
+
+fn perturb_body(b: &Body, z: &[f64; 4], d: &Dispersion) -> Option<Body> {
+    let [zm, zx, zy, zi] = *z;
+    let com = b.com() + Vec3::new(d.com_abs * zx, d.com_abs * zy, 0.0);
+    Body::try_new(
+        b.mass() * (1.0 + d.mass_rel * zm),
+        com,
+        b.inertia() * (1.0 + d.inertia_rel * zi),
+    )
+    .ok()
+}
+
+impl Campaign {
+    /// Reads a robust scenario and its plan scenario (planar robots).
+    ///
+    /// # Errors
+    /// [`RobustError`].
+    pub fn read(file: &Path) -> Result<Campaign, RobustError> {
+        let body = text::read_text_file(file, text::MAX_SCENARIO_BYTES).map_err(RobustError::Io)?;
+        let rs: RobustScenario = toml::from_str(&body).map_err(|e| {
+            RobustError::Parse(format!(
+                "{}: {}",
+                file.display(),
+                text::toml_error_line(&e, Some(&body))
+            ))
+        })?;
+        rs.dispersion.validate()?;
+        let scan = rs.scan.unwrap_or(72);
+        if !(3..=3600).contains(&scan) {
+            return Err(invalid(format!("scan must be in 3..=3600 (got {scan})")));
+        }
+        let confidence = rs.confidence.unwrap_or(0.95);
+        if !(confidence > 0.0 && confidence <= 1.0) {
+            return Err(invalid(format!(
+                "confidence must be in (0, 1] (got {confidence})"
+            )));
+        }
+        let dir = file.parent().unwrap_or_else(|| Path::new("."));
+        let plan_file = dir.join(&rs.plan);
+        let (sc, robot_path) = plan::read_scenario(&plan_file).map_err(RobustError::Plan)?;
+        let opts = LoadOptions {
+            ee_link: sc.ee_link.clone(),
+            planar: PlanarMode::Detect,
+            locks: Vec::new(),
+        };
+        let robot = urdf::load_file(&robot_path, &opts)
+            .map_err(|e| RobustError::Plan(PlanCliError::Robot(robot_path.display().to_string(), e)))?;
+        let LoadedModel::Planar(model) = robot.model else {
+            return Err(invalid(
+                "robust campaigns take planar robots (the spatial map is not done yet)",
+            ));
+        };
+        let h_z = match sc.h {
+            MomentumSpec::Scalar(h) => h,
+            MomentumSpec::Vector([0.0, 0.0, h]) => h,
+            MomentumSpec::Vector(_) => return Err(invalid("planar robot: h must be along z")),
+        };
+        let path = plan::planar_path(&sc).map_err(RobustError::Plan)?;
+        let elbow = match sc.planar.elbow.as_deref().unwrap_or("positive") {
+            "positive" => Elbow::Positive,
+            "negative" => Elbow::Negative,
+            e => return Err(invalid(format!("planar.elbow '{e}'"))),
+        };
+        let steps = sc.steps.unwrap_or_else(|| sc.t_f.ceil().max(1.0) as u32);
+        let mut tol = Tolerance::for_steps(sc.t_f, steps);
+        if let Some(v) = sc.tol {
+            tol = tol.with_tol(v);
+        }
+        Ok(Campaign {
+            model,
+            path,
+            h_z,
+            s0: sc.s0,
+            elbow,
+            tol,
+            attitudes: (0..scan)
+                .map(|i| 2.0 * PI * f64::from(i) / f64::from(scan))
+                .collect(),
+            confidence,
+            dispersion: rs.dispersion,
+            scenario: file.display().to_string(),
+        })
+    }
+
+    /// The campaign with its dispersions replaced.
+    pub fn with_dispersion(&self, d: Dispersion) -> Campaign {
+        Campaign {
+            dispersion: d,
+            ..self.clone()
+        }
+    }
+
+    /// The system of draws `z` (`None`: the draw makes the model invalid).
+    fn sampled_model(&self, z: &Draws) -> Option<PlanarModel> {
+        let d = &self.dispersion;
+        let m = self.model.model();
+        let [zb, l1, l2, l3] = &z.body;
+        let base = perturb_body(m.base(), zb, d)?;
+        let links = m.links();
+        let new_links = [
+            perturb_body(&links[0], l1, d)?,
+            perturb_body(&links[1], l2, d)?,
+            perturb_body(&links[2], l3, d)?,
+        ];
+        let rm = RobotModel::try_new(base, *m.joints(), new_links, *m.ee()).ok()?;
+        PlanarModel::try_new(rm).ok()
+    }
+
+    /// The verdicts of the system of draws `z` (`None`: the nominal system)
+    /// at every scan attitude.
+    pub fn verdicts(&self, z: Option<&Draws>) -> Vec<Verdict> {
+        let (model, h_z, e) = match z {
+            None => (self.model, self.h_z, 0.0),
+            Some(z) => match self.sampled_model(z) {
+                Some(m) => (
+                    m,
+                    self.h_z + self.dispersion.h_abs * z.h,
+                    self.dispersion.attitude_deg.to_radians() * z.attitude,
+                ),
+                None => return vec![Verdict::Failed; self.attitudes.len()],
+            },
+        };
+        let Ok(planner) = PlanarPlanner::try_new(PlanarProblem {
+            model: &model,
+            path: &self.path,
+            h_z,
+            s0: self.s0,
+            elbow: self.elbow,
+            tol: self.tol,
+        }) else {
+            return vec![Verdict::Failed; self.attitudes.len()];
+        };
+        self.attitudes
+            .iter()
+            .map(|th| match planner.worst_margin(th + e) {
+                Ok((g, _)) if g > 0.0 => Verdict::Clear,
+                Ok(_) => Verdict::NotClear,
+                Err(_) => Verdict::Failed,
+            })
+            .collect()
+    }
+}
+
+/// A shard `i/n` (`i < n`, `n >= 1`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// Index.
+    pub index: u64,
+    /// Count.
+    pub count: u64,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let (a, b) = s
+            .split_once('/')
+            .ok_or_else(|| format!("shard '{s}': expected i/n"))?;
+        let index: u64 = a.trim().parse().map_err(|_| format!("shard '{s}': bad i"))?;
+        let count: u64 = b.trim().parse().map_err(|_| format!("shard '{s}': bad n"))?;
+        if count == 0 || index >= count || count > 1_000_000 {
+            return Err(format!("shard '{s}': need 0 <= i < n <= 1000000"));
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+/// The report of a campaign or of one shard (JSON). Every field is a
+/// function of the scenario, `samples`, `seed` and the integer counts, so
+/// a merge reproduces the unsharded report exactly.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Report {
+    /// The robust scenario as named.
+    pub scenario: String,
+    /// Samples `K` of the whole campaign.
+    pub samples: u64,
+    /// The key of the sample streams.
+    pub seed: u64,
+    /// The shard (`None`: the whole campaign, or a merge).
+    pub shard: Option<Shard>,
+    /// The dispersions.
+    pub dispersion: Dispersion,
+    /// Confidence of the robust set.
+    pub confidence: f64,
+    /// Scan attitudes (deg).
+    pub attitudes_deg: Vec<f64>,
+    /// Nominal verdict per attitude (clear or not).
+    pub nominal_clear: Vec<bool>,
+    /// Clear runs per attitude over this report's samples.
+    pub clear: Vec<u64>,
+    /// Failed runs (invalid sampled model or integrator error) per attitude.
+    pub failed: Vec<u64>,
+    /// Samples this report covers.
+    pub covered: u64,
+    /// `clear / samples` per attitude (only in a whole or merged report).
+    pub probability: Option<Vec<f64>>,
+    /// Attitudes (deg) with probability at least `confidence`.
+    pub robust_set_deg: Option<Vec<f64>>,
+    /// Attitudes (deg) clear for the nominal system.
+    pub nominal_set_deg: Vec<f64>,
+}
+
+impl Report {
+    fn finish(&mut self) {
+        let k = self.samples.max(1) as f64;
+        let p: Vec<f64> = self.clear.iter().map(|&c| c as f64 / k).collect();
+        self.robust_set_deg = Some(
+            self.attitudes_deg
+                .iter()
+                .zip(&p)
+                .filter(|(_, &p)| p >= self.confidence)
+                .map(|(a, _)| *a)
+                .collect(),
+        );
+        self.probability = Some(p);
+    }
+}
+
+/// Runs `samples` samples (those of `shard`) on all cores, calling
+/// `progress(done, total)` as samples finish.
+///
+/// # Errors
+/// [`RobustError::Invalid`] for zero samples.
+pub fn run(
+    c: &Campaign,
+    samples: u64,
+    seed: u64,
+    shard: Option<Shard>,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<Report, RobustError> {
+    if samples == 0 || samples > 100_000_000 {
+        return Err(invalid("samples must be in 1..=100000000"));
+    }
+    let sh = shard.unwrap_or(Shard { index: 0, count: 1 });
+    let mine: Vec<u64> = (sh.index..samples).step_by(sh.count as usize).collect();
+    let total = mine.len() as u64;
+    let done = AtomicU64::new(0);
+    let n = c.attitudes.len();
+    let (clear, failed) = mine
+        .par_iter()
+        .map(|&k| {
+            let v = c.verdicts(Some(&Draws::of(seed, k)));
+            let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+            progress(d, total);
+            v
+        })
+        .fold(
+            || (vec![0u64; n], vec![0u64; n]),
+            |(mut cl, mut fa), v| {
+                for (i, x) in v.iter().enumerate() {
+                    match x {
+                        Verdict::Clear => cl[i] += 1,
+                        Verdict::Failed => fa[i] += 1,
+                        Verdict::NotClear => {}
+                    }
+                }
+                (cl, fa)
+            },
+        )
+        .reduce(
+            || (vec![0u64; n], vec![0u64; n]),
+            |(a, b), (x, y)| {
+                (
+                    a.iter().zip(&x).map(|(p, q)| p + q).collect(),
+                    b.iter().zip(&y).map(|(p, q)| p + q).collect(),
+                )
+            },
+        );
+    let nominal: Vec<bool> = c
+        .verdicts(None)
+        .iter()
+        .map(|v| *v == Verdict::Clear)
+        .collect();
+    let deg: Vec<f64> = c.attitudes.iter().map(|a| a.to_degrees()).collect();
+    let mut r = Report {
+        scenario: c.scenario.clone(),
+        samples,
+        seed,
+        shard,
+        dispersion: c.dispersion,
+        confidence: c.confidence,
+        nominal_set_deg: deg
+            .iter()
+            .zip(&nominal)
+            .filter(|(_, &ok)| ok)
+            .map(|(a, _)| *a)
+            .collect(),
+        attitudes_deg: deg,
+        nominal_clear: nominal,
+        clear,
+        failed,
+        covered: total,
+        probability: None,
+        robust_set_deg: None,
+    };
+    if shard.is_none() {
+        r.finish();
+    }
+    Ok(r)
+}
+
+/// Merges shard reports into the report of the unsharded run.
+///
+/// # Errors
+/// [`RobustError::Invalid`] when the shards differ in campaign, overlap or
+/// leave samples out.
+pub fn merge(parts: &[Report]) -> Result<Report, RobustError> {
+    let first = parts.first().ok_or_else(|| invalid("merge: no shard reports"))?;
+    let n = first
+        .shard
+        .map(|s| s.count)
+        .ok_or_else(|| invalid("merge: a report is not a shard"))?;
+    let mut seen = BTreeSet::new();
+    let mut out = first.clone();
+    out.shard = None;
+    out.clear = vec![0; first.clear.len()];
+    out.failed = vec![0; first.failed.len()];
+    out.covered = 0;
+    for p in parts {
+        let same = p.scenario == first.scenario
+            && p.samples == first.samples
+            && p.seed == first.seed
+            && p.dispersion == first.dispersion
+            && p.confidence == first.confidence
+            && p.attitudes_deg == first.attitudes_deg
+            && p.nominal_clear == first.nominal_clear;
+        if !same {
+            return Err(invalid("merge: the shards are of different campaigns"));
+        }
+        let s = p.shard.ok_or_else(|| invalid("merge: a report is not a shard"))?;
+        if s.count != n || !seen.insert(s.index) {
+            return Err(invalid(format!(
+                "merge: shard {}/{} repeated or of another split",
+                s.index, s.count
+            )));
+        }
+        for (a, b) in out.clear.iter_mut().zip(&p.clear) {
+            *a += b;
+        }
+        for (a, b) in out.failed.iter_mut().zip(&p.failed) {
+            *a += b;
+        }
+        out.covered += p.covered;
+    }
+    if seen.len() as u64 != n || out.covered != out.samples {
+        return Err(invalid(format!(
+            "merge: {} of {n} shards, {} of {} samples",
+            seen.len(),
+            out.covered,
+            out.samples
+        )));
+    }
+    out.finish();
+    Ok(out)
+}
+
+/// The report as written (pretty JSON, newline-terminated).
+///
+/// # Errors
+/// [`RobustError::Io`].
+pub fn to_json(r: &Report) -> Result<String, RobustError> {
+    serde_json::to_string_pretty(r)
+        .map(|s| s + "\n")
+        .map_err(|e| RobustError::Io(e.to_string()))
+}
+
+/// Reads a report written by [`to_json`].
+///
+/// # Errors
+/// [`RobustError::Io`], [`RobustError::Parse`].
+pub fn read_report(p: &Path) -> Result<Report, RobustError> {
+    let s = text::read_text_file(p, 64 << 20).map_err(RobustError::Io)?;
+    serde_json::from_str(&s).map_err(|e| RobustError::Parse(format!("{}: {e}", p.display())))
+}
+
+/// Plots the probability against the attitude with the confidence line and
+/// the nominal set shaded; returns the file written.
+///
+/// # Errors
+/// [`RobustError::Io`].
+pub fn plot_probability(r: &Report, out: &Path, stem: &str) -> Result<PathBuf, RobustError> {
+    let p = r
+        .probability
+        .as_ref()
+        .ok_or_else(|| invalid("plot: a shard report has no probability"))?;
+    let step = r.attitudes_deg.get(1).copied().unwrap_or(360.0) - r.attitudes_deg[0];
+    let shaded = r
+        .attitudes_deg
+        .iter()
+        .zip(&r.nominal_clear)
+        .filter(|(_, &ok)| ok)
+        .map(|(a, _)| (a - 0.5 * step, a + 0.5 * step))
+        .collect();
+    let file = out.join(format!("{stem}_probability.svg"));
+    let lp = LinePlot {
+        title: format!(
+            "P(clear) over {} sampled systems (seed {})",
+            r.samples, r.seed
+        ),
+        x_label: "initial base angle theta0_in (deg)".into(),
+        y_label: "probability the motion stays clear".into(),
+        series: vec![Series {
+            label: "P(clear)".into(),
+            points: r.attitudes_deg.iter().copied().zip(p.iter().copied()).collect(),
+            color: PALETTE[0],
+        }],
+        hline: Some(HLine {
+            y: r.confidence,
+            label: format!("confidence {}", r.confidence),
+        }),
+        shaded,
+        shaded_label: "nominal feasible".into(),
+        shaded_color: None,
+        safe: Side::Above,
+        safe_label: "robust (P >= confidence)".into(),
+        ..Default::default()
+    };
+    plot::line_plot(&file, &lp, (900, 500)).map_err(|e| RobustError::Io(e.to_string()))?;
+    Ok(file)
+}
+
+/// `dsguard robust`: runs the campaign (or one shard), writes its report to
+/// `out/<stem>.json` (a shard: `out/<stem>.shard-<i>-of-<n>.json`) and,
+/// for a whole campaign, the plot; returns the summary lines. Progress
+/// (one line per 5 % of the samples) goes to stderr unless `quiet`.
+///
+/// # Errors
+/// [`RobustError`].
+pub fn cli_robust(
+    scenario: &Path,
+    samples: u64,
+    seed: u64,
+    shard: Option<Shard>,
+    out: &Path,
+    quiet: bool,
+) -> Result<String, RobustError> {
+    let c = Campaign::read(scenario)?;
+    std::fs::create_dir_all(out).map_err(|e| RobustError::Io(format!("{}: {e}", out.display())))?;
+    let stem = scenario
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "robust".into());
+    let t = std::time::Instant::now();
+    let step = AtomicU64::new(0);
+    let progress = |d: u64, total: u64| {
+        let pct = d * 20 / total.max(1);
+        if !quiet && step.fetch_max(pct, Ordering::Relaxed) < pct {
+            eprintln!(
+                "robust: {d}/{total} samples ({}%), {:.1} s",
+                pct * 5,
+                t.elapsed().as_secs_f64()
+            );
+        }
+    };
+    let r = run(&c, samples, seed, shard, &progress)?;
+    let secs = t.elapsed().as_secs_f64();
+    let name = match shard {
+        Some(s) => format!("{stem}.shard-{}-of-{}.json", s.index, s.count),
+        None => format!("{stem}.json"),
+    };
+    let file = out.join(name);
+    std::fs::write(&file, to_json(&r)?)
+        .map_err(|e| RobustError::Io(format!("{}: {e}", file.display())))?;
+    let runs = r.covered * r.attitudes_deg.len() as u64;
+    let threads = rayon::current_num_threads();
+    let mut s = format!(
+        "{} samples x {} attitudes = {runs} path runs in {secs:.2} s on {threads} threads \
+         ({:.1} runs/s per thread)\nreport: {}",
+        r.covered,
+        r.attitudes_deg.len(),
+        runs as f64 / secs / threads as f64,
+        file.display()
+    );
+    if shard.is_none() {
+        s.push_str(&summary(&r));
+        let p = plot_probability(&r, out, &stem)?;
+        s.push_str(&format!("\nplot: {}", p.display()));
+    }
+    Ok(s)
+}
+
+fn summary(r: &Report) -> String {
+    let rob = r.robust_set_deg.as_ref().map_or(0, Vec::len);
+    let failed: u64 = r.failed.iter().sum();
+    format!(
+        "\nnominal set: {} of {} attitudes; robust set (P >= {}): {rob}; failed runs: {failed}",
+        r.nominal_set_deg.len(),
+        r.attitudes_deg.len(),
+        r.confidence
+    )
+}
+
+/// `dsguard merge`: merges shard reports into `out` (the unsharded
+/// report, byte for byte) and writes the plot beside it.
+///
+/// # Errors
+/// [`RobustError`].
+pub fn cli_merge(parts: &[PathBuf], out: &Path) -> Result<String, RobustError> {
+    let reports = parts
+        .iter()
+        .map(|p| read_report(p))
+        .collect::<Result<Vec<_>, _>>()?;
+    let r = merge(&reports)?;
+    std::fs::write(out, to_json(&r)?)
+        .map_err(|e| RobustError::Io(format!("{}: {e}", out.display())))?;
+    let dir = out.parent().unwrap_or_else(|| Path::new("."));
+    let stem = out
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "robust".into());
+    let p = plot_probability(&r, dir, &stem)?;
+    Ok(format!(
+        "merged {} shards: {}{}\nplot: {}",
+        reports.len(),
+        out.display(),
+        summary(&r),
+        p.display()
+    ))
+}
