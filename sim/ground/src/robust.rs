@@ -288,6 +288,31 @@ impl Campaign {
         })
     }
 
+    /// The nominal robot.
+    pub fn model(&self) -> &PlanarModel {
+        &self.model
+    }
+    /// The path.
+    pub fn path(&self) -> &dsguard::path::PlanarPath {
+        &self.path
+    }
+    /// Nominal angular momentum `h_z` (N m s).
+    pub fn h_z(&self) -> f64 {
+        self.h_z
+    }
+    /// The margin `S0`.
+    pub fn s0(&self) -> f64 {
+        self.s0
+    }
+    /// The elbow branch of the initial configurations.
+    pub fn elbow(&self) -> Elbow {
+        self.elbow
+    }
+    /// The integrator settings of every run.
+    pub fn tol(&self) -> Tolerance {
+        self.tol
+    }
+
     /// The campaign with its dispersions replaced.
     pub fn with_dispersion(&self, d: Dispersion) -> Campaign {
         Campaign {

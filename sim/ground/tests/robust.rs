@@ -1,0 +1,223 @@
+//! Robust campaigns on the built-in planar case (issue 19, items 2–4):
+//! zero dispersion gives the nominal set, growing dispersion shrinks the
+//! robust set, one attitude's Monte Carlo count agrees with a direct count
+//! by an independent route, the draws are reproducible and standard
+//! normal, and 4 shard processes merge into the single run byte for byte.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use dsguard::follow::{follow, Outcome, PlanarFlow, RunSpec};
+use dsguard::ik::PlanarIk;
+use dsguard::model::Body;
+use dsguard::{PlanarModel, RobotModel, Vec3};
+use dsguard_ground::robust::{self, Campaign, Dispersion, Draws};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// A robust scenario over the planar example with `scan` attitudes, in a
+/// directory of its own.
+fn scenario(tag: &str, scan: u32) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("dsguard-robust-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let plan = root().join("scenarios/planar3_parabola.toml");
+    let f = dir.join("case.toml");
+    std::fs::write(
+        &f,
+        format!(
+            "plan = {:?}\nscan = {scan}\nconfidence = 0.9\n[dispersion]\nmass_rel = 0.02\n\
+             com_abs = 0.005\ninertia_rel = 0.05\nh_abs = 0.02\nattitude_deg = 0.5\n",
+            plan.display().to_string()
+        ),
+    )
+    .unwrap();
+    f
+}
+
+fn quiet(_: u64, _: u64) {}
+
+#[test]
+fn zero_dispersion_is_nominal_and_growth_shrinks_the_set() {
+    let c = Campaign::read(&scenario("mono", 36)).unwrap();
+    let base = c.dispersion;
+    let mut prev: Option<Vec<f64>> = None;
+    let mut sizes = Vec::new();
+    for f in [0.0, 0.5, 1.0, 2.0, 4.0] {
+        let r = robust::run(&c.with_dispersion(base.scaled(f)), 30, 11, None, &quiet).unwrap();
+        let set = r.robust_set_deg.clone().unwrap();
+        assert!(r.failed.iter().all(|&n| n == 0), "failed runs at scale {f}");
+        if f == 0.0 {
+            assert_eq!(set, r.nominal_set_deg, "zero dispersion: robust == nominal");
+            let p = r.probability.as_ref().unwrap();
+            for (pi, ok) in p.iter().zip(&r.nominal_clear) {
+                assert_eq!(*pi, if *ok { 1.0 } else { 0.0 });
+            }
+        }
+        if let Some(pv) = &prev {
+            assert!(
+                set.iter().all(|a| pv.contains(a)),
+                "scale {f}: robust set {set:?} not inside the previous {pv:?}"
+            );
+        }
+        sizes.push(set.len());
+        prev = Some(set);
+    }
+    println!("robust set sizes at scales 0, 0.5, 1, 2, 4: {sizes:?}");
+    assert!(sizes[4] < sizes[0], "dispersion must cost attitudes: {sizes:?}");
+}
+
+/// The sampled system rebuilt here from the draws (independent of the
+/// module's own perturbation), its initial configuration by the IK and its
+/// run by `follow` directly.
+fn direct_clear(c: &Campaign, theta_in: f64, z: &Draws) -> bool {
+    let d: Dispersion = c.dispersion;
+    let m = c.model().model();
+    let bodies: Vec<Body> = std::iter::once(m.base())
+        .chain(m.links().iter())
+        .zip(z.body.iter())
+        .map(|(b, zb)| {
+            Body::try_new(
+                b.mass() * (1.0 + d.mass_rel * zb[0]),
+                b.com() + Vec3::new(d.com_abs * zb[1], d.com_abs * zb[2], 0.0),
+                b.inertia() * (1.0 + d.inertia_rel * zb[3]),
+            )
+            .unwrap()
+        })
+        .collect();
+    let rm = RobotModel::try_new(
+        bodies[0],
+        *m.joints(),
+        [bodies[1], bodies[2], bodies[3]],
+        *m.ee(),
+    )
+    .unwrap();
+    let pm = PlanarModel::try_new(rm).unwrap();
+    let h_z = c.h_z() + d.h_abs * z.h;
+    let th = theta_in + d.attitude_deg.to_radians() * z.attitude;
+    let ik = PlanarIk::try_new(&pm).unwrap();
+    let Ok(q) = ik.solve(&c.path().pose(0.0), th, c.elbow()) else {
+        return false;
+    };
+    let mut flow = PlanarFlow::new(&pm, c.path(), h_z, 0.0);
+    let spec = RunSpec {
+        duration: c.path().t_f(),
+        s0: c.s0(),
+        stop_on_breach: false,
+        tol: c.tol(),
+    };
+    let r = follow(&mut flow, &[q[0], q[1], q[2], th], &spec, &mut []).unwrap();
+    matches!(r.outcome, Outcome::Completed) && r.worst_margin.0 > 0.0
+}
+
+#[test]
+fn monte_carlo_probability_agrees_with_a_direct_count() {
+    // A scan of 8 attitudes; pick the one whose probability is furthest
+    // from 0 and 1 (the boundary, where the count is informative).
+    let c = Campaign::read(&scenario("count", 8)).unwrap();
+    let k = 60u64;
+    let seed = 3;
+    let r = robust::run(&c, k, seed, None, &quiet).unwrap();
+    let p = r.probability.clone().unwrap();
+    let (i, _) = p
+        .iter()
+        .enumerate()
+        .min_by(|a, b| (a.1 - 0.5).abs().total_cmp(&(b.1 - 0.5).abs()))
+        .unwrap();
+    let theta = c.attitudes[i];
+    let direct = (0..k)
+        .filter(|&s| direct_clear(&c, theta, &Draws::of(seed, s)))
+        .count() as u64;
+    println!(
+        "attitude {:.1} deg: campaign {} of {k}, direct {direct} of {k}",
+        theta.to_degrees(),
+        r.clear[i]
+    );
+    assert_eq!(r.clear[i], direct);
+    assert!(direct > 0 && direct < k, "pick an informative attitude ({direct})");
+}
+
+#[test]
+fn draws_are_reproducible_and_standard_normal() {
+    assert_eq!(Draws::of(5, 17), Draws::of(5, 17));
+    assert_ne!(Draws::of(5, 17), Draws::of(5, 18));
+    assert_ne!(Draws::of(5, 17), Draws::of(6, 17));
+    // 18 draws a sample: mean and variance over 4000 samples (72000
+    // draws) within 5 standard errors of 0 and 1.
+    let n = 4000u64;
+    let (mut s1, mut s2, mut m) = (0.0, 0.0, 0.0);
+    for k in 0..n {
+        let d = Draws::of(1, k);
+        for v in d.body.iter().flatten().chain([d.h, d.attitude].iter()) {
+            s1 += v;
+            s2 += v * v;
+            m += 1.0;
+        }
+    }
+    let mean = s1 / m;
+    let var = s2 / m - mean * mean;
+    assert!(mean.abs() < 5.0 / m.sqrt(), "mean {mean}");
+    assert!((var - 1.0).abs() < 5.0 * (2.0 / m).sqrt(), "variance {var}");
+}
+
+#[test]
+fn four_shard_processes_merge_into_the_single_run() {
+    let f = scenario("shard", 12);
+    let dir = f.parent().unwrap().to_path_buf();
+    let bin = env!("CARGO_BIN_EXE_dsguard");
+    let run = |extra: &[&str], out: &Path| {
+        let st = Command::new(bin)
+            .args(["robust", "--quiet", "--samples", "13", "--seed", "9", "--scenario"])
+            .arg(&f)
+            .arg("--out")
+            .arg(out)
+            .args(extra)
+            .status()
+            .unwrap();
+        assert!(st.success());
+    };
+    let single = dir.join("single");
+    run(&[], &single);
+    let shards = dir.join("shards");
+    let children: Vec<_> = (0..4)
+        .map(|i| {
+            Command::new(bin)
+                .args(["robust", "--quiet", "--samples", "13", "--seed", "9", "--scenario"])
+                .arg(&f)
+                .arg("--out")
+                .arg(&shards)
+                .arg("--shard")
+                .arg(format!("{i}/4"))
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for mut c in children {
+        assert!(c.wait().unwrap().success());
+    }
+    let parts: Vec<PathBuf> = (0..4)
+        .map(|i| shards.join(format!("case.shard-{i}-of-4.json")))
+        .collect();
+    let merged = dir.join("merged.json");
+    let st = Command::new(bin)
+        .args(["merge", "--out"])
+        .arg(&merged)
+        .args(&parts)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let a = std::fs::read(single.join("case.json")).unwrap();
+    let b = std::fs::read(&merged).unwrap();
+    assert!(!a.is_empty());
+    assert!(a == b, "merged report differs from the single run");
+    // Three of four shards are refused.
+    let st = Command::new(bin)
+        .args(["merge", "--out"])
+        .arg(dir.join("bad.json"))
+        .args(&parts[..3])
+        .output()
+        .unwrap();
+    assert_eq!(st.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&st.stderr).contains("3 of 4 shards"));
+}
