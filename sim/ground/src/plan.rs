@@ -164,8 +164,14 @@ pub struct PlanScenario {
     pub t_f: f64,
     /// Angular momentum (N m s).
     pub h: MomentumSpec,
-    /// Margin `S0` (non-zero).
+    /// Margin `S0` (non-zero); `"auto"` in the file: from `[limits]`
+    /// ([`crate::robust::auto_s0`]), set once the robot is loaded.
     pub s0: f64,
+    /// `s0 = "auto"` was given (`s0` holds a placeholder until resolved).
+    #[serde(skip)]
+    pub s0_auto: bool,
+    /// Joint-rate limits of `s0 = "auto"`.
+    pub limits: Option<crate::robust::auto_s0::AutoLimits>,
     /// Fewest integration steps over the path: the largest step is
     /// `t_f / steps` (default: `t_f`, one step per second at the most).
     pub steps: Option<u32>,
@@ -227,6 +233,18 @@ pub fn read_scenario(path: &Path) -> Result<(PlanScenario, PathBuf), PlanCliErro
 /// [`PlanCliError::Toml`] (one line, with the line number),
 /// [`PlanCliError::Invalid`] (from [`validate_scenario`]).
 pub fn parse_scenario(text: &str, origin: &str) -> Result<PlanScenario, PlanCliError> {
+    if let Ok(mut table) = toml::from_str::<toml::Table>(text) {
+        if table.get("s0").and_then(toml::Value::as_str) == Some("auto") {
+            // A placeholder until the robot is loaded (crate::robust::auto_s0).
+            table.insert("s0".into(), toml::Value::Float(1.0));
+            let mut sc: PlanScenario = table.try_into().map_err(|e| {
+                PlanCliError::Toml(format!("{origin}: {}", text::toml_error_line(&e, None)))
+            })?;
+            sc.s0_auto = true;
+            validate_scenario(&sc)?;
+            return Ok(sc);
+        }
+    }
     let sc: PlanScenario = toml::from_str(text).map_err(|e| {
         // One line: the message and where it is.
         PlanCliError::Toml(format!(
@@ -265,6 +283,11 @@ pub fn validate_scenario(sc: &PlanScenario) -> Result<(), PlanCliError> {
         urdf::locks_from_toml(v).map_err(invalid)?;
     }
     keys::nonzero("s0", sc.s0).map_err(invalid)?;
+    if sc.limits.is_some() != sc.s0_auto {
+        return Err(invalid(
+            "limits: the [limits] table goes with s0 = \"auto\" (and only with it)",
+        ));
+    }
     let p = &sc.path;
     for (key, v) in [
         ("path.a", p.a.as_deref()),
@@ -432,7 +455,11 @@ pub fn planar_path(sc: &PlanScenario) -> Result<PlanarPath, PlanCliError> {
     PlanarPath::try_new(curve, law, sc.t_f).map_err(|e| invalid(format!("path: {e}")))
 }
 
-fn spatial_path(
+/// The spatial path of a scenario (`[path]`, `t_f`, defaults from the seed).
+///
+/// # Errors
+/// [`PlanCliError::Invalid`].
+pub fn spatial_path(
     sc: &PlanScenario,
     model: &RobotModel<6>,
     seed: &[f64; 6],
@@ -496,7 +523,7 @@ pub fn run_with(
     warn: &mut dyn FnMut(&Warning),
     progress: Progress,
 ) -> Result<Value, PlanCliError> {
-    let (sc, robot_path) = read_scenario(scenario)?;
+    let (mut sc, robot_path) = read_scenario(scenario)?;
     if sc.s0 == 0.0 || !sc.s0.is_finite() {
         return Err(invalid("s0 must be finite and non-zero"));
     }
@@ -513,6 +540,9 @@ pub fn run_with(
     let robot = urdf::load_file(&robot_path, &opts)
         .map_err(|e| PlanCliError::Robot(robot_path.display().to_string(), e))?;
     robot.warnings.iter().for_each(&mut *warn);
+    if sc.s0_auto {
+        sc.s0 = crate::robust::auto_s0::resolve(&sc, &robot.model)?;
+    }
     std::fs::create_dir_all(out)
         .map_err(|e| PlanCliError::Output(format!("{}: {e}", out.display())))?;
     let stem = scenario
@@ -526,6 +556,7 @@ pub fn run_with(
     if let Some(obj) = report.as_object_mut() {
         obj.insert("scenario".into(), json!(scenario.display().to_string()));
         obj.insert("robot".into(), json!(robot.meta.name));
+        obj.insert("s0_auto".into(), json!(sc.s0_auto));
         let warnings: Vec<String> = robot.warnings.iter().map(ToString::to_string).collect();
         obj.insert("warnings".into(), json!(warnings));
     }

@@ -30,6 +30,10 @@
 //! Sharding: `--shard i/n` runs the samples `k` with `k mod n = i`; the
 //! shard reports carry integer counts, and [`merge`] sums them into the
 //! report of the unsharded run, byte for byte.
+//!
+//! [`auto_s0`]: `s0 = "auto"` of a plan scenario, from its joint-rate limits.
+
+pub mod auto_s0;
 
 use std::collections::BTreeSet;
 use std::f64::consts::PI;
