@@ -238,8 +238,7 @@ impl<const N: usize> ConfigBounds<N> {
     /// # Errors
     /// [`LimitsError::BadTwist`].
     pub fn rhs_bound(&self, twist_peak: f64, h_norm: f64) -> Result<f64, LimitsError> {
-        if !(twist_peak.is_finite() && twist_peak >= 0.0 && h_norm.is_finite() && h_norm >= 0.0)
-        {
+        if !(twist_peak.is_finite() && twist_peak >= 0.0 && h_norm.is_finite() && h_norm >= 0.0) {
             return Err(LimitsError::BadTwist);
         }
         Ok(twist_peak + libm::sqrt(self.p_e * self.p_e + 1.0) * h_norm / self.lambda_min_d)

@@ -22,16 +22,18 @@ use rand_chacha::ChaCha8Rng;
 
 const SAMPLES: usize = 20_000;
 
-fn col_norm<const R: usize, const C: usize>(
-    m: &nalgebra::SMatrix<f64, R, C>,
-    k: usize,
-) -> f64 {
+fn col_norm<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>, k: usize) -> f64 {
     m.column(k).norm()
 }
 
 /// Worst joint-rate ratio `max_j (V |r_j| + |r_j . d|) / v_j` over all twists
 /// of norm at most `v_peak`, given the columns of `J*^-1` and the drift `d`.
-fn worst_ratio<const N: usize>(inv_cols: &[[f64; N]; N], d: &[f64; N], v_peak: f64, v: &[f64; N]) -> f64 {
+fn worst_ratio<const N: usize>(
+    inv_cols: &[[f64; N]; N],
+    d: &[f64; N],
+    v_peak: f64,
+    v: &[f64; N],
+) -> f64 {
     let mut worst = 0.0f64;
     for j in 0..N {
         let row: Vec<f64> = (0..N).map(|i| inv_cols[i][j]).collect();
@@ -58,7 +60,10 @@ fn planar_rule_holds_and_reports_its_conservatism() {
             (a * a + b * b + c * c).sqrt()
         })
         .fold(0.0f64, f64::max);
-    assert!(v_peak >= direct && v_peak <= 1.2 * direct, "{v_peak} vs {direct}");
+    assert!(
+        v_peak >= direct && v_peak <= 1.2 * direct,
+        "{v_peak} vs {direct}"
+    );
     let s0 = s0_for_rates_planar(&model, v_peak, h_z, &limits).unwrap();
     let b = ConfigBounds::of(model.model()).unwrap();
 
@@ -76,7 +81,9 @@ fn planar_rule_holds_and_reports_its_conservatism() {
         }
         assert!(ev.d_zz() <= b.d_zz && ev.d_zz() >= b.lambda_min_d);
         assert!(ev.spatial().p_e_base().norm() <= b.p_e);
-        let Some(c0) = ev.solve_task(&[1.0, 0.0, 0.0]) else { continue };
+        let Some(c0) = ev.solve_task(&[1.0, 0.0, 0.0]) else {
+            continue;
+        };
         let c1 = ev.solve_task(&[0.0, 1.0, 0.0]).unwrap();
         let c2 = ev.solve_task(&[0.0, 0.0, 1.0]).unwrap();
         let pe = ev.spatial().p_e_base();
@@ -86,7 +93,10 @@ fn planar_rule_holds_and_reports_its_conservatism() {
         if s.abs() >= s0 {
             above += 1;
             worst_above = worst_above.max(r);
-            assert!(r <= 1.0, "q {q:?}: |S| {s:e} >= S0 {s0:e} but rate ratio {r}");
+            assert!(
+                r <= 1.0,
+                "q {q:?}: |S| {s:e} >= S0 {s0:e} but rate ratio {r}"
+            );
         }
         if r > 1.0 {
             s_emp = s_emp.max(s.abs());
@@ -98,7 +108,10 @@ fn planar_rule_holds_and_reports_its_conservatism() {
          worst rate there {worst_above:.4} of the limit",
         s0 / s_emp
     );
-    assert!(s_emp > 0.0, "the limits must bind somewhere for the comparison");
+    assert!(
+        s_emp > 0.0,
+        "the limits must bind somewhere for the comparison"
+    );
     assert!(s0 >= s_emp, "rule {s0:e} below the empirical {s_emp:e}");
     // The proven rule is far from tight on this arm (docs/robust.md): today
     // it lies above every sampled |S| (the ratio is printed). Pin it so
@@ -187,4 +200,3 @@ fn bad_limits_are_errors() {
         Err(LimitsError::BadTwist)
     );
 }
-

@@ -65,7 +65,10 @@ fn zero_dispersion_is_nominal_and_growth_shrinks_the_set() {
         prev = Some(set);
     }
     println!("robust set sizes at scales 0, 0.5, 1, 2, 4: {sizes:?}");
-    assert!(sizes[4] < sizes[0], "dispersion must cost attitudes: {sizes:?}");
+    assert!(
+        sizes[4] < sizes[0],
+        "dispersion must cost attitudes: {sizes:?}"
+    );
 }
 
 /// The sampled system rebuilt here from the draws (independent of the
@@ -135,7 +138,10 @@ fn monte_carlo_probability_agrees_with_a_direct_count() {
         r.clear[i]
     );
     assert_eq!(r.clear[i], direct);
-    assert!(direct > 0 && direct < k, "pick an informative attitude ({direct})");
+    assert!(
+        direct > 0 && direct < k,
+        "pick an informative attitude ({direct})"
+    );
 }
 
 #[test]
@@ -168,7 +174,15 @@ fn four_shard_processes_merge_into_the_single_run() {
     let bin = env!("CARGO_BIN_EXE_dsguard");
     let run = |extra: &[&str], out: &Path| {
         let st = Command::new(bin)
-            .args(["robust", "--quiet", "--samples", "13", "--seed", "9", "--scenario"])
+            .args([
+                "robust",
+                "--quiet",
+                "--samples",
+                "13",
+                "--seed",
+                "9",
+                "--scenario",
+            ])
             .arg(&f)
             .arg("--out")
             .arg(out)
@@ -183,7 +197,15 @@ fn four_shard_processes_merge_into_the_single_run() {
     let children: Vec<_> = (0..4)
         .map(|i| {
             Command::new(bin)
-                .args(["robust", "--quiet", "--samples", "13", "--seed", "9", "--scenario"])
+                .args([
+                    "robust",
+                    "--quiet",
+                    "--samples",
+                    "13",
+                    "--seed",
+                    "9",
+                    "--scenario",
+                ])
                 .arg(&f)
                 .arg("--out")
                 .arg(&shards)

@@ -108,6 +108,8 @@ pub fn resolve(sc: &PlanScenario, model: &LoadedModel) -> Result<f64, PlanCliErr
             let hn = (h[0] * h[0] + h[1] * h[1] + h[2] * h[2]).sqrt();
             spatial(l, m, &path, hn).map_err(bad)
         }
-        _ => Err(bad("h: a number h_z for planar robots, [hx, hy, hz] for spatial ones".into())),
+        _ => Err(bad(
+            "h: a number h_z for planar robots, [hx, hy, hz] for spatial ones".into(),
+        )),
     }
 }

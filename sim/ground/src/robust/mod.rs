@@ -128,7 +128,9 @@ impl Dispersion {
             ("attitude_deg", self.attitude_deg, 180.0),
         ] {
             if !(v.is_finite() && (0.0..=hi).contains(&v)) {
-                return Err(invalid(format!("dispersion.{k} must be in 0..={hi} (got {v})")));
+                return Err(invalid(format!(
+                    "dispersion.{k} must be in 0..={hi} (got {v})"
+                )));
             }
         }
         Ok(())
@@ -253,8 +255,9 @@ impl Campaign {
             planar: PlanarMode::Detect,
             locks: Vec::new(),
         };
-        let robot = urdf::load_file(&robot_path, &opts)
-            .map_err(|e| RobustError::Plan(PlanCliError::Robot(robot_path.display().to_string(), e)))?;
+        let robot = urdf::load_file(&robot_path, &opts).map_err(|e| {
+            RobustError::Plan(PlanCliError::Robot(robot_path.display().to_string(), e))
+        })?;
         let LoadedModel::Planar(model) = robot.model else {
             return Err(invalid(
                 "robust campaigns take planar robots (the spatial map is not done yet)",
@@ -391,8 +394,14 @@ impl std::str::FromStr for Shard {
         let (a, b) = s
             .split_once('/')
             .ok_or_else(|| format!("shard '{s}': expected i/n"))?;
-        let index: u64 = a.trim().parse().map_err(|_| format!("shard '{s}': bad i"))?;
-        let count: u64 = b.trim().parse().map_err(|_| format!("shard '{s}': bad n"))?;
+        let index: u64 = a
+            .trim()
+            .parse()
+            .map_err(|_| format!("shard '{s}': bad i"))?;
+        let count: u64 = b
+            .trim()
+            .parse()
+            .map_err(|_| format!("shard '{s}': bad n"))?;
         if count == 0 || index >= count || count > 1_000_000 {
             return Err(format!("shard '{s}': need 0 <= i < n <= 1000000"));
         }
@@ -540,7 +549,9 @@ pub fn run(
 /// [`RobustError::Invalid`] when the shards differ in campaign, overlap or
 /// leave samples out.
 pub fn merge(parts: &[Report]) -> Result<Report, RobustError> {
-    let first = parts.first().ok_or_else(|| invalid("merge: no shard reports"))?;
+    let first = parts
+        .first()
+        .ok_or_else(|| invalid("merge: no shard reports"))?;
     let n = first
         .shard
         .map(|s| s.count)
@@ -562,7 +573,9 @@ pub fn merge(parts: &[Report]) -> Result<Report, RobustError> {
         if !same {
             return Err(invalid("merge: the shards are of different campaigns"));
         }
-        let s = p.shard.ok_or_else(|| invalid("merge: a report is not a shard"))?;
+        let s = p
+            .shard
+            .ok_or_else(|| invalid("merge: a report is not a shard"))?;
         if s.count != n || !seen.insert(s.index) {
             return Err(invalid(format!(
                 "merge: shard {}/{} repeated or of another split",
@@ -636,7 +649,12 @@ pub fn plot_probability(r: &Report, out: &Path, stem: &str) -> Result<PathBuf, R
         y_label: "probability the motion stays clear".into(),
         series: vec![Series {
             label: "P(clear)".into(),
-            points: r.attitudes_deg.iter().copied().zip(p.iter().copied()).collect(),
+            points: r
+                .attitudes_deg
+                .iter()
+                .copied()
+                .zip(p.iter().copied())
+                .collect(),
             color: PALETTE[0],
         }],
         hline: Some(HLine {
