@@ -172,43 +172,30 @@ fn four_shard_processes_merge_into_the_single_run() {
     let f = scenario("shard", 12);
     let dir = f.parent().unwrap().to_path_buf();
     let bin = env!("CARGO_BIN_EXE_dsguard");
-    let run = |extra: &[&str], out: &Path| {
-        let st = Command::new(bin)
-            .args([
-                "robust",
-                "--quiet",
-                "--samples",
-                "13",
-                "--seed",
-                "9",
-                "--scenario",
-            ])
-            .arg(&f)
-            .arg("--out")
-            .arg(out)
-            .args(extra)
-            .status()
-            .unwrap();
-        assert!(st.success());
+    // One campaign's command line, writing into `out`.
+    let robust = |out: &Path| {
+        let mut c = Command::new(bin);
+        c.args([
+            "robust",
+            "--quiet",
+            "--samples",
+            "13",
+            "--seed",
+            "9",
+            "--scenario",
+        ])
+        .arg(&f)
+        .arg("--out")
+        .arg(out);
+        c
     };
     let single = dir.join("single");
-    run(&[], &single);
+    assert!(robust(&single).status().unwrap().success());
     let shards = dir.join("shards");
+    // The four shards run as separate processes at the same time.
     let children: Vec<_> = (0..4)
         .map(|i| {
-            Command::new(bin)
-                .args([
-                    "robust",
-                    "--quiet",
-                    "--samples",
-                    "13",
-                    "--seed",
-                    "9",
-                    "--scenario",
-                ])
-                .arg(&f)
-                .arg("--out")
-                .arg(&shards)
+            robust(&shards)
                 .arg("--shard")
                 .arg(format!("{i}/4"))
                 .spawn()

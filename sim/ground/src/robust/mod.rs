@@ -573,6 +573,15 @@ pub fn merge(parts: &[Report]) -> Result<Report, RobustError> {
         if !same {
             return Err(invalid("merge: the shards are of different campaigns"));
         }
+        let n_att = p.attitudes_deg.len();
+        if p.clear.len() != n_att || p.failed.len() != n_att || p.nominal_clear.len() != n_att {
+            return Err(invalid(
+                "merge: a shard's counts do not match its attitudes",
+            ));
+        }
+        if p.clear.iter().chain(&p.failed).any(|&c| c > p.covered) {
+            return Err(invalid("merge: a shard counts more runs than samples"));
+        }
         let s = p
             .shard
             .ok_or_else(|| invalid("merge: a report is not a shard"))?;
@@ -631,7 +640,10 @@ pub fn plot_probability(r: &Report, out: &Path, stem: &str) -> Result<PathBuf, R
         .probability
         .as_ref()
         .ok_or_else(|| invalid("plot: a shard report has no probability"))?;
-    let step = r.attitudes_deg.get(1).copied().unwrap_or(360.0) - r.attitudes_deg[0];
+    let step = match r.attitudes_deg.as_slice() {
+        [a, b, ..] => b - a,
+        _ => 360.0,
+    };
     let shaded = r
         .attitudes_deg
         .iter()

@@ -1,0 +1,97 @@
+//! `s0 = "auto"` in a plan scenario (issue 19, item 1): resolved from
+//! `[limits]` to the value of `dsguard::limits` for the loaded robot, the
+//! path's twist peak and the momentum; malformed combinations are errors.
+
+use std::path::Path;
+
+use dsguard::limits::{planar_twist_peak, s0_for_rates_planar, RateLimits};
+use dsguard_files::urdf::{self, LoadOptions, LoadedModel, PlanarMode};
+use dsguard_ground::plan::{self, PlanCliError};
+use dsguard_ground::robust::auto_s0;
+
+fn root() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn example_with(s0_line: &str, limits: &str) -> String {
+    let text = std::fs::read_to_string(root().join("scenarios/planar3_parabola.toml")).unwrap();
+    let mut out: String = text
+        .lines()
+        .map(|l| if l.starts_with("s0 ") || l.starts_with("s0=") { s0_line } else { l })
+        .collect::<Vec<_>>()
+        .join("\n");
+    out.push('\n');
+    out.push_str(limits);
+    out
+}
+
+#[test]
+fn auto_s0_is_the_limits_rule() {
+    let text = example_with("s0 = \"auto\"", "[limits]\nv_max = [0.5, 0.5, 1.0]\nside = -1\n");
+    let sc = plan::parse_scenario(&text, "auto.toml").unwrap();
+    assert!(sc.s0_auto);
+    let robot = urdf::load_file(
+        &root().join("scenarios").join(&sc.robot),
+        &LoadOptions {
+            ee_link: sc.ee_link.clone(),
+            planar: PlanarMode::Detect,
+            locks: Vec::new(),
+        },
+    )
+    .unwrap();
+    let s0 = auto_s0::resolve(&sc, &robot.model).unwrap();
+    let LoadedModel::Planar(m) = &robot.model else {
+        panic!("planar example")
+    };
+    let path = plan::planar_path(&sc).unwrap();
+    let h_z = match sc.h {
+        plan::MomentumSpec::Scalar(h) => h,
+        plan::MomentumSpec::Vector(v) => v[2],
+    };
+    let direct = s0_for_rates_planar(
+        m,
+        planar_twist_peak(&path, auto_s0::TWIST_SAMPLES),
+        h_z,
+        &RateLimits::try_new([0.5, 0.5, 1.0]).unwrap(),
+    )
+    .unwrap();
+    assert!(direct > 0.0);
+    assert_eq!(s0, -direct, "side = -1 keeps S below -|S0|");
+    // One value for every joint: the smallest limit binds the same way.
+    let one = example_with("s0 = \"auto\"", "[limits]\nv_max = [0.5]\n");
+    let sc1 = plan::parse_scenario(&one, "auto.toml").unwrap();
+    let s1 = auto_s0::resolve(&sc1, &robot.model).unwrap();
+    assert!(s1 > 0.0 && s1 >= direct, "{s1} vs {direct}");
+}
+
+#[test]
+fn malformed_auto_scenarios_are_errors() {
+    let invalid = |text: &str| match plan::parse_scenario(text, "auto.toml") {
+        Err(PlanCliError::Invalid(m)) => m,
+        other => panic!("expected an invalid scenario, got {other:?}"),
+    };
+    let m = invalid(&example_with("s0 = 20.0", "[limits]\nv_max = [0.5]\n"));
+    assert!(m.contains("limits"), "{m}");
+    let m = invalid(&example_with("s0 = \"auto\"", ""));
+    assert!(m.contains("limits"), "{m}");
+    // Bad limit values are found once the robot is loaded.
+    let sc = plan::parse_scenario(
+        &example_with("s0 = \"auto\"", "[limits]\nv_max = [0.5, -1.0, 0.5]\n"),
+        "auto.toml",
+    )
+    .unwrap();
+    let robot = urdf::load_file(
+        &root().join("scenarios").join(&sc.robot),
+        &LoadOptions::default(),
+    )
+    .unwrap();
+    match auto_s0::resolve(&sc, &robot.model) {
+        Err(PlanCliError::Invalid(m)) => assert!(m.contains("joint 2"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+    // A word other than "auto" is a TOML type error, as before.
+    assert!(matches!(
+        plan::parse_scenario(&example_with("s0 = \"big\"", ""), "auto.toml"),
+        Err(PlanCliError::Toml(_))
+    ));
+}
