@@ -17,7 +17,13 @@ fn example_with(s0_line: &str, limits: &str) -> String {
     let text = std::fs::read_to_string(root().join("scenarios/planar3_parabola.toml")).unwrap();
     let mut out: String = text
         .lines()
-        .map(|l| if l.starts_with("s0 ") || l.starts_with("s0=") { s0_line } else { l })
+        .map(|l| {
+            if l.starts_with("s0 ") || l.starts_with("s0=") {
+                s0_line
+            } else {
+                l
+            }
+        })
         .collect::<Vec<_>>()
         .join("\n");
     out.push('\n');
@@ -27,7 +33,10 @@ fn example_with(s0_line: &str, limits: &str) -> String {
 
 #[test]
 fn auto_s0_is_the_limits_rule() {
-    let text = example_with("s0 = \"auto\"", "[limits]\nv_max = [0.5, 0.5, 1.0]\nside = -1\n");
+    let text = example_with(
+        "s0 = \"auto\"",
+        "[limits]\nv_max = [0.5, 0.5, 1.0]\nside = -1\n",
+    );
     let sc = plan::parse_scenario(&text, "auto.toml").unwrap();
     assert!(sc.s0_auto);
     let robot = urdf::load_file(
