@@ -476,13 +476,14 @@ pub fn run(
         return Err(invalid("samples must be in 1..=100000000"));
     }
     let sh = shard.unwrap_or(Shard { index: 0, count: 1 });
-    let mine: Vec<u64> = (sh.index..samples).step_by(sh.count as usize).collect();
-    let total = mine.len() as u64;
+    // The shard's samples k = index + j count, j < total (no list kept).
+    let total = samples.saturating_sub(sh.index).div_ceil(sh.count);
     let done = AtomicU64::new(0);
     let n = c.attitudes.len();
-    let (clear, failed) = mine
-        .par_iter()
-        .map(|&k| {
+    let (clear, failed) = (0..total)
+        .into_par_iter()
+        .map(|j| {
+            let k = sh.index + j * sh.count;
             let v = c.verdicts(Some(&Draws::of(seed, k)));
             let d = done.fetch_add(1, Ordering::Relaxed) + 1;
             progress(d, total);
