@@ -45,11 +45,12 @@ fn auto_s0_is_the_limits_rule() {
             ee_link: sc.ee_link.clone(),
             planar: PlanarMode::Detect,
             locks: Vec::new(),
+            task: None,
         },
     )
     .unwrap();
     let s0 = auto_s0::resolve(&sc, &robot.model).unwrap();
-    let LoadedModel::Planar(m) = &robot.model else {
+    let LoadedModel::Planar3(m) = &robot.model else {
         panic!("planar example")
     };
     let path = plan::planar_path(&sc).unwrap();

@@ -93,10 +93,10 @@ pub fn resolve(sc: &PlanScenario, model: &LoadedModel) -> Result<f64, PlanCliErr
         .as_ref()
         .ok_or_else(|| bad("s0 = \"auto\" needs a [limits] table with v_max (rad/s)".into()))?;
     match (model, &sc.h) {
-        (LoadedModel::Planar(m), MomentumSpec::Scalar(h)) => {
+        (LoadedModel::Planar3(m), MomentumSpec::Scalar(h)) => {
             planar(l, m, &plan::planar_path(sc)?, *h).map_err(bad)
         }
-        (LoadedModel::Planar(m), MomentumSpec::Vector([0.0, 0.0, h])) => {
+        (LoadedModel::Planar3(m), MomentumSpec::Vector([0.0, 0.0, h])) => {
             planar(l, m, &plan::planar_path(sc)?, *h).map_err(bad)
         }
         (LoadedModel::Spatial6(m), MomentumSpec::Vector(h)) => {

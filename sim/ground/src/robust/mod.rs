@@ -253,12 +253,16 @@ impl Campaign {
         let opts = LoadOptions {
             ee_link: sc.ee_link.clone(),
             planar: PlanarMode::Detect,
-            locks: Vec::new(),
+            locks: match &sc.lock {
+                Some(v) => urdf::locks_from_toml(v).map_err(invalid)?,
+                None => Vec::new(),
+            },
+            task: None,
         };
         let robot = urdf::load_file(&robot_path, &opts).map_err(|e| {
             RobustError::Plan(PlanCliError::Robot(robot_path.display().to_string(), e))
         })?;
-        let LoadedModel::Planar(model) = robot.model else {
+        let LoadedModel::Planar3(model) = robot.model else {
             return Err(invalid(
                 "robust campaigns take planar robots (the spatial map is not done yet)",
             ));
