@@ -46,8 +46,11 @@ pub use crate::integrate::{
     Deriv, Deviation, FlowFault, FollowError, Ode, Outcome, Residual, StartFault, Tolerance,
 };
 use crate::model::{PlanarModel, RobotModel};
-use crate::motion::{planar_resolved_rates, resolved_rates, MotionError};
+use crate::motion::{
+    planar_resolved_rates, redundant_rates, resolved_rates, MotionError, NullSpace,
+};
 use crate::path::{PlanarPath, SpatialLine};
+use crate::task::{Row, Task};
 
 /// Largest attempt budget a run accepts.
 pub const MAX_STEPS: u32 = MAX_ATTEMPTS;
@@ -652,23 +655,52 @@ impl Flow<4> for PlanarFlow<'_> {
     }
 }
 
-/// The spatial 6-joint system following a [`SpatialLine`].
-/// State `[q1..q6, w, x, y, z]` (rad; unit quaternion base → inertial).
+/// The spatial `N`-joint system following a [`SpatialLine`]. State
+/// `[q1..qN, w, x, y, z]` (rad; unit quaternion base → inertial), `D = N +
+/// 4` (checked at compile time). The defaults are the 6-joint arm and the
+/// full task ([`SpatialFlow::new`]); [`SpatialFlow::with_task`] takes any
+/// task that fits the arm and, for a redundant arm, the null-space motion
+/// of [`crate::motion::redundant_rates`].
 #[derive(Clone, Copy, Debug)]
-pub struct SpatialFlow<'a> {
-    model: &'a RobotModel<6>,
+pub struct SpatialFlow<'a, const N: usize = 6, const D: usize = 10> {
+    model: &'a RobotModel<N>,
     path: &'a SpatialLine,
     h: Vec3,
     t0: f64,
     sigma: f64,
-    eval: Evaluation<6>,
+    eval: Evaluation<N>,
     /// Joint angles of the last successful evaluation.
-    evaluated: Option<[f64; 6]>,
+    evaluated: Option<[f64; N]>,
+    null: NullSpace,
+    /// Which parts of the pose the task follows: `(position, orientation)`.
+    follows: (bool, bool),
 }
 
-impl<'a> SpatialFlow<'a> {
-    /// Forward flow starting at path time `t0` (s) with momentum `h` (N m s, inertial).
-    pub fn new(model: &'a RobotModel<6>, path: &'a SpatialLine, h: Vec3, t0: f64) -> Self {
+/// Which parts of the end-effector pose a task follows on a spatial path:
+/// `(position, orientation)`, each when all three of its rows are in the
+/// task.
+///
+/// # Errors
+/// [`FollowError::PathTask`] when a part is only partly in the task.
+pub fn path_parts(task: &Task) -> Result<(bool, bool), FollowError> {
+    let count = |rows: [Row; 3]| rows.iter().filter(|r| task.rows().contains(r)).count();
+    let lin = count([Row::Vx, Row::Vy, Row::Vz]);
+    let ang = count([Row::Wx, Row::Wy, Row::Wz]);
+    if !matches!(lin, 0 | 3) || !matches!(ang, 0 | 3) {
+        return Err(FollowError::PathTask(*task));
+    }
+    Ok((lin == 3, ang == 3))
+}
+
+impl<'a, const N: usize, const D: usize> SpatialFlow<'a, N, D> {
+    /// `D = N + 4`, checked when the type is used.
+    const STATE_SIZE: () = assert!(D == N + 4, "a spatial state is N joints and a quaternion");
+
+    /// Forward flow starting at path time `t0` (s) with momentum `h` (N m s,
+    /// inertial), the full task (no task, hence no rates, below 6 joints)
+    /// and no null-space motion.
+    pub fn new(model: &'a RobotModel<N>, path: &'a SpatialLine, h: Vec3, t0: f64) -> Self {
+        let () = Self::STATE_SIZE;
         SpatialFlow {
             model,
             path,
@@ -677,9 +709,33 @@ impl<'a> SpatialFlow<'a> {
             sigma: 1.0,
             eval: Evaluation::new(),
             evaluated: None,
+            null: NullSpace::OFF,
+            follows: (true, true),
         }
     }
-    fn update(&mut self, q: [f64; 6]) -> Result<(), FlowFault> {
+
+    /// A forward flow following `task` with the null-space motion `null`
+    /// (used only when the arm is redundant for the task).
+    ///
+    /// # Errors
+    /// [`FollowError::Task`] (more rows than joints), [`FollowError::PathTask`].
+    pub fn with_task(
+        model: &'a RobotModel<N>,
+        path: &'a SpatialLine,
+        h: Vec3,
+        t0: f64,
+        task: Task,
+        null: NullSpace,
+    ) -> Result<Self, FollowError> {
+        let follows = path_parts(&task)?;
+        let mut f = Self::new(model, path, h, t0);
+        f.eval.set_task(task).map_err(FollowError::Task)?;
+        f.null = null;
+        f.follows = follows;
+        Ok(f)
+    }
+
+    fn update(&mut self, q: [f64; N]) -> Result<(), FlowFault> {
         let (eval, model) = (&mut self.eval, self.model);
         update_cached(&mut self.evaluated, q, |q| eval.update(model, q))
     }
@@ -690,46 +746,78 @@ impl<'a> SpatialFlow<'a> {
 /// # Errors
 /// [`FollowError::NonFiniteState`] (with `t = 0`) when the quaternion is degenerate.
 pub fn split_spatial(x: &[f64; 10]) -> Result<([f64; 6], Attitude), FollowError> {
-    let [q1, q2, q3, q4, q5, q6, w, a, b, c] = *x;
-    let att = Attitude::normalize([w, a, b, c], MIN_QUAT_NORM)
-        .map_err(|_| FollowError::NonFiniteState { t: 0.0 })?;
-    Ok(([q1, q2, q3, q4, q5, q6], att))
+    split_state(x)
 }
 
 /// Joins joint angles and an attitude into a spatial state.
 pub fn join_spatial(q: &[f64; 6], att: &Attitude) -> [f64; 10] {
-    let [q1, q2, q3, q4, q5, q6] = *q;
-    let [w, a, b, c] = att.wxyz();
-    [q1, q2, q3, q4, q5, q6, w, a, b, c]
+    join_state(q, att)
 }
 
-impl Ode<[f64; 10]> for SpatialFlow<'_> {
-    fn eval(&mut self, tau: f64, x: &[f64; 10]) -> Result<Deriv<[f64; 10]>, FlowFault> {
-        let (q, att) = split_spatial(x)
+/// [`split_spatial`] for `N` joints, `D = N + 4`.
+///
+/// # Errors
+/// [`FollowError::NonFiniteState`] (with `t = 0`) when the quaternion is
+/// degenerate or `D != N + 4`.
+pub fn split_state<const N: usize, const D: usize>(
+    x: &[f64; D],
+) -> Result<([f64; N], Attitude), FollowError> {
+    let bad = FollowError::NonFiniteState { t: 0.0 };
+    let (Some(qs), Some(&[w, a, b, c])) = (x.get(..N), x.get(N..)) else {
+        return Err(bad);
+    };
+    let mut q = [0.0; N];
+    q.copy_from_slice(qs);
+    let att = Attitude::normalize([w, a, b, c], MIN_QUAT_NORM).map_err(|_| bad)?;
+    Ok((q, att))
+}
+
+/// [`join_spatial`] for `N` joints, `D = N + 4` (a wrong `D` leaves the
+/// extra entries zero or drops the quaternion's tail).
+pub fn join_state<const N: usize, const D: usize>(q: &[f64; N], att: &Attitude) -> [f64; D] {
+    let mut x = [0.0; D];
+    for (d, v) in x.iter_mut().zip(q.iter().chain(att.wxyz().iter())) {
+        *d = *v;
+    }
+    x
+}
+
+impl<const N: usize, const D: usize> Ode<[f64; D]> for SpatialFlow<'_, N, D> {
+    fn eval(&mut self, tau: f64, x: &[f64; D]) -> Result<Deriv<[f64; D]>, FlowFault> {
+        let (q, att) = split_state::<N, D>(x)
             .map_err(|_| FlowFault::Error(FollowError::NonFiniteState { t: tau }))?;
         self.update(q)?;
         let s = self.eval.measures().s;
         let t = self.t0 + self.sigma * tau;
         let tw = self.path.twist(t) * self.sigma;
-        let r = resolved_rates(&self.eval, &att, &(self.h * self.sigma), &tw)
-            .map_err(|e| map_motion(e, s))?;
+        let h = self.h * self.sigma;
+        let r = if self.null.gain == 0.0 {
+            resolved_rates(&self.eval, &att, &h, &tw)
+        } else {
+            redundant_rates(&self.eval, self.model, &att, &h, &tw, &self.null)
+        }
+        .map_err(|e| map_motion(e, s))?;
         let [d0, d1, d2, d3] = att.derivative(&r.omega0_body);
-        let [a, b, c, d, e, f] = r.qdot;
-        Ok(Deriv {
-            dx: [a, b, c, d, e, f, d0, d1, d2, d3],
-            s,
-        })
+        let mut dx = [0.0; D];
+        for (d, v) in dx
+            .iter_mut()
+            .zip(r.qdot.iter().chain([d0, d1, d2, d3].iter()))
+        {
+            *d = *v;
+        }
+        Ok(Deriv { dx, s })
     }
-    fn project(&self, tau: f64, x: &mut [f64; 10]) -> Result<(), FollowError> {
-        let (q, att) = split_spatial(x).map_err(|_| FollowError::NonFiniteState { t: tau })?;
+    fn project(&self, tau: f64, x: &mut [f64; D]) -> Result<(), FollowError> {
+        let (q, att) =
+            split_state::<N, D>(x).map_err(|_| FollowError::NonFiniteState { t: tau })?;
         if q.iter().any(|v| !v.is_finite()) {
             return Err(FollowError::NonFiniteState { t: tau });
         }
-        *x = join_spatial(&q, &att);
+        *x = join_state(&q, &att);
         Ok(())
     }
-    fn deviation(&mut self, tau: f64, x: &[f64; 10]) -> Result<Deviation, FlowFault> {
-        let (q, att) = split_spatial(x)
+    fn deviation(&mut self, tau: f64, x: &[f64; D]) -> Result<Deviation, FlowFault> {
+        let (q, att) = split_state::<N, D>(x)
             .map_err(|_| FlowFault::Error(FollowError::NonFiniteState { t: tau }))?;
         self.update(q)?;
         let r0 = att.rotation();
@@ -737,14 +825,24 @@ impl Ode<[f64; 10]> for SpatialFlow<'_> {
         let r_state = r0 * k.p_e;
         let att_state = crate::ik::quat_from_rotation(&(r0 * k.rot_e_base));
         let (r_path, att_path) = self.path.pose(self.t0 + self.sigma * tau);
+        // A part the task leaves free is not checked against the path.
+        let (position, orientation) = self.follows;
         Ok(Deviation {
-            dr: r_state - r_path,
-            rot: att_path.conjugate().mul(&att_state),
+            dr: if position {
+                r_state - r_path
+            } else {
+                Vec3::zeros()
+            },
+            rot: if orientation {
+                att_path.conjugate().mul(&att_state)
+            } else {
+                Attitude::IDENTITY
+            },
         })
     }
 }
 
-impl Flow<10> for SpatialFlow<'_> {
+impl<const N: usize, const D: usize> Flow<D> for SpatialFlow<'_, N, D> {
     fn reversed(&self, duration: f64) -> Self {
         SpatialFlow {
             t0: self.t0 + self.sigma * duration,

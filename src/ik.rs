@@ -336,7 +336,29 @@ fn sign_i8(v: f64) -> i8 {
 pub fn branch_of(kin: &crate::kinematics::Kinematics<6>) -> Branch {
     let [o1, o2, o3, _, o5, _] = kin.o_joint_base;
     let [k1, k2, _, k4, k5, k6] = kin.axis_base;
-    let w = o5;
+    branch_from([o1, o2, o3, o5], [k1, k2, k4, k5, k6])
+}
+
+/// [`branch_of`] for any joint count: the branch of a 6-joint arm, `None`
+/// for other counts (the three signs are defined for the 6-joint
+/// shoulder-elbow-wrist layout only).
+pub fn try_branch_of<const N: usize>(kin: &crate::kinematics::Kinematics<N>) -> Option<Branch> {
+    if N != 6 {
+        return None;
+    }
+    let o = |i: usize| kin.o_joint_base.get(i).copied();
+    let k = |i: usize| kin.axis_base.get(i).copied();
+    Some(branch_from(
+        [o(0)?, o(1)?, o(2)?, o(4)?],
+        [k(0)?, k(1)?, k(3)?, k(4)?, k(5)?],
+    ))
+}
+
+/// The three signs from joint origins 1, 2, 3, 5 and axes 1, 2, 4, 5, 6
+/// (base frame).
+fn branch_from(o: [Vec3; 4], k: [Vec3; 5]) -> Branch {
+    let [o1, o2, o3, w] = o;
+    let [k1, k2, k4, k5, k6] = k;
     Branch {
         shoulder: sign_i8(k1.cross(&k2).dot(&(w - o1))),
         elbow: sign_i8(k2.dot(&(o3 - o2).cross(&(w - o3)))),
@@ -389,29 +411,90 @@ pub fn spatial_ik(
     seed: &[f64; 6],
     limits: &IkLimits,
 ) -> Result<[f64; 6], IkError> {
-    if r_e_inertial.iter().any(|v| !v.is_finite()) || seed.iter().any(|v| !v.is_finite()) {
+    let target = IkTarget {
+        r_e_inertial: *r_e_inertial,
+        att_e: *att_e,
+        parts: (true, true),
+    };
+    task_ik(model, eval, attitude, &target, seed, limits)
+}
+
+/// What [`task_ik`] reaches: the end-effector pose (from the system CM,
+/// inertial) and which of its parts count, `(position, orientation)` (a
+/// task's parts, [`crate::follow::path_parts`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IkTarget {
+    /// End-effector point (m, from the system CM, inertial).
+    pub r_e_inertial: Vec3,
+    /// End-effector frame → inertial.
+    pub att_e: Attitude,
+    /// Whether the position and the orientation are reached.
+    pub parts: (bool, bool),
+}
+
+/// Free-floating inverse kinematics for `N` joints and the parts of the
+/// pose a task follows: damped least squares on the rows of `e` that
+/// count (the others are zero, so they neither steer nor stop the
+/// iteration),
+///
+/// ```text
+/// (J12_t^T J12_t + l² I) dq = J12_t^T e_t,     l² = 1e-10 + 1e-4 min(|e_p| + |e_o|, 1)
+/// ```
+///
+/// each step limited to `max_step`. For a redundant arm every step is the
+/// (damped) minimum-norm correction: the iteration adds no motion in the
+/// null space of `J12_t`, so it ends at the solution the seed leads to,
+/// one per seed; nothing else in the self-motion manifold is searched.
+/// With the full pose and 6 joints this is [`spatial_ik`].
+///
+/// # Errors
+/// As [`spatial_ik`].
+pub fn task_ik<const N: usize>(
+    model: &RobotModel<N>,
+    eval: &mut Evaluation<N>,
+    attitude: &Attitude,
+    target: &IkTarget,
+    seed: &[f64; N],
+    limits: &IkLimits,
+) -> Result<[f64; N], IkError> {
+    if target.r_e_inertial.iter().any(|v| !v.is_finite()) || seed.iter().any(|v| !v.is_finite()) {
         return Err(IkError::NonFinite);
     }
+    let (use_p, use_o) = target.parts;
     let r0t = attitude.rotation().transpose();
-    let target_p = r0t * r_e_inertial;
-    let target_r = r0t * att_e.rotation();
+    let target_p = r0t * target.r_e_inertial;
+    let target_r = r0t * target.att_e.rotation();
     let mut q = *seed;
     let mut res = (f64::INFINITY, f64::INFINITY);
     for it in 0..limits.max_iterations {
         eval.update(model, &q)?;
         let k = eval.kinematics();
-        let ep = target_p - k.p_e;
-        let eo = rotation_vector(&quat_from_rotation(&(target_r * k.rot_e_base.transpose())));
+        let mut ep = target_p - k.p_e;
+        let mut eo = rotation_vector(&quat_from_rotation(&(target_r * k.rot_e_base.transpose())));
+        if !use_p {
+            ep = Vec3::zeros();
+        }
+        if !use_o {
+            eo = Vec3::zeros();
+        }
         res = (ep.norm(), eo.norm());
         if res.0 <= limits.tol_position && res.1 <= limits.tol_orientation {
             return Ok(q.map(wrap_pi));
         }
         let e = SVector::<f64, 6>::new(ep.x, ep.y, ep.z, eo.x, eo.y, eo.z);
-        let j = eval.j12();
+        let mut j = *eval.j12();
+        for (r, keep) in [use_p, use_p, use_p, use_o, use_o, use_o]
+            .iter()
+            .enumerate()
+        {
+            if !keep {
+                j.row_mut(r).fill(0.0);
+            }
+        }
         // Damped least squares: (J^T J + l² I) dq = J^T e, l grows with the residual.
         let lambda2 = 1e-10 + 1e-4 * (res.0 + res.1).min(1.0);
-        let jtj: SMatrix<f64, 6, 6> =
-            j.transpose() * j + SMatrix::<f64, 6, 6>::identity() * lambda2;
+        let jtj: SMatrix<f64, N, N> =
+            j.transpose() * j + SMatrix::<f64, N, N>::identity() * lambda2;
         let (_, dq) = linalg::solve_det(&jtj, &(j.transpose() * e));
         let dq = dq.ok_or(IkError::NotConverged {
             position: res.0,

@@ -50,6 +50,7 @@
 use crate::frames::{Attitude, Vec3};
 use crate::genjac::EvalError;
 use crate::motion::MotionError;
+use crate::task::{Task, TaskError};
 
 /// Largest attempt budget a run accepts.
 pub const MAX_ATTEMPTS: u32 = 10_000_000;
@@ -127,6 +128,12 @@ pub enum FollowError {
     Eval(EvalError),
     /// The resolved rates failed for a reason other than a singular `J*`.
     Motion(MotionError),
+    /// The task does not fit the arm (more rows than joints).
+    Task(TaskError),
+    /// A spatial path is followed with all three linear rows or none, and
+    /// all three angular rows or none (the task given): other selections
+    /// of base-frame rows do not follow an inertial path.
+    PathTask(Task),
 }
 
 impl core::fmt::Display for FollowError {
@@ -145,6 +152,12 @@ impl core::fmt::Display for FollowError {
             FollowError::NonFiniteState { t } => write!(f, "state became non-finite at t = {t} s"),
             FollowError::Eval(e) => write!(f, "evaluation failed: {e}"),
             FollowError::Motion(e) => write!(f, "resolved rates failed: {e}"),
+            FollowError::Task(e) => write!(f, "task: {e}"),
+            FollowError::PathTask(t) => write!(
+                f,
+                "task {t}: a spatial path is followed with all of vx vy vz or none, \
+                 and all of wx wy wz or none"
+            ),
         }
     }
 }

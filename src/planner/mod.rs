@@ -27,6 +27,7 @@ use core::f64::consts::PI;
 use crate::follow::FollowError;
 use crate::ik::IkError;
 use crate::path::wrap_2pi;
+use crate::task::TaskError;
 
 /// Capacity of a [`FeasibleSet`] (intervals).
 pub const MAX_INTERVALS: usize = 16;
@@ -89,6 +90,8 @@ pub enum PlanError {
     Follow(FollowError),
     /// Inverse kinematics failed.
     Ik(IkError),
+    /// The task does not fit the arm or its margin.
+    Task(TaskError),
 }
 
 impl core::fmt::Display for PlanError {
@@ -122,6 +125,7 @@ impl core::fmt::Display for PlanError {
             ),
             PlanError::Follow(e) => write!(f, "run failed: {e}"),
             PlanError::Ik(e) => write!(f, "inverse kinematics failed: {e}"),
+            PlanError::Task(e) => write!(f, "task: {e}"),
         }
     }
 }

@@ -12,6 +12,30 @@
 //! An attitude whose start pose the IK cannot reach on the branch counts as
 //! unreachable.
 //!
+//! # Any joint count, any task
+//!
+//! The planner is generic over the joint count `N` (state `D = N + 4`).
+//! [`SpatialPlanner::try_new`] follows the full pose with 6 joints as
+//! above; [`SpatialPlanner::try_with_task`] takes any task whose linear
+//! and angular rows are each all or none (full pose, position,
+//! orientation; [`crate::follow::path_parts`]) and, for a redundant arm
+//! (`N` above the task's rows), a null-space motion ([`NullSpace`]). What
+//! is searched for a redundant arm:
+//!
+//! * the initial configuration of an attitude is the first IK solution
+//!   ([`crate::ik::task_ik`], damped minimum-norm steps, no null-space
+//!   term) from the seed, then from the seed turned towards the target,
+//!   then from the last solution found: one configuration per attitude,
+//!   the one these seeds lead to. The self-motion manifold of the start
+//!   pose is not searched: another configuration with the same pose may be
+//!   feasible where this one is not.
+//! * no branch filter: the 6-joint branch signs ([`Branch`]) are not
+//!   defined for other counts (`branch` must be `None`).
+//! * the path is followed with the minimum-norm rates plus the optional
+//!   null-space climb of `S` ([`crate::motion::redundant_rates`]); `S` is
+//!   the redundant measure `det(D) sqrt(det(J*_t J*_t^T)) >= 0`, so `S0`
+//!   must be positive ([`crate::task::Task::check_s0`]).
+//!
 //! Grid: the super-Fibonacci spiral of Alexa (CVPR 2022), `n` unit
 //! quaternions uniformly distributed on S³ (hence over SO(3), `q ~ -q`):
 //!
@@ -30,13 +54,17 @@
 use core::f64::consts::PI;
 
 use crate::follow::FollowError;
-use crate::follow::{follow, join_spatial, Outcome, Run, RunSpec, Sample, SpatialFlow, Tolerance};
+use crate::follow::{
+    follow, join_state, path_parts, Outcome, Run, RunSpec, Sample, SpatialFlow, Tolerance,
+};
 use crate::frames::{Attitude, Vec3};
 use crate::genjac::Evaluation;
-use crate::ik::{branch_of, spatial_ik, Branch, IkLimits};
+use crate::ik::{task_ik, try_branch_of, Branch, IkLimits, IkTarget};
 use crate::model::RobotModel;
+use crate::motion::NullSpace;
 use crate::path::SpatialLine;
 use crate::planner::PlanError;
+use crate::task::Task;
 
 /// `psi`, the real root of `x⁴ = x + 4`.
 const PSI: f64 = 1.533_751_168_755_204_3;
@@ -61,11 +89,11 @@ pub fn super_fibonacci(i: u32, n: u32) -> Attitude {
     Attitude::normalize(q, 0.5).unwrap_or(Attitude::IDENTITY)
 }
 
-/// The spatial planning problem.
+/// The spatial planning problem (`N` joints).
 #[derive(Clone, Copy, Debug)]
-pub struct SpatialProblem<'a> {
+pub struct SpatialProblem<'a, const N: usize = 6> {
     /// The robot.
-    pub model: &'a RobotModel<6>,
+    pub model: &'a RobotModel<N>,
     /// The path (its `t_f` is the motion time).
     pub path: &'a SpatialLine,
     /// Angular momentum (N m s, inertial).
@@ -75,8 +103,9 @@ pub struct SpatialProblem<'a> {
     /// Integration tolerance of every run.
     pub tol: Tolerance,
     /// IK seed (rad): the starting guess, and the branch when `branch` is `None`.
-    pub seed: [f64; 6],
-    /// Configuration branch of every initial configuration (`None`: the seed's).
+    pub seed: [f64; N],
+    /// Configuration branch of every initial configuration (`None`: the
+    /// seed's; 6 joints only, see the module doc).
     pub branch: Option<Branch>,
     /// IK limits.
     pub ik: IkLimits,
@@ -84,11 +113,11 @@ pub struct SpatialProblem<'a> {
 
 /// One evaluated attitude.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Candidate {
+pub struct Candidate<const N: usize = 6> {
     /// Initial base attitude.
     pub attitude: Attitude,
     /// Initial joint angles (rad), `None` when the start pose is unreachable.
-    pub q0: Option<[f64; 6]>,
+    pub q0: Option<[f64; N]>,
     /// Worst margin and its run time (s), `None` when unreachable.
     pub margin: Option<(f64, f64)>,
     /// How the run ended (`None` when unreachable).
@@ -97,7 +126,7 @@ pub struct Candidate {
     pub branch: Option<Branch>,
 }
 
-impl Candidate {
+impl<const N: usize> Candidate<N> {
     /// `true` when the run completed with a positive worst margin.
     pub fn feasible(&self) -> bool {
         matches!(self.outcome, Some(Outcome::Completed))
@@ -125,7 +154,7 @@ pub struct Refine {
 
 /// The result of [`SpatialPlanner::map_attitudes`].
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SpatialMap {
+pub struct SpatialMap<const N: usize = 6> {
     /// Grid size.
     pub samples: u32,
     /// Grid attitudes whose start pose was reachable.
@@ -133,14 +162,14 @@ pub struct SpatialMap {
     /// Feasible grid attitudes.
     pub feasible: u32,
     /// Best grid attitude (largest worst margin).
-    pub best_grid: Option<Candidate>,
+    pub best_grid: Option<Candidate<N>>,
     /// Best attitude after refinement.
-    pub best: Option<Candidate>,
+    pub best: Option<Candidate<N>>,
     /// Attitudes evaluated in all (grid and refinement).
     pub evaluations: u32,
 }
 
-impl SpatialMap {
+impl<const N: usize> SpatialMap<N> {
     /// Share of the grid that is feasible.
     pub fn feasible_fraction(&self) -> f64 {
         if self.samples == 0 {
@@ -151,30 +180,77 @@ impl SpatialMap {
     }
 }
 
-/// Workspace of the spatial planner (IK seed memory, evaluation buffer).
+/// Workspace of the spatial planner (IK seed memory, evaluation buffer);
+/// `D = N + 4` is the state size of its runs.
 #[derive(Clone, Copy, Debug)]
-pub struct SpatialPlanner<'a> {
-    problem: SpatialProblem<'a>,
-    eval: Evaluation<6>,
-    last_q: Option<[f64; 6]>,
-    branch: Branch,
+pub struct SpatialPlanner<'a, const N: usize = 6, const D: usize = 10> {
+    problem: SpatialProblem<'a, N>,
+    eval: Evaluation<N>,
+    last_q: Option<[f64; N]>,
+    /// The branch kept (6 joints), `None` for other counts: no filter.
+    branch: Option<Branch>,
+    task: Task,
+    null: NullSpace,
 }
 
-impl<'a> SpatialPlanner<'a> {
-    /// Validates the problem.
+impl<'a> SpatialPlanner<'a, 6, 10> {
+    /// Validates the problem: the 6-joint arm, the full pose, no
+    /// null-space motion.
     ///
     /// # Errors
     /// [`PlanError::BadParameter`]; [`PlanError::Follow`] when the seed
     /// cannot be evaluated.
-    pub fn try_new(problem: SpatialProblem<'a>) -> Result<Self, PlanError> {
+    pub fn try_new(problem: SpatialProblem<'a, 6>) -> Result<Self, PlanError> {
+        Self::try_with_task(problem, Task::FULL, NullSpace::OFF)
+    }
+
+    /// The configuration branch every initial configuration is kept on.
+    pub fn branch(&self) -> Branch {
+        self.branch.unwrap_or(Branch {
+            shoulder: 1,
+            elbow: 1,
+            wrist: 1,
+        })
+    }
+}
+
+impl<'a, const N: usize, const D: usize> SpatialPlanner<'a, N, D> {
+    /// Validates the problem for `task` and the null-space motion `null`
+    /// (used only when the arm is redundant for the task; module doc).
+    ///
+    /// # Errors
+    /// [`PlanError::BadParameter`] (also a `branch` given for a count other
+    /// than 6, and a non-finite gain); [`PlanError::Task`] (a task with more
+    /// rows than joints, or a margin `S0 <= 0` for a redundant arm);
+    /// [`PlanError::Follow`] when the task's rows do not follow a spatial
+    /// path or the seed cannot be evaluated.
+    pub fn try_with_task(
+        problem: SpatialProblem<'a, N>,
+        task: Task,
+        null: NullSpace,
+    ) -> Result<Self, PlanError> {
         if problem.s0 == 0.0 || !problem.s0.is_finite() {
             return Err(PlanError::BadParameter {
                 name: "s0",
                 value: problem.s0,
             });
         }
+        task.check_s0(N, problem.s0).map_err(PlanError::Task)?;
+        path_parts(&task).map_err(PlanError::Follow)?;
+        if !null.gain.is_finite() || !null.step.is_finite() || null.step <= 0.0 {
+            return Err(PlanError::BadParameter {
+                name: "null_gain",
+                value: null.gain,
+            });
+        }
         problem.tol.validate()?;
         if let Some(b) = problem.branch {
+            if N != 6 {
+                return Err(PlanError::BadParameter {
+                    name: "branch",
+                    value: N as f64,
+                });
+            }
             if let Some(v) = b.signs().iter().find(|v| v.abs() != 1) {
                 return Err(PlanError::BadParameter {
                     name: "branch",
@@ -189,12 +265,13 @@ impl<'a> SpatialPlanner<'a> {
             });
         }
         let mut eval = Evaluation::new();
+        eval.set_task(task).map_err(PlanError::Task)?;
         let branch = match problem.branch {
-            Some(b) => b,
+            Some(b) => Some(b),
             None => {
                 eval.update(problem.model, &problem.seed)
                     .map_err(|e| PlanError::Follow(FollowError::Eval(e)))?;
-                branch_of(eval.kinematics())
+                try_branch_of(eval.kinematics())
             }
         };
         Ok(SpatialPlanner {
@@ -202,16 +279,39 @@ impl<'a> SpatialPlanner<'a> {
             eval,
             last_q: None,
             branch,
+            task,
+            null,
         })
     }
 
     /// The problem.
-    pub fn problem(&self) -> &SpatialProblem<'a> {
+    pub fn problem(&self) -> &SpatialProblem<'a, N> {
         &self.problem
     }
-    /// The configuration branch every initial configuration is kept on.
-    pub fn branch(&self) -> Branch {
+    /// The configuration branch kept (`None`: no filter, a count other
+    /// than 6).
+    pub fn kept_branch(&self) -> Option<Branch> {
         self.branch
+    }
+    /// The task followed.
+    pub fn task(&self) -> Task {
+        self.task
+    }
+    /// The null-space motion (used when the arm is redundant).
+    pub fn null_space(&self) -> NullSpace {
+        self.null
+    }
+
+    /// The flow of a run from path time 0: the planner's task and
+    /// null-space motion.
+    ///
+    /// # Errors
+    /// [`PlanError::Follow`] (not expected: the task was checked).
+    pub fn flow(&self) -> Result<SpatialFlow<'a, N, D>, PlanError> {
+        let p = self.problem;
+        Ok(SpatialFlow::with_task(
+            p.model, p.path, p.h, 0.0, self.task, self.null,
+        )?)
     }
 
     /// Initial joint angles for `attitude` on the planner's branch: IK from
@@ -219,7 +319,8 @@ impl<'a> SpatialPlanner<'a> {
     /// azimuth (about base z) of the target (and joint 2 by ± its change of
     /// elevation), then from the last solution found; the first solution on
     /// the branch is taken (`None` when no seed reaches the pose on it).
-    pub fn initial_q(&mut self, attitude: &Attitude) -> Option<[f64; 6]> {
+    /// Without a branch (a count other than 6) the first solution is taken.
+    pub fn initial_q(&mut self, attitude: &Attitude) -> Option<[f64; N]> {
         let p = self.problem;
         let (r, att_e) = p.path.pose(0.0);
         let mut turned = [None; 3];
@@ -231,20 +332,28 @@ impl<'a> SpatialPlanner<'a> {
             let de = elev(&tb) - elev(&pe);
             for (slot, pitch) in turned.iter_mut().zip([0.0, de, -de]) {
                 let mut q = p.seed;
-                let [q1, q2, ..] = &mut q;
-                *q1 += d;
-                *q2 += pitch;
+                if let Some(q1) = q.get_mut(0) {
+                    *q1 += d;
+                }
+                if let Some(q2) = q.get_mut(1) {
+                    *q2 += pitch;
+                }
                 *slot = Some(q);
             }
         }
+        let target = IkTarget {
+            r_e_inertial: r,
+            att_e,
+            parts: path_parts(&self.task).unwrap_or((true, true)),
+        };
         let [t0, t1, t2] = turned;
         let seeds = [Some(p.seed), t0, t1, t2, self.last_q];
         for seed in seeds.iter().flatten() {
-            if let Ok(q) = spatial_ik(p.model, &mut self.eval, attitude, &r, &att_e, seed, &p.ik) {
-                let on_branch = self
-                    .eval
-                    .update(p.model, &q)
-                    .is_ok_and(|()| branch_of(self.eval.kinematics()) == self.branch);
+            if let Ok(q) = task_ik(p.model, &mut self.eval, attitude, &target, seed, &p.ik) {
+                let on_branch = self.eval.update(p.model, &q).is_ok_and(|()| {
+                    self.branch
+                        .is_none_or(|b| try_branch_of(self.eval.kinematics()) == Some(b))
+                });
                 if on_branch {
                     self.last_q = Some(q);
                     return Some(q);
@@ -261,8 +370,8 @@ impl<'a> SpatialPlanner<'a> {
     pub fn evaluate(
         &mut self,
         attitude: &Attitude,
-        history: &mut [Sample<10>],
-    ) -> Result<(Candidate, Option<Run<10>>), PlanError> {
+        history: &mut [Sample<D>],
+    ) -> Result<(Candidate<N>, Option<Run<D>>), PlanError> {
         let Some(q0) = self.initial_q(attitude) else {
             return Ok((
                 Candidate {
@@ -276,21 +385,21 @@ impl<'a> SpatialPlanner<'a> {
             ));
         };
         let p = self.problem;
-        let mut flow = SpatialFlow::new(p.model, p.path, p.h, 0.0);
+        let mut flow = self.flow()?;
         let spec = RunSpec {
             duration: p.path.t_f(),
             s0: p.s0,
             stop_on_breach: false,
             tol: p.tol,
         };
-        let run = follow(&mut flow, &join_spatial(&q0, attitude), &spec, history)?;
+        let run = follow(&mut flow, &join_state(&q0, attitude), &spec, history)?;
         Ok((
             Candidate {
                 attitude: *attitude,
                 q0: Some(q0),
                 margin: Some(run.worst_margin),
                 outcome: Some(run.outcome),
-                branch: Some(self.branch),
+                branch: self.branch,
             },
             Some(run),
         ))
@@ -306,8 +415,8 @@ impl<'a> SpatialPlanner<'a> {
         &mut self,
         n: u32,
         refine: &Refine,
-        mut on_sample: impl FnMut(u32, &Candidate),
-    ) -> Result<SpatialMap, PlanError> {
+        mut on_sample: impl FnMut(u32, &Candidate<N>),
+    ) -> Result<SpatialMap<N>, PlanError> {
         if n == 0 || n > MAX_GRID {
             return Err(PlanError::BadParameter {
                 name: "n",

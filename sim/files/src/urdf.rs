@@ -928,7 +928,44 @@ pub trait ModelVisitor {
     fn spatial<const N: usize>(self, model: &RobotModel<N>, task: Task) -> Self::Output;
 }
 
+/// [`ModelVisitor`] for tools that integrate the system's state: the
+/// state size `D` comes with `N` (stable Rust cannot write `N + 4`), set
+/// here once per size. Spatial: `D = N + 4` (joints and the base
+/// quaternion); planar: `D = N + 1` (joints and the base angle).
+pub trait StateVisitor {
+    /// What the tool returns.
+    type Output;
+    /// A planar arm of `N` joints, state size `D = N + 1`.
+    fn planar<const N: usize, const D: usize>(
+        self,
+        model: &PlanarModel<N>,
+        task: Task,
+    ) -> Self::Output;
+    /// A spatial arm of `N` joints, state size `D = N + 4`.
+    fn spatial<const N: usize, const D: usize>(
+        self,
+        model: &RobotModel<N>,
+        task: Task,
+    ) -> Self::Output;
+}
+
 impl LoadedModel {
+    /// Calls the state visitor's method for this size with `task`.
+    pub fn visit_state<V: StateVisitor>(&self, task: Task, v: V) -> V::Output {
+        match self {
+            LoadedModel::Planar2(m) => v.planar::<2, 3>(m, task),
+            LoadedModel::Planar3(m) => v.planar::<3, 4>(m, task),
+            LoadedModel::Planar4(m) => v.planar::<4, 5>(m, task),
+            LoadedModel::Spatial1(m) => v.spatial::<1, 5>(m, task),
+            LoadedModel::Spatial2(m) => v.spatial::<2, 6>(m, task),
+            LoadedModel::Spatial3(m) => v.spatial::<3, 7>(m, task),
+            LoadedModel::Spatial4(m) => v.spatial::<4, 8>(m, task),
+            LoadedModel::Spatial5(m) => v.spatial::<5, 9>(m, task),
+            LoadedModel::Spatial6(m) => v.spatial::<6, 10>(m, task),
+            LoadedModel::Spatial7(m) => v.spatial::<7, 11>(m, task),
+        }
+    }
+
     /// Number of joints.
     pub fn joint_count(&self) -> usize {
         match self {
@@ -998,6 +1035,12 @@ impl LoadedRobot {
     /// Calls the visitor's method for the loaded size with the run's task.
     pub fn visit<V: ModelVisitor>(&self, v: V) -> V::Output {
         self.model.visit(self.task, v)
+    }
+
+    /// Calls the state visitor's method for the loaded size with the run's
+    /// task.
+    pub fn visit_state<V: StateVisitor>(&self, v: V) -> V::Output {
+        self.model.visit_state(self.task, v)
     }
 }
 

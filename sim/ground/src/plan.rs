@@ -23,23 +23,24 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use dsguard::follow::{
-    follow, join_spatial, Outcome, Run, RunSpec, Sample, SpatialFlow, Tolerance,
-};
+use dsguard::follow::{follow, join_state, Outcome, Run, RunSpec, Sample, Tolerance};
 use dsguard::frames::{Attitude, Vec3};
 use dsguard::ik::{quat_from_rotation, Branch, Elbow, IkLimits};
+use dsguard::motion::NullSpace;
 use dsguard::path::{wrap_pi, OrientationLaw, PlanarCurve, PlanarPath, SpatialLine};
 use dsguard::planner::planar::{BoundaryKind, Grid, PlanarPlanner, PlanarProblem, PlanarSolution};
-use dsguard::planner::spatial::{Candidate, Refine, SpatialPlanner, SpatialProblem};
+use dsguard::planner::spatial::{Candidate, Refine, SpatialMap, SpatialPlanner, SpatialProblem};
 use dsguard::planner::{FeasibleSet, PlanError};
 use dsguard::rotation::rotation_vector;
-use dsguard::{Evaluation, PlanarModel, RobotModel};
+use dsguard::{Evaluation, PlanarModel, RobotModel, Task};
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 
 use crate::plot::{self, HLine, LinePlot, Marker, ScatterMap, ScatterPanel, Series, Side, PALETTE};
-use dsguard_files::urdf::{self, LoadError, LoadOptions, LoadedModel, Lock, PlanarMode, Warning};
+use dsguard_files::urdf::{
+    self, LoadError, LoadOptions, LoadedModel, Lock, PlanarMode, StateVisitor, Warning,
+};
 use dsguard_files::{keys, text};
 
 /// Errors of `dsguard plan`.
@@ -143,8 +144,14 @@ pub struct PlanarSpec {
 #[derive(Clone, Debug, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SpatialSpec {
-    /// IK seed (rad, 6 values; required for spatial robots).
-    pub seed: Option<[f64; 6]>,
+    /// IK seed (rad, one value per joint; also `ik_seed`). Default: every
+    /// joint at 0.
+    #[serde(alias = "ik_seed")]
+    pub seed: Option<Vec<f64>>,
+    /// Null-space gain of a redundant arm (rad/s per unit of `S`/rad; 0,
+    /// the default, follows the minimum-norm rates alone;
+    /// [`dsguard::motion::NullSpace`]).
+    pub null_gain: Option<f64>,
     /// Configuration branch `[shoulder, elbow, wrist]`, each `1` or `-1`
     /// (default: the seed's).
     pub branch: Option<[i8; 3]>,
@@ -165,6 +172,9 @@ pub struct PlanScenario {
     /// Joints held fixed: `{ JOINT = VALUE, ... }` or `["JOINT=VALUE", ...]`
     /// (rad, or m for a prismatic joint); `dsguard plan --lock` replaces it.
     pub lock: Option<toml::Value>,
+    /// The task ([`urdf::parse_task`]: `full`, `position` or a row list);
+    /// default `full`.
+    pub task: Option<String>,
     /// Motion time (s).
     pub t_f: f64,
     /// Angular momentum (N m s).
@@ -269,6 +279,9 @@ pub fn validate_scenario(sc: &PlanScenario) -> Result<(), PlanCliError> {
     if let Some(v) = &sc.lock {
         urdf::locks_from_toml(v).map_err(invalid)?;
     }
+    if let Some(t) = &sc.task {
+        urdf::parse_task(t).map_err(invalid)?;
+    }
     keys::nonzero("s0", sc.s0).map_err(invalid)?;
     let p = &sc.path;
     for (key, v) in [
@@ -282,9 +295,10 @@ pub fn validate_scenario(sc: &PlanScenario) -> Result<(), PlanCliError> {
         ("path.turn", p.turn.as_ref().map(|c| c.as_slice())),
         ("path.sag", p.sag.as_ref().map(std::slice::from_ref)),
         ("path.radius", p.radius.as_ref().map(std::slice::from_ref)),
+        ("spatial.seed", sc.spatial.seed.as_deref()),
         (
-            "spatial.seed",
-            sc.spatial.seed.as_ref().map(|c| c.as_slice()),
+            "spatial.null_gain",
+            sc.spatial.null_gain.as_ref().map(std::slice::from_ref),
         ),
     ] {
         if let Some(v) = v {
@@ -433,10 +447,10 @@ fn planar_path(sc: &PlanScenario) -> Result<PlanarPath, PlanCliError> {
     PlanarPath::try_new(curve, law, sc.t_f).map_err(|e| invalid(format!("path: {e}")))
 }
 
-fn spatial_path(
+fn spatial_path<const N: usize>(
     sc: &PlanScenario,
-    model: &RobotModel<6>,
-    seed: &[f64; 6],
+    model: &RobotModel<N>,
+    seed: &[f64; N],
 ) -> Result<SpatialLine, PlanCliError> {
     let p = &sc.path;
     if p.kind != "line" {
@@ -445,7 +459,7 @@ fn spatial_path(
             p.kind
         )));
     }
-    let mut ev = Evaluation::<6>::new();
+    let mut ev = Evaluation::<N>::without_task();
     ev.update(model, seed)
         .map_err(|e| invalid(format!("spatial.seed: {e}")))?;
     let k = ev.kinematics();
@@ -506,15 +520,25 @@ pub fn run_with(
         (None, Some(v)) => urdf::locks_from_toml(v).map_err(invalid)?,
         (None, None) => Vec::new(),
     };
+    let task = sc
+        .task
+        .as_deref()
+        .map(urdf::parse_task)
+        .transpose()
+        .map_err(invalid)?;
     let opts = LoadOptions {
         ee_link: sc.ee_link.clone(),
         planar: PlanarMode::Detect,
         locks,
-        task: None,
+        task,
     };
     let robot = urdf::load_file(&robot_path, &opts)
         .map_err(|e| PlanCliError::Robot(robot_path.display().to_string(), e))?;
     robot.warnings.iter().for_each(&mut *warn);
+    robot
+        .task()
+        .check_s0(robot.joint_count(), sc.s0)
+        .map_err(|e| invalid(format!("s0: {e}")))?;
     std::fs::create_dir_all(out)
         .map_err(|e| PlanCliError::Output(format!("{}: {e}", out.display())))?;
     let stem = scenario
@@ -523,8 +547,12 @@ pub fn run_with(
         .unwrap_or_else(|| "plan".into());
     let mut report = match robot.model {
         LoadedModel::Planar3(m) => run_planar(&sc, &m, out, &stem, progress)?,
-        LoadedModel::Spatial6(m) => run_spatial(&sc, &m, out, &stem, progress)?,
-        other => return Err(PlanCliError::Unsupported(other.to_string())),
+        _ => robot.visit_state(SpatialRun {
+            sc: &sc,
+            out,
+            stem: &stem,
+            progress,
+        })?,
     };
     if let Some(obj) = report.as_object_mut() {
         obj.insert("scenario".into(), json!(scenario.display().to_string()));
@@ -1089,27 +1117,68 @@ fn motion_plot(
     root.present().map_err(|x| e(&x))
 }
 
-fn run_spatial(
+/// The plan of a spatial arm of any size, through [`StateVisitor`]
+/// (planar arms other than the 3-joint one are refused).
+struct SpatialRun<'a, 'p> {
+    sc: &'a PlanScenario,
+    out: &'a Path,
+    stem: &'a str,
+    progress: Progress<'p>,
+}
+
+impl StateVisitor for SpatialRun<'_, '_> {
+    type Output = Result<Value, PlanCliError>;
+    fn planar<const N: usize, const D: usize>(self, _: &PlanarModel<N>, _: Task) -> Self::Output {
+        Err(PlanCliError::Unsupported(format!("{N}-joint planar")))
+    }
+    fn spatial<const N: usize, const D: usize>(
+        self,
+        m: &RobotModel<N>,
+        task: Task,
+    ) -> Self::Output {
+        run_spatial::<N, D>(self.sc, m, task, self.out, self.stem, self.progress)
+    }
+}
+
+/// What a spatial plan is made from, read from the scenario for `N` joints.
+struct SpatialSetup<const N: usize> {
+    h: Vec3,
+    seed: [f64; N],
+    path: SpatialLine,
+    tol: Tolerance,
+    branch: Option<Branch>,
+    null: NullSpace,
+}
+
+fn spatial_setup<const N: usize>(
     sc: &PlanScenario,
-    m: &RobotModel<6>,
-    out: &Path,
-    stem: &str,
-    progress: Progress,
-) -> Result<Value, PlanCliError> {
+    m: &RobotModel<N>,
+) -> Result<SpatialSetup<N>, PlanCliError> {
     let h = match sc.h {
         MomentumSpec::Vector([x, y, z]) => Vec3::new(x, y, z),
         MomentumSpec::Scalar(_) => {
             return Err(invalid("spatial robot: give h = [hx, hy, hz] (N m s)"))
         }
     };
-    let seed = sc.spatial.seed.ok_or_else(|| {
-        invalid("spatial.seed (6 joint angles, rad) is required for a spatial robot")
-    })?;
+    let seed = match sc.spatial.seed.as_deref() {
+        None => [0.0; N],
+        Some(v) => <[f64; N]>::try_from(v).map_err(|_| {
+            invalid(format!(
+                "spatial.seed: give {N} joint angles (rad) for this {N}-joint robot (got {})",
+                v.len()
+            ))
+        })?,
+    };
     let path = spatial_path(sc, m, &seed)?;
     let steps = sc.steps.unwrap_or_else(|| sc.t_f.ceil().max(1.0) as u32);
     let tol = tolerance(sc, steps);
     let branch = match sc.spatial.branch {
         None => None,
+        Some(_) if N != 6 => {
+            return Err(invalid(format!(
+                "spatial.branch: the branch signs are defined for 6-joint arms (this one has {N})"
+            )))
+        }
         Some([shoulder, elbow, wrist]) => {
             if [shoulder, elbow, wrist].iter().any(|v| v.abs() != 1) {
                 return Err(invalid(
@@ -1123,19 +1192,25 @@ fn run_spatial(
             })
         }
     };
-    let problem = SpatialProblem {
-        model: m,
-        path: &path,
+    let null = NullSpace::climbing(sc.spatial.null_gain.unwrap_or(0.0));
+    Ok(SpatialSetup {
         h,
-        s0: sc.s0,
-        tol,
         seed,
+        path,
+        tol,
         branch,
-        ik: IkLimits::default(),
-    };
-    let mut planner = SpatialPlanner::try_new(problem)?;
+        null,
+    })
+}
+
+/// The grid map with progress; every grid candidate in order.
+fn map_grid<const N: usize, const D: usize>(
+    sc: &PlanScenario,
+    planner: &mut SpatialPlanner<'_, N, D>,
+    progress: Progress,
+) -> Result<(SpatialMap<N>, Vec<Candidate<N>>, f64), PlanCliError> {
     let n = sc.spatial.grid.unwrap_or(10_000);
-    let mut all: Vec<Candidate> = Vec::with_capacity(n as usize);
+    let mut all: Vec<Candidate<N>> = Vec::with_capacity(n as usize);
     let t = Instant::now();
     let step = (n / 20).max(1);
     let map = planner.map_attitudes(
@@ -1152,25 +1227,18 @@ fn run_spatial(
         },
     )?;
     progress("SO(3) map", u64::from(n), u64::from(n));
-    let secs = t.elapsed().as_secs_f64();
-    let ext = if sc.s0 > 0.0 { "S_min" } else { "S_max" };
-    let best = map.best.or(map.best_grid);
-    // The attitude map: each grid attitude at its rotation vector (deg, from
-    // the identity), in the x-y and x-z projections, coloured by its worst
-    // margin; unreachable start poses as grey crosses.
-    let rv = |c: &Candidate| rotation_vector(&c.attitude) * 180.0 / PI;
-    let margin = |c: &Candidate| c.margin.map_or(f64::NAN, |m| m.0);
-    let files_smin = out.join(format!("{stem}_smin.svg"));
-    let best_for_map = best;
-    // Witness runs: best attitude and the worst reachable grid attitude.
-    // The infeasible witness, the most telling first: the deepest breach of
-    // S0 by a run that completed; else the run that met a singularity
-    // latest; else any infeasible reachable attitude (one that starts beyond
-    // S = 0 ends at t = 0 and shows nothing along the path).
+    Ok((map, all, t.elapsed().as_secs_f64()))
+}
+
+/// The infeasible witness, the most telling first: the deepest breach of
+/// S0 by a run that completed; else the run that met a singularity
+/// latest; else any infeasible reachable attitude (one that starts beyond
+/// S = 0 ends at t = 0 and shows nothing along the path).
+fn infeasible_witness<const N: usize>(all: &[Candidate<N>]) -> Option<Candidate<N>> {
     let infeasible = || all.iter().filter(|c| c.q0.is_some() && !c.feasible());
-    let margin_of = |c: &&Candidate| c.margin.map_or(f64::INFINITY, |m| m.0);
-    let event_time = |c: &&Candidate| c.outcome.and_then(|o| o.time()).unwrap_or(0.0);
-    let worst = infeasible()
+    let margin_of = |c: &&Candidate<N>| c.margin.map_or(f64::INFINITY, |m| m.0);
+    let event_time = |c: &&Candidate<N>| c.outcome.and_then(|o| o.time()).unwrap_or(0.0);
+    infeasible()
         .filter(|c| matches!(c.outcome, Some(Outcome::Completed)))
         .min_by(|a, b| margin_of(a).total_cmp(&margin_of(b)))
         .or_else(|| {
@@ -1179,31 +1247,44 @@ fn run_spatial(
                 .max_by(|a, b| event_time(a).total_cmp(&event_time(b)))
         })
         .or_else(|| infeasible().next())
-        .copied();
+        .copied()
+}
+
+/// The witness runs (JSON records), their `S(t)` series and end markers.
+type WitnessRuns = (Vec<Value>, Vec<Series>, Vec<Marker>);
+
+fn witness_runs<const N: usize, const D: usize>(
+    sc: &PlanScenario,
+    planner: &SpatialPlanner<'_, N, D>,
+    tol: Tolerance,
+    picks: [(&str, Option<Candidate<N>>, [u8; 3]); 2],
+) -> Result<WitnessRuns, PlanCliError> {
     let mut witnesses = Vec::new();
     let mut series = Vec::new();
     let mut ends = Vec::new();
-    for (label, cand, color) in [
-        ("feasible (best)", best, PALETTE[2]),
-        ("infeasible", worst, PALETTE[1]),
-    ] {
+    for (label, cand, color) in picks {
         let Some(c) = cand else { continue };
         let Some(q0) = c.q0 else { continue };
-        let mut flow = SpatialFlow::new(m, &path, h, 0.0);
+        let mut flow = planner.flow()?;
         let spec = RunSpec {
             duration: sc.t_f,
             s0: sc.s0,
             stop_on_breach: false,
             tol,
         };
-        let mut hist = vec![Sample::<10>::default(); 2001];
-        let r = follow(&mut flow, &join_spatial(&q0, &c.attitude), &spec, &mut hist)
-            .map_err(PlanError::from)?;
+        let mut hist = vec![Sample::<D>::default(); 2001];
+        let r = follow(
+            &mut flow,
+            &join_state::<N, D>(&q0, &c.attitude),
+            &spec,
+            &mut hist,
+        )
+        .map_err(PlanError::from)?;
         hist.truncate(r.recorded);
         witnesses.push(json!({
             "which": label,
             "quat_wxyz": c.attitude.wxyz(),
-            "q0_rad": q0,
+            "q0_rad": q0.to_vec(),
             "outcome": outcome_json(&r.outcome),
             "s_min": r.s_min.0, "s_max": r.s_max.0,
             "worst_margin": r.worst_margin.0,
@@ -1222,57 +1303,118 @@ fn run_spatial(
             color,
         ));
     }
-    if !all.is_empty() {
-        let mut marks = Vec::new();
-        for (label, c, color) in [
-            ("best attitude (feasible witness)", best_for_map, PALETTE[2]),
-            ("infeasible witness", worst, PALETTE[4]),
-        ] {
-            if let Some(c) = c {
-                marks.push((label, rv(&c), color));
-            }
-        }
-        let panel = |title: &str, k: usize, axis: &str| ScatterPanel {
-            title: title.into(),
-            x_label: "rotation vector x (deg)".into(),
-            y_label: format!("rotation vector {axis} (deg)"),
-            points: all
-                .iter()
-                .map(|c| {
-                    let v = rv(c);
-                    (v.x, v[k], margin(c))
-                })
-                .collect(),
-            markers: marks
-                .iter()
-                .map(|(label, v, color)| Marker {
-                    at: (v.x, v[k]),
-                    label: (*label).into(),
-                    color: *color,
-                })
-                .collect(),
-        };
-        plot::scatter_map(
-            &files_smin,
-            &ScatterMap {
-                title: format!(
-                    "{stem}: worst margin over the path per initial base attitude ({} grid attitudes)",
-                    all.len()
-                ),
-                z_label: format!("worst margin sign(S0)(S - S0) ({})", plot::S_UNIT_SPATIAL),
-                legend: [
-                    "margin > 0 (red): S stays on the safe side of S0".into(),
-                    "margin < 0 (blue): S crosses S0".into(),
-                    "start pose unreachable".into(),
-                ],
-                panels: vec![panel("x-y projection", 1, "y"), panel("x-z projection", 2, "z")],
-            },
-            (1400, 620),
-        )
-        .map_err(|e| out_err(&files_smin, e))?;
+    Ok((witnesses, series, ends))
+}
+
+/// The attitude map: each grid attitude at its rotation vector (deg, from
+/// the identity), in the x-y and x-z projections, coloured by its worst
+/// margin; unreachable start poses as grey crosses.
+fn attitude_map_plot<const N: usize>(
+    file: &Path,
+    stem: &str,
+    all: &[Candidate<N>],
+    marked: [(&str, Option<Candidate<N>>, [u8; 3]); 2],
+) -> Result<(), PlanCliError> {
+    if all.is_empty() {
+        return Ok(());
     }
+    let rv = |c: &Candidate<N>| rotation_vector(&c.attitude) * 180.0 / PI;
+    let margin = |c: &Candidate<N>| c.margin.map_or(f64::NAN, |m| m.0);
+    let mut marks = Vec::new();
+    for (label, c, color) in marked {
+        if let Some(c) = c {
+            marks.push((label, rv(&c), color));
+        }
+    }
+    let panel = |title: &str, k: usize, axis: &str| ScatterPanel {
+        title: title.into(),
+        x_label: "rotation vector x (deg)".into(),
+        y_label: format!("rotation vector {axis} (deg)"),
+        points: all
+            .iter()
+            .map(|c| {
+                let v = rv(c);
+                (v.x, v[k], margin(c))
+            })
+            .collect(),
+        markers: marks
+            .iter()
+            .map(|(label, v, color)| Marker {
+                at: (v.x, v[k]),
+                label: (*label).into(),
+                color: *color,
+            })
+            .collect(),
+    };
+    plot::scatter_map(
+        file,
+        &ScatterMap {
+            title: format!(
+                "{stem}: worst margin over the path per initial base attitude ({} grid attitudes)",
+                all.len()
+            ),
+            z_label: format!("worst margin sign(S0)(S - S0) ({})", plot::S_UNIT_SPATIAL),
+            legend: [
+                "margin > 0 (red): S stays on the safe side of S0".into(),
+                "margin < 0 (blue): S crosses S0".into(),
+                "start pose unreachable".into(),
+            ],
+            panels: vec![
+                panel("x-y projection", 1, "y"),
+                panel("x-z projection", 2, "z"),
+            ],
+        },
+        (1400, 620),
+    )
+    .map_err(|e| out_err(file, e))
+}
+
+fn run_spatial<const N: usize, const D: usize>(
+    sc: &PlanScenario,
+    m: &RobotModel<N>,
+    task: Task,
+    out: &Path,
+    stem: &str,
+    progress: Progress,
+) -> Result<Value, PlanCliError> {
+    let setup = spatial_setup(sc, m)?;
+    let problem = SpatialProblem {
+        model: m,
+        path: &setup.path,
+        h: setup.h,
+        s0: sc.s0,
+        tol: setup.tol,
+        seed: setup.seed,
+        branch: setup.branch,
+        ik: IkLimits::default(),
+    };
+    let mut planner = SpatialPlanner::<N, D>::try_with_task(problem, task, setup.null)?;
+    let (map, all, secs) = map_grid(sc, &mut planner, progress)?;
+    let ext = if sc.s0 > 0.0 { "S_min" } else { "S_max" };
+    let best = map.best.or(map.best_grid);
+    // Witness runs: best attitude and the worst reachable grid attitude.
+    let worst = infeasible_witness(&all);
+    let (witnesses, series, ends) = witness_runs(
+        sc,
+        &planner,
+        setup.tol,
+        [
+            ("feasible (best)", best, PALETTE[2]),
+            ("infeasible", worst, PALETTE[1]),
+        ],
+    )?;
+    let files_smin = out.join(format!("{stem}_smin.svg"));
+    attitude_map_plot(
+        &files_smin,
+        stem,
+        &all,
+        [
+            ("best attitude (feasible witness)", best, PALETTE[2]),
+            ("infeasible witness", worst, PALETTE[4]),
+        ],
+    )?;
     let files_s = s_along_path(out, stem, plot::S_UNIT_SPATIAL, sc.s0, series, ends)?;
-    let cand_json = |c: &Candidate| {
+    let cand_json = |c: &Candidate<N>| {
         json!({
             "quat_wxyz": c.attitude.wxyz(),
             "reachable": c.q0.is_some(),
@@ -1283,13 +1425,14 @@ fn run_spatial(
             "s_extreme": c.margin.map(|m| extreme(sc.s0, m.0)),
         })
     };
-    Ok(json!({
-        "kind": "spatial6",
+    let h = setup.h;
+    let mut report = json!({
+        "kind": format!("spatial{N}"),
         "t_f_s": sc.t_f,
         "h_Nms": [h.x, h.y, h.z],
         "s0": sc.s0,
-        "integration": tolerance_json(&tol),
-        "branch": planner.branch().signs(),
+        "integration": tolerance_json(&setup.tol),
+        "branch": planner.kept_branch().map(|b| b.signs()),
         "grid": map.samples,
         "reachable": map.reachable,
         "feasible": map.feasible,
@@ -1302,5 +1445,16 @@ fn run_spatial(
         "candidates": all.iter().map(cand_json).collect::<Vec<_>>(),
         "witnesses": witnesses,
         "files": [files_smin.display().to_string(), files_s.display().to_string()],
-    }))
+    });
+    // The shipped 6-joint, full-pose report is unchanged; other arms and
+    // tasks say what was followed.
+    if N != 6 || task != Task::FULL || setup.null.gain != 0.0 {
+        if let Some(obj) = report.as_object_mut() {
+            obj.insert("task".into(), json!(task.to_string()));
+            obj.insert("redundant".into(), json!(task.is_redundant(N)));
+            obj.insert("null_gain".into(), json!(setup.null.gain));
+            obj.insert("ik_seed_rad".into(), json!(setup.seed.to_vec()));
+        }
+    }
+    Ok(report)
 }
