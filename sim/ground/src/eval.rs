@@ -28,10 +28,11 @@ use std::fmt;
 use std::path::Path;
 
 use dsguard::frames::FrameError;
-use dsguard::{Attitude, EvalError, Evaluation, PlanarEvaluation};
+use dsguard::task::TaskError;
+use dsguard::{Attitude, EvalError, Evaluation, PlanarEvaluation, PlanarModel, RobotModel, Task};
 use serde::{Deserialize, Serialize};
 
-use dsguard_files::urdf::{LoadedModel, LoadedRobot};
+use dsguard_files::urdf::{LoadedRobot, ModelVisitor};
 
 /// Largest `|x|`, `|y|` of a planar robot's base quaternion.
 pub const PLANAR_QUAT_TOL: f64 = 1e-9;
@@ -138,8 +139,8 @@ pub enum ConfigFileError {
         /// The core's reason.
         err: EvalError,
     },
-    /// The tool does not take this size yet (the model's kind).
-    Unsupported(String),
+    /// The task does not fit the arm.
+    Task(TaskError),
 }
 
 impl fmt::Display for ConfigFileError {
@@ -168,9 +169,7 @@ impl fmt::Display for ConfigFileError {
                 f,
                 "configuration {index} (q = {q:?} rad, quat_wxyz = {quat_wxyz:?}): evaluation failed: {err}"
             ),
-            ConfigFileError::Unsupported(kind) => {
-                write!(f, "eval: {kind} arms are not supported yet")
-            }
+            ConfigFileError::Task(e) => write!(f, "task: {e}"),
         }
     }
 }
@@ -232,7 +231,10 @@ fn record_finite(r: &Record) -> bool {
         && matrix(&r.dq)
 }
 
-/// Evaluates every configuration; stops at the first bad one.
+/// Evaluates every configuration; stops at the first bad one. Any
+/// supported size, with the robot's task: `S`, `det_jstar` and
+/// `sigma_min` are the task's (`J*_t`; the redundant measure when the arm
+/// has more joints than the task has rows), `jstar` the whole `J*`.
 ///
 /// # Errors
 /// [`ConfigFileError::JointCount`], [`ConfigFileError::Quaternion`],
@@ -242,83 +244,116 @@ pub fn evaluate(
     robot: &LoadedRobot,
     configs: &[RobotConfig],
 ) -> Result<Vec<Record>, ConfigFileError> {
-    let mut out = Vec::with_capacity(configs.len());
-    let mut spatial = Evaluation::<6>::new();
-    let mut planar = PlanarEvaluation::new();
-    for (i, c) in configs.iter().enumerate() {
-        let index = i + 1;
-        let want = robot.joint_count();
-        if c.q.len() != want {
-            return Err(ConfigFileError::JointCount {
-                index,
-                got: c.q.len(),
-                want,
-            });
-        }
-        let att = Attitude::try_new(c.quat_wxyz)
-            .map_err(|err| ConfigFileError::Quaternion { index, err })?;
-        let eval_err = |err| ConfigFileError::Eval {
-            index,
-            q: c.q.clone(),
-            quat_wxyz: c.quat_wxyz,
-            err,
-        };
-        let record = match &robot.model {
-            LoadedModel::Spatial6(m) => {
-                let q = <[f64; 6]>::try_from(c.q.as_slice()).map_err(|_| {
-                    ConfigFileError::JointCount {
-                        index,
-                        got: c.q.len(),
-                        want,
-                    }
-                })?;
-                spatial.update(m, &q).map_err(eval_err)?;
-                let ms = spatial.measures();
-                Record {
-                    q: c.q.clone(),
-                    quat_wxyz: att.wxyz(),
-                    s: ms.s,
-                    det_jstar: ms.det_jstar,
-                    jstar: rows(&spatial.jstar_inertial(&att.rotation())),
-                    d: Matrix::Rows(rows(spatial.d())),
-                    dq: Matrix::Rows(rows(spatial.dq())),
-                    sigma_min: spatial.sigma_min().map_err(eval_err)?,
-                }
-            }
-            LoadedModel::Planar3(m) => {
-                let [w, x, y, z] = att.wxyz();
-                if x.abs() > PLANAR_QUAT_TOL || y.abs() > PLANAR_QUAT_TOL {
-                    return Err(ConfigFileError::NotAboutZ { index });
-                }
-                let theta0 = 2.0 * z.atan2(w);
-                let q = <[f64; 3]>::try_from(c.q.as_slice()).map_err(|_| {
-                    ConfigFileError::JointCount {
-                        index,
-                        got: c.q.len(),
-                        want,
-                    }
-                })?;
-                planar.update(m, &q).map_err(eval_err)?;
-                let ms = planar.measures();
-                Record {
-                    q: c.q.clone(),
-                    quat_wxyz: att.wxyz(),
-                    s: ms.s,
-                    det_jstar: ms.det_jstar,
-                    jstar: rows(&planar.jstar_inertial(theta0)),
-                    d: Matrix::Scalar(planar.d_zz()),
-                    dq: Matrix::Row(planar.dq_z().iter().copied().collect()),
-                    sigma_min: planar.sigma_min().map_err(eval_err)?,
-                }
-            }
-            other => return Err(ConfigFileError::Unsupported(other.to_string())),
-        };
-        // the core's `Ok` already means finite S, J*, D, Dq; the inertial
-        // rotation and sigma_min must not spoil it either (JSON would print null)
-        if !record_finite(&record) {
-            return Err(eval_err(EvalError::NonFiniteResult));
-        }
-        out.push(record);
+    robot.visit(Evaluate { configs })
+}
+
+/// The body of [`evaluate`] for one size.
+struct Evaluate<'a> {
+    configs: &'a [RobotConfig],
+}
+
+/// One configuration, checked: 1-based index, joint angles, attitude.
+struct Checked<const N: usize> {
+    index: usize,
+    q: [f64; N],
+    att: Attitude,
+}
+
+fn check_config<const N: usize>(i: usize, c: &RobotConfig) -> Result<Checked<N>, ConfigFileError> {
+    let index = i + 1;
+    let q = <[f64; N]>::try_from(c.q.as_slice()).map_err(|_| ConfigFileError::JointCount {
+        index,
+        got: c.q.len(),
+        want: N,
+    })?;
+    let att =
+        Attitude::try_new(c.quat_wxyz).map_err(|err| ConfigFileError::Quaternion { index, err })?;
+    Ok(Checked { index, q, att })
+}
+
+fn eval_error(index: usize, c: &RobotConfig) -> impl Fn(EvalError) -> ConfigFileError + '_ {
+    move |err| ConfigFileError::Eval {
+        index,
+        q: c.q.clone(),
+        quat_wxyz: c.quat_wxyz,
+        err,
     }
-    Ok(out)
+}
+
+/// Keeps a record whose every number is finite: the core's `Ok` already
+/// means finite S, J*, D, Dq; the inertial rotation and sigma_min must not
+/// spoil it either (JSON would print null).
+fn finite_record(
+    record: Record,
+    err: impl Fn(EvalError) -> ConfigFileError,
+) -> Result<Record, ConfigFileError> {
+    if record_finite(&record) {
+        Ok(record)
+    } else {
+        Err(err(EvalError::NonFiniteResult))
+    }
+}
+
+impl ModelVisitor for Evaluate<'_> {
+    type Output = Result<Vec<Record>, ConfigFileError>;
+
+    fn spatial<const N: usize>(self, m: &RobotModel<N>, task: Task) -> Self::Output {
+        let mut ev = Evaluation::<N>::with_task(task).map_err(|e| ConfigFileError::Task(e))?;
+        let mut out = Vec::with_capacity(self.configs.len());
+        for (i, c) in self.configs.iter().enumerate() {
+            let Checked { index, q, att } = check_config::<N>(i, c)?;
+            let eval_err = eval_error(index, c);
+            ev.update(m, &q).map_err(&eval_err)?;
+            let ms = ev.measures();
+            let sigma_min = if task.is_redundant(N) {
+                ev.task_sigma_min().map_err(&eval_err)?
+            } else {
+                let sv = dsguard::linalg::singular_values(ev.jstar_task())
+                    .ok_or(EvalError::NotConverged)
+                    .map_err(&eval_err)?;
+                sv.last().copied().unwrap_or(0.0)
+            };
+            let record = Record {
+                q: c.q.clone(),
+                quat_wxyz: att.wxyz(),
+                s: ms.s,
+                det_jstar: ms.det_jstar,
+                jstar: rows(&ev.jstar_inertial(&att.rotation())),
+                d: Matrix::Rows(rows(ev.d())),
+                dq: Matrix::Rows(rows(ev.dq())),
+                sigma_min,
+            };
+            out.push(finite_record(record, &eval_err)?);
+        }
+        Ok(out)
+    }
+
+    fn planar<const N: usize>(self, m: &PlanarModel<N>, task: Task) -> Self::Output {
+        let mut ev =
+            PlanarEvaluation::<N>::with_task(task).map_err(|e| ConfigFileError::Task(e))?;
+        let mut out = Vec::with_capacity(self.configs.len());
+        for (i, c) in self.configs.iter().enumerate() {
+            let Checked { index, q, att } = check_config::<N>(i, c)?;
+            let [w, x, y, z] = att.wxyz();
+            if x.abs() > PLANAR_QUAT_TOL || y.abs() > PLANAR_QUAT_TOL {
+                return Err(ConfigFileError::NotAboutZ { index });
+            }
+            let theta0 = 2.0 * z.atan2(w);
+            let eval_err = eval_error(index, c);
+            ev.update(m, &q).map_err(&eval_err)?;
+            let ms = ev.measures();
+            let record = Record {
+                q: c.q.clone(),
+                quat_wxyz: att.wxyz(),
+                s: ms.s,
+                det_jstar: ms.det_jstar,
+                jstar: rows(&ev.jstar_inertial(theta0)),
+                d: Matrix::Scalar(ev.d_zz()),
+                dq: Matrix::Row(ev.dq_z().iter().copied().collect()),
+                sigma_min: ev.sigma_min().map_err(&eval_err)?,
+            };
+            out.push(finite_record(record, &eval_err)?);
+        }
+        Ok(out)
+    }
 }
