@@ -34,7 +34,7 @@ use serde::Serialize;
 /// Ground tool for dsguard: evaluates robots described in URDF, maps their
 /// workspace and plans feasible initial base attitudes.
 #[derive(Debug, Parser)]
-#[command(name = "dsguard", version)]
+#[command(name = "dsguard", version, after_help = urdf::SIZES_HELP)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -44,16 +44,37 @@ struct Cli {
 enum Command {
     /// Print S, det J*, J* (inertial), D, Dq (base frame) and sigma_min for
     /// each configuration of a JSON file, as JSON.
+    #[command(after_help = EVAL_SIZES)]
     Eval(EvalArgs),
     /// Print the PIW/PDW radii (least and greatest end-effector distance
     /// from the system CM on S = 0 and on S = S0) as JSON; for planar robots
     /// also write the map of S over (q1, q2) as SVG and CSV.
+    #[command(after_help = WORKSPACE_SIZES)]
     Workspace(WorkspaceArgs),
     /// Plan feasible initial base attitudes for a scenario (TOML): the
     /// feasible intervals (planar) or the SO(3) map (spatial) as JSON, and
     /// SVG plots of S_min and of S along the path.
+    #[command(after_help = PLAN_SIZES)]
     Plan(PlanArgs),
 }
+
+/// `dsguard eval --help`: the sizes and tasks it takes.
+const EVAL_SIZES: &str = "Robots: spatial arms of 1 to 7 joints, planar arms of 2 to 4 joints. \
+Task (--task): full (default; planar [vx vy wz]), position (planar [vx vy]) or a list of rows \
+vx,vy,vz,wx,wy,wz. S, det_jstar and sigma_min are the task's: with more joints than task rows \
+the arm is redundant and S = det(D) sqrt(det(J*_t J*_t^T)) >= 0.";
+
+/// `dsguard workspace --help`: the sizes it takes.
+const WORKSPACE_SIZES: &str = "Robots: the planar 3-joint arm and spatial 6-joint arms with the \
+full task (other sizes are refused with a clear error: not supported yet).";
+
+/// `dsguard plan --help`: the sizes and tasks it takes.
+const PLAN_SIZES: &str = "Robots: spatial arms of 1 to 7 joints and the planar 3-joint arm \
+(planar 2- and 4-joint arms: not supported yet). Task: the scenario key `task` (full, position, \
+or a row list whose linear rows vx,vy,vz and angular rows wx,wy,wz are each all or none). A \
+redundant arm (more joints than task rows) needs s0 > 0; each attitude's initial configuration \
+is the IK solution reached from spatial.ik_seed (default: all joints 0), the null space is not \
+searched; spatial.null_gain adds the null-space climb of S along the path.";
 
 #[derive(Debug, Args)]
 struct PlanArgs {
