@@ -1457,7 +1457,8 @@ pub fn chain_with(text: &str, opts: &LoadOptions) -> Result<Chain, LoadError> {
 /// The loader. Structural errors of the file come first (XML, names, tree
 /// shape, joint origins and axes, limits, locks, masses and inertias), then
 /// the moving joints (branching, the count against `supported` when given,
-/// prismatic and mimic joints left unlocked), then the end-effector.
+/// prismatic and mimic joints left unlocked), then the end-effector. Each
+/// step is a function of its own, in this order.
 fn read_chain(
     text: &str,
     opts: &LoadOptions,
@@ -1470,54 +1471,94 @@ fn read_chain(
         return Err(LoadError::NoLinks);
     }
     let mut warnings = Vec::new();
-
-    // Names, uniqueness, parents.
-    let mut link_index: HashMap<&str, usize> = HashMap::new();
-    for (i, l) in robot.links.iter().enumerate() {
-        if link_index.insert(l.name.as_str(), i).is_some() {
-            return Err(LoadError::DuplicateLink(l.name.clone()));
-        }
+    let tree = Tree::of(&robot)?;
+    let lock_of = lock_values(&tree, &opts.locks)?;
+    let walk = walk_tree(&tree, &facts, &lock_of, &mut warnings)?;
+    let parts = mass_parts(&tree, &facts, &walk)?;
+    let serial = serial_chain(&tree, &walk)?;
+    if let Some(supported) = supported {
+        check_count(&serial.moving, supported)?;
     }
-    let mut joint_index: HashMap<&str, usize> = HashMap::new();
-    let mut parent_joint: Vec<Option<usize>> = vec![None; robot.links.len()];
-    let mut children: Vec<Vec<usize>> = vec![Vec::new(); robot.links.len()];
-    for (ji, j) in robot.joints.iter().enumerate() {
-        if joint_index.insert(j.name.as_str(), ji).is_some() {
-            return Err(LoadError::DuplicateJoint(j.name.clone()));
+    check_left_moving(&serial.moving)?;
+    let bodies = chain_bodies(&tree, &walk, &serial, &parts, &mut warnings);
+    let (ee_index, ee_pose) = end_effector(&tree, opts, &walk, &serial)?;
+    Ok(assemble(
+        &tree, &walk, &serial, bodies, ee_index, ee_pose, warnings,
+    ))
+}
+
+/// The file's tree: links and joints by name, each link's child joints,
+/// the root link.
+struct Tree<'a> {
+    robot: &'a urdf_rs::Robot,
+    link_index: HashMap<&'a str, usize>,
+    joint_index: HashMap<&'a str, usize>,
+    children: Vec<Vec<usize>>,
+    root: usize,
+}
+
+impl<'a> Tree<'a> {
+    /// Names, uniqueness, parents, the one root.
+    fn of(robot: &'a urdf_rs::Robot) -> Result<Tree<'a>, LoadError> {
+        let mut link_index: HashMap<&str, usize> = HashMap::new();
+        for (i, l) in robot.links.iter().enumerate() {
+            if link_index.insert(l.name.as_str(), i).is_some() {
+                return Err(LoadError::DuplicateLink(l.name.clone()));
+            }
         }
-        let find = |name: &str| {
-            link_index
-                .get(name)
-                .copied()
-                .ok_or_else(|| LoadError::UnknownLink {
-                    joint: j.name.clone(),
-                    link: name.to_owned(),
-                })
-        };
-        let p = find(&j.parent.link)?;
-        let c = find(&j.child.link)?;
-        if let Some(prev) = parent_joint[c] {
-            return Err(LoadError::TwoParents {
-                link: j.child.link.clone(),
-                first: robot.joints[prev].name.clone(),
-                second: j.name.clone(),
+        let mut joint_index: HashMap<&str, usize> = HashMap::new();
+        let mut parent_joint: Vec<Option<usize>> = vec![None; robot.links.len()];
+        let mut children: Vec<Vec<usize>> = vec![Vec::new(); robot.links.len()];
+        for (ji, j) in robot.joints.iter().enumerate() {
+            if joint_index.insert(j.name.as_str(), ji).is_some() {
+                return Err(LoadError::DuplicateJoint(j.name.clone()));
+            }
+            let find = |name: &str| {
+                link_index
+                    .get(name)
+                    .copied()
+                    .ok_or_else(|| LoadError::UnknownLink {
+                        joint: j.name.clone(),
+                        link: name.to_owned(),
+                    })
+            };
+            let p = find(&j.parent.link)?;
+            let c = find(&j.child.link)?;
+            if let Some(prev) = parent_joint[c] {
+                return Err(LoadError::TwoParents {
+                    link: j.child.link.clone(),
+                    first: robot.joints[prev].name.clone(),
+                    second: j.name.clone(),
+                });
+            }
+            parent_joint[c] = Some(ji);
+            children[p].push(ji);
+        }
+        let mut roots = (0..robot.links.len()).filter(|&i| parent_joint[i].is_none());
+        let root = roots.next().ok_or(LoadError::NoRoot)?;
+        if let Some(other) = roots.next() {
+            return Err(LoadError::SeveralRoots {
+                first: robot.links[root].name.clone(),
+                second: robot.links[other].name.clone(),
             });
         }
-        parent_joint[c] = Some(ji);
-        children[p].push(ji);
-    }
-    let mut roots = (0..robot.links.len()).filter(|&i| parent_joint[i].is_none());
-    let root = roots.next().ok_or(LoadError::NoRoot)?;
-    if let Some(other) = roots.next() {
-        return Err(LoadError::SeveralRoots {
-            first: robot.links[root].name.clone(),
-            second: robot.links[other].name.clone(),
-        });
-    }
 
-    // The locks: known, movable joints, each once.
+        Ok(Tree {
+            robot,
+            link_index,
+            joint_index,
+            children,
+            root,
+        })
+    }
+}
+
+/// The lock value of each joint (index into the file's joints): known,
+/// movable joints, each once.
+fn lock_values(tree: &Tree<'_>, locks: &[Lock]) -> Result<Vec<Option<f64>>, LoadError> {
+    let (robot, joint_index) = (tree.robot, &tree.joint_index);
     let mut lock_of: Vec<Option<f64>> = vec![None; robot.joints.len()];
-    for lock in &opts.locks {
+    for lock in locks {
         let ji = joint_index
             .get(lock.joint.as_str())
             .copied()
@@ -1546,6 +1587,29 @@ fn read_chain(
         }
     }
 
+    Ok(lock_of)
+}
+
+/// Every link placed in its body, the moving joints collected.
+struct Walk {
+    placement: Vec<Option<Placement>>,
+    /// For each body: the moving joints leaving it (indices into the joints).
+    moving_from_body: Vec<Vec<usize>>,
+    raw_joints: Vec<Option<RawJoint>>,
+    body_links: Vec<Vec<String>>,
+    limits: Vec<Option<(f64, f64)>>,
+}
+
+/// Walks the tree from the root, with the joints' origins, axes, limits
+/// and locks.
+fn walk_tree(
+    tree: &Tree<'_>,
+    facts: &XmlFacts,
+    lock_of: &[Option<f64>],
+    warnings: &mut Vec<Warning>,
+) -> Result<Walk, LoadError> {
+    let (robot, link_index, children, root) =
+        (tree.robot, &tree.link_index, &tree.children, tree.root);
     // Walk the tree from the root: place every link in its body, collect the
     // moving joints. A body may carry several moving joints here (a
     // branching tree, or a gripper's fingers); that is reported once every
@@ -1555,7 +1619,6 @@ fn read_chain(
         body: 0,
         pose: Pose::IDENTITY,
     });
-    // For each body: the moving joints leaving it (indices into robot.joints).
     let mut moving_from_body: Vec<Vec<usize>> = vec![Vec::new()];
     let mut raw_joints: Vec<Option<RawJoint>> = vec![None];
     let mut body_links: Vec<Vec<String>> = vec![vec![robot.links[root].name.clone()]];
@@ -1585,8 +1648,8 @@ fn read_chain(
             let (child_place, new_body) = match j.joint_type {
                 T::Fixed => (fixed_at(joint_pose), false),
                 T::Revolute | T::Continuous | T::Prismatic => {
-                    let axis = unit_axis(j, &mut warnings)?;
-                    limits[ji] = joint_limits(j, &facts, &mut warnings, lock_of[ji].is_some())?;
+                    let axis = unit_axis(j, warnings)?;
+                    limits[ji] = joint_limits(j, facts, warnings, lock_of[ji].is_some())?;
                     match lock_of[ji] {
                         Some(v) => {
                             if let Some((lo, hi)) = limits[ji] {
@@ -1638,7 +1701,23 @@ fn read_chain(
         return Err(LoadError::Unreachable(robot.links[i].name.clone()));
     }
 
-    // Mass properties, link by link, in the frame of its body.
+    Ok(Walk {
+        placement,
+        moving_from_body,
+        raw_joints,
+        body_links,
+        limits,
+    })
+}
+
+/// Mass properties, link by link, in the frame of its body: `(body, part)`.
+fn mass_parts(
+    tree: &Tree<'_>,
+    facts: &XmlFacts,
+    walk: &Walk,
+) -> Result<Vec<(usize, RawBody)>, LoadError> {
+    let (robot, root) = (tree.robot, tree.root);
+    let (placement, body_links) = (&walk.placement, &walk.body_links);
     let mut parts: Vec<(usize, (f64, Vec3, Mat3))> = Vec::new();
     for (li, link) in robot.links.iter().enumerate() {
         let Some(pl) = placement[li] else { continue };
@@ -1688,7 +1767,26 @@ fn read_chain(
         return Err(LoadError::BaseWithoutMass(robot.links[root].name.clone()));
     }
 
-    // The moving joints: one serial chain of joints the model can move.
+    Ok(parts)
+}
+
+/// The serial chain: bodies in chain order (`order[0]` the base), its
+/// joints, and every moving joint (chain first) for the count check.
+struct Serial {
+    order: Vec<usize>,
+    joint_order: Vec<usize>,
+    moving: Vec<MovingJoint>,
+}
+
+/// The moving joints: one serial chain of joints the model can move.
+fn serial_chain(tree: &Tree<'_>, walk: &Walk) -> Result<Serial, LoadError> {
+    let (robot, link_index) = (tree.robot, &tree.link_index);
+    let (placement, moving_from_body, body_links, limits) = (
+        &walk.placement,
+        &walk.moving_from_body,
+        &walk.body_links,
+        &walk.limits,
+    );
     let mut order = vec![0usize];
     let mut joint_order: Vec<usize> = Vec::new();
     let mut moving: Vec<MovingJoint> = Vec::new();
@@ -1752,9 +1850,15 @@ fn read_chain(
             .position(|&ji| robot.joints[ji].name == m.name)
             .unwrap_or(usize::MAX)
     });
-    if let Some(supported) = supported {
-        check_count(&moving, supported)?;
-    }
+    Ok(Serial {
+        order,
+        joint_order,
+        moving,
+    })
+}
+
+/// A prismatic or `<mimic>` joint left moving once the count is right.
+fn check_left_moving(moving: &[MovingJoint]) -> Result<(), LoadError> {
     if let Some(j) = moving.iter().find(|j| j.must_lock()) {
         return Err(if j.kind == "prismatic" {
             LoadError::UnsupportedJoint {
@@ -1765,13 +1869,26 @@ fn read_chain(
             LoadError::Mimic(j.name.clone())
         });
     }
+    Ok(())
+}
+
+/// The parts grouped into bodies 0..N in chain order and combined; a
+/// [`Warning::LightBase`] when the base is lighter than the arm.
+fn chain_bodies(
+    tree: &Tree<'_>,
+    walk: &Walk,
+    serial: &Serial,
+    parts: &[(usize, RawBody)],
+    warnings: &mut Vec<Warning>,
+) -> Vec<RawBody> {
+    let order = &serial.order;
     let n = order.len() - 1;
-    let mut body_rank = vec![0usize; moving_from_body.len()];
+    let mut body_rank = vec![0usize; walk.moving_from_body.len()];
     for (rank, &b) in order.iter().enumerate() {
         body_rank[b] = rank;
     }
     let mut grouped: Vec<Vec<RawBody>> = vec![Vec::new(); n + 1];
-    for (b, p) in &parts {
+    for (b, p) in parts {
         if let Some(g) = body_rank.get(*b).and_then(|&r| grouped.get_mut(r)) {
             g.push(*p);
         }
@@ -1781,13 +1898,25 @@ fn read_chain(
     let arm_mass: f64 = bodies.iter().skip(1).map(|b| b.0).sum();
     if base_mass < arm_mass {
         warnings.push(Warning::LightBase {
-            link: robot.links[root].name.clone(),
+            link: tree.robot.links[tree.root].name.clone(),
             base: base_mass,
             arm: arm_mass,
         });
     }
+    bodies
+}
 
-    // End-effector.
+/// The end-effector link (named, or the one leaf of the last body) and its
+/// pose in the last body.
+fn end_effector(
+    tree: &Tree<'_>,
+    opts: &LoadOptions,
+    walk: &Walk,
+    serial: &Serial,
+) -> Result<(usize, Pose), LoadError> {
+    let (robot, link_index, children) = (tree.robot, &tree.link_index, &tree.children);
+    let (placement, order, joint_order) = (&walk.placement, &serial.order, &serial.joint_order);
+    let n = order.len() - 1;
     let last_body = order[n];
     let ee_index = match opts.ee_link.as_deref() {
         Some(name) => {
@@ -1826,6 +1955,22 @@ fn read_chain(
     };
     let ee_pose = placement[ee_index].map_or(Pose::IDENTITY, |p| p.pose);
 
+    Ok((ee_index, ee_pose))
+}
+
+/// The chain in the core's raw-parts form, with the names.
+fn assemble(
+    tree: &Tree<'_>,
+    walk: &Walk,
+    serial: &Serial,
+    bodies: Vec<RawBody>,
+    ee_index: usize,
+    ee_pose: Pose,
+    warnings: Vec<Warning>,
+) -> Chain {
+    let robot = tree.robot;
+    let (raw_joints, limits, body_links) = (&walk.raw_joints, &walk.limits, &walk.body_links);
+    let (order, joint_order) = (&serial.order, &serial.joint_order);
     let joints: Vec<RawJoint> = order[1..]
         .iter()
         .filter_map(|&b| raw_joints.get(b).copied().flatten())
@@ -1842,14 +1987,14 @@ fn read_chain(
     };
     let mut bodies = bodies.into_iter();
     let base = bodies.next().unwrap_or((0.0, Vec3::zeros(), Mat3::zeros()));
-    Ok(Chain {
+    Chain {
         base,
         joints,
         links: bodies.collect(),
         ee: (ee_pose.t, ee_pose.r),
         meta,
         warnings,
-    })
+    }
 }
 
 /// The unit axis of a moving joint: finite, normalised when within
