@@ -298,7 +298,7 @@ impl ModelVisitor for Evaluate<'_> {
     type Output = Result<Vec<Record>, ConfigFileError>;
 
     fn spatial<const N: usize>(self, m: &RobotModel<N>, task: Task) -> Self::Output {
-        let mut ev = Evaluation::<N>::with_task(task).map_err(|e| ConfigFileError::Task(e))?;
+        let mut ev = Evaluation::<N>::with_task(task).map_err(ConfigFileError::Task)?;
         let mut out = Vec::with_capacity(self.configs.len());
         for (i, c) in self.configs.iter().enumerate() {
             let Checked { index, q, att } = check_config::<N>(i, c)?;
@@ -329,8 +329,7 @@ impl ModelVisitor for Evaluate<'_> {
     }
 
     fn planar<const N: usize>(self, m: &PlanarModel<N>, task: Task) -> Self::Output {
-        let mut ev =
-            PlanarEvaluation::<N>::with_task(task).map_err(|e| ConfigFileError::Task(e))?;
+        let mut ev = PlanarEvaluation::<N>::with_task(task).map_err(ConfigFileError::Task)?;
         let mut out = Vec::with_capacity(self.configs.len());
         for (i, c) in self.configs.iter().enumerate() {
             let Checked { index, q, att } = check_config::<N>(i, c)?;

@@ -676,13 +676,15 @@ fn shaded_deg(set: &FeasibleSet) -> Vec<(f64, f64)> {
     v
 }
 
-fn run_planar(
-    sc: &PlanScenario,
-    m: &PlanarModel,
-    out: &Path,
-    stem: &str,
-    progress: Progress,
-) -> Result<Value, PlanCliError> {
+/// What a planar plan is made from, read from the scenario.
+struct PlanarSetup {
+    h_z: f64,
+    path: PlanarPath,
+    elbow: Elbow,
+    tol: Tolerance,
+}
+
+fn planar_setup(sc: &PlanScenario) -> Result<PlanarSetup, PlanCliError> {
     let h_z = match sc.h {
         MomentumSpec::Scalar(h) => h,
         MomentumSpec::Vector([hx, hy, hz]) => {
@@ -704,14 +706,22 @@ fn run_planar(
     };
     let steps = sc.steps.unwrap_or_else(|| sc.t_f.ceil().max(1.0) as u32);
     let tol = tolerance(sc, steps);
-    let planner = PlanarPlanner::try_new(PlanarProblem {
-        model: m,
-        path: &path,
+    Ok(PlanarSetup {
         h_z,
-        s0: sc.s0,
+        path,
         elbow,
         tol,
-    })?;
+    })
+}
+
+/// Both algorithms, (b) then (a), with their times (ms).
+type BothSets = (Result<PlanarSolution, PlanError>, f64, PlanarSolution, f64);
+
+fn both_algorithms(
+    sc: &PlanScenario,
+    planner: &PlanarPlanner,
+    progress: Progress,
+) -> Result<BothSets, PlanCliError> {
     let grid = Grid {
         time_slices: sc.planar.grid_time.unwrap_or(200),
         angles: sc.planar.grid_angles.unwrap_or(180),
@@ -727,17 +737,15 @@ fn run_planar(
     let a = planner.feasible_by_scan(sc.planar.scan.unwrap_or(72), 1e-9)?;
     let ms_a = t.elapsed().as_secs_f64() * 1e3;
     progress("scan (a)", 1, 1);
-    // (b) may legitimately be inapplicable (path unreachable for some attitudes).
-    let (set, b_json, agree) = match &b {
-        Ok(sb) => (
-            sb.set.clone(),
-            solution_json(sb, ms_b),
-            Some(disagreement(&a.set, &sb.set)),
-        ),
-        Err(e) => (a.set.clone(), json!({"error": e.to_string()}), None),
-    };
+    Ok((b, ms_b, a, ms_a))
+}
 
-    // S_min against theta0_in.
+/// `S_min` (or `S_max`) against `theta0_in`: one run per plot point.
+fn extreme_curve(
+    sc: &PlanScenario,
+    planner: &PlanarPlanner,
+    progress: Progress,
+) -> Result<Vec<(f64, Option<Run<4>>)>, PlanCliError> {
     let n = sc.planar.plot_points.unwrap_or(360).max(8);
     let mut curve = Vec::with_capacity(n as usize + 1);
     for k in 0..=n {
@@ -748,39 +756,25 @@ fn run_planar(
         let run = planner.run(th, false, &mut [])?;
         curve.push((th, run));
     }
-    let sref = |r: &Run<4>| extreme(sc.s0, r.worst_margin.0);
-    let pts: Vec<(f64, f64)> = curve
-        .iter()
-        .filter_map(|(th, r)| r.as_ref().map(|r| (th.to_degrees(), sref(r))))
-        .collect();
-    let ext = if sc.s0 > 0.0 { "S_min" } else { "S_max" };
-    let files_smin = out.join(format!("{stem}_smin.svg"));
-    plot::line_plot(
-        &files_smin,
-        &LinePlot {
-            title: format!("{stem}: {ext} along the path against the initial base angle"),
-            x_label: "initial base angle theta0_in (deg)".into(),
-            y_label: format!("{ext} ({})", plot::S_UNIT_PLANAR),
-            series: vec![Series {
-                label: format!("{ext} (refined between integration nodes)"),
-                points: pts,
-                color: PALETTE[0],
-            }],
-            hline: Some(HLine {
-                y: sc.s0,
-                label: format!("S0 = {}", sc.s0),
-            }),
-            shaded: shaded_deg(&set),
-            shaded_label: "feasible initial attitudes".into(),
-            safe: Side::of_margin(sc.s0),
-            safe_label: safe_label(sc.s0),
-            ..Default::default()
-        },
-        (900, 520),
-    )
-    .map_err(|e| out_err(&files_smin, e))?;
+    Ok(curve)
+}
 
-    // Feasible and infeasible witnesses: the deepest inside and the worst outside.
+/// The witness runs (JSON records), their `S(t)` series, end markers and
+/// motion curves.
+type PlanarWitnesses = (
+    Vec<Value>,
+    Vec<Series>,
+    Vec<Marker>,
+    Vec<(String, Vec<Sample<4>>, [u8; 3])>,
+);
+
+/// Feasible and infeasible witnesses: the deepest inside and the worst
+/// outside.
+fn planar_witnesses(
+    planner: &PlanarPlanner,
+    set: &FeasibleSet,
+    curve: &[(f64, Option<Run<4>>)],
+) -> Result<PlanarWitnesses, PlanCliError> {
     let inside = curve
         .iter()
         .filter(|(th, r)| set.contains(*th) && r.is_some())
@@ -833,6 +827,75 @@ fn run_planar(
             color,
         ));
     }
+    Ok((witnesses, series_s, ends, motion))
+}
+
+fn run_planar(
+    sc: &PlanScenario,
+    m: &PlanarModel,
+    out: &Path,
+    stem: &str,
+    progress: Progress,
+) -> Result<Value, PlanCliError> {
+    let PlanarSetup {
+        h_z,
+        path,
+        elbow,
+        tol,
+    } = planar_setup(sc)?;
+    let planner = PlanarPlanner::try_new(PlanarProblem {
+        model: m,
+        path: &path,
+        h_z,
+        s0: sc.s0,
+        elbow,
+        tol,
+    })?;
+    let (b, ms_b, a, ms_a) = both_algorithms(sc, &planner, &mut *progress)?;
+    // (b) may legitimately be inapplicable (path unreachable for some attitudes).
+    let (set, b_json, agree) = match &b {
+        Ok(sb) => (
+            sb.set.clone(),
+            solution_json(sb, ms_b),
+            Some(disagreement(&a.set, &sb.set)),
+        ),
+        Err(e) => (a.set.clone(), json!({"error": e.to_string()}), None),
+    };
+
+    let curve = extreme_curve(sc, &planner, &mut *progress)?;
+    let sref = |r: &Run<4>| extreme(sc.s0, r.worst_margin.0);
+    let pts: Vec<(f64, f64)> = curve
+        .iter()
+        .filter_map(|(th, r)| r.as_ref().map(|r| (th.to_degrees(), sref(r))))
+        .collect();
+    let ext = if sc.s0 > 0.0 { "S_min" } else { "S_max" };
+    let files_smin = out.join(format!("{stem}_smin.svg"));
+    plot::line_plot(
+        &files_smin,
+        &LinePlot {
+            title: format!("{stem}: {ext} along the path against the initial base angle"),
+            x_label: "initial base angle theta0_in (deg)".into(),
+            y_label: format!("{ext} ({})", plot::S_UNIT_PLANAR),
+            series: vec![Series {
+                label: format!("{ext} (refined between integration nodes)"),
+                points: pts,
+                color: PALETTE[0],
+            }],
+            hline: Some(HLine {
+                y: sc.s0,
+                label: format!("S0 = {}", sc.s0),
+            }),
+            shaded: shaded_deg(&set),
+            shaded_label: "feasible initial attitudes".into(),
+            safe: Side::of_margin(sc.s0),
+            safe_label: safe_label(sc.s0),
+            ..Default::default()
+        },
+        (900, 520),
+    )
+    .map_err(|e| out_err(&files_smin, e))?;
+
+    let (witnesses, series_s, ends, motion) = planar_witnesses(&planner, &set, &curve)?;
     let files_s = s_along_path(out, stem, plot::S_UNIT_PLANAR, sc.s0, series_s, ends)?;
     let files_q = out.join(format!("{stem}_motion_curves.svg"));
     let touches: Vec<[f64; 2]> = b
