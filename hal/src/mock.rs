@@ -3,6 +3,9 @@
 //! actuator and sinks, and scripted failures, bundled as one [`MockHal`]
 //! that the executive ticks on.
 
+use core::mem::MaybeUninit;
+use core::ptr::addr_of_mut;
+
 use heapless::Deque;
 
 use crate::msg::{Event, Telemetry};
@@ -11,7 +14,8 @@ use crate::traits::{
     TelemetrySink, VehicleLink,
 };
 
-/// Samples a mock sensor can hold.
+/// Samples a mock sensor holds unless told otherwise (the `Q` of
+/// [`MockSensor`] and [`MockHal`]).
 pub const QUEUE: usize = 64;
 /// Events a mock sink keeps.
 pub const EVENTS: usize = 64;
@@ -45,16 +49,16 @@ impl Failures {
     }
 }
 
-/// A sensor fed from a queue of samples.
+/// A sensor fed from a queue of at most `Q` samples.
 #[derive(Clone, Debug)]
-pub struct MockSensor<T> {
-    queue: Deque<T, QUEUE>,
+pub struct MockSensor<T, const Q: usize = QUEUE> {
+    queue: Deque<T, Q>,
     fail: Failures,
     /// Calls made.
     pub calls: u64,
 }
 
-impl<T> Default for MockSensor<T> {
+impl<T, const Q: usize> Default for MockSensor<T, Q> {
     fn default() -> Self {
         MockSensor {
             queue: Deque::new(),
@@ -64,7 +68,7 @@ impl<T> Default for MockSensor<T> {
     }
 }
 
-impl<T> MockSensor<T> {
+impl<T, const Q: usize> MockSensor<T, Q> {
     /// Queues a sample; gives it back when the queue is full.
     ///
     /// # Errors
@@ -264,12 +268,12 @@ impl EventSink for MockEvents {
 }
 
 /// The mock devices of one executive: vehicle states queued by the test
-/// (`state`), the recording actuator (`act`), the hand-advanced clock
-/// (`clock`) and the two sinks (`tm`, `ev`).
+/// (`state`, at most `Q`), the recording actuator (`act`), the
+/// hand-advanced clock (`clock`) and the two sinks (`tm`, `ev`).
 #[derive(Clone, Debug)]
-pub struct MockHal<const N: usize> {
+pub struct MockHal<const N: usize, const Q: usize = QUEUE> {
     /// Vehicle states to deliver, oldest first.
-    pub state: MockSensor<StateSample<N>>,
+    pub state: MockSensor<StateSample<N>, Q>,
     /// Joint servos.
     pub act: MockActuator<N>,
     /// Clock.
@@ -293,11 +297,48 @@ impl<const N: usize> MockHal<N> {
     }
 }
 
-impl<const N: usize> ErrorType for MockHal<N> {
+impl<const N: usize, const Q: usize> MockHal<N, Q> {
+    /// Devices with empty queues and the clock at `t_ns`, written into
+    /// `slot` field by field: the queues (18 KB for six joints at the
+    /// default capacity) never pass through the stack.
+    pub fn init_in(slot: &mut MaybeUninit<Self>, t_ns: u64) -> &mut Self {
+        let p = slot.as_mut_ptr();
+        // SAFETY: `p` is valid and aligned (from `&mut MaybeUninit<Self>`);
+        // every field is written once before `assume_init_mut` (each
+        // queue's buffer is itself uninitialised storage), and the
+        // destructuring fails to compile when a field is not listed.
+        unsafe {
+            addr_of_mut!((*p).state.queue).write(Deque::new());
+            addr_of_mut!((*p).state.fail).write(Failures::default());
+            addr_of_mut!((*p).state.calls).write(0);
+            addr_of_mut!((*p).act).write(MockActuator::default());
+            addr_of_mut!((*p).clock).write(MockClock::at(t_ns));
+            addr_of_mut!((*p).tm).write(MockTelemetry::default());
+            addr_of_mut!((*p).ev.events).write(Deque::new());
+            addr_of_mut!((*p).ev.fail).write(Failures::default());
+            let h = slot.assume_init_mut();
+            let MockHal {
+                state:
+                    MockSensor {
+                        queue: _,
+                        fail: _,
+                        calls: _,
+                    },
+                act: _,
+                clock: _,
+                tm: _,
+                ev: MockEvents { events: _, fail: _ },
+            } = h;
+            h
+        }
+    }
+}
+
+impl<const N: usize, const Q: usize> ErrorType for MockHal<N, Q> {
     type Error = MockError;
 }
 
-impl<const N: usize> VehicleLink<N> for MockHal<N> {
+impl<const N: usize, const Q: usize> VehicleLink<N> for MockHal<N, Q> {
     fn read_state(&mut self) -> Result<Option<StateSample<N>>, MockError> {
         self.state.next()
     }
@@ -306,19 +347,19 @@ impl<const N: usize> VehicleLink<N> for MockHal<N> {
     }
 }
 
-impl<const N: usize> MonotonicClock for MockHal<N> {
+impl<const N: usize, const Q: usize> MonotonicClock for MockHal<N, Q> {
     fn now_ns(&mut self) -> Result<u64, MockError> {
         self.clock.now_ns()
     }
 }
 
-impl<const N: usize> TelemetrySink for MockHal<N> {
+impl<const N: usize, const Q: usize> TelemetrySink for MockHal<N, Q> {
     fn publish(&mut self, tm: &Telemetry) -> Result<(), MockError> {
         self.tm.publish(tm)
     }
 }
 
-impl<const N: usize> EventSink for MockHal<N> {
+impl<const N: usize, const Q: usize> EventSink for MockHal<N, Q> {
     fn emit(&mut self, ev: &Event) -> Result<(), MockError> {
         self.ev.emit(ev)
     }

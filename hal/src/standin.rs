@@ -17,6 +17,9 @@
 //! two runs compare bit for bit, and [`Fnv`] folds the records into one
 //! running hash.
 
+use core::mem::MaybeUninit;
+use core::ptr::addr_of_mut;
+
 use dsguard::frames::{Attitude, Vec3};
 use dsguard::margin::{MarginConfig, MarginParams};
 
@@ -37,6 +40,11 @@ pub const MAX_TICKS: u32 = 40_000;
 pub const SLICE_BUDGET: u32 = 64;
 /// Euler substeps of the stand-in per period.
 const SUBSTEPS: u32 = 10;
+/// States the flight's mock link holds: one is sensed before each tick,
+/// which reads it (the mock's default of 64 would add 12 KB of statics).
+pub const LINK_SLOTS: usize = 4;
+/// The flight's devices.
+pub type FlightHal = MockHal<6, LINK_SLOTS>;
 
 /// Initial joint angles (rad).
 pub const Q0: [f64; 6] = [0.2, 0.5, -1.0, 0.3, 0.8, 0.1];
@@ -216,7 +224,7 @@ impl Fnv {
 #[derive(Clone, Debug)]
 pub struct Flight {
     exec: Executive<6, SpatialArm>,
-    hal: MockHal<6>,
+    hal: FlightHal,
     vehicle: Vehicle,
     ticks: u32,
     last: Option<TickRecord>,
@@ -241,30 +249,65 @@ fn config(s_start: f64) -> Result<Config<6>, SetupError> {
 
 impl Flight {
     /// The flight before its first tick: the arm at rest in [`Q0`], identity
-    /// base attitude, momentum [`H`], a start request for the line.
+    /// base attitude, momentum [`H`], a start request for the arc. Returned
+    /// by value (about 99 KB: on a small part use [`Flight::init_in`],
+    /// which this calls).
     ///
     /// # Errors
     /// [`SetupError`].
     pub fn new() -> Result<Self, SetupError> {
+        let mut slot = MaybeUninit::uninit();
+        Self::init_in(&mut slot)?;
+        // SAFETY: `init_in` returned Ok, so it wrote every field.
+        Ok(unsafe { slot.assume_init() })
+    }
+
+    /// [`Flight::new`] built in the caller's storage `slot` (a static on the
+    /// target), field by field: the executive and the mock devices are
+    /// built in place ([`Executive::init_in`], [`MockHal::init_in`]), so
+    /// set-up needs only a few KB of stack. On an error `slot` may be
+    /// partly written and stays uninitialised.
+    ///
+    /// # Errors
+    /// [`SetupError`].
+    pub fn init_in(slot: &mut MaybeUninit<Self>) -> Result<&mut Self, SetupError> {
         let model = dsguard::robots::spatial6().map_err(|_| SetupError::Model)?;
         let mut arm = SpatialArm::new(model);
         arm.update(&Q0).map_err(|_| SetupError::Eval)?;
         let cfg = config(arm.s())?;
-        let mut exec = Executive::new(cfg, arm.clone()).map_err(SetupError::Config)?;
-        exec.request_start(PathSpec {
-            delta_r: Vec3::from(DELTA_R),
-            delta_rot: Vec3::zeros(),
-            sagitta: SAGITTA,
-            bulge: Vec3::from(BULGE),
-            t_f: FLIGHT_T_F,
-        });
-        Ok(Flight {
-            exec,
-            hal: MockHal::at(1_000_000_000),
-            vehicle: Vehicle::new(arm, Q0, Attitude::IDENTITY, Vec3::from(H)),
-            ticks: 0,
-            last: None,
-        })
+        let p = slot.as_mut_ptr();
+        // SAFETY: `p` is valid and aligned (from `&mut MaybeUninit<Self>`);
+        // the executive is written first (its error returns before any
+        // other field is), then every other field once before
+        // `assume_init_mut`; the destructuring fails to compile when a
+        // field is not listed.
+        unsafe {
+            let exec =
+                &mut *addr_of_mut!((*p).exec).cast::<MaybeUninit<Executive<6, SpatialArm>>>();
+            let exec = Executive::init_in(exec, cfg, arm.clone()).map_err(SetupError::Config)?;
+            exec.request_start(PathSpec {
+                delta_r: Vec3::from(DELTA_R),
+                delta_rot: Vec3::zeros(),
+                sagitta: SAGITTA,
+                bulge: Vec3::from(BULGE),
+                t_f: FLIGHT_T_F,
+            });
+            let hal = &mut *addr_of_mut!((*p).hal).cast::<MaybeUninit<FlightHal>>();
+            MockHal::init_in(hal, 1_000_000_000);
+            let vehicle = Vehicle::new(arm, Q0, Attitude::IDENTITY, Vec3::from(H));
+            addr_of_mut!((*p).vehicle).write(vehicle);
+            addr_of_mut!((*p).ticks).write(0);
+            addr_of_mut!((*p).last).write(None);
+            let f = slot.assume_init_mut();
+            let Flight {
+                exec: _,
+                hal: _,
+                vehicle: _,
+                ticks: _,
+                last: _,
+            } = f;
+            Ok(f)
+        }
     }
 
     /// Sense: the vehicle's state goes onto the link.
@@ -326,7 +369,7 @@ impl Flight {
     }
 
     /// The mock devices (events, telemetry).
-    pub fn devices(&self) -> &MockHal<6> {
+    pub fn devices(&self) -> &FlightHal {
         &self.hal
     }
 

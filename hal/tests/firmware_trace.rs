@@ -41,9 +41,10 @@ struct Budget {
 }
 
 /// Today's figures (docs/target.md) plus a margin: 25 % on the tick's
-/// instructions, 4 KiB on the replanner's stack, 32 KiB on the image; the
-/// tick's stack (28.9 KB today) may grow to 32 000 B, what a 128 KiB part
-/// leaves above the image's 99 KB of statics.
+/// instructions, 4 KiB on the stacks of the tick and of the replanner's
+/// slice (each measured inside a frame of its own, so the slice's figure
+/// includes `ReplanJob::step`'s 49 KB frame), 32 KiB on the image. The RAM
+/// as a whole is held to the linked size separately (`RAM_MARGIN`).
 const VARIANTS: [Variant; 2] = [
     Variant {
         name: "soft-f64",
@@ -51,8 +52,8 @@ const VARIANTS: [Variant; 2] = [
         dir: "firmware",
         budget: Budget {
             tick_insns: 1.25 * 1_338_120.0,
-            tick_stack: 32_000,
-            slice_stack: 4_652 + 4_096,
+            tick_stack: 29_200 + 4_096,
+            slice_stack: 50_500 + 4_096,
             image: 261_656 + 32_768,
         },
     },
@@ -61,9 +62,9 @@ const VARIANTS: [Variant; 2] = [
         rustflags: "-C target-cpu=cortex-m7",
         dir: "firmware-fp64",
         budget: Budget {
-            tick_insns: 1.25 * 65_920.0,
-            tick_stack: 32_000,
-            slice_stack: 3_632 + 4_096,
+            tick_insns: 1.25 * 68_280.0,
+            tick_stack: 29_060 + 4_096,
+            slice_stack: 49_408 + 4_096,
             image: 222_476 + 32_768,
         },
     },
@@ -164,6 +165,8 @@ struct Trace {
     end: Option<(u32, u32, u64)>,
     /// SETUP: counts and stack of building the flight, stack held by `main`.
     setup: (u32, u32, u32),
+    /// PEAK: the stack's high-water mark over the whole run (bytes).
+    peak: Option<u32>,
 }
 
 fn hex(s: &str) -> u64 {
@@ -189,6 +192,7 @@ fn parse(text: &str) -> Trace {
                     .push((dec(tick), dec(mode), hex(s), rates, dec(c), dec(k)));
             }
             ["P", tick, c, k] => t.slices.push((dec(tick), dec(c), dec(k))),
+            ["PEAK", k] => t.peak = Some(dec(k)),
             ["END", n, mode, h] => t.end = Some((dec(n), dec(mode), hex(h))),
             _ => panic!("unexpected trace line {line:?}"),
         }
@@ -231,6 +235,35 @@ fn compare(name: &str, t: &Trace, host: &[TickRecord], host_slices: &[u32]) -> f
         worst.1
     );
     worst.0
+}
+
+/// Headroom required between the RAM the image needs (statics plus the
+/// stack's measured high-water mark over the whole run) and the RAM it is
+/// linked with (bytes).
+const RAM_MARGIN: u64 = 4096;
+
+/// The RAM the image is linked with: `LENGTH` of the `RAM` region in
+/// `hal/firmware/memory.x` (bytes).
+fn linked_ram() -> u64 {
+    let text = std::fs::read_to_string(repo().join("hal/firmware/memory.x")).expect("memory.x");
+    let line = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("RAM"))
+        .expect("a RAM region in memory.x");
+    let len = line
+        .split("LENGTH")
+        .nth(1)
+        .and_then(|r| r.split('=').nth(1))
+        .map(str::trim)
+        .expect("RAM LENGTH = ...");
+    let (digits, unit) = len.split_at(len.find(|c: char| !c.is_ascii_digit()).unwrap_or(len.len()));
+    let scale = match unit {
+        "" => 1,
+        "K" => 1024,
+        "M" => 1024 * 1024,
+        other => panic!("RAM LENGTH unit {other:?}"),
+    };
+    dec::<u64>(digits) * scale
 }
 
 /// text, data, bss of an ELF32 image (as binutils' `size` counts them).
@@ -340,6 +373,20 @@ fn firmware_on_qemu_matches_the_host_and_keeps_its_budgets() {
             t.setup.1,
             t.setup.2,
         ));
+        let peak = t.peak.unwrap_or_else(|| panic!("{}: no PEAK line", v.name));
+        let ram = linked_ram();
+        let need = data + bss + u64::from(peak);
+        say(&format!(
+            "{}: RAM needed {need} B (data {data} + bss {bss} + stack high-water {peak}) \
+             of {ram} B linked, {} B left",
+            v.name,
+            ram.saturating_sub(need)
+        ));
+        assert!(
+            need + RAM_MARGIN <= ram,
+            "{}: RAM needed {need} B + margin {RAM_MARGIN} B > {ram} B linked (memory.x)",
+            v.name
+        );
         let b = &v.budget;
         assert!(
             tick_max <= b.tick_insns,

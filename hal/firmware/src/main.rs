@@ -8,12 +8,14 @@
 //!
 //! * `CAL <iterations> <counts>`: SysTick counts of a loop of two
 //!   instructions per iteration, to turn counts into instructions;
-//! * `SETUP <counts> <stack> <main>`: building the flight, and the stack
-//!   `main` itself holds (the flight is returned by value through it);
+//! * `SETUP <counts> <stack> <main>`: building the flight in its static
+//!   (`Flight::init_in`), and the stack `main` itself holds;
 //! * `T <tick> <mode> <S> <q̇1..q̇6> <counts> <stack>`: f64 values as hex
 //!   bit patterns, then the tick's SysTick counts and its stack high-water
 //!   mark (bytes);
 //! * `P <tick> <counts> <stack>`: one `plan_slice` after tick `<tick>`;
+//! * `PEAK <stack>`: the stack's high-water mark over the whole run (bytes
+//!   below the initial stack pointer, `main` and the meter included);
 //! * `END <ticks> <mode> <hash>`: FNV-1a over every tick's record.
 //!
 //! Run with `cargo run --release` in this directory (the runner is QEMU
@@ -57,9 +59,9 @@ fn main() -> ! {
 
     // SAFETY: the only reference to FLIGHT, taken once, before any interrupt.
     let slot = unsafe { &mut *core::ptr::addr_of_mut!(FLIGHT) };
-    let (made, c, stack) = meter.measure_within(meter::WATCH_SETUP, Flight::new);
+    let (made, c, stack) = meter.measure(|| Flight::init_in(slot));
     let _ = writeln!(out, "SETUP {c} {stack} {}", meter::depth());
-    let Ok(flight) = made.map(|f| slot.write(f)) else {
+    let Ok(flight) = made else {
         let _ = writeln!(out, "ERR setup");
         exit(false);
     };
@@ -70,12 +72,16 @@ fn main() -> ! {
         hash.add(&rec.words());
         let _ = rec.write_line(&mut LineEnd(&mut out, c, stack));
         if flight.replanning() {
-            let (_, c, stack) = meter.measure(|| flight.plan_slice());
+            // the status (8 KB with a found plan) stays inside the measured call
+            let (_, c, stack) = meter.measure(|| {
+                flight.plan_slice();
+            });
             let _ = writeln!(out, "P {} {c} {stack}", rec.tick);
         }
         flight.actuate();
     }
     let mode = flight.executive().mode();
+    let _ = writeln!(out, "PEAK {}", meter.peak());
     let _ = writeln!(
         out,
         "END {} {} {:016x}",

@@ -44,6 +44,9 @@ pub mod requests;
 pub mod stop;
 pub mod validate;
 
+use core::mem::MaybeUninit;
+use core::ptr::addr_of_mut;
+
 use dsguard::frames::{Attitude, Vec3};
 use dsguard::margin::{Assessment, MarginMonitor, MarginState};
 
@@ -150,39 +153,97 @@ fn pad<const N: usize>(v: &[f64; N]) -> [f64; MAX_JOINTS] {
 }
 
 impl<const N: usize, A: Arm<N>> Executive<N, A> {
-    /// A new executive in `Standby`.
+    /// A new executive in `Standby`, returned by value (about 76 KB for the
+    /// spatial arm: where stack is scarce, build it in place with
+    /// [`Executive::init_in`], which this calls).
     ///
     /// # Errors
     /// [`ConfigError`].
     pub fn new(cfg: Config<N>, arm: A) -> Result<Self, ConfigError> {
+        let mut slot = MaybeUninit::uninit();
+        Self::init_in(&mut slot, cfg, arm)?;
+        // SAFETY: `init_in` returned Ok, so it wrote every field.
+        Ok(unsafe { slot.assume_init() })
+    }
+
+    /// Builds an executive in `Standby` in the caller's storage `slot`
+    /// (a static, or memory a C caller provides), field by field: neither
+    /// the executive nor its replanner is ever a by-value temporary on the
+    /// stack, so set-up needs about as much stack as one tick's share of
+    /// it. `cfg` is validated before anything is written; on an error
+    /// `slot` is left as it was. Whatever `slot` held before is overwritten
+    /// without being dropped (nothing in the executive owns a resource).
+    ///
+    /// # Errors
+    /// [`ConfigError`].
+    pub fn init_in(
+        slot: &mut MaybeUninit<Self>,
+        cfg: Config<N>,
+        arm: A,
+    ) -> Result<&mut Self, ConfigError> {
         cfg.validate()?;
-        let job = ReplanJob::new(arm.clone(), cfg.pred_dt, cfg.piw_radius);
-        Ok(Executive {
-            monitor: MarginMonitor::new(cfg.margin),
-            cfg,
-            probe: arm.clone(),
-            arm,
-            mode: Mode::Standby,
-            plan: None,
-            t_plan: 0.0,
-            requests: Requests::default(),
-            input: Input::default(),
-            stop: StopState::default(),
-            latch: FaultLatch::default(),
-            counters: Counters::default(),
-            clock: TickClock::default(),
-            recorder: PathRecorder::default(),
-            qdot_cmd: [0.0; N],
-            cmd_seq: 0,
-            actuator_fail_run: 0,
-            h_est: Vec3::zeros(),
-            last_s: f64::NAN,
-            last_pose: None,
-            last_strategy: 0,
-            replan_att: None,
-            job,
-            seeded: false,
-        })
+        let p = slot.as_mut_ptr();
+        // SAFETY: `p` comes from `&mut MaybeUninit<Self>`, so it is valid
+        // for writes and aligned; `addr_of_mut!` takes each field's address
+        // without a reference to uninitialised memory, and each field is
+        // written exactly once before `assume_init_mut` (the destructuring
+        // below fails to compile when a field is added and not listed).
+        unsafe {
+            let job = &mut *addr_of_mut!((*p).job).cast::<MaybeUninit<ReplanJob<N, A>>>();
+            ReplanJob::init_in(job, arm.clone(), cfg.pred_dt, cfg.piw_radius);
+            addr_of_mut!((*p).monitor).write(MarginMonitor::new(cfg.margin));
+            addr_of_mut!((*p).probe).write(arm.clone());
+            addr_of_mut!((*p).arm).write(arm);
+            addr_of_mut!((*p).mode).write(Mode::Standby);
+            addr_of_mut!((*p).plan).write(None);
+            addr_of_mut!((*p).t_plan).write(0.0);
+            let requests = &mut *addr_of_mut!((*p).requests).cast::<MaybeUninit<Requests>>();
+            Requests::init_in(requests);
+            addr_of_mut!((*p).input).write(Input::default());
+            addr_of_mut!((*p).stop).write(StopState::default());
+            addr_of_mut!((*p).latch).write(FaultLatch::default());
+            addr_of_mut!((*p).counters).write(Counters::default());
+            addr_of_mut!((*p).clock).write(TickClock::default());
+            addr_of_mut!((*p).recorder).write(PathRecorder::default());
+            addr_of_mut!((*p).qdot_cmd).write([0.0; N]);
+            addr_of_mut!((*p).cmd_seq).write(0);
+            addr_of_mut!((*p).actuator_fail_run).write(0);
+            addr_of_mut!((*p).h_est).write(Vec3::zeros());
+            addr_of_mut!((*p).last_s).write(f64::NAN);
+            addr_of_mut!((*p).last_pose).write(None);
+            addr_of_mut!((*p).last_strategy).write(0);
+            addr_of_mut!((*p).replan_att).write(None);
+            addr_of_mut!((*p).seeded).write(false);
+            addr_of_mut!((*p).cfg).write(cfg);
+            let e = slot.assume_init_mut();
+            let Executive {
+                cfg: _,
+                arm: _,
+                probe: _,
+                monitor: _,
+                mode: _,
+                plan: _,
+                t_plan: _,
+                requests: _,
+                input: _,
+                stop: _,
+                latch: _,
+                counters: _,
+                clock: _,
+                recorder: _,
+                qdot_cmd: _,
+                cmd_seq: _,
+                actuator_fail_run: _,
+                h_est: _,
+                last_s: _,
+                last_pose: _,
+                last_strategy: _,
+                replan_att: _,
+                job: _,
+                seeded: _,
+            } = e;
+            Ok(e)
+        }
     }
 
     /// Current mode.

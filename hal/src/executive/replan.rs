@@ -22,6 +22,9 @@
 //!    the prediction checks it for the actual `h`), then a line or an arc
 //!    (sagitta 0, ±0.2, ±0.4 chord) from there to the goal.
 
+use core::mem::MaybeUninit;
+use core::ptr::addr_of_mut;
+
 use dsguard::frames::{Attitude, Vec3};
 use dsguard::margin::MarginConfig;
 
@@ -136,19 +139,53 @@ impl<const N: usize, A: Arm<N>> ReplanJob<N, A> {
     /// A job predicting with `arm`, integration step `pred_dt` (s), waypoint
     /// distance `piw_radius` (m).
     pub fn new(arm: A, pred_dt: f64, piw_radius: f64) -> Self {
-        ReplanJob {
-            arm,
-            input: None,
-            strategy: Strategy::Retime,
-            index: 0,
-            pred: None,
-            best: None,
-            tried: 0,
-            best_margin: f64::NEG_INFINITY,
-            last: None,
-            status: JobStatus::Idle,
-            pred_dt,
-            piw_radius,
+        let mut slot = MaybeUninit::uninit();
+        Self::init_in(&mut slot, arm, pred_dt, piw_radius);
+        // SAFETY: `init_in` wrote every field.
+        unsafe { slot.assume_init() }
+    }
+
+    /// [`ReplanJob::new`] written into `slot` field by field: the job's
+    /// plans (about 45 KB for six joints) never pass through the stack.
+    pub fn init_in(
+        slot: &mut MaybeUninit<Self>,
+        arm: A,
+        pred_dt: f64,
+        piw_radius: f64,
+    ) -> &mut Self {
+        let p = slot.as_mut_ptr();
+        // SAFETY: `p` is valid and aligned (from `&mut MaybeUninit<Self>`);
+        // every field is written once before `assume_init_mut`, and the
+        // destructuring fails to compile when a field is not listed.
+        unsafe {
+            addr_of_mut!((*p).arm).write(arm);
+            addr_of_mut!((*p).input).write(None);
+            addr_of_mut!((*p).strategy).write(Strategy::Retime);
+            addr_of_mut!((*p).index).write(0);
+            addr_of_mut!((*p).pred).write(None);
+            addr_of_mut!((*p).best).write(None);
+            addr_of_mut!((*p).tried).write(0);
+            addr_of_mut!((*p).best_margin).write(f64::NEG_INFINITY);
+            addr_of_mut!((*p).last).write(None);
+            addr_of_mut!((*p).status).write(JobStatus::Idle);
+            addr_of_mut!((*p).pred_dt).write(pred_dt);
+            addr_of_mut!((*p).piw_radius).write(piw_radius);
+            let j = slot.assume_init_mut();
+            let ReplanJob {
+                arm: _,
+                input: _,
+                strategy: _,
+                index: _,
+                pred: _,
+                best: _,
+                tried: _,
+                best_margin: _,
+                last: _,
+                status: _,
+                pred_dt: _,
+                piw_radius: _,
+            } = j;
+            j
         }
     }
 

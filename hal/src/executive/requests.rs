@@ -1,6 +1,9 @@
 //! Requests from outside the tick (ground commands, the flight loop),
 //! taken at the next tick: start a path, re-arm, abort.
 
+use core::mem::MaybeUninit;
+use core::ptr::addr_of_mut;
+
 use dsguard::frames::Vec3;
 
 use super::arm::{self, Pose};
@@ -21,6 +24,29 @@ pub struct Requests {
 }
 
 impl Requests {
+    /// No requests, written into `slot` field by field (the plan's 8 KB
+    /// never pass through the stack).
+    pub fn init_in(slot: &mut MaybeUninit<Self>) -> &mut Self {
+        let p = slot.as_mut_ptr();
+        // SAFETY: `p` is valid and aligned (from `&mut MaybeUninit<Self>`);
+        // every field is written once before `assume_init_mut`, and the
+        // destructuring fails to compile when a field is not listed.
+        unsafe {
+            addr_of_mut!((*p).start).write(None);
+            addr_of_mut!((*p).start_plan).write(None);
+            addr_of_mut!((*p).rearm).write(false);
+            addr_of_mut!((*p).abort).write(None);
+            let r = slot.assume_init_mut();
+            let Requests {
+                start: _,
+                start_plan: _,
+                rearm: _,
+                abort: _,
+            } = r;
+            r
+        }
+    }
+
     /// Whether a start of either kind waits.
     pub fn start_pending(&self) -> bool {
         self.start.is_some() || self.start_plan.is_some()
