@@ -27,7 +27,7 @@
 /*
  Minor version of the ABI: changes when functions or codes are added.
  */
-#define DSGUARD_ABI_VERSION_MINOR 0
+#define DSGUARD_ABI_VERSION_MINOR 1
 
 /*
  `(major << 16) | minor`, as [`dsguard_abi_version`] returns it.
@@ -164,65 +164,17 @@ enum DsguardStatus
    The workspace holds no successful evaluation.
    */
   DSGUARD_STATUS_NOT_EVALUATED = 15,
+  /*
+   A vehicle state handed to the tick has `n_joints` other than
+   `DSGUARD_JOINTS` (the tick did not run).
+   */
+  DSGUARD_STATUS_WRONG_JOINT_COUNT = 16,
 };
 #ifndef __cplusplus
 #if __STDC_VERSION__ >= 202311L
 typedef enum DsguardStatus DsguardStatus;
 #else
 typedef int32_t DsguardStatus;
-#endif // __STDC_VERSION__ >= 202311L
-#endif // __cplusplus
-
-/*
- The part of the input an error is about ([`DsguardDetail::part`]).
- */
-enum DsguardPart
-#if defined(__cplusplus) || __STDC_VERSION__ >= 202311L
-  : uint32_t
-#endif // defined(__cplusplus) || __STDC_VERSION__ >= 202311L
- {
-  /*
-   No part (no error, or not about a part).
-   */
-  DSGUARD_PART_NONE = 0,
-  /*
-   The base body.
-   */
-  DSGUARD_PART_BASE = 1,
-  /*
-   A link (index 1..6: the body moved by that joint).
-   */
-  DSGUARD_PART_LINK = 2,
-  /*
-   A joint (index 1..6).
-   */
-  DSGUARD_PART_JOINT = 3,
-  /*
-   The end-effector frame.
-   */
-  DSGUARD_PART_END_EFFECTOR = 4,
-  /*
-   The model as a whole.
-   */
-  DSGUARD_PART_MODEL = 5,
-  /*
-   The margin parameters.
-   */
-  DSGUARD_PART_MARGIN = 6,
-  /*
-   A scalar of the executive configuration.
-   */
-  DSGUARD_PART_CONFIG = 7,
-  /*
-   An input array (index: 1-based element).
-   */
-  DSGUARD_PART_INPUT = 8,
-};
-#ifndef __cplusplus
-#if __STDC_VERSION__ >= 202311L
-typedef enum DsguardPart DsguardPart;
-#else
-typedef uint32_t DsguardPart;
 #endif // __STDC_VERSION__ >= 202311L
 #endif // __cplusplus
 
@@ -352,6 +304,59 @@ enum DsguardFault
 typedef enum DsguardFault DsguardFault;
 #else
 typedef uint32_t DsguardFault;
+#endif // __STDC_VERSION__ >= 202311L
+#endif // __cplusplus
+
+/*
+ The part of the input an error is about ([`DsguardDetail::part`]).
+ */
+enum DsguardPart
+#if defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+  : uint32_t
+#endif // defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+ {
+  /*
+   No part (no error, or not about a part).
+   */
+  DSGUARD_PART_NONE = 0,
+  /*
+   The base body.
+   */
+  DSGUARD_PART_BASE = 1,
+  /*
+   A link (index 1..6: the body moved by that joint).
+   */
+  DSGUARD_PART_LINK = 2,
+  /*
+   A joint (index 1..6).
+   */
+  DSGUARD_PART_JOINT = 3,
+  /*
+   The end-effector frame.
+   */
+  DSGUARD_PART_END_EFFECTOR = 4,
+  /*
+   The model as a whole.
+   */
+  DSGUARD_PART_MODEL = 5,
+  /*
+   The margin parameters.
+   */
+  DSGUARD_PART_MARGIN = 6,
+  /*
+   A scalar of the executive configuration.
+   */
+  DSGUARD_PART_CONFIG = 7,
+  /*
+   An input array (index: 1-based element).
+   */
+  DSGUARD_PART_INPUT = 8,
+};
+#ifndef __cplusplus
+#if __STDC_VERSION__ >= 202311L
+typedef enum DsguardPart DsguardPart;
+#else
+typedef uint32_t DsguardPart;
 #endif // __STDC_VERSION__ >= 202311L
 #endif // __cplusplus
 
@@ -1088,6 +1093,13 @@ typedef struct DsguardTickOutput {
 } DsguardTickOutput;
 
 /*
+ The framework's monotonic clock for [`dsguard_exec6_tick_clocked`]: the
+ time in ns on the clock `DsguardTickInput::now_ns` was read from, given
+ the caller's `ctx`.
+ */
+typedef uint64_t (*DsguardClockNs)(void *ctx);
+
+/*
  A path relative to the end-effector pose measured when it starts.
  */
 typedef struct DsguardPathSpec {
@@ -1308,10 +1320,14 @@ DsguardStatus dsguard_exec6_init(void *mem,
 /*
  One control period: reads `input`, runs the executive's tick and writes
  `output`. Never blocks, allocates nothing; the status is
- `DSGUARD_STATUS_OK` unless a pointer is null or `n_states` exceeds
- `DSGUARD_TICK_STATES_MAX` (then the tick did not run). Invalid sensor
- values are not a status: the executive rejects and counts them, and
- latches a fault when a stream goes stale while moving.
+ `DSGUARD_STATUS_OK` unless a pointer is null, `n_states` exceeds
+ `DSGUARD_TICK_STATES_MAX` (`DSGUARD_STATUS_INVALID_ARGUMENT`) or one of
+ the states has `n_joints` other than `DSGUARD_JOINTS`
+ (`DSGUARD_STATUS_WRONG_JOINT_COUNT`); then the tick did not run. Invalid
+ sensor values are not a status: the executive rejects and counts them,
+ and latches a fault when a stream goes stale while moving. The
+ telemetry's `exec_ns` is 0: the tick sees only `now_ns`, no clock (see
+ [`dsguard_exec6_tick_clocked`]).
 
  # Safety
  `exec` a handle from [`dsguard_exec6_init`]; `input` and `output` valid.
@@ -1319,6 +1335,23 @@ DsguardStatus dsguard_exec6_init(void *mem,
 DsguardStatus dsguard_exec6_tick(struct DsguardExec6 *exec,
                                  const struct DsguardTickInput *input,
                                  struct DsguardTickOutput *output);
+
+/*
+ [`dsguard_exec6_tick`] with the framework's monotonic clock: the tick
+ reads `clock(ctx)` when it ends, so the telemetry's `exec_ns` (and
+ `exec_max_ns`) is the tick's execution time measured on that clock.
+ `clock` must read the clock `input->now_ns` came from, never block and
+ not call back into the library; null `clock` is the plain tick.
+
+ # Safety
+ As [`dsguard_exec6_tick`]; `clock`, when not null, safe to call with
+ `ctx` from this thread.
+ */
+DsguardStatus dsguard_exec6_tick_clocked(struct DsguardExec6 *exec,
+                                         const struct DsguardTickInput *input,
+                                         struct DsguardTickOutput *output,
+                                         DsguardClockNs clock,
+                                         void *ctx);
 
 /*
  Asks for `spec` to start from the pose measured at the next tick in

@@ -9,6 +9,8 @@
 //! and events of the [`DsguardTickOutput`].
 
 use core::ffi::c_void;
+use core::mem::MaybeUninit;
+use core::ptr::addr_of_mut;
 
 use dsguard::frames::Vec3;
 use dsguard_hal::executive::arm::SpatialArm;
@@ -24,7 +26,7 @@ use crate::margin::{DsguardAssessment, DsguardMarginParams};
 use crate::model::{vec3, DsguardModel6};
 use crate::status::{first_non_finite, DsguardDetail, DsguardStatus};
 use crate::wire::{DsguardEvent, DsguardJointRateCmd, DsguardTelemetry, DsguardVehicleState};
-use crate::{init_into, put, DSGUARD_JOINTS};
+use crate::{put, slot, DSGUARD_JOINTS};
 
 const _: () = assert!(DSGUARD_JOINTS == MAX_JOINTS);
 
@@ -275,9 +277,18 @@ impl DsguardExecConfig6 {
     }
 }
 
+/// The framework's monotonic clock for [`dsguard_exec6_tick_clocked`]: the
+/// time in ns on the clock `DsguardTickInput::now_ns` was read from, given
+/// the caller's `ctx`.
+pub type DsguardClockNs = Option<unsafe extern "C" fn(ctx: *mut c_void) -> u64>;
+
 /// The tick's devices: the caller's input and output structs.
 struct Port<'a> {
     now: Option<u64>,
+    /// Read for the clock's later reads in a tick (its end: `exec_ns`).
+    clock: DsguardClockNs,
+    clock_ctx: *mut c_void,
+    reads: u32,
     states: &'a [DsguardVehicleState],
     next: usize,
     out: &'a mut DsguardTickOutput,
@@ -329,7 +340,15 @@ impl VehicleLink<6> for Port<'_> {
 
 impl MonotonicClock for Port<'_> {
     fn now_ns(&mut self) -> Result<u64, ErrorKind> {
-        self.now.ok_or(ErrorKind::Other)
+        let first = self.reads == 0;
+        self.reads = self.reads.saturating_add(1);
+        let now = self.now.ok_or(ErrorKind::Other)?;
+        match (first, self.clock) {
+            // SAFETY: the caller's clock and its context
+            // (`dsguard_exec6_tick_clocked`).
+            (false, Some(f)) => Ok(unsafe { f(self.clock_ctx) }),
+            _ => Ok(now),
+        }
     }
 }
 
@@ -437,28 +456,53 @@ pub unsafe extern "C" fn dsguard_exec6_init(
     ) else {
         return DsguardStatus::NullPointer;
     };
-    let built = c.config().and_then(|cfg| {
-        Executive::new(cfg, SpatialArm::new(m.model))
-            .map_err(|e| (DsguardStatus::InvalidConfig, DsguardDetail::from(e)))
-    });
-    let exec = match built {
-        Ok(e) => e,
+    let cfg = match c.config() {
+        Ok(cfg) => cfg,
         Err((status, d)) => {
             // SAFETY: null or valid.
             unsafe { put(detail, d) };
             return status;
         }
     };
-    // SAFETY: the caller's storage and pointers.
-    unsafe { init_into(mem, len, DsguardExec6 { exec }, out, detail) }
+    // SAFETY: the caller's storage, valid for `len` bytes and not otherwise
+    // in use while the executive lives.
+    let slot = match unsafe { slot::<DsguardExec6>(mem, len) } {
+        Ok(s) => s,
+        Err(status) => return status,
+    };
+    let p = slot.as_mut_ptr();
+    // SAFETY: `p` is valid and aligned; the handle's only field is built in
+    // place (no 80 KB temporary on the caller's stack), through a pointer
+    // that makes no reference to the uninitialised bytes.
+    let exec =
+        unsafe { &mut *addr_of_mut!((*p).exec).cast::<MaybeUninit<Executive<6, SpatialArm>>>() };
+    if let Err(e) = Executive::init_in(exec, cfg, SpatialArm::new(m.model)) {
+        // not reached: `config()` validated the same configuration
+        // SAFETY: null or valid.
+        unsafe { put(detail, DsguardDetail::from(e)) };
+        return DsguardStatus::InvalidConfig;
+    }
+    // SAFETY: the handle's only field is written (the destructuring fails
+    // to compile when a field is added); `out` not null and valid; `detail`
+    // null or valid.
+    unsafe {
+        let DsguardExec6 { exec: _ } = &*p;
+        out.write(p);
+        put(detail, DsguardDetail::NONE);
+    }
+    DsguardStatus::Ok
 }
 
 /// One control period: reads `input`, runs the executive's tick and writes
 /// `output`. Never blocks, allocates nothing; the status is
-/// `DSGUARD_STATUS_OK` unless a pointer is null or `n_states` exceeds
-/// `DSGUARD_TICK_STATES_MAX` (then the tick did not run). Invalid sensor
-/// values are not a status: the executive rejects and counts them, and
-/// latches a fault when a stream goes stale while moving.
+/// `DSGUARD_STATUS_OK` unless a pointer is null, `n_states` exceeds
+/// `DSGUARD_TICK_STATES_MAX` (`DSGUARD_STATUS_INVALID_ARGUMENT`) or one of
+/// the states has `n_joints` other than `DSGUARD_JOINTS`
+/// (`DSGUARD_STATUS_WRONG_JOINT_COUNT`); then the tick did not run. Invalid
+/// sensor values are not a status: the executive rejects and counts them,
+/// and latches a fault when a stream goes stale while moving. The
+/// telemetry's `exec_ns` is 0: the tick sees only `now_ns`, no clock (see
+/// [`dsguard_exec6_tick_clocked`]).
 ///
 /// # Safety
 /// `exec` a handle from [`dsguard_exec6_init`]; `input` and `output` valid.
@@ -468,6 +512,43 @@ pub unsafe extern "C" fn dsguard_exec6_tick(
     exec: *mut DsguardExec6,
     input: *const DsguardTickInput,
     output: *mut DsguardTickOutput,
+) -> DsguardStatus {
+    // SAFETY: the caller's pointers.
+    unsafe { tick(exec, input, output, None, core::ptr::null_mut()) }
+}
+
+/// [`dsguard_exec6_tick`] with the framework's monotonic clock: the tick
+/// reads `clock(ctx)` when it ends, so the telemetry's `exec_ns` (and
+/// `exec_max_ns`) is the tick's execution time measured on that clock.
+/// `clock` must read the clock `input->now_ns` came from, never block and
+/// not call back into the library; null `clock` is the plain tick.
+///
+/// # Safety
+/// As [`dsguard_exec6_tick`]; `clock`, when not null, safe to call with
+/// `ctx` from this thread.
+#[no_mangle]
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub unsafe extern "C" fn dsguard_exec6_tick_clocked(
+    exec: *mut DsguardExec6,
+    input: *const DsguardTickInput,
+    output: *mut DsguardTickOutput,
+    clock: DsguardClockNs,
+    ctx: *mut c_void,
+) -> DsguardStatus {
+    // SAFETY: the caller's pointers and clock.
+    unsafe { tick(exec, input, output, clock, ctx) }
+}
+
+/// The body of both ticks.
+///
+/// # Safety
+/// As [`dsguard_exec6_tick_clocked`].
+unsafe fn tick(
+    exec: *mut DsguardExec6,
+    input: *const DsguardTickInput,
+    output: *mut DsguardTickOutput,
+    clock: DsguardClockNs,
+    clock_ctx: *mut c_void,
 ) -> DsguardStatus {
     // SAFETY: the caller's pointers, null or valid.
     let (Some(e), Some(input), false) = (
@@ -483,9 +564,18 @@ pub unsafe extern "C" fn dsguard_exec6_tick(
     let Some(states) = input.states.get(..n) else {
         return DsguardStatus::InvalidArgument;
     };
+    // checked before the tick: a state of another arm would otherwise end
+    // the tick's reading at that state, dropping the ones after it
+    let joints = |v: &DsguardVehicleState| usize::try_from(v.n_joints).ok() == Some(DSGUARD_JOINTS);
+    if !states.iter().all(joints) {
+        return DsguardStatus::WrongJointCount;
+    }
     let mut out = DsguardTickOutput::default();
     let mut port = Port {
         now: (input.clock_valid != 0).then_some(input.now_ns),
+        clock,
+        clock_ctx,
+        reads: 0,
         states,
         next: 0,
         out: &mut out,

@@ -58,7 +58,7 @@ pub use status::{DsguardDetail, DsguardFault, DsguardPart, DsguardStatus};
 /// the meaning of a code changes incompatibly.
 pub const DSGUARD_ABI_VERSION_MAJOR: u32 = 1;
 /// Minor version of the ABI: changes when functions or codes are added.
-pub const DSGUARD_ABI_VERSION_MINOR: u32 = 0;
+pub const DSGUARD_ABI_VERSION_MINOR: u32 = 1;
 /// `(major << 16) | minor`, as [`dsguard_abi_version`] returns it.
 pub const DSGUARD_ABI_VERSION: u32 = (DSGUARD_ABI_VERSION_MAJOR << 16) | DSGUARD_ABI_VERSION_MINOR;
 
@@ -77,6 +77,32 @@ pub extern "C" fn dsguard_abi_version() -> u32 {
     DSGUARD_ABI_VERSION
 }
 
+/// Caller storage `mem` of `len` bytes as an uninitialised `T`, checked for
+/// null, size and alignment.
+///
+/// # Safety
+/// `mem`, when not null, must be valid for writes of `len` bytes, and not
+/// otherwise in use for the returned lifetime.
+pub(crate) unsafe fn slot<'a, T>(
+    mem: *mut core::ffi::c_void,
+    len: usize,
+) -> Result<&'a mut core::mem::MaybeUninit<T>, DsguardStatus> {
+    if mem.is_null() {
+        return Err(DsguardStatus::NullPointer);
+    }
+    if len < core::mem::size_of::<T>() {
+        return Err(DsguardStatus::StorageTooSmall);
+    }
+    let p = mem.cast::<core::mem::MaybeUninit<T>>();
+    if !p.is_aligned() {
+        return Err(DsguardStatus::StorageMisaligned);
+    }
+    // SAFETY: not null, large enough and aligned (checked above); the
+    // caller guarantees the bytes are writable and unused; `MaybeUninit`
+    // makes no claim on their contents.
+    Ok(unsafe { &mut *p })
+}
+
 /// Places `value` in caller storage `mem` of `len` bytes and returns the
 /// typed pointer.
 ///
@@ -87,20 +113,9 @@ pub(crate) unsafe fn place<T>(
     len: usize,
     value: T,
 ) -> Result<*mut T, DsguardStatus> {
-    if mem.is_null() {
-        return Err(DsguardStatus::NullPointer);
-    }
-    if len < core::mem::size_of::<T>() {
-        return Err(DsguardStatus::StorageTooSmall);
-    }
-    let p = mem.cast::<T>();
-    if !p.is_aligned() {
-        return Err(DsguardStatus::StorageMisaligned);
-    }
-    // SAFETY: not null, large enough and aligned (checked above); the
-    // caller guarantees the bytes are writable.
-    unsafe { p.write(value) };
-    Ok(p)
+    // SAFETY: the caller's storage.
+    let s = unsafe { slot::<T>(mem, len) }?;
+    Ok(core::ptr::from_mut(s.write(value)))
 }
 
 /// The common end of every `*_init`: places `value` in `mem`, writes its

@@ -44,6 +44,9 @@ pub enum DsguardStatus {
     SingularJacobian = 14,
     /// The workspace holds no successful evaluation.
     NotEvaluated = 15,
+    /// A vehicle state handed to the tick has `n_joints` other than
+    /// `DSGUARD_JOINTS` (the tick did not run).
+    WrongJointCount = 16,
 }
 
 /// The part of the input an error is about ([`DsguardDetail::part`]).

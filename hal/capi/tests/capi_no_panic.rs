@@ -26,41 +26,18 @@ use dsguard_capi::margin::*;
 use dsguard_capi::model::*;
 use dsguard_capi::{dsguard_abi_version, DsguardDetail, DsguardStatus};
 
+mod common;
+use common::spatial6_params;
+
+/// A clock 500 ns after the time in `*ctx`.
+unsafe extern "C" fn clock(ctx: *mut c_void) -> u64 {
+    // SAFETY: the test passes a valid `u64`.
+    unsafe { *ctx.cast::<u64>() + 500 }
+}
+
 /// 8-aligned storage of `n` bytes.
 fn storage(n: usize) -> Vec<u64> {
     vec![0u64; n.div_ceil(8)]
-}
-
-fn spatial6_params() -> DsguardModel6Params {
-    let m = dsguard::robots::spatial6().unwrap();
-    let row = |a: &dsguard::Mat3| {
-        let mut o = [0.0; 9];
-        o.iter_mut()
-            .zip(a.transpose().iter())
-            .for_each(|(d, s)| *d = *s);
-        o
-    };
-    let v3 = |v: &dsguard::Vec3| [v.x, v.y, v.z];
-    let body = |b: &dsguard::Body| DsguardBody {
-        mass: b.mass(),
-        com: v3(b.com()),
-        inertia: row(b.inertia()),
-    };
-    let mut p = DsguardModel6Params {
-        base: body(m.base()),
-        ee_point: v3(m.ee().point()),
-        ee_rot: row(m.ee().rot()),
-        ..Default::default()
-    };
-    for (k, (j, l)) in m.joints().iter().zip(m.links().iter()).enumerate() {
-        p.joints[k] = DsguardJoint {
-            origin: v3(j.origin()),
-            rot: row(j.rot()),
-            axis: v3(j.axis()),
-        };
-        p.links[k] = body(l);
-    }
-    p
 }
 
 #[test]
@@ -201,7 +178,15 @@ fn exported_functions_link_with_no_panic() {
             s.q = black_box(q);
             s.qdot = out.cmd.qdot;
             s.quat_wxyz = [1.0, 0.0, 0.0, 0.0];
-            assert_eq!(dsguard_exec6_tick(exec, &input, &mut *out), OK);
+            if seq % 2 == 0 {
+                assert_eq!(dsguard_exec6_tick(exec, &input, &mut *out), OK);
+            } else {
+                let mut now = t;
+                let ctx = (&raw mut now).cast::<c_void>();
+                let st = dsguard_exec6_tick_clocked(exec, &input, &mut *out, Some(clock), ctx);
+                assert_eq!(st, OK);
+                assert_eq!(out.telemetry.exec_ns, 500);
+            }
             assert_eq!(out.telemetry_valid, 1);
             let mut job = 0;
             assert_eq!(dsguard_exec6_plan_slice(exec, black_box(16), &mut job), OK);
