@@ -80,6 +80,10 @@ impl<T, const Q: usize> MockSensor<T, Q> {
     pub fn pending(&self) -> usize {
         self.queue.len()
     }
+    /// The samples queued, oldest first.
+    pub fn queued(&self) -> impl Iterator<Item = &T> {
+        self.queue.iter()
+    }
     /// The next `n` reads fail with `kind`.
     pub fn fail_next(&mut self, n: u32, kind: ErrorKind) {
         self.fail = Failures {

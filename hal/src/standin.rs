@@ -373,6 +373,12 @@ impl Flight {
         &self.hal
     }
 
+    /// The mock devices, to queue states or move the clock by hand (a
+    /// replay of recorded states, as the tick benchmark does).
+    pub fn devices_mut(&mut self) -> &mut FlightHal {
+        &mut self.hal
+    }
+
     /// The vehicle.
     pub fn vehicle(&self) -> &Vehicle {
         &self.vehicle

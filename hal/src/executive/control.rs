@@ -89,7 +89,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         att: &Attitude,
         target: &mut [f64; N],
     ) {
-        let Some(plan) = self.plan else {
+        let Some(plan) = self.plan.as_ref() else {
             self.latch(ctx, Fault::External(ExternalCause::NoPlan));
             return;
         };
