@@ -133,13 +133,7 @@ fn exported_functions_link_with_no_panic() {
         assert_eq!(dsguard_margin_reset(mon), OK);
 
         // executive
-        let lim = DsguardLimits6 {
-            q_min: [-3.0; 6],
-            q_max: [3.0; 6],
-            v_max: [0.5; 6],
-            a_max: [1.0; 6],
-            decel: [1.0; 6],
-        };
+        let lim = common::limits6();
         let mp = DsguardMarginParams {
             s0: 0.1 * e.s,
             ..mp

@@ -42,13 +42,7 @@ fn exec_init_fits_a_stack_smaller_than_the_executive() {
                     null_mut(),
                 );
                 assert_eq!(st, DsguardStatus::Ok);
-                let lim = DsguardLimits6 {
-                    q_min: [-3.0; 6],
-                    q_max: [3.0; 6],
-                    v_max: [0.5; 6],
-                    a_max: [1.0; 6],
-                    decel: [1.0; 6],
-                };
+                let lim = common::limits6();
                 let mut mp = MaybeUninit::<DsguardMarginParams>::uninit();
                 let st = dsguard_margin_params_default(1.0, 0.01, mp.as_mut_ptr());
                 assert_eq!(st, DsguardStatus::Ok);

@@ -1,5 +1,6 @@
 //! Shared by the C interface's Rust tests.
 
+use dsguard_capi::exec::DsguardLimits6;
 use dsguard_capi::model::{DsguardBody, DsguardJoint, DsguardModel6Params};
 
 /// The built-in spatial arm (`dsguard::robots::spatial6`) as the C
@@ -34,4 +35,15 @@ pub fn spatial6_params() -> DsguardModel6Params {
         p.links[k] = body(l);
     }
     p
+}
+
+/// Joint limits for the tests: ±3 rad, 0.5 rad/s, 1 rad/s² (tracking and stop).
+pub fn limits6() -> DsguardLimits6 {
+    DsguardLimits6 {
+        q_min: [-3.0; 6],
+        q_max: [3.0; 6],
+        v_max: [0.5; 6],
+        a_max: [1.0; 6],
+        decel: [1.0; 6],
+    }
 }
