@@ -415,3 +415,38 @@ fn firmware_on_qemu_matches_the_host_and_keeps_its_budgets() {
         );
     }
 }
+
+/// The first `n` tick records of `f`.
+fn run_ticks(f: &mut Flight, n: usize) -> Vec<TickRecord> {
+    (0..n)
+        .map(|_| {
+            f.sense();
+            let r = f.tick();
+            f.actuate();
+            r
+        })
+        .collect()
+}
+
+/// `Flight::init_in` (the firmware's set-up) builds the same flight as
+/// `Flight::new`, and building it again in the same storage after it has
+/// flown resets it completely: the runs agree bit for bit.
+#[test]
+fn flight_built_in_place_equals_the_one_returned_by_value() {
+    const N: usize = 300;
+    let by_value = run_ticks(&mut Flight::new().expect("flight"), N);
+    let mut slot = Box::new(std::mem::MaybeUninit::<Flight>::uninit());
+    let first = run_ticks(Flight::init_in(&mut slot).expect("flight"), N);
+    let again = Flight::init_in(&mut slot).expect("flight");
+    assert_eq!(
+        (again.ticks(), again.executive().mode()),
+        (0, Mode::Standby)
+    );
+    let second = run_ticks(again, N);
+    assert_eq!(first, by_value);
+    assert_eq!(second, by_value);
+    assert!(
+        by_value.iter().any(|r| r.mode == Mode::Track),
+        "the flight started"
+    );
+}
