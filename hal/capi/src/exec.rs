@@ -539,10 +539,12 @@ pub unsafe extern "C" fn dsguard_exec6_tick_clocked(
     unsafe { tick(exec, input, output, clock, ctx) }
 }
 
-/// The body of both ticks.
+/// The body of both ticks (inlined into each, so that their `#[no_panic]`
+/// proofs see the whole call tree as before).
 ///
 /// # Safety
 /// As [`dsguard_exec6_tick_clocked`].
+#[inline(always)]
 unsafe fn tick(
     exec: *mut DsguardExec6,
     input: *const DsguardTickInput,
