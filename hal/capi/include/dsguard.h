@@ -179,6 +179,59 @@ typedef int32_t DsguardStatus;
 #endif // __cplusplus
 
 /*
+ The part of the input an error is about ([`DsguardDetail::part`]).
+ */
+enum DsguardPart
+#if defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+  : uint32_t
+#endif // defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+ {
+  /*
+   No part (no error, or not about a part).
+   */
+  DSGUARD_PART_NONE = 0,
+  /*
+   The base body.
+   */
+  DSGUARD_PART_BASE = 1,
+  /*
+   A link (index 1..6: the body moved by that joint).
+   */
+  DSGUARD_PART_LINK = 2,
+  /*
+   A joint (index 1..6).
+   */
+  DSGUARD_PART_JOINT = 3,
+  /*
+   The end-effector frame.
+   */
+  DSGUARD_PART_END_EFFECTOR = 4,
+  /*
+   The model as a whole.
+   */
+  DSGUARD_PART_MODEL = 5,
+  /*
+   The margin parameters.
+   */
+  DSGUARD_PART_MARGIN = 6,
+  /*
+   A scalar of the executive configuration.
+   */
+  DSGUARD_PART_CONFIG = 7,
+  /*
+   An input array (index: 1-based element).
+   */
+  DSGUARD_PART_INPUT = 8,
+};
+#ifndef __cplusplus
+#if __STDC_VERSION__ >= 202311L
+typedef enum DsguardPart DsguardPart;
+#else
+typedef uint32_t DsguardPart;
+#endif // __STDC_VERSION__ >= 202311L
+#endif // __cplusplus
+
+/*
  What is wrong ([`DsguardDetail::fault`]).
  */
 enum DsguardFault
@@ -304,59 +357,6 @@ enum DsguardFault
 typedef enum DsguardFault DsguardFault;
 #else
 typedef uint32_t DsguardFault;
-#endif // __STDC_VERSION__ >= 202311L
-#endif // __cplusplus
-
-/*
- The part of the input an error is about ([`DsguardDetail::part`]).
- */
-enum DsguardPart
-#if defined(__cplusplus) || __STDC_VERSION__ >= 202311L
-  : uint32_t
-#endif // defined(__cplusplus) || __STDC_VERSION__ >= 202311L
- {
-  /*
-   No part (no error, or not about a part).
-   */
-  DSGUARD_PART_NONE = 0,
-  /*
-   The base body.
-   */
-  DSGUARD_PART_BASE = 1,
-  /*
-   A link (index 1..6: the body moved by that joint).
-   */
-  DSGUARD_PART_LINK = 2,
-  /*
-   A joint (index 1..6).
-   */
-  DSGUARD_PART_JOINT = 3,
-  /*
-   The end-effector frame.
-   */
-  DSGUARD_PART_END_EFFECTOR = 4,
-  /*
-   The model as a whole.
-   */
-  DSGUARD_PART_MODEL = 5,
-  /*
-   The margin parameters.
-   */
-  DSGUARD_PART_MARGIN = 6,
-  /*
-   A scalar of the executive configuration.
-   */
-  DSGUARD_PART_CONFIG = 7,
-  /*
-   An input array (index: 1-based element).
-   */
-  DSGUARD_PART_INPUT = 8,
-};
-#ifndef __cplusplus
-#if __STDC_VERSION__ >= 202311L
-typedef enum DsguardPart DsguardPart;
-#else
-typedef uint32_t DsguardPart;
 #endif // __STDC_VERSION__ >= 202311L
 #endif // __cplusplus
 
@@ -1093,13 +1093,6 @@ typedef struct DsguardTickOutput {
 } DsguardTickOutput;
 
 /*
- The framework's monotonic clock for [`dsguard_exec6_tick_clocked`]: the
- time in ns on the clock `DsguardTickInput::now_ns` was read from, given
- the caller's `ctx`.
- */
-typedef uint64_t (*DsguardClockNs)(void *ctx);
-
-/*
  A path relative to the end-effector pose measured when it starts.
  */
 typedef struct DsguardPathSpec {
@@ -1326,8 +1319,9 @@ DsguardStatus dsguard_exec6_init(void *mem,
  (`DSGUARD_STATUS_WRONG_JOINT_COUNT`); then the tick did not run. Invalid
  sensor values are not a status: the executive rejects and counts them,
  and latches a fault when a stream goes stale while moving. The
- telemetry's `exec_ns` is 0: the tick sees only `now_ns`, no clock (see
- [`dsguard_exec6_tick_clocked`]).
+ telemetry's `exec_ns` is 0: the tick sees only `now_ns`, no clock (a
+ clock callback would be a call the `no-panic` proof cannot see through:
+ the caller times the call on its own clock instead).
 
  # Safety
  `exec` a handle from [`dsguard_exec6_init`]; `input` and `output` valid.
@@ -1335,23 +1329,6 @@ DsguardStatus dsguard_exec6_init(void *mem,
 DsguardStatus dsguard_exec6_tick(struct DsguardExec6 *exec,
                                  const struct DsguardTickInput *input,
                                  struct DsguardTickOutput *output);
-
-/*
- [`dsguard_exec6_tick`] with the framework's monotonic clock: the tick
- reads `clock(ctx)` when it ends, so the telemetry's `exec_ns` (and
- `exec_max_ns`) is the tick's execution time measured on that clock.
- `clock` must read the clock `input->now_ns` came from, never block and
- not call back into the library; null `clock` is the plain tick.
-
- # Safety
- As [`dsguard_exec6_tick`]; `clock`, when not null, safe to call with
- `ctx` from this thread.
- */
-DsguardStatus dsguard_exec6_tick_clocked(struct DsguardExec6 *exec,
-                                         const struct DsguardTickInput *input,
-                                         struct DsguardTickOutput *output,
-                                         DsguardClockNs clock,
-                                         void *ctx);
 
 /*
  Asks for `spec` to start from the pose measured at the next tick in

@@ -277,18 +277,9 @@ impl DsguardExecConfig6 {
     }
 }
 
-/// The framework's monotonic clock for [`dsguard_exec6_tick_clocked`]: the
-/// time in ns on the clock `DsguardTickInput::now_ns` was read from, given
-/// the caller's `ctx`.
-pub type DsguardClockNs = Option<unsafe extern "C" fn(ctx: *mut c_void) -> u64>;
-
 /// The tick's devices: the caller's input and output structs.
 struct Port<'a> {
     now: Option<u64>,
-    /// Read for the clock's later reads in a tick (its end: `exec_ns`).
-    clock: DsguardClockNs,
-    clock_ctx: *mut c_void,
-    reads: u32,
     states: &'a [DsguardVehicleState],
     next: usize,
     out: &'a mut DsguardTickOutput,
@@ -340,15 +331,7 @@ impl VehicleLink<6> for Port<'_> {
 
 impl MonotonicClock for Port<'_> {
     fn now_ns(&mut self) -> Result<u64, ErrorKind> {
-        let first = self.reads == 0;
-        self.reads = self.reads.saturating_add(1);
-        let now = self.now.ok_or(ErrorKind::Other)?;
-        match (first, self.clock) {
-            // SAFETY: the caller's clock and its context
-            // (`dsguard_exec6_tick_clocked`).
-            (false, Some(f)) => Ok(unsafe { f(self.clock_ctx) }),
-            _ => Ok(now),
-        }
+        self.now.ok_or(ErrorKind::Other)
     }
 }
 
@@ -501,8 +484,9 @@ pub unsafe extern "C" fn dsguard_exec6_init(
 /// (`DSGUARD_STATUS_WRONG_JOINT_COUNT`); then the tick did not run. Invalid
 /// sensor values are not a status: the executive rejects and counts them,
 /// and latches a fault when a stream goes stale while moving. The
-/// telemetry's `exec_ns` is 0: the tick sees only `now_ns`, no clock (see
-/// [`dsguard_exec6_tick_clocked`]).
+/// telemetry's `exec_ns` is 0: the tick sees only `now_ns`, no clock (a
+/// clock callback would be a call the `no-panic` proof cannot see through:
+/// the caller times the call on its own clock instead).
 ///
 /// # Safety
 /// `exec` a handle from [`dsguard_exec6_init`]; `input` and `output` valid.
@@ -512,45 +496,6 @@ pub unsafe extern "C" fn dsguard_exec6_tick(
     exec: *mut DsguardExec6,
     input: *const DsguardTickInput,
     output: *mut DsguardTickOutput,
-) -> DsguardStatus {
-    // SAFETY: the caller's pointers.
-    unsafe { tick(exec, input, output, None, core::ptr::null_mut()) }
-}
-
-/// [`dsguard_exec6_tick`] with the framework's monotonic clock: the tick
-/// reads `clock(ctx)` when it ends, so the telemetry's `exec_ns` (and
-/// `exec_max_ns`) is the tick's execution time measured on that clock.
-/// `clock` must read the clock `input->now_ns` came from, never block and
-/// not call back into the library; null `clock` is the plain tick.
-///
-/// # Safety
-/// As [`dsguard_exec6_tick`]; `clock`, when not null, safe to call with
-/// `ctx` from this thread.
-#[no_mangle]
-#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
-pub unsafe extern "C" fn dsguard_exec6_tick_clocked(
-    exec: *mut DsguardExec6,
-    input: *const DsguardTickInput,
-    output: *mut DsguardTickOutput,
-    clock: DsguardClockNs,
-    ctx: *mut c_void,
-) -> DsguardStatus {
-    // SAFETY: the caller's pointers and clock.
-    unsafe { tick(exec, input, output, clock, ctx) }
-}
-
-/// The body of both ticks (inlined into each, so that their `#[no_panic]`
-/// proofs see the whole call tree as before).
-///
-/// # Safety
-/// As [`dsguard_exec6_tick_clocked`].
-#[inline(always)]
-unsafe fn tick(
-    exec: *mut DsguardExec6,
-    input: *const DsguardTickInput,
-    output: *mut DsguardTickOutput,
-    clock: DsguardClockNs,
-    clock_ctx: *mut c_void,
 ) -> DsguardStatus {
     // SAFETY: the caller's pointers, null or valid.
     let (Some(e), Some(input), false) = (
@@ -575,9 +520,6 @@ unsafe fn tick(
     let mut out = DsguardTickOutput::default();
     let mut port = Port {
         now: (input.clock_valid != 0).then_some(input.now_ns),
-        clock,
-        clock_ctx,
-        reads: 0,
         states,
         next: 0,
         out: &mut out,

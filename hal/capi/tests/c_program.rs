@@ -277,7 +277,7 @@ fn c_program_matches_the_core_and_runs_the_tick_loop() {
     // mode 5 = DSGUARD_MODE_DONE, one COMPLETED event
     assert!(stdout.contains("tick loop: mode 5 after "), "{stdout}");
     assert!(stdout.contains(", 1 completed event(s)"), "{stdout}");
-    assert!(stdout.contains("invalid inputs: 30 cases"), "{stdout}");
+    assert!(stdout.contains("invalid inputs: 29 cases"), "{stdout}");
     assert!(stdout.contains("capi c test: all "), "{stdout}");
     assert!(!stdout.contains("FAIL"), "{stdout}");
 }

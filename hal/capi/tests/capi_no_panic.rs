@@ -29,12 +29,6 @@ use dsguard_capi::{dsguard_abi_version, DsguardDetail, DsguardStatus};
 mod common;
 use common::spatial6_params;
 
-/// A clock 500 ns after the time in `*ctx`.
-unsafe extern "C" fn clock(ctx: *mut c_void) -> u64 {
-    // SAFETY: the test passes a valid `u64`.
-    unsafe { *ctx.cast::<u64>() + 500 }
-}
-
 /// 8-aligned storage of `n` bytes.
 fn storage(n: usize) -> Vec<u64> {
     vec![0u64; n.div_ceil(8)]
@@ -172,15 +166,7 @@ fn exported_functions_link_with_no_panic() {
             s.q = black_box(q);
             s.qdot = out.cmd.qdot;
             s.quat_wxyz = [1.0, 0.0, 0.0, 0.0];
-            if seq % 2 == 0 {
-                assert_eq!(dsguard_exec6_tick(exec, &input, &mut *out), OK);
-            } else {
-                let mut now = t;
-                let ctx = (&raw mut now).cast::<c_void>();
-                let st = dsguard_exec6_tick_clocked(exec, &input, &mut *out, Some(clock), ctx);
-                assert_eq!(st, OK);
-                assert_eq!(out.telemetry.exec_ns, 500);
-            }
+            assert_eq!(dsguard_exec6_tick(exec, &input, &mut *out), OK);
             assert_eq!(out.telemetry_valid, 1);
             let mut job = 0;
             assert_eq!(dsguard_exec6_plan_slice(exec, black_box(16), &mut job), OK);

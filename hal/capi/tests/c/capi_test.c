@@ -252,16 +252,6 @@ static void actuate(Vehicle *v, const DsguardJointRateCmd *cmd, double dt)
     }
 }
 
-/* A stand-in for the framework's monotonic clock: each read is 1234 ns
- * after the previous one, starting from the tick's now_ns (in *ctx). */
-#define FAKE_TICK_NS 1234u
-static uint64_t fake_clock(void *ctx)
-{
-    uint64_t *t = (uint64_t *)ctx;
-    *t += FAKE_TICK_NS;
-    return *t;
-}
-
 static DsguardLimits6 limits6(double v_max, double a_max, double decel)
 {
     DsguardLimits6 l;
@@ -289,8 +279,7 @@ static void tick_loop(const DsguardModel6 *model, DsguardWorkspace6 *ws)
     DsguardTickOutput out;
     DsguardEval6 e;
     Vehicle v = {{0.2, 0.5, -1.0, 0.3, 0.8, 0.1}, {0}, 0, 1000000000u};
-    int tick, completed = 0, aborts = 0, tm_ok = 1, cmd_ok = 1, ticks = 0, clock_ok = 1;
-    uint64_t clock_ns = 0;
+    int tick, completed = 0, aborts = 0, tm_ok = 1, cmd_ok = 1, ticks = 0;
     double s_min_margin = INFINITY;
     double r_start[3] = {0, 0, 0};
 
@@ -312,9 +301,7 @@ static void tick_loop(const DsguardModel6 *model, DsguardWorkspace6 *ws)
     for (tick = 0; tick < 1000; tick++) {
         int k;
         tick_input(&v, &in);
-        clock_ns = in.now_ns;
-        if (dsguard_exec6_tick_clocked(exec, &in, &out, fake_clock, &clock_ns) !=
-            DSGUARD_STATUS_OK) {
+        if (dsguard_exec6_tick(exec, &in, &out) != DSGUARD_STATUS_OK) {
             CHECK(!"tick status");
             break;
         }
@@ -325,9 +312,8 @@ static void tick_loop(const DsguardModel6 *model, DsguardWorkspace6 *ws)
         tm_ok &= out.telemetry_valid == 1 && out.telemetry.tick == (uint64_t)tick &&
                  out.telemetry.exec_mode == out.mode;
         cmd_ok &= out.cmd_valid == 1 && out.cmd.state_seq == v.seq && out.cmd.n_joints == 6;
-        /* the tick ended one fake-clock read after now_ns */
-        clock_ok &= out.telemetry.exec_ns == FAKE_TICK_NS &&
-                    out.telemetry.exec_max_ns == FAKE_TICK_NS;
+        /* the tick sees no clock but now_ns: no execution time */
+        tm_ok &= out.telemetry.exec_ns == 0;
         for (k = 0; k < (int)out.n_events; k++) {
             completed += out.events[k].kind == 5;
             aborts += out.events[k].kind == 1;
@@ -344,7 +330,7 @@ static void tick_loop(const DsguardModel6 *model, DsguardWorkspace6 *ws)
     }
     CHECK(out.mode == DSGUARD_MODE_DONE);
     CHECK(out.telemetry.fault_code == 0);
-    CHECK(tm_ok && cmd_ok && clock_ok);
+    CHECK(tm_ok && cmd_ok);
     CHECK(completed == 1 && aborts == 0);
     CHECK(s_min_margin > 0.0);
     /* the end-effector moved by the path's 5 cm in x, within the completion tolerance */
@@ -540,17 +526,14 @@ static void invalid_inputs(const DsguardModel6 *model, DsguardWorkspace6 *ws)
             in.n_states = 2;
             memset(&out, 0xab, sizeof out);
             CHECK(dsguard_exec6_tick(exec, &in, &out) == DSGUARD_STATUS_WRONG_JOINT_COUNT);
-            CHECK(dsguard_exec6_tick_clocked(exec, &in, &out, fake_clock, &v.t_ns) ==
-                  DSGUARD_STATUS_WRONG_JOINT_COUNT);
             CHECK(out.mode == 0xabababab && out.telemetry_valid == 0xabababab);
-            /* both valid: the tick runs and reads the newer one; without a
-             * clock exec_ns is 0 */
+            /* both valid: the tick runs and reads the newer one */
             in.states[1].n_joints = 6;
             CHECK(dsguard_exec6_tick(exec, &in, &out) == DSGUARD_STATUS_OK);
             CHECK(out.telemetry_valid == 1 && out.telemetry.state_seq == 1 &&
                   out.telemetry.exec_ns == 0 && out.telemetry.rejected == 0);
         }
-        cases += 9;
+        cases += 8;
     }
     printf("invalid inputs: %d cases\n", cases);
 }
