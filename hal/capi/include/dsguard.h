@@ -27,7 +27,7 @@
 /*
  Minor version of the ABI: changes when functions or codes are added.
  */
-#define DSGUARD_ABI_VERSION_MINOR 0
+#define DSGUARD_ABI_VERSION_MINOR 1
 
 /*
  `(major << 16) | minor`, as [`dsguard_abi_version`] returns it.
@@ -164,6 +164,11 @@ enum DsguardStatus
    The workspace holds no successful evaluation.
    */
   DSGUARD_STATUS_NOT_EVALUATED = 15,
+  /*
+   A vehicle state handed to the tick has `n_joints` other than
+   `DSGUARD_JOINTS` (the tick did not run).
+   */
+  DSGUARD_STATUS_WRONG_JOINT_COUNT = 16,
 };
 #ifndef __cplusplus
 #if __STDC_VERSION__ >= 202311L
@@ -1308,10 +1313,15 @@ DsguardStatus dsguard_exec6_init(void *mem,
 /*
  One control period: reads `input`, runs the executive's tick and writes
  `output`. Never blocks, allocates nothing; the status is
- `DSGUARD_STATUS_OK` unless a pointer is null or `n_states` exceeds
- `DSGUARD_TICK_STATES_MAX` (then the tick did not run). Invalid sensor
- values are not a status: the executive rejects and counts them, and
- latches a fault when a stream goes stale while moving.
+ `DSGUARD_STATUS_OK` unless a pointer is null, `n_states` exceeds
+ `DSGUARD_TICK_STATES_MAX` (`DSGUARD_STATUS_INVALID_ARGUMENT`) or one of
+ the states has `n_joints` other than `DSGUARD_JOINTS`
+ (`DSGUARD_STATUS_WRONG_JOINT_COUNT`); then the tick did not run. Invalid
+ sensor values are not a status: the executive rejects and counts them,
+ and latches a fault when a stream goes stale while moving. The
+ telemetry's `exec_ns` is 0: the tick sees only `now_ns`, no clock (a
+ clock callback would be a call the `no-panic` proof cannot see through:
+ the caller times the call on its own clock instead).
 
  # Safety
  `exec` a handle from [`dsguard_exec6_init`]; `input` and `output` valid.

@@ -9,6 +9,8 @@
 //! and events of the [`DsguardTickOutput`].
 
 use core::ffi::c_void;
+use core::mem::MaybeUninit;
+use core::ptr::addr_of_mut;
 
 use dsguard::frames::Vec3;
 use dsguard_hal::executive::arm::SpatialArm;
@@ -24,7 +26,7 @@ use crate::margin::{DsguardAssessment, DsguardMarginParams};
 use crate::model::{vec3, DsguardModel6};
 use crate::status::{first_non_finite, DsguardDetail, DsguardStatus};
 use crate::wire::{DsguardEvent, DsguardJointRateCmd, DsguardTelemetry, DsguardVehicleState};
-use crate::{init_into, put, DSGUARD_JOINTS};
+use crate::{put, slot, DSGUARD_JOINTS};
 
 const _: () = assert!(DSGUARD_JOINTS == MAX_JOINTS);
 
@@ -437,28 +439,54 @@ pub unsafe extern "C" fn dsguard_exec6_init(
     ) else {
         return DsguardStatus::NullPointer;
     };
-    let built = c.config().and_then(|cfg| {
-        Executive::new(cfg, SpatialArm::new(m.model))
-            .map_err(|e| (DsguardStatus::InvalidConfig, DsguardDetail::from(e)))
-    });
-    let exec = match built {
-        Ok(e) => e,
+    let cfg = match c.config() {
+        Ok(cfg) => cfg,
         Err((status, d)) => {
             // SAFETY: null or valid.
             unsafe { put(detail, d) };
             return status;
         }
     };
-    // SAFETY: the caller's storage and pointers.
-    unsafe { init_into(mem, len, DsguardExec6 { exec }, out, detail) }
+    // SAFETY: the caller's storage, valid for `len` bytes and not otherwise
+    // in use while the executive lives.
+    let slot = match unsafe { slot::<DsguardExec6>(mem, len) } {
+        Ok(s) => s,
+        Err(status) => return status,
+    };
+    let p = slot.as_mut_ptr();
+    // SAFETY: `p` is valid and aligned; the handle's only field is built in
+    // place (no 80 KB temporary on the caller's stack), through a pointer
+    // that makes no reference to the uninitialised bytes.
+    let exec =
+        unsafe { &mut *addr_of_mut!((*p).exec).cast::<MaybeUninit<Executive<6, SpatialArm>>>() };
+    if let Err(e) = Executive::init_in(exec, cfg, SpatialArm::new(m.model)) {
+        // not reached: `config()` validated the same configuration
+        // SAFETY: null or valid.
+        unsafe { put(detail, DsguardDetail::from(e)) };
+        return DsguardStatus::InvalidConfig;
+    }
+    // SAFETY: the handle's only field is written (the destructuring fails
+    // to compile when a field is added); `out` not null and valid; `detail`
+    // null or valid.
+    unsafe {
+        let DsguardExec6 { exec: _ } = &*p;
+        out.write(p);
+        put(detail, DsguardDetail::NONE);
+    }
+    DsguardStatus::Ok
 }
 
 /// One control period: reads `input`, runs the executive's tick and writes
 /// `output`. Never blocks, allocates nothing; the status is
-/// `DSGUARD_STATUS_OK` unless a pointer is null or `n_states` exceeds
-/// `DSGUARD_TICK_STATES_MAX` (then the tick did not run). Invalid sensor
-/// values are not a status: the executive rejects and counts them, and
-/// latches a fault when a stream goes stale while moving.
+/// `DSGUARD_STATUS_OK` unless a pointer is null, `n_states` exceeds
+/// `DSGUARD_TICK_STATES_MAX` (`DSGUARD_STATUS_INVALID_ARGUMENT`) or one of
+/// the states has `n_joints` other than `DSGUARD_JOINTS`
+/// (`DSGUARD_STATUS_WRONG_JOINT_COUNT`); then the tick did not run. Invalid
+/// sensor values are not a status: the executive rejects and counts them,
+/// and latches a fault when a stream goes stale while moving. The
+/// telemetry's `exec_ns` is 0: the tick sees only `now_ns`, no clock (a
+/// clock callback would be a call the `no-panic` proof cannot see through:
+/// the caller times the call on its own clock instead).
 ///
 /// # Safety
 /// `exec` a handle from [`dsguard_exec6_init`]; `input` and `output` valid.
@@ -483,6 +511,12 @@ pub unsafe extern "C" fn dsguard_exec6_tick(
     let Some(states) = input.states.get(..n) else {
         return DsguardStatus::InvalidArgument;
     };
+    // checked before the tick: a state of another arm would otherwise end
+    // the tick's reading at that state, dropping the ones after it
+    let joints = |v: &DsguardVehicleState| usize::try_from(v.n_joints).ok() == Some(DSGUARD_JOINTS);
+    if !states.iter().all(joints) {
+        return DsguardStatus::WrongJointCount;
+    }
     let mut out = DsguardTickOutput::default();
     let mut port = Port {
         now: (input.clock_valid != 0).then_some(input.now_ns),

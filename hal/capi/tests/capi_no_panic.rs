@@ -26,41 +26,12 @@ use dsguard_capi::margin::*;
 use dsguard_capi::model::*;
 use dsguard_capi::{dsguard_abi_version, DsguardDetail, DsguardStatus};
 
+mod common;
+use common::spatial6_params;
+
 /// 8-aligned storage of `n` bytes.
 fn storage(n: usize) -> Vec<u64> {
     vec![0u64; n.div_ceil(8)]
-}
-
-fn spatial6_params() -> DsguardModel6Params {
-    let m = dsguard::robots::spatial6().unwrap();
-    let row = |a: &dsguard::Mat3| {
-        let mut o = [0.0; 9];
-        o.iter_mut()
-            .zip(a.transpose().iter())
-            .for_each(|(d, s)| *d = *s);
-        o
-    };
-    let v3 = |v: &dsguard::Vec3| [v.x, v.y, v.z];
-    let body = |b: &dsguard::Body| DsguardBody {
-        mass: b.mass(),
-        com: v3(b.com()),
-        inertia: row(b.inertia()),
-    };
-    let mut p = DsguardModel6Params {
-        base: body(m.base()),
-        ee_point: v3(m.ee().point()),
-        ee_rot: row(m.ee().rot()),
-        ..Default::default()
-    };
-    for (k, (j, l)) in m.joints().iter().zip(m.links().iter()).enumerate() {
-        p.joints[k] = DsguardJoint {
-            origin: v3(j.origin()),
-            rot: row(j.rot()),
-            axis: v3(j.axis()),
-        };
-        p.links[k] = body(l);
-    }
-    p
 }
 
 #[test]
@@ -156,13 +127,7 @@ fn exported_functions_link_with_no_panic() {
         assert_eq!(dsguard_margin_reset(mon), OK);
 
         // executive
-        let lim = DsguardLimits6 {
-            q_min: [-3.0; 6],
-            q_max: [3.0; 6],
-            v_max: [0.5; 6],
-            a_max: [1.0; 6],
-            decel: [1.0; 6],
-        };
+        let lim = common::limits6();
         let mp = DsguardMarginParams {
             s0: 0.1 * e.s,
             ..mp

@@ -312,6 +312,8 @@ static void tick_loop(const DsguardModel6 *model, DsguardWorkspace6 *ws)
         tm_ok &= out.telemetry_valid == 1 && out.telemetry.tick == (uint64_t)tick &&
                  out.telemetry.exec_mode == out.mode;
         cmd_ok &= out.cmd_valid == 1 && out.cmd.state_seq == v.seq && out.cmd.n_joints == 6;
+        /* the tick sees no clock but now_ns: no execution time */
+        tm_ok &= out.telemetry.exec_ns == 0;
         for (k = 0; k < (int)out.n_events; k++) {
             completed += out.events[k].kind == 5;
             aborts += out.events[k].kind == 1;
@@ -513,7 +515,25 @@ static void invalid_inputs(const DsguardModel6 *model, DsguardWorkspace6 *ws)
         CHECK(dsguard_exec6_tick(exec, &in, &out) == DSGUARD_STATUS_INVALID_ARGUMENT);
         CHECK(dsguard_exec6_tick(exec, NULL, &out) == DSGUARD_STATUS_NULL_POINTER);
         CHECK(dsguard_exec6_tick(NULL, &in, &out) == DSGUARD_STATUS_NULL_POINTER);
-        cases += 7;
+        /* a state of another arm among valid ones: a status, the tick not
+         * run, the output untouched */
+        {
+            Vehicle v = {{0.2, 0.5, -1.0, 0.3, 0.8, 0.1}, {0}, 0, 1000000000u};
+            tick_input(&v, &in);
+            v.seq++;
+            sense(&v, &in.states[1]);
+            in.states[1].n_joints = 7;
+            in.n_states = 2;
+            memset(&out, 0xab, sizeof out);
+            CHECK(dsguard_exec6_tick(exec, &in, &out) == DSGUARD_STATUS_WRONG_JOINT_COUNT);
+            CHECK(out.mode == 0xabababab && out.telemetry_valid == 0xabababab);
+            /* both valid: the tick runs and reads the newer one */
+            in.states[1].n_joints = 6;
+            CHECK(dsguard_exec6_tick(exec, &in, &out) == DSGUARD_STATUS_OK);
+            CHECK(out.telemetry_valid == 1 && out.telemetry.state_seq == 1 &&
+                  out.telemetry.exec_ns == 0 && out.telemetry.rejected == 0);
+        }
+        cases += 8;
     }
     printf("invalid inputs: %d cases\n", cases);
 }
