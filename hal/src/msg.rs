@@ -7,7 +7,7 @@
 //! lockstep mode, simulated time).
 //!
 //! Arrays are sized for [`MAX_JOINTS`]; `n_joints` says how many entries are
-//! used (3 for a planar arm, 6 for the spatial one); unused entries are zero.
+//! used (2 to 4 for a planar arm, 1 to 7 for a spatial one); unused entries are zero.
 
 #[cfg(feature = "iceoryx2")]
 use iceoryx2::prelude::ZeroCopySend;
@@ -17,7 +17,7 @@ use crate::executive::predict::PredictOutcome;
 use dsguard::margin::MarginState;
 
 /// Largest number of joints a message carries.
-pub const MAX_JOINTS: usize = 6;
+pub const MAX_JOINTS: usize = 7;
 
 /// Vehicle state, simulator → flight, once per control period.
 #[derive(Debug, Default, Clone, Copy, PartialEq)]

@@ -131,7 +131,9 @@ fn fake_sim_mode(
             }
             // publish until the answer arrives (the first sample may precede the connection)
             let mut answered = if realtime {
-                Some([qdot[0], qdot[1], qdot[2], 0.0, 0.0, 0.0])
+                let mut a = [0.0; dsguard_hal::msg::MAX_JOINTS];
+                a[..3].copy_from_slice(&qdot);
+                Some(a)
             } else {
                 None
             };

@@ -79,7 +79,7 @@
 /*
  Joints a message carries (unused entries are zero).
  */
-#define DSGUARD_MAX_JOINTS 6
+#define DSGUARD_MAX_JOINTS 7
 
 /*
  Bit of `DsguardVehicleState::flags`: thrusters and attitude control off.

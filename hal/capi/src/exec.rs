@@ -26,7 +26,7 @@ use crate::status::{first_non_finite, DsguardDetail, DsguardStatus};
 use crate::wire::{DsguardEvent, DsguardJointRateCmd, DsguardTelemetry, DsguardVehicleState};
 use crate::{init_into, put, DSGUARD_JOINTS};
 
-const _: () = assert!(DSGUARD_JOINTS == MAX_JOINTS);
+const _: () = assert!(DSGUARD_JOINTS <= MAX_JOINTS);
 
 /// Vehicle states one tick accepts (oldest first).
 pub const DSGUARD_TICK_STATES_MAX: usize = 4;
@@ -268,6 +268,7 @@ impl DsguardExecConfig6 {
             actuator_failures: self.actuator_failures,
             rate_plausible: self.rate_plausible,
             base_rate_max: self.base_rate_max,
+            null_gain: 0.0,
         };
         cfg.validate()
             .map_err(|e| (DsguardStatus::InvalidConfig, DsguardDetail::from(e)))?;

@@ -268,6 +268,10 @@ impl From<ConfigError> for DsguardDetail {
             ConfigError::TooManyJoints => {
                 DsguardDetail::new(DsguardPart::Config, 0, DsguardFault::TooManyJoints, 0.0)
             }
+            // the C executive's arm is square (6 joints, full task), no climb
+            ConfigError::Task(_) | ConfigError::NullSpace { .. } => {
+                DsguardDetail::new(DsguardPart::Config, 0, DsguardFault::Gain, 0.0)
+            }
         }
     }
 }

@@ -6,7 +6,7 @@
 use dsguard_hal::msg::{state_flags, Event, JointRateCmd, Telemetry, VehicleState, MAX_JOINTS};
 
 /// Joints a message carries (unused entries are zero).
-pub const DSGUARD_MAX_JOINTS: usize = 6;
+pub const DSGUARD_MAX_JOINTS: usize = 7;
 
 /// Bit of `DsguardVehicleState::flags`: thrusters and attitude control off.
 pub const DSGUARD_STATE_FREE_FLOATING: u32 = 1;

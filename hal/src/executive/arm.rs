@@ -1,16 +1,37 @@
-//! The arm model as the executive sees it: one trait over the planar
-//! (`PlanarEvaluation`) and spatial (`Evaluation<6>`) cores, plus pose
-//! arithmetic.
+//! The arm model as the executive sees it: one trait over the spatial
+//! (`Evaluation<N>`) and planar (`PlanarEvaluation<N>`) cores, for any joint
+//! count `N` and the run's [`Task`], plus pose arithmetic.
 //!
 //! Poses are inertial, from the system CM: `r` the end-effector point (m),
 //! `att` the end-effector frame's orientation (`R_E = R0 R_E^B`). Twists are
 //! `[r_dot; w_E]`, inertial (docs/model.md §2). A planar arm uses `[vx, vy, wz]`
 //! of the twist and the z component of `h`.
+//!
+//! The task picks the twist rows the joints are solved for (`dsguard::task`);
+//! the others are left to the motion. With `m` rows and `N` joints:
+//!
+//! ```text
+//! N == m:  q_dot = J*_t^-1 (v_t - drift_t)                       S = det D det J*_t   (signed)
+//! N >  m:  q_dot = J*_t^+ (v_t - drift_t) + k (I - J*_t^+ J*_t) grad_q S
+//!                                                                 S = det D sqrt(det J*_t J*_t^T) >= 0
+//! ```
+//!
+//! The null-space term (`motion::redundant_rates`) climbs the redundant
+//! measure without changing the task twist; its gain `k` is
+//! [`Config::null_gain`] (0, off, by default), pushed into the arm by
+//! [`Arm::configure`] when the executive is built. A redundant arm's `S` is
+//! never negative, so its margin `S0` must be positive (`Task::check_s0`,
+//! [`ConfigError::Task`]). The planar arm has no null-space climb in the
+//! core: a redundant planar arm flies the minimum-norm rates, and a non-zero
+//! gain for it is refused ([`ConfigError::NullSpace`]).
 
 use dsguard::frames::{Attitude, Mat3, Vec3, Vec6};
 use dsguard::genjac::{EvalError, Evaluation, PlanarEvaluation};
 use dsguard::model::{PlanarModel, RobotModel};
-use dsguard::motion::{self, MotionError, Rates};
+use dsguard::motion::{self, MotionError, NullSpace, Rates};
+use dsguard::task::{Task, TaskError};
+
+use super::config::{Config, ConfigError};
 
 /// End-effector pose, inertial.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -32,10 +53,11 @@ pub trait Arm<const N: usize>: Clone {
     fn s(&self) -> f64;
     /// End-effector pose for base attitude `base`.
     fn ee_pose(&self, base: &Attitude) -> Pose;
-    /// Resolved rates for the inertial twist with inertial momentum `h`.
+    /// Resolved rates for the task's rows of the inertial twist with
+    /// inertial momentum `h` (module doc).
     ///
     /// # Errors
-    /// The core's motion error (singular `J*`, non-finite values).
+    /// The core's motion error (singular `J*_t`, non-finite values).
     fn rates(&self, base: &Attitude, h: &Vec3, twist: &Vec6) -> Result<Rates<N>, MotionError>;
     /// Inertial angular momentum from the measured state:
     /// `h = R0 (D w0_B + Dq q_dot)`.
@@ -45,6 +67,17 @@ pub trait Arm<const N: usize>: Clone {
     fn base_rate(&self, base: &Attitude, h: &Vec3, qdot: &[f64; N]) -> Vec3;
     /// True for a planar arm (motion in the inertial xy plane).
     fn planar(&self) -> bool;
+    /// Takes the executive's configuration: checks the margin against the
+    /// task (a redundant arm needs `S0 > 0`) and sets the null-space gain.
+    /// The default accepts any configuration (an arm with neither a task
+    /// rule nor a null-space motion).
+    ///
+    /// # Errors
+    /// [`ConfigError::Task`], [`ConfigError::NullSpace`].
+    fn configure(&mut self, cfg: &Config<N>) -> Result<(), ConfigError> {
+        let _ = cfg;
+        Ok(())
+    }
 }
 
 fn momentum_of<const N: usize>(
@@ -57,25 +90,57 @@ fn momentum_of<const N: usize>(
     base.rotation() * (e.d() * w + e.dq() * qd)
 }
 
-/// The spatial 6-joint arm.
-#[derive(Clone, Debug)]
-pub struct SpatialArm {
-    model: RobotModel<6>,
-    eval: Evaluation<6>,
+/// The task's margin rule for `N` joints and the configured `S0`.
+fn check_margin<const N: usize>(task: Task, cfg: &Config<N>) -> Result<(), ConfigError> {
+    task.check_s0(N, cfg.margin.s0()).map_err(ConfigError::Task)
 }
 
-impl SpatialArm {
-    /// Wraps a validated model.
-    pub fn new(model: RobotModel<6>) -> Self {
+/// A spatial arm of `N` joints (6 by default) following its task.
+#[derive(Clone, Debug)]
+pub struct SpatialArm<const N: usize = 6> {
+    model: RobotModel<N>,
+    eval: Evaluation<N>,
+    null: NullSpace,
+}
+
+impl<const N: usize> SpatialArm<N> {
+    /// Wraps a validated model with the full task (`N >= 6`; with fewer
+    /// joints the arm has no task and every resolved rate is refused: use
+    /// [`SpatialArm::try_new`]).
+    pub fn new(model: RobotModel<N>) -> Self {
         SpatialArm {
             model,
             eval: Evaluation::new(),
+            null: NullSpace::OFF,
         }
+    }
+
+    /// Wraps a validated model following `task`.
+    ///
+    /// # Errors
+    /// [`TaskError::TooFewJoints`] when the task has more rows than `N`.
+    pub fn try_new(model: RobotModel<N>, task: Task) -> Result<Self, TaskError> {
+        Ok(SpatialArm {
+            model,
+            eval: Evaluation::with_task(task)?,
+            null: NullSpace::OFF,
+        })
+    }
+
+    /// The null-space motion in use (module doc).
+    pub fn null_space(&self) -> NullSpace {
+        self.null
+    }
+
+    /// The twist rows the arm follows (`None`: built by `new` with fewer
+    /// than six joints).
+    pub fn task(&self) -> Option<Task> {
+        self.eval.task()
     }
 }
 
-impl Arm<6> for SpatialArm {
-    fn update(&mut self, q: &[f64; 6]) -> Result<(), EvalError> {
+impl<const N: usize> Arm<N> for SpatialArm<N> {
+    fn update(&mut self, q: &[f64; N]) -> Result<(), EvalError> {
         self.eval.update(&self.model, q)
     }
     fn s(&self) -> f64 {
@@ -89,39 +154,71 @@ impl Arm<6> for SpatialArm {
             att: attitude_from_rotation(&(r0 * k.rot_e_base)),
         }
     }
-    fn rates(&self, base: &Attitude, h: &Vec3, twist: &Vec6) -> Result<Rates<6>, MotionError> {
-        motion::resolved_rates(&self.eval, base, h, twist)
+    fn rates(&self, base: &Attitude, h: &Vec3, twist: &Vec6) -> Result<Rates<N>, MotionError> {
+        motion::redundant_rates(&self.eval, &self.model, base, h, twist, &self.null)
     }
-    fn momentum(&self, base: &Attitude, qdot: &[f64; 6], w: &Vec3) -> Vec3 {
+    fn momentum(&self, base: &Attitude, qdot: &[f64; N], w: &Vec3) -> Vec3 {
         momentum_of(&self.eval, base, qdot, w)
     }
-    fn base_rate(&self, base: &Attitude, h: &Vec3, qdot: &[f64; 6]) -> Vec3 {
+    fn base_rate(&self, base: &Attitude, h: &Vec3, qdot: &[f64; N]) -> Vec3 {
         motion::base_rate(&self.eval, &(base.rotation().transpose() * h), qdot)
     }
     fn planar(&self) -> bool {
         false
     }
-}
-
-/// The planar 3-joint arm (axes along inertial z).
-#[derive(Clone, Debug)]
-pub struct PlanarArm {
-    model: PlanarModel,
-    eval: PlanarEvaluation,
-}
-
-impl PlanarArm {
-    /// Wraps a validated planar model.
-    pub fn new(model: PlanarModel) -> Self {
-        PlanarArm {
-            model,
-            eval: PlanarEvaluation::new(),
-        }
+    fn configure(&mut self, cfg: &Config<N>) -> Result<(), ConfigError> {
+        let task = self
+            .eval
+            .task()
+            .ok_or(ConfigError::Task(TaskError::TooFewJoints {
+                task: Task::FULL,
+                joints: N,
+            }))?;
+        check_margin(task, cfg)?;
+        self.null = NullSpace::climbing(cfg.null_gain);
+        Ok(())
     }
 }
 
-impl Arm<3> for PlanarArm {
-    fn update(&mut self, q: &[f64; 3]) -> Result<(), EvalError> {
+/// A planar arm of `N` joints (3 by default; axes along inertial z)
+/// following its planar task.
+#[derive(Clone, Debug)]
+pub struct PlanarArm<const N: usize = 3> {
+    model: PlanarModel<N>,
+    eval: PlanarEvaluation<N>,
+}
+
+impl<const N: usize> PlanarArm<N> {
+    /// Wraps a validated planar model with the pose task `[vx vy wz]`
+    /// (`N >= 3`; with fewer joints the arm has no task and every resolved
+    /// rate is refused: use [`PlanarArm::try_new`]).
+    pub fn new(model: PlanarModel<N>) -> Self {
+        PlanarArm {
+            model,
+            eval: PlanarEvaluation::empty(),
+        }
+    }
+
+    /// Wraps a validated planar model following the planar `task`.
+    ///
+    /// # Errors
+    /// [`TaskError::NotPlanar`], [`TaskError::TooFewJoints`].
+    pub fn try_new(model: PlanarModel<N>, task: Task) -> Result<Self, TaskError> {
+        Ok(PlanarArm {
+            model,
+            eval: PlanarEvaluation::with_task(task)?,
+        })
+    }
+
+    /// The planar twist rows the arm follows (`None`: built by `new` with
+    /// fewer than three joints).
+    pub fn task(&self) -> Option<Task> {
+        self.eval.task()
+    }
+}
+
+impl<const N: usize> Arm<N> for PlanarArm<N> {
+    fn update(&mut self, q: &[f64; N]) -> Result<(), EvalError> {
         self.eval.update(&self.model, q)
     }
     fn s(&self) -> f64 {
@@ -136,7 +233,7 @@ impl Arm<3> for PlanarArm {
             att: Attitude::from_rot_z(theta0 + th),
         }
     }
-    fn rates(&self, base: &Attitude, h: &Vec3, twist: &Vec6) -> Result<Rates<3>, MotionError> {
+    fn rates(&self, base: &Attitude, h: &Vec3, twist: &Vec6) -> Result<Rates<N>, MotionError> {
         let r = motion::planar_resolved_rates(
             &self.eval,
             base.yaw_z(),
@@ -148,17 +245,33 @@ impl Arm<3> for PlanarArm {
             omega0_body: Vec3::new(0.0, 0.0, r.omega0),
         })
     }
-    fn momentum(&self, base: &Attitude, qdot: &[f64; 3], w: &Vec3) -> Vec3 {
+    fn momentum(&self, base: &Attitude, qdot: &[f64; N], w: &Vec3) -> Vec3 {
         let h = momentum_of(self.eval.spatial(), base, qdot, w);
         Vec3::new(0.0, 0.0, h.z)
     }
-    fn base_rate(&self, _base: &Attitude, h: &Vec3, qdot: &[f64; 3]) -> Vec3 {
-        let qd = nalgebra::SMatrix::<f64, 3, 1>::from_column_slice(qdot);
+    fn base_rate(&self, _base: &Attitude, h: &Vec3, qdot: &[f64; N]) -> Vec3 {
+        let qd = nalgebra::SMatrix::<f64, N, 1>::from_column_slice(qdot);
         let dq = (self.eval.dq_z() * qd).x;
         Vec3::new(0.0, 0.0, (h.z - dq) / self.eval.d_zz())
     }
     fn planar(&self) -> bool {
         true
+    }
+    fn configure(&mut self, cfg: &Config<N>) -> Result<(), ConfigError> {
+        let task = self
+            .eval
+            .task()
+            .ok_or(ConfigError::Task(TaskError::TooFewJoints {
+                task: Task::PLANAR_POSE,
+                joints: N,
+            }))?;
+        check_margin(task, cfg)?;
+        if cfg.null_gain != 0.0 {
+            return Err(ConfigError::NullSpace {
+                gain: cfg.null_gain,
+            });
+        }
+        Ok(())
     }
 }
 

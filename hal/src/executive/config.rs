@@ -3,6 +3,7 @@
 
 use dsguard::frames::Vec3;
 use dsguard::margin::MarginConfig;
+use dsguard::task::TaskError;
 
 use crate::msg::MAX_JOINTS;
 
@@ -61,6 +62,15 @@ pub enum ConfigError {
     },
     /// More joints than a message carries.
     TooManyJoints,
+    /// The arm's task does not fit the arm or the margin (a task with more
+    /// rows than joints, or a redundant arm with `S0 <= 0`).
+    Task(TaskError),
+    /// A null-space gain the arm cannot use (a planar arm has no
+    /// null-space climb; [`Config::null_gain`]).
+    NullSpace {
+        /// The gain given.
+        gain: f64,
+    },
 }
 
 impl core::fmt::Display for ConfigError {
@@ -80,6 +90,11 @@ impl core::fmt::Display for ConfigError {
                 write!(f, "gain or tolerance {value} must be finite and >= 0")
             }
             ConfigError::TooManyJoints => write!(f, "more than {MAX_JOINTS} joints"),
+            ConfigError::Task(e) => write!(f, "{e}"),
+            ConfigError::NullSpace { gain } => write!(
+                f,
+                "null-space gain {gain}: a planar arm has no null-space climb (set it to 0)"
+            ),
         }
     }
 }
@@ -130,6 +145,14 @@ pub struct Config<const N: usize> {
     /// rejected as implausible (rad/s, > 0; default
     /// [`Limits::base_rate_bound`]).
     pub base_rate_max: f64,
+    /// Gain `k` of the null-space climb of a redundant spatial arm (the
+    /// joints move in the null space of `J*_t` along `grad_q S`, leaving the
+    /// task twist unchanged: `dsguard::motion::redundant_rates`), in rad/s
+    /// per unit of `S`/rad; 0 (the default) is the minimum-norm rates
+    /// alone. A usable value is `c / |grad_q S|` with `c` a joint rate small
+    /// against the path's (e.g. 0.02 rad/s). Finite and `>= 0`; ignored by a
+    /// square task.
+    pub null_gain: f64,
 }
 
 /// Defaults of [`Config::new`].
@@ -161,6 +184,8 @@ pub mod defaults {
     pub const ACTUATOR_FAILURES: u32 = 3;
     /// [`super::Config::rate_plausible`].
     pub const RATE_PLAUSIBLE: f64 = 4.0;
+    /// [`super::Config::null_gain`]: off.
+    pub const NULL_GAIN: f64 = 0.0;
 }
 
 impl<const N: usize> Config<N> {
@@ -172,7 +197,7 @@ impl<const N: usize> Config<N> {
     /// and 5 s, replanning on (3 per start, prediction step 0.05 s, detour
     /// waypoints 1 m from the CM), 3 actuator failures in a row, measured
     /// rates plausible up to 4 times `v_max`, base rate up to
-    /// [`Limits::base_rate_bound`], zero momentum `h`. Change fields after
+    /// [`Limits::base_rate_bound`], zero momentum `h`, no null-space climb. Change fields after
     /// (struct update syntax) and [`Config::validate`] the result.
     pub fn new(period_ns: u64, limits: Limits<N>, margin: MarginConfig) -> Self {
         use defaults as d;
@@ -205,6 +230,7 @@ impl<const N: usize> Config<N> {
             actuator_failures: d::ACTUATOR_FAILURES,
             rate_plausible: d::RATE_PLAUSIBLE,
             base_rate_max: limits.base_rate_bound(d::RATE_PLAUSIBLE),
+            null_gain: d::NULL_GAIN,
         }
     }
 
@@ -243,6 +269,7 @@ impl<const N: usize> Config<N> {
             self.settle_time,
             self.pred_dt,
             self.piw_radius,
+            self.null_gain,
         ];
         for value in gains {
             if !(value.is_finite() && value >= 0.0) {

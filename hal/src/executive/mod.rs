@@ -154,8 +154,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     ///
     /// # Errors
     /// [`ConfigError`].
-    pub fn new(cfg: Config<N>, arm: A) -> Result<Self, ConfigError> {
+    pub fn new(cfg: Config<N>, mut arm: A) -> Result<Self, ConfigError> {
         cfg.validate()?;
+        arm.configure(&cfg)?;
         let job = ReplanJob::new(arm.clone(), cfg.pred_dt, cfg.piw_radius);
         Ok(Executive {
             monitor: MarginMonitor::new(cfg.margin),
