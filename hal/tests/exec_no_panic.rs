@@ -13,8 +13,10 @@
 //!     --config 'profile.release.lto="fat"' --config 'profile.release.codegen-units=1'
 //! ```
 //!
-//! The runs below instantiate both entry points for `N = 3` and `N = 6`;
-//! their results are checked so that the test also fails if they misbehave.
+//! The runs below instantiate both entry points for `N = 3`, `N = 6` and a
+//! redundant `N = 7` (full task, minimum-norm rates with the null-space
+//! climb on); their results are checked so that the test also fails if
+//! they misbehave.
 #![cfg(feature = "no-panic")]
 
 use dsguard::frames::{Attitude, Vec3};
@@ -28,6 +30,15 @@ use dsguard_hal::traits::{AttitudeSample, JointSample, StateSample};
 const PERIOD_NS: u64 = 10_000_000;
 
 fn run<const N: usize, A: Arm<N>>(arm: A, q: [f64; N], s0: f64) -> (Mode, u64) {
+    run_with(arm, q, s0, 0.0)
+}
+
+fn run_with<const N: usize, A: Arm<N>>(
+    arm: A,
+    q: [f64; N],
+    s0: f64,
+    null_gain: f64,
+) -> (Mode, u64) {
     let limits = Limits {
         q_min: [-3.0; N],
         q_max: [3.0; N],
@@ -36,7 +47,11 @@ fn run<const N: usize, A: Arm<N>>(arm: A, q: [f64; N], s0: f64) -> (Mode, u64) {
         decel: [1.0; N],
     };
     let margin = MarginConfig::try_new(MarginParams::new(s0, 0.01)).unwrap();
-    let mut exec = Executive::new(Config::new(PERIOD_NS, limits, margin), arm).unwrap();
+    let cfg = Config {
+        null_gain,
+        ..Config::new(PERIOD_NS, limits, margin)
+    };
+    let mut exec = Executive::new(cfg, arm).unwrap();
     let mut hal = MockHal::<N>::at(1_000_000_000);
     exec.request_start(PathSpec {
         delta_r: Vec3::new(0.05, 0.0, 0.0),
@@ -78,6 +93,40 @@ fn tick_and_plan_slice_link_with_no_panic() {
     assert_eq!((mode, tm), (Mode::Track, 20));
     let spatial = SpatialArm::new(dsguard::robots::spatial6().unwrap());
     let (mode, tm) = run(spatial, [0.3, -0.7, 1.1, 0.4, -0.9, 0.6], -1e-3);
+    assert_eq!(tm, 20);
+    assert!(
+        matches!(mode, Mode::Track | Mode::Stop | Mode::Fault),
+        "{mode:?}"
+    );
+    // spatial6 with a roll joint inserted after the elbow: 7 joints
+    let m6 = dsguard::robots::spatial6().unwrap();
+    let (j, l, b) = (m6.joints(), m6.links(), m6.base());
+    let joint = |k: usize| (*j[k].origin(), *j[k].rot(), *j[k].axis());
+    let link = |k: usize| (l[k].mass(), *l[k].com(), *l[k].inertia());
+    let roll = (Vec3::zeros(), dsguard::frames::Mat3::identity(), Vec3::x());
+    let small = (1.0, Vec3::zeros(), dsguard::frames::Mat3::identity() * 0.01);
+    let m7 = dsguard::RobotModel::<7>::try_from_parts(
+        (b.mass(), *b.com(), *b.inertia()),
+        [
+            joint(0),
+            joint(1),
+            joint(2),
+            roll,
+            joint(3),
+            joint(4),
+            joint(5),
+        ],
+        [link(0), link(1), link(2), small, link(3), link(4), link(5)],
+        (*m6.ee().point(), *m6.ee().rot()),
+    )
+    .unwrap();
+    let arm7 = SpatialArm::try_new(m7, dsguard::Task::FULL).unwrap();
+    let q7 = [0.3, -0.7, 1.1, 0.2, 0.4, -0.9, 0.6];
+    let mut probe = arm7.clone();
+    probe.update(&q7).unwrap();
+    let s7 = probe.s();
+    assert!(s7 > 0.0);
+    let (mode, tm) = run_with(arm7, q7, 0.1 * s7, 1e-9);
     assert_eq!(tm, 20);
     assert!(
         matches!(mode, Mode::Track | Mode::Stop | Mode::Fault),
