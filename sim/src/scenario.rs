@@ -8,6 +8,8 @@
 //! robot = "planar3"          # optional; --robot overrides
 //! # lock = { finger_joint1 = 0.0 }  # URDF joints held fixed (rad or m), or
 //! #                                 # ["finger_joint1=0.0"]; --lock overrides
+//! # ee_link = "tool0"        # URDF end-effector link; --ee overrides
+//! # task = "full"            # URDF task (full, position, rows); --task overrides
 //! duration = 20.0            # s (default 10)
 //! rate = 100.0               # control rate, Hz (default 100); --rate overrides
 //! max_step = 0.001           # longest RK4 step, s (default 0.001)
@@ -101,6 +103,8 @@ pub struct ServoSection {
 struct Raw {
     robot: Option<String>,
     lock: Option<toml::Value>,
+    ee_link: Option<String>,
+    task: Option<String>,
     duration: Option<f64>,
     rate: Option<f64>,
     max_step: Option<f64>,
@@ -130,6 +134,10 @@ pub struct SimScenario {
     pub robot: Option<String>,
     /// Joints of a URDF robot held fixed (`lock`).
     pub lock: Vec<dsguard_files::urdf::Lock>,
+    /// End-effector link of a URDF robot (`ee_link`).
+    pub ee_link: Option<String>,
+    /// Task of a URDF robot (`task`, [`dsguard_files::urdf::parse_task`]).
+    pub task: Option<dsguard::Task>,
     /// Duration (s).
     pub duration: f64,
     /// Control rate (Hz).
@@ -151,6 +159,8 @@ impl Default for SimScenario {
         SimScenario {
             robot: None,
             lock: Vec::new(),
+            ee_link: None,
+            task: None,
             duration: 10.0,
             rate: 100.0,
             max_step: 1e-3,
@@ -255,6 +265,12 @@ impl SimScenario {
                 Some(v) => dsguard_files::urdf::locks_from_toml(v)?,
                 None => Vec::new(),
             },
+            ee_link: raw.ee_link,
+            task: raw
+                .task
+                .as_deref()
+                .map(dsguard_files::urdf::parse_task)
+                .transpose()?,
             duration: keys::positive("duration", raw.duration.unwrap_or(d.duration))?,
             rate: keys::positive("rate", raw.rate.unwrap_or(d.rate))?,
             max_step: keys::positive("max_step", raw.max_step.unwrap_or(d.max_step))?,

@@ -187,8 +187,18 @@ const EXEC_TIME_FIELDS: [&str; 2] = ["exec_ns", "exec_max_ns"];
 
 /// Size of `Telemetry` as the sum of its fields' sizes (no padding, so its
 /// bytes are all initialised and a byte comparison is meaningful).
-const TELEMETRY_BYTES: usize =
-    3 * 8 + 3 * 8 + 4 * 4 + 6 * 8 + 5 * 8 + 3 * 8 + 4 * 8 + 4 * 8 + 4 * 8 + 2 * 4 + 3 * 8 + 8;
+const TELEMETRY_BYTES: usize = 3 * 8
+    + 3 * 8
+    + 4 * 4
+    + dsguard_hal::msg::MAX_JOINTS * 8
+    + 5 * 8
+    + 3 * 8
+    + 4 * 8
+    + 4 * 8
+    + 4 * 8
+    + 2 * 4
+    + 3 * 8
+    + 8;
 const _: () = assert!(core::mem::size_of::<Telemetry>() == TELEMETRY_BYTES);
 
 /// The bytes of a telemetry record with the [`EXEC_TIME_FIELDS`] zeroed.

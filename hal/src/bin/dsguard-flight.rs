@@ -8,7 +8,10 @@ use std::time::{Duration, Instant};
 use clap::Parser;
 use dsguard::frames::Vec3;
 use dsguard::margin::{MarginConfig, MarginParams};
+use dsguard::model::{PlanarModel, RobotModel};
+use dsguard::task::Task;
 use dsguard_files::keys::{flight_period_ns, PerJoint};
+use dsguard_files::urdf::{self, LoadOptions, Lock, ModelVisitor};
 use dsguard_hal::executive::arm::{Arm, PlanarArm, SpatialArm};
 use dsguard_hal::executive::plan::{Leg, Plan};
 use dsguard_hal::executive::TickReport;
@@ -23,12 +26,26 @@ use serde::Deserialize;
 #[derive(Parser, Debug)]
 #[command(
     name = "dsguard-flight",
-    about = "dsguard flight process (executive over iceoryx2)"
+    about = "dsguard flight process (executive over iceoryx2)",
+    after_help = urdf::SIZES_HELP
 )]
 struct Cli {
-    /// Built-in robot: planar3 or spatial6 (default: the scenario's, else planar3).
+    /// Robot: built-in planar3 or spatial6, or a URDF file of any supported
+    /// size (default: the scenario's, else planar3).
     #[arg(long)]
     robot: Option<String>,
+    /// URDF robot: the end-effector link (needed when the chain branches).
+    /// Overrides the scenario's `ee_link`.
+    #[arg(long, value_name = "LINK")]
+    ee: Option<String>,
+    /// URDF robot: hold a moving joint fixed at VALUE (rad, or m for a
+    /// prismatic joint); repeatable; replaces the scenario's `lock`.
+    #[arg(long, value_name = "JOINT=VALUE")]
+    lock: Vec<Lock>,
+    /// URDF robot: the task (full, position, or a comma list of twist rows
+    /// vx,vy,vz,wx,wy,wz). Overrides the scenario's `task`.
+    #[arg(long)]
+    task: Option<String>,
     /// Scenario file (TOML); built-in defaults when absent.
     #[arg(long)]
     scenario: Option<std::path::PathBuf>,
@@ -205,6 +222,8 @@ struct ControlToml {
     track_err_max: f64,
     done_tol: f64,
     settle_time: f64,
+    /// Null-space climb of a redundant arm (`Config::null_gain`).
+    null_gain: f64,
 }
 impl Default for ControlToml {
     fn default() -> Self {
@@ -214,6 +233,7 @@ impl Default for ControlToml {
             track_err_max: defaults::TRACK_ERR_MAX,
             done_tol: defaults::DONE_TOL,
             settle_time: defaults::SETTLE_TIME,
+            null_gain: defaults::NULL_GAIN,
         }
     }
 }
@@ -266,6 +286,12 @@ impl Default for ValidationToml {
 #[serde(deny_unknown_fields, default)]
 struct Scenario {
     robot: Option<String>,
+    /// URDF robot: the end-effector link.
+    ee_link: Option<String>,
+    /// URDF robot: joints held fixed (`{ joint = value }` or `["joint=value"]`).
+    lock: Option<toml::Value>,
+    /// URDF robot: the task (as `--task`).
+    task: Option<String>,
     rate_hz: f64,
     t_f: f64,
     h: [f64; 3],
@@ -282,6 +308,9 @@ impl Default for Scenario {
     fn default() -> Self {
         Scenario {
             robot: None,
+            ee_link: None,
+            lock: None,
+            task: None,
             rate_hz: 100.0,
             t_f: 10.0,
             h: [0.0; 3],
@@ -330,6 +359,7 @@ impl Scenario {
             track_err_max: k.track_err_max,
             done_tol: k.done_tol,
             settle_time: k.settle_time,
+            null_gain: k.null_gain,
             h: Vec3::from(self.h),
             replan: r.enabled,
             max_replans: r.max,
@@ -476,6 +506,69 @@ fn run<const N: usize, A: Arm<N>>(cli: &Cli, sc: &Scenario, arm: A) -> Result<Ex
     Ok(exit)
 }
 
+/// The robot file's load options: the command line's `--ee`, `--lock`,
+/// `--task` over the scenario's `ee_link`, `lock`, `task`.
+fn load_options(cli: &Cli, sc: &Scenario) -> Result<LoadOptions, String> {
+    let locks = if !cli.lock.is_empty() {
+        cli.lock.clone()
+    } else if let Some(v) = &sc.lock {
+        urdf::locks_from_toml(v).map_err(|e| format!("scenario: lock: {e}"))?
+    } else {
+        Vec::new()
+    };
+    let task = match cli.task.as_ref().or(sc.task.as_ref()) {
+        Some(t) => Some(urdf::parse_task(t)?),
+        None => None,
+    };
+    Ok(LoadOptions {
+        ee_link: cli.ee.clone().or_else(|| sc.ee_link.clone()),
+        locks,
+        task,
+        ..LoadOptions::default()
+    })
+}
+
+/// Flies a robot file: loaded by the simulator's loader (`dsguard-files`),
+/// then the executive at the file's size and task.
+fn fly_file(cli: &Cli, sc: &Scenario, file: &str) -> Result<ExitCode, String> {
+    let path = std::path::Path::new(file);
+    if !path.exists() {
+        return Err(format!(
+            "unknown robot '{file}': not a built-in robot (planar3, spatial6) and no such file"
+        ));
+    }
+    let opts = load_options(cli, sc)?;
+    let loaded = urdf::load_file(path, &opts).map_err(|e| format!("{}: {e}", path.display()))?;
+    for w in &loaded.warnings {
+        eprintln!("dsguard-flight: warning: {w}");
+    }
+    eprintln!(
+        "[flight] {}: {} joints, task {}",
+        path.display(),
+        loaded.joint_count(),
+        loaded.task()
+    );
+    loaded.visit(Fly { cli, sc })
+}
+
+/// The flight run as one body for every size of arm.
+struct Fly<'a> {
+    cli: &'a Cli,
+    sc: &'a Scenario,
+}
+
+impl ModelVisitor for Fly<'_> {
+    type Output = Result<ExitCode, String>;
+    fn planar<const N: usize>(self, model: &PlanarModel<N>, task: Task) -> Self::Output {
+        let arm = PlanarArm::try_new(*model, task).map_err(|e| format!("task: {e}"))?;
+        run::<N, _>(self.cli, self.sc, arm)
+    }
+    fn spatial<const N: usize>(self, model: &RobotModel<N>, task: Task) -> Self::Output {
+        let arm = SpatialArm::try_new(*model, task).map_err(|e| format!("task: {e}"))?;
+        run::<N, _>(self.cli, self.sc, arm)
+    }
+}
+
 /// The flight loop's settings from the command line.
 fn loop_options(cli: &Cli, rate: f64) -> LoopOptions {
     let deadline = Duration::from_millis(cli.deadline_ms);
@@ -552,7 +645,17 @@ fn main() -> ExitCode {
         .clone()
         .or_else(|| sc.robot.clone())
         .unwrap_or_else(|| "planar3".to_string());
+    let builtin = matches!(robot.as_str(), "planar3" | "spatial6");
+    let file_keys = cli.ee.is_some()
+        || !cli.lock.is_empty()
+        || cli.task.is_some()
+        || sc.ee_link.is_some()
+        || sc.lock.is_some()
+        || sc.task.is_some();
     let res = match robot.as_str() {
+        _ if builtin && file_keys => Err(format!(
+            "{robot} is a built-in robot: --ee, --lock, --task (ee_link, lock, task) apply to robot files only"
+        )),
         "planar3" => match dsguard::robots::planar3() {
             Ok(m) => run::<3, _>(&cli, &sc, PlanarArm::new(m)),
             Err(e) => Err(format!("planar3: {e}")),
@@ -561,9 +664,7 @@ fn main() -> ExitCode {
             Ok(m) => run::<6, _>(&cli, &sc, SpatialArm::new(m)),
             Err(e) => Err(format!("spatial6: {e}")),
         },
-        other => Err(format!(
-            "unknown robot '{other}' (built-in: planar3, spatial6)"
-        )),
+        file => fly_file(&cli, &sc, file),
     };
     match res {
         Ok(c) => c,

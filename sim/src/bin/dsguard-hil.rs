@@ -6,7 +6,9 @@
 //! they happen (and a progress bar on a terminal), then a summary table with
 //! each case's expected outcome and a pass/fail verdict; exits 2 when a case
 //! differs from its expectation. Writes the telemetry log (CSV and MCAP) and
-//! plots (SVG) per case into `--out`.
+//! plots (SVG) per case into `--out`. With `--scenario FILE` (and
+//! `--robot FILE`) it runs the user's own robot and path instead, as one
+//! lockstep case named `user` (`dsguard_sim::hil::user`).
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -24,8 +26,16 @@ use dsguard_sim::hil::{ground, mcap, role_main, run_case, CaseRun, RunOptions};
 /// Hardware-in-the-loop main job: runs the built-in cases with the simulator
 /// and the flight as two processes over iceoryx2 and says pass or fail.
 #[derive(Parser, Debug)]
-#[command(version)]
+#[command(version, after_help = dsguard_files::urdf::SIZES_HELP)]
 struct Cli {
+    /// The user's case: a scenario file (TOML: path, momentum, S0, initial
+    /// state; see docs/hil.md) flown instead of the built-in cases.
+    #[arg(long, conflicts_with = "cases")]
+    scenario: Option<PathBuf>,
+    /// The user's case: the robot file (URDF, any supported size); overrides
+    /// the scenario's `robot`.
+    #[arg(long, requires = "scenario")]
+    robot: Option<String>,
     /// Output directory (created; one sub-directory per case).
     #[arg(long, default_value = "out/hil")]
     out: PathBuf,
@@ -100,8 +110,12 @@ fn run(cli: Cli) -> Result<bool, String> {
         ..Default::default()
     };
     let mut runs = Vec::new();
-    for name in &names {
-        let case = Case::build(name)?;
+    let cases: Vec<Result<Case, String>> = match &cli.scenario {
+        Some(sc) => vec![Case::user(sc, cli.robot.as_deref())],
+        None => names.iter().map(|n| Case::build(n)).collect(),
+    };
+    for case in cases {
+        let case = case?;
         cli::say(
             "dsguard-hil",
             &format!("== {}: {}", case.name, case.planner_note),

@@ -25,11 +25,21 @@ use iceoryx2::prelude::{set_log_level_from_env_or, LogLevel, SignalHandlingMode}
 /// Thrusters-off vehicle simulator: a free-floating spacecraft with a robot
 /// arm, served over iceoryx2 to a flight process.
 #[derive(Parser, Debug)]
-#[command(version)]
+#[command(version, after_help = urdf::SIZES_HELP)]
 struct Cli {
-    /// Robot: a built-in name (planar3, spatial6) or a URDF file. Overrides the scenario's `robot`.
+    /// Robot: a built-in name (planar3, spatial6) or a URDF file of any supported size.
+    /// Overrides the scenario's `robot`.
     #[arg(long)]
     robot: Option<String>,
+    /// URDF robot: the end-effector link (needed when the chain branches).
+    /// Overrides the scenario's `ee_link`.
+    #[arg(long, value_name = "LINK")]
+    ee: Option<String>,
+    /// URDF robot: the task (full, position, or a comma list of twist rows
+    /// vx,vy,vz,wx,wy,wz); checked against the joint count at load.
+    /// Overrides the scenario's `task`.
+    #[arg(long)]
+    task: Option<String>,
     /// URDF robot: hold a moving joint fixed at VALUE (rad, or m for a prismatic joint),
     /// e.g. --lock finger_joint1=0; repeatable; replaces the scenario's `lock`.
     #[arg(long, value_name = "JOINT=VALUE")]
@@ -114,24 +124,34 @@ fn check_args(cli: &Cli) -> Result<(), Failure> {
     Ok(())
 }
 
-/// A built-in robot, or a URDF file read with `locks` (its warnings on
+/// A built-in robot, or a URDF file read with `opts` (its warnings on
 /// stderr, one line each).
-fn load_robot(spec: &str, locks: &[Lock]) -> Result<Multibody, String> {
+fn load_robot(spec: &str, opts: &LoadOptions) -> Result<Multibody, String> {
     let path = std::path::Path::new(spec);
     if robot::BUILTIN_NAMES.contains(&spec) || !path.exists() {
-        if !locks.is_empty() {
+        if !opts.locks.is_empty() || opts.ee_link.is_some() || opts.task.is_some() {
             return Err(format!(
-                "lock: {spec:?} is not a URDF file; joints are locked in robot files only"
+                "{spec:?} is not a URDF file; lock, ee_link and task apply to robot files only"
             ));
         }
         return robot::resolve(spec);
     }
-    let opts = LoadOptions {
-        locks: locks.to_vec(),
-        ..LoadOptions::default()
-    };
-    let loaded = urdf::load_file(path, &opts).map_err(|e| format!("{}: {e}", path.display()))?;
+    let loaded = urdf::load_file(path, opts).map_err(|e| format!("{}: {e}", path.display()))?;
     cli::say_warnings("dsguard-sim", &loaded.warnings);
+    cli::say(
+        "dsguard-sim",
+        &format!(
+            "{}: {} joints ({}), task {}",
+            path.display(),
+            loaded.joint_count(),
+            if loaded.model.is_planar() {
+                "planar"
+            } else {
+                "spatial"
+            },
+            loaded.task()
+        ),
+    );
     Ok(robot::multibody_of(&loaded))
 }
 
@@ -149,12 +169,21 @@ fn run(cli: Cli) -> Result<(), Failure> {
         .clone()
         .or_else(|| scenario.robot.clone())
         .unwrap_or_else(|| "planar3".to_string());
-    let locks = if cli.lock.is_empty() {
-        &scenario.lock
-    } else {
-        &cli.lock
+    let task = match &cli.task {
+        Some(t) => Some(urdf::parse_task(t).map_err(Failure::Arg)?),
+        None => scenario.task,
     };
-    let mb = load_robot(&robot_name, locks)?;
+    let opts = LoadOptions {
+        locks: if cli.lock.is_empty() {
+            scenario.lock.clone()
+        } else {
+            cli.lock.clone()
+        },
+        ee_link: cli.ee.clone().or_else(|| scenario.ee_link.clone()),
+        task,
+        ..LoadOptions::default()
+    };
+    let mb = load_robot(&robot_name, &opts)?;
     let rate = cli.rate.unwrap_or(scenario.rate);
     let period_ns = SimScenario::period_ns(rate)?;
     let n = mb.n_joints();

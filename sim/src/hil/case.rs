@@ -11,6 +11,7 @@
 //!   0.4 rad turn about z, `h` = (0.5, 0.3, 0.1) N m s, `S0` = -1e6, from the
 //!   identity base attitude.
 //! * [`LINE`]: a 5 s relative straight line of the planar arm, for fault tests.
+//! * the user's case ([`super::user`]): a robot file and a scenario file.
 //!
 //! Both processes build a case from its name with [`Case::build`], so they
 //! agree on every number without passing files.
@@ -27,6 +28,8 @@ use dsguard::planner::spatial::{SpatialPlanner, SpatialProblem};
 use dsguard::Evaluation;
 use dsguard_hal::executive::plan::{Leg, Plan};
 use dsguard_hal::executive::{reason, Config, Limits, PathSpec};
+
+use super::user::{self, RobotFile};
 
 /// Case name: planar path from a feasible attitude.
 pub const PLANAR_FEASIBLE: &str = "planar-feasible";
@@ -129,6 +132,9 @@ pub struct Case {
     pub predicted_margin: f64,
     /// What the run must do (the main job's verdict).
     pub expect: Expectation,
+    /// The robot file of the user's case ([`super::user`]); `None` for the
+    /// built-in robots.
+    pub robot_file: Option<RobotFile>,
 }
 
 fn planar_path() -> Result<PlanarPath, String> {
@@ -236,6 +242,7 @@ fn planar(feasible: bool) -> Result<Case, String> {
         } else {
             Expectation::STOP_REPLAN_FAILS_SAFE_ABORT
         },
+        robot_file: None,
     })
 }
 
@@ -286,6 +293,7 @@ fn spatial() -> Result<Case, String> {
         ),
         predicted_margin: worst,
         expect: Expectation::DONE,
+        robot_file: None,
     })
 }
 
@@ -309,15 +317,20 @@ fn line() -> Case {
         planner_note: "relative line from the measured start pose".into(),
         predicted_margin: f64::NAN,
         expect: Expectation::DONE,
+        robot_file: None,
     }
 }
 
 impl Case {
-    /// Builds case `name`.
+    /// Builds case `name` (a built-in name, or what [`Case::role_name`]
+    /// gives for the user's case).
     ///
     /// # Errors
     /// An unknown name (the message lists the known ones), or a planner error.
     pub fn build(name: &str) -> Result<Case, String> {
+        if let Some(text) = name.strip_prefix(user::ROLE_PREFIX) {
+            return Case::user_from_text(text, None);
+        }
         match name {
             PLANAR_FEASIBLE => planar(true),
             PLANAR_INFEASIBLE => planar(false),
@@ -365,7 +378,9 @@ impl Case {
 
     /// Unit of the case's measure `S` (planar or spatial arm).
     pub fn s_unit(&self) -> &'static str {
-        if self.robot == "planar3" {
+        if let Some(f) = &self.robot_file {
+            user::s_unit(f.planar, &f.task)
+        } else if self.robot == "planar3" {
             dsguard_ground::plot::S_UNIT_PLANAR
         } else {
             dsguard_ground::plot::S_UNIT_SPATIAL
@@ -399,6 +414,7 @@ impl Case {
             stale_periods: periods(0.05),
             att_stale_periods: periods(0.2),
             h: Vec3::from(self.h),
+            null_gain: self.robot_file.as_ref().map_or(0.0, |f| f.null_gain),
             ..Config::new(period_ns, limits, margin)
         };
         cfg.validate().map_err(|e| format!("flight config: {e}"))?;

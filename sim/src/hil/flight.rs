@@ -9,6 +9,9 @@
 use std::time::{Duration, Instant};
 
 use dsguard::margin::MarginState;
+use dsguard::model::{PlanarModel, RobotModel};
+use dsguard::task::Task;
+use dsguard_files::urdf::ModelVisitor;
 use dsguard_hal::executive::arm::{Arm, PlanarArm, SpatialArm};
 use dsguard_hal::executive::{reason, Executive, TickReport};
 use dsguard_hal::flight::{self, Exit, Hooks, LoopOptions, Pacing};
@@ -228,6 +231,9 @@ impl FlightSummary {
 /// # Errors
 /// Configuration, iceoryx2 setup, or no simulator within the connect timeout.
 pub fn run(case: &Case, opt: &FlightOptions) -> Result<FlightSummary, String> {
+    if let Some(f) = &case.robot_file {
+        return f.load("flight role")?.visit(FlyFile { case, opt });
+    }
     match case.robot {
         "planar3" => {
             let m = dsguard::robots::planar3().map_err(|e| format!("planar3: {e}"))?;
@@ -238,6 +244,24 @@ pub fn run(case: &Case, opt: &FlightOptions) -> Result<FlightSummary, String> {
             run_arm::<6, _>(case, opt, SpatialArm::new(m))
         }
         other => Err(format!("unknown robot {other:?}")),
+    }
+}
+
+/// The flight role of the user's case, one body for every size of arm.
+struct FlyFile<'a> {
+    case: &'a Case,
+    opt: &'a FlightOptions,
+}
+
+impl ModelVisitor for FlyFile<'_> {
+    type Output = Result<FlightSummary, String>;
+    fn planar<const N: usize>(self, model: &PlanarModel<N>, task: Task) -> Self::Output {
+        let arm = PlanarArm::try_new(*model, task).map_err(|e| format!("task: {e}"))?;
+        run_arm::<N, _>(self.case, self.opt, arm)
+    }
+    fn spatial<const N: usize>(self, model: &RobotModel<N>, task: Task) -> Self::Output {
+        let arm = SpatialArm::try_new(*model, task).map_err(|e| format!("task: {e}"))?;
+        run_arm::<N, _>(self.case, self.opt, arm)
     }
 }
 

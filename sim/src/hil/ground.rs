@@ -239,14 +239,24 @@ pub fn write_csv(path: &Path, tm: &[Telemetry], n: usize) -> Result<(), String> 
     std::fs::write(path, s).map_err(|e| format!("{}: {e}", path.display()))
 }
 
+/// Series colours beyond [`PALETTE`] (a 7-joint arm's seventh rate and
+/// more), apart from the palette and from the black and grey marks.
+const MORE_COLOURS: [[u8; 3]; 2] = [[140, 86, 75], [227, 119, 194]];
+
 fn series(label: &str, k: usize, pts: Vec<(f64, f64)>) -> Series {
+    let n = PALETTE.len() + MORE_COLOURS.len();
+    let color = PALETTE
+        .get(k % n)
+        .or_else(|| MORE_COLOURS.get(k % n - PALETTE.len()))
+        .copied()
+        .unwrap_or(PALETTE[0]);
     Series {
         label: label.into(),
         points: pts
             .into_iter()
             .filter(|p| p.0.is_finite() && p.1.is_finite())
             .collect(),
-        color: PALETTE[k % PALETTE.len()],
+        color,
     }
 }
 
@@ -362,7 +372,7 @@ pub fn write_plots(
         vlines: marks.clone(),
         ..Default::default()
     };
-    let att = if case.robot == "planar3" {
+    let att = if case.is_planar() {
         // unwrapped, so that a turn through 180 deg reads as one curve
         let mut prev: Option<f64> = None;
         let mut off = 0.0;
@@ -492,7 +502,7 @@ pub fn write_plots(
         "{}: end-effector path (inertial, from the system CM)",
         case.name
     );
-    let (panels, size) = if case.robot == "planar3" {
+    let (panels, size) = if case.is_planar() {
         (vec![panel(0, 1, ("x", "y"))], (900, 640))
     } else {
         (

@@ -12,6 +12,7 @@
 //! * [`labels`]: names and units of fault values, event values, strategies.
 //! * [`mcap`]: the telemetry and event log as MCAP (JSON-schema channels).
 //! * [`rig`]: the executive against the mock HAL with a kinematic plant (timing).
+//! * [`user`]: the user's case, a robot file and a scenario file.
 //!
 //! A binary that hosts the roles calls [`role_main`] first in `main`.
 
@@ -23,6 +24,7 @@ pub mod mcap;
 pub mod proc;
 pub mod rig;
 pub mod simrole;
+pub mod user;
 
 use std::io::IsTerminal;
 use std::process::ExitCode;
@@ -167,7 +169,7 @@ pub fn run_case(case: Case, opt: &RunOptions) -> Result<CaseRun, String> {
     let mut ground = Ground::open_for(&prefix, case.s_unit())?;
     let role = |r: &str| RoleArgs {
         role: r.into(),
-        case: case.name.into(),
+        case: case.role_name(),
         prefix: prefix.clone(),
         rate_hz: opt.rate_hz,
         lockstep: opt.lockstep,

@@ -276,7 +276,10 @@ pub fn setup(case: &Case, opt: &SimOptions) -> Result<(Vehicle, FaultInjector, u
     };
     let text = case.sim_toml(opt.rate_hz, duration, &opt.faults);
     let sc = SimScenario::from_toml(&text).map_err(|e| format!("sim scenario: {e}"))?;
-    let mb = crate::robot::builtin(case.robot)?;
+    let mb = match &case.robot_file {
+        Some(f) => crate::robot::multibody_of(&f.load("sim role")?),
+        None => crate::robot::builtin(case.robot)?,
+    };
     let period_ns = SimScenario::period_ns(opt.rate_hz)?;
     let vcfg = sc.vehicle_config(mb.n_joints(), period_ns)?;
     let vehicle = Vehicle::new(mb, vcfg).map_err(|e| e.to_string())?;

@@ -1,0 +1,301 @@
+//! The user's own HIL case: a robot file of any supported size
+//! (`dsguard_files::urdf`, spatial 1 to 7 joints, planar 2 to 4, with its
+//! task) and a scenario file with the path, flown as a lockstep case like
+//! the built-in ones (`dsguard-hil --robot FILE --scenario FILE`).
+//!
+//! The scenario (TOML) reuses the flight scenario's keys for the path (a
+//! relative path from the end-effector pose measured at the start: the
+//! executive's `PathSpec`, `t_f` and `[path]` as in `dsguard-flight`'s
+//! scenario) and the loader's keys for the robot:
+//!
+//! ```toml
+//! robot = "robots/gen3_7dof_spacecraft.urdf"  # --robot overrides
+//! # ee_link = "tool_frame"     # end-effector link (branching chains)
+//! # lock = { finger = 0.0 }    # joints held fixed (rad or m)
+//! # task = "full"              # full, position, or a list of rows
+//! t_f = 20.0                   # path duration (s)
+//! h = [0.0, 0.0, 0.0]          # inertial angular momentum (N m s)
+//! s0_fraction = 0.1            # S0 = fraction of S at the start, 4 digits (default), or
+//! # s0 = 1e-3                  # S0 itself, in the unit of S
+//! q0 = [0.0, 0.3, 0.0, 1.2, 0.0, 0.5, 0.0]  # initial joints (rad; default zeros)
+//! attitude = [1.0, 0.0, 0.0, 0.0]  # initial base attitude [w x y z] (default identity)
+//! # null_gain = 0.0            # null-space climb of a redundant arm (executive)
+//! # expect = "done"            # done, or stop-replan-fails
+//!
+//! [path]                       # relative to the start pose, inertial
+//! delta = [0.1, 0.05, -0.05]   # end-effector displacement (m)
+//! rotation = [0.0, 0.0, 0.1]   # end-effector rotation vector (rad)
+//! # sagitta = 0.0              # arc instead of a line (m) ...
+//! # bulge = [0.0, 0.0, 1.0]    # ... bulging towards this direction
+//! ```
+//!
+//! The initial attitude is the scenario's (`attitude`): this harness does
+//! not search it. Both child processes rebuild the case from the scenario
+//! text with the robot path made absolute ([`Case::role_name`]), so all
+//! three processes fly the same numbers.
+
+use std::path::{Path, PathBuf};
+
+use dsguard::frames::{Attitude, Vec3};
+use dsguard::model::{PlanarModel, RobotModel};
+use dsguard::task::Task;
+use dsguard::{Evaluation, PlanarEvaluation};
+use dsguard_files::text::{read_text_file, toml_error_line, MAX_SCENARIO_BYTES};
+use dsguard_files::urdf::{self, LoadOptions, LoadedRobot, ModelVisitor};
+use dsguard_hal::executive::PathSpec;
+use serde::{Deserialize, Serialize};
+
+use super::case::{Case, CasePath, Expectation};
+
+/// Case name of the user's case.
+pub const USER: &str = "user";
+
+/// What `--case` carries to the child processes for the user's case: this
+/// prefix and the resolved scenario text.
+pub const ROLE_PREFIX: &str = "user:";
+
+/// `[path]`: the flight scenario's relative path keys.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct PathKeys {
+    delta: [f64; 3],
+    #[serde(default)]
+    rotation: [f64; 3],
+    #[serde(default)]
+    sagitta: f64,
+    #[serde(default = "up")]
+    bulge: [f64; 3],
+}
+
+fn up() -> [f64; 3] {
+    [0.0, 0.0, 1.0]
+}
+
+/// The scenario as written (module doc).
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct Raw {
+    robot: Option<String>,
+    ee_link: Option<String>,
+    lock: Option<toml::Value>,
+    task: Option<String>,
+    t_f: f64,
+    h: Option<[f64; 3]>,
+    s0: Option<f64>,
+    s0_fraction: Option<f64>,
+    q0: Option<Vec<f64>>,
+    attitude: Option<[f64; 4]>,
+    null_gain: Option<f64>,
+    expect: Option<String>,
+    path: PathKeys,
+}
+
+/// The robot file behind a user case, and the scenario the child processes
+/// rebuild the case from.
+#[derive(Clone, Debug)]
+pub struct RobotFile {
+    /// The robot file (absolute).
+    pub path: PathBuf,
+    /// Loader options (end-effector link, locks, task).
+    pub opts: LoadOptions,
+    /// The run's task (planar rows for a planar arm).
+    pub task: Task,
+    /// Planar arm.
+    pub planar: bool,
+    /// Null-space gain of the executive (`Config::null_gain`).
+    pub null_gain: f64,
+    /// The scenario with the robot path resolved (TOML).
+    pub resolved: String,
+}
+
+impl RobotFile {
+    /// Loads the robot file (warnings on stderr, prefixed with `prog`).
+    ///
+    /// # Errors
+    /// The loader's error with the path.
+    pub fn load(&self, prog: &str) -> Result<LoadedRobot, String> {
+        let loaded = urdf::load_file(&self.path, &self.opts)
+            .map_err(|e| format!("{}: {e}", self.path.display()))?;
+        dsguard_files::cli::say_warnings(prog, &loaded.warnings);
+        Ok(loaded)
+    }
+}
+
+/// `S` of a loaded arm at `q` for its task.
+struct MeasureAt<'a>(&'a [f64]);
+
+impl ModelVisitor for MeasureAt<'_> {
+    type Output = Result<f64, String>;
+    fn planar<const N: usize>(self, model: &PlanarModel<N>, task: Task) -> Self::Output {
+        let q = joints::<N>(self.0)?;
+        let mut e = PlanarEvaluation::<N>::with_task(task).map_err(|e| e.to_string())?;
+        e.update(model, &q).map_err(|e| format!("q0: {e}"))?;
+        Ok(e.measures().s)
+    }
+    fn spatial<const N: usize>(self, model: &RobotModel<N>, task: Task) -> Self::Output {
+        let q = joints::<N>(self.0)?;
+        let mut e = Evaluation::<N>::with_task(task).map_err(|e| e.to_string())?;
+        e.update(model, &q).map_err(|e| format!("q0: {e}"))?;
+        Ok(e.measures().s)
+    }
+}
+
+fn joints<const N: usize>(q: &[f64]) -> Result<[f64; N], String> {
+    <[f64; N]>::try_from(q).map_err(|_| dsguard_files::keys::joint_count("q0", N, q.len()))
+}
+
+/// The unit of `S` for an arm and task: `det D` (kg³ m⁶ spatial, kg m²
+/// planar) times one metre per linear row of the task.
+pub fn s_unit(planar: bool, task: &Task) -> &'static str {
+    let linear = task.rows().iter().filter(|r| r.index() < 3).count().min(3);
+    let spatial = ["kg³ m⁶", "kg³ m⁷", "kg³ m⁸", "kg³ m⁹"];
+    let planar_units = ["kg m²", "kg m³", "kg m⁴", "kg m⁴"];
+    let table = if planar { &planar_units } else { &spatial };
+    table.get(linear).copied().unwrap_or("?")
+}
+
+impl Case {
+    /// The user's case from a scenario file, the robot file from `robot`
+    /// (else the scenario's `robot` key).
+    ///
+    /// # Errors
+    /// Unreadable or malformed files, a robot the loader refuses, values out
+    /// of range (one line each).
+    pub fn user(scenario: &Path, robot: Option<&str>) -> Result<Case, String> {
+        let text = read_text_file(scenario, MAX_SCENARIO_BYTES)?;
+        Case::user_from_text(&text, robot).map_err(|e| format!("{}: {e}", scenario.display()))
+    }
+
+    /// [`Case::user`] from the scenario's text; a relative robot path is
+    /// taken from the working directory.
+    ///
+    /// # Errors
+    /// As [`Case::user`].
+    pub fn user_from_text(text: &str, robot: Option<&str>) -> Result<Case, String> {
+        let mut raw: Raw = toml::from_str(text).map_err(|e| toml_error_line(&e, Some(text)))?;
+        let robot = robot
+            .map(str::to_owned)
+            .or_else(|| raw.robot.clone())
+            .ok_or("no robot: give --robot FILE or the scenario's `robot` key")?;
+        let path = std::fs::canonicalize(&robot).map_err(|e| format!("robot {robot}: {e}"))?;
+        raw.robot = Some(path.display().to_string());
+        let locks = match &raw.lock {
+            Some(v) => urdf::locks_from_toml(v).map_err(|e| format!("lock: {e}"))?,
+            None => Vec::new(),
+        };
+        let task = raw.task.as_deref().map(urdf::parse_task).transpose()?;
+        let opts = LoadOptions {
+            ee_link: raw.ee_link.clone(),
+            locks,
+            task,
+            ..LoadOptions::default()
+        };
+        let file = RobotFile {
+            path,
+            opts,
+            task: Task::FULL,
+            planar: false,
+            null_gain: raw.null_gain.unwrap_or(0.0),
+            resolved: toml::to_string(&raw).map_err(|e| format!("scenario: {e}"))?,
+        };
+        let loaded = file.load("dsguard-hil")?;
+        let n = loaded.joint_count();
+        let file = RobotFile {
+            task: loaded.task(),
+            planar: loaded.model.is_planar(),
+            ..file
+        };
+        let t_f = dsguard_files::keys::positive("t_f", raw.t_f)?;
+        dsguard_files::keys::in_range("t_f", &[t_f], 0.0, 1e6)?;
+        let h = raw.h.unwrap_or([0.0; 3]);
+        dsguard_files::keys::in_range("h", &h, -1e4, 1e4)?;
+        let q0 = raw.q0.clone().unwrap_or_else(|| vec![0.0; n]);
+        if q0.len() != n {
+            return Err(dsguard_files::keys::joint_count("q0", n, q0.len()));
+        }
+        dsguard_files::keys::in_range("q0", &q0, -100.0, 100.0)?;
+        let quat0 = match raw.attitude {
+            Some(a) => Attitude::try_new(a).map_err(|e| format!("attitude: {e:?}"))?,
+            None => Attitude::IDENTITY,
+        };
+        let s_start = loaded.visit(MeasureAt(&q0))?;
+        let s0 = match (raw.s0, raw.s0_fraction) {
+            (Some(_), Some(_)) => return Err("give s0 or s0_fraction, not both".into()),
+            (Some(s0), None) => dsguard_files::keys::nonzero("s0", s0)?,
+            (None, f) => {
+                let f = f.unwrap_or(0.1);
+                if !(f.is_finite() && f > 0.0 && f < 1.0) {
+                    return Err(format!("s0_fraction must be in (0, 1) (got {f})"));
+                }
+                if s_start == 0.0 {
+                    return Err("S is 0 at q0 (a singular start): give s0".into());
+                }
+                // four significant digits: the margin as the tables print it
+                format!("{:.3e}", f * s_start)
+                    .parse::<f64>()
+                    .map_err(|e| format!("s0: {e}"))?
+            }
+        };
+        file.task.check_s0(n, s0).map_err(|e| e.to_string())?;
+        if (s_start - s0) * s0.signum() <= 0.0 {
+            return Err(format!(
+                "the start is not on the safe side: S at q0 is {s_start:e}, S0 {s0:e}"
+            ));
+        }
+        let expect = match raw.expect.as_deref() {
+            None | Some("done") => Expectation::DONE,
+            Some("stop-replan-fails") => Expectation::STOP_REPLAN_FAILS_SAFE_ABORT,
+            Some(o) => return Err(format!("expect {o:?}: done or stop-replan-fails")),
+        };
+        let p = &raw.path;
+        for (k, v) in [("path.delta", &p.delta), ("path.rotation", &p.rotation)] {
+            dsguard_files::keys::in_range(k, v, -100.0, 100.0)?;
+        }
+        let spec = PathSpec {
+            delta_r: Vec3::from(p.delta),
+            delta_rot: Vec3::from(p.rotation),
+            sagitta: p.sagitta,
+            bulge: Vec3::from(p.bulge),
+            t_f,
+        };
+        let planner_note = format!(
+            "{}: {n}-joint {} arm, task {}; initial attitude from the scenario (not searched), S at start {s_start:.4e} {}",
+            file.path.display(),
+            if file.planar { "planar" } else { "spatial" },
+            file.task,
+            s_unit(file.planar, &file.task)
+        );
+        Ok(Case {
+            name: USER,
+            robot: USER,
+            n,
+            h,
+            s0,
+            t_f,
+            path: CasePath::Relative(spec),
+            q0,
+            quat0: quat0.wxyz(),
+            planner_note,
+            predicted_margin: f64::NAN,
+            expect,
+            robot_file: Some(file),
+        })
+    }
+
+    /// What `--case` tells a child process: the built-in name, or for the
+    /// user's case [`ROLE_PREFIX`] and the resolved scenario.
+    pub fn role_name(&self) -> String {
+        match &self.robot_file {
+            Some(f) => format!("{ROLE_PREFIX}{}", f.resolved),
+            None => self.name.to_owned(),
+        }
+    }
+
+    /// True for a planar arm.
+    pub fn is_planar(&self) -> bool {
+        match &self.robot_file {
+            Some(f) => f.planar,
+            None => self.robot == "planar3",
+        }
+    }
+}

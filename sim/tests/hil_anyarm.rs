@@ -1,0 +1,231 @@
+//! The user's own arm flown end to end in the two-process harness
+//! (`harness = false`: this binary runs its cases itself and hosts the
+//! sim/flight roles it re-executes):
+//!
+//! * the 7-joint Kinova Gen3 on its bus (`robots/gen3_7dof_spacecraft.urdf`,
+//!   full task, redundant) flies the scenario `tests/robots/gen3_7dof_hil.toml`
+//!   in lockstep to Done, `S` (the redundant measure, >= 0) above `S0` in
+//!   every tick, every tick's telemetry received, 7 joints on the wire, the
+//!   end-effector moved by the path's displacement about the fixed system
+//!   CM (inertial, within the completion tolerance);
+//! * `dsguard-hil --robot tests/robots/user_arm.urdf --scenario
+//!   tests/robots/user_arm_hil.toml` (a 4-joint arm, position task): exit
+//!   0, a PASS row, the telemetry CSV and MCAP and the plots written; the
+//!   same with an expectation the run does not meet: exit 2 and a FAIL row.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode};
+use std::time::Duration;
+
+use dsguard_hal::executive::Mode;
+use dsguard_sim::hil::case::Case;
+use dsguard_sim::hil::{role_main, run_case, RunOptions};
+
+type TestResult = Result<(), String>;
+type TestCase = (&'static str, fn() -> TestResult);
+
+macro_rules! check {
+    ($cond:expr, $($fmt:tt)+) => {
+        let ok: bool = $cond;
+        if !ok {
+            return Err(format!("{}: {}", stringify!($cond), format!($($fmt)+)));
+        }
+    };
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("workspace root")
+        .to_path_buf()
+}
+
+fn gen3_7dof_lockstep() -> TestResult {
+    let r = root();
+    let case = Case::user(
+        &r.join("tests/robots/gen3_7dof_hil.toml"),
+        Some(
+            &r.join("robots/gen3_7dof_spacecraft.urdf")
+                .display()
+                .to_string(),
+        ),
+    )?;
+    check!(case.n == 7, "{} joints", case.n);
+    check!(case.s0 > 0.0, "redundant arm: S0 {} must be > 0", case.s0);
+    let delta = match case.path {
+        dsguard_sim::hil::case::CasePath::Relative(s) => s.delta_r,
+        _ => return Err("relative path expected".into()),
+    };
+    let opt = RunOptions {
+        progress: Duration::ZERO,
+        quiet: true,
+        timeout: Duration::from_secs(300),
+        ..Default::default()
+    };
+    let run = run_case(case, &opt)?;
+    let f = &run.flight;
+    check!(
+        f.mode == Mode::Done as u32 && f.fault_code == 0,
+        "mode {} fault {} at tick {}",
+        f.mode,
+        f.fault_code,
+        f.fault_tick
+    );
+    let (distinct, missing, dup) = run.ground.tick_accounting(f.ticks);
+    check!(
+        missing == 0 && dup == 0 && distinct == f.ticks,
+        "telemetry {distinct} of {} ticks ({missing} missing, {dup} duplicated)",
+        f.ticks
+    );
+    let tm = &run.ground.telemetry;
+    check!(tm.iter().all(|t| t.n_joints == 7), "n_joints on the wire");
+    let s0 = run.case.s0;
+    let s_min = tm
+        .iter()
+        .map(|t| t.s)
+        .filter(|s| s.is_finite())
+        .fold(f64::INFINITY, f64::min);
+    check!(s_min > s0, "S min {s_min:e} <= S0 {s0:e}");
+    check!(f.min_margin > 0.0, "min margin {}", f.min_margin);
+    check!(f.safe_tick >= 0, "not at rest at the end");
+    let expect_met = run
+        .case
+        .expect
+        .met(f.mode, f.fault_code, 0, f.min_margin, f.safe_tick);
+    check!(expect_met, "expectation not met");
+    // the end-effector point from the (fixed) system CM moved by the path's
+    // displacement: the executive's done tolerance (1 cm) plus the 2 cm
+    // of one second of settling at most
+    let first = tm.iter().find(|t| t.r_e[0].is_finite()).ok_or("no pose")?;
+    let last = tm
+        .iter()
+        .rev()
+        .find(|t| t.r_e[0].is_finite())
+        .ok_or("no pose")?;
+    let moved: Vec<f64> = (0..3).map(|i| last.r_e[i] - first.r_e[i]).collect();
+    let err = ((moved[0] - delta.x).powi(2)
+        + (moved[1] - delta.y).powi(2)
+        + (moved[2] - delta.z).powi(2))
+    .sqrt();
+    check!(err < 0.011, "end point off the path's end by {err} m");
+    eprintln!(
+        "gen3 7-joint: Done after {} ticks, S0 {s0:.4e}, S min {s_min:.4e}, end error {:.2e} m, {:.1} s wall",
+        f.ticks, err, run.wall_s
+    );
+    Ok(())
+}
+
+fn out_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("dsguard-hil-anyarm-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// Runs `dsguard-hil` on the user arm with `scenario`; returns the exit
+/// status, the table and the output directory.
+fn hil_binary(scenario: &Path, tag: &str) -> Result<(Option<i32>, String, PathBuf), String> {
+    let out = out_dir(tag);
+    let r = root();
+    let o = Command::new(env!("CARGO_BIN_EXE_dsguard-hil"))
+        .args(["--robot"])
+        .arg(r.join("tests/robots/user_arm.urdf"))
+        .arg("--scenario")
+        .arg(scenario)
+        .arg("--out")
+        .arg(&out)
+        .args(["--progress", "0", "--quiet"])
+        .output()
+        .map_err(|e| format!("dsguard-hil: {e}"))?;
+    let table = String::from_utf8_lossy(&o.stdout).into_owned();
+    if o.status.code() != Some(0) {
+        eprintln!("{}", String::from_utf8_lossy(&o.stderr));
+    }
+    Ok((o.status.code(), table, out))
+}
+
+fn hil_binary_user_arm() -> TestResult {
+    let r = root();
+    let (code, table, out) = hil_binary(&r.join("tests/robots/user_arm_hil.toml"), "pass")?;
+    check!(code == Some(0), "exit {code:?}\n{table}");
+    check!(table.contains("| user | PASS |"), "{table}");
+    let dir = out.join("user");
+    for f in ["telemetry.csv", "telemetry.mcap"] {
+        let len = std::fs::metadata(dir.join(f))
+            .map_err(|e| format!("{f}: {e}"))?
+            .len();
+        check!(len > 1000, "{f}: {len} bytes");
+    }
+    let svgs = std::fs::read_dir(&dir)
+        .map_err(|e| e.to_string())?
+        .filter_map(Result::ok)
+        .filter(|e| e.path().extension().is_some_and(|x| x == "svg"))
+        .count();
+    check!(svgs >= 1, "{svgs} plots");
+    // the CSV has one column per joint of the 4-joint arm
+    let csv = std::fs::read_to_string(dir.join("telemetry.csv")).map_err(|e| e.to_string())?;
+    let header = csv.lines().next().unwrap_or("");
+    check!(
+        header.contains("qdot_cmd4") && !header.contains("qdot_cmd5"),
+        "{header}"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+
+    // the same run with an expectation it cannot meet: exit 2, FAIL
+    let text = std::fs::read_to_string(r.join("tests/robots/user_arm_hil.toml"))
+        .map_err(|e| e.to_string())?;
+    let wrong = out_dir("wrong-scenario");
+    std::fs::create_dir_all(&wrong).map_err(|e| e.to_string())?;
+    let sc = wrong.join("expect_abort.toml");
+    std::fs::write(&sc, format!("expect = \"stop-replan-fails\"\n{text}"))
+        .map_err(|e| e.to_string())?;
+    let (code, table, out) = hil_binary(&sc, "fail")?;
+    check!(code == Some(2), "exit {code:?}\n{table}");
+    check!(table.contains("| user | FAIL |"), "{table}");
+    let _ = std::fs::remove_dir_all(&out);
+    let _ = std::fs::remove_dir_all(&wrong);
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    if let Some(code) = role_main() {
+        return code;
+    }
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+    let tests: [TestCase; 2] = [
+        ("gen3_7dof_lockstep", gen3_7dof_lockstep),
+        ("hil_binary_user_arm", hil_binary_user_arm),
+    ];
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.iter().any(|a| a == "--list") {
+        for (name, _) in &tests {
+            println!("{name}: test");
+        }
+        return ExitCode::SUCCESS;
+    }
+    let filters: Vec<&String> = args.iter().filter(|a| !a.starts_with("--")).collect();
+    let mut failed = 0;
+    let mut ran = 0;
+    for (name, f) in tests
+        .iter()
+        .filter(|(n, _)| filters.is_empty() || filters.iter().any(|p| n.contains(p.as_str())))
+    {
+        ran += 1;
+        match f() {
+            Ok(()) => println!("test {name} ... ok"),
+            Err(e) => {
+                failed += 1;
+                println!("test {name} ... FAILED: {e}");
+            }
+        }
+    }
+    println!(
+        "test result: {}. {} passed; {failed} failed",
+        if failed == 0 { "ok" } else { "FAILED" },
+        ran - failed
+    );
+    if failed == 0 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    }
+}
