@@ -288,6 +288,12 @@ impl ErrorType for Port<'_> {
     type Error = ErrorKind;
 }
 
+/// The entries of a wire array the 6-joint arm uses (the wire carries
+/// `MAX_JOINTS`; the rest are zero).
+fn used(a: &[f64; MAX_JOINTS]) -> [f64; DSGUARD_JOINTS] {
+    core::array::from_fn(|i| a.get(i).copied().unwrap_or(0.0))
+}
+
 impl VehicleLink<6> for Port<'_> {
     fn read_state(&mut self) -> Result<Option<StateSample<6>>, ErrorKind> {
         let Some(v) = self.states.get(self.next) else {
@@ -302,8 +308,8 @@ impl VehicleLink<6> for Port<'_> {
                 seq: v.seq,
                 t_ns: v.t_ns,
                 flags: v.flags,
-                q: v.q,
-                qdot: v.qdot,
+                q: used(&v.q),
+                qdot: used(&v.qdot),
             },
             attitude: AttitudeSample {
                 seq: v.seq,
@@ -321,7 +327,7 @@ impl VehicleLink<6> for Port<'_> {
             state_seq: c.state_seq,
             mode: c.mode as u32,
             n_joints: DSGUARD_JOINTS as u32,
-            qdot: c.qdot,
+            qdot: core::array::from_fn(|i| c.qdot.get(i).copied().unwrap_or(0.0)),
         };
         self.out.cmd_valid = 1;
         Ok(())
