@@ -5,7 +5,7 @@
 //! * a 7-joint spatial arm (the spatial6 arm with an upper-arm roll joint,
 //!   redundant for the full task, `S = det D sqrt(det J* J*^T) >= 0`) flies a
 //!   line with a turn to `Done`, its true `S` above `S0` all along;
-//! * the same arm with the null-space climb (`Config::null_gain`) flies the
+//! * the same arm with the null-space climb (`ClimbingArm`, `Config::null_gain`) flies the
 //!   same path to the same end pose with a larger `S` at the end;
 //! * the same arm pushed outward towards its stretched (singular)
 //!   configuration: the predicted breach stops it before `S0`;
@@ -21,7 +21,7 @@ use dsguard::frames::{Attitude, Mat3, Vec3};
 use dsguard::genjac::{measure_gradient, Evaluation, GRADIENT_STEP};
 use dsguard::model::{PlanarModel, RobotModel};
 use dsguard::task::{Task, TaskError};
-use dsguard_hal::executive::arm::{Arm, PlanarArm, SpatialArm};
+use dsguard_hal::executive::arm::{Arm, ClimbingArm, PlanarArm, SpatialArm};
 use dsguard_hal::executive::{ConfigError, Executive, Fault, Mode, PathSpec};
 use dsguard_hal::msg::reason;
 
@@ -165,10 +165,11 @@ fn null_space_climb_ends_higher_at_the_same_pose() {
     assert!(g_norm > 0.0);
     let gain = 0.2 / g_norm;
     let plain = fly(arm7(), Q7, s0, 0.0, turn_line(), 1500);
-    let climb = fly(arm7(), Q7, s0, gain, turn_line(), 1500);
-    for b in [&plain, &climb] {
-        assert_eq!(b.exec.mode(), Mode::Done, "{:?}", b.exec.fault());
-        let (e_r, e_a) = end_error(b);
+    let climbing = ClimbingArm::climbing(arm7_model(), Task::FULL).unwrap();
+    let climb = fly(climbing, Q7, s0, gain, turn_line(), 1500);
+    assert_eq!(plain.exec.mode(), Mode::Done, "{:?}", plain.exec.fault());
+    assert_eq!(climb.exec.mode(), Mode::Done, "{:?}", climb.exec.fault());
+    for (e_r, e_a) in [end_error(&plain), end_error(&climb)] {
         assert!(e_r < 0.011 && e_a < 0.05, "end errors {e_r} m, {e_a} rad");
     }
     let (s_plain, s_climb) = (*plain.s_true.last().unwrap(), *climb.s_true.last().unwrap());
@@ -358,6 +359,11 @@ fn task_and_margin_rules_refused_at_construction() {
         matches!(e, ConfigError::Task(TaskError::TooFewJoints { .. })),
         "{e:?}"
     );
+    // the plain spatial arm flies without the climb: a gain is refused
+    let mut cfg7 = config(1.0, lim, Vec3::zeros());
+    cfg7.null_gain = 1e-3;
+    let e = Executive::new(cfg7, arm7()).unwrap_err();
+    assert!(matches!(e, ConfigError::NullSpace { .. }), "{e:?}");
     // a planar arm has no null-space climb
     let mut cfg = config(1.0, limits::<4>(0.5, 1.0, 1.0), Vec3::zeros());
     cfg.null_gain = 1e-3;
@@ -368,8 +374,9 @@ fn task_and_margin_rules_refused_at_construction() {
     let mut cfg = config(1.0, lim, Vec3::zeros());
     for g in [-1e-3, f64::NAN] {
         cfg.null_gain = g;
+        let climbing = ClimbingArm::climbing(arm7_model(), Task::FULL).unwrap();
         assert!(matches!(
-            Executive::new(cfg, arm7()),
+            Executive::new(cfg, climbing),
             Err(ConfigError::Gain { .. })
         ));
     }

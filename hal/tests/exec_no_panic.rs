@@ -14,9 +14,9 @@
 //! ```
 //!
 //! The runs below instantiate both entry points for `N = 3`, `N = 6` and a
-//! redundant `N = 7` (full task, minimum-norm rates with the null-space
-//! climb on); their results are checked so that the test also fails if
-//! they misbehave.
+//! redundant `N = 7` (full task, minimum-norm rates; the null-space climb,
+//! `ClimbingArm`, is outside this proof); their results are checked so
+//! that the test also fails if they misbehave.
 #![cfg(feature = "no-panic")]
 
 use dsguard::frames::{Attitude, Vec3};
@@ -47,11 +47,7 @@ fn run_with<const N: usize, A: Arm<N>>(
         decel: [1.0; N],
     };
     let margin = MarginConfig::try_new(MarginParams::new(s0, 0.01)).unwrap();
-    let cfg = Config {
-        null_gain,
-        ..Config::new(PERIOD_NS, limits, margin)
-    };
-    let mut exec = Executive::new(cfg, arm).unwrap();
+    let mut exec = Executive::new(Config::new(PERIOD_NS, limits, margin), arm).unwrap();
     let mut hal = MockHal::<N>::at(1_000_000_000);
     exec.request_start(PathSpec {
         delta_r: Vec3::new(0.05, 0.0, 0.0),
@@ -126,7 +122,7 @@ fn tick_and_plan_slice_link_with_no_panic() {
     probe.update(&q7).unwrap();
     let s7 = probe.s();
     assert!(s7 > 0.0);
-    let (mode, tm) = run_with(arm7, q7, 0.1 * s7, 1e-9);
+    let (mode, tm) = run(arm7, q7, 0.1 * s7);
     assert_eq!(tm, 20);
     assert!(
         matches!(mode, Mode::Track | Mode::Stop | Mode::Fault),

@@ -12,7 +12,7 @@ use dsguard::model::{PlanarModel, RobotModel};
 use dsguard::task::Task;
 use dsguard_files::keys::{flight_period_ns, PerJoint};
 use dsguard_files::urdf::{self, LoadOptions, Lock, ModelVisitor};
-use dsguard_hal::executive::arm::{Arm, PlanarArm, SpatialArm};
+use dsguard_hal::executive::arm::{Arm, ClimbingArm, PlanarArm, SpatialArm};
 use dsguard_hal::executive::plan::{Leg, Plan};
 use dsguard_hal::executive::TickReport;
 use dsguard_hal::executive::{defaults, reason, Config, Executive, Limits, Mode, PathSpec};
@@ -564,7 +564,13 @@ impl ModelVisitor for Fly<'_> {
         run::<N, _>(self.cli, self.sc, arm)
     }
     fn spatial<const N: usize>(self, model: &RobotModel<N>, task: Task) -> Self::Output {
-        let arm = SpatialArm::try_new(*model, task).map_err(|e| format!("task: {e}"))?;
+        let task_err = |e: dsguard::task::TaskError| format!("task: {e}");
+        if self.sc.control.null_gain != 0.0 {
+            // the null-space climb (outside the tick's no-panic proof)
+            let arm = ClimbingArm::climbing(*model, task).map_err(task_err)?;
+            return run::<N, _>(self.cli, self.sc, arm);
+        }
+        let arm = SpatialArm::try_new(*model, task).map_err(task_err)?;
         run::<N, _>(self.cli, self.sc, arm)
     }
 }

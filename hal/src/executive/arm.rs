@@ -19,11 +19,19 @@
 //! The null-space term (`motion::redundant_rates`) climbs the redundant
 //! measure without changing the task twist; its gain `k` is
 //! [`Config::null_gain`] (0, off, by default), pushed into the arm by
-//! [`Arm::configure`] when the executive is built. A redundant arm's `S` is
+//! [`Arm::configure`] when the executive is built. The climb is chosen at
+//! compile time, `SpatialArm<N, true>` ([`ClimbingArm`]): the plain
+//! `SpatialArm<N>` flies the minimum-norm rates (`motion::resolved_rates`)
+//! and refuses a non-zero gain. The split keeps the tick provably
+//! panic-free (`#[no_panic]`, feature `no-panic`) for the plain arm: with
+//! the climb's finite-difference gradient inside `Executive::tick` the
+//! link-time proof fails (checked for N = 6 and 7), so the climbing arm is
+//! outside that proof. A redundant arm's `S` is
 //! never negative, so its margin `S0` must be positive (`Task::check_s0`,
 //! [`ConfigError::Task`]). The planar arm has no null-space climb in the
 //! core: a redundant planar arm flies the minimum-norm rates, and a non-zero
-//! gain for it is refused ([`ConfigError::NullSpace`]).
+//! gain for it is refused ([`ConfigError::NullSpace`]), as for the plain
+//! spatial arm.
 
 use dsguard::frames::{Attitude, Mat3, Vec3, Vec6};
 use dsguard::genjac::{EvalError, Evaluation, PlanarEvaluation};
@@ -95,13 +103,19 @@ fn check_margin<const N: usize>(task: Task, cfg: &Config<N>) -> Result<(), Confi
     task.check_s0(N, cfg.margin.s0()).map_err(ConfigError::Task)
 }
 
-/// A spatial arm of `N` joints (6 by default) following its task.
+/// A spatial arm of `N` joints (6 by default) following its task; with
+/// `CLIMB` the redundant arm's rates include the null-space climb (module
+/// doc).
 #[derive(Clone, Debug)]
-pub struct SpatialArm<const N: usize = 6> {
+pub struct SpatialArm<const N: usize = 6, const CLIMB: bool = false> {
     model: RobotModel<N>,
     eval: Evaluation<N>,
     null: NullSpace,
 }
+
+/// The spatial arm with the null-space climb (outside the `#[no_panic]`
+/// proof of the tick; module doc).
+pub type ClimbingArm<const N: usize> = SpatialArm<N, true>;
 
 impl<const N: usize> SpatialArm<N> {
     /// Wraps a validated model with the full task (`N >= 6`; with fewer
@@ -115,11 +129,29 @@ impl<const N: usize> SpatialArm<N> {
         }
     }
 
-    /// Wraps a validated model following `task`.
+    /// Wraps a validated model following `task` (minimum-norm rates when
+    /// redundant).
     ///
     /// # Errors
     /// [`TaskError::TooFewJoints`] when the task has more rows than `N`.
     pub fn try_new(model: RobotModel<N>, task: Task) -> Result<Self, TaskError> {
+        Self::with_task(model, task)
+    }
+}
+
+impl<const N: usize> ClimbingArm<N> {
+    /// Wraps a validated model following `task`, with the null-space climb
+    /// of [`Config::null_gain`] when redundant.
+    ///
+    /// # Errors
+    /// [`TaskError::TooFewJoints`] when the task has more rows than `N`.
+    pub fn climbing(model: RobotModel<N>, task: Task) -> Result<Self, TaskError> {
+        Self::with_task(model, task)
+    }
+}
+
+impl<const N: usize, const CLIMB: bool> SpatialArm<N, CLIMB> {
+    fn with_task(model: RobotModel<N>, task: Task) -> Result<Self, TaskError> {
         Ok(SpatialArm {
             model,
             eval: Evaluation::with_task(task)?,
@@ -139,7 +171,7 @@ impl<const N: usize> SpatialArm<N> {
     }
 }
 
-impl<const N: usize> Arm<N> for SpatialArm<N> {
+impl<const N: usize, const CLIMB: bool> Arm<N> for SpatialArm<N, CLIMB> {
     fn update(&mut self, q: &[f64; N]) -> Result<(), EvalError> {
         self.eval.update(&self.model, q)
     }
@@ -155,7 +187,11 @@ impl<const N: usize> Arm<N> for SpatialArm<N> {
         }
     }
     fn rates(&self, base: &Attitude, h: &Vec3, twist: &Vec6) -> Result<Rates<N>, MotionError> {
-        motion::redundant_rates(&self.eval, &self.model, base, h, twist, &self.null)
+        if CLIMB {
+            motion::redundant_rates(&self.eval, &self.model, base, h, twist, &self.null)
+        } else {
+            motion::resolved_rates(&self.eval, base, h, twist)
+        }
     }
     fn momentum(&self, base: &Attitude, qdot: &[f64; N], w: &Vec3) -> Vec3 {
         momentum_of(&self.eval, base, qdot, w)
@@ -175,6 +211,11 @@ impl<const N: usize> Arm<N> for SpatialArm<N> {
                 joints: N,
             }))?;
         check_margin(task, cfg)?;
+        if !CLIMB && cfg.null_gain != 0.0 {
+            return Err(ConfigError::NullSpace {
+                gain: cfg.null_gain,
+            });
+        }
         self.null = NullSpace::climbing(cfg.null_gain);
         Ok(())
     }

@@ -65,8 +65,8 @@ pub enum ConfigError {
     /// The arm's task does not fit the arm or the margin (a task with more
     /// rows than joints, or a redundant arm with `S0 <= 0`).
     Task(TaskError),
-    /// A null-space gain the arm cannot use (a planar arm has no
-    /// null-space climb; [`Config::null_gain`]).
+    /// A null-space gain the arm cannot use (a planar arm, or a spatial
+    /// arm built without the climb; [`Config::null_gain`]).
     NullSpace {
         /// The gain given.
         gain: f64,
@@ -93,7 +93,7 @@ impl core::fmt::Display for ConfigError {
             ConfigError::Task(e) => write!(f, "{e}"),
             ConfigError::NullSpace { gain } => write!(
                 f,
-                "null-space gain {gain}: a planar arm has no null-space climb (set it to 0)"
+                "null-space gain {gain}: this arm has no null-space climb (set it to 0, or fly a spatial ClimbingArm)"
             ),
         }
     }

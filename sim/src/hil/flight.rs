@@ -12,7 +12,7 @@ use dsguard::margin::MarginState;
 use dsguard::model::{PlanarModel, RobotModel};
 use dsguard::task::Task;
 use dsguard_files::urdf::ModelVisitor;
-use dsguard_hal::executive::arm::{Arm, PlanarArm, SpatialArm};
+use dsguard_hal::executive::arm::{Arm, ClimbingArm, PlanarArm, SpatialArm};
 use dsguard_hal::executive::{reason, Executive, TickReport};
 use dsguard_hal::flight::{self, Exit, Hooks, LoopOptions, Pacing};
 use dsguard_hal::iceoryx2::{cleanup_dead_nodes, Link};
@@ -260,7 +260,18 @@ impl ModelVisitor for FlyFile<'_> {
         run_arm::<N, _>(self.case, self.opt, arm)
     }
     fn spatial<const N: usize>(self, model: &RobotModel<N>, task: Task) -> Self::Output {
-        let arm = SpatialArm::try_new(*model, task).map_err(|e| format!("task: {e}"))?;
+        let task_err = |e: dsguard::task::TaskError| format!("task: {e}");
+        if self
+            .case
+            .robot_file
+            .as_ref()
+            .is_some_and(|f| f.null_gain != 0.0)
+        {
+            // the null-space climb (outside the tick's no-panic proof)
+            let arm = ClimbingArm::climbing(*model, task).map_err(task_err)?;
+            return run_arm::<N, _>(self.case, self.opt, arm);
+        }
+        let arm = SpatialArm::try_new(*model, task).map_err(task_err)?;
         run_arm::<N, _>(self.case, self.opt, arm)
     }
 }
