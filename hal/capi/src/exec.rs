@@ -28,7 +28,7 @@ use crate::status::{first_non_finite, DsguardDetail, DsguardStatus};
 use crate::wire::{DsguardEvent, DsguardJointRateCmd, DsguardTelemetry, DsguardVehicleState};
 use crate::{put, slot, DSGUARD_JOINTS};
 
-const _: () = assert!(DSGUARD_JOINTS == MAX_JOINTS);
+const _: () = assert!(DSGUARD_JOINTS <= MAX_JOINTS);
 
 /// Vehicle states one tick accepts (oldest first).
 pub const DSGUARD_TICK_STATES_MAX: usize = 4;
@@ -270,6 +270,7 @@ impl DsguardExecConfig6 {
             actuator_failures: self.actuator_failures,
             rate_plausible: self.rate_plausible,
             base_rate_max: self.base_rate_max,
+            null_gain: 0.0,
         };
         cfg.validate()
             .map_err(|e| (DsguardStatus::InvalidConfig, DsguardDetail::from(e)))?;
@@ -289,6 +290,12 @@ impl ErrorType for Port<'_> {
     type Error = ErrorKind;
 }
 
+/// The entries of a wire array the 6-joint arm uses (the wire carries
+/// `MAX_JOINTS`; the rest are zero).
+fn used(a: &[f64; MAX_JOINTS]) -> [f64; DSGUARD_JOINTS] {
+    core::array::from_fn(|i| a.get(i).copied().unwrap_or(0.0))
+}
+
 impl VehicleLink<6> for Port<'_> {
     fn read_state(&mut self) -> Result<Option<StateSample<6>>, ErrorKind> {
         let Some(v) = self.states.get(self.next) else {
@@ -303,8 +310,8 @@ impl VehicleLink<6> for Port<'_> {
                 seq: v.seq,
                 t_ns: v.t_ns,
                 flags: v.flags,
-                q: v.q,
-                qdot: v.qdot,
+                q: used(&v.q),
+                qdot: used(&v.qdot),
             },
             attitude: AttitudeSample {
                 seq: v.seq,
@@ -322,7 +329,7 @@ impl VehicleLink<6> for Port<'_> {
             state_seq: c.state_seq,
             mode: c.mode as u32,
             n_joints: DSGUARD_JOINTS as u32,
-            qdot: c.qdot,
+            qdot: core::array::from_fn(|i| c.qdot.get(i).copied().unwrap_or(0.0)),
         };
         self.out.cmd_valid = 1;
         Ok(())

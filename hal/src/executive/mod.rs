@@ -179,9 +179,10 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     pub fn init_in(
         slot: &mut MaybeUninit<Self>,
         cfg: Config<N>,
-        arm: A,
+        mut arm: A,
     ) -> Result<&mut Self, ConfigError> {
         cfg.validate()?;
+        arm.configure(&cfg)?;
         let p = slot.as_mut_ptr();
         // SAFETY: `p` comes from `&mut MaybeUninit<Self>`, so it is valid
         // for writes and aligned; `addr_of_mut!` takes each field's address
