@@ -335,10 +335,18 @@ impl<const N: usize> Evaluation<N> {
             // resolved rates reuse it.
             let m = task.dim();
             let rows = task.rows();
-            self.jstar_t = select_rows(&self.jstar, |r| rows.get(r).map(|row| row.index()));
+            let in_order = rows.iter().enumerate().all(|(i, row)| row.index() == i);
+            self.jstar_t = if in_order && m == 6 {
+                self.jstar
+            } else {
+                select_rows(&self.jstar, |r| rows.get(r).map(|row| row.index()))
+            };
             let det_jstar = if m == N {
-                self.jstar_lu =
-                    linalg::Lu::new_leading(&linalg::leading_in_identity(&self.jstar_t, m), m);
+                self.jstar_lu = if m == 6 {
+                    linalg::Lu::new(&linalg::leading_in_identity(&self.jstar_t, 6))
+                } else {
+                    linalg::Lu::new_leading(&linalg::leading_in_identity(&self.jstar_t, m), m)
+                };
                 self.jstar_lu.det()
             } else {
                 self.jstar_lq = linalg::Lq::new(&rows_of(&self.jstar_t), m);
@@ -543,12 +551,29 @@ impl Evaluation<6> {
         linalg::singular_values(&self.jstar).ok_or(EvalError::NotConverged)
     }
 
-    /// Smallest singular value of `J*`.
+    /// Smallest singular value of `J*`: from the LU of `J*` (the one of the
+    /// last update when the task has six rows, else a fresh one) by
+    /// [`linalg::sigma_min_certified`], within relative
+    /// [`linalg::SIGMA_REL_TOL`] below the exact value (to rounding: about
+    /// `1e-16` times the largest singular value); where that gives no
+    /// certificate (singular or nearly so to the LU's threshold, clustered
+    /// smallest singular values, non-finite intermediates), the Jacobi
+    /// sweeps of [`Evaluation::singular_values`].
     ///
     /// # Errors
     /// [`EvalError::NotConverged`].
     #[cfg_attr(feature = "no-panic", no_panic::no_panic)]
     pub fn sigma_min(&self) -> Result<f64, EvalError> {
+        let fresh;
+        let lu = if self.task.is_some_and(|t| t.dim() == 6) {
+            &self.jstar_lu
+        } else {
+            fresh = linalg::Lu::new(&self.jstar);
+            &fresh
+        };
+        if let Some(s) = linalg::sigma_min_certified(lu) {
+            return Ok(s);
+        }
         let sv = self.singular_values()?;
         Ok(sv[5])
     }

@@ -89,7 +89,13 @@ impl<const N: usize> Kinematics<N> {
             .zip(self.rho_link_base.iter_mut());
         let inputs = model.joints().iter().zip(model.links().iter()).zip(q);
         for ((((rot_out, o_out), axis_out), rho_out), ((j, link), &qk)) in outputs.zip(inputs) {
-            let r_joint = r_parent * j.rot();
+            // Most joints have no fixed rotation: R_{k-1} I is R_{k-1}
+            // exactly, so the product is skipped.
+            let r_joint = if *j.rot() == Mat3::identity() {
+                r_parent
+            } else {
+                r_parent * j.rot()
+            };
             let o = o_parent + r_parent * j.origin();
             let r_k = r_joint * rot_axis_angle(j.axis(), qk);
             let rho = o + r_k * link.com();

@@ -13,6 +13,9 @@
 //!   the null-space projection.
 //! * [`singular_values`]: one-sided Jacobi (Hestenes) singular values of an
 //!   `R x C` matrix, `C <= R`, with an explicit sweep limit.
+//! * [`sigma_min_certified`]: the smallest singular value of a regular
+//!   square matrix from its LU (inverse Gram matrix, squared, power
+//!   iteration with a Kato–Temple bound), to a certified relative accuracy.
 
 use nalgebra::{SMatrix, SVector};
 
@@ -139,8 +142,10 @@ impl<const M: usize> Lu<M> {
             det *= piv;
             let tol_k = if k < checked { tol } else { 0.0 };
             if strictly_above(piv.abs(), tol_k) {
+                // One division per pivot; the multipliers by products.
+                let inv_piv = 1.0 / piv;
                 for r in tail.iter_mut() {
-                    let f = r.get(k).copied().unwrap_or(0.0) / piv;
+                    let f = r.get(k).copied().unwrap_or(0.0) * inv_piv;
                     for (x, h) in r.iter_mut().zip(head.iter()).skip(k + 1) {
                         *x -= f * h;
                     }
@@ -184,27 +189,81 @@ impl<const M: usize> Lu<M> {
         for (k, &p) in self.pivots.iter().enumerate() {
             swap_in(&mut y, k, p);
         }
-        // Forward substitution with unit-diagonal L: y_r -= L_rk y_k.
+        // Forward substitution with unit-diagonal L, back substitution with U.
+        self.substitute(&mut y);
+        Some(SVector::from(y))
+    }
+}
+
+impl<const M: usize> Lu<M> {
+    /// `X = U^-1 L^-1` (so `A^-1 = X P`), by rows, all `M` right-hand
+    /// sides at once: row operations on whole rows, one division per pivot.
+    /// `None` when `A` is singular.
+    fn inverse_unpermuted(&self) -> Option<[[f64; M]; M]> {
+        if !self.regular {
+            return None;
+        }
+        let mut x = [[0.0; M]; M];
+        for (i, row) in x.iter_mut().enumerate() {
+            if let Some(v) = row.get_mut(i) {
+                *v = 1.0;
+            }
+        }
+        // Forward: row r -= L_rk row k (unit diagonal).
+        let mut rest: &mut [[f64; M]] = &mut x;
+        let mut k = 0;
+        while let Some((head, tail)) = rest.split_first_mut() {
+            for (xr, lr) in tail.iter_mut().zip(self.rows.iter().skip(k + 1)) {
+                let l = lr.get(k).copied().unwrap_or(0.0);
+                for (a, h) in xr.iter_mut().zip(head.iter()) {
+                    *a -= l * h;
+                }
+            }
+            rest = tail;
+            k += 1;
+        }
+        // Backward: row k = (row k - sum_{j>k} U_kj row j) / U_kk.
+        for k in (0..M).rev() {
+            let Some((_, after)) = x.split_at_mut_checked(k) else {
+                continue;
+            };
+            let (Some((row_k, later)), Some(ur)) = (after.split_first_mut(), self.rows.get(k))
+            else {
+                continue;
+            };
+            for (xj, u) in later.iter().zip(ur.iter().skip(k + 1)) {
+                for (a, b) in row_k.iter_mut().zip(xj.iter()) {
+                    *a -= u * b;
+                }
+            }
+            let inv_d = 1.0 / ur.get(k).copied().unwrap_or(0.0);
+            for a in row_k.iter_mut() {
+                *a *= inv_d;
+            }
+        }
+        Some(x)
+    }
+
+    /// `y <- U^-1 L^-1 y` (the two substitutions of a solve, after the
+    /// permutation).
+    fn substitute(&self, y: &mut [f64; M]) {
         for k in 0..M {
             let yk = y.get(k).copied().unwrap_or(0.0);
             for (yr, row) in y.iter_mut().zip(self.rows.iter()).skip(k + 1) {
                 *yr -= row.get(k).copied().unwrap_or(0.0) * yk;
             }
         }
-        // Back substitution with U.
-        let mut x = [0.0; M];
         for (k, row) in self.rows.iter().enumerate().rev() {
             let s = row
                 .iter()
-                .zip(x.iter())
+                .zip(y.iter())
                 .skip(k + 1)
                 .fold(y.get(k).copied().unwrap_or(0.0), |s, (a, xj)| s - a * xj);
             let d = row.get(k).copied().unwrap_or(0.0);
-            if let Some(xk) = x.get_mut(k) {
-                *xk = s / d;
+            if let Some(yk) = y.get_mut(k) {
+                *yk = s / d;
             }
         }
-        Some(SVector::from(x))
     }
 }
 
@@ -399,6 +458,141 @@ pub fn singular_values<const R: usize, const C: usize>(a: &SMatrix<f64, R, C>) -
     Some(sv)
 }
 
+/// Squarings of the normalised inverse Gram matrix in [`sigma_min_certified`]
+/// (the power iteration then runs on its `2^SIGMA_SQUARINGS`-th power).
+pub const SIGMA_SQUARINGS: usize = 2;
+
+/// Power-iteration steps of [`sigma_min_certified`] before it gives up.
+pub const SIGMA_MAX_STEPS: usize = 8;
+
+/// Relative accuracy certified by [`sigma_min_certified`]:
+/// `sigma <= sigma_min <= sigma (1 + SIGMA_REL_TOL)` (to rounding).
+pub const SIGMA_REL_TOL: f64 = 1e-10;
+
+/// Smallest singular value of a regular square matrix `A` from its LU
+/// factorisation, with a certificate, or `None` when none is reached.
+///
+/// `B = A^-T A^-1` has the eigenvalues `mu_i = 1 / sigma_i²`, so
+/// `sigma_min = mu_max^(-1/2)`. `B` is normalised by its trace and squared
+/// [`SIGMA_SQUARINGS`] times (`C = B^p / norm`, `p = 2^SIGMA_SQUARINGS`,
+/// `tr C = 1`, each squaring renormalised: nothing overflows), which
+/// raises the gap ratio `mu_2 / mu_1` to the power `p`. The power iteration
+/// on `C` starts from the column of `C` with the largest diagonal entry and
+/// runs at most [`SIGMA_MAX_STEPS`] steps. Each step checks the Kato–Temple
+/// bound: with `x` unit, `rho = x^T C x`, `eps = |C x - rho x|` and
+/// `a = tr C - rho`, which bounds every eigenvalue but the largest (`C` is
+/// positive semi-definite and `lambda_1 >= rho`), `rho > a` gives
+///
+/// ```text
+/// rho <= lambda_1(C) <= rho + eps² / (rho - a)
+/// ```
+///
+/// The upper end is mapped back to `mu_1` (undoing the normalisations) and
+/// the returned value is `mu_1_hi^(-1/2)`: never above the true smallest
+/// singular value and at most [`SIGMA_REL_TOL`] below it (relative), both
+/// to rounding. The rounding is that of the inverse, about `eps(f64)`
+/// times the largest singular value in absolute terms, as for a backward
+/// stable SVD. `None` when `A` is singular to the LU's threshold, an
+/// intermediate is not finite, or the bound is not tight enough within the
+/// step limit (callers then fall back to [`singular_values`]).
+pub fn sigma_min_certified<const M: usize>(lu: &Lu<M>) -> Option<f64> {
+    // A^-1 = X P with P a permutation: B = A^-T A^-1 = P^T (X^T X) P has
+    // the eigenvalues of X^T X.
+    let x = lu.inverse_unpermuted()?;
+    let b = gram(&x);
+    let t0 = trace(&b);
+    if !(t0.is_finite() && t0 > 0.0) {
+        return None;
+    }
+    let mut c = scaled(&b, 1.0 / t0);
+    let mut scales = [1.0; SIGMA_SQUARINGS];
+    for t in scales.iter_mut() {
+        // C is symmetric: C C = C^T C.
+        let c2 = gram(&c);
+        *t = trace(&c2);
+        if !(t.is_finite() && *t > 0.0) {
+            return None;
+        }
+        c = scaled(&c2, 1.0 / *t);
+    }
+    let tr_c = trace(&c);
+    // Start from the row (= column) with the largest diagonal entry.
+    let mut v = [0.0; M];
+    let mut best = f64::NEG_INFINITY;
+    for (i, row) in c.iter().enumerate() {
+        let d = row.get(i).copied().unwrap_or(0.0);
+        if d > best {
+            best = d;
+            v = *row;
+        }
+    }
+    let p = f64::from(1u32 << SIGMA_SQUARINGS);
+    // sigma ~ lambda_1(C)^(-1/(2p)): a relative width w in lambda_1(C) is
+    // w / (2p) in sigma.
+    let tol_c = 2.0 * p * SIGMA_REL_TOL;
+    for _ in 0..SIGMA_MAX_STEPS {
+        let n = norm(&v);
+        if !(n.is_finite() && n > 0.0) {
+            return None;
+        }
+        let inv_n = 1.0 / n;
+        for vi in v.iter_mut() {
+            *vi *= inv_n;
+        }
+        let y: [f64; M] = core::array::from_fn(|i| c.get(i).map_or(0.0, |row| dot(row, &v)));
+        let rho = dot(&v, &y);
+        let eps2: f64 = y
+            .iter()
+            .zip(v.iter())
+            .map(|(yi, vi)| (yi - rho * vi) * (yi - rho * vi))
+            .sum();
+        let a = tr_c - rho;
+        if rho > a {
+            let hi = rho + eps2 / (rho - a);
+            if hi <= rho * (1.0 + tol_c) {
+                // Undo the normalisations: lambda(c_k) = sqrt(t_(k+1) lambda(c_(k+1))).
+                let mu = t0 * scales.iter().rev().fold(hi, |l, t| libm::sqrt(t * l));
+                let sigma = 1.0 / libm::sqrt(mu);
+                return sigma.is_finite().then_some(sigma);
+            }
+        }
+        v = y;
+    }
+    None
+}
+
+/// `X^T X` of a square matrix held by rows (a sum of the rows' outer
+/// products).
+fn gram<const M: usize>(x: &[[f64; M]; M]) -> [[f64; M]; M] {
+    let mut g = [[0.0; M]; M];
+    for row in x.iter() {
+        for (gi, ri) in g.iter_mut().zip(row.iter()) {
+            for (g_ij, rj) in gi.iter_mut().zip(row.iter()) {
+                *g_ij += ri * rj;
+            }
+        }
+    }
+    g
+}
+
+/// The trace of a square matrix held by rows.
+fn trace<const M: usize>(a: &[[f64; M]; M]) -> f64 {
+    a.iter()
+        .enumerate()
+        .map(|(i, row)| row.get(i).copied().unwrap_or(0.0))
+        .sum()
+}
+
+/// `s a` for a square matrix held by rows.
+fn scaled<const M: usize>(a: &[[f64; M]; M], s: f64) -> [[f64; M]; M] {
+    a.map(|row| row.map(|v| v * s))
+}
+
+/// Dot product of two arrays.
+fn dot<const N: usize>(a: &[f64; N], b: &[f64; N]) -> f64 {
+    a.iter().zip(b.iter()).map(|(x, y)| x * y).sum()
+}
+
 /// Largest number of rows of a [`Lq`] factorisation (a twist has six).
 pub const LQ_ROWS: usize = 6;
 
@@ -474,8 +668,9 @@ impl<const N: usize> Lq<N> {
             }
             let u_norm = norm(u);
             if u_norm > 0.0 {
+                let inv = 1.0 / u_norm;
                 for ui in u.iter_mut() {
-                    *ui /= u_norm;
+                    *ui *= inv;
                 }
             }
             // Column k of R: the entries above the diagonal were left in `a`
@@ -690,5 +885,74 @@ mod tests {
         for k in 0..4 {
             assert_relative_eq!(ours[k], theirs[k], epsilon = 1e-11);
         }
+    }
+}
+#[cfg(test)]
+mod sigma_tests {
+    use super::*;
+
+    /// Deterministic pseudo-random numbers in [-1, 1) (xorshift).
+    fn next(state: &mut u64) -> f64 {
+        *state ^= *state << 13;
+        *state ^= *state >> 7;
+        *state ^= *state << 17;
+        (*state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+
+    fn svd_min(a: &SMatrix<f64, 6, 6>) -> (f64, f64) {
+        let sv = a.svd(false, false).singular_values;
+        (sv.min(), sv.max())
+    }
+
+    #[test]
+    fn certified_sigma_min_matches_the_svd() {
+        let mut st = 0x9e37_79b9_7f4a_7c15_u64;
+        let (mut certified, mut worst) = (0, 0.0_f64);
+        for case in 0..3000 {
+            let mut a = SMatrix::<f64, 6, 6>::from_fn(|_, _| next(&mut st));
+            // Every third matrix is pushed towards a rank loss: one row
+            // becomes a combination of two others plus a small part.
+            if case % 3 == 0 {
+                let t = libm::pow(10.0, -12.0 * (next(&mut st) + 1.0) / 2.0);
+                let r = a.row(1) * 0.7 - a.row(2) * 0.4 + a.row(4) * t;
+                a.set_row(0, &r);
+            }
+            let (exact, top) = svd_min(&a);
+            let lu = Lu::new(&a);
+            if let Some(s) = sigma_min_certified(&lu) {
+                certified += 1;
+                // Never above the exact value by more than rounding, at most
+                // SIGMA_REL_TOL below it (plus rounding).
+                let round = 1e-13 * top;
+                assert!(s <= exact + round, "{s} > {exact}");
+                assert!(s >= exact * (1.0 - SIGMA_REL_TOL) - round, "{s} < {exact}");
+                if exact > 1e-4 * top {
+                    // where rounding (~1e-16 top) is below the tolerance
+                    worst = worst.max((s - exact).abs() / exact);
+                }
+            }
+        }
+        // The certificate is reached for about two thirds of these random
+        // matrices (every near-singular one among them); the rest, with
+        // clustered smallest singular values, fall back to Jacobi.
+        assert!(certified > 1900, "{certified} of 3000 certified");
+        assert!(worst < 1e-9, "largest relative deviation {worst:e}");
+    }
+
+    #[test]
+    fn no_certificate_for_singular_or_non_finite() {
+        let mut a = SMatrix::<f64, 6, 6>::identity();
+        a[(5, 5)] = 0.0;
+        assert_eq!(sigma_min_certified(&Lu::new(&a)), None);
+        a[(5, 5)] = f64::NAN;
+        assert_eq!(sigma_min_certified(&Lu::new(&a)), None);
+        // Equal smallest singular values: no gap, no certificate (the
+        // callers then use the Jacobi sweeps).
+        let d = SMatrix::<f64, 6, 6>::from_diagonal(&SVector::from([3.0, 2.0, 2.0, 1.5, 1.0, 1.0]));
+        assert_eq!(sigma_min_certified(&Lu::new(&d)), None);
+        // A clear gap: certified, to the tolerance.
+        let d = SMatrix::<f64, 6, 6>::from_diagonal(&SVector::from([3.0, 2.0, 2.0, 1.5, 1.0, 0.25]));
+        let s = sigma_min_certified(&Lu::new(&d)).unwrap();
+        assert!(s <= 0.25 && s >= 0.25 * (1.0 - SIGMA_REL_TOL), "{s}");
     }
 }

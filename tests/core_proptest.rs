@@ -197,7 +197,10 @@ proptest! {
         for (a, b) in ours.iter().zip(theirs.iter()) {
             prop_assert!((a - b).abs() <= 1e-12 * theirs[0], "{ours:?} vs {theirs:?}");
         }
-        prop_assert!(e.sigma_min().unwrap() == ours[5]);
+        // sigma_min: certified to SIGMA_REL_TOL below the exact value (or
+        // the Jacobi value itself), to rounding.
+        let smin = e.sigma_min().unwrap();
+        prop_assert!(smin <= theirs[5] + 1e-12 * theirs[0] && smin >= theirs[5] * (1.0 - dsguard::linalg::SIGMA_REL_TOL) - 1e-12 * theirs[0], "{smin} vs {}", theirs[5]);
         // |det J*| is the product of the singular values.
         let prod: f64 = ours.iter().product();
         prop_assert!((prod - e.measures().det_jstar.abs()).abs() <= 1e-10 * prod + 1e-14 * theirs[0].powi(6));
