@@ -5,6 +5,8 @@
 //! * [`workspace`]: singular and margin sets of `S` and their distances from
 //!   the system centre of mass, PIW/PDW radii (`dsguard workspace`).
 //! * [`plan`]: feasible initial attitudes for a scenario file (`dsguard plan`).
+//! * [`parallel`]: the spatial attitude map on every core (rayon), identical
+//!   to the serial one.
 //! * [`plot`]: SVG plots (line plots with a margin line and shaded
 //!   intervals, heat maps with contour curves).
 //!
@@ -15,6 +17,7 @@
 )]
 
 pub mod eval;
+pub mod parallel;
 pub mod plan;
 pub mod plot;
 pub mod workspace;

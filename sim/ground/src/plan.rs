@@ -1126,12 +1126,13 @@ fn run_spatial(
         branch,
         ik: IkLimits::default(),
     };
-    let mut planner = SpatialPlanner::try_new(problem)?;
+    let planner = SpatialPlanner::try_new(problem)?;
     let n = sc.spatial.grid.unwrap_or(10_000);
     let mut all: Vec<Candidate> = Vec::with_capacity(n as usize);
     let t = Instant::now();
     let step = (n / 20).max(1);
-    let map = planner.map_attitudes(
+    let map = crate::parallel::map_attitudes(
+        problem,
         n,
         &Refine {
             rounds: sc.spatial.refine_rounds.unwrap_or(20),

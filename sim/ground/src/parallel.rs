@@ -1,0 +1,328 @@
+//! The spatial attitude map on every core of the ground machine (rayon),
+//! giving exactly the map of the serial core function
+//! [`SpatialPlanner::map_attitudes`].
+//!
+//! The grid `0..n` is cut into chunks of [`CHUNK`] attitudes; each chunk
+//! has its own planner (its own IK seed memory and evaluation workspace)
+//! and runs on a rayon worker. The only state the serial map carries from
+//! one attitude to the next is the planner's memory of the last IK
+//! solution found (its fifth seed, tried after the problem's seed and its
+//! three turned variants, none of which depend on history). So a chunk
+//! starting at grid index `i0` first rebuilds that memory as the serial
+//! run would hold it at `i0`:
+//!
+//! ```text
+//! j  = the largest index < i0 whose start pose a planner with no memory reaches
+//!      (its solution is the serial one: the history-free seeds found it)
+//! replay initial_q for j+1 .. i0-1 in order (where the serial run needed the memory)
+//! ```
+//!
+//! and then evaluates its own attitudes in order. With no such `j` the
+//! serial memory at `i0` is empty too. The warm-up costs one IK solve per
+//! chunk when the attitude just before it is reachable from the seeds, up
+//! to `i0` of them in a map with long unreachable stretches.
+//!
+//! The calling thread takes the chunks' candidates in grid order: the
+//! counts and the best grid attitude are accumulated by the serial rule
+//! (the first strictly better score wins), `on_sample` sees every index
+//! in order (progress, per-candidate output), and the first error in grid
+//! order is returned, as the serial loop would. The refinement (a short
+//! sequential pattern search) then runs on the last chunk's planner, whose
+//! memory is the serial one after the grid. The core stays
+//! single-threaded; this module is host-only.
+
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+
+use dsguard::follow::Outcome;
+use dsguard::frames::{Attitude, Vec3};
+use dsguard::planner::spatial::{
+    super_fibonacci, Candidate, Refine, SpatialMap, SpatialPlanner, SpatialProblem, MAX_GRID,
+};
+use dsguard::planner::PlanError;
+use rayon::prelude::*;
+
+/// Grid attitudes per chunk (work item) of [`map_attitudes`].
+pub const CHUNK: u32 = 64;
+
+/// [`SpatialPlanner::map_attitudes`] for `problem` on all cores, in chunks
+/// of [`CHUNK`]: the same map, candidates and errors (module doc).
+///
+/// # Errors
+/// As [`SpatialPlanner::try_new`] and [`SpatialPlanner::map_attitudes`].
+pub fn map_attitudes(
+    problem: SpatialProblem<'_>,
+    n: u32,
+    refine: &Refine,
+    on_sample: impl FnMut(u32, &Candidate),
+) -> Result<SpatialMap, PlanError> {
+    map_attitudes_in_chunks(problem, n, refine, CHUNK, on_sample)
+}
+
+/// One chunk's results: its candidates in grid order, the first error (the
+/// chunk stops there) and its planner afterwards.
+struct Chunk<'a> {
+    candidates: Vec<Candidate>,
+    error: Option<PlanError>,
+    planner: Option<SpatialPlanner<'a>>,
+}
+
+/// [`map_attitudes`] with chunks of `chunk` attitudes (`0` is taken as 1).
+///
+/// # Errors
+/// As [`map_attitudes`].
+pub fn map_attitudes_in_chunks(
+    problem: SpatialProblem<'_>,
+    n: u32,
+    refine: &Refine,
+    chunk: u32,
+    mut on_sample: impl FnMut(u32, &Candidate),
+) -> Result<SpatialMap, PlanError> {
+    let mut planner = SpatialPlanner::try_new(problem)?;
+    if n == 0 || n > MAX_GRID {
+        return Err(PlanError::BadParameter {
+            name: "n",
+            value: f64::from(n),
+        });
+    }
+    let chunk = chunk.max(1);
+    let chunks = n.div_ceil(chunk);
+    let s0 = problem.s0;
+    let mut out = SpatialMap {
+        samples: n,
+        reachable: 0,
+        feasible: 0,
+        best_grid: None,
+        best: None,
+        evaluations: 0,
+    };
+    let stop = AtomicBool::new(false);
+    let (tx, rx) = mpsc::channel::<(u32, Chunk<'_>)>();
+    let mut first_error = None;
+    std::thread::scope(|scope| {
+        let stop = &stop;
+        scope.spawn(move || {
+            (0..chunks).into_par_iter().for_each_with(tx, |tx, k| {
+                if stop.load(Ordering::Relaxed) {
+                    return;
+                }
+                let lo = k * chunk;
+                let hi = lo.saturating_add(chunk).min(n);
+                // A closed receiver means the caller stopped at an error.
+                let _ = tx.send((k, map_chunk(problem, n, lo, hi)));
+            });
+        });
+        // Chunks arrive in any order; they are taken in grid order.
+        let mut waiting = BTreeMap::new();
+        let mut next = 0;
+        for (k, c) in rx.iter() {
+            waiting.insert(k, c);
+            while let Some(c) = waiting.remove(&next) {
+                let i0 = next * chunk;
+                for (i, cand) in (i0..).zip(c.candidates.iter()) {
+                    out.evaluations += 1;
+                    out.reachable += u32::from(cand.q0.is_some());
+                    out.feasible += u32::from(cand.feasible());
+                    if cand.q0.is_some() && out.best_grid.is_none_or(|b| better(cand, &b, s0)) {
+                        out.best_grid = Some(*cand);
+                    }
+                    on_sample(i, cand);
+                }
+                if let Some(e) = c.error {
+                    first_error = Some(e);
+                    stop.store(true, Ordering::Relaxed);
+                    return;
+                }
+                if let Some(p) = c.planner.filter(|_| next + 1 == chunks) {
+                    planner = p;
+                }
+                next += 1;
+            }
+        }
+    });
+    if let Some(e) = first_error {
+        return Err(e);
+    }
+    let Some(best) = out.best_grid else {
+        return Ok(out);
+    };
+    let (best, evaluations) = refine_best(&mut planner, best, n, refine)?;
+    out.evaluations += evaluations;
+    out.best = Some(best);
+    Ok(out)
+}
+
+/// Evaluates grid indices `lo..hi` of `n` with a planner of its own, its IK
+/// memory first brought to the serial run's state at `lo` (module doc).
+fn map_chunk<'a>(problem: SpatialProblem<'a>, n: u32, lo: u32, hi: u32) -> Chunk<'a> {
+    let mut planner = match SpatialPlanner::try_new(problem) {
+        Ok(p) => p,
+        Err(e) => {
+            return Chunk {
+                candidates: Vec::new(),
+                error: Some(e),
+                planner: None,
+            }
+        }
+    };
+    // The newest earlier attitude reached without memory (a probe that
+    // fails leaves the memory empty), then the replay up to `lo`.
+    if let Some(j) = (0..lo)
+        .rev()
+        .find(|&j| planner.initial_q(&super_fibonacci(j, n)).is_some())
+    {
+        for i in j + 1..lo {
+            let _ = planner.initial_q(&super_fibonacci(i, n));
+        }
+    }
+    let mut candidates = Vec::with_capacity((hi - lo) as usize);
+    let mut error = None;
+    for i in lo..hi {
+        match planner.evaluate(&super_fibonacci(i, n), &mut []) {
+            Ok((c, _)) => candidates.push(c),
+            Err(e) => {
+                error = Some(e);
+                break;
+            }
+        }
+    }
+    Chunk {
+        candidates,
+        error,
+        planner: Some(planner),
+    }
+}
+
+/// The serial map's ranking: a run that did not complete ranks below
+/// every completed one (at most `-|S0|`), an unreachable one lowest.
+fn score(c: &Candidate, s0: f64) -> f64 {
+    match (c.margin, c.outcome) {
+        (Some((m, _)), Some(Outcome::Completed)) => m,
+        (Some((m, _)), _) => m.min(-s0.abs()),
+        (None, _) => f64::NEG_INFINITY,
+    }
+}
+
+/// `a` ranks strictly above `b`.
+fn better(a: &Candidate, b: &Candidate, s0: f64) -> bool {
+    score(a, s0) > score(b, s0)
+}
+
+/// The serial map's refinement of `best`: the pattern search about the
+/// base axes, halving the step when no neighbour improves; returns the
+/// refined candidate and the evaluations it took.
+fn refine_best(
+    planner: &mut SpatialPlanner<'_>,
+    mut best: Candidate,
+    n: u32,
+    refine: &Refine,
+) -> Result<(Candidate, u32), PlanError> {
+    let s0 = planner.problem().s0;
+    let mut step = if refine.step > 0.0 {
+        refine.step
+    } else {
+        2.0 * libm::cbrt(std::f64::consts::PI / f64::from(n))
+    };
+    let mut evaluations = 0;
+    for _ in 0..refine.rounds {
+        let mut improved = false;
+        for axis in [Vec3::x(), Vec3::y(), Vec3::z()] {
+            for sgn in [1.0, -1.0] {
+                let att = best
+                    .attitude
+                    .mul(&Attitude::from_axis_angle(&axis, sgn * step));
+                let (c, _) = planner.evaluate(&att, &mut [])?;
+                evaluations += 1;
+                if c.q0.is_some() && better(&c, &best, s0) {
+                    best = c;
+                    improved = true;
+                }
+            }
+        }
+        if !improved {
+            step *= 0.5;
+        }
+    }
+    Ok((best, evaluations))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dsguard::follow::Tolerance;
+    use dsguard::ik::IkLimits;
+    use dsguard::path::SpatialLine;
+    use dsguard::rotation::quat_from_rotation;
+    use dsguard::{robots, Evaluation, RobotModel};
+
+    const SEED: [f64; 6] = [0.3, -1.0, 2.2, 0.4, 0.9, -0.5];
+
+    /// A short path from the seed's end-effector pose.
+    fn line(m: &RobotModel<6>) -> SpatialLine {
+        let mut ev = Evaluation::<6>::new();
+        ev.update(m, &SEED).unwrap();
+        let k = ev.kinematics();
+        let (pa, qa) = (k.p_e, quat_from_rotation(&k.rot_e_base));
+        let qb = Attitude::from_axis_angle(&Vec3::z(), 0.4).mul(&qa);
+        SpatialLine::try_new(pa, pa + Vec3::new(0.3, -0.3, 0.2), qa, qb, 20.0).unwrap()
+    }
+
+    /// The map and every candidate, as text (f64 `Debug` prints the
+    /// shortest representation that reads back to the same bits).
+    fn serial(problem: SpatialProblem<'_>, n: u32, refine: &Refine) -> (String, Vec<String>) {
+        let mut all = Vec::new();
+        let mut p = SpatialPlanner::try_new(problem).unwrap();
+        let map = p
+            .map_attitudes(n, refine, |i, c| all.push(format!("{i} {c:?}")))
+            .unwrap();
+        (format!("{map:?}"), all)
+    }
+
+    #[test]
+    fn parallel_map_is_byte_identical_to_the_serial_one() {
+        let m = robots::spatial6().unwrap();
+        let path = line(&m);
+        // Few IK iterations: some attitudes are reached only from the
+        // memory of the last solution, some not at all, so the chunks'
+        // warm-up matters.
+        let problem = SpatialProblem {
+            model: &m,
+            path: &path,
+            h: Vec3::new(0.5, 0.3, 0.1),
+            s0: -1.0e6,
+            tol: Tolerance::for_steps(20.0, 20),
+            seed: SEED,
+            branch: None,
+            ik: IkLimits {
+                max_iterations: 8,
+                ..IkLimits::default()
+            },
+        };
+        let n = 60;
+        let refine = Refine {
+            rounds: 3,
+            step: 0.0,
+        };
+        let (map_s, all_s) = serial(problem, n, &refine);
+        let reachable = all_s.iter().filter(|c| !c.contains("q0: None")).count();
+        assert!(
+            reachable > 0 && reachable < n as usize,
+            "{reachable} of {n} reachable: the case does not exercise the warm-up"
+        );
+        for chunk in [1, 7, 64] {
+            let mut all_p = Vec::new();
+            let map_p = map_attitudes_in_chunks(problem, n, &refine, chunk, |i, c| {
+                all_p.push(format!("{i} {c:?}"))
+            })
+            .unwrap();
+            assert_eq!(format!("{map_p:?}"), map_s, "chunk {chunk}");
+            assert_eq!(all_p, all_s, "chunk {chunk}");
+        }
+        // The same errors as the serial map.
+        assert!(matches!(
+            map_attitudes(problem, 0, &refine, |_, _| {}),
+            Err(PlanError::BadParameter { name: "n", .. })
+        ));
+    }
+}
