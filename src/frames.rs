@@ -78,7 +78,59 @@ pub fn skew(v: &Vec3) -> Mat3 {
 #[inline]
 pub fn rot_axis_angle(axis: &Vec3, angle: f64) -> Mat3 {
     let (s, c) = libm::sincos(angle);
-    Mat3::identity() * c + skew(axis) * s + axis * axis.transpose() * (1.0 - c)
+    rot_axis_sincos(axis, s, c)
+}
+
+/// [`rot_axis_angle`] from the angle's sine `s` and cosine `c`, entry by
+/// entry: `R_ij = c δ_ij + (1 - c) k_i k_j - s ε_ijl k_l`.
+#[inline]
+pub fn rot_axis_sincos(axis: &Vec3, s: f64, c: f64) -> Mat3 {
+    let (x, y, z) = (axis.x, axis.y, axis.z);
+    let t = 1.0 - c;
+    let (tx, ty, tz) = (t * x, t * y, t * z);
+    let (sx, sy, sz) = (s * x, s * y, s * z);
+    let (txy, txz, tyz) = (tx * y, tx * z, ty * z);
+    Mat3::new(
+        c + tx * x,
+        txy - sz,
+        txz + sy,
+        txy + sz,
+        c + ty * y,
+        tyz - sx,
+        txz - sy,
+        tyz + sx,
+        c + tz * z,
+    )
+}
+
+/// `r · Rot(axis, angle)` from the angle's sine `s` and cosine `c`. For an
+/// axis that is exactly `±e_i` (the common joint axes) only the two
+/// columns of `r` normal to it turn (12 products instead of a 3 x 3 matrix
+/// product); any other unit axis takes the general product.
+#[inline]
+pub fn mul_rot_axis(r: &Mat3, axis: &Vec3, s: f64, c: f64) -> Mat3 {
+    // Rot(e_i, a) e_j = c e_j + s e_l, Rot(e_i, a) e_l = -s e_j + c e_l for
+    // (i, j, l) a cyclic order of (x, y, z).
+    let turn = |a: [f64; 3], b: [f64; 3], s: f64| {
+        (
+            [a[0] * c + b[0] * s, a[1] * c + b[1] * s, a[2] * c + b[2] * s],
+            [b[0] * c - a[0] * s, b[1] * c - a[1] * s, b[2] * c - a[2] * s],
+        )
+    };
+    let [c0, c1, c2] = r.data.0;
+    let (x, y, z) = (axis.x, axis.y, axis.z);
+    if y == 0.0 && z == 0.0 && x.abs() == 1.0 {
+        let (n1, n2) = turn(c1, c2, x * s);
+        Mat3::from([c0, n1, n2])
+    } else if x == 0.0 && z == 0.0 && y.abs() == 1.0 {
+        let (n2, n0) = turn(c2, c0, y * s);
+        Mat3::from([n0, c1, n2])
+    } else if x == 0.0 && y == 0.0 && z.abs() == 1.0 {
+        let (n0, n1) = turn(c0, c1, z * s);
+        Mat3::from([n0, n1, c2])
+    } else {
+        r * rot_axis_sincos(axis, s, c)
+    }
 }
 
 /// Rotation by `theta` (rad) about z.
@@ -323,6 +375,30 @@ mod tests {
         // 90 deg about z maps base x to inertial y.
         let r = Attitude::from_rot_z(core::f64::consts::FRAC_PI_2).rotation();
         assert_relative_eq!(r * Vec3::x(), Vec3::y(), epsilon = 1e-15);
+    }
+
+    #[test]
+    fn rotation_products_about_any_axis() {
+        let r = rot_rpy(0.3, -1.1, 2.0);
+        let axes = [
+            Vec3::x(),
+            -Vec3::x(),
+            Vec3::y(),
+            -Vec3::y(),
+            Vec3::z(),
+            -Vec3::z(),
+            Vec3::new(1.0, -2.0, 0.5).normalize(),
+        ];
+        for axis in axes {
+            for a in [0.0, 0.7, -2.9] {
+                let (s, c) = (a.sin(), a.cos());
+                // Rodrigues against nalgebra's own rotation, and the
+                // specialised product against the full one.
+                let na = nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(axis), a);
+                assert_relative_eq!(rot_axis_sincos(&axis, s, c), *na.matrix(), epsilon = 1e-15);
+                assert_relative_eq!(mul_rot_axis(&r, &axis, s, c), r * na.matrix(), epsilon = 1e-15);
+            }
+        }
     }
 
     #[test]

@@ -22,7 +22,7 @@
 
 use nalgebra::SMatrix;
 
-use crate::frames::{rot_axis_angle, Mat3, Vec3};
+use crate::frames::{mul_rot_axis, Mat3, Vec3};
 use crate::model::RobotModel;
 
 /// Positions, orientations and position Jacobians of one configuration.
@@ -97,7 +97,8 @@ impl<const N: usize> Kinematics<N> {
                 r_parent * j.rot()
             };
             let o = o_parent + r_parent * j.origin();
-            let r_k = r_joint * rot_axis_angle(j.axis(), qk);
+            let (s, c) = libm::sincos(qk);
+            let r_k = mul_rot_axis(&r_joint, j.axis(), s, c);
             let rho = o + r_k * link.com();
             *rot_out = r_k;
             *o_out = o;

@@ -33,40 +33,41 @@ pub fn system_inertia<const N: usize>(
     model: &RobotModel<N>,
     kin: &Kinematics<N>,
 ) -> (Mat3, SMatrix<f64, 3, N>) {
-    let base = model.base();
-    let mut d = base.inertia() + parallel_axis(&kin.p_base_cm) * base.mass();
-    let mut inertia_base = [Mat3::zeros(); N];
-    for (((ib, link), r), p) in inertia_base
-        .iter_mut()
-        .zip(model.links().iter())
-        .zip(kin.rot_link_base.iter())
-        .zip(kin.p_link.iter())
-    {
-        *ib = r * link.inertia() * r.transpose();
-        d += *ib + parallel_axis(p) * link.mass();
-    }
     // Dq column j = Σ_{k>=j} ( I_k k_j + m_k p_k × (k_j × (rho_k - o_j)) ).
     // With p × (k × r) = k (p·r) - r (p·k) and the suffix sums over k >= j
     //   I_s = Σ I_k,  T = Σ m_k rho_k p_kᵀ,  s1 = Σ m_k p_k·rho_k,  s2 = Σ m_k p_k:
     //   column j = (I_s - T) k_j + k_j (s1 - s2·o_j) + o_j (s2·k_j).
+    // The links' share of D comes from the sums over all links (j = 1):
+    // with P = Σ m_k p_k p_kᵀ (accumulated alongside, not from T, which
+    // would cancel where the base frame origin is far from the CM),
+    //   Σ_k (I_k - m_k [p_k]x [p_k]x) = I_s + tr(P) I - P.
     let mut cols = [Vec3::zeros(); N];
     let mut i_s = Mat3::zeros();
     let mut t = Mat3::zeros();
     let mut s1 = 0.0;
     let mut s2 = Vec3::zeros();
-    let bodies = inertia_base
+    let mut p_links = Mat3::zeros();
+    let bodies = model
+        .links()
         .iter()
-        .zip(model.links().iter())
+        .zip(kin.rot_link_base.iter())
         .zip(kin.rho_link_base.iter().zip(kin.p_link.iter()))
         .zip(kin.axis_base.iter().zip(kin.o_joint_base.iter()));
-    for (col, (((ib, link), (rho, p)), (kj, oj))) in cols.iter_mut().zip(bodies).rev() {
+    for (col, (((link, r), (rho, p)), (kj, oj))) in cols.iter_mut().zip(bodies).rev() {
         let m = link.mass();
-        i_s += ib;
+        i_s += r * link.inertia() * r.transpose();
         t += (rho * m) * p.transpose();
         s1 += m * p.dot(rho);
         s2 += p * m;
+        p_links += (p * m) * p.transpose();
         *col = (i_s - t) * kj + kj * (s1 - s2.dot(oj)) + oj * s2.dot(kj);
     }
+    let base = model.base();
+    let d = base.inertia()
+        + parallel_axis(&kin.p_base_cm) * base.mass()
+        + i_s
+        + Mat3::identity() * p_links.trace()
+        - p_links;
     let mut dq = SMatrix::<f64, 3, N>::zeros();
     for (mut out, col) in dq.column_iter_mut().zip(cols.iter()) {
         out.copy_from(col);
