@@ -113,8 +113,16 @@ pub fn mul_rot_axis(r: &Mat3, axis: &Vec3, s: f64, c: f64) -> Mat3 {
     // (i, j, l) a cyclic order of (x, y, z).
     let turn = |a: [f64; 3], b: [f64; 3], s: f64| {
         (
-            [a[0] * c + b[0] * s, a[1] * c + b[1] * s, a[2] * c + b[2] * s],
-            [b[0] * c - a[0] * s, b[1] * c - a[1] * s, b[2] * c - a[2] * s],
+            [
+                a[0] * c + b[0] * s,
+                a[1] * c + b[1] * s,
+                a[2] * c + b[2] * s,
+            ],
+            [
+                b[0] * c - a[0] * s,
+                b[1] * c - a[1] * s,
+                b[2] * c - a[2] * s,
+            ],
         )
     };
     let [c0, c1, c2] = r.data.0;
@@ -394,9 +402,14 @@ mod tests {
                 let (s, c) = (a.sin(), a.cos());
                 // Rodrigues against nalgebra's own rotation, and the
                 // specialised product against the full one.
-                let na = nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(axis), a);
+                let na =
+                    nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(axis), a);
                 assert_relative_eq!(rot_axis_sincos(&axis, s, c), *na.matrix(), epsilon = 1e-15);
-                assert_relative_eq!(mul_rot_axis(&r, &axis, s, c), r * na.matrix(), epsilon = 1e-15);
+                assert_relative_eq!(
+                    mul_rot_axis(&r, &axis, s, c),
+                    r * na.matrix(),
+                    epsilon = 1e-15
+                );
             }
         }
     }

@@ -951,7 +951,8 @@ mod sigma_tests {
         let d = SMatrix::<f64, 6, 6>::from_diagonal(&SVector::from([3.0, 2.0, 2.0, 1.5, 1.0, 1.0]));
         assert_eq!(sigma_min_certified(&Lu::new(&d)), None);
         // A clear gap: certified, to the tolerance.
-        let d = SMatrix::<f64, 6, 6>::from_diagonal(&SVector::from([3.0, 2.0, 2.0, 1.5, 1.0, 0.25]));
+        let d =
+            SMatrix::<f64, 6, 6>::from_diagonal(&SVector::from([3.0, 2.0, 2.0, 1.5, 1.0, 0.25]));
         let s = sigma_min_certified(&Lu::new(&d)).unwrap();
         assert!(s <= 0.25 && s >= 0.25 * (1.0 - SIGMA_REL_TOL), "{s}");
     }

@@ -47,9 +47,10 @@ fn spatial_parallel(c: &mut Criterion) {
     let mut g = c.benchmark_group("spatial_map_parallel");
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(40));
-    g.bench_function(format!("attitudes_1e4_{}threads", rayon::current_num_threads()), |b| {
-        b.iter(|| black_box(map_attitudes(problem, 10_000, &refine, |_, _| {}).expect("map")))
-    });
+    g.bench_function(
+        format!("attitudes_1e4_{}threads", rayon::current_num_threads()),
+        |b| b.iter(|| black_box(map_attitudes(problem, 10_000, &refine, |_, _| {}).expect("map"))),
+    );
     g.finish();
 }
 
