@@ -398,8 +398,8 @@ mod tests {
             Vec3::new(1.0, -2.0, 0.5).normalize(),
         ];
         for axis in axes {
-            for a in [0.0, 0.7, -2.9] {
-                let (s, c) = (a.sin(), a.cos());
+            for a in [0.0_f64, 0.7, -2.9] {
+                let (s, c) = (libm::sin(a), libm::cos(a));
                 // Rodrigues against nalgebra's own rotation, and the
                 // specialised product against the full one.
                 let na =
