@@ -954,6 +954,6 @@ mod sigma_tests {
         let d =
             SMatrix::<f64, 6, 6>::from_diagonal(&SVector::from([3.0, 2.0, 2.0, 1.5, 1.0, 0.25]));
         let s = sigma_min_certified(&Lu::new(&d)).unwrap();
-        assert!(s <= 0.25 && s >= 0.25 * (1.0 - SIGMA_REL_TOL), "{s}");
+        assert!((0.25 * (1.0 - SIGMA_REL_TOL)..=0.25).contains(&s), "{s}");
     }
 }
