@@ -29,6 +29,7 @@
 //! * [`motion`]: resolved rates (joint and base rates from a twist, minimum
 //!   norm and null-space motion for a redundant arm) and back.
 //! * [`margin`]: S against S0 every tick: rate, hysteresis states, stop prediction.
+//! * [`limits`]: the margin `S0` implied by the joint-rate limits.
 //! * [`linalg`]: small bounded, panic-free linear algebra.
 //! * [`robots`]: the two example systems, built in code.
 //! * [`path`]: prescribed end-effector paths and the quintic time law.
@@ -36,6 +37,7 @@
 //! * [`planner`]: feasible initial attitudes, planar exact (two algorithms) and spatial mapped.
 //! * [`integrate`]: the adaptive Dormand–Prince stepper with singularity and path-consistency checks.
 //! * [`follow`]: path following under that integrator, S along the way, the reversal property.
+//! * [`reorient`]: reaching a feasible base yaw without thrusters (arm loop or drift), planar.
 #![no_std]
 #![forbid(unsafe_code)]
 #![cfg_attr(
@@ -54,6 +56,7 @@ pub mod genjac;
 pub mod ik;
 pub mod integrate;
 pub mod kinematics;
+pub mod limits;
 pub mod linalg;
 pub mod margin;
 pub mod model;
@@ -61,6 +64,7 @@ pub mod momentum;
 pub mod motion;
 pub mod path;
 pub mod planner;
+pub mod reorient;
 pub mod robots;
 pub mod roots;
 pub mod rotation;

@@ -7,6 +7,7 @@
 //! * [`plan`]: feasible initial attitudes for a scenario file (`dsguard plan`).
 //! * [`parallel`]: the spatial attitude map on every core (rayon), identical
 //!   to the serial one.
+//! * [`robust`]: feasible attitudes under uncertainty, sharded campaigns (`dsguard robust`, `dsguard merge`).
 //! * [`plot`]: SVG plots (line plots with a margin line and shaded
 //!   intervals, heat maps with contour curves).
 //!
@@ -20,4 +21,5 @@ pub mod eval;
 pub mod parallel;
 pub mod plan;
 pub mod plot;
+pub mod robust;
 pub mod workspace;

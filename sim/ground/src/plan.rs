@@ -57,6 +57,8 @@ pub enum PlanCliError {
     Plan(PlanError),
     /// A plot or output file cannot be written.
     Output(String),
+    /// The planner does not take this size yet (the model's kind).
+    Unsupported(String),
 }
 
 impl fmt::Display for PlanCliError {
@@ -68,6 +70,9 @@ impl fmt::Display for PlanCliError {
             PlanCliError::Robot(p, e) => write!(f, "robot '{p}': {e}"),
             PlanCliError::Plan(e) => write!(f, "planner: {e}"),
             PlanCliError::Output(m) => write!(f, "cannot write output: {m}"),
+            PlanCliError::Unsupported(kind) => {
+                write!(f, "plan: {kind} arms are not supported yet")
+            }
         }
     }
 }
@@ -132,6 +137,9 @@ pub struct PlanarSpec {
     pub grid_angles: Option<u32>,
     /// Points of the `S_min` plot (default 360).
     pub plot_points: Option<u32>,
+    /// An initial base angle (deg) to reorient from, the arm at the path
+    /// start pose: the report gets the maneuver (docs/reorient.md).
+    pub theta0_deg: Option<f64>,
 }
 
 /// The `[spatial]` table.
@@ -164,8 +172,14 @@ pub struct PlanScenario {
     pub t_f: f64,
     /// Angular momentum (N m s).
     pub h: MomentumSpec,
-    /// Margin `S0` (non-zero).
+    /// Margin `S0` (non-zero); `"auto"` in the file: from `[limits]`
+    /// ([`crate::robust::auto_s0`]), set once the robot is loaded.
     pub s0: f64,
+    /// `s0 = "auto"` was given (`s0` holds a placeholder until resolved).
+    #[serde(skip)]
+    pub s0_auto: bool,
+    /// Joint-rate limits of `s0 = "auto"`.
+    pub limits: Option<crate::robust::auto_s0::AutoLimits>,
     /// Fewest integration steps over the path: the largest step is
     /// `t_f / steps` (default: `t_f`, one step per second at the most).
     pub steps: Option<u32>,
@@ -227,6 +241,18 @@ pub fn read_scenario(path: &Path) -> Result<(PlanScenario, PathBuf), PlanCliErro
 /// [`PlanCliError::Toml`] (one line, with the line number),
 /// [`PlanCliError::Invalid`] (from [`validate_scenario`]).
 pub fn parse_scenario(text: &str, origin: &str) -> Result<PlanScenario, PlanCliError> {
+    if let Ok(mut table) = toml::from_str::<toml::Table>(text) {
+        if table.get("s0").and_then(toml::Value::as_str) == Some("auto") {
+            // A placeholder until the robot is loaded (crate::robust::auto_s0).
+            table.insert("s0".into(), toml::Value::Float(1.0));
+            let mut sc: PlanScenario = table.try_into().map_err(|e| {
+                PlanCliError::Toml(format!("{origin}: {}", text::toml_error_line(&e, None)))
+            })?;
+            sc.s0_auto = true;
+            validate_scenario(&sc)?;
+            return Ok(sc);
+        }
+    }
     let sc: PlanScenario = toml::from_str(text).map_err(|e| {
         // One line: the message and where it is.
         PlanCliError::Toml(format!(
@@ -265,6 +291,14 @@ pub fn validate_scenario(sc: &PlanScenario) -> Result<(), PlanCliError> {
         urdf::locks_from_toml(v).map_err(invalid)?;
     }
     keys::nonzero("s0", sc.s0).map_err(invalid)?;
+    if let Some(t) = sc.planar.theta0_deg {
+        finite_all("planar.theta0_deg", &[t])?;
+    }
+    if sc.limits.is_some() != sc.s0_auto {
+        return Err(invalid(
+            "limits: the [limits] table goes with s0 = \"auto\" (and only with it)",
+        ));
+    }
     let p = &sc.path;
     for (key, v) in [
         ("path.a", p.a.as_deref()),
@@ -360,7 +394,11 @@ fn pt2(v: &Option<Vec<f64>>, name: &str) -> Result<[f64; 2], PlanCliError> {
     }
 }
 
-fn planar_path(sc: &PlanScenario) -> Result<PlanarPath, PlanCliError> {
+/// The planar path of a scenario (`[path]` and `t_f`).
+///
+/// # Errors
+/// [`PlanCliError::Invalid`].
+pub fn planar_path(sc: &PlanScenario) -> Result<PlanarPath, PlanCliError> {
     let p = &sc.path;
     let curve = match p.kind.as_str() {
         "line" => PlanarCurve::Line {
@@ -428,7 +466,11 @@ fn planar_path(sc: &PlanScenario) -> Result<PlanarPath, PlanCliError> {
     PlanarPath::try_new(curve, law, sc.t_f).map_err(|e| invalid(format!("path: {e}")))
 }
 
-fn spatial_path(
+/// The spatial path of a scenario (`[path]`, `t_f`, defaults from the seed).
+///
+/// # Errors
+/// [`PlanCliError::Invalid`].
+pub fn spatial_path(
     sc: &PlanScenario,
     model: &RobotModel<6>,
     seed: &[f64; 6],
@@ -492,7 +534,7 @@ pub fn run_with(
     warn: &mut dyn FnMut(&Warning),
     progress: Progress,
 ) -> Result<Value, PlanCliError> {
-    let (sc, robot_path) = read_scenario(scenario)?;
+    let (mut sc, robot_path) = read_scenario(scenario)?;
     if sc.s0 == 0.0 || !sc.s0.is_finite() {
         return Err(invalid("s0 must be finite and non-zero"));
     }
@@ -505,10 +547,14 @@ pub fn run_with(
         ee_link: sc.ee_link.clone(),
         planar: PlanarMode::Detect,
         locks,
+        task: None,
     };
     let robot = urdf::load_file(&robot_path, &opts)
         .map_err(|e| PlanCliError::Robot(robot_path.display().to_string(), e))?;
     robot.warnings.iter().for_each(&mut *warn);
+    if sc.s0_auto {
+        sc.s0 = crate::robust::auto_s0::resolve(&sc, &robot.model)?;
+    }
     std::fs::create_dir_all(out)
         .map_err(|e| PlanCliError::Output(format!("{}: {e}", out.display())))?;
     let stem = scenario
@@ -516,12 +562,14 @@ pub fn run_with(
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "plan".into());
     let mut report = match robot.model {
-        LoadedModel::Planar(m) => run_planar(&sc, &m, out, &stem, progress)?,
+        LoadedModel::Planar3(m) => run_planar(&sc, &m, out, &stem, progress)?,
         LoadedModel::Spatial6(m) => run_spatial(&sc, &m, out, &stem, progress)?,
+        other => return Err(PlanCliError::Unsupported(other.to_string())),
     };
     if let Some(obj) = report.as_object_mut() {
         obj.insert("scenario".into(), json!(scenario.display().to_string()));
         obj.insert("robot".into(), json!(robot.meta.name));
+        obj.insert("s0_auto".into(), json!(sc.s0_auto));
         let warnings: Vec<String> = robot.warnings.iter().map(ToString::to_string).collect();
         obj.insert("warnings".into(), json!(warnings));
     }
@@ -834,10 +882,70 @@ fn run_planar(
             "reachable": r.is_some(),
             "outcome": r.as_ref().map(|r| r.outcome.name()),
         })).collect::<Vec<_>>(),
+        "reorientation": reorient_json(&planner, &set, sc.planar.theta0_deg)?,
         "witnesses": witnesses,
         "files": [files_smin.display().to_string(), files_s.display().to_string(), files_q.display().to_string()],
     }))
 }
+
+/// The reorientation from `theta0_deg` (arm at `IK` of the path start pose)
+/// into `set` under [`dsguard::reorient`] with [`REORIENT_LIMITS`]: both
+/// options and the chosen one, or the reasons; `null` without `theta0_deg`.
+fn reorient_json(
+    planner: &PlanarPlanner,
+    set: &FeasibleSet,
+    theta0_deg: Option<f64>,
+) -> Result<Value, PlanCliError> {
+    use dsguard::reorient::{JointLimits, Reason, Reorienter, Settings, Status, Verified};
+    let Some(deg) = theta0_deg else {
+        return Ok(Value::Null);
+    };
+    let th = deg.to_radians();
+    let p = planner.problem();
+    let Ok(q0) = planner.ik().solve(&p.path.pose(0.0), th, p.elbow) else {
+        return Ok(json!({"theta0_deg": deg, "error": "start pose unreachable at this angle"}));
+    };
+    let (lo, hi, v, a) = REORIENT_LIMITS;
+    let lim = JointLimits::try_new([lo; 3], [hi; 3], [v; 3], [a; 3])
+        .map_err(|e| invalid(e.to_string()))?;
+    let t = Instant::now();
+    let st = Reorienter::try_new(planner, set, q0, th, lim, Settings::default())
+        .and_then(|mut r| r.run())
+        .map_err(|e| invalid(e.to_string()))?;
+    let ms = t.elapsed().as_secs_f64() * 1e3;
+    let opt = |o: Result<Verified, Reason>| match o {
+        Ok(v) => json!({
+            "kind": format!("{:?}", v.maneuver.kind).to_lowercase(),
+            "duration_s": v.maneuver.duration(), "wait_s": v.maneuver.t_wait,
+            "move_s": v.maneuver.t_move, "amplitude_rad": v.maneuver.amp,
+            "turns": v.maneuver.turns, "joint_travel_rad": v.joint_travel,
+            "theta0_end_deg": v.run.theta_end.to_degrees().rem_euclid(360.0), "yaw_error_rad": v.yaw_error,
+            "pose_error_m": v.pose_error, "min_margin": v.min_margin,
+            "set_margin_deg": v.set_margin.to_degrees(), "path_margin": v.path_margin,
+        }),
+        Err(e) => json!({"reason": e.name()}),
+    };
+    let body = match st {
+        Status::Done(c) => json!({
+            "chosen": opt(Ok(c.chosen)), "arm": opt(c.arm), "wait": opt(c.wait),
+            "integrations": c.integrations,
+        }),
+        Status::Failed { arm, wait } => {
+            json!({"chosen": null, "arm": opt(Err(arm)), "wait": opt(Err(wait))})
+        }
+        Status::Running => json!({"chosen": null, "error": "search did not end"}),
+    };
+    let mut out = json!({"theta0_deg": deg, "search_ms": ms, "limits": {
+        "q_range_rad": [lo, hi], "rate_rad_s": v, "accel_rad_s2": a}});
+    if let (Value::Object(o), Value::Object(b)) = (&mut out, body) {
+        o.extend(b);
+    }
+    Ok(out)
+}
+
+/// Joint limits of the reorientation in `dsguard plan`: range (rad, both
+/// ends), rate (rad/s), acceleration (rad/s²), for every joint.
+pub const REORIENT_LIMITS: (f64, f64, f64, f64) = (-3.1, 3.1, 0.1, 0.05);
 
 /// Writes `<stem>_s_along_path.svg` (`S(t)` of the witness runs, `S0` with
 /// its safe side, the ends of runs that stopped early) unless there is no

@@ -20,6 +20,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
+use dsguard::Task;
 use dsguard_files::cli;
 use dsguard_files::urdf::{
     self, LoadError, LoadOptions, LoadedModel, LoadedRobot, Lock, PlanarMode,
@@ -52,6 +53,44 @@ enum Command {
     /// feasible intervals (planar) or the SO(3) map (spatial) as JSON, and
     /// SVG plots of S_min and of S along the path.
     Plan(PlanArgs),
+    /// Feasible initial attitudes under uncertainty (planar): the share of
+    /// sampled systems for which the motion stays clear, per attitude.
+    Robust(RobustArgs),
+    /// Merge the shard reports of `dsguard robust --shard` into the report
+    /// of the unsharded run.
+    Merge(MergeArgs),
+}
+
+#[derive(Debug, Args)]
+struct RobustArgs {
+    /// Robust scenario (TOML: `plan`, `scan`, `confidence`, `[dispersion]`).
+    #[arg(long, value_name = "FILE.toml")]
+    scenario: PathBuf,
+    /// Sampled systems K.
+    #[arg(long, default_value_t = 100)]
+    samples: u64,
+    /// Key of the per-sample random streams.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Run only the samples k with k mod n = i.
+    #[arg(long, value_name = "i/n")]
+    shard: Option<dsguard_ground::robust::Shard>,
+    /// Directory of the report and the plot.
+    #[arg(long, value_name = "DIR", default_value = "out/robust")]
+    out: PathBuf,
+    /// No progress on stderr.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Debug, Args)]
+struct MergeArgs {
+    /// The merged report (JSON).
+    #[arg(long, value_name = "FILE.json")]
+    out: PathBuf,
+    /// Shard reports.
+    #[arg(required = true)]
+    shards: Vec<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -93,6 +132,10 @@ struct RobotArgs {
     /// --lock finger_joint1=0; repeatable.
     #[arg(long, value_name = "JOINT=VALUE")]
     lock: Vec<Lock>,
+    /// The task: full (default; planar [vx vy wz]), position (planar
+    /// [vx vy]) or a comma list of twist rows, e.g. vx,vy,vz,wz.
+    #[arg(long, value_name = "TASK", value_parser = urdf::parse_task)]
+    task: Option<Task>,
 }
 
 impl RobotArgs {
@@ -106,6 +149,7 @@ impl RobotArgs {
                 PlanarMode::Detect
             },
             locks: self.lock.clone(),
+            task: self.task,
         };
         let robot = urdf::load_file(&self.robot, &opts).map_err(|e| CliError::Robot {
             path: self.robot.display().to_string(),
@@ -163,6 +207,8 @@ enum CliError {
         err: Box<PlanCliError>,
     },
     Output(String),
+    /// `dsguard robust` or `dsguard merge` failed.
+    Robust(dsguard_ground::robust::RobustError),
     /// A bad argument value (exit status 2).
     Arg(String),
     /// stdout was closed by its reader: end quietly.
@@ -190,6 +236,7 @@ impl fmt::Display for CliError {
                 err => write!(f, "plan: '{scenario}': {err}"),
             },
             CliError::Output(m) => write!(f, "cannot write output: {m}"),
+            CliError::Robust(e) => write!(f, "robust: {e}"),
             CliError::Arg(m) => write!(f, "{m} (see dsguard --help)"),
             CliError::ClosedPipe => write!(f, "stdout closed"),
         }
@@ -413,8 +460,13 @@ fn run_workspace(args: &WorkspaceArgs) -> Result<(), CliError> {
     }
     let robot = args.robot.load()?;
     let (kind, default_grid) = match robot.model {
-        LoadedModel::Planar(_) => ("planar", 360),
+        LoadedModel::Planar3(_) => ("planar", 360),
         LoadedModel::Spatial6(_) => ("spatial6", 16),
+        other => {
+            return Err(CliError::Workspace(WorkspaceError::Unsupported(
+                other.to_string(),
+            )))
+        }
     };
     let n = args.grid.unwrap_or(default_grid);
     let limited = robot
@@ -533,6 +585,31 @@ fn plan_summary(r: &serde_json::Value, file: &std::path::Path) -> String {
             },
             100.0 * frac
         ));
+        let ro = &r["reorientation"];
+        if !ro.is_null() {
+            let d = |o: &serde_json::Value| match o["duration_s"].as_f64() {
+                Some(t) => format!(
+                    "{:.1} s ({}, hold {:.1} s, to {:.2} deg, joint travel {:.2} rad)",
+                    t,
+                    o["kind"].as_str().unwrap_or("?"),
+                    o["wait_s"].as_f64().unwrap_or(f64::NAN),
+                    o["theta0_end_deg"].as_f64().unwrap_or(f64::NAN),
+                    o["joint_travel_rad"].as_f64().unwrap_or(f64::NAN)
+                ),
+                None => format!("none ({})", o["reason"].as_str().unwrap_or("?")),
+            };
+            s.push_str(&format!(
+                "reorientation from {:.2} deg: arm {}, wait {}; chosen: {}\n",
+                ro["theta0_deg"].as_f64().unwrap_or(f64::NAN),
+                d(&ro["arm"]),
+                d(&ro["wait"]),
+                if ro["chosen"].is_null() {
+                    "none".into()
+                } else {
+                    d(&ro["chosen"])
+                }
+            ));
+        }
     } else {
         s.push_str(&format!(
             "feasible grid attitudes: {} of {} ({:.1} %), reachable {}\n",
@@ -563,6 +640,19 @@ fn run(cli: &Cli) -> Result<(), CliError> {
         Command::Eval(a) => run_eval(a),
         Command::Workspace(a) => run_workspace(a),
         Command::Plan(a) => run_plan(a),
+        Command::Robust(a) => dsguard_ground::robust::cli_robust(
+            &a.scenario,
+            a.samples,
+            a.seed,
+            a.shard,
+            &a.out,
+            a.quiet,
+        )
+        .map_err(CliError::Robust)
+        .and_then(|s| print_text(&s)),
+        Command::Merge(a) => dsguard_ground::robust::cli_merge(&a.shards, &a.out)
+            .map_err(CliError::Robust)
+            .and_then(|s| print_text(&s)),
     }
 }
 
