@@ -103,7 +103,9 @@ pub fn resolve(sc: &PlanScenario, model: &LoadedModel) -> Result<f64, PlanCliErr
             let seed = sc
                 .spatial
                 .seed
-                .ok_or_else(|| bad("spatial.seed is required for a spatial robot".into()))?;
+                .as_deref()
+                .map_or(Ok([0.0; 6]), <[f64; 6]>::try_from)
+                .map_err(|_| bad("spatial.seed: 6 values (rad), one per joint".into()))?;
             let path = plan::spatial_path(sc, m, &seed)?;
             let hn = (h[0] * h[0] + h[1] * h[1] + h[2] * h[2]).sqrt();
             spatial(l, m, &path, hn).map_err(bad)
