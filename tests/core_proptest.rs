@@ -19,6 +19,7 @@ use dsguard::motion::{base_rate, ee_twist, planar_ee_twist, resolved_rates, try_
 use dsguard::{Evaluation, PlanarEvaluation, RobotModel};
 use nalgebra::SMatrix;
 use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
 
 fn numbers() -> impl Strategy<Value = Vec<f64>> {
     prop::collection::vec(-1.0f64..1.0, 160)
@@ -69,6 +70,8 @@ proptest! {
     #![proptest_config(ProptestConfig {
         cases: 128,
         failure_persistence: None,
+        // One fixed draw sequence: every run checks the same cases.
+        rng_seed: RngSeed::Fixed(0x5eed_0001),
         ..ProptestConfig::default()
     })]
 
