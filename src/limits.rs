@@ -71,7 +71,40 @@
 //! parameters; the peak is inflated by the largest change between
 //! neighbouring samples (a first-order allowance for the peak falling
 //! between samples, not a proof). Joint-torque limits are not handled.
+//!
+//! # The tight planar rule (sampled, not proven)
+//!
+//! [`s0_for_rates_planar_grid`] drops Hadamard and the all-configuration
+//! column bounds. With `J*p` square, row `j` of `J*p^-1` is `a_j / det J*p`,
+//! `a_j` the row of the adjugate (the cross product of the other two
+//! columns, cyclic: `a_0 = c_1 x c_2`, `a_1 = c_2 x c_0`, `a_2 = c_0 x c_1`).
+//! The drift twist is `d = (h_z / D_zz) [-p_Ey, p_Ex, 1]` (base
+//! coordinates), so the worst rate over twists of norm at most `V` is
+//!
+//! ```text
+//! |q_dot_j| <= (V |a_j| + |a_j . d|) / |det J*p| = G_j(q) / |S|
+//! G_j(q) = V D_zz |a_j| + |h_z| |a_j . [-p_Ey, p_Ex, 1]|
+//! S0_grid = max_j sup_q G_j(q) / v_max_j
+//! ```
+//!
+//! exact at each `q` (the worst twist attains it). `G_j` is continuous and
+//! `2 pi`-periodic in every joint angle, so `sup_q` is taken over the full
+//! torus (every configuration, joint ranges not needed). It is bounded on a
+//! grid of `n^3` points, spacing `h = 2 pi / n`, every `q` lying within
+//! `h / 2` of a grid point in each coordinate:
+//!
+//! ```text
+//! sup_q G_j <= max_grid G_j + sum_i L_ij h / 2
+//! L_ij = safety * max_grid |G_j(q + h e_i) - G_j(q)| / h
+//! ```
+//!
+//! The Lipschitz constants `L_ij` are **sampled** (the grid's largest
+//! forward differences times [`GRID_SAFETY`]), not derived from derivative
+//! bounds of the kinematics: the result is an estimate with a stated
+//! allowance, not a proof. The proven rule ([`s0_for_rates_planar`]) stays
+//! the fallback.
 
+use crate::genjac::PlanarEvaluation;
 use crate::linalg::sym3_eigenvalues;
 use crate::model::{PlanarModel, RobotModel};
 use crate::path::{quintic_unit, PlanarPath};
@@ -92,6 +125,10 @@ pub enum LimitsError {
     Degenerate,
     /// The resulting `S0` is not finite.
     NonFinite,
+    /// A grid configuration could not be evaluated (singular `D`, bad model).
+    Evaluation,
+    /// The grid size is outside [`GRID_CELLS`].
+    BadGrid,
 }
 
 impl core::fmt::Display for LimitsError {
@@ -104,6 +141,13 @@ impl core::fmt::Display for LimitsError {
             LimitsError::BadTwist => write!(f, "twist peak and |h| must be finite and >= 0"),
             LimitsError::Degenerate => write!(f, "no positive lower bound of lambda_min(D)"),
             LimitsError::NonFinite => write!(f, "the S0 bound is not finite"),
+            LimitsError::Evaluation => write!(f, "a grid configuration could not be evaluated"),
+            LimitsError::BadGrid => write!(
+                f,
+                "grid points per joint must lie in {}..={}",
+                GRID_CELLS.start(),
+                GRID_CELLS.end()
+            ),
         }
     }
 }
@@ -353,4 +397,122 @@ fn curve_factor(path: &PlanarPath, u: f64, t_f: f64) -> f64 {
     }
     let [a, b, c] = path.twist(tau * t_f);
     libm::sqrt(a * a + b * b + c * c) / du
+}
+
+/// Allowed grid points per joint of [`s0_for_rates_planar_grid`].
+pub const GRID_CELLS: core::ops::RangeInclusive<u16> = 8..=256;
+
+/// Safety factor on the sampled Lipschitz constants (module doc).
+pub const GRID_SAFETY: f64 = 2.0;
+
+/// The tight planar `S0` of the module doc and its parts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GridS0 {
+    /// `|S0|` (kg m⁴): the grid maximum plus the Lipschitz allowance.
+    pub s0: f64,
+    /// `max_j max_grid G_j / v_max_j` (kg m⁴), no allowance.
+    pub grid_max: f64,
+    /// Grid points per joint `n`.
+    pub cells: u16,
+    /// Grid spacing `h = 2 pi / n` (rad).
+    pub spacing: f64,
+    /// The binding joint (0-based).
+    pub joint: usize,
+}
+
+/// `G_j(q)` of the module doc for `j = 0, 1, 2` (kg m⁴ rad/s).
+///
+/// # Errors
+/// [`LimitsError::Evaluation`] when `q` cannot be evaluated.
+pub fn planar_rate_numerators(
+    ev: &mut PlanarEvaluation<3>,
+    model: &PlanarModel,
+    q: &[f64; 3],
+    twist_peak: f64,
+    h_z: f64,
+) -> Result<[f64; 3], LimitsError> {
+    ev.update(model, q).map_err(|_| LimitsError::Evaluation)?;
+    let js = ev.jstar_base();
+    let c: [crate::Vec3; 3] = core::array::from_fn(|k| js.column(k).into_owned());
+    let pe = ev.spatial().p_e_base();
+    let e = crate::Vec3::new(-pe.y, pe.x, 1.0);
+    let d_zz = ev.d_zz();
+    let a = [c[1].cross(&c[2]), c[2].cross(&c[0]), c[0].cross(&c[1])];
+    Ok(core::array::from_fn(|j| {
+        twist_peak * d_zz * norm3(&a[j]) + libm::fabs(h_z) * libm::fabs(a[j].dot(&e))
+    }))
+}
+
+/// The tight planar rule of the module doc (sampled Lipschitz allowance):
+/// `|S0|` (kg m⁴) from `cells^3` grid configurations, each evaluated with
+/// its three forward neighbours.
+///
+/// # Errors
+/// [`LimitsError::BadTwist`], [`LimitsError::BadGrid`],
+/// [`LimitsError::Evaluation`], [`LimitsError::NonFinite`].
+pub fn s0_for_rates_planar_grid(
+    model: &PlanarModel,
+    twist_peak: f64,
+    h_z: f64,
+    limits: &RateLimits<3>,
+    cells: u16,
+) -> Result<GridS0, LimitsError> {
+    if !(twist_peak.is_finite() && twist_peak >= 0.0 && h_z.is_finite()) {
+        return Err(LimitsError::BadTwist);
+    }
+    if !GRID_CELLS.contains(&cells) {
+        return Err(LimitsError::BadGrid);
+    }
+    let n = usize::from(cells);
+    let h = 2.0 * core::f64::consts::PI / f64::from(cells);
+    let angle = |i: usize| -core::f64::consts::PI + h * (i as f64);
+    let mut ev = PlanarEvaluation::<3>::new();
+    let mut g_max = [0.0f64; 3];
+    // lip[j][i]: largest |G_j(q + h e_i) - G_j(q)| / h on the grid.
+    let mut lip = [[0.0f64; 3]; 3];
+    for i0 in 0..n {
+        for i1 in 0..n {
+            for i2 in 0..n {
+                let q = [angle(i0), angle(i1), angle(i2)];
+                let g = planar_rate_numerators(&mut ev, model, &q, twist_peak, h_z)?;
+                for (m, v) in g_max.iter_mut().zip(g.iter()) {
+                    *m = m.max(*v);
+                }
+                for axis in 0..3 {
+                    let mut qn = q;
+                    qn[axis] += h;
+                    let gn = planar_rate_numerators(&mut ev, model, &qn, twist_peak, h_z)?;
+                    for ((l, a), b) in lip.iter_mut().zip(g.iter()).zip(gn.iter()) {
+                        l[axis] = l[axis].max(libm::fabs(b - a) / h);
+                    }
+                }
+            }
+        }
+    }
+    let mut out = GridS0 {
+        s0: 0.0,
+        grid_max: 0.0,
+        cells,
+        spacing: h,
+        joint: 0,
+    };
+    for (j, ((m, l), v)) in g_max
+        .iter()
+        .zip(lip.iter())
+        .zip(limits.v_max.iter())
+        .enumerate()
+    {
+        let allowance = GRID_SAFETY * (l[0] + l[1] + l[2]) * h / 2.0;
+        let s0_j = (m + allowance) / v;
+        out.grid_max = out.grid_max.max(m / v);
+        if s0_j > out.s0 {
+            out.s0 = s0_j;
+            out.joint = j;
+        }
+    }
+    if out.s0.is_finite() {
+        Ok(out)
+    } else {
+        Err(LimitsError::NonFinite)
+    }
 }

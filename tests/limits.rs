@@ -13,8 +13,8 @@
 //!   bounded so that a change making the rule vacuous fails.
 
 use dsguard::limits::{
-    planar_twist_peak, s0_for_rates_planar, s0_for_rates_spatial, ConfigBounds, LimitsError,
-    RateLimits,
+    planar_rate_numerators, planar_twist_peak, s0_for_rates_planar, s0_for_rates_planar_grid,
+    s0_for_rates_spatial, ConfigBounds, LimitsError, RateLimits, GRID_SAFETY,
 };
 use dsguard::{robots, Evaluation, PlanarEvaluation};
 use rand::{Rng, SeedableRng};
@@ -117,6 +117,103 @@ fn planar_rule_holds_and_reports_its_conservatism() {
     // it lies above every sampled |S| (the ratio is printed). Pin it so
     // that a change making the bounds looser still fails.
     assert!(s0 / s_emp < 1e5, "rule {s0:e} emp {s_emp:e} max {s_max:e}");
+}
+
+/// The tight grid rule (sampled Lipschitz allowance) on the example: its
+/// numerators `G_j` agree with the rates solved column by column, no sample
+/// above its `S0` exceeds a limit, and it is not vacuous (below the largest
+/// sampled `|S|`, within a stated factor of the empirical margin).
+#[test]
+fn planar_grid_rule_is_tight_and_holds() {
+    let model = robots::planar3().unwrap();
+    let path = robots::planar3_example_path().unwrap();
+    let h_z = robots::PLANAR3_EXAMPLE_H_Z;
+    let v_max = [0.5, 0.5, 1.0];
+    let limits = RateLimits::try_new(v_max).unwrap();
+    let v_peak = planar_twist_peak(&path, 4096);
+    let proven = s0_for_rates_planar(&model, v_peak, h_z, &limits).unwrap();
+    let coarse = s0_for_rates_planar_grid(&model, v_peak, h_z, &limits, 24).unwrap();
+    let grid = s0_for_rates_planar_grid(&model, v_peak, h_z, &limits, 48).unwrap();
+    assert!(grid.grid_max < grid.s0 && grid.s0 < proven);
+    // A finer grid does not raise the grid maximum much and lowers the allowance.
+    assert!(grid.s0 <= coarse.s0 * 1.001, "{grid:?} vs {coarse:?}");
+    assert!(grid.grid_max >= coarse.grid_max * 0.98);
+
+    let mut rng = ChaCha8Rng::seed_from_u64(1919);
+    let mut ev = PlanarEvaluation::<3>::new();
+    let mut ev_g = PlanarEvaluation::<3>::new();
+    let (mut above, mut worst_above, mut s_emp, mut s_max) = (0usize, 0.0f64, 0.0f64, 0.0f64);
+    let mut g_sampled = 0.0f64;
+    for _ in 0..SAMPLES {
+        let q: [f64; 3] = core::array::from_fn(|_| rng.random_range(-3.2..3.2));
+        ev.update(&model, &q).unwrap();
+        let s = ev.measures().s;
+        s_max = s_max.max(s.abs());
+        let g = planar_rate_numerators(&mut ev_g, &model, &q, v_peak, h_z).unwrap();
+        for (gj, v) in g.iter().zip(v_max.iter()) {
+            g_sampled = g_sampled.max(gj / v);
+        }
+        let Some(c0) = ev.solve_task(&[1.0, 0.0, 0.0]) else {
+            continue;
+        };
+        let c1 = ev.solve_task(&[0.0, 1.0, 0.0]).unwrap();
+        let c2 = ev.solve_task(&[0.0, 0.0, 1.0]).unwrap();
+        let pe = ev.spatial().p_e_base();
+        let w = h_z / ev.d_zz();
+        let d = [-pe.y * w, pe.x * w, w];
+        let r = worst_ratio(&[c0, c1, c2], &d, v_peak, &v_max);
+        // Independent route: G_j / |S| is the worst rate of joint j.
+        let r_g = g
+            .iter()
+            .zip(v_max.iter())
+            .map(|(gj, v)| gj / s.abs() / v)
+            .fold(0.0f64, f64::max);
+        assert!(
+            (r - r_g).abs() <= 1e-9 * r.max(1.0),
+            "q {q:?}: {r} vs {r_g}"
+        );
+        if s.abs() >= grid.s0 {
+            above += 1;
+            worst_above = worst_above.max(r);
+            assert!(
+                r <= 1.0,
+                "q {q:?}: |S| {s:e} >= S0 {:e}, ratio {r}",
+                grid.s0
+            );
+        }
+        if r > 1.0 {
+            s_emp = s_emp.max(s.abs());
+        }
+    }
+    println!(
+        "planar grid rule (n = 48, safety {GRID_SAFETY}): S0 {:.4} kg m^4 (grid max {:.4}, \
+         n = 24: {:.4}), proven {proven:.4e}, empirical {s_emp:.4} (ratio {:.3}), \
+         sampled max G/v {g_sampled:.4}, max |S| {s_max:.4}, {above} of {SAMPLES} above S0, \
+         worst rate there {worst_above:.4} of the limit",
+        grid.s0,
+        grid.grid_max,
+        coarse.s0,
+        grid.s0 / s_emp
+    );
+    assert!(
+        g_sampled <= grid.s0,
+        "a sample's G/v {g_sampled} above S0 {grid:?}"
+    );
+    assert!(s_emp > 0.0 && grid.s0 >= s_emp);
+    assert!(
+        grid.s0 < s_max,
+        "vacuous: S0 {grid:?} above every |S| ({s_max})"
+    );
+    assert!(grid.s0 / s_emp < 4.0, "{grid:?} vs empirical {s_emp}");
+    assert!(above > 0);
+    assert_eq!(
+        s0_for_rates_planar_grid(&model, v_peak, h_z, &limits, 4),
+        Err(LimitsError::BadGrid)
+    );
+    assert_eq!(
+        s0_for_rates_planar_grid(&model, f64::NAN, h_z, &limits, 32),
+        Err(LimitsError::BadTwist)
+    );
 }
 
 #[test]
