@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use dsguard::limits::{planar_twist_peak, s0_for_rates_planar, RateLimits};
+use dsguard::limits::{planar_twist_peak, s0_for_rates_planar_grid, RateLimits};
 use dsguard_files::urdf::{self, LoadOptions, LoadedModel, PlanarMode};
 use dsguard_ground::plan::{self, PlanCliError};
 use dsguard_ground::robust::auto_s0;
@@ -58,13 +58,15 @@ fn auto_s0_is_the_limits_rule() {
         plan::MomentumSpec::Scalar(h) => h,
         plan::MomentumSpec::Vector(v) => v[2],
     };
-    let direct = s0_for_rates_planar(
+    let direct = s0_for_rates_planar_grid(
         m,
         planar_twist_peak(&path, auto_s0::TWIST_SAMPLES),
         h_z,
         &RateLimits::try_new([0.5, 0.5, 1.0]).unwrap(),
+        auto_s0::GRID_CELLS,
     )
-    .unwrap();
+    .unwrap()
+    .s0;
     assert!(direct > 0.0);
     assert_eq!(s0, -direct, "side = -1 keeps S below -|S0|");
     // One value for every joint: the smallest limit binds the same way.
@@ -72,6 +74,33 @@ fn auto_s0_is_the_limits_rule() {
     let sc1 = plan::parse_scenario(&one, "auto.toml").unwrap();
     let s1 = auto_s0::resolve(&sc1, &robot.model).unwrap();
     assert!(s1 > 0.0 && s1 >= direct, "{s1} vs {direct}");
+}
+
+/// The example with `s0 = "auto"` (limits 0.5, 0.5, 1 rad/s): the tight
+/// rule's margin leaves a non-empty feasible set, and it is within a few
+/// percent of the rule's value on the core's test (about 25.9 kg m^4,
+/// against the empirical 19).
+#[test]
+fn auto_s0_example_has_a_feasible_set() {
+    let dir = std::env::temp_dir().join(format!("robust2_auto_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = example_with("s0 = \"auto\"", "[limits]\nv_max = [0.5, 0.5, 1.0]\n");
+    // The scenario names its robot relative to its own folder: write it there.
+    let file = dir.join("auto_example.toml");
+    let robot = root().join("robots/planar3.urdf");
+    let text = text.replace("../robots/planar3.urdf", robot.to_str().unwrap());
+    std::fs::write(&file, text).unwrap();
+    let report = plan::run(&file, &dir.join("out"), &mut |_, _, _| {}).unwrap();
+    assert_eq!(report["s0_auto"], true);
+    let s0 = report["s0"].as_f64().unwrap();
+    assert!(s0 > 19.0 && s0 < 30.0, "S0 {s0}");
+    let frac = report["feasible_fraction"].as_f64().unwrap();
+    println!(
+        "auto S0 {s0:.4} kg m^4: feasible fraction {frac:.4}, set {}",
+        report["feasible"]
+    );
+    assert!(frac > 0.0 && frac < 1.0, "feasible fraction {frac}");
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]

@@ -6,8 +6,16 @@
 //! the quintic law: exact for the spatial line (its twist is a fixed vector
 //! times `u_dot`, largest at `t_f / 2`), sampled for planar curves
 //! ([`dsguard::limits::planar_twist_peak`], 4096 samples).
+//!
+//! Planar robots use the tight grid rule
+//! ([`dsguard::limits::s0_for_rates_planar_grid`], [`GRID_CELLS`] points per
+//! joint, sampled Lipschitz allowance); spatial robots the proven
+//! Cramer–Hadamard rule ([`dsguard::limits::s0_for_rates_spatial`]), which
+//! is safe but far above every reachable `|S|` on the built-in arm.
 
-use dsguard::limits::{planar_twist_peak, s0_for_rates_planar, s0_for_rates_spatial, RateLimits};
+use dsguard::limits::{
+    planar_twist_peak, s0_for_rates_planar_grid, s0_for_rates_spatial, RateLimits,
+};
 use dsguard::path::{PlanarPath, SpatialLine};
 use dsguard::{PlanarModel, RobotModel};
 use serde::Deserialize;
@@ -27,6 +35,9 @@ pub struct AutoLimits {
 
 /// Samples of the planar twist peak.
 pub const TWIST_SAMPLES: u32 = 4096;
+
+/// Grid points per joint of the planar rule (`48^3` configurations).
+pub const GRID_CELLS: u16 = 48;
 
 fn per_joint<const N: usize>(l: &AutoLimits) -> Result<RateLimits<N>, String> {
     let v: [f64; N] = match l.v_max.as_slice() {
@@ -61,9 +72,9 @@ pub fn planar(
     h_z: f64,
 ) -> Result<f64, String> {
     let peak = planar_twist_peak(path, TWIST_SAMPLES);
-    let s0 = s0_for_rates_planar(model, peak, h_z, &per_joint(l)?)
+    let s0 = s0_for_rates_planar_grid(model, peak, h_z, &per_joint(l)?, GRID_CELLS)
         .map_err(|e| format!("s0 = \"auto\": {e}"))?;
-    signed(l, s0)
+    signed(l, s0.s0)
 }
 
 /// `S0` (kg³ m⁹) of a spatial scenario.
