@@ -80,10 +80,12 @@ fn direct_clear(c: &Campaign, theta_in: f64, z: &Draws) -> bool {
     let bodies: Vec<Body> = std::iter::once(m.base())
         .chain(m.links().iter())
         .zip(z.body.iter())
-        .map(|(b, zb)| {
+        .enumerate()
+        .map(|(k, (b, zb))| {
+            let c = d.com_abs.of(k);
             Body::try_new(
-                b.mass() * (1.0 + d.mass_rel * zb[0]),
-                b.com() + Vec3::new(d.com_abs * zb[1], d.com_abs * zb[2], 0.0),
+                b.mass() + (b.mass() * d.mass_rel + d.mass_abs.of(k)) * zb[0],
+                b.com() + Vec3::new(c * zb[1], c * zb[2], 0.0),
                 b.inertia() * (1.0 + d.inertia_rel * zb[3]),
             )
             .unwrap()
@@ -229,4 +231,89 @@ fn four_shard_processes_merge_into_the_single_run() {
         .unwrap();
     assert_eq!(st.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&st.stderr).contains("3 of 4 shards"));
+}
+
+/// A robust scenario with only the given `[dispersion]` lines.
+fn scenario_with(tag: &str, scan: u32, dispersion: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("dsguard-robust-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let plan = root().join("scenarios/planar3_parabola.toml");
+    let f = dir.join("case.toml");
+    std::fs::write(
+        &f,
+        format!(
+            "plan = {:?}\nscan = {scan}\nconfidence = 0.9\n[dispersion]\n{dispersion}\n",
+            plan.display().to_string()
+        ),
+    )
+    .unwrap();
+    f
+}
+
+/// Per-body absolute mass (kg) and CM (m) dispersions: both forms parse,
+/// an all-zero per-body table is the nominal system, bad entries are
+/// errors naming the body, and growing per-body dispersion shrinks the
+/// robust set (subsets, as for the relative ones).
+#[test]
+fn per_body_absolute_dispersions() {
+    use dsguard_ground::robust::PerBody;
+    let zero = Campaign::read(&scenario_with(
+        "pb0",
+        24,
+        "mass_abs = [0.0, 0.0, 0.0, 0.0]\ncom_abs = [0.0, 0.0, 0.0, 0.0]",
+    ))
+    .unwrap();
+    assert_eq!(zero.dispersion.mass_abs, PerBody::Each([0.0; 4]));
+    let r0 = robust::run(&zero, 8, 5, None, &quiet).unwrap();
+    assert_eq!(r0.robust_set_deg.clone().unwrap(), r0.nominal_set_deg);
+    assert!(r0
+        .clear
+        .iter()
+        .zip(&r0.nominal_clear)
+        .all(|(&n, &ok)| n == if ok { 8 } else { 0 }));
+
+    let c = Campaign::read(&scenario_with(
+        "pb1",
+        24,
+        "mass_abs = [10.0, 2.0, 1.5, 1.0]\ncom_abs = [0.02, 0.01, 0.01, 0.01]",
+    ))
+    .unwrap();
+    assert_eq!(c.dispersion.com_abs.of(0), 0.02);
+    assert_eq!(c.dispersion.com_abs.of(3), 0.01);
+    let base = c.dispersion;
+    let mut prev: Option<Vec<f64>> = None;
+    let mut sizes = Vec::new();
+    for f in [0.0, 1.0, 4.0] {
+        let r = robust::run(&c.with_dispersion(base.scaled(f)), 16, 7, None, &quiet).unwrap();
+        assert!(r.failed.iter().all(|&n| n == 0), "failed runs at scale {f}");
+        let set = r.robust_set_deg.clone().unwrap();
+        if f == 0.0 {
+            assert_eq!(set, r.nominal_set_deg);
+        }
+        if let Some(pv) = &prev {
+            assert!(
+                set.iter().all(|a| pv.contains(a)),
+                "scale {f}: {set:?} vs {pv:?}"
+            );
+        }
+        sizes.push(set.len());
+        prev = Some(set);
+    }
+    println!("per-body robust set sizes at scales 0, 1, 4: {sizes:?}");
+    assert!(
+        sizes[2] < sizes[0],
+        "per-body dispersion must cost attitudes: {sizes:?}"
+    );
+
+    for (bad, needle) in [
+        ("mass_abs = [1.0, -1.0, 0.0, 0.0]", "body 1"),
+        ("com_abs = [0.0, 0.0, 0.0, 2.0]", "body 3"),
+    ] {
+        match Campaign::read(&scenario_with("pbbad", 24, bad)) {
+            Err(e) => assert!(e.to_string().contains(needle), "{e}"),
+            Ok(_) => panic!("{bad} accepted"),
+        }
+    }
+    // Three values for four bodies is a parse error.
+    assert!(Campaign::read(&scenario_with("pblen", 24, "mass_abs = [1.0, 1.0, 1.0]")).is_err());
 }

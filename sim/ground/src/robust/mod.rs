@@ -6,8 +6,8 @@
 //! file) and its dispersions, each the standard deviation of a normal error:
 //!
 //! ```text
-//! m_k'   = m_k (1 + mass_rel z)                 every body k = 0..N
-//! c_k'   = c_k + com_abs [z, z, 0]              (in the motion plane)
+//! m_k'   = m_k + (m_k mass_rel + mass_abs_k) z   every body k = 0..N
+//! c_k'   = c_k + com_abs_k [z, z, 0]            (in the motion plane)
 //! I_k'   = I_k (1 + inertia_rel z)
 //! h'     = h + h_abs z                          (the estimate's error)
 //! theta' = theta_in + attitude_deg z            (initial attitude knowledge)
@@ -87,6 +87,41 @@ fn invalid(m: impl Into<String>) -> RobustError {
     RobustError::Invalid(m.into())
 }
 
+/// Bodies of the planar arm (base and three links).
+pub const BODIES: usize = 4;
+
+/// An absolute dispersion given for every body alike or per body (base first).
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(untagged)]
+pub enum PerBody {
+    /// One value for every body.
+    All(f64),
+    /// One value per body, base first.
+    Each([f64; BODIES]),
+}
+
+impl Default for PerBody {
+    fn default() -> Self {
+        PerBody::All(0.0)
+    }
+}
+
+impl PerBody {
+    /// The value of body `k` (0 = base).
+    pub fn of(&self, k: usize) -> f64 {
+        match self {
+            PerBody::All(v) => *v,
+            PerBody::Each(v) => v.get(k).copied().unwrap_or(0.0),
+        }
+    }
+    fn scaled(&self, f: f64) -> PerBody {
+        match self {
+            PerBody::All(v) => PerBody::All(v * f),
+            PerBody::Each(v) => PerBody::Each(v.map(|x| x * f)),
+        }
+    }
+}
+
 /// The `[dispersion]` table: standard deviations (module doc); all default 0.
 #[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -94,9 +129,14 @@ pub struct Dispersion {
     /// Relative mass error of every body (1 sigma).
     #[serde(default)]
     pub mass_rel: f64,
-    /// CM position error of every body, per in-plane coordinate (m, 1 sigma).
+    /// Absolute mass error (kg, 1 sigma), every body or per body; its
+    /// standard deviation adds to `m_k mass_rel` (one draw per body).
     #[serde(default)]
-    pub com_abs: f64,
+    pub mass_abs: PerBody,
+    /// CM position error, per in-plane coordinate (m, 1 sigma), every body
+    /// or per body.
+    #[serde(default)]
+    pub com_abs: PerBody,
     /// Relative inertia error of every body (1 sigma).
     #[serde(default)]
     pub inertia_rel: f64,
@@ -113,16 +153,28 @@ impl Dispersion {
     pub fn scaled(&self, f: f64) -> Dispersion {
         Dispersion {
             mass_rel: self.mass_rel * f,
-            com_abs: self.com_abs * f,
+            mass_abs: self.mass_abs.scaled(f),
+            com_abs: self.com_abs.scaled(f),
             inertia_rel: self.inertia_rel * f,
             h_abs: self.h_abs * f,
             attitude_deg: self.attitude_deg * f,
         }
     }
     fn validate(&self) -> Result<(), RobustError> {
+        for k in 0..BODIES {
+            for (key, v, hi) in [
+                ("mass_abs", self.mass_abs.of(k), 1e3),
+                ("com_abs", self.com_abs.of(k), 1.0),
+            ] {
+                if !(v.is_finite() && (0.0..=hi).contains(&v)) {
+                    return Err(invalid(format!(
+                        "dispersion.{key} (body {k}, 0 = base) must be in 0..={hi} (got {v})"
+                    )));
+                }
+            }
+        }
         for (k, v, hi) in [
             ("mass_rel", self.mass_rel, 0.3),
-            ("com_abs", self.com_abs, 1.0),
             ("inertia_rel", self.inertia_rel, 0.3),
             ("h_abs", self.h_abs, 1e3),
             ("attitude_deg", self.attitude_deg, 180.0),
@@ -211,11 +263,13 @@ pub enum Verdict {
     Failed,
 }
 
-fn perturb_body(b: &Body, z: &[f64; 4], d: &Dispersion) -> Option<Body> {
+/// Body `k` (0 = base) of a sampled system (module doc).
+fn perturb_body(b: &Body, k: usize, z: &[f64; 4], d: &Dispersion) -> Option<Body> {
     let [zm, zx, zy, zi] = *z;
-    let com = b.com() + Vec3::new(d.com_abs * zx, d.com_abs * zy, 0.0);
+    let c = d.com_abs.of(k);
+    let com = b.com() + Vec3::new(c * zx, c * zy, 0.0);
     Body::try_new(
-        b.mass() * (1.0 + d.mass_rel * zm),
+        b.mass() + (b.mass() * d.mass_rel + d.mass_abs.of(k)) * zm,
         com,
         b.inertia() * (1.0 + d.inertia_rel * zi),
     )
@@ -267,6 +321,11 @@ impl Campaign {
                 "robust campaigns take planar robots (the spatial map is not done yet)",
             ));
         };
+        let s0 = if sc.s0_auto {
+            auto_s0::resolve(&sc, &robot.model).map_err(RobustError::Plan)?
+        } else {
+            sc.s0
+        };
         let h_z = match sc.h {
             MomentumSpec::Scalar(h) => h,
             MomentumSpec::Vector([0.0, 0.0, h]) => h,
@@ -287,7 +346,7 @@ impl Campaign {
             model,
             path,
             h_z,
-            s0: sc.s0,
+            s0,
             elbow,
             tol,
             attitudes: (0..scan)
@@ -337,12 +396,12 @@ impl Campaign {
         let d = &self.dispersion;
         let m = self.model.model();
         let [zb, l1, l2, l3] = &z.body;
-        let base = perturb_body(m.base(), zb, d)?;
+        let base = perturb_body(m.base(), 0, zb, d)?;
         let links = m.links();
         let new_links = [
-            perturb_body(&links[0], l1, d)?,
-            perturb_body(&links[1], l2, d)?,
-            perturb_body(&links[2], l3, d)?,
+            perturb_body(&links[0], 1, l1, d)?,
+            perturb_body(&links[1], 2, l2, d)?,
+            perturb_body(&links[2], 3, l3, d)?,
         ];
         let rm = RobotModel::try_new(base, *m.joints(), new_links, *m.ee()).ok()?;
         PlanarModel::try_new(rm).ok()
