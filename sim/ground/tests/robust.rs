@@ -317,3 +317,46 @@ fn per_body_absolute_dispersions() {
     // Three values for four bodies is a parse error.
     assert!(Campaign::read(&scenario_with("pblen", 24, "mass_abs = [1.0, 1.0, 1.0]")).is_err());
 }
+
+/// Joint encoder bias: a zero bias (either form) is the nominal system, a
+/// growing bias shrinks the robust set (subsets), bad values are errors.
+#[test]
+fn encoder_bias_zero_is_nominal_and_growth_shrinks_the_set() {
+    use dsguard_ground::robust::PerJoint;
+    let zero = Campaign::read(&scenario_with("eb0", 24, "encoder_bias = [0.0, 0.0, 0.0]")).unwrap();
+    assert_eq!(zero.dispersion.encoder_bias, PerJoint::Each([0.0; 3]));
+    let r0 = robust::run(&zero, 6, 5, None, &quiet).unwrap();
+    assert_eq!(r0.robust_set_deg.clone().unwrap(), r0.nominal_set_deg);
+
+    let c = Campaign::read(&scenario_with("eb1", 24, "encoder_bias = 0.05")).unwrap();
+    assert_eq!(c.dispersion.encoder_bias.of(2), 0.05);
+    let base = c.dispersion;
+    let mut prev: Option<Vec<f64>> = None;
+    let mut sizes = Vec::new();
+    for f in [0.0, 1.0, 4.0] {
+        let r = robust::run(&c.with_dispersion(base.scaled(f)), 12, 9, None, &quiet).unwrap();
+        assert!(r.failed.iter().all(|&n| n == 0), "failed runs at scale {f}");
+        let set = r.robust_set_deg.clone().unwrap();
+        if f == 0.0 {
+            assert_eq!(set, r.nominal_set_deg);
+        }
+        if let Some(pv) = &prev {
+            assert!(
+                set.iter().all(|a| pv.contains(a)),
+                "scale {f}: {set:?} vs {pv:?}"
+            );
+        }
+        sizes.push(set.len());
+        prev = Some(set);
+    }
+    println!("encoder bias (0.05 rad 1 sigma) robust set sizes at scales 0, 1, 4: {sizes:?}");
+    assert!(sizes[2] < sizes[0], "bias must cost attitudes: {sizes:?}");
+    match Campaign::read(&scenario_with(
+        "ebbad",
+        24,
+        "encoder_bias = [0.0, 0.9, 0.0]",
+    )) {
+        Err(e) => assert!(e.to_string().contains("joint 2"), "{e}"),
+        Ok(_) => panic!("a 0.9 rad bias accepted"),
+    }
+}

@@ -11,7 +11,15 @@
 //! I_k'   = I_k (1 + inertia_rel z)
 //! h'     = h + h_abs z                          (the estimate's error)
 //! theta' = theta_in + attitude_deg z            (initial attitude knowledge)
+//! beta_j = encoder_bias_j z                     (joint encoder bias, rad)
 //! ```
+//!
+//! The encoder bias does not change the motion (the sampled system runs the
+//! path as the others do); it changes what the margin monitor sees: the
+//! encoders read `q + beta`, and the monitor evaluates `S` there. A sample
+//! with a bias is clear only if the true run is clear **and** the monitored
+//! `S(q + beta)` keeps the margin at every one of [`MONITOR_NODES`] nodes
+//! recorded along the run (sampled in time, not between nodes).
 //!
 //! Sample `k` is one system: its draws `z` come from the ChaCha8 stream
 //! `k` of the key `seed` (`ChaCha8Rng::seed_from_u64(seed)`, `set_stream(k)`),
@@ -41,11 +49,11 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use dsguard::follow::Tolerance;
-use dsguard::ik::Elbow;
+use dsguard::follow::{follow, Outcome, PlanarFlow, RunSpec, Sample, Tolerance};
+use dsguard::ik::{Elbow, PlanarIk};
 use dsguard::model::Body;
 use dsguard::planner::planar::{PlanarPlanner, PlanarProblem};
-use dsguard::{PlanarModel, RobotModel, Vec3};
+use dsguard::{PlanarEvaluation, PlanarModel, RobotModel, Vec3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -122,6 +130,48 @@ impl PerBody {
     }
 }
 
+/// Joints of the planar arm.
+pub const JOINTS: usize = 3;
+
+/// Nodes recorded along a biased sample's run for the monitor check.
+pub const MONITOR_NODES: usize = 401;
+
+/// Joint encoder bias (rad, 1 sigma): one value for every joint or one per joint.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(untagged)]
+pub enum PerJoint {
+    /// One value for every joint.
+    All(f64),
+    /// One value per joint.
+    Each([f64; JOINTS]),
+}
+
+impl Default for PerJoint {
+    fn default() -> Self {
+        PerJoint::All(0.0)
+    }
+}
+
+impl PerJoint {
+    /// The value of joint `j` (0-based).
+    pub fn of(&self, j: usize) -> f64 {
+        match self {
+            PerJoint::All(v) => *v,
+            PerJoint::Each(v) => v.get(j).copied().unwrap_or(0.0),
+        }
+    }
+    fn scaled(&self, f: f64) -> PerJoint {
+        match self {
+            PerJoint::All(v) => PerJoint::All(v * f),
+            PerJoint::Each(v) => PerJoint::Each(v.map(|x| x * f)),
+        }
+    }
+    /// Every value is zero.
+    pub fn is_zero(&self) -> bool {
+        (0..JOINTS).all(|j| self.of(j) == 0.0)
+    }
+}
+
 /// The `[dispersion]` table: standard deviations (module doc); all default 0.
 #[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -146,6 +196,9 @@ pub struct Dispersion {
     /// Initial attitude knowledge error (deg, 1 sigma).
     #[serde(default)]
     pub attitude_deg: f64,
+    /// Joint encoder bias (rad, 1 sigma), every joint or per joint.
+    #[serde(default)]
+    pub encoder_bias: PerJoint,
 }
 
 impl Dispersion {
@@ -158,6 +211,7 @@ impl Dispersion {
             inertia_rel: self.inertia_rel * f,
             h_abs: self.h_abs * f,
             attitude_deg: self.attitude_deg * f,
+            encoder_bias: self.encoder_bias.scaled(f),
         }
     }
     fn validate(&self) -> Result<(), RobustError> {
@@ -171,6 +225,15 @@ impl Dispersion {
                         "dispersion.{key} (body {k}, 0 = base) must be in 0..={hi} (got {v})"
                     )));
                 }
+            }
+        }
+        for j in 0..JOINTS {
+            let v = self.encoder_bias.of(j);
+            if !(v.is_finite() && (0.0..=0.5).contains(&v)) {
+                return Err(invalid(format!(
+                    "dispersion.encoder_bias (joint {}) must be in 0..=0.5 rad (got {v})",
+                    j + 1
+                )));
             }
         }
         for (k, v, hi) in [
@@ -232,6 +295,8 @@ pub struct Draws {
     pub h: f64,
     /// Initial attitude.
     pub attitude: f64,
+    /// Joint encoder bias (drawn last, so the draws before it are unchanged).
+    pub bias: [f64; JOINTS],
 }
 
 impl Draws {
@@ -248,7 +313,13 @@ impl Draws {
         }
         let h = z();
         let attitude = z();
-        Draws { body, h, attitude }
+        let bias = [z(), z(), z()];
+        Draws {
+            body,
+            h,
+            attitude,
+            bias,
+        }
     }
 }
 
@@ -410,13 +481,16 @@ impl Campaign {
     /// The verdicts of the system of draws `z` (`None`: the nominal system)
     /// at every scan attitude.
     pub fn verdicts(&self, z: Option<&Draws>) -> Vec<Verdict> {
-        let (model, h_z, e) = match z {
-            None => (self.model, self.h_z, 0.0),
+        let (model, h_z, e, bias) = match z {
+            None => (self.model, self.h_z, 0.0, None),
             Some(z) => match self.sampled_model(z) {
                 Some(m) => (
                     m,
                     self.h_z + self.dispersion.h_abs * z.h,
                     self.dispersion.attitude_deg.to_radians() * z.attitude,
+                    (!self.dispersion.encoder_bias.is_zero()).then(|| {
+                        core::array::from_fn(|j| self.dispersion.encoder_bias.of(j) * z.bias[j])
+                    }),
                 ),
                 None => return vec![Verdict::Failed; self.attitudes.len()],
             },
@@ -434,11 +508,58 @@ impl Campaign {
         self.attitudes
             .iter()
             .map(|th| match planner.worst_margin(th + e) {
-                Ok((g, _)) if g > 0.0 => Verdict::Clear,
+                Ok((g, _)) if g > 0.0 => match bias {
+                    None => Verdict::Clear,
+                    Some(b) => self.monitored(&model, h_z, th + e, &b),
+                },
                 Ok(_) => Verdict::NotClear,
                 Err(_) => Verdict::Failed,
             })
             .collect()
+    }
+
+    /// The monitor check of a biased sample (module doc): the run from
+    /// `theta` recorded at [`MONITOR_NODES`] nodes, `S` re-evaluated at the
+    /// encoder readings `q + bias`; clear when every node keeps the margin.
+    fn monitored(
+        &self,
+        model: &PlanarModel,
+        h_z: f64,
+        theta: f64,
+        bias: &[f64; JOINTS],
+    ) -> Verdict {
+        let Ok(ik) = PlanarIk::try_new(model) else {
+            return Verdict::Failed;
+        };
+        let Ok(q) = ik.solve(&self.path.pose(0.0), theta, self.elbow) else {
+            return Verdict::NotClear;
+        };
+        let mut flow = PlanarFlow::new(model, &self.path, h_z, 0.0);
+        let spec = RunSpec {
+            duration: self.path.t_f(),
+            s0: self.s0,
+            stop_on_breach: false,
+            tol: self.tol,
+        };
+        let mut nodes = vec![Sample::<4>::default(); MONITOR_NODES];
+        let Ok(run) = follow(&mut flow, &[q[0], q[1], q[2], theta], &spec, &mut nodes) else {
+            return Verdict::Failed;
+        };
+        if !matches!(run.outcome, Outcome::Completed) || run.worst_margin.0 <= 0.0 {
+            return Verdict::NotClear;
+        }
+        let mut ev = PlanarEvaluation::<3>::new();
+        let side = self.s0.signum();
+        for n in nodes.iter().take(run.recorded) {
+            let read = [n.x[0] + bias[0], n.x[1] + bias[1], n.x[2] + bias[2]];
+            if ev.update(model, &read).is_err() {
+                return Verdict::NotClear;
+            }
+            if side * (ev.measures().s - self.s0) <= 0.0 {
+                return Verdict::NotClear;
+            }
+        }
+        Verdict::Clear
     }
 }
 
