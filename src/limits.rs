@@ -438,9 +438,7 @@ pub fn planar_rate_numerators(
     let e = crate::Vec3::new(-pe.y, pe.x, 1.0);
     let d_zz = ev.d_zz();
     let a = [c[1].cross(&c[2]), c[2].cross(&c[0]), c[0].cross(&c[1])];
-    Ok(core::array::from_fn(|j| {
-        twist_peak * d_zz * norm3(&a[j]) + libm::fabs(h_z) * libm::fabs(a[j].dot(&e))
-    }))
+    Ok(a.map(|aj| twist_peak * d_zz * norm3(&aj) + libm::fabs(h_z) * libm::fabs(aj.dot(&e))))
 }
 
 /// The tight planar rule of the module doc (sampled Lipschitz allowance):
@@ -478,12 +476,16 @@ pub fn s0_for_rates_planar_grid(
                 for (m, v) in g_max.iter_mut().zip(g.iter()) {
                     *m = m.max(*v);
                 }
-                for axis in 0..3 {
-                    let mut qn = q;
-                    qn[axis] += h;
+                for (axis, step) in [[h, 0.0, 0.0], [0.0, h, 0.0], [0.0, 0.0, h]]
+                    .iter()
+                    .enumerate()
+                {
+                    let qn = [q[0] + step[0], q[1] + step[1], q[2] + step[2]];
                     let gn = planar_rate_numerators(&mut ev, model, &qn, twist_peak, h_z)?;
                     for ((l, a), b) in lip.iter_mut().zip(g.iter()).zip(gn.iter()) {
-                        l[axis] = l[axis].max(libm::fabs(b - a) / h);
+                        if let Some(slot) = l.get_mut(axis) {
+                            *slot = slot.max(libm::fabs(b - a) / h);
+                        }
                     }
                 }
             }
