@@ -44,6 +44,23 @@ fn worst_ratio<const N: usize>(
     worst
 }
 
+/// [`worst_ratio`] of an updated planar evaluation: `J*p^-1` solved column
+/// by column, the drift `(h_z / D_zz) [-p_Ey, p_Ex, 1]`; `None` when singular.
+fn planar_worst_ratio(
+    ev: &PlanarEvaluation<3>,
+    h_z: f64,
+    v_peak: f64,
+    v_max: &[f64; 3],
+) -> Option<f64> {
+    let c0 = ev.solve_task(&[1.0, 0.0, 0.0])?;
+    let c1 = ev.solve_task(&[0.0, 1.0, 0.0])?;
+    let c2 = ev.solve_task(&[0.0, 0.0, 1.0])?;
+    let pe = ev.spatial().p_e_base();
+    let w = h_z / ev.d_zz();
+    let d = [-pe.y * w, pe.x * w, w];
+    Some(worst_ratio(&[c0, c1, c2], &d, v_peak, v_max))
+}
+
 #[test]
 fn planar_rule_holds_and_reports_its_conservatism() {
     let model = robots::planar3().unwrap();
@@ -81,15 +98,9 @@ fn planar_rule_holds_and_reports_its_conservatism() {
         }
         assert!(ev.d_zz() <= b.d_zz && ev.d_zz() >= b.lambda_min_d);
         assert!(ev.spatial().p_e_base().norm() <= b.p_e);
-        let Some(c0) = ev.solve_task(&[1.0, 0.0, 0.0]) else {
+        let Some(r) = planar_worst_ratio(&ev, h_z, v_peak, &v_max) else {
             continue;
         };
-        let c1 = ev.solve_task(&[0.0, 1.0, 0.0]).unwrap();
-        let c2 = ev.solve_task(&[0.0, 0.0, 1.0]).unwrap();
-        let pe = ev.spatial().p_e_base();
-        let w = h_z / ev.d_zz();
-        let d = [-pe.y * w, pe.x * w, w];
-        let r = worst_ratio(&[c0, c1, c2], &d, v_peak, &v_max);
         if s.abs() >= s0 {
             above += 1;
             worst_above = worst_above.max(r);
@@ -153,15 +164,9 @@ fn planar_grid_rule_is_tight_and_holds() {
         for (gj, v) in g.iter().zip(v_max.iter()) {
             g_sampled = g_sampled.max(gj / v);
         }
-        let Some(c0) = ev.solve_task(&[1.0, 0.0, 0.0]) else {
+        let Some(r) = planar_worst_ratio(&ev, h_z, v_peak, &v_max) else {
             continue;
         };
-        let c1 = ev.solve_task(&[0.0, 1.0, 0.0]).unwrap();
-        let c2 = ev.solve_task(&[0.0, 0.0, 1.0]).unwrap();
-        let pe = ev.spatial().p_e_base();
-        let w = h_z / ev.d_zz();
-        let d = [-pe.y * w, pe.x * w, w];
-        let r = worst_ratio(&[c0, c1, c2], &d, v_peak, &v_max);
         // Independent route: G_j / |S| is the worst rate of joint j.
         let r_g = g
             .iter()

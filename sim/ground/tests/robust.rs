@@ -250,6 +250,39 @@ fn scenario_with(tag: &str, scan: u32, dispersion: &str) -> PathBuf {
     f
 }
 
+/// The robust set sizes of `c` with its dispersions scaled by `scales`
+/// (the first 0): no failed run, scale 0 gives the nominal set, and each
+/// set lies inside the previous one.
+fn nested_set_sizes(c: &Campaign, scales: &[f64], samples: u64, seed: u64) -> Vec<usize> {
+    let base = c.dispersion;
+    let mut prev: Option<Vec<f64>> = None;
+    let mut sizes = Vec::new();
+    for &f in scales {
+        let r = robust::run(
+            &c.with_dispersion(base.scaled(f)),
+            samples,
+            seed,
+            None,
+            &quiet,
+        )
+        .unwrap();
+        assert!(r.failed.iter().all(|&n| n == 0), "failed runs at scale {f}");
+        let set = r.robust_set_deg.clone().unwrap();
+        if f == 0.0 {
+            assert_eq!(set, r.nominal_set_deg, "zero dispersion: robust == nominal");
+        }
+        if let Some(pv) = &prev {
+            assert!(
+                set.iter().all(|a| pv.contains(a)),
+                "scale {f}: {set:?} vs {pv:?}"
+            );
+        }
+        sizes.push(set.len());
+        prev = Some(set);
+    }
+    sizes
+}
+
 /// Per-body absolute mass (kg) and CM (m) dispersions: both forms parse,
 /// an all-zero per-body table is the nominal system, bad entries are
 /// errors naming the body, and growing per-body dispersion shrinks the
@@ -280,25 +313,7 @@ fn per_body_absolute_dispersions() {
     .unwrap();
     assert_eq!(c.dispersion.com_abs.of(0), 0.02);
     assert_eq!(c.dispersion.com_abs.of(3), 0.01);
-    let base = c.dispersion;
-    let mut prev: Option<Vec<f64>> = None;
-    let mut sizes = Vec::new();
-    for f in [0.0, 1.0, 4.0] {
-        let r = robust::run(&c.with_dispersion(base.scaled(f)), 16, 7, None, &quiet).unwrap();
-        assert!(r.failed.iter().all(|&n| n == 0), "failed runs at scale {f}");
-        let set = r.robust_set_deg.clone().unwrap();
-        if f == 0.0 {
-            assert_eq!(set, r.nominal_set_deg);
-        }
-        if let Some(pv) = &prev {
-            assert!(
-                set.iter().all(|a| pv.contains(a)),
-                "scale {f}: {set:?} vs {pv:?}"
-            );
-        }
-        sizes.push(set.len());
-        prev = Some(set);
-    }
+    let sizes = nested_set_sizes(&c, &[0.0, 1.0, 4.0], 16, 7);
     println!("per-body robust set sizes at scales 0, 1, 4: {sizes:?}");
     assert!(
         sizes[2] < sizes[0],
@@ -330,25 +345,7 @@ fn encoder_bias_zero_is_nominal_and_growth_shrinks_the_set() {
 
     let c = Campaign::read(&scenario_with("eb1", 24, "encoder_bias = 0.05")).unwrap();
     assert_eq!(c.dispersion.encoder_bias.of(2), 0.05);
-    let base = c.dispersion;
-    let mut prev: Option<Vec<f64>> = None;
-    let mut sizes = Vec::new();
-    for f in [0.0, 1.0, 4.0] {
-        let r = robust::run(&c.with_dispersion(base.scaled(f)), 12, 9, None, &quiet).unwrap();
-        assert!(r.failed.iter().all(|&n| n == 0), "failed runs at scale {f}");
-        let set = r.robust_set_deg.clone().unwrap();
-        if f == 0.0 {
-            assert_eq!(set, r.nominal_set_deg);
-        }
-        if let Some(pv) = &prev {
-            assert!(
-                set.iter().all(|a| pv.contains(a)),
-                "scale {f}: {set:?} vs {pv:?}"
-            );
-        }
-        sizes.push(set.len());
-        prev = Some(set);
-    }
+    let sizes = nested_set_sizes(&c, &[0.0, 1.0, 4.0], 12, 9);
     println!("encoder bias (0.05 rad 1 sigma) robust set sizes at scales 0, 1, 4: {sizes:?}");
     assert!(sizes[2] < sizes[0], "bias must cost attitudes: {sizes:?}");
     match Campaign::read(&scenario_with(
