@@ -40,16 +40,114 @@ fn root() -> PathBuf {
         .to_path_buf()
 }
 
-fn gen3_7dof_lockstep() -> TestResult {
+fn gen3_case(scenario: &str) -> Result<Case, String> {
     let r = root();
-    let case = Case::user(
-        &r.join("tests/robots/gen3_7dof_hil.toml"),
+    Case::user(
+        &r.join(scenario),
         Some(
             &r.join("robots/gen3_7dof_spacecraft.urdf")
                 .display()
                 .to_string(),
         ),
-    )?;
+    )
+}
+
+fn gen3_7dof_lockstep() -> TestResult {
+    let case = gen3_case("tests/robots/gen3_7dof_hil.toml")?;
+    check!(
+        case.planner_note.contains("from the scenario"),
+        "{}",
+        case.planner_note
+    );
+    fly_gen3(case)
+}
+
+/// Without `attitude` the planner picks the start: feasible with a
+/// positive predicted margin, and the lockstep run keeps `S` above `S0`.
+fn gen3_7dof_planned_attitude() -> TestResult {
+    let case = gen3_case("tests/robots/gen3_7dof_hil_planned.toml")?;
+    check!(
+        case.planner_note.contains("from the ground planner"),
+        "{}",
+        case.planner_note
+    );
+    check!(
+        case.predicted_margin.is_finite() && case.predicted_margin > 0.0,
+        "predicted margin {}",
+        case.predicted_margin
+    );
+    let norm = case.quat0.iter().map(|v| v * v).sum::<f64>().sqrt();
+    check!((norm - 1.0).abs() < 1e-9, "quat0 norm {norm}");
+    // the children rebuild the same case from the resolved scenario
+    let again = Case::build(&case.role_name())?;
+    check!(
+        again.quat0 == case.quat0 && again.q0 == case.q0 && again.s0 == case.s0,
+        "child case differs: {:?} {:?} {} vs {:?} {:?} {}",
+        again.quat0,
+        again.q0,
+        again.s0,
+        case.quat0,
+        case.q0,
+        case.s0
+    );
+    eprintln!("gen3 planned: {}", case.planner_note);
+    fly_gen3(case)
+}
+
+/// No feasible attitude (an `S0` beyond every start): a clear error
+/// before any flight.
+fn gen3_7dof_no_feasible_attitude() -> TestResult {
+    let r = root();
+    let text = std::fs::read_to_string(r.join("tests/robots/gen3_7dof_hil_planned.toml"))
+        .map_err(|e| e.to_string())?
+        .replace("s0_fraction = 0.1", "s0 = 1e30")
+        .replace("grid = 24", "grid = 4");
+    let urdf = r.join("robots/gen3_7dof_spacecraft.urdf");
+    match Case::user_from_text(&text, Some(&urdf.display().to_string())) {
+        Ok(c) => Err(format!("a case was built: {}", c.planner_note)),
+        Err(e) => {
+            check!(e.contains("no feasible initial attitude"), "{e}");
+            Ok(())
+        }
+    }
+}
+
+/// The flight configuration takes the URDF's `<limit>` ranges; joints
+/// without one keep the cable-wrap bound; a q0 outside them is refused.
+fn urdf_limits_in_flight_config() -> TestResult {
+    let case = gen3_case("tests/robots/gen3_7dof_hil.toml")?;
+    let cfg = case.flight_config::<7>(100.0)?;
+    let wrap = 4.0 * std::f64::consts::PI;
+    // robots/gen3_7dof_spacecraft.urdf: joints 2, 4, 6 limited, the odd
+    // ones continuous
+    let expect = [wrap, 2.41, wrap, 2.66, wrap, 2.23, wrap];
+    for (i, e) in expect.iter().enumerate() {
+        check!(
+            (cfg.limits.q_max[i] - e).abs() < 1e-12 && (cfg.limits.q_min[i] + e).abs() < 1e-12,
+            "joint {}: [{}, {}], expected +-{e}",
+            i + 1,
+            cfg.limits.q_min[i],
+            cfg.limits.q_max[i]
+        );
+    }
+    let r = root();
+    let text = std::fs::read_to_string(r.join("tests/robots/gen3_7dof_hil.toml"))
+        .map_err(|e| e.to_string())?
+        .replace("1.6, 0.0, 0.9", "2.7, 0.0, 0.9");
+    let urdf = r.join("robots/gen3_7dof_spacecraft.urdf");
+    match Case::user_from_text(&text, Some(&urdf.display().to_string())) {
+        Ok(_) => Err("q0 outside the limits accepted".into()),
+        Err(e) => {
+            check!(
+                e.contains("joint 4") && e.contains("outside its limits"),
+                "{e}"
+            );
+            Ok(())
+        }
+    }
+}
+
+fn fly_gen3(case: Case) -> TestResult {
     check!(case.n == 7, "{} joints", case.n);
     check!(case.s0 > 0.0, "redundant arm: S0 {} must be > 0", case.s0);
     let delta = match case.path {
@@ -109,8 +207,8 @@ fn gen3_7dof_lockstep() -> TestResult {
     .sqrt();
     check!(err < 0.011, "end point off the path's end by {err} m");
     eprintln!(
-        "gen3 7-joint: Done after {} ticks, S0 {s0:.4e}, S min {s_min:.4e}, end error {:.2e} m, {:.1} s wall",
-        f.ticks, err, run.wall_s
+        "gen3 7-joint: predicted margin {:.4e}, flown min margin {:.4e}; Done after {} ticks, S0 {s0:.4e}, S min {s_min:.4e}, end error {:.2e} m, {:.1} s wall",
+        run.case.predicted_margin, f.min_margin, f.ticks, err, run.wall_s
     );
     Ok(())
 }
@@ -191,8 +289,14 @@ fn main() -> ExitCode {
         return code;
     }
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
-    let tests: [TestCase; 2] = [
+    let tests: [TestCase; 5] = [
+        ("urdf_limits_in_flight_config", urdf_limits_in_flight_config),
+        (
+            "gen3_7dof_no_feasible_attitude",
+            gen3_7dof_no_feasible_attitude,
+        ),
         ("gen3_7dof_lockstep", gen3_7dof_lockstep),
+        ("gen3_7dof_planned_attitude", gen3_7dof_planned_attitude),
         ("hil_binary_user_arm", hil_binary_user_arm),
     ];
     let args: Vec<String> = std::env::args().skip(1).collect();

@@ -398,11 +398,22 @@ impl Case {
         let period_ns = dsguard_files::keys::flight_period_ns(rate_hz)?;
         let margin = MarginConfig::try_new(MarginParams::new(self.s0, 1.0 / rate_hz))
             .map_err(|e| format!("monitor: {e}"))?;
-        // the joints are continuous (robots/*.urdf); the angle limit is a
-        // cable-wrap bound of two turns either way
+        // the built-in joints are continuous (robots/*.urdf): the angle
+        // limit is the cable-wrap bound of two turns either way; a user's
+        // robot file brings its own `<limit>` ranges
+        let (mut q_min, mut q_max) = ([user::UNLIMITED_RANGE.0; N], [user::UNLIMITED_RANGE.1; N]);
+        if let Some(f) = &self.robot_file {
+            if f.q_range.len() != N {
+                return Err(format!("{} joint ranges for {N} joints", f.q_range.len()));
+            }
+            for (i, (lo, hi)) in f.q_range.iter().enumerate() {
+                q_min[i] = *lo;
+                q_max[i] = *hi;
+            }
+        }
         let limits = Limits {
-            q_min: [-4.0 * core::f64::consts::PI; N],
-            q_max: [4.0 * core::f64::consts::PI; N],
+            q_min,
+            q_max,
             v_max: [0.5; N],
             a_max: [1.0; N],
             decel: [1.0; N],

@@ -36,13 +36,18 @@
 
 use std::path::{Path, PathBuf};
 
+use dsguard::follow::Tolerance;
 use dsguard::frames::{Attitude, Vec3};
+use dsguard::ik::{quat_from_rotation, IkLimits};
 use dsguard::model::{PlanarModel, RobotModel};
+use dsguard::motion::NullSpace;
+use dsguard::path::SpatialLine;
+use dsguard::planner::spatial::{Candidate, Refine, SpatialPlanner, SpatialProblem};
 use dsguard::task::Task;
 use dsguard::{Evaluation, PlanarEvaluation};
 use dsguard_files::text::{read_text_file, toml_error_line, MAX_SCENARIO_BYTES};
-use dsguard_files::urdf::{self, LoadOptions, LoadedRobot, ModelVisitor};
-use dsguard_hal::executive::PathSpec;
+use dsguard_files::urdf::{self, LoadOptions, LoadedRobot, ModelVisitor, StateVisitor};
+use dsguard_hal::executive::{arm, PathSpec};
 use serde::{Deserialize, Serialize};
 
 use super::case::{Case, CasePath, Expectation};
@@ -85,6 +90,7 @@ struct Raw {
     s0_fraction: Option<f64>,
     q0: Option<Vec<f64>>,
     attitude: Option<[f64; 4]>,
+    grid: Option<u32>,
     null_gain: Option<f64>,
     expect: Option<String>,
     path: PathKeys,
@@ -104,6 +110,9 @@ pub struct RobotFile {
     pub planar: bool,
     /// Null-space gain of the executive (`Config::null_gain`).
     pub null_gain: f64,
+    /// Joint angle range `(lower, upper)` (rad), per moving joint: the
+    /// file's `<limit>`, or [`UNLIMITED_RANGE`] for a joint without one.
+    pub q_range: Vec<(f64, f64)>,
     /// The scenario with the robot path resolved (TOML).
     pub resolved: String,
 }
@@ -121,6 +130,11 @@ impl RobotFile {
     }
 }
 
+/// The angle range of a joint the file leaves unlimited (continuous, or
+/// revolute without bounds): a cable-wrap bound of two turns either way,
+/// since the executive needs a finite range (rad).
+pub const UNLIMITED_RANGE: (f64, f64) = (-4.0 * core::f64::consts::PI, 4.0 * core::f64::consts::PI);
+
 /// `S` of a loaded arm at `q` for its task.
 struct MeasureAt<'a>(&'a [f64]);
 
@@ -137,6 +151,133 @@ impl ModelVisitor for MeasureAt<'_> {
         let mut e = Evaluation::<N>::with_task(task).map_err(|e| e.to_string())?;
         e.update(model, &q).map_err(|e| format!("q0: {e}"))?;
         Ok(e.measures().s)
+    }
+}
+
+/// Default grid of the attitude search (`grid` key): small enough for a
+/// HIL run of a 7-joint arm to plan in seconds.
+pub const DEFAULT_GRID: u32 = 200;
+
+/// Largest accepted `grid`.
+pub const MAX_GRID: u32 = 100_000;
+
+/// Pattern-search rounds after the grid (as `dsguard plan`'s default).
+const REFINE_ROUNDS: u32 = 20;
+
+/// The initial attitude the ground planner chose for the user's path.
+#[derive(Clone, Debug)]
+struct Planned {
+    quat0: [f64; 4],
+    q0: Vec<f64>,
+    /// Predicted worst margin `sign(S0)(S - S0)` and its time (s).
+    worst: (f64, f64),
+    samples: u32,
+    feasible: u32,
+    evaluations: u32,
+}
+
+/// The ground planner's attitude search for the user's relative path
+/// (`SpatialPlanner::map_attitudes`, as `dsguard plan`): the path starts at
+/// the end-effector pose of the IK seed `seed` with the base at the
+/// identity, so the relative path becomes an absolute line; every grid
+/// attitude solves the start pose by IK from the seed and integrates the
+/// free run. The best feasible attitude (largest worst margin) whose
+/// initial joints lie inside `q_range` wins.
+struct PlanStart<'a> {
+    spec: &'a PathSpec,
+    seed: &'a [f64],
+    h: Vec3,
+    s0: f64,
+    grid: u32,
+    null_gain: f64,
+    q_range: &'a [(f64, f64)],
+}
+
+impl StateVisitor for PlanStart<'_> {
+    type Output = Result<Planned, String>;
+    fn planar<const N: usize, const D: usize>(self, _: &PlanarModel<N>, _: Task) -> Self::Output {
+        Err(format!(
+            "no `attitude`: the HIL attitude search covers spatial arms; give `attitude` for this {N}-joint planar arm"
+        ))
+    }
+    fn spatial<const N: usize, const D: usize>(
+        self,
+        model: &RobotModel<N>,
+        task: Task,
+    ) -> Self::Output {
+        let seed = joints::<N>(self.seed)?;
+        if self.spec.sagitta != 0.0 {
+            return Err(
+                "no `attitude`: the planner searches straight paths; set sagitta = 0 or give `attitude`"
+                    .into(),
+            );
+        }
+        let mut ev = Evaluation::<N>::without_task();
+        ev.update(model, &seed)
+            .map_err(|e| format!("q0 (IK seed): {e}"))?;
+        let k = ev.kinematics();
+        let (pa, qa) = (k.p_e, quat_from_rotation(&k.rot_e_base));
+        let qb = arm::rotate_by(&qa, &self.spec.delta_rot);
+        let t_f = self.spec.t_f;
+        let line = SpatialLine::try_new(pa, pa + self.spec.delta_r, qa, qb, t_f)
+            .map_err(|e| format!("planner path: {e:?}"))?;
+        let problem = SpatialProblem {
+            model,
+            path: &line,
+            h: self.h,
+            s0: self.s0,
+            tol: Tolerance::for_steps(t_f, 100),
+            seed,
+            branch: None,
+            ik: IkLimits::default(),
+        };
+        let mut planner = SpatialPlanner::<N, D>::try_with_task(
+            problem,
+            task,
+            NullSpace::climbing(self.null_gain),
+        )
+        .map_err(|e| format!("planner: {e:?}"))?;
+        let mut grid: Vec<Candidate<N>> = Vec::with_capacity(self.grid as usize);
+        let refine = Refine {
+            rounds: REFINE_ROUNDS,
+            step: 0.0,
+        };
+        let map = planner
+            .map_attitudes(self.grid, &refine, |_, c| grid.push(*c))
+            .map_err(|e| format!("planner: {e:?}"))?;
+        let inside = |c: &Candidate<N>| {
+            c.q0.is_some_and(|q| {
+                q.iter()
+                    .zip(self.q_range)
+                    .all(|(v, (lo, hi))| *v >= *lo && *v <= *hi)
+            })
+        };
+        let margin = |c: &Candidate<N>| c.margin.map_or(f64::NEG_INFINITY, |m| m.0);
+        // the refined best when it keeps the joint limits, else the best
+        // feasible grid attitude that does
+        let best = map.best.filter(|c| c.feasible() && inside(c)).or_else(|| {
+            grid.iter()
+                .filter(|c| c.feasible() && inside(c))
+                .max_by(|a, b| margin(a).total_cmp(&margin(b)))
+                .copied()
+        });
+        let Some(best) = best else {
+            return Err(format!(
+                "no `attitude` and the planner found no feasible initial attitude for this path: {} of {} grid attitudes reachable, {} feasible (none inside the joint limits); give `attitude` or change the path, S0 or grid",
+                map.reachable, map.samples, map.feasible
+            ));
+        };
+        let (Some(q0), Some(worst)) = (best.q0, best.margin) else {
+            return Err("planner: a feasible attitude without a start pose".into());
+        };
+        Ok(Planned {
+            quat0: best.attitude.wxyz(),
+            q0: q0.to_vec(),
+            worst,
+            samples: map.samples,
+            feasible: map.feasible,
+            evaluations: map.evaluations,
+        })
     }
 }
 
@@ -196,13 +337,26 @@ impl Case {
             task: Task::FULL,
             planar: false,
             null_gain: raw.null_gain.unwrap_or(0.0),
+            q_range: Vec::new(),
             resolved: toml::to_string(&raw).map_err(|e| format!("scenario: {e}"))?,
         };
         let loaded = file.load("dsguard-hil")?;
         let n = loaded.joint_count();
-        let file = RobotFile {
+        if loaded.meta.joint_limits.len() != n {
+            return Err(format!(
+                "robot: {} joint limits for {n} moving joints",
+                loaded.meta.joint_limits.len()
+            ));
+        }
+        let mut file = RobotFile {
             task: loaded.task(),
             planar: loaded.model.is_planar(),
+            q_range: loaded
+                .meta
+                .joint_limits
+                .iter()
+                .map(|l| l.unwrap_or(UNLIMITED_RANGE))
+                .collect(),
             ..file
         };
         let t_f = dsguard_files::keys::positive("t_f", raw.t_f)?;
@@ -214,10 +368,6 @@ impl Case {
             return Err(dsguard_files::keys::joint_count("q0", n, q0.len()));
         }
         dsguard_files::keys::in_range("q0", &q0, -100.0, 100.0)?;
-        let quat0 = match raw.attitude {
-            Some(a) => Attitude::try_new(a).map_err(|e| format!("attitude: {e:?}"))?,
-            None => Attitude::IDENTITY,
-        };
         let s_start = loaded.visit(MeasureAt(&q0))?;
         let s0 = match (raw.s0, raw.s0_fraction) {
             (Some(_), Some(_)) => return Err("give s0 or s0_fraction, not both".into()),
@@ -237,11 +387,6 @@ impl Case {
             }
         };
         file.task.check_s0(n, s0).map_err(|e| e.to_string())?;
-        if (s_start - s0) * s0.signum() <= 0.0 {
-            return Err(format!(
-                "the start is not on the safe side: S at q0 is {s_start:e}, S0 {s0:e}"
-            ));
-        }
         let expect = match raw.expect.as_deref() {
             None | Some("done") => Expectation::DONE,
             Some("stop-replan-fails") => Expectation::STOP_REPLAN_FAILS_SAFE_ABORT,
@@ -258,12 +403,83 @@ impl Case {
             bulge: Vec3::from(p.bulge),
             t_f,
         };
+        let unit = s_unit(file.planar, &file.task);
+        // the initial state: the scenario's attitude and q0, or the
+        // planner's best attitude with its IK solution (q0 the seed)
+        let (quat0, q0, origin, predicted_margin) = match raw.attitude {
+            Some(a) => {
+                if raw.grid.is_some() {
+                    return Err("grid: the attitude search runs only without `attitude`".into());
+                }
+                let att = Attitude::try_new(a).map_err(|e| format!("attitude: {e:?}"))?;
+                (
+                    att,
+                    q0,
+                    "initial attitude from the scenario (not searched)".to_owned(),
+                    f64::NAN,
+                )
+            }
+            None => {
+                let grid = raw.grid.unwrap_or(DEFAULT_GRID);
+                if grid == 0 || grid > MAX_GRID {
+                    return Err(format!("grid must be in 1..={MAX_GRID} (got {grid})"));
+                }
+                let planned = loaded.visit_state(PlanStart {
+                    spec: &spec,
+                    seed: &q0,
+                    h: Vec3::from(h),
+                    s0,
+                    grid,
+                    null_gain: file.null_gain,
+                    q_range: &file.q_range,
+                })?;
+                let att = Attitude::try_new(planned.quat0)
+                    .map_err(|e| format!("planned attitude: {e:?}"))?;
+                let origin = format!(
+                    "initial attitude from the ground planner: quat [{:.5}, {:.5}, {:.5}, {:.5}], predicted worst margin {:.4e} {unit} at t = {:.2} s ({} of {} grid attitudes feasible, {} evaluations; q0 by IK from the scenario's q0)",
+                    planned.quat0[0],
+                    planned.quat0[1],
+                    planned.quat0[2],
+                    planned.quat0[3],
+                    planned.worst.0,
+                    planned.worst.1,
+                    planned.feasible,
+                    planned.samples,
+                    planned.evaluations
+                );
+                // the child processes fly these numbers without planning again
+                raw.attitude = Some(planned.quat0);
+                raw.q0 = Some(planned.q0.clone());
+                raw.s0 = Some(s0);
+                raw.s0_fraction = None;
+                raw.grid = None;
+                file.resolved = toml::to_string(&raw).map_err(|e| format!("scenario: {e}"))?;
+                (att, planned.q0, origin, planned.worst.0)
+            }
+        };
+        if let Some(j) = q0
+            .iter()
+            .zip(&file.q_range)
+            .position(|(v, (lo, hi))| v < lo || v > hi)
+        {
+            let (lo, hi) = file.q_range[j];
+            return Err(format!(
+                "q0: joint {} at {} rad is outside its limits [{lo}, {hi}] rad",
+                j + 1,
+                q0[j]
+            ));
+        }
+        let s_start = loaded.visit(MeasureAt(&q0))?;
+        if (s_start - s0) * s0.signum() <= 0.0 {
+            return Err(format!(
+                "the start is not on the safe side: S at q0 is {s_start:e}, S0 {s0:e}"
+            ));
+        }
         let planner_note = format!(
-            "{}: {n}-joint {} arm, task {}; initial attitude from the scenario (not searched), S at start {s_start:.4e} {}",
+            "{}: {n}-joint {} arm, task {}; {origin}; S at start {s_start:.4e} {unit}",
             file.path.display(),
             if file.planar { "planar" } else { "spatial" },
             file.task,
-            s_unit(file.planar, &file.task)
         );
         Ok(Case {
             name: USER,
@@ -276,7 +492,7 @@ impl Case {
             q0,
             quat0: quat0.wxyz(),
             planner_note,
-            predicted_margin: f64::NAN,
+            predicted_margin,
             expect,
             robot_file: Some(file),
         })
