@@ -206,6 +206,17 @@ fn fly_gen3(case: Case) -> TestResult {
         + (moved[2] - delta.z).powi(2))
     .sqrt();
     check!(err < 0.011, "end point off the path's end by {err} m");
+    // a planned start: the flown smallest margin agrees with the planner's
+    // free-run prediction (the executive tracks the same path, same null
+    // gain) within 5 %
+    let predicted = run.case.predicted_margin;
+    if predicted.is_finite() {
+        check!(
+            (f.min_margin - predicted).abs() <= 0.05 * predicted,
+            "flown min margin {:e} vs predicted {predicted:e}",
+            f.min_margin
+        );
+    }
     eprintln!(
         "gen3 7-joint: predicted margin {:.4e}, flown min margin {:.4e}; Done after {} ticks, S0 {s0:.4e}, S min {s_min:.4e}, end error {:.2e} m, {:.1} s wall",
         run.case.predicted_margin, f.min_margin, f.ticks, err, run.wall_s

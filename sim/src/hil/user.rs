@@ -18,7 +18,8 @@
 //! s0_fraction = 0.1            # S0 = fraction of S at the start, 4 digits (default), or
 //! # s0 = 1e-3                  # S0 itself, in the unit of S
 //! q0 = [0.0, 0.3, 0.0, 1.2, 0.0, 0.5, 0.0]  # initial joints (rad; default zeros)
-//! attitude = [1.0, 0.0, 0.0, 0.0]  # initial base attitude [w x y z] (default identity)
+//! attitude = [1.0, 0.0, 0.0, 0.0]  # initial base attitude [w x y z] (default: planned)
+//! # grid = 200                 # attitudes the planner searches without `attitude`
 //! # null_gain = 0.0            # null-space climb of a redundant arm (executive)
 //! # expect = "done"            # done, or stop-replan-fails
 //!
@@ -29,10 +30,13 @@
 //! # bulge = [0.0, 0.0, 1.0]    # ... bulging towards this direction
 //! ```
 //!
-//! The initial attitude is the scenario's (`attitude`): this harness does
-//! not search it. Both child processes rebuild the case from the scenario
-//! text with the robot path made absolute ([`Case::role_name`]), so all
-//! three processes fly the same numbers.
+//! Without `attitude`, the ground planner picks it (`PlanStart`: the
+//! best feasible attitude of a `grid` map, `q0` the IK seed); no feasible
+//! attitude is an error. The joint angle ranges are the file's `<limit>`
+//! values ([`UNLIMITED_RANGE`] for joints without). Both child processes
+//! rebuild the case from the scenario text with the robot path made
+//! absolute and a planned start pinned ([`Case::role_name`]), so all three
+//! processes fly the same numbers.
 
 use std::path::{Path, PathBuf};
 
