@@ -132,9 +132,11 @@ impl<const N: usize> Candidate<N> {
         matches!(self.outcome, Some(Outcome::Completed))
             && self.margin.is_some_and(|(m, _)| m > 0.0)
     }
-    fn score(&self, s0: f64) -> f64 {
-        // A run that did not complete ranks below every completed one: at
-        // most -|S0| (a singular run has exactly that already).
+    /// The map's ranking of the candidate for margin `s0`: its worst
+    /// margin when the run completed; a run that did not complete ranks
+    /// below every completed one (at most `-|S0|`, which a singular run has
+    /// already); an unreachable one lowest (`-inf`).
+    pub fn score(&self, s0: f64) -> f64 {
         match (self.margin, self.outcome) {
             (Some((m, _)), Some(Outcome::Completed)) => m,
             (Some((m, _)), _) => m.min(-s0.abs()),
@@ -446,14 +448,36 @@ impl<'a, const N: usize, const D: usize> SpatialPlanner<'a, N, D> {
             }
             on_sample(i, &c);
         }
-        let Some(mut best) = out.best_grid else {
+        let Some(best) = out.best_grid else {
             return Ok(out);
         };
+        let (best, evaluations) = self.refine_best(best, n, refine)?;
+        out.evaluations += evaluations;
+        out.best = Some(best);
+        Ok(out)
+    }
+
+    /// The map's refinement of `best` (found on a grid of `n`): a pattern
+    /// search rotating it about the base axes by `±step`, taking a
+    /// reachable neighbour only when it scores strictly higher
+    /// ([`Candidate::score`]) and halving the step after a round without
+    /// improvement. Returns the refined candidate and the attitudes
+    /// evaluated.
+    ///
+    /// # Errors
+    /// [`PlanError::Follow`].
+    pub fn refine_best(
+        &mut self,
+        mut best: Candidate<N>,
+        n: u32,
+        refine: &Refine,
+    ) -> Result<(Candidate<N>, u32), PlanError> {
         let mut step = if refine.step > 0.0 {
             refine.step
         } else {
-            2.0 * libm::cbrt(PI / f64::from(n))
+            2.0 * libm::cbrt(PI / f64::from(n.max(1)))
         };
+        let mut evaluations = 0;
         let axes = [Vec3::x(), Vec3::y(), Vec3::z()];
         for _ in 0..refine.rounds {
             let mut improved = false;
@@ -463,7 +487,7 @@ impl<'a, const N: usize, const D: usize> SpatialPlanner<'a, N, D> {
                         .attitude
                         .mul(&Attitude::from_axis_angle(axis, sgn * step));
                     let (c, _) = self.evaluate(&att, &mut [])?;
-                    out.evaluations += 1;
+                    evaluations += 1;
                     if c.q0.is_some() && c.score(self.problem.s0) > best.score(self.problem.s0) {
                         best = c;
                         improved = true;
@@ -474,7 +498,6 @@ impl<'a, const N: usize, const D: usize> SpatialPlanner<'a, N, D> {
                 step *= 0.5;
             }
         }
-        out.best = Some(best);
-        Ok(out)
+        Ok((best, evaluations))
     }
 }

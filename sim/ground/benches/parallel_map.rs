@@ -14,10 +14,11 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use dsguard::follow::Tolerance;
 use dsguard::frames::{Attitude, Vec3};
 use dsguard::ik::IkLimits;
+use dsguard::motion::NullSpace;
 use dsguard::path::SpatialLine;
 use dsguard::planner::spatial::{Refine, SpatialProblem};
 use dsguard::rotation::quat_from_rotation;
-use dsguard::{robots, Evaluation};
+use dsguard::{robots, Evaluation, Task};
 use dsguard_ground::parallel::map_attitudes;
 
 fn spatial_parallel(c: &mut Criterion) {
@@ -49,7 +50,21 @@ fn spatial_parallel(c: &mut Criterion) {
     g.measurement_time(Duration::from_secs(40));
     g.bench_function(
         format!("attitudes_1e4_{}threads", rayon::current_num_threads()),
-        |b| b.iter(|| black_box(map_attitudes(problem, 10_000, &refine, |_, _| {}).expect("map"))),
+        |b| {
+            b.iter(|| {
+                black_box(
+                    map_attitudes::<6, 10>(
+                        problem,
+                        Task::FULL,
+                        NullSpace::OFF,
+                        10_000,
+                        &refine,
+                        |_, _| {},
+                    )
+                    .expect("map"),
+                )
+            })
+        },
     );
     g.finish();
 }

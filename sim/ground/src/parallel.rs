@@ -1,6 +1,9 @@
 //! The spatial attitude map on every core of the ground machine (rayon),
 //! giving exactly the map of the serial core function
-//! [`SpatialPlanner::map_attitudes`].
+//! [`SpatialPlanner::map_attitudes`] run by a fresh planner built with
+//! [`SpatialPlanner::try_with_task`] from the same problem, task and
+//! null-space motion, for any joint count `N` (state size `D = N + 4`).
+//! `dsguard plan` maps SO(3) through it.
 //!
 //! The grid `0..n` is cut into chunks of [`CHUNK`] attitudes; each chunk
 //! has its own planner (its own IK seed memory and evaluation workspace)
@@ -24,62 +27,68 @@
 //!
 //! The calling thread takes the chunks' candidates in grid order: the
 //! counts and the best grid attitude are accumulated by the serial rule
-//! (the first strictly better score wins), `on_sample` sees every index
+//! (the first strictly better [`Candidate::score`] wins), `on_sample` sees every index
 //! in order (progress, per-candidate output), and the first error in grid
 //! order is returned, as the serial loop would. The refinement (a short
-//! sequential pattern search) then runs on the last chunk's planner, whose
-//! memory is the serial one after the grid. The core stays
+//! sequential pattern search, [`SpatialPlanner::refine_best`]) then runs
+//! on the last chunk's planner, whose memory is the serial one after the
+//! grid. The core stays
 //! single-threaded; this module is host-only.
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 
-use dsguard::follow::Outcome;
-use dsguard::frames::{Attitude, Vec3};
+use dsguard::motion::NullSpace;
 use dsguard::planner::spatial::{
     super_fibonacci, Candidate, Refine, SpatialMap, SpatialPlanner, SpatialProblem, MAX_GRID,
 };
 use dsguard::planner::PlanError;
+use dsguard::Task;
 use rayon::prelude::*;
 
 /// Grid attitudes per chunk (work item) of [`map_attitudes`].
 pub const CHUNK: u32 = 64;
 
-/// [`SpatialPlanner::map_attitudes`] for `problem` on all cores, in chunks
-/// of [`CHUNK`]: the same map, candidates and errors (module doc).
+/// [`SpatialPlanner::map_attitudes`] for `problem`, `task` and `null` on
+/// all cores, in chunks of [`CHUNK`]: the same map, candidates and errors
+/// (module doc).
 ///
 /// # Errors
-/// As [`SpatialPlanner::try_new`] and [`SpatialPlanner::map_attitudes`].
-pub fn map_attitudes(
-    problem: SpatialProblem<'_>,
+/// As [`SpatialPlanner::try_with_task`] and [`SpatialPlanner::map_attitudes`].
+pub fn map_attitudes<const N: usize, const D: usize>(
+    problem: SpatialProblem<'_, N>,
+    task: Task,
+    null: NullSpace,
     n: u32,
     refine: &Refine,
-    on_sample: impl FnMut(u32, &Candidate),
-) -> Result<SpatialMap, PlanError> {
-    map_attitudes_in_chunks(problem, n, refine, CHUNK, on_sample)
+    on_sample: impl FnMut(u32, &Candidate<N>),
+) -> Result<SpatialMap<N>, PlanError> {
+    map_attitudes_in_chunks::<N, D>(problem, task, null, n, refine, CHUNK, on_sample)
 }
 
 /// One chunk's results: its candidates in grid order, the first error (the
 /// chunk stops there) and its planner afterwards.
-struct Chunk<'a> {
-    candidates: Vec<Candidate>,
+struct Chunk<'a, const N: usize, const D: usize> {
+    candidates: Vec<Candidate<N>>,
     error: Option<PlanError>,
-    planner: Option<SpatialPlanner<'a>>,
+    planner: Option<SpatialPlanner<'a, N, D>>,
 }
 
 /// [`map_attitudes`] with chunks of `chunk` attitudes (`0` is taken as 1).
 ///
 /// # Errors
 /// As [`map_attitudes`].
-pub fn map_attitudes_in_chunks(
-    problem: SpatialProblem<'_>,
+pub fn map_attitudes_in_chunks<const N: usize, const D: usize>(
+    problem: SpatialProblem<'_, N>,
+    task: Task,
+    null: NullSpace,
     n: u32,
     refine: &Refine,
     chunk: u32,
-    mut on_sample: impl FnMut(u32, &Candidate),
-) -> Result<SpatialMap, PlanError> {
-    let mut planner = SpatialPlanner::try_new(problem)?;
+    mut on_sample: impl FnMut(u32, &Candidate<N>),
+) -> Result<SpatialMap<N>, PlanError> {
+    let mut planner = SpatialPlanner::<N, D>::try_with_task(problem, task, null)?;
     if n == 0 || n > MAX_GRID {
         return Err(PlanError::BadParameter {
             name: "n",
@@ -98,7 +107,7 @@ pub fn map_attitudes_in_chunks(
         evaluations: 0,
     };
     let stop = AtomicBool::new(false);
-    let (tx, rx) = mpsc::channel::<(u32, Chunk<'_>)>();
+    let (tx, rx) = mpsc::channel::<(u32, Chunk<'_, N, D>)>();
     let mut first_error = None;
     std::thread::scope(|scope| {
         let stop = &stop;
@@ -110,7 +119,7 @@ pub fn map_attitudes_in_chunks(
                 let lo = k * chunk;
                 let hi = lo.saturating_add(chunk).min(n);
                 // A closed receiver means the caller stopped at an error.
-                let _ = tx.send((k, map_chunk(problem, n, lo, hi)));
+                let _ = tx.send((k, map_chunk(problem, task, null, n, lo, hi)));
             });
         });
         // Chunks arrive in any order; they are taken in grid order.
@@ -124,7 +133,9 @@ pub fn map_attitudes_in_chunks(
                     out.evaluations += 1;
                     out.reachable += u32::from(cand.q0.is_some());
                     out.feasible += u32::from(cand.feasible());
-                    if cand.q0.is_some() && out.best_grid.is_none_or(|b| better(cand, &b, s0)) {
+                    if cand.q0.is_some()
+                        && out.best_grid.is_none_or(|b| cand.score(s0) > b.score(s0))
+                    {
                         out.best_grid = Some(*cand);
                     }
                     on_sample(i, cand);
@@ -147,7 +158,7 @@ pub fn map_attitudes_in_chunks(
     let Some(best) = out.best_grid else {
         return Ok(out);
     };
-    let (best, evaluations) = refine_best(&mut planner, best, n, refine)?;
+    let (best, evaluations) = planner.refine_best(best, n, refine)?;
     out.evaluations += evaluations;
     out.best = Some(best);
     Ok(out)
@@ -155,8 +166,15 @@ pub fn map_attitudes_in_chunks(
 
 /// Evaluates grid indices `lo..hi` of `n` with a planner of its own, its IK
 /// memory first brought to the serial run's state at `lo` (module doc).
-fn map_chunk<'a>(problem: SpatialProblem<'a>, n: u32, lo: u32, hi: u32) -> Chunk<'a> {
-    let mut planner = match SpatialPlanner::try_new(problem) {
+fn map_chunk<'a, const N: usize, const D: usize>(
+    problem: SpatialProblem<'a, N>,
+    task: Task,
+    null: NullSpace,
+    n: u32,
+    lo: u32,
+    hi: u32,
+) -> Chunk<'a, N, D> {
+    let mut planner = match SpatialPlanner::<N, D>::try_with_task(problem, task, null) {
         Ok(p) => p,
         Err(e) => {
             return Chunk {
@@ -194,63 +212,11 @@ fn map_chunk<'a>(problem: SpatialProblem<'a>, n: u32, lo: u32, hi: u32) -> Chunk
     }
 }
 
-/// The serial map's ranking: a run that did not complete ranks below
-/// every completed one (at most `-|S0|`), an unreachable one lowest.
-fn score(c: &Candidate, s0: f64) -> f64 {
-    match (c.margin, c.outcome) {
-        (Some((m, _)), Some(Outcome::Completed)) => m,
-        (Some((m, _)), _) => m.min(-s0.abs()),
-        (None, _) => f64::NEG_INFINITY,
-    }
-}
-
-/// `a` ranks strictly above `b`.
-fn better(a: &Candidate, b: &Candidate, s0: f64) -> bool {
-    score(a, s0) > score(b, s0)
-}
-
-/// The serial map's refinement of `best`: the pattern search about the
-/// base axes, halving the step when no neighbour improves; returns the
-/// refined candidate and the evaluations it took.
-fn refine_best(
-    planner: &mut SpatialPlanner<'_>,
-    mut best: Candidate,
-    n: u32,
-    refine: &Refine,
-) -> Result<(Candidate, u32), PlanError> {
-    let s0 = planner.problem().s0;
-    let mut step = if refine.step > 0.0 {
-        refine.step
-    } else {
-        2.0 * libm::cbrt(std::f64::consts::PI / f64::from(n))
-    };
-    let mut evaluations = 0;
-    for _ in 0..refine.rounds {
-        let mut improved = false;
-        for axis in [Vec3::x(), Vec3::y(), Vec3::z()] {
-            for sgn in [1.0, -1.0] {
-                let att = best
-                    .attitude
-                    .mul(&Attitude::from_axis_angle(&axis, sgn * step));
-                let (c, _) = planner.evaluate(&att, &mut [])?;
-                evaluations += 1;
-                if c.q0.is_some() && better(&c, &best, s0) {
-                    best = c;
-                    improved = true;
-                }
-            }
-        }
-        if !improved {
-            step *= 0.5;
-        }
-    }
-    Ok((best, evaluations))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use dsguard::follow::Tolerance;
+    use dsguard::frames::{Attitude, Vec3};
     use dsguard::ik::IkLimits;
     use dsguard::path::SpatialLine;
     use dsguard::rotation::quat_from_rotation;
@@ -268,29 +234,15 @@ mod tests {
         SpatialLine::try_new(pa, pa + Vec3::new(0.3, -0.3, 0.2), qa, qb, 20.0).unwrap()
     }
 
-    /// The map and every candidate, as text (f64 `Debug` prints the
-    /// shortest representation that reads back to the same bits).
-    fn serial(problem: SpatialProblem<'_>, n: u32, refine: &Refine) -> (String, Vec<String>) {
-        let mut all = Vec::new();
-        let mut p = SpatialPlanner::try_new(problem).unwrap();
-        let map = p
-            .map_attitudes(n, refine, |i, c| all.push(format!("{i} {c:?}")))
-            .unwrap();
-        (format!("{map:?}"), all)
-    }
-
-    #[test]
-    fn parallel_map_is_byte_identical_to_the_serial_one() {
-        let m = robots::spatial6().unwrap();
-        let path = line(&m);
-        // Few IK iterations: some attitudes are reached only from the
-        // memory of the last solution, some not at all, so the chunks'
-        // warm-up matters.
-        let problem = SpatialProblem {
-            model: &m,
-            path: &path,
+    /// Few IK iterations: some attitudes are reached only from the memory
+    /// of the last solution, some not at all, so the chunks' warm-up
+    /// matters.
+    fn problem<'a>(m: &'a RobotModel<6>, path: &'a SpatialLine, s0: f64) -> SpatialProblem<'a> {
+        SpatialProblem {
+            model: m,
+            path,
             h: Vec3::new(0.5, 0.3, 0.1),
-            s0: -1.0e6,
+            s0,
             tol: Tolerance::for_steps(20.0, 20),
             seed: SEED,
             branch: None,
@@ -298,31 +250,83 @@ mod tests {
                 max_iterations: 8,
                 ..IkLimits::default()
             },
-        };
-        let n = 60;
-        let refine = Refine {
-            rounds: 3,
-            step: 0.0,
-        };
-        let (map_s, all_s) = serial(problem, n, &refine);
-        let reachable = all_s.iter().filter(|c| !c.contains("q0: None")).count();
+        }
+    }
+
+    /// The serial map and every candidate, as text (f64 `Debug` prints the
+    /// shortest representation that reads back to the same bits).
+    fn serial(
+        problem: SpatialProblem<'_>,
+        task: Task,
+        null: NullSpace,
+        n: u32,
+        refine: &Refine,
+    ) -> (String, Vec<String>) {
+        let mut all = Vec::new();
+        let mut p = SpatialPlanner::<6, 10>::try_with_task(problem, task, null).unwrap();
+        let map = p
+            .map_attitudes(n, refine, |i, c| all.push(format!("{i} {c:?}")))
+            .unwrap();
+        (format!("{map:?}"), all)
+    }
+
+    /// Asserts the parallel map equals the serial one for each chunk size;
+    /// returns the number of reachable grid attitudes.
+    fn assert_identical(
+        problem: SpatialProblem<'_>,
+        task: Task,
+        null: NullSpace,
+        n: u32,
+        refine: &Refine,
+        chunks: &[u32],
+    ) -> usize {
+        let (map_s, all_s) = serial(problem, task, null, n, refine);
+        for &chunk in chunks {
+            let mut all_p = Vec::new();
+            let map_p =
+                map_attitudes_in_chunks::<6, 10>(problem, task, null, n, refine, chunk, |i, c| {
+                    all_p.push(format!("{i} {c:?}"))
+                })
+                .unwrap();
+            assert_eq!(format!("{map_p:?}"), map_s, "chunk {chunk}");
+            assert_eq!(all_p, all_s, "chunk {chunk}");
+        }
+        all_s.iter().filter(|c| !c.contains("q0: None")).count()
+    }
+
+    #[test]
+    fn parallel_map_is_byte_identical_to_the_serial_one() {
+        let m = robots::spatial6().unwrap();
+        let path = line(&m);
+        let (n, refine) = (
+            60,
+            Refine {
+                rounds: 3,
+                step: 0.0,
+            },
+        );
+        let problem = problem(&m, &path, -1.0e6);
+        let (task, null) = (Task::FULL, NullSpace::OFF);
+        let reachable = assert_identical(problem, task, null, n, &refine, &[1, 7, 64]);
         assert!(
             reachable > 0 && reachable < n as usize,
             "{reachable} of {n} reachable: the case does not exercise the warm-up"
         );
-        for chunk in [1, 7, 64] {
-            let mut all_p = Vec::new();
-            let map_p = map_attitudes_in_chunks(problem, n, &refine, chunk, |i, c| {
-                all_p.push(format!("{i} {c:?}"))
-            })
-            .unwrap();
-            assert_eq!(format!("{map_p:?}"), map_s, "chunk {chunk}");
-            assert_eq!(all_p, all_s, "chunk {chunk}");
-        }
         // The same errors as the serial map.
         assert!(matches!(
-            map_attitudes(problem, 0, &refine, |_, _| {}),
+            map_attitudes::<6, 10>(problem, task, null, 0, &refine, |_, _| {}),
             Err(PlanError::BadParameter { name: "n", .. })
+        ));
+        assert!(matches!(
+            map_attitudes::<6, 10>(problem, task, null, MAX_GRID + 1, &refine, |_, _| {}),
+            Err(PlanError::BadParameter { name: "n", .. })
+        ));
+        // The chunks' planners are built with the run's task: a margin the
+        // redundant position task cannot guard is refused as serially.
+        let climb = NullSpace::climbing(0.5);
+        assert!(matches!(
+            map_attitudes::<6, 10>(problem, Task::POSITION, climb, n, &refine, |_, _| {}),
+            Err(PlanError::Task(_))
         ));
     }
 }

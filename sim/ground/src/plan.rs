@@ -1367,17 +1367,23 @@ fn spatial_setup<const N: usize>(
     })
 }
 
-/// The grid map with progress; every grid candidate in order.
+/// The grid map with progress; every grid candidate in order. The map runs
+/// on all cores ([`crate::parallel::map_attitudes`]: the serial map of a
+/// fresh planner with `planner`'s problem, task and null-space motion, bit
+/// for bit); candidates and progress still arrive in grid order.
 fn map_grid<const N: usize, const D: usize>(
     sc: &PlanScenario,
-    planner: &mut SpatialPlanner<'_, N, D>,
+    planner: &SpatialPlanner<'_, N, D>,
     progress: Progress,
 ) -> Result<(SpatialMap<N>, Vec<Candidate<N>>, f64), PlanCliError> {
     let n = sc.spatial.grid.unwrap_or(10_000);
     let mut all: Vec<Candidate<N>> = Vec::with_capacity(n as usize);
     let t = Instant::now();
     let step = (n / 20).max(1);
-    let map = planner.map_attitudes(
+    let map = crate::parallel::map_attitudes::<N, D>(
+        *planner.problem(),
+        planner.task(),
+        planner.null_space(),
         n,
         &Refine {
             rounds: sc.spatial.refine_rounds.unwrap_or(20),
@@ -1552,8 +1558,8 @@ fn run_spatial<const N: usize, const D: usize>(
         branch: setup.branch,
         ik: IkLimits::default(),
     };
-    let mut planner = SpatialPlanner::<N, D>::try_with_task(problem, task, setup.null)?;
-    let (map, all, secs) = map_grid(sc, &mut planner, progress)?;
+    let planner = SpatialPlanner::<N, D>::try_with_task(problem, task, setup.null)?;
+    let (map, all, secs) = map_grid(sc, &planner, progress)?;
     let ext = if sc.s0 > 0.0 { "S_min" } else { "S_max" };
     let best = map.best.or(map.best_grid);
     // Witness runs: best attitude and the worst reachable grid attitude.
