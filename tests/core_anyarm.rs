@@ -289,10 +289,7 @@ fn check_rank_loss<const N: usize>(d: &mut Draw, task: Task) -> Result<(), TestC
     // linear (one singular value ~ eps): the last ratio is 0.1 to within
     // the second-order term.
     for w in s.windows(2) {
-        prop_assert!(
-            w[1] > 0.0 && w[1] / w[0] < 0.5,
-            "{task}, N = {N}: S {s:?}"
-        );
+        prop_assert!(w[1] > 0.0 && w[1] / w[0] < 0.5, "{task}, N = {N}: S {s:?}");
     }
     let last = s[4] / s[3];
     prop_assert!((0.09..0.111).contains(&last), "{task}, N = {N}: S {s:?}");
