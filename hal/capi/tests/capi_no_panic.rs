@@ -163,7 +163,8 @@ fn exported_functions_link_with_no_panic() {
             };
             let s = &mut input.states[0];
             (s.seq, s.t_ns, s.t_att_ns, s.n_joints, s.flags) = (seq, t, t, 6, 1);
-            s.q = black_box(q);
+            // the wire carries up to 7 joints; the 6-joint executive reads 6
+            s.q[..6].copy_from_slice(&black_box(q));
             s.qdot = out.cmd.qdot;
             s.quat_wxyz = [1.0, 0.0, 0.0, 0.0];
             assert_eq!(dsguard_exec6_tick(exec, &input, &mut *out), OK);
