@@ -1305,16 +1305,26 @@ impl StateVisitor for SpatialRun<'_, '_> {
 }
 
 /// What a spatial plan is made from, read from the scenario for `N` joints.
-struct SpatialSetup<const N: usize> {
-    h: Vec3,
-    seed: [f64; N],
-    path: SpatialLine,
-    tol: Tolerance,
-    branch: Option<Branch>,
-    null: NullSpace,
+pub struct SpatialSetup<const N: usize> {
+    /// Angular momentum (N m s, inertial).
+    pub h: Vec3,
+    /// IK seed (rad).
+    pub seed: [f64; N],
+    /// The path.
+    pub path: SpatialLine,
+    /// Integration tolerance of every run.
+    pub tol: Tolerance,
+    /// Configuration branch (`None`: the seed's).
+    pub branch: Option<Branch>,
+    /// Null-space motion of a redundant arm.
+    pub null: NullSpace,
 }
 
-fn spatial_setup<const N: usize>(
+/// The [`SpatialSetup`] of a scenario for `m`.
+///
+/// # Errors
+/// [`PlanCliError::Invalid`] naming the key.
+pub fn spatial_setup<const N: usize>(
     sc: &PlanScenario,
     m: &RobotModel<N>,
 ) -> Result<SpatialSetup<N>, PlanCliError> {

@@ -239,6 +239,8 @@ pub(crate) enum Swatch {
     Dot(Rgb),
     /// A cross.
     Cross(Rgb),
+    /// A ring.
+    Ring(Rgb),
 }
 
 /// Width (px) of the legend column right of the data.
@@ -299,6 +301,9 @@ pub(crate) fn draw_legend<DB: DrawingBackend>(
                 .map_err(e)?,
             Swatch::Cross(c) => area
                 .draw(&Cross::new((x + 11, yc), 5, rgb(c).stroke_width(2)))
+                .map_err(e)?,
+            Swatch::Ring(c) => area
+                .draw(&Circle::new((x + 11, yc), 5, rgb(c).stroke_width(1)))
                 .map_err(e)?,
         }
         for l in wrap(text, 30) {
@@ -891,5 +896,150 @@ pub fn scatter_map(path: &Path, map: &ScatterMap, size: (u32, u32)) -> Result<()
     }
     colour_bar(&bar, &map.z_label, zmax)?;
     draw_legend(&legend, &entries)?;
+    root.present().map_err(err)
+}
+
+/// One panel of a [`ProbabilityMap`]: points `(x, y, probability, nominal)`,
+/// `nominal` when the nominal system's motion stays clear there.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct ProbabilityPanel {
+    /// Panel title.
+    pub title: String,
+    /// x axis label.
+    pub x_label: String,
+    /// y axis label.
+    pub y_label: String,
+    /// The points.
+    pub points: Vec<(f64, f64, f64, bool)>,
+}
+
+/// Points coloured by a probability in `[0, 1]` (sequential: pale at 0,
+/// dark green at 1), those at or above `confidence` drawn larger and the
+/// nominally clear ones ringed in black, in panels side by side (e.g. two
+/// projections of the initial attitudes' rotation vectors).
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct ProbabilityMap {
+    /// Title.
+    pub title: String,
+    /// The robust set's confidence (marked on the colour bar).
+    pub confidence: f64,
+    /// The panels.
+    pub panels: Vec<ProbabilityPanel>,
+}
+
+/// Sequential colour of a probability `p` (clamped to `[0, 1]`): from pale
+/// yellow at 0 to dark green at 1 (the pale end still visible on white).
+fn sequential(p: f64) -> RGBColor {
+    let t = if p.is_finite() {
+        p.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let (a, b) = ([250.0, 228.0, 130.0], [0.0, 90.0, 50.0]);
+    let mix = |k: usize| (a[k] + (b[k] - a[k]) * t).round().clamp(0.0, 255.0) as u8;
+    RGBColor(mix(0), mix(1), mix(2))
+}
+
+/// Draws a [`ProbabilityMap`] as an SVG file: panels (lower probabilities
+/// first, so the robust points stay on top), a colour bar over `[0, 1]`
+/// with the confidence dashed, and the legend.
+///
+/// # Errors
+/// [`PlotError`] when the file cannot be written or a panel has no points.
+pub fn probability_map(
+    path: &Path,
+    map: &ProbabilityMap,
+    size: (u32, u32),
+) -> Result<(), PlotError> {
+    let root = SVGBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let root = root.titled(&map.title, ("sans-serif", 18)).map_err(err)?;
+    let (data, right) = root.split_horizontally(size.0.saturating_sub(LEGEND_W + BAR_W));
+    let (bar, legend) = right.split_horizontally(BAR_W);
+    let panels = data.split_evenly((1, map.panels.len().max(1)));
+    for (p, area) in map.panels.iter().zip(panels.iter()) {
+        let ((x0, x1), (y0, y1)) = bounds(p.points.iter().map(|q| (q.0, q.1)))
+            .ok_or_else(|| PlotError("probability map panel without points".into()))?;
+        let mut chart = axes(
+            area,
+            &p.title,
+            (&p.x_label, &p.y_label),
+            padded(x0, x1),
+            padded(y0, y1),
+            70,
+        )?;
+        let mut order: Vec<&(f64, f64, f64, bool)> = p.points.iter().collect();
+        order.sort_by(|a, b| a.2.total_cmp(&b.2));
+        for q in order {
+            let robust = q.2 >= map.confidence;
+            let r = if robust { 4 } else { 3 };
+            chart
+                .draw_series(std::iter::once(Circle::new(
+                    (q.0, q.1),
+                    r,
+                    sequential(q.2).filled(),
+                )))
+                .map_err(err)?;
+            if q.3 {
+                chart
+                    .draw_series(std::iter::once(Circle::new(
+                        (q.0, q.1),
+                        r + 1,
+                        BLACK.stroke_width(1),
+                    )))
+                    .map_err(err)?;
+            }
+        }
+    }
+    let mut cb = ChartBuilder::on(&bar)
+        .margin_top(48)
+        .margin_bottom(56)
+        .margin_right(16)
+        .y_label_area_size(100)
+        .build_cartesian_2d(0.0..1.0, 0.0..1.0)
+        .map_err(err)?;
+    cb.configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_desc("probability the motion stays clear")
+        .label_style(("sans-serif", LABEL_PX))
+        .axis_desc_style(("sans-serif", AXIS_PX))
+        .draw()
+        .map_err(err)?;
+    let steps = 100;
+    cb.draw_series((0..steps).map(|k| {
+        let a = f64::from(k) / f64::from(steps);
+        let b = f64::from(k + 1) / f64::from(steps);
+        Rectangle::new([(0.0, a), (1.0, b)], sequential(0.5 * (a + b)).filled())
+    }))
+    .map_err(err)?;
+    cb.draw_series(DashedLineSeries::new(
+        [(0.0, map.confidence), (1.0, map.confidence)],
+        6,
+        4,
+        BLACK.stroke_width(2),
+    ))
+    .map_err(err)?;
+    draw_legend(
+        &legend,
+        &[
+            (
+                Swatch::Dot([0, 90, 50]),
+                format!("P >= {} (robust set, larger dots)", map.confidence),
+            ),
+            (
+                Swatch::Dot([250, 228, 130]),
+                "P = 0: no sampled system stays clear".into(),
+            ),
+            (
+                Swatch::Ring([0, 0, 0]),
+                "ringed: clear for the nominal system".into(),
+            ),
+            (
+                Swatch::Dashed([0, 0, 0]),
+                format!("confidence {} (colour bar)", map.confidence),
+            ),
+        ],
+    )?;
     root.present().map_err(err)
 }

@@ -42,6 +42,7 @@
 //! [`auto_s0`]: `s0 = "auto"` of a plan scenario, from its joint-rate limits.
 
 pub mod auto_s0;
+pub mod spatial;
 
 use std::collections::BTreeSet;
 use std::f64::consts::PI;
@@ -98,14 +99,20 @@ fn invalid(m: impl Into<String>) -> RobustError {
 /// Bodies of the planar arm (base and three links).
 pub const BODIES: usize = 4;
 
-/// An absolute dispersion given for every body alike or per body (base first).
+/// Bodies of the spatial arm (base and six links).
+pub const SPATIAL_BODIES: usize = 7;
+
+/// An absolute dispersion given for every body alike or per body (base
+/// first): 4 values for the planar arm, 7 for the spatial one.
 #[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(untagged)]
 pub enum PerBody {
     /// One value for every body.
     All(f64),
-    /// One value per body, base first.
+    /// One value per body of the planar arm, base first.
     Each([f64; BODIES]),
+    /// One value per body of the spatial arm, base first.
+    Spatial([f64; SPATIAL_BODIES]),
 }
 
 impl Default for PerBody {
@@ -120,12 +127,22 @@ impl PerBody {
         match self {
             PerBody::All(v) => *v,
             PerBody::Each(v) => v.get(k).copied().unwrap_or(0.0),
+            PerBody::Spatial(v) => v.get(k).copied().unwrap_or(0.0),
         }
     }
     fn scaled(&self, f: f64) -> PerBody {
         match self {
             PerBody::All(v) => PerBody::All(v * f),
             PerBody::Each(v) => PerBody::Each(v.map(|x| x * f)),
+            PerBody::Spatial(v) => PerBody::Spatial(v.map(|x| x * f)),
+        }
+    }
+    /// Values given (`None`: one for every body).
+    fn given(&self) -> Option<usize> {
+        match self {
+            PerBody::All(_) => None,
+            PerBody::Each(_) => Some(BODIES),
+            PerBody::Spatial(_) => Some(SPATIAL_BODIES),
         }
     }
 }
@@ -133,17 +150,23 @@ impl PerBody {
 /// Joints of the planar arm.
 pub const JOINTS: usize = 3;
 
+/// Joints of the spatial arm.
+pub const SPATIAL_JOINTS: usize = 6;
+
 /// Nodes recorded along a biased sample's run for the monitor check.
 pub const MONITOR_NODES: usize = 401;
 
-/// Joint encoder bias (rad, 1 sigma): one value for every joint or one per joint.
+/// Joint encoder bias (rad, 1 sigma): one value for every joint or one per
+/// joint (3 planar, 6 spatial).
 #[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(untagged)]
 pub enum PerJoint {
     /// One value for every joint.
     All(f64),
-    /// One value per joint.
+    /// One value per joint of the planar arm.
     Each([f64; JOINTS]),
+    /// One value per joint of the spatial arm.
+    Spatial([f64; SPATIAL_JOINTS]),
 }
 
 impl Default for PerJoint {
@@ -158,17 +181,27 @@ impl PerJoint {
         match self {
             PerJoint::All(v) => *v,
             PerJoint::Each(v) => v.get(j).copied().unwrap_or(0.0),
+            PerJoint::Spatial(v) => v.get(j).copied().unwrap_or(0.0),
         }
     }
     fn scaled(&self, f: f64) -> PerJoint {
         match self {
             PerJoint::All(v) => PerJoint::All(v * f),
             PerJoint::Each(v) => PerJoint::Each(v.map(|x| x * f)),
+            PerJoint::Spatial(v) => PerJoint::Spatial(v.map(|x| x * f)),
         }
     }
     /// Every value is zero.
     pub fn is_zero(&self) -> bool {
-        (0..JOINTS).all(|j| self.of(j) == 0.0)
+        (0..SPATIAL_JOINTS).all(|j| self.of(j) == 0.0)
+    }
+    /// Values given (`None`: one for every joint).
+    fn given(&self) -> Option<usize> {
+        match self {
+            PerJoint::All(_) => None,
+            PerJoint::Each(_) => Some(JOINTS),
+            PerJoint::Spatial(_) => Some(SPATIAL_JOINTS),
+        }
     }
 }
 
@@ -214,8 +247,25 @@ impl Dispersion {
             encoder_bias: self.encoder_bias.scaled(f),
         }
     }
-    fn validate(&self) -> Result<(), RobustError> {
-        for k in 0..BODIES {
+    /// Checks the ranges for an arm of `bodies` bodies and `joints` joints
+    /// (per-body and per-joint lists must have those lengths).
+    fn validate(&self, bodies: usize, joints: usize) -> Result<(), RobustError> {
+        for (key, n) in [
+            ("mass_abs", self.mass_abs.given()),
+            ("com_abs", self.com_abs.given()),
+        ] {
+            if n.is_some_and(|n| n != bodies) {
+                return Err(invalid(format!(
+                    "dispersion.{key}: give one value or {bodies} (one per body, base first) for this arm"
+                )));
+            }
+        }
+        if self.encoder_bias.given().is_some_and(|n| n != joints) {
+            return Err(invalid(format!(
+                "dispersion.encoder_bias: give one value or {joints} (one per joint) for this arm"
+            )));
+        }
+        for k in 0..bodies {
             for (key, v, hi) in [
                 ("mass_abs", self.mass_abs.of(k), 1e3),
                 ("com_abs", self.com_abs.of(k), 1.0),
@@ -227,7 +277,7 @@ impl Dispersion {
                 }
             }
         }
-        for j in 0..JOINTS {
+        for j in 0..joints {
             let v = self.encoder_bias.of(j);
             if !(v.is_finite() && (0.0..=0.5).contains(&v)) {
                 return Err(invalid(format!(
@@ -258,8 +308,11 @@ impl Dispersion {
 pub struct RobustScenario {
     /// The plan scenario (TOML), relative to this file.
     pub plan: String,
-    /// Scan attitudes over `[0, 360)` deg (default 72).
+    /// Scan attitudes over `[0, 360)` deg (planar, default 72).
     pub scan: Option<u32>,
+    /// Super-Fibonacci grid attitudes over SO(3) (spatial, default
+    /// [`spatial::DEFAULT_GRID`]).
+    pub grid: Option<u32>,
     /// Confidence of the robust set (default 0.95).
     pub confidence: Option<f64>,
     /// The dispersions.
@@ -334,11 +387,15 @@ pub enum Verdict {
     Failed,
 }
 
-/// Body `k` (0 = base) of a sampled system (module doc).
-fn perturb_body(b: &Body, k: usize, z: &[f64; 4], d: &Dispersion) -> Option<Body> {
-    let [zm, zx, zy, zi] = *z;
-    let c = d.com_abs.of(k);
-    let com = b.com() + Vec3::new(c * zx, c * zy, 0.0);
+/// Body `k` (0 = base) of a sampled system (module doc), from its mass,
+/// CM (one per coordinate; planar: `z = 0`) and inertia draws.
+pub(crate) fn perturb_body(
+    b: &Body,
+    k: usize,
+    (zm, zc, zi): (f64, Vec3, f64),
+    d: &Dispersion,
+) -> Option<Body> {
+    let com = b.com() + zc * d.com_abs.of(k);
     Body::try_new(
         b.mass() + (b.mass() * d.mass_rel + d.mass_abs.of(k)) * zm,
         com,
@@ -347,12 +404,26 @@ fn perturb_body(b: &Body, k: usize, z: &[f64; 4], d: &Dispersion) -> Option<Body
     .ok()
 }
 
-impl Campaign {
-    /// Reads a robust scenario and its plan scenario (planar robots).
+/// A robust scenario read with its plan scenario and robot.
+pub struct Loaded {
+    /// The robust scenario.
+    pub robust: RobustScenario,
+    /// Its plan scenario.
+    pub plan: plan::PlanScenario,
+    /// The plan's robot.
+    pub model: LoadedModel,
+    /// The margin `S0` (`s0 = "auto"` resolved).
+    pub s0: f64,
+    /// Confidence of the robust set.
+    pub confidence: f64,
+}
+
+impl Loaded {
+    /// Reads a robust scenario, its plan scenario and robot.
     ///
     /// # Errors
     /// [`RobustError`].
-    pub fn read(file: &Path) -> Result<Campaign, RobustError> {
+    pub fn read(file: &Path) -> Result<Loaded, RobustError> {
         let body = text::read_text_file(file, text::MAX_SCENARIO_BYTES).map_err(RobustError::Io)?;
         let rs: RobustScenario = toml::from_str(&body).map_err(|e| {
             RobustError::Parse(format!(
@@ -361,11 +432,6 @@ impl Campaign {
                 text::toml_error_line(&e, Some(&body))
             ))
         })?;
-        rs.dispersion.validate()?;
-        let scan = rs.scan.unwrap_or(72);
-        if !(3..=3600).contains(&scan) {
-            return Err(invalid(format!("scan must be in 3..=3600 (got {scan})")));
-        }
         let confidence = rs.confidence.unwrap_or(0.95);
         if !(confidence > 0.0 && confidence <= 1.0) {
             return Err(invalid(format!(
@@ -387,16 +453,67 @@ impl Campaign {
         let robot = urdf::load_file(&robot_path, &opts).map_err(|e| {
             RobustError::Plan(PlanCliError::Robot(robot_path.display().to_string(), e))
         })?;
-        let LoadedModel::Planar3(model) = robot.model else {
-            return Err(invalid(
-                "robust campaigns take planar robots (the spatial map is not done yet)",
-            ));
-        };
         let s0 = if sc.s0_auto {
             auto_s0::resolve(&sc, &robot.model).map_err(RobustError::Plan)?
         } else {
             sc.s0
         };
+        Ok(Loaded {
+            robust: rs,
+            plan: sc,
+            model: robot.model,
+            s0,
+            confidence,
+        })
+    }
+}
+
+impl Verdicts for Campaign {
+    fn attitude_count(&self) -> usize {
+        self.attitudes.len()
+    }
+    fn sample_verdicts(&self, sample: Option<(u64, u64)>) -> Vec<Verdict> {
+        self.verdicts(sample.map(|(seed, k)| Draws::of(seed, k)).as_ref())
+    }
+}
+
+impl Campaign {
+    /// Reads a robust scenario and its plan scenario (planar robots).
+    ///
+    /// # Errors
+    /// [`RobustError`].
+    pub fn read(file: &Path) -> Result<Campaign, RobustError> {
+        Campaign::from_loaded(Loaded::read(file)?, file)
+    }
+
+    /// The planar campaign of a loaded scenario (`file` as named).
+    ///
+    /// # Errors
+    /// [`RobustError`].
+    pub fn from_loaded(l: Loaded, file: &Path) -> Result<Campaign, RobustError> {
+        let Loaded {
+            robust: rs,
+            plan: sc,
+            model,
+            s0,
+            confidence,
+        } = l;
+        let LoadedModel::Planar3(model) = model else {
+            return Err(invalid(format!(
+                "planar campaigns take 3-joint planar robots (got a {model}); \
+                 spatial campaigns take 6-joint spatial robots"
+            )));
+        };
+        rs.dispersion.validate(BODIES, JOINTS)?;
+        if rs.grid.is_some() {
+            return Err(invalid(
+                "grid is the spatial map's size; planar campaigns take scan",
+            ));
+        }
+        let scan = rs.scan.unwrap_or(72);
+        if !(3..=3600).contains(&scan) {
+            return Err(invalid(format!("scan must be in 3..=3600 (got {scan})")));
+        }
         let h_z = match sc.h {
             MomentumSpec::Scalar(h) => h,
             MomentumSpec::Vector([0.0, 0.0, h]) => h,
@@ -466,13 +583,16 @@ impl Campaign {
     fn sampled_model(&self, z: &Draws) -> Option<PlanarModel> {
         let d = &self.dispersion;
         let m = self.model.model();
-        let [zb, l1, l2, l3] = &z.body;
-        let base = perturb_body(m.base(), 0, zb, d)?;
+        let zb = |k: usize| {
+            let [zm, zx, zy, zi] = z.body.get(k).copied().unwrap_or_default();
+            (zm, Vec3::new(zx, zy, 0.0), zi)
+        };
+        let base = perturb_body(m.base(), 0, zb(0), d)?;
         let links = m.links();
         let new_links = [
-            perturb_body(&links[0], 1, l1, d)?,
-            perturb_body(&links[1], 2, l2, d)?,
-            perturb_body(&links[2], 3, l3, d)?,
+            perturb_body(&links[0], 1, zb(1), d)?,
+            perturb_body(&links[1], 2, zb(2), d)?,
+            perturb_body(&links[2], 3, zb(3), d)?,
         ];
         let rm = RobotModel::try_new(base, *m.joints(), new_links, *m.ee()).ok()?;
         PlanarModel::try_new(rm).ok()
@@ -610,8 +730,12 @@ pub struct Report {
     pub dispersion: Dispersion,
     /// Confidence of the robust set.
     pub confidence: f64,
-    /// Scan attitudes (deg).
+    /// Scan attitudes (deg; planar campaigns).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub attitudes_deg: Vec<f64>,
+    /// Grid attitudes `[w, x, y, z]` (spatial campaigns).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub attitudes_wxyz: Vec<[f64; 4]>,
     /// Nominal verdict per attitude (clear or not).
     pub nominal_clear: Vec<bool>,
     /// Clear runs per attitude over this report's samples.
@@ -622,40 +746,172 @@ pub struct Report {
     pub covered: u64,
     /// `clear / samples` per attitude (only in a whole or merged report).
     pub probability: Option<Vec<f64>>,
-    /// Attitudes (deg) with probability at least `confidence`.
+    /// Attitudes (deg) with probability at least `confidence` (planar,
+    /// whole or merged report).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub robust_set_deg: Option<Vec<f64>>,
-    /// Attitudes (deg) clear for the nominal system.
+    /// Attitudes (deg) clear for the nominal system (planar).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub nominal_set_deg: Vec<f64>,
+    /// Grid indices with probability at least `confidence` (spatial,
+    /// whole or merged report).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robust_set_index: Option<Vec<usize>>,
+    /// Grid indices clear for the nominal system (spatial).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nominal_set_index: Option<Vec<usize>>,
+}
+
+/// The attitudes of a campaign: the planar scan or the spatial grid.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Attitudes {
+    /// Planar scan angles (deg).
+    Planar(Vec<f64>),
+    /// Spatial grid attitudes `[w, x, y, z]`.
+    Spatial(Vec<[f64; 4]>),
 }
 
 impl Report {
+    /// The report of `counts` (a shard's when `shard` is given).
+    pub fn of_counts(
+        head: Head<'_>,
+        shard: Option<Shard>,
+        attitudes: Attitudes,
+        counts: Counts,
+    ) -> Report {
+        let Counts {
+            clear,
+            failed,
+            nominal,
+            covered,
+        } = counts;
+        let mut r = Report {
+            scenario: head.scenario.to_string(),
+            samples: head.samples,
+            seed: head.seed,
+            shard,
+            dispersion: head.dispersion,
+            confidence: head.confidence,
+            attitudes_deg: Vec::new(),
+            attitudes_wxyz: Vec::new(),
+            nominal_clear: nominal,
+            clear,
+            failed,
+            covered,
+            probability: None,
+            robust_set_deg: None,
+            nominal_set_deg: Vec::new(),
+            robust_set_index: None,
+            nominal_set_index: None,
+        };
+        match attitudes {
+            Attitudes::Planar(deg) => {
+                r.nominal_set_deg = r.nominal_indices().map(|i| deg[i]).collect();
+                r.attitudes_deg = deg;
+            }
+            Attitudes::Spatial(q) => {
+                r.nominal_set_index = Some(r.nominal_indices().collect());
+                r.attitudes_wxyz = q;
+            }
+        }
+        if shard.is_none() {
+            r.finish();
+        }
+        r
+    }
+
+    /// Attitudes of the campaign (scan or grid).
+    pub fn attitude_count(&self) -> usize {
+        self.attitudes_deg.len().max(self.attitudes_wxyz.len())
+    }
+
+    /// `true` for a spatial campaign's report.
+    pub fn is_spatial(&self) -> bool {
+        !self.attitudes_wxyz.is_empty()
+    }
+
+    fn nominal_indices(&self) -> impl Iterator<Item = usize> + '_ {
+        self.nominal_clear
+            .iter()
+            .enumerate()
+            .filter(|(_, &ok)| ok)
+            .map(|(i, _)| i)
+    }
+
     fn finish(&mut self) {
         let k = self.samples.max(1) as f64;
         let p: Vec<f64> = self.clear.iter().map(|&c| c as f64 / k).collect();
-        self.robust_set_deg = Some(
-            self.attitudes_deg
-                .iter()
-                .zip(&p)
-                .filter(|(_, &p)| p >= self.confidence)
-                .map(|(a, _)| *a)
-                .collect(),
-        );
+        let robust: Vec<usize> = p
+            .iter()
+            .enumerate()
+            .filter(|(_, &p)| p >= self.confidence)
+            .map(|(i, _)| i)
+            .collect();
+        if self.is_spatial() {
+            self.robust_set_index = Some(robust);
+        } else {
+            self.robust_set_deg = Some(
+                robust
+                    .iter()
+                    .filter_map(|&i| self.attitudes_deg.get(i).copied())
+                    .collect(),
+            );
+        }
         self.probability = Some(p);
     }
 }
 
-/// Runs `samples` samples (those of `shard`) on all cores, calling
-/// `progress(done, total)` as samples finish.
+/// What every report of a campaign shares.
+#[derive(Clone, Copy, Debug)]
+pub struct Head<'a> {
+    /// The robust scenario as named.
+    pub scenario: &'a str,
+    /// Samples `K` of the whole campaign.
+    pub samples: u64,
+    /// The key of the sample streams.
+    pub seed: u64,
+    /// The dispersions.
+    pub dispersion: Dispersion,
+    /// Confidence of the robust set.
+    pub confidence: f64,
+}
+
+/// A campaign's sampled systems, planar or spatial.
+pub trait Verdicts: Sync {
+    /// Attitudes each sampled system is run from.
+    fn attitude_count(&self) -> usize;
+    /// The verdict at every attitude of sample `k` under `seed`
+    /// (`Some((seed, k))`), or of the nominal system (`None`).
+    fn sample_verdicts(&self, sample: Option<(u64, u64)>) -> Vec<Verdict>;
+}
+
+/// The integer counts of a campaign or shard.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Counts {
+    /// Clear runs per attitude.
+    pub clear: Vec<u64>,
+    /// Failed runs per attitude.
+    pub failed: Vec<u64>,
+    /// Nominal verdict per attitude.
+    pub nominal: Vec<bool>,
+    /// Samples counted.
+    pub covered: u64,
+}
+
+/// Runs `samples` samples of `c` (those of `shard`) on all cores, calling
+/// `progress(done, total)` as samples finish; each sample runs its
+/// attitudes in order on one thread, so its verdicts do not depend on the
+/// thread or shard.
 ///
 /// # Errors
-/// [`RobustError::Invalid`] for zero samples.
-pub fn run(
-    c: &Campaign,
+/// [`RobustError::Invalid`] for zero or too many samples.
+pub fn count<C: Verdicts>(
+    c: &C,
     samples: u64,
     seed: u64,
     shard: Option<Shard>,
     progress: &(dyn Fn(u64, u64) + Sync),
-) -> Result<Report, RobustError> {
+) -> Result<Counts, RobustError> {
     if samples == 0 || samples > 100_000_000 {
         return Err(invalid("samples must be in 1..=100000000"));
     }
@@ -663,12 +919,12 @@ pub fn run(
     // The shard's samples k = index + j count, j < total (no list kept).
     let total = samples.saturating_sub(sh.index).div_ceil(sh.count);
     let done = AtomicU64::new(0);
-    let n = c.attitudes.len();
+    let n = c.attitude_count();
     let (clear, failed) = (0..total)
         .into_par_iter()
         .map(|j| {
             let k = sh.index + j * sh.count;
-            let v = c.verdicts(Some(&Draws::of(seed, k)));
+            let v = c.sample_verdicts(Some((seed, k)));
             let d = done.fetch_add(1, Ordering::Relaxed) + 1;
             progress(d, total);
             v
@@ -676,10 +932,10 @@ pub fn run(
         .fold(
             || (vec![0u64; n], vec![0u64; n]),
             |(mut cl, mut fa), v| {
-                for (i, x) in v.iter().enumerate() {
+                for ((x, c), f) in v.iter().zip(cl.iter_mut()).zip(fa.iter_mut()) {
                     match x {
-                        Verdict::Clear => cl[i] += 1,
-                        Verdict::Failed => fa[i] += 1,
+                        Verdict::Clear => *c += 1,
+                        Verdict::Failed => *f += 1,
                         Verdict::NotClear => {}
                     }
                 }
@@ -695,37 +951,46 @@ pub fn run(
                 )
             },
         );
-    let nominal: Vec<bool> = c
-        .verdicts(None)
+    let nominal = c
+        .sample_verdicts(None)
         .iter()
         .map(|v| *v == Verdict::Clear)
         .collect();
-    let deg: Vec<f64> = c.attitudes.iter().map(|a| a.to_degrees()).collect();
-    let mut r = Report {
-        scenario: c.scenario.clone(),
-        samples,
-        seed,
-        shard,
-        dispersion: c.dispersion,
-        confidence: c.confidence,
-        nominal_set_deg: deg
-            .iter()
-            .zip(&nominal)
-            .filter(|(_, &ok)| ok)
-            .map(|(a, _)| *a)
-            .collect(),
-        attitudes_deg: deg,
-        nominal_clear: nominal,
+    Ok(Counts {
         clear,
         failed,
+        nominal,
         covered: total,
-        probability: None,
-        robust_set_deg: None,
+    })
+}
+
+/// Runs `samples` samples (those of `shard`) of a planar campaign on all
+/// cores ([`count`]), calling `progress(done, total)` as samples finish.
+///
+/// # Errors
+/// [`RobustError::Invalid`] for zero samples.
+pub fn run(
+    c: &Campaign,
+    samples: u64,
+    seed: u64,
+    shard: Option<Shard>,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<Report, RobustError> {
+    let counts = count(c, samples, seed, shard, progress)?;
+    let head = Head {
+        scenario: &c.scenario,
+        samples,
+        seed,
+        dispersion: c.dispersion,
+        confidence: c.confidence,
     };
-    if shard.is_none() {
-        r.finish();
-    }
-    Ok(r)
+    let deg = c.attitudes.iter().map(|a| a.to_degrees()).collect();
+    Ok(Report::of_counts(
+        head,
+        shard,
+        Attitudes::Planar(deg),
+        counts,
+    ))
 }
 
 /// Merges shard reports into the report of the unsharded run.
@@ -754,11 +1019,12 @@ pub fn merge(parts: &[Report]) -> Result<Report, RobustError> {
             && p.dispersion == first.dispersion
             && p.confidence == first.confidence
             && p.attitudes_deg == first.attitudes_deg
+            && p.attitudes_wxyz == first.attitudes_wxyz
             && p.nominal_clear == first.nominal_clear;
         if !same {
             return Err(invalid("merge: the shards are of different campaigns"));
         }
-        let n_att = p.attitudes_deg.len();
+        let n_att = p.attitude_count();
         if p.clear.len() != n_att || p.failed.len() != n_att || p.nominal_clear.len() != n_att {
             return Err(invalid(
                 "merge: a shard's counts do not match its attitudes",
@@ -884,7 +1150,7 @@ pub fn cli_robust(
     out: &Path,
     quiet: bool,
 ) -> Result<String, RobustError> {
-    let c = Campaign::read(scenario)?;
+    let l = Loaded::read(scenario)?;
     std::fs::create_dir_all(out).map_err(|e| RobustError::Io(format!("{}: {e}", out.display())))?;
     let stem = scenario
         .file_stem()
@@ -902,7 +1168,18 @@ pub fn cli_robust(
             );
         }
     };
-    let r = run(&c, samples, seed, shard, &progress)?;
+    let r = if matches!(l.model, LoadedModel::Spatial6(_)) {
+        let c = spatial::SpatialCampaign::from_loaded(l, scenario)?;
+        spatial::run(&c, samples, seed, shard, &progress)?
+    } else {
+        run(
+            &Campaign::from_loaded(l, scenario)?,
+            samples,
+            seed,
+            shard,
+            &progress,
+        )?
+    };
     let secs = t.elapsed().as_secs_f64();
     let name = match shard {
         Some(s) => format!("{stem}.shard-{}-of-{}.json", s.index, s.count),
@@ -911,32 +1188,54 @@ pub fn cli_robust(
     let file = out.join(name);
     std::fs::write(&file, to_json(&r)?)
         .map_err(|e| RobustError::Io(format!("{}: {e}", file.display())))?;
-    let runs = r.covered * r.attitudes_deg.len() as u64;
+    let runs = r.covered * r.attitude_count() as u64;
     let threads = rayon::current_num_threads();
     let mut s = format!(
         "{} samples x {} attitudes = {runs} path runs in {secs:.2} s on {threads} threads \
          ({:.1} runs/s per thread)\nreport: {}",
         r.covered,
-        r.attitudes_deg.len(),
+        r.attitude_count(),
         runs as f64 / secs / threads as f64,
         file.display()
     );
     if shard.is_none() {
         s.push_str(&summary(&r));
-        let p = plot_probability(&r, out, &stem)?;
+        let p = plot_report(&r, out, &stem)?;
         s.push_str(&format!("\nplot: {}", p.display()));
     }
     Ok(s)
 }
 
+/// The plot of a whole or merged report: probability against the angle
+/// (planar) or on the attitude map (spatial).
+///
+/// # Errors
+/// [`RobustError`].
+pub fn plot_report(r: &Report, out: &Path, stem: &str) -> Result<PathBuf, RobustError> {
+    if r.is_spatial() {
+        spatial::plot_probability_map(r, out, stem)
+    } else {
+        plot_probability(r, out, stem)
+    }
+}
+
 fn summary(r: &Report) -> String {
-    let rob = r.robust_set_deg.as_ref().map_or(0, Vec::len);
+    let rob = r
+        .robust_set_deg
+        .as_ref()
+        .map(Vec::len)
+        .or(r.robust_set_index.as_ref().map(Vec::len))
+        .unwrap_or(0);
+    let nom = r.nominal_clear.iter().filter(|&&ok| ok).count();
     let failed: u64 = r.failed.iter().sum();
+    let n = r.attitude_count();
+    let frac = |k: usize| k as f64 / n.max(1) as f64;
     format!(
-        "\nnominal set: {} of {} attitudes; robust set (P >= {}): {rob}; failed runs: {failed}",
-        r.nominal_set_deg.len(),
-        r.attitudes_deg.len(),
-        r.confidence
+        "\nnominal set: {nom} of {n} attitudes ({:.3}); robust set (P >= {}): {rob} ({:.3}); \
+         failed runs: {failed}",
+        frac(nom),
+        r.confidence,
+        frac(rob)
     )
 }
 
@@ -958,7 +1257,7 @@ pub fn cli_merge(parts: &[PathBuf], out: &Path) -> Result<String, RobustError> {
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "robust".into());
-    let p = plot_probability(&r, dir, &stem)?;
+    let p = plot_report(&r, dir, &stem)?;
     Ok(format!(
         "merged {} shards: {}{}\nplot: {}",
         reports.len(),

@@ -1,0 +1,395 @@
+//! Spatial robust campaigns: for each attitude of the super-Fibonacci grid
+//! over SO(3) ([`super_fibonacci`], the grid of `dsguard plan`), the share
+//! of sampled 6-joint systems for which the motion stays clear.
+//!
+//! A sampled system is the nominal one with the draws of sample `k`
+//! (ChaCha8 stream `k` of the key `seed`, as for planar campaigns), in this
+//! order: per body (base first) mass, CM x, y, z, inertia; then `h` x, y,
+//! z; then the attitude error x, y, z; then the six encoder biases:
+//!
+//! ```text
+//! m_k'   = m_k + (m_k mass_rel + mass_abs_k) z
+//! c_k'   = c_k + com_abs_k [z, z, z]            (body frame)
+//! I_k'   = I_k (1 + inertia_rel z)
+//! h'     = h + h_abs [z, z, z]                  (inertial)
+//! q_in'  = q_in ⊗ exp(e / 2),  e = attitude_deg [z, z, z]   (base frame, rad)
+//! beta_j = encoder_bias_j z
+//! ```
+//!
+//! For every grid attitude `q_in`, in grid order, the sampled system's own
+//! [`SpatialPlanner`] (its model and momentum; the nominal problem's path,
+//! margin, tolerance, IK seed and branch) solves the initial configuration
+//! from `q_in'` (the end-effector put on the path start in closed loop, the
+//! base where it truly is) and follows the path; the attitude is *clear*
+//! when that run completes with a positive worst margin and, with an
+//! encoder bias, when the monitored `S(q + beta)` keeps the margin at each
+//! of [`MONITOR_NODES`] recorded nodes (as for planar campaigns). An
+//! unreachable start pose is not clear. With every dispersion zero the
+//! sampled planner is the nominal one evaluating the same grid in the same
+//! order, so it gives the nominal map bit for bit (the serial map that
+//! [`crate::parallel::map_attitudes`] reproduces).
+//!
+//! The samples run on all cores ([`super::count`]); each sample's grid
+//! runs in order on one thread (its planner's IK seed memory is the
+//! serial one), so its verdicts depend only on `(seed, k)`.
+
+use std::path::{Path, PathBuf};
+
+use dsguard::follow::{Sample, Tolerance};
+use dsguard::frames::Attitude;
+use dsguard::ik::{Branch, IkLimits};
+use dsguard::path::SpatialLine;
+use dsguard::planner::spatial::{super_fibonacci, SpatialPlanner, SpatialProblem};
+use dsguard::rotation::rotation_vector;
+use dsguard::{Evaluation, RobotModel, Vec3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+use super::{
+    count, invalid, perturb_body, Attitudes, Dispersion, Head, Loaded, Report, RobustError, Shard,
+    Verdict, Verdicts, MONITOR_NODES, SPATIAL_BODIES, SPATIAL_JOINTS,
+};
+use crate::plan::{self, PlanCliError};
+use crate::plot::{self, ProbabilityMap, ProbabilityPanel};
+use dsguard_files::urdf::LoadedModel;
+
+/// Grid attitudes of a spatial campaign when the scenario gives none.
+pub const DEFAULT_GRID: u32 = 200;
+
+/// Most grid attitudes of a spatial campaign.
+pub const MAX_GRID: u32 = 100_000;
+
+/// The draws of one spatial sample (module doc), standard normal.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpatialDraws {
+    /// Per body (base first): mass, CM x, y, z, inertia.
+    pub body: [[f64; 5]; SPATIAL_BODIES],
+    /// Momentum, inertial x, y, z.
+    pub h: [f64; 3],
+    /// Initial attitude error, base x, y, z.
+    pub attitude: [f64; 3],
+    /// Joint encoder bias.
+    pub bias: [f64; SPATIAL_JOINTS],
+}
+
+impl SpatialDraws {
+    /// The draws of sample `k` under `seed`.
+    pub fn of(seed: u64, k: u64) -> SpatialDraws {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(k);
+        let mut z = || -> f64 { StandardNormal.sample(&mut rng) };
+        let mut body = [[0.0; 5]; SPATIAL_BODIES];
+        for v in body.iter_mut().flatten() {
+            *v = z();
+        }
+        let h = [z(), z(), z()];
+        let attitude = [z(), z(), z()];
+        let bias = core::array::from_fn(|_| z());
+        SpatialDraws {
+            body,
+            h,
+            attitude,
+            bias,
+        }
+    }
+}
+
+/// A spatial campaign: the 6-joint problem, its grid and dispersions.
+#[derive(Clone, Debug)]
+pub struct SpatialCampaign {
+    model: RobotModel<6>,
+    path: SpatialLine,
+    h: Vec3,
+    s0: f64,
+    seed_q: [f64; 6],
+    branch: Option<Branch>,
+    tol: Tolerance,
+    /// Grid attitudes (super-Fibonacci, grid order).
+    pub attitudes: Vec<Attitude>,
+    /// Confidence of the robust set.
+    pub confidence: f64,
+    /// The dispersions.
+    pub dispersion: Dispersion,
+    /// The scenario as named on the command line.
+    pub scenario: String,
+}
+
+impl SpatialCampaign {
+    /// Reads a robust scenario over a spatial plan scenario.
+    ///
+    /// # Errors
+    /// [`RobustError`].
+    pub fn read(file: &Path) -> Result<SpatialCampaign, RobustError> {
+        SpatialCampaign::from_loaded(Loaded::read(file)?, file)
+    }
+
+    /// The spatial campaign of a loaded scenario (`file` as named).
+    ///
+    /// # Errors
+    /// [`RobustError`]: not a 6-joint spatial robot, a task other than the
+    /// full pose, a null-space gain, bad keys.
+    pub fn from_loaded(l: Loaded, file: &Path) -> Result<SpatialCampaign, RobustError> {
+        let Loaded {
+            robust: rs,
+            plan: sc,
+            model,
+            s0,
+            confidence,
+        } = l;
+        let LoadedModel::Spatial6(model) = model else {
+            return Err(invalid(format!(
+                "spatial campaigns take 6-joint spatial robots (got a {model})"
+            )));
+        };
+        rs.dispersion.validate(SPATIAL_BODIES, SPATIAL_JOINTS)?;
+        if rs.scan.is_some() {
+            return Err(invalid(
+                "scan is the planar scan's size; spatial campaigns take grid",
+            ));
+        }
+        if sc.task.as_deref().is_some_and(|t| t != "full") {
+            return Err(invalid(
+                "spatial campaigns follow the full pose (task = \"full\")",
+            ));
+        }
+        let grid = rs.grid.unwrap_or(DEFAULT_GRID);
+        if !(1..=MAX_GRID).contains(&grid) {
+            return Err(invalid(format!(
+                "grid must be in 1..={MAX_GRID} (got {grid})"
+            )));
+        }
+        let setup = plan::spatial_setup(&sc, &model).map_err(RobustError::Plan)?;
+        if setup.null.gain != 0.0 {
+            return Err(RobustError::Plan(PlanCliError::Invalid(
+                "spatial.null_gain: spatial campaigns take the 6-joint arm without a null-space motion"
+                    .into(),
+            )));
+        }
+        Ok(SpatialCampaign {
+            model,
+            path: setup.path,
+            h: setup.h,
+            s0,
+            seed_q: setup.seed,
+            branch: setup.branch,
+            tol: setup.tol,
+            attitudes: (0..grid).map(|i| super_fibonacci(i, grid)).collect(),
+            confidence,
+            dispersion: rs.dispersion,
+            scenario: file.display().to_string(),
+        })
+    }
+
+    /// The nominal robot.
+    pub fn model(&self) -> &RobotModel<6> {
+        &self.model
+    }
+    /// The nominal planning problem (the one `dsguard plan` maps).
+    pub fn problem(&self) -> SpatialProblem<'_, 6> {
+        self.problem_of(&self.model, self.h)
+    }
+    fn problem_of<'a>(&'a self, model: &'a RobotModel<6>, h: Vec3) -> SpatialProblem<'a, 6> {
+        SpatialProblem {
+            model,
+            path: &self.path,
+            h,
+            s0: self.s0,
+            tol: self.tol,
+            seed: self.seed_q,
+            branch: self.branch,
+            ik: IkLimits::default(),
+        }
+    }
+    /// The margin `S0` (kg³ m⁹).
+    pub fn s0(&self) -> f64 {
+        self.s0
+    }
+
+    /// The campaign with its dispersions replaced.
+    pub fn with_dispersion(&self, d: Dispersion) -> SpatialCampaign {
+        SpatialCampaign {
+            dispersion: d,
+            ..self.clone()
+        }
+    }
+
+    /// The system of draws `z` (`None`: the draw makes the model invalid).
+    pub fn sampled_model(&self, z: &SpatialDraws) -> Option<RobotModel<6>> {
+        let d = &self.dispersion;
+        let zb = |k: usize| {
+            let [zm, zx, zy, zz, zi] = z.body.get(k).copied().unwrap_or_default();
+            (zm, Vec3::new(zx, zy, zz), zi)
+        };
+        let base = perturb_body(self.model.base(), 0, zb(0), d)?;
+        let mut links = *self.model.links();
+        for (k, b) in links.iter_mut().enumerate() {
+            *b = perturb_body(b, k + 1, zb(k + 1), d)?;
+        }
+        RobotModel::try_new(base, *self.model.joints(), links, *self.model.ee()).ok()
+    }
+
+    /// The verdicts of the system of draws `z` (`None`: the nominal system)
+    /// at every grid attitude, in grid order.
+    pub fn verdicts(&self, z: Option<&SpatialDraws>) -> Vec<Verdict> {
+        let n = self.attitudes.len();
+        let d = &self.dispersion;
+        let (model, h, err, bias) = match z {
+            None => (self.model, self.h, None, None),
+            Some(z) => match self.sampled_model(z) {
+                Some(m) => (
+                    m,
+                    self.h + Vec3::from(z.h) * d.h_abs,
+                    (d.attitude_deg != 0.0)
+                        .then(|| Vec3::from(z.attitude) * d.attitude_deg.to_radians()),
+                    (!d.encoder_bias.is_zero()).then(|| {
+                        let b: [f64; SPATIAL_JOINTS] =
+                            core::array::from_fn(|j| d.encoder_bias.of(j) * z.bias[j]);
+                        b
+                    }),
+                ),
+                None => return vec![Verdict::Failed; n],
+            },
+        };
+        let Ok(mut planner) = SpatialPlanner::<6, 10>::try_new(self.problem_of(&model, h)) else {
+            return vec![Verdict::Failed; n];
+        };
+        let mut nodes =
+            vec![Sample::<10>::default(); if bias.is_some() { MONITOR_NODES } else { 0 }];
+        let mut ev = Evaluation::<6>::new();
+        self.attitudes
+            .iter()
+            .map(|att| {
+                let start = match err {
+                    Some(e) => att.mul(&Attitude::from_axis_angle(&e, e.norm())),
+                    None => *att,
+                };
+                match planner.evaluate(&start, &mut nodes) {
+                    Ok((c, run)) if c.feasible() => match (bias, run) {
+                        (None, _) => Verdict::Clear,
+                        (Some(b), Some(run)) => {
+                            monitor_keeps(&model, self.s0, &nodes[..run.recorded], &b, &mut ev)
+                        }
+                        (Some(_), None) => Verdict::NotClear,
+                    },
+                    Ok(_) => Verdict::NotClear,
+                    Err(_) => Verdict::Failed,
+                }
+            })
+            .collect()
+    }
+}
+
+/// The monitor check of a biased sample: `S` at the encoder readings
+/// `q + beta` of every node keeps the margin (clear) or not.
+fn monitor_keeps(
+    model: &RobotModel<6>,
+    s0: f64,
+    nodes: &[Sample<10>],
+    bias: &[f64; SPATIAL_JOINTS],
+    ev: &mut Evaluation<6>,
+) -> Verdict {
+    let side = s0.signum();
+    for n in nodes {
+        let read: [f64; 6] = core::array::from_fn(|j| n.x[j] + bias[j]);
+        if ev.update(model, &read).is_err() || side * (ev.measures().s - s0) <= 0.0 {
+            return Verdict::NotClear;
+        }
+    }
+    Verdict::Clear
+}
+
+impl Verdicts for SpatialCampaign {
+    fn attitude_count(&self) -> usize {
+        self.attitudes.len()
+    }
+    fn sample_verdicts(&self, sample: Option<(u64, u64)>) -> Vec<Verdict> {
+        self.verdicts(sample.map(|(seed, k)| SpatialDraws::of(seed, k)).as_ref())
+    }
+}
+
+/// Runs `samples` samples (those of `shard`) of a spatial campaign on all
+/// cores, calling `progress(done, total)` as samples finish.
+///
+/// # Errors
+/// [`RobustError::Invalid`] for zero samples.
+pub fn run(
+    c: &SpatialCampaign,
+    samples: u64,
+    seed: u64,
+    shard: Option<Shard>,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<Report, RobustError> {
+    let counts = count(c, samples, seed, shard, progress)?;
+    let head = Head {
+        scenario: &c.scenario,
+        samples,
+        seed,
+        dispersion: c.dispersion,
+        confidence: c.confidence,
+    };
+    let q = c.attitudes.iter().map(Attitude::wxyz).collect();
+    Ok(Report::of_counts(
+        head,
+        shard,
+        Attitudes::Spatial(q),
+        counts,
+    ))
+}
+
+/// Plots the probability on the attitude map (each grid attitude at its
+/// rotation vector, x-y and x-z projections), the nominal set ringed;
+/// returns the file written.
+///
+/// # Errors
+/// [`RobustError`].
+pub fn plot_probability_map(r: &Report, out: &Path, stem: &str) -> Result<PathBuf, RobustError> {
+    let p = r
+        .probability
+        .as_ref()
+        .ok_or_else(|| invalid("plot: a shard report has no probability"))?;
+    let rv: Vec<Vec3> = r
+        .attitudes_wxyz
+        .iter()
+        .map(|q| {
+            Attitude::try_new(*q)
+                .map(|a| rotation_vector(&a) * (180.0 / core::f64::consts::PI))
+                .map_err(|e| invalid(format!("plot: attitude {q:?}: {e}")))
+        })
+        .collect::<Result<_, _>>()?;
+    let panel = |title: &str, k: usize, axis: &str| ProbabilityPanel {
+        title: title.into(),
+        x_label: "rotation vector x (deg)".into(),
+        y_label: format!("rotation vector {axis} (deg)"),
+        points: rv
+            .iter()
+            .zip(p)
+            .zip(&r.nominal_clear)
+            .map(|((v, &pi), &ok)| (v.x, v[k], pi, ok))
+            .collect(),
+    };
+    let robust = r.robust_set_index.as_ref().map_or(0, Vec::len);
+    let file = out.join(format!("{stem}_probability_map.svg"));
+    plot::probability_map(
+        &file,
+        &ProbabilityMap {
+            title: format!(
+                "{stem}: P(clear) over {} sampled systems (seed {}) per initial base attitude; \
+                 robust (P >= {}) {robust}, nominal {} of {}",
+                r.samples,
+                r.seed,
+                r.confidence,
+                r.nominal_clear.iter().filter(|&&ok| ok).count(),
+                r.attitudes_wxyz.len()
+            ),
+            confidence: r.confidence,
+            panels: vec![
+                panel("x-y projection", 1, "y"),
+                panel("x-z projection", 2, "z"),
+            ],
+        },
+        (1400, 620),
+    )
+    .map_err(|e| RobustError::Io(e.to_string()))?;
+    Ok(file)
+}
