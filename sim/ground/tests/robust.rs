@@ -86,7 +86,7 @@ fn direct_clear(c: &Campaign, theta_in: f64, z: &Draws) -> bool {
             Body::try_new(
                 b.mass() + (b.mass() * d.mass_rel + d.mass_abs.of(k)) * zb[0],
                 b.com() + Vec3::new(c * zb[1], c * zb[2], 0.0),
-                b.inertia() * (1.0 + d.inertia_rel * zb[3]),
+                b.inertia() * (1.0 + d.inertia_rel.of(k) * zb[3]),
             )
             .unwrap()
         })

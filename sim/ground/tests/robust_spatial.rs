@@ -130,7 +130,7 @@ fn direct_clear(c: &SpatialCampaign, att: &Attitude, q0: &[f64; 6], z: &SpatialD
             Body::try_new(
                 b.mass() + (b.mass() * d.mass_rel + d.mass_abs.of(k)) * zb[0],
                 b.com() + Vec3::new(s * zb[1], s * zb[2], s * zb[3]),
-                b.inertia() * (1.0 + d.inertia_rel * zb[4]),
+                b.inertia() * (1.0 + d.inertia_rel.of(k) * zb[4]),
             )
             .unwrap()
         })

@@ -56,8 +56,9 @@ enum Command {
     /// SVG plots of S_min and of S along the path.
     #[command(after_help = PLAN_SIZES)]
     Plan(PlanArgs),
-    /// Feasible initial attitudes under uncertainty (planar): the share of
-    /// sampled systems for which the motion stays clear, per attitude.
+    /// Feasible initial attitudes under uncertainty (the planar scan or the
+    /// spatial SO(3) grid): the share of sampled systems for which the
+    /// motion stays clear, per attitude.
     Robust(RobustArgs),
     /// Merge the shard reports of `dsguard robust --shard` into the report
     /// of the unsharded run.
@@ -66,7 +67,7 @@ enum Command {
 
 #[derive(Debug, Args)]
 struct RobustArgs {
-    /// Robust scenario (TOML: `plan`, `scan`, `confidence`, `[dispersion]`).
+    /// Robust scenario (TOML: `plan`, `scan` or `grid`, `confidence`, `[dispersion]`).
     #[arg(long, value_name = "FILE.toml")]
     scenario: PathBuf,
     /// Sampled systems K.

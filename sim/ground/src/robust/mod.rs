@@ -1,6 +1,6 @@
 //! `dsguard robust` and `dsguard merge`: feasible initial attitudes under
 //! uncertain mass properties, momentum and attitude knowledge (issue 19,
-//! items 2–4), planar robots.
+//! items 2–4): planar robots here, 6-joint spatial ones in [`spatial`].
 //!
 //! A robust scenario names a plan scenario (`plan`, relative to the robust
 //! file) and its dispersions, each the standard deviation of a normal error:
@@ -8,11 +8,17 @@
 //! ```text
 //! m_k'   = m_k + (m_k mass_rel + mass_abs_k) z   every body k = 0..N
 //! c_k'   = c_k + com_abs_k [z, z, 0]            (in the motion plane)
-//! I_k'   = I_k (1 + inertia_rel z)
+//! I_k'   = I_k (1 + inertia_rel_k z), then deformed by inertia_abs_k (below)
 //! h'     = h + h_abs z                          (the estimate's error)
 //! theta' = theta_in + attitude_deg z            (initial attitude knowledge)
 //! beta_j = encoder_bias_j z                     (joint encoder bias, rad)
 //! ```
+//!
+//! The inertia's shape error (`inertia_abs`, kg m²) is a linear
+//! deformation of the body's mass distribution ([`deform_inertia`], six
+//! draws per body drawn after all others; planar arms leave out the xz
+//! and yz shears, so z stays a principal axis), so every sampled inertia
+//! obeys the triangle inequality and stays positive semi-definite.
 //!
 //! The encoder bias does not change the motion (the sampled system runs the
 //! path as the others do); it changes what the margin monitor sees: the
@@ -54,7 +60,7 @@ use dsguard::follow::{follow, Outcome, PlanarFlow, RunSpec, Sample, Tolerance};
 use dsguard::ik::{Elbow, PlanarIk};
 use dsguard::model::Body;
 use dsguard::planner::planar::{PlanarPlanner, PlanarProblem};
-use dsguard::{PlanarEvaluation, PlanarModel, RobotModel, Vec3};
+use dsguard::{Mat3, PlanarEvaluation, PlanarModel, RobotModel, Vec3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -220,9 +226,15 @@ pub struct Dispersion {
     /// or per body.
     #[serde(default)]
     pub com_abs: PerBody,
-    /// Relative inertia error of every body (1 sigma).
+    /// Relative inertia (size) error, every body or per body (1 sigma):
+    /// `I' = I (1 + inertia_rel_k z)`.
     #[serde(default)]
-    pub inertia_rel: f64,
+    pub inertia_rel: PerBody,
+    /// Absolute inertia (shape) error (kg m², 1 sigma), every body or per
+    /// body: a linear deformation of the body's mass distribution
+    /// ([`deform_inertia`]), so the sampled inertia stays physical.
+    #[serde(default)]
+    pub inertia_abs: PerBody,
     /// Angular momentum error (N m s, 1 sigma).
     #[serde(default)]
     pub h_abs: f64,
@@ -241,7 +253,8 @@ impl Dispersion {
             mass_rel: self.mass_rel * f,
             mass_abs: self.mass_abs.scaled(f),
             com_abs: self.com_abs.scaled(f),
-            inertia_rel: self.inertia_rel * f,
+            inertia_rel: self.inertia_rel.scaled(f),
+            inertia_abs: self.inertia_abs.scaled(f),
             h_abs: self.h_abs * f,
             attitude_deg: self.attitude_deg * f,
             encoder_bias: self.encoder_bias.scaled(f),
@@ -253,6 +266,8 @@ impl Dispersion {
         for (key, n) in [
             ("mass_abs", self.mass_abs.given()),
             ("com_abs", self.com_abs.given()),
+            ("inertia_rel", self.inertia_rel.given()),
+            ("inertia_abs", self.inertia_abs.given()),
         ] {
             if n.is_some_and(|n| n != bodies) {
                 return Err(invalid(format!(
@@ -269,6 +284,8 @@ impl Dispersion {
             for (key, v, hi) in [
                 ("mass_abs", self.mass_abs.of(k), 1e3),
                 ("com_abs", self.com_abs.of(k), 1.0),
+                ("inertia_rel", self.inertia_rel.of(k), 0.3),
+                ("inertia_abs", self.inertia_abs.of(k), 1e3),
             ] {
                 if !(v.is_finite() && (0.0..=hi).contains(&v)) {
                     return Err(invalid(format!(
@@ -288,7 +305,6 @@ impl Dispersion {
         }
         for (k, v, hi) in [
             ("mass_rel", self.mass_rel, 0.3),
-            ("inertia_rel", self.inertia_rel, 0.3),
             ("h_abs", self.h_abs, 1e3),
             ("attitude_deg", self.attitude_deg, 180.0),
         ] {
@@ -348,8 +364,12 @@ pub struct Draws {
     pub h: f64,
     /// Initial attitude.
     pub attitude: f64,
-    /// Joint encoder bias (drawn last, so the draws before it are unchanged).
+    /// Joint encoder bias (drawn after the attitude, so the draws before
+    /// it are unchanged).
     pub bias: [f64; JOINTS],
+    /// Per body: the inertia shape draws of [`deform_inertia`] (drawn
+    /// last).
+    pub shape: [[f64; 6]; BODIES],
 }
 
 impl Draws {
@@ -367,11 +387,16 @@ impl Draws {
         let h = z();
         let attitude = z();
         let bias = [z(), z(), z()];
+        let mut shape = [[0.0; 6]; BODIES];
+        for v in shape.iter_mut().flatten() {
+            *v = z();
+        }
         Draws {
             body,
             h,
             attitude,
             bias,
+            shape,
         }
     }
 }
@@ -387,19 +412,59 @@ pub enum Verdict {
     Failed,
 }
 
-/// Body `k` (0 = base) of a sampled system (module doc), from its mass,
-/// CM (one per coordinate; planar: `z = 0`) and inertia draws.
+/// The inertia `i` (kg m², about the CM) of a body whose mass distribution
+/// is deformed linearly, `x -> A x`, `A = 1 + (eps / 2) Z`, `Z` symmetric
+/// with the standard normal draws `z` (diagonal `z0 z1 z2`, off-diagonal
+/// `(z3, z4, z5) / sqrt 2` for xy, xz, yz):
+///
+/// ```text
+/// Sigma  = tr(I) / 2 * 1 - I          (second moment of the mass about the CM)
+/// Sigma' = A Sigma A^T                (the deformed body's)
+/// I'     = tr(Sigma') * 1 - Sigma'
+/// ```
+///
+/// `Sigma >= 0` is the triangle inequality of `I`; `A Sigma A^T` is
+/// positive semi-definite for every `A`, so `I'` always satisfies the
+/// triangle inequality and is positive semi-definite (definite unless `A`
+/// is singular, which [`Body::try_new`] refuses). To first order
+/// `I' - I = (eps / 2) (tr(Z Sigma) 1 - (Z Sigma + Sigma Z)) ...`: a
+/// body with equal moments `J` (`Sigma = J / 2`) gets moment errors
+/// `(eps J / 2) (z_jj + z_kk)`, standard deviation `eps J / sqrt 2`.
+pub fn deform_inertia(i: &Mat3, eps: f64, z: &[f64; 6]) -> Mat3 {
+    let one = Mat3::identity();
+    let sigma = one * (0.5 * i.trace()) - i;
+    let r = core::f64::consts::FRAC_1_SQRT_2;
+    let (a, b, c) = (z[3] * r, z[4] * r, z[5] * r);
+    let zs = Mat3::new(z[0], a, b, a, z[1], c, b, c, z[2]);
+    let def = one + zs * (0.5 * eps);
+    let s2 = def * sigma * def.transpose();
+    one * s2.trace() - s2
+}
+
+/// The draws of one body: mass, CM (one per coordinate; planar `z = 0`),
+/// inertia size, inertia shape.
+pub(crate) type BodyDraws = (f64, Vec3, f64, [f64; 6]);
+
+/// Body `k` (0 = base) of a sampled system (module doc) from its draws.
+/// The shape error's `eps` is `inertia_abs_k` over the mean principal
+/// moment `tr(I_k) / 3` (skipped when zero, so a zero dispersion leaves
+/// the body's bits unchanged).
 pub(crate) fn perturb_body(
     b: &Body,
     k: usize,
-    (zm, zc, zi): (f64, Vec3, f64),
+    (zm, zc, zi, zs): BodyDraws,
     d: &Dispersion,
 ) -> Option<Body> {
     let com = b.com() + zc * d.com_abs.of(k);
+    let mut inertia = b.inertia() * (1.0 + d.inertia_rel.of(k) * zi);
+    let abs = d.inertia_abs.of(k);
+    if abs != 0.0 {
+        inertia = deform_inertia(&inertia, abs / (b.inertia().trace() / 3.0), &zs);
+    }
     Body::try_new(
         b.mass() + (b.mass() * d.mass_rel + d.mass_abs.of(k)) * zm,
         com,
-        b.inertia() * (1.0 + d.inertia_rel * zi),
+        inertia,
     )
     .ok()
 }
@@ -585,7 +650,10 @@ impl Campaign {
         let m = self.model.model();
         let zb = |k: usize| {
             let [zm, zx, zy, zi] = z.body.get(k).copied().unwrap_or_default();
-            (zm, Vec3::new(zx, zy, 0.0), zi)
+            // The xz and yz shears are left out: z stays a principal axis
+            // (a planar arm's bodies turn about it).
+            let [a, b, c, xy, _, _] = z.shape.get(k).copied().unwrap_or_default();
+            (zm, Vec3::new(zx, zy, 0.0), zi, [a, b, c, xy, 0.0, 0.0])
         };
         let base = perturb_body(m.base(), 0, zb(0), d)?;
         let links = m.links();

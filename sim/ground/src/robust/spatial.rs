@@ -5,12 +5,13 @@
 //! A sampled system is the nominal one with the draws of sample `k`
 //! (ChaCha8 stream `k` of the key `seed`, as for planar campaigns), in this
 //! order: per body (base first) mass, CM x, y, z, inertia; then `h` x, y,
-//! z; then the attitude error x, y, z; then the six encoder biases:
+//! z; then the attitude error x, y, z; then the six encoder biases; then
+//! per body the six inertia shape draws:
 //!
 //! ```text
 //! m_k'   = m_k + (m_k mass_rel + mass_abs_k) z
 //! c_k'   = c_k + com_abs_k [z, z, z]            (body frame)
-//! I_k'   = I_k (1 + inertia_rel z)
+//! I_k'   = I_k (1 + inertia_rel_k z), then its shape error (inertia_abs_k, super::deform_inertia)
 //! h'     = h + h_abs [z, z, z]                  (inertial)
 //! q_in'  = q_in ⊗ exp(e / 2),  e = attitude_deg [z, z, z]   (base frame, rad)
 //! beta_j = encoder_bias_j z
@@ -71,6 +72,9 @@ pub struct SpatialDraws {
     pub attitude: [f64; 3],
     /// Joint encoder bias.
     pub bias: [f64; SPATIAL_JOINTS],
+    /// Per body: the inertia shape draws of [`super::deform_inertia`]
+    /// (drawn last).
+    pub shape: [[f64; 6]; SPATIAL_BODIES],
 }
 
 impl SpatialDraws {
@@ -86,11 +90,16 @@ impl SpatialDraws {
         let h = [z(), z(), z()];
         let attitude = [z(), z(), z()];
         let bias = core::array::from_fn(|_| z());
+        let mut shape = [[0.0; 6]; SPATIAL_BODIES];
+        for v in shape.iter_mut().flatten() {
+            *v = z();
+        }
         SpatialDraws {
             body,
             h,
             attitude,
             bias,
+            shape,
         }
     }
 }
@@ -219,7 +228,8 @@ impl SpatialCampaign {
         let d = &self.dispersion;
         let zb = |k: usize| {
             let [zm, zx, zy, zz, zi] = z.body.get(k).copied().unwrap_or_default();
-            (zm, Vec3::new(zx, zy, zz), zi)
+            let zs = z.shape.get(k).copied().unwrap_or_default();
+            (zm, Vec3::new(zx, zy, zz), zi, zs)
         };
         let base = perturb_body(self.model.base(), 0, zb(0), d)?;
         let mut links = *self.model.links();
