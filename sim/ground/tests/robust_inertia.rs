@@ -139,7 +139,7 @@ fn per_body_inertia_dispersions_zero_is_nominal_and_growth_shrinks_the_set() {
     let r0 = robust::run(&zero, 6, 5, None, &quiet).unwrap();
     assert_eq!(r0.robust_set_deg.clone().unwrap(), r0.nominal_set_deg);
 
-    // Base inertia known to 5 %, the links shape to a fraction of their
+    // Base inertia known to 5 %, the links' shape to a fraction of their
     // moments (kg m²), per body.
     let c = Campaign::read(&scenario_with(
         "g",
