@@ -375,9 +375,7 @@ pub struct Draws {
 impl Draws {
     /// The draws of sample `k` under `seed`.
     pub fn of(seed: u64, k: u64) -> Draws {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        rng.set_stream(k);
-        let mut z = || -> f64 { StandardNormal.sample(&mut rng) };
+        let mut z = normal_stream(seed, k);
         let mut body = [[0.0; 4]; 4];
         for b in body.iter_mut() {
             for v in b.iter_mut() {
@@ -539,6 +537,12 @@ impl Verdicts for Campaign {
     }
     fn sample_verdicts(&self, sample: Option<(u64, u64)>) -> Vec<Verdict> {
         self.verdicts(sample.map(|(seed, k)| Draws::of(seed, k)).as_ref())
+    }
+    fn identity(&self) -> (&str, Dispersion, f64) {
+        (&self.scenario, self.dispersion, self.confidence)
+    }
+    fn labels(&self) -> Attitudes {
+        Attitudes::Planar(self.attitudes.iter().map(|a| a.to_degrees()).collect())
     }
 }
 
@@ -951,6 +955,42 @@ pub trait Verdicts: Sync {
     /// The verdict at every attitude of sample `k` under `seed`
     /// (`Some((seed, k))`), or of the nominal system (`None`).
     fn sample_verdicts(&self, sample: Option<(u64, u64)>) -> Vec<Verdict>;
+    /// The scenario as named, the dispersions and the confidence.
+    fn identity(&self) -> (&str, Dispersion, f64);
+    /// The attitudes as the report lists them.
+    fn labels(&self) -> Attitudes;
+}
+
+/// Runs `samples` samples (those of `shard`) of `c` on all cores
+/// ([`count`]) and writes up their report.
+///
+/// # Errors
+/// As [`count`].
+pub fn report<C: Verdicts>(
+    c: &C,
+    samples: u64,
+    seed: u64,
+    shard: Option<Shard>,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<Report, RobustError> {
+    let counts = count(c, samples, seed, shard, progress)?;
+    let (scenario, dispersion, confidence) = c.identity();
+    let head = Head {
+        scenario,
+        samples,
+        seed,
+        dispersion,
+        confidence,
+    };
+    Ok(Report::of_counts(head, shard, c.labels(), counts))
+}
+
+/// The standard normal stream of sample `k` under `seed`: ChaCha8 seeded
+/// from `seed`, stream `k`.
+pub(crate) fn normal_stream(seed: u64, k: u64) -> impl FnMut() -> f64 {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(k);
+    move || StandardNormal.sample(&mut rng)
 }
 
 /// The integer counts of a campaign or shard.
@@ -1044,21 +1084,7 @@ pub fn run(
     shard: Option<Shard>,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<Report, RobustError> {
-    let counts = count(c, samples, seed, shard, progress)?;
-    let head = Head {
-        scenario: &c.scenario,
-        samples,
-        seed,
-        dispersion: c.dispersion,
-        confidence: c.confidence,
-    };
-    let deg = c.attitudes.iter().map(|a| a.to_degrees()).collect();
-    Ok(Report::of_counts(
-        head,
-        shard,
-        Attitudes::Planar(deg),
-        counts,
-    ))
+    report(c, samples, seed, shard, progress)
 }
 
 /// Merges shard reports into the report of the unsharded run.

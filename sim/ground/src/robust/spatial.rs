@@ -43,13 +43,10 @@ use dsguard::path::SpatialLine;
 use dsguard::planner::spatial::{super_fibonacci, SpatialPlanner, SpatialProblem};
 use dsguard::rotation::rotation_vector;
 use dsguard::{Evaluation, RobotModel, Vec3};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
 
 use super::{
-    count, invalid, perturb_body, Attitudes, Dispersion, Head, Loaded, Report, RobustError, Shard,
-    Verdict, Verdicts, MONITOR_NODES, SPATIAL_BODIES, SPATIAL_JOINTS,
+    invalid, normal_stream, perturb_body, Attitudes, Dispersion, Loaded, Report, RobustError,
+    Shard, Verdict, Verdicts, MONITOR_NODES, SPATIAL_BODIES, SPATIAL_JOINTS,
 };
 use crate::plan::{self, PlanCliError};
 use crate::plot::{self, ProbabilityMap, ProbabilityPanel};
@@ -80,9 +77,7 @@ pub struct SpatialDraws {
 impl SpatialDraws {
     /// The draws of sample `k` under `seed`.
     pub fn of(seed: u64, k: u64) -> SpatialDraws {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        rng.set_stream(k);
-        let mut z = || -> f64 { StandardNormal.sample(&mut rng) };
+        let mut z = normal_stream(seed, k);
         let mut body = [[0.0; 5]; SPATIAL_BODIES];
         for v in body.iter_mut().flatten() {
             *v = z();
@@ -313,6 +308,12 @@ impl Verdicts for SpatialCampaign {
     fn attitude_count(&self) -> usize {
         self.attitudes.len()
     }
+    fn identity(&self) -> (&str, Dispersion, f64) {
+        (&self.scenario, self.dispersion, self.confidence)
+    }
+    fn labels(&self) -> Attitudes {
+        Attitudes::Spatial(self.attitudes.iter().map(Attitude::wxyz).collect())
+    }
     fn sample_verdicts(&self, sample: Option<(u64, u64)>) -> Vec<Verdict> {
         self.verdicts(sample.map(|(seed, k)| SpatialDraws::of(seed, k)).as_ref())
     }
@@ -330,21 +331,7 @@ pub fn run(
     shard: Option<Shard>,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<Report, RobustError> {
-    let counts = count(c, samples, seed, shard, progress)?;
-    let head = Head {
-        scenario: &c.scenario,
-        samples,
-        seed,
-        dispersion: c.dispersion,
-        confidence: c.confidence,
-    };
-    let q = c.attitudes.iter().map(Attitude::wxyz).collect();
-    Ok(Report::of_counts(
-        head,
-        shard,
-        Attitudes::Spatial(q),
-        counts,
-    ))
+    super::report(c, samples, seed, shard, progress)
 }
 
 /// Plots the probability on the attitude map (each grid attitude at its
