@@ -316,7 +316,15 @@ fn four_shard_processes_merge_into_the_single_run() {
         stdout.contains("7 samples x 10 attitudes = 70 path runs"),
         "{stdout}"
     );
-    assert!(single.join("case_probability_map.svg").is_file());
+    let svg = std::fs::read_to_string(single.join("case_probability_map.svg")).unwrap();
+    for label in [
+        "x-y projection",
+        "x-z projection",
+        "probability the motion stays clear",
+        "ringed: clear for the nominal",
+    ] {
+        assert!(svg.contains(label), "plot lacks '{label}'");
+    }
     let shards = dir.join("shards");
     let children: Vec<_> = (0..4)
         .map(|i| {
