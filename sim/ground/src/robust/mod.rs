@@ -1,6 +1,6 @@
 //! `dsguard robust` and `dsguard merge`: feasible initial attitudes under
 //! uncertain mass properties, momentum and attitude knowledge (issue 19,
-//! items 2–4), planar robots.
+//! items 2–4): planar robots here, 6-joint spatial ones in [`spatial`].
 //!
 //! A robust scenario names a plan scenario (`plan`, relative to the robust
 //! file) and its dispersions, each the standard deviation of a normal error:
@@ -8,11 +8,17 @@
 //! ```text
 //! m_k'   = m_k + (m_k mass_rel + mass_abs_k) z   every body k = 0..N
 //! c_k'   = c_k + com_abs_k [z, z, 0]            (in the motion plane)
-//! I_k'   = I_k (1 + inertia_rel z)
+//! I_k'   = I_k (1 + inertia_rel_k z), then deformed by inertia_abs_k (below)
 //! h'     = h + h_abs z                          (the estimate's error)
 //! theta' = theta_in + attitude_deg z            (initial attitude knowledge)
 //! beta_j = encoder_bias_j z                     (joint encoder bias, rad)
 //! ```
+//!
+//! The inertia's shape error (`inertia_abs`, kg m²) is a linear
+//! deformation of the body's mass distribution ([`deform_inertia`], six
+//! draws per body drawn after all others; planar arms leave out the xz
+//! and yz shears, so z stays a principal axis), so every sampled inertia
+//! obeys the triangle inequality and stays positive semi-definite.
 //!
 //! The encoder bias does not change the motion (the sampled system runs the
 //! path as the others do); it changes what the margin monitor sees: the
@@ -42,6 +48,7 @@
 //! [`auto_s0`]: `s0 = "auto"` of a plan scenario, from its joint-rate limits.
 
 pub mod auto_s0;
+pub mod spatial;
 
 use std::collections::BTreeSet;
 use std::f64::consts::PI;
@@ -53,7 +60,7 @@ use dsguard::follow::{follow, Outcome, PlanarFlow, RunSpec, Sample, Tolerance};
 use dsguard::ik::{Elbow, PlanarIk};
 use dsguard::model::Body;
 use dsguard::planner::planar::{PlanarPlanner, PlanarProblem};
-use dsguard::{PlanarEvaluation, PlanarModel, RobotModel, Vec3};
+use dsguard::{Mat3, PlanarEvaluation, PlanarModel, RobotModel, Vec3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -98,14 +105,20 @@ fn invalid(m: impl Into<String>) -> RobustError {
 /// Bodies of the planar arm (base and three links).
 pub const BODIES: usize = 4;
 
-/// An absolute dispersion given for every body alike or per body (base first).
+/// Bodies of the spatial arm (base and six links).
+pub const SPATIAL_BODIES: usize = 7;
+
+/// An absolute dispersion given for every body alike or per body (base
+/// first): 4 values for the planar arm, 7 for the spatial one.
 #[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(untagged)]
 pub enum PerBody {
     /// One value for every body.
     All(f64),
-    /// One value per body, base first.
+    /// One value per body of the planar arm, base first.
     Each([f64; BODIES]),
+    /// One value per body of the spatial arm, base first.
+    Spatial([f64; SPATIAL_BODIES]),
 }
 
 impl Default for PerBody {
@@ -120,12 +133,22 @@ impl PerBody {
         match self {
             PerBody::All(v) => *v,
             PerBody::Each(v) => v.get(k).copied().unwrap_or(0.0),
+            PerBody::Spatial(v) => v.get(k).copied().unwrap_or(0.0),
         }
     }
     fn scaled(&self, f: f64) -> PerBody {
         match self {
             PerBody::All(v) => PerBody::All(v * f),
             PerBody::Each(v) => PerBody::Each(v.map(|x| x * f)),
+            PerBody::Spatial(v) => PerBody::Spatial(v.map(|x| x * f)),
+        }
+    }
+    /// Values given (`None`: one for every body).
+    fn given(&self) -> Option<usize> {
+        match self {
+            PerBody::All(_) => None,
+            PerBody::Each(_) => Some(BODIES),
+            PerBody::Spatial(_) => Some(SPATIAL_BODIES),
         }
     }
 }
@@ -133,17 +156,23 @@ impl PerBody {
 /// Joints of the planar arm.
 pub const JOINTS: usize = 3;
 
+/// Joints of the spatial arm.
+pub const SPATIAL_JOINTS: usize = 6;
+
 /// Nodes recorded along a biased sample's run for the monitor check.
 pub const MONITOR_NODES: usize = 401;
 
-/// Joint encoder bias (rad, 1 sigma): one value for every joint or one per joint.
+/// Joint encoder bias (rad, 1 sigma): one value for every joint or one per
+/// joint (3 planar, 6 spatial).
 #[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(untagged)]
 pub enum PerJoint {
     /// One value for every joint.
     All(f64),
-    /// One value per joint.
+    /// One value per joint of the planar arm.
     Each([f64; JOINTS]),
+    /// One value per joint of the spatial arm.
+    Spatial([f64; SPATIAL_JOINTS]),
 }
 
 impl Default for PerJoint {
@@ -158,17 +187,27 @@ impl PerJoint {
         match self {
             PerJoint::All(v) => *v,
             PerJoint::Each(v) => v.get(j).copied().unwrap_or(0.0),
+            PerJoint::Spatial(v) => v.get(j).copied().unwrap_or(0.0),
         }
     }
     fn scaled(&self, f: f64) -> PerJoint {
         match self {
             PerJoint::All(v) => PerJoint::All(v * f),
             PerJoint::Each(v) => PerJoint::Each(v.map(|x| x * f)),
+            PerJoint::Spatial(v) => PerJoint::Spatial(v.map(|x| x * f)),
         }
     }
     /// Every value is zero.
     pub fn is_zero(&self) -> bool {
-        (0..JOINTS).all(|j| self.of(j) == 0.0)
+        (0..SPATIAL_JOINTS).all(|j| self.of(j) == 0.0)
+    }
+    /// Values given (`None`: one for every joint).
+    fn given(&self) -> Option<usize> {
+        match self {
+            PerJoint::All(_) => None,
+            PerJoint::Each(_) => Some(JOINTS),
+            PerJoint::Spatial(_) => Some(SPATIAL_JOINTS),
+        }
     }
 }
 
@@ -187,9 +226,15 @@ pub struct Dispersion {
     /// or per body.
     #[serde(default)]
     pub com_abs: PerBody,
-    /// Relative inertia error of every body (1 sigma).
+    /// Relative inertia (size) error, every body or per body (1 sigma):
+    /// `I' = I (1 + inertia_rel_k z)`.
     #[serde(default)]
-    pub inertia_rel: f64,
+    pub inertia_rel: PerBody,
+    /// Absolute inertia (shape) error (kg m², 1 sigma), every body or per
+    /// body: a linear deformation of the body's mass distribution
+    /// ([`deform_inertia`]), so the sampled inertia stays physical.
+    #[serde(default)]
+    pub inertia_abs: PerBody,
     /// Angular momentum error (N m s, 1 sigma).
     #[serde(default)]
     pub h_abs: f64,
@@ -208,17 +253,39 @@ impl Dispersion {
             mass_rel: self.mass_rel * f,
             mass_abs: self.mass_abs.scaled(f),
             com_abs: self.com_abs.scaled(f),
-            inertia_rel: self.inertia_rel * f,
+            inertia_rel: self.inertia_rel.scaled(f),
+            inertia_abs: self.inertia_abs.scaled(f),
             h_abs: self.h_abs * f,
             attitude_deg: self.attitude_deg * f,
             encoder_bias: self.encoder_bias.scaled(f),
         }
     }
-    fn validate(&self) -> Result<(), RobustError> {
-        for k in 0..BODIES {
+    /// Checks the ranges for an arm of `bodies` bodies and `joints` joints
+    /// (per-body and per-joint lists must have those lengths).
+    fn validate(&self, bodies: usize, joints: usize) -> Result<(), RobustError> {
+        for (key, n) in [
+            ("mass_abs", self.mass_abs.given()),
+            ("com_abs", self.com_abs.given()),
+            ("inertia_rel", self.inertia_rel.given()),
+            ("inertia_abs", self.inertia_abs.given()),
+        ] {
+            if n.is_some_and(|n| n != bodies) {
+                return Err(invalid(format!(
+                    "dispersion.{key}: give one value or {bodies} (one per body, base first) for this arm"
+                )));
+            }
+        }
+        if self.encoder_bias.given().is_some_and(|n| n != joints) {
+            return Err(invalid(format!(
+                "dispersion.encoder_bias: give one value or {joints} (one per joint) for this arm"
+            )));
+        }
+        for k in 0..bodies {
             for (key, v, hi) in [
                 ("mass_abs", self.mass_abs.of(k), 1e3),
                 ("com_abs", self.com_abs.of(k), 1.0),
+                ("inertia_rel", self.inertia_rel.of(k), 0.3),
+                ("inertia_abs", self.inertia_abs.of(k), 1e3),
             ] {
                 if !(v.is_finite() && (0.0..=hi).contains(&v)) {
                     return Err(invalid(format!(
@@ -227,7 +294,7 @@ impl Dispersion {
                 }
             }
         }
-        for j in 0..JOINTS {
+        for j in 0..joints {
             let v = self.encoder_bias.of(j);
             if !(v.is_finite() && (0.0..=0.5).contains(&v)) {
                 return Err(invalid(format!(
@@ -238,7 +305,6 @@ impl Dispersion {
         }
         for (k, v, hi) in [
             ("mass_rel", self.mass_rel, 0.3),
-            ("inertia_rel", self.inertia_rel, 0.3),
             ("h_abs", self.h_abs, 1e3),
             ("attitude_deg", self.attitude_deg, 180.0),
         ] {
@@ -258,8 +324,11 @@ impl Dispersion {
 pub struct RobustScenario {
     /// The plan scenario (TOML), relative to this file.
     pub plan: String,
-    /// Scan attitudes over `[0, 360)` deg (default 72).
+    /// Scan attitudes over `[0, 360)` deg (planar, default 72).
     pub scan: Option<u32>,
+    /// Super-Fibonacci grid attitudes over SO(3) (spatial, default
+    /// [`spatial::DEFAULT_GRID`]).
+    pub grid: Option<u32>,
     /// Confidence of the robust set (default 0.95).
     pub confidence: Option<f64>,
     /// The dispersions.
@@ -295,16 +364,18 @@ pub struct Draws {
     pub h: f64,
     /// Initial attitude.
     pub attitude: f64,
-    /// Joint encoder bias (drawn last, so the draws before it are unchanged).
+    /// Joint encoder bias (drawn after the attitude, so the draws before
+    /// it are unchanged).
     pub bias: [f64; JOINTS],
+    /// Per body: the inertia shape draws of [`deform_inertia`] (drawn
+    /// last).
+    pub shape: [[f64; 6]; BODIES],
 }
 
 impl Draws {
     /// The draws of sample `k` under `seed`.
     pub fn of(seed: u64, k: u64) -> Draws {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        rng.set_stream(k);
-        let mut z = || -> f64 { StandardNormal.sample(&mut rng) };
+        let mut z = normal_stream(seed, k);
         let mut body = [[0.0; 4]; 4];
         for b in body.iter_mut() {
             for v in b.iter_mut() {
@@ -314,11 +385,16 @@ impl Draws {
         let h = z();
         let attitude = z();
         let bias = [z(), z(), z()];
+        let mut shape = [[0.0; 6]; BODIES];
+        for v in shape.iter_mut().flatten() {
+            *v = z();
+        }
         Draws {
             body,
             h,
             attitude,
             bias,
+            shape,
         }
     }
 }
@@ -334,25 +410,83 @@ pub enum Verdict {
     Failed,
 }
 
-/// Body `k` (0 = base) of a sampled system (module doc).
-fn perturb_body(b: &Body, k: usize, z: &[f64; 4], d: &Dispersion) -> Option<Body> {
-    let [zm, zx, zy, zi] = *z;
-    let c = d.com_abs.of(k);
-    let com = b.com() + Vec3::new(c * zx, c * zy, 0.0);
+/// The inertia `i` (kg m², about the CM) of a body whose mass distribution
+/// is deformed linearly, `x -> A x`, `A = 1 + (eps / 2) Z`, `Z` symmetric
+/// with the standard normal draws `z` (diagonal `z0 z1 z2`, off-diagonal
+/// `(z3, z4, z5) / sqrt 2` for xy, xz, yz):
+///
+/// ```text
+/// Sigma  = tr(I) / 2 * 1 - I          (second moment of the mass about the CM)
+/// Sigma' = A Sigma A^T                (the deformed body's)
+/// I'     = tr(Sigma') * 1 - Sigma'
+/// ```
+///
+/// `Sigma >= 0` is the triangle inequality of `I`; `A Sigma A^T` is
+/// positive semi-definite for every `A`, so `I'` always satisfies the
+/// triangle inequality and is positive semi-definite (definite unless `A`
+/// is singular, which [`Body::try_new`] refuses). To first order
+/// `I' - I = (eps / 2) (tr(Z Sigma) 1 - (Z Sigma + Sigma Z)) ...`: a
+/// body with equal moments `J` (`Sigma = J / 2`) gets moment errors
+/// `(eps J / 2) (z_jj + z_kk)`, standard deviation `eps J / sqrt 2`.
+pub fn deform_inertia(i: &Mat3, eps: f64, z: &[f64; 6]) -> Mat3 {
+    let one = Mat3::identity();
+    let sigma = one * (0.5 * i.trace()) - i;
+    let r = core::f64::consts::FRAC_1_SQRT_2;
+    let (a, b, c) = (z[3] * r, z[4] * r, z[5] * r);
+    let zs = Mat3::new(z[0], a, b, a, z[1], c, b, c, z[2]);
+    let def = one + zs * (0.5 * eps);
+    let s2 = def * sigma * def.transpose();
+    one * s2.trace() - s2
+}
+
+/// The draws of one body: mass, CM (one per coordinate; planar `z = 0`),
+/// inertia size, inertia shape.
+pub(crate) type BodyDraws = (f64, Vec3, f64, [f64; 6]);
+
+/// Body `k` (0 = base) of a sampled system (module doc) from its draws.
+/// The shape error's `eps` is `inertia_abs_k` over the mean principal
+/// moment `tr(I_k) / 3` (skipped when zero, so a zero dispersion leaves
+/// the body's bits unchanged).
+pub(crate) fn perturb_body(
+    b: &Body,
+    k: usize,
+    (zm, zc, zi, zs): BodyDraws,
+    d: &Dispersion,
+) -> Option<Body> {
+    let com = b.com() + zc * d.com_abs.of(k);
+    let mut inertia = b.inertia() * (1.0 + d.inertia_rel.of(k) * zi);
+    let abs = d.inertia_abs.of(k);
+    if abs != 0.0 {
+        inertia = deform_inertia(&inertia, abs / (b.inertia().trace() / 3.0), &zs);
+    }
     Body::try_new(
         b.mass() + (b.mass() * d.mass_rel + d.mass_abs.of(k)) * zm,
         com,
-        b.inertia() * (1.0 + d.inertia_rel * zi),
+        inertia,
     )
     .ok()
 }
 
-impl Campaign {
-    /// Reads a robust scenario and its plan scenario (planar robots).
+/// A robust scenario read with its plan scenario and robot.
+pub struct Loaded {
+    /// The robust scenario.
+    pub robust: RobustScenario,
+    /// Its plan scenario.
+    pub plan: plan::PlanScenario,
+    /// The plan's robot.
+    pub model: LoadedModel,
+    /// The margin `S0` (`s0 = "auto"` resolved).
+    pub s0: f64,
+    /// Confidence of the robust set.
+    pub confidence: f64,
+}
+
+impl Loaded {
+    /// Reads a robust scenario, its plan scenario and robot.
     ///
     /// # Errors
     /// [`RobustError`].
-    pub fn read(file: &Path) -> Result<Campaign, RobustError> {
+    pub fn read(file: &Path) -> Result<Loaded, RobustError> {
         let body = text::read_text_file(file, text::MAX_SCENARIO_BYTES).map_err(RobustError::Io)?;
         let rs: RobustScenario = toml::from_str(&body).map_err(|e| {
             RobustError::Parse(format!(
@@ -361,11 +495,6 @@ impl Campaign {
                 text::toml_error_line(&e, Some(&body))
             ))
         })?;
-        rs.dispersion.validate()?;
-        let scan = rs.scan.unwrap_or(72);
-        if !(3..=3600).contains(&scan) {
-            return Err(invalid(format!("scan must be in 3..=3600 (got {scan})")));
-        }
         let confidence = rs.confidence.unwrap_or(0.95);
         if !(confidence > 0.0 && confidence <= 1.0) {
             return Err(invalid(format!(
@@ -387,16 +516,73 @@ impl Campaign {
         let robot = urdf::load_file(&robot_path, &opts).map_err(|e| {
             RobustError::Plan(PlanCliError::Robot(robot_path.display().to_string(), e))
         })?;
-        let LoadedModel::Planar3(model) = robot.model else {
-            return Err(invalid(
-                "robust campaigns take planar robots (the spatial map is not done yet)",
-            ));
-        };
         let s0 = if sc.s0_auto {
             auto_s0::resolve(&sc, &robot.model).map_err(RobustError::Plan)?
         } else {
             sc.s0
         };
+        Ok(Loaded {
+            robust: rs,
+            plan: sc,
+            model: robot.model,
+            s0,
+            confidence,
+        })
+    }
+}
+
+impl Verdicts for Campaign {
+    fn attitude_count(&self) -> usize {
+        self.attitudes.len()
+    }
+    fn sample_verdicts(&self, sample: Option<(u64, u64)>) -> Vec<Verdict> {
+        self.verdicts(sample.map(|(seed, k)| Draws::of(seed, k)).as_ref())
+    }
+    fn identity(&self) -> (&str, Dispersion, f64) {
+        (&self.scenario, self.dispersion, self.confidence)
+    }
+    fn labels(&self) -> Attitudes {
+        Attitudes::Planar(self.attitudes.iter().map(|a| a.to_degrees()).collect())
+    }
+}
+
+impl Campaign {
+    /// Reads a robust scenario and its plan scenario (planar robots).
+    ///
+    /// # Errors
+    /// [`RobustError`].
+    pub fn read(file: &Path) -> Result<Campaign, RobustError> {
+        Campaign::from_loaded(Loaded::read(file)?, file)
+    }
+
+    /// The planar campaign of a loaded scenario (`file` as named).
+    ///
+    /// # Errors
+    /// [`RobustError`].
+    pub fn from_loaded(l: Loaded, file: &Path) -> Result<Campaign, RobustError> {
+        let Loaded {
+            robust: rs,
+            plan: sc,
+            model,
+            s0,
+            confidence,
+        } = l;
+        let LoadedModel::Planar3(model) = model else {
+            return Err(invalid(format!(
+                "planar campaigns take 3-joint planar robots (got a {model}); \
+                 spatial campaigns take 6-joint spatial robots"
+            )));
+        };
+        rs.dispersion.validate(BODIES, JOINTS)?;
+        if rs.grid.is_some() {
+            return Err(invalid(
+                "grid is the spatial map's size; planar campaigns take scan",
+            ));
+        }
+        let scan = rs.scan.unwrap_or(72);
+        if !(3..=3600).contains(&scan) {
+            return Err(invalid(format!("scan must be in 3..=3600 (got {scan})")));
+        }
         let h_z = match sc.h {
             MomentumSpec::Scalar(h) => h,
             MomentumSpec::Vector([0.0, 0.0, h]) => h,
@@ -466,13 +652,19 @@ impl Campaign {
     fn sampled_model(&self, z: &Draws) -> Option<PlanarModel> {
         let d = &self.dispersion;
         let m = self.model.model();
-        let [zb, l1, l2, l3] = &z.body;
-        let base = perturb_body(m.base(), 0, zb, d)?;
+        let zb = |k: usize| {
+            let [zm, zx, zy, zi] = z.body.get(k).copied().unwrap_or_default();
+            // The xz and yz shears are left out: z stays a principal axis
+            // (a planar arm's bodies turn about it).
+            let [a, b, c, xy, _, _] = z.shape.get(k).copied().unwrap_or_default();
+            (zm, Vec3::new(zx, zy, 0.0), zi, [a, b, c, xy, 0.0, 0.0])
+        };
+        let base = perturb_body(m.base(), 0, zb(0), d)?;
         let links = m.links();
         let new_links = [
-            perturb_body(&links[0], 1, l1, d)?,
-            perturb_body(&links[1], 2, l2, d)?,
-            perturb_body(&links[2], 3, l3, d)?,
+            perturb_body(&links[0], 1, zb(1), d)?,
+            perturb_body(&links[1], 2, zb(2), d)?,
+            perturb_body(&links[2], 3, zb(3), d)?,
         ];
         let rm = RobotModel::try_new(base, *m.joints(), new_links, *m.ee()).ok()?;
         PlanarModel::try_new(rm).ok()
@@ -610,8 +802,12 @@ pub struct Report {
     pub dispersion: Dispersion,
     /// Confidence of the robust set.
     pub confidence: f64,
-    /// Scan attitudes (deg).
+    /// Scan attitudes (deg; planar campaigns).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub attitudes_deg: Vec<f64>,
+    /// Grid attitudes `[w, x, y, z]` (spatial campaigns).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub attitudes_wxyz: Vec<[f64; 4]>,
     /// Nominal verdict per attitude (clear or not).
     pub nominal_clear: Vec<bool>,
     /// Clear runs per attitude over this report's samples.
@@ -622,40 +818,208 @@ pub struct Report {
     pub covered: u64,
     /// `clear / samples` per attitude (only in a whole or merged report).
     pub probability: Option<Vec<f64>>,
-    /// Attitudes (deg) with probability at least `confidence`.
+    /// Attitudes (deg) with probability at least `confidence` (planar,
+    /// whole or merged report).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub robust_set_deg: Option<Vec<f64>>,
-    /// Attitudes (deg) clear for the nominal system.
+    /// Attitudes (deg) clear for the nominal system (planar).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub nominal_set_deg: Vec<f64>,
+    /// Grid indices with probability at least `confidence` (spatial,
+    /// whole or merged report).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robust_set_index: Option<Vec<usize>>,
+    /// Grid indices clear for the nominal system (spatial).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nominal_set_index: Option<Vec<usize>>,
+}
+
+/// The attitudes of a campaign: the planar scan or the spatial grid.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Attitudes {
+    /// Planar scan angles (deg).
+    Planar(Vec<f64>),
+    /// Spatial grid attitudes `[w, x, y, z]`.
+    Spatial(Vec<[f64; 4]>),
 }
 
 impl Report {
+    /// The report of `counts` (a shard's when `shard` is given).
+    pub fn of_counts(
+        head: Head<'_>,
+        shard: Option<Shard>,
+        attitudes: Attitudes,
+        counts: Counts,
+    ) -> Report {
+        let Counts {
+            clear,
+            failed,
+            nominal,
+            covered,
+        } = counts;
+        let mut r = Report {
+            scenario: head.scenario.to_string(),
+            samples: head.samples,
+            seed: head.seed,
+            shard,
+            dispersion: head.dispersion,
+            confidence: head.confidence,
+            attitudes_deg: Vec::new(),
+            attitudes_wxyz: Vec::new(),
+            nominal_clear: nominal,
+            clear,
+            failed,
+            covered,
+            probability: None,
+            robust_set_deg: None,
+            nominal_set_deg: Vec::new(),
+            robust_set_index: None,
+            nominal_set_index: None,
+        };
+        match attitudes {
+            Attitudes::Planar(deg) => {
+                r.nominal_set_deg = r.nominal_indices().map(|i| deg[i]).collect();
+                r.attitudes_deg = deg;
+            }
+            Attitudes::Spatial(q) => {
+                r.nominal_set_index = Some(r.nominal_indices().collect());
+                r.attitudes_wxyz = q;
+            }
+        }
+        if shard.is_none() {
+            r.finish();
+        }
+        r
+    }
+
+    /// Attitudes of the campaign (scan or grid).
+    pub fn attitude_count(&self) -> usize {
+        self.attitudes_deg.len().max(self.attitudes_wxyz.len())
+    }
+
+    /// `true` for a spatial campaign's report.
+    pub fn is_spatial(&self) -> bool {
+        !self.attitudes_wxyz.is_empty()
+    }
+
+    fn nominal_indices(&self) -> impl Iterator<Item = usize> + '_ {
+        self.nominal_clear
+            .iter()
+            .enumerate()
+            .filter(|(_, &ok)| ok)
+            .map(|(i, _)| i)
+    }
+
     fn finish(&mut self) {
         let k = self.samples.max(1) as f64;
         let p: Vec<f64> = self.clear.iter().map(|&c| c as f64 / k).collect();
-        self.robust_set_deg = Some(
-            self.attitudes_deg
-                .iter()
-                .zip(&p)
-                .filter(|(_, &p)| p >= self.confidence)
-                .map(|(a, _)| *a)
-                .collect(),
-        );
+        let robust: Vec<usize> = p
+            .iter()
+            .enumerate()
+            .filter(|(_, &p)| p >= self.confidence)
+            .map(|(i, _)| i)
+            .collect();
+        if self.is_spatial() {
+            self.robust_set_index = Some(robust);
+        } else {
+            self.robust_set_deg = Some(
+                robust
+                    .iter()
+                    .filter_map(|&i| self.attitudes_deg.get(i).copied())
+                    .collect(),
+            );
+        }
         self.probability = Some(p);
     }
 }
 
-/// Runs `samples` samples (those of `shard`) on all cores, calling
-/// `progress(done, total)` as samples finish.
+/// What every report of a campaign shares.
+#[derive(Clone, Copy, Debug)]
+pub struct Head<'a> {
+    /// The robust scenario as named.
+    pub scenario: &'a str,
+    /// Samples `K` of the whole campaign.
+    pub samples: u64,
+    /// The key of the sample streams.
+    pub seed: u64,
+    /// The dispersions.
+    pub dispersion: Dispersion,
+    /// Confidence of the robust set.
+    pub confidence: f64,
+}
+
+/// A campaign's sampled systems, planar or spatial.
+pub trait Verdicts: Sync {
+    /// Attitudes each sampled system is run from.
+    fn attitude_count(&self) -> usize;
+    /// The verdict at every attitude of sample `k` under `seed`
+    /// (`Some((seed, k))`), or of the nominal system (`None`).
+    fn sample_verdicts(&self, sample: Option<(u64, u64)>) -> Vec<Verdict>;
+    /// The scenario as named, the dispersions and the confidence.
+    fn identity(&self) -> (&str, Dispersion, f64);
+    /// The attitudes as the report lists them.
+    fn labels(&self) -> Attitudes;
+}
+
+/// Runs `samples` samples (those of `shard`) of `c` on all cores
+/// ([`count`]) and writes up their report.
 ///
 /// # Errors
-/// [`RobustError::Invalid`] for zero samples.
-pub fn run(
-    c: &Campaign,
+/// As [`count`].
+pub fn report<C: Verdicts>(
+    c: &C,
     samples: u64,
     seed: u64,
     shard: Option<Shard>,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<Report, RobustError> {
+    let counts = count(c, samples, seed, shard, progress)?;
+    let (scenario, dispersion, confidence) = c.identity();
+    let head = Head {
+        scenario,
+        samples,
+        seed,
+        dispersion,
+        confidence,
+    };
+    Ok(Report::of_counts(head, shard, c.labels(), counts))
+}
+
+/// The standard normal stream of sample `k` under `seed`: ChaCha8 seeded
+/// from `seed`, stream `k`.
+pub(crate) fn normal_stream(seed: u64, k: u64) -> impl FnMut() -> f64 {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(k);
+    move || StandardNormal.sample(&mut rng)
+}
+
+/// The integer counts of a campaign or shard.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Counts {
+    /// Clear runs per attitude.
+    pub clear: Vec<u64>,
+    /// Failed runs per attitude.
+    pub failed: Vec<u64>,
+    /// Nominal verdict per attitude.
+    pub nominal: Vec<bool>,
+    /// Samples counted.
+    pub covered: u64,
+}
+
+/// Runs `samples` samples of `c` (those of `shard`) on all cores, calling
+/// `progress(done, total)` as samples finish; each sample runs its
+/// attitudes in order on one thread, so its verdicts do not depend on the
+/// thread or shard.
+///
+/// # Errors
+/// [`RobustError::Invalid`] for zero or too many samples.
+pub fn count<C: Verdicts>(
+    c: &C,
+    samples: u64,
+    seed: u64,
+    shard: Option<Shard>,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<Counts, RobustError> {
     if samples == 0 || samples > 100_000_000 {
         return Err(invalid("samples must be in 1..=100000000"));
     }
@@ -663,12 +1027,12 @@ pub fn run(
     // The shard's samples k = index + j count, j < total (no list kept).
     let total = samples.saturating_sub(sh.index).div_ceil(sh.count);
     let done = AtomicU64::new(0);
-    let n = c.attitudes.len();
+    let n = c.attitude_count();
     let (clear, failed) = (0..total)
         .into_par_iter()
         .map(|j| {
             let k = sh.index + j * sh.count;
-            let v = c.verdicts(Some(&Draws::of(seed, k)));
+            let v = c.sample_verdicts(Some((seed, k)));
             let d = done.fetch_add(1, Ordering::Relaxed) + 1;
             progress(d, total);
             v
@@ -676,10 +1040,10 @@ pub fn run(
         .fold(
             || (vec![0u64; n], vec![0u64; n]),
             |(mut cl, mut fa), v| {
-                for (i, x) in v.iter().enumerate() {
+                for ((x, c), f) in v.iter().zip(cl.iter_mut()).zip(fa.iter_mut()) {
                     match x {
-                        Verdict::Clear => cl[i] += 1,
-                        Verdict::Failed => fa[i] += 1,
+                        Verdict::Clear => *c += 1,
+                        Verdict::Failed => *f += 1,
                         Verdict::NotClear => {}
                     }
                 }
@@ -695,37 +1059,32 @@ pub fn run(
                 )
             },
         );
-    let nominal: Vec<bool> = c
-        .verdicts(None)
+    let nominal = c
+        .sample_verdicts(None)
         .iter()
         .map(|v| *v == Verdict::Clear)
         .collect();
-    let deg: Vec<f64> = c.attitudes.iter().map(|a| a.to_degrees()).collect();
-    let mut r = Report {
-        scenario: c.scenario.clone(),
-        samples,
-        seed,
-        shard,
-        dispersion: c.dispersion,
-        confidence: c.confidence,
-        nominal_set_deg: deg
-            .iter()
-            .zip(&nominal)
-            .filter(|(_, &ok)| ok)
-            .map(|(a, _)| *a)
-            .collect(),
-        attitudes_deg: deg,
-        nominal_clear: nominal,
+    Ok(Counts {
         clear,
         failed,
+        nominal,
         covered: total,
-        probability: None,
-        robust_set_deg: None,
-    };
-    if shard.is_none() {
-        r.finish();
-    }
-    Ok(r)
+    })
+}
+
+/// Runs `samples` samples (those of `shard`) of a planar campaign on all
+/// cores ([`count`]), calling `progress(done, total)` as samples finish.
+///
+/// # Errors
+/// [`RobustError::Invalid`] for zero samples.
+pub fn run(
+    c: &Campaign,
+    samples: u64,
+    seed: u64,
+    shard: Option<Shard>,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<Report, RobustError> {
+    report(c, samples, seed, shard, progress)
 }
 
 /// Merges shard reports into the report of the unsharded run.
@@ -754,11 +1113,12 @@ pub fn merge(parts: &[Report]) -> Result<Report, RobustError> {
             && p.dispersion == first.dispersion
             && p.confidence == first.confidence
             && p.attitudes_deg == first.attitudes_deg
+            && p.attitudes_wxyz == first.attitudes_wxyz
             && p.nominal_clear == first.nominal_clear;
         if !same {
             return Err(invalid("merge: the shards are of different campaigns"));
         }
-        let n_att = p.attitudes_deg.len();
+        let n_att = p.attitude_count();
         if p.clear.len() != n_att || p.failed.len() != n_att || p.nominal_clear.len() != n_att {
             return Err(invalid(
                 "merge: a shard's counts do not match its attitudes",
@@ -884,7 +1244,7 @@ pub fn cli_robust(
     out: &Path,
     quiet: bool,
 ) -> Result<String, RobustError> {
-    let c = Campaign::read(scenario)?;
+    let l = Loaded::read(scenario)?;
     std::fs::create_dir_all(out).map_err(|e| RobustError::Io(format!("{}: {e}", out.display())))?;
     let stem = scenario
         .file_stem()
@@ -902,7 +1262,18 @@ pub fn cli_robust(
             );
         }
     };
-    let r = run(&c, samples, seed, shard, &progress)?;
+    let r = if matches!(l.model, LoadedModel::Spatial6(_)) {
+        let c = spatial::SpatialCampaign::from_loaded(l, scenario)?;
+        spatial::run(&c, samples, seed, shard, &progress)?
+    } else {
+        run(
+            &Campaign::from_loaded(l, scenario)?,
+            samples,
+            seed,
+            shard,
+            &progress,
+        )?
+    };
     let secs = t.elapsed().as_secs_f64();
     let name = match shard {
         Some(s) => format!("{stem}.shard-{}-of-{}.json", s.index, s.count),
@@ -911,32 +1282,54 @@ pub fn cli_robust(
     let file = out.join(name);
     std::fs::write(&file, to_json(&r)?)
         .map_err(|e| RobustError::Io(format!("{}: {e}", file.display())))?;
-    let runs = r.covered * r.attitudes_deg.len() as u64;
+    let runs = r.covered * r.attitude_count() as u64;
     let threads = rayon::current_num_threads();
     let mut s = format!(
         "{} samples x {} attitudes = {runs} path runs in {secs:.2} s on {threads} threads \
          ({:.1} runs/s per thread)\nreport: {}",
         r.covered,
-        r.attitudes_deg.len(),
+        r.attitude_count(),
         runs as f64 / secs / threads as f64,
         file.display()
     );
     if shard.is_none() {
         s.push_str(&summary(&r));
-        let p = plot_probability(&r, out, &stem)?;
+        let p = plot_report(&r, out, &stem)?;
         s.push_str(&format!("\nplot: {}", p.display()));
     }
     Ok(s)
 }
 
+/// The plot of a whole or merged report: probability against the angle
+/// (planar) or on the attitude map (spatial).
+///
+/// # Errors
+/// [`RobustError`].
+pub fn plot_report(r: &Report, out: &Path, stem: &str) -> Result<PathBuf, RobustError> {
+    if r.is_spatial() {
+        spatial::plot_probability_map(r, out, stem)
+    } else {
+        plot_probability(r, out, stem)
+    }
+}
+
 fn summary(r: &Report) -> String {
-    let rob = r.robust_set_deg.as_ref().map_or(0, Vec::len);
+    let rob = r
+        .robust_set_deg
+        .as_ref()
+        .map(Vec::len)
+        .or(r.robust_set_index.as_ref().map(Vec::len))
+        .unwrap_or(0);
+    let nom = r.nominal_clear.iter().filter(|&&ok| ok).count();
     let failed: u64 = r.failed.iter().sum();
+    let n = r.attitude_count();
+    let frac = |k: usize| k as f64 / n.max(1) as f64;
     format!(
-        "\nnominal set: {} of {} attitudes; robust set (P >= {}): {rob}; failed runs: {failed}",
-        r.nominal_set_deg.len(),
-        r.attitudes_deg.len(),
-        r.confidence
+        "\nnominal set: {nom} of {n} attitudes ({:.3}); robust set (P >= {}): {rob} ({:.3}); \
+         failed runs: {failed}",
+        frac(nom),
+        r.confidence,
+        frac(rob)
     )
 }
 
@@ -958,7 +1351,7 @@ pub fn cli_merge(parts: &[PathBuf], out: &Path) -> Result<String, RobustError> {
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "robust".into());
-    let p = plot_probability(&r, dir, &stem)?;
+    let p = plot_report(&r, dir, &stem)?;
     Ok(format!(
         "merged {} shards: {}{}\nplot: {}",
         reports.len(),
