@@ -43,10 +43,11 @@ use std::fmt;
 
 use dsguard::kinematics::Kinematics;
 use dsguard::roots::{illinois, Bracket, RootTol};
-use dsguard::{EvalError, Evaluation, PlanarEvaluation, PlanarModel, RobotModel, Vec3};
+use dsguard::task::TaskError;
+use dsguard::{EvalError, Evaluation, PlanarEvaluation, PlanarModel, RobotModel, Task, Vec3};
 use serde::{Deserialize, Serialize};
 
-use dsguard_files::urdf::LoadedModel;
+use dsguard_files::urdf::{LoadedRobot, ModelVisitor};
 
 /// Relative tolerance `|S - L| / max|S|` of a point on a level set.
 pub const LEVEL_TOL: f64 = 1e-12;
@@ -62,25 +63,26 @@ const POLISH_STARTS: usize = 16;
 #[derive(Clone, Debug, PartialEq)]
 #[non_exhaustive]
 pub enum WorkspaceError {
-    /// The grid is too coarse or too fine (points per joint).
-    BadGrid(usize),
+    /// The grid is too coarse or too fine: points per joint and the
+    /// number of gridded joints.
+    BadGrid(usize, usize),
     /// The margin is zero or not finite.
     BadMargin(f64),
     /// `S` is zero everywhere on the grid: no margin can be derived.
     FlatMeasure,
     /// The core failed on a configuration.
     Eval(EvalError),
-    /// The tool does not take this size yet (the model's kind).
-    Unsupported(String),
+    /// The task does not fit the arm.
+    Task(TaskError),
 }
 
 impl fmt::Display for WorkspaceError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            WorkspaceError::BadGrid(n) => write!(
+            WorkspaceError::BadGrid(n, d) => write!(
                 f,
-                "grid of {n} points per joint: need 4..={} (planar) or 4..={} (spatial)",
-                MAX_GRID_PLANAR, MAX_GRID_SPATIAL
+                "grid of {n} points per joint: need 4..={} for {d} gridded joints",
+                max_grid(*d)
             ),
             WorkspaceError::BadMargin(s0) => {
                 write!(
@@ -90,19 +92,33 @@ impl fmt::Display for WorkspaceError {
             }
             WorkspaceError::FlatMeasure => write!(f, "S is zero on the whole grid"),
             WorkspaceError::Eval(e) => write!(f, "evaluation failed: {e}"),
-            WorkspaceError::Unsupported(kind) => {
-                write!(f, "workspace: {kind} arms are not supported yet")
-            }
+            WorkspaceError::Task(e) => write!(f, "task: {e}"),
         }
     }
 }
 
 impl std::error::Error for WorkspaceError {}
 
-/// Largest planar grid (points per joint).
-pub const MAX_GRID_PLANAR: usize = 4096;
-/// Largest spatial grid (points per joint; the grid has `n⁵` points).
-pub const MAX_GRID_SPATIAL: usize = 40;
+/// Largest grid, points per joint, for `d` gridded joints (index `d`,
+/// `0..=7`): at most about 1e8 grid points.
+const MAX_GRID: [usize; 8] = [4096, 1 << 20, 4096, 400, 100, 40, 20, 14];
+/// Default grid, points per joint, for `d` gridded joints: about 2e5 grid
+/// points at most (spatial 6: 16⁵ ≈ 1e6, kept from the first release), so
+/// that every size finishes well under a minute.
+const DEFAULT_GRID: [usize; 8] = [4, 3600, 360, 48, 20, 16, 8, 6];
+
+/// Largest grid (points per joint) for `d` gridded joints.
+pub fn max_grid(d: usize) -> usize {
+    MAX_GRID.get(d).copied().unwrap_or(4)
+}
+
+/// Default grid (points per joint) for `d` gridded joints.
+pub fn default_grid(d: usize) -> usize {
+    DEFAULT_GRID.get(d).copied().unwrap_or(4)
+}
+
+/// Largest grid over every size (the command line checks it first).
+pub const MAX_GRID_ANY: usize = 1 << 20;
 
 /// Distance range of the end-effector from the system CM over a turn of the
 /// last joint, for fixed `x`.
@@ -118,67 +134,202 @@ pub struct Radii {
     pub qn_at_max: f64,
 }
 
-enum Sys {
-    Planar {
-        model: Box<PlanarModel>,
-        ev: Box<PlanarEvaluation>,
-        kin: Box<Kinematics<3>>,
-    },
-    Spatial {
-        model: Box<RobotModel<6>>,
-        ev: Box<Evaluation<6>>,
-        kin: Box<Kinematics<6>>,
-    },
+/// One arm size behind the probe: `S` and `p_E` at a full configuration
+/// (`q` shorter than the arm is padded with zeros).
+trait Arm {
+    /// `S` of the run's task at `q`.
+    fn s(&mut self, q: &[f64]) -> Result<f64, EvalError>;
+    /// End-effector position from the system CM, base frame (m).
+    fn p_e(&mut self, q: &[f64]) -> Vec3;
 }
 
-/// Evaluates `S(x)` and the radii of a model; `x` holds joints 1..N-1.
+fn q_array<const N: usize>(q: &[f64]) -> [f64; N] {
+    let mut out = [0.0; N];
+    for (d, s) in out.iter_mut().zip(q.iter()) {
+        *d = *s;
+    }
+    out
+}
+
+struct SpatialArm<const N: usize> {
+    model: RobotModel<N>,
+    ev: Evaluation<N>,
+    kin: Kinematics<N>,
+}
+
+impl<const N: usize> Arm for SpatialArm<N> {
+    fn s(&mut self, q: &[f64]) -> Result<f64, EvalError> {
+        self.ev.update(&self.model, &q_array::<N>(q))?;
+        Ok(self.ev.measures().s)
+    }
+    fn p_e(&mut self, q: &[f64]) -> Vec3 {
+        self.kin.update(&self.model, &q_array::<N>(q));
+        self.kin.p_e
+    }
+}
+
+struct PlanarArm<const N: usize> {
+    model: PlanarModel<N>,
+    ev: PlanarEvaluation<N>,
+    kin: Kinematics<N>,
+}
+
+impl<const N: usize> Arm for PlanarArm<N> {
+    fn s(&mut self, q: &[f64]) -> Result<f64, EvalError> {
+        self.ev.update(&self.model, &q_array::<N>(q))?;
+        Ok(self.ev.measures().s)
+    }
+    fn p_e(&mut self, q: &[f64]) -> Vec3 {
+        self.kin.update(self.model.model(), &q_array::<N>(q));
+        self.kin.p_e
+    }
+}
+
+/// Builds the [`Arm`] of the loaded size with the run's task.
+struct MakeArm;
+
+impl ModelVisitor for MakeArm {
+    type Output = Result<(Box<dyn Arm>, usize, bool), WorkspaceError>;
+    fn planar<const N: usize>(self, model: &PlanarModel<N>, task: Task) -> Self::Output {
+        let ev = PlanarEvaluation::<N>::with_task(task).map_err(WorkspaceError::Task)?;
+        let arm = PlanarArm {
+            model: *model,
+            ev,
+            kin: Kinematics::default(),
+        };
+        Ok((Box::new(arm), N, true))
+    }
+    fn spatial<const N: usize>(self, model: &RobotModel<N>, task: Task) -> Self::Output {
+        let ev = Evaluation::<N>::with_task(task).map_err(WorkspaceError::Task)?;
+        let arm = SpatialArm {
+            model: *model,
+            ev,
+            kin: Kinematics::default(),
+        };
+        Ok((Box::new(arm), N, false))
+    }
+}
+
+/// Configurations sampled by [`check_last_joint`].
+pub const LAST_JOINT_SAMPLES: usize = 64;
+/// Values of `q_N` tried at each sampled configuration.
+pub const LAST_JOINT_TURNS: usize = 8;
+/// Greatest change of `S` over a turn of `q_N`, relative to the greatest
+/// `|S|` sampled, still taken as "S does not depend on `q_N`" (rounding).
+pub const LAST_JOINT_TOL: f64 = 1e-9;
+
+/// Whether `S` depends on the last joint, checked numerically on the loaded
+/// robot and task (the workspace method depends on it, module docs).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LastJoint {
+    /// Random configurations sampled (fixed seed).
+    pub samples: usize,
+    /// Values of `q_N` per configuration.
+    pub turns: usize,
+    /// `max |S(x, q_N) - S(x, 0)| / max |S|` over the samples.
+    pub max_rel_change: f64,
+    /// The tolerance it was held to ([`LAST_JOINT_TOL`]).
+    pub tol: f64,
+    /// `max_rel_change <= tol`.
+    pub independent: bool,
+    /// How the radii over `q_N` were found: `circle` (closed form over a
+    /// turn of `q_N`, grid over `q_1..q_{N-1}`) or `grid` (`q_N` gridded
+    /// and polished like the other joints).
+    pub radii_from: String,
+}
+
+/// Checks on [`LAST_JOINT_SAMPLES`] random configurations (ChaCha8, fixed
+/// seed) whether `S` changes when the last joint turns.
+fn check_last_joint(arm: &mut dyn Arm, joints: usize) -> Result<LastJoint, EvalError> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(14);
+    let mut q = vec![0.0; joints];
+    let (mut s_max, mut change) = (0.0_f64, 0.0_f64);
+    for _ in 0..LAST_JOINT_SAMPLES {
+        for v in q.iter_mut() {
+            *v = rng.random_range(-core::f64::consts::PI..core::f64::consts::PI);
+        }
+        if let Some(last) = q.last_mut() {
+            *last = 0.0;
+        }
+        let s_ref = arm.s(&q)?;
+        s_max = s_max.max(s_ref.abs());
+        for k in 1..LAST_JOINT_TURNS {
+            if let Some(last) = q.last_mut() {
+                *last = -core::f64::consts::PI
+                    + core::f64::consts::TAU * k as f64 / LAST_JOINT_TURNS as f64
+                    + 0.1;
+            }
+            let s = arm.s(&q)?;
+            s_max = s_max.max(s.abs());
+            change = change.max((s - s_ref).abs());
+        }
+    }
+    let max_rel_change = if s_max > 0.0 { change / s_max } else { 0.0 };
+    let independent = max_rel_change <= LAST_JOINT_TOL;
+    Ok(LastJoint {
+        samples: LAST_JOINT_SAMPLES,
+        turns: LAST_JOINT_TURNS,
+        max_rel_change,
+        tol: LAST_JOINT_TOL,
+        independent,
+        radii_from: if independent { "circle" } else { "grid" }.to_owned(),
+    })
+}
+
+/// Evaluates `S(x)` and the radii of a model. `x` holds joints `1..N-1`
+/// when `S` does not depend on `q_N` ([`LastJoint::independent`]), else all
+/// `N` joints.
 pub struct Probe {
-    sys: Sys,
+    arm: Box<dyn Arm>,
+    joints: usize,
+    planar: bool,
+    last: LastJoint,
     evaluations: u64,
 }
 
-fn full_q<const N: usize>(x: &[f64], qn: f64) -> [f64; N] {
-    let mut q = [0.0; N];
-    for (d, s) in q.iter_mut().zip(x.iter()) {
-        *d = *s;
-    }
-    if let Some(last) = q.last_mut() {
-        *last = qn;
-    }
-    q
-}
-
 impl Probe {
-    /// A probe for a loaded model.
+    /// A probe for a loaded robot and its task; checks whether `S` depends
+    /// on the last joint.
     ///
     /// # Errors
-    /// [`WorkspaceError::Unsupported`] for a size the tool does not take.
-    pub fn new(model: &LoadedModel) -> Result<Self, WorkspaceError> {
-        let sys = match model {
-            LoadedModel::Planar3(m) => Sys::Planar {
-                model: Box::new(*m),
-                ev: Box::default(),
-                kin: Box::default(),
-            },
-            LoadedModel::Spatial6(m) => Sys::Spatial {
-                model: Box::new(*m),
-                ev: Box::default(),
-                kin: Box::default(),
-            },
-            other => return Err(WorkspaceError::Unsupported(other.to_string())),
-        };
+    /// [`WorkspaceError::Task`] when the task does not fit the arm,
+    /// [`WorkspaceError::Eval`] when the check fails to evaluate.
+    pub fn new(robot: &LoadedRobot) -> Result<Self, WorkspaceError> {
+        let (mut arm, joints, planar) = robot.visit(MakeArm)?;
+        let last = check_last_joint(arm.as_mut(), joints).map_err(WorkspaceError::Eval)?;
         Ok(Probe {
-            sys,
+            arm,
+            joints,
+            planar,
+            last,
             evaluations: 0,
         })
     }
 
-    /// Number of free coordinates `N - 1`.
+    /// Number of gridded coordinates: `N - 1`, or `N` when `S` depends on
+    /// the last joint.
     pub fn dims(&self) -> usize {
-        match self.sys {
-            Sys::Planar { .. } => 2,
-            Sys::Spatial { .. } => 5,
+        if self.last.independent {
+            self.joints.saturating_sub(1)
+        } else {
+            self.joints
         }
+    }
+
+    /// Number of joints `N`.
+    pub fn joints(&self) -> usize {
+        self.joints
+    }
+
+    /// Whether the arm is planar.
+    pub fn is_planar(&self) -> bool {
+        self.planar
+    }
+
+    /// The last-joint check made at construction.
+    pub fn last_joint(&self) -> &LastJoint {
+        &self.last
     }
 
     /// Evaluations of `S` so far.
@@ -186,42 +337,55 @@ impl Probe {
         self.evaluations
     }
 
-    /// `S(x)` (the planar measure for planar models), `q_N = 0`.
+    /// `S(x)` (the planar measure for planar models); missing trailing
+    /// joints are 0.
     ///
     /// # Errors
     /// The core's [`EvalError`].
     pub fn s(&mut self, x: &[f64]) -> Result<f64, EvalError> {
         self.evaluations += 1;
-        match &mut self.sys {
-            Sys::Planar { model, ev, .. } => {
-                ev.update(model, &full_q::<3>(x, 0.0))?;
-                Ok(ev.measures().s)
-            }
-            Sys::Spatial { model, ev, .. } => {
-                ev.update(model, &full_q::<6>(x, 0.0))?;
-                Ok(ev.measures().s)
-            }
-        }
+        self.arm.s(x)
     }
 
     /// End-effector position from the system CM, base frame (m), at
-    /// `q = (x, q_N)`.
+    /// `q = (x[..N-1], q_N)`.
     pub fn p_e(&mut self, x: &[f64], qn: f64) -> Vec3 {
-        match &mut self.sys {
-            Sys::Planar { model, kin, .. } => {
-                kin.update(model.model(), &full_q::<3>(x, qn));
-                kin.p_e
-            }
-            Sys::Spatial { model, kin, .. } => {
-                kin.update(model, &full_q::<6>(x, qn));
-                kin.p_e
-            }
-        }
+        let q = self.full_q(x, qn);
+        self.arm.p_e(&q)
     }
 
-    /// Least and greatest `|p_E|` over a turn of the last joint (closed
-    /// form, module docs).
+    /// The full configuration `(x[..N-1], q_N)`.
+    pub fn full_q(&self, x: &[f64], qn: f64) -> Vec<f64> {
+        let mut q = vec![0.0; self.joints];
+        for (d, s) in q.iter_mut().zip(x.iter()) {
+            *d = *s;
+        }
+        if let Some(last) = q.last_mut() {
+            *last = qn;
+        }
+        q
+    }
+
+    /// Least and greatest `|p_E|` at the gridded point `x`: over a turn of
+    /// the last joint (closed form, module docs) when `x` holds `N - 1`
+    /// joints; the distance itself when `x` holds all `N`.
     pub fn radii(&mut self, x: &[f64]) -> Radii {
+        if x.len() >= self.joints {
+            let qn = x.get(self.joints.wrapping_sub(1)).copied().unwrap_or(0.0);
+            let d = self.p_e(x, qn).norm();
+            return Radii {
+                r_min: d,
+                r_max: d,
+                qn_at_min: qn,
+                qn_at_max: qn,
+            };
+        }
+        self.circle_radii(x)
+    }
+
+    /// Least and greatest `|p_E|` over a turn of the last joint at
+    /// `x = (q_1..q_{N-1})` (closed form, module docs).
+    pub fn circle_radii(&mut self, x: &[f64]) -> Radii {
         let p0 = self.p_e(x, 0.0);
         let p90 = self.p_e(x, core::f64::consts::FRAC_PI_2);
         let p180 = self.p_e(x, core::f64::consts::PI);
@@ -302,9 +466,27 @@ pub struct Reach {
     pub r_max: f64,
 }
 
+/// How the singular set was found.
+pub const SINGULAR_BY_SIGN: &str = "sign change of S on the grid edges";
+/// How the singular set was found when `S` keeps one sign (a redundant
+/// task's `S >= 0`): the thin tube `S = L` about it, [`SINGULAR_TUBE_REL`].
+pub const SINGULAR_BY_TUBE: &str =
+    "S keeps one sign: tube S = L about S = 0, seeded at the least |S| on the grid";
+/// Level of the singular tube relative to the greatest `|S|`, when `S`
+/// keeps one sign. The tube `|S| <= L` holds the singular set, so its
+/// radii bound those of `S = 0` from outside (a conservative PDW).
+pub const SINGULAR_TUBE_REL: f64 = 1e-4;
+
 /// The result of [`analyse`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Workspace {
+    /// The task's rows (`vx,vy,wz`...).
+    pub task: String,
+    /// Whether `S` depends on the last joint, and how the radii over it
+    /// were found.
+    pub last_joint: LastJoint,
+    /// Joints on the grid: `N - 1`, or `N` when `S` depends on `q_N`.
+    pub gridded_joints: usize,
     /// Points per joint of the grid.
     pub grid: usize,
     /// Grid spacing (deg).
@@ -320,7 +502,10 @@ pub struct Workspace {
     pub s0: f64,
     /// Reachable shell.
     pub reach: Reach,
-    /// `S = 0`.
+    /// How the singular set was found ([`SINGULAR_BY_SIGN`] or
+    /// [`SINGULAR_BY_TUBE`]).
+    pub singular_method: String,
+    /// `S = 0` (its level is the tube's when [`SINGULAR_BY_TUBE`]).
     pub singular: LevelExtremes,
     /// `S = S0`.
     pub margin: LevelExtremes,
@@ -474,6 +659,34 @@ fn polish(
     level: Option<(f64, f64)>,
     want: Want,
 ) -> Result<Vec<f64>, EvalError> {
+    let x = ascend(probe, x0, level, None, want)?;
+    let x = newton(probe, &x, level, want)?;
+    Ok(x.into_iter().map(wrap).collect())
+}
+
+/// Gradient ascent of the objective from `x0` inside the tube
+/// `|S| <= |level|` (every step that leaves it is refused): the extremes
+/// over the closed tube, which holds the singular set.
+fn polish_inside(
+    probe: &mut Probe,
+    x0: &[f64],
+    level: f64,
+    want: Want,
+) -> Result<Vec<f64>, EvalError> {
+    let x = ascend(probe, x0, None, Some(level), want)?;
+    Ok(x.into_iter().map(wrap).collect())
+}
+
+/// The ascent of [`polish`]: steps along the gradient (its part tangent
+/// to `S = level` when `level` is given), projected back onto the level
+/// set, or refused when they leave the tube `|S| <= |inside|`.
+fn ascend(
+    probe: &mut Probe,
+    x0: &[f64],
+    level: Option<(f64, f64)>,
+    inside: Option<f64>,
+    want: Want,
+) -> Result<Vec<f64>, EvalError> {
     let mut x = x0.to_vec();
     let mut fx = objective(probe, &x, want)?;
     let mut step = 0.05;
@@ -501,9 +714,13 @@ fn polish(
                 .zip(&t)
                 .map(|(xi, ti)| xi + step * ti / tn)
                 .collect();
-            let trial = match level {
-                Some((l, tol)) => project(probe, &trial, l, tol)?,
-                None => Some(trial),
+            let trial = match (level, inside) {
+                (Some((l, tol)), _) => project(probe, &trial, l, tol)?,
+                (None, Some(l)) => {
+                    let sgn = if l < 0.0 { -1.0 } else { 1.0 };
+                    (sgn * probe.s(&trial)? <= l.abs()).then_some(trial)
+                }
+                (None, None) => Some(trial),
             };
             if let Some(y) = trial {
                 let fy = objective(probe, &y, want)?;
@@ -521,8 +738,7 @@ fn polish(
             break;
         }
     }
-    let x = newton(probe, &x, level, want)?;
-    Ok(x.into_iter().map(wrap).collect())
+    Ok(x)
 }
 
 /// Central second differences of `f` at `x` (step `h`).
@@ -795,47 +1011,96 @@ fn extremes(
         progress(stage, done, total);
         if let Some((_, x)) = best {
             let r = probe.radii(&x);
-            let mut q = x.clone();
             if want == Want::Min {
-                q.push(r.qn_at_min);
                 result.r_min = Some(r.r_min);
-                result.q_at_r_min = Some(q);
+                result.q_at_r_min = Some(probe.full_q(&x, r.qn_at_min));
             } else {
-                q.push(r.qn_at_max);
                 result.r_max = Some(r.r_max);
-                result.q_at_r_max = Some(q);
+                result.q_at_r_max = Some(probe.full_q(&x, r.qn_at_max));
             }
         }
     }
     Ok(result)
 }
 
-fn reach(probe: &mut Probe, grid: &Grid, progress: Progress<'_>) -> Result<Reach, EvalError> {
+/// The first `count` grid points of `order` that are far from each
+/// other ([`far_from_all`]): starts of a multi-start search.
+fn distinct_starts(grid: &Grid, order: &[usize], count: usize) -> Vec<Vec<f64>> {
+    let mut starts: Vec<Vec<f64>> = Vec::new();
+    let mut x = vec![0.0; grid.d];
+    for &i in order {
+        if starts.len() == count {
+            break;
+        }
+        grid.coords(i, &mut x);
+        if far_from_all(&x, &starts, grid.h) {
+            starts.push(x.clone());
+        }
+    }
+    starts
+}
+
+/// The reachable shell: the radii on the grid, each extreme polished from
+/// [`POLISH_STARTS`] distinct grid points (the farthest reach of a
+/// branched joint space has several local maxima).
+/// The polished extremes of the reachable shell and where they are
+/// (gridded coordinates).
+struct ReachAt {
+    shell: Reach,
+    x_min: Vec<f64>,
+    x_max: Vec<f64>,
+}
+
+fn reach(probe: &mut Probe, grid: &Grid, progress: Progress<'_>) -> Result<ReachAt, EvalError> {
     let total = grid.len();
     let mut x = vec![0.0; grid.d];
-    let (mut lo, mut hi) = ((f64::INFINITY, 0usize), (f64::NEG_INFINITY, 0usize));
+    let (mut lo, mut hi) = (Vec::with_capacity(total), Vec::with_capacity(total));
     let every = (total / 100).max(1);
     for flat in 0..total {
         grid.coords(flat, &mut x);
         let r = probe.radii(&x);
-        if r.r_min < lo.0 {
-            lo = (r.r_min, flat);
-        }
-        if r.r_max > hi.0 {
-            hi = (r.r_max, flat);
-        }
+        lo.push(r.r_min);
+        hi.push(r.r_max);
         if flat % every == 0 {
             progress("reachable shell", flat as u64, total as u64);
         }
     }
     progress("reachable shell", total as u64, total as u64);
-    grid.coords(lo.1, &mut x);
-    let xl = polish(probe, &x, None, Want::Min)?;
-    grid.coords(hi.1, &mut x);
-    let xh = polish(probe, &x, None, Want::Max)?;
-    Ok(Reach {
-        r_min: probe.radii(&xl).r_min.min(lo.0),
-        r_max: probe.radii(&xh).r_max.max(hi.0),
+    let mut order: Vec<usize> = (0..total).collect();
+    order.sort_by(|&a, &b| lo[a].total_cmp(&lo[b]));
+    let mut x_min = vec![0.0; grid.d];
+    let mut r_min = f64::INFINITY;
+    if let Some(&i) = order.first() {
+        r_min = lo[i];
+        grid.coords(i, &mut x_min);
+    }
+    for st in distinct_starts(grid, &order, POLISH_STARTS) {
+        let y = polish(probe, &st, None, Want::Min)?;
+        let r = probe.radii(&y).r_min;
+        if r < r_min {
+            r_min = r;
+            x_min = y;
+        }
+    }
+    order.sort_by(|&a, &b| hi[b].total_cmp(&hi[a]));
+    let mut x_max = vec![0.0; grid.d];
+    let mut r_max = 0.0;
+    if let Some(&i) = order.first() {
+        r_max = hi[i];
+        grid.coords(i, &mut x_max);
+    }
+    for st in distinct_starts(grid, &order, POLISH_STARTS) {
+        let y = polish(probe, &st, None, Want::Max)?;
+        let r = probe.radii(&y).r_max;
+        if r > r_max {
+            r_max = r;
+            x_max = y;
+        }
+    }
+    Ok(ReachAt {
+        shell: Reach { r_min, r_max },
+        x_min,
+        x_max,
     })
 }
 
@@ -847,28 +1112,198 @@ pub fn default_s0(s_peak: f64) -> Option<f64> {
     (s_peak.is_finite() && s_peak != 0.0).then_some(DEFAULT_S0_FRACTION * s_peak)
 }
 
-/// Maps the workspace of `model` on a grid of `n` points per joint.
-/// `s0 = None` picks the default margin ([`default_s0`]).
+/// Descends `|S|` from `x0` (steepest descent, backtracking) until it
+/// drops below `|level|`, then finds `S = level` on the last step by the
+/// Illinois method. `None` when the descent stalls above the level (a
+/// local minimum of `|S|` that is not singular).
+fn descend_to(
+    probe: &mut Probe,
+    x0: &[f64],
+    level: f64,
+    tol: f64,
+) -> Result<Option<Vec<f64>>, EvalError> {
+    let sgn = if level < 0.0 { -1.0 } else { 1.0 };
+    let target = level.abs();
+    let mut x = x0.to_vec();
+    let mut fx = sgn * probe.s(&x)?;
+    if fx <= target {
+        // Already inside the tube (often exactly singular, where the
+        // gradient of |S| is not defined): walk out along the joints.
+        return leave_tube(probe, &x, level, tol);
+    }
+    let mut step = 0.05;
+    for _ in 0..400 {
+        let g = gradient(|y| probe.s(y), &x)?;
+        let gn = dot(&g, &g).sqrt();
+        if gn.is_nan() || gn <= 0.0 {
+            return Ok(None);
+        }
+        loop {
+            if step < 1e-10 {
+                return Ok(None);
+            }
+            let trial: Vec<f64> = x
+                .iter()
+                .zip(&g)
+                .map(|(xi, gi)| xi - sgn * step * gi / gn)
+                .collect();
+            let ft = sgn * probe.s(&trial)?;
+            if ft <= target {
+                // Bracketed on the segment x -> trial.
+                let base = x.clone();
+                let dir: Vec<f64> = trial.iter().zip(&base).map(|(a, b)| a - b).collect();
+                let mut y = base.clone();
+                let Some(br) = Bracket::new((0.0, fx - target), (1.0, ft - target)) else {
+                    return Ok(Some(trial));
+                };
+                let f = |t: f64| {
+                    for ((yi, bi), di) in y.iter_mut().zip(&base).zip(&dir) {
+                        *yi = bi + t * di;
+                    }
+                    Ok::<f64, EvalError>(sgn * probe.s(&y)? - target)
+                };
+                let t = illinois(f, br, &level_root_tol(tol))?.x;
+                let z: Vec<f64> = base.iter().zip(&dir).map(|(b, d)| b + t * d).collect();
+                return Ok(Some(z));
+            }
+            if ft < fx {
+                x = trial;
+                fx = ft;
+                step *= 1.5;
+                break;
+            }
+            step *= 0.5;
+        }
+    }
+    Ok(None)
+}
+
+/// Finds `S = level` on a joint-axis segment from `x` (inside the tube,
+/// `|S(x)| <= |level|`) to the first point outside it, steps doubling from
+/// 0.01 rad to 1.28 rad, joints in order. `None` when no axis leaves it.
+fn leave_tube(
+    probe: &mut Probe,
+    x: &[f64],
+    level: f64,
+    tol: f64,
+) -> Result<Option<Vec<f64>>, EvalError> {
+    let sgn = if level < 0.0 { -1.0 } else { 1.0 };
+    let target = level.abs();
+    let f_in = sgn * probe.s(x)? - target;
+    let mut y = x.to_vec();
+    for dir in 0..x.len() {
+        for side in [1.0, -1.0] {
+            let mut step = 0.01;
+            for _ in 0..8 {
+                y.copy_from_slice(x);
+                y[dir] = x[dir] + side * step;
+                let f_out = sgn * probe.s(&y)? - target;
+                if f_out > 0.0 {
+                    let Some(br) = Bracket::new((0.0, f_in), (side * step, f_out)) else {
+                        break;
+                    };
+                    let mut z = x.to_vec();
+                    let f = |t: f64| {
+                        z[dir] = x[dir] + t;
+                        Ok::<f64, EvalError>(sgn * probe.s(&z)? - target)
+                    };
+                    let t = illinois(f, br, &level_root_tol(tol))?.x;
+                    let mut out = x.to_vec();
+                    out[dir] = x[dir] + t;
+                    return Ok(Some(out));
+                }
+                step *= 2.0;
+            }
+        }
+    }
+    Ok(None)
+}
+
+/// Points of the tube `S = level` about a singular set where `S` keeps
+/// one sign: the grid points of least `|S|` from distinct regions, each
+/// taken down to the tube by [`descend_to`] (those that stall above it,
+/// local minima of `|S|` that are not singular, are dropped).
+fn tube_points(
+    probe: &mut Probe,
+    grid: &Grid,
+    s: &[f64],
+    level: f64,
+    tol: f64,
+    progress: Progress<'_>,
+) -> Result<Vec<LevelPoint>, EvalError> {
+    let mut order: Vec<usize> = (0..s.len()).collect();
+    order.sort_by(|&a, &b| s[a].abs().total_cmp(&s[b].abs()));
+    let starts = distinct_starts(grid, &order, 4 * POLISH_STARTS);
+    let total = starts.len() as u64;
+    let mut out = Vec::new();
+    for (k, st) in starts.iter().enumerate() {
+        progress("seeding the singular tube", k as u64, total);
+        // Grid points are often exactly singular in several ways at once
+        // (joints at 0 or π); a fixed offset of up to a quarter step per
+        // joint (golden-ratio sequence) moves the seed off them.
+        let seed: Vec<f64> = st
+            .iter()
+            .enumerate()
+            .map(|(j, v)| v + 0.5 * grid.h * (((j + 1) as f64 * 0.618_033_988_75).fract() - 0.5))
+            .collect();
+        if let Some(y) = descend_to(probe, &seed, level, tol)? {
+            let r = probe.radii(&y);
+            out.push(LevelPoint {
+                x: y,
+                r_min: r.r_min,
+                r_max: r.r_max,
+            });
+        }
+    }
+    progress("seeding the singular tube", total, total);
+    Ok(out)
+}
+
+/// Moves the extremes found on the tube surface `S = level` to those over
+/// the closed tube `|S| <= |level|` ([`polish_inside`]): an extreme of the
+/// singular set inside the tube (the stretched arm is singular and the
+/// farthest) is then not missed, and the tube's radii bound those of the
+/// singular set from outside. The level kept in `set` stays the tube's.
+fn widen_in_tube(probe: &mut Probe, set: &mut LevelExtremes, d: usize) -> Result<(), EvalError> {
+    if let Some(q) = set.q_at_r_min.clone() {
+        let x = polish_inside(probe, q.get(..d).unwrap_or(&q), set.level, Want::Min)?;
+        let r = probe.radii(&x);
+        if set.r_min.is_none_or(|v| r.r_min < v) {
+            set.r_min = Some(r.r_min);
+            set.q_at_r_min = Some(probe.full_q(&x, r.qn_at_min));
+        }
+    }
+    if let Some(q) = set.q_at_r_max.clone() {
+        let x = polish_inside(probe, q.get(..d).unwrap_or(&q), set.level, Want::Max)?;
+        let r = probe.radii(&x);
+        if set.r_max.is_none_or(|v| r.r_max > v) {
+            set.r_max = Some(r.r_max);
+            set.q_at_r_max = Some(probe.full_q(&x, r.qn_at_max));
+        }
+    }
+    Ok(())
+}
+
+/// Maps the workspace of `robot` (its task) on a grid of `n` points per
+/// gridded joint (`None`: [`default_grid`]). `s0 = None` picks the default
+/// margin ([`default_s0`]).
 ///
-/// Returns the radii and, for planar models, the map of `S`.
+/// Returns the radii and, for planar models gridded over two joints, the
+/// map of `S`.
 ///
 /// # Errors
 /// [`WorkspaceError`].
 pub fn analyse(
-    model: &LoadedModel,
-    n: usize,
+    robot: &LoadedRobot,
+    n: Option<usize>,
     s0: Option<f64>,
     progress: Progress<'_>,
 ) -> Result<(Workspace, Option<PlanarMap>), WorkspaceError> {
-    let mut probe = Probe::new(model)?;
+    let mut probe = Probe::new(robot)?;
     let d = probe.dims();
-    let max = if d == 2 {
-        MAX_GRID_PLANAR
-    } else {
-        MAX_GRID_SPATIAL
-    };
-    if !(4..=max).contains(&n) {
-        return Err(WorkspaceError::BadGrid(n));
+    let n = n.unwrap_or_else(|| default_grid(d));
+    if !(4..=max_grid(d)).contains(&n) {
+        return Err(WorkspaceError::BadGrid(n, d));
     }
     if let Some(v) = s0 {
         if !v.is_finite() || v == 0.0 {
@@ -902,17 +1337,7 @@ pub fn analyse(
     } else {
         order.sort_by(|&a, &b| s[a].total_cmp(&s[b]));
     }
-    let mut starts: Vec<Vec<f64>> = Vec::new();
-    let mut x = vec![0.0; d];
-    for &i in &order {
-        if starts.len() == POLISH_STARTS {
-            break;
-        }
-        grid.coords(i, &mut x);
-        if far_from_all(&x, &starts, grid.h) {
-            starts.push(x.clone());
-        }
-    }
+    let starts = distinct_starts(&grid, &order, POLISH_STARTS);
     let mut s_peak = if want == Want::SMax { s_hi } else { s_lo };
     for st in &starts {
         let y = polish(&mut probe, st, None, want).map_err(e)?;
@@ -927,21 +1352,32 @@ pub fn analyse(
         None => default_s0(s_peak).ok_or(WorkspaceError::FlatMeasure)?,
     };
     let tol = LEVEL_TOL * s_abs_max;
-    // Planar crossings are the plotted curves: refine them all. Spatial ones
-    // only seed the polish.
-    let refine = d == 2;
-    let sing_pts = crossings(&mut probe, &grid, &s, 0.0, tol, refine).map_err(e)?;
-    let singular = extremes(
+    // Crossings of a planar two-joint grid are the plotted curves: refine
+    // them all. Others only seed the polish.
+    let curves = probe.is_planar() && d == 2;
+    let one_sided = s_lo >= 0.0 || s_hi <= 0.0;
+    let (sing_level, sing_pts, singular_method) = if one_sided {
+        let level = SINGULAR_TUBE_REL * s_abs_max * if s_hi > 0.0 { 1.0 } else { -1.0 };
+        let pts = tube_points(&mut probe, &grid, &s, level, tol, progress).map_err(e)?;
+        (level, pts, SINGULAR_BY_TUBE)
+    } else {
+        let pts = crossings(&mut probe, &grid, &s, 0.0, tol, curves).map_err(e)?;
+        (0.0, pts, SINGULAR_BY_SIGN)
+    };
+    let mut singular = extremes(
         &mut probe,
         &sing_pts,
-        0.0,
+        sing_level,
         tol,
         grid.h,
         "extremes on S = 0",
         progress,
     )
     .map_err(e)?;
-    let marg_pts = crossings(&mut probe, &grid, &s, s0, tol, refine).map_err(e)?;
+    if one_sided {
+        widen_in_tube(&mut probe, &mut singular, d).map_err(e)?;
+    }
+    let marg_pts = crossings(&mut probe, &grid, &s, s0, tol, curves).map_err(e)?;
     let margin = extremes(
         &mut probe,
         &marg_pts,
@@ -952,7 +1388,27 @@ pub fn analyse(
         progress,
     )
     .map_err(e)?;
-    let mut reach = reach(&mut probe, &grid, progress).map_err(e)?;
+    let at = reach(&mut probe, &grid, progress).map_err(e)?;
+    let mut reach = at.shell.clone();
+    if one_sided {
+        // The extremes of the shell are often singular (the stretched arm):
+        // checked, and then they bound the singular set.
+        let sgn = sing_level.signum();
+        for (x, want) in [(&at.x_min, Want::Min), (&at.x_max, Want::Max)] {
+            if sgn * probe.s(x).map_err(e)? > sing_level.abs() {
+                continue;
+            }
+            let r = probe.radii(x);
+            if want == Want::Min && singular.r_min.is_none_or(|v| r.r_min < v) {
+                singular.r_min = Some(r.r_min);
+                singular.q_at_r_min = Some(probe.full_q(x, r.qn_at_min));
+            }
+            if want == Want::Max && singular.r_max.is_none_or(|v| r.r_max > v) {
+                singular.r_max = Some(r.r_max);
+                singular.q_at_r_max = Some(probe.full_q(x, r.qn_at_max));
+            }
+        }
+    }
     // Every level-set point is reachable: the shell contains them.
     for set in [&singular, &margin] {
         if let Some(r) = set.r_min {
@@ -973,7 +1429,17 @@ pub fn analyse(
             .collect(),
         None => vec![[reach.r_min, reach.r_max]],
     };
+    let task = robot
+        .task()
+        .rows()
+        .iter()
+        .map(|r| r.name())
+        .collect::<Vec<_>>()
+        .join(",");
     let ws = Workspace {
+        task,
+        last_joint: probe.last_joint().clone(),
+        gridded_joints: d,
         grid: n,
         spacing_deg: grid.h.to_degrees(),
         evaluations: probe.evaluations(),
@@ -981,12 +1447,13 @@ pub fn analyse(
         s_peak,
         s0,
         reach,
+        singular_method: singular_method.to_owned(),
         singular,
         margin,
         pdw,
         piw,
     };
-    let map = (d == 2).then(|| PlanarMap {
+    let map = curves.then(|| PlanarMap {
         q: (0..n).map(|i| grid.angle(i)).collect(),
         s,
         singular: sing_pts,

@@ -6,14 +6,14 @@
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 use std::path::PathBuf;
 
-use dsguard_files::urdf::{load_file, LoadOptions, LoadedModel};
+use dsguard_files::urdf::{load_file, LoadOptions, LoadedRobot};
 use dsguard_ground::workspace::{analyse, Probe, Workspace};
 
-fn model(name: &str) -> LoadedModel {
+fn model(name: &str) -> LoadedRobot {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../../robots")
         .join(name);
-    load_file(&path, &LoadOptions::default()).unwrap().model
+    load_file(&path, &LoadOptions::default()).unwrap()
 }
 
 fn quiet() -> impl FnMut(&str, u64, u64) {
@@ -65,13 +65,13 @@ fn radii_match_a_dense_scan_of_the_last_joint() {
 
 /// The reported extreme configurations lie on their level set and have the
 /// reported distance.
-fn check_reported_points(m: &LoadedModel, ws: &Workspace) {
+pub fn check_reported_points(m: &LoadedRobot, ws: &Workspace) {
     let mut probe = Probe::new(m).unwrap();
-    let d = probe.dims();
+    let d = probe.joints() - 1;
     for set in [&ws.singular, &ws.margin] {
         for (q, r) in [(&set.q_at_r_min, set.r_min), (&set.q_at_r_max, set.r_max)] {
             let (q, r) = (q.as_ref().unwrap(), r.unwrap());
-            let s = probe.s(&q[..d]).unwrap();
+            let s = probe.s(q).unwrap();
             assert!(
                 (s - set.level).abs() <= 1e-9 * ws.s_abs_max,
                 "S = {s} at {q:?}, level {}",
@@ -112,7 +112,7 @@ fn closed_form_curve(probe: &mut Probe, level: f64, steps: usize) -> Vec<[f64; 2
 fn planar_extremes_agree_with_the_closed_form_curves() {
     let m = model("planar3.urdf");
     let mut sink = quiet();
-    let (ws, map) = analyse(&m, 360, None, &mut sink).unwrap();
+    let (ws, map) = analyse(&m, Some(360), None, &mut sink).unwrap();
     let map = map.unwrap();
     check_reported_points(&m, &ws);
     let mut probe = Probe::new(&m).unwrap();
@@ -155,8 +155,8 @@ fn planar_extremes_do_not_depend_on_the_grid() {
     let m = model("planar3.urdf");
     let mut sink = quiet();
     let s0 = Some(-4.0);
-    let (fine, _) = analyse(&m, 360, s0, &mut sink).unwrap();
-    let (coarse, _) = analyse(&m, 48, s0, &mut sink).unwrap();
+    let (fine, _) = analyse(&m, Some(360), s0, &mut sink).unwrap();
+    let (coarse, _) = analyse(&m, Some(48), s0, &mut sink).unwrap();
     for (a, b) in [
         (fine.singular.r_max, coarse.singular.r_max),
         (fine.margin.r_min, coarse.margin.r_min),
@@ -172,7 +172,7 @@ fn planar_extremes_do_not_depend_on_the_grid() {
 fn spatial_reported_points_are_consistent() {
     let m = model("spatial6.urdf");
     let mut sink = quiet();
-    let (ws, map) = analyse(&m, 6, None, &mut sink).unwrap();
+    let (ws, map) = analyse(&m, Some(6), None, &mut sink).unwrap();
     assert!(map.is_none());
     check_reported_points(&m, &ws);
     assert!(ws.singular.crossings > 0 && ws.margin.crossings > 0);
@@ -184,11 +184,11 @@ fn spatial_reported_points_are_consistent() {
 fn bad_parameters_are_rejected() {
     let m = model("planar3.urdf");
     let mut sink = quiet();
-    assert!(analyse(&m, 3, None, &mut sink).is_err());
-    assert!(analyse(&m, 100, Some(0.0), &mut sink).is_err());
-    assert!(analyse(&m, 100, Some(f64::NAN), &mut sink).is_err());
+    assert!(analyse(&m, Some(3), None, &mut sink).is_err());
+    assert!(analyse(&m, Some(100), Some(0.0), &mut sink).is_err());
+    assert!(analyse(&m, Some(100), Some(f64::NAN), &mut sink).is_err());
     let m = model("spatial6.urdf");
-    assert!(analyse(&m, 41, None, &mut sink).is_err());
+    assert!(analyse(&m, Some(41), None, &mut sink).is_err());
 }
 
 /// Two spatial grids give the same extremes: the multi-start polish, not
@@ -198,8 +198,8 @@ fn spatial_extremes_do_not_depend_on_the_grid() {
     let m = model("spatial6.urdf");
     let mut sink = quiet();
     let s0 = Some(-3e5);
-    let (a, _) = analyse(&m, 6, s0, &mut sink).unwrap();
-    let (b, _) = analyse(&m, 9, s0, &mut sink).unwrap();
+    let (a, _) = analyse(&m, Some(6), s0, &mut sink).unwrap();
+    let (b, _) = analyse(&m, Some(9), s0, &mut sink).unwrap();
     for (x, y) in [
         (a.singular.r_max, b.singular.r_max),
         (a.margin.r_max, b.margin.r_max),

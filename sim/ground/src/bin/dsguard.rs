@@ -23,7 +23,7 @@ use clap::{Args, Parser, Subcommand};
 use dsguard::Task;
 use dsguard_files::cli;
 use dsguard_files::urdf::{
-    self, LoadError, LoadOptions, LoadedModel, LoadedRobot, Lock, PlanarMode,
+    self, LoadError, LoadOptions, LoadedRobot, Lock, PlanarMode,
 };
 use dsguard_ground::eval::{self, ConfigFileError};
 use dsguard_ground::plan::PlanCliError;
@@ -103,8 +103,10 @@ vx,vy,vz,wx,wy,wz. S, det_jstar and sigma_min are the task's: with more joints t
 the arm is redundant and S = det(D) sqrt(det(J*_t J*_t^T)) >= 0.";
 
 /// `dsguard workspace --help`: the sizes it takes.
-const WORKSPACE_SIZES: &str = "Robots: the planar 3-joint arm and spatial 6-joint arms with the \
-full task (other sizes are refused with a clear error: not supported yet).";
+const WORKSPACE_SIZES: &str = "Robots: spatial arms of 1 to 7 joints, planar arms of 2 to 4 \
+joints, with the task of --task. Whether S depends on the last joint is checked on sampled \
+configurations; if it does, the last joint is gridded too. The S map plot is drawn only for a \
+planar arm gridded over two joints (its level sets are curves); other sizes give the radii.";
 
 /// `dsguard plan --help`: the sizes and tasks it takes.
 const PLAN_SIZES: &str = "Robots: spatial arms of 1 to 7 joints and the planar 3-joint arm \
@@ -198,9 +200,10 @@ struct WorkspaceArgs {
     /// 10 % of the greatest S (or of the least S when S is never positive).
     #[arg(long, value_name = "S0", allow_negative_numbers = true)]
     s0: Option<f64>,
-    /// Grid points per joint over [-pi, pi) (default: 360 planar, 16 spatial;
-    /// the spatial grid has n^5 points over joints 1..5; 4..=4096 planar,
-    /// 4..=40 spatial).
+    /// Grid points per gridded joint over [-pi, pi) (default by the number d
+    /// of gridded joints: d = 1: 3600, 2: 360, 3: 48, 4: 20, 5: 16, 6: 8,
+    /// 7: 6; the grid has n^d points; largest: 4096, 1048576, 4096, 400,
+    /// 100, 40, 20, 14).
     #[arg(long, value_name = "N")]
     grid: Option<usize>,
     /// Directory for the planar map files (created if missing).
@@ -302,10 +305,11 @@ fn run_eval(args: &EvalArgs) -> Result<(), CliError> {
 #[derive(Serialize)]
 struct WorkspaceOutput<'a> {
     robot: &'a str,
-    kind: &'static str,
+    kind: &'a str,
     joints: &'a [String],
     ee_link: &'a str,
     s0_source: String,
+    map: String,
     joint_limits: &'static str,
     #[serde(flatten)]
     workspace: &'a Workspace,
@@ -467,29 +471,20 @@ fn run_workspace(args: &WorkspaceArgs) -> Result<(), CliError> {
             )));
         }
     }
-    let grid_text = |n: usize| {
-        format!(
-            "--grid {n}: need 4..={} (planar) or 4..={} (spatial)",
-            workspace::MAX_GRID_PLANAR,
-            workspace::MAX_GRID_SPATIAL
-        )
-    };
     if let Some(n) = args.grid {
-        if !(4..=workspace::MAX_GRID_PLANAR).contains(&n) {
-            return Err(CliError::Arg(grid_text(n)));
+        if !(4..=workspace::MAX_GRID_ANY).contains(&n) {
+            return Err(CliError::Arg(format!(
+                "--grid {n}: need 4..={} (less for more gridded joints)",
+                workspace::MAX_GRID_ANY
+            )));
         }
     }
     let robot = args.robot.load()?;
-    let (kind, default_grid) = match robot.model {
-        LoadedModel::Planar3(_) => ("planar", 360),
-        LoadedModel::Spatial6(_) => ("spatial6", 16),
-        other => {
-            return Err(CliError::Workspace(WorkspaceError::Unsupported(
-                other.to_string(),
-            )))
-        }
+    let kind = if robot.model.is_planar() {
+        "planar".to_owned()
+    } else {
+        format!("spatial{}", robot.joint_count())
     };
-    let n = args.grid.unwrap_or(default_grid);
     let limited = robot
         .meta
         .joint_limits
@@ -503,11 +498,30 @@ fn run_workspace(args: &WorkspaceArgs) -> Result<(), CliError> {
     }
     let mut progress = progress_printer(args.quiet, "workspace");
     let (ws, map) =
-        workspace::analyse(&robot.model, n, args.s0, &mut progress).map_err(|e| match e {
-            // The spatial grid bound is known once the robot is.
-            WorkspaceError::BadGrid(n) => CliError::Arg(grid_text(n)),
+        workspace::analyse(&robot, args.grid, args.s0, &mut progress).map_err(|e| match e {
+            // The grid bound is known once the robot and its task are.
+            WorkspaceError::BadGrid(n, d) => CliError::Arg(format!(
+                "--grid {n}: need 4..={} for this arm ({d} gridded joints)",
+                workspace::max_grid(d)
+            )),
             e => CliError::Workspace(e),
         })?;
+    if !args.quiet {
+        let lj = &ws.last_joint;
+        let how = if lj.independent {
+            "does not depend on it: radii over it in closed form"
+        } else {
+            "depends on it: it is gridded too"
+        };
+        cli::say(
+            "dsguard",
+            &format!(
+                "workspace: S vs the last joint: max relative change {:.2e} over {} samples \
+                 (tol {:.0e}), {how}",
+                lj.max_rel_change, lj.samples, lj.tol
+            ),
+        );
+    }
     let s0_source = match args.s0 {
         Some(_) => "given (--s0)".to_owned(),
         None => {
@@ -528,16 +542,28 @@ fn run_workspace(args: &WorkspaceArgs) -> Result<(), CliError> {
             note
         }
     };
-    let files = match &map {
-        Some(m) => write_planar_map(&args.out, &robot.meta.name, &ws, m)?,
-        None => Vec::new(),
+    let (files, map_note) = match &map {
+        Some(m) => (
+            write_planar_map(&args.out, &robot.meta.name, &ws, m)?,
+            "S map and level curves over (q1, q2)".to_owned(),
+        ),
+        None => (
+            Vec::new(),
+            format!(
+                "no map: the level sets are {}-dimensional in {} gridded joints, not curves \
+                 in a plane (a map is drawn for a planar arm gridded over 2 joints)",
+                ws.gridded_joints.saturating_sub(1),
+                ws.gridded_joints
+            ),
+        ),
     };
     let out = WorkspaceOutput {
         robot: &robot.meta.name,
-        kind,
+        kind: &kind,
         joints: &robot.meta.joint_names,
         ee_link: &robot.meta.ee_link,
         s0_source,
+        map: map_note,
         joint_limits: "not applied (full turns)",
         workspace: &ws,
         files,
