@@ -22,9 +22,7 @@ use std::process::ExitCode;
 use clap::{Args, Parser, Subcommand};
 use dsguard::Task;
 use dsguard_files::cli;
-use dsguard_files::urdf::{
-    self, LoadError, LoadOptions, LoadedRobot, Lock, PlanarMode,
-};
+use dsguard_files::urdf::{self, LoadError, LoadOptions, LoadedRobot, Lock, PlanarMode};
 use dsguard_ground::eval::{self, ConfigFileError};
 use dsguard_ground::plan::PlanCliError;
 use dsguard_ground::plot::{self, Contour, GridField, HeatMap};
