@@ -12,9 +12,15 @@
 //!
 //! # Method
 //!
-//! Write `x = (q_1 .. q_{N-1})`. `S` does not depend on `q_N` (docs/model.md §5,
-//! fact 2), so a level set `S = L` is a set in `x`, and each of its points
-//! carries a whole turn of `q_N`. Turning joint N moves `p_E` on a circle
+//! The arm is taken through the loader's visitor (one body for every size
+//! and task). Write `x = (q_1 .. q_{N-1})`. For the square full task `S`
+//! does not depend on `q_N` (docs/model.md §5, fact 2); for other tasks
+//! and sizes this is checked numerically on the loaded robot
+//! ([`LastJoint`]): if `S` does not change over turns of `q_N` (relative
+//! tolerance [`LAST_JOINT_TOL`]), a level set `S = L` is a set in `x`, and
+//! each of its points carries a whole turn of `q_N`; otherwise `x` holds
+//! all `N` joints and the radii over `q_N` come from the grid and the
+//! polish. Turning joint N moves `p_E` on a circle
 //! (the end-effector and the CM of body N rotate about axis N):
 //!
 //! ```text
@@ -25,12 +31,18 @@
 //! Splitting `C` into `C_perp` in the plane of the circle and `C_par` normal
 //! to it, the least and greatest distance over `q_N` are
 //! `hypot(|C_par|, |C_perp| ∓ r)`, at `q_N = atan2(C·u2, C·u1) (+ π)`
-//! ([`Probe::radii`]; this form keeps full precision near zero distance).
+//! ([`Probe::circle_radii`]; this form keeps full precision near zero
+//! distance).
 //!
-//! The level sets are found on a periodic grid of `n` points per joint over
-//! `x ∈ [-π, π)^(N-1)` (planar: `n²` over `(q1, q2)`; spatial: `n⁵`): every
+//! When `S` keeps one sign (a redundant task: `S >= 0`) `S = 0` is not a
+//! sign change; the singular set is then replaced by the thin tube
+//! `|S| <= L`, `L = `[`SINGULAR_TUBE_REL`]` max|S|`, seeded at the grid
+//! points of least `|S|` ([`SINGULAR_BY_TUBE`]).
+//!
+//! The level sets are found on a periodic grid of `n` points per gridded
+//! joint over `x ∈ [-π, π)^d` ([`default_grid`] by `d`): every
 //! grid edge, in every direction, where `S - L` changes sign holds a
-//! crossing. Planar crossings (the plotted curves) are refined by the
+//! crossing. Crossings of a planar two-joint grid (the plotted curves) are refined by the
 //! Illinois false-position method to `|S - L| <= 1e-12 max|S|`; spatial
 //! ones, far more numerous, are interpolated linearly. The distance
 //! extremes are then polished from the best few crossings: Newton
