@@ -43,8 +43,8 @@
 //! joint over `x ∈ [-π, π)^d` ([`default_grid`] by `d`): every
 //! grid edge, in every direction, where `S - L` changes sign holds a
 //! crossing. Crossings of a planar two-joint grid (the plotted curves) are refined by the
-//! Illinois false-position method to `|S - L| <= 1e-12 max|S|`; spatial
-//! ones, far more numerous, are interpolated linearly. The distance
+//! Illinois false-position method to `|S - L| <= 1e-12 max|S|`; the
+//! others, far more numerous, are interpolated linearly. The distance
 //! extremes are then polished from the best few crossings: Newton
 //! projection onto `S = L`, then a projected-gradient search on the level
 //! set (finite-difference gradients, every step projected back). The reachable shell is found the
