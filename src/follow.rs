@@ -854,3 +854,182 @@ impl<const N: usize, const D: usize> Flow<D> for SpatialFlow<'_, N, D> {
         self.t0 + self.sigma * tau
     }
 }
+
+/// The planar `N`-joint system following a [`PlanarPath`] with a planar
+/// task ([`crate::task::Task::PLANAR_POSE`] `[vx vy wz]` or
+/// [`crate::task::Task::PLANAR_POSITION`] `[vx vy]`). State `[q1..qN,
+/// theta0]` (rad), `D = N + 1` (checked at compile time). The joint rates
+/// are [`planar_resolved_rates`] (exact for a square task, minimum-norm for
+/// a redundant arm), plus for a redundant arm and a non-zero gain the
+/// null-space climb of the planar measure (as [`redundant_rates`]:
+/// `q_dot += k (I - J*_t^+ J*_t) grad_q S`, `grad_q S` by central
+/// differences of the planar `S` with step [`NullSpace::step`]), and the
+/// base rate `w0 = (h_z - Dq_z q_dot) / D_zz`. A position-only task is not
+/// checked against the path's orientation.
+#[derive(Clone, Copy, Debug)]
+pub struct PlanarTaskFlow<'a, const N: usize, const D: usize> {
+    model: &'a PlanarModel<N>,
+    path: &'a PlanarPath,
+    h_z: f64,
+    t0: f64,
+    sigma: f64,
+    eval: PlanarEvaluation<N>,
+    /// A second workspace for the gradient of the null-space climb.
+    scratch: PlanarEvaluation<N>,
+    /// Joint angles of the last successful evaluation.
+    evaluated: Option<[f64; N]>,
+    null: NullSpace,
+    /// The task follows the path's orientation (`wz` is a task row).
+    orientation: bool,
+}
+
+impl<'a, const N: usize, const D: usize> PlanarTaskFlow<'a, N, D> {
+    /// `D = N + 1`, checked when the type is used.
+    const STATE_SIZE: () = assert!(D == N + 1, "a planar state is N joints and theta0");
+
+    /// Forward flow starting at path time `t0` (s) with momentum `h_z`
+    /// (N m s), following `task` with the null-space motion `null` (used
+    /// only when the arm is redundant for the task).
+    ///
+    /// # Errors
+    /// [`FollowError::Task`] (not planar, or more rows than joints),
+    /// [`FollowError::Motion`] with [`MotionError::InvalidGain`].
+    pub fn try_new(
+        model: &'a PlanarModel<N>,
+        path: &'a PlanarPath,
+        h_z: f64,
+        t0: f64,
+        task: Task,
+        null: NullSpace,
+    ) -> Result<Self, FollowError> {
+        let () = Self::STATE_SIZE;
+        if !null.gain.is_finite() || !(null.step.is_finite() && null.step > 0.0) {
+            return Err(FollowError::Motion(MotionError::InvalidGain));
+        }
+        let eval = PlanarEvaluation::with_task(task).map_err(FollowError::Task)?;
+        Ok(PlanarTaskFlow {
+            model,
+            path,
+            h_z,
+            t0,
+            sigma: 1.0,
+            eval,
+            scratch: eval,
+            evaluated: None,
+            null,
+            orientation: task.rows().contains(&Row::Wz),
+        })
+    }
+
+    /// The same flow running the path backwards from path time `t0` (s)
+    /// with `-h_z` (the reversal of docs/model.md §6).
+    pub fn backward(self, t0: f64) -> Self {
+        PlanarTaskFlow {
+            t0,
+            sigma: -1.0,
+            ..self
+        }
+    }
+
+    fn update(&mut self, q: [f64; N]) -> Result<(), FlowFault> {
+        let (eval, model) = (&mut self.eval, self.model);
+        update_cached(&mut self.evaluated, q, |q| eval.update(model, q))
+    }
+
+    /// The null-space climb `(I - J*_t^+ J*_t) grad_q S` at the evaluated `q`.
+    fn climb(&mut self, q: &[f64; N]) -> Result<[f64; N], MotionError> {
+        let h = self.null.step;
+        let mut grad = [0.0; N];
+        for (i, g) in grad.iter_mut().enumerate() {
+            let mut s = [0.0; 2];
+            for (side, sign) in s.iter_mut().zip([1.0, -1.0]) {
+                let mut qs = *q;
+                if let Some(qi) = qs.get_mut(i) {
+                    *qi += sign * h;
+                }
+                self.scratch
+                    .update(self.model, &qs)
+                    .map_err(MotionError::Gradient)?;
+                *side = self.scratch.measures().s;
+            }
+            let [sp, sm] = s;
+            *g = (sp - sm) / (2.0 * h);
+        }
+        Ok(self.eval.jstar_lq().project_null(&grad))
+    }
+}
+
+/// Splits a planar state `[q1..qN, theta0]` (`D = N + 1`).
+fn split_planar<const N: usize, const D: usize>(x: &[f64; D]) -> ([f64; N], f64) {
+    let q = core::array::from_fn(|i| x.get(i).copied().unwrap_or(0.0));
+    (q, x.get(N).copied().unwrap_or(0.0))
+}
+
+impl<const N: usize, const D: usize> Ode<[f64; D]> for PlanarTaskFlow<'_, N, D> {
+    fn eval(&mut self, tau: f64, x: &[f64; D]) -> Result<Deriv<[f64; D]>, FlowFault> {
+        let (q, th) = split_planar::<N, D>(x);
+        self.update(q)?;
+        let s = self.eval.measures().s;
+        let t = self.t0 + self.sigma * tau;
+        let [vx, vy, wz] = self.path.twist(t);
+        let sg = self.sigma;
+        let h_z = sg * self.h_z;
+        let mut r = planar_resolved_rates(&self.eval, th, h_z, &[sg * vx, sg * vy, sg * wz])
+            .map_err(|e| map_motion(e, s))?;
+        if self.null.gain != 0.0 && self.eval.is_redundant() {
+            // The climb is a forward-time term: it changes sign with the
+            // run direction so that the reversed run retraces the forward one.
+            let c = self.climb(&q).map_err(|e| map_motion(e, s))?;
+            for (qd, ci) in r.qdot.iter_mut().zip(c.iter()) {
+                *qd += sg * self.null.gain * ci;
+            }
+            let x = nalgebra::SVector::<f64, N>::from(r.qdot);
+            r.omega0 = (h_z - self.eval.dq_z().dot(&x.transpose())) / self.eval.d_zz();
+        }
+        let mut dx = [0.0; D];
+        for (d, v) in dx.iter_mut().zip(r.qdot.iter().chain([r.omega0].iter())) {
+            *d = *v;
+        }
+        if dx.iter().any(|v| !v.is_finite()) {
+            return Err(FlowFault::Error(FollowError::Motion(
+                MotionError::NonFiniteResult,
+            )));
+        }
+        Ok(Deriv { dx, s })
+    }
+    fn project(&self, tau: f64, x: &mut [f64; D]) -> Result<(), FollowError> {
+        if x.iter().all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err(FollowError::NonFiniteState { t: tau })
+        }
+    }
+    fn deviation(&mut self, tau: f64, x: &[f64; D]) -> Result<Deviation, FlowFault> {
+        let (q, th) = split_planar::<N, D>(x);
+        self.update(q)?;
+        let [xb, yb, phi_b] = self.eval.ee_pose_base();
+        let (s, c) = (libm::sin(th), libm::cos(th));
+        let [xp, yp, phi_p] = self.path.pose(self.t0 + self.sigma * tau);
+        Ok(Deviation {
+            dr: Vec3::new(c * xb - s * yb - xp, s * xb + c * yb - yp, 0.0),
+            rot: if self.orientation {
+                Attitude::from_rot_z(phi_b + th - phi_p)
+            } else {
+                Attitude::IDENTITY
+            },
+        })
+    }
+}
+
+impl<const N: usize, const D: usize> Flow<D> for PlanarTaskFlow<'_, N, D> {
+    fn reversed(&self, duration: f64) -> Self {
+        PlanarTaskFlow {
+            t0: self.t0 + self.sigma * duration,
+            sigma: -self.sigma,
+            ..*self
+        }
+    }
+    fn path_time(&self, tau: f64) -> f64 {
+        self.t0 + self.sigma * tau
+    }
+}

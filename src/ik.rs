@@ -153,19 +153,29 @@ fn rot2(a: f64, v: [f64; 2]) -> [f64; 2] {
 
 impl PlanarIk {
     /// Identifies the barycentric vectors of `model` and checks them at
-    /// three further configurations.
+    /// three further configurations. A two-link chain (`N = 2`) is the
+    /// three-link form with `v3 = 0` and `q3 = 0` (its end-link angle is
+    /// `alpha0 + phi2`): [`PlanarIk::solve_joints`] then reaches a position
+    /// and ignores the pose's angle.
     ///
     /// # Errors
-    /// [`IkError::NotBarycentric`], [`IkError::Eval`].
-    pub fn try_new(model: &PlanarModel) -> Result<Self, IkError> {
-        let mut ev = PlanarEvaluation::new();
-        ev.update(model, &[0.0; 3])?;
+    /// [`IkError::NotBarycentric`] (also, with an infinite mismatch, for
+    /// `N` outside `2..=3`), [`IkError::Eval`].
+    pub fn try_new<const N: usize>(model: &PlanarModel<N>) -> Result<Self, IkError> {
+        if !(2..=3).contains(&N) {
+            return Err(IkError::NotBarycentric {
+                mismatch: f64::INFINITY,
+            });
+        }
+        // The chain's joints from three-link angles (a missing third joint is dropped).
+        let cut = |q: [f64; 3]| -> [f64; N] {
+            core::array::from_fn(|i| q.get(i).copied().unwrap_or(0.0))
+        };
+        let mut ev = PlanarEvaluation::<N>::empty();
+        ev.update(model, &[0.0; N])?;
         let k = ev.spatial().kinematics();
-        let sigma = [
-            sign(k.axis_base[0].z),
-            sign(k.axis_base[1].z),
-            sign(k.axis_base[2].z),
-        ];
+        let axis_sign = |i: usize| k.axis_base.get(i).map_or(1.0, |a| sign(a.z));
+        let sigma = [axis_sign(0), axis_sign(1), axis_sign(2)];
         let p0 = ev.ee_pose_base();
         let alpha0 = p0[2];
         let q_of_phi = |phi: [f64; 3]| -> [f64; 3] {
@@ -182,7 +192,7 @@ impl PlanarIk {
             if let Some(p) = phi.get_mut(idx) {
                 *p = PI;
             }
-            ev.update(model, &q_of_phi(phi))?;
+            ev.update(model, &cut(q_of_phi(phi)))?;
             let pk = ev.ee_pose_base();
             *vk = [0.5 * (p0[0] - pk[0]), 0.5 * (p0[1] - pk[1])];
             sum = [sum[0] + vk[0], sum[1] + vk[1]];
@@ -200,9 +210,10 @@ impl PlanarIk {
         };
         let mut mismatch = 0.0_f64;
         for q in [[0.3, -1.1, 2.0], [2.5, 0.7, -0.4], [-1.9, 2.8, 1.3]] {
-            ev.update(model, &q)?;
+            let qn = cut(q);
+            ev.update(model, &qn)?;
             let p = ev.ee_pose_base();
-            let f = ik.forward(&q);
+            let f = ik.forward(&core::array::from_fn(|i| qn.get(i).copied().unwrap_or(0.0)));
             mismatch = mismatch
                 .max((p[0] - f[0]).abs())
                 .max((p[1] - f[1]).abs())
@@ -212,6 +223,26 @@ impl PlanarIk {
             return Err(IkError::NotBarycentric { mismatch });
         }
         Ok(ik)
+    }
+
+    /// [`PlanarIk::solve`] for the chain this was identified from (`N` = 2
+    /// or 3): for `N = 2` the joints that put the end-effector at the
+    /// position `[x, y]` of `pose` (its angle is ignored: the two-link arm
+    /// has no joint left for it); for `N = 3` exactly [`PlanarIk::solve`].
+    ///
+    /// # Errors
+    /// As [`PlanarIk::solve`].
+    pub fn solve_joints<const N: usize>(
+        &self,
+        pose: &[f64; 3],
+        theta0: f64,
+        elbow: Elbow,
+    ) -> Result<[f64; N], IkError> {
+        // With v3 = 0 the end-link angle does not move the wrist point.
+        let [x, y, th_e] = *pose;
+        let pose = [x, y, if N == 2 { 0.0 } else { th_e }];
+        let q = self.solve(&pose, theta0, elbow)?;
+        Ok(core::array::from_fn(|i| q.get(i).copied().unwrap_or(0.0)))
     }
 
     /// Base-frame end-effector pose `[x, y, theta_E]` (m, m, rad) from the
@@ -516,4 +547,55 @@ pub fn task_ik<const N: usize>(
         orientation: res.1,
         iterations: limits.max_iterations,
     })
+}
+
+/// Planar free-floating inverse kinematics for `N` joints and a planar
+/// `task` ([`crate::task::Task::PLANAR_POSE`] or
+/// [`crate::task::Task::PLANAR_POSITION`]): the joints that put the
+/// end-effector at the inertial pose `[x, y, theta_E]` (m, m, rad, from the
+/// system CM; `theta_E` is ignored without the `wz` row) with base angle
+/// `theta0` (rad), by [`task_ik`] from `seed` (rad). The planar chain keeps
+/// the end-effector's height and tilt, so the target takes them from the
+/// seed: `z` of `p_E(seed)`, and the seed's end-effector rotation turned
+/// about z to `theta_E`. One solution per seed (see [`task_ik`]).
+///
+/// # Errors
+/// As [`task_ik`].
+pub fn planar_task_ik<const N: usize>(
+    model: &PlanarModel<N>,
+    eval: &mut Evaluation<N>,
+    pose: &[f64; 3],
+    theta0: f64,
+    task: &crate::task::Task,
+    seed: &[f64; N],
+    limits: &IkLimits,
+) -> Result<[f64; N], IkError> {
+    use crate::task::Row;
+    if pose.iter().any(|v| !v.is_finite()) || !theta0.is_finite() {
+        return Err(IkError::NonFinite);
+    }
+    let rows = task.rows();
+    let parts = (
+        rows.contains(&Row::Vx) && rows.contains(&Row::Vy),
+        rows.contains(&Row::Wz),
+    );
+    eval.update(model.model(), seed)?;
+    let k = eval.kinematics();
+    let phi_seed = libm::atan2(k.rot_e_base.m21, k.rot_e_base.m11);
+    let [x, y, th_e] = *pose;
+    let r0 = crate::frames::rot_z(theta0);
+    let rot_e = r0 * crate::frames::rot_z(th_e - theta0 - phi_seed) * k.rot_e_base;
+    let target = IkTarget {
+        r_e_inertial: Vec3::new(x, y, k.p_e.z),
+        att_e: quat_from_rotation(&rot_e),
+        parts,
+    };
+    task_ik(
+        model.model(),
+        eval,
+        &Attitude::from_rot_z(theta0),
+        &target,
+        seed,
+        limits,
+    )
 }

@@ -18,16 +18,21 @@
 //! * [`construction`]: algorithm (b), the paper's construction from the
 //!   tangencies of the motion curve with the margin curve and the path ends
 //!   ([`PlanarPlanner::feasible_by_construction`]).
+//! * [`general`]: algorithm (a) for a planar arm of any size and planar
+//!   task, integrating the whole state `[q; theta0]`
+//!   ([`general::TaskPlanner`]); (b) stays with the 3-joint pose problem.
 //!
 //! This module holds the problem, the result types and the runs both
 //! algorithms share.
 
 pub mod construction;
 pub mod fit;
+pub mod general;
 pub mod scan;
 
 pub use construction::{MAX_SEGMENTS, MAX_THETA_SAMPLES};
 pub use fit::{MarginCurve, FIT_TOL};
+pub use general::{Start, TaskPlanner, TaskProblem};
 
 use crate::follow::{follow, Outcome, PlanarFlow, Run, RunSpec, Sample, Tolerance};
 use crate::ik::{Elbow, PlanarIk};

@@ -32,89 +32,108 @@ impl PlanarPlanner<'_> {
     /// [`PlanError::TooManyIntervals`], [`PlanError::TooManyCandidates`],
     /// [`PlanError::Follow`].
     pub fn feasible_by_scan(&self, scan: u32, tol: f64) -> Result<PlanarSolution, PlanError> {
-        if scan < 3 {
-            return Err(PlanError::BadParameter {
-                name: "scan",
-                value: f64::from(scan),
-            });
-        }
-        if tol.is_nan() || tol <= 0.0 {
-            return Err(PlanError::BadParameter {
-                name: "tol",
-                value: tol,
-            });
-        }
-        let mut runs = 0u32;
-        let step = 2.0 * PI / f64::from(scan);
-        let g0 = self.worst_margin(0.0)?.0;
-        runs += 1;
-        let mut prev = (0.0, g0);
-        let mut cands: heapless::Vec<Boundary, MAX_CANDIDATES> = heapless::Vec::new();
-        let mut gaps: heapless::Vec<bool, MAX_CANDIDATES> = heapless::Vec::new();
-        for k in 1..=scan {
-            let th = f64::from(k) * step;
-            let g = if k == scan {
-                g0
-            } else {
-                runs += 1;
-                self.worst_margin(th)?.0
-            };
-            if let Some(bracket) = Bracket::new(prev, (th, g)) {
-                let (root, t, n) = self.refine_root(bracket, tol)?;
-                runs += n;
-                cands
-                    .push(Boundary {
-                        theta_in: wrap_2pi(root),
-                        kind: BoundaryKind::Root { t },
-                    })
-                    .map_err(|_| PlanError::TooManyCandidates {
-                        capacity: MAX_CANDIDATES,
-                    })?;
-                // The gap after this boundary is feasible when g at its right end is.
-                gaps.push(g > 0.0)
-                    .map_err(|_| PlanError::TooManyCandidates {
-                        capacity: MAX_CANDIDATES,
-                    })?;
-            }
-            prev = (th, g);
-        }
-        // Sort boundaries (the wrap makes a root in the last bracket land near 0).
-        let mut order: heapless::Vec<(f64, bool, Boundary), MAX_CANDIDATES> = heapless::Vec::new();
-        for (b, g) in cands.iter().zip(gaps.iter()) {
-            let _ = order.push((b.theta_in, *g, *b));
-        }
-        sort_by_first(&mut order, |x| x.0);
-        let b: heapless::Vec<f64, MAX_CANDIDATES> = order.iter().map(|o| o.0).collect();
-        let f: heapless::Vec<bool, MAX_CANDIDATES> = order.iter().map(|o| o.1).collect();
-        let set = FeasibleSet::from_gaps(&b, &f, g0 > 0.0)?;
-        Ok(PlanarSolution {
-            set,
-            candidates: order.iter().map(|o| o.2).collect(),
-            runs,
-            segments: 1,
-        })
+        scan_margin(|th| self.worst_margin(th), scan, tol)
     }
+}
 
-    /// Illinois refinement of a bracket of `g` to `tol` rad: the root, the
-    /// path time of the worst margin at the last evaluation (s), and the
-    /// number of runs spent.
-    fn refine_root(&self, bracket: Bracket, tol: f64) -> Result<(f64, f64, u32), PlanError> {
-        let mut t_at = 0.0;
-        let spec = RootTol {
-            x_tol: tol,
-            f_tol: 0.0,
-            guard: 0.01,
-            max_evals: ROOT_ITERS,
-        };
-        let root = illinois(
-            |c| -> Result<f64, PlanError> {
-                let (gc, tc) = self.worst_margin(c)?;
-                t_at = tc;
-                Ok(gc)
-            },
-            bracket,
-            &spec,
-        )?;
-        Ok((root.x, t_at, root.evals))
+/// Algorithm (a) on any worst-margin function `g(theta_in) -> (g, t)` (one
+/// full run per call; `t` the path time of the worst margin): the shared
+/// body of [`PlanarPlanner::feasible_by_scan`] and of the any-arm scan
+/// ([`super::general`]).
+///
+/// # Errors
+/// As [`PlanarPlanner::feasible_by_scan`], and the errors of `g`.
+pub fn scan_margin(
+    mut g_of: impl FnMut(f64) -> Result<(f64, f64), PlanError>,
+    scan: u32,
+    tol: f64,
+) -> Result<PlanarSolution, PlanError> {
+    if scan < 3 {
+        return Err(PlanError::BadParameter {
+            name: "scan",
+            value: f64::from(scan),
+        });
     }
+    if tol.is_nan() || tol <= 0.0 {
+        return Err(PlanError::BadParameter {
+            name: "tol",
+            value: tol,
+        });
+    }
+    let mut runs = 0u32;
+    let step = 2.0 * PI / f64::from(scan);
+    let g0 = g_of(0.0)?.0;
+    runs += 1;
+    let mut prev = (0.0, g0);
+    let mut cands: heapless::Vec<Boundary, MAX_CANDIDATES> = heapless::Vec::new();
+    let mut gaps: heapless::Vec<bool, MAX_CANDIDATES> = heapless::Vec::new();
+    for k in 1..=scan {
+        let th = f64::from(k) * step;
+        let g = if k == scan {
+            g0
+        } else {
+            runs += 1;
+            g_of(th)?.0
+        };
+        if let Some(bracket) = Bracket::new(prev, (th, g)) {
+            let (root, t, n) = refine_root(&mut g_of, bracket, tol)?;
+            runs += n;
+            cands
+                .push(Boundary {
+                    theta_in: wrap_2pi(root),
+                    kind: BoundaryKind::Root { t },
+                })
+                .map_err(|_| PlanError::TooManyCandidates {
+                    capacity: MAX_CANDIDATES,
+                })?;
+            // The gap after this boundary is feasible when g at its right end is.
+            gaps.push(g > 0.0)
+                .map_err(|_| PlanError::TooManyCandidates {
+                    capacity: MAX_CANDIDATES,
+                })?;
+        }
+        prev = (th, g);
+    }
+    // Sort boundaries (the wrap makes a root in the last bracket land near 0).
+    let mut order: heapless::Vec<(f64, bool, Boundary), MAX_CANDIDATES> = heapless::Vec::new();
+    for (b, g) in cands.iter().zip(gaps.iter()) {
+        let _ = order.push((b.theta_in, *g, *b));
+    }
+    sort_by_first(&mut order, |x| x.0);
+    let b: heapless::Vec<f64, MAX_CANDIDATES> = order.iter().map(|o| o.0).collect();
+    let f: heapless::Vec<bool, MAX_CANDIDATES> = order.iter().map(|o| o.1).collect();
+    let set = FeasibleSet::from_gaps(&b, &f, g0 > 0.0)?;
+    Ok(PlanarSolution {
+        set,
+        candidates: order.iter().map(|o| o.2).collect(),
+        runs,
+        segments: 1,
+    })
+}
+
+/// Illinois refinement of a bracket of `g` to `tol` rad: the root, the
+/// path time of the worst margin at the last evaluation (s), and the
+/// number of runs spent.
+fn refine_root(
+    g_of: &mut impl FnMut(f64) -> Result<(f64, f64), PlanError>,
+    bracket: Bracket,
+    tol: f64,
+) -> Result<(f64, f64, u32), PlanError> {
+    let mut t_at = 0.0;
+    let spec = RootTol {
+        x_tol: tol,
+        f_tol: 0.0,
+        guard: 0.01,
+        max_evals: ROOT_ITERS,
+    };
+    let root = illinois(
+        |c| -> Result<f64, PlanError> {
+            let (gc, tc) = g_of(c)?;
+            t_at = tc;
+            Ok(gc)
+        },
+        bracket,
+        &spec,
+    )?;
+    Ok((root.x, t_at, root.evals))
 }
