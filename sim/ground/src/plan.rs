@@ -28,7 +28,10 @@ use dsguard::frames::{Attitude, Vec3};
 use dsguard::ik::{quat_from_rotation, Branch, Elbow, IkLimits};
 use dsguard::motion::NullSpace;
 use dsguard::path::{wrap_pi, OrientationLaw, PlanarCurve, PlanarPath, SpatialLine};
-use dsguard::planner::planar::{BoundaryKind, Grid, PlanarPlanner, PlanarProblem, PlanarSolution};
+use dsguard::planner::planar::{
+    BoundaryKind, Grid, PlanarPlanner, PlanarProblem, PlanarSolution, Start, TaskPlanner,
+    TaskProblem,
+};
 use dsguard::planner::spatial::{Candidate, Refine, SpatialMap, SpatialPlanner, SpatialProblem};
 use dsguard::planner::{FeasibleSet, PlanError};
 use dsguard::rotation::rotation_vector;
@@ -139,8 +142,16 @@ pub struct PlanarSpec {
     /// Points of the `S_min` plot (default 360).
     pub plot_points: Option<u32>,
     /// An initial base angle (deg) to reorient from, the arm at the path
-    /// start pose: the report gets the maneuver (docs/reorient.md).
+    /// start pose: the report gets the maneuver (docs/reorient.md; 3-joint
+    /// arm with the pose task only).
     pub theta0_deg: Option<f64>,
+    /// Damped-IK seed of an arm without a closed-form start (rad, one value
+    /// per joint, for `theta0_in = 0`; default every joint at
+    /// [`PLANAR_DEFAULT_SEED`]).
+    pub seed: Option<Vec<f64>>,
+    /// Null-space gain of a redundant planar arm (0, the default: the
+    /// minimum-norm rates alone; [`dsguard::motion::NullSpace`]).
+    pub null_gain: Option<f64>,
 }
 
 /// The `[spatial]` table.
@@ -548,6 +559,22 @@ pub fn run_with(
     warn: &mut dyn FnMut(&Warning),
     progress: Progress,
 ) -> Result<Value, PlanCliError> {
+    run_with_task(scenario, out, locks, None, warn, progress)
+}
+
+/// [`run_with`] with the command line's task (`Some`: it replaces the
+/// scenario's `task`; `dsguard plan --task`).
+///
+/// # Errors
+/// [`PlanCliError`].
+pub fn run_with_task(
+    scenario: &Path,
+    out: &Path,
+    locks: Option<&[Lock]>,
+    task: Option<Task>,
+    warn: &mut dyn FnMut(&Warning),
+    progress: Progress,
+) -> Result<Value, PlanCliError> {
     let (mut sc, robot_path) = read_scenario(scenario)?;
     if sc.s0 == 0.0 || !sc.s0.is_finite() {
         return Err(invalid("s0 must be finite and non-zero"));
@@ -557,12 +584,15 @@ pub fn run_with(
         (None, Some(v)) => urdf::locks_from_toml(v).map_err(invalid)?,
         (None, None) => Vec::new(),
     };
-    let task = sc
-        .task
-        .as_deref()
-        .map(urdf::parse_task)
-        .transpose()
-        .map_err(invalid)?;
+    let task = match task {
+        Some(t) => Some(t),
+        None => sc
+            .task
+            .as_deref()
+            .map(urdf::parse_task)
+            .transpose()
+            .map_err(invalid)?,
+    };
     let opts = LoadOptions {
         ee_link: sc.ee_link.clone(),
         planar: PlanarMode::Detect,
@@ -586,7 +616,9 @@ pub fn run_with(
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "plan".into());
     let mut report = match robot.model {
-        LoadedModel::Planar3(m) => run_planar(&sc, &m, out, &stem, progress)?,
+        LoadedModel::Planar3(m) if robot.task() == Task::PLANAR_POSE => {
+            run_planar(&sc, &m, out, &stem, progress)?
+        }
         _ => robot.visit_state(SpatialRun {
             sc: &sc,
             out,
@@ -660,7 +692,7 @@ fn kind_json(k: &BoundaryKind) -> Value {
 fn solution_json(s: &PlanarSolution, ms: f64) -> Value {
     json!({
         "intervals": intervals_json(&s.set),
-        "feasible_fraction": s.set.measure() / (2.0 * PI),
+        "feasible_fraction": circle_fraction(&s.set),
         "candidates": s.candidates.iter().map(|c| {
             let mut v = kind_json(&c.kind);
             if let Some(o) = v.as_object_mut() {
@@ -673,6 +705,11 @@ fn solution_json(s: &PlanarSolution, ms: f64) -> Value {
         "segments": s.segments,
         "time_ms": ms,
     })
+}
+
+/// The share of the circle a set covers, `0.0` (not `-0.0`) when empty.
+fn circle_fraction(set: &FeasibleSet) -> f64 {
+    set.measure() / (2.0 * PI) + 0.0
 }
 
 /// Largest distance (rad) between corresponding boundaries, or infinity when the counts differ.
@@ -781,12 +818,17 @@ fn both_algorithms(
     Ok((b, ms_b, a, ms_a))
 }
 
+/// A full-path run from an initial base angle (rad), recording into the
+/// buffer; `None` when the start configuration cannot be found.
+type RunFrom<'r, const D: usize> =
+    &'r dyn Fn(f64, &mut [Sample<D>]) -> Result<Option<Run<D>>, PlanError>;
+
 /// `S_min` (or `S_max`) against `theta0_in`: one run per plot point.
-fn extreme_curve(
+fn extreme_curve<const D: usize>(
     sc: &PlanScenario,
-    planner: &PlanarPlanner,
+    run: RunFrom<'_, D>,
     progress: Progress,
-) -> Result<Vec<(f64, Option<Run<4>>)>, PlanCliError> {
+) -> Result<Vec<(f64, Option<Run<D>>)>, PlanCliError> {
     let n = sc.planar.plot_points.unwrap_or(360).max(8);
     let mut curve = Vec::with_capacity(n as usize + 1);
     for k in 0..=n {
@@ -794,28 +836,27 @@ fn extreme_curve(
             progress("S_min curve", u64::from(k), u64::from(n));
         }
         let th = 2.0 * PI * f64::from(k) / f64::from(n);
-        let run = planner.run(th, false, &mut [])?;
-        curve.push((th, run));
+        curve.push((th, run(th, &mut [])?));
     }
     Ok(curve)
 }
 
 /// The witness runs (JSON records), their `S(t)` series, end markers and
 /// motion curves.
-type PlanarWitnesses = (
+type PlanarWitnesses<const D: usize> = (
     Vec<Value>,
     Vec<Series>,
     Vec<Marker>,
-    Vec<(String, Vec<Sample<4>>, [u8; 3])>,
+    Vec<(String, Vec<Sample<D>>, [u8; 3])>,
 );
 
 /// Feasible and infeasible witnesses: the deepest inside and the worst
 /// outside.
-fn planar_witnesses(
-    planner: &PlanarPlanner,
+fn planar_witnesses<const D: usize>(
+    run: RunFrom<'_, D>,
     set: &FeasibleSet,
-    curve: &[(f64, Option<Run<4>>)],
-) -> Result<PlanarWitnesses, PlanCliError> {
+    curve: &[(f64, Option<Run<D>>)],
+) -> Result<PlanarWitnesses<D>, PlanCliError> {
     let inside = curve
         .iter()
         .filter(|(th, r)| set.contains(*th) && r.is_some())
@@ -835,8 +876,8 @@ fn planar_witnesses(
         ("infeasible", outside, PALETTE[1]),
     ] {
         let Some(th) = th else { continue };
-        let mut hist = vec![Sample::<4>::default(); 2001];
-        let Some(r) = planner.run(th, false, &mut hist)? else {
+        let mut hist = vec![Sample::<D>::default(); 2001];
+        let Some(r) = run(th, &mut hist)? else {
             continue;
         };
         hist.truncate(r.recorded);
@@ -847,7 +888,7 @@ fn planar_witnesses(
             "s_min": r.s_min.0, "t_s_min_s": r.s_min.1,
             "s_max": r.s_max.0, "t_s_max_s": r.s_max.1,
             "worst_margin": r.worst_margin.0,
-            "theta0_final_deg": r.final_state[3].to_degrees(),
+            "theta0_final_deg": r.final_state.last().map(|t| t.to_degrees()),
             "steps_taken": r.steps_taken,
             "residual_m_rad": [r.residual.position, r.residual.orientation],
         }));
@@ -903,40 +944,10 @@ fn run_planar(
         Err(e) => (a.set.clone(), json!({"error": e.to_string()}), None),
     };
 
-    let curve = extreme_curve(sc, &planner, &mut *progress)?;
-    let sref = |r: &Run<4>| extreme(sc.s0, r.worst_margin.0);
-    let pts: Vec<(f64, f64)> = curve
-        .iter()
-        .filter_map(|(th, r)| r.as_ref().map(|r| (th.to_degrees(), sref(r))))
-        .collect();
-    let ext = if sc.s0 > 0.0 { "S_min" } else { "S_max" };
-    let files_smin = out.join(format!("{stem}_smin.svg"));
-    plot::line_plot(
-        &files_smin,
-        &LinePlot {
-            title: format!("{stem}: {ext} along the path against the initial base angle"),
-            x_label: "initial base angle theta0_in (deg)".into(),
-            y_label: format!("{ext} ({})", plot::S_UNIT_PLANAR),
-            series: vec![Series {
-                label: format!("{ext} (refined between integration nodes)"),
-                points: pts,
-                color: PALETTE[0],
-            }],
-            hline: Some(HLine {
-                y: sc.s0,
-                label: format!("S0 = {}", sc.s0),
-            }),
-            shaded: shaded_deg(&set),
-            shaded_label: "feasible initial attitudes".into(),
-            safe: Side::of_margin(sc.s0),
-            safe_label: safe_label(sc.s0),
-            ..Default::default()
-        },
-        (900, 520),
-    )
-    .map_err(|e| out_err(&files_smin, e))?;
-
-    let (witnesses, series_s, ends, motion) = planar_witnesses(&planner, &set, &curve)?;
+    let run = |th: f64, h: &mut [Sample<4>]| planner.run(th, false, h);
+    let curve = extreme_curve(sc, &run, &mut *progress)?;
+    let (files_smin, ext, s_per_theta) = smin_plot(sc, out, stem, &curve, &set)?;
+    let (witnesses, series_s, ends, motion) = planar_witnesses(&run, &set, &curve)?;
     let files_s = s_along_path(out, stem, plot::S_UNIT_PLANAR, sc.s0, series_s, ends)?;
     let files_q = out.join(format!("{stem}_motion_curves.svg"));
     let touches: Vec<[f64; 2]> = b
@@ -962,24 +973,249 @@ fn run_planar(
         "integration": tolerance_json(&tol),
         "elbow": format!("{elbow:?}").to_lowercase(),
         "feasible": intervals_json(&set),
-        "feasible_fraction": set.measure() / (2.0 * PI),
+        "feasible_fraction": circle_fraction(&set),
         "construction_b": b_json,
         "scan_a": solution_json(&a, ms_a),
         "max_disagreement_rad": agree,
+        "joints": 3,
+        "task": Task::PLANAR_POSE.to_string(),
+        "start": format!("closed-form IK, elbow {}", format!("{elbow:?}").to_lowercase()),
         "s_extreme_name": ext,
-        "s_extreme_per_theta0": curve.iter().map(|(th, r)| json!({
-            "theta0_in_deg": th.to_degrees(),
-            "value": r.as_ref().map(&sref),
-            "reachable": r.is_some(),
-            "outcome": r.as_ref().map(|r| r.outcome.name()),
-        })).collect::<Vec<_>>(),
+        "s_extreme_per_theta0": s_per_theta,
         "reorientation": reorient_json(&planner, &set, sc.planar.theta0_deg)?,
         "witnesses": witnesses,
         "files": [files_smin.display().to_string(), files_s.display().to_string(), files_q.display().to_string()],
     }))
 }
 
-/// The reorientation from `theta0_deg` (arm at `IK` of the path start pose)
+/// Writes `<stem>_smin.svg` (`S_min`, or `S_max` for `S0 < 0`, against the
+/// initial base angle, `S0` and the feasible set shaded); returns the file,
+/// the extreme's name and the per-angle JSON records.
+fn smin_plot<const D: usize>(
+    sc: &PlanScenario,
+    out: &Path,
+    stem: &str,
+    curve: &[(f64, Option<Run<D>>)],
+    set: &FeasibleSet,
+) -> Result<(PathBuf, &'static str, Vec<Value>), PlanCliError> {
+    let sref = |r: &Run<D>| extreme(sc.s0, r.worst_margin.0);
+    let pts: Vec<(f64, f64)> = curve
+        .iter()
+        .filter_map(|(th, r)| r.as_ref().map(|r| (th.to_degrees(), sref(r))))
+        .collect();
+    let ext = if sc.s0 > 0.0 { "S_min" } else { "S_max" };
+    let files_smin = out.join(format!("{stem}_smin.svg"));
+    plot::line_plot(
+        &files_smin,
+        &LinePlot {
+            title: format!("{stem}: {ext} along the path against the initial base angle"),
+            x_label: "initial base angle theta0_in (deg)".into(),
+            y_label: format!("{ext} ({})", plot::S_UNIT_PLANAR),
+            series: vec![Series {
+                label: format!("{ext} (refined between integration nodes)"),
+                points: pts,
+                color: PALETTE[0],
+            }],
+            hline: Some(HLine {
+                y: sc.s0,
+                label: format!("S0 = {}", sc.s0),
+            }),
+            shaded: shaded_deg(set),
+            shaded_label: "feasible initial attitudes".into(),
+            safe: Side::of_margin(sc.s0),
+            safe_label: safe_label(sc.s0),
+            ..Default::default()
+        },
+        (900, 520),
+    )
+    .map_err(|e| out_err(&files_smin, e))?;
+    let records = curve
+        .iter()
+        .map(|(th, r)| {
+            json!({
+                "theta0_in_deg": th.to_degrees(),
+                "value": r.as_ref().map(sref),
+                "reachable": r.is_some(),
+                "outcome": r.as_ref().map(|r| r.outcome.name()),
+            })
+        })
+        .collect();
+    Ok((files_smin, ext, records))
+}
+
+/// Seed of the damped start when `planar.seed` is absent (rad, every
+/// joint): a bent arm, away from the stretched kinematic singularity.
+pub const PLANAR_DEFAULT_SEED: f64 = 0.5;
+
+/// The initial-configuration rule of an `N`-joint planar plan: the closed
+/// form on `planar.elbow` where it applies (2 joints `[vx vy]`, 3 joints
+/// `[vx vy wz]`), else the damped IK from `planar.seed`.
+fn planar_start<const N: usize>(
+    sc: &PlanScenario,
+    task: Task,
+    elbow: Elbow,
+) -> Result<Start<N>, PlanCliError> {
+    let closed = (N == 2 && task == Task::PLANAR_POSITION) || (N == 3 && task == Task::PLANAR_POSE);
+    if closed {
+        if sc.planar.seed.is_some() {
+            return Err(invalid(format!(
+                "planar.seed: the {N}-joint arm with task {task} starts from the closed-form IK \
+                 (choose the branch with planar.elbow)"
+            )));
+        }
+        return Ok(Start::ClosedForm(elbow));
+    }
+    if sc.planar.elbow.is_some() {
+        return Err(invalid(format!(
+            "planar.elbow: the {N}-joint arm with task {task} starts from the damped IK \
+             (give planar.seed instead)"
+        )));
+    }
+    let seed = match sc.planar.seed.as_deref() {
+        None => [PLANAR_DEFAULT_SEED; N],
+        Some(v) => <[f64; N]>::try_from(v).map_err(|_| {
+            invalid(format!(
+                "planar.seed: give {N} joint angles (rad) for this {N}-joint robot (got {})",
+                v.len()
+            ))
+        })?,
+    };
+    finite_all("planar.seed", &seed)?;
+    Ok(Start::Damped {
+        seed,
+        limits: IkLimits::default(),
+    })
+}
+
+fn start_json<const N: usize>(start: &Start<N>) -> Value {
+    match start {
+        Start::ClosedForm(e) => json!({
+            "kind": "closed_form", "elbow": format!("{e:?}").to_lowercase()}),
+        Start::Damped { seed, .. } => json!({
+            "kind": "damped_ik", "seed_rad": seed.to_vec(),
+            "seed_rule": "first joint turned with the base: q1 = seed_1 - s1 theta0_in"}),
+    }
+}
+
+/// The plan of a planar arm of any size and planar task: scan (a) of
+/// the whole state ([`TaskPlanner`]); construction (b) only for the
+/// 3-joint pose problem ([`run_planar`]).
+fn run_planar_task<const N: usize, const D: usize>(
+    sc: &PlanScenario,
+    m: &PlanarModel<N>,
+    task: Task,
+    out: &Path,
+    stem: &str,
+    progress: Progress,
+) -> Result<Value, PlanCliError> {
+    let PlanarSetup {
+        h_z,
+        path,
+        elbow,
+        tol,
+    } = planar_setup(sc)?;
+    let start = planar_start::<N>(sc, task, elbow)?;
+    let gain = sc.planar.null_gain.unwrap_or(0.0);
+    finite_all("planar.null_gain", &[gain])?;
+    let planner = TaskPlanner::<N, D>::try_new(TaskProblem {
+        model: m,
+        path: &path,
+        task,
+        h_z,
+        s0: sc.s0,
+        tol,
+        start,
+        null: NullSpace::climbing(gain),
+    })?;
+    progress("scan (a)", 0, 1);
+    let t = Instant::now();
+    let a = planner.feasible_by_scan(sc.planar.scan.unwrap_or(72), 1e-9)?;
+    let ms_a = t.elapsed().as_secs_f64() * 1e3;
+    progress("scan (a)", 1, 1);
+    let set = a.set.clone();
+    let run = |th: f64, h: &mut [Sample<D>]| planner.run(th, false, h);
+    let curve = extreme_curve(sc, &run, &mut *progress)?;
+    let (files_smin, ext, s_per_theta) = smin_plot(sc, out, stem, &curve, &set)?;
+    let (witnesses, series_s, ends, motion) = planar_witnesses(&run, &set, &curve)?;
+    let files_s = s_along_path(out, stem, plot::S_UNIT_PLANAR, sc.s0, series_s, ends)?;
+    let files_q = joints_plot(out, stem, &motion)?;
+    let mut files = vec![
+        files_smin.display().to_string(),
+        files_s.display().to_string(),
+    ];
+    files.extend(files_q.map(|f| f.display().to_string()));
+    Ok(json!({
+        "kind": "planar",
+        "joints": N,
+        "task": task.to_string(),
+        "start": start_json(&start),
+        "null_gain": gain,
+        "t_f_s": sc.t_f,
+        "h_z_Nms": h_z,
+        "s0": sc.s0,
+        "integration": tolerance_json(&tol),
+        "feasible": intervals_json(&set),
+        "feasible_fraction": circle_fraction(&set),
+        "construction_b": {"error": "construction (b) needs the 3-joint arm with the pose task [vx vy wz]"},
+        "scan_a": solution_json(&a, ms_a),
+        "max_disagreement_rad": null,
+        "s_extreme_name": ext,
+        "s_extreme_per_theta0": s_per_theta,
+        "reorientation": match sc.planar.theta0_deg {
+            None => Value::Null,
+            Some(d) => json!({"theta0_deg": d,
+                "error": "reorientation is planned for the 3-joint arm with the pose task only"}),
+        },
+        "witnesses": witnesses,
+        "files": files,
+    }))
+}
+
+/// Writes `<stem>_joints.svg`: the joint angles and the base angle along
+/// the path of each witness run, one panel per run; `None` without a run.
+fn joints_plot<const D: usize>(
+    out: &Path,
+    stem: &str,
+    motion: &[(String, Vec<Sample<D>>, [u8; 3])],
+) -> Result<Option<PathBuf>, PlanCliError> {
+    if motion.is_empty() {
+        return Ok(None);
+    }
+    let file = out.join(format!("{stem}_joints.svg"));
+    let panels: Vec<LinePlot> = motion
+        .iter()
+        .map(|(label, hist, _)| LinePlot {
+            title: label.clone(),
+            x_label: "time along the path t (s)".into(),
+            y_label: "angle (rad)".into(),
+            series: (0..D)
+                .map(|j| Series {
+                    label: if j + 1 == D {
+                        "theta0 (base)".into()
+                    } else {
+                        format!("q{}", j + 1)
+                    },
+                    points: hist
+                        .iter()
+                        .filter_map(|s| s.x.get(j).map(|v| (s.t, *v)))
+                        .collect(),
+                    color: PALETTE[j % PALETTE.len()],
+                })
+                .collect(),
+            ..Default::default()
+        })
+        .collect();
+    plot::line_plots(
+        &file,
+        &format!("{stem}: joint and base angles along the witness runs"),
+        &panels,
+        (700 * panels.len() as u32 + plot::LEGEND_W, 520),
+    )
+    .map_err(|e| out_err(&file, e))?;
+    Ok(Some(file))
+}
+
+/// The reorientat/// The reorientation from `theta0_deg` (arm at `IK` of the path start pose)
 /// into `set` under [`dsguard::reorient`] with [`REORIENT_LIMITS`]: both
 /// options and the chosen one, or the reasons; `null` without `theta0_deg`.
 fn reorient_json(
@@ -1109,7 +1345,7 @@ fn end_marker(
     })
 }
 
-fn margin_of(r: &Option<Run<4>>) -> f64 {
+fn margin_of<const D: usize>(r: &Option<Run<D>>) -> f64 {
     r.as_ref().map_or(f64::NEG_INFINITY, |r| r.worst_margin.0)
 }
 
@@ -1281,8 +1517,8 @@ fn motion_plot(
     root.present().map_err(|x| e(&x))
 }
 
-/// The plan of a spatial arm of any size, through [`StateVisitor`]
-/// (planar arms other than the 3-joint one are refused).
+/// The plan of an arm of any size, through [`StateVisitor`]: spatial
+/// arms, and planar arms other than the 3-joint pose problem.
 struct SpatialRun<'a, 'p> {
     sc: &'a PlanScenario,
     out: &'a Path,
@@ -1292,8 +1528,12 @@ struct SpatialRun<'a, 'p> {
 
 impl StateVisitor for SpatialRun<'_, '_> {
     type Output = Result<Value, PlanCliError>;
-    fn planar<const N: usize, const D: usize>(self, _: &PlanarModel<N>, _: Task) -> Self::Output {
-        Err(PlanCliError::Unsupported(format!("{N}-joint planar")))
+    fn planar<const N: usize, const D: usize>(
+        self,
+        m: &PlanarModel<N>,
+        task: Task,
+    ) -> Self::Output {
+        run_planar_task::<N, D>(self.sc, m, task, self.out, self.stem, self.progress)
     }
     fn spatial<const N: usize, const D: usize>(
         self,

@@ -107,12 +107,15 @@ const WORKSPACE_SIZES: &str = "Robots: the planar 3-joint arm and spatial 6-join
 full task (other sizes are refused with a clear error: not supported yet).";
 
 /// `dsguard plan --help`: the sizes and tasks it takes.
-const PLAN_SIZES: &str = "Robots: spatial arms of 1 to 7 joints and the planar 3-joint arm \
-(planar 2- and 4-joint arms: not supported yet). Task: the scenario key `task` (full, position, \
-or a row list whose linear rows vx,vy,vz and angular rows wx,wy,wz are each all or none). A \
+const PLAN_SIZES: &str = "Robots: spatial arms of 1 to 7 joints and planar arms of 2 to 4 joints. \
+Task (--task, else the scenario key `task`): full (planar [vx vy wz]), position (planar [vx vy]) \
+or a row list whose linear rows vx,vy,vz and angular rows wx,wy,wz are each all or none. A \
 redundant arm (more joints than task rows) needs s0 > 0; each attitude's initial configuration \
-is the IK solution reached from spatial.ik_seed (default: all joints 0), the null space is not \
-searched; spatial.null_gain adds the null-space climb of S along the path.";
+is the IK solution reached from spatial.ik_seed (planar: planar.seed; default: spatial all \
+joints 0, planar 0.5 rad) and the null space is not searched; spatial.null_gain \
+(planar.null_gain) adds the null-space climb of S along the path. Planar 2 joints [vx vy] and \
+3 joints [vx vy wz] start from the closed-form IK (planar.elbow). Planar arms: scan (a) for every \
+size; construction (b) and the reorientation only for 3 joints [vx vy wz].";
 
 #[derive(Debug, Args)]
 struct PlanArgs {
@@ -126,6 +129,10 @@ struct PlanArgs {
     /// joint), replacing the scenario's `lock` list; repeatable.
     #[arg(long, value_name = "JOINT=VALUE")]
     lock: Vec<Lock>,
+    /// The task, replacing the scenario's `task`: full (default; planar
+    /// [vx vy wz]), position (planar [vx vy]) or a comma list of twist rows.
+    #[arg(long, value_name = "TASK", value_parser = urdf::parse_task)]
+    task: Option<Task>,
     /// Where the full JSON report goes: a file, or `-` for stdout (then no
     /// summary is printed). Default: DIR/<scenario name>.json.
     #[arg(long, value_name = "FILE|-")]
@@ -550,12 +557,18 @@ fn run_plan(args: &PlanArgs) -> Result<(), CliError> {
     let mut progress = progress_printer(args.quiet, "plan");
     let locks = (!args.lock.is_empty()).then_some(args.lock.as_slice());
     let mut warn = |w: &urdf::Warning| cli::say_warnings("dsguard", std::slice::from_ref(w));
-    let report =
-        dsguard_ground::plan::run_with(&args.scenario, &args.out, locks, &mut warn, &mut progress)
-            .map_err(|err| CliError::Plan {
-                scenario: args.scenario.display().to_string(),
-                err: Box::new(err),
-            })?;
+    let report = dsguard_ground::plan::run_with_task(
+        &args.scenario,
+        &args.out,
+        locks,
+        args.task,
+        &mut warn,
+        &mut progress,
+    )
+    .map_err(|err| CliError::Plan {
+        scenario: args.scenario.display().to_string(),
+        err: Box::new(err),
+    })?;
     let text =
         serde_json::to_string_pretty(&report).map_err(|e| CliError::Output(e.to_string()))?;
     let stem = args
@@ -604,7 +617,8 @@ fn plan_summary(r: &serde_json::Value, file: &std::path::Path) -> String {
             } else {
                 iv.join(", ")
             },
-            100.0 * frac
+            // + 0.0 turns the -0.0 of an empty set into 0.0
+            100.0 * frac + 0.0
         ));
         let ro = &r["reorientation"];
         if !ro.is_null() {
@@ -636,7 +650,7 @@ fn plan_summary(r: &serde_json::Value, file: &std::path::Path) -> String {
             "feasible grid attitudes: {} of {} ({:.1} %), reachable {}\n",
             r["feasible"],
             r["grid"],
-            100.0 * frac,
+            100.0 * frac + 0.0,
             r["reachable"]
         ));
         if let Some(q) = r["best"]["quat_wxyz"].as_array() {
