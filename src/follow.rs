@@ -903,7 +903,7 @@ impl<'a, const N: usize, const D: usize> PlanarTaskFlow<'a, N, D> {
         null: NullSpace,
     ) -> Result<Self, FollowError> {
         let () = Self::STATE_SIZE;
-        if !null.gain.is_finite() || !(null.step.is_finite() && null.step > 0.0) {
+        if !(null.gain.is_finite() && null.step.is_finite() && null.step > 0.0) {
             return Err(FollowError::Motion(MotionError::InvalidGain));
         }
         let eval = PlanarEvaluation::with_task(task).map_err(FollowError::Task)?;

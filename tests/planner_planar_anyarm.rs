@@ -8,7 +8,6 @@
 //! the path.
 
 #[path = "core_common/mod.rs"]
-#[allow(dead_code)]
 mod common;
 
 use dsguard::follow::{round_trip, Ode, Outcome, RunSpec, Sample, Tolerance};
