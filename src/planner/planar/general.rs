@@ -44,7 +44,7 @@ use crate::planner::PlanError;
 use crate::task::Task;
 
 use super::scan::scan_margin;
-use super::PlanarSolution;
+use super::{check_run_parameters, PlanarSolution};
 
 /// How each run's initial configuration is found from `theta_in`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -103,19 +103,7 @@ impl<'a, const N: usize, const D: usize> TaskPlanner<'a, N, D> {
     /// the closed form does not fit the arm and task), [`PlanError::Task`],
     /// [`PlanError::Follow`], [`PlanError::Ik`].
     pub fn try_new(problem: TaskProblem<'a, N>) -> Result<Self, PlanError> {
-        if problem.s0 == 0.0 || !problem.s0.is_finite() {
-            return Err(PlanError::BadParameter {
-                name: "s0",
-                value: problem.s0,
-            });
-        }
-        if !problem.h_z.is_finite() {
-            return Err(PlanError::BadParameter {
-                name: "h_z",
-                value: problem.h_z,
-            });
-        }
-        problem.tol.validate()?;
+        check_run_parameters(problem.s0, problem.h_z, &problem.tol)?;
         problem.task.check_planar().map_err(PlanError::Task)?;
         problem
             .task

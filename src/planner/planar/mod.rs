@@ -148,19 +148,7 @@ impl<'a> PlanarPlanner<'a> {
     /// # Errors
     /// [`PlanError::BadParameter`], [`PlanError::Ik`], [`PlanError::MarginFit`].
     pub fn try_new(problem: PlanarProblem<'a>) -> Result<Self, PlanError> {
-        if problem.s0 == 0.0 || !problem.s0.is_finite() {
-            return Err(PlanError::BadParameter {
-                name: "s0",
-                value: problem.s0,
-            });
-        }
-        if !problem.h_z.is_finite() {
-            return Err(PlanError::BadParameter {
-                name: "h_z",
-                value: problem.h_z,
-            });
-        }
-        problem.tol.validate()?;
+        check_run_parameters(problem.s0, problem.h_z, &problem.tol)?;
         Ok(PlanarPlanner {
             problem,
             ik: PlanarIk::try_new(problem.model)?,
@@ -288,6 +276,28 @@ impl<'a> PlanarPlanner<'a> {
         let [_, _, _, th] = r.final_state;
         Ok(th)
     }
+}
+
+/// The checks every planar planner makes of its run parameters: `s0`
+/// finite and non-zero, `h_z` finite, the tolerance valid.
+///
+/// # Errors
+/// [`PlanError::BadParameter`], [`PlanError::Follow`].
+fn check_run_parameters(s0: f64, h_z: f64, tol: &Tolerance) -> Result<(), PlanError> {
+    if s0 == 0.0 || !s0.is_finite() {
+        return Err(PlanError::BadParameter {
+            name: "s0",
+            value: s0,
+        });
+    }
+    if !h_z.is_finite() {
+        return Err(PlanError::BadParameter {
+            name: "h_z",
+            value: h_z,
+        });
+    }
+    tol.validate()?;
+    Ok(())
 }
 
 /// Stable insertion sort of `v` by the angle or time in its first field
