@@ -43,8 +43,9 @@ struct Budget {
 /// Today's figures (docs/target.md) plus a margin: 25 % on the tick's
 /// instructions, 4 KiB on the stacks of the tick and of the replanner's
 /// slice (each measured inside a frame of its own, so the slice's figure
-/// includes `ReplanJob::step`'s 49 KB frame), 32 KiB on the image. The RAM
-/// as a whole is held to the linked size separately (`RAM_MARGIN`).
+/// includes `ReplanJob::step`'s frame, 15 KB since candidates are built in
+/// place; it was 49 KB), 32 KiB on the image. The RAM as a whole is held
+/// to the linked size (128 KiB) separately (`RAM_MARGIN`).
 const VARIANTS: [Variant; 2] = [
     Variant {
         name: "soft-f64",
@@ -52,8 +53,8 @@ const VARIANTS: [Variant; 2] = [
         dir: "firmware",
         budget: Budget {
             tick_insns: 1.25 * 1_338_120.0,
-            tick_stack: 29_200 + 4_096,
-            slice_stack: 50_500 + 4_096,
+            tick_stack: 15_600 + 4_096,
+            slice_stack: 19_200 + 4_096,
             image: 261_656 + 32_768,
         },
     },
@@ -62,10 +63,10 @@ const VARIANTS: [Variant; 2] = [
         rustflags: "-C target-cpu=cortex-m7",
         dir: "firmware-fp64",
         budget: Budget {
-            tick_insns: 1.25 * 68_280.0,
-            tick_stack: 29_060 + 4_096,
-            slice_stack: 49_408 + 4_096,
-            image: 222_476 + 32_768,
+            tick_insns: 1.25 * 57_280.0,
+            tick_stack: 15_420 + 4_096,
+            slice_stack: 18_976 + 4_096,
+            image: 201_724 + 32_768,
         },
     },
 ];

@@ -219,11 +219,12 @@ fn retime_when_the_duration_matters_h_nonzero() {
     };
     assert_eq!(f.strategy, Strategy::Retime);
     assert!(f.param != 1.0);
-    assert!((f.plan.legs()[0].duration - 10.0 * f.param).abs() < 1e-9);
+    let found = *job.found_plan().expect("the found plan");
+    assert!((found.legs()[0].duration - 10.0 * f.param).abs() < 1e-9);
     // independently: the chosen plan is clear
     let mut p = Predictor::new(
         toy.clone(),
-        f.plan,
+        found,
         [1.0, 0.0, 0.0],
         Attitude::IDENTITY,
         Vec3::new(0.0, 0.0, w),
@@ -357,4 +358,68 @@ fn job_work_is_bounded_per_slice() {
         assert!(slices < 1_000_000);
     }
     assert!(slices > 500, "{slices} slices");
+}
+
+/// The job builds its candidates in its own storage and keeps the found
+/// plan there: a second search in the same job, after a finished one and
+/// after one cancelled half-way (its slot then holds a stale candidate and
+/// a stale best plan), finds the same recovery and the same plan, bit for
+/// bit, and the plan is offered only while the status is `Found`.
+#[test]
+fn job_storage_reused_gives_the_same_result() {
+    let dip = Dip::Blob {
+        x: 1.5,
+        y: 0.0,
+        w: 0.12,
+        d: 9.0,
+    };
+    let mut toy = Toy::new(vec![dip]);
+    let cfg = config(S0, limits::<3>(1.0, 1.0, 1.0), Vec3::zeros());
+    toy.update(&[1.0, 0.0, 0.0]).unwrap();
+    let start = toy.ee_pose(&Attitude::IDENTITY);
+    let goal = Pose {
+        r: Vec3::new(2.0, 0.0, 0.0),
+        att: start.att,
+    };
+    let plan = Plan::single(Leg::whole(Curve::Line { a: start, b: goal }, 10.0));
+    let input = job_input(plan, 0.0, &mut toy);
+
+    let mut fresh = ReplanJob::new(toy.clone(), 0.02, 1.0);
+    assert!(fresh.found_plan().is_none(), "idle");
+    fresh.start(input);
+    assert_eq!(fresh.step(&cfg.margin, &cfg.limits, 1), JobStatus::Running);
+    assert!(fresh.found_plan().is_none(), "running");
+    let JobStatus::Found(f1) = run_job(&mut fresh, &cfg) else {
+        panic!("no recovery: {:?}", fresh.status());
+    };
+    // with h = 0 retiming cannot clear the dip: a later strategy won, after
+    // several candidates went through the slot
+    assert_ne!(f1.strategy, Strategy::Retime);
+    assert!(f1.tried > 5, "tried {}", f1.tried);
+    let p1 = *fresh.found_plan().expect("the found plan");
+    assert!(p1 != plan);
+
+    // again in the same storage, after a finished search
+    fresh.start(input);
+    let JobStatus::Found(f2) = run_job(&mut fresh, &cfg) else {
+        panic!("no recovery: {:?}", fresh.status());
+    };
+    assert_eq!(f2, f1);
+    assert_eq!(fresh.found_plan(), Some(&p1));
+
+    // cancelled with a half-predicted candidate in the slot, then again
+    fresh.start(input);
+    for _ in 0..40 {
+        fresh.step(&cfg.margin, &cfg.limits, 37);
+    }
+    assert_eq!(fresh.status(), JobStatus::Running);
+    fresh.cancel();
+    assert_eq!(fresh.status(), JobStatus::Idle);
+    assert!(fresh.found_plan().is_none(), "cancelled");
+    fresh.start(input);
+    let JobStatus::Found(f3) = run_job(&mut fresh, &cfg) else {
+        panic!("no recovery: {:?}", fresh.status());
+    };
+    assert_eq!(f3, f1);
+    assert_eq!(fresh.found_plan(), Some(&p1));
 }

@@ -12,7 +12,7 @@ use dsguard::margin::{self, Assessment, MarginState};
 use super::arm::{pose_error, Arm, Pose};
 use super::fault::{ExternalCause, Fault, SingularStage, Staleness};
 use super::plan::Reference;
-use super::replan::{JobStatus, ReplanInput};
+use super::replan::JobStatus;
 use super::{Executive, Mode, Sensed, TickCtx, STOP_PROBES};
 use crate::msg::event_kind;
 use crate::traits::AttitudeSample;
@@ -256,7 +256,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             return;
         }
         let (Some(js), Some((att, _)), Some(pose), Some(plan)) =
-            (s.joint, s.att, s.pose, self.plan)
+            (s.joint, s.att, s.pose, self.plan.as_ref())
         else {
             let st = Staleness {
                 age_ms: f64::NAN,
@@ -267,18 +267,20 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             self.latch(ctx, Fault::StaleState(st));
             return;
         };
+        // written into the job's storage (the input is 11 KB)
+        let (h, t_plan, recorder) = (self.h_est, self.t_plan, &self.recorder);
+        self.job.start_in(|inp| {
+            inp.q = js.q;
+            inp.att = att;
+            inp.h = h;
+            inp.plan = *plan;
+            inp.t_plan = t_plan;
+            inp.pose = pose;
+            inp.executed = recorder.executed(&pose);
+            inp.executed_time = t_plan;
+        });
         self.counters.replans = self.counters.replans.saturating_add(1);
         self.replan_att = Some(att);
-        self.job.start(ReplanInput {
-            q: js.q,
-            att,
-            h: self.h_est,
-            plan,
-            t_plan: self.t_plan,
-            pose,
-            executed: self.recorder.executed(&pose),
-            executed_time: self.t_plan,
-        });
         self.mode = Mode::Replan;
     }
 
@@ -287,22 +289,26 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     pub(super) fn poll_replan(&mut self, ctx: &TickCtx, att: Option<(Attitude, AttitudeSample)>) {
         match self.job.status() {
             JobStatus::Found(f) => {
+                // the found plan is copied from the job's storage straight
+                // into the executive's (8 KB: never through the stack)
+                self.plan = self.job.found_plan().copied();
                 self.job.cancel();
                 // The plan starts at the pose measured when the search
                 // began. Holding its joints, the system has turned rigidly
                 // about its CM since (h != 0): turn the plan with it, so
                 // that it starts at the present pose (exact when h is along
                 // the turn axis, as in the planar case).
-                let plan = match (att, self.replan_att) {
-                    (Some((now_att, _)), Some(then)) => {
-                        f.plan.rotated(&now_att.mul(&then.conjugate()))
+                let mut duration = f64::NAN;
+                if let Some(plan) = self.plan.as_mut() {
+                    if let (Some((now_att, _)), Some(then)) = (att, self.replan_att) {
+                        plan.rotate(&now_att.mul(&then.conjugate()));
                     }
-                    _ => f.plan,
-                };
+                    duration = plan.duration();
+                }
                 self.last_strategy = f.strategy as u32;
-                let values = [f64::from(f.index), f.param, f.min_margin, plan.duration()];
+                let values = [f64::from(f.index), f.param, f.min_margin, duration];
                 self.event(ctx, event_kind::REPLAN_DONE, f.strategy as u32, values);
-                self.start_plan(plan);
+                self.plan_started();
             }
             JobStatus::Failed(nf) => {
                 self.job.cancel();

@@ -488,10 +488,13 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         let (Mode::Standby, Some(p)) = (self.mode, s.pose) else {
             return;
         };
-        let plan = if let Some(plan) = self.requests.start_plan.take() {
+        // the plan (8 KB) goes from the request, or from the spec's
+        // builder, straight into `self.plan`, not through a local
+        if let Some(plan) = self.requests.start_plan.as_ref() {
             self.requests.start = None;
-            let e = (plan::Reference::sample(&plan, 0.0).0.r - p.r).norm();
+            let e = (plan::Reference::sample(plan, 0.0).0.r - p.r).norm();
             if e > self.cfg.track_err_max {
+                self.requests.start_plan = None;
                 let f = Fault::Tracking {
                     error: e,
                     bound: self.cfg.track_err_max,
@@ -501,25 +504,26 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                 self.latch(ctx, f);
                 return;
             }
-            plan
+            self.plan = self.requests.start_plan.take();
         } else if let Some(spec) = self.requests.start.take() {
-            let Some(plan) = spec.build(&p) else {
+            // a spec that cannot be built leaves no plan (the fault latches)
+            self.plan = spec.build(&p);
+            if self.plan.is_none() {
                 let cause = ExternalCause::BadPath {
                     t_f: spec.t_f,
                     sagitta: spec.sagitta,
                 };
                 self.latch(ctx, Fault::External(cause));
                 return;
-            };
-            plan
+            }
         } else {
             return;
-        };
+        }
         self.counters.replans = 0;
         if let Some(js) = s.joint {
             self.take_over(&js.qdot);
         }
-        self.start_plan(plan);
+        self.plan_started();
     }
 
     /// Step: tracking gives the target rates; a replan in progress is
@@ -684,8 +688,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         }
     }
 
-    fn start_plan(&mut self, plan: Plan) {
-        self.plan = Some(plan);
+    /// Tracking begins at the start of `self.plan` (the plan is written
+    /// there in place by the caller).
+    fn plan_started(&mut self) {
         self.t_plan = 0.0;
         self.recorder.clear();
         self.mode = Mode::Track;

@@ -231,61 +231,69 @@ impl Curve {
     /// The curve turned rigidly by `d` about the system CM (inertial). A
     /// planner planar path turns by the z angle of `d` only.
     pub fn rotated(&self, d: &Attitude) -> Curve {
+        let mut c = *self;
+        c.rotate(d);
+        c
+    }
+
+    /// [`Curve::rotated`] in place: the curve's own storage is turned, so
+    /// that a polyline (2.7 KB) is not copied.
+    pub fn rotate(&mut self, d: &Attitude) {
         match self {
-            Curve::Line { a, b } => Curve::Line {
-                a: rot_pose(a, d),
-                b: rot_pose(b, d),
-            },
-            Curve::Arc { a, b, u, sagitta } => Curve::Arc {
-                a: rot_pose(a, d),
-                b: rot_pose(b, d),
-                u: d.rotation() * u,
-                sagitta: *sagitta,
-            },
-            Curve::Poly(p) => {
-                let mut q = *p;
-                q.pts.iter_mut().for_each(|x| *x = rot_pose(x, d));
-                Curve::Poly(q)
+            Curve::Line { a, b } => {
+                *a = rot_pose(a, d);
+                *b = rot_pose(b, d);
             }
+            Curve::Arc { a, b, u, .. } => {
+                *a = rot_pose(a, d);
+                *b = rot_pose(b, d);
+                *u = d.rotation() * *u;
+            }
+            Curve::Poly(p) => p.pts.iter_mut().for_each(|x| *x = rot_pose(x, d)),
             Curve::Planar(path) => {
-                let a = d.yaw_z();
-                let curve = match *path.curve() {
-                    PlanarCurve::Line { a: p, b: q } => PlanarCurve::Line {
-                        a: rot2(p, a),
-                        b: rot2(q, a),
-                    },
-                    PlanarCurve::Parabola { a: p, b: q, sag } => PlanarCurve::Parabola {
-                        a: rot2(p, a),
-                        b: rot2(q, a),
-                        sag,
-                    },
-                    PlanarCurve::Arc {
-                        center,
-                        radius,
-                        phi_a,
-                        phi_b,
-                    } => PlanarCurve::Arc {
-                        center: rot2(center, a),
-                        radius,
-                        phi_a: phi_a + a,
-                        phi_b: phi_b + a,
-                    },
-                };
-                let law = match *path.law() {
-                    OrientationLaw::Constant(c) => OrientationLaw::Constant(c + a),
-                    OrientationLaw::Linear { from, to } => OrientationLaw::Linear {
-                        from: from + a,
-                        to: to + a,
-                    },
-                    l @ OrientationLaw::NormalToPath { .. } => l,
-                };
-                match PlanarPath::try_new(curve, law, path.t_f()) {
-                    Ok(p) => Curve::Planar(p),
-                    Err(_) => *self,
+                if let Some(turned) = rotated_planar(path, d) {
+                    *path = turned;
                 }
             }
         }
     }
+}
+
+/// A planner planar path turned by the z angle of `d`; `None` when the
+/// turned path does not validate (the caller then keeps the path).
+fn rotated_planar(path: &PlanarPath, d: &Attitude) -> Option<PlanarPath> {
+    let a = d.yaw_z();
+    let curve = match *path.curve() {
+        PlanarCurve::Line { a: p, b: q } => PlanarCurve::Line {
+            a: rot2(p, a),
+            b: rot2(q, a),
+        },
+        PlanarCurve::Parabola { a: p, b: q, sag } => PlanarCurve::Parabola {
+            a: rot2(p, a),
+            b: rot2(q, a),
+            sag,
+        },
+        PlanarCurve::Arc {
+            center,
+            radius,
+            phi_a,
+            phi_b,
+        } => PlanarCurve::Arc {
+            center: rot2(center, a),
+            radius,
+            phi_a: phi_a + a,
+            phi_b: phi_b + a,
+        },
+    };
+    let law = match *path.law() {
+        OrientationLaw::Constant(c) => OrientationLaw::Constant(c + a),
+        OrientationLaw::Linear { from, to } => OrientationLaw::Linear {
+            from: from + a,
+            to: to + a,
+        },
+        l @ OrientationLaw::NormalToPath { .. } => l,
+    };
+    PlanarPath::try_new(curve, law, path.t_f()).ok()
 }
 
 /// One leg: a curve, its traversed sub-range and duration.
@@ -364,6 +372,31 @@ impl Plan {
             n: 1,
         }
     }
+    /// A plan of no legs, as storage to be filled in place by
+    /// [`Plan::set_single`] and [`Plan::push`] (a plan is 8 KB: candidates
+    /// are written into a slot rather than returned). It lasts 0 s and
+    /// samples its unused first leg, the origin at rest.
+    pub(crate) fn empty() -> Self {
+        let origin = Pose {
+            r: Vec3::zeros(),
+            att: Attitude::IDENTITY,
+        };
+        let mut p = Plan::single(Leg::whole(
+            Curve::Line {
+                a: origin,
+                b: origin,
+            },
+            0.0,
+        ));
+        p.n = 0;
+        p
+    }
+    /// Makes this plan, in place, the one-leg plan [`Plan::single`] of `leg`
+    /// (equal to it, unused legs included).
+    pub fn set_single(&mut self, leg: Leg) {
+        self.legs.iter_mut().for_each(|l| *l = leg);
+        self.n = 1;
+    }
     /// Appends a leg.
     ///
     /// # Errors
@@ -386,8 +419,12 @@ impl Plan {
     /// [`Curve::rotated`]).
     pub fn rotated(&self, d: &Attitude) -> Plan {
         let mut p = *self;
-        p.legs.iter_mut().for_each(|l| l.curve = l.curve.rotated(d));
+        p.rotate(d);
         p
+    }
+    /// [`Plan::rotated`] in place.
+    pub fn rotate(&mut self, d: &Attitude) {
+        self.legs.iter_mut().for_each(|l| l.curve.rotate(d));
     }
     /// Final pose.
     pub fn goal(&self) -> Pose {

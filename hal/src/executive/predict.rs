@@ -187,6 +187,13 @@ impl<const N: usize, A: Arm<N>> Ode<ArmState<N>> for PlanOde<'_, N, A> {
     }
 }
 
+/// The step bound `dt` (s) under [`PREDICT_TOL`] and [`PREDICT_RESIDUAL`].
+fn tolerance(dt: f64) -> Tolerance {
+    let mut tol = Tolerance::with_h_max(dt.max(1e-4)).with_tol(PREDICT_TOL);
+    (tol.position, tol.orientation) = PREDICT_RESIDUAL;
+    tol
+}
+
 /// A finished prediction.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Prediction {
@@ -221,8 +228,6 @@ impl<const N: usize, A: Arm<N>> Predictor<N, A> {
     /// Starts predicting `plan` from `q`, `att`, momentum `h` (inertial),
     /// with steps of at most `dt` (s) under [`PREDICT_TOL`].
     pub fn new(arm: A, plan: Plan, q: [f64; N], att: Attitude, h: Vec3, dt: f64) -> Self {
-        let mut tol = Tolerance::with_h_max(dt.max(1e-4)).with_tol(PREDICT_TOL);
-        (tol.position, tol.orientation) = PREDICT_RESIDUAL;
         Predictor {
             arm,
             plan,
@@ -231,7 +236,7 @@ impl<const N: usize, A: Arm<N>> Predictor<N, A> {
                 quat: att.wxyz(),
             },
             h,
-            tol,
+            tol: tolerance(dt),
             stepper: None,
             evaluated: None,
             min_margin: f64::INFINITY,
@@ -242,9 +247,36 @@ impl<const N: usize, A: Arm<N>> Predictor<N, A> {
         }
     }
 
+    /// [`Predictor::new`] in place, for the plan this predictor holds
+    /// (written through [`Predictor::plan_mut`]): a copy of `arm` and a
+    /// fresh start from `q`, `att`, momentum `h`. The plan (8 KB) is
+    /// neither moved nor copied.
+    pub fn restart(&mut self, arm: &A, q: [f64; N], att: Attitude, h: Vec3, dt: f64) {
+        self.arm.clone_from(arm);
+        self.start = ArmState {
+            q,
+            quat: att.wxyz(),
+        };
+        self.h = h;
+        self.tol = tolerance(dt);
+        self.stepper = None;
+        self.evaluated = None;
+        self.min_margin = f64::INFINITY;
+        self.steps = 0;
+        self.floor = None;
+        self.q_end = q;
+        self.att_end = att;
+    }
+
     /// The plan under test.
     pub fn plan(&self) -> &Plan {
         &self.plan
+    }
+
+    /// The plan's storage, to build the next candidate in place before
+    /// [`Predictor::restart`].
+    pub fn plan_mut(&mut self) -> &mut Plan {
+        &mut self.plan
     }
 
     fn done(&self, outcome: PredictOutcome) -> Option<Prediction> {

@@ -70,7 +70,44 @@ pub struct ReplanInput<const N: usize> {
     pub executed_time: f64,
 }
 
-/// The chosen recovery.
+impl<const N: usize> ReplanInput<N> {
+    /// Writes an input at `q`, `att`, momentum `h`, with an empty plan and
+    /// no executed path, into `slot` field by field (storage for
+    /// [`ReplanJob::start_in`]).
+    fn init_in(slot: &mut MaybeUninit<Self>, q: [f64; N], att: Attitude, h: Vec3) {
+        let p = slot.as_mut_ptr();
+        let pose = Pose {
+            r: Vec3::zeros(),
+            att,
+        };
+        // SAFETY: `p` is valid and aligned (from `&mut MaybeUninit<Self>`),
+        // and every field is written once; the destructuring below fails to
+        // compile when a field is not listed.
+        unsafe {
+            addr_of_mut!((*p).q).write(q);
+            addr_of_mut!((*p).att).write(att);
+            addr_of_mut!((*p).h).write(h);
+            addr_of_mut!((*p).plan).write(Plan::empty());
+            addr_of_mut!((*p).t_plan).write(0.0);
+            addr_of_mut!((*p).pose).write(pose);
+            addr_of_mut!((*p).executed).write(None);
+            addr_of_mut!((*p).executed_time).write(0.0);
+            let ReplanInput {
+                q: _,
+                att: _,
+                h: _,
+                plan: _,
+                t_plan: _,
+                pose: _,
+                executed: _,
+                executed_time: _,
+            } = slot.assume_init_mut();
+        }
+    }
+}
+
+/// The chosen recovery. Its plan (8 KB) stays in the job's storage:
+/// [`ReplanJob::found_plan`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Found {
     /// The strategy.
@@ -81,8 +118,6 @@ pub struct Found {
     pub param: f64,
     /// Smallest predicted margin `σ (S - S0)`.
     pub min_margin: f64,
-    /// The plan, starting at the measured pose.
-    pub plan: Plan,
     /// Candidates predicted in all.
     pub tried: u16,
 }
@@ -98,9 +133,7 @@ pub struct NotFound {
     pub last: Option<PredictOutcome>,
 }
 
-/// State of the job.
-// fixed-size by design (no allocation): a found plan travels by value
-#[allow(clippy::large_enum_variant)]
+/// State of the job (small: a found plan is borrowed from the job).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum JobStatus {
     /// Nothing to do.
@@ -114,14 +147,25 @@ pub enum JobStatus {
 }
 
 /// The search, a bounded state machine.
+///
+/// Storage: every candidate is built in place in the predictor's own plan
+/// (`pred`, through `&mut Plan`), and the best clear one is copied field
+/// to field into `best_plan`; no plan is returned or moved through the
+/// stack, in a slice or when the tick takes the result.
 #[derive(Clone, Debug)]
 pub struct ReplanJob<const N: usize, A: Arm<N>> {
     arm: A,
-    input: Option<ReplanInput<N>>,
+    /// What the search starts from (valid while `status` is `Running`).
+    input: ReplanInput<N>,
     strategy: Strategy,
     index: u16,
-    pred: Option<(Predictor<N, A>, f64)>,
+    /// The candidate slot (its plan is the candidate under prediction).
+    pred: Predictor<N, A>,
+    /// `Some(param)` while `pred` holds a candidate being predicted.
+    pred_param: Option<f64>,
     best: Option<Found>,
+    /// The plan of `best`.
+    best_plan: Plan,
     tried: u16,
     best_margin: f64,
     last: Option<PredictOutcome>,
@@ -158,11 +202,16 @@ impl<const N: usize, A: Arm<N>> ReplanJob<N, A> {
         // every field is written once before `assume_init_mut`, and the
         // destructuring fails to compile when a field is not listed.
         unsafe {
+            let (q, att, h) = ([0.0; N], Attitude::IDENTITY, Vec3::zeros());
+            let pred = Predictor::new(arm.clone(), Plan::empty(), q, att, h, pred_dt);
+            addr_of_mut!((*p).pred).write(pred);
+            addr_of_mut!((*p).pred_param).write(None);
+            addr_of_mut!((*p).best_plan).write(Plan::empty());
             addr_of_mut!((*p).arm).write(arm);
-            addr_of_mut!((*p).input).write(None);
+            let input = &mut *addr_of_mut!((*p).input).cast::<MaybeUninit<ReplanInput<N>>>();
+            ReplanInput::init_in(input, q, att, h);
             addr_of_mut!((*p).strategy).write(Strategy::Retime);
             addr_of_mut!((*p).index).write(0);
-            addr_of_mut!((*p).pred).write(None);
             addr_of_mut!((*p).best).write(None);
             addr_of_mut!((*p).tried).write(0);
             addr_of_mut!((*p).best_margin).write(f64::NEG_INFINITY);
@@ -177,7 +226,9 @@ impl<const N: usize, A: Arm<N>> ReplanJob<N, A> {
                 strategy: _,
                 index: _,
                 pred: _,
+                pred_param: _,
                 best: _,
+                best_plan: _,
                 tried: _,
                 best_margin: _,
                 last: _,
@@ -194,12 +245,26 @@ impl<const N: usize, A: Arm<N>> ReplanJob<N, A> {
         self.status
     }
 
+    /// The plan of the recovery found ([`JobStatus::Found`]), starting at
+    /// the measured pose; `None` in any other status.
+    pub fn found_plan(&self) -> Option<&Plan> {
+        matches!(self.status, JobStatus::Found(_)).then_some(&self.best_plan)
+    }
+
     /// Starts a search (replacing any running one).
     pub fn start(&mut self, input: ReplanInput<N>) {
-        self.input = Some(input);
+        self.start_in(|i| *i = input);
+    }
+
+    /// [`ReplanJob::start`] in place: `fill` writes the search's input into
+    /// the job's own storage (which holds the previous input), so that the
+    /// input (11 KB with its plan and executed path) is not built on the
+    /// stack and moved.
+    pub fn start_in(&mut self, fill: impl FnOnce(&mut ReplanInput<N>)) {
+        fill(&mut self.input);
         self.strategy = Strategy::Retime;
         self.index = 0;
-        self.pred = None;
+        self.pred_param = None;
         self.best = None;
         self.tried = 0;
         self.best_margin = f64::NEG_INFINITY;
@@ -209,11 +274,104 @@ impl<const N: usize, A: Arm<N>> ReplanJob<N, A> {
 
     /// Drops the search and its result.
     pub fn cancel(&mut self) {
-        self.input = None;
-        self.pred = None;
+        self.pred_param = None;
         self.status = JobStatus::Idle;
     }
 
+    fn advance_candidate(&mut self) {
+        self.index = self.index.saturating_add(1);
+    }
+
+    /// Does at most `budget` integration steps of work. Returns the status.
+    pub fn step(&mut self, margin: &MarginConfig, limits: &Limits<N>, budget: u32) -> JobStatus {
+        let mut left = budget;
+        // bounded: every pass either consumes budget or advances a candidate
+        let max_passes = budget.saturating_add(64);
+        for _ in 0..max_passes {
+            if self.status != JobStatus::Running || left == 0 {
+                break;
+            }
+            let inp = &self.input;
+            if let Some(param) = self.pred_param {
+                let chunk = left.min(256);
+                let res = self.pred.run(margin, limits, chunk);
+                left = left.saturating_sub(chunk);
+                if let Some(p) = res {
+                    self.pred_param = None;
+                    self.finish_candidate(p, param);
+                    self.advance_candidate();
+                }
+                continue;
+            }
+            let shape = Shape {
+                planar: self.arm.planar(),
+                piw_radius: self.piw_radius,
+            };
+            let slot = self.pred.plan_mut();
+            match shape.candidate_into(inp, self.strategy, self.index, slot) {
+                Some(Some(param)) => {
+                    self.pred
+                        .restart(&self.arm, inp.q, inp.att, inp.h, self.pred_dt);
+                    self.pred_param = Some(param);
+                }
+                Some(None) => self.advance_candidate(),
+                None => self.next_strategy(),
+            }
+        }
+        self.status
+    }
+
+    fn finish_candidate(&mut self, p: Prediction, param: f64) {
+        self.tried = self.tried.saturating_add(1);
+        self.best_margin = self.best_margin.max(p.min_margin);
+        if p.outcome != PredictOutcome::Clear {
+            self.last = Some(p.outcome);
+            return;
+        }
+        let better = self.best.is_none_or(|b| p.min_margin > b.min_margin);
+        if better {
+            self.best = Some(Found {
+                strategy: self.strategy,
+                index: self.index,
+                param,
+                min_margin: p.min_margin,
+                tried: self.tried,
+            });
+            self.best_plan = *self.pred.plan();
+        }
+    }
+
+    fn next_strategy(&mut self) {
+        if let Some(mut f) = self.best {
+            f.tried = self.tried;
+            self.status = JobStatus::Found(f);
+            return;
+        }
+        self.index = 0;
+        match self.strategy {
+            Strategy::Retime => self.strategy = Strategy::NewPath,
+            Strategy::NewPath => self.strategy = Strategy::Retreat,
+            Strategy::Retreat => {
+                self.status = JobStatus::Failed(NotFound {
+                    tried: self.tried,
+                    best_margin: self.best_margin,
+                    last: self.last,
+                });
+            }
+        }
+    }
+}
+
+/// What shapes the candidates: the arm's kind and the waypoint distance.
+#[derive(Clone, Copy, Debug)]
+struct Shape {
+    /// The arm moves in the plane.
+    planar: bool,
+    /// Waypoint distance from the system CM (m).
+    piw_radius: f64,
+}
+
+impl Shape {
     /// Duration (s) for a new leg of length `len`, at the interrupted plan's
     /// mean speed, at least 20 % of its duration.
     fn duration_for(plan: &Plan, len: f64) -> f64 {
@@ -227,7 +385,7 @@ impl<const N: usize, A: Arm<N>> ReplanJob<N, A> {
 
     fn arc_leg(&self, from: Pose, goal: Pose, frac: f64, plane: usize, plan: &Plan) -> Option<Leg> {
         let chord = goal.r - from.r;
-        let hint = if self.arm.planar() {
+        let hint = if self.planar {
             Vec3::z().cross(&chord)
         } else if plane == 0 {
             // bulge in the plane containing the CM direction, else the other
@@ -255,23 +413,25 @@ impl<const N: usize, A: Arm<N>> ReplanJob<N, A> {
         Some(Leg::whole(curve, Self::duration_for(plan, curve.length())))
     }
 
-    /// Candidate `index` of `strategy`: `None` past the last one,
-    /// `Some(None)` for one that cannot be built here.
-    fn candidate(
+    /// Writes candidate `index` of `strategy` into `out` and returns its
+    /// parameter: `None` past the last one, `Some(None)` for one that
+    /// cannot be built here (`out` is then unspecified).
+    fn candidate_into<const N: usize>(
         &self,
         inp: &ReplanInput<N>,
         strategy: Strategy,
         index: u16,
-    ) -> Option<Option<(Plan, f64)>> {
+        out: &mut Plan,
+    ) -> Option<Option<f64>> {
         let i = usize::from(index);
         let goal = inp.plan.goal();
         match strategy {
             Strategy::Retime => {
                 let scale = *RETIME.get(i)?;
-                Some(retime(&inp.plan, inp.t_plan, &inp.pose, scale).map(|p| (p, scale)))
+                Some(retime_into(&inp.plan, inp.t_plan, &inp.pose, scale, out).then_some(scale))
             }
             Strategy::NewPath => {
-                let planes = if self.arm.planar() { 1 } else { 2 };
+                let planes = if self.planar { 1 } else { 2 };
                 let n_arc = 1 + (ARC.len() - 1) * planes;
                 if i < n_arc {
                     let (frac, plane) = if i == 0 {
@@ -283,17 +443,18 @@ impl<const N: usize, A: Arm<N>> ReplanJob<N, A> {
                             k / (ARC.len() - 1),
                         )
                     };
-                    return Some(
-                        self.arc_leg(inp.pose, goal, frac, plane, &inp.plan)
-                            .map(|l| (Plan::single(l), frac)),
-                    );
+                    let leg = self.arc_leg(inp.pose, goal, frac, plane, &inp.plan);
+                    return Some(leg.map(|l| {
+                        out.set_single(l);
+                        frac
+                    }));
                 }
                 let w = i - n_arc;
-                let dirs = if self.arm.planar() { 8 } else { 6 };
+                let dirs = if self.planar { 8 } else { 6 };
                 if w >= dirs {
                     return None;
                 }
-                let dir = if self.arm.planar() {
+                let dir = if self.planar {
                     let a = core::f64::consts::TAU * w as f64 / 8.0;
                     Vec3::new(libm::cos(a), libm::sin(a), 0.0)
                 } else {
@@ -310,114 +471,25 @@ impl<const N: usize, A: Arm<N>> ReplanJob<N, A> {
                 };
                 let c1 = Curve::Line { a: inp.pose, b: wp };
                 let c2 = Curve::Line { a: wp, b: goal };
-                let mut plan =
-                    Plan::single(Leg::whole(c1, Self::duration_for(&inp.plan, c1.length())));
-                let ok = plan
+                out.set_single(Leg::whole(c1, Self::duration_for(&inp.plan, c1.length())));
+                let ok = out
                     .push(Leg::whole(c2, Self::duration_for(&inp.plan, c2.length())))
                     .is_ok();
-                Some(ok.then_some((plan, w as f64)))
+                Some(ok.then_some(w as f64))
             }
             Strategy::Retreat => {
                 let frac = *RETREAT_ARC.get(i)?;
-                let Some(poly) = inp.executed else {
+                let Some(poly) = inp.executed.as_ref() else {
                     return Some(None);
                 };
-                let pts = poly.points();
-                let Some(start) = pts.last().copied() else {
+                let Some(start) = poly.points().last().copied() else {
                     return Some(None);
                 };
-                let back = Leg::whole(Curve::Poly(poly), inp.executed_time.max(0.5));
                 let Some(fwd) = self.arc_leg(start, goal, frac, 0, &inp.plan) else {
                     return Some(None);
                 };
-                let mut plan = Plan::single(back);
-                Some(plan.push(fwd).is_ok().then_some((plan, frac)))
-            }
-        }
-    }
-
-    fn advance_candidate(&mut self) {
-        self.index = self.index.saturating_add(1);
-    }
-
-    /// Does at most `budget` integration steps of work. Returns the status.
-    pub fn step(&mut self, margin: &MarginConfig, limits: &Limits<N>, budget: u32) -> JobStatus {
-        let Some(inp) = self.input else {
-            return self.status;
-        };
-        let mut left = budget;
-        // bounded: every pass either consumes budget or advances a candidate
-        let max_passes = budget.saturating_add(64);
-        for _ in 0..max_passes {
-            if self.status != JobStatus::Running || left == 0 {
-                break;
-            }
-            if let Some((pred, param)) = self.pred.as_mut() {
-                let before = left;
-                let chunk = left.min(256);
-                let res = pred.run(margin, limits, chunk);
-                left = left.saturating_sub(chunk);
-                let _ = before;
-                if let Some(p) = res {
-                    let plan = *pred.plan();
-                    let param = *param;
-                    self.pred = None;
-                    self.finish_candidate(p, plan, param);
-                    self.advance_candidate();
-                }
-                continue;
-            }
-            match self.candidate(&inp, self.strategy, self.index) {
-                Some(Some((plan, param))) => {
-                    let p =
-                        Predictor::new(self.arm.clone(), plan, inp.q, inp.att, inp.h, self.pred_dt);
-                    self.pred = Some((p, param));
-                }
-                Some(None) => self.advance_candidate(),
-                None => self.next_strategy(),
-            }
-        }
-        self.status
-    }
-
-    fn finish_candidate(&mut self, p: Prediction, plan: Plan, param: f64) {
-        self.tried = self.tried.saturating_add(1);
-        self.best_margin = self.best_margin.max(p.min_margin);
-        if p.outcome != PredictOutcome::Clear {
-            self.last = Some(p.outcome);
-            return;
-        }
-        let better = self.best.is_none_or(|b| p.min_margin > b.min_margin);
-        if better {
-            self.best = Some(Found {
-                strategy: self.strategy,
-                index: self.index,
-                param,
-                min_margin: p.min_margin,
-                plan,
-                tried: self.tried,
-            });
-        }
-    }
-
-    fn next_strategy(&mut self) {
-        if let Some(mut f) = self.best {
-            f.tried = self.tried;
-            self.status = JobStatus::Found(f);
-            self.input = None;
-            return;
-        }
-        self.index = 0;
-        match self.strategy {
-            Strategy::Retime => self.strategy = Strategy::NewPath,
-            Strategy::NewPath => self.strategy = Strategy::Retreat,
-            Strategy::Retreat => {
-                self.status = JobStatus::Failed(NotFound {
-                    tried: self.tried,
-                    best_margin: self.best_margin,
-                    last: self.last,
-                });
-                self.input = None;
+                out.set_single(Leg::whole(Curve::Poly(*poly), inp.executed_time.max(0.5)));
+                Some(out.push(fwd).is_ok().then_some(frac))
             }
         }
     }
@@ -439,11 +511,18 @@ pub fn join_duration(d: f64) -> f64 {
 /// point is more than [`JOIN_TOL`] away (the plan then holds one leg more,
 /// and `None` when that exceeds its capacity).
 pub fn retime(plan: &Plan, t_plan: f64, pose: &Pose, scale: f64) -> Option<Plan> {
+    let mut out = Plan::empty();
+    retime_into(plan, t_plan, pose, scale, &mut out).then_some(out)
+}
+
+/// [`retime`] written in place into `out`; `false` where [`retime`] gives
+/// `None` (`out` is then unspecified).
+pub fn retime_into(plan: &Plan, t_plan: f64, pose: &Pose, scale: f64, out: &mut Plan) -> bool {
     let mut t0 = 0.0;
-    let mut out: Option<Plan> = None;
+    let mut started = false;
     for leg in plan.legs() {
         let t_end = t0 + leg.duration;
-        if out.is_none() && (t_plan < t_end || t_end >= plan.duration()) {
+        if !started && (t_plan < t_end || t_end >= plan.duration()) {
             let tau = ((t_plan - t0) / leg.duration.max(1e-9)).clamp(0.0, 1.0);
             let span = leg.s_to - leg.s_from;
             let sig_ref = leg.s_from + span * super::plan::quintic(tau).0;
@@ -467,25 +546,27 @@ pub fn retime(plan: &Plan, t_plan: f64, pose: &Pose, scale: f64) -> Option<Plan>
             // straight joint path): join the measured pose to the path
             // point first, so that the candidate starts where the arm is.
             let on_path = leg.curve.eval(best.1).0;
-            out = Some(if best.0 > JOIN_TOL {
-                let mut p = Plan::single(Leg::whole(
-                    Curve::Line {
-                        a: *pose,
-                        b: on_path,
-                    },
-                    join_duration(best.0),
-                ));
-                p.push(new).ok()?;
-                p
+            if best.0 > JOIN_TOL {
+                let join = Curve::Line {
+                    a: *pose,
+                    b: on_path,
+                };
+                out.set_single(Leg::whole(join, join_duration(best.0)));
+                if out.push(new).is_err() {
+                    return false;
+                }
             } else {
-                Plan::single(new)
-            });
-        } else if let Some(p) = out.as_mut() {
+                out.set_single(new);
+            }
+            started = true;
+        } else if started {
             let mut l = *leg;
             l.duration *= scale;
-            p.push(l).ok()?;
+            if out.push(l).is_err() {
+                return false;
+            }
         }
         t0 = t_end;
     }
-    out
+    started
 }
