@@ -179,59 +179,6 @@ typedef int32_t DsguardStatus;
 #endif // __cplusplus
 
 /*
- The part of the input an error is about ([`DsguardDetail::part`]).
- */
-enum DsguardPart
-#if defined(__cplusplus) || __STDC_VERSION__ >= 202311L
-  : uint32_t
-#endif // defined(__cplusplus) || __STDC_VERSION__ >= 202311L
- {
-  /*
-   No part (no error, or not about a part).
-   */
-  DSGUARD_PART_NONE = 0,
-  /*
-   The base body.
-   */
-  DSGUARD_PART_BASE = 1,
-  /*
-   A link (index 1..6: the body moved by that joint).
-   */
-  DSGUARD_PART_LINK = 2,
-  /*
-   A joint (index 1..6).
-   */
-  DSGUARD_PART_JOINT = 3,
-  /*
-   The end-effector frame.
-   */
-  DSGUARD_PART_END_EFFECTOR = 4,
-  /*
-   The model as a whole.
-   */
-  DSGUARD_PART_MODEL = 5,
-  /*
-   The margin parameters.
-   */
-  DSGUARD_PART_MARGIN = 6,
-  /*
-   A scalar of the executive configuration.
-   */
-  DSGUARD_PART_CONFIG = 7,
-  /*
-   An input array (index: 1-based element).
-   */
-  DSGUARD_PART_INPUT = 8,
-};
-#ifndef __cplusplus
-#if __STDC_VERSION__ >= 202311L
-typedef enum DsguardPart DsguardPart;
-#else
-typedef uint32_t DsguardPart;
-#endif // __STDC_VERSION__ >= 202311L
-#endif // __cplusplus
-
-/*
  What is wrong ([`DsguardDetail::fault`]).
  */
 enum DsguardFault
@@ -357,6 +304,59 @@ enum DsguardFault
 typedef enum DsguardFault DsguardFault;
 #else
 typedef uint32_t DsguardFault;
+#endif // __STDC_VERSION__ >= 202311L
+#endif // __cplusplus
+
+/*
+ The part of the input an error is about ([`DsguardDetail::part`]).
+ */
+enum DsguardPart
+#if defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+  : uint32_t
+#endif // defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+ {
+  /*
+   No part (no error, or not about a part).
+   */
+  DSGUARD_PART_NONE = 0,
+  /*
+   The base body.
+   */
+  DSGUARD_PART_BASE = 1,
+  /*
+   A link (index 1..6: the body moved by that joint).
+   */
+  DSGUARD_PART_LINK = 2,
+  /*
+   A joint (index 1..6).
+   */
+  DSGUARD_PART_JOINT = 3,
+  /*
+   The end-effector frame.
+   */
+  DSGUARD_PART_END_EFFECTOR = 4,
+  /*
+   The model as a whole.
+   */
+  DSGUARD_PART_MODEL = 5,
+  /*
+   The margin parameters.
+   */
+  DSGUARD_PART_MARGIN = 6,
+  /*
+   A scalar of the executive configuration.
+   */
+  DSGUARD_PART_CONFIG = 7,
+  /*
+   An input array (index: 1-based element).
+   */
+  DSGUARD_PART_INPUT = 8,
+};
+#ifndef __cplusplus
+#if __STDC_VERSION__ >= 202311L
+typedef enum DsguardPart DsguardPart;
+#else
+typedef uint32_t DsguardPart;
 #endif // __STDC_VERSION__ >= 202311L
 #endif // __cplusplus
 
@@ -1319,9 +1319,10 @@ DsguardStatus dsguard_exec6_init(void *mem,
  (`DSGUARD_STATUS_WRONG_JOINT_COUNT`); then the tick did not run. Invalid
  sensor values are not a status: the executive rejects and counts them,
  and latches a fault when a stream goes stale while moving. The
- telemetry's `exec_ns` is 0: the tick sees only `now_ns`, no clock (a
- clock callback would be a call the `no-panic` proof cannot see through:
- the caller times the call on its own clock instead).
+ telemetry's `exec_ns` and `exec_max_ns` are 0 here: the tick sees only
+ `now_ns`, no clock (a clock callback would be a call the `no-panic`
+ proof cannot see through). Read the clock after the call and pass it to
+ [`dsguard_exec6_tick_end`], which fills them in.
 
  # Safety
  `exec` a handle from [`dsguard_exec6_init`]; `input` and `output` valid.
@@ -1329,6 +1330,23 @@ DsguardStatus dsguard_exec6_init(void *mem,
 DsguardStatus dsguard_exec6_tick(struct DsguardExec6 *exec,
                                  const struct DsguardTickInput *input,
                                  struct DsguardTickOutput *output);
+
+/*
+ Completes the telemetry of the tick that `dsguard_exec6_tick` just ran
+ with its execution time. `end_ns` is the framework's clock read after
+ that call returned, on the clock of its `now_ns`; `output` is that
+ call's output, not yet published. Writes `exec_ns = end_ns - now_ns`
+ and the worst of them so far into `output->telemetry` (`exec_max_ns`).
+ `DSGUARD_STATUS_INVALID_ARGUMENT`, with nothing written, when no tick
+ ran since the last call, that tick's clock was invalid
+ (`clock_valid == 0`) or `end_ns < now_ns`.
+
+ # Safety
+ `exec` a handle from [`dsguard_exec6_init`]; `output` valid.
+ */
+DsguardStatus dsguard_exec6_tick_end(struct DsguardExec6 *exec,
+                                     uint64_t end_ns,
+                                     struct DsguardTickOutput *output);
 
 /*
  Asks for `spec` to start from the pose measured at the next tick in

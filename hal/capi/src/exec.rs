@@ -190,6 +190,11 @@ pub struct DsguardTickOutput {
 #[derive(Clone, Debug)]
 pub struct DsguardExec6 {
     exec: Executive<6, SpatialArm>,
+    /// `now_ns` of the last tick, while [`dsguard_exec6_tick_end`] has not
+    /// yet taken it (`None` when that tick's clock was invalid).
+    tick_start_ns: Option<u64>,
+    /// Worst execution time given by [`dsguard_exec6_tick_end`] (ns).
+    exec_max_ns: u64,
 }
 
 /// Upper bound of [`dsguard_exec6_size`] on every supported target.
@@ -461,7 +466,7 @@ pub unsafe extern "C" fn dsguard_exec6_init(
         Err(status) => return status,
     };
     let p = slot.as_mut_ptr();
-    // SAFETY: `p` is valid and aligned; the handle's only field is built in
+    // SAFETY: `p` is valid and aligned; the executive is built in
     // place (no 80 KB temporary on the caller's stack), through a pointer
     // that makes no reference to the uninitialised bytes.
     let exec =
@@ -472,11 +477,17 @@ pub unsafe extern "C" fn dsguard_exec6_init(
         unsafe { put(detail, DsguardDetail::from(e)) };
         return DsguardStatus::InvalidConfig;
     }
-    // SAFETY: the handle's only field is written (the destructuring fails
-    // to compile when a field is added); `out` not null and valid; `detail`
-    // null or valid.
+    // SAFETY: every field of the handle is written (the destructuring
+    // fails to compile when a field is added); `out` not null and valid;
+    // `detail` null or valid.
     unsafe {
-        let DsguardExec6 { exec: _ } = &*p;
+        addr_of_mut!((*p).tick_start_ns).write(None);
+        addr_of_mut!((*p).exec_max_ns).write(0);
+        let DsguardExec6 {
+            exec: _,
+            tick_start_ns: _,
+            exec_max_ns: _,
+        } = &*p;
         out.write(p);
         put(detail, DsguardDetail::NONE);
     }
@@ -491,9 +502,10 @@ pub unsafe extern "C" fn dsguard_exec6_init(
 /// (`DSGUARD_STATUS_WRONG_JOINT_COUNT`); then the tick did not run. Invalid
 /// sensor values are not a status: the executive rejects and counts them,
 /// and latches a fault when a stream goes stale while moving. The
-/// telemetry's `exec_ns` is 0: the tick sees only `now_ns`, no clock (a
-/// clock callback would be a call the `no-panic` proof cannot see through:
-/// the caller times the call on its own clock instead).
+/// telemetry's `exec_ns` and `exec_max_ns` are 0 here: the tick sees only
+/// `now_ns`, no clock (a clock callback would be a call the `no-panic`
+/// proof cannot see through). Read the clock after the call and pass it to
+/// [`dsguard_exec6_tick_end`], which fills them in.
 ///
 /// # Safety
 /// `exec` a handle from [`dsguard_exec6_init`]; `input` and `output` valid.
@@ -512,6 +524,8 @@ pub unsafe extern "C" fn dsguard_exec6_tick(
     ) else {
         return DsguardStatus::NullPointer;
     };
+    // a tick that does not run leaves no start for dsguard_exec6_tick_end
+    e.tick_start_ns = None;
     // the input is copied before the output is written (they may overlap)
     let input = *input;
     let n = usize::try_from(input.n_states).unwrap_or(usize::MAX);
@@ -531,6 +545,7 @@ pub unsafe extern "C" fn dsguard_exec6_tick(
         next: 0,
         out: &mut out,
     };
+    e.tick_start_ns = port.now;
     let report = e.exec.tick(&mut port);
     out.mode = report.mode as u32;
     if let Some(a) = &report.assessment {
@@ -539,6 +554,38 @@ pub unsafe extern "C" fn dsguard_exec6_tick(
     }
     // SAFETY: `output` not null and valid.
     unsafe { output.write(out) };
+    DsguardStatus::Ok
+}
+
+/// Completes the telemetry of the tick that `dsguard_exec6_tick` just ran
+/// with its execution time. `end_ns` is the framework's clock read after
+/// that call returned, on the clock of its `now_ns`; `output` is that
+/// call's output, not yet published. Writes `exec_ns = end_ns - now_ns`
+/// and the worst of them so far into `output->telemetry` (`exec_max_ns`).
+/// `DSGUARD_STATUS_INVALID_ARGUMENT`, with nothing written, when no tick
+/// ran since the last call, that tick's clock was invalid
+/// (`clock_valid == 0`) or `end_ns < now_ns`.
+///
+/// # Safety
+/// `exec` a handle from [`dsguard_exec6_init`]; `output` valid.
+#[no_mangle]
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub unsafe extern "C" fn dsguard_exec6_tick_end(
+    exec: *mut DsguardExec6,
+    end_ns: u64,
+    output: *mut DsguardTickOutput,
+) -> DsguardStatus {
+    // SAFETY: the caller's pointers, null or valid.
+    let (Some(e), Some(out)) = (unsafe { exec.as_mut() }, unsafe { output.as_mut() }) else {
+        return DsguardStatus::NullPointer;
+    };
+    let Some(exec_ns) = e.tick_start_ns.and_then(|t0| end_ns.checked_sub(t0)) else {
+        return DsguardStatus::InvalidArgument;
+    };
+    e.tick_start_ns = None;
+    e.exec_max_ns = e.exec_max_ns.max(exec_ns);
+    out.telemetry.exec_ns = exec_ns;
+    out.telemetry.exec_max_ns = e.exec_max_ns;
     DsguardStatus::Ok
 }
 

@@ -169,6 +169,11 @@ fn exported_functions_link_with_no_panic() {
             s.quat_wxyz = [1.0, 0.0, 0.0, 0.0];
             assert_eq!(dsguard_exec6_tick(exec, &input, &mut *out), OK);
             assert_eq!(out.telemetry_valid, 1);
+            assert_eq!(
+                dsguard_exec6_tick_end(exec, black_box(t + 1000), &mut *out),
+                OK
+            );
+            assert_eq!(out.telemetry.exec_ns, 1000);
             let mut job = 0;
             assert_eq!(dsguard_exec6_plan_slice(exec, black_box(16), &mut job), OK);
             q.iter_mut()

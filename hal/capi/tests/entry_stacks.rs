@@ -19,10 +19,8 @@
 //! cargo test --release -p dsguard-capi --test entry_stacks -- --nocapture
 //! ```
 
-use core::ffi::c_void;
 use core::hint::black_box;
 use core::mem::MaybeUninit;
-use core::ptr::null_mut;
 
 use dsguard::follow::Tolerance;
 use dsguard::frames::{Attitude, Vec3};
@@ -35,9 +33,7 @@ use dsguard::reorient::{JointLimits, Reorienter, Settings, Status};
 use dsguard::rotation::quat_from_rotation;
 use dsguard::{robots, Evaluation};
 use dsguard_capi::exec::*;
-use dsguard_capi::margin::*;
-use dsguard_capi::model::*;
-use dsguard_capi::{DsguardDetail, DsguardStatus};
+use dsguard_capi::DsguardStatus;
 use dsguard_hal::executive::Mode;
 use dsguard_hal::standin::Flight;
 
@@ -275,69 +271,20 @@ fn c_interface_tick() {
 /// # Safety
 /// None beyond the interface's own contract (met here).
 unsafe fn c_flight() -> usize {
-    let storage = |bytes: usize| vec![0u64; bytes.div_ceil(8)];
-    let ok = DsguardStatus::Ok;
-    let mut detail = DsguardDetail::NONE;
-    let mut mm = storage(dsguard_model6_size());
-    let mut model = null_mut();
-    let params = common::spatial6_params();
-    let mmem = mm.as_mut_ptr().cast::<c_void>();
-    let st = dsguard_model6_init(mmem, mm.len() * 8, &params, &mut model, &mut detail);
-    assert_eq!(st, ok);
-    let mut mp = MaybeUninit::<DsguardMarginParams>::uninit();
-    assert_eq!(
-        dsguard_margin_params_default(1.0, 0.01, mp.as_mut_ptr()),
-        ok
-    );
-    // S0 a tenth of S at the start, as the interface's own tests take it
-    let mut ev = Evaluation::<6>::new();
-    ev.update(&robots::spatial6().expect("spatial6"), &Q6)
-        .expect("evaluation");
-    let mp = DsguardMarginParams {
-        s0: 0.1 * ev.measures().s,
-        ..mp.assume_init()
-    };
-    let lim = common::limits6();
-    let mut cfg = MaybeUninit::<DsguardExecConfig6>::uninit();
-    let st = dsguard_exec6_config_default(10_000_000, &lim, &mp, cfg.as_mut_ptr(), &mut detail);
-    assert_eq!(st, ok);
-    let cfg = cfg.assume_init();
-    let mut xm = storage(dsguard_exec6_size());
-    let mut exec = null_mut();
-    let xmem = xm.as_mut_ptr().cast::<c_void>();
-    let st = dsguard_exec6_init(xmem, xm.len() * 8, model, &cfg, &mut exec, &mut detail);
-    assert_eq!(st, ok);
-    let spec = DsguardPathSpec {
-        delta_r: [0.05, 0.0, 0.0],
-        bulge: [0.0, 0.0, 1.0],
-        t_f: 1.0,
-        ..Default::default()
-    };
-    assert_eq!(dsguard_exec6_request_start(exec, &spec, &mut detail), ok);
+    let c = common::exec6_tracking(&Q6);
     let mut out = Box::<DsguardTickOutput>::default();
     let mut q = Q6;
     let mut tick_max = 0;
     for seq in 0..20u64 {
         let t = 1_000_000_000 + seq * 10_000_000;
-        let mut input = Box::new(DsguardTickInput {
-            now_ns: t,
-            clock_valid: 1,
-            n_states: 1,
-            ..Default::default()
-        });
-        let s = &mut input.states[0];
-        (s.seq, s.t_ns, s.t_att_ns, s.n_joints, s.flags) = (seq, t, t, 6, 1);
-        s.q[..6].copy_from_slice(&q);
-        s.qdot = out.cmd.qdot;
-        s.quat_wxyz = [1.0, 0.0, 0.0, 0.0];
-        let (st, bytes) = painted(|| dsguard_exec6_tick(exec, &*input, &mut *out));
-        assert_eq!(st, ok);
+        let input = common::tick_input(seq, t, &q, &out.cmd.qdot);
+        let (st, bytes) = painted(|| dsguard_exec6_tick(c.exec, &*input, &mut *out));
+        assert_eq!(st, DsguardStatus::Ok);
         tick_max = tick_max.max(bytes);
         q.iter_mut()
             .zip(out.cmd.qdot)
             .for_each(|(q, v)| *q += v * 0.01);
     }
     assert_eq!(out.mode, DsguardMode::Track as u32, "tracking throughout");
-    drop((mm, xm));
     tick_max
 }
