@@ -332,8 +332,9 @@ fn retime_when_the_path_is_too_fast_for_the_rate_limit() {
     assert!(f.param >= 3.0, "scale {}", f.param);
 }
 
-#[test]
-fn job_work_is_bounded_per_slice() {
+/// A dip on the straight joint path of a 10 s line from the start pose
+/// `q = (1, 0, 0)` to (2, 0): the toy, its configuration and the plan.
+fn blob_on_the_line() -> (Toy, dsguard_hal::executive::Config<3>, Plan) {
     let mut toy = Toy::new(vec![Dip::Blob {
         x: 1.5,
         y: 0.0,
@@ -348,6 +349,12 @@ fn job_work_is_bounded_per_slice() {
         att: start.att,
     };
     let plan = Plan::single(Leg::whole(Curve::Line { a: start, b: goal }, 10.0));
+    (toy, cfg, plan)
+}
+
+#[test]
+fn job_work_is_bounded_per_slice() {
+    let (mut toy, cfg, plan) = blob_on_the_line();
     let mut job = ReplanJob::new(toy.clone(), 0.02, 1.0);
     job.start(job_input(plan, 0.0, &mut toy));
     // one step of budget cannot finish a 500-step prediction
@@ -367,21 +374,7 @@ fn job_work_is_bounded_per_slice() {
 /// bit, and the plan is offered only while the status is `Found`.
 #[test]
 fn job_storage_reused_gives_the_same_result() {
-    let dip = Dip::Blob {
-        x: 1.5,
-        y: 0.0,
-        w: 0.12,
-        d: 9.0,
-    };
-    let mut toy = Toy::new(vec![dip]);
-    let cfg = config(S0, limits::<3>(1.0, 1.0, 1.0), Vec3::zeros());
-    toy.update(&[1.0, 0.0, 0.0]).unwrap();
-    let start = toy.ee_pose(&Attitude::IDENTITY);
-    let goal = Pose {
-        r: Vec3::new(2.0, 0.0, 0.0),
-        att: start.att,
-    };
-    let plan = Plan::single(Leg::whole(Curve::Line { a: start, b: goal }, 10.0));
+    let (mut toy, cfg, plan) = blob_on_the_line();
     let input = job_input(plan, 0.0, &mut toy);
 
     let mut fresh = ReplanJob::new(toy.clone(), 0.02, 1.0);
