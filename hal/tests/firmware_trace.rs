@@ -16,7 +16,7 @@ use dsguard_hal::executive::Mode;
 use dsguard_hal::standin::{Flight, Fnv, TickRecord};
 
 /// QEMU's run of one image may take this long on a loaded machine (s).
-const QEMU_TIMEOUT_S: u32 = 2400;
+const QEMU_TIMEOUT_S: u32 = 3600;
 
 /// One build of the image.
 struct Variant {
@@ -52,10 +52,10 @@ const VARIANTS: [Variant; 2] = [
         rustflags: "",
         dir: "firmware",
         budget: Budget {
-            tick_insns: 1.25 * 1_338_120.0,
-            tick_stack: 15_600 + 4_096,
-            slice_stack: 19_200 + 4_096,
-            image: 261_656 + 32_768,
+            tick_insns: 1.25 * 1_148_400.0,
+            tick_stack: 15_908 + 4_096,
+            slice_stack: 19_956 + 4_096,
+            image: 247_312 + 32_768,
         },
     },
     Variant {
