@@ -97,6 +97,8 @@ use crate::planner::planar::PlanarPlanner;
 use crate::planner::{FeasibleSet, PlanError};
 use crate::roots::{illinois, Bracket, RootTol};
 
+pub mod spatial;
+
 /// Amplitudes scanned per shape for a sign change of the yaw error.
 pub const SCAN: usize = 9;
 /// Evaluation limit of the Illinois refinement.
