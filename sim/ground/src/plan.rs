@@ -162,6 +162,10 @@ pub struct SpatialSpec {
     pub grid: Option<u32>,
     /// Refinement rounds (default 20).
     pub refine_rounds: Option<u32>,
+    /// An initial base attitude `[w, x, y, z]` to reorient from, the arm at
+    /// the path start pose: the report gets the spatial maneuver
+    /// (docs/reorient.md, "Spatial").
+    pub quat0: Option<[f64; 4]>,
 }
 
 /// A scenario file.
@@ -306,6 +310,9 @@ pub fn validate_scenario(sc: &PlanScenario) -> Result<(), PlanCliError> {
     keys::nonzero("s0", sc.s0).map_err(invalid)?;
     if let Some(t) = sc.planar.theta0_deg {
         finite_all("planar.theta0_deg", &[t])?;
+    }
+    if let Some(q) = sc.spatial.quat0 {
+        Attitude::try_new(q).map_err(|e| invalid(format!("spatial.quat0: {e}")))?;
     }
     if sc.limits.is_some() != sc.s0_auto {
         return Err(invalid(
@@ -1616,6 +1623,10 @@ fn run_spatial<const N: usize, const D: usize>(
         "witnesses": witnesses,
         "files": [files_smin.display().to_string(), files_s.display().to_string()],
     });
+    if let (Some(q), Some(obj)) = (sc.spatial.quat0, report.as_object_mut()) {
+        let ro = spatial_reorient_json(&planner, &all, q)?;
+        obj.insert("reorientation".into(), ro);
+    }
     // The shipped 6-joint, full-pose report is unchanged; other arms and
     // tasks say what was followed.
     if N != 6 || task != Task::FULL || setup.null.gain != 0.0 {
@@ -1627,4 +1638,94 @@ fn run_spatial<const N: usize, const D: usize>(
         }
     }
     Ok(report)
+}
+
+/// The spatial reorientation from `quat0` (arm at the planner's IK of the
+/// path start pose) to the nearest feasible map attitudes under
+/// [`dsguard::reorient::spatial`] with [`REORIENT_LIMITS`]: both options
+/// and the chosen one, or the reasons, with what was tried.
+fn spatial_reorient_json<const N: usize, const D: usize>(
+    planner: &SpatialPlanner<'_, N, D>,
+    all: &[Candidate<N>],
+    quat0: [f64; 4],
+) -> Result<Value, PlanCliError> {
+    use dsguard::reorient::spatial::{
+        nearest_feasible, SpatialReorienter, SpatialSettings, SpatialStatus, SpatialVerified,
+    };
+    use dsguard::reorient::{JointLimits, Reason};
+    let att0 = Attitude::try_new(quat0).map_err(|e| invalid(format!("spatial.quat0: {e}")))?;
+    let mut ik = *planner;
+    let Some(q0) = ik.initial_q(&att0) else {
+        return Ok(
+            json!({"quat0_wxyz": quat0, "error": "start pose unreachable at this attitude"}),
+        );
+    };
+    let (lo, hi, v, a) = REORIENT_LIMITS;
+    let lim = JointLimits::try_new([lo; N], [hi; N], [v; N], [a; N])
+        .map_err(|e| invalid(e.to_string()))?;
+    let targets = nearest_feasible(&att0, all.iter());
+    let t = Instant::now();
+    let st =
+        SpatialReorienter::try_new(planner, &targets, q0, att0, lim, SpatialSettings::default())
+            .and_then(|mut r| r.run())
+            .map_err(|e| invalid(e.to_string()))?;
+    let secs = t.elapsed().as_secs_f64();
+    let opt = |o: Result<SpatialVerified<N>, Reason>| match o {
+        Ok(v) => json!({
+            "kind": format!("{:?}", v.maneuver.kind).to_lowercase(),
+            "duration_s": v.maneuver.duration(), "wait_s": v.maneuver.t_wait,
+            "move_s": v.maneuver.t_move, "turns": v.maneuver.turns,
+            "joint_travel_rad": v.joint_travel, "quat_end_wxyz": v.run.att_end.wxyz(),
+            "residual_rad": v.residual_rad, "pose_error_m": v.pose_error,
+            "orientation_error_rad": v.orientation_error, "min_margin": v.min_margin,
+            "path_margin": v.path_margin, "attitude_margin_rad": v.att_margin_rad,
+        }),
+        Err(e) => json!({"reason": e.name()}),
+    };
+    let (body, tried) = match st {
+        SpatialStatus::Done(c) => (
+            json!({"chosen": opt(Ok(c.chosen)), "arm": opt(c.arm), "wait": opt(c.wait)}),
+            Some(c.tried),
+        ),
+        SpatialStatus::Failed { arm, wait, tried } => (
+            json!({"chosen": null, "arm": opt(Err(arm)), "wait": opt(Err(wait))}),
+            Some(tried),
+        ),
+        SpatialStatus::Running => (json!({"chosen": null, "error": "search did not end"}), None),
+    };
+    let line = |o: &Value| {
+        match o["duration_s"].as_f64() {
+        Some(d) => format!(
+            "{d:.1} s ({}, hold {:.1} s, {} turns, joint travel {:.2} rad, residual {:.1e} rad, path margin {:.3e})",
+            o["kind"].as_str().unwrap_or("?"),
+            o["wait_s"].as_f64().unwrap_or(f64::NAN),
+            o["turns"],
+            o["joint_travel_rad"].as_f64().unwrap_or(f64::NAN),
+            o["residual_rad"].as_f64().unwrap_or(f64::NAN),
+            o["path_margin"].as_f64().unwrap_or(f64::NAN),
+        ),
+        None => format!("none ({})", o["reason"].as_str().unwrap_or("?")),
+    }
+    };
+    let summary = format!(
+        "reorientation from {quat0:?}: arm {}, wait {}; chosen: {}; best arm residual {:.2e} rad, search {secs:.1} s",
+        line(&body["arm"]),
+        line(&body["wait"]),
+        line(&body["chosen"]),
+        tried.map_or(f64::NAN, |t| t.best_residual_rad),
+    );
+    let mut out = json!({"quat0_wxyz": quat0, "q0_rad": q0.to_vec(), "search_s": secs,
+        "targets": targets.iter().map(|t| t.wxyz()).collect::<Vec<_>>(),
+        "limits": {"q_range_rad": [lo, hi], "rate_rad_s": v, "accel_rad_s2": a},
+        "tried": tried.map(|t| json!({
+            "targets_offered": t.targets_offered, "targets_kept": t.targets_kept,
+            "shapes": t.shapes, "wait_points": t.wait_points,
+            "integrations": t.integrations, "path_runs": t.path_runs,
+            "best_residual_rad": t.best_residual_rad,
+        })),
+        "summary": summary});
+    if let (Value::Object(o), Value::Object(b)) = (&mut out, body) {
+        o.extend(b);
+    }
+    Ok(out)
 }

@@ -646,6 +646,9 @@ fn plan_summary(r: &serde_json::Value, file: &std::path::Path) -> String {
                 .collect();
             s.push_str(&format!("best attitude (w, x, y, z): [{}]\n", q.join(", ")));
         }
+        if let Some(line) = r["reorientation"]["summary"].as_str() {
+            s.push_str(&format!("{line}\n"));
+        }
     }
     s.push_str(&format!("report: {}\n", file.display()));
     if let Some(files) = r["files"].as_array() {
