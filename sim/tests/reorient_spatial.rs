@@ -241,7 +241,7 @@ fn near_boundary(
     let rv = rotation_vector_between(&c.attitude, &f);
     let (axis, len) = (rv.normalize(), rv.norm());
     let at = |s: f64| Attitude::from_axis_angle(&axis, s).mul(&c.attitude);
-    let mut feasible = |p: &mut SpatialPlanner, a: &Attitude| p.evaluate(a, &mut []).unwrap().0;
+    let feasible = |p: &mut SpatialPlanner, a: &Attitude| p.evaluate(a, &mut []).unwrap().0;
     let (mut lo, mut hi) = (0.0, len);
     for _ in 0..12 {
         let mid = 0.5 * (lo + hi);

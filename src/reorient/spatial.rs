@@ -76,8 +76,8 @@
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
 use super::{
-    bad, margin_of, quintic_accel_unit, JointLimits, Kind, Reason, ReorientError, MIN_MOVE,
-    S1_MAX, S2_MAX, SAMPLES,
+    bad, margin_of, quintic_accel_unit, JointLimits, Kind, Reason, ReorientError, MIN_MOVE, S1_MAX,
+    S2_MAX, SAMPLES,
 };
 use crate::follow::{
     follow, join_state, split_state, Deriv, Deviation, FlowFault, FollowError, Ode, Outcome,
@@ -144,12 +144,8 @@ pub fn shapes() -> [LoopShape; SHAPES] {
             .copied()
             .unwrap_or(1);
         let mut quad = [0; 3];
-        let mut n = 0;
-        for j in (0..LOOP_JOINTS).filter(|j| *j != lead) {
-            if let Some(s) = quad.get_mut(n) {
-                *s = j;
-            }
-            n += 1;
+        for (slot, j) in quad.iter_mut().zip((0..LOOP_JOINTS).filter(|j| *j != lead)) {
+            *slot = j;
         }
         LoopShape {
             lead,
@@ -349,8 +345,8 @@ struct ManeuverFlow<'a, const N: usize> {
 impl<const N: usize, const D: usize> Ode<[f64; D]> for ManeuverFlow<'_, N> {
     fn eval(&mut self, tau: f64, x: &[f64; D]) -> Result<Deriv<[f64; D]>, FlowFault> {
         let fault = |e: FollowError| FlowFault::Error(e);
-        let (q, att) = split_state::<N, D>(x)
-            .map_err(|_| fault(FollowError::NonFiniteState { t: tau }))?;
+        let (q, att) =
+            split_state::<N, D>(x).map_err(|_| fault(FollowError::NonFiniteState { t: tau }))?;
         self.eval
             .update(self.model, &q)
             .map_err(|e| fault(FollowError::Eval(e)))?;
@@ -368,7 +364,8 @@ impl<const N: usize, const D: usize> Ode<[f64; D]> for ManeuverFlow<'_, N> {
         })
     }
     fn project(&self, tau: f64, x: &mut [f64; D]) -> Result<(), FollowError> {
-        let (q, att) = split_state::<N, D>(x).map_err(|_| FollowError::NonFiniteState { t: tau })?;
+        let (q, att) =
+            split_state::<N, D>(x).map_err(|_| FollowError::NonFiniteState { t: tau })?;
         if q.iter().any(|v| !v.is_finite()) {
             return Err(FollowError::NonFiniteState { t: tau });
         }
@@ -380,8 +377,8 @@ impl<const N: usize, const D: usize> Ode<[f64; D]> for ManeuverFlow<'_, N> {
     /// attitude.
     fn deviation(&mut self, tau: f64, x: &[f64; D]) -> Result<Deviation, FlowFault> {
         let fault = |e: FollowError| FlowFault::Error(e);
-        let (q, att) = split_state::<N, D>(x)
-            .map_err(|_| fault(FollowError::NonFiniteState { t: tau }))?;
+        let (q, att) =
+            split_state::<N, D>(x).map_err(|_| fault(FollowError::NonFiniteState { t: tau }))?;
         self.eval
             .update(self.model, &q)
             .map_err(|e| fault(FollowError::Eval(e)))?;
@@ -788,7 +785,13 @@ impl<'a, const N: usize, const D: usize> SpatialReorienter<'a, N, D> {
         Ok(true)
     }
 
-    fn line(&self, kind: Kind, q_end: [f64; N], att_start: Attitude, target: Attitude) -> SpatialManeuver<N> {
+    fn line(
+        &self,
+        kind: Kind,
+        q_end: [f64; N],
+        att_start: Attitude,
+        target: Attitude,
+    ) -> SpatialManeuver<N> {
         let mut m = SpatialManeuver {
             kind,
             q_start: self.q0,
@@ -986,9 +989,14 @@ impl<'a, const N: usize, const D: usize> SpatialReorienter<'a, N, D> {
     }
 
     /// Newton's method on `beta` for one (target, shape).
-    fn try_candidate(&mut self, c: Cand) -> Result<Result<SpatialVerified<N>, Reason>, ReorientError> {
-        let (Some(t), Some(sh)) = (self.targets.get(c.target).copied(), shapes().get(c.shape).copied())
-        else {
+    fn try_candidate(
+        &mut self,
+        c: Cand,
+    ) -> Result<Result<SpatialVerified<N>, Reason>, ReorientError> {
+        let (Some(t), Some(sh)) = (
+            self.targets.get(c.target).copied(),
+            shapes().get(c.shape).copied(),
+        ) else {
             return Ok(Err(Reason::Unreachable));
         };
         let base = self.line(Kind::Arm, t.q, self.att0, t.att);
@@ -1017,7 +1025,9 @@ impl<'a, const N: usize, const D: usize> SpatialReorienter<'a, N, D> {
             let mut jac = Matrix3::zeros();
             for col in 0..3 {
                 let mut b = beta;
-                b[col] += FD_STEP;
+                if let Some(x) = b.get_mut(col) {
+                    *x += FD_STEP;
+                }
                 let Some(ep) = self.residual(&with(&b))? else {
                     return Ok(Err(Reason::MarginBreach));
                 };
