@@ -143,7 +143,7 @@ impl Ground {
         let t = self.telemetry.last()?;
         Some(format!(
             "[{case}] t {:7.2} s  tick {:6}  t_plan {:7.2} s  S {:12.5e} (S0 {:9.3e})  margin {:7}  mode {:7}  fault {}",
-            t.t_ns as f64 * 1e-9,
+            flight_time(t),
             t.tick,
             t.t_plan,
             t.s,
@@ -172,7 +172,7 @@ fn mode_change_line(from: Option<u32>, t: &Telemetry, s_unit: &str) -> Option<St
     };
     Some(format!(
         "t {:7.2} s  tick {:6}  mode {} -> {}{what}  S {:.4e} {s_unit} (S0 {:.3e})",
-        t.t_ns as f64 * 1e-9,
+        flight_time(t),
         t.tick,
         from.map_or("-", mode_name),
         mode_name(t.exec_mode),
@@ -199,7 +199,7 @@ pub fn write_csv(path: &Path, tm: &[Telemetry], n: usize) -> Result<(), String> 
             s,
             "{},{:.9},{},{:e},{:e},{:e},{},{},{}",
             t.tick,
-            t.t_ns as f64 * 1e-9,
+            flight_time(t),
             t.state_seq,
             t.s,
             t.s_rate,
@@ -265,7 +265,7 @@ fn stop_intervals(tm: &[&Telemetry]) -> Vec<(f64, f64)> {
     let mut out = Vec::new();
     let mut start = None;
     for t in tm {
-        let x = t.t_ns as f64 * 1e-9;
+        let x = flight_time(t);
         let stopping = t.exec_mode == 2 || t.exec_mode == 3;
         match (stopping, start) {
             (true, None) => start = Some(x),
@@ -277,7 +277,7 @@ fn stop_intervals(tm: &[&Telemetry]) -> Vec<(f64, f64)> {
         }
     }
     if let (Some(s), Some(t)) = (start, tm.last()) {
-        out.push((s, t.t_ns as f64 * 1e-9));
+        out.push((s, flight_time(t)));
     }
     out
 }
@@ -292,7 +292,7 @@ fn instants(case: &Case, tm: &[&Telemetry], events: &[Event]) -> Vec<VLine> {
     for t in tm {
         let m = t.exec_mode;
         if last.is_some_and(|l| l != m) {
-            let x = t.t_ns as f64 * 1e-9;
+            let x = flight_time(t);
             let (what, color) = match m {
                 2 => ("Stop begins".to_string(), PALETTE[4]),
                 3 => (
@@ -334,12 +334,18 @@ fn yaw_deg(q: &[f64; 4]) -> f64 {
         .to_degrees()
 }
 
-/// Writes into `dir`: `s.svg` (S(t), S0 with its safe side shaded, stop and
-/// replan stretches shaded, mode changes and the fault marked),
-/// `attitude.svg` (planar: base yaw in degrees, unwrapped; spatial: the
-/// quaternion), `rates.svg` (commanded joint rates) and `ee_path.svg`
-/// (end-effector path, the flown one over the planned one, start and end
-/// marked; the spatial case in the x-y and x-z projections).
+/// Flight time (s) of a record.
+fn flight_time(r: &Telemetry) -> f64 {
+    r.t_ns as f64 * 1e-9
+}
+
+/// Size (px) of each time plot.
+const TIME_PLOT_SIZE: (u32, u32) = (1160, 540);
+
+/// Writes into `dir`: `s.svg` ([`s_plot`]), `attitude.svg`
+/// ([`attitude_plot`]), `rates.svg` ([`rates_plot`]) and `ee_path.svg`
+/// ([`write_ee_path`]), the records taken in tick order and the mode
+/// changes ([`instants`]) marked on every time plot.
 ///
 /// # Errors
 /// Plot or file errors.
@@ -351,52 +357,54 @@ pub fn write_plots(
 ) -> Result<(), String> {
     let mut rows: Vec<&Telemetry> = tm.iter().collect();
     rows.sort_by_key(|t| t.tick);
-    let t = |r: &Telemetry| r.t_ns as f64 * 1e-9;
-    let size = (1160, 540);
     let marks = instants(case, &rows, events);
+    for (file, plot) in [
+        ("s.svg", s_plot(case, &rows, marks.clone())),
+        ("attitude.svg", attitude_plot(case, &rows, marks.clone())),
+        ("rates.svg", rates_plot(case, &rows, marks)),
+    ] {
+        line_plot(&dir.join(file), &plot, TIME_PLOT_SIZE).map_err(|e| format!("{file}: {e}"))?;
+    }
+    write_ee_path(&dir.join("ee_path.svg"), case, &rows)
+}
+
+/// `S(t)` with the `S0` line and its safe side shaded, the Stop and Replan
+/// stretches shaded and the mode changes `marks` drawn.
+fn s_plot(case: &Case, rows: &[&Telemetry], marks: Vec<VLine>) -> LinePlot {
     let unit = case.s_unit();
-    let s_plot = LinePlot {
+    LinePlot {
         title: format!("{}: singularity measure S", case.name),
         x_label: "flight time (s)".into(),
         y_label: format!("S ({unit})"),
-        series: vec![series("S", 0, rows.iter().map(|r| (t(r), r.s)).collect())],
+        series: vec![series(
+            "S",
+            0,
+            rows.iter().map(|r| (flight_time(r), r.s)).collect(),
+        )],
         hline: Some(HLine {
             y: case.s0,
             label: format!("S0 = {:e} {unit}", case.s0),
         }),
         safe: Side::of_margin(case.s0),
         safe_label: format!("safe side: S {} S0", if case.s0 > 0.0 { ">" } else { "<" }),
-        shaded: stop_intervals(&rows),
+        shaded: stop_intervals(rows),
         shaded_label: "in Stop or Replan mode".into(),
         shaded_color: Some([255, 170, 80]),
-        vlines: marks.clone(),
+        vlines: marks,
         ..Default::default()
-    };
-    let att = if case.is_planar() {
-        // unwrapped, so that a turn through 180 deg reads as one curve
-        let mut prev: Option<f64> = None;
-        let mut off = 0.0;
-        let pts = rows
-            .iter()
-            .map(|r| {
-                let y = yaw_deg(&r.quat_wxyz);
-                if let Some(p) = prev {
-                    if y - p > 180.0 {
-                        off -= 360.0;
-                    } else if p - y > 180.0 {
-                        off += 360.0;
-                    }
-                }
-                prev = Some(y);
-                (t(r), y + off)
-            })
-            .collect();
+    }
+}
+
+/// The base attitude: planar cases the yaw ([`unwrapped_yaw_deg`]), spatial
+/// ones the quaternion components.
+fn attitude_plot(case: &Case, rows: &[&Telemetry], marks: Vec<VLine>) -> LinePlot {
+    if case.is_planar() {
         LinePlot {
             title: format!("{}: base attitude (yaw about z)", case.name),
             x_label: "flight time (s)".into(),
             y_label: "base yaw theta0 (deg)".into(),
-            series: vec![series("theta0", 0, pts)],
-            vlines: marks.clone(),
+            series: vec![series("theta0", 0, unwrapped_yaw_deg(rows))],
+            vlines: marks,
             ..Default::default()
         }
     } else {
@@ -410,15 +418,43 @@ pub fn write_plots(
                     series(
                         &format!("q_{}", names[k]),
                         k,
-                        rows.iter().map(|r| (t(r), r.quat_wxyz[k])).collect(),
+                        rows.iter()
+                            .map(|r| (flight_time(r), r.quat_wxyz[k]))
+                            .collect(),
                     )
                 })
                 .collect(),
-            vlines: marks.clone(),
+            vlines: marks,
             ..Default::default()
         }
-    };
-    let rates = LinePlot {
+    }
+}
+
+/// Base yaw (deg) over flight time, unwrapped: a jump of more than 180 deg
+/// between records is taken as a turn through ±180 deg, so that such a turn
+/// reads as one curve.
+fn unwrapped_yaw_deg(rows: &[&Telemetry]) -> Vec<(f64, f64)> {
+    let mut prev: Option<f64> = None;
+    let mut off = 0.0;
+    rows.iter()
+        .map(|r| {
+            let y = yaw_deg(&r.quat_wxyz);
+            if let Some(p) = prev {
+                if y - p > 180.0 {
+                    off -= 360.0;
+                } else if p - y > 180.0 {
+                    off += 360.0;
+                }
+            }
+            prev = Some(y);
+            (flight_time(r), y + off)
+        })
+        .collect()
+}
+
+/// The commanded joint rates, one series per joint.
+fn rates_plot(case: &Case, rows: &[&Telemetry], marks: Vec<VLine>) -> LinePlot {
+    LinePlot {
         title: format!("{}: commanded joint rates", case.name),
         x_label: "flight time (s)".into(),
         y_label: "joint rate (rad/s)".into(),
@@ -427,77 +463,28 @@ pub fn write_plots(
                 series(
                     &format!("qdot{}", k + 1),
                     k,
-                    rows.iter().map(|r| (t(r), r.qdot_cmd[k])).collect(),
+                    rows.iter()
+                        .map(|r| (flight_time(r), r.qdot_cmd[k]))
+                        .collect(),
                 )
             })
             .collect(),
         vlines: marks,
         ..Default::default()
-    };
-    for (file, plot) in [
-        ("s.svg", &s_plot),
-        ("attitude.svg", &att),
-        ("rates.svg", &rates),
-    ] {
-        line_plot(&dir.join(file), plot, size).map_err(|e| format!("{file}: {e}"))?;
     }
-    // end-effector path: planned first, flown on top, so that where a run
-    // stopped short of the plan is visible
-    let planned: Vec<[f64; 3]> = match case.plan() {
-        (Some(plan), _) => {
-            let d = plan.duration();
-            (0..=400)
-                .map(|i| {
-                    let p = plan.sample(d * f64::from(i) / 400.0).0;
-                    [p.r.x, p.r.y, p.r.z]
-                })
-                .collect()
-        }
-        _ => Vec::new(),
-    };
+}
+
+/// Writes the end-effector path to `path`: planar cases the x-y plane,
+/// spatial ones the x-y and x-z projections ([`ee_panel`]).
+///
+/// # Errors
+/// Plot or file errors.
+fn write_ee_path(path: &Path, case: &Case, rows: &[&Telemetry]) -> Result<(), String> {
+    let planned = planned_ee_path(case);
     let flown: Vec<[f64; 3]> = rows.iter().map(|r| r.r_e).collect();
-    let end_note = rows.last().map_or(String::new(), |r| {
-        format!(
-            "flight ended here: t = {:.2} s, mode {}{}",
-            t(r),
-            mode_name(r.exec_mode),
-            if r.fault_code != 0 {
-                format!(" ({})", fault_name(r.fault_code))
-            } else {
-                String::new()
-            }
-        )
-    });
-    let panel = |a: usize, b: usize, names: (&str, &str)| {
-        let pick = |v: &[[f64; 3]]| v.iter().map(|p| (p[a], p[b])).collect::<Vec<_>>();
-        let mut series_v = Vec::new();
-        if !planned.is_empty() {
-            series_v.push(series("planned (the plan as started)", 1, pick(&planned)));
-        }
-        series_v.push(series("flown (telemetry)", 0, pick(&flown)));
-        let mut markers = Vec::new();
-        if let (Some(s), Some(e)) = (flown.first(), flown.last()) {
-            markers.push(Marker {
-                at: (s[a], s[b]),
-                label: "start".into(),
-                color: PALETTE[2],
-            });
-            markers.push(Marker {
-                at: (e[a], e[b]),
-                label: end_note.clone(),
-                color: [110, 110, 110],
-            });
-        }
-        LinePlot {
-            title: format!("{}-{} projection", names.0, names.1),
-            x_label: format!("{} (m)", names.0),
-            y_label: format!("{} (m)", names.1),
-            series: series_v,
-            markers,
-            equal_axes: true,
-            ..Default::default()
-        }
-    };
+    let end = end_note(rows);
+    let panel =
+        |a: usize, b: usize, names: (&str, &str)| ee_panel(&planned, &flown, &end, (a, b), names);
     let title = format!(
         "{}: end-effector path (inertial, from the system CM)",
         case.name
@@ -510,6 +497,78 @@ pub fn write_plots(
             (1360, 620),
         )
     };
-    line_plots(&dir.join("ee_path.svg"), &title, &panels, size)
-        .map_err(|e| format!("ee_path.svg: {e}"))
+    line_plots(path, &title, &panels, size).map_err(|e| format!("ee_path.svg: {e}"))
+}
+
+/// The case's plan as started, sampled at 401 instants from 0 to its
+/// duration (m, inertial); empty when the case has no plan of its own.
+fn planned_ee_path(case: &Case) -> Vec<[f64; 3]> {
+    match case.plan() {
+        (Some(plan), _) => {
+            let d = plan.duration();
+            (0..=400)
+                .map(|i| {
+                    let p = plan.sample(d * f64::from(i) / 400.0).0;
+                    [p.r.x, p.r.y, p.r.z]
+                })
+                .collect()
+        }
+        _ => Vec::new(),
+    }
+}
+
+/// The label of the point where the flight ended: time, mode and fault.
+fn end_note(rows: &[&Telemetry]) -> String {
+    rows.last().map_or(String::new(), |r| {
+        format!(
+            "flight ended here: t = {:.2} s, mode {}{}",
+            flight_time(r),
+            mode_name(r.exec_mode),
+            if r.fault_code != 0 {
+                format!(" ({})", fault_name(r.fault_code))
+            } else {
+                String::new()
+            }
+        )
+    })
+}
+
+/// One projection `(a, b)` (axis indices) of the end-effector path: the
+/// planned path first, the flown one on top (so that where a run stopped
+/// short of the plan is visible), its start and end marked.
+fn ee_panel(
+    planned: &[[f64; 3]],
+    flown: &[[f64; 3]],
+    end_note: &str,
+    (a, b): (usize, usize),
+    names: (&str, &str),
+) -> LinePlot {
+    let pick = |v: &[[f64; 3]]| v.iter().map(|p| (p[a], p[b])).collect::<Vec<_>>();
+    let mut series_v = Vec::new();
+    if !planned.is_empty() {
+        series_v.push(series("planned (the plan as started)", 1, pick(planned)));
+    }
+    series_v.push(series("flown (telemetry)", 0, pick(flown)));
+    let mut markers = Vec::new();
+    if let (Some(s), Some(e)) = (flown.first(), flown.last()) {
+        markers.push(Marker {
+            at: (s[a], s[b]),
+            label: "start".into(),
+            color: PALETTE[2],
+        });
+        markers.push(Marker {
+            at: (e[a], e[b]),
+            label: end_note.into(),
+            color: [110, 110, 110],
+        });
+    }
+    LinePlot {
+        title: format!("{}-{} projection", names.0, names.1),
+        x_label: format!("{} (m)", names.0),
+        y_label: format!("{} (m)", names.1),
+        series: series_v,
+        markers,
+        equal_axes: true,
+        ..Default::default()
+    }
 }
