@@ -1601,112 +1601,174 @@ struct Walk {
 }
 
 /// Walks the tree from the root, with the joints' origins, axes, limits
-/// and locks.
+/// and locks: every link placed in its body, the moving joints collected.
+/// A body may carry several moving joints here (a branching tree, or a
+/// gripper's fingers); that is reported once every structural check has
+/// passed.
 fn walk_tree(
     tree: &Tree<'_>,
     facts: &XmlFacts,
     lock_of: &[Option<f64>],
     warnings: &mut Vec<Warning>,
 ) -> Result<Walk, LoadError> {
-    let (robot, link_index, children, root) =
-        (tree.robot, &tree.link_index, &tree.children, tree.root);
-    // Walk the tree from the root: place every link in its body, collect the
-    // moving joints. A body may carry several moving joints here (a
-    // branching tree, or a gripper's fingers); that is reported once every
-    // structural check has passed.
-    let mut placement: Vec<Option<Placement>> = vec![None; robot.links.len()];
-    placement[root] = Some(Placement {
-        body: 0,
-        pose: Pose::IDENTITY,
-    });
-    let mut moving_from_body: Vec<Vec<usize>> = vec![Vec::new()];
-    let mut raw_joints: Vec<Option<RawJoint>> = vec![None];
-    let mut body_links: Vec<Vec<String>> = vec![vec![robot.links[root].name.clone()]];
-    let mut limits: Vec<Option<(f64, f64)>> = vec![None; robot.joints.len()];
-    let mut stack = vec![root];
+    let mut walk = Walk::at_root(tree);
+    let mut stack = vec![tree.root];
     while let Some(li) = stack.pop() {
-        let Some(here) = placement[li] else {
+        let Some(here) = walk.placement[li] else {
             continue;
         };
-        for &ji in &children[li] {
-            let j = &robot.joints[ji];
-            let ci = link_index
-                .get(j.child.link.as_str())
-                .copied()
-                .ok_or_else(|| LoadError::UnknownLink {
-                    joint: j.name.clone(),
-                    link: j.child.link.clone(),
-                })?;
+        for &ji in &tree.children[li] {
+            let j = &tree.robot.joints[ji];
+            let ci = child_link(tree, j)?;
             let el = || format!("joint '{}' <origin>", j.name);
             let (r, t) = origin_of(&j.origin, &el)?;
-            use urdf_rs::JointType as T;
             let joint_pose = here.pose.then(&r, &t);
-            let fixed_at = |pose: Pose| Placement {
-                body: here.body,
-                pose,
-            };
-            let (child_place, new_body) = match j.joint_type {
-                T::Fixed => (fixed_at(joint_pose), false),
-                T::Revolute | T::Continuous | T::Prismatic => {
-                    let axis = unit_axis(j, warnings)?;
-                    limits[ji] = joint_limits(j, facts, warnings, lock_of[ji].is_some())?;
-                    match lock_of[ji] {
-                        Some(v) => {
-                            if let Some((lo, hi)) = limits[ji] {
-                                if !(lo..=hi).contains(&v) {
-                                    return Err(LoadError::LockOutOfLimits {
-                                        joint: j.name.clone(),
-                                        value: v,
-                                        lower: lo,
-                                        upper: hi,
-                                    });
-                                }
-                            }
-                            let pose = if j.joint_type == T::Prismatic {
-                                joint_pose.then(&Mat3::identity(), &(axis * v))
-                            } else {
-                                joint_pose.then(&rot_axis_angle(&axis, v), &Vec3::zeros())
-                            };
-                            (fixed_at(pose), false)
-                        }
-                        None => {
-                            moving_from_body[here.body].push(ji);
-                            let body = moving_from_body.len();
-                            moving_from_body.push(Vec::new());
-                            raw_joints.push(Some((joint_pose.t, joint_pose.r, axis)));
-                            (
-                                Placement {
-                                    body,
-                                    pose: Pose::IDENTITY,
-                                },
-                                true,
-                            )
-                        }
-                    }
-                }
-                T::Floating => return Err(unsupported(j, "floating")),
-                T::Planar => return Err(unsupported(j, "planar")),
-                T::Spherical => return Err(unsupported(j, "spherical")),
-            };
-            if new_body {
-                body_links.push(vec![j.child.link.clone()]);
-            } else {
-                body_links[here.body].push(j.child.link.clone());
-            }
-            placement[ci] = Some(child_place);
+            let step = joint_step(j, joint_pose, facts, lock_of[ji], warnings)?;
+            walk.limits[ji] = step.limits;
+            walk.place(here.body, ji, ci, &j.child.link, step.child);
             stack.push(ci);
         }
     }
-    if let Some(i) = placement.iter().position(Option::is_none) {
-        return Err(LoadError::Unreachable(robot.links[i].name.clone()));
+    if let Some(i) = walk.placement.iter().position(Option::is_none) {
+        return Err(LoadError::Unreachable(tree.robot.links[i].name.clone()));
+    }
+    Ok(walk)
+}
+
+impl Walk {
+    /// The root link alone, at the origin of body 0.
+    fn at_root(tree: &Tree<'_>) -> Self {
+        let robot = tree.robot;
+        let mut placement: Vec<Option<Placement>> = vec![None; robot.links.len()];
+        placement[tree.root] = Some(Placement {
+            body: 0,
+            pose: Pose::IDENTITY,
+        });
+        Walk {
+            placement,
+            moving_from_body: vec![Vec::new()],
+            raw_joints: vec![None],
+            body_links: vec![vec![robot.links[tree.root].name.clone()]],
+            limits: vec![None; robot.joints.len()],
+        }
     }
 
-    Ok(Walk {
-        placement,
-        moving_from_body,
-        raw_joints,
-        body_links,
-        limits,
+    /// Places link `ci` (named `link`), the child of joint `ji` on body
+    /// `parent`: rigidly in `parent`, or at the origin of a new body that
+    /// the joint moves.
+    fn place(&mut self, parent: usize, ji: usize, ci: usize, link: &str, child: Child) {
+        let place = match child {
+            Child::Rigid(pose) => {
+                self.body_links[parent].push(link.to_string());
+                Placement { body: parent, pose }
+            }
+            Child::Moved { joint_pose, axis } => {
+                self.moving_from_body[parent].push(ji);
+                let body = self.moving_from_body.len();
+                self.moving_from_body.push(Vec::new());
+                self.raw_joints
+                    .push(Some((joint_pose.t, joint_pose.r, axis)));
+                self.body_links.push(vec![link.to_string()]);
+                Placement {
+                    body,
+                    pose: Pose::IDENTITY,
+                }
+            }
+        };
+        self.placement[ci] = Some(place);
+    }
+}
+
+/// Where a joint puts its child link, in the frame of the parent's body.
+enum Child {
+    /// Rigidly in the parent's body (a fixed or a locked joint), at this pose.
+    Rigid(Pose),
+    /// At the origin of a new body, moved by the joint at `joint_pose`
+    /// about (or along) `axis`.
+    Moved {
+        /// The joint frame in the parent body's frame.
+        joint_pose: Pose,
+        /// Unit axis in the joint frame.
+        axis: Vec3,
+    },
+}
+
+/// What one joint does: where its child goes, and its limits (moving
+/// joints).
+struct JointStep {
+    child: Child,
+    limits: Option<(f64, f64)>,
+}
+
+/// The index of the child link of `j`.
+fn child_link(tree: &Tree<'_>, j: &urdf_rs::Joint) -> Result<usize, LoadError> {
+    tree.link_index
+        .get(j.child.link.as_str())
+        .copied()
+        .ok_or_else(|| LoadError::UnknownLink {
+            joint: j.name.clone(),
+            link: j.child.link.clone(),
+        })
+}
+
+/// Reads joint `j` at `joint_pose` (its frame in the parent body's frame):
+/// a fixed joint keeps the child in the parent's body; a moving one reads
+/// its axis and limits, and is either held at its `lock` value
+/// ([`locked_pose`]) or moves a new body; the other kinds are refused.
+fn joint_step(
+    j: &urdf_rs::Joint,
+    joint_pose: Pose,
+    facts: &XmlFacts,
+    lock: Option<f64>,
+    warnings: &mut Vec<Warning>,
+) -> Result<JointStep, LoadError> {
+    use urdf_rs::JointType as T;
+    match j.joint_type {
+        T::Fixed => Ok(JointStep {
+            child: Child::Rigid(joint_pose),
+            limits: None,
+        }),
+        T::Revolute | T::Continuous | T::Prismatic => {
+            let axis = unit_axis(j, warnings)?;
+            let limits = joint_limits(j, facts, warnings, lock.is_some())?;
+            let child = match lock {
+                Some(v) => Child::Rigid(locked_pose(j, joint_pose, &axis, v, limits)?),
+                None => Child::Moved { joint_pose, axis },
+            };
+            Ok(JointStep { child, limits })
+        }
+        T::Floating => Err(unsupported(j, "floating")),
+        T::Planar => Err(unsupported(j, "planar")),
+        T::Spherical => Err(unsupported(j, "spherical")),
+    }
+}
+
+/// The pose of the child of moving joint `j` held at `v` (rad, or m for a
+/// prismatic joint): `joint_pose` then the joint's motion by `v`.
+///
+/// # Errors
+/// [`LoadError::LockOutOfLimits`] for a `v` outside the joint's `limits`.
+fn locked_pose(
+    j: &urdf_rs::Joint,
+    joint_pose: Pose,
+    axis: &Vec3,
+    v: f64,
+    limits: Option<(f64, f64)>,
+) -> Result<Pose, LoadError> {
+    if let Some((lo, hi)) = limits {
+        if !(lo..=hi).contains(&v) {
+            return Err(LoadError::LockOutOfLimits {
+                joint: j.name.clone(),
+                value: v,
+                lower: lo,
+                upper: hi,
+            });
+        }
+    }
+    Ok(if j.joint_type == urdf_rs::JointType::Prismatic {
+        joint_pose.then(&Mat3::identity(), &(axis * v))
+    } else {
+        joint_pose.then(&rot_axis_angle(axis, v), &Vec3::zeros())
     })
 }
 
