@@ -33,45 +33,39 @@ fn rod(m: f64, l: f64, axis: usize) -> Mat3 {
     Mat3::from_diagonal(&d)
 }
 
-/// The spatial6 arm with its upper arm split by a roll joint (axis x): 7
-/// joints, 500 kg base.
-fn arm7_model() -> RobotModel<7> {
-    let (x, y, z) = (Vec3::x(), Vec3::y(), Vec3::z());
-    let i = Mat3::identity();
-    #[rustfmt::skip]
-    let base_inertia = Mat3::new(
-        80.0, 2.0, -1.5,
-        2.0, 95.0, 0.0,
-        -1.5, 0.0, 70.0,
-    );
-    let base = (500.0, Vec3::new(0.02, -0.01, 0.0), base_inertia);
-    let joints = [
-        (Vec3::new(0.3, 0.2, 0.7), i, z),
-        (Vec3::new(0.0, 0.0, 0.3), i, y),
-        (Vec3::new(0.7, 0.0, 0.0), i, x),
-        (Vec3::new(0.7, 0.0, 0.0), i, y),
-        (Vec3::new(1.2, 0.0, 0.0), i, x),
-        (Vec3::new(0.0, 0.0, 0.0), i, y),
-        (Vec3::new(0.0, 0.0, 0.0), i, x),
-    ];
-    let links = [
-        (15.0, Vec3::new(0.0, 0.0, 0.15), rod(15.0, 0.3, 2)),
-        (15.0, Vec3::new(0.35, 0.0, 0.0), rod(15.0, 0.7, 0)),
-        (15.0, Vec3::new(0.35, 0.0, 0.0), rod(15.0, 0.7, 0)),
-        (22.0, Vec3::new(0.6, 0.0, 0.02), rod(22.0, 1.2, 0)),
-        (4.0, Vec3::new(0.05, 0.0, 0.0), rod(4.0, 0.1, 0)),
-        (4.0, Vec3::new(0.08, 0.01, 0.0), rod(4.0, 0.16, 0)),
-        (3.0, Vec3::new(0.12, 0.0, 0.0), rod(3.0, 0.24, 0)),
-    ];
-    let ee = (Vec3::new(0.25, 0.0, 0.0), i);
-    RobotModel::try_from_parts(base, joints, links, ee).expect("7-joint model")
-}
-
 fn arm7() -> SpatialArm<7> {
-    SpatialArm::try_new(arm7_model(), Task::FULL).expect("full task")
+    SpatialArm::try_new(spatial7_roll(), Task::FULL).expect("full task")
 }
 
 const Q7: [f64; 7] = [0.2, 0.5, 0.1, -1.0, 0.3, 0.8, 0.1];
+
+/// The 7-joint arm with its roll at zero is the spatial6 arm: the same
+/// end-effector pose, the same inertia `D` and mass.
+#[test]
+fn the_seven_joint_arm_at_zero_roll_is_spatial6() {
+    let m6 = dsguard::robots::spatial6().unwrap();
+    let q6 = [0.2, 0.5, -1.0, 0.3, 0.8, 0.1];
+    let q7 = [q6[0], q6[1], 0.0, q6[2], q6[3], q6[4], q6[5]];
+    let mut e6 = Evaluation::<6>::without_task();
+    e6.update(&m6, &q6).unwrap();
+    let mut e7 = Evaluation::<7>::without_task();
+    e7.update(&spatial7_roll(), &q7).unwrap();
+    let d_err = (e7.d() - e6.d()).norm() / e6.d().norm();
+    assert!(d_err < 1e-12, "D differs by {d_err:e} (relative)");
+    let (k6, k7) = (e6.kinematics(), e7.kinematics());
+    assert!((k7.p_e - k6.p_e).norm() < 1e-12, "{} vs {}", k7.p_e, k6.p_e);
+    assert!((k7.rot_e_base - k6.rot_e_base).norm() < 1e-12);
+    assert!((spatial7_roll().total_mass() - m6.total_mass()).abs() < 1e-12);
+    // a roll turns the forearm (its CM off the roll axis): D changes
+    let mut rolled = Evaluation::<7>::without_task();
+    rolled
+        .update(
+            &spatial7_roll(),
+            &[q6[0], q6[1], 0.7, q6[2], q6[3], q6[4], q6[5]],
+        )
+        .unwrap();
+    assert!((rolled.d() - e6.d()).norm() / e6.d().norm() > 1e-6);
+}
 
 fn s_at<const N: usize, A: Arm<N>>(arm: &A, q: &[f64; N]) -> f64 {
     let mut a = arm.clone();
@@ -140,7 +134,7 @@ fn seven_joint_arm_flies_a_line_to_done_above_s0() {
     let tm = b.hal.tm.last.expect("telemetry");
     let mut e = Evaluation::<7>::with_task(Task::FULL).unwrap();
     let q_meas = *b.q_hist.get(b.q_hist.len() - 2).expect("history");
-    e.update(&arm7_model(), &q_meas).unwrap();
+    e.update(&spatial7_roll(), &q_meas).unwrap();
     let rel = (tm.s - e.measures().s).abs() / e.measures().s;
     assert!(
         rel < 1e-12,
@@ -157,15 +151,15 @@ fn null_space_climb_ends_higher_at_the_same_pose() {
     // the documented gain scale: c / |grad S| with c = 0.2 rad/s
     let e = {
         let mut e = Evaluation::<7>::with_task(Task::FULL).unwrap();
-        e.update(&arm7_model(), &Q7).unwrap();
+        e.update(&spatial7_roll(), &Q7).unwrap();
         e
     };
-    let g = measure_gradient(&e, &arm7_model(), &Q7, GRADIENT_STEP).unwrap();
+    let g = measure_gradient(&e, &spatial7_roll(), &Q7, GRADIENT_STEP).unwrap();
     let g_norm = g.iter().map(|v| v * v).sum::<f64>().sqrt();
     assert!(g_norm > 0.0);
     let gain = 0.2 / g_norm;
     let plain = fly(arm7(), Q7, s0, 0.0, turn_line(), 1500);
-    let climbing = ClimbingArm::climbing(arm7_model(), Task::FULL).unwrap();
+    let climbing = ClimbingArm::climbing(spatial7_roll(), Task::FULL).unwrap();
     let climb = fly(climbing, Q7, s0, gain, turn_line(), 1500);
     assert_eq!(plain.exec.mode(), Mode::Done, "{:?}", plain.exec.fault());
     assert_eq!(climb.exec.mode(), Mode::Done, "{:?}", climb.exec.fault());
@@ -197,7 +191,7 @@ fn outward7(q: &[f64; 7], base: &Attitude) -> Vec3 {
     arm.update(q).unwrap();
     let p = arm.ee_pose(base).r;
     let mut e = Evaluation::<7>::with_task(Task::FULL).unwrap();
-    e.update(&arm7_model(), q).unwrap();
+    e.update(&spatial7_roll(), q).unwrap();
     let k = e.kinematics();
     let shoulder = base.rotation() * (k.o_joint_base[1] - k.c_base);
     (p - shoulder).normalize()
@@ -374,7 +368,7 @@ fn task_and_margin_rules_refused_at_construction() {
     let mut cfg = config(1.0, lim, Vec3::zeros());
     for g in [-1e-3, f64::NAN] {
         cfg.null_gain = g;
-        let climbing = ClimbingArm::climbing(arm7_model(), Task::FULL).unwrap();
+        let climbing = ClimbingArm::climbing(spatial7_roll(), Task::FULL).unwrap();
         assert!(matches!(
             Executive::new(cfg, climbing),
             Err(ConfigError::Gain { .. })

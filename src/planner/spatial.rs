@@ -172,6 +172,28 @@ pub struct SpatialMap<const N: usize = 6> {
 }
 
 impl<const N: usize> SpatialMap<N> {
+    /// The map of a grid of `n` attitudes before any is evaluated: nothing
+    /// reached, found or evaluated yet.
+    ///
+    /// # Errors
+    /// [`PlanError::BadParameter`] (`n` out of `1..=MAX_GRID`).
+    pub fn empty(n: u32) -> Result<Self, PlanError> {
+        if n == 0 || n > MAX_GRID {
+            return Err(PlanError::BadParameter {
+                name: "n",
+                value: f64::from(n),
+            });
+        }
+        Ok(SpatialMap {
+            samples: n,
+            reachable: 0,
+            feasible: 0,
+            best_grid: None,
+            best: None,
+            evaluations: 0,
+        })
+    }
+
     /// Share of the grid that is feasible.
     pub fn feasible_fraction(&self) -> f64 {
         if self.samples == 0 {
@@ -419,20 +441,7 @@ impl<'a, const N: usize, const D: usize> SpatialPlanner<'a, N, D> {
         refine: &Refine,
         mut on_sample: impl FnMut(u32, &Candidate<N>),
     ) -> Result<SpatialMap<N>, PlanError> {
-        if n == 0 || n > MAX_GRID {
-            return Err(PlanError::BadParameter {
-                name: "n",
-                value: f64::from(n),
-            });
-        }
-        let mut out = SpatialMap {
-            samples: n,
-            reachable: 0,
-            feasible: 0,
-            best_grid: None,
-            best: None,
-            evaluations: 0,
-        };
+        let mut out = SpatialMap::empty(n)?;
         for i in 0..n {
             let att = super_fibonacci(i, n);
             let (c, _) = self.evaluate(&att, &mut [])?;

@@ -41,7 +41,7 @@ use std::sync::mpsc;
 
 use dsguard::motion::NullSpace;
 use dsguard::planner::spatial::{
-    super_fibonacci, Candidate, Refine, SpatialMap, SpatialPlanner, SpatialProblem, MAX_GRID,
+    super_fibonacci, Candidate, Refine, SpatialMap, SpatialPlanner, SpatialProblem,
 };
 use dsguard::planner::PlanError;
 use dsguard::Task;
@@ -89,23 +89,10 @@ pub fn map_attitudes_in_chunks<const N: usize, const D: usize>(
     mut on_sample: impl FnMut(u32, &Candidate<N>),
 ) -> Result<SpatialMap<N>, PlanError> {
     let mut planner = SpatialPlanner::<N, D>::try_with_task(problem, task, null)?;
-    if n == 0 || n > MAX_GRID {
-        return Err(PlanError::BadParameter {
-            name: "n",
-            value: f64::from(n),
-        });
-    }
+    let mut out = SpatialMap::<N>::empty(n)?;
     let chunk = chunk.max(1);
     let chunks = n.div_ceil(chunk);
     let s0 = problem.s0;
-    let mut out = SpatialMap {
-        samples: n,
-        reachable: 0,
-        feasible: 0,
-        best_grid: None,
-        best: None,
-        evaluations: 0,
-    };
     let stop = AtomicBool::new(false);
     let (tx, rx) = mpsc::channel::<(u32, Chunk<'_, N, D>)>();
     let mut first_error = None;
@@ -219,6 +206,7 @@ mod tests {
     use dsguard::frames::{Attitude, Vec3};
     use dsguard::ik::IkLimits;
     use dsguard::path::SpatialLine;
+    use dsguard::planner::spatial::MAX_GRID;
     use dsguard::rotation::quat_from_rotation;
     use dsguard::{robots, Evaluation, RobotModel};
 
