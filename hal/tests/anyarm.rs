@@ -16,6 +16,7 @@
 
 mod common;
 
+use common::spatial7::spatial7_roll;
 use common::*;
 use dsguard::frames::{Attitude, Mat3, Vec3};
 use dsguard::genjac::{measure_gradient, Evaluation, GRADIENT_STEP};

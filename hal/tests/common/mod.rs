@@ -195,5 +195,3 @@ pub fn line(dx: f64, dy: f64, t_f: f64) -> PathSpec {
 }
 pub mod spatial7;
 pub mod toy;
-
-pub use spatial7::spatial7_roll;
