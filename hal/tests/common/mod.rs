@@ -193,4 +193,5 @@ pub fn line(dx: f64, dy: f64, t_f: f64) -> PathSpec {
         t_f,
     }
 }
+pub mod spatial7;
 pub mod toy;
