@@ -723,6 +723,31 @@ struct Candidate {
     t_move: f64,
 }
 
+/// Signed distance (rad) of `theta` from the ends of the arc
+/// `[lo, lo + len]`: positive inside, negative outside.
+fn arc_margin(lo: f64, len: f64, theta: f64) -> f64 {
+    let d = wrap_2pi(theta - lo);
+    if d <= len {
+        d.min(len - d)
+    } else {
+        -(d - len).min(TAU - d)
+    }
+}
+
+/// Signed distance (rad) of the yaw `theta` from the edge of `set`:
+/// positive inside an arc (distance to its nearer end), negative outside
+/// every arc (distance to the nearest one); `+inf` for the full circle,
+/// `-inf` for the empty set.
+pub fn set_margin(set: &FeasibleSet, theta: f64) -> f64 {
+    if set.is_full() {
+        return f64::INFINITY;
+    }
+    set.intervals()
+        .iter()
+        .map(|i| arc_margin(i.lo, i.len, theta))
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
 /// Target points per arc.
 const POINTS: u8 = 3;
 const MAX_CAND: usize = MAX_TARGETS * SHAPES.len() * POINTS as usize;
@@ -743,6 +768,35 @@ pub struct Reorienter<'a> {
     wait: Option<Result<Verified, Reason>>,
     integrations: u32,
     status: Status,
+}
+
+/// A [`Reorienter`]'s search state without its borrow of the planner
+/// ([`Reorienter::suspend`], [`Reorienter::resume`]): a caller that cannot
+/// keep the planner borrowed between slices (the flight executive, which
+/// owns the model and the path) stores this and rebuilds the planner for
+/// each slice. Resuming with a planner of a different problem is a logic
+/// error of the caller (the search then continues on that problem).
+#[derive(Clone, Debug)]
+pub struct Progress {
+    limits: JointLimits<3>,
+    settings: Settings,
+    q0: [f64; 3],
+    theta0: f64,
+    targets: heapless::Vec<Target, MAX_TARGETS>,
+    cands: heapless::Vec<Candidate, MAX_CAND>,
+    next: usize,
+    prepared: bool,
+    arm: Result<Verified, Reason>,
+    wait: Option<Result<Verified, Reason>>,
+    integrations: u32,
+    status: Status,
+}
+
+impl Progress {
+    /// The search's status when it was suspended.
+    pub fn status(&self) -> Status {
+        self.status
+    }
 }
 
 fn unit(j: usize, s: f64) -> [f64; 3] {
@@ -870,6 +924,44 @@ impl<'a> Reorienter<'a> {
         self.status
     }
 
+    /// The search state without the planner borrow ([`Progress`]).
+    pub fn suspend(self) -> Progress {
+        Progress {
+            limits: self.limits,
+            settings: self.settings,
+            q0: self.q0,
+            theta0: self.theta0,
+            targets: self.targets,
+            cands: self.cands,
+            next: self.next,
+            prepared: self.prepared,
+            arm: self.arm,
+            wait: self.wait,
+            integrations: self.integrations,
+            status: self.status,
+        }
+    }
+
+    /// Continues a suspended search with `planner` (the one it was started
+    /// with, rebuilt from the same problem).
+    pub fn resume(planner: &'a PlanarPlanner<'a>, p: Progress) -> Self {
+        Reorienter {
+            planner,
+            limits: p.limits,
+            settings: p.settings,
+            q0: p.q0,
+            theta0: p.theta0,
+            targets: p.targets,
+            cands: p.cands,
+            next: p.next,
+            prepared: p.prepared,
+            arm: p.arm,
+            wait: p.wait,
+            integrations: p.integrations,
+            status: p.status,
+        }
+    }
+
     /// `IK(theta, pose_0)` on the problem's elbow branch.
     fn q_at(&self, theta: f64) -> Option<[f64; 3]> {
         let p = self.planner.problem();
@@ -983,17 +1075,10 @@ impl<'a> Reorienter<'a> {
     /// Distance of `theta` from the ends of the nearest feasible target arc
     /// containing it (negative outside every arc).
     fn set_margin(&self, theta: f64) -> f64 {
-        let mut best = f64::NEG_INFINITY;
-        for t in self.targets.iter() {
-            let d = wrap_2pi(theta - t.lo);
-            let m = if d <= t.len {
-                d.min(t.len - d)
-            } else {
-                -(d - t.len).min(TAU - d)
-            };
-            best = best.max(m);
-        }
-        best
+        self.targets
+            .iter()
+            .map(|t| arc_margin(t.lo, t.len, theta))
+            .fold(f64::NEG_INFINITY, f64::max)
     }
 
     /// Joint angles within limits and margin positive at [`SAMPLES`] phase

@@ -178,6 +178,10 @@ pub mod reason {
     /// The clock did not advance for more than K ticks in a row while
     /// moving, so no sample can be judged fresh [ticks, K, clock ms, 0].
     pub const CLOCK: u32 = 14;
+    /// A reorientation maneuver ended with the base yaw outside the
+    /// feasible set by more than the tolerance [measured yaw rad,
+    /// predicted yaw rad, signed distance from the set rad, tolerance rad].
+    pub const REORIENT_MISSED: u32 = 15;
 }
 
 /// The wire form of a fault: its [`reason`] code and the four `values` of
@@ -253,6 +257,12 @@ pub fn encode_fault(f: &Fault) -> (u32, [f64; 4]) {
             v[2] = clock_ns as f64 * 1e-6;
             (reason::CLOCK, v)
         }
+        Fault::ReorientMissed {
+            yaw,
+            yaw_pred,
+            set_margin,
+            tol,
+        } => (reason::REORIENT_MISSED, [yaw, yaw_pred, set_margin, tol]),
     }
 }
 

@@ -40,6 +40,7 @@ use dsguard::motion::{self, MotionError, NullSpace, Rates};
 use dsguard::task::{Task, TaskError};
 
 use super::config::{Config, ConfigError};
+use super::reorient::{NoReorient, PlanarReorient, Reorientation};
 
 /// End-effector pose, inertial.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -52,6 +53,14 @@ pub struct Pose {
 
 /// What the executive and the replanner need from a robot model.
 pub trait Arm<const N: usize>: Clone {
+    /// The reorientation search this arm supports
+    /// ([`super::reorient::NoReorient`] when none).
+    type Reorient: Reorientation<N>;
+    /// The model as a three-joint planar model, for the reorientation
+    /// (`None` by default: not a three-joint planar arm).
+    fn planar_model3(&self) -> Option<PlanarModel<3>> {
+        None
+    }
     /// Evaluates configuration `q` (rad).
     ///
     /// # Errors
@@ -172,6 +181,7 @@ impl<const N: usize, const CLIMB: bool> SpatialArm<N, CLIMB> {
 }
 
 impl<const N: usize, const CLIMB: bool> Arm<N> for SpatialArm<N, CLIMB> {
+    type Reorient = NoReorient;
     fn update(&mut self, q: &[f64; N]) -> Result<(), EvalError> {
         self.eval.update(&self.model, q)
     }
@@ -259,6 +269,15 @@ impl<const N: usize> PlanarArm<N> {
 }
 
 impl<const N: usize> Arm<N> for PlanarArm<N> {
+    type Reorient = PlanarReorient<N>;
+    fn planar_model3(&self) -> Option<PlanarModel<3>> {
+        let m = self.model.model();
+        let (&[j0, j1, j2], &[l0, l1, l2]) = (m.joints().as_slice(), m.links().as_slice()) else {
+            return None;
+        };
+        let m3 = RobotModel::try_new(*m.base(), [j0, j1, j2], [l0, l1, l2], *m.ee()).ok()?;
+        PlanarModel::try_new(m3).ok()
+    }
     fn update(&mut self, q: &[f64; N]) -> Result<(), EvalError> {
         self.eval.update(&self.model, q)
     }

@@ -12,6 +12,7 @@ use dsguard::margin::{self, Assessment, MarginState};
 use super::arm::{pose_error, Arm, Pose};
 use super::fault::{ExternalCause, Fault, SingularStage, Staleness};
 use super::plan::Reference;
+use super::reorient::Reorientation;
 use super::replan::{JobStatus, ReplanInput};
 use super::{Executive, Mode, Sensed, TickCtx, STOP_PROBES};
 use crate::msg::event_kind;
@@ -269,6 +270,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         };
         self.counters.replans = self.counters.replans.saturating_add(1);
         self.replan_att = Some(att);
+        self.request_reorient(ctx, &js.q, &att, &plan);
         self.job.start(ReplanInput {
             q: js.q,
             att,
@@ -288,6 +290,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         match self.job.status() {
             JobStatus::Found(f) => {
                 self.job.cancel();
+                self.reorient.cancel();
                 // The plan starts at the pose measured when the search
                 // began. Holding its joints, the system has turned rigidly
                 // about its CM since (h != 0): turn the plan with it, so
@@ -305,6 +308,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                 self.start_plan(plan);
             }
             JobStatus::Failed(nf) => {
+                if self.take_reorient(ctx, att.as_ref().map(|(a, _)| a)) {
+                    return;
+                }
                 self.job.cancel();
                 let f = Fault::ReplanFailed {
                     tried: u32::from(nf.tried),

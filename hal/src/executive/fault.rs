@@ -164,6 +164,18 @@ pub enum Fault {
         /// The clock reading (ns).
         clock_ns: u64,
     },
+    /// A reorientation maneuver ended with the measured base yaw outside
+    /// the path's feasible set by more than the tolerance.
+    ReorientMissed {
+        /// Measured yaw (rad).
+        yaw: f64,
+        /// Predicted yaw (rad).
+        yaw_pred: f64,
+        /// Signed distance of the measured yaw from the set's edge (rad).
+        set_margin: f64,
+        /// The tolerance (rad).
+        tol: f64,
+    },
 }
 
 impl Fault {

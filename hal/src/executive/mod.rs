@@ -39,6 +39,7 @@ pub mod input;
 pub mod plan;
 pub mod predict;
 pub mod recorder;
+pub mod reorient;
 pub mod replan;
 pub mod requests;
 pub mod stop;
@@ -64,6 +65,7 @@ pub use input::MAX_READS;
 use input::{Books, Input};
 use plan::Plan;
 use recorder::PathRecorder;
+use reorient::{Flying, Reached, Reorientation, SearchStatus};
 use replan::{JobStatus, ReplanJob};
 pub use requests::PathSpec;
 use requests::Requests;
@@ -128,6 +130,9 @@ pub struct Executive<const N: usize, A: Arm<N>> {
     last_strategy: u32,
     replan_att: Option<Attitude>,
     job: ReplanJob<N, A>,
+    reorient: A::Reorient,
+    flying: Option<Flying>,
+    reached: Option<Reached>,
     seeded: bool,
 }
 
@@ -214,6 +219,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             addr_of_mut!((*p).last_pose).write(None);
             addr_of_mut!((*p).last_strategy).write(0);
             addr_of_mut!((*p).replan_att).write(None);
+            addr_of_mut!((*p).reorient).write(A::Reorient::idle());
+            addr_of_mut!((*p).flying).write(None);
+            addr_of_mut!((*p).reached).write(None);
             addr_of_mut!((*p).seeded).write(false);
             addr_of_mut!((*p).cfg).write(cfg);
             let e = slot.assume_init_mut();
@@ -241,6 +249,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                 last_strategy: _,
                 replan_att: _,
                 job: _,
+                reorient: _,
+                flying: _,
+                reached: _,
                 seeded: _,
             } = e;
             Ok(e)
@@ -291,6 +302,19 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     pub fn replan_status(&self) -> JobStatus {
         self.job.status()
     }
+    /// Status of the reorientation search ([`reorient`]); after a safe
+    /// abort, `Failed` says why it had no maneuver.
+    pub fn reorient_status(&self) -> SearchStatus {
+        self.reorient.status()
+    }
+    /// The reorientation maneuver being flown, if any.
+    pub fn flying(&self) -> Option<&Flying> {
+        self.flying.as_ref()
+    }
+    /// The checked end of the last reorientation maneuver, if any.
+    pub fn reorient_reached(&self) -> Option<Reached> {
+        self.reached
+    }
 
     /// Asks for `spec` to start from the pose measured at the next tick in
     /// `Standby` (ignored in other modes until they return to `Standby`).
@@ -328,6 +352,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     pub fn plan_slice(&mut self, budget: u32) -> JobStatus {
         if self.mode != Mode::Replan {
             return self.job.status();
+        }
+        if matches!(self.job.status(), JobStatus::Failed(_)) && self.reorient_slice() {
+            return JobStatus::Running;
         }
         self.job.step(&self.cfg.margin, &self.cfg.limits, budget)
     }
@@ -527,6 +554,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     fn follow(&mut self, ctx: &TickCtx, s: &Sensed<N>) -> [f64; N] {
         let mut target = [0.0; N];
         match self.mode {
+            Mode::Track if self.flying.is_some() => self.fly_maneuver(ctx, s, &mut target),
             Mode::Track => {
                 if let (Some(a), Some(p), Some((att, _))) = (s.assessment, s.pose, s.att) {
                     self.track(ctx, &a, &p, &att, &mut target);
@@ -685,6 +713,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     }
 
     fn start_plan(&mut self, plan: Plan) {
+        self.flying = None;
         self.plan = Some(plan);
         self.t_plan = 0.0;
         self.recorder.clear();

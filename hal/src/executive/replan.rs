@@ -21,6 +21,8 @@
 //!    start (by the reversal property this undoes the motion when `h = 0`;
 //!    the prediction checks it for the actual `h`), then a line or an arc
 //!    (sagitta 0, ±0.2, ±0.4 chord) from there to the goal.
+//! 4. [`Strategy::Reorient`]: when these three fail, the executive's own
+//!    search in [`super::reorient`] (this job reports `Failed` first).
 
 use core::mem::MaybeUninit;
 use core::ptr::addr_of_mut;
@@ -43,6 +45,9 @@ pub enum Strategy {
     NewPath = 2,
     /// Retreat along the executed path reversed, then a new path.
     Retreat = 3,
+    /// Reorient the base by an arm maneuver or a wait on the drift, then
+    /// the path again (after the others fail; [`super::reorient`]).
+    Reorient = 4,
 }
 
 const RETIME: [f64; 5] = [1.5, 2.0, 3.0, 4.0, 0.75];
@@ -317,6 +322,8 @@ impl<const N: usize, A: Arm<N>> ReplanJob<N, A> {
                     .is_ok();
                 Some(ok.then_some((plan, w as f64)))
             }
+            // searched by the executive's own job (`super::reorient`)
+            Strategy::Reorient => None,
             Strategy::Retreat => {
                 let frac = *RETREAT_ARC.get(i)?;
                 let Some(poly) = inp.executed else {
@@ -411,7 +418,7 @@ impl<const N: usize, A: Arm<N>> ReplanJob<N, A> {
         match self.strategy {
             Strategy::Retime => self.strategy = Strategy::NewPath,
             Strategy::NewPath => self.strategy = Strategy::Retreat,
-            Strategy::Retreat => {
+            Strategy::Retreat | Strategy::Reorient => {
                 self.status = JobStatus::Failed(NotFound {
                     tried: self.tried,
                     best_margin: self.best_margin,

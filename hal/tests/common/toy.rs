@@ -51,6 +51,7 @@ impl Toy {
 }
 
 impl Arm<3> for Toy {
+    type Reorient = dsguard_hal::executive::reorient::NoReorient;
     fn update(&mut self, q: &[f64; 3]) -> Result<(), EvalError> {
         if let Some(i) = q.iter().position(|v| !v.is_finite()) {
             return Err(EvalError::NonFiniteJoint(i as u8));

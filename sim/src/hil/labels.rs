@@ -18,7 +18,7 @@ pub type Field = (&'static str, &'static str);
 const NONE: Field = ("", "");
 
 /// Each fault reason code: its name and its four values.
-pub const FAULT_FIELDS: [(u32, &str, [Field; 4]); 14] = [
+pub const FAULT_FIELDS: [(u32, &str, [Field; 4]); 15] = [
     (
         reason::PREDICTED_BREACH,
         "PREDICTED_BREACH",
@@ -127,6 +127,16 @@ pub const FAULT_FIELDS: [(u32, &str, [Field; 4]); 14] = [
         "CLOCK",
         [("ticks", ""), ("K", ""), ("clock", "ms"), NONE],
     ),
+    (
+        reason::REORIENT_MISSED,
+        "REORIENT_MISSED",
+        [
+            ("yaw", "rad"),
+            ("predicted yaw", "rad"),
+            ("distance from the set", "rad"),
+            ("tolerance", "rad"),
+        ],
+    ),
 ];
 
 /// The fields of fault reason `code` (all unused for an unknown code).
@@ -193,6 +203,7 @@ pub fn strategy_name(s: u32) -> &'static str {
         1 => "retime",
         2 => "new path",
         3 => "retreat",
+        4 => "reorient",
         _ => "?",
     }
 }
