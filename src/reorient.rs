@@ -336,6 +336,17 @@ pub struct Settings {
     pub steps: u32,
     /// Local error tolerance of the maneuver integration.
     pub tol: f64,
+    /// Least worst margin `sign(S0)(S - S0)` (units of S, >= 0) of the path
+    /// run from the reached yaw; a candidate at or below it is rejected as
+    /// [`Reason::PathInfeasible`] (default 0: any positive margin). A flight
+    /// executive asks for more than its stop reserve, so that its monitor
+    /// does not stop the path flown after the maneuver.
+    pub min_path_margin: f64,
+    /// Least margin `sign(S0)(S - S0)` (units of S, >= 0) along the
+    /// maneuver, start included; at or below it a candidate is rejected as
+    /// [`Reason::MarginBreach`] (default 0). A flight executive asks for its
+    /// stop reserve, so that its monitor does not stop the maneuver.
+    pub min_margin: f64,
 }
 
 impl Default for Settings {
@@ -348,6 +359,8 @@ impl Default for Settings {
             max_wait: 7200.0,
             steps: 200,
             tol: 1e-11,
+            min_path_margin: 0.0,
+            min_margin: 0.0,
         }
     }
 }
@@ -501,6 +514,12 @@ impl Maneuver {
         (v1, v2)
     }
 
+    /// The shortest move of the line (no loop, `amp = 0`) meeting the rate
+    /// and acceleration limits `lim`, at least [`MIN_MOVE`].
+    pub fn line_time(&self, lim: &JointLimits<3>) -> f64 {
+        self.move_time(0.0, lim)
+    }
+
     /// The shortest move meeting the rate and acceleration limits for any
     /// amplitude up to `amp_max` (module documentation), at least [`MIN_MOVE`].
     fn move_time(&self, amp_max: f64, lim: &JointLimits<3>) -> f64 {
@@ -583,7 +602,8 @@ pub struct Integrated {
     pub steps: u32,
 }
 
-fn margin_of(s: f64, s0: f64) -> f64 {
+/// The signed margin `sign(S0)(S - S0)` (positive on the safe side).
+pub fn margin_of(s: f64, s0: f64) -> f64 {
     if s0 > 0.0 {
         s - s0
     } else {
@@ -835,6 +855,8 @@ impl<'a> Reorienter<'a> {
             ("max_move", settings.max_move, MIN_MOVE, 1e6),
             ("max_wait", settings.max_wait, 0.0, 1e7),
             ("tol", settings.tol, 1e-14, 1e-4),
+            ("min_path_margin", settings.min_path_margin, 0.0, 1e300),
+            ("min_margin", settings.min_margin, 0.0, 1e300),
         ] {
             if !(v.is_finite() && v >= lo && v <= hi) {
                 return Err(bad(name, v));
@@ -1134,7 +1156,7 @@ impl<'a> Reorienter<'a> {
             _ => return Ok(Err(Reason::Integration)),
         }
         min_margin = min_margin.min(run.node_margin);
-        if min_margin <= 0.0 {
+        if min_margin <= s.min_margin {
             return Ok(Err(Reason::MarginBreach));
         }
         let yaw_error = run.theta_end - m.theta_target;
@@ -1154,7 +1176,7 @@ impl<'a> Reorienter<'a> {
             return Ok(Err(Reason::PathInfeasible));
         }
         let (path_margin, _) = self.planner.worst_margin(run.theta_end)?;
-        if path_margin.is_nan() || path_margin <= 0.0 {
+        if path_margin.is_nan() || path_margin <= s.min_path_margin {
             return Ok(Err(Reason::PathInfeasible));
         }
         Ok(Ok(Verified {

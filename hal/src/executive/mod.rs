@@ -133,6 +133,7 @@ pub struct Executive<const N: usize, A: Arm<N>> {
     reorient: A::Reorient,
     flying: Option<Flying>,
     reached: Option<Reached>,
+    q_path_start: Option<[f64; N]>,
     seeded: bool,
 }
 
@@ -222,6 +223,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             addr_of_mut!((*p).reorient).write(A::Reorient::idle());
             addr_of_mut!((*p).flying).write(None);
             addr_of_mut!((*p).reached).write(None);
+            addr_of_mut!((*p).q_path_start).write(None);
             addr_of_mut!((*p).seeded).write(false);
             addr_of_mut!((*p).cfg).write(cfg);
             let e = slot.assume_init_mut();
@@ -252,6 +254,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                 reorient: _,
                 flying: _,
                 reached: _,
+                q_path_start: _,
                 seeded: _,
             } = e;
             Ok(e)
@@ -546,6 +549,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         if let Some(js) = s.joint {
             self.take_over(&js.qdot);
         }
+        self.q_path_start = s.joint.map(|j| j.q);
         self.start_plan(plan);
     }
 

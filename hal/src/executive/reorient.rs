@@ -14,7 +14,11 @@
 //! the path (construction (b), default grid) in the first unit, then one
 //! [`dsguard::reorient::Reorienter::step`] per call, from the joint angles
 //! and yaw measured at rest after the stop and the estimated momentum
-//! `h_z`. The maneuver may use [`LIMIT_SCALE`] of the configured joint rate
+//! `h_z`. The maneuver must keep the monitor's stop reserve (the core's
+//! `Settings::min_margin`; it starts about one reserve from `S0`, where the
+//! stop left it), the path run from the reached yaw [`MARGIN_RESERVES`]
+//! reserves (`Settings::min_path_margin`),
+//! and the target yaw lies [`SET_MARGIN`] inside its arc. The maneuver may use [`LIMIT_SCALE`] of the configured joint rate
 //! and acceleration limits (the rest is left to the feedback).
 //!
 //! **Drift while searching.** The arm holds still while the search runs, so
@@ -72,6 +76,14 @@ pub const JOINT_ERR_MAX: f64 = 0.05;
 pub const JOINT_DONE_TOL: f64 = 2e-3;
 /// Fraction of the configured rate and acceleration limits a maneuver uses.
 pub const LIMIT_SCALE: f64 = 0.5;
+/// The least worst margin of the path flown after the maneuver, in stop
+/// reserves of the margin monitor (so that the monitor does not stop it).
+/// The maneuver itself starts where the stop left `S`, about one reserve
+/// from `S0`: it has to keep one reserve.
+pub const MARGIN_RESERVES: f64 = 2.0;
+/// How far inside its feasible arc the target yaw lies (rad): well away
+/// from the arc's ends, where the path after the maneuver has little margin.
+pub const SET_MARGIN: f64 = 0.4;
 /// How far outside the feasible set the measured yaw may end (rad).
 pub const YAW_TOL: f64 = 0.01;
 
@@ -93,6 +105,12 @@ pub enum Failure {
     },
     /// The core search failed hard.
     Error(ReorientError),
+    /// The retreat to the path's start configuration does not keep the
+    /// stop reserve (its smallest margin at the integration's nodes).
+    Retreat {
+        /// Smallest margin along the retreat (units of S).
+        margin: f64,
+    },
     /// The drift while searching carries the predicted end yaw out of the
     /// set (its signed distance from the set's edge, rad).
     Drifted {
@@ -127,8 +145,14 @@ pub struct Request<const N: usize> {
     pub h_z: f64,
     /// The margin `S0`.
     pub s0: f64,
+    /// The margin monitor's stop reserve (units of S): the least margin
+    /// along the maneuver; [`MARGIN_RESERVES`] of it along the path after.
+    pub reserve: f64,
     /// The interrupted plan's planner path, when it is one.
     pub path: Option<PlanarPath>,
+    /// Joint angles where the interrupted plan started, if known (the
+    /// retreat's goal).
+    pub q_path_start: Option<[f64; N]>,
     /// The executive's joint limits.
     pub limits: Limits<N>,
     /// Clock at the request (ns).
@@ -158,6 +182,10 @@ impl<const N: usize> Request<N> {
 /// A found maneuver with what its flight is checked against.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Found {
+    /// The retreat flown first, a joint line to the path's start
+    /// configuration (when the stop left less than [`MARGIN_RESERVES`]
+    /// reserves).
+    pub retreat: Option<Maneuver>,
     /// The chosen maneuver (the rule of `dsguard::reorient`).
     pub maneuver: Maneuver,
     /// Smallest margin `sign(S0)(S - S0)` along it (core's check).
@@ -233,6 +261,7 @@ pub struct PlanarReorient<const N: usize> {
     set: Option<FeasibleSet>,
     progress: Option<Progress>,
     found: Option<Found>,
+    retreat: Option<Maneuver>,
     units: u32,
     status: SearchStatus,
 }
@@ -244,6 +273,8 @@ struct Start {
     yaw: f64,
     h_z: f64,
     s0: f64,
+    reserve: f64,
+    q_path_start: Option<[f64; 3]>,
     limits: JointLimits<3>,
     t_ns: u64,
 }
@@ -271,6 +302,8 @@ fn start_of<const N: usize>(req: &Request<N>) -> Option<Start> {
         yaw: req.yaw,
         h_z: req.h_z,
         s0: req.s0,
+        reserve: req.reserve,
+        q_path_start: req.q_path_start.as_ref().and_then(three),
         limits,
         t_ns: req.t_ns,
     })
@@ -312,14 +345,27 @@ impl<const N: usize> PlanarReorient<N> {
             self.fail(Failure::Planner);
             return;
         };
-        match Reorienter::try_new(
-            &planner,
-            &sol.set,
-            st.q,
-            st.yaw,
-            st.limits,
-            Settings::default(),
-        ) {
+        let (q0, yaw0) = match retreat(&planner, &st) {
+            Ok(Some(r)) => {
+                self.retreat = Some(r.0);
+                (r.0.q_end, r.1)
+            }
+            Ok(None) => {
+                self.retreat = None;
+                (st.q, st.yaw)
+            }
+            Err(why) => {
+                self.fail(why);
+                return;
+            }
+        };
+        let settings = Settings {
+            min_path_margin: MARGIN_RESERVES * st.reserve,
+            min_margin: st.reserve,
+            margin_rad: SET_MARGIN,
+            ..Settings::default()
+        };
+        match Reorienter::try_new(&planner, &sol.set, q0, yaw0, st.limits, settings) {
             Ok(r) => {
                 self.progress = Some(r.suspend());
                 self.set = Some(sol.set);
@@ -354,7 +400,9 @@ impl<const N: usize> PlanarReorient<N> {
             Ok(Status::Done(choice)) => {
                 self.progress = None;
                 let v = choice.chosen;
+                let retreat = self.retreat;
                 self.found = self.set.take().map(|set| Found {
+                    retreat,
                     maneuver: v.maneuver,
                     min_margin: v.min_margin,
                     joint_travel: v.joint_travel,
@@ -371,6 +419,46 @@ impl<const N: usize> PlanarReorient<N> {
             }
         }
     }
+}
+
+/// The retreat when the stop left less than [`MARGIN_RESERVES`] reserves:
+/// the quintic joint line back to the path's start configuration (at
+/// [`LIMIT_SCALE`] of the limits), integrated by the core with `S` guarded
+/// (one reserve at every node). Returns it with the yaw it reaches.
+fn retreat(planner: &PlanarPlanner<'_>, st: &Start) -> Result<Option<(Maneuver, f64)>, Failure> {
+    let Some(q_ps) = st.q_path_start else {
+        return Ok(None);
+    };
+    let mut ev = dsguard::genjac::PlanarEvaluation::new();
+    ev.update(planner.problem().model, &st.q)
+        .map_err(|e| Failure::Error(ReorientError::Eval(e)))?;
+    let m0 = reorient::margin_of(ev.measures().s, st.s0);
+    if m0 >= MARGIN_RESERVES * st.reserve || max_abs_diff(&q_ps, &st.q) < JOINT_DONE_TOL {
+        return Ok(None);
+    }
+    let mut m = Maneuver {
+        kind: Kind::Arm,
+        q_start: st.q,
+        q_end: q_ps,
+        u: [0.0; 3],
+        v: [0.0; 3],
+        amp: 0.0,
+        turns: 1,
+        t_wait: 0.0,
+        t_move: 0.0,
+        theta_start: st.yaw,
+        theta_target: st.yaw,
+    };
+    m.t_move = m.line_time(&st.limits);
+    let run =
+        reorient::integrate_maneuver(planner, &m, &Settings::default()).map_err(Failure::Error)?;
+    if run.outcome != dsguard::follow::Outcome::Completed || run.node_margin <= st.reserve {
+        return Err(Failure::Retreat {
+            margin: run.node_margin,
+        });
+    }
+    m.theta_target = run.theta_end;
+    Ok(Some((m, run.theta_end)))
 }
 
 fn problem<'a>(model: &'a PlanarModel<3>, path: &'a PlanarPath, st: &Start) -> PlanarProblem<'a> {
@@ -393,6 +481,7 @@ impl<const N: usize> Reorientation<N> for PlanarReorient<N> {
             set: None,
             progress: None,
             found: None,
+            retreat: None,
             units: 0,
             status: SearchStatus::Idle,
         }
@@ -404,6 +493,7 @@ impl<const N: usize> Reorientation<N> for PlanarReorient<N> {
         self.set = None;
         self.progress = None;
         self.found = None;
+        self.retreat = None;
         self.units = 0;
         self.status = SearchStatus::Pending;
     }
@@ -436,6 +526,8 @@ impl<const N: usize> Reorientation<N> for PlanarReorient<N> {
 /// A maneuver being flown.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Flying {
+    /// The retreat flown first, if any.
+    pub retreat: Option<Maneuver>,
     /// The maneuver (hold shortened by the time already spent).
     pub maneuver: Maneuver,
     /// The yaw it is predicted to reach (rad, module documentation).
@@ -456,7 +548,8 @@ impl Flying {
         let mut m = f.maneuver;
         let elapsed = now_ns.saturating_sub(f.t_ns) as f64 * 1e-9;
         let shift = wrap_pi(yaw_now - f.yaw_start);
-        let removed = if m.kind == Kind::Wait {
+        // the hold is at the search's configuration only without a retreat
+        let removed = if m.kind == Kind::Wait && f.retreat.is_none() {
             elapsed.min(m.t_wait).max(0.0)
         } else {
             0.0
@@ -473,6 +566,7 @@ impl Flying {
             return Err(Failure::Drifted { set_margin: margin });
         }
         Ok(Flying {
+            retreat: f.retreat,
             maneuver: m,
             yaw_pred,
             set_margin_pred: margin,
@@ -480,15 +574,24 @@ impl Flying {
         })
     }
 
-    /// Duration (s).
+    /// Duration of the retreat (s, 0 without one).
+    pub fn retreat_duration(&self) -> f64 {
+        self.retreat.map_or(0.0, |r| r.duration())
+    }
+
+    /// Duration, retreat included (s).
     pub fn duration(&self) -> f64 {
-        self.maneuver.duration()
+        self.retreat_duration() + self.maneuver.duration()
     }
 
     /// Joint angles and rates of the reference at `t` (s into the maneuver),
     /// for `N` joints (zero beyond the maneuver's three).
     pub fn reference<const N: usize>(&self, t: f64) -> ([f64; N], [f64; N]) {
-        let jm = self.maneuver.joints_at(t);
+        let tr = self.retreat_duration();
+        let jm = match self.retreat {
+            Some(r) if t < tr => r.joints_at(t),
+            _ => self.maneuver.joints_at(t - tr),
+        };
         let mut q = [0.0; N];
         let mut qd = [0.0; N];
         q.iter_mut().zip(jm.q.iter()).for_each(|(d, s)| *d = *s);
@@ -539,7 +642,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             yaw: att.yaw_z(),
             h_z: self.h_est.z,
             s0: self.cfg.margin.s0(),
+            reserve: self.cfg.margin.reserve_abs(),
             path: Request::<N>::planar_path(plan),
+            q_path_start: self.q_path_start,
             limits: self.cfg.limits,
             t_ns: ctx.now,
         };
@@ -678,6 +783,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             self.latch(ctx, f);
             return;
         }
+        self.q_path_start = self.input.joint().map(|j| j.q);
         self.reached = Some(Reached {
             yaw: att.yaw_z(),
             yaw_pred: fl.yaw_pred,
