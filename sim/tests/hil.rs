@@ -28,11 +28,14 @@
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
+use dsguard_hal::executive::replan::Strategy;
 use dsguard_hal::executive::{reason, Mode};
 use std::sync::atomic::AtomicBool;
 
 use dsguard_hal::msg::{event_kind, Telemetry};
-use dsguard_sim::hil::case::{Case, LINE, PLANAR_FEASIBLE, PLANAR_INFEASIBLE, SPATIAL};
+use dsguard_sim::hil::case::{
+    Case, LINE, PLANAR_FEASIBLE, PLANAR_INFEASIBLE, PLANAR_NO_SET, SPATIAL,
+};
 use dsguard_sim::hil::flight::{self, FlightOptions, FlightSummary};
 use dsguard_sim::hil::ground::Ground;
 use dsguard_sim::hil::proc::{unique_prefix, ChildGuard, RoleArgs};
@@ -139,20 +142,71 @@ fn lockstep_planar_infeasible() -> TestResult {
         .filter(|t| t.s.is_finite() && (t.s - t.s0) * t.s0.signum() <= 0.0)
         .count();
     check!(crossed == 0, "{crossed} ticks at or beyond S0");
-    let ok = match (f.mode, f.fault_code) {
-        (MODE_DONE, reason::NONE) => f.replans >= 1 && f.strategy != 0,
-        (MODE_FAULT, reason::REPLAN_FAILED | reason::REPLAN_LIMIT) => {
-            r.ground.events_of(event_kind::ABORT).len() == 1
-        }
-        _ => false,
-    };
+    // issue 15: no continuation of the path keeps the margin, so the base
+    // is reoriented into the feasible set and the path completes
+    let ok = (f.mode, f.fault_code) == (MODE_DONE, reason::NONE)
+        && f.replans >= 1
+        && f.strategy == Strategy::Reorient as u32;
     check!(
         ok,
-        "outcome mode {} fault {} replans {} strategy {}",
+        "outcome mode {} fault {} replans {} strategy {} values {:?}",
         f.mode,
         f.fault_code,
         f.replans,
-        f.strategy
+        f.strategy,
+        f.fault_values
+    );
+    let done = r.ground.events_of(event_kind::REPLAN_DONE);
+    check!(
+        done.len() == 1 && done[0].code == Strategy::Reorient as u32,
+        "recoveries {done:?}"
+    );
+    check!(
+        r.ground.events_of(event_kind::COMPLETED).len() == 1,
+        "events {:?}",
+        r.ground.events
+    );
+    // the maneuver and the path again: REPLAN_DONE values [kind, duration,
+    // predicted yaw, its smallest margin]; the flown maneuver took about
+    // its planned duration, the whole run about stop + maneuver + path
+    let dur = done[0].values[1];
+    check!(dur > 1.0 && dur < 600.0, "maneuver duration {dur} s");
+    let t_done = done[0].t_ns as f64 * 1e-9;
+    let t_end = r.ground.events_of(event_kind::COMPLETED)[0].t_ns as f64 * 1e-9;
+    let path_again = t_end - t_done - dur;
+    check!(
+        (path_again - 100.0).abs() < 6.0,
+        "the path again took {path_again:.2} s after the {dur:.1} s maneuver"
+    );
+    check!(f.safe_tick >= 0, "never at rest");
+    no_telemetry_lost(&r.ground, f)
+}
+
+fn lockstep_planar_no_set() -> TestResult {
+    let case = Case::build(PLANAR_NO_SET)?;
+    let s0 = case.s0;
+    let r = run_case(case, &quiet())?;
+    let f = &r.flight;
+    check!(
+        !r.ground.events_of(event_kind::REPLAN_STARTED).is_empty(),
+        "no predicted-breach stop; events {:?}",
+        r.ground.events
+    );
+    check!(f.min_margin > 0.0, "min margin {} (S0 {s0})", f.min_margin);
+    check!(
+        (f.mode, f.fault_code) == (MODE_FAULT, reason::REPLAN_FAILED),
+        "outcome mode {} fault {}",
+        f.mode,
+        f.fault_code
+    );
+    check!(
+        r.ground.events_of(event_kind::REPLAN_DONE).is_empty(),
+        "a recovery was flown: {:?}",
+        r.ground.events
+    );
+    check!(
+        r.ground.events_of(event_kind::ABORT).len() == 1,
+        "one abort"
     );
     check!(f.safe_tick >= 0, "never at rest");
     no_telemetry_lost(&r.ground, f)
@@ -799,9 +853,10 @@ fn main() -> ExitCode {
         return code;
     }
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
-    let tests: [TestCase; 12] = [
+    let tests: [TestCase; 13] = [
         ("lockstep_planar_feasible", lockstep_planar_feasible),
         ("lockstep_planar_infeasible", lockstep_planar_infeasible),
+        ("lockstep_planar_no_set", lockstep_planar_no_set),
         ("lockstep_spatial", lockstep_spatial),
         ("lockstep_is_deterministic", lockstep_is_deterministic),
         ("fault_sim_killed", fault_sim_killed),

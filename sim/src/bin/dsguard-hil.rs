@@ -18,7 +18,7 @@ use std::time::Duration;
 use clap::Parser;
 use dsguard_files::cli;
 use dsguard_hal::msg::event_kind;
-use dsguard_sim::hil::case::{Case, PLANAR_FEASIBLE, PLANAR_INFEASIBLE, SPATIAL};
+use dsguard_sim::hil::case::{Case, PLANAR_FEASIBLE, PLANAR_INFEASIBLE, PLANAR_NO_SET, SPATIAL};
 use dsguard_sim::hil::flight::{mode_name, FlightSummary};
 use dsguard_sim::hil::labels::{describe_fault, fault_name, strategy_name};
 use dsguard_sim::hil::{ground, mcap, role_main, run_case, CaseRun, RunOptions};
@@ -93,7 +93,7 @@ fn run(cli: Cli) -> Result<bool, String> {
         ));
     }
     let names: Vec<String> = if cli.cases.is_empty() {
-        [PLANAR_FEASIBLE, PLANAR_INFEASIBLE, SPATIAL]
+        [PLANAR_FEASIBLE, PLANAR_INFEASIBLE, PLANAR_NO_SET, SPATIAL]
             .iter()
             .map(|s| s.to_string())
             .collect()

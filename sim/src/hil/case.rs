@@ -6,7 +6,13 @@
 //!   from the initial base angle in the middle of the widest feasible
 //!   interval found by the planner (construction (b)).
 //! * [`PLANAR_INFEASIBLE`]: the same path from the middle of the widest
-//!   infeasible gap: the free run would cross `S0`.
+//!   infeasible gap: the free run would cross `S0`; the executive stops
+//!   first, retime, new path and retreat fail, and the `Reorient` strategy
+//!   (retreat to the start configuration, arm maneuver or wait on the
+//!   drift into the feasible set) lets the path complete.
+//! * [`PLANAR_NO_SET`]: the same start with `S0` = 35, for which the path
+//!   has no feasible initial attitude at all: the stop, every strategy
+//!   fails (the reorientation with `no_feasible_set`), safe abort.
 //! * [`SPATIAL`]: the spatial 6-joint straight line (0.3, -0.3, 0.2) m with a
 //!   0.4 rad turn about z, `h` = (0.5, 0.3, 0.1) N m s, `S0` = -1e6, from the
 //!   identity base attitude.
@@ -35,12 +41,23 @@ use super::user::{self, RobotFile};
 pub const PLANAR_FEASIBLE: &str = "planar-feasible";
 /// Case name: planar path from an infeasible attitude.
 pub const PLANAR_INFEASIBLE: &str = "planar-infeasible";
+/// Case name: planar path with no feasible attitude at its margin.
+pub const PLANAR_NO_SET: &str = "planar-no-set";
+/// The margin of [`PLANAR_NO_SET`]: the example path's feasible set shrinks
+/// from 220.9 deg at `S0` = 20 to 34.8 deg at 30 and is empty at 35.
+pub const NO_SET_S0: f64 = 35.0;
 /// Case name: spatial 6-joint line.
 pub const SPATIAL: &str = "spatial";
 /// Case name: short relative planar line (fault tests).
 pub const LINE: &str = "line";
-/// Every case name, in the order the main job runs the first three.
-pub const NAMES: [&str; 4] = [PLANAR_FEASIBLE, PLANAR_INFEASIBLE, SPATIAL, LINE];
+/// Every case name, in the order the main job runs the first four.
+pub const NAMES: [&str; 5] = [
+    PLANAR_FEASIBLE,
+    PLANAR_INFEASIBLE,
+    PLANAR_NO_SET,
+    SPATIAL,
+    LINE,
+];
 
 /// What a case is expected to do: how it ends (final mode and latched fault
 /// reason) and, in words, why. Every case must in addition keep `S` on the
@@ -64,6 +81,14 @@ impl Expectation {
         fault: reason::NONE,
         min_stops: 0,
         text: "Done: path completed, S kept on the safe side of S0",
+    };
+    /// A stop before `S0` is crossed, retime, new path and retreat fail,
+    /// the base is reoriented into the feasible set and the path completes.
+    pub const STOP_REORIENT_DONE: Expectation = Expectation {
+        mode: 5,
+        fault: reason::NONE,
+        min_stops: 1,
+        text: "Done: stopped before S0, reoriented into the feasible set, path completed",
     };
     /// A stop before `S0` is crossed, a replan that finds no safe
     /// continuation, a safe abort at rest.
@@ -141,13 +166,20 @@ fn planar_path() -> Result<PlanarPath, String> {
     dsguard::robots::planar3_example_path().map_err(|e| format!("planar path: {e:?}"))
 }
 
-fn planar(feasible: bool) -> Result<Case, String> {
+/// Which planar case.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Planar {
+    Feasible,
+    Infeasible,
+    NoSet,
+}
+
+fn planar(which: Planar) -> Result<Case, String> {
     let model = dsguard::robots::planar3().map_err(|e| format!("planar3: {e}"))?;
     let path = planar_path()?;
-    let (h_z, s0) = (
-        dsguard::robots::PLANAR3_EXAMPLE_H_Z,
-        dsguard::robots::PLANAR3_EXAMPLE_S0,
-    );
+    let feasible = which == Planar::Feasible;
+    let h_z = dsguard::robots::PLANAR3_EXAMPLE_H_Z;
+    let s0 = dsguard::robots::PLANAR3_EXAMPLE_S0;
     let planner = PlanarPlanner::try_new(PlanarProblem {
         model: &model,
         path: &path,
@@ -191,6 +223,17 @@ fn planar(feasible: bool) -> Result<Case, String> {
     } else {
         wrap_2pi(gap.0)
     };
+    // the no-set case: the same start, the larger margin
+    let (planner, s0) = if which == Planar::NoSet {
+        let p = PlanarPlanner::try_new(PlanarProblem {
+            s0: NO_SET_S0,
+            ..*planner.problem()
+        })
+        .map_err(|e| format!("planner: {e:?}"))?;
+        (p, NO_SET_S0)
+    } else {
+        (planner, s0)
+    };
     let (worst, t_worst) = planner
         .worst_margin(theta)
         .map_err(|e| format!("planner run: {e:?}"))?;
@@ -203,6 +246,18 @@ fn planar(feasible: bool) -> Result<Case, String> {
         .state_at(0.0, theta)
         .map_err(|e| format!("start state: {e:?}"))?;
     let mut note = String::new();
+    if which == Planar::NoSet {
+        let none = planner
+            .feasible_by_construction(&Grid::default())
+            .map_err(|e| format!("planner (b): {e:?}"))?;
+        if !none.set.is_empty() {
+            return Err(format!(
+                "S0 = {NO_SET_S0}: the example path should have no feasible attitude (found {:.1} deg)",
+                none.set.measure().to_degrees()
+            ));
+        }
+        let _ = write!(note, "S0 = {NO_SET_S0}: no feasible attitude; ");
+    }
     let _ = write!(
         note,
         "feasible set {} interval(s), {:.1} deg in all; theta0 = {:.2} deg ({} {:.1} deg wide), free-run worst margin {:.3} at t = {:.1} s; q0 = [{:.3}, {:.3}, {:.3}] rad",
@@ -218,10 +273,10 @@ fn planar(feasible: bool) -> Result<Case, String> {
         st[2]
     );
     Ok(Case {
-        name: if feasible {
-            PLANAR_FEASIBLE
-        } else {
-            PLANAR_INFEASIBLE
+        name: match which {
+            Planar::Feasible => PLANAR_FEASIBLE,
+            Planar::Infeasible => PLANAR_INFEASIBLE,
+            Planar::NoSet => PLANAR_NO_SET,
         },
         robot: "planar3",
         n: 3,
@@ -234,13 +289,13 @@ fn planar(feasible: bool) -> Result<Case, String> {
         planner_note: note,
         predicted_margin: worst,
         // from an infeasible attitude the free run would cross S0: the
-        // guard must stop first, and the replanner finds no continuation
-        // that keeps the margin (the planner's scan says none exists from
-        // the middle of the gap)
-        expect: if feasible {
-            Expectation::DONE
-        } else {
-            Expectation::STOP_REPLAN_FAILS_SAFE_ABORT
+        // guard must stop first; no continuation of the path keeps the
+        // margin from there, so the base is reoriented into the feasible
+        // set; with no feasible set at all, the safe abort
+        expect: match which {
+            Planar::Feasible => Expectation::DONE,
+            Planar::Infeasible => Expectation::STOP_REORIENT_DONE,
+            Planar::NoSet => Expectation::STOP_REPLAN_FAILS_SAFE_ABORT,
         },
         robot_file: None,
     })
@@ -332,8 +387,9 @@ impl Case {
             return Case::user_from_text(text, None);
         }
         match name {
-            PLANAR_FEASIBLE => planar(true),
-            PLANAR_INFEASIBLE => planar(false),
+            PLANAR_FEASIBLE => planar(Planar::Feasible),
+            PLANAR_INFEASIBLE => planar(Planar::Infeasible),
+            PLANAR_NO_SET => planar(Planar::NoSet),
             SPATIAL => spatial(),
             LINE => Ok(line()),
             other => Err(format!(
