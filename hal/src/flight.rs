@@ -542,6 +542,7 @@ impl<'o> Loop<'o> {
         if self.lockstep() {
             for _ in 0..LOCKSTEP_PLAN_SLICES {
                 exec.plan_slice(SLICE_STEPS);
+                exec.reorient_slice();
             }
             return;
         }
@@ -550,6 +551,7 @@ impl<'o> Loop<'o> {
         let mut slices = 0;
         while Instant::now() < budget_end && slices < REALTIME_PLAN_SLICES {
             exec.plan_slice(SLICE_STEPS);
+            exec.reorient_slice();
             slices += 1;
         }
     }

@@ -119,6 +119,7 @@ fn fly(theta: f64, s0: f64) -> Run {
         let r = b.step();
         if r.mode == Mode::Replan {
             b.exec.plan_slice(400);
+            b.exec.reorient_slice();
         }
         if matches!(r.mode, Mode::Done | Mode::Fault) {
             break;
@@ -185,6 +186,10 @@ fn infeasible_start_stops_reorients_and_completes() {
     assert!(
         worst > 0.0,
         "path from the reached yaw: worst margin {worst}"
+    );
+    eprintln!(
+        "recovery values [kind, duration s, predicted yaw, margin] {:?}",
+        done[0].values
     );
     eprintln!(
         "start {:.2} deg, reached {:.2} deg (predicted {:.2}, off {:.2e} rad, {:.3} rad inside), true S min {smin:.3}, ticks {}",

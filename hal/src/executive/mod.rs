@@ -356,10 +356,29 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         if self.mode != Mode::Replan {
             return self.job.status();
         }
-        if matches!(self.job.status(), JobStatus::Failed(_)) && self.reorient_slice() {
+        if matches!(self.job.status(), JobStatus::Failed(_)) && self.reorient_wanted() {
+            // the other strategies failed: the reorientation search runs
+            // in `reorient_slice`
             return JobStatus::Running;
         }
         self.job.step(&self.cfg.margin, &self.cfg.limits, budget)
+    }
+
+    /// One unit of the reorientation search ([`reorient`]) once the other
+    /// strategies have failed: call between ticks, like
+    /// [`Executive::plan_slice`] (which reports `Running` meanwhile). Not
+    /// under the `#[no_panic]` proof: the core's feasible-set construction
+    /// and search inside it are not proven panic-free (they are written
+    /// without `unwrap`, indexing or recursion, but the link-time proof of
+    /// `plan_slice` fails with them inside).
+    pub fn reorient_slice(&mut self) -> SearchStatus {
+        if self.mode == Mode::Replan
+            && matches!(self.job.status(), JobStatus::Failed(_))
+            && self.reorient_wanted()
+        {
+            self.reorient.step();
+        }
+        self.reorient.status()
     }
 
     /// One control period. Never blocks, never panics (proven at link time

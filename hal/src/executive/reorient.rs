@@ -651,16 +651,12 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         self.reorient.request(self.arm.planar_model3(), &req);
     }
 
-    /// Hook of the slice: one unit of the search while it is wanted.
-    /// Returns `true` when the search took the slice.
-    pub(super) fn reorient_slice(&mut self) -> bool {
-        match self.reorient.status() {
-            SearchStatus::Pending | SearchStatus::Running => {
-                self.reorient.step();
-                true
-            }
-            _ => false,
-        }
+    /// The search is asked for or running.
+    pub(super) fn reorient_wanted(&self) -> bool {
+        matches!(
+            self.reorient.status(),
+            SearchStatus::Pending | SearchStatus::Running
+        )
     }
 
     /// Hook of the replan poll after the other strategies failed: `true`

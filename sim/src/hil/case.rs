@@ -160,6 +160,10 @@ pub struct Case {
     /// The robot file of the user's case ([`super::user`]); `None` for the
     /// built-in robots.
     pub robot_file: Option<RobotFile>,
+    /// The planner's feasible set of initial yaws at the case's `S0`, as
+    /// arcs `(from, to)` in degrees (`to` may pass 360); empty when there
+    /// is none or it was not computed (spatial and relative cases).
+    pub feasible_deg: Vec<(f64, f64)>,
 }
 
 fn planar_path() -> Result<PlanarPath, String> {
@@ -245,6 +249,13 @@ fn planar(which: Planar) -> Result<Case, String> {
     let st = planner
         .state_at(0.0, theta)
         .map_err(|e| format!("start state: {e:?}"))?;
+    let arcs = |set: &dsguard::planner::FeasibleSet| -> Vec<(f64, f64)> {
+        set.intervals()
+            .iter()
+            .map(|i| (i.lo.to_degrees(), i.hi().to_degrees()))
+            .collect()
+    };
+    let mut feasible_deg = arcs(&sol.set);
     let mut note = String::new();
     if which == Planar::NoSet {
         let none = planner
@@ -256,6 +267,7 @@ fn planar(which: Planar) -> Result<Case, String> {
                 none.set.measure().to_degrees()
             ));
         }
+        feasible_deg = arcs(&none.set);
         let _ = write!(note, "S0 = {NO_SET_S0}: no feasible attitude; ");
     }
     let _ = write!(
@@ -298,6 +310,7 @@ fn planar(which: Planar) -> Result<Case, String> {
             Planar::NoSet => Expectation::STOP_REPLAN_FAILS_SAFE_ABORT,
         },
         robot_file: None,
+        feasible_deg,
     })
 }
 
@@ -349,6 +362,7 @@ fn spatial() -> Result<Case, String> {
         predicted_margin: worst,
         expect: Expectation::DONE,
         robot_file: None,
+        feasible_deg: Vec::new(),
     })
 }
 
@@ -373,6 +387,7 @@ fn line() -> Case {
         predicted_margin: f64::NAN,
         expect: Expectation::DONE,
         robot_file: None,
+        feasible_deg: Vec::new(),
     }
 }
 

@@ -357,10 +357,18 @@ pub fn write_plots(
 ) -> Result<(), String> {
     let mut rows: Vec<&Telemetry> = tm.iter().collect();
     rows.sort_by_key(|t| t.tick);
-    let marks = instants(case, &rows, events);
+    let mut marks = instants(case, &rows, events);
+    marks.extend(maneuver_intervals(events).into_iter().map(|(_, x)| VLine {
+        x,
+        label: format!("t = {x:.2} s: reorientation maneuver ends, the path again"),
+        color: PALETTE[2],
+    }));
     for (file, plot) in [
         ("s.svg", s_plot(case, &rows, marks.clone())),
-        ("attitude.svg", attitude_plot(case, &rows, marks.clone())),
+        (
+            "attitude.svg",
+            attitude_plot(case, &rows, events, marks.clone()),
+        ),
         ("rates.svg", rates_plot(case, &rows, marks)),
     ] {
         line_plot(&dir.join(file), &plot, TIME_PLOT_SIZE).map_err(|e| format!("{file}: {e}"))?;
@@ -397,14 +405,25 @@ fn s_plot(case: &Case, rows: &[&Telemetry], marks: Vec<VLine>) -> LinePlot {
 
 /// The base attitude: planar cases the yaw ([`unwrapped_yaw_deg`]), spatial
 /// ones the quaternion components.
-fn attitude_plot(case: &Case, rows: &[&Telemetry], marks: Vec<VLine>) -> LinePlot {
+fn attitude_plot(
+    case: &Case,
+    rows: &[&Telemetry],
+    events: &[Event],
+    marks: Vec<VLine>,
+) -> LinePlot {
     if case.is_planar() {
+        let yaw = unwrapped_yaw_deg(rows);
+        let mut all = vec![series("theta0", 0, yaw.clone())];
+        all.extend(feasible_edges(case, &yaw));
         LinePlot {
             title: format!("{}: base attitude (yaw about z)", case.name),
             x_label: "flight time (s)".into(),
             y_label: "base yaw theta0 (deg)".into(),
-            series: vec![series("theta0", 0, unwrapped_yaw_deg(rows))],
+            series: all,
             vlines: marks,
+            shaded: maneuver_intervals(events),
+            shaded_label: "reorientation maneuver (retreat, then arm loop or wait)".into(),
+            shaded_color: Some([150, 200, 150]),
             ..Default::default()
         }
     } else {
@@ -428,6 +447,55 @@ fn attitude_plot(case: &Case, rows: &[&Telemetry], marks: Vec<VLine>) -> LinePlo
             ..Default::default()
         }
     }
+}
+
+/// The edges of the case's feasible set of yaws ([`Case::feasible_deg`])
+/// as horizontal lines over the flight, each lifted by whole turns into
+/// the range the unwrapped `yaw` covers (arc starts in one colour, ends in
+/// another).
+fn feasible_edges(case: &Case, yaw: &[(f64, f64)]) -> Vec<Series> {
+    let (Some(t0), Some(t1)) = (yaw.first().map(|p| p.0), yaw.last().map(|p| p.0)) else {
+        return Vec::new();
+    };
+    let lo = yaw.iter().map(|p| p.1).fold(f64::INFINITY, f64::min) - 30.0;
+    let hi = yaw.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max) + 30.0;
+    let mut out = Vec::new();
+    for (k, (label, pick)) in [
+        ("feasible set: arc start", 0usize),
+        ("feasible set: arc end", 1),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        for (i, arc) in case.feasible_deg.iter().enumerate() {
+            let edge = if pick == 0 { arc.0 } else { arc.1 };
+            let mut y = edge - 360.0 * ((edge - lo) / 360.0).floor();
+            let mut first = i == 0;
+            while y <= hi {
+                let name = if first { label } else { "" };
+                out.push(series(name, 1 + k, vec![(t0, y), (t1, y)]));
+                first = false;
+                y += 360.0;
+            }
+        }
+    }
+    out
+}
+
+/// Intervals of flight time (s) of the reorientation maneuvers: from each
+/// `REPLAN_DONE` event of strategy 4 over its duration (its second value).
+fn maneuver_intervals(events: &[Event]) -> Vec<(f64, f64)> {
+    events
+        .iter()
+        .filter(|e| {
+            e.kind == dsguard_hal::msg::event_kind::REPLAN_DONE
+                && e.code == dsguard_hal::executive::replan::Strategy::Reorient as u32
+        })
+        .map(|e| {
+            let t = e.t_ns as f64 * 1e-9;
+            (t, t + e.values[1])
+        })
+        .collect()
 }
 
 /// Base yaw (deg) over flight time, unwrapped: a jump of more than 180 deg

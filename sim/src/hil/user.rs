@@ -499,6 +499,7 @@ impl Case {
             predicted_margin,
             expect,
             robot_file: Some(file),
+            feasible_deg: Vec::new(),
         })
     }
 
