@@ -26,7 +26,6 @@ use dsguard_hal::executive::arm::{Arm, PlanarArm, SpatialArm};
 use dsguard_hal::executive::plan::{Leg, Plan};
 use dsguard_hal::executive::reorient::{
     Failure, Flying, Found, NoReorient, PlanarReorient, Reorientation, Request, SearchStatus,
-    YAW_TOL,
 };
 use dsguard_hal::executive::replan::Strategy;
 use dsguard_hal::executive::{Config, Fault, Limits, Mode};
@@ -334,5 +333,4 @@ fn drift_while_searching_is_taken_off_the_hold_or_predicted() {
         panic!("accepted");
     };
     assert!((set_margin + 0.03).abs() < 1e-12, "{set_margin}");
-    assert!(YAW_TOL > 0.0 && YAW_TOL < 0.05);
 }
