@@ -338,6 +338,17 @@ pub struct Settings {
     pub steps: u32,
     /// Local error tolerance of the maneuver integration.
     pub tol: f64,
+    /// Least worst margin `sign(S0)(S - S0)` (units of S, >= 0) of the path
+    /// run from the reached yaw; a candidate at or below it is rejected as
+    /// [`Reason::PathInfeasible`] (default 0: any positive margin). A flight
+    /// executive asks for more than its stop reserve, so that its monitor
+    /// does not stop the path flown after the maneuver.
+    pub min_path_margin: f64,
+    /// Least margin `sign(S0)(S - S0)` (units of S, >= 0) along the
+    /// maneuver, start included; at or below it a candidate is rejected as
+    /// [`Reason::MarginBreach`] (default 0). A flight executive asks for its
+    /// stop reserve, so that its monitor does not stop the maneuver.
+    pub min_margin: f64,
 }
 
 impl Default for Settings {
@@ -350,6 +361,8 @@ impl Default for Settings {
             max_wait: 7200.0,
             steps: 200,
             tol: 1e-11,
+            min_path_margin: 0.0,
+            min_margin: 0.0,
         }
     }
 }
@@ -503,6 +516,12 @@ impl Maneuver {
         (v1, v2)
     }
 
+    /// The shortest move of the line (no loop, `amp = 0`) meeting the rate
+    /// and acceleration limits `lim`, at least [`MIN_MOVE`].
+    pub fn line_time(&self, lim: &JointLimits<3>) -> f64 {
+        self.move_time(0.0, lim)
+    }
+
     /// The shortest move meeting the rate and acceleration limits for any
     /// amplitude up to `amp_max` (module documentation), at least [`MIN_MOVE`].
     fn move_time(&self, amp_max: f64, lim: &JointLimits<3>) -> f64 {
@@ -585,7 +604,8 @@ pub struct Integrated {
     pub steps: u32,
 }
 
-fn margin_of(s: f64, s0: f64) -> f64 {
+/// The signed margin `sign(S0)(S - S0)` (positive on the safe side).
+pub fn margin_of(s: f64, s0: f64) -> f64 {
     if s0 > 0.0 {
         s - s0
     } else {
@@ -725,6 +745,31 @@ struct Candidate {
     t_move: f64,
 }
 
+/// Signed distance (rad) of `theta` from the ends of the arc
+/// `[lo, lo + len]`: positive inside, negative outside.
+fn arc_margin(lo: f64, len: f64, theta: f64) -> f64 {
+    let d = wrap_2pi(theta - lo);
+    if d <= len {
+        d.min(len - d)
+    } else {
+        -(d - len).min(TAU - d)
+    }
+}
+
+/// Signed distance (rad) of the yaw `theta` from the edge of `set`:
+/// positive inside an arc (distance to its nearer end), negative outside
+/// every arc (distance to the nearest one); `+inf` for the full circle,
+/// `-inf` for the empty set.
+pub fn set_margin(set: &FeasibleSet, theta: f64) -> f64 {
+    if set.is_full() {
+        return f64::INFINITY;
+    }
+    set.intervals()
+        .iter()
+        .map(|i| arc_margin(i.lo, i.len, theta))
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
 /// Target points per arc.
 const POINTS: u8 = 3;
 const MAX_CAND: usize = MAX_TARGETS * SHAPES.len() * POINTS as usize;
@@ -745,6 +790,35 @@ pub struct Reorienter<'a> {
     wait: Option<Result<Verified, Reason>>,
     integrations: u32,
     status: Status,
+}
+
+/// A [`Reorienter`]'s search state without its borrow of the planner
+/// ([`Reorienter::suspend`], [`Reorienter::resume`]): a caller that cannot
+/// keep the planner borrowed between slices (the flight executive, which
+/// owns the model and the path) stores this and rebuilds the planner for
+/// each slice. Resuming with a planner of a different problem is a logic
+/// error of the caller (the search then continues on that problem).
+#[derive(Clone, Debug)]
+pub struct Progress {
+    limits: JointLimits<3>,
+    settings: Settings,
+    q0: [f64; 3],
+    theta0: f64,
+    targets: heapless::Vec<Target, MAX_TARGETS>,
+    cands: heapless::Vec<Candidate, MAX_CAND>,
+    next: usize,
+    prepared: bool,
+    arm: Result<Verified, Reason>,
+    wait: Option<Result<Verified, Reason>>,
+    integrations: u32,
+    status: Status,
+}
+
+impl Progress {
+    /// The search's status when it was suspended.
+    pub fn status(&self) -> Status {
+        self.status
+    }
 }
 
 fn unit(j: usize, s: f64) -> [f64; 3] {
@@ -783,6 +857,8 @@ impl<'a> Reorienter<'a> {
             ("max_move", settings.max_move, MIN_MOVE, 1e6),
             ("max_wait", settings.max_wait, 0.0, 1e7),
             ("tol", settings.tol, 1e-14, 1e-4),
+            ("min_path_margin", settings.min_path_margin, 0.0, 1e300),
+            ("min_margin", settings.min_margin, 0.0, 1e300),
         ] {
             if !(v.is_finite() && v >= lo && v <= hi) {
                 return Err(bad(name, v));
@@ -870,6 +946,44 @@ impl<'a> Reorienter<'a> {
     /// Current status.
     pub fn status(&self) -> Status {
         self.status
+    }
+
+    /// The search state without the planner borrow ([`Progress`]).
+    pub fn suspend(self) -> Progress {
+        Progress {
+            limits: self.limits,
+            settings: self.settings,
+            q0: self.q0,
+            theta0: self.theta0,
+            targets: self.targets,
+            cands: self.cands,
+            next: self.next,
+            prepared: self.prepared,
+            arm: self.arm,
+            wait: self.wait,
+            integrations: self.integrations,
+            status: self.status,
+        }
+    }
+
+    /// Continues a suspended search with `planner` (the one it was started
+    /// with, rebuilt from the same problem).
+    pub fn resume(planner: &'a PlanarPlanner<'a>, p: Progress) -> Self {
+        Reorienter {
+            planner,
+            limits: p.limits,
+            settings: p.settings,
+            q0: p.q0,
+            theta0: p.theta0,
+            targets: p.targets,
+            cands: p.cands,
+            next: p.next,
+            prepared: p.prepared,
+            arm: p.arm,
+            wait: p.wait,
+            integrations: p.integrations,
+            status: p.status,
+        }
     }
 
     /// `IK(theta, pose_0)` on the problem's elbow branch.
@@ -985,17 +1099,10 @@ impl<'a> Reorienter<'a> {
     /// Distance of `theta` from the ends of the nearest feasible target arc
     /// containing it (negative outside every arc).
     fn set_margin(&self, theta: f64) -> f64 {
-        let mut best = f64::NEG_INFINITY;
-        for t in self.targets.iter() {
-            let d = wrap_2pi(theta - t.lo);
-            let m = if d <= t.len {
-                d.min(t.len - d)
-            } else {
-                -(d - t.len).min(TAU - d)
-            };
-            best = best.max(m);
-        }
-        best
+        self.targets
+            .iter()
+            .map(|t| arc_margin(t.lo, t.len, theta))
+            .fold(f64::NEG_INFINITY, f64::max)
     }
 
     /// Joint angles within limits and margin positive at [`SAMPLES`] phase
@@ -1051,7 +1158,7 @@ impl<'a> Reorienter<'a> {
             _ => return Ok(Err(Reason::Integration)),
         }
         min_margin = min_margin.min(run.node_margin);
-        if min_margin <= 0.0 {
+        if min_margin <= s.min_margin {
             return Ok(Err(Reason::MarginBreach));
         }
         let yaw_error = run.theta_end - m.theta_target;
@@ -1071,7 +1178,7 @@ impl<'a> Reorienter<'a> {
             return Ok(Err(Reason::PathInfeasible));
         }
         let (path_margin, _) = self.planner.worst_margin(run.theta_end)?;
-        if path_margin.is_nan() || path_margin <= 0.0 {
+        if path_margin.is_nan() || path_margin <= s.min_path_margin {
             return Ok(Err(Reason::PathInfeasible));
         }
         Ok(Ok(Verified {

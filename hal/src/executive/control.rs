@@ -12,6 +12,7 @@ use dsguard::margin::{self, Assessment, MarginState};
 use super::arm::{pose_error, Arm, Pose};
 use super::fault::{ExternalCause, Fault, SingularStage, Staleness};
 use super::plan::Reference;
+use super::reorient::Reorientation;
 use super::replan::JobStatus;
 use super::{Executive, Mode, Sensed, TickCtx, STOP_PROBES};
 use crate::msg::event_kind;
@@ -281,6 +282,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         });
         self.counters.replans = self.counters.replans.saturating_add(1);
         self.replan_att = Some(att);
+        self.request_reorient(ctx, &js.q, &att);
         self.mode = Mode::Replan;
     }
 
@@ -293,6 +295,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                 // into the executive's (8 KB: never through the stack)
                 self.plan = self.job.found_plan().copied();
                 self.job.cancel();
+                self.reorient.cancel();
                 // The plan starts at the pose measured when the search
                 // began. Holding its joints, the system has turned rigidly
                 // about its CM since (h != 0): turn the plan with it, so
@@ -311,6 +314,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                 self.plan_started();
             }
             JobStatus::Failed(nf) => {
+                if self.take_reorient(ctx, att.as_ref().map(|(a, _)| a)) {
+                    return;
+                }
                 self.job.cancel();
                 let f = Fault::ReplanFailed {
                     tried: u32::from(nf.tried),
