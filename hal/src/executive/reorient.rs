@@ -629,12 +629,7 @@ fn max_abs_diff<const N: usize>(a: &[f64; N], b: &[f64; N]) -> f64 {
 impl<const N: usize, A: Arm<N>> Executive<N, A> {
     /// Hook of the stop for a replan: asks for a search from the state at
     /// rest (started only when the other strategies fail).
-    pub(super) fn request_reorient(
-        &mut self,
-        ctx: &TickCtx,
-        q: &[f64; N],
-        att: &Attitude,
-    ) {
+    pub(super) fn request_reorient(&mut self, ctx: &TickCtx, q: &[f64; N], att: &Attitude) {
         self.flying = None;
         let path = self.plan.as_ref().and_then(Request::<N>::planar_path);
         let req = Request {
