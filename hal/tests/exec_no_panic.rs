@@ -30,15 +30,6 @@ use dsguard_hal::traits::{AttitudeSample, JointSample, StateSample};
 const PERIOD_NS: u64 = 10_000_000;
 
 fn run<const N: usize, A: Arm<N>>(arm: A, q: [f64; N], s0: f64) -> (Mode, u64) {
-    run_with(arm, q, s0, 0.0)
-}
-
-fn run_with<const N: usize, A: Arm<N>>(
-    arm: A,
-    q: [f64; N],
-    s0: f64,
-    null_gain: f64,
-) -> (Mode, u64) {
     let limits = Limits {
         q_min: [-3.0; N],
         q_max: [3.0; N],
