@@ -39,7 +39,8 @@ struct Cli {
     /// Output directory (created; one sub-directory per case).
     #[arg(long, default_value = "out/hil")]
     out: PathBuf,
-    /// Cases to run (default: planar-feasible, planar-infeasible, spatial; also: line).
+    /// Cases to run (default: planar-feasible, planar-infeasible, planar-no-set, spatial;
+    /// also: line).
     #[arg(long, value_delimiter = ',')]
     cases: Vec<String>,
     /// Real-time clock (fixed rate, absolute deadlines) instead of lockstep.

@@ -373,7 +373,7 @@ pub fn write_plots(
     ] {
         line_plot(&dir.join(file), &plot, TIME_PLOT_SIZE).map_err(|e| format!("{file}: {e}"))?;
     }
-    write_ee_path(&dir.join("ee_path.svg"), case, &rows)
+    write_ee_path(&dir.join("ee_path.svg"), case, &rows, events)
 }
 
 /// `S(t)` with the `S0` line and its safe side shaded, the Stop and Replan
@@ -543,16 +543,37 @@ fn rates_plot(case: &Case, rows: &[&Telemetry], marks: Vec<VLine>) -> LinePlot {
 }
 
 /// Writes the end-effector path to `path`: planar cases the x-y plane,
-/// spatial ones the x-y and x-z projections ([`ee_panel`]).
+/// spatial ones the x-y and x-z projections ([`ee_panel`]); the stretches
+/// flown during a reorientation maneuver ([`maneuver_intervals`]) drawn
+/// over the rest in their own colour.
 ///
 /// # Errors
 /// Plot or file errors.
-fn write_ee_path(path: &Path, case: &Case, rows: &[&Telemetry]) -> Result<(), String> {
+fn write_ee_path(
+    path: &Path,
+    case: &Case,
+    rows: &[&Telemetry],
+    events: &[Event],
+) -> Result<(), String> {
     let planned = planned_ee_path(case);
     let flown: Vec<[f64; 3]> = rows.iter().map(|r| r.r_e).collect();
+    let maneuvers: Vec<Vec<[f64; 3]>> = maneuver_intervals(events)
+        .into_iter()
+        .map(|(t0, t1)| {
+            rows.iter()
+                .filter(|r| (t0..=t1).contains(&flight_time(r)))
+                .map(|r| r.r_e)
+                .collect()
+        })
+        .collect();
     let end = end_note(rows);
-    let panel =
-        |a: usize, b: usize, names: (&str, &str)| ee_panel(&planned, &flown, &end, (a, b), names);
+    let flights = Flights {
+        planned: &planned,
+        flown: &flown,
+        maneuvers: &maneuvers,
+        end_note: &end,
+    };
+    let panel = |a: usize, b: usize, names: (&str, &str)| ee_panel(&flights, (a, b), names);
     let title = format!(
         "{}: end-effector path (inertial, from the system CM)",
         case.name
@@ -601,22 +622,38 @@ fn end_note(rows: &[&Telemetry]) -> String {
     })
 }
 
+/// The end-effector positions (m, inertial) one `ee_path.svg` draws.
+struct Flights<'a> {
+    /// The plan as started ([`planned_ee_path`]).
+    planned: &'a [[f64; 3]],
+    /// The whole flight, in tick order.
+    flown: &'a [[f64; 3]],
+    /// The stretches flown during each reorientation maneuver.
+    maneuvers: &'a [Vec<[f64; 3]>],
+    /// The label of the end point ([`end_note`]).
+    end_note: &'a str,
+}
+
 /// One projection `(a, b)` (axis indices) of the end-effector path: the
 /// planned path first, the flown one on top (so that where a run stopped
-/// short of the plan is visible), its start and end marked.
-fn ee_panel(
-    planned: &[[f64; 3]],
-    flown: &[[f64; 3]],
-    end_note: &str,
-    (a, b): (usize, usize),
-    names: (&str, &str),
-) -> LinePlot {
+/// short of the plan is visible), the maneuvers over it, its start and end
+/// marked.
+fn ee_panel(f: &Flights<'_>, (a, b): (usize, usize), names: (&str, &str)) -> LinePlot {
+    let (flown, end_note) = (f.flown, f.end_note);
     let pick = |v: &[[f64; 3]]| v.iter().map(|p| (p[a], p[b])).collect::<Vec<_>>();
     let mut series_v = Vec::new();
-    if !planned.is_empty() {
-        series_v.push(series("planned (the plan as started)", 1, pick(planned)));
+    if !f.planned.is_empty() {
+        series_v.push(series("planned (the plan as started)", 1, pick(f.planned)));
     }
     series_v.push(series("flown (telemetry)", 0, pick(flown)));
+    for (i, m) in f.maneuvers.iter().enumerate() {
+        let label = if i == 0 {
+            "flown during the reorientation maneuver"
+        } else {
+            ""
+        };
+        series_v.push(series(label, 3, pick(m)));
+    }
     let mut markers = Vec::new();
     if let (Some(s), Some(e)) = (flown.first(), flown.last()) {
         markers.push(Marker {
