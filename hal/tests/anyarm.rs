@@ -243,6 +243,68 @@ fn seven_joint_predicted_breach_stops_before_s0() {
     );
 }
 
+/// The same breach with replanning on: the stop, then the replanner's
+/// strategies (retime, new path, retreat), each candidate predicted on the
+/// 7-joint model; whatever the outcome, the true `S` never reaches `S0` and
+/// the arm ends at rest.
+#[test]
+fn seven_joint_breach_replans_and_never_reaches_s0() {
+    let base = Attitude::from_axis_angle(&Vec3::new(0.3, -0.5, 1.0), 0.7);
+    let s0 = 0.3 * s_at(&arm7(), &Q7);
+    let lim = limits::<7>(0.5, 1.0, 0.8);
+    let h = Vec3::new(0.5, -0.2, 1.0);
+    let mut cfg = config(s0, lim, h);
+    cfg.replan = true;
+    let mut b = Bench::new(cfg, arm7(), Q7, base, h);
+    b.exec.request_start(PathSpec {
+        delta_r: outward7(&Q7, &base),
+        delta_rot: Vec3::zeros(),
+        sagitta: 0.0,
+        bulge: Vec3::z(),
+        t_f: 8.0,
+    });
+    let mut saw_replan = false;
+    let mut end = Mode::Track;
+    for _ in 0..20_000 {
+        let r = b.step();
+        if r.mode == Mode::Replan {
+            saw_replan = true;
+            b.exec.plan_slice(256);
+        }
+        if matches!(r.mode, Mode::Done | Mode::Fault) {
+            end = r.mode;
+            break;
+        }
+    }
+    assert!(saw_replan, "the predicted breach did not start a replan");
+    assert_eq!(b.exec.counters().replans, 1);
+    match end {
+        Mode::Done => {}
+        Mode::Fault => {
+            let f = *b.exec.fault().expect("fault latched");
+            let Fault::ReplanFailed { tried, .. } = f.fault else {
+                panic!("{:?}", f.fault)
+            };
+            // every candidate was predicted on the 7-joint model and refused
+            assert!(tried >= 3, "only {tried} candidates tried");
+        }
+        m => panic!("no end after 20 000 ticks: {m:?}"),
+    }
+    for _ in 0..100 {
+        b.step();
+    }
+    assert!(
+        b.cmds.last().unwrap().iter().all(|v| *v == 0.0),
+        "the arm is not held at rest"
+    );
+    let s_min = b.s_true.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(s_min > s0, "true S min {s_min} <= S0 {s0}");
+    eprintln!(
+        "7 joints, replan: end {end:?}, strategy {}, S0 {s0:.4e}, true S min {s_min:.4e}",
+        b.exec.last_strategy()
+    );
+}
+
 /// A 4-joint planar arm (axes along z, everything in the xy plane).
 fn planar4_model() -> PlanarModel<4> {
     let z = Vec3::z();
