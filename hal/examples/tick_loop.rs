@@ -46,6 +46,12 @@ fn main() -> Result<(), String> {
             .map_err(|_| "queue full")?;
         // read and validate, evaluate S and the margin, decide, command, downlink
         let report = exec.tick(&mut hal);
+        if report.mode == Mode::Replan {
+            // between ticks: bounded replanning work, then (when the other
+            // strategies failed) one unit of the reorientation search
+            exec.plan_slice(16);
+            exec.reorient_slice();
+        }
         // the plant: the servos apply the command for one period
         let cmd = hal.act.last.map_or([0.0; 3], |c| c.qdot);
         q.iter_mut().zip(cmd).for_each(|(q, v)| *q += v * 0.01);
