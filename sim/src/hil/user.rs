@@ -318,172 +318,35 @@ impl Case {
     /// As [`Case::user`].
     pub fn user_from_text(text: &str, robot: Option<&str>) -> Result<Case, String> {
         let mut raw: Raw = toml::from_str(text).map_err(|e| toml_error_line(&e, Some(text)))?;
-        let robot = robot
-            .map(str::to_owned)
-            .or_else(|| raw.robot.clone())
-            .ok_or("no robot: give --robot FILE or the scenario's `robot` key")?;
-        let path = std::fs::canonicalize(&robot).map_err(|e| format!("robot {robot}: {e}"))?;
-        raw.robot = Some(path.display().to_string());
-        let locks = match &raw.lock {
-            Some(v) => urdf::locks_from_toml(v).map_err(|e| format!("lock: {e}"))?,
-            None => Vec::new(),
-        };
-        let task = raw.task.as_deref().map(urdf::parse_task).transpose()?;
-        let opts = LoadOptions {
-            ee_link: raw.ee_link.clone(),
-            locks,
-            task,
-            ..LoadOptions::default()
-        };
-        let file = RobotFile {
-            path,
-            opts,
-            task: Task::FULL,
-            planar: false,
-            null_gain: raw.null_gain.unwrap_or(0.0),
-            q_range: Vec::new(),
-            resolved: toml::to_string(&raw).map_err(|e| format!("scenario: {e}"))?,
-        };
+        let file = robot_file(&mut raw, robot)?;
         let loaded = file.load("dsguard-hil")?;
         let n = loaded.joint_count();
-        if loaded.meta.joint_limits.len() != n {
-            return Err(format!(
-                "robot: {} joint limits for {n} moving joints",
-                loaded.meta.joint_limits.len()
-            ));
-        }
-        let mut file = RobotFile {
-            task: loaded.task(),
-            planar: loaded.model.is_planar(),
-            q_range: loaded
-                .meta
-                .joint_limits
-                .iter()
-                .map(|l| l.unwrap_or(UNLIMITED_RANGE))
-                .collect(),
-            ..file
-        };
-        let t_f = dsguard_files::keys::positive("t_f", raw.t_f)?;
-        dsguard_files::keys::in_range("t_f", &[t_f], 0.0, 1e6)?;
-        let h = raw.h.unwrap_or([0.0; 3]);
-        dsguard_files::keys::in_range("h", &h, -1e4, 1e4)?;
-        let q0 = raw.q0.clone().unwrap_or_else(|| vec![0.0; n]);
-        if q0.len() != n {
-            return Err(dsguard_files::keys::joint_count("q0", n, q0.len()));
-        }
-        dsguard_files::keys::in_range("q0", &q0, -100.0, 100.0)?;
-        let s_start = loaded.visit(MeasureAt(&q0))?;
-        let s0 = match (raw.s0, raw.s0_fraction) {
-            (Some(_), Some(_)) => return Err("give s0 or s0_fraction, not both".into()),
-            (Some(s0), None) => dsguard_files::keys::nonzero("s0", s0)?,
-            (None, f) => {
-                let f = f.unwrap_or(0.1);
-                if !(f.is_finite() && f > 0.0 && f < 1.0) {
-                    return Err(format!("s0_fraction must be in (0, 1) (got {f})"));
-                }
-                if s_start == 0.0 {
-                    return Err("S is 0 at q0 (a singular start): give s0".into());
-                }
-                // four significant digits: the margin as the tables print it
-                format!("{:.3e}", f * s_start)
-                    .parse::<f64>()
-                    .map_err(|e| format!("s0: {e}"))?
-            }
-        };
+        let mut file = with_joint_limits(file, &loaded)?;
+        let (t_f, h, q0) = start_keys(&raw, n)?;
+        let s0 = margin_s0(&raw, loaded.visit(MeasureAt(&q0))?)?;
         file.task.check_s0(n, s0).map_err(|e| e.to_string())?;
-        let expect = match raw.expect.as_deref() {
-            None | Some("done") => Expectation::DONE,
-            Some("stop-replan-fails") => Expectation::STOP_REPLAN_FAILS_SAFE_ABORT,
-            Some(o) => return Err(format!("expect {o:?}: done or stop-replan-fails")),
-        };
-        let p = &raw.path;
-        for (k, v) in [("path.delta", &p.delta), ("path.rotation", &p.rotation)] {
-            dsguard_files::keys::in_range(k, v, -100.0, 100.0)?;
-        }
-        let spec = PathSpec {
-            delta_r: Vec3::from(p.delta),
-            delta_rot: Vec3::from(p.rotation),
-            sagitta: p.sagitta,
-            bulge: Vec3::from(p.bulge),
-            t_f,
-        };
-        let unit = s_unit(file.planar, &file.task);
+        let expect = expectation(raw.expect.as_deref())?;
+        let spec = path_spec(&raw.path, t_f)?;
         // the initial state: the scenario's attitude and q0, or the
         // planner's best attitude with its IK solution (q0 the seed)
-        let (quat0, q0, origin, predicted_margin) = match raw.attitude {
-            Some(a) => {
-                if raw.grid.is_some() {
-                    return Err("grid: the attitude search runs only without `attitude`".into());
-                }
-                let att = Attitude::try_new(a).map_err(|e| format!("attitude: {e:?}"))?;
-                (
-                    att,
-                    q0,
-                    "initial attitude from the scenario (not searched)".to_owned(),
-                    f64::NAN,
-                )
-            }
-            None => {
-                let grid = raw.grid.unwrap_or(DEFAULT_GRID);
-                if grid == 0 || grid > MAX_GRID {
-                    return Err(format!("grid must be in 1..={MAX_GRID} (got {grid})"));
-                }
-                let planned = loaded.visit_state(PlanStart {
-                    spec: &spec,
-                    seed: &q0,
-                    h: Vec3::from(h),
-                    s0,
-                    grid,
-                    null_gain: file.null_gain,
-                    q_range: &file.q_range,
-                })?;
-                let att = Attitude::try_new(planned.quat0)
-                    .map_err(|e| format!("planned attitude: {e:?}"))?;
-                let origin = format!(
-                    "initial attitude from the ground planner: quat [{:.5}, {:.5}, {:.5}, {:.5}], predicted worst margin {:.4e} {unit} at t = {:.2} s ({} of {} grid attitudes feasible, {} evaluations; q0 by IK from the scenario's q0)",
-                    planned.quat0[0],
-                    planned.quat0[1],
-                    planned.quat0[2],
-                    planned.quat0[3],
-                    planned.worst.0,
-                    planned.worst.1,
-                    planned.feasible,
-                    planned.samples,
-                    planned.evaluations
-                );
-                // the child processes fly these numbers without planning again
-                raw.attitude = Some(planned.quat0);
-                raw.q0 = Some(planned.q0.clone());
-                raw.s0 = Some(s0);
-                raw.s0_fraction = None;
-                raw.grid = None;
-                file.resolved = toml::to_string(&raw).map_err(|e| format!("scenario: {e}"))?;
-                (att, planned.q0, origin, planned.worst.0)
-            }
+        let start = match raw.attitude {
+            Some(a) => given_start(&raw, a, q0)?,
+            None => planned_start(&loaded, &mut raw, &mut file, &spec, &q0, h, s0)?,
         };
-        if let Some(j) = q0
-            .iter()
-            .zip(&file.q_range)
-            .position(|(v, (lo, hi))| v < lo || v > hi)
-        {
-            let (lo, hi) = file.q_range[j];
-            return Err(format!(
-                "q0: joint {} at {} rad is outside its limits [{lo}, {hi}] rad",
-                j + 1,
-                q0[j]
-            ));
-        }
-        let s_start = loaded.visit(MeasureAt(&q0))?;
+        check_joint_range(&start.q0, &file.q_range)?;
+        let s_start = loaded.visit(MeasureAt(&start.q0))?;
         if (s_start - s0) * s0.signum() <= 0.0 {
             return Err(format!(
                 "the start is not on the safe side: S at q0 is {s_start:e}, S0 {s0:e}"
             ));
         }
         let planner_note = format!(
-            "{}: {n}-joint {} arm, task {}; {origin}; S at start {s_start:.4e} {unit}",
+            "{}: {n}-joint {} arm, task {}; {}; S at start {s_start:.4e} {}",
             file.path.display(),
             if file.planar { "planar" } else { "spatial" },
             file.task,
+            start.origin,
+            s_unit(file.planar, &file.task),
         );
         Ok(Case {
             name: USER,
@@ -493,10 +356,10 @@ impl Case {
             s0,
             t_f,
             path: CasePath::Relative(spec),
-            q0,
-            quat0: quat0.wxyz(),
+            q0: start.q0,
+            quat0: start.quat0.wxyz(),
             planner_note,
-            predicted_margin,
+            predicted_margin: start.predicted_margin,
             expect,
             robot_file: Some(file),
             feasible_deg: Vec::new(),
@@ -518,5 +381,222 @@ impl Case {
             Some(f) => f.planar,
             None => self.robot == "planar3",
         }
+    }
+}
+
+/// The robot file before loading: the robot path (`robot`, else the
+/// scenario's key) made absolute in `raw`, the loader options from the
+/// scenario's keys, and the resolved scenario text; the task, planarity and
+/// joint ranges wait for the loaded file ([`with_joint_limits`]).
+fn robot_file(raw: &mut Raw, robot: Option<&str>) -> Result<RobotFile, String> {
+    let robot = robot
+        .map(str::to_owned)
+        .or_else(|| raw.robot.clone())
+        .ok_or("no robot: give --robot FILE or the scenario's `robot` key")?;
+    let path = std::fs::canonicalize(&robot).map_err(|e| format!("robot {robot}: {e}"))?;
+    raw.robot = Some(path.display().to_string());
+    let locks = match &raw.lock {
+        Some(v) => urdf::locks_from_toml(v).map_err(|e| format!("lock: {e}"))?,
+        None => Vec::new(),
+    };
+    let task = raw.task.as_deref().map(urdf::parse_task).transpose()?;
+    let opts = LoadOptions {
+        ee_link: raw.ee_link.clone(),
+        locks,
+        task,
+        ..LoadOptions::default()
+    };
+    Ok(RobotFile {
+        path,
+        opts,
+        task: Task::FULL,
+        planar: false,
+        null_gain: raw.null_gain.unwrap_or(0.0),
+        q_range: Vec::new(),
+        resolved: toml::to_string(&*raw).map_err(|e| format!("scenario: {e}"))?,
+    })
+}
+
+/// `file` with the loaded robot's task, planarity and joint ranges (the
+/// file's `<limit>`, else [`UNLIMITED_RANGE`]), one range per moving joint.
+fn with_joint_limits(file: RobotFile, loaded: &LoadedRobot) -> Result<RobotFile, String> {
+    let n = loaded.joint_count();
+    if loaded.meta.joint_limits.len() != n {
+        return Err(format!(
+            "robot: {} joint limits for {n} moving joints",
+            loaded.meta.joint_limits.len()
+        ));
+    }
+    Ok(RobotFile {
+        task: loaded.task(),
+        planar: loaded.model.is_planar(),
+        q_range: loaded
+            .meta
+            .joint_limits
+            .iter()
+            .map(|l| l.unwrap_or(UNLIMITED_RANGE))
+            .collect(),
+        ..file
+    })
+}
+
+/// The scenario's `t_f` (s), `h` (N m s) and `q0` (rad, `n` joints; zeros
+/// by default), each checked against its range.
+fn start_keys(raw: &Raw, n: usize) -> Result<(f64, [f64; 3], Vec<f64>), String> {
+    let t_f = dsguard_files::keys::positive("t_f", raw.t_f)?;
+    dsguard_files::keys::in_range("t_f", &[t_f], 0.0, 1e6)?;
+    let h = raw.h.unwrap_or([0.0; 3]);
+    dsguard_files::keys::in_range("h", &h, -1e4, 1e4)?;
+    let q0 = raw.q0.clone().unwrap_or_else(|| vec![0.0; n]);
+    if q0.len() != n {
+        return Err(dsguard_files::keys::joint_count("q0", n, q0.len()));
+    }
+    dsguard_files::keys::in_range("q0", &q0, -100.0, 100.0)?;
+    Ok((t_f, h, q0))
+}
+
+/// The margin S0: the scenario's `s0`, or `s0_fraction` (default 0.1) of
+/// `s_start`, the measure at the scenario's q0, rounded to four significant
+/// digits.
+fn margin_s0(raw: &Raw, s_start: f64) -> Result<f64, String> {
+    match (raw.s0, raw.s0_fraction) {
+        (Some(_), Some(_)) => Err("give s0 or s0_fraction, not both".into()),
+        (Some(s0), None) => dsguard_files::keys::nonzero("s0", s0),
+        (None, f) => {
+            let f = f.unwrap_or(0.1);
+            if !(f.is_finite() && f > 0.0 && f < 1.0) {
+                return Err(format!("s0_fraction must be in (0, 1) (got {f})"));
+            }
+            if s_start == 0.0 {
+                return Err("S is 0 at q0 (a singular start): give s0".into());
+            }
+            // four significant digits: the margin as the tables print it
+            format!("{:.3e}", f * s_start)
+                .parse::<f64>()
+                .map_err(|e| format!("s0: {e}"))
+        }
+    }
+}
+
+/// The scenario's `expect` key (default `done`).
+fn expectation(expect: Option<&str>) -> Result<Expectation, String> {
+    match expect {
+        None | Some("done") => Ok(Expectation::DONE),
+        Some("stop-replan-fails") => Ok(Expectation::STOP_REPLAN_FAILS_SAFE_ABORT),
+        Some(o) => Err(format!("expect {o:?}: done or stop-replan-fails")),
+    }
+}
+
+/// The relative path of `[path]` lasting `t_f` (s), its vectors checked.
+fn path_spec(p: &PathKeys, t_f: f64) -> Result<PathSpec, String> {
+    for (k, v) in [("path.delta", &p.delta), ("path.rotation", &p.rotation)] {
+        dsguard_files::keys::in_range(k, v, -100.0, 100.0)?;
+    }
+    Ok(PathSpec {
+        delta_r: Vec3::from(p.delta),
+        delta_rot: Vec3::from(p.rotation),
+        sagitta: p.sagitta,
+        bulge: Vec3::from(p.bulge),
+        t_f,
+    })
+}
+
+/// The initial state of the user's case and where it came from.
+struct Start {
+    quat0: Attitude,
+    q0: Vec<f64>,
+    /// Where the attitude came from (for the planner note).
+    origin: String,
+    /// The planner's predicted worst margin (NaN when not planned).
+    predicted_margin: f64,
+}
+
+/// The scenario's own attitude `a` and `q0` (no search: `grid` refused).
+fn given_start(raw: &Raw, a: [f64; 4], q0: Vec<f64>) -> Result<Start, String> {
+    if raw.grid.is_some() {
+        return Err("grid: the attitude search runs only without `attitude`".into());
+    }
+    let quat0 = Attitude::try_new(a).map_err(|e| format!("attitude: {e:?}"))?;
+    Ok(Start {
+        quat0,
+        q0,
+        origin: "initial attitude from the scenario (not searched)".to_owned(),
+        predicted_margin: f64::NAN,
+    })
+}
+
+/// The ground planner's start ([`PlanStart`] from the IK seed `seed`),
+/// pinned into `raw` and `file.resolved` so that the child processes fly
+/// these numbers without planning again.
+fn planned_start(
+    loaded: &LoadedRobot,
+    raw: &mut Raw,
+    file: &mut RobotFile,
+    spec: &PathSpec,
+    seed: &[f64],
+    h: [f64; 3],
+    s0: f64,
+) -> Result<Start, String> {
+    let grid = raw.grid.unwrap_or(DEFAULT_GRID);
+    if grid == 0 || grid > MAX_GRID {
+        return Err(format!("grid must be in 1..={MAX_GRID} (got {grid})"));
+    }
+    let planned = loaded.visit_state(PlanStart {
+        spec,
+        seed,
+        h: Vec3::from(h),
+        s0,
+        grid,
+        null_gain: file.null_gain,
+        q_range: &file.q_range,
+    })?;
+    let quat0 = Attitude::try_new(planned.quat0).map_err(|e| format!("planned attitude: {e:?}"))?;
+    let origin = planned_origin(&planned, s_unit(file.planar, &file.task));
+    raw.attitude = Some(planned.quat0);
+    raw.q0 = Some(planned.q0.clone());
+    raw.s0 = Some(s0);
+    raw.s0_fraction = None;
+    raw.grid = None;
+    file.resolved = toml::to_string(&*raw).map_err(|e| format!("scenario: {e}"))?;
+    Ok(Start {
+        quat0,
+        q0: planned.q0,
+        origin,
+        predicted_margin: planned.worst.0,
+    })
+}
+
+/// The planner note's account of a planned start (`unit` of S).
+fn planned_origin(planned: &Planned, unit: &str) -> String {
+    format!(
+        "initial attitude from the ground planner: quat [{:.5}, {:.5}, {:.5}, {:.5}], predicted worst margin {:.4e} {unit} at t = {:.2} s ({} of {} grid attitudes feasible, {} evaluations; q0 by IK from the scenario's q0)",
+        planned.quat0[0],
+        planned.quat0[1],
+        planned.quat0[2],
+        planned.quat0[3],
+        planned.worst.0,
+        planned.worst.1,
+        planned.feasible,
+        planned.samples,
+        planned.evaluations
+    )
+}
+
+/// The first joint of `q0` outside its range, as an error.
+fn check_joint_range(q0: &[f64], q_range: &[(f64, f64)]) -> Result<(), String> {
+    match q0
+        .iter()
+        .zip(q_range)
+        .position(|(v, (lo, hi))| v < lo || v > hi)
+    {
+        Some(j) => {
+            let (lo, hi) = q_range[j];
+            Err(format!(
+                "q0: joint {} at {} rad is outside its limits [{lo}, {hi}] rad",
+                j + 1,
+                q0[j]
+            ))
+        }
+        None => Ok(()),
     }
 }
