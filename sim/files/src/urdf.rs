@@ -671,7 +671,19 @@ impl fmt::Display for LoadError {
 
 impl LoadError {
     fn write_raw(&self, f: &mut impl fmt::Write) -> fmt::Result {
-        match self {
+        self.write_document_fault(f)
+            .or_else(|| self.write_tree_fault(f))
+            .or_else(|| self.write_element_fault(f))
+            .or_else(|| self.write_chain_fault(f))
+            .or_else(|| self.write_lock_model_fault(f))
+            // every variant has its group above; the derived form is a
+            // readable last resort, never an empty message
+            .unwrap_or_else(|| write!(f, "{self:?}"))
+    }
+
+    /// The file itself: unreadable, too large or deep, not XML, not a `<robot>`.
+    fn write_document_fault(&self, f: &mut impl fmt::Write) -> Option<fmt::Result> {
+        Some(match self {
             LoadError::Io { path, msg } => write!(f, "cannot read '{path}': {msg}"),
             LoadError::Parse(m) => write!(f, "not a valid URDF file: {}", one_line(m)),
             LoadError::TooLarge { bytes } => write!(
@@ -688,83 +700,103 @@ impl LoadError {
             LoadError::Malformed { line, what } => {
                 write!(f, "not a valid URDF file: line {line}: {what}")
             }
-            LoadError::RootNotRobot(name) => write!(
-                f,
-                "the root element is <{name}>; a URDF file has <robot>"
-            ),
-            LoadError::NoLinks => write!(f, "the robot has no <link>"),
-            LoadError::DuplicateLink(l) => write!(f, "link '{l}' is defined twice"),
-            LoadError::DuplicateJoint(j) => write!(f, "joint '{j}' is defined twice"),
-            LoadError::UnknownLink { joint, link } => {
-                write!(f, "joint '{joint}' refers to link '{link}', which is not defined")
+            LoadError::RootNotRobot(name) => {
+                write!(f, "the root element is <{name}>; a URDF file has <robot>")
             }
-            LoadError::TwoParents {
-                link,
-                first,
-                second,
-            } => write!(
-                f,
-                "link '{link}' is the child of two joints ('{first}' and '{second}')"
-            ),
-            LoadError::NoRoot => write!(
-                f,
-                "no root link: every link is some joint's child (the joints form a loop)"
-            ),
-            LoadError::SeveralRoots { first, second } => write!(
-                f,
-                "links '{first}' and '{second}' both have no parent joint: the file holds several trees"
-            ),
-            LoadError::Unreachable(l) => write!(
-                f,
-                "link '{l}' cannot be reached from the root (the joints form a loop)"
-            ),
-            LoadError::Branching {
-                link,
-                first,
-                second,
-            } => write!(
-                f,
-                "branching tree: the body of link '{link}' carries two moving joints ('{first}' and '{second}'); only serial chains are supported (fix the joints of one branch with --lock JOINT=VALUE)"
-            ),
-            LoadError::UnsupportedJoint { joint, kind } if *kind == "prismatic" => write!(
-                f,
-                "joint '{joint}' is prismatic; only revolute and continuous joints can move in the model: fix it with --lock {joint}=VALUE (m)"
-            ),
-            LoadError::UnsupportedJoint { joint, kind } => write!(
-                f,
-                "joint '{joint}' is {kind}; only revolute, continuous and fixed joints are supported"
-            ),
-            LoadError::Mimic(j) => write!(
-                f,
-                "joint '{j}' has <mimic>; mimic joints are not supported: fix it with --lock {j}=VALUE"
-            ),
-            LoadError::NonFinite { element } => write!(f, "{element} has a NaN or infinite value"),
-            LoadError::AxisNotUnit { joint, norm } => write!(
-                f,
-                "joint '{joint}' <axis> is not a unit vector (norm {norm}; accepted within {AXIS_UNIT_TOL:e})"
-            ),
-            LoadError::BadLimit {
-                joint,
-                lower,
-                upper,
-            } => write!(
-                f,
-                "joint '{joint}' <limit> has lower {lower} > upper {upper}"
-            ),
-            LoadError::MissingInertial(l) => {
-                write!(f, "link '{l}' is moved by a joint but has no <inertial>")
-            }
-            LoadError::BaseWithoutMass(l) => write!(
-                f,
-                "the base (root link '{l}' and the links fixed to it) has no mass: give it an <inertial>"
-            ),
-            LoadError::BadMass { link, mass } => write!(
-                f,
-                "link '{link}' <mass> must be > 0 kg on a moving link, >= 0 kg otherwise (got {mass})"
-            ),
-            LoadError::BadInertia { link, fault } => {
-                write!(f, "link '{link}' <inertia>: {}", fault_text(fault))
-            }
+            _ => return None,
+        })
+    }
+
+    /// The link tree: missing, duplicated or unknown names, loops, several trees, branches.
+    fn write_tree_fault(&self, f: &mut impl fmt::Write) -> Option<fmt::Result> {
+        Some(match self {
+                LoadError::NoLinks => write!(f, "the robot has no <link>"),
+                LoadError::DuplicateLink(l) => write!(f, "link '{l}' is defined twice"),
+                LoadError::DuplicateJoint(j) => write!(f, "joint '{j}' is defined twice"),
+                LoadError::UnknownLink { joint, link } => {
+                    write!(f, "joint '{joint}' refers to link '{link}', which is not defined")
+                }
+                LoadError::TwoParents {
+                    link,
+                    first,
+                    second,
+                } => write!(
+                    f,
+                    "link '{link}' is the child of two joints ('{first}' and '{second}')"
+                ),
+                LoadError::NoRoot => write!(
+                    f,
+                    "no root link: every link is some joint's child (the joints form a loop)"
+                ),
+                LoadError::SeveralRoots { first, second } => write!(
+                    f,
+                    "links '{first}' and '{second}' both have no parent joint: the file holds several trees"
+                ),
+                LoadError::Unreachable(l) => write!(
+                    f,
+                    "link '{l}' cannot be reached from the root (the joints form a loop)"
+                ),
+                LoadError::Branching {
+                    link,
+                    first,
+                    second,
+                } => write!(
+                    f,
+                    "branching tree: the body of link '{link}' carries two moving joints ('{first}' and '{second}'); only serial chains are supported (fix the joints of one branch with --lock JOINT=VALUE)"
+                ),
+            _ => return None,
+        })
+    }
+
+    /// One joint or link: unsupported types, non-finite values, axes, limits, masses, inertias.
+    fn write_element_fault(&self, f: &mut impl fmt::Write) -> Option<fmt::Result> {
+        Some(match self {
+                LoadError::UnsupportedJoint { joint, kind } if *kind == "prismatic" => write!(
+                    f,
+                    "joint '{joint}' is prismatic; only revolute and continuous joints can move in the model: fix it with --lock {joint}=VALUE (m)"
+                ),
+                LoadError::UnsupportedJoint { joint, kind } => write!(
+                    f,
+                    "joint '{joint}' is {kind}; only revolute, continuous and fixed joints are supported"
+                ),
+                LoadError::Mimic(j) => write!(
+                    f,
+                    "joint '{j}' has <mimic>; mimic joints are not supported: fix it with --lock {j}=VALUE"
+                ),
+                LoadError::NonFinite { element } => write!(f, "{element} has a NaN or infinite value"),
+                LoadError::AxisNotUnit { joint, norm } => write!(
+                    f,
+                    "joint '{joint}' <axis> is not a unit vector (norm {norm}; accepted within {AXIS_UNIT_TOL:e})"
+                ),
+                LoadError::BadLimit {
+                    joint,
+                    lower,
+                    upper,
+                } => write!(
+                    f,
+                    "joint '{joint}' <limit> has lower {lower} > upper {upper}"
+                ),
+                LoadError::MissingInertial(l) => {
+                    write!(f, "link '{l}' is moved by a joint but has no <inertial>")
+                }
+                LoadError::BaseWithoutMass(l) => write!(
+                    f,
+                    "the base (root link '{l}' and the links fixed to it) has no mass: give it an <inertial>"
+                ),
+                LoadError::BadMass { link, mass } => write!(
+                    f,
+                    "link '{link}' <mass> must be > 0 kg on a moving link, >= 0 kg otherwise (got {mass})"
+                ),
+                LoadError::BadInertia { link, fault } => {
+                    write!(f, "link '{link}' <inertia>: {}", fault_text(fault))
+                }
+            _ => return None,
+        })
+    }
+
+    /// The chosen chain: its end-effector link and its number of moving joints.
+    fn write_chain_fault(&self, f: &mut impl fmt::Write) -> Option<fmt::Result> {
+        Some(match self {
             LoadError::UnknownEeLink(l) => {
                 write!(f, "end-effector link '{l}' is not defined in the file")
             }
@@ -782,37 +814,45 @@ impl LoadError {
                 supported,
                 joints,
             } => f.write_str(&joint_count_text(*found, supported, joints)),
-            LoadError::UnknownLockJoint(j) => {
-                write!(f, "--lock {j}: the file has no joint '{j}'")
-            }
-            LoadError::LockNotMoving { joint, kind } => write!(
-                f,
-                "--lock {joint}: joint '{joint}' is {kind}; only revolute, continuous and prismatic joints can be locked"
-            ),
-            LoadError::DuplicateLock(j) => write!(f, "--lock {j}: joint '{j}' is locked twice"),
-            LoadError::LockOutOfLimits {
-                joint,
-                value,
-                lower,
-                upper,
-            } => write!(
-                f,
-                "--lock {joint}={value}: outside the joint's <limit> [{lower}, {upper}]"
-            ),
-            LoadError::NotPlanar { element, reason } => write!(
-                f,
-                "not a planar robot (--planar): {element}: {}",
-                model_fault_text(reason)
-            ),
-            LoadError::Model { element, reason } => {
-                write!(f, "{element}: {}", model_fault_text(reason))
-            }
-            LoadError::Task(e @ TaskError::TooFewJoints { .. }) => write!(
-                f,
-                "{e}: choose a smaller task with --task (position, or a list of rows)"
-            ),
-            LoadError::Task(e) => write!(f, "task: {e}"),
-        }
+            _ => return None,
+        })
+    }
+
+    /// Locks, the core's model checks and the task.
+    fn write_lock_model_fault(&self, f: &mut impl fmt::Write) -> Option<fmt::Result> {
+        Some(match self {
+                LoadError::UnknownLockJoint(j) => {
+                    write!(f, "--lock {j}: the file has no joint '{j}'")
+                }
+                LoadError::LockNotMoving { joint, kind } => write!(
+                    f,
+                    "--lock {joint}: joint '{joint}' is {kind}; only revolute, continuous and prismatic joints can be locked"
+                ),
+                LoadError::DuplicateLock(j) => write!(f, "--lock {j}: joint '{j}' is locked twice"),
+                LoadError::LockOutOfLimits {
+                    joint,
+                    value,
+                    lower,
+                    upper,
+                } => write!(
+                    f,
+                    "--lock {joint}={value}: outside the joint's <limit> [{lower}, {upper}]"
+                ),
+                LoadError::NotPlanar { element, reason } => write!(
+                    f,
+                    "not a planar robot (--planar): {element}: {}",
+                    model_fault_text(reason)
+                ),
+                LoadError::Model { element, reason } => {
+                    write!(f, "{element}: {}", model_fault_text(reason))
+                }
+                LoadError::Task(e @ TaskError::TooFewJoints { .. }) => write!(
+                    f,
+                    "{e}: choose a smaller task with --task (position, or a list of rows)"
+                ),
+                LoadError::Task(e) => write!(f, "task: {e}"),
+            _ => return None,
+        })
     }
 }
 
