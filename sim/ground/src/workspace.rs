@@ -1312,144 +1312,36 @@ pub fn analyse(
     progress: Progress<'_>,
 ) -> Result<(Workspace, Option<PlanarMap>), WorkspaceError> {
     let mut probe = Probe::new(robot)?;
-    let d = probe.dims();
-    let n = n.unwrap_or_else(|| default_grid(d));
-    if !(4..=max_grid(d)).contains(&n) {
-        return Err(WorkspaceError::BadGrid(n, d));
-    }
-    if let Some(v) = s0 {
-        if !v.is_finite() || v == 0.0 {
-            return Err(WorkspaceError::BadMargin(v));
-        }
-    }
-    let grid = Grid {
-        n,
-        d,
-        h: core::f64::consts::TAU / n as f64,
-    };
+    let grid = checked_grid(probe.dims(), n, s0)?;
+    let (n, d) = (grid.n, grid.d);
     let e = WorkspaceError::Eval;
     let s = sample(&mut probe, &grid, progress).map_err(e)?;
-    let by_value = |a: &(usize, &f64), b: &(usize, &f64)| a.1.total_cmp(b.1);
-    let (Some((_, &s_hi)), Some((_, &s_lo))) = (
-        s.iter().enumerate().max_by(by_value),
-        s.iter().enumerate().min_by(by_value),
-    ) else {
-        return Err(WorkspaceError::FlatMeasure);
-    };
-    if s_hi <= 0.0 && s_lo >= 0.0 {
-        return Err(WorkspaceError::FlatMeasure);
-    }
-    // The default margin keeps the positive side of S when S takes positive
-    // values, else the negative side: 10 % of the polished peak, so that it
-    // does not depend on the grid.
-    let want = if s_hi > 0.0 { Want::SMax } else { Want::SMin };
-    let mut order: Vec<usize> = (0..s.len()).collect();
-    if want == Want::SMax {
-        order.sort_by(|&a, &b| s[b].total_cmp(&s[a]));
-    } else {
-        order.sort_by(|&a, &b| s[a].total_cmp(&s[b]));
-    }
-    let starts = distinct_starts(&grid, &order, POLISH_STARTS);
-    let mut s_peak = if want == Want::SMax { s_hi } else { s_lo };
-    for st in &starts {
-        let y = polish(&mut probe, st, None, want).map_err(e)?;
-        let v = probe.s(&y).map_err(e)?;
-        if (want == Want::SMax && v > s_peak) || (want == Want::SMin && v < s_peak) {
-            s_peak = v;
-        }
-    }
+    let (s_hi, s_lo) = measure_range(&s)?;
+    let s_peak = polished_peak(&mut probe, &grid, &s, s_hi, s_lo).map_err(e)?;
     let s_abs_max = s_hi.abs().max(s_lo.abs()).max(s_peak.abs());
-    let s0 = match s0 {
-        Some(v) => v,
-        None => default_s0(s_peak).ok_or(WorkspaceError::FlatMeasure)?,
-    };
+    let s0 = s0
+        .or_else(|| default_s0(s_peak))
+        .ok_or(WorkspaceError::FlatMeasure)?;
     let tol = LEVEL_TOL * s_abs_max;
     // Crossings of a planar two-joint grid are the plotted curves: refine
     // them all. Others only seed the polish.
     let curves = probe.is_planar() && d == 2;
+    // S of one sign only: the singular set is found through a thin tube
     let one_sided = s_lo >= 0.0 || s_hi <= 0.0;
-    let (sing_level, sing_pts, singular_method) = if one_sided {
-        let level = SINGULAR_TUBE_REL * s_abs_max * if s_hi > 0.0 { 1.0 } else { -1.0 };
-        let pts = tube_points(&mut probe, &grid, &s, level, tol, progress).map_err(e)?;
-        (level, pts, SINGULAR_BY_TUBE)
-    } else {
-        let pts = crossings(&mut probe, &grid, &s, 0.0, tol, curves).map_err(e)?;
-        (0.0, pts, SINGULAR_BY_SIGN)
-    };
-    let mut singular = extremes(
-        &mut probe,
-        &sing_pts,
-        sing_level,
-        tol,
-        grid.h,
-        "extremes on S = 0",
-        progress,
-    )
-    .map_err(e)?;
-    if one_sided {
-        widen_in_tube(&mut probe, &mut singular, d).map_err(e)?;
-    }
-    let marg_pts = crossings(&mut probe, &grid, &s, s0, tol, curves).map_err(e)?;
-    let margin = extremes(
-        &mut probe,
-        &marg_pts,
-        s0,
-        tol,
-        grid.h,
-        "extremes on S = S0",
-        progress,
-    )
-    .map_err(e)?;
+    let tube =
+        one_sided.then(|| SINGULAR_TUBE_REL * s_abs_max * if s_hi > 0.0 { 1.0 } else { -1.0 });
+    let (sing_pts, singular_method, mut singular) =
+        singular_set(&mut probe, &grid, &s, tol, tube, curves, progress).map_err(e)?;
+    let (marg_pts, margin) =
+        margin_set(&mut probe, &grid, &s, s0, tol, curves, progress).map_err(e)?;
     let at = reach(&mut probe, &grid, progress).map_err(e)?;
-    let mut reach = at.shell.clone();
-    if one_sided {
-        // The extremes of the shell are often singular (the stretched arm):
-        // checked, and then they bound the singular set.
-        let sgn = sing_level.signum();
-        for (x, want) in [(&at.x_min, Want::Min), (&at.x_max, Want::Max)] {
-            if sgn * probe.s(x).map_err(e)? > sing_level.abs() {
-                continue;
-            }
-            let r = probe.radii(x);
-            if want == Want::Min && singular.r_min.is_none_or(|v| r.r_min < v) {
-                singular.r_min = Some(r.r_min);
-                singular.q_at_r_min = Some(probe.full_q(x, r.qn_at_min));
-            }
-            if want == Want::Max && singular.r_max.is_none_or(|v| r.r_max > v) {
-                singular.r_max = Some(r.r_max);
-                singular.q_at_r_max = Some(probe.full_q(x, r.qn_at_max));
-            }
-        }
+    if let Some(level) = tube {
+        widen_by_shell(&mut probe, &at, &mut singular, level).map_err(e)?;
     }
-    // Every level-set point is reachable: the shell contains them.
-    for set in [&singular, &margin] {
-        if let Some(r) = set.r_min {
-            reach.r_min = reach.r_min.min(r);
-        }
-        if let Some(r) = set.r_max {
-            reach.r_max = reach.r_max.max(r);
-        }
-    }
-    let pdw = match (singular.r_min, singular.r_max) {
-        (Some(a), Some(b)) => Some([a, b]),
-        _ => None,
-    };
-    let piw = match pdw {
-        Some([a, b]) => [[reach.r_min, a], [b, reach.r_max]]
-            .into_iter()
-            .filter(|[lo, hi]| hi - lo > PIW_MIN_WIDTH)
-            .collect(),
-        None => vec![[reach.r_min, reach.r_max]],
-    };
-    let task = robot
-        .task()
-        .rows()
-        .iter()
-        .map(|r| r.name())
-        .collect::<Vec<_>>()
-        .join(",");
+    let reach = shell_with(&at.shell, [&singular, &margin]);
+    let (pdw, piw) = working_intervals(&singular, &reach);
     let ws = Workspace {
-        task,
+        task: task_rows(robot),
         last_joint: probe.last_joint().clone(),
         gridded_joints: d,
         grid: n,
@@ -1472,4 +1364,191 @@ pub fn analyse(
         margin: marg_pts,
     });
     Ok((ws, map))
+}
+
+/// The grid of `n` points per gridded joint over `d` joints (`None`:
+/// [`default_grid`]), after checking `n` and a given margin `s0`.
+fn checked_grid(d: usize, n: Option<usize>, s0: Option<f64>) -> Result<Grid, WorkspaceError> {
+    let n = n.unwrap_or_else(|| default_grid(d));
+    if !(4..=max_grid(d)).contains(&n) {
+        return Err(WorkspaceError::BadGrid(n, d));
+    }
+    if let Some(v) = s0 {
+        if !v.is_finite() || v == 0.0 {
+            return Err(WorkspaceError::BadMargin(v));
+        }
+    }
+    Ok(Grid {
+        n,
+        d,
+        h: core::f64::consts::TAU / n as f64,
+    })
+}
+
+/// The largest and least sampled `S`; a measure that is zero everywhere
+/// (or no sample) is [`WorkspaceError::FlatMeasure`].
+fn measure_range(s: &[f64]) -> Result<(f64, f64), WorkspaceError> {
+    let by_value = |a: &(usize, &f64), b: &(usize, &f64)| a.1.total_cmp(b.1);
+    let (Some((_, &s_hi)), Some((_, &s_lo))) = (
+        s.iter().enumerate().max_by(by_value),
+        s.iter().enumerate().min_by(by_value),
+    ) else {
+        return Err(WorkspaceError::FlatMeasure);
+    };
+    if s_hi <= 0.0 && s_lo >= 0.0 {
+        return Err(WorkspaceError::FlatMeasure);
+    }
+    Ok((s_hi, s_lo))
+}
+
+/// The peak of `S` on the side the default margin keeps: the positive side
+/// when S takes positive values, else the negative side, polished from the
+/// [`POLISH_STARTS`] best distinct grid points so that it does not depend on
+/// the grid (the default margin is 10 % of it).
+fn polished_peak(
+    probe: &mut Probe,
+    grid: &Grid,
+    s: &[f64],
+    s_hi: f64,
+    s_lo: f64,
+) -> Result<f64, EvalError> {
+    let want = if s_hi > 0.0 { Want::SMax } else { Want::SMin };
+    let mut order: Vec<usize> = (0..s.len()).collect();
+    if want == Want::SMax {
+        order.sort_by(|&a, &b| s[b].total_cmp(&s[a]));
+    } else {
+        order.sort_by(|&a, &b| s[a].total_cmp(&s[b]));
+    }
+    let starts = distinct_starts(grid, &order, POLISH_STARTS);
+    let mut s_peak = if want == Want::SMax { s_hi } else { s_lo };
+    for st in &starts {
+        let y = polish(probe, st, None, want)?;
+        let v = probe.s(&y)?;
+        if (want == Want::SMax && v > s_peak) || (want == Want::SMin && v < s_peak) {
+            s_peak = v;
+        }
+    }
+    Ok(s_peak)
+}
+
+/// The singular set's points, method and extremes: the crossings
+/// of `S = 0` when S changes sign, else (`tube`: its level) the tube
+/// `|S| <= |tube|` around the singular set, its extremes widened inside it.
+fn singular_set(
+    probe: &mut Probe,
+    grid: &Grid,
+    s: &[f64],
+    tol: f64,
+    tube: Option<f64>,
+    curves: bool,
+    progress: Progress<'_>,
+) -> Result<(Vec<LevelPoint>, &'static str, LevelExtremes), EvalError> {
+    let (level, pts, method) = match tube {
+        Some(level) => {
+            let pts = tube_points(probe, grid, s, level, tol, progress)?;
+            (level, pts, SINGULAR_BY_TUBE)
+        }
+        None => {
+            let pts = crossings(probe, grid, s, 0.0, tol, curves)?;
+            (0.0, pts, SINGULAR_BY_SIGN)
+        }
+    };
+    let mut set = extremes(
+        probe,
+        &pts,
+        level,
+        tol,
+        grid.h,
+        "extremes on S = 0",
+        progress,
+    )?;
+    if tube.is_some() {
+        widen_in_tube(probe, &mut set, grid.d)?;
+    }
+    Ok((pts, method, set))
+}
+
+/// The crossings of the margin `S = s0` and their extremes.
+fn margin_set(
+    probe: &mut Probe,
+    grid: &Grid,
+    s: &[f64],
+    s0: f64,
+    tol: f64,
+    curves: bool,
+    progress: Progress<'_>,
+) -> Result<(Vec<LevelPoint>, LevelExtremes), EvalError> {
+    let pts = crossings(probe, grid, s, s0, tol, curves)?;
+    let set = extremes(probe, &pts, s0, tol, grid.h, "extremes on S = S0", progress)?;
+    Ok((pts, set))
+}
+
+/// The extremes of the reach shell are often singular (the stretched
+/// arm): those inside the tube `|S| <= |level|` bound the singular set.
+fn widen_by_shell(
+    probe: &mut Probe,
+    at: &ReachAt,
+    singular: &mut LevelExtremes,
+    level: f64,
+) -> Result<(), EvalError> {
+    let sgn = level.signum();
+    for (x, want) in [(&at.x_min, Want::Min), (&at.x_max, Want::Max)] {
+        if sgn * probe.s(x)? > level.abs() {
+            continue;
+        }
+        let r = probe.radii(x);
+        if want == Want::Min && singular.r_min.is_none_or(|v| r.r_min < v) {
+            singular.r_min = Some(r.r_min);
+            singular.q_at_r_min = Some(probe.full_q(x, r.qn_at_min));
+        }
+        if want == Want::Max && singular.r_max.is_none_or(|v| r.r_max > v) {
+            singular.r_max = Some(r.r_max);
+            singular.q_at_r_max = Some(probe.full_q(x, r.qn_at_max));
+        }
+    }
+    Ok(())
+}
+
+/// The reach shell widened to hold every level-set point (each one is
+/// reachable).
+fn shell_with(shell: &Reach, sets: [&LevelExtremes; 2]) -> Reach {
+    let mut reach = shell.clone();
+    for set in sets {
+        if let Some(r) = set.r_min {
+            reach.r_min = reach.r_min.min(r);
+        }
+        if let Some(r) = set.r_max {
+            reach.r_max = reach.r_max.max(r);
+        }
+    }
+    reach
+}
+
+/// The path-dependent workspace (the singular set's radii) and the
+/// path-independent intervals of `reach` outside it, each wider than
+/// [`PIW_MIN_WIDTH`].
+fn working_intervals(singular: &LevelExtremes, reach: &Reach) -> (Option<[f64; 2]>, Vec<[f64; 2]>) {
+    let pdw = match (singular.r_min, singular.r_max) {
+        (Some(a), Some(b)) => Some([a, b]),
+        _ => None,
+    };
+    let piw = match pdw {
+        Some([a, b]) => [[reach.r_min, a], [b, reach.r_max]]
+            .into_iter()
+            .filter(|[lo, hi]| hi - lo > PIW_MIN_WIDTH)
+            .collect(),
+        None => vec![[reach.r_min, reach.r_max]],
+    };
+    (pdw, piw)
+}
+
+/// The task's rows by name, comma-separated.
+fn task_rows(robot: &LoadedRobot) -> String {
+    robot
+        .task()
+        .rows()
+        .iter()
+        .map(|r| r.name())
+        .collect::<Vec<_>>()
+        .join(",")
 }
