@@ -774,22 +774,12 @@ pub fn set_margin(set: &FeasibleSet, theta: f64) -> f64 {
 const POINTS: u8 = 3;
 const MAX_CAND: usize = MAX_TARGETS * SHAPES.len() * POINTS as usize;
 
-/// The bounded, sliceable search (module documentation).
+/// The bounded, sliceable search (module documentation): the planner it
+/// works on plus its [`Progress`].
 #[derive(Clone, Debug)]
 pub struct Reorienter<'a> {
     planner: &'a PlanarPlanner<'a>,
-    limits: JointLimits<3>,
-    settings: Settings,
-    q0: [f64; 3],
-    theta0: f64,
-    targets: heapless::Vec<Target, MAX_TARGETS>,
-    cands: heapless::Vec<Candidate, MAX_CAND>,
-    next: usize,
-    prepared: bool,
-    arm: Result<Verified, Reason>,
-    wait: Option<Result<Verified, Reason>>,
-    integrations: u32,
-    status: Status,
+    st: Progress,
 }
 
 /// A [`Reorienter`]'s search state without its borrow of the planner
@@ -928,62 +918,37 @@ impl<'a> Reorienter<'a> {
         }
         Ok(Reorienter {
             planner,
-            limits,
-            settings,
-            q0,
-            theta0,
-            targets,
-            cands: heapless::Vec::new(),
-            next: 0,
-            prepared: false,
-            arm: Err(Reason::NoFeasibleSet),
-            wait: None,
-            integrations: 0,
-            status,
+            st: Progress {
+                limits,
+                settings,
+                q0,
+                theta0,
+                targets,
+                cands: heapless::Vec::new(),
+                next: 0,
+                prepared: false,
+                arm: Err(Reason::NoFeasibleSet),
+                wait: None,
+                integrations: 0,
+                status,
+            },
         })
     }
 
     /// Current status.
     pub fn status(&self) -> Status {
-        self.status
+        self.st.status
     }
 
     /// The search state without the planner borrow ([`Progress`]).
     pub fn suspend(self) -> Progress {
-        Progress {
-            limits: self.limits,
-            settings: self.settings,
-            q0: self.q0,
-            theta0: self.theta0,
-            targets: self.targets,
-            cands: self.cands,
-            next: self.next,
-            prepared: self.prepared,
-            arm: self.arm,
-            wait: self.wait,
-            integrations: self.integrations,
-            status: self.status,
-        }
+        self.st
     }
 
     /// Continues a suspended search with `planner` (the one it was started
     /// with, rebuilt from the same problem).
     pub fn resume(planner: &'a PlanarPlanner<'a>, p: Progress) -> Self {
-        Reorienter {
-            planner,
-            limits: p.limits,
-            settings: p.settings,
-            q0: p.q0,
-            theta0: p.theta0,
-            targets: p.targets,
-            cands: p.cands,
-            next: p.next,
-            prepared: p.prepared,
-            arm: p.arm,
-            wait: p.wait,
-            integrations: p.integrations,
-            status: p.status,
-        }
+        Reorienter { planner, st: p }
     }
 
     /// `IK(theta, pose_0)` on the problem's elbow branch.
@@ -1008,15 +973,22 @@ impl<'a> Reorienter<'a> {
         // The same configuration modulo 2 pi: per joint the angle nearest
         // the start among those within the joint's range (else the nearest).
         let q_end = core::array::from_fn(|j| {
-            let s = self.q0.get(j).copied().unwrap_or(0.0);
+            let s = self.st.q0.get(j).copied().unwrap_or(0.0);
             let e = s + wrap_pi(q_ik.get(j).copied().unwrap_or(0.0) - s);
             let lo = self
+                .st
                 .limits
                 .q_min
                 .get(j)
                 .copied()
                 .unwrap_or(f64::NEG_INFINITY);
-            let hi = self.limits.q_max.get(j).copied().unwrap_or(f64::INFINITY);
+            let hi = self
+                .st
+                .limits
+                .q_max
+                .get(j)
+                .copied()
+                .unwrap_or(f64::INFINITY);
             [e, e - TAU, e + TAU]
                 .into_iter()
                 .find(|c| (lo..=hi).contains(c))
@@ -1032,7 +1004,7 @@ impl<'a> Reorienter<'a> {
         };
         let mut m = Maneuver {
             kind,
-            q_start: self.q0,
+            q_start: self.st.q0,
             q_end,
             u,
             v,
@@ -1040,16 +1012,16 @@ impl<'a> Reorienter<'a> {
             turns,
             t_wait,
             t_move: 0.0,
-            theta_start: self.theta0,
+            theta_start: self.st.theta0,
             theta_target: theta,
         };
-        m.t_move = m.move_time(sh.map_or(0.0, |s| s.amp_max), &self.limits);
+        m.t_move = m.move_time(sh.map_or(0.0, |s| s.amp_max), &self.st.limits);
         Some(m)
     }
 
     fn prepare(&mut self) {
-        self.prepared = true;
-        for (ti, t) in self.targets.iter().enumerate() {
+        self.st.prepared = true;
+        for (ti, t) in self.st.targets.iter().enumerate() {
             for point in 0..POINTS {
                 let theta = self.point_of(t, point);
                 for (si, sh) in SHAPES.iter().enumerate() {
@@ -1062,33 +1034,33 @@ impl<'a> Reorienter<'a> {
                         shape: si,
                         t_move: m.t_move,
                     };
-                    if self.cands.push(c).is_err() {
+                    if self.st.cands.push(c).is_err() {
                         break;
                     }
                 }
             }
         }
         // Shortest first (stable insertion sort).
-        for i in 1..self.cands.len() {
+        for i in 1..self.st.cands.len() {
             let mut j = i;
             while j > 0 {
-                match (self.cands.get(j - 1), self.cands.get(j)) {
+                match (self.st.cands.get(j - 1), self.st.cands.get(j)) {
                     (Some(a), Some(b)) if a.t_move > b.t_move => {
-                        self.cands.swap(j - 1, j);
+                        self.st.cands.swap(j - 1, j);
                         j -= 1;
                     }
                     _ => break,
                 }
             }
         }
-        if self.cands.is_empty() {
-            self.arm = Err(Reason::Unreachable);
+        if self.st.cands.is_empty() {
+            self.st.arm = Err(Reason::Unreachable);
         }
     }
 
     /// Target point `point` of arc `t` (see [`Candidate`]).
     fn point_of(&self, t: &Target, point: u8) -> f64 {
-        let m = self.settings.margin_rad.min(0.5 * t.len);
+        let m = self.st.settings.margin_rad.min(0.5 * t.len);
         match point {
             0 => t.lo + m,
             1 => t.lo + 0.5 * t.len,
@@ -1099,7 +1071,8 @@ impl<'a> Reorienter<'a> {
     /// Distance of `theta` from the ends of the nearest feasible target arc
     /// containing it (negative outside every arc).
     fn set_margin(&self, theta: f64) -> f64 {
-        self.targets
+        self.st
+            .targets
             .iter()
             .map(|t| arc_margin(t.lo, t.len, theta))
             .fold(f64::NEG_INFINITY, f64::max)
@@ -1118,8 +1091,8 @@ impl<'a> Reorienter<'a> {
             let (q, _, _) = m.curve(f64::from(i) / f64::from(n));
             for (((qj, lo), hi), g) in q
                 .iter()
-                .zip(self.limits.q_min.iter())
-                .zip(self.limits.q_max.iter())
+                .zip(self.st.limits.q_min.iter())
+                .zip(self.st.limits.q_max.iter())
                 .zip(b1.iter())
             {
                 let slack = 0.5 * g / f64::from(n);
@@ -1139,7 +1112,7 @@ impl<'a> Reorienter<'a> {
     /// Integrates and checks `m`.
     fn verify(&mut self, m: &Maneuver) -> Result<Result<Verified, Reason>, ReorientError> {
         let p = *self.planner.problem();
-        let s = &self.settings;
+        let s = &self.st.settings;
         if m.t_move > s.max_move || m.t_wait > s.max_wait {
             return Ok(Err(Reason::TooLong));
         }
@@ -1148,7 +1121,7 @@ impl<'a> Reorienter<'a> {
             Err(r) => return Ok(Err(r)),
         };
         let mut eval = PlanarEvaluation::new();
-        self.integrations = self.integrations.saturating_add(1);
+        self.st.integrations = self.st.integrations.saturating_add(1);
         let run = integrate_maneuver(self.planner, m, s)?;
         match run.outcome {
             Outcome::Completed => {}
@@ -1196,14 +1169,15 @@ impl<'a> Reorienter<'a> {
     /// The yaw reached by `m` (rad) with `S` guarded, or `None` when the
     /// integration did not complete.
     fn reached(&mut self, m: &Maneuver) -> Result<Option<f64>, ReorientError> {
-        self.integrations = self.integrations.saturating_add(1);
-        let r = integrate_maneuver(self.planner, m, &self.settings)?;
+        self.st.integrations = self.st.integrations.saturating_add(1);
+        let r = integrate_maneuver(self.planner, m, &self.st.settings)?;
         Ok(matches!(r.outcome, Outcome::Completed).then_some(r.theta_end))
     }
 
     /// One shape towards one target.
     fn try_candidate(&mut self, c: Candidate) -> Result<Result<Verified, Reason>, ReorientError> {
-        let (Some(t), Some(sh)) = (self.targets.get(c.target).copied(), SHAPES.get(c.shape)) else {
+        let (Some(t), Some(sh)) = (self.st.targets.get(c.target).copied(), SHAPES.get(c.shape))
+        else {
             return Ok(Err(Reason::Unreachable));
         };
         let sh = *sh;
@@ -1211,7 +1185,7 @@ impl<'a> Reorienter<'a> {
         let Some(base) = self.build(Kind::Arm, centre, Some(&sh), 0.0, 0.0) else {
             return Ok(Err(Reason::Unreachable));
         };
-        if base.t_move > self.settings.max_move {
+        if base.t_move > self.st.settings.max_move {
             return Ok(Err(Reason::TooLong));
         }
         let with_amp = |a: f64| Maneuver { amp: a, ..base };
@@ -1255,7 +1229,7 @@ impl<'a> Reorienter<'a> {
             };
             let tol = RootTol {
                 x_tol: 1e-13,
-                f_tol: 0.05 * self.settings.yaw_tol,
+                f_tol: 0.05 * self.st.settings.yaw_tol,
                 guard: 0.0,
                 max_evals: ROOT_EVALS,
             };
@@ -1287,16 +1261,16 @@ impl<'a> Reorienter<'a> {
     fn try_wait(&mut self) -> Result<Result<Verified, Reason>, ReorientError> {
         let p = *self.planner.problem();
         let mut eval = PlanarEvaluation::new();
-        eval.update(p.model, &self.q0)?;
+        eval.update(p.model, &self.st.q0)?;
         let omega = p.h_z / eval.d_zz();
         if omega == 0.0 || !omega.is_finite() {
             return Ok(Err(Reason::NoDrift));
         }
         let mut best: Option<(f64, Maneuver)> = None;
         let mut worst = Reason::NotConverged;
-        let targets = self.targets.clone();
+        let targets = self.st.targets.clone();
         for t in targets.iter() {
-            let m_in = self.settings.margin_rad.min(0.5 * t.len);
+            let m_in = self.st.settings.margin_rad.min(0.5 * t.len);
             // The drift enters an arc at its lower end when omega > 0.
             let theta = if omega > 0.0 {
                 t.lo + m_in
@@ -1311,16 +1285,16 @@ impl<'a> Reorienter<'a> {
                 worst = worst.max(Reason::MarginBreach);
                 continue;
             };
-            let delta = th_line - self.theta0;
+            let delta = th_line - self.st.theta0;
             // theta0 + omega t_w + delta = theta + 2 pi n, smallest t_w >= 0.
-            let need = theta - self.theta0 - delta;
+            let need = theta - self.st.theta0 - delta;
             let period = TAU / omega.abs();
             let mut t_w = wrap_2pi(need * omega.signum()) / omega.abs();
             if t_w >= period {
                 t_w = 0.0;
             }
             // The lift of theta the drift reaches (IK is 2 pi periodic).
-            let reach = self.theta0 + omega * t_w + delta;
+            let reach = self.st.theta0 + omega * t_w + delta;
             let target = theta + TAU * libm::round((reach - theta) / TAU);
             let m = Maneuver {
                 t_wait: t_w,
@@ -1342,34 +1316,34 @@ impl<'a> Reorienter<'a> {
     /// # Errors
     /// [`ReorientError`] for a hard evaluation or integration failure.
     pub fn step(&mut self) -> Result<Status, ReorientError> {
-        if self.status != Status::Running {
-            return Ok(self.status);
+        if self.st.status != Status::Running {
+            return Ok(self.st.status);
         }
-        if !self.prepared {
+        if !self.st.prepared {
             self.prepare();
-            return Ok(self.status);
+            return Ok(self.st.status);
         }
-        if let Some(c) = self.cands.get(self.next).copied() {
-            self.next += 1;
+        if let Some(c) = self.st.cands.get(self.st.next).copied() {
+            self.st.next += 1;
             let r = self.try_candidate(c)?;
             match r {
                 Ok(v) => {
-                    self.arm = Ok(v);
-                    self.next = self.cands.len();
+                    self.st.arm = Ok(v);
+                    self.st.next = self.st.cands.len();
                 }
                 Err(e) => {
-                    let prev = self.arm.err().unwrap_or(Reason::NoFeasibleSet);
-                    self.arm = Err(prev.max(e));
+                    let prev = self.st.arm.err().unwrap_or(Reason::NoFeasibleSet);
+                    self.st.arm = Err(prev.max(e));
                 }
             }
-            return Ok(self.status);
+            return Ok(self.st.status);
         }
-        if self.wait.is_none() {
-            self.wait = Some(self.try_wait()?);
-            return Ok(self.status);
+        if self.st.wait.is_none() {
+            self.st.wait = Some(self.try_wait()?);
+            return Ok(self.st.status);
         }
-        let wait = self.wait.unwrap_or(Err(Reason::NotConverged));
-        self.status = match (self.arm, wait) {
+        let wait = self.st.wait.unwrap_or(Err(Reason::NotConverged));
+        self.st.status = match (self.st.arm, wait) {
             (Ok(a), Ok(w)) => Status::Done(Choice {
                 chosen: if w.maneuver.duration() <= a.maneuver.duration() {
                     w
@@ -1378,23 +1352,23 @@ impl<'a> Reorienter<'a> {
                 },
                 arm: Ok(a),
                 wait: Ok(w),
-                integrations: self.integrations,
+                integrations: self.st.integrations,
             }),
             (Ok(a), w) => Status::Done(Choice {
                 chosen: a,
                 arm: Ok(a),
                 wait: w,
-                integrations: self.integrations,
+                integrations: self.st.integrations,
             }),
             (a, Ok(w)) => Status::Done(Choice {
                 chosen: w,
                 arm: a,
                 wait: Ok(w),
-                integrations: self.integrations,
+                integrations: self.st.integrations,
             }),
             (Err(a), Err(w)) => Status::Failed { arm: a, wait: w },
         };
-        Ok(self.status)
+        Ok(self.st.status)
     }
 
     /// Steps until done or failed (at most `2 + MAX_CAND + 1` units).
@@ -1407,6 +1381,6 @@ impl<'a> Reorienter<'a> {
                 break;
             }
         }
-        Ok(self.status)
+        Ok(self.st.status)
     }
 }
