@@ -315,6 +315,16 @@ impl<const N: usize> JointLimits<N> {
             .zip(self.q_min.iter().zip(self.q_max.iter()))
             .any(|(v, (lo, hi))| !(v >= lo && v <= hi))
     }
+
+    /// Whether some joint angle comes nearer than `slack_j` to its range's
+    /// ends: `q_j - slack_j < q_min_j` or `q_j + slack_j > q_max_j` (a NaN
+    /// compares as inside; the caller's evaluation catches it).
+    pub(crate) fn crowded(&self, q: &[f64; N], slack: &[f64; N]) -> bool {
+        q.iter()
+            .zip(slack.iter())
+            .zip(self.q_min.iter().zip(self.q_max.iter()))
+            .any(|((v, sl), (lo, hi))| v - sl < *lo || v + sl > *hi)
+    }
 }
 
 fn bad(name: &'static str, value: f64) -> ReorientError {
@@ -613,6 +623,71 @@ pub fn margin_of(s: f64, s0: f64) -> f64 {
     }
 }
 
+/// A guarded run of a maneuver's flow (planar or spatial): how it ended,
+/// the state at its end, the smallest node margin and the accepted steps.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct GuardedRun<X> {
+    /// How the integration ended.
+    pub(crate) outcome: Outcome,
+    /// The state at the end; `None` when the start is beyond the margin
+    /// (nothing was integrated).
+    pub(crate) x_end: Option<X>,
+    /// Smallest margin `sign(S0)(S - S0)` over the nodes.
+    pub(crate) node_margin: f64,
+    /// Accepted steps.
+    pub(crate) steps: u32,
+}
+
+/// Integrates `flow` from `x0` for `duration` s with at most
+/// `tol.max_attempts + 1` step attempts, guarding the side of `s0` and
+/// tracking the smallest node margin. A start beyond the margin gives
+/// [`Outcome::Singular`] at `t = 0` with a node margin at most `-|S0|`.
+///
+/// # Errors
+/// [`ReorientError::Follow`] for a hard failure.
+pub(crate) fn run_guarded<X: State, O: Ode<X>>(
+    flow: &mut O,
+    x0: &X,
+    duration: f64,
+    s0: f64,
+    tol: &Tolerance,
+) -> Result<GuardedRun<X>, ReorientError> {
+    let mut st = match Stepper::start(flow, x0, duration, s0, tol) {
+        Ok(st) => st,
+        Err(StartFault::Singular { s }) => {
+            return Ok(GuardedRun {
+                outcome: Outcome::Singular { t: 0.0, s },
+                x_end: None,
+                node_margin: margin_of(s, s0).min(-s0.abs()),
+                steps: 0,
+            })
+        }
+        Err(StartFault::Error(e)) => return Err(e.into()),
+    };
+    let mut worst = margin_of(st.s(), s0);
+    let mut outcome = Outcome::Budget { t: 0.0 };
+    for _ in 0..=tol.max_attempts {
+        match st.attempt(flow)? {
+            Attempt::Accepted => worst = worst.min(margin_of(st.s(), s0)),
+            Attempt::Rejected => {}
+            Attempt::Finished => {
+                outcome = Outcome::Completed;
+                break;
+            }
+            Attempt::Ended(o) => {
+                outcome = o;
+                break;
+            }
+        }
+    }
+    Ok(GuardedRun {
+        outcome,
+        x_end: Some(*st.x()),
+        node_margin: worst,
+        steps: st.accepted(),
+    })
+}
+
 /// Integrates `m` from `(q_start, theta_start)` with `h_z`, guarding the
 /// side of `S0` (module documentation).
 ///
@@ -637,42 +712,14 @@ pub fn integrate_maneuver(
     let tol = Tolerance::with_h_max(h_max).with_tol(settings.tol);
     let [a, b, c] = m.q_start;
     let x0 = [a, b, c, m.theta_start];
-    let mut st = match Stepper::start(&mut flow, &x0, dur, p.s0, &tol) {
-        Ok(st) => st,
-        Err(StartFault::Singular { s }) => {
-            return Ok(Integrated {
-                outcome: Outcome::Singular { t: 0.0, s },
-                theta_end: m.theta_start,
-                q_end: m.q_start,
-                node_margin: margin_of(s, p.s0).min(-p.s0.abs()),
-                steps: 0,
-            })
-        }
-        Err(StartFault::Error(e)) => return Err(e.into()),
-    };
-    let mut worst = margin_of(st.s(), p.s0);
-    let mut outcome = Outcome::Budget { t: 0.0 };
-    for _ in 0..=tol.max_attempts {
-        match st.attempt(&mut flow)? {
-            Attempt::Accepted => worst = worst.min(margin_of(st.s(), p.s0)),
-            Attempt::Rejected => {}
-            Attempt::Finished => {
-                outcome = Outcome::Completed;
-                break;
-            }
-            Attempt::Ended(o) => {
-                outcome = o;
-                break;
-            }
-        }
-    }
-    let [q1, q2, q3, th] = *st.x();
+    let run = run_guarded(&mut flow, &x0, dur, p.s0, &tol)?;
+    let [q1, q2, q3, th] = run.x_end.unwrap_or(x0);
     Ok(Integrated {
-        outcome,
+        outcome: run.outcome,
         theta_end: th,
         q_end: [q1, q2, q3],
-        node_margin: worst,
-        steps: st.accepted(),
+        node_margin: run.node_margin,
+        steps: run.steps,
     })
 }
 
@@ -1089,16 +1136,12 @@ impl<'a> Reorienter<'a> {
         let mut min_margin = f64::INFINITY;
         for i in 0..=n {
             let (q, _, _) = m.curve(f64::from(i) / f64::from(n));
-            for (((qj, lo), hi), g) in q
-                .iter()
-                .zip(self.st.limits.q_min.iter())
-                .zip(self.st.limits.q_max.iter())
-                .zip(b1.iter())
+            if self
+                .st
+                .limits
+                .crowded(&q, &b1.map(|g| 0.5 * g / f64::from(n)))
             {
-                let slack = 0.5 * g / f64::from(n);
-                if qj - slack < *lo || qj + slack > *hi {
-                    return Ok(Err(Reason::Limits));
-                }
+                return Ok(Err(Reason::Limits));
             }
             eval.update(p.model, &q)?;
             min_margin = min_margin.min(margin_of(eval.measures().s, p.s0));

@@ -76,8 +76,8 @@
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
 use super::{
-    bad, margin_of, quintic_accel_unit, JointLimits, Kind, Reason, ReorientError, MIN_MOVE, S1_MAX,
-    S2_MAX, SAMPLES,
+    bad, margin_of, quintic_accel_unit, run_guarded, JointLimits, Kind, Reason, ReorientError,
+    MIN_MOVE, S1_MAX, S2_MAX, SAMPLES,
 };
 use crate::follow::{
     follow, join_state, split_state, Deriv, Deviation, FlowFault, FollowError, Ode, Outcome,
@@ -85,7 +85,6 @@ use crate::follow::{
 };
 use crate::frames::{Attitude, Vec3};
 use crate::genjac::Evaluation;
-use crate::integrate::{Attempt, StartFault, Stepper};
 use crate::path::{quintic_unit, wrap_pi};
 use crate::planner::spatial::{Candidate, SpatialPlanner};
 use crate::planner::PlanError;
@@ -441,42 +440,17 @@ pub fn integrate_spatial_maneuver<const N: usize, const D: usize>(
     let h_max = (span / f64::from(settings.steps.max(1))).max(1e-3);
     let tol = Tolerance::with_h_max(h_max).with_tol(settings.tol);
     let x0: [f64; D] = join_state(&m.q_start, &m.att_start);
-    let mut st = match Stepper::start(&mut flow, &x0, m.duration(), p.s0, &tol) {
-        Ok(st) => st,
-        Err(StartFault::Singular { s }) => {
-            return Ok(SpatialIntegrated {
-                outcome: Outcome::Singular { t: 0.0, s },
-                att_end: m.att_start,
-                q_end: m.q_start,
-                node_margin: margin_of(s, p.s0).min(-p.s0.abs()),
-                steps: 0,
-            })
-        }
-        Err(StartFault::Error(e)) => return Err(e.into()),
+    let run = run_guarded(&mut flow, &x0, m.duration(), p.s0, &tol)?;
+    let (q_end, att_end) = match run.x_end {
+        Some(x) => split_state::<N, D>(&x)?,
+        None => (m.q_start, m.att_start),
     };
-    let mut worst = margin_of(st.s(), p.s0);
-    let mut outcome = Outcome::Budget { t: 0.0 };
-    for _ in 0..=tol.max_attempts {
-        match st.attempt(&mut flow)? {
-            Attempt::Accepted => worst = worst.min(margin_of(st.s(), p.s0)),
-            Attempt::Rejected => {}
-            Attempt::Finished => {
-                outcome = Outcome::Completed;
-                break;
-            }
-            Attempt::Ended(o) => {
-                outcome = o;
-                break;
-            }
-        }
-    }
-    let (q_end, att_end) = split_state::<N, D>(st.x())?;
     Ok(SpatialIntegrated {
-        outcome,
+        outcome: run.outcome,
         att_end,
         q_end,
-        node_margin: worst,
-        steps: st.accepted(),
+        node_margin: run.node_margin,
+        steps: run.steps,
     })
 }
 
@@ -911,16 +885,8 @@ impl<'a, const N: usize, const D: usize> SpatialReorienter<'a, N, D> {
         let mut min_margin = f64::INFINITY;
         for i in 0..=n {
             let (q, _, _) = m.curve(f64::from(i) / f64::from(n));
-            for (((qj, lo), hi), g) in q
-                .iter()
-                .zip(self.limits.q_min.iter())
-                .zip(self.limits.q_max.iter())
-                .zip(b1.iter())
-            {
-                let slack = 0.5 * g / f64::from(n);
-                if qj - slack < *lo || qj + slack > *hi {
-                    return Ok(Err(Reason::Limits));
-                }
+            if self.limits.crowded(&q, &b1.map(|g| 0.5 * g / f64::from(n))) {
+                return Ok(Err(Reason::Limits));
             }
             eval.update(p.model, &q)?;
             min_margin = min_margin.min(margin_of(eval.measures().s, p.s0));
