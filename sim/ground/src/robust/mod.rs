@@ -481,7 +481,44 @@ pub struct Loaded {
     pub confidence: f64,
 }
 
+/// What a campaign keeps of a loaded scenario: its robot of the campaign's
+/// kind, and the rest ([`Loaded::into_parts`]).
+struct Parts<M> {
+    robot: M,
+    robust: RobustScenario,
+    plan: plan::PlanScenario,
+    s0: f64,
+    confidence: f64,
+    /// The scenario as named on the command line.
+    scenario: String,
+}
+
 impl Loaded {
+    /// The parts of a campaign of one kind: `pick` takes the robot of that
+    /// kind (or names what was given); the dispersions are checked against
+    /// `bodies` bodies and `joints` joints; `file` is kept as named.
+    ///
+    /// # Errors
+    /// [`RobustError`] from `pick` or the dispersion check.
+    fn into_parts<M>(
+        self,
+        file: &Path,
+        bodies: usize,
+        joints: usize,
+        pick: impl FnOnce(LoadedModel) -> Result<M, RobustError>,
+    ) -> Result<Parts<M>, RobustError> {
+        let robot = pick(self.model)?;
+        self.robust.dispersion.validate(bodies, joints)?;
+        Ok(Parts {
+            robot,
+            robust: self.robust,
+            plan: self.plan,
+            s0: self.s0,
+            confidence: self.confidence,
+            scenario: file.display().to_string(),
+        })
+    }
+
     /// Reads a robust scenario, its plan scenario and robot.
     ///
     /// # Errors
@@ -560,20 +597,20 @@ impl Campaign {
     /// # Errors
     /// [`RobustError`].
     pub fn from_loaded(l: Loaded, file: &Path) -> Result<Campaign, RobustError> {
-        let Loaded {
+        let Parts {
+            robot: model,
             robust: rs,
             plan: sc,
-            model,
             s0,
             confidence,
-        } = l;
-        let LoadedModel::Planar3(model) = model else {
-            return Err(invalid(format!(
-                "planar campaigns take 3-joint planar robots (got a {model}); \
+            scenario,
+        } = l.into_parts(file, BODIES, JOINTS, |m| match m {
+            LoadedModel::Planar3(m) => Ok(m),
+            m => Err(invalid(format!(
+                "planar campaigns take 3-joint planar robots (got a {m}); \
                  spatial campaigns take 6-joint spatial robots"
-            )));
-        };
-        rs.dispersion.validate(BODIES, JOINTS)?;
+            ))),
+        })?;
         if rs.grid.is_some() {
             return Err(invalid(
                 "grid is the spatial map's size; planar campaigns take scan",
@@ -611,7 +648,7 @@ impl Campaign {
                 .collect(),
             confidence,
             dispersion: rs.dispersion,
-            scenario: file.display().to_string(),
+            scenario,
         })
     }
 

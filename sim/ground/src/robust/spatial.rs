@@ -45,8 +45,8 @@ use dsguard::rotation::rotation_vector;
 use dsguard::{Evaluation, RobotModel, Vec3};
 
 use super::{
-    invalid, normal_stream, perturb_body, Attitudes, Dispersion, Loaded, Report, RobustError,
-    Shard, Verdict, Verdicts, MONITOR_NODES, SPATIAL_BODIES, SPATIAL_JOINTS,
+    invalid, normal_stream, perturb_body, Attitudes, Dispersion, Loaded, Parts, Report,
+    RobustError, Shard, Verdict, Verdicts, MONITOR_NODES, SPATIAL_BODIES, SPATIAL_JOINTS,
 };
 use crate::plan::{self, PlanCliError};
 use crate::plot::{self, ProbabilityMap, ProbabilityPanel};
@@ -134,19 +134,19 @@ impl SpatialCampaign {
     /// [`RobustError`]: not a 6-joint spatial robot, a task other than the
     /// full pose, a null-space gain, bad keys.
     pub fn from_loaded(l: Loaded, file: &Path) -> Result<SpatialCampaign, RobustError> {
-        let Loaded {
+        let Parts {
+            robot: model,
             robust: rs,
             plan: sc,
-            model,
             s0,
             confidence,
-        } = l;
-        let LoadedModel::Spatial6(model) = model else {
-            return Err(invalid(format!(
-                "spatial campaigns take 6-joint spatial robots (got a {model})"
-            )));
-        };
-        rs.dispersion.validate(SPATIAL_BODIES, SPATIAL_JOINTS)?;
+            scenario,
+        } = l.into_parts(file, SPATIAL_BODIES, SPATIAL_JOINTS, |m| match m {
+            LoadedModel::Spatial6(m) => Ok(m),
+            m => Err(invalid(format!(
+                "spatial campaigns take 6-joint spatial robots (got a {m})"
+            ))),
+        })?;
         if rs.scan.is_some() {
             return Err(invalid(
                 "scan is the planar scan's size; spatial campaigns take grid",
@@ -181,7 +181,7 @@ impl SpatialCampaign {
             attitudes: (0..grid).map(|i| super_fibonacci(i, grid)).collect(),
             confidence,
             dispersion: rs.dispersion,
-            scenario: file.display().to_string(),
+            scenario,
         })
     }
 
