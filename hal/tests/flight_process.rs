@@ -304,12 +304,13 @@ fn scenario_with_a_planner_parabola() {
     let p0 = arm.ee_pose(&Attitude::IDENTITY);
     let th = p0.att.yaw_z();
     let toml = format!(
-        "t_f = 6.0\ns0 = 10.0\n[planar_path]\ncurve = \"parabola\"\na = [{}, {}]\nb = [{}, {}]\nsag = 0.05\nlaw = \"linear\"\nfrom = {th}\nto = {}\n",
+        "t_f = 6.0\ns0 = 10.0\n[planar_path]\nkind = \"parabola\"\na = [{}, {}]\nb = [{}, {}]\nsag = 0.05\norientation = \"linear\"\norientation_deg = [{}, {}]\n",
         p0.r.x,
         p0.r.y,
         p0.r.x + 0.2,
         p0.r.y + 0.1,
-        th + 0.1
+        th.to_degrees(),
+        (th + 0.1).to_degrees()
     );
     let file = std::env::temp_dir().join(format!("dsguard-flight-{}.toml", std::process::id()));
     std::fs::write(&file, toml).unwrap();
@@ -328,6 +329,25 @@ fn scenario_with_a_planner_parabola() {
     std::fs::write(&file, "s0 = 1.0\nbogus = 3\n").unwrap();
     let (code, _) = run_flight(&prefix("bad"), &["--scenario", file.to_str().unwrap()]);
     assert_eq!(code, Some(64));
+    // a former planar_path key is refused, naming the key that replaced it
+    std::fs::write(
+        &file,
+        "t_f = 6.0\n[planar_path]\nkind = \"line\"\na = [0.0, 0.0]\nb = [0.1, 0.0]\nlaw = \"constant\"\n",
+    )
+    .unwrap();
+    let old = Command::new(env!("CARGO_BIN_EXE_dsguard-flight"))
+        .args(["--robot", "planar3", "--prefix", &prefix("old")])
+        .args(["--scenario", file.to_str().unwrap()])
+        .env("IOX2_LOG_LEVEL", "error")
+        .output()
+        .expect("run dsguard-flight");
+    let err = String::from_utf8_lossy(&old.stderr);
+    assert_eq!(old.status.code(), Some(64), "{err}");
+    assert!(
+        err.contains("`law` is no longer read: write orientation ="),
+        "{err}"
+    );
+    assert!(err.contains("line 6"), "{err}");
     let _ = std::fs::remove_file(&file);
 }
 

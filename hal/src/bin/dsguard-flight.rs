@@ -10,7 +10,7 @@ use dsguard::frames::Vec3;
 use dsguard::margin::{MarginConfig, MarginParams};
 use dsguard::model::{PlanarModel, RobotModel};
 use dsguard::task::Task;
-use dsguard_files::keys::{flight_period_ns, PerJoint};
+use dsguard_files::keys::{flight_period_ns, PerJoint, PlanarPathKeys};
 use dsguard_files::urdf::{self, LoadOptions, Lock, ModelVisitor};
 use dsguard_hal::executive::arm::{Arm, ClimbingArm, PlanarArm, SpatialArm};
 use dsguard_hal::executive::plan::{Leg, Plan};
@@ -97,80 +97,6 @@ impl Default for PathToml {
             sagitta: 0.0,
             bulge: [0.0, 0.0, 1.0],
         }
-    }
-}
-
-/// An absolute planar path of the planner (`dsguard::path`), inertial, from
-/// the system CM; it must start at the measured end-effector pose.
-#[derive(Deserialize, Debug, Clone)]
-#[serde(deny_unknown_fields)]
-struct PlanarPathToml {
-    /// "line", "parabola" or "arc".
-    curve: String,
-    #[serde(default)]
-    a: [f64; 2],
-    #[serde(default)]
-    b: [f64; 2],
-    #[serde(default)]
-    sag: f64,
-    #[serde(default)]
-    center: [f64; 2],
-    #[serde(default)]
-    radius: f64,
-    #[serde(default)]
-    phi_a: f64,
-    #[serde(default)]
-    phi_b: f64,
-    /// "constant", "linear" or "normal".
-    #[serde(default = "default_law")]
-    law: String,
-    #[serde(default)]
-    theta: f64,
-    #[serde(default)]
-    from: f64,
-    #[serde(default)]
-    to: f64,
-    #[serde(default)]
-    offset: f64,
-}
-
-fn default_law() -> String {
-    "normal".to_string()
-}
-
-impl PlanarPathToml {
-    fn build(&self, t_f: f64) -> Result<dsguard::path::PlanarPath, String> {
-        use dsguard::path::{OrientationLaw, PlanarCurve, PlanarPath};
-        let curve = match self.curve.as_str() {
-            "line" => PlanarCurve::Line {
-                a: self.a,
-                b: self.b,
-            },
-            "parabola" => PlanarCurve::Parabola {
-                a: self.a,
-                b: self.b,
-                sag: self.sag,
-            },
-            "arc" => PlanarCurve::Arc {
-                center: self.center,
-                radius: self.radius,
-                phi_a: self.phi_a,
-                phi_b: self.phi_b,
-            },
-            o => return Err(format!("planar_path.curve '{o}' (line, parabola, arc)")),
-        };
-        let law = match self.law.as_str() {
-            "constant" => OrientationLaw::Constant(self.theta),
-            "linear" => OrientationLaw::Linear {
-                from: self.from,
-                to: self.to,
-            },
-            "normal" => OrientationLaw::NormalToPath {
-                offset: self.offset,
-            },
-            o => return Err(format!("planar_path.law '{o}' (constant, linear, normal)")),
-        };
-        PlanarPath::try_new(curve, law, t_f).map_err(|e| format!("planar_path: {e}"))
     }
 }
 
@@ -297,7 +223,10 @@ struct Scenario {
     h: [f64; 3],
     s0: f64,
     path: PathToml,
-    planar_path: Option<PlanarPathToml>,
+    /// An absolute planar planner path, inertial, from the system CM (the
+    /// plan scenario's `[path]` keys); it must start at the measured
+    /// end-effector pose.
+    planar_path: Option<PlanarPathKeys>,
     limits: LimitsToml,
     monitor: MonitorToml,
     control: ControlToml,
@@ -451,7 +380,9 @@ fn run<const N: usize, A: Arm<N>>(cli: &Cli, sc: &Scenario, arm: A) -> Result<Ex
     let names = ServiceNames::new(&cli.prefix).map_err(|e| e.to_string())?;
     let mut link = Link::<N>::open(&node, &names, !cli.lockstep).map_err(|e| e.to_string())?;
     let planner_plan = match &sc.planar_path {
-        Some(pp) if arm.planar() => Some(Plan::single(Leg::from_planar_path(pp.build(sc.t_f)?))),
+        Some(pp) if arm.planar() => Some(Plan::single(Leg::from_planar_path(
+            pp.build("planar_path", sc.t_f)?,
+        ))),
         Some(_) => return Err("planar_path needs a planar robot".into()),
         None => None,
     };

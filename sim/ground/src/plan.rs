@@ -27,7 +27,7 @@ use dsguard::follow::{follow, join_state, Outcome, Run, RunSpec, Sample, Toleran
 use dsguard::frames::{Attitude, Vec3};
 use dsguard::ik::{quat_from_rotation, Branch, Elbow, IkLimits};
 use dsguard::motion::NullSpace;
-use dsguard::path::{wrap_pi, OrientationLaw, PlanarCurve, PlanarPath, SpatialLine};
+use dsguard::path::{wrap_pi, PlanarPath, SpatialLine};
 use dsguard::planner::planar::{
     BoundaryKind, Grid, PlanarPlanner, PlanarProblem, PlanarSolution, Start, TaskPlanner,
     TaskProblem,
@@ -97,7 +97,8 @@ pub enum MomentumSpec {
     Vector([f64; 3]),
 }
 
-/// The `[path]` table.
+/// The `[path]` table: a planar path ([`keys::PlanarPathKeys`], the same
+/// keys as the flight's `[planar_path]`) or a spatial line.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct PlanPath {
@@ -125,6 +126,24 @@ pub struct PlanPath {
     pub delta: Option<[f64; 3]>,
     /// Spatial: orientation change `[axis_x, axis_y, axis_z, angle_deg]` (inertial axis).
     pub turn: Option<[f64; 4]>,
+}
+
+impl PlanPath {
+    /// The planar keys of the table (the spatial ones dropped).
+    pub fn planar(&self) -> keys::PlanarPathKeys {
+        keys::PlanarPathKeys {
+            kind: self.kind.clone(),
+            a: self.a.clone(),
+            b: self.b.clone(),
+            sag: self.sag,
+            center: self.center,
+            radius: self.radius,
+            phi_deg: self.phi_deg,
+            orientation: self.orientation.clone(),
+            orientation_deg: self.orientation_deg.clone(),
+            ..keys::PlanarPathKeys::default()
+        }
+    }
 }
 
 /// The `[planar]` table.
@@ -419,83 +438,12 @@ fn invalid(m: impl Into<String>) -> PlanCliError {
     PlanCliError::Invalid(text::escape_controls(&m.into()))
 }
 
-fn pt2(v: &Option<Vec<f64>>, name: &str) -> Result<[f64; 2], PlanCliError> {
-    match v.as_deref() {
-        Some([x, y]) => Ok([*x, *y]),
-        _ => Err(invalid(format!("path.{name} must be [x, y] (m)"))),
-    }
-}
-
 /// The planar path of a scenario (`[path]` and `t_f`).
 ///
 /// # Errors
 /// [`PlanCliError::Invalid`].
 pub fn planar_path(sc: &PlanScenario) -> Result<PlanarPath, PlanCliError> {
-    let p = &sc.path;
-    let curve = match p.kind.as_str() {
-        "line" => PlanarCurve::Line {
-            a: pt2(&p.a, "a")?,
-            b: pt2(&p.b, "b")?,
-        },
-        "parabola" => PlanarCurve::Parabola {
-            a: pt2(&p.a, "a")?,
-            b: pt2(&p.b, "b")?,
-            sag: p
-                .sag
-                .ok_or_else(|| invalid("path.sag (m) is required for a parabola"))?,
-        },
-        "arc" => {
-            let [pa, pb] = p.phi_deg.ok_or_else(|| {
-                invalid("path.phi_deg = [start, end] (deg) is required for an arc")
-            })?;
-            PlanarCurve::Arc {
-                center: p
-                    .center
-                    .ok_or_else(|| invalid("path.center is required for an arc"))?,
-                radius: p
-                    .radius
-                    .ok_or_else(|| invalid("path.radius is required for an arc"))?,
-                phi_a: pa.to_radians(),
-                phi_b: pb.to_radians(),
-            }
-        }
-        k => {
-            return Err(invalid(format!(
-                "path.kind '{k}': expected line, parabola or arc"
-            )))
-        }
-    };
-    let deg = p.orientation_deg.clone().unwrap_or_default();
-    let law = match p.orientation.as_deref().unwrap_or("normal") {
-        "constant" => match deg.as_slice() {
-            [c] => OrientationLaw::Constant(c.to_radians()),
-            _ => {
-                return Err(invalid(
-                    "orientation 'constant' needs orientation_deg = [angle]",
-                ))
-            }
-        },
-        "linear" => match deg.as_slice() {
-            [a, b] => OrientationLaw::Linear {
-                from: a.to_radians(),
-                to: b.to_radians(),
-            },
-            _ => {
-                return Err(invalid(
-                    "orientation 'linear' needs orientation_deg = [from, to]",
-                ))
-            }
-        },
-        "normal" => OrientationLaw::NormalToPath {
-            offset: deg.first().copied().unwrap_or(0.0).to_radians(),
-        },
-        o => {
-            return Err(invalid(format!(
-                "path.orientation '{o}': expected constant, linear or normal"
-            )))
-        }
-    };
-    PlanarPath::try_new(curve, law, sc.t_f).map_err(|e| invalid(format!("path: {e}")))
+    sc.path.planar().build("path", sc.t_f).map_err(invalid)
 }
 
 /// The spatial path of a scenario (`[path]`, `t_f`, defaults from the seed).
