@@ -11,14 +11,25 @@
 //! * `dsguard-hil --robot tests/robots/user_arm.urdf --scenario
 //!   tests/robots/user_arm_hil.toml` (a 4-joint arm, position task): exit
 //!   0, a PASS row, the telemetry CSV and MCAP and the plots written; the
-//!   same with an expectation the run does not meet: exit 2 and a FAIL row.
+//!   same with an expectation the run does not meet: exit 2 and a FAIL row;
+//! * the planar 3-joint arm (`robots/planar3.urdf`) without `attitude`, on
+//!   a line and on an arc: the planar planner picks the base angle, the
+//!   lockstep run ends Done with `S` beyond `S0`, its smallest margin
+//!   within 2 % of the planner's prediction and the end point where the
+//!   path ends; and the planner's path equals the executive's reference
+//!   pose for pose (lines and arcs of either sagitta sign and bulge side).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 use std::time::Duration;
 
-use dsguard_hal::executive::Mode;
-use dsguard_sim::hil::case::Case;
+use dsguard::frames::{Attitude, Vec3};
+use dsguard::PlanarEvaluation;
+use dsguard_hal::executive::arm::Pose;
+use dsguard_hal::executive::plan::Reference;
+use dsguard_hal::executive::{Mode, PathSpec};
+use dsguard_sim::hil::case::{Case, CasePath};
+use dsguard_sim::hil::user::planar_relative_path;
 use dsguard_sim::hil::{role_main, run_case, RunOptions};
 
 type TestResult = Result<(), String>;
@@ -224,6 +235,187 @@ fn fly_gen3(case: Case) -> TestResult {
     Ok(())
 }
 
+fn planar3_case(scenario: &str) -> Result<Case, String> {
+    let r = root();
+    Case::user(
+        &r.join(scenario),
+        Some(&r.join("robots/planar3.urdf").display().to_string()),
+    )
+}
+
+/// A planar start planned and flown: Done, `S` beyond `S0` in every tick,
+/// the flown smallest margin near the prediction, the end point where the
+/// path ends; the child processes rebuild the same case.
+fn fly_planar3_planned(scenario: &str) -> TestResult {
+    let case = planar3_case(scenario)?;
+    check!(
+        case.planner_note.contains("from the ground planner")
+            && case.planner_note.contains("scan (a)"),
+        "{}",
+        case.planner_note
+    );
+    let predicted = case.predicted_margin;
+    check!(
+        predicted.is_finite() && predicted > 0.0,
+        "predicted margin {predicted}"
+    );
+    // a rotation about z only
+    check!(
+        case.quat0[1] == 0.0 && case.quat0[2] == 0.0,
+        "planar attitude {:?}",
+        case.quat0
+    );
+    let again = Case::build(&case.role_name())?;
+    check!(
+        again.quat0 == case.quat0 && again.q0 == case.q0 && again.s0 == case.s0,
+        "child case differs"
+    );
+    let delta = match case.path {
+        CasePath::Relative(s) => s.delta_r,
+        _ => return Err("relative path expected".into()),
+    };
+    let opt = RunOptions {
+        progress: Duration::ZERO,
+        quiet: true,
+        timeout: Duration::from_secs(300),
+        ..Default::default()
+    };
+    let note = case.planner_note.clone();
+    let run = run_case(case, &opt)?;
+    let f = &run.flight;
+    check!(
+        f.mode == Mode::Done as u32 && f.fault_code == 0,
+        "mode {} fault {} at tick {}",
+        f.mode,
+        f.fault_code,
+        f.fault_tick
+    );
+    let s0 = run.case.s0;
+    let tm = &run.ground.telemetry;
+    let s_min = tm
+        .iter()
+        .map(|t| t.s)
+        .filter(|s| s.is_finite())
+        .fold(f64::INFINITY, f64::min);
+    check!(
+        (s_min - s0) * s0.signum() > 0.0,
+        "S min {s_min:e} against S0 {s0:e}"
+    );
+    // the executive tracks the planner's path from the planner's state:
+    // the margins agree to the tracking error
+    check!(
+        (f.min_margin - predicted).abs() <= 0.02 * predicted,
+        "flown min margin {:e} vs predicted {predicted:e}",
+        f.min_margin
+    );
+    let first = tm.iter().find(|t| t.r_e[0].is_finite()).ok_or("no pose")?;
+    let last = tm
+        .iter()
+        .rev()
+        .find(|t| t.r_e[0].is_finite())
+        .ok_or("no pose")?;
+    let err = ((last.r_e[0] - first.r_e[0] - delta.x).powi(2)
+        + (last.r_e[1] - first.r_e[1] - delta.y).powi(2))
+    .sqrt();
+    check!(err < 0.011, "end point off the path's end by {err} m");
+    eprintln!(
+        "{scenario}: predicted margin {predicted:.6e}, flown {:.6e}; Done after {} ticks; end error {err:.2e} m; {note}",
+        f.min_margin, f.ticks
+    );
+    Ok(())
+}
+
+fn planar3_planned_line() -> TestResult {
+    fly_planar3_planned("tests/robots/planar3_hil_planned.toml")
+}
+
+fn planar3_planned_arc() -> TestResult {
+    fly_planar3_planned("tests/robots/planar3_hil_planned_arc.toml")
+}
+
+/// The planner's planar path of a relative spec equals the executive's
+/// reference from the same start pose at every sampled time: positions to
+/// 1e-12 m, the end-link angle to 1e-12 rad.
+fn planar_path_is_the_executive_path() -> TestResult {
+    let model = dsguard::robots::planar3().map_err(|e| format!("{e:?}"))?;
+    let seed = [0.4, 1.2, -0.8];
+    let mut ev = PlanarEvaluation::new();
+    ev.update(&model, &seed).map_err(|e| e.to_string())?;
+    let [x, y, th] = ev.ee_pose_base();
+    let start = Pose {
+        r: Vec3::new(x, y, ev.spatial().p_e_base().z),
+        att: Attitude::from_rot_z(th),
+    };
+    let cases = [
+        (0.0, [0.0, 0.0, 1.0], 0.2),
+        (0.08, [0.0, -1.0, 0.0], -0.3),
+        (-0.05, [0.0, -1.0, 0.0], 0.4),
+        (0.12, [1.0, 1.0, 0.0], 1.5),
+        (-0.1, [-0.3, 0.8, 0.0], -2.0),
+    ];
+    let mut worst = (0.0_f64, 0.0_f64);
+    for (sagitta, bulge, turn) in cases {
+        let spec = PathSpec {
+            delta_r: Vec3::new(0.3, -0.2, 0.0),
+            delta_rot: Vec3::new(0.0, 0.0, turn),
+            sagitta,
+            bulge: Vec3::from(bulge),
+            t_f: 20.0,
+        };
+        let planar = planar_relative_path(&model, &seed, &spec)?;
+        let plan = spec.build(&start).ok_or("the executive refuses the spec")?;
+        for k in 0..=40 {
+            let t = 0.5 * f64::from(k);
+            let p = planar.pose(t);
+            let (pose, _) = plan.sample(t);
+            let dr = (p[0] - pose.r.x).hypot(p[1] - pose.r.y);
+            let yaw = pose.att.yaw_z();
+            let da = dsguard::path::wrap_pi(p[2] - yaw).abs();
+            worst = (worst.0.max(dr), worst.1.max(da));
+            check!(
+                dr <= 1e-12 && da <= 1e-12,
+                "sagitta {sagitta}, bulge {bulge:?}, turn {turn}, t {t}: position {dr:e} m, angle {da:e} rad"
+            );
+        }
+    }
+    // specs that leave the plane are refused by name: a z displacement, a
+    // tilt of the end link, an arc bulging out of the plane
+    let flat = PathSpec {
+        delta_r: Vec3::new(0.3, -0.2, 0.0),
+        delta_rot: Vec3::zeros(),
+        sagitta: 0.05,
+        bulge: Vec3::new(0.0, -1.0, 0.0),
+        t_f: 20.0,
+    };
+    let tilted = [
+        PathSpec {
+            delta_r: Vec3::new(0.3, -0.2, 0.01),
+            ..flat
+        },
+        PathSpec {
+            delta_rot: Vec3::new(0.1, 0.0, 0.0),
+            ..flat
+        },
+        PathSpec {
+            bulge: Vec3::new(0.0, -1.0, 0.5),
+            ..flat
+        },
+    ];
+    for spec in tilted {
+        match planar_relative_path(&model, &seed, &spec) {
+            Err(e) => {
+                check!(e.contains("stays in the plane"), "{e}");
+            }
+            Ok(_) => return Err(format!("a path out of the plane was accepted: {spec:?}")),
+        }
+    }
+    eprintln!(
+        "planar path vs executive: largest position difference {:.2e} m, angle {:.2e} rad",
+        worst.0, worst.1
+    );
+    Ok(())
+}
+
 fn out_dir(tag: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("dsguard-hil-anyarm-{}-{tag}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -300,8 +492,14 @@ fn main() -> ExitCode {
         return code;
     }
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
-    let tests: [TestCase; 5] = [
+    let tests: [TestCase; 8] = [
         ("urdf_limits_in_flight_config", urdf_limits_in_flight_config),
+        (
+            "planar_path_is_the_executive_path",
+            planar_path_is_the_executive_path,
+        ),
+        ("planar3_planned_line", planar3_planned_line),
+        ("planar3_planned_arc", planar3_planned_arc),
         (
             "gen3_7dof_no_feasible_attitude",
             gen3_7dof_no_feasible_attitude,

@@ -19,7 +19,7 @@
 //! # s0 = 1e-3                  # S0 itself, in the unit of S
 //! q0 = [0.0, 0.3, 0.0, 1.2, 0.0, 0.5, 0.0]  # initial joints (rad; default zeros)
 //! attitude = [1.0, 0.0, 0.0, 0.0]  # initial base attitude [w x y z] (default: planned)
-//! # grid = 200                 # attitudes the planner searches without `attitude`
+//! # grid = 200                 # attitudes (planar: base angles) searched without `attitude`
 //! # null_gain = 0.0            # null-space climb of a redundant arm (executive)
 //! # expect = "done"            # done, or stop-replan-fails
 //!
@@ -30,8 +30,12 @@
 //! # bulge = [0.0, 0.0, 1.0]    # ... bulging towards this direction
 //! ```
 //!
-//! Without `attitude`, the ground planner picks it (`PlanStart`: the
-//! best feasible attitude of a `grid` map, `q0` the IK seed); no feasible
+//! Without `attitude`, the ground planner picks it (`PlanStart`, `q0` the
+//! IK seed): for a spatial arm and a straight path, the best feasible
+//! attitude of a `grid` map of SO(3); for a planar arm, a line or an arc,
+//! scan (a) of `grid` base angles ([`planar_relative_path`] turns the
+//! relative path into the planner's path) and, of nine angles spread over
+//! each feasible interval, the one of largest predicted margin. No feasible
 //! attitude is an error. The joint angle ranges are the file's `<limit>`
 //! values ([`UNLIMITED_RANGE`] for joints without). Both child processes
 //! rebuild the case from the scenario text with the robot path made
@@ -45,8 +49,10 @@ use dsguard::frames::{Attitude, Vec3};
 use dsguard::ik::{quat_from_rotation, IkLimits};
 use dsguard::model::{PlanarModel, RobotModel};
 use dsguard::motion::NullSpace;
-use dsguard::path::SpatialLine;
+use dsguard::path::{wrap_pi, OrientationLaw, PlanarCurve, PlanarPath, SpatialLine};
+use dsguard::planner::planar::{Start as PlanarStart, TaskPlanner, TaskProblem};
 use dsguard::planner::spatial::{Candidate, Refine, SpatialPlanner, SpatialProblem};
+use dsguard::planner::Interval;
 use dsguard::task::Task;
 use dsguard::{Evaluation, PlanarEvaluation};
 use dsguard_files::text::{read_text_file, toml_error_line, MAX_SCENARIO_BYTES};
@@ -175,9 +181,8 @@ struct Planned {
     q0: Vec<f64>,
     /// Predicted worst margin `sign(S0)(S - S0)` and its time (s).
     worst: (f64, f64),
-    samples: u32,
-    feasible: u32,
-    evaluations: u32,
+    /// What the search did (for the planner note).
+    search: String,
 }
 
 /// The ground planner's attitude search for the user's relative path
@@ -199,10 +204,81 @@ struct PlanStart<'a> {
 
 impl StateVisitor for PlanStart<'_> {
     type Output = Result<Planned, String>;
-    fn planar<const N: usize, const D: usize>(self, _: &PlanarModel<N>, _: Task) -> Self::Output {
-        Err(format!(
-            "no `attitude`: the HIL attitude search covers spatial arms; give `attitude` for this {N}-joint planar arm"
-        ))
+    fn planar<const N: usize, const D: usize>(
+        self,
+        model: &PlanarModel<N>,
+        task: Task,
+    ) -> Self::Output {
+        let seed = joints::<N>(self.seed)?;
+        let path = planar_relative_path(model, &seed, self.spec)?;
+        let planner = TaskPlanner::<N, D>::try_new(TaskProblem {
+            model,
+            path: &path,
+            task,
+            h_z: self.h.z,
+            s0: self.s0,
+            tol: Tolerance::for_steps(self.spec.t_f, 100),
+            start: PlanarStart::Damped {
+                seed,
+                limits: IkLimits::default(),
+            },
+            null: NullSpace::climbing(self.null_gain),
+        })
+        .map_err(|e| format!("planner: {e:?}"))?;
+        let scan = self.grid.clamp(8, MAX_PLANAR_SCAN);
+        let solution = planner
+            .feasible_by_scan(scan, 1e-9)
+            .map_err(|e| format!("planner: {e:?}"))?;
+        // the base angle of largest predicted margin among PLANAR_PICKS
+        // points of every feasible interval whose start keeps the limits
+        let set = &solution.set;
+        let whole = [Interval {
+            lo: 0.0,
+            len: 2.0 * core::f64::consts::PI,
+        }];
+        let intervals = if set.is_full() {
+            &whole[..]
+        } else {
+            set.intervals()
+        };
+        let mut best: Option<(f64, [f64; N], (f64, f64))> = None;
+        for iv in intervals {
+            for k in 0..PLANAR_PICKS {
+                let th = wrap_pi(iv.lo + iv.len * (f64::from(k) + 0.5) / f64::from(PLANAR_PICKS));
+                let Ok(q0) = planner.start_config(th) else {
+                    continue;
+                };
+                let inside = q0
+                    .iter()
+                    .zip(self.q_range)
+                    .all(|(v, (lo, hi))| *v >= *lo && *v <= *hi);
+                let worst = planner
+                    .worst_margin(th)
+                    .map_err(|e| format!("planner: {e:?}"))?;
+                if inside && worst.0 > 0.0 && best.is_none_or(|b| worst.0 > b.2 .0) {
+                    best = Some((th, q0, worst));
+                }
+            }
+        }
+        let Some((theta0, q0, worst)) = best else {
+            return Err(format!(
+                "no `attitude` and the planner found no feasible initial base angle for this path: {:.1} % of [0, 2 pi) feasible in {} intervals ({scan} scan angles, none with a positive margin and a start inside the joint limits); give `attitude` or change the path, S0 or grid",
+                set.measure() / (2.0 * core::f64::consts::PI) * 100.0,
+                intervals.len(),
+            ));
+        };
+        Ok(Planned {
+            quat0: Attitude::from_rot_z(theta0).wxyz(),
+            q0: q0.to_vec(),
+            worst,
+            search: format!(
+                "base angle {:.3} deg; {:.1} % of [0, 2 pi) feasible in {} intervals by scan (a) of {scan} angles, {} path runs",
+                theta0.to_degrees(),
+                set.measure() / (2.0 * core::f64::consts::PI) * 100.0,
+                intervals.len(),
+                solution.runs
+            ),
+        })
     }
     fn spatial<const N: usize, const D: usize>(
         self,
@@ -278,11 +354,115 @@ impl StateVisitor for PlanStart<'_> {
             quat0: best.attitude.wxyz(),
             q0: q0.to_vec(),
             worst,
-            samples: map.samples,
-            feasible: map.feasible,
-            evaluations: map.evaluations,
+            search: format!(
+                "{} of {} grid attitudes feasible, {} evaluations",
+                map.feasible, map.samples, map.evaluations
+            ),
         })
     }
+}
+
+/// Base angles tried inside each feasible interval of a planar plan.
+const PLANAR_PICKS: u32 = 9;
+
+/// Largest scan of a planar plan (`grid` angles).
+const MAX_PLANAR_SCAN: u32 = 3600;
+
+/// Largest end-effector turn of a planar user path (rad): the executive
+/// interpolates the rotation vector between the end poses, which stands
+/// for the planar turn only below half a turn.
+const MAX_PLANAR_TURN: f64 = 3.0;
+
+/// The user's relative path as the planar planner's path
+/// ([`PlanarPath`]): from the end-effector pose of `seed` with the base at
+/// angle 0 (positions from the system CM), displaced by `spec` in the
+/// plane, traversed as the executive traverses it (the same quintic time
+/// law; a line, or the circular arc of the same sagitta, bulging towards
+/// the in-plane part of `bulge` normal to the chord, with its polar angle
+/// uniform in the curve parameter; the end-link angle linear in it).
+///
+/// # Errors
+/// A path that leaves the plane (`delta` z, `rotation` x, y or an arc's
+/// `bulge` z not 0), a
+/// turn of `MAX_PLANAR_TURN` or more, a bulge without an in-plane part
+/// normal to the chord, or an arc through coincident ends.
+pub fn planar_relative_path<const N: usize>(
+    model: &PlanarModel<N>,
+    seed: &[f64; N],
+    spec: &PathSpec,
+) -> Result<PlanarPath, String> {
+    let (d, w) = (spec.delta_r, spec.delta_rot);
+    if d.z != 0.0 || w.x != 0.0 || w.y != 0.0 || (spec.sagitta != 0.0 && spec.bulge.z != 0.0) {
+        return Err(format!(
+            "a planar arm's path stays in the plane: delta z, rotation x, y and an arc's bulge z must be 0 (got delta z {}, rotation x {}, y {}, bulge z {})",
+            d.z, w.x, w.y, spec.bulge.z
+        ));
+    }
+    if w.z.abs() >= MAX_PLANAR_TURN {
+        return Err(format!(
+            "rotation z {} rad: a planar path turns the end link by less than {MAX_PLANAR_TURN} rad",
+            w.z
+        ));
+    }
+    let mut ev = PlanarEvaluation::<N>::empty();
+    ev.update(model, seed)
+        .map_err(|e| format!("q0 (IK seed): {e}"))?;
+    let [x, y, theta_e] = ev.ee_pose_base();
+    let (a, b) = ([x, y], [x + d.x, y + d.y]);
+    let law = OrientationLaw::Linear {
+        from: theta_e,
+        to: theta_e + w.z,
+    };
+    let curve = if spec.sagitta == 0.0 {
+        PlanarCurve::Line { a, b }
+    } else {
+        planar_arc(a, b, spec.sagitta, [spec.bulge.x, spec.bulge.y])?
+    };
+    PlanarPath::try_new(curve, law, spec.t_f).map_err(|e| format!("planner path: {e:?}"))
+}
+
+/// The executive's arc from `a` to `b` (signed `sagitta`, bulging towards
+/// `bulge`'s part normal to the chord) as a [`PlanarCurve::Arc`]: with `l`
+/// the half chord, `c` its unit direction, `u` the unit bulge normal,
+/// `phi = 2 atan(sagitta / l)`, `R = l / sin phi`, the executive's point at
+/// parameter `s` is `centre + R (c sin alpha + u cos alpha)`, `alpha =
+/// phi (2 s - 1)`, `centre = mid - u R cos phi`; its polar angle about the
+/// centre turns at `d psi / d alpha = u x c` (+1 or -1), so the arc runs from
+/// the polar angle of `a` through `2 phi (u x c)`.
+fn planar_arc(
+    a: [f64; 2],
+    b: [f64; 2],
+    sagitta: f64,
+    bulge: [f64; 2],
+) -> Result<PlanarCurve, String> {
+    let chord = [b[0] - a[0], b[1] - a[1]];
+    let len = chord[0].hypot(chord[1]);
+    if len <= 1e-9 {
+        return Err("sagitta: an arc needs distinct ends (delta is zero in the plane)".into());
+    }
+    let c = [chord[0] / len, chord[1] / len];
+    let along = bulge[0] * c[0] + bulge[1] * c[1];
+    let n = [bulge[0] - along * c[0], bulge[1] - along * c[1]];
+    let n_len = n[0].hypot(n[1]);
+    if n_len <= 1e-9 {
+        return Err("bulge: its part in the plane normal to the chord is zero".into());
+    }
+    let u = [n[0] / n_len, n[1] / n_len];
+    let l = 0.5 * len;
+    let phi = 2.0 * (sagitta / l).atan();
+    let radius = l / phi.sin();
+    let centre = [
+        0.5 * (a[0] + b[0]) - u[0] * radius * phi.cos(),
+        0.5 * (a[1] + b[1]) - u[1] * radius * phi.cos(),
+    ];
+    let turn = u[0] * c[1] - u[1] * c[0];
+    let phi_a = (a[1] - centre[1]).atan2(a[0] - centre[0]);
+    Ok(PlanarCurve::Arc {
+        center: centre,
+        radius: radius.abs(),
+        phi_a,
+        phi_b: phi_a + 2.0 * phi * turn,
+    })
 }
 
 fn joints<const N: usize>(q: &[f64]) -> Result<[f64; N], String> {
@@ -568,17 +748,10 @@ fn planned_start(
 
 /// The planner note's account of a planned start (`unit` of S).
 fn planned_origin(planned: &Planned, unit: &str) -> String {
+    let q = planned.quat0;
     format!(
-        "initial attitude from the ground planner: quat [{:.5}, {:.5}, {:.5}, {:.5}], predicted worst margin {:.4e} {unit} at t = {:.2} s ({} of {} grid attitudes feasible, {} evaluations; q0 by IK from the scenario's q0)",
-        planned.quat0[0],
-        planned.quat0[1],
-        planned.quat0[2],
-        planned.quat0[3],
-        planned.worst.0,
-        planned.worst.1,
-        planned.feasible,
-        planned.samples,
-        planned.evaluations
+        "initial attitude from the ground planner: quat [{:.5}, {:.5}, {:.5}, {:.5}], predicted worst margin {:.4e} {unit} at t = {:.2} s ({}; q0 by IK from the scenario's q0)",
+        q[0], q[1], q[2], q[3], planned.worst.0, planned.worst.1, planned.search
     )
 }
 
