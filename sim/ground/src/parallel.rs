@@ -34,16 +34,37 @@
 //! on the last chunk's planner, whose memory is the serial one after the
 //! grid. The core stays
 //! single-threaded; this module is host-only.
+//!
+//! # Scan (a) of the planar planners
+//!
+//! [`scan_margin`] runs the core's walk of algorithm (a)
+//! ([`dsguard::planner::planar::scan::scan_walk`]) from tables filled on
+//! all cores, in three passes:
+//!
+//! ```text
+//! 1. g(k 2 pi / scan) for k = 0..scan                 (parallel, one run each)
+//! 2. a walk over those values that records the brackets (k, bracket)
+//!    it would refine (their results do not steer the walk)
+//! 3. each bracket refined by the core's refine_root    (parallel, Illinois)
+//! 4. the walk again, answered from the tables
+//! ```
+//!
+//! The fourth pass asks for the same numbers in the same order as the
+//! serial scan, so the solution, its run count and the first error are the
+//! serial ones; work after an error is done ahead and discarded.
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 
 use dsguard::motion::NullSpace;
+use dsguard::planner::planar::scan::{refine_root, scan_step, scan_walk, MarginSource};
+use dsguard::planner::planar::PlanarSolution;
 use dsguard::planner::spatial::{
     super_fibonacci, Candidate, Refine, SpatialMap, SpatialPlanner, SpatialProblem,
 };
 use dsguard::planner::PlanError;
+use dsguard::roots::Bracket;
 use dsguard::Task;
 use rayon::prelude::*;
 
@@ -196,6 +217,100 @@ fn map_chunk<'a, const N: usize, const D: usize>(
         candidates,
         error,
         planner: Some(planner),
+    }
+}
+
+/// Algorithm (a) on the worst-margin function `g_of` (as
+/// [`dsguard::planner::planar::scan::scan_margin`], e.g. `|th|
+/// planner.worst_margin(th)`) on all cores: the serial solution, run count
+/// and first error (module doc).
+///
+/// # Errors
+/// As [`dsguard::planner::planar::scan::scan_margin`].
+pub fn scan_margin<G>(g_of: G, scan: u32, tol: f64) -> Result<PlanarSolution, PlanError>
+where
+    G: Fn(f64) -> Result<(f64, f64), PlanError> + Sync,
+{
+    let step = scan_step(scan, tol)?;
+    let grid: Vec<Result<f64, PlanError>> = (0..scan)
+        .into_par_iter()
+        .map(|k| g_of(f64::from(k) * step).map(|(g, _)| g))
+        .collect();
+    let mut dry = Brackets {
+        g_of: &g_of,
+        grid: &grid,
+        found: Vec::new(),
+    };
+    // Its result is meaningless (placeholder roots); only `found` is used.
+    let _ = scan_walk(&mut dry, scan, tol);
+    let roots: BTreeMap<u32, RootResult> = dry
+        .found
+        .par_iter()
+        .map(|&(k, b)| (k, refine_root(&mut |th| g_of(th), b, tol)))
+        .collect();
+    scan_walk(
+        &mut Tables {
+            g_of: &g_of,
+            grid: &grid,
+            roots,
+        },
+        scan,
+        tol,
+    )
+}
+
+/// A refined bracket: root (rad), path time (s), runs; or the error.
+type RootResult = Result<(f64, f64, u32), PlanError>;
+
+/// Pass 2 of [`scan_margin`]: the grid from the table, each bracket met
+/// recorded and answered with its midpoint.
+struct Brackets<'t, G> {
+    g_of: &'t G,
+    grid: &'t [Result<f64, PlanError>],
+    found: Vec<(u32, Bracket)>,
+}
+
+impl<G: Fn(f64) -> Result<(f64, f64), PlanError>> MarginSource for Brackets<'_, G> {
+    fn grid(&mut self, k: u32, theta: f64) -> Result<f64, PlanError> {
+        table_value(self.g_of, self.grid, k, theta)
+    }
+    fn root(&mut self, k: u32, bracket: Bracket, _tol: f64) -> RootResult {
+        self.found.push((k, bracket));
+        Ok((0.5 * (bracket.lo().0 + bracket.hi().0), 0.0, 0))
+    }
+}
+
+/// The grid table's entry `k`, computed on the spot if the table lacks it
+/// (the walk asks only for `k < scan`, the table's length).
+fn table_value<G: Fn(f64) -> Result<(f64, f64), PlanError>>(
+    g_of: &G,
+    grid: &[Result<f64, PlanError>],
+    k: u32,
+    theta: f64,
+) -> Result<f64, PlanError> {
+    match grid.get(k as usize) {
+        Some(v) => *v,
+        None => g_of(theta).map(|(g, _)| g),
+    }
+}
+
+/// Pass 4 of [`scan_margin`]: every answer from the tables (a bracket not
+/// in the table, which pass 2 rules out, is refined on the spot).
+struct Tables<'t, G> {
+    g_of: &'t G,
+    grid: &'t [Result<f64, PlanError>],
+    roots: BTreeMap<u32, RootResult>,
+}
+
+impl<G: Fn(f64) -> Result<(f64, f64), PlanError>> MarginSource for Tables<'_, G> {
+    fn grid(&mut self, k: u32, theta: f64) -> Result<f64, PlanError> {
+        table_value(self.g_of, self.grid, k, theta)
+    }
+    fn root(&mut self, k: u32, bracket: Bracket, tol: f64) -> RootResult {
+        match self.roots.remove(&k) {
+            Some(r) => r,
+            None => refine_root(&mut |th| (self.g_of)(th), bracket, tol),
+        }
     }
 }
 

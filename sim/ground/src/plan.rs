@@ -767,7 +767,11 @@ fn both_algorithms(
     progress("construction (b)", 1, 1);
     progress("scan (a)", 0, 1);
     let t = Instant::now();
-    let a = planner.feasible_by_scan(sc.planar.scan.unwrap_or(72), 1e-9)?;
+    let a = crate::parallel::scan_margin(
+        |th| planner.worst_margin(th),
+        sc.planar.scan.unwrap_or(72),
+        1e-9,
+    )?;
     let ms_a = t.elapsed().as_secs_f64() * 1e3;
     progress("scan (a)", 1, 1);
     Ok((b, ms_b, a, ms_a))
@@ -776,25 +780,41 @@ fn both_algorithms(
 /// A full-path run from an initial base angle (rad), recording into the
 /// buffer; `None` when the start configuration cannot be found.
 type RunFrom<'r, const D: usize> =
-    &'r dyn Fn(f64, &mut [Sample<D>]) -> Result<Option<Run<D>>, PlanError>;
+    &'r (dyn Fn(f64, &mut [Sample<D>]) -> Result<Option<Run<D>>, PlanError> + Sync);
 
-/// `S_min` (or `S_max`) against `theta0_in`: one run per plot point.
+/// `S_min` (or `S_max`) against `theta0_in`: one run per plot point, the
+/// runs on all cores (rayon) in batches of [`CURVE_BATCH`] points (progress
+/// after each), the curve and the first error in angle order.
 fn extreme_curve<const D: usize>(
     sc: &PlanScenario,
     run: RunFrom<'_, D>,
     progress: Progress,
 ) -> Result<Vec<(f64, Option<Run<D>>)>, PlanCliError> {
+    use rayon::prelude::*;
     let n = sc.planar.plot_points.unwrap_or(360).max(8);
-    let mut curve = Vec::with_capacity(n as usize + 1);
-    for k in 0..=n {
-        if k % 36 == 0 || k == n {
-            progress("S_min curve", u64::from(k), u64::from(n));
+    let ks: Vec<u32> = (0..=n).collect();
+    let mut curve = Vec::with_capacity(ks.len());
+    for batch in ks.chunks(CURVE_BATCH) {
+        if let Some(&k0) = batch.first() {
+            progress("S_min curve", u64::from(k0), u64::from(n));
         }
-        let th = 2.0 * PI * f64::from(k) / f64::from(n);
-        curve.push((th, run(th, &mut [])?));
+        let runs: Vec<(f64, Result<Option<Run<D>>, PlanError>)> = batch
+            .par_iter()
+            .map(|&k| {
+                let th = 2.0 * PI * f64::from(k) / f64::from(n);
+                (th, run(th, &mut []))
+            })
+            .collect();
+        for (th, r) in runs {
+            curve.push((th, r?));
+        }
     }
+    progress("S_min curve", u64::from(n), u64::from(n));
     Ok(curve)
 }
+
+/// Plot points of the `S_min` curve run between two progress reports.
+const CURVE_BATCH: usize = 36;
 
 /// The witness runs (JSON records), their `S(t)` series, end markers and
 /// motion curves.
@@ -1084,7 +1104,11 @@ fn run_planar_task<const N: usize, const D: usize>(
     })?;
     progress("scan (a)", 0, 1);
     let t = Instant::now();
-    let a = planner.feasible_by_scan(sc.planar.scan.unwrap_or(72), 1e-9)?;
+    let a = crate::parallel::scan_margin(
+        |th| planner.worst_margin(th),
+        sc.planar.scan.unwrap_or(72),
+        1e-9,
+    )?;
     let ms_a = t.elapsed().as_secs_f64() * 1e3;
     progress("scan (a)", 1, 1);
     let set = a.set.clone();

@@ -11,6 +11,11 @@
 //! Illinois method ([`crate::roots`]) until it is at most `tol` rad wide,
 //! with the secant point kept off the outer 1 % of the bracket. The feasible
 //! set is the union of the gaps between roots where `g > 0`.
+//!
+//! The walk over the grid ([`scan_walk`]) asks a [`MarginSource`] for each
+//! grid value and each bracket refinement in a fixed order; the serial
+//! source computes them on the spot, a host source may compute them ahead
+//! on several cores (`dsguard_ground::parallel`) and gives the same result.
 
 use core::f64::consts::PI;
 
@@ -39,15 +44,56 @@ impl PlanarPlanner<'_> {
 /// Algorithm (a) on any worst-margin function `g(theta_in) -> (g, t)` (one
 /// full run per call; `t` the path time of the worst margin): the shared
 /// body of [`PlanarPlanner::feasible_by_scan`] and of the any-arm scan
-/// ([`super::general`]).
+/// ([`super::general`]), run serially through [`scan_walk`].
 ///
 /// # Errors
 /// As [`PlanarPlanner::feasible_by_scan`], and the errors of `g`.
 pub fn scan_margin(
-    mut g_of: impl FnMut(f64) -> Result<(f64, f64), PlanError>,
+    g_of: impl FnMut(f64) -> Result<(f64, f64), PlanError>,
     scan: u32,
     tol: f64,
 ) -> Result<PlanarSolution, PlanError> {
+    scan_walk(&mut Serial(g_of), scan, tol)
+}
+
+/// Where [`scan_walk`] takes its numbers from. The grid values and the
+/// bracket refinements are independent of each other (each is one or more
+/// full runs from its own angles), so a host may compute them ahead, on
+/// several cores, and answer from a table; the walk then gives exactly
+/// the serial result, errors included (it stops at the first error in its
+/// own order).
+pub trait MarginSource {
+    /// `g` at grid point `k` (`0 <= k < scan`), angle `theta = k 2 pi / scan` rad.
+    ///
+    /// # Errors
+    /// The error of `g`.
+    fn grid(&mut self, k: u32, theta: f64) -> Result<f64, PlanError>;
+    /// The refinement of the sign change `bracket` between grid points
+    /// `k - 1` and `k` to `tol` rad: root (rad), path time of the worst
+    /// margin at the last evaluation (s), runs spent ([`refine_root`]).
+    ///
+    /// # Errors
+    /// The error of `g` or of the root finder.
+    fn root(&mut self, k: u32, bracket: Bracket, tol: f64) -> Result<(f64, f64, u32), PlanError>;
+}
+
+/// The serial source: every number computed when the walk asks for it.
+struct Serial<G>(G);
+
+impl<G: FnMut(f64) -> Result<(f64, f64), PlanError>> MarginSource for Serial<G> {
+    fn grid(&mut self, _k: u32, theta: f64) -> Result<f64, PlanError> {
+        Ok((self.0)(theta)?.0)
+    }
+    fn root(&mut self, _k: u32, bracket: Bracket, tol: f64) -> Result<(f64, f64, u32), PlanError> {
+        refine_root(&mut self.0, bracket, tol)
+    }
+}
+
+/// The checked grid of a scan: `scan >= 3` uniform angles `k 2 pi / scan`.
+///
+/// # Errors
+/// [`PlanError::BadParameter`] (`scan < 3`, `tol <= 0` or NaN).
+pub fn scan_step(scan: u32, tol: f64) -> Result<f64, PlanError> {
     if scan < 3 {
         return Err(PlanError::BadParameter {
             name: "scan",
@@ -60,9 +106,25 @@ pub fn scan_margin(
             value: tol,
         });
     }
+    Ok(2.0 * PI / f64::from(scan))
+}
+
+/// Algorithm (a) with its numbers from `src`: `g(0)` from `src.grid(0, 0)`,
+/// then for `k = 1..scan` the grid value at `k 2 pi / scan` (`g(0)` again
+/// for `k = scan`) and, at each sign change from `k - 1` to `k`, the
+/// refinement `src.root(k, ..)`, in that order; the boundaries are then
+/// sorted into the feasible set.
+///
+/// # Errors
+/// As [`scan_margin`]; the first error of `src` in the order above.
+pub fn scan_walk(
+    src: &mut impl MarginSource,
+    scan: u32,
+    tol: f64,
+) -> Result<PlanarSolution, PlanError> {
+    let step = scan_step(scan, tol)?;
     let mut runs = 0u32;
-    let step = 2.0 * PI / f64::from(scan);
-    let g0 = g_of(0.0)?.0;
+    let g0 = src.grid(0, 0.0)?;
     runs += 1;
     let mut prev = (0.0, g0);
     let mut cands: heapless::Vec<Boundary, MAX_CANDIDATES> = heapless::Vec::new();
@@ -73,11 +135,12 @@ pub fn scan_margin(
             g0
         } else {
             runs += 1;
-            g_of(th)?.0
+            src.grid(k, th)?
         };
         if let Some(bracket) = Bracket::new(prev, (th, g)) {
-            let (root, t, n) = refine_root(&mut g_of, bracket, tol)?;
+            let (root, t, n) = src.root(k, bracket, tol)?;
             runs += n;
+
             cands
                 .push(Boundary {
                     theta_in: wrap_2pi(root),
@@ -114,7 +177,10 @@ pub fn scan_margin(
 /// Illinois refinement of a bracket of `g` to `tol` rad: the root, the
 /// path time of the worst margin at the last evaluation (s), and the
 /// number of runs spent.
-fn refine_root(
+///
+/// # Errors
+/// The errors of `g` and of [`illinois`].
+pub fn refine_root(
     g_of: &mut impl FnMut(f64) -> Result<(f64, f64), PlanError>,
     bracket: Bracket,
     tol: f64,
