@@ -12,16 +12,13 @@
 //! time and load from `/proc`); `-- N` takes another grid size.
 #![allow(missing_docs)]
 
+mod common;
+
 use std::time::Instant;
 
-use dsguard::follow::Tolerance;
-use dsguard::frames::{Attitude, Vec3};
-use dsguard::ik::IkLimits;
 use dsguard::motion::NullSpace;
-use dsguard::path::SpatialLine;
-use dsguard::planner::spatial::{Refine, SpatialMap, SpatialPlanner, SpatialProblem};
-use dsguard::rotation::quat_from_rotation;
-use dsguard::{robots, Evaluation, Task};
+use dsguard::planner::spatial::{SpatialMap, SpatialPlanner};
+use dsguard::Task;
 use dsguard_ground::parallel::map_attitudes;
 
 /// CPU time of this process, user and system (s), from `/proc/self/stat`.
@@ -73,29 +70,9 @@ fn main() {
         .skip(1)
         .find_map(|a| a.parse().ok())
         .unwrap_or(10_000);
-    let m = robots::spatial6().expect("spatial6");
-    let seed = [0.3, -1.0, 2.2, 0.4, 0.9, -0.5];
-    let mut ev = Evaluation::<6>::new();
-    ev.update(&m, &seed).expect("eval");
-    let k = ev.kinematics();
-    let (pa, qa) = (k.p_e, quat_from_rotation(&k.rot_e_base));
-    let qb = Attitude::from_axis_angle(&Vec3::z(), 0.4).mul(&qa);
-    let path =
-        SpatialLine::try_new(pa, pa + Vec3::new(0.3, -0.3, 0.2), qa, qb, 100.0).expect("line");
-    let problem = SpatialProblem {
-        model: &m,
-        path: &path,
-        h: Vec3::new(0.5, 0.3, 0.1),
-        s0: -1.0e6,
-        tol: Tolerance::for_steps(100.0, 100),
-        seed,
-        branch: None,
-        ik: IkLimits::default(),
-    };
-    let refine = Refine {
-        rounds: 20,
-        step: 0.0,
-    };
+    let example = common::Example::build();
+    let problem = example.problem();
+    let refine = common::REFINE;
     println!(
         "spatial map of {n} attitudes, 20 refinement rounds, {} rayon threads",
         rayon::current_num_threads()
