@@ -109,6 +109,14 @@ pub fn rot_axis_sincos(axis: &Vec3, s: f64, c: f64) -> Mat3 {
 /// product); any other unit axis takes the general product.
 #[inline]
 pub fn mul_rot_axis(r: &Mat3, axis: &Vec3, s: f64, c: f64) -> Mat3 {
+    turn_about_axis(r, axis, s, c).0
+}
+
+/// `(r · Rot(axis, angle), r · axis)`: [`mul_rot_axis`] together with the
+/// axis in `r`'s outer frame, which for an axis `±e_i` is `±` column i of
+/// `r` (a pick, no products).
+#[inline]
+pub fn turn_about_axis(r: &Mat3, axis: &Vec3, s: f64, c: f64) -> (Mat3, Vec3) {
     // Rot(e_i, a) e_j = c e_j + s e_l, Rot(e_i, a) e_l = -s e_j + c e_l for
     // (i, j, l) a cyclic order of (x, y, z).
     let turn = |a: [f64; 3], b: [f64; 3], s: f64| {
@@ -125,19 +133,20 @@ pub fn mul_rot_axis(r: &Mat3, axis: &Vec3, s: f64, c: f64) -> Mat3 {
             ],
         )
     };
+    let signed = |v: [f64; 3], sign: f64| Vec3::new(v[0] * sign, v[1] * sign, v[2] * sign);
     let [c0, c1, c2] = r.data.0;
     let (x, y, z) = (axis.x, axis.y, axis.z);
     if y == 0.0 && z == 0.0 && x.abs() == 1.0 {
         let (n1, n2) = turn(c1, c2, x * s);
-        Mat3::from([c0, n1, n2])
+        (Mat3::from([c0, n1, n2]), signed(c0, x))
     } else if x == 0.0 && z == 0.0 && y.abs() == 1.0 {
         let (n2, n0) = turn(c2, c0, y * s);
-        Mat3::from([n0, c1, n2])
+        (Mat3::from([n0, c1, n2]), signed(c1, y))
     } else if x == 0.0 && y == 0.0 && z.abs() == 1.0 {
         let (n0, n1) = turn(c0, c1, z * s);
-        Mat3::from([n0, n1, c2])
+        (Mat3::from([n0, n1, c2]), signed(c2, z))
     } else {
-        r * rot_axis_sincos(axis, s, c)
+        (r * rot_axis_sincos(axis, s, c), r * axis)
     }
 }
 

@@ -57,7 +57,7 @@
 //! task dimension, `D_zz · sqrt(det(J*p_t J*p_t^T))` when N exceeds it. For
 //! N = 3 and `[vx vy wz]` that is `D_zz · det J*p`.
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{ArrayStorage, SMatrix, SVector};
 
 use crate::frames::{Mat3, Vec3};
 use crate::kinematics::Kinematics;
@@ -153,6 +153,14 @@ const ZERO_MEASURES: Measures = Measures {
 
 fn all_finite<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> bool {
     m.iter().all(|v| v.is_finite())
+}
+
+/// `Σ v * 0` over the entries: ±0 when all are finite, NaN when one is
+/// not (a branch-free finiteness test: compare the result with 0).
+fn poison<const R: usize, const C: usize>(rows: &[[f64; C]; R]) -> f64 {
+    rows.iter()
+        .flat_map(|r| r.iter())
+        .fold(0.0, |z, v| z + v * 0.0)
 }
 
 impl<const N: usize> Default for Evaluation<N> {
@@ -253,7 +261,7 @@ impl<const N: usize> Evaluation<N> {
 
     fn clear_task_results(&mut self) {
         self.jstar_t = SMatrix::zeros();
-        self.jstar_lu = linalg::Lu::new(&SMatrix::zeros());
+        self.jstar_lu.clear();
         self.jstar_lq = linalg::Lq::new(&[[0.0; N]; linalg::LQ_ROWS], 0);
         self.meas = ZERO_MEASURES;
     }
@@ -284,50 +292,57 @@ impl<const N: usize> Evaluation<N> {
     }
 
     fn evaluate(&mut self, model: &RobotModel<N>, q: &[f64; N]) -> Result<(), EvalError> {
-        for (i, v) in q.iter().enumerate() {
-            if !v.is_finite() {
-                return Err(EvalError::NonFiniteJoint(
-                    u8::try_from(i).unwrap_or(u8::MAX),
-                ));
-            }
+        if poison(&[*q]) != 0.0 {
+            let i = q.iter().position(|v| !v.is_finite()).unwrap_or(0);
+            return Err(EvalError::NonFiniteJoint(
+                u8::try_from(i).unwrap_or(u8::MAX),
+            ));
         }
         self.kin.update(model, q);
         let (d, dq) = system_inertia(model, &self.kin);
-        let d_inv = linalg::inv3_spd(&d).ok_or(EvalError::SingularInertia)?;
+        let (d_inv, det_d) = linalg::inv3_spd_det(&d).ok_or(EvalError::SingularInertia)?;
         self.d = d;
         self.d_inv = d_inv;
         self.dq = dq;
 
-        // J11 = [-[p_E]x; I3]
+        // J11 = [-[p_E]x; I3], by columns.
         let pe = self.kin.p_e;
-        self.j11 = Jac6x3::zeros();
-        self.j11
-            .fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&(-crate::frames::skew(&pe)));
-        self.j11
-            .fixed_view_mut::<3, 3>(3, 0)
-            .copy_from(&Mat3::identity());
+        self.j11 = Jac6x3::from_array_storage(ArrayStorage([
+            [0.0, -pe.z, pe.y, 1.0, 0.0, 0.0],
+            [pe.z, 0.0, -pe.x, 0.0, 1.0, 0.0],
+            [-pe.y, pe.x, 0.0, 0.0, 0.0, 1.0],
+        ]));
         // J12 = [dp_E/dq; k_1..k_N]
-        // J* = J12 - J11 D^-1 Dq: top rows dp_E/dq + p_E × X, bottom rows K - X, X = D^-1 Dq.
+        // J* = J12 - J11 D^-1 Dq: top rows dp_E/dq + p_E × X, bottom rows K - X,
+        // X = D^-1 Dq; built by columns and, for the factorisation, by rows,
+        // in one pass.
         let x = d_inv * dq;
-        let columns = self.j12.column_iter_mut().zip(self.jstar.column_iter_mut());
+        let mut j12 = [[0.0; 6]; N];
+        let mut jstar = [[0.0; 6]; N];
+        let mut jstar_rows = [[0.0; N]; linalg::LQ_ROWS];
+        let columns = j12.iter_mut().zip(jstar.iter_mut()).enumerate();
         let sources = self
             .kin
             .dpe_dq
             .column_iter()
             .zip(self.kin.axis_base.iter())
             .zip(x.column_iter());
-        for ((mut j12_col, mut jstar_col), ((dpe, axis), xj)) in columns.zip(sources) {
+        for ((c, (j12_col, jstar_col)), ((dpe, axis), xj)) in columns.zip(sources) {
             let xj: Vec3 = xj.into_owned();
-            j12_col.fixed_rows_mut::<3>(0).copy_from(&dpe);
-            j12_col.fixed_rows_mut::<3>(3).copy_from(axis);
-            jstar_col
-                .fixed_rows_mut::<3>(0)
-                .copy_from(&(dpe + pe.cross(&xj)));
-            jstar_col.fixed_rows_mut::<3>(3).copy_from(&(axis - xj));
+            let top = dpe + pe.cross(&xj);
+            let bottom = axis - xj;
+            *j12_col = [dpe.x, dpe.y, dpe.z, axis.x, axis.y, axis.z];
+            *jstar_col = [top.x, top.y, top.z, bottom.x, bottom.y, bottom.z];
+            for (row, v) in jstar_rows.iter_mut().zip(jstar_col.iter()) {
+                if let Some(out) = row.get_mut(c) {
+                    *out = *v;
+                }
+            }
         }
+        self.j12 = Jac6::from_array_storage(ArrayStorage(j12));
+        self.jstar = Jac6::from_array_storage(ArrayStorage(jstar));
         // D is finite (inv3_spd checked it)
-        if !(all_finite(&self.jstar) && all_finite(&self.d_inv) && all_finite(&self.dq)) {
+        if poison(&jstar_rows) + poison(&d_inv.data.0) + poison(&dq.data.0) != 0.0 {
             return Err(EvalError::NonFiniteResult);
         }
         if let Some(task) = self.task {
@@ -335,24 +350,40 @@ impl<const N: usize> Evaluation<N> {
             // resolved rates reuse it.
             let m = task.dim();
             let rows = task.rows();
-            let in_order = rows.iter().enumerate().all(|(i, row)| row.index() == i);
-            self.jstar_t = if in_order && m == 6 {
+            let in_order =
+                m == linalg::LQ_ROWS && rows.iter().enumerate().all(|(i, row)| row.index() == i);
+            self.jstar_t = if in_order {
                 self.jstar
             } else {
                 select_rows(&self.jstar, |r| rows.get(r).map(|row| row.index()))
             };
             let det_jstar = if m == N {
-                self.jstar_lu = if m == 6 {
-                    linalg::Lu::new(&linalg::leading_in_identity(&self.jstar_t, 6))
+                if in_order {
+                    // N = 6, all rows in order: J* itself, factorised in
+                    // place.
+                    let lu_rows = self.jstar_lu.rows_mut();
+                    for (out, row) in lu_rows.iter_mut().zip(jstar_rows.iter()) {
+                        for (o, v) in out.iter_mut().zip(row.iter()) {
+                            *o = *v;
+                        }
+                    }
+                    self.jstar_lu.refactor(None);
+                } else if m == 6 {
+                    self.jstar_lu = linalg::Lu::new(&linalg::leading_in_identity(&self.jstar_t, 6));
                 } else {
-                    linalg::Lu::new_leading(&linalg::leading_in_identity(&self.jstar_t, m), m)
-                };
+                    self.jstar_lu =
+                        linalg::Lu::new_leading(&linalg::leading_in_identity(&self.jstar_t, m), m);
+                }
                 self.jstar_lu.det()
             } else {
-                self.jstar_lq = linalg::Lq::new(&rows_of(&self.jstar_t), m);
+                let lq_rows = if in_order {
+                    jstar_rows
+                } else {
+                    rows_of(&self.jstar_t)
+                };
+                self.jstar_lq = linalg::Lq::new(&lq_rows, m);
                 self.jstar_lq.volume()
             };
-            let det_d = self.d.determinant();
             let meas = Measures {
                 s: det_d * det_jstar,
                 det_jstar,

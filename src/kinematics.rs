@@ -20,9 +20,9 @@
 //! coordinates. The base frame origin is arbitrary: nothing below depends on
 //! it. `r_E = R0 p_E` is the inertial end-effector position.
 
-use nalgebra::SMatrix;
+use nalgebra::{ArrayStorage, SMatrix};
 
-use crate::frames::{mul_rot_axis, Mat3, Vec3};
+use crate::frames::{turn_about_axis, Mat3, Vec3};
 use crate::model::RobotModel;
 
 /// Positions, orientations and position Jacobians of one configuration.
@@ -76,6 +76,11 @@ impl<const N: usize> Default for Kinematics<N> {
 impl<const N: usize> Kinematics<N> {
     /// Recomputes everything for joint angles `q` (rad). Inputs are assumed
     /// finite (checked by the caller, [`crate::genjac::Evaluation::update`]).
+    ///
+    /// One pass down the chain (rotations, joint origins, axes, link CMs and
+    /// the mass-weighted sum for the CM), one pass up it (the suffix sums of
+    /// the Jacobian columns). The rotations stay in local arrays; the
+    /// outputs are written once.
     pub fn update(&mut self, model: &RobotModel<N>, q: &[f64; N]) {
         let mut r_parent = Mat3::identity();
         let mut o_parent = Vec3::zeros();
@@ -98,29 +103,34 @@ impl<const N: usize> Kinematics<N> {
             };
             let o = o_parent + r_parent * j.origin();
             let (s, c) = libm::sincos(qk);
-            let r_k = mul_rot_axis(&r_joint, j.axis(), s, c);
+            let (r_k, axis) = turn_about_axis(&r_joint, j.axis(), s, c);
             let rho = o + r_k * link.com();
             *rot_out = r_k;
             *o_out = o;
-            *axis_out = r_joint * j.axis();
+            *axis_out = axis;
             *rho_out = rho;
             c_sum += rho * link.mass();
             r_parent = r_k;
             o_parent = o;
         }
-        self.c_base = c_sum / m_total;
-        self.p_base_cm = model.base().com() - self.c_base;
+        let inv_m = 1.0 / m_total;
+        let c_base = c_sum * inv_m;
+        self.c_base = c_base;
+        self.p_base_cm = model.base().com() - c_base;
         for (p, rho) in self.p_link.iter_mut().zip(self.rho_link_base.iter()) {
-            *p = rho - self.c_base;
+            *p = rho - c_base;
         }
-        self.rho_e = o_parent + r_parent * model.ee().point();
+        let rho_e = o_parent + r_parent * model.ee().point();
+        self.rho_e = rho_e;
         self.rot_e_base = r_parent * model.ee().rot();
-        self.p_e = self.rho_e - self.c_base;
+        self.p_e = rho_e - c_base;
 
         // Jacobians: dc/dq_j = (1/M) Σ_{k>=j} m_k k_j × (rho_k - o_j)
         //                    = (1/M) k_j × (Σ_{k>=j} m_k rho_k - o_j Σ_{k>=j} m_k),
-        // with the suffix sums accumulated from the last body down.
-        let mut dc_cols = [Vec3::zeros(); N];
+        // with the suffix sums accumulated from the last body down; the
+        // columns are written straight into the matrices' storage.
+        let mut dc_cols = [[0.0; 3]; N];
+        let mut dpe_cols = [[0.0; 3]; N];
         let mut m_rho = Vec3::zeros();
         let mut m_sum = 0.0;
         let bodies = self
@@ -128,20 +138,16 @@ impl<const N: usize> Kinematics<N> {
             .iter()
             .zip(model.links().iter())
             .zip(self.axis_base.iter().zip(self.o_joint_base.iter()));
-        for (dc, ((rho, link), (kj, oj))) in dc_cols.iter_mut().zip(bodies).rev() {
+        let cols = dc_cols.iter_mut().zip(dpe_cols.iter_mut());
+        for ((dc_out, dpe_out), ((rho, link), (kj, oj))) in cols.zip(bodies).rev() {
             m_rho += rho * link.mass();
             m_sum += link.mass();
-            *dc = kj.cross(&(m_rho - oj * m_sum)) / m_total;
+            let dc = kj.cross(&(m_rho - oj * m_sum)) * inv_m;
+            let dpe = kj.cross(&(rho_e - oj)) - dc;
+            *dc_out = dc.into();
+            *dpe_out = dpe.into();
         }
-        let columns = self
-            .dc_dq
-            .column_iter_mut()
-            .zip(self.dpe_dq.column_iter_mut());
-        let axes = self.axis_base.iter().zip(self.o_joint_base.iter());
-        for (((mut dc_col, mut dpe_col), (kj, oj)), dc) in columns.zip(axes).zip(dc_cols.iter()) {
-            let dpe = kj.cross(&(self.rho_e - oj)) - dc;
-            dc_col.copy_from(dc);
-            dpe_col.copy_from(&dpe);
-        }
+        self.dc_dq = SMatrix::from_array_storage(ArrayStorage(dc_cols));
+        self.dpe_dq = SMatrix::from_array_storage(ArrayStorage(dpe_cols));
     }
 }

@@ -83,8 +83,36 @@ impl<const M: usize> Lu<M> {
     /// pivots (the block's) are held to the threshold: the padding's pivots
     /// are exactly 1 and regular whatever the block's scale.
     fn factor(a: &SMatrix<f64, M, M>, block: Option<(f64, usize)>) -> Self {
-        let mut rows: [[f64; M]; M] = a.transpose().data.0;
-        let mut pivots = [0usize; M];
+        let mut lu = Lu {
+            rows: a.transpose().data.0,
+            pivots: [0; M],
+            det: 1.0,
+            regular: false,
+        };
+        lu.refactor(block);
+        lu
+    }
+
+    /// Zero rows, singular, determinant 0: the state after a failed
+    /// update, built in place.
+    pub(crate) fn clear(&mut self) {
+        self.rows = [[0.0; M]; M];
+        self.pivots = core::array::from_fn(|k| k);
+        self.det = 0.0;
+        self.regular = false;
+    }
+
+    /// The rows of `A`, to be written before [`Lu::refactor`] (a caller that
+    /// owns the factorisation fills them in place instead of building a
+    /// matrix and copying it).
+    pub(crate) fn rows_mut(&mut self) -> &mut [[f64; M]; M] {
+        &mut self.rows
+    }
+
+    /// Factorises the rows held in place (see [`Lu::factor`]).
+    pub(crate) fn refactor(&mut self, block: Option<(f64, usize)>) {
+        let rows = &mut self.rows;
+        self.pivots = [0; M];
         // Largest |entry| and finiteness, accumulated per column (M
         // independent chains instead of one serial NaN-aware max):
         // `v * 0` is ±0 for a finite v and NaN otherwise.
@@ -99,13 +127,10 @@ impl<const M: usize> Lu<M> {
                 *z += v * 0.0;
             }
         }
-        if !poison.iter().all(|z| *z == 0.0) {
-            return Lu {
-                rows,
-                pivots,
-                det: f64::NAN,
-                regular: false,
-            };
+        if poison.iter().sum::<f64>() != 0.0 {
+            self.det = f64::NAN;
+            self.regular = false;
+            return;
         }
         let (scale, checked) = block.unwrap_or_else(|| {
             let max = col_max
@@ -116,10 +141,11 @@ impl<const M: usize> Lu<M> {
         let tol = PIVOT_TOL * scale;
         let mut det = 1.0;
         let mut regular = scale > 0.0;
-        let mut rest: &mut [[f64; M]] = &mut rows;
-        let mut k = 0;
-        let mut pivot_slots = pivots.iter_mut();
-        while let Some((head, tail)) = rest.split_first_mut() {
+        let mut rest: &mut [[f64; M]] = rows;
+        let mut pivot_slots = self.pivots.iter_mut().enumerate();
+        while let (Some((head, tail)), Some((k, slot))) =
+            (rest.split_first_mut(), pivot_slots.next())
+        {
             let mut best = head.get(k).map_or(0.0, |v| v.abs());
             let mut best_i = None;
             for (i, r) in tail.iter().enumerate() {
@@ -129,25 +155,32 @@ impl<const M: usize> Lu<M> {
                     best_i = Some(i);
                 }
             }
-            let mut p = k;
-            if let Some(r) = best_i.and_then(|i| tail.get_mut(i)) {
-                core::mem::swap(head, r);
-                det = -det;
-                p = k + 1 + best_i.unwrap_or(0);
-            }
-            if let Some(slot) = pivot_slots.next() {
-                *slot = p;
+            *slot = k;
+            if let Some(i) = best_i {
+                if let Some(r) = tail.get_mut(i) {
+                    core::mem::swap(head, r);
+                    det = -det;
+                    *slot = k + 1 + i;
+                }
             }
             let piv = head.get(k).copied().unwrap_or(0.0);
             det *= piv;
             let tol_k = if k < checked { tol } else { 0.0 };
             if strictly_above(piv.abs(), tol_k) {
-                // One division per pivot; the multipliers by products.
+                // One division per pivot; the multipliers by products. The
+                // pivot row with its first k + 1 entries zeroed updates the
+                // whole of each row below (fixed length: unrolled and
+                // vectorised), leaving their stored multipliers as they are;
+                // entry k then takes the new multiplier.
                 let inv_piv = 1.0 / piv;
+                let mut h = *head;
+                for v in h.iter_mut().take(k + 1) {
+                    *v = 0.0;
+                }
                 for r in tail.iter_mut() {
                     let f = r.get(k).copied().unwrap_or(0.0) * inv_piv;
-                    for (x, h) in r.iter_mut().zip(head.iter()).skip(k + 1) {
-                        *x -= f * h;
+                    for (x, hv) in r.iter_mut().zip(h.iter()) {
+                        *x -= f * hv;
                     }
                     if let Some(x) = r.get_mut(k) {
                         *x = f;
@@ -157,14 +190,9 @@ impl<const M: usize> Lu<M> {
                 regular = false;
             }
             rest = tail;
-            k += 1;
         }
-        Lu {
-            rows,
-            pivots,
-            det,
-            regular,
-        }
+        self.det = det;
+        self.regular = regular;
     }
 
     /// `det A`.
@@ -315,7 +343,15 @@ pub fn det<const M: usize>(a: &SMatrix<f64, M, M>) -> f64 {
 /// leading minor is not positive (relative to the matrix scale) or an entry
 /// is not finite.
 pub fn inv3_spd(d: &Mat3) -> Option<Mat3> {
-    if d.iter().any(|v| !v.is_finite()) {
+    inv3_spd_det(d).map(|(inv, _)| inv)
+}
+
+/// [`inv3_spd`] together with `det d` (the cofactor expansion along the
+/// first row, which the inverse divides by).
+pub fn inv3_spd_det(d: &Mat3) -> Option<(Mat3, f64)> {
+    // `v * 0` is ±0 for a finite v and NaN otherwise; NaN is not `== 0`.
+    let poison = d.iter().fold(0.0, |z, v| z + v * 0.0);
+    if poison != 0.0 {
         return None;
     }
     let scale = d.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
@@ -343,9 +379,10 @@ pub fn inv3_spd(d: &Mat3) -> Option<Mat3> {
     }
     // inverse = adj / det, adj = transpose of the cofactor matrix.
     let adj = Mat3::new(c00, c10, c20, c01, c11, c21, c02, c12, c22);
-    let inv = adj / det;
-    if inv.iter().all(|v| v.is_finite()) {
-        Some(inv)
+    let inv = adj * (1.0 / det);
+    let poison = inv.iter().fold(0.0, |z, v| z + v * 0.0);
+    if poison == 0.0 {
+        Some((inv, det))
     } else {
         None
     }

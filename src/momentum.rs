@@ -8,7 +8,11 @@
 //! ```
 //!
 //! The sums over bodies `k >= j` in `Dq` are accumulated once from the last
-//! body down, using `p × (k × r) = k (p·r) - r (p·k)` (O(N) work).
+//! body down, using `p × (k × r) = k (p·r) - r (p·k)` (O(N) work), with every
+//! position taken from the system CM: one symmetric suffix sum
+//! `U = Σ (I_k - m_k p_k p_kᵀ)` serves `Dq` and, summed over all bodies, `D`
+//! (`D = I_0 + U + tr(Σ m_k p_k p_kᵀ) I`). Symmetric matrices are kept by
+//! their six distinct entries.
 //!
 //! `I_k` is body k's inertia about its own CM rotated into base coordinates,
 //! `Jw_k = [k_1 .. k_k 0 .. 0]`, and the second form of `Dq` (derivatives from
@@ -16,7 +20,7 @@
 //! `Σ m_k p_k = 0`. The base term is included in `D`; in `Dq` it vanishes in
 //! this form.
 
-use nalgebra::SMatrix;
+use nalgebra::{ArrayStorage, SMatrix};
 
 use crate::frames::{Mat3, Vec3};
 use crate::kinematics::Kinematics;
@@ -28,51 +32,95 @@ pub fn parallel_axis(p: &Vec3) -> Mat3 {
     Mat3::identity() * p.norm_squared() - p * p.transpose()
 }
 
+/// A symmetric 3 x 3 matrix by its six distinct entries
+/// `[xx, yy, zz, xy, xz, yz]`.
+type Sym3 = [f64; 6];
+
+/// `R A Rᵀ` of a symmetric `A` (the rotated inertia), only the six distinct
+/// entries: `B = R A` (27 products), then `(B Rᵀ)_ij = b_i · r_j` for `i <= j`
+/// (18 products).
+#[inline]
+fn rotate_sym(r: &Mat3, a: &Mat3) -> Sym3 {
+    let b = r * a;
+    let entry = |i: usize, j: usize| b.row(i).dot(&r.row(j));
+    [
+        entry(0, 0),
+        entry(1, 1),
+        entry(2, 2),
+        entry(0, 1),
+        entry(0, 2),
+        entry(1, 2),
+    ]
+}
+
+/// `s - w v vᵀ` (six entries); returns `w |v|²`, the trace of `w v vᵀ`.
+#[inline]
+fn sub_outer(s: &mut Sym3, v: &Vec3, w: f64) -> f64 {
+    let (x, y, z) = (v.x * w, v.y * w, v.z * w);
+    let terms = [x * v.x, y * v.y, z * v.z, x * v.y, x * v.z, y * v.z];
+    for (acc, t) in s.iter_mut().zip(terms) {
+        *acc -= t;
+    }
+    let [xx, yy, zz, ..] = terms;
+    xx + yy + zz
+}
+
+/// `S v` for a symmetric `S`.
+#[inline]
+fn sym_mul(s: &Sym3, v: &Vec3) -> Vec3 {
+    let [xx, yy, zz, xy, xz, yz] = *s;
+    Vec3::new(
+        xx * v.x + xy * v.y + xz * v.z,
+        xy * v.x + yy * v.y + yz * v.z,
+        xz * v.x + yz * v.y + zz * v.z,
+    )
+}
+
 /// Computes `D` and `Dq` for the configuration held in `kin`.
 pub fn system_inertia<const N: usize>(
     model: &RobotModel<N>,
     kin: &Kinematics<N>,
 ) -> (Mat3, SMatrix<f64, 3, N>) {
-    // Dq column j = Σ_{k>=j} ( I_k k_j + m_k p_k × (k_j × (rho_k - o_j)) ).
-    // With p × (k × r) = k (p·r) - r (p·k) and the suffix sums over k >= j
-    //   I_s = Σ I_k,  T = Σ m_k rho_k p_kᵀ,  s1 = Σ m_k p_k·rho_k,  s2 = Σ m_k p_k:
-    //   column j = (I_s - T) k_j + k_j (s1 - s2·o_j) + o_j (s2·k_j).
-    // The links' share of D comes from the sums over all links (j = 1):
-    // with P = Σ m_k p_k p_kᵀ (accumulated alongside, not from T, which
-    // would cancel where the base frame origin is far from the CM),
-    //   Σ_k (I_k - m_k [p_k]x [p_k]x) = I_s + tr(P) I - P.
-    let mut cols = [Vec3::zeros(); N];
-    let mut i_s = Mat3::zeros();
-    let mut t = Mat3::zeros();
-    let mut s1 = 0.0;
-    let mut s2 = Vec3::zeros();
-    let mut p_links = Mat3::zeros();
+    // Dq column j = Σ_{k>=j} ( I_k k_j + m_k p_k × (k_j × (p_k - g_j)) ),
+    // g_j = o_j - c the joint origin from the system CM (rho_k - o_j =
+    // p_k - g_j). With p × (k × r) = k (p·r) - r (p·k) and the suffix sums
+    // over k >= j
+    //   U = Σ (I_k - m_k p_k p_kᵀ)  (symmetric),  t = Σ m_k |p_k|²,  s = Σ m_k p_k:
+    //   column j = U k_j + k_j (t - s·g_j) + g_j (s·k_j).
+    // Over all bodies, the base included (its p_0 term; it moves no joint),
+    //   D = Σ_k (I_k - m_k [p_k]x [p_k]x) = Σ I_k - P + tr(P) I,
+    //   P = Σ m_k p_k p_kᵀ, tr(P) = t:  D = I_0 + U_0 + t_0 I.
+    // Every position is taken from the system CM, so nothing cancels
+    // where the base frame origin is far from it.
+    let mut cols = [[0.0; 3]; N];
+    let mut u: Sym3 = [0.0; 6];
+    let mut t = 0.0;
+    let mut s = Vec3::zeros();
+    let c = kin.c_base;
     let bodies = model
         .links()
         .iter()
         .zip(kin.rot_link_base.iter())
-        .zip(kin.rho_link_base.iter().zip(kin.p_link.iter()))
+        .zip(kin.p_link.iter())
         .zip(kin.axis_base.iter().zip(kin.o_joint_base.iter()));
-    for (col, (((link, r), (rho, p)), (kj, oj))) in cols.iter_mut().zip(bodies).rev() {
+    for (col, (((link, r), p), (kj, oj))) in cols.iter_mut().zip(bodies).rev() {
         let m = link.mass();
-        i_s += r * link.inertia() * r.transpose();
-        t += (rho * m) * p.transpose();
-        s1 += m * p.dot(rho);
-        s2 += p * m;
-        p_links += (p * m) * p.transpose();
-        *col = (i_s - t) * kj + kj * (s1 - s2.dot(oj)) + oj * s2.dot(kj);
+        let i_k = rotate_sym(r, link.inertia());
+        for (acc, v) in u.iter_mut().zip(i_k.iter()) {
+            *acc += v;
+        }
+        t += sub_outer(&mut u, p, m);
+        s += p * m;
+        let g = oj - c;
+        let out = sym_mul(&u, kj) + kj * (t - s.dot(&g)) + g * s.dot(kj);
+        *col = out.into();
     }
     let base = model.base();
-    let d = base.inertia()
-        + parallel_axis(&kin.p_base_cm) * base.mass()
-        + i_s
-        + Mat3::identity() * p_links.trace()
-        - p_links;
-    let mut dq = SMatrix::<f64, 3, N>::zeros();
-    for (mut out, col) in dq.column_iter_mut().zip(cols.iter()) {
-        out.copy_from(col);
-    }
-    (d, dq)
+    t += sub_outer(&mut u, &kin.p_base_cm, base.mass());
+    let [xx, yy, zz, xy, xz, yz] = u;
+    let links = Mat3::new(xx + t, xy, xz, xy, yy + t, yz, xz, yz, zz + t);
+    let d = base.inertia() + links;
+    (d, SMatrix::from_array_storage(ArrayStorage(cols)))
 }
 
 /// Angular momentum about the system CM, base coordinates (N m s), of the
