@@ -134,8 +134,12 @@ pub struct Evaluation<const N: usize> {
     jstar: Jac6<N>,
     /// The task, if any.
     task: Option<Task>,
-    /// `J*_t`: the task's rows of `J*` in its first `m` rows, zeros below.
+    /// `J*_t`: the task's rows of `J*` in its first `m` rows, zeros below;
+    /// not written (read as `jstar`) while `task_is_jstar`.
     jstar_t: Jac6<N>,
+    /// `J*_t` is `J*` itself (a task of all six rows in order, after a
+    /// successful update): [`Evaluation::jstar_task`] reads `jstar`.
+    task_is_jstar: bool,
     /// LU factorisation of `J*_t` when it is square (N = m), else unused.
     jstar_lu: linalg::Lu<6>,
     /// `J*_t^T = Q R` when the arm is redundant (N > m), else unused.
@@ -229,6 +233,7 @@ impl<const N: usize> Evaluation<N> {
             jstar: SMatrix::zeros(),
             task: None,
             jstar_t: SMatrix::zeros(),
+            task_is_jstar: false,
             jstar_lu: linalg::Lu::new(&SMatrix::zeros()),
             jstar_lq: linalg::Lq::new(&[[0.0; N]; linalg::LQ_ROWS], 0),
             meas: ZERO_MEASURES,
@@ -261,6 +266,7 @@ impl<const N: usize> Evaluation<N> {
 
     fn clear_task_results(&mut self) {
         self.jstar_t = SMatrix::zeros();
+        self.task_is_jstar = false;
         self.jstar_lu.clear();
         self.jstar_lq = linalg::Lq::new(&[[0.0; N]; linalg::LQ_ROWS], 0);
         self.meas = ZERO_MEASURES;
@@ -314,13 +320,24 @@ impl<const N: usize> Evaluation<N> {
         ]));
         // J12 = [dp_E/dq; k_1..k_N]
         // J* = J12 - J11 D^-1 Dq: top rows dp_E/dq + p_E × X, bottom rows K - X,
-        // X = D^-1 Dq; built by columns and, for the factorisation, by rows,
-        // in one pass.
+        // X = D^-1 Dq; written by columns into the stored matrices and, for
+        // the factorisations, by rows, in one pass.
+        let task = self.task;
+        let in_order = task.is_some_and(|t| {
+            t.dim() == linalg::LQ_ROWS && t.rows().iter().enumerate().all(|(i, r)| r.index() == i)
+        });
+        // N = 6 with all rows in order: J* goes straight into the LU's rows.
+        let lu_direct = in_order && N == linalg::LQ_ROWS;
         let x = d_inv * dq;
-        let mut j12 = [[0.0; 6]; N];
-        let mut jstar = [[0.0; 6]; N];
         let mut jstar_rows = [[0.0; N]; linalg::LQ_ROWS];
-        let columns = j12.iter_mut().zip(jstar.iter_mut()).enumerate();
+        let lu_rows = self.jstar_lu.rows_mut();
+        let columns = self
+            .j12
+            .data
+            .0
+            .iter_mut()
+            .zip(self.jstar.data.0.iter_mut())
+            .enumerate();
         let sources = self
             .kin
             .dpe_dq
@@ -333,53 +350,51 @@ impl<const N: usize> Evaluation<N> {
             let bottom = axis - xj;
             *j12_col = [dpe.x, dpe.y, dpe.z, axis.x, axis.y, axis.z];
             *jstar_col = [top.x, top.y, top.z, bottom.x, bottom.y, bottom.z];
-            for (row, v) in jstar_rows.iter_mut().zip(jstar_col.iter()) {
-                if let Some(out) = row.get_mut(c) {
-                    *out = *v;
+            if lu_direct {
+                for (row, v) in lu_rows.iter_mut().zip(jstar_col.iter()) {
+                    if let Some(out) = row.get_mut(c) {
+                        *out = *v;
+                    }
+                }
+            } else {
+                for (row, v) in jstar_rows.iter_mut().zip(jstar_col.iter()) {
+                    if let Some(out) = row.get_mut(c) {
+                        *out = *v;
+                    }
                 }
             }
         }
-        self.j12 = Jac6::from_array_storage(ArrayStorage(j12));
-        self.jstar = Jac6::from_array_storage(ArrayStorage(jstar));
         // D is finite (inv3_spd checked it)
-        if poison(&jstar_rows) + poison(&d_inv.data.0) + poison(&dq.data.0) != 0.0 {
+        if poison(&self.jstar.data.0) + poison(&d_inv.data.0) + poison(&dq.data.0) != 0.0 {
             return Err(EvalError::NonFiniteResult);
         }
-        if let Some(task) = self.task {
+        if let Some(task) = task {
             // Factorise J*_t once: the measures and the substitutions of the
             // resolved rates reuse it.
             let m = task.dim();
             let rows = task.rows();
-            let in_order =
-                m == linalg::LQ_ROWS && rows.iter().enumerate().all(|(i, row)| row.index() == i);
-            self.jstar_t = if in_order {
-                self.jstar
-            } else {
-                select_rows(&self.jstar, |r| rows.get(r).map(|row| row.index()))
-            };
+            self.task_is_jstar = in_order;
+            if !in_order {
+                self.jstar_t = select_rows(&self.jstar, |r| rows.get(r).map(|row| row.index()));
+            }
             let det_jstar = if m == N {
-                if in_order {
-                    // N = 6, all rows in order: J* itself, factorised in
-                    // place.
-                    let lu_rows = self.jstar_lu.rows_mut();
-                    for (out, row) in lu_rows.iter_mut().zip(jstar_rows.iter()) {
-                        for (o, v) in out.iter_mut().zip(row.iter()) {
-                            *o = *v;
-                        }
-                    }
+                if lu_direct {
                     self.jstar_lu.refactor(None);
                 } else if m == 6 {
-                    self.jstar_lu = linalg::Lu::new(&linalg::leading_in_identity(&self.jstar_t, 6));
-                } else {
                     self.jstar_lu =
-                        linalg::Lu::new_leading(&linalg::leading_in_identity(&self.jstar_t, m), m);
+                        linalg::Lu::new(&linalg::leading_in_identity(self.jstar_task(), 6));
+                } else {
+                    self.jstar_lu = linalg::Lu::new_leading(
+                        &linalg::leading_in_identity(self.jstar_task(), m),
+                        m,
+                    );
                 }
                 self.jstar_lu.det()
             } else {
                 let lq_rows = if in_order {
                     jstar_rows
                 } else {
-                    rows_of(&self.jstar_t)
+                    rows_of(self.jstar_task())
                 };
                 self.jstar_lq = linalg::Lq::new(&lq_rows, m);
                 self.jstar_lq.volume()
@@ -433,7 +448,11 @@ impl<const N: usize> Evaluation<N> {
     /// `J*_t`: the task's rows of `J*` (base coordinates, task order) in
     /// the first `m` rows, zeros below; all zeros without a task.
     pub fn jstar_task(&self) -> &Jac6<N> {
-        &self.jstar_t
+        if self.task_is_jstar {
+            &self.jstar
+        } else {
+            &self.jstar_t
+        }
     }
     /// End-effector point from the system CM, base coordinates (m).
     pub fn p_e_base(&self) -> &Vec3 {
@@ -508,7 +527,7 @@ impl<const N: usize> Evaluation<N> {
         let Some(task) = self.task else {
             return Ok(0.0);
         };
-        let lq = linalg::Lq::new(&rows_of(&self.jstar_t), task.dim());
+        let lq = linalg::Lq::new(&rows_of(self.jstar_task()), task.dim());
         smallest_of_r(&lq.r(), task.dim())
     }
 }

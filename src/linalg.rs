@@ -139,62 +139,111 @@ impl<const M: usize> Lu<M> {
             (max, M)
         });
         let tol = PIVOT_TOL * scale;
-        let mut det = 1.0;
-        let mut regular = scale > 0.0;
-        let mut rest: &mut [[f64; M]] = rows;
-        let mut pivot_slots = self.pivots.iter_mut().enumerate();
-        while let (Some((head, tail)), Some((k, slot))) =
-            (rest.split_first_mut(), pivot_slots.next())
-        {
-            let mut best = head.get(k).map_or(0.0, |v| v.abs());
-            let mut best_i = None;
-            for (i, r) in tail.iter().enumerate() {
-                let v = r.get(k).map_or(0.0, |v| v.abs());
-                if v > best {
-                    best = v;
-                    best_i = Some(i);
-                }
-            }
-            *slot = k;
-            if let Some(i) = best_i {
-                if let Some(r) = tail.get_mut(i) {
-                    core::mem::swap(head, r);
-                    det = -det;
-                    *slot = k + 1 + i;
-                }
-            }
-            let piv = head.get(k).copied().unwrap_or(0.0);
-            det *= piv;
-            let tol_k = if k < checked { tol } else { 0.0 };
-            if strictly_above(piv.abs(), tol_k) {
-                // One division per pivot; the multipliers by products. The
-                // pivot row with its first k + 1 entries zeroed updates the
-                // whole of each row below (fixed length: unrolled and
-                // vectorised), leaving their stored multipliers as they are;
-                // entry k then takes the new multiplier.
-                let inv_piv = 1.0 / piv;
-                let mut h = *head;
-                for v in h.iter_mut().take(k + 1) {
-                    *v = 0.0;
-                }
-                for r in tail.iter_mut() {
-                    let f = r.get(k).copied().unwrap_or(0.0) * inv_piv;
-                    for (x, hv) in r.iter_mut().zip(h.iter()) {
-                        *x -= f * hv;
-                    }
-                    if let Some(x) = r.get_mut(k) {
-                        *x = f;
-                    }
-                }
-            } else {
-                regular = false;
-            }
-            rest = tail;
+        let mut st = Elimination {
+            tol,
+            checked,
+            det: 1.0,
+            regular: scale > 0.0,
+        };
+        // The first six steps with their step index as a constant (every
+        // loop inside has a fixed trip count: unrolled, no index checks),
+        // any further ones (M > 6) with a run-time index.
+        st.step::<M, 0>(rows, &mut self.pivots);
+        st.step::<M, 1>(rows, &mut self.pivots);
+        st.step::<M, 2>(rows, &mut self.pivots);
+        st.step::<M, 3>(rows, &mut self.pivots);
+        st.step::<M, 4>(rows, &mut self.pivots);
+        st.step::<M, 5>(rows, &mut self.pivots);
+        for k in 6..M {
+            st.step_at(k, rows, &mut self.pivots);
         }
-        self.det = det;
-        self.regular = regular;
+        self.det = st.det;
+        self.regular = st.regular;
+    }
+}
+
+/// The running state of an LU elimination: the pivot threshold, how many
+/// pivots it applies to, the determinant so far and regularity.
+struct Elimination {
+    tol: f64,
+    checked: usize,
+    det: f64,
+    regular: bool,
+}
+
+impl Elimination {
+    /// Step `K` of the elimination (nothing when `K >= M`).
+    #[inline(always)]
+    fn step<const M: usize, const K: usize>(
+        &mut self,
+        rows: &mut [[f64; M]; M],
+        pivots: &mut [usize; M],
+    ) {
+        if K < M {
+            self.step_at(K, rows, pivots);
+        }
     }
 
+    /// Step `k`: the row with the largest |entry| in column k among rows
+    /// `k..` is swapped to row k (each swap flips the sign of the
+    /// determinant) and recorded, then eliminated from the rows below; the
+    /// multipliers are stored where the zeros would be.
+    #[inline(always)]
+    fn step_at<const M: usize>(
+        &mut self,
+        k: usize,
+        rows: &mut [[f64; M]; M],
+        pivots: &mut [usize; M],
+    ) {
+        let Some((head, tail)) = rows.get_mut(k..).and_then(|r| r.split_first_mut()) else {
+            return;
+        };
+        let mut best = head.get(k).map_or(0.0, |v| v.abs());
+        let mut best_i = None;
+        for (i, r) in tail.iter().enumerate() {
+            let v = r.get(k).map_or(0.0, |v| v.abs());
+            if v > best {
+                best = v;
+                best_i = Some(i);
+            }
+        }
+        let mut p = k;
+        if let Some(i) = best_i {
+            if let Some(r) = tail.get_mut(i) {
+                core::mem::swap(head, r);
+                self.det = -self.det;
+                p = k + 1 + i;
+            }
+        }
+        if let Some(slot) = pivots.get_mut(k) {
+            *slot = p;
+        }
+        let piv = head.get(k).copied().unwrap_or(0.0);
+        self.det *= piv;
+        let tol_k = if k < self.checked { self.tol } else { 0.0 };
+        if strictly_above(piv.abs(), tol_k) {
+            // One division per pivot; the multipliers by products.
+            let inv_piv = 1.0 / piv;
+            // Slices past column k (not `skip` on a zip, which compiles to
+            // a checked loop per entry).
+            let h_right = head.get(k + 1..).unwrap_or(&[]);
+            for r in tail.iter_mut() {
+                let Some((x_k, x_right)) = r.get_mut(k..).and_then(|x| x.split_first_mut()) else {
+                    continue;
+                };
+                let f = *x_k * inv_piv;
+                for (x, h) in x_right.iter_mut().zip(h_right.iter()) {
+                    *x -= f * h;
+                }
+                *x_k = f;
+            }
+        } else {
+            self.regular = false;
+        }
+    }
+}
+
+impl<const M: usize> Lu<M> {
     /// `det A`.
     #[inline]
     pub fn det(&self) -> f64 {
@@ -275,22 +324,33 @@ impl<const M: usize> Lu<M> {
     /// `y <- U^-1 L^-1 y` (the two substitutions of a solve, after the
     /// permutation).
     fn substitute(&self, y: &mut [f64; M]) {
-        for k in 0..M {
-            let yk = y.get(k).copied().unwrap_or(0.0);
-            for (yr, row) in y.iter_mut().zip(self.rows.iter()).skip(k + 1) {
-                *yr -= row.get(k).copied().unwrap_or(0.0) * yk;
+        // Forward, by rows: y_r -= Σ_{k<r} L_rk y_k (a dot product on the
+        // slices left of the diagonal).
+        for (r, row) in self.rows.iter().enumerate() {
+            let Some((done, rest)) = y.split_at_mut_checked(r) else {
+                continue;
+            };
+            let l_left = row.get(..r).unwrap_or(&[]);
+            let s = l_left
+                .iter()
+                .zip(done.iter())
+                .fold(0.0, |s, (l, v)| s + l * v);
+            if let Some(yr) = rest.first_mut() {
+                *yr -= s;
             }
         }
+        // Backward: y_k = (y_k - Σ_{j>k} U_kj y_j) / U_kk.
         for (k, row) in self.rows.iter().enumerate().rev() {
-            let s = row
+            let Some((yk, later)) = y.get_mut(k..).and_then(|v| v.split_first_mut()) else {
+                continue;
+            };
+            let u_right = row.get(k + 1..).unwrap_or(&[]);
+            let s = u_right
                 .iter()
-                .zip(y.iter())
-                .skip(k + 1)
-                .fold(y.get(k).copied().unwrap_or(0.0), |s, (a, xj)| s - a * xj);
+                .zip(later.iter())
+                .fold(0.0, |s, (a, xj)| s + a * xj);
             let d = row.get(k).copied().unwrap_or(0.0);
-            if let Some(yk) = y.get_mut(k) {
-                *yk = s / d;
-            }
+            *yk = (*yk - s) / d;
         }
     }
 }
