@@ -115,7 +115,7 @@ pub fn mul_rot_axis(r: &Mat3, axis: &Vec3, s: f64, c: f64) -> Mat3 {
 /// `(r · Rot(axis, angle), r · axis)`: [`mul_rot_axis`] together with the
 /// axis in `r`'s outer frame, which for an axis `±e_i` is `±` column i of
 /// `r` (a pick, no products).
-#[inline]
+#[inline(always)]
 pub fn turn_about_axis(r: &Mat3, axis: &Vec3, s: f64, c: f64) -> (Mat3, Vec3) {
     // Rot(e_i, a) e_j = c e_j + s e_l, Rot(e_i, a) e_l = -s e_j + c e_l for
     // (i, j, l) a cyclic order of (x, y, z).

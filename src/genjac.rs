@@ -396,7 +396,7 @@ impl<const N: usize> Evaluation<N> {
                 } else {
                     rows_of(self.jstar_task())
                 };
-                self.jstar_lq = linalg::Lq::new(&lq_rows, m);
+                self.jstar_lq.refactor(&lq_rows, m);
                 self.jstar_lq.volume()
             };
             let meas = Measures {

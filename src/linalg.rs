@@ -729,65 +729,100 @@ impl<const N: usize> Lq<N> {
     /// norm marks the matrix rank-deficient (the volume is still the
     /// product of the `|R_kk|`).
     pub fn new(rows: &[[f64; N]; LQ_ROWS], m: usize) -> Self {
-        let m = m.min(LQ_ROWS).min(N);
-        let mut cols = *rows;
         let mut out = Lq {
             u: [[0.0; N]; LQ_ROWS],
             r: [[0.0; LQ_ROWS]; LQ_ROWS],
-            dim: m,
+            dim: 0,
             volume: 1.0,
-            regular: true,
+            regular: false,
         };
-        let active = || cols.iter().take(m);
-        if !active().all(|c| c.iter().all(|v| v.is_finite())) {
-            out.volume = f64::NAN;
-            out.regular = false;
-            return out;
-        }
-        let scale = active().fold(0.0_f64, |s, c| s.max(norm(c)));
-        let tol = PIVOT_TOL * scale;
-        out.regular = scale > 0.0;
-        let mut rest: &mut [[f64; N]] = cols.get_mut(..m).unwrap_or(&mut []);
-        let steps = out.u.iter_mut().zip(out.r.iter_mut()).enumerate();
-        for (k, (u, r_col)) in steps {
-            let Some((a, tail)) = rest.split_first_mut() else {
-                break;
-            };
-            // u = x - alpha e_k over entries k.., alpha = -sign(x_k) |x|.
-            let x_norm = libm::sqrt(a.iter().skip(k).map(|v| v * v).sum::<f64>());
-            let xk = a.get(k).copied().unwrap_or(0.0);
-            let alpha = if xk >= 0.0 { -x_norm } else { x_norm };
-            for (ui, ai) in u.iter_mut().zip(a.iter()).skip(k) {
-                *ui = *ai;
-            }
-            if let Some(uk) = u.get_mut(k) {
-                *uk -= alpha;
-            }
-            let u_norm = norm(u);
-            if u_norm > 0.0 {
-                let inv = 1.0 / u_norm;
-                for ui in u.iter_mut() {
-                    *ui *= inv;
-                }
-            }
-            // Column k of R: the entries above the diagonal were left in `a`
-            // by the earlier reflections, the diagonal is alpha.
-            for (ri, ai) in r_col.iter_mut().zip(a.iter()).take(k) {
-                *ri = *ai;
-            }
-            if let Some(rk) = r_col.get_mut(k) {
-                *rk = alpha;
-            }
-            for c in tail.iter_mut() {
-                reflect(u, c);
-            }
-            out.volume *= alpha.abs();
-            if !strictly_above(alpha.abs(), tol) {
-                out.regular = false;
-            }
-            rest = tail;
-        }
+        out.refactor(rows, m);
         out
+    }
+
+    /// [`Lq::new`] in place (a caller that keeps the factorisation does not
+    /// build and copy a new one).
+    pub(crate) fn refactor(&mut self, rows: &[[f64; N]; LQ_ROWS], m: usize) {
+        let m = m.min(LQ_ROWS).min(N);
+        let mut cols = *rows;
+        self.u = [[0.0; N]; LQ_ROWS];
+        self.r = [[0.0; LQ_ROWS]; LQ_ROWS];
+        self.dim = m;
+        self.volume = 1.0;
+        let active = cols.get(..m).unwrap_or(&[]);
+        // `v * 0` is ±0 for a finite v and NaN otherwise.
+        let poison = active
+            .iter()
+            .flat_map(|c| c.iter())
+            .fold(0.0, |z, v| z + v * 0.0);
+        if poison != 0.0 {
+            self.volume = f64::NAN;
+            self.regular = false;
+            return;
+        }
+        // Largest row norm: the root of the largest squared norm.
+        let scale = libm::sqrt(active.iter().fold(0.0_f64, |s, c| s.max(dot(c, c))));
+        let tol = PIVOT_TOL * scale;
+        self.regular = scale > 0.0;
+        // The six possible steps with their index as a constant (fixed
+        // slice bounds: unrolled, no index checks); step k runs when k < m.
+        self.step::<0>(&mut cols, tol);
+        self.step::<1>(&mut cols, tol);
+        self.step::<2>(&mut cols, tol);
+        self.step::<3>(&mut cols, tol);
+        self.step::<4>(&mut cols, tol);
+        self.step::<5>(&mut cols, tol);
+    }
+
+    /// Householder step `K` on the rows `cols` (nothing when `K >= m`):
+    /// reflection `u_K` from row K, column K of `R`, the reflection applied
+    /// to the rows below.
+    #[inline(always)]
+    fn step<const K: usize>(&mut self, cols: &mut [[f64; N]; LQ_ROWS], tol: f64) {
+        if K >= self.dim {
+            return;
+        }
+        let Some((a, tail)) = cols
+            .get_mut(K..self.dim)
+            .and_then(|rows| rows.split_first_mut())
+        else {
+            return;
+        };
+        let (Some(u), Some(r_col)) = (self.u.get_mut(K), self.r.get_mut(K)) else {
+            return;
+        };
+        // u = x - alpha e_K over entries K.., alpha = -sign(x_K) |x|;
+        // |u|² = 2 (|x|² - alpha x_K), no cancellation (alpha x_K <= 0).
+        let (Some(x), Some(u_k)) = (a.get(K..), u.get_mut(K..)) else {
+            return;
+        };
+        let x2 = x.iter().map(|v| v * v).sum::<f64>();
+        let x_norm = libm::sqrt(x2);
+        let xk = x.first().copied().unwrap_or(0.0);
+        let alpha = if xk >= 0.0 { -x_norm } else { x_norm };
+        let u2 = 2.0 * (x2 - alpha * xk);
+        let inv = if u2 > 0.0 { 1.0 / libm::sqrt(u2) } else { 0.0 };
+        for (ui, xi) in u_k.iter_mut().zip(x.iter()) {
+            *ui = xi * inv;
+        }
+        if let Some(u0) = u_k.first_mut() {
+            *u0 = (xk - alpha) * inv;
+        }
+        // Column K of R: the entries above the diagonal were left in `a`
+        // by the earlier reflections, the diagonal is alpha.
+        for (ri, ai) in r_col.iter_mut().zip(a.iter()).take(K) {
+            *ri = *ai;
+        }
+        if let Some(rk) = r_col.get_mut(K) {
+            *rk = alpha;
+        }
+        for c in tail.iter_mut() {
+            reflect_from(u, c, K);
+        }
+        self.volume *= alpha.abs();
+        if !strictly_above(alpha.abs(), tol) {
+            self.regular = false;
+        }
     }
 
     /// `sqrt(det(A A^T))`, the product of the singular values of `A`.
@@ -824,14 +859,14 @@ impl<const N: usize> Lq<N> {
     /// `Q^T v`.
     fn apply_qt(&self, v: &mut [f64; N]) {
         for u in self.u.iter().take(self.dim) {
-            reflect(u, v);
+            reflect_from(u, v, 0);
         }
     }
 
     /// `Q v`.
     fn apply_q(&self, v: &mut [f64; N]) {
         for u in self.u.iter().take(self.dim).rev() {
-            reflect(u, v);
+            reflect_from(u, v, 0);
         }
     }
 
@@ -875,8 +910,14 @@ fn norm<const N: usize>(v: &[f64; N]) -> f64 {
     libm::sqrt(v.iter().map(|x| x * x).sum::<f64>())
 }
 
-/// `c <- (I - 2 u u^T) c`.
-fn reflect<const N: usize>(u: &[f64; N], c: &mut [f64; N]) {
+/// `c <- (I - 2 u u^T) c` for a `u` that is zero before entry `k` (the
+/// work runs over entries `k..` only, as slices: for a constant `k` a fixed
+/// trip count; `k = 0` is the whole reflection).
+#[inline(always)]
+fn reflect_from<const N: usize>(u: &[f64; N], c: &mut [f64; N], k: usize) {
+    let (Some(u), Some(c)) = (u.get(k..), c.get_mut(k..)) else {
+        return;
+    };
     let d = 2.0 * u.iter().zip(c.iter()).map(|(a, b)| a * b).sum::<f64>();
     for (ci, ui) in c.iter_mut().zip(u.iter()) {
         *ci -= d * ui;

@@ -42,7 +42,7 @@ type Sym3 = [f64; 6];
 /// axes, the common case: 9 products), else `R Ā` with `Ā` the symmetric
 /// part of `A` (the model admits an asymmetry at round-off; 27 products);
 /// then `(B Rᵀ)_ij = b_i · r_j` for `i <= j` (18 products), `b_i`, `r_j` rows.
-#[inline]
+#[inline(always)]
 fn rotate_sym(r: &Mat3, a: &Mat3) -> Sym3 {
     let [[a00, a10, a20], [a01, a11, a21], [a02, a12, a22]] = a.data.0;
     let b = if a10 == 0.0 && a20 == 0.0 && a21 == 0.0 && a01 == 0.0 && a02 == 0.0 && a12 == 0.0 {
