@@ -474,7 +474,10 @@ impl<const N: usize> Evaluation<N> {
     /// The drift twist `J11 D^-1 R0^T h` in base coordinates, for the angular
     /// momentum `h_base = R0^T h` (N m s, base frame).
     pub fn drift_twist_base(&self, h_base: &Vec3) -> SVector<f64, 6> {
-        self.j11 * (self.d_inv * h_base)
+        // J11 w = [-p_E × w; w] = [w × p_E; w], w = D^-1 h.
+        let w = self.d_inv * h_base;
+        let v = w.cross(&self.kin.p_e);
+        SVector::from([v.x, v.y, v.z, w.x, w.y, w.z])
     }
 }
 
