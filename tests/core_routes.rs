@@ -94,24 +94,23 @@ impl Reference {
         // minus dc_j from the CM.
         let mut dq = DMatrix::zeros(3, N);
         let mut jstar_12 = DMatrix::zeros(6, N);
-        for j in 0..N {
-            let (k_j, o_j) = (axes[j], origins[j]);
+        for (j, (k_j, o_j)) in axes.iter().zip(&origins).enumerate() {
             let mut dc = Vec3::zeros();
-            for k in j..N {
-                dc += k_j.cross(&(rhos[k] - o_j)) * m.links()[k].mass();
+            for (rho, link) in rhos.iter().zip(m.links()).skip(j) {
+                dc += k_j.cross(&(rho - o_j)) * link.mass();
             }
             dc /= m_total;
             let mut h = Vec3::zeros();
-            for k in 0..N {
-                let link = &m.links()[k];
+            let bodies = m.links().iter().zip(&rhos).zip(&rots);
+            for (k, ((link, rho), r_k)) in bodies.enumerate() {
                 if k >= j {
-                    let i_k = rots[k] * link.inertia() * rots[k].transpose();
-                    let v_k = k_j.cross(&(rhos[k] - o_j)) - dc;
-                    h += i_k * k_j + (rhos[k] - c).cross(&v_k) * link.mass();
+                    let i_k = r_k * link.inertia() * r_k.transpose();
+                    let v_k = k_j.cross(&(rho - o_j)) - dc;
+                    h += i_k * k_j + (rho - c).cross(&v_k) * link.mass();
                 } else {
                     // Inboard links only translate with the base, at -dc
                     // from the system CM.
-                    h += (rhos[k] - c).cross(&(-dc)) * link.mass();
+                    h += (rho - c).cross(&(-dc)) * link.mass();
                 }
             }
             // So does the base.
