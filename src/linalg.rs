@@ -83,8 +83,36 @@ impl<const M: usize> Lu<M> {
     /// pivots (the block's) are held to the threshold: the padding's pivots
     /// are exactly 1 and regular whatever the block's scale.
     fn factor(a: &SMatrix<f64, M, M>, block: Option<(f64, usize)>) -> Self {
-        let mut rows: [[f64; M]; M] = a.transpose().data.0;
-        let mut pivots = [0usize; M];
+        let mut lu = Lu {
+            rows: a.transpose().data.0,
+            pivots: [0; M],
+            det: 1.0,
+            regular: false,
+        };
+        lu.refactor(block);
+        lu
+    }
+
+    /// Zero rows, singular, determinant 0: the state after a failed
+    /// update, built in place.
+    pub(crate) fn clear(&mut self) {
+        self.rows = [[0.0; M]; M];
+        self.pivots = core::array::from_fn(|k| k);
+        self.det = 0.0;
+        self.regular = false;
+    }
+
+    /// The rows of `A`, to be written before [`Lu::refactor`] (a caller that
+    /// owns the factorisation fills them in place instead of building a
+    /// matrix and copying it).
+    pub(crate) fn rows_mut(&mut self) -> &mut [[f64; M]; M] {
+        &mut self.rows
+    }
+
+    /// Factorises the rows held in place (see [`Lu::factor`]).
+    pub(crate) fn refactor(&mut self, block: Option<(f64, usize)>) {
+        let rows = &mut self.rows;
+        self.pivots = [0; M];
         // Largest |entry| and finiteness, accumulated per column (M
         // independent chains instead of one serial NaN-aware max):
         // `v * 0` is ±0 for a finite v and NaN otherwise.
@@ -99,13 +127,10 @@ impl<const M: usize> Lu<M> {
                 *z += v * 0.0;
             }
         }
-        if !poison.iter().all(|z| *z == 0.0) {
-            return Lu {
-                rows,
-                pivots,
-                det: f64::NAN,
-                regular: false,
-            };
+        if poison.iter().sum::<f64>() != 0.0 {
+            self.det = f64::NAN;
+            self.regular = false;
+            return;
         }
         let (scale, checked) = block.unwrap_or_else(|| {
             let max = col_max
@@ -114,59 +139,111 @@ impl<const M: usize> Lu<M> {
             (max, M)
         });
         let tol = PIVOT_TOL * scale;
-        let mut det = 1.0;
-        let mut regular = scale > 0.0;
-        let mut rest: &mut [[f64; M]] = &mut rows;
-        let mut k = 0;
-        let mut pivot_slots = pivots.iter_mut();
-        while let Some((head, tail)) = rest.split_first_mut() {
-            let mut best = head.get(k).map_or(0.0, |v| v.abs());
-            let mut best_i = None;
-            for (i, r) in tail.iter().enumerate() {
-                let v = r.get(k).map_or(0.0, |v| v.abs());
-                if v > best {
-                    best = v;
-                    best_i = Some(i);
-                }
-            }
-            let mut p = k;
-            if let Some(r) = best_i.and_then(|i| tail.get_mut(i)) {
-                core::mem::swap(head, r);
-                det = -det;
-                p = k + 1 + best_i.unwrap_or(0);
-            }
-            if let Some(slot) = pivot_slots.next() {
-                *slot = p;
-            }
-            let piv = head.get(k).copied().unwrap_or(0.0);
-            det *= piv;
-            let tol_k = if k < checked { tol } else { 0.0 };
-            if strictly_above(piv.abs(), tol_k) {
-                // One division per pivot; the multipliers by products.
-                let inv_piv = 1.0 / piv;
-                for r in tail.iter_mut() {
-                    let f = r.get(k).copied().unwrap_or(0.0) * inv_piv;
-                    for (x, h) in r.iter_mut().zip(head.iter()).skip(k + 1) {
-                        *x -= f * h;
-                    }
-                    if let Some(x) = r.get_mut(k) {
-                        *x = f;
-                    }
-                }
-            } else {
-                regular = false;
-            }
-            rest = tail;
-            k += 1;
+        let mut st = Elimination {
+            tol,
+            checked,
+            det: 1.0,
+            regular: scale > 0.0,
+        };
+        // The first six steps with their step index as a constant (every
+        // loop inside has a fixed trip count: unrolled, no index checks),
+        // any further ones (M > 6) with a run-time index.
+        st.step::<M, 0>(rows, &mut self.pivots);
+        st.step::<M, 1>(rows, &mut self.pivots);
+        st.step::<M, 2>(rows, &mut self.pivots);
+        st.step::<M, 3>(rows, &mut self.pivots);
+        st.step::<M, 4>(rows, &mut self.pivots);
+        st.step::<M, 5>(rows, &mut self.pivots);
+        for k in 6..M {
+            st.step_at(k, rows, &mut self.pivots);
         }
-        Lu {
-            rows,
-            pivots,
-            det,
-            regular,
+        self.det = st.det;
+        self.regular = st.regular;
+    }
+}
+
+/// The running state of an LU elimination: the pivot threshold, how many
+/// pivots it applies to, the determinant so far and regularity.
+struct Elimination {
+    tol: f64,
+    checked: usize,
+    det: f64,
+    regular: bool,
+}
+
+impl Elimination {
+    /// Step `K` of the elimination (nothing when `K >= M`).
+    #[inline(always)]
+    fn step<const M: usize, const K: usize>(
+        &mut self,
+        rows: &mut [[f64; M]; M],
+        pivots: &mut [usize; M],
+    ) {
+        if K < M {
+            self.step_at(K, rows, pivots);
         }
     }
 
+    /// Step `k`: the row with the largest |entry| in column k among rows
+    /// `k..` is swapped to row k (each swap flips the sign of the
+    /// determinant) and recorded, then eliminated from the rows below; the
+    /// multipliers are stored where the zeros would be.
+    #[inline(always)]
+    fn step_at<const M: usize>(
+        &mut self,
+        k: usize,
+        rows: &mut [[f64; M]; M],
+        pivots: &mut [usize; M],
+    ) {
+        let Some((head, tail)) = rows.get_mut(k..).and_then(|r| r.split_first_mut()) else {
+            return;
+        };
+        let mut best = head.get(k).map_or(0.0, |v| v.abs());
+        let mut best_i = None;
+        for (i, r) in tail.iter().enumerate() {
+            let v = r.get(k).map_or(0.0, |v| v.abs());
+            if v > best {
+                best = v;
+                best_i = Some(i);
+            }
+        }
+        let mut p = k;
+        if let Some(i) = best_i {
+            if let Some(r) = tail.get_mut(i) {
+                core::mem::swap(head, r);
+                self.det = -self.det;
+                p = k + 1 + i;
+            }
+        }
+        if let Some(slot) = pivots.get_mut(k) {
+            *slot = p;
+        }
+        let piv = head.get(k).copied().unwrap_or(0.0);
+        self.det *= piv;
+        let tol_k = if k < self.checked { self.tol } else { 0.0 };
+        if strictly_above(piv.abs(), tol_k) {
+            // One division per pivot; the multipliers by products.
+            let inv_piv = 1.0 / piv;
+            // Slices past column k (not `skip` on a zip, which compiles to
+            // a checked loop per entry).
+            let h_right = head.get(k + 1..).unwrap_or(&[]);
+            for r in tail.iter_mut() {
+                let Some((x_k, x_right)) = r.get_mut(k..).and_then(|x| x.split_first_mut()) else {
+                    continue;
+                };
+                let f = *x_k * inv_piv;
+                for (x, h) in x_right.iter_mut().zip(h_right.iter()) {
+                    *x -= f * h;
+                }
+                *x_k = f;
+            }
+        } else {
+            self.regular = false;
+        }
+    }
+}
+
+impl<const M: usize> Lu<M> {
     /// `det A`.
     #[inline]
     pub fn det(&self) -> f64 {
@@ -247,22 +324,33 @@ impl<const M: usize> Lu<M> {
     /// `y <- U^-1 L^-1 y` (the two substitutions of a solve, after the
     /// permutation).
     fn substitute(&self, y: &mut [f64; M]) {
-        for k in 0..M {
-            let yk = y.get(k).copied().unwrap_or(0.0);
-            for (yr, row) in y.iter_mut().zip(self.rows.iter()).skip(k + 1) {
-                *yr -= row.get(k).copied().unwrap_or(0.0) * yk;
+        // Forward, by rows: y_r -= Σ_{k<r} L_rk y_k (a dot product on the
+        // slices left of the diagonal).
+        for (r, row) in self.rows.iter().enumerate() {
+            let Some((done, rest)) = y.split_at_mut_checked(r) else {
+                continue;
+            };
+            let l_left = row.get(..r).unwrap_or(&[]);
+            let s = l_left
+                .iter()
+                .zip(done.iter())
+                .fold(0.0, |s, (l, v)| s + l * v);
+            if let Some(yr) = rest.first_mut() {
+                *yr -= s;
             }
         }
+        // Backward: y_k = (y_k - Σ_{j>k} U_kj y_j) / U_kk.
         for (k, row) in self.rows.iter().enumerate().rev() {
-            let s = row
+            let Some((yk, later)) = y.get_mut(k..).and_then(|v| v.split_first_mut()) else {
+                continue;
+            };
+            let u_right = row.get(k + 1..).unwrap_or(&[]);
+            let s = u_right
                 .iter()
-                .zip(y.iter())
-                .skip(k + 1)
-                .fold(y.get(k).copied().unwrap_or(0.0), |s, (a, xj)| s - a * xj);
+                .zip(later.iter())
+                .fold(0.0, |s, (a, xj)| s + a * xj);
             let d = row.get(k).copied().unwrap_or(0.0);
-            if let Some(yk) = y.get_mut(k) {
-                *yk = s / d;
-            }
+            *yk = (*yk - s) / d;
         }
     }
 }
@@ -315,7 +403,15 @@ pub fn det<const M: usize>(a: &SMatrix<f64, M, M>) -> f64 {
 /// leading minor is not positive (relative to the matrix scale) or an entry
 /// is not finite.
 pub fn inv3_spd(d: &Mat3) -> Option<Mat3> {
-    if d.iter().any(|v| !v.is_finite()) {
+    inv3_spd_det(d).map(|(inv, _)| inv)
+}
+
+/// [`inv3_spd`] together with `det d` (the cofactor expansion along the
+/// first row, which the inverse divides by).
+pub fn inv3_spd_det(d: &Mat3) -> Option<(Mat3, f64)> {
+    // `v * 0` is ±0 for a finite v and NaN otherwise; NaN is not `== 0`.
+    let poison = d.iter().fold(0.0, |z, v| z + v * 0.0);
+    if poison != 0.0 {
         return None;
     }
     let scale = d.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
@@ -343,9 +439,10 @@ pub fn inv3_spd(d: &Mat3) -> Option<Mat3> {
     }
     // inverse = adj / det, adj = transpose of the cofactor matrix.
     let adj = Mat3::new(c00, c10, c20, c01, c11, c21, c02, c12, c22);
-    let inv = adj / det;
-    if inv.iter().all(|v| v.is_finite()) {
-        Some(inv)
+    let inv = adj * (1.0 / det);
+    let poison = inv.iter().fold(0.0, |z, v| z + v * 0.0);
+    if poison == 0.0 {
+        Some((inv, det))
     } else {
         None
     }
@@ -632,65 +729,100 @@ impl<const N: usize> Lq<N> {
     /// norm marks the matrix rank-deficient (the volume is still the
     /// product of the `|R_kk|`).
     pub fn new(rows: &[[f64; N]; LQ_ROWS], m: usize) -> Self {
-        let m = m.min(LQ_ROWS).min(N);
-        let mut cols = *rows;
         let mut out = Lq {
             u: [[0.0; N]; LQ_ROWS],
             r: [[0.0; LQ_ROWS]; LQ_ROWS],
-            dim: m,
+            dim: 0,
             volume: 1.0,
-            regular: true,
+            regular: false,
         };
-        let active = || cols.iter().take(m);
-        if !active().all(|c| c.iter().all(|v| v.is_finite())) {
-            out.volume = f64::NAN;
-            out.regular = false;
-            return out;
-        }
-        let scale = active().fold(0.0_f64, |s, c| s.max(norm(c)));
-        let tol = PIVOT_TOL * scale;
-        out.regular = scale > 0.0;
-        let mut rest: &mut [[f64; N]] = cols.get_mut(..m).unwrap_or(&mut []);
-        let steps = out.u.iter_mut().zip(out.r.iter_mut()).enumerate();
-        for (k, (u, r_col)) in steps {
-            let Some((a, tail)) = rest.split_first_mut() else {
-                break;
-            };
-            // u = x - alpha e_k over entries k.., alpha = -sign(x_k) |x|.
-            let x_norm = libm::sqrt(a.iter().skip(k).map(|v| v * v).sum::<f64>());
-            let xk = a.get(k).copied().unwrap_or(0.0);
-            let alpha = if xk >= 0.0 { -x_norm } else { x_norm };
-            for (ui, ai) in u.iter_mut().zip(a.iter()).skip(k) {
-                *ui = *ai;
-            }
-            if let Some(uk) = u.get_mut(k) {
-                *uk -= alpha;
-            }
-            let u_norm = norm(u);
-            if u_norm > 0.0 {
-                let inv = 1.0 / u_norm;
-                for ui in u.iter_mut() {
-                    *ui *= inv;
-                }
-            }
-            // Column k of R: the entries above the diagonal were left in `a`
-            // by the earlier reflections, the diagonal is alpha.
-            for (ri, ai) in r_col.iter_mut().zip(a.iter()).take(k) {
-                *ri = *ai;
-            }
-            if let Some(rk) = r_col.get_mut(k) {
-                *rk = alpha;
-            }
-            for c in tail.iter_mut() {
-                reflect(u, c);
-            }
-            out.volume *= alpha.abs();
-            if !strictly_above(alpha.abs(), tol) {
-                out.regular = false;
-            }
-            rest = tail;
-        }
+        out.refactor(rows, m);
         out
+    }
+
+    /// [`Lq::new`] in place (a caller that keeps the factorisation does not
+    /// build and copy a new one).
+    pub(crate) fn refactor(&mut self, rows: &[[f64; N]; LQ_ROWS], m: usize) {
+        let m = m.min(LQ_ROWS).min(N);
+        let mut cols = *rows;
+        self.u = [[0.0; N]; LQ_ROWS];
+        self.r = [[0.0; LQ_ROWS]; LQ_ROWS];
+        self.dim = m;
+        self.volume = 1.0;
+        let active = cols.get(..m).unwrap_or(&[]);
+        // `v * 0` is ±0 for a finite v and NaN otherwise.
+        let poison = active
+            .iter()
+            .flat_map(|c| c.iter())
+            .fold(0.0, |z, v| z + v * 0.0);
+        if poison != 0.0 {
+            self.volume = f64::NAN;
+            self.regular = false;
+            return;
+        }
+        // Largest row norm: the root of the largest squared norm.
+        let scale = libm::sqrt(active.iter().fold(0.0_f64, |s, c| s.max(dot(c, c))));
+        let tol = PIVOT_TOL * scale;
+        self.regular = scale > 0.0;
+        // The six possible steps with their index as a constant (fixed
+        // slice bounds: unrolled, no index checks); step k runs when k < m.
+        self.step::<0>(&mut cols, tol);
+        self.step::<1>(&mut cols, tol);
+        self.step::<2>(&mut cols, tol);
+        self.step::<3>(&mut cols, tol);
+        self.step::<4>(&mut cols, tol);
+        self.step::<5>(&mut cols, tol);
+    }
+
+    /// Householder step `K` on the rows `cols` (nothing when `K >= m`):
+    /// reflection `u_K` from row K, column K of `R`, the reflection applied
+    /// to the rows below.
+    #[inline(always)]
+    fn step<const K: usize>(&mut self, cols: &mut [[f64; N]; LQ_ROWS], tol: f64) {
+        if K >= self.dim {
+            return;
+        }
+        let Some((a, tail)) = cols
+            .get_mut(K..self.dim)
+            .and_then(|rows| rows.split_first_mut())
+        else {
+            return;
+        };
+        let (Some(u), Some(r_col)) = (self.u.get_mut(K), self.r.get_mut(K)) else {
+            return;
+        };
+        // u = x - alpha e_K over entries K.., alpha = -sign(x_K) |x|;
+        // |u|² = 2 (|x|² - alpha x_K), no cancellation (alpha x_K <= 0).
+        let (Some(x), Some(u_k)) = (a.get(K..), u.get_mut(K..)) else {
+            return;
+        };
+        let x2 = x.iter().map(|v| v * v).sum::<f64>();
+        let x_norm = libm::sqrt(x2);
+        let xk = x.first().copied().unwrap_or(0.0);
+        let alpha = if xk >= 0.0 { -x_norm } else { x_norm };
+        let u2 = 2.0 * (x2 - alpha * xk);
+        let inv = if u2 > 0.0 { 1.0 / libm::sqrt(u2) } else { 0.0 };
+        for (ui, xi) in u_k.iter_mut().zip(x.iter()) {
+            *ui = xi * inv;
+        }
+        if let Some(u0) = u_k.first_mut() {
+            *u0 = (xk - alpha) * inv;
+        }
+        // Column K of R: the entries above the diagonal were left in `a`
+        // by the earlier reflections, the diagonal is alpha.
+        for (ri, ai) in r_col.iter_mut().zip(a.iter()).take(K) {
+            *ri = *ai;
+        }
+        if let Some(rk) = r_col.get_mut(K) {
+            *rk = alpha;
+        }
+        for c in tail.iter_mut() {
+            reflect_from(u, c, K);
+        }
+        self.volume *= alpha.abs();
+        if !strictly_above(alpha.abs(), tol) {
+            self.regular = false;
+        }
     }
 
     /// `sqrt(det(A A^T))`, the product of the singular values of `A`.
@@ -727,14 +859,14 @@ impl<const N: usize> Lq<N> {
     /// `Q^T v`.
     fn apply_qt(&self, v: &mut [f64; N]) {
         for u in self.u.iter().take(self.dim) {
-            reflect(u, v);
+            reflect_from(u, v, 0);
         }
     }
 
     /// `Q v`.
     fn apply_q(&self, v: &mut [f64; N]) {
         for u in self.u.iter().take(self.dim).rev() {
-            reflect(u, v);
+            reflect_from(u, v, 0);
         }
     }
 
@@ -778,8 +910,14 @@ fn norm<const N: usize>(v: &[f64; N]) -> f64 {
     libm::sqrt(v.iter().map(|x| x * x).sum::<f64>())
 }
 
-/// `c <- (I - 2 u u^T) c`.
-fn reflect<const N: usize>(u: &[f64; N], c: &mut [f64; N]) {
+/// `c <- (I - 2 u u^T) c` for a `u` that is zero before entry `k` (the
+/// work runs over entries `k..` only, as slices: for a constant `k` a fixed
+/// trip count; `k = 0` is the whole reflection).
+#[inline(always)]
+fn reflect_from<const N: usize>(u: &[f64; N], c: &mut [f64; N], k: usize) {
+    let (Some(u), Some(c)) = (u.get(k..), c.get_mut(k..)) else {
+        return;
+    };
     let d = 2.0 * u.iter().zip(c.iter()).map(|(a, b)| a * b).sum::<f64>();
     for (ci, ui) in c.iter_mut().zip(u.iter()) {
         *ci -= d * ui;
