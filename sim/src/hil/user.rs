@@ -226,9 +226,10 @@ impl StateVisitor for PlanStart<'_> {
         })
         .map_err(|e| format!("planner: {e:?}"))?;
         let scan = self.grid.clamp(8, MAX_PLANAR_SCAN);
-        let solution = planner
-            .feasible_by_scan(scan, 1e-9)
-            .map_err(|e| format!("planner: {e:?}"))?;
+        // scan (a) on all cores: the serial scan's solution
+        let solution =
+            dsguard_ground::parallel::scan_margin(|th| planner.worst_margin(th), scan, 1e-9)
+                .map_err(|e| format!("planner: {e:?}"))?;
         // the base angle of largest predicted margin among PLANAR_PICKS
         // points of every feasible interval whose start keeps the limits
         let set = &solution.set;
