@@ -48,6 +48,7 @@
 //! [`auto_s0`]: `s0 = "auto"` of a plan scenario, from its joint-rate limits.
 
 pub mod auto_s0;
+pub mod biased;
 pub mod spatial;
 
 use std::collections::BTreeSet;
@@ -56,11 +57,11 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use dsguard::follow::{follow, Outcome, PlanarFlow, RunSpec, Sample, Tolerance};
+use dsguard::follow::{Sample, Tolerance};
 use dsguard::ik::{Elbow, PlanarIk};
 use dsguard::model::Body;
 use dsguard::planner::planar::{PlanarPlanner, PlanarProblem};
-use dsguard::{Mat3, PlanarEvaluation, PlanarModel, RobotModel, Vec3};
+use dsguard::{Mat3, PlanarModel, RobotModel, Vec3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -334,6 +335,10 @@ pub struct RobustScenario {
     /// The dispersions.
     #[serde(default)]
     pub dispersion: Dispersion,
+    /// How a biased sample's control is flown ([`biased::Control`]; used
+    /// only with an encoder bias).
+    #[serde(default)]
+    pub control: Option<biased::Control>,
 }
 
 /// A campaign: the planar problem, its scan and dispersions.
@@ -351,6 +356,8 @@ pub struct Campaign {
     pub confidence: f64,
     /// The dispersions.
     pub dispersion: Dispersion,
+    /// The control of biased samples.
+    pub control: biased::Control,
     /// The scenario as named on the command line.
     pub scenario: String,
 }
@@ -408,6 +415,25 @@ pub enum Verdict {
     NotClear,
     /// The sampled model is invalid, or the run returned an error.
     Failed,
+}
+
+/// One sampled run: its verdict and, for a completed run with an encoder
+/// bias, the largest true path deviation over its nodes (m, rad).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tally {
+    /// The verdict.
+    pub verdict: Verdict,
+    /// Largest path deviation `(m, rad)` of a completed biased run.
+    pub deviation: Option<(f64, f64)>,
+}
+
+impl From<Verdict> for Tally {
+    fn from(verdict: Verdict) -> Self {
+        Tally {
+            verdict,
+            deviation: None,
+        }
+    }
 }
 
 /// The inertia `i` (kg m², about the CM) of a body whose mass distribution
@@ -491,6 +517,8 @@ struct Parts<M> {
     confidence: f64,
     /// The scenario as named on the command line.
     scenario: String,
+    /// The control of biased samples (checked).
+    control: biased::Control,
 }
 
 impl Loaded {
@@ -509,7 +537,10 @@ impl Loaded {
     ) -> Result<Parts<M>, RobustError> {
         let robot = pick(self.model)?;
         self.robust.dispersion.validate(bodies, joints)?;
+        let control = self.robust.control.unwrap_or_default();
+        control.validate().map_err(invalid)?;
         Ok(Parts {
+            control,
             robot,
             robust: self.robust,
             plan: self.plan,
@@ -572,11 +603,14 @@ impl Verdicts for Campaign {
     fn attitude_count(&self) -> usize {
         self.attitudes.len()
     }
-    fn sample_verdicts(&self, sample: Option<(u64, u64)>) -> Vec<Verdict> {
-        self.verdicts(sample.map(|(seed, k)| Draws::of(seed, k)).as_ref())
+    fn sample_verdicts(&self, sample: Option<(u64, u64)>) -> Vec<Tally> {
+        self.runs(sample.map(|(seed, k)| Draws::of(seed, k)).as_ref())
     }
     fn identity(&self) -> (&str, Dispersion, f64) {
         (&self.scenario, self.dispersion, self.confidence)
+    }
+    fn control(&self) -> biased::Control {
+        self.control
     }
     fn labels(&self) -> Attitudes {
         Attitudes::Planar(self.attitudes.iter().map(|a| a.to_degrees()).collect())
@@ -604,6 +638,7 @@ impl Campaign {
             s0,
             confidence,
             scenario,
+            control,
         } = l.into_parts(file, BODIES, JOINTS, |m| match m {
             LoadedModel::Planar3(m) => Ok(m),
             m => Err(invalid(format!(
@@ -648,6 +683,7 @@ impl Campaign {
                 .collect(),
             confidence,
             dispersion: rs.dispersion,
+            control,
             scenario,
         })
     }
@@ -710,6 +746,14 @@ impl Campaign {
     /// The verdicts of the system of draws `z` (`None`: the nominal system)
     /// at every scan attitude.
     pub fn verdicts(&self, z: Option<&Draws>) -> Vec<Verdict> {
+        self.runs(z).iter().map(|t| t.verdict).collect()
+    }
+
+    /// The runs of the system of draws `z` (`None`: the nominal system) at
+    /// every scan attitude: without an encoder bias the core's planner run,
+    /// with one the biased control of [`biased::fly`].
+    pub fn runs(&self, z: Option<&Draws>) -> Vec<Tally> {
+        let n = self.attitudes.len();
         let (model, h_z, e, bias) = match z {
             None => (self.model, self.h_z, 0.0, None),
             Some(z) => match self.sampled_model(z) {
@@ -721,9 +765,16 @@ impl Campaign {
                         core::array::from_fn(|j| self.dispersion.encoder_bias.of(j) * z.bias[j])
                     }),
                 ),
-                None => return vec![Verdict::Failed; self.attitudes.len()],
+                None => return vec![Verdict::Failed.into(); n],
             },
         };
+        if let Some(b) = bias {
+            return self
+                .attitudes
+                .iter()
+                .map(|th| self.biased(&model, h_z, th + e, &b))
+                .collect();
+        }
         let Ok(planner) = PlanarPlanner::try_new(PlanarProblem {
             model: &model,
             path: &self.path,
@@ -732,63 +783,54 @@ impl Campaign {
             elbow: self.elbow,
             tol: self.tol,
         }) else {
-            return vec![Verdict::Failed; self.attitudes.len()];
+            return vec![Verdict::Failed.into(); n];
         };
         self.attitudes
             .iter()
-            .map(|th| match planner.worst_margin(th + e) {
-                Ok((g, _)) if g > 0.0 => match bias {
-                    None => Verdict::Clear,
-                    Some(b) => self.monitored(&model, h_z, th + e, &b),
-                },
-                Ok(_) => Verdict::NotClear,
-                Err(_) => Verdict::Failed,
+            .map(|th| {
+                match planner.worst_margin(th + e) {
+                    Ok((g, _)) if g > 0.0 => Verdict::Clear,
+                    Ok(_) => Verdict::NotClear,
+                    Err(_) => Verdict::Failed,
+                }
+                .into()
             })
             .collect()
     }
 
-    /// The monitor check of a biased sample (module doc): the run from
-    /// `theta` recorded at [`MONITOR_NODES`] nodes, `S` re-evaluated at the
-    /// encoder readings `q + bias`; clear when every node keeps the margin.
-    fn monitored(
-        &self,
-        model: &PlanarModel,
-        h_z: f64,
-        theta: f64,
-        bias: &[f64; JOINTS],
-    ) -> Verdict {
+    /// The run of a biased sample from base angle `theta` (module doc of
+    /// [`biased`]): the executive puts the end-effector it perceives on the
+    /// path start (the reading `q + bias` solves the IK), so the true start
+    /// is `q = IK - bias`; then [`biased::fly`] over [`MONITOR_NODES`] nodes.
+    pub fn biased(&self, model: &PlanarModel, h_z: f64, theta: f64, bias: &[f64; JOINTS]) -> Tally {
         let Ok(ik) = PlanarIk::try_new(model) else {
-            return Verdict::Failed;
+            return Verdict::Failed.into();
         };
-        let Ok(q) = ik.solve(&self.path.pose(0.0), theta, self.elbow) else {
-            return Verdict::NotClear;
+        let Ok(read) = ik.solve(&self.path.pose(0.0), theta, self.elbow) else {
+            return Verdict::NotClear.into();
         };
-        let mut flow = PlanarFlow::new(model, &self.path, h_z, 0.0);
-        let spec = RunSpec {
-            duration: self.path.t_f(),
-            s0: self.s0,
-            stop_on_breach: false,
-            tol: self.tol,
-        };
+        let x0 = [
+            read[0] - bias[0],
+            read[1] - bias[1],
+            read[2] - bias[2],
+            theta,
+        ];
+        let mut flow =
+            biased::BiasedPlanarFlow::new(model, &self.path, h_z, *bias, self.control.feedback());
         let mut nodes = vec![Sample::<4>::default(); MONITOR_NODES];
-        let Ok(run) = follow(&mut flow, &[q[0], q[1], q[2], theta], &spec, &mut nodes) else {
-            return Verdict::Failed;
-        };
-        if !matches!(run.outcome, Outcome::Completed) || run.worst_margin.0 <= 0.0 {
-            return Verdict::NotClear;
+        let r = biased::fly(
+            &mut flow,
+            &x0,
+            self.s0,
+            self.path.t_f(),
+            self.tol,
+            &self.control,
+            &mut nodes,
+        );
+        Tally {
+            verdict: r.verdict,
+            deviation: r.deviation,
         }
-        let mut ev = PlanarEvaluation::<3>::new();
-        let side = self.s0.signum();
-        for n in nodes.iter().take(run.recorded) {
-            let read = [n.x[0] + bias[0], n.x[1] + bias[1], n.x[2] + bias[2]];
-            if ev.update(model, &read).is_err() {
-                return Verdict::NotClear;
-            }
-            if side * (ev.measures().s - self.s0) <= 0.0 {
-                return Verdict::NotClear;
-            }
-        }
-        Verdict::Clear
     }
 }
 
@@ -869,6 +911,13 @@ pub struct Report {
     /// Grid indices clear for the nominal system (spatial).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub nominal_set_index: Option<Vec<usize>>,
+    /// The control of biased samples (campaigns with an encoder bias).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub control: Option<biased::Control>,
+    /// Largest true path deviation `[m, rad]` per attitude over this
+    /// report's completed biased runs (campaigns with an encoder bias).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deviation_max: Option<Vec<[f64; 2]>>,
 }
 
 /// The attitudes of a campaign: the planar scan or the spatial grid.
@@ -893,6 +942,7 @@ impl Report {
             failed,
             nominal,
             covered,
+            deviation_max,
         } = counts;
         let mut r = Report {
             scenario: head.scenario.to_string(),
@@ -912,6 +962,8 @@ impl Report {
             nominal_set_deg: Vec::new(),
             robust_set_index: None,
             nominal_set_index: None,
+            deviation_max: head.control.map(|_| deviation_max),
+            control: head.control,
         };
         match attitudes {
             Attitudes::Planar(deg) => {
@@ -983,17 +1035,21 @@ pub struct Head<'a> {
     pub dispersion: Dispersion,
     /// Confidence of the robust set.
     pub confidence: f64,
+    /// The control of biased samples (`None`: no encoder bias).
+    pub control: Option<biased::Control>,
 }
 
 /// A campaign's sampled systems, planar or spatial.
 pub trait Verdicts: Sync {
     /// Attitudes each sampled system is run from.
     fn attitude_count(&self) -> usize;
-    /// The verdict at every attitude of sample `k` under `seed`
+    /// The run at every attitude of sample `k` under `seed`
     /// (`Some((seed, k))`), or of the nominal system (`None`).
-    fn sample_verdicts(&self, sample: Option<(u64, u64)>) -> Vec<Verdict>;
+    fn sample_verdicts(&self, sample: Option<(u64, u64)>) -> Vec<Tally>;
     /// The scenario as named, the dispersions and the confidence.
     fn identity(&self) -> (&str, Dispersion, f64);
+    /// The control of biased samples.
+    fn control(&self) -> biased::Control;
     /// The attitudes as the report lists them.
     fn labels(&self) -> Attitudes;
 }
@@ -1018,6 +1074,7 @@ pub fn report<C: Verdicts>(
         seed,
         dispersion,
         confidence,
+        control: (!dispersion.encoder_bias.is_zero()).then(|| c.control()),
     };
     Ok(Report::of_counts(head, shard, c.labels(), counts))
 }
@@ -1031,7 +1088,7 @@ pub(crate) fn normal_stream(seed: u64, k: u64) -> impl FnMut() -> f64 {
 }
 
 /// The integer counts of a campaign or shard.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Counts {
     /// Clear runs per attitude.
     pub clear: Vec<u64>,
@@ -1041,6 +1098,9 @@ pub struct Counts {
     pub nominal: Vec<bool>,
     /// Samples counted.
     pub covered: u64,
+    /// Largest path deviation `[m, rad]` per attitude over the completed
+    /// biased runs (zero where there is none).
+    pub deviation_max: Vec<[f64; 2]>,
 }
 
 /// Runs `samples` samples of `c` (those of `shard`) on all cores, calling
@@ -1065,7 +1125,7 @@ pub fn count<C: Verdicts>(
     let total = samples.saturating_sub(sh.index).div_ceil(sh.count);
     let done = AtomicU64::new(0);
     let n = c.attitude_count();
-    let (clear, failed) = (0..total)
+    let (clear, failed, deviation_max) = (0..total)
         .into_par_iter()
         .map(|j| {
             let k = sh.index + j * sh.count;
@@ -1075,38 +1135,55 @@ pub fn count<C: Verdicts>(
             v
         })
         .fold(
-            || (vec![0u64; n], vec![0u64; n]),
-            |(mut cl, mut fa), v| {
-                for ((x, c), f) in v.iter().zip(cl.iter_mut()).zip(fa.iter_mut()) {
-                    match x {
-                        Verdict::Clear => *c += 1,
-                        Verdict::Failed => *f += 1,
-                        Verdict::NotClear => {}
+            || (vec![0u64; n], vec![0u64; n], vec![[0.0_f64; 2]; n]),
+            |(mut cl, mut fa, mut dm), v| {
+                for (i, x) in v.iter().enumerate() {
+                    let slot = match x.verdict {
+                        Verdict::Clear => cl.get_mut(i),
+                        Verdict::Failed => fa.get_mut(i),
+                        Verdict::NotClear => None,
+                    };
+                    if let Some(c) = slot {
+                        *c += 1;
+                    }
+                    if let (Some((p, o)), Some(d)) = (x.deviation, dm.get_mut(i)) {
+                        *d = [d[0].max(p), d[1].max(o)];
                     }
                 }
-                (cl, fa)
+                (cl, fa, dm)
             },
         )
         .reduce(
-            || (vec![0u64; n], vec![0u64; n]),
-            |(a, b), (x, y)| {
+            || (vec![0u64; n], vec![0u64; n], vec![[0.0; 2]; n]),
+            |(a, b, d), (x, y, e)| {
                 (
                     a.iter().zip(&x).map(|(p, q)| p + q).collect(),
                     b.iter().zip(&y).map(|(p, q)| p + q).collect(),
+                    max_pairs(&d, &e),
                 )
             },
         );
     let nominal = c
         .sample_verdicts(None)
         .iter()
-        .map(|v| *v == Verdict::Clear)
+        .map(|v| v.verdict == Verdict::Clear)
         .collect();
     Ok(Counts {
         clear,
         failed,
         nominal,
         covered: total,
+        deviation_max,
     })
+}
+
+/// The larger of two deviations, attitude by attitude and part by part
+/// (exact and order-free, so shards merge to the unsharded value).
+fn max_pairs(a: &[[f64; 2]], b: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| [x[0].max(y[0]), x[1].max(y[1])])
+        .collect()
 }
 
 /// Runs `samples` samples (those of `shard`) of a planar campaign on all
@@ -1143,12 +1220,16 @@ pub fn merge(parts: &[Report]) -> Result<Report, RobustError> {
     out.clear = vec![0; first.clear.len()];
     out.failed = vec![0; first.failed.len()];
     out.covered = 0;
+    if let Some(d) = out.deviation_max.as_mut() {
+        d.iter_mut().for_each(|v| *v = [0.0; 2]);
+    }
     for p in parts {
         let same = p.scenario == first.scenario
             && p.samples == first.samples
             && p.seed == first.seed
             && p.dispersion == first.dispersion
             && p.confidence == first.confidence
+            && p.control == first.control
             && p.attitudes_deg == first.attitudes_deg
             && p.attitudes_wxyz == first.attitudes_wxyz
             && p.nominal_clear == first.nominal_clear;
@@ -1156,7 +1237,16 @@ pub fn merge(parts: &[Report]) -> Result<Report, RobustError> {
             return Err(invalid("merge: the shards are of different campaigns"));
         }
         let n_att = p.attitude_count();
-        if p.clear.len() != n_att || p.failed.len() != n_att || p.nominal_clear.len() != n_att {
+        let dev_ok = match (&p.deviation_max, p.control) {
+            (Some(d), Some(_)) => d.len() == n_att,
+            (None, None) => true,
+            _ => false,
+        };
+        if p.clear.len() != n_att
+            || p.failed.len() != n_att
+            || p.nominal_clear.len() != n_att
+            || !dev_ok
+        {
             return Err(invalid(
                 "merge: a shard's counts do not match its attitudes",
             ));
@@ -1178,6 +1268,9 @@ pub fn merge(parts: &[Report]) -> Result<Report, RobustError> {
         }
         for (a, b) in out.failed.iter_mut().zip(&p.failed) {
             *a += b;
+        }
+        if let (Some(a), Some(b)) = (out.deviation_max.as_mut(), p.deviation_max.as_ref()) {
+            *a = max_pairs(a, b);
         }
         out.covered += p.covered;
     }

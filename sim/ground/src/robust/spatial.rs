@@ -36,17 +36,18 @@
 
 use std::path::{Path, PathBuf};
 
-use dsguard::follow::{Sample, Tolerance};
+use dsguard::follow::{join_state, Sample, Tolerance};
 use dsguard::frames::Attitude;
 use dsguard::ik::{Branch, IkLimits};
 use dsguard::path::SpatialLine;
 use dsguard::planner::spatial::{super_fibonacci, SpatialPlanner, SpatialProblem};
 use dsguard::rotation::rotation_vector;
-use dsguard::{Evaluation, RobotModel, Vec3};
+use dsguard::{RobotModel, Task, Vec3};
 
 use super::{
+    biased::{fly, BiasedSpatialFlow},
     invalid, normal_stream, perturb_body, Attitudes, Dispersion, Loaded, Parts, Report,
-    RobustError, Shard, Verdict, Verdicts, MONITOR_NODES, SPATIAL_BODIES, SPATIAL_JOINTS,
+    RobustError, Shard, Tally, Verdict, Verdicts, MONITOR_NODES, SPATIAL_BODIES, SPATIAL_JOINTS,
 };
 use crate::plan::{self, PlanCliError};
 use crate::plot::{self, ProbabilityMap, ProbabilityPanel};
@@ -115,6 +116,8 @@ pub struct SpatialCampaign {
     pub confidence: f64,
     /// The dispersions.
     pub dispersion: Dispersion,
+    /// The control of biased samples.
+    pub control: super::biased::Control,
     /// The scenario as named on the command line.
     pub scenario: String,
 }
@@ -141,6 +144,7 @@ impl SpatialCampaign {
             s0,
             confidence,
             scenario,
+            control,
         } = l.into_parts(file, SPATIAL_BODIES, SPATIAL_JOINTS, |m| match m {
             LoadedModel::Spatial6(m) => Ok(m),
             m => Err(invalid(format!(
@@ -181,6 +185,7 @@ impl SpatialCampaign {
             attitudes: (0..grid).map(|i| super_fibonacci(i, grid)).collect(),
             confidence,
             dispersion: rs.dispersion,
+            control,
             scenario,
         })
     }
@@ -237,6 +242,14 @@ impl SpatialCampaign {
     /// The verdicts of the system of draws `z` (`None`: the nominal system)
     /// at every grid attitude, in grid order.
     pub fn verdicts(&self, z: Option<&SpatialDraws>) -> Vec<Verdict> {
+        self.runs(z).iter().map(|t| t.verdict).collect()
+    }
+
+    /// The runs of the system of draws `z` (`None`: the nominal system) at
+    /// every grid attitude, in grid order: the planner's run, or with an
+    /// encoder bias the biased control of [`super::biased::fly`] from the
+    /// planner's start configuration taken as the encoder reading.
+    pub fn runs(&self, z: Option<&SpatialDraws>) -> Vec<Tally> {
         let n = self.attitudes.len();
         let d = &self.dispersion;
         let (model, h, err, bias) = match z {
@@ -253,15 +266,14 @@ impl SpatialCampaign {
                         b
                     }),
                 ),
-                None => return vec![Verdict::Failed; n],
+                None => return vec![Verdict::Failed.into(); n],
             },
         };
         let Ok(mut planner) = SpatialPlanner::<6, 10>::try_new(self.problem_of(&model, h)) else {
-            return vec![Verdict::Failed; n];
+            return vec![Verdict::Failed.into(); n];
         };
         let mut nodes =
             vec![Sample::<10>::default(); if bias.is_some() { MONITOR_NODES } else { 0 }];
-        let mut ev = Evaluation::<6>::new();
         self.attitudes
             .iter()
             .map(|att| {
@@ -269,39 +281,59 @@ impl SpatialCampaign {
                     Some(e) => att.mul(&Attitude::from_axis_angle(&e, e.norm())),
                     None => *att,
                 };
-                match planner.evaluate(&start, &mut nodes) {
-                    Ok((c, run)) if c.feasible() => match (bias, run) {
-                        (None, _) => Verdict::Clear,
-                        (Some(b), Some(run)) => {
-                            monitor_keeps(&model, self.s0, &nodes[..run.recorded], &b, &mut ev)
-                        }
-                        (Some(_), None) => Verdict::NotClear,
+                match bias {
+                    None => match planner.evaluate(&start, &mut nodes) {
+                        Ok((c, _)) if c.feasible() => Verdict::Clear.into(),
+                        Ok(_) => Verdict::NotClear.into(),
+                        Err(_) => Verdict::Failed.into(),
                     },
-                    Ok(_) => Verdict::NotClear,
-                    Err(_) => Verdict::Failed,
+                    Some(b) => self.biased(&mut planner, &model, h, &start, &b, &mut nodes),
                 }
             })
             .collect()
     }
-}
 
-/// The monitor check of a biased sample: `S` at the encoder readings
-/// `q + beta` of every node keeps the margin (clear) or not.
-fn monitor_keeps(
-    model: &RobotModel<6>,
-    s0: f64,
-    nodes: &[Sample<10>],
-    bias: &[f64; SPATIAL_JOINTS],
-    ev: &mut Evaluation<6>,
-) -> Verdict {
-    let side = s0.signum();
-    for n in nodes {
-        let read: [f64; 6] = core::array::from_fn(|j| n.x[j] + bias[j]);
-        if ev.update(model, &read).is_err() || side * (ev.measures().s - s0) <= 0.0 {
-            return Verdict::NotClear;
+    /// The run of a biased sample from `start`: the planner's start
+    /// configuration is the encoder reading (the executive puts the
+    /// end-effector it perceives on the path start), the true start is
+    /// that minus the bias.
+    fn biased(
+        &self,
+        planner: &mut SpatialPlanner<'_, 6, 10>,
+        model: &RobotModel<6>,
+        h: Vec3,
+        start: &Attitude,
+        bias: &[f64; SPATIAL_JOINTS],
+        nodes: &mut [Sample<10>],
+    ) -> Tally {
+        let Some(read) = planner.initial_q(start) else {
+            return Verdict::NotClear.into();
+        };
+        let q0: [f64; 6] = core::array::from_fn(|j| read[j] - bias[j]);
+        let Ok(mut flow) = BiasedSpatialFlow::<6, 10>::try_new(
+            model,
+            &self.path,
+            h,
+            Task::FULL,
+            *bias,
+            self.control.feedback(),
+        ) else {
+            return Verdict::Failed.into();
+        };
+        let r = fly(
+            &mut flow,
+            &join_state(&q0, start),
+            self.s0,
+            self.path.t_f(),
+            self.tol,
+            &self.control,
+            nodes,
+        );
+        Tally {
+            verdict: r.verdict,
+            deviation: r.deviation,
         }
     }
-    Verdict::Clear
 }
 
 impl Verdicts for SpatialCampaign {
@@ -314,8 +346,11 @@ impl Verdicts for SpatialCampaign {
     fn labels(&self) -> Attitudes {
         Attitudes::Spatial(self.attitudes.iter().map(Attitude::wxyz).collect())
     }
-    fn sample_verdicts(&self, sample: Option<(u64, u64)>) -> Vec<Verdict> {
-        self.verdicts(sample.map(|(seed, k)| SpatialDraws::of(seed, k)).as_ref())
+    fn sample_verdicts(&self, sample: Option<(u64, u64)>) -> Vec<Tally> {
+        self.runs(sample.map(|(seed, k)| SpatialDraws::of(seed, k)).as_ref())
+    }
+    fn control(&self) -> super::biased::Control {
+        self.control
     }
 }
 
