@@ -61,7 +61,7 @@ use dsguard::follow::{Sample, Tolerance};
 use dsguard::ik::{Elbow, PlanarIk};
 use dsguard::model::Body;
 use dsguard::planner::planar::{PlanarPlanner, PlanarProblem};
-use dsguard::{Mat3, PlanarModel, RobotModel, Vec3};
+use dsguard::{Mat3, PlanarModel, RobotModel, Task, Vec3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -505,6 +505,8 @@ pub struct Loaded {
     pub s0: f64,
     /// Confidence of the robust set.
     pub confidence: f64,
+    /// The plan's task (its `task` key, else the robot's default).
+    pub task: Task,
 }
 
 /// What a campaign keeps of a loaded scenario: its robot of the campaign's
@@ -579,7 +581,12 @@ impl Loaded {
                 Some(v) => urdf::locks_from_toml(v).map_err(invalid)?,
                 None => Vec::new(),
             },
-            task: None,
+            task: sc
+                .task
+                .as_deref()
+                .map(urdf::parse_task)
+                .transpose()
+                .map_err(invalid)?,
         };
         let robot = urdf::load_file(&robot_path, &opts).map_err(|e| {
             RobustError::Plan(PlanCliError::Robot(robot_path.display().to_string(), e))
@@ -592,6 +599,7 @@ impl Loaded {
         Ok(Loaded {
             robust: rs,
             plan: sc,
+            task: robot.task(),
             model: robot.model,
             s0,
             confidence,
@@ -1392,16 +1400,26 @@ pub fn cli_robust(
             );
         }
     };
-    let r = if matches!(l.model, LoadedModel::Spatial6(_)) {
-        let c = spatial::SpatialCampaign::from_loaded(l, scenario)?;
-        spatial::run(&c, samples, seed, shard, &progress)?
-    } else {
+    let r = if matches!(l.model, LoadedModel::Planar3(_)) {
         run(
             &Campaign::from_loaded(l, scenario)?,
             samples,
             seed,
             shard,
             &progress,
+        )?
+    } else {
+        let (model, task) = (l.model, l.task);
+        model.visit_state(
+            task,
+            spatial::Dispatch {
+                loaded: l,
+                file: scenario,
+                samples,
+                seed,
+                shard,
+                progress: &progress,
+            },
         )?
     };
     let secs = t.elapsed().as_secs_f64();

@@ -39,19 +39,21 @@ use std::path::{Path, PathBuf};
 use dsguard::follow::{join_state, Sample, Tolerance};
 use dsguard::frames::Attitude;
 use dsguard::ik::{Branch, IkLimits};
+use dsguard::motion::NullSpace;
 use dsguard::path::SpatialLine;
 use dsguard::planner::spatial::{super_fibonacci, SpatialPlanner, SpatialProblem};
 use dsguard::rotation::rotation_vector;
-use dsguard::{RobotModel, Task, Vec3};
+use dsguard::{PlanarModel, RobotModel, Task, Vec3};
+use std::any::Any;
 
 use super::{
     biased::{fly, BiasedSpatialFlow},
     invalid, normal_stream, perturb_body, Attitudes, Dispersion, Loaded, Parts, Report,
-    RobustError, Shard, Tally, Verdict, Verdicts, MONITOR_NODES, SPATIAL_BODIES, SPATIAL_JOINTS,
+    RobustError, Shard, Tally, Verdict, Verdicts, MONITOR_NODES, SPATIAL_JOINTS,
 };
 use crate::plan::{self, PlanCliError};
 use crate::plot::{self, ProbabilityMap, ProbabilityPanel};
-use dsguard_files::urdf::LoadedModel;
+use dsguard_files::urdf::StateVisitor;
 
 /// Grid attitudes of a spatial campaign when the scenario gives none.
 pub const DEFAULT_GRID: u32 = 200;
@@ -59,38 +61,42 @@ pub const DEFAULT_GRID: u32 = 200;
 /// Most grid attitudes of a spatial campaign.
 pub const MAX_GRID: u32 = 100_000;
 
-/// The draws of one spatial sample (module doc), standard normal.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SpatialDraws {
+/// The draws of one sample of an `N`-joint spatial arm (module doc),
+/// standard normal; `N + 1` bodies, base first.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ArmDraws<const N: usize> {
     /// Per body (base first): mass, CM x, y, z, inertia.
-    pub body: [[f64; 5]; SPATIAL_BODIES],
+    pub body: Vec<[f64; 5]>,
     /// Momentum, inertial x, y, z.
     pub h: [f64; 3],
     /// Initial attitude error, base x, y, z.
     pub attitude: [f64; 3],
     /// Joint encoder bias.
-    pub bias: [f64; SPATIAL_JOINTS],
+    pub bias: [f64; N],
     /// Per body: the inertia shape draws of [`super::deform_inertia`]
     /// (drawn last).
-    pub shape: [[f64; 6]; SPATIAL_BODIES],
+    pub shape: Vec<[f64; 6]>,
 }
 
-impl SpatialDraws {
+/// The draws of a 6-joint sample.
+pub type SpatialDraws = ArmDraws<SPATIAL_JOINTS>;
+
+impl<const N: usize> ArmDraws<N> {
     /// The draws of sample `k` under `seed`.
-    pub fn of(seed: u64, k: u64) -> SpatialDraws {
+    pub fn of(seed: u64, k: u64) -> ArmDraws<N> {
         let mut z = normal_stream(seed, k);
-        let mut body = [[0.0; 5]; SPATIAL_BODIES];
+        let mut body = vec![[0.0; 5]; N + 1];
         for v in body.iter_mut().flatten() {
             *v = z();
         }
         let h = [z(), z(), z()];
         let attitude = [z(), z(), z()];
         let bias = core::array::from_fn(|_| z());
-        let mut shape = [[0.0; 6]; SPATIAL_BODIES];
+        let mut shape = vec![[0.0; 6]; N + 1];
         for v in shape.iter_mut().flatten() {
             *v = z();
         }
-        SpatialDraws {
+        ArmDraws {
             body,
             h,
             attitude,
@@ -100,16 +106,19 @@ impl SpatialDraws {
     }
 }
 
-/// A spatial campaign: the 6-joint problem, its grid and dispersions.
+/// A spatial campaign of an `N`-joint arm (state size `D = N + 4`): the
+/// problem, its task, its grid and dispersions.
 #[derive(Clone, Debug)]
-pub struct SpatialCampaign {
-    model: RobotModel<6>,
+pub struct ArmCampaign<const N: usize, const D: usize> {
+    model: RobotModel<N>,
     path: SpatialLine,
     h: Vec3,
     s0: f64,
-    seed_q: [f64; 6],
+    seed_q: [f64; N],
     branch: Option<Branch>,
     tol: Tolerance,
+    task: Task,
+    null: NullSpace,
     /// Grid attitudes (super-Fibonacci, grid order).
     pub attitudes: Vec<Attitude>,
     /// Confidence of the robust set.
@@ -122,21 +131,40 @@ pub struct SpatialCampaign {
     pub scenario: String,
 }
 
-impl SpatialCampaign {
-    /// Reads a robust scenario over a spatial plan scenario.
+/// A spatial campaign of the 6-joint arm.
+pub type SpatialCampaign = ArmCampaign<SPATIAL_JOINTS, 10>;
+
+/// Takes the `N`-joint spatial model out of a loaded one (`Err`: what was
+/// loaded instead).
+struct PickSpatial<const N: usize>;
+
+impl<const N: usize> StateVisitor for PickSpatial<N> {
+    type Output = Option<RobotModel<N>>;
+    fn planar<const M: usize, const E: usize>(self, _: &PlanarModel<M>, _: Task) -> Self::Output {
+        None
+    }
+    fn spatial<const M: usize, const E: usize>(self, m: &RobotModel<M>, _: Task) -> Self::Output {
+        (m as &dyn Any).downcast_ref::<RobotModel<N>>().copied()
+    }
+}
+
+impl<const N: usize, const D: usize> ArmCampaign<N, D> {
+    /// Reads a robust scenario over a spatial plan scenario of an `N`-joint arm.
     ///
     /// # Errors
     /// [`RobustError`].
-    pub fn read(file: &Path) -> Result<SpatialCampaign, RobustError> {
-        SpatialCampaign::from_loaded(Loaded::read(file)?, file)
+    pub fn read(file: &Path) -> Result<Self, RobustError> {
+        Self::from_loaded(Loaded::read(file)?, file)
     }
 
-    /// The spatial campaign of a loaded scenario (`file` as named).
+    /// The spatial campaign of a loaded scenario (`file` as named), with
+    /// the plan's task and null-space motion.
     ///
     /// # Errors
-    /// [`RobustError`]: not a 6-joint spatial robot, a task other than the
-    /// full pose, a null-space gain, bad keys.
-    pub fn from_loaded(l: Loaded, file: &Path) -> Result<SpatialCampaign, RobustError> {
+    /// [`RobustError`]: not an `N`-joint spatial robot, a task the planner
+    /// refuses, a null-space gain with an encoder bias, bad keys.
+    pub fn from_loaded(l: Loaded, file: &Path) -> Result<Self, RobustError> {
+        let task = l.task;
         let Parts {
             robot: model,
             robust: rs,
@@ -145,20 +173,16 @@ impl SpatialCampaign {
             confidence,
             scenario,
             control,
-        } = l.into_parts(file, SPATIAL_BODIES, SPATIAL_JOINTS, |m| match m {
-            LoadedModel::Spatial6(m) => Ok(m),
-            m => Err(invalid(format!(
-                "spatial campaigns take 6-joint spatial robots (got a {m})"
-            ))),
+        } = l.into_parts(file, N + 1, N, |m| {
+            m.visit_state(task, PickSpatial::<N>).ok_or_else(|| {
+                invalid(format!(
+                    "this campaign takes {N}-joint spatial robots (got a {m})"
+                ))
+            })
         })?;
         if rs.scan.is_some() {
             return Err(invalid(
                 "scan is the planar scan's size; spatial campaigns take grid",
-            ));
-        }
-        if sc.task.as_deref().is_some_and(|t| t != "full") {
-            return Err(invalid(
-                "spatial campaigns follow the full pose (task = \"full\")",
             ));
         }
         let grid = rs.grid.unwrap_or(DEFAULT_GRID);
@@ -168,13 +192,14 @@ impl SpatialCampaign {
             )));
         }
         let setup = plan::spatial_setup(&sc, &model).map_err(RobustError::Plan)?;
-        if setup.null.gain != 0.0 {
+        if setup.null.gain != 0.0 && !rs.dispersion.encoder_bias.is_zero() {
             return Err(RobustError::Plan(PlanCliError::Invalid(
-                "spatial.null_gain: spatial campaigns take the 6-joint arm without a null-space motion"
+                "spatial.null_gain: the biased control is modelled without a null-space motion; \
+                 set null_gain = 0 or encoder_bias = 0"
                     .into(),
             )));
         }
-        Ok(SpatialCampaign {
+        let c = ArmCampaign {
             model,
             path: setup.path,
             h: setup.h,
@@ -187,18 +212,36 @@ impl SpatialCampaign {
             dispersion: rs.dispersion,
             control,
             scenario,
-        })
+            task,
+            null: setup.null,
+        };
+        // The planner's own checks of the task, margin and seed.
+        c.planner(&c.model, c.h)
+            .map_err(|e| invalid(format!("plan: {e}")))?;
+        Ok(c)
+    }
+
+    fn planner<'a>(
+        &'a self,
+        model: &'a RobotModel<N>,
+        h: Vec3,
+    ) -> Result<SpatialPlanner<'a, N, D>, dsguard::planner::PlanError> {
+        SpatialPlanner::try_with_task(self.problem_of(model, h), self.task, self.null)
     }
 
     /// The nominal robot.
-    pub fn model(&self) -> &RobotModel<6> {
+    pub fn model(&self) -> &RobotModel<N> {
         &self.model
     }
+    /// The task the campaign follows.
+    pub fn task(&self) -> Task {
+        self.task
+    }
     /// The nominal planning problem (the one `dsguard plan` maps).
-    pub fn problem(&self) -> SpatialProblem<'_, 6> {
+    pub fn problem(&self) -> SpatialProblem<'_, N> {
         self.problem_of(&self.model, self.h)
     }
-    fn problem_of<'a>(&'a self, model: &'a RobotModel<6>, h: Vec3) -> SpatialProblem<'a, 6> {
+    fn problem_of<'a>(&'a self, model: &'a RobotModel<N>, h: Vec3) -> SpatialProblem<'a, N> {
         SpatialProblem {
             model,
             path: &self.path,
@@ -216,15 +259,15 @@ impl SpatialCampaign {
     }
 
     /// The campaign with its dispersions replaced.
-    pub fn with_dispersion(&self, d: Dispersion) -> SpatialCampaign {
-        SpatialCampaign {
+    pub fn with_dispersion(&self, d: Dispersion) -> Self {
+        ArmCampaign {
             dispersion: d,
             ..self.clone()
         }
     }
 
     /// The system of draws `z` (`None`: the draw makes the model invalid).
-    pub fn sampled_model(&self, z: &SpatialDraws) -> Option<RobotModel<6>> {
+    pub fn sampled_model(&self, z: &ArmDraws<N>) -> Option<RobotModel<N>> {
         let d = &self.dispersion;
         let zb = |k: usize| {
             let [zm, zx, zy, zz, zi] = z.body.get(k).copied().unwrap_or_default();
@@ -241,7 +284,7 @@ impl SpatialCampaign {
 
     /// The verdicts of the system of draws `z` (`None`: the nominal system)
     /// at every grid attitude, in grid order.
-    pub fn verdicts(&self, z: Option<&SpatialDraws>) -> Vec<Verdict> {
+    pub fn verdicts(&self, z: Option<&ArmDraws<N>>) -> Vec<Verdict> {
         self.runs(z).iter().map(|t| t.verdict).collect()
     }
 
@@ -249,7 +292,7 @@ impl SpatialCampaign {
     /// every grid attitude, in grid order: the planner's run, or with an
     /// encoder bias the biased control of [`super::biased::fly`] from the
     /// planner's start configuration taken as the encoder reading.
-    pub fn runs(&self, z: Option<&SpatialDraws>) -> Vec<Tally> {
+    pub fn runs(&self, z: Option<&ArmDraws<N>>) -> Vec<Tally> {
         let n = self.attitudes.len();
         let d = &self.dispersion;
         let (model, h, err, bias) = match z {
@@ -261,7 +304,7 @@ impl SpatialCampaign {
                     (d.attitude_deg != 0.0)
                         .then(|| Vec3::from(z.attitude) * d.attitude_deg.to_radians()),
                     (!d.encoder_bias.is_zero()).then(|| {
-                        let b: [f64; SPATIAL_JOINTS] =
+                        let b: [f64; N] =
                             core::array::from_fn(|j| d.encoder_bias.of(j) * z.bias[j]);
                         b
                     }),
@@ -269,11 +312,11 @@ impl SpatialCampaign {
                 None => return vec![Verdict::Failed.into(); n],
             },
         };
-        let Ok(mut planner) = SpatialPlanner::<6, 10>::try_new(self.problem_of(&model, h)) else {
+        let Ok(mut planner) = self.planner(&model, h) else {
             return vec![Verdict::Failed.into(); n];
         };
         let mut nodes =
-            vec![Sample::<10>::default(); if bias.is_some() { MONITOR_NODES } else { 0 }];
+            vec![Sample::<D>::default(); if bias.is_some() { MONITOR_NODES } else { 0 }];
         self.attitudes
             .iter()
             .map(|att| {
@@ -299,22 +342,22 @@ impl SpatialCampaign {
     /// that minus the bias.
     fn biased(
         &self,
-        planner: &mut SpatialPlanner<'_, 6, 10>,
-        model: &RobotModel<6>,
+        planner: &mut SpatialPlanner<'_, N, D>,
+        model: &RobotModel<N>,
         h: Vec3,
         start: &Attitude,
-        bias: &[f64; SPATIAL_JOINTS],
-        nodes: &mut [Sample<10>],
+        bias: &[f64; N],
+        nodes: &mut [Sample<D>],
     ) -> Tally {
         let Some(read) = planner.initial_q(start) else {
             return Verdict::NotClear.into();
         };
-        let q0: [f64; 6] = core::array::from_fn(|j| read[j] - bias[j]);
-        let Ok(mut flow) = BiasedSpatialFlow::<6, 10>::try_new(
+        let q0: [f64; N] = core::array::from_fn(|j| read[j] - bias[j]);
+        let Ok(mut flow) = BiasedSpatialFlow::<N, D>::try_new(
             model,
             &self.path,
             h,
-            Task::FULL,
+            self.task,
             *bias,
             self.control.feedback(),
         ) else {
@@ -322,7 +365,7 @@ impl SpatialCampaign {
         };
         let r = fly(
             &mut flow,
-            &join_state(&q0, start),
+            &join_state::<N, D>(&q0, start),
             self.s0,
             self.path.t_f(),
             self.tol,
@@ -336,7 +379,7 @@ impl SpatialCampaign {
     }
 }
 
-impl Verdicts for SpatialCampaign {
+impl<const N: usize, const D: usize> Verdicts for ArmCampaign<N, D> {
     fn attitude_count(&self) -> usize {
         self.attitudes.len()
     }
@@ -347,7 +390,7 @@ impl Verdicts for SpatialCampaign {
         Attitudes::Spatial(self.attitudes.iter().map(Attitude::wxyz).collect())
     }
     fn sample_verdicts(&self, sample: Option<(u64, u64)>) -> Vec<Tally> {
-        self.runs(sample.map(|(seed, k)| SpatialDraws::of(seed, k)).as_ref())
+        self.runs(sample.map(|(seed, k)| ArmDraws::<N>::of(seed, k)).as_ref())
     }
     fn control(&self) -> super::biased::Control {
         self.control
@@ -359,8 +402,8 @@ impl Verdicts for SpatialCampaign {
 ///
 /// # Errors
 /// [`RobustError::Invalid`] for zero samples.
-pub fn run(
-    c: &SpatialCampaign,
+pub fn run<const N: usize, const D: usize>(
+    c: &ArmCampaign<N, D>,
     samples: u64,
     seed: u64,
     shard: Option<Shard>,
@@ -424,4 +467,40 @@ pub fn plot_probability_map(r: &Report, out: &Path, stem: &str) -> Result<PathBu
     )
     .map_err(|e| RobustError::Io(e.to_string()))?;
     Ok(file)
+}
+
+/// Runs the spatial campaign of a loaded scenario for the arm's size
+/// (`dsguard robust`); a planar arm other than the 3-joint one with the
+/// planar pose is refused.
+pub struct Dispatch<'a> {
+    /// The loaded scenario.
+    pub loaded: Loaded,
+    /// The scenario as named.
+    pub file: &'a Path,
+    /// Samples of the campaign.
+    pub samples: u64,
+    /// The key of the sample streams.
+    pub seed: u64,
+    /// The shard to run (`None`: all).
+    pub shard: Option<Shard>,
+    /// Progress callback `(done, total)`.
+    pub progress: &'a (dyn Fn(u64, u64) + Sync),
+}
+
+impl StateVisitor for Dispatch<'_> {
+    type Output = Result<Report, RobustError>;
+    fn planar<const N: usize, const D: usize>(
+        self,
+        _: &PlanarModel<N>,
+        task: Task,
+    ) -> Self::Output {
+        Err(invalid(format!(
+            "planar campaigns take 3-joint planar robots with the planar pose task \
+             (got a {N}-joint planar robot, task {task})"
+        )))
+    }
+    fn spatial<const N: usize, const D: usize>(self, _: &RobotModel<N>, _: Task) -> Self::Output {
+        let c = ArmCampaign::<N, D>::from_loaded(self.loaded, self.file)?;
+        run(&c, self.samples, self.seed, self.shard, self.progress)
+    }
 }
