@@ -1,6 +1,8 @@
 //! `dsguard robust` and `dsguard merge`: feasible initial attitudes under
-//! uncertain mass properties, momentum and attitude knowledge (issue 19,
-//! items 2–4): planar robots here, 6-joint spatial ones in [`spatial`].
+//! uncertain mass properties, momentum, attitude knowledge and encoder
+//! bias (issue 19, items 2–4): the 3-joint planar arm here, spatial arms of
+//! 1..=7 joints with the plan's task in [`spatial`], the biased control in
+//! [`biased`].
 //!
 //! A robust scenario names a plan scenario (`plan`, relative to the robust
 //! file) and its dispersions, each the standard deviation of a normal error:
@@ -20,12 +22,16 @@
 //! and yz shears, so z stays a principal axis), so every sampled inertia
 //! obeys the triangle inequality and stays positive semi-definite.
 //!
-//! The encoder bias does not change the motion (the sampled system runs the
-//! path as the others do); it changes what the margin monitor sees: the
-//! encoders read `q + beta`, and the monitor evaluates `S` there. A sample
-//! with a bias is clear only if the true run is clear **and** the monitored
-//! `S(q + beta)` keeps the margin at every one of [`MONITOR_NODES`] nodes
-//! recorded along the run (sampled in time, not between nodes).
+//! The encoder bias acts on the control and on the monitor: the encoders
+//! read `q + beta`, the executive resolves its rates (with its pose
+//! feedback, [`biased::Control`]) and the monitor evaluates `S` at the
+//! reading, while the arm and the base move with the true `q`
+//! ([`biased`]). A sample with a bias is clear only if that run completes
+//! with a positive worst margin of the true `S`, the monitored `S(q + beta)`
+//! keeps the margin and the true end-effector stays within the stated path
+//! deviation bounds at every one of [`MONITOR_NODES`] nodes recorded along
+//! the run (sampled in time, not between nodes). Without a bias the sample
+//! runs the core's planner run, bit for bit the unbiased campaign.
 //!
 //! Sample `k` is one system: its draws `z` come from the ChaCha8 stream
 //! `k` of the key `seed` (`ChaCha8Rng::seed_from_u64(seed)`, `set_stream(k)`),
@@ -639,6 +645,12 @@ impl Campaign {
     /// # Errors
     /// [`RobustError`].
     pub fn from_loaded(l: Loaded, file: &Path) -> Result<Campaign, RobustError> {
+        if l.task != Task::PLANAR_POSE {
+            return Err(invalid(format!(
+                "planar campaigns follow the planar pose [vx vy wz] (the plan's task is {})",
+                l.task
+            )));
+        }
         let Parts {
             robot: model,
             robust: rs,

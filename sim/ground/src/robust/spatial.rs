@@ -1,12 +1,16 @@
 //! Spatial robust campaigns: for each attitude of the super-Fibonacci grid
 //! over SO(3) ([`super_fibonacci`], the grid of `dsguard plan`), the share
-//! of sampled 6-joint systems for which the motion stays clear.
+//! of sampled systems of an `N`-joint arm (1..=7 joints, [`ArmCampaign`];
+//! [`SpatialCampaign`] the 6-joint one) for which the motion stays clear,
+//! following the plan's task (full pose, position, a row list; a redundant
+//! arm with its redundant measure and the plan's null-space gain).
 //!
 //! A sampled system is the nominal one with the draws of sample `k`
 //! (ChaCha8 stream `k` of the key `seed`, as for planar campaigns), in this
-//! order: per body (base first) mass, CM x, y, z, inertia; then `h` x, y,
-//! z; then the attitude error x, y, z; then the six encoder biases; then
-//! per body the six inertia shape draws:
+//! order: per body (base first, `N + 1` bodies) mass, CM x, y, z, inertia;
+//! then `h` x, y, z; then the attitude error x, y, z; then the `N` encoder
+//! biases; then per body the six inertia shape draws (for 6 joints the
+//! order of the earlier 6-joint campaigns, draw for draw):
 //!
 //! ```text
 //! m_k'   = m_k + (m_k mass_rel + mass_abs_k) z
@@ -17,14 +21,21 @@
 //! beta_j = encoder_bias_j z
 //! ```
 //!
+//! Per-body lists take one value per body only for 4 or 7 bodies (3 or 6
+//! joints), per-joint lists 3 or 6 values; other arms take one value for
+//! every body or joint.
+//!
 //! For every grid attitude `q_in`, in grid order, the sampled system's own
 //! [`SpatialPlanner`] (its model and momentum; the nominal problem's path,
-//! margin, tolerance, IK seed and branch) solves the initial configuration
-//! from `q_in'` (the end-effector put on the path start in closed loop, the
-//! base where it truly is) and follows the path; the attitude is *clear*
-//! when that run completes with a positive worst margin and, with an
-//! encoder bias, when the monitored `S(q + beta)` keeps the margin at each
-//! of [`MONITOR_NODES`] recorded nodes (as for planar campaigns). An
+//! margin, tolerance, IK seed, branch, task and null-space motion) solves
+//! the initial configuration from `q_in'` (the end-effector put on the path
+//! start in closed loop, the base where it truly is) and follows the path;
+//! the attitude is *clear* when that run completes with a positive worst
+//! margin. With an encoder bias the start configuration is the encoder
+//! reading and the run is the biased control of [`super::biased`] (no
+//! null-space motion: a null-space gain with a bias is refused), clear when
+//! it keeps the true margin, the monitored `S(q + beta)` and the path
+//! deviation bounds at each of [`MONITOR_NODES`] recorded nodes. An
 //! unreachable start pose is not clear. With every dispersion zero the
 //! sampled planner is the nominal one evaluating the same grid in the same
 //! order, so it gives the nominal map bit for bit (the serial map that
