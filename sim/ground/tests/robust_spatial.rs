@@ -235,9 +235,10 @@ fn draws_are_reproducible_and_standard_normal() {
 }
 
 /// A zero encoder bias given per joint is the nominal system; a bias of
-/// 0.5 rad (1 sigma, the largest accepted) costs attitudes (the monitor
-/// reads `S` at the biased angles; 0.05 and 0.2 rad cost none of these 12:
-/// the margins of this arm are wide).
+/// 0.5 rad (1 sigma, the largest accepted) costs attitudes: the control
+/// resolves the rates at the biased angles, so the true end-effector
+/// leaves the path by about `J_E beta` and the monitor reads `S` at the
+/// biased angles (docs/robust.md, "Encoder bias").
 #[test]
 fn encoder_bias_zero_is_nominal_and_a_bias_costs_attitudes() {
     let zero = SpatialCampaign::read(&scenario(
