@@ -103,6 +103,14 @@
 //! bounds of the kinematics: the result is an estimate with a stated
 //! allowance, not a proof. The proven rule ([`s0_for_rates_planar`]) stays
 //! the fallback.
+//!
+//! # Torque limits
+//!
+//! [`torque`]: the joint torques of the resolved motion from the planar
+//! reduced dynamics and the grid rule `S0_torque` on them; the margin that
+//! respects both is `max(S0_rate, S0_torque)` ([`combined`]).
+
+pub mod torque;
 
 use crate::genjac::PlanarEvaluation;
 use crate::linalg::sym3_eigenvalues;
@@ -129,6 +137,19 @@ pub enum LimitsError {
     Evaluation,
     /// The grid size is outside [`GRID_CELLS`].
     BadGrid,
+    /// A joint-torque limit is not finite and positive (joint, 1-based; value).
+    BadTorqueLimit {
+        /// Joint (1-based).
+        joint: u8,
+        /// The rejected value (N m).
+        value: f64,
+    },
+    /// The torque the base's spin needs at rest already reaches the limit
+    /// of this joint (1-based): no margin keeps it within.
+    TorqueUnreachable {
+        /// Joint (1-based).
+        joint: u8,
+    },
 }
 
 impl core::fmt::Display for LimitsError {
@@ -147,6 +168,14 @@ impl core::fmt::Display for LimitsError {
                 "grid points per joint must lie in {}..={}",
                 GRID_CELLS.start(),
                 GRID_CELLS.end()
+            ),
+            LimitsError::BadTorqueLimit { joint, value } => write!(
+                f,
+                "joint {joint}: torque limit must be finite and > 0 N m (got {value})"
+            ),
+            LimitsError::TorqueUnreachable { joint } => write!(
+                f,
+                "joint {joint}: the momentum's spin alone needs its torque limit; no S0 helps"
             ),
         }
     }
@@ -289,14 +318,15 @@ impl<const N: usize> ConfigBounds<N> {
     }
 }
 
-/// The rule of the module doc: `max_j B Dbar prod_{k != j} Cbar_k / v_max_j`.
+/// The rule of the module doc: `max_j B Dbar prod_{k != j} Cbar_k / v_max_j`
+/// and the binding joint (0-based).
 fn rate_rule<const N: usize>(
     column: &[f64; N],
     det_bound: f64,
     rhs: f64,
     limits: &RateLimits<N>,
-) -> Result<f64, LimitsError> {
-    let mut worst = 0.0f64;
+) -> Result<(f64, usize), LimitsError> {
+    let mut worst = (0.0f64, 0usize);
     for (j, v) in limits.v_max.iter().enumerate() {
         let mut prod = 1.0;
         for (k, c) in column.iter().enumerate() {
@@ -304,9 +334,12 @@ fn rate_rule<const N: usize>(
                 prod *= c;
             }
         }
-        worst = worst.max(rhs * det_bound * prod / v);
+        let s0_j = rhs * det_bound * prod / v;
+        if s0_j > worst.0 {
+            worst = (s0_j, j);
+        }
     }
-    if worst.is_finite() {
+    if worst.0.is_finite() {
         Ok(worst)
     } else {
         Err(LimitsError::NonFinite)
@@ -325,6 +358,19 @@ pub fn s0_for_rates_spatial(
     h_norm: f64,
     limits: &RateLimits<6>,
 ) -> Result<f64, LimitsError> {
+    s0_for_rates_spatial_binding(model, twist_peak, h_norm, limits).map(|(s0, _)| s0)
+}
+
+/// [`s0_for_rates_spatial`] and the joint (0-based) whose limit binds.
+///
+/// # Errors
+/// [`LimitsError`].
+pub fn s0_for_rates_spatial_binding(
+    model: &RobotModel<6>,
+    twist_peak: f64,
+    h_norm: f64,
+    limits: &RateLimits<6>,
+) -> Result<(f64, usize), LimitsError> {
     let b = ConfigBounds::of(model)?;
     rate_rule(&b.column, b.det_d, b.rhs_bound(twist_peak, h_norm)?, limits)
 }
@@ -348,6 +394,7 @@ pub fn s0_for_rates_planar(
         b.rhs_bound(twist_peak, libm::fabs(h_z))?,
         limits,
     )
+    .map(|(s0, _)| s0)
 }
 
 /// The planar path's twist peak `max_t |[x_dot, y_dot, theta_E_dot]|`
@@ -458,39 +505,10 @@ pub fn s0_for_rates_planar_grid(
     if !(twist_peak.is_finite() && twist_peak >= 0.0 && h_z.is_finite()) {
         return Err(LimitsError::BadTwist);
     }
-    if !GRID_CELLS.contains(&cells) {
-        return Err(LimitsError::BadGrid);
-    }
-    let n = usize::from(cells);
-    let h = 2.0 * core::f64::consts::PI / f64::from(cells);
-    let angle = |i: usize| -core::f64::consts::PI + h * (i as f64);
     let mut ev = PlanarEvaluation::<3>::new();
-    let mut g_max = [0.0f64; 3];
-    // lip[j][i]: largest |G_j(q + h e_i) - G_j(q)| / h on the grid.
-    let mut lip = [[0.0f64; 3]; 3];
-    for i0 in 0..n {
-        for i1 in 0..n {
-            for i2 in 0..n {
-                let q = [angle(i0), angle(i1), angle(i2)];
-                let g = planar_rate_numerators(&mut ev, model, &q, twist_peak, h_z)?;
-                for (m, v) in g_max.iter_mut().zip(g.iter()) {
-                    *m = m.max(*v);
-                }
-                for (axis, step) in [[h, 0.0, 0.0], [0.0, h, 0.0], [0.0, 0.0, h]]
-                    .iter()
-                    .enumerate()
-                {
-                    let qn = [q[0] + step[0], q[1] + step[1], q[2] + step[2]];
-                    let gn = planar_rate_numerators(&mut ev, model, &qn, twist_peak, h_z)?;
-                    for ((l, a), b) in lip.iter_mut().zip(g.iter()).zip(gn.iter()) {
-                        if let Some(slot) = l.get_mut(axis) {
-                            *slot = slot.max(libm::fabs(b - a) / h);
-                        }
-                    }
-                }
-            }
-        }
-    }
+    let (g_max, allowance, h) = grid_sup::<3>(cells, |q| {
+        planar_rate_numerators(&mut ev, model, q, twist_peak, h_z)
+    })?;
     let mut out = GridS0 {
         s0: 0.0,
         grid_max: 0.0,
@@ -498,14 +516,13 @@ pub fn s0_for_rates_planar_grid(
         spacing: h,
         joint: 0,
     };
-    for (j, ((m, l), v)) in g_max
+    for (j, ((m, a), v)) in g_max
         .iter()
-        .zip(lip.iter())
+        .zip(allowance.iter())
         .zip(limits.v_max.iter())
         .enumerate()
     {
-        let allowance = GRID_SAFETY * (l[0] + l[1] + l[2]) * h / 2.0;
-        let s0_j = (m + allowance) / v;
+        let s0_j = (m + GRID_SAFETY * a) / v;
         out.grid_max = out.grid_max.max(m / v);
         if s0_j > out.s0 {
             out.s0 = s0_j;
@@ -517,4 +534,93 @@ pub fn s0_for_rates_planar_grid(
     } else {
         Err(LimitsError::NonFinite)
     }
+}
+
+/// The grid supremum of the module doc for `K` non-negative functions of
+/// the planar configuration: over `cells^3` points of the torus (spacing
+/// `h = 2 pi / cells`), each with its three forward neighbours, returns
+/// `(max_grid f_k, sum_i L_ik h / 2, h)` with `L_ik` the largest forward
+/// difference quotient along joint `i` (before the [`GRID_SAFETY`] factor,
+/// which the caller applies).
+///
+/// # Errors
+/// [`LimitsError::BadGrid`] outside [`GRID_CELLS`]; whatever `f` returns.
+pub(crate) fn grid_sup<const K: usize>(
+    cells: u16,
+    mut f: impl FnMut(&[f64; 3]) -> Result<[f64; K], LimitsError>,
+) -> Result<([f64; K], [f64; K], f64), LimitsError> {
+    if !GRID_CELLS.contains(&cells) {
+        return Err(LimitsError::BadGrid);
+    }
+    let n = usize::from(cells);
+    let h = 2.0 * core::f64::consts::PI / f64::from(cells);
+    let angle = |i: usize| -core::f64::consts::PI + h * (i as f64);
+    let mut g_max = [0.0f64; K];
+    // lip[k][i]: largest |f_k(q + h e_i) - f_k(q)| / h on the grid.
+    let mut lip = [[0.0f64; 3]; K];
+    for i0 in 0..n {
+        for i1 in 0..n {
+            for i2 in 0..n {
+                let q = [angle(i0), angle(i1), angle(i2)];
+                let g = f(&q)?;
+                for (m, v) in g_max.iter_mut().zip(g.iter()) {
+                    *m = m.max(*v);
+                }
+                for axis in 0..3 {
+                    let mut qn = q;
+                    if let Some(x) = qn.get_mut(axis) {
+                        *x += h;
+                    }
+                    let gn = f(&qn)?;
+                    for ((l, a), b) in lip.iter_mut().zip(g.iter()).zip(gn.iter()) {
+                        if let Some(slot) = l.get_mut(axis) {
+                            *slot = slot.max(libm::fabs(b - a) / h);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let allowance = lip.map(|l| (l[0] + l[1] + l[2]) * h / 2.0);
+    Ok((g_max, allowance, h))
+}
+
+/// Which limit sets the combined margin.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Driver {
+    /// The joint-rate limit of this joint (0-based).
+    Rate(usize),
+    /// The joint-torque limit of this joint (0-based).
+    Torque(usize),
+}
+
+/// The margin that keeps both the rates and the torques within their
+/// limits, `max(S0_rate, S0_torque)`, and which limit drives it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CombinedS0 {
+    /// `|S0|`.
+    pub s0: f64,
+    /// `S0_rate`.
+    pub rate: f64,
+    /// `S0_torque` (`None` without torque limits).
+    pub torque: Option<f64>,
+    /// The binding limit.
+    pub driver: Driver,
+}
+
+/// Combines the rate rule's result with the torque rule's, if any.
+pub fn combined(rate: &GridS0, torque: Option<&GridS0>) -> CombinedS0 {
+    let mut out = CombinedS0 {
+        s0: rate.s0,
+        rate: rate.s0,
+        torque: torque.map(|t| t.s0),
+        driver: Driver::Rate(rate.joint),
+    };
+    if let Some(t) = torque {
+        if t.s0 > rate.s0 {
+            out.s0 = t.s0;
+            out.driver = Driver::Torque(t.joint);
+        }
+    }
+    out
 }

@@ -557,9 +557,13 @@ pub fn run_with_task(
     let robot = urdf::load_file(&robot_path, &opts)
         .map_err(|e| PlanCliError::Robot(robot_path.display().to_string(), e))?;
     robot.warnings.iter().for_each(&mut *warn);
-    if sc.s0_auto {
-        sc.s0 = crate::robust::auto_s0::resolve(&sc, &robot.model)?;
-    }
+    let auto = if sc.s0_auto {
+        let r = crate::robust::auto_s0::resolve_parts(&sc, &robot.model)?;
+        sc.s0 = r.s0;
+        Some(r.to_json())
+    } else {
+        None
+    };
     robot
         .task()
         .check_s0(robot.joint_count(), sc.s0)
@@ -585,6 +589,9 @@ pub fn run_with_task(
         obj.insert("scenario".into(), json!(scenario.display().to_string()));
         obj.insert("robot".into(), json!(robot.meta.name));
         obj.insert("s0_auto".into(), json!(sc.s0_auto));
+        if let Some(a) = auto {
+            obj.insert("s0_limits".into(), a);
+        }
         let warnings: Vec<String> = robot.warnings.iter().map(ToString::to_string).collect();
         obj.insert("warnings".into(), json!(warnings));
     }

@@ -12,9 +12,18 @@
 //! joint, sampled Lipschitz allowance); spatial robots the proven
 //! Cramer–Hadamard rule ([`dsguard::limits::s0_for_rates_spatial`]), which
 //! is safe but far above every reachable `|S|` on the built-in arm.
+//!
+//! With `tau_max` (N m) in `[limits]`, planar robots also get the torque
+//! rule ([`dsguard::limits::torque::s0_for_torques_planar_grid`],
+//! [`TORQUE_GRID_CELLS`] points per joint, the path's acceleration peak
+//! from [`dsguard::limits::torque::planar_accel_peak`]) and the margin is
+//! `max(S0_rate, S0_torque)`; [`Resolved`] says which limit drives it.
+//! Spatial robots with `tau_max` are refused (no torque rule for them yet).
 
+use dsguard::limits::torque::{planar_accel_peak, s0_for_torques_planar_grid, TorqueLimits};
 use dsguard::limits::{
-    planar_twist_peak, s0_for_rates_planar_grid, s0_for_rates_spatial, RateLimits,
+    combined, planar_twist_peak, s0_for_rates_planar_grid, s0_for_rates_spatial_binding, Driver,
+    RateLimits,
 };
 use dsguard::path::{PlanarPath, SpatialLine};
 use dsguard::{PlanarModel, RobotModel};
@@ -29,6 +38,9 @@ use dsguard_files::urdf::LoadedModel;
 pub struct AutoLimits {
     /// Joint-rate limits (rad/s): one value for every joint or one per joint.
     pub v_max: Vec<f64>,
+    /// Joint-torque limits (N m): one value for every joint or one per
+    /// joint; planar robots only.
+    pub tau_max: Option<Vec<f64>>,
     /// Side of `S` to keep: `1` (`S > S0`, default) or `-1`.
     pub side: Option<i8>,
 }
@@ -39,18 +51,59 @@ pub const TWIST_SAMPLES: u32 = 4096;
 /// Grid points per joint of the planar rule (`48^3` configurations).
 pub const GRID_CELLS: u16 = 48;
 
+/// Grid points per joint of the planar torque rule (`32^3` configurations,
+/// seven evaluations each and its neighbours).
+pub const TORQUE_GRID_CELLS: u16 = 32;
+
+/// Samples of the planar acceleration peak.
+pub const ACCEL_SAMPLES: u32 = 4096;
+
+fn per_joint_values<const N: usize>(key: &str, v: &[f64]) -> Result<[f64; N], String> {
+    match v {
+        [one] => Ok([*one; N]),
+        many if many.len() == N => Ok(core::array::from_fn(|i| many[i])),
+        other => Err(format!(
+            "limits.{key}: give one value or {N} (got {})",
+            other.len()
+        )),
+    }
+}
+
 fn per_joint<const N: usize>(l: &AutoLimits) -> Result<RateLimits<N>, String> {
-    let v: [f64; N] = match l.v_max.as_slice() {
-        [one] => [*one; N],
-        many if many.len() == N => core::array::from_fn(|i| many[i]),
-        other => {
-            return Err(format!(
-                "limits.v_max: give one value or {N} (got {})",
-                other.len()
-            ))
+    RateLimits::try_new(per_joint_values("v_max", &l.v_max)?)
+        .map_err(|e| format!("limits.v_max: {e}"))
+}
+
+/// A resolved `s0 = "auto"`: the signed margin and its parts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Resolved {
+    /// `S0` with the side's sign.
+    pub s0: f64,
+    /// `|S0_rate|`.
+    pub rate: f64,
+    /// `|S0_torque|` when torque limits are given.
+    pub torque: Option<f64>,
+    /// The binding limit.
+    pub driver: Driver,
+}
+
+impl Resolved {
+    /// One line naming the limit that drives `S0`, e.g. `torque limit of joint 2`.
+    pub fn driver_text(&self) -> String {
+        match self.driver {
+            Driver::Rate(j) => format!("rate limit of joint {}", j + 1),
+            Driver::Torque(j) => format!("torque limit of joint {}", j + 1),
         }
-    };
-    RateLimits::try_new(v).map_err(|e| format!("limits.v_max: {e}"))
+    }
+    /// The parts as JSON for the reports.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "s0": self.s0,
+            "s0_rate": self.rate,
+            "s0_torque": self.torque,
+            "driven_by": self.driver_text(),
+        })
+    }
 }
 
 fn signed(l: &AutoLimits, s0: f64) -> Result<f64, String> {
@@ -61,7 +114,8 @@ fn signed(l: &AutoLimits, s0: f64) -> Result<f64, String> {
     }
 }
 
-/// `S0` (kg m⁴) of a planar scenario.
+/// `S0` (kg m⁴) of a planar scenario: the rate rule, and with `tau_max`
+/// the torque rule, whichever is larger.
 ///
 /// # Errors
 /// A one-line message naming the key.
@@ -70,11 +124,30 @@ pub fn planar(
     model: &PlanarModel,
     path: &PlanarPath,
     h_z: f64,
-) -> Result<f64, String> {
+) -> Result<Resolved, String> {
+    let auto = |e| format!("s0 = \"auto\": {e}");
     let peak = planar_twist_peak(path, TWIST_SAMPLES);
-    let s0 = s0_for_rates_planar_grid(model, peak, h_z, &per_joint(l)?, GRID_CELLS)
-        .map_err(|e| format!("s0 = \"auto\": {e}"))?;
-    signed(l, s0.s0)
+    let rate =
+        s0_for_rates_planar_grid(model, peak, h_z, &per_joint(l)?, GRID_CELLS).map_err(auto)?;
+    let torque = match &l.tau_max {
+        None => None,
+        Some(t) => {
+            let lim = TorqueLimits::try_new(per_joint_values("tau_max", t)?)
+                .map_err(|e| format!("limits.tau_max: {e}"))?;
+            let accel = planar_accel_peak(path, ACCEL_SAMPLES);
+            Some(
+                s0_for_torques_planar_grid(model, peak, accel, h_z, &lim, TORQUE_GRID_CELLS)
+                    .map_err(auto)?,
+            )
+        }
+    };
+    let c = combined(&rate, torque.as_ref());
+    Ok(Resolved {
+        s0: signed(l, c.s0)?,
+        rate: c.rate,
+        torque: c.torque,
+        driver: c.driver,
+    })
 }
 
 /// `S0` (kg³ m⁹) of a spatial scenario.
@@ -86,11 +159,22 @@ pub fn spatial(
     model: &RobotModel<6>,
     path: &SpatialLine,
     h_norm: f64,
-) -> Result<f64, String> {
+) -> Result<Resolved, String> {
+    if l.tau_max.is_some() {
+        return Err(
+            "limits.tau_max: torque limits are handled for planar robots only (no spatial rule yet)"
+                .into(),
+        );
+    }
     let v = path.twist(0.5 * path.t_f());
-    let s0 = s0_for_rates_spatial(model, v.norm(), h_norm, &per_joint(l)?)
+    let (s0, joint) = s0_for_rates_spatial_binding(model, v.norm(), h_norm, &per_joint(l)?)
         .map_err(|e| format!("s0 = \"auto\": {e}"))?;
-    signed(l, s0)
+    Ok(Resolved {
+        s0: signed(l, s0)?,
+        rate: s0,
+        torque: None,
+        driver: Driver::Rate(joint),
+    })
 }
 
 /// The `S0` of a scenario whose `s0` is `"auto"`, for its loaded robot.
@@ -98,6 +182,15 @@ pub fn spatial(
 /// # Errors
 /// [`PlanCliError::Invalid`] naming the key.
 pub fn resolve(sc: &PlanScenario, model: &LoadedModel) -> Result<f64, PlanCliError> {
+    resolve_parts(sc, model).map(|r| r.s0)
+}
+
+/// [`resolve`] with the parts: the rate and torque margins and the
+/// binding limit.
+///
+/// # Errors
+/// [`PlanCliError::Invalid`] naming the key.
+pub fn resolve_parts(sc: &PlanScenario, model: &LoadedModel) -> Result<Resolved, PlanCliError> {
     let bad = |m: String| PlanCliError::Invalid(m);
     let l = sc
         .limits
