@@ -142,19 +142,19 @@ fn reduced_inertia(model: &PlanarModel, ev: &PlanarEvaluation<3>) -> Mat3 {
     let dc = &kin.dc_dq;
     let m = model.model();
     let mut hm = dc.transpose() * dc * m.base().mass();
-    for (k, link) in m.links().iter().enumerate() {
-        let mut jp = Mat3::zeros();
+    let bodies = m
+        .links()
+        .iter()
+        .zip(kin.rot_link_base.iter().zip(kin.rho_link_base.iter()));
+    for (k, (link, (rk, rho))) in bodies.enumerate() {
+        let mut jp = -dc;
         let mut jw = Mat3::zeros();
-        for j in 0..3 {
-            let mut col = -dc.column(j);
-            if j <= k {
-                let axis = kin.axis_base[j];
-                col += axis.cross(&(kin.rho_link_base[k] - kin.o_joint_base[j]));
-                jw.set_column(j, &axis);
-            }
+        let axes = kin.axis_base.iter().zip(kin.o_joint_base.iter());
+        for (j, (axis, o)) in axes.enumerate().take(k + 1) {
+            let col = jp.column(j) + axis.cross(&(rho - o));
             jp.set_column(j, &col);
+            jw.set_column(j, axis);
         }
-        let rk = kin.rot_link_base[k];
         let i_base = rk * link.inertia() * rk.transpose();
         hm += jp.transpose() * jp * link.mass() + jw.transpose() * i_base * jw;
     }
@@ -231,19 +231,25 @@ impl PlanarReduced {
         let mut da = Mat3::zeros();
         let mut du = Mat3::zeros();
         let mut dd_zz = Vec3::zeros();
-        for k in 0..3 {
+        let slots = dh_star
+            .iter_mut()
+            .zip(djstar.iter_mut())
+            .zip(dd_zz.iter_mut());
+        for (k, ((dh, dj), dz)) in slots.enumerate() {
             let mut qp = *q;
             let mut qm = *q;
-            qp[k] += FD_STEP;
-            qm[k] -= FD_STEP;
+            if let (Some(a), Some(b)) = (qp.get_mut(k), qm.get_mut(k)) {
+                *a += FD_STEP;
+                *b -= FD_STEP;
+            }
             let p = snapshot(ev, model, &qp)?;
             let m = snapshot(ev, model, &qm)?;
             let inv = 0.5 / FD_STEP;
-            dh_star[k] = (p.h_star - m.h_star) * inv;
-            djstar[k] = (p.jstar - m.jstar) * inv;
+            *dh = (p.h_star - m.h_star) * inv;
+            *dj = (p.jstar - m.jstar) * inv;
             da.set_column(k, &((p.a - m.a) * inv));
             du.set_column(k, &((p.u - m.u) * inv));
-            dd_zz[k] = (p.d_zz - m.d_zz) * inv;
+            *dz = (p.d_zz - m.d_zz) * inv;
         }
         let c = snapshot(ev, model, q)?;
         let nm = adjugate(&c.jstar) * c.d_zz;
@@ -266,7 +272,8 @@ impl PlanarReduced {
     /// `sym C_j` of the module doc.
     fn christoffel(&self, j: usize) -> Mat3 {
         let c = Mat3::from_fn(|k, l| {
-            self.dh_star[k][(j, l)] - 0.5 * self.dh_star.get(j).map_or(0.0, |d| d[(k, l)])
+            let at = |i: usize, r: usize, c: usize| self.dh_star.get(i).map_or(0.0, |d| d[(r, c)]);
+            at(k, j, l) - 0.5 * at(j, k, l)
         });
         (c + c.transpose()) * 0.5
     }
@@ -282,7 +289,8 @@ impl PlanarReduced {
         let qd = Vec3::from(*q_dot);
         let tau = self.h_star * Vec3::from(*q_ddot) + self.gyro() * qd * h_z
             - self.dd_zz * (h_z * h_z / (2.0 * self.d_zz * self.d_zz));
-        core::array::from_fn(|j| tau[j] + qd.dot(&(self.christoffel(j) * qd)))
+        let t = tau + Vec3::from_fn(|j, _| qd.dot(&(self.christoffel(j) * qd)));
+        [t.x, t.y, t.z]
     }
 
     /// `q_ddot` (rad/s²) of the resolved motion with rates `q_dot`, the twist
@@ -302,11 +310,11 @@ impl PlanarReduced {
         let th0_dot = (h_z - self.dq_z.dot(&qd)) / self.d_zz;
         let omega_w = Vec3::new(-w[1], w[0], 0.0);
         let mut r = Vec3::from(*a_b) - omega_w * th0_dot - self.du * qd * h_z;
-        for (k, dj) in self.djstar.iter().enumerate() {
-            r -= dj * qd * qd[k];
+        for (dj, qk) in self.djstar.iter().zip(qd.iter()) {
+            r -= dj * qd * *qk;
         }
         let x = self.nm * r / self.s;
-        Some([x[0], x[1], x[2]])
+        Some([x.x, x.y, x.z])
     }
 
     /// `[c_j0, c_j1, c_j2, c_j3]` for `j = 0, 1, 2` (module doc) for twists
@@ -319,16 +327,18 @@ impl PlanarReduced {
         let w = self.gyro();
         let dq = self.dq_z.norm();
         let du = self.du.norm();
-        core::array::from_fn(|j| {
+        let mut out = [[0.0; 4]; 3];
+        for (j, (c, ddz)) in out.iter_mut().zip(self.dd_zz.iter()).enumerate() {
             let beta = hn.row(j).norm();
             let gamma = self.christoffel(j).norm();
-            [
-                h * h * libm::fabs(self.dd_zz[j]) / (2.0 * self.d_zz * self.d_zz),
+            *c = [
+                h * h * libm::fabs(*ddz) / (2.0 * self.d_zz * self.d_zz),
                 beta * (a_peak + v_peak * h / self.d_zz) + h * w.row(j).norm() * n1,
                 beta * n1 * (v_peak * dq / self.d_zz + h * du) + gamma * n1 * n1,
                 beta * kappa * n1 * n1,
-            ]
-        })
+            ];
+        }
+        out
     }
 }
 
@@ -423,7 +433,11 @@ pub fn s0_for_torques_planar_grid(
     let mut ev = PlanarEvaluation::<3>::new();
     let (g_max, allowance, spacing) = grid_sup::<12>(cells, |q| {
         let c = PlanarReduced::at(&mut ev, model, q)?.coefficients(v_peak, a_peak, h_z);
-        Ok(core::array::from_fn(|i| c[i / 4][i % 4]))
+        let mut flat = [0.0; 12];
+        for (f, v) in flat.iter_mut().zip(c.iter().flatten()) {
+            *f = *v;
+        }
+        Ok(flat)
     })?;
     let mut out = GridS0 {
         s0: 0.0,
@@ -432,10 +446,14 @@ pub fn s0_for_torques_planar_grid(
         spacing,
         joint: 0,
     };
-    for (j, tau) in limits.tau_max.iter().enumerate() {
-        let raw: [f64; 4] = core::array::from_fn(|p| g_max[4 * j + p]);
-        let padded: [f64; 4] =
-            core::array::from_fn(|p| raw[p] + GRID_SAFETY * allowance[4 * j + p]);
+    let per_joint = g_max.chunks_exact(4).zip(allowance.chunks_exact(4));
+    for (j, ((gm, al), tau)) in per_joint.zip(limits.tau_max.iter()).enumerate() {
+        let mut raw = [0.0; 4];
+        let mut padded = [0.0; 4];
+        for ((r, p), (g, a)) in raw.iter_mut().zip(padded.iter_mut()).zip(gm.iter().zip(al)) {
+            *r = *g;
+            *p = g + GRID_SAFETY * a;
+        }
         let s_j = smallest_margin(&padded, *tau, j)?;
         out.grid_max = out.grid_max.max(smallest_margin(&raw, *tau, j)?);
         if s_j > out.s0 {
@@ -462,8 +480,15 @@ pub fn planar_accel_peak(path: &PlanarPath, samples: u32) -> f64 {
         let t = (t_f * f64::from(i) / f64::from(n)).clamp(dt, t_f - dt);
         let p = path.twist(t + dt);
         let m = path.twist(t - dt);
-        let a: [f64; 3] = core::array::from_fn(|k| (p[k] - m[k]) / (2.0 * dt));
-        let norm = libm::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+        let sq: f64 = p
+            .iter()
+            .zip(m.iter())
+            .map(|(x, y)| {
+                let a = (x - y) / (2.0 * dt);
+                a * a
+            })
+            .sum();
+        let norm = libm::sqrt(sq);
         peak = peak.max(norm);
         if let Some(q) = prev {
             jump = jump.max(libm::fabs(norm - q));
