@@ -70,7 +70,7 @@
 //! exactly, and the curve factor is sampled at `n + 1` uniform path
 //! parameters; the peak is inflated by the largest change between
 //! neighbouring samples (a first-order allowance for the peak falling
-//! between samples, not a proof). Joint-torque limits are not handled.
+//! between samples, not a proof). Joint-torque limits: [`torque`].
 //!
 //! # The tight planar rule (sampled, not proven)
 //!
