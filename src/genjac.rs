@@ -59,11 +59,12 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::frames::{Mat3, Vec3};
+use crate::frames::{Attitude, Mat3, Vec3};
 use crate::kinematics::Kinematics;
 use crate::linalg;
 use crate::model::{PlanarModel, RobotModel};
 use crate::momentum::system_inertia;
+use crate::planar_kinematics::{PlanarKinematics, Vec2};
 use crate::task::{Task, TaskError};
 
 /// 6 x N matrix (twist rows `[vx vy vz wx wy wz]`).
@@ -579,17 +580,25 @@ impl Evaluation<6> {
     }
 }
 
-/// The planar quantities of a [`PlanarModel`] configuration.
+/// The planar quantities of a [`PlanarModel`] configuration, computed in
+/// two dimensions ([`crate::planar_kinematics`]): `D_zz`, `Dq_z`, the
+/// planar `J*p` (rows `[vx vy wz]`), the task's rows `J*p_t`, their
+/// factorisation (LU when square, `Q R` when redundant) and the measures.
+/// The spatial [`Evaluation`] of the same configuration is not kept; it is
+/// computed on demand by [`PlanarEvaluation::spatial`].
 #[derive(Clone, Copy, Debug)]
 pub struct PlanarEvaluation<const N: usize = 3> {
-    inner: Evaluation<N>,
-    d_zz: f64,
+    q: [f64; N],
+    kin: PlanarKinematics<N>,
     dq_z: SMatrix<f64, 1, N>,
     jstar: SMatrix<f64, 3, N>,
     /// The planar task, if any.
     task: Option<Task>,
     /// `J*p_t`: the task's rows of the planar `J*` (first `m` rows).
     jstar_t: SMatrix<f64, 3, N>,
+    /// LU factorisation of the square `J*p_t` (N = m) in the leading block
+    /// of a 3 x 3 identity, else unused.
+    jstar_lu: linalg::Lu<3>,
     /// `J*p_t^T = Q R` when the arm is redundant (N > m), else unused.
     jstar_lq: linalg::Lq<N>,
     meas: Measures,
@@ -643,12 +652,13 @@ impl<const N: usize> PlanarEvaluation<N> {
 
     fn without_task() -> Self {
         PlanarEvaluation {
-            inner: Evaluation::without_task(),
-            d_zz: 0.0,
+            q: [0.0; N],
+            kin: PlanarKinematics::default(),
             dq_z: SMatrix::zeros(),
             jstar: SMatrix::zeros(),
             task: None,
             jstar_t: SMatrix::zeros(),
+            jstar_lu: linalg::Lu::new(&SMatrix::zeros()),
             jstar_lq: linalg::Lq::new(&[[0.0; N]; linalg::LQ_ROWS], 0),
             meas: ZERO_MEASURES,
         }
@@ -664,22 +674,24 @@ impl<const N: usize> PlanarEvaluation<N> {
         self.task.is_some_and(|t| t.is_redundant(N))
     }
 
-    /// Evaluates configuration `q` (rad). `Ok` means `D_zz`, `Dq_z`, the
-    /// planar `J*` and, with a task, `J*p_t`, its determinant (or redundant
-    /// volume) and `S_planar` are finite (and the spatial quantities
-    /// underneath, as [`Evaluation::update`]). On error the planar `J*` and
-    /// the measures are zeroed, so `measures` then reads `S = 0` (the
-    /// conservative value) and the resolved rates report a singular
-    /// Jacobian.
+    /// Evaluates configuration `q` (rad). `Ok` means `D_zz > 0`, `Dq_z`,
+    /// the planar `J*` and, with a task, `J*p_t`, its determinant (or
+    /// redundant volume) and `S_planar` are finite. On error the planar
+    /// `J*`, its factorisations and the measures are zeroed, so `measures`
+    /// then reads `S = 0` (the conservative value) and the resolved rates
+    /// report a singular Jacobian.
     ///
     /// # Errors
-    /// As [`Evaluation::update`].
+    /// [`EvalError::NonFiniteJoint`]; [`EvalError::SingularInertia`] when
+    /// `D_zz` is not a positive number (overflowing magnitudes);
+    /// [`EvalError::NonFiniteResult`].
     #[cfg_attr(feature = "no-panic", no_panic::no_panic)]
     pub fn update(&mut self, model: &PlanarModel<N>, q: &[f64; N]) -> Result<(), EvalError> {
         let r = self.evaluate(model, q);
         if r.is_err() {
             self.jstar = SMatrix::zeros();
             self.jstar_t = SMatrix::zeros();
+            self.jstar_lu = linalg::Lu::new(&SMatrix::zeros());
             self.jstar_lq = linalg::Lq::new(&[[0.0; N]; linalg::LQ_ROWS], 0);
             self.meas = ZERO_MEASURES;
         }
@@ -687,45 +699,62 @@ impl<const N: usize> PlanarEvaluation<N> {
     }
 
     fn evaluate(&mut self, model: &PlanarModel<N>, q: &[f64; N]) -> Result<(), EvalError> {
-        self.inner.update(model.model(), q)?;
-        let e = &self.inner;
-        self.d_zz = e.d.m33;
-        if !self.d_zz.is_finite() || self.d_zz <= 0.0 {
+        for (i, v) in q.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(EvalError::NonFiniteJoint(
+                    u8::try_from(i).unwrap_or(u8::MAX),
+                ));
+            }
+        }
+        self.kin.update(model, q);
+        let k = &self.kin;
+        let d_zz = k.d_zz;
+        if !(d_zz.is_finite() && d_zz > 0.0) {
             return Err(EvalError::SingularInertia);
         }
-        self.dq_z = e.dq.fixed_rows::<1>(2).into_owned();
-        let pe = e.kin.p_e;
-        let j11p = Vec3::new(-pe.y, pe.x, 1.0);
-        // Rows [vx vy wz] of J12.
-        let mut j12p = SMatrix::<f64, 3, N>::zeros();
-        j12p.fixed_rows_mut::<2>(0)
-            .copy_from(&e.j12.fixed_rows::<2>(0));
-        j12p.fixed_rows_mut::<1>(2)
-            .copy_from(&e.j12.fixed_rows::<1>(5));
-        self.jstar = j12p - j11p * (self.dq_z / self.d_zz);
-        if !all_finite(&self.jstar) {
+        // J*p = J12p - J11p Dq_z / D_zz, J11p = [perp(p_E); 1], column by
+        // column: [dp_E/dq_j - perp(p_E) x_j; s_j - x_j], x_j = Dq_z[j] / D_zz.
+        let inv_d = 1.0 / d_zz;
+        let (px, py) = (k.p_e.x, k.p_e.y);
+        let mut finite = 0.0;
+        let columns = self.jstar.column_iter_mut().zip(self.dq_z.iter_mut());
+        let sources = k.dpe_dq.iter().zip(k.dq_z.iter().zip(k.axis_sign.iter()));
+        for ((mut col, dq_out), (dpe, (&dq, &s))) in columns.zip(sources) {
+            let x = dq * inv_d;
+            let j = [dpe.x + py * x, dpe.y - px * x, s - x];
+            // `v * 0` is 0 for a finite v, NaN otherwise.
+            finite += (j[0] + j[1] + j[2] + dq) * 0.0;
+            col.copy_from_slice(&j);
+            *dq_out = dq;
+        }
+        if finite != 0.0 {
             return Err(EvalError::NonFiniteResult);
         }
+        self.q = *q;
         let Some(task) = self.task else {
             return Ok(());
         };
         let m = task.dim();
-        let rows = task.rows();
-        self.jstar_t = select_rows(&self.jstar, |r| {
-            rows.get(r).and_then(|row| row.planar_index())
-        });
+        self.jstar_t = if m == 3 && task == Task::PLANAR_POSE {
+            self.jstar
+        } else {
+            let rows = task.rows();
+            select_rows(&self.jstar, |r| {
+                rows.get(r).and_then(|row| row.planar_index())
+            })
+        };
         let det_jstar = if m == N {
-            // At most 3 x 3: nalgebra's closed-form determinant of the
-            // block padded with the identity.
-            linalg::leading_in_identity::<3, N, 3>(&self.jstar_t, m).determinant()
+            self.jstar_lu =
+                linalg::Lu::new_leading(&linalg::leading_in_identity(&self.jstar_t, m), m);
+            self.jstar_lu.det()
         } else {
             self.jstar_lq = linalg::Lq::new(&rows_of(&self.jstar_t), m);
             self.jstar_lq.volume()
         };
         let meas = Measures {
-            s: self.d_zz * det_jstar,
+            s: d_zz * det_jstar,
             det_jstar,
-            det_d: self.d_zz,
+            det_d: d_zz,
         };
         if !(meas.s.is_finite() && det_jstar.is_finite()) {
             return Err(EvalError::NonFiniteResult);
@@ -734,17 +763,74 @@ impl<const N: usize> PlanarEvaluation<N> {
         Ok(())
     }
 
-    /// The spatial evaluation underneath (base coordinates, no task).
-    pub fn spatial(&self) -> &Evaluation<N> {
-        &self.inner
+    /// The spatial evaluation (no task, base coordinates) of the
+    /// configuration of the last successful [`PlanarEvaluation::update`]
+    /// (zero angles before the first one), computed now from `model`,
+    /// which must be the model of that update. It costs a full spatial
+    /// evaluation: the planar quantities do not need it.
+    ///
+    /// # Errors
+    /// As [`Evaluation::update`].
+    pub fn spatial(&self, model: &PlanarModel<N>) -> Result<Evaluation<N>, EvalError> {
+        let mut e = Evaluation::without_task();
+        e.update(model.model(), &self.q)?;
+        Ok(e)
+    }
+    /// The inertial `z` component of the angular momentum `h = R0 (D
+    /// omega0_body + Dq q_dot)` (N m s) at the configuration of the last
+    /// successful update, for base attitude `base`.
+    ///
+    /// A planar model has `D_xz = D_yz = 0` and `Dq_x = Dq_y = 0`, so `h_z
+    /// = R0_zz (D_zz w_z + Dq_z q_dot)` when `omega0_body` has no `x`, `y`
+    /// part or `base` is a turn about `z` (`R0_zx = R0_zy = 0`): the
+    /// planar terms alone, to rounding. Otherwise (a tilted base turning
+    /// about a tilted axis) the in-plane block of `D` enters, and the value
+    /// comes from the spatial evaluation of `model` ([`Self::spatial`]);
+    /// NaN when that fails.
+    pub fn momentum_z(
+        &self,
+        model: &PlanarModel<N>,
+        base: &Attitude,
+        qdot: &[f64; N],
+        omega0_body: &Vec3,
+    ) -> f64 {
+        let r0 = base.rotation();
+        let w = omega0_body;
+        if (w.x == 0.0 && w.y == 0.0) || (r0.m31 == 0.0 && r0.m32 == 0.0) {
+            let dq: f64 = self.dq_z.iter().zip(qdot.iter()).map(|(a, b)| a * b).sum();
+            return r0.m33 * (self.kin.d_zz * w.z + dq);
+        }
+        match self.spatial(model) {
+            Ok(e) => {
+                let h_base = e.d() * w + e.dq() * SVector::<f64, N>::from(*qdot);
+                (r0 * h_base).z
+            }
+            Err(_) => f64::NAN,
+        }
+    }
+    /// Joint angles of the last successful update (rad).
+    pub fn q(&self) -> &[f64; N] {
+        &self.q
+    }
+    /// The 2-D kinematics and momentum terms of the configuration.
+    pub fn kinematics(&self) -> &PlanarKinematics<N> {
+        &self.kin
     }
     /// `D_zz` (kg m²), the planar system inertia about z.
     pub fn d_zz(&self) -> f64 {
-        self.d_zz
+        self.kin.d_zz
     }
     /// `Dq` row z (kg m²/rad).
     pub fn dq_z(&self) -> &SMatrix<f64, 1, N> {
         &self.dq_z
+    }
+    /// End-effector point from the system CM, base coordinates (m).
+    pub fn p_e_base(&self) -> &Vec2 {
+        &self.kin.p_e
+    }
+    /// `s_k = ±1`: joint k turns about `s_k e_z` (base coordinates).
+    pub fn axis_sign(&self) -> &[f64; N] {
+        &self.kin.axis_sign
     }
     /// Planar `J*` (rows `[vx vy wz]`, base frame).
     pub fn jstar_base(&self) -> &SMatrix<f64, 3, N> {
@@ -761,15 +847,13 @@ impl<const N: usize> PlanarEvaluation<N> {
         &self.jstar_lq
     }
     /// Joint rates `x` with `J*p_t x = b` (`b`: the task's rows in task
-    /// order): exact when square, minimum-norm when redundant. `None`
-    /// without a task, at a singularity or for a non-finite `b`.
+    /// order): exact when square (the LU of the last update), minimum-norm
+    /// when redundant. `None` without a task, at a singularity or for a
+    /// non-finite `b`.
     pub fn solve_task(&self, b: &[f64; 3]) -> Option<[f64; N]> {
         let task = self.task?;
-        let m = task.dim();
-        if m == N {
-            let lu =
-                linalg::Lu::<3>::new_leading(&linalg::leading_in_identity(&self.jstar_t, m), m);
-            let x = lu.solve(&SVector::from(*b))?;
+        if task.dim() == N {
+            let x = self.jstar_lu.solve(&SVector::from(*b))?;
             Some(core::array::from_fn(|i| x.get(i).copied().unwrap_or(0.0)))
         } else {
             let b6 = core::array::from_fn(|i| b.get(i).copied().unwrap_or(0.0));
@@ -790,7 +874,12 @@ impl<const N: usize> PlanarEvaluation<N> {
     pub fn measures(&self) -> Measures {
         self.meas
     }
-    /// Smallest singular value of `J*p_t` (0 without a task).
+    /// Smallest singular value of `J*p_t` (0 without a task): in closed
+    /// form ([`linalg::sigma_min_small`]) from `J*p_t` itself when square,
+    /// from the triangular factor of `J*p_t^T` (same singular values) when
+    /// redundant; the Jacobi sweeps of [`linalg::singular_values`] where
+    /// the 3 x 3 closed form gives no certificate (clustered smallest
+    /// singular values).
     ///
     /// # Errors
     /// [`EvalError::NotConverged`].
@@ -800,23 +889,27 @@ impl<const N: usize> PlanarEvaluation<N> {
             return Ok(0.0);
         };
         let m = task.dim();
-        if m == N {
-            // Square: the Jacobi sweeps on J*p_t itself (zero rows below m
-            // change nothing).
-            let sv = linalg::singular_values(&self.jstar_t).ok_or(EvalError::NotConverged)?;
-            return Ok(sv.get(m.saturating_sub(1)).copied().unwrap_or(0.0));
+        // The leading m x m block (zeros elsewhere): J*p_t when square, R
+        // when redundant.
+        let r = self.jstar_lq.r();
+        let block = SMatrix::<f64, 3, 3>::from_fn(|i, j| {
+            let v = if m == N {
+                self.jstar_t.get((i, j))
+            } else {
+                r.get((i, j))
+            };
+            v.copied().unwrap_or(0.0)
+        });
+        if let Some(s) = linalg::sigma_min_small(&block, m) {
+            return Ok(s);
         }
-        let lq = linalg::Lq::new(&rows_of(&self.jstar_t), m);
-        smallest_of_r(&lq.r(), m)
+        let sv = linalg::singular_values(&block).ok_or(EvalError::NotConverged)?;
+        Ok(sv.get(m.saturating_sub(1)).copied().unwrap_or(0.0))
     }
     /// End-effector position `[x, y]` from the system CM and end-link angle
     /// (rad) in base coordinates.
     pub fn ee_pose_base(&self) -> [f64; 3] {
-        let k = &self.inner.kin;
-        [
-            k.p_e.x,
-            k.p_e.y,
-            libm::atan2(k.rot_e_base.m21, k.rot_e_base.m11),
-        ]
+        let k = &self.kin;
+        [k.p_e.x, k.p_e.y, libm::atan2(k.u_e.y, k.u_e.x)]
     }
 }

@@ -173,8 +173,8 @@ impl PlanarIk {
         };
         let mut ev = PlanarEvaluation::<N>::empty();
         ev.update(model, &[0.0; N])?;
-        let k = ev.spatial().kinematics();
-        let axis_sign = |i: usize| k.axis_base.get(i).map_or(1.0, |a| sign(a.z));
+        let signs = *ev.axis_sign();
+        let axis_sign = |i: usize| signs.get(i).copied().unwrap_or(1.0);
         let sigma = [axis_sign(0), axis_sign(1), axis_sign(2)];
         let p0 = ev.ee_pose_base();
         let alpha0 = p0[2];
@@ -325,14 +325,6 @@ impl PlanarIk {
             wrap_pi(s2 * beta),
             wrap_pi(s3 * (phi3 - phi2)),
         ])
-    }
-}
-
-fn sign(v: f64) -> f64 {
-    if v < 0.0 {
-        -1.0
-    } else {
-        1.0
     }
 }
 

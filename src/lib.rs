@@ -33,6 +33,7 @@
 //! * [`linalg`]: small bounded, panic-free linear algebra.
 //! * [`robots`]: the two example systems, built in code.
 //! * [`path`]: prescribed end-effector paths and the quintic time law.
+//! * [`planar_kinematics`]: the planar arm in two dimensions (positions, `D_zz`, `Dq_z`, `dp_E/dq`).
 //! * [`ik`]: initial configuration for a given base attitude (planar closed form, spatial Newton).
 //! * [`planner`]: feasible initial attitudes, planar exact (two algorithms) and spatial mapped.
 //! * [`integrate`]: the adaptive Dormand–Prince stepper with singularity and path-consistency checks.
@@ -63,6 +64,7 @@ pub mod model;
 pub mod momentum;
 pub mod motion;
 pub mod path;
+pub mod planar_kinematics;
 pub mod planner;
 pub mod reorient;
 pub mod robots;

@@ -434,7 +434,7 @@ pub fn planar_rate_numerators(
     ev.update(model, q).map_err(|_| LimitsError::Evaluation)?;
     let js = ev.jstar_base();
     let c: [crate::Vec3; 3] = core::array::from_fn(|k| js.column(k).into_owned());
-    let pe = ev.spatial().p_e_base();
+    let pe = ev.p_e_base();
     let e = crate::Vec3::new(-pe.y, pe.x, 1.0);
     let d_zz = ev.d_zz();
     let a = [c[1].cross(&c[2]), c[2].cross(&c[0]), c[0].cross(&c[1])];

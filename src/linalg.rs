@@ -561,6 +561,128 @@ pub fn sigma_min_certified<const M: usize>(lu: &Lu<M>) -> Option<f64> {
     None
 }
 
+/// Newton steps of [`sigma_min_small`] on the 3 x 3 characteristic
+/// polynomial before it gives up.
+pub const SIGMA3_MAX_STEPS: usize = 12;
+
+/// Relative width of the bracket `[lambda, lambda (1 + SIGMA3_REL_TOL)]` of
+/// the smallest eigenvalue of `A^T A` certified by [`sigma_min_small`]
+/// for a 3 x 3 `A` (the singular value is then within half of it).
+pub const SIGMA3_REL_TOL: f64 = 1e-12;
+
+/// Smallest singular value of the leading `m x m` block of `a` (`m` in
+/// `1..=3`; 0 for `m = 0`) in closed form, or `None` when the 3 x 3 case
+/// gives no certificate or an entry is not finite (callers then use
+/// [`singular_values`]). The block is first divided by its largest
+/// |entry| (nothing below overflows) and the result multiplied back.
+///
+/// * `m = 1`: `|a_00|`.
+/// * `m = 2`, `A = [[a, b], [c, d]]`: `sigma_1 = hypot((a+d)/2, (c-b)/2) +
+///   hypot((a-d)/2, (c+b)/2)` and `sigma_2 = |ad - bc| / sigma_1`, always
+///   given.
+/// * `m = 3`: the eigenvalues `lambda_i = sigma_i²` of `A^T A` are the
+///   roots of `p(l) = l³ - c2 l² + c1 l - c0` with `c2 = |A|_F²`, `c1` the
+///   sum of the squared 2 x 2 minors of `A` and `c0 = det(A)²`, all taken
+///   from the entries and minors directly (not from `A^T A`).
+///   `c0 / c1 = lambda_3 / (1 + lambda_3/lambda_2 + lambda_3/lambda_1)`
+///   is a lower bound of the smallest root; on `[0, lambda_3]` `p` is
+///   increasing and concave (`lambda_3 <= c2 / 3`), so Newton's steps from
+///   there rise monotonically to `lambda_3`, quadratically for a simple
+///   root. At most [`SIGMA3_MAX_STEPS`] steps; the result `l` is certified
+///   when, with `lo, hi = l (1 ∓ SIGMA3_REL_TOL / 2)`, `lo <= c2/3`,
+///   `p'(lo) > 0` and `p(lo) <= 0 < p(hi)` (then `p < 0` on `[0, lo)` and
+///   the smallest root lies in `(lo, hi]`), and returned as `sqrt(l)`:
+///   within relative `SIGMA3_REL_TOL / 2` of the smallest singular value
+///   of the matrix whose minors are as computed.
+///   Clustered smallest singular values (a near double root) converge
+///   too slowly and give `None`.
+///
+/// Rounding: `det A` and the minors are accurate to a few `eps` times
+/// `|A| |minor|`, so the value is accurate to a few `eps` times the largest
+/// singular value in absolute terms near a rank loss (as a backward stable
+/// SVD), and to about `1e-12` relative elsewhere (asserted against
+/// nalgebra's SVD in the tests).
+pub fn sigma_min_small(a: &SMatrix<f64, 3, 3>, m: usize) -> Option<f64> {
+    let entry = |r: usize, c: usize| {
+        if r < m && c < m {
+            a.get((r, c)).copied().unwrap_or(0.0)
+        } else {
+            0.0
+        }
+    };
+    let scale = (0..3)
+        .flat_map(|r| (0..3).map(move |c| (r, c)))
+        .fold(0.0_f64, |s, (r, c)| s.max(entry(r, c).abs()));
+    if !scale.is_finite() {
+        return None;
+    }
+    if scale == 0.0 || m == 0 {
+        return Some(0.0);
+    }
+    let inv = 1.0 / scale;
+    let b = |r: usize, c: usize| entry(r, c) * inv;
+    let unit = match m {
+        1 => b(0, 0).abs(),
+        2 => {
+            let (a, bb, c, d) = (b(0, 0), b(0, 1), b(1, 0), b(1, 1));
+            let q = libm::sqrt(0.25 * ((a + d) * (a + d) + (c - bb) * (c - bb)));
+            let r = libm::sqrt(0.25 * ((a - d) * (a - d) + (c + bb) * (c + bb)));
+            // q + r >= the largest |entry| = 1 here
+            (a * d - bb * c).abs() / (q + r)
+        }
+        _ => smallest_root_3x3(&[
+            [b(0, 0), b(0, 1), b(0, 2)],
+            [b(1, 0), b(1, 1), b(1, 2)],
+            [b(2, 0), b(2, 1), b(2, 2)],
+        ])?,
+    };
+    Some(unit * scale)
+}
+
+/// The 3 x 3 case of [`sigma_min_small`] for a matrix given by rows with
+/// entries of magnitude at most 1.
+fn smallest_root_3x3(a: &[[f64; 3]; 3]) -> Option<f64> {
+    let [[a00, a01, a02], [a10, a11, a12], [a20, a21, a22]] = *a;
+    // The nine 2 x 2 minors: m_ij leaves out row i and column j.
+    let m00 = a11 * a22 - a12 * a21;
+    let m01 = a10 * a22 - a12 * a20;
+    let m02 = a10 * a21 - a11 * a20;
+    let m10 = a01 * a22 - a02 * a21;
+    let m11 = a00 * a22 - a02 * a20;
+    let m12 = a00 * a21 - a01 * a20;
+    let m20 = a01 * a12 - a02 * a11;
+    let m21 = a00 * a12 - a02 * a10;
+    let m22 = a00 * a11 - a01 * a10;
+    let det = a00 * m00 - a01 * m01 + a02 * m02;
+    if det == 0.0 {
+        return Some(0.0);
+    }
+    let sq = |v: [f64; 9]| v.iter().map(|x| x * x).sum::<f64>();
+    let c0 = det * det;
+    let c1 = sq([m00, m01, m02, m10, m11, m12, m20, m21, m22]);
+    let c2 = sq([a00, a01, a02, a10, a11, a12, a20, a21, a22]);
+    let p = |l: f64| ((l - c2) * l + c1) * l - c0;
+    let dp = |l: f64| (3.0 * l - 2.0 * c2) * l + c1;
+    let mut l = c0 / c1;
+    for _ in 0..SIGMA3_MAX_STEPS {
+        let (pl, dpl) = (p(l), dp(l));
+        if !(dpl > 0.0 && l.is_finite()) {
+            return None;
+        }
+        let step = -pl / dpl;
+        if step.abs() <= 0.1 * SIGMA3_REL_TOL * l {
+            // Converged (a step at rounding level, of either sign): certify
+            // the bracket around l.
+            let lo = l * (1.0 - 0.5 * SIGMA3_REL_TOL);
+            let hi = l * (1.0 + 0.5 * SIGMA3_REL_TOL);
+            let certified = lo <= c2 / 3.0 && dp(lo) > 0.0 && p(lo) <= 0.0 && p(hi) > 0.0;
+            return certified.then(|| libm::sqrt(l));
+        }
+        l += step;
+    }
+    None
+}
+
 /// `X^T X` of a square matrix held by rows (a sum of the rows' outer
 /// products).
 fn gram<const M: usize>(x: &[[f64; M]; M]) -> [[f64; M]; M] {

@@ -267,7 +267,7 @@ pub fn planar_resolved_rates<const N: usize>(
     let [vx, vy, wz] = *twist_inertial;
     // R0^T applied to the linear part; angular z is unchanged.
     let v_base = SVector::<f64, 3>::new(c * vx + s * vy, -s * vx + c * vy, wz);
-    let pe = eval.spatial().p_e_base();
+    let pe = eval.p_e_base();
     let w_drift = h_z / eval.d_zz();
     let drift = SVector::<f64, 3>::new(-pe.y * w_drift, pe.x * w_drift, w_drift);
     let task = eval.task().ok_or(MotionError::NoTask)?;
@@ -321,7 +321,7 @@ pub fn planar_ee_twist<const N: usize>(
     qdot: &[f64; N],
 ) -> [f64; 3] {
     let qd = SVector::<f64, N>::from(*qdot);
-    let pe = eval.spatial().p_e_base();
+    let pe = eval.p_e_base();
     let w_drift = h_z / eval.d_zz();
     let drift = SVector::<f64, 3>::new(-pe.y * w_drift, pe.x * w_drift, w_drift);
     let vb = eval.jstar_base() * qd + drift;

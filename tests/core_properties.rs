@@ -268,7 +268,7 @@ fn planar_measure_is_the_spatial_rows_vx_vy_wz() {
     let mut e = PlanarEvaluation::new();
     for q in [[0.4, 1.2, -0.8], [-2.0, 0.3, 2.5], [1.0, -2.2, 0.1]] {
         e.update(&p, &q).unwrap();
-        let sp = e.spatial();
+        let sp = e.spatial(&p).unwrap();
         let j = sp.jstar_base();
         let jp = e.jstar_base();
         for c in 0..3 {
@@ -343,7 +343,7 @@ fn inertial_jacobians_agree_with_the_forward_twist() {
     let (theta0, hz, qd) = (0.7, 2.0, [0.2, -0.1, 0.3]);
     let tw = planar_ee_twist(&ep, theta0, hz, &qd);
     let w = hz / ep.d_zz();
-    let pe = ep.spatial().p_e_base();
+    let pe = ep.p_e_base();
     let drift = dsguard::frames::rot_z(theta0) * Vec3::new(-pe.y * w, pe.x * w, 0.0);
     let via = ep.jstar_inertial(theta0) * SMatrix::<f64, 3, 1>::from(qd);
     assert!((via[0] + drift.x - tw[0]).abs() < 1e-14);

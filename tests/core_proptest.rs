@@ -289,7 +289,8 @@ proptest! {
         // Planar J* = spatial rows {vx, vy, wz}; momentum and twist by FD.
         let q = [q1, q2, q3];
         e.update(&p, &q).unwrap();
-        let j = e.spatial().jstar_base();
+        let sp_eval = e.spatial(&p).unwrap();
+        let j = sp_eval.jstar_base();
         let jp = e.jstar_base();
         for c in 0..3 {
             prop_assert!((jp[(0, c)] - j[(0, c)]).abs() <= 1e-12 * (1.0 + j.norm()));
@@ -300,7 +301,7 @@ proptest! {
         let theta0 = d.u() * 3.0;
         let hz = d.u() * 20.0;
         let qdot = [d.u() * 0.5, d.u() * 0.5, d.u() * 0.5];
-        let w0 = base_rate(e.spatial(), &Vec3::new(0.0, 0.0, hz), &qdot);
+        let w0 = base_rate(&sp_eval, &Vec3::new(0.0, 0.0, hz), &qdot);
         prop_assert!(w0.x.abs() < 1e-12 && w0.y.abs() < 1e-12);
         let tw = planar_ee_twist(&e, theta0, hz, &qdot);
         let dt = FD_STEP;
@@ -320,7 +321,7 @@ proptest! {
         }
         // Attitude only enters through R0: the spatial twist at the same
         // attitude agrees with the planar one.
-        let sp = ee_twist(e.spatial(), &Attitude::from_rot_z(theta0), &Vec3::new(0.0, 0.0, hz), &qdot).unwrap();
+        let sp = ee_twist(&sp_eval, &Attitude::from_rot_z(theta0), &Vec3::new(0.0, 0.0, hz), &qdot).unwrap();
         prop_assert!((sp[0] - tw[0]).abs() < 1e-12 && (sp[1] - tw[1]).abs() < 1e-12 && (sp[5] - tw[2]).abs() < 1e-12);
     }
 }

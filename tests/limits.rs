@@ -55,7 +55,7 @@ fn planar_worst_ratio(
     let c0 = ev.solve_task(&[1.0, 0.0, 0.0])?;
     let c1 = ev.solve_task(&[0.0, 1.0, 0.0])?;
     let c2 = ev.solve_task(&[0.0, 0.0, 1.0])?;
-    let pe = ev.spatial().p_e_base();
+    let pe = ev.p_e_base();
     let w = h_z / ev.d_zz();
     let d = [-pe.y * w, pe.x * w, w];
     Some(worst_ratio(&[c0, c1, c2], &d, v_peak, v_max))
@@ -97,7 +97,7 @@ fn planar_rule_holds_and_reports_its_conservatism() {
             assert!(col_norm(js, k) <= b.column[k], "column {k}");
         }
         assert!(ev.d_zz() <= b.d_zz && ev.d_zz() >= b.lambda_min_d);
-        assert!(ev.spatial().p_e_base().norm() <= b.p_e);
+        assert!(ev.p_e_base().norm() <= b.p_e);
         let Some(r) = planar_worst_ratio(&ev, h_z, v_peak, &v_max) else {
             continue;
         };

@@ -306,8 +306,7 @@ impl<const N: usize> Arm<N> for PlanarArm<N> {
         })
     }
     fn momentum(&self, base: &Attitude, qdot: &[f64; N], w: &Vec3) -> Vec3 {
-        let h = momentum_of(self.eval.spatial(), base, qdot, w);
-        Vec3::new(0.0, 0.0, h.z)
+        Vec3::new(0.0, 0.0, self.eval.momentum_z(&self.model, base, qdot, w))
     }
     fn base_rate(&self, _base: &Attitude, h: &Vec3, qdot: &[f64; N]) -> Vec3 {
         let qd = nalgebra::SMatrix::<f64, N, 1>::from_column_slice(qdot);

@@ -1,0 +1,302 @@
+//! The 2-D planar evaluation (`dsguard::planar_kinematics`, used by
+//! `PlanarEvaluation::update`) against the spatial route it replaced: the
+//! rows `[vx vy wz]` of the spatial `Evaluation`'s `J*`, the `zz` entry of
+//! its `D` and the `z` row of its `Dq`, with `S` from nalgebra's
+//! determinant (square task) or SVD (redundant). Random planar robots with
+//! N = 2, 3, 4 joints, fixed joint rotations about z (a third of them
+//! composed with a half turn about x, which flips the frame's z), joint
+//! axes along +z or -z, random configurations in `[-pi, pi]^N`; every
+//! planar task that fits the joint count.
+//!
+//! Bounds (asserted; the largest values seen are printed with
+//! `--nocapture`):
+//! * `D_zz`: relative 1e-13;
+//! * `Dq_z`, each entry: 1e-13 `D_zz`;
+//! * `J*p`, each entry: 1e-13 times the largest |entry| of `J*p`;
+//! * `S` and `det J*p_t`: 1e-12 times Hadamard's bound (`D_zz` times the
+//!   product of the task rows' norms), the scale of the rounding of any
+//!   determinant; and relative 1e-11 where `|det|` is at least 1e-3 of
+//!   that bound (the well-conditioned configurations).
+//!
+//! Also: the smallest singular value of `J*p_t` against nalgebra's SVD, the
+//! spatial evaluation computed on demand, the planar momentum against the
+//! spatial one (level and tilted base), and the error semantics.
+
+use dsguard::frames::{rot_z, Attitude, Mat3, Vec3};
+use dsguard::model::PlanarModel;
+use dsguard::{EvalError, Evaluation, PlanarEvaluation, RobotModel, Task};
+use nalgebra::{DMatrix, SMatrix};
+
+/// Deterministic numbers in `[-1, 1)` (xorshift64).
+struct Rng(u64);
+
+impl Rng {
+    fn u(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+    fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (self.u() + 1.0) * 0.5 * (hi - lo)
+    }
+}
+
+/// A half turn about x: maps z to -z.
+fn flip() -> Mat3 {
+    Mat3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0)
+}
+
+/// A turn about z, composed with a half turn about x one time in three.
+fn planar_rotation(r: &mut Rng) -> Mat3 {
+    let turn = rot_z(r.u() * 3.2);
+    if r.u() < -1.0 / 3.0 {
+        turn * flip()
+    } else {
+        turn
+    }
+}
+
+/// A planar inertia (kg m²) in a frame whose z is the axis: principal
+/// moments from positive second moments, turned about z.
+fn planar_inertia(r: &mut Rng, lo: f64, hi: f64) -> Mat3 {
+    let (x, y, z) = (r.range(lo, hi), r.range(lo, hi), r.range(lo, hi));
+    let t = rot_z(r.u() * 3.2);
+    t * Mat3::from_diagonal(&Vec3::new(y + z, x + z, x + y)) * t.transpose()
+}
+
+fn random_planar<const N: usize>(r: &mut Rng) -> PlanarModel<N> {
+    let z0 = r.u() * 0.3;
+    let base_mass = r.range(50.0, 800.0);
+    let base = (
+        base_mass,
+        Vec3::new(r.u() * 0.3, r.u() * 0.3, z0),
+        planar_inertia(r, 0.02 * base_mass, 0.2 * base_mass),
+    );
+    let joints: [(Vec3, Mat3, Vec3); N] = core::array::from_fn(|k| {
+        let oz = if k == 0 { z0 } else { 0.0 };
+        let axis = if r.u() < 0.0 { -Vec3::z() } else { Vec3::z() };
+        (
+            Vec3::new(r.range(0.2, 1.5), r.u() * 0.5, oz),
+            planar_rotation(r),
+            axis,
+        )
+    });
+    let links: [(f64, Vec3, Mat3); N] = core::array::from_fn(|_| {
+        let m = r.range(1.0, 60.0);
+        (
+            m,
+            Vec3::new(r.range(0.05, 0.8), r.u() * 0.3, 0.0),
+            planar_inertia(r, 0.002 * m, 0.1 * m),
+        )
+    });
+    let ee = (
+        Vec3::new(r.range(0.1, 0.7), r.u() * 0.3, 0.0),
+        planar_rotation(r),
+    );
+    PlanarModel::try_new(RobotModel::try_from_parts(base, joints, links, ee).unwrap()).unwrap()
+}
+
+/// The planar tasks that fit `n` joints.
+fn tasks(n: usize) -> Vec<Task> {
+    let mut t = vec![Task::PLANAR_POSITION];
+    if n >= 3 {
+        t.push(Task::PLANAR_POSE);
+    }
+    t.push(Task::try_planar(&[dsguard::Row::Wz, dsguard::Row::Vx]).unwrap());
+    t
+}
+
+/// Worst values seen, for the report.
+#[derive(Default, Debug)]
+struct Worst {
+    d_zz: f64,
+    dq_z: f64,
+    jstar: f64,
+    s_hadamard: f64,
+    s_rel_well: f64,
+    sigma: f64,
+    configs: usize,
+}
+
+fn compare<const N: usize>(seed: u64, robots: usize, configs: usize, w: &mut Worst) {
+    let mut r = Rng(seed);
+    for _ in 0..robots {
+        let p = random_planar::<N>(&mut r);
+        for task in tasks(N) {
+            let mut e = PlanarEvaluation::<N>::with_task(task).unwrap();
+            for _ in 0..configs {
+                let q: [f64; N] = core::array::from_fn(|_| r.u() * core::f64::consts::PI);
+                e.update(&p, &q).unwrap();
+                let mut sp = Evaluation::<N>::without_task();
+                sp.update(p.model(), &q).unwrap();
+                check_one(&e, &sp, task, w);
+                w.configs += 1;
+            }
+        }
+    }
+}
+
+fn check_one<const N: usize>(
+    e: &PlanarEvaluation<N>,
+    sp: &Evaluation<N>,
+    task: Task,
+    w: &mut Worst,
+) {
+    let d_ref = sp.d()[(2, 2)];
+    let rel_d = (e.d_zz() - d_ref).abs() / d_ref;
+    assert!(rel_d <= 1e-13, "D_zz {} vs {d_ref}", e.d_zz());
+    w.d_zz = w.d_zz.max(rel_d);
+    for j in 0..N {
+        let dev = (e.dq_z()[j] - sp.dq()[(2, j)]).abs() / d_ref;
+        assert!(
+            dev <= 1e-13,
+            "Dq_z[{j}] {} vs {}",
+            e.dq_z()[j],
+            sp.dq()[(2, j)]
+        );
+        w.dq_z = w.dq_z.max(dev);
+    }
+    let js = sp.jstar_base();
+    let jp_ref = SMatrix::<f64, 3, N>::from_fn(|r, c| js[([0, 1, 5][r], c)]);
+    let scale = jp_ref.amax();
+    let dev = (e.jstar_base() - jp_ref).amax() / scale;
+    assert!(dev <= 1e-13, "J*p deviates by {dev:e} of its largest entry");
+    w.jstar = w.jstar.max(dev);
+    // The task's rows of the reference and its measure.
+    let m = task.dim();
+    let rows: Vec<usize> = task
+        .rows()
+        .iter()
+        .map(|r| r.planar_index().unwrap())
+        .collect();
+    let jt = DMatrix::<f64>::from_fn(m, N, |r, c| jp_ref[(rows[r], c)]);
+    let det_ref = if m == N {
+        jt.determinant()
+    } else {
+        jt.clone()
+            .svd(false, false)
+            .singular_values
+            .iter()
+            .product()
+    };
+    let hadamard: f64 = (0..m).map(|r| jt.row(r).norm()).product();
+    let meas = e.measures();
+    let dev_det = (meas.det_jstar - det_ref).abs() / hadamard;
+    let dev_s = (meas.s - d_ref * det_ref).abs() / (d_ref * hadamard);
+    assert!(
+        dev_det <= 1e-12 && dev_s <= 1e-12,
+        "det {} vs {det_ref}, S {} vs {} (Hadamard {hadamard:e})",
+        meas.det_jstar,
+        meas.s,
+        d_ref * det_ref
+    );
+    w.s_hadamard = w.s_hadamard.max(dev_s.max(dev_det));
+    if det_ref.abs() >= 1e-3 * hadamard {
+        let rel = (meas.s - d_ref * det_ref).abs() / (d_ref * det_ref).abs();
+        assert!(rel <= 1e-11, "S relative deviation {rel:e}");
+        w.s_rel_well = w.s_rel_well.max(rel);
+    }
+    // sigma_min of J*p_t against the SVD: rounding-level in absolute terms
+    // (relative to the largest singular value), as for any backward stable
+    // method.
+    let sv = jt.svd(false, false).singular_values;
+    let (smin, smax) = (sv.min(), sv.max());
+    let s = e.sigma_min().unwrap();
+    let dev = (s - smin).abs() / (1e-12 * smin + 1e-14 * smax);
+    assert!(
+        dev <= 1.0,
+        "sigma_min {s:e} vs SVD {smin:e} (largest {smax:e})"
+    );
+    w.sigma = w.sigma.max(dev);
+}
+
+#[test]
+fn planar_route_matches_the_spatial_rows() {
+    let mut w = Worst::default();
+    compare::<2>(0x2545_f491_4f6c_dd1d, 500, 10, &mut w);
+    compare::<3>(0x9e37_79b9_7f4a_7c15, 500, 10, &mut w);
+    compare::<4>(0xd1b5_4a32_d192_ed03, 500, 10, &mut w);
+    println!("planar vs spatial, largest deviations: {w:?}");
+    // 500 robots x 10 configurations x every task of each joint count
+    assert_eq!(w.configs, 500 * 10 * (2 + 3 + 3));
+}
+
+#[test]
+fn spatial_on_demand_is_the_spatial_evaluation_of_the_last_update() {
+    let p = dsguard::robots::planar3().unwrap();
+    let mut e = PlanarEvaluation::new();
+    let q = [0.4, 1.2, -0.8];
+    e.update(&p, &q).unwrap();
+    // a failed update keeps the last good configuration
+    assert_eq!(
+        e.update(&p, &[0.1, f64::NAN, 0.0]),
+        Err(EvalError::NonFiniteJoint(1))
+    );
+    assert_eq!(e.measures().s, 0.0);
+    assert_eq!(e.q(), &q);
+    let sp = e.spatial(&p).unwrap();
+    let mut direct = Evaluation::<3>::without_task();
+    direct.update(p.model(), &q).unwrap();
+    assert_eq!(sp.jstar_base(), direct.jstar_base());
+    assert_eq!(sp.d(), direct.d());
+}
+
+#[test]
+fn planar_momentum_matches_the_spatial_momentum() {
+    let mut r = Rng(0x5851_f42d_4c95_7f2d);
+    for _ in 0..200 {
+        let p = random_planar::<3>(&mut r);
+        let q: [f64; 3] = core::array::from_fn(|_| r.u() * 3.1);
+        let qdot: [f64; 3] = core::array::from_fn(|_| r.u() * 0.5);
+        let mut e = PlanarEvaluation::new();
+        e.update(&p, &q).unwrap();
+        let sp = e.spatial(&p).unwrap();
+        let spatial_hz = |att: &Attitude, w: &Vec3| {
+            let qd = SMatrix::<f64, 3, 1>::from(qdot);
+            (att.rotation() * (sp.d() * w + sp.dq() * qd)).z
+        };
+        let level = Attitude::from_rot_z(r.u() * 3.0);
+        let tilted = Attitude::from_axis_angle(&Vec3::new(r.u(), r.u(), 1.0), 0.4);
+        let w_z = Vec3::new(0.0, 0.0, r.u() * 0.1);
+        let w_any = Vec3::new(r.u() * 0.1, r.u() * 0.1, r.u() * 0.1);
+        for (att, w) in [(level, w_z), (level, w_any), (tilted, w_z), (tilted, w_any)] {
+            let h = e.momentum_z(&p, &att, &qdot, &w);
+            let h_ref = spatial_hz(&att, &w);
+            let scale = sp.d().amax() * (w.amax() + 0.5);
+            assert!(
+                (h - h_ref).abs() <= 1e-13 * scale,
+                "h_z {h} vs {h_ref} (scale {scale})"
+            );
+        }
+    }
+}
+
+#[test]
+fn errors_are_those_of_the_spatial_route_and_leave_conservative_zeros() {
+    // With validated magnitudes D_zz (at most ~N 1e90 kg m²) and S_planar
+    // (at most ~1e90 x 1e60) cannot overflow, so the errors left are the
+    // non-finite joint angles: the same error, with the same index, as the
+    // spatial update.
+    let mut r = Rng(0x1234_5678_9abc_def1);
+    let p = random_planar::<4>(&mut r);
+    let mut e = PlanarEvaluation::<4>::empty();
+    let good = [0.3, -0.5, 1.1, 0.2];
+    for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        for i in 0..4 {
+            e.update(&p, &good).unwrap();
+            assert!(e.measures().s > 0.0 && e.sigma_min().unwrap() > 0.0);
+            let mut q = good;
+            q[i] = bad;
+            let planar = e.update(&p, &q);
+            let spatial = Evaluation::<4>::without_task().update(p.model(), &q);
+            assert_eq!(planar, Err(EvalError::NonFiniteJoint(i as u8)));
+            assert_eq!(planar, spatial);
+            let ms = e.measures();
+            assert_eq!((ms.s, ms.det_jstar, ms.det_d), (0.0, 0.0, 0.0));
+            assert_eq!(e.sigma_min(), Ok(0.0));
+            assert_eq!(e.solve_task(&[0.1, 0.0, 0.0]), None);
+            assert_eq!(e.jstar_base(), &SMatrix::<f64, 3, 4>::zeros());
+        }
+    }
+}
