@@ -583,7 +583,8 @@ impl Evaluation<6> {
 /// The planar quantities of a [`PlanarModel`] configuration, computed in
 /// two dimensions ([`crate::planar_kinematics`]): `D_zz`, `Dq_z`, the
 /// planar `J*p` (rows `[vx vy wz]`), the task's rows `J*p_t`, their
-/// factorisation (LU when square, `Q R` when redundant) and the measures.
+/// factorisation (adjugate inverse when square, `Q R` when redundant)
+/// and the measures.
 /// The spatial [`Evaluation`] of the same configuration is not kept; it is
 /// computed on demand by [`PlanarEvaluation::spatial`].
 #[derive(Clone, Copy, Debug)]
@@ -596,9 +597,9 @@ pub struct PlanarEvaluation<const N: usize = 3> {
     task: Option<Task>,
     /// `J*p_t`: the task's rows of the planar `J*` (first `m` rows).
     jstar_t: SMatrix<f64, 3, N>,
-    /// LU factorisation of the square `J*p_t` (N = m) in the leading block
-    /// of a 3 x 3 identity, else unused.
-    jstar_lu: linalg::Lu<3>,
+    /// The inverse of the square `J*p_t` (N = m) in the leading block of a
+    /// 3 x 3 identity, else unused.
+    jstar_inv: linalg::Inv3,
     /// `J*p_t^T = Q R` when the arm is redundant (N > m), else unused.
     jstar_lq: linalg::Lq<N>,
     meas: Measures,
@@ -658,7 +659,7 @@ impl<const N: usize> PlanarEvaluation<N> {
             jstar: SMatrix::zeros(),
             task: None,
             jstar_t: SMatrix::zeros(),
-            jstar_lu: linalg::Lu::new(&SMatrix::zeros()),
+            jstar_inv: linalg::Inv3::SINGULAR,
             jstar_lq: linalg::Lq::new(&[[0.0; N]; linalg::LQ_ROWS], 0),
             meas: ZERO_MEASURES,
         }
@@ -691,7 +692,7 @@ impl<const N: usize> PlanarEvaluation<N> {
         if r.is_err() {
             self.jstar = SMatrix::zeros();
             self.jstar_t = SMatrix::zeros();
-            self.jstar_lu = linalg::Lu::new(&SMatrix::zeros());
+            self.jstar_inv = linalg::Inv3::SINGULAR;
             self.jstar_lq = linalg::Lq::new(&[[0.0; N]; linalg::LQ_ROWS], 0);
             self.meas = ZERO_MEASURES;
         }
@@ -744,9 +745,9 @@ impl<const N: usize> PlanarEvaluation<N> {
             })
         };
         let det_jstar = if m == N {
-            self.jstar_lu =
-                linalg::Lu::new_leading(&linalg::leading_in_identity(&self.jstar_t, m), m);
-            self.jstar_lu.det()
+            // At most 3 x 3: the adjugate, padded with the identity.
+            self.jstar_inv = linalg::Inv3::new(&linalg::leading_in_identity(&self.jstar_t, m));
+            self.jstar_inv.det()
         } else {
             self.jstar_lq = linalg::Lq::new(&rows_of(&self.jstar_t), m);
             self.jstar_lq.volume()
@@ -847,13 +848,13 @@ impl<const N: usize> PlanarEvaluation<N> {
         &self.jstar_lq
     }
     /// Joint rates `x` with `J*p_t x = b` (`b`: the task's rows in task
-    /// order): exact when square (the LU of the last update), minimum-norm
-    /// when redundant. `None` without a task, at a singularity or for a
+    /// order): exact when square (the adjugate inverse of the last update,
+    /// [`linalg::Inv3`]), minimum-norm when redundant. `None` without a task, at a singularity or for a
     /// non-finite `b`.
     pub fn solve_task(&self, b: &[f64; 3]) -> Option<[f64; N]> {
         let task = self.task?;
         if task.dim() == N {
-            let x = self.jstar_lu.solve(&SVector::from(*b))?;
+            let x = self.jstar_inv.solve(b)?;
             Some(core::array::from_fn(|i| x.get(i).copied().unwrap_or(0.0)))
         } else {
             let b6 = core::array::from_fn(|i| b.get(i).copied().unwrap_or(0.0));

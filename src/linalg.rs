@@ -13,6 +13,9 @@
 //!   the null-space projection.
 //! * [`singular_values`]: one-sided Jacobi (Hestenes) singular values of an
 //!   `R x C` matrix, `C <= R`, with an explicit sweep limit.
+//! * [`Inv3`]: a 3 x 3 inverse by the adjugate, for the planar solves.
+//! * [`sigma_min_small`]: the smallest singular value of a matrix of at
+//!   most 3 x 3 in closed form (certified Newton steps for 3 x 3).
 //! * [`sigma_min_certified`]: the smallest singular value of a regular
 //!   square matrix from its LU (inverse Gram matrix, squared, power
 //!   iteration with a Kato–Temple bound), to a certified relative accuracy.
@@ -559,6 +562,98 @@ pub fn sigma_min_certified<const M: usize>(lu: &Lu<M>) -> Option<f64> {
         v = y;
     }
     None
+}
+
+/// A 3 x 3 matrix inverted by its adjugate (Cramer's rule), kept for
+/// reuse: `A^-1 = adj(A) / det A` with `adj(A)_ij` the cofactor of entry
+/// `(j, i)`, the determinant expanded along the first row from the same
+/// cofactors. The matrix is regular when `|det A|` exceeds [`PIVOT_TOL`]
+/// times Hadamard's bound `prod_i |row_i|` (a measure of conditioning that
+/// does not depend on the rows' units); a non-finite entry gives a NaN
+/// determinant and a singular matrix. For the small, row-scaled systems of
+/// the planar resolved rates it costs a fraction of [`Lu`]; the solution's
+/// error is asserted against LU's in the tests.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Inv3 {
+    /// `A^-1` by rows (zeros when singular).
+    inv: [[f64; 3]; 3],
+    det: f64,
+    regular: bool,
+}
+
+impl Inv3 {
+    /// Inverts `a` (see the type's doc).
+    pub fn new(a: &Mat3) -> Self {
+        let [[a00, a10, a20], [a01, a11, a21], [a02, a12, a22]] = a.data.0;
+        // Cofactors C_ij of entry (i, j).
+        let c00 = a11 * a22 - a12 * a21;
+        let c01 = a12 * a20 - a10 * a22;
+        let c02 = a10 * a21 - a11 * a20;
+        let det = a00 * c00 + a01 * c01 + a02 * c02;
+        let row_norms = [
+            a00 * a00 + a01 * a01 + a02 * a02,
+            a10 * a10 + a11 * a11 + a12 * a12,
+            a20 * a20 + a21 * a21 + a22 * a22,
+        ];
+        let hadamard = libm::sqrt(row_norms[0] * row_norms[1] * row_norms[2]);
+        if !det.is_finite() || !hadamard.is_finite() {
+            return Inv3 {
+                inv: [[0.0; 3]; 3],
+                det: f64::NAN,
+                regular: false,
+            };
+        }
+        if !strictly_above(det.abs(), PIVOT_TOL * hadamard) {
+            return Inv3 {
+                inv: [[0.0; 3]; 3],
+                det,
+                regular: false,
+            };
+        }
+        let c10 = a02 * a21 - a01 * a22;
+        let c11 = a00 * a22 - a02 * a20;
+        let c12 = a01 * a20 - a00 * a21;
+        let c20 = a01 * a12 - a02 * a11;
+        let c21 = a02 * a10 - a00 * a12;
+        let c22 = a00 * a11 - a01 * a10;
+        let r = 1.0 / det;
+        Inv3 {
+            inv: [
+                [c00 * r, c10 * r, c20 * r],
+                [c01 * r, c11 * r, c21 * r],
+                [c02 * r, c12 * r, c22 * r],
+            ],
+            det,
+            regular: true,
+        }
+    }
+
+    /// A singular placeholder (zero determinant).
+    pub const SINGULAR: Inv3 = Inv3 {
+        inv: [[0.0; 3]; 3],
+        det: 0.0,
+        regular: false,
+    };
+
+    /// `det A`.
+    #[inline]
+    pub fn det(&self) -> f64 {
+        self.det
+    }
+
+    /// `true` when `|det A|` is above the threshold (type doc).
+    #[inline]
+    pub fn is_regular(&self) -> bool {
+        self.regular
+    }
+
+    /// Solves `A x = b`; `None` when `A` is singular or `b` is not finite.
+    pub fn solve(&self, b: &[f64; 3]) -> Option<[f64; 3]> {
+        if !self.regular || !b.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        Some(self.inv.map(|row| dot(&row, b)))
+    }
 }
 
 /// Newton steps of [`sigma_min_small`] on the 3 x 3 characteristic

@@ -263,7 +263,7 @@ pub fn planar_resolved_rates<const N: usize>(
     if !h_z.is_finite() || !theta0.is_finite() || twist_inertial.iter().any(|v| !v.is_finite()) {
         return Err(MotionError::NonFiniteInput);
     }
-    let (s, c) = (libm::sin(theta0), libm::cos(theta0));
+    let (s, c) = libm::sincos(theta0);
     let [vx, vy, wz] = *twist_inertial;
     // R0^T applied to the linear part; angular z is unchanged.
     let v_base = SVector::<f64, 3>::new(c * vx + s * vy, -s * vx + c * vy, wz);
