@@ -892,15 +892,11 @@ impl<const N: usize> PlanarEvaluation<N> {
         let m = task.dim();
         // The leading m x m block (zeros elsewhere): J*p_t when square, R
         // when redundant.
-        let r = self.jstar_lq.r();
-        let block = SMatrix::<f64, 3, 3>::from_fn(|i, j| {
-            let v = if m == N {
-                self.jstar_t.get((i, j))
-            } else {
-                r.get((i, j))
-            };
-            v.copied().unwrap_or(0.0)
-        });
+        let block = if m == N {
+            SMatrix::<f64, 3, 3>::from_fn(|i, j| self.jstar_t.get((i, j)).copied().unwrap_or(0.0))
+        } else {
+            self.jstar_lq.r().fixed_view::<3, 3>(0, 0).into_owned()
+        };
         if let Some(s) = linalg::sigma_min_small(&block, m) {
             return Ok(s);
         }

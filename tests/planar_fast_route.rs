@@ -300,3 +300,114 @@ fn errors_are_those_of_the_spatial_route_and_leave_conservative_zeros() {
         }
     }
 }
+
+/// A random 3 x 3 matrix with entries in [-1, 1), every third one pushed
+/// towards a rank loss (its first row replaced by a combination of the
+/// others plus a part of size 10^-t, t up to 12), every fifth with
+/// rows of very different scales (units m/rad against rad/rad).
+fn random3(r: &mut Rng, case: usize) -> Mat3 {
+    let mut a = Mat3::from_fn(|_, _| r.u());
+    if case % 3 == 0 {
+        let t = 10f64.powf(-12.0 * (r.u() + 1.0) / 2.0);
+        let row = a.row(1) * 0.7 - a.row(2) * 0.4 + a.row(0) * t;
+        a.set_row(0, &row);
+    }
+    if case % 5 == 0 {
+        let row = a.row(2) * 1e-3;
+        a.set_row(2, &row);
+    }
+    a
+}
+
+#[test]
+fn adjugate_solve_matches_lu() {
+    // x from Inv3 against nalgebra's LU: the forward error of any backward
+    // stable solve is about eps cond(A) |x|; asserted 1e-14 cond |x|.
+    let mut r = Rng(0x0bad_cafe_f00d_1234);
+    let mut worst = 0.0_f64;
+    let mut singular = 0;
+    for case in 0..5000 {
+        let a = random3(&mut r, case);
+        let b = [r.u(), r.u(), r.u()];
+        let inv = dsguard::linalg::Inv3::new(&a);
+        assert!((inv.det() - a.determinant()).abs() <= 1e-15 * hadamard3(&a));
+        let Some(x) = inv.solve(&b) else {
+            singular += 1;
+            continue;
+        };
+        let x_ref = a.lu().solve(&Vec3::from(b)).unwrap();
+        let sv = a.svd(false, false).singular_values;
+        let cond = sv.max() / sv.min();
+        let dev = (Vec3::from(x) - x_ref).norm() / (cond * x_ref.norm());
+        assert!(dev <= 1e-14, "case {case}: {dev:e} (cond {cond:e})");
+        worst = worst.max(dev);
+    }
+    println!("adjugate vs LU: largest error / (cond |x|) {worst:e}, {singular} of 5000 below the threshold");
+    // only matrices pushed to within 1e-13 of a rank loss are refused
+    assert!(singular < 5000 / 3 / 12 + 20, "{singular}");
+    let mut nan = Mat3::identity();
+    nan[(1, 1)] = f64::NAN;
+    assert!(dsguard::linalg::Inv3::new(&nan).det().is_nan());
+    assert_eq!(
+        dsguard::linalg::Inv3::new(&nan).solve(&[1.0, 0.0, 0.0]),
+        None
+    );
+    assert_eq!(
+        dsguard::linalg::Inv3::new(&Mat3::zeros()).solve(&[1.0, 0.0, 0.0]),
+        None
+    );
+    assert_eq!(
+        dsguard::linalg::Inv3::new(&Mat3::identity()).solve(&[f64::NAN, 0.0, 0.0]),
+        None
+    );
+}
+
+fn hadamard3(a: &Mat3) -> f64 {
+    a.row(0).norm() * a.row(1).norm() * a.row(2).norm()
+}
+
+#[test]
+fn small_sigma_min_matches_the_svd() {
+    // sigma_min_small against nalgebra's SVD: |sigma - sigma_svd| <= 1e-12
+    // sigma_svd + 1e-15 sigma_max (rounding of the determinant and minors,
+    // as for the SVD itself), over 1x1, 2x2 and 3x3 blocks, a third pushed
+    // to within 1e-12 of a rank loss.
+    let mut r = Rng(0x7f4a_7c15_9e37_79b9);
+    let (mut certified, mut worst) = (0, 0.0_f64);
+    for case in 0..6000 {
+        let m = 1 + case % 3;
+        let a = random3(&mut r, case / 3);
+        let block = DMatrix::from_fn(m, m, |i, j| a[(i, j)]);
+        let sv = block.svd(false, false).singular_values;
+        let (exact, top) = (sv.min(), sv.max());
+        let Some(s) = dsguard::linalg::sigma_min_small(&a, m) else {
+            assert_eq!(m, 3, "only the 3 x 3 case may decline");
+            continue;
+        };
+        certified += 1;
+        let dev = (s - exact).abs() / (1e-12 * exact + 1e-15 * top);
+        assert!(
+            dev <= 1.0,
+            "case {case}, m {m}: {s:e} vs {exact:e} (largest {top:e})"
+        );
+        worst = worst.max(dev);
+    }
+    println!("sigma_min_small: {certified} of 6000 given, largest deviation {worst} of the bound");
+    assert!(certified >= 5900, "{certified}");
+    // Clustered: equal smallest singular values give no certificate,
+    // a singular matrix gives exactly zero, scale does not matter.
+    let d = Mat3::from_diagonal(&Vec3::new(3.0, 1.0, 1.0));
+    assert_eq!(dsguard::linalg::sigma_min_small(&d, 3), None);
+    let d = Mat3::from_diagonal(&Vec3::new(3.0, 1.0, 0.0));
+    assert_eq!(dsguard::linalg::sigma_min_small(&d, 3), Some(0.0));
+    for scale in [1e-150, 1.0, 1e150] {
+        let d = Mat3::from_diagonal(&Vec3::new(3.0, 2.0, 0.5)) * scale;
+        let s = dsguard::linalg::sigma_min_small(&d, 3).unwrap();
+        assert!((s - 0.5 * scale).abs() <= 1e-12 * 0.5 * scale, "{s:e}");
+        let s2 = dsguard::linalg::sigma_min_small(&d, 2).unwrap();
+        assert!((s2 - 2.0 * scale).abs() <= 1e-15 * 2.0 * scale, "{s2:e}");
+    }
+    let mut nan = Mat3::identity();
+    nan[(0, 0)] = f64::INFINITY;
+    assert_eq!(dsguard::linalg::sigma_min_small(&nan, 3), None);
+}
