@@ -300,7 +300,8 @@ fn planar_measure_is_the_spatial_rows_vx_vy_wz() {
         }
         let direct = det(&a);
         assert!(rel(e.measures().s, direct) < 1e-11);
-        assert!(rel(e.d_zz(), sp.d()[(2, 2)]) == 0.0);
+        // the planar route sums D_zz in two dimensions: equal to rounding
+        assert!(rel(e.d_zz(), sp.d()[(2, 2)]) < 1e-14);
     }
 }
 
