@@ -698,33 +698,24 @@ pub const SIGMA3_REL_TOL: f64 = 1e-12;
 /// SVD), and to about `1e-12` relative elsewhere (asserted against
 /// nalgebra's SVD in the tests).
 pub fn sigma_min_small(a: &SMatrix<f64, 3, 3>, m: usize) -> Option<f64> {
-    // Column-major storage: data.0[c][r]; entries outside the block read 0.
-    let mut rows = [[0.0; 3]; 3];
-    let mut scale = 0.0_f64;
-    let mut poison = 0.0;
-    for (c, col) in a.data.0.iter().enumerate().take(m) {
-        for (r, v) in col.iter().enumerate().take(m) {
-            if let Some(x) = rows.get_mut(r).and_then(|row| row.get_mut(c)) {
-                *x = *v;
-            }
-            scale = scale.max(v.abs());
-            poison += v * 0.0;
+    let entry = |r: usize, c: usize| {
+        if r < m && c < m {
+            a.get((r, c)).copied().unwrap_or(0.0)
+        } else {
+            0.0
         }
-    }
-    if poison != 0.0 {
+    };
+    let scale = (0..3)
+        .flat_map(|r| (0..3).map(move |c| (r, c)))
+        .fold(0.0_f64, |s, (r, c)| s.max(entry(r, c).abs()));
+    if !scale.is_finite() || a.iter().any(|v| v.is_nan()) {
         return None;
     }
     if scale == 0.0 {
         return Some(0.0);
     }
     let inv = 1.0 / scale;
-    let rows = rows.map(|row| row.map(|v| v * inv));
-    let b = |r: usize, c: usize| {
-        rows.get(r)
-            .and_then(|row| row.get(c))
-            .copied()
-            .unwrap_or(0.0)
-    };
+    let b = |r: usize, c: usize| entry(r, c) * inv;
     let unit = match m {
         1 => b(0, 0).abs(),
         2 => {
@@ -734,7 +725,11 @@ pub fn sigma_min_small(a: &SMatrix<f64, 3, 3>, m: usize) -> Option<f64> {
             // q + r >= the largest |entry| = 1 here
             (a * d - bb * c).abs() / (q + r)
         }
-        _ => smallest_root_3x3(&rows)?,
+        _ => smallest_root_3x3(&[
+            [b(0, 0), b(0, 1), b(0, 2)],
+            [b(1, 0), b(1, 1), b(1, 2)],
+            [b(2, 0), b(2, 1), b(2, 2)],
+        ])?,
     };
     Some(unit * scale)
 }
