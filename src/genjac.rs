@@ -156,10 +156,6 @@ const ZERO_MEASURES: Measures = Measures {
     det_d: 0.0,
 };
 
-fn all_finite<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> bool {
-    m.iter().all(|v| v.is_finite())
-}
-
 /// `Σ v * 0` over the entries: ±0 when all are finite, NaN when one is
 /// not (a branch-free finiteness test: compare the result with 0).
 fn poison<const R: usize, const C: usize>(rows: &[[f64; C]; R]) -> f64 {

@@ -343,7 +343,11 @@ fn planar_path_is_the_executive_path() -> TestResult {
     ev.update(&model, &seed).map_err(|e| e.to_string())?;
     let [x, y, th] = ev.ee_pose_base();
     let start = Pose {
-        r: Vec3::new(x, y, ev.spatial().p_e_base().z),
+        r: Vec3::new(
+            x,
+            y,
+            ev.spatial(&model).map_err(|e| e.to_string())?.p_e_base().z,
+        ),
         att: Attitude::from_rot_z(th),
     };
     let cases = [

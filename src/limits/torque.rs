@@ -88,7 +88,7 @@
 //! `1e-9`.
 
 use crate::frames::{Mat3, Vec3};
-use crate::genjac::PlanarEvaluation;
+use crate::genjac::{Evaluation, PlanarEvaluation};
 use crate::model::PlanarModel;
 use crate::path::PlanarPath;
 use crate::roots::{illinois, Bracket, RootTol, Stop};
@@ -136,9 +136,10 @@ struct Snapshot {
     u: Vec3,
 }
 
-/// `H*` of the module doc from an updated evaluation.
-fn reduced_inertia(model: &PlanarModel, ev: &PlanarEvaluation<3>) -> Mat3 {
-    let kin = ev.spatial().kinematics();
+/// `H*` of the module doc from an updated evaluation (`sp` its spatial
+/// evaluation, [`PlanarEvaluation::spatial`]).
+fn reduced_inertia(model: &PlanarModel, ev: &PlanarEvaluation<3>, sp: &Evaluation<3>) -> Mat3 {
+    let kin = sp.kinematics();
     let dc = &kin.dc_dq;
     let m = model.model();
     let mut hm = dc.transpose() * dc * m.base().mass();
@@ -169,9 +170,10 @@ fn snapshot(
 ) -> Result<Snapshot, LimitsError> {
     ev.update(model, q).map_err(|_| LimitsError::Evaluation)?;
     let d_zz = ev.d_zz();
-    let pe = ev.spatial().p_e_base();
+    let sp = ev.spatial(model).map_err(|_| LimitsError::Evaluation)?;
+    let pe = ev.p_e_base();
     Ok(Snapshot {
-        h_star: reduced_inertia(model, ev),
+        h_star: reduced_inertia(model, ev, &sp),
         a: ev.dq_z().transpose() / d_zz,
         d_zz,
         jstar: *ev.jstar_base(),

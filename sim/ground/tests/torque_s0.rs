@@ -58,7 +58,7 @@ fn rates(
 ) -> Option<[f64; 3]> {
     ev.update(model, q).ok()?;
     let (s, c) = theta0.sin_cos();
-    let pe = ev.spatial().p_e_base();
+    let pe = ev.p_e_base();
     let w = h_z / ev.d_zz();
     let b = [
         c * v[0] + s * v[1] + pe.y * w,
