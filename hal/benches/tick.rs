@@ -14,11 +14,23 @@
 //! * printed once before it: p50, p99 and max of single ticks, each timed
 //!   on its own, over [`DIST_RUNS`] replays, with the cost of one clock
 //!   reading (an empty interval) beside them, which each single tick
-//!   includes.
+//!   includes;
+//! * printed next: the whole flight (track, the stop for the predicted
+//!   breach, the replan with its slices between ticks, the new path, the
+//!   stop at the goal) replayed [`FLIGHT_RUNS`] times, its ticks grouped by
+//!   their mode before and after, each group's count, p50 and worst (with
+//!   the tick number). This VM's host charges its stalls to the running
+//!   thread's CPU clock, so a tick over [`SLOW_NS`] is replayed
+//!   [`REPLAYS`] times from a copy of the flight (kept every
+//!   [`CHECKPOINT`] ticks, run untimed up to it, its record checked equal)
+//!   and its least CPU time counts, as in `sim/tests/timing_tick.rs`.
 //!
 //! ```text
 //! cargo bench -p dsguard-hal --bench tick
 //! ```
+//!
+//! With `DSGUARD_TICK_NO_FLIGHT` set (for a run under callgrind, where
+//! every tick is slow) the whole-flight section is skipped.
 #![allow(missing_docs)] // criterion_group! defines undocumented public functions
 
 use std::hint::black_box;
@@ -34,6 +46,14 @@ use dsguard_hal::traits::StateSample;
 const TRACK_TICKS: usize = 5_000;
 /// Replays of the tracking phase for the single-tick distribution.
 const DIST_RUNS: usize = 5;
+/// Timed replays of the whole flight.
+const FLIGHT_RUNS: usize = 3;
+/// A whole-flight tick slower than this (ns of thread CPU time) is replayed.
+const SLOW_NS: u64 = 20_000;
+/// Timed replays of a slow tick (the least counts).
+const REPLAYS: usize = 3;
+/// Ticks between two copies of the flight kept for the replays.
+const CHECKPOINT: usize = 1_000;
 
 /// The recorded run: the state sensed before each tick, and its record.
 fn record() -> (Vec<StateSample<6>>, Vec<TickRecord>) {
@@ -120,9 +140,149 @@ fn distribution(states: &[StateSample<6>], recs: &[TickRecord]) {
     );
 }
 
+/// The whole flight as run: per tick the sensed state, whether a replan
+/// slice followed it, and the tick's record.
+struct Script {
+    states: Vec<StateSample<6>>,
+    slices: Vec<bool>,
+    recs: Vec<TickRecord>,
+}
+
+fn record_flight() -> Script {
+    let mut f = Flight::new().expect("flight");
+    let mut s = Script {
+        states: Vec::new(),
+        slices: Vec::new(),
+        recs: Vec::new(),
+    };
+    while !f.over() {
+        f.sense();
+        s.states
+            .push(*f.devices().state.queued().last().expect("a sensed state"));
+        s.recs.push(f.tick());
+        let slice = f.replanning();
+        if slice {
+            f.plan_slice();
+        }
+        s.slices.push(slice);
+        f.actuate();
+    }
+    assert_eq!(f.executive().mode(), Mode::Done, "the flight reaches its goal");
+    s
+}
+
+/// One tick of a whole-flight replay, the tick alone timed: CPU ns, record.
+fn flight_tick(f: &mut Flight, script: &Script, i: usize) -> (u64, TickRecord) {
+    let _ = f.devices_mut().state.push(script.states[i]);
+    let t = ThreadTime::now();
+    let rec = f.tick();
+    let ns = u64::try_from(t.elapsed().as_nanos()).unwrap_or(u64::MAX);
+    if script.slices[i] {
+        f.plan_slice();
+    }
+    f.devices_mut().clock.advance_ns(PERIOD_NS);
+    (ns, rec)
+}
+
+/// The group of a tick: its mode before and after (`Track` or
+/// `Track->Stop`).
+fn group(before: Mode, after: Mode) -> String {
+    if before == after {
+        format!("{before:?}")
+    } else {
+        format!("{before:?}->{after:?}")
+    }
+}
+
+/// The whole flight, ticks grouped by mode change, slow ticks replayed.
+fn whole_flight() {
+    let script = record_flight();
+    let n = script.recs.len();
+    // (CPU ns after replays, first reading) per run and tick
+    let mut least = vec![u64::MAX; n];
+    let mut replayed: Vec<(usize, u64, u64)> = Vec::new();
+    for _ in 0..FLIGHT_RUNS {
+        let mut f = Flight::new().expect("flight");
+        let mut checkpoints = Vec::new();
+        for i in 0..n {
+            if i % CHECKPOINT == 0 {
+                checkpoints.push(f.clone());
+            }
+            let (mut ns, rec) = flight_tick(&mut f, &script, i);
+            assert_eq!(rec, script.recs[i], "the replay repeats the flight's tick {i}");
+            if ns > SLOW_NS {
+                let first = ns;
+                for _ in 0..REPLAYS {
+                    let mut g = checkpoints[i / CHECKPOINT].clone();
+                    for k in (i / CHECKPOINT) * CHECKPOINT..i {
+                        flight_tick(&mut g, &script, k);
+                    }
+                    let (again, rec2) = flight_tick(&mut g, &script, i);
+                    assert_eq!(rec2, rec, "a replayed tick does the same work");
+                    ns = ns.min(again);
+                }
+                replayed.push((i, first, ns));
+            }
+            least[i] = least[i].min(ns);
+        }
+    }
+    let mut groups: Vec<(String, Vec<(u64, usize)>)> = Vec::new();
+    let mut before = Mode::Standby;
+    for (i, r) in script.recs.iter().enumerate() {
+        let g = group(before, r.mode);
+        before = r.mode;
+        match groups.iter_mut().find(|(k, _)| *k == g) {
+            Some((_, v)) => v.push((least[i], i)),
+            None => groups.push((g, vec![(least[i], i)])),
+        }
+    }
+    let us = |ns: u64| ns as f64 * 1e-3;
+    println!(
+        "exec_tick/flight: {n} ticks ({} with a replan slice after), least of {FLIGHT_RUNS} runs \
+         per tick, thread CPU clock (each reading includes one clock reading):",
+        script.slices.iter().filter(|s| **s).count()
+    );
+    for (g, v) in groups.iter_mut() {
+        v.sort();
+        let (worst, at) = v[v.len() - 1];
+        println!(
+            "  {g:<16} {:>6} ticks  p50 {:>8.3} us  worst {:>8.3} us (tick {at})",
+            v.len(),
+            us(v[v.len() / 2].0),
+            us(worst),
+        );
+    }
+    let mut all = least.clone();
+    all.sort();
+    println!(
+        "  all              {n:>6} ticks  p50 {:>8.3} us  p99 {:>8.3} us  max {:>8.3} us",
+        us(all[n / 2]),
+        us(all[(n - 1) * 99 / 100]),
+        us(all[n - 1]),
+    );
+    replayed.sort_by_key(|r| std::cmp::Reverse(r.1));
+    let top: Vec<_> = replayed
+        .iter()
+        .take(5)
+        .map(|(i, a, b)| format!("tick {i}: {:.1} -> {:.1} us", us(*a), us(*b)))
+        .collect();
+    println!(
+        "  {} tick readings over {} us replayed {REPLAYS} times each; worst after replays {:.3} us; \
+         largest first readings: {}",
+        replayed.len(),
+        us(SLOW_NS),
+        us(replayed.iter().map(|r| r.2).max().unwrap_or(0)),
+        top.join(", ")
+    );
+}
+
 fn tick(c: &mut Criterion) {
     let (states, recs) = record();
     distribution(&states, &recs);
+    // under callgrind every tick is slow and would be replayed: skip
+    if std::env::var_os("DSGUARD_TICK_NO_FLIGHT").is_none() {
+        whole_flight();
+    }
     let mut g = c.benchmark_group("exec_tick");
     g.bench_function("n6_track", |b| {
         b.iter_custom(|iters| {
