@@ -167,7 +167,11 @@ fn record_flight() -> Script {
         s.slices.push(slice);
         f.actuate();
     }
-    assert_eq!(f.executive().mode(), Mode::Done, "the flight reaches its goal");
+    assert_eq!(
+        f.executive().mode(),
+        Mode::Done,
+        "the flight reaches its goal"
+    );
     s
 }
 
@@ -209,7 +213,10 @@ fn whole_flight() {
                 checkpoints.push(f.clone());
             }
             let (mut ns, rec) = flight_tick(&mut f, &script, i);
-            assert_eq!(rec, script.recs[i], "the replay repeats the flight's tick {i}");
+            assert_eq!(
+                rec, script.recs[i],
+                "the replay repeats the flight's tick {i}"
+            );
             if ns > SLOW_NS {
                 let first = ns;
                 for _ in 0..REPLAYS {

@@ -231,7 +231,10 @@ pub struct Flight {
 }
 
 /// The executive's configuration for the flight, given `S` at the start.
-fn config(s_start: f64) -> Result<Config<6>, SetupError> {
+///
+/// # Errors
+/// [`SetupError::Margin`].
+pub fn config(s_start: f64) -> Result<Config<6>, SetupError> {
     let limits = Limits {
         q_min: [-3.0; 6],
         q_max: [3.0; 6],
@@ -245,6 +248,17 @@ fn config(s_start: f64) -> Result<Config<6>, SetupError> {
         h: Vec3::from(H),
         ..Config::new(PERIOD_NS, limits, margin)
     })
+}
+
+/// The flight's path: the arc from the start pose.
+pub fn path() -> PathSpec {
+    PathSpec {
+        delta_r: Vec3::from(DELTA_R),
+        delta_rot: Vec3::zeros(),
+        sagitta: SAGITTA,
+        bulge: Vec3::from(BULGE),
+        t_f: FLIGHT_T_F,
+    }
 }
 
 impl Flight {
@@ -285,13 +299,7 @@ impl Flight {
             let exec =
                 &mut *addr_of_mut!((*p).exec).cast::<MaybeUninit<Executive<6, SpatialArm>>>();
             let exec = Executive::init_in(exec, cfg, arm.clone()).map_err(SetupError::Config)?;
-            exec.request_start(PathSpec {
-                delta_r: Vec3::from(DELTA_R),
-                delta_rot: Vec3::zeros(),
-                sagitta: SAGITTA,
-                bulge: Vec3::from(BULGE),
-                t_f: FLIGHT_T_F,
-            });
+            exec.request_start(path());
             let hal = &mut *addr_of_mut!((*p).hal).cast::<MaybeUninit<FlightHal>>();
             MockHal::init_in(hal, 1_000_000_000);
             let vehicle = Vehicle::new(arm, Q0, Attitude::IDENTITY, Vec3::from(H));

@@ -97,6 +97,50 @@ pub trait Arm<const N: usize>: Clone {
     }
 }
 
+/// The joint angles an arm was last evaluated at, so that an evaluation
+/// is repeated only when its input changed: the evaluation is a
+/// deterministic function of `q`, so an arm already evaluated at the same
+/// bits holds exactly the result a new [`Arm::update`] would give. Whoever
+/// updates the arm by another route must [`EvaluatedAt::clear`] it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EvaluatedAt<const N: usize> {
+    q: Option<[f64; N]>,
+}
+
+impl<const N: usize> EvaluatedAt<N> {
+    /// Nothing evaluated yet.
+    pub const NONE: Self = EvaluatedAt { q: None };
+
+    /// Evaluates `arm` at `q` unless its last successful evaluation was
+    /// at the same bits (a failed one is always repeated).
+    ///
+    /// # Errors
+    /// The core's evaluation error.
+    pub fn update<A: Arm<N>>(&mut self, arm: &mut A, q: &[f64; N]) -> Result<(), EvalError> {
+        if self.holds(q) {
+            return Ok(());
+        }
+        self.q = None;
+        arm.update(q)?;
+        self.q = Some(*q);
+        Ok(())
+    }
+
+    /// Whether the arm holds a successful evaluation at `q` (bit for bit).
+    pub fn holds(&self, q: &[f64; N]) -> bool {
+        self.q.as_ref().is_some_and(|e| {
+            e.iter()
+                .zip(q.iter())
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+        })
+    }
+
+    /// Forgets the evaluated angles (the arm was changed another way).
+    pub fn clear(&mut self) {
+        self.q = None;
+    }
+}
+
 fn momentum_of<const N: usize>(
     e: &Evaluation<N>,
     base: &Attitude,

@@ -21,7 +21,7 @@ use dsguard::integrate::{
 use dsguard::margin::MarginConfig;
 use dsguard::motion::MotionError;
 
-use super::arm::Arm;
+use super::arm::{Arm, EvaluatedAt};
 use super::plan::{Plan, Reference};
 use super::Limits;
 
@@ -126,7 +126,7 @@ struct PlanOde<'a, const N: usize, A: Arm<N>> {
     plan: &'a Plan,
     h: Vec3,
     /// Joint angles of the arm's last successful evaluation.
-    evaluated: &'a mut Option<[f64; N]>,
+    evaluated: &'a mut EvaluatedAt<N>,
 }
 
 fn attitude_of(quat: &[f64; 4], tau: f64) -> Result<Attitude, FlowFault> {
@@ -136,15 +136,9 @@ fn attitude_of(quat: &[f64; 4], tau: f64) -> Result<Attitude, FlowFault> {
 
 impl<const N: usize, A: Arm<N>> PlanOde<'_, N, A> {
     fn update(&mut self, q: &[f64; N]) -> Result<(), FlowFault> {
-        if *self.evaluated == Some(*q) {
-            return Ok(());
-        }
-        *self.evaluated = None;
-        self.arm
-            .update(q)
-            .map_err(|e| FlowFault::Error(FollowError::Eval(e)))?;
-        *self.evaluated = Some(*q);
-        Ok(())
+        self.evaluated
+            .update(self.arm, q)
+            .map_err(|e| FlowFault::Error(FollowError::Eval(e)))
     }
 }
 
@@ -214,7 +208,7 @@ pub struct Predictor<const N: usize, A: Arm<N>> {
     h: Vec3,
     tol: Tolerance,
     stepper: Option<Stepper<ArmState<N>>>,
-    evaluated: Option<[f64; N]>,
+    evaluated: EvaluatedAt<N>,
     min_margin: f64,
     steps: u32,
     floor: Option<f64>,
@@ -238,7 +232,7 @@ impl<const N: usize, A: Arm<N>> Predictor<N, A> {
             h,
             tol: tolerance(dt),
             stepper: None,
-            evaluated: None,
+            evaluated: EvaluatedAt::NONE,
             min_margin: f64::INFINITY,
             steps: 0,
             floor: None,
@@ -260,7 +254,7 @@ impl<const N: usize, A: Arm<N>> Predictor<N, A> {
         self.h = h;
         self.tol = tolerance(dt);
         self.stepper = None;
-        self.evaluated = None;
+        self.evaluated.clear();
         self.min_margin = f64::INFINITY;
         self.steps = 0;
         self.floor = None;
