@@ -274,7 +274,7 @@ fn whole_flight() {
         .map(|(i, a, b)| format!("tick {i}: {:.1} -> {:.1} us", us(*a), us(*b)))
         .collect();
     println!(
-        "  {} tick readings over {} us replayed {REPLAYS} times each; worst after replays {:.3} us; \
+        "  {} tick readings over {} us replayed {REPLAYS} times each; the slowest of them after its replays {:.3} us; \
          largest first readings: {}",
         replayed.len(),
         us(SLOW_NS),
