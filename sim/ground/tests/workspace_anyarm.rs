@@ -212,7 +212,9 @@ fn check_against_samples(name: &str, robot: &LoadedRobot, ws: &Workspace, close:
         );
     }
     // The reported configurations are on their sets at the reported
-    // distance (the tube: inside |S| <= |L|).
+    // distance (the tube: inside |S| <= |L|), both to the tolerance the
+    // level roots are found to, 1e-9 of the largest |S| (a tube point
+    // polished from a root on its surface may sit that far outside).
     for set in [&ws.singular, &ws.margin] {
         for (q, r) in [(&set.q_at_r_min, set.r_min), (&set.q_at_r_max, set.r_max)] {
             let (q, r) = (q.as_ref().unwrap(), r.unwrap());
@@ -220,8 +222,9 @@ fn check_against_samples(name: &str, robot: &LoadedRobot, ws: &Workspace, close:
             let inside = set.level != ws.s0 && ws.singular_method == SINGULAR_BY_TUBE;
             if inside {
                 assert!(
-                    s.abs() <= set.level.abs() * (1.0 + 1e-9),
-                    "{name}: S = {s} off the tube"
+                    s.abs() <= set.level.abs() + 1e-9 * ws.s_abs_max,
+                    "{name}: S = {s} off the tube {}",
+                    set.level
                 );
             } else {
                 assert!(
