@@ -117,6 +117,45 @@ pub fn mul_rot_axis(r: &Mat3, axis: &Vec3, s: f64, c: f64) -> Mat3 {
 /// `r` (a pick, no products).
 #[inline(always)]
 pub fn turn_about_axis(r: &Mat3, axis: &Vec3, s: f64, c: f64) -> (Mat3, Vec3) {
+    turn_about(r, axis, AxisKind::of(axis), s, c)
+}
+
+/// Which case of [`turn_about_axis`] a unit axis takes: exactly `±e_x`,
+/// `±e_y`, `±e_z` (the sign held) or any other direction. A model
+/// classifies its joint axes once ([`crate::model::Joint::axis_kind`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum AxisKind {
+    /// `sign · e_x`, `sign = ±1`.
+    X(f64),
+    /// `sign · e_y`.
+    Y(f64),
+    /// `sign · e_z`.
+    Z(f64),
+    /// Any other unit axis.
+    General,
+}
+
+impl AxisKind {
+    /// The case of `axis` (exact comparisons: `±e_i` only when the other
+    /// two components are zero and this one is `±1`).
+    pub fn of(axis: &Vec3) -> Self {
+        let (x, y, z) = (axis.x, axis.y, axis.z);
+        if y == 0.0 && z == 0.0 && x.abs() == 1.0 {
+            AxisKind::X(x)
+        } else if x == 0.0 && z == 0.0 && y.abs() == 1.0 {
+            AxisKind::Y(y)
+        } else if x == 0.0 && y == 0.0 && z.abs() == 1.0 {
+            AxisKind::Z(z)
+        } else {
+            AxisKind::General
+        }
+    }
+}
+
+/// [`turn_about_axis`] with the axis' case already known (`kind` must be
+/// `AxisKind::of(axis)`).
+#[inline(always)]
+pub fn turn_about(r: &Mat3, axis: &Vec3, kind: AxisKind, s: f64, c: f64) -> (Mat3, Vec3) {
     // Rot(e_i, a) e_j = c e_j + s e_l, Rot(e_i, a) e_l = -s e_j + c e_l for
     // (i, j, l) a cyclic order of (x, y, z).
     let turn = |a: [f64; 3], b: [f64; 3], s: f64| {
@@ -135,18 +174,20 @@ pub fn turn_about_axis(r: &Mat3, axis: &Vec3, s: f64, c: f64) -> (Mat3, Vec3) {
     };
     let signed = |v: [f64; 3], sign: f64| Vec3::new(v[0] * sign, v[1] * sign, v[2] * sign);
     let [c0, c1, c2] = r.data.0;
-    let (x, y, z) = (axis.x, axis.y, axis.z);
-    if y == 0.0 && z == 0.0 && x.abs() == 1.0 {
-        let (n1, n2) = turn(c1, c2, x * s);
-        (Mat3::from([c0, n1, n2]), signed(c0, x))
-    } else if x == 0.0 && z == 0.0 && y.abs() == 1.0 {
-        let (n2, n0) = turn(c2, c0, y * s);
-        (Mat3::from([n0, c1, n2]), signed(c1, y))
-    } else if x == 0.0 && y == 0.0 && z.abs() == 1.0 {
-        let (n0, n1) = turn(c0, c1, z * s);
-        (Mat3::from([n0, n1, c2]), signed(c2, z))
-    } else {
-        (r * rot_axis_sincos(axis, s, c), r * axis)
+    match kind {
+        AxisKind::X(x) => {
+            let (n1, n2) = turn(c1, c2, x * s);
+            (Mat3::from([c0, n1, n2]), signed(c0, x))
+        }
+        AxisKind::Y(y) => {
+            let (n2, n0) = turn(c2, c0, y * s);
+            (Mat3::from([n0, c1, n2]), signed(c1, y))
+        }
+        AxisKind::Z(z) => {
+            let (n0, n1) = turn(c0, c1, z * s);
+            (Mat3::from([n0, n1, c2]), signed(c2, z))
+        }
+        AxisKind::General => (r * rot_axis_sincos(axis, s, c), r * axis),
     }
 }
 

@@ -22,7 +22,7 @@
 
 use nalgebra::{ArrayStorage, SMatrix};
 
-use crate::frames::{turn_about_axis, Mat3, Vec3};
+use crate::frames::{turn_about, Mat3, Vec3};
 use crate::model::RobotModel;
 
 /// Positions, orientations and position Jacobians of one configuration.
@@ -96,14 +96,14 @@ impl<const N: usize> Kinematics<N> {
         for ((((rot_out, o_out), axis_out), rho_out), ((j, link), &qk)) in outputs.zip(inputs) {
             // Most joints have no fixed rotation: R_{k-1} I is R_{k-1}
             // exactly, so the product is skipped.
-            let r_joint = if *j.rot() == Mat3::identity() {
+            let r_joint = if j.rot_is_identity() {
                 r_parent
             } else {
                 r_parent * j.rot()
             };
             let o = o_parent + r_parent * j.origin();
             let (s, c) = libm::sincos(qk);
-            let (r_k, axis) = turn_about_axis(&r_joint, j.axis(), s, c);
+            let (r_k, axis) = turn_about(&r_joint, j.axis(), j.axis_kind(), s, c);
             let rho = o + r_k * link.com();
             *rot_out = r_k;
             *o_out = o;

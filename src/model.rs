@@ -33,7 +33,7 @@
 //! said otherwise) whose motion stays in the base xy plane: every joint axis along base z, every joint origin and centre of mass
 //! in one plane normal to z, and every inertia with no xz or yz products.
 
-use crate::frames::{check_rotation, Mat3, Vec3};
+use crate::frames::{check_rotation, AxisKind, Mat3, Vec3};
 use crate::linalg::sym3_eigenvalues;
 
 /// Which part of the model an error is about.
@@ -283,6 +283,10 @@ pub struct Joint {
     origin: Vec3,
     rot: Mat3,
     axis: Vec3,
+    /// `rot` is exactly the identity (the product with it is skipped).
+    rot_is_identity: bool,
+    /// The case of `axis` for [`crate::frames::turn_about`].
+    axis_kind: AxisKind,
 }
 
 impl Joint {
@@ -304,10 +308,13 @@ impl Joint {
         if (n - 1.0).abs() > tol::AXIS_UNIT {
             return Err(Fault::AxisNotUnit(n));
         }
+        let axis = axis / n;
         Ok(Joint {
             origin,
             rot,
-            axis: axis / n,
+            axis,
+            rot_is_identity: rot == Mat3::identity(),
+            axis_kind: AxisKind::of(&axis),
         })
     }
 
@@ -330,6 +337,14 @@ impl Joint {
     /// Unit axis in the joint frame.
     pub fn axis(&self) -> &Vec3 {
         &self.axis
+    }
+    /// `true` when the fixed rotation is exactly the identity.
+    pub fn rot_is_identity(&self) -> bool {
+        self.rot_is_identity
+    }
+    /// The axis' case (`±e_i` or general), classified at construction.
+    pub fn axis_kind(&self) -> AxisKind {
+        self.axis_kind
     }
 }
 
@@ -433,6 +448,8 @@ impl<const N: usize> RobotModel<N> {
             origin: Vec3::zeros(),
             rot: Mat3::identity(),
             axis: Vec3::z(),
+            rot_is_identity: true,
+            axis_kind: AxisKind::Z(1.0),
         }; N];
         let mut ls = [base; N];
         for (k, ((j_out, l_out), (j, l))) in js
