@@ -202,6 +202,8 @@ pub struct Body {
     mass: f64,
     com: Vec3,
     inertia: Mat3,
+    /// The inertia is diagonal (principal axes along the body frame's).
+    principal: bool,
 }
 
 impl Body {
@@ -231,10 +233,12 @@ impl Body {
         }
         check_inertia(&inertia)?;
         let sym = (inertia + inertia.transpose()) * 0.5;
+        let principal = sym.iter().enumerate().all(|(i, v)| i % 4 == 0 || *v == 0.0);
         Ok(Body {
             mass,
             com,
             inertia: sym,
+            principal,
         })
     }
 
@@ -249,6 +253,10 @@ impl Body {
     /// Inertia about the centre of mass, body frame (kg m²).
     pub fn inertia(&self) -> &Mat3 {
         &self.inertia
+    }
+    /// `true` when the inertia is diagonal in the body frame.
+    pub fn is_principal(&self) -> bool {
+        self.principal
     }
 }
 

@@ -38,21 +38,19 @@ type Sym3 = [f64; 6];
 
 /// `R A Rᵀ` of a symmetric `A` (the rotated inertia), only the six distinct
 /// entries.
-/// `B = R A` is the columns of `R` scaled for a diagonal `A` (principal
-/// axes, the common case: 9 products), else `R Ā` with `Ā` the symmetric
-/// part of `A` (the model admits an asymmetry at round-off; 27 products);
+/// `B = R A` is the columns of `R` scaled for a diagonal `A` (`principal`,
+/// the common case: 9 products), else `R A` (27 products; the model keeps
+/// its inertias symmetric);
 /// then `(B Rᵀ)_ij = b_i · r_j` for `i <= j` (18 products), `b_i`, `r_j` rows.
 #[inline(always)]
-fn rotate_sym(r: &Mat3, a: &Mat3) -> Sym3 {
-    let [[a00, a10, a20], [a01, a11, a21], [a02, a12, a22]] = a.data.0;
-    let b = if a10 == 0.0 && a20 == 0.0 && a21 == 0.0 && a01 == 0.0 && a02 == 0.0 && a12 == 0.0 {
+fn rotate_sym(r: &Mat3, a: &Mat3, principal: bool) -> Sym3 {
+    let b = if principal {
         // R diag(a00, a11, a22): the columns scaled.
         let [c0, c1, c2] = r.data.0;
         let scaled = |c: [f64; 3], w: f64| [c[0] * w, c[1] * w, c[2] * w];
-        Mat3::from([scaled(c0, a00), scaled(c1, a11), scaled(c2, a22)])
+        Mat3::from([scaled(c0, a.m11), scaled(c1, a.m22), scaled(c2, a.m33)])
     } else {
-        let (s01, s02, s12) = (0.5 * (a01 + a10), 0.5 * (a02 + a20), 0.5 * (a12 + a21));
-        r * Mat3::new(a00, s01, s02, s01, a11, s12, s02, s12, a22)
+        r * a
     };
     let entry = |i: usize, j: usize| b.row(i).dot(&r.row(j));
     [
@@ -117,7 +115,7 @@ pub fn system_inertia<const N: usize>(
         .zip(kin.axis_base.iter().zip(kin.o_joint_base.iter()));
     for (col, (((link, r), p), (kj, oj))) in cols.iter_mut().zip(bodies).rev() {
         let m = link.mass();
-        let i_k = rotate_sym(r, link.inertia());
+        let i_k = rotate_sym(r, link.inertia(), link.is_principal());
         for (acc, v) in u.iter_mut().zip(i_k.iter()) {
             *acc += v;
         }
