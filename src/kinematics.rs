@@ -20,7 +20,7 @@
 //! coordinates. The base frame origin is arbitrary: nothing below depends on
 //! it. `r_E = R0 p_E` is the inertial end-effector position.
 
-use nalgebra::{ArrayStorage, SMatrix};
+use nalgebra::SMatrix;
 
 use crate::frames::{turn_about, Mat3, Vec3};
 use crate::model::RobotModel;
@@ -128,9 +128,7 @@ impl<const N: usize> Kinematics<N> {
         // Jacobians: dc/dq_j = (1/M) Σ_{k>=j} m_k k_j × (rho_k - o_j)
         //                    = (1/M) k_j × (Σ_{k>=j} m_k rho_k - o_j Σ_{k>=j} m_k),
         // with the suffix sums accumulated from the last body down; the
-        // columns are written straight into the matrices' storage.
-        let mut dc_cols = [[0.0; 3]; N];
-        let mut dpe_cols = [[0.0; 3]; N];
+        // columns are written straight into the stored matrices.
         let mut m_rho = Vec3::zeros();
         let mut m_sum = 0.0;
         let bodies = self
@@ -138,7 +136,12 @@ impl<const N: usize> Kinematics<N> {
             .iter()
             .zip(model.links().iter())
             .zip(self.axis_base.iter().zip(self.o_joint_base.iter()));
-        let cols = dc_cols.iter_mut().zip(dpe_cols.iter_mut());
+        let cols = self
+            .dc_dq
+            .data
+            .0
+            .iter_mut()
+            .zip(self.dpe_dq.data.0.iter_mut());
         for ((dc_out, dpe_out), ((rho, link), (kj, oj))) in cols.zip(bodies).rev() {
             m_rho += rho * link.mass();
             m_sum += link.mass();
@@ -147,7 +150,5 @@ impl<const N: usize> Kinematics<N> {
             *dc_out = dc.into();
             *dpe_out = dpe.into();
         }
-        self.dc_dq = SMatrix::from_array_storage(ArrayStorage(dc_cols));
-        self.dpe_dq = SMatrix::from_array_storage(ArrayStorage(dpe_cols));
     }
 }
