@@ -33,7 +33,7 @@
 //! said otherwise) whose motion stays in the base xy plane: every joint axis along base z, every joint origin and centre of mass
 //! in one plane normal to z, and every inertia with no xz or yz products.
 
-use crate::frames::{check_rotation, Mat3, Vec3};
+use crate::frames::{check_rotation, AxisKind, Mat3, Vec3};
 use crate::linalg::sym3_eigenvalues;
 
 /// Which part of the model an error is about.
@@ -202,6 +202,8 @@ pub struct Body {
     mass: f64,
     com: Vec3,
     inertia: Mat3,
+    /// The inertia is diagonal (principal axes along the body frame's).
+    principal: bool,
 }
 
 impl Body {
@@ -231,10 +233,12 @@ impl Body {
         }
         check_inertia(&inertia)?;
         let sym = (inertia + inertia.transpose()) * 0.5;
+        let principal = sym.iter().enumerate().all(|(i, v)| i % 4 == 0 || *v == 0.0);
         Ok(Body {
             mass,
             com,
             inertia: sym,
+            principal,
         })
     }
 
@@ -249,6 +253,10 @@ impl Body {
     /// Inertia about the centre of mass, body frame (kg m²).
     pub fn inertia(&self) -> &Mat3 {
         &self.inertia
+    }
+    /// `true` when the inertia is diagonal in the body frame.
+    pub fn is_principal(&self) -> bool {
+        self.principal
     }
 }
 
@@ -283,6 +291,10 @@ pub struct Joint {
     origin: Vec3,
     rot: Mat3,
     axis: Vec3,
+    /// `rot` is exactly the identity (the product with it is skipped).
+    rot_is_identity: bool,
+    /// The case of `axis` for [`crate::frames::turn_about`].
+    axis_kind: AxisKind,
 }
 
 impl Joint {
@@ -304,10 +316,13 @@ impl Joint {
         if (n - 1.0).abs() > tol::AXIS_UNIT {
             return Err(Fault::AxisNotUnit(n));
         }
+        let axis = axis / n;
         Ok(Joint {
             origin,
             rot,
-            axis: axis / n,
+            axis,
+            rot_is_identity: rot == Mat3::identity(),
+            axis_kind: AxisKind::of(&axis),
         })
     }
 
@@ -330,6 +345,14 @@ impl Joint {
     /// Unit axis in the joint frame.
     pub fn axis(&self) -> &Vec3 {
         &self.axis
+    }
+    /// `true` when the fixed rotation is exactly the identity.
+    pub fn rot_is_identity(&self) -> bool {
+        self.rot_is_identity
+    }
+    /// The axis' case (`±e_i` or general), classified at construction.
+    pub fn axis_kind(&self) -> AxisKind {
+        self.axis_kind
     }
 }
 
@@ -433,6 +456,8 @@ impl<const N: usize> RobotModel<N> {
             origin: Vec3::zeros(),
             rot: Mat3::identity(),
             axis: Vec3::z(),
+            rot_is_identity: true,
+            axis_kind: AxisKind::Z(1.0),
         }; N];
         let mut ls = [base; N];
         for (k, ((j_out, l_out), (j, l))) in js
