@@ -28,9 +28,10 @@ use dsguard::PlanarEvaluation;
 use dsguard_hal::executive::arm::Pose;
 use dsguard_hal::executive::plan::Reference;
 use dsguard_hal::executive::{Mode, PathSpec};
+use dsguard_hal::msg::Telemetry;
 use dsguard_sim::hil::case::{Case, CasePath};
 use dsguard_sim::hil::user::planar_relative_path;
-use dsguard_sim::hil::{role_main, run_case, RunOptions};
+use dsguard_sim::hil::{role_main, run_case, CaseRun, RunOptions};
 
 type TestResult = Result<(), String>;
 type TestCase = (&'static str, fn() -> TestResult);
@@ -158,13 +159,8 @@ fn urdf_limits_in_flight_config() -> TestResult {
     }
 }
 
-fn fly_gen3(case: Case) -> TestResult {
-    check!(case.n == 7, "{} joints", case.n);
-    check!(case.s0 > 0.0, "redundant arm: S0 {} must be > 0", case.s0);
-    let delta = match case.path {
-        dsguard_sim::hil::case::CasePath::Relative(s) => s.delta_r,
-        _ => return Err("relative path expected".into()),
-    };
+/// Flies `case` in lockstep and checks it ended Done without a fault.
+fn fly_to_done(case: Case) -> Result<CaseRun, String> {
     let opt = RunOptions {
         progress: Duration::ZERO,
         quiet: true,
@@ -180,6 +176,38 @@ fn fly_gen3(case: Case) -> TestResult {
         f.fault_code,
         f.fault_tick
     );
+    Ok(run)
+}
+
+/// The smallest finite `S` of the telemetry.
+fn s_min(tm: &[Telemetry]) -> f64 {
+    tm.iter()
+        .map(|t| t.s)
+        .filter(|s| s.is_finite())
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The end-effector point's displacement from the first to the last
+/// telemetry with a pose (inertial, from the system CM).
+fn moved(tm: &[Telemetry]) -> Result<[f64; 3], String> {
+    let first = tm.iter().find(|t| t.r_e[0].is_finite()).ok_or("no pose")?;
+    let last = tm
+        .iter()
+        .rev()
+        .find(|t| t.r_e[0].is_finite())
+        .ok_or("no pose")?;
+    Ok(core::array::from_fn(|i| last.r_e[i] - first.r_e[i]))
+}
+
+fn fly_gen3(case: Case) -> TestResult {
+    check!(case.n == 7, "{} joints", case.n);
+    check!(case.s0 > 0.0, "redundant arm: S0 {} must be > 0", case.s0);
+    let delta = match case.path {
+        dsguard_sim::hil::case::CasePath::Relative(s) => s.delta_r,
+        _ => return Err("relative path expected".into()),
+    };
+    let run = fly_to_done(case)?;
+    let f = &run.flight;
     let (distinct, missing, dup) = run.ground.tick_accounting(f.ticks);
     check!(
         missing == 0 && dup == 0 && distinct == f.ticks,
@@ -189,11 +217,7 @@ fn fly_gen3(case: Case) -> TestResult {
     let tm = &run.ground.telemetry;
     check!(tm.iter().all(|t| t.n_joints == 7), "n_joints on the wire");
     let s0 = run.case.s0;
-    let s_min = tm
-        .iter()
-        .map(|t| t.s)
-        .filter(|s| s.is_finite())
-        .fold(f64::INFINITY, f64::min);
+    let s_min = s_min(tm);
     check!(s_min > s0, "S min {s_min:e} <= S0 {s0:e}");
     check!(f.min_margin > 0.0, "min margin {}", f.min_margin);
     check!(f.safe_tick >= 0, "not at rest at the end");
@@ -205,13 +229,7 @@ fn fly_gen3(case: Case) -> TestResult {
     // the end-effector point from the (fixed) system CM moved by the path's
     // displacement: the executive's done tolerance (1 cm) plus the 2 cm
     // of one second of settling at most
-    let first = tm.iter().find(|t| t.r_e[0].is_finite()).ok_or("no pose")?;
-    let last = tm
-        .iter()
-        .rev()
-        .find(|t| t.r_e[0].is_finite())
-        .ok_or("no pose")?;
-    let moved: Vec<f64> = (0..3).map(|i| last.r_e[i] - first.r_e[i]).collect();
+    let moved = moved(tm)?;
     let err = ((moved[0] - delta.x).powi(2)
         + (moved[1] - delta.y).powi(2)
         + (moved[2] - delta.z).powi(2))
@@ -274,29 +292,12 @@ fn fly_planar3_planned(scenario: &str) -> TestResult {
         CasePath::Relative(s) => s.delta_r,
         _ => return Err("relative path expected".into()),
     };
-    let opt = RunOptions {
-        progress: Duration::ZERO,
-        quiet: true,
-        timeout: Duration::from_secs(300),
-        ..Default::default()
-    };
     let note = case.planner_note.clone();
-    let run = run_case(case, &opt)?;
+    let run = fly_to_done(case)?;
     let f = &run.flight;
-    check!(
-        f.mode == Mode::Done as u32 && f.fault_code == 0,
-        "mode {} fault {} at tick {}",
-        f.mode,
-        f.fault_code,
-        f.fault_tick
-    );
     let s0 = run.case.s0;
     let tm = &run.ground.telemetry;
-    let s_min = tm
-        .iter()
-        .map(|t| t.s)
-        .filter(|s| s.is_finite())
-        .fold(f64::INFINITY, f64::min);
+    let s_min = s_min(tm);
     check!(
         (s_min - s0) * s0.signum() > 0.0,
         "S min {s_min:e} against S0 {s0:e}"
@@ -308,15 +309,8 @@ fn fly_planar3_planned(scenario: &str) -> TestResult {
         "flown min margin {:e} vs predicted {predicted:e}",
         f.min_margin
     );
-    let first = tm.iter().find(|t| t.r_e[0].is_finite()).ok_or("no pose")?;
-    let last = tm
-        .iter()
-        .rev()
-        .find(|t| t.r_e[0].is_finite())
-        .ok_or("no pose")?;
-    let err = ((last.r_e[0] - first.r_e[0] - delta.x).powi(2)
-        + (last.r_e[1] - first.r_e[1] - delta.y).powi(2))
-    .sqrt();
+    let moved = moved(tm)?;
+    let err = (moved[0] - delta.x).hypot(moved[1] - delta.y);
     check!(err < 0.011, "end point off the path's end by {err} m");
     eprintln!(
         "{scenario}: predicted margin {predicted:.6e}, flown {:.6e}; Done after {} ticks; end error {err:.2e} m; {note}",
