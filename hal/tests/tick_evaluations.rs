@@ -7,8 +7,10 @@
 //! (same modes, same commanded rates, same `S`), so the counts are those
 //! of the real flight. Per tick:
 //!
-//! * the measured state is evaluated once, and not again while the joints
-//!   hold the same angles (at rest: the replan, the ticks after the stop);
+//! * the measured state is evaluated once, also while the joints hold the
+//!   same angles (at rest: the replan, the ticks after the stop; skipping
+//!   those evaluations was tried and left out, because with it the C
+//!   interface's tick no longer links under `#[no_panic]`);
 //! * the stop path is probed at `STOP_PROBES` points when the arm moves
 //!   (a stop would take time), else not at all;
 //! * the replanner's evaluations run in `plan_slice`, between ticks.
@@ -144,7 +146,7 @@ fn one_evaluation_of_the_measured_state_and_the_probes_only_when_moving() {
     let mut held = 0;
     for (i, c) in ticks.iter().enumerate() {
         let at_rest = !c.q_changed;
-        let measured = u64::from(c.q_changed);
+        let measured = 1;
         let probed = if c.moving { probes } else { 0 };
         assert_eq!(
             c.evals,
@@ -158,14 +160,11 @@ fn one_evaluation_of_the_measured_state_and_the_probes_only_when_moving() {
         held += u64::from(at_rest);
     }
     assert!(tracked > 10_000, "{tracked} tracking ticks");
-    assert!(
-        held > 100,
-        "{held} ticks held at rest without an evaluation"
-    );
+    assert!(held > 100, "{held} ticks held at rest");
     let total: u64 = ticks.iter().map(|c| c.evals).sum();
     println!(
         "{} ticks: {total} evaluations ({:.3} per tick); {tracked} tracking ticks at {} each, \
-         {held} ticks at rest with none",
+         {held} ticks at rest with one",
         ticks.len(),
         total as f64 / ticks.len() as f64,
         1 + probes

@@ -42,9 +42,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             };
             self.latch(ctx, f);
         }
-        // a repeated sample (none fresh, or the arm at rest) is not
-        // evaluated again: the arm holds its evaluation
-        if self.measured.update(&mut self.arm, &js.q).is_err() {
+        if self.arm.update(&js.q).is_err() {
             self.last_s = f64::NAN;
             if s.moving {
                 let f = Fault::Singular {

@@ -54,7 +54,7 @@ use dsguard::margin::{Assessment, MarginMonitor, MarginState};
 pub use crate::msg::reason;
 use crate::msg::{event_kind, CmdMode, Telemetry, MAX_JOINTS};
 use crate::traits::{AttitudeSample, Devices, JointSample, RateCommand};
-use arm::{Arm, EvaluatedAt, Pose};
+use arm::{Arm, Pose};
 use clock::TickClock;
 pub use clock::TickCtx;
 pub use config::{defaults, Config, ConfigError, Limits};
@@ -109,8 +109,6 @@ pub struct TickReport {
 pub struct Executive<const N: usize, A: Arm<N>> {
     cfg: Config<N>,
     arm: A,
-    /// The angles `arm` was last evaluated at (the measured state).
-    measured: EvaluatedAt<N>,
     probe: A,
     monitor: MarginMonitor,
     mode: Mode,
@@ -203,7 +201,6 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             addr_of_mut!((*p).monitor).write(MarginMonitor::new(cfg.margin));
             addr_of_mut!((*p).probe).write(arm.clone());
             addr_of_mut!((*p).arm).write(arm);
-            addr_of_mut!((*p).measured).write(EvaluatedAt::NONE);
             addr_of_mut!((*p).mode).write(Mode::Standby);
             addr_of_mut!((*p).plan).write(None);
             addr_of_mut!((*p).t_plan).write(0.0);
@@ -233,7 +230,6 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             let Executive {
                 cfg: _,
                 arm: _,
-                measured: _,
                 probe: _,
                 monitor: _,
                 mode: _,
