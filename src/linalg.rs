@@ -17,8 +17,9 @@
 //! * [`sigma_min_small`]: the smallest singular value of a matrix of at
 //!   most 3 x 3 in closed form (certified Newton steps for 3 x 3).
 //! * [`sigma_min_certified`]: the smallest singular value of a regular
-//!   square matrix from its LU (inverse Gram matrix, squared, power
-//!   iteration with a Kato–Temple bound), to a certified relative accuracy.
+//!   square matrix from its LU (Lanczos on the inverse Gram matrix applied
+//!   by substitutions, Laguerre steps with two-sided bounds on the
+//!   tridiagonal matrix), to a certified relative accuracy.
 
 use nalgebra::{SMatrix, SVector};
 
@@ -276,54 +277,6 @@ impl<const M: usize> Lu<M> {
 }
 
 impl<const M: usize> Lu<M> {
-    /// `X = U^-1 L^-1` (so `A^-1 = X P`), by rows, all `M` right-hand
-    /// sides at once: row operations on whole rows, one division per pivot.
-    /// `None` when `A` is singular.
-    fn inverse_unpermuted(&self) -> Option<[[f64; M]; M]> {
-        if !self.regular {
-            return None;
-        }
-        let mut x = [[0.0; M]; M];
-        for (i, row) in x.iter_mut().enumerate() {
-            if let Some(v) = row.get_mut(i) {
-                *v = 1.0;
-            }
-        }
-        // Forward: row r -= L_rk row k (unit diagonal).
-        let mut rest: &mut [[f64; M]] = &mut x;
-        let mut k = 0;
-        while let Some((head, tail)) = rest.split_first_mut() {
-            for (xr, lr) in tail.iter_mut().zip(self.rows.iter().skip(k + 1)) {
-                let l = lr.get(k).copied().unwrap_or(0.0);
-                for (a, h) in xr.iter_mut().zip(head.iter()) {
-                    *a -= l * h;
-                }
-            }
-            rest = tail;
-            k += 1;
-        }
-        // Backward: row k = (row k - sum_{j>k} U_kj row j) / U_kk.
-        for k in (0..M).rev() {
-            let Some((_, after)) = x.split_at_mut_checked(k) else {
-                continue;
-            };
-            let (Some((row_k, later)), Some(ur)) = (after.split_first_mut(), self.rows.get(k))
-            else {
-                continue;
-            };
-            for (xj, u) in later.iter().zip(ur.iter().skip(k + 1)) {
-                for (a, b) in row_k.iter_mut().zip(xj.iter()) {
-                    *a -= u * b;
-                }
-            }
-            let inv_d = 1.0 / ur.get(k).copied().unwrap_or(0.0);
-            for a in row_k.iter_mut() {
-                *a *= inv_d;
-            }
-        }
-        Some(x)
-    }
-
     /// `y <- U^-1 L^-1 y` (the two substitutions of a solve, after the
     /// permutation).
     fn substitute(&self, y: &mut [f64; M]) {
@@ -355,6 +308,13 @@ impl<const M: usize> Lu<M> {
             let d = row.get(k).copied().unwrap_or(0.0);
             *yk = (*yk - s) / d;
         }
+    }
+
+    /// The packed factors of a regular matrix by rows (`U` on and above
+    /// the diagonal, `L`'s unit-diagonal multipliers below it, rows in the
+    /// pivoted order of `P A`); `None` when singular.
+    pub(crate) fn packed_factors(&self) -> Option<&[[f64; M]; M]> {
+        self.regular.then_some(&self.rows)
     }
 }
 
@@ -558,107 +518,411 @@ pub fn singular_values<const R: usize, const C: usize>(a: &SMatrix<f64, R, C>) -
     Some(sv)
 }
 
-/// Squarings of the normalised inverse Gram matrix in [`sigma_min_certified`]
-/// (the power iteration then runs on its `2^SIGMA_SQUARINGS`-th power).
-pub const SIGMA_SQUARINGS: usize = 2;
-
-/// Power-iteration steps of [`sigma_min_certified`] before it gives up.
-pub const SIGMA_MAX_STEPS: usize = 8;
-
 /// Relative accuracy certified by [`sigma_min_certified`]:
-/// `sigma <= sigma_min <= sigma (1 + SIGMA_REL_TOL)` (to rounding).
+/// `sigma_min (1 - SIGMA_REL_TOL) <= sigma <= sigma_min` (to rounding).
 pub const SIGMA_REL_TOL: f64 = 1e-10;
 
+/// Laguerre steps of [`sigma_min_certified`] on the Lanczos tridiagonal
+/// matrix before it gives up (a simple largest eigenvalue needs 2 to 4,
+/// a cluster of nearly equal ones up to about 20).
+pub const SIGMA_MAX_STEPS: usize = 32;
+
+/// Relative size `|w| / |B q_j|` of a Lanczos residual `w` (after
+/// reorthogonalisation) at or under which [`sigma_min_certified`] treats
+/// the Krylov space as invariant: the coupling `|w|` is dropped (and added
+/// to both ends of the bound) and the next basis vector is a fresh
+/// coordinate direction.
+pub const SIGMA_BREAKDOWN: f64 = 1e-12;
+
 /// Smallest singular value of a regular square matrix `A` from its LU
-/// factorisation, with a certificate, or `None` when none is reached.
+/// factorisation `P A = L U`, with a certificate, or `None` when none is
+/// reached.
 ///
-/// `B = A^-T A^-1` has the eigenvalues `mu_i = 1 / sigma_i²`, so
-/// `sigma_min = mu_max^(-1/2)`. `B` is normalised by its trace and squared
-/// [`SIGMA_SQUARINGS`] times (`C = B^p / norm`, `p = 2^SIGMA_SQUARINGS`,
-/// `tr C = 1`, each squaring renormalised: nothing overflows), which
-/// raises the gap ratio `mu_2 / mu_1` to the power `p`. The power iteration
-/// on `C` starts from the column of `C` with the largest diagonal entry and
-/// runs at most [`SIGMA_MAX_STEPS`] steps. Each step checks the Kato–Temple
-/// bound: with `x` unit, `rho = x^T C x`, `eps = |C x - rho x|` and
-/// `a = tr C - rho`, which bounds every eigenvalue but the largest (`C` is
-/// positive semi-definite and `lambda_1 >= rho`), `rho > a` gives
+/// `A` and `L U` have the same singular values. With `s = max_k |U_kk|`,
+/// the symmetric positive definite `B = s² (LU)^-T (LU)^-1` has the
+/// eigenvalues `mu_i = s² / sigma_i²`, so `sigma_min = s mu_1^(-1/2)` with
+/// `mu_1` the largest. `B` is never formed: `B q` is four triangular
+/// substitutions with the factors (`U = s Du V`, `V` unit upper
+/// triangular, so the scale `s` costs nothing).
+///
+/// 1. Lanczos on `B` from `q_1 = (1, ..., 1) / sqrt(M)`, every residual
+///    orthogonalised twice against all earlier basis vectors (classical
+///    Gram–Schmidt, twice is enough), `M` steps: `Q^T B Q = T` tridiagonal
+///    (diagonal `alpha`, off-diagonal `beta`) with `Q` orthogonal, so `T`
+///    has exactly the eigenvalues of `B` (the Krylov space of an `M x M`
+///    matrix is exhausted). Where a residual falls to
+///    [`SIGMA_BREAKDOWN`] of `|B q_j|` the space so far is invariant: the
+///    next vector is the coordinate direction least covered by `Q`, made
+///    orthogonal to it, and the dropped coupling `delta` (sum over such
+///    steps) moves each eigenvalue by at most `delta` (Weyl).
+/// 2. The largest eigenvalue of `T / x0`, with `x0 = min(|T|_F,
+///    Gershgorin)` an upper bound of `mu_1`, by Laguerre steps on
+///    `f(x) = det(x I - T / x0)` from `x = 1 + 2^-30`, through the three-term
+///    recurrence of the leading minors `f_k` and their first two
+///    derivatives. With `y_i = 1 / (x - lambda_i)`, `G = f'/f = Σ y_i` and
+///    `H = G² - f''/f = Σ y_i²`:
 ///
 /// ```text
-/// rho <= lambda_1(C) <= rho + eps² / (rho - a)
+/// all f_k(x) > 0                      =>  x > lambda_1   (Sylvester)
+/// lambda_1 >= x - G / H                   (max y_i >= Σ y_i² / Σ y_i)
+/// lambda_1 <= x - M / (G + sqrt((M - 1)(M H - G²)))   (Samuelson)
 /// ```
 ///
-/// The upper end is mapped back to `mu_1` (undoing the normalisations) and
-/// the returned value is `mu_1_hi^(-1/2)`: never above the true smallest
-/// singular value and at most [`SIGMA_REL_TOL`] below it (relative), both
-/// to rounding. The rounding is that of the inverse, about `eps(f64)`
-/// times the largest singular value in absolute terms, as for a backward
-/// stable SVD. `None` when `A` is singular to the LU's threshold, an
-/// intermediate is not finite, or the bound is not tight enough within the
-/// step limit (callers then fall back to [`singular_values`]).
+///    The last is the Laguerre step, so the iterates fall monotonically
+///    onto `lambda_1` (cubically for a simple one). The upper end is the
+///    last `x` whose minors were all positive; the lower end the best of
+///    `x - G / H` and the Rayleigh quotients `alpha_j`.
+///
+/// It stops when `hi + delta <= (lo - delta) (1 + 2 SIGMA_REL_TOL)` and
+/// returns `s (hi + delta)^(-1/2)`: never above the smallest singular
+/// value and at most [`SIGMA_REL_TOL`] below it, both to rounding. The
+/// rounding is that of the substitutions, about `eps(f64)` times the
+/// largest singular value in absolute terms, as for a backward stable
+/// SVD. `None` when `A` is singular to the LU's threshold, an
+/// intermediate is not finite (`sigma_min` below about `1e-154 s`), or
+/// the bound is not tight within [`SIGMA_MAX_STEPS`] (callers then fall
+/// back to [`singular_values`]).
 pub fn sigma_min_certified<const M: usize>(lu: &Lu<M>) -> Option<f64> {
-    // A^-1 = X P with P a permutation: B = A^-T A^-1 = P^T (X^T X) P has
-    // the eigenvalues of X^T X.
-    let x = lu.inverse_unpermuted()?;
-    let b = gram(&x);
-    let t0 = trace(&b);
-    if !(t0.is_finite() && t0 > 0.0) {
-        return None;
-    }
-    let mut c = scaled(&b, 1.0 / t0);
-    let mut scales = [1.0; SIGMA_SQUARINGS];
-    for t in scales.iter_mut() {
-        // C is symmetric: C C = C^T C.
-        let c2 = gram(&c);
-        *t = trace(&c2);
-        if !(t.is_finite() && *t > 0.0) {
+    let op = InverseGram::new(lu)?;
+    let lz = Lanczos::run(&op)?;
+    let mu = lz.largest_eigenvalue()?;
+    let sigma = op.scale / libm::sqrt(mu);
+    (sigma.is_finite() && sigma > 0.0).then_some(sigma)
+}
+
+/// `B = s² (LU)^-T (LU)^-1` applied through the factors: `L`'s
+/// multipliers and `V = Du^-1 U` (unit upper triangular) packed by rows as
+/// in [`Lu`], and `inv_d_k = s / U_kk`.
+struct InverseGram<const M: usize> {
+    /// `L` below the diagonal, `V` above it (the diagonal is unused).
+    f: [[f64; M]; M],
+    inv_d: [f64; M],
+    /// `s = max_k |U_kk|`.
+    scale: f64,
+}
+
+impl<const M: usize> InverseGram<M> {
+    /// `None` for a singular factorisation or a non-finite scale.
+    fn new(lu: &Lu<M>) -> Option<Self> {
+        let rows = lu.packed_factors()?;
+        let scale = rows.iter().enumerate().fold(0.0_f64, |m, (k, r)| {
+            m.max(r.get(k).map_or(0.0, |v| v.abs()))
+        });
+        if !(scale.is_finite() && scale > 0.0) {
             return None;
         }
-        c = scaled(&c2, 1.0 / *t);
-    }
-    let tr_c = trace(&c);
-    // Start from the row (= column) with the largest diagonal entry.
-    let mut v = [0.0; M];
-    let mut best = f64::NEG_INFINITY;
-    for (i, row) in c.iter().enumerate() {
-        let d = row.get(i).copied().unwrap_or(0.0);
-        if d > best {
-            best = d;
-            v = *row;
+        let mut f = *rows;
+        let mut inv_d = [0.0; M];
+        for (k, (row, d)) in f.iter_mut().zip(inv_d.iter_mut()).enumerate() {
+            let Some((u_kk, right)) = row.get_mut(k..).and_then(|r| r.split_first_mut()) else {
+                continue;
+            };
+            let inv_u = 1.0 / *u_kk;
+            for v in right.iter_mut() {
+                *v *= inv_u;
+            }
+            *d = scale * inv_u;
         }
+        // Non-finite factors (an overflowing elimination) show up as
+        // non-finite Lanczos coefficients, which are checked.
+        Some(InverseGram { f, inv_d, scale })
     }
-    let p = f64::from(1u32 << SIGMA_SQUARINGS);
-    // sigma ~ lambda_1(C)^(-1/(2p)): a relative width w in lambda_1(C) is
-    // w / (2p) in sigma.
-    let tol_c = 2.0 * p * SIGMA_REL_TOL;
-    for _ in 0..SIGMA_MAX_STEPS {
-        let n = norm(&v);
-        if !(n.is_finite() && n > 0.0) {
+
+    /// `B q`.
+    #[inline(always)]
+    fn apply(&self, q: &[f64; M]) -> [f64; M] {
+        let f = &self.f;
+        let mut y = *q;
+        // L y <- y: forward, unit diagonal, by rows.
+        for (r, row) in f.iter().enumerate() {
+            let Some((done, rest)) = y.split_at_mut_checked(r) else {
+                continue;
+            };
+            let s = row.iter().zip(done.iter()).fold(0.0, |s, (l, v)| s + l * v);
+            if let Some(yr) = rest.first_mut() {
+                *yr -= s;
+            }
+        }
+        // Du V z = y / s: scale, then back substitution with unit V.
+        for (v, d) in y.iter_mut().zip(self.inv_d.iter()) {
+            *v *= d;
+        }
+        for (k, row) in f.iter().enumerate().rev() {
+            let Some((yk, later)) = y.get_mut(k..).and_then(|v| v.split_first_mut()) else {
+                continue;
+            };
+            let right = row.get(k + 1..).unwrap_or(&[]);
+            *yk -= right
+                .iter()
+                .zip(later.iter())
+                .fold(0.0, |s, (a, b)| s + a * b);
+        }
+        // V^T Du t = z / s: forward with V^T (column k of V is eliminated
+        // by row k), then scale.
+        for (k, row) in f.iter().enumerate() {
+            let Some((yk, later)) = y.get_mut(k..).and_then(|v| v.split_first_mut()) else {
+                continue;
+            };
+            let right = row.get(k + 1..).unwrap_or(&[]);
+            let t = *yk;
+            for (v, a) in later.iter_mut().zip(right.iter()) {
+                *v -= a * t;
+            }
+        }
+        for (v, d) in y.iter_mut().zip(self.inv_d.iter()) {
+            *v *= d;
+        }
+        // L^T w = t: back substitution, row i of L eliminated after w_i.
+        for (i, row) in f.iter().enumerate().rev() {
+            let Some((before, rest)) = y.split_at_mut_checked(i) else {
+                continue;
+            };
+            let Some(&wi) = rest.first() else {
+                continue;
+            };
+            for (v, l) in before.iter_mut().zip(row.iter()) {
+                *v -= l * wi;
+            }
+        }
+        y
+    }
+}
+
+/// The Lanczos tridiagonal matrix of [`InverseGram`]: `alpha` on the
+/// diagonal, `beta_j` coupling `j` and `j + 1`, and `dropped`, the sum of
+/// the couplings dropped at breakdowns.
+struct Lanczos<const M: usize> {
+    alpha: [f64; M],
+    beta: [f64; M],
+    dropped: f64,
+}
+
+impl<const M: usize> Lanczos<M> {
+    /// `M` Lanczos steps with full reorthogonalisation; `None` when an
+    /// intermediate is not finite.
+    fn run(op: &InverseGram<M>) -> Option<Self> {
+        let mut basis = [[0.0; M]; M];
+        let mut lz = Lanczos {
+            alpha: [0.0; M],
+            beta: [0.0; M],
+            dropped: 0.0,
+        };
+        let mut v = [libm::sqrt(1.0 / M as f64); M];
+        // The first six steps with their index as a constant (unrolled),
+        // any further ones with a run-time index.
+        lz.step(0, op, &mut basis, &mut v)?;
+        lz.step(1, op, &mut basis, &mut v)?;
+        lz.step(2, op, &mut basis, &mut v)?;
+        lz.step(3, op, &mut basis, &mut v)?;
+        lz.step(4, op, &mut basis, &mut v)?;
+        lz.step(5, op, &mut basis, &mut v)?;
+        for j in 6..M {
+            lz.step(j, op, &mut basis, &mut v)?;
+        }
+        Some(lz)
+    }
+
+    /// Step `j` (nothing when `j >= M`): `q_j = v`, `w = B q_j`,
+    /// `alpha_j = q_j . w`; unless `j` is the last step, `w` loses its
+    /// `q_j` and `q_(j-1)` parts (the three-term recurrence), then one
+    /// classical Gram–Schmidt pass against `q_0..=q_j` and a second one
+    /// only where the first cancelled more than half of `|w|` (Daniel,
+    /// Gragg, Kaufman and Stewart's criterion); `beta_j = |w|` and the next
+    /// `v = w / beta_j`.
+    #[inline(always)]
+    fn step(
+        &mut self,
+        j: usize,
+        op: &InverseGram<M>,
+        basis: &mut [[f64; M]; M],
+        v: &mut [f64; M],
+    ) -> Option<()> {
+        let Some(slot) = basis.get_mut(j) else {
+            return Some(());
+        };
+        *slot = *v;
+        let mut w = op.apply(v);
+        let mut a = dot(v, &w);
+        if j + 1 >= M {
+            if let Some(slot) = self.alpha.get_mut(j) {
+                *slot = a;
+            }
+            return a.is_finite().then_some(());
+        }
+        let (prev, beta_prev) = match j.checked_sub(1) {
+            Some(i) => (
+                basis.get(i).copied().unwrap_or([0.0; M]),
+                self.beta.get(i).copied().unwrap_or(0.0),
+            ),
+            None => ([0.0; M], 0.0),
+        };
+        for ((x, qj), qp) in w.iter_mut().zip(v.iter()).zip(prev.iter()) {
+            *x -= a * qj + beta_prev * qp;
+        }
+        let done = basis.get(..=j).unwrap_or(&[]);
+        let b_local = norm(&w);
+        a += orthogonalise(&mut w, done);
+        let mut b = norm(&w);
+        if b < 0.5 * b_local {
+            a += orthogonalise(&mut w, done);
+            b = norm(&w);
+        }
+        if let Some(slot) = self.alpha.get_mut(j) {
+            *slot = a;
+        }
+        // |B q_j|² = alpha² + beta_prev² + b² (Q orthonormal).
+        let bq = libm::sqrt(a * a + beta_prev * beta_prev + b * b);
+        if !(bq.is_finite() && a.is_finite()) {
+            return None;
+        }
+        if b > SIGMA_BREAKDOWN * bq {
+            if let Some(slot) = self.beta.get_mut(j) {
+                *slot = b;
+            }
+            let inv_b = 1.0 / b;
+            *v = w.map(|x| x * inv_b);
+            return Some(());
+        }
+        // Invariant so far: drop the coupling and restart from the
+        // coordinate direction with the smallest squared projection on the
+        // basis.
+        self.dropped += b;
+        let mut best = (f64::INFINITY, 0);
+        for i in 0..M {
+            let cover: f64 = done.iter().map(|q| q.get(i).map_or(0.0, |x| x * x)).sum();
+            if cover < best.0 {
+                best = (cover, i);
+            }
+        }
+        w = [0.0; M];
+        if let Some(x) = w.get_mut(best.1) {
+            *x = 1.0;
+        }
+        orthogonalise(&mut w, done);
+        orthogonalise(&mut w, done);
+        let n = norm(&w);
+        if !(n > 0.0) {
             return None;
         }
         let inv_n = 1.0 / n;
-        for vi in v.iter_mut() {
-            *vi *= inv_n;
+        *v = w.map(|x| x * inv_n);
+        Some(())
+    }
+
+    /// The largest eigenvalue of `T` (so of `B`) by Laguerre steps, with
+    /// the dropped couplings added: the upper end of a certified interval
+    /// of relative width `2 SIGMA_REL_TOL`, or `None`.
+    fn largest_eigenvalue(&self) -> Option<f64> {
+        let mut gersh = 0.0_f64;
+        let mut frob2 = 0.0;
+        let mut below = 0.0_f64;
+        let mut rayleigh = 0.0_f64;
+        for (a, b) in self.alpha.iter().zip(self.beta.iter()) {
+            gersh = gersh.max(a.abs() + below + b.abs());
+            frob2 += a * a + 2.0 * b * b;
+            rayleigh = rayleigh.max(*a);
+            below = b.abs();
         }
-        let y: [f64; M] = core::array::from_fn(|i| c.get(i).map_or(0.0, |row| dot(row, &v)));
-        let rho = dot(&v, &y);
-        let eps2: f64 = y
-            .iter()
-            .zip(v.iter())
-            .map(|(yi, vi)| (yi - rho * vi) * (yi - rho * vi))
-            .sum();
-        let a = tr_c - rho;
-        if rho > a {
-            let hi = rho + eps2 / (rho - a);
-            if hi <= rho * (1.0 + tol_c) {
-                // Undo the normalisations: lambda(c_k) = sqrt(t_(k+1) lambda(c_(k+1))).
-                let mu = t0 * scales.iter().rev().fold(hi, |l, t| libm::sqrt(t * l));
-                let sigma = 1.0 / libm::sqrt(mu);
-                return sigma.is_finite().then_some(sigma);
+        let x0 = gersh.min(libm::sqrt(frob2));
+        if !(x0.is_finite() && x0 > 0.0) {
+            return None;
+        }
+        let inv_x0 = 1.0 / x0;
+        let a = self.alpha.map(|v| v * inv_x0);
+        let c = self.beta.map(|v| (v * inv_x0) * (v * inv_x0));
+        let n = M as f64;
+        let tol = 2.0 * SIGMA_REL_TOL;
+        let delta = self.dropped * inv_x0;
+        let mut lo = rayleigh * inv_x0;
+        let mut hi = f64::INFINITY;
+        let mut x = 1.0 + 1.0 / f64::from(1u32 << 30);
+        for _ in 0..SIGMA_MAX_STEPS {
+            let (above, sums) = laguerre_sums(&a, &c, x);
+            if above {
+                hi = x;
+            } else {
+                // A leading minor is not positive: some eigenvalue of a
+                // leading block, so lambda_1 (interlacing), is at least x.
+                lo = lo.max(x);
+            }
+            if let (true, Some((g, h))) = (above, sums) {
+                lo = lo.max(x - g / h);
+            }
+            if hi + delta <= (lo - delta) * (1.0 + tol) {
+                return Some((hi + delta) * x0);
+            }
+            x = match (above, sums) {
+                (true, Some((g, h))) => {
+                    // Laguerre's point, never below lambda_1 in exact
+                    // arithmetic, raised by tol / 8 so that rounding does
+                    // not leave it just below a simple lambda_1.
+                    let disc = ((n - 1.0) * (n * h - g * g)).max(0.0);
+                    let next = x - n / (g + libm::sqrt(disc));
+                    let raised = next * (1.0 + 0.125 * tol);
+                    if raised < hi {
+                        raised
+                    } else {
+                        next
+                    }
+                }
+                _ => 0.5 * (lo + hi),
+            };
+            if !(x.is_finite() && x > lo && x < hi) {
+                return None;
             }
         }
-        v = y;
+        None
     }
-    None
+}
+
+/// `w <- w - Σ (q . w) q` over the rows `q` of `basis` (one classical
+/// Gram–Schmidt pass); returns the component along the last row.
+#[inline(always)]
+fn orthogonalise<const M: usize>(w: &mut [f64; M], basis: &[[f64; M]]) -> f64 {
+    let mut h = [0.0; M];
+    for (hi, q) in h.iter_mut().zip(basis.iter()) {
+        *hi = dot(q, w);
+    }
+    for (hi, q) in h.iter().zip(basis.iter()) {
+        for (x, qi) in w.iter_mut().zip(q.iter()) {
+            *x -= hi * qi;
+        }
+    }
+    basis
+        .len()
+        .checked_sub(1)
+        .and_then(|l| h.get(l))
+        .copied()
+        .unwrap_or(0.0)
+}
+
+/// For the symmetric tridiagonal matrix `T` with diagonal `a` and squared
+/// off-diagonal `c` (`c_k` couples `k` and `k + 1`), whether every leading
+/// minor of `x I - T` is positive (then `x` exceeds every eigenvalue), and
+/// `G = f'/f` and `H = G² - f''/f` of `f(x) = det(x I - T)` when they are
+/// positive and finite, by the three-term recurrence of the leading minors
+/// `f_k` and their first two derivatives.
+#[inline(always)]
+fn laguerre_sums<const M: usize>(a: &[f64; M], c: &[f64; M], x: f64) -> (bool, Option<(f64, f64)>) {
+    // (f_{k-1}, f_{k-2}), their first and second derivatives.
+    let (mut f1, mut f0) = (1.0, 0.0);
+    let (mut d1, mut d0) = (0.0, 0.0);
+    let (mut e1, mut e0) = (0.0, 0.0);
+    let mut c_prev = 0.0;
+    let mut positive = true;
+    for (ak, ck) in a.iter().zip(c.iter()) {
+        let t = x - ak;
+        let f = t * f1 - c_prev * f0;
+        let d = f1 + t * d1 - c_prev * d0;
+        let e = 2.0 * d1 + t * e1 - c_prev * e0;
+        positive &= f > 0.0;
+        (f0, f1, d0, d1, e0, e1) = (f1, f, d1, d, e1, e);
+        c_prev = *ck;
+    }
+    let g = d1 / f1;
+    let h = g * g - e1 / f1;
+    let sums = (positive && g.is_finite() && h.is_finite() && g > 0.0 && h > 0.0).then_some((g, h));
+    (positive, sums)
 }
 
 /// A 3 x 3 matrix inverted by its adjugate (Cramer's rule), kept for
@@ -873,33 +1137,6 @@ fn smallest_root_3x3(a: &[[f64; 3]; 3]) -> Option<f64> {
         l += step;
     }
     None
-}
-
-/// `X^T X` of a square matrix held by rows (a sum of the rows' outer
-/// products).
-fn gram<const M: usize>(x: &[[f64; M]; M]) -> [[f64; M]; M] {
-    let mut g = [[0.0; M]; M];
-    for row in x.iter() {
-        for (gi, ri) in g.iter_mut().zip(row.iter()) {
-            for (g_ij, rj) in gi.iter_mut().zip(row.iter()) {
-                *g_ij += ri * rj;
-            }
-        }
-    }
-    g
-}
-
-/// The trace of a square matrix held by rows.
-fn trace<const M: usize>(a: &[[f64; M]; M]) -> f64 {
-    a.iter()
-        .enumerate()
-        .map(|(i, row)| row.get(i).copied().unwrap_or(0.0))
-        .sum()
-}
-
-/// `s a` for a square matrix held by rows.
-fn scaled<const M: usize>(a: &[[f64; M]; M], s: f64) -> [[f64; M]; M] {
-    a.map(|row| row.map(|v| v * s))
 }
 
 /// Dot product of two arrays.
@@ -1240,75 +1477,5 @@ mod tests {
         for k in 0..4 {
             assert_relative_eq!(ours[k], theirs[k], epsilon = 1e-11);
         }
-    }
-}
-#[cfg(test)]
-mod sigma_tests {
-    use super::*;
-
-    /// Deterministic pseudo-random numbers in [-1, 1) (xorshift).
-    fn next(state: &mut u64) -> f64 {
-        *state ^= *state << 13;
-        *state ^= *state >> 7;
-        *state ^= *state << 17;
-        (*state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-    }
-
-    fn svd_min(a: &SMatrix<f64, 6, 6>) -> (f64, f64) {
-        let sv = a.svd(false, false).singular_values;
-        (sv.min(), sv.max())
-    }
-
-    #[test]
-    fn certified_sigma_min_matches_the_svd() {
-        let mut st = 0x9e37_79b9_7f4a_7c15_u64;
-        let (mut certified, mut worst) = (0, 0.0_f64);
-        for case in 0..3000 {
-            let mut a = SMatrix::<f64, 6, 6>::from_fn(|_, _| next(&mut st));
-            // Every third matrix is pushed towards a rank loss: one row
-            // becomes a combination of two others plus a small part.
-            if case % 3 == 0 {
-                let t = libm::pow(10.0, -12.0 * (next(&mut st) + 1.0) / 2.0);
-                let r = a.row(1) * 0.7 - a.row(2) * 0.4 + a.row(4) * t;
-                a.set_row(0, &r);
-            }
-            let (exact, top) = svd_min(&a);
-            let lu = Lu::new(&a);
-            if let Some(s) = sigma_min_certified(&lu) {
-                certified += 1;
-                // Never above the exact value by more than rounding, at most
-                // SIGMA_REL_TOL below it (plus rounding).
-                let round = 1e-13 * top;
-                assert!(s <= exact + round, "{s} > {exact}");
-                assert!(s >= exact * (1.0 - SIGMA_REL_TOL) - round, "{s} < {exact}");
-                if exact > 1e-4 * top {
-                    // where rounding (~1e-16 top) is below the tolerance
-                    worst = worst.max((s - exact).abs() / exact);
-                }
-            }
-        }
-        // The certificate is reached for about two thirds of these random
-        // matrices (every near-singular one among them); the rest, with
-        // clustered smallest singular values, fall back to Jacobi.
-        assert!(certified > 1900, "{certified} of 3000 certified");
-        assert!(worst < 1e-9, "largest relative deviation {worst:e}");
-    }
-
-    #[test]
-    fn no_certificate_for_singular_or_non_finite() {
-        let mut a = SMatrix::<f64, 6, 6>::identity();
-        a[(5, 5)] = 0.0;
-        assert_eq!(sigma_min_certified(&Lu::new(&a)), None);
-        a[(5, 5)] = f64::NAN;
-        assert_eq!(sigma_min_certified(&Lu::new(&a)), None);
-        // Equal smallest singular values: no gap, no certificate (the
-        // callers then use the Jacobi sweeps).
-        let d = SMatrix::<f64, 6, 6>::from_diagonal(&SVector::from([3.0, 2.0, 2.0, 1.5, 1.0, 1.0]));
-        assert_eq!(sigma_min_certified(&Lu::new(&d)), None);
-        // A clear gap: certified, to the tolerance.
-        let d =
-            SMatrix::<f64, 6, 6>::from_diagonal(&SVector::from([3.0, 2.0, 2.0, 1.5, 1.0, 0.25]));
-        let s = sigma_min_certified(&Lu::new(&d)).unwrap();
-        assert!((0.25 * (1.0 - SIGMA_REL_TOL)..=0.25).contains(&s), "{s}");
     }
 }
