@@ -267,13 +267,19 @@ fn invariant_krylov_spaces_and_the_fallback() {
         }
     }
     e.update(&m, &q_at(lo)).unwrap();
-    assert!(!e.jstar_lu().is_regular(), "singular to the LU's threshold at q5 = {lo}");
+    assert!(
+        !e.jstar_lu().is_regular(),
+        "singular to the LU's threshold at q5 = {lo}"
+    );
     assert_eq!(sigma_min_certified(e.jstar_lu()), None);
     let (exact, top) = svd_min_max(e.jstar_base());
     let s = e.sigma_min().unwrap();
     let jac = e.singular_values().unwrap()[5];
     assert_eq!(s, jac, "the fallback is the Jacobi value");
-    assert!(s <= 1e-13 * top && (s - exact).abs() <= 1e-14 * top, "{s:e} vs {exact:e}");
+    assert!(
+        s <= 1e-13 * top && (s - exact).abs() <= 1e-14 * top,
+        "{s:e} vs {exact:e}"
+    );
 }
 
 /// The benchmark's body, not inlined, so that `callgrind --toggle-collect`
