@@ -277,6 +277,54 @@ impl<const M: usize> Lu<M> {
 }
 
 impl<const M: usize> Lu<M> {
+    /// `X = U^-1 L^-1` (so `A^-1 = X P`), by rows, all `M` right-hand
+    /// sides at once: row operations on whole rows, one division per pivot.
+    /// `None` when `A` is singular.
+    fn inverse_unpermuted(&self) -> Option<[[f64; M]; M]> {
+        if !self.regular {
+            return None;
+        }
+        let mut x = [[0.0; M]; M];
+        for (i, row) in x.iter_mut().enumerate() {
+            if let Some(v) = row.get_mut(i) {
+                *v = 1.0;
+            }
+        }
+        // Forward: row r -= L_rk row k (unit diagonal).
+        let mut rest: &mut [[f64; M]] = &mut x;
+        let mut k = 0;
+        while let Some((head, tail)) = rest.split_first_mut() {
+            for (xr, lr) in tail.iter_mut().zip(self.rows.iter().skip(k + 1)) {
+                let l = lr.get(k).copied().unwrap_or(0.0);
+                for (a, h) in xr.iter_mut().zip(head.iter()) {
+                    *a -= l * h;
+                }
+            }
+            rest = tail;
+            k += 1;
+        }
+        // Backward: row k = (row k - sum_{j>k} U_kj row j) / U_kk.
+        for k in (0..M).rev() {
+            let Some((_, after)) = x.split_at_mut_checked(k) else {
+                continue;
+            };
+            let (Some((row_k, later)), Some(ur)) = (after.split_first_mut(), self.rows.get(k))
+            else {
+                continue;
+            };
+            for (xj, u) in later.iter().zip(ur.iter().skip(k + 1)) {
+                for (a, b) in row_k.iter_mut().zip(xj.iter()) {
+                    *a -= u * b;
+                }
+            }
+            let inv_d = 1.0 / ur.get(k).copied().unwrap_or(0.0);
+            for a in row_k.iter_mut() {
+                *a *= inv_d;
+            }
+        }
+        Some(x)
+    }
+
     /// `y <- U^-1 L^-1 y` (the two substitutions of a solve, after the
     /// permutation).
     fn substitute(&self, y: &mut [f64; M]) {
@@ -308,13 +356,6 @@ impl<const M: usize> Lu<M> {
             let d = row.get(k).copied().unwrap_or(0.0);
             *yk = (*yk - s) / d;
         }
-    }
-
-    /// The packed factors of a regular matrix by rows (`U` on and above
-    /// the diagonal, `L`'s unit-diagonal multipliers below it, rows in the
-    /// pivoted order of `P A`); `None` when singular.
-    pub(crate) fn packed_factors(&self) -> Option<&[[f64; M]; M]> {
-        self.regular.then_some(&self.rows)
     }
 }
 
@@ -538,12 +579,13 @@ pub const SIGMA_BREAKDOWN: f64 = 1e-12;
 /// factorisation `P A = L U`, with a certificate, or `None` when none is
 /// reached.
 ///
-/// `A` and `L U` have the same singular values. With `s = max_k |U_kk|`,
-/// the symmetric positive definite `B = s² (LU)^-T (LU)^-1` has the
-/// eigenvalues `mu_i = s² / sigma_i²`, so `sigma_min = s mu_1^(-1/2)` with
-/// `mu_1` the largest. `B` is never formed: `B q` is four triangular
-/// substitutions with the factors (`U = s Du V`, `V` unit upper
-/// triangular, so the scale `s` costs nothing).
+/// `A^-1 = X P` with `X = U^-1 L^-1` and `P` a permutation, so with
+/// `s = max_k |U_kk|` (a scale that keeps the numbers near 1) the
+/// symmetric positive definite `B = s² X^T X` has the eigenvalues
+/// `mu_i = s² / sigma_i²`, and `sigma_min = s mu_1^(-1/2)` with `mu_1` the
+/// largest. `B` is not formed: `B q = X_s^T (X_s q)`, two dense products
+/// with independent rows (triangular substitutions per product would be
+/// one long chain of dependent operations).
 ///
 /// 1. Lanczos on `B` from `q_1 = (1, ..., 1) / sqrt(M)`, every residual
 ///    orthogonalised twice against all earlier basis vectors (classical
@@ -590,13 +632,11 @@ pub fn sigma_min_certified<const M: usize>(lu: &Lu<M>) -> Option<f64> {
     (sigma.is_finite() && sigma > 0.0).then_some(sigma)
 }
 
-/// `B = s² (LU)^-T (LU)^-1` applied through the factors: `L`'s
-/// multipliers and `V = Du^-1 U` (unit upper triangular) packed by rows as
-/// in [`Lu`], and `inv_d_k = s / U_kk`.
+/// `B = X_s^T X_s` with `X_s = s U^-1 L^-1` (`A^-1 = X P`, so `B` has
+/// the eigenvalues of `s² A^-T A^-1`), applied as two dense products.
 struct InverseGram<const M: usize> {
-    /// `L` below the diagonal, `V` above it (the diagonal is unused).
-    f: [[f64; M]; M],
-    inv_d: [f64; M],
+    /// `X_s` by rows.
+    x: [[f64; M]; M],
     /// `s = max_k |U_kk|`.
     scale: f64,
 }
@@ -604,87 +644,32 @@ struct InverseGram<const M: usize> {
 impl<const M: usize> InverseGram<M> {
     /// `None` for a singular factorisation or a non-finite scale.
     fn new(lu: &Lu<M>) -> Option<Self> {
-        let rows = lu.packed_factors()?;
-        let scale = rows.iter().enumerate().fold(0.0_f64, |m, (k, r)| {
+        let mut x = lu.inverse_unpermuted()?;
+        let scale = lu.rows.iter().enumerate().fold(0.0_f64, |m, (k, r)| {
             m.max(r.get(k).map_or(0.0, |v| v.abs()))
         });
         if !(scale.is_finite() && scale > 0.0) {
             return None;
         }
-        let mut f = *rows;
-        let mut inv_d = [0.0; M];
-        for (k, (row, d)) in f.iter_mut().zip(inv_d.iter_mut()).enumerate() {
-            let Some((u_kk, right)) = row.get_mut(k..).and_then(|r| r.split_first_mut()) else {
-                continue;
-            };
-            let inv_u = 1.0 / *u_kk;
-            for v in right.iter_mut() {
-                *v *= inv_u;
-            }
-            *d = scale * inv_u;
+        for v in x.iter_mut().flatten() {
+            *v *= scale;
         }
-        // Non-finite factors (an overflowing elimination) show up as
+        // Non-finite entries (an overflowing inverse) show up as
         // non-finite Lanczos coefficients, which are checked.
-        Some(InverseGram { f, inv_d, scale })
+        Some(InverseGram { x, scale })
     }
 
-    /// `B q`.
+    /// `B q = X_s^T (X_s q)`.
     #[inline(always)]
     fn apply(&self, q: &[f64; M]) -> [f64; M] {
-        let f = &self.f;
-        let mut y = *q;
-        // L y <- y: forward, unit diagonal, by rows.
-        for (r, row) in f.iter().enumerate() {
-            let Some((done, rest)) = y.split_at_mut_checked(r) else {
-                continue;
-            };
-            let s = row.iter().zip(done.iter()).fold(0.0, |s, (l, v)| s + l * v);
-            if let Some(yr) = rest.first_mut() {
-                *yr -= s;
+        let mut w = [0.0; M];
+        for row in self.x.iter() {
+            let y = dot(row, q);
+            for (wi, r) in w.iter_mut().zip(row.iter()) {
+                *wi += r * y;
             }
         }
-        // Du V z = y / s: scale, then back substitution with unit V.
-        for (v, d) in y.iter_mut().zip(self.inv_d.iter()) {
-            *v *= d;
-        }
-        for (k, row) in f.iter().enumerate().rev() {
-            let Some((yk, later)) = y.get_mut(k..).and_then(|v| v.split_first_mut()) else {
-                continue;
-            };
-            let right = row.get(k + 1..).unwrap_or(&[]);
-            *yk -= right
-                .iter()
-                .zip(later.iter())
-                .fold(0.0, |s, (a, b)| s + a * b);
-        }
-        // V^T Du t = z / s: forward with V^T (column k of V is eliminated
-        // by row k), then scale.
-        for (k, row) in f.iter().enumerate() {
-            let Some((yk, later)) = y.get_mut(k..).and_then(|v| v.split_first_mut()) else {
-                continue;
-            };
-            let right = row.get(k + 1..).unwrap_or(&[]);
-            let t = *yk;
-            for (v, a) in later.iter_mut().zip(right.iter()) {
-                *v -= a * t;
-            }
-        }
-        for (v, d) in y.iter_mut().zip(self.inv_d.iter()) {
-            *v *= d;
-        }
-        // L^T w = t: back substitution, row i of L eliminated after w_i.
-        for (i, row) in f.iter().enumerate().rev() {
-            let Some((before, rest)) = y.split_at_mut_checked(i) else {
-                continue;
-            };
-            let Some(&wi) = rest.first() else {
-                continue;
-            };
-            for (v, l) in before.iter_mut().zip(row.iter()) {
-                *v -= l * wi;
-            }
-        }
-        y
+        w
     }
 }
 
@@ -760,22 +745,23 @@ impl<const M: usize> Lanczos<M> {
             *x -= a * qj + beta_prev * qp;
         }
         let done = basis.get(..=j).unwrap_or(&[]);
-        let b_local = norm(&w);
+        let b2_local = dot(&w, &w);
         a += orthogonalise(&mut w, done);
-        let mut b = norm(&w);
-        if b < 0.5 * b_local {
+        let mut b2 = dot(&w, &w);
+        if b2 < 0.25 * b2_local {
             a += orthogonalise(&mut w, done);
-            b = norm(&w);
+            b2 = dot(&w, &w);
         }
         if let Some(slot) = self.alpha.get_mut(j) {
             *slot = a;
         }
         // |B q_j|² = alpha² + beta_prev² + b² (Q orthonormal).
-        let bq = libm::sqrt(a * a + beta_prev * beta_prev + b * b);
-        if !(bq.is_finite() && a.is_finite()) {
+        let bq2 = a * a + beta_prev * beta_prev + b2;
+        if !bq2.is_finite() {
             return None;
         }
-        if b > SIGMA_BREAKDOWN * bq {
+        let b = libm::sqrt(b2);
+        if b2 > SIGMA_BREAKDOWN * SIGMA_BREAKDOWN * bq2 {
             if let Some(slot) = self.beta.get_mut(j) {
                 *slot = b;
             }
@@ -919,8 +905,9 @@ fn laguerre_sums<const M: usize>(a: &[f64; M], c: &[f64; M], x: f64) -> (bool, O
         (f0, f1, d0, d1, e0, e1) = (f1, f, d1, d, e1, e);
         c_prev = *ck;
     }
-    let g = d1 / f1;
-    let h = g * g - e1 / f1;
+    let inv_f = 1.0 / f1;
+    let g = d1 * inv_f;
+    let h = g * g - e1 * inv_f;
     let sums = (positive && g.is_finite() && h.is_finite() && g > 0.0 && h > 0.0).then_some((g, h));
     (positive, sums)
 }

@@ -306,3 +306,33 @@ fn callgrind_loop() {
     println!("sum {acc:e}");
     assert!(acc > 0.0);
 }
+
+/// `sigma_min` at 2000 random configurations of the example arm (the
+/// evaluations made beforehand), for the average instruction count under
+/// callgrind (as [`callgrind_loop`]) and the share of fallbacks.
+#[test]
+#[ignore = "instruction-count driver, run under callgrind"]
+fn callgrind_random() {
+    let m = robots::spatial6().unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(24);
+    let evals: Vec<Evaluation<6>> = (0..2000)
+        .filter_map(|_| {
+            let q: [f64; 6] = core::array::from_fn(|_| rng.random_range(-3.2..3.2));
+            let mut e = Evaluation::<6>::new();
+            e.update(&m, &q).ok().map(|()| e)
+        })
+        .collect();
+    let fallbacks = evals
+        .iter()
+        .filter(|e| sigma_min_certified(e.jstar_lu()).is_none())
+        .count();
+    let mut acc = 0.0;
+    for e in &evals {
+        acc += sigma_body(std::hint::black_box(e));
+    }
+    println!(
+        "{} evaluations, {fallbacks} fallbacks, sum {acc:e}",
+        evals.len()
+    );
+    assert!(acc > 0.0);
+}
