@@ -559,14 +559,23 @@ pub fn singular_values<const R: usize, const C: usize>(a: &SMatrix<f64, R, C>) -
     Some(sv)
 }
 
+/// Squarings of the normalised inverse Gram matrix in the power route of
+/// [`sigma_min_certified`] (the power iteration then runs on its
+/// `2^SIGMA_SQUARINGS`-th power).
+pub const SIGMA_SQUARINGS: usize = 2;
+
+/// Power-iteration steps of the power route of [`sigma_min_certified`]
+/// before it hands over to the Lanczos route.
+pub const SIGMA_POWER_STEPS: usize = 8;
+
 /// Relative accuracy certified by [`sigma_min_certified`]:
 /// `sigma_min (1 - SIGMA_REL_TOL) <= sigma <= sigma_min` (to rounding).
 pub const SIGMA_REL_TOL: f64 = 1e-10;
 
-/// Laguerre steps of [`sigma_min_certified`] on the Lanczos tridiagonal
+/// Laguerre steps of the Lanczos route of [`sigma_min_certified`] on the tridiagonal
 /// matrix before it gives up (a simple largest eigenvalue needs 2 to 4,
 /// a cluster of nearly equal ones up to about 20).
-pub const SIGMA_MAX_STEPS: usize = 32;
+pub const SIGMA_LAGUERRE_STEPS: usize = 32;
 
 /// Relative size `|w| / |B q_j|` of a Lanczos residual `w` (after
 /// reorthogonalisation) at or under which [`sigma_min_certified`] treats
@@ -622,14 +631,119 @@ pub const SIGMA_BREAKDOWN: f64 = 1e-12;
 /// largest singular value in absolute terms, as for a backward stable
 /// SVD. `None` when `A` is singular to the LU's threshold, an
 /// intermediate is not finite (`sigma_min` below about `1e-154 s`), or
-/// the bound is not tight within [`SIGMA_MAX_STEPS`] (callers then fall
+/// the bound is not tight within [`SIGMA_LAGUERRE_STEPS`] (callers then fall
 /// back to [`singular_values`]).
 pub fn sigma_min_certified<const M: usize>(lu: &Lu<M>) -> Option<f64> {
-    let op = InverseGram::new(lu)?;
+    let x = lu.inverse_unpermuted()?;
+    if let Some(sigma) = sigma_min_power(&x) {
+        return Some(sigma);
+    }
+    let op = InverseGram::new(lu, x)?;
     let lz = Lanczos::run(&op)?;
     let mu = lz.largest_eigenvalue()?;
     let sigma = op.scale / libm::sqrt(mu);
     (sigma.is_finite() && sigma > 0.0).then_some(sigma)
+}
+
+/// Route 1 of [`sigma_min_certified`], from `X` (`A^-1 = X P`): the
+/// normalised `B = X^T X` squared [`SIGMA_SQUARINGS`] times (`C = B^p /
+/// norm`, `p = 2^SIGMA_SQUARINGS`, `tr C = 1`, each squaring renormalised),
+/// at most [`SIGMA_POWER_STEPS`] power steps on `C` from its column with
+/// the largest diagonal entry, each checking the Kato–Temple bound: with
+/// `x` unit, `rho = x^T C x`, `eps = |C x - rho x|` and `a = tr C - rho`
+/// (a bound of every eigenvalue but the largest, `C` being positive
+/// semi-definite), `rho > a` gives `rho <= lambda_1(C) <= rho + eps² /
+/// (rho - a)`. The upper end mapped back to `mu_1` gives the returned
+/// `mu_1_hi^(-1/2)`. `None` without a gap (`rho <= a`) or when the bound
+/// is not tight within the steps.
+fn sigma_min_power<const M: usize>(x: &[[f64; M]; M]) -> Option<f64> {
+    let b = gram(x);
+    let t0 = trace(&b);
+    if !(t0.is_finite() && t0 > 0.0) {
+        return None;
+    }
+    let mut c = scaled(&b, 1.0 / t0);
+    let mut scales = [1.0; SIGMA_SQUARINGS];
+    for t in scales.iter_mut() {
+        // C is symmetric: C C = C^T C.
+        let c2 = gram(&c);
+        *t = trace(&c2);
+        if !(t.is_finite() && *t > 0.0) {
+            return None;
+        }
+        c = scaled(&c2, 1.0 / *t);
+    }
+    let tr_c = trace(&c);
+    // Start from the row (= column) with the largest diagonal entry.
+    let mut v = [0.0; M];
+    let mut best = f64::NEG_INFINITY;
+    for (i, row) in c.iter().enumerate() {
+        let d = row.get(i).copied().unwrap_or(0.0);
+        if d > best {
+            best = d;
+            v = *row;
+        }
+    }
+    let p = f64::from(1u32 << SIGMA_SQUARINGS);
+    // sigma ~ lambda_1(C)^(-1/(2p)): a relative width w in lambda_1(C) is
+    // w / (2p) in sigma.
+    let tol_c = 2.0 * p * SIGMA_REL_TOL;
+    for _ in 0..SIGMA_POWER_STEPS {
+        let n = norm(&v);
+        if !(n.is_finite() && n > 0.0) {
+            return None;
+        }
+        let inv_n = 1.0 / n;
+        for vi in v.iter_mut() {
+            *vi *= inv_n;
+        }
+        let y: [f64; M] = core::array::from_fn(|i| c.get(i).map_or(0.0, |row| dot(row, &v)));
+        let rho = dot(&v, &y);
+        let eps2: f64 = y
+            .iter()
+            .zip(v.iter())
+            .map(|(yi, vi)| (yi - rho * vi) * (yi - rho * vi))
+            .sum();
+        let a = tr_c - rho;
+        if rho > a {
+            let hi = rho + eps2 / (rho - a);
+            if hi <= rho * (1.0 + tol_c) {
+                // Undo the normalisations: lambda(c_k) = sqrt(t_(k+1) lambda(c_(k+1))).
+                let mu = t0 * scales.iter().rev().fold(hi, |l, t| libm::sqrt(t * l));
+                let sigma = 1.0 / libm::sqrt(mu);
+                return sigma.is_finite().then_some(sigma);
+            }
+        }
+        v = y;
+    }
+    None
+}
+
+/// `X^T X` of a square matrix held by rows (a sum of the rows' outer
+/// products).
+fn gram<const M: usize>(x: &[[f64; M]; M]) -> [[f64; M]; M] {
+    let mut g = [[0.0; M]; M];
+    for row in x.iter() {
+        for (gi, ri) in g.iter_mut().zip(row.iter()) {
+            for (g_ij, rj) in gi.iter_mut().zip(row.iter()) {
+                *g_ij += ri * rj;
+            }
+        }
+    }
+    g
+}
+
+/// The trace of a square matrix held by rows.
+fn trace<const M: usize>(a: &[[f64; M]; M]) -> f64 {
+    a.iter()
+        .enumerate()
+        .map(|(i, row)| row.get(i).copied().unwrap_or(0.0))
+        .sum()
+}
+
+/// `s a` for a square matrix held by rows.
+fn scaled<const M: usize>(a: &[[f64; M]; M], s: f64) -> [[f64; M]; M] {
+    a.map(|row| row.map(|v| v * s))
 }
 
 /// `B = X_s^T X_s` with `X_s = s U^-1 L^-1` (`A^-1 = X P`, so `B` has
@@ -642,9 +756,8 @@ struct InverseGram<const M: usize> {
 }
 
 impl<const M: usize> InverseGram<M> {
-    /// `None` for a singular factorisation or a non-finite scale.
-    fn new(lu: &Lu<M>) -> Option<Self> {
-        let mut x = lu.inverse_unpermuted()?;
+    /// From the LU and its `X`; `None` for a non-finite scale.
+    fn new(lu: &Lu<M>, mut x: [[f64; M]; M]) -> Option<Self> {
         let scale = lu.rows.iter().enumerate().fold(0.0_f64, |m, (k, r)| {
             m.max(r.get(k).map_or(0.0, |v| v.abs()))
         });
@@ -822,7 +935,7 @@ impl<const M: usize> Lanczos<M> {
         let mut lo = rayleigh * inv_x0;
         let mut hi = f64::INFINITY;
         let mut x = 1.0 + 1.0 / f64::from(1u32 << 30);
-        for _ in 0..SIGMA_MAX_STEPS {
+        for _ in 0..SIGMA_LAGUERRE_STEPS {
             let (above, sums) = laguerre_sums(&a, &c, x);
             if above {
                 hi = x;
