@@ -7,8 +7,9 @@
 //! * `spatial6/update`, `spatial6/measures`, `spatial6/resolved_rates`: the
 //!   parts.
 //! * `spatial6/sigma_min`: the smallest singular value of J* from its LU
-//!   (certified power iteration, `linalg::sigma_min_certified`; the
-//!   bounded Jacobi sweeps only where that gives no certificate).
+//!   (`linalg::sigma_min_certified`: certified power iteration, Lanczos
+//!   where that has no certificate; the bounded Jacobi sweeps only where
+//!   neither gives one).
 //! * `planar3/full`, `planar3/sigma_min`: the same for the planar arm.
 //! * `spatial7/full`, `spatial7/update`, `spatial7/redundant_rates`: a
 //!   7-joint arm (the 6-joint example with a seventh, roll joint at the

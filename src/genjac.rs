@@ -606,9 +606,10 @@ impl Evaluation<6> {
     /// [`linalg::sigma_min_certified`], within relative
     /// [`linalg::SIGMA_REL_TOL`] below the exact value (to rounding: about
     /// `1e-16` times the largest singular value); where that gives no
-    /// certificate (singular or nearly so to the LU's threshold, clustered
-    /// smallest singular values, non-finite intermediates), the Jacobi
-    /// sweeps of [`Evaluation::singular_values`].
+    /// certificate (singular to the LU's threshold, non-finite
+    /// intermediates: clustered smallest singular values are certified by
+    /// its Lanczos route), the Jacobi sweeps of
+    /// [`Evaluation::singular_values`].
     ///
     /// # Errors
     /// [`EvalError::NotConverged`].

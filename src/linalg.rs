@@ -17,9 +17,10 @@
 //! * [`sigma_min_small`]: the smallest singular value of a matrix of at
 //!   most 3 x 3 in closed form (certified Newton steps for 3 x 3).
 //! * [`sigma_min_certified`]: the smallest singular value of a regular
-//!   square matrix from its LU (Lanczos on the inverse Gram matrix applied
-//!   by substitutions, Laguerre steps with two-sided bounds on the
-//!   tridiagonal matrix), to a certified relative accuracy.
+//!   square matrix from its LU, to a certified relative accuracy: powers
+//!   of the inverse Gram matrix with a Kato–Temple bound, or, where that
+//!   has no certificate, Lanczos on it and Laguerre steps with two-sided
+//!   bounds on the tridiagonal matrix.
 
 use nalgebra::{SMatrix, SVector};
 
@@ -588,28 +589,35 @@ pub const SIGMA_BREAKDOWN: f64 = 1e-12;
 /// factorisation `P A = L U`, with a certificate, or `None` when none is
 /// reached.
 ///
-/// `A^-1 = X P` with `X = U^-1 L^-1` and `P` a permutation, so with
-/// `s = max_k |U_kk|` (a scale that keeps the numbers near 1) the
-/// symmetric positive definite `B = s² X^T X` has the eigenvalues
-/// `mu_i = s² / sigma_i²`, and `sigma_min = s mu_1^(-1/2)` with `mu_1` the
-/// largest. `B` is not formed: `B q = X_s^T (X_s q)`, two dense products
-/// with independent rows (triangular substitutions per product would be
-/// one long chain of dependent operations).
+/// `A^-1 = X P` with `X = U^-1 L^-1` and `P` a permutation, so
+/// `B = X^T X` has the eigenvalues `mu_i = 1 / sigma_i²` and
+/// `sigma_min = mu_1^(-1/2)` with `mu_1` the largest. Two routes share `X`:
 ///
-/// 1. Lanczos on `B` from `q_1 = (1, ..., 1) / sqrt(M)`, every residual
-///    orthogonalised twice against all earlier basis vectors (classical
-///    Gram–Schmidt, twice is enough), `M` steps: `Q^T B Q = T` tridiagonal
-///    (diagonal `alpha`, off-diagonal `beta`) with `Q` orthogonal, so `T`
-///    has exactly the eigenvalues of `B` (the Krylov space of an `M x M`
-///    matrix is exhausted). Where a residual falls to
-///    [`SIGMA_BREAKDOWN`] of `|B q_j|` the space so far is invariant: the
-///    next vector is the coordinate direction least covered by `Q`, made
-///    orthogonal to it, and the dropped coupling `delta` (sum over such
-///    steps) moves each eigenvalue by at most `delta` (Weyl).
+/// * the power route (`sigma_min_power`): powers of `B` and a
+///   Kato–Temple bound; the cheaper one, but it needs `mu_1` to dominate
+///   (no certificate for clustered smallest singular values);
+/// * where it has none, the Lanczos route below, which certifies any
+///   spectrum.
+///
+/// Lanczos route. With `s = max_k |U_kk|` (a scale that keeps the
+/// numbers near 1) `B_s = s² X^T X` has the eigenvalues `s² / sigma_i²`.
+/// `B_s` is not formed: `B_s q = X_s^T (X_s q)`, two dense products with
+/// independent rows.
+///
+/// 1. Lanczos on `B_s` from `q_1 = (1, ..., 1) / sqrt(M)`, each residual
+///    made orthogonal to all earlier basis vectors (see `Lanczos::step`),
+///    `M` steps: `Q^T B_s Q = T` tridiagonal (diagonal `alpha`,
+///    off-diagonal `beta`) with `Q` orthogonal, so `T` has exactly the
+///    eigenvalues of `B_s` (the Krylov space of an `M x M` matrix is
+///    exhausted). Where a residual falls to [`SIGMA_BREAKDOWN`] of
+///    `|B_s q_j|` the space so far is invariant: the next vector is the
+///    coordinate direction least covered by `Q`, made orthogonal to it,
+///    and the dropped coupling `delta` (summed over such steps) moves each
+///    eigenvalue by at most `delta` (Weyl).
 /// 2. The largest eigenvalue of `T / x0`, with `x0 = min(|T|_F,
-///    Gershgorin)` an upper bound of `mu_1`, by Laguerre steps on
-///    `f(x) = det(x I - T / x0)` from `x = 1 + 2^-30`, through the three-term
-///    recurrence of the leading minors `f_k` and their first two
+///    Gershgorin)` an upper bound of it, by Laguerre steps on
+///    `f(x) = det(x I - T / x0)` from `x = 1 + 2^-30`, through the
+///    three-term recurrence of the leading minors `f_k` and their first two
 ///    derivatives. With `y_i = 1 / (x - lambda_i)`, `G = f'/f = Σ y_i` and
 ///    `H = G² - f''/f = Σ y_i²`:
 ///
@@ -620,19 +628,23 @@ pub const SIGMA_BREAKDOWN: f64 = 1e-12;
 /// ```
 ///
 ///    The last is the Laguerre step, so the iterates fall monotonically
-///    onto `lambda_1` (cubically for a simple one). The upper end is the
-///    last `x` whose minors were all positive; the lower end the best of
-///    `x - G / H` and the Rayleigh quotients `alpha_j`.
+///    onto `lambda_1` (cubically for a simple one); each is raised by
+///    `SIGMA_REL_TOL / 4` so that rounding does not leave it just below
+///    `lambda_1`. The upper end is the last `x` whose minors were all
+///    positive; the lower end the best of `x - G / H`, the Rayleigh
+///    quotients `alpha_j` and any `x` with a minor that is not positive
+///    (then a leading block, so `T`, has an eigenvalue at or above `x`);
+///    a step that cannot be taken bisects.
 ///
-/// It stops when `hi + delta <= (lo - delta) (1 + 2 SIGMA_REL_TOL)` and
-/// returns `s (hi + delta)^(-1/2)`: never above the smallest singular
-/// value and at most [`SIGMA_REL_TOL`] below it, both to rounding. The
-/// rounding is that of the substitutions, about `eps(f64)` times the
-/// largest singular value in absolute terms, as for a backward stable
-/// SVD. `None` when `A` is singular to the LU's threshold, an
-/// intermediate is not finite (`sigma_min` below about `1e-154 s`), or
-/// the bound is not tight within [`SIGMA_LAGUERRE_STEPS`] (callers then fall
-/// back to [`singular_values`]).
+/// The Lanczos route stops when `hi + delta <= (lo - delta) (1 + 2
+/// SIGMA_REL_TOL)` and returns `s (x0 (hi + delta))^(-1/2)`. Either route's
+/// value is never above the smallest singular value and at most
+/// [`SIGMA_REL_TOL`] below it, both to rounding; the rounding is that of
+/// the inverse, about `eps(f64)` times the largest singular value in
+/// absolute terms, as for a backward stable SVD. `None` when `A` is
+/// singular to the LU's threshold, an intermediate is not finite, or
+/// neither bound is tight within its step limit (callers then fall back
+/// to [`singular_values`]).
 pub fn sigma_min_certified<const M: usize>(lu: &Lu<M>) -> Option<f64> {
     let x = lu.inverse_unpermuted()?;
     if let Some(sigma) = sigma_min_power(&x) {
@@ -900,7 +912,7 @@ impl<const M: usize> Lanczos<M> {
         orthogonalise(&mut w, done);
         orthogonalise(&mut w, done);
         let n = norm(&w);
-        if !(n > 0.0) {
+        if !strictly_above(n, 0.0) {
             return None;
         }
         let inv_n = 1.0 / n;
