@@ -640,11 +640,14 @@ impl Evaluation<6> {
 pub struct PlanarEvaluation<const N: usize = 3> {
     q: [f64; N],
     kin: PlanarKinematics<N>,
-    dq_z: SMatrix<f64, 1, N>,
     jstar: SMatrix<f64, 3, N>,
     /// The planar task, if any.
     task: Option<Task>,
-    /// `J*p_t`: the task's rows of the planar `J*` (first `m` rows).
+    /// The task is the pose task `[vx vy wz]` itself: `J*p_t` is `J*p`
+    /// and `jstar_t` is not written.
+    pose: bool,
+    /// `J*p_t`: the task's rows of the planar `J*` (first `m` rows) when
+    /// the task is not the pose task; zeros otherwise.
     jstar_t: SMatrix<f64, 3, N>,
     /// The inverse of the square `J*p_t` (N = m) in the leading block of a
     /// 3 x 3 identity, else unused.
@@ -681,7 +684,7 @@ impl<const N: usize> PlanarEvaluation<N> {
     pub fn empty() -> Self {
         let mut e = Self::without_task();
         if N >= Task::PLANAR_POSE.dim() {
-            e.task = Some(Task::PLANAR_POSE);
+            e.set_task(Task::PLANAR_POSE);
         }
         e
     }
@@ -696,17 +699,22 @@ impl<const N: usize> PlanarEvaluation<N> {
         task.check_planar()?;
         task.check_joints(N)?;
         let mut e = Self::without_task();
-        e.task = Some(task);
+        e.set_task(task);
         Ok(e)
+    }
+
+    fn set_task(&mut self, task: Task) {
+        self.task = Some(task);
+        self.pose = task == Task::PLANAR_POSE;
     }
 
     fn without_task() -> Self {
         PlanarEvaluation {
             q: [0.0; N],
             kin: PlanarKinematics::default(),
-            dq_z: SMatrix::zeros(),
             jstar: SMatrix::zeros(),
             task: None,
+            pose: false,
             jstar_t: SMatrix::zeros(),
             jstar_inv: linalg::Inv3::SINGULAR,
             jstar_lq: linalg::Lq::new(&[[0.0; N]; linalg::LQ_ROWS], 0),
@@ -767,15 +775,13 @@ impl<const N: usize> PlanarEvaluation<N> {
         let inv_d = 1.0 / d_zz;
         let (px, py) = (k.p_e.x, k.p_e.y);
         let mut finite = 0.0;
-        let columns = self.jstar.column_iter_mut().zip(self.dq_z.iter_mut());
-        let sources = k.dpe_dq.iter().zip(k.dq_z.iter().zip(k.axis_sign.iter()));
-        for ((mut col, dq_out), (dpe, (&dq, &s))) in columns.zip(sources) {
+        let sources = k.dpe_dq.iter().zip(k.dq_z.as_slice().iter().zip(k.axis_sign.iter()));
+        // The columns of the 3 x N matrix, as stored.
+        for (col, (dpe, (&dq, &s))) in self.jstar.data.0.iter_mut().zip(sources) {
             let x = dq * inv_d;
-            let j = [dpe.x + py * x, dpe.y - px * x, s - x];
+            *col = [dpe.x + py * x, dpe.y - px * x, s - x];
             // `v * 0` is 0 for a finite v, NaN otherwise.
-            finite += (j[0] + j[1] + j[2] + dq) * 0.0;
-            col.copy_from_slice(&j);
-            *dq_out = dq;
+            finite += (col[0] + col[1] + col[2] + dq) * 0.0;
         }
         if finite != 0.0 {
             return Err(EvalError::NonFiniteResult);
@@ -785,20 +791,23 @@ impl<const N: usize> PlanarEvaluation<N> {
             return Ok(());
         };
         let m = task.dim();
-        self.jstar_t = if m == 3 && task == Task::PLANAR_POSE {
-            self.jstar
-        } else {
+        if !self.pose {
             let rows = task.rows();
-            select_rows(&self.jstar, |r| {
+            self.jstar_t = select_rows(&self.jstar, |r| {
                 rows.get(r).and_then(|row| row.planar_index())
-            })
+            });
+        }
+        let jstar_t = if self.pose {
+            &self.jstar
+        } else {
+            &self.jstar_t
         };
         let det_jstar = if m == N {
             // At most 3 x 3: the adjugate, padded with the identity.
-            self.jstar_inv = linalg::Inv3::new(&linalg::leading_in_identity(&self.jstar_t, m));
+            self.jstar_inv = linalg::Inv3::new(&linalg::leading_in_identity(jstar_t, m));
             self.jstar_inv.det()
         } else {
-            self.jstar_lq = linalg::Lq::new(&rows_of(&self.jstar_t), m);
+            self.jstar_lq = linalg::Lq::new(&rows_of(jstar_t), m);
             self.jstar_lq.volume()
         };
         let meas = Measures {
@@ -847,7 +856,7 @@ impl<const N: usize> PlanarEvaluation<N> {
         let r0 = base.rotation();
         let w = omega0_body;
         if (w.x == 0.0 && w.y == 0.0) || (r0.m31 == 0.0 && r0.m32 == 0.0) {
-            let dq: f64 = self.dq_z.iter().zip(qdot.iter()).map(|(a, b)| a * b).sum();
+            let dq: f64 = self.kin.dq_z.iter().zip(qdot.iter()).map(|(a, b)| a * b).sum();
             return r0.m33 * (self.kin.d_zz * w.z + dq);
         }
         match self.spatial(model) {
@@ -872,7 +881,7 @@ impl<const N: usize> PlanarEvaluation<N> {
     }
     /// `Dq` row z (kg m²/rad).
     pub fn dq_z(&self) -> &SMatrix<f64, 1, N> {
-        &self.dq_z
+        &self.kin.dq_z
     }
     /// End-effector point from the system CM, base coordinates (m).
     pub fn p_e_base(&self) -> &Vec2 {
@@ -889,7 +898,11 @@ impl<const N: usize> PlanarEvaluation<N> {
     /// `J*p_t`: the task's rows of the planar `J*` (task order) in the first
     /// `m` rows, zeros below; all zeros without a task.
     pub fn jstar_task(&self) -> &SMatrix<f64, 3, N> {
-        &self.jstar_t
+        if self.pose {
+            &self.jstar
+        } else {
+            &self.jstar_t
+        }
     }
     /// The factorisation `J*p_t^T = Q R` of a redundant arm (N > m) made by
     /// the last [`PlanarEvaluation::update`]; empty otherwise.
@@ -942,7 +955,8 @@ impl<const N: usize> PlanarEvaluation<N> {
         // The leading m x m block (zeros elsewhere): J*p_t when square, R
         // when redundant.
         let block = if m == N {
-            SMatrix::<f64, 3, 3>::from_fn(|i, j| self.jstar_t.get((i, j)).copied().unwrap_or(0.0))
+            let jstar_t = self.jstar_task();
+            SMatrix::<f64, 3, 3>::from_fn(|i, j| jstar_t.get((i, j)).copied().unwrap_or(0.0))
         } else {
             self.jstar_lq.r().fixed_view::<3, 3>(0, 0).into_owned()
         };

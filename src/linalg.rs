@@ -680,6 +680,7 @@ pub struct Inv3 {
 
 impl Inv3 {
     /// Inverts `a` (see the type's doc).
+    #[inline]
     pub fn new(a: &Mat3) -> Self {
         let [[a00, a10, a20], [a01, a11, a21], [a02, a12, a22]] = a.data.0;
         // Cofactors C_ij of entry (i, j).
@@ -745,6 +746,7 @@ impl Inv3 {
     }
 
     /// Solves `A x = b`; `None` when `A` is singular or `b` is not finite.
+    #[inline]
     pub fn solve(&self, b: &[f64; 3]) -> Option<[f64; 3]> {
         if !self.regular || !b.iter().all(|v| v.is_finite()) {
             return None;

@@ -35,6 +35,7 @@
 
 use crate::frames::{check_rotation, AxisKind, Mat3, Vec3};
 use crate::linalg::sym3_eigenvalues;
+use crate::planar_kinematics::PlanarChain;
 
 /// Which part of the model an error is about.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -527,6 +528,8 @@ impl<const N: usize> RobotModel<N> {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlanarModel<const N: usize = 3> {
     model: RobotModel<N>,
+    /// The model's constant 2-D data, taken once here.
+    chain: PlanarChain<N>,
 }
 
 impl<const N: usize> PlanarModel<N> {
@@ -585,12 +588,19 @@ impl<const N: usize> PlanarModel<N> {
                 fault: Fault::OutOfPlane(ez - plane_z),
             });
         }
-        Ok(PlanarModel { model })
+        let chain = PlanarChain::new(&model);
+        Ok(PlanarModel { model, chain })
     }
 
     /// The underlying `N`-joint model.
     pub fn model(&self) -> &RobotModel<N> {
         &self.model
+    }
+
+    /// The constant 2-D data of the planar evaluation
+    /// ([`crate::planar_kinematics`]).
+    pub fn chain(&self) -> &PlanarChain<N> {
+        &self.chain
     }
 }
 
