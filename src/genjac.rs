@@ -775,7 +775,10 @@ impl<const N: usize> PlanarEvaluation<N> {
         let inv_d = 1.0 / d_zz;
         let (px, py) = (k.p_e.x, k.p_e.y);
         let mut finite = 0.0;
-        let sources = k.dpe_dq.iter().zip(k.dq_z.as_slice().iter().zip(k.axis_sign.iter()));
+        let sources = k
+            .dpe_dq
+            .iter()
+            .zip(k.dq_z.as_slice().iter().zip(k.axis_sign.iter()));
         // The columns of the 3 x N matrix, as stored.
         for (col, (dpe, (&dq, &s))) in self.jstar.data.0.iter_mut().zip(sources) {
             let x = dq * inv_d;
@@ -856,7 +859,13 @@ impl<const N: usize> PlanarEvaluation<N> {
         let r0 = base.rotation();
         let w = omega0_body;
         if (w.x == 0.0 && w.y == 0.0) || (r0.m31 == 0.0 && r0.m32 == 0.0) {
-            let dq: f64 = self.kin.dq_z.iter().zip(qdot.iter()).map(|(a, b)| a * b).sum();
+            let dq: f64 = self
+                .kin
+                .dq_z
+                .iter()
+                .zip(qdot.iter())
+                .map(|(a, b)| a * b)
+                .sum();
             return r0.m33 * (self.kin.d_zz * w.z + dq);
         }
         match self.spatial(model) {

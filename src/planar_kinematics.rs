@@ -25,10 +25,10 @@
 //! ```
 //!
 //! and per configuration ([`PlanarKinematics::update`]) one `sincos` per
-//! joint, of the absolute angle:
+//! joint, of the frame's turn relative to its parent, `φ_k - φ_{k-1}`:
 //!
 //! ```text
-//! φ_k = φ_{k-1} + a_k + s_k q_k   (φ_0 = 0),   u_k = (cos φ_k, sin φ_k)
+//! u_k = u_{k-1} ⊛ (cos(a_k + s_k q_k), sin(a_k + s_k q_k))   (u_0 = (1, 0))
 //! o_k = o_{k-1} + u_{k-1} ⊛ t'_k,   rho_k = o_k + u_k ⊛ c'_k,   rho_E = o_N + u_N ⊛ p'_ee
 //! c = (m_0 rho_0 + Σ m_k rho_k) / M,  p_k = rho_k - c,  p_E = rho_E - c,  o'_j = o_j - c
 //! ```
@@ -53,13 +53,14 @@
 //! evaluated as if exactly planar: its out-of-plane parts are dropped, and
 //! `α_k` is the angle of `v_k` whatever its length.
 //!
-//! Round-off of the absolute angle: `φ_k` is a sum of `2k` terms, so it is
-//! off by at most about `2k` units in the last place of the largest
-//! partial sum (below `1.5e-14` rad for `|q_k| <= π` and N = 3; the test
-//! `tests/planar_fast_route.rs` bounds the effect on `D`, `J*` and `S`
-//! against the spatial route). For angles of many turns that error grows
-//! like the spacing of the f64 numbers near `|φ|`, the same order as the
-//! rounding of the input angles themselves.
+//! Round-off: the angle `a_k + s_k q_k` is rounded once (half a unit in
+//! the last place of its magnitude, the order of the rounding of `q_k`
+//! itself; `|a_k| <= π`, so it cannot overflow), and each product adds a
+//! few units in the last place to `u_k`, as each rotation product of the
+//! spatial route does (`tests/planar_fast_route.rs` bounds the effect on
+//! `D`, `J*` and `S` against the spatial route). The absolute angle `φ_k`
+//! is never formed: summed over the chain it would lose the precision of
+//! large joint angles, and for angles near the f64 limit overflow.
 
 use nalgebra::{SMatrix, Vector2};
 
@@ -246,7 +247,6 @@ impl<const N: usize> PlanarKinematics<N> {
     /// checks.
     pub fn update(&mut self, model: &PlanarModel<N>, q: &[f64; N]) {
         let ch = model.chain();
-        let mut phi = 0.0;
         let mut u = Vec2::x();
         let mut o = Vec2::zeros();
         let mut c_sum = ch.base_com * ch.base_mass;
@@ -255,9 +255,8 @@ impl<const N: usize> PlanarKinematics<N> {
         let steps = bodies.iter_mut().zip(self.axis_sign.iter_mut());
         for ((body, s_out), (link, &qk)) in steps.zip(ch.links.iter().zip(q.iter())) {
             o += turn(&u, &link.origin);
-            phi += link.angle_offset + link.axis_sign * qk;
-            let (sn, cs) = libm::sincos(phi);
-            u = Vec2::new(cs, sn);
+            let (sn, cs) = libm::sincos(link.angle_offset + link.axis_sign * qk);
+            u = turn(&u, &Vec2::new(cs, sn));
             let rho = o + turn(&u, &link.com);
             c_sum += rho * link.mass;
             *body = (o, rho);
@@ -272,7 +271,11 @@ impl<const N: usize> PlanarKinematics<N> {
         // Suffix sums from the last link down.
         let mut p_s = 0.0;
         let mut g = Vec2::zeros();
-        let columns = self.dq_z.as_mut_slice().iter_mut().zip(self.dpe_dq.iter_mut());
+        let columns = self
+            .dq_z
+            .as_mut_slice()
+            .iter_mut()
+            .zip(self.dpe_dq.iter_mut());
         for ((dq, dpe), (link, (oj, rho))) in columns.zip(ch.links.iter().zip(bodies.iter())).rev()
         {
             let mk = link.mass;
