@@ -20,7 +20,7 @@
 //!
 //! ```text
 //! σ_k = σ_{k-1} τ_k   (σ_0 = 1),   s_k = σ_k sign(a_k,z)      joint axis = s_k e_z (base)
-//! a_k = σ_{k-1} α_k,  t'_k = (t_k,x, σ_{k-1} t_k,y),  c'_k = (c_k,x, σ_k c_k,y)
+//! β_k = σ_{k-1} α_k,  t'_k = (t_k,x, σ_{k-1} t_k,y),  c'_k = (c_k,x, σ_k c_k,y)
 //! I^s_j = Σ_{k>=j} I_k,zz,   f_j = (m_0 + Σ_{k<j} m_k) / M     (inboard mass fraction)
 //! ```
 //!
@@ -28,7 +28,7 @@
 //! joint, of the frame's turn relative to its parent, `φ_k - φ_{k-1}`:
 //!
 //! ```text
-//! u_k = u_{k-1} ⊛ (cos(a_k + s_k q_k), sin(a_k + s_k q_k))   (u_0 = (1, 0))
+//! u_k = u_{k-1} ⊛ (cos(β_k + s_k q_k), sin(β_k + s_k q_k))   (u_0 = (1, 0))
 //! o_k = o_{k-1} + u_{k-1} ⊛ t'_k,   rho_k = o_k + u_k ⊛ c'_k,   rho_E = o_N + u_N ⊛ p'_ee
 //! c = (m_0 rho_0 + Σ m_k rho_k) / M,  p_k = rho_k - c,  p_E = rho_E - c,  o'_j = o_j - c
 //! ```
@@ -53,9 +53,10 @@
 //! evaluated as if exactly planar: its out-of-plane parts are dropped, and
 //! `α_k` is the angle of `v_k` whatever its length.
 //!
-//! Round-off: the angle `a_k + s_k q_k` is rounded once (half a unit in
-//! the last place of its magnitude, the order of the rounding of `q_k`
-//! itself; `|a_k| <= π`, so it cannot overflow), and each product adds a
+//! Round-off: the angle `β_k + s_k q_k` is rounded once, by half a unit in
+//! the last place of its magnitude (at most 4.4e-16 rad for `|q_k| <= π`;
+//! exact when the joint has no fixed rotation, `β_k = 0`; `|β_k| <= π`,
+//! so it cannot overflow), and each product adds a
 //! few units in the last place to `u_k`, as each rotation product of the
 //! spatial route does (`tests/planar_fast_route.rs` bounds the effect on
 //! `D`, `J*` and `S` against the spatial route). The absolute angle `φ_k`
@@ -115,7 +116,7 @@ fn flipped(w: &Vec2, sigma: f64) -> Vec2 {
 struct ChainLink {
     /// `s_k` (±1).
     axis_sign: f64,
-    /// `a_k` (rad).
+    /// `β_k` (rad).
     angle_offset: f64,
     /// `t'_k` (m).
     origin: Vec2,
@@ -200,11 +201,6 @@ impl<const N: usize> PlanarChain<N> {
             ee_point: flipped(&xy(model.ee().point()), sigma),
             ee_column: flipped(&first_column_xy(model.ee().rot()), sigma),
         }
-    }
-
-    /// `s_k = ±1`: joint k turns about `s_k e_z` (base coordinates).
-    pub fn axis_sign(&self) -> [f64; N] {
-        self.links.map(|l| l.axis_sign)
     }
 }
 
