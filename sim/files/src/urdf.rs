@@ -128,6 +128,70 @@ pub const MAX_URDF_DEPTH: usize = 32;
 /// Most elements accepted in one file.
 pub const MAX_URDF_ELEMENTS: usize = 100_000;
 
+/// Largest `<limit velocity>` accepted on a moving joint (rad/s): above it
+/// a value is refused as implausible (about 95,000 rpm).
+pub const MAX_JOINT_VELOCITY: f64 = 1e4;
+
+/// Largest `<limit effort>` accepted on a moving joint (N m).
+pub const MAX_JOINT_EFFORT: f64 = 1e8;
+
+/// One of the drive attributes of a joint's `<limit>`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DriveAttr {
+    /// `velocity`: the joint-rate limit (rad/s).
+    Velocity,
+    /// `effort`: the joint-torque limit (N m).
+    Effort,
+}
+
+impl DriveAttr {
+    /// The attribute's name in the file.
+    pub fn name(self) -> &'static str {
+        match self {
+            DriveAttr::Velocity => "velocity",
+            DriveAttr::Effort => "effort",
+        }
+    }
+
+    /// The largest value accepted ([`MAX_JOINT_VELOCITY`],
+    /// [`MAX_JOINT_EFFORT`]).
+    pub fn max(self) -> f64 {
+        match self {
+            DriveAttr::Velocity => MAX_JOINT_VELOCITY,
+            DriveAttr::Effort => MAX_JOINT_EFFORT,
+        }
+    }
+
+    /// The unit of its values.
+    pub fn unit(self) -> &'static str {
+        match self {
+            DriveAttr::Velocity => "rad/s",
+            DriveAttr::Effort => "N m",
+        }
+    }
+}
+
+/// The drive limits of a moving joint, from `<limit effort velocity>`:
+/// `None` where the file gives none (no `<limit>`, no attribute, or 0, the
+/// usual placeholder for "unspecified").
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct DriveLimits {
+    /// Joint-rate limit (rad/s), `> 0` when given.
+    pub velocity: Option<f64>,
+    /// Joint-torque limit (N m), `> 0` when given.
+    pub effort: Option<f64>,
+}
+
+impl DriveLimits {
+    /// The value of `attr`.
+    pub fn get(&self, attr: DriveAttr) -> Option<f64> {
+        match attr {
+            DriveAttr::Velocity => self.velocity,
+            DriveAttr::Effort => self.effort,
+        }
+    }
+}
+
 /// Where to take the planar model from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum PlanarMode {
@@ -314,6 +378,16 @@ pub enum Warning {
         /// The joint.
         joint: String,
     },
+    /// A tool wanted the file's `<limit {attribute}>` for every moving
+    /// joint (`s0 = "auto"` without the scenario's key) but these joints
+    /// give none (0 or no attribute): the file's values of that attribute
+    /// are not used.
+    DriveLimitMissing {
+        /// The attribute.
+        attribute: DriveAttr,
+        /// The moving joints without it, in chain order.
+        joints: Vec<String>,
+    },
     /// The base body (root link and its fixed links) is lighter than the
     /// arm; it is still taken as the spacecraft.
     LightBase {
@@ -335,11 +409,27 @@ impl fmt::Display for Warning {
             Warning::Unlimited { joint } => format!(
                 "revolute joint '{joint}' has no <limit> lower/upper; taken as unlimited"
             ),
+            Warning::DriveLimitMissing { attribute, joints } => format!(
+                "<limit {}> is not given (0 or missing) for {}; the file's {} limits are not used",
+                attribute.name(),
+                joint_list(joints),
+                attribute.name()
+            ),
             Warning::LightBase { link, base, arm } => format!(
                 "the base (root link '{link}' and its fixed links, {base:.3} kg) is lighter than the arm ({arm:.3} kg); it is taken as the spacecraft"
             ),
         };
         f.write_str(&escape_controls(&text))
+    }
+}
+
+/// `joint 'a'`, `joints 'a' and 'b'`, `joints 'a', 'b' and 'c'`.
+pub fn joint_list(names: &[String]) -> String {
+    let q: Vec<String> = names.iter().map(|n| format!("'{n}'")).collect();
+    match q.split_last() {
+        None => "no joint".to_owned(),
+        Some((last, [])) => format!("joint {last}"),
+        Some((last, rest)) => format!("joints {} and {last}", rest.join(", ")),
     }
 }
 
@@ -576,6 +666,17 @@ pub enum LoadError {
         /// Upper limit (rad).
         upper: f64,
     },
+    /// A `<limit effort>` or `<limit velocity>` that is not a number (any
+    /// joint), or on a moving joint one that is negative, not finite or
+    /// above [`DriveAttr::max`].
+    BadDriveLimit {
+        /// The joint.
+        joint: String,
+        /// The attribute.
+        attribute: DriveAttr,
+        /// Its text in the file (at most 40 characters).
+        text: String,
+    },
     /// A moving link without `<inertial>`.
     MissingInertial(String),
     /// Neither the root link nor any link fixed to it has a mass.
@@ -776,6 +877,17 @@ impl LoadError {
                     f,
                     "joint '{joint}' <limit> has lower {lower} > upper {upper}"
                 ),
+                LoadError::BadDriveLimit {
+                    joint,
+                    attribute,
+                    text,
+                } => write!(
+                    f,
+                    "joint '{joint}' <limit {}=\"{text}\">: expected a number from 0 to {:e} {} (0: no limit given)",
+                    attribute.name(),
+                    attribute.max(),
+                    attribute.unit()
+                ),
                 LoadError::MissingInertial(l) => {
                     write!(f, "link '{l}' is moved by a joint but has no <inertial>")
                 }
@@ -911,10 +1023,42 @@ pub struct RobotMeta {
     /// `(lower, upper)` (rad) for revolute joints, `None` for continuous
     /// joints and revolute joints without limits ([`Warning::Unlimited`]).
     pub joint_limits: Vec<Option<(f64, f64)>>,
+    /// `<limit velocity effort>` of the moving joints 1..N in chain order
+    /// (revolute and continuous joints; `None` where not given).
+    pub joint_drive: Vec<DriveLimits>,
     /// For body 0..N, the links merged into it (the body's own link first).
     pub body_links: Vec<Vec<String>>,
     /// The end-effector link.
     pub ee_link: String,
+}
+
+impl RobotMeta {
+    /// The file's `attr` limit of every moving joint, in chain order, or
+    /// the joints that give none ([`Warning::DriveLimitMissing`]).
+    ///
+    /// # Errors
+    /// The names of the joints without the limit (never empty).
+    pub fn drive_limits(&self, attr: DriveAttr) -> Result<Vec<f64>, Vec<String>> {
+        let missing: Vec<String> = self
+            .joint_names
+            .iter()
+            .zip(&self.joint_drive)
+            .filter(|(_, d)| d.get(attr).is_none())
+            .map(|(n, _)| n.clone())
+            .collect();
+        if !missing.is_empty() || self.joint_drive.len() != self.joint_names.len() {
+            return Err(if missing.is_empty() {
+                self.joint_names.clone()
+            } else {
+                missing
+            });
+        }
+        Ok(self
+            .joint_drive
+            .iter()
+            .filter_map(|d| d.get(attr))
+            .collect())
+    }
 }
 
 /// One variant per supported size ([`SPATIAL_COUNTS`], [`PLANAR_COUNTS`]);
@@ -1433,19 +1577,62 @@ fn origin_of(
 }
 
 /// What urdf-rs does not tell: which links have an `<inertial>` (it
-/// defaults a missing one to zero mass) and which joints give a `<limit>`
-/// with `lower` or `upper` (it defaults both to 0).
+/// defaults a missing one to zero mass), which joints give a `<limit>`
+/// with `lower` or `upper` (it defaults both to 0), and the text of each
+/// joint's `<limit effort velocity>` (absent when not written).
 struct XmlFacts {
     with_inertial: Vec<String>,
     with_bounds: Vec<String>,
+    drive_text: HashMap<String, DriveText>,
 }
 
-fn xml_facts(text: &str) -> Result<XmlFacts, LoadError> {
-    let root: xml::Element = text
+/// The `<limit>` drive attributes of one joint as written.
+#[derive(Default)]
+struct DriveText {
+    velocity: Option<String>,
+    effort: Option<String>,
+}
+
+impl DriveText {
+    fn get(&self, attr: DriveAttr) -> Option<&str> {
+        match attr {
+            DriveAttr::Velocity => self.velocity.as_deref(),
+            DriveAttr::Effort => self.effort.as_deref(),
+        }
+    }
+}
+
+/// The facts of the text, and the text urdf-rs is to read: `None` for the
+/// text itself, or the text with `velocity="0"` added to every `<limit>`
+/// without one (urdf-rs requires the attribute; a missing one means "not
+/// given", like 0). A drive attribute that is not a number is an error
+/// naming the joint, whether the joint moves or not (urdf-rs would refuse
+/// it without a name).
+fn xml_facts(text: &str) -> Result<(XmlFacts, Option<String>), LoadError> {
+    let mut root: xml::Element = text
         .parse()
         .map_err(|e: xml::BuilderError| LoadError::Parse(e.to_string()))?;
     let name = |e: &xml::Element| e.get_attribute("name", None).map(str::to_owned);
-    Ok(XmlFacts {
+    let mut drive_text = HashMap::new();
+    for j in root.get_children("joint", None) {
+        let (Some(joint), Some(limit)) = (name(j), j.get_child("limit", None)) else {
+            continue;
+        };
+        let attr = |a: DriveAttr| limit.get_attribute(a.name(), None).map(str::to_owned);
+        let t = DriveText {
+            velocity: attr(DriveAttr::Velocity),
+            effort: attr(DriveAttr::Effort),
+        };
+        for a in [DriveAttr::Velocity, DriveAttr::Effort] {
+            if let Some(v) = t.get(a) {
+                if v.trim().parse::<f64>().is_err() {
+                    return Err(bad_drive(&joint, a, v));
+                }
+            }
+        }
+        drive_text.entry(joint).or_insert(t);
+    }
+    let facts = XmlFacts {
         with_inertial: root
             .get_children("link", None)
             .filter(|l| l.get_child("inertial", None).is_some())
@@ -1461,7 +1648,38 @@ fn xml_facts(text: &str) -> Result<XmlFacts, LoadError> {
             })
             .filter_map(name)
             .collect(),
-    })
+        drive_text,
+    };
+    let mut patched = false;
+    for node in &mut root.children {
+        let xml::Xml::ElementNode(j) = node else {
+            continue;
+        };
+        if j.name != "joint" {
+            continue;
+        }
+        // urdf-rs reads the first <limit> of a joint.
+        let first_limit = j.children.iter_mut().find_map(|c| match c {
+            xml::Xml::ElementNode(l) if l.name == "limit" => Some(l),
+            _ => None,
+        });
+        if let Some(l) = first_limit {
+            if l.get_attribute("velocity", None).is_none() {
+                l.set_attribute("velocity".to_owned(), None, "0".to_owned());
+                patched = true;
+            }
+        }
+    }
+    Ok((facts, patched.then(|| root.to_string())))
+}
+
+/// [`LoadError::BadDriveLimit`] with the text cut to 40 characters.
+fn bad_drive(joint: &str, attribute: DriveAttr, text: &str) -> LoadError {
+    LoadError::BadDriveLimit {
+        joint: joint.to_owned(),
+        attribute,
+        text: text.chars().take(40).collect(),
+    }
 }
 
 /// Which body a link belongs to and where its frame is in that body.
@@ -1505,8 +1723,9 @@ fn read_chain(
     supported: Option<&[usize]>,
 ) -> Result<Chain, LoadError> {
     precheck(text)?;
-    let robot = urdf_rs::read_from_string(text).map_err(|e| LoadError::Parse(e.to_string()))?;
-    let facts = xml_facts(text)?;
+    let (facts, urdf_text) = xml_facts(text)?;
+    let robot = urdf_rs::read_from_string(urdf_text.as_deref().unwrap_or(text))
+        .map_err(|e| LoadError::Parse(e.to_string()))?;
     if robot.links.is_empty() {
         return Err(LoadError::NoLinks);
     }
@@ -1638,6 +1857,9 @@ struct Walk {
     raw_joints: Vec<Option<RawJoint>>,
     body_links: Vec<Vec<String>>,
     limits: Vec<Option<(f64, f64)>>,
+    /// For each joint: its drive limits (moving revolute and continuous
+    /// joints; default elsewhere).
+    drive: Vec<DriveLimits>,
 }
 
 /// Walks the tree from the root, with the joints' origins, axes, limits
@@ -1665,6 +1887,7 @@ fn walk_tree(
             let joint_pose = here.pose.then(&r, &t);
             let step = joint_step(j, joint_pose, facts, lock_of[ji], warnings)?;
             walk.limits[ji] = step.limits;
+            walk.drive[ji] = step.drive;
             walk.place(here.body, ji, ci, &j.child.link, step.child);
             stack.push(ci);
         }
@@ -1690,6 +1913,7 @@ impl Walk {
             raw_joints: vec![None],
             body_links: vec![vec![robot.links[tree.root].name.clone()]],
             limits: vec![None; robot.joints.len()],
+            drive: vec![DriveLimits::default(); robot.joints.len()],
         }
     }
 
@@ -1738,6 +1962,7 @@ enum Child {
 struct JointStep {
     child: Child,
     limits: Option<(f64, f64)>,
+    drive: DriveLimits,
 }
 
 /// The index of the child link of `j`.
@@ -1767,15 +1992,25 @@ fn joint_step(
         T::Fixed => Ok(JointStep {
             child: Child::Rigid(joint_pose),
             limits: None,
+            drive: DriveLimits::default(),
         }),
         T::Revolute | T::Continuous | T::Prismatic => {
             let axis = unit_axis(j, warnings)?;
             let limits = joint_limits(j, facts, warnings, lock.is_some())?;
+            let turns = j.joint_type != T::Prismatic;
+            let drive = match lock {
+                None if turns => drive_limits(j, facts)?,
+                _ => DriveLimits::default(),
+            };
             let child = match lock {
                 Some(v) => Child::Rigid(locked_pose(j, joint_pose, &axis, v, limits)?),
                 None => Child::Moved { joint_pose, axis },
             };
-            Ok(JointStep { child, limits })
+            Ok(JointStep {
+                child,
+                limits,
+                drive,
+            })
         }
         T::Floating => Err(unsupported(j, "floating")),
         T::Planar => Err(unsupported(j, "planar")),
@@ -2084,6 +2319,7 @@ fn assemble(
             .map(|&ji| robot.joints[ji].name.clone())
             .collect(),
         joint_limits: joint_order.iter().map(|&ji| limits[ji]).collect(),
+        joint_drive: joint_order.iter().map(|&ji| walk.drive[ji]).collect(),
         body_links: order.iter().map(|&b| body_links[b].clone()).collect(),
         ee_link: robot.links[ee_index].name.clone(),
     };
@@ -2156,6 +2392,31 @@ fn joint_limits(
         });
     }
     Ok(Some((lo, hi)))
+}
+
+/// The drive limits of a moving revolute or continuous joint from its
+/// `<limit effort velocity>` text: 0 or no attribute is "not given"; a
+/// value that is negative, not finite (`NaN`, `inf`, or too large for an
+/// `f64`) or above [`DriveAttr::max`] is an error naming the joint and the
+/// attribute.
+fn drive_limits(j: &urdf_rs::Joint, facts: &XmlFacts) -> Result<DriveLimits, LoadError> {
+    let Some(t) = facts.drive_text.get(&j.name) else {
+        return Ok(DriveLimits::default());
+    };
+    let read = |a: DriveAttr| -> Result<Option<f64>, LoadError> {
+        let Some(text) = t.get(a) else {
+            return Ok(None);
+        };
+        match text.trim().parse::<f64>() {
+            Ok(v) if v == 0.0 => Ok(None),
+            Ok(v) if v.is_finite() && v > 0.0 && v <= a.max() => Ok(Some(v)),
+            _ => Err(bad_drive(&j.name, a, text)),
+        }
+    };
+    Ok(DriveLimits {
+        velocity: read(DriveAttr::Velocity)?,
+        effort: read(DriveAttr::Effort)?,
+    })
 }
 
 fn unsupported(j: &urdf_rs::Joint, kind: &'static str) -> LoadError {

@@ -222,8 +222,9 @@ pub struct PlanScenario {
     /// `s0 = "auto"` was given (`s0` holds a placeholder until resolved).
     #[serde(skip)]
     pub s0_auto: bool,
-    /// Joint-rate limits of `s0 = "auto"`.
-    pub limits: Option<crate::robust::auto_s0::AutoLimits>,
+    /// Limits of `s0 = "auto"`; a key not given here is taken from the
+    /// robot file where it has it ([`crate::robust::auto_s0::pick_limits`]).
+    pub limits: Option<crate::robust::auto_s0::LimitsTable>,
     /// Fewest integration steps over the path: the largest step is
     /// `t_f / steps` (default: `t_f`, one step per second at the most).
     pub steps: Option<u32>,
@@ -344,9 +345,9 @@ pub fn validate_scenario(sc: &PlanScenario) -> Result<(), PlanCliError> {
     if let Some(q) = sc.spatial.quat0 {
         Attitude::try_new(q).map_err(|e| invalid(format!("spatial.quat0: {e}")))?;
     }
-    if sc.limits.is_some() != sc.s0_auto {
+    if sc.limits.is_some() && !sc.s0_auto {
         return Err(invalid(
-            "limits: the [limits] table goes with s0 = \"auto\" (and only with it)",
+            "limits: the [limits] table goes only with s0 = \"auto\"",
         ));
     }
     let p = &sc.path;
@@ -558,9 +559,10 @@ pub fn run_with_task(
         .map_err(|e| PlanCliError::Robot(robot_path.display().to_string(), e))?;
     robot.warnings.iter().for_each(&mut *warn);
     let auto = if sc.s0_auto {
-        let r = crate::robust::auto_s0::resolve_parts(&sc, &robot.model)?;
-        sc.s0 = r.s0;
-        Some(r.to_json())
+        let a = crate::robust::auto_s0::resolve_report(&sc, &robot)?;
+        a.picked.warnings.iter().for_each(&mut *warn);
+        sc.s0 = a.resolved.s0;
+        Some(a)
     } else {
         None
     };
@@ -589,10 +591,11 @@ pub fn run_with_task(
         obj.insert("scenario".into(), json!(scenario.display().to_string()));
         obj.insert("robot".into(), json!(robot.meta.name));
         obj.insert("s0_auto".into(), json!(sc.s0_auto));
+        let mut warnings: Vec<String> = robot.warnings.iter().map(ToString::to_string).collect();
         if let Some(a) = auto {
-            obj.insert("s0_limits".into(), a);
+            obj.insert("s0_limits".into(), a.to_json());
+            warnings.extend(a.picked.warnings.iter().map(ToString::to_string));
         }
-        let warnings: Vec<String> = robot.warnings.iter().map(ToString::to_string).collect();
         obj.insert("warnings".into(), json!(warnings));
     }
     Ok(report)

@@ -49,7 +49,7 @@ fn auto_s0_is_the_limits_rule() {
         },
     )
     .unwrap();
-    let s0 = auto_s0::resolve(&sc, &robot.model).unwrap();
+    let s0 = auto_s0::resolve(&sc, &robot).unwrap();
     let LoadedModel::Planar3(m) = &robot.model else {
         panic!("planar example")
     };
@@ -72,7 +72,7 @@ fn auto_s0_is_the_limits_rule() {
     // One value for every joint: the smallest limit binds the same way.
     let one = example_with("s0 = \"auto\"", "[limits]\nv_max = [0.5]\n");
     let sc1 = plan::parse_scenario(&one, "auto.toml").unwrap();
-    let s1 = auto_s0::resolve(&sc1, &robot.model).unwrap();
+    let s1 = auto_s0::resolve(&sc1, &robot).unwrap();
     assert!(s1 > 0.0 && s1 >= direct, "{s1} vs {direct}");
 }
 
@@ -111,8 +111,9 @@ fn malformed_auto_scenarios_are_errors() {
     };
     let m = invalid(&example_with("s0 = 20.0", "[limits]\nv_max = [0.5]\n"));
     assert!(m.contains("limits"), "{m}");
-    let m = invalid(&example_with("s0 = \"auto\"", ""));
-    assert!(m.contains("limits"), "{m}");
+    // "auto" without [limits] parses (the robot file may give the limits);
+    // planar3.urdf gives none, so resolving names both places.
+    let bare = plan::parse_scenario(&example_with("s0 = \"auto\"", ""), "auto.toml").unwrap();
     // Bad limit values are found once the robot is loaded.
     let sc = plan::parse_scenario(
         &example_with("s0 = \"auto\"", "[limits]\nv_max = [0.5, -1.0, 0.5]\n"),
@@ -124,8 +125,17 @@ fn malformed_auto_scenarios_are_errors() {
         &LoadOptions::default(),
     )
     .unwrap();
-    match auto_s0::resolve(&sc, &robot.model) {
+    match auto_s0::resolve(&sc, &robot) {
         Err(PlanCliError::Invalid(m)) => assert!(m.contains("joint 2"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+    match auto_s0::resolve(&bare, &robot) {
+        Err(PlanCliError::Invalid(m)) => {
+            assert!(
+                m.contains("[limits]") && m.contains("<limit velocity>"),
+                "{m}"
+            )
+        }
         other => panic!("{other:?}"),
     }
     // A word other than "auto" is a TOML type error, as before.

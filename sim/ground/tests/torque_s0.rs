@@ -323,7 +323,7 @@ fn scenario_tau_max_drives_auto_s0() {
         task: None,
     };
     let robot = urdf::load_file(&root.join("scenarios").join(&sc.robot), &opts).unwrap();
-    let r = auto_s0::resolve_parts(&sc, &robot.model).unwrap();
+    let r = auto_s0::resolve_parts(&sc, &robot).unwrap();
     let LoadedModel::Planar3(m) = &robot.model else {
         panic!("planar example")
     };
@@ -373,7 +373,7 @@ fn scenario_tau_max_drives_auto_s0() {
         "r.toml",
     )
     .unwrap();
-    let r2 = auto_s0::resolve_parts(&sc2, &robot.model).unwrap();
+    let r2 = auto_s0::resolve_parts(&sc2, &robot).unwrap();
     assert_eq!((r2.s0, r2.torque), (rate.s0, None));
     // Bad values name the key.
     let bad = plan::parse_scenario(
@@ -381,7 +381,7 @@ fn scenario_tau_max_drives_auto_s0() {
         "b.toml",
     )
     .unwrap();
-    let e = auto_s0::resolve_parts(&bad, &robot.model)
+    let e = auto_s0::resolve_parts(&bad, &robot)
         .unwrap_err()
         .to_string();
     assert!(e.contains("limits.tau_max") && e.contains("joint 2"), "{e}");
@@ -390,7 +390,7 @@ fn scenario_tau_max_drives_auto_s0() {
         "c.toml",
     )
     .unwrap();
-    let e = auto_s0::resolve_parts(&two, &robot.model)
+    let e = auto_s0::resolve_parts(&two, &robot)
         .unwrap_err()
         .to_string();
     assert!(e.contains("limits.tau_max: give one value or 3"), "{e}");

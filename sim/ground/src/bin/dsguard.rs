@@ -619,6 +619,9 @@ fn plan_summary(r: &serde_json::Value, file: &std::path::Path) -> String {
         r["s0"],
         r["t_f_s"]
     );
+    if let Some(line) = r["s0_limits"]["summary"].as_str() {
+        s.push_str(&format!("S0 = \"auto\" {line}\n"));
+    }
     let frac = r["feasible_fraction"].as_f64().unwrap_or(f64::NAN);
     if r["kind"] == "planar" {
         let iv: Vec<String> = r["feasible"]

@@ -19,6 +19,20 @@
 //! from [`dsguard::limits::torque::planar_accel_peak`]) and the margin is
 //! `max(S0_rate, S0_torque)`; [`Resolved`] says which limit drives it.
 //! Spatial robots with `tau_max` are refused (no torque rule for them yet).
+//!
+//! # Where the limits come from
+//!
+//! [`pick_limits`] takes each limit from the scenario's `[limits]` table
+//! ([`LimitsTable`]) when it has the key, else from the robot file's
+//! `<limit velocity>` (`v_max`) and `<limit effort>` (`tau_max`) when every
+//! moving joint of the loaded chain gives one ([`RobotMeta::drive_limits`]):
+//! the scenario's key overrides the file, and the file is never mixed with
+//! the scenario joint by joint. Without either, `v_max` is an error naming
+//! both places; `tau_max` is optional (a [`Warning::DriveLimitMissing`]
+//! when the file gives it for some joints only). The file's values reach
+//! the rules exactly as the same numbers in the scenario would
+//! ([`AutoLimits`]), so the margin is the same to the bit, and
+//! [`LimitSource`] tells the report where each came from.
 
 use dsguard::limits::torque::{planar_accel_peak, s0_for_torques_planar_grid, TorqueLimits};
 use dsguard::limits::{
@@ -30,11 +44,24 @@ use dsguard::{PlanarModel, RobotModel};
 use serde::Deserialize;
 
 use crate::plan::{self, MomentumSpec, PlanCliError, PlanScenario};
-use dsguard_files::urdf::LoadedModel;
+use dsguard_files::urdf::{joint_list, DriveAttr, LoadedModel, LoadedRobot, RobotMeta, Warning};
 
-/// The `[limits]` table of a plan scenario.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
+/// The `[limits]` table of a plan scenario as written: each key optional
+/// (the robot file may give `v_max` and `tau_max`, [`pick_limits`]).
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
+pub struct LimitsTable {
+    /// Joint-rate limits (rad/s): one value for every joint or one per joint.
+    pub v_max: Option<Vec<f64>>,
+    /// Joint-torque limits (N m): one value for every joint or one per joint.
+    pub tau_max: Option<Vec<f64>>,
+    /// Side of `S` to keep: `1` (`S > S0`, default) or `-1`.
+    pub side: Option<i8>,
+}
+
+/// The limits `s0 = "auto"` uses, from the scenario or the robot file
+/// ([`pick_limits`]).
+#[derive(Clone, Debug, PartialEq)]
 pub struct AutoLimits {
     /// Joint-rate limits (rad/s): one value for every joint or one per joint.
     pub v_max: Vec<f64>,
@@ -72,6 +99,130 @@ fn per_joint_values<const N: usize>(key: &str, v: &[f64]) -> Result<[f64; N], St
 fn per_joint<const N: usize>(l: &AutoLimits) -> Result<RateLimits<N>, String> {
     RateLimits::try_new(per_joint_values("v_max", &l.v_max)?)
         .map_err(|e| format!("limits.v_max: {e}"))
+}
+
+/// Where a limit of `s0 = "auto"` came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LimitSource {
+    /// The scenario's `[limits]` key.
+    Scenario,
+    /// The robot file's `<limit velocity>` or `<limit effort>`.
+    Urdf,
+}
+
+impl LimitSource {
+    /// `scenario` or `urdf` (the report's words).
+    pub fn name(self) -> &'static str {
+        match self {
+            LimitSource::Scenario => "scenario",
+            LimitSource::Urdf => "urdf",
+        }
+    }
+}
+
+/// The limits picked for `s0 = "auto"` and where each came from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Picked {
+    /// The values the rules get.
+    pub limits: AutoLimits,
+    /// Where `v_max` came from.
+    pub v_max_from: LimitSource,
+    /// Where `tau_max` came from (`None`: no torque limits).
+    pub tau_max_from: Option<LimitSource>,
+    /// What the file lacked that would have been used.
+    pub warnings: Vec<Warning>,
+}
+
+impl Picked {
+    /// One line for the terminal, e.g. `limits: v_max from the URDF,
+    /// tau_max from the scenario`.
+    pub fn summary(&self) -> String {
+        let from = |s: LimitSource| match s {
+            LimitSource::Scenario => "the scenario",
+            LimitSource::Urdf => "the URDF",
+        };
+        let tau = self
+            .tau_max_from
+            .map_or_else(|| "none".to_owned(), |s| format!("from {}", from(s)));
+        format!(
+            "limits: v_max from {}, tau_max {tau}",
+            from(self.v_max_from)
+        )
+    }
+}
+
+/// The limits of `s0 = "auto"`: each key of the scenario's `table`, else the
+/// robot file's values when every moving joint gives one (module docs).
+///
+/// # Errors
+/// One line when neither gives `v_max`, naming both places and the joints
+/// of the file without `<limit velocity>`.
+pub fn pick_limits(table: &LimitsTable, meta: &RobotMeta) -> Result<Picked, String> {
+    let mut warnings = Vec::new();
+    let (v_max, v_max_from) = match (&table.v_max, meta.drive_limits(DriveAttr::Velocity)) {
+        (Some(v), _) => (v.clone(), LimitSource::Scenario),
+        (None, Ok(v)) => (v, LimitSource::Urdf),
+        (None, Err(missing)) => {
+            return Err(format!(
+                "s0 = \"auto\" needs joint-rate limits: give v_max (rad/s) in the scenario's [limits] table, or <limit velocity> for every moving joint in the robot file (not given for {})",
+                joint_list(&missing)
+            ))
+        }
+    };
+    let (tau_max, tau_max_from) = match (&table.tau_max, meta.drive_limits(DriveAttr::Effort)) {
+        (Some(t), _) => (Some(t.clone()), Some(LimitSource::Scenario)),
+        (None, Ok(t)) => (Some(t), Some(LimitSource::Urdf)),
+        (None, Err(missing)) => {
+            if missing.len() < meta.joint_names.len() {
+                warnings.push(Warning::DriveLimitMissing {
+                    attribute: DriveAttr::Effort,
+                    joints: missing,
+                });
+            }
+            (None, None)
+        }
+    };
+    Ok(Picked {
+        limits: AutoLimits {
+            v_max,
+            tau_max,
+            side: table.side,
+        },
+        v_max_from,
+        tau_max_from,
+        warnings,
+    })
+}
+
+/// A resolved `s0 = "auto"` with the limits it used.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AutoS0 {
+    /// The margin and its parts.
+    pub resolved: Resolved,
+    /// The limits and their sources.
+    pub picked: Picked,
+}
+
+impl AutoS0 {
+    /// The report's `s0_limits`: [`Resolved::to_json`], the limits used
+    /// (`v_max`, `tau_max`) and where each came from (`v_max_from`,
+    /// `tau_max_from`: `"scenario"`, `"urdf"`, or `null` for no torque
+    /// limits).
+    pub fn to_json(&self) -> serde_json::Value {
+        let mut v = self.resolved.to_json();
+        let p = &self.picked;
+        if let Some(o) = v.as_object_mut() {
+            o.insert("v_max".into(), serde_json::json!(p.limits.v_max));
+            o.insert("v_max_from".into(), serde_json::json!(p.v_max_from.name()));
+            o.insert("tau_max".into(), serde_json::json!(p.limits.tau_max));
+            o.insert(
+                "tau_max_from".into(),
+                serde_json::json!(p.tau_max_from.map(LimitSource::name)),
+            );
+            o.insert("summary".into(), serde_json::json!(p.summary()));
+        }
+        v
+    }
 }
 
 /// A resolved `s0 = "auto"`: the signed margin and its parts.
@@ -177,12 +328,13 @@ pub fn spatial(
     })
 }
 
-/// The `S0` of a scenario whose `s0` is `"auto"`, for its loaded robot.
+/// The `S0` of a scenario whose `s0` is `"auto"`, for its loaded robot
+/// (the limits from the scenario or the robot file, [`pick_limits`]).
 ///
 /// # Errors
 /// [`PlanCliError::Invalid`] naming the key.
-pub fn resolve(sc: &PlanScenario, model: &LoadedModel) -> Result<f64, PlanCliError> {
-    resolve_parts(sc, model).map(|r| r.s0)
+pub fn resolve(sc: &PlanScenario, robot: &LoadedRobot) -> Result<f64, PlanCliError> {
+    resolve_parts(sc, robot).map(|r| r.s0)
 }
 
 /// [`resolve`] with the parts: the rate and torque margins and the
@@ -190,13 +342,21 @@ pub fn resolve(sc: &PlanScenario, model: &LoadedModel) -> Result<f64, PlanCliErr
 ///
 /// # Errors
 /// [`PlanCliError::Invalid`] naming the key.
-pub fn resolve_parts(sc: &PlanScenario, model: &LoadedModel) -> Result<Resolved, PlanCliError> {
+pub fn resolve_parts(sc: &PlanScenario, robot: &LoadedRobot) -> Result<Resolved, PlanCliError> {
+    resolve_report(sc, robot).map(|a| a.resolved)
+}
+
+/// [`resolve_parts`] with the limits used and their sources (the plan
+/// report's `s0_limits`).
+///
+/// # Errors
+/// [`PlanCliError::Invalid`] naming the key.
+pub fn resolve_report(sc: &PlanScenario, robot: &LoadedRobot) -> Result<AutoS0, PlanCliError> {
     let bad = |m: String| PlanCliError::Invalid(m);
-    let l = sc
-        .limits
-        .as_ref()
-        .ok_or_else(|| bad("s0 = \"auto\" needs a [limits] table with v_max (rad/s)".into()))?;
-    match (model, &sc.h) {
+    let table = sc.limits.clone().unwrap_or_default();
+    let picked = pick_limits(&table, &robot.meta).map_err(bad)?;
+    let l = &picked.limits;
+    let resolved = match (&robot.model, &sc.h) {
         (LoadedModel::Planar3(m), MomentumSpec::Scalar(h)) => {
             planar(l, m, &plan::planar_path(sc)?, *h).map_err(bad)
         }
@@ -217,5 +377,6 @@ pub fn resolve_parts(sc: &PlanScenario, model: &LoadedModel) -> Result<Resolved,
         _ => Err(bad(
             "h: a number h_z for planar robots, [hx, hy, hz] for spatial ones".into(),
         )),
-    }
+    }?;
+    Ok(AutoS0 { resolved, picked })
 }

@@ -598,7 +598,7 @@ impl Loaded {
             RobustError::Plan(PlanCliError::Robot(robot_path.display().to_string(), e))
         })?;
         let s0 = if sc.s0_auto {
-            auto_s0::resolve(&sc, &robot.model).map_err(RobustError::Plan)?
+            auto_s0::resolve(&sc, &robot).map_err(RobustError::Plan)?
         } else {
             sc.s0
         };
