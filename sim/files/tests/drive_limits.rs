@@ -336,15 +336,14 @@ fn shipped_robots_give_no_drive_limits() {
         "robots/gen3_7dof_spacecraft.urdf",
         "tests/robots/user_arm.urdf",
     ] {
-        let r = dsguard_files::urdf::load_file(&root.join(file), &LoadOptions::default()).unwrap();
-        assert!(
-            r.meta
-                .joint_drive
-                .iter()
-                .all(|d| *d == DriveLimits::default()),
-            "{file}: {:?}",
-            r.meta.joint_drive
-        );
-        assert_eq!(r.meta.joint_drive.len(), r.joint_count(), "{file}");
+        let text = std::fs::read_to_string(root.join(file)).unwrap();
+        let c = dsguard_files::urdf::chain_from_str(&text, None).unwrap();
+        let given = c
+            .meta
+            .joint_drive
+            .iter()
+            .filter(|d| **d != DriveLimits::default());
+        assert_eq!(given.count(), 0, "{file}: {:?}", c.meta.joint_drive);
+        assert_eq!(c.meta.joint_drive.len(), c.joints.len(), "{file}");
     }
 }
