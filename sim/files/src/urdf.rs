@@ -15,6 +15,17 @@
 //!   its transform for the lock value.
 //! * A revolute joint without `<limit>` bounds is unlimited
 //!   ([`Warning::Unlimited`]).
+//! * The drive limits of a moving revolute or continuous joint,
+//!   `<limit effort velocity>` (N m, rad/s), are read into
+//!   [`RobotMeta::joint_drive`] in chain order ([`DriveLimits`]): 0 (the
+//!   usual placeholder) or a missing attribute is "not given" (`None`;
+//!   the tool that needs it warns, [`Warning::DriveLimitMissing`]). A
+//!   negative, non-finite or implausibly large value
+//!   ([`MAX_JOINT_VELOCITY`], [`MAX_JOINT_EFFORT`]) is an error naming the
+//!   joint and the attribute ([`LoadError::BadDriveLimit`]), and so is
+//!   text that is not a number, on any joint. Locked and prismatic joints
+//!   are not read. URDF requires `velocity` on every `<limit>`; a
+//!   `<limit>` without it is read as `velocity="0"`.
 //! * `fixed` joints merge their child link into the parent's body. Fixed
 //!   side branches (a camera on the base, a tool frame) are allowed.
 //! * The link moved by a joint needs an `<inertial>` with a mass > 0 and a
