@@ -2419,7 +2419,7 @@ fn drive_limits(j: &urdf_rs::Joint, facts: &XmlFacts) -> Result<DriveLimits, Loa
             return Ok(None);
         };
         match text.trim().parse::<f64>() {
-            Ok(v) if v == 0.0 => Ok(None),
+            Ok(0.0) => Ok(None),
             Ok(v) if v.is_finite() && v > 0.0 && v <= a.max() => Ok(Some(v)),
             _ => Err(bad_drive(&j.name, a, text)),
         }
