@@ -30,7 +30,7 @@ use dsguard_hal::executive::plan::Reference;
 use dsguard_hal::executive::{Mode, PathSpec};
 use dsguard_hal::msg::Telemetry;
 use dsguard_sim::hil::case::{Case, CasePath};
-use dsguard_sim::hil::user::planar_relative_path;
+use dsguard_sim::hil::user::{planar_relative_path, BUILTIN_V_MAX};
 use dsguard_sim::hil::{role_main, run_case, CaseRun, RunOptions};
 
 type TestResult = Result<(), String>;
@@ -157,6 +157,42 @@ fn urdf_limits_in_flight_config() -> TestResult {
             Ok(())
         }
     }
+}
+
+/// The flight configuration takes the URDF's `<limit velocity>` as the
+/// joint-rate limits where every moving joint gives one, else the built-in
+/// 0.5 rad/s (a 0 is "not given").
+fn urdf_velocity_in_flight_config() -> TestResult {
+    let r = root();
+    let text = std::fs::read_to_string(r.join("tests/robots/user_arm_hil.toml"))
+        .map_err(|e| e.to_string())?;
+    let urdf =
+        std::fs::read_to_string(r.join("tests/robots/user_arm.urdf")).map_err(|e| e.to_string())?;
+    let dir = out_dir("velocity");
+    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+    let rates = ["0.7", "1.25", "0.3", "2"];
+    let mut given = urdf.clone();
+    for v in rates {
+        given = given.replacen("velocity=\"0\"", &format!("velocity=\"{v}\""), 1);
+    }
+    // three of four: the built-in limit for all
+    let partial = urdf.replacen("velocity=\"0\"", "velocity=\"0.7\"", 3);
+    for (name, body, expect) in [
+        ("given.urdf", &given, [0.7, 1.25, 0.3, 2.0]),
+        ("partial.urdf", &partial, [BUILTIN_V_MAX; 4]),
+        ("none.urdf", &urdf, [BUILTIN_V_MAX; 4]),
+    ] {
+        let path = dir.join(name);
+        std::fs::write(&path, body).map_err(|e| e.to_string())?;
+        let case = Case::user_from_text(&text, Some(&path.display().to_string()))?;
+        let cfg = case.flight_config::<4>(100.0)?;
+        check!(
+            cfg.limits.v_max == expect,
+            "{name}: v_max {:?}, expected {expect:?}",
+            cfg.limits.v_max
+        );
+    }
+    Ok(())
 }
 
 /// Flies `case` in lockstep and checks it ended Done without a fault.
@@ -490,8 +526,12 @@ fn main() -> ExitCode {
         return code;
     }
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
-    let tests: [TestCase; 8] = [
+    let tests: [TestCase; 9] = [
         ("urdf_limits_in_flight_config", urdf_limits_in_flight_config),
+        (
+            "urdf_velocity_in_flight_config",
+            urdf_velocity_in_flight_config,
+        ),
         (
             "planar_path_is_the_executive_path",
             planar_path_is_the_executive_path,

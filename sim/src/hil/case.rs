@@ -473,7 +473,17 @@ impl Case {
         // limit is the cable-wrap bound of two turns either way; a user's
         // robot file brings its own `<limit>` ranges
         let (mut q_min, mut q_max) = ([user::UNLIMITED_RANGE.0; N], [user::UNLIMITED_RANGE.1; N]);
+        let mut v_max = [user::BUILTIN_V_MAX; N];
         if let Some(f) = &self.robot_file {
+            if !f.v_max.is_empty() {
+                if f.v_max.len() != N {
+                    return Err(format!(
+                        "{} joint-rate limits for {N} joints",
+                        f.v_max.len()
+                    ));
+                }
+                v_max.copy_from_slice(&f.v_max);
+            }
             if f.q_range.len() != N {
                 return Err(format!("{} joint ranges for {N} joints", f.q_range.len()));
             }
@@ -485,7 +495,7 @@ impl Case {
         let limits = Limits {
             q_min,
             q_max,
-            v_max: [0.5; N],
+            v_max,
             a_max: [1.0; N],
             decel: [1.0; N],
         };

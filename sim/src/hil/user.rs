@@ -123,6 +123,10 @@ pub struct RobotFile {
     /// Joint angle range `(lower, upper)` (rad), per moving joint: the
     /// file's `<limit>`, or [`UNLIMITED_RANGE`] for a joint without one.
     pub q_range: Vec<(f64, f64)>,
+    /// Joint-rate limit (rad/s) per moving joint: the file's `<limit
+    /// velocity>` where every moving joint gives one, else empty (the
+    /// executive then keeps the built-in cases' [`BUILTIN_V_MAX`]).
+    pub v_max: Vec<f64>,
     /// The scenario with the robot path resolved (TOML).
     pub resolved: String,
 }
@@ -139,6 +143,10 @@ impl RobotFile {
         Ok(loaded)
     }
 }
+
+/// The joint-rate limit (rad/s) of the built-in cases, and of a user's arm
+/// whose file does not give `<limit velocity>` for every moving joint.
+pub const BUILTIN_V_MAX: f64 = 0.5;
 
 /// The angle range of a joint the file leaves unlimited (continuous, or
 /// revolute without bounds): a cable-wrap bound of two turns either way,
@@ -594,12 +602,14 @@ fn robot_file(raw: &mut Raw, robot: Option<&str>) -> Result<RobotFile, String> {
         planar: false,
         null_gain: raw.null_gain.unwrap_or(0.0),
         q_range: Vec::new(),
+        v_max: Vec::new(),
         resolved: toml::to_string(&*raw).map_err(|e| format!("scenario: {e}"))?,
     })
 }
 
-/// `file` with the loaded robot's task, planarity and joint ranges (the
-/// file's `<limit>`, else [`UNLIMITED_RANGE`]), one range per moving joint.
+/// `file` with the loaded robot's task, planarity, joint ranges (the
+/// file's `<limit>`, else [`UNLIMITED_RANGE`]), one range per moving joint,
+/// and joint-rate limits (`<limit velocity>`, when every joint gives one).
 fn with_joint_limits(file: RobotFile, loaded: &LoadedRobot) -> Result<RobotFile, String> {
     let n = loaded.joint_count();
     if loaded.meta.joint_limits.len() != n {
@@ -617,6 +627,10 @@ fn with_joint_limits(file: RobotFile, loaded: &LoadedRobot) -> Result<RobotFile,
             .iter()
             .map(|l| l.unwrap_or(UNLIMITED_RANGE))
             .collect(),
+        v_max: loaded
+            .meta
+            .drive_limits(dsguard_files::urdf::DriveAttr::Velocity)
+            .unwrap_or_default(),
         ..file
     })
 }
