@@ -111,6 +111,7 @@
 //! respects both is `max(S0_rate, S0_torque)` ([`combined`]).
 
 pub mod torque;
+pub mod torque_spatial;
 
 use crate::genjac::PlanarEvaluation;
 use crate::linalg::sym3_eigenvalues;

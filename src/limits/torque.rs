@@ -448,22 +448,44 @@ pub fn s0_for_torques_planar_grid(
         spacing,
         joint: 0,
     };
-    let per_joint = g_max.chunks_exact(4).zip(allowance.chunks_exact(4));
-    for (j, ((gm, al), tau)) in per_joint.zip(limits.tau_max.iter()).enumerate() {
-        let mut raw = [0.0; 4];
-        let mut padded = [0.0; 4];
-        for ((r, p), (g, a)) in raw.iter_mut().zip(padded.iter_mut()).zip(gm.iter().zip(al)) {
-            *r = *g;
-            *p = g + GRID_SAFETY * a;
-        }
-        let s_j = smallest_margin(&padded, *tau, j)?;
-        out.grid_max = out.grid_max.max(smallest_margin(&raw, *tau, j)?);
-        if s_j > out.s0 {
-            out.s0 = s_j;
-            out.joint = j;
+    let per_joint: [[[f64; 4]; 2]; 3] = core::array::from_fn(|j| {
+        let slot = |i: usize| {
+            let k = 4 * j + i;
+            let g = g_max.get(k).copied().unwrap_or(0.0);
+            let a = allowance.get(k).copied().unwrap_or(0.0);
+            (g, g + GRID_SAFETY * a)
+        };
+        let c: [(f64, f64); 4] = core::array::from_fn(slot);
+        [c.map(|x| x.0), c.map(|x| x.1)]
+    });
+    let (s0, joint) = s0_from_coefficients(&per_joint.map(|p| p[1]), limits)?;
+    out.s0 = s0;
+    out.joint = joint;
+    out.grid_max = s0_from_coefficients(&per_joint.map(|p| p[0]), limits)?.0;
+    Ok(out)
+}
+
+/// The torque margin from coefficient bounds `cbar[j] = [c_j0, .., c_j3]`
+/// that hold at every configuration with `|tau_j| <= sum_p c_jp |S|^-p`:
+/// the smallest `|S0|` with `sum_p c_jp |S0|^-p <= tau_max_j` for every
+/// joint (each polynomial decreases in `|S|`; Illinois root per joint) and
+/// the binding joint (0-based). Shared by the planar and spatial rules.
+///
+/// # Errors
+/// [`LimitsError::TorqueUnreachable`] when `c_j0 >= tau_max_j`,
+/// [`LimitsError::NonFinite`].
+pub fn s0_from_coefficients<const N: usize>(
+    cbar: &[[f64; 4]; N],
+    limits: &TorqueLimits<N>,
+) -> Result<(f64, usize), LimitsError> {
+    let mut worst = (0.0f64, 0usize);
+    for (j, (c, tau)) in cbar.iter().zip(limits.tau_max.iter()).enumerate() {
+        let s_j = smallest_margin(c, *tau, j)?;
+        if s_j > worst.0 {
+            worst = (s_j, j);
         }
     }
-    Ok(out)
+    Ok(worst)
 }
 
 /// The planar path's acceleration peak `max_t |d/dt [x_dot, y_dot,

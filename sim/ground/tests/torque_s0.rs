@@ -305,7 +305,7 @@ fn example_scenario(limits: &str) -> String {
 }
 
 /// `s0 = "auto"` with `tau_max`: `max(S0_rate, S0_torque)` of the library
-/// rules, the driver named; a spatial robot with `tau_max` is refused.
+/// rules, the driver named.
 #[test]
 fn scenario_tau_max_drives_auto_s0() {
     use dsguard::limits::{s0_for_rates_planar_grid, Driver, RateLimits};
@@ -394,23 +394,7 @@ fn scenario_tau_max_drives_auto_s0() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("limits.tau_max: give one value or 3"), "{e}");
-    // A spatial robot with tau_max is refused by name.
-    let spatial = robots::spatial6().unwrap();
-    let l = auto_s0::AutoLimits {
-        v_max: vec![0.5],
-        tau_max: Some(vec![1.0]),
-        side: None,
-    };
-    let line = dsguard::path::SpatialLine::try_new(
-        Vec3::new(0.5, 0.0, 0.0),
-        Vec3::new(0.6, 0.0, 0.0),
-        dsguard::Attitude::IDENTITY,
-        dsguard::Attitude::IDENTITY,
-        10.0,
-    )
-    .unwrap();
-    let e = auto_s0::spatial(&l, &spatial, &line, 0.1).unwrap_err();
-    assert!(e.contains("planar robots only"), "{e}");
+    // Spatial robots with tau_max: tests/torque_s0_spatial.rs.
 }
 
 #[test]

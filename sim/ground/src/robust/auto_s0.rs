@@ -20,13 +20,18 @@
 //! `max(S0_rate, S0_torque)`; [`Resolved`] says which limit drives it.
 //! Spatial robots with `tau_max` are refused (no torque rule for them yet).
 
-use dsguard::limits::torque::{planar_accel_peak, s0_for_torques_planar_grid, TorqueLimits};
+use dsguard::limits::torque::{
+    planar_accel_peak, s0_for_torques_planar_grid, s0_from_coefficients, TorqueLimits,
+};
+use dsguard::limits::torque_spatial::{line_peaks, SpatialReduced};
 use dsguard::limits::{
     combined, planar_twist_peak, s0_for_rates_planar_grid, s0_for_rates_spatial_binding, Driver,
-    RateLimits,
+    GridS0, LimitsError, RateLimits, GRID_SAFETY,
 };
 use dsguard::path::{PlanarPath, SpatialLine};
+use dsguard::Evaluation;
 use dsguard::{PlanarModel, RobotModel};
+use rayon::prelude::*;
 use serde::Deserialize;
 
 use crate::plan::{self, MomentumSpec, PlanCliError, PlanScenario};
@@ -150,7 +155,110 @@ pub fn planar(
     })
 }
 
-/// `S0` (kg³ m⁹) of a spatial scenario.
+/// Grid points per joint of the spatial torque rule ([`spatial_torque_grid`]):
+/// `5^6 = 15625` configurations.
+pub const SPATIAL_TORQUE_CELLS: u16 = 5;
+
+/// The spatial torque rule (docs/robust.md "Torque limits"): the
+/// per-configuration coefficients of
+/// [`dsguard::limits::torque_spatial::SpatialReduced::coefficients`] on a
+/// grid of `cells^6` configurations of the six-torus (spacing `h = 2 pi /
+/// cells`, all cores), each bounded over the torus by its grid maximum plus
+/// [`GRID_SAFETY`] times the allowance `sum_i L_i h / 2`, `L_i` the largest
+/// forward difference quotient along joint `i` between grid neighbours
+/// (wrapping round: every neighbour is a grid point). Then the smallest
+/// `|S0|` (kg³ m⁹) of [`s0_from_coefficients`]. Sampled, not proven: the
+/// Lipschitz constants come from the grid itself. [`GridS0::grid_max`] is
+/// the margin from the grid maxima alone.
+///
+/// # Errors
+/// [`LimitsError::BadTwist`], [`LimitsError::BadGrid`] (cells outside
+/// `3..=12`), [`LimitsError::Evaluation`],
+/// [`LimitsError::TorqueUnreachable`], [`LimitsError::NonFinite`].
+pub fn spatial_torque_grid(
+    model: &RobotModel<6>,
+    v_peak: f64,
+    a_peak: f64,
+    h_norm: f64,
+    limits: &TorqueLimits<6>,
+    cells: u16,
+) -> Result<GridS0, LimitsError> {
+    let ok = |x: f64| x.is_finite() && x >= 0.0;
+    if !(ok(v_peak) && ok(a_peak) && ok(h_norm)) {
+        return Err(LimitsError::BadTwist);
+    }
+    if !(3..=12).contains(&cells) {
+        return Err(LimitsError::BadGrid);
+    }
+    let n = usize::from(cells);
+    let total = n.pow(6);
+    let h = 2.0 * std::f64::consts::PI / f64::from(cells);
+    let digits = |mut i: usize| -> [usize; 6] {
+        let mut d = [0; 6];
+        for slot in d.iter_mut() {
+            *slot = i % n;
+            i /= n;
+        }
+        d
+    };
+    let values: Vec<[f64; 24]> = (0..total)
+        .into_par_iter()
+        .map_init(Evaluation::<6>::new, |ev, i| {
+            let q = digits(i).map(|k| -std::f64::consts::PI + h * k as f64);
+            let c = SpatialReduced::at(ev, model, &q)?.coefficients(v_peak, a_peak, h_norm);
+            let mut flat = [0.0; 24];
+            for (f, v) in flat.iter_mut().zip(c.iter().flatten()) {
+                *f = *v;
+            }
+            Ok(flat)
+        })
+        .collect::<Result<_, LimitsError>>()?;
+    let mut g_max = [0.0f64; 24];
+    let mut lip = [[0.0f64; 6]; 24];
+    for (i, v) in values.iter().enumerate() {
+        let d = digits(i);
+        for (m, x) in g_max.iter_mut().zip(v) {
+            *m = m.max(*x);
+        }
+        let mut stride = 1;
+        for (axis, dk) in d.iter().enumerate() {
+            let next = if dk + 1 == n {
+                i - dk * stride
+            } else {
+                i + stride
+            };
+            stride *= n;
+            let w = &values[next];
+            for ((l, a), b) in lip.iter_mut().zip(v).zip(w) {
+                l[axis] = l[axis].max((b - a).abs() / h);
+            }
+        }
+    }
+    let coeffs = |pad: f64| -> [[f64; 4]; 6] {
+        std::array::from_fn(|j| {
+            std::array::from_fn(|p| {
+                let k = 4 * j + p;
+                g_max[k] + pad * lip[k].iter().sum::<f64>() * h / 2.0
+            })
+        })
+    };
+    let (s0, joint) = s0_from_coefficients(&coeffs(GRID_SAFETY), limits)?;
+    let (grid_max, _) = s0_from_coefficients(&coeffs(0.0), limits)?;
+    if !s0.is_finite() {
+        return Err(LimitsError::NonFinite);
+    }
+    Ok(GridS0 {
+        s0,
+        grid_max,
+        cells,
+        spacing: h,
+        joint,
+    })
+}
+
+/// `S0` (kg³ m⁹) of a spatial scenario: the proven rate rule, and with
+/// `tau_max` the sampled torque rule ([`spatial_torque_grid`], the line's
+/// acceleration peak from [`line_peaks`]), whichever is larger.
 ///
 /// # Errors
 /// A one-line message naming the key.
@@ -160,21 +268,29 @@ pub fn spatial(
     path: &SpatialLine,
     h_norm: f64,
 ) -> Result<Resolved, String> {
-    if l.tau_max.is_some() {
-        return Err(
-            "limits.tau_max: torque limits are handled for planar robots only (no spatial rule yet)"
-                .into(),
-        );
-    }
-    let v = path.twist(0.5 * path.t_f());
-    let (s0, joint) = s0_for_rates_spatial_binding(model, v.norm(), h_norm, &per_joint(l)?)
-        .map_err(|e| format!("s0 = \"auto\": {e}"))?;
-    Ok(Resolved {
-        s0: signed(l, s0)?,
-        rate: s0,
+    let auto = |e| format!("s0 = \"auto\": {e}");
+    let (v_peak, a_peak) = line_peaks(path);
+    let (rate, joint) =
+        s0_for_rates_spatial_binding(model, v_peak, h_norm, &per_joint(l)?).map_err(auto)?;
+    let mut out = Resolved {
+        s0: rate,
+        rate,
         torque: None,
         driver: Driver::Rate(joint),
-    })
+    };
+    if let Some(t) = &l.tau_max {
+        let lim = TorqueLimits::try_new(per_joint_values("tau_max", t)?)
+            .map_err(|e| format!("limits.tau_max: {e}"))?;
+        let g = spatial_torque_grid(model, v_peak, a_peak, h_norm, &lim, SPATIAL_TORQUE_CELLS)
+            .map_err(auto)?;
+        out.torque = Some(g.s0);
+        if g.s0 > rate {
+            out.s0 = g.s0;
+            out.driver = Driver::Torque(g.joint);
+        }
+    }
+    out.s0 = signed(l, out.s0)?;
+    Ok(out)
 }
 
 /// The `S0` of a scenario whose `s0` is `"auto"`, for its loaded robot.
