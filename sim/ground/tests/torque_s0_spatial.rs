@@ -420,3 +420,88 @@ fn bad_spatial_torque_inputs_are_errors() {
         Err(LimitsError::TorqueUnreachable { .. })
     ));
 }
+
+fn root() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// The shipped torque scenario with its robot path made absolute, a small
+/// attitude grid and the given `v_max` line.
+fn torque_scenario(v_max: &str) -> String {
+    std::fs::read_to_string(root().join("scenarios/spatial6_line_torque.toml"))
+        .unwrap()
+        .replace("grid = 10000", "grid = 200")
+        .replace("refine_rounds = 20", "refine_rounds = 2")
+        .replace("v_max = [0.5]", v_max)
+        .replace("../robots/", &format!("{}/robots/", root().display()))
+}
+
+/// `s0 = "auto"` with `tau_max` on the spatial robot: the parts are the
+/// library rules, the larger drives; `dsguard plan` resolves it and its
+/// report names the driver.
+#[test]
+fn spatial_scenario_with_tau_max_resolves() {
+    use dsguard::limits::{s0_for_rates_spatial_binding, Driver, RateLimits};
+    use dsguard_ground::plan;
+    use dsguard_ground::robust::auto_s0;
+    let model = robots::spatial6().unwrap();
+    let (v_peak, a_peak, h) = scenario_peaks();
+    let lim = TorqueLimits::try_new(TAU_MAX).unwrap();
+    let torque =
+        spatial_torque_grid(&model, v_peak, a_peak, h.norm(), &lim, SPATIAL_TORQUE_CELLS).unwrap();
+    let dir = std::env::temp_dir().join(format!("torque3d_plan_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (v_line, v_max) in [("v_max = [0.5]", 0.5), ("v_max = [1.0e5]", 1.0e5)] {
+        let file = dir.join("torque.toml");
+        std::fs::write(&file, torque_scenario(v_line)).unwrap();
+        let report = plan::run(&file, &dir.join("out"), &mut |_, _, _| {}).unwrap();
+        let (rate, rate_joint) = s0_for_rates_spatial_binding(
+            &model,
+            v_peak,
+            h.norm(),
+            &RateLimits::try_new([v_max; 6]).unwrap(),
+        )
+        .unwrap();
+        let lims = &report["s0_limits"];
+        let s0 = report["s0"].as_f64().unwrap();
+        println!(
+            "v_max {v_max}: S0 {s0:.4e}, s0_limits {lims}, feasible fraction {}",
+            report["feasible_fraction"]
+        );
+        assert_eq!(report["s0_auto"], true);
+        assert!((lims["s0_rate"].as_f64().unwrap() - rate).abs() <= 1e-9 * rate);
+        let t = lims["s0_torque"].as_f64().unwrap();
+        assert!(
+            (t - torque.s0).abs() <= 1e-9 * torque.s0,
+            "{t} vs {}",
+            torque.s0
+        );
+        assert!(
+            (s0 + rate.max(torque.s0)).abs() <= 1e-9 * s0.abs(),
+            "side -1"
+        );
+        let driver = if torque.s0 > rate {
+            Driver::Torque(torque.joint)
+        } else {
+            Driver::Rate(rate_joint)
+        };
+        let text = auto_s0::Resolved {
+            s0,
+            rate,
+            torque: Some(torque.s0),
+            driver,
+        }
+        .driver_text();
+        assert_eq!(lims["driven_by"], text.as_str());
+        if v_max > 1.0 {
+            // The rate rule out of the way: the torque limit drives, and
+            // the margin leaves some attitudes feasible.
+            assert!(text.starts_with("torque limit"), "{text}");
+            let frac = report["feasible_fraction"].as_f64().unwrap();
+            assert!(frac > 0.0 && frac < 1.0, "feasible fraction {frac}");
+        } else {
+            assert!(text.starts_with("rate limit"), "{text}");
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

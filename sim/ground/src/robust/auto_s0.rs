@@ -18,7 +18,8 @@
 //! [`TORQUE_GRID_CELLS`] points per joint, the path's acceleration peak
 //! from [`dsguard::limits::torque::planar_accel_peak`]) and the margin is
 //! `max(S0_rate, S0_torque)`; [`Resolved`] says which limit drives it.
-//! Spatial robots with `tau_max` are refused (no torque rule for them yet).
+//! Spatial robots with `tau_max` get the sampled spatial torque rule
+//! ([`spatial_torque_grid`]) the same way.
 
 use dsguard::limits::torque::{
     planar_accel_peak, s0_for_torques_planar_grid, s0_from_coefficients, TorqueLimits,
@@ -44,7 +45,7 @@ pub struct AutoLimits {
     /// Joint-rate limits (rad/s): one value for every joint or one per joint.
     pub v_max: Vec<f64>,
     /// Joint-torque limits (N m): one value for every joint or one per
-    /// joint; planar robots only.
+    /// joint (planar 3-joint or spatial 6-joint robots).
     pub tau_max: Option<Vec<f64>>,
     /// Side of `S` to keep: `1` (`S > S0`, default) or `-1`.
     pub side: Option<i8>,
