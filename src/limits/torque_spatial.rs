@@ -400,7 +400,7 @@ impl SpatialReduced<6> {
         let rhs =
             a_b - turn(w) - jstar_dot * qd - drift_dot * h_base + self.at.drift * w0.cross(h_base);
         let x = Lu::new(&self.at.jstar).solve(&rhs)?;
-        Some([x[0], x[1], x[2], x[3], x[4], x[5]])
+        Some(x.into())
     }
 
     /// `Nm = det(D) adj(J*)` (module doc), by cofactors: `C_ij` is the
@@ -411,10 +411,14 @@ impl SpatialReduced<6> {
             for j in 0..6 {
                 let mut m = self.at.jstar;
                 for c in 0..6 {
-                    m[(i, c)] = if c == j { 1.0 } else { 0.0 };
+                    if let Some(e) = m.get_mut((i, c)) {
+                        *e = if c == j { 1.0 } else { 0.0 };
+                    }
                 }
                 // adj = C^T.
-                adj[(j, i)] = linalg::det(&m);
+                if let Some(e) = adj.get_mut((j, i)) {
+                    *e = linalg::det(&m);
+                }
             }
         }
         adj * self.det_d
