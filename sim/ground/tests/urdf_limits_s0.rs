@@ -274,24 +274,27 @@ fn spatial_file_limits_give_the_scenario_s0_and_efforts_reach_the_spatial_rule()
     assert!(a.resolved.s0 < 0.0);
     assert_eq!(a.picked.v_max_from, LimitSource::Urdf);
     println!("spatial: S0 from the file {}", a.resolved.s0);
-    // The file's efforts go where the scenario's tau_max goes: today the
-    // spatial rule refuses both with the same message.
+    // The file's efforts go where the scenario's tau_max goes: the
+    // spatial torque rule gives the same parts to the bit either way.
     let both = load(&with_limits("spatial6.urdf", |k| {
         lim(V6[k], 10.0 + k as f64)
     }));
-    let from_file = auto_s0::resolve_parts(&scenario(file, ""), &both)
-        .unwrap_err()
-        .to_string();
-    let from_scenario = auto_s0::resolve_parts(
+    let from_file = report(&scenario(file, "[limits]\nside = -1\n"), &both);
+    let from_scenario = report(
         &scenario(
             file,
-            "[limits]\ntau_max = [10.0, 11.0, 12.0, 13.0, 14.0, 15.0]\n",
+            "[limits]\ntau_max = [10.0, 11.0, 12.0, 13.0, 14.0, 15.0]\nside = -1\n",
         ),
         &rates,
-    )
-    .unwrap_err()
-    .to_string();
-    assert_eq!(from_file, from_scenario);
+    );
+    same_bits(&from_file, &from_scenario);
+    assert_eq!(from_file.picked.tau_max_from, Some(LimitSource::Urdf));
+    assert_eq!(
+        from_scenario.picked.tau_max_from,
+        Some(LimitSource::Scenario)
+    );
+    let torque = from_file.resolved.torque.unwrap_or(f64::NAN);
+    assert!(torque.is_finite() && torque > 0.0, "S0_torque {torque}");
     let picked = auto_s0::pick_limits(&auto_s0::LimitsTable::default(), &both.meta).unwrap();
     assert_eq!(
         picked.limits.tau_max,
