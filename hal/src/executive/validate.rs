@@ -275,10 +275,12 @@ impl SeqTracker {
             Some(last) if seq < last => Err(Reject::OutOfOrder { seq, last }),
             Some(last) => {
                 let missing = seq.saturating_sub(last).saturating_sub(1);
-                let allowed = self.allowed_gap(now_ns, period_ns);
                 if missing == 0 {
-                    Ok(SeqStep::Next)
-                } else if missing <= allowed {
+                    // the next number: no gap to bound (no division)
+                    return self.accepted(seq, now_ns, SeqStep::Next);
+                }
+                let allowed = self.allowed_gap(now_ns, period_ns);
+                if missing <= allowed {
                     Ok(SeqStep::Gap { missing })
                 } else {
                     Err(Reject::SeqJump { seq, last, allowed })
@@ -302,6 +304,11 @@ impl SeqTracker {
                 }
             }
         };
+        self.accepted(seq, now_ns, step)
+    }
+
+    /// Records the accepted `seq` (received at `now_ns`) as `step`.
+    fn accepted(&mut self, seq: u64, now_ns: u64, step: SeqStep) -> Result<SeqStep, Reject> {
         self.run = None;
         self.last = Some(seq);
         self.at_ns = now_ns;
