@@ -19,7 +19,7 @@ use std::hash::{DefaultHasher, Hasher};
 
 use common::*;
 use dsguard::frames::{Attitude, Vec3};
-use dsguard_hal::executive::arm::Arm;
+use dsguard_hal::executive::arm::{Arm, PlanarArm};
 use dsguard_hal::executive::{Mode, PathSpec};
 use dsguard_hal::standin::Flight;
 
@@ -69,6 +69,15 @@ fn run_bench<const N: usize, A: Arm<N>>(b: &mut Bench<N, A>, max: usize, d: &mut
     }
 }
 
+/// Start of the planar flights (rad).
+const PLANAR_Q0: [f64; 3] = [0.0, 1.5, 0.3];
+
+/// The planar arm at `q0` at rest: 0.5 rad/s, 1 rad/s², `S0` = 10, `h` = 0.
+fn planar_bench(q0: [f64; 3]) -> Bench<3, PlanarArm> {
+    let cfg = config(10.0, limits::<3>(0.5, 1.0, 1.0), Vec3::zeros());
+    Bench::new(cfg, planar_arm(), q0, Attitude::IDENTITY, Vec3::zeros())
+}
+
 #[test]
 fn standin_flight() {
     let mut f = Flight::new().expect("flight");
@@ -101,10 +110,7 @@ fn standin_flight() {
 
 #[test]
 fn planar_line() {
-    let lim = limits::<3>(0.5, 1.0, 1.0);
-    let q0 = [0.0, 1.5, 0.3];
-    let cfg = config(10.0, lim, Vec3::zeros());
-    let mut b = Bench::new(cfg, planar_arm(), q0, Attitude::IDENTITY, Vec3::zeros());
+    let mut b = planar_bench(PLANAR_Q0);
     b.exec.request_start(line(0.3, -0.3, 10.0));
     let mut d = Digest::new();
     run_bench(&mut b, 1600, &mut d);
@@ -116,7 +122,7 @@ fn planar_line() {
 fn planner_parabola() {
     use dsguard::path::{OrientationLaw, PlanarCurve, PlanarPath};
     use dsguard_hal::executive::plan::{Leg, Plan};
-    let q0 = [0.0, 1.5, 0.3];
+    let q0 = PLANAR_Q0;
     let mut arm = planar_arm();
     arm.update(&q0).expect("start");
     let p0 = arm.ee_pose(&Attitude::IDENTITY);
@@ -134,9 +140,7 @@ fn planner_parabola() {
         12.0,
     )
     .expect("path");
-    let lim = limits::<3>(0.5, 1.0, 1.0);
-    let cfg = config(10.0, lim, Vec3::zeros());
-    let mut b = Bench::new(cfg, planar_arm(), q0, Attitude::IDENTITY, Vec3::zeros());
+    let mut b = planar_bench(q0);
     b.exec
         .request_start_plan(Plan::single(Leg::from_planar_path(path)));
     let mut d = Digest::new();
@@ -175,10 +179,7 @@ fn spatial_arc_with_turn() {
 
 #[test]
 fn planar_abort_and_rearm() {
-    let lim = limits::<3>(0.5, 1.0, 1.0);
-    let q0 = [0.0, 1.5, 0.3];
-    let cfg = config(10.0, lim, Vec3::zeros());
-    let mut b = Bench::new(cfg, planar_arm(), q0, Attitude::IDENTITY, Vec3::zeros());
+    let mut b = planar_bench(PLANAR_Q0);
     b.exec.request_start(line(0.3, -0.3, 10.0));
     let mut d = Digest::new();
     for _ in 0..300 {
