@@ -113,7 +113,7 @@
 pub mod torque;
 pub mod torque_spatial;
 
-use crate::genjac::PlanarEvaluation;
+use crate::genjac::{Evaluation, PlanarEvaluation};
 use crate::linalg::sym3_eigenvalues;
 use crate::model::{PlanarModel, RobotModel};
 use crate::path::{quintic_unit, PlanarPath};
@@ -487,6 +487,51 @@ pub fn planar_rate_numerators(
     let d_zz = ev.d_zz();
     let a = [c[1].cross(&c[2]), c[2].cross(&c[0]), c[0].cross(&c[1])];
     Ok(a.map(|aj| twist_peak * d_zz * norm3(&aj) + libm::fabs(h_z) * libm::fabs(aj.dot(&e))))
+}
+
+/// `G_j(q)` of the spatial grid rule for `j = 0..6` (kg³ m⁹ rad/s): the
+/// largest `|q_dot_j| |S|` at this configuration over every twist of norm
+/// at most `twist_peak` (SI, base coordinates) and every momentum of norm
+/// `h_norm` (N m s) in any direction. With `a_j` row `j` of `adj(J*)`
+/// (`J*^-1 = adj(J*) det(D) / S`) and the drift `G = J11 D^-1` (the
+/// resolved rates solve `J* q_dot = w - G h_b`),
+///
+/// ```text
+/// G_j = det(D) (V |a_j| + |h| |G^T a_j|)
+/// ```
+///
+/// attained by `w = V a_j / |a_j|` and `h_b = -|h| G^T a_j / |G^T a_j|`
+/// (a supremum over twist and momentum directions taken independently: at
+/// least the worst the path's attitude-coupled pair can give). `ev` must
+/// hold an update with the full six-row task.
+///
+/// # Errors
+/// [`LimitsError::BadTwist`] for a negative or non-finite peak or
+/// momentum, [`LimitsError::Evaluation`] without a six-row task.
+pub fn spatial_rate_gains(
+    ev: &Evaluation<6>,
+    twist_peak: f64,
+    h_norm: f64,
+) -> Result<[f64; 6], LimitsError> {
+    let ok = |x: f64| x.is_finite() && x >= 0.0;
+    if !(ok(twist_peak) && ok(h_norm)) {
+        return Err(LimitsError::BadTwist);
+    }
+    if ev.task().is_none_or(|t| t.dim() != 6) {
+        return Err(LimitsError::Evaluation);
+    }
+    let adj = crate::linalg::adjugate(ev.jstar_base());
+    let drift = ev.j11() * ev.d_inv();
+    let det_d = ev.measures().det_d;
+    let out: [f64; 6] = core::array::from_fn(|j| {
+        let a = adj.row(j).transpose();
+        det_d * (twist_peak * a.norm() + h_norm * (drift.transpose() * a).norm())
+    });
+    if out.iter().all(|g| g.is_finite()) {
+        Ok(out)
+    } else {
+        Err(LimitsError::NonFinite)
+    }
 }
 
 /// The tight planar rule of the module doc (sampled Lipschitz allowance):

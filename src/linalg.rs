@@ -404,6 +404,28 @@ pub fn det<const M: usize>(a: &SMatrix<f64, M, M>) -> f64 {
     Lu::new(a).det()
 }
 
+/// The adjugate `adj(A)` (`A adj(A) = det(A) I`, continuous through
+/// singular `A`) by cofactors: entry `(j, i)` is the determinant of `A`
+/// with row `i` replaced by the unit row `e_j`. `M²` determinants: for
+/// offline bounds, not the tick.
+pub fn adjugate<const M: usize>(a: &SMatrix<f64, M, M>) -> SMatrix<f64, M, M> {
+    let mut adj = SMatrix::<f64, M, M>::zeros();
+    for i in 0..M {
+        for j in 0..M {
+            let mut m = *a;
+            for c in 0..M {
+                if let Some(e) = m.get_mut((i, c)) {
+                    *e = if c == j { 1.0 } else { 0.0 };
+                }
+            }
+            if let Some(e) = adj.get_mut((j, i)) {
+                *e = det(&m);
+            }
+        }
+    }
+    adj
+}
+
 /// Inverse of a symmetric positive definite 3 x 3 matrix, or `None` when a
 /// leading minor is not positive (relative to the matrix scale) or an entry
 /// is not finite.

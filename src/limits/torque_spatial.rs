@@ -403,25 +403,10 @@ impl SpatialReduced<6> {
         Some(x.into())
     }
 
-    /// `Nm = det(D) adj(J*)` (module doc), by cofactors: `C_ij` is the
-    /// determinant of `J*` with row `i` replaced by the unit row `e_j`.
+    /// `Nm = det(D) adj(J*)` (module doc), the adjugate by cofactors
+    /// ([`linalg::adjugate`]).
     pub fn scaled_adjugate(&self) -> SMatrix<f64, 6, 6> {
-        let mut adj = SMatrix::<f64, 6, 6>::zeros();
-        for i in 0..6 {
-            for j in 0..6 {
-                let mut m = self.at.jstar;
-                for c in 0..6 {
-                    if let Some(e) = m.get_mut((i, c)) {
-                        *e = if c == j { 1.0 } else { 0.0 };
-                    }
-                }
-                // adj = C^T.
-                if let Some(e) = adj.get_mut((j, i)) {
-                    *e = linalg::det(&m);
-                }
-            }
-        }
-        adj * self.det_d
+        linalg::adjugate(&self.at.jstar) * self.det_d
     }
 
     /// The quadratic part `Q(z)` of the torques, `z = (q_dot, omega0)`.

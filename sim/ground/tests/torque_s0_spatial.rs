@@ -441,9 +441,10 @@ fn torque_scenario(v_max: &str) -> String {
 /// report names the driver.
 #[test]
 fn spatial_scenario_with_tau_max_resolves() {
-    use dsguard::limits::{s0_for_rates_spatial_binding, Driver, RateLimits};
+    use dsguard::limits::{Driver, RateLimits};
     use dsguard_ground::plan;
     use dsguard_ground::robust::auto_s0;
+    use dsguard_ground::robust::auto_s0::{spatial_rate_grid, SPATIAL_RATE_CELLS};
     let model = robots::spatial6().unwrap();
     let (v_peak, a_peak, h) = scenario_peaks();
     let lim = TorqueLimits::try_new(TAU_MAX).unwrap();
@@ -451,17 +452,23 @@ fn spatial_scenario_with_tau_max_resolves() {
         spatial_torque_grid(&model, v_peak, a_peak, h.norm(), &lim, SPATIAL_TORQUE_CELLS).unwrap();
     let dir = std::env::temp_dir().join(format!("torque3d_plan_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    for (v_line, v_max) in [("v_max = [0.5]", 0.5), ("v_max = [1.0e5]", 1.0e5)] {
+    for (v_line, v_max) in [
+        ("v_max = [0.05]", 0.05),
+        ("v_max = [0.5]", 0.5),
+        ("v_max = [1.0e5]", 1.0e5),
+    ] {
         let file = dir.join("torque.toml");
         std::fs::write(&file, torque_scenario(v_line)).unwrap();
         let report = plan::run(&file, &dir.join("out"), &mut |_, _, _| {}).unwrap();
-        let (rate, rate_joint) = s0_for_rates_spatial_binding(
+        let grid = spatial_rate_grid(
             &model,
             v_peak,
             h.norm(),
             &RateLimits::try_new([v_max; 6]).unwrap(),
+            SPATIAL_RATE_CELLS,
         )
         .unwrap();
+        let (rate, rate_joint) = (grid.s0, grid.joint);
         let lims = &report["s0_limits"];
         let s0 = report["s0"].as_f64().unwrap();
         println!(
@@ -493,14 +500,15 @@ fn spatial_scenario_with_tau_max_resolves() {
         }
         .driver_text();
         assert_eq!(lims["driven_by"], text.as_str());
-        if v_max > 1.0 {
-            // The rate rule out of the way: the torque limit drives, and
-            // the margin leaves some attitudes feasible.
-            assert!(text.starts_with("torque limit"), "{text}");
-            let frac = report["feasible_fraction"].as_f64().unwrap();
-            assert!(frac > 0.0 && frac < 1.0, "feasible fraction {frac}");
-        } else {
+        let frac = report["feasible_fraction"].as_f64().unwrap();
+        if v_max < 0.1 {
+            // Slow joints: the rate limit drives.
             assert!(text.starts_with("rate limit"), "{text}");
+        } else {
+            // The torque limit drives, and the margin leaves some
+            // attitudes feasible.
+            assert!(text.starts_with("torque limit"), "{text}");
+            assert!(frac > 0.0 && frac < 1.0, "feasible fraction {frac}");
         }
     }
     std::fs::remove_dir_all(&dir).unwrap();

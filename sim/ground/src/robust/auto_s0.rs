@@ -9,9 +9,12 @@
 //!
 //! Planar robots use the tight grid rule
 //! ([`dsguard::limits::s0_for_rates_planar_grid`], [`GRID_CELLS`] points per
-//! joint, sampled Lipschitz allowance); spatial robots the proven
-//! Cramer–Hadamard rule ([`dsguard::limits::s0_for_rates_spatial`]), which
-//! is safe but far above every reachable `|S|` on the built-in arm.
+//! joint, sampled Lipschitz allowance); 6-joint spatial robots the same
+//! kind of rule on the six-torus ([`spatial_rate_grid`],
+//! [`SPATIAL_RATE_CELLS`] points per joint). The proven Cramer–Hadamard
+//! rule ([`dsguard::limits::s0_for_rates_spatial`]) stays a library
+//! function: it is safe but far above every reachable `|S|` on the
+//! built-in arm.
 //!
 //! With `tau_max` (N m) in `[limits]`, planar robots also get the torque
 //! rule ([`dsguard::limits::torque::s0_for_torques_planar_grid`],
@@ -40,8 +43,8 @@ use dsguard::limits::torque::{
 };
 use dsguard::limits::torque_spatial::{line_peaks, SpatialReduced};
 use dsguard::limits::{
-    combined, planar_twist_peak, s0_for_rates_planar_grid, s0_for_rates_spatial_binding, Driver,
-    GridS0, LimitsError, RateLimits, GRID_SAFETY,
+    combined, planar_twist_peak, s0_for_rates_planar_grid, spatial_rate_gains, Driver, GridS0,
+    LimitsError, RateLimits, GRID_SAFETY,
 };
 use dsguard::path::{PlanarPath, SpatialLine};
 use dsguard::Evaluation;
@@ -307,6 +310,134 @@ pub fn planar(
     })
 }
 
+/// The supremum of `K` per-configuration quantities over the six-torus,
+/// estimated on a grid ([`torus_sup`]).
+struct TorusSup<const K: usize> {
+    /// The grid maxima.
+    g_max: [f64; K],
+    /// `sum_i L_i h / 2` per quantity, `L_i` the largest forward difference
+    /// quotient along joint `i` between grid neighbours.
+    allowance: [f64; K],
+    /// Grid spacing `h = 2 pi / cells` (rad).
+    spacing: f64,
+}
+
+/// Evaluates `f` at the `cells^6` configurations `q_i = -pi + h k_i` of the
+/// six-torus (all cores, one [`Evaluation`] per worker) and returns each
+/// quantity's grid maximum and Lipschitz allowance (wrapping round: every
+/// neighbour is a grid point, and every configuration lies within `h / 2`
+/// of one per joint).
+///
+/// # Errors
+/// [`LimitsError::BadGrid`] for `cells` outside `3..=12`; the first error
+/// of `f`.
+fn torus_sup<const K: usize>(
+    cells: u16,
+    f: impl Fn(&mut Evaluation<6>, &[f64; 6]) -> Result<[f64; K], LimitsError> + Sync,
+) -> Result<TorusSup<K>, LimitsError> {
+    if !(3..=12).contains(&cells) {
+        return Err(LimitsError::BadGrid);
+    }
+    let n = usize::from(cells);
+    let total = n.pow(6);
+    let h = 2.0 * std::f64::consts::PI / f64::from(cells);
+    let digits = |mut i: usize| -> [usize; 6] {
+        let mut d = [0; 6];
+        for slot in d.iter_mut() {
+            *slot = i % n;
+            i /= n;
+        }
+        d
+    };
+    let values: Vec<[f64; K]> = (0..total)
+        .into_par_iter()
+        .map_init(Evaluation::<6>::new, |ev, i| {
+            let q = digits(i).map(|k| -std::f64::consts::PI + h * k as f64);
+            f(ev, &q)
+        })
+        .collect::<Result<_, LimitsError>>()?;
+    let mut g_max = [0.0f64; K];
+    let mut lip = [[0.0f64; 6]; K];
+    for (i, v) in values.iter().enumerate() {
+        let d = digits(i);
+        for (m, x) in g_max.iter_mut().zip(v) {
+            *m = m.max(*x);
+        }
+        let mut stride = 1;
+        for (axis, dk) in d.iter().enumerate() {
+            let next = if dk + 1 == n {
+                i - dk * stride
+            } else {
+                i + stride
+            };
+            stride *= n;
+            let w = &values[next];
+            for ((l, a), b) in lip.iter_mut().zip(v).zip(w) {
+                l[axis] = l[axis].max((b - a).abs() / h);
+            }
+        }
+    }
+    Ok(TorusSup {
+        g_max,
+        allowance: lip.map(|l| l.iter().sum::<f64>() * h / 2.0),
+        spacing: h,
+    })
+}
+
+/// Grid points per joint of the spatial rate rule ([`spatial_rate_grid`]):
+/// `8^6 = 262144` configurations.
+pub const SPATIAL_RATE_CELLS: u16 = 8;
+
+/// The sampled spatial rate rule (docs/robust.md "The spatial grid rule"):
+/// the exact worst rate gains `G_j(q)` of
+/// [`dsguard::limits::spatial_rate_gains`] on `cells^6` configurations of
+/// the six-torus (all cores), each bounded over the torus by its grid
+/// maximum plus [`GRID_SAFETY`] times the sampled Lipschitz allowance, and
+/// `|S0| = max_j Gbar_j / v_max_j` (kg³ m⁹). Sampled, not proven (the
+/// proven Cramer–Hadamard rule is
+/// [`dsguard::limits::s0_for_rates_spatial`]). [`GridS0::grid_max`] is
+/// the margin from the grid maxima alone.
+///
+/// # Errors
+/// [`LimitsError::BadTwist`], [`LimitsError::BadGrid`] (cells outside
+/// `3..=12`), [`LimitsError::Evaluation`], [`LimitsError::NonFinite`].
+pub fn spatial_rate_grid(
+    model: &RobotModel<6>,
+    v_peak: f64,
+    h_norm: f64,
+    limits: &RateLimits<6>,
+    cells: u16,
+) -> Result<GridS0, LimitsError> {
+    let sup = torus_sup::<6>(cells, |ev, q| {
+        ev.update(model, q).map_err(|_| LimitsError::Evaluation)?;
+        spatial_rate_gains(ev, v_peak, h_norm)
+    })?;
+    let mut best = (f64::NEG_INFINITY, 0usize, 0.0f64);
+    for (j, ((g, a), v)) in sup
+        .g_max
+        .iter()
+        .zip(&sup.allowance)
+        .zip(limits.v_max())
+        .enumerate()
+    {
+        let s0 = (g + GRID_SAFETY * a) / v;
+        if s0 > best.0 {
+            best = (s0, j, best.2);
+        }
+        best.2 = best.2.max(g / v);
+    }
+    if !best.0.is_finite() {
+        return Err(LimitsError::NonFinite);
+    }
+    Ok(GridS0 {
+        s0: best.0,
+        grid_max: best.2,
+        cells,
+        spacing: sup.spacing,
+        joint: best.1,
+    })
+}
+
 /// Grid points per joint of the spatial torque rule ([`spatial_torque_grid`]):
 /// `5^6 = 15625` configurations.
 pub const SPATIAL_TORQUE_CELLS: u16 = 5;
@@ -339,58 +470,20 @@ pub fn spatial_torque_grid(
     if !(ok(v_peak) && ok(a_peak) && ok(h_norm)) {
         return Err(LimitsError::BadTwist);
     }
-    if !(3..=12).contains(&cells) {
-        return Err(LimitsError::BadGrid);
-    }
-    let n = usize::from(cells);
-    let total = n.pow(6);
-    let h = 2.0 * std::f64::consts::PI / f64::from(cells);
-    let digits = |mut i: usize| -> [usize; 6] {
-        let mut d = [0; 6];
-        for slot in d.iter_mut() {
-            *slot = i % n;
-            i /= n;
+    let sup = torus_sup::<24>(cells, |ev, q| {
+        let c = SpatialReduced::at(ev, model, q)?.coefficients(v_peak, a_peak, h_norm);
+        let mut flat = [0.0; 24];
+        for (f, v) in flat.iter_mut().zip(c.iter().flatten()) {
+            *f = *v;
         }
-        d
-    };
-    let values: Vec<[f64; 24]> = (0..total)
-        .into_par_iter()
-        .map_init(Evaluation::<6>::new, |ev, i| {
-            let q = digits(i).map(|k| -std::f64::consts::PI + h * k as f64);
-            let c = SpatialReduced::at(ev, model, &q)?.coefficients(v_peak, a_peak, h_norm);
-            let mut flat = [0.0; 24];
-            for (f, v) in flat.iter_mut().zip(c.iter().flatten()) {
-                *f = *v;
-            }
-            Ok(flat)
-        })
-        .collect::<Result<_, LimitsError>>()?;
-    let mut g_max = [0.0f64; 24];
-    let mut lip = [[0.0f64; 6]; 24];
-    for (i, v) in values.iter().enumerate() {
-        let d = digits(i);
-        for (m, x) in g_max.iter_mut().zip(v) {
-            *m = m.max(*x);
-        }
-        let mut stride = 1;
-        for (axis, dk) in d.iter().enumerate() {
-            let next = if dk + 1 == n {
-                i - dk * stride
-            } else {
-                i + stride
-            };
-            stride *= n;
-            let w = &values[next];
-            for ((l, a), b) in lip.iter_mut().zip(v).zip(w) {
-                l[axis] = l[axis].max((b - a).abs() / h);
-            }
-        }
-    }
+        Ok(flat)
+    })?;
+    let (g_max, lip, h) = (sup.g_max, sup.allowance, sup.spacing);
     let coeffs = |pad: f64| -> [[f64; 4]; 6] {
         std::array::from_fn(|j| {
             std::array::from_fn(|p| {
                 let k = 4 * j + p;
-                g_max[k] + pad * lip[k].iter().sum::<f64>() * h / 2.0
+                g_max[k] + pad * lip[k]
             })
         })
     };
@@ -408,7 +501,8 @@ pub fn spatial_torque_grid(
     })
 }
 
-/// `S0` (kg³ m⁹) of a spatial scenario: the proven rate rule, and with
+/// `S0` (kg³ m⁹) of a spatial scenario: the sampled rate rule
+/// ([`spatial_rate_grid`]), and with
 /// `tau_max` the sampled torque rule ([`spatial_torque_grid`], the line's
 /// acceleration peak from [`line_peaks`]), whichever is larger.
 ///
@@ -422,8 +516,9 @@ pub fn spatial(
 ) -> Result<Resolved, String> {
     let auto = |e| format!("s0 = \"auto\": {e}");
     let (v_peak, a_peak) = line_peaks(path);
-    let (rate, joint) =
-        s0_for_rates_spatial_binding(model, v_peak, h_norm, &per_joint(l)?).map_err(auto)?;
+    let grid = spatial_rate_grid(model, v_peak, h_norm, &per_joint(l)?, SPATIAL_RATE_CELLS)
+        .map_err(auto)?;
+    let (rate, joint) = (grid.s0, grid.joint);
     let mut out = Resolved {
         s0: rate,
         rate,
