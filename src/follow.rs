@@ -25,8 +25,9 @@
 //! reported `S_min` (or `S_max` for `S0 < 0`) of a singular run is `0` and
 //! its worst margin `-|S0|`, the limit of the values of the runs around it.
 //! The worst margin is refined between nodes: around each of the smallest
-//! interior node minima, `m` is minimised (golden section) over single
-//! trial steps, the step before the minimum from its start node and the
+//! interior node minima, `m` is minimised (Brent's method,
+//! [`crate::roots::brent_min`], to [`REFINE_X_TOL`] of the step in time)
+//! over single trial steps, the step before the minimum from its start node and the
 //! step after it from the minimum node, each no longer than the accepted
 //! step (a trial that meets `S = 0` counts as `-|S0|`). The first and last
 //! nodes are not refined: the time law starts and ends at rest, where `S`
@@ -50,14 +51,18 @@ use crate::motion::{
     planar_resolved_rates, redundant_rates, resolved_rates, MotionError, NullSpace,
 };
 use crate::path::{PlanarPath, SpatialLine};
+use crate::roots::{brent_min, MinTol};
 use crate::task::{Row, Task};
 
 /// Largest attempt budget a run accepts.
 pub const MAX_STEPS: u32 = MAX_ATTEMPTS;
 /// Number of interior node minima whose margin is refined between nodes.
 const REFINED_MINIMA: usize = 3;
-/// Golden-section iterations of the between-node refinement.
-const GOLDEN_ITERS: u32 = 32;
+/// Tolerance of the between-node refinement on the time of the minimum, as
+/// a fraction of the step searched (module doc).
+pub const REFINE_X_TOL: f64 = 1e-3;
+/// Evaluation budget of the between-node refinement, per step searched.
+const REFINE_EVALS: u32 = 40;
 /// Bisection iterations locating a crossing inside a step.
 const BISECT_ITERS: u32 = 48;
 /// Smallest quaternion norm accepted before renormalisation.
@@ -444,52 +449,29 @@ fn parabola_depth<const D: usize>(c: &Candidate<D>) -> f64 {
     }
 }
 
-/// Golden-section minimum of the margin over the two steps around a node
-/// minimum, each searched by single trial steps from its own start node and
-/// no longer than the accepted step (so within the error control). A trial
-/// that meets `S = 0` counts as margin `-|S0|`. Returns the smallest margin
-/// found (at most the node value) and its run time.
+/// Minimum of the margin over the two steps around a node minimum, each
+/// searched by [`brent_min`] on single trial steps from its own start node,
+/// no longer than the accepted step (so within the error control), to
+/// within [`REFINE_X_TOL`] of the step. A trial that meets `S = 0` counts as
+/// margin `-|S0|`. Returns the smallest margin found (at most the node
+/// value) and its run time.
 fn refine_min<F: Flow<D>, const D: usize>(flow: &mut F, c: &Candidate<D>, s0: f64) -> (f64, f64) {
     let mut best = (c.m, c.at.tau);
     for (n, span) in [(&c.before, c.h_before), (&c.at, c.h_after)] {
-        let (m, t) = golden(flow, n, span, s0);
-        if m < best.0 {
-            best = (m, t);
+        let trial = |t: f64| -> Result<f64, core::convert::Infallible> {
+            Ok(trial_from(flow, n.tau, &n.x, &n.k1, t, s0)
+                .map_or(-s0.abs(), |(_, s)| margin(s, s0)))
+        };
+        let tol = MinTol {
+            x_tol: REFINE_X_TOL * span,
+            max_evals: REFINE_EVALS,
+        };
+        let Ok(m) = brent_min(trial, 0.0, span, &tol);
+        if m.fx < best.0 {
+            best = (m.fx, n.tau + m.x);
         }
     }
     best
-}
-
-fn golden<F: Flow<D>, const D: usize>(flow: &mut F, n: &Node<D>, span: f64, s0: f64) -> (f64, f64) {
-    let g = 0.5 * (libm::sqrt(5.0) - 1.0);
-    let f = |flow: &mut F, t: f64| -> f64 {
-        trial_from(flow, n.tau, &n.x, &n.k1, t, s0).map_or(-s0.abs(), |(_, s)| margin(s, s0))
-    };
-    let (mut a, mut b) = (0.0, span);
-    let mut x1 = b - g * (b - a);
-    let mut x2 = a + g * (b - a);
-    let mut f1 = f(flow, x1);
-    let mut f2 = f(flow, x2);
-    for _ in 0..GOLDEN_ITERS {
-        if f1 < f2 {
-            b = x2;
-            x2 = x1;
-            f2 = f1;
-            x1 = b - g * (b - a);
-            f1 = f(flow, x1);
-        } else {
-            a = x1;
-            x1 = x2;
-            f1 = f2;
-            x2 = a + g * (b - a);
-            f2 = f(flow, x2);
-        }
-    }
-    if f1 < f2 {
-        (f1, n.tau + x1)
-    } else {
-        (f2, n.tau + x2)
-    }
 }
 
 /// Result of [`round_trip`].

@@ -18,7 +18,7 @@
 //!
 //! * [`frames`]: vectors, rotations, the attitude quaternion.
 //! * [`rotation`]: matrix → quaternion, rotation vector, axis-angle (one home each).
-//! * [`roots`]: the bracketed (Illinois) root finder.
+//! * [`roots`]: the bracketed root finder (Illinois) and minimiser (Brent).
 //! * [`model`]: the robot and its validating constructors.
 //! * [`kinematics`]: positions from the system CM and their Jacobians.
 //! * [`momentum`]: `D`, `Dq`, the angular-momentum equation.

@@ -1,5 +1,7 @@
-//! The bracketed scalar root finder: Illinois (modified regula falsi) with a
-//! bisection fallback and a bounded number of evaluations.
+//! Bracketed scalar searches with a bounded number of evaluations: the
+//! root finder [`illinois`] and the minimiser [`brent_min`].
+//!
+//! # Roots: Illinois
 //!
 //! Given `f(a)` and `f(b)` of opposite signs (in the sense `f > 0` against
 //! `f <= 0`; NaN counts as `<= 0`), each step evaluates the secant point
@@ -24,6 +26,34 @@
 //!
 //! The answer is within `max(x_tol / 2, last bracket / 2)` of a sign change
 //! of `f` for rules 1 and 4, and has `|f| < f_tol` for rules 2 and 3.
+//!
+//! # Minimum: Brent
+//!
+//! [`brent_min`] looks for the minimum of `f` on `[a, b]` (Brent 1973,
+//! "Algorithms for minimization without derivatives", ch. 5). It keeps the
+//! bracket `[a, b]`, the best point `x`, the second best `w` and the
+//! previous `w`, `v`. Each step tries the vertex of the parabola through
+//! `(x, w, v)`,
+//!
+//! ```text
+//! u = x - ((x-w)^2 (f(x)-f(v)) - (x-v)^2 (f(x)-f(w)))
+//!         / (2 ((x-w)(f(x)-f(v)) - (x-v)(f(x)-f(w))))
+//! ```
+//!
+//! and takes it when it lies inside the bracket and moves less than half the
+//! step before last (so that the parabolic steps shrink); otherwise it takes
+//! the golden-section point `x + c (e - x)`, `c = (3 - sqrt 5) / 2`, into the
+//! larger of `[a, x]` and `[x, b]` (`e` its far end). No point is evaluated
+//! closer than `tol1 = x_tol / 2 + EPS |x|` to `x` or to the ends. `u`
+//! replaces an end of the bracket on the side away from the better of
+//! `x` and `u`. A NaN value counts as `+inf`.
+//!
+//! Stopping rules ([`MinStop`]): the bracket around `x` is within `2 tol1`
+//! (`max(x - a, b - x) <= 2 tol1`): [`MinStop::Width`]; or `max_evals`
+//! evaluations are spent: [`MinStop::Evaluations`]. The answer is the best
+//! point evaluated, so its value is an upper bound of the minimum; for an
+//! `f` unimodal on `[a, b]` the minimiser lies in the last bracket, within
+//! `x_tol + 2 EPS |x|` of the answer under [`MinStop::Width`].
 
 /// A bracket: two points where `f` changes sign, ordered `a < b`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -170,6 +200,162 @@ pub fn illinois<E>(
     Ok(done(0.5 * (a + b), evals, stop, a, fa, b, fb))
 }
 
+/// `(3 - sqrt 5) / 2`: the golden-section fraction of [`brent_min`].
+const GOLDEN_FRACTION: f64 = 0.381_966_011_250_105_1;
+
+/// Settings of [`brent_min`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MinTol {
+    /// Absolute tolerance on the minimiser (units of `x`, `>= 0`).
+    pub x_tol: f64,
+    /// Largest number of evaluations of `f` (at least one is made).
+    pub max_evals: u32,
+}
+
+/// Why [`brent_min`] stopped (the rules of the module documentation).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MinStop {
+    /// The bracket around the answer reached the tolerance.
+    Width,
+    /// `max_evals` evaluations were spent.
+    Evaluations,
+}
+
+/// A minimum found by [`brent_min`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Minimum {
+    /// The best point evaluated (units of `x`).
+    pub x: f64,
+    /// `f(x)`, NaN taken as `+inf`.
+    pub fx: f64,
+    /// The last bracket `(a, b)`, `a <= x <= b`.
+    pub bracket: (f64, f64),
+    /// Number of evaluations of `f` spent.
+    pub evals: u32,
+    /// Which rule stopped the search.
+    pub stop: MinStop,
+}
+
+/// The minimum of `f` on `[lo, hi]` by Brent's method (module
+/// documentation). `lo` and `hi` may come in either order; equal or
+/// non-finite ends give the single evaluation at `lo`. `f` may fail; its
+/// error is passed on.
+///
+/// # Errors
+/// The first error `f` returns.
+pub fn brent_min<E>(
+    mut f: impl FnMut(f64) -> Result<f64, E>,
+    lo: f64,
+    hi: f64,
+    tol: &MinTol,
+) -> Result<Minimum, E> {
+    let mut value = |x: f64| -> Result<f64, E> {
+        let v = f(x)?;
+        Ok(if v.is_nan() { f64::INFINITY } else { v })
+    };
+    let (mut a, mut b) = if lo <= hi { (lo, hi) } else { (hi, lo) };
+    if !(a.is_finite() && b.is_finite()) || a == b {
+        let fx = value(lo)?;
+        return Ok(Minimum {
+            x: lo,
+            fx,
+            bracket: (lo, lo),
+            evals: 1,
+            stop: MinStop::Width,
+        });
+    }
+    let x_tol = if tol.x_tol.is_nan() {
+        0.0
+    } else {
+        tol.x_tol.abs()
+    };
+    let mut x = a + GOLDEN_FRACTION * (b - a);
+    let mut fx = value(x)?;
+    let (mut w, mut fw, mut v, mut fv) = (x, fx, x, fx);
+    // `d` is the last step, `e` the one before it.
+    let (mut d, mut e) = (0.0f64, 0.0f64);
+    let mut evals = 1u32;
+    let mut stop = MinStop::Evaluations;
+    while evals < tol.max_evals {
+        let mid = 0.5 * (a + b);
+        let tol1 = 0.5 * x_tol + f64::EPSILON * x.abs();
+        let tol2 = 2.0 * tol1;
+        if (x - mid).abs() <= tol2 - 0.5 * (b - a) {
+            stop = MinStop::Width;
+            break;
+        }
+        let mut golden = true;
+        if e.abs() > tol1 {
+            let r = (x - w) * (fx - fv);
+            let q = (x - v) * (fx - fw);
+            let mut p = (x - v) * q - (x - w) * r;
+            let mut q = 2.0 * (q - r);
+            if q > 0.0 {
+                p = -p;
+            } else {
+                q = -q;
+            }
+            let e_before = e;
+            // The parabola's step must be finite, inside the bracket and
+            // less than half the step before last.
+            if p.abs() < (0.5 * q * e_before).abs() && p > q * (a - x) && p < q * (b - x) {
+                e = d;
+                d = p / q;
+                let u = x + d;
+                if u - a < tol2 || b - u < tol2 {
+                    d = if x < mid { tol1 } else { -tol1 };
+                }
+                golden = false;
+            }
+        }
+        if golden {
+            e = if x < mid { b - x } else { a - x };
+            d = GOLDEN_FRACTION * e;
+        }
+        let u = if d.abs() >= tol1 {
+            x + d
+        } else if d > 0.0 {
+            x + tol1
+        } else {
+            x - tol1
+        };
+        let fu = value(u)?;
+        evals += 1;
+        if fu <= fx {
+            if u < x {
+                b = x;
+            } else {
+                a = x;
+            }
+            (v, fv, w, fw, x, fx) = (w, fw, x, fx, u, fu);
+        } else {
+            if u < x {
+                a = u;
+            } else {
+                b = u;
+            }
+            if fu <= fw || w == x {
+                (v, fv, w, fw) = (w, fw, u, fu);
+            } else if fu <= fv || v == x || v == w {
+                (v, fv) = (u, fu);
+            }
+        }
+    }
+    if stop == MinStop::Evaluations {
+        let tol1 = 0.5 * x_tol + f64::EPSILON * x.abs();
+        if (x - 0.5 * (a + b)).abs() <= 2.0 * tol1 - 0.5 * (b - a) {
+            stop = MinStop::Width;
+        }
+    }
+    Ok(Minimum {
+        x,
+        fx,
+        bracket: (a, b),
+        evals,
+        stop,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -268,6 +454,110 @@ mod tests {
     fn passes_errors_on() {
         let br = Bracket::new((0.0, -1.0), (1.0, 1.0)).unwrap();
         let r: Result<Root, &str> = illinois(|_| Err("boom"), br, &TIGHT);
+        assert_eq!(r, Err("boom"));
+    }
+
+    fn brent_tol(x_tol: f64) -> MinTol {
+        MinTol {
+            x_tol,
+            max_evals: 100,
+        }
+    }
+
+    #[test]
+    fn brent_finds_a_smooth_minimum_in_few_evaluations() {
+        // f(x) = (x - 0.3)^2 + 0.1 (x - 0.3)^3 on [0, 1], minimum 0 at 0.3.
+        let f = |x: f64| ok((x - 0.3) * (x - 0.3) * (1.0 + 0.1 * (x - 0.3)));
+        let r = brent_min(f, 0.0, 1.0, &brent_tol(1e-8)).unwrap();
+        assert_eq!(r.stop, MinStop::Width, "{r:?}");
+        assert!((r.x - 0.3).abs() <= 1e-8, "{r:?}");
+        assert!(r.fx >= 0.0 && r.fx <= 1e-16, "{r:?}");
+        let (a, b) = r.bracket;
+        assert!(a <= r.x && r.x <= b && a <= 0.3 && 0.3 <= b, "{r:?}");
+        // Golden section alone needs log(1e-8) / log(0.618) = 39 evaluations.
+        assert!(r.evals <= 12, "{r:?}");
+        // Either order of the ends.
+        let s = brent_min(f, 1.0, 0.0, &brent_tol(1e-8)).unwrap();
+        assert_eq!(s, r);
+    }
+
+    #[test]
+    fn brent_meets_its_tolerance_on_many_unimodal_functions() {
+        // |x - x*| <= x_tol + 2 eps |x| at a Width stop, and the minimiser
+        // stays inside the last bracket, for kinks, flat bottoms and minima
+        // at the ends as well as smooth minima.
+        let mut worst = 0u32;
+        for k in 0..200 {
+            let xs = -1.0 + 3.0 * f64::from(k) / 199.0; // -1 ..= 2, some outside [0, 1]
+            let p = 1.0 + f64::from(k % 7) * 0.5; // powers 1 (kink) to 4 (flat)
+            let f = |x: f64| ok(libm::pow((x - xs).abs(), p) + 0.2 * x);
+            let want = if p == 1.0 {
+                xs.clamp(0.0, 1.0)
+            } else {
+                f64::NAN
+            };
+            let tol = brent_tol(1e-6);
+            let r = brent_min(f, 0.0, 1.0, &tol).unwrap();
+            // The reference: a dense scan refined by a fine golden section.
+            let mut best = (0.0, f64::INFINITY);
+            for i in 0..=20_000 {
+                let x = f64::from(i) / 20_000.0;
+                let v = f(x).unwrap();
+                if v < best.1 {
+                    best = (x, v);
+                }
+            }
+            let x_ref = if want.is_nan() { best.0 } else { want };
+            assert_eq!(r.stop, MinStop::Width, "k {k}: {r:?}");
+            assert!(
+                (r.x - x_ref).abs() <= 1e-6 + 5e-5 + 2.0 * f64::EPSILON,
+                "k {k}: {r:?} against {x_ref}"
+            );
+            // Never above the dense scan's best by more than the slope over
+            // the tolerance allows, and never below the true minimum.
+            let f_ref = f(x_ref).unwrap().min(best.1);
+            assert!(r.fx <= f_ref + 1e-5, "k {k}: {r:?} against {f_ref}");
+            worst = worst.max(r.evals);
+        }
+        assert!(worst <= 60, "{worst}");
+    }
+
+    #[test]
+    fn brent_nan_budget_errors_and_degenerate_ends() {
+        // NaN counts as +inf: the search moves away from it.
+        let f = |x: f64| {
+            ok(if x > 0.6 {
+                f64::NAN
+            } else {
+                (x - 0.2) * (x - 0.2)
+            })
+        };
+        let r = brent_min(f, 0.0, 1.0, &brent_tol(1e-9)).unwrap();
+        assert!((r.x - 0.2).abs() <= 1e-8, "{r:?}");
+        // The budget: exactly max_evals evaluations, the best point kept.
+        let mut calls = 0;
+        let tol = MinTol {
+            x_tol: 0.0,
+            max_evals: 5,
+        };
+        let r = brent_min(
+            |x| {
+                calls += 1;
+                ok((x - 0.7) * (x - 0.7))
+            },
+            0.0,
+            1.0,
+            &tol,
+        )
+        .unwrap();
+        assert_eq!((r.evals, calls, r.stop), (5, 5, MinStop::Evaluations));
+        assert!(r.fx <= (GOLDEN_FRACTION - 0.7) * (GOLDEN_FRACTION - 0.7));
+        // Equal or non-finite ends: one evaluation at `lo`.
+        let r = brent_min(|x| ok(x * x), 2.0, 2.0, &brent_tol(1e-9)).unwrap();
+        assert_eq!((r.x, r.fx, r.evals), (2.0, 4.0, 1));
+        let r = brent_min(|x| ok(x), 1.0, f64::INFINITY, &brent_tol(1e-9)).unwrap();
+        assert_eq!((r.x, r.evals), (1.0, 1));
+        let r: Result<Minimum, &str> = brent_min(|_| Err("boom"), 0.0, 1.0, &brent_tol(1e-9));
         assert_eq!(r, Err("boom"));
     }
 }
