@@ -47,9 +47,11 @@
 //!
 //! The feasible fraction is the share of grid attitudes that are feasible
 //! (an estimate of the Haar measure of the feasible set). Refinement: a
-//! pattern search from the best grid attitude, `quat ⊗ exp(± delta e_k / 2)`
-//! about the base axes, halving `delta` when no neighbour improves the
-//! margin, for a bounded number of rounds.
+//! pattern search from the best grid attitude polling all six neighbours
+//! `quat ⊗ exp(± delta e_k / 2)` about the base axes each round (each from
+//! the centre's configuration, so a round's six runs are independent and
+//! may run in parallel), moving to the best one that improves the margin,
+//! halving `delta` when none does, for a bounded number of rounds.
 
 use core::f64::consts::PI;
 
@@ -466,47 +468,103 @@ impl<'a, const N: usize, const D: usize> SpatialPlanner<'a, N, D> {
         Ok(out)
     }
 
-    /// The map's refinement of `best` (found on a grid of `n`): a pattern
-    /// search rotating it about the base axes by `±step`, taking a
-    /// reachable neighbour only when it scores strictly higher
-    /// ([`Candidate::score`]) and halving the step after a round without
-    /// improvement. Returns the refined candidate and the attitudes
-    /// evaluated.
+    /// Evaluates `attitude` with the IK memory set to `hint` first (so the
+    /// candidate depends only on the problem, `attitude` and `hint`; the
+    /// refinement's neighbours are each evaluated this way from their
+    /// centre's `q0`).
     ///
     /// # Errors
     /// [`PlanError::Follow`].
+    pub fn evaluate_near(
+        &mut self,
+        attitude: &Attitude,
+        hint: Option<[f64; N]>,
+    ) -> Result<Candidate<N>, PlanError> {
+        self.last_q = hint;
+        self.evaluate(attitude, &mut []).map(|(c, _)| c)
+    }
+
+    /// The map's refinement of `best` (found on a grid of `n`): a pattern
+    /// search polling, each round, the six [`neighbours`] of the current
+    /// centre at `±step` about the base axes, each evaluated by
+    /// [`SpatialPlanner::evaluate_near`] with the centre's `q0`; the first
+    /// reachable neighbour of the highest score ([`Candidate::score`])
+    /// becomes the centre when it scores strictly higher than the centre,
+    /// otherwise the step is halved. Returns the refined candidate and the
+    /// attitudes evaluated.
+    ///
+    /// # Errors
+    /// [`PlanError::Follow`] (the first in neighbour order).
     pub fn refine_best(
+        &mut self,
+        best: Candidate<N>,
+        n: u32,
+        refine: &Refine,
+    ) -> Result<(Candidate<N>, u32), PlanError> {
+        self.refine_with(best, n, refine, |planner, atts, hint| {
+            let mut out = [None; 6];
+            for (slot, att) in out.iter_mut().zip(atts.iter()) {
+                *slot = Some(planner.evaluate_near(att, hint)?);
+            }
+            Ok(out)
+        })
+    }
+
+    /// [`SpatialPlanner::refine_best`] with the poll of each round done by
+    /// `poll(planner, neighbours, hint)`, which must return the candidates
+    /// of [`SpatialPlanner::evaluate_near`]`(neighbour, hint)` in order (a
+    /// `None` entry is taken as unreachable) or the first error in order,
+    /// e.g. evaluated on several threads by copies of the planner.
+    ///
+    /// # Errors
+    /// The first error of `poll`.
+    pub fn refine_with(
         &mut self,
         mut best: Candidate<N>,
         n: u32,
         refine: &Refine,
+        mut poll: impl FnMut(
+            &mut Self,
+            &[Attitude; 6],
+            Option<[f64; N]>,
+        ) -> Result<[Option<Candidate<N>>; 6], PlanError>,
     ) -> Result<(Candidate<N>, u32), PlanError> {
+        let s0 = self.problem.s0;
         let mut step = if refine.step > 0.0 {
             refine.step
         } else {
             2.0 * libm::cbrt(PI / f64::from(n.max(1)))
         };
-        let mut evaluations = 0;
-        let axes = [Vec3::x(), Vec3::y(), Vec3::z()];
+        let mut evaluations = 0u32;
         for _ in 0..refine.rounds {
-            let mut improved = false;
-            for axis in axes.iter() {
-                for sgn in [1.0, -1.0] {
-                    let att = best
-                        .attitude
-                        .mul(&Attitude::from_axis_angle(axis, sgn * step));
-                    let (c, _) = self.evaluate(&att, &mut [])?;
-                    evaluations += 1;
-                    if c.q0.is_some() && c.score(self.problem.s0) > best.score(self.problem.s0) {
-                        best = c;
-                        improved = true;
-                    }
+            let atts = neighbours(&best.attitude, step);
+            let cands = poll(self, &atts, best.q0)?;
+            evaluations = evaluations.saturating_add(6);
+            let mut next: Option<Candidate<N>> = None;
+            for c in cands.iter().flatten().filter(|c| c.q0.is_some()) {
+                if c.score(s0) > next.map_or(best.score(s0), |b| b.score(s0)) {
+                    next = Some(*c);
                 }
             }
-            if !improved {
-                step *= 0.5;
+            match next {
+                Some(c) => best = c,
+                None => step *= 0.5,
             }
         }
         Ok((best, evaluations))
     }
+}
+
+/// The six attitudes of a refinement round: `centre ⊗ exp(± step e_k / 2)`
+/// for the base axes `k = x, y, z`, in the order `+x, -x, +y, -y, +z, -z`.
+pub fn neighbours(centre: &Attitude, step: f64) -> [Attitude; 6] {
+    let turn = |axis: Vec3, angle: f64| centre.mul(&Attitude::from_axis_angle(&axis, angle));
+    [
+        turn(Vec3::x(), step),
+        turn(Vec3::x(), -step),
+        turn(Vec3::y(), step),
+        turn(Vec3::y(), -step),
+        turn(Vec3::z(), step),
+        turn(Vec3::z(), -step),
+    ]
 }

@@ -29,11 +29,13 @@
 //! counts and the best grid attitude are accumulated by the serial rule
 //! (the first strictly better [`Candidate::score`] wins), `on_sample` sees every index
 //! in order (progress, per-candidate output), and the first error in grid
-//! order is returned, as the serial loop would. The refinement (a short
-//! sequential pattern search, [`SpatialPlanner::refine_best`]) then runs
-//! on the last chunk's planner, whose memory is the serial one after the
-//! grid. The core stays
-//! single-threaded; this module is host-only.
+//! order is returned, as the serial loop would. The refinement (the
+//! pattern search of [`SpatialPlanner::refine_best`]) then polls each
+//! round's six neighbours on all cores ([`SpatialPlanner::refine_with`]):
+//! every neighbour is evaluated from its centre's configuration, by a copy
+//! of the planner, so the round's candidates are the serial ones whatever
+//! thread ran them. The core stays single-threaded; this module is
+//! host-only.
 //!
 //! # Scan (a) of the planar planners
 //!
@@ -57,6 +59,7 @@ use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 
+use dsguard::frames::Attitude;
 use dsguard::motion::NullSpace;
 use dsguard::planner::planar::scan::{refine_root, scan_step, scan_walk, MarginSource};
 use dsguard::planner::planar::PlanarSolution;
@@ -166,9 +169,33 @@ pub fn map_attitudes_in_chunks<const N: usize, const D: usize>(
     let Some(best) = out.best_grid else {
         return Ok(out);
     };
-    let (best, evaluations) = planner.refine_best(best, n, refine)?;
+    let (best, evaluations) = planner.refine_with(best, n, refine, poll_parallel)?;
     out.evaluations += evaluations;
     out.best = Some(best);
+    Ok(out)
+}
+
+/// One refinement round's poll on all cores: each neighbour evaluated by a
+/// copy of `planner` from the centre's configuration `hint` (as the serial
+/// [`SpatialPlanner::refine_best`] does), the candidates in neighbour order
+/// or the first error in that order.
+fn poll_parallel<const N: usize, const D: usize>(
+    planner: &mut SpatialPlanner<'_, N, D>,
+    neighbours: &[Attitude; 6],
+    hint: Option<[f64; N]>,
+) -> Result<[Option<Candidate<N>>; 6], PlanError> {
+    let base = *planner;
+    let results: Vec<Result<Candidate<N>, PlanError>> = neighbours
+        .par_iter()
+        .map(|att| {
+            let mut copy = base;
+            copy.evaluate_near(att, hint)
+        })
+        .collect();
+    let mut out = [None; 6];
+    for (slot, r) in out.iter_mut().zip(results) {
+        *slot = Some(r?);
+    }
     Ok(out)
 }
 
