@@ -129,8 +129,8 @@ fn reference<F: Flow<10>>(flow: &mut F, x0: &[f64; 10], spec: &RunSpec) -> Optio
         .iter()
         .map(|n| (n.m, 0.0))
         .fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a });
-    for k in 1..nodes.len() - 1 {
-        let (p, c, n) = (&nodes[k - 1], &nodes[k], &nodes[k + 1]);
+    for w in nodes.windows(3) {
+        let [p, c, n] = w else { continue };
         if c.m <= p.m && c.m <= n.m {
             let spread = (p.m - c.m).max(n.m - c.m);
             let m =
