@@ -555,7 +555,7 @@ mod tests {
         // Equal or non-finite ends: one evaluation at `lo`.
         let r = brent_min(|x| ok(x * x), 2.0, 2.0, &brent_tol(1e-9)).unwrap();
         assert_eq!((r.x, r.fx, r.evals), (2.0, 4.0, 1));
-        let r = brent_min(|x| ok(x), 1.0, f64::INFINITY, &brent_tol(1e-9)).unwrap();
+        let r = brent_min(ok, 1.0, f64::INFINITY, &brent_tol(1e-9)).unwrap();
         assert_eq!((r.x, r.evals), (1.0, 1));
         let r: Result<Minimum, &str> = brent_min(|_| Err("boom"), 0.0, 1.0, &brent_tol(1e-9));
         assert_eq!(r, Err("boom"));
