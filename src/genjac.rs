@@ -63,7 +63,7 @@ use crate::frames::{Attitude, Mat3, Vec3};
 use crate::kinematics::Kinematics;
 use crate::linalg;
 use crate::model::{PlanarModel, RobotModel};
-use crate::momentum::system_inertia;
+use crate::momentum::inward_sweep;
 use crate::planar_kinematics::{PlanarKinematics, Vec2};
 use crate::task::{Task, TaskError};
 
@@ -162,6 +162,25 @@ fn poison<const R: usize, const C: usize>(rows: &[[f64; C]; R]) -> f64 {
     rows.iter()
         .flat_map(|r| r.iter())
         .fold(0.0, |z, v| z + v * 0.0)
+}
+
+/// `(Σ v * 0, max |v|)` over the entries, two entries at a time: the first
+/// is ±0 when every entry is finite and NaN otherwise (compare it with 0),
+/// the second is the largest |entry| when they are all finite.
+#[inline(always)]
+fn finite_scale<const R: usize, const C: usize>(cols: &[[f64; R]; C]) -> (f64, f64) {
+    let mut zero = [0.0_f64; 2];
+    let mut big = [0.0_f64; 2];
+    for pair in cols.iter().flat_map(|c| c.chunks_exact(2)) {
+        for ((z, b), v) in zero.iter_mut().zip(big.iter_mut()).zip(pair.iter()) {
+            *z += v * 0.0;
+            let a = v.abs();
+            *b = if a > *b { a } else { *b };
+        }
+    }
+    let [z0, z1] = zero;
+    let [b0, b1] = big;
+    (z0 + z1, if b1 > b0 { b1 } else { b0 })
 }
 
 impl<const N: usize> Default for Evaluation<N> {
@@ -301,12 +320,13 @@ impl<const N: usize> Evaluation<N> {
                 u8::try_from(i).unwrap_or(u8::MAX),
             ));
         }
-        self.kin.update(model, q);
-        let (d, dq) = system_inertia(model, &self.kin);
-        let (d_inv, det_d) = linalg::inv3_spd_det(&d).ok_or(EvalError::SingularInertia)?;
-        self.d = d;
+        // One pass down the chain, one up it (kinematics, D and Dq
+        // together), everything written in place.
+        let inv_m = self.kin.outward(model, q);
+        inward_sweep(model, &mut self.kin, inv_m, &mut self.d, &mut self.dq);
+        let (d_inv, det_d) = linalg::inv3_spd_det(&self.d).ok_or(EvalError::SingularInertia)?;
         self.d_inv = d_inv;
-        self.dq = dq;
+        let dq = self.dq;
 
         // J11 = [-[p_E]x; I3], by columns.
         let pe = self.kin.p_e;
@@ -326,8 +346,10 @@ impl<const N: usize> Evaluation<N> {
         // N = 6 with all rows in order: J* goes straight into the LU's rows.
         let lu_direct = in_order && N == linalg::LQ_ROWS;
         let x = d_inv * dq;
-        let mut jstar_rows = [[0.0; N]; linalg::LQ_ROWS];
         let lu_rows = self.jstar_lu.rows_mut();
+        // N > 6 with all rows in order: J* goes straight into the
+        // Householder factorisation's rows.
+        let lq_rows = self.jstar_lq.rows_mut();
         let columns = self
             .j12
             .data
@@ -353,16 +375,20 @@ impl<const N: usize> Evaluation<N> {
                         *out = *v;
                     }
                 }
-            } else {
-                for (row, v) in jstar_rows.iter_mut().zip(jstar_col.iter()) {
+            } else if in_order {
+                for (row, v) in lq_rows.iter_mut().zip(jstar_col.iter()) {
                     if let Some(out) = row.get_mut(c) {
                         *out = *v;
                     }
                 }
             }
         }
-        // D is finite (inv3_spd checked it)
-        if poison(&self.jstar.data.0) + poison(&d_inv.data.0) + poison(&dq.data.0) != 0.0 {
+        // D and D^-1 are finite (inv3_spd_det checked both). A non-finite
+        // entry of Dq makes the same column of X = D^-1 Dq non-finite (the
+        // diagonal of D^-1 is not zero, and inf * 0 is NaN), hence of the
+        // bottom rows of J*: checking J* checks Dq.
+        let (zero, scale) = finite_scale(&self.jstar.data.0);
+        if zero != 0.0 {
             return Err(EvalError::NonFiniteResult);
         }
         if let Some(task) = task {
@@ -376,7 +402,8 @@ impl<const N: usize> Evaluation<N> {
             }
             let det_jstar = if m == N {
                 if lu_direct {
-                    self.jstar_lu.refactor(None);
+                    // J* is finite (checked above), `scale` its largest |entry|.
+                    self.jstar_lu.refactor_finite(scale);
                 } else if m == 6 {
                     self.jstar_lu =
                         linalg::Lu::new(&linalg::leading_in_identity(self.jstar_task(), 6));
@@ -388,12 +415,12 @@ impl<const N: usize> Evaluation<N> {
                 }
                 self.jstar_lu.det()
             } else {
-                let lq_rows = if in_order {
-                    jstar_rows
+                if in_order {
+                    // J* is finite (checked above).
+                    self.jstar_lq.refactor_finite(m);
                 } else {
-                    rows_of(self.jstar_task())
-                };
-                self.jstar_lq.refactor(&lq_rows, m);
+                    self.jstar_lq.refactor(&rows_of(self.jstar_task()), m);
+                }
                 self.jstar_lq.volume()
             };
             let meas = Measures {

@@ -14,7 +14,12 @@
 //! ```
 //!
 //! The sums over `k >= j` are suffix sums, accumulated once from the last
-//! body down (O(N) work, not O(N²)).
+//! body down (O(N) work, not O(N²)), with every position taken from the
+//! system CM (`rho_k - o_j = p_k - g_j`, `g_j = o_j - c`):
+//!
+//! ```text
+//! d c / d q_j = (1/M) k_j × (Σ_{k>=j} m_k p_k - g_j Σ_{k>=j} m_k)
+//! ```
 //!
 //! `k_j` is the unit axis of joint j and `o_j` a point on it, both in base
 //! coordinates. The base frame origin is arbitrary: nothing below depends on
@@ -77,14 +82,47 @@ impl<const N: usize> Kinematics<N> {
     /// Recomputes everything for joint angles `q` (rad). Inputs are assumed
     /// finite (checked by the caller, [`crate::genjac::Evaluation::update`]).
     ///
-    /// One pass down the chain (rotations, joint origins, axes, link CMs and
-    /// the mass-weighted sum for the CM), one pass up it (the suffix sums of
-    /// the Jacobian columns). The rotations stay in local arrays; the
-    /// outputs are written once.
+    /// One pass down the chain ([`Kinematics::outward`]), one pass up it
+    /// (the suffix sums of the Jacobian columns, [`jacobian_columns`]).
+    /// [`crate::genjac::Evaluation`] runs the same outward pass and merges
+    /// the pass up the chain with the one of `D` and `Dq`
+    /// ([`crate::momentum`]).
     pub fn update(&mut self, model: &RobotModel<N>, q: &[f64; N]) {
+        let inv_m = self.outward(model, q);
+        let c = self.c_base;
+        let p_e = self.p_e;
+        let mut s = Vec3::zeros();
+        let mut m_sum = 0.0;
+        let bodies = self
+            .rho_link_base
+            .iter()
+            .zip(model.links().iter())
+            .zip(self.axis_base.iter().zip(self.o_joint_base.iter()));
+        let outs = self
+            .p_link
+            .iter_mut()
+            .zip(self.dc_dq.data.0.iter_mut().zip(self.dpe_dq.data.0.iter_mut()));
+        for ((p_out, (dc_out, dpe_out)), ((rho, link), (kj, oj))) in outs.zip(bodies).rev() {
+            let p = rho - c;
+            *p_out = p;
+            s += p * link.mass();
+            m_sum += link.mass();
+            let (dc, dpe) = jacobian_columns(kj, &(oj - c), &s, m_sum, &p_e, inv_m);
+            *dc_out = dc.into();
+            *dpe_out = dpe.into();
+        }
+    }
+
+    /// The pass down the chain: link rotations, joint origins and axes, link
+    /// centres of mass from the base frame origin, the system CM, the base
+    /// CM and the end-effector point from the system CM, the end-effector
+    /// frame. Leaves `p_link`, `dc_dq` and `dpe_dq` to the pass up the chain;
+    /// returns `1 / M`. The rotations stay in local variables; the outputs
+    /// are written once.
+    #[inline(always)]
+    pub(crate) fn outward(&mut self, model: &RobotModel<N>, q: &[f64; N]) -> f64 {
         let mut r_parent = Mat3::identity();
         let mut o_parent = Vec3::zeros();
-        let m_total = model.total_mass();
         let mut c_sum = model.base().com() * model.base().mass();
         let outputs = self
             .rot_link_base
@@ -113,42 +151,38 @@ impl<const N: usize> Kinematics<N> {
             r_parent = r_k;
             o_parent = o;
         }
-        let inv_m = 1.0 / m_total;
+        let inv_m = 1.0 / model.total_mass();
         let c_base = c_sum * inv_m;
         self.c_base = c_base;
         self.p_base_cm = model.base().com() - c_base;
-        for (p, rho) in self.p_link.iter_mut().zip(self.rho_link_base.iter()) {
-            *p = rho - c_base;
-        }
         let rho_e = o_parent + r_parent * model.ee().point();
         self.rho_e = rho_e;
         self.rot_e_base = r_parent * model.ee().rot();
         self.p_e = rho_e - c_base;
-
-        // Jacobians: dc/dq_j = (1/M) Σ_{k>=j} m_k k_j × (rho_k - o_j)
-        //                    = (1/M) k_j × (Σ_{k>=j} m_k rho_k - o_j Σ_{k>=j} m_k),
-        // with the suffix sums accumulated from the last body down; the
-        // columns are written straight into the stored matrices.
-        let mut m_rho = Vec3::zeros();
-        let mut m_sum = 0.0;
-        let bodies = self
-            .rho_link_base
-            .iter()
-            .zip(model.links().iter())
-            .zip(self.axis_base.iter().zip(self.o_joint_base.iter()));
-        let cols = self
-            .dc_dq
-            .data
-            .0
-            .iter_mut()
-            .zip(self.dpe_dq.data.0.iter_mut());
-        for ((dc_out, dpe_out), ((rho, link), (kj, oj))) in cols.zip(bodies).rev() {
-            m_rho += rho * link.mass();
-            m_sum += link.mass();
-            let dc = kj.cross(&(m_rho - oj * m_sum)) * inv_m;
-            let dpe = kj.cross(&(rho_e - oj)) - dc;
-            *dc_out = dc.into();
-            *dpe_out = dpe.into();
-        }
+        inv_m
     }
+}
+
+/// Column j of `d c / d q` and of `d p_E / d q`, from the suffix sums over
+/// the bodies `k >= j`, positions from the system CM:
+///
+/// ```text
+/// d c / d q_j   = (1/M) k_j × Σ m_k (p_k - g_j) = (1/M) k_j × (s_j - m_j g_j)
+/// d p_E / d q_j = k_j × (p_E - g_j) - d c / d q_j
+/// ```
+///
+/// with `g_j = o_j - c` the joint origin from the system CM, `s_j = Σ_{k>=j}
+/// m_k p_k` and `m_j = Σ_{k>=j} m_k` (`rho_k - o_j = p_k - g_j`).
+#[inline(always)]
+pub(crate) fn jacobian_columns(
+    k_j: &Vec3,
+    g_j: &Vec3,
+    s_j: &Vec3,
+    m_j: f64,
+    p_e: &Vec3,
+    inv_m: f64,
+) -> (Vec3, Vec3) {
+    let dc = k_j.cross(&(s_j - g_j * m_j)) * inv_m;
+    let dpe = k_j.cross(&(p_e - g_j)) - dc;
+    (dc, dpe)
 }

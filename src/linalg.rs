@@ -114,8 +114,7 @@ impl<const M: usize> Lu<M> {
 
     /// Factorises the rows held in place (see [`Lu::factor`]).
     pub(crate) fn refactor(&mut self, block: Option<(f64, usize)>) {
-        let rows = &mut self.rows;
-        self.pivots = [0; M];
+        let rows = &self.rows;
         // Largest |entry| and finiteness, accumulated per column (M
         // independent chains instead of one serial NaN-aware max):
         // `v * 0` is ±0 for a finite v and NaN otherwise.
@@ -141,6 +140,22 @@ impl<const M: usize> Lu<M> {
                 .fold(0.0_f64, |m, v| if *v > m { *v } else { m });
             (max, M)
         });
+        self.eliminate(scale, checked);
+    }
+
+    /// [`Lu::refactor`] of rows the caller has checked to be finite, with
+    /// `scale` their largest |entry| (the caller had them in registers; the
+    /// scan is skipped).
+    pub(crate) fn refactor_finite(&mut self, scale: f64) {
+        self.eliminate(scale, M);
+    }
+
+    /// The elimination of the rows held in place, the first `checked`
+    /// pivots held to `PIVOT_TOL * scale`.
+    #[inline(always)]
+    fn eliminate(&mut self, scale: f64, checked: usize) {
+        let rows = &mut self.rows;
+        self.pivots = [0; M];
         let tol = PIVOT_TOL * scale;
         let mut st = Elimination {
             tol,
@@ -410,28 +425,32 @@ pub fn inv3_spd(d: &Mat3) -> Option<Mat3> {
 }
 
 /// [`inv3_spd`] together with `det d` (the cofactor expansion along the
-/// first row, which the inverse divides by).
+/// first row, which the inverse divides by). Only the upper triangle of
+/// `d` is read (six cofactors: the adjugate of a symmetric matrix is
+/// symmetric), the rest is taken as its mirror image.
+#[inline]
 pub fn inv3_spd_det(d: &Mat3) -> Option<(Mat3, f64)> {
+    // Column-major storage: data.0[c][r]; the upper triangle.
+    let [[a00, _, _], [a01, a11, _], [a02, a12, a22]] = d.data.0;
     // `v * 0` is ±0 for a finite v and NaN otherwise; NaN is not `== 0`.
-    let poison = d.iter().fold(0.0, |z, v| z + v * 0.0);
+    let poison = [a00, a01, a02, a11, a12, a22]
+        .iter()
+        .fold(0.0, |z, v| z + v * 0.0);
     if poison != 0.0 {
         return None;
     }
-    let scale = d.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-    // Column-major storage: data.0[c][r].
-    let [[a00, a10, a20], [a01, a11, a21], [a02, a12, a22]] = d.data.0;
+    let scale = [a00, a01, a02, a11, a12, a22]
+        .iter()
+        .fold(0.0_f64, |m, v| m.max(v.abs()));
     let m1 = a00;
-    let m2 = a00 * a11 - a01 * a10;
-    // Cofactors C_rc (signed minors).
-    let c00 = a11 * a22 - a12 * a21;
-    let c01 = -(a10 * a22 - a12 * a20);
-    let c02 = a10 * a21 - a11 * a20;
-    let c10 = -(a01 * a22 - a02 * a21);
-    let c11 = a00 * a22 - a02 * a20;
-    let c12 = -(a00 * a21 - a01 * a20);
-    let c20 = a01 * a12 - a02 * a11;
-    let c21 = -(a00 * a12 - a02 * a10);
-    let c22 = a00 * a11 - a01 * a10;
+    // Cofactors C_rc (signed minors), C_rc = C_cr.
+    let c00 = a11 * a22 - a12 * a12;
+    let c01 = a02 * a12 - a01 * a22;
+    let c02 = a01 * a12 - a11 * a02;
+    let c11 = a00 * a22 - a02 * a02;
+    let c12 = a01 * a02 - a00 * a12;
+    let c22 = a00 * a11 - a01 * a01;
+    let m2 = c22;
     let det = a00 * c00 + a01 * c01 + a02 * c02;
     let tol = 1e-14;
     if !(strictly_above(m1, tol * scale)
@@ -440,12 +459,14 @@ pub fn inv3_spd_det(d: &Mat3) -> Option<(Mat3, f64)> {
     {
         return None;
     }
-    // inverse = adj / det, adj = transpose of the cofactor matrix.
-    let adj = Mat3::new(c00, c10, c20, c01, c11, c21, c02, c12, c22);
-    let inv = adj * (1.0 / det);
-    let poison = inv.iter().fold(0.0, |z, v| z + v * 0.0);
+    // inverse = adj / det, adj = transpose of the cofactor matrix (symmetric).
+    let r = 1.0 / det;
+    let (i00, i01, i02, i11, i12, i22) = (c00 * r, c01 * r, c02 * r, c11 * r, c12 * r, c22 * r);
+    let poison = [i00, i01, i02, i11, i12, i22]
+        .iter()
+        .fold(0.0, |z, v| z + v * 0.0);
     if poison == 0.0 {
-        Some((inv, det))
+        Some((Mat3::new(i00, i01, i02, i01, i11, i12, i02, i12, i22), det))
     } else {
         None
     }
@@ -930,9 +951,11 @@ pub const LQ_ROWS: usize = 6;
 /// fixed arrays; all access is through iterators or `get`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Lq<const N: usize> {
-    /// The reflection vectors `u_k`, zero above entry k.
+    /// The reflection vectors `u_k`, zero before entry k (before the
+    /// factorisation: the rows of `A`).
     u: [[f64; N]; LQ_ROWS],
-    /// `R` by columns: `r[j][i] = R_ij`, `i <= j < m`.
+    /// `R` by columns: `r[j][i] = R_ij`, `i <= j < m` (the other entries
+    /// are left from earlier factorisations and never read).
     r: [[f64; LQ_ROWS]; LQ_ROWS],
     dim: usize,
     volume: f64,
@@ -961,56 +984,91 @@ impl<const N: usize> Lq<N> {
     /// build and copy a new one).
     pub(crate) fn refactor(&mut self, rows: &[[f64; N]; LQ_ROWS], m: usize) {
         let m = m.min(LQ_ROWS).min(N);
-        let mut cols = *rows;
-        self.u = [[0.0; N]; LQ_ROWS];
-        self.r = [[0.0; LQ_ROWS]; LQ_ROWS];
-        self.dim = m;
-        self.volume = 1.0;
-        let active = cols.get(..m).unwrap_or(&[]);
+        self.u = *rows;
+        let active = rows.get(..m).unwrap_or(&[]);
         // `v * 0` is ±0 for a finite v and NaN otherwise.
         let poison = active
             .iter()
             .flat_map(|c| c.iter())
             .fold(0.0, |z, v| z + v * 0.0);
         if poison != 0.0 {
+            self.u = [[0.0; N]; LQ_ROWS];
+            self.r = [[0.0; LQ_ROWS]; LQ_ROWS];
+            self.dim = m;
             self.volume = f64::NAN;
             self.regular = false;
             return;
         }
+        self.factor_in_place(m);
+    }
+
+    /// The rows of `A`, to be written before [`Lq::refactor_finite`] (a
+    /// caller that owns the factorisation fills them in place).
+    pub(crate) fn rows_mut(&mut self) -> &mut [[f64; N]; LQ_ROWS] {
+        &mut self.u
+    }
+
+    /// [`Lq::refactor`] of the rows held in place, which the caller has
+    /// checked to be finite (the scan for non-finite entries is skipped).
+    pub(crate) fn refactor_finite(&mut self, m: usize) {
+        self.factor_in_place(m.min(LQ_ROWS).min(N));
+    }
+
+    /// The factorisation of the first `m` rows held in `u` (finite): each
+    /// step leaves its reflection vector in its own row.
+    #[inline(always)]
+    fn factor_in_place(&mut self, m: usize) {
+        self.dim = m;
+        self.volume = 1.0;
         // Largest row norm: the root of the largest squared norm.
+        let active = self.u.get(..m).unwrap_or(&[]);
         let scale = libm::sqrt(active.iter().fold(0.0_f64, |s, c| s.max(dot(c, c))));
+        // Rows past m take no part (every use stops at `dim`); zeroed so
+        // that the factorisation of equal matrices is equal.
+        for row in self.u.iter_mut().skip(m) {
+            *row = [0.0; N];
+        }
         let tol = PIVOT_TOL * scale;
         self.regular = scale > 0.0;
         // The six possible steps with their index as a constant (fixed
         // slice bounds: unrolled, no index checks); step k runs when k < m.
-        self.step::<0>(&mut cols, tol);
-        self.step::<1>(&mut cols, tol);
-        self.step::<2>(&mut cols, tol);
-        self.step::<3>(&mut cols, tol);
-        self.step::<4>(&mut cols, tol);
-        self.step::<5>(&mut cols, tol);
+        self.step::<0>(tol);
+        self.step::<1>(tol);
+        self.step::<2>(tol);
+        self.step::<3>(tol);
+        self.step::<4>(tol);
+        self.step::<5>(tol);
     }
 
-    /// Householder step `K` on the rows `cols` (nothing when `K >= m`):
-    /// reflection `u_K` from row K, column K of `R`, the reflection applied
-    /// to the rows below.
+    /// Householder step `K` (nothing when `K >= m`) on the rows held in
+    /// `u`: row K, reduced by the earlier reflections, gives column K of
+    /// `R` (its entries before K, and the diagonal) and becomes the
+    /// reflection vector `u_K` (zero before entry K); the reflection is
+    /// applied to the rows below.
     #[inline(always)]
-    fn step<const K: usize>(&mut self, cols: &mut [[f64; N]; LQ_ROWS], tol: f64) {
+    fn step<const K: usize>(&mut self, tol: f64) {
         if K >= self.dim {
             return;
         }
-        let Some((a, tail)) = cols
+        let Some((a, tail)) = self
+            .u
             .get_mut(K..self.dim)
             .and_then(|rows| rows.split_first_mut())
         else {
             return;
         };
-        let (Some(u), Some(r_col)) = (self.u.get_mut(K), self.r.get_mut(K)) else {
+        let Some(r_col) = self.r.get_mut(K) else {
             return;
         };
+        // Column K of R: the entries above the diagonal were left in `a`
+        // by the earlier reflections (then cleared: u_K is zero there).
+        for (ri, ai) in r_col.iter_mut().zip(a.iter_mut()).take(K) {
+            *ri = *ai;
+            *ai = 0.0;
+        }
         // u = x - alpha e_K over entries K.., alpha = -sign(x_K) |x|;
         // |u|² = 2 (|x|² - alpha x_K), no cancellation (alpha x_K <= 0).
-        let (Some(x), Some(u_k)) = (a.get(K..), u.get_mut(K..)) else {
+        let Some(x) = a.get_mut(K..) else {
             return;
         };
         let x2 = x.iter().map(|v| v * v).sum::<f64>();
@@ -1019,22 +1077,17 @@ impl<const N: usize> Lq<N> {
         let alpha = if xk >= 0.0 { -x_norm } else { x_norm };
         let u2 = 2.0 * (x2 - alpha * xk);
         let inv = if u2 > 0.0 { 1.0 / libm::sqrt(u2) } else { 0.0 };
-        for (ui, xi) in u_k.iter_mut().zip(x.iter()) {
-            *ui = xi * inv;
+        for xi in x.iter_mut() {
+            *xi *= inv;
         }
-        if let Some(u0) = u_k.first_mut() {
+        if let Some(u0) = x.first_mut() {
             *u0 = (xk - alpha) * inv;
-        }
-        // Column K of R: the entries above the diagonal were left in `a`
-        // by the earlier reflections, the diagonal is alpha.
-        for (ri, ai) in r_col.iter_mut().zip(a.iter()).take(K) {
-            *ri = *ai;
         }
         if let Some(rk) = r_col.get_mut(K) {
             *rk = alpha;
         }
         for c in tail.iter_mut() {
-            reflect_from(u, c, K);
+            reflect_from(a, c, K);
         }
         self.volume *= alpha.abs();
         if !strictly_above(alpha.abs(), tol) {

@@ -8,8 +8,9 @@
 //! ```
 //!
 //! The sums over bodies `k >= j` in `Dq` are accumulated once from the last
-//! body down, using `p × (k × r) = k (p·r) - r (p·k)` (O(N) work), with every
-//! position taken from the system CM: one symmetric suffix sum
+//! body down, using `p × (k × r) = k (p·r) - r (p·k)` (O(N) work), in the
+//! same pass as the kinematics' Jacobian columns ([`inward_sweep`]), with
+//! every position taken from the system CM: one symmetric suffix sum
 //! `U = Σ (I_k - m_k p_k p_kᵀ)` serves `Dq` and, summed over all bodies, `D`
 //! (`D = I_0 + U + tr(Σ m_k p_k p_kᵀ) I`). Symmetric matrices are kept by
 //! their six distinct entries.
@@ -20,10 +21,10 @@
 //! `Σ m_k p_k = 0`. The base term is included in `D`; in `Dq` it vanishes in
 //! this form.
 
-use nalgebra::{ArrayStorage, SMatrix};
+use nalgebra::SMatrix;
 
 use crate::frames::{Mat3, Vec3};
-use crate::kinematics::Kinematics;
+use crate::kinematics::{jacobian_columns, Kinematics};
 use crate::model::RobotModel;
 
 /// `-[p]x [p]x = |p|² I - p pᵀ`, the parallel-axis term.
@@ -86,11 +87,32 @@ fn sym_mul(s: &Sym3, v: &Vec3) -> Vec3 {
     )
 }
 
-/// Computes `D` and `Dq` for the configuration held in `kin`.
+/// Computes `D` and `Dq` for the configuration held in `kin` (a
+/// [`Kinematics::update`] of `model`): [`inward_sweep`] on a copy.
 pub fn system_inertia<const N: usize>(
     model: &RobotModel<N>,
     kin: &Kinematics<N>,
 ) -> (Mat3, SMatrix<f64, 3, N>) {
+    let mut k = *kin;
+    let mut d = Mat3::zeros();
+    let mut dq = SMatrix::zeros();
+    inward_sweep(model, &mut k, 1.0 / model.total_mass(), &mut d, &mut dq);
+    (d, dq)
+}
+
+/// The pass up the chain after [`Kinematics::outward`] (`inv_m = 1 / M`,
+/// its result): one loop from the last body down that completes the
+/// kinematics (`p_link`, `dc_dq`, `dpe_dq`, as [`Kinematics::update`]
+/// does, from the same [`jacobian_columns`]) and writes `D` and `Dq` in
+/// place. The suffix sum `s = Σ m_k p_k` serves both.
+#[inline(always)]
+pub(crate) fn inward_sweep<const N: usize>(
+    model: &RobotModel<N>,
+    kin: &mut Kinematics<N>,
+    inv_m: f64,
+    d: &mut Mat3,
+    dq: &mut SMatrix<f64, 3, N>,
+) {
     // Dq column j = Σ_{k>=j} ( I_k k_j + m_k p_k × (k_j × (p_k - g_j)) ),
     // g_j = o_j - c the joint origin from the system CM (rho_k - o_j =
     // p_k - g_j). With p × (k × r) = k (p·r) - r (p·k) and the suffix sums
@@ -102,35 +124,47 @@ pub fn system_inertia<const N: usize>(
     //   P = Σ m_k p_k p_kᵀ, tr(P) = t:  D = I_0 + U_0 + t_0 I.
     // Every position is taken from the system CM, so nothing cancels
     // where the base frame origin is far from it.
-    let mut cols = [[0.0; 3]; N];
     let mut u: Sym3 = [0.0; 6];
     let mut t = 0.0;
     let mut s = Vec3::zeros();
+    let mut m_sum = 0.0;
     let c = kin.c_base;
+    let p_e = kin.p_e;
     let bodies = model
         .links()
         .iter()
-        .zip(kin.rot_link_base.iter())
-        .zip(kin.p_link.iter())
+        .zip(kin.rot_link_base.iter().zip(kin.rho_link_base.iter()))
         .zip(kin.axis_base.iter().zip(kin.o_joint_base.iter()));
-    for (col, (((link, r), p), (kj, oj))) in cols.iter_mut().zip(bodies).rev() {
+    let outs = kin
+        .p_link
+        .iter_mut()
+        .zip(kin.dc_dq.data.0.iter_mut().zip(kin.dpe_dq.data.0.iter_mut()))
+        .zip(dq.data.0.iter_mut());
+    for (((p_out, (dc_out, dpe_out)), dq_out), ((link, (r, rho)), (kj, oj))) in
+        outs.zip(bodies).rev()
+    {
         let m = link.mass();
+        let p = rho - c;
+        *p_out = p;
         let i_k = rotate_sym(r, link.inertia(), link.is_principal());
         for (acc, v) in u.iter_mut().zip(i_k.iter()) {
             *acc += v;
         }
-        t += sub_outer(&mut u, p, m);
+        t += sub_outer(&mut u, &p, m);
         s += p * m;
+        m_sum += m;
         let g = oj - c;
-        let out = sym_mul(&u, kj) + kj * (t - s.dot(&g)) + g * s.dot(kj);
-        *col = out.into();
+        let col = sym_mul(&u, kj) + kj * (t - s.dot(&g)) + g * s.dot(kj);
+        *dq_out = col.into();
+        let (dc, dpe) = jacobian_columns(kj, &g, &s, m_sum, &p_e, inv_m);
+        *dc_out = dc.into();
+        *dpe_out = dpe.into();
     }
     let base = model.base();
     t += sub_outer(&mut u, &kin.p_base_cm, base.mass());
     let [xx, yy, zz, xy, xz, yz] = u;
     let links = Mat3::new(xx + t, xy, xz, xy, yy + t, yz, xz, yz, zz + t);
-    let d = base.inertia() + links;
-    (d, SMatrix::from_array_storage(ArrayStorage(cols)))
+    *d = base.inertia() + links;
 }
 
 /// Angular momentum about the system CM, base coordinates (N m s), of the
