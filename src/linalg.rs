@@ -1126,18 +1126,35 @@ impl<const N: usize> Lq<N> {
         })
     }
 
-    /// `Q^T v`.
-    fn apply_qt(&self, v: &mut [f64; N]) {
-        for u in self.u.iter().take(self.dim) {
-            reflect_from(u, v, 0);
+    /// `v <- H_K v` when `K < m` (`u_K` is zero before entry K: the work
+    /// runs over the fixed slice `K..`).
+    #[inline(always)]
+    fn reflect<const K: usize>(&self, v: &mut [f64; N]) {
+        if K < self.dim {
+            if let Some(u) = self.u.get(K) {
+                reflect_from(u, v, K);
+            }
         }
     }
 
-    /// `Q v`.
+    /// `Q^T v = H_{m-1} .. H_0 v`.
+    fn apply_qt(&self, v: &mut [f64; N]) {
+        self.reflect::<0>(v);
+        self.reflect::<1>(v);
+        self.reflect::<2>(v);
+        self.reflect::<3>(v);
+        self.reflect::<4>(v);
+        self.reflect::<5>(v);
+    }
+
+    /// `Q v = H_0 .. H_{m-1} v`.
     fn apply_q(&self, v: &mut [f64; N]) {
-        for u in self.u.iter().take(self.dim).rev() {
-            reflect_from(u, v, 0);
-        }
+        self.reflect::<5>(v);
+        self.reflect::<4>(v);
+        self.reflect::<3>(v);
+        self.reflect::<2>(v);
+        self.reflect::<1>(v);
+        self.reflect::<0>(v);
     }
 
     /// The minimum-norm solution of `A x = b` (the first `m` entries of `b`
@@ -1146,21 +1163,41 @@ impl<const N: usize> Lq<N> {
         if !self.regular || !b.iter().take(self.dim).all(|v| v.is_finite()) {
             return None;
         }
-        // R^T y = b, forward: y_i = (b_i - sum_{j<i} R_ji y_j) / R_ii.
+        // R^T y = b, forward, each row with its index as a constant.
         let mut y = [0.0; N];
-        for (i, (col, bi)) in self.r.iter().zip(b.iter()).take(self.dim).enumerate() {
-            let s = col
-                .iter()
-                .zip(y.iter())
-                .take(i)
-                .fold(*bi, |s, (rji, yj)| s - rji * yj);
-            let d = col.get(i).copied().unwrap_or(0.0);
-            if let Some(yi) = y.get_mut(i) {
-                *yi = s / d;
-            }
-        }
+        self.forward::<0>(b, &mut y);
+        self.forward::<1>(b, &mut y);
+        self.forward::<2>(b, &mut y);
+        self.forward::<3>(b, &mut y);
+        self.forward::<4>(b, &mut y);
+        self.forward::<5>(b, &mut y);
         self.apply_q(&mut y);
         Some(y)
+    }
+
+    /// Row `I` of the forward substitution `R^T y = b` (nothing when `I >=
+    /// m`): `y_I = (b_I - sum_{j<I} R_jI y_j) / R_II`.
+    #[inline(always)]
+    fn forward<const I: usize>(&self, b: &[f64; LQ_ROWS], y: &mut [f64; N]) {
+        if I >= self.dim {
+            return;
+        }
+        let (Some(col), Some(bi)) = (self.r.get(I), b.get(I)) else {
+            return;
+        };
+        let (Some(r_above), Some(d)) = (col.get(..I), col.get(I)) else {
+            return;
+        };
+        let Some((done, rest)) = y.split_at_mut_checked(I) else {
+            return;
+        };
+        let s = r_above
+            .iter()
+            .zip(done.iter())
+            .fold(*bi, |s, (rji, yj)| s - rji * yj);
+        if let Some(yi) = rest.first_mut() {
+            *yi = s / d;
+        }
     }
 
     /// `(I - A^+ A) v`: the part of `v` in the null space of `A`.
