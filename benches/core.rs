@@ -12,7 +12,8 @@
 //! * `planar3/full`, `planar3/sigma_min`: the same for the planar arm.
 //! * `spatial7/full`, `spatial7/update`, `spatial7/redundant_rates`: a
 //!   7-joint arm (the 6-joint example with a seventh, roll joint at the
-//!   wrist) with the full task, so redundant: update (J* and its Householder
+//!   wrist; robots, inputs and the `full` body in `tests/core_fixture`,
+//!   shared with the instruction count `tests/eval_count.rs`) with the full task, so redundant: update (J* and its Householder
 //!   factorisation, the measure `det(D) sqrt(det(J* J*^T))`), measures and
 //!   minimum-norm resolved rates; and the same resolved rates with the
 //!   null-space climb (14 extra evaluations for the gradient of S).
@@ -28,15 +29,17 @@
 //! `target/criterion/<group>/<name>/new/estimates.json`.
 #![allow(missing_docs)] // criterion_group! defines undocumented public functions
 
+#[path = "../tests/core_fixture/mod.rs"]
+mod core_fixture;
+
 use std::hint::black_box;
+
+use core_fixture::{full, inputs6, inputs7, spatial7_model};
 
 use criterion::measurement::{Measurement, ValueFormatter};
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use dsguard::frames::Mat3;
-use dsguard::frames::{Attitude, Vec3, Vec6};
-use dsguard::model::{Body, Joint};
 use dsguard::motion::{planar_resolved_rates, redundant_rates, resolved_rates, NullSpace};
-use dsguard::{robots, Evaluation, PlanarEvaluation, RobotModel};
+use dsguard::{robots, Evaluation, PlanarEvaluation};
 
 /// CPU time of the calling thread (ns).
 struct ThreadCpu;
@@ -90,21 +93,14 @@ impl Measurement for ThreadCpu {
 
 fn spatial<M: Measurement>(c: &mut Criterion<M>, group: &str) {
     let m = robots::spatial6().expect("example robot");
-    let att = Attitude::from_axis_angle(&Vec3::new(0.3, -0.5, 0.8), 1.3);
-    let h = Vec3::new(0.5, 0.3, 0.1);
-    let twist = Vec6::new(0.01, 0.02, -0.01, 0.0, 0.01, 0.0);
-    let q = [0.3, -0.7, 1.1, 0.4, -0.9, 0.6];
+    let x = inputs6();
+    let (att, h, twist, q) = (x.att, x.h, x.twist, x.q);
     let mut e = Evaluation::<6>::new();
     e.update(&m, &q).expect("regular configuration");
 
     let mut g = c.benchmark_group(group);
     g.bench_function("full", |b| {
-        b.iter(|| {
-            let mut ok = e.update(black_box(&m), black_box(&q)).is_ok();
-            let s = e.measures();
-            ok &= resolved_rates(&e, black_box(&att), black_box(&h), black_box(&twist)).is_ok();
-            black_box((ok, s))
-        })
+        b.iter(|| black_box(full(&mut e, black_box(&m), black_box(&x))))
     });
     g.bench_function("update", |b| {
         b.iter(|| black_box(e.update(black_box(&m), black_box(&q)).is_ok()))
@@ -160,29 +156,10 @@ criterion_group! {
     config = Criterion::default().with_measurement(ThreadCpu);
     targets = cpu
 }
-/// The 6-joint example arm with a seventh joint: a roll about the last
-/// link's z axis 0.1 m out, carrying a 2 kg tool body; the end-effector
-/// frame moves onto it unchanged.
-fn spatial7_model() -> RobotModel<7> {
-    let m6 = robots::spatial6().expect("example robot");
-    let wrist = Joint::try_at(Vec3::new(0.0, 0.0, 0.1), Vec3::z()).expect("unit axis");
-    let tool = Body::try_new(
-        2.0,
-        Vec3::new(0.0, 0.0, 0.05),
-        Mat3::from_diagonal(&Vec3::new(0.004, 0.004, 0.002)),
-    )
-    .expect("valid body");
-    let joints = core::array::from_fn(|k| m6.joints().get(k).copied().unwrap_or(wrist));
-    let links = core::array::from_fn(|k| m6.links().get(k).copied().unwrap_or(tool));
-    RobotModel::try_new(*m6.base(), joints, links, *m6.ee()).expect("valid model")
-}
-
 fn spatial7<M: Measurement>(c: &mut Criterion<M>, group: &str) {
     let m = spatial7_model();
-    let att = Attitude::from_axis_angle(&Vec3::new(0.3, -0.5, 0.8), 1.3);
-    let h = Vec3::new(0.5, 0.3, 0.1);
-    let twist = Vec6::new(0.01, 0.02, -0.01, 0.0, 0.01, 0.0);
-    let q = [0.3, -0.7, 1.1, 0.4, -0.9, 0.6, 0.5];
+    let x = inputs7();
+    let (att, h, twist, q) = (x.att, x.h, x.twist, x.q);
     let mut e = Evaluation::<7>::new();
     e.update(&m, &q).expect("regular configuration");
     assert!(e.is_redundant() && e.measures().s > 0.0);
@@ -190,12 +167,7 @@ fn spatial7<M: Measurement>(c: &mut Criterion<M>, group: &str) {
 
     let mut g = c.benchmark_group(group);
     g.bench_function("full", |b| {
-        b.iter(|| {
-            let mut ok = e.update(black_box(&m), black_box(&q)).is_ok();
-            let s = e.measures();
-            ok &= resolved_rates(&e, black_box(&att), black_box(&h), black_box(&twist)).is_ok();
-            black_box((ok, s))
-        })
+        b.iter(|| black_box(full(&mut e, black_box(&m), black_box(&x))))
     });
     g.bench_function("update", |b| {
         b.iter(|| black_box(e.update(black_box(&m), black_box(&q)).is_ok()))

@@ -98,10 +98,13 @@ impl<const N: usize> Kinematics<N> {
             .iter()
             .zip(model.links().iter())
             .zip(self.axis_base.iter().zip(self.o_joint_base.iter()));
-        let outs = self
-            .p_link
-            .iter_mut()
-            .zip(self.dc_dq.data.0.iter_mut().zip(self.dpe_dq.data.0.iter_mut()));
+        let outs = self.p_link.iter_mut().zip(
+            self.dc_dq
+                .data
+                .0
+                .iter_mut()
+                .zip(self.dpe_dq.data.0.iter_mut()),
+        );
         for ((p_out, (dc_out, dpe_out)), ((rho, link), (kj, oj))) in outs.zip(bodies).rev() {
             let p = rho - c;
             *p_out = p;

@@ -138,7 +138,13 @@ pub(crate) fn inward_sweep<const N: usize>(
     let outs = kin
         .p_link
         .iter_mut()
-        .zip(kin.dc_dq.data.0.iter_mut().zip(kin.dpe_dq.data.0.iter_mut()))
+        .zip(
+            kin.dc_dq
+                .data
+                .0
+                .iter_mut()
+                .zip(kin.dpe_dq.data.0.iter_mut()),
+        )
         .zip(dq.data.0.iter_mut());
     for (((p_out, (dc_out, dpe_out)), dq_out), ((link, (r, rho)), (kj, oj))) in
         outs.zip(bodies).rev()
