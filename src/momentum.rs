@@ -37,31 +37,56 @@ pub fn parallel_axis(p: &Vec3) -> Mat3 {
 /// `[xx, yy, zz, xy, xz, yz]`.
 type Sym3 = [f64; 6];
 
-/// `R A Rᵀ` of a symmetric `A` (the rotated inertia), only the six distinct
-/// entries.
-/// `B = R A` is the columns of `R` scaled for a diagonal `A` (`principal`,
-/// the common case: 9 products), else `R A` (27 products; the model keeps
-/// its inertias symmetric);
-/// then `(B Rᵀ)_ij = b_i · r_j` for `i <= j` (18 products), `b_i`, `r_j` rows.
+/// `u += R A Rᵀ - c I` for a symmetric `A` (the rotated inertia), on the
+/// six distinct entries; returns `c`, which the caller adds to the trace
+/// term (`U + t I` is what `D` and `Dq` use, so `c I` is carried by `t`).
+///
+/// For a diagonal `A` (`principal`, the common case), with `r_l` the
+/// columns of `R` and `c = a_zz`: `R A Rᵀ = c I + (a_xx - c) r_x r_xᵀ +
+/// (a_yy - c) r_y r_yᵀ` (6 + 12 products). Otherwise `c = 0` and `B = R A`
+/// (27 products; the model keeps its inertias symmetric), then `(B Rᵀ)_ij
+/// = b_i · r_j` for `i <= j` (18 products), `b_i`, `r_j` rows.
 #[inline(always)]
-fn rotate_sym(r: &Mat3, a: &Mat3, principal: bool) -> Sym3 {
-    let b = if principal {
-        // R diag(a00, a11, a22): the columns scaled.
-        let [c0, c1, c2] = r.data.0;
-        let scaled = |c: [f64; 3], w: f64| [c[0] * w, c[1] * w, c[2] * w];
-        Mat3::from([scaled(c0, a.m11), scaled(c1, a.m22), scaled(c2, a.m33)])
+fn add_rotated(u: &mut Sym3, r: &Mat3, a: &Mat3, principal: bool) -> f64 {
+    let (terms, iso) = if principal {
+        let [cx, cy, _] = r.data.0;
+        let (wx, wy) = (a.m11 - a.m33, a.m22 - a.m33);
+        let x = [cx[0] * wx, cx[1] * wx, cx[2] * wx];
+        let y = [cy[0] * wy, cy[1] * wy, cy[2] * wy];
+        let entry = |i: usize, j: usize| {
+            let at = |v: &[f64; 3], k: usize| v.get(k).copied().unwrap_or(0.0);
+            at(&x, i) * at(&cx, j) + at(&y, i) * at(&cy, j)
+        };
+        (
+            [
+                entry(0, 0),
+                entry(1, 1),
+                entry(2, 2),
+                entry(0, 1),
+                entry(0, 2),
+                entry(1, 2),
+            ],
+            a.m33,
+        )
     } else {
-        r * a
+        let b = r * a;
+        let entry = |i: usize, j: usize| b.row(i).dot(&r.row(j));
+        (
+            [
+                entry(0, 0),
+                entry(1, 1),
+                entry(2, 2),
+                entry(0, 1),
+                entry(0, 2),
+                entry(1, 2),
+            ],
+            0.0,
+        )
     };
-    let entry = |i: usize, j: usize| b.row(i).dot(&r.row(j));
-    [
-        entry(0, 0),
-        entry(1, 1),
-        entry(2, 2),
-        entry(0, 1),
-        entry(0, 2),
-        entry(1, 2),
-    ]
+    for (acc, v) in u.iter_mut().zip(terms.iter()) {
+        *acc += v;
+    }
+    iso
 }
 
 /// `s - w v vᵀ` (six entries); returns `w |v|²`, the trace of `w v vᵀ`.
@@ -117,7 +142,8 @@ pub(crate) fn inward_sweep<const N: usize>(
     // g_j = o_j - c the joint origin from the system CM (rho_k - o_j =
     // p_k - g_j). With p × (k × r) = k (p·r) - r (p·k) and the suffix sums
     // over k >= j
-    //   U = Σ (I_k - m_k p_k p_kᵀ)  (symmetric),  t = Σ m_k |p_k|²,  s = Σ m_k p_k:
+    //   U = Σ (I_k - m_k p_k p_kᵀ)  (symmetric),  t = Σ m_k |p_k|²,  s = Σ m_k p_k
+    //   (a multiple of I in I_k may be carried by t instead of U: add_rotated):
     //   column j = U k_j + k_j (t - s·g_j) + g_j (s·k_j).
     // Over all bodies, the base included (its p_0 term; it moves no joint),
     //   D = Σ_k (I_k - m_k [p_k]x [p_k]x) = Σ I_k - P + tr(P) I,
@@ -152,10 +178,7 @@ pub(crate) fn inward_sweep<const N: usize>(
         let m = link.mass();
         let p = rho - c;
         *p_out = p;
-        let i_k = rotate_sym(r, link.inertia(), link.is_principal());
-        for (acc, v) in u.iter_mut().zip(i_k.iter()) {
-            *acc += v;
-        }
+        t += add_rotated(&mut u, r, link.inertia(), link.is_principal());
         t += sub_outer(&mut u, &p, m);
         s += p * m;
         m_sum += m;
