@@ -53,40 +53,33 @@ fn add_rotated(u: &mut Sym3, r: &Mat3, a: &Mat3, principal: bool) -> f64 {
         let (wx, wy) = (a.m11 - a.m33, a.m22 - a.m33);
         let x = [cx[0] * wx, cx[1] * wx, cx[2] * wx];
         let y = [cy[0] * wy, cy[1] * wy, cy[2] * wy];
-        let entry = |i: usize, j: usize| {
-            let at = |v: &[f64; 3], k: usize| v.get(k).copied().unwrap_or(0.0);
-            at(&x, i) * at(&cx, j) + at(&y, i) * at(&cy, j)
-        };
+        let at = |v: &[f64; 3], k: usize| v.get(k).copied().unwrap_or(0.0);
         (
-            [
-                entry(0, 0),
-                entry(1, 1),
-                entry(2, 2),
-                entry(0, 1),
-                entry(0, 2),
-                entry(1, 2),
-            ],
+            sym_entries(|i, j| at(&x, i) * at(&cx, j) + at(&y, i) * at(&cy, j)),
             a.m33,
         )
     } else {
         let b = r * a;
-        let entry = |i: usize, j: usize| b.row(i).dot(&r.row(j));
-        (
-            [
-                entry(0, 0),
-                entry(1, 1),
-                entry(2, 2),
-                entry(0, 1),
-                entry(0, 2),
-                entry(1, 2),
-            ],
-            0.0,
-        )
+        (sym_entries(|i, j| b.row(i).dot(&r.row(j))), 0.0)
     };
     for (acc, v) in u.iter_mut().zip(terms.iter()) {
         *acc += v;
     }
     iso
+}
+
+/// The six distinct entries of a symmetric matrix given entry by entry
+/// (`entry(i, j)` for `i <= j`), in the order of [`Sym3`].
+#[inline(always)]
+fn sym_entries(entry: impl Fn(usize, usize) -> f64) -> Sym3 {
+    [
+        entry(0, 0),
+        entry(1, 1),
+        entry(2, 2),
+        entry(0, 1),
+        entry(0, 2),
+        entry(1, 2),
+    ]
 }
 
 /// `s - w v vᵀ` (six entries); returns `w |v|²`, the trace of `w v vᵀ`.
