@@ -11,48 +11,20 @@
 //!   within its limit; the worst ratio and the empirical margin are printed,
 //!   and the rule must be far below the proven one and not vacuous.
 
-use dsguard::limits::torque_spatial::line_peaks;
 use dsguard::limits::{s0_for_rates_spatial, spatial_rate_gains, RateLimits};
 use dsguard::motion::resolved_rates;
-use dsguard::path::SpatialLine;
 use dsguard::{robots, Attitude, Evaluation, RobotModel, Vec3, Vec6};
 use dsguard_ground::robust::auto_s0::{spatial_rate_grid, SPATIAL_RATE_CELLS};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-fn random_unit(rng: &mut ChaCha8Rng) -> Vec3 {
-    loop {
-        let v = Vec3::from_fn(|_, _| rng.random_range(-1.0..1.0));
-        let n = v.norm();
-        if n > 0.1 && n <= 1.0 {
-            return v / n;
-        }
-    }
-}
+mod spatial_limits;
+use spatial_limits::{random_unit, random_vec6, scenario_peaks};
 
-fn random_vec6(rng: &mut ChaCha8Rng, norm: f64) -> Vec6 {
-    loop {
-        let v = Vec6::from_fn(|_, _| rng.random_range(-1.0..1.0));
-        let n = v.norm();
-        if n > 0.1 && n <= 1.0 {
-            return v * (norm / n);
-        }
-    }
-}
-
-/// The shipped line's peak twist (`scenarios/spatial6_line.toml`) and its
-/// momentum.
+/// The shipped line's peak twist and its momentum.
 fn line_peak() -> (f64, Vec3) {
-    let tb = Attitude::from_axis_angle(&Vec3::z(), 22.9f64.to_radians());
-    let line = SpatialLine::try_new(
-        Vec3::zeros(),
-        Vec3::new(0.3, -0.3, 0.2),
-        Attitude::IDENTITY,
-        tb,
-        100.0,
-    )
-    .unwrap();
-    (line_peaks(&line).0, Vec3::new(0.5, 0.3, 0.1))
+    let (v, _, h) = scenario_peaks();
+    (v, h)
 }
 
 /// `|q_dot|` of the resolved rates at `q` for a base-frame twist `w` and

@@ -27,30 +27,12 @@ use dsguard_sim::dynamics::{BaseMode, JointsNow, Multibody};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-fn random_unit(rng: &mut ChaCha8Rng) -> Vec3 {
-    loop {
-        let v = Vec3::from_fn(|_, _| rng.random_range(-1.0..1.0));
-        let n = v.norm();
-        if n > 0.1 && n <= 1.0 {
-            return v / n;
-        }
-    }
-}
+mod spatial_limits;
+use spatial_limits::{random_unit, random_vec6, scenario_peaks};
 
 fn random_attitude(rng: &mut ChaCha8Rng) -> Attitude {
     let angle = rng.random_range(0.0..std::f64::consts::PI);
     Attitude::from_axis_angle(&random_unit(rng), angle)
-}
-
-fn random_vec6(rng: &mut ChaCha8Rng, norm: f64) -> Vec6 {
-    // Uniform direction in R^6 by rejection, scaled to `norm`.
-    loop {
-        let v = Vec6::from_fn(|_, _| rng.random_range(-1.0..1.0));
-        let n = v.norm();
-        if n > 0.1 && n <= 1.0 {
-            return v * (norm / n);
-        }
-    }
 }
 
 fn random_inertia(rng: &mut ChaCha8Rng, scale: f64) -> Mat3 {
@@ -304,22 +286,6 @@ fn line_acceleration_peak_is_the_quintic_laws() {
     }
     assert!((v - v_fd).abs() < 1e-9 * v, "{v} vs {v_fd}");
     assert!(a >= a_fd && a < a_fd * (1.0 + 1e-4), "{a} vs {a_fd}");
-}
-
-/// The shipped spatial line's peaks (`scenarios/spatial6_line.toml`:
-/// `t_f` = 100 s, delta (0.3, -0.3, 0.2) m, 22.9 deg about z) and |h|.
-fn scenario_peaks() -> (f64, f64, Vec3) {
-    let tb = Attitude::from_axis_angle(&Vec3::z(), 22.9f64.to_radians());
-    let line = SpatialLine::try_new(
-        Vec3::zeros(),
-        Vec3::new(0.3, -0.3, 0.2),
-        Attitude::IDENTITY,
-        tb,
-        100.0,
-    )
-    .unwrap();
-    let (v, a) = line_peaks(&line);
-    (v, a, Vec3::new(0.5, 0.3, 0.1))
 }
 
 /// Torque limits of the sampling test and the shipped torque scenario (N m).
