@@ -144,3 +144,36 @@ fn malformed_auto_scenarios_are_errors() {
         Err(PlanCliError::Toml(_))
     ));
 }
+
+/// Robots the limit rules do not cover (here the 7-joint Gen3, and the
+/// 6-joint arm with the position task) are refused by name, not given a
+/// margin of another measure.
+#[test]
+fn uncovered_robots_are_refused_by_name() {
+    let dir = root().join("sim/ground/tests/anyarm");
+    let text = std::fs::read_to_string(dir.join("gen3_short.toml"))
+        .unwrap()
+        .replace("s0 = 4.0e4", "s0 = \"auto\"");
+    let text = format!("{text}\n[limits]\nv_max = [0.5]\n");
+    let sc = plan::parse_scenario(&text, "gen3_auto.toml").unwrap();
+    let robot = urdf::load_file(&dir.join(&sc.robot), &LoadOptions::default()).unwrap();
+    match auto_s0::resolve(&sc, &robot) {
+        Err(PlanCliError::Invalid(m)) => assert!(
+            m.contains("7-joint spatial arm") && m.contains("give s0 as a number"),
+            "{m}"
+        ),
+        other => panic!("{other:?}"),
+    }
+    let opts = LoadOptions {
+        task: Some(dsguard::Task::POSITION),
+        ..LoadOptions::default()
+    };
+    let six = urdf::load_file(&root().join("robots/spatial6.urdf"), &opts).unwrap();
+    match auto_s0::resolve(&sc, &six) {
+        Err(PlanCliError::Invalid(m)) => assert!(
+            m.contains("6-joint spatial arm") && m.contains("task"),
+            "{m}"
+        ),
+        other => panic!("{other:?}"),
+    }
+}

@@ -47,7 +47,7 @@ use dsguard::limits::{
     LimitsError, RateLimits, GRID_SAFETY,
 };
 use dsguard::path::{PlanarPath, SpatialLine};
-use dsguard::Evaluation;
+use dsguard::{Evaluation, Task};
 use dsguard::{PlanarModel, RobotModel};
 use rayon::prelude::*;
 use serde::Deserialize;
@@ -568,6 +568,24 @@ pub fn resolve_report(sc: &PlanScenario, robot: &LoadedRobot) -> Result<AutoS0, 
     let table = sc.limits.clone().unwrap_or_default();
     let picked = pick_limits(&table, &robot.meta).map_err(bad)?;
     let l = &picked.limits;
+    let (n, task) = (robot.joint_count(), robot.task());
+    let covered = match robot.model {
+        LoadedModel::Planar3(_) => task == Task::PLANAR_POSE,
+        LoadedModel::Spatial6(_) => task == Task::FULL,
+        _ => false,
+    };
+    if !covered {
+        return Err(bad(format!(
+            "s0 = \"auto\": the limit rules cover the planar 3-joint arm with the planar pose \
+             task and the spatial 6-joint arm with the full twist task; this robot is a \
+             {n}-joint {} arm with the task {task}: give s0 as a number",
+            if robot.model.is_planar() {
+                "planar"
+            } else {
+                "spatial"
+            }
+        )));
+    }
     let resolved = match (&robot.model, &sc.h) {
         (LoadedModel::Planar3(m), MomentumSpec::Scalar(h)) => {
             planar(l, m, &plan::planar_path(sc)?, *h).map_err(bad)
