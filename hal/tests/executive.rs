@@ -511,26 +511,9 @@ fn spatial_line_with_rotation_completes_and_tick_time_is_measured() {
 
 #[test]
 fn flies_a_planner_parabola_and_rejects_a_far_start() {
-    use dsguard::path::{OrientationLaw, PlanarCurve, PlanarPath};
     use dsguard_hal::executive::plan::{Leg, Plan};
     let q0 = [0.0, 1.5, 0.3];
-    let mut arm = planar_arm();
-    arm.update(&q0).unwrap();
-    let p0 = arm.ee_pose(&Attitude::IDENTITY);
-    let th0 = p0.att.yaw_z();
-    let path = PlanarPath::try_new(
-        PlanarCurve::Parabola {
-            a: [p0.r.x, p0.r.y],
-            b: [p0.r.x + 0.3, p0.r.y - 0.2],
-            sag: 0.08,
-        },
-        OrientationLaw::Linear {
-            from: th0,
-            to: th0 + 0.2,
-        },
-        12.0,
-    )
-    .unwrap();
+    let path = parabola_from(&q0);
     let lim = limits::<3>(0.5, 1.0, 1.0);
     let mut b = Bench::new(
         config(10.0, lim, Vec3::zeros()),
@@ -543,6 +526,7 @@ fn flies_a_planner_parabola_and_rejects_a_far_start() {
         .request_start_plan(Plan::single(Leg::from_planar_path(path)));
     b.run_until(2000, |m| m == Mode::Done);
     assert_eq!(b.exec.mode(), Mode::Done, "{:?}", b.exec.fault());
+    let mut arm = planar_arm();
     arm.update(&b.q).unwrap();
     let p = arm.ee_pose(&b.base);
     let end = path.pose(12.0);

@@ -120,26 +120,9 @@ fn planar_line() {
 
 #[test]
 fn planner_parabola() {
-    use dsguard::path::{OrientationLaw, PlanarCurve, PlanarPath};
     use dsguard_hal::executive::plan::{Leg, Plan};
     let q0 = PLANAR_Q0;
-    let mut arm = planar_arm();
-    arm.update(&q0).expect("start");
-    let p0 = arm.ee_pose(&Attitude::IDENTITY);
-    let th0 = p0.att.yaw_z();
-    let path = PlanarPath::try_new(
-        PlanarCurve::Parabola {
-            a: [p0.r.x, p0.r.y],
-            b: [p0.r.x + 0.3, p0.r.y - 0.2],
-            sag: 0.08,
-        },
-        OrientationLaw::Linear {
-            from: th0,
-            to: th0 + 0.2,
-        },
-        12.0,
-    )
-    .expect("path");
+    let path = parabola_from(&q0);
     let mut b = planar_bench(q0);
     b.exec
         .request_start_plan(Plan::single(Leg::from_planar_path(path)));

@@ -195,3 +195,27 @@ pub fn line(dx: f64, dy: f64, t_f: f64) -> PathSpec {
 }
 pub mod spatial7;
 pub mod toy;
+
+/// The planner's parabola from the planar arm's pose at `q0`: 0.3 m along
+/// x, -0.2 m along y, sagitta 0.08 m, the end-effector turning 0.2 rad,
+/// 12 s.
+pub fn parabola_from(q0: &[f64; 3]) -> dsguard::path::PlanarPath {
+    use dsguard::path::{OrientationLaw, PlanarCurve, PlanarPath};
+    let mut arm = planar_arm();
+    arm.update(q0).expect("start");
+    let p0 = arm.ee_pose(&Attitude::IDENTITY);
+    let th0 = p0.att.yaw_z();
+    PlanarPath::try_new(
+        PlanarCurve::Parabola {
+            a: [p0.r.x, p0.r.y],
+            b: [p0.r.x + 0.3, p0.r.y - 0.2],
+            sag: 0.08,
+        },
+        OrientationLaw::Linear {
+            from: th0,
+            to: th0 + 0.2,
+        },
+        12.0,
+    )
+    .expect("path")
+}
