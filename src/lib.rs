@@ -23,6 +23,8 @@
 //! * [`kinematics`]: positions from the system CM and their Jacobians.
 //! * [`momentum`]: `D`, `Dq`, the angular-momentum equation.
 //! * [`genjac`]: `J11`, `J12`, `J*`, `S`, `det J*`, conditioning.
+//! * [`inboard`]: `S` and the full task's resolved rates from the momentum
+//!   of the inboard subsystems, in one pass down the chain.
 //! * [`task`]: the task (rows of the twist the arm controls) and which
 //!   measure applies for a joint count: square `det(D) det(J*_t)` or
 //!   redundant `det(D) sqrt(det(J*_t J*_t^T))`.
@@ -55,6 +57,7 @@ pub mod follow;
 pub mod frames;
 pub mod genjac;
 pub mod ik;
+pub mod inboard;
 pub mod integrate;
 pub mod kinematics;
 pub mod limits;
@@ -74,5 +77,6 @@ pub mod task;
 
 pub use frames::{Attitude, Mat3, Vec3, Vec6};
 pub use genjac::{EvalError, Evaluation, Measures, PlanarEvaluation};
+pub use inboard::InboardEvaluation;
 pub use model::{Body, EndEffector, Joint, ModelError, PlanarModel, RobotModel};
 pub use task::{Row, Task, TaskError};

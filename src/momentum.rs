@@ -35,7 +35,7 @@ pub fn parallel_axis(p: &Vec3) -> Mat3 {
 
 /// A symmetric 3 x 3 matrix by its six distinct entries
 /// `[xx, yy, zz, xy, xz, yz]`.
-type Sym3 = [f64; 6];
+pub(crate) type Sym3 = [f64; 6];
 
 /// `u += R A Rᵀ - c I` for a symmetric `A` (the rotated inertia), on the
 /// six distinct entries; returns `c`, which the caller adds to the trace
@@ -47,7 +47,7 @@ type Sym3 = [f64; 6];
 /// (27 products; the model keeps its inertias symmetric), then `(B Rᵀ)_ij
 /// = b_i · r_j` for `i <= j` (18 products), `b_i`, `r_j` rows.
 #[inline(always)]
-fn add_rotated(u: &mut Sym3, r: &Mat3, a: &Mat3, principal: bool) -> f64 {
+pub(crate) fn add_rotated(u: &mut Sym3, r: &Mat3, a: &Mat3, principal: bool) -> f64 {
     let (terms, iso) = if principal {
         let [cx, cy, _] = r.data.0;
         let (wx, wy) = (a.m11 - a.m33, a.m22 - a.m33);
@@ -84,7 +84,7 @@ fn sym_entries(entry: impl Fn(usize, usize) -> f64) -> Sym3 {
 
 /// `s - w v vᵀ` (six entries); returns `w |v|²`, the trace of `w v vᵀ`.
 #[inline]
-fn sub_outer(s: &mut Sym3, v: &Vec3, w: f64) -> f64 {
+pub(crate) fn sub_outer(s: &mut Sym3, v: &Vec3, w: f64) -> f64 {
     let (x, y, z) = (v.x * w, v.y * w, v.z * w);
     let terms = [x * v.x, y * v.y, z * v.z, x * v.y, x * v.z, y * v.z];
     for (acc, t) in s.iter_mut().zip(terms) {
@@ -96,7 +96,7 @@ fn sub_outer(s: &mut Sym3, v: &Vec3, w: f64) -> f64 {
 
 /// `S v` for a symmetric `S`.
 #[inline]
-fn sym_mul(s: &Sym3, v: &Vec3) -> Vec3 {
+pub(crate) fn sym_mul(s: &Sym3, v: &Vec3) -> Vec3 {
     let [xx, yy, zz, xy, xz, yz] = *s;
     Vec3::new(
         xx * v.x + xy * v.y + xz * v.z,

@@ -1,0 +1,491 @@
+//! `S` and the resolved rates of the full spatial task from one pass down
+//! the chain: the momentum of the *inboard* subsystems (docs/model.md §11).
+//!
+//! # The identity
+//!
+//! With `A = [[D, Dq], [J11, J12]]` (9 x 9), `J11 = [-[p_E]x; I3]`, `J12 =
+//! [Jv; K]` (`Jv = dp_E/dq`, `K = [k_1 .. k_N]` the joint axes, base
+//! coordinates), `S = det A = det(D) det(J*)`. Subtracting `K` times the
+//! first three columns of `A` from the last `N` (no change of the
+//! determinant) turns the `J12` rows' lower block into zero beside `I3`;
+//! expanding along those rows leaves `S = det X` with the 6 x N matrix
+//!
+//! ```text
+//! X = [ Dq - D K ; Jv + [p_E]x K ]
+//! ```
+//!
+//! Column j of `X` is the effect of joint j turning at unit rate minus that
+//! of the whole system turning rigidly about the same axis: what is left is
+//! the *inboard* subsystem `A_j` (the base and the links before joint j)
+//! turning about joint j's axis at rate -1, the outboard links held still
+//! (the signs: below).
+//! With every position taken from one reference point (here: the base
+//! centre of mass), base coordinates, and the prefix sums over `A_j`
+//!
+//! ```text
+//! m_A = Σ m_k                                       mass
+//! s_A = Σ m_k rho_k                                 first moment
+//! J_A = Σ R_k I_k R_kᵀ + m_k (|rho_k|² I - rho_k rho_kᵀ)   inertia about the reference point
+//! u_j = k_j × (s_A - m_A o_j)                       linear momentum of A_j turning at unit rate about joint j
+//! ```
+//!
+//! `X` column j is `[-J_A k_j + s_A × (k_j × o_j) + c × u_j ; u_j / M]` (`c`
+//! the system CM, `M` the total mass; in the second block `p_E` cancels).
+//! The row operation `top -= M [c]x bottom` (determinant 1) removes the `c`
+//! term; multiplying the bottom rows by `M` gives the momenta of `A_j`
+//! themselves, `det X'' = M³ S`. This module factorises those momenta
+//! scaled to lengths:
+//!
+//! ```text
+//! X_m column j = [ (-J_A k_j + s_A × (k_j × o_j)) / l0 ;  k_j × (s_A - m_A o_j) ] / M
+//! S = (M l0)³ det X_m,     l0 = sqrt(tr(I_0) / m_0)   (a length of the base)
+//! ```
+//!
+//! (minus the angular momentum about the reference point, and the linear
+//! momentum, of `A_j` turning at unit rate about joint j with the outboard
+//! links held still, over `M l0` and `M`). The scaling makes every row a
+//! length (m): the LU's relative pivot threshold then sees the same
+//! balance of rows whatever the model's mass and length units (a row far
+//! below the largest entry would be taken for a singular one), and `det
+//! X_m` overflows only where `S / (M l0)³` does. No `D^-1`, no `Dq`, no `dp_E/dq`, no pass up the chain:
+//! the prefix sums grow in the same outward loop as the kinematics. The
+//! last body's inertia and the last joint angle never enter a column (the
+//! documented invariances of `S`).
+//!
+//! `det J* = S / det D`, with the inertia about the system CM
+//!
+//! ```text
+//! D = J_all - M (|c|² I - c cᵀ),   c = s_all / M
+//! ```
+//!
+//! (`J_all`, `s_all`: the sums over all bodies, the last included).
+//!
+//! A redundant arm (N > 6) has `X = L J*`, `L = [[0, -D], [I3, [p_E]x]]`
+//! (`det L = det D`), and `diag(l0 I3, I3) M X_m = T X` with `T` the row operations above
+//! (`det T = M³`), so `S = det(D) sqrt(det(J* J*ᵀ)) = (M l0)³
+//! sqrt(det(X_m X_mᵀ))`, from the Householder factorisation of `X_m` ([`linalg::Lq`]).
+//!
+//! # The resolved rates
+//!
+//! With the twist `[v; w]` of the end-effector and the angular momentum
+//! about the system CM `h_b`, all in base coordinates, the system `D w0 +
+//! Dq q_dot = h_b`, `v = -[p_E]x w0 + Jv q_dot`, `w = w0 + K q_dot` becomes,
+//! after `w0 = w - K q_dot` and the same row operations and scaling,
+//!
+//! ```text
+//! b   = v + p_E × w
+//! X_m q_dot = [ (h_b - D w - M c × b) / (M l0) ;  b ],     w0 = w - K q_dot
+//! ```
+//!
+//! exact (LU) for N = 6; for N > 6 the minimum-norm solution, which is that
+//! of `J* q_dot = twist - drift`: `L` and `T` are invertible, so both
+//! systems have the same solutions, hence the same one of least norm.
+//!
+//! Only the full task is covered (all six twist rows, in order): an arm
+//! with fewer than six joints has no such task and is refused when the
+//! workspace is built ([`InboardEvaluation::try_new`]).
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::frames::{turn_about, Attitude, Mat3, Vec3, Vec6};
+use crate::genjac::{EvalError, Measures};
+use crate::linalg;
+use crate::model::RobotModel;
+use crate::momentum::{add_rotated, sub_outer, sym_mul, Sym3};
+use crate::motion::{MotionError, Rates};
+use crate::task::{Task, TaskError};
+
+/// Rows of the full spatial task.
+const ROWS: usize = linalg::LQ_ROWS;
+
+/// Caller-owned workspace of the inboard route for the full spatial task:
+/// build once with [`InboardEvaluation::new`] (or
+/// [`InboardEvaluation::try_new`]), refresh each tick with
+/// [`InboardEvaluation::update`]; no allocation anywhere.
+#[derive(Clone, Copy, Debug)]
+pub struct InboardEvaluation<const N: usize> {
+    q: [f64; N],
+    /// Joint axes `k_j`, base coordinates.
+    axis_base: [Vec3; N],
+    /// The columns of `X_m` (module doc): `[top; bottom]`.
+    x_cols: [[f64; ROWS]; N],
+    /// `1 / (M l0)` (1/(kg m)).
+    top_scale: f64,
+    /// `M l0` (kg m): the top rows of `X_m` are over it.
+    ml: f64,
+    /// `D` (kg m², about the system CM, base coordinates).
+    d: Mat3,
+    /// `D^-1`.
+    d_inv: Mat3,
+    /// `M c` from the base centre of mass, base coordinates (kg m).
+    mc_from_base_cm: Vec3,
+    /// System CM from the base frame origin, base coordinates (m).
+    c_base: Vec3,
+    /// End-effector point from the system CM, base coordinates (m).
+    p_e: Vec3,
+    /// End-effector frame in base coordinates.
+    rot_e: Mat3,
+    /// LU of `X_m` (N = 6), else unused.
+    lu: linalg::Lu<ROWS>,
+    /// `X_m` rows `= Q R` (N > 6), else unused.
+    lq: linalg::Lq<N>,
+    meas: Measures,
+}
+
+const ZERO_MEASURES: Measures = Measures {
+    s: 0.0,
+    det_jstar: 0.0,
+    det_d: 0.0,
+};
+
+impl<const N: usize> InboardEvaluation<N> {
+    /// `N >= 6`, checked when [`InboardEvaluation::new`] is used.
+    const ENOUGH_JOINTS: () = assert!(N >= ROWS, "the full spatial task needs six joints");
+
+    /// An empty workspace (singular, zero measures until the first
+    /// [`update`](Self::update)). Fails to compile for `N < 6`; see
+    /// [`InboardEvaluation::try_new`] for the checked form.
+    pub fn new() -> Self {
+        let () = Self::ENOUGH_JOINTS;
+        Self::empty()
+    }
+
+    /// An empty workspace.
+    ///
+    /// # Errors
+    /// [`TaskError::TooFewJoints`] when `N < 6` (the full task has six rows).
+    pub fn try_new() -> Result<Self, TaskError> {
+        Task::FULL.check_joints(N)?;
+        Ok(Self::empty())
+    }
+
+    fn empty() -> Self {
+        let mut e = InboardEvaluation {
+            q: [0.0; N],
+            axis_base: [Vec3::z(); N],
+            x_cols: [[0.0; ROWS]; N],
+            top_scale: 0.0,
+            ml: 0.0,
+            d: Mat3::identity(),
+            d_inv: Mat3::identity(),
+            mc_from_base_cm: Vec3::zeros(),
+            c_base: Vec3::zeros(),
+            p_e: Vec3::zeros(),
+            rot_e: Mat3::identity(),
+            lu: linalg::Lu::new(&SMatrix::zeros()),
+            lq: linalg::Lq::new(&[[0.0; N]; ROWS], 0),
+            meas: ZERO_MEASURES,
+        };
+        e.clear();
+        e
+    }
+
+    /// The singular state: zero measures, factorisations that refuse to
+    /// solve.
+    fn clear(&mut self) {
+        self.lu.clear();
+        self.lq = linalg::Lq::new(&[[0.0; N]; ROWS], 0);
+        self.meas = ZERO_MEASURES;
+    }
+
+    /// Evaluates configuration `q` (rad): one pass down the chain (link
+    /// frames, axes, the inboard prefix sums and the columns of `X_m`), `D`,
+    /// the factorisation of `X_m` (LU for N = 6, Householder for N > 6) and
+    /// the measures. `Ok` means `X_m`, `D`, `D^-1`, `det D`, `det J*` and `S`
+    /// are finite.
+    ///
+    /// On error the factorisation is marked singular and the measures read
+    /// zero (the conservative values); the resolved rates then report
+    /// [`MotionError::SingularJacobian`].
+    ///
+    /// # Errors
+    /// [`EvalError::NonFiniteJoint`]; [`EvalError::NonFiniteResult`] when
+    /// the model's magnitudes overflow (`X_m`, `D` or the measures not
+    /// finite); [`EvalError::SingularInertia`] when `D` is not positive
+    /// definite.
+    #[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+    pub fn update(&mut self, model: &RobotModel<N>, q: &[f64; N]) -> Result<(), EvalError> {
+        let r = self.evaluate(model, q);
+        if r.is_err() {
+            self.clear();
+        }
+        r
+    }
+
+    #[inline(always)]
+    fn evaluate(&mut self, model: &RobotModel<N>, q: &[f64; N]) -> Result<(), EvalError> {
+        if q.iter().fold(0.0, |z, v| z + v * 0.0) != 0.0 {
+            let i = q.iter().position(|v| !v.is_finite()).unwrap_or(0);
+            return Err(EvalError::NonFiniteJoint(
+                u8::try_from(i).unwrap_or(u8::MAX),
+            ));
+        }
+        let base = model.base();
+        let m_total = model.total_mass();
+        let inv_m = 1.0 / m_total;
+        // The top rows over a length of the model (the base's radius of
+        // gyration, `l0² = tr I_0 / m_0`) as well: both blocks in metres.
+        let i0 = base.inertia();
+        let l0 = libm::sqrt((i0.m11 + i0.m22 + i0.m33) / base.mass());
+        let top_scale = inv_m / l0;
+        // Positions from the base centre of mass: the base adds its
+        // inertia to J_A and nothing to s_A.
+        let mut r_parent = Mat3::identity();
+        let mut o_parent = -base.com();
+        let mut j_a: Sym3 = [i0.m11, i0.m22, i0.m33, i0.m12, i0.m13, i0.m23];
+        // J_A = j_a + t_a I.
+        let mut t_a = 0.0;
+        let mut s_a = Vec3::zeros();
+        let mut m_a = base.mass();
+        // Finiteness (`v * 0` is ±0 for a finite v, NaN otherwise) and the
+        // largest |entry| of X_m, two chains each.
+        let mut zero = [0.0_f64; 2];
+        let mut big = [0.0_f64; 2];
+        let lu_rows = self.lu.rows_mut();
+        let lq_rows = self.lq.rows_mut();
+        let outs = self.axis_base.iter_mut().zip(self.x_cols.iter_mut());
+        let ins = model.joints().iter().zip(model.links().iter()).zip(q);
+        for (c, ((axis_out, col_out), ((joint, link), &qk))) in outs.zip(ins).enumerate() {
+            let r_joint = if joint.rot_is_identity() {
+                r_parent
+            } else {
+                r_parent * joint.rot()
+            };
+            let o = o_parent + r_parent * joint.origin();
+            let (sn, cs) = libm::sincos(qk);
+            let (r_k, k) = turn_about(&r_joint, joint.axis(), joint.axis_kind(), sn, cs);
+            // Column c from the bodies before joint c.
+            let top = (s_a.cross(&k.cross(&o)) - sym_mul(&j_a, &k) - k * t_a) * top_scale;
+            let bottom = k.cross(&(s_a - o * m_a)) * inv_m;
+            let col = [top.x, top.y, top.z, bottom.x, bottom.y, bottom.z];
+            for ((z, b), pair) in zero.iter_mut().zip(big.iter_mut()).zip(col.chunks_exact(3)) {
+                for v in pair {
+                    *z += v * 0.0;
+                    let a = v.abs();
+                    *b = if a > *b { a } else { *b };
+                }
+            }
+            if N == ROWS {
+                for (row, v) in lu_rows.iter_mut().zip(col.iter()) {
+                    if let Some(out) = row.get_mut(c) {
+                        *out = *v;
+                    }
+                }
+            } else {
+                for (row, v) in lq_rows.iter_mut().zip(col.iter()) {
+                    if let Some(out) = row.get_mut(c) {
+                        *out = *v;
+                    }
+                }
+            }
+            *col_out = col;
+            *axis_out = k;
+            // Link c joins the inboard sums.
+            let m = link.mass();
+            let rho = o + r_k * link.com();
+            t_a += add_rotated(&mut j_a, &r_k, link.inertia(), link.is_principal());
+            t_a += sub_outer(&mut j_a, &rho, m);
+            s_a += rho * m;
+            m_a += m;
+            r_parent = r_k;
+            o_parent = o;
+        }
+        // D = J_all - M (|c|² I - c cᵀ) = J_all - (|s|² I - s sᵀ) / M.
+        let c_cm = s_a * inv_m;
+        t_a += sub_outer(&mut j_a, &s_a, -inv_m);
+        let [xx, yy, zz, xy, xz, yz] = j_a;
+        let d = Mat3::new(xx + t_a, xy, xz, xy, yy + t_a, yz, xz, yz, zz + t_a);
+        let rho_e = o_parent + r_parent * model.ee().point();
+        let p_e = rho_e - c_cm;
+        let [z0, z1] = zero;
+        let poison = z0 + z1 + (xx + yy + zz + xy + xz + yz + t_a + p_e.x + p_e.y + p_e.z) * 0.0;
+        if poison != 0.0 {
+            return Err(EvalError::NonFiniteResult);
+        }
+        let (d_inv, det_d) = linalg::inv3_spd_det(&d).ok_or(EvalError::SingularInertia)?;
+        // det X_m = S / (M l0)³.
+        let ml = m_total * l0;
+        let s = ml
+            * ml
+            * ml
+            * if N == ROWS {
+                let [b0, b1] = big;
+                self.lu.refactor_finite(if b1 > b0 { b1 } else { b0 });
+                self.lu.det()
+            } else {
+                self.lq.refactor_finite(ROWS);
+                self.lq.volume()
+            };
+        let meas = Measures {
+            s,
+            det_jstar: s / det_d,
+            det_d,
+        };
+        if !(meas.s.is_finite() && meas.det_jstar.is_finite() && det_d.is_finite()) {
+            return Err(EvalError::NonFiniteResult);
+        }
+        self.meas = meas;
+        self.top_scale = top_scale;
+        self.ml = ml;
+        self.d = d;
+        self.d_inv = d_inv;
+        self.mc_from_base_cm = s_a;
+        self.c_base = c_cm + base.com();
+        self.p_e = p_e;
+        self.rot_e = r_parent * model.ee().rot();
+        self.q = *q;
+        Ok(())
+    }
+
+    /// `S` (`det(D) det(J*)` for N = 6, signed; `det(D) sqrt(det(J* J*ᵀ))`
+    /// for N > 6), `det J*` (or the volume) and `det D` of the last
+    /// [`update`](Self::update): the meaning and sign of
+    /// [`crate::Evaluation::measures`] for the full task; zero before the
+    /// first update and after an error.
+    #[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+    pub fn measures(&self) -> Measures {
+        self.meas
+    }
+
+    /// Joint angles of the last successful update (rad).
+    pub fn q(&self) -> &[f64; N] {
+        &self.q
+    }
+    /// `X_m` (module doc): rows `[angular momentum about the base CM over
+    /// M l0; linear momentum over M]` (all m), one column per joint.
+    pub fn x_m(&self) -> SMatrix<f64, ROWS, N> {
+        SMatrix::from_data(nalgebra::ArrayStorage(self.x_cols))
+    }
+    /// Joint axes, base coordinates.
+    pub fn axis_base(&self) -> &[Vec3; N] {
+        &self.axis_base
+    }
+    /// `D` (kg m², about the system CM, base coordinates).
+    pub fn d(&self) -> &Mat3 {
+        &self.d
+    }
+    /// `D^-1`.
+    pub fn d_inv(&self) -> &Mat3 {
+        &self.d_inv
+    }
+    /// End-effector point from the system CM, base coordinates (m).
+    pub fn p_e_base(&self) -> &Vec3 {
+        &self.p_e
+    }
+    /// Orientation of the end-effector frame in base coordinates.
+    pub fn rot_e_base(&self) -> &Mat3 {
+        &self.rot_e
+    }
+    /// System centre of mass from the base frame origin, base coordinates (m).
+    pub fn c_base(&self) -> &Vec3 {
+        &self.c_base
+    }
+
+    /// `Dq q_dot` (kg m²/s, base coordinates) from the columns of `X_m`:
+    /// `Dq_j = M l0 top_j + M c × bottom_j + D k_j`.
+    fn dq_times(&self, qdot: &[f64; N]) -> Vec3 {
+        let mut top = Vec3::zeros();
+        let mut bottom = Vec3::zeros();
+        let mut k = Vec3::zeros();
+        for ((col, axis), &qd) in self.x_cols.iter().zip(self.axis_base.iter()).zip(qdot) {
+            let [a, b, c, x, y, z] = *col;
+            top += Vec3::new(a, b, c) * qd;
+            bottom += Vec3::new(x, y, z) * qd;
+            k += axis * qd;
+        }
+        top * self.ml + self.mc_from_base_cm.cross(&bottom) + self.d * k
+    }
+
+    /// `Dq` (kg m²/rad, base coordinates), rebuilt from `X_m` (it is not
+    /// formed by [`update`](Self::update)).
+    pub fn dq(&self) -> SMatrix<f64, 3, N> {
+        let mut dq = SMatrix::<f64, 3, N>::zeros();
+        for ((out, col), axis) in dq
+            .column_iter_mut()
+            .zip(self.x_cols.iter())
+            .zip(self.axis_base.iter())
+        {
+            let [a, b, c, x, y, z] = *col;
+            let v = Vec3::new(a, b, c) * self.ml
+                + self.mc_from_base_cm.cross(&Vec3::new(x, y, z))
+                + self.d * axis;
+            let mut out = out;
+            out.copy_from(&v);
+        }
+        dq
+    }
+
+    /// Angular momentum about the system CM, base coordinates (N m s), of
+    /// the motion `(omega0_body, q_dot)`: `D w0 + Dq q_dot`.
+    pub fn momentum_base(&self, omega0_body: &Vec3, qdot: &[f64; N]) -> Vec3 {
+        self.d * omega0_body + self.dq_times(qdot)
+    }
+
+    /// Base rate (rad/s, base coordinates) from the momentum `h_base` (N m
+    /// s, base coordinates) and joint rates: `D^-1 (h_base - Dq q_dot)`.
+    /// Unchecked, as [`crate::motion::base_rate`].
+    pub fn base_rate(&self, h_base: &Vec3, qdot: &[f64; N]) -> Vec3 {
+        self.d_inv * (h_base - self.dq_times(qdot))
+    }
+
+    /// The resolved rates of the full task (module doc): the joint rates
+    /// giving the inertial end-effector twist `twist_inertial` with the
+    /// inertial momentum `h_inertial` at base attitude `attitude` (exact
+    /// for N = 6, minimum-norm for N > 6), and the base rate. The same
+    /// validation and errors as [`crate::motion::resolved_rates`] with the
+    /// full task.
+    ///
+    /// # Errors
+    /// [`MotionError::NonFiniteInput`], [`MotionError::SingularJacobian`]
+    /// (also after a failed update or before the first one),
+    /// [`MotionError::NonFiniteResult`].
+    #[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+    pub fn resolved_rates(
+        &self,
+        attitude: &Attitude,
+        h_inertial: &Vec3,
+        twist_inertial: &Vec6,
+    ) -> Result<Rates<N>, MotionError> {
+        if !attitude.is_finite()
+            || !h_inertial.iter().all(|v| v.is_finite())
+            || !twist_inertial.iter().all(|v| v.is_finite())
+        {
+            return Err(MotionError::NonFiniteInput);
+        }
+        let r0t = attitude.rotation().transpose();
+        let t = twist_inertial;
+        let h_b = r0t * h_inertial;
+        let v = r0t * Vec3::new(t.x, t.y, t.z);
+        let w = r0t * Vec3::new(t.w, t.a, t.b);
+        let b = v + self.p_e.cross(&w);
+        let top = (h_b - self.d * w - self.mc_from_base_cm.cross(&b)) * self.top_scale;
+        let rhs = [top.x, top.y, top.z, b.x, b.y, b.z];
+        let qdot = if N == ROWS {
+            let x = self
+                .lu
+                .solve(&SVector::from(rhs))
+                .ok_or(MotionError::SingularJacobian)?;
+            core::array::from_fn(|i| x.get(i).copied().unwrap_or(0.0))
+        } else {
+            self.lq
+                .solve_min_norm(&rhs)
+                .ok_or(MotionError::SingularJacobian)?
+        };
+        let k_qdot = self
+            .axis_base
+            .iter()
+            .zip(qdot.iter())
+            .fold(Vec3::zeros(), |s, (k, qd)| s + k * *qd);
+        let omega0_body = w - k_qdot;
+        if qdot.iter().any(|v| !v.is_finite()) || !omega0_body.iter().all(|v| v.is_finite()) {
+            return Err(MotionError::NonFiniteResult);
+        }
+        Ok(Rates { qdot, omega0_body })
+    }
+}
+
+impl<const N: usize> Default for InboardEvaluation<N> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
