@@ -4,6 +4,9 @@
 //!   and its LU factorisation), then `measures` (S, det J*), then
 //!   `resolved_rates` (triangular solves for the joint rates, base rate) for
 //!   the 6-joint example arm.
+//! * `spatial6/full_inboard`, `spatial7/full_inboard`: the same body on
+//!   the inboard route (`InboardEvaluation`: one outward pass, the LU or
+//!   Householder factorisation of the inboard momenta; `dsguard::inboard`).
 //! * `spatial6/update`, `spatial6/measures`, `spatial6/resolved_rates`: the
 //!   parts.
 //! * `spatial6/sigma_min`: the smallest singular value of J* from its LU
@@ -35,12 +38,12 @@ mod core_fixture;
 
 use std::hint::black_box;
 
-use core_fixture::{full, inputs6, inputs7, spatial7_model};
+use core_fixture::{full, full_inboard, inputs6, inputs7, spatial7_model};
 
 use criterion::measurement::{Measurement, ValueFormatter};
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use dsguard::motion::{planar_resolved_rates, redundant_rates, resolved_rates, NullSpace};
-use dsguard::{robots, Evaluation, PlanarEvaluation};
+use dsguard::{robots, Evaluation, InboardEvaluation, PlanarEvaluation};
 
 /// CPU time of the calling thread (ns).
 struct ThreadCpu;
@@ -98,10 +101,14 @@ fn spatial<M: Measurement>(c: &mut Criterion<M>, group: &str) {
     let (att, h, twist, q) = (x.att, x.h, x.twist, x.q);
     let mut e = Evaluation::<6>::new();
     e.update(&m, &q).expect("regular configuration");
+    let mut fi = InboardEvaluation::<6>::new();
 
     let mut g = c.benchmark_group(group);
     g.bench_function("full", |b| {
         b.iter(|| black_box(full(&mut e, black_box(&m), black_box(&x))))
+    });
+    g.bench_function("full_inboard", |b| {
+        b.iter(|| black_box(full_inboard(&mut fi, black_box(&m), black_box(&x))))
     });
     g.bench_function("update", |b| {
         b.iter(|| black_box(e.update(black_box(&m), black_box(&q)).is_ok()))
@@ -165,10 +172,14 @@ fn spatial7<M: Measurement>(c: &mut Criterion<M>, group: &str) {
     e.update(&m, &q).expect("regular configuration");
     assert!(e.is_redundant() && e.measures().s > 0.0);
     let climb = NullSpace::climbing(1e-9);
+    let mut fi = InboardEvaluation::<7>::new();
 
     let mut g = c.benchmark_group(group);
     g.bench_function("full", |b| {
         b.iter(|| black_box(full(&mut e, black_box(&m), black_box(&x))))
+    });
+    g.bench_function("full_inboard", |b| {
+        b.iter(|| black_box(full_inboard(&mut fi, black_box(&m), black_box(&x))))
     });
     g.bench_function("update", |b| {
         b.iter(|| black_box(e.update(black_box(&m), black_box(&q)).is_ok()))

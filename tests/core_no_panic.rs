@@ -14,7 +14,9 @@
 //! `planar_resolved_rates`, `try_planar_ee_twist`; for other joint counts
 //! and tasks (square and redundant, spatial N = 3 and 7, planar N = 2 and
 //! 4) the same generic entry points plus `Evaluation::task_sigma_min`,
-//! `genjac::measure_gradient` and `motion::redundant_rates`.
+//! `genjac::measure_gradient` and `motion::redundant_rates`; the inboard
+//! route's `InboardEvaluation::update`, `measures` and `resolved_rates`
+//! for N = 6 and 7.
 //!
 //! The calls below are there to instantiate the generic entry points
 //! (`Evaluation::<6>::update`, `Evaluation::<3>::update`, ...) in this
@@ -31,7 +33,7 @@ use dsguard::motion::{
     ee_twist, planar_resolved_rates, redundant_rates, resolved_rates, try_planar_ee_twist,
     NullSpace,
 };
-use dsguard::{robots, Evaluation, PlanarEvaluation, Task};
+use dsguard::{robots, Evaluation, InboardEvaluation, PlanarEvaluation, Task};
 
 #[test]
 fn entry_points_link_with_no_panic() {
@@ -110,4 +112,37 @@ fn any_arm_entry_points_link_with_no_panic() {
     assert!(ep2.measures().s != 0.0 && ep2.sigma_min().unwrap() > 0.0);
     let pr2 = planar_resolved_rates(&ep2, 0.7, 2.0, &[0.01, -0.02, 0.0]).unwrap();
     assert!(pr2.omega0.is_finite());
+}
+
+#[test]
+fn inboard_entry_points_link_with_no_panic() {
+    let att = Attitude::from_axis_angle(&Vec3::new(0.3, -0.5, 0.8), 1.3);
+    let h = Vec3::new(0.5, 0.3, 0.1);
+    let twist = Vec6::new(0.01, 0.02, -0.01, 0.0, 0.01, 0.0);
+    let m6 = robots::spatial6().unwrap();
+    let q = std::hint::black_box([0.3, -0.7, 1.1, 0.4, -0.9, 0.6]);
+    let mut f6 = InboardEvaluation::<6>::new();
+    f6.update(&m6, &q).unwrap();
+    let mut e6 = Evaluation::<6>::new();
+    e6.update(&m6, &q).unwrap();
+    let (a, b) = (f6.measures().s, e6.measures().s);
+    assert!((a - b).abs() <= 1e-11 * b.abs());
+    let r = f6.resolved_rates(&att, &h, &twist).unwrap();
+    let v = ee_twist(&e6, &att, &h, &r.qdot).unwrap();
+    assert!((v - twist).norm() < 1e-9);
+    assert!(f6.update(&m6, &[f64::NAN; 6]).is_err());
+
+    let v = fixed_numbers(3, 200);
+    let mut d = Draw::new(&v);
+    let m7 = random_robot::<7>(&mut d);
+    let q7 = std::hint::black_box([0.3, -0.7, 1.1, 0.4, -0.9, 0.6, 0.2]);
+    let mut f7 = InboardEvaluation::<7>::new();
+    f7.update(&m7, &q7).unwrap();
+    let mut e7 = Evaluation::<7>::new();
+    e7.update(&m7, &q7).unwrap();
+    let (a, b) = (f7.measures().s, e7.measures().s);
+    assert!(a > 0.0 && (a - b).abs() <= 1e-11 * b);
+    let r7 = f7.resolved_rates(&att, &h, &twist).unwrap();
+    let v = ee_twist(&e7, &att, &h, &r7.qdot).unwrap();
+    assert!((v - twist).norm() < 1e-9);
 }

@@ -6,7 +6,7 @@
 use dsguard::frames::{Attitude, Mat3, Vec3, Vec6};
 use dsguard::model::{Body, Joint};
 use dsguard::motion::resolved_rates;
-use dsguard::{robots, Evaluation, Measures, RobotModel};
+use dsguard::{robots, Evaluation, InboardEvaluation, Measures, RobotModel};
 
 /// The inputs of one `full` call besides the model and the workspace.
 pub struct Inputs<const N: usize> {
@@ -67,5 +67,19 @@ pub fn full<const N: usize>(
     let mut ok = e.update(m, &x.q).is_ok();
     let s = e.measures();
     ok &= resolved_rates(e, &x.att, &x.h, &x.twist).is_ok();
+    (ok, s)
+}
+
+/// The `full` body on the inboard route ([`InboardEvaluation`]): update,
+/// measures, resolved rates of the full task; `true` when both succeed.
+#[inline(always)]
+pub fn full_inboard<const N: usize>(
+    e: &mut InboardEvaluation<N>,
+    m: &RobotModel<N>,
+    x: &Inputs<N>,
+) -> (bool, Measures) {
+    let mut ok = e.update(m, &x.q).is_ok();
+    let s = e.measures();
+    ok &= e.resolved_rates(&x.att, &x.h, &x.twist).is_ok();
     (ok, s)
 }
