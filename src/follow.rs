@@ -40,16 +40,15 @@
 //! forward run (docs/model.md §6, reversal): the derivative satisfies
 //! `f(x, t; -v_E, -h) = -f(x, t; v_E, h)`.
 
+use crate::evaluator::SpatialEvaluator;
 use crate::frames::{Attitude, Vec3};
-use crate::genjac::{Evaluation, PlanarEvaluation};
+use crate::genjac::PlanarEvaluation;
 use crate::integrate::{trial_from, Attempt, Stepper, MAX_ATTEMPTS};
 pub use crate::integrate::{
     Deriv, Deviation, FlowFault, FollowError, Ode, Outcome, Residual, StartFault, Tolerance,
 };
 use crate::model::{PlanarModel, RobotModel};
-use crate::motion::{
-    planar_resolved_rates, redundant_rates, resolved_rates, MotionError, NullSpace,
-};
+use crate::motion::{planar_resolved_rates, MotionError, NullSpace};
 use crate::path::{PlanarPath, SpatialLine};
 use crate::roots::{brent_min, MinTol};
 use crate::task::{Row, Task};
@@ -650,7 +649,7 @@ pub struct SpatialFlow<'a, const N: usize = 6, const D: usize = 10> {
     h: Vec3,
     t0: f64,
     sigma: f64,
-    eval: Evaluation<N>,
+    eval: SpatialEvaluator<N>,
     /// Joint angles of the last successful evaluation.
     evaluated: Option<[f64; N]>,
     null: NullSpace,
@@ -689,7 +688,7 @@ impl<'a, const N: usize, const D: usize> SpatialFlow<'a, N, D> {
             h,
             t0,
             sigma: 1.0,
-            eval: Evaluation::new(),
+            eval: SpatialEvaluator::new(),
             evaluated: None,
             null: NullSpace::OFF,
             follows: (true, true),
@@ -711,7 +710,7 @@ impl<'a, const N: usize, const D: usize> SpatialFlow<'a, N, D> {
     ) -> Result<Self, FollowError> {
         let follows = path_parts(&task)?;
         let mut f = Self::new(model, path, h, t0);
-        f.eval.set_task(task).map_err(FollowError::Task)?;
+        f.eval = SpatialEvaluator::for_task(task, null.gain != 0.0).map_err(FollowError::Task)?;
         f.null = null;
         f.follows = follows;
         Ok(f)
@@ -774,9 +773,10 @@ impl<const N: usize, const D: usize> Ode<[f64; D]> for SpatialFlow<'_, N, D> {
         let tw = self.path.twist(t) * self.sigma;
         let h = self.h * self.sigma;
         let r = if self.null.gain == 0.0 {
-            resolved_rates(&self.eval, &att, &h, &tw)
+            self.eval.resolved_rates(&att, &h, &tw)
         } else {
-            redundant_rates(&self.eval, self.model, &att, &h, &tw, &self.null)
+            self.eval
+                .redundant_rates(self.model, &att, &h, &tw, &self.null)
         }
         .map_err(|e| map_motion(e, s))?;
         let [d0, d1, d2, d3] = att.derivative(&r.omega0_body);
@@ -803,9 +803,8 @@ impl<const N: usize, const D: usize> Ode<[f64; D]> for SpatialFlow<'_, N, D> {
             .map_err(|_| FlowFault::Error(FollowError::NonFiniteState { t: tau }))?;
         self.update(q)?;
         let r0 = att.rotation();
-        let k = self.eval.kinematics();
-        let r_state = r0 * k.p_e;
-        let att_state = crate::ik::quat_from_rotation(&(r0 * k.rot_e_base));
+        let r_state = r0 * self.eval.p_e_base();
+        let att_state = crate::ik::quat_from_rotation(&(r0 * self.eval.rot_e_base()));
         let (r_path, att_path) = self.path.pose(self.t0 + self.sigma * tau);
         // A part the task leaves free is not checked against the path.
         let (position, orientation) = self.follows;

@@ -28,6 +28,7 @@
 //! * [`task`]: the task (rows of the twist the arm controls) and which
 //!   measure applies for a joint count: square `det(D) det(J*_t)` or
 //!   redundant `det(D) sqrt(det(J*_t J*_t^T))`.
+//! * [`evaluator`]: the spatial evaluation a motion flies, the inboard route for the full task and the `J*` route otherwise.
 //! * [`motion`]: resolved rates (joint and base rates from a twist, minimum
 //!   norm and null-space motion for a redundant arm) and back.
 //! * [`margin`]: S against S0 every tick: rate, hysteresis states, stop prediction.
@@ -54,6 +55,7 @@
 )]
 
 pub mod follow;
+pub mod evaluator;
 pub mod frames;
 pub mod genjac;
 pub mod ik;
@@ -77,6 +79,7 @@ pub mod task;
 
 pub use frames::{Attitude, Mat3, Vec3, Vec6};
 pub use genjac::{EvalError, Evaluation, Measures, PlanarEvaluation};
+pub use evaluator::SpatialEvaluator;
 pub use inboard::InboardEvaluation;
 pub use model::{Body, EndEffector, Joint, ModelError, PlanarModel, RobotModel};
 pub use task::{Row, Task, TaskError};

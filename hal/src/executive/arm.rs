@@ -1,5 +1,6 @@
 //! The arm model as the executive sees it: one trait over the spatial
-//! (`Evaluation<N>`) and planar (`PlanarEvaluation<N>`) cores, for any joint
+//! (`SpatialEvaluator<N>`: the inboard route for the full task, the `J*`
+//! route otherwise) and planar (`PlanarEvaluation<N>`) cores, for any joint
 //! count `N` and the run's [`Task`], plus pose arithmetic.
 //!
 //! Poses are inertial, from the system CM: `r` the end-effector point (m),
@@ -34,7 +35,8 @@
 //! spatial arm.
 
 use dsguard::frames::{Attitude, Mat3, Vec3, Vec6};
-use dsguard::genjac::{EvalError, Evaluation, PlanarEvaluation};
+use dsguard::evaluator::SpatialEvaluator;
+use dsguard::genjac::{EvalError, PlanarEvaluation};
 use dsguard::model::{PlanarModel, RobotModel};
 use dsguard::motion::{self, MotionError, NullSpace, Rates};
 use dsguard::task::{Task, TaskError};
@@ -141,15 +143,6 @@ impl<const N: usize> EvaluatedAt<N> {
     }
 }
 
-fn momentum_of<const N: usize>(
-    e: &Evaluation<N>,
-    base: &Attitude,
-    qdot: &[f64; N],
-    w: &Vec3,
-) -> Vec3 {
-    let qd = nalgebra::SMatrix::<f64, N, 1>::from_column_slice(qdot);
-    base.rotation() * (e.d() * w + e.dq() * qd)
-}
 
 /// The task's margin rule for `N` joints and the configured `S0`.
 fn check_margin<const N: usize>(task: Task, cfg: &Config<N>) -> Result<(), ConfigError> {
@@ -162,7 +155,9 @@ fn check_margin<const N: usize>(task: Task, cfg: &Config<N>) -> Result<(), Confi
 #[derive(Clone, Debug)]
 pub struct SpatialArm<const N: usize = 6, const CLIMB: bool = false> {
     model: RobotModel<N>,
-    eval: Evaluation<N>,
+    /// The inboard route for the full task without the climb, the `J*`
+    /// route otherwise (`dsguard::evaluator`).
+    eval: SpatialEvaluator<N>,
     null: NullSpace,
 }
 
@@ -177,7 +172,7 @@ impl<const N: usize> SpatialArm<N> {
     pub fn new(model: RobotModel<N>) -> Self {
         SpatialArm {
             model,
-            eval: Evaluation::new(),
+            eval: SpatialEvaluator::new(),
             null: NullSpace::OFF,
         }
     }
@@ -207,7 +202,7 @@ impl<const N: usize, const CLIMB: bool> SpatialArm<N, CLIMB> {
     fn with_task(model: RobotModel<N>, task: Task) -> Result<Self, TaskError> {
         Ok(SpatialArm {
             model,
-            eval: Evaluation::with_task(task)?,
+            eval: SpatialEvaluator::for_task(task, CLIMB)?,
             null: NullSpace::OFF,
         })
     }
@@ -234,24 +229,25 @@ impl<const N: usize, const CLIMB: bool> Arm<N> for SpatialArm<N, CLIMB> {
     }
     fn ee_pose(&self, base: &Attitude) -> Pose {
         let r0 = base.rotation();
-        let k = self.eval.kinematics();
         Pose {
             r: r0 * self.eval.p_e_base(),
-            att: attitude_from_rotation(&(r0 * k.rot_e_base)),
+            att: attitude_from_rotation(&(r0 * self.eval.rot_e_base())),
         }
     }
     fn rates(&self, base: &Attitude, h: &Vec3, twist: &Vec6) -> Result<Rates<N>, MotionError> {
         if CLIMB {
-            motion::redundant_rates(&self.eval, &self.model, base, h, twist, &self.null)
+            self.eval
+                .redundant_rates(&self.model, base, h, twist, &self.null)
         } else {
-            motion::resolved_rates(&self.eval, base, h, twist)
+            self.eval.resolved_rates(base, h, twist)
         }
     }
     fn momentum(&self, base: &Attitude, qdot: &[f64; N], w: &Vec3) -> Vec3 {
-        momentum_of(&self.eval, base, qdot, w)
+        base.rotation() * self.eval.momentum_base(w, qdot)
     }
     fn base_rate(&self, base: &Attitude, h: &Vec3, qdot: &[f64; N]) -> Vec3 {
-        motion::base_rate(&self.eval, &(base.rotation().transpose() * h), qdot)
+        self.eval
+            .base_rate(&(base.rotation().transpose() * h), qdot)
     }
     fn planar(&self) -> bool {
         false
