@@ -1,5 +1,5 @@
 //! `S` and the resolved rates of the full spatial task from one pass down
-//! the chain: the momentum of the *inboard* subsystems (docs/model.md §11).
+//! the chain: the momentum of the *inboard* subsystems (docs/model.md §5.1).
 //!
 //! # The identity
 //!
@@ -115,8 +115,6 @@ pub struct InboardEvaluation<const N: usize> {
     ml: f64,
     /// `D` (kg m², about the system CM, base coordinates).
     d: Mat3,
-    /// `D^-1`.
-    d_inv: Mat3,
     /// `M c` from the base centre of mass, base coordinates (kg m).
     mc_from_base_cm: Vec3,
     /// System CM from the base frame origin, base coordinates (m).
@@ -167,7 +165,6 @@ impl<const N: usize> InboardEvaluation<N> {
             top_scale: 0.0,
             ml: 0.0,
             d: Mat3::identity(),
-            d_inv: Mat3::identity(),
             mc_from_base_cm: Vec3::zeros(),
             c_base: Vec3::zeros(),
             p_e: Vec3::zeros(),
@@ -191,7 +188,7 @@ impl<const N: usize> InboardEvaluation<N> {
     /// Evaluates configuration `q` (rad): one pass down the chain (link
     /// frames, axes, the inboard prefix sums and the columns of `X_m`), `D`,
     /// the factorisation of `X_m` (LU for N = 6, Householder for N > 6) and
-    /// the measures. `Ok` means `X_m`, `D`, `D^-1`, `det D`, `det J*` and `S`
+    /// the measures. `Ok` means `X_m`, `D`, `det D`, `det J*` and `S`
     /// are finite.
     ///
     /// On error the factorisation is marked singular and the measures read
@@ -302,7 +299,8 @@ impl<const N: usize> InboardEvaluation<N> {
         if poison != 0.0 {
             return Err(EvalError::NonFiniteResult);
         }
-        let (d_inv, det_d) = linalg::inv3_spd_det(&d).ok_or(EvalError::SingularInertia)?;
+        let det_d = spd_det(&[xx + t_a, yy + t_a, zz + t_a, xy, xz, yz])
+            .ok_or(EvalError::SingularInertia)?;
         // det X_m = S / (M l0)³.
         let ml = m_total * l0;
         let s = ml
@@ -328,7 +326,6 @@ impl<const N: usize> InboardEvaluation<N> {
         self.top_scale = top_scale;
         self.ml = ml;
         self.d = d;
-        self.d_inv = d_inv;
         self.mc_from_base_cm = s_a;
         self.c_base = c_cm + base.com();
         self.p_e = p_e;
@@ -363,10 +360,6 @@ impl<const N: usize> InboardEvaluation<N> {
     /// `D` (kg m², about the system CM, base coordinates).
     pub fn d(&self) -> &Mat3 {
         &self.d
-    }
-    /// `D^-1`.
-    pub fn d_inv(&self) -> &Mat3 {
-        &self.d_inv
     }
     /// End-effector point from the system CM, base coordinates (m).
     pub fn p_e_base(&self) -> &Vec3 {
@@ -422,10 +415,16 @@ impl<const N: usize> InboardEvaluation<N> {
     }
 
     /// Base rate (rad/s, base coordinates) from the momentum `h_base` (N m
-    /// s, base coordinates) and joint rates: `D^-1 (h_base - Dq q_dot)`.
-    /// Unchecked, as [`crate::motion::base_rate`].
+    /// s, base coordinates) and joint rates: `D^-1 (h_base - Dq q_dot)`
+    /// (`D^-1` formed here: the tick does not need it). Unchecked, as
+    /// [`crate::motion::base_rate`]: non-finite inputs give a non-finite
+    /// result, and so (NaN) does a `D` that is not positive definite
+    /// (before the first update).
     pub fn base_rate(&self, h_base: &Vec3, qdot: &[f64; N]) -> Vec3 {
-        self.d_inv * (h_base - self.dq_times(qdot))
+        match linalg::inv3_spd(&self.d) {
+            Some(d_inv) => d_inv * (h_base - self.dq_times(qdot)),
+            None => Vec3::repeat(f64::NAN),
+        }
     }
 
     /// The resolved rates of the full task (module doc): the joint rates
@@ -482,6 +481,23 @@ impl<const N: usize> InboardEvaluation<N> {
         }
         Ok(Rates { qdot, omega0_body })
     }
+}
+
+/// `det D` of a symmetric `D` given by `[xx, yy, zz, xy, xz, yz]`, when its
+/// leading minors are positive (Sylvester; relative to the largest |entry|
+/// with the tolerance of [`linalg::inv3_spd_det`], which also forms the
+/// inverse the tick does not need); `None` otherwise or for non-finite
+/// entries.
+#[inline(always)]
+fn spd_det(d: &Sym3) -> Option<f64> {
+    let [xx, yy, zz, xy, xz, yz] = *d;
+    let scale = d.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    let m2 = xx * yy - xy * xy;
+    let det = xx * (yy * zz - yz * yz) + xy * (xz * yz - xy * zz) + xz * (xy * yz - yy * xz);
+    let tol = 1e-14 * scale;
+    // NaN compares false: a non-finite entry fails here.
+    let ok = xx > tol && m2 > tol * scale && det > tol * scale * scale && det.is_finite();
+    ok.then_some(det)
 }
 
 impl<const N: usize> Default for InboardEvaluation<N> {
