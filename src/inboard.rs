@@ -130,12 +130,6 @@ pub struct InboardEvaluation<const N: usize> {
     meas: Measures,
 }
 
-const ZERO_MEASURES: Measures = Measures {
-    s: 0.0,
-    det_jstar: 0.0,
-    det_d: 0.0,
-};
-
 impl<const N: usize> InboardEvaluation<N> {
     /// `N >= 6`, checked when [`InboardEvaluation::new`] is used.
     const ENOUGH_JOINTS: () = assert!(N >= ROWS, "the full spatial task needs six joints");
@@ -171,7 +165,7 @@ impl<const N: usize> InboardEvaluation<N> {
             rot_e: Mat3::identity(),
             lu: linalg::Lu::new(&SMatrix::zeros()),
             lq: linalg::Lq::new(&[[0.0; N]; ROWS], 0),
-            meas: ZERO_MEASURES,
+            meas: Measures::default(),
         };
         e.clear();
         e
@@ -182,7 +176,7 @@ impl<const N: usize> InboardEvaluation<N> {
     fn clear(&mut self) {
         self.lu.clear();
         self.lq = linalg::Lq::new(&[[0.0; N]; ROWS], 0);
-        self.meas = ZERO_MEASURES;
+        self.meas = Measures::default();
     }
 
     /// Evaluates configuration `q` (rad): one pass down the chain (link
@@ -193,7 +187,9 @@ impl<const N: usize> InboardEvaluation<N> {
     ///
     /// On error the factorisation is marked singular and the measures read
     /// zero (the conservative values); the resolved rates then report
-    /// [`MotionError::SingularJacobian`].
+    /// [`MotionError::SingularJacobian`]. The other outputs (`X_m`, `Dq`,
+    /// the momentum and base-rate helpers, the end-effector pose) are then
+    /// unspecified until the next successful update.
     ///
     /// # Errors
     /// [`EvalError::NonFiniteJoint`]; [`EvalError::NonFiniteResult`] when
