@@ -228,7 +228,8 @@ fn redundant_rates_are_the_minimum_norm_ones() {
     let tw = dsguard::motion::rotate_twist(&r0t, &twist) - e.drift_twist_base(&h_b);
     let j = e.jstar_base();
     assert!((j * qd - tw).norm() <= 1e-12 * tw.norm());
-    // The null space of J* (7 x 6... one direction): q_dot has no part in it.
+    // The null space of J* (one direction for seven joints): q_dot has no
+    // part in it.
     let null = e.jstar_lq().project_null(&r.qdot);
     assert!(
         nalgebra::SVector::<f64, 7>::from(null).norm() <= 1e-12 * qd.norm(),
