@@ -241,9 +241,17 @@ impl Elimination {
         let piv = head.get(k).copied().unwrap_or(0.0);
         self.det *= piv;
         let tol_k = if k < self.checked { self.tol } else { 0.0 };
-        if strictly_above(piv.abs(), tol_k) {
-            // One division per pivot; the multipliers by products.
-            let inv_piv = 1.0 / piv;
+        if !strictly_above(piv.abs(), tol_k) {
+            self.regular = false;
+        }
+        // One division per pivot; the multipliers by products. A pivot
+        // under the threshold is still eliminated (partial pivoting keeps
+        // every multiplier within 1), so that the determinant stays the
+        // product of the pivots of a true factorisation: only a zero pivot,
+        // or one too small to invert, leaves its column as it is (the
+        // determinant then carries that pivot, zero or nearly so).
+        let inv_piv = 1.0 / piv;
+        if inv_piv.is_finite() {
             // Slices past column k (not `skip` on a zip, which compiles to
             // a checked loop per entry).
             let h_right = head.get(k + 1..).unwrap_or(&[]);
@@ -257,8 +265,6 @@ impl Elimination {
                 }
                 *x_k = f;
             }
-        } else {
-            self.regular = false;
         }
     }
 }

@@ -491,6 +491,48 @@ fn magnitudes_out_of_range_are_rejected_naming_the_part() {
     assert!(build(r).is_ok());
 }
 
+/// `S`, `det D` and `det J*` follow the units: lengths times `l` and masses
+/// times `k` give `S k^3 l^9`, `det D k^3 l^6` and `det J* l^3`, on both
+/// spatial routes, also where the rows of `J*` (m and rad) are so far apart
+/// in size that the LU flags `J*` singular to its relative threshold (the
+/// determinant must still be that of a true elimination, not of one with a
+/// column skipped).
+#[test]
+fn measures_follow_the_units_of_the_model() {
+    let m6 = robots::spatial6().unwrap();
+    let q = [0.3, -0.7, 1.1, 0.4, -0.9, 0.6];
+    let mut e = Evaluation::<6>::new();
+    e.update(&m6, &q).unwrap();
+    let ref_m = e.measures();
+    let mut ib = dsguard::InboardEvaluation::<6>::new();
+    for (l, k) in [
+        (1e-8, 1.0),
+        (1e3, 1e-3),
+        (1e8, 1e5),
+        (1e16, 1.0),
+        (1e20, 1e25),
+        (1e24, 1e25),
+    ] {
+        let m = scaled(&m6, l, k).unwrap();
+        e.update(&m, &q).unwrap();
+        ib.update(&m, &q).unwrap();
+        let want_s = ref_m.s * k * k * k * l.powi(9);
+        let want_dj = ref_m.det_jstar * l * l * l;
+        for (route, ms) in [("J*", e.measures()), ("inboard", ib.measures())] {
+            assert!(
+                (ms.s - want_s).abs() < 1e-10 * want_s.abs(),
+                "{route} l {l} k {k}: S {} vs {want_s}",
+                ms.s
+            );
+            assert!(
+                (ms.det_jstar - want_dj).abs() < 1e-10 * want_dj.abs(),
+                "{route} l {l}: det J* {}",
+                ms.det_jstar
+            );
+        }
+    }
+}
+
 #[test]
 fn overflowing_models_give_errors_not_nan() {
     let m6 = robots::spatial6().unwrap();
@@ -519,6 +561,19 @@ fn overflowing_models_give_errors_not_nan() {
     let ms = e.measures();
     assert!(ms.s.is_finite() && ms.s != 0.0, "{ms:?}");
     assert!(ms.det_jstar.is_finite() && ms.det_d.is_finite());
+    // and right: S scales as k^3 l^9 (the J* rows in m and in rad are then
+    // 1e24 apart, far past the LU's relative pivot threshold: the
+    // factorisation is flagged singular, but its determinant is still that
+    // of a true elimination)
+    let mut e1 = Evaluation::<6>::new();
+    e1.update(&m6, &q).unwrap();
+    let s1 = e1.measures().s;
+    let want = s1 * 1e75 * 1e216;
+    assert!(
+        (ms.s - want).abs() < 1e-10 * want.abs(),
+        "{} vs {want}",
+        ms.s
+    );
     assert!(e
         .jstar_base()
         .iter()
