@@ -54,8 +54,8 @@
     )
 )]
 
-pub mod follow;
 pub mod evaluator;
+pub mod follow;
 pub mod frames;
 pub mod genjac;
 pub mod ik;
@@ -77,9 +77,9 @@ pub mod roots;
 pub mod rotation;
 pub mod task;
 
+pub use evaluator::SpatialEvaluator;
 pub use frames::{Attitude, Mat3, Vec3, Vec6};
 pub use genjac::{EvalError, Evaluation, Measures, PlanarEvaluation};
-pub use evaluator::SpatialEvaluator;
 pub use inboard::InboardEvaluation;
 pub use model::{Body, EndEffector, Joint, ModelError, PlanarModel, RobotModel};
 pub use task::{Row, Task, TaskError};

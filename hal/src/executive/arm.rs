@@ -34,8 +34,8 @@
 //! gain for it is refused ([`ConfigError::NullSpace`]), as for the plain
 //! spatial arm.
 
-use dsguard::frames::{Attitude, Mat3, Vec3, Vec6};
 use dsguard::evaluator::SpatialEvaluator;
+use dsguard::frames::{Attitude, Mat3, Vec3, Vec6};
 use dsguard::genjac::{EvalError, PlanarEvaluation};
 use dsguard::model::{PlanarModel, RobotModel};
 use dsguard::motion::{self, MotionError, NullSpace, Rates};
@@ -142,7 +142,6 @@ impl<const N: usize> EvaluatedAt<N> {
         self.q = None;
     }
 }
-
 
 /// The task's margin rule for `N` joints and the configured `S0`.
 fn check_margin<const N: usize>(task: Task, cfg: &Config<N>) -> Result<(), ConfigError> {
