@@ -27,7 +27,11 @@ use crate::motion::{self, MotionError, NullSpace, Rates};
 use crate::task::{Task, TaskError};
 
 /// The evaluation of a spatial arm of `N` joints for its task (module doc).
+///
+/// The variants are held in place (no allocation in the core), so the type
+/// is as large as the `J*` route's workspace.
 #[derive(Clone, Copy, Debug)]
+#[allow(clippy::large_enum_variant)]
 pub enum SpatialEvaluator<const N: usize> {
     /// The full task on `N >= 6` joints, no climb: [`InboardEvaluation`].
     Inboard(InboardEvaluation<N>),
