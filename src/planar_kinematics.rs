@@ -21,28 +21,60 @@
 //! ```text
 //! σ_k = σ_{k-1} τ_k   (σ_0 = 1),   s_k = σ_k sign(a_k,z)      joint axis = s_k e_z (base)
 //! β_k = σ_{k-1} α_k,  t'_k = (t_k,x, σ_{k-1} t_k,y),  c'_k = (c_k,x, σ_k c_k,y)
-//! I^s_j = Σ_{k>=j} I_k,zz,   f_j = (m_0 + Σ_{k<j} m_k) / M     (inboard mass fraction)
+//! m^A_j = m_0 + Σ_{k<j} m_k                                   (inboard mass)
 //! ```
 //!
 //! and per configuration ([`PlanarKinematics::update`]) one `sincos` per
-//! joint, of the frame's turn relative to its parent, `φ_k - φ_{k-1}`:
+//! joint, of the frame's turn relative to its parent, `φ_k - φ_{k-1}`, in
+//! ONE pass out along the chain:
 //!
 //! ```text
 //! u_k = u_{k-1} ⊛ (cos(β_k + s_k q_k), sin(β_k + s_k q_k))   (u_0 = (1, 0))
 //! o_k = o_{k-1} + u_{k-1} ⊛ t'_k,   rho_k = o_k + u_k ⊛ c'_k,   rho_E = o_N + u_N ⊛ p'_ee
-//! c = (m_0 rho_0 + Σ m_k rho_k) / M,  p_k = rho_k - c,  p_E = rho_E - c,  o'_j = o_j - c
 //! ```
 //!
-//! With the suffix sums over the links `k >= j`, accumulated in one inward
-//! sweep from the last link down, `P_j = Σ m_k |p_k|²` and `g_j = Σ m_k
-//! p_k`:
+//! with the prefix sums over the *inboard* bodies `A_j = {0, .., j-1}` (the
+//! base and the links before joint j), every vector from the base origin:
 //!
 //! ```text
-//! D_zz      = I_0,zz + I^s_1 + m_0 |p_0|² + P_1                   (kg m²)
-//! Dq_z[j]   = s_j (I^s_j + P_j - g_j · o'_j)                      (kg m²/rad)
-//! dc/dq_j   = (s_j / M) perp(g_j - m^s_j o'_j),   m^s_j = Σ_{k>=j} m_k
-//! dp_E/dq_j = s_j perp(p_E - o'_j) - dc/dq_j = s_j perp(p_E - g_j / M - f_j o'_j)   (m/rad)
+//! s1_j = Σ_{k in A_j} m_k rho_k              first moment (kg m)
+//! J_j  = Σ_{k in A_j} (I_k,zz + m_k |rho_k|²)  inertia about the base origin (kg m²)
+//! w_j  = s1_j - m^A_j o_j
+//! P_j  = [ s_j perp(w_j) ; s_j (J_j - s1_j · o_j) ]          column j of P, 3 x N
 //! ```
+//!
+//! `P_j` is the momentum of the inboard subsystem when joint j turns it at
+//! unit rate with the outboard bodies held still: body k moves at `s_j
+//! perp(rho_k - o_j)`, so the linear momentum is `s_j perp(w_j)` and the
+//! angular momentum about the base origin `s_j Σ (I_k,zz + m_k rho_k ·
+//! (rho_k - o_j))` (`r × perp(r') = r · r'` in the plane). After the last
+//! link (all bodies, the prefix sums `s1`, `J` over the whole system):
+//!
+//! ```text
+//! c = s1 / M,   p_E = rho_E - c,   D_zz = J - s1 · c                     (kg m²)
+//! Dq_z[j]   = s_j D_zz - P_j,z + perp(c) · P_j,xy                        (kg m²/rad)
+//! dp_E/dq_j = s_j perp(p_E) + P_j,xy / M                                 (m/rad)
+//! ```
+//!
+//! These are the `z` row of `D` and `Dq` and the `xy` rows of `dp_E/dq` of
+//! [`crate::momentum`] and [`crate::kinematics`] for a planar model: with
+//! `p_k = rho_k - c`, `Σ m_k p_k = 0` turns the suffix sums of those
+//! modules (`Σ_{k>=j} m_k p_k = -Σ_{k in A_j} m_k p_k`) into the prefix
+//! sums above. The 4 x 4 determinant `det [D_zz, Dq_z; J11p, J12p] =
+//! S_planar` reduces with its `wz` row `[1, s_1 .. s_N]` (subtract `D_zz`
+//! times it from the momentum row, `perp(p_E)` times it from the `vx`,
+//! `vy` rows, expand along the first column; then clear the `c` terms of
+//! the momentum row with the linear rows and scale those by `M`) to
+//!
+//! ```text
+//! S_planar = det P / M²           (N = 3, pose task [vx vy wz])
+//! J*p_j = [ P_j,xy / M - perp(p_E) y_j ; -y_j ],   y_j = (perp(c) · P_j,xy - P_j,z) / D_zz
+//! ```
+//!
+//! (docs/model.md §7; `tests/planar_inboard.rs` checks `P` body by body
+//! and `S` against the 4 x 4 determinant of the spatial route). The last
+//! link's inertia and the last joint angle never enter `P`: `S_planar`
+//! does not depend on them.
 //!
 //! `I_k,zz` is the `zz` entry of body k's inertia in its own frame (the
 //! frame's `z` is `±` base `z`, so it is also the base `zz` entry). These
@@ -53,8 +85,12 @@
 //! evaluated as if exactly planar: its out-of-plane parts are dropped, and
 //! `α_k` is the angle of `v_k` whatever its length.
 //!
-//! Round-off: the angle `β_k + s_k q_k` is rounded once, by half a unit in
-//! the last place of its magnitude (at most 4.4e-16 rad for `|q_k| <= π`;
+//! Round-off: `D_zz = J - M |c|²` (parallel axes) is a difference, so its
+//! rounding is a few units in the last place of `J`, relative `ε (1 + M
+//! |c|² / D_zz)`: negligible while the system CM lies within a few radii
+//! of gyration of the base origin (the base frame's origin is on the
+//! base), and `Dq_z` inherits that absolute error. The angle `β_k + s_k
+//! q_k` is rounded once, by half a unit in the last place of its magnitude (at most 4.4e-16 rad for `|q_k| <= π`;
 //! exact when the joint has no fixed rotation, `β_k = 0`; `|β_k| <= π`,
 //! so it cannot overflow), and each product adds a
 //! few units in the last place to `u_k`, as each rotation product of the
@@ -124,10 +160,10 @@ struct ChainLink {
     com: Vec2,
     /// `m_k` (kg).
     mass: f64,
-    /// `I^s_k` (kg m²).
-    inertia_suffix: f64,
-    /// `f_k` (1).
-    inboard_fraction: f64,
+    /// `I_k,zz` (kg m²).
+    inertia_zz: f64,
+    /// `m^A_k`, the mass of the base and the links before this joint (kg).
+    inboard_mass: f64,
 }
 
 /// Everything of a planar model that [`PlanarKinematics::update`] needs
@@ -136,12 +172,12 @@ struct ChainLink {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlanarChain<const N: usize> {
     links: [ChainLink; N],
-    /// `m_0` (kg).
-    base_mass: f64,
-    /// `rho_0`, the base CM (m).
-    base_com: Vec2,
-    /// `I_0,zz + I^s_1` (kg m²).
-    rigid_zz: f64,
+    /// `m_0 rho_0`, the base's first moment (kg m).
+    base_moment: Vec2,
+    /// `I_0,zz + m_0 |rho_0|²`, the base's inertia about its origin (kg m²).
+    base_zz_origin: f64,
+    /// `M` (kg).
+    total_mass: f64,
     /// `1 / M` (1/kg).
     inv_total_mass: f64,
     /// `p'_ee` (m).
@@ -165,8 +201,8 @@ impl<const N: usize> PlanarChain<N> {
             origin: Vec2::zeros(),
             com: Vec2::zeros(),
             mass: 0.0,
-            inertia_suffix: 0.0,
-            inboard_fraction: 0.0,
+            inertia_zz: 0.0,
+            inboard_mass: 0.0,
         }; N];
         for (out, (j, link)) in links
             .iter_mut()
@@ -181,22 +217,18 @@ impl<const N: usize> PlanarChain<N> {
                 origin: flipped(&xy(j.origin()), sigma),
                 com: flipped(&xy(link.com()), sigma_k),
                 mass: link.mass(),
-                inertia_suffix: 0.0,
-                inboard_fraction: inboard / m_total,
+                inertia_zz: link.inertia().m33,
+                inboard_mass: inboard,
             };
             inboard += link.mass();
             sigma = sigma_k;
         }
-        let mut suffix = 0.0;
-        for (out, link) in links.iter_mut().zip(model.links().iter()).rev() {
-            suffix += link.inertia().m33;
-            out.inertia_suffix = suffix;
-        }
+        let rho0 = xy(base.com());
         PlanarChain {
             links,
-            base_mass: base.mass(),
-            base_com: xy(base.com()),
-            rigid_zz: base.inertia().m33 + suffix,
+            base_moment: rho0 * base.mass(),
+            base_zz_origin: base.inertia().m33 + base.mass() * rho0.norm_squared(),
+            total_mass: m_total,
             inv_total_mass: 1.0 / m_total,
             ee_point: flipped(&xy(model.ee().point()), sigma),
             ee_column: flipped(&first_column_xy(model.ee().rot()), sigma),
@@ -220,6 +252,15 @@ pub struct PlanarKinematics<const N: usize> {
     pub dq_z: SMatrix<f64, 1, N>,
     /// `d p_E / d q` (m/rad), one in-plane column per joint.
     pub dpe_dq: [Vec2; N],
+    /// `P`: column j the momentum `[linear x, linear y, angular z about the
+    /// base origin]` (kg m, kg m² per rad) of the inboard subsystem
+    /// turning at unit rate about joint j (module doc); `S_planar = det P
+    /// / M²` for three joints.
+    pub inboard_momentum: SMatrix<f64, 3, N>,
+    /// The system CM from the base origin, base coordinates (m).
+    pub com: Vec2,
+    /// `M`, the system mass (kg).
+    pub total_mass: f64,
 }
 
 impl<const N: usize> Default for PlanarKinematics<N> {
@@ -231,6 +272,9 @@ impl<const N: usize> Default for PlanarKinematics<N> {
             d_zz: 0.0,
             dq_z: SMatrix::zeros(),
             dpe_dq: [Vec2::zeros(); N],
+            inboard_momentum: SMatrix::zeros(),
+            com: Vec2::zeros(),
+            total_mass: 0.0,
         }
     }
 }
@@ -245,45 +289,55 @@ impl<const N: usize> PlanarKinematics<N> {
         let ch = model.chain();
         let mut u = Vec2::x();
         let mut o = Vec2::zeros();
-        let mut c_sum = ch.base_com * ch.base_mass;
-        // o_k and rho_k, per link.
-        let mut bodies = [(Vec2::zeros(), Vec2::zeros()); N];
-        let steps = bodies.iter_mut().zip(self.axis_sign.iter_mut());
-        for ((body, s_out), (link, &qk)) in steps.zip(ch.links.iter().zip(q.iter())) {
+        // Prefix sums over the bodies already passed (module doc).
+        let mut s1 = ch.base_moment;
+        let mut j_a = ch.base_zz_origin;
+        let steps = self
+            .inboard_momentum
+            .data
+            .0
+            .iter_mut()
+            .zip(self.axis_sign.iter_mut());
+        for ((col, s_out), (link, &qk)) in steps.zip(ch.links.iter().zip(q.iter())) {
             o += turn(&u, &link.origin);
             let (sn, cs) = libm::sincos(link.angle_offset + link.axis_sign * qk);
             u = turn(&u, &Vec2::new(cs, sn));
             let rho = o + turn(&u, &link.com);
-            c_sum += rho * link.mass;
-            *body = (o, rho);
-            *s_out = link.axis_sign;
+            // Column j from the bodies before joint j, then link j joins them.
+            let s = link.axis_sign;
+            let w = (s1 - o * link.inboard_mass) * s;
+            *col = [-w.y, w.x, s * (j_a - s1.dot(&o))];
+            *s_out = s;
+            s1 += rho * link.mass;
+            j_a += link.inertia_zz + link.mass * rho.norm_squared();
         }
         let inv_m = ch.inv_total_mass;
-        let c = c_sum * inv_m;
+        let c = s1 * inv_m;
         let p_e = o + turn(&u, &ch.ee_point) - c;
+        let d_zz = j_a - s1.dot(&c);
         self.p_e = p_e;
         self.u_e = turn(&u, &ch.ee_column);
-
-        // Suffix sums from the last link down.
-        let mut p_s = 0.0;
-        let mut g = Vec2::zeros();
+        self.d_zz = d_zz;
+        self.com = c;
+        self.total_mass = ch.total_mass;
+        let perp_c = perp(&c);
+        let perp_pe = perp(&p_e);
         let columns = self
             .dq_z
             .as_mut_slice()
             .iter_mut()
             .zip(self.dpe_dq.iter_mut());
-        for ((dq, dpe), (link, (oj, rho))) in columns.zip(ch.links.iter().zip(bodies.iter())).rev()
-        {
-            let mk = link.mass;
-            let p = rho - c;
-            p_s += mk * p.norm_squared();
-            g += p * mk;
-            let o_c = oj - c;
-            let s = link.axis_sign;
-            *dq = s * (link.inertia_suffix + p_s - g.dot(&o_c));
-            *dpe = perp(&(p_e - g * inv_m - o_c * link.inboard_fraction)) * s;
+        let sources = self
+            .inboard_momentum
+            .data
+            .0
+            .iter()
+            .zip(self.axis_sign.iter());
+        for ((dq, dpe), (col, &s)) in columns.zip(sources) {
+            let [lx, ly, hz] = *col;
+            let lin = Vec2::new(lx, ly);
+            *dq = s * d_zz - hz + perp_c.dot(&lin);
+            *dpe = perp_pe * s + lin * inv_m;
         }
-        let p0 = ch.base_com - c;
-        self.d_zz = ch.rigid_zz + ch.base_mass * p0.norm_squared() + p_s;
     }
 }
