@@ -678,8 +678,12 @@ pub struct PlanarEvaluation<const N: usize = 3> {
     /// the task is not the pose task; zeros otherwise.
     jstar_t: SMatrix<f64, 3, N>,
     /// The inverse of the square `J*p_t` (N = m) in the leading block of a
-    /// 3 x 3 identity, else unused.
+    /// 3 x 3 identity, or of the inboard momentum matrix `P` when
+    /// `inboard`; else unused.
     jstar_inv: linalg::Inv3,
+    /// Three joints and the pose task: `S_planar = det P / M²` and the
+    /// solves go through `P` ([`crate::planar_kinematics`]).
+    inboard: bool,
     /// `J*p_t^T = Q R` when the arm is redundant (N > m), else unused.
     jstar_lq: linalg::Lq<N>,
     meas: Measures,
@@ -734,6 +738,7 @@ impl<const N: usize> PlanarEvaluation<N> {
     fn set_task(&mut self, task: Task) {
         self.task = Some(task);
         self.pose = task == Task::PLANAR_POSE;
+        self.inboard = self.pose && N == Task::PLANAR_POSE.dim();
     }
 
     fn without_task() -> Self {
@@ -745,6 +750,7 @@ impl<const N: usize> PlanarEvaluation<N> {
             pose: false,
             jstar_t: SMatrix::zeros(),
             jstar_inv: linalg::Inv3::SINGULAR,
+            inboard: false,
             jstar_lq: linalg::Lq::new(&[[0.0; N]; linalg::LQ_ROWS], 0),
             meas: ZERO_MEASURES,
         }
@@ -753,6 +759,13 @@ impl<const N: usize> PlanarEvaluation<N> {
     /// The planar task, if any.
     pub fn task(&self) -> Option<Task> {
         self.task
+    }
+
+    /// `true` when `S_planar` and the solves go through the inboard
+    /// momentum matrix `P` (three joints, pose task;
+    /// [`crate::planar_kinematics`]).
+    pub fn is_inboard(&self) -> bool {
+        self.inboard
     }
 
     /// `true` when the arm is redundant for its task (N > m).
@@ -821,6 +834,30 @@ impl<const N: usize> PlanarEvaluation<N> {
         let Some(task) = self.task else {
             return Ok(());
         };
+        if self.inboard {
+            // det J*p = det P^ with P^ = diag(1/M, 1/M, 1/D_zz) P, so
+            // S_planar = D_zz det P^ = det P / M² (crate::planar_kinematics);
+            // the rows scaled to the magnitudes of J*p's keep the products
+            // of the inverse in range. The solves use P^'s inverse.
+            let pm = &k.inboard_momentum;
+            let inv_m = 1.0 / k.total_mass;
+            let row_scale = [inv_m, inv_m, inv_d];
+            let p_hat = Mat3::from_fn(|r, c| {
+                pm.get((r, c)).copied().unwrap_or(0.0) * row_scale.get(r).copied().unwrap_or(0.0)
+            });
+            self.jstar_inv = linalg::Inv3::new(&p_hat);
+            let det_jstar = self.jstar_inv.det();
+            let meas = Measures {
+                s: d_zz * det_jstar,
+                det_jstar,
+                det_d: d_zz,
+            };
+            if !(meas.s.is_finite() && meas.det_jstar.is_finite()) {
+                return Err(EvalError::NonFiniteResult);
+            }
+            self.meas = meas;
+            return Ok(());
+        }
         let m = task.dim();
         if !self.pose {
             let rows = task.rows();
@@ -952,6 +989,9 @@ impl<const N: usize> PlanarEvaluation<N> {
     /// non-finite `b`.
     pub fn solve_task(&self, b: &[f64; 3]) -> Option<[f64; N]> {
         let task = self.task?;
+        if self.inboard {
+            return self.solve_inboard(b, 0.0);
+        }
         if task.dim() == N {
             let x = self.jstar_inv.solve(b)?;
             Some(core::array::from_fn(|i| x.get(i).copied().unwrap_or(0.0)))
@@ -959,6 +999,29 @@ impl<const N: usize> PlanarEvaluation<N> {
             let b6 = core::array::from_fn(|i| b.get(i).copied().unwrap_or(0.0));
             self.jstar_lq.solve_min_norm(&b6)
         }
+    }
+    /// Joint rates `x` of the base-frame system `[D_zz, Dq_z; J11p, J12p]
+    /// [w0; x] = [h_z; v]` for the pose twist `v` (m/s, rad/s) and momentum
+    /// `h_z` (N m s; 0 gives `J*p x = v`), through the inboard momentum
+    /// matrix (three joints, pose task): the same row operations as for
+    /// `S_planar` ([`crate::planar_kinematics`]), scaled as `P^`, give
+    ///
+    /// ```text
+    /// P^ x = [ v_xy - perp(p_E) v_z ;  v_z + (M perp(c) · (first two) - h_z) / D_zz ]
+    /// ```
+    ///
+    /// `None` when the evaluation does not go through `P`, at a singularity
+    /// or for a non-finite right side.
+    pub(crate) fn solve_inboard(&self, v: &[f64; 3], h_z: f64) -> Option<[f64; N]> {
+        if !self.inboard {
+            return None;
+        }
+        let [vx, vy, vz] = *v;
+        let k = &self.kin;
+        let (rx, ry) = (vx + k.p_e.y * vz, vy - k.p_e.x * vz);
+        let rz = vz + (k.total_mass * (k.com.x * ry - k.com.y * rx) - h_z) / k.d_zz;
+        let x = self.jstar_inv.solve(&[rx, ry, rz])?;
+        Some(core::array::from_fn(|i| x.get(i).copied().unwrap_or(0.0)))
     }
     /// Planar `J*` in the inertial frame for base angle `theta0` (rad).
     pub fn jstar_inertial(&self, theta0: f64) -> SMatrix<f64, 3, N> {

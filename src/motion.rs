@@ -267,6 +267,9 @@ pub fn planar_resolved_rates<const N: usize>(
     let [vx, vy, wz] = *twist_inertial;
     // R0^T applied to the linear part; angular z is unchanged.
     let v_base = SVector::<f64, 3>::new(c * vx + s * vy, -s * vx + c * vy, wz);
+    if eval.is_inboard() {
+        return inboard_rates(eval, &v_base, h_z);
+    }
     let pe = eval.p_e_base();
     let w_drift = h_z / eval.d_zz();
     let drift = SVector::<f64, 3>::new(-pe.y * w_drift, pe.x * w_drift, w_drift);
@@ -286,6 +289,31 @@ pub fn planar_resolved_rates<const N: usize>(
     let x = SVector::<f64, N>::from(qdot);
     let omega0 = (h_z - eval.dq_z().dot(&x.transpose())) / eval.d_zz();
     if !finite(&x) || !omega0.is_finite() {
+        return Err(MotionError::NonFiniteResult);
+    }
+    Ok(PlanarRates { qdot, omega0 })
+}
+
+/// [`planar_resolved_rates`] through the inboard momentum matrix `P`
+/// (three joints, pose task; [`crate::planar_kinematics`]): `q_dot` from
+/// the reduced system ([`PlanarEvaluation::is_inboard`]), and the base
+/// rate from the `wz` row `v_z = w0 + Σ s_j q_dot_j` instead of the
+/// momentum row.
+fn inboard_rates<const N: usize>(
+    eval: &PlanarEvaluation<N>,
+    v_base: &SVector<f64, 3>,
+    h_z: f64,
+) -> Result<PlanarRates<N>, MotionError> {
+    let qdot = eval
+        .solve_inboard(&[v_base.x, v_base.y, v_base.z], h_z)
+        .ok_or(MotionError::SingularJacobian)?;
+    let turn: f64 = qdot
+        .iter()
+        .zip(eval.axis_sign().iter())
+        .map(|(a, b)| a * b)
+        .sum();
+    let omega0 = v_base.z - turn;
+    if qdot.iter().any(|v| !v.is_finite()) || !omega0.is_finite() {
         return Err(MotionError::NonFiniteResult);
     }
     Ok(PlanarRates { qdot, omega0 })

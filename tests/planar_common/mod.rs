@@ -1,0 +1,80 @@
+//! Random planar robots for the planar tests: N joints with fixed joint
+//! rotations about z (a third of them composed with a half turn about x,
+//! which flips the frame's z), joint axes along +z or -z, non-principal
+//! in-plane inertias, deterministic from a seed (xorshift64).
+
+#![allow(dead_code)]
+
+use dsguard::frames::{rot_z, Mat3, Vec3};
+use dsguard::model::PlanarModel;
+use dsguard::RobotModel;
+
+/// Deterministic numbers in `[-1, 1)` (xorshift64).
+pub struct Rng(pub u64);
+
+impl Rng {
+    pub fn u(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (self.u() + 1.0) * 0.5 * (hi - lo)
+    }
+}
+
+/// A half turn about x: maps z to -z.
+fn flip() -> Mat3 {
+    Mat3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0)
+}
+
+/// A turn about z, composed with a half turn about x one time in three.
+fn planar_rotation(r: &mut Rng) -> Mat3 {
+    let turn = rot_z(r.u() * 3.2);
+    if r.u() < -1.0 / 3.0 {
+        turn * flip()
+    } else {
+        turn
+    }
+}
+
+/// A planar inertia (kg m²) in a frame whose z is the axis: principal
+/// moments from positive second moments, turned about z.
+fn planar_inertia(r: &mut Rng, lo: f64, hi: f64) -> Mat3 {
+    let (x, y, z) = (r.range(lo, hi), r.range(lo, hi), r.range(lo, hi));
+    let t = rot_z(r.u() * 3.2);
+    t * Mat3::from_diagonal(&Vec3::new(y + z, x + z, x + y)) * t.transpose()
+}
+
+pub fn random_planar<const N: usize>(r: &mut Rng) -> PlanarModel<N> {
+    let z0 = r.u() * 0.3;
+    let base_mass = r.range(50.0, 800.0);
+    let base = (
+        base_mass,
+        Vec3::new(r.u() * 0.3, r.u() * 0.3, z0),
+        planar_inertia(r, 0.02 * base_mass, 0.2 * base_mass),
+    );
+    let joints: [(Vec3, Mat3, Vec3); N] = core::array::from_fn(|k| {
+        let oz = if k == 0 { z0 } else { 0.0 };
+        let axis = if r.u() < 0.0 { -Vec3::z() } else { Vec3::z() };
+        (
+            Vec3::new(r.range(0.2, 1.5), r.u() * 0.5, oz),
+            planar_rotation(r),
+            axis,
+        )
+    });
+    let links: [(f64, Vec3, Mat3); N] = core::array::from_fn(|_| {
+        let m = r.range(1.0, 60.0);
+        (
+            m,
+            Vec3::new(r.range(0.05, 0.8), r.u() * 0.3, 0.0),
+            planar_inertia(r, 0.002 * m, 0.1 * m),
+        )
+    });
+    let ee = (
+        Vec3::new(r.range(0.1, 0.7), r.u() * 0.3, 0.0),
+        planar_rotation(r),
+    );
+    PlanarModel::try_new(RobotModel::try_from_parts(base, joints, links, ee).unwrap()).unwrap()
+}
