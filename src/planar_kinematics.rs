@@ -292,16 +292,22 @@ impl<const N: usize> PlanarKinematics<N> {
         // Prefix sums over the bodies already passed (module doc).
         let mut s1 = ch.base_moment;
         let mut j_a = ch.base_zz_origin;
+        // The relative turns first: they depend on q alone, and the chain
+        // below then runs without calls in between.
+        let mut turns = [Vec2::x(); N];
+        for (t, (link, &qk)) in turns.iter_mut().zip(ch.links.iter().zip(q.iter())) {
+            let (sn, cs) = libm::sincos(link.angle_offset + link.axis_sign * qk);
+            *t = Vec2::new(cs, sn);
+        }
         let steps = self
             .inboard_momentum
             .data
             .0
             .iter_mut()
             .zip(self.axis_sign.iter_mut());
-        for ((col, s_out), (link, &qk)) in steps.zip(ch.links.iter().zip(q.iter())) {
+        for ((col, s_out), (link, t)) in steps.zip(ch.links.iter().zip(turns.iter())) {
             o += turn(&u, &link.origin);
-            let (sn, cs) = libm::sincos(link.angle_offset + link.axis_sign * qk);
-            u = turn(&u, &Vec2::new(cs, sn));
+            u = turn(&u, t);
             let rho = o + turn(&u, &link.com);
             // Column j from the bodies before joint j, then link j joins them.
             let s = link.axis_sign;
