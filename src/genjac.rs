@@ -835,20 +835,16 @@ impl<const N: usize> PlanarEvaluation<N> {
             return Ok(());
         };
         if self.inboard {
-            // det J*p = det P^ with P^ = diag(1/M, 1/M, 1/D_zz) P, so
-            // S_planar = D_zz det P^ = det P / M² (crate::planar_kinematics);
-            // the rows scaled to the magnitudes of J*p's keep the products
-            // of the inverse in range. The solves use P^'s inverse.
-            let pm = &k.inboard_momentum;
-            let inv_m = 1.0 / k.total_mass;
-            let row_scale = [inv_m, inv_m, inv_d];
-            let p_hat = Mat3::from_fn(|r, c| {
-                pm.get((r, c)).copied().unwrap_or(0.0) * row_scale.get(r).copied().unwrap_or(0.0)
-            });
-            self.jstar_inv = linalg::Inv3::new(&p_hat);
-            let det_jstar = self.jstar_inv.det();
+            // S_planar = det P / M² = M det P~ with P~ = P / M, the
+            // inboard momenta per system mass (crate::planar_kinematics),
+            // whose magnitudes (m, m²) keep the products of the inverse in
+            // range. The solves use P~'s inverse.
+            self.jstar_inv =
+                linalg::Inv3::new(&linalg::leading_in_identity(&k.inboard_per_mass, 3));
+            let s = k.total_mass * self.jstar_inv.det();
+            let det_jstar = s * inv_d;
             let meas = Measures {
-                s: d_zz * det_jstar,
+                s,
                 det_jstar,
                 det_d: d_zz,
             };
@@ -1002,12 +998,12 @@ impl<const N: usize> PlanarEvaluation<N> {
     }
     /// Joint rates `x` of the base-frame system `[D_zz, Dq_z; J11p, J12p]
     /// [w0; x] = [h_z; v]` for the pose twist `v` (m/s, rad/s) and momentum
-    /// `h_z` (N m s; 0 gives `J*p x = v`), through the inboard momentum
-    /// matrix (three joints, pose task): the same row operations as for
-    /// `S_planar` ([`crate::planar_kinematics`]), scaled as `P^`, give
+    /// `h_z` (N m s; 0 gives `J*p x = v`), through the inboard momenta
+    /// (three joints, pose task): the row operations that reduce
+    /// `S_planar` ([`crate::planar_kinematics`]), divided by `M`, give
     ///
     /// ```text
-    /// P^ x = [ v_xy - perp(p_E) v_z ;  v_z + (M perp(c) · (first two) - h_z) / D_zz ]
+    /// (P / M) x = [ v_xy - perp(p_E) v_z ;  (D_zz v_z - h_z) / M + perp(c) · (first two) ]
     /// ```
     ///
     /// `None` when the evaluation does not go through `P`, at a singularity
@@ -1019,7 +1015,7 @@ impl<const N: usize> PlanarEvaluation<N> {
         let [vx, vy, vz] = *v;
         let k = &self.kin;
         let (rx, ry) = (vx + k.p_e.y * vz, vy - k.p_e.x * vz);
-        let rz = vz + (k.total_mass * (k.com.x * ry - k.com.y * rx) - h_z) / k.d_zz;
+        let rz = (k.d_zz * vz - h_z) / k.total_mass + k.com.x * ry - k.com.y * rx;
         let x = self.jstar_inv.solve(&[rx, ry, rz])?;
         Some(core::array::from_fn(|i| x.get(i).copied().unwrap_or(0.0)))
     }

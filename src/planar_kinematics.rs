@@ -71,6 +71,12 @@
 //! J*p_j = [ P_j,xy / M - perp(p_E) y_j ; -y_j ],   y_j = (perp(c) · P_j,xy - P_j,z) / D_zz
 //! ```
 //!
+//! The pass runs on the sums per system mass (mass fractions `m_k / M`,
+//! `I_k,zz / M`): it yields `c = s1 / M` directly and stores `P / M`
+//! ([`PlanarKinematics::inboard_per_mass`], m and m²), whose entries
+//! stay within the f64 range for every model the range checks admit,
+//! where the products of `P`'s own determinant could overflow.
+//!
 //! (docs/model.md §7; `tests/planar_inboard.rs` checks `P` body by body
 //! and `S` against the 4 x 4 determinant of the spatial route). The last
 //! link's inertia and the last joint angle never enter `P`: `S_planar`
@@ -158,12 +164,13 @@ struct ChainLink {
     origin: Vec2,
     /// `c'_k` (m).
     com: Vec2,
-    /// `m_k` (kg).
-    mass: f64,
-    /// `I_k,zz` (kg m²).
-    inertia_zz: f64,
-    /// `m^A_k`, the mass of the base and the links before this joint (kg).
-    inboard_mass: f64,
+    /// `m_k / M` (1).
+    mass_fraction: f64,
+    /// `I_k,zz / M` (m²).
+    inertia_zz_per_mass: f64,
+    /// `m^A_k / M`, the mass fraction of the base and the links before
+    /// this joint (1).
+    inboard_fraction: f64,
 }
 
 /// Everything of a planar model that [`PlanarKinematics::update`] needs
@@ -172,14 +179,13 @@ struct ChainLink {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlanarChain<const N: usize> {
     links: [ChainLink; N],
-    /// `m_0 rho_0`, the base's first moment (kg m).
+    /// `m_0 rho_0 / M`, the base's first moment per system mass (m).
     base_moment: Vec2,
-    /// `I_0,zz + m_0 |rho_0|²`, the base's inertia about its origin (kg m²).
+    /// `(I_0,zz + m_0 |rho_0|²) / M`, the base's inertia about its origin
+    /// per system mass (m²).
     base_zz_origin: f64,
     /// `M` (kg).
     total_mass: f64,
-    /// `1 / M` (1/kg).
-    inv_total_mass: f64,
     /// `p'_ee` (m).
     ee_point: Vec2,
     /// `(R_ee,xx, σ_N R_ee,yx)`: the end-effector frame's first column
@@ -200,9 +206,9 @@ impl<const N: usize> PlanarChain<N> {
             angle_offset: 0.0,
             origin: Vec2::zeros(),
             com: Vec2::zeros(),
-            mass: 0.0,
-            inertia_zz: 0.0,
-            inboard_mass: 0.0,
+            mass_fraction: 0.0,
+            inertia_zz_per_mass: 0.0,
+            inboard_fraction: 0.0,
         }; N];
         for (out, (j, link)) in links
             .iter_mut()
@@ -216,9 +222,9 @@ impl<const N: usize> PlanarChain<N> {
                 angle_offset: sigma * libm::atan2(v.y, v.x),
                 origin: flipped(&xy(j.origin()), sigma),
                 com: flipped(&xy(link.com()), sigma_k),
-                mass: link.mass(),
-                inertia_zz: link.inertia().m33,
-                inboard_mass: inboard,
+                mass_fraction: link.mass() / m_total,
+                inertia_zz_per_mass: link.inertia().m33 / m_total,
+                inboard_fraction: inboard / m_total,
             };
             inboard += link.mass();
             sigma = sigma_k;
@@ -226,10 +232,9 @@ impl<const N: usize> PlanarChain<N> {
         let rho0 = xy(base.com());
         PlanarChain {
             links,
-            base_moment: rho0 * base.mass(),
-            base_zz_origin: base.inertia().m33 + base.mass() * rho0.norm_squared(),
+            base_moment: rho0 * (base.mass() / m_total),
+            base_zz_origin: (base.inertia().m33 + base.mass() * rho0.norm_squared()) / m_total,
             total_mass: m_total,
-            inv_total_mass: 1.0 / m_total,
             ee_point: flipped(&xy(model.ee().point()), sigma),
             ee_column: flipped(&first_column_xy(model.ee().rot()), sigma),
         }
@@ -252,11 +257,11 @@ pub struct PlanarKinematics<const N: usize> {
     pub dq_z: SMatrix<f64, 1, N>,
     /// `d p_E / d q` (m/rad), one in-plane column per joint.
     pub dpe_dq: [Vec2; N],
-    /// `P`: column j the momentum `[linear x, linear y, angular z about the
-    /// base origin]` (kg m, kg m² per rad) of the inboard subsystem
-    /// turning at unit rate about joint j (module doc); `S_planar = det P
-    /// / M²` for three joints.
-    pub inboard_momentum: SMatrix<f64, 3, N>,
+    /// `P / M`: column j the momentum `[linear x, linear y, angular z
+    /// about the base origin]` of the inboard subsystem turning at unit
+    /// rate about joint j (module doc), divided by the system mass (m, m²
+    /// per rad); `S_planar = M det(P / M)` for three joints.
+    pub inboard_per_mass: SMatrix<f64, 3, N>,
     /// The system CM from the base origin, base coordinates (m).
     pub com: Vec2,
     /// `M`, the system mass (kg).
@@ -272,7 +277,7 @@ impl<const N: usize> Default for PlanarKinematics<N> {
             d_zz: 0.0,
             dq_z: SMatrix::zeros(),
             dpe_dq: [Vec2::zeros(); N],
-            inboard_momentum: SMatrix::zeros(),
+            inboard_per_mass: SMatrix::zeros(),
             com: Vec2::zeros(),
             total_mass: 0.0,
         }
@@ -300,7 +305,7 @@ impl<const N: usize> PlanarKinematics<N> {
             *t = Vec2::new(cs, sn);
         }
         let steps = self
-            .inboard_momentum
+            .inboard_per_mass
             .data
             .0
             .iter_mut()
@@ -311,21 +316,22 @@ impl<const N: usize> PlanarKinematics<N> {
             let rho = o + turn(&u, &link.com);
             // Column j from the bodies before joint j, then link j joins them.
             let s = link.axis_sign;
-            let w = (s1 - o * link.inboard_mass) * s;
+            let w = (s1 - o * link.inboard_fraction) * s;
             *col = [-w.y, w.x, s * (j_a - s1.dot(&o))];
             *s_out = s;
-            s1 += rho * link.mass;
-            j_a += link.inertia_zz + link.mass * rho.norm_squared();
+            s1 += rho * link.mass_fraction;
+            j_a += link.inertia_zz_per_mass + link.mass_fraction * rho.norm_squared();
         }
-        let inv_m = ch.inv_total_mass;
-        let c = s1 * inv_m;
+        // Per system mass, the first moment is the CM itself.
+        let m_total = ch.total_mass;
+        let c = s1;
         let p_e = o + turn(&u, &ch.ee_point) - c;
-        let d_zz = j_a - s1.dot(&c);
+        let d_zz = m_total * (j_a - c.norm_squared());
         self.p_e = p_e;
         self.u_e = turn(&u, &ch.ee_column);
         self.d_zz = d_zz;
         self.com = c;
-        self.total_mass = ch.total_mass;
+        self.total_mass = m_total;
         let perp_c = perp(&c);
         let perp_pe = perp(&p_e);
         let columns = self
@@ -334,7 +340,7 @@ impl<const N: usize> PlanarKinematics<N> {
             .iter_mut()
             .zip(self.dpe_dq.iter_mut());
         let sources = self
-            .inboard_momentum
+            .inboard_per_mass
             .data
             .0
             .iter()
@@ -342,8 +348,8 @@ impl<const N: usize> PlanarKinematics<N> {
         for ((dq, dpe), (col, &s)) in columns.zip(sources) {
             let [lx, ly, hz] = *col;
             let lin = Vec2::new(lx, ly);
-            *dq = s * d_zz - hz + perp_c.dot(&lin);
-            *dpe = perp_pe * s + lin * inv_m;
+            *dq = s * d_zz + m_total * (perp_c.dot(&lin) - hz);
+            *dpe = perp_pe * s + lin;
         }
     }
 }

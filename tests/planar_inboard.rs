@@ -121,7 +121,7 @@ fn check_config(p: &PlanarModel<3>, q: &[f64; 3], r: &mut Rng, w: &mut Worst) {
     let sp = e.spatial(p).unwrap();
 
     // P, body by body.
-    let pm = &e.kinematics().inboard_momentum;
+    let pm = e.kinematics().inboard_per_mass * e.kinematics().total_mass;
     let cols: Vec<Vector3<f64>> = (0..3).map(|j| inboard_body_by_body(p, &sp, j)).collect();
     for row in 0..3 {
         let scale = cols.iter().fold(0.0f64, |m, c| m.max(c[row].abs()));
@@ -253,8 +253,7 @@ fn s_ignores_the_last_joint_angle() {
         let s = e.measures().s;
         let mut e2 = PlanarEvaluation::new();
         e2.update(&p, &[q[0], q[1], q[2] + 1.3]).unwrap();
-        let scale =
-            e.kinematics().inboard_momentum.amax().powi(3) / e.kinematics().total_mass.powi(2);
+        let scale = e.kinematics().inboard_per_mass.amax().powi(3) * e.kinematics().total_mass;
         assert!((e2.measures().s - s).abs() <= 1e-13 * scale);
         assert_ne!(e.d_zz(), e2.d_zz());
     }
