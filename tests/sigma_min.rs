@@ -11,15 +11,15 @@
 //! ROUND sigma_max`.
 
 mod core_common;
+mod sigma_common;
 
 use core_common::{random_robot, Draw};
 use dsguard::linalg::{self, sigma_min_certified, Lu, SIGMA_REL_TOL};
 use dsguard::{robots, Evaluation};
-use nalgebra::{SMatrix, SVector};
+use nalgebra::SVector;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-type M6 = SMatrix<f64, 6, 6>;
+use sigma_common::{uniform as uniform_matrix, with_singular_values, M6};
 
 /// Rounding allowance, relative to the largest singular value (the
 /// substitutions' backward error, with a margin).
@@ -29,17 +29,6 @@ const ROUND: f64 = 1e-13;
 fn svd_min_max(a: &M6) -> (f64, f64) {
     let sv = a.svd(false, false).singular_values;
     (sv.min(), sv.max())
-}
-
-/// A random orthogonal matrix (Q of the QR of a Gaussian-like matrix).
-fn orthogonal(rng: &mut ChaCha8Rng) -> M6 {
-    let g = M6::from_fn(|_, _| rng.random_range(-1.0..1.0));
-    g.qr().q()
-}
-
-/// `U diag(sv) V^T` with random orthogonal `U`, `V`.
-fn with_singular_values(rng: &mut ChaCha8Rng, sv: [f64; 6]) -> M6 {
-    orthogonal(rng) * M6::from_diagonal(&SVector::from(sv)) * orthogonal(rng).transpose()
 }
 
 /// Tally of a family: how many certified, the worst relative deviation
@@ -94,7 +83,7 @@ fn random_and_near_singular_matrices_within_the_bound() {
     let mut uniform = Tally::default();
     let mut rank_loss = Tally::default();
     for _ in 0..4000 {
-        let mut a = M6::from_fn(|_, _| rng.random_range(-1.0..1.0));
+        let mut a = uniform_matrix(&mut rng);
         uniform.check(&a, "uniform");
         // Towards a rank loss: row 0 a combination of two others plus t
         // times a fresh random row.
@@ -140,7 +129,7 @@ fn clustered_and_graded_matrices_within_the_bound() {
         let sv = [1.0, 0.9, 0.7, s4, s5, s6];
         clustered.check(&with_singular_values(&mut rng, sv), "clustered");
         // Graded: rows and columns scaled by powers of ten up to 1e4.
-        let a = M6::from_fn(|_, _| rng.random_range(-1.0..1.0));
+        let a = uniform_matrix(&mut rng);
         let dr = SVector::<f64, 6>::from_fn(|_, _| 10f64.powf(rng.random_range(-2.0..2.0)));
         let dc = SVector::<f64, 6>::from_fn(|_, _| 10f64.powf(rng.random_range(-2.0..2.0)));
         let g = M6::from_diagonal(&dr) * a * M6::from_diagonal(&dc);
@@ -231,7 +220,7 @@ fn invariant_krylov_spaces_and_the_fallback() {
     assert_eq!(sigma_min_certified(&Lu::new(&a)), None);
     // Scale invariance over 300 orders of magnitude.
     let mut rng = ChaCha8Rng::seed_from_u64(23);
-    let a = M6::from_fn(|_, _| rng.random_range(-1.0..1.0));
+    let a = uniform_matrix(&mut rng);
     let s1 = sigma_min_certified(&Lu::new(&a)).unwrap();
     for k in [-150, -60, 60, 150] {
         let sk = sigma_min_certified(&Lu::new(&(a * 10f64.powi(k)))).unwrap();
@@ -280,59 +269,4 @@ fn invariant_krylov_spaces_and_the_fallback() {
         s <= 1e-13 * top && (s - exact).abs() <= 1e-14 * top,
         "{s:e} vs {exact:e}"
     );
-}
-
-/// The benchmark's body, not inlined, so that `callgrind --toggle-collect`
-/// counts exactly its calls.
-#[inline(never)]
-fn sigma_body(e: &Evaluation<6>) -> f64 {
-    e.sigma_min().unwrap_or(-1.0)
-}
-
-/// 10^4 calls of `sigma_min` at the benchmark's configuration, for
-/// instruction counts: `valgrind --tool=callgrind
-/// --toggle-collect='*sigma_body*' <test binary> --ignored callgrind_loop`.
-#[test]
-#[ignore = "instruction-count driver, run under callgrind"]
-fn callgrind_loop() {
-    let m = robots::spatial6().unwrap();
-    let q = [0.3, -0.7, 1.1, 0.4, -0.9, 0.6];
-    let mut e = Evaluation::<6>::new();
-    e.update(&m, &q).unwrap();
-    let mut acc = 0.0;
-    for _ in 0..10_000 {
-        acc += sigma_body(std::hint::black_box(&e));
-    }
-    println!("sum {acc:e}");
-    assert!(acc > 0.0);
-}
-
-/// `sigma_min` at 2000 random configurations of the example arm (the
-/// evaluations made beforehand), for the average instruction count under
-/// callgrind (as [`callgrind_loop`]) and the share of fallbacks.
-#[test]
-#[ignore = "instruction-count driver, run under callgrind"]
-fn callgrind_random() {
-    let m = robots::spatial6().unwrap();
-    let mut rng = ChaCha8Rng::seed_from_u64(24);
-    let evals: Vec<Evaluation<6>> = (0..2000)
-        .filter_map(|_| {
-            let q: [f64; 6] = core::array::from_fn(|_| rng.random_range(-3.2..3.2));
-            let mut e = Evaluation::<6>::new();
-            e.update(&m, &q).ok().map(|()| e)
-        })
-        .collect();
-    let fallbacks = evals
-        .iter()
-        .filter(|e| sigma_min_certified(e.jstar_lu()).is_none())
-        .count();
-    let mut acc = 0.0;
-    for e in &evals {
-        acc += sigma_body(std::hint::black_box(e));
-    }
-    println!(
-        "{} evaluations, {fallbacks} fallbacks, sum {acc:e}",
-        evals.len()
-    );
-    assert!(acc > 0.0);
 }
