@@ -701,34 +701,37 @@ pub fn sigma_min_certified<const M: usize>(lu: &Lu<M>) -> Option<f64> {
 }
 
 /// Route 1 of [`sigma_min_certified`], from `X` (`A^-1 = X P`): the
-/// normalised `B = X^T X` squared [`SIGMA_SQUARINGS`] times (`C = B^p /
-/// norm`, `p = 2^SIGMA_SQUARINGS`, `tr C = 1`, each squaring renormalised),
-/// at most [`SIGMA_POWER_STEPS`] power steps on `C` from its column with
-/// the largest diagonal entry, each checking the Kato–Temple bound: with
-/// `x` unit, `rho = x^T C x`, `eps = |C x - rho x|` and `a = tr C - rho`
-/// (a bound of every eigenvalue but the largest, `C` being positive
+/// normalised `B = X X^T / tr(X X^T)` (it has the eigenvalues of `X^T X`
+/// divided by the same trace) squared [`SIGMA_SQUARINGS`] times without
+/// renormalising (`C = B^p`, `p = 2^SIGMA_SQUARINGS`: `tr B = 1`, so every
+/// entry stays at most 1 and the largest eigenvalue at least `M^-p`),
+/// then at most [`SIGMA_POWER_STEPS`] power steps on `C` from its column
+/// with the largest diagonal entry, each checking the Kato–Temple bound:
+/// with `x` unit, `rho = x^T C x`, `eps = |C x - rho x|` and `a = tr C -
+/// rho` (a bound of every eigenvalue but the largest, `C` being positive
 /// semi-definite), `rho > a` gives `rho <= lambda_1(C) <= rho + eps² /
-/// (rho - a)`. The upper end mapped back to `mu_1` gives the returned
-/// `mu_1_hi^(-1/2)`. `None` without a gap (`rho <= a`) or when the bound
-/// is not tight within the steps.
+/// (rho - a)`. The upper end `hi` gives `mu_1 <= t0 hi^(1/p)` and the
+/// returned `(t0 hi^(1/p))^(-1/2)`. `None` without a gap (`rho <= a`) or
+/// when the bound is not tight within the steps. Each product of a
+/// symmetric matrix computes its upper triangle only (`M (M + 1) / 2` dot
+/// products of rows) and mirrors it.
 fn sigma_min_power<const M: usize>(x: &[[f64; M]; M]) -> Option<f64> {
-    let b = gram(x);
-    let t0 = trace(&b);
+    let t0: f64 = x.iter().map(|r| dot(r, r)).sum();
     if !(t0.is_finite() && t0 > 0.0) {
         return None;
     }
-    let mut c = scaled(&b, 1.0 / t0);
-    let mut scales = [1.0; SIGMA_SQUARINGS];
-    for t in scales.iter_mut() {
-        // C is symmetric: C C = C^T C.
-        let c2 = gram(&c);
-        *t = trace(&c2);
-        if !(t.is_finite() && *t > 0.0) {
-            return None;
-        }
-        c = scaled(&c2, 1.0 / *t);
+    let mut c = [[0.0; M]; M];
+    let mut spare = [[0.0; M]; M];
+    sym_gram_rows(x, 1.0 / t0, &mut c);
+    for _ in 0..SIGMA_SQUARINGS {
+        // C is symmetric: C C = C C^T.
+        sym_gram_rows(&c, 1.0, &mut spare);
+        core::mem::swap(&mut c, &mut spare);
     }
     let tr_c = trace(&c);
+    if !(tr_c.is_finite() && tr_c > 0.0) {
+        return None;
+    }
     // Start from the row (= column) with the largest diagonal entry.
     let mut v = [0.0; M];
     let mut best = f64::NEG_INFINITY;
@@ -744,11 +747,11 @@ fn sigma_min_power<const M: usize>(x: &[[f64; M]; M]) -> Option<f64> {
     // w / (2p) in sigma.
     let tol_c = 2.0 * p * SIGMA_REL_TOL;
     for _ in 0..SIGMA_POWER_STEPS {
-        let n = norm(&v);
-        if !(n.is_finite() && n > 0.0) {
+        let n2 = dot(&v, &v);
+        if !(n2.is_finite() && n2 > 0.0) {
             return None;
         }
-        let inv_n = 1.0 / n;
+        let inv_n = 1.0 / libm::sqrt(n2);
         for vi in v.iter_mut() {
             *vi *= inv_n;
         }
@@ -763,9 +766,9 @@ fn sigma_min_power<const M: usize>(x: &[[f64; M]; M]) -> Option<f64> {
         if rho > a {
             let hi = rho + eps2 / (rho - a);
             if hi <= rho * (1.0 + tol_c) {
-                // Undo the normalisations: lambda(c_k) = sqrt(t_(k+1) lambda(c_(k+1))).
-                let mu = t0 * scales.iter().rev().fold(hi, |l, t| libm::sqrt(t * l));
-                let sigma = 1.0 / libm::sqrt(mu);
+                // lambda_1(B) = lambda_1(C)^(1/p), by p-th roots as square roots.
+                let lambda_b = (0..SIGMA_SQUARINGS).fold(hi, |l, _| libm::sqrt(l));
+                let sigma = 1.0 / libm::sqrt(t0 * lambda_b);
                 return sigma.is_finite().then_some(sigma);
             }
         }
@@ -774,18 +777,24 @@ fn sigma_min_power<const M: usize>(x: &[[f64; M]; M]) -> Option<f64> {
     None
 }
 
-/// `X^T X` of a square matrix held by rows (a sum of the rows' outer
-/// products).
-fn gram<const M: usize>(x: &[[f64; M]; M]) -> [[f64; M]; M] {
-    let mut g = [[0.0; M]; M];
-    for row in x.iter() {
-        for (gi, ri) in g.iter_mut().zip(row.iter()) {
-            for (g_ij, rj) in gi.iter_mut().zip(row.iter()) {
-                *g_ij += ri * rj;
+/// `out = s a a^T` for a square matrix `a` held by rows: the dot products
+/// of the rows for the upper triangle, mirrored below the diagonal.
+#[inline(always)]
+fn sym_gram_rows<const M: usize>(a: &[[f64; M]; M], s: f64, out: &mut [[f64; M]; M]) {
+    for i in 0..M {
+        for j in i..M {
+            let (Some(ri), Some(rj)) = (a.get(i), a.get(j)) else {
+                continue;
+            };
+            let v = dot(ri, rj) * s;
+            if let Some(o) = out.get_mut(i).and_then(|r| r.get_mut(j)) {
+                *o = v;
+            }
+            if let Some(o) = out.get_mut(j).and_then(|r| r.get_mut(i)) {
+                *o = v;
             }
         }
     }
-    g
 }
 
 /// The trace of a square matrix held by rows.
@@ -794,11 +803,6 @@ fn trace<const M: usize>(a: &[[f64; M]; M]) -> f64 {
         .enumerate()
         .map(|(i, row)| row.get(i).copied().unwrap_or(0.0))
         .sum()
-}
-
-/// `s a` for a square matrix held by rows.
-fn scaled<const M: usize>(a: &[[f64; M]; M], s: f64) -> [[f64; M]; M] {
-    a.map(|row| row.map(|v| v * s))
 }
 
 /// `B = X_s^T X_s` with `X_s = s U^-1 L^-1` (`A^-1 = X P`, so `B` has
