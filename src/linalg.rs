@@ -306,10 +306,12 @@ impl<const M: usize> Lu<M> {
                 *v = 1.0;
             }
         }
-        // Forward: row r -= L_rk row k (unit diagonal).
+        // Forward: row r -= L_rk row k (unit diagonal). Row k of L^-1 is
+        // zero right of column k, so only columns ..=k change.
         let mut rest: &mut [[f64; M]] = &mut x;
         let mut k = 0;
         while let Some((head, tail)) = rest.split_first_mut() {
+            let head = head.get(..=k).unwrap_or(&[]);
             for (xr, lr) in tail.iter_mut().zip(self.rows.iter().skip(k + 1)) {
                 let l = lr.get(k).copied().unwrap_or(0.0);
                 for (a, h) in xr.iter_mut().zip(head.iter()) {
