@@ -757,7 +757,13 @@ fn sigma_min_power<const M: usize>(x: &[[f64; M]; M]) -> Option<f64> {
         for vi in v.iter_mut() {
             *vi *= inv_n;
         }
-        let y: [f64; M] = core::array::from_fn(|i| c.get(i).map_or(0.0, |row| dot(row, &v)));
+        // C v = Σ_k v_k C_k (C symmetric: its rows are its columns).
+        let mut y = [0.0; M];
+        for (vk, row) in v.iter().zip(c.iter()) {
+            for (yi, cki) in y.iter_mut().zip(row.iter()) {
+                *yi += vk * cki;
+            }
+        }
         let rho = dot(&v, &y);
         let eps2: f64 = y
             .iter()
