@@ -702,6 +702,32 @@ pub fn sigma_min_certified<const M: usize>(lu: &Lu<M>) -> Option<f64> {
     (sigma.is_finite() && sigma > 0.0).then_some(sigma)
 }
 
+/// Which route of [`sigma_min_certified`] certified its value.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SigmaRoute {
+    /// Powers of the inverse Gram matrix and a Kato–Temple bound.
+    Power,
+    /// Lanczos on the inverse Gram matrix and Laguerre steps.
+    Lanczos,
+}
+
+/// [`sigma_min_certified`] and the route that certified its value, for
+/// tests and for counting how often each is taken (the power route is run
+/// a second time to tell; both are deterministic).
+pub fn sigma_min_route<const M: usize>(lu: &Lu<M>) -> Option<(f64, SigmaRoute)> {
+    let sigma = sigma_min_certified(lu)?;
+    let power = lu
+        .inverse_unpermuted()
+        .and_then(|x| sigma_min_power(&x))
+        .is_some();
+    let route = if power {
+        SigmaRoute::Power
+    } else {
+        SigmaRoute::Lanczos
+    };
+    Some((sigma, route))
+}
+
 /// Route 1 of [`sigma_min_certified`], from `X` (`A^-1 = X P`): the
 /// normalised `B = X X^T / tr(X X^T)` (it has the eigenvalues of `X^T X`
 /// divided by the same trace) squared [`SIGMA_SQUARINGS`] times without
