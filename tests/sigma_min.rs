@@ -14,7 +14,7 @@ mod core_common;
 mod sigma_common;
 
 use core_common::{random_robot, Draw};
-use dsguard::linalg::{self, sigma_min_certified, Lu, SIGMA_REL_TOL};
+use dsguard::linalg::{self, sigma_min_certified, sigma_min_route, Lu, SigmaRoute, SIGMA_REL_TOL};
 use dsguard::{robots, Evaluation};
 use nalgebra::SVector;
 use rand::{Rng, SeedableRng};
@@ -37,6 +37,8 @@ fn svd_min_max(a: &M6) -> (f64, f64) {
 struct Tally {
     cases: usize,
     certified: usize,
+    /// Certified by the Lanczos route (the rest by the power route).
+    lanczos: usize,
     worst_rel: f64,
 }
 
@@ -45,10 +47,16 @@ impl Tally {
     fn check(&mut self, a: &M6, what: &str) {
         self.cases += 1;
         let (exact, top) = svd_min_max(a);
-        let Some(s) = sigma_min_certified(&Lu::new(a)) else {
+        let lu = Lu::new(a);
+        let Some((s, route)) = sigma_min_route(&lu) else {
+            assert_eq!(sigma_min_certified(&lu), None, "{what}");
             return;
         };
+        assert_eq!(sigma_min_certified(&lu), Some(s), "{what}");
         self.certified += 1;
+        if route == SigmaRoute::Lanczos {
+            self.lanczos += 1;
+        }
         let round = ROUND * top;
         assert!(
             s <= exact + round,
@@ -71,8 +79,12 @@ impl Tally {
 
     fn report(&self, what: &str) {
         println!(
-            "{what}: {} of {} certified, worst relative deviation {:.2e}",
-            self.certified, self.cases, self.worst_rel
+            "{what}: {} of {} certified ({} by the power route, {} by Lanczos), worst relative deviation {:.2e}",
+            self.certified,
+            self.cases,
+            self.certified - self.lanczos,
+            self.lanczos,
+            self.worst_rel
         );
     }
 }
@@ -143,6 +155,13 @@ fn clustered_and_graded_matrices_within_the_bound() {
         clustered.certified
     );
     assert_eq!(graded.certified, graded.cases);
+    // Without a gap the power route has no certificate: the exactly equal
+    // pairs (a quarter of the cases) at least go to Lanczos.
+    assert!(
+        clustered.lanczos * 4 >= clustered.cases,
+        "{}",
+        clustered.lanczos
+    );
     assert!(clustered.worst_rel <= SIGMA_REL_TOL && graded.worst_rel <= SIGMA_REL_TOL);
 }
 
@@ -191,6 +210,37 @@ fn check_evaluation(e: &Evaluation<6>) {
     let (exact, top) = svd_min_max(e.jstar_base());
     let s = e.sigma_min().unwrap();
     assert!(s <= exact + ROUND * top && s >= exact * (1.0 - SIGMA_REL_TOL) - ROUND * top);
+}
+
+#[test]
+fn each_route_is_reached_and_within_the_bound() {
+    let mut rng = ChaCha8Rng::seed_from_u64(28);
+    let cases: [([f64; 6], SigmaRoute); 4] = [
+        // A clear gap: the power route certifies.
+        ([1.0, 0.9, 0.8, 0.7, 0.6, 0.1], SigmaRoute::Power),
+        ([3.0, 1.0, 1.0, 0.5, 0.2, 1e-6], SigmaRoute::Power),
+        // Equal smallest singular values: no gap for Kato–Temple.
+        ([1.0, 0.9, 0.8, 0.7, 0.1, 0.1], SigmaRoute::Lanczos),
+        ([1.0, 0.5, 1e-3, 1e-3, 1e-3, 1e-3], SigmaRoute::Lanczos),
+    ];
+    for (sv, expected) in cases {
+        for _ in 0..50 {
+            let a = with_singular_values(&mut rng, sv);
+            let (exact, top) = svd_min_max(&a);
+            let (s, route) = sigma_min_route(&Lu::new(&a)).expect("certified");
+            assert_eq!(route, expected, "{sv:?}");
+            assert!(
+                s <= exact + ROUND * top && s >= exact * (1.0 - SIGMA_REL_TOL) - ROUND * top,
+                "{sv:?}: {s:e} vs {exact:e}"
+            );
+        }
+    }
+    // Singular and non-finite: neither route.
+    let mut a = M6::identity();
+    a[(2, 2)] = 0.0;
+    assert_eq!(sigma_min_route(&Lu::new(&a)), None);
+    a[(2, 2)] = f64::INFINITY;
+    assert_eq!(sigma_min_route(&Lu::new(&a)), None);
 }
 
 #[test]
