@@ -40,6 +40,8 @@ struct Tally {
     /// Certified by the Lanczos route (the rest by the power route).
     lanczos: usize,
     worst_rel: f64,
+    /// The worst relative deviation of the power route's values alone.
+    worst_power: f64,
 }
 
 impl Tally {
@@ -73,18 +75,23 @@ impl Tally {
             "{what}: {s:e} vs Jacobi {jac:e}"
         );
         if exact > 1e-4 * top {
-            self.worst_rel = self.worst_rel.max((exact - s).abs() / exact);
+            let rel = (exact - s).abs() / exact;
+            self.worst_rel = self.worst_rel.max(rel);
+            if route == SigmaRoute::Power {
+                self.worst_power = self.worst_power.max(rel);
+            }
         }
     }
 
     fn report(&self, what: &str) {
         println!(
-            "{what}: {} of {} certified ({} by the power route, {} by Lanczos), worst relative deviation {:.2e}",
+            "{what}: {} of {} certified ({} by the power route, {} by Lanczos), worst relative deviation {:.2e} (power route {:.2e})",
             self.certified,
             self.cases,
             self.certified - self.lanczos,
             self.lanczos,
-            self.worst_rel
+            self.worst_rel,
+            self.worst_power
         );
     }
 }
