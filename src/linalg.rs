@@ -740,9 +740,9 @@ pub fn sigma_min_route<const M: usize>(lu: &Lu<M>) -> Option<(f64, SigmaRoute)> 
 /// semi-definite), `rho > a` gives `rho <= lambda_1(C) <= rho + eps² /
 /// (rho - a)`. The upper end `hi` gives `mu_1 <= t0 hi^(1/p)` and the
 /// returned `(t0 hi^(1/p))^(-1/2)`. `None` without a gap (`rho <= a`) or
-/// when the bound is not tight within the steps. Each product of a
-/// symmetric matrix computes its upper triangle only (`M (M + 1) / 2` dot
-/// products of rows) and mirrors it.
+/// when the bound is not tight within the steps. Every product (`X X^T`,
+/// then `C C`) is symmetric: its upper triangle is computed (`M (M + 1) /
+/// 2` dot products of rows) and mirrored.
 fn sigma_min_power<const M: usize>(x: &[[f64; M]; M]) -> Option<f64> {
     let t0: f64 = x.iter().map(|r| dot(r, r)).sum();
     if !(t0.is_finite() && t0 > 0.0) {
