@@ -21,13 +21,14 @@
 //! * `ill_conditioned`: 2000 matrices with a random spectrum and condition
 //!   number 1e4 to 1e10.
 //! * `clustered`: 500 matrices whose two smallest singular values are
-//!   within a relative 1e-6 (the power route has no gap to certify).
+//!   within a relative 1e-6 (mostly beyond the power route's reach: the
+//!   test prints how many the Lanczos route certified).
 
 mod sigma_common;
 
 use std::hint::black_box;
 
-use dsguard::linalg::{sigma_min_certified, Lu};
+use dsguard::linalg::{sigma_min_certified, sigma_min_route, Lu, SigmaRoute};
 use dsguard::{robots, Evaluation};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -117,4 +118,13 @@ fn clustered() {
         with_singular_values(&mut rng, [1.0, 0.8, 0.6, 0.4, s5, s6])
     }));
     assert_eq!(run("clustered", &all), all.len());
+    // Outside the measured bodies: how many the Lanczos route certified
+    // (the power route certifies a pair whose gap still dominates the
+    // other eigenvalues of C once its power steps have converged).
+    let lanczos = all
+        .iter()
+        .filter(|lu| matches!(sigma_min_route(lu), Some((_, SigmaRoute::Lanczos))))
+        .count();
+    println!("clustered: {lanczos} by the Lanczos route");
+    assert!(lanczos > 0);
 }
