@@ -306,10 +306,12 @@ impl<const M: usize> Lu<M> {
                 *v = 1.0;
             }
         }
-        // Forward: row r -= L_rk row k (unit diagonal).
+        // Forward: row r -= L_rk row k (unit diagonal). Row k of L^-1 is
+        // zero right of column k, so only columns ..=k change.
         let mut rest: &mut [[f64; M]] = &mut x;
         let mut k = 0;
         while let Some((head, tail)) = rest.split_first_mut() {
+            let head = head.get(..=k).unwrap_or(&[]);
             for (xr, lr) in tail.iter_mut().zip(self.rows.iter().skip(k + 1)) {
                 let l = lr.get(k).copied().unwrap_or(0.0);
                 for (a, h) in xr.iter_mut().zip(head.iter()) {
@@ -700,35 +702,64 @@ pub fn sigma_min_certified<const M: usize>(lu: &Lu<M>) -> Option<f64> {
     (sigma.is_finite() && sigma > 0.0).then_some(sigma)
 }
 
+/// Which route of [`sigma_min_certified`] certified its value.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SigmaRoute {
+    /// Powers of the inverse Gram matrix and a Kato–Temple bound.
+    Power,
+    /// Lanczos on the inverse Gram matrix and Laguerre steps.
+    Lanczos,
+}
+
+/// [`sigma_min_certified`] and the route that certified its value, for
+/// tests and for counting how often each is taken (the power route is run
+/// a second time to tell; both are deterministic).
+pub fn sigma_min_route<const M: usize>(lu: &Lu<M>) -> Option<(f64, SigmaRoute)> {
+    let sigma = sigma_min_certified(lu)?;
+    let power = lu
+        .inverse_unpermuted()
+        .and_then(|x| sigma_min_power(&x))
+        .is_some();
+    let route = if power {
+        SigmaRoute::Power
+    } else {
+        SigmaRoute::Lanczos
+    };
+    Some((sigma, route))
+}
+
 /// Route 1 of [`sigma_min_certified`], from `X` (`A^-1 = X P`): the
-/// normalised `B = X^T X` squared [`SIGMA_SQUARINGS`] times (`C = B^p /
-/// norm`, `p = 2^SIGMA_SQUARINGS`, `tr C = 1`, each squaring renormalised),
-/// at most [`SIGMA_POWER_STEPS`] power steps on `C` from its column with
-/// the largest diagonal entry, each checking the Kato–Temple bound: with
-/// `x` unit, `rho = x^T C x`, `eps = |C x - rho x|` and `a = tr C - rho`
-/// (a bound of every eigenvalue but the largest, `C` being positive
+/// normalised `B = X X^T / tr(X X^T)` (it has the eigenvalues of `X^T X`
+/// divided by the same trace) squared [`SIGMA_SQUARINGS`] times without
+/// renormalising (`C = B^p`, `p = 2^SIGMA_SQUARINGS`: `tr B = 1`, so every
+/// entry stays at most 1 and the largest eigenvalue at least `M^-p`),
+/// then at most [`SIGMA_POWER_STEPS`] power steps on `C` from its column
+/// with the largest diagonal entry, each checking the Kato–Temple bound:
+/// with `x` unit, `rho = x^T C x`, `eps = |C x - rho x|` and `a = tr C -
+/// rho` (a bound of every eigenvalue but the largest, `C` being positive
 /// semi-definite), `rho > a` gives `rho <= lambda_1(C) <= rho + eps² /
-/// (rho - a)`. The upper end mapped back to `mu_1` gives the returned
-/// `mu_1_hi^(-1/2)`. `None` without a gap (`rho <= a`) or when the bound
-/// is not tight within the steps.
+/// (rho - a)`. The upper end `hi` gives `mu_1 <= t0 hi^(1/p)` and the
+/// returned `(t0 hi^(1/p))^(-1/2)`. `None` without a gap (`rho <= a`) or
+/// when the bound is not tight within the steps. Every product (`X X^T`,
+/// then `C C`) is symmetric: its upper triangle is computed (`M (M + 1) /
+/// 2` dot products of rows) and mirrored.
 fn sigma_min_power<const M: usize>(x: &[[f64; M]; M]) -> Option<f64> {
-    let b = gram(x);
-    let t0 = trace(&b);
+    let t0: f64 = x.iter().map(|r| dot(r, r)).sum();
     if !(t0.is_finite() && t0 > 0.0) {
         return None;
     }
-    let mut c = scaled(&b, 1.0 / t0);
-    let mut scales = [1.0; SIGMA_SQUARINGS];
-    for t in scales.iter_mut() {
-        // C is symmetric: C C = C^T C.
-        let c2 = gram(&c);
-        *t = trace(&c2);
-        if !(t.is_finite() && *t > 0.0) {
-            return None;
-        }
-        c = scaled(&c2, 1.0 / *t);
+    let mut c = [[0.0; M]; M];
+    let mut spare = [[0.0; M]; M];
+    sym_gram_rows(x, 1.0 / t0, &mut c);
+    for _ in 0..SIGMA_SQUARINGS {
+        // C is symmetric: C C = C C^T.
+        sym_gram_rows(&c, 1.0, &mut spare);
+        core::mem::swap(&mut c, &mut spare);
     }
     let tr_c = trace(&c);
+    if !(tr_c.is_finite() && tr_c > 0.0) {
+        return None;
+    }
     // Start from the row (= column) with the largest diagonal entry.
     let mut v = [0.0; M];
     let mut best = f64::NEG_INFINITY;
@@ -744,15 +775,21 @@ fn sigma_min_power<const M: usize>(x: &[[f64; M]; M]) -> Option<f64> {
     // w / (2p) in sigma.
     let tol_c = 2.0 * p * SIGMA_REL_TOL;
     for _ in 0..SIGMA_POWER_STEPS {
-        let n = norm(&v);
-        if !(n.is_finite() && n > 0.0) {
+        let n2 = dot(&v, &v);
+        if !(n2.is_finite() && n2 > 0.0) {
             return None;
         }
-        let inv_n = 1.0 / n;
+        let inv_n = 1.0 / libm::sqrt(n2);
         for vi in v.iter_mut() {
             *vi *= inv_n;
         }
-        let y: [f64; M] = core::array::from_fn(|i| c.get(i).map_or(0.0, |row| dot(row, &v)));
+        // C v = Σ_k v_k C_k (C symmetric: its rows are its columns).
+        let mut y = [0.0; M];
+        for (vk, row) in v.iter().zip(c.iter()) {
+            for (yi, cki) in y.iter_mut().zip(row.iter()) {
+                *yi += vk * cki;
+            }
+        }
         let rho = dot(&v, &y);
         let eps2: f64 = y
             .iter()
@@ -763,9 +800,9 @@ fn sigma_min_power<const M: usize>(x: &[[f64; M]; M]) -> Option<f64> {
         if rho > a {
             let hi = rho + eps2 / (rho - a);
             if hi <= rho * (1.0 + tol_c) {
-                // Undo the normalisations: lambda(c_k) = sqrt(t_(k+1) lambda(c_(k+1))).
-                let mu = t0 * scales.iter().rev().fold(hi, |l, t| libm::sqrt(t * l));
-                let sigma = 1.0 / libm::sqrt(mu);
+                // lambda_1(B) = lambda_1(C)^(1/p), by p-th roots as square roots.
+                let lambda_b = (0..SIGMA_SQUARINGS).fold(hi, |l, _| libm::sqrt(l));
+                let sigma = 1.0 / libm::sqrt(t0 * lambda_b);
                 return sigma.is_finite().then_some(sigma);
             }
         }
@@ -774,18 +811,24 @@ fn sigma_min_power<const M: usize>(x: &[[f64; M]; M]) -> Option<f64> {
     None
 }
 
-/// `X^T X` of a square matrix held by rows (a sum of the rows' outer
-/// products).
-fn gram<const M: usize>(x: &[[f64; M]; M]) -> [[f64; M]; M] {
-    let mut g = [[0.0; M]; M];
-    for row in x.iter() {
-        for (gi, ri) in g.iter_mut().zip(row.iter()) {
-            for (g_ij, rj) in gi.iter_mut().zip(row.iter()) {
-                *g_ij += ri * rj;
+/// `out = s a a^T` for a square matrix `a` held by rows: the dot products
+/// of the rows for the upper triangle, mirrored below the diagonal.
+#[inline(always)]
+fn sym_gram_rows<const M: usize>(a: &[[f64; M]; M], s: f64, out: &mut [[f64; M]; M]) {
+    for i in 0..M {
+        for j in i..M {
+            let (Some(ri), Some(rj)) = (a.get(i), a.get(j)) else {
+                continue;
+            };
+            let v = dot(ri, rj) * s;
+            if let Some(o) = out.get_mut(i).and_then(|r| r.get_mut(j)) {
+                *o = v;
+            }
+            if let Some(o) = out.get_mut(j).and_then(|r| r.get_mut(i)) {
+                *o = v;
             }
         }
     }
-    g
 }
 
 /// The trace of a square matrix held by rows.
@@ -794,11 +837,6 @@ fn trace<const M: usize>(a: &[[f64; M]; M]) -> f64 {
         .enumerate()
         .map(|(i, row)| row.get(i).copied().unwrap_or(0.0))
         .sum()
-}
-
-/// `s a` for a square matrix held by rows.
-fn scaled<const M: usize>(a: &[[f64; M]; M], s: f64) -> [[f64; M]; M] {
-    a.map(|row| row.map(|v| v * s))
 }
 
 /// `B = X_s^T X_s` with `X_s = s U^-1 L^-1` (`A^-1 = X P`, so `B` has
