@@ -108,8 +108,8 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             return;
         }
         self.recorder.record(*pose);
-        let dur = plan.duration();
-        let (des, ff) = plan.sample(self.t_plan);
+        let dur = self.reference.duration();
+        let (des, ff) = self.reference.sample(plan, self.t_plan);
         let err = pose_error(pose, &des);
         let e_pos = Vec3::new(err.x, err.y, err.z).norm();
         let tracking = |bound: f64, t_plan: f64| Fault::Tracking {

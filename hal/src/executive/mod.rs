@@ -63,7 +63,7 @@ use fault::FaultLatch;
 pub use fault::{ExternalCause, Fault, FaultRecord, SingularStage, Staleness};
 pub use input::MAX_READS;
 use input::{Books, Input};
-use plan::Plan;
+use plan::{Plan, Sampler};
 use recorder::PathRecorder;
 use reorient::{Flying, Reached, Reorientation, SearchStatus};
 use replan::{JobStatus, ReplanJob};
@@ -113,6 +113,8 @@ pub struct Executive<const N: usize, A: Arm<N>> {
     monitor: MarginMonitor,
     mode: Mode,
     plan: Option<Plan>,
+    /// `plan`'s duration and fixed parts, made where a plan starts.
+    reference: Sampler,
     t_plan: f64,
     requests: Requests,
     input: Input<N>,
@@ -203,6 +205,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             addr_of_mut!((*p).arm).write(arm);
             addr_of_mut!((*p).mode).write(Mode::Standby);
             addr_of_mut!((*p).plan).write(None);
+            addr_of_mut!((*p).reference).write(Sampler::NONE);
             addr_of_mut!((*p).t_plan).write(0.0);
             let requests = &mut *addr_of_mut!((*p).requests).cast::<MaybeUninit<Requests>>();
             Requests::init_in(requests);
@@ -234,6 +237,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                 monitor: _,
                 mode: _,
                 plan: _,
+                reference: _,
                 t_plan: _,
                 requests: _,
                 input: _,
@@ -740,8 +744,10 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     }
 
     /// Tracking begins at the start of `self.plan` (the plan is written
-    /// there in place by the caller).
+    /// there in place by the caller, and not changed until the next
+    /// start: its [`Sampler`] is made here).
     fn plan_started(&mut self) {
+        self.reference = self.plan.as_ref().map_or(Sampler::NONE, Sampler::of);
         self.flying = None;
         self.t_plan = 0.0;
         self.recorder.clear();

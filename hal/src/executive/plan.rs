@@ -98,32 +98,134 @@ pub enum Curve {
     Planar(PlanarPath),
 }
 
-/// [`Curve::eval`] of an arc from `a` to `b` bulging towards `u`.
-fn arc_eval(a: &Pose, b: &Pose, u: &Vec3, sagitta: f64, s: f64) -> (Pose, Vec3, Vec3) {
-    let rv = rotation_vector(&a.att, &b.att);
-    let att = rotate_by(&a.att, &(rv * s));
-    let chord = b.r - a.r;
-    let l = 0.5 * chord.norm();
-    if l.is_nan() || l <= 1e-12 || sagitta.abs() < 1e-12 {
-        return (
-            Pose {
-                r: a.r + chord * s,
-                att,
-            },
-            chord,
-            rv,
-        );
+/// The parts of [`Curve::eval`] that depend on the curve alone, not on `σ`
+/// (rotation vectors, chord, the arc's angle, radius and centre): a
+/// [`Sampler`] works them out once per plan instead of every tick. The
+/// evaluation with them is the same arithmetic in the same order as
+/// without, so its results are equal bit for bit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CurveFixed {
+    /// Of a [`Curve::Line`].
+    Line(LineFixed),
+    /// Of a [`Curve::Arc`].
+    Arc(ArcFixed),
+    /// Nothing kept (a polyline, a planner path, or not worked out).
+    Other,
+}
+
+impl CurveFixed {
+    /// The fixed parts of `curve`.
+    pub fn of(curve: &Curve) -> Self {
+        match curve {
+            Curve::Line { a, b } => CurveFixed::Line(LineFixed::of(a, b)),
+            Curve::Arc { a, b, u, sagitta } => CurveFixed::Arc(ArcFixed::of(a, b, u, *sagitta)),
+            Curve::Poly(_) | Curve::Planar(_) => CurveFixed::Other,
+        }
     }
-    let c_hat = chord / (2.0 * l);
-    let phi = 2.0 * libm::atan(sagitta / l);
-    let radius = l / libm::sin(phi);
-    let mid = a.r + chord * 0.5;
-    let centre = mid - u * (radius * libm::cos(phi));
-    let alpha = phi * (2.0 * s - 1.0);
-    let (sa, ca) = (libm::sin(alpha), libm::cos(alpha));
-    let r = centre + (c_hat * sa + u * ca) * radius;
-    let dr = (c_hat * ca - u * sa) * (radius * 2.0 * phi);
-    (Pose { r, att }, dr, rv)
+}
+
+/// Fixed parts of a line from `a` to `b`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LineFixed {
+    /// Rotation vector from `a.att` to `b.att` (rad).
+    rv: Vec3,
+    /// `b.r - a.r` (m).
+    d: Vec3,
+}
+
+impl LineFixed {
+    fn of(a: &Pose, b: &Pose) -> Self {
+        LineFixed {
+            rv: rotation_vector(&a.att, &b.att),
+            d: b.r - a.r,
+        }
+    }
+
+    /// The line from `a` at `s` (clamped).
+    fn at(&self, a: &Pose, s: f64) -> (Pose, Vec3, Vec3) {
+        (
+            Pose {
+                r: a.r + self.d * s,
+                att: rotate_by(&a.att, &(self.rv * s)),
+            },
+            self.d,
+            self.rv,
+        )
+    }
+}
+
+/// Fixed parts of an arc from `a` to `b` bulging towards `u`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ArcFixed {
+    /// Rotation vector from `a.att` to `b.att` (rad).
+    rv: Vec3,
+    /// `b.r - a.r` (m).
+    chord: Vec3,
+    /// `None` when the arc is a straight segment (no chord or no sagitta).
+    bend: Option<ArcBend>,
+}
+
+/// The circle of a bent arc.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct ArcBend {
+    /// Unit chord direction.
+    c_hat: Vec3,
+    /// Half the angle the arc subtends (rad).
+    phi: f64,
+    /// Radius (m).
+    radius: f64,
+    /// Centre (m).
+    centre: Vec3,
+}
+
+impl ArcFixed {
+    fn of(a: &Pose, b: &Pose, u: &Vec3, sagitta: f64) -> Self {
+        let rv = rotation_vector(&a.att, &b.att);
+        let chord = b.r - a.r;
+        let l = 0.5 * chord.norm();
+        if l.is_nan() || l <= 1e-12 || sagitta.abs() < 1e-12 {
+            return ArcFixed {
+                rv,
+                chord,
+                bend: None,
+            };
+        }
+        let c_hat = chord / (2.0 * l);
+        let phi = 2.0 * libm::atan(sagitta / l);
+        let radius = l / libm::sin(phi);
+        let mid = a.r + chord * 0.5;
+        let centre = mid - u * (radius * libm::cos(phi));
+        ArcFixed {
+            rv,
+            chord,
+            bend: Some(ArcBend {
+                c_hat,
+                phi,
+                radius,
+                centre,
+            }),
+        }
+    }
+
+    /// The arc from `a` bulging towards `u` at `s` (clamped).
+    fn at(&self, a: &Pose, u: &Vec3, s: f64) -> (Pose, Vec3, Vec3) {
+        let att = rotate_by(&a.att, &(self.rv * s));
+        let Some(b) = self.bend else {
+            return (
+                Pose {
+                    r: a.r + self.chord * s,
+                    att,
+                },
+                self.chord,
+                self.rv,
+            );
+        };
+        let alpha = b.phi * (2.0 * s - 1.0);
+        let (sa, ca) = (libm::sin(alpha), libm::cos(alpha));
+        let r = b.centre + (b.c_hat * sa + u * ca) * b.radius;
+        let dr = (b.c_hat * ca - u * sa) * (b.radius * 2.0 * b.phi);
+        (Pose { r, att }, dr, self.rv)
+    }
 }
 
 /// [`Curve::eval`] of a planner path.
@@ -182,23 +284,21 @@ fn poly_eval(p: &Polyline, s: f64) -> (Pose, Vec3, Vec3) {
 impl Curve {
     /// Pose, `dr/dσ` and `dθ/dσ` (rotation vector rate) at `σ`.
     pub fn eval(&self, sigma: f64) -> (Pose, Vec3, Vec3) {
+        self.eval_fixed(&CurveFixed::Other, sigma)
+    }
+
+    /// [`Curve::eval`] with the curve's fixed parts `fixed` worked out
+    /// before (by [`CurveFixed::of`] of this curve; [`CurveFixed::Other`],
+    /// or parts of another kind of curve, are worked out here).
+    pub fn eval_fixed(&self, fixed: &CurveFixed, sigma: f64) -> (Pose, Vec3, Vec3) {
         let s = sigma.clamp(0.0, 1.0);
-        match self {
-            Curve::Line { a, b } => {
-                let rv = rotation_vector(&a.att, &b.att);
-                let d = b.r - a.r;
-                (
-                    Pose {
-                        r: a.r + d * s,
-                        att: rotate_by(&a.att, &(rv * s)),
-                    },
-                    d,
-                    rv,
-                )
-            }
-            Curve::Arc { a, b, u, sagitta } => arc_eval(a, b, u, *sagitta, s),
-            Curve::Planar(path) => planar_eval(path, s),
-            Curve::Poly(p) => poly_eval(p, s),
+        match (self, fixed) {
+            (Curve::Line { a, .. }, CurveFixed::Line(f)) => f.at(a, s),
+            (Curve::Line { a, b }, _) => LineFixed::of(a, b).at(a, s),
+            (Curve::Arc { a, u, .. }, CurveFixed::Arc(f)) => f.at(a, u, s),
+            (Curve::Arc { a, b, u, sagitta }, _) => ArcFixed::of(a, b, u, *sagitta).at(a, u, s),
+            (Curve::Planar(path), _) => planar_eval(path, s),
+            (Curve::Poly(p), _) => poly_eval(p, s),
         }
     }
 
@@ -341,11 +441,18 @@ impl Leg {
         )
     }
 
+    /// Pose and twist `t` seconds into the leg.
     fn sample(&self, t: f64) -> (Pose, Vec6) {
+        self.sample_fixed(&CurveFixed::Other, t)
+    }
+
+    /// [`Leg::sample`] with its curve's fixed
+    /// parts `fixed` ([`Curve::eval_fixed`]).
+    fn sample_fixed(&self, fixed: &CurveFixed, t: f64) -> (Pose, Vec6) {
         let dur = self.duration.max(1e-9);
         let (lam, dlam) = quintic(t / dur);
         let span = self.s_to - self.s_from;
-        let (pose, dr, dth) = self.curve.eval(self.s_from + span * lam);
+        let (pose, dr, dth) = self.curve.eval_fixed(fixed, self.s_from + span * lam);
         let sdot = span * dlam / dur;
         let v = dr * sdot;
         let w = dth * sdot;
@@ -430,17 +537,17 @@ impl Plan {
     pub fn goal(&self) -> Pose {
         self.sample(self.duration()).0
     }
-    /// Where leg `i` starts in time (s), and the leg.
-    fn locate(&self, t: f64) -> (f64, &Leg) {
+    /// The leg at time `t`: where it starts in time (s), its index, the leg.
+    fn locate(&self, t: f64) -> (f64, usize, &Leg) {
         let mut t0 = 0.0;
         let legs = self.legs();
         for (i, leg) in legs.iter().enumerate() {
             if t < t0 + leg.duration || i + 1 == legs.len() {
-                return (t0, leg);
+                return (t0, i, leg);
             }
             t0 += leg.duration;
         }
-        (0.0, &self.legs[0])
+        (0.0, 0, &self.legs[0])
     }
 }
 
@@ -449,8 +556,53 @@ impl Reference for Plan {
         self.legs().iter().map(|l| l.duration).sum()
     }
     fn sample(&self, t: f64) -> (Pose, Vec6) {
-        let (t0, leg) = self.locate(t.max(0.0));
+        let (t0, _, leg) = self.locate(t.max(0.0));
         leg.sample(t - t0)
+    }
+}
+
+/// A plan's duration and its legs' fixed parts ([`CurveFixed`]), worked
+/// out once when the plan starts, so that the tick's [`Sampler::sample`]
+/// evaluates only what depends on time. It describes the plan it was made
+/// from ([`Sampler::of`]) and must be made again whenever that plan
+/// changes (the executive does so where a plan starts); its samples are
+/// then equal bit for bit to the plan's own [`Reference::sample`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sampler {
+    fixed: [CurveFixed; MAX_LEGS],
+    duration: f64,
+}
+
+impl Sampler {
+    /// Of no plan (nothing kept, duration 0).
+    pub const NONE: Sampler = Sampler {
+        fixed: [CurveFixed::Other; MAX_LEGS],
+        duration: 0.0,
+    };
+
+    /// The sampler of `plan`.
+    pub fn of(plan: &Plan) -> Self {
+        let mut fixed = [CurveFixed::Other; MAX_LEGS];
+        for (f, leg) in fixed.iter_mut().zip(plan.legs().iter()) {
+            *f = CurveFixed::of(&leg.curve);
+        }
+        Sampler {
+            fixed,
+            duration: plan.duration(),
+        }
+    }
+
+    /// The plan's [`Reference::duration`] (s).
+    pub fn duration(&self) -> f64 {
+        self.duration
+    }
+
+    /// `plan`'s [`Reference::sample`] at `t` (`plan` is the one this
+    /// sampler was made of).
+    pub fn sample(&self, plan: &Plan, t: f64) -> (Pose, Vec6) {
+        let (t0, i, leg) = plan.locate(t.max(0.0));
+        let fixed = self.fixed.get(i).unwrap_or(&CurveFixed::Other);
+        leg.sample_fixed(fixed, t - t0)
     }
 }
 
@@ -609,5 +761,80 @@ mod tests {
         let (p0, v0) = leg.sample(0.0);
         assert!((p0.r.x - 0.2).abs() < 1e-12 && v0.norm() < 1e-12);
         assert!(p.r.x > 0.2);
+    }
+
+    #[test]
+    fn sampler_repeats_the_plan_bit_for_bit() {
+        let turned = |x: f64, y: f64, z: f64, ax: Vec3, ang: f64| Pose {
+            r: Vec3::new(x, y, z),
+            att: Attitude::from_axis_angle(&ax, ang),
+        };
+        let a = turned(1.0, 0.2, -0.3, Vec3::new(0.3, -1.0, 0.4), 0.7);
+        let b = turned(1.4, -0.1, 0.2, Vec3::new(1.0, 0.5, -0.2), -0.3);
+        let c = turned(0.9, 0.6, 0.1, Vec3::new(0.0, 0.2, 1.0), 1.9);
+        let arc = |sagitta: f64| Curve::Arc {
+            a,
+            b,
+            u: Vec3::new(0.0, 0.0, 1.0),
+            sagitta,
+        };
+        let poly = Polyline::from_poses(&[a, b, c]).unwrap();
+        let parabola = PlanarPath::try_new(
+            PlanarCurve::Parabola {
+                a: [1.0, 0.5],
+                b: [1.8, 1.2],
+                sag: 0.3,
+            },
+            OrientationLaw::NormalToPath { offset: 0.1 },
+            4.0,
+        )
+        .unwrap();
+        let mut plans = [
+            Plan::single(Leg::whole(arc(0.15), 3.0)),
+            Plan::single(Leg::whole(arc(0.0), 3.0)),
+            Plan::single(Leg::whole(Curve::Line { a, b: c }, 2.5)),
+            Plan::single(Leg::whole(Curve::Poly(poly), 2.0)),
+            Plan::single(Leg::from_planar_path(parabola)),
+        ];
+        // a retimed leg, then an arc and a line: three legs
+        plans[4] = Plan::single(Leg {
+            curve: arc(-0.1),
+            s_from: 0.3,
+            s_to: 0.9,
+            duration: 1.5,
+        });
+        plans[4].push(Leg::whole(arc(0.2), 2.0)).unwrap();
+        plans[4]
+            .push(Leg::whole(Curve::Line { a: b, b: c }, 1.0))
+            .unwrap();
+        let bits = |(p, v): (Pose, Vec6)| -> [u64; 13] {
+            let [w, x, y, z] = p.att.wxyz();
+            [
+                p.r.x, p.r.y, p.r.z, w, x, y, z, v[0], v[1], v[2], v[3], v[4], v[5],
+            ]
+            .map(f64::to_bits)
+        };
+        for plan in plans.iter() {
+            let fast = Sampler::of(plan);
+            assert_eq!(fast.duration().to_bits(), plan.duration().to_bits());
+            for k in -2..=60 {
+                let t = f64::from(k) * 0.0937;
+                let want = bits(plan.sample(t));
+                assert_eq!(bits(fast.sample(plan, t)), want, "t {t}");
+                // a sampler of nothing works the fixed parts out itself
+                assert_eq!(bits(Sampler::NONE.sample(plan, t)), want, "t {t}");
+            }
+        }
+        // the fixed parts are those of the curve
+        let CurveFixed::Arc(f) = CurveFixed::of(&arc(0.15)) else {
+            panic!("an arc's parts")
+        };
+        assert!(f.bend.is_some());
+        assert_eq!(f.rv, rotation_vector(&a.att, &b.att));
+        let CurveFixed::Arc(f) = CurveFixed::of(&arc(0.0)) else {
+            panic!("an arc's parts")
+        };
+        assert!(f.bend.is_none(), "no sagitta: straight");
+        assert_eq!(CurveFixed::of(&Curve::Poly(poly)), CurveFixed::Other);
     }
 }
