@@ -592,6 +592,32 @@ pub fn stop_path<const N: usize, const POINTS: usize>(
     latency: f64,
 ) -> Result<[[f64; N]; POINTS], MarginError> {
     let t_stop = stop_time(qdot, decel)?;
+    stop_path_timed(q, qdot, t_stop, latency)
+}
+
+/// [`stop_path`] with its stop time `t_stop` (s) already known: the
+/// [`Assessment::t_stop`] of a [`MarginMonitor::update`] with the same
+/// rates and limits is [`stop_time`] of them, so a caller that probes the
+/// stop after the monitor need not work it out again. The points are
+/// equal bit for bit to those of [`stop_path`].
+///
+/// # Errors
+/// [`MarginError::BadTime`] for a `t_stop` outside `0 ..=`
+/// [`STOP_TIME_MAX`] or a latency outside `0 ..= TIME_MAX`;
+/// [`MarginError::NonFinitePath`] as [`stop_path`].
+pub fn stop_path_timed<const N: usize, const POINTS: usize>(
+    q: &[f64; N],
+    qdot: &[f64; N],
+    t_stop: f64,
+    latency: f64,
+) -> Result<[[f64; N]; POINTS], MarginError> {
+    if !(0.0..=STOP_TIME_MAX).contains(&t_stop) {
+        return Err(MarginError::BadTime {
+            name: "t_stop",
+            value: t_stop,
+            max: STOP_TIME_MAX,
+        });
+    }
     check_time("latency", latency)?;
     let mut out = [*q; POINTS];
     for (k, p) in out.iter_mut().enumerate() {
@@ -941,6 +967,44 @@ mod tests {
         let z: [[f64; 1]; 3] = stop_path(&[2.0], &[0.0], &[1.0], 0.1).unwrap();
         assert!(z.iter().all(|p| p[0] == 2.0));
         assert!(stop_path::<1, 1>(&[0.0], &[1.0], &[0.0], 0.0).is_err());
+    }
+
+    #[test]
+    fn stop_path_with_the_monitors_stop_time_is_the_same_path() {
+        let q = [0.3, -1.2, 2.0];
+        let decel = [0.5, 0.8, 0.25];
+        let mut m = MarginMonitor::new(cfg(2.0));
+        for (k, qdot) in [[0.4, -0.3, 0.05], [0.0, 0.0, 0.0], [-1.5, 0.2, 0.7]]
+            .iter()
+            .enumerate()
+        {
+            let a = m.update(10.0 - 0.1 * k as f64, 0.01, qdot, &decel).unwrap();
+            assert_eq!(a.t_stop, stop_time(qdot, &decel).unwrap());
+            let slow: [[f64; 3]; 4] = stop_path(&q, qdot, &decel, 0.02).unwrap();
+            let fast: [[f64; 3]; 4] = stop_path_timed(&q, qdot, a.t_stop, 0.02).unwrap();
+            let bits = |p: &[[f64; 3]; 4]| p.map(|r| r.map(f64::to_bits));
+            assert_eq!(bits(&fast), bits(&slow), "rates {qdot:?}");
+        }
+        // the last point by hand: T = max(3, 0.25, 2.8) = 3 s, f = 0.02 + 3/2
+        let p: [[f64; 3]; 4] = stop_path_timed(&q, &[-1.5, 0.2, 0.7], 3.0, 0.02).unwrap();
+        assert!((p[3][0] - (0.3 - 1.5 * 1.52)).abs() < 1e-12);
+        for bad in [-1e-9, f64::NAN, f64::INFINITY, 2.0 * STOP_TIME_MAX] {
+            assert!(matches!(
+                stop_path_timed::<3, 4>(&q, &[0.1; 3], bad, 0.02),
+                Err(MarginError::BadTime { name: "t_stop", .. })
+            ));
+        }
+        assert!(matches!(
+            stop_path_timed::<3, 4>(&q, &[0.1; 3], 1.0, -0.5),
+            Err(MarginError::BadTime {
+                name: "latency",
+                ..
+            })
+        ));
+        assert!(matches!(
+            stop_path_timed::<3, 4>(&q, &[f64::MAX; 3], 1e5, 0.0),
+            Err(MarginError::NonFinitePath { index: 0, .. })
+        ));
     }
 
     #[test]

@@ -94,21 +94,17 @@ pub fn base_rate<const N: usize>(eval: &Evaluation<N>, h_base: &Vec3, qdot: &[f6
     eval.d_inv() * (h_base - eval.dq() * SMatrix::<f64, N, 1>::from(*qdot))
 }
 
-/// Spatial resolved rates: the joint rates that give the task's rows of the
-/// inertial twist `twist_inertial` with momentum `h_inertial` (exact for a
-/// square task, minimum-norm for a redundant arm; module doc), and the
-/// resulting base rate. For N = 6 and the full task, `q_dot = J*^-1 (...)`.
-///
-/// # Errors
-/// [`MotionError::NonFiniteInput`], [`MotionError::NoTask`],
-/// [`MotionError::SingularJacobian`], [`MotionError::NonFiniteResult`].
-#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
-pub fn resolved_rates<const N: usize>(
+/// The joint rates of [`resolved_rates`] and the momentum in base
+/// coordinates `R0^T h` they were solved with (the joint rates not yet
+/// checked finite). Inlined into each guarded caller, so that no
+/// `#[no_panic]` entry point calls another.
+#[inline(always)]
+fn task_joint_rates<const N: usize>(
     eval: &Evaluation<N>,
     attitude: &Attitude,
     h_inertial: &Vec3,
     twist_inertial: &Vec6,
-) -> Result<Rates<N>, MotionError> {
+) -> Result<([f64; N], Vec3), MotionError> {
     if !attitude.is_finite() || !finite(h_inertial) || !finite(twist_inertial) {
         return Err(MotionError::NonFiniteInput);
     }
@@ -127,6 +123,48 @@ pub fn resolved_rates<const N: usize>(
     let qdot = eval
         .solve_task(&rhs_t)
         .ok_or(MotionError::SingularJacobian)?;
+    Ok((qdot, h_base))
+}
+
+/// The joint rates of [`resolved_rates`] alone, equal to its
+/// [`Rates::qdot`] bit for bit, without the base rate `w0_B` (for a caller
+/// that commands the joints and has no use for it: the executive's
+/// tracking). Unlike [`resolved_rates`] it does not fail when only the base
+/// rate would be non-finite.
+///
+/// # Errors
+/// As [`resolved_rates`]; [`MotionError::NonFiniteResult`] when a joint
+/// rate is not finite.
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub fn resolved_joint_rates<const N: usize>(
+    eval: &Evaluation<N>,
+    attitude: &Attitude,
+    h_inertial: &Vec3,
+    twist_inertial: &Vec6,
+) -> Result<[f64; N], MotionError> {
+    let (qdot, _) = task_joint_rates(eval, attitude, h_inertial, twist_inertial)?;
+    if qdot.iter().any(|v| !v.is_finite()) {
+        return Err(MotionError::NonFiniteResult);
+    }
+    Ok(qdot)
+}
+
+/// Spatial resolved rates: the joint rates that give the task's rows of the
+/// inertial twist `twist_inertial` with momentum `h_inertial` (exact for a
+/// square task, minimum-norm for a redundant arm; module doc), and the
+/// resulting base rate. For N = 6 and the full task, `q_dot = J*^-1 (...)`.
+///
+/// # Errors
+/// [`MotionError::NonFiniteInput`], [`MotionError::NoTask`],
+/// [`MotionError::SingularJacobian`], [`MotionError::NonFiniteResult`].
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub fn resolved_rates<const N: usize>(
+    eval: &Evaluation<N>,
+    attitude: &Attitude,
+    h_inertial: &Vec3,
+    twist_inertial: &Vec6,
+) -> Result<Rates<N>, MotionError> {
+    let (qdot, h_base) = task_joint_rates(eval, attitude, h_inertial, twist_inertial)?;
     let omega0_body = base_rate(eval, &h_base, &qdot);
     if qdot.iter().any(|v| !v.is_finite()) || !finite(&omega0_body) {
         return Err(MotionError::NonFiniteResult);

@@ -10,6 +10,7 @@
 //!
 //! Checked: `Evaluation::update`, `Evaluation::<6>::measures`,
 //! `Evaluation::<6>::sigma_min`, `motion::resolved_rates`,
+//! `motion::resolved_joint_rates`,
 //! `motion::ee_twist`, and the planar `update`, `measures`, `sigma_min`,
 //! `planar_resolved_rates`, `try_planar_ee_twist`; for other joint counts
 //! and tasks (square and redundant, spatial N = 3 and 7, planar N = 2 and
@@ -28,8 +29,8 @@ use core_common::{fixed_numbers, random_planar_n, random_robot, Draw};
 use dsguard::frames::{Attitude, Vec3, Vec6};
 use dsguard::genjac::{measure_gradient, GRADIENT_STEP};
 use dsguard::motion::{
-    ee_twist, planar_resolved_rates, redundant_rates, resolved_rates, try_planar_ee_twist,
-    NullSpace,
+    ee_twist, planar_resolved_rates, redundant_rates, resolved_joint_rates, resolved_rates,
+    try_planar_ee_twist, NullSpace,
 };
 use dsguard::{robots, Evaluation, PlanarEvaluation, Task};
 
@@ -46,6 +47,8 @@ fn entry_points_link_with_no_panic() {
     let twist = Vec6::new(0.01, 0.02, -0.01, 0.0, 0.01, 0.0);
     let r = resolved_rates(&e6, &att, &Vec3::new(0.5, 0.3, 0.1), &twist).unwrap();
     assert!(r.qdot.iter().all(|v| v.is_finite()));
+    let qd = resolved_joint_rates(&e6, &att, &Vec3::new(0.5, 0.3, 0.1), &twist).unwrap();
+    assert_eq!(qd, r.qdot);
     let v = ee_twist(&e6, &att, &Vec3::new(0.5, 0.3, 0.1), &r.qdot).unwrap();
     assert!((v - twist).norm() < 1e-9);
     assert!(e6.sigma_min().unwrap() > 0.0);

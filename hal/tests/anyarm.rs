@@ -438,3 +438,40 @@ fn task_and_margin_rules_refused_at_construction() {
         ));
     }
 }
+
+/// `Arm::joint_rates` (the tracking's call) gives `Arm::rates`' joint rates
+/// bit for bit, and the same error (a non-finite twist), for every arm kind: the spatial arm
+/// skips the base rate (`motion::resolved_joint_rates`), the others take
+/// the default.
+#[test]
+fn joint_rates_are_the_rates_without_the_base_rate() {
+    fn same<const N: usize, A: Arm<N>>(arm: &mut A, q: &[f64; N]) -> usize {
+        let att = Attitude::from_axis_angle(&Vec3::new(0.3, -0.5, 0.8), 1.3);
+        let h = Vec3::new(0.5, -0.3, 0.1);
+        arm.update(q).expect("evaluation");
+        let mut ok = 0;
+        for twist in [
+            dsguard::frames::Vec6::new(0.01, 0.02, -0.01, 0.0, 0.01, 0.0),
+            dsguard::frames::Vec6::new(-0.03, 0.0, 0.02, 0.01, -0.02, 0.005),
+            dsguard::frames::Vec6::new(f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0),
+        ] {
+            let full = arm.rates(&att, &h, &twist);
+            let joints = arm.joint_rates(&att, &h, &twist);
+            match (full, joints) {
+                (Ok(r), Ok(qd)) => {
+                    assert_eq!(r.qdot.map(f64::to_bits), qd.map(f64::to_bits));
+                    ok += 1;
+                }
+                (Err(a), Err(b)) => assert_eq!(a, b),
+                (a, b) => panic!("rates {a:?}, joint rates {b:?}"),
+            }
+        }
+        ok
+    }
+    let q6 = [0.2, 0.5, -1.0, 0.3, 0.8, 0.1];
+    assert_eq!(same(&mut spatial_arm(), &q6), 2);
+    assert_eq!(same(&mut arm7(), &Q7), 2);
+    let mut climbing = ClimbingArm::<7>::climbing(spatial7_roll(), Task::FULL).expect("full task");
+    assert_eq!(same(&mut climbing, &Q7), 2);
+    assert_eq!(same(&mut planar_arm(), &[0.4, 0.9, -0.6]), 2);
+}

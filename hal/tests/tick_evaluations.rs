@@ -53,6 +53,14 @@ impl Arm<6> for Counting {
     fn rates(&self, base: &Attitude, h: &Vec3, twist: &Vec6) -> Result<Rates<6>, MotionError> {
         self.0.rates(base, h, twist)
     }
+    fn joint_rates(
+        &self,
+        base: &Attitude,
+        h: &Vec3,
+        twist: &Vec6,
+    ) -> Result<[f64; 6], MotionError> {
+        self.0.joint_rates(base, h, twist)
+    }
     fn momentum(&self, base: &Attitude, qdot: &[f64; 6], w: &Vec3) -> Vec3 {
         self.0.momentum(base, qdot, w)
     }

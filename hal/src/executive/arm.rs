@@ -76,6 +76,19 @@ pub trait Arm<const N: usize>: Clone {
     /// # Errors
     /// The core's motion error (singular `J*_t`, non-finite values).
     fn rates(&self, base: &Attitude, h: &Vec3, twist: &Vec6) -> Result<Rates<N>, MotionError>;
+    /// The joint rates of [`Arm::rates`] alone (what the tracking
+    /// commands), equal to its `qdot`; an arm may skip the base rate.
+    ///
+    /// # Errors
+    /// As [`Arm::rates`].
+    fn joint_rates(
+        &self,
+        base: &Attitude,
+        h: &Vec3,
+        twist: &Vec6,
+    ) -> Result<[f64; N], MotionError> {
+        self.rates(base, h, twist).map(|r| r.qdot)
+    }
     /// Inertial angular momentum from the measured state:
     /// `h = R0 (D w0_B + Dq q_dot)`.
     fn momentum(&self, base: &Attitude, qdot: &[f64; N], omega0_body: &Vec3) -> Vec3;
@@ -245,6 +258,18 @@ impl<const N: usize, const CLIMB: bool> Arm<N> for SpatialArm<N, CLIMB> {
             motion::redundant_rates(&self.eval, &self.model, base, h, twist, &self.null)
         } else {
             motion::resolved_rates(&self.eval, base, h, twist)
+        }
+    }
+    fn joint_rates(
+        &self,
+        base: &Attitude,
+        h: &Vec3,
+        twist: &Vec6,
+    ) -> Result<[f64; N], MotionError> {
+        if CLIMB {
+            self.rates(base, h, twist).map(|r| r.qdot)
+        } else {
+            motion::resolved_joint_rates(&self.eval, base, h, twist)
         }
     }
     fn momentum(&self, base: &Attitude, qdot: &[f64; N], w: &Vec3) -> Vec3 {

@@ -144,8 +144,8 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             kr * err.a,
             kr * err.b,
         );
-        match self.arm.rates(att, &self.cfg.h, &(ff + fb)) {
-            Ok(r) => *target = r.qdot,
+        match self.arm.joint_rates(att, &self.cfg.h, &(ff + fb)) {
+            Ok(qdot) => *target = qdot,
             Err(_) => {
                 let q = self.input.joint().map_or([f64::NAN; N], |s| s.q);
                 let f = Fault::Singular {
@@ -185,7 +185,8 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
 
     /// Checks the stop that would start now against the model: `S` at
     /// [`STOP_PROBES`] points of its straight joint path
-    /// ([`margin::stop_path`]). A probe nearer to S0 than both the present
+    /// ([`margin::stop_path`], with the assessment's stop time:
+    /// [`margin::stop_path_timed`]). A probe nearer to S0 than both the present
     /// margin and the reserve requires the stop (the local derivatives
     /// cannot see a dip that lies ahead within the stopping distance).
     fn probe_stop(&mut self, mut a: Assessment, q: &[f64; N], q_stop: &[f64; N]) -> Assessment {
@@ -193,8 +194,8 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             return a;
         }
         let latency = self.cfg.margin.latency();
-        let Ok(points) =
-            margin::stop_path::<N, STOP_PROBES>(q, q_stop, &self.cfg.limits.decel, latency)
+        // `a.t_stop` is the monitor's stop time of these rates and limits
+        let Ok(points) = margin::stop_path_timed::<N, STOP_PROBES>(q, q_stop, a.t_stop, latency)
         else {
             return a;
         };
