@@ -551,7 +551,9 @@ pub fn stop_time(qdot: &[f64], decel: &[f64]) -> Result<f64, MarginError> {
     let mut t = 0.0_f64;
     for (i, (&v, &a)) in qdot.iter().zip(decel.iter()).enumerate() {
         let index = u8::try_from(i).unwrap_or(u8::MAX);
-        if !v.is_finite() || !a.is_finite() || a <= 0.0 {
+        // `v` finite, `a` finite and positive, as comparisons that are
+        // false for NaN (cheaper on the tick than `is_finite` on the bits)
+        if !(v.abs() <= f64::MAX && a > 0.0 && a <= f64::MAX) {
             return Err(MarginError::BadJoint {
                 index,
                 qdot: v,
@@ -567,7 +569,10 @@ pub fn stop_time(qdot: &[f64], decel: &[f64]) -> Result<f64, MarginError> {
                 decel: a,
             });
         }
-        t = t.max(ti);
+        // neither is NaN here: the larger without `f64::max`'s NaN rule
+        if ti > t {
+            t = ti;
+        }
     }
     Ok(t)
 }
@@ -967,6 +972,41 @@ mod tests {
         let z: [[f64; 1]; 3] = stop_path(&[2.0], &[0.0], &[1.0], 0.1).unwrap();
         assert!(z.iter().all(|p| p[0] == 2.0));
         assert!(stop_path::<1, 1>(&[0.0], &[1.0], &[0.0], 0.0).is_err());
+    }
+
+    #[test]
+    fn stop_time_refuses_every_bad_joint_and_takes_the_largest() {
+        let bad_rates = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
+        let bad_decels = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 0.0, -0.0, -2.0];
+        for v in bad_rates {
+            assert!(matches!(
+                stop_time(&[0.1, v], &[1.0, 1.0]),
+                Err(MarginError::BadJoint { index: 1, .. })
+            ));
+        }
+        for a in bad_decels {
+            assert!(matches!(
+                stop_time(&[0.1, 0.0], &[1.0, a]),
+                Err(MarginError::BadJoint { index: 1, .. })
+            ));
+        }
+        // the largest finite rate over the smallest positive limit: too long
+        assert!(matches!(
+            stop_time(&[f64::MAX], &[f64::MIN_POSITIVE]),
+            Err(MarginError::StopTooLong { index: 0, .. })
+        ));
+        assert_eq!(stop_time(&[-0.0, 0.0], &[f64::MAX, 1.0]), Ok(0.0));
+        assert_eq!(stop_time(&[], &[]), Ok(0.0));
+        // max_i |v_i| / a_i, bit for bit
+        let v: [f64; 6] = [0.3, -1.7, 0.02, 1.1, -0.0, 0.9];
+        let a: [f64; 6] = [0.5, 2.0, 0.01, 1.5, 0.3, 1.2];
+        let want = v
+            .iter()
+            .zip(a.iter())
+            .map(|(v, a)| v.abs() / a)
+            .fold(0.0_f64, f64::max);
+        assert_eq!(stop_time(&v, &a).map(f64::to_bits), Ok(want.to_bits()));
+        assert_eq!(want, 2.0); // 0.02 / 0.01
     }
 
     #[test]
