@@ -221,7 +221,8 @@ impl ArcFixed {
             );
         };
         let alpha = b.phi * (2.0 * s - 1.0);
-        let (sa, ca) = (libm::sin(alpha), libm::cos(alpha));
+        // one argument reduction for both (equal bit for bit to `sin`, `cos`)
+        let (sa, ca) = libm::sincos(alpha);
         let r = b.centre + (b.c_hat * sa + u * ca) * b.radius;
         let dr = (b.c_hat * ca - u * sa) * (b.radius * 2.0 * b.phi);
         (Pose { r, att }, dr, self.rv)
@@ -761,6 +762,37 @@ mod tests {
         let (p0, v0) = leg.sample(0.0);
         assert!((p0.r.x - 0.2).abs() < 1e-12 && v0.norm() < 1e-12);
         assert!(p.r.x > 0.2);
+    }
+
+    #[test]
+    fn sincos_is_sin_and_cos_bit_for_bit() {
+        // the arc's angle `phi (2 s - 1)` lies within [-pi, pi]; wider
+        // arguments and the edges of the reduction too
+        let mut x = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut args = [0.0_f64; 20_000];
+        for (k, a) in args.iter_mut().enumerate() {
+            let u = next();
+            *a = match k % 4 {
+                0 => core::f64::consts::PI * (2.0 * u - 1.0),
+                1 => 1e-8 * (2.0 * u - 1.0),
+                2 => 1e3 * (2.0 * u - 1.0),
+                _ => core::f64::consts::FRAC_PI_4 * (f64::from((k % 17) as u32) - 8.0) + 1e-12 * u,
+            };
+        }
+        for a in args
+            .iter()
+            .chain([0.0, -0.0, core::f64::consts::PI, 1e300].iter())
+        {
+            let (s, c) = libm::sincos(*a);
+            assert_eq!(s.to_bits(), libm::sin(*a).to_bits(), "sin {a}");
+            assert_eq!(c.to_bits(), libm::cos(*a).to_bits(), "cos {a}");
+        }
     }
 
     #[test]
