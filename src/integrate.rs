@@ -14,8 +14,27 @@
 //! r     = max_i |e_i| / (atol + rtol max(|x_i|, |x_new_i|))
 //! ```
 //!
-//! The step is accepted when `r <= 1`; the next size is `h 0.9 r^(-1/5)`,
-//! kept within `[0.2 h, 5 h]` and at most `h_max`. Every stage also reports
+//! The step is accepted when `r <= 1`. Step-size control: a rejected step
+//! is retried with `h 0.9 r^(-1/5)` (at least `0.2 h`); after an accepted
+//! step `n` the next size is `h_n f`, at most `h_max`, with
+//!
+//! ```text
+//! f = clamp(min(0.9 r_n^(-1/5),                                     (elementary)
+//!               0.9 r_n^(-1/5) (h_n / h_{n-1}) (r_{n-1} / r_n)^(1/5)),  (predictive)
+//!           0.2, 5)
+//! f = min(f, 1)   when the attempt before step n was rejected
+//! ```
+//!
+//! (`r_{n-1}`, `h_{n-1}` of the previous accepted step, `r_{n-1}` floored
+//! at `1e-2`; Gustafsson's predictive controller as in Hairer & Wanner's
+//! RADAU5). Approaching a singularity the admissible step shrinks by a
+//! roughly constant factor per step; the elementary factor alone assumes
+//! the error of the next step equals this one's, grows the step and has
+//! every other attempt rejected, the predictive one extrapolates the
+//! shrinking. No growth right after a rejection keeps the retried size.
+//! The first step is `h_max` (capped by the duration); the derivative at a
+//! new node is the seventh stage of the step that reached it (FSAL), so an
+//! attempt costs six evaluations, a rejected one included. Every stage also reports
 //! `S`, and a stage whose `S` is zero or on the other side of zero from `S0`
 //! (or whose `J*` is singular) rejects the step with `h / 4`: the seven
 //! stage points of every accepted step have `S` on the guarded side, and the
@@ -454,8 +473,47 @@ pub struct Stepper<X: State> {
     attempts: u32,
     /// Rejections since the last accepted step.
     streak: u32,
+    /// Step-size controller memory.
+    ctl: Controller,
     singular_hint: bool,
     ended: Option<Outcome>,
+}
+
+/// Memory of the step-size controller: the last accepted step and its
+/// error ratio (module doc, step-size control).
+#[derive(Clone, Copy, Debug, Default)]
+struct Controller {
+    /// `(h, max(r, R_FLOOR))` of the last accepted step.
+    last: Option<(f64, f64)>,
+}
+
+/// Floor of the error ratios the controller divides by: a step with
+/// (nearly) no error estimate grows by `GROW_MAX`, not by an overflowed factor.
+const R_FLOOR: f64 = 1e-10;
+/// Floor of the remembered error ratio of the predictive factor (Hairer &
+/// Wanner's): a nearly error-free previous step does not shrink the next one.
+const R_PREV_FLOOR: f64 = 1e-2;
+
+impl Controller {
+    /// Size factor of the next step after an accepted step of size `h`
+    /// (s) with error ratio `r` (`0 <= r <= 1`); `after_reject` when the
+    /// attempt before it (from the same node) was rejected.
+    fn accepted(&mut self, h: f64, r: f64, after_reject: bool) -> f64 {
+        let r = r.max(R_FLOOR);
+        let mut f = SAFETY * libm::pow(r, -0.2);
+        if let Some((h_prev, r_prev)) = self.last {
+            // Gustafsson's predictive factor: the error trend of the last
+            // two steps extrapolated one step on.
+            let predicted = f * (h / h_prev) * libm::pow(r_prev / r, 0.2);
+            f = f.min(predicted);
+        }
+        f = f.clamp(SHRINK_MIN, GROW_MAX);
+        if after_reject {
+            f = f.min(1.0);
+        }
+        self.last = Some((h, r.max(R_PREV_FLOOR)));
+        f
+    }
 }
 
 fn is_guarded(s: f64, side: f64) -> bool {
@@ -628,6 +686,7 @@ impl<X: State> Stepper<X> {
             accepted: 0,
             attempts: 0,
             streak: 0,
+            ctl: Controller::default(),
             singular_hint: false,
             ended: None,
         })
@@ -719,14 +778,10 @@ impl<X: State> Stepper<X> {
         self.s = s_new;
         self.h_last = h;
         self.accepted += 1;
+        let after_reject = self.streak > 0;
         self.streak = 0;
         self.singular_hint = false;
-        let grow = if r > 0.0 {
-            (SAFETY * libm::pow(r, -0.2)).min(GROW_MAX)
-        } else {
-            GROW_MAX
-        };
-        self.h = (h * grow).min(self.tol.h_max);
+        self.h = (h * self.ctl.accepted(h, r, after_reject)).min(self.tol.h_max);
         if !(res.position <= self.tol.position && res.orientation <= self.tol.orientation) {
             return Ok(self.end(Outcome::LeftPath {
                 t: tau_new,
