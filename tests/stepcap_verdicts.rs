@@ -230,3 +230,32 @@ fn the_comparison_flags_a_changed_verdict() {
     let near_b = "example-1e6 0 1 completed 0 -1e-1\n";
     assert!(compare(near, near_b).is_empty());
 }
+
+/// The worst margin that moved most between main's controller and the
+/// predictive one (example map at `S0 = -1e6`, attitude 4223 of 5000:
+/// `-9.373805e5` before, `-9.373927e5` now, a shift of 1.2e-5 `|S0|`)
+/// against a reference run with `h_max = 0.1 s` and a local
+/// tolerance of 1e-13: the new value is the accurate one (the old run's
+/// minimum fell into its last step, which is not refined).
+#[test]
+fn the_most_moved_margin_agrees_with_a_tight_reference() {
+    let m = robots::spatial6().expect("spatial6");
+    let path = line(&m, &SEED).expect("line");
+    let att = super_fibonacci(4223, N_MAP);
+    let margin = |tol: Tolerance| {
+        let mut p = problem(&m, &path, SEED, -1.0e6, Vec3::new(0.5, 0.3, 0.1));
+        p.tol = tol;
+        let mut planner = SpatialPlanner::try_new(p).expect("planner");
+        let (c, _) = planner.evaluate(&att, &mut []).expect("evaluate");
+        assert_eq!(c.outcome, Some(dsguard::follow::Outcome::Completed));
+        c.margin.expect("reachable").0
+    };
+    let default = margin(Tolerance::for_steps(100.0, 100));
+    let reference = margin(Tolerance::for_steps(100.0, 1000).with_tol(1e-13));
+    println!("default {default:e}, reference {reference:e}");
+    assert!((reference - -9.373927e5).abs() < 1.0, "{reference}");
+    assert!(
+        (default - reference).abs() <= 1e-9 * 1.0e6,
+        "{default} {reference}"
+    );
+}
