@@ -7,8 +7,16 @@
 //!
 //! The full count is `#[ignore]`d (10^4 runs, ~10 s in release):
 //! `cargo test -p dsguard --release --test map_evaluations -- --ignored --nocapture`
-//! (`MAP_N` takes another grid size). The quick test pins the split on a
-//! small grid.
+//! (`MAP_N` takes another grid size). The quick test pins the split and
+//! the count on a small grid.
+//!
+//! Counted 2026-12-24 (full map, 10^4 attitudes, 8 882 reachable): with the
+//! predictive step-size control of [`dsguard::integrate`] 6 381 651
+//! evaluations (718.5 per run), 989 699 attempts, 942 157 accepted, 434 586
+//! refinement evaluations; before it (the elementary controller) 8 081 028
+//! (909.8 per run), 1 275 789 attempts, 1 023 573 accepted, 434 706
+//! refinement evaluations: 21.0 % fewer evaluations, rejected attempts
+//! from 19.8 % of all attempts to 4.8 %.
 
 mod core_common;
 
@@ -152,6 +160,16 @@ fn the_refinement_is_a_small_share_of_the_runs() {
     // Brent to 1e-3 of the step: under a tenth of the runs' evaluations
     // (the 32-step golden section spent about a fifth).
     assert!(10 * c.refinement < c.evals, "{c:?}");
+    // Counted with the predictive step control: 63 198 evaluations, 9 686
+    // attempts, 9 233 accepted (the elementary controller: 79 098, 12 365,
+    // 10 003). Within 2 % of the count, and at most one rejected attempt
+    // per ten accepted steps.
+    let expected = 63_198.0;
+    assert!(
+        (c.evals as f64 - expected).abs() <= 0.02 * expected,
+        "{c:?}"
+    );
+    assert!(10 * (c.attempts - c.accepted) <= c.accepted, "{c:?}");
 }
 
 #[test]
