@@ -19,16 +19,15 @@
 //! from 19.8 % of all attempts to 4.8 %.
 
 mod core_common;
+mod stepcap_common;
 
 use dsguard::follow::{
-    follow, join_state, Deriv, Deviation, Flow, FlowFault, FollowError, Ode, RunSpec, Tolerance,
+    follow, join_state, Deriv, Deviation, Flow, FlowFault, FollowError, Ode, RunSpec,
 };
-use dsguard::frames::{Attitude, Vec3};
-use dsguard::ik::IkLimits;
-use dsguard::path::SpatialLine;
+use dsguard::frames::Vec3;
 use dsguard::planner::spatial::{super_fibonacci, SpatialPlanner, SpatialProblem};
-use dsguard::rotation::quat_from_rotation;
-use dsguard::{robots, Evaluation, RobotModel};
+use dsguard::{robots, Evaluation};
+use stepcap_common::{line, problem, SEED};
 
 /// A flow that counts its right-hand-side evaluations.
 struct Counting<F> {
@@ -71,38 +70,6 @@ struct Counts {
     /// Evaluations beyond the start and six per attempt (a lower bound of
     /// the refinement's: an attempt stopped by a stage spends fewer).
     refinement: u64,
-}
-
-const SEED: [f64; 6] = [0.3, -1.0, 2.2, 0.4, 0.9, -0.5];
-
-/// A 100 s line from the seed's end-effector pose: (0.3, -0.3, 0.2) m on
-/// and 0.4 rad about z (the shipped `scenarios/spatial6_line.toml`).
-fn line(m: &RobotModel<6>, seed: &[f64; 6]) -> Option<SpatialLine> {
-    let mut ev = Evaluation::<6>::new();
-    ev.update(m, seed).ok()?;
-    let k = ev.kinematics();
-    let (pa, qa) = (k.p_e, quat_from_rotation(&k.rot_e_base));
-    let qb = Attitude::from_axis_angle(&Vec3::z(), 0.4).mul(&qa);
-    SpatialLine::try_new(pa, pa + Vec3::new(0.3, -0.3, 0.2), qa, qb, 100.0).ok()
-}
-
-fn problem<'a>(
-    m: &'a RobotModel<6>,
-    path: &'a SpatialLine,
-    seed: [f64; 6],
-    s0: f64,
-    h: Vec3,
-) -> SpatialProblem<'a> {
-    SpatialProblem {
-        model: m,
-        path,
-        h,
-        s0,
-        tol: Tolerance::for_steps(100.0, 100),
-        seed,
-        branch: None,
-        ik: IkLimits::default(),
-    }
 }
 
 /// The counts of a map of `n` attitudes and each attitude's verdict and

@@ -14,16 +14,16 @@
 //! `cargo test -p dsguard --release --test stepcap_steps -- --ignored
 //! --nocapture` prints it for the full map (`MAP_N` another grid size).
 
+mod stepcap_common;
+
 use dsguard::follow::{
     join_state, Deriv, Deviation, FlowFault, FollowError, Ode, SpatialFlow, Tolerance,
 };
-use dsguard::frames::{Attitude, Vec3};
-use dsguard::ik::IkLimits;
+use dsguard::frames::Vec3;
 use dsguard::integrate::{Attempt, Stepper};
-use dsguard::path::SpatialLine;
-use dsguard::planner::spatial::{super_fibonacci, SpatialPlanner, SpatialProblem};
-use dsguard::rotation::quat_from_rotation;
-use dsguard::{robots, Evaluation, RobotModel};
+use dsguard::planner::spatial::{super_fibonacci, SpatialPlanner};
+use dsguard::robots;
+use stepcap_common::{line, problem, SEED};
 
 /// What the flow saw during one attempt.
 #[derive(Clone, Copy, Debug, Default)]
@@ -88,19 +88,6 @@ struct Steps {
     attempts_completed: u64,
     /// Attempts of the runs that ended otherwise (singular, collapse...).
     attempts_ended: u64,
-}
-
-const SEED: [f64; 6] = [0.3, -1.0, 2.2, 0.4, 0.9, -0.5];
-
-/// A 100 s line from the seed's end-effector pose: (0.3, -0.3, 0.2) m on
-/// and 0.4 rad about z (the shipped `scenarios/spatial6_line.toml`).
-fn line(m: &RobotModel<6>, seed: &[f64; 6]) -> Option<SpatialLine> {
-    let mut ev = Evaluation::<6>::new();
-    ev.update(m, seed).ok()?;
-    let k = ev.kinematics();
-    let (pa, qa) = (k.p_e, quat_from_rotation(&k.rot_e_base));
-    let qb = Attitude::from_axis_angle(&Vec3::z(), 0.4).mul(&qa);
-    SpatialLine::try_new(pa, pa + Vec3::new(0.3, -0.3, 0.2), qa, qb, 100.0).ok()
 }
 
 /// One run driven attempt by attempt, its attempts classified into `c`;
@@ -180,16 +167,7 @@ fn map_steps(n: u32, show: u32) -> (Steps, Vec<f64>) {
     let path = line(&m, &SEED).expect("line");
     let tol = Tolerance::for_steps(100.0, 100);
     let s0 = -1.0e6;
-    let problem = SpatialProblem {
-        model: &m,
-        path: &path,
-        h: Vec3::new(0.5, 0.3, 0.1),
-        s0,
-        tol,
-        seed: SEED,
-        branch: None,
-        ik: IkLimits::default(),
-    };
+    let problem = problem(&m, &path, SEED, s0, Vec3::new(0.5, 0.3, 0.1));
     let mut planner = SpatialPlanner::try_new(problem).expect("planner");
     let mut c = Steps::default();
     let mut shown = Vec::new();

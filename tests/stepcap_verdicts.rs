@@ -19,17 +19,16 @@
 //! its verdict changes.
 
 mod core_common;
+mod stepcap_common;
 
 use std::fmt::Write as _;
 
 use dsguard::follow::Tolerance;
-use dsguard::frames::{Attitude, Vec3};
-use dsguard::ik::IkLimits;
+use dsguard::frames::Vec3;
 use dsguard::motion::NullSpace;
-use dsguard::path::SpatialLine;
-use dsguard::planner::spatial::{super_fibonacci, SpatialPlanner, SpatialProblem};
-use dsguard::rotation::quat_from_rotation;
-use dsguard::{robots, Evaluation, RobotModel, Task};
+use dsguard::planner::spatial::{super_fibonacci, SpatialPlanner};
+use dsguard::{robots, Evaluation, Task};
+use stepcap_common::{line, problem, SEED};
 
 /// Attitudes per map.
 const N_MAP: u32 = 5000;
@@ -37,19 +36,6 @@ const N_MAP: u32 = 5000;
 /// of `|S0|` of the boundary (the runs' stated local error is 1e-10 per
 /// step; the margin of a run is found to about that relative accuracy).
 const BOUNDARY: f64 = 1e-6;
-
-const SEED: [f64; 6] = [0.3, -1.0, 2.2, 0.4, 0.9, -0.5];
-
-/// A 100 s line from the seed's end-effector pose: (0.3, -0.3, 0.2) m on
-/// and 0.4 rad about z (the shipped `scenarios/spatial6_line.toml`).
-fn line<const N: usize>(m: &RobotModel<N>, seed: &[f64; N]) -> Option<SpatialLine> {
-    let mut ev = Evaluation::<N>::with_task(Task::FULL).ok()?;
-    ev.update(m, seed).ok()?;
-    let k = ev.kinematics();
-    let (pa, qa) = (k.p_e, quat_from_rotation(&k.rot_e_base));
-    let qb = Attitude::from_axis_angle(&Vec3::z(), 0.4).mul(&qa);
-    SpatialLine::try_new(pa, pa + Vec3::new(0.3, -0.3, 0.2), qa, qb, 100.0).ok()
-}
 
 /// The verdict lines of a map of [`N_MAP`] attitudes.
 fn map<const N: usize, const D: usize>(
@@ -71,25 +57,6 @@ fn map<const N: usize, const D: usize>(
         if i % 1000 == 999 {
             eprintln!("{label}: {} of {N_MAP} attitudes", i + 1);
         }
-    }
-}
-
-fn problem<'a, const N: usize>(
-    m: &'a RobotModel<N>,
-    path: &'a SpatialLine,
-    seed: [f64; N],
-    s0: f64,
-    h: Vec3,
-) -> SpatialProblem<'a, N> {
-    SpatialProblem {
-        model: m,
-        path,
-        h,
-        s0,
-        tol: Tolerance::for_steps(100.0, 100),
-        seed,
-        branch: None,
-        ik: IkLimits::default(),
     }
 }
 
