@@ -7,20 +7,27 @@
 //!
 //! The full count is `#[ignore]`d (10^4 runs, ~10 s in release):
 //! `cargo test -p dsguard --release --test map_evaluations -- --ignored --nocapture`
-//! (`MAP_N` takes another grid size). The quick test pins the split on a
-//! small grid.
+//! (`MAP_N` takes another grid size). The quick test pins the split and
+//! the count on a small grid.
+//!
+//! Counted 2026-12-24 (full map, 10^4 attitudes, 8 882 reachable): with the
+//! predictive step-size control of [`dsguard::integrate`] 6 381 651
+//! evaluations (718.5 per run), 989 699 attempts, 942 157 accepted, 434 586
+//! refinement evaluations; before it (the elementary controller) 8 081 028
+//! (909.8 per run), 1 275 789 attempts, 1 023 573 accepted, 434 706
+//! refinement evaluations: 21.0 % fewer evaluations, rejected attempts
+//! from 19.8 % of all attempts to 4.8 %.
 
 mod core_common;
+mod stepcap_common;
 
 use dsguard::follow::{
-    follow, join_state, Deriv, Deviation, Flow, FlowFault, FollowError, Ode, RunSpec, Tolerance,
+    follow, join_state, Deriv, Deviation, Flow, FlowFault, FollowError, Ode, RunSpec,
 };
-use dsguard::frames::{Attitude, Vec3};
-use dsguard::ik::IkLimits;
-use dsguard::path::SpatialLine;
+use dsguard::frames::Vec3;
 use dsguard::planner::spatial::{super_fibonacci, SpatialPlanner, SpatialProblem};
-use dsguard::rotation::quat_from_rotation;
-use dsguard::{robots, Evaluation, RobotModel};
+use dsguard::{robots, Evaluation};
+use stepcap_common::{line, problem, SEED};
 
 /// A flow that counts its right-hand-side evaluations.
 struct Counting<F> {
@@ -63,38 +70,6 @@ struct Counts {
     /// Evaluations beyond the start and six per attempt (a lower bound of
     /// the refinement's: an attempt stopped by a stage spends fewer).
     refinement: u64,
-}
-
-const SEED: [f64; 6] = [0.3, -1.0, 2.2, 0.4, 0.9, -0.5];
-
-/// A 100 s line from the seed's end-effector pose: (0.3, -0.3, 0.2) m on
-/// and 0.4 rad about z (the shipped `scenarios/spatial6_line.toml`).
-fn line(m: &RobotModel<6>, seed: &[f64; 6]) -> Option<SpatialLine> {
-    let mut ev = Evaluation::<6>::new();
-    ev.update(m, seed).ok()?;
-    let k = ev.kinematics();
-    let (pa, qa) = (k.p_e, quat_from_rotation(&k.rot_e_base));
-    let qb = Attitude::from_axis_angle(&Vec3::z(), 0.4).mul(&qa);
-    SpatialLine::try_new(pa, pa + Vec3::new(0.3, -0.3, 0.2), qa, qb, 100.0).ok()
-}
-
-fn problem<'a>(
-    m: &'a RobotModel<6>,
-    path: &'a SpatialLine,
-    seed: [f64; 6],
-    s0: f64,
-    h: Vec3,
-) -> SpatialProblem<'a> {
-    SpatialProblem {
-        model: m,
-        path,
-        h,
-        s0,
-        tol: Tolerance::for_steps(100.0, 100),
-        seed,
-        branch: None,
-        ik: IkLimits::default(),
-    }
 }
 
 /// The counts of a map of `n` attitudes and each attitude's verdict and
@@ -152,6 +127,16 @@ fn the_refinement_is_a_small_share_of_the_runs() {
     // Brent to 1e-3 of the step: under a tenth of the runs' evaluations
     // (the 32-step golden section spent about a fifth).
     assert!(10 * c.refinement < c.evals, "{c:?}");
+    // Counted with the predictive step control: 63 198 evaluations, 9 686
+    // attempts, 9 233 accepted (the elementary controller: 79 098, 12 365,
+    // 10 003). Within 2 % of the count, and at most one rejected attempt
+    // per ten accepted steps.
+    let expected = 63_198.0;
+    assert!(
+        (c.evals as f64 - expected).abs() <= 0.02 * expected,
+        "{c:?}"
+    );
+    assert!(10 * (c.attempts - c.accepted) <= c.accepted, "{c:?}");
 }
 
 #[test]
