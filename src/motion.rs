@@ -94,21 +94,17 @@ pub fn base_rate<const N: usize>(eval: &Evaluation<N>, h_base: &Vec3, qdot: &[f6
     eval.d_inv() * (h_base - eval.dq() * SMatrix::<f64, N, 1>::from(*qdot))
 }
 
-/// Spatial resolved rates: the joint rates that give the task's rows of the
-/// inertial twist `twist_inertial` with momentum `h_inertial` (exact for a
-/// square task, minimum-norm for a redundant arm; module doc), and the
-/// resulting base rate. For N = 6 and the full task, `q_dot = J*^-1 (...)`.
-///
-/// # Errors
-/// [`MotionError::NonFiniteInput`], [`MotionError::NoTask`],
-/// [`MotionError::SingularJacobian`], [`MotionError::NonFiniteResult`].
-#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
-pub fn resolved_rates<const N: usize>(
+/// The joint rates of [`resolved_rates`] and the momentum in base
+/// coordinates `R0^T h` they were solved with (the joint rates not yet
+/// checked finite). Inlined into each guarded caller, so that no
+/// `#[no_panic]` entry point calls another.
+#[inline(always)]
+fn task_joint_rates<const N: usize>(
     eval: &Evaluation<N>,
     attitude: &Attitude,
     h_inertial: &Vec3,
     twist_inertial: &Vec6,
-) -> Result<Rates<N>, MotionError> {
+) -> Result<([f64; N], Vec3), MotionError> {
     if !attitude.is_finite() || !finite(h_inertial) || !finite(twist_inertial) {
         return Err(MotionError::NonFiniteInput);
     }
@@ -127,6 +123,48 @@ pub fn resolved_rates<const N: usize>(
     let qdot = eval
         .solve_task(&rhs_t)
         .ok_or(MotionError::SingularJacobian)?;
+    Ok((qdot, h_base))
+}
+
+/// The joint rates of [`resolved_rates`] alone, equal to its
+/// [`Rates::qdot`] bit for bit, without the base rate `w0_B` (for a caller
+/// that commands the joints and has no use for it: the executive's
+/// tracking). Unlike [`resolved_rates`] it does not fail when only the base
+/// rate would be non-finite.
+///
+/// # Errors
+/// As [`resolved_rates`]; [`MotionError::NonFiniteResult`] when a joint
+/// rate is not finite.
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub fn resolved_joint_rates<const N: usize>(
+    eval: &Evaluation<N>,
+    attitude: &Attitude,
+    h_inertial: &Vec3,
+    twist_inertial: &Vec6,
+) -> Result<[f64; N], MotionError> {
+    let (qdot, _) = task_joint_rates(eval, attitude, h_inertial, twist_inertial)?;
+    if qdot.iter().any(|v| !v.is_finite()) {
+        return Err(MotionError::NonFiniteResult);
+    }
+    Ok(qdot)
+}
+
+/// Spatial resolved rates: the joint rates that give the task's rows of the
+/// inertial twist `twist_inertial` with momentum `h_inertial` (exact for a
+/// square task, minimum-norm for a redundant arm; module doc), and the
+/// resulting base rate. For N = 6 and the full task, `q_dot = J*^-1 (...)`.
+///
+/// # Errors
+/// [`MotionError::NonFiniteInput`], [`MotionError::NoTask`],
+/// [`MotionError::SingularJacobian`], [`MotionError::NonFiniteResult`].
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub fn resolved_rates<const N: usize>(
+    eval: &Evaluation<N>,
+    attitude: &Attitude,
+    h_inertial: &Vec3,
+    twist_inertial: &Vec6,
+) -> Result<Rates<N>, MotionError> {
+    let (qdot, h_base) = task_joint_rates(eval, attitude, h_inertial, twist_inertial)?;
     let omega0_body = base_rate(eval, &h_base, &qdot);
     if qdot.iter().any(|v| !v.is_finite()) || !finite(&omega0_body) {
         return Err(MotionError::NonFiniteResult);
@@ -267,6 +305,9 @@ pub fn planar_resolved_rates<const N: usize>(
     let [vx, vy, wz] = *twist_inertial;
     // R0^T applied to the linear part; angular z is unchanged.
     let v_base = SVector::<f64, 3>::new(c * vx + s * vy, -s * vx + c * vy, wz);
+    if eval.is_inboard() {
+        return inboard_rates(eval, &v_base, h_z);
+    }
     let pe = eval.p_e_base();
     let w_drift = h_z / eval.d_zz();
     let drift = SVector::<f64, 3>::new(-pe.y * w_drift, pe.x * w_drift, w_drift);
@@ -286,6 +327,31 @@ pub fn planar_resolved_rates<const N: usize>(
     let x = SVector::<f64, N>::from(qdot);
     let omega0 = (h_z - eval.dq_z().dot(&x.transpose())) / eval.d_zz();
     if !finite(&x) || !omega0.is_finite() {
+        return Err(MotionError::NonFiniteResult);
+    }
+    Ok(PlanarRates { qdot, omega0 })
+}
+
+/// [`planar_resolved_rates`] through the inboard momentum matrix `P`
+/// (three joints, pose task; [`crate::planar_kinematics`]): `q_dot` from
+/// the reduced system ([`PlanarEvaluation::is_inboard`]), and the base
+/// rate from the `wz` row `v_z = w0 + Σ s_j q_dot_j` instead of the
+/// momentum row.
+fn inboard_rates<const N: usize>(
+    eval: &PlanarEvaluation<N>,
+    v_base: &SVector<f64, 3>,
+    h_z: f64,
+) -> Result<PlanarRates<N>, MotionError> {
+    let qdot = eval
+        .solve_inboard(&[v_base.x, v_base.y, v_base.z], h_z)
+        .ok_or(MotionError::SingularJacobian)?;
+    let turn: f64 = qdot
+        .iter()
+        .zip(eval.axis_sign().iter())
+        .map(|(a, b)| a * b)
+        .sum();
+    let omega0 = v_base.z - turn;
+    if qdot.iter().any(|v| !v.is_finite()) || !omega0.is_finite() {
         return Err(MotionError::NonFiniteResult);
     }
     Ok(PlanarRates { qdot, omega0 })
