@@ -173,6 +173,29 @@ impl<const N: usize> SpatialEvaluator<N> {
         }
     }
 
+    /// The joint rates of [`SpatialEvaluator::resolved_rates`] alone (the
+    /// `J*` route skips the base rate: [`motion::resolved_joint_rates`];
+    /// the inboard route's base rate is three products per joint).
+    ///
+    /// # Errors
+    /// [`MotionError`].
+    #[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+    pub fn joint_rates(
+        &self,
+        attitude: &Attitude,
+        h_inertial: &Vec3,
+        twist_inertial: &Vec6,
+    ) -> Result<[f64; N], MotionError> {
+        match self {
+            SpatialEvaluator::Inboard(e) => e
+                .resolved_rates(attitude, h_inertial, twist_inertial)
+                .map(|r| r.qdot),
+            SpatialEvaluator::Jstar(e) => {
+                motion::resolved_joint_rates(e, attitude, h_inertial, twist_inertial)
+            }
+        }
+    }
+
     /// The resolved rates plus the null-space climb `null` of a redundant
     /// arm ([`motion::redundant_rates`]). The inboard route has no climb:
     /// it gives the resolved rates where the gain does not act (zero, or

@@ -89,6 +89,8 @@ fn compare<const N: usize>(m: &RobotModel<N>, d: &mut Draw, samples: usize) -> u
             assert!((x - y).abs() < REL * qn, "q_dot {x} vs {y}");
         }
         assert!(vrel(&ra.omega0_body, &rb.omega0_body) < REL);
+        assert_eq!(a.joint_rates(&att, &h, &tw).unwrap(), ra.qdot);
+        assert_eq!(b.joint_rates(&att, &h, &tw).unwrap(), rb.qdot);
         // the zero-gain climb is the resolved rates on either route
         let off = a
             .redundant_rates(m, &att, &h, &tw, &NullSpace::OFF)

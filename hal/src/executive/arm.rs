@@ -263,7 +263,7 @@ impl<const N: usize, const CLIMB: bool> Arm<N> for SpatialArm<N, CLIMB> {
         if CLIMB {
             self.rates(base, h, twist).map(|r| r.qdot)
         } else {
-            motion::resolved_joint_rates(&self.eval, base, h, twist)
+            self.eval.joint_rates(base, h, twist)
         }
     }
     fn momentum(&self, base: &Attitude, qdot: &[f64; N], w: &Vec3) -> Vec3 {
