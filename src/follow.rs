@@ -25,13 +25,16 @@
 //! reported `S_min` (or `S_max` for `S0 < 0`) of a singular run is `0` and
 //! its worst margin `-|S0|`, the limit of the values of the runs around it.
 //! The worst margin is refined between nodes: around each of the smallest
-//! interior node minima, `m` is minimised (Brent's method,
+//! node minima, `m` is minimised (Brent's method,
 //! [`crate::roots::brent_min`], to [`REFINE_X_TOL`] of the step in time)
 //! over single trial steps, the step before the minimum from its start node and the
 //! step after it from the minimum node, each no longer than the accepted
-//! step (a trial that meets `S = 0` counts as `-|S0|`). The first and last
-//! nodes are not refined: the time law starts and ends at rest, where `S`
-//! is stationary. A crossing of `S0` (with `stop_on_breach`) is located inside
+//! step (a trial that meets `S = 0` counts as `-|S0|`). The first and the
+//! last node count as minima when they are not above their one neighbour,
+//! and then their one step is searched: the time law starts and ends at
+//! rest, where `S` is stationary, but a dip inside that step is still
+//! possible (the margin falling into the last step, turning inside it and
+//! rising to a stationary end). A crossing of `S0` (with `stop_on_breach`) is located inside
 //! its step the same way, by bisection, and the extremes then stop there.
 //!
 //! Run times are measured from the start of the run (s). A flow maps run
@@ -155,7 +158,9 @@ fn margin(s: f64, s0: f64) -> f64 {
 }
 
 /// A node kept for refinement: the margin minimum at node k, with node
-/// k-1, node k itself, and the steps from k-1 to k and from k to k+1.
+/// k-1, node k itself, and the steps from k-1 to k and from k to k+1 (a
+/// step of length zero where node k is the first or the last node; its
+/// missing neighbour's margin is then node k's own).
 #[derive(Clone, Copy)]
 struct Candidate<const D: usize> {
     m: f64,
@@ -285,22 +290,22 @@ pub fn follow<F: Flow<D>, const D: usize>(
         }
         update_extremes(&mut run, next.s, next.tau, s0);
 
-        // Node k (= cur) is an interior local minimum of the margin?
-        if let Some((m_prev, before, h_before)) = prev {
-            if m_cur <= m_prev && m_cur <= m_next {
-                keep_candidate(
-                    &mut cands,
-                    Candidate {
-                        m: m_cur,
-                        m_prev,
-                        m_next,
-                        before,
-                        at: cur,
-                        h_before,
-                        h_after: h,
-                    },
-                );
-            }
+        // Node k (= cur) is a local minimum of the margin (the first node
+        // has no neighbour before it)?
+        let (m_prev, before, h_before) = prev.unwrap_or((m_cur, cur, 0.0));
+        if m_cur <= m_prev && m_cur <= m_next {
+            keep_candidate(
+                &mut cands,
+                Candidate {
+                    m: m_cur,
+                    m_prev,
+                    m_next,
+                    before,
+                    at: cur,
+                    h_before,
+                    h_after: h,
+                },
+            );
         }
         prev = Some((m_cur, cur, h));
 
@@ -327,6 +332,23 @@ pub fn follow<F: Flow<D>, const D: usize>(
     run.steps_taken = st.accepted();
     run.attempts = st.attempts();
     run.residual = st.residual();
+    // The last node (no neighbour after it) of a run that completed.
+    if let (Some((m_prev, before, h_before)), true) = (prev, st.finished()) {
+        if m_cur <= m_prev {
+            keep_candidate(
+                &mut cands,
+                Candidate {
+                    m: m_cur,
+                    m_prev,
+                    m_next: m_cur,
+                    before,
+                    at: cur,
+                    h_before,
+                    h_after: 0.0,
+                },
+            );
+        }
+    }
 
     // Refine the worst margin between nodes.
     for c in cands.iter() {
@@ -457,6 +479,10 @@ fn parabola_depth<const D: usize>(c: &Candidate<D>) -> f64 {
 fn refine_min<F: Flow<D>, const D: usize>(flow: &mut F, c: &Candidate<D>, s0: f64) -> (f64, f64) {
     let mut best = (c.m, c.at.tau);
     for (n, span) in [(&c.before, c.h_before), (&c.at, c.h_after)] {
+        // the first and the last node have one step only
+        if !(span > 0.0) {
+            continue;
+        }
         let trial = |t: f64| -> Result<f64, core::convert::Infallible> {
             Ok(trial_from(flow, n.tau, &n.x, &n.k1, t, s0)
                 .map_or(-s0.abs(), |(_, s)| margin(s, s0)))

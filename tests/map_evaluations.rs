@@ -124,14 +124,17 @@ fn the_refinement_is_a_small_share_of_the_runs() {
     let c = example_counts(100);
     println!("{c:?}");
     assert!(c.reachable > 50, "{c:?}");
-    // Brent to 1e-3 of the step: under a tenth of the runs' evaluations
-    // (the 32-step golden section spent about a fifth).
-    assert!(10 * c.refinement < c.evals, "{c:?}");
-    // Counted with the predictive step control: 63 198 evaluations, 9 686
-    // attempts, 9 233 accepted (the elementary controller: 79 098, 12 365,
-    // 10 003). Within 2 % of the count, and at most one rejected attempt
-    // per ten accepted steps.
-    let expected = 63_198.0;
+    // Brent to 1e-3 of the step, around the smallest node minima and over
+    // the first and the last step where the end node is the lower one:
+    // under an eighth of the runs' evaluations (the 32-step golden section
+    // around interior minima alone spent about a fifth).
+    assert!(8 * c.refinement < c.evals, "{c:?}");
+    // Counted with the predictive step control, the inboard route and the
+    // end steps refined: 65 592 evaluations, 9 680 attempts, 9 229
+    // accepted (interior minima only: 63 198, 9 686, 9 233; the elementary
+    // controller: 79 098, 12 365, 10 003). Within 2 % of the count, and at
+    // most one rejected attempt per ten accepted steps.
+    let expected = 65_592.0;
     assert!(
         (c.evals as f64 - expected).abs() <= 0.02 * expected,
         "{c:?}"

@@ -4,8 +4,9 @@
 //! and random 6-joint arms on lines from their seed's end-effector pose.
 //!
 //! The reference drives the same [`Stepper`] as [`follow`] (so the nodes
-//! are the run's), takes every interior local minimum of the node margins
-//! (not only the few the follower refines), scans both steps around it with
+//! are the run's), takes every local minimum of the node margins (the
+//! first and the last node included where not above their one neighbour;
+//! not only the few the follower refines), scans the steps around it with
 //! [`SCAN`] trial steps each and polishes the best scan point by a golden
 //! section on its two neighbouring intervals to `1e-12` of the step. The
 //! stated tolerance (docs/verification.md): for a completed run, with
@@ -137,6 +138,30 @@ fn reference<F: Flow<10>>(flow: &mut F, x0: &[f64; 10], spec: &RunSpec) -> Optio
                 dense_min(flow, p, p.h_next, spec.s0).min(dense_min(flow, c, c.h_next, spec.s0));
             if m < worst.0 {
                 worst = (m, spread);
+            }
+        }
+    }
+    // The first and the last node, where not above their one neighbour:
+    // their one step.
+    let ends = [
+        nodes.first().zip(nodes.get(1)),
+        nodes
+            .last()
+            .zip(nodes.len().checked_sub(2).and_then(|i| nodes.get(i))),
+    ];
+    for (k, (end, other)) in ends
+        .into_iter()
+        .enumerate()
+        .filter_map(|(k, e)| e.map(|e| (k, e)))
+    {
+        if end.m <= other.m {
+            let m = if k == 0 {
+                dense_min(flow, end, end.h_next, spec.s0)
+            } else {
+                dense_min(flow, other, other.h_next, spec.s0)
+            };
+            if m < worst.0 {
+                worst = (m, other.m - end.m);
             }
         }
     }
