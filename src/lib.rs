@@ -28,6 +28,7 @@
 //! * [`task`]: the task (rows of the twist the arm controls) and which
 //!   measure applies for a joint count: square `det(D) det(J*_t)` or
 //!   redundant `det(D) sqrt(det(J*_t J*_t^T))`.
+//! * [`evaluator`]: the spatial evaluation a motion flies, the inboard route for the full task and the `J*` route otherwise.
 //! * [`motion`]: resolved rates (joint and base rates from a twist, minimum
 //!   norm and null-space motion for a redundant arm) and back.
 //! * [`margin`]: S against S0 every tick: rate, hysteresis states, stop prediction.
@@ -53,6 +54,7 @@
     )
 )]
 
+pub mod evaluator;
 pub mod follow;
 pub mod frames;
 pub mod genjac;
@@ -75,6 +77,7 @@ pub mod roots;
 pub mod rotation;
 pub mod task;
 
+pub use evaluator::SpatialEvaluator;
 pub use frames::{Attitude, Mat3, Vec3, Vec6};
 pub use genjac::{EvalError, Evaluation, Measures, PlanarEvaluation};
 pub use inboard::InboardEvaluation;
