@@ -480,7 +480,7 @@ fn refine_min<F: Flow<D>, const D: usize>(flow: &mut F, c: &Candidate<D>, s0: f6
     let mut best = (c.m, c.at.tau);
     for (n, span) in [(&c.before, c.h_before), (&c.at, c.h_after)] {
         // the first and the last node have one step only
-        if !(span > 0.0) {
+        if span.is_nan() || span <= 0.0 {
             continue;
         }
         let trial = |t: f64| -> Result<f64, core::convert::Infallible> {
