@@ -30,24 +30,30 @@
 //! the rate error causes; the campaign records the true deviation.
 //!
 //! With `beta = 0` and `K = 0` both evaluations are at the same
-//! configuration and the right-hand side is, operation for operation, the
-//! one of [`dsguard::follow::PlanarFlow`] and [`dsguard::follow::SpatialFlow`]
-//! (full task, no null-space motion): the runs agree bit for bit (tested).
+//! configuration and the right-hand side is that of
+//! [`dsguard::follow::PlanarFlow`] and [`dsguard::follow::SpatialFlow`]
+//! (full task, no null-space motion; the same route to `S` and the rates,
+//! `dsguard::evaluator`) up to the base rate, which this flow takes from
+//! the momentum at the true joints and the core's flows from the
+//! end-effector's angular-velocity row(s): equal, to round-off. The runs
+//! end the same way with the same verdict and agree to 1e-7 (tested; the
+//! round-off can change the step sequence).
 //!
 //! Reversal: [`Flow::reversed`] negates the commanded twist (feed-forward
 //! and feedback) and `h`, so `f(x, t; -v, -h) = -f(x, t; v, h)` holds and the
 //! reversed flow retraces a forward run, as for the core's flows.
 
+use dsguard::evaluator::SpatialEvaluator;
 use dsguard::follow::{
     follow, path_parts, split_state, Deriv, Deviation, Flow, FlowFault, FollowError, Ode, Outcome,
     Run, RunSpec, Sample, Tolerance,
 };
 use dsguard::frames::{Attitude, Vec3, Vec6};
-use dsguard::motion::{planar_resolved_rates, resolved_rates, try_base_rate, MotionError};
+use dsguard::motion::{planar_resolved_rates, MotionError};
 use dsguard::path::{wrap_pi, PlanarPath, SpatialLine};
 use dsguard::rotation::{quat_from_rotation, rotation_vector_between};
 use dsguard::task::Task;
-use dsguard::{Evaluation, PlanarEvaluation, PlanarModel, RobotModel};
+use dsguard::{PlanarEvaluation, PlanarModel, RobotModel};
 use serde::{Deserialize, Serialize};
 
 use super::Verdict;
@@ -249,8 +255,11 @@ pub struct BiasedSpatialFlow<'a, const N: usize, const D: usize> {
     gain: Feedback,
     sigma: f64,
     t0: f64,
-    ctrl: Evaluation<N>,
-    phys: Evaluation<N>,
+    /// Evaluation at the reading `q + beta` (the control's), by the route
+    /// the core's follower takes for the task (`dsguard::evaluator`).
+    ctrl: SpatialEvaluator<N>,
+    /// Evaluation at the true `q` (the physics').
+    phys: SpatialEvaluator<N>,
     /// Which parts of the pose the task follows: `(position, orientation)`.
     follows: (bool, bool),
 }
@@ -270,8 +279,7 @@ impl<'a, const N: usize, const D: usize> BiasedSpatialFlow<'a, N, D> {
         gain: Feedback,
     ) -> Result<Self, FollowError> {
         let follows = path_parts(&task)?;
-        let mut ctrl = Evaluation::new();
-        ctrl.set_task(task).map_err(FollowError::Task)?;
+        let ctrl = SpatialEvaluator::for_task(task, false).map_err(FollowError::Task)?;
         Ok(BiasedSpatialFlow {
             model,
             path,
@@ -302,10 +310,12 @@ impl<'a, const N: usize, const D: usize> BiasedSpatialFlow<'a, N, D> {
     }
 
     /// Inertial end-effector position and orientation of an evaluation.
-    fn pose(ev: &Evaluation<N>, att: &Attitude) -> (Vec3, Attitude) {
+    fn pose(ev: &SpatialEvaluator<N>, att: &Attitude) -> (Vec3, Attitude) {
         let r0 = att.rotation();
-        let k = ev.kinematics();
-        (r0 * k.p_e, quat_from_rotation(&(r0 * k.rot_e_base)))
+        (
+            r0 * ev.p_e_base(),
+            quat_from_rotation(&(r0 * ev.rot_e_base())),
+        )
     }
 
     /// The true end-effector's offset from the path at run time `tau`
@@ -342,9 +352,15 @@ impl<const N: usize, const D: usize> Ode<[f64; D]> for BiasedSpatialFlow<'_, N, 
         }
         let tw = v * self.sigma;
         let h = self.h * self.sigma;
-        let r = resolved_rates(&self.ctrl, &att, &h, &tw).map_err(|e| motion_fault(e, s))?;
+        let r = self
+            .ctrl
+            .resolved_rates(&att, &h, &tw)
+            .map_err(|e| motion_fault(e, s))?;
         let h_base = att.rotation().transpose() * h;
-        let w = try_base_rate(&self.phys, &h_base, &r.qdot).map_err(|e| motion_fault(e, s))?;
+        let w = self.phys.base_rate(&h_base, &r.qdot);
+        if !w.iter().all(|v| v.is_finite()) {
+            return Err(motion_fault(MotionError::NonFiniteResult, s));
+        }
         let [d0, d1, d2, d3] = att.derivative(&w);
         let mut dx = [0.0; D];
         for (d, v) in dx
