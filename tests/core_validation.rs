@@ -1,6 +1,9 @@
 //! Every model validation error (which part, which fault), and non-finite
 //! or overflowing inputs: always an `Err`, never a panic or a NaN output.
 
+mod core_common;
+
+use core_common::scaled;
 use dsguard::frames::{rot_rpy, Attitude, FrameError, Mat3, Vec3, Vec6};
 use dsguard::genjac::EvalError;
 use dsguard::model::{Body, EndEffector, Fault, Joint, ModelError, Part, PlanarModel};
@@ -421,23 +424,6 @@ fn non_finite_inputs_are_errors() {
         planar_resolved_rates(&PlanarEvaluation::new(), 0.0, 0.0, &[0.0; 3]),
         Err(MotionError::SingularJacobian)
     );
-}
-
-/// `m` with every length times `l`, every mass times `k` and every inertia
-/// times `k l²`.
-fn scaled<const N: usize>(m: &RobotModel<N>, l: f64, k: f64) -> Result<RobotModel<N>, ModelError> {
-    let body = |b: &Body| (b.mass() * k, b.com() * l, b.inertia() * (k * l * l));
-    let joints = core::array::from_fn(|i| {
-        let j = &m.joints()[i];
-        (j.origin() * l, *j.rot(), *j.axis())
-    });
-    let links = core::array::from_fn(|i| body(&m.links()[i]));
-    RobotModel::try_from_parts(
-        body(m.base()),
-        joints,
-        links,
-        (m.ee().point() * l, *m.ee().rot()),
-    )
 }
 
 #[test]

@@ -8,10 +8,10 @@
 mod core_common;
 
 use core_common::{
-    a9_fd, det, fixed_numbers, hadamard, momentum_fd, random_robot, stretched_robot, twist_fd, Draw,
+    a9_fd, det, fixed_numbers, hadamard, momentum_fd, random_robot, scaled, stretched_robot,
+    twist_fd, Draw,
 };
 use dsguard::frames::{Attitude, Mat3, Vec3, Vec6};
-use dsguard::model::{Body, ModelError};
 use dsguard::motion::{resolved_rates, MotionError};
 use dsguard::{robots, EvalError, Evaluation, InboardEvaluation, RobotModel, Task, TaskError};
 use proptest::prelude::*;
@@ -304,21 +304,6 @@ fn invariances_hold_exactly() {
     let mut g = InboardEvaluation::<6>::new();
     g.update(&m, &q).unwrap();
     assert!((f.measures().det_d - g.measures().det_d).abs() > 1e-6 * g.measures().det_d);
-}
-
-fn scaled<const N: usize>(m: &RobotModel<N>, l: f64, k: f64) -> Result<RobotModel<N>, ModelError> {
-    let body = |b: &Body| (b.mass() * k, b.com() * l, b.inertia() * (k * l * l));
-    let joints = core::array::from_fn(|i| {
-        let j = &m.joints()[i];
-        (j.origin() * l, *j.rot(), *j.axis())
-    });
-    let links = core::array::from_fn(|i| body(&m.links()[i]));
-    RobotModel::try_from_parts(
-        body(m.base()),
-        joints,
-        links,
-        (m.ee().point() * l, *m.ee().rot()),
-    )
 }
 
 #[test]

@@ -6,7 +6,7 @@
 
 use dsguard::frames::{rot_rpy, Attitude, Mat3, Vec3, Vec6};
 use dsguard::linalg::solve_det;
-use dsguard::model::PlanarModel;
+use dsguard::model::{Body, ModelError, PlanarModel};
 use dsguard::{Evaluation, RobotModel};
 use nalgebra::SMatrix;
 
@@ -389,4 +389,25 @@ pub fn stretched_robot<const N: usize>(d: &mut Draw) -> RobotModel<N> {
     });
     let ee = (Vec3::new(d.range(0.1, 0.5), 0.0, 0.0), Mat3::identity());
     RobotModel::try_from_parts(base, joints, links, ee).unwrap()
+}
+
+/// `m` with every length times `l`, every mass times `k` and every inertia
+/// times `k l²`.
+pub fn scaled<const N: usize>(
+    m: &RobotModel<N>,
+    l: f64,
+    k: f64,
+) -> Result<RobotModel<N>, ModelError> {
+    let body = |b: &Body| (b.mass() * k, b.com() * l, b.inertia() * (k * l * l));
+    let joints = core::array::from_fn(|i| {
+        let j = &m.joints()[i];
+        (j.origin() * l, *j.rot(), *j.axis())
+    });
+    let links = core::array::from_fn(|i| body(&m.links()[i]));
+    RobotModel::try_from_parts(
+        body(m.base()),
+        joints,
+        links,
+        (m.ee().point() * l, *m.ee().rot()),
+    )
 }
