@@ -357,3 +357,43 @@ fn encoder_bias_zero_is_nominal_and_growth_shrinks_the_set() {
         Ok(_) => panic!("a 0.9 rad bias accepted"),
     }
 }
+
+/// `dsguard robust` says the robot file's warnings on stderr, `--quiet` or
+/// not, as the other subcommands do: here a revolute shoulder without
+/// `<limit>` (taken as unlimited).
+#[test]
+fn robust_says_the_robot_files_warnings() {
+    let dir = std::env::temp_dir().join(format!("dsguard-robust-warn-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let urdf = std::fs::read_to_string(root().join("robots/planar3.urdf")).unwrap();
+    let shoulder = "<joint name=\"shoulder\" type=\"continuous\">";
+    assert!(urdf.contains(shoulder));
+    let urdf = urdf.replacen(shoulder, "<joint name=\"shoulder\" type=\"revolute\">", 1);
+    std::fs::write(dir.join("arm.urdf"), urdf).unwrap();
+    let plan = std::fs::read_to_string(root().join("scenarios/planar3_parabola.toml")).unwrap();
+    let robot_line = "robot = \"../robots/planar3.urdf\"";
+    assert!(plan.contains(robot_line));
+    let plan = plan.replacen(robot_line, "robot = \"arm.urdf\"", 1);
+    std::fs::write(dir.join("plan.toml"), plan).unwrap();
+    let f = dir.join("case.toml");
+    std::fs::write(
+        &f,
+        "plan = \"plan.toml\"\nscan = 4\nconfidence = 0.9\n[dispersion]\nmass_rel = 0.02\n",
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_dsguard"))
+        .args(["robust", "--quiet", "--samples", "2", "--scenario"])
+        .arg(&f)
+        .arg("--out")
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let lines: Vec<&str> = err.lines().filter(|l| l.contains("warning:")).collect();
+    assert_eq!(lines.len(), 1, "{err}");
+    assert!(
+        lines[0].contains("'shoulder'") && lines[0].contains("unlimited"),
+        "{err}"
+    );
+}

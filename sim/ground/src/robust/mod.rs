@@ -513,6 +513,9 @@ pub struct Loaded {
     pub confidence: f64,
     /// The plan's task (its `task` key, else the robot's default).
     pub task: Task,
+    /// The robot file's warnings, then those of `s0 = "auto"` (limits the
+    /// file and scenario leave out), in the order found.
+    pub warnings: Vec<urdf::Warning>,
 }
 
 /// What a campaign keeps of a loaded scenario: its robot of the campaign's
@@ -597,8 +600,11 @@ impl Loaded {
         let robot = urdf::load_file(&robot_path, &opts).map_err(|e| {
             RobustError::Plan(PlanCliError::Robot(robot_path.display().to_string(), e))
         })?;
+        let mut warnings = robot.warnings.clone();
         let s0 = if sc.s0_auto {
-            auto_s0::resolve(&sc, &robot).map_err(RobustError::Plan)?
+            let a = auto_s0::resolve_report(&sc, &robot).map_err(RobustError::Plan)?;
+            warnings.extend(a.picked.warnings);
+            a.resolved.s0
         } else {
             sc.s0
         };
@@ -609,6 +615,7 @@ impl Loaded {
             model: robot.model,
             s0,
             confidence,
+            warnings,
         })
     }
 }
@@ -1381,8 +1388,10 @@ pub fn plot_probability(r: &Report, out: &Path, stem: &str) -> Result<PathBuf, R
 
 /// `dsguard robust`: runs the campaign (or one shard), writes its report to
 /// `out/<stem>.json` (a shard: `out/<stem>.shard-<i>-of-<n>.json`) and,
-/// for a whole campaign, the plot; returns the summary lines. Progress
-/// (one line per 5 % of the samples) goes to stderr unless `quiet`.
+/// for a whole campaign, the plot; returns the summary lines. The robot
+/// file's and `s0 = "auto"`'s warnings go to stderr first, one line each,
+/// `quiet` or not; progress (one line per 5 % of the samples) follows
+/// unless `quiet`.
 ///
 /// # Errors
 /// [`RobustError`].
@@ -1395,6 +1404,7 @@ pub fn cli_robust(
     quiet: bool,
 ) -> Result<String, RobustError> {
     let l = Loaded::read(scenario)?;
+    dsguard_files::cli::say_warnings("dsguard", &l.warnings);
     std::fs::create_dir_all(out).map_err(|e| RobustError::Io(format!("{}: {e}", out.display())))?;
     let stem = scenario
         .file_stem()
