@@ -87,11 +87,12 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::frames::{turn_about, Attitude, Mat3, Vec3, Vec6};
+use crate::frames::{Attitude, Mat3, Vec3, Vec6};
 use crate::genjac::{EvalError, Measures};
+use crate::kinematics::{joint_step, point_in_frame};
 use crate::linalg;
 use crate::model::RobotModel;
-use crate::momentum::{add_rotated, sub_outer, sym_mul, Sym3};
+use crate::momentum::{add_rotated, spd_det, sub_outer, sym_mul, Sym3};
 use crate::motion::{MotionError, Rates};
 use crate::task::{Task, TaskError};
 
@@ -221,43 +222,34 @@ impl<const N: usize> InboardEvaluation<N> {
         let i0 = base.inertia();
         let l0 = libm::sqrt((i0.m11 + i0.m22 + i0.m33) / base.mass());
         let top_scale = inv_m / l0;
+        // The sines and cosines first: the loop below then makes no call
+        // (a call would spill every live register).
+        let mut sin_cos = [(0.0, 1.0); N];
+        for (out, &qk) in sin_cos.iter_mut().zip(q.iter()) {
+            *out = libm::sincos(qk);
+        }
         // Positions from the base centre of mass: the base adds its
-        // inertia to J_A and nothing to s_A.
+        // inertia to J_A and nothing to s_A. The mass before each joint is
+        // the model's (`inboard_masses`).
         let mut r_parent = Mat3::identity();
         let mut o_parent = -base.com();
         let mut j_a: Sym3 = [i0.m11, i0.m22, i0.m33, i0.m12, i0.m13, i0.m23];
         // J_A = j_a + t_a I.
         let mut t_a = 0.0;
         let mut s_a = Vec3::zeros();
-        let mut m_a = base.mass();
-        // Finiteness (`v * 0` is ±0 for a finite v, NaN otherwise) and the
-        // largest |entry| of X_m, two chains each.
-        let mut zero = [0.0_f64; 2];
-        let mut big = [0.0_f64; 2];
         let lu_rows = self.lu.rows_mut();
         let lq_rows = self.lq.rows_mut();
         let outs = self.axis_base.iter_mut().zip(self.x_cols.iter_mut());
-        let ins = model.joints().iter().zip(model.links().iter()).zip(q);
-        for (c, ((axis_out, col_out), ((joint, link), &qk))) in outs.zip(ins).enumerate() {
-            let r_joint = if joint.rot_is_identity() {
-                r_parent
-            } else {
-                r_parent * joint.rot()
-            };
-            let o = o_parent + r_parent * joint.origin();
-            let (sn, cs) = libm::sincos(qk);
-            let (r_k, k) = turn_about(&r_joint, joint.axis(), joint.axis_kind(), sn, cs);
+        let ins = model.joints().iter().zip(model.links().iter());
+        let ins = ins.zip(sin_cos.iter().zip(model.inboard_masses().iter()));
+        for (c, ((axis_out, col_out), ((joint, link), (&(sn, cs), &m_a)))) in
+            outs.zip(ins).enumerate()
+        {
+            let (r_k, o, k) = joint_step(joint, &r_parent, &o_parent, sn, cs);
             // Column c from the bodies before joint c.
             let top = (s_a.cross(&k.cross(&o)) - sym_mul(&j_a, &k) - k * t_a) * top_scale;
             let bottom = k.cross(&(s_a - o * m_a)) * inv_m;
             let col = [top.x, top.y, top.z, bottom.x, bottom.y, bottom.z];
-            for ((z, b), pair) in zero.iter_mut().zip(big.iter_mut()).zip(col.chunks_exact(3)) {
-                for v in pair {
-                    *z += v * 0.0;
-                    let a = v.abs();
-                    *b = if a > *b { a } else { *b };
-                }
-            }
             if N == ROWS {
                 for (row, v) in lu_rows.iter_mut().zip(col.iter()) {
                     if let Some(out) = row.get_mut(c) {
@@ -275,20 +267,33 @@ impl<const N: usize> InboardEvaluation<N> {
             *axis_out = k;
             // Link c joins the inboard sums.
             let m = link.mass();
-            let rho = o + r_k * link.com();
+            let rho = point_in_frame(&r_k, &o, link.com());
             t_a += add_rotated(&mut j_a, &r_k, link.inertia(), link.is_principal());
             t_a += sub_outer(&mut j_a, &rho, m);
             s_a += rho * m;
-            m_a += m;
             r_parent = r_k;
             o_parent = o;
+        }
+        // Finiteness (`v * 0` is ±0 for a finite v, NaN otherwise) and the
+        // largest |entry| of X_m, in one pass over the stored columns (two
+        // chains each).
+        let mut zero = [0.0_f64; 2];
+        let mut big = [0.0_f64; 2];
+        for col in self.x_cols.iter() {
+            for pair in col.chunks_exact(2) {
+                for ((z, b), v) in zero.iter_mut().zip(big.iter_mut()).zip(pair) {
+                    *z += v * 0.0;
+                    let a = v.abs();
+                    *b = if a > *b { a } else { *b };
+                }
+            }
         }
         // D = J_all - M (|c|² I - c cᵀ) = J_all - (|s|² I - s sᵀ) / M.
         let c_cm = s_a * inv_m;
         t_a += sub_outer(&mut j_a, &s_a, -inv_m);
         let [xx, yy, zz, xy, xz, yz] = j_a;
         let d = Mat3::new(xx + t_a, xy, xz, xy, yy + t_a, yz, xz, yz, zz + t_a);
-        let rho_e = o_parent + r_parent * model.ee().point();
+        let rho_e = point_in_frame(&r_parent, &o_parent, model.ee().point());
         let p_e = rho_e - c_cm;
         let [z0, z1] = zero;
         let poison = z0 + z1 + (xx + yy + zz + xy + xz + yz + t_a + p_e.x + p_e.y + p_e.z) * 0.0;
@@ -325,7 +330,7 @@ impl<const N: usize> InboardEvaluation<N> {
         self.mc_from_base_cm = s_a;
         self.c_base = c_cm + base.com();
         self.p_e = p_e;
-        self.rot_e = r_parent * model.ee().rot();
+        self.rot_e = model.ee().frame_of(&r_parent);
         self.q = *q;
         Ok(())
     }
@@ -441,19 +446,35 @@ impl<const N: usize> InboardEvaluation<N> {
         h_inertial: &Vec3,
         twist_inertial: &Vec6,
     ) -> Result<Rates<N>, MotionError> {
-        if !attitude.is_finite()
-            || !h_inertial.iter().all(|v| v.is_finite())
-            || !twist_inertial.iter().all(|v| v.is_finite())
-        {
+        // `v * 0` is ±0 for a finite v and NaN otherwise.
+        let [qw, qx, qy, qz] = attitude.wxyz();
+        let (h, t) = (h_inertial, twist_inertial);
+        let inputs = [qw, qx, qy, qz, h.x, h.y, h.z, t.x, t.y, t.z, t.w, t.a, t.b];
+        let poison = inputs.iter().fold(0.0, |z, v| z + v * 0.0);
+        if poison != 0.0 {
             return Err(MotionError::NonFiniteInput);
         }
-        let r0t = attitude.rotation().transpose();
-        let t = twist_inertial;
-        let h_b = r0t * h_inertial;
-        let v = r0t * Vec3::new(t.x, t.y, t.z);
-        let w = r0t * Vec3::new(t.w, t.a, t.b);
+        // Base coordinates: `R0ᵀ x` is the dot products of x with the
+        // columns of R0, for the three vectors at once.
+        let [c0, c1, c2] = attitude.rotation().data.0;
+        let to_base = |x: f64, y: f64, z: f64| {
+            Vec3::new(
+                c0[0] * x + c0[1] * y + c0[2] * z,
+                c1[0] * x + c1[1] * y + c1[2] * z,
+                c2[0] * x + c2[1] * y + c2[2] * z,
+            )
+        };
+        let h_b = to_base(h.x, h.y, h.z);
+        let v = to_base(t.x, t.y, t.z);
+        let w = to_base(t.w, t.a, t.b);
         let b = v + self.p_e.cross(&w);
-        let top = (h_b - self.d * w - self.mc_from_base_cm.cross(&b)) * self.top_scale;
+        let d = &self.d;
+        let d_w = Vec3::new(
+            d.m11 * w.x + d.m12 * w.y + d.m13 * w.z,
+            d.m21 * w.x + d.m22 * w.y + d.m23 * w.z,
+            d.m31 * w.x + d.m32 * w.y + d.m33 * w.z,
+        );
+        let top = (h_b - d_w - self.mc_from_base_cm.cross(&b)) * self.top_scale;
         let rhs = [top.x, top.y, top.z, b.x, b.y, b.z];
         let qdot = if N == ROWS {
             let x = self
@@ -466,34 +487,19 @@ impl<const N: usize> InboardEvaluation<N> {
                 .solve_min_norm(&rhs)
                 .ok_or(MotionError::SingularJacobian)?
         };
-        let k_qdot = self
-            .axis_base
-            .iter()
-            .zip(qdot.iter())
-            .fold(Vec3::zeros(), |s, (k, qd)| s + k * *qd);
+        let mut k_qdot = Vec3::zeros();
+        let mut poison = 0.0;
+        for (k, qd) in self.axis_base.iter().zip(qdot.iter()) {
+            k_qdot += k * *qd;
+            poison += qd * 0.0;
+        }
         let omega0_body = w - k_qdot;
-        if qdot.iter().any(|v| !v.is_finite()) || !omega0_body.iter().all(|v| v.is_finite()) {
+        let w0 = &omega0_body;
+        if poison + w0.x * 0.0 + w0.y * 0.0 + w0.z * 0.0 != 0.0 {
             return Err(MotionError::NonFiniteResult);
         }
         Ok(Rates { qdot, omega0_body })
     }
-}
-
-/// `det D` of a symmetric `D` given by `[xx, yy, zz, xy, xz, yz]`, when its
-/// leading minors are positive (Sylvester; relative to the largest |entry|
-/// with the tolerance of [`linalg::inv3_spd_det`], which also forms the
-/// inverse the tick does not need); `None` otherwise or for non-finite
-/// entries.
-#[inline(always)]
-fn spd_det(d: &Sym3) -> Option<f64> {
-    let [xx, yy, zz, xy, xz, yz] = *d;
-    let scale = d.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-    let m2 = xx * yy - xy * xy;
-    let det = xx * (yy * zz - yz * yz) + xy * (xz * yz - xy * zz) + xz * (xy * yz - yy * xz);
-    let tol = 1e-14 * scale;
-    // NaN compares false: a non-finite entry fails here.
-    let ok = xx > tol && m2 > tol * scale && det > tol * scale * scale && det.is_finite();
-    ok.then_some(det)
 }
 
 impl<const N: usize> Default for InboardEvaluation<N> {

@@ -28,7 +28,7 @@
 use nalgebra::SMatrix;
 
 use crate::frames::{turn_about, Mat3, Vec3};
-use crate::model::RobotModel;
+use crate::model::{Joint, RobotModel};
 
 /// Positions, orientations and position Jacobians of one configuration.
 #[derive(Clone, Copy, Debug)]
@@ -135,17 +135,9 @@ impl<const N: usize> Kinematics<N> {
             .zip(self.rho_link_base.iter_mut());
         let inputs = model.joints().iter().zip(model.links().iter()).zip(q);
         for ((((rot_out, o_out), axis_out), rho_out), ((j, link), &qk)) in outputs.zip(inputs) {
-            // Most joints have no fixed rotation: R_{k-1} I is R_{k-1}
-            // exactly, so the product is skipped.
-            let r_joint = if j.rot_is_identity() {
-                r_parent
-            } else {
-                r_parent * j.rot()
-            };
-            let o = o_parent + r_parent * j.origin();
             let (s, c) = libm::sincos(qk);
-            let (r_k, axis) = turn_about(&r_joint, j.axis(), j.axis_kind(), s, c);
-            let rho = o + r_k * link.com();
+            let (r_k, o, axis) = joint_step(j, &r_parent, &o_parent, s, c);
+            let rho = point_in_frame(&r_k, &o, link.com());
             *rot_out = r_k;
             *o_out = o;
             *axis_out = axis;
@@ -158,12 +150,58 @@ impl<const N: usize> Kinematics<N> {
         let c_base = c_sum * inv_m;
         self.c_base = c_base;
         self.p_base_cm = model.base().com() - c_base;
-        let rho_e = o_parent + r_parent * model.ee().point();
+        let rho_e = point_in_frame(&r_parent, &o_parent, model.ee().point());
         self.rho_e = rho_e;
-        self.rot_e_base = r_parent * model.ee().rot();
+        self.rot_e_base = model.ee().frame_of(&r_parent);
         self.p_e = rho_e - c_base;
         inv_m
     }
+}
+
+/// `o + R p`: the point given by `p` in a frame with orientation `R` and
+/// origin `o` (column by column; the generic matrix product costs more).
+#[inline(always)]
+pub(crate) fn point_in_frame(r: &Mat3, o: &Vec3, p: &Vec3) -> Vec3 {
+    let [c0, c1, c2] = r.data.0;
+    Vec3::new(
+        o.x + c0[0] * p.x + c1[0] * p.y + c2[0] * p.z,
+        o.y + c0[1] * p.x + c1[1] * p.y + c2[1] * p.z,
+        o.z + c0[2] * p.x + c1[2] * p.y + c2[2] * p.z,
+    )
+}
+
+/// One joint down the chain (the model's convention, [`crate::model`]):
+/// from the parent frame `(R_{k-1}, o_{k-1})` and the sine `s` and cosine
+/// `c` of `q_k`,
+///
+/// ```text
+/// o_k = o_{k-1} + R_{k-1} t_k,   R_k = R_{k-1} Rj_k Rot(a_k, q_k),   k_k = R_{k-1} Rj_k a_k
+/// ```
+///
+/// returned as `(R_k, o_k, k_k)`. The product with `Rj_k` is skipped when
+/// it is exactly the identity (most joints), and an axis `±e_i` turns two
+/// columns only ([`turn_about`]).
+#[inline(always)]
+pub(crate) fn joint_step(
+    joint: &Joint,
+    r_parent: &Mat3,
+    o_parent: &Vec3,
+    s: f64,
+    c: f64,
+) -> (Mat3, Vec3, Vec3) {
+    let o = point_in_frame(r_parent, o_parent, joint.origin());
+    let (r_k, axis) = if joint.rot_is_identity() {
+        turn_about(r_parent, joint.axis(), joint.axis_kind(), s, c)
+    } else {
+        turn_about(
+            &(r_parent * joint.rot()),
+            joint.axis(),
+            joint.axis_kind(),
+            s,
+            c,
+        )
+    };
+    (r_k, o, axis)
 }
 
 /// Column j of `d c / d q` and of `d p_E / d q`, from the suffix sums over

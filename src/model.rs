@@ -362,6 +362,8 @@ impl Joint {
 pub struct EndEffector {
     point: Vec3,
     rot: Mat3,
+    /// `rot` is exactly the identity (the product with it is skipped).
+    rot_is_identity: bool,
 }
 
 impl EndEffector {
@@ -378,7 +380,11 @@ impl EndEffector {
             crate::frames::FrameError::NotRotation { deviation } => Fault::NotRotation(deviation),
             _ => Fault::NonFinite,
         })?;
-        Ok(EndEffector { point, rot })
+        Ok(EndEffector {
+            point,
+            rot,
+            rot_is_identity: rot == Mat3::identity(),
+        })
     }
 
     /// End-effector point in the last body's frame (m).
@@ -388,6 +394,20 @@ impl EndEffector {
     /// Rotation from the last body's frame to the end-effector frame.
     pub fn rot(&self) -> &Mat3 {
         &self.rot
+    }
+    /// `true` when the end-effector rotation is exactly the identity.
+    pub fn rot_is_identity(&self) -> bool {
+        self.rot_is_identity
+    }
+    /// The end-effector frame's orientation from that of the last body,
+    /// `R_N R_ee` (`R_N` itself when `R_ee` is the identity).
+    #[inline]
+    pub fn frame_of(&self, r_last: &Mat3) -> Mat3 {
+        if self.rot_is_identity {
+            *r_last
+        } else {
+            r_last * self.rot
+        }
     }
 }
 
@@ -399,6 +419,9 @@ pub struct RobotModel<const N: usize> {
     links: [Body; N],
     ee: EndEffector,
     total_mass: f64,
+    /// `inboard_masses[j]`: the mass of the base and links `1..=j` (the
+    /// bodies before joint `j + 1`), summed in chain order once here.
+    inboard_masses: [f64; N],
 }
 
 impl<const N: usize> RobotModel<N> {
@@ -428,12 +451,19 @@ impl<const N: usize> RobotModel<N> {
                 fault: Fault::NonFinite,
             });
         }
+        let mut inboard_masses = [0.0; N];
+        let mut m_sum = base.mass;
+        for (out, link) in inboard_masses.iter_mut().zip(links.iter()) {
+            *out = m_sum;
+            m_sum += link.mass;
+        }
         Ok(RobotModel {
             base,
             joints,
             links,
             ee,
             total_mass,
+            inboard_masses,
         })
     }
 
@@ -503,6 +533,11 @@ impl<const N: usize> RobotModel<N> {
     /// Total mass M (kg).
     pub fn total_mass(&self) -> f64 {
         self.total_mass
+    }
+    /// The mass before each joint (kg): entry `j` sums the base and links
+    /// `1..=j` (the inboard subsystem of joint `j + 1`, [`crate::inboard`]).
+    pub fn inboard_masses(&self) -> &[f64; N] {
+        &self.inboard_masses
     }
 
     /// The same model with the last body's rotational inertia replaced

@@ -105,6 +105,23 @@ pub(crate) fn sym_mul(s: &Sym3, v: &Vec3) -> Vec3 {
     )
 }
 
+/// `det D` of a symmetric `D` given by `[xx, yy, zz, xy, xz, yz]`, when its
+/// leading minors are positive (Sylvester; relative to the largest |entry|
+/// with the tolerance of [`crate::linalg::inv3_spd_det`], which also forms the
+/// inverse the tick does not need); `None` otherwise or for non-finite
+/// entries.
+#[inline(always)]
+pub(crate) fn spd_det(d: &Sym3) -> Option<f64> {
+    let [xx, yy, zz, xy, xz, yz] = *d;
+    let scale = d.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    let m2 = xx * yy - xy * xy;
+    let det = xx * (yy * zz - yz * yz) + xy * (xz * yz - xy * zz) + xz * (xy * yz - yy * xz);
+    let tol = 1e-14 * scale;
+    // NaN compares false: a non-finite entry fails here.
+    let ok = xx > tol && m2 > tol * scale && det > tol * scale * scale && det.is_finite();
+    ok.then_some(det)
+}
+
 /// Computes `D` and `Dq` for the configuration held in `kin` (a
 /// [`Kinematics::update`] of `model`): [`inward_sweep`] on a copy.
 pub fn system_inertia<const N: usize>(
