@@ -208,12 +208,6 @@ impl<const N: usize> InboardEvaluation<N> {
 
     #[inline(always)]
     fn evaluate(&mut self, model: &RobotModel<N>, q: &[f64; N]) -> Result<(), EvalError> {
-        if q.iter().fold(0.0, |z, v| z + v * 0.0) != 0.0 {
-            let i = q.iter().position(|v| !v.is_finite()).unwrap_or(0);
-            return Err(EvalError::NonFiniteJoint(
-                u8::try_from(i).unwrap_or(u8::MAX),
-            ));
-        }
         let base = model.base();
         let m_total = model.total_mass();
         let inv_m = 1.0 / m_total;
@@ -274,15 +268,17 @@ impl<const N: usize> InboardEvaluation<N> {
             r_parent = r_k;
             o_parent = o;
         }
-        // Finiteness (`v * 0` is ±0 for a finite v, NaN otherwise) and the
-        // largest |entry| of X_m, in one pass over the stored columns (two
-        // chains each).
+        // The largest |entry| of X_m and the sum of its entries, in one pass
+        // over the stored columns (two chains each). The sum joins the
+        // finiteness check below: `x * 0` is ±0 for a finite x and NaN for
+        // a NaN or infinite one (as there, a sum that overflows only where
+        // entries near f64::MAX are added also counts as not finite).
         let mut zero = [0.0_f64; 2];
         let mut big = [0.0_f64; 2];
         for col in self.x_cols.iter() {
             for pair in col.chunks_exact(2) {
                 for ((z, b), v) in zero.iter_mut().zip(big.iter_mut()).zip(pair) {
-                    *z += v * 0.0;
+                    *z += v;
                     let a = v.abs();
                     *b = if a > *b { a } else { *b };
                 }
@@ -296,9 +292,15 @@ impl<const N: usize> InboardEvaluation<N> {
         let rho_e = point_in_frame(&r_parent, &o_parent, model.ee().point());
         let p_e = rho_e - c_cm;
         let [z0, z1] = zero;
-        let poison = z0 + z1 + (xx + yy + zz + xy + xz + yz + t_a + p_e.x + p_e.y + p_e.z) * 0.0;
+        let poison = (z0 + z1 + xx + yy + zz + xy + xz + yz + t_a + p_e.x + p_e.y + p_e.z) * 0.0;
         if poison != 0.0 {
-            return Err(EvalError::NonFiniteResult);
+            // A non-finite joint angle gives a NaN rotation, hence a NaN
+            // centre of mass and p_E, so it is caught here, off the
+            // regular path, and named.
+            return Err(match q.iter().position(|v| !v.is_finite()) {
+                Some(i) => EvalError::NonFiniteJoint(u8::try_from(i).unwrap_or(u8::MAX)),
+                None => EvalError::NonFiniteResult,
+            });
         }
         let det_d = spd_det(&[xx + t_a, yy + t_a, zz + t_a, xy, xz, yz])
             .ok_or(EvalError::SingularInertia)?;

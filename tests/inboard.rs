@@ -6,11 +6,13 @@
 //! bad input.
 
 mod core_common;
+mod core_fixture;
 
 use core_common::{
     a9_fd, det, fixed_numbers, hadamard, momentum_fd, random_robot, scaled, stretched_robot,
     twist_fd, Draw,
 };
+use core_fixture::spatial7_model;
 use dsguard::frames::{Attitude, Mat3, Vec3, Vec6};
 use dsguard::motion::{resolved_rates, MotionError};
 use dsguard::{robots, EvalError, Evaluation, InboardEvaluation, RobotModel, Task, TaskError};
@@ -342,6 +344,29 @@ fn bad_input_gives_errors_and_the_conservative_state() {
         f.resolved_rates(&att, &Vec3::zeros(), &twist),
         Err(MotionError::SingularJacobian)
     );
+    // Each joint, NaN or infinite: the update names it (the check runs off
+    // the regular path, on a poisoned result; the last angle reaches only
+    // the last link and p_E), for the 7-joint arm as well.
+    let m7 = spatial7_model();
+    let q7 = [0.3, -0.7, 1.1, 0.4, -0.9, 0.6, 0.5];
+    let mut f7 = InboardEvaluation::<7>::new();
+    for bad_value in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        for j in 0..7 {
+            if j < 6 {
+                let mut bad = q;
+                bad[j] = bad_value;
+                assert_eq!(f.update(&m, &bad), Err(EvalError::NonFiniteJoint(j as u8)));
+                assert_eq!(f.measures().s, 0.0);
+            }
+            let mut bad7 = q7;
+            bad7[j] = bad_value;
+            assert_eq!(
+                f7.update(&m7, &bad7),
+                Err(EvalError::NonFiniteJoint(j as u8))
+            );
+            assert_eq!(f7.measures().s, 0.0);
+        }
+    }
     // Overflowing magnitudes (lengths x1e29, masses x1e25: S overflows).
     let big = scaled(&m, 1e29, 1e25).unwrap();
     f.update(&m, &q).unwrap();
