@@ -29,8 +29,20 @@
 //! cargo bench -p dsguard-hal --bench tick
 //! ```
 //!
+//! Each p50 is printed raw and net of the empty interval: the p50 of one
+//! clock reading, measured on the same clock just before that run
+//! (`net p50 = p50(ticks) - p50(empty)`, the median over the runs), so the
+//! tick's own cost can be quoted; the raw figures stay beside it.
+//!
 //! With `DSGUARD_TICK_NO_FLIGHT` set (for a run under callgrind, where
-//! every tick is slow) the whole-flight section is skipped.
+//! every tick is slow) the whole-flight section is skipped. Every tick of
+//! the replays goes through [`exec_tick`], never inlined, so that
+//! `callgrind --toggle-collect='*exec_tick*'` counts the ticks alone:
+//!
+//! ```text
+//! DSGUARD_TICK_NO_FLIGHT=1 valgrind --tool=callgrind --toggle-collect='*exec_tick*' \
+//!     target/release/deps/tick-* --bench exec_tick --profile-time 1
+//! ```
 #![allow(missing_docs)] // criterion_group! defines undocumented public functions
 
 use std::hint::black_box;
@@ -54,6 +66,8 @@ const SLOW_NS: u64 = 20_000;
 const REPLAYS: usize = 3;
 /// Ticks between two copies of the flight kept for the replays.
 const CHECKPOINT: usize = 1_000;
+/// Empty intervals timed for one p50 of the clock's own cost.
+const EMPTY_READINGS: usize = 10_000;
 
 /// The recorded run: the state sensed before each tick, and its record.
 fn record() -> (Vec<StateSample<6>>, Vec<TickRecord>) {
@@ -94,41 +108,68 @@ impl<'a> Replay<'a> {
     fn tick(&mut self) -> TickRecord {
         let hal = self.flight.devices_mut();
         let _ = hal.state.push(self.states[self.next]);
-        let r = self.flight.tick();
+        let r = exec_tick(&mut self.flight);
         self.flight.devices_mut().clock.advance_ns(PERIOD_NS);
         self.next += 1;
         r
     }
 }
 
-fn quantile(sorted: &[Duration], q: f64) -> Duration {
-    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+/// One tick of the flight's executive: never inlined, the function a
+/// callgrind run toggles its collection on.
+#[inline(never)]
+fn exec_tick(f: &mut Flight) -> TickRecord {
+    f.tick()
 }
 
-/// Single ticks on the thread CPU clock, printed.
-fn distribution(states: &[StateSample<6>], recs: &[TickRecord]) {
-    let mut empty: Vec<Duration> = (0..10_000)
+/// The p50 of `n` empty intervals (one clock reading each) on the thread
+/// CPU clock: the cost every single-tick reading includes.
+fn empty_p50(n: usize) -> Duration {
+    let mut empty: Vec<Duration> = (0..n)
         .map(|_| {
             let t = ThreadTime::now();
             t.elapsed()
         })
         .collect();
     empty.sort();
+    quantile(&empty, 0.5)
+}
+
+/// The median of the per-run net p50s (`p50 - empty p50`), in µs.
+fn median_net_us(nets: &mut [f64]) -> f64 {
+    nets.sort_by(f64::total_cmp);
+    nets.get(nets.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+fn quantile(sorted: &[Duration], q: f64) -> Duration {
+    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+}
+
+/// Single ticks on the thread CPU clock, printed raw and net of the empty
+/// interval measured before each run.
+fn distribution(states: &[StateSample<6>], recs: &[TickRecord]) {
+    let us = |d: Duration| d.as_secs_f64() * 1e6;
     let mut ticks = Vec::with_capacity(DIST_RUNS * states.len());
+    let (mut empties, mut nets) = (Vec::new(), Vec::new());
     for run in 0..DIST_RUNS {
+        let empty = empty_p50(EMPTY_READINGS);
+        let mut run_ticks = Vec::with_capacity(states.len());
         let mut r = Replay::new(states);
         while !r.done() {
             let i = r.next;
             let t = ThreadTime::now();
             let rec = r.tick();
-            ticks.push(t.elapsed());
+            run_ticks.push(t.elapsed());
             if run == 0 {
                 assert_eq!(rec, recs[i], "the replay repeats the recorded tick {i}");
             }
         }
+        run_ticks.sort();
+        empties.push(us(empty));
+        nets.push(us(quantile(&run_ticks, 0.5)) - us(empty));
+        ticks.extend(run_ticks);
     }
     ticks.sort();
-    let us = |d: Duration| d.as_secs_f64() * 1e6;
     println!(
         "exec_tick/n6_track single ticks on the thread CPU clock ({} ticks): \
          p50 {:.3} us, p99 {:.3} us, max {:.3} us; one clock reading (empty interval) p50 {:.3} us",
@@ -136,7 +177,12 @@ fn distribution(states: &[StateSample<6>], recs: &[TickRecord]) {
         us(quantile(&ticks, 0.5)),
         us(quantile(&ticks, 0.99)),
         us(quantile(&ticks, 1.0)),
-        us(quantile(&empty, 0.5)),
+        median_net_us(&mut empties),
+    );
+    println!(
+        "exec_tick/n6_track net p50 (p50 minus the empty interval's p50, per run; median of {DIST_RUNS} runs): \
+         {:.3} us",
+        median_net_us(&mut nets),
     );
 }
 
@@ -179,7 +225,7 @@ fn record_flight() -> Script {
 fn flight_tick(f: &mut Flight, script: &Script, i: usize) -> (u64, TickRecord) {
     let _ = f.devices_mut().state.push(script.states[i]);
     let t = ThreadTime::now();
-    let rec = f.tick();
+    let rec = exec_tick(f);
     let ns = u64::try_from(t.elapsed().as_nanos()).unwrap_or(u64::MAX);
     if script.slices[i] {
         f.plan_slice();
@@ -205,7 +251,11 @@ fn whole_flight() {
     // (CPU ns after replays, first reading) per run and tick
     let mut least = vec![u64::MAX; n];
     let mut replayed: Vec<(usize, u64, u64)> = Vec::new();
+    // the least empty interval's p50 over the runs, as each tick's least
+    let mut empty_ns = u64::MAX;
     for _ in 0..FLIGHT_RUNS {
+        let e = u64::try_from(empty_p50(EMPTY_READINGS).as_nanos()).unwrap_or(u64::MAX);
+        empty_ns = empty_ns.min(e);
         let mut f = Flight::new().expect("flight");
         let mut checkpoints = Vec::new();
         for i in 0..n {
@@ -244,18 +294,23 @@ fn whole_flight() {
         }
     }
     let us = |ns: u64| ns as f64 * 1e-3;
+    let net = |ns: u64| (ns as f64 - empty_ns as f64) * 1e-3;
     println!(
         "exec_tick/flight: {n} ticks ({} with a replan slice after), least of {FLIGHT_RUNS} runs \
-         per tick, thread CPU clock (each reading includes one clock reading):",
-        script.slices.iter().filter(|s| **s).count()
+         per tick, thread CPU clock (each reading includes one clock reading: empty interval \
+         p50 {:.3} us, the least over the runs; net p50 = p50 minus it):",
+        script.slices.iter().filter(|s| **s).count(),
+        us(empty_ns),
     );
     for (g, v) in groups.iter_mut() {
         v.sort();
         let (worst, at) = v[v.len() - 1];
+        let p50 = v[v.len() / 2].0;
         println!(
-            "  {g:<16} {:>6} ticks  p50 {:>8.3} us  worst {:>8.3} us (tick {at})",
+            "  {g:<16} {:>6} ticks  p50 {:>8.3} us  net p50 {:>8.3} us  worst {:>8.3} us (tick {at})",
             v.len(),
-            us(v[v.len() / 2].0),
+            us(p50),
+            net(p50),
             us(worst),
         );
     }

@@ -182,6 +182,11 @@ pub mod reason {
     /// feasible set by more than the tolerance [measured yaw rad,
     /// predicted yaw rad, signed distance from the set rad, tolerance rad].
     pub const REORIENT_MISSED: u32 = 15;
+    /// A joint angle off its reference beyond the bound while a
+    /// reorientation maneuver is tracked in joint space [largest
+    /// joint-angle error rad, bound rad, time into the maneuver s, joint
+    /// (1-based)] (the Cartesian tracking of a plan is [`TRACKING`], in m).
+    pub const JOINT_TRACKING: u32 = 16;
 }
 
 /// The wire form of a fault: its [`reason`] code and the four `values` of
@@ -238,6 +243,15 @@ pub fn encode_fault(f: &Fault) -> (u32, [f64; 4]) {
             let start = if at_start { 1.0 } else { 0.0 };
             (reason::TRACKING, [error, bound, t_plan, start])
         }
+        Fault::JointTracking {
+            error,
+            joint,
+            bound,
+            t_plan,
+        } => (
+            reason::JOINT_TRACKING,
+            [error, bound, t_plan, (joint + 1) as f64],
+        ),
         Fault::External(cause) => (reason::EXTERNAL, external(cause)),
         Fault::ReplanLimit { replans, limit } => (reason::REPLAN_LIMIT, two(replans, limit)),
         Fault::PeerLost {

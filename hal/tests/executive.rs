@@ -548,13 +548,26 @@ fn flies_a_planner_parabola_and_rejects_a_far_start() {
     let f = *b.exec.fault().expect("refused");
     let Fault::Tracking {
         error,
+        bound,
         at_start: true,
         ..
     } = f.fault
     else {
         panic!("{:?}", f.fault)
     };
+    // the Cartesian error in m: the end effector's distance from the
+    // path's first point, recomputed from the model
+    let mut arm = planar_arm();
+    arm.update(&[0.3, 1.5, 0.3]).unwrap();
+    let p = arm.ee_pose(&Attitude::IDENTITY);
+    let start = path.pose(0.0);
+    let expect = (p.r.x - start[0]).hypot(p.r.y - start[1]);
     assert!(error > 0.2);
+    assert!((error - expect).abs() < 1e-9, "{error} m vs {expect} m");
+    assert_eq!(bound, b.exec.config().track_err_max);
+    // on the wire: TRACKING [error m, bound m, t_plan s, 1 at the start]
+    assert_eq!(f.code(), dsguard_hal::msg::reason::TRACKING);
+    assert_eq!(f.values(), [error, bound, 0.0, 1.0]);
 }
 
 /// CPU time of the calling thread (ns).

@@ -97,6 +97,11 @@ struct Run {
 /// Flies the example path from yaw `theta` (arm at the path start pose)
 /// with margin `s0`, one replan slice between ticks, until Done or Fault.
 fn fly(theta: f64, s0: f64) -> Run {
+    fly_until(theta, s0, |_| false)
+}
+
+/// As [`fly`], ending also when `stop(bench)` holds after a tick.
+fn fly_until(theta: f64, s0: f64, stop: impl Fn(&Bench<3, PlanarArm>) -> bool) -> Run {
     let model = dsguard::robots::planar3().unwrap();
     let p = path();
     let planner = PlanarPlanner::try_new(problem(&model, &p, s0)).unwrap();
@@ -120,7 +125,7 @@ fn fly(theta: f64, s0: f64) -> Run {
             b.exec.plan_slice(400);
             b.exec.reorient_slice();
         }
-        if matches!(r.mode, Mode::Done | Mode::Fault) {
+        if matches!(r.mode, Mode::Done | Mode::Fault) || stop(&b) {
             break;
         }
     }
@@ -198,6 +203,79 @@ fn infeasible_start_stops_reorients_and_completes() {
         dev,
         r.set_margin,
         b.reports.len()
+    );
+}
+
+#[test]
+fn a_stuck_arm_during_the_maneuver_latches_joint_tracking_in_rad() {
+    use dsguard_hal::executive::reorient::JOINT_ERR_MAX;
+    let model = dsguard::robots::planar3().unwrap();
+    let p = path();
+    let s0 = dsguard::robots::PLANAR3_EXAMPLE_S0;
+    let theta = gap_middle(&feasible_set(&model, &p, s0));
+    // up to the first tick of the maneuver, then the arm sticks where it
+    // is (the commands are ignored, the measured rates are zero)
+    let Run { bench: mut b, .. } = fly_until(theta, s0, |b| b.exec.flying().is_some());
+    let fl = b.exec.flying().cloned().expect("a maneuver is flown");
+    assert_ne!(fl.maneuver.kind, Kind::Wait, "the arm moves in this maneuver");
+    let q_stuck = b.q;
+    b.qdot = [0.0; 3];
+    let mut ticks = 0;
+    while b.exec.mode() == Mode::Track && ticks < 20_000 {
+        let (j, a) = b.samples();
+        b.push(j, a);
+        b.tick();
+        b.hal.clock.advance_ns(PERIOD_NS);
+        ticks += 1;
+    }
+    let rec = *b.exec.fault().expect("a fault latched");
+    let Fault::JointTracking {
+        error,
+        joint,
+        bound,
+        t_plan,
+    } = rec.fault
+    else {
+        panic!("{:?}", rec.fault)
+    };
+    // the error in rad: the reference's distance from the stuck joints,
+    // recomputed here from the maneuver at the latching tick's time
+    let t_latch = t_plan;
+    let (q_ref, _) = fl.reference::<3>(t_latch);
+    let expect = q_ref
+        .iter()
+        .zip(q_stuck.iter())
+        .map(|(r, q)| (r - q).abs())
+        .fold(0.0_f64, f64::max);
+    assert_eq!(bound, JOINT_ERR_MAX);
+    assert!(error > bound, "{error} rad over {bound} rad");
+    assert!((error - expect).abs() < 1e-12, "{error} vs {expect} rad");
+    assert!(((q_ref[joint] - q_stuck[joint]).abs() - error).abs() < 1e-12);
+    // it latched at the first tick over the bound: one period earlier the
+    // reference was within it (the reference moves by ≪ 0.05 rad a period)
+    let (q_prev, _) = fl.reference::<3>(t_latch - 0.01);
+    let before = q_prev
+        .iter()
+        .zip(q_stuck.iter())
+        .map(|(r, q)| (r - q).abs())
+        .fold(0.0_f64, f64::max);
+    assert!(before <= bound, "{before} rad a period before");
+    // on the wire: its own code, [error rad, bound rad, t s, joint 1-based]
+    assert_eq!(rec.code(), reason::JOINT_TRACKING);
+    assert_ne!(rec.code(), reason::TRACKING);
+    let abort: Vec<_> = b
+        .hal
+        .ev
+        .events
+        .iter()
+        .filter(|e| e.kind == event_kind::ABORT)
+        .collect();
+    assert_eq!(abort.len(), 1, "{abort:?}");
+    assert_eq!(abort[0].code, reason::JOINT_TRACKING);
+    assert_eq!(abort[0].values, [error, bound, t_plan, (joint + 1) as f64]);
+    eprintln!(
+        "stuck arm: JOINT_TRACKING after {ticks} ticks, joint {} off by {error:.4} rad at t = {t_plan:.2} s",
+        joint + 1
     );
 }
 

@@ -126,7 +126,8 @@ pub enum Fault {
         /// The configured limit.
         limit: u32,
     },
-    /// End-effector position error beyond its bound.
+    /// End-effector position error beyond its bound (Cartesian tracking
+    /// of a plan; joint-space tracking has [`Fault::JointTracking`]).
     Tracking {
         /// Position error (m).
         error: f64,
@@ -136,6 +137,18 @@ pub enum Fault {
         t_plan: f64,
         /// Found when a plan was to start (its first point too far away).
         at_start: bool,
+    },
+    /// A joint angle off its reference beyond the bound, while a
+    /// reorientation maneuver is tracked in joint space ([`super::reorient`]).
+    JointTracking {
+        /// The largest joint-angle error `max_i |q_ref,i - q_i|` (rad).
+        error: f64,
+        /// The joint where it is largest (0-based).
+        joint: usize,
+        /// The bound it exceeded (rad).
+        bound: f64,
+        /// Time into the maneuver (s).
+        t_plan: f64,
     },
     /// Requested from outside, or no usable path.
     External(ExternalCause),

@@ -42,8 +42,10 @@
 //! and acceleration shaping, with the margin monitor and its stop probe
 //! active: a breach latches `BREACH`, a required stop latches
 //! `PREDICTED_BREACH` (no nested replan), a joint error above
-//! [`JOINT_ERR_MAX`] latches `TRACKING` (error in rad). At the end (joints
-//! within [`JOINT_DONE_TOL`] of `q_ref(T)`, else `TRACKING` after the
+//! [`JOINT_ERR_MAX`] latches [`super::Fault::JointTracking`] (wire
+//! `JOINT_TRACKING`, error in rad, not the Cartesian `TRACKING` in m). At
+//! the end (joints within [`JOINT_DONE_TOL`] of `q_ref(T)`, else
+//! `JOINT_TRACKING` after the
 //! settle time) the measured yaw is checked against the feasible set: more
 //! than [`YAW_TOL`] outside it latches [`super::Fault::ReorientMissed`];
 //! inside, the interrupted path starts again from its start pose.
@@ -433,7 +435,7 @@ fn retreat(planner: &PlanarPlanner<'_>, st: &Start) -> Result<Option<(Maneuver, 
     ev.update(planner.problem().model, &st.q)
         .map_err(|e| Failure::Error(ReorientError::Eval(e)))?;
     let m0 = reorient::margin_of(ev.measures().s, st.s0);
-    if m0 >= MARGIN_RESERVES * st.reserve || max_abs_diff(&q_ps, &st.q) < JOINT_DONE_TOL {
+    if m0 >= MARGIN_RESERVES * st.reserve || max_abs_diff(&q_ps, &st.q).1 < JOINT_DONE_TOL {
         return Ok(None);
     }
     let mut m = Maneuver {
@@ -620,10 +622,20 @@ pub struct Reached {
 /// The strategy code of the telemetry and the `REPLAN_DONE` event.
 pub const STRATEGY: Strategy = Strategy::Reorient;
 
-fn max_abs_diff<const N: usize>(a: &[f64; N], b: &[f64; N]) -> f64 {
+/// The index and size of the largest `|a_i - b_i|` (`(0, 0.0)` for none).
+fn max_abs_diff<const N: usize>(a: &[f64; N], b: &[f64; N]) -> (usize, f64) {
     a.iter()
         .zip(b.iter())
-        .fold(0.0_f64, |m, (x, y)| m.max((x - y).abs()))
+        .enumerate()
+        .fold((0, 0.0_f64), |(j, m), (i, (x, y))| {
+            let d = (x - y).abs();
+            // as `f64::max`: a NaN difference is passed over
+            if d > m {
+                (i, d)
+            } else {
+                (j, m)
+            }
+        })
 }
 
 impl<const N: usize, A: Arm<N>> Executive<N, A> {
@@ -705,12 +717,12 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         };
         let dur = fl.duration();
         let (q_ref, qd_ref) = fl.reference::<N>(self.t_plan);
-        let err = max_abs_diff(&q_ref, &js.q);
-        let tracking = |bound: f64, t_plan: f64| Fault::Tracking {
+        let (joint, err) = max_abs_diff(&q_ref, &js.q);
+        let tracking = |bound: f64, t_plan: f64| Fault::JointTracking {
             error: err,
+            joint,
             bound,
             t_plan,
-            at_start: false,
         };
         if err > JOINT_ERR_MAX {
             self.latch(ctx, tracking(JOINT_ERR_MAX, self.t_plan));

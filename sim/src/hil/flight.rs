@@ -400,22 +400,8 @@ pub fn mode_name(m: u32) -> &'static str {
 }
 
 /// Name of a fault reason code.
+///
+/// One table names them all ([`super::labels::fault_name`]): this is it.
 pub fn reason_name(r: u32) -> &'static str {
-    match r {
-        reason::NONE => "none",
-        reason::PREDICTED_BREACH => "PREDICTED_BREACH",
-        reason::BREACH => "BREACH",
-        reason::SINGULAR => "SINGULAR",
-        reason::STALE_STATE => "STALE_STATE",
-        reason::STALE_ATTITUDE => "STALE_ATTITUDE",
-        reason::JOINT_LIMIT => "JOINT_LIMIT",
-        reason::REPLAN_FAILED => "REPLAN_FAILED",
-        reason::SIM_RESTART => "SIM_RESTART",
-        reason::ACTUATOR => "ACTUATOR",
-        reason::TRACKING => "TRACKING",
-        reason::EXTERNAL => "EXTERNAL",
-        reason::REPLAN_LIMIT => "REPLAN_LIMIT",
-        reason::PEER_LOST => "PEER_LOST",
-        _ => "?",
-    }
+    super::labels::fault_name(r)
 }

@@ -103,6 +103,16 @@ pub const FAULT_FIELDS: [(u32, &str, [Field; 4]); 15] = [
         [("error", "m"), ("bound", "m"), ("t_plan", "s"), NONE],
     ),
     (
+        reason::JOINT_TRACKING,
+        "JOINT_TRACKING",
+        [
+            ("joint-angle error", "rad"),
+            ("bound", "rad"),
+            ("t_maneuver", "s"),
+            ("joint", ""),
+        ],
+    ),
+    (
         reason::EXTERNAL,
         "EXTERNAL",
         [("caller's code", ""), NONE, NONE, NONE],
