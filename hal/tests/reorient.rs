@@ -217,7 +217,11 @@ fn a_stuck_arm_during_the_maneuver_latches_joint_tracking_in_rad() {
     // is (the commands are ignored, the measured rates are zero)
     let Run { bench: mut b, .. } = fly_until(theta, s0, |b| b.exec.flying().is_some());
     let fl = b.exec.flying().cloned().expect("a maneuver is flown");
-    assert_ne!(fl.maneuver.kind, Kind::Wait, "the arm moves in this maneuver");
+    assert_ne!(
+        fl.maneuver.kind,
+        Kind::Wait,
+        "the arm moves in this maneuver"
+    );
     let q_stuck = b.q;
     b.qdot = [0.0; 3];
     let mut ticks = 0;

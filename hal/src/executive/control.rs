@@ -228,7 +228,13 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             .fold(1.0_f64, |m, (v, vm)| m.max(v.abs() / vm));
         let mut limited = over > 1.0;
         let mut out = *target;
-        out.iter_mut().for_each(|v| *v /= over);
+        // `over` is 1 or more (a NaN ratio is passed over by `max`): the
+        // division by exactly 1 returns every value unchanged, so it is
+        // done only when a rate is over its limit (six divisions saved on
+        // nearly every tick)
+        if limited {
+            out.iter_mut().for_each(|v| *v /= over);
+        }
         let mut k = 1.0_f64;
         for ((o, p), a) in out.iter().zip(self.qdot_cmd.iter()).zip(l.a_max.iter()) {
             let d = (o - p).abs();
