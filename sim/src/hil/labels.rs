@@ -18,7 +18,7 @@ pub type Field = (&'static str, &'static str);
 const NONE: Field = ("", "");
 
 /// Each fault reason code: its name and its four values.
-pub const FAULT_FIELDS: [(u32, &str, [Field; 4]); 15] = [
+pub const FAULT_FIELDS: [(u32, &str, [Field; 4]); 16] = [
     (
         reason::PREDICTED_BREACH,
         "PREDICTED_BREACH",
@@ -274,6 +274,26 @@ pub fn describe_event(e: &Event, s_unit: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_two_tracking_faults_read_in_their_own_units() {
+        // every wire code from 1 to the last has a name (none left to `?`)
+        for c in 1..=reason::JOINT_TRACKING {
+            assert_ne!(fault_name(c), "?", "code {c}");
+        }
+        assert_eq!(super::super::flight::reason_name(16), "JOINT_TRACKING");
+        let cart = describe_fault(reason::TRACKING, &[0.25, 0.05, 1.5, 0.0], "kg m⁴");
+        assert_eq!(
+            cart,
+            "TRACKING (error = 0.2500 m, bound = 0.0500 m, t_plan = 1.5000 s)"
+        );
+        let joint = describe_fault(reason::JOINT_TRACKING, &[0.0505, 0.05, 1.75, 1.0], "kg m⁴");
+        assert_eq!(
+            joint,
+            "JOINT_TRACKING (joint-angle error = 0.0505 rad, bound = 0.0500 rad, \
+             t_maneuver = 1.7500 s, joint = 1)"
+        );
+    }
 
     #[test]
     fn every_reason_has_one_row_and_replan_failed_reads_as_documented() {
