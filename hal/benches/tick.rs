@@ -41,8 +41,11 @@
 //!
 //! ```text
 //! DSGUARD_TICK_NO_FLIGHT=1 valgrind --tool=callgrind --toggle-collect='*exec_tick*' \
-//!     target/release/deps/tick-* --bench exec_tick --profile-time 1
+//!     target/release/deps/tick-<hash> --bench no_such_bench
 //! ```
+//!
+//! (a filter that matches no benchmark: the recorded run and the
+//! single-tick replays only, six times the 5 000 ticks).
 #![allow(missing_docs)] // criterion_group! defines undocumented public functions
 
 use std::hint::black_box;
