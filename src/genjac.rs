@@ -812,22 +812,21 @@ impl<const N: usize> PlanarEvaluation<N> {
             return Err(EvalError::SingularInertia);
         }
         // J*p = J12p - J11p Dq_z / D_zz, J11p = [perp(p_E); 1], column by
-        // column: [dp_E/dq_j - perp(p_E) x_j; s_j - x_j], x_j = Dq_z[j] / D_zz.
-        let inv_d = 1.0 / d_zz;
+        // column from the inboard momenta P~ = P / M of the same pass
+        // (crate::planar_kinematics): [P~_j,xy + perp(p_E) (-y_j); -y_j],
+        // y_j = Dq_z[j] / D_zz - s_j.
         let (px, py) = (k.p_e.x, k.p_e.y);
-        let mut finite = 0.0;
-        let sources = k
-            .dpe_dq
-            .iter()
-            .zip(k.dq_z.as_slice().iter().zip(k.axis_sign.iter()));
-        // The columns of the 3 x N matrix, as stored.
-        for (col, (dpe, (&dq, &s))) in self.jstar.data.0.iter_mut().zip(sources) {
-            let x = dq * inv_d;
-            *col = [dpe.x + py * x, dpe.y - px * x, s - x];
-            // `v * 0` is 0 for a finite v, NaN otherwise.
-            finite += (col[0] + col[1] + col[2] + dq) * 0.0;
+        let mut sum = 0.0;
+        let sources = k.inboard_per_mass.data.0.iter().zip(k.dq_z.iter());
+        for (col, (p_col, &dq)) in self.jstar.data.0.iter_mut().zip(sources) {
+            let y = k.base_term(p_col);
+            let [lx, ly, _] = *p_col;
+            *col = [lx + py * y, ly - px * y, -y];
+            sum += col[0] + col[1] + col[2] + dq;
         }
-        if finite != 0.0 {
+        // NaN or infinite when an entry is (or, for entries near the f64
+        // limit, when their sum overflows).
+        if !sum.is_finite() {
             return Err(EvalError::NonFiniteResult);
         }
         self.q = *q;
@@ -841,8 +840,9 @@ impl<const N: usize> PlanarEvaluation<N> {
             // range. The solves use P~'s inverse.
             self.jstar_inv =
                 linalg::Inv3::new(&linalg::leading_in_identity(&k.inboard_per_mass, 3));
-            let s = k.total_mass * self.jstar_inv.det();
-            let det_jstar = s * inv_d;
+            let det_p = self.jstar_inv.det();
+            let s = k.total_mass * det_p;
+            let det_jstar = k.mass_per_d_zz * det_p;
             let meas = Measures {
                 s,
                 det_jstar,

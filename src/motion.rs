@@ -298,11 +298,12 @@ pub fn planar_resolved_rates<const N: usize>(
     h_z: f64,
     twist_inertial: &[f64; 3],
 ) -> Result<PlanarRates<N>, MotionError> {
-    if !h_z.is_finite() || !theta0.is_finite() || twist_inertial.iter().any(|v| !v.is_finite()) {
+    let [vx, vy, wz] = *twist_inertial;
+    // `v * 0` is 0 for a finite v and NaN otherwise: one test for all five.
+    if h_z * 0.0 + theta0 * 0.0 + vx * 0.0 + vy * 0.0 + wz * 0.0 != 0.0 {
         return Err(MotionError::NonFiniteInput);
     }
     let (s, c) = libm::sincos(theta0);
-    let [vx, vy, wz] = *twist_inertial;
     // R0^T applied to the linear part; angular z is unchanged.
     let v_base = SVector::<f64, 3>::new(c * vx + s * vy, -s * vx + c * vy, wz);
     if eval.is_inboard() {
@@ -345,13 +346,15 @@ fn inboard_rates<const N: usize>(
     let qdot = eval
         .solve_inboard(&[v_base.x, v_base.y, v_base.z], h_z)
         .ok_or(MotionError::SingularJacobian)?;
-    let turn: f64 = qdot
-        .iter()
-        .zip(eval.axis_sign().iter())
-        .map(|(a, b)| a * b)
-        .sum();
+    let mut turn = 0.0;
+    let mut zero = 0.0;
+    for (&x, &s) in qdot.iter().zip(eval.axis_sign().iter()) {
+        turn += s * x;
+        zero += x * 0.0;
+    }
     let omega0 = v_base.z - turn;
-    if qdot.iter().any(|v| !v.is_finite()) || !omega0.is_finite() {
+    // Zero when every rate is finite, NaN otherwise.
+    if zero + omega0 * 0.0 != 0.0 {
         return Err(MotionError::NonFiniteResult);
     }
     Ok(PlanarRates { qdot, omega0 })

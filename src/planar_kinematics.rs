@@ -71,6 +71,16 @@
 //! J*p_j = [ P_j,xy / M - perp(p_E) y_j ; -y_j ],   y_j = (perp(c) · P_j,xy - P_j,z) / D_zz
 //! ```
 //!
+//! One pass out along the chain gives all of it ([`PlanarKinematics::update`],
+//! inlined into [`crate::genjac::PlanarEvaluation::update`], which forms
+//! `J*p` from the same numbers): the first column of `P` is a constant of
+//! the chain (the first joint's origin `o_1 = t'_1` is fixed in the base,
+//! and only the base is inboard of it), kept in [`PlanarChain`]; then
+//! `c`, `p_E`, `D_zz`, the factor `M / D_zz` and, per joint, `y_j`
+//! ([`PlanarKinematics::base_term`]), with `Dq_z[j] = D_zz (s_j + y_j)`.
+//! `dp_E/dq` is not stored; [`PlanarKinematics::dpe_dq`] recovers it from
+//! `P / M` and `p_E` on demand.
+//!
 //! The pass runs on the sums per system mass (mass fractions `m_k / M`,
 //! `I_k,zz / M`): it yields `c = s1 / M` directly and stores `P / M`
 //! ([`PlanarKinematics::inboard_per_mass`], m and m²), whose entries
@@ -105,24 +115,12 @@
 //! is never formed: summed over the chain it would lose the precision of
 //! large joint angles, and for angles near the f64 limit overflow.
 
-use nalgebra::{SMatrix, Vector2};
+use nalgebra::{ArrayStorage, SMatrix, Vector2};
 
 use crate::model::{PlanarModel, RobotModel};
 
 /// In-plane vector (m or m/rad), base coordinates.
 pub type Vec2 = Vector2<f64>;
-
-/// `perp(v) = e_z × v`, the quarter turn.
-#[inline]
-fn perp(v: &Vec2) -> Vec2 {
-    Vec2::new(-v.y, v.x)
-}
-
-/// The complex product `u ⊛ w` (module doc).
-#[inline]
-fn turn(u: &Vec2, w: &Vec2) -> Vec2 {
-    Vec2::new(u.x * w.x - u.y * w.y, u.y * w.x + u.x * w.y)
-}
 
 /// `+1` for `x >= 0`, else `-1`.
 #[inline]
@@ -136,21 +134,21 @@ fn sign(x: f64) -> f64 {
 
 /// The in-plane part of a 3 x 3 matrix's first column.
 #[inline]
-fn first_column_xy(m: &crate::frames::Mat3) -> Vec2 {
-    Vec2::new(m.m11, m.m21)
+fn first_column_xy(m: &crate::frames::Mat3) -> [f64; 2] {
+    [m.m11, m.m21]
 }
 
 /// The `xy` part of a 3-vector.
 #[inline]
-fn xy(v: &crate::frames::Vec3) -> Vec2 {
-    Vec2::new(v.x, v.y)
+fn xy(v: &crate::frames::Vec3) -> [f64; 2] {
+    [v.x, v.y]
 }
 
 /// `(w_x, sigma w_y)`: the vector whose complex product with a frame's
 /// `u` is the frame `[u, sigma perp(u)]` applied to `w`.
 #[inline]
-fn flipped(w: &Vec2, sigma: f64) -> Vec2 {
-    Vec2::new(w.x, sigma * w.y)
+fn flipped(w: [f64; 2], sigma: f64) -> [f64; 2] {
+    [w[0], sigma * w[1]]
 }
 
 /// The constant data of one joint and the link it moves (module doc).
@@ -161,9 +159,9 @@ struct ChainLink {
     /// `β_k` (rad).
     angle_offset: f64,
     /// `t'_k` (m).
-    origin: Vec2,
+    origin: [f64; 2],
     /// `c'_k` (m).
-    com: Vec2,
+    com: [f64; 2],
     /// `m_k / M` (1).
     mass_fraction: f64,
     /// `I_k,zz / M` (m²).
@@ -180,17 +178,56 @@ struct ChainLink {
 pub struct PlanarChain<const N: usize> {
     links: [ChainLink; N],
     /// `m_0 rho_0 / M`, the base's first moment per system mass (m).
-    base_moment: Vec2,
+    base_moment: [f64; 2],
     /// `(I_0,zz + m_0 |rho_0|²) / M`, the base's inertia about its origin
     /// per system mass (m²).
     base_zz_origin: f64,
+    /// `P_1 / M`, the first column of the inboard momenta: the base alone
+    /// turning about the first joint, whose origin `o_1 = t'_1` is fixed
+    /// in the base (m, m²; zeros when `N = 0`).
+    first_column: [f64; 3],
     /// `M` (kg).
     total_mass: f64,
     /// `p'_ee` (m).
-    ee_point: Vec2,
+    ee_point: [f64; 2],
     /// `(R_ee,xx, σ_N R_ee,yx)`: the end-effector frame's first column
     /// with the last link's flip folded in.
-    ee_column: Vec2,
+    ee_column: [f64; 2],
+}
+
+/// `a ⊛ b`, the complex product (module doc).
+#[inline(always)]
+fn turn(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+    let [ax, ay] = a;
+    let [bx, by] = b;
+    [ax * bx - ay * by, ay * bx + ax * by]
+}
+
+/// `a + b`.
+#[inline(always)]
+fn add(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+    [a[0] + b[0], a[1] + b[1]]
+}
+
+/// `a + k b`.
+#[inline(always)]
+fn add_scaled(a: [f64; 2], k: f64, b: [f64; 2]) -> [f64; 2] {
+    [a[0] + k * b[0], a[1] + k * b[1]]
+}
+
+/// `a · b`.
+#[inline(always)]
+fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+/// `P_j / M` from the prefix sums before joint j (module doc): `[s_j
+/// perp(w_j); s_j (J_j - s1_j · o_j)]`, `w_j = s1_j - (m^A_j / M) o_j`.
+#[inline(always)]
+fn inboard_column(link: &ChainLink, s1: [f64; 2], j_a: f64, o: [f64; 2]) -> [f64; 3] {
+    let s = link.axis_sign;
+    let w = add_scaled(s1, -link.inboard_fraction, o);
+    [-s * w[1], s * w[0], s * (j_a - dot(s1, o))]
 }
 
 impl<const N: usize> PlanarChain<N> {
@@ -204,8 +241,8 @@ impl<const N: usize> PlanarChain<N> {
         let mut links = [ChainLink {
             axis_sign: 1.0,
             angle_offset: 0.0,
-            origin: Vec2::zeros(),
-            com: Vec2::zeros(),
+            origin: [0.0; 2],
+            com: [0.0; 2],
             mass_fraction: 0.0,
             inertia_zz_per_mass: 0.0,
             inboard_fraction: 0.0,
@@ -219,9 +256,9 @@ impl<const N: usize> PlanarChain<N> {
             let sigma_k = sigma * sign(rj.m33);
             *out = ChainLink {
                 axis_sign: sigma_k * sign(j.axis().z),
-                angle_offset: sigma * libm::atan2(v.y, v.x),
-                origin: flipped(&xy(j.origin()), sigma),
-                com: flipped(&xy(link.com()), sigma_k),
+                angle_offset: sigma * libm::atan2(v[1], v[0]),
+                origin: flipped(xy(j.origin()), sigma),
+                com: flipped(xy(link.com()), sigma_k),
                 mass_fraction: link.mass() / m_total,
                 inertia_zz_per_mass: link.inertia().m33 / m_total,
                 inboard_fraction: inboard / m_total,
@@ -230,13 +267,22 @@ impl<const N: usize> PlanarChain<N> {
             sigma = sigma_k;
         }
         let rho0 = xy(base.com());
+        let base_moment = [
+            rho0[0] * (base.mass() / m_total),
+            rho0[1] * (base.mass() / m_total),
+        ];
+        let base_zz_origin = (base.inertia().m33 + base.mass() * dot(rho0, rho0)) / m_total;
+        let first_column = links.first().map_or([0.0; 3], |l| {
+            inboard_column(l, base_moment, base_zz_origin, l.origin)
+        });
         PlanarChain {
             links,
-            base_moment: rho0 * (base.mass() / m_total),
-            base_zz_origin: (base.inertia().m33 + base.mass() * rho0.norm_squared()) / m_total,
+            base_moment,
+            base_zz_origin,
+            first_column,
             total_mass: m_total,
-            ee_point: flipped(&xy(model.ee().point()), sigma),
-            ee_column: flipped(&first_column_xy(model.ee().rot()), sigma),
+            ee_point: flipped(xy(model.ee().point()), sigma),
+            ee_column: flipped(first_column_xy(model.ee().rot()), sigma),
         }
     }
 }
@@ -253,10 +299,11 @@ pub struct PlanarKinematics<const N: usize> {
     pub u_e: Vec2,
     /// `D_zz` (kg m²).
     pub d_zz: f64,
+    /// `M / D_zz` (1/m²), the factor of the base-rate terms `y_j`
+    /// (module doc).
+    pub mass_per_d_zz: f64,
     /// `Dq_z` (kg m²/rad).
     pub dq_z: SMatrix<f64, 1, N>,
-    /// `d p_E / d q` (m/rad), one in-plane column per joint.
-    pub dpe_dq: [Vec2; N],
     /// `P / M`: column j the momentum `[linear x, linear y, angular z
     /// about the base origin]` of the inboard subsystem turning at unit
     /// rate about joint j (module doc), divided by the system mass (m, m²
@@ -275,8 +322,8 @@ impl<const N: usize> Default for PlanarKinematics<N> {
             p_e: Vec2::zeros(),
             u_e: Vec2::x(),
             d_zz: 0.0,
+            mass_per_d_zz: 0.0,
             dq_z: SMatrix::zeros(),
-            dpe_dq: [Vec2::zeros(); N],
             inboard_per_mass: SMatrix::zeros(),
             com: Vec2::zeros(),
             total_mass: 0.0,
@@ -289,67 +336,95 @@ impl<const N: usize> PlanarKinematics<N> {
     /// finite (checked by the caller,
     /// [`crate::genjac::PlanarEvaluation::update`]); a model whose
     /// magnitudes overflow gives non-finite outputs, which the caller
-    /// checks.
+    /// checks. Inlined into that caller, so that the planar `J*` it forms
+    /// from the same numbers ([`PlanarKinematics::base_term`]) shares the
+    /// pass.
+    #[inline(always)]
     pub fn update(&mut self, model: &PlanarModel<N>, q: &[f64; N]) {
         let ch = model.chain();
-        let mut u = Vec2::x();
-        let mut o = Vec2::zeros();
-        // Prefix sums over the bodies already passed (module doc).
-        let mut s1 = ch.base_moment;
-        let mut j_a = ch.base_zz_origin;
         // The relative turns first: they depend on q alone, and the chain
         // below then runs without calls in between.
-        let mut turns = [Vec2::x(); N];
+        let mut turns = [[1.0, 0.0]; N];
         for (t, (link, &qk)) in turns.iter_mut().zip(ch.links.iter().zip(q.iter())) {
             let (sn, cs) = libm::sincos(link.angle_offset + link.axis_sign * qk);
-            *t = Vec2::new(cs, sn);
+            *t = [cs, sn];
         }
-        let steps = self
-            .inboard_per_mass
-            .data
-            .0
-            .iter_mut()
-            .zip(self.axis_sign.iter_mut());
-        for ((col, s_out), (link, t)) in steps.zip(ch.links.iter().zip(turns.iter())) {
-            o += turn(&u, &link.origin);
-            u = turn(&u, t);
-            let rho = o + turn(&u, &link.com);
+        for (s_out, link) in self.axis_sign.iter_mut().zip(ch.links.iter()) {
+            *s_out = link.axis_sign;
+        }
+        let cols = &mut self.inboard_per_mass.data.0;
+        // Link 1 (module doc): `o_1 = t'_1`, `u_1` its own turn, and the
+        // first column of P / M a constant of the chain.
+        let (Some((first, rest)), Some((t1, turns_rest)), Some((col1, cols_rest))) = (
+            ch.links.split_first(),
+            turns.split_first(),
+            cols.split_first_mut(),
+        ) else {
+            return;
+        };
+        *col1 = ch.first_column;
+        let mut o = first.origin;
+        let mut u = *t1;
+        let rho = add(o, turn(u, first.com));
+        let mut s1 = add_scaled(ch.base_moment, first.mass_fraction, rho);
+        let mut j_a =
+            ch.base_zz_origin + first.inertia_zz_per_mass + first.mass_fraction * dot(rho, rho);
+        for ((col, link), t) in cols_rest.iter_mut().zip(rest.iter()).zip(turns_rest.iter()) {
+            o = add(o, turn(u, link.origin));
+            u = turn(u, *t);
             // Column j from the bodies before joint j, then link j joins them.
-            let s = link.axis_sign;
-            let w = (s1 - o * link.inboard_fraction) * s;
-            *col = [-w.y, w.x, s * (j_a - s1.dot(&o))];
-            *s_out = s;
-            s1 += rho * link.mass_fraction;
-            j_a += link.inertia_zz_per_mass + link.mass_fraction * rho.norm_squared();
+            *col = inboard_column(link, s1, j_a, o);
+            let rho = add(o, turn(u, link.com));
+            s1 = add_scaled(s1, link.mass_fraction, rho);
+            j_a += link.inertia_zz_per_mass + link.mass_fraction * dot(rho, rho);
         }
         // Per system mass, the first moment is the CM itself.
-        let m_total = ch.total_mass;
         let c = s1;
-        let p_e = o + turn(&u, &ch.ee_point) - c;
-        let d_zz = m_total * (j_a - c.norm_squared());
-        self.p_e = p_e;
-        self.u_e = turn(&u, &ch.ee_column);
+        let m_total = ch.total_mass;
+        let p_e = add_scaled(add(o, turn(u, ch.ee_point)), -1.0, c);
+        // D_zz / M = J / M - |c|² (parallel axes).
+        let d_per_mass = j_a - dot(c, c);
+        let d_zz = m_total * d_per_mass;
+        self.p_e = Vec2::new(p_e[0], p_e[1]);
+        self.u_e = {
+            let [x, y] = turn(u, ch.ee_column);
+            Vec2::new(x, y)
+        };
         self.d_zz = d_zz;
-        self.com = c;
+        self.mass_per_d_zz = 1.0 / d_per_mass;
+        self.com = Vec2::new(c[0], c[1]);
         self.total_mass = m_total;
-        let perp_c = perp(&c);
-        let perp_pe = perp(&p_e);
-        let columns = self
-            .dq_z
-            .as_mut_slice()
-            .iter_mut()
-            .zip(self.dpe_dq.iter_mut());
+        let mut dq_z = [0.0; N];
         let sources = self
             .inboard_per_mass
             .data
             .0
             .iter()
             .zip(self.axis_sign.iter());
-        for ((dq, dpe), (col, &s)) in columns.zip(sources) {
-            let [lx, ly, hz] = *col;
-            let lin = Vec2::new(lx, ly);
-            *dq = s * d_zz + m_total * (perp_c.dot(&lin) - hz);
-            *dpe = perp_pe * s + lin;
+        for (dq, (col, &s)) in dq_z.iter_mut().zip(sources) {
+            *dq = d_zz * (s + self.base_term(col));
         }
+        self.dq_z = SMatrix::from_data(ArrayStorage(dq_z.map(|v| [v])));
+    }
+
+    /// `y_j = (M / D_zz) (perp(c) · P~_j,xy - P~_j,z)` (1; module doc) of
+    /// the column `P~_j` of `P~ = P / M` ([`Self::inboard_per_mass`]):
+    /// `Dq_z[j] = D_zz (s_j + y_j)`, and `-y_j` is the `wz` row of the
+    /// planar `J*`.
+    #[inline(always)]
+    pub fn base_term(&self, column: &[f64; 3]) -> f64 {
+        let [lx, ly, hz] = *column;
+        self.mass_per_d_zz * (self.com.x * ly - self.com.y * lx - hz)
+    }
+
+    /// `d p_E / d q_j = s_j perp(p_E) + P~_j,xy` (m/rad; module doc), one
+    /// in-plane column per joint.
+    pub fn dpe_dq(&self) -> [Vec2; N] {
+        let cols = &self.inboard_per_mass.data.0;
+        core::array::from_fn(|j| {
+            let s = self.axis_sign.get(j).copied().unwrap_or(1.0);
+            let [lx, ly, _] = cols.get(j).copied().unwrap_or([0.0; 3]);
+            Vec2::new(lx - s * self.p_e.y, ly + s * self.p_e.x)
+        })
     }
 }
