@@ -76,6 +76,7 @@ pub mod robots;
 pub mod roots;
 pub mod rotation;
 pub mod task;
+pub mod trig;
 
 pub use evaluator::SpatialEvaluator;
 pub use frames::{Attitude, Mat3, Vec3, Vec6};

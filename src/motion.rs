@@ -303,7 +303,7 @@ pub fn planar_resolved_rates<const N: usize>(
     if h_z * 0.0 + theta0 * 0.0 + vx * 0.0 + vy * 0.0 + wz * 0.0 != 0.0 {
         return Err(MotionError::NonFiniteInput);
     }
-    let (s, c) = libm::sincos(theta0);
+    let (s, c) = crate::trig::sincos(theta0);
     // R0^T applied to the linear part; angular z is unchanged.
     let v_base = SVector::<f64, 3>::new(c * vx + s * vy, -s * vx + c * vy, wz);
     if eval.is_inboard() {

@@ -346,7 +346,7 @@ impl<const N: usize> PlanarKinematics<N> {
         // below then runs without calls in between.
         let mut turns = [[1.0, 0.0]; N];
         for (t, (link, &qk)) in turns.iter_mut().zip(ch.links.iter().zip(q.iter())) {
-            let (sn, cs) = libm::sincos(link.angle_offset + link.axis_sign * qk);
+            let (sn, cs) = crate::trig::sincos(link.angle_offset + link.axis_sign * qk);
             *t = [cs, sn];
         }
         for (s_out, link) in self.axis_sign.iter_mut().zip(ch.links.iter()) {
