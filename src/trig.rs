@@ -147,15 +147,16 @@ pub fn sincos(x: f64) -> (f64, f64) {
     if ax <= core::f64::consts::FRAC_PI_4 {
         return kernels(x, None);
     }
-    if !(ax <= REDUCE_LIMIT) {
-        return libm::sincos(x);
+    if ax <= REDUCE_LIMIT {
+        let (quadrant, r, t) = reduce(x);
+        let (s, c) = kernels(r, Some(t));
+        return match quadrant {
+            0 => (s, c),
+            1 => (c, -s),
+            2 => (-s, -c),
+            _ => (-c, s),
+        };
     }
-    let (quadrant, r, t) = reduce(x);
-    let (s, c) = kernels(r, Some(t));
-    match quadrant {
-        0 => (s, c),
-        1 => (c, -s),
-        2 => (-s, -c),
-        _ => (-c, s),
-    }
+    // Beyond the limit, NaN and infinities.
+    libm::sincos(x)
 }

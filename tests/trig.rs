@@ -118,7 +118,11 @@ fn edges_and_beyond() {
     for x in [REDUCE_LIMIT * 1.5, -3e7, 1e300, f64::MAX] {
         let (s, c) = sincos(x);
         let (ls, lc) = libm::sincos(x);
-        assert_eq!((s.to_bits(), c.to_bits()), (ls.to_bits(), lc.to_bits()), "{x:e}");
+        assert_eq!(
+            (s.to_bits(), c.to_bits()),
+            (ls.to_bits(), lc.to_bits()),
+            "{x:e}"
+        );
     }
     for x in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
         let (s, c) = sincos(x);
