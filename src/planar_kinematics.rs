@@ -24,9 +24,9 @@
 //! m^A_j = m_0 + Σ_{k<j} m_k                                   (inboard mass)
 //! ```
 //!
-//! and per configuration ([`PlanarKinematics::update`]) one `sincos` per
-//! joint, of the frame's turn relative to its parent, `φ_k - φ_{k-1}`, in
-//! ONE pass out along the chain:
+//! and per configuration ([`PlanarKinematics::update`]) one `sincos`
+//! ([`crate::trig::sincos`]) per joint, of the frame's turn relative to
+//! its parent, `φ_k - φ_{k-1}`, in ONE pass out along the chain:
 //!
 //! ```text
 //! u_k = u_{k-1} ⊛ (cos(β_k + s_k q_k), sin(β_k + s_k q_k))   (u_0 = (1, 0))

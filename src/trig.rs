@@ -36,11 +36,13 @@
 //! squares (50 digits) to `(sin r - r) / r³` and `(cos r - 1 + z/2) / z²`
 //! on `z ∈ [0, 1.0001 (π/4)²]`, largest errors 2.0e-17 and 1.3e-18 (a
 //! relative error below 2^-56 of `sin` and 2^-60 of `cos`). The cosine
-//! recovers the rounding of `w` (`(1 - w) - z/2` is exact), so both
-//! results are within one unit in the last place of the true value, and
-//! within one unit of `libm::sincos` (`tests/trig.rs` checks that over a
-//! dense set: every angle it draws, nearest doubles to multiples of π/2
-//! included). Signed zeros are not kept: `sincos(-0.0)` gives `+0.0`.
+//! recovers the rounding of `w` (`(1 - w) - z/2` is exact). By that error
+//! budget (the fit, the rounding of `z`, the final addition) each result
+//! is below one unit in the last place from the true value, as libm's
+//! are, so the two are at most one unit apart: `tests/trig.rs` checks
+//! that over a dense set (every angle it draws, the nearest doubles to
+//! multiples of π/2 included). Signed zeros are not kept: `sincos(-0.0)`
+//! gives `+0.0`.
 
 /// `|x|` above which [`sincos`] hands over to `libm::sincos` (rad).
 pub const REDUCE_LIMIT: f64 = 1e5;

@@ -30,12 +30,12 @@
 
 use dsguard::frames::{Attitude, Vec3};
 use dsguard::motion::{planar_ee_twist, planar_resolved_rates};
-use dsguard::{Evaluation, PlanarEvaluation, PlanarModel};
+use dsguard::{PlanarEvaluation, PlanarModel};
 use nalgebra::SMatrix;
 
 mod core_common;
 mod planar_common;
-use planar_common::{random_planar, Rng};
+use planar_common::{four_by_four, hadamard4, random_planar, Rng};
 
 /// `(l, k)`: length and mass factors, from harmless to hostile.
 const SCALES: [(f64, f64); 6] = [
@@ -72,25 +72,6 @@ struct Worst {
 /// Largest |entry| of row `i` of a 3 x 3 matrix.
 fn row_scale(a: &SMatrix<f64, 3, 3>, i: usize) -> f64 {
     (0..3).fold(0.0f64, |m, j| m.max(a[(i, j)].abs()))
-}
-
-/// The spatial 4 x 4 matrix `[D_zz, Dq_z; J11p, J12p]` (rows vx, vy, wz)
-/// whose determinant is `S_planar`.
-fn four_by_four(sp: &Evaluation<3>) -> SMatrix<f64, 4, 4> {
-    let k = sp.kinematics();
-    let pe = k.p_e;
-    let mut a = SMatrix::<f64, 4, 4>::zeros();
-    a[(0, 0)] = sp.d()[(2, 2)];
-    a[(1, 0)] = -pe.y;
-    a[(2, 0)] = pe.x;
-    a[(3, 0)] = 1.0;
-    for j in 0..3 {
-        a[(0, j + 1)] = sp.dq()[(2, j)];
-        a[(1, j + 1)] = k.dpe_dq[(0, j)];
-        a[(2, j + 1)] = k.dpe_dq[(1, j)];
-        a[(3, j + 1)] = k.axis_base[j].z;
-    }
-    a
 }
 
 fn check_spatial(p: &PlanarModel<3>, e: &PlanarEvaluation, reach: f64, w: &mut Worst) {
@@ -152,7 +133,7 @@ fn check_spatial(p: &PlanarModel<3>, e: &PlanarEvaluation, reach: f64, w: &mut W
     w.p_e = w.p_e.max(dev);
     // S against the 4 x 4 determinant.
     let a = four_by_four(&sp);
-    let hadamard: f64 = a.row_iter().map(|r| r.norm()).product();
+    let hadamard = hadamard4(&a);
     let dev = (e.measures().s - a.determinant()).abs() / hadamard;
     assert!(
         dev <= 1e-11,

@@ -24,38 +24,16 @@
 
 use dsguard::motion::planar_resolved_rates;
 use dsguard::{EvalError, Evaluation, PlanarEvaluation, PlanarModel, Row, Task};
-use nalgebra::{Matrix4, Vector3, Vector4};
+use nalgebra::{Vector3, Vector4};
 
 mod planar_common;
-use planar_common::{random_planar, Rng};
+use planar_common::{four_by_four, hadamard4, random_planar, Rng};
 
 /// `[wz vx vy]`: the pose task's rows in another order, which the
 /// evaluation takes through `J*p` (not through `P`); a cyclic permutation,
 /// so the same determinant.
 fn rotated_pose() -> Task {
     Task::try_planar(&[Row::Wz, Row::Vx, Row::Vy]).unwrap()
-}
-
-/// The spatial reference of one configuration: the 4 x 4 matrix `[D_zz,
-/// Dq_z; J11p, J12p]` (rows momentum, vx, vy, wz; columns w0, q).
-fn four_by_four(sp: &Evaluation<3>) -> Matrix4<f64> {
-    let k = sp.kinematics();
-    let mut a = Matrix4::zeros();
-    a[(0, 0)] = sp.d()[(2, 2)];
-    a[(1, 0)] = -k.p_e.y;
-    a[(2, 0)] = k.p_e.x;
-    a[(3, 0)] = 1.0;
-    for j in 0..3 {
-        a[(0, j + 1)] = sp.dq()[(2, j)];
-        a[(1, j + 1)] = k.dpe_dq[(0, j)];
-        a[(2, j + 1)] = k.dpe_dq[(1, j)];
-        a[(3, j + 1)] = k.axis_base[j].z;
-    }
-    a
-}
-
-fn hadamard4(a: &Matrix4<f64>) -> f64 {
-    (0..4).map(|r| a.row(r).norm()).product()
 }
 
 /// Column j of `P` summed body by body: the base and the links before

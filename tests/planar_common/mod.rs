@@ -1,13 +1,15 @@
 //! Random planar robots for the planar tests: N joints with fixed joint
 //! rotations about z (a third of them composed with a half turn about x,
 //! which flips the frame's z), joint axes along +z or -z, non-principal
-//! in-plane inertias, deterministic from a seed (xorshift64).
+//! in-plane inertias, deterministic from a seed (xorshift64); and the
+//! spatial 4 x 4 matrix whose determinant is `S_planar`.
 
 #![allow(dead_code)]
 
 use dsguard::frames::{rot_z, Mat3, Vec3};
 use dsguard::model::PlanarModel;
-use dsguard::RobotModel;
+use dsguard::{Evaluation, RobotModel};
+use nalgebra::Matrix4;
 
 /// Deterministic numbers in `[-1, 1)` (xorshift64).
 pub struct Rng(pub u64);
@@ -77,4 +79,28 @@ pub fn random_planar<const N: usize>(r: &mut Rng) -> PlanarModel<N> {
         planar_rotation(r),
     );
     PlanarModel::try_new(RobotModel::try_from_parts(base, joints, links, ee).unwrap()).unwrap()
+}
+
+/// The spatial reference of one configuration: the 4 x 4 matrix `[D_zz,
+/// Dq_z; J11p, J12p]` (rows momentum, vx, vy, wz; columns w0, q), whose
+/// determinant is `S_planar`.
+pub fn four_by_four(sp: &Evaluation<3>) -> Matrix4<f64> {
+    let k = sp.kinematics();
+    let mut a = Matrix4::zeros();
+    a[(0, 0)] = sp.d()[(2, 2)];
+    a[(1, 0)] = -k.p_e.y;
+    a[(2, 0)] = k.p_e.x;
+    a[(3, 0)] = 1.0;
+    for j in 0..3 {
+        a[(0, j + 1)] = sp.dq()[(2, j)];
+        a[(1, j + 1)] = k.dpe_dq[(0, j)];
+        a[(2, j + 1)] = k.dpe_dq[(1, j)];
+        a[(3, j + 1)] = k.axis_base[j].z;
+    }
+    a
+}
+
+/// Hadamard's bound of a 4 x 4 determinant: the product of the row norms.
+pub fn hadamard4(a: &Matrix4<f64>) -> f64 {
+    (0..4).map(|r| a.row(r).norm()).product()
 }
