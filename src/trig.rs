@@ -1,6 +1,6 @@
 //! Sine and cosine of one angle together, inlined, for the joint angles
-//! of the planar pass (issue 20): one home for the reduction and the
-//! kernels, [`sincos`].
+//! of every chain (the planar pass, the spatial kinematics and the inboard
+//! route): one home for the reduction and the kernels, [`sincos`].
 //!
 //! # Range split
 //!
