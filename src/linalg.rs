@@ -29,6 +29,10 @@ use crate::frames::Mat3;
 /// Relative pivot size under which a matrix is treated as singular in [`solve_det`].
 pub const PIVOT_TOL: f64 = 1e-13;
 
+/// A magnitude above which the reciprocal is finite (`1 / f64::MAX` is
+/// about `5.6e-309`; the smallest normal number is above it).
+const INVERTIBLE: f64 = f64::MIN_POSITIVE;
+
 /// `true` when `x` is a number strictly greater than `bound` (NaN is not).
 #[inline]
 fn strictly_above(x: f64, bound: f64) -> bool {
@@ -241,30 +245,39 @@ impl Elimination {
         let piv = head.get(k).copied().unwrap_or(0.0);
         self.det *= piv;
         let tol_k = if k < self.checked { self.tol } else { 0.0 };
-        if !strictly_above(piv.abs(), tol_k) {
-            self.regular = false;
-        }
         // One division per pivot; the multipliers by products. A pivot
         // under the threshold is still eliminated (partial pivoting keeps
         // every multiplier within 1), so that the determinant stays the
         // product of the pivots of a true factorisation: only a zero pivot,
         // or one too small to invert, leaves its column as it is (the
         // determinant then carries that pivot, zero or nearly so).
+        //
+        // The regular fast path: a pivot above both the threshold and
+        // `INVERTIBLE` is regular and has a finite inverse, so neither the
+        // flag nor the division's result is tested there (the branch
+        // depends on the comparison only, not on the division).
+        let abs_piv = piv.abs();
         let inv_piv = 1.0 / piv;
-        if inv_piv.is_finite() {
-            // Slices past column k (not `skip` on a zip, which compiles to
-            // a checked loop per entry).
-            let h_right = head.get(k + 1..).unwrap_or(&[]);
-            for r in tail.iter_mut() {
-                let Some((x_k, x_right)) = r.get_mut(k..).and_then(|x| x.split_first_mut()) else {
-                    continue;
-                };
-                let f = *x_k * inv_piv;
-                for (x, h) in x_right.iter_mut().zip(h_right.iter()) {
-                    *x -= f * h;
-                }
-                *x_k = f;
+        if !strictly_above(abs_piv, tol_k.max(INVERTIBLE)) {
+            if !strictly_above(abs_piv, tol_k) {
+                self.regular = false;
             }
+            if !inv_piv.is_finite() {
+                return;
+            }
+        }
+        // Slices past column k (not `skip` on a zip, which compiles to a
+        // checked loop per entry).
+        let h_right = head.get(k + 1..).unwrap_or(&[]);
+        for r in tail.iter_mut() {
+            let Some((x_k, x_right)) = r.get_mut(k..).and_then(|x| x.split_first_mut()) else {
+                continue;
+            };
+            let f = *x_k * inv_piv;
+            for (x, h) in x_right.iter_mut().zip(h_right.iter()) {
+                *x -= f * h;
+            }
+            *x_k = f;
         }
     }
 }
@@ -301,7 +314,9 @@ impl<const M: usize> Lu<M> {
 impl<const M: usize> Lu<M> {
     /// `X = U^-1 L^-1` (so `A^-1 = X P`), by rows, all `M` right-hand
     /// sides at once: row operations on whole rows, one division per pivot.
-    /// `None` when `A` is singular.
+    /// `None` when `A` is singular. Inlined into its callers, so that the
+    /// array is built in place rather than returned and copied.
+    #[inline(always)]
     fn inverse_unpermuted(&self) -> Option<[[f64; M]; M]> {
         if !self.regular {
             return None;
@@ -312,48 +327,76 @@ impl<const M: usize> Lu<M> {
                 *v = 1.0;
             }
         }
-        // Forward: row r -= L_rk row k (unit diagonal). Row k of L^-1 is
-        // zero right of column k, so only columns ..=k change.
-        let mut rest: &mut [[f64; M]] = &mut x;
-        let mut k = 0;
-        while let Some((head, tail)) = rest.split_first_mut() {
-            let head = head.get(..=k).unwrap_or(&[]);
-            for (xr, lr) in tail.iter_mut().zip(self.rows.iter().skip(k + 1)) {
-                let l = lr.get(k).copied().unwrap_or(0.0);
-                for (a, h) in xr.iter_mut().zip(head.iter()) {
-                    *a -= l * h;
-                }
-            }
-            rest = tail;
-            k += 1;
+        // Forward: row r -= L_rk row k (unit diagonal), k ascending; the
+        // first six k with their value as a constant (unrolled, fixed
+        // slices), any further ones at run time.
+        self.inverse_forward(&mut x, 0);
+        self.inverse_forward(&mut x, 1);
+        self.inverse_forward(&mut x, 2);
+        self.inverse_forward(&mut x, 3);
+        self.inverse_forward(&mut x, 4);
+        self.inverse_forward(&mut x, 5);
+        for k in 6..M {
+            self.inverse_forward(&mut x, k);
         }
-        // Backward: row k = (row k - sum_{j>k} U_kj row j) / U_kk.
-        for k in (0..M).rev() {
-            let Some((_, after)) = x.split_at_mut_checked(k) else {
-                continue;
-            };
-            let (Some((row_k, later)), Some(ur)) = (after.split_first_mut(), self.rows.get(k))
-            else {
-                continue;
-            };
-            for (xj, u) in later.iter().zip(ur.iter().skip(k + 1)) {
-                for (a, b) in row_k.iter_mut().zip(xj.iter()) {
-                    *a -= u * b;
-                }
+        // Backward, k descending: the last six rows with their index as a
+        // constant (for M = 6 all of them), any earlier ones at run time.
+        for j in 1..=6 {
+            if let Some(k) = M.checked_sub(j) {
+                self.inverse_backward(&mut x, k);
             }
-            let inv_d = 1.0 / ur.get(k).copied().unwrap_or(0.0);
-            for a in row_k.iter_mut() {
-                *a *= inv_d;
-            }
+        }
+        for k in (0..M.saturating_sub(6)).rev() {
+            self.inverse_backward(&mut x, k);
         }
         Some(x)
+    }
+
+    /// Forward step `k` of [`Lu::inverse_unpermuted`]: every row `r > k`
+    /// of `x` loses `L_rk` times row k. Row k of `L^-1` is zero right of
+    /// column k, so only columns `..=k` change.
+    #[inline(always)]
+    fn inverse_forward(&self, x: &mut [[f64; M]; M], k: usize) {
+        let Some((head, tail)) = x.get_mut(k..).and_then(|r| r.split_first_mut()) else {
+            return;
+        };
+        let head = head.get(..=k).unwrap_or(&[]);
+        for (xr, lr) in tail.iter_mut().zip(self.rows.iter().skip(k + 1)) {
+            let l = lr.get(k).copied().unwrap_or(0.0);
+            for (a, h) in xr.iter_mut().zip(head.iter()) {
+                *a -= l * h;
+            }
+        }
+    }
+
+    /// Backward step `k` of [`Lu::inverse_unpermuted`]: row k = (row k -
+    /// sum_{j>k} U_kj row j) / U_kk (the rows after k already final).
+    #[inline(always)]
+    fn inverse_backward(&self, x: &mut [[f64; M]; M], k: usize) {
+        let Some((row_k, later)) = x.get_mut(k..).and_then(|r| r.split_first_mut()) else {
+            return;
+        };
+        let Some(ur) = self.rows.get(k) else {
+            return;
+        };
+        for (xj, u) in later.iter().zip(ur.get(k + 1..).unwrap_or(&[]).iter()) {
+            for (a, b) in row_k.iter_mut().zip(xj.iter()) {
+                *a -= u * b;
+            }
+        }
+        let inv_d = 1.0 / ur.get(k).copied().unwrap_or(0.0);
+        for a in row_k.iter_mut() {
+            *a *= inv_d;
+        }
     }
 
     /// `y <- U^-1 L^-1 y` (the two substitutions of a solve, after the
     /// permutation).
     fn substitute(&self, y: &mut [f64; M]) {
         // Forward, by rows: y_r -= Σ_{k<r} L_rk y_k (a dot product on the
-        // slices left of the diagonal).
+        // slices left of the diagonal). The sums start from -0.0, the
+        // identity of `+` (`-0.0 + x == x` for every x, so the first add
+        // folds away; from +0.0 it would not, `0.0 + -0.0` being +0.0).
         for (r, row) in self.rows.iter().enumerate() {
             let Some((done, rest)) = y.split_at_mut_checked(r) else {
                 continue;
@@ -362,7 +405,7 @@ impl<const M: usize> Lu<M> {
             let s = l_left
                 .iter()
                 .zip(done.iter())
-                .fold(0.0, |s, (l, v)| s + l * v);
+                .fold(-0.0, |s, (l, v)| s + l * v);
             if let Some(yr) = rest.first_mut() {
                 *yr -= s;
             }
@@ -376,7 +419,7 @@ impl<const M: usize> Lu<M> {
             let s = u_right
                 .iter()
                 .zip(later.iter())
-                .fold(0.0, |s, (a, xj)| s + a * xj);
+                .fold(-0.0, |s, (a, xj)| s + a * xj);
             let d = row.get(k).copied().unwrap_or(0.0);
             *yk = (*yk - s) / d;
         }
@@ -701,7 +744,7 @@ pub fn sigma_min_certified<const M: usize>(lu: &Lu<M>) -> Option<f64> {
     if let Some(sigma) = sigma_min_power(&x) {
         return Some(sigma);
     }
-    let op = InverseGram::new(lu, x)?;
+    let op = InverseGram::new(lu, &x)?;
     let lz = Lanczos::run(&op)?;
     let mu = lz.largest_eigenvalue()?;
     let sigma = op.scale / libm::sqrt(mu);
@@ -757,10 +800,15 @@ fn sigma_min_power<const M: usize>(x: &[[f64; M]; M]) -> Option<f64> {
     let mut c = [[0.0; M]; M];
     let mut spare = [[0.0; M]; M];
     sym_gram_rows(x, 1.0 / t0, &mut c);
-    for _ in 0..SIGMA_SQUARINGS {
-        // C is symmetric: C C = C C^T.
+    // C is symmetric: C C = C C^T. Squarings in pairs, back and forth
+    // between the two arrays (no swap: that would copy both).
+    for _ in 0..SIGMA_SQUARINGS / 2 {
         sym_gram_rows(&c, 1.0, &mut spare);
-        core::mem::swap(&mut c, &mut spare);
+        sym_gram_rows(&spare, 1.0, &mut c);
+    }
+    if SIGMA_SQUARINGS % 2 == 1 {
+        sym_gram_rows(&c, 1.0, &mut spare);
+        c = spare;
     }
     let tr_c = trace(&c);
     if !(tr_c.is_finite() && tr_c > 0.0) {
@@ -856,7 +904,10 @@ struct InverseGram<const M: usize> {
 
 impl<const M: usize> InverseGram<M> {
     /// From the LU and its `X`; `None` for a non-finite scale.
-    fn new(lu: &Lu<M>, mut x: [[f64; M]; M]) -> Option<Self> {
+    fn new(lu: &Lu<M>, x: &[[f64; M]; M]) -> Option<Self> {
+        // A copy, so that the caller's `X` stays where it is (passing it by
+        // value made the common power route copy it up front).
+        let mut x = *x;
         let scale = lu.rows.iter().enumerate().fold(0.0_f64, |m, (k, r)| {
             m.max(r.get(k).map_or(0.0, |v| v.abs()))
         });
@@ -1345,6 +1396,23 @@ fn dot<const N: usize>(a: &[f64; N], b: &[f64; N]) -> f64 {
     a.iter().zip(b.iter()).map(|(x, y)| x * y).sum()
 }
 
+/// Dot product of two slices (over the shorter length) summed in two
+/// lanes, the even and the odd entries, added at the end: the order that
+/// maps onto paired (SIMD) multiply-adds, where the strictly sequential sum
+/// of [`dot`] forces one scalar add after another. The error bound is that
+/// of any summation order, `n eps Σ |a_i b_i|`.
+#[inline(always)]
+fn dot_lanes(a: &[f64], b: &[f64]) -> f64 {
+    let mut lanes = [-0.0_f64; 2];
+    for (i, (x, y)) in a.iter().zip(b.iter()).enumerate() {
+        if let Some(l) = lanes.get_mut(i & 1) {
+            *l += x * y;
+        }
+    }
+    let [even, odd] = lanes;
+    even + odd
+}
+
 /// Largest number of rows of a [`Lq`] factorisation (a twist has six).
 pub const LQ_ROWS: usize = 6;
 
@@ -1439,7 +1507,14 @@ impl<const N: usize> Lq<N> {
         self.volume = 1.0;
         // Largest row norm: the root of the largest squared norm.
         let active = self.u.get(..m).unwrap_or(&[]);
-        let scale = libm::sqrt(active.iter().fold(0.0_f64, |s, c| s.max(dot(c, c))));
+        let scale = libm::sqrt(active.iter().fold(0.0_f64, |s, c| {
+            let n2 = dot_lanes(c, c);
+            if n2 > s {
+                n2
+            } else {
+                s
+            }
+        }));
         // Rows past m take no part (every use stops at `dim`); zeroed so
         // that the factorisation of equal matrices is equal.
         for row in self.u.iter_mut().skip(m) {
@@ -1447,29 +1522,42 @@ impl<const N: usize> Lq<N> {
         }
         let tol = PIVOT_TOL * scale;
         self.regular = scale > 0.0;
-        // The six possible steps with their index as a constant (fixed
-        // slice bounds: unrolled, no index checks); step k runs when k < m.
-        self.step::<0>(tol);
-        self.step::<1>(tol);
-        self.step::<2>(tol);
-        self.step::<3>(tol);
-        self.step::<4>(tol);
-        self.step::<5>(tol);
+        // Six rows (a full twist, the tick's case) with the row count as a
+        // constant as well: every slice, and the number of rows each
+        // reflection is applied to, is then fixed (unrolled throughout);
+        // fewer rows with the count read at run time.
+        if m == LQ_ROWS {
+            self.steps(tol, LQ_ROWS);
+        } else {
+            self.steps(tol, m);
+        }
     }
 
-    /// Householder step `K` (nothing when `K >= m`) on the rows held in
+    /// The six possible steps with their index as a constant (fixed slice
+    /// starts: unrolled, no index checks); step k runs when k < `dim`.
+    #[inline(always)]
+    fn steps(&mut self, tol: f64, dim: usize) {
+        self.step::<0>(tol, dim);
+        self.step::<1>(tol, dim);
+        self.step::<2>(tol, dim);
+        self.step::<3>(tol, dim);
+        self.step::<4>(tol, dim);
+        self.step::<5>(tol, dim);
+    }
+
+    /// Householder step `K` (nothing when `K >= dim`, the row count `m`) on the rows held in
     /// `u`: row K, reduced by the earlier reflections, gives column K of
     /// `R` (its entries before K, and the diagonal) and becomes the
     /// reflection vector `u_K` (zero before entry K); the reflection is
     /// applied to the rows below.
     #[inline(always)]
-    fn step<const K: usize>(&mut self, tol: f64) {
-        if K >= self.dim {
+    fn step<const K: usize>(&mut self, tol: f64, dim: usize) {
+        if K >= dim {
             return;
         }
         let Some((a, tail)) = self
             .u
-            .get_mut(K..self.dim)
+            .get_mut(K..dim)
             .and_then(|rows| rows.split_first_mut())
         else {
             return;
@@ -1488,7 +1576,7 @@ impl<const N: usize> Lq<N> {
         let Some(x) = a.get_mut(K..) else {
             return;
         };
-        let x2 = x.iter().map(|v| v * v).sum::<f64>();
+        let x2 = dot_lanes(x, x);
         let x_norm = libm::sqrt(x2);
         let xk = x.first().copied().unwrap_or(0.0);
         let alpha = if xk >= 0.0 { -x_norm } else { x_norm };
@@ -1546,8 +1634,8 @@ impl<const N: usize> Lq<N> {
     /// `v <- H_K v` when `K < m` (`u_K` is zero before entry K: the work
     /// runs over the fixed slice `K..`).
     #[inline(always)]
-    fn reflect<const K: usize>(&self, v: &mut [f64; N]) {
-        if K < self.dim {
+    fn reflect<const K: usize>(&self, v: &mut [f64; N], dim: usize) {
+        if K < dim {
             if let Some(u) = self.u.get(K) {
                 reflect_from(u, v, K);
             }
@@ -1556,22 +1644,25 @@ impl<const N: usize> Lq<N> {
 
     /// `Q^T v = H_{m-1} .. H_0 v`.
     fn apply_qt(&self, v: &mut [f64; N]) {
-        self.reflect::<0>(v);
-        self.reflect::<1>(v);
-        self.reflect::<2>(v);
-        self.reflect::<3>(v);
-        self.reflect::<4>(v);
-        self.reflect::<5>(v);
+        let dim = self.dim;
+        self.reflect::<0>(v, dim);
+        self.reflect::<1>(v, dim);
+        self.reflect::<2>(v, dim);
+        self.reflect::<3>(v, dim);
+        self.reflect::<4>(v, dim);
+        self.reflect::<5>(v, dim);
     }
 
-    /// `Q v = H_0 .. H_{m-1} v`.
-    fn apply_q(&self, v: &mut [f64; N]) {
-        self.reflect::<5>(v);
-        self.reflect::<4>(v);
-        self.reflect::<3>(v);
-        self.reflect::<2>(v);
-        self.reflect::<1>(v);
-        self.reflect::<0>(v);
+    /// `Q v = H_0 .. H_{m-1} v` for `dim = m` (a constant where the caller
+    /// has one).
+    #[inline(always)]
+    fn apply_q(&self, v: &mut [f64; N], dim: usize) {
+        self.reflect::<5>(v, dim);
+        self.reflect::<4>(v, dim);
+        self.reflect::<3>(v, dim);
+        self.reflect::<2>(v, dim);
+        self.reflect::<1>(v, dim);
+        self.reflect::<0>(v, dim);
     }
 
     /// The minimum-norm solution of `A x = b` (the first `m` entries of `b`
@@ -1580,23 +1671,35 @@ impl<const N: usize> Lq<N> {
         if !self.regular || !b.iter().take(self.dim).all(|v| v.is_finite()) {
             return None;
         }
-        // R^T y = b, forward, each row with its index as a constant.
+        // Six rows (the tick's case) with the row count as a constant too
+        // (see `factor_in_place`).
         let mut y = [0.0; N];
-        self.forward::<0>(b, &mut y);
-        self.forward::<1>(b, &mut y);
-        self.forward::<2>(b, &mut y);
-        self.forward::<3>(b, &mut y);
-        self.forward::<4>(b, &mut y);
-        self.forward::<5>(b, &mut y);
-        self.apply_q(&mut y);
+        if self.dim == LQ_ROWS {
+            self.min_norm_into(b, &mut y, LQ_ROWS);
+        } else {
+            self.min_norm_into(b, &mut y, self.dim);
+        }
         Some(y)
+    }
+
+    /// `y = Q_1 R^-T b` for `dim = m`: `R^T y = b` forward, each row with
+    /// its index as a constant, then the reflections.
+    #[inline(always)]
+    fn min_norm_into(&self, b: &[f64; LQ_ROWS], y: &mut [f64; N], dim: usize) {
+        self.forward::<0>(b, y, dim);
+        self.forward::<1>(b, y, dim);
+        self.forward::<2>(b, y, dim);
+        self.forward::<3>(b, y, dim);
+        self.forward::<4>(b, y, dim);
+        self.forward::<5>(b, y, dim);
+        self.apply_q(y, dim);
     }
 
     /// Row `I` of the forward substitution `R^T y = b` (nothing when `I >=
     /// m`): `y_I = (b_I - sum_{j<I} R_jI y_j) / R_II`.
     #[inline(always)]
-    fn forward<const I: usize>(&self, b: &[f64; LQ_ROWS], y: &mut [f64; N]) {
-        if I >= self.dim {
+    fn forward<const I: usize>(&self, b: &[f64; LQ_ROWS], y: &mut [f64; N], dim: usize) {
+        if I >= dim {
             return;
         }
         let (Some(col), Some(bi)) = (self.r.get(I), b.get(I)) else {
@@ -1624,7 +1727,7 @@ impl<const N: usize> Lq<N> {
         for wi in w.iter_mut().take(self.dim) {
             *wi = 0.0;
         }
-        self.apply_q(&mut w);
+        self.apply_q(&mut w, self.dim);
         w
     }
 }
@@ -1642,7 +1745,7 @@ fn reflect_from<const N: usize>(u: &[f64; N], c: &mut [f64; N], k: usize) {
     let (Some(u), Some(c)) = (u.get(k..), c.get_mut(k..)) else {
         return;
     };
-    let d = 2.0 * u.iter().zip(c.iter()).map(|(a, b)| a * b).sum::<f64>();
+    let d = 2.0 * dot_lanes(u, c);
     for (ci, ui) in c.iter_mut().zip(u.iter()) {
         *ci -= d * ui;
     }
