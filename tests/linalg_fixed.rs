@@ -20,6 +20,12 @@
 //! scaled by 1e-150 to 1e150; rows alternately 1e20 apart (then scaled by
 //! 1e-100 to 1e100).
 
+// The references are written with plain indices on purpose (the textbook
+// form, independent of the library's iterator-and-slice code).
+#![allow(clippy::needless_range_loop)]
+
+use core::cmp::Ordering;
+
 use dsguard::linalg::{Lq, Lu, LQ_ROWS, PIVOT_TOL};
 use nalgebra::{SMatrix, SVector};
 use rand::{Rng, SeedableRng};
@@ -111,7 +117,7 @@ fn ref_lu(a: &[[f64; 6]; 6]) -> RefLu {
         piv[k] = p;
         let pv = rows[k][k];
         det *= pv;
-        if !(pv.abs() > tol) {
+        if pv.abs().partial_cmp(&tol) != Some(Ordering::Greater) {
             regular = false;
         }
         let inv = 1.0 / pv;
@@ -211,7 +217,7 @@ fn ref_lq(a: &Rows7) -> RefLq {
             }
         }
         volume *= alpha.abs();
-        if !(alpha.abs() > tol) {
+        if alpha.abs().partial_cmp(&tol) != Some(Ordering::Greater) {
             regular = false;
         }
     }
