@@ -1484,7 +1484,7 @@ impl<const N: usize> Lq<N> {
             self.regular = false;
             return;
         }
-        self.factor_in_place(m);
+        self.factor_in_place(m, false);
     }
 
     /// The rows of `A`, to be written before [`Lq::refactor_finite`] (a
@@ -1495,14 +1495,20 @@ impl<const N: usize> Lq<N> {
 
     /// [`Lq::refactor`] of the rows held in place, which the caller has
     /// checked to be finite (the scan for non-finite entries is skipped).
+    ///
+    /// This entry (the tick's, through `InboardEvaluation`) runs six rows
+    /// with the row count as a constant (see `factor_in_place`); the
+    /// checked [`Lq::new`] / [`Lq::refactor`] read it at run time, so that
+    /// the unrolled body exists once (the Cortex-M image's text budget).
     pub(crate) fn refactor_finite(&mut self, m: usize) {
-        self.factor_in_place(m.min(LQ_ROWS).min(N));
+        self.factor_in_place(m.min(LQ_ROWS).min(N), true);
     }
 
     /// The factorisation of the first `m` rows held in `u` (finite): each
-    /// step leaves its reflection vector in its own row.
+    /// step leaves its reflection vector in its own row. `fixed_six`: six
+    /// rows take the body specialised to the constant count.
     #[inline(always)]
-    fn factor_in_place(&mut self, m: usize) {
+    fn factor_in_place(&mut self, m: usize, fixed_six: bool) {
         self.dim = m;
         self.volume = 1.0;
         // Largest row norm: the root of the largest squared norm.
@@ -1526,7 +1532,7 @@ impl<const N: usize> Lq<N> {
         // constant as well: every slice, and the number of rows each
         // reflection is applied to, is then fixed (unrolled throughout);
         // fewer rows with the count read at run time.
-        if m == LQ_ROWS {
+        if fixed_six && m == LQ_ROWS {
             self.steps(tol, LQ_ROWS);
         } else {
             self.steps(tol, m);
@@ -1545,9 +1551,10 @@ impl<const N: usize> Lq<N> {
         self.step::<5>(tol, dim);
     }
 
-    /// Householder step `K` (nothing when `K >= dim`, the row count `m`) on the rows held in
-    /// `u`: row K, reduced by the earlier reflections, gives column K of
-    /// `R` (its entries before K, and the diagonal) and becomes the
+    /// Householder step `K` (nothing when `K >= dim`, the row count `m`)
+    /// on the rows held in `u`: row K, reduced by the earlier reflections,
+    /// gives column K of `R` (its entries before K, and the diagonal) and
+    /// becomes the
     /// reflection vector `u_K` (zero before entry K); the reflection is
     /// applied to the rows below.
     #[inline(always)]
@@ -1671,14 +1678,10 @@ impl<const N: usize> Lq<N> {
         if !self.regular || !b.iter().take(self.dim).all(|v| v.is_finite()) {
             return None;
         }
-        // Six rows (the tick's case) with the row count as a constant too
-        // (see `factor_in_place`).
+        // The row count read at run time: a body specialised to six rows
+        // measured no fewer instructions here (277 to 290 either way).
         let mut y = [0.0; N];
-        if self.dim == LQ_ROWS {
-            self.min_norm_into(b, &mut y, LQ_ROWS);
-        } else {
-            self.min_norm_into(b, &mut y, self.dim);
-        }
+        self.min_norm_into(b, &mut y, self.dim);
         Some(y)
     }
 
