@@ -1,10 +1,6 @@
 //! Sine and cosine of one angle together, inlined, for the joint angles
-//! of the planar pass (issue 20): one home for the reduction and the
-//! kernels, [`sincos`]. The spatial chains keep `libm::sincos`: inlined
-//! into the inboard route, this one saved 103 of 3 882 instructions per
-//! evaluation but the executive's fat-LTO `#[no_panic]` proof of `tick`
-//! and `plan_slice` no longer linked (no panic path was found in it; the
-//! nested-guard fragility of docs/c-api.md is the suspect).
+//! of every chain (the planar pass, the spatial kinematics and the inboard
+//! route): one home for the reduction and the kernels, [`sincos`].
 //!
 //! # Range split
 //!
