@@ -220,7 +220,7 @@ impl<const N: usize> InboardEvaluation<N> {
         // (a call would spill every live register).
         let mut sin_cos = [(0.0, 1.0); N];
         for (out, &qk) in sin_cos.iter_mut().zip(q.iter()) {
-            *out = crate::trig::sincos(qk);
+            *out = libm::sincos(qk);
         }
         // Positions from the base centre of mass: the base adds its
         // inertia to J_A and nothing to s_A. The mass before each joint is

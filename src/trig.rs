@@ -1,6 +1,9 @@
 //! Sine and cosine of one angle together, inlined, for the joint angles
-//! of every chain (the planar pass, the spatial kinematics and the inboard
-//! route): one home for the reduction and the kernels, [`sincos`].
+//! of the planar pass (issue 20): one home for the reduction and the
+//! kernels, [`sincos`]. The spatial chains keep `libm::sincos`: inlined
+//! into the kinematics and the inboard route this one saved 103 of 3 853
+//! instructions per 6-joint evaluation on the host, but it grew the
+//! soft-float Cortex-M7 image by 10 KB, past its budget (docs/target.md).
 //!
 //! # Range split
 //!
