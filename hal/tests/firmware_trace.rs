@@ -45,8 +45,9 @@ struct Budget {
 /// slice (each measured inside a frame of its own, so the slice's figure
 /// includes `ReplanJob::step`'s frame, 15 KB since candidates are built in
 /// place; it was 49 KB), 32 KiB on the image (the software-float image's
-/// base is that of 2026-12-24, after the constant-index factorisations of
-/// issue 20 added 14.5 KB of text, mostly `Lq`'s and `Lu`'s unrolled steps). The RAM as a whole is held
+/// base is that of 2026-12-24 06:45, 319 424 B: issue 20's unrolled
+/// factorisations, inlined `sincos` and fused passes added 32.8 KB of text
+/// in two rebases, docs/target.md; the image's memory is 4 MiB). The RAM as a whole is held
 /// to the linked size (128 KiB) separately (`RAM_MARGIN`).
 const VARIANTS: [Variant; 2] = [
     Variant {
@@ -57,7 +58,7 @@ const VARIANTS: [Variant; 2] = [
             tick_insns: 1.25 * 1_148_400.0,
             tick_stack: 15_908 + 4_096,
             slice_stack: 19_956 + 4_096,
-            image: 285_976 + 32_768,
+            image: 319_424 + 32_768,
         },
     },
     Variant {
