@@ -27,7 +27,7 @@ use dsguard::{EvalError, Evaluation, PlanarEvaluation, Task};
 use nalgebra::{DMatrix, SMatrix};
 
 mod planar_common;
-use planar_common::{random_planar, Rng};
+use planar_common::{check_inertia_rows, random_planar, Rng};
 
 /// The planar tasks that fit `n` joints.
 fn tasks(n: usize) -> Vec<Task> {
@@ -76,19 +76,9 @@ fn check_one<const N: usize>(
     w: &mut Worst,
 ) {
     let d_ref = sp.d()[(2, 2)];
-    let rel_d = (e.d_zz() - d_ref).abs() / d_ref;
-    assert!(rel_d <= 1e-13, "D_zz {} vs {d_ref}", e.d_zz());
-    w.d_zz = w.d_zz.max(rel_d);
-    for j in 0..N {
-        let dev = (e.dq_z()[j] - sp.dq()[(2, j)]).abs() / d_ref;
-        assert!(
-            dev <= 1e-13,
-            "Dq_z[{j}] {} vs {}",
-            e.dq_z()[j],
-            sp.dq()[(2, j)]
-        );
-        w.dq_z = w.dq_z.max(dev);
-    }
+    let (dev_d, dev_q) = check_inertia_rows(e, sp, 1e-13);
+    w.d_zz = w.d_zz.max(dev_d);
+    w.dq_z = w.dq_z.max(dev_q);
     let js = sp.jstar_base();
     let jp_ref = SMatrix::<f64, 3, N>::from_fn(|r, c| js[([0, 1, 5][r], c)]);
     let scale = jp_ref.amax();

@@ -35,7 +35,7 @@ use nalgebra::SMatrix;
 
 mod core_common;
 mod planar_common;
-use planar_common::{four_by_four, hadamard4, random_planar, Rng};
+use planar_common::{check_inertia_rows, four_by_four, hadamard4, random_planar, Rng};
 
 /// `(l, k)`: length and mass factors, from harmless to hostile.
 const SCALES: [(f64, f64); 6] = [
@@ -76,20 +76,9 @@ fn row_scale(a: &SMatrix<f64, 3, 3>, i: usize) -> f64 {
 
 fn check_spatial(p: &PlanarModel<3>, e: &PlanarEvaluation, reach: f64, w: &mut Worst) {
     let sp = e.spatial(p).expect("spatial evaluation");
-    let d_ref = sp.d()[(2, 2)];
-    let dev = (e.d_zz() - d_ref).abs() / d_ref;
-    assert!(dev <= 1e-12, "D_zz {} vs {d_ref}", e.d_zz());
-    w.d_zz = w.d_zz.max(dev);
-    for j in 0..3 {
-        let dev = (e.dq_z()[j] - sp.dq()[(2, j)]).abs() / d_ref;
-        assert!(
-            dev <= 1e-12,
-            "Dq_z[{j}] {} vs {}",
-            e.dq_z()[j],
-            sp.dq()[(2, j)]
-        );
-        w.dq_z = w.dq_z.max(dev);
-    }
+    let (dev_d, dev_q) = check_inertia_rows(e, &sp, 1e-12);
+    w.d_zz = w.d_zz.max(dev_d);
+    w.dq_z = w.dq_z.max(dev_q);
     // J*p against rows vx, vy, wz of the spatial J*.
     let js = sp.jstar_base();
     let j_ref = SMatrix::<f64, 3, 3>::from_fn(|i, j| js[([0, 1, 5][i], j)]);

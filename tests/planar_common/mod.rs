@@ -8,7 +8,7 @@
 
 use dsguard::frames::{rot_z, Mat3, Vec3};
 use dsguard::model::PlanarModel;
-use dsguard::{Evaluation, RobotModel};
+use dsguard::{Evaluation, PlanarEvaluation, RobotModel};
 use nalgebra::Matrix4;
 
 /// Deterministic numbers in `[-1, 1)` (xorshift64).
@@ -103,4 +103,30 @@ pub fn four_by_four(sp: &Evaluation<3>) -> Matrix4<f64> {
 /// Hadamard's bound of a 4 x 4 determinant: the product of the row norms.
 pub fn hadamard4(a: &Matrix4<f64>) -> f64 {
     (0..4).map(|r| a.row(r).norm()).product()
+}
+
+/// `D_zz` and `Dq_z` of the planar evaluation against the spatial one of
+/// the same arm (`sp`), each relative to the spatial `D_zz`; asserts both
+/// within `tol` and returns the largest deviations `(D_zz, Dq_z)`.
+#[allow(dead_code)] // not every test binary that shares this module uses it
+pub fn check_inertia_rows<const N: usize>(
+    e: &PlanarEvaluation<N>,
+    sp: &Evaluation<N>,
+    tol: f64,
+) -> (f64, f64) {
+    let d_ref = sp.d()[(2, 2)];
+    let dev_d = (e.d_zz() - d_ref).abs() / d_ref;
+    assert!(dev_d <= tol, "D_zz {} vs {d_ref}", e.d_zz());
+    let mut dev_q = 0.0f64;
+    for j in 0..N {
+        let dev = (e.dq_z()[j] - sp.dq()[(2, j)]).abs() / d_ref;
+        assert!(
+            dev <= tol,
+            "Dq_z[{j}] {} vs {}",
+            e.dq_z()[j],
+            sp.dq()[(2, j)]
+        );
+        dev_q = dev_q.max(dev);
+    }
+    (dev_d, dev_q)
 }
