@@ -217,10 +217,12 @@ impl<const N: usize> InboardEvaluation<N> {
         let l0 = libm::sqrt((i0.m11 + i0.m22 + i0.m33) / base.mass());
         let top_scale = inv_m / l0;
         // The sines and cosines first: the loop below then makes no call
-        // (a call would spill every live register).
+        // (a call would spill every live register). `trig::sincos` is
+        // inlined (within 1 ulp of libm's, which it calls only for huge
+        // or non-finite angles).
         let mut sin_cos = [(0.0, 1.0); N];
         for (out, &qk) in sin_cos.iter_mut().zip(q.iter()) {
-            *out = libm::sincos(qk);
+            *out = crate::trig::sincos(qk);
         }
         // Positions from the base centre of mass: the base adds its
         // inertia to J_A and nothing to s_A. The mass before each joint is
