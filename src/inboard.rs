@@ -43,7 +43,9 @@
 //!
 //! (minus the angular momentum about the reference point, and the linear
 //! momentum, of `A_j` turning at unit rate about joint j with the outboard
-//! links held still, over `M l0` and `M`). The scaling makes every row a
+//! links held still, over `M l0` and `M`). For N = 6 the LU is that of
+//! `X_mᵀ` (`det X_mᵀ = det X_m`): its rows are the columns as the loop
+//! computes them, stored whole, and the rates take the transposed solve. The scaling makes every row a
 //! length (m): the LU's relative pivot threshold then sees the same
 //! balance of rows whatever the model's mass and length units (a row far
 //! below the largest entry would be taken for a singular one), and `det
@@ -77,7 +79,8 @@
 //! X_m q_dot = [ (h_b - D w - M c × b) / (M l0) ;  b ],     w0 = w - K q_dot
 //! ```
 //!
-//! exact (LU) for N = 6; for N > 6 the minimum-norm solution, which is that
+//! exact for N = 6 (`X_m = (P^T L U)ᵀ` from the LU of `X_mᵀ`:
+//! [`linalg::Lu::solve_transposed`]); for N > 6 the minimum-norm solution, which is that
 //! of `J* q_dot = twist - drift`: `L` and `T` are invertible, so both
 //! systems have the same solutions, hence the same one of least norm.
 //!
@@ -85,7 +88,7 @@
 //! with fewer than six joints has no such task and is refused when the
 //! workspace is built ([`InboardEvaluation::try_new`]).
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::SMatrix;
 
 use crate::frames::{Attitude, Mat3, Vec3, Vec6};
 use crate::genjac::{EvalError, Measures};
@@ -124,7 +127,7 @@ pub struct InboardEvaluation<const N: usize> {
     p_e: Vec3,
     /// End-effector frame in base coordinates.
     rot_e: Mat3,
-    /// LU of `X_m` (N = 6), else unused.
+    /// LU of `X_mᵀ` (N = 6; its rows are the columns of `X_m`), else unused.
     lu: linalg::Lu<ROWS>,
     /// `X_m` rows `= Q R` (N > 6), else unused.
     lq: linalg::Lq<N>,
@@ -247,10 +250,10 @@ impl<const N: usize> InboardEvaluation<N> {
             let bottom = k.cross(&(s_a - o * m_a)) * inv_m;
             let col = [top.x, top.y, top.z, bottom.x, bottom.y, bottom.z];
             if N == ROWS {
-                for (row, v) in lu_rows.iter_mut().zip(col.iter()) {
-                    if let Some(out) = row.get_mut(c) {
-                        *out = *v;
-                    }
+                // Row c of X_mᵀ: the LU factorises the transpose (same
+                // determinant), whose rows are the columns as computed.
+                if let Some(row) = lu_rows.get_mut(c) {
+                    *row = col;
                 }
             } else {
                 for (row, v) in lq_rows.iter_mut().zip(col.iter()) {
@@ -483,7 +486,7 @@ impl<const N: usize> InboardEvaluation<N> {
         let qdot = if N == ROWS {
             let x = self
                 .lu
-                .solve(&SVector::from(rhs))
+                .solve_transposed(&rhs)
                 .ok_or(MotionError::SingularJacobian)?;
             core::array::from_fn(|i| x.get(i).copied().unwrap_or(0.0))
         } else {

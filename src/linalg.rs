@@ -309,6 +309,50 @@ impl<const M: usize> Lu<M> {
         self.substitute(&mut y);
         Some(SVector::from(y))
     }
+
+    /// Solves `Aᵀ x = b` from the factorisation of `A`; `None` when `A` is
+    /// singular or `b` is not finite.
+    ///
+    /// With `P A = L U`, `Aᵀ = Uᵀ Lᵀ P`: `Uᵀ y = b` forward, `Lᵀ z = y`
+    /// backward (unit diagonal), `x = Pᵀ z`. `P` is the product `P_{M-1}
+    /// .. P_0` of the recorded exchanges, so `Pᵀ` applies them last first.
+    /// Both substitutions go by rows of the factors: once entry k is final
+    /// it is removed from the entries still open with row k of `U` (right
+    /// of the diagonal) or of `L` (left of it), so every stored row is read
+    /// contiguously.
+    pub fn solve_transposed(&self, b: &[f64; M]) -> Option<[f64; M]> {
+        if !self.regular || b.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let mut y = *b;
+        // Uᵀ y = b: y_k = y_k / U_kk, then y_i -= U_ki y_k for i > k.
+        for (k, row) in self.rows.iter().enumerate() {
+            let Some((yk, later)) = y.get_mut(k..).and_then(|v| v.split_first_mut()) else {
+                continue;
+            };
+            let v = *yk / row.get(k).copied().unwrap_or(0.0);
+            *yk = v;
+            for (yi, u) in later.iter_mut().zip(row.get(k + 1..).unwrap_or(&[])) {
+                *yi -= u * v;
+            }
+        }
+        // Lᵀ z = y: y_k is final, then y_i -= L_ki y_k for i < k.
+        for (k, row) in self.rows.iter().enumerate().rev() {
+            let Some((open, rest)) = y.split_at_mut_checked(k) else {
+                continue;
+            };
+            let Some(&v) = rest.first() else {
+                continue;
+            };
+            for (yi, l) in open.iter_mut().zip(row.get(..k).unwrap_or(&[])) {
+                *yi -= l * v;
+            }
+        }
+        for (k, &p) in self.pivots.iter().enumerate().rev() {
+            swap_in(&mut y, k, p);
+        }
+        Some(y)
+    }
 }
 
 impl<const M: usize> Lu<M> {

@@ -397,3 +397,65 @@ fn lq_with_fewer_rows_keeps_the_run_time_count() {
         }
     }
 }
+
+/// `Lu::solve_transposed` (the inboard route's rates: `X_m q_dot = rhs`
+/// from the LU of `X_mᵀ`) against nalgebra's LU solve of `Aᵀ x = b`, on
+/// every family: both are backward stable, so they agree within a small
+/// multiple of `eps · κ(A)` (κ from nalgebra's SVD), and the residual
+/// `|Aᵀ x - b|` is within round-off of `|A| |x| + |b|`. Singular
+/// factorisations and non-finite right-hand sides give `None`.
+#[test]
+fn lu6_transposed_solve_matches_nalgebra() {
+    let mut rng = ChaCha8Rng::seed_from_u64(67);
+    let mut solved = [0usize; 5];
+    let mut worst_fwd = 0.0_f64;
+    let mut worst_res = 0.0_f64;
+    let mut worst_kappa = 0.0_f64;
+    for i in 0..SAMPLES {
+        let rows = rows_of::<6>(&mut rng, i);
+        let a = matrix(&rows);
+        let lu = Lu::new(&a);
+        let b: [f64; 6] = core::array::from_fn(|_| rng.random_range(-1.0..1.0));
+        let ours = lu.solve_transposed(&b);
+        if !lu.is_regular() {
+            assert!(ours.is_none(), "sample {i}: a singular LU solved");
+            continue;
+        }
+        let x = SVector::from(ours.expect("regular and finite"));
+        solved[i % 5] += 1;
+        let at = a.transpose();
+        let bv = SVector::from(b);
+        let x_ref = at.lu().solve(&bv).expect("nalgebra: regular");
+        let sv = a.singular_values();
+        let kappa = sv.max() / sv.min();
+        let fwd = (x - x_ref).norm() / x_ref.norm();
+        let limit = 64.0 * f64::EPSILON * kappa;
+        assert!(
+            fwd <= limit.max(1e-15),
+            "sample {i}: |x - x_nalgebra| / |x_nalgebra| {fwd:e} > {limit:e} (κ {kappa:e})"
+        );
+        let res = (at * x - bv).norm() / (at.norm() * x.norm() + bv.norm());
+        assert!(res <= 1e-14, "sample {i}: relative residual {res:e}");
+        worst_fwd = worst_fwd.max(fwd);
+        worst_res = worst_res.max(res);
+        worst_kappa = worst_kappa.max(kappa);
+        // A non-finite right-hand side is refused.
+        let mut bad = b;
+        bad[i % 6] = if i % 2 == 0 { f64::NAN } else { f64::INFINITY };
+        assert!(lu.solve_transposed(&bad).is_none(), "sample {i}");
+    }
+    println!(
+        "solved per family {solved:?}; worst forward error {worst_fwd:.2e}, residual {worst_res:.2e}, largest κ {worst_kappa:.2e}"
+    );
+    // The well-conditioned families and the ill-conditioned one (κ up to
+    // about 1e15) were all exercised; the zero column never solves, nor do
+    // rows 1e20 apart (their small pivots are under the relative threshold).
+    assert_eq!(solved[2], 0);
+    for f in [0, 1, 3] {
+        assert!(solved[f] >= SAMPLES / 10, "family {f}: {solved:?}");
+    }
+    assert!(
+        worst_kappa > 1e10,
+        "no ill-conditioned sample: {worst_kappa:e}"
+    );
+}
