@@ -456,9 +456,18 @@ impl<const N: usize> InboardEvaluation<N> {
         // `v * 0` is ±0 for a finite v and NaN otherwise.
         let [qw, qx, qy, qz] = attitude.wxyz();
         let (h, t) = (h_inertial, twist_inertial);
-        let inputs = [qw, qx, qy, qz, h.x, h.y, h.z, t.x, t.y, t.z, t.w, t.a, t.b];
-        let poison = inputs.iter().fold(0.0, |z, v| z + v * 0.0);
-        if poison != 0.0 {
+        // Two chains, even and odd entries (the last pair padded with 0).
+        let inputs = [
+            qw, qx, qy, qz, h.x, h.y, h.z, t.x, t.y, t.z, t.w, t.a, t.b, 0.0,
+        ];
+        let mut lanes = [0.0_f64; 2];
+        for pair in inputs.chunks_exact(2) {
+            for (z, v) in lanes.iter_mut().zip(pair) {
+                *z += v * 0.0;
+            }
+        }
+        let [even, odd] = lanes;
+        if even + odd != 0.0 {
             return Err(MotionError::NonFiniteInput);
         }
         // Base coordinates: `R0ᵀ x` is the dot products of x with the
