@@ -219,14 +219,6 @@ impl<const N: usize> InboardEvaluation<N> {
         let i0 = base.inertia();
         let l0 = libm::sqrt((i0.m11 + i0.m22 + i0.m33) / base.mass());
         let top_scale = inv_m / l0;
-        // The sines and cosines first: the loop below then makes no call
-        // (a call would spill every live register). `trig::sincos` is
-        // inlined (within 1 ulp of libm's, which it calls only for huge
-        // or non-finite angles).
-        let mut sin_cos = [(0.0, 1.0); N];
-        for (out, &qk) in sin_cos.iter_mut().zip(q.iter()) {
-            *out = crate::trig::sincos(qk);
-        }
         // Positions from the base centre of mass: the base adds its
         // inertia to J_A and nothing to s_A. The mass before each joint is
         // the model's (`inboard_masses`).
@@ -240,10 +232,12 @@ impl<const N: usize> InboardEvaluation<N> {
         let lq_rows = self.lq.rows_mut();
         let outs = self.axis_base.iter_mut().zip(self.x_cols.iter_mut());
         let ins = model.joints().iter().zip(model.links().iter());
-        let ins = ins.zip(sin_cos.iter().zip(model.inboard_masses().iter()));
-        for (c, ((axis_out, col_out), ((joint, link), (&(sn, cs), &m_a)))) in
-            outs.zip(ins).enumerate()
-        {
+        let ins = ins.zip(q.iter().zip(model.inboard_masses().iter()));
+        for (c, ((axis_out, col_out), ((joint, link), (&qk, &m_a)))) in outs.zip(ins).enumerate() {
+            // Inlined (no call in the loop, which would spill every live
+            // register); within 1 ulp of libm's, which it calls only for
+            // huge or non-finite angles.
+            let (sn, cs) = crate::trig::sincos(qk);
             let (r_k, o, k) = joint_step(joint, &r_parent, &o_parent, sn, cs);
             // Column c from the bodies before joint c.
             let top = (s_a.cross(&k.cross(&o)) - sym_mul(&j_a, &k) - k * t_a) * top_scale;
