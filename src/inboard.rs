@@ -278,8 +278,11 @@ impl<const N: usize> InboardEvaluation<N> {
             for pair in col.chunks_exact(2) {
                 for ((z, b), v) in zero.iter_mut().zip(big.iter_mut()).zip(pair) {
                     *z += v;
-                    let a = v.abs();
-                    *b = if a > *b { a } else { *b };
+                    // The scale serves the LU only (N = 6).
+                    if N == ROWS {
+                        let a = v.abs();
+                        *b = if a > *b { a } else { *b };
+                    }
                 }
             }
         }
@@ -291,7 +294,12 @@ impl<const N: usize> InboardEvaluation<N> {
         let rho_e = point_in_frame(&r_parent, &o_parent, model.ee().point());
         let p_e = rho_e - c_cm;
         let [z0, z1] = zero;
-        let poison = (z0 + z1 + xx + yy + zz + xy + xz + yz + t_a + p_e.x + p_e.y + p_e.z) * 0.0;
+        // The scale joins the sum too (finite with the entries): it is then
+        // formed here, from the entries in registers, not after the branch.
+        let [b0, b1] = big;
+        let scale = if b1 > b0 { b1 } else { b0 };
+        let poison =
+            (z0 + z1 + scale + xx + yy + zz + xy + xz + yz + t_a + p_e.x + p_e.y + p_e.z) * 0.0;
         if poison != 0.0 {
             // A non-finite joint angle gives a NaN rotation, hence a NaN
             // centre of mass and p_E, so it is caught here, off the
@@ -309,8 +317,7 @@ impl<const N: usize> InboardEvaluation<N> {
             * ml
             * ml
             * if N == ROWS {
-                let [b0, b1] = big;
-                self.lu.refactor_finite(if b1 > b0 { b1 } else { b0 });
+                self.lu.refactor_finite(scale);
                 self.lu.det()
             } else {
                 self.lq.refactor_finite(ROWS);
