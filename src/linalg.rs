@@ -1555,16 +1555,23 @@ impl<const N: usize> Lq<N> {
     fn factor_in_place(&mut self, m: usize, fixed_six: bool) {
         self.dim = m;
         self.volume = 1.0;
-        // Largest row norm: the root of the largest squared norm.
-        let active = self.u.get(..m).unwrap_or(&[]);
-        let scale = libm::sqrt(active.iter().fold(0.0_f64, |s, c| {
-            let n2 = dot_lanes(c, c);
-            if n2 > s {
-                n2
-            } else {
-                s
-            }
-        }));
+        // Largest row norm: the root of the largest squared norm (over all
+        // six rows with their count as a constant where `fixed_six` holds).
+        let largest = |rows: &[[f64; N]]| {
+            rows.iter().fold(0.0_f64, |s, c| {
+                let n2 = dot_lanes(c, c);
+                if n2 > s {
+                    n2
+                } else {
+                    s
+                }
+            })
+        };
+        let scale = libm::sqrt(if fixed_six && m == LQ_ROWS {
+            largest(&self.u)
+        } else {
+            largest(self.u.get(..m).unwrap_or(&[]))
+        });
         // Rows past m take no part (every use stops at `dim`); zeroed so
         // that the factorisation of equal matrices is equal.
         for row in self.u.iter_mut().skip(m) {
