@@ -45,11 +45,12 @@
 //! momentum, of `A_j` turning at unit rate about joint j with the outboard
 //! links held still, over `M l0` and `M`). For N = 6 the LU is that of
 //! `X_mᵀ` (`det X_mᵀ = det X_m`): its rows are the columns as the loop
-//! computes them, stored whole, and the rates take the transposed solve. The scaling makes every row a
-//! length (m): the LU's relative pivot threshold then sees the same
-//! balance of rows whatever the model's mass and length units (a row far
-//! below the largest entry would be taken for a singular one), and `det
-//! X_m` overflows only where `S / (M l0)³` does. No `D^-1`, no `Dq`, no `dp_E/dq`, no pass up the chain:
+//! computes them, stored whole, and the rates take the transposed solve.
+//! The scaling makes every row a length (m): the LU's relative pivot
+//! threshold then sees the same balance of rows whatever the model's mass
+//! and length units (a row far below the largest entry would be taken for
+//! a singular one), and `det X_m` overflows only where `S / (M l0)³` does.
+//! No `D^-1`, no `Dq`, no `dp_E/dq`, no pass up the chain:
 //! the prefix sums grow in the same outward loop as the kinematics. The
 //! last body's inertia and the last joint angle never enter a column (the
 //! documented invariances of `S`).
@@ -79,10 +80,11 @@
 //! X_m q_dot = [ (h_b - D w - M c × b) / (M l0) ;  b ],     w0 = w - K q_dot
 //! ```
 //!
-//! exact for N = 6 (`X_m = (P^T L U)ᵀ` from the LU of `X_mᵀ`:
-//! [`linalg::Lu::solve_transposed`]); for N > 6 the minimum-norm solution, which is that
-//! of `J* q_dot = twist - drift`: `L` and `T` are invertible, so both
-//! systems have the same solutions, hence the same one of least norm.
+//! exact for N = 6 (`X_m = (Pᵀ L U)ᵀ` from the LU of `X_mᵀ`:
+//! [`linalg::Lu::solve_transposed`]); for N > 6 the minimum-norm
+//! solution, which is that of `J* q_dot = twist - drift`: `L` and `T` are
+//! invertible, so both systems have the same solutions, hence the same one
+//! of least norm.
 //!
 //! Only the full task is covered (all six twist rows, in order): an arm
 //! with fewer than six joints has no such task and is refused when the
