@@ -43,11 +43,14 @@
 //!
 //! (minus the angular momentum about the reference point, and the linear
 //! momentum, of `A_j` turning at unit rate about joint j with the outboard
-//! links held still, over `M l0` and `M`). The scaling makes every row a
-//! length (m): the LU's relative pivot threshold then sees the same
-//! balance of rows whatever the model's mass and length units (a row far
-//! below the largest entry would be taken for a singular one), and `det
-//! X_m` overflows only where `S / (M l0)³` does. No `D^-1`, no `Dq`, no `dp_E/dq`, no pass up the chain:
+//! links held still, over `M l0` and `M`). For N = 6 the LU is that of
+//! `X_mᵀ` (`det X_mᵀ = det X_m`): its rows are the columns as the loop
+//! computes them, stored whole, and the rates take the transposed solve.
+//! The scaling makes every row a length (m): the LU's relative pivot
+//! threshold then sees the same balance of rows whatever the model's mass
+//! and length units (a row far below the largest entry would be taken for
+//! a singular one), and `det X_m` overflows only where `S / (M l0)³` does.
+//! No `D^-1`, no `Dq`, no `dp_E/dq`, no pass up the chain:
 //! the prefix sums grow in the same outward loop as the kinematics. The
 //! last body's inertia and the last joint angle never enter a column (the
 //! documented invariances of `S`).
@@ -77,15 +80,17 @@
 //! X_m q_dot = [ (h_b - D w - M c × b) / (M l0) ;  b ],     w0 = w - K q_dot
 //! ```
 //!
-//! exact (LU) for N = 6; for N > 6 the minimum-norm solution, which is that
-//! of `J* q_dot = twist - drift`: `L` and `T` are invertible, so both
-//! systems have the same solutions, hence the same one of least norm.
+//! exact for N = 6 (`X_m = (Pᵀ L U)ᵀ` from the LU of `X_mᵀ`:
+//! [`linalg::Lu::solve_transposed`]); for N > 6 the minimum-norm
+//! solution, which is that of `J* q_dot = twist - drift`: `L` and `T` are
+//! invertible, so both systems have the same solutions, hence the same one
+//! of least norm.
 //!
 //! Only the full task is covered (all six twist rows, in order): an arm
 //! with fewer than six joints has no such task and is refused when the
 //! workspace is built ([`InboardEvaluation::try_new`]).
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::SMatrix;
 
 use crate::frames::{Attitude, Mat3, Vec3, Vec6};
 use crate::genjac::{EvalError, Measures};
@@ -124,7 +129,7 @@ pub struct InboardEvaluation<const N: usize> {
     p_e: Vec3,
     /// End-effector frame in base coordinates.
     rot_e: Mat3,
-    /// LU of `X_m` (N = 6), else unused.
+    /// LU of `X_mᵀ` (N = 6; its rows are the columns of `X_m`), else unused.
     lu: linalg::Lu<ROWS>,
     /// `X_m` rows `= Q R` (N > 6), else unused.
     lq: linalg::Lq<N>,
@@ -216,12 +221,6 @@ impl<const N: usize> InboardEvaluation<N> {
         let i0 = base.inertia();
         let l0 = libm::sqrt((i0.m11 + i0.m22 + i0.m33) / base.mass());
         let top_scale = inv_m / l0;
-        // The sines and cosines first: the loop below then makes no call
-        // (a call would spill every live register).
-        let mut sin_cos = [(0.0, 1.0); N];
-        for (out, &qk) in sin_cos.iter_mut().zip(q.iter()) {
-            *out = libm::sincos(qk);
-        }
         // Positions from the base centre of mass: the base adds its
         // inertia to J_A and nothing to s_A. The mass before each joint is
         // the model's (`inboard_masses`).
@@ -235,20 +234,22 @@ impl<const N: usize> InboardEvaluation<N> {
         let lq_rows = self.lq.rows_mut();
         let outs = self.axis_base.iter_mut().zip(self.x_cols.iter_mut());
         let ins = model.joints().iter().zip(model.links().iter());
-        let ins = ins.zip(sin_cos.iter().zip(model.inboard_masses().iter()));
-        for (c, ((axis_out, col_out), ((joint, link), (&(sn, cs), &m_a)))) in
-            outs.zip(ins).enumerate()
-        {
+        let ins = ins.zip(q.iter().zip(model.inboard_masses().iter()));
+        for (c, ((axis_out, col_out), ((joint, link), (&qk, &m_a)))) in outs.zip(ins).enumerate() {
+            // Inlined (no call in the loop, which would spill every live
+            // register); within 1 ulp of libm's, which it calls only for
+            // huge or non-finite angles.
+            let (sn, cs) = crate::trig::sincos(qk);
             let (r_k, o, k) = joint_step(joint, &r_parent, &o_parent, sn, cs);
             // Column c from the bodies before joint c.
             let top = (s_a.cross(&k.cross(&o)) - sym_mul(&j_a, &k) - k * t_a) * top_scale;
             let bottom = k.cross(&(s_a - o * m_a)) * inv_m;
             let col = [top.x, top.y, top.z, bottom.x, bottom.y, bottom.z];
             if N == ROWS {
-                for (row, v) in lu_rows.iter_mut().zip(col.iter()) {
-                    if let Some(out) = row.get_mut(c) {
-                        *out = *v;
-                    }
+                // Row c of X_mᵀ: the LU factorises the transpose (same
+                // determinant), whose rows are the columns as computed.
+                if let Some(row) = lu_rows.get_mut(c) {
+                    *row = col;
                 }
             } else {
                 for (row, v) in lq_rows.iter_mut().zip(col.iter()) {
@@ -279,8 +280,11 @@ impl<const N: usize> InboardEvaluation<N> {
             for pair in col.chunks_exact(2) {
                 for ((z, b), v) in zero.iter_mut().zip(big.iter_mut()).zip(pair) {
                     *z += v;
-                    let a = v.abs();
-                    *b = if a > *b { a } else { *b };
+                    // The scale serves the LU only (N = 6).
+                    if N == ROWS {
+                        let a = v.abs();
+                        *b = if a > *b { a } else { *b };
+                    }
                 }
             }
         }
@@ -292,7 +296,12 @@ impl<const N: usize> InboardEvaluation<N> {
         let rho_e = point_in_frame(&r_parent, &o_parent, model.ee().point());
         let p_e = rho_e - c_cm;
         let [z0, z1] = zero;
-        let poison = (z0 + z1 + xx + yy + zz + xy + xz + yz + t_a + p_e.x + p_e.y + p_e.z) * 0.0;
+        // The scale joins the sum too (finite with the entries): it is then
+        // formed here, from the entries in registers, not after the branch.
+        let [b0, b1] = big;
+        let scale = if b1 > b0 { b1 } else { b0 };
+        let poison =
+            (z0 + z1 + scale + xx + yy + zz + xy + xz + yz + t_a + p_e.x + p_e.y + p_e.z) * 0.0;
         if poison != 0.0 {
             // A non-finite joint angle gives a NaN rotation, hence a NaN
             // centre of mass and p_E, so it is caught here, off the
@@ -310,8 +319,7 @@ impl<const N: usize> InboardEvaluation<N> {
             * ml
             * ml
             * if N == ROWS {
-                let [b0, b1] = big;
-                self.lu.refactor_finite(if b1 > b0 { b1 } else { b0 });
+                self.lu.refactor_finite(scale);
                 self.lu.det()
             } else {
                 self.lq.refactor_finite(ROWS);
@@ -451,9 +459,18 @@ impl<const N: usize> InboardEvaluation<N> {
         // `v * 0` is ±0 for a finite v and NaN otherwise.
         let [qw, qx, qy, qz] = attitude.wxyz();
         let (h, t) = (h_inertial, twist_inertial);
-        let inputs = [qw, qx, qy, qz, h.x, h.y, h.z, t.x, t.y, t.z, t.w, t.a, t.b];
-        let poison = inputs.iter().fold(0.0, |z, v| z + v * 0.0);
-        if poison != 0.0 {
+        // Two chains, even and odd entries (the last pair padded with 0).
+        let inputs = [
+            qw, qx, qy, qz, h.x, h.y, h.z, t.x, t.y, t.z, t.w, t.a, t.b, 0.0,
+        ];
+        let mut lanes = [0.0_f64; 2];
+        for pair in inputs.chunks_exact(2) {
+            for (z, v) in lanes.iter_mut().zip(pair) {
+                *z += v * 0.0;
+            }
+        }
+        let [even, odd] = lanes;
+        if even + odd != 0.0 {
             return Err(MotionError::NonFiniteInput);
         }
         // Base coordinates: `R0ᵀ x` is the dot products of x with the
@@ -481,7 +498,7 @@ impl<const N: usize> InboardEvaluation<N> {
         let qdot = if N == ROWS {
             let x = self
                 .lu
-                .solve(&SVector::from(rhs))
+                .solve_transposed(&rhs)
                 .ok_or(MotionError::SingularJacobian)?;
             core::array::from_fn(|i| x.get(i).copied().unwrap_or(0.0))
         } else {
