@@ -657,6 +657,55 @@ impl Evaluation<6> {
     }
 }
 
+/// The three columns of `P / M` (inboard mode, N = 3; `None` for
+/// fewer).
+#[inline(always)]
+fn inboard_columns<const N: usize>(p: &SMatrix<f64, 3, N>) -> Option<[Vec3; 3]> {
+    let cols = &p.data.0;
+    match (cols.first(), cols.get(1), cols.get(2)) {
+        (Some(a), Some(b), Some(c)) => Some([Vec3::from(*a), Vec3::from(*b), Vec3::from(*c)]),
+        _ => None,
+    }
+}
+
+/// `det [a b c] = a · (b × c)` of the columns of `P / M` (m⁴; 0 for
+/// fewer than three columns).
+#[inline(always)]
+fn inboard_det<const N: usize>(p: &SMatrix<f64, 3, N>) -> f64 {
+    inboard_columns(p).map_or(0.0, |[a, b, c]| a.dot(&b.cross(&c)))
+}
+
+/// `x` with `[a b c] x = r` by Cramer's rule for the columns of `P / M`
+/// and their determinant `det` ([`inboard_det`]): `x_i = (k_i · r) /
+/// det` with the cofactor rows `k_0 = b × c`, `k_1 = c × a`, `k_2 = a ×
+/// b`. `None` unless `|det|` exceeds [`linalg::PIVOT_TOL`] times the
+/// Hadamard bound `H` (the product of the row norms: the threshold of
+/// [`linalg::Inv3`]), or when `r` is not finite. The test is made on the
+/// squares, `det² > PIVOT_TOL² H²`, which is false for a NaN or
+/// infinite `H²` (an entry not finite or too large) and for a NaN `det`;
+/// for entries so small that `H²` underflows (below 1e-154 m⁴ in `H`)
+/// it reads singular, the conservative side.
+#[inline(always)]
+fn inboard_solve<const N: usize>(p: &SMatrix<f64, 3, N>, det: f64, r: &Vec3) -> Option<Vec3> {
+    let [a, b, c] = inboard_columns(p)?;
+    let rows = a.component_mul(&a) + b.component_mul(&b) + c.component_mul(&c);
+    let hadamard_sq = rows.x * rows.y * rows.z;
+    // `v * 0` is 0 for a finite v, NaN otherwise; NaN fails every test.
+    let r_poison = r.x * 0.0 + r.y * 0.0 + r.z * 0.0;
+    if !(det * det > PIVOT_TOL_SQ * hadamard_sq && r_poison == 0.0) {
+        return None;
+    }
+    let inv = 1.0 / det;
+    Some(Vec3::new(
+        b.cross(&c).dot(r) * inv,
+        c.cross(&a).dot(r) * inv,
+        a.cross(&b).dot(r) * inv,
+    ))
+}
+
+/// `linalg::PIVOT_TOL²`.
+const PIVOT_TOL_SQ: f64 = linalg::PIVOT_TOL * linalg::PIVOT_TOL;
+
 /// The planar quantities of a [`PlanarModel`] configuration, computed in
 /// two dimensions ([`crate::planar_kinematics`]): `D_zz`, `Dq_z`, the
 /// planar `J*p` (rows `[vx vy wz]`), the task's rows `J*p_t`, their
@@ -678,12 +727,15 @@ pub struct PlanarEvaluation<const N: usize = 3> {
     /// the task is not the pose task; zeros otherwise.
     jstar_t: SMatrix<f64, 3, N>,
     /// The inverse of the square `J*p_t` (N = m) in the leading block of a
-    /// 3 x 3 identity, or of the inboard momentum matrix `P` when
-    /// `inboard`; else unused.
+    /// 3 x 3 identity when not `inboard`; else unused.
     jstar_inv: linalg::Inv3,
     /// Three joints and the pose task: `S_planar = det P / M²` and the
     /// solves go through `P` ([`crate::planar_kinematics`]).
     inboard: bool,
+    /// `det(P / M)` (m⁴) when `inboard` and the last update succeeded,
+    /// else 0: the solves by Cramer's rule divide by it
+    /// ([`PlanarEvaluation::solve_inboard`]).
+    det_p: f64,
     /// `J*p_t^T = Q R` when the arm is redundant (N > m), else unused.
     jstar_lq: linalg::Lq<N>,
     meas: Measures,
@@ -751,6 +803,7 @@ impl<const N: usize> PlanarEvaluation<N> {
             jstar_t: SMatrix::zeros(),
             jstar_inv: linalg::Inv3::SINGULAR,
             inboard: false,
+            det_p: 0.0,
             jstar_lq: linalg::Lq::new(&[[0.0; N]; linalg::LQ_ROWS], 0),
             meas: ZERO_MEASURES,
         }
@@ -791,6 +844,7 @@ impl<const N: usize> PlanarEvaluation<N> {
             self.jstar = SMatrix::zeros();
             self.jstar_t = SMatrix::zeros();
             self.jstar_inv = linalg::Inv3::SINGULAR;
+            self.det_p = 0.0;
             self.jstar_lq = linalg::Lq::new(&[[0.0; N]; linalg::LQ_ROWS], 0);
             self.meas = ZERO_MEASURES;
         }
@@ -837,10 +891,9 @@ impl<const N: usize> PlanarEvaluation<N> {
             // S_planar = det P / M² = M det P~ with P~ = P / M, the
             // inboard momenta per system mass (crate::planar_kinematics),
             // whose magnitudes (m, m²) keep the products of the inverse in
-            // range. The solves use P~'s inverse.
-            self.jstar_inv =
-                linalg::Inv3::new(&linalg::leading_in_identity(&k.inboard_per_mass, 3));
-            let det_p = self.jstar_inv.det();
+            // range. The solves use Cramer's rule on P~ itself
+            // (Self::solve_inboard): no inverse is formed here.
+            let det_p = inboard_det(&k.inboard_per_mass);
             let s = k.total_mass * det_p;
             let det_jstar = k.mass_per_d_zz * det_p;
             let meas = Measures {
@@ -851,6 +904,7 @@ impl<const N: usize> PlanarEvaluation<N> {
             if !(meas.s.is_finite() && meas.det_jstar.is_finite()) {
                 return Err(EvalError::NonFiniteResult);
             }
+            self.det_p = det_p;
             self.meas = meas;
             return Ok(());
         }
@@ -1008,6 +1062,7 @@ impl<const N: usize> PlanarEvaluation<N> {
     ///
     /// `None` when the evaluation does not go through `P`, at a singularity
     /// or for a non-finite right side.
+    #[inline(always)]
     pub(crate) fn solve_inboard(&self, v: &[f64; 3], h_z: f64) -> Option<[f64; N]> {
         if !self.inboard {
             return None;
@@ -1016,7 +1071,7 @@ impl<const N: usize> PlanarEvaluation<N> {
         let k = &self.kin;
         let (rx, ry) = (vx + k.p_e.y * vz, vy - k.p_e.x * vz);
         let rz = (k.d_zz * vz - h_z) / k.total_mass + k.com.x * ry - k.com.y * rx;
-        let x = self.jstar_inv.solve(&[rx, ry, rz])?;
+        let x = inboard_solve(&k.inboard_per_mass, self.det_p, &Vec3::new(rx, ry, rz))?;
         Some(core::array::from_fn(|i| x.get(i).copied().unwrap_or(0.0)))
     }
     /// Planar `J*` in the inertial frame for base angle `theta0` (rad).
