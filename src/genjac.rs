@@ -852,17 +852,18 @@ impl<const N: usize> PlanarEvaluation<N> {
     }
 
     fn evaluate(&mut self, model: &PlanarModel<N>, q: &[f64; N]) -> Result<(), EvalError> {
-        for (i, v) in q.iter().enumerate() {
-            if !v.is_finite() {
-                return Err(EvalError::NonFiniteJoint(
-                    u8::try_from(i).unwrap_or(u8::MAX),
-                ));
-            }
+        // `v * 0` is 0 for a finite v, NaN otherwise: one test for all
+        // angles, the index looked up only when it fails.
+        if q.iter().fold(0.0, |acc, v| acc + v * 0.0) != 0.0 {
+            let i = q.iter().position(|v| !v.is_finite()).unwrap_or(0);
+            return Err(EvalError::NonFiniteJoint(
+                u8::try_from(i).unwrap_or(u8::MAX),
+            ));
         }
-        self.kin.update(model, q);
+        let y = self.kin.update(model, q);
         let k = &self.kin;
         let d_zz = k.d_zz;
-        if !(d_zz.is_finite() && d_zz > 0.0) {
+        if !(d_zz > 0.0 && d_zz < f64::INFINITY) {
             return Err(EvalError::SingularInertia);
         }
         // J*p = J12p - J11p Dq_z / D_zz, J11p = [perp(p_E); 1], column by
@@ -871,15 +872,41 @@ impl<const N: usize> PlanarEvaluation<N> {
         // y_j = Dq_z[j] / D_zz - s_j.
         let (px, py) = (k.p_e.x, k.p_e.y);
         let mut sum = 0.0;
-        let sources = k.inboard_per_mass.data.0.iter().zip(k.dq_z.iter());
-        for (col, (p_col, &dq)) in self.jstar.data.0.iter_mut().zip(sources) {
-            let y = k.base_term(p_col);
+        let sources = k
+            .inboard_per_mass
+            .data
+            .0
+            .iter()
+            .zip(y.iter().zip(k.dq_z.iter()));
+        for (col, (p_col, (&y, &dq))) in self.jstar.data.0.iter_mut().zip(sources) {
             let [lx, ly, _] = *p_col;
             *col = [lx + py * y, ly - px * y, -y];
             sum += col[0] + col[1] + col[2] + dq;
         }
-        // NaN or infinite when an entry is (or, for entries near the f64
-        // limit, when their sum overflows).
+        // The sum is NaN or infinite when an entry is (or, for entries
+        // near the f64 limit, when the sum overflows).
+        if self.inboard {
+            // S_planar = det P / M² = M det P~ with P~ = P / M, the
+            // inboard momenta per system mass (crate::planar_kinematics),
+            // whose magnitudes (m, m²) keep the products in range. The
+            // solves use Cramer's rule on P~ itself (Self::solve_inboard):
+            // no inverse is formed here. One finiteness test for J*p,
+            // Dq_z and the measures.
+            let det_p = inboard_det(&k.inboard_per_mass);
+            let s = k.total_mass * det_p;
+            let det_jstar = k.mass_per_d_zz * det_p;
+            if !(sum + s + det_jstar).is_finite() {
+                return Err(EvalError::NonFiniteResult);
+            }
+            self.q = *q;
+            self.meas = Measures {
+                s,
+                det_jstar,
+                det_d: d_zz,
+            };
+            self.det_p = det_p;
+            return Ok(());
+        }
         if !sum.is_finite() {
             return Err(EvalError::NonFiniteResult);
         }
@@ -887,27 +914,6 @@ impl<const N: usize> PlanarEvaluation<N> {
         let Some(task) = self.task else {
             return Ok(());
         };
-        if self.inboard {
-            // S_planar = det P / M² = M det P~ with P~ = P / M, the
-            // inboard momenta per system mass (crate::planar_kinematics),
-            // whose magnitudes (m, m²) keep the products of the inverse in
-            // range. The solves use Cramer's rule on P~ itself
-            // (Self::solve_inboard): no inverse is formed here.
-            let det_p = inboard_det(&k.inboard_per_mass);
-            let s = k.total_mass * det_p;
-            let det_jstar = k.mass_per_d_zz * det_p;
-            let meas = Measures {
-                s,
-                det_jstar,
-                det_d: d_zz,
-            };
-            if !(meas.s.is_finite() && meas.det_jstar.is_finite()) {
-                return Err(EvalError::NonFiniteResult);
-            }
-            self.det_p = det_p;
-            self.meas = meas;
-            return Ok(());
-        }
         let m = task.dim();
         if !self.pose {
             let rows = task.rows();

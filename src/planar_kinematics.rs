@@ -339,8 +339,11 @@ impl<const N: usize> PlanarKinematics<N> {
     /// checks. Inlined into that caller, so that the planar `J*` it forms
     /// from the same numbers ([`PlanarKinematics::base_term`]) shares the
     /// pass.
+    ///
+    /// Returns the base-rate terms `y_j` ([`PlanarKinematics::base_term`])
+    /// of the columns, which the caller's `J*p` shares.
     #[inline(always)]
-    pub fn update(&mut self, model: &PlanarModel<N>, q: &[f64; N]) {
+    pub fn update(&mut self, model: &PlanarModel<N>, q: &[f64; N]) -> [f64; N] {
         let ch = model.chain();
         // The relative turns first: they depend on q alone, and the chain
         // below then runs without calls in between.
@@ -360,7 +363,7 @@ impl<const N: usize> PlanarKinematics<N> {
             turns.split_first(),
             cols.split_first_mut(),
         ) else {
-            return;
+            return [0.0; N];
         };
         *col1 = ch.first_column;
         let mut o = first.origin;
@@ -394,17 +397,21 @@ impl<const N: usize> PlanarKinematics<N> {
         self.mass_per_d_zz = 1.0 / d_per_mass;
         self.com = Vec2::new(c[0], c[1]);
         self.total_mass = m_total;
-        let mut dq_z = [0.0; N];
-        let sources = self
-            .inboard_per_mass
-            .data
-            .0
-            .iter()
-            .zip(self.axis_sign.iter());
-        for (dq, (col, &s)) in dq_z.iter_mut().zip(sources) {
-            *dq = d_zz * (s + self.base_term(col));
-        }
-        self.dq_z = SMatrix::from_data(ArrayStorage(dq_z.map(|v| [v])));
+        let y: [f64; N] = core::array::from_fn(|j| {
+            self.inboard_per_mass
+                .data
+                .0
+                .get(j)
+                .map_or(0.0, |col| self.base_term(col))
+        });
+        let dq_z = core::array::from_fn(|j| {
+            let (Some(&s), Some(&yj)) = (self.axis_sign.get(j), y.get(j)) else {
+                return [0.0];
+            };
+            [d_zz * (s + yj)]
+        });
+        self.dq_z = SMatrix::from_data(ArrayStorage(dq_z));
+        y
     }
 
     /// `y_j = (M / D_zz) (perp(c) · P~_j,xy - P~_j,z)` (1; module doc) of
