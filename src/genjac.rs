@@ -878,11 +878,16 @@ impl<const N: usize> PlanarEvaluation<N> {
             .0
             .iter()
             .zip(y.iter().zip(k.dq_z.iter()));
+        // Summed in two lanes (x and y rows) and the rest.
+        let mut sum_xy = [0.0; 2];
         for (col, (p_col, (&y, &dq))) in self.jstar.data.0.iter_mut().zip(sources) {
             let [lx, ly, _] = *p_col;
-            *col = [lx + py * y, ly - px * y, -y];
-            sum += col[0] + col[1] + col[2] + dq;
+            let [jx, jy] = [lx + py * y, ly - px * y];
+            *col = [jx, jy, -y];
+            sum_xy = [sum_xy[0] + jx, sum_xy[1] + jy];
+            sum += dq - y;
         }
+        let sum = sum + sum_xy[0] + sum_xy[1];
         // The sum is NaN or infinite when an entry is (or, for entries
         // near the f64 limit, when the sum overflows).
         if self.inboard {

@@ -309,3 +309,70 @@ fn extreme_magnitudes_stay_finite_and_scale() {
         assert!(rates.qdot.iter().all(|v| v.is_finite()) && rates.omega0.is_finite());
     }
 }
+
+/// The inboard solve (Cramer's rule on `P / M`) calls a configuration
+/// singular exactly where the adjugate inverse `linalg::Inv3` of the same
+/// matrix does (`|det| <= PIVOT_TOL` times the product of the row norms):
+/// at distances 1e-2 .. 1e-16 rad from a root of `S` in `q2`, found by
+/// bisection on the example arm, both regimes occur and the two agree.
+#[test]
+fn inboard_singularity_threshold_is_that_of_inv3() {
+    let p = dsguard::robots::planar3().unwrap();
+    let mut e = PlanarEvaluation::new();
+    let mut s_at = |q2: f64| {
+        e.update(&p, &[0.4, q2, -0.8]).unwrap();
+        e.measures().s
+    };
+    // A sign change of S over q2 in [-pi, pi].
+    let n = 64;
+    let grid: Vec<f64> = (0..=n)
+        .map(|i| -std::f64::consts::PI + 2.0 * std::f64::consts::PI * i as f64 / n as f64)
+        .collect();
+    let (mut lo, mut hi) = grid
+        .windows(2)
+        .map(|w| (w[0], w[1]))
+        .find(|&(a, b)| s_at(a).signum() != s_at(b).signum())
+        .expect("S changes sign over q2");
+    let s_lo = s_at(lo).signum();
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if mid == lo || mid == hi {
+            break;
+        }
+        if s_at(mid).signum() == s_lo {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let (mut some, mut none) = (0, 0);
+    let b = [0.3, -0.2, 0.1];
+    for k in 2..=16 {
+        for side in [-1.0, 1.0] {
+            let q2 = lo + side * 10f64.powi(-k);
+            e.update(&p, &[0.4, q2, -0.8]).unwrap();
+            let pm = e.kinematics().inboard_per_mass;
+            let inv = dsguard::linalg::Inv3::new(&pm);
+            let got = e.solve_task(&b);
+            assert_eq!(
+                got.is_some(),
+                inv.is_regular(),
+                "q2 = root {side:+} 1e-{k}: det {:e}",
+                inv.det()
+            );
+            if let Some(x) = got {
+                // Where regular, a small residual of J*p x = b, relative
+                // to |J*p| |x| (backward error, whatever the condition).
+                let rx = e.jstar_base() * nalgebra::Vector3::from(x);
+                let scale = e.jstar_base().amax() * x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let res = (rx - nalgebra::Vector3::from(b)).amax() / scale;
+                assert!(res <= 1e-12, "residual {res:e} at 1e-{k}");
+                some += 1;
+            } else {
+                none += 1;
+            }
+        }
+    }
+    println!("threshold: {some} regular, {none} singular");
+    assert!(some > 0 && none > 0, "{some} regular, {none} singular");
+}
