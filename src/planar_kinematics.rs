@@ -151,6 +151,36 @@ fn flipped(w: [f64; 2], sigma: f64) -> [f64; 2] {
     [w[0], sigma * w[1]]
 }
 
+/// A constant in-plane vector `b` kept with its quarter turn `perp(b)`,
+/// so that `u ⊛ b = u_x b + u_y perp(b)` takes two scalings of stored
+/// pairs (the same products and sums as [`turn`], so the same bits).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Turnable {
+    /// `b`.
+    v: [f64; 2],
+    /// `perp(b) = (-b_y, b_x)`.
+    perp: [f64; 2],
+}
+
+impl Turnable {
+    fn new(v: [f64; 2]) -> Self {
+        Turnable {
+            v,
+            perp: [-v[1], v[0]],
+        }
+    }
+
+    /// `u ⊛ b`.
+    #[inline(always)]
+    fn turned_by(&self, u: [f64; 2]) -> [f64; 2] {
+        let [ux, uy] = u;
+        [
+            ux * self.v[0] + uy * self.perp[0],
+            ux * self.v[1] + uy * self.perp[1],
+        ]
+    }
+}
+
 /// The constant data of one joint and the link it moves (module doc).
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct ChainLink {
@@ -159,9 +189,9 @@ struct ChainLink {
     /// `β_k` (rad).
     angle_offset: f64,
     /// `t'_k` (m).
-    origin: [f64; 2],
+    origin: Turnable,
     /// `c'_k` (m).
-    com: [f64; 2],
+    com: Turnable,
     /// `m_k / M` (1).
     mass_fraction: f64,
     /// `I_k,zz / M` (m²).
@@ -189,10 +219,10 @@ pub struct PlanarChain<const N: usize> {
     /// `M` (kg).
     total_mass: f64,
     /// `p'_ee` (m).
-    ee_point: [f64; 2],
+    ee_point: Turnable,
     /// `(R_ee,xx, σ_N R_ee,yx)`: the end-effector frame's first column
     /// with the last link's flip folded in.
-    ee_column: [f64; 2],
+    ee_column: Turnable,
 }
 
 /// `a ⊛ b`, the complex product (module doc).
@@ -241,8 +271,8 @@ impl<const N: usize> PlanarChain<N> {
         let mut links = [ChainLink {
             axis_sign: 1.0,
             angle_offset: 0.0,
-            origin: [0.0; 2],
-            com: [0.0; 2],
+            origin: Turnable::new([0.0; 2]),
+            com: Turnable::new([0.0; 2]),
             mass_fraction: 0.0,
             inertia_zz_per_mass: 0.0,
             inboard_fraction: 0.0,
@@ -257,8 +287,8 @@ impl<const N: usize> PlanarChain<N> {
             *out = ChainLink {
                 axis_sign: sigma_k * sign(j.axis().z),
                 angle_offset: sigma * libm::atan2(v[1], v[0]),
-                origin: flipped(xy(j.origin()), sigma),
-                com: flipped(xy(link.com()), sigma_k),
+                origin: Turnable::new(flipped(xy(j.origin()), sigma)),
+                com: Turnable::new(flipped(xy(link.com()), sigma_k)),
                 mass_fraction: link.mass() / m_total,
                 inertia_zz_per_mass: link.inertia().m33 / m_total,
                 inboard_fraction: inboard / m_total,
@@ -273,7 +303,7 @@ impl<const N: usize> PlanarChain<N> {
         ];
         let base_zz_origin = (base.inertia().m33 + base.mass() * dot(rho0, rho0)) / m_total;
         let first_column = links.first().map_or([0.0; 3], |l| {
-            inboard_column(l, base_moment, base_zz_origin, l.origin)
+            inboard_column(l, base_moment, base_zz_origin, l.origin.v)
         });
         PlanarChain {
             links,
@@ -281,8 +311,8 @@ impl<const N: usize> PlanarChain<N> {
             base_zz_origin,
             first_column,
             total_mass: m_total,
-            ee_point: flipped(xy(model.ee().point()), sigma),
-            ee_column: flipped(first_column_xy(model.ee().rot()), sigma),
+            ee_point: Turnable::new(flipped(xy(model.ee().point()), sigma)),
+            ee_column: Turnable::new(flipped(first_column_xy(model.ee().rot()), sigma)),
         }
     }
 }
@@ -366,31 +396,31 @@ impl<const N: usize> PlanarKinematics<N> {
             return [0.0; N];
         };
         *col1 = ch.first_column;
-        let mut o = first.origin;
+        let mut o = first.origin.v;
         let mut u = *t1;
-        let rho = add(o, turn(u, first.com));
+        let rho = add(o, first.com.turned_by(u));
         let mut s1 = add_scaled(ch.base_moment, first.mass_fraction, rho);
         let mut j_a =
             ch.base_zz_origin + first.inertia_zz_per_mass + first.mass_fraction * dot(rho, rho);
         for ((col, link), t) in cols_rest.iter_mut().zip(rest.iter()).zip(turns_rest.iter()) {
-            o = add(o, turn(u, link.origin));
+            o = add(o, link.origin.turned_by(u));
             u = turn(u, *t);
             // Column j from the bodies before joint j, then link j joins them.
             *col = inboard_column(link, s1, j_a, o);
-            let rho = add(o, turn(u, link.com));
+            let rho = add(o, link.com.turned_by(u));
             s1 = add_scaled(s1, link.mass_fraction, rho);
             j_a += link.inertia_zz_per_mass + link.mass_fraction * dot(rho, rho);
         }
         // Per system mass, the first moment is the CM itself.
         let c = s1;
         let m_total = ch.total_mass;
-        let p_e = add_scaled(add(o, turn(u, ch.ee_point)), -1.0, c);
+        let p_e = add_scaled(add(o, ch.ee_point.turned_by(u)), -1.0, c);
         // D_zz / M = J / M - |c|² (parallel axes).
         let d_per_mass = j_a - dot(c, c);
         let d_zz = m_total * d_per_mass;
         self.p_e = Vec2::new(p_e[0], p_e[1]);
         self.u_e = {
-            let [x, y] = turn(u, ch.ee_column);
+            let [x, y] = ch.ee_column.turned_by(u);
             Vec2::new(x, y)
         };
         self.d_zz = d_zz;
