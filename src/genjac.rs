@@ -668,17 +668,20 @@ fn inboard_columns<const N: usize>(p: &SMatrix<f64, 3, N>) -> Option<[Vec3; 3]> 
     }
 }
 
-/// `det [a b c] = a · (b × c)` of the columns of `P / M` (m⁴; 0 for
-/// fewer than three columns).
+/// `det [a b c] = a · (b × c)` of the columns of `P / M` (m⁴) and the
+/// first cofactor row `b × c` (m³); zeros for fewer than three columns.
 #[inline(always)]
-fn inboard_det<const N: usize>(p: &SMatrix<f64, 3, N>) -> f64 {
-    inboard_columns(p).map_or(0.0, |[a, b, c]| a.dot(&b.cross(&c)))
+fn inboard_det<const N: usize>(p: &SMatrix<f64, 3, N>) -> (f64, Vec3) {
+    inboard_columns(p).map_or((0.0, Vec3::zeros()), |[a, b, c]| {
+        let k0 = b.cross(&c);
+        (a.dot(&k0), k0)
+    })
 }
 
-/// `x` with `[a b c] x = r` by Cramer's rule for the columns of `P / M`
-/// and their determinant `det` ([`inboard_det`]): `x_i = (k_i · r) /
-/// det` with the cofactor rows `k_0 = b × c`, `k_1 = c × a`, `k_2 = a ×
-/// b`. `None` unless `|det|` exceeds [`linalg::PIVOT_TOL`] times the
+/// `x` with `[a b c] x = r` by Cramer's rule for the columns of `P / M`,
+/// their determinant `det` and first cofactor row `k_0 = b × c`
+/// ([`inboard_det`]): `x_i = (k_i · r) / det` with `k_1 = c × a`, `k_2 =
+/// a × b`. `None` unless `|det|` exceeds [`linalg::PIVOT_TOL`] times the
 /// Hadamard bound `H` (the product of the row norms: the threshold of
 /// [`linalg::Inv3`]), or when `r` is not finite. The test is made on the
 /// squares, `det² > PIVOT_TOL² H²`, which is false for a NaN or
@@ -686,7 +689,12 @@ fn inboard_det<const N: usize>(p: &SMatrix<f64, 3, N>) -> f64 {
 /// for entries so small that `H²` underflows (below 1e-154 m⁴ in `H`)
 /// it reads singular, the conservative side.
 #[inline(always)]
-fn inboard_solve<const N: usize>(p: &SMatrix<f64, 3, N>, det: f64, r: &Vec3) -> Option<Vec3> {
+fn inboard_solve<const N: usize>(
+    p: &SMatrix<f64, 3, N>,
+    det: f64,
+    k0: &Vec3,
+    r: &Vec3,
+) -> Option<Vec3> {
     let [a, b, c] = inboard_columns(p)?;
     let rows = a.component_mul(&a) + b.component_mul(&b) + c.component_mul(&c);
     let hadamard_sq = rows.x * rows.y * rows.z;
@@ -697,7 +705,7 @@ fn inboard_solve<const N: usize>(p: &SMatrix<f64, 3, N>, det: f64, r: &Vec3) -> 
     }
     let inv = 1.0 / det;
     Some(Vec3::new(
-        b.cross(&c).dot(r) * inv,
+        k0.dot(r) * inv,
         c.cross(&a).dot(r) * inv,
         a.cross(&b).dot(r) * inv,
     ))
@@ -736,6 +744,10 @@ pub struct PlanarEvaluation<const N: usize = 3> {
     /// else 0: the solves by Cramer's rule divide by it
     /// ([`PlanarEvaluation::solve_inboard`]).
     det_p: f64,
+    /// `b × c` of the columns `[a b c]` of `P / M` (m³), the first
+    /// cofactor row, kept from the determinant `a · (b × c)` for the
+    /// solves; zeros with `det_p`.
+    cofactor0: Vec3,
     /// `J*p_t^T = Q R` when the arm is redundant (N > m), else unused.
     jstar_lq: linalg::Lq<N>,
     meas: Measures,
@@ -804,6 +816,7 @@ impl<const N: usize> PlanarEvaluation<N> {
             jstar_inv: linalg::Inv3::SINGULAR,
             inboard: false,
             det_p: 0.0,
+            cofactor0: Vec3::zeros(),
             jstar_lq: linalg::Lq::new(&[[0.0; N]; linalg::LQ_ROWS], 0),
             meas: ZERO_MEASURES,
         }
@@ -845,6 +858,7 @@ impl<const N: usize> PlanarEvaluation<N> {
             self.jstar_t = SMatrix::zeros();
             self.jstar_inv = linalg::Inv3::SINGULAR;
             self.det_p = 0.0;
+            self.cofactor0 = Vec3::zeros();
             self.jstar_lq = linalg::Lq::new(&[[0.0; N]; linalg::LQ_ROWS], 0);
             self.meas = ZERO_MEASURES;
         }
@@ -897,7 +911,7 @@ impl<const N: usize> PlanarEvaluation<N> {
             // solves use Cramer's rule on P~ itself (Self::solve_inboard):
             // no inverse is formed here. One finiteness test for J*p,
             // Dq_z and the measures.
-            let det_p = inboard_det(&k.inboard_per_mass);
+            let (det_p, cofactor0) = inboard_det(&k.inboard_per_mass);
             let s = k.total_mass * det_p;
             let det_jstar = k.mass_per_d_zz * det_p;
             if !(sum + s + det_jstar).is_finite() {
@@ -910,6 +924,7 @@ impl<const N: usize> PlanarEvaluation<N> {
                 det_d: d_zz,
             };
             self.det_p = det_p;
+            self.cofactor0 = cofactor0;
             return Ok(());
         }
         if !sum.is_finite() {
@@ -1082,7 +1097,12 @@ impl<const N: usize> PlanarEvaluation<N> {
         let k = &self.kin;
         let (rx, ry) = (vx + k.p_e.y * vz, vy - k.p_e.x * vz);
         let rz = (k.d_zz * vz - h_z) / k.total_mass + k.com.x * ry - k.com.y * rx;
-        let x = inboard_solve(&k.inboard_per_mass, self.det_p, &Vec3::new(rx, ry, rz))?;
+        let x = inboard_solve(
+            &k.inboard_per_mass,
+            self.det_p,
+            &self.cofactor0,
+            &Vec3::new(rx, ry, rz),
+        )?;
         Some(core::array::from_fn(|i| x.get(i).copied().unwrap_or(0.0)))
     }
     /// Planar `J*` in the inertial frame for base angle `theta0` (rad).
