@@ -717,8 +717,9 @@ const PIVOT_TOL_SQ: f64 = linalg::PIVOT_TOL * linalg::PIVOT_TOL;
 /// The planar quantities of a [`PlanarModel`] configuration, computed in
 /// two dimensions ([`crate::planar_kinematics`]): `D_zz`, `Dq_z`, the
 /// planar `J*p` (rows `[vx vy wz]`), the task's rows `J*p_t`, their
-/// factorisation (adjugate inverse when square, `Q R` when redundant)
-/// and the measures.
+/// factorisation (adjugate inverse when square, `Q R` when redundant;
+/// for three joints and the pose task only `det(P / M)` and one cofactor
+/// row, the solves then by Cramer's rule on `P / M`) and the measures.
 /// The spatial [`Evaluation`] of the same configuration is not kept; it is
 /// computed on demand by [`PlanarEvaluation::spatial`].
 #[derive(Clone, Copy, Debug)]
@@ -1060,8 +1061,10 @@ impl<const N: usize> PlanarEvaluation<N> {
         &self.jstar_lq
     }
     /// Joint rates `x` with `J*p_t x = b` (`b`: the task's rows in task
-    /// order): exact when square (the adjugate inverse of the last update,
-    /// [`linalg::Inv3`]), minimum-norm when redundant. `None` without a task, at a singularity or for a
+    /// order): exact when square (Cramer's rule on `P / M` for three
+    /// joints and the pose task, [`Self::is_inboard`]; else the adjugate
+    /// inverse of the last update, [`linalg::Inv3`]), minimum-norm when
+    /// redundant. `None` without a task, at a singularity or for a
     /// non-finite `b`.
     pub fn solve_task(&self, b: &[f64; 3]) -> Option<[f64; N]> {
         let task = self.task?;

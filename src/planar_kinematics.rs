@@ -79,7 +79,16 @@
 //! `c`, `p_E`, `D_zz`, the factor `M / D_zz` and, per joint, `y_j`
 //! ([`PlanarKinematics::base_term`]), with `Dq_z[j] = D_zz (s_j + y_j)`.
 //! `dp_E/dq` is not stored; [`PlanarKinematics::dpe_dq`] recovers it from
-//! `P / M` and `p_E` on demand.
+//! `P / M` and `p_E` on demand. The evaluation keeps `det(P / M) = a ·
+//! (b × c)` of the columns `[a b c]` and the cofactor row `b × c`; its
+//! solves `P x = r` take the other two rows at solve time (Cramer's
+//! rule), so no inverse is formed per configuration.
+//!
+//! The constant vectors of the chain (`t'_k`, `c'_k`, `p'_ee` and the
+//! end-effector column) are kept with their quarter turns, so that `u ⊛
+//! b = u_x b + u_y perp(b)` is two scalings of stored pairs: the same
+//! products and sums as the complex product, so the same bits, with
+//! fewer lane shuffles at run time.
 //!
 //! The pass runs on the sums per system mass (mass fractions `m_k / M`,
 //! `I_k,zz / M`): it yields `c = s1 / M` directly and stores `P / M`
