@@ -195,6 +195,8 @@ impl Turnable {
 struct ChainLink {
     /// `s_k` (±1).
     axis_sign: f64,
+    /// `(-s_k, s_k)`, the factors of `s_k perp(w)` by lanes.
+    perp_sign: [f64; 2],
     /// `β_k` (rad).
     angle_offset: f64,
     /// `t'_k` (m).
@@ -264,9 +266,9 @@ fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
 /// perp(w_j); s_j (J_j - s1_j · o_j)]`, `w_j = s1_j - (m^A_j / M) o_j`.
 #[inline(always)]
 fn inboard_column(link: &ChainLink, s1: [f64; 2], j_a: f64, o: [f64; 2]) -> [f64; 3] {
-    let s = link.axis_sign;
+    let [minus_s, s] = link.perp_sign;
     let w = add_scaled(s1, -link.inboard_fraction, o);
-    [-s * w[1], s * w[0], s * (j_a - dot(s1, o))]
+    [minus_s * w[1], s * w[0], s * (j_a - dot(s1, o))]
 }
 
 impl<const N: usize> PlanarChain<N> {
@@ -279,6 +281,7 @@ impl<const N: usize> PlanarChain<N> {
         let mut inboard = base.mass();
         let mut links = [ChainLink {
             axis_sign: 1.0,
+            perp_sign: [-1.0, 1.0],
             angle_offset: 0.0,
             origin: Turnable::new([0.0; 2]),
             com: Turnable::new([0.0; 2]),
@@ -293,8 +296,10 @@ impl<const N: usize> PlanarChain<N> {
             let rj = j.rot();
             let v = first_column_xy(rj);
             let sigma_k = sigma * sign(rj.m33);
+            let s_k = sigma_k * sign(j.axis().z);
             *out = ChainLink {
-                axis_sign: sigma_k * sign(j.axis().z),
+                axis_sign: s_k,
+                perp_sign: [-s_k, s_k],
                 angle_offset: sigma * libm::atan2(v[1], v[0]),
                 origin: Turnable::new(flipped(xy(j.origin()), sigma)),
                 com: Turnable::new(flipped(xy(link.com()), sigma_k)),
