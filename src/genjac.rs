@@ -657,11 +657,69 @@ impl Evaluation<6> {
     }
 }
 
+/// The three columns of `P / M` (inboard mode, N = 3; `None` for
+/// fewer).
+#[inline(always)]
+fn inboard_columns<const N: usize>(p: &SMatrix<f64, 3, N>) -> Option<[Vec3; 3]> {
+    let cols = &p.data.0;
+    match (cols.first(), cols.get(1), cols.get(2)) {
+        (Some(a), Some(b), Some(c)) => Some([Vec3::from(*a), Vec3::from(*b), Vec3::from(*c)]),
+        _ => None,
+    }
+}
+
+/// `det [a b c] = a · (b × c)` of the columns of `P / M` (m⁴) and the
+/// first cofactor row `b × c` (m³); zeros for fewer than three columns.
+#[inline(always)]
+fn inboard_det<const N: usize>(p: &SMatrix<f64, 3, N>) -> (f64, Vec3) {
+    inboard_columns(p).map_or((0.0, Vec3::zeros()), |[a, b, c]| {
+        let k0 = b.cross(&c);
+        (a.dot(&k0), k0)
+    })
+}
+
+/// `x` with `[a b c] x = r` by Cramer's rule for the columns of `P / M`,
+/// their determinant `det` and first cofactor row `k_0 = b × c`
+/// ([`inboard_det`]): `x_i = (k_i · r) / det` with `k_1 = c × a`, `k_2 =
+/// a × b`. `None` unless `|det|` exceeds [`linalg::PIVOT_TOL`] times the
+/// Hadamard bound `H` (the product of the row norms: the threshold of
+/// [`linalg::Inv3`]), or when `r` is not finite. The test is made on the
+/// squares, `det² > PIVOT_TOL² H²`, which is false for a NaN or
+/// infinite `H²` (an entry not finite or too large) and for a NaN `det`;
+/// for entries so small that `H²` underflows (below 1e-154 m⁴ in `H`)
+/// it reads singular, the conservative side.
+#[inline(always)]
+fn inboard_solve<const N: usize>(
+    p: &SMatrix<f64, 3, N>,
+    det: f64,
+    k0: &Vec3,
+    r: &Vec3,
+) -> Option<Vec3> {
+    let [a, b, c] = inboard_columns(p)?;
+    let rows = a.component_mul(&a) + b.component_mul(&b) + c.component_mul(&c);
+    let hadamard_sq = rows.x * rows.y * rows.z;
+    // `v * 0` is 0 for a finite v, NaN otherwise; NaN fails every test.
+    let r_poison = r.x * 0.0 + r.y * 0.0 + r.z * 0.0;
+    if !(det * det > PIVOT_TOL_SQ * hadamard_sq && r_poison == 0.0) {
+        return None;
+    }
+    let inv = 1.0 / det;
+    Some(Vec3::new(
+        k0.dot(r) * inv,
+        c.cross(&a).dot(r) * inv,
+        a.cross(&b).dot(r) * inv,
+    ))
+}
+
+/// `linalg::PIVOT_TOL²`.
+const PIVOT_TOL_SQ: f64 = linalg::PIVOT_TOL * linalg::PIVOT_TOL;
+
 /// The planar quantities of a [`PlanarModel`] configuration, computed in
 /// two dimensions ([`crate::planar_kinematics`]): `D_zz`, `Dq_z`, the
 /// planar `J*p` (rows `[vx vy wz]`), the task's rows `J*p_t`, their
-/// factorisation (adjugate inverse when square, `Q R` when redundant)
-/// and the measures.
+/// factorisation (adjugate inverse when square, `Q R` when redundant;
+/// for three joints and the pose task only `det(P / M)` and one cofactor
+/// row, the solves then by Cramer's rule on `P / M`) and the measures.
 /// The spatial [`Evaluation`] of the same configuration is not kept; it is
 /// computed on demand by [`PlanarEvaluation::spatial`].
 #[derive(Clone, Copy, Debug)]
@@ -678,12 +736,19 @@ pub struct PlanarEvaluation<const N: usize = 3> {
     /// the task is not the pose task; zeros otherwise.
     jstar_t: SMatrix<f64, 3, N>,
     /// The inverse of the square `J*p_t` (N = m) in the leading block of a
-    /// 3 x 3 identity, or of the inboard momentum matrix `P` when
-    /// `inboard`; else unused.
+    /// 3 x 3 identity when not `inboard`; else unused.
     jstar_inv: linalg::Inv3,
     /// Three joints and the pose task: `S_planar = det P / M²` and the
     /// solves go through `P` ([`crate::planar_kinematics`]).
     inboard: bool,
+    /// `det(P / M)` (m⁴) when `inboard` and the last update succeeded,
+    /// else 0: the solves by Cramer's rule divide by it
+    /// ([`PlanarEvaluation::solve_inboard`]).
+    det_p: f64,
+    /// `b × c` of the columns `[a b c]` of `P / M` (m³), the first
+    /// cofactor row, kept from the determinant `a · (b × c)` for the
+    /// solves; zeros with `det_p`.
+    cofactor0: Vec3,
     /// `J*p_t^T = Q R` when the arm is redundant (N > m), else unused.
     jstar_lq: linalg::Lq<N>,
     meas: Measures,
@@ -751,6 +816,8 @@ impl<const N: usize> PlanarEvaluation<N> {
             jstar_t: SMatrix::zeros(),
             jstar_inv: linalg::Inv3::SINGULAR,
             inboard: false,
+            det_p: 0.0,
+            cofactor0: Vec3::zeros(),
             jstar_lq: linalg::Lq::new(&[[0.0; N]; linalg::LQ_ROWS], 0),
             meas: ZERO_MEASURES,
         }
@@ -791,6 +858,8 @@ impl<const N: usize> PlanarEvaluation<N> {
             self.jstar = SMatrix::zeros();
             self.jstar_t = SMatrix::zeros();
             self.jstar_inv = linalg::Inv3::SINGULAR;
+            self.det_p = 0.0;
+            self.cofactor0 = Vec3::zeros();
             self.jstar_lq = linalg::Lq::new(&[[0.0; N]; linalg::LQ_ROWS], 0);
             self.meas = ZERO_MEASURES;
         }
@@ -798,17 +867,18 @@ impl<const N: usize> PlanarEvaluation<N> {
     }
 
     fn evaluate(&mut self, model: &PlanarModel<N>, q: &[f64; N]) -> Result<(), EvalError> {
-        for (i, v) in q.iter().enumerate() {
-            if !v.is_finite() {
-                return Err(EvalError::NonFiniteJoint(
-                    u8::try_from(i).unwrap_or(u8::MAX),
-                ));
-            }
+        // `v * 0` is 0 for a finite v, NaN otherwise: one test for all
+        // angles, the index looked up only when it fails.
+        if q.iter().fold(0.0, |acc, v| acc + v * 0.0) != 0.0 {
+            let i = q.iter().position(|v| !v.is_finite()).unwrap_or(0);
+            return Err(EvalError::NonFiniteJoint(
+                u8::try_from(i).unwrap_or(u8::MAX),
+            ));
         }
-        self.kin.update(model, q);
+        let y = self.kin.update(model, q);
         let k = &self.kin;
         let d_zz = k.d_zz;
-        if !(d_zz.is_finite() && d_zz > 0.0) {
+        if !(d_zz > 0.0 && d_zz < f64::INFINITY) {
             return Err(EvalError::SingularInertia);
         }
         // J*p = J12p - J11p Dq_z / D_zz, J11p = [perp(p_E); 1], column by
@@ -817,15 +887,47 @@ impl<const N: usize> PlanarEvaluation<N> {
         // y_j = Dq_z[j] / D_zz - s_j.
         let (px, py) = (k.p_e.x, k.p_e.y);
         let mut sum = 0.0;
-        let sources = k.inboard_per_mass.data.0.iter().zip(k.dq_z.iter());
-        for (col, (p_col, &dq)) in self.jstar.data.0.iter_mut().zip(sources) {
-            let y = k.base_term(p_col);
+        let sources = k
+            .inboard_per_mass
+            .data
+            .0
+            .iter()
+            .zip(y.iter().zip(k.dq_z.iter()));
+        // Summed in two lanes (x and y rows) and the rest.
+        let mut sum_xy = [0.0; 2];
+        for (col, (p_col, (&y, &dq))) in self.jstar.data.0.iter_mut().zip(sources) {
             let [lx, ly, _] = *p_col;
-            *col = [lx + py * y, ly - px * y, -y];
-            sum += col[0] + col[1] + col[2] + dq;
+            let [jx, jy] = [lx + py * y, ly - px * y];
+            *col = [jx, jy, -y];
+            sum_xy = [sum_xy[0] + jx, sum_xy[1] + jy];
+            sum += dq - y;
         }
-        // NaN or infinite when an entry is (or, for entries near the f64
-        // limit, when their sum overflows).
+        let sum = sum + sum_xy[0] + sum_xy[1];
+        // The sum is NaN or infinite when an entry is (or, for entries
+        // near the f64 limit, when the sum overflows).
+        if self.inboard {
+            // S_planar = det P / M² = M det P~ with P~ = P / M, the
+            // inboard momenta per system mass (crate::planar_kinematics),
+            // whose magnitudes (m, m²) keep the products in range. The
+            // solves use Cramer's rule on P~ itself (Self::solve_inboard):
+            // no inverse is formed here. One finiteness test for J*p,
+            // Dq_z and the measures.
+            let (det_p, cofactor0) = inboard_det(&k.inboard_per_mass);
+            let s = k.total_mass * det_p;
+            let det_jstar = k.mass_per_d_zz * det_p;
+            if !(sum + s + det_jstar).is_finite() {
+                return Err(EvalError::NonFiniteResult);
+            }
+            self.q = *q;
+            self.meas = Measures {
+                s,
+                det_jstar,
+                det_d: d_zz,
+            };
+            self.det_p = det_p;
+            self.cofactor0 = cofactor0;
+            return Ok(());
+        }
         if !sum.is_finite() {
             return Err(EvalError::NonFiniteResult);
         }
@@ -833,27 +935,6 @@ impl<const N: usize> PlanarEvaluation<N> {
         let Some(task) = self.task else {
             return Ok(());
         };
-        if self.inboard {
-            // S_planar = det P / M² = M det P~ with P~ = P / M, the
-            // inboard momenta per system mass (crate::planar_kinematics),
-            // whose magnitudes (m, m²) keep the products of the inverse in
-            // range. The solves use P~'s inverse.
-            self.jstar_inv =
-                linalg::Inv3::new(&linalg::leading_in_identity(&k.inboard_per_mass, 3));
-            let det_p = self.jstar_inv.det();
-            let s = k.total_mass * det_p;
-            let det_jstar = k.mass_per_d_zz * det_p;
-            let meas = Measures {
-                s,
-                det_jstar,
-                det_d: d_zz,
-            };
-            if !(meas.s.is_finite() && meas.det_jstar.is_finite()) {
-                return Err(EvalError::NonFiniteResult);
-            }
-            self.meas = meas;
-            return Ok(());
-        }
         let m = task.dim();
         if !self.pose {
             let rows = task.rows();
@@ -980,8 +1061,10 @@ impl<const N: usize> PlanarEvaluation<N> {
         &self.jstar_lq
     }
     /// Joint rates `x` with `J*p_t x = b` (`b`: the task's rows in task
-    /// order): exact when square (the adjugate inverse of the last update,
-    /// [`linalg::Inv3`]), minimum-norm when redundant. `None` without a task, at a singularity or for a
+    /// order): exact when square (Cramer's rule on `P / M` for three
+    /// joints and the pose task, [`Self::is_inboard`]; else the adjugate
+    /// inverse of the last update, [`linalg::Inv3`]), minimum-norm when
+    /// redundant. `None` without a task, at a singularity or for a
     /// non-finite `b`.
     pub fn solve_task(&self, b: &[f64; 3]) -> Option<[f64; N]> {
         let task = self.task?;
@@ -1008,6 +1091,7 @@ impl<const N: usize> PlanarEvaluation<N> {
     ///
     /// `None` when the evaluation does not go through `P`, at a singularity
     /// or for a non-finite right side.
+    #[inline(always)]
     pub(crate) fn solve_inboard(&self, v: &[f64; 3], h_z: f64) -> Option<[f64; N]> {
         if !self.inboard {
             return None;
@@ -1016,7 +1100,12 @@ impl<const N: usize> PlanarEvaluation<N> {
         let k = &self.kin;
         let (rx, ry) = (vx + k.p_e.y * vz, vy - k.p_e.x * vz);
         let rz = (k.d_zz * vz - h_z) / k.total_mass + k.com.x * ry - k.com.y * rx;
-        let x = self.jstar_inv.solve(&[rx, ry, rz])?;
+        let x = inboard_solve(
+            &k.inboard_per_mass,
+            self.det_p,
+            &self.cofactor0,
+            &Vec3::new(rx, ry, rz),
+        )?;
         Some(core::array::from_fn(|i| x.get(i).copied().unwrap_or(0.0)))
     }
     /// Planar `J*` in the inertial frame for base angle `theta0` (rad).

@@ -79,7 +79,16 @@
 //! `c`, `p_E`, `D_zz`, the factor `M / D_zz` and, per joint, `y_j`
 //! ([`PlanarKinematics::base_term`]), with `Dq_z[j] = D_zz (s_j + y_j)`.
 //! `dp_E/dq` is not stored; [`PlanarKinematics::dpe_dq`] recovers it from
-//! `P / M` and `p_E` on demand.
+//! `P / M` and `p_E` on demand. The evaluation keeps `det(P / M) = a ·
+//! (b × c)` of the columns `[a b c]` and the cofactor row `b × c`; its
+//! solves `P x = r` take the other two rows at solve time (Cramer's
+//! rule), so no inverse is formed per configuration.
+//!
+//! The constant vectors of the chain (`t'_k`, `c'_k`, `p'_ee` and the
+//! end-effector column) are kept with their quarter turns, so that `u ⊛
+//! b = u_x b + u_y perp(b)` is two scalings of stored pairs: the same
+//! products and sums as the complex product, so the same bits, with
+//! fewer lane shuffles at run time.
 //!
 //! The pass runs on the sums per system mass (mass fractions `m_k / M`,
 //! `I_k,zz / M`): it yields `c = s1 / M` directly and stores `P / M`
@@ -151,17 +160,49 @@ fn flipped(w: [f64; 2], sigma: f64) -> [f64; 2] {
     [w[0], sigma * w[1]]
 }
 
+/// A constant in-plane vector `b` kept with its quarter turn `perp(b)`,
+/// so that `u ⊛ b = u_x b + u_y perp(b)` takes two scalings of stored
+/// pairs (the same products and sums as [`turn`], so the same bits).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Turnable {
+    /// `b`.
+    v: [f64; 2],
+    /// `perp(b) = (-b_y, b_x)`.
+    perp: [f64; 2],
+}
+
+impl Turnable {
+    fn new(v: [f64; 2]) -> Self {
+        Turnable {
+            v,
+            perp: [-v[1], v[0]],
+        }
+    }
+
+    /// `u ⊛ b`.
+    #[inline(always)]
+    fn turned_by(&self, u: [f64; 2]) -> [f64; 2] {
+        let [ux, uy] = u;
+        [
+            ux * self.v[0] + uy * self.perp[0],
+            ux * self.v[1] + uy * self.perp[1],
+        ]
+    }
+}
+
 /// The constant data of one joint and the link it moves (module doc).
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct ChainLink {
     /// `s_k` (±1).
     axis_sign: f64,
+    /// `(-s_k, s_k)`, the factors of `s_k perp(w)` by lanes.
+    perp_sign: [f64; 2],
     /// `β_k` (rad).
     angle_offset: f64,
     /// `t'_k` (m).
-    origin: [f64; 2],
+    origin: Turnable,
     /// `c'_k` (m).
-    com: [f64; 2],
+    com: Turnable,
     /// `m_k / M` (1).
     mass_fraction: f64,
     /// `I_k,zz / M` (m²).
@@ -189,10 +230,10 @@ pub struct PlanarChain<const N: usize> {
     /// `M` (kg).
     total_mass: f64,
     /// `p'_ee` (m).
-    ee_point: [f64; 2],
+    ee_point: Turnable,
     /// `(R_ee,xx, σ_N R_ee,yx)`: the end-effector frame's first column
     /// with the last link's flip folded in.
-    ee_column: [f64; 2],
+    ee_column: Turnable,
 }
 
 /// `a ⊛ b`, the complex product (module doc).
@@ -225,9 +266,9 @@ fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
 /// perp(w_j); s_j (J_j - s1_j · o_j)]`, `w_j = s1_j - (m^A_j / M) o_j`.
 #[inline(always)]
 fn inboard_column(link: &ChainLink, s1: [f64; 2], j_a: f64, o: [f64; 2]) -> [f64; 3] {
-    let s = link.axis_sign;
+    let [minus_s, s] = link.perp_sign;
     let w = add_scaled(s1, -link.inboard_fraction, o);
-    [-s * w[1], s * w[0], s * (j_a - dot(s1, o))]
+    [minus_s * w[1], s * w[0], s * (j_a - dot(s1, o))]
 }
 
 impl<const N: usize> PlanarChain<N> {
@@ -240,9 +281,10 @@ impl<const N: usize> PlanarChain<N> {
         let mut inboard = base.mass();
         let mut links = [ChainLink {
             axis_sign: 1.0,
+            perp_sign: [-1.0, 1.0],
             angle_offset: 0.0,
-            origin: [0.0; 2],
-            com: [0.0; 2],
+            origin: Turnable::new([0.0; 2]),
+            com: Turnable::new([0.0; 2]),
             mass_fraction: 0.0,
             inertia_zz_per_mass: 0.0,
             inboard_fraction: 0.0,
@@ -254,11 +296,13 @@ impl<const N: usize> PlanarChain<N> {
             let rj = j.rot();
             let v = first_column_xy(rj);
             let sigma_k = sigma * sign(rj.m33);
+            let s_k = sigma_k * sign(j.axis().z);
             *out = ChainLink {
-                axis_sign: sigma_k * sign(j.axis().z),
+                axis_sign: s_k,
+                perp_sign: [-s_k, s_k],
                 angle_offset: sigma * libm::atan2(v[1], v[0]),
-                origin: flipped(xy(j.origin()), sigma),
-                com: flipped(xy(link.com()), sigma_k),
+                origin: Turnable::new(flipped(xy(j.origin()), sigma)),
+                com: Turnable::new(flipped(xy(link.com()), sigma_k)),
                 mass_fraction: link.mass() / m_total,
                 inertia_zz_per_mass: link.inertia().m33 / m_total,
                 inboard_fraction: inboard / m_total,
@@ -273,7 +317,7 @@ impl<const N: usize> PlanarChain<N> {
         ];
         let base_zz_origin = (base.inertia().m33 + base.mass() * dot(rho0, rho0)) / m_total;
         let first_column = links.first().map_or([0.0; 3], |l| {
-            inboard_column(l, base_moment, base_zz_origin, l.origin)
+            inboard_column(l, base_moment, base_zz_origin, l.origin.v)
         });
         PlanarChain {
             links,
@@ -281,8 +325,8 @@ impl<const N: usize> PlanarChain<N> {
             base_zz_origin,
             first_column,
             total_mass: m_total,
-            ee_point: flipped(xy(model.ee().point()), sigma),
-            ee_column: flipped(first_column_xy(model.ee().rot()), sigma),
+            ee_point: Turnable::new(flipped(xy(model.ee().point()), sigma)),
+            ee_column: Turnable::new(flipped(first_column_xy(model.ee().rot()), sigma)),
         }
     }
 }
@@ -339,8 +383,11 @@ impl<const N: usize> PlanarKinematics<N> {
     /// checks. Inlined into that caller, so that the planar `J*` it forms
     /// from the same numbers ([`PlanarKinematics::base_term`]) shares the
     /// pass.
+    ///
+    /// Returns the base-rate terms `y_j` ([`PlanarKinematics::base_term`])
+    /// of the columns, which the caller's `J*p` shares.
     #[inline(always)]
-    pub fn update(&mut self, model: &PlanarModel<N>, q: &[f64; N]) {
+    pub fn update(&mut self, model: &PlanarModel<N>, q: &[f64; N]) -> [f64; N] {
         let ch = model.chain();
         // The relative turns first: they depend on q alone, and the chain
         // below then runs without calls in between.
@@ -360,51 +407,55 @@ impl<const N: usize> PlanarKinematics<N> {
             turns.split_first(),
             cols.split_first_mut(),
         ) else {
-            return;
+            return [0.0; N];
         };
         *col1 = ch.first_column;
-        let mut o = first.origin;
+        let mut o = first.origin.v;
         let mut u = *t1;
-        let rho = add(o, turn(u, first.com));
+        let rho = add(o, first.com.turned_by(u));
         let mut s1 = add_scaled(ch.base_moment, first.mass_fraction, rho);
         let mut j_a =
             ch.base_zz_origin + first.inertia_zz_per_mass + first.mass_fraction * dot(rho, rho);
         for ((col, link), t) in cols_rest.iter_mut().zip(rest.iter()).zip(turns_rest.iter()) {
-            o = add(o, turn(u, link.origin));
+            o = add(o, link.origin.turned_by(u));
             u = turn(u, *t);
             // Column j from the bodies before joint j, then link j joins them.
             *col = inboard_column(link, s1, j_a, o);
-            let rho = add(o, turn(u, link.com));
+            let rho = add(o, link.com.turned_by(u));
             s1 = add_scaled(s1, link.mass_fraction, rho);
             j_a += link.inertia_zz_per_mass + link.mass_fraction * dot(rho, rho);
         }
         // Per system mass, the first moment is the CM itself.
         let c = s1;
         let m_total = ch.total_mass;
-        let p_e = add_scaled(add(o, turn(u, ch.ee_point)), -1.0, c);
+        let p_e = add_scaled(add(o, ch.ee_point.turned_by(u)), -1.0, c);
         // D_zz / M = J / M - |c|² (parallel axes).
         let d_per_mass = j_a - dot(c, c);
         let d_zz = m_total * d_per_mass;
         self.p_e = Vec2::new(p_e[0], p_e[1]);
         self.u_e = {
-            let [x, y] = turn(u, ch.ee_column);
+            let [x, y] = ch.ee_column.turned_by(u);
             Vec2::new(x, y)
         };
         self.d_zz = d_zz;
         self.mass_per_d_zz = 1.0 / d_per_mass;
         self.com = Vec2::new(c[0], c[1]);
         self.total_mass = m_total;
-        let mut dq_z = [0.0; N];
-        let sources = self
-            .inboard_per_mass
-            .data
-            .0
-            .iter()
-            .zip(self.axis_sign.iter());
-        for (dq, (col, &s)) in dq_z.iter_mut().zip(sources) {
-            *dq = d_zz * (s + self.base_term(col));
-        }
-        self.dq_z = SMatrix::from_data(ArrayStorage(dq_z.map(|v| [v])));
+        let y: [f64; N] = core::array::from_fn(|j| {
+            self.inboard_per_mass
+                .data
+                .0
+                .get(j)
+                .map_or(0.0, |col| self.base_term(col))
+        });
+        let dq_z = core::array::from_fn(|j| {
+            let (Some(&s), Some(&yj)) = (self.axis_sign.get(j), y.get(j)) else {
+                return [0.0];
+            };
+            [d_zz * (s + yj)]
+        });
+        self.dq_z = SMatrix::from_data(ArrayStorage(dq_z));
+        y
     }
 
     /// `y_j = (M / D_zz) (perp(c) · P~_j,xy - P~_j,z)` (1; module doc) of
