@@ -778,111 +778,141 @@ pub fn sigma_min_route<const M: usize>(lu: &Lu<M>) -> Option<(f64, SigmaRoute)> 
 }
 
 /// Route 1 of [`sigma_min_certified`], from `X` (`A^-1 = X P`): the
-/// normalised `B = X X^T / tr(X X^T)` (it has the eigenvalues of `X^T X`
-/// divided by the same trace) squared [`SIGMA_SQUARINGS`] times without
-/// renormalising (`C = B^p`, `p = 2^SIGMA_SQUARINGS`: `tr B = 1`, so every
-/// entry stays at most 1 and the largest eigenvalue at least `M^-p`),
-/// then at most [`SIGMA_POWER_STEPS`] power steps on `C` from its column
-/// with the largest diagonal entry, each checking the Kato–Temple bound:
-/// with `x` unit, `rho = x^T C x`, `eps = |C x - rho x|` and `a = tr C -
-/// rho` (a bound of every eigenvalue but the largest, `C` being positive
-/// semi-definite), `rho > a` gives `rho <= lambda_1(C) <= rho + eps² /
-/// (rho - a)`. The upper end `hi` gives `mu_1 <= t0 hi^(1/p)` and the
-/// returned `(t0 hi^(1/p))^(-1/2)`. `None` without a gap (`rho <= a`) or
-/// when the bound is not tight within the steps. Every product (`X X^T`,
-/// then `C C`) is symmetric: its upper triangle is computed (`M (M + 1) /
-/// 2` dot products of rows) and mirrored.
+/// normalised `B = X^T X / tr(X^T X)` (the eigenvalues of `X^T X` divided
+/// by its trace) squared [`SIGMA_SQUARINGS`] times without renormalising
+/// (`C = B^p`, `p = 2^SIGMA_SQUARINGS`: `tr B = 1`, so every entry stays
+/// at most 1 and the largest eigenvalue at least `M^-p`), then at most
+/// [`SIGMA_POWER_STEPS`] power steps on `C` from its column with the
+/// largest diagonal entry, each checking the Kato–Temple bound: with `x`
+/// a non-zero vector, `rho = x^T C x / x^T x`, `eps² = |C x - rho x|² /
+/// x^T x` and `a = tr C - rho` (a bound of every eigenvalue but the
+/// largest, `C` being positive semi-definite), `g = rho - a > 0` gives
+/// `rho <= lambda_1(C) <= hi = rho + eps² / g`, tight enough when `eps²
+/// <= 2 p SIGMA_REL_TOL rho g`. The upper end gives `mu_1 <= t0
+/// hi^(1/p)` and the returned `(t0 hi^(1/p))^(-1/2)`. `None` without a
+/// gap or when the bound is not tight within the steps. The iterate is
+/// not normalised: each step multiplies it by `1 / x^T x` (already at
+/// hand), which keeps its norm from drifting (`|x_(k+1)| = |C x_k| /
+/// |x_k|²`). Non-finite values need no test inside: `X` finite makes `t0`
+/// finite and `|C_ij| <= 1`, and a NaN fails every comparison (no
+/// certificate). Every product (`X^T X`, then `C C`) is symmetric: the
+/// part in and right of the diagonal's column pairs is accumulated
+/// ([`sym_gram_cols`]) and mirrored.
 fn sigma_min_power<const M: usize>(x: &[[f64; M]; M]) -> Option<f64> {
-    let t0: f64 = x.iter().map(|r| dot(r, r)).sum();
-    if !(t0.is_finite() && t0 > 0.0) {
+    let mut c = PairRows([[0.0; M]; M]);
+    let mut spare = PairRows([[0.0; M]; M]);
+    let t0 = sym_gram_cols(x, &mut c.0);
+    // Also false for NaN.
+    if !(t0 > 0.0 && t0 <= f64::MAX) {
         return None;
     }
-    let mut c = [[0.0; M]; M];
-    let mut spare = [[0.0; M]; M];
-    sym_gram_rows(x, 1.0 / t0, &mut c);
-    // C is symmetric: C C = C C^T. Squarings in pairs, back and forth
+    let s0 = 1.0 / t0;
+    for row in c.0.iter_mut() {
+        for v in row.iter_mut() {
+            *v *= s0;
+        }
+    }
+    // C is symmetric: C C = C^T C. Squarings in pairs, back and forth
     // between the two arrays (no swap: that would copy both).
+    let mut tr_c = 1.0;
     for _ in 0..SIGMA_SQUARINGS / 2 {
-        sym_gram_rows(&c, 1.0, &mut spare);
-        sym_gram_rows(&spare, 1.0, &mut c);
+        sym_gram_cols(&c.0, &mut spare.0);
+        tr_c = sym_gram_cols(&spare.0, &mut c.0);
     }
     if SIGMA_SQUARINGS % 2 == 1 {
-        sym_gram_rows(&c, 1.0, &mut spare);
+        tr_c = sym_gram_cols(&c.0, &mut spare.0);
         c = spare;
     }
-    let tr_c = trace(&c);
-    if !(tr_c.is_finite() && tr_c > 0.0) {
+    if !(tr_c > 0.0 && tr_c <= f64::MAX) {
         return None;
     }
     // Start from the row (= column) with the largest diagonal entry.
-    let mut v = [0.0; M];
-    let mut best = f64::NEG_INFINITY;
-    for (i, row) in c.iter().enumerate() {
+    let mut best = (f64::NEG_INFINITY, 0);
+    for (i, row) in c.0.iter().enumerate() {
         let d = row.get(i).copied().unwrap_or(0.0);
-        if d > best {
-            best = d;
-            v = *row;
+        if d > best.0 {
+            best = (d, i);
         }
     }
+    let mut v = c.0.get(best.1).copied().unwrap_or([0.0; M]);
     let p = f64::from(1u32 << SIGMA_SQUARINGS);
     // sigma ~ lambda_1(C)^(-1/(2p)): a relative width w in lambda_1(C) is
     // w / (2p) in sigma.
     let tol_c = 2.0 * p * SIGMA_REL_TOL;
     for _ in 0..SIGMA_POWER_STEPS {
-        let n2 = dot(&v, &v);
-        if !(n2.is_finite() && n2 > 0.0) {
-            return None;
+        let y = sym_apply(&c.0, &v);
+        let inv_n2 = 1.0 / dot_lanes(&v, &v);
+        let rho = dot_lanes(&v, &y) * inv_n2;
+        let mut r = y;
+        for (ri, vi) in r.iter_mut().zip(v.iter()) {
+            *ri -= rho * vi;
         }
-        let inv_n = 1.0 / libm::sqrt(n2);
-        for vi in v.iter_mut() {
-            *vi *= inv_n;
+        let eps2 = dot_lanes(&r, &r) * inv_n2;
+        let gap = rho - (tr_c - rho);
+        if gap > 0.0 && eps2 <= tol_c * rho * gap {
+            let hi = rho + eps2 / gap;
+            // lambda_1(B) = lambda_1(C)^(1/p), by p-th roots as square roots.
+            let lambda_b = (0..SIGMA_SQUARINGS).fold(hi, |l, _| libm::sqrt(l));
+            let sigma = 1.0 / libm::sqrt(t0 * lambda_b);
+            return (sigma > 0.0 && sigma <= f64::MAX).then_some(sigma);
         }
-        // C v = Σ_k v_k C_k (C symmetric: its rows are its columns).
-        let mut y = [0.0; M];
-        for (vk, row) in v.iter().zip(c.iter()) {
-            for (yi, cki) in y.iter_mut().zip(row.iter()) {
-                *yi += vk * cki;
-            }
-        }
-        let rho = dot(&v, &y);
-        let eps2: f64 = y
-            .iter()
-            .zip(v.iter())
-            .map(|(yi, vi)| (yi - rho * vi) * (yi - rho * vi))
-            .sum();
-        let a = tr_c - rho;
-        if rho > a {
-            let hi = rho + eps2 / (rho - a);
-            if hi <= rho * (1.0 + tol_c) {
-                // lambda_1(B) = lambda_1(C)^(1/p), by p-th roots as square roots.
-                let lambda_b = (0..SIGMA_SQUARINGS).fold(hi, |l, _| libm::sqrt(l));
-                let sigma = 1.0 / libm::sqrt(t0 * lambda_b);
-                return sigma.is_finite().then_some(sigma);
-            }
-        }
-        v = y;
+        v = y.map(|yi| yi * inv_n2);
     }
     None
 }
 
-/// `out = s a a^T` for a square matrix `a` held by rows: the dot products
-/// of the rows for the upper triangle, mirrored below the diagonal.
+/// Rows of a square matrix on a 16-byte boundary: a row of an even number
+/// of `f64` is a whole number of aligned pairs, which paired (SIMD) loads
+/// and arithmetic then read in place.
+#[derive(Clone, Copy)]
+#[repr(C, align(16))]
+struct PairRows<const M: usize>([[f64; M]; M]);
+
+/// `C v` for a symmetric `C` held by rows, as `Σ_k v_k C_k` (its rows are
+/// its columns), each entry summed in `k` order.
 #[inline(always)]
-fn sym_gram_rows<const M: usize>(a: &[[f64; M]; M], s: f64, out: &mut [[f64; M]; M]) {
-    for i in 0..M {
-        for j in i..M {
-            let (Some(ri), Some(rj)) = (a.get(i), a.get(j)) else {
+fn sym_apply<const M: usize>(c: &[[f64; M]; M], v: &[f64; M]) -> [f64; M] {
+    // -0.0 is the identity of `+`: the first add of each entry folds away.
+    let mut y = [-0.0; M];
+    for (vk, row) in v.iter().zip(c.iter()) {
+        for (yi, cki) in y.iter_mut().zip(row.iter()) {
+            *yi += vk * cki;
+        }
+    }
+    y
+}
+
+/// `out = a^T a` for a square matrix `a` held by rows (the Gram matrix of
+/// its columns; for a symmetric `a` that is `a a`), accumulated as the
+/// rank-one updates `Σ_k (row_k)^T row_k`, `k` ascending; returns its
+/// trace. Each entry is the sequential sum of its products, as a dot
+/// product of two columns would be; only the entries in and right of the
+/// column pair of the diagonal (`j >= i - i % 2`) are accumulated, so that
+/// pairs of adjacent entries of a row share one multiply-add (no
+/// horizontal sums), and the rest of the lower triangle is mirrored.
+#[inline(always)]
+fn sym_gram_cols<const M: usize>(a: &[[f64; M]; M], out: &mut [[f64; M]; M]) -> f64 {
+    // -0.0 is the identity of `+`: the first add of each entry folds away.
+    let mut acc = [[-0.0; M]; M];
+    for row in a.iter() {
+        for (i, acc_i) in acc.iter_mut().enumerate() {
+            let r_i = row.get(i).copied().unwrap_or(0.0);
+            let from = i - i % 2;
+            let (Some(acc_right), Some(row_right)) = (acc_i.get_mut(from..), row.get(from..)) else {
                 continue;
             };
-            let v = dot(ri, rj) * s;
-            if let Some(o) = out.get_mut(i).and_then(|r| r.get_mut(j)) {
-                *o = v;
-            }
-            if let Some(o) = out.get_mut(j).and_then(|r| r.get_mut(i)) {
-                *o = v;
+            for (o, r) in acc_right.iter_mut().zip(row_right.iter()) {
+                *o += r_i * r;
             }
         }
     }
+    for (i, out_i) in out.iter_mut().enumerate() {
+        for (j, o) in out_i.iter_mut().enumerate() {
+            let (r, c) = if j >= i - i % 2 { (i, j) } else { (j, i) };
+            *o = acc.get(r).and_then(|x| x.get(c)).copied().unwrap_or(0.0);
+        }
+    }
+    trace(&acc)
 }
 
 /// The trace of a square matrix held by rows.
