@@ -799,48 +799,38 @@ pub fn sigma_min_route<const M: usize>(lu: &Lu<M>) -> Option<(f64, SigmaRoute)> 
 /// part in and right of the diagonal's column pairs is accumulated
 /// ([`sym_gram_cols`]) and mirrored.
 fn sigma_min_power<const M: usize>(x: &[[f64; M]; M]) -> Option<f64> {
-    let mut c = PairRows([[0.0; M]; M]);
-    let mut spare = PairRows([[0.0; M]; M]);
-    let t0 = sym_gram_cols(x, &mut c.0);
+    const { assert!(SIGMA_SQUARINGS == 2, "the squarings below are written out") };
+    // The results are used in place (not destructured: that would move
+    // the arrays out of the returned pairs, a copy).
+    let b = sym_gram_cols::<M, true>(x);
+    let t0 = b.1;
     // Also false for NaN.
     if !(t0 > 0.0 && t0 <= f64::MAX) {
         return None;
     }
-    let s0 = 1.0 / t0;
-    for row in c.0.iter_mut() {
-        for v in row.iter_mut() {
-            *v *= s0;
-        }
-    }
-    // C is symmetric: C C = C^T C. Squarings in pairs, back and forth
-    // between the two arrays (no swap: that would copy both).
-    let mut tr_c = 1.0;
-    for _ in 0..SIGMA_SQUARINGS / 2 {
-        sym_gram_cols(&c.0, &mut spare.0);
-        tr_c = sym_gram_cols(&spare.0, &mut c.0);
-    }
-    if SIGMA_SQUARINGS % 2 == 1 {
-        tr_c = sym_gram_cols(&c.0, &mut spare.0);
-        c = spare;
-    }
+    // B is symmetric: B B = B^T B, and so on.
+    let b2 = sym_gram_cols::<M, false>(&b.0 .0);
+    let c = sym_gram_cols::<M, false>(&b2.0 .0);
+    let tr_c = c.1;
+    let c = &c.0 .0;
     if !(tr_c > 0.0 && tr_c <= f64::MAX) {
         return None;
     }
     // Start from the row (= column) with the largest diagonal entry.
     let mut best = (f64::NEG_INFINITY, 0);
-    for (i, row) in c.0.iter().enumerate() {
+    for (i, row) in c.iter().enumerate() {
         let d = row.get(i).copied().unwrap_or(0.0);
         if d > best.0 {
             best = (d, i);
         }
     }
-    let mut v = c.0.get(best.1).copied().unwrap_or([0.0; M]);
+    let mut v = c.get(best.1).copied().unwrap_or([0.0; M]);
     let p = f64::from(1u32 << SIGMA_SQUARINGS);
     // sigma ~ lambda_1(C)^(-1/(2p)): a relative width w in lambda_1(C) is
     // w / (2p) in sigma.
     let tol_c = 2.0 * p * SIGMA_REL_TOL;
     for _ in 0..SIGMA_POWER_STEPS {
-        let y = sym_apply(&c.0, &v);
+        let y = sym_apply(c, &v);
         let inv_n2 = 1.0 / dot_lanes(&v, &v);
         let rho = dot_lanes(&v, &y) * inv_n2;
         let mut r = y;
@@ -882,16 +872,22 @@ fn sym_apply<const M: usize>(c: &[[f64; M]; M], v: &[f64; M]) -> [f64; M] {
     y
 }
 
-/// `out = a^T a` for a square matrix `a` held by rows (the Gram matrix of
-/// its columns; for a symmetric `a` that is `a a`), accumulated as the
-/// rank-one updates `Σ_k (row_k)^T row_k`, `k` ascending; returns its
-/// trace. Each entry is the sequential sum of its products, as a dot
-/// product of two columns would be; only the entries in and right of the
-/// column pair of the diagonal (`j >= i - i % 2`) are accumulated, so that
-/// pairs of adjacent entries of a row share one multiply-add (no
-/// horizontal sums), and the rest of the lower triangle is mirrored.
-#[inline(always)]
-fn sym_gram_cols<const M: usize>(a: &[[f64; M]; M], out: &mut [[f64; M]; M]) -> f64 {
+/// `a^T a` for a square matrix `a` held by rows (the Gram matrix of its
+/// columns; for a symmetric `a` that is `a a`) and its trace `t`; with
+/// `NORMALISE`, `a^T a / t` instead (a zero or non-finite `t` is the
+/// caller's to reject). Accumulated as the rank-one updates `Σ_k
+/// (row_k)^T row_k`, `k` ascending: each entry is the sequential sum of its
+/// products, as a dot product of two columns would be. Only the entries in
+/// and right of the column pair of the diagonal (`j >= i - i % 2`) are
+/// accumulated, so that pairs of adjacent entries of a row share one
+/// paired multiply-add (no horizontal sums); the rest of the lower
+/// triangle is mirrored. The result is 16-byte aligned ([`PairRows`]) for
+/// the paired reads of the next product. Kept out of line: it is called
+/// three times and compiles on its own to one tight block (inlined into
+/// the long straight-line code of its caller, the accumulators were
+/// spilled), and the result is written in place of the return value.
+#[inline(never)]
+fn sym_gram_cols<const M: usize, const NORMALISE: bool>(a: &[[f64; M]; M]) -> (PairRows<M>, f64) {
     // -0.0 is the identity of `+`: the first add of each entry folds away.
     let mut acc = [[-0.0; M]; M];
     for row in a.iter() {
@@ -906,13 +902,16 @@ fn sym_gram_cols<const M: usize>(a: &[[f64; M]; M], out: &mut [[f64; M]; M]) -> 
             }
         }
     }
-    for (i, out_i) in out.iter_mut().enumerate() {
+    let tr = trace(&acc);
+    let s = if NORMALISE { 1.0 / tr } else { 1.0 };
+    let mut out = (PairRows([[0.0; M]; M]), tr);
+    for (i, out_i) in out.0 .0.iter_mut().enumerate() {
         for (j, o) in out_i.iter_mut().enumerate() {
             let (r, c) = if j >= i - i % 2 { (i, j) } else { (j, i) };
-            *o = acc.get(r).and_then(|x| x.get(c)).copied().unwrap_or(0.0);
+            *o = s * acc.get(r).and_then(|x| x.get(c)).copied().unwrap_or(0.0);
         }
     }
-    trace(&acc)
+    out
 }
 
 /// The trace of a square matrix held by rows.
