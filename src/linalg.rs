@@ -656,7 +656,8 @@ pub fn singular_values<const R: usize, const C: usize>(a: &SMatrix<f64, R, C>) -
 
 /// Squarings of the normalised inverse Gram matrix in the power route of
 /// [`sigma_min_certified`] (the power iteration then runs on its
-/// `2^SIGMA_SQUARINGS`-th power).
+/// `2^SIGMA_SQUARINGS`-th power; the two products are written out in the
+/// route, which asserts the value at compile time).
 pub const SIGMA_SQUARINGS: usize = 2;
 
 /// Power-iteration steps of the power route of [`sigma_min_certified`]
@@ -894,7 +895,8 @@ fn sym_gram_cols<const M: usize, const NORMALISE: bool>(a: &[[f64; M]; M]) -> (P
         for (i, acc_i) in acc.iter_mut().enumerate() {
             let r_i = row.get(i).copied().unwrap_or(0.0);
             let from = i - i % 2;
-            let (Some(acc_right), Some(row_right)) = (acc_i.get_mut(from..), row.get(from..)) else {
+            let (Some(acc_right), Some(row_right)) = (acc_i.get_mut(from..), row.get(from..))
+            else {
                 continue;
             };
             for (o, r) in acc_right.iter_mut().zip(row_right.iter()) {
