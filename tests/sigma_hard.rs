@@ -85,7 +85,7 @@ fn condition_number_1e8() {
     let d = M6::from_diagonal(&nalgebra::SVector::from([1.0, 0.5, 0.3, 0.1, 1e-2, 1e-8]));
     let s = sigma_min_certified(&Lu::new(&d)).expect("certified");
     assert!(
-        s <= 1e-8 * (1.0 + 1e-15) && s >= 1e-8 * (1.0 - SIGMA_REL_TOL),
+        (1e-8 * (1.0 - SIGMA_REL_TOL)..=1e-8 * (1.0 + 1e-15)).contains(&s),
         "{s:e}"
     );
 }
