@@ -1,7 +1,9 @@
 //! The accuracy bound of `linalg::sigma_min_certified` on the hard cases
 //! named for its stopping rules: clustered smallest singular values, a
 //! condition number of 1e8, and rank-deficient matrices (an exact rank
-//! loss and `J*` of the example arm at a singular configuration).
+//! loss; `J*` of the example arm at a singular configuration, with the
+//! evaluation's fallback to the Jacobi sweeps, is checked in
+//! `tests/sigma_min.rs`, `invariant_krylov_spaces_and_the_fallback`).
 //!
 //! The bound, with the exact (nalgebra SVD) smallest and largest singular
 //! values `sigma_min`, `sigma_max`: a certified value `s` satisfies
@@ -14,7 +16,6 @@
 mod sigma_common;
 
 use dsguard::linalg::{sigma_min_certified, sigma_min_route, Lu, SigmaRoute, SIGMA_REL_TOL};
-use dsguard::{robots, Evaluation};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use sigma_common::{with_singular_values, M6};
@@ -92,50 +93,19 @@ fn condition_number_1e8() {
 
 #[test]
 fn rank_deficient_matrices_have_no_certificate() {
+    // An exact zero singular value between random orthogonal factors: the
+    // product carries it as a rounding-level one (about 1e-16), far under
+    // the LU's pivot threshold (1e-13 of the largest entry), so none is
+    // certified, whichever of its five others is smallest.
     let mut rng = ChaCha8Rng::seed_from_u64(42);
-    for _ in 0..50 {
-        let a = with_singular_values(&mut rng, [1.0, 0.9, 0.7, 0.5, 0.3, 0.0]);
-        let top = a.svd(false, false).singular_values.max();
-        match sigma_min_certified(&Lu::new(&a)) {
-            None => {}
-            // Rounding may leave a pivot above the threshold: then the
-            // value is the rounding-level smallest singular value.
-            Some(s) => assert!(s <= ROUND * top, "{s:e}"),
+    for sv in [
+        [1.0, 0.9, 0.7, 0.5, 0.3, 0.0],
+        [1.0, 1.0, 1e-3, 1e-3, 0.0, 0.0],
+        [1e3, 1.0, 1.0, 1.0, 1e-6, 0.0],
+    ] {
+        for _ in 0..50 {
+            let a = with_singular_values(&mut rng, sv);
+            assert_eq!(sigma_min_certified(&Lu::new(&a)), None, "{sv:?}");
         }
     }
-    // J* of the example arm on a line through a singular configuration:
-    // det J* changes sign between two grid points; bisected to rounding,
-    // the LU is singular there (no certificate) and the evaluation falls
-    // back to the Jacobi sweeps.
-    let m = robots::spatial6().expect("example robot");
-    let mut e = Evaluation::<6>::new();
-    let q_at = |t: f64| [0.3, -0.7, 1.1, 0.4, t, 0.6];
-    let mut det_at = |t: f64| {
-        e.update(&m, &q_at(t)).expect("regular configuration");
-        e.measures().det_jstar
-    };
-    let (mut lo, mut hi) = (-3.0, -3.0);
-    for k in 1..=600 {
-        let t = -3.0 + 0.01 * f64::from(k);
-        if det_at(t).signum() != det_at(t - 0.01).signum() {
-            (lo, hi) = (t - 0.01, t);
-            break;
-        }
-    }
-    assert!(hi > lo, "no sign change of det J* along the line");
-    let d_lo = det_at(lo).signum();
-    for _ in 0..80 {
-        let mid = 0.5 * (lo + hi);
-        if det_at(mid).signum() == d_lo {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    e.update(&m, &q_at(lo)).expect("regular configuration");
-    assert!(!e.jstar_lu().is_regular());
-    assert_eq!(sigma_min_certified(e.jstar_lu()), None);
-    let top = e.jstar_base().svd(false, false).singular_values.max();
-    let s = e.sigma_min().expect("Jacobi converges");
-    assert!(s <= 1e-13 * top, "{s:e}");
 }
