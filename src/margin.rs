@@ -625,25 +625,44 @@ pub fn stop_path_timed<const N: usize, const POINTS: usize>(
     }
     check_time("latency", latency)?;
     let mut out = [*q; POINTS];
+    // `x * 0` is ±0 for a finite x and NaN otherwise: one sum over the
+    // points tells whether any is not finite (the first one is then
+    // looked for, off the tick's path)
+    let mut poison = 0.0;
     for (k, p) in out.iter_mut().enumerate() {
         // t - t²/(2T) with t = u T: T u (1 - u/2), u in (0, 1]
         let u = (k as f64 + 1.0) / POINTS as f64;
         let f = latency + t_stop * u * (1.0 - 0.5 * u);
         for (x, v) in p.iter_mut().zip(qdot.iter()) {
             *x += v * f;
+            poison += *x * 0.0;
         }
     }
-    for p in out.iter() {
-        if let Some(i) = p.iter().position(|x| !x.is_finite()) {
-            let g = |a: &[f64; N]| a.get(i).copied().unwrap_or(f64::NAN);
-            return Err(MarginError::NonFinitePath {
-                index: u8::try_from(i).unwrap_or(u8::MAX),
-                q: g(q),
-                qdot: g(qdot),
-            });
-        }
+    if poison != 0.0 {
+        return Err(first_non_finite(&out, q, qdot));
     }
     Ok(out)
+}
+
+/// The [`MarginError::NonFinitePath`] of the first point of `path` (in
+/// order) with a coordinate that is not finite, naming its first such
+/// joint; `path` starts at `q` with rates `qdot`.
+#[cold]
+fn first_non_finite<const N: usize>(
+    path: &[[f64; N]],
+    q: &[f64; N],
+    qdot: &[f64; N],
+) -> MarginError {
+    let i = path
+        .iter()
+        .find_map(|p| p.iter().position(|x| !x.is_finite()))
+        .unwrap_or(0);
+    let g = |a: &[f64; N]| a.get(i).copied().unwrap_or(f64::NAN);
+    MarginError::NonFinitePath {
+        index: u8::try_from(i).unwrap_or(u8::MAX),
+        q: g(q),
+        qdot: g(qdot),
+    }
 }
 
 /// The per-tick margin monitor. Keeps the last accepted sample, the filtered
@@ -749,36 +768,28 @@ impl MarginMonitor {
         decel: &[f64],
     ) -> Result<Assessment, MarginError> {
         let t_stop = stop_time(qdot, decel)?;
-        let cfg = self.cfg;
-        if !(dt.is_finite() && dt > 0.0 && dt <= cfg.dt_max) {
+        let dt_max = self.cfg.dt_max;
+        // `dt` finite and in (0, dt_max], as comparisons that are false
+        // for NaN (dt_max is finite)
+        if !(dt > 0.0 && dt <= dt_max) {
             // the time base is lost: the next sample starts a new difference
             self.anchor = None;
-            return Ok(self.reject(
-                Rejection::BadStep {
-                    dt,
-                    dt_max: cfg.dt_max,
-                },
-                s,
-                t_stop,
-            ));
+            return Ok(self.reject(Rejection::BadStep { dt, dt_max }, s, t_stop));
         }
         // time since the last accepted sample; too long a gap loses the time base
         let anchor = match self.anchor {
-            Some((s_a, gap)) if gap + dt <= cfg.dt_max => Some((s_a, gap + dt)),
+            Some((s_a, gap)) if gap + dt <= dt_max => Some((s_a, gap + dt)),
             _ => None,
         };
         self.anchor = anchor;
         match self.assess(s, anchor, t_stop) {
-            Ok((a, rate_prev)) => {
+            Ok((mut a, rate_prev)) => {
                 self.anchor = Some((s, 0.0));
                 self.s_rate = a.s_rate;
                 self.s_acc = a.s_acc;
                 self.rate_prev = rate_prev;
                 self.state = self.next_state(a.margin);
-                let a = Assessment {
-                    state: self.state,
-                    ..a
-                };
+                a.state = self.state;
                 self.last = Some(a);
                 Ok(a)
             }

@@ -94,6 +94,17 @@ pub trait Arm<const N: usize>: Clone {
     /// Inertial angular momentum from the measured state:
     /// `h = R0 (D w0_B + Dq q_dot)`.
     fn momentum(&self, base: &Attitude, qdot: &[f64; N], omega0_body: &Vec3) -> Vec3;
+    /// [`Arm::ee_pose`] and [`Arm::momentum`] of one measured state, equal
+    /// to them bit for bit (an arm may build what both need, such as `R0`,
+    /// once).
+    fn pose_and_momentum(
+        &self,
+        base: &Attitude,
+        qdot: &[f64; N],
+        omega0_body: &Vec3,
+    ) -> (Pose, Vec3) {
+        (self.ee_pose(base), self.momentum(base, qdot, omega0_body))
+    }
     /// Base rate (base frame, rad/s) from the momentum equation for joint
     /// rates `qdot`: `w0_B = D^-1 (R0^T h - Dq q_dot)`.
     fn base_rate(&self, base: &Attitude, h: &Vec3, qdot: &[f64; N]) -> Vec3;
@@ -229,6 +240,14 @@ impl<const N: usize, const CLIMB: bool> SpatialArm<N, CLIMB> {
     pub fn task(&self) -> Option<Task> {
         self.eval.task()
     }
+
+    /// [`Arm::ee_pose`] with the base attitude's rotation `r0` (`R0`).
+    fn pose_in(&self, r0: &Mat3) -> Pose {
+        Pose {
+            r: r0 * self.eval.p_e_base(),
+            att: attitude_from_rotation(&(r0 * self.eval.rot_e_base())),
+        }
+    }
 }
 
 impl<const N: usize, const CLIMB: bool> Arm<N> for SpatialArm<N, CLIMB> {
@@ -240,11 +259,7 @@ impl<const N: usize, const CLIMB: bool> Arm<N> for SpatialArm<N, CLIMB> {
         self.eval.measures().s
     }
     fn ee_pose(&self, base: &Attitude) -> Pose {
-        let r0 = base.rotation();
-        Pose {
-            r: r0 * self.eval.p_e_base(),
-            att: attitude_from_rotation(&(r0 * self.eval.rot_e_base())),
-        }
+        self.pose_in(&base.rotation())
     }
     fn rates(&self, base: &Attitude, h: &Vec3, twist: &Vec6) -> Result<Rates<N>, MotionError> {
         if CLIMB {
@@ -268,6 +283,10 @@ impl<const N: usize, const CLIMB: bool> Arm<N> for SpatialArm<N, CLIMB> {
     }
     fn momentum(&self, base: &Attitude, qdot: &[f64; N], w: &Vec3) -> Vec3 {
         base.rotation() * self.eval.momentum_base(w, qdot)
+    }
+    fn pose_and_momentum(&self, base: &Attitude, qdot: &[f64; N], w: &Vec3) -> (Pose, Vec3) {
+        let r0 = base.rotation();
+        (self.pose_in(&r0), r0 * self.eval.momentum_base(w, qdot))
     }
     fn base_rate(&self, base: &Attitude, h: &Vec3, qdot: &[f64; N]) -> Vec3 {
         self.eval

@@ -67,11 +67,10 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             .ok()
             .map(|a| self.probe_stop(a, &js.q, &q_stop));
         if let Some((att, a_s)) = s.att {
-            let p = self.arm.ee_pose(&att);
+            let w = Vec3::from(a_s.omega0_body);
+            let (p, h) = self.arm.pose_and_momentum(&att, &js.qdot, &w);
             s.pose = Some(p);
             self.last_pose = Some(p);
-            let w = Vec3::from(a_s.omega0_body);
-            let h = self.arm.momentum(&att, &js.qdot, &w);
             // the inputs are finite and bounded; keep the previous estimate
             // should the model still overflow
             if h.iter().all(|v| v.is_finite()) {

@@ -381,8 +381,13 @@ pub fn quaternion(
     renorm_tol: f64,
     min_norm: f64,
 ) -> Result<(Attitude, bool, bool), Reject> {
-    finite(&wxyz, 2)?;
     let norm = libm::sqrt(wxyz.iter().map(|v| v * v).sum::<f64>());
+    // a component that is not finite makes the norm so too (which a
+    // finite quaternion's norm also is when its squares overflow): the
+    // components are looked at only then
+    if !norm.is_finite() {
+        finite(&wxyz, 2)?;
+    }
     if norm < min_norm {
         return Err(Reject::QuatNearZero { norm });
     }
