@@ -375,6 +375,7 @@ pub struct MarginConfig {
     dt_max: f64,
 }
 
+#[inline]
 fn check_time(name: &'static str, value: f64) -> Result<(), MarginError> {
     if value.is_finite() && (0.0..=TIME_MAX).contains(&value) {
         Ok(())
@@ -610,6 +611,7 @@ pub fn stop_path<const N: usize, const POINTS: usize>(
 /// [`MarginError::BadTime`] for a `t_stop` outside `0 ..=`
 /// [`STOP_TIME_MAX`] or a latency outside `0 ..= TIME_MAX`;
 /// [`MarginError::NonFinitePath`] as [`stop_path`].
+#[inline]
 pub fn stop_path_timed<const N: usize, const POINTS: usize>(
     q: &[f64; N],
     qdot: &[f64; N],

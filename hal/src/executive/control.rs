@@ -61,11 +61,16 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             .iter_mut()
             .zip(js.qdot.iter())
             .for_each(|(c, m)| *c = if m.abs() > c.abs() { *m } else { *c });
-        s.assessment = self
+        s.assessment = match self
             .monitor
             .update(sv, ctx.dt, &q_stop, &self.cfg.limits.decel)
-            .ok()
-            .map(|a| self.probe_stop(a, &js.q, &q_stop));
+        {
+            Ok(mut a) => {
+                self.probe_stop(&mut a, &js.q, &q_stop);
+                Some(a)
+            }
+            Err(_) => None,
+        };
         if let Some((att, a_s)) = s.att {
             let w = Vec3::from(a_s.omega0_body);
             let (p, h) = self.arm.pose_and_momentum(&att, &js.qdot, &w);
@@ -188,15 +193,15 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     /// [`margin::stop_path_timed`]). A probe nearer to S0 than both the present
     /// margin and the reserve requires the stop (the local derivatives
     /// cannot see a dip that lies ahead within the stopping distance).
-    fn probe_stop(&mut self, mut a: Assessment, q: &[f64; N], q_stop: &[f64; N]) -> Assessment {
+    fn probe_stop(&mut self, a: &mut Assessment, q: &[f64; N], q_stop: &[f64; N]) {
         if a.t_stop <= 0.0 {
-            return a;
+            return;
         }
         let latency = self.cfg.margin.latency();
         // `a.t_stop` is the monitor's stop time of these rates and limits
         let Ok(points) = margin::stop_path_timed::<N, STOP_PROBES>(q, q_stop, a.t_stop, latency)
         else {
-            return a;
+            return;
         };
         let mut worst = f64::INFINITY;
         for p in points.iter() {
@@ -214,7 +219,6 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             a.stop_required = true;
         }
         a.margin_after_stop = a.margin_after_stop.min(worst);
-        a
     }
 
     /// Rate limit (uniform scaling) then acceleration limit (uniform
