@@ -538,7 +538,10 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             self.mode = Mode::Standby;
             return;
         }
-        let (Mode::Standby, Some(p)) = (self.mode, s.pose) else {
+        if self.mode != Mode::Standby {
+            return;
+        }
+        let Some(p) = s.pose else {
             return;
         };
         // the plan (8 KB) goes from the request, or from the spec's
@@ -587,8 +590,8 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         match self.mode {
             Mode::Track if self.flying.is_some() => self.fly_maneuver(ctx, s, &mut target),
             Mode::Track => {
-                if let (Some(a), Some(p), Some((att, _))) = (s.assessment, s.pose, s.att) {
-                    self.track(ctx, &a, &p, &att, &mut target);
+                if let (Some(a), Some(p), Some((att, _))) = (&s.assessment, &s.pose, &s.att) {
+                    self.track(ctx, a, p, att, &mut target);
                 } else {
                     // no usable state this tick: keep the last command
                     // (staleness latches later)
@@ -676,20 +679,25 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     fn publish<D: Devices<N>>(&mut self, dev: &mut D, ctx: &TickCtx, s: &Sensed<N>) -> TickReport {
         let exec_ns = self.clock.end(ctx, dev.now_ns().ok());
         self.counters.events_lost = self.latch.lost();
-        let a = s.assessment;
+        // the assessment's numbers, looked at once (NaN without one)
+        let (s_rate, margin_state, t_reach, t_stop, margin_after_stop) = match &s.assessment {
+            Some(a) => (a.s_rate, a.state, a.t_reach, a.t_stop, a.margin_after_stop),
+            None => (f64::NAN, MarginState::Nominal, f64::NAN, f64::NAN, f64::NAN),
+        };
+        let qdot_cmd = pad(&self.qdot_cmd);
         let c = &self.counters;
         let tm = Telemetry {
             tick: ctx.tick,
             t_ns: ctx.now,
             state_seq: s.joint.map_or(0, |j| j.seq),
             s: self.last_s,
-            s_rate: a.map_or(f64::NAN, |a| a.s_rate),
+            s_rate,
             s0: self.cfg.margin.s0(),
-            margin_state: a.map_or(MarginState::Nominal, |a| a.state) as u32,
+            margin_state: margin_state as u32,
             exec_mode: self.mode as u32,
             n_joints: N as u32,
             fault_code: self.latch.fault().map_or(reason::NONE, |f| f.code()),
-            qdot_cmd: pad(&self.qdot_cmd),
+            qdot_cmd,
             exec_ns,
             exec_max_ns: self.clock.exec_max_ns(),
             slips: c.slips,
@@ -699,9 +707,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
                 .last_pose
                 .map_or([f64::NAN; 3], |p| [p.r.x, p.r.y, p.r.z]),
             quat_wxyz: s.att.map_or([f64::NAN; 4], |(a, _)| a.wxyz()),
-            t_reach: a.map_or(f64::NAN, |a| a.t_reach),
-            t_stop: a.map_or(f64::NAN, |a| a.t_stop),
-            margin_after_stop: a.map_or(f64::NAN, |a| a.margin_after_stop),
+            t_reach,
+            t_stop,
+            margin_after_stop,
             t_plan: self.t_plan,
             missed: c.missed,
             restarts: c.restarts,
@@ -718,7 +726,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         TickReport {
             mode: self.mode,
             assessment: s.assessment,
-            qdot_cmd: pad(&self.qdot_cmd),
+            qdot_cmd,
         }
     }
 
