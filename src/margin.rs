@@ -627,20 +627,20 @@ pub fn stop_path_timed<const N: usize, const POINTS: usize>(
     }
     check_time("latency", latency)?;
     let mut out = [*q; POINTS];
-    // `x * 0` is ±0 for a finite x and NaN otherwise: one sum over the
-    // points tells whether any is not finite (the first one is then
-    // looked for, off the tick's path)
-    let mut poison = 0.0;
+    // `x * 0` is ±0 for a finite x and NaN otherwise: a sum per joint over
+    // the points (independent lanes) tells whether any is not finite (the
+    // first one is then looked for, off the tick's path)
+    let mut poison = [0.0; N];
     for (k, p) in out.iter_mut().enumerate() {
         // t - t²/(2T) with t = u T: T u (1 - u/2), u in (0, 1]
         let u = (k as f64 + 1.0) / POINTS as f64;
         let f = latency + t_stop * u * (1.0 - 0.5 * u);
-        for (x, v) in p.iter_mut().zip(qdot.iter()) {
+        for ((x, v), z) in p.iter_mut().zip(qdot.iter()).zip(poison.iter_mut()) {
             *x += v * f;
-            poison += *x * 0.0;
+            *z += *x * 0.0;
         }
     }
-    if poison != 0.0 {
+    if poison.iter().sum::<f64>() != 0.0 {
         return Err(first_non_finite(&out, q, qdot));
     }
     Ok(out)
