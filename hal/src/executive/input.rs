@@ -31,9 +31,48 @@ pub struct Reading {
     pub restart: Option<(u64, u64)>,
 }
 
+/// The bounds the validation applies, worked out once from the
+/// configuration (which does not change once the executive is built)
+/// rather than on every read.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bounds<const N: usize> {
+    /// Control period (ns).
+    pub period_ns: u64,
+    /// Oldest (and furthest ahead) an accepted joint sample may be (ns):
+    /// `stale_periods` periods.
+    pub joint_age_ns: u64,
+    /// The same for an attitude sample: `att_stale_periods` periods.
+    pub att_age_ns: u64,
+    /// Largest plausible measured joint rate (rad/s): `rate_plausible v_max`.
+    pub joint_rate: [f64; N],
+    /// Largest plausible base-rate component (rad/s): `base_rate_max`.
+    pub base_rate: [f64; 3],
+    /// Quaternion renormalisation tolerance and smallest norm.
+    pub quat: (f64, f64),
+}
+
+impl<const N: usize> Bounds<N> {
+    /// The bounds of `cfg`.
+    pub fn of(cfg: &Config<N>) -> Self {
+        let mut joint_rate = cfg.limits.v_max;
+        joint_rate.iter_mut().for_each(|b| *b *= cfg.rate_plausible);
+        Bounds {
+            period_ns: cfg.period_ns,
+            joint_age_ns: cfg.period_ns.saturating_mul(u64::from(cfg.stale_periods)),
+            att_age_ns: cfg
+                .period_ns
+                .saturating_mul(u64::from(cfg.att_stale_periods)),
+            joint_rate,
+            base_rate: [cfg.base_rate_max; 3],
+            quat: (cfg.quat_renorm_tol, cfg.quat_min_norm),
+        }
+    }
+}
+
 /// Sequence trackers and the newest valid samples.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug)]
 pub struct Input<const N: usize> {
+    bounds: Bounds<N>,
     seq: [SeqTracker; 2],
     alarm: [bool; 2],
     joint: Option<JointSample<N>>,
@@ -52,6 +91,21 @@ pub struct Books<'a> {
 }
 
 impl<const N: usize> Input<N> {
+    /// No samples yet, validating with the bounds of `cfg`.
+    pub fn new(cfg: &Config<N>) -> Self {
+        Input {
+            bounds: Bounds::of(cfg),
+            seq: [SeqTracker::default(); 2],
+            alarm: [false; 2],
+            joint: None,
+            att: None,
+            rx_seq: None,
+        }
+    }
+    /// The bounds applied.
+    pub fn bounds(&self) -> &Bounds<N> {
+        &self.bounds
+    }
     /// The newest valid joint sample.
     pub fn joint(&self) -> Option<&JointSample<N>> {
         self.joint.as_ref()
@@ -90,7 +144,6 @@ impl<const N: usize> Input<N> {
         &mut self,
         dev: &mut V,
         ctx: &TickCtx,
-        cfg: &Config<N>,
         books: &mut Books<'_>,
     ) -> Reading {
         let mut reading = Reading::default();
@@ -104,9 +157,8 @@ impl<const N: usize> Input<N> {
                 }
             };
             let restarted = state.joints.flags & state_flags::RESTARTED != 0;
-            reading.fresh |=
-                self.accept_joints(state.joints, restarted, ctx, cfg, books, &mut reading);
-            self.accept_attitude(state.attitude, restarted, ctx, cfg, books);
+            reading.fresh |= self.accept_joints(state.joints, restarted, ctx, books, &mut reading);
+            self.accept_attitude(state.attitude, restarted, ctx, books);
         }
         reading
     }
@@ -116,13 +168,11 @@ impl<const N: usize> Input<N> {
         mut s: JointSample<N>,
         restarted: bool,
         ctx: &TickCtx,
-        cfg: &Config<N>,
         books: &mut Books<'_>,
         reading: &mut Reading,
     ) -> bool {
-        let limit = cfg.period_ns.saturating_mul(u64::from(cfg.stale_periods));
-        let mut rate_bound = cfg.limits.v_max;
-        rate_bound.iter_mut().for_each(|b| *b *= cfg.rate_plausible);
+        let b = &self.bounds;
+        let (limit, period_ns, rate_bound) = (b.joint_age_ns, b.period_ns, b.joint_rate);
         // the command answers the newest sample received, valid or not (a
         // lockstep sender waits for it): the last one read, so that one
         // corrupted number does not stick
@@ -130,7 +180,7 @@ impl<const N: usize> Input<N> {
         let old = self.seq[0].last();
         // the sequence step takes effect once the number is accepted,
         // whatever the values (the sender did send it)
-        let seq_res = self.seq[0].check(s.seq, restarted, ctx.now, cfg.period_ns);
+        let seq_res = self.seq[0].check(s.seq, restarted, ctx.now, period_ns);
         self.seq_checked(Stream::Joints, ctx, books, &seq_res);
         let res = seq_res.and_then(|step| {
             match step {
@@ -168,26 +218,19 @@ impl<const N: usize> Input<N> {
         mut s: AttitudeSample,
         restarted: bool,
         ctx: &TickCtx,
-        cfg: &Config<N>,
         books: &mut Books<'_>,
     ) {
-        let limit = cfg
-            .period_ns
-            .saturating_mul(u64::from(cfg.att_stale_periods));
-        let rate_bound = [cfg.base_rate_max; 3];
+        let b = &self.bounds;
+        let (limit, period_ns, rate_bound) = (b.att_age_ns, b.period_ns, b.base_rate);
+        let (renorm_tol, min_norm) = b.quat;
         let prev = self.att.map(|a| a.0);
-        let seq_res = self.seq[1].check(s.seq, restarted, ctx.now, cfg.period_ns);
+        let seq_res = self.seq[1].check(s.seq, restarted, ctx.now, period_ns);
         self.seq_checked(Stream::Attitude, ctx, books, &seq_res);
         let res = seq_res.and_then(|_| {
             validate::finite(&s.omega0_body, 3)?;
             validate::plausible(&s.omega0_body, &rate_bound, 3)?;
             validate::age(s.t_ns, ctx.now, limit)?;
-            validate::quaternion(
-                s.quat_wxyz,
-                prev.as_ref(),
-                cfg.quat_renorm_tol,
-                cfg.quat_min_norm,
-            )
+            validate::quaternion(s.quat_wxyz, prev.as_ref(), renorm_tol, min_norm)
         });
         match res {
             Ok((att, renorm, flip)) => {
@@ -304,7 +347,8 @@ mod tests {
 
     #[test]
     fn both_parts_validated_and_a_restart_seen_by_both() {
-        let (cfg, mut input) = (cfg(), Input::<2>::default());
+        let cfg = cfg();
+        let mut input = Input::new(&cfg);
         let mut hal = MockHal::<2>::at(0);
         let (mut counters, mut latch) = (Counters::default(), FaultLatch::default());
         let mut read = |hal: &mut MockHal<2>, input: &mut Input<2>, now: u64| {
@@ -319,7 +363,7 @@ mod tests {
                 latch: &mut latch,
                 s: [f64::NAN, 1.0],
             };
-            input.read(hal, &ctx, &cfg, &mut books)
+            input.read(hal, &ctx, &mut books)
         };
         hal.state.push(state(5, 10 * P, 0)).unwrap();
         let mut bad = state(6, 11 * P, 0);

@@ -209,7 +209,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             addr_of_mut!((*p).t_plan).write(0.0);
             let requests = &mut *addr_of_mut!((*p).requests).cast::<MaybeUninit<Requests>>();
             Requests::init_in(requests);
-            addr_of_mut!((*p).input).write(Input::default());
+            addr_of_mut!((*p).input).write(Input::new(&cfg));
             addr_of_mut!((*p).stop).write(StopState::default());
             addr_of_mut!((*p).latch).write(FaultLatch::default());
             addr_of_mut!((*p).counters).write(Counters::default());
@@ -453,7 +453,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             latch: &mut self.latch,
             s: [self.last_s, self.cfg.margin.s0()],
         };
-        let reading = self.input.read(dev, ctx, &self.cfg, &mut books);
+        let reading = self.input.read(dev, ctx, &mut books);
         if reading.restart.is_some() {
             self.monitor.reset();
         }
@@ -465,12 +465,10 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
 
     /// Step: the samples fresh enough to use.
     fn sensed(&self, ctx: &TickCtx) -> Sensed<N> {
-        let period = self.cfg.period_ns;
-        let j_limit = period.saturating_mul(u64::from(self.cfg.stale_periods));
-        let a_limit = period.saturating_mul(u64::from(self.cfg.att_stale_periods));
+        let b = self.input.bounds();
         Sensed {
-            joint: self.input.joint_within(ctx.now, j_limit),
-            att: self.input.attitude_within(ctx.now, a_limit),
+            joint: self.input.joint_within(ctx.now, b.joint_age_ns),
+            att: self.input.attitude_within(ctx.now, b.att_age_ns),
             moving: matches!(self.mode, Mode::Track | Mode::Stop | Mode::Replan),
             pose: None,
             assessment: None,
