@@ -28,7 +28,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     /// Step: joint limits, `S`, the margin assessment, the pose and the
     /// momentum estimate from the fresh samples.
     pub(super) fn evaluate(&mut self, ctx: &TickCtx, s: &mut Sensed<N>) {
-        let Some(js) = s.joint else {
+        let Some(js) = s.joint.as_ref() else {
             return;
         };
         if let (Some(j), false) = (self.cfg.limits.violated(&js.q), self.mode == Mode::Fault) {
@@ -71,9 +71,9 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             }
             Err(_) => None,
         };
-        if let Some((att, a_s)) = s.att {
+        if let Some((att, a_s)) = &s.att {
             let w = Vec3::from(a_s.omega0_body);
-            let (p, h) = self.arm.pose_and_momentum(&att, &js.qdot, &w);
+            let (p, h) = self.arm.pose_and_momentum(att, &js.qdot, &w);
             s.pose = Some(p);
             self.last_pose = Some(p);
             // the inputs are finite and bounded; keep the previous estimate

@@ -511,7 +511,10 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     /// Step: a (re)started executive takes over an arm that may be moving:
     /// its command starts from the measured rates, not from zero.
     fn seed(&mut self, s: &Sensed<N>) {
-        if let (false, Some(js)) = (self.seeded, s.joint) {
+        if self.seeded {
+            return;
+        }
+        if let Some(js) = &s.joint {
             self.seeded = true;
             self.take_over(&js.qdot);
         }
@@ -687,7 +690,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         let tm = Telemetry {
             tick: ctx.tick,
             t_ns: ctx.now,
-            state_seq: s.joint.map_or(0, |j| j.seq),
+            state_seq: s.joint.as_ref().map_or(0, |j| j.seq),
             s: self.last_s,
             s_rate,
             s0: self.cfg.margin.s0(),
@@ -704,7 +707,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             r_e: self
                 .last_pose
                 .map_or([f64::NAN; 3], |p| [p.r.x, p.r.y, p.r.z]),
-            quat_wxyz: s.att.map_or([f64::NAN; 4], |(a, _)| a.wxyz()),
+            quat_wxyz: s.att.as_ref().map_or([f64::NAN; 4], |(a, _)| a.wxyz()),
             t_reach,
             t_stop,
             margin_after_stop,
