@@ -45,7 +45,8 @@
 //! ```
 //!
 //! (a filter that matches no benchmark: the recorded run and the
-//! single-tick replays only, six times the 5 000 ticks).
+//! single-tick replays only, six times the 5 000 ticks, all through
+//! [`exec_tick`]: divide the counts by 30 000 for one tick).
 #![allow(missing_docs)] // criterion_group! defines undocumented public functions
 
 use std::hint::black_box;
@@ -80,7 +81,9 @@ fn record() -> (Vec<StateSample<6>>, Vec<TickRecord>) {
         f.sense();
         let s = *f.devices().state.queued().last().expect("a sensed state");
         states.push(s);
-        let r = f.tick();
+        // through `exec_tick` too, so that a callgrind run counts these
+        // 5 000 ticks with the replays' (module doc)
+        let r = exec_tick(&mut f);
         assert_eq!(r.mode, Mode::Track, "tick {} tracks", r.tick);
         recs.push(r);
         f.actuate();
