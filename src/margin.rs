@@ -1058,6 +1058,21 @@ mod tests {
             stop_path_timed::<3, 4>(&q, &[f64::MAX; 3], 1e5, 0.0),
             Err(MarginError::NonFinitePath { index: 0, .. })
         ));
+        // only the last point overflows, and only in its second joint:
+        // named with that joint's start and rate (f = 5/18, 4/9, 1/2 of T)
+        let big = 0.6 * f64::MAX;
+        let p = stop_path_timed::<2, 3>(&[0.0, big], &[1.0, 0.9 * f64::MAX], 1.0, 0.0);
+        assert_eq!(
+            p,
+            Err(MarginError::NonFinitePath {
+                index: 1,
+                q: big,
+                qdot: 0.9 * f64::MAX
+            })
+        );
+        // a shorter stop (f up to 0.4) keeps the same joint finite
+        let ok = stop_path_timed::<2, 3>(&[0.0, big], &[1.0, 0.9 * f64::MAX], 0.8, 0.0);
+        assert!(ok.is_ok_and(|p| p[2][1] > 0.95 * f64::MAX));
     }
 
     #[test]
