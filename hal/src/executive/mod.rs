@@ -209,7 +209,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             addr_of_mut!((*p).t_plan).write(0.0);
             let requests = &mut *addr_of_mut!((*p).requests).cast::<MaybeUninit<Requests>>();
             Requests::init_in(requests);
-            addr_of_mut!((*p).input).write(Input::default());
+            addr_of_mut!((*p).input).write(Input::new(&cfg));
             addr_of_mut!((*p).stop).write(StopState::default());
             addr_of_mut!((*p).latch).write(FaultLatch::default());
             addr_of_mut!((*p).counters).write(Counters::default());
@@ -453,7 +453,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             latch: &mut self.latch,
             s: [self.last_s, self.cfg.margin.s0()],
         };
-        let reading = self.input.read(dev, ctx, &self.cfg, &mut books);
+        let reading = self.input.read(dev, ctx, &mut books);
         if reading.restart.is_some() {
             self.monitor.reset();
         }
@@ -465,12 +465,10 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
 
     /// Step: the samples fresh enough to use.
     fn sensed(&self, ctx: &TickCtx) -> Sensed<N> {
-        let period = self.cfg.period_ns;
-        let j_limit = period.saturating_mul(u64::from(self.cfg.stale_periods));
-        let a_limit = period.saturating_mul(u64::from(self.cfg.att_stale_periods));
+        let b = self.input.bounds();
         Sensed {
-            joint: self.input.joint_within(ctx.now, j_limit),
-            att: self.input.attitude_within(ctx.now, a_limit),
+            joint: self.input.joint_within(ctx.now, b.joint_age_ns),
+            att: self.input.attitude_within(ctx.now, b.att_age_ns),
             moving: matches!(self.mode, Mode::Track | Mode::Stop | Mode::Replan),
             pose: None,
             assessment: None,
@@ -513,7 +511,10 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     /// Step: a (re)started executive takes over an arm that may be moving:
     /// its command starts from the measured rates, not from zero.
     fn seed(&mut self, s: &Sensed<N>) {
-        if let (false, Some(js)) = (self.seeded, s.joint) {
+        if self.seeded {
+            return;
+        }
+        if let Some(js) = &s.joint {
             self.seeded = true;
             self.take_over(&js.qdot);
         }
@@ -538,7 +539,10 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             self.mode = Mode::Standby;
             return;
         }
-        let (Mode::Standby, Some(p)) = (self.mode, s.pose) else {
+        if self.mode != Mode::Standby {
+            return;
+        }
+        let Some(p) = s.pose else {
             return;
         };
         // the plan (8 KB) goes from the request, or from the spec's
@@ -587,8 +591,8 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         match self.mode {
             Mode::Track if self.flying.is_some() => self.fly_maneuver(ctx, s, &mut target),
             Mode::Track => {
-                if let (Some(a), Some(p), Some((att, _))) = (s.assessment, s.pose, s.att) {
-                    self.track(ctx, &a, &p, &att, &mut target);
+                if let (Some(a), Some(p), Some((att, _))) = (&s.assessment, &s.pose, &s.att) {
+                    self.track(ctx, a, p, att, &mut target);
                 } else {
                     // no usable state this tick: keep the last command
                     // (staleness latches later)
@@ -676,20 +680,25 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     fn publish<D: Devices<N>>(&mut self, dev: &mut D, ctx: &TickCtx, s: &Sensed<N>) -> TickReport {
         let exec_ns = self.clock.end(ctx, dev.now_ns().ok());
         self.counters.events_lost = self.latch.lost();
-        let a = s.assessment;
+        // the assessment's numbers, looked at once (NaN without one)
+        let (s_rate, margin_state, t_reach, t_stop, margin_after_stop) = match &s.assessment {
+            Some(a) => (a.s_rate, a.state, a.t_reach, a.t_stop, a.margin_after_stop),
+            None => (f64::NAN, MarginState::Nominal, f64::NAN, f64::NAN, f64::NAN),
+        };
+        let qdot_cmd = pad(&self.qdot_cmd);
         let c = &self.counters;
         let tm = Telemetry {
             tick: ctx.tick,
             t_ns: ctx.now,
-            state_seq: s.joint.map_or(0, |j| j.seq),
+            state_seq: s.joint.as_ref().map_or(0, |j| j.seq),
             s: self.last_s,
-            s_rate: a.map_or(f64::NAN, |a| a.s_rate),
+            s_rate,
             s0: self.cfg.margin.s0(),
-            margin_state: a.map_or(MarginState::Nominal, |a| a.state) as u32,
+            margin_state: margin_state as u32,
             exec_mode: self.mode as u32,
             n_joints: N as u32,
             fault_code: self.latch.fault().map_or(reason::NONE, |f| f.code()),
-            qdot_cmd: pad(&self.qdot_cmd),
+            qdot_cmd,
             exec_ns,
             exec_max_ns: self.clock.exec_max_ns(),
             slips: c.slips,
@@ -698,10 +707,10 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             r_e: self
                 .last_pose
                 .map_or([f64::NAN; 3], |p| [p.r.x, p.r.y, p.r.z]),
-            quat_wxyz: s.att.map_or([f64::NAN; 4], |(a, _)| a.wxyz()),
-            t_reach: a.map_or(f64::NAN, |a| a.t_reach),
-            t_stop: a.map_or(f64::NAN, |a| a.t_stop),
-            margin_after_stop: a.map_or(f64::NAN, |a| a.margin_after_stop),
+            quat_wxyz: s.att.as_ref().map_or([f64::NAN; 4], |(a, _)| a.wxyz()),
+            t_reach,
+            t_stop,
+            margin_after_stop,
             t_plan: self.t_plan,
             missed: c.missed,
             restarts: c.restarts,
@@ -718,7 +727,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         TickReport {
             mode: self.mode,
             assessment: s.assessment,
-            qdot_cmd: pad(&self.qdot_cmd),
+            qdot_cmd,
         }
     }
 
