@@ -988,6 +988,15 @@ fn smin_plot<const D: usize>(
         .iter()
         .filter_map(|(th, r)| r.as_ref().map(|r| (th.to_degrees(), sref(r))))
         .collect();
+    if pts.is_empty() {
+        // No attitude even starts: say why here, not through an empty plot.
+        return Err(invalid(format!(
+            "path.a: the path's start pose {:?} is out of reach at each of the {} initial base \
+             angles sampled (positions are inertial, from the system CM)",
+            sc.path.a.as_deref().unwrap_or_default(),
+            curve.len()
+        )));
+    }
     let ext = if sc.s0 > 0.0 { "S_min" } else { "S_max" };
     let files_smin = out.join(format!("{stem}_smin.svg"));
     plot::line_plot(

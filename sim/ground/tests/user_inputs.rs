@@ -1,0 +1,75 @@
+//! Inputs a user brings to the ground tool that are well formed but wrong
+//! for the problem (a path out of reach, magnitudes no spacecraft has, a
+//! list of the wrong length): each gives one error naming the key and the
+//! cause, never a misleading one from a later stage.
+
+use std::path::{Path, PathBuf};
+
+use dsguard_ground::plan::{self, PlanCliError};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("dsguard_user_inputs_{name}_{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A planar plan scenario for `robots/planar3.urdf` with `path` as its
+/// `[path]` table and `extra` top-level keys.
+fn planar_scenario(dir: &Path, extra: &str, path: &str) -> PathBuf {
+    let robot = root().join("robots/planar3.urdf");
+    let text = format!(
+        "robot = {:?}\nt_f = 20.0\ns0 = 20.0\nsteps = 20\n{extra}\n[path]\n{path}\n[planar]\nscan = 12\nplot_points = 12\ngrid_time = 20\ngrid_angles = 16\n",
+        robot.display().to_string()
+    );
+    let f = dir.join("s.toml");
+    std::fs::write(&f, text).unwrap();
+    f
+}
+
+fn plan_error(name: &str, extra: &str, path: &str) -> String {
+    let d = tmp(name);
+    let f = planar_scenario(&d, extra, path);
+    let r = plan::run(&f, &d.join("out"), &mut |_, _, _| {});
+    let _ = std::fs::remove_dir_all(&d);
+    match r {
+        Ok(v) => panic!(
+            "expected an error, got a report: feasible {}",
+            v["feasible"]
+        ),
+        Err(e) => e.to_string(),
+    }
+}
+
+/// A start 100 m from the CM is out of reach at every base angle: the error
+/// says so and names `path.a`, instead of failing later on an empty plot.
+#[test]
+fn a_planar_start_out_of_reach_is_named() {
+    let e = plan_error(
+        "reach",
+        "h = 0.5",
+        "kind = \"line\"\na = [100.0, 0.5]\nb = [1.0, -1.5]",
+    );
+    assert!(e.contains("path.a") && e.contains("out of reach"), "{e}");
+    assert!(!e.contains("plot"), "{e}");
+}
+
+/// The same path from inside the reach plans (the check above is about
+/// reach, not about lines).
+#[test]
+fn a_planar_line_within_reach_plans() {
+    let d = tmp("within");
+    let f = planar_scenario(
+        &d,
+        "h = 0.5",
+        "kind = \"line\"\na = [1.5, 0.5]\nb = [1.0, -1.5]",
+    );
+    let r = plan::run(&f, &d.join("out"), &mut |_, _, _| {});
+    let _ = std::fs::remove_dir_all(&d);
+    let v = r.unwrap_or_else(|e: PlanCliError| panic!("{e}"));
+    let n = v["s_extreme_per_theta0"].as_array().map_or(0, |a| a.len());
+    assert_eq!(n, 13, "12 plot points and the closing one");
+}
