@@ -266,6 +266,14 @@ pub const T_F_RANGE: (f64, f64) = (0.1, 1e5);
 /// Shortest accepted `path.delta` (m): a line needs a length.
 pub const MIN_DELTA: f64 = 1e-6;
 
+/// Largest accepted magnitude of each component of `h` (N m s): far above
+/// any spacecraft's momentum storage; beyond it the base rates overflow
+/// the integrator and every run would end as a false "singular".
+pub const H_MAX: f64 = 1e6;
+
+/// Largest accepted `|planar.theta0_deg|` (deg): one turn either way.
+pub const THETA0_MAX_DEG: f64 = 360.0;
+
 /// Reads a scenario and resolves the robot path against its directory.
 ///
 /// # Errors
@@ -328,9 +336,15 @@ pub fn validate_scenario(sc: &PlanScenario) -> Result<(), PlanCliError> {
             sc.t_f
         )));
     }
-    match sc.h {
-        MomentumSpec::Scalar(h) => finite_all("h", &[h])?,
-        MomentumSpec::Vector(h) => finite_all("h", &h)?,
+    let h: &[f64] = match &sc.h {
+        MomentumSpec::Scalar(h) => std::slice::from_ref(h),
+        MomentumSpec::Vector(h) => h,
+    };
+    finite_all("h", h)?;
+    if let Some(x) = h.iter().find(|x| x.abs() > H_MAX) {
+        return Err(invalid(format!(
+            "h: each component must be within ±{H_MAX:e} N m s (got {x:e})"
+        )));
     }
     if let Some(v) = &sc.lock {
         urdf::locks_from_toml(v).map_err(invalid)?;
@@ -341,6 +355,11 @@ pub fn validate_scenario(sc: &PlanScenario) -> Result<(), PlanCliError> {
     keys::nonzero("s0", sc.s0).map_err(invalid)?;
     if let Some(t) = sc.planar.theta0_deg {
         finite_all("planar.theta0_deg", &[t])?;
+        if t.abs() > THETA0_MAX_DEG {
+            return Err(invalid(format!(
+                "planar.theta0_deg must be within ±{THETA0_MAX_DEG} deg (got {t:e})"
+            )));
+        }
     }
     if let Some(q) = sc.spatial.quat0 {
         Attitude::try_new(q).map_err(|e| invalid(format!("spatial.quat0: {e}")))?;

@@ -73,3 +73,30 @@ fn a_planar_line_within_reach_plans() {
     let n = v["s_extreme_per_theta0"].as_array().map_or(0, |a| a.len());
     assert_eq!(n, 13, "12 plot points and the closing one");
 }
+
+/// A momentum of 1e300 N m s overflowed the base rates and every run was
+/// reported as "singular" at S > S0 with exit 0: now it is a range error.
+#[test]
+fn a_momentum_beyond_any_spacecraft_is_refused() {
+    let path = "kind = \"line\"\na = [1.5, 0.5]\nb = [1.0, -1.5]";
+    let e = plan_error("h", "h = 1e300", path);
+    assert!(e.contains("h: each component") && e.contains("1e300"), "{e}");
+    let e = plan_error("hvec", "h = [0.0, 0.0, -2e6]", path);
+    assert!(e.contains("h: each component") && e.contains("-2e6"), "{e}");
+}
+
+/// The initial base angle to reorient from is named by its key, in degrees,
+/// instead of the core's radians printed digit by digit.
+#[test]
+fn a_reorientation_angle_beyond_a_turn_is_refused() {
+    let path = "kind = \"line\"\na = [1.5, 0.5]\nb = [1.0, -1.5]";
+    let d = tmp("theta0");
+    let f = planar_scenario(&d, "h = 0.5", path);
+    let text = std::fs::read_to_string(&f).unwrap() + "theta0_deg = 1e300\n";
+    let e = plan::parse_scenario(&text, "t.toml").map(|_| ()).unwrap_err().to_string();
+    let _ = std::fs::remove_dir_all(&d);
+    assert!(e.contains("planar.theta0_deg") && e.contains("1e300"), "{e}");
+    assert!(e.len() < 200, "one short line: {e}");
+    let ok = plan::parse_scenario(&text.replace("1e300", "-359.5"), "t.toml");
+    assert!(ok.is_ok(), "{:?}", ok.err().map(|e| e.to_string()));
+}
