@@ -80,7 +80,10 @@ fn a_planar_line_within_reach_plans() {
 fn a_momentum_beyond_any_spacecraft_is_refused() {
     let path = "kind = \"line\"\na = [1.5, 0.5]\nb = [1.0, -1.5]";
     let e = plan_error("h", "h = 1e300", path);
-    assert!(e.contains("h: each component") && e.contains("1e300"), "{e}");
+    assert!(
+        e.contains("h: each component") && e.contains("1e300"),
+        "{e}"
+    );
     let e = plan_error("hvec", "h = [0.0, 0.0, -2e6]", path);
     assert!(e.contains("h: each component") && e.contains("-2e6"), "{e}");
 }
@@ -93,10 +96,50 @@ fn a_reorientation_angle_beyond_a_turn_is_refused() {
     let d = tmp("theta0");
     let f = planar_scenario(&d, "h = 0.5", path);
     let text = std::fs::read_to_string(&f).unwrap() + "theta0_deg = 1e300\n";
-    let e = plan::parse_scenario(&text, "t.toml").map(|_| ()).unwrap_err().to_string();
+    let e = plan::parse_scenario(&text, "t.toml")
+        .map(|_| ())
+        .unwrap_err()
+        .to_string();
     let _ = std::fs::remove_dir_all(&d);
-    assert!(e.contains("planar.theta0_deg") && e.contains("1e300"), "{e}");
+    assert!(
+        e.contains("planar.theta0_deg") && e.contains("1e300"),
+        "{e}"
+    );
     assert!(e.len() < 200, "one short line: {e}");
     let ok = plan::parse_scenario(&text.replace("1e300", "-359.5"), "t.toml");
     assert!(ok.is_ok(), "{:?}", ok.err().map(|e| e.to_string()));
+}
+
+/// A per-joint or per-body dispersion of the wrong length said only "data
+/// did not match any variant of untagged enum PerJoint"; the error now
+/// gives the lengths accepted and the length given. The accepted shapes
+/// still read as before.
+#[test]
+fn a_dispersion_list_of_the_wrong_length_says_what_fits() {
+    use dsguard_ground::robust::{Dispersion, PerBody, PerJoint};
+    let read = |t: &str| toml::from_str::<Dispersion>(t).map_err(|e| e.to_string());
+    let e = read("encoder_bias = [0.1, 0.1]").unwrap_err();
+    assert!(
+        e.contains("one per joint") && e.contains("got a list of 2"),
+        "{e}"
+    );
+    let e = read("mass_abs = [1.0, 2.0, 3.0]").unwrap_err();
+    assert!(
+        e.contains("one per body") && e.contains("got a list of 3"),
+        "{e}"
+    );
+    let e = read("com_abs = \"x\"").unwrap_err();
+    assert!(e.contains("one number or a list of numbers"), "{e}");
+    let d = read("encoder_bias = [0.1, 0.2, 0.3]\nmass_abs = 2\ncom_abs = [0, 0, 0, 0, 0, 0, 0.5]")
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(d.encoder_bias, PerJoint::Each([0.1, 0.2, 0.3]));
+    assert_eq!(d.mass_abs, PerBody::All(2.0));
+    assert_eq!(
+        d.com_abs,
+        PerBody::Spatial([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5])
+    );
+    // The report's JSON form reads back unchanged (shards and merge).
+    let json = serde_json::to_string(&d).unwrap();
+    let back: Dispersion = serde_json::from_str(&json).unwrap_or_else(|e| panic!("{e}: {json}"));
+    assert_eq!(back, d);
 }

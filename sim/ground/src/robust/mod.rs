@@ -109,6 +109,81 @@ fn invalid(m: impl Into<String>) -> RobustError {
     RobustError::Invalid(m.into())
 }
 
+/// A dispersion as written in the scenario: one number, or a list whose
+/// length [`PerBody`] and [`PerJoint`] check with an error that says which
+/// lengths the arms take (an untagged enum could only say "did not match").
+#[derive(Clone, Debug, PartialEq)]
+pub enum Given {
+    /// One number.
+    One(f64),
+    /// A list of numbers.
+    List(Vec<f64>),
+}
+
+impl<'de> Deserialize<'de> for Given {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Given;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("one number or a list of numbers")
+            }
+            fn visit_f64<E>(self, v: f64) -> Result<Given, E> {
+                Ok(Given::One(v))
+            }
+            fn visit_i64<E>(self, v: i64) -> Result<Given, E> {
+                Ok(Given::One(v as f64))
+            }
+            fn visit_u64<E>(self, v: u64) -> Result<Given, E> {
+                Ok(Given::One(v as f64))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut a: A) -> Result<Given, A::Error> {
+                let mut v = Vec::new();
+                while let Some(x) = a.next_element::<f64>()? {
+                    v.push(x);
+                }
+                Ok(Given::List(v))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+impl TryFrom<Given> for PerBody {
+    type Error = String;
+    fn try_from(g: Given) -> Result<Self, String> {
+        match g {
+            Given::One(v) => Ok(PerBody::All(v)),
+            Given::List(v) => match v.len() {
+                BODIES => Ok(PerBody::Each(core::array::from_fn(|k| v[k]))),
+                SPATIAL_BODIES => Ok(PerBody::Spatial(core::array::from_fn(|k| v[k]))),
+                n => Err(format!(
+                    "give one value for every body, or one per body, base first: {BODIES} for \
+                     the planar 3-joint arm, {SPATIAL_BODIES} for a 6-joint spatial arm (got a \
+                     list of {n})"
+                )),
+            },
+        }
+    }
+}
+
+impl TryFrom<Given> for PerJoint {
+    type Error = String;
+    fn try_from(g: Given) -> Result<Self, String> {
+        match g {
+            Given::One(v) => Ok(PerJoint::All(v)),
+            Given::List(v) => match v.len() {
+                JOINTS => Ok(PerJoint::Each(core::array::from_fn(|j| v[j]))),
+                SPATIAL_JOINTS => Ok(PerJoint::Spatial(core::array::from_fn(|j| v[j]))),
+                n => Err(format!(
+                    "give one value for every joint, or one per joint: {JOINTS} for the planar \
+                     3-joint arm, {SPATIAL_JOINTS} for a 6-joint spatial arm (got a list of {n})"
+                )),
+            },
+        }
+    }
+}
+
 /// Bodies of the planar arm (base and three links).
 pub const BODIES: usize = 4;
 
@@ -118,7 +193,7 @@ pub const SPATIAL_BODIES: usize = 7;
 /// An absolute dispersion given for every body alike or per body (base
 /// first): 4 values for the planar arm, 7 for the spatial one.
 #[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
-#[serde(untagged)]
+#[serde(untagged, try_from = "Given")]
 pub enum PerBody {
     /// One value for every body.
     All(f64),
@@ -172,7 +247,7 @@ pub const MONITOR_NODES: usize = 401;
 /// Joint encoder bias (rad, 1 sigma): one value for every joint or one per
 /// joint (3 planar, 6 spatial).
 #[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
-#[serde(untagged)]
+#[serde(untagged, try_from = "Given")]
 pub enum PerJoint {
     /// One value for every joint.
     All(f64),
