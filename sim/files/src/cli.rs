@@ -37,11 +37,21 @@ pub fn install_panic_hook(prog: &'static str) {
 /// with: 0 after `--help` / `--version` (printed here), 2 after an argument
 /// error (reported here on one line).
 pub fn parse_args<C: clap::Parser>(prog: &str) -> Result<C, std::process::ExitCode> {
+    parse_args_or(prog, 2)
+}
+
+/// [`parse_args`] with `usage_status` as the status after an argument
+/// error, for a program whose status 2 already means something else
+/// (`dsguard-hil`: a case differs from its expectation).
+pub fn parse_args_or<C: clap::Parser>(
+    prog: &str,
+    usage_status: u8,
+) -> Result<C, std::process::ExitCode> {
     C::try_parse().map_err(|e| match clap_error_line(&e) {
         None => std::process::ExitCode::SUCCESS,
         Some(msg) => {
             say(prog, &format!("error: {msg} (see {prog} --help)"));
-            std::process::ExitCode::from(2)
+            std::process::ExitCode::from(usage_status)
         }
     })
 }

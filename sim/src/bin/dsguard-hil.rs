@@ -23,10 +23,19 @@ use dsguard_sim::hil::flight::{mode_name, FlightSummary};
 use dsguard_sim::hil::labels::{describe_fault, fault_name, strategy_name};
 use dsguard_sim::hil::{ground, mcap, role_main, run_case, CaseRun, RunOptions};
 
+/// The robots and tasks a user's case takes; unlike the other tools the
+/// harness has no `--task`: the task is the scenario's `task` key.
+const HIL_SIZES_HELP: &str = "Robots (--robot, or the scenario's `robot`): URDF serial chains of 1 to 7 \
+revolute joints (spatial) or 2 to 4 joints moving in the base xy plane (planar, detected). Task (the \
+scenario's `task` key): full (default: [vx vy vz wx wy wz], planar [vx vy wz]), position ([vx vy vz], \
+planar [vx vy]) or a comma list of twist rows (vx,vy,vz,wx,wy,wz); an arm with more joints than task \
+rows is redundant (S >= 0, S0 must be > 0). Exit status: 0 every case passed, 2 a case differs from \
+its expectation, 1 a setup error (bad arguments or files).";
+
 /// Hardware-in-the-loop main job: runs the built-in cases with the simulator
 /// and the flight as two processes over iceoryx2 and says pass or fail.
 #[derive(Parser, Debug)]
-#[command(version, after_help = dsguard_files::urdf::SIZES_HELP)]
+#[command(version, after_help = HIL_SIZES_HELP)]
 struct Cli {
     /// The user's case: a scenario file (TOML: path, momentum, S0, initial
     /// state; see docs/hil.md) flown instead of the built-in cases.
@@ -239,7 +248,8 @@ fn main() -> ExitCode {
     }
     cli::install_panic_hook("dsguard-hil");
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
-    let cli: Cli = match cli::parse_args("dsguard-hil") {
+    // Status 2 means "a case differs": a bad command line is a setup error (1).
+    let cli: Cli = match cli::parse_args_or("dsguard-hil", 1) {
         Ok(c) => c,
         Err(code) => return code,
     };
