@@ -355,6 +355,14 @@ impl SimScenario {
             if n2 < 1e-12 {
                 return Err(format!("initial.quat must be non-zero (got {q:?})"));
             }
+            // A non-unit quaternion is a typo, not an attitude: normalising
+            // it would fly an attitude nobody wrote (the planner refuses it too).
+            if let Err(e) = dsguard::Attitude::try_new(q) {
+                return Err(format!(
+                    "initial.quat {q:?}: {e}; give a unit [w, x, y, z] (to {:e}) or yaw = ANGLE",
+                    dsguard::frames::UNIT_NORM_TOL
+                ));
+            }
         }
         if let (Some(t), true) = (i.thrusters_off, self.duration.is_finite()) {
             if t > self.duration {
