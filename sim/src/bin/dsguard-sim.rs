@@ -2,7 +2,7 @@
 //!
 //! Publishes the vehicle state and events, and takes joint-rate commands, over
 //! the iceoryx2 services `dsguard/<prefix>/{state,cmd,event}`; logs the true
-//! trajectory as CSV. See the README section "Simulator".
+//! trajectory as CSV. Options, services and the truth log: docs/simulator.md.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -44,7 +44,7 @@ struct Cli {
     /// e.g. --lock finger_joint1=0; repeatable; replaces the scenario's `lock`.
     #[arg(long, value_name = "JOINT=VALUE")]
     lock: Vec<Lock>,
-    /// Scenario file (TOML; see the README). Without it: built-in defaults.
+    /// Scenario file (TOML; format in docs/scenarios.md). Without it: built-in defaults.
     #[arg(long)]
     scenario: Option<PathBuf>,
     /// Control rate (Hz). Overrides the scenario's `rate`.
@@ -94,7 +94,7 @@ impl From<String> for Failure {
 fn seconds(what: &str, v: f64) -> Result<Duration, Failure> {
     if !(v.is_finite() && (0.0..=MAX_SECONDS).contains(&v)) {
         return Err(Failure::Arg(format!(
-            "--{what} must be a finite number in [0, {MAX_SECONDS:e}] s (got {v})"
+            "--{what} must be a finite number in [0, {MAX_SECONDS:e}] s (got {v:?})"
         )));
     }
     Duration::try_from_secs_f64(v)
@@ -106,7 +106,7 @@ fn check_args(cli: &Cli) -> Result<(), Failure> {
     if let Some(d) = cli.duration {
         if !(d.is_finite() && d > 0.0 && d <= MAX_SECONDS) {
             return Err(Failure::Arg(format!(
-                "--duration must be finite and in (0, {MAX_SECONDS:e}] s (got {d})"
+                "--duration must be finite and in (0, {MAX_SECONDS:e}] s (got {d:?})"
             )));
         }
     }
@@ -115,6 +115,19 @@ fn check_args(cli: &Cli) -> Result<(), Failure> {
     }
     seconds("wait-subscriber", cli.wait_subscriber)?;
     seconds("cmd-timeout", cli.cmd_timeout)?;
+    // The prefix becomes part of six iceoryx2 service names: check it
+    // here, as an argument, not after start-up as an iceoryx2 error.
+    if cli.prefix.is_empty() {
+        return Err(Failure::Arg(
+            "--prefix must not be empty (services are dsguard/<prefix>/state, ...)".into(),
+        ));
+    }
+    if let Err(e) = dsguard_hal::services::ServiceNames::new(&cli.prefix) {
+        return Err(Failure::Arg(format!(
+            "--prefix ({} characters) does not make valid service names dsguard/<prefix>/state-ready, ...: {e}",
+            cli.prefix.chars().count()
+        )));
+    }
     if cli.spin_us > MAX_SPIN_US {
         return Err(Failure::Arg(format!(
             "--spin-us must be at most {MAX_SPIN_US} (got {})",
