@@ -143,3 +143,27 @@ fn a_dispersion_list_of_the_wrong_length_says_what_fits() {
     let back: Dispersion = serde_json::from_str(&json).unwrap_or_else(|e| panic!("{e}: {json}"));
     assert_eq!(back, d);
 }
+
+/// `dsguard plan --help` sent users to the README for the scenario format
+/// (it is in docs/scenarios.md), and `--planar` spoke of 3-joint arms only
+/// (2 to 4 are planar).
+#[test]
+fn help_texts_point_where_the_formats_are() {
+    let help = |sub: &str| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_dsguard"))
+            .args([sub, "--help"])
+            .output()
+            .unwrap();
+        assert!(o.status.success());
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let plan_help = help("plan");
+    assert!(!plan_help.contains("README"), "{plan_help}");
+    assert!(plan_help.contains("docs/scenarios.md"), "{plan_help}");
+    assert!(root().join("docs/scenarios.md").is_file());
+    for sub in ["eval", "workspace"] {
+        let h = help(sub);
+        assert!(!h.contains("planar 3-joint arm"), "{sub}: {h}");
+        assert!(h.contains("2 to 4 joints"), "{sub}: {h}");
+    }
+}

@@ -120,7 +120,7 @@ size; construction (b) and the reorientation only for 3 joints [vx vy wz].";
 
 #[derive(Debug, Args)]
 struct PlanArgs {
-    /// Scenario file (TOML; format in the README).
+    /// Scenario file (TOML; format in docs/scenarios.md).
     #[arg(long, value_name = "FILE.toml")]
     scenario: PathBuf,
     /// Directory for the report and the plots (created if missing).
@@ -152,8 +152,8 @@ struct RobotArgs {
     /// End-effector link (default: the leaf link of the last moving body).
     #[arg(long, value_name = "LINK")]
     ee: Option<String>,
-    /// Use the planar model (error if the robot is not a planar 3-joint arm);
-    /// without it, planar arms are detected.
+    /// Use the planar model (error naming the part if the robot is not a
+    /// planar arm of 2 to 4 joints); without it, planar arms are detected.
     #[arg(long)]
     planar: bool,
     /// Hold a moving joint (revolute, continuous or prismatic) fixed at
