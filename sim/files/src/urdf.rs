@@ -409,7 +409,20 @@ pub enum Warning {
         /// Mass of bodies 1..N (kg).
         arm: f64,
     },
+    /// An `<origin>` lies farther than [`FAR_OFFSET_M`] from its frame: no
+    /// spacecraft arm is that long, so the file is likely written in other
+    /// units than metres (millimetres); it is taken as written.
+    FarOffset {
+        /// The element (`joint 'j' <origin>`, `link 'l' <inertial><origin>`).
+        element: String,
+        /// Its distance from its frame (m as written).
+        length: f64,
+    },
 }
+
+/// Offsets longer than this (m) draw a [`Warning::FarOffset`]: a manipulator
+/// on a spacecraft is metres long (the station's largest arm 17 m).
+pub const FAR_OFFSET_M: f64 = 100.0;
 
 impl fmt::Display for Warning {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -428,6 +441,9 @@ impl fmt::Display for Warning {
             ),
             Warning::LightBase { link, base, arm } => format!(
                 "the base (root link '{link}' and its fixed links, {base:.3} kg) is lighter than the arm ({arm:.3} kg); it is taken as the spacecraft"
+            ),
+            Warning::FarOffset { element, length } => format!(
+                "{element} is {length} m from its frame, more than {FAR_OFFSET_M} m: URDF lengths are metres (is the file in millimetres?); taken as written"
             ),
         };
         f.write_str(&escape_controls(&text))
@@ -1751,10 +1767,30 @@ fn read_chain(
     }
     check_left_moving(&serial.moving)?;
     let bodies = chain_bodies(&tree, &walk, &serial, &parts, &mut warnings);
+    far_offsets(&robot, &mut warnings);
     let (ee_index, ee_pose) = end_effector(&tree, opts, &walk, &serial)?;
     Ok(assemble(
         &tree, &walk, &serial, bodies, ee_index, ee_pose, warnings,
     ))
+}
+
+/// A [`Warning::FarOffset`] for each joint origin and centre of mass
+/// farther than [`FAR_OFFSET_M`] from its frame (file order).
+fn far_offsets(robot: &urdf_rs::Robot, warnings: &mut Vec<Warning>) {
+    let length = |p: &urdf_rs::Pose| p.xyz.0.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let joints = robot
+        .joints
+        .iter()
+        .map(|j| (length(&j.origin), format!("joint '{}' <origin>", j.name)));
+    let links = robot.links.iter().map(|l| {
+        let element = format!("link '{}' <inertial><origin>", l.name);
+        (length(&l.inertial.origin), element)
+    });
+    for (length, element) in joints.chain(links) {
+        if length > FAR_OFFSET_M {
+            warnings.push(Warning::FarOffset { element, length });
+        }
+    }
 }
 
 /// The file's tree: links and joints by name, each link's child joints,
