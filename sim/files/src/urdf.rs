@@ -785,6 +785,18 @@ pub enum LoadError {
     /// ([`TaskError::TooFewJoints`], naming the task and the count) or a
     /// row a planar arm cannot produce ([`TaskError::NotPlanar`]).
     Task(TaskError),
+    /// The task has more rows than the joints of an arm with a planar
+    /// joint count that was detected as spatial: the error says which part
+    /// keeps it out of the plane (a planar arm would take the task as its
+    /// planar rows).
+    SpatialTask {
+        /// The task's error ([`TaskError::TooFewJoints`]).
+        task: TaskError,
+        /// The element that is not planar.
+        element: String,
+        /// The core's planar check.
+        reason: ModelError,
+    },
 }
 
 impl fmt::Display for LoadError {
@@ -990,6 +1002,15 @@ impl LoadError {
                     "{e}: choose a smaller task with --task (position, or a list of rows)"
                 ),
                 LoadError::Task(e) => write!(f, "task: {e}"),
+                LoadError::SpatialTask {
+                    task,
+                    element,
+                    reason,
+                } => write!(
+                    f,
+                    "{task}: the arm is spatial, not planar, because {element}: {}; choose a smaller task with --task (position, or a list of rows)",
+                    model_fault_text(reason)
+                ),
             _ => return None,
         })
     }
@@ -1433,8 +1454,21 @@ pub fn load_str(text: &str, opts: &LoadOptions) -> Result<LoadedRobot, LoadError
     } else {
         wanted
     };
-    task.check_joints(model.joint_count())
-        .map_err(LoadError::Task)?;
+    task.check_joints(model.joint_count()).map_err(|e| {
+        // A planar count detected as spatial: say what keeps it out of the plane.
+        let planar_count = PLANAR_COUNTS.contains(&model.joint_count());
+        match (model.is_planar() || !planar_count, opts.planar) {
+            (false, PlanarMode::Detect) => match chain.to_loaded(PlanarMode::Force) {
+                Err(LoadError::NotPlanar { element, reason }) => LoadError::SpatialTask {
+                    task: e,
+                    element,
+                    reason,
+                },
+                _ => LoadError::Task(e),
+            },
+            _ => LoadError::Task(e),
+        }
+    })?;
     Ok(LoadedRobot {
         model,
         meta: chain.meta,
@@ -1721,7 +1755,7 @@ struct Placement {
 /// `ee_link`: the end-effector link, `None` for the leaf of the last body.
 ///
 /// # Errors
-/// Every [`LoadError`] but `Io`, `JointCount`, `NotPlanar`, `Model`.
+/// Every [`LoadError`] but `Io`, `JointCount`, `NotPlanar`, `Model`, `SpatialTask`.
 pub fn chain_from_str(text: &str, ee_link: Option<&str>) -> Result<Chain, LoadError> {
     let opts = LoadOptions {
         ee_link: ee_link.map(str::to_owned),
@@ -1734,7 +1768,7 @@ pub fn chain_from_str(text: &str, ee_link: Option<&str>) -> Result<Chain, LoadEr
 /// `opts` (any number of joints).
 ///
 /// # Errors
-/// Every [`LoadError`] but `Io`, `JointCount`, `NotPlanar`, `Model`.
+/// Every [`LoadError`] but `Io`, `JointCount`, `NotPlanar`, `Model`, `SpatialTask`.
 pub fn chain_with(text: &str, opts: &LoadOptions) -> Result<Chain, LoadError> {
     read_chain(text, opts, None)
 }

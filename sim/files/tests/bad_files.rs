@@ -303,7 +303,13 @@ fn joint_count_and_planarity_errors() {
     };
     let body = arm3().replacen("<axis xyz=\"0 0 1\"/>", "<axis xyz=\"0 1 0\"/>", 2);
     let e = expect(load(&body), "only 3 joints");
-    assert!(matches!(e, LoadError::Task(_)), "{e:?}");
+    assert!(matches!(e, LoadError::SpatialTask { .. }), "{e:?}");
+    // ... and names the joint whose axis keeps the arm out of the plane.
+    let text = e.to_string();
+    assert!(
+        text.contains("not planar, because joint 'j1'") && text.contains("axis"),
+        "{text}"
+    );
     load_with(&body, position.clone()).unwrap();
     let e = expect(load_with(&body, force.clone()), "j1");
     assert!(matches!(e, LoadError::NotPlanar { .. }), "{e:?}");

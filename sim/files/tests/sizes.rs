@@ -227,15 +227,28 @@ fn counts_outside_the_sets_are_refused() {
 fn the_task_is_checked_against_the_count() {
     let three = chain(&spatial_axes(3));
     let e = load_str(&three, &LoadOptions::default()).unwrap_err();
-    assert_eq!(
-        e,
-        LoadError::Task(TaskError::TooFewJoints {
-            task: Task::FULL,
-            joints: 3
-        })
+    // A planar count detected as spatial: the error also says why.
+    assert!(
+        matches!(
+            &e,
+            LoadError::SpatialTask {
+                task: TaskError::TooFewJoints {
+                    task: Task::FULL,
+                    joints: 3
+                },
+                ..
+            }
+        ),
+        "{e:?}"
     );
     let text = e.to_string();
-    for needle in ["[vx vy vz wx wy wz]", "6 rows", "only 3 joints", "--task"] {
+    for needle in [
+        "[vx vy vz wx wy wz]",
+        "6 rows",
+        "only 3 joints",
+        "--task",
+        "not planar",
+    ] {
         assert!(text.contains(needle), "'{text}' should say '{needle}'");
     }
     assert!(!text.contains('\n'));
