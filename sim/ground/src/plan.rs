@@ -274,6 +274,12 @@ pub const H_MAX: f64 = 1e6;
 /// Largest accepted `|planar.theta0_deg|` (deg): one turn either way.
 pub const THETA0_MAX_DEG: f64 = 360.0;
 
+/// Largest accepted magnitude of the path's angles `path.orientation_deg`
+/// and `path.phi_deg` (deg): ten turns. Beyond, an angle in degrees has
+/// lost its fraction of a turn to rounding and the plan would be of an
+/// angle nobody wrote.
+pub const PATH_ANGLE_MAX_DEG: f64 = 3600.0;
+
 /// Reads a scenario and resolves the robot path against its directory.
 ///
 /// # Errors
@@ -389,6 +395,20 @@ pub fn validate_scenario(sc: &PlanScenario) -> Result<(), PlanCliError> {
     ] {
         if let Some(v) = v {
             finite_all(key, v)?;
+        }
+    }
+    for (key, v) in [
+        ("path.orientation_deg", p.orientation_deg.as_deref()),
+        ("path.phi_deg", p.phi_deg.as_ref().map(|c| c.as_slice())),
+    ] {
+        if let Some(x) = v
+            .unwrap_or_default()
+            .iter()
+            .find(|x| x.abs() > PATH_ANGLE_MAX_DEG)
+        {
+            return Err(invalid(format!(
+                "{key}: each angle must be within ±{PATH_ANGLE_MAX_DEG} deg (got {x:e})"
+            )));
         }
     }
     if let Some(d) = p.delta {

@@ -167,3 +167,33 @@ fn help_texts_point_where_the_formats_are() {
         assert!(h.contains("2 to 4 joints"), "{sub}: {h}");
     }
 }
+
+/// An end-link angle of 1e300 deg planned "37 % feasible" for an angle
+/// nobody wrote (its fraction of a turn is lost to rounding); path angles
+/// beyond ten turns are refused, naming the key. Ten turns still plan.
+#[test]
+fn path_angles_beyond_ten_turns_are_refused() {
+    let line = "kind = \"line\"\na = [1.5, 0.5]\nb = [1.0, -1.5]\norientation = \"constant\"";
+    let e = plan_error(
+        "orient",
+        "h = 0.5",
+        &format!("{line}\norientation_deg = [1e300]"),
+    );
+    assert!(
+        e.contains("path.orientation_deg") && e.contains("1e300"),
+        "{e}"
+    );
+    let arc = "kind = \"arc\"\ncenter = [0.0, 0.0]\nradius = 1.5\nphi_deg = [0.0, 1e10]";
+    let e = plan_error("phi", "h = 0.5", arc);
+    assert!(e.contains("path.phi_deg") && e.contains("1e10"), "{e}");
+    let d = tmp("tenturns");
+    let f = planar_scenario(
+        &d,
+        "h = 0.5",
+        &format!("{line}\norientation_deg = [-3600.0]"),
+    );
+    let text = std::fs::read_to_string(&f).unwrap();
+    let _ = std::fs::remove_dir_all(&d);
+    let ok = plan::parse_scenario(&text, "t.toml");
+    assert!(ok.is_ok(), "{:?}", ok.err().map(|e| e.to_string()));
+}
