@@ -409,11 +409,14 @@ pub enum Warning {
         /// Mass of bodies 1..N (kg).
         arm: f64,
     },
-    /// An `<origin>` lies farther than [`FAR_OFFSET_M`] from its frame: no
-    /// spacecraft arm is that long, so the file is likely written in other
-    /// units than metres (millimetres); it is taken as written.
+    /// Some `<origin>`s lie farther than [`FAR_OFFSET_M`] from their
+    /// frames: no spacecraft arm is that long, so the file is likely written
+    /// in other units than metres (millimetres); it is taken as written.
+    /// One warning per file, naming the farthest.
     FarOffset {
-        /// The element (`joint 'j' <origin>`, `link 'l' <inertial><origin>`).
+        /// How many joint origins and centres of mass are that far.
+        count: usize,
+        /// The farthest (`joint 'j' <origin>`, `link 'l' <inertial><origin>`).
         element: String,
         /// Its distance from its frame (m as written).
         length: f64,
@@ -442,8 +445,14 @@ impl fmt::Display for Warning {
             Warning::LightBase { link, base, arm } => format!(
                 "the base (root link '{link}' and its fixed links, {base:.3} kg) is lighter than the arm ({arm:.3} kg); it is taken as the spacecraft"
             ),
-            Warning::FarOffset { element, length } => format!(
-                "{element} is {length} m from its frame, more than {FAR_OFFSET_M} m: URDF lengths are metres (is the file in millimetres?); taken as written"
+            Warning::FarOffset {
+                count,
+                element,
+                length,
+            } => format!(
+                "{count} offset{} more than {FAR_OFFSET_M} m from {}, the farthest {element} at {length:.4e} m: URDF lengths are metres (is the file in millimetres?); taken as written",
+                if *count == 1 { "" } else { "s" },
+                if *count == 1 { "its frame" } else { "their frames" },
             ),
         };
         f.write_str(&escape_controls(&text))
@@ -1808,8 +1817,9 @@ fn read_chain(
     ))
 }
 
-/// A [`Warning::FarOffset`] for each joint origin and centre of mass
-/// farther than [`FAR_OFFSET_M`] from its frame (file order).
+/// One [`Warning::FarOffset`] when joint origins or centres of mass lie
+/// farther than [`FAR_OFFSET_M`] from their frames (the first farthest in
+/// file order is named).
 fn far_offsets(robot: &urdf_rs::Robot, warnings: &mut Vec<Warning>) {
     let length = |p: &urdf_rs::Pose| p.xyz.0.iter().map(|v| v * v).sum::<f64>().sqrt();
     let joints = robot
@@ -1820,10 +1830,22 @@ fn far_offsets(robot: &urdf_rs::Robot, warnings: &mut Vec<Warning>) {
         let element = format!("link '{}' <inertial><origin>", l.name);
         (length(&l.inertial.origin), element)
     });
-    for (length, element) in joints.chain(links) {
-        if length > FAR_OFFSET_M {
-            warnings.push(Warning::FarOffset { element, length });
-        }
+    let far: Vec<(f64, String)> = joints
+        .chain(links)
+        .filter(|(d, _)| *d > FAR_OFFSET_M)
+        .collect();
+    let farthest = far
+        .iter()
+        .fold(None::<&(f64, String)>, |best, x| match best {
+            Some(b) if b.0 >= x.0 => Some(b),
+            _ => Some(x),
+        });
+    if let Some((length, element)) = farthest {
+        warnings.push(Warning::FarOffset {
+            count: far.len(),
+            element: element.clone(),
+            length: *length,
+        });
     }
 }
 

@@ -11,10 +11,14 @@ fn planar3_text() -> String {
     std::fs::read_to_string(p).unwrap()
 }
 
-fn far(w: &[Warning]) -> Vec<(String, f64)> {
+fn far(w: &[Warning]) -> Vec<(usize, String, f64)> {
     w.iter()
         .filter_map(|w| match w {
-            Warning::FarOffset { element, length } => Some((element.clone(), *length)),
+            Warning::FarOffset {
+                count,
+                element,
+                length,
+            } => Some((*count, element.clone(), *length)),
             _ => None,
         })
         .collect()
@@ -30,13 +34,8 @@ fn offsets_in_millimetres_are_named() {
         );
     let r = load_str(&mm, &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
     let f = far(&r.warnings);
-    assert_eq!(
-        f,
-        vec![
-            ("joint 'elbow' <origin>".to_owned(), 1200.0),
-            ("link 'link1' <inertial><origin>".to_owned(), 600.0),
-        ]
-    );
+    // One warning for the file: how many, and the farthest.
+    assert_eq!(f, vec![(2, "joint 'elbow' <origin>".to_owned(), 1200.0)]);
     let text = r
         .warnings
         .iter()
@@ -44,7 +43,9 @@ fn offsets_in_millimetres_are_named() {
         .collect::<Vec<_>>();
     let line = text.iter().find(|t| t.contains("elbow")).unwrap();
     assert!(
-        line.contains("1200 m") && line.contains("millimetres"),
+        line.starts_with("2 offsets more than 100 m from their frames")
+            && line.contains("at 1.2000e3 m")
+            && line.contains("millimetres"),
         "{line}"
     );
     // Just inside the bound: no warning.

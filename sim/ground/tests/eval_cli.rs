@@ -74,11 +74,24 @@ fn scratch(name: &str) -> PathBuf {
     std::env::temp_dir().join(format!("dsguard-eval-cli-{}-{name}", std::process::id()))
 }
 
-/// The failure contract: exit 1, nothing on stdout, one error line.
+/// The failure contract: exit 1, nothing on stdout, one error line (after
+/// the loader's warnings, one line each: a robot scaled to overflow has its
+/// offsets far beyond any arm's length).
 fn one_error_line(status: Option<i32>, stdout: &str, stderr: &str) -> String {
     assert_eq!(status, Some(1), "stdout {stdout:?} stderr {stderr:?}");
     assert!(stdout.is_empty(), "nothing on stdout, got {stdout:?}");
-    let lines: Vec<&str> = stderr.lines().collect();
+    let warnings = stderr
+        .lines()
+        .filter(|l| l.starts_with("dsguard: warning: "))
+        .count();
+    assert!(
+        warnings <= 1,
+        "at most the one far-offset warning: {stderr:?}"
+    );
+    let lines: Vec<&str> = stderr
+        .lines()
+        .filter(|l| !l.starts_with("dsguard: warning: "))
+        .collect();
     assert_eq!(lines.len(), 1, "one line expected, got {stderr:?}");
     assert!(lines[0].starts_with("dsguard: error: "), "{stderr}");
     lines[0].to_string()
