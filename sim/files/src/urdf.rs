@@ -409,7 +409,23 @@ pub enum Warning {
         /// Mass of bodies 1..N (kg).
         arm: f64,
     },
+    /// Some `<origin>`s lie farther than [`FAR_OFFSET_M`] from their
+    /// frames: no spacecraft arm is that long, so the file is likely written
+    /// in other units than metres (millimetres); it is taken as written.
+    /// One warning per file, naming the farthest.
+    FarOffset {
+        /// How many joint origins and centres of mass are that far.
+        count: usize,
+        /// The farthest (`joint 'j' <origin>`, `link 'l' <inertial><origin>`).
+        element: String,
+        /// Its distance from its frame (m as written).
+        length: f64,
+    },
 }
+
+/// Offsets longer than this (m) draw a [`Warning::FarOffset`]: a manipulator
+/// on a spacecraft is metres long (the station's largest arm 17 m).
+pub const FAR_OFFSET_M: f64 = 100.0;
 
 impl fmt::Display for Warning {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -428,6 +444,15 @@ impl fmt::Display for Warning {
             ),
             Warning::LightBase { link, base, arm } => format!(
                 "the base (root link '{link}' and its fixed links, {base:.3} kg) is lighter than the arm ({arm:.3} kg); it is taken as the spacecraft"
+            ),
+            Warning::FarOffset {
+                count,
+                element,
+                length,
+            } => format!(
+                "{count} offset{} more than {FAR_OFFSET_M} m from {}, the farthest {element} at {length:.4e} m: URDF lengths are metres (is the file in millimetres?); taken as written",
+                if *count == 1 { "" } else { "s" },
+                if *count == 1 { "its frame" } else { "their frames" },
             ),
         };
         f.write_str(&escape_controls(&text))
@@ -769,6 +794,18 @@ pub enum LoadError {
     /// ([`TaskError::TooFewJoints`], naming the task and the count) or a
     /// row a planar arm cannot produce ([`TaskError::NotPlanar`]).
     Task(TaskError),
+    /// The task has more rows than the joints of an arm with a planar
+    /// joint count that was detected as spatial: the error says which part
+    /// keeps it out of the plane (a planar arm would take the task as its
+    /// planar rows).
+    SpatialTask {
+        /// The task's error ([`TaskError::TooFewJoints`]).
+        task: TaskError,
+        /// The element that is not planar.
+        element: String,
+        /// The core's planar check.
+        reason: ModelError,
+    },
 }
 
 impl fmt::Display for LoadError {
@@ -974,6 +1011,15 @@ impl LoadError {
                     "{e}: choose a smaller task with --task (position, or a list of rows)"
                 ),
                 LoadError::Task(e) => write!(f, "task: {e}"),
+                LoadError::SpatialTask {
+                    task,
+                    element,
+                    reason,
+                } => write!(
+                    f,
+                    "{task}: the arm is spatial, not planar, because {element}: {}; choose a smaller task with --task (position, or a list of rows)",
+                    model_fault_text(reason)
+                ),
             _ => return None,
         })
     }
@@ -1417,8 +1463,21 @@ pub fn load_str(text: &str, opts: &LoadOptions) -> Result<LoadedRobot, LoadError
     } else {
         wanted
     };
-    task.check_joints(model.joint_count())
-        .map_err(LoadError::Task)?;
+    task.check_joints(model.joint_count()).map_err(|e| {
+        // A planar count detected as spatial: say what keeps it out of the plane.
+        let planar_count = PLANAR_COUNTS.contains(&model.joint_count());
+        match (model.is_planar() || !planar_count, opts.planar) {
+            (false, PlanarMode::Detect) => match chain.to_loaded(PlanarMode::Force) {
+                Err(LoadError::NotPlanar { element, reason }) => LoadError::SpatialTask {
+                    task: e,
+                    element,
+                    reason,
+                },
+                _ => LoadError::Task(e),
+            },
+            _ => LoadError::Task(e),
+        }
+    })?;
     Ok(LoadedRobot {
         model,
         meta: chain.meta,
@@ -1705,7 +1764,7 @@ struct Placement {
 /// `ee_link`: the end-effector link, `None` for the leaf of the last body.
 ///
 /// # Errors
-/// Every [`LoadError`] but `Io`, `JointCount`, `NotPlanar`, `Model`.
+/// Every [`LoadError`] but `Io`, `JointCount`, `NotPlanar`, `Model`, `SpatialTask`.
 pub fn chain_from_str(text: &str, ee_link: Option<&str>) -> Result<Chain, LoadError> {
     let opts = LoadOptions {
         ee_link: ee_link.map(str::to_owned),
@@ -1718,7 +1777,7 @@ pub fn chain_from_str(text: &str, ee_link: Option<&str>) -> Result<Chain, LoadEr
 /// `opts` (any number of joints).
 ///
 /// # Errors
-/// Every [`LoadError`] but `Io`, `JointCount`, `NotPlanar`, `Model`.
+/// Every [`LoadError`] but `Io`, `JointCount`, `NotPlanar`, `Model`, `SpatialTask`.
 pub fn chain_with(text: &str, opts: &LoadOptions) -> Result<Chain, LoadError> {
     read_chain(text, opts, None)
 }
@@ -1751,10 +1810,43 @@ fn read_chain(
     }
     check_left_moving(&serial.moving)?;
     let bodies = chain_bodies(&tree, &walk, &serial, &parts, &mut warnings);
+    far_offsets(&robot, &mut warnings);
     let (ee_index, ee_pose) = end_effector(&tree, opts, &walk, &serial)?;
     Ok(assemble(
         &tree, &walk, &serial, bodies, ee_index, ee_pose, warnings,
     ))
+}
+
+/// One [`Warning::FarOffset`] when joint origins or centres of mass lie
+/// farther than [`FAR_OFFSET_M`] from their frames (the first farthest in
+/// file order is named).
+fn far_offsets(robot: &urdf_rs::Robot, warnings: &mut Vec<Warning>) {
+    let length = |p: &urdf_rs::Pose| p.xyz.0.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let joints = robot
+        .joints
+        .iter()
+        .map(|j| (length(&j.origin), format!("joint '{}' <origin>", j.name)));
+    let links = robot.links.iter().map(|l| {
+        let element = format!("link '{}' <inertial><origin>", l.name);
+        (length(&l.inertial.origin), element)
+    });
+    let far: Vec<(f64, String)> = joints
+        .chain(links)
+        .filter(|(d, _)| *d > FAR_OFFSET_M)
+        .collect();
+    let farthest = far
+        .iter()
+        .fold(None::<&(f64, String)>, |best, x| match best {
+            Some(b) if b.0 >= x.0 => Some(b),
+            _ => Some(x),
+        });
+    if let Some((length, element)) = farthest {
+        warnings.push(Warning::FarOffset {
+            count: far.len(),
+            element: element.clone(),
+            length: *length,
+        });
+    }
 }
 
 /// The file's tree: links and joints by name, each link's child joints,

@@ -266,6 +266,20 @@ pub const T_F_RANGE: (f64, f64) = (0.1, 1e5);
 /// Shortest accepted `path.delta` (m): a line needs a length.
 pub const MIN_DELTA: f64 = 1e-6;
 
+/// Largest accepted magnitude of each component of `h` (N m s): far above
+/// any spacecraft's momentum storage; beyond it the base rates overflow
+/// the integrator and every run would end as a false "singular".
+pub const H_MAX: f64 = 1e6;
+
+/// Largest accepted `|planar.theta0_deg|` (deg): one turn either way.
+pub const THETA0_MAX_DEG: f64 = 360.0;
+
+/// Largest accepted magnitude of the path's angles `path.orientation_deg`
+/// and `path.phi_deg` (deg): ten turns. Beyond, an angle in degrees has
+/// lost its fraction of a turn to rounding and the plan would be of an
+/// angle nobody wrote.
+pub const PATH_ANGLE_MAX_DEG: f64 = 3600.0;
+
 /// Reads a scenario and resolves the robot path against its directory.
 ///
 /// # Errors
@@ -328,9 +342,15 @@ pub fn validate_scenario(sc: &PlanScenario) -> Result<(), PlanCliError> {
             sc.t_f
         )));
     }
-    match sc.h {
-        MomentumSpec::Scalar(h) => finite_all("h", &[h])?,
-        MomentumSpec::Vector(h) => finite_all("h", &h)?,
+    let h: &[f64] = match &sc.h {
+        MomentumSpec::Scalar(h) => std::slice::from_ref(h),
+        MomentumSpec::Vector(h) => h,
+    };
+    finite_all("h", h)?;
+    if let Some(x) = h.iter().find(|x| x.abs() > H_MAX) {
+        return Err(invalid(format!(
+            "h: each component must be within ±{H_MAX:e} N m s (got {x:e})"
+        )));
     }
     if let Some(v) = &sc.lock {
         urdf::locks_from_toml(v).map_err(invalid)?;
@@ -341,6 +361,11 @@ pub fn validate_scenario(sc: &PlanScenario) -> Result<(), PlanCliError> {
     keys::nonzero("s0", sc.s0).map_err(invalid)?;
     if let Some(t) = sc.planar.theta0_deg {
         finite_all("planar.theta0_deg", &[t])?;
+        if t.abs() > THETA0_MAX_DEG {
+            return Err(invalid(format!(
+                "planar.theta0_deg must be within ±{THETA0_MAX_DEG} deg (got {t:e})"
+            )));
+        }
     }
     if let Some(q) = sc.spatial.quat0 {
         Attitude::try_new(q).map_err(|e| invalid(format!("spatial.quat0: {e}")))?;
@@ -370,6 +395,20 @@ pub fn validate_scenario(sc: &PlanScenario) -> Result<(), PlanCliError> {
     ] {
         if let Some(v) = v {
             finite_all(key, v)?;
+        }
+    }
+    for (key, v) in [
+        ("path.orientation_deg", p.orientation_deg.as_deref()),
+        ("path.phi_deg", p.phi_deg.as_ref().map(|c| c.as_slice())),
+    ] {
+        if let Some(x) = v
+            .unwrap_or_default()
+            .iter()
+            .find(|x| x.abs() > PATH_ANGLE_MAX_DEG)
+        {
+            return Err(invalid(format!(
+                "{key}: each angle must be within ±{PATH_ANGLE_MAX_DEG} deg (got {x:e})"
+            )));
         }
     }
     if let Some(d) = p.delta {
@@ -988,6 +1027,15 @@ fn smin_plot<const D: usize>(
         .iter()
         .filter_map(|(th, r)| r.as_ref().map(|r| (th.to_degrees(), sref(r))))
         .collect();
+    if pts.is_empty() {
+        // No attitude even starts: say why here, not through an empty plot.
+        return Err(invalid(format!(
+            "path.a: the path's start pose {:?} is out of reach at each of the {} initial base \
+             angles sampled (positions are inertial, from the system CM)",
+            sc.path.a.as_deref().unwrap_or_default(),
+            curve.len()
+        )));
+    }
     let ext = if sc.s0 > 0.0 { "S_min" } else { "S_max" };
     let files_smin = out.join(format!("{stem}_smin.svg"));
     plot::line_plot(
