@@ -166,7 +166,7 @@ impl core::fmt::Display for FollowError {
                 write!(f, "margin S0 must be finite and non-zero (got {s0})")
             }
             FollowError::BadTolerance { name, value } => {
-                write!(f, "integration tolerance {name} out of range ({value})")
+                write!(f, "integration tolerance {name} out of range ({value:?})")
             }
             FollowError::NonFiniteState { t } => write!(f, "state became non-finite at t = {t} s"),
             FollowError::Eval(e) => write!(f, "evaluation failed: {e}"),

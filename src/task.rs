@@ -143,8 +143,9 @@ impl core::fmt::Display for TaskError {
             ),
             TaskError::TooFewJoints { task, joints } => write!(
                 f,
-                "task {task} has {} rows but the arm has only {joints} joints (needs at least {})",
+                "task {task} has {} rows but the arm has only {joints} joint{} (needs at least {})",
                 task.dim(),
+                if *joints == 1 { "" } else { "s" },
                 task.dim()
             ),
             TaskError::RedundantNeedsPositiveS0 { task, joints, s0 } => write!(

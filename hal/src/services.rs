@@ -46,8 +46,12 @@ impl ServiceNames {
     /// Names for run `prefix` (non-empty, short: it is part of file names).
     ///
     /// # Errors
-    /// An invalid service name.
+    /// An empty prefix, or one that makes an invalid service name (too
+    /// long, for one).
     pub fn new(prefix: &str) -> Result<Self, Error> {
+        if prefix.is_empty() {
+            return Err("the prefix is empty".into());
+        }
         let mk = |s: &str| {
             ServiceName::new(&format!("dsguard/{prefix}/{s}"))
                 .map_err(|e| -> Error { format!("{e:?}").into() })
@@ -61,6 +65,23 @@ impl ServiceNames {
             cmd_ready: mk("cmd-ready")?,
         })
     }
+}
+
+/// The names of run `prefix` given on a command line as `--prefix`, or
+/// the message for the user: what is wrong with the argument and what the
+/// prefix is for. Both processes check their argument with it before they
+/// start anything.
+///
+/// # Errors
+/// The message, when [`ServiceNames::new`] refuses the prefix.
+pub fn names_from_argument(prefix: &str) -> Result<ServiceNames, String> {
+    ServiceNames::new(prefix).map_err(|e| {
+        format!(
+            "--prefix ({} characters) does not make valid service names \
+             dsguard/<prefix>/state-ready, ...: {e}",
+            prefix.chars().count()
+        )
+    })
 }
 
 /// Publishers of the streams that have exactly one sender (state: the

@@ -485,3 +485,31 @@ fn a_second_flight_process_is_refused_and_harms_neither_peer() {
     assert!(json.contains("\"outcome\":\"Done\""), "{json}");
     assert!(res.steps >= 1000, "{res:?}");
 }
+
+/// A prefix that cannot make the run's service names (empty, or too long
+/// for iceoryx2) is a setup error named as the argument, before any node
+/// exists: status 1 at once, not a wait for a simulator or a bare iceoryx2
+/// error.
+#[test]
+fn a_bad_prefix_is_an_argument_error_before_start_up() {
+    let long = "x".repeat(300);
+    for (prefix, needle) in [
+        ("", "--prefix (0 characters)"),
+        (long.as_str(), "--prefix (300 characters)"),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_dsguard-flight"))
+            .args(["--robot", "planar3", "--prefix", prefix])
+            .args(["--connect-timeout", "60"])
+            .env("IOX2_LOG_LEVEL", "error")
+            .output()
+            .expect("run dsguard-flight");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{needle}: {err}");
+        assert!(err.contains(needle), "{needle}: {err}");
+        assert!(
+            !err.contains("waiting for the simulator"),
+            "{needle}: {err}"
+        );
+        assert_eq!(err.lines().count(), 1, "{needle}: one line: {err}");
+    }
+}

@@ -110,7 +110,7 @@ fn sim_arguments_are_checked_before_start_up() {
     let long = "x".repeat(300);
     for (args, needle) in [
         (vec!["--prefix", long.as_str()], "--prefix (300 characters)"),
-        (vec!["--prefix", ""], "--prefix must not be empty"),
+        (vec!["--prefix", ""], "--prefix (0 characters)"),
         (vec!["--duration", "1e300"], "(got 1e300)"),
     ] {
         let (code, err) = sim(&args);

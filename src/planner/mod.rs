@@ -105,7 +105,7 @@ impl core::fmt::Display for PlanError {
                 write!(f, "more than {capacity} boundary candidates")
             }
             PlanError::BadParameter { name, value } => {
-                write!(f, "parameter {name} out of range ({value})")
+                write!(f, "parameter {name} out of range ({value:?})")
             }
             PlanError::MarginFit { residual } => write!(
                 f,

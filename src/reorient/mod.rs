@@ -203,7 +203,7 @@ impl core::fmt::Display for ReorientError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
             ReorientError::BadInput { name, value } => {
-                write!(f, "reorientation input {name} out of range ({value})")
+                write!(f, "reorientation input {name} out of range ({value:?})")
             }
             ReorientError::Follow(e) => write!(f, "maneuver integration failed: {e}"),
             ReorientError::Plan(e) => write!(f, "path check failed: {e}"),

@@ -19,7 +19,7 @@ use dsguard_hal::executive::{defaults, reason, Config, Executive, Limits, Mode, 
 use dsguard_hal::flight::{self, Exit, Hooks, LoopOptions, Pacing};
 use dsguard_hal::iceoryx2::{cleanup_dead_nodes, Link};
 use dsguard_hal::msg::{event_kind, Event};
-use dsguard_hal::services::ServiceNames;
+use dsguard_hal::services::names_from_argument;
 use iceoryx2::prelude::*;
 use serde::Deserialize;
 
@@ -377,7 +377,7 @@ fn run<const N: usize, A: Arm<N>>(cli: &Cli, sc: &Scenario, arm: A) -> Result<Ex
         .map_err(|e| format!("iceoryx2 node: {e:?}"))?;
     let (dead, removed) = cleanup_dead_nodes(&node);
     eprintln!("[flight] dead nodes at start: {dead}, cleaned: {removed}");
-    let names = ServiceNames::new(&cli.prefix).map_err(|e| e.to_string())?;
+    let names = names_from_argument(&cli.prefix)?;
     let mut link = Link::<N>::open(&node, &names, !cli.lockstep).map_err(|e| e.to_string())?;
     let planner_plan = match &sc.planar_path {
         Some(pp) if arm.planar() => Some(Plan::single(Leg::from_planar_path(
@@ -564,6 +564,12 @@ fn print_summary<const N: usize, A: Arm<N>>(exec: &Executive<N, A>, stats: &flig
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // The prefix is part of six iceoryx2 service names: checked here, as
+    // an argument, before a node exists or a peer is awaited.
+    if let Err(e) = names_from_argument(&cli.prefix) {
+        eprintln!("dsguard-flight: {e}");
+        return ExitCode::from(1);
+    }
     let sc = match &cli.scenario {
         None => Scenario::default(),
         Some(p) => match std::fs::read_to_string(p)

@@ -623,13 +623,15 @@ pub struct Reached {
 pub const STRATEGY: Strategy = Strategy::Reorient;
 
 /// The index and size of the largest `|a_i - b_i|` (`(0, 0.0)` for none).
+/// A difference that is not a number counts as infinite (the first such
+/// index): an unknown error is never taken for a small one.
 fn max_abs_diff<const N: usize>(a: &[f64; N], b: &[f64; N]) -> (usize, f64) {
     a.iter()
         .zip(b.iter())
         .enumerate()
         .fold((0, 0.0_f64), |(j, m), (i, (x, y))| {
             let d = (x - y).abs();
-            // as `f64::max`: a NaN difference is passed over
+            let d = if d.is_nan() { f64::INFINITY } else { d };
             if d > m {
                 (i, d)
             } else {
@@ -794,5 +796,20 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         });
         self.t_plan = 0.0;
         self.recorder.clear();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::max_abs_diff;
+
+    #[test]
+    fn max_abs_diff_names_the_largest_and_counts_nan_as_infinite() {
+        assert_eq!(max_abs_diff(&[1.0, 2.0, 3.0], &[1.5, 0.0, 3.25]), (1, 2.0));
+        assert_eq!(max_abs_diff::<0>(&[], &[]), (0, 0.0));
+        let (j, e) = max_abs_diff(&[0.0, f64::NAN, 9.0], &[0.0, 0.0, 0.0]);
+        assert_eq!((j, e), (1, f64::INFINITY));
+        let (j, e) = max_abs_diff(&[0.0, 1.0, 2.0], &[f64::INFINITY, 1.0, f64::NAN]);
+        assert_eq!((j, e), (0, f64::INFINITY));
     }
 }

@@ -117,17 +117,7 @@ fn check_args(cli: &Cli) -> Result<(), Failure> {
     seconds("cmd-timeout", cli.cmd_timeout)?;
     // The prefix becomes part of six iceoryx2 service names: check it
     // here, as an argument, not after start-up as an iceoryx2 error.
-    if cli.prefix.is_empty() {
-        return Err(Failure::Arg(
-            "--prefix must not be empty (services are dsguard/<prefix>/state, ...)".into(),
-        ));
-    }
-    if let Err(e) = dsguard_hal::services::ServiceNames::new(&cli.prefix) {
-        return Err(Failure::Arg(format!(
-            "--prefix ({} characters) does not make valid service names dsguard/<prefix>/state-ready, ...: {e}",
-            cli.prefix.chars().count()
-        )));
-    }
+    dsguard_hal::services::names_from_argument(&cli.prefix).map_err(Failure::Arg)?;
     if cli.spin_us > MAX_SPIN_US {
         return Err(Failure::Arg(format!(
             "--spin-us must be at most {MAX_SPIN_US} (got {})",
