@@ -135,7 +135,7 @@ impl<const N: usize> Kinematics<N> {
             .zip(self.rho_link_base.iter_mut());
         let inputs = model.joints().iter().zip(model.links().iter()).zip(q);
         for ((((rot_out, o_out), axis_out), rho_out), ((j, link), &qk)) in outputs.zip(inputs) {
-            let (s, c) = libm::sincos(qk);
+            let (s, c) = crate::trig::sincos(qk);
             let (r_k, o, axis) = joint_step(j, &r_parent, &o_parent, s, c);
             let rho = point_in_frame(&r_k, &o, link.com());
             *rot_out = r_k;

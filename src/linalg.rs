@@ -838,9 +838,10 @@ pub fn sigma_min_route<const M: usize>(lu: &Lu<M>) -> Option<(f64, SigmaRoute)> 
 /// gap or when the bound is not tight within the steps. The iterate is
 /// not normalised: each step multiplies it by `1 / x^T x` (already at
 /// hand), which keeps its norm from drifting (`|x_(k+1)| = |C x_k| /
-/// |x_k|²`). Non-finite values need no test inside: `X` finite makes `t0`
-/// finite and `|C_ij| <= 1`, and a NaN fails every comparison (no
-/// certificate). Every product (`X^T X`, then `C C`) is symmetric: the
+/// |x_k|²`). Non-finite values need no test inside: `t0` is checked finite
+/// and positive first (a sum of squares of finite entries can still
+/// overflow), which gives `|C_ij| <= 1`, and a NaN fails every
+/// comparison (no certificate). Every product (`X^T X`, then `C C`) is symmetric: the
 /// part in and right of the diagonal's column pairs is accumulated
 /// ([`sym_gram_cols`]) and mirrored.
 fn sigma_min_power<const M: usize>(x: &[[f64; M]; M]) -> Option<f64> {

@@ -1,9 +1,10 @@
 //! Sine and cosine of one angle together, inlined, for the joint angles
-//! of the planar pass (issue 20): one home for the reduction and the
-//! kernels, [`sincos`]. The spatial chains keep `libm::sincos`: inlined
-//! into the kinematics and the inboard route this one saved 103 of 3 853
-//! instructions per 6-joint evaluation on the host, but it grew the
-//! soft-float Cortex-M7 image by 10 KB, past its budget (docs/target.md).
+//! of every chain (the planar pass, the spatial kinematics and the
+//! inboard route) and the planar base angle: one home for the reduction
+//! and the kernels, [`sincos`]. Inlined, it makes the chain loops free of
+//! calls; against `libm::sincos` it saved 103 of 3 853 instructions per
+//! 6-joint evaluation on the host and grew the software-float Cortex-M7
+//! image by about 10 KB (docs/target.md has the budgets).
 //!
 //! # Range split
 //!

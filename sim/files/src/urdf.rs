@@ -122,12 +122,35 @@ pub const SPATIAL_COUNTS: core::ops::RangeInclusive<usize> = 1..=7;
 /// Planar joint counts [`load_str`] turns into a model.
 pub const PLANAR_COUNTS: core::ops::RangeInclusive<usize> = 2..=4;
 
+/// The robot files every tool takes (a literal, for `concat!` in help
+/// texts): the one statement of the supported joint counts in the tools'
+/// help ([`SPATIAL_COUNTS`], [`PLANAR_COUNTS`]).
+#[macro_export]
+macro_rules! robots_help {
+    () => {
+        "URDF serial chains of 1 to 7 revolute joints (spatial) or 2 to 4 joints \
+         moving in the base xy plane (planar, detected)"
+    };
+}
+
+/// The tasks every tool takes (a literal, for `concat!` in help texts).
+#[macro_export]
+macro_rules! tasks_help {
+    () => {
+        "full (default: [vx vy vz wx wy wz], planar [vx vy wz]), position ([vx vy vz], \
+         planar [vx vy]) or a comma list of twist rows (vx,vy,vz,wx,wy,wz); an arm with \
+         more joints than task rows is redundant (S >= 0, S0 must be > 0)"
+    };
+}
+
 /// What `--help` says about the sizes and tasks (one home for the text).
-pub const SIZES_HELP: &str = "Robots: URDF serial chains of 1 to 7 revolute joints (spatial) \
-or 2 to 4 joints moving in the base xy plane (planar, detected). Tasks (--task): \
-full (default: [vx vy vz wx wy wz], planar [vx vy wz]), position ([vx vy vz], \
-planar [vx vy]) or a comma list of twist rows (vx,vy,vz,wx,wy,wz); an arm with \
-more joints than task rows is redundant (S >= 0, S0 must be > 0).";
+pub const SIZES_HELP: &str = concat!(
+    "Robots: ",
+    robots_help!(),
+    ". Tasks (--task): ",
+    tasks_help!(),
+    "."
+);
 
 /// Largest URDF text accepted (bytes): 4 MiB.
 pub const MAX_URDF_BYTES: usize = 4 << 20;

@@ -272,3 +272,23 @@ fn the_task_is_checked_against_the_count() {
     let e = load_str(&chain(&planar_axes(2)), &LoadOptions::default()).unwrap_err();
     assert!(e.to_string().contains("[vx vy wz] has 3 rows"), "{e}");
 }
+
+/// The help texts' statement of the supported joint counts is the loader's.
+#[test]
+fn the_help_states_the_loaders_joint_counts() {
+    use dsguard_files::urdf::{PLANAR_COUNTS, SIZES_HELP, SPATIAL_COUNTS};
+    let spatial = format!(
+        "{} to {} revolute joints (spatial)",
+        SPATIAL_COUNTS.start(),
+        SPATIAL_COUNTS.end()
+    );
+    let planar = format!(
+        "{} to {} joints",
+        PLANAR_COUNTS.start(),
+        PLANAR_COUNTS.end()
+    );
+    for text in [SIZES_HELP, dsguard_files::robots_help!()] {
+        assert!(text.contains(&spatial), "{text}");
+        assert!(text.contains(&planar), "{text}");
+    }
+}

@@ -25,12 +25,14 @@ use dsguard_sim::hil::{ground, mcap, role_main, run_case, CaseRun, RunOptions};
 
 /// The robots and tasks a user's case takes; unlike the other tools the
 /// harness has no `--task`: the task is the scenario's `task` key.
-const HIL_SIZES_HELP: &str = "Robots (--robot, or the scenario's `robot`): URDF serial chains of 1 to 7 \
-revolute joints (spatial) or 2 to 4 joints moving in the base xy plane (planar, detected). Task (the \
-scenario's `task` key): full (default: [vx vy vz wx wy wz], planar [vx vy wz]), position ([vx vy vz], \
-planar [vx vy]) or a comma list of twist rows (vx,vy,vz,wx,wy,wz); an arm with more joints than task \
-rows is redundant (S >= 0, S0 must be > 0). Exit status: 0 every case passed, 2 a case differs from \
-its expectation, 1 a setup error (bad arguments or files).";
+const HIL_SIZES_HELP: &str = concat!(
+    "Robots (--robot, or the scenario's `robot`): ",
+    dsguard_files::robots_help!(),
+    ". Task (the scenario's `task` key): ",
+    dsguard_files::tasks_help!(),
+    ". Exit status: 0 every case passed, 2 a case differs from its expectation, 1 a setup \
+     error (bad arguments or files)."
+);
 
 /// Hardware-in-the-loop main job: runs the built-in cases with the simulator
 /// and the flight as two processes over iceoryx2 and says pass or fail.
