@@ -1029,9 +1029,14 @@ impl LoadError {
                 LoadError::Model { element, reason } => {
                     write!(f, "{element}: {}", model_fault_text(reason))
                 }
-                LoadError::Task(e @ TaskError::TooFewJoints { .. }) => write!(
+                LoadError::Task(e @ TaskError::TooFewJoints { joints, .. }) => write!(
                     f,
-                    "{e}: choose a smaller task with --task (position, or a list of rows)"
+                    "{e}: choose a smaller task with --task ({})",
+                    match joints {
+                        0 | 1 => "one row, such as vx",
+                        2 => "at most two rows, such as vx,vy; position on a planar arm",
+                        _ => "position, or a list of rows",
+                    }
                 ),
                 LoadError::Task(e) => write!(f, "task: {e}"),
                 LoadError::SpatialTask {

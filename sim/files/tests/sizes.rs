@@ -292,3 +292,20 @@ fn the_help_states_the_loaders_joint_counts() {
         assert!(text.contains(&planar), "{text}");
     }
 }
+
+/// The hint after a task too big for the arm names a task the arm can
+/// take: one row for one joint, `position` from three joints on.
+#[test]
+fn the_smaller_task_hint_fits_the_joint_count() {
+    let one = load_str(&chain(&spatial_axes(1)), &LoadOptions::default()).unwrap_err();
+    let text = one.to_string();
+    assert!(text.contains("only 1 joint "), "{text}");
+    assert!(text.contains("--task (one row, such as vx)"), "{text}");
+    assert!(!text.contains("position"), "{text}");
+    let five = load_str(&chain(&spatial_axes(5)), &LoadOptions::default()).unwrap_err();
+    let text = five.to_string();
+    assert!(
+        text.contains("--task (position, or a list of rows)"),
+        "{text}"
+    );
+}
