@@ -130,6 +130,17 @@ fn two_joint_position_plan() {
         stdout.contains("feasible initial base angles: ["),
         "{stdout}"
     );
+    // Only the 3-joint pose task has construction (b): the summary says
+    // the set was not cross-checked, as the report does.
+    assert!(
+        v["construction_b"]["error"].is_string(),
+        "{}",
+        v["construction_b"]
+    );
+    assert!(
+        stdout.contains("not cross-checked by construction (b): "),
+        "{stdout}"
+    );
     assert!(
         stdout.contains("plot: ") && stdout.contains("_joints.svg"),
         "{stdout}"

@@ -648,6 +648,11 @@ fn plan_summary(r: &serde_json::Value, file: &std::path::Path) -> String {
             // + 0.0 turns the -0.0 of an empty set into 0.0
             100.0 * frac + 0.0
         ));
+        // The set is the scan's; say so when the second algorithm did not
+        // check it (the report has the same under construction_b.error).
+        if let Some(e) = r["construction_b"]["error"].as_str() {
+            s.push_str(&format!("not cross-checked by construction (b): {e}\n"));
+        }
         let ro = &r["reorientation"];
         if !ro.is_null() {
             let d = |o: &serde_json::Value| match o["duration_s"].as_f64() {
