@@ -573,3 +573,47 @@ fn overflowing_models_give_errors_not_nan() {
     assert!(s.s.is_finite() && s.det_jstar.is_finite());
     assert!(e6.sigma_min().unwrap().is_finite());
 }
+
+/// Range errors write the rejected value compactly (a huge or tiny value in
+/// exponent form, not hundreds of digits), and a count of one in the
+/// singular.
+#[test]
+fn range_errors_write_values_compactly() {
+    use dsguard::integrate::FollowError;
+    use dsguard::planner::PlanError;
+    use dsguard::reorient::ReorientError;
+    use dsguard::task::{Task, TaskError};
+    let texts = [
+        PlanError::BadParameter {
+            name: "h_z",
+            value: 1e300,
+        }
+        .to_string(),
+        FollowError::BadTolerance {
+            name: "rtol",
+            value: -1e-300,
+        }
+        .to_string(),
+        ReorientError::BadInput {
+            name: "yaw",
+            value: 1e300,
+        }
+        .to_string(),
+    ];
+    for (t, v) in texts.iter().zip(["(1e300)", "(-1e-300)", "(1e300)"]) {
+        assert!(t.contains(v), "{t}");
+        assert!(t.len() < 80, "{t}");
+    }
+    let one = TaskError::TooFewJoints {
+        task: Task::FULL,
+        joints: 1,
+    }
+    .to_string();
+    assert!(one.contains("only 1 joint ("), "{one}");
+    let two = TaskError::TooFewJoints {
+        task: Task::FULL,
+        joints: 2,
+    }
+    .to_string();
+    assert!(two.contains("only 2 joints ("), "{two}");
+}
