@@ -107,6 +107,15 @@ impl<const N: usize> SpatialEvaluator<N> {
         self.task().is_some_and(|t| t.is_redundant(N))
     }
 
+    /// The inboard route's workspace, when that is the route taken (the
+    /// full task without the climb).
+    pub fn inboard_route(&self) -> Option<&InboardEvaluation<N>> {
+        match self {
+            SpatialEvaluator::Inboard(e) => Some(e),
+            SpatialEvaluator::Jstar(_) => None,
+        }
+    }
+
     /// The explicit route's workspace, when that is the route taken.
     pub fn jstar_route(&self) -> Option<&Evaluation<N>> {
         match self {

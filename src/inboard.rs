@@ -364,6 +364,28 @@ impl<const N: usize> InboardEvaluation<N> {
     pub fn x_m(&self) -> SMatrix<f64, ROWS, N> {
         SMatrix::from_data(nalgebra::ArrayStorage(self.x_cols))
     }
+    /// `||X_m||_F` (m).
+    pub fn x_m_frobenius(&self) -> f64 {
+        let sum: f64 = self
+            .x_cols
+            .iter()
+            .flat_map(|c| c.iter())
+            .map(|v| v * v)
+            .sum();
+        libm::sqrt(sum)
+    }
+    /// An upper bound on `||X_m^+||_2 = 1 / sigma_6(X_m)` (1/m) from the
+    /// factorisation of the last update: `||X_m^-1||_F` (N = 6, from the
+    /// LU of `X_mᵀ`) or `||R^-1||_F` (N > 6, `X_mᵀ = Q R`); `None` when
+    /// `X_m` is singular to the factorisation's threshold (also before the
+    /// first update and after an error) or the norm is not finite.
+    pub fn inverse_norm_bound(&self) -> Option<f64> {
+        if N == ROWS {
+            self.lu.inverse_frobenius()
+        } else {
+            self.lq.inverse_frobenius()
+        }
+    }
     /// Joint axes, base coordinates.
     pub fn axis_base(&self) -> &[Vec3; N] {
         &self.axis_base

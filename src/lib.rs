@@ -32,6 +32,7 @@
 //! * [`motion`]: resolved rates (joint and base rates from a twist, minimum
 //!   norm and null-space motion for a redundant arm) and back.
 //! * [`margin`]: S against S0 every tick: rate, hysteresis states, stop prediction.
+//! * [`segment_floor`]: a certified floor of `|S|` along a straight joint-space segment (the stop path) from one evaluation.
 //! * [`limits`]: the margin `S0` implied by the joint-rate limits.
 //! * [`linalg`]: small bounded, panic-free linear algebra.
 //! * [`robots`]: the two example systems, built in code.
@@ -75,6 +76,7 @@ pub mod reorient;
 pub mod robots;
 pub mod roots;
 pub mod rotation;
+pub mod segment_floor;
 pub mod task;
 pub mod trig;
 

@@ -396,6 +396,17 @@ impl<const M: usize> Lu<M> {
         Some(x)
     }
 
+    /// `||A^-1||_F`, the Frobenius norm of the inverse (an upper bound on
+    /// `||A^-1||_2 = 1 / sigma_min(A)`, within a factor `sqrt(M)` of it);
+    /// `None` when `A` is singular or the norm is not finite. The
+    /// permutation does not change the norm: `||A^-1||_F = ||U^-1 L^-1||_F`.
+    pub fn inverse_frobenius(&self) -> Option<f64> {
+        let x = self.inverse_unpermuted()?;
+        let sum: f64 = x.iter().flat_map(|r| r.iter()).map(|v| v * v).sum();
+        let n = libm::sqrt(sum);
+        n.is_finite().then_some(n)
+    }
+
     /// Forward step `k` of [`Lu::inverse_unpermuted`]: every row `r > k`
     /// of `x` loses `L_rk` times row k. Row k of `L^-1` is zero right of
     /// column k, so only columns `..=k` change.
@@ -1804,6 +1815,36 @@ impl<const N: usize> Lq<N> {
         if let Some(yi) = rest.first_mut() {
             *yi = s / d;
         }
+    }
+
+    /// `||R^-1||_F` (an upper bound on `||A^+||_2 = 1 / sigma_m(A)`, the
+    /// reciprocal of the least of the `m` singular values, within a factor
+    /// `sqrt(m)` of it); `None` when `A` is rank-deficient or the norm is not
+    /// finite. Row i of `R^-T` by the forward substitution `R^T y = e_i`.
+    pub fn inverse_frobenius(&self) -> Option<f64> {
+        if !self.regular {
+            return None;
+        }
+        let dim = self.dim;
+        let mut sum = 0.0;
+        for i in 0..LQ_ROWS {
+            let mut e = [0.0; LQ_ROWS];
+            if let Some(v) = e.get_mut(i) {
+                *v = 1.0;
+            }
+            let mut y = [0.0; N];
+            self.forward::<0>(&e, &mut y, dim);
+            self.forward::<1>(&e, &mut y, dim);
+            self.forward::<2>(&e, &mut y, dim);
+            self.forward::<3>(&e, &mut y, dim);
+            self.forward::<4>(&e, &mut y, dim);
+            self.forward::<5>(&e, &mut y, dim);
+            if i < dim {
+                sum += y.iter().take(dim).map(|v| v * v).sum::<f64>();
+            }
+        }
+        let n = libm::sqrt(sum);
+        n.is_finite().then_some(n)
     }
 
     /// `(I - A^+ A) v`: the part of `v` in the null space of `A`.

@@ -525,8 +525,10 @@ pub struct Assessment {
     pub ds_stop: f64,
     /// Predicted margin when the arm is at rest after a stop started now.
     pub margin_after_stop: f64,
-    /// Smallest margin a caller found by evaluating the model along the stop
-    /// path ([`stop_path`]); `f64::INFINITY` when not probed.
+    /// Smallest margin a caller found along the stop path ([`stop_path`]):
+    /// by evaluating the model at points of it, or a certified lower bound
+    /// on the whole path ([`crate::segment_floor`]); `f64::INFINITY` when
+    /// neither was done.
     pub margin_probe: f64,
     /// A stop must start now so that it ends before S reaches S0 (with the
     /// reserve), or the sample was rejected while the arm moves.

@@ -459,3 +459,65 @@ fn lu6_transposed_solve_matches_nalgebra() {
         "no ill-conditioned sample: {worst_kappa:e}"
     );
 }
+
+/// `Lu::inverse_frobenius` and `Lq::inverse_frobenius` against the inverse
+/// (or pseudo-inverse) from nalgebra's SVD: `||A^+||_F = sqrt(Σ 1/σ_i²)`,
+/// within `64 ε κ` relative (κ the condition number), and never below
+/// `1 / σ_min`, the norm it bounds, by more than that.
+#[test]
+fn inverse_frobenius_norms_match_the_singular_values() {
+    let mut rng = ChaCha8Rng::seed_from_u64(71);
+    let mut checked = [0usize; 2];
+    let mut largest_kappa = 0.0_f64;
+    for i in 0..SAMPLES {
+        let rows = rows_of::<6>(&mut rng, i);
+        let a = matrix(&rows);
+        let lu = Lu::new(&a);
+        let sv = a.singular_values();
+        let kappa = sv.max() / sv.min();
+        // Compared where the SVD itself is good to about 1e-4 relative.
+        match lu.inverse_frobenius() {
+            None => assert!(!lu.is_regular() || !(kappa < 1e12), "sample {i}"),
+            Some(_) if !(kappa < 1e12) => {}
+            Some(n) => {
+                let exact = sv.iter().map(|s| 1.0 / (s * s)).sum::<f64>().sqrt();
+                let rel = (n - exact).abs() / exact;
+                assert!(
+                    rel <= 64.0 * f64::EPSILON * kappa,
+                    "sample {i}: ||A^-1||_F {n:e} vs {exact:e} (κ {kappa:e})"
+                );
+                assert!(
+                    n * sv.min() >= 1.0 - 64.0 * f64::EPSILON * kappa,
+                    "sample {i}"
+                );
+                checked[0] += 1;
+                largest_kappa = largest_kappa.max(kappa);
+            }
+        }
+        let rows7 = rows_of::<7>(&mut rng, i);
+        let lq = Lq::new(&rows7, LQ_ROWS);
+        let a7 = SMatrix::<f64, 6, 7>::from_fn(|r, c| rows7[r][c]);
+        let sv7 = a7.singular_values();
+        let kappa7 = sv7.max() / sv7.min();
+        if !(kappa7 < 1e12) {
+            continue;
+        }
+        if let Some(n) = lq.inverse_frobenius() {
+            let exact = sv7.iter().map(|s| 1.0 / (s * s)).sum::<f64>().sqrt();
+            let rel = (n - exact).abs() / exact;
+            assert!(
+                rel <= 64.0 * f64::EPSILON * kappa7,
+                "sample {i}: ||A^+||_F {n:e} vs {exact:e} (κ {kappa7:e})"
+            );
+            checked[1] += 1;
+        } else {
+            assert!(!lq.is_regular(), "sample {i}");
+        }
+    }
+    println!("checked (LU, Householder) {checked:?}, largest κ {largest_kappa:.1e}");
+    for c in checked {
+        assert!(c >= SAMPLES / 2, "{checked:?}");
+    }
+    // Ill-conditioned ones among them (the nearly rank-deficient family).
+    assert!(largest_kappa > 1e9, "{largest_kappa:e}");
+}

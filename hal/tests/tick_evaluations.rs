@@ -11,9 +11,16 @@
 //!   same angles (at rest: the replan, the ticks after the stop; skipping
 //!   those evaluations was tried and left out, because with it the C
 //!   interface's tick no longer links under `#[no_panic]`);
-//! * the stop path is probed at `STOP_PROBES` points when the arm moves
-//!   (a stop would take time), else not at all;
+//! * when the arm moves (a stop would take time) the stop path is probed at
+//!   `STOP_PROBES` points, unless the arm's certified floor of `|S|` on the
+//!   whole path clears the reserve (`Arm::s_floor`); else not at all;
 //! * the replanner's evaluations run in `plan_slice`, between ticks.
+//!
+//! The flight is flown twice, with the floor and with an arm that has none
+//! (always probing): both fly the stand-in's modes, rates and `S` bit for
+//! bit, and on every tick the margin after the stop that the floor
+//! publishes is at most the one the probes found (it bounds the whole
+//! path's least margin from below).
 
 use std::cell::Cell;
 
@@ -34,11 +41,12 @@ fn evals() -> u64 {
     EVALS.with(Cell::get)
 }
 
-/// The spatial arm, counting its evaluations on this thread.
+/// The spatial arm, counting its evaluations on this thread; with `FLOOR`
+/// its floor of `|S|` is passed on, without it the arm has none.
 #[derive(Clone, Debug)]
-struct Counting(SpatialArm);
+struct Counting<const FLOOR: bool>(SpatialArm);
 
-impl Arm<6> for Counting {
+impl<const FLOOR: bool> Arm<6> for Counting<FLOOR> {
     type Reorient = NoReorient;
     fn update(&mut self, q: &[f64; 6]) -> Result<(), EvalError> {
         EVALS.with(|c| c.set(c.get() + 1));
@@ -49,6 +57,13 @@ impl Arm<6> for Counting {
     }
     fn ee_pose(&self, base: &Attitude) -> Pose {
         self.0.ee_pose(base)
+    }
+    fn s_floor(&self, delta: &[f64; 6]) -> Option<f64> {
+        if FLOOR {
+            self.0.s_floor(delta)
+        } else {
+            None
+        }
     }
     fn rates(&self, base: &Attitude, h: &Vec3, twist: &Vec6) -> Result<Rates<6>, MotionError> {
         self.0.rates(base, h, twist)
@@ -84,16 +99,18 @@ struct Counted {
     moving: bool,
     /// The measured angles differ (in any bit) from the previous tick's.
     q_changed: bool,
+    /// The telemetry's margin after a stop started at this tick.
+    margin_after_stop: f64,
 }
 
 /// The stand-in flight with the counting arm: each tick's evaluations,
 /// checked against the stand-in's own records.
-fn fly_counting() -> Vec<Counted> {
+fn fly_counting<const FLOOR: bool>() -> Vec<Counted> {
     let model = dsguard::robots::spatial6().expect("model");
     let mut plant = SpatialArm::new(model);
     plant.update(&Q0).expect("start evaluates");
     let cfg = standin::config(plant.s()).expect("config");
-    let mut exec = Executive::new(cfg, Counting(plant.clone())).expect("executive");
+    let mut exec = Executive::new(cfg, Counting::<FLOOR>(plant.clone())).expect("executive");
     exec.request_start(standin::path());
     let mut hal = MockHal::<6>::at(1_000_000_000);
     let mut vehicle = Vehicle::new(plant, Q0, Attitude::IDENTITY, Vec3::from(standin::H));
@@ -128,6 +145,7 @@ fn fly_counting() -> Vec<Counted> {
             evals: n,
             moving,
             q_changed,
+            margin_after_stop: hal.tm.last.map_or(f64::NAN, |t| t.margin_after_stop),
         });
         if reference.replanning() {
             reference.plan_slice();
@@ -148,7 +166,7 @@ fn fly_counting() -> Vec<Counted> {
 
 #[test]
 fn one_evaluation_of_the_measured_state_and_the_probes_only_when_moving() {
-    let ticks = fly_counting();
+    let ticks = fly_counting::<false>();
     let probes = STOP_PROBES as u64;
     let mut tracked = 0;
     let mut held = 0;
@@ -177,4 +195,53 @@ fn one_evaluation_of_the_measured_state_and_the_probes_only_when_moving() {
         total as f64 / ticks.len() as f64,
         1 + probes
     );
+}
+
+#[test]
+fn the_floor_replaces_the_probes_where_it_clears_the_reserve() {
+    let floor = fly_counting::<true>();
+    let probing = fly_counting::<false>();
+    assert_eq!(floor.len(), probing.len());
+    let probes = STOP_PROBES as u64;
+    let (mut moving, mut cleared, mut tracked, mut tracked_cleared) = (0u64, 0u64, 0u64, 0u64);
+    for (i, (f, p)) in floor.iter().zip(probing.iter()).enumerate() {
+        assert_eq!((f.before, f.after, f.moving), (p.before, p.after, p.moving));
+        let probed = f.evals > 1;
+        assert_eq!(
+            f.evals,
+            1 + if probed { probes } else { 0 },
+            "tick {i}: one evaluation, plus the probes or none"
+        );
+        assert!(f.moving || !probed, "tick {i}: probed at rest");
+        if f.moving {
+            moving += 1;
+            cleared += u64::from(!probed);
+        }
+        let track = f.before == Mode::Track && f.after == Mode::Track;
+        tracked += u64::from(track);
+        tracked_cleared += u64::from(track && !probed);
+        // The floor bounds the path's least margin from below: never above
+        // what the probes found at their points.
+        assert!(
+            f.margin_after_stop <= p.margin_after_stop,
+            "tick {i}: margin after stop {} with the floor, {} probed",
+            f.margin_after_stop,
+            p.margin_after_stop
+        );
+    }
+    println!(
+        "{} ticks, {moving} moving: the floor cleared {cleared} ({:.1} %), {tracked_cleared} of \
+         {tracked} tracking ticks; evaluations {} with the floor, {} probing",
+        floor.len(),
+        100.0 * cleared as f64 / moving as f64,
+        floor.iter().map(|c| c.evals).sum::<u64>(),
+        probing.iter().map(|c| c.evals).sum::<u64>()
+    );
+    // Most tracking ticks of this flight are far enough from S0 for the
+    // floor; the ones near the predicted breach are probed.
+    assert!(
+        2 * tracked_cleared > tracked,
+        "{tracked_cleared} of {tracked}"
+    );
+    assert!(cleared < moving, "some ticks near S0 must still be probed");
 }

@@ -39,6 +39,7 @@ use dsguard::frames::{Attitude, Mat3, Vec3, Vec6};
 use dsguard::genjac::{EvalError, PlanarEvaluation};
 use dsguard::model::{PlanarModel, RobotModel};
 use dsguard::motion::{self, MotionError, NullSpace, Rates};
+use dsguard::segment_floor::{s_floor, ColumnRates};
 use dsguard::task::{Task, TaskError};
 
 use super::config::{Config, ConfigError};
@@ -72,6 +73,16 @@ pub trait Arm<const N: usize>: Clone {
     fn s(&self) -> f64;
     /// End-effector pose for base attitude `base`.
     fn ee_pose(&self, base: &Attitude) -> Pose;
+    /// A certified floor of `|S|` on the joint-space segment from the last
+    /// evaluated configuration `q` to `q + delta` (rad): `|S|` is at least
+    /// this everywhere on it, and keeps its sign there when the floor is
+    /// positive (`dsguard::segment_floor`). `None` (the default) where the
+    /// arm has no such bound; the executive then probes the stop path.
+    fn s_floor(&self, delta: &[f64; N]) -> Option<f64> {
+        let _ = delta;
+        None
+    }
+
     /// Resolved rates for the task's rows of the inertial twist with
     /// inertial momentum `h` (module doc).
     ///
@@ -181,6 +192,8 @@ pub struct SpatialArm<const N: usize = 6, const CLIMB: bool = false> {
     /// The inboard route for the full task without the climb, the `J*`
     /// route otherwise (`dsguard::evaluator`).
     eval: SpatialEvaluator<N>,
+    /// The model's column rates, for [`Arm::s_floor`] (inboard route only).
+    rates: ColumnRates<N>,
     null: NullSpace,
 }
 
@@ -194,6 +207,7 @@ impl<const N: usize> SpatialArm<N> {
     /// [`SpatialArm::try_new`]).
     pub fn new(model: RobotModel<N>) -> Self {
         SpatialArm {
+            rates: ColumnRates::new(&model),
             model,
             eval: SpatialEvaluator::new(),
             null: NullSpace::OFF,
@@ -224,6 +238,7 @@ impl<const N: usize> ClimbingArm<N> {
 impl<const N: usize, const CLIMB: bool> SpatialArm<N, CLIMB> {
     fn with_task(model: RobotModel<N>, task: Task) -> Result<Self, TaskError> {
         Ok(SpatialArm {
+            rates: ColumnRates::new(&model),
             model,
             eval: SpatialEvaluator::for_task(task, CLIMB)?,
             null: NullSpace::OFF,
@@ -260,6 +275,11 @@ impl<const N: usize, const CLIMB: bool> Arm<N> for SpatialArm<N, CLIMB> {
     }
     fn ee_pose(&self, base: &Attitude) -> Pose {
         self.pose_in(&base.rotation())
+    }
+    fn s_floor(&self, delta: &[f64; N]) -> Option<f64> {
+        self.eval
+            .inboard_route()
+            .map(|e| s_floor(e, &self.rates, delta))
     }
     fn rates(&self, base: &Attitude, h: &Vec3, twist: &Vec6) -> Result<Rates<N>, MotionError> {
         if CLIMB {

@@ -187,12 +187,20 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         }
     }
 
-    /// Checks the stop that would start now against the model: `S` at
-    /// [`STOP_PROBES`] points of its straight joint path
-    /// ([`margin::stop_path`], with the assessment's stop time:
-    /// [`margin::stop_path_timed`]). A probe nearer to S0 than both the present
-    /// margin and the reserve requires the stop (the local derivatives
-    /// cannot see a dip that lies ahead within the stopping distance).
+    /// Checks the stop that would start now against the model, on its
+    /// straight joint path ([`margin::stop_path`], with the assessment's
+    /// stop time: [`margin::stop_path_timed`]), from `q` to where it ends.
+    ///
+    /// First the arm's certified floor of `|S|` on that whole segment
+    /// ([`Arm::s_floor`]): where its margin is at least the reserve, no
+    /// point of the path can require the stop, and that margin (a lower
+    /// bound on the path's least) is what the assessment carries. Otherwise
+    /// (no floor, a floor inside the reserve, or a stop the monitor already
+    /// requires, whose event and fault carry the probed values) `S` at
+    /// [`STOP_PROBES`] points of the path: a probe nearer to S0 than both
+    /// the present margin and the reserve requires the stop (the local
+    /// derivatives cannot see a dip that lies ahead within the stopping
+    /// distance).
     fn probe_stop(&mut self, a: &mut Assessment, q: &[f64; N], q_stop: &[f64; N]) {
         if a.t_stop <= 0.0 {
             return;
@@ -203,6 +211,15 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         else {
             return;
         };
+        if !a.stop_required {
+            if let Some(floor) = self.stop_floor(q, points.last()) {
+                if floor >= self.cfg.margin.reserve_abs() {
+                    a.margin_probe = floor;
+                    a.margin_after_stop = a.margin_after_stop.min(floor);
+                    return;
+                }
+            }
+        }
         let mut worst = f64::INFINITY;
         for p in points.iter() {
             worst = match self.probe.update(p) {
@@ -219,6 +236,18 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
             a.stop_required = true;
         }
         a.margin_after_stop = a.margin_after_stop.min(worst);
+    }
+
+    /// The margin of the arm's floor of `|S|` on the segment from `q` (the
+    /// configuration the arm was evaluated at) to `end`, with the sign of
+    /// `S` at `q` (kept on the segment where the floor is positive); `None`
+    /// without an end or a floor.
+    fn stop_floor(&self, q: &[f64; N], end: Option<&[f64; N]>) -> Option<f64> {
+        let end = end?;
+        let mut delta = *end;
+        delta.iter_mut().zip(q.iter()).for_each(|(d, q)| *d -= q);
+        let floor = self.arm.s_floor(&delta)?;
+        Some(self.cfg.margin.margin_of(floor.copysign(self.arm.s())))
     }
 
     /// Rate limit (uniform scaling) then acceleration limit (uniform
