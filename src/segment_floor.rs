@@ -200,21 +200,18 @@ pub fn s_floor<const N: usize>(
         return 0.0;
     };
     let x_norm = eval.x_m_frobenius();
-    if !(g * x_norm <= KAPPA_MAX) {
-        return 0.0;
-    }
+    let kappa = g * x_norm;
     let e = rates.drift(delta) + ROUNDING_REL * x_norm;
     let f = g * (1.0 + NORM_SLACK) * e;
-    if !(f < 1.0) {
-        return 0.0;
+    // NaN compares false: a non-finite value gives no floor.
+    if kappa <= KAPPA_MAX && f < 1.0 {
+        // One factor `1 - f` per row of `X_m` (six).
+        let a = 1.0 - f;
+        let a2 = a * a;
+        let floor = eval.measures().s.abs() * (a2 * a2 * a2) * (1.0 - NORM_SLACK);
+        if floor.is_finite() {
+            return floor;
+        }
     }
-    // One factor `1 - f` per row of `X_m` (six).
-    let a = 1.0 - f;
-    let a2 = a * a;
-    let floor = eval.measures().s.abs() * (a2 * a2 * a2) * (1.0 - NORM_SLACK);
-    if floor.is_finite() {
-        floor
-    } else {
-        0.0
-    }
+    0.0
 }

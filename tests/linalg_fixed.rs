@@ -475,10 +475,12 @@ fn inverse_frobenius_norms_match_the_singular_values() {
         let lu = Lu::new(&a);
         let sv = a.singular_values();
         let kappa = sv.max() / sv.min();
+        // NaN (a zero singular value over zero) counts as ill-conditioned.
+        let well = kappa < 1e12;
         // Compared where the SVD itself is good to about 1e-4 relative.
         match lu.inverse_frobenius() {
-            None => assert!(!lu.is_regular() || !(kappa < 1e12), "sample {i}"),
-            Some(_) if !(kappa < 1e12) => {}
+            None => assert!(!lu.is_regular() || !well, "sample {i}"),
+            Some(_) if !well => {}
             Some(n) => {
                 let exact = sv.iter().map(|s| 1.0 / (s * s)).sum::<f64>().sqrt();
                 let rel = (n - exact).abs() / exact;
@@ -499,7 +501,8 @@ fn inverse_frobenius_norms_match_the_singular_values() {
         let a7 = SMatrix::<f64, 6, 7>::from_fn(|r, c| rows7[r][c]);
         let sv7 = a7.singular_values();
         let kappa7 = sv7.max() / sv7.min();
-        if !(kappa7 < 1e12) {
+        let well7 = kappa7 < 1e12;
+        if !well7 {
             continue;
         }
         if let Some(n) = lq.inverse_frobenius() {
