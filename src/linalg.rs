@@ -400,6 +400,10 @@ impl<const M: usize> Lu<M> {
     /// `||A^-1||_2 = 1 / sigma_min(A)`, within a factor `sqrt(M)` of it);
     /// `None` when `A` is singular or the norm is not finite. The
     /// permutation does not change the norm: `||A^-1||_F = ||U^-1 L^-1||_F`.
+    ///
+    /// From [`Lu::inverse_unpermuted`], in a function of its own (it is
+    /// unrolled: inlined into the tick it would grow the image by kB).
+    #[inline(never)]
     pub fn inverse_frobenius(&self) -> Option<f64> {
         let x = self.inverse_unpermuted()?;
         let sum: f64 = x.iter().flat_map(|r| r.iter()).map(|v| v * v).sum();

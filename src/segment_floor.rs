@@ -100,7 +100,9 @@ pub struct ColumnRates<const N: usize> {
 impl<const N: usize> ColumnRates<N> {
     /// The bounds of `model` (module doc). A model whose magnitudes
     /// overflow gives infinite bounds, hence no floor (a conservative
-    /// answer, never a wrong one).
+    /// answer, never a wrong one). Run once per model, never inlined
+    /// (its loops, unrolled into every caller, would only grow the image).
+    #[inline(never)]
     pub fn new(model: &RobotModel<N>) -> Self {
         let base = model.base();
         let i0 = base.inertia();
@@ -108,20 +110,27 @@ impl<const N: usize> ColumnRates<N> {
         let (top_scale, bottom_scale) = (1.0 / (model.total_mass() * l0), 1.0 / model.total_mass());
         let joints = model.joints();
         let links = model.links();
-        // |t_m|: joint m's origin offset (joint 0's from the base CM).
-        let offset: [f64; N] = core::array::from_fn(|m| match (m, joints.get(m)) {
-            (0, Some(j)) => (j.origin() - base.com()).norm(),
-            (_, Some(j)) => j.origin().norm(),
-            _ => 0.0,
-        });
-        // Σ_{m=a..=b} |t_m| (0 when a > b).
-        let reach = |a: usize, b: usize| -> f64 {
-            offset
-                .iter()
-                .enumerate()
-                .filter(|(m, _)| *m >= a && *m <= b)
-                .map(|(_, v)| v)
-                .sum()
+        // `cum[m] = Σ_{k<m} |t_k|` (joint 0's offset from the base CM), so
+        // that `Σ_{m=a..=b} |t_m| = cum[b + 1] - cum[a]`; the subtraction's
+        // rounding is far inside the slack `NORM_SLACK` applied below.
+        let mut cum = [0.0; N];
+        let mut total = 0.0;
+        for (m, (out, j)) in cum.iter_mut().zip(joints.iter()).enumerate() {
+            *out = total;
+            let t = if m == 0 {
+                j.origin() - base.com()
+            } else {
+                *j.origin()
+            };
+            total += t.norm();
+        }
+        let cum_at = |m: usize| cum.get(m).copied().unwrap_or(total);
+        let reach = |a: usize, b: usize| {
+            if a > b {
+                0.0
+            } else {
+                cum_at(b + 1) - cum_at(a)
+            }
         };
         let mut rates = [[0.0; N]; N];
         for (c, row) in rates.iter_mut().enumerate() {
@@ -131,12 +140,10 @@ impl<const N: usize> ColumnRates<N> {
                 // The base: fixed, rho = 0 (the reference point), r = -o_c.
                 let mut linear = base.mass() * (o_c + oc_oi);
                 let mut angular = i0.norm();
-                for (l, link) in links.iter().enumerate().take(c) {
+                let bodies = links.iter().zip(joints.iter().skip(1)).enumerate().take(c);
+                for (l, (link, next)) in bodies {
                     let p = link.com().norm();
-                    let next = joints
-                        .get(l + 1)
-                        .map_or(0.0, |j| (j.origin() - link.com()).norm());
-                    let r = next + reach(l + 2, c);
+                    let r = (next.origin() - link.com()).norm() + reach(l + 2, c);
                     let rho = reach(0, l) + p;
                     let m = link.mass();
                     angular += link.inertia().norm();

@@ -47,7 +47,10 @@ struct Budget {
 /// place; it was 49 KB), 32 KiB on the image (the software-float image's
 /// base is that of 2026-12-24 06:45, 319 424 B: issue 20's unrolled
 /// factorisations, inlined `sincos` and fused passes added 32.8 KB of text
-/// in two rebases, docs/target.md; the image's memory is 4 MiB). The RAM as a whole is held
+/// in two rebases, docs/target.md; the FPU image's base is that of
+/// 2026-12-24 12:30, 238 876 B, when the certified floor of the stop path
+/// halved the tick's instructions for 7.4 KB of text and 1.4 KB of
+/// statics; the image's memory is 4 MiB). The RAM as a whole is held
 /// to the linked size (128 KiB) separately (`RAM_MARGIN`).
 const VARIANTS: [Variant; 2] = [
     Variant {
@@ -69,7 +72,7 @@ const VARIANTS: [Variant; 2] = [
             tick_insns: 1.25 * 57_280.0,
             tick_stack: 15_420 + 4_096,
             slice_stack: 18_976 + 4_096,
-            image: 201_724 + 32_768,
+            image: 238_876 + 32_768,
         },
     },
 ];
