@@ -211,9 +211,12 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         else {
             return;
         };
-        if !a.stop_required {
+        // (the floor is at most |S|: with the present margin inside the
+        // reserve it cannot clear, and is not worked out)
+        let reserve = self.cfg.margin.reserve_abs();
+        if !a.stop_required && a.margin >= reserve {
             if let Some(floor) = self.stop_floor(q, points.last()) {
-                if floor >= self.cfg.margin.reserve_abs() {
+                if floor >= reserve {
                     a.margin_probe = floor;
                     a.margin_after_stop = a.margin_after_stop.min(floor);
                     return;
