@@ -44,12 +44,14 @@
 //! `A_c` (moving: links `i .. c-1`; fixed: the base, links `0 .. i-1`),
 //!
 //! ```text
-//! linear:   moving 2 m_b |r_b|                 fixed m_b (|r_b| + |o_c - o_i|)
-//! angular:  moving |I_b| + m_b |r_b| (|rho_b - o_i| + 2 |rho_b|)
+//! linear:   moving m_b |r_b|                   fixed m_b (|r_b| + |o_c - o_i|)
+//! angular:  moving |I_b| + m_b |r_b| (|rho_b - o_i| + |rho_b|)
 //!           fixed  |I_b| + m_b |rho_b| (|r_b| + |o_c - o_i|)
 //! ```
 //!
-//! (`|I_b|` the Frobenius norm, at least the largest principal moment).
+//! (`|I_b|` the Frobenius norm, at least the largest principal moment; for
+//! a moving body `k_c` and `r_b` turn together, so `d(k_c × r_b) = k_i ×
+//! (k_c × r_b)` by the Jacobi identity, of length at most `|r_b|`).
 //! The distances are bounded over all configurations by sums of the
 //! model's fixed offsets (rotations keep lengths; `t_m` the origin of joint
 //! m in its parent's frame, `p_l` link l's centre of mass in its frame):
@@ -66,13 +68,21 @@
 //!
 //! # Rounding
 //!
-//! The evaluation's `X_m` and its factorisation are those of a matrix
-//! within a small relative distance of the exact one (the chain's sums, the
-//! LU's or Householder's backward error). [`ROUNDING_REL`]` ||X_m||_F` is
-//! added to `e` for it, `g` is taken [`NORM_SLACK`] larger, no floor is
-//! given past [`KAPPA_MAX`], and the floor itself is taken [`NORM_SLACK`]
-//! smaller; all of these are far below the slack of the triangle
-//! inequalities above.
+//! The computed `X_m` differs from the exact one by the rounding of the
+//! chain's sums. The top rows are differences of terms as large as `Σ_b
+//! m_b |rho_b| |o_c| + |J_A|` (over `M l0`), which cancel where the
+//! reference point (the base CM) is far from the arm, the bottom rows of
+//! terms up to `Σ_b m_b (|rho_b| + |o_c|)` (over `M`); with the distance
+//! bounds above, [`ROUNDING_ULPS`]` N` rounding units of those per entry,
+//! over the `6 N` entries, are added to `e` ([`ColumnRates::rounding`]).
+//! The factorisation is that of a matrix within [`ROUNDING_REL`]`
+//! ||X_m||_F` of the computed one (backward error), also added to `e`;
+//! `g` is taken [`NORM_SLACK`] larger, no floor is given past
+//! [`KAPPA_MAX`], and the floor itself is taken [`NORM_SLACK`] smaller.
+//! On the example arm all of these are far below the slack of the triangle
+//! inequalities; with the base CM kilometres from the arm the first one
+//! takes the floor away, as it should (`S` itself is then good to few
+//! digits).
 
 use crate::inboard::InboardEvaluation;
 use crate::model::RobotModel;
@@ -83,6 +93,13 @@ pub const ROUNDING_REL: f64 = 1e-12;
 
 /// Relative slack on the computed norms and on the floor (module doc).
 pub const NORM_SLACK: f64 = 1e-6;
+
+/// Rounding units per joint of the chain allowed on each computed entry
+/// of `X_m`, relative to the largest term it is summed from (module doc).
+pub const ROUNDING_ULPS: f64 = 16.0;
+
+/// Rows of `X_m`.
+const ROWS: usize = 6;
 
 /// Largest `||X_m||_F ||X_m^+||_F` for which a floor is given: past it the
 /// computed inverse norm is no longer good to [`NORM_SLACK`].
@@ -95,6 +112,9 @@ pub const KAPPA_MAX: f64 = 1e8;
 pub struct ColumnRates<const N: usize> {
     /// `rates[c][i] = L_ci`.
     rates: [[f64; N]; N],
+    /// A bound on `||X_m - X_m computed||_F` from the rounding of the
+    /// chain's sums (m; module doc).
+    rounding: f64,
 }
 
 impl<const N: usize> ColumnRates<N> {
@@ -110,27 +130,19 @@ impl<const N: usize> ColumnRates<N> {
         let (top_scale, bottom_scale) = (1.0 / (model.total_mass() * l0), 1.0 / model.total_mass());
         let joints = model.joints();
         let links = model.links();
-        // `cum[m] = Σ_{k<m} |t_k|` (joint 0's offset from the base CM), so
-        // that `Σ_{m=a..=b} |t_m| = cum[b + 1] - cum[a]`; the subtraction's
-        // rounding is far inside the slack `NORM_SLACK` applied below.
-        let mut cum = [0.0; N];
-        let mut total = 0.0;
-        for (m, (out, j)) in cum.iter_mut().zip(joints.iter()).enumerate() {
-            *out = total;
-            let t = if m == 0 {
-                j.origin() - base.com()
-            } else {
-                *j.origin()
-            };
-            total += t.norm();
-        }
-        let cum_at = |m: usize| cum.get(m).copied().unwrap_or(total);
-        let reach = |a: usize, b: usize| {
-            if a > b {
-                0.0
-            } else {
-                cum_at(b + 1) - cum_at(a)
-            }
+        // |t_m|: joint m's origin offset (joint 0's from the base CM).
+        let offset: [f64; N] = core::array::from_fn(|m| match (m, joints.get(m)) {
+            (0, Some(j)) => (j.origin() - base.com()).norm(),
+            (_, Some(j)) => j.origin().norm(),
+            _ => 0.0,
+        });
+        // Σ_{m=a..=b} |t_m|, summed term by term (0 when a > b).
+        let reach = |a: usize, b: usize| -> f64 {
+            let terms = offset.iter().enumerate();
+            terms
+                .filter(|(m, _)| *m >= a && *m <= b)
+                .map(|(_, v)| v)
+                .sum()
         };
         let mut rates = [[0.0; N]; N];
         for (c, row) in rates.iter_mut().enumerate() {
@@ -148,9 +160,10 @@ impl<const N: usize> ColumnRates<N> {
                     let m = link.mass();
                     angular += link.inertia().norm();
                     if l >= i {
+                        // k_c and r turn together: d(k_c × r) = k_i × (k_c × r)
                         let rho_oi = reach(i + 1, l) + p;
-                        linear += 2.0 * m * r;
-                        angular += m * r * (rho_oi + 2.0 * rho);
+                        linear += m * r;
+                        angular += m * r * (rho_oi + rho);
                     } else {
                         linear += m * (r + oc_oi);
                         angular += m * rho * (r + oc_oi);
@@ -161,7 +174,27 @@ impl<const N: usize> ColumnRates<N> {
                 *out = if v.is_finite() { v } else { f64::INFINITY };
             }
         }
-        ColumnRates { rates }
+        // The rounding of the columns as computed: the top rows are
+        // differences of terms up to `Σ m_b |rho_b| |o_c| + |J_A|`, the
+        // bottom ones of terms up to `Σ m_b (|rho_b| + |o_c|)`, each
+        // accumulated over the chain (module doc, rounding).
+        let far = reach(0, N.saturating_sub(1));
+        let mut w2 = i0.norm() + base.mass() * far * far;
+        let mut w1 = base.mass() * far;
+        for (l, link) in links.iter().enumerate() {
+            let arm = reach(0, l) + link.com().norm() + far;
+            w2 += link.inertia().norm() + link.mass() * arm * arm;
+            w1 += link.mass() * arm;
+        }
+        let (a, b) = (w2 * top_scale, w1 * bottom_scale);
+        let per_entry = ROUNDING_ULPS * (N as f64) * f64::EPSILON * libm::sqrt(a * a + b * b);
+        let rounding = per_entry * libm::sqrt((ROWS * N) as f64);
+        let rounding = if rounding.is_finite() {
+            rounding
+        } else {
+            f64::INFINITY
+        };
+        ColumnRates { rates, rounding }
     }
 
     /// `L_ci` (m/rad); 0 outside the matrix.
@@ -171,6 +204,12 @@ impl<const N: usize> ColumnRates<N> {
             .and_then(|r| r.get(joint))
             .copied()
             .unwrap_or(0.0)
+    }
+
+    /// A bound on the rounding error of the computed `X_m` (m, Frobenius
+    /// norm), added to the drift by [`s_floor`].
+    pub fn rounding(&self) -> f64 {
+        self.rounding
     }
 
     /// `e = sqrt(Σ_c (Σ_i L_ci |delta_i|)²)` (m), a bound on `||X_m(q + t
@@ -191,24 +230,31 @@ impl<const N: usize> ColumnRates<N> {
     }
 }
 
-/// A floor of `|S|` on the segment from the evaluated configuration `q` to
-/// `q + delta` (rad): `|S(q + t delta)| >=` the result for every `t ∈ [0,
+/// A floor of `|S|` on the segment from the configuration `q` to `q +
+/// delta` (rad): `|S(q + t delta)| >=` the result for every `t ∈ [0,
 /// 1]`, and for N = 6 `S` keeps its sign there when the result is positive
 /// (module doc). `eval` must hold a successful [`InboardEvaluation::update`]
-/// of the model `rates` was built from. Zero when nothing can be said (a
-/// segment too long for the bound, a singular or ill-conditioned `X_m`,
-/// non-finite values, no evaluation).
+/// at `q` of the model `rates` was built from. Zero when nothing can be
+/// said (a segment too long for the bound, a singular or ill-conditioned
+/// `X_m`, non-finite values, no evaluation, an evaluation at another `q`).
 pub fn s_floor<const N: usize>(
     eval: &InboardEvaluation<N>,
     rates: &ColumnRates<N>,
+    q: &[f64; N],
     delta: &[f64; N],
 ) -> f64 {
-    let Some(g) = eval.inverse_norm_bound() else {
+    // Only from an evaluation at `q` itself (bit for bit).
+    let same_q = eval
+        .q()
+        .iter()
+        .zip(q.iter())
+        .all(|(a, b)| a.to_bits() == b.to_bits());
+    let Some(g) = eval.inverse_norm_bound().filter(|_| same_q) else {
         return 0.0;
     };
     let x_norm = eval.x_m_frobenius();
     let kappa = g * x_norm;
-    let e = rates.drift(delta) + ROUNDING_REL * x_norm;
+    let e = rates.drift(delta) + rates.rounding() + ROUNDING_REL * x_norm;
     let f = g * (1.0 + NORM_SLACK) * e;
     // NaN compares false: a non-finite value gives no floor.
     if kappa <= KAPPA_MAX && f < 1.0 {

@@ -7,8 +7,16 @@
 //! * the floor is never above `|S|` at any of 400 points of the segment
 //!   (and, for six joints, `S` keeps its sign there), on segments scaled so
 //!   that the bound's `f` spans `(0, 1)`;
+//! * hostile arms (a light base with long links and heavy tips, centres of
+//!   mass far off their joints, a base with a tiny radius of gyration, tiny
+//!   and huge units, large joint-frame rotations), with configurations
+//!   climbed towards the largest derivative: no ratio above 1, and some
+//!   above 0.9, so a bound 10 % too small fails;
+//! * the rounding term: with the base CM kilometres from the arm (where the
+//!   computed `S` itself keeps few digits) it takes the floor away;
 //! * the degenerate cases: no motion (the floor is `|S|` to the rounding
-//!   slack), non-finite or huge motions and an arm not yet evaluated (0).
+//!   slack), non-finite or huge motions, an arm not yet evaluated and an
+//!   evaluation at another configuration (0).
 
 mod core_common;
 
@@ -65,8 +73,8 @@ fn column_rates_bound_the_columns_derivatives() {
     let v = fixed_numbers(3, 20_000);
     let w = worst_rate_ratio(&m, &mut Draw::new(&v), 500);
     println!("spatial6: largest |dX/dq| / L = {w:.3}");
-    // Not vacuous: the bound is within a small factor of what is reached.
-    assert!(w > 0.2 && w <= 1.0, "{w}");
+    // Not vacuous: the bound is reached within 10 % on this arm.
+    assert!(w > 0.9 && w <= 1.0, "{w}");
     let mut worst = [0.0_f64; 2];
     for r in 0..40 {
         let v = fixed_numbers(500 + r, 300);
@@ -104,7 +112,7 @@ fn floor_holds<const N: usize>(m: &RobotModel<N>, d: &mut Draw, segments: usize)
         let unit = g * rates.drift(&dir);
         let frac = (k as f64 + 0.5) / segments as f64;
         let delta = dir.map(|v| v * frac / unit);
-        let floor = s_floor(&e, &rates, &delta);
+        let floor = s_floor(&e, &rates, &q, &delta);
         let s0 = e.measures().s;
         assert!(floor >= 0.0 && floor <= s0.abs(), "{floor} vs {s0}");
         if floor == 0.0 {
@@ -161,26 +169,264 @@ fn degenerate_segments() {
     let m = robots::spatial6().unwrap();
     let rates = ColumnRates::new(&m);
     let mut e = InboardEvaluation::<6>::new();
-    // Not evaluated yet: nothing can be said.
-    assert_eq!(s_floor(&e, &rates, &[0.0; 6]), 0.0);
     let q = [0.2, 0.5, -1.0, 0.3, 0.8, 0.1];
+    // Not evaluated yet: nothing can be said.
+    assert_eq!(s_floor(&e, &rates, &q, &[0.0; 6]), 0.0);
     e.update(&m, &q).unwrap();
     let s = e.measures().s.abs();
     // No motion: |S| less the rounding slack.
-    let still = s_floor(&e, &rates, &[0.0; 6]);
+    let still = s_floor(&e, &rates, &q, &[0.0; 6]);
     assert!(still <= s && still >= s * (1.0 - 1e-5), "{still} vs {s}");
     // Non-finite or huge motions: no floor.
     for bad in [f64::NAN, f64::INFINITY, -f64::INFINITY, 1e300, 10.0] {
         let mut delta = [0.01; 6];
         delta[2] = bad;
-        assert_eq!(s_floor(&e, &rates, &delta), 0.0, "{bad}");
+        assert_eq!(s_floor(&e, &rates, &q, &delta), 0.0, "{bad}");
     }
     // A failed update leaves nothing to bound from.
     assert!(e.update(&m, &[f64::NAN; 6]).is_err());
-    assert_eq!(s_floor(&e, &rates, &[0.0; 6]), 0.0);
+    assert_eq!(s_floor(&e, &rates, &q, &[0.0; 6]), 0.0);
     // The last column's joint enters no column: moving it alone costs only
     // the rounding slack.
     e.update(&m, &q).unwrap();
-    let last = s_floor(&e, &rates, &[0.0, 0.0, 0.0, 0.0, 0.0, 2.0]);
+    let last = s_floor(&e, &rates, &q, &[0.0, 0.0, 0.0, 0.0, 0.0, 2.0]);
     assert_eq!(last, still);
+    // A floor asked for another configuration than the evaluated one.
+    let mut other = q;
+    other[0] = f64::from_bits(q[0].to_bits() + 1);
+    assert_eq!(s_floor(&e, &rates, &other, &[0.0; 6]), 0.0);
+}
+
+/// An arm of a hostile family: `(base mass, base CM offset, joint offset,
+/// link mass, tip mass, CM offset, length unit, mass unit, frame rotations)`.
+#[derive(Clone, Copy)]
+struct Family {
+    base_mass: f64,
+    base_com: f64,
+    joint_off: f64,
+    link_mass: f64,
+    tip_mass: f64,
+    com_off: f64,
+    length: f64,
+    mass: f64,
+    rotated: bool,
+    /// Base inertia as a fraction of `mass length²` (a tiny one: small `l0`).
+    base_gyration: f64,
+}
+
+const PLAIN: Family = Family {
+    base_mass: 200.0,
+    base_com: 0.2,
+    joint_off: 0.6,
+    link_mass: 10.0,
+    tip_mass: 0.0,
+    com_off: 0.3,
+    length: 1.0,
+    mass: 1.0,
+    rotated: true,
+    base_gyration: 0.1,
+};
+
+fn family_arm<const N: usize>(f: Family, d: &mut Draw) -> RobotModel<N> {
+    let (l, k) = (f.length, f.mass);
+    let bm = f.base_mass * d.range(0.5, 1.5) * k;
+    let g = f.base_gyration * bm * l * l;
+    let base = (bm, d.vec3(f.base_com) * l, d.inertia(g, 2.0 * g));
+    let joints: [(
+        nalgebra::Vector3<f64>,
+        nalgebra::Matrix3<f64>,
+        nalgebra::Vector3<f64>,
+    ); N] = core::array::from_fn(|_| {
+        let origin =
+            (d.vec3(f.joint_off) + nalgebra::Vector3::new(0.3 * f.joint_off, 0.0, 0.0)) * l;
+        let rot = if f.rotated {
+            d.rotation()
+        } else {
+            nalgebra::Matrix3::identity()
+        };
+        (origin, rot, d.unit())
+    });
+    let links: [(f64, nalgebra::Vector3<f64>, nalgebra::Matrix3<f64>); N] =
+        core::array::from_fn(|j| {
+            let tip = if j + 2 >= N { f.tip_mass } else { 0.0 };
+            let m = (f.link_mass * d.range(0.2, 1.8) + tip) * k;
+            (
+                m,
+                d.vec3(f.com_off) * l,
+                d.inertia(0.001 * m * l * l, 0.05 * m * l * l),
+            )
+        });
+    let ee = (nalgebra::Vector3::zeros(), nalgebra::Matrix3::identity());
+    RobotModel::try_from_parts(base, joints, links, ee).unwrap()
+}
+
+/// `|d X_m,c / d q_i| / L_ci` at `q` for all pairs, the largest (central
+/// differences, step relative to nothing: angles are O(1)).
+fn largest_ratio<const N: usize>(m: &RobotModel<N>, rates: &ColumnRates<N>, q: &[f64; N]) -> f64 {
+    let mut e = InboardEvaluation::<N>::new();
+    let h = 1e-6;
+    let mut worst = 0.0_f64;
+    for i in 0..N {
+        let (mut qp, mut qm) = (*q, *q);
+        qp[i] += h;
+        qm[i] -= h;
+        if e.update(m, &qp).is_err() {
+            continue;
+        }
+        let xp = e.x_m();
+        if e.update(m, &qm).is_err() {
+            continue;
+        }
+        let xm = e.x_m();
+        for c in i + 1..N {
+            let r = (xp.column(c) - xm.column(c)).norm() / (2.0 * h) / rates.rate(c, i);
+            worst = worst.max(r);
+        }
+    }
+    worst
+}
+
+/// The largest ratio over `starts` configurations, each climbed towards a
+/// larger ratio by random steps.
+fn climbed_ratio<const N: usize>(m: &RobotModel<N>, d: &mut Draw, starts: usize) -> f64 {
+    let rates = ColumnRates::new(m);
+    let mut worst = 0.0_f64;
+    for _ in 0..starts {
+        let mut q = d.angles::<N>();
+        let mut best = largest_ratio(m, &rates, &q);
+        let mut step = 0.5;
+        for _ in 0..60 {
+            let t: [f64; N] = core::array::from_fn(|i| q[i] + step * d.u());
+            let r = largest_ratio(m, &rates, &t);
+            if r > best {
+                (best, q) = (r, t);
+            } else {
+                step *= 0.95;
+            }
+        }
+        worst = worst.max(best);
+    }
+    worst
+}
+
+#[test]
+fn hostile_arms_stay_under_their_column_rates() {
+    let families: [(&str, Family); 7] = [
+        ("plain", PLAIN),
+        (
+            "light base, long links, heavy tips",
+            Family {
+                base_mass: 1.0,
+                joint_off: 4.0,
+                tip_mass: 200.0,
+                ..PLAIN
+            },
+        ),
+        (
+            "far link CMs",
+            Family {
+                com_off: 8.0,
+                joint_off: 0.2,
+                ..PLAIN
+            },
+        ),
+        (
+            "tiny base radius of gyration",
+            Family {
+                base_mass: 0.05,
+                base_gyration: 1e-6,
+                ..PLAIN
+            },
+        ),
+        (
+            "tiny units",
+            Family {
+                length: 1e-4,
+                mass: 1e-5,
+                ..PLAIN
+            },
+        ),
+        (
+            "huge units",
+            Family {
+                length: 1e4,
+                mass: 1e6,
+                ..PLAIN
+            },
+        ),
+        (
+            "no joint-frame rotations",
+            Family {
+                rotated: false,
+                ..PLAIN
+            },
+        ),
+    ];
+    let mut overall = 0.0_f64;
+    for (k, (name, f)) in families.iter().enumerate() {
+        let mut worst = [0.0_f64; 2];
+        for r in 0..3 {
+            let v = fixed_numbers(7000 + 10 * k as u64 + r, 400);
+            let m6 = family_arm::<6>(*f, &mut Draw::new(&v));
+            let v = fixed_numbers(8000 + 10 * k as u64 + r, 20_000);
+            worst[0] = worst[0].max(climbed_ratio(&m6, &mut Draw::new(&v), 3));
+            let v = fixed_numbers(9000 + 10 * k as u64 + r, 400);
+            let m7 = family_arm::<7>(*f, &mut Draw::new(&v));
+            let v = fixed_numbers(9500 + 10 * k as u64 + r, 20_000);
+            worst[1] = worst[1].max(climbed_ratio(&m7, &mut Draw::new(&v), 3));
+        }
+        println!("{name}: largest |dX/dq| / L (6, 7 joints) {worst:.3?}");
+        for w in worst {
+            // the difference's own error is far below 1e-6 of the bound
+            assert!(w <= 1.0 + 1e-6, "{name}: {worst:?}");
+        }
+        overall = overall.max(worst[0].max(worst[1]));
+    }
+    // Reached within 15 % here (and within 5 % on the example arm, in
+    // `column_rates_bound_the_columns_derivatives`): a bound that much too
+    // small fails.
+    assert!(overall > 0.85, "{overall}");
+}
+
+#[test]
+fn a_base_cm_far_from_the_arm_takes_the_floor_away() {
+    let m = robots::spatial6().unwrap();
+    let q = [0.2, 0.5, -1.0, 0.3, 0.8, 0.1];
+    let mut fractions = Vec::new();
+    for far in [0.0, 1e2, 1e4, 1e5] {
+        // The same arm, its base CM moved `far` metres along base x (the
+        // base's inertia about its CM unchanged).
+        let b = m.base();
+        let joints = core::array::from_fn(|k| {
+            let j = &m.joints()[k];
+            (*j.origin(), *j.rot(), *j.axis())
+        });
+        let links = core::array::from_fn(|k| {
+            let l = &m.links()[k];
+            (l.mass(), *l.com(), *l.inertia())
+        });
+        let com = b.com() + nalgebra::Vector3::new(far, 0.0, 0.0);
+        let moved = RobotModel::try_from_parts(
+            (b.mass(), com, *b.inertia()),
+            joints,
+            links,
+            (*m.ee().point(), *m.ee().rot()),
+        )
+        .unwrap();
+        let rates = ColumnRates::new(&moved);
+        let mut e = InboardEvaluation::<6>::new();
+        e.update(&moved, &q).unwrap();
+        let still = s_floor(&e, &rates, &q, &[0.0; 6]);
+        fractions.push(still / e.measures().s.abs());
+    }
+    println!("floor at rest / |S|, base CM 0, 1e2, 1e4, 1e5 m off: {fractions:?}");
+    // Near the arm the rounding term costs nothing that shows; 100 m off
+    // it is still small; kilometres off it costs most or all of the floor.
+    assert!(
+        fractions[0] > 0.99999 && fractions[1] > 0.999,
+        "{fractions:?}"
+    );
+    // (there the computed S itself is good to about 1e-4)
+    assert!(fractions[3] < 0.99, "{fractions:?}");
+    assert!(fractions.windows(2).all(|w| w[1] <= w[0]), "{fractions:?}");
 }

@@ -398,7 +398,12 @@ pub struct Telemetry {
     pub t_reach: f64,
     /// Time the arm needs to stop under its deceleration limits (s).
     pub t_stop: f64,
-    /// Predicted signed margin `sign(S0) (S - S0)` when a stop started now ends.
+    /// Signed margin `sign(S0) (S - S0)` a stop started now is expected to
+    /// keep: the least of the monitor's prediction at rest and what the tick
+    /// found along the stop path (the probed least, or the certified floor's
+    /// margin, a lower bound on the whole path, where that clears the
+    /// reserve; docs/model.md §9.1). It may move between the two from tick
+    /// to tick.
     pub margin_after_stop: f64,
     /// Time into the followed plan (s).
     pub t_plan: f64,

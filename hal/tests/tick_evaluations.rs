@@ -58,9 +58,9 @@ impl<const FLOOR: bool> Arm<6> for Counting<FLOOR> {
     fn ee_pose(&self, base: &Attitude) -> Pose {
         self.0.ee_pose(base)
     }
-    fn s_floor(&self, delta: &[f64; 6]) -> Option<f64> {
+    fn s_floor(&self, q: &[f64; 6], delta: &[f64; 6]) -> Option<f64> {
         if FLOOR {
-            self.0.s_floor(delta)
+            self.0.s_floor(q, delta)
         } else {
             None
         }

@@ -916,7 +916,9 @@ typedef struct DsguardTelemetry {
    */
   double t_stop;
   /*
-   Predicted signed margin when a stop started now ends.
+   Signed margin a stop started now is expected to keep: the least of
+   the predicted margin at rest and the stop path's probed least or
+   certified lower bound (docs/model.md §9.1).
    */
   double margin_after_stop;
   /*

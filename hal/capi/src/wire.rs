@@ -129,7 +129,9 @@ pub struct DsguardTelemetry {
     pub t_reach: f64,
     /// Time the arm needs to stop (s).
     pub t_stop: f64,
-    /// Predicted signed margin when a stop started now ends.
+    /// Signed margin a stop started now is expected to keep: the least of
+    /// the predicted margin at rest and the stop path's probed least or
+    /// certified lower bound (docs/model.md §9.1).
     pub margin_after_stop: f64,
     /// Time into the followed plan (s).
     pub t_plan: f64,

@@ -73,13 +73,14 @@ pub trait Arm<const N: usize>: Clone {
     fn s(&self) -> f64;
     /// End-effector pose for base attitude `base`.
     fn ee_pose(&self, base: &Attitude) -> Pose;
-    /// A certified floor of `|S|` on the joint-space segment from the last
-    /// evaluated configuration `q` to `q + delta` (rad): `|S|` is at least
-    /// this everywhere on it, and keeps its sign there when the floor is
-    /// positive (`dsguard::segment_floor`). `None` (the default) where the
-    /// arm has no such bound; the executive then probes the stop path.
-    fn s_floor(&self, delta: &[f64; N]) -> Option<f64> {
-        let _ = delta;
+    /// A certified floor of `|S|` on the joint-space segment from `q`, the
+    /// configuration of the last evaluation, to `q + delta` (rad): `|S|` is
+    /// at least this everywhere on it, and keeps its sign there when the
+    /// floor is positive (`dsguard::segment_floor`; 0 when the last
+    /// evaluation was not at `q`). `None` (the default) where the arm has
+    /// no such bound; the executive then probes the stop path.
+    fn s_floor(&self, q: &[f64; N], delta: &[f64; N]) -> Option<f64> {
+        let _ = (q, delta);
         None
     }
 
@@ -276,10 +277,10 @@ impl<const N: usize, const CLIMB: bool> Arm<N> for SpatialArm<N, CLIMB> {
     fn ee_pose(&self, base: &Attitude) -> Pose {
         self.pose_in(&base.rotation())
     }
-    fn s_floor(&self, delta: &[f64; N]) -> Option<f64> {
+    fn s_floor(&self, q: &[f64; N], delta: &[f64; N]) -> Option<f64> {
         self.eval
             .inboard_route()
-            .map(|e| s_floor(e, &self.rates, delta))
+            .map(|e| s_floor(e, &self.rates, q, delta))
     }
     fn rates(&self, base: &Attitude, h: &Vec3, twist: &Vec6) -> Result<Rates<N>, MotionError> {
         if CLIMB {

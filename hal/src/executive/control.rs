@@ -249,7 +249,7 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         let end = end?;
         let mut delta = *end;
         delta.iter_mut().zip(q.iter()).for_each(|(d, q)| *d -= q);
-        let floor = self.arm.s_floor(&delta)?;
+        let floor = self.arm.s_floor(q, &delta)?;
         Some(self.cfg.margin.margin_of(floor.copysign(self.arm.s())))
     }
 

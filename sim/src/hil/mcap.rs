@@ -52,7 +52,7 @@ const TELEMETRY_FIELDS: [(&str, &str, &str); 31] = [
     (
         "margin_after_stop",
         "number",
-        "predicted margin after stopping (unit of S)",
+        "margin a stop started now keeps: least of the prediction at rest and the stop path's probed least or certified lower bound (unit of S)",
     ),
     ("t_plan", "number", "time along the plan (s)"),
     ("exec_ns", "integer", "tick execution time (ns)"),
