@@ -668,47 +668,78 @@ fn inboard_columns<const N: usize>(p: &SMatrix<f64, 3, N>) -> Option<[Vec3; 3]> 
     }
 }
 
-/// `det [a b c] = a · (b × c)` of the columns of `P / M` (m⁴) and the
-/// first cofactor row `b × c` (m³); zeros for fewer than three columns.
-#[inline(always)]
-fn inboard_det<const N: usize>(p: &SMatrix<f64, 3, N>) -> (f64, Vec3) {
-    inboard_columns(p).map_or((0.0, Vec3::zeros()), |[a, b, c]| {
-        let k0 = b.cross(&c);
-        (a.dot(&k0), k0)
-    })
+/// What the solves by Cramer's rule need of the columns `[a b c]` of `P /
+/// M` (m, m²), made once per update ([`InboardFactor::new`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct InboardFactor {
+    /// `det [a b c] = a · (b × c)` (m⁴).
+    det: f64,
+    /// `1 / det` when `|det|` exceeds [`linalg::PIVOT_TOL`] times the
+    /// Hadamard bound `H` (the product of the row norms: the threshold of
+    /// [`linalg::Inv3`]), else 0: the solves read 0 as singular (1/m⁴).
+    inv_det: f64,
+    /// `k_0 = b × c`, the first cofactor row (m³).
+    cofactor0: Vec3,
+    /// `|row x|² + |row y|²` (m²): a finite value bounds every entry of
+    /// the linear rows by `sqrt(f64::MAX)`, far below the overflow of a
+    /// sum (the evaluation's finiteness test of `J*p`).
+    linear_rows_sq: f64,
 }
 
-/// `x` with `[a b c] x = r` by Cramer's rule for the columns of `P / M`,
-/// their determinant `det` and first cofactor row `k_0 = b × c`
-/// ([`inboard_det`]): `x_i = (k_i · r) / det` with `k_1 = c × a`, `k_2 =
-/// a × b`. `None` unless `|det|` exceeds [`linalg::PIVOT_TOL`] times the
-/// Hadamard bound `H` (the product of the row norms: the threshold of
-/// [`linalg::Inv3`]), or when `r` is not finite. The test is made on the
-/// squares, `det² > PIVOT_TOL² H²`, which is false for a NaN or
-/// infinite `H²` (an entry not finite or too large) and for a NaN `det`;
-/// for entries so small that `H²` underflows (below 1e-154 m⁴ in `H`)
-/// it reads singular, the conservative side.
-#[inline(always)]
-fn inboard_solve<const N: usize>(
-    p: &SMatrix<f64, 3, N>,
-    det: f64,
-    k0: &Vec3,
-    r: &Vec3,
-) -> Option<Vec3> {
-    let [a, b, c] = inboard_columns(p)?;
-    let rows = a.component_mul(&a) + b.component_mul(&b) + c.component_mul(&c);
-    let hadamard_sq = rows.x * rows.y * rows.z;
-    // `v * 0` is 0 for a finite v, NaN otherwise; NaN fails every test.
-    let r_poison = r.x * 0.0 + r.y * 0.0 + r.z * 0.0;
-    if !(det * det > PIVOT_TOL_SQ * hadamard_sq && r_poison == 0.0) {
-        return None;
+impl InboardFactor {
+    /// The singular factor (no solve succeeds).
+    const SINGULAR: InboardFactor = InboardFactor {
+        det: 0.0,
+        inv_det: 0.0,
+        cofactor0: Vec3::new(0.0, 0.0, 0.0),
+        linear_rows_sq: 0.0,
+    };
+
+    /// The factor of `p` (the singular one for fewer than three columns).
+    /// The singularity test is made on the squares, `det² > PIVOT_TOL²
+    /// H²`, which is false for a NaN or infinite `H²` (an entry not finite
+    /// or too large) and for a NaN `det`; for entries so small that `H²`
+    /// underflows (below 1e-154 m⁴ in `H`) it reads singular, the
+    /// conservative side.
+    #[inline(always)]
+    fn new<const N: usize>(p: &SMatrix<f64, 3, N>) -> Self {
+        let Some([a, b, c]) = inboard_columns(p) else {
+            return Self::SINGULAR;
+        };
+        let k0 = b.cross(&c);
+        let det = a.dot(&k0);
+        let rows = a.component_mul(&a) + b.component_mul(&b) + c.component_mul(&c);
+        let hadamard_sq = rows.x * rows.y * rows.z;
+        let inv_det = if det * det > PIVOT_TOL_SQ * hadamard_sq {
+            1.0 / det
+        } else {
+            0.0
+        };
+        InboardFactor {
+            det,
+            inv_det,
+            cofactor0: k0,
+            linear_rows_sq: rows.x + rows.y,
+        }
     }
-    let inv = 1.0 / det;
-    Some(Vec3::new(
-        k0.dot(r) * inv,
-        c.cross(&a).dot(r) * inv,
-        a.cross(&b).dot(r) * inv,
-    ))
+
+    /// `x` with `[a b c] x = r` (`p` the matrix of [`Self::new`]) by
+    /// Cramer's rule, `x_i = (k_i · r) / det` with `k_1 = c × a`, `k_2 = a
+    /// × b`; `None` when singular. Not finite when `r` is not (or when
+    /// the products overflow): the callers test the result.
+    #[inline(always)]
+    fn solve<const N: usize>(&self, p: &SMatrix<f64, 3, N>, r: &Vec3) -> Option<Vec3> {
+        let inv = self.inv_det;
+        if inv == 0.0 {
+            return None;
+        }
+        let [a, b, c] = inboard_columns(p)?;
+        Some(Vec3::new(
+            self.cofactor0.dot(r) * inv,
+            c.cross(&a).dot(r) * inv,
+            a.cross(&b).dot(r) * inv,
+        ))
+    }
 }
 
 /// `linalg::PIVOT_TOL²`.
@@ -716,24 +747,26 @@ const PIVOT_TOL_SQ: f64 = linalg::PIVOT_TOL * linalg::PIVOT_TOL;
 
 /// The planar quantities of a [`PlanarModel`] configuration, computed in
 /// two dimensions ([`crate::planar_kinematics`]): `D_zz`, `Dq_z`, the
-/// planar `J*p` (rows `[vx vy wz]`), the task's rows `J*p_t`, their
+/// task's rows `J*p_t` of the planar `J*p` (rows `[vx vy wz]`), their
 /// factorisation (adjugate inverse when square, `Q R` when redundant;
 /// for three joints and the pose task only `det(P / M)` and one cofactor
 /// row, the solves then by Cramer's rule on `P / M`) and the measures.
-/// The spatial [`Evaluation`] of the same configuration is not kept; it is
-/// computed on demand by [`PlanarEvaluation::spatial`].
+/// `J*p` itself is formed on demand ([`PlanarEvaluation::jstar_base`],
+/// from the kinematics kept), and so is `J*p_t` for three joints and the
+/// pose task: the update needs neither there. The spatial [`Evaluation`]
+/// of the same configuration is not kept; it is computed on demand by
+/// [`PlanarEvaluation::spatial`].
 #[derive(Clone, Copy, Debug)]
 pub struct PlanarEvaluation<const N: usize = 3> {
     q: [f64; N],
     kin: PlanarKinematics<N>,
-    jstar: SMatrix<f64, 3, N>,
+    /// The last update succeeded: `kin` holds its numbers, from which
+    /// `J*p` is formed on demand; zeros are returned otherwise.
+    valid: bool,
     /// The planar task, if any.
     task: Option<Task>,
-    /// The task is the pose task `[vx vy wz]` itself: `J*p_t` is `J*p`
-    /// and `jstar_t` is not written.
-    pose: bool,
     /// `J*p_t`: the task's rows of the planar `J*` (first `m` rows) when
-    /// the task is not the pose task; zeros otherwise.
+    /// not `inboard`; zeros otherwise (then formed on demand).
     jstar_t: SMatrix<f64, 3, N>,
     /// The inverse of the square `J*p_t` (N = m) in the leading block of a
     /// 3 x 3 identity when not `inboard`; else unused.
@@ -741,14 +774,10 @@ pub struct PlanarEvaluation<const N: usize = 3> {
     /// Three joints and the pose task: `S_planar = det P / M²` and the
     /// solves go through `P` ([`crate::planar_kinematics`]).
     inboard: bool,
-    /// `det(P / M)` (m⁴) when `inboard` and the last update succeeded,
-    /// else 0: the solves by Cramer's rule divide by it
-    /// ([`PlanarEvaluation::solve_inboard`]).
-    det_p: f64,
-    /// `b × c` of the columns `[a b c]` of `P / M` (m³), the first
-    /// cofactor row, kept from the determinant `a · (b × c)` for the
-    /// solves; zeros with `det_p`.
-    cofactor0: Vec3,
+    /// `det(P / M)`, its inverse and first cofactor row when `inboard`
+    /// and the last update succeeded, else singular: the solves by
+    /// Cramer's rule ([`PlanarEvaluation::solve_inboard`]).
+    factor: InboardFactor,
     /// `J*p_t^T = Q R` when the arm is redundant (N > m), else unused.
     jstar_lq: linalg::Lq<N>,
     meas: Measures,
@@ -802,22 +831,19 @@ impl<const N: usize> PlanarEvaluation<N> {
 
     fn set_task(&mut self, task: Task) {
         self.task = Some(task);
-        self.pose = task == Task::PLANAR_POSE;
-        self.inboard = self.pose && N == Task::PLANAR_POSE.dim();
+        self.inboard = task == Task::PLANAR_POSE && N == Task::PLANAR_POSE.dim();
     }
 
     fn without_task() -> Self {
         PlanarEvaluation {
             q: [0.0; N],
             kin: PlanarKinematics::default(),
-            jstar: SMatrix::zeros(),
+            valid: false,
             task: None,
-            pose: false,
             jstar_t: SMatrix::zeros(),
             jstar_inv: linalg::Inv3::SINGULAR,
             inboard: false,
-            det_p: 0.0,
-            cofactor0: Vec3::zeros(),
+            factor: InboardFactor::SINGULAR,
             jstar_lq: linalg::Lq::new(&[[0.0; N]; linalg::LQ_ROWS], 0),
             meas: ZERO_MEASURES,
         }
@@ -854,12 +880,11 @@ impl<const N: usize> PlanarEvaluation<N> {
     #[cfg_attr(feature = "no-panic", no_panic::no_panic)]
     pub fn update(&mut self, model: &PlanarModel<N>, q: &[f64; N]) -> Result<(), EvalError> {
         let r = self.evaluate(model, q);
+        self.valid = r.is_ok();
         if r.is_err() {
-            self.jstar = SMatrix::zeros();
             self.jstar_t = SMatrix::zeros();
             self.jstar_inv = linalg::Inv3::SINGULAR;
-            self.det_p = 0.0;
-            self.cofactor0 = Vec3::zeros();
+            self.factor = InboardFactor::SINGULAR;
             self.jstar_lq = linalg::Lq::new(&[[0.0; N]; linalg::LQ_ROWS], 0);
             self.meas = ZERO_MEASURES;
         }
@@ -878,45 +903,35 @@ impl<const N: usize> PlanarEvaluation<N> {
         let y = self.kin.update(model, q);
         let k = &self.kin;
         let d_zz = k.d_zz;
-        if !(d_zz > 0.0 && d_zz < f64::INFINITY) {
+        if !(d_zz > 0.0) {
             return Err(EvalError::SingularInertia);
         }
-        // J*p = J12p - J11p Dq_z / D_zz, J11p = [perp(p_E); 1], column by
-        // column from the inboard momenta P~ = P / M of the same pass
-        // (crate::planar_kinematics): [P~_j,xy + perp(p_E) (-y_j); -y_j],
-        // y_j = Dq_z[j] / D_zz - s_j.
-        let (px, py) = (k.p_e.x, k.p_e.y);
-        let mut sum = 0.0;
-        let sources = k
-            .inboard_per_mass
-            .data
-            .0
-            .iter()
-            .zip(y.iter().zip(k.dq_z.iter()));
-        // Summed in two lanes (x and y rows) and the rest.
-        let mut sum_xy = [0.0; 2];
-        for (col, (p_col, (&y, &dq))) in self.jstar.data.0.iter_mut().zip(sources) {
-            let [lx, ly, _] = *p_col;
-            let [jx, jy] = [lx + py * y, ly - px * y];
-            *col = [jx, jy, -y];
-            sum_xy = [sum_xy[0] + jx, sum_xy[1] + jy];
-            sum += dq - y;
-        }
-        let sum = sum + sum_xy[0] + sum_xy[1];
-        // The sum is NaN or infinite when an entry is (or, for entries
-        // near the f64 limit, when the sum overflows).
+        // Every `Dq_z[j] = D_zz (s_j + y_j)` finite (with D_zz positive)
+        // makes D_zz and every `y_j` finite too: `D_zz = inf` gives inf
+        // or NaN in every entry, and is told apart from the other
+        // non-finite results only when a test fails
+        // (Self::non_finite). The sum is NaN or infinite when an entry is
+        // (or, for entries near the f64 limit, when the sum overflows).
+        let sum_dq: f64 = k.dq_z.iter().sum();
         if self.inboard {
             // S_planar = det P / M² = M det P~ with P~ = P / M, the
             // inboard momenta per system mass (crate::planar_kinematics),
             // whose magnitudes (m, m²) keep the products in range. The
             // solves use Cramer's rule on P~ itself (Self::solve_inboard):
-            // no inverse is formed here. One finiteness test for J*p,
-            // Dq_z and the measures.
-            let (det_p, cofactor0) = inboard_det(&k.inboard_per_mass);
-            let s = k.total_mass * det_p;
-            let det_jstar = k.mass_per_d_zz * det_p;
-            if !(sum + s + det_jstar).is_finite() {
-                return Err(EvalError::NonFiniteResult);
+            // no inverse is formed here, nor J*p (formed on demand by
+            // Self::jstar_base). Its `xy` entries are `l + p y_j`: a
+            // finite `|row x|² + |row y|²` of P~ keeps `|l| <=
+            // sqrt(f64::MAX)`, a finite bound of the `|p y_j|`
+            // (PlanarKinematics::product_bound) keeps those finite, and
+            // the sum of the two then cannot overflow (it would need `|l|`
+            // near half a unit in the last place of f64::MAX, 1e292).
+            // One finiteness test for J*p, Dq_z and the measures.
+            let factor = InboardFactor::new(&k.inboard_per_mass);
+            let s = k.total_mass * factor.det;
+            let det_jstar = k.mass_per_d_zz * factor.det;
+            let bounds = factor.linear_rows_sq + k.product_bound(&y);
+            if !(sum_dq + bounds + s + det_jstar).is_finite() {
+                return Err(Self::non_finite(d_zz));
             }
             self.q = *q;
             self.meas = Measures {
@@ -924,35 +939,45 @@ impl<const N: usize> PlanarEvaluation<N> {
                 det_jstar,
                 det_d: d_zz,
             };
-            self.det_p = det_p;
-            self.cofactor0 = cofactor0;
+            self.factor = factor;
             return Ok(());
         }
+        // J*p = J12p - J11p Dq_z / D_zz, J11p = [perp(p_E); 1], column by
+        // column from the inboard momenta P~ = P / M of the same pass
+        // (crate::planar_kinematics): [P~_j,xy + perp(p_E) (-y_j); -y_j],
+        // y_j = Dq_z[j] / D_zz - s_j; the entries summed for the
+        // finiteness test.
+        let mut jstar = SMatrix::<f64, 3, N>::zeros();
+        let mut sum = sum_dq;
+        for (col, (p_col, &yj)) in jstar
+            .data
+            .0
+            .iter_mut()
+            .zip(k.inboard_per_mass.data.0.iter().zip(y.iter()))
+        {
+            *col = k.jstar_column(p_col, yj);
+            sum += col.iter().sum::<f64>();
+        }
         if !sum.is_finite() {
-            return Err(EvalError::NonFiniteResult);
+            return Err(Self::non_finite(d_zz));
         }
         self.q = *q;
         let Some(task) = self.task else {
             return Ok(());
         };
         let m = task.dim();
-        if !self.pose {
-            let rows = task.rows();
-            self.jstar_t = select_rows(&self.jstar, |r| {
-                rows.get(r).and_then(|row| row.planar_index())
-            });
-        }
-        let jstar_t = if self.pose {
-            &self.jstar
+        self.jstar_t = if task == Task::PLANAR_POSE {
+            jstar
         } else {
-            &self.jstar_t
+            let rows = task.rows();
+            select_rows(&jstar, |r| rows.get(r).and_then(|row| row.planar_index()))
         };
         let det_jstar = if m == N {
             // At most 3 x 3: the adjugate, padded with the identity.
-            self.jstar_inv = linalg::Inv3::new(&linalg::leading_in_identity(jstar_t, m));
+            self.jstar_inv = linalg::Inv3::new(&linalg::leading_in_identity(&self.jstar_t, m));
             self.jstar_inv.det()
         } else {
-            self.jstar_lq = linalg::Lq::new(&rows_of(jstar_t), m);
+            self.jstar_lq = linalg::Lq::new(&rows_of(&self.jstar_t), m);
             self.jstar_lq.volume()
         };
         let meas = Measures {
@@ -965,6 +990,19 @@ impl<const N: usize> PlanarEvaluation<N> {
         }
         self.meas = meas;
         Ok(())
+    }
+
+    /// The error of a failed finiteness test of [`Self::evaluate`], whose
+    /// `D_zz` is positive: [`EvalError::SingularInertia`] when `D_zz` is
+    /// infinite (overflowing magnitudes), else
+    /// [`EvalError::NonFiniteResult`].
+    #[cold]
+    fn non_finite(d_zz: f64) -> EvalError {
+        if d_zz == f64::INFINITY {
+            EvalError::SingularInertia
+        } else {
+            EvalError::NonFiniteResult
+        }
     }
 
     /// The spatial evaluation (no task, base coordinates) of the
@@ -1042,17 +1080,26 @@ impl<const N: usize> PlanarEvaluation<N> {
     pub fn axis_sign(&self) -> &[f64; N] {
         &self.kin.axis_sign
     }
-    /// Planar `J*` (rows `[vx vy wz]`, base frame).
-    pub fn jstar_base(&self) -> &SMatrix<f64, 3, N> {
-        &self.jstar
+    /// Planar `J*` (rows `[vx vy wz]`, base frame) of the last successful
+    /// [`PlanarEvaluation::update`], formed now from its kinematics
+    /// ([`PlanarKinematics::jstar`]: about thirty flops, the same bits
+    /// every time); zeros before the first update and after an error.
+    pub fn jstar_base(&self) -> SMatrix<f64, 3, N> {
+        if self.valid {
+            self.kin.jstar()
+        } else {
+            SMatrix::zeros()
+        }
     }
     /// `J*p_t`: the task's rows of the planar `J*` (task order) in the first
-    /// `m` rows, zeros below; all zeros without a task.
-    pub fn jstar_task(&self) -> &SMatrix<f64, 3, N> {
-        if self.pose {
-            &self.jstar
+    /// `m` rows, zeros below; all zeros without a task. Formed now for
+    /// three joints and the pose task ([`Self::is_inboard`]: then it is
+    /// [`Self::jstar_base`]), a copy of the update's otherwise.
+    pub fn jstar_task(&self) -> SMatrix<f64, 3, N> {
+        if self.inboard {
+            self.jstar_base()
         } else {
-            &self.jstar_t
+            self.jstar_t
         }
     }
     /// The factorisation `J*p_t^T = Q R` of a redundant arm (N > m) made by
@@ -1065,11 +1112,14 @@ impl<const N: usize> PlanarEvaluation<N> {
     /// joints and the pose task, [`Self::is_inboard`]; else the adjugate
     /// inverse of the last update, [`linalg::Inv3`]), minimum-norm when
     /// redundant. `None` without a task, at a singularity or for a
-    /// non-finite `b`.
+    /// non-finite `b` (through `P / M`: for any non-finite result).
     pub fn solve_task(&self, b: &[f64; 3]) -> Option<[f64; N]> {
         let task = self.task?;
         if self.inboard {
-            return self.solve_inboard(b, 0.0);
+            let x = self.solve_inboard(b, 0.0)?;
+            // `v * 0` is 0 for a finite v, NaN otherwise.
+            let poison = x.iter().fold(0.0, |acc, v| acc + v * 0.0);
+            return (poison == 0.0).then_some(x);
         }
         if task.dim() == N {
             let x = self.jstar_inv.solve(b)?;
@@ -1089,8 +1139,10 @@ impl<const N: usize> PlanarEvaluation<N> {
     /// (P / M) x = [ v_xy - perp(p_E) v_z ;  (D_zz v_z - h_z) / M + perp(c) · (first two) ]
     /// ```
     ///
-    /// `None` when the evaluation does not go through `P`, at a singularity
-    /// or for a non-finite right side.
+    /// `None` when the evaluation does not go through `P` or at a
+    /// singularity (the test of the last update,
+    /// [`InboardFactor::new`]). Not finite for a non-finite right side or
+    /// when the products overflow: the callers test the result.
     #[inline(always)]
     pub(crate) fn solve_inboard(&self, v: &[f64; 3], h_z: f64) -> Option<[f64; N]> {
         if !self.inboard {
@@ -1100,19 +1152,16 @@ impl<const N: usize> PlanarEvaluation<N> {
         let k = &self.kin;
         let (rx, ry) = (vx + k.p_e.y * vz, vy - k.p_e.x * vz);
         let rz = (k.d_zz * vz - h_z) / k.total_mass + k.com.x * ry - k.com.y * rx;
-        let x = inboard_solve(
-            &k.inboard_per_mass,
-            self.det_p,
-            &self.cofactor0,
-            &Vec3::new(rx, ry, rz),
-        )?;
+        let x = self
+            .factor
+            .solve(&k.inboard_per_mass, &Vec3::new(rx, ry, rz))?;
         Some(core::array::from_fn(|i| x.get(i).copied().unwrap_or(0.0)))
     }
     /// Planar `J*` in the inertial frame for base angle `theta0` (rad).
     pub fn jstar_inertial(&self, theta0: f64) -> SMatrix<f64, 3, N> {
         let (s, c) = (libm::sin(theta0), libm::cos(theta0));
         let rot = SMatrix::<f64, 3, 3>::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
-        rot * self.jstar
+        rot * self.jstar_base()
     }
     /// `S_planar` (`D_zz det J*p_t`, or `D_zz sqrt(det(J*p_t J*p_t^T))` for
     /// a redundant arm) and `det J*p_t` (or the volume), computed by the

@@ -347,14 +347,14 @@ fn inboard_rates<const N: usize>(
         .solve_inboard(&[v_base.x, v_base.y, v_base.z], h_z)
         .ok_or(MotionError::SingularJacobian)?;
     let mut turn = 0.0;
-    let mut zero = 0.0;
     for (&x, &s) in qdot.iter().zip(eval.axis_sign().iter()) {
         turn += s * x;
-        zero += x * 0.0;
     }
     let omega0 = v_base.z - turn;
-    // Zero when every rate is finite, NaN otherwise.
-    if zero + omega0 * 0.0 != 0.0 {
+    // Every rate enters `omega0` with a factor ±1, so a non-finite rate
+    // (±inf or NaN; the right side is finite, but the solve may overflow)
+    // leaves it non-finite: the one test covers all four.
+    if !omega0.is_finite() {
         return Err(MotionError::NonFiniteResult);
     }
     Ok(PlanarRates { qdot, omega0 })

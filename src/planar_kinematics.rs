@@ -468,6 +468,41 @@ impl<const N: usize> PlanarKinematics<N> {
         self.mass_per_d_zz * (self.com.x * ly - self.com.y * lx - hz)
     }
 
+    /// The planar `J*` (rows `[vx vy wz]`, base coordinates; module doc),
+    /// formed now from the stored numbers: column j `[P~_j,xy - perp(p_E)
+    /// y_j; -y_j]` with `y_j` from [`Self::base_term`]. The same
+    /// operations in the same order as the pass's own `y_j`, so the same
+    /// bits whenever it is formed. Finite after a successful
+    /// [`crate::genjac::PlanarEvaluation::update`] (which tests a bound of
+    /// its entries); meaningless before one.
+    #[inline]
+    pub fn jstar(&self) -> SMatrix<f64, 3, N> {
+        let cols = &self.inboard_per_mass.data.0;
+        SMatrix::from_data(ArrayStorage(core::array::from_fn(|j| {
+            cols.get(j)
+                .map_or([0.0; 3], |col| self.jstar_column(col, self.base_term(col)))
+        })))
+    }
+
+    /// Column `[P~_j,xy - perp(p_E) y_j; -y_j]` of the planar `J*` from the
+    /// column `P~_j` of [`Self::inboard_per_mass`] and its `y_j`.
+    #[inline(always)]
+    pub(crate) fn jstar_column(&self, column: &[f64; 3], y: f64) -> [f64; 3] {
+        let [lx, ly, _] = *column;
+        [lx + self.p_e.y * y, ly - self.p_e.x * y, -y]
+    }
+
+    /// `(|p_E,x| + |p_E,y|) Σ_j |y_j|` (m/rad) for the base-rate terms
+    /// `y` of [`Self::update`]: at least every `|p_E,x y_j|` and `|p_E,y
+    /// y_j|`, the products in the `xy` entries of [`Self::jstar`], also
+    /// as computed (rounding is monotone), so a finite value leaves them
+    /// finite. NaN or infinite when any of its inputs is.
+    #[inline(always)]
+    pub(crate) fn product_bound(&self, y: &[f64; N]) -> f64 {
+        let y_sum: f64 = y.iter().map(|v| libm::fabs(*v)).sum();
+        (libm::fabs(self.p_e.x) + libm::fabs(self.p_e.y)) * y_sum
+    }
+
     /// `d p_E / d q_j = s_j perp(p_E) + P~_j,xy` (m/rad; module doc), one
     /// in-plane column per joint.
     pub fn dpe_dq(&self) -> [Vec2; N] {

@@ -186,7 +186,7 @@ fn check_planar<const N: usize>(d: &mut Draw) -> Result<(), TestCaseError> {
         }
         let (sp, ss) = (ep.measures().s, es.measures().s);
         let dzz = ep.d_zz();
-        let scale = s_scale(dzz, ep.jstar_task(), task.dim());
+        let scale = s_scale(dzz, &ep.jstar_task(), task.dim());
         prop_assert!(
             (sp - ss * dzz / es.measures().det_d).abs() <= 1e-11 * scale,
             "N = {N} {task}: planar {sp} vs spatial {ss}"

@@ -92,7 +92,7 @@ fn planar_rule_holds_and_reports_its_conservatism() {
         ev.update(&model, &q).unwrap();
         let s = ev.measures().s;
         s_max = s_max.max(s.abs());
-        let js = ev.jstar_base();
+        let js = &ev.jstar_base();
         for k in 0..3 {
             assert!(col_norm(js, k) <= b.column[k], "column {k}");
         }

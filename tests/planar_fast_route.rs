@@ -218,7 +218,7 @@ fn errors_are_those_of_the_spatial_route_and_leave_conservative_zeros() {
             assert_eq!((ms.s, ms.det_jstar, ms.det_d), (0.0, 0.0, 0.0));
             assert_eq!(e.sigma_min(), Ok(0.0));
             assert_eq!(e.solve_task(&[0.1, 0.0, 0.0]), None);
-            assert_eq!(e.jstar_base(), &SMatrix::<f64, 3, 4>::zeros());
+            assert_eq!(e.jstar_base(), SMatrix::<f64, 3, 4>::zeros());
         }
     }
 }

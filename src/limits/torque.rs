@@ -176,7 +176,7 @@ fn snapshot(
         h_star: reduced_inertia(model, ev, &sp),
         a: ev.dq_z().transpose() / d_zz,
         d_zz,
-        jstar: *ev.jstar_base(),
+        jstar: ev.jstar_base(),
         u: Vec3::new(-pe.y, pe.x, 1.0) / d_zz,
     })
 }
