@@ -672,14 +672,20 @@ fn inboard_columns<const N: usize>(p: &SMatrix<f64, 3, N>) -> Option<[Vec3; 3]> 
 /// M` (m, m²), made once per update ([`InboardFactor::new`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct InboardFactor {
-    /// `det [a b c] = a · (b × c)` (m⁴).
-    det: f64,
     /// `1 / det` when `|det|` exceeds [`linalg::PIVOT_TOL`] times the
     /// Hadamard bound `H` (the product of the row norms: the threshold of
     /// [`linalg::Inv3`]), else 0: the solves read 0 as singular (1/m⁴).
     inv_det: f64,
     /// `k_0 = b × c`, the first cofactor row (m³).
     cofactor0: Vec3,
+}
+
+/// [`InboardFactor::new`]'s other results, which the update tests and
+/// does not keep.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct InboardSums {
+    /// `det [a b c] = a · (b × c)` (m⁴).
+    det: f64,
     /// `|row x|² + |row y|²` (m²): a finite value bounds every entry of
     /// the linear rows by `sqrt(f64::MAX)`, far below the overflow of a
     /// sum (the evaluation's finiteness test of `J*p`).
@@ -689,22 +695,24 @@ struct InboardFactor {
 impl InboardFactor {
     /// The singular factor (no solve succeeds).
     const SINGULAR: InboardFactor = InboardFactor {
-        det: 0.0,
         inv_det: 0.0,
         cofactor0: Vec3::new(0.0, 0.0, 0.0),
-        linear_rows_sq: 0.0,
     };
 
-    /// The factor of `p` (the singular one for fewer than three columns).
-    /// The singularity test is made on the squares, `det² > PIVOT_TOL²
-    /// H²`, which is false for a NaN or infinite `H²` (an entry not finite
-    /// or too large) and for a NaN `det`; for entries so small that `H²`
-    /// underflows (below 1e-154 m⁴ in `H`) it reads singular, the
-    /// conservative side.
+    /// The factor of `p` and its sums (the singular factor and zeros for
+    /// fewer than three columns). The singularity test is made on the
+    /// squares, `det² > PIVOT_TOL² H²`, which is false for a NaN or
+    /// infinite `H²` (an entry not finite or too large) and for a NaN
+    /// `det`; for entries so small that `H²` underflows (below 1e-154 m⁴
+    /// in `H`) it reads singular, the conservative side.
     #[inline(always)]
-    fn new<const N: usize>(p: &SMatrix<f64, 3, N>) -> Self {
+    fn new<const N: usize>(p: &SMatrix<f64, 3, N>) -> (Self, InboardSums) {
         let Some([a, b, c]) = inboard_columns(p) else {
-            return Self::SINGULAR;
+            let zero = InboardSums {
+                det: 0.0,
+                linear_rows_sq: 0.0,
+            };
+            return (Self::SINGULAR, zero);
         };
         let k0 = b.cross(&c);
         let det = a.dot(&k0);
@@ -715,12 +723,17 @@ impl InboardFactor {
         } else {
             0.0
         };
-        InboardFactor {
+        let sums = InboardSums {
             det,
-            inv_det,
-            cofactor0: k0,
             linear_rows_sq: rows.x + rows.y,
-        }
+        };
+        (
+            InboardFactor {
+                inv_det,
+                cofactor0: k0,
+            },
+            sums,
+        )
     }
 
     /// `x` with `[a b c] x = r` (`p` the matrix of [`Self::new`]) by
@@ -926,10 +939,10 @@ impl<const N: usize> PlanarEvaluation<N> {
             // the sum of the two then cannot overflow (it would need `|l|`
             // near half a unit in the last place of f64::MAX, 1e292).
             // One finiteness test for J*p, Dq_z and the measures.
-            let factor = InboardFactor::new(&k.inboard_per_mass);
-            let s = k.total_mass * factor.det;
-            let det_jstar = k.mass_per_d_zz * factor.det;
-            let bounds = factor.linear_rows_sq + k.product_bound(&y);
+            let (factor, sums) = InboardFactor::new(&k.inboard_per_mass);
+            let s = k.total_mass * sums.det;
+            let det_jstar = k.mass_per_d_zz * sums.det;
+            let bounds = sums.linear_rows_sq + k.product_bound(&y);
             if !(sum_dq + bounds + s + det_jstar).is_finite() {
                 return Err(Self::non_finite(d_zz));
             }

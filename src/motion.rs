@@ -300,14 +300,23 @@ pub fn planar_resolved_rates<const N: usize>(
 ) -> Result<PlanarRates<N>, MotionError> {
     let [vx, vy, wz] = *twist_inertial;
     // `v * 0` is 0 for a finite v and NaN otherwise: one test for all five.
-    if h_z * 0.0 + theta0 * 0.0 + vx * 0.0 + vy * 0.0 + wz * 0.0 != 0.0 {
-        return Err(MotionError::NonFiniteInput);
-    }
+    let inputs_finite = || h_z * 0.0 + theta0 * 0.0 + vx * 0.0 + vy * 0.0 + wz * 0.0 == 0.0;
     let (s, c) = crate::trig::sincos(theta0);
     // R0^T applied to the linear part; angular z is unchanged.
     let v_base = SVector::<f64, 3>::new(c * vx + s * vy, -s * vx + c * vy, wz);
     if eval.is_inboard() {
-        return inboard_rates(eval, &v_base, h_z);
+        // A non-finite input makes the rates non-finite or the solve
+        // fail (inboard_rates), so the inputs are looked at only then.
+        return inboard_rates(eval, &v_base, h_z).map_err(|e| {
+            if inputs_finite() {
+                e
+            } else {
+                MotionError::NonFiniteInput
+            }
+        });
+    }
+    if !inputs_finite() {
+        return Err(MotionError::NonFiniteInput);
     }
     let pe = eval.p_e_base();
     let w_drift = h_z / eval.d_zz();
