@@ -72,17 +72,19 @@
 //! ```
 //!
 //! One pass out along the chain gives all of it ([`PlanarKinematics::update`],
-//! inlined into [`crate::genjac::PlanarEvaluation::update`], which forms
-//! `J*p` from the same numbers): the first column of `P` is a constant of
+//! inlined into [`crate::genjac::PlanarEvaluation::update`]): the first column of `P` is a constant of
 //! the chain (the first joint's origin `o_1 = t'_1` is fixed in the base,
 //! and only the base is inboard of it), kept in [`PlanarChain`]; then
 //! `c`, `p_E`, `D_zz`, the factor `M / D_zz` and, per joint, `y_j`
 //! ([`PlanarKinematics::base_term`]), with `Dq_z[j] = D_zz (s_j + y_j)`.
 //! `dp_E/dq` is not stored; [`PlanarKinematics::dpe_dq`] recovers it from
-//! `P / M` and `p_E` on demand. The evaluation keeps `det(P / M) = a ·
-//! (b × c)` of the columns `[a b c]` and the cofactor row `b × c`; its
-//! solves `P x = r` take the other two rows at solve time (Cramer's
-//! rule), so no inverse is formed per configuration.
+//! `P / M` and `p_E` on demand, and so does [`PlanarKinematics::jstar`]
+//! `J*p` (from `P / M`, `p_E` and the `y_j` again, the same operations,
+//! so the same bits), which the evaluation with three joints and the
+//! pose task does not need: it keeps `1 / det(P / M)`, `det = a · (b ×
+//! c)` of the columns `[a b c]`, and the cofactor row `b × c`; its solves
+//! `P x = r` take the other two rows at solve time (Cramer's rule), so no
+//! inverse is formed per configuration.
 //!
 //! The constant vectors of the chain (`t'_k`, `c'_k`, `p'_ee` and the
 //! end-effector column) are kept with their quarter turns, so that `u ⊛
@@ -380,12 +382,12 @@ impl<const N: usize> PlanarKinematics<N> {
     /// finite (checked by the caller,
     /// [`crate::genjac::PlanarEvaluation::update`]); a model whose
     /// magnitudes overflow gives non-finite outputs, which the caller
-    /// checks. Inlined into that caller, so that the planar `J*` it forms
-    /// from the same numbers ([`PlanarKinematics::base_term`]) shares the
-    /// pass.
+    /// checks. Inlined into that caller, so that its tests and `J*p` (when
+    /// it forms one) share the pass's registers.
     ///
     /// Returns the base-rate terms `y_j` ([`PlanarKinematics::base_term`])
-    /// of the columns, which the caller's `J*p` shares.
+    /// of the columns, which the caller's finiteness test (and `J*p`)
+    /// share.
     #[inline(always)]
     pub fn update(&mut self, model: &PlanarModel<N>, q: &[f64; N]) -> [f64; N] {
         let ch = model.chain();
