@@ -916,7 +916,9 @@ impl<const N: usize> PlanarEvaluation<N> {
         let y = self.kin.update(model, q);
         let k = &self.kin;
         let d_zz = k.d_zz;
-        if !(d_zz > 0.0) {
+        // One comparison (`0 < D_zz < inf` in one test compiles to integer
+        // work on the bits, three times the instructions): false for NaN.
+        if d_zz.partial_cmp(&0.0) != Some(core::cmp::Ordering::Greater) {
             return Err(EvalError::SingularInertia);
         }
         // Every `Dq_z[j] = D_zz (s_j + y_j)` finite (with D_zz positive)
