@@ -253,7 +253,7 @@ fn errors_leave_conservative_zeros() {
         Err(dsguard::motion::MotionError::SingularJacobian)
     );
     assert_eq!(e.solve_task(&[1.0, 0.0, 0.0]), None);
-    // Non-finite inputs to the rates are refused before any solve.
+    // Non-finite inputs to the rates are refused as such, whatever the solve does.
     e.update(&p, &[0.4, 1.2, -0.8]).unwrap();
     assert_eq!(
         planar_resolved_rates(&e, 0.0, f64::INFINITY, &[0.1, 0.0, 0.0]),
