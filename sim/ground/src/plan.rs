@@ -1826,6 +1826,30 @@ fn attitude_map_plot<const N: usize>(
     .map_err(|e| out_err(file, e))
 }
 
+/// The names of the spatial map's best attitude in the witness runs and
+/// on the attitude map: a feasible witness, or (no attitude feasible) the
+/// least bad one, never called feasible.
+struct BestLabels {
+    run: &'static str,
+    mark: &'static str,
+}
+
+impl BestLabels {
+    fn of(feasible: bool) -> Self {
+        if feasible {
+            BestLabels {
+                run: "feasible (best)",
+                mark: "best attitude (feasible witness)",
+            }
+        } else {
+            BestLabels {
+                run: "least bad (not feasible)",
+                mark: "least bad attitude (not feasible)",
+            }
+        }
+    }
+}
+
 fn run_spatial<const N: usize, const D: usize>(
     sc: &PlanScenario,
     m: &RobotModel<N>,
@@ -1850,13 +1874,16 @@ fn run_spatial<const N: usize, const D: usize>(
     let ext = if sc.s0 > 0.0 { "S_min" } else { "S_max" };
     let best = map.best.or(map.best_grid);
     // Witness runs: best attitude and the worst reachable grid attitude.
+    // With no feasible attitude the best one is only the least bad: its
+    // labels say so.
     let worst = infeasible_witness(&all);
+    let labels = BestLabels::of(best.as_ref().is_some_and(Candidate::feasible));
     let (witnesses, series, ends) = witness_runs(
         sc,
         &planner,
         setup.tol,
         [
-            ("feasible (best)", best, PALETTE[2]),
+            (labels.run, best, PALETTE[2]),
             ("infeasible", worst, PALETTE[1]),
         ],
     )?;
@@ -1866,7 +1893,7 @@ fn run_spatial<const N: usize, const D: usize>(
         stem,
         &all,
         [
-            ("best attitude (feasible witness)", best, PALETTE[2]),
+            (labels.mark, best, PALETTE[2]),
             ("infeasible witness", worst, PALETTE[4]),
         ],
     )?;

@@ -691,7 +691,19 @@ fn plan_summary(r: &serde_json::Value, file: &std::path::Path) -> String {
                 .iter()
                 .map(|x| format!("{:.4}", x.as_f64().unwrap_or(f64::NAN)))
                 .collect();
-            s.push_str(&format!("best attitude (w, x, y, z): [{}]\n", q.join(", ")));
+            let q = q.join(", ");
+            // With no feasible attitude the report's best is the least bad
+            // one: never print it as "best" without saying so.
+            if r["best"]["feasible"].as_bool() == Some(true) {
+                s.push_str(&format!("best attitude (w, x, y, z): [{q}]\n"));
+            } else {
+                let outcome = r["best"]["outcome"].as_str().unwrap_or("unreachable");
+                s.push_str(&format!(
+                    "no feasible attitude; least bad (w, x, y, z): [{q}] (not feasible: \
+                     {outcome}, worst margin {})\n",
+                    r["best"]["worst_margin"]
+                ));
+            }
         }
         if let Some(line) = r["reorientation"]["summary"].as_str() {
             s.push_str(&format!("{line}\n"));

@@ -1,0 +1,139 @@
+//! A hostile user of the `dsguard` binary (audit 8): each test is the
+//! regression test of one defect found by running the subcommands on odd
+//! inputs, and asserts what the tool must do instead.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn bin() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_dsguard"))
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// A fresh, empty directory for one test.
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!(
+        "dsguard_hostile_user_{name}_{}",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(args: &[&str]) -> Output {
+    Command::new(bin()).args(args).output().unwrap()
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// The text of an SVG file without its markup, words separated by single
+/// spaces (legend entries wrap over several `<text>` elements).
+fn svg_words(path: &Path) -> String {
+    let svg = std::fs::read_to_string(path).unwrap();
+    let mut plain = String::new();
+    let mut in_tag = false;
+    for c in svg.chars() {
+        match c {
+            '<' => {
+                in_tag = true;
+                plain.push(' ');
+            }
+            '>' => in_tag = false,
+            c if !in_tag => plain.push(c),
+            _ => {}
+        }
+    }
+    plain.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// The shipped 6-joint line on a small grid, with its margin changed.
+fn spatial6_scenario(dir: &Path, s0: &str) -> PathBuf {
+    let robot = root().join("robots/spatial6.urdf");
+    let file = dir.join("line.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "robot = {robot:?}\nt_f = 20.0\nh = [0.5, 0.3, 0.1]\ns0 = {s0}\nsteps = 20\n\
+             [path]\nkind = \"line\"\ndelta = [0.1, -0.1, 0.05]\n\
+             [spatial]\nseed = [0.3, -1.0, 2.2, 0.4, 0.9, -0.5]\ngrid = 12\nrefine_rounds = 0\n"
+        ),
+    )
+    .unwrap();
+    file
+}
+
+/// Defect: with no feasible attitude, the spatial plan printed the least
+/// bad one as `best attitude`, and its report and plots called it the
+/// "feasible (best)" witness. A margin `S0 = -1e30` (keep `S` below it) is
+/// crossed by every reachable attitude.
+#[test]
+fn an_infeasible_map_never_calls_its_best_attitude_feasible() {
+    let dir = tmp("infeasible_best");
+    let sc = spatial6_scenario(&dir, "-1e30");
+    let out = dir.join("out");
+    let o = run(&[
+        "plan",
+        "--quiet",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let (stdout, stderr) = (text(&o.stdout), text(&o.stderr));
+    assert!(o.status.success(), "{stderr}");
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("line.json")).unwrap()).unwrap();
+    assert_eq!(report["feasible"], 0, "{stdout}");
+    assert!(report["reachable"].as_u64().unwrap() > 0, "{stdout}");
+    assert_eq!(report["best"]["feasible"], false);
+    assert!(
+        stdout.contains("feasible grid attitudes: 0 of 12"),
+        "{stdout}"
+    );
+    assert!(!stdout.contains("best attitude"), "{stdout}");
+    assert!(
+        stdout.contains("no feasible attitude; least bad (w, x, y, z): ["),
+        "{stdout}"
+    );
+    assert!(stdout.contains("(not feasible: "), "{stdout}");
+    for w in report["witnesses"].as_array().unwrap() {
+        let which = w["which"].as_str().unwrap();
+        assert!(!which.starts_with("feasible"), "witness '{which}'");
+    }
+    for svg in ["line_smin.svg", "line_s_along_path.svg"] {
+        let s = svg_words(&out.join(svg));
+        assert!(!s.contains("best attitude (feasible witness)"), "{svg}");
+        assert!(!s.contains("feasible (best)"), "{svg}");
+        assert!(
+            s.contains("least bad"),
+            "{svg} names the least bad attitude"
+        );
+    }
+
+    // A feasible map keeps its words (the shipped margin side, S < -1e6).
+    let sc = spatial6_scenario(&dir, "-1e6");
+    let o = run(&[
+        "plan",
+        "--quiet",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let stdout = text(&o.stdout);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("line.json")).unwrap()).unwrap();
+    assert!(report["feasible"].as_u64().unwrap() > 0, "{stdout}");
+    assert!(stdout.contains("best attitude (w, x, y, z): ["), "{stdout}");
+    let svg = svg_words(&out.join("line_smin.svg"));
+    assert!(svg.contains("best attitude (feasible witness)"), "{svg}");
+}
