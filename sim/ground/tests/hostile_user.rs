@@ -137,3 +137,47 @@ fn an_infeasible_map_never_calls_its_best_attitude_feasible() {
     let svg = svg_words(&out.join("line_smin.svg"));
     assert!(svg.contains("best attitude (feasible witness)"), "{svg}");
 }
+
+/// Defect: `dsguard plan --json FILE` wrote the report only after the
+/// whole run, so a folder that did not exist (or a directory given as the
+/// file) lost a run of minutes at its very end. The folder is now created
+/// before the run, and a directory is refused before any work (exit 2).
+#[test]
+fn the_plan_report_path_is_checked_before_the_run() {
+    let dir = tmp("json_path");
+    let sc = spatial6_scenario(&dir, "-1e6");
+    let out = dir.join("plots");
+    let report = dir.join("not/yet/there/report.json");
+    let o = run(&[
+        "plan",
+        "--quiet",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+        report.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(v["grid"], 12);
+    assert!(text(&o.stdout).contains(&format!("report: {}", report.display())));
+
+    // A directory as the report file: refused at once, nothing planned.
+    let out2 = dir.join("plots2");
+    let o = run(&[
+        "plan",
+        "--quiet",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--out",
+        out2.to_str().unwrap(),
+        "--json",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    let err = text(&o.stderr);
+    assert!(err.contains("is a directory"), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(!out2.exists(), "no plot is drawn for a refused run");
+}

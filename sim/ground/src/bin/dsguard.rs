@@ -134,8 +134,9 @@ struct PlanArgs {
     /// [vx vy wz]), position (planar [vx vy]) or a comma list of twist rows.
     #[arg(long, value_name = "TASK", value_parser = urdf::parse_task)]
     task: Option<Task>,
-    /// Where the full JSON report goes: a file, or `-` for stdout (then no
-    /// summary is printed). Default: DIR/<scenario name>.json.
+    /// Where the full JSON report goes: a file (its folder is created if
+    /// missing), or `-` for stdout (then no summary is printed). Default:
+    /// DIR/<scenario name>.json.
     #[arg(long, value_name = "FILE|-")]
     json: Option<PathBuf>,
     /// No progress on stderr.
@@ -578,7 +579,44 @@ fn run_workspace(args: &WorkspaceArgs) -> Result<(), CliError> {
     print_text(&text)
 }
 
+/// Where `dsguard plan` writes its report: `None` for stdout (`--json -`),
+/// else `--json FILE` or `DIR/<scenario name>.json`.
+fn plan_report_file(args: &PlanArgs) -> Option<PathBuf> {
+    let stem = args
+        .scenario
+        .file_stem()
+        .map_or_else(|| "plan".into(), |s| s.to_string_lossy().into_owned());
+    match &args.json {
+        Some(p) if p.as_os_str() == "-" => None,
+        Some(p) => Some(p.clone()),
+        None => Some(args.out.join(format!("{stem}.json"))),
+    }
+}
+
+/// Checks, before the plan runs, that its report can be written there: a
+/// directory in the way is a bad argument, a missing folder is created (as
+/// `--out` is). A plan can take minutes; its report must not be lost to a
+/// path that was wrong from the start.
+fn prepare_report_file(file: &std::path::Path) -> Result<(), CliError> {
+    if file.is_dir() {
+        return Err(CliError::Arg(format!(
+            "report file '{}' is a directory: give a file name (--json FILE.json)",
+            file.display()
+        )));
+    }
+    match file.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => {
+            std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))
+        }
+        _ => Ok(()),
+    }
+}
+
 fn run_plan(args: &PlanArgs) -> Result<(), CliError> {
+    let file = plan_report_file(args);
+    if let Some(f) = &file {
+        prepare_report_file(f)?;
+    }
     let mut progress = progress_printer(args.quiet, "plan");
     let locks = (!args.lock.is_empty()).then_some(args.lock.as_slice());
     let mut warn = |w: &urdf::Warning| cli::say_warnings("dsguard", std::slice::from_ref(w));
@@ -596,14 +634,8 @@ fn run_plan(args: &PlanArgs) -> Result<(), CliError> {
     })?;
     let text =
         serde_json::to_string_pretty(&report).map_err(|e| CliError::Output(e.to_string()))?;
-    let stem = args
-        .scenario
-        .file_stem()
-        .map_or_else(|| "plan".into(), |s| s.to_string_lossy().into_owned());
-    let file = match &args.json {
-        Some(p) if p.as_os_str() == "-" => return print_text(&text),
-        Some(p) => p.clone(),
-        None => args.out.join(format!("{stem}.json")),
+    let Some(file) = file else {
+        return print_text(&text);
     };
     std::fs::write(&file, format!("{text}\n"))
         .map_err(|e| CliError::Output(format!("{}: {e}", file.display())))?;
