@@ -181,3 +181,27 @@ fn the_plan_report_path_is_checked_before_the_run() {
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(!out2.exists(), "no plot is drawn for a refused run");
 }
+
+/// Defect: `dsguard robust --samples 0` (or above the 1e8 bound) was
+/// reported as a failed run (exit 1) after the whole scenario and its plan
+/// had been read, where every other bad argument value exits 2 at once.
+#[test]
+fn a_sample_count_out_of_range_is_a_bad_argument() {
+    for samples in ["0", "100000001", "18446744073709551615"] {
+        // The scenario does not exist: the count is refused before any file.
+        let o = run(&[
+            "robust",
+            "--scenario",
+            "/nonexistent/robust.toml",
+            "--samples",
+            samples,
+        ]);
+        let err = text(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "--samples {samples}: {err}");
+        assert!(
+            err.contains(&format!("--samples: {samples} is outside 1..=100000000")),
+            "{err}"
+        );
+        assert_eq!(err.lines().count(), 1, "{err}");
+    }
+}

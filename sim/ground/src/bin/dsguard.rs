@@ -755,6 +755,12 @@ fn run(cli: &Cli) -> Result<(), CliError> {
         Command::Eval(a) => run_eval(a),
         Command::Workspace(a) => run_workspace(a),
         Command::Plan(a) => run_plan(a),
+        Command::Robust(a) if !dsguard_ground::robust::SAMPLES_RANGE.contains(&a.samples) => {
+            Err(CliError::Arg(format!(
+                "--{}",
+                dsguard_ground::robust::samples_text(a.samples)
+            )))
+        }
         Command::Robust(a) => dsguard_ground::robust::cli_robust(
             &a.scenario,
             a.samples,

@@ -1189,6 +1189,18 @@ pub(crate) fn normal_stream(seed: u64, k: u64) -> impl FnMut() -> f64 {
     move || StandardNormal.sample(&mut rng)
 }
 
+/// The sample counts `dsguard robust --samples` takes.
+pub const SAMPLES_RANGE: core::ops::RangeInclusive<u64> = 1..=100_000_000;
+
+/// The error for a sample count outside [`SAMPLES_RANGE`].
+pub fn samples_text(samples: u64) -> String {
+    format!(
+        "samples: {samples} is outside {}..={}",
+        SAMPLES_RANGE.start(),
+        SAMPLES_RANGE.end()
+    )
+}
+
 /// The integer counts of a campaign or shard.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Counts {
@@ -1219,8 +1231,8 @@ pub fn count<C: Verdicts>(
     shard: Option<Shard>,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<Counts, RobustError> {
-    if samples == 0 || samples > 100_000_000 {
-        return Err(invalid("samples must be in 1..=100000000"));
+    if !SAMPLES_RANGE.contains(&samples) {
+        return Err(invalid(samples_text(samples)));
     }
     let sh = shard.unwrap_or(Shard { index: 0, count: 1 });
     // The shard's samples k = index + j count, j < total (no list kept).
