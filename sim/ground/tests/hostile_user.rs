@@ -205,3 +205,52 @@ fn a_sample_count_out_of_range_is_a_bad_argument() {
         assert_eq!(err.lines().count(), 1, "{err}");
     }
 }
+
+/// Defect: progress came once per 5 % of the samples only, so the largest
+/// campaign allowed (1e8 samples, days of work) printed nothing for hours
+/// and looked hung. A line now comes at least every
+/// `PROGRESS_EVERY_MS` with the time left; the run is then interrupted.
+#[test]
+fn a_huge_campaign_shows_progress_soon() {
+    use std::io::{BufRead, BufReader};
+    use std::time::{Duration, Instant};
+    let dir = tmp("huge_campaign");
+    let scenario = root().join("scenarios/robust/planar3_robust.toml");
+    let mut child = Command::new(bin())
+        .args(["robust", "--samples", "100000000", "--out"])
+        .arg(&dir)
+        .arg("--scenario")
+        .arg(&scenario)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    let stderr = child.stderr.take().unwrap();
+    // The reader ends when the child is killed (its stderr closes).
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    // 5 % of the campaign is about a day; the timed line is due after 10 s
+    // of sampling. The deadline leaves room for a loaded machine.
+    let deadline = Duration::from_secs(300);
+    let line = loop {
+        let left = deadline.saturating_sub(started.elapsed());
+        match rx.recv_timeout(left) {
+            Ok(l) if l.starts_with("robust: ") => break Some(l),
+            Ok(_) => continue,
+            Err(_) => break None,
+        }
+    };
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let line = line.expect("a progress line within the deadline");
+    assert!(line.contains("/100000000 samples ("), "{line}");
+    assert!(line.contains(" s left"), "{line}");
+    assert!(!dir.join("planar3_robust.json").exists());
+}

@@ -1499,14 +1499,24 @@ pub fn cli_robust(
         .unwrap_or_else(|| "robust".into());
     let t = std::time::Instant::now();
     let step = AtomicU64::new(0);
+    // Milliseconds since `t` of the last line: a long campaign (1e8 samples
+    // is allowed) still says where it is every PROGRESS_EVERY_MS.
+    let last_ms = AtomicU64::new(0);
     let progress = |d: u64, total: u64| {
+        if quiet {
+            return;
+        }
         let pct = d * 20 / total.max(1);
-        if !quiet && step.fetch_max(pct, Ordering::Relaxed) < pct {
-            eprintln!(
-                "robust: {d}/{total} samples ({}%), {:.1} s",
-                pct * 5,
-                t.elapsed().as_secs_f64()
-            );
+        let now_ms = u64::try_from(t.elapsed().as_millis()).unwrap_or(u64::MAX);
+        let before = last_ms.load(Ordering::Relaxed);
+        let due = now_ms.saturating_sub(before) >= PROGRESS_EVERY_MS
+            && last_ms
+                .compare_exchange(before, now_ms, Ordering::Relaxed, Ordering::Relaxed)
+                .is_ok();
+        let new_step = step.fetch_max(pct, Ordering::Relaxed) < pct;
+        if new_step || due {
+            last_ms.fetch_max(now_ms, Ordering::Relaxed);
+            eprintln!("{}", progress_line(d, total, t.elapsed().as_secs_f64()));
         }
     };
     let r = if matches!(l.model, LoadedModel::Planar3(_)) {
@@ -1555,6 +1565,22 @@ pub fn cli_robust(
         s.push_str(&format!("\nplot: {}", p.display()));
     }
     Ok(s)
+}
+
+/// Longest time between two progress lines of `dsguard robust` (ms).
+pub const PROGRESS_EVERY_MS: u64 = 10_000;
+
+/// One progress line of `dsguard robust`: samples done of `total` after
+/// `secs` seconds, with the share done and, once a sample is done, the
+/// time left at the rate so far.
+pub fn progress_line(done: u64, total: u64, secs: f64) -> String {
+    let pct = (done as f64 * 100.0 / total.max(1) as f64).floor();
+    let mut line = format!("robust: {done}/{total} samples ({pct}%), {secs:.1} s");
+    if done > 0 && done < total {
+        let left = secs * (total - done) as f64 / done as f64;
+        line.push_str(&format!(", about {left:.0} s left"));
+    }
+    line
 }
 
 /// The plot of a whole or merged report: probability against the angle
