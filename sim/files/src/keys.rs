@@ -127,6 +127,34 @@ pub fn nonzero(key: &str, v: f64) -> Result<f64, String> {
     }
 }
 
+/// Largest joint angle a file or option may give (rad). The tools report
+/// `S` to about 1e-12 relative; an `f64` near 1e4 rad holds an angle to
+/// 1.8e-12 rad, near 1e16 rad only to 2 rad, so a larger angle (a
+/// corrupted file, an exponent slip) would be evaluated at an angle nobody
+/// meant, without a word.
+pub const JOINT_ANGLE_MAX_RAD: f64 = 1e4;
+
+/// Joint angles (rad): every one finite and within
+/// ±[`JOINT_ANGLE_MAX_RAD`].
+///
+/// # Errors
+/// `"{key}: joint k = x rad is outside ±1e4 rad ..."` for the first angle
+/// outside (k 1-based).
+pub fn joint_angles(key: &str, q: &[f64]) -> Result<(), String> {
+    match q
+        .iter()
+        .enumerate()
+        .find(|(_, x)| !(x.is_finite() && x.abs() <= JOINT_ANGLE_MAX_RAD))
+    {
+        None => Ok(()),
+        Some((k, x)) => Err(format!(
+            "{key}: joint {} = {x:e} rad is outside ±{JOINT_ANGLE_MAX_RAD:e} rad (an f64 that \
+             large does not hold the angle to 1e-12 rad; give it modulo 2 pi)",
+            k + 1
+        )),
+    }
+}
+
 /// Every value finite and within `[lo, hi]`.
 ///
 /// # Errors

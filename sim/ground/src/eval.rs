@@ -6,7 +6,8 @@
 //! {"configs": [{"q": [0.1, 0.2, 0.3, 0.4, 0.5, 0.6], "quat_wxyz": [1, 0, 0, 0]}]}
 //! ```
 //!
-//! `q` (rad) has one angle per joint in chain order; `quat_wxyz` is the base
+//! `q` (rad) has one angle per joint in chain order, each within ±1e4 rad
+//! ([`dsguard_files::keys::JOINT_ANGLE_MAX_RAD`]); `quat_wxyz` is the base
 //! attitude (unit, Hamilton, scalar first, base → inertial; docs/model.md §2).
 //!
 //! Output, one [`Record`] per configuration:
@@ -115,6 +116,14 @@ pub enum ConfigFileError {
         /// Joints of the robot.
         want: usize,
     },
+    /// A joint angle that is not finite or beyond
+    /// [`dsguard_files::keys::JOINT_ANGLE_MAX_RAD`].
+    JointAngle {
+        /// 1-based configuration index.
+        index: usize,
+        /// What is wrong, naming the joint.
+        msg: String,
+    },
     /// A bad quaternion.
     Quaternion {
         /// 1-based configuration index.
@@ -153,6 +162,9 @@ impl fmt::Display for ConfigFileError {
                 f,
                 "configuration {index}: \"q\" has {got} angles, the robot has {want} joints"
             ),
+            ConfigFileError::JointAngle { index, msg } => {
+                write!(f, "configuration {index}: {msg}")
+            }
             ConfigFileError::Quaternion { index, err } => {
                 write!(f, "configuration {index}: \"quat_wxyz\": {err}")
             }
@@ -237,7 +249,8 @@ fn record_finite(r: &Record) -> bool {
 /// has more joints than the task has rows), `jstar` the whole `J*`.
 ///
 /// # Errors
-/// [`ConfigFileError::JointCount`], [`ConfigFileError::Quaternion`],
+/// [`ConfigFileError::JointCount`], [`ConfigFileError::JointAngle`],
+/// [`ConfigFileError::Quaternion`],
 /// [`ConfigFileError::NotAboutZ`], [`ConfigFileError::Eval`] naming the
 /// configuration (1-based).
 pub fn evaluate(
@@ -266,6 +279,8 @@ fn check_config<const N: usize>(i: usize, c: &RobotConfig) -> Result<Checked<N>,
         got: c.q.len(),
         want: N,
     })?;
+    dsguard_files::keys::joint_angles("\"q\"", &q)
+        .map_err(|msg| ConfigFileError::JointAngle { index, msg })?;
     let att =
         Attitude::try_new(c.quat_wxyz).map_err(|err| ConfigFileError::Quaternion { index, err })?;
     Ok(Checked { index, q, att })

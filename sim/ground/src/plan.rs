@@ -397,6 +397,12 @@ pub fn validate_scenario(sc: &PlanScenario) -> Result<(), PlanCliError> {
             finite_all(key, v)?;
         }
     }
+    for (key, q) in [
+        ("spatial.seed", sc.spatial.seed.as_deref()),
+        ("planar.seed", sc.planar.seed.as_deref()),
+    ] {
+        keys::joint_angles(key, q.unwrap_or_default()).map_err(invalid)?;
+    }
     for (key, v) in [
         ("path.orientation_deg", p.orientation_deg.as_deref()),
         ("path.phi_deg", p.phi_deg.as_ref().map(|c| c.as_slice())),

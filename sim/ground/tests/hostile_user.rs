@@ -254,3 +254,90 @@ fn a_huge_campaign_shows_progress_soon() {
     assert!(line.contains(" s left"), "{line}");
     assert!(!dir.join("planar3_robust.json").exists());
 }
+
+/// Defect (left open by the last audit, now decided): `dsguard eval`
+/// evaluated any finite joint angle, 1e300 rad included, and a plan took
+/// any finite IK seed; an f64 that large holds no angle to speak of (the
+/// spacing of f64 near 1e300 is 1e284 rad), so the answer was that of an
+/// angle nobody meant (a seed of 1e300 made every attitude "unreachable").
+/// Angles beyond ±1e4 rad are now refused, naming the configuration and
+/// joint or the key.
+#[test]
+fn joint_angles_beyond_1e4_rad_are_refused() {
+    let dir = tmp("huge_angles");
+    let robot = root().join("robots/planar3.urdf");
+    let configs = dir.join("configs.json");
+    std::fs::write(
+        &configs,
+        r#"{"configs": [{"q": [0.1, 0.2, 0.3], "quat_wxyz": [1, 0, 0, 0]},
+                        {"q": [0.1, -1e300, 0.3], "quat_wxyz": [1, 0, 0, 0]}]}"#,
+    )
+    .unwrap();
+    let o = run(&[
+        "eval",
+        "--robot",
+        robot.to_str().unwrap(),
+        "--configs",
+        configs.to_str().unwrap(),
+    ]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(o.stdout.is_empty(), "nothing printed for a bad file");
+    assert!(
+        err.contains("configuration 2: \"q\": joint 2 = -1e300 rad is outside ±1e4 rad"),
+        "{err}"
+    );
+    assert_eq!(err.lines().count(), 1, "{err}");
+
+    // 1e4 rad itself is taken, and gives S at its remainder modulo 2 pi
+    // (to the precision an f64 holds 1e4 rad with: 1.8e-12 rad).
+    let q = 1e4_f64;
+    let r = q.rem_euclid(std::f64::consts::TAU);
+    std::fs::write(
+        &configs,
+        format!(
+            r#"{{"configs": [{{"q": [{q}, 0.2, 0.3], "quat_wxyz": [1, 0, 0, 0]}},
+                             {{"q": [{r}, 0.2, 0.3], "quat_wxyz": [1, 0, 0, 0]}}]}}"#
+        ),
+    )
+    .unwrap();
+    let o = run(&[
+        "eval",
+        "--robot",
+        robot.to_str().unwrap(),
+        "--configs",
+        configs.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let v: Value = serde_json::from_str(&text(&o.stdout)).unwrap();
+    let (s_far, s_near) = (v[0]["S"].as_f64().unwrap(), v[1]["S"].as_f64().unwrap());
+    assert!(
+        (s_far - s_near).abs() <= 1e-9 * s_near.abs(),
+        "{s_far} vs {s_near}"
+    );
+
+    // The plan's IK seed: the same bound, naming the key.
+    let sc = spatial6_scenario(&dir, "-1e6");
+    let body = std::fs::read_to_string(&sc).unwrap().replace(
+        "seed = [0.3, -1.0, 2.2, 0.4, 0.9, -0.5]",
+        "seed = [0.3, -1.0, 2.2, 1e300, 0.9, -0.5]",
+    );
+    std::fs::write(&sc, body).unwrap();
+    let out = dir.join("plan");
+    let o = run(&[
+        "plan",
+        "--quiet",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+        "-",
+    ]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("spatial.seed: joint 4 = 1e300 rad is outside ±1e4 rad"),
+        "{err}"
+    );
+}
