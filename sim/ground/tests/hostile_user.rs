@@ -341,3 +341,30 @@ fn joint_angles_beyond_1e4_rad_are_refused() {
         "{err}"
     );
 }
+
+/// Defect: `dsguard workspace --s0 -5` on a redundant arm (S >= 0) was
+/// taken and gave an empty margin set, where the plan refuses the same
+/// margin ("S0 must be > 0"); it is now a bad argument (exit 2) before the
+/// analysis.
+#[test]
+fn a_redundant_arm_refuses_a_margin_of_the_wrong_sign() {
+    let robot = root().join("robots/gen3_7dof_spacecraft.urdf");
+    let o = run(&[
+        "workspace",
+        "--robot",
+        robot.to_str().unwrap(),
+        "--s0",
+        "-5",
+        "--out",
+        tmp("redundant_s0").to_str().unwrap(),
+    ]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--s0 -5: with 7 joints and task [vx vy vz wx wy wz] the arm is redundant"),
+        "{err}"
+    );
+    assert!(err.contains("S0 must be > 0"), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(o.stdout.is_empty());
+}

@@ -487,6 +487,14 @@ fn run_workspace(args: &WorkspaceArgs) -> Result<(), CliError> {
         }
     }
     let robot = args.robot.load()?;
+    if let Some(v) = args.s0 {
+        // A redundant measure is never negative: S0 <= 0 would guard nothing
+        // (the plan refuses the same margin).
+        robot
+            .task()
+            .check_s0(robot.joint_count(), v)
+            .map_err(|e| CliError::Arg(format!("--s0 {v}: {e}")))?;
+    }
     let kind = if robot.model.is_planar() {
         "planar".to_owned()
     } else {
