@@ -342,6 +342,26 @@ fn joint_angles_beyond_1e4_rad_are_refused() {
     );
 }
 
+/// `dsguard workspace` on the planar example with a small grid and `args`;
+/// the status, the JSON output and stderr.
+fn planar_workspace(dir: &Path, args: &[&str]) -> (Option<i32>, Value, String) {
+    let robot = root().join("robots/planar3.urdf");
+    let mut all = vec![
+        "workspace",
+        "--robot",
+        robot.to_str().unwrap(),
+        "--grid",
+        "60",
+        "--quiet",
+        "--out",
+        dir.to_str().unwrap(),
+    ];
+    all.extend_from_slice(args);
+    let o = Command::new(bin()).args(&all).output().unwrap();
+    let v = serde_json::from_str(&text(&o.stdout)).unwrap_or(Value::Null);
+    (o.status.code(), v, text(&o.stderr))
+}
+
 /// Defect: `dsguard workspace --s0 -5` on a redundant arm (S >= 0) was
 /// taken and gave an empty margin set, where the plan refuses the same
 /// margin ("S0 must be > 0"); it is now a bad argument (exit 2) before the
@@ -367,4 +387,22 @@ fn a_redundant_arm_refuses_a_margin_of_the_wrong_sign() {
     assert!(err.contains("S0 must be > 0"), "{err}");
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(o.stdout.is_empty());
+}
+
+/// Defect: `dsguard workspace --s0 -2.5e-2` was refused as "unexpected
+/// argument '-2'": clap's negative-number test does not take a negative
+/// exponent. Any value after `--s0` is now its value (a bad one still
+/// fails as a bad value, exit 2).
+#[test]
+fn a_negative_margin_with_a_negative_exponent_is_a_value() {
+    let dir = tmp("negative_exponent");
+    let (code, v, err) = planar_workspace(&dir, &["--s0", "-2.5e-2"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(v["s0"].as_f64(), Some(-2.5e-2));
+    assert_eq!(v["margin"]["level"].as_f64(), Some(-2.5e-2));
+    for bad in ["-inf", "--quiet"] {
+        let (code, _, err) = planar_workspace(&dir, &["--s0", bad]);
+        assert_eq!(code, Some(2), "--s0 {bad}: {err}");
+        assert!(err.contains("--s0"), "{err}");
+    }
 }

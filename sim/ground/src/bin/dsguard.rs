@@ -205,7 +205,10 @@ struct WorkspaceArgs {
     robot: RobotArgs,
     /// Margin S0 (non-zero; its sign is the side of S to keep). Default:
     /// 10 % of the greatest S (or of the least S when S is never positive).
-    #[arg(long, value_name = "S0", allow_negative_numbers = true)]
+    // allow_hyphen_values, not allow_negative_numbers: clap's number test
+    // refuses a negative exponent (`--s0 -2.5e-2` was "unexpected argument
+    // '-2'").
+    #[arg(long, value_name = "S0", allow_hyphen_values = true)]
     s0: Option<f64>,
     /// Grid points per gridded joint over [-pi, pi) (default by the number d
     /// of gridded joints: d = 1: 3600, 2: 360, 3: 48, 4: 20, 5: 16, 6: 8,
