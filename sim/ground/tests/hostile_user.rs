@@ -406,3 +406,32 @@ fn a_negative_margin_with_a_negative_exponent_is_a_value() {
         assert!(err.contains("--s0"), "{err}");
     }
 }
+
+/// Defect: a margin beyond every `S` (`--s0 1e6` where `|S| <= 57` on the
+/// planar example) gave an empty margin set and no word, which reads like
+/// "no margin to worry about" when no configuration keeps it. A warning
+/// now says so, on stderr and under `warnings`; a margin within the range
+/// of `S` has no `warnings` key (the shipped outputs are unchanged).
+#[test]
+fn a_margin_beyond_every_s_is_named() {
+    let dir = tmp("margin_beyond");
+    let (code, v, err) = planar_workspace(&dir, &["--s0", "1e6"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(v["margin"]["crossings"], 0);
+    assert!(v["margin"]["r_min"].is_null());
+    let s_abs_max = v["s_abs_max"].as_f64().unwrap();
+    assert!(s_abs_max > 10.0 && s_abs_max < 1e6, "{s_abs_max}");
+    let w = v["warnings"].as_array().expect("a warnings list");
+    assert_eq!(w.len(), 1, "{w:?}");
+    let w = w[0].as_str().unwrap();
+    assert!(w.starts_with("S0 = 1e6 is beyond every S sampled"), "{w}");
+    assert!(w.contains("no configuration keeps the margin"), "{w}");
+    assert_eq!(err.trim_end(), format!("dsguard: warning: workspace: {w}"));
+
+    // The same side, a level S reaches: no warning.
+    let (code, v, err) = planar_workspace(&dir, &["--s0", "20"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(v["margin"]["crossings"].as_u64().unwrap() > 0);
+    assert!(v.get("warnings").is_none(), "{v}");
+    assert!(err.is_empty(), "{err}");
+}

@@ -324,6 +324,24 @@ struct WorkspaceOutput<'a> {
     #[serde(flatten)]
     workspace: &'a Workspace,
     files: Vec<String>,
+    /// What the numbers above do not say on their own (absent when empty).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    warnings: Vec<String>,
+}
+
+/// The warnings of a finished workspace analysis: a margin beyond every
+/// `S` sampled leaves the margin set empty, which alone reads like "no
+/// margin to worry about" when the opposite holds.
+fn workspace_warnings(ws: &Workspace) -> Vec<String> {
+    let mut w = Vec::new();
+    if ws.s0.abs() > ws.s_abs_max {
+        w.push(format!(
+            "S0 = {:e} is beyond every S sampled (|S| <= {:.6e}): no configuration keeps the \
+             margin, and the margin set S = S0 is empty",
+            ws.s0, ws.s_abs_max
+        ));
+    }
+    w
 }
 
 /// Progress on stderr: a live percentage on a terminal, stage lines otherwise.
@@ -575,6 +593,10 @@ fn run_workspace(args: &WorkspaceArgs) -> Result<(), CliError> {
             ),
         ),
     };
+    let warnings = workspace_warnings(&ws);
+    for w in &warnings {
+        cli::say("dsguard", &format!("warning: workspace: {w}"));
+    }
     let out = WorkspaceOutput {
         robot: &robot.meta.name,
         kind: &kind,
@@ -585,6 +607,7 @@ fn run_workspace(args: &WorkspaceArgs) -> Result<(), CliError> {
         joint_limits: "not applied (full turns)",
         workspace: &ws,
         files,
+        warnings,
     };
     let text = serde_json::to_string_pretty(&out).map_err(|e| CliError::Output(e.to_string()))?;
     print_text(&text)
