@@ -435,3 +435,28 @@ fn a_margin_beyond_every_s_is_named() {
     assert!(v.get("warnings").is_none(), "{v}");
     assert!(err.is_empty(), "{err}");
 }
+
+/// Defect: `dsguard workspace --help` listed eight largest grids for the
+/// seven counts of gridded joints ("largest: 4096, 1048576, 4096, ..."),
+/// so a reader took 4096 as the bound for one joint (it is 1048576). Both
+/// lists now name their `d` and agree with the tool's bounds.
+#[test]
+fn the_grid_help_names_each_bound_by_its_joint_count() {
+    use dsguard_ground::workspace::{default_grid, max_grid};
+    let o = run(&["workspace", "--help"]);
+    assert!(o.status.success());
+    let help = text(&o.stdout)
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .join(" ");
+    let list = |f: fn(usize) -> usize| {
+        (1..=7)
+            .map(|d| format!("{d}: {}", f(d)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let defaults = format!("d = {}", list(default_grid));
+    let largest = format!("largest: d = {}", list(max_grid));
+    assert!(help.contains(&defaults), "{defaults} in {help}");
+    assert!(help.contains(&largest), "{largest} in {help}");
+}

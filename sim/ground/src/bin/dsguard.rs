@@ -212,8 +212,8 @@ struct WorkspaceArgs {
     s0: Option<f64>,
     /// Grid points per gridded joint over [-pi, pi) (default by the number d
     /// of gridded joints: d = 1: 3600, 2: 360, 3: 48, 4: 20, 5: 16, 6: 8,
-    /// 7: 6; the grid has n^d points; largest: 4096, 1048576, 4096, 400,
-    /// 100, 40, 20, 14).
+    /// 7: 6; the grid has n^d points; largest: d = 1: 1048576, 2: 4096, 3:
+    /// 400, 4: 100, 5: 40, 6: 20, 7: 14).
     #[arg(long, value_name = "N")]
     grid: Option<usize>,
     /// Directory for the planar map files (created if missing).
