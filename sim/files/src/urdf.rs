@@ -709,6 +709,15 @@ pub enum LoadError {
         /// The element, e.g. `joint 'j1' <origin>`.
         element: String,
     },
+    /// An angle (an `<origin rpy>` or a lock value, rad) beyond
+    /// ±[`crate::keys::JOINT_ANGLE_MAX_RAD`]: an `f64` that large does not
+    /// hold the angle meant.
+    HugeAngle {
+        /// The element, e.g. `joint 'j1' <origin>` or `--lock j1`.
+        element: String,
+        /// The angle (rad).
+        value: f64,
+    },
     /// A joint axis that is zero or not a unit vector.
     AxisNotUnit {
         /// The joint.
@@ -936,6 +945,11 @@ impl LoadError {
                     "joint '{j}' has <mimic>; mimic joints are not supported: fix it with --lock {j}=VALUE"
                 ),
                 LoadError::NonFinite { element } => write!(f, "{element} has a NaN or infinite value"),
+                LoadError::HugeAngle { element, value } => write!(
+                    f,
+                    "{element}: angle {value:e} rad is outside ±{:e} rad (an f64 that large does not hold the angle to 1e-12 rad; give it modulo 2 pi)",
+                    crate::keys::JOINT_ANGLE_MAX_RAD
+                ),
                 LoadError::AxisNotUnit { joint, norm } => write!(
                     f,
                     "joint '{joint}' <axis> is not a unit vector (norm {norm}; accepted within {AXIS_UNIT_TOL:e})"
@@ -1671,6 +1685,17 @@ fn origin_of(
 ) -> Result<(Mat3, Vec3), LoadError> {
     let xyz = finite3(&pose.xyz.0, element)?;
     let rpy = finite3(&pose.rpy.0, element)?;
+    if let Some(&value) = pose
+        .rpy
+        .0
+        .iter()
+        .find(|a| a.abs() > crate::keys::JOINT_ANGLE_MAX_RAD)
+    {
+        return Err(LoadError::HugeAngle {
+            element: element(),
+            value,
+        });
+    }
     Ok((rot_rpy(rpy.x, rpy.y, rpy.z), xyz))
 }
 
@@ -1970,6 +1995,13 @@ fn lock_values(tree: &Tree<'_>, locks: &[Lock]) -> Result<Vec<Option<f64>>, Load
         if !lock.value.is_finite() {
             return Err(LoadError::NonFinite {
                 element: format!("--lock {}", lock.joint),
+            });
+        }
+        let turns = robot.joints[ji].joint_type != T::Prismatic;
+        if turns && lock.value.abs() > crate::keys::JOINT_ANGLE_MAX_RAD {
+            return Err(LoadError::HugeAngle {
+                element: format!("--lock {}", lock.joint),
+                value: lock.value,
             });
         }
         if lock_of[ji].replace(lock.value).is_some() {
