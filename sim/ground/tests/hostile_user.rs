@@ -460,3 +460,72 @@ fn the_grid_help_names_each_bound_by_its_joint_count() {
     assert!(help.contains(&defaults), "{defaults} in {help}");
     assert!(help.contains(&largest), "{largest} in {help}");
 }
+
+/// Defect (left open by the last audit, now decided): per-body and
+/// per-joint dispersions took lists for the planar 3-joint and the 6-joint
+/// arm only, so the 7-joint arm `dsguard robust` ships for could take one
+/// value for all joints and no more, and its error asked for "6 for a
+/// 6-joint spatial arm". A list now has one value per body or joint of the
+/// campaign's arm, whatever its size (checked against the arm).
+#[test]
+fn a_seven_joint_campaign_takes_per_joint_lists() {
+    let dir = tmp("seven_joint_lists");
+    let plan = root().join("scenarios/robust/gen3_plan.toml");
+    let scenario = |bias: &str| {
+        let file = dir.join("gen3.toml");
+        std::fs::write(
+            &file,
+            format!(
+                "plan = {plan:?}\ngrid = 6\nconfidence = 0.9\n[dispersion]\nmass_rel = 0.02\n\
+                 mass_abs = [0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.2]\nencoder_bias = {bias}\n"
+            ),
+        )
+        .unwrap();
+        file
+    };
+    let seven = "[0.001, 0.001, 0.001, 0.001, 0.001, 0.001, 0.002]";
+    let out = dir.join("out");
+    let o = run(&[
+        "robust",
+        "--quiet",
+        "--samples",
+        "2",
+        "--scenario",
+        scenario(seven).to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let r: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("gen3.json")).unwrap()).unwrap();
+    let list = |v: &Value| -> Vec<f64> { serde_json::from_value(v.clone()).unwrap() };
+    assert_eq!(
+        list(&r["dispersion"]["encoder_bias"]),
+        [0.001, 0.001, 0.001, 0.001, 0.001, 0.001, 0.002]
+    );
+    assert_eq!(
+        list(&r["dispersion"]["mass_abs"]),
+        [0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.2]
+    );
+    assert_eq!(r["covered"], 2);
+
+    // A list of the 6-joint arm's length does not fit the 7-joint arm.
+    let o = run(&[
+        "robust",
+        "--quiet",
+        "--samples",
+        "2",
+        "--scenario",
+        scenario("[0.001, 0.001, 0.001, 0.001, 0.001, 0.001]")
+            .to_str()
+            .unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("dispersion.encoder_bias: give one value or 7 (one per joint) for this arm"),
+        "{err}"
+    );
+}

@@ -296,7 +296,7 @@ fn per_body_absolute_dispersions() {
         "mass_abs = [0.0, 0.0, 0.0, 0.0]\ncom_abs = [0.0, 0.0, 0.0, 0.0]",
     ))
     .unwrap();
-    assert_eq!(zero.dispersion.mass_abs, PerBody::Each([0.0; 4]));
+    assert_eq!(zero.dispersion.mass_abs, PerBody::list(&[0.0; 4]).unwrap());
     let r0 = robust::run(&zero, 8, 5, None, &quiet).unwrap();
     assert_eq!(r0.robust_set_deg.clone().unwrap(), r0.nominal_set_deg);
     assert!(r0
@@ -339,7 +339,10 @@ fn per_body_absolute_dispersions() {
 fn encoder_bias_zero_is_nominal_and_growth_shrinks_the_set() {
     use dsguard_ground::robust::PerJoint;
     let zero = Campaign::read(&scenario_with("eb0", 24, "encoder_bias = [0.0, 0.0, 0.0]")).unwrap();
-    assert_eq!(zero.dispersion.encoder_bias, PerJoint::Each([0.0; 3]));
+    assert_eq!(
+        zero.dispersion.encoder_bias,
+        PerJoint::list(&[0.0; 3]).unwrap()
+    );
     let r0 = robust::run(&zero, 6, 5, None, &quiet).unwrap();
     assert_eq!(r0.robust_set_deg.clone().unwrap(), r0.nominal_set_deg);
 

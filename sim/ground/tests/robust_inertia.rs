@@ -135,7 +135,10 @@ fn per_body_inertia_dispersions_zero_is_nominal_and_growth_shrinks_the_set() {
         "inertia_rel = [0.0, 0.0, 0.0, 0.0]\ninertia_abs = [0.0, 0.0, 0.0, 0.0]",
     ))
     .unwrap();
-    assert_eq!(zero.dispersion.inertia_abs, PerBody::Each([0.0; 4]));
+    assert_eq!(
+        zero.dispersion.inertia_abs,
+        PerBody::list(&[0.0; 4]).unwrap()
+    );
     let r0 = robust::run(&zero, 6, 5, None, &quiet).unwrap();
     assert_eq!(r0.robust_set_deg.clone().unwrap(), r0.nominal_set_deg);
 

@@ -247,7 +247,10 @@ fn encoder_bias_zero_is_nominal_and_a_bias_costs_attitudes() {
         "encoder_bias = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]",
     ))
     .unwrap();
-    assert_eq!(zero.dispersion.encoder_bias, PerJoint::Spatial([0.0; 6]));
+    assert_eq!(
+        zero.dispersion.encoder_bias,
+        PerJoint::list(&[0.0; 6]).unwrap()
+    );
     let r0 = spatial::run(&zero, 3, 4, None, &quiet).unwrap();
     assert_eq!(r0.robust_set_index, r0.nominal_set_index);
     let c = SpatialCampaign::read(&scenario("eb1", 12, "encoder_bias = 0.5")).unwrap();

@@ -112,31 +112,32 @@ fn a_reorientation_angle_beyond_a_turn_is_refused() {
 
 /// A per-joint or per-body dispersion of the wrong length said only "data
 /// did not match any variant of untagged enum PerJoint"; the error now
-/// gives the lengths accepted and the length given. The accepted shapes
-/// still read as before.
+/// gives the lengths accepted and the length given (a list fitting no arm
+/// here; the campaign checks a list against its own arm). The accepted
+/// shapes still read as before.
 #[test]
 fn a_dispersion_list_of_the_wrong_length_says_what_fits() {
     use dsguard_ground::robust::{Dispersion, PerBody, PerJoint};
     let read = |t: &str| toml::from_str::<Dispersion>(t).map_err(|e| e.to_string());
-    let e = read("encoder_bias = [0.1, 0.1]").unwrap_err();
+    let e = read("encoder_bias = [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]").unwrap_err();
     assert!(
-        e.contains("one per joint") && e.contains("got a list of 2"),
+        e.contains("one per joint: 1 to 7") && e.contains("got a list of 8"),
         "{e}"
     );
-    let e = read("mass_abs = [1.0, 2.0, 3.0]").unwrap_err();
+    let e = read("mass_abs = []").unwrap_err();
     assert!(
-        e.contains("one per body") && e.contains("got a list of 3"),
+        e.contains("one per body") && e.contains("got a list of 0"),
         "{e}"
     );
     let e = read("com_abs = \"x\"").unwrap_err();
     assert!(e.contains("one number or a list of numbers"), "{e}");
     let d = read("encoder_bias = [0.1, 0.2, 0.3]\nmass_abs = 2\ncom_abs = [0, 0, 0, 0, 0, 0, 0.5]")
         .unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(d.encoder_bias, PerJoint::Each([0.1, 0.2, 0.3]));
+    assert_eq!(d.encoder_bias, PerJoint::list(&[0.1, 0.2, 0.3]).unwrap());
     assert_eq!(d.mass_abs, PerBody::All(2.0));
     assert_eq!(
         d.com_abs,
-        PerBody::Spatial([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5])
+        PerBody::list(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5]).unwrap()
     );
     // The report's JSON form reads back unchanged (shards and merge).
     let json = serde_json::to_string(&d).unwrap();

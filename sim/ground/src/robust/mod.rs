@@ -149,20 +149,59 @@ impl<'de> Deserialize<'de> for Given {
     }
 }
 
+/// A list of per-body or per-joint values as given: up to `M` of them.
+/// `Copy` and fixed in size like the rest of the dispersion; it is written
+/// back as the list it was read from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Listed<const M: usize> {
+    values: [f64; M],
+    len: usize,
+}
+
+impl<const M: usize> Listed<M> {
+    /// The list of `v`: `None` when it is empty or longer than `M`.
+    pub fn try_new(v: &[f64]) -> Option<Self> {
+        if v.is_empty() || v.len() > M {
+            return None;
+        }
+        let mut values = [0.0; M];
+        values.iter_mut().zip(v).for_each(|(d, s)| *d = *s);
+        Some(Listed {
+            values,
+            len: v.len(),
+        })
+    }
+
+    /// The values, in order.
+    pub fn as_slice(&self) -> &[f64] {
+        self.values.get(..self.len).unwrap_or(&[])
+    }
+}
+
+impl<const M: usize> Serialize for Listed<M> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(self.as_slice())
+    }
+}
+
+/// Most bodies of an arm: the base and seven links.
+pub const MAX_BODIES: usize = 8;
+
+/// Most joints of an arm.
+pub const MAX_JOINTS: usize = 7;
+
 impl TryFrom<Given> for PerBody {
     type Error = String;
     fn try_from(g: Given) -> Result<Self, String> {
         match g {
             Given::One(v) => Ok(PerBody::All(v)),
-            Given::List(v) => match v.len() {
-                BODIES => Ok(PerBody::Each(core::array::from_fn(|k| v[k]))),
-                SPATIAL_BODIES => Ok(PerBody::Spatial(core::array::from_fn(|k| v[k]))),
-                n => Err(format!(
-                    "give one value for every body, or one per body, base first: {BODIES} for \
-                     the planar 3-joint arm, {SPATIAL_BODIES} for a 6-joint spatial arm (got a \
-                     list of {n})"
-                )),
-            },
+            Given::List(v) => Listed::try_new(&v).map(PerBody::Each).ok_or_else(|| {
+                format!(
+                    "give one value for every body, or one per body, base first: 2 to \
+                     {MAX_BODIES} for arms of 1 to {MAX_JOINTS} joints (got a list of {})",
+                    v.len()
+                )
+            }),
         }
     }
 }
@@ -172,14 +211,13 @@ impl TryFrom<Given> for PerJoint {
     fn try_from(g: Given) -> Result<Self, String> {
         match g {
             Given::One(v) => Ok(PerJoint::All(v)),
-            Given::List(v) => match v.len() {
-                JOINTS => Ok(PerJoint::Each(core::array::from_fn(|j| v[j]))),
-                SPATIAL_JOINTS => Ok(PerJoint::Spatial(core::array::from_fn(|j| v[j]))),
-                n => Err(format!(
-                    "give one value for every joint, or one per joint: {JOINTS} for the planar \
-                     3-joint arm, {SPATIAL_JOINTS} for a 6-joint spatial arm (got a list of {n})"
-                )),
-            },
+            Given::List(v) => Listed::try_new(&v).map(PerJoint::Each).ok_or_else(|| {
+                format!(
+                    "give one value for every joint, or one per joint: 1 to {MAX_JOINTS} \
+                     (got a list of {})",
+                    v.len()
+                )
+            }),
         }
     }
 }
@@ -191,16 +229,15 @@ pub const BODIES: usize = 4;
 pub const SPATIAL_BODIES: usize = 7;
 
 /// An absolute dispersion given for every body alike or per body (base
-/// first): 4 values for the planar arm, 7 for the spatial one.
+/// first, one value per body of the arm: 4 for the planar 3-joint arm, 8
+/// for a 7-joint arm; the campaign checks the length against its arm).
 #[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(untagged, try_from = "Given")]
 pub enum PerBody {
     /// One value for every body.
     All(f64),
-    /// One value per body of the planar arm, base first.
-    Each([f64; BODIES]),
-    /// One value per body of the spatial arm, base first.
-    Spatial([f64; SPATIAL_BODIES]),
+    /// One value per body, base first.
+    Each(Listed<MAX_BODIES>),
 }
 
 impl Default for PerBody {
@@ -210,27 +247,32 @@ impl Default for PerBody {
 }
 
 impl PerBody {
+    /// One value per body, base first (`None`: empty or more than
+    /// [`MAX_BODIES`]).
+    pub fn list(v: &[f64]) -> Option<Self> {
+        Listed::try_new(v).map(PerBody::Each)
+    }
     /// The value of body `k` (0 = base).
     pub fn of(&self, k: usize) -> f64 {
         match self {
             PerBody::All(v) => *v,
-            PerBody::Each(v) => v.get(k).copied().unwrap_or(0.0),
-            PerBody::Spatial(v) => v.get(k).copied().unwrap_or(0.0),
+            PerBody::Each(v) => v.as_slice().get(k).copied().unwrap_or(0.0),
         }
     }
     fn scaled(&self, f: f64) -> PerBody {
         match self {
             PerBody::All(v) => PerBody::All(v * f),
-            PerBody::Each(v) => PerBody::Each(v.map(|x| x * f)),
-            PerBody::Spatial(v) => PerBody::Spatial(v.map(|x| x * f)),
+            PerBody::Each(v) => PerBody::Each(Listed {
+                values: v.values.map(|x| x * f),
+                len: v.len,
+            }),
         }
     }
     /// Values given (`None`: one for every body).
     fn given(&self) -> Option<usize> {
         match self {
             PerBody::All(_) => None,
-            PerBody::Each(_) => Some(BODIES),
-            PerBody::Spatial(_) => Some(SPATIAL_BODIES),
+            PerBody::Each(v) => Some(v.len),
         }
     }
 }
@@ -245,16 +287,14 @@ pub const SPATIAL_JOINTS: usize = 6;
 pub const MONITOR_NODES: usize = 401;
 
 /// Joint encoder bias (rad, 1 sigma): one value for every joint or one per
-/// joint (3 planar, 6 spatial).
+/// joint of the arm (the campaign checks the length against its arm).
 #[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(untagged, try_from = "Given")]
 pub enum PerJoint {
     /// One value for every joint.
     All(f64),
-    /// One value per joint of the planar arm.
-    Each([f64; JOINTS]),
-    /// One value per joint of the spatial arm.
-    Spatial([f64; SPATIAL_JOINTS]),
+    /// One value per joint.
+    Each(Listed<MAX_JOINTS>),
 }
 
 impl Default for PerJoint {
@@ -264,31 +304,35 @@ impl Default for PerJoint {
 }
 
 impl PerJoint {
+    /// One value per joint (`None`: empty or more than [`MAX_JOINTS`]).
+    pub fn list(v: &[f64]) -> Option<Self> {
+        Listed::try_new(v).map(PerJoint::Each)
+    }
     /// The value of joint `j` (0-based).
     pub fn of(&self, j: usize) -> f64 {
         match self {
             PerJoint::All(v) => *v,
-            PerJoint::Each(v) => v.get(j).copied().unwrap_or(0.0),
-            PerJoint::Spatial(v) => v.get(j).copied().unwrap_or(0.0),
+            PerJoint::Each(v) => v.as_slice().get(j).copied().unwrap_or(0.0),
         }
     }
     fn scaled(&self, f: f64) -> PerJoint {
         match self {
             PerJoint::All(v) => PerJoint::All(v * f),
-            PerJoint::Each(v) => PerJoint::Each(v.map(|x| x * f)),
-            PerJoint::Spatial(v) => PerJoint::Spatial(v.map(|x| x * f)),
+            PerJoint::Each(v) => PerJoint::Each(Listed {
+                values: v.values.map(|x| x * f),
+                len: v.len,
+            }),
         }
     }
     /// Every value is zero.
     pub fn is_zero(&self) -> bool {
-        (0..SPATIAL_JOINTS).all(|j| self.of(j) == 0.0)
+        (0..MAX_JOINTS).all(|j| self.of(j) == 0.0)
     }
     /// Values given (`None`: one for every joint).
     fn given(&self) -> Option<usize> {
         match self {
             PerJoint::All(_) => None,
-            PerJoint::Each(_) => Some(JOINTS),
-            PerJoint::Spatial(_) => Some(SPATIAL_JOINTS),
+            PerJoint::Each(v) => Some(v.len),
         }
     }
 }
