@@ -5,6 +5,11 @@
 
 use std::io::Write;
 
+/// Longest time between two progress lines of a long stage on a stderr
+/// that is not a terminal (ms): a log or a pipe then still shows that the
+/// work goes on.
+pub const PROGRESS_EVERY_MS: u64 = 10_000;
+
 /// Writes `prog: msg` as one line on stderr; write errors (a closed pipe)
 /// are ignored: there is nowhere left to report them.
 pub fn say(prog: &str, msg: &str) {

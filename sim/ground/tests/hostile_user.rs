@@ -206,26 +206,21 @@ fn a_sample_count_out_of_range_is_a_bad_argument() {
     }
 }
 
-/// Defect: progress came once per 5 % of the samples only, so the largest
-/// campaign allowed (1e8 samples, days of work) printed nothing for hours
-/// and looked hung. A line now comes at least every
-/// `PROGRESS_EVERY_MS` with the time left; the run is then interrupted.
-#[test]
-fn a_huge_campaign_shows_progress_soon() {
+/// Runs `dsguard args`, waits (up to `deadline`) for a stderr line that
+/// `wanted` accepts, then kills the run; the line, if one came.
+fn first_line_then_kill(
+    args: &[&std::ffi::OsStr],
+    wanted: impl Fn(&str) -> bool,
+    deadline: std::time::Duration,
+) -> Option<String> {
     use std::io::{BufRead, BufReader};
-    use std::time::{Duration, Instant};
-    let dir = tmp("huge_campaign");
-    let scenario = root().join("scenarios/robust/planar3_robust.toml");
+    let started = std::time::Instant::now();
     let mut child = Command::new(bin())
-        .args(["robust", "--samples", "100000000", "--out"])
-        .arg(&dir)
-        .arg("--scenario")
-        .arg(&scenario)
+        .args(args)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    let started = Instant::now();
     let stderr = child.stderr.take().unwrap();
     // The reader ends when the child is killed (its stderr closes).
     let (tx, rx) = std::sync::mpsc::channel();
@@ -236,20 +231,43 @@ fn a_huge_campaign_shows_progress_soon() {
             }
         }
     });
-    // 5 % of the campaign is about a day; the timed line is due after 10 s
-    // of sampling. The deadline leaves room for a loaded machine.
-    let deadline = Duration::from_secs(300);
     let line = loop {
         let left = deadline.saturating_sub(started.elapsed());
         match rx.recv_timeout(left) {
-            Ok(l) if l.starts_with("robust: ") => break Some(l),
+            Ok(l) if wanted(&l) => break Some(l),
             Ok(_) => continue,
             Err(_) => break None,
         }
     };
     child.kill().unwrap();
     child.wait().unwrap();
-    let line = line.expect("a progress line within the deadline");
+    line
+}
+
+/// Defect: progress came once per 5 % of the samples only, so the largest
+/// campaign allowed (1e8 samples, days of work) printed nothing for hours
+/// and looked hung. A line now comes at least every
+/// `PROGRESS_EVERY_MS` with the time left; the run is then interrupted.
+#[test]
+fn a_huge_campaign_shows_progress_soon() {
+    let dir = tmp("huge_campaign");
+    let scenario = root().join("scenarios/robust/planar3_robust.toml");
+    // 5 % of the campaign is about a day; the timed line is due after 10 s
+    // of sampling. The deadline leaves room for a loaded machine.
+    let line = first_line_then_kill(
+        &[
+            "robust".as_ref(),
+            "--samples".as_ref(),
+            "100000000".as_ref(),
+            "--out".as_ref(),
+            dir.as_os_str(),
+            "--scenario".as_ref(),
+            scenario.as_os_str(),
+        ],
+        |l| l.starts_with("robust: "),
+        std::time::Duration::from_secs(300),
+    )
+    .expect("a progress line within the deadline");
     assert!(line.contains("/100000000 samples ("), "{line}");
     assert!(line.contains(" s left"), "{line}");
     assert!(!dir.join("planar3_robust.json").exists());
@@ -528,4 +546,38 @@ fn a_seven_joint_campaign_takes_per_joint_lists() {
         err.contains("dispersion.encoder_bias: give one value or 7 (one per joint) for this arm"),
         "{err}"
     );
+}
+
+/// Defect: on a stderr that is not a terminal (a log, a pipe) a stage of
+/// `dsguard workspace` printed a line when it started and when it ended
+/// only, so the largest grid allowed (40^5 = 1e8 points for the 6-joint
+/// arm, many minutes) showed "0/102400000" and then nothing. A line now
+/// comes at least every `cli::PROGRESS_EVERY_MS`; the run is interrupted.
+#[test]
+fn a_huge_workspace_grid_shows_progress_on_a_pipe() {
+    let dir = tmp("huge_grid");
+    let robot = root().join("robots/spatial6.urdf");
+    let total = 40_u64.pow(5);
+    let prefix = "dsguard: workspace: sampling S on the grid: ";
+    let line = first_line_then_kill(
+        &[
+            "workspace".as_ref(),
+            "--grid".as_ref(),
+            "40".as_ref(),
+            "--robot".as_ref(),
+            robot.as_os_str(),
+            "--out".as_ref(),
+            dir.as_os_str(),
+        ],
+        |l| {
+            l.strip_prefix(prefix)
+                .and_then(|r| r.split_once('/'))
+                .and_then(|(done, _)| done.parse::<u64>().ok())
+                .is_some_and(|done| done > 0 && done < total)
+        },
+        // The whole stage takes many minutes; the timed line comes after 10 s.
+        std::time::Duration::from_secs(120),
+    )
+    .expect("a progress line inside the sampling stage within the deadline");
+    assert!(line.ends_with(&format!("/{total}")), "{line}");
 }

@@ -344,12 +344,15 @@ fn workspace_warnings(ws: &Workspace) -> Vec<String> {
     w
 }
 
-/// Progress on stderr: a live percentage on a terminal, stage lines otherwise.
 /// Progress of a long stage on stderr: a bar per stage on a terminal
-/// (indicatif), else a plain line when a stage starts and when it ends.
+/// (indicatif), else a plain line when a stage starts and when it ends,
+/// and at least every [`cli::PROGRESS_EVERY_MS`] between (a 1e8-point
+/// grid takes minutes).
 fn progress_printer(quiet: bool, command: &'static str) -> impl FnMut(&str, u64, u64) {
     use std::io::IsTerminal;
     let tty = std::io::stderr().is_terminal();
+    let every = std::time::Duration::from_millis(cli::PROGRESS_EVERY_MS);
+    let mut last_line = std::time::Instant::now();
     let mut last: (String, u64) = (String::new(), u64::MAX);
     let mut bar: Option<indicatif::ProgressBar> = None;
     move |stage: &str, done: u64, total: u64| {
@@ -382,9 +385,10 @@ fn progress_printer(quiet: bool, command: &'static str) -> impl FnMut(&str, u64,
                     b.finish();
                 }
             }
-        } else if new_stage || done >= total {
+        } else if new_stage || done >= total || last_line.elapsed() >= every {
             let mut err = std::io::stderr().lock();
             let _ = writeln!(err, "dsguard: {command}: {stage}: {done}/{total}");
+            last_line = std::time::Instant::now();
         }
         last = (stage.to_owned(), pct);
     }

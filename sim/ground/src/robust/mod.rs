@@ -1544,7 +1544,7 @@ pub fn cli_robust(
     let t = std::time::Instant::now();
     let step = AtomicU64::new(0);
     // Milliseconds since `t` of the last line: a long campaign (1e8 samples
-    // is allowed) still says where it is every PROGRESS_EVERY_MS.
+    // is allowed) still says where it is every cli::PROGRESS_EVERY_MS.
     let last_ms = AtomicU64::new(0);
     let progress = |d: u64, total: u64| {
         if quiet {
@@ -1553,7 +1553,7 @@ pub fn cli_robust(
         let pct = d * 20 / total.max(1);
         let now_ms = u64::try_from(t.elapsed().as_millis()).unwrap_or(u64::MAX);
         let before = last_ms.load(Ordering::Relaxed);
-        let due = now_ms.saturating_sub(before) >= PROGRESS_EVERY_MS
+        let due = now_ms.saturating_sub(before) >= dsguard_files::cli::PROGRESS_EVERY_MS
             && last_ms
                 .compare_exchange(before, now_ms, Ordering::Relaxed, Ordering::Relaxed)
                 .is_ok();
@@ -1610,9 +1610,6 @@ pub fn cli_robust(
     }
     Ok(s)
 }
-
-/// Longest time between two progress lines of `dsguard robust` (ms).
-pub const PROGRESS_EVERY_MS: u64 = 10_000;
 
 /// One progress line of `dsguard robust`: samples done of `total` after
 /// `secs` seconds, with the share done and, once a sample is done, the
