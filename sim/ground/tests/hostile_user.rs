@@ -34,6 +34,34 @@ fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
 }
 
+/// `dsguard plan --quiet --scenario SC --out OUT` with `extra` arguments.
+fn plan(sc: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "plan",
+        "--quiet",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    run(&args)
+}
+
+/// `dsguard robust --quiet --samples K --scenario SC --out OUT`.
+fn robust(sc: &Path, samples: &str, out: &Path) -> Output {
+    run(&[
+        "robust",
+        "--quiet",
+        "--samples",
+        samples,
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+}
+
 /// The text of an SVG file without its markup, words separated by single
 /// spaces (legend entries wrap over several `<text>` elements).
 fn svg_words(path: &Path) -> String {
@@ -79,14 +107,7 @@ fn an_infeasible_map_never_calls_its_best_attitude_feasible() {
     let dir = tmp("infeasible_best");
     let sc = spatial6_scenario(&dir, "-1e30");
     let out = dir.join("out");
-    let o = run(&[
-        "plan",
-        "--quiet",
-        "--scenario",
-        sc.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = plan(&sc, &out, &[]);
     let (stdout, stderr) = (text(&o.stdout), text(&o.stderr));
     assert!(o.status.success(), "{stderr}");
     let report: Value =
@@ -120,14 +141,7 @@ fn an_infeasible_map_never_calls_its_best_attitude_feasible() {
 
     // A feasible map keeps its words (the shipped margin side, S < -1e6).
     let sc = spatial6_scenario(&dir, "-1e6");
-    let o = run(&[
-        "plan",
-        "--quiet",
-        "--scenario",
-        sc.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = plan(&sc, &out, &[]);
     let stdout = text(&o.stdout);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let report: Value =
@@ -148,16 +162,7 @@ fn the_plan_report_path_is_checked_before_the_run() {
     let sc = spatial6_scenario(&dir, "-1e6");
     let out = dir.join("plots");
     let report = dir.join("not/yet/there/report.json");
-    let o = run(&[
-        "plan",
-        "--quiet",
-        "--scenario",
-        sc.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--json",
-        report.to_str().unwrap(),
-    ]);
+    let o = plan(&sc, &out, &["--json", report.to_str().unwrap()]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let v: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     assert_eq!(v["grid"], 12);
@@ -165,16 +170,7 @@ fn the_plan_report_path_is_checked_before_the_run() {
 
     // A directory as the report file: refused at once, nothing planned.
     let out2 = dir.join("plots2");
-    let o = run(&[
-        "plan",
-        "--quiet",
-        "--scenario",
-        sc.to_str().unwrap(),
-        "--out",
-        out2.to_str().unwrap(),
-        "--json",
-        dir.to_str().unwrap(),
-    ]);
+    let o = plan(&sc, &out2, &["--json", dir.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
     let err = text(&o.stderr);
     assert!(err.contains("is a directory"), "{err}");
@@ -284,6 +280,15 @@ fn a_huge_campaign_shows_progress_soon() {
 fn joint_angles_beyond_1e4_rad_are_refused() {
     let dir = tmp("huge_angles");
     let robot = root().join("robots/planar3.urdf");
+    let eval = |configs: &Path| {
+        run(&[
+            "eval",
+            "--robot",
+            robot.to_str().unwrap(),
+            "--configs",
+            configs.to_str().unwrap(),
+        ])
+    };
     let configs = dir.join("configs.json");
     std::fs::write(
         &configs,
@@ -291,13 +296,7 @@ fn joint_angles_beyond_1e4_rad_are_refused() {
                         {"q": [0.1, -1e300, 0.3], "quat_wxyz": [1, 0, 0, 0]}]}"#,
     )
     .unwrap();
-    let o = run(&[
-        "eval",
-        "--robot",
-        robot.to_str().unwrap(),
-        "--configs",
-        configs.to_str().unwrap(),
-    ]);
+    let o = eval(&configs);
     let err = text(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(o.stdout.is_empty(), "nothing printed for a bad file");
@@ -319,13 +318,7 @@ fn joint_angles_beyond_1e4_rad_are_refused() {
         ),
     )
     .unwrap();
-    let o = run(&[
-        "eval",
-        "--robot",
-        robot.to_str().unwrap(),
-        "--configs",
-        configs.to_str().unwrap(),
-    ]);
+    let o = eval(&configs);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let v: Value = serde_json::from_str(&text(&o.stdout)).unwrap();
     let (s_far, s_near) = (v[0]["S"].as_f64().unwrap(), v[1]["S"].as_f64().unwrap());
@@ -342,16 +335,7 @@ fn joint_angles_beyond_1e4_rad_are_refused() {
     );
     std::fs::write(&sc, body).unwrap();
     let out = dir.join("plan");
-    let o = run(&[
-        "plan",
-        "--quiet",
-        "--scenario",
-        sc.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--json",
-        "-",
-    ]);
+    let o = plan(&sc, &out, &["--json", "-"]);
     let err = text(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(
@@ -503,16 +487,7 @@ fn a_seven_joint_campaign_takes_per_joint_lists() {
     };
     let seven = "[0.001, 0.001, 0.001, 0.001, 0.001, 0.001, 0.002]";
     let out = dir.join("out");
-    let o = run(&[
-        "robust",
-        "--quiet",
-        "--samples",
-        "2",
-        "--scenario",
-        scenario(seven).to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = robust(&scenario(seven), "2", &out);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let r: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("gen3.json")).unwrap()).unwrap();
@@ -528,18 +503,11 @@ fn a_seven_joint_campaign_takes_per_joint_lists() {
     assert_eq!(r["covered"], 2);
 
     // A list of the 6-joint arm's length does not fit the 7-joint arm.
-    let o = run(&[
-        "robust",
-        "--quiet",
-        "--samples",
+    let o = robust(
+        &scenario("[0.001, 0.001, 0.001, 0.001, 0.001, 0.001]"),
         "2",
-        "--scenario",
-        scenario("[0.001, 0.001, 0.001, 0.001, 0.001, 0.001]")
-            .to_str()
-            .unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+        &out,
+    );
     let err = text(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(
