@@ -134,8 +134,9 @@ struct PlanArgs {
     /// [vx vy wz]), position (planar [vx vy]) or a comma list of twist rows.
     #[arg(long, value_name = "TASK", value_parser = urdf::parse_task)]
     task: Option<Task>,
-    /// Where the full JSON report goes: a file, or `-` for stdout (then no
-    /// summary is printed). Default: DIR/<scenario name>.json.
+    /// Where the full JSON report goes: a file (its folder is created if
+    /// missing), or `-` for stdout (then no summary is printed). Default:
+    /// DIR/<scenario name>.json.
     #[arg(long, value_name = "FILE|-")]
     json: Option<PathBuf>,
     /// No progress on stderr.
@@ -204,12 +205,15 @@ struct WorkspaceArgs {
     robot: RobotArgs,
     /// Margin S0 (non-zero; its sign is the side of S to keep). Default:
     /// 10 % of the greatest S (or of the least S when S is never positive).
-    #[arg(long, value_name = "S0", allow_negative_numbers = true)]
+    // allow_hyphen_values, not allow_negative_numbers: clap's number test
+    // refuses a negative exponent (`--s0 -2.5e-2` was "unexpected argument
+    // '-2'").
+    #[arg(long, value_name = "S0", allow_hyphen_values = true)]
     s0: Option<f64>,
     /// Grid points per gridded joint over [-pi, pi) (default by the number d
     /// of gridded joints: d = 1: 3600, 2: 360, 3: 48, 4: 20, 5: 16, 6: 8,
-    /// 7: 6; the grid has n^d points; largest: 4096, 1048576, 4096, 400,
-    /// 100, 40, 20, 14).
+    /// 7: 6; the grid has n^d points; largest: d = 1: 1048576, 2: 4096, 3:
+    /// 400, 4: 100, 5: 40, 6: 20, 7: 14).
     #[arg(long, value_name = "N")]
     grid: Option<usize>,
     /// Directory for the planar map files (created if missing).
@@ -320,14 +324,35 @@ struct WorkspaceOutput<'a> {
     #[serde(flatten)]
     workspace: &'a Workspace,
     files: Vec<String>,
+    /// What the numbers above do not say on their own (absent when empty).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    warnings: Vec<String>,
 }
 
-/// Progress on stderr: a live percentage on a terminal, stage lines otherwise.
+/// The warnings of a finished workspace analysis: a margin beyond every
+/// `S` sampled leaves the margin set empty, which alone reads like "no
+/// margin to worry about" when the opposite holds.
+fn workspace_warnings(ws: &Workspace) -> Vec<String> {
+    let mut w = Vec::new();
+    if ws.s0.abs() > ws.s_abs_max {
+        w.push(format!(
+            "S0 = {:e} is beyond every S sampled (|S| <= {:.6e}): no configuration keeps the \
+             margin, and the margin set S = S0 is empty",
+            ws.s0, ws.s_abs_max
+        ));
+    }
+    w
+}
+
 /// Progress of a long stage on stderr: a bar per stage on a terminal
-/// (indicatif), else a plain line when a stage starts and when it ends.
+/// (indicatif), else a plain line when a stage starts and when it ends,
+/// and at least every [`cli::PROGRESS_EVERY_MS`] between (a 1e8-point
+/// grid takes minutes).
 fn progress_printer(quiet: bool, command: &'static str) -> impl FnMut(&str, u64, u64) {
     use std::io::IsTerminal;
     let tty = std::io::stderr().is_terminal();
+    let every = std::time::Duration::from_millis(cli::PROGRESS_EVERY_MS);
+    let mut last_line = std::time::Instant::now();
     let mut last: (String, u64) = (String::new(), u64::MAX);
     let mut bar: Option<indicatif::ProgressBar> = None;
     move |stage: &str, done: u64, total: u64| {
@@ -360,9 +385,10 @@ fn progress_printer(quiet: bool, command: &'static str) -> impl FnMut(&str, u64,
                     b.finish();
                 }
             }
-        } else if new_stage || done >= total {
+        } else if new_stage || done >= total || last_line.elapsed() >= every {
             let mut err = std::io::stderr().lock();
             let _ = writeln!(err, "dsguard: {command}: {stage}: {done}/{total}");
+            last_line = std::time::Instant::now();
         }
         last = (stage.to_owned(), pct);
     }
@@ -486,6 +512,14 @@ fn run_workspace(args: &WorkspaceArgs) -> Result<(), CliError> {
         }
     }
     let robot = args.robot.load()?;
+    if let Some(v) = args.s0 {
+        // A redundant measure is never negative: S0 <= 0 would guard nothing
+        // (the plan refuses the same margin).
+        robot
+            .task()
+            .check_s0(robot.joint_count(), v)
+            .map_err(|e| CliError::Arg(format!("--s0 {v}: {e}")))?;
+    }
     let kind = if robot.model.is_planar() {
         "planar".to_owned()
     } else {
@@ -563,6 +597,10 @@ fn run_workspace(args: &WorkspaceArgs) -> Result<(), CliError> {
             ),
         ),
     };
+    let warnings = workspace_warnings(&ws);
+    for w in &warnings {
+        cli::say("dsguard", &format!("warning: workspace: {w}"));
+    }
     let out = WorkspaceOutput {
         robot: &robot.meta.name,
         kind: &kind,
@@ -573,12 +611,50 @@ fn run_workspace(args: &WorkspaceArgs) -> Result<(), CliError> {
         joint_limits: "not applied (full turns)",
         workspace: &ws,
         files,
+        warnings,
     };
     let text = serde_json::to_string_pretty(&out).map_err(|e| CliError::Output(e.to_string()))?;
     print_text(&text)
 }
 
+/// Where `dsguard plan` writes its report: `None` for stdout (`--json -`),
+/// else `--json FILE` or `DIR/<scenario name>.json`.
+fn plan_report_file(args: &PlanArgs) -> Option<PathBuf> {
+    let stem = args
+        .scenario
+        .file_stem()
+        .map_or_else(|| "plan".into(), |s| s.to_string_lossy().into_owned());
+    match &args.json {
+        Some(p) if p.as_os_str() == "-" => None,
+        Some(p) => Some(p.clone()),
+        None => Some(args.out.join(format!("{stem}.json"))),
+    }
+}
+
+/// Checks, before the plan runs, that its report can be written there: a
+/// directory in the way is a bad argument, a missing folder is created (as
+/// `--out` is). A plan can take minutes; its report must not be lost to a
+/// path that was wrong from the start.
+fn prepare_report_file(file: &std::path::Path) -> Result<(), CliError> {
+    if file.is_dir() {
+        return Err(CliError::Arg(format!(
+            "report file '{}' is a directory: give a file name (--json FILE.json)",
+            file.display()
+        )));
+    }
+    match file.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => {
+            std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))
+        }
+        _ => Ok(()),
+    }
+}
+
 fn run_plan(args: &PlanArgs) -> Result<(), CliError> {
+    let file = plan_report_file(args);
+    if let Some(f) = &file {
+        prepare_report_file(f)?;
+    }
     let mut progress = progress_printer(args.quiet, "plan");
     let locks = (!args.lock.is_empty()).then_some(args.lock.as_slice());
     let mut warn = |w: &urdf::Warning| cli::say_warnings("dsguard", std::slice::from_ref(w));
@@ -596,14 +672,8 @@ fn run_plan(args: &PlanArgs) -> Result<(), CliError> {
     })?;
     let text =
         serde_json::to_string_pretty(&report).map_err(|e| CliError::Output(e.to_string()))?;
-    let stem = args
-        .scenario
-        .file_stem()
-        .map_or_else(|| "plan".into(), |s| s.to_string_lossy().into_owned());
-    let file = match &args.json {
-        Some(p) if p.as_os_str() == "-" => return print_text(&text),
-        Some(p) => p.clone(),
-        None => args.out.join(format!("{stem}.json")),
+    let Some(file) = file else {
+        return print_text(&text);
     };
     std::fs::write(&file, format!("{text}\n"))
         .map_err(|e| CliError::Output(format!("{}: {e}", file.display())))?;
@@ -691,7 +761,19 @@ fn plan_summary(r: &serde_json::Value, file: &std::path::Path) -> String {
                 .iter()
                 .map(|x| format!("{:.4}", x.as_f64().unwrap_or(f64::NAN)))
                 .collect();
-            s.push_str(&format!("best attitude (w, x, y, z): [{}]\n", q.join(", ")));
+            let q = q.join(", ");
+            // With no feasible attitude the report's best is the least bad
+            // one: never print it as "best" without saying so.
+            if r["best"]["feasible"].as_bool() == Some(true) {
+                s.push_str(&format!("best attitude (w, x, y, z): [{q}]\n"));
+            } else {
+                let outcome = r["best"]["outcome"].as_str().unwrap_or("unreachable");
+                s.push_str(&format!(
+                    "no feasible attitude; least bad (w, x, y, z): [{q}] (not feasible: \
+                     {outcome}, worst margin {})\n",
+                    r["best"]["worst_margin"]
+                ));
+            }
         }
         if let Some(line) = r["reorientation"]["summary"].as_str() {
             s.push_str(&format!("{line}\n"));
@@ -711,6 +793,12 @@ fn run(cli: &Cli) -> Result<(), CliError> {
         Command::Eval(a) => run_eval(a),
         Command::Workspace(a) => run_workspace(a),
         Command::Plan(a) => run_plan(a),
+        Command::Robust(a) if !dsguard_ground::robust::SAMPLES_RANGE.contains(&a.samples) => {
+            Err(CliError::Arg(format!(
+                "--{}",
+                dsguard_ground::robust::samples_text(a.samples)
+            )))
+        }
         Command::Robust(a) => dsguard_ground::robust::cli_robust(
             &a.scenario,
             a.samples,
