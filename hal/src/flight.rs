@@ -46,13 +46,21 @@
 //! is lost), the wall limit, or a termination request. A re-arm (mode
 //! leaving `Done`/`Fault`) starts the count again. On the way out the arm is
 //! left holding.
+//!
+//! Scenario path: both flight processes read the same relative path (`t_f`
+//! and `[path]`: `delta`, `rotation`, `sagitta`, `bulge`) and check it with
+//! [`scenario_path`] before anything starts, so a path the executive cannot
+//! build or would fly differently from what was written is an error at load,
+//! not a fault in flight.
 
 use std::time::{Duration, Instant};
 
 use ::iceoryx2::prelude::*;
 
-use crate::executive::arm::Arm;
-use crate::executive::{Executive, Mode, TickReport};
+use dsguard::frames::{Attitude, Vec3};
+
+use crate::executive::arm::{Arm, Pose};
+use crate::executive::{Executive, Mode, PathSpec, TickReport};
 use crate::iceoryx2::{cleanup_dead_nodes, Link, LockstepClock, PeerVerdict};
 use crate::msg::{event_kind, CmdMode, Event};
 use crate::traits::{RateCommand, VehicleLink};
@@ -66,6 +74,74 @@ pub const LOCKSTEP_PLAN_SLICES: u32 = 64;
 
 /// Ticks at rest after the simulator was lost before the loop ends.
 pub const PEER_LOST_LINGER: u64 = 20;
+
+/// Longest path duration `t_f` a scenario takes (s).
+pub const MAX_PATH_T_F: f64 = 1e6;
+
+/// Largest component of a path's `delta` and largest `|sagitta|` (m).
+pub const MAX_PATH_LENGTH: f64 = 100.0;
+
+/// The relative path of a flight scenario (`t_f` in s; `delta` m,
+/// `rotation` rad as a rotation vector, `sagitta` m, `bulge` a direction,
+/// all inertial) as the executive's [`PathSpec`], checked.
+///
+/// # Errors
+/// One line naming the key: a non-finite value, `t_f` outside
+/// (0, [`MAX_PATH_T_F`]], a `delta` component or `sagitta` beyond
+/// [`MAX_PATH_LENGTH`], a rotation of pi rad or more (the executive turns the
+/// end effector to the goal attitude the short way, so a rotation vector of
+/// norm `a >= pi` would be flown as `2 pi - a` about the opposite axis), or an
+/// arc (`sagitta != 0`) without a chord or with a bulge parallel to it.
+pub fn scenario_path(
+    delta: [f64; 3],
+    rotation: [f64; 3],
+    sagitta: f64,
+    bulge: [f64; 3],
+    t_f: f64,
+) -> Result<PathSpec, String> {
+    if !(t_f.is_finite() && t_f > 0.0 && t_f <= MAX_PATH_T_F) {
+        return Err(format!(
+            "t_f must be finite and in (0, {MAX_PATH_T_F:e}] s (got {t_f:?})"
+        ));
+    }
+    let within = |key: &str, v: &[f64], hi: f64| match v
+        .iter()
+        .find(|x| !(x.is_finite() && x.abs() <= hi))
+    {
+        Some(x) => Err(format!(
+            "{key} must be finite and within [-{hi:e}, {hi:e}] (got {x:?})"
+        )),
+        None => Ok(()),
+    };
+    within("path.delta", &delta, MAX_PATH_LENGTH)?;
+    within("path.sagitta", &[sagitta], MAX_PATH_LENGTH)?;
+    within("path.rotation", &rotation, f64::MAX)?;
+    within("path.bulge", &bulge, f64::MAX)?;
+    let angle = libm::sqrt(rotation.iter().map(|x| x * x).sum::<f64>());
+    if angle >= core::f64::consts::PI {
+        return Err(format!(
+            "path.rotation turns by {angle:?} rad: it must be less than pi (the goal attitude is reached the short way, so this rotation would be flown as {:?} rad about the opposite axis)",
+            2.0 * core::f64::consts::PI - angle
+        ));
+    }
+    let spec = PathSpec {
+        delta_r: Vec3::from(delta),
+        delta_rot: Vec3::from(rotation),
+        sagitta,
+        bulge: Vec3::from(bulge),
+        t_f,
+    };
+    let origin = Pose {
+        r: Vec3::zeros(),
+        att: Attitude::IDENTITY,
+    };
+    match spec.build(&origin) {
+        Some(_) => Ok(spec),
+        None => Err(format!(
+            "path: an arc (sagitta {sagitta:?} m) needs a non-zero delta and a bulge with a part normal to it (got delta {delta:?}, bulge {bulge:?})"
+        )),
+    }
+}
 
 /// How ticks are paced (see the module docs).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -587,5 +663,87 @@ impl<'o> Loop<'o> {
             return Some(Exit::WallLimit);
         }
         None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const LINE: ([f64; 3], [f64; 3], f64, [f64; 3], f64) =
+        ([0.1, 0.0, 0.0], [0.0, 0.0, 0.2], 0.0, [0.0, 0.0, 1.0], 5.0);
+
+    fn path((d, r, s, b, t): ([f64; 3], [f64; 3], f64, [f64; 3], f64)) -> Result<PathSpec, String> {
+        scenario_path(d, r, s, b, t)
+    }
+
+    #[test]
+    fn a_plain_path_is_the_spec_written() {
+        let spec = path(LINE).unwrap();
+        assert_eq!(spec.delta_r, Vec3::new(0.1, 0.0, 0.0));
+        assert_eq!(spec.delta_rot, Vec3::new(0.0, 0.0, 0.2));
+        assert_eq!(spec.t_f, 5.0);
+        // an arc with a chord and a bulge normal to it builds too
+        let (d, r, _, b, t) = LINE;
+        assert!(path((d, r, 0.02, b, t)).is_ok());
+        // just under pi is still one way round
+        assert!(path((d, [0.0, 0.0, 3.14], 0.0, b, t)).is_ok());
+    }
+
+    /// A rotation of pi or more was accepted and flown the short way: 4 rad
+    /// about z became 2.28 rad about -z, 100 rad became 0.53 rad.
+    #[test]
+    fn a_rotation_of_pi_or_more_is_refused() {
+        let (d, _, s, b, t) = LINE;
+        for rot in [
+            [0.0, 0.0, 4.0],
+            [0.0, 0.0, -100.0],
+            [2.0, 2.0, 2.0],
+            [0.0, core::f64::consts::PI, 0.0],
+        ] {
+            let e = path((d, rot, s, b, t)).unwrap_err();
+            assert!(e.starts_with("path.rotation turns by"), "{rot:?}: {e}");
+        }
+        let e = path((d, [f64::NAN, 0.0, 0.0], s, b, t)).unwrap_err();
+        assert!(e.starts_with("path.rotation must be finite"), "{e}");
+    }
+
+    /// These reached the executive and ended the flight at its first tick
+    /// (an arc without a chord, a NaN: fault EXTERNAL, which names a ground
+    /// abort; a 1e300 m line: fault TRACKING).
+    #[test]
+    fn a_path_the_executive_cannot_build_is_refused_naming_its_key() {
+        let (d, r, s, b, t) = LINE;
+        let cases: [(([f64; 3], [f64; 3], f64, [f64; 3], f64), &str); 9] = [
+            (
+                ([f64::NAN, 0.0, 0.0], r, s, b, t),
+                "path.delta must be finite",
+            ),
+            (
+                ([1e300, 0.0, 0.0], r, s, b, t),
+                "path.delta must be finite and within",
+            ),
+            ((d, r, f64::INFINITY, b, t), "path.sagitta must be finite"),
+            (
+                (d, r, 200.0, b, t),
+                "path.sagitta must be finite and within",
+            ),
+            (
+                (d, r, s, [f64::NAN, 0.0, 0.0], t),
+                "path.bulge must be finite",
+            ),
+            (([0.0; 3], r, 0.1, b, t), "path: an arc"),
+            (
+                ([0.0, 0.0, 0.3], r, 0.1, [0.0, 0.0, 1.0], t),
+                "path: an arc",
+            ),
+            ((d, r, s, b, 0.0), "t_f must be finite and in (0"),
+            ((d, r, s, b, 1e300), "t_f must be finite and in (0"),
+        ];
+        for (p, want) in cases {
+            let e = path(p).unwrap_err();
+            assert!(e.starts_with(want), "{p:?}: {e}");
+        }
+        assert!(path((d, r, s, b, f64::NAN)).is_err());
     }
 }

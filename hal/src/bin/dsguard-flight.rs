@@ -305,14 +305,11 @@ impl Scenario {
         Ok(c)
     }
 
-    fn spec(&self) -> PathSpec {
-        PathSpec {
-            delta_r: Vec3::from(self.path.delta),
-            delta_rot: Vec3::from(self.path.rotation),
-            sagitta: self.path.sagitta,
-            bulge: Vec3::from(self.path.bulge),
-            t_f: self.t_f,
-        }
+    /// The relative path, checked ([`flight::scenario_path`]).
+    fn spec(&self) -> Result<PathSpec, String> {
+        let p = &self.path;
+        flight::scenario_path(p.delta, p.rotation, p.sagitta, p.bulge, self.t_f)
+            .map_err(|e| format!("scenario: {e}"))
     }
 }
 
@@ -368,6 +365,7 @@ impl<const N: usize, A: Arm<N>, F: Fn(&mut Executive<N, A>)> Hooks<N, A> for Cli
 fn run<const N: usize, A: Arm<N>>(cli: &Cli, sc: &Scenario, arm: A) -> Result<ExitCode, String> {
     let rate = cli.rate.unwrap_or(sc.rate_hz);
     let cfg = sc.config::<N>(rate)?;
+    let spec = sc.spec()?;
     // errors only (iceoryx2 warns, for one, that it runs without a config
     // file); RUST_LOG-style override through the environment
     set_log_level_from_env_or(LogLevel::Error);
@@ -388,7 +386,7 @@ fn run<const N: usize, A: Arm<N>>(cli: &Cli, sc: &Scenario, arm: A) -> Result<Ex
     };
     let request_path = |exec: &mut Executive<N, A>| match planner_plan {
         Some(p) => exec.request_start_plan(p),
-        None => exec.request_start(sc.spec()),
+        None => exec.request_start(spec),
     };
     let mut exec = Executive::new(cfg, arm).map_err(|e| format!("executive: {e}"))?;
     request_path(&mut exec);
@@ -615,5 +613,38 @@ fn main() -> ExitCode {
             eprintln!("dsguard-flight: {e}");
             ExitCode::from(1)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The scenario's path is checked when the file is read, before any
+    /// connection: these used to fly and fault (EXTERNAL at tick 0 for the
+    /// NaN and the chordless arc), or to turn the short way round.
+    #[test]
+    fn a_bad_path_is_a_scenario_error() {
+        for (text, key) in [
+            (
+                "[path]\nrotation = [0.0, 0.0, 4.0]\n",
+                "path.rotation turns by",
+            ),
+            (
+                "[path]\ndelta = [nan, 0.0, 0.0]\n",
+                "path.delta must be finite",
+            ),
+            (
+                "[path]\ndelta = [0.0, 0.0, 0.0]\nsagitta = 0.1\n",
+                "path: an arc",
+            ),
+            ("t_f = 1e300\n", "t_f must be finite"),
+        ] {
+            let sc: Scenario = toml::from_str(text).unwrap();
+            let e = sc.spec().unwrap_err();
+            assert!(e.starts_with(&format!("scenario: {key}")), "{text}: {e}");
+        }
+        let sc: Scenario = toml::from_str("").unwrap();
+        assert_eq!(sc.spec().unwrap().t_f, 10.0);
     }
 }

@@ -682,18 +682,10 @@ fn expectation(expect: Option<&str>) -> Result<Expectation, String> {
     }
 }
 
-/// The relative path of `[path]` lasting `t_f` (s), its vectors checked.
+/// The relative path of `[path]` lasting `t_f` (s), checked as
+/// `dsguard-flight` checks its own ([`dsguard_hal::flight::scenario_path`]).
 fn path_spec(p: &PathKeys, t_f: f64) -> Result<PathSpec, String> {
-    for (k, v) in [("path.delta", &p.delta), ("path.rotation", &p.rotation)] {
-        dsguard_files::keys::in_range(k, v, -100.0, 100.0)?;
-    }
-    Ok(PathSpec {
-        delta_r: Vec3::from(p.delta),
-        delta_rot: Vec3::from(p.rotation),
-        sagitta: p.sagitta,
-        bulge: Vec3::from(p.bulge),
-        t_f,
-    })
+    dsguard_hal::flight::scenario_path(p.delta, p.rotation, p.sagitta, p.bulge, t_f)
 }
 
 /// The initial state of the user's case and where it came from.
