@@ -670,8 +670,10 @@ impl<'o> Loop<'o> {
 mod tests {
     use super::*;
 
-    const LINE: ([f64; 3], [f64; 3], f64, [f64; 3], f64) =
-        ([0.1, 0.0, 0.0], [0.0, 0.0, 0.2], 0.0, [0.0, 0.0, 1.0], 5.0);
+    /// `delta`, `rotation`, `sagitta`, `bulge`, `t_f` of a scenario path.
+    type Keys = ([f64; 3], [f64; 3], f64, [f64; 3], f64);
+
+    const LINE: Keys = ([0.1, 0.0, 0.0], [0.0, 0.0, 0.2], 0.0, [0.0, 0.0, 1.0], 5.0);
 
     fn path((d, r, s, b, t): ([f64; 3], [f64; 3], f64, [f64; 3], f64)) -> Result<PathSpec, String> {
         scenario_path(d, r, s, b, t)
@@ -687,7 +689,7 @@ mod tests {
         let (d, r, _, b, t) = LINE;
         assert!(path((d, r, 0.02, b, t)).is_ok());
         // just under pi is still one way round
-        assert!(path((d, [0.0, 0.0, 3.14], 0.0, b, t)).is_ok());
+        assert!(path((d, [0.0, 0.0, core::f64::consts::PI - 1e-9], 0.0, b, t)).is_ok());
     }
 
     /// A rotation of pi or more was accepted and flown the short way: 4 rad
@@ -714,7 +716,7 @@ mod tests {
     #[test]
     fn a_path_the_executive_cannot_build_is_refused_naming_its_key() {
         let (d, r, s, b, t) = LINE;
-        let cases: [(([f64; 3], [f64; 3], f64, [f64; 3], f64), &str); 9] = [
+        let cases: [(Keys, &str); 9] = [
             (
                 ([f64::NAN, 0.0, 0.0], r, s, b, t),
                 "path.delta must be finite",
