@@ -1,9 +1,18 @@
 //! The harness against a hostile user on the flight side: a path that the
 //! executive would fly differently from what was written is refused at
-//! load.
+//! load; a run ended by Ctrl-C, by a killed simulator or by a killed flight
+//! process still leaves its complete record (CSV, MCAP, plots and
+//! `ending.txt` saying how it ended) and a status that is not success.
+//!
+//! The runs are real time (`--realtime`, normal priority), so that a peer
+//! can be stopped mid-path; each waits for the first mode line on stderr
+//! (the flight tracking) before it acts, never for a fixed time.
 
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::Duration;
 
 /// A 60 s line of the 4-joint test arm (tests/robots/user_arm.urdf).
 const LONG_LINE: &str = r#"
@@ -51,6 +60,105 @@ fn hil_command(dir: &Path, scenario: &Path) -> Command {
     c
 }
 
+/// Starts the harness and returns it once the flight reports tracking,
+/// with the receiver of the rest of its stderr.
+fn start_tracking(dir: &Path) -> (Child, mpsc::Receiver<String>) {
+    let sc = scenario(dir, LONG_LINE);
+    let mut child = hil_command(dir, &sc)
+        .arg("--realtime")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let err = child.stderr.take().unwrap();
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(err).lines().map_while(Result::ok) {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    loop {
+        let line = rx
+            .recv_timeout(Duration::from_secs(120))
+            .expect("the harness reports tracking");
+        if line.contains("mode - -> Track") {
+            break;
+        }
+    }
+    (child, rx)
+}
+
+/// Process ids of `parent`'s children whose command line contains `what`.
+fn children_with(parent: u32, what: &str) -> Vec<u32> {
+    let list = std::fs::read_to_string(format!("/proc/{parent}/task/{parent}/children")).unwrap();
+    list.split_whitespace()
+        .filter_map(|p| p.parse::<u32>().ok())
+        .filter(|p| {
+            std::fs::read(format!("/proc/{p}/cmdline"))
+                .map(|c| {
+                    String::from_utf8_lossy(&c)
+                        .replace('\0', " ")
+                        .contains(what)
+                })
+                .unwrap_or(false)
+        })
+        .collect()
+}
+
+fn signal(pid: u32, sig: &str) {
+    let st = Command::new("kill")
+        .args([format!("-{sig}"), pid.to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success(), "kill -{sig} {pid}");
+}
+
+/// Waits for the harness (bounded) and returns its status, stdout and the
+/// rest of its stderr.
+fn finish(mut child: Child, rx: mpsc::Receiver<String>) -> (Option<i32>, String, String) {
+    let mut out = String::new();
+    if let Some(mut so) = child.stdout.take() {
+        std::io::Read::read_to_string(&mut so, &mut out).unwrap();
+    }
+    let st = child.wait().unwrap();
+    let err: Vec<String> = rx.try_iter().collect();
+    (st.code(), out, err.join("\n"))
+}
+
+/// The record in `case_dir`: `ending.txt`'s line and the CSV's tick column.
+fn record(case_dir: &Path) -> (String, Vec<u64>) {
+    let ending = std::fs::read_to_string(case_dir.join("ending.txt")).unwrap();
+    let csv = std::fs::read_to_string(case_dir.join("telemetry.csv")).unwrap();
+    let ticks: Vec<u64> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    for f in [
+        "telemetry.mcap",
+        "s.svg",
+        "attitude.svg",
+        "rates.svg",
+        "ee_path.svg",
+    ] {
+        let len = std::fs::metadata(case_dir.join(f))
+            .map(|m| m.len())
+            .unwrap_or(0);
+        assert!(len > 0, "{f} written");
+    }
+    (ending, ticks)
+}
+
+/// Every tick from 0 to the last one exactly once.
+fn contiguous(ticks: &[u64]) {
+    assert!(!ticks.is_empty());
+    for (i, t) in ticks.iter().enumerate() {
+        assert_eq!(*t, i as u64, "tick {i} of the CSV");
+    }
+}
+
 /// A rotation vector of pi or more was accepted and flown the short way
 /// round (4 rad about z became 2.28 rad about -z): now a scenario error.
 #[test]
@@ -75,5 +183,98 @@ fn a_rotation_of_pi_or_more_is_refused() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("path: an arc"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// SIGINT to the harness mid-path: it used to die at once (status 130 from
+/// the default action), writing nothing and leaving both children running.
+/// Now it ends the flight and the simulator, writes the record of every
+/// tick flown, marks the row INTERRUPTED and exits 130.
+#[test]
+fn ctrl_c_leaves_a_complete_record() {
+    let dir = scratch("sigint");
+    let (child, rx) = start_tracking(&dir);
+    let pid = child.id();
+    let kids = children_with(pid, "--role");
+    assert_eq!(kids.len(), 2, "the simulator and the flight run");
+    signal(pid, "INT");
+    let (code, out, err) = finish(child, rx);
+    assert_eq!(code, Some(130), "{err}");
+    assert!(out.contains("| user | INTERRUPTED |"), "{out}");
+    for k in kids {
+        assert!(
+            !Path::new(&format!("/proc/{k}")).exists(),
+            "child {k} ended"
+        );
+    }
+    let (ending, ticks) = record(&dir.join("out/user"));
+    assert!(
+        ending.starts_with("INTERRUPTED by a signal in mode Track"),
+        "{ending}"
+    );
+    contiguous(&ticks);
+    // the table's tick count is the record's
+    let row = out.lines().find(|l| l.starts_with("| user |")).unwrap();
+    let n: u64 = row.split('|').nth(5).unwrap().trim().parse().unwrap();
+    assert_eq!(n, ticks.len() as u64, "{row}");
+    assert!(
+        ending.contains(&format!("telemetry of {n} ticks (0 to {})", n - 1)),
+        "{ending}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The simulator killed mid-path: the flight latches a fault (STALE_STATE
+/// in real time); the harness used to exit 1 ("setup error") with nothing
+/// written. Now the record up to the kill is written and says so, and the
+/// status is 2 (the case did not run to its end).
+#[test]
+fn killed_simulator_leaves_the_record() {
+    let dir = scratch("killsim");
+    let (child, rx) = start_tracking(&dir);
+    let sim = children_with(child.id(), "--role sim");
+    assert_eq!(sim.len(), 1);
+    signal(sim[0], "KILL");
+    let (code, out, err) = finish(child, rx);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(out.contains("did not run to its end"), "{out}");
+    let (ending, ticks) = record(&dir.join("out/user"));
+    assert!(
+        ending.starts_with("FAILED: user: the simulator ended first"),
+        "{ending}"
+    );
+    contiguous(&ticks);
+    // the flight went on to its fault, which the record holds
+    let csv = std::fs::read_to_string(dir.join("out/user/telemetry.csv")).unwrap();
+    let last = csv.lines().last().unwrap();
+    let mode: u32 = last.split(',').nth(7).unwrap().parse().unwrap();
+    assert_eq!(mode, 4, "last row in Fault: {last}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The flight process killed mid-path: no summary from it; the record of
+/// the ticks it flew is written, and an earlier run's files in the same
+/// directory are not left to be taken for this run's.
+#[test]
+fn killed_flight_leaves_the_record_and_no_stale_files() {
+    let dir = scratch("killflight");
+    let stale = dir.join("out/user");
+    std::fs::create_dir_all(&stale).unwrap();
+    std::fs::write(stale.join("telemetry.csv"), "tick\n999999\n").unwrap();
+    std::fs::write(stale.join("s.svg"), "<svg/>").unwrap();
+    let (child, rx) = start_tracking(&dir);
+    let fl = children_with(child.id(), "--role flight");
+    assert_eq!(fl.len(), 1);
+    signal(fl[0], "KILL");
+    let (code, _, err) = finish(child, rx);
+    assert_eq!(code, Some(2), "{err}");
+    let (ending, ticks) = record(&stale);
+    assert!(
+        ending.starts_with("FAILED: user: flight process failed"),
+        "{ending}"
+    );
+    contiguous(&ticks);
+    let svg = std::fs::read_to_string(stale.join("s.svg")).unwrap();
+    assert!(svg.len() > 100, "s.svg is this run's plot");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -21,7 +21,7 @@ use dsguard_hal::msg::event_kind;
 use dsguard_sim::hil::case::{Case, PLANAR_FEASIBLE, PLANAR_INFEASIBLE, PLANAR_NO_SET, SPATIAL};
 use dsguard_sim::hil::flight::{mode_name, FlightSummary};
 use dsguard_sim::hil::labels::{describe_fault, fault_name, strategy_name};
-use dsguard_sim::hil::{ground, mcap, role_main, run_case, CaseRun, RunOptions};
+use dsguard_sim::hil::{self, ground, role_main, run_case, CaseRun, RunOptions};
 
 /// The robots and tasks a user's case takes; unlike the other tools the
 /// harness has no `--task`: the task is the scenario's `task` key.
@@ -30,8 +30,9 @@ const HIL_SIZES_HELP: &str = concat!(
     dsguard_files::robots_help!(),
     ". Task (the scenario's `task` key): ",
     dsguard_files::tasks_help!(),
-    ". Exit status: 0 every case passed, 2 a case differs from its expectation, 1 a setup \
-     error (bad arguments or files)."
+    ". Exit status: 0 every case passed, 2 a case differs from its expectation or did not run \
+     to its end, 1 a setup error (bad arguments or files) or a record that could not be \
+     written, 130 ended by SIGINT or SIGTERM (the record up to then is written)."
 );
 
 /// Hardware-in-the-loop main job: runs the built-in cases with the simulator
@@ -91,7 +92,22 @@ fn fmt_cpu(f: &FlightSummary) -> String {
     )
 }
 
-fn run(cli: Cli) -> Result<bool, String> {
+/// How the sequence of cases ended.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Ended {
+    /// Every case ran to its end.
+    Ran,
+    /// A case's run broke (a peer killed or crashed, the timeout).
+    Broke,
+    /// SIGINT or SIGTERM.
+    Interrupted,
+}
+
+/// Exit status of an interrupted run (128 + SIGINT, as a shell reports it).
+const EXIT_INTERRUPTED: u8 = 130;
+
+/// Runs the cases and prints the table; returns the exit status.
+fn run(cli: Cli) -> Result<u8, String> {
     if !dsguard_files::keys::is_flight_rate(cli.rate) {
         return Err(format!(
             "--rate must be in (0, 10000] Hz (got {})",
@@ -119,6 +135,7 @@ fn run(cli: Cli) -> Result<bool, String> {
         progress: Duration::from_secs_f64(cli.progress),
         live: true,
         quiet: cli.quiet,
+        stop_on_signal: true,
         ..Default::default()
     };
     let mut runs = Vec::new();
@@ -126,8 +143,19 @@ fn run(cli: Cli) -> Result<bool, String> {
         Some(sc) => vec![Case::user(sc, cli.robot.as_deref())],
         None => names.iter().map(|n| Case::build(n)).collect(),
     };
+    let mut ended = Ended::Ran;
+    let mut record_ok = true;
+    let mut broke = None;
     for case in cases {
         let case = case?;
+        if hil::interrupted() {
+            cli::say(
+                "dsguard-hil",
+                &format!("interrupted: {} and the cases after it not run", case.name),
+            );
+            ended = Ended::Interrupted;
+            break;
+        }
         cli::say(
             "dsguard-hil",
             &format!("== {}: {}", case.name, case.planner_note),
@@ -136,18 +164,53 @@ fn run(cli: Cli) -> Result<bool, String> {
             "dsguard-hil",
             &format!("== {}: expected: {}", case.name, case.expect.text),
         );
-        let r = run_case(case, &opt)?;
+        let r = match run_case(case, &opt) {
+            Ok(r) => r,
+            Err(f) => {
+                // the run broke (a peer killed or crashed, the timeout): keep
+                // what the ground received and say where it is
+                let note = match &f.ground {
+                    Some(g) => {
+                        let dir = cli.out.join(f.case.name);
+                        let ending = format!("FAILED: {}", f.message);
+                        match ground::write_record(&dir, &f.case, &g.telemetry, &g.events, &ending)
+                        {
+                            Ok(()) => format!("what the ground received is in {}", dir.display()),
+                            Err(e) => format!("the record is incomplete: {e}"),
+                        }
+                    }
+                    None => "nothing was recorded".to_string(),
+                };
+                cli::say("dsguard-hil", &format!("error: {}; {note}", f.message));
+                broke = Some(format!("- did not run to its end: {}; {note}\n", f.message));
+                ended = Ended::Broke;
+                break;
+            }
+        };
         let dir = cli.out.join(r.case.name);
-        std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let ending = if r.interrupted {
+            format!(
+                "INTERRUPTED by a signal in mode {} at tick {}",
+                mode_name(r.flight.mode),
+                r.flight.ticks.saturating_sub(1)
+            )
+        } else {
+            format!("ended: {}", fmt_outcome(&r))
+        };
         let (tm, ev) = (&r.ground.telemetry, &r.ground.events);
-        ground::write_csv(&dir.join("telemetry.csv"), tm, r.case.n)?;
-        mcap::write_mcap(&dir.join("telemetry.mcap"), tm, ev, r.case.n)?;
-        ground::write_plots(&dir, &r.case, tm, ev)?;
+        if let Err(e) = ground::write_record(&dir, &r.case, tm, ev, &ending) {
+            cli::say(
+                "dsguard-hil",
+                &format!("error: the record is incomplete: {e}"),
+            );
+            record_ok = false;
+        }
         cli::say(
             "dsguard-hil",
             &format!(
-                "== {}: {}{} after {} ticks ({:.1} s wall); files in {}",
+                "== {}: {}{}{} after {} ticks ({:.1} s wall); files in {}",
                 r.case.name,
+                if r.interrupted { "interrupted in " } else { "" },
                 mode_name(r.flight.mode),
                 if r.flight.fault_code != 0 {
                     format!(
@@ -167,7 +230,12 @@ fn run(cli: Cli) -> Result<bool, String> {
                 dir.display()
             ),
         );
+        let stop = r.interrupted;
         runs.push(r);
+        if stop {
+            ended = Ended::Interrupted;
+            break;
+        }
     }
     let mut table = String::from("\n");
     table.push_str(
@@ -188,16 +256,22 @@ fn run(cli: Cli) -> Result<bool, String> {
         let stops = r.ground.events_of(event_kind::REPLAN_STARTED).len();
         // the verdict: the expected ending (mode, fault, stops), S never
         // beyond S0, at rest at the end, and no telemetry lost
-        let pass = r
-            .case
-            .expect
-            .met(f.mode, f.fault_code, stops, f.min_margin, f.safe_tick)
+        let pass = !r.interrupted
+            && r.case
+                .expect
+                .met(f.mode, f.fault_code, stops, f.min_margin, f.safe_tick)
             && missing == 0;
         all_ok &= pass;
         table.push_str(&format!(
             "| {} | {} | {} | {} | {} | {:.2} | {:.4e} | {:e} | {} | {} | {} | {} | {} / {} | {} | {:.1} | {} | {} | {:.1} |\n",
             r.case.name,
-            if pass { "PASS" } else { "FAIL" },
+            if r.interrupted {
+                "INTERRUPTED"
+            } else if pass {
+                "PASS"
+            } else {
+                "FAIL"
+            },
             r.case.expect.text,
             fmt_outcome(r),
             f.ticks,
@@ -225,6 +299,9 @@ fn run(cli: Cli) -> Result<bool, String> {
             ));
         }
     }
+    if let Some(b) = &broke {
+        faults.push_str(b);
+    }
     if !faults.is_empty() {
         table.push('\n');
         table.push_str(&faults);
@@ -241,7 +318,13 @@ fn run(cli: Cli) -> Result<bool, String> {
             return Err(format!("cannot write the table: {e}"));
         }
     }
-    Ok(all_ok)
+    Ok(match ended {
+        Ended::Interrupted => EXIT_INTERRUPTED,
+        _ if !record_ok => 1,
+        Ended::Broke => 2,
+        Ended::Ran if !all_ok => 2,
+        Ended::Ran => 0,
+    })
 }
 
 fn main() -> ExitCode {
@@ -249,6 +332,8 @@ fn main() -> ExitCode {
         return code;
     }
     cli::install_panic_hook("dsguard-hil");
+    // from here on SIGINT / SIGTERM end the run cleanly, with its record
+    let _ = hil::interrupted();
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     // Status 2 means "a case differs": a bad command line is a setup error (1).
     let cli: Cli = match cli::parse_args_or("dsguard-hil", 1) {
@@ -256,14 +341,15 @@ fn main() -> ExitCode {
         Err(code) => return code,
     };
     match run(cli) {
-        Ok(true) => ExitCode::SUCCESS,
-        Ok(false) => {
+        Ok(0) => ExitCode::SUCCESS,
+        Ok(2) => {
             cli::say(
                 "dsguard-hil",
-                "a case differs from its expected outcome (FAIL in the table)",
+                "a case differs from its expected outcome or did not run to its end",
             );
             ExitCode::from(2)
         }
+        Ok(code) => ExitCode::from(code),
         Err(e) => {
             cli::say("dsguard-hil", &format!("error: {e}"));
             ExitCode::FAILURE

@@ -376,6 +376,72 @@ pub fn write_plots(
     write_ee_path(&dir.join("ee_path.svg"), case, &rows, events)
 }
 
+/// The files of a case's record, in the order [`write_record`] writes them.
+pub const RECORD_FILES: [&str; 7] = [
+    "ending.txt",
+    "telemetry.csv",
+    "telemetry.mcap",
+    "s.svg",
+    "attitude.svg",
+    "rates.svg",
+    "ee_path.svg",
+];
+
+/// Writes a case's whole record into `dir` (created): `ending.txt` (one
+/// line: `ending`, how the run ended, then the ticks and events the record
+/// holds), the telemetry CSV and MCAP and the plots. Files of an earlier run
+/// in `dir` are removed first, so that none is taken for this run's. Every
+/// file is attempted even when one fails (a full disk).
+///
+/// # Errors
+/// Each file that could not be written, with its reason, on one line.
+pub fn write_record(
+    dir: &Path,
+    case: &Case,
+    tm: &[Telemetry],
+    events: &[Event],
+    ending: &str,
+) -> Result<(), String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let mut errors = Vec::new();
+    for f in RECORD_FILES {
+        match std::fs::remove_file(dir.join(f)) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                errors.push(format!("{f}: {e}"));
+            }
+            _ => {}
+        }
+    }
+    let ticks: BTreeSet<u64> = tm.iter().map(|t| t.tick).collect();
+    let held = match (ticks.first(), ticks.last()) {
+        (Some(a), Some(b)) => format!(
+            "telemetry of {} ticks ({a} to {b}), {} events",
+            ticks.len(),
+            events.len()
+        ),
+        _ => format!("no telemetry, {} events", events.len()),
+    };
+    let line = format!("{ending}; the record holds {held}\n");
+    if let Err(e) = std::fs::write(dir.join(RECORD_FILES[0]), line) {
+        errors.push(format!("{}: {e}", RECORD_FILES[0]));
+    }
+    let results = [
+        write_csv(&dir.join(RECORD_FILES[1]), tm, case.n),
+        super::mcap::write_mcap(&dir.join(RECORD_FILES[2]), tm, events, case.n),
+        if tm.is_empty() {
+            Ok(())
+        } else {
+            write_plots(dir, case, tm, events)
+        },
+    ];
+    errors.extend(results.into_iter().filter_map(Result::err));
+    if errors.is_empty() {
+        Ok(())
+    } else {
+        Err(format!("{}: {}", dir.display(), errors.join("; ")))
+    }
+}
+
 /// `S(t)` with the `S0` line and its safe side shaded, the Stop and Replan
 /// stretches shaded and the mode changes `marks` drawn.
 fn s_plot(case: &Case, rows: &[&Telemetry], marks: Vec<VLine>) -> LinePlot {

@@ -28,7 +28,7 @@ pub mod user;
 
 use std::io::IsTerminal;
 use std::process::ExitCode;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::SignalHandlingMode;
@@ -127,6 +127,9 @@ pub struct RunOptions {
     /// Flight ticks after Done or Fault before it ends (a timing run keeps
     /// the flight answering until the simulator stops).
     pub linger_ticks: u64,
+    /// End the case early, cleanly, on SIGINT or SIGTERM to this process
+    /// ([`interrupted`]; the binary's setting, off in tests).
+    pub stop_on_signal: bool,
 }
 
 impl Default for RunOptions {
@@ -141,8 +144,23 @@ impl Default for RunOptions {
             timeout: Duration::from_secs(600),
             quiet: false,
             linger_ticks: 20,
+            stop_on_signal: false,
         }
     }
+}
+
+/// Latched once SIGINT or SIGTERM has reached the ground process.
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// Whether SIGINT or SIGTERM has reached this process (latched). The first
+/// call installs the handler (iceoryx2's), so a binary that wants to end a
+/// run cleanly on Ctrl-C calls it first thing; from then on the signal no
+/// longer kills the process.
+pub fn interrupted() -> bool {
+    if iceoryx2_bb_posix::signal::SignalHandler::termination_requested() {
+        INTERRUPTED.store(true, Ordering::Relaxed);
+    }
+    INTERRUPTED.load(Ordering::Relaxed)
 }
 
 /// The outcome of one two-process run.
@@ -157,16 +175,52 @@ pub struct CaseRun {
     pub ground: Ground,
     /// Wall time of the run (s).
     pub wall_s: f64,
+    /// The ground was interrupted (SIGINT or SIGTERM) and ended the run
+    /// early; the record holds what happened until then.
+    pub interrupted: bool,
+}
+
+/// A run that ended without both roles' reports (a child killed or
+/// crashed, a role that failed, the timeout): why, and what the ground had
+/// received until then, so that the record can still be written.
+pub struct CaseFailure {
+    /// What went wrong, one line.
+    pub message: String,
+    /// The case.
+    pub case: Case,
+    /// Telemetry and events received before the failure (`None` when the
+    /// ground could not subscribe).
+    pub ground: Option<Ground>,
+}
+
+impl From<Box<CaseFailure>> for String {
+    fn from(f: Box<CaseFailure>) -> String {
+        f.message
+    }
 }
 
 /// Runs `case` with the simulator and the flight as two child processes
 /// (this executable re-executed in its roles), the ground in this process.
+/// With [`RunOptions::stop_on_signal`], SIGINT or SIGTERM ends the flight
+/// and then the simulator with SIGTERM (each ends cleanly and reports), and
+/// the run returns with [`CaseRun::interrupted`] set.
 ///
 /// # Errors
-/// Setup errors, a child that fails, or the timeout.
-pub fn run_case(case: Case, opt: &RunOptions) -> Result<CaseRun, String> {
+/// Setup errors, a child that fails or ends without its report, or the
+/// timeout: a [`CaseFailure`] that keeps what the ground received.
+pub fn run_case(case: Case, opt: &RunOptions) -> Result<CaseRun, Box<CaseFailure>> {
     let prefix = proc::unique_prefix("h");
-    let mut ground = Ground::open_for(&prefix, case.s_unit())?;
+    let fail = |case: Case, ground: Option<Ground>, message: String| {
+        Box::new(CaseFailure {
+            message,
+            case,
+            ground,
+        })
+    };
+    let mut ground = match Ground::open_for(&prefix, case.s_unit()) {
+        Ok(g) => g,
+        Err(e) => return Err(fail(case, None, e)),
+    };
     let role = |r: &str| RoleArgs {
         role: r.into(),
         case: case.role_name(),
@@ -183,11 +237,17 @@ pub fn run_case(case: Case, opt: &RunOptions) -> Result<CaseRun, String> {
         linger: opt.linger_ticks,
     };
     let t0 = Instant::now();
-    let mut sim = ChildGuard::spawn_self("sim", &role("sim").to_args(), opt.quiet)?;
-    let mut fl = ChildGuard::spawn_self("flight", &role("flight").to_args(), opt.quiet)?;
+    let spawned = ChildGuard::spawn_self("sim", &role("sim").to_args(), opt.quiet).and_then(|s| {
+        ChildGuard::spawn_self("flight", &role("flight").to_args(), opt.quiet).map(|f| (s, f))
+    });
+    let (mut sim, mut fl) = match spawned {
+        Ok(p) => p,
+        Err(e) => return Err(fail(case, Some(ground), e)),
+    };
     let mut last = Instant::now();
     let mut live = Live::new(&case, opt);
-    loop {
+    let mut stopped = false;
+    let sim_first = loop {
         if ground.poll() == 0 {
             // the telemetry buffer holds 4096 ticks: a 2 ms poll loses none and
             // keeps the machine's wake-up rate low (see GROUND_POLL)
@@ -199,38 +259,28 @@ pub fn run_case(case: Case, opt: &RunOptions) -> Result<CaseRun, String> {
             live.progress(&ground);
         }
         if fl.exited() {
-            break;
+            break false;
         }
-        if sim.exited() {
-            // the flight detects the silence and ends on its own; give it time
-            let (out, _) = fl.finish(Duration::from_secs(20));
-            ground.poll();
-            live.notices(&mut ground);
-            live.finish();
-            let f = FlightSummary::parse(&out);
-            let (sout, _) = sim.finish(Duration::ZERO);
-            let s = SimReport::parse(&sout);
-            return match (f, s) {
-                (Ok(flight), Ok(sim)) => Ok(CaseRun {
-                    case,
-                    flight,
-                    sim,
-                    ground,
-                    wall_s: t0.elapsed().as_secs_f64(),
-                }),
-                (f, s) => Err(format!(
-                    "{}: the simulator ended first (flight: {:?}, sim: {:?})",
-                    case.name,
-                    f.err(),
-                    s.err()
-                )),
-            };
+        if opt.stop_on_signal && !stopped && interrupted() {
+            // the flight first, so that it reports and leaves the arm holding
+            live.say(&format!(
+                "[{}] interrupted: ending the flight and the simulator",
+                case.name
+            ));
+            stopped = true;
+            let _ = fl.signal("TERM");
+        }
+        if sim.exited() && !stopped {
+            break true;
         }
         if t0.elapsed() > opt.timeout {
-            return Err(format!("{}: no end within {:?}", case.name, opt.timeout));
+            live.finish();
+            let m = format!("{}: no end within {:?}", case.name, opt.timeout);
+            return Err(fail(case, Some(ground), m));
         }
-    }
-    let (out, ok) = fl.finish(Duration::from_secs(5));
+    };
+    // the flight detects a lost simulator and ends on its own; give it time
+    let (out, ok) = fl.finish(Duration::from_secs(if sim_first { 20 } else { 5 }));
     // drain what is still in flight
     let t_drain = Instant::now();
     while t_drain.elapsed() < Duration::from_millis(100) {
@@ -243,19 +293,35 @@ pub fn run_case(case: Case, opt: &RunOptions) -> Result<CaseRun, String> {
     let (sout, _) = sim.finish(Duration::ZERO);
     let flight = FlightSummary::parse(&out).map_err(|e| {
         format!(
-            "{}: flight process {}: {e}",
-            case.name,
+            "flight process {}: {e}",
             if ok { "ended" } else { "failed" }
         )
-    })?;
-    let sim = SimReport::parse(&sout).map_err(|e| format!("{}: simulator: {e}", case.name))?;
-    Ok(CaseRun {
-        case,
-        flight,
-        sim,
-        ground,
-        wall_s: t0.elapsed().as_secs_f64(),
-    })
+    });
+    let sim = SimReport::parse(&sout).map_err(|e| format!("simulator: {e}"));
+    match (flight, sim) {
+        (Ok(flight), Ok(sim)) => Ok(CaseRun {
+            case,
+            flight,
+            sim,
+            ground,
+            wall_s: t0.elapsed().as_secs_f64(),
+            interrupted: stopped,
+        }),
+        (f, s) => {
+            let why: Vec<String> = [f.err(), s.err()].into_iter().flatten().collect();
+            let m = format!(
+                "{}: {}{}",
+                case.name,
+                if sim_first {
+                    "the simulator ended first; "
+                } else {
+                    ""
+                },
+                why.join("; ")
+            );
+            Err(fail(case, Some(ground), m))
+        }
+    }
 }
 
 /// What the operator sees while a case runs: a line per mode change and
