@@ -1351,9 +1351,11 @@ DsguardStatus dsguard_exec6_tick_end(struct DsguardExec6 *exec,
 /*
  Asks for `spec` to start from the pose measured at the next tick in
  `Standby`. A non-finite number is `DSGUARD_STATUS_NON_FINITE_INPUT` (its
- 1-based position in the struct's order in `detail`, may be null), a
- duration `t_f <= 0` is `DSGUARD_STATUS_INVALID_ARGUMENT`; neither is
- requested.
+ 1-based position in the struct's order in `detail`, may be null); a
+ duration `t_f <= 0`, a rotation of pi rad or more (the executive turns
+ the short way, so it would fly `2 pi - |delta_rot|` about the opposite
+ axis) and an arc without a chord or bulging along it are
+ `DSGUARD_STATUS_INVALID_ARGUMENT`; none of them is requested.
 
  # Safety
  `exec` a handle from [`dsguard_exec6_init`]; `spec` valid; `detail` null or valid.

@@ -12,8 +12,8 @@ use core::ffi::c_void;
 use core::mem::MaybeUninit;
 use core::ptr::addr_of_mut;
 
-use dsguard::frames::Vec3;
-use dsguard_hal::executive::arm::SpatialArm;
+use dsguard::frames::{Attitude, Vec3};
+use dsguard_hal::executive::arm::{Pose, SpatialArm};
 use dsguard_hal::executive::replan::JobStatus;
 use dsguard_hal::executive::{Config, Executive, Limits, PathSpec};
 use dsguard_hal::msg::{Event, Telemetry, MAX_JOINTS};
@@ -591,9 +591,11 @@ pub unsafe extern "C" fn dsguard_exec6_tick_end(
 
 /// Asks for `spec` to start from the pose measured at the next tick in
 /// `Standby`. A non-finite number is `DSGUARD_STATUS_NON_FINITE_INPUT` (its
-/// 1-based position in the struct's order in `detail`, may be null), a
-/// duration `t_f <= 0` is `DSGUARD_STATUS_INVALID_ARGUMENT`; neither is
-/// requested.
+/// 1-based position in the struct's order in `detail`, may be null); a
+/// duration `t_f <= 0`, a rotation of pi rad or more (the executive turns
+/// the short way, so it would fly `2 pi - |delta_rot|` about the opposite
+/// axis) and an arc without a chord or bulging along it are
+/// `DSGUARD_STATUS_INVALID_ARGUMENT`; none of them is requested.
 ///
 /// # Safety
 /// `exec` a handle from [`dsguard_exec6_init`]; `spec` valid; `detail` null or valid.
@@ -617,16 +619,28 @@ pub unsafe extern "C" fn dsguard_exec6_request_start(
         unsafe { put(detail, d) };
         return DsguardStatus::NonFiniteInput;
     }
-    if s.t_f <= 0.0 {
-        return DsguardStatus::InvalidArgument;
-    }
-    e.exec.request_start(PathSpec {
+    let spec = PathSpec {
         delta_r: vec3(&s.delta_r),
         delta_rot: vec3(&s.delta_rot),
         sagitta: s.sagitta,
         bulge: Vec3::from(s.bulge),
         t_f: s.t_f,
-    });
+    };
+    // the executive turns to the goal attitude the short way: a rotation
+    // of pi or more would be flown as 2 pi - |rotation| about -axis; an arc
+    // without a chord (or bulging along it) cannot be built and would
+    // latch a fault at the next tick
+    let origin = Pose {
+        r: Vec3::zeros(),
+        att: Attitude::IDENTITY,
+    };
+    if s.t_f <= 0.0
+        || spec.delta_rot.norm() >= core::f64::consts::PI
+        || spec.build(&origin).is_none()
+    {
+        return DsguardStatus::InvalidArgument;
+    }
+    e.exec.request_start(spec);
     // SAFETY: null or valid.
     unsafe { put(detail, DsguardDetail::NONE) };
     DsguardStatus::Ok
