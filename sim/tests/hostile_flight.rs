@@ -164,25 +164,25 @@ fn contiguous(ticks: &[u64]) {
 #[test]
 fn a_rotation_of_pi_or_more_is_refused() {
     let dir = scratch("rotation");
-    let text = LONG_LINE.replace(
-        "delta = [0.15, 0.1, -0.1]",
-        "delta = [0.0, 0.0, 0.0]\nrotation = [0.0, 0.0, 4.0]",
-    );
-    let sc = scenario(&dir, &text);
-    let o = hil_command(&dir, &sc).output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("path.rotation turns by 4.0 rad"), "{err}");
-    // an arc without a chord faulted at the first tick (EXTERNAL)
-    let text = LONG_LINE.replace(
-        "delta = [0.15, 0.1, -0.1]",
-        "delta = [0.0, 0.0, 0.0]\nsagitta = 0.1",
-    );
-    let sc = scenario(&dir, &text);
-    let o = hil_command(&dir, &sc).output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("path: an arc"), "{err}");
+    // the 4 rad turn, and an arc without a chord (it faulted at the first
+    // tick with EXTERNAL)
+    for (path, want) in [
+        (
+            "rotation = [0.0, 0.0, 4.0]",
+            "path.rotation turns by 4.0 rad",
+        ),
+        ("sagitta = 0.1", "path: an arc"),
+    ] {
+        let text = LONG_LINE.replace(
+            "delta = [0.15, 0.1, -0.1]",
+            &format!("delta = [0.0, 0.0, 0.0]\n{path}"),
+        );
+        let sc = scenario(&dir, &text);
+        let o = hil_command(&dir, &sc).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{path}: {err}");
+        assert!(err.contains(want), "{path}: {err}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 

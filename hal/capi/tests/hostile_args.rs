@@ -13,21 +13,23 @@ use dsguard_capi::exec::*;
 use dsguard_capi::margin::*;
 use dsguard_capi::model::*;
 use dsguard_capi::{DsguardDetail, DsguardStatus};
+use rand::{RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 mod common;
 
 const Q0: [f64; 6] = [0.2, 0.5, -1.0, 0.3, 0.8, 0.1];
 
-/// SplitMix64: a seeded, reproducible stream of bit patterns.
-struct Bits(u64);
+/// A seeded, reproducible stream of bit patterns (ChaCha8).
+struct Bits(ChaCha8Rng);
 
 impl Bits {
+    fn seeded(seed: u64) -> Bits {
+        Bits(ChaCha8Rng::seed_from_u64(seed))
+    }
+
     fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
 
     /// A hostile double: NaN, an infinity, a huge, tiny, negative or zero
@@ -63,7 +65,7 @@ fn doubles(p: &mut DsguardModel6Params) -> &mut [f64] {
 fn models_from_junk_are_refused_or_evaluate_finitely() {
     let n = core::mem::size_of::<DsguardModel6Params>() / 8;
     assert_eq!(n * 8, core::mem::size_of::<DsguardModel6Params>());
-    let mut bits = Bits(0x5eed_0008_b000_0001);
+    let mut bits = Bits::seeded(0x5eed_0008_b000_0001);
     let mut model_mem = vec![0u64; dsguard_model6_size().div_ceil(8)];
     let mut ws_mem = vec![0u64; dsguard_workspace6_size().div_ceil(8)];
     let (mut refused, mut accepted, mut evaluated) = (0, 0, 0);
@@ -225,30 +227,24 @@ fn null_pointers_and_bad_storage_are_refused() {
         let twist = [0.01, 0.0, 0.0, 0.0, 0.0, 0.0];
         let (mut qd, mut w0) = ([f64::NAN; 6], [f64::NAN; 3]);
         let (quat, h) = ([1.0, 0.0, 0.0, 0.0], [0.0; 3]);
-        let st = dsguard_resolved_rates6(
-            ws,
-            quat.as_ptr(),
-            h.as_ptr(),
-            twist.as_ptr(),
-            qd.as_mut_ptr(),
-            w0.as_mut_ptr(),
-        );
-        assert_eq!(st, NotEvaluated);
+        let mut rates = || {
+            dsguard_resolved_rates6(
+                ws,
+                quat.as_ptr(),
+                h.as_ptr(),
+                twist.as_ptr(),
+                qd.as_mut_ptr(),
+                w0.as_mut_ptr(),
+            )
+        };
+        assert_eq!(rates(), NotEvaluated);
 
         // a null output is allowed (the workspace alone serves the rates)
         assert_eq!(
             dsguard_eval6(model, ws, q.as_ptr(), null_mut(), null_mut()),
             Ok
         );
-        let st = dsguard_resolved_rates6(
-            ws,
-            quat.as_ptr(),
-            h.as_ptr(),
-            twist.as_ptr(),
-            qd.as_mut_ptr(),
-            w0.as_mut_ptr(),
-        );
-        assert_eq!(st, Ok);
+        assert_eq!(rates(), Ok);
         assert!(qd.iter().chain(w0.iter()).all(|v| v.is_finite()));
 
         let mut mp = MaybeUninit::<DsguardMarginParams>::uninit();
@@ -362,7 +358,7 @@ fn calls_out_of_order_and_hostile_states_keep_the_command_finite() {
         );
         assert_eq!(status, DsguardJobStatus::Idle as u32);
         assert_eq!(dsguard_exec6_request_rearm(e), DsguardStatus::Ok);
-        let mut bits = Bits(0xc0ff_ee00_0000_0008);
+        let mut bits = Bits::seeded(0xc0ff_ee00_0000_0008);
         let mut q = Q0;
         let mut t = 1_000_000_000u64;
         let mut faulted_at = None;
