@@ -278,3 +278,35 @@ fn killed_flight_leaves_the_record_and_no_stale_files() {
     assert!(svg.len() > 100, "s.svg is this run's plot");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The flight process stopped (SIGSTOP) mid-path: the harness waited for
+/// it until its 600 s timeout. Now 30 s without telemetry ends the run as
+/// broken (status 2), both processes ended, with the record up to the stop.
+#[test]
+fn stopped_flight_ends_the_run_within_the_silence_bound() {
+    let dir = scratch("stopflight");
+    let (child, rx) = start_tracking(&dir);
+    let fl = children_with(child.id(), "--role flight");
+    assert_eq!(fl.len(), 1);
+    let t0 = std::time::Instant::now();
+    signal(fl[0], "STOP");
+    let (code, _, err) = finish(child, rx);
+    let waited = t0.elapsed();
+    assert_eq!(code, Some(2), "{err}");
+    // 30 s of silence, then at most 2 s of SIGTERM grace per child
+    assert!(
+        waited >= Duration::from_secs(30) && waited < Duration::from_secs(60),
+        "{waited:?}"
+    );
+    assert!(
+        !Path::new(&format!("/proc/{}", fl[0])).exists(),
+        "the stopped flight ended"
+    );
+    let (ending, ticks) = record(&dir.join("out/user"));
+    assert!(
+        ending.contains("no telemetry for 30s while the flight process runs"),
+        "{ending}"
+    );
+    contiguous(&ticks);
+    let _ = std::fs::remove_dir_all(&dir);
+}

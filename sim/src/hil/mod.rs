@@ -130,6 +130,9 @@ pub struct RunOptions {
     /// End the case early, cleanly, on SIGINT or SIGTERM to this process
     /// ([`interrupted`]; the binary's setting, off in tests).
     pub stop_on_signal: bool,
+    /// After the first telemetry record, this long without one while the
+    /// flight process lives (stopped or hung) ends the run as broken.
+    pub silence: Duration,
 }
 
 impl Default for RunOptions {
@@ -145,6 +148,7 @@ impl Default for RunOptions {
             quiet: false,
             linger_ticks: 20,
             stop_on_signal: false,
+            silence: Duration::from_secs(30),
         }
     }
 }
@@ -247,11 +251,14 @@ pub fn run_case(case: Case, opt: &RunOptions) -> Result<CaseRun, Box<CaseFailure
     let mut last = Instant::now();
     let mut live = Live::new(&case, opt);
     let mut stopped = false;
+    let mut last_record = Instant::now();
     let sim_first = loop {
         if ground.poll() == 0 {
             // the telemetry buffer holds 4096 ticks: a 2 ms poll loses none and
             // keeps the machine's wake-up rate low (see GROUND_POLL)
             std::thread::sleep(GROUND_POLL);
+        } else {
+            last_record = Instant::now();
         }
         live.notices(&mut ground);
         if !opt.progress.is_zero() && last.elapsed() >= opt.progress {
@@ -272,6 +279,14 @@ pub fn run_case(case: Case, opt: &RunOptions) -> Result<CaseRun, Box<CaseFailure
         }
         if sim.exited() && !stopped {
             break true;
+        }
+        if !ground.telemetry.is_empty() && last_record.elapsed() > opt.silence {
+            live.finish();
+            let m = format!(
+                "{}: no telemetry for {:?} while the flight process runs (stopped or hung); both processes ended",
+                case.name, opt.silence
+            );
+            return Err(fail(case, Some(ground), m));
         }
         if t0.elapsed() > opt.timeout {
             live.finish();
