@@ -310,3 +310,37 @@ fn stopped_flight_ends_the_run_within_the_silence_bound() {
     contiguous(&ticks);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A file of the record that cannot be written (here a directory in its
+/// place, as a full disk would refuse it) is named in the error, and the
+/// other files are still written, `ending.txt` first.
+#[test]
+fn a_file_that_cannot_be_written_is_named_and_the_rest_written() {
+    use dsguard_hal::msg::Telemetry;
+    use dsguard_sim::hil::case::{Case, LINE};
+    use dsguard_sim::hil::ground::write_record;
+    let dir = scratch("unwritable");
+    std::fs::create_dir_all(dir.join("telemetry.csv")).unwrap();
+    let case = Case::build(LINE).unwrap();
+    let tm: Vec<Telemetry> = (0..5u64)
+        .map(|k| Telemetry {
+            tick: k,
+            t_ns: k * 10_000_000,
+            s: 10.0 - k as f64,
+            s0: case.s0,
+            ..Default::default()
+        })
+        .collect();
+    let e = write_record(&dir, &case, &tm, &[], "ended: test").unwrap_err();
+    assert!(e.contains("telemetry.csv"), "{e}");
+    assert!(!e.contains("telemetry.mcap") && !e.contains("s.svg"), "{e}");
+    let ending = std::fs::read_to_string(dir.join("ending.txt")).unwrap();
+    assert_eq!(
+        ending,
+        "ended: test; the record holds telemetry of 5 ticks (0 to 4), 0 events\n"
+    );
+    for f in ["telemetry.mcap", "s.svg", "rates.svg"] {
+        assert!(std::fs::metadata(dir.join(f)).unwrap().len() > 0, "{f}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
