@@ -54,7 +54,8 @@ impl core::fmt::Display for FrameError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
             FrameError::NonFinite => write!(f, "non-finite component"),
-            FrameError::NotUnit { norm } => write!(f, "quaternion is not unit (norm {norm})"),
+            // Debug form: the shortest round trip (1e-300, not 300 zeros)
+            FrameError::NotUnit { norm } => write!(f, "quaternion is not unit (norm {norm:?})"),
             FrameError::ZeroNorm => write!(f, "quaternion has zero norm"),
             FrameError::NotRotation { deviation } => {
                 write!(

@@ -616,4 +616,10 @@ fn range_errors_write_values_compactly() {
     }
     .to_string();
     assert!(two.contains("only 2 joints ("), "{two}");
+    // A quaternion with a tiny norm: the norm in its shortest form.
+    let tiny = dsguard::frames::Attitude::try_new([1e-300, 0.0, 0.0, 1e-300])
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+    assert!(tiny.contains("(norm 1.41421356237309"), "{tiny}");
 }
