@@ -57,10 +57,10 @@ use std::time::{Duration, Instant};
 
 use ::iceoryx2::prelude::*;
 
-use dsguard::frames::{Attitude, Vec3};
+use dsguard::frames::Vec3;
 
-use crate::executive::arm::{Arm, Pose};
-use crate::executive::{Executive, Mode, PathSpec, TickReport};
+use crate::executive::arm::Arm;
+use crate::executive::{Executive, Mode, PathSpec, PathSpecError, TickReport};
 use crate::iceoryx2::{cleanup_dead_nodes, Link, LockstepClock, PeerVerdict};
 use crate::msg::{event_kind, CmdMode, Event};
 use crate::traits::{RateCommand, VehicleLink};
@@ -117,13 +117,6 @@ pub fn scenario_path(
     within("path.sagitta", &[sagitta], MAX_PATH_LENGTH)?;
     within("path.rotation", &rotation, f64::MAX)?;
     within("path.bulge", &bulge, f64::MAX)?;
-    let angle = libm::sqrt(rotation.iter().map(|x| x * x).sum::<f64>());
-    if angle >= core::f64::consts::PI {
-        return Err(format!(
-            "path.rotation turns by {angle:?} rad: it must be less than pi (the goal attitude is reached the short way, so this rotation would be flown as {:?} rad about the opposite axis)",
-            2.0 * core::f64::consts::PI - angle
-        ));
-    }
     let spec = PathSpec {
         delta_r: Vec3::from(delta),
         delta_rot: Vec3::from(rotation),
@@ -131,15 +124,17 @@ pub fn scenario_path(
         bulge: Vec3::from(bulge),
         t_f,
     };
-    let origin = Pose {
-        r: Vec3::zeros(),
-        att: Attitude::IDENTITY,
-    };
-    match spec.build(&origin) {
-        Some(_) => Ok(spec),
-        None => Err(format!(
+    match spec.check() {
+        Ok(()) => Ok(spec),
+        Err(PathSpecError::Rotation { angle }) => Err(format!(
+            "path.rotation turns by {angle:?} rad: it must be less than pi (the goal attitude is reached the short way, so this rotation would be flown as {:?} rad about the opposite axis)",
+            2.0 * core::f64::consts::PI - angle
+        )),
+        Err(PathSpecError::NoArcPlane) => Err(format!(
             "path: an arc (sagitta {sagitta:?} m) needs a non-zero delta and a bulge with a part normal to it (got delta {delta:?}, bulge {bulge:?})"
         )),
+        // finiteness and the duration were checked above, with the keys
+        Err(e) => Err(format!("path: {e:?}")),
     }
 }
 

@@ -12,8 +12,8 @@ use core::ffi::c_void;
 use core::mem::MaybeUninit;
 use core::ptr::addr_of_mut;
 
-use dsguard::frames::{Attitude, Vec3};
-use dsguard_hal::executive::arm::{Pose, SpatialArm};
+use dsguard::frames::Vec3;
+use dsguard_hal::executive::arm::SpatialArm;
 use dsguard_hal::executive::replan::JobStatus;
 use dsguard_hal::executive::{Config, Executive, Limits, PathSpec};
 use dsguard_hal::msg::{Event, Telemetry, MAX_JOINTS};
@@ -626,18 +626,11 @@ pub unsafe extern "C" fn dsguard_exec6_request_start(
         bulge: Vec3::from(s.bulge),
         t_f: s.t_f,
     };
-    // the executive turns to the goal attitude the short way: a rotation
-    // of pi or more would be flown as 2 pi - |rotation| about -axis; an arc
-    // without a chord (or bulging along it) cannot be built and would
-    // latch a fault at the next tick
-    let origin = Pose {
-        r: Vec3::zeros(),
-        att: Attitude::IDENTITY,
-    };
-    if s.t_f <= 0.0
-        || spec.delta_rot.norm() >= core::f64::consts::PI
-        || spec.build(&origin).is_none()
-    {
+    // the executive's own rules (`PathSpec::check`): a rotation of pi or
+    // more would be flown the short way about -axis; an arc without a chord
+    // (or bulging along it) cannot be built and would latch a fault at the
+    // next tick
+    if spec.check().is_err() {
         return DsguardStatus::InvalidArgument;
     }
     e.exec.request_start(spec);

@@ -67,8 +67,8 @@ use plan::{Plan, Sampler};
 use recorder::PathRecorder;
 use reorient::{Flying, Reached, Reorientation, SearchStatus};
 use replan::{JobStatus, ReplanJob};
-pub use requests::PathSpec;
 use requests::Requests;
+pub use requests::{PathSpec, PathSpecError};
 use stop::StopState;
 pub use validate::RejectKind;
 

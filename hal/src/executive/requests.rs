@@ -69,34 +69,89 @@ pub struct PathSpec {
     pub t_f: f64,
 }
 
+/// Why a [`PathSpec`] cannot be flown ([`PathSpec::check`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PathSpecError {
+    /// A number of the spec is not finite.
+    NonFinite,
+    /// The duration `t_f` (s) is not positive.
+    Duration {
+        /// The duration given.
+        t_f: f64,
+    },
+    /// The rotation turns by `angle >= pi` rad: the goal attitude is
+    /// reached the short way, so it would be flown as `2 pi - angle` about
+    /// the opposite axis.
+    Rotation {
+        /// `|delta_rot|` (rad).
+        angle: f64,
+    },
+    /// An arc (non-zero sagitta) without a chord, or bulging only along it:
+    /// no plane to bend in.
+    NoArcPlane,
+}
+
 impl PathSpec {
-    /// The plan from `start`, or `None` when the spec cannot be built
-    /// (non-finite, zero duration, bulge parallel to the chord).
-    pub fn build(&self, start: &Pose) -> Option<Plan> {
+    /// Whether the spec can be flown as stated: every number finite, `t_f
+    /// > 0`, a rotation of less than pi rad, and for an arc a chord and a
+    /// bulge with a part normal to it. The one home of these rules: the
+    /// flight process, the C interface and [`PathSpec::build`] use it.
+    ///
+    /// # Errors
+    /// [`PathSpecError`].
+    pub fn check(&self) -> Result<(), PathSpecError> {
+        self.arc_plane().map(|_| ())
+    }
+
+    /// [`PathSpec::check`], giving the arc's bulge direction (unit, normal
+    /// to the chord; `None` for a line).
+    fn arc_plane(&self) -> Result<Option<Vec3>, PathSpecError> {
         let finite = self
             .delta_r
             .iter()
             .chain(self.delta_rot.iter())
             .chain(self.bulge.iter())
+            .chain([self.sagitta, self.t_f].iter())
             .all(|v| v.is_finite());
-        if !finite || !self.sagitta.is_finite() || self.t_f <= 0.0 || !self.t_f.is_finite() {
-            return None;
+        if !finite {
+            return Err(PathSpecError::NonFinite);
         }
+        if self.t_f <= 0.0 {
+            return Err(PathSpecError::Duration { t_f: self.t_f });
+        }
+        let angle = self.delta_rot.norm();
+        if angle >= core::f64::consts::PI {
+            return Err(PathSpecError::Rotation { angle });
+        }
+        if self.sagitta == 0.0 {
+            return Ok(None);
+        }
+        let c = self
+            .delta_r
+            .try_normalize(1e-12)
+            .ok_or(PathSpecError::NoArcPlane)?;
+        let u = (self.bulge - c * c.dot(&self.bulge))
+            .try_normalize(1e-9)
+            .ok_or(PathSpecError::NoArcPlane)?;
+        Ok(Some(u))
+    }
+
+    /// The plan from `start`, or `None` when the spec cannot be flown
+    /// ([`PathSpec::check`]).
+    pub fn build(&self, start: &Pose) -> Option<Plan> {
+        let plane = self.arc_plane().ok()?;
         let goal = Pose {
             r: start.r + self.delta_r,
             att: arm::rotate_by(&start.att, &self.delta_rot),
         };
-        let curve = if self.sagitta == 0.0 {
-            Curve::Line { a: *start, b: goal }
-        } else {
-            let c = self.delta_r.try_normalize(1e-12)?;
-            let u = (self.bulge - c * c.dot(&self.bulge)).try_normalize(1e-9)?;
-            Curve::Arc {
+        let curve = match plane {
+            None => Curve::Line { a: *start, b: goal },
+            Some(u) => Curve::Arc {
                 a: *start,
                 b: goal,
                 u,
                 sagitta: self.sagitta,
-            }
+            },
         };
         Some(Plan::single(Leg::whole(curve, self.t_f)))
     }
@@ -137,6 +192,38 @@ mod tests {
             bulge: Vec3::x(),
             ..spec
         }));
+        // each rule with its error
+        let err = |s: PathSpec| s.check().err();
+        assert_eq!(spec.check(), Ok(()));
+        assert_eq!(
+            err(PathSpec {
+                bulge: Vec3::new(0.0, f64::INFINITY, 0.0),
+                ..spec
+            }),
+            Some(PathSpecError::NonFinite)
+        );
+        assert_eq!(
+            err(PathSpec { t_f: -1.0, ..spec }),
+            Some(PathSpecError::Duration { t_f: -1.0 })
+        );
+        let turn = |a: f64| PathSpec {
+            delta_rot: Vec3::new(0.0, 0.0, a),
+            ..spec
+        };
+        assert!(turn(3.14).check().is_ok() && turn(3.14).build(&start).is_some());
+        for a in [core::f64::consts::PI, 4.0, -100.0] {
+            assert_eq!(
+                err(turn(a)),
+                Some(PathSpecError::Rotation { angle: a.abs() })
+            );
+            assert!(bad(turn(a)), "{a}");
+        }
+        let chordless = PathSpec {
+            delta_r: Vec3::zeros(),
+            sagitta: 0.1,
+            ..spec
+        };
+        assert_eq!(err(chordless), Some(PathSpecError::NoArcPlane));
         let mut r = Requests::default();
         assert!(!r.start_pending());
         r.start = Some(spec);
