@@ -210,7 +210,7 @@ mod tests {
             delta_rot: Vec3::new(0.0, 0.0, a),
             ..spec
         };
-        assert!(turn(3.14).check().is_ok() && turn(3.14).build(&start).is_some());
+        assert!(turn(3.1).check().is_ok() && turn(3.1).build(&start).is_some());
         for a in [core::f64::consts::PI, 4.0, -100.0] {
             assert_eq!(
                 err(turn(a)),
