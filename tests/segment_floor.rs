@@ -26,45 +26,50 @@ use dsguard::robots;
 use dsguard::segment_floor::{s_floor, ColumnRates};
 use dsguard::RobotModel;
 
-/// The largest `|d X_m,c / d q_i| / L_ci` over `configs` configurations
+/// The largest `|d X_m,c / d q_i| / L_ci` over the pairs `c > i` at `q`
 /// (central differences, step 1e-6 rad); panics where a difference exceeds
-/// its bound by more than the difference's own error.
-fn worst_rate_ratio<const N: usize>(m: &RobotModel<N>, d: &mut Draw, configs: usize) -> f64 {
-    let rates = ColumnRates::new(m);
+/// its bound by more than the difference's own error (1e-9 of `||X_m||_F`),
+/// or where a column moves with a joint `i >= c`.
+fn checked_ratio<const N: usize>(m: &RobotModel<N>, rates: &ColumnRates<N>, q: &[f64; N]) -> f64 {
     let mut e = InboardEvaluation::<N>::new();
     let h = 1e-6;
     let mut worst = 0.0_f64;
-    for _ in 0..configs {
-        let q = d.angles::<N>();
-        for i in 0..N {
-            let (mut qp, mut qm) = (q, q);
-            qp[i] += h;
-            qm[i] -= h;
-            if e.update(m, &qp).is_err() {
-                continue;
-            }
-            let xp = e.x_m();
-            if e.update(m, &qm).is_err() {
-                continue;
-            }
-            let xm = e.x_m();
-            for c in 0..N {
-                let deriv = (xp.column(c) - xm.column(c)).norm() / (2.0 * h);
-                let bound = rates.rate(c, i);
-                assert!(
-                    deriv <= bound + 1e-6,
-                    "column {c}, joint {i}: |d X_m / d q| {deriv} > L {bound} at {q:?}"
-                );
-                if c <= i {
-                    assert_eq!(bound, 0.0, "column {c} does not depend on joint {i}");
-                    assert!(deriv < 1e-6, "column {c} moved with joint {i}: {deriv}");
-                } else {
-                    worst = worst.max(deriv / bound);
-                }
+    for i in 0..N {
+        let (mut qp, mut qm) = (*q, *q);
+        qp[i] += h;
+        qm[i] -= h;
+        if e.update(m, &qp).is_err() {
+            continue;
+        }
+        let (xp, scale) = (e.x_m(), e.x_m_frobenius());
+        if e.update(m, &qm).is_err() {
+            continue;
+        }
+        let xm = e.x_m();
+        for c in 0..N {
+            let deriv = (xp.column(c) - xm.column(c)).norm() / (2.0 * h);
+            let bound = rates.rate(c, i);
+            assert!(
+                deriv <= bound * (1.0 + 1e-6) + 1e-9 * scale,
+                "column {c}, joint {i}: |d X_m / d q| {deriv} > L {bound} at {q:?}"
+            );
+            if c <= i {
+                assert_eq!(bound, 0.0, "column {c} does not depend on joint {i}");
+                assert_eq!(deriv, 0.0, "column {c} moved with joint {i}");
+            } else {
+                worst = worst.max(deriv / bound);
             }
         }
     }
     worst
+}
+
+/// [`checked_ratio`], the largest over `configs` random configurations.
+fn worst_rate_ratio<const N: usize>(m: &RobotModel<N>, d: &mut Draw, configs: usize) -> f64 {
+    let rates = ColumnRates::new(m);
+    (0..configs).fold(0.0_f64, |w, _| {
+        w.max(checked_ratio(m, &rates, &d.angles::<N>()))
+    })
 }
 
 #[test]
@@ -260,32 +265,6 @@ fn family_arm<const N: usize>(f: Family, d: &mut Draw) -> RobotModel<N> {
     RobotModel::try_from_parts(base, joints, links, ee).unwrap()
 }
 
-/// `|d X_m,c / d q_i| / L_ci` at `q` for all pairs, the largest (central
-/// differences, step relative to nothing: angles are O(1)).
-fn largest_ratio<const N: usize>(m: &RobotModel<N>, rates: &ColumnRates<N>, q: &[f64; N]) -> f64 {
-    let mut e = InboardEvaluation::<N>::new();
-    let h = 1e-6;
-    let mut worst = 0.0_f64;
-    for i in 0..N {
-        let (mut qp, mut qm) = (*q, *q);
-        qp[i] += h;
-        qm[i] -= h;
-        if e.update(m, &qp).is_err() {
-            continue;
-        }
-        let xp = e.x_m();
-        if e.update(m, &qm).is_err() {
-            continue;
-        }
-        let xm = e.x_m();
-        for c in i + 1..N {
-            let r = (xp.column(c) - xm.column(c)).norm() / (2.0 * h) / rates.rate(c, i);
-            worst = worst.max(r);
-        }
-    }
-    worst
-}
-
 /// The largest ratio over `starts` configurations, each climbed towards a
 /// larger ratio by random steps.
 fn climbed_ratio<const N: usize>(m: &RobotModel<N>, d: &mut Draw, starts: usize) -> f64 {
@@ -293,11 +272,11 @@ fn climbed_ratio<const N: usize>(m: &RobotModel<N>, d: &mut Draw, starts: usize)
     let mut worst = 0.0_f64;
     for _ in 0..starts {
         let mut q = d.angles::<N>();
-        let mut best = largest_ratio(m, &rates, &q);
+        let mut best = checked_ratio(m, &rates, &q);
         let mut step = 0.5;
         for _ in 0..60 {
             let t: [f64; N] = core::array::from_fn(|i| q[i] + step * d.u());
-            let r = largest_ratio(m, &rates, &t);
+            let r = checked_ratio(m, &rates, &t);
             if r > best {
                 (best, q) = (r, t);
             } else {
@@ -376,10 +355,6 @@ fn hostile_arms_stay_under_their_column_rates() {
             worst[1] = worst[1].max(climbed_ratio(&m7, &mut Draw::new(&v), 3));
         }
         println!("{name}: largest |dX/dq| / L (6, 7 joints) {worst:.3?}");
-        for w in worst {
-            // the difference's own error is far below 1e-6 of the bound
-            assert!(w <= 1.0 + 1e-6, "{name}: {worst:?}");
-        }
         overall = overall.max(worst[0].max(worst[1]));
     }
     // Reached within 15 % here (and within 5 % on the example arm, in
