@@ -83,6 +83,34 @@
 //! inequalities; with the base CM kilometres from the arm the first one
 //! takes the floor away, as it should (`S` itself is then good to few
 //! digits).
+//!
+//! # Anchored floors
+//!
+//! The inverse norm `g` is the floor's costly part (a 6 x 6 inverse). A
+//! [`FloorAnchor`] keeps what the floor takes from one evaluation at `q_a`
+//! besides `|S|` (`g` with its slack, `||X_m||_F`), so that a later
+//! evaluation at `q` near `q_a` gets a floor without a new inverse: by
+//! Weyl's inequality `sigma_6` moves by at most the spectral norm of the
+//! change of the factorised matrices, which is at most
+//!
+//! ```text
+//! d = e_a + 2 r + ROUNDING_REL (||X_m(q_a)||_F + x),   e_a = sqrt(Σ_c (Σ_i L_ci |q_i - q_a,i|)²)
+//! x = ||X_m(q_a)||_F + e_a + 2 r  >=  ||X_m(q)||_F
+//! ```
+//!
+//! (`r` the rounding bound; each evaluation's computed `X_m` is within `r`
+//! of the exact one, and its factorisation within `ROUNDING_REL` of its
+//! norm), so `1 / sigma_6(X_m(q)) <= g_q = g_a / (1 - g_a d)` and the floor
+//! from `q` is that of the bound above with `g_q` and `x`:
+//!
+//! ```text
+//! |S(q + t delta)| >= |S(q)| (1 - g_q e)^6,   e = e_delta + r + ROUNDING_REL x
+//! ```
+//!
+//! It uses the present `|S(q)|`; only `g` is the anchor's, made larger.
+//! None is given once `g_a d` exceeds [`ANCHOR_SHIFT_MAX`] (the anchor is
+//! then too far to be worth keeping: make a new one). At the anchor itself
+//! (`q = q_a` bit for bit) it is the floor of [`s_floor`], to the bit.
 
 use crate::inboard::InboardEvaluation;
 use crate::model::RobotModel;
@@ -100,6 +128,11 @@ pub const ROUNDING_ULPS: f64 = 16.0;
 
 /// Rows of `X_m`.
 const ROWS: usize = 6;
+
+/// Largest `g_a d` for which an anchor gives a floor away from its own
+/// configuration (module doc, anchored floors): past it the bound on the
+/// inverse norm has grown by more than a third.
+pub const ANCHOR_SHIFT_MAX: f64 = 0.25;
 
 /// Largest `||X_m||_F ||X_m^+||_F` for which a floor is given: past it the
 /// computed inverse norm is no longer good to [`NORM_SLACK`].
@@ -230,6 +263,115 @@ impl<const N: usize> ColumnRates<N> {
     }
 }
 
+/// What the floor takes from one evaluation besides `|S|`, kept to give
+/// floors from later evaluations near it without a new inverse norm
+/// (module doc, anchored floors).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FloorAnchor<const N: usize> {
+    /// The configuration evaluated (rad).
+    q_a: [f64; N],
+    /// `g (1 + NORM_SLACK)`: `g` bounds `1 / sigma_6` of the factorised
+    /// `X_m` at `q_a` (1/m).
+    g_slack: f64,
+    /// `||X_m||_F` at `q_a` (m).
+    x_norm: f64,
+}
+
+impl<const N: usize> FloorAnchor<N> {
+    /// The anchor of the last successful update of `eval` (at
+    /// [`InboardEvaluation::q`]); `None` when its factorisation gives no
+    /// inverse norm (singular, not evaluated, failed) or `X_m` is past
+    /// [`KAPPA_MAX`].
+    pub fn of(eval: &InboardEvaluation<N>) -> Option<Self> {
+        let g = eval.inverse_norm_bound()?;
+        let x_norm = eval.x_m_frobenius();
+        // NaN compares false: a non-finite value gives no anchor.
+        if g * x_norm <= KAPPA_MAX {
+            Some(FloorAnchor {
+                q_a: *eval.q(),
+                g_slack: g * (1.0 + NORM_SLACK),
+                x_norm,
+            })
+        } else {
+            None
+        }
+    }
+
+    /// The configuration of the anchor (rad).
+    pub fn q(&self) -> &[f64; N] {
+        &self.q_a
+    }
+
+    /// The inverse norm bound `g_q` (slack included) and the bound on
+    /// `||X_m||_F` at `q` (module doc); `None` past [`ANCHOR_SHIFT_MAX`]
+    /// or for a non-finite `q`.
+    fn at(&self, rates: &ColumnRates<N>, q: &[f64; N]) -> Option<(f64, f64)> {
+        let mut away = *q;
+        away.iter_mut()
+            .zip(self.q_a.iter())
+            .for_each(|(d, a)| *d -= a);
+        let two_r = 2.0 * rates.rounding();
+        let e_a = rates.drift(&away);
+        let x = self.x_norm + e_a + two_r;
+        let d = e_a + two_r + ROUNDING_REL * (self.x_norm + x);
+        let t = self.g_slack * d;
+        // NaN compares false
+        if t <= ANCHOR_SHIFT_MAX {
+            Some((self.g_slack / (1.0 - t), x))
+        } else {
+            None
+        }
+    }
+}
+
+/// A floor of `|S|` on the segment from `q` to `q + delta` (rad), as
+/// [`s_floor`], with the inverse norm of `anchor` (module doc, anchored
+/// floors) instead of one of `eval`'s own factorisation. `eval` must hold
+/// a successful update at `q` of the model `rates` and `anchor` were made
+/// from. Zero when nothing can be said (as [`s_floor`], and also an anchor
+/// too far from `q`). Equal to [`s_floor`] bit for bit at the anchor's own
+/// configuration.
+pub fn anchored_floor<const N: usize>(
+    anchor: &FloorAnchor<N>,
+    eval: &InboardEvaluation<N>,
+    rates: &ColumnRates<N>,
+    q: &[f64; N],
+    delta: &[f64; N],
+) -> f64 {
+    // Only from an evaluation at `q` itself (bit for bit).
+    if !same_bits(eval.q(), q) {
+        return 0.0;
+    }
+    let (g_slack, x_norm) = if same_bits(&anchor.q_a, q) {
+        (anchor.g_slack, anchor.x_norm)
+    } else {
+        match anchor.at(rates, q) {
+            Some(v) => v,
+            None => return 0.0,
+        }
+    };
+    let e = rates.drift(delta) + rates.rounding() + ROUNDING_REL * x_norm;
+    let f = g_slack * e;
+    // NaN compares false: a non-finite value gives no floor.
+    if f < 1.0 {
+        // One factor `1 - f` per row of `X_m` (six).
+        let a = 1.0 - f;
+        let a2 = a * a;
+        let floor = eval.measures().s.abs() * (a2 * a2 * a2) * (1.0 - NORM_SLACK);
+        if floor.is_finite() {
+            return floor;
+        }
+    }
+    0.0
+}
+
+/// Whether `a` and `b` are equal bit for bit.
+fn same_bits<const N: usize>(a: &[f64; N], b: &[f64; N]) -> bool {
+    a.iter()
+        .zip(b.iter())
+        .all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
 /// A floor of `|S|` on the segment from the configuration `q` to `q +
 /// delta` (rad): `|S(q + t delta)| >=` the result for every `t ∈ [0,
 /// 1]`, and for N = 6 `S` keeps its sign there when the result is positive
@@ -243,28 +385,8 @@ pub fn s_floor<const N: usize>(
     q: &[f64; N],
     delta: &[f64; N],
 ) -> f64 {
-    // Only from an evaluation at `q` itself (bit for bit).
-    let same_q = eval
-        .q()
-        .iter()
-        .zip(q.iter())
-        .all(|(a, b)| a.to_bits() == b.to_bits());
-    let Some(g) = eval.inverse_norm_bound().filter(|_| same_q) else {
+    if !same_bits(eval.q(), q) {
         return 0.0;
-    };
-    let x_norm = eval.x_m_frobenius();
-    let kappa = g * x_norm;
-    let e = rates.drift(delta) + rates.rounding() + ROUNDING_REL * x_norm;
-    let f = g * (1.0 + NORM_SLACK) * e;
-    // NaN compares false: a non-finite value gives no floor.
-    if kappa <= KAPPA_MAX && f < 1.0 {
-        // One factor `1 - f` per row of `X_m` (six).
-        let a = 1.0 - f;
-        let a2 = a * a;
-        let floor = eval.measures().s.abs() * (a2 * a2 * a2) * (1.0 - NORM_SLACK);
-        if floor.is_finite() {
-            return floor;
-        }
     }
-    0.0
+    FloorAnchor::of(eval).map_or(0.0, |a| anchored_floor(&a, eval, rates, q, delta))
 }

@@ -35,18 +35,31 @@ use dsguard_hal::standin::{self, Flight, Vehicle, PERIOD_NS, Q0, SLICE_BUDGET};
 
 thread_local! {
     static EVALS: Cell<u64> = const { Cell::new(0) };
+    /// Floors with a new inverse norm (`Arm::s_floor`).
+    static FRESH: Cell<u64> = const { Cell::new(0) };
 }
 
 fn evals() -> u64 {
     EVALS.with(Cell::get)
 }
 
-/// The spatial arm, counting its evaluations on this thread; with `FLOOR`
-/// its floor of `|S|` is passed on, without it the arm has none.
-#[derive(Clone, Debug)]
-struct Counting<const FLOOR: bool>(SpatialArm);
+fn fresh_floors() -> u64 {
+    FRESH.with(Cell::get)
+}
 
-impl<const FLOOR: bool> Arm<6> for Counting<FLOOR> {
+/// No floor: the arm always probes.
+const NO_FLOOR: u8 = 0;
+/// The floor of each evaluation's own inverse norm only.
+const FRESH_ONLY: u8 = 1;
+/// The kept anchor's floor first, then the fresh one (the spatial arm).
+const KEPT: u8 = 2;
+
+/// The spatial arm, counting its evaluations and fresh floors on this
+/// thread; `FLOOR` says which of its floors of `|S|` are passed on.
+#[derive(Clone, Debug)]
+struct Counting<const FLOOR: u8>(SpatialArm);
+
+impl<const FLOOR: u8> Arm<6> for Counting<FLOOR> {
     type Reorient = NoReorient;
     fn update(&mut self, q: &[f64; 6]) -> Result<(), EvalError> {
         EVALS.with(|c| c.set(c.get() + 1));
@@ -58,9 +71,16 @@ impl<const FLOOR: bool> Arm<6> for Counting<FLOOR> {
     fn ee_pose(&self, base: &Attitude) -> Pose {
         self.0.ee_pose(base)
     }
-    fn s_floor(&self, q: &[f64; 6], delta: &[f64; 6]) -> Option<f64> {
-        if FLOOR {
-            self.0.s_floor(q, delta)
+    fn s_floor(&mut self, q: &[f64; 6], delta: &[f64; 6]) -> Option<f64> {
+        if FLOOR == NO_FLOOR {
+            return None;
+        }
+        FRESH.with(|c| c.set(c.get() + 1));
+        self.0.s_floor(q, delta)
+    }
+    fn s_floor_kept(&self, q: &[f64; 6], delta: &[f64; 6]) -> Option<f64> {
+        if FLOOR == KEPT {
+            self.0.s_floor_kept(q, delta)
         } else {
             None
         }
@@ -99,13 +119,15 @@ struct Counted {
     moving: bool,
     /// The measured angles differ (in any bit) from the previous tick's.
     q_changed: bool,
+    /// Floors with a new inverse norm in this tick.
+    fresh: u64,
     /// The telemetry's margin after a stop started at this tick.
     margin_after_stop: f64,
 }
 
 /// The stand-in flight with the counting arm: each tick's evaluations,
 /// checked against the stand-in's own records.
-fn fly_counting<const FLOOR: bool>() -> Vec<Counted> {
+fn fly_counting<const FLOOR: u8>() -> Vec<Counted> {
     let model = dsguard::robots::spatial6().expect("model");
     let mut plant = SpatialArm::new(model);
     plant.update(&Q0).expect("start evaluates");
@@ -126,9 +148,9 @@ fn fly_counting<const FLOOR: bool>() -> Vec<Counted> {
         last_q = Some(q_bits);
         hal.state.push(sample).expect("link has room");
         let before = exec.mode();
-        let e0 = evals();
+        let (e0, f0) = (evals(), fresh_floors());
         let rep = exec.tick(&mut hal);
-        let n = evals() - e0;
+        let (n, fresh) = (evals() - e0, fresh_floors() - f0);
         assert_eq!(rep.mode, want.mode, "tick {}: mode", want.tick);
         assert_eq!(
             &rep.qdot_cmd[..6],
@@ -143,6 +165,7 @@ fn fly_counting<const FLOOR: bool>() -> Vec<Counted> {
             before,
             after: rep.mode,
             evals: n,
+            fresh,
             moving,
             q_changed,
             margin_after_stop: hal.tm.last.map_or(f64::NAN, |t| t.margin_after_stop),
@@ -166,7 +189,7 @@ fn fly_counting<const FLOOR: bool>() -> Vec<Counted> {
 
 #[test]
 fn one_evaluation_of_the_measured_state_and_the_probes_only_when_moving() {
-    let ticks = fly_counting::<false>();
+    let ticks = fly_counting::<NO_FLOOR>();
     let probes = STOP_PROBES as u64;
     let mut tracked = 0;
     let mut held = 0;
@@ -197,15 +220,13 @@ fn one_evaluation_of_the_measured_state_and_the_probes_only_when_moving() {
     );
 }
 
-#[test]
-fn the_floor_replaces_the_probes_where_it_clears_the_reserve() {
-    let floor = fly_counting::<true>();
-    let probing = fly_counting::<false>();
-    assert_eq!(floor.len(), probing.len());
+/// What a flight's floors did: (moving ticks, moving ticks cleared,
+/// tracking ticks, tracking ticks cleared, fresh floors, ticks cleared
+/// without a fresh floor).
+fn cleared_counts(ticks: &[Counted]) -> [u64; 6] {
     let probes = STOP_PROBES as u64;
-    let (mut moving, mut cleared, mut tracked, mut tracked_cleared) = (0u64, 0u64, 0u64, 0u64);
-    for (i, (f, p)) in floor.iter().zip(probing.iter()).enumerate() {
-        assert_eq!((f.before, f.after, f.moving), (p.before, p.after, p.moving));
+    let mut n = [0u64; 6];
+    for (i, f) in ticks.iter().enumerate() {
         let probed = f.evals > 1;
         assert_eq!(
             f.evals,
@@ -213,28 +234,64 @@ fn the_floor_replaces_the_probes_where_it_clears_the_reserve() {
             "tick {i}: one evaluation, plus the probes or none"
         );
         assert!(f.moving || !probed, "tick {i}: probed at rest");
-        if f.moving {
-            moving += 1;
-            cleared += u64::from(!probed);
-        }
+        assert!(f.fresh <= 1, "tick {i}: {} fresh floors", f.fresh);
         let track = f.before == Mode::Track && f.after == Mode::Track;
-        tracked += u64::from(track);
-        tracked_cleared += u64::from(track && !probed);
-        // The floor bounds the path's least margin from below: never above
-        // what the probes found at their points.
-        assert!(
-            f.margin_after_stop <= p.margin_after_stop,
-            "tick {i}: margin after stop {} with the floor, {} probed",
-            f.margin_after_stop,
-            p.margin_after_stop
-        );
+        n[0] += u64::from(f.moving);
+        n[1] += u64::from(f.moving && !probed);
+        n[2] += u64::from(track);
+        n[3] += u64::from(track && !probed);
+        n[4] += f.fresh;
+        n[5] += u64::from(f.moving && !probed && f.fresh == 0);
     }
+    n
+}
+
+#[test]
+fn the_floor_replaces_the_probes_where_it_clears_the_reserve() {
+    let kept = fly_counting::<KEPT>();
+    let fresh = fly_counting::<FRESH_ONLY>();
+    let probing = fly_counting::<NO_FLOOR>();
+    assert_eq!(kept.len(), probing.len());
+    assert_eq!(fresh.len(), probing.len());
+    for (i, ((k, f), p)) in kept
+        .iter()
+        .zip(fresh.iter())
+        .zip(probing.iter())
+        .enumerate()
+    {
+        assert_eq!((k.before, k.after, k.moving), (p.before, p.after, p.moving));
+        assert_eq!((f.before, f.after, f.moving), (p.before, p.after, p.moving));
+        // The kept anchor's floor is tried first and the fresh one where it
+        // does not clear: every tick the fresh floor clears is cleared.
+        assert!(
+            k.evals <= f.evals,
+            "tick {i}: {} evaluations with the kept anchor, {} without",
+            k.evals,
+            f.evals
+        );
+        // A floor bounds the path's least margin from below: never above
+        // what the probes found at their points.
+        for (name, c) in [("kept", k), ("fresh", f)] {
+            assert!(
+                c.margin_after_stop <= p.margin_after_stop,
+                "tick {i}: margin after stop {} with the {name} floor, {} probed",
+                c.margin_after_stop,
+                p.margin_after_stop
+            );
+        }
+    }
+    let [moving, cleared, tracked, tracked_cleared, fresh_kept, by_kept] = cleared_counts(&kept);
+    let [_, cleared_fresh, _, _, fresh_fresh, _] = cleared_counts(&fresh);
     println!(
-        "{} ticks, {moving} moving: the floor cleared {cleared} ({:.1} %), {tracked_cleared} of \
-         {tracked} tracking ticks; evaluations {} with the floor, {} probing",
-        floor.len(),
+        "{} ticks, {moving} moving: the floor cleared {cleared} ({:.1} %; {cleared_fresh} with \
+         fresh floors only), {tracked_cleared} of {tracked} tracking ticks; fresh floors \
+         (inverse norms) {fresh_kept} with the kept anchor ({by_kept} ticks cleared by it alone), \
+         {fresh_fresh} without; evaluations \
+         {} with the kept anchor, {} fresh only, {} probing",
+        kept.len(),
         100.0 * cleared as f64 / moving as f64,
-        floor.iter().map(|c| c.evals).sum::<u64>(),
+        kept.iter().map(|c| c.evals).sum::<u64>(),
+        fresh.iter().map(|c| c.evals).sum::<u64>(),
         probing.iter().map(|c| c.evals).sum::<u64>()
     );
     // Most tracking ticks of this flight are far enough from S0 for the
@@ -244,4 +301,13 @@ fn the_floor_replaces_the_probes_where_it_clears_the_reserve() {
         "{tracked_cleared} of {tracked}"
     );
     assert!(cleared < moving, "some ticks near S0 must still be probed");
+    // Every tick the fresh floors clear is cleared (the kept anchor's floor
+    // is tried first, the fresh one after it), and the kept anchor alone
+    // clears nine in ten of them: those ticks make no inverse norm.
+    assert!(cleared >= cleared_fresh, "{cleared} vs {cleared_fresh}");
+    assert!(10 * by_kept > 9 * cleared, "{by_kept} of {cleared}");
+    assert!(
+        fresh_kept + by_kept == fresh_fresh,
+        "{fresh_kept} + {by_kept} vs {fresh_fresh}"
+    );
 }

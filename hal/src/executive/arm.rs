@@ -39,7 +39,7 @@ use dsguard::frames::{Attitude, Mat3, Vec3, Vec6};
 use dsguard::genjac::{EvalError, PlanarEvaluation};
 use dsguard::model::{PlanarModel, RobotModel};
 use dsguard::motion::{self, MotionError, NullSpace, Rates};
-use dsguard::segment_floor::{s_floor, ColumnRates};
+use dsguard::segment_floor::{anchored_floor, ColumnRates, FloorAnchor};
 use dsguard::task::{Task, TaskError};
 
 use super::config::{Config, ConfigError};
@@ -78,8 +78,19 @@ pub trait Arm<const N: usize>: Clone {
     /// at least this everywhere on it, and keeps its sign there when the
     /// floor is positive (`dsguard::segment_floor`; 0 when the last
     /// evaluation was not at `q`). `None` (the default) where the arm has
-    /// no such bound; the executive then probes the stop path.
-    fn s_floor(&self, q: &[f64; N], delta: &[f64; N]) -> Option<f64> {
+    /// no such bound; the executive then probes the stop path. The arm
+    /// keeps what the floor took from this evaluation (its anchor) for
+    /// [`Arm::s_floor_kept`].
+    fn s_floor(&mut self, q: &[f64; N], delta: &[f64; N]) -> Option<f64> {
+        let _ = (q, delta);
+        None
+    }
+    /// A floor of `|S|` on the same segment as [`Arm::s_floor`], from the
+    /// anchor the arm kept at its last [`Arm::s_floor`] instead of a new
+    /// inverse norm (`dsguard::segment_floor::anchored_floor`: cheaper,
+    /// and as certain, but looser the further `q` is from the anchor; 0
+    /// when too far). `None` (the default) without a kept anchor.
+    fn s_floor_kept(&self, q: &[f64; N], delta: &[f64; N]) -> Option<f64> {
         let _ = (q, delta);
         None
     }
@@ -195,6 +206,8 @@ pub struct SpatialArm<const N: usize = 6, const CLIMB: bool = false> {
     eval: SpatialEvaluator<N>,
     /// The model's column rates, for [`Arm::s_floor`] (inboard route only).
     rates: ColumnRates<N>,
+    /// The anchor of the last [`Arm::s_floor`], for [`Arm::s_floor_kept`].
+    anchor: Option<FloorAnchor<N>>,
     null: NullSpace,
 }
 
@@ -209,6 +222,7 @@ impl<const N: usize> SpatialArm<N> {
     pub fn new(model: RobotModel<N>) -> Self {
         SpatialArm {
             rates: ColumnRates::new(&model),
+            anchor: None,
             model,
             eval: SpatialEvaluator::new(),
             null: NullSpace::OFF,
@@ -240,6 +254,7 @@ impl<const N: usize, const CLIMB: bool> SpatialArm<N, CLIMB> {
     fn with_task(model: RobotModel<N>, task: Task) -> Result<Self, TaskError> {
         Ok(SpatialArm {
             rates: ColumnRates::new(&model),
+            anchor: None,
             model,
             eval: SpatialEvaluator::for_task(task, CLIMB)?,
             null: NullSpace::OFF,
@@ -277,10 +292,20 @@ impl<const N: usize, const CLIMB: bool> Arm<N> for SpatialArm<N, CLIMB> {
     fn ee_pose(&self, base: &Attitude) -> Pose {
         self.pose_in(&base.rotation())
     }
-    fn s_floor(&self, q: &[f64; N], delta: &[f64; N]) -> Option<f64> {
-        self.eval
-            .inboard_route()
-            .map(|e| s_floor(e, &self.rates, q, delta))
+    fn s_floor(&mut self, q: &[f64; N], delta: &[f64; N]) -> Option<f64> {
+        let e = self.eval.inboard_route()?;
+        // (as `segment_floor::s_floor`, with its anchor kept)
+        self.anchor = FloorAnchor::of(e);
+        let floor = match &self.anchor {
+            Some(a) => anchored_floor(a, e, &self.rates, q, delta),
+            None => 0.0,
+        };
+        Some(floor)
+    }
+    fn s_floor_kept(&self, q: &[f64; N], delta: &[f64; N]) -> Option<f64> {
+        let e = self.eval.inboard_route()?;
+        let a = self.anchor.as_ref()?;
+        Some(anchored_floor(a, e, &self.rates, q, delta))
     }
     fn rates(&self, base: &Attitude, h: &Vec3, twist: &Vec6) -> Result<Rates<N>, MotionError> {
         if CLIMB {

@@ -191,38 +191,46 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
     /// straight joint path ([`margin::stop_path`], with the assessment's
     /// stop time: [`margin::stop_path_timed`]), from `q` to where it ends.
     ///
-    /// First the arm's certified floor of `|S|` on that whole segment
-    /// ([`Arm::s_floor`]): where its margin is at least the reserve, no
-    /// point of the path can require the stop, and that margin (a lower
-    /// bound on the path's least) is what the assessment carries. Otherwise
-    /// (no floor, a floor inside the reserve, or a stop the monitor already
-    /// requires, whose event and fault carry the probed values) `S` at
-    /// [`STOP_PROBES`] points of the path: a probe nearer to S0 than both
-    /// the present margin and the reserve requires the stop (the local
-    /// derivatives cannot see a dip that lies ahead within the stopping
-    /// distance).
+    /// First a certified floor of `|S|` on that whole segment: the one
+    /// from the anchor the arm kept ([`Arm::s_floor_kept`], no new inverse
+    /// norm), and where that does not clear, the arm's own at this
+    /// evaluation ([`Arm::s_floor`], which becomes the kept anchor). Where
+    /// a floor's margin is at least the reserve, no point of the path can
+    /// require the stop, and that margin (a lower bound on the path's
+    /// least) is what the assessment carries. Otherwise (no floor, a floor
+    /// inside the reserve, or a stop the monitor already requires, whose
+    /// event and fault carry the probed values) `S` at [`STOP_PROBES`]
+    /// points of the path: a probe nearer to S0 than both the present
+    /// margin and the reserve requires the stop (the local derivatives
+    /// cannot see a dip that lies ahead within the stopping distance).
+    /// The floor needs the path's end alone: the probes' points are worked
+    /// out only when they are evaluated (the end is the same to the bit:
+    /// `u = 1` in both).
     fn probe_stop(&mut self, a: &mut Assessment, q: &[f64; N], q_stop: &[f64; N]) {
         if a.t_stop <= 0.0 {
             return;
         }
         let latency = self.cfg.margin.latency();
-        // `a.t_stop` is the monitor's stop time of these rates and limits
-        let Ok(points) = margin::stop_path_timed::<N, STOP_PROBES>(q, q_stop, a.t_stop, latency)
-        else {
-            return;
-        };
         // (the floor is at most |S|: with the present margin inside the
         // reserve it cannot clear, and is not worked out)
         let reserve = self.cfg.margin.reserve_abs();
         if !a.stop_required && a.margin >= reserve {
-            if let Some(floor) = self.stop_floor(q, points.last()) {
-                if floor >= reserve {
-                    a.margin_probe = floor;
-                    a.margin_after_stop = a.margin_after_stop.min(floor);
-                    return;
-                }
+            // `a.t_stop` is the monitor's stop time of these rates and
+            // limits; an end that is not finite fails here as the probes'
+            // path would (its other points lie between `q` and the end)
+            let Ok([end]) = margin::stop_path_timed::<N, 1>(q, q_stop, a.t_stop, latency) else {
+                return;
+            };
+            if let Some(floor) = self.stop_floor(q, &end, reserve) {
+                a.margin_probe = floor;
+                a.margin_after_stop = a.margin_after_stop.min(floor);
+                return;
             }
         }
+        let Ok(points) = margin::stop_path_timed::<N, STOP_PROBES>(q, q_stop, a.t_stop, latency)
+        else {
+            return;
+        };
         let mut worst = f64::INFINITY;
         for p in points.iter() {
             worst = match self.probe.update(p) {
@@ -241,16 +249,23 @@ impl<const N: usize, A: Arm<N>> Executive<N, A> {
         a.margin_after_stop = a.margin_after_stop.min(worst);
     }
 
-    /// The margin of the arm's floor of `|S|` on the segment from `q` (the
-    /// configuration the arm was evaluated at) to `end`, with the sign of
-    /// `S` at `q` (kept on the segment where the floor is positive); `None`
-    /// without an end or a floor.
-    fn stop_floor(&self, q: &[f64; N], end: Option<&[f64; N]>) -> Option<f64> {
-        let end = end?;
+    /// The margin of a floor of `|S|` on the segment from `q` (the
+    /// configuration the arm was evaluated at) to `end` that is at least
+    /// `reserve`, with the sign of `S` at `q` (kept on the segment where
+    /// the floor is positive): the kept anchor's, else the arm's own at
+    /// this evaluation; `None` when neither clears.
+    fn stop_floor(&mut self, q: &[f64; N], end: &[f64; N], reserve: f64) -> Option<f64> {
         let mut delta = *end;
         delta.iter_mut().zip(q.iter()).for_each(|(d, q)| *d -= q);
-        let floor = self.arm.s_floor(q, &delta)?;
-        Some(self.cfg.margin.margin_of(floor.copysign(self.arm.s())))
+        let sign = self.arm.s();
+        let margin = |floor: f64| self.cfg.margin.margin_of(floor.copysign(sign));
+        if let Some(m) = self.arm.s_floor_kept(q, &delta).map(margin) {
+            if m >= reserve {
+                return Some(m);
+            }
+        }
+        let m = margin(self.arm.s_floor(q, &delta)?);
+        (m >= reserve).then_some(m)
     }
 
     /// Rate limit (uniform scaling) then acceleration limit (uniform
