@@ -94,11 +94,13 @@
 //! change of the factorised matrices, which is at most
 //!
 //! ```text
-//! d = e_a + 2 r + ROUNDING_REL (||X_m(q_a)||_F + x),   e_a = sqrt(Σ_c (Σ_i L_ci |q_i - q_a,i|)²)
+//! d = e_a + 2 r + ROUNDING_REL (||X_m(q_a)||_F + x),   e_a = Σ_i w_i |q_i - q_a,i|,   w_i = sqrt(Σ_c L_ci²)
 //! x = ||X_m(q_a)||_F + e_a + 2 r  >=  ||X_m(q)||_F
 //! ```
 //!
-//! (`r` the rounding bound; each evaluation's computed `X_m` is within `r`
+//! (`e_a` is at least the drift bound of the segment from `q_a` to `q`
+//! by Minkowski's inequality, with six products instead of one per pair
+//! `i < c`; `r` the rounding bound; each evaluation's computed `X_m` is within `r`
 //! of the exact one, and its factorisation within `ROUNDING_REL` of its
 //! norm), so `1 / sigma_6(X_m(q)) <= g_q = g_a / (1 - g_a d)` and the floor
 //! from `q` is that of the bound above with `g_q` and `x`:
@@ -148,6 +150,8 @@ pub struct ColumnRates<const N: usize> {
     /// A bound on `||X_m - X_m computed||_F` from the rounding of the
     /// chain's sums (m; module doc).
     rounding: f64,
+    /// `w_i = sqrt(Σ_c L_ci²)`, for [`ColumnRates::drift_sum`] (m/rad).
+    weights: [f64; N],
 }
 
 impl<const N: usize> ColumnRates<N> {
@@ -227,7 +231,15 @@ impl<const N: usize> ColumnRates<N> {
         } else {
             f64::INFINITY
         };
-        ColumnRates { rates, rounding }
+        let weights = core::array::from_fn(|i| {
+            let sq: f64 = rates.iter().map(|r| r.get(i).map_or(0.0, |l| l * l)).sum();
+            libm::sqrt(sq) * (1.0 + NORM_SLACK)
+        });
+        ColumnRates {
+            rates,
+            rounding,
+            weights,
+        }
     }
 
     /// `L_ci` (m/rad); 0 outside the matrix.
@@ -245,20 +257,51 @@ impl<const N: usize> ColumnRates<N> {
         self.rounding
     }
 
+    /// `Σ_i w_i |delta_i|` with `w_i = sqrt(Σ_c L_ci²)` (m): at least
+    /// [`ColumnRates::drift`] (Minkowski's inequality for the sum over
+    /// `i` of the vectors `|delta_i| L_{.i}`; the weights are taken
+    /// [`NORM_SLACK`] larger for their rounding), with six products
+    /// instead of one per pair `i < c`; infinite or NaN for a non-finite
+    /// `delta`.
+    pub fn drift_sum(&self, delta: &[f64; N]) -> f64 {
+        self.weights
+            .iter()
+            .zip(delta.iter())
+            .map(|(w, d)| w * d.abs())
+            .sum()
+    }
+
     /// `e = sqrt(Σ_c (Σ_i L_ci |delta_i|)²)` (m), a bound on `||X_m(q + t
     /// delta) - X_m(q)||_F` for every `q` and `t ∈ [0, 1]`; infinite for a
     /// non-finite `delta`.
     pub fn drift(&self, delta: &[f64; N]) -> f64 {
+        // `x * 0` is ±0 for a finite x and NaN otherwise: with the sum of
+        // those, a non-finite delta gives infinity, also for the last joint,
+        // which enters no column.
+        let mut poison = 0.0;
+        let mut size = [0.0; N];
+        for (a, d) in size.iter_mut().zip(delta.iter()) {
+            *a = d.abs();
+            poison += d * 0.0;
+        }
         let mut sum = 0.0;
-        for row in self.rates.iter() {
-            let e: f64 = row.iter().zip(delta.iter()).map(|(l, d)| l * d.abs()).sum();
+        // Row c has its `c` leading entries only (L_ci = 0 for i >= c): the
+        // sums of the other entries would add zeros.
+        for (c, row) in self.rates.iter().enumerate() {
+            let e: f64 = row
+                .iter()
+                .zip(size.iter())
+                .take(c)
+                .map(|(l, d)| l * d)
+                .sum();
             sum += e * e;
         }
         let e = libm::sqrt(sum);
-        if e.is_nan() {
-            f64::INFINITY
-        } else {
+        // NaN compares false
+        if poison == 0.0 && e <= f64::INFINITY {
             e
+        } else {
+            f64::INFINITY
         }
     }
 }
@@ -311,7 +354,7 @@ impl<const N: usize> FloorAnchor<N> {
             .zip(self.q_a.iter())
             .for_each(|(d, a)| *d -= a);
         let two_r = 2.0 * rates.rounding();
-        let e_a = rates.drift(&away);
+        let e_a = rates.drift_sum(&away);
         let x = self.x_norm + e_a + two_r;
         let d = e_a + two_r + ROUNDING_REL * (self.x_norm + x);
         let t = self.g_slack * d;
