@@ -16,14 +16,20 @@
 //!   computed `S` itself keeps few digits) it takes the floor away;
 //! * the degenerate cases: no motion (the floor is `|S|` to the rounding
 //!   slack), non-finite or huge motions, an arm not yet evaluated and an
-//!   evaluation at another configuration (0).
+//!   evaluation at another configuration (0);
+//! * the drift bound against its definition summed over every pair, and
+//!   the anchor's cheaper distance (`drift_sum`) never below it;
+//! * anchored floors: at the anchor equal to `s_floor` to the bit; from
+//!   anchors at growing distances, never above `|S|` at 400 points of the
+//!   segment (sign kept for six joints), close to the fresh floor near the
+//!   anchor, and none once the anchor is too far.
 
 mod core_common;
 
 use core_common::{fixed_numbers, random_robot, Draw};
 use dsguard::inboard::InboardEvaluation;
 use dsguard::robots;
-use dsguard::segment_floor::{s_floor, ColumnRates};
+use dsguard::segment_floor::{anchored_floor, s_floor, ColumnRates, FloorAnchor};
 use dsguard::RobotModel;
 
 /// The largest `|d X_m,c / d q_i| / L_ci` over the pairs `c > i` at `q`
@@ -404,4 +410,178 @@ fn a_base_cm_far_from_the_arm_takes_the_floor_away() {
     // (there the computed S itself is good to about 1e-4)
     assert!(fractions[3] < 0.99, "{fractions:?}");
     assert!(fractions.windows(2).all(|w| w[1] <= w[0]), "{fractions:?}");
+}
+
+#[test]
+fn drift_is_its_sum_over_the_pairs_and_drift_sum_bounds_it() {
+    let m = robots::spatial6().unwrap();
+    let rates = ColumnRates::new(&m);
+    let v = fixed_numbers(41, 3_000);
+    let mut d = Draw::new(&v);
+    for _ in 0..300 {
+        let delta: [f64; 6] = core::array::from_fn(|_| d.range(-0.3, 0.3));
+        // the definition, every pair (the zeros of i >= c included)
+        let mut sum = 0.0;
+        for c in 0..6 {
+            let e: f64 = (0..6).map(|i| rates.rate(c, i) * delta[i].abs()).sum();
+            sum += e * e;
+        }
+        let want = sum.sqrt();
+        let got = rates.drift(&delta);
+        assert_eq!(got.to_bits(), want.to_bits(), "{delta:?}");
+        let loose = rates.drift_sum(&delta);
+        assert!(
+            loose >= got && loose <= 6.0_f64.sqrt() * got * (1.0 + 1e-5),
+            "{loose} vs {got}"
+        );
+    }
+    // A non-finite motion of any joint, the last (which enters no column)
+    // included, has no bound.
+    for i in 0..6 {
+        let mut delta = [0.01; 6];
+        delta[i] = f64::NAN;
+        assert_eq!(rates.drift(&delta), f64::INFINITY, "joint {i}");
+        delta[i] = f64::INFINITY;
+        assert_eq!(rates.drift(&delta), f64::INFINITY, "joint {i}");
+    }
+}
+
+/// Anchored floors from an anchor at a random configuration, used at
+/// configurations moved from it by `away` (rad, random directions), for
+/// segments scaled as in [`floor_holds`]; checked against `|S|` at 400
+/// points of each segment. Returns (floors given, the median anchored /
+/// fresh floor ratio, fresh floors with none anchored).
+fn anchored_holds<const N: usize>(
+    m: &RobotModel<N>,
+    d: &mut Draw,
+    segments: usize,
+    away: f64,
+) -> (usize, f64, usize) {
+    let rates = ColumnRates::new(m);
+    let mut e = InboardEvaluation::<N>::new();
+    let mut probe = InboardEvaluation::<N>::new();
+    let (mut given, mut ratios, mut refused) = (0, Vec::new(), 0);
+    for k in 0..segments {
+        let q_a = d.angles::<N>();
+        if e.update(m, &q_a).is_err() {
+            continue;
+        }
+        let Some(anchor) = FloorAnchor::of(&e) else {
+            continue;
+        };
+        assert_eq!(anchor.q(), &q_a);
+        let step: [f64; N] = core::array::from_fn(|_| d.range(-1.0, 1.0));
+        let q: [f64; N] = core::array::from_fn(|i| q_a[i] + away * step[i]);
+        if e.update(m, &q).is_err() {
+            continue;
+        }
+        let Some(g) = e.inverse_norm_bound() else {
+            continue;
+        };
+        let dir: [f64; N] = core::array::from_fn(|_| d.u());
+        let unit = g * rates.drift(&dir);
+        let frac = 0.5 * (k as f64 + 0.5) / segments as f64;
+        let delta = dir.map(|v| v * frac / unit);
+        let floor = anchored_floor(&anchor, &e, &rates, &q, &delta);
+        let fresh = s_floor(&e, &rates, &q, &delta);
+        let s0 = e.measures().s;
+        assert!(floor >= 0.0 && floor <= s0.abs(), "{floor} vs {s0}");
+        if floor == 0.0 {
+            refused += usize::from(fresh > 0.0);
+            continue;
+        }
+        given += 1;
+        ratios.push(floor / fresh);
+        let mut least = f64::INFINITY;
+        for p in 0..=400 {
+            let t = p as f64 / 400.0;
+            let qt: [f64; N] = core::array::from_fn(|i| q[i] + t * delta[i]);
+            probe.update(m, &qt).unwrap();
+            let s = probe.measures().s;
+            if N == 6 {
+                assert!(
+                    s * s0 > 0.0,
+                    "S changed sign on a segment with floor {floor}"
+                );
+            }
+            least = least.min(s.abs());
+        }
+        assert!(
+            floor <= least,
+            "anchored floor {floor:e} above the least |S| {least:e} (away {away}, f {frac})"
+        );
+    }
+    ratios.sort_by(f64::total_cmp);
+    let median = ratios.get(ratios.len() / 2).copied().unwrap_or(f64::NAN);
+    (given, median, refused)
+}
+
+#[test]
+fn anchored_floors_hold_and_leave_once_the_anchor_is_too_far() {
+    let m = robots::spatial6().unwrap();
+    let rates = ColumnRates::new(&m);
+    // At the anchor: the fresh floor to the bit.
+    let mut e = InboardEvaluation::<6>::new();
+    let v = fixed_numbers(43, 3_000);
+    let mut d = Draw::new(&v);
+    let mut same = 0;
+    for _ in 0..100 {
+        let q = d.angles::<6>();
+        if e.update(&m, &q).is_err() {
+            continue;
+        }
+        let Some(a) = FloorAnchor::of(&e) else {
+            continue;
+        };
+        // f = g e spread over (0, 1)
+        let dir: [f64; 6] = core::array::from_fn(|_| d.range(-1.0, 1.0));
+        let unit = e.inverse_norm_bound().unwrap() * rates.drift(&dir);
+        let delta = dir.map(|v| v * d.u() / unit);
+        let fresh = s_floor(&e, &rates, &q, &delta);
+        assert_eq!(
+            anchored_floor(&a, &e, &rates, &q, &delta).to_bits(),
+            fresh.to_bits()
+        );
+        same += usize::from(fresh > 0.0);
+    }
+    assert!(same > 80, "{same}");
+    // Away from it: never above |S|; near it, close to the fresh floor;
+    // further, looser; far, none.
+    let mut rows = Vec::new();
+    for (r, away) in [1e-4, 1e-3, 1e-2, 1e-1].into_iter().enumerate() {
+        let v = fixed_numbers(47 + r as u64, 20_000);
+        rows.push(anchored_holds(&m, &mut Draw::new(&v), 200, away));
+    }
+    println!(
+        "spatial6, anchor 1e-4, 1e-3, 1e-2, 1e-1 rad away: (anchored floors, median anchored / \
+         fresh, fresh floors with none anchored) {rows:?}"
+    );
+    assert!(rows[0].0 > 150 && rows[0].1 > 0.9, "{rows:?}");
+    assert!(rows[1].0 > 50 && rows[1].1 > 0.5, "{rows:?}");
+    assert!(rows[3].0 == 0 && rows[3].2 > 100, "far anchors give none: {rows:?}");
+    let mut count = [0usize; 2];
+    for r in 0..20 {
+        let v = fixed_numbers(3700 + r, 300);
+        let m6 = random_robot::<6>(&mut Draw::new(&v));
+        let v = fixed_numbers(3800 + r, 3_000);
+        count[0] += anchored_holds(&m6, &mut Draw::new(&v), 20, 1e-4).0;
+        let v = fixed_numbers(3900 + r, 300);
+        let m7 = random_robot::<7>(&mut Draw::new(&v));
+        let v = fixed_numbers(4000 + r, 3_000);
+        count[1] += anchored_holds(&m7, &mut Draw::new(&v), 20, 1e-4).0;
+    }
+    println!("random arms (6, 7 joints), anchor 1e-4 rad away: {count:?} anchored floors");
+    assert!(count.iter().all(|c| *c > 150), "{count:?}");
+    // Degenerate: another evaluated configuration, a non-finite one.
+    let q = [0.2, 0.5, -1.0, 0.3, 0.8, 0.1];
+    e.update(&m, &q).unwrap();
+    let a = FloorAnchor::of(&e).unwrap();
+    let mut other = q;
+    other[0] += 1e-3;
+    assert_eq!(anchored_floor(&a, &e, &rates, &other, &[0.0; 6]), 0.0);
+    e.update(&m, &other).unwrap();
+    assert!(anchored_floor(&a, &e, &rates, &other, &[0.0; 6]) > 0.0);
+    let mut bad = [0.0; 6];
+    bad[5] = f64::NAN;
+    assert_eq!(anchored_floor(&a, &e, &rates, &other, &bad), 0.0);
 }
