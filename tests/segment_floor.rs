@@ -558,7 +558,10 @@ fn anchored_floors_hold_and_leave_once_the_anchor_is_too_far() {
     );
     assert!(rows[0].0 > 150 && rows[0].1 > 0.9, "{rows:?}");
     assert!(rows[1].0 > 50 && rows[1].1 > 0.5, "{rows:?}");
-    assert!(rows[3].0 == 0 && rows[3].2 > 100, "far anchors give none: {rows:?}");
+    assert!(
+        rows[3].0 == 0 && rows[3].2 > 100,
+        "far anchors give none: {rows:?}"
+    );
     let mut count = [0usize; 2];
     for r in 0..20 {
         let v = fixed_numbers(3700 + r, 300);
