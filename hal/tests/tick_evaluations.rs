@@ -13,14 +13,18 @@
 //!   interface's tick no longer links under `#[no_panic]`);
 //! * when the arm moves (a stop would take time) the stop path is probed at
 //!   `STOP_PROBES` points, unless the arm's certified floor of `|S|` on the
-//!   whole path clears the reserve (`Arm::s_floor`); else not at all;
+//!   whole path clears the reserve (the floor from the anchor the arm kept,
+//!   `Arm::s_floor_kept`, else a fresh one, `Arm::s_floor`); else not at
+//!   all;
 //! * the replanner's evaluations run in `plan_slice`, between ticks.
 //!
-//! The flight is flown twice, with the floor and with an arm that has none
-//! (always probing): both fly the stand-in's modes, rates and `S` bit for
-//! bit, and on every tick the margin after the stop that the floor
+//! The flight is flown three times: with the kept anchor and the fresh
+//! floors (the spatial arm), with fresh floors only, and with an arm that
+//! has none (always probing). All fly the stand-in's modes, rates and `S`
+//! bit for bit; on every tick the margin after the stop that a floor
 //! publishes is at most the one the probes found (it bounds the whole
-//! path's least margin from below).
+//! path's least margin from below); the kept anchor clears every tick the
+//! fresh floors clear, nine in ten of them without a new inverse norm.
 
 use std::cell::Cell;
 
