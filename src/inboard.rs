@@ -94,7 +94,7 @@ use nalgebra::SMatrix;
 
 use crate::frames::{Attitude, Mat3, Vec3, Vec6};
 use crate::genjac::{EvalError, Measures};
-use crate::kinematics::{joint_step, point_in_frame};
+use crate::kinematics::{base_joint_step, joint_step, point_in_frame};
 use crate::linalg;
 use crate::model::RobotModel;
 use crate::momentum::{add_rotated, spd_det, sub_outer, sym_mul, Sym3};
@@ -103,6 +103,63 @@ use crate::task::{Task, TaskError};
 
 /// Rows of the full spatial task.
 const ROWS: usize = linalg::LQ_ROWS;
+
+/// The constants of the inboard route that depend on the model alone,
+/// formed once when the model is built ([`RobotModel::try_new`], read
+/// back by [`RobotModel::inboard_constants`]): the scales and the first
+/// column of `X_m`. The first joint's parent is the base, whose frame is
+/// the reference of base coordinates, and the sums before it hold the base
+/// alone (`s_A = 0`, `t_A = 0`, `J_A = I_0`), so that column does not
+/// depend on `q`:
+///
+/// ```text
+/// X_m column 1 = [ -I_0 k_1 / (M l0) ;  -k_1 × (o_1 m_0) / M ]
+/// ```
+///
+/// (`o_1` the joint's origin from the base CM, `k_1` its axis, base
+/// coordinates), the values the outward loop would compute for it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct ModelConstants {
+    /// `1 / M` (1/kg).
+    inv_m: f64,
+    /// `1 / (M l0)` (1/(kg m)).
+    top_scale: f64,
+    /// `M l0` (kg m).
+    ml: f64,
+    /// Column 1 of `X_m` (m).
+    first_column: [f64; ROWS],
+}
+
+impl ModelConstants {
+    /// The constants of a model with base `base`, first joint `first` and
+    /// total mass `m_total`; `l0 = sqrt(tr I_0 / m_0)`.
+    pub(crate) fn of(
+        base: &crate::model::Body,
+        first: Option<&crate::model::Joint>,
+        m_total: f64,
+    ) -> Self {
+        let inv_m = 1.0 / m_total;
+        // The top rows over a length of the model (the base's radius of
+        // gyration, `l0² = tr I_0 / m_0`) as well: both blocks in metres.
+        let i0 = base.inertia();
+        let l0 = libm::sqrt((i0.m11 + i0.m22 + i0.m33) / base.mass());
+        let top_scale = inv_m / l0;
+        let first_column = first.map_or([0.0; ROWS], |joint| {
+            // The axis does not depend on the angle (sine 0, cosine 1).
+            let (_, o, k) = base_joint_step(joint, &-base.com(), 0.0, 1.0);
+            let j0: Sym3 = [i0.m11, i0.m22, i0.m33, i0.m12, i0.m13, i0.m23];
+            let top = -sym_mul(&j0, &k) * top_scale;
+            let bottom = k.cross(&-(o * base.mass())) * inv_m;
+            [top.x, top.y, top.z, bottom.x, bottom.y, bottom.z]
+        });
+        ModelConstants {
+            inv_m,
+            top_scale,
+            ml: m_total * l0,
+            first_column,
+        }
+    }
+}
 
 /// Caller-owned workspace of the inboard route for the full spatial task:
 /// build once with [`InboardEvaluation::new`] (or
@@ -214,13 +271,9 @@ impl<const N: usize> InboardEvaluation<N> {
     #[inline(always)]
     fn evaluate(&mut self, model: &RobotModel<N>, q: &[f64; N]) -> Result<(), EvalError> {
         let base = model.base();
-        let m_total = model.total_mass();
-        let inv_m = 1.0 / m_total;
-        // The top rows over a length of the model (the base's radius of
-        // gyration, `l0² = tr I_0 / m_0`) as well: both blocks in metres.
+        let consts = model.inboard_constants();
+        let (inv_m, top_scale) = (consts.inv_m, consts.top_scale);
         let i0 = base.inertia();
-        let l0 = libm::sqrt((i0.m11 + i0.m22 + i0.m33) / base.mass());
-        let top_scale = inv_m / l0;
         // Positions from the base centre of mass: the base adds its
         // inertia to J_A and nothing to s_A. The mass before each joint is
         // the model's (`inboard_masses`).
@@ -232,19 +285,9 @@ impl<const N: usize> InboardEvaluation<N> {
         let mut s_a = Vec3::zeros();
         let lu_rows = self.lu.rows_mut();
         let lq_rows = self.lq.rows_mut();
-        let outs = self.axis_base.iter_mut().zip(self.x_cols.iter_mut());
-        let ins = model.joints().iter().zip(model.links().iter());
-        let ins = ins.zip(q.iter().zip(model.inboard_masses().iter()));
-        for (c, ((axis_out, col_out), ((joint, link), (&qk, &m_a)))) in outs.zip(ins).enumerate() {
-            // Inlined (no call in the loop, which would spill every live
-            // register); within 1 ulp of libm's, which it calls only for
-            // huge or non-finite angles.
-            let (sn, cs) = crate::trig::sincos(qk);
-            let (r_k, o, k) = joint_step(joint, &r_parent, &o_parent, sn, cs);
-            // Column c from the bodies before joint c.
-            let top = (s_a.cross(&k.cross(&o)) - sym_mul(&j_a, &k) - k * t_a) * top_scale;
-            let bottom = k.cross(&(s_a - o * m_a)) * inv_m;
-            let col = [top.x, top.y, top.z, bottom.x, bottom.y, bottom.z];
+        // Column c of X_m into both factorisations' inputs and the stored
+        // columns.
+        let mut store = |c: usize, col: [f64; ROWS], col_out: &mut [f64; ROWS]| {
             if N == ROWS {
                 // Row c of X_mᵀ: the LU factorises the transpose (same
                 // determinant), whose rows are the columns as computed.
@@ -259,6 +302,41 @@ impl<const N: usize> InboardEvaluation<N> {
                 }
             }
             *col_out = col;
+        };
+        let outs = self.axis_base.iter_mut().zip(self.x_cols.iter_mut());
+        let ins = model.joints().iter().zip(model.links().iter());
+        let ins = ins.zip(q.iter().zip(model.inboard_masses().iter()));
+        let mut steps = outs.zip(ins).enumerate();
+        // The first joint on its own: its parent is the base (identity
+        // rotation) and the sums hold the base alone (`s_A = 0`, `t_A =
+        // 0`), so its column is `[-J_0 k / (M l0); -k × o m_0 / M]`.
+        if let Some((c, ((axis_out, col_out), ((joint, link), (&qk, _))))) = steps.next() {
+            let (sn, cs) = crate::trig::sincos(qk);
+            let (r_k, o, k) = base_joint_step(joint, &o_parent, sn, cs);
+            store(c, consts.first_column, col_out);
+            *axis_out = k;
+            let m = link.mass();
+            let rho = point_in_frame(&r_k, &o, link.com());
+            t_a += add_rotated(&mut j_a, &r_k, link.inertia(), link.is_principal());
+            t_a += sub_outer(&mut j_a, &rho, m);
+            s_a += rho * m;
+            r_parent = r_k;
+            o_parent = o;
+        }
+        for (c, ((axis_out, col_out), ((joint, link), (&qk, &m_a)))) in steps {
+            // Inlined (no call in the loop, which would spill every live
+            // register); within 1 ulp of libm's, which it calls only for
+            // huge or non-finite angles.
+            let (sn, cs) = crate::trig::sincos(qk);
+            let (r_k, o, k) = joint_step(joint, &r_parent, &o_parent, sn, cs);
+            // Column c from the bodies before joint c.
+            let top = (s_a.cross(&k.cross(&o)) - sym_mul(&j_a, &k) - k * t_a) * top_scale;
+            let bottom = k.cross(&(s_a - o * m_a)) * inv_m;
+            store(
+                c,
+                [top.x, top.y, top.z, bottom.x, bottom.y, bottom.z],
+                col_out,
+            );
             *axis_out = k;
             // Link c joins the inboard sums.
             let m = link.mass();
@@ -314,7 +392,7 @@ impl<const N: usize> InboardEvaluation<N> {
         let det_d = spd_det(&[xx + t_a, yy + t_a, zz + t_a, xy, xz, yz])
             .ok_or(EvalError::SingularInertia)?;
         // det X_m = S / (M l0)³.
-        let ml = m_total * l0;
+        let ml = consts.ml;
         let s = ml
             * ml
             * ml

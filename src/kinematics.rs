@@ -27,7 +27,7 @@
 
 use nalgebra::SMatrix;
 
-use crate::frames::{turn_about, Mat3, Vec3};
+use crate::frames::{rot_axis_sincos, turn_about, AxisKind, Mat3, Vec3};
 use crate::model::{Joint, RobotModel};
 
 /// Positions, orientations and position Jacobians of one configuration.
@@ -202,6 +202,47 @@ pub(crate) fn joint_step(
         )
     };
     (r_k, o, axis)
+}
+
+/// [`joint_step`] for the first joint, whose parent frame is the base's
+/// (`R_0 = I`, origin `o_base`, base coordinates): `o_1 = o_base + t_1`,
+/// `R_1 = Rj_1 Rot(a_1, q_1)`, `k_1 = Rj_1 a_1`, with the products by the
+/// identity written out (the same values as [`joint_step`] with `R = I`,
+/// up to the sign of a zero entry).
+#[inline(always)]
+pub(crate) fn base_joint_step(joint: &Joint, o_base: &Vec3, s: f64, c: f64) -> (Mat3, Vec3, Vec3) {
+    let t = joint.origin();
+    let o = Vec3::new(o_base.x + t.x, o_base.y + t.y, o_base.z + t.z);
+    if !joint.rot_is_identity() {
+        let (r, k) = turn_about(joint.rot(), joint.axis(), joint.axis_kind(), s, c);
+        return (r, o, k);
+    }
+    // Rot(e_i, a) for the signed axis `±e_i` (the sine carries the sign).
+    let (r, k) = match joint.axis_kind() {
+        AxisKind::X(x) => {
+            let s = x * s;
+            (
+                Mat3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c),
+                Vec3::new(x, 0.0, 0.0),
+            )
+        }
+        AxisKind::Y(y) => {
+            let s = y * s;
+            (
+                Mat3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c),
+                Vec3::new(0.0, y, 0.0),
+            )
+        }
+        AxisKind::Z(z) => {
+            let s = z * s;
+            (
+                Mat3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0),
+                Vec3::new(0.0, 0.0, z),
+            )
+        }
+        AxisKind::General => (rot_axis_sincos(joint.axis(), s, c), *joint.axis()),
+    };
+    (r, o, k)
 }
 
 /// Column j of `d c / d q` and of `d p_E / d q`, from the suffix sums over

@@ -422,6 +422,9 @@ pub struct RobotModel<const N: usize> {
     /// `inboard_masses[j]`: the mass of the base and links `1..=j` (the
     /// bodies before joint `j + 1`), summed in chain order once here.
     inboard_masses: [f64; N],
+    /// The inboard route's constants of this model (scales, the first
+    /// column of `X_m`), formed once here.
+    inboard: crate::inboard::ModelConstants,
 }
 
 impl<const N: usize> RobotModel<N> {
@@ -457,6 +460,7 @@ impl<const N: usize> RobotModel<N> {
             *out = m_sum;
             m_sum += link.mass;
         }
+        let inboard = crate::inboard::ModelConstants::of(&base, joints.first(), total_mass);
         Ok(RobotModel {
             base,
             joints,
@@ -464,6 +468,7 @@ impl<const N: usize> RobotModel<N> {
             ee,
             total_mass,
             inboard_masses,
+            inboard,
         })
     }
 
@@ -538,6 +543,10 @@ impl<const N: usize> RobotModel<N> {
     /// `1..=j` (the inboard subsystem of joint `j + 1`, [`crate::inboard`]).
     pub fn inboard_masses(&self) -> &[f64; N] {
         &self.inboard_masses
+    }
+    /// The inboard route's constants of this model ([`crate::inboard`]).
+    pub(crate) fn inboard_constants(&self) -> &crate::inboard::ModelConstants {
+        &self.inboard
     }
 
     /// The same model with the last body's rotational inertia replaced
