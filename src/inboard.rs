@@ -317,7 +317,7 @@ impl<const N: usize> InboardEvaluation<N> {
             *axis_out = k;
             let m = link.mass();
             let rho = point_in_frame(&r_k, &o, link.com());
-            t_a += add_rotated(&mut j_a, &r_k, link.inertia(), link.is_principal());
+            t_a += add_rotated(&mut j_a, &r_k, link);
             t_a += sub_outer(&mut j_a, &rho, m);
             s_a += rho * m;
             r_parent = r_k;
@@ -341,7 +341,7 @@ impl<const N: usize> InboardEvaluation<N> {
             // Link c joins the inboard sums.
             let m = link.mass();
             let rho = point_in_frame(&r_k, &o, link.com());
-            t_a += add_rotated(&mut j_a, &r_k, link.inertia(), link.is_principal());
+            t_a += add_rotated(&mut j_a, &r_k, link);
             t_a += sub_outer(&mut j_a, &rho, m);
             s_a += rho * m;
             r_parent = r_k;

@@ -205,6 +205,9 @@ pub struct Body {
     inertia: Mat3,
     /// The inertia is diagonal (principal axes along the body frame's).
     principal: bool,
+    /// `[I_xx - I_zz, I_yy - I_zz]`, formed once for the rotated inertia
+    /// of a principal body ([`crate::momentum`]).
+    principal_offsets: [f64; 2],
 }
 
 impl Body {
@@ -240,6 +243,7 @@ impl Body {
             com,
             inertia: sym,
             principal,
+            principal_offsets: [sym.m11 - sym.m33, sym.m22 - sym.m33],
         })
     }
 
@@ -258,6 +262,10 @@ impl Body {
     /// `true` when the inertia is diagonal in the body frame.
     pub fn is_principal(&self) -> bool {
         self.principal
+    }
+    /// `[I_xx - I_zz, I_yy - I_zz]` of the inertia (kg m²).
+    pub(crate) fn principal_offsets(&self) -> [f64; 2] {
+        self.principal_offsets
     }
 }
 

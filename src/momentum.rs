@@ -25,7 +25,7 @@ use nalgebra::SMatrix;
 
 use crate::frames::{Mat3, Vec3};
 use crate::kinematics::{jacobian_columns, Kinematics};
-use crate::model::RobotModel;
+use crate::model::{Body, RobotModel};
 
 /// `-[p]x [p]x = |p|² I - p pᵀ`, the parallel-axis term.
 #[inline]
@@ -37,20 +37,23 @@ pub fn parallel_axis(p: &Vec3) -> Mat3 {
 /// `[xx, yy, zz, xy, xz, yz]`.
 pub(crate) type Sym3 = [f64; 6];
 
-/// `u += R A Rᵀ - c I` for a symmetric `A` (the rotated inertia), on the
-/// six distinct entries; returns `c`, which the caller adds to the trace
-/// term (`U + t I` is what `D` and `Dq` use, so `c I` is carried by `t`).
+/// `u += R A Rᵀ - c I` for the symmetric inertia `A` of `body` (rotated
+/// into base coordinates), on the six distinct entries; returns `c`, which
+/// the caller adds to the trace term (`U + t I` is what `D` and `Dq` use,
+/// so `c I` is carried by `t`).
 ///
 /// For a diagonal `A` (`principal`, the common case), with `r_l` the
 /// columns of `R` and `c = a_zz`: `R A Rᵀ = c I + (a_xx - c) r_x r_xᵀ +
-/// (a_yy - c) r_y r_yᵀ` (6 + 12 products). Otherwise `c = 0` and `B = R A`
-/// (27 products; the model keeps its inertias symmetric), then `(B Rᵀ)_ij
-/// = b_i · r_j` for `i <= j` (18 products), `b_i`, `r_j` rows.
+/// (a_yy - c) r_y r_yᵀ` (6 + 12 products; the two differences are the
+/// body's, formed once). Otherwise `c = 0` and `B = R A` (27 products; the
+/// model keeps its inertias symmetric), then `(B Rᵀ)_ij = b_i · r_j` for
+/// `i <= j` (18 products), `b_i`, `r_j` rows.
 #[inline(always)]
-pub(crate) fn add_rotated(u: &mut Sym3, r: &Mat3, a: &Mat3, principal: bool) -> f64 {
-    let (terms, iso) = if principal {
+pub(crate) fn add_rotated(u: &mut Sym3, r: &Mat3, body: &Body) -> f64 {
+    let a = body.inertia();
+    let (terms, iso) = if body.is_principal() {
         let [cx, cy, _] = r.data.0;
-        let (wx, wy) = (a.m11 - a.m33, a.m22 - a.m33);
+        let [wx, wy] = body.principal_offsets();
         let x = [cx[0] * wx, cx[1] * wx, cx[2] * wx];
         let y = [cy[0] * wy, cy[1] * wy, cy[2] * wy];
         let at = |v: &[f64; 3], k: usize| v.get(k).copied().unwrap_or(0.0);
@@ -188,7 +191,7 @@ pub(crate) fn inward_sweep<const N: usize>(
         let m = link.mass();
         let p = rho - c;
         *p_out = p;
-        t += add_rotated(&mut u, r, link.inertia(), link.is_principal());
+        t += add_rotated(&mut u, r, link);
         t += sub_outer(&mut u, &p, m);
         s += p * m;
         m_sum += m;
