@@ -128,6 +128,8 @@ pub(crate) struct ModelConstants {
     ml: f64,
     /// Column 1 of `X_m` (m).
     first_column: [f64; ROWS],
+    /// The sums and largest |entries| of [`scan_column`] after column 1.
+    first_scan: ([f64; 2], [f64; 2]),
 }
 
 impl ModelConstants {
@@ -152,11 +154,30 @@ impl ModelConstants {
             let bottom = k.cross(&-(o * base.mass())) * inv_m;
             [top.x, top.y, top.z, bottom.x, bottom.y, bottom.z]
         });
+        let mut first_scan = ([0.0; 2], [0.0; 2]);
+        scan_column(&first_column, &mut first_scan.0, &mut first_scan.1, true);
         ModelConstants {
             inv_m,
             top_scale,
             ml: m_total * l0,
             first_column,
+            first_scan,
+        }
+    }
+}
+
+/// One column's share of the pass after the outward loop: the sum of the
+/// entries and (`with_largest`) the largest |entry|, each in two chains
+/// (even and odd entries).
+#[inline(always)]
+fn scan_column(col: &[f64; ROWS], zero: &mut [f64; 2], big: &mut [f64; 2], with_largest: bool) {
+    for pair in col.chunks_exact(2) {
+        for ((z, b), v) in zero.iter_mut().zip(big.iter_mut()).zip(pair) {
+            *z += v;
+            if with_largest {
+                let a = v.abs();
+                *b = if a > *b { a } else { *b };
+            }
         }
     }
 }
@@ -352,19 +373,16 @@ impl<const N: usize> InboardEvaluation<N> {
         // finiteness check below: `x * 0` is ±0 for a finite x and NaN for
         // a NaN or infinite one (as there, a sum that overflows only where
         // entries near f64::MAX are added also counts as not finite).
-        let mut zero = [0.0_f64; 2];
-        let mut big = [0.0_f64; 2];
-        for col in self.x_cols.iter() {
-            for pair in col.chunks_exact(2) {
-                for ((z, b), v) in zero.iter_mut().zip(big.iter_mut()).zip(pair) {
-                    *z += v;
-                    // The scale serves the LU only (N = 6).
-                    if N == ROWS {
-                        let a = v.abs();
-                        *b = if a > *b { a } else { *b };
-                    }
-                }
-            }
+        // With N = 6 (the scale serves the LU only) the first column's
+        // share is the model's (the same operations).
+        let (mut zero, mut big) = if N == ROWS {
+            consts.first_scan
+        } else {
+            ([0.0; 2], [0.0; 2])
+        };
+        let skip = usize::from(N == ROWS);
+        for col in self.x_cols.iter().skip(skip) {
+            scan_column(col, &mut zero, &mut big, N == ROWS);
         }
         // D = J_all - M (|c|² I - c cᵀ) = J_all - (|s|² I - s sᵀ) / M.
         let c_cm = s_a * inv_m;
