@@ -14,6 +14,7 @@ use core_common::{
 };
 use core_fixture::spatial7_model;
 use dsguard::frames::{Attitude, Mat3, Vec3, Vec6};
+use dsguard::model::Joint;
 use dsguard::motion::{resolved_rates, MotionError};
 use dsguard::{robots, EvalError, Evaluation, InboardEvaluation, RobotModel, Task, TaskError};
 use proptest::prelude::*;
@@ -170,6 +171,63 @@ fn random_seven_joint_arms_match_the_schur_route() {
     let w = random_arms::<7>(13, 100, 30);
     check(&w, "random 7");
     assert!(w.configurations == 3000 && w.rates_checked > 2500, "{w:?}");
+}
+
+/// Random arms whose first joint takes each case of the first step (the
+/// base as parent, `kinematics::base_joint_step`; its column of `X_m` formed
+/// once per model): no fixed rotation with an axis `±e_x`, `±e_y`, `±e_z`
+/// or a general one, and a fixed rotation. Both routes agree (S, rates,
+/// `Dq` rebuilt from `X_m`, the pose) and the first column of `X_m` is the
+/// same, bit for bit, at every configuration.
+fn first_joint_cases<const N: usize>(seed: u64) {
+    let general = Vec3::new(0.3, -0.4, 0.5).normalize();
+    let turned = dsguard::frames::rot_rpy(0.4, -0.3, 1.1);
+    let cases = [
+        (Mat3::identity(), Vec3::x()),
+        (Mat3::identity(), -Vec3::x()),
+        (Mat3::identity(), Vec3::y()),
+        (Mat3::identity(), -Vec3::y()),
+        (Mat3::identity(), Vec3::z()),
+        (Mat3::identity(), -Vec3::z()),
+        (Mat3::identity(), general),
+        (turned, Vec3::y()),
+        (turned, general),
+    ];
+    for (c, (rot, axis)) in cases.iter().enumerate() {
+        let mut w = Worst::default();
+        for r in 0..10 {
+            let v = fixed_numbers(seed + 100 * c as u64 + r, 300);
+            let mut d = Draw::new(&v);
+            let m = random_robot::<N>(&mut d);
+            let origin = *m.joints()[0].origin();
+            let mut joints = *m.joints();
+            joints[0] = Joint::try_new(origin, *rot, *axis).unwrap();
+            let m = RobotModel::try_new(*m.base(), joints, *m.links(), *m.ee()).unwrap();
+            let v = fixed_numbers(seed * 1000 + 100 * c as u64 + r, 40 * 30);
+            let mut d = Draw::new(&v);
+            let mut f = InboardEvaluation::<N>::new();
+            let mut first: Option<Vec<u64>> = None;
+            for _ in 0..30 {
+                let q = d.angles::<N>();
+                let (att, h, twist) = inputs(&mut d);
+                compare(&m, &q, &att, &h, &twist, &mut w);
+                f.update(&m, &q).unwrap();
+                let col: Vec<u64> = f.x_m().column(0).iter().map(|v| v.to_bits()).collect();
+                match &first {
+                    Some(c0) => assert_eq!(&col, c0, "first column moved at {q:?}"),
+                    None => first = Some(col),
+                }
+            }
+        }
+        check(&w, &format!("first joint case {c}, {N} joints"));
+        assert!(w.configurations == 300 && w.rates_checked > 200, "{w:?}");
+    }
+}
+
+#[test]
+fn first_joint_of_every_kind_matches_the_schur_route() {
+    first_joint_cases::<6>(31);
+    first_joint_cases::<7>(37);
 }
 
 /// `S = det A` with `A` from finite differences of the poses alone (no
