@@ -53,7 +53,13 @@
 //! No `D^-1`, no `Dq`, no `dp_E/dq`, no pass up the chain:
 //! the prefix sums grow in the same outward loop as the kinematics. The
 //! last body's inertia and the last joint angle never enter a column (the
-//! documented invariances of `S`).
+//! documented invariances of `S`). Nor does the first joint angle enter
+//! the first column: before joint 1 there is only the base, in whose
+//! frame everything is expressed, so that column (with the scales `1/M`,
+//! `1/(M l0)`, `M l0`) is a constant of the model (`ModelConstants`,
+//! formed by [`RobotModel::try_new`]); the loop takes the first joint on
+//! its own, its parent rotation being the identity
+//! (`kinematics::base_joint_step`).
 //!
 //! `det J* = S / det D`, with the inertia about the system CM
 //!
@@ -96,7 +102,7 @@ use crate::frames::{Attitude, Mat3, Vec3, Vec6};
 use crate::genjac::{EvalError, Measures};
 use crate::kinematics::{base_joint_step, joint_step, point_in_frame};
 use crate::linalg;
-use crate::model::RobotModel;
+use crate::model::{Body, Joint, RobotModel};
 use crate::momentum::{add_rotated, spd_det, sub_outer, sym_mul, Sym3};
 use crate::motion::{MotionError, Rates};
 use crate::task::{Task, TaskError};
@@ -135,11 +141,7 @@ pub(crate) struct ModelConstants {
 impl ModelConstants {
     /// The constants of a model with base `base`, first joint `first` and
     /// total mass `m_total`; `l0 = sqrt(tr I_0 / m_0)`.
-    pub(crate) fn of(
-        base: &crate::model::Body,
-        first: Option<&crate::model::Joint>,
-        m_total: f64,
-    ) -> Self {
+    pub(crate) fn of(base: &Body, first: Option<&Joint>, m_total: f64) -> Self {
         let inv_m = 1.0 / m_total;
         // The top rows over a length of the model (the base's radius of
         // gyration, `l0² = tr I_0 / m_0`) as well: both blocks in metres.
@@ -164,6 +166,17 @@ impl ModelConstants {
             first_scan,
         }
     }
+}
+
+/// Link `link`, in the frame `(r_k, o)` (base coordinates, origin from
+/// the base CM), joins the inboard sums `J_A = j_a + t_a I` and `s_A`.
+#[inline(always)]
+fn join_link(j_a: &mut Sym3, t_a: &mut f64, s_a: &mut Vec3, r_k: &Mat3, o: &Vec3, link: &Body) {
+    let m = link.mass();
+    let rho = point_in_frame(r_k, o, link.com());
+    *t_a += add_rotated(j_a, r_k, link);
+    *t_a += sub_outer(j_a, &rho, m);
+    *s_a += rho * m;
 }
 
 /// One column's share of the pass after the outward loop: the sum of the
@@ -336,11 +349,7 @@ impl<const N: usize> InboardEvaluation<N> {
             let (r_k, o, k) = base_joint_step(joint, &o_parent, sn, cs);
             store(c, consts.first_column, col_out);
             *axis_out = k;
-            let m = link.mass();
-            let rho = point_in_frame(&r_k, &o, link.com());
-            t_a += add_rotated(&mut j_a, &r_k, link);
-            t_a += sub_outer(&mut j_a, &rho, m);
-            s_a += rho * m;
+            join_link(&mut j_a, &mut t_a, &mut s_a, &r_k, &o, link);
             r_parent = r_k;
             o_parent = o;
         }
@@ -360,11 +369,7 @@ impl<const N: usize> InboardEvaluation<N> {
             );
             *axis_out = k;
             // Link c joins the inboard sums.
-            let m = link.mass();
-            let rho = point_in_frame(&r_k, &o, link.com());
-            t_a += add_rotated(&mut j_a, &r_k, link);
-            t_a += sub_outer(&mut j_a, &rho, m);
-            s_a += rho * m;
+            join_link(&mut j_a, &mut t_a, &mut s_a, &r_k, &o, link);
             r_parent = r_k;
             o_parent = o;
         }
