@@ -205,6 +205,9 @@ pub struct Body {
     inertia: Mat3,
     /// The inertia is diagonal (principal axes along the body frame's).
     principal: bool,
+    /// `[I_xx - I_zz, I_yy - I_zz]`, formed once for the rotated inertia
+    /// of a principal body ([`crate::momentum`]).
+    principal_offsets: [f64; 2],
 }
 
 impl Body {
@@ -240,6 +243,7 @@ impl Body {
             com,
             inertia: sym,
             principal,
+            principal_offsets: [sym.m11 - sym.m33, sym.m22 - sym.m33],
         })
     }
 
@@ -258,6 +262,10 @@ impl Body {
     /// `true` when the inertia is diagonal in the body frame.
     pub fn is_principal(&self) -> bool {
         self.principal
+    }
+    /// `[I_xx - I_zz, I_yy - I_zz]` of the inertia (kg m²).
+    pub(crate) fn principal_offsets(&self) -> [f64; 2] {
+        self.principal_offsets
     }
 }
 
@@ -422,6 +430,9 @@ pub struct RobotModel<const N: usize> {
     /// `inboard_masses[j]`: the mass of the base and links `1..=j` (the
     /// bodies before joint `j + 1`), summed in chain order once here.
     inboard_masses: [f64; N],
+    /// The inboard route's constants of this model (scales, the first
+    /// column of `X_m`), formed once here.
+    inboard: crate::inboard::ModelConstants,
 }
 
 impl<const N: usize> RobotModel<N> {
@@ -457,6 +468,7 @@ impl<const N: usize> RobotModel<N> {
             *out = m_sum;
             m_sum += link.mass;
         }
+        let inboard = crate::inboard::ModelConstants::of(&base, joints.first(), total_mass);
         Ok(RobotModel {
             base,
             joints,
@@ -464,6 +476,7 @@ impl<const N: usize> RobotModel<N> {
             ee,
             total_mass,
             inboard_masses,
+            inboard,
         })
     }
 
@@ -538,6 +551,10 @@ impl<const N: usize> RobotModel<N> {
     /// `1..=j` (the inboard subsystem of joint `j + 1`, [`crate::inboard`]).
     pub fn inboard_masses(&self) -> &[f64; N] {
         &self.inboard_masses
+    }
+    /// The inboard route's constants of this model ([`crate::inboard`]).
+    pub(crate) fn inboard_constants(&self) -> &crate::inboard::ModelConstants {
+        &self.inboard
     }
 
     /// The same model with the last body's rotational inertia replaced
