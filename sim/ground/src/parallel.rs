@@ -48,7 +48,8 @@
 //! 2. a walk over those values that records the brackets (k, bracket)
 //!    it would refine (their results do not steer the walk)
 //! 3. each bracket refined by the core's refine_root    (parallel, Illinois)
-//! 4. the walk again, answered from the tables
+//! 4. the walk again, answered from the tables; its dip searches (a feasible
+//!    grid point not above its feasible neighbours) run serially here
 //! ```
 //!
 //! The fourth pass asks for the same numbers in the same order as the
@@ -61,7 +62,9 @@ use std::sync::mpsc;
 
 use dsguard::frames::Attitude;
 use dsguard::motion::NullSpace;
-use dsguard::planner::planar::scan::{refine_root, scan_step, scan_walk, MarginSource};
+use dsguard::planner::planar::scan::{
+    refine_dip, refine_root, scan_step, scan_walk, DipFound, MarginSource,
+};
 use dsguard::planner::planar::PlanarSolution;
 use dsguard::planner::spatial::{
     super_fibonacci, Candidate, Refine, SpatialMap, SpatialPlanner, SpatialProblem,
@@ -305,6 +308,13 @@ impl<G: Fn(f64) -> Result<(f64, f64), PlanError>> MarginSource for Brackets<'_, 
         self.found.push((k, bracket));
         Ok((0.5 * (bracket.lo().0 + bracket.hi().0), 0.0, 0))
     }
+    fn dip(&mut self, _k: u32, _lo: (f64, f64), _hi: (f64, f64), _tol: f64) -> DipResult {
+        // A placeholder: the dips are searched serially in pass 4.
+        Ok(DipFound {
+            roots: None,
+            runs: 0,
+        })
+    }
 }
 
 /// The grid table's entry `k`, computed on the spot if the table lacks it
@@ -339,7 +349,13 @@ impl<G: Fn(f64) -> Result<(f64, f64), PlanError>> MarginSource for Tables<'_, G>
             None => refine_root(&mut |th| (self.g_of)(th), bracket, tol),
         }
     }
+    fn dip(&mut self, _k: u32, lo: (f64, f64), hi: (f64, f64), tol: f64) -> DipResult {
+        refine_dip(&mut |th| (self.g_of)(th), lo, hi, tol)
+    }
 }
+
+/// A dip search's answer, or the error.
+type DipResult = Result<DipFound, PlanError>;
 
 #[cfg(test)]
 mod tests {

@@ -12,6 +12,17 @@
 //! with the secant point kept off the outer 1 % of the bracket. The feasible
 //! set is the union of the gaps between roots where `g > 0`.
 //!
+//! A thin infeasible gap can lie between two grid points that are both
+//! feasible (a margin `S0` just above a local minimum of `S_min(theta_in)`,
+//! a tangential touch): no sign change shows it. So every grid point that
+//! is feasible and not above its two neighbours (both feasible) is a *dip*:
+//! `g` is minimised over the two grid steps around it (Brent's method,
+//! [`crate::roots::brent_min`], to [`DIP_X_TOL`] rad, stopping at the first
+//! value `<= 0`), and where the minimum is `<= 0` the two sign changes on
+//! either side of it are refined as above; the gap between them is
+//! infeasible. A gap narrower than the grid between grid values that do not
+//! form a local minimum is still not seen (a finer `scan` finds it).
+//!
 //! The walk over the grid ([`scan_walk`]) asks a [`MarginSource`] for each
 //! grid value and each bracket refinement in a fixed order; the serial
 //! source computes them on the spot, a host source may compute them ahead
@@ -21,7 +32,7 @@ use core::f64::consts::PI;
 
 use crate::path::wrap_2pi;
 use crate::planner::{FeasibleSet, PlanError};
-use crate::roots::{illinois, Bracket, RootTol};
+use crate::roots::{brent_min, illinois, Bracket, MinTol, RootTol};
 
 use super::{
     sort_by_first, Boundary, BoundaryKind, PlanarPlanner, PlanarSolution, MAX_CANDIDATES,
@@ -75,6 +86,34 @@ pub trait MarginSource {
     /// # Errors
     /// The error of `g` or of the root finder.
     fn root(&mut self, k: u32, bracket: Bracket, tol: f64) -> Result<(f64, f64, u32), PlanError>;
+    /// The dip search around grid point `k` (rad, window from `lo` to `hi`,
+    /// each `(theta, g)`, both feasible; [`refine_dip`]).
+    ///
+    /// # Errors
+    /// The error of `g` or of the root finder.
+    fn dip(
+        &mut self,
+        k: u32,
+        lo: (f64, f64),
+        hi: (f64, f64),
+        tol: f64,
+    ) -> Result<DipFound, PlanError>;
+}
+
+/// Tolerance of the dip search on the angle of the minimum (rad).
+pub const DIP_X_TOL: f64 = 1e-7;
+/// Evaluation budget of the dip search (full runs).
+const DIP_EVALS: u32 = 60;
+
+/// What a dip search found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DipFound {
+    /// The two roots of `g` around an infeasible point inside the window,
+    /// each `(root (rad), path time of the worst margin (s))`, ascending;
+    /// `None` when `g` stayed positive.
+    pub roots: Option<[(f64, f64); 2]>,
+    /// Runs spent.
+    pub runs: u32,
 }
 
 /// The serial source: every number computed when the walk asks for it.
@@ -86,6 +125,15 @@ impl<G: FnMut(f64) -> Result<(f64, f64), PlanError>> MarginSource for Serial<G> 
     }
     fn root(&mut self, _k: u32, bracket: Bracket, tol: f64) -> Result<(f64, f64, u32), PlanError> {
         refine_root(&mut self.0, bracket, tol)
+    }
+    fn dip(
+        &mut self,
+        _k: u32,
+        lo: (f64, f64),
+        hi: (f64, f64),
+        tol: f64,
+    ) -> Result<DipFound, PlanError> {
+        refine_dip(&mut self.0, lo, hi, tol)
     }
 }
 
@@ -111,9 +159,12 @@ pub fn scan_step(scan: u32, tol: f64) -> Result<f64, PlanError> {
 
 /// Algorithm (a) with its numbers from `src`: `g(0)` from `src.grid(0, 0)`,
 /// then for `k = 1..scan` the grid value at `k 2 pi / scan` (`g(0)` again
-/// for `k = scan`) and, at each sign change from `k - 1` to `k`, the
-/// refinement `src.root(k, ..)`, in that order; the boundaries are then
-/// sorted into the feasible set.
+/// for `k = scan`), at each sign change from `k - 1` to `k` the refinement
+/// `src.root(k, ..)`, and at each dip at grid point `k - 1` (feasible, not
+/// above its feasible neighbours `k - 2` and `k`) the search
+/// `src.dip(k - 1, ..)`, in that order; after the loop the dip at grid point
+/// 0 (neighbours `scan - 1` and 1). The boundaries are then sorted into the
+/// feasible set.
 ///
 /// # Errors
 /// As [`scan_margin`]; the first error of `src` in the order above.
@@ -127,8 +178,22 @@ pub fn scan_walk(
     let g0 = src.grid(0, 0.0)?;
     runs += 1;
     let mut prev = (0.0, g0);
+    let mut before_prev: Option<(f64, f64)> = None;
+    let mut g1 = g0;
     let mut cands: heapless::Vec<Boundary, MAX_CANDIDATES> = heapless::Vec::new();
     let mut gaps: heapless::Vec<bool, MAX_CANDIDATES> = heapless::Vec::new();
+    let mut push = |theta: f64, t: f64, feasible_after: bool| -> Result<(), PlanError> {
+        let full = PlanError::TooManyCandidates {
+            capacity: MAX_CANDIDATES,
+        };
+        cands
+            .push(Boundary {
+                theta_in: wrap_2pi(theta),
+                kind: BoundaryKind::Root { t },
+            })
+            .map_err(|_| full)?;
+        gaps.push(feasible_after).map_err(|_| full)
+    };
     for k in 1..=scan {
         let th = f64::from(k) * step;
         let g = if k == scan {
@@ -137,25 +202,29 @@ pub fn scan_walk(
             runs += 1;
             src.grid(k, th)?
         };
+        if k == 1 {
+            g1 = g;
+        }
         if let Some(bracket) = Bracket::new(prev, (th, g)) {
             let (root, t, n) = src.root(k, bracket, tol)?;
             runs += n;
-
-            cands
-                .push(Boundary {
-                    theta_in: wrap_2pi(root),
-                    kind: BoundaryKind::Root { t },
-                })
-                .map_err(|_| PlanError::TooManyCandidates {
-                    capacity: MAX_CANDIDATES,
-                })?;
             // The gap after this boundary is feasible when g at its right end is.
-            gaps.push(g > 0.0)
-                .map_err(|_| PlanError::TooManyCandidates {
-                    capacity: MAX_CANDIDATES,
-                })?;
+            push(root, t, g > 0.0)?;
         }
+        if let Some(left) = before_prev {
+            if is_dip(left.1, prev.1, g) {
+                runs += dip_into(src, k - 1, left, (th, g), tol, &mut push)?;
+            }
+        }
+        before_prev = Some(prev);
         prev = (th, g);
+    }
+    // Grid point 0, between the last grid point (at -step) and the first.
+    if let Some(last) = before_prev.filter(|_| scan >= 3) {
+        if is_dip(last.1, g0, g1) {
+            let left = (last.0 - 2.0 * core::f64::consts::PI, last.1);
+            runs += dip_into(src, 0, left, (step, g1), tol, &mut push)?;
+        }
     }
     // Sort boundaries (the wrap makes a root in the last bracket land near 0).
     let mut order: heapless::Vec<(f64, bool, Boundary), MAX_CANDIDATES> = heapless::Vec::new();
@@ -171,6 +240,90 @@ pub fn scan_walk(
         candidates: order.iter().map(|o| o.2).collect(),
         runs,
         segments: 1,
+    })
+}
+
+/// A feasible grid value `mid` not above its feasible neighbours.
+fn is_dip(left: f64, mid: f64, right: f64) -> bool {
+    left > 0.0 && mid > 0.0 && right > 0.0 && mid <= left && mid <= right
+}
+
+/// Asks `src` for the dip search at grid point `k` and pushes the two
+/// roots it found (the gap between them infeasible); returns the runs spent.
+fn dip_into(
+    src: &mut impl MarginSource,
+    k: u32,
+    lo: (f64, f64),
+    hi: (f64, f64),
+    tol: f64,
+    push: &mut impl FnMut(f64, f64, bool) -> Result<(), PlanError>,
+) -> Result<u32, PlanError> {
+    let found = src.dip(k, lo, hi, tol)?;
+    if let Some([(r1, t1), (r2, t2)]) = found.roots {
+        push(r1, t1, false)?;
+        push(r2, t2, true)?;
+    }
+    Ok(found.runs)
+}
+
+/// The dip search between `lo` and `hi` (each `(theta (rad), g)`, both
+/// feasible): `g` minimised over the window by Brent's method to
+/// [`DIP_X_TOL`] rad, stopping at the first value `<= 0`; from such a
+/// point the sign changes towards both ends are refined to `tol` rad
+/// ([`refine_root`]).
+///
+/// # Errors
+/// The errors of `g` and of [`illinois`].
+pub fn refine_dip(
+    g_of: &mut impl FnMut(f64) -> Result<(f64, f64), PlanError>,
+    lo: (f64, f64),
+    hi: (f64, f64),
+    tol: f64,
+) -> Result<DipFound, PlanError> {
+    /// Why the minimisation stopped early.
+    enum Stop {
+        Below(f64, f64),
+        Failed(PlanError),
+    }
+    let spec = MinTol {
+        x_tol: DIP_X_TOL,
+        max_evals: DIP_EVALS,
+    };
+    let mut runs = 0u32;
+    let searched = brent_min(
+        |th| {
+            runs += 1;
+            match g_of(th) {
+                Ok((g, _)) if g <= 0.0 => Err(Stop::Below(th, g)),
+                Ok((g, _)) => Ok(g),
+                Err(e) => Err(Stop::Failed(e)),
+            }
+        },
+        lo.0,
+        hi.0,
+        &spec,
+    );
+    let low = match searched {
+        Ok(_) => return Ok(DipFound { roots: None, runs }),
+        Err(Stop::Failed(e)) => return Err(e),
+        Err(Stop::Below(th, g)) => (th, g),
+    };
+    let mut roots = [(0.0, 0.0); 2];
+    for (slot, end) in roots.iter_mut().zip([lo, hi]) {
+        let Some(bracket) = Bracket::new(end, low) else {
+            // `end` is feasible and `low` is not: a bracket exists.
+            return Err(PlanError::BadParameter {
+                name: "dip window",
+                value: end.0,
+            });
+        };
+        let (root, t, n) = refine_root(g_of, bracket, tol)?;
+        runs += n;
+        *slot = (root, t);
+    }
+    Ok(DipFound {
+        roots: Some(roots),
+        runs,
     })
 }
 
