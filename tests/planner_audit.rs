@@ -29,6 +29,7 @@ use dsguard::frames::{Attitude, Vec3};
 use dsguard::ik::{Elbow, PlanarIk};
 use dsguard::path::{wrap_2pi, OrientationLaw, PlanarCurve, PlanarPath};
 use dsguard::planner::planar::{PlanarPlanner, PlanarProblem};
+use dsguard::planner::PlanError;
 use dsguard::robots;
 use dsguard::{Evaluation, PlanarEvaluation, PlanarModel};
 use nalgebra::{Matrix3, Vector3};
@@ -293,6 +294,37 @@ fn scan_finds_a_thin_gap_between_feasible_grid_points() {
     let width = (gap[1] - gap[0]).to_degrees();
     assert!((3.0..4.5).contains(&width), "{width} deg");
     assert!(probe_boundaries(&mut rhs, &m, &path, s0, &a.set, 2e-3) >= 4);
+}
+
+/// A margin 1e-4 above the local minimum: the region beyond the margin in
+/// the `(t, theta0)` plane is an island smaller than a cell of the
+/// construction grid (2 deg x 0.5 s), holding no grid node. Before the
+/// hidden-minimum search construction (b) returned one arc [299.16, 578.01]
+/// deg through it; it must refuse (`Unresolved`, at the island) and scan
+/// (a) must find the 1.2 deg gap.
+#[test]
+fn construction_refuses_an_island_between_its_grid_nodes() {
+    let (m, path, h_z) = shipped();
+    let s0 = LOCAL_MIN_S + 1e-4;
+    let p = planar_planner(&m, &path, h_z, s0);
+    let th = LOCAL_MIN_DEG.to_radians();
+    let mut rhs = PlanarRhs::new(&m, &path, h_z);
+    let r = planar_reference(
+        &mut rhs,
+        planar_start(&m, &path, th).unwrap(),
+        REF_STEPS,
+        s0,
+    );
+    assert!(r.completed && (r.worst.0 + 1e-4).abs() < 1e-6, "{r:?}");
+    match p.feasible_by_construction(&Default::default()) {
+        Err(PlanError::Unresolved { t, .. }) => {
+            assert!((t - 21.2).abs() < 1.0, "island at t = {t} s")
+        }
+        other => panic!("construction: {other:?}"),
+    }
+    let a = p.feasible_by_scan(72, 1e-9).unwrap();
+    assert!(!a.set.contains(th), "{:?}", a.set);
+    assert!(probe_boundaries(&mut rhs, &m, &path, s0, &a.set, 2e-4) >= 4);
 }
 
 /// Exploration: the S_min curve of the planner against the reference.

@@ -23,6 +23,14 @@
 //!    and last rows are case II candidates; a cell whose crossings disagree
 //!    in the sign of `G` holds a case I point, solved by Newton's method on
 //!    `(F, G)` from the crossings' mean, within two cells of it.
+//!    A region beyond the margin that holds no grid node (an island of
+//!    `F < 0` smaller than a cell, a thin finger between two nodes) has no
+//!    sign change on any edge and would be missed: at every node where
+//!    `F > 0` is not above its (up to eight) neighbours, `F` is minimised by
+//!    Newton's method (finite-difference gradient and Hessian, within two
+//!    cells, `t` kept in `[0, t_f]`); a minimum `F <= 0` ends the
+//!    construction with [`PlanError::Unresolved`] (refine the grid), rather
+//!    than a set that contains the starts passing through it.
 //! 2. Rows where every sampled angle is inside the margin (`F > 0`: the
 //!    path point lies in the path-independent workspace at that time) split
 //!    the path into segments; a segment runs from the row before its first
@@ -56,8 +64,11 @@ use super::{
 pub const MAX_SEGMENTS: usize = 16;
 /// Largest number of base-angle samples of the construction grid.
 pub const MAX_THETA_SAMPLES: usize = 512;
-/// Iteration limit of the common-tangent Newton solve.
+/// Iteration limit of the common-tangent Newton solve (and of the search
+/// for a hidden minimum of `F`).
 const NEWTON_ITERS: u32 = 40;
+/// Finite-difference step of the hidden-minimum search, in cells.
+const LOW_FD: f64 = 1e-3;
 
 /// An edge crossing of `F = 0`: `(t, theta, G)`.
 type Crossing = (f64, f64, f64);
@@ -212,6 +223,8 @@ impl Segments {
 /// cells between them: horizontal (along a row, from sample `j` to `j + 1`)
 /// and vertical (between the rows at sample `j`).
 struct Rows {
+    /// `F` on the row before the previous one.
+    prev2_f: [f64; MAX_THETA_SAMPLES],
     prev_f: [f64; MAX_THETA_SAMPLES],
     cur_f: [f64; MAX_THETA_SAMPLES],
     prev_h: [Option<Crossing>; MAX_THETA_SAMPLES],
@@ -222,6 +235,7 @@ struct Rows {
 impl Rows {
     fn new() -> Self {
         Rows {
+            prev2_f: [0.0; MAX_THETA_SAMPLES],
             prev_f: [0.0; MAX_THETA_SAMPLES],
             cur_f: [0.0; MAX_THETA_SAMPLES],
             prev_h: [None; MAX_THETA_SAMPLES],
@@ -232,6 +246,7 @@ impl Rows {
 
     /// The current row becomes the previous one.
     fn advance(&mut self) {
+        self.prev2_f = self.prev_f;
         self.prev_f = self.cur_f;
         self.prev_h = self.cur_h;
     }
@@ -441,9 +456,13 @@ impl PlanarPlanner<'_> {
             if i > 0 {
                 self.column_crossings(&mut ev, lat, t, &mut rows)?;
                 self.cell_tangencies(&mut ev, lat, &rows, segs.of_cell(), &mut cands)?;
+                let above = (i >= 2).then_some(&rows.prev2_f[..]);
+                self.hidden_lows(lat, i - 1, above, &rows.prev_f, Some(&rows.cur_f))?;
             }
             rows.advance();
         }
+        // The last row (now the previous one), with the row before it.
+        self.hidden_lows(lat, lat.nt, Some(&rows.prev2_f), &rows.prev_f, None)?;
         Ok((cands, segs.finish(lat.tf)?))
     }
 
@@ -552,6 +571,124 @@ impl PlanarPlanner<'_> {
             })?;
         }
         Ok(())
+    }
+
+    /// Step 1, the hidden regions: at every node of row `r` (`F` in `row`,
+    /// the rows before and after it in `above` and `below` when they exist)
+    /// with `F > 0` not above any neighbour, the local minimum of `F`
+    /// ([`PlanarPlanner::local_low`]).
+    ///
+    /// # Errors
+    /// [`PlanError::Unresolved`] at a minimum with `F <= 0`; the errors of `F`.
+    fn hidden_lows(
+        &self,
+        lat: &Lattice,
+        r: u32,
+        above: Option<&[f64]>,
+        row: &[f64],
+        below: Option<&[f64]>,
+    ) -> Result<(), PlanError> {
+        let na = lat.na;
+        let at = |v: &[f64], j: usize| v.get(j % na).copied().unwrap_or(f64::INFINITY);
+        for j in 0..na {
+            let f = at(row, j);
+            if !(f > 0.0) {
+                continue;
+            }
+            let (jl, jr) = (j + na - 1, j + 1);
+            let lower = [above, Some(row), below].iter().flatten().any(|v| {
+                [jl, j, jr]
+                    .iter()
+                    .any(|&k| (k % na != j || !core::ptr::eq(*v, row)) && at(v, k) < f)
+            });
+            if lower {
+                continue;
+            }
+            let (t, th) = (lat.time(r), lat.theta(j));
+            if let Some((tl, thl)) = self.local_low(lat, t, th)? {
+                return Err(PlanError::Unresolved {
+                    t: tl,
+                    theta: wrap_2pi(thl),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Newton's method on the gradient of `F` from the node `(t, theta)`
+    /// (s, rad), within two cells of it and `t` in `[0, t_f]`, in cell
+    /// units (gradient and Hessian by central differences of [`LOW_FD`]
+    /// cells; a step along the negative gradient where the Hessian is not
+    /// positive definite, the part of a step out of `[0, t_f]` dropped).
+    /// Returns the first point with `F <= 0`, or `None` when the minimum
+    /// reached is positive or the search left the box.
+    ///
+    /// # Errors
+    /// The errors of `F`.
+    fn local_low(
+        &self,
+        lat: &Lattice,
+        t: f64,
+        theta: f64,
+    ) -> Result<Option<(f64, f64)>, PlanError> {
+        let tf = lat.tf;
+        // Cell units: t = t_node + u dt, theta = theta_node + v dth.
+        let f = |u: f64, v: f64| self.f_val((t + u * lat.dt).clamp(0.0, tf), theta + v * lat.dth);
+        let (u_lo, u_hi) = ((-t / lat.dt).max(-2.0), ((tf - t) / lat.dt).min(2.0));
+        let (mut u, mut v) = (0.0_f64, 0.0_f64);
+        let e = LOW_FD;
+        for _ in 0..NEWTON_ITERS {
+            let f0 = f(u, v)?;
+            if f0 <= 0.0 {
+                return Ok(Some(((t + u * lat.dt).clamp(0.0, tf), theta + v * lat.dth)));
+            }
+            // The stencil's centre kept inside [0, t_f] (gradient carried
+            // from it to u by the Hessian).
+            let c = u.clamp(u_lo + e, u_hi - e);
+            let fc = if c == u { f0 } else { f(c, v)? };
+            let (fup, fum) = (f(c + e, v)?, f(c - e, v)?);
+            let (fvp, fvm) = (f(u, v + e)?, f(u, v - e)?);
+            let huu = (fup - 2.0 * fc + fum) / (e * e);
+            let hvv = (fvp - 2.0 * f0 + fvm) / (e * e);
+            let huv = (f(c + e, v + e)? - f(c + e, v - e)? - f(c - e, v + e)? + f(c - e, v - e)?)
+                / (4.0 * e * e);
+            let gu = (fup - fum) / (2.0 * e) + huu * (u - c);
+            let gv = (fvp - fvm) / (2.0 * e);
+            let det = huu * hvv - huv * huv;
+            let (mut du, mut dv) = if huu > 0.0 && det > 0.0 {
+                (-(hvv * gu - huv * gv) / det, -(huu * gv - huv * gu) / det)
+            } else {
+                // Steepest descent, a quarter cell.
+                let n = libm::hypot(gu, gv);
+                if !(n > 0.0) {
+                    return Ok(None);
+                }
+                (-0.25 * gu / n, -0.25 * gv / n)
+            };
+            // At a bound of t with the step pointing out: move along theta only.
+            if (u <= u_lo && du < 0.0) || (u >= u_hi && du > 0.0) {
+                du = 0.0;
+                dv = if hvv > 0.0 {
+                    -gv / hvv
+                } else {
+                    -0.25 * gv.signum()
+                };
+            }
+            if !(du.is_finite() && dv.is_finite()) {
+                return Ok(None);
+            }
+            let (du, dv) = (du.clamp(-1.0, 1.0), dv.clamp(-1.0, 1.0));
+            u = (u + du).clamp(u_lo, u_hi);
+            v += dv;
+            if v.abs() > 2.0 {
+                return Ok(None);
+            }
+            if du.abs() < 1e-10 && dv.abs() < 1e-10 {
+                break;
+            }
+        }
+        let f0 = f(u, v)?;
+        Ok((f0 <= 0.0).then(|| ((t + u * lat.dt).clamp(0.0, tf), theta + v * lat.dth)))
     }
 
     /// Step 3, first half: the candidates of segment `k` carried back to its
