@@ -27,12 +27,19 @@ use core::f64::consts::{PI, TAU};
 use dsguard::follow::Tolerance;
 use dsguard::frames::{Attitude, Vec3};
 use dsguard::ik::{Elbow, PlanarIk};
+use dsguard::path::SpatialLine;
 use dsguard::path::{wrap_2pi, OrientationLaw, PlanarCurve, PlanarPath};
 use dsguard::planner::planar::{PlanarPlanner, PlanarProblem};
 use dsguard::planner::PlanError;
 use dsguard::robots;
-use dsguard::{Evaluation, PlanarEvaluation, PlanarModel};
-use nalgebra::{Matrix3, Vector3};
+use dsguard::rotation::quat_from_rotation;
+use dsguard::{Evaluation, PlanarEvaluation, PlanarModel, RobotModel, Task};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+
+/// `S` strictly on the guarded side of zero (`side` the sign of `S0`; NaN is not).
+fn guarded(s: f64, side: f64) -> bool {
+    (s * side).partial_cmp(&0.0) == Some(core::cmp::Ordering::Greater)
+}
 
 /// What a reference run says.
 #[derive(Clone, Copy, Debug)]
@@ -127,7 +134,7 @@ fn planar_reference(rhs: &mut PlanarRhs, x0: [f64; 4], n: u32, s0: f64) -> Refer
         let Some((k1, s)) = rhs.eval(t, &x) else {
             return out;
         };
-        if !(s * side > 0.0) {
+        if !guarded(s, side) {
             return out;
         }
         if margin(s) < out.worst.0 {
@@ -327,97 +334,456 @@ fn construction_refuses_an_island_between_its_grid_nodes() {
     assert!(probe_boundaries(&mut rhs, &m, &path, s0, &a.set, 2e-4) >= 4);
 }
 
-/// Exploration: the S_min curve of the planner against the reference.
+/// The dip search at and across the wrap: a synthetic `g` negative only
+/// within `w` = 0.02 rad of `c` (a gap of 0.04 rad, half the 72-point
+/// grid's step), positive elsewhere, for gaps around grid point 0 on
+/// either side of the wrap and between two grid points.
 #[test]
-#[ignore]
-fn explore_smin_curve() {
-    let m = robots::planar3().unwrap();
-    let path = parabola([1.5, 0.5], [1.0, -1.5], 0.3, 100.0);
-    let (h_z, s0) = (0.5, 20.0);
-    let p = planar_planner(&m, &path, h_z, s0);
-    let mut rhs = PlanarRhs::new(&m, &path, h_z);
-    let n = 360;
-    let mut curve = Vec::new();
-    for k in 0..n {
-        let th = TAU * f64::from(k) / f64::from(n);
-        let g = p.worst_margin(th).unwrap();
-        curve.push((th, g));
-    }
-    for k in 0..n as usize {
-        let (a, b, c) = (
-            curve[(k + n as usize - 1) % n as usize].1 .0,
-            curve[k].1 .0,
-            curve[(k + 1) % n as usize].1 .0,
+fn scan_finds_thin_gaps_at_the_wrap() {
+    use dsguard::planner::planar::scan::scan_margin;
+    let w = 0.02_f64;
+    for c in [0.03, TAU - 0.03, 0.5 * TAU / 72.0 + 1.0, 3.0 * TAU / 72.0] {
+        let g = |th: f64| -> Result<(f64, f64), PlanError> {
+            let d = dsguard::path::wrap_pi(th - c);
+            Ok(((d * d - w * w) / (d * d + 0.01), 0.0))
+        };
+        let sol = scan_margin(g, 72, 1e-12).unwrap();
+        let b = sol.set.boundaries();
+        assert_eq!(b.len(), 2, "c = {c}: {:?}", sol.set);
+        assert!(
+            (sol.set.measure() - (TAU - 2.0 * w)).abs() < 1e-10,
+            "c = {c}: {:?}",
+            sol.set
         );
-        if b <= a && b <= c {
-            let th = curve[k].0;
-            let r = planar_reference(&mut rhs, planar_start(&m, &path, th).unwrap(), 20_000, s0);
-            println!(
-                "local min at {:.2} deg: g = {:.6e} at t = {:.3}; reference {:?}",
-                th.to_degrees(),
-                b,
-                curve[k].1 .1,
-                r
+        assert!(!sol.set.contains(c), "c = {c}");
+        for edge in [c - w, c + w] {
+            assert!(
+                b.iter()
+                    .any(|x| dsguard::path::wrap_pi(x - edge).abs() < 1e-10),
+                "c = {c}: edge {edge} not in {b:?}"
             );
+            assert!(!sol.set.contains(edge - 1e-6 * (edge - c).signum()));
+            assert!(sol.set.contains(edge + 1e-6 * (edge - c).signum()));
         }
     }
-    let _ = (PI, wrap_2pi(0.0));
 }
 
-/// Exploration: a margin just above a local minimum of S_min.
-#[test]
-#[ignore]
-fn explore_thin_gap() {
-    let m = robots::planar3().unwrap();
-    let path = parabola([1.5, 0.5], [1.0, -1.5], 0.3, 100.0);
-    let h_z = 0.5;
-    let p20 = planar_planner(&m, &path, h_z, 20.0);
-    // golden-section on g near 308 deg
-    let (mut a, mut b) = (306f64.to_radians(), 310f64.to_radians());
-    let g = |th: f64| p20.worst_margin(th).unwrap().0;
-    for _ in 0..60 {
-        let c = b - (b - a) * 0.618;
-        let d = a + (b - a) * 0.618;
-        if g(c) < g(d) {
-            b = d
-        } else {
-            a = c
+/// The reference right-hand side of a spatial arm of `N` joints on a
+/// spatial line, full pose task (`N = 6`: `J*` inverted; `N > 6`: the
+/// minimum-norm rates `J*^T (J* J*^T)^-1`): `[q_dot; quat_dot]` and `S`.
+struct SpatialRhs<'a, const N: usize> {
+    m: &'a RobotModel<N>,
+    path: &'a SpatialLine,
+    h: Vec3,
+    ev: Evaluation<N>,
+}
+
+impl<'a, const N: usize> SpatialRhs<'a, N> {
+    fn new(m: &'a RobotModel<N>, path: &'a SpatialLine, h: Vec3) -> Self {
+        SpatialRhs {
+            m,
+            path,
+            h,
+            ev: Evaluation::with_task(Task::FULL).unwrap(),
         }
     }
-    let th_min = 0.5 * (a + b);
-    let smin = 20.0 + g(th_min);
-    println!(
-        "S_min local min {smin:.9} at {:.6} deg",
-        th_min.to_degrees()
-    );
-    let mut rhs = PlanarRhs::new(&m, &path, h_z);
-    for depth in [1e-2, 1e-3, 1e-4] {
-        let s0 = smin + depth;
-        let p = planar_planner(&m, &path, h_z, s0);
-        let a = p.feasible_by_scan(72, 1e-9).unwrap();
-        let b = p.feasible_by_construction(&Default::default());
-        let r = planar_reference(
-            &mut rhs,
-            planar_start(&m, &path, th_min).unwrap(),
+
+    fn split(x: &[f64]) -> ([f64; N], [f64; 4]) {
+        let q = core::array::from_fn(|i| x[i]);
+        let a = [x[N], x[N + 1], x[N + 2], x[N + 3]];
+        let n = a.iter().map(|v| v * v).sum::<f64>().sqrt();
+        (q, a.map(|v| v / n))
+    }
+
+    fn eval(&mut self, t: f64, x: &[f64]) -> Option<(Vec<f64>, f64)> {
+        let (q, a) = Self::split(x);
+        self.ev.update(self.m, &q).ok()?;
+        let s = self.ev.measures().s;
+        let r0 = Attitude::normalize(a, 0.5).ok()?.rotation();
+        let tw = self.path.twist(t);
+        let v = r0.transpose() * Vec3::new(tw[0], tw[1], tw[2]);
+        let we = r0.transpose() * Vec3::new(tw[3], tw[4], tw[5]);
+        let h_b = r0.transpose() * self.h;
+        let w = self.ev.d_inv() * h_b;
+        let dv = w.cross(self.ev.p_e_base());
+        let rhs = DVector::from_vec(vec![
+            v.x - dv.x,
+            v.y - dv.y,
+            v.z - dv.z,
+            we.x - w.x,
+            we.y - w.y,
+            we.z - w.z,
+        ]);
+        let j = DMatrix::from_fn(6, N, |r, c| self.ev.jstar_base()[(r, c)]);
+        let jjt = &j * j.transpose();
+        let qd = j.transpose() * jjt.lu().solve(&rhs)?;
+        let qd_n = nalgebra::SVector::<f64, N>::from_fn(|i, _| qd[i]);
+        let w0 = self.ev.d_inv() * (h_b - self.ev.dq() * qd_n);
+        // quat_dot = 0.5 quat (x) (0, w0)
+        let [qw, qx, qy, qz] = a;
+        let qdot = [
+            -0.5 * (qx * w0.x + qy * w0.y + qz * w0.z),
+            0.5 * (qw * w0.x + qy * w0.z - qz * w0.y),
+            0.5 * (qw * w0.y + qz * w0.x - qx * w0.z),
+            0.5 * (qw * w0.z + qx * w0.y - qy * w0.x),
+        ];
+        let dx: Vec<f64> = qd.iter().copied().chain(qdot).collect();
+        dx.iter().all(|v| v.is_finite()).then_some((dx, s))
+    }
+
+    /// End-effector position error against the path at time `t` (m).
+    fn off_path(&self, t: f64, x: &[f64]) -> f64 {
+        let (q, a) = Self::split(x);
+        let att = Attitude::normalize(a, 0.5).unwrap();
+        let (_, r_e, _) = common::inertial_bodies(self.m, &att, &q);
+        (r_e - self.path.pose(t).0).norm()
+    }
+}
+
+/// One classical RK4 step of [`SpatialRhs`] from `(t, x)` (derivative
+/// `k1` there) of length `h`, the quaternion renormalised.
+fn spatial_rk4_step<const N: usize>(
+    rhs: &mut SpatialRhs<N>,
+    t: f64,
+    x: &[f64],
+    k1: &[f64],
+    h: f64,
+) -> Option<Vec<f64>> {
+    let axpy = |x: &[f64], k: &[f64], c: f64| -> Vec<f64> {
+        x.iter().zip(k).map(|(a, b)| a + c * b).collect()
+    };
+    let k2 = rhs.eval(t + 0.5 * h, &axpy(x, k1, 0.5 * h))?.0;
+    let k3 = rhs.eval(t + 0.5 * h, &axpy(x, &k2, 0.5 * h))?.0;
+    let k4 = rhs.eval(t + h, &axpy(x, &k3, h))?.0;
+    let mut y: Vec<f64> = (0..x.len())
+        .map(|i| x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
+        .collect();
+    let nq = y[N..].iter().map(|v| v * v).sum::<f64>().sqrt();
+    y[N..].iter_mut().for_each(|v| *v /= nq);
+    Some(y)
+}
+
+/// Sub-steps per step of the reference's search around a node minimum.
+const SUB: u32 = 50;
+
+/// Classical RK4 of [`SpatialRhs`] with `n` equal steps, judging against
+/// `s0`; around every node minimum of the margin the two steps beside it
+/// are integrated again in [`SUB`] sub-steps each, whose nodes count too
+/// (`S` can turn within a step of a smooth run: the 7-joint arm's does
+/// within 0.02 s).
+fn spatial_reference<const N: usize>(
+    rhs: &mut SpatialRhs<N>,
+    x0: &[f64],
+    n: u32,
+    s0: f64,
+) -> Reference {
+    let t_f = rhs.path.t_f();
+    let h = t_f / f64::from(n);
+    let side = s0.signum();
+    let mut x = x0.to_vec();
+    let mut out = Reference {
+        completed: false,
+        worst: (f64::INFINITY, 0.0),
+        off_path: 0.0,
+    };
+    // The last two nodes: (t, x, margin).
+    let mut last: [Option<(f64, Vec<f64>, f64)>; 2] = [None, None];
+    for k in 0..=n {
+        let t = if k == n { t_f } else { f64::from(k) * h };
+        let Some((k1, s)) = rhs.eval(t, &x) else {
+            return out;
+        };
+        if !guarded(s, side) {
+            return out;
+        }
+        let m = side * (s - s0);
+        if m < out.worst.0 {
+            out.worst = (m, t);
+        }
+        out.off_path = out.off_path.max(rhs.off_path(t, &x));
+        if let [Some((ta, xa, ma)), Some((_, _, mb))] = &last {
+            if *mb <= *ma && *mb <= m {
+                // Node k-1 is a minimum: sub-steps from node k-2 to node k.
+                let (mut tc, mut xc) = (*ta, xa.clone());
+                let hs = (t - ta) / f64::from(2 * SUB);
+                for _ in 0..2 * SUB {
+                    let Some((kc, _)) = rhs.eval(tc, &xc) else {
+                        return out;
+                    };
+                    let Some(y) = spatial_rk4_step(rhs, tc, &xc, &kc, hs) else {
+                        return out;
+                    };
+                    tc += hs;
+                    xc = y;
+                    let Some((_, sc)) = rhs.eval(tc, &xc) else {
+                        return out;
+                    };
+                    if !guarded(sc, side) {
+                        return out;
+                    }
+                    let mc = side * (sc - s0);
+                    if mc < out.worst.0 {
+                        out.worst = (mc, tc);
+                    }
+                }
+            }
+        }
+        if k == n {
+            break;
+        }
+        let Some(y) = spatial_rk4_step(rhs, t, &x, &k1, h) else {
+            return out;
+        };
+        let [_, b] = last;
+        last = [b, Some((t, x, m))];
+        x = y;
+    }
+    out.completed = true;
+    out
+}
+
+/// The spatial reference right-hand side keeps the momentum summed body by
+/// body at `h` with zero linear momentum and moves the end-effector with
+/// the path's twist, for the 6-joint example and a random 7-joint arm.
+#[test]
+fn spatial_reference_rhs_matches_momentum_and_twist_body_by_body() {
+    fn check<const N: usize>(m: &RobotModel<N>, seed: [f64; N], h: Vec3) -> (f64, f64) {
+        let path = stepcap_line(m, &seed);
+        let mut rhs = SpatialRhs::new(m, &path, h);
+        let mut worst = (0.0_f64, 0.0_f64);
+        for (t, att) in [
+            (10.0, Attitude::IDENTITY),
+            (
+                50.0,
+                Attitude::from_axis_angle(&Vec3::new(0.3, -0.5, 0.8).normalize(), 1.1),
+            ),
+        ] {
+            let mut x: Vec<f64> = seed.to_vec();
+            x.extend(att.wxyz());
+            let (dx, _) = rhs.eval(t, &x).unwrap();
+            let qd: [f64; N] = core::array::from_fn(|i| dx[i]);
+            // w0_B from quat_dot: 2 conj(quat) (x) quat_dot
+            let [w, a, b, c] = att.wxyz();
+            let [dw, da, db, dc] = [dx[N], dx[N + 1], dx[N + 2], dx[N + 3]];
+            let w0 = Vec3::new(
+                2.0 * (w * da - a * dw - b * dc + c * db),
+                2.0 * (w * db + a * dc - b * dw - c * da),
+                2.0 * (w * dc - a * db + b * da - c * dw),
+            );
+            let (hm, lin) = common::momentum_fd(m, &att, &seed, &qd, &w0);
+            worst.0 = worst.0.max((hm - h).norm() / h.norm()).max(lin.norm());
+            let tw = common::twist_fd(m, &att, &seed, &qd, &w0);
+            worst.1 = worst.1.max((tw - path.twist(t)).norm());
+        }
+        worst
+    }
+    let m6 = robots::spatial6().unwrap();
+    let w6 = check(&m6, SEED6, Vec3::new(0.5, 0.3, 0.1));
+    let (arm, seed) = arm7();
+    let w7 = check(&arm, seed, Vec3::new(-0.2, 0.4, 0.3));
+    for w in [w6, w7] {
+        assert!(w.0 < 1e-6 && w.1 < 1e-8, "{w6:?} {w7:?}");
+    }
+}
+
+/// IK seed of the example spatial arm (rad).
+const SEED6: [f64; 6] = [0.3, -1.0, 2.2, 0.4, 0.9, -0.5];
+
+/// A 100 s line from a seed's end-effector pose: (0.3, -0.3, 0.2) m on and
+/// 0.4 rad about z.
+fn stepcap_line<const N: usize>(m: &RobotModel<N>, seed: &[f64; N]) -> SpatialLine {
+    let mut ev = Evaluation::<N>::with_task(Task::FULL).unwrap();
+    ev.update(m, seed).unwrap();
+    let k = ev.kinematics();
+    let (pa, qa) = (k.p_e, quat_from_rotation(&k.rot_e_base));
+    let qb = Attitude::from_axis_angle(&Vec3::z(), 0.4).mul(&qa);
+    SpatialLine::try_new(pa, pa + Vec3::new(0.3, -0.3, 0.2), qa, qb, 100.0).unwrap()
+}
+
+/// A random 7-joint arm and a seed where `S > 0`.
+fn arm7() -> (RobotModel<7>, [f64; 7]) {
+    let numbers = common::fixed_numbers(7, 4000);
+    let mut d = common::Draw::new(&numbers);
+    let arm = common::random_robot::<7>(&mut d);
+    let seed = d.angles::<7>();
+    (arm, seed)
+}
+
+/// Planar runs against the reference on paths whose `S` oscillates (arcs
+/// of three and five turns), and a fast law with large momentum (the
+/// shipped parabola in 2 s, `h_z` = 50 N m s): every reachable start gets
+/// the reference's verdict (outside 1e-6 `S0` of the boundary), and the
+/// planner's worst margin is never more than 1e-8 `S_min` above the
+/// reference's node minimum (20 000 to 80 000 RK4 steps).
+#[test]
+fn planar_verdicts_match_the_reference_on_oscillating_and_fast_paths() {
+    let m = robots::planar3().unwrap();
+    let arc = |phi_b: f64, law: OrientationLaw, t_f: f64| {
+        PlanarPath::try_new(
+            PlanarCurve::Arc {
+                center: [1.2, 0.2],
+                radius: 0.35,
+                phi_a: 0.0,
+                phi_b,
+            },
+            law,
+            t_f,
+        )
+        .unwrap()
+    };
+    let cases = [
+        (
+            arc(6.0 * PI, OrientationLaw::Constant(0.3), 30.0),
+            0.5,
+            60_000,
+            30.0,
+        ),
+        (
+            arc(
+                10.0 * PI,
+                OrientationLaw::Linear { from: 0.0, to: 3.0 },
+                20.0,
+            ),
+            5.0,
+            80_000,
+            15.0,
+        ),
+        (
+            parabola([1.5, 0.5], [1.0, -1.5], 0.3, 2.0),
+            50.0,
             20_000,
-            s0,
+            12.0,
+        ),
+    ];
+    for (ci, (path, h_z, n, s0)) in cases.iter().enumerate() {
+        let p = planar_planner(&m, path, *h_z, *s0);
+        let mut rhs = PlanarRhs::new(&m, path, *h_z);
+        let (mut feasible, mut infeasible, mut excess) = (0, 0, f64::NEG_INFINITY);
+        for k in 0..24 {
+            let th = TAU * (f64::from(k) + 0.37) / 24.0;
+            let Some(x0) = planar_start(&m, path, th) else {
+                continue;
+            };
+            let run = p.run(th, false, &mut []).unwrap().unwrap();
+            let r = planar_reference(&mut rhs, x0, *n, *s0);
+            if r.worst.0.abs() > 1e-6 * s0 {
+                assert_eq!(
+                    run.feasible(),
+                    r.feasible(),
+                    "case {ci}, {th} rad: {run:?} {r:?}"
+                );
+            }
+            if run.feasible() {
+                feasible += 1;
+                let e = (run.worst_margin.0 - r.worst.0) / (r.worst.0 + s0);
+                assert!(e < 1e-8, "case {ci}, {th} rad: {e:e}");
+                excess = excess.max(e);
+            } else {
+                infeasible += 1;
+            }
+        }
+        println!("case {ci}: {feasible} feasible, {infeasible} not; planner margin at most {excess:e} S_min above");
+        assert!(
+            feasible >= 3 && infeasible >= 1,
+            "case {ci}: {feasible} {infeasible}"
         );
-        println!(
-            "depth {depth:e}: scan {:?}\n  constr {:?}\n  contains a {} b {:?}; reference {:?}",
-            a.set
-                .intervals()
-                .iter()
-                .map(|i| (i.lo.to_degrees(), i.hi().to_degrees()))
-                .collect::<Vec<_>>(),
-            b.as_ref().map(|s| s
-                .set
-                .intervals()
-                .iter()
-                .map(|i| (i.lo.to_degrees(), i.hi().to_degrees()))
-                .collect::<Vec<_>>()),
-            a.set.contains(th_min),
-            b.as_ref().map(|s| s.set.contains(th_min)),
-            r
+    }
+}
+
+/// One spatial map case against the reference: `grid` super-Fibonacci
+/// attitudes, `S0 = s0_rel S(seed)`, the line of [`stepcap_line`] with its
+/// offset times `scale` over `t_f` s. Asserts that every reachable
+/// attitude gets the reference's verdict and, where both call it feasible,
+/// a worst margin at most 1e-7 `|S0|` above the reference's (whose node
+/// minimum can only lie above the true minimum: the planner refines between
+/// its nodes, the reference does not) and at most 1e-4 `|S0|` below it.
+/// Returns (reachable, feasible, largest excess of the planner's margin
+/// over `|S0|`).
+#[allow(clippy::too_many_arguments)]
+fn spatial_case<const N: usize, const D: usize>(
+    label: &str,
+    m: &RobotModel<N>,
+    seed: [f64; N],
+    h: Vec3,
+    s0_rel: f64,
+    scale: f64,
+    t_f: f64,
+    grid: u32,
+) -> (u32, u32, f64) {
+    use dsguard::ik::IkLimits;
+    use dsguard::motion::NullSpace;
+    use dsguard::planner::spatial::{super_fibonacci, SpatialPlanner, SpatialProblem};
+    let mut ev = Evaluation::<N>::with_task(Task::FULL).unwrap();
+    ev.update(m, &seed).unwrap();
+    let s0 = s0_rel * ev.measures().s;
+    let base = stepcap_line(m, &seed);
+    let (pa, qa) = base.pose(0.0);
+    let (pb, qb) = base.pose(100.0);
+    let path = SpatialLine::try_new(pa, pa + (pb - pa) * scale, qa, qb, t_f).unwrap();
+    let p = SpatialProblem {
+        model: m,
+        path: &path,
+        h,
+        s0,
+        tol: Tolerance::for_steps(t_f, t_f.ceil() as u32),
+        seed,
+        branch: None,
+        ik: IkLimits::default(),
+    };
+    let mut sp = SpatialPlanner::<N, D>::try_with_task(p, Task::FULL, NullSpace::OFF).unwrap();
+    let mut rhs = SpatialRhs::new(m, &path, h);
+    let (mut reachable, mut feasible, mut excess) = (0, 0, f64::NEG_INFINITY);
+    for i in 0..grid {
+        let att = super_fibonacci(i, grid);
+        let (c, _) = sp.evaluate(&att, &mut []).unwrap();
+        let Some(q0) = c.q0 else { continue };
+        reachable += 1;
+        let mut x: Vec<f64> = q0.to_vec();
+        x.extend(att.wxyz());
+        let r = spatial_reference(&mut rhs, &x, 4000, s0);
+        assert_eq!(
+            c.feasible(),
+            r.feasible(),
+            "{label} attitude {i}: planner {:?} {:?}, reference {r:?}",
+            c.outcome,
+            c.margin
         );
+        if c.feasible() {
+            feasible += 1;
+            let d = (c.margin.unwrap().0 - r.worst.0) / s0.abs();
+            assert!(d < 1e-7 && d > -1e-4, "{label} attitude {i}: {d:e}");
+            excess = excess.max(d);
+        }
+    }
+    println!(
+        "{label}: S0 = {s0:e}, {reachable} reachable, {feasible} feasible, \
+         planner margin at most {excess:e} |S0| above the reference"
+    );
+    (reachable, feasible, excess)
+}
+
+/// Spatial maps against the reference: the example arm (`S0 = -1e6`),
+/// a random 7-joint arm (full pose, redundant measure), the same arm on a
+/// 20 times faster law with 10 times the momentum, and scaled to a
+/// thousandth of its lengths with a thousand times its masses.
+#[test]
+fn spatial_verdicts_match_the_reference() {
+    let m6 = robots::spatial6().unwrap();
+    let mut e6 = Evaluation::<6>::new();
+    e6.update(&m6, &SEED6).unwrap();
+    let rel6 = -1e6 / e6.measures().s;
+    let (arm, seed) = arm7();
+    let small = common::scaled(&arm, 1e-3, 1e3).unwrap();
+    let h7 = Vec3::new(-0.2, 0.4, 0.3);
+    let h6 = Vec3::new(0.5, 0.3, 0.1);
+    let cases = [
+        spatial_case::<6, 10>("example", &m6, SEED6, h6, rel6, 1.0, 100.0, 24),
+        spatial_case::<7, 11>("arm7", &arm, seed, h7, 0.2, 1.0, 100.0, 24),
+        spatial_case::<7, 11>("arm7 fast", &arm, seed, h7 * 10.0, 0.2, 1.0, 5.0, 24),
+        spatial_case::<7, 11>("arm7 small", &small, seed, h7 * 1e-3, 0.2, 1e-3, 100.0, 24),
+    ];
+    for (reachable, feasible, _) in cases {
+        // Each case has feasible and infeasible attitudes.
+        assert!(feasible >= 3 && reachable > feasible + 3, "{cases:?}");
     }
 }

@@ -592,16 +592,15 @@ impl PlanarPlanner<'_> {
         let at = |v: &[f64], j: usize| v.get(j % na).copied().unwrap_or(f64::INFINITY);
         for j in 0..na {
             let f = at(row, j);
-            if !(f > 0.0) {
+            if f.is_nan() || f <= 0.0 {
                 continue;
             }
             let (jl, jr) = (j + na - 1, j + 1);
-            let lower = [above, Some(row), below].iter().flatten().any(|v| {
-                [jl, j, jr]
-                    .iter()
-                    .any(|&k| (k % na != j || !core::ptr::eq(*v, row)) && at(v, k) < f)
-            });
-            if lower {
+            let lower_around = [above, below]
+                .iter()
+                .flatten()
+                .any(|v| [jl, j, jr].iter().any(|&k| at(v, k) < f));
+            if lower_around || at(row, jl) < f || at(row, jr) < f {
                 continue;
             }
             let (t, th) = (lat.time(r), lat.theta(j));
@@ -660,7 +659,7 @@ impl PlanarPlanner<'_> {
             } else {
                 // Steepest descent, a quarter cell.
                 let n = libm::hypot(gu, gv);
-                if !(n > 0.0) {
+                if n.is_nan() || n <= 0.0 {
                     return Ok(None);
                 }
                 (-0.25 * gu / n, -0.25 * gv / n)
