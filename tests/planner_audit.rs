@@ -787,3 +787,40 @@ fn spatial_verdicts_match_the_reference() {
         assert!(feasible >= 3 && reachable > feasible + 3, "{cases:?}");
     }
 }
+
+/// Every end of a range the scan reports is a feasible start: the
+/// planner's own run from it has a worst margin above -1e-12 `S0` (the end
+/// is stored as `lo + len`, rounded by an ulp), and 2e-9 rad outside it
+/// the margin is not positive. Before the ends were the feasible sides of
+/// the refined brackets, an end was the bracket's midpoint, on the
+/// infeasible side about half the time (measured: -9.0e-9 at 3.80504 rad
+/// for `S0` = 19.2056).
+#[test]
+fn scan_range_ends_are_feasible_starts() {
+    let (m, path, h_z) = shipped();
+    let mut ends = 0;
+    for s0 in [20.0, LOCAL_MIN_S + 1e-3, 12.0] {
+        let p = planar_planner(&m, &path, h_z, s0);
+        let a = p.feasible_by_scan(72, 1e-9).unwrap();
+        for b in a.set.boundaries() {
+            assert!(a.set.contains(b));
+            let (g, _) = p.worst_margin(b).unwrap();
+            // The end is stored as lo + len: rounded by an ulp or so.
+            assert!(g > -1e-12 * s0, "S0 = {s0}: end {b} rad has g = {g:e}");
+            // Outside by 2e-9 rad (the bracket width is at most 1e-9): infeasible.
+            let out = if a.set.contains(b + 2e-9) {
+                b - 2e-9
+            } else {
+                b + 2e-9
+            };
+            assert!(!a.set.contains(out));
+            let (g_out, _) = p.worst_margin(out).unwrap();
+            assert!(
+                g_out <= 0.0,
+                "S0 = {s0}: outside {out} rad has g = {g_out:e}"
+            );
+            ends += 1;
+        }
+    }
+    assert!(ends >= 6, "{ends}");
+}

@@ -9,7 +9,8 @@
 //! `-|S0|`. `g` is evaluated at `scan` uniform angles over `[0, 2 pi)`;
 //! each sign change between neighbours is a bracket, refined by the
 //! Illinois method ([`crate::roots`]) until it is at most `tol` rad wide,
-//! with the secant point kept off the outer 1 % of the bracket. The feasible
+//! with the secant point kept off the outer 1 % of the bracket; the
+//! boundary is the bracket's feasible end (a start whose run has `g > 0`). The feasible
 //! set is the union of the gaps between roots where `g > 0`.
 //!
 //! A thin infeasible gap can lie between two grid points that are both
@@ -327,9 +328,9 @@ pub fn refine_dip(
     })
 }
 
-/// Illinois refinement of a bracket of `g` to `tol` rad: the root, the
-/// path time of the worst margin at the last evaluation (s), and the
-/// number of runs spent.
+/// Illinois refinement of a bracket of `g` to `tol` rad: the root (the
+/// feasible end of the final bracket), the path time of the worst margin
+/// at the last evaluation (s), and the number of runs spent.
 ///
 /// # Errors
 /// The errors of `g` and of [`illinois`].
@@ -354,5 +355,10 @@ pub fn refine_root(
         bracket,
         &spec,
     )?;
-    Ok((root.x, t_at, root.evals))
+    // The boundary is the feasible end of the last bracket (evaluated, `g >
+    // 0`), not its midpoint: the range reported then ends at a start whose
+    // run was judged feasible, and the infeasible side begins within `tol`.
+    let (lo, hi) = (root.bracket.lo(), root.bracket.hi());
+    let end = if lo.1 > 0.0 { lo.0 } else { hi.0 };
+    Ok((end, t_at, root.evals))
 }
