@@ -824,3 +824,81 @@ fn scan_range_ends_are_feasible_starts() {
     }
     assert!(ends >= 6, "{ends}");
 }
+
+/// A run is judged against its own starting offset from the path, so an
+/// initial configuration found by a loose IK follows a shifted path.
+/// Measured before the check on the example map (24 attitudes, IK
+/// tolerances 1e-2 m and rad): 15 attitudes "feasible" whose reference
+/// runs start up to 5.4 mm off the path (attitude 11: 5.36e-3 m). The
+/// planners now refuse IK tolerances looser than the residual bounds.
+#[test]
+fn ik_tolerances_looser_than_the_path_bounds_are_refused() {
+    use dsguard::ik::IkLimits;
+    use dsguard::motion::NullSpace;
+    use dsguard::planner::planar::{Start, TaskPlanner, TaskProblem};
+    use dsguard::planner::spatial::{SpatialPlanner, SpatialProblem};
+    let m6 = robots::spatial6().unwrap();
+    let path = stepcap_line(&m6, &SEED6);
+    let tol = Tolerance::for_steps(100.0, 100);
+    let problem = |ik: IkLimits| SpatialProblem {
+        model: &m6,
+        path: &path,
+        h: Vec3::new(0.5, 0.3, 0.1),
+        s0: -1e6,
+        tol,
+        seed: SEED6,
+        branch: None,
+        ik,
+    };
+    let loose = IkLimits {
+        tol_position: 1e-2,
+        ..IkLimits::default()
+    };
+    assert!(matches!(
+        SpatialPlanner::try_new(problem(loose)),
+        Err(PlanError::BadParameter { name: "ik.tol_position", value }) if value == 1e-2
+    ));
+    let nan = IkLimits {
+        tol_orientation: f64::NAN,
+        ..IkLimits::default()
+    };
+    assert!(matches!(
+        SpatialPlanner::try_new(problem(nan)),
+        Err(PlanError::BadParameter {
+            name: "ik.tol_orientation",
+            ..
+        })
+    ));
+    // At the bound itself it is accepted.
+    let at_bound = IkLimits {
+        tol_position: tol.position,
+        tol_orientation: tol.orientation,
+        ..IkLimits::default()
+    };
+    assert!(SpatialPlanner::try_new(problem(at_bound)).is_ok());
+    // The planar damped start, the same rule.
+    let (m, ppath, _) = shipped();
+    let tp = |limits: IkLimits| {
+        TaskPlanner::<3, 4>::try_new(TaskProblem {
+            model: &m,
+            path: &ppath,
+            task: Task::PLANAR_POSITION,
+            h_z: 0.5,
+            s0: 1.0,
+            tol: Tolerance::for_steps(100.0, 100),
+            start: Start::Damped {
+                seed: [0.5; 3],
+                limits,
+            },
+            null: NullSpace::OFF,
+        })
+    };
+    assert!(matches!(
+        tp(loose),
+        Err(PlanError::BadParameter {
+            name: "ik.tol_position",
+            ..
+        })
+    ));
+    assert!(tp(IkLimits::default()).is_ok());
+}

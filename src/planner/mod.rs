@@ -24,8 +24,8 @@ pub mod spatial;
 
 use core::f64::consts::PI;
 
-use crate::follow::FollowError;
-use crate::ik::IkError;
+use crate::follow::{FollowError, Tolerance};
+use crate::ik::{IkError, IkLimits};
 use crate::path::wrap_2pi;
 use crate::task::TaskError;
 
@@ -139,6 +139,28 @@ impl From<IkError> for PlanError {
     fn from(e: IkError) -> Self {
         PlanError::Ik(e)
     }
+}
+
+/// Checks the inverse-kinematics tolerances that place every initial
+/// configuration against the path-consistency bounds of the runs: a run
+/// is judged against its own starting offset from the path, so a start
+/// found to within `ik.tol_position` (m) and `ik.tol_orientation` (rad)
+/// must already be within `tol.position` and `tol.orientation` of it, or
+/// a "feasible" start would follow a path shifted by the IK residual.
+///
+/// # Errors
+/// [`PlanError::BadParameter`] naming the IK tolerance that is not
+/// positive or looser than its bound.
+pub fn check_ik_limits(ik: &IkLimits, tol: &Tolerance) -> Result<(), PlanError> {
+    for (name, value, bound) in [
+        ("ik.tol_position", ik.tol_position, tol.position),
+        ("ik.tol_orientation", ik.tol_orientation, tol.orientation),
+    ] {
+        if value.is_nan() || value <= 0.0 || value > bound {
+            return Err(PlanError::BadParameter { name, value });
+        }
+    }
+    Ok(())
 }
 
 /// An arc of base angles: `[lo, lo + len]` modulo `2 pi` (rad).

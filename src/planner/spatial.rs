@@ -246,7 +246,8 @@ impl<'a, const N: usize, const D: usize> SpatialPlanner<'a, N, D> {
     ///
     /// # Errors
     /// [`PlanError::BadParameter`] (also a `branch` given for a count other
-    /// than 6, and a non-finite gain); [`PlanError::Task`] (a task with more
+    /// than 6, a non-finite gain, and IK tolerances looser than the path
+    /// residual bounds, [`crate::planner::check_ik_limits`]); [`PlanError::Task`] (a task with more
     /// rows than joints, or a margin `S0 <= 0` for a redundant arm);
     /// [`PlanError::Follow`] when the task's rows do not follow a spatial
     /// path or the seed cannot be evaluated.
@@ -270,6 +271,7 @@ impl<'a, const N: usize, const D: usize> SpatialPlanner<'a, N, D> {
             });
         }
         problem.tol.validate()?;
+        crate::planner::check_ik_limits(&problem.ik, &problem.tol)?;
         if let Some(b) = problem.branch {
             if N != 6 {
                 return Err(PlanError::BadParameter {

@@ -99,7 +99,8 @@ impl<'a, const N: usize, const D: usize> TaskPlanner<'a, N, D> {
     /// Validates the problem and prepares the start rule and the flow.
     ///
     /// # Errors
-    /// [`PlanError::BadParameter`] (`s0`, `h_z`, the seed, or `start` when
+    /// [`PlanError::BadParameter`] (`s0`, `h_z`, the seed, the damped IK's
+    /// tolerances looser than the path residual bounds, or `start` when
     /// the closed form does not fit the arm and task), [`PlanError::Task`],
     /// [`PlanError::Follow`], [`PlanError::Ik`].
     pub fn try_new(problem: TaskProblem<'a, N>) -> Result<Self, PlanError> {
@@ -129,7 +130,8 @@ impl<'a, const N: usize, const D: usize> TaskPlanner<'a, N, D> {
                 }
                 Some(PlanarIk::try_new(problem.model)?)
             }
-            Start::Damped { seed, .. } => {
+            Start::Damped { seed, limits } => {
+                crate::planner::check_ik_limits(&limits, &problem.tol)?;
                 if let Some(bad) = seed.iter().find(|v| !v.is_finite()) {
                     return Err(PlanError::BadParameter {
                         name: "seed",
