@@ -53,6 +53,15 @@ struct Reference {
 }
 
 impl Reference {
+    /// Counts `S` at time `t` (s) into the worst margin; `false` when `S`
+    /// is not on the guarded side of zero.
+    fn note(&mut self, s: f64, t: f64, s0: f64) -> bool {
+        let m = s0.signum() * (s - s0);
+        if m < self.worst.0 {
+            self.worst = (m, t);
+        }
+        guarded(s, s0.signum())
+    }
     fn feasible(&self) -> bool {
         self.completed && self.off_path < 1e-6 && self.worst.0 > 0.0
     }
@@ -118,8 +127,6 @@ impl<'a> PlanarRhs<'a> {
 fn planar_reference(rhs: &mut PlanarRhs, x0: [f64; 4], n: u32, s0: f64) -> Reference {
     let t_f = rhs.path.t_f();
     let h = t_f / f64::from(n);
-    let side = s0.signum();
-    let margin = |s: f64| side * (s - s0);
     let axpy = |x: &[f64; 4], k: &[f64; 4], c: f64| -> [f64; 4] {
         core::array::from_fn(|i| x[i] + c * k[i])
     };
@@ -134,11 +141,8 @@ fn planar_reference(rhs: &mut PlanarRhs, x0: [f64; 4], n: u32, s0: f64) -> Refer
         let Some((k1, s)) = rhs.eval(t, &x) else {
             return out;
         };
-        if !guarded(s, side) {
+        if !out.note(s, t, s0) {
             return out;
-        }
-        if margin(s) < out.worst.0 {
-            out.worst = (margin(s), t);
         }
         let Some(off) = rhs.off_path(t, &x) else {
             return out;
@@ -239,6 +243,18 @@ const LOCAL_MIN_S: f64 = 19.204_623_738;
 /// Reference RK4 steps for the 100 s path (0.005 s).
 const REF_STEPS: u32 = 20_000;
 
+/// The reference run from initial base angle `th` (rad) on the positive
+/// elbow branch, [`REF_STEPS`] steps.
+fn reference_from(
+    rhs: &mut PlanarRhs,
+    m: &PlanarModel,
+    path: &PlanarPath,
+    th: f64,
+    s0: f64,
+) -> Reference {
+    planar_reference(rhs, planar_start(m, path, th).unwrap(), REF_STEPS, s0)
+}
+
 /// Each boundary of `set` is judged by the reference `probe` rad inside
 /// and outside; returns the number of probes.
 fn probe_boundaries(
@@ -252,7 +268,7 @@ fn probe_boundaries(
     let mut n = 0;
     for b in set.boundaries() {
         for th in [wrap_2pi(b - probe), wrap_2pi(b + probe)] {
-            let r = planar_reference(rhs, planar_start(m, path, th).unwrap(), REF_STEPS, s0);
+            let r = reference_from(rhs, m, path, th, s0);
             assert_eq!(
                 r.feasible(),
                 set.contains(th),
@@ -278,12 +294,7 @@ fn scan_finds_a_thin_gap_between_feasible_grid_points() {
     let p = planar_planner(&m, &path, h_z, s0);
     let th = LOCAL_MIN_DEG.to_radians();
     let mut rhs = PlanarRhs::new(&m, &path, h_z);
-    let r = planar_reference(
-        &mut rhs,
-        planar_start(&m, &path, th).unwrap(),
-        REF_STEPS,
-        s0,
-    );
+    let r = reference_from(&mut rhs, &m, &path, th, s0);
     assert!(r.completed && r.off_path < 1e-9, "{r:?}");
     assert!((r.worst.0 + 1e-3).abs() < 1e-6, "{r:?}");
     assert!((r.worst.1 - 21.2).abs() < 0.1, "{r:?}");
@@ -316,12 +327,7 @@ fn construction_refuses_an_island_between_its_grid_nodes() {
     let p = planar_planner(&m, &path, h_z, s0);
     let th = LOCAL_MIN_DEG.to_radians();
     let mut rhs = PlanarRhs::new(&m, &path, h_z);
-    let r = planar_reference(
-        &mut rhs,
-        planar_start(&m, &path, th).unwrap(),
-        REF_STEPS,
-        s0,
-    );
+    let r = reference_from(&mut rhs, &m, &path, th, s0);
     assert!(r.completed && (r.worst.0 + 1e-4).abs() < 1e-6, "{r:?}");
     match p.feasible_by_construction(&Default::default()) {
         Err(PlanError::Unresolved { t, .. }) => {
@@ -493,13 +499,10 @@ fn spatial_reference<const N: usize>(
         let Some((k1, s)) = rhs.eval(t, &x) else {
             return out;
         };
-        if !guarded(s, side) {
+        if !out.note(s, t, s0) {
             return out;
         }
         let m = side * (s - s0);
-        if m < out.worst.0 {
-            out.worst = (m, t);
-        }
         out.off_path = out.off_path.max(rhs.off_path(t, &x));
         if let [Some((ta, xa, ma)), Some((_, _, mb))] = &last {
             if *mb <= *ma && *mb <= m {
@@ -518,12 +521,8 @@ fn spatial_reference<const N: usize>(
                     let Some((_, sc)) = rhs.eval(tc, &xc) else {
                         return out;
                     };
-                    if !guarded(sc, side) {
+                    if !out.note(sc, tc, s0) {
                         return out;
-                    }
-                    let mc = side * (sc - s0);
-                    if mc < out.worst.0 {
-                        out.worst = (mc, tc);
                     }
                 }
             }
