@@ -427,14 +427,14 @@ fn task_and_margin_rules_refused_at_construction() {
     let p4 = PlanarArm::try_new(planar4_model(), Task::PLANAR_POSE).unwrap();
     let e = Executive::new(cfg, p4).unwrap_err();
     assert!(matches!(e, ConfigError::NullSpace { .. }), "{e:?}");
-    // a negative or non-finite gain is refused as a gain
+    // a negative or non-finite gain is refused by name
     let mut cfg = config(1.0, lim, Vec3::zeros());
     for g in [-1e-3, f64::NAN] {
         cfg.null_gain = g;
         let climbing = ClimbingArm::climbing(spatial7_roll(), Task::FULL).unwrap();
         assert!(matches!(
             Executive::new(cfg, climbing),
-            Err(ConfigError::Gain { .. })
+            Err(ConfigError::NullGain { .. })
         ));
     }
 }

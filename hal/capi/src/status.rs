@@ -265,7 +265,7 @@ impl From<ConfigError> for DsguardDetail {
                 };
                 DsguardDetail::new(DsguardPart::Joint, u32::from(joint) + 1, fault, 0.0)
             }
-            ConfigError::Gain { value } => {
+            ConfigError::Gain { value } | ConfigError::NullGain { value, .. } => {
                 DsguardDetail::new(DsguardPart::Config, 0, DsguardFault::Gain, value)
             }
             ConfigError::TooManyJoints => {

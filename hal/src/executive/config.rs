@@ -71,6 +71,14 @@ pub enum ConfigError {
         /// The gain given.
         gain: f64,
     },
+    /// [`Config::null_gain`] is not finite, negative, or above
+    /// [`Config::null_gain_max`] (`bound`).
+    NullGain {
+        /// The gain given.
+        value: f64,
+        /// The largest accepted gain.
+        bound: f64,
+    },
 }
 
 impl core::fmt::Display for ConfigError {
@@ -94,6 +102,12 @@ impl core::fmt::Display for ConfigError {
             ConfigError::NullSpace { gain } => write!(
                 f,
                 "null-space gain {gain}: this arm has no null-space climb (set it to 0, or fly a spatial ClimbingArm)"
+            ),
+            ConfigError::NullGain { value, bound } => write!(
+                f,
+                "null-space gain (null_gain) {value:e} must be finite, >= 0 and at most {bound:e} \
+                 (max v_max / |S0|: a climb of that gain on a gradient of S0 per rad alone \
+                 takes the fastest joint to its rate limit)"
             ),
         }
     }
@@ -150,7 +164,8 @@ pub struct Config<const N: usize> {
     /// task twist unchanged: `dsguard::motion::redundant_rates`), in rad/s
     /// per unit of `S`/rad; 0 (the default) is the minimum-norm rates
     /// alone. A usable value is `c / |grad_q S|` with `c` a joint rate small
-    /// against the path's (e.g. 0.02 rad/s). Finite and `>= 0`; ignored by a
+    /// against the path's (e.g. 0.02 rad/s). Finite, `>= 0` and at most
+    /// [`Config::null_gain_max`] ([`ConfigError::NullGain`]); ignored by a
     /// square task.
     pub null_gain: f64,
 }
@@ -234,6 +249,24 @@ impl<const N: usize> Config<N> {
         }
     }
 
+    /// The largest accepted [`Config::null_gain`]: `max_i v_max_i / |S0|`
+    /// (rad/s per unit of `S`/rad; a validated margin has `S0 != 0`, an
+    /// `S0` of 0 would give no bound). Near the margin `S` is about `S0`, and a
+    /// gradient of `S0` per radian climbed at this gain asks the fastest
+    /// joint for its rate limit by itself: the rate limit then scales the
+    /// task's rates down with the climb's and the path lags. A usable gain
+    /// (`c / |grad_q S|`, `c` small against the path's rates) lies orders of
+    /// magnitude below it; the bound refuses absurd values, not tuning.
+    pub fn null_gain_max(&self) -> f64 {
+        let v = self.limits.v_max.iter().copied().fold(0.0_f64, f64::max);
+        let s0 = libm::fabs(self.margin.s0());
+        if s0 > 0.0 {
+            v / s0
+        } else {
+            f64::INFINITY
+        }
+    }
+
     /// Checks every field.
     ///
     /// # Errors
@@ -269,12 +302,18 @@ impl<const N: usize> Config<N> {
             self.settle_time,
             self.pred_dt,
             self.piw_radius,
-            self.null_gain,
         ];
         for value in gains {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(ConfigError::Gain { value });
             }
+        }
+        let bound = self.null_gain_max();
+        if !(self.null_gain.is_finite() && self.null_gain >= 0.0 && self.null_gain <= bound) {
+            return Err(ConfigError::NullGain {
+                value: self.null_gain,
+                bound,
+            });
         }
         if let Some(value) = self.h.iter().copied().find(|v| !v.is_finite()) {
             return Err(ConfigError::Gain { value });
@@ -295,5 +334,71 @@ impl<const N: usize> Config<N> {
             });
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+    use super::*;
+    use dsguard::margin::MarginParams;
+    use std::string::ToString;
+
+    fn config(s0: f64) -> Config<3> {
+        let limits = Limits {
+            q_min: [-3.0; 3],
+            q_max: [3.0; 3],
+            v_max: [0.2, 0.5, 0.3],
+            a_max: [1.0; 3],
+            decel: [1.0; 3],
+        };
+        let margin = MarginConfig::try_new(MarginParams::new(s0, 0.01)).unwrap();
+        Config::new(10_000_000, limits, margin)
+    }
+
+    #[test]
+    fn null_gain_bound_is_the_fastest_rate_over_s0() {
+        // max v_max = 0.5 rad/s, |S0| = 40 (either sign)
+        for s0 in [40.0, -40.0] {
+            let c = config(s0);
+            assert!((c.null_gain_max() - 0.5 / 40.0).abs() <= 1e-15);
+        }
+    }
+
+    #[test]
+    fn null_gain_out_of_range_is_refused_by_name() {
+        let c = config(40.0);
+        let bound = 0.5 / 40.0;
+        for value in [f64::NAN, -1e-9, f64::INFINITY, f64::NEG_INFINITY, 1e300, bound * 1.001] {
+            let e = Config {
+                null_gain: value,
+                ..c
+            }
+            .validate();
+            match e {
+                Err(ConfigError::NullGain { value: v, bound: b }) => {
+                    assert!(v.to_bits() == value.to_bits(), "{v} for {value}");
+                    assert!((b - bound).abs() <= 1e-15, "{b}");
+                }
+                other => panic!("null_gain {value}: {other:?}"),
+            }
+        }
+        let text = ConfigError::NullGain {
+            value: 1e300,
+            bound,
+        }
+        .to_string();
+        assert!(text.contains("null_gain") && text.contains("1e300"), "{text}");
+        for value in [0.0, 1e-6, bound] {
+            assert_eq!(
+                Config {
+                    null_gain: value,
+                    ..c
+                }
+                .validate(),
+                Ok(()),
+                "{value}"
+            );
+        }
     }
 }
