@@ -20,8 +20,14 @@
 //! 4. **receive**: commands received since the last period are taken first;
 //! 5. **publish** the state messages the injector lets through;
 //! 6. **await**: in **lockstep**, if anything was published this period,
-//!    wait (wall clock, up to `cmd_timeout`, asleep until the flight's
-//!    `cmd-ready` wake-up) for the next command: the flight ticks once per
+//!    wait (wall clock, asleep until the flight's `cmd-ready` wake-up) for
+//!    the next command, at most until `cmd_timeout` after the flight's last
+//!    command (its heartbeat; the clock's start before the first one) and,
+//!    once that has passed (the flight is *silent*), at most one period `T`
+//!    per period, so a frozen flight reaches the servo command watchdog
+//!    (K periods) within `cmd_timeout + K T` of wall time after its last
+//!    command, and a flight that answers again is back in lockstep at its
+//!    next command. The flight ticks once per
 //!    state it receives, and its command may name an older `state_seq` when
 //!    it rejected the new sample, so any command received after the publish
 //!    is the answer. In a period with nothing published (drop, freeze,
@@ -65,15 +71,27 @@ use crate::vehicle::{SimError, Vehicle};
 /// re-anchors the schedule at the present instead of bursting to catch up.
 pub const RESYNC_PERIODS: u64 = 10;
 
+/// Lockstep: the default `cmd_timeout` (s) of [`Clock::Lockstep`], the
+/// flight's silence after which the simulator stops waiting a whole
+/// timeout per period (`dsguard-sim --cmd-timeout`, the HIL's simulator
+/// role). A lockstep flight answers in a tick's time (milliseconds), so 2 s
+/// is hundreds of ticks of scheduling delay on a loaded machine; a frozen
+/// flight reaches the servo watchdog about 2.2 s after its last command at
+/// 100 Hz (K = 20).
+pub const CMD_TIMEOUT_S: f64 = 2.0;
+
 /// Longest wait for the flight's answer to the first state (handshake).
 pub const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(30);
 
 /// Clock mode.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Clock {
-    /// Advance one period per answered state; give up waiting after `cmd_timeout`.
+    /// Advance one period per answered state; the flight is silent
+    /// `cmd_timeout` after its last command, and then each period waits at
+    /// most one period `T` (module doc, step 6).
     Lockstep {
-        /// Longest wait for the command of a period (wall clock).
+        /// Wall time after the flight's last command (or the clock's start)
+        /// until it counts as silent.
         cmd_timeout: Duration,
     },
     /// Fixed rate with absolute deadlines.
@@ -108,7 +126,9 @@ pub struct RunSummary {
     pub published: u64,
     /// Commands received.
     pub commands: u64,
-    /// Lockstep periods whose command did not come within the timeout.
+    /// Lockstep periods whose wait ended without a command (the first one
+    /// `cmd_timeout` after the flight's last command, then every period
+    /// while it stays silent).
     pub cmd_timeouts: u64,
     /// Commands rejected by the vehicle.
     pub rejected: u64,
@@ -286,6 +306,7 @@ pub fn run_observed(
         run_start: Instant::now(),
         anchor: Instant::now(),
         anchor_step: 0,
+        heard: Instant::now(),
     };
     let r = lp.run();
     let flushed = lp.truth.as_mut().map(|w| w.flush()).transpose();
@@ -319,6 +340,9 @@ struct Loop<'a, 'w> {
     /// Real time: deadline of period k is `anchor + (k + 1 - anchor_step) T`.
     anchor: Instant,
     anchor_step: u64,
+    /// Wall time of the flight's last command (its heartbeat), or of the
+    /// clock's start before the first.
+    heard: Instant,
 }
 
 /// What the command step of a period found.
@@ -379,6 +403,7 @@ impl Loop<'_, '_> {
             self.publish_event(&e)?;
         }
         self.anchor = Instant::now();
+        self.heard = self.anchor;
         Ok(Flow::Next)
     }
 
@@ -542,6 +567,7 @@ impl Loop<'_, '_> {
     fn take(&mut self, c: JointRateCmd) {
         self.cmd = c;
         self.sum.commands += 1;
+        self.heard = Instant::now();
     }
 
     /// Publishes the states the fault injector lets through; the newest
@@ -576,22 +602,27 @@ impl Loop<'_, '_> {
         }
     }
 
-    /// Lockstep, after a publish: wait (wall clock, up to `cmd_timeout`,
-    /// asleep until the flight's `cmd-ready` wake-up) for the next command.
+    /// Lockstep, after a publish: wait (wall clock, asleep until the
+    /// flight's `cmd-ready` wake-up) for the next command, until
+    /// [`lockstep_wait_end`].
     fn await_lockstep(&mut self, cmd_timeout: Duration) -> Result<Option<Received>, RunError> {
-        let t0 = Instant::now();
+        let period = Duration::from_nanos(self.vehicle.period_ns());
+        let end = lockstep_wait_end(self.heard, cmd_timeout, period, Instant::now());
         loop {
             let got = self.link()?.receive_cmds()?;
-            if let Some(c) = got.last() {
-                self.cmd = *c;
-                self.sum.commands += got.len() as u64;
+            if !got.is_empty() {
+                self.sum.commands += got.len().saturating_sub(1) as u64;
+                if let Some(c) = got.last() {
+                    self.take(*c);
+                }
                 return Ok(Some(Received {
                     fresh: true,
                     ..Received::default()
                 }));
             }
             let l = link_of(&self.link)?;
-            if t0.elapsed() > cmd_timeout {
+            let now = Instant::now();
+            if now >= end {
                 self.sum.cmd_timeouts += 1;
                 if self.sum.commands > 0 && l.cmd_publishers() == 0 {
                     // The flight side has gone: nobody will answer.
@@ -604,7 +635,7 @@ impl Loop<'_, '_> {
             l.update_connections();
             // asleep until the flight's cmd-ready wake-up (in 1 ms slices,
             // for late joiners and the stop flag)
-            let left = cmd_timeout.saturating_sub(t0.elapsed());
+            let left = end - now;
             if self.stop.load(Ordering::Relaxed) || !l.wait_cmd(left.min(Duration::from_millis(1)))
             {
                 self.sum.interrupted = true;
@@ -714,6 +745,26 @@ impl Loop<'_, '_> {
             std::thread::yield_now();
         }
         Ok(Flow::Next)
+    }
+}
+
+/// Lockstep: when the wait for a period's command (begun at `now`) ends.
+/// Until `cmd_timeout` after the flight's last command `heard` (its
+/// heartbeat), that instant: an answering flight is waited for as long as
+/// a loaded machine needs. After it the flight is silent and the wait is
+/// one `period`, so the servo command watchdog's K periods run out within
+/// `cmd_timeout + K period` of wall time, not K timeouts.
+pub fn lockstep_wait_end(
+    heard: Instant,
+    cmd_timeout: Duration,
+    period: Duration,
+    now: Instant,
+) -> Instant {
+    match heard.checked_add(cmd_timeout) {
+        Some(silent) if silent > now => silent,
+        // silent (or a timeout beyond the clock's range: wait it from now)
+        Some(_) => now + period,
+        None => now.checked_add(cmd_timeout).unwrap_or(now + period),
     }
 }
 

@@ -65,8 +65,9 @@ struct Cli {
     /// Seconds to wait for a state subscriber before starting (0: start at once).
     #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
     wait_subscriber: f64,
-    /// Lockstep: seconds to wait for the command of a period before holding the last one.
-    #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
+    /// Lockstep: seconds of the flight's silence (since its last command) after
+    /// which each period waits one period for a command, then holds the last one.
+    #[arg(long, default_value_t = dsguard_sim::runner::CMD_TIMEOUT_S, allow_negative_numbers = true)]
     cmd_timeout: f64,
     /// Real time: yield-spin the last MICROSECONDS before each deadline instead of sleeping.
     #[arg(long, default_value_t = 200)]
@@ -240,7 +241,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
     cli::say(
         "dsguard-sim",
         &format!(
-        "{} steps{}, {} states published, {} commands ({} rejected, {} timeouts), {} events, {} missed deadlines (worst overrun {:.3} ms, {} resyncs)",
+        "{} steps{}, {} states published, {} commands ({} rejected, {} timeouts, {} servo watchdog trips), {} events, {} missed deadlines (worst overrun {:.3} ms, {} resyncs)",
         summary.steps,
         if summary.interrupted {
             " (interrupted)"
@@ -253,6 +254,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
         summary.commands,
         summary.rejected,
         summary.cmd_timeouts,
+        summary.watchdog_trips,
         summary.events,
         summary.deadline_misses,
         summary.max_overrun_ns as f64 * 1e-6,

@@ -299,7 +299,7 @@ pub fn run(case: &Case, opt: &SimOptions, stop: &AtomicBool) -> Result<SimSummar
     let cfg = RunConfig {
         prefix: opt.prefix.clone(),
         clock: Clock::Lockstep {
-            cmd_timeout: Duration::from_secs(5),
+            cmd_timeout: Duration::from_secs_f64(runner::CMD_TIMEOUT_S),
         },
         steps,
         wait_subscriber: Duration::from_secs(30),
