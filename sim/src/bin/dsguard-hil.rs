@@ -140,7 +140,13 @@ fn run(cli: Cli) -> Result<u8, String> {
     };
     let mut runs = Vec::new();
     let cases: Vec<Result<Case, String>> = match &cli.scenario {
-        Some(sc) => vec![Case::user(sc, cli.robot.as_deref())],
+        // the user's case: its executive is built here once, so that a
+        // configuration the flight role would refuse is a setup error
+        Some(sc) => vec![Case::user(sc, cli.robot.as_deref()).and_then(|c| {
+            hil::flight::check_config(&c, cli.rate)
+                .map(|()| c)
+                .map_err(|e| format!("{}: flight config: {e}", sc.display()))
+        })],
         None => names.iter().map(|n| Case::build(n)).collect(),
     };
     let mut ended = Ended::Ran;

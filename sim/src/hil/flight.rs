@@ -231,33 +231,80 @@ impl FlightSummary {
 /// # Errors
 /// Configuration, iceoryx2 setup, or no simulator within the connect timeout.
 pub fn run(case: &Case, opt: &FlightOptions) -> Result<FlightSummary, String> {
+    with_arm(case, Fly(opt))
+}
+
+/// Builds the flight role's executive for `case` at `rate_hz` (the arm the
+/// role would fly, its configuration, [`Executive::new`]) and drops it: the
+/// parent's check before any process starts, so that a configuration the
+/// executive refuses (a `null_gain` out of range, a gain for an arm without
+/// the climb) is a setup error, not a flight process that fails.
+///
+/// # Errors
+/// The executive's refusal, as the flight role would report it.
+pub fn check_config(case: &Case, rate_hz: f64) -> Result<(), String> {
+    with_arm(case, Check(rate_hz))
+}
+
+/// What is done with the arm the flight role flies.
+trait WithArm {
+    type Out;
+    fn with<const N: usize, A: Arm<N>>(self, case: &Case, arm: A) -> Result<Self::Out, String>;
+}
+
+/// Fly it.
+struct Fly<'a>(&'a FlightOptions);
+
+impl WithArm for Fly<'_> {
+    type Out = FlightSummary;
+    fn with<const N: usize, A: Arm<N>>(self, case: &Case, arm: A) -> Result<FlightSummary, String> {
+        run_arm::<N, _>(case, self.0, arm)
+    }
+}
+
+/// Build its executive at a rate (Hz), and no more.
+struct Check(f64);
+
+impl WithArm for Check {
+    type Out = ();
+    fn with<const N: usize, A: Arm<N>>(self, case: &Case, arm: A) -> Result<(), String> {
+        let cfg = case.flight_config::<N>(self.0)?;
+        Executive::new(cfg, arm)
+            .map(drop)
+            .map_err(|e| format!("executive: {e}"))
+    }
+}
+
+/// The arm of `case` (a built-in one, or the user's file at its size),
+/// handed to `w`.
+fn with_arm<W: WithArm>(case: &Case, w: W) -> Result<W::Out, String> {
     if let Some(f) = &case.robot_file {
-        return f.load("flight role")?.visit(FlyFile { case, opt });
+        return f.load("flight role")?.visit(FileArm { case, w });
     }
     match case.robot {
         "planar3" => {
             let m = dsguard::robots::planar3().map_err(|e| format!("planar3: {e}"))?;
-            run_arm::<3, _>(case, opt, PlanarArm::new(m))
+            w.with::<3, _>(case, PlanarArm::new(m))
         }
         "spatial6" => {
             let m = dsguard::robots::spatial6().map_err(|e| format!("spatial6: {e}"))?;
-            run_arm::<6, _>(case, opt, SpatialArm::new(m))
+            w.with::<6, _>(case, SpatialArm::new(m))
         }
         other => Err(format!("unknown robot {other:?}")),
     }
 }
 
-/// The flight role of the user's case, one body for every size of arm.
-struct FlyFile<'a> {
+/// The arm of the user's case, one body for every size of arm.
+struct FileArm<'a, W> {
     case: &'a Case,
-    opt: &'a FlightOptions,
+    w: W,
 }
 
-impl ModelVisitor for FlyFile<'_> {
-    type Output = Result<FlightSummary, String>;
+impl<W: WithArm> ModelVisitor for FileArm<'_, W> {
+    type Output = Result<W::Out, String>;
     fn planar<const N: usize>(self, model: &PlanarModel<N>, task: Task) -> Self::Output {
         let arm = PlanarArm::try_new(*model, task).map_err(|e| format!("task: {e}"))?;
-        run_arm::<N, _>(self.case, self.opt, arm)
+        self.w.with::<N, _>(self.case, arm)
     }
     fn spatial<const N: usize>(self, model: &RobotModel<N>, task: Task) -> Self::Output {
         let task_err = |e: dsguard::task::TaskError| format!("task: {e}");
@@ -269,10 +316,10 @@ impl ModelVisitor for FlyFile<'_> {
         {
             // the null-space climb (outside the tick's no-panic proof)
             let arm = ClimbingArm::climbing(*model, task).map_err(task_err)?;
-            return run_arm::<N, _>(self.case, self.opt, arm);
+            return self.w.with::<N, _>(self.case, arm);
         }
         let arm = SpatialArm::try_new(*model, task).map_err(task_err)?;
-        run_arm::<N, _>(self.case, self.opt, arm)
+        self.w.with::<N, _>(self.case, arm)
     }
 }
 
