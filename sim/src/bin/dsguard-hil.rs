@@ -145,7 +145,7 @@ fn run(cli: Cli) -> Result<u8, String> {
         Some(sc) => vec![Case::user(sc, cli.robot.as_deref()).and_then(|c| {
             hil::flight::check_config(&c, cli.rate)
                 .map(|()| c)
-                .map_err(|e| format!("{}: flight config: {e}", sc.display()))
+                .map_err(|e| format!("{}: {e}", sc.display()))
         })],
         None => names.iter().map(|n| Case::build(n)).collect(),
     };
