@@ -13,7 +13,8 @@
 //!    held command, nothing published);
 //! 2. **faults**: start the faults due (sensor biases, restart of the link,
 //!    events);
-//! 3. **sample**: sample the sensors, log the truth row at `t_k`. Stamps
+//! 3. **sample**: sample the sensors, log the truth row at `t_k` (flushed
+//!    to the file before the state is published). Stamps
 //!    (`t_ns`, `t_att_ns`) are simulated time in lockstep and this process's
 //!    monotonic clock (ns since the run started) in real time
 //!    (`dsguard_hal::msg`'s convention);
@@ -547,7 +548,11 @@ impl Loop<'_, '_> {
             self.stamp(&mut sample);
         }
         if let Some(w) = self.truth.as_mut() {
-            csv_line(*w, &self.vehicle.truth_row()?).map_err(RunError::Truth)?;
+            // flushed every period: a simulator killed outright (SIGKILL,
+            // no handler) leaves every row up to its last published state
+            csv_line(*w, &self.vehicle.truth_row()?)
+                .and_then(|()| w.flush())
+                .map_err(RunError::Truth)?;
         }
         Ok(sample)
     }
