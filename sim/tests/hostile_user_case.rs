@@ -51,7 +51,11 @@ fn user_arm_case(extra: &str) -> String {
 #[test]
 fn null_gain_the_executive_refuses_is_a_setup_error() {
     for (tag, gain) in [("huge", "1e9"), ("negative", "-1e-6"), ("nan", "nan")] {
-        let (code, err, out) = hil(tag, USER_ARM, &user_arm_case(&format!("null_gain = {gain}")));
+        let (code, err, out) = hil(
+            tag,
+            USER_ARM,
+            &user_arm_case(&format!("null_gain = {gain}")),
+        );
         assert_eq!(code, Some(1), "null_gain {gain}: {err}");
         let last = err.lines().last().unwrap_or("");
         assert!(
@@ -60,7 +64,10 @@ fn null_gain_the_executive_refuses_is_a_setup_error() {
         );
         assert!(!err.contains("FLIGHT summary"), "null_gain {gain}: {err}");
         // nothing was flown: no case directory
-        assert!(!out.join("user").exists(), "null_gain {gain}: a run started");
+        assert!(
+            !out.join("user").exists(),
+            "null_gain {gain}: a run started"
+        );
     }
 }
 

@@ -369,7 +369,14 @@ mod tests {
     fn null_gain_out_of_range_is_refused_by_name() {
         let c = config(40.0);
         let bound = 0.5 / 40.0;
-        for value in [f64::NAN, -1e-9, f64::INFINITY, f64::NEG_INFINITY, 1e300, bound * 1.001] {
+        for value in [
+            f64::NAN,
+            -1e-9,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            1e300,
+            bound * 1.001,
+        ] {
             let e = Config {
                 null_gain: value,
                 ..c
@@ -388,7 +395,10 @@ mod tests {
             bound,
         }
         .to_string();
-        assert!(text.contains("null_gain") && text.contains("1e300"), "{text}");
+        assert!(
+            text.contains("null_gain") && text.contains("1e300"),
+            "{text}"
+        );
         for value in [0.0, 1e-6, bound] {
             assert_eq!(
                 Config {
