@@ -560,6 +560,35 @@ fn print_summary<const N: usize, A: Arm<N>>(exec: &Executive<N, A>, stats: &flig
     );
 }
 
+/// Longest accepted `--connect-timeout`, `--max-time`, `--progress` and
+/// `|--exit-after|` (s): 1e7 s (115 days), as `dsguard-sim`'s durations.
+const MAX_SECONDS: f64 = 1e7;
+
+/// The seconds flags: finite, in `[0, MAX_SECONDS]` (`--exit-after` also
+/// negative, down to `-MAX_SECONDS`: never).
+fn check_seconds(cli: &Cli) -> Result<(), String> {
+    for (flag, v, lo) in [
+        ("--connect-timeout", cli.connect_timeout, 0.0),
+        ("--max-time", cli.max_time, 0.0),
+        ("--progress", cli.progress, 0.0),
+        ("--exit-after", cli.exit_after, -MAX_SECONDS),
+    ] {
+        if !(v.is_finite() && (lo..=MAX_SECONDS).contains(&v)) {
+            return Err(format!(
+                "{flag} {v} s must be finite and within [{lo:e}, {MAX_SECONDS:e}] s"
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Reads and parses the scenario file, at most
+/// [`dsguard_files::text::MAX_SCENARIO_BYTES`] of it.
+fn read_scenario(p: &std::path::Path) -> Result<Scenario, String> {
+    let text = dsguard_files::text::read_text_file(p, dsguard_files::text::MAX_SCENARIO_BYTES)?;
+    toml::from_str::<Scenario>(&text).map_err(|e| format!("{}: {e}", p.display()))
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // The prefix is part of six iceoryx2 service names: checked here, as
@@ -568,15 +597,16 @@ fn main() -> ExitCode {
         eprintln!("dsguard-flight: {e}");
         return ExitCode::from(1);
     }
+    if let Err(e) = check_seconds(&cli) {
+        eprintln!("dsguard-flight: {e}");
+        return ExitCode::from(1);
+    }
     let sc = match &cli.scenario {
         None => Scenario::default(),
-        Some(p) => match std::fs::read_to_string(p)
-            .map_err(|e| e.to_string())
-            .and_then(|s| toml::from_str::<Scenario>(&s).map_err(|e| e.to_string()))
-        {
+        Some(p) => match read_scenario(p) {
             Ok(s) => s,
             Err(e) => {
-                eprintln!("dsguard-flight: scenario {}: {e}", p.display());
+                eprintln!("dsguard-flight: scenario {e}");
                 return ExitCode::from(64);
             }
         },
@@ -619,6 +649,51 @@ fn main() -> ExitCode {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Seconds flags that are not finite or beyond any run are refused
+    /// before anything starts; `--connect-timeout nan` and `--max-time
+    /// 1e300` used to panic (exit 101) in `Duration::from_secs_f64`, and
+    /// `--exit-after nan` / `--progress nan` were taken silently.
+    #[test]
+    fn seconds_flags_out_of_range_are_refused() {
+        for (flag, value) in [
+            ("--connect-timeout", "nan"),
+            ("--connect-timeout", "inf"),
+            ("--connect-timeout", "1e300"),
+            ("--max-time", "nan"),
+            ("--max-time", "1e300"),
+            ("--exit-after", "nan"),
+            ("--exit-after", "-1e300"),
+            ("--progress", "nan"),
+            ("--progress", "1e300"),
+        ] {
+            let cli = Cli::try_parse_from(["dsguard-flight", flag, value]).unwrap();
+            let e = check_seconds(&cli).unwrap_err();
+            assert!(e.contains(flag), "{flag} {value}: {e}");
+        }
+        for args in [
+            &["dsguard-flight"][..],
+            &["dsguard-flight", "--exit-after", "-1", "--max-time", "1e7"],
+            &[
+                "dsguard-flight",
+                "--connect-timeout",
+                "0",
+                "--progress",
+                "0",
+            ],
+        ] {
+            let cli = Cli::try_parse_from(args).unwrap();
+            assert_eq!(check_seconds(&cli), Ok(()), "{args:?}");
+        }
+    }
+
+    /// An endless scenario file is refused after its first MiB instead of
+    /// being read for ever (it used to hang and grow without bound).
+    #[test]
+    fn an_endless_scenario_is_refused() {
+        let e = read_scenario(std::path::Path::new("/dev/zero")).unwrap_err();
+        assert!(e.contains("longer than"), "{e}");
+    }
 
     /// The scenario's path is checked when the file is read, before any
     /// connection: these used to fly and fault (EXTERNAL at tick 0 for the
