@@ -186,9 +186,99 @@ const EVENT_FIELDS: [(&str, &str, &str); 9] = [
 pub fn write_mcap(path: &Path, tm: &[Telemetry], events: &[Event], n: usize) -> Result<(), String> {
     let e = |x: &dyn std::fmt::Display| format!("{}: {x}", path.display());
     let f = std::fs::File::create(path).map_err(|x| e(&x))?;
-    let mut w = BufWriter::new(f);
-    write_to(&mut w, tm, events, n).map_err(|x| e(&x))?;
-    w.flush().map_err(|x| e(&x))
+    write_latched(BufWriter::new(f), tm, events, n).map_err(|x| e(&x))
+}
+
+/// [`write_to`] through a [`Latch`]: the first I/O error of `w` (a full
+/// disk) is kept and returned after the MCAP writer has finished on the
+/// latch. The `mcap` crate's writer panics when it is dropped after one of
+/// its writes failed inside a chunk ("self.writer should never be None",
+/// mcap 0.24), so it must never see an I/O error.
+fn write_latched<W: Write + Seek>(
+    w: W,
+    tm: &[Telemetry],
+    events: &[Event],
+    n: usize,
+) -> Result<(), String> {
+    let mut latch = Latch::new(w);
+    let r = write_to(&mut latch, tm, events, n);
+    let flushed = latch.inner.flush();
+    match (latch.err, r, flushed) {
+        (Some(e), _, _) => Err(e.to_string()),
+        (None, Err(e), _) => Err(e.to_string()),
+        (None, Ok(()), Err(e)) => Err(e.to_string()),
+        (None, Ok(()), Ok(())) => Ok(()),
+    }
+}
+
+/// A writer that turns its first I/O error into success for the caller and
+/// keeps it (`err`); from then on it writes nothing and answers seeks from
+/// its own count of the position.
+struct Latch<W> {
+    inner: W,
+    err: Option<std::io::Error>,
+    /// The position the caller believes in, and the furthest one written.
+    pos: u64,
+    end: u64,
+}
+
+impl<W> Latch<W> {
+    fn new(inner: W) -> Self {
+        Latch {
+            inner,
+            err: None,
+            pos: 0,
+            end: 0,
+        }
+    }
+
+    fn advance(&mut self, to: u64) {
+        self.pos = to;
+        self.end = self.end.max(to);
+    }
+}
+
+impl<W: Write> Write for Latch<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.err.is_none() {
+            if let Err(e) = self.inner.write_all(buf) {
+                self.err = Some(e);
+            }
+        }
+        self.advance(self.pos.saturating_add(buf.len() as u64));
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        if self.err.is_none() {
+            if let Err(e) = self.inner.flush() {
+                self.err = Some(e);
+            }
+        }
+        Ok(())
+    }
+}
+
+impl<W: Seek> Seek for Latch<W> {
+    fn seek(&mut self, to: std::io::SeekFrom) -> std::io::Result<u64> {
+        use std::io::SeekFrom;
+        if self.err.is_none() {
+            match self.inner.seek(to) {
+                Ok(p) => {
+                    self.advance(p);
+                    return Ok(p);
+                }
+                Err(e) => self.err = Some(e),
+            }
+        }
+        let p = match to {
+            SeekFrom::Start(p) => p,
+            SeekFrom::Current(d) => self.pos.saturating_add_signed(d),
+            SeekFrom::End(d) => self.end.saturating_add_signed(d),
+        };
+        self.pos = p;
+        Ok(p)
+    }
 }
 
 fn write_to<W: Write + Seek>(
@@ -243,4 +333,72 @@ fn write_to<W: Write + Seek>(
     }
     out.finish()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A file system with room for `room` bytes: then every write fails.
+    struct Full {
+        data: std::io::Cursor<Vec<u8>>,
+        room: u64,
+    }
+
+    impl Write for Full {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            let left = self.room.saturating_sub(self.data.position());
+            if left == 0 {
+                return Err(std::io::Error::new(
+                    std::io::ErrorKind::StorageFull,
+                    "no space left on device",
+                ));
+            }
+            let n = buf.len().min(usize::try_from(left).unwrap_or(usize::MAX));
+            self.data.write(&buf[..n])
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    impl Seek for Full {
+        fn seek(&mut self, to: std::io::SeekFrom) -> std::io::Result<u64> {
+            self.data.seek(to)
+        }
+    }
+
+    fn ticks(n: u64) -> Vec<Telemetry> {
+        (0..n)
+            .map(|k| Telemetry {
+                tick: k,
+                t_ns: k * 10_000_000,
+                ..Default::default()
+            })
+            .collect()
+    }
+
+    /// A disk that fills up anywhere in the file (the header, inside the
+    /// chunk of messages, the summary) gives an error naming the cause; it
+    /// used to panic in the `mcap` writer's drop (exit 101 of dsguard-hil).
+    #[test]
+    fn a_full_disk_is_an_error_not_a_panic() {
+        let tm = ticks(2000);
+        let mut whole = Vec::new();
+        write_latched(std::io::Cursor::new(&mut whole), &tm, &[], 3).unwrap();
+        assert!(whole.len() > 100_000, "{} bytes", whole.len());
+        for room in [0, 10, 1000, 50_000, whole.len() as u64 / 2, whole.len() as u64 - 1] {
+            let w = Full {
+                data: std::io::Cursor::new(Vec::new()),
+                room,
+            };
+            let e = write_latched(BufWriter::new(w), &tm, &[], 3).unwrap_err();
+            assert!(e.contains("no space left"), "room {room}: {e}");
+        }
+        let w = Full {
+            data: std::io::Cursor::new(Vec::new()),
+            room: whole.len() as u64,
+        };
+        write_latched(w, &tm, &[], 3).unwrap();
+    }
 }
