@@ -334,10 +334,17 @@ fn a_file_that_cannot_be_written_is_named_and_the_rest_written() {
     let e = write_record(&dir, &case, &tm, &[], "ended: test").unwrap_err();
     assert!(e.contains("telemetry.csv"), "{e}");
     assert!(!e.contains("telemetry.mcap") && !e.contains("s.svg"), "{e}");
+    // the first line as written before the files, then what is missing
     let ending = std::fs::read_to_string(dir.join("ending.txt")).unwrap();
+    let lines: Vec<&str> = ending.lines().collect();
     assert_eq!(
-        ending,
-        "ended: test; the record holds telemetry of 5 ticks (0 to 4), 0 events\n"
+        lines[0],
+        "ended: test; the record holds telemetry of 5 ticks (0 to 4), 0 events"
+    );
+    assert_eq!(lines.len(), 2, "{ending}");
+    assert!(
+        lines[1].starts_with("NOT COMPLETE: ") && lines[1].contains("telemetry.csv"),
+        "{ending}"
     );
     for f in ["telemetry.mcap", "s.svg", "rates.svg"] {
         assert!(std::fs::metadata(dir.join(f)).unwrap().len() > 0, "{f}");

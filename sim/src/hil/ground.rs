@@ -389,7 +389,8 @@ pub const RECORD_FILES: [&str; 7] = [
 
 /// Writes a case's whole record into `dir` (created): `ending.txt` (one
 /// line: `ending`, how the run ended, then the ticks and events the record
-/// holds), the telemetry CSV and MCAP and the plots. Files of an earlier run
+/// holds; written first, and followed by a `NOT COMPLETE: ...` line naming
+/// every file that then failed), the telemetry CSV and MCAP and the plots. Files of an earlier run
 /// in `dir` are removed first, so that none is taken for this run's. Every
 /// file is attempted even when one fails (a full disk).
 ///
@@ -435,6 +436,18 @@ pub fn write_record(
         },
     ];
     errors.extend(results.into_iter().filter_map(Result::err));
+    if !errors.is_empty() {
+        // the line above said what the record should hold: say what is
+        // missing (appended, so the first line survives if this fails too)
+        let note = format!("NOT COMPLETE: {}\n", errors.join("; "));
+        let appended = std::fs::OpenOptions::new()
+            .append(true)
+            .open(dir.join(RECORD_FILES[0]))
+            .and_then(|mut f| std::io::Write::write_all(&mut f, note.as_bytes()));
+        if let Err(e) = appended {
+            errors.push(format!("{}: {e}", RECORD_FILES[0]));
+        }
+    }
     if errors.is_empty() {
         Ok(())
     } else {
