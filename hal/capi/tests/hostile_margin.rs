@@ -20,10 +20,8 @@ struct Storage([u8; 4096]);
 fn params(s0: f64) -> DsguardMarginParams {
     let mut p = MaybeUninit::<DsguardMarginParams>::uninit();
     // SAFETY: valid out pointer.
-    assert_eq!(
-        unsafe { dsguard_margin_params_default(s0, 0.01, p.as_mut_ptr()) },
-        DsguardStatus::Ok
-    );
+    let st = unsafe { dsguard_margin_params_default(s0, 0.01, p.as_mut_ptr()) };
+    assert_eq!(st, DsguardStatus::Ok);
     // SAFETY: written above.
     unsafe { p.assume_init() }
 }

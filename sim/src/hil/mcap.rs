@@ -387,7 +387,14 @@ mod tests {
         let mut whole = Vec::new();
         write_latched(std::io::Cursor::new(&mut whole), &tm, &[], 3).unwrap();
         assert!(whole.len() > 100_000, "{} bytes", whole.len());
-        for room in [0, 10, 1000, 50_000, whole.len() as u64 / 2, whole.len() as u64 - 1] {
+        for room in [
+            0,
+            10,
+            1000,
+            50_000,
+            whole.len() as u64 / 2,
+            whole.len() as u64 - 1,
+        ] {
             let w = Full {
                 data: std::io::Cursor::new(Vec::new()),
                 room,
