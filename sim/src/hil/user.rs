@@ -232,12 +232,12 @@ impl StateVisitor for PlanStart<'_> {
             },
             null: NullSpace::climbing(self.null_gain),
         })
-        .map_err(|e| format!("planner: {e:?}"))?;
+        .map_err(|e| format!("planner: {e}"))?;
         let scan = self.grid.clamp(8, MAX_PLANAR_SCAN);
         // scan (a) on all cores: the serial scan's solution
         let solution =
             dsguard_ground::parallel::scan_margin(|th| planner.worst_margin(th), scan, 1e-9)
-                .map_err(|e| format!("planner: {e:?}"))?;
+                .map_err(|e| format!("planner: {e}"))?;
         // the base angle of largest predicted margin among PLANAR_PICKS
         // points of every feasible interval whose start keeps the limits
         let set = &solution.set;
@@ -263,7 +263,7 @@ impl StateVisitor for PlanStart<'_> {
                     .all(|(v, (lo, hi))| *v >= *lo && *v <= *hi);
                 let worst = planner
                     .worst_margin(th)
-                    .map_err(|e| format!("planner: {e:?}"))?;
+                    .map_err(|e| format!("planner: {e}"))?;
                 if inside && worst.0 > 0.0 && best.is_none_or(|b| worst.0 > b.2 .0) {
                     best = Some((th, q0, worst));
                 }
@@ -309,7 +309,7 @@ impl StateVisitor for PlanStart<'_> {
         let qb = arm::rotate_by(&qa, &self.spec.delta_rot);
         let t_f = self.spec.t_f;
         let line = SpatialLine::try_new(pa, pa + self.spec.delta_r, qa, qb, t_f)
-            .map_err(|e| format!("planner path: {e:?}"))?;
+            .map_err(|e| format!("planner path: {e}"))?;
         let problem = SpatialProblem {
             model,
             path: &line,
@@ -325,7 +325,7 @@ impl StateVisitor for PlanStart<'_> {
             task,
             NullSpace::climbing(self.null_gain),
         )
-        .map_err(|e| format!("planner: {e:?}"))?;
+        .map_err(|e| format!("planner: {e}"))?;
         let mut grid: Vec<Candidate<N>> = Vec::with_capacity(self.grid as usize);
         let refine = Refine {
             rounds: REFINE_ROUNDS,
@@ -333,7 +333,7 @@ impl StateVisitor for PlanStart<'_> {
         };
         let map = planner
             .map_attitudes(self.grid, &refine, |_, c| grid.push(*c))
-            .map_err(|e| format!("planner: {e:?}"))?;
+            .map_err(|e| format!("planner: {e}"))?;
         let inside = |c: &Candidate<N>| {
             c.q0.is_some_and(|q| {
                 q.iter()
@@ -427,7 +427,7 @@ pub fn planar_relative_path<const N: usize>(
     } else {
         planar_arc(a, b, spec.sagitta, [spec.bulge.x, spec.bulge.y])?
     };
-    PlanarPath::try_new(curve, law, spec.t_f).map_err(|e| format!("planner path: {e:?}"))
+    PlanarPath::try_new(curve, law, spec.t_f).map_err(|e| format!("planner path: {e}"))
 }
 
 /// The executive's arc from `a` to `b` (signed `sagitta`, bulging towards
@@ -703,7 +703,7 @@ fn given_start(raw: &Raw, a: [f64; 4], q0: Vec<f64>) -> Result<Start, String> {
     if raw.grid.is_some() {
         return Err("grid: the attitude search runs only without `attitude`".into());
     }
-    let quat0 = Attitude::try_new(a).map_err(|e| format!("attitude: {e:?}"))?;
+    let quat0 = Attitude::try_new(a).map_err(|e| format!("attitude: {e}"))?;
     Ok(Start {
         quat0,
         q0,
@@ -737,7 +737,7 @@ fn planned_start(
         null_gain: file.null_gain,
         q_range: &file.q_range,
     })?;
-    let quat0 = Attitude::try_new(planned.quat0).map_err(|e| format!("planned attitude: {e:?}"))?;
+    let quat0 = Attitude::try_new(planned.quat0).map_err(|e| format!("planned attitude: {e}"))?;
     let origin = planned_origin(&planned, s_unit(file.planar, &file.task));
     raw.attitude = Some(planned.quat0);
     raw.q0 = Some(planned.q0.clone());
