@@ -86,6 +86,15 @@ pub enum WorkspaceError {
     Eval(EvalError),
     /// The task does not fit the arm.
     Task(TaskError),
+    /// The grid's buffers could not be reserved: grid points and the
+    /// bytes asked for ([`BYTES_PER_GRID_POINT`] each, or a list of
+    /// level-set crossings).
+    OutOfMemory {
+        /// Grid points (`n^d`).
+        points: usize,
+        /// Bytes that could not be reserved.
+        bytes: usize,
+    },
 }
 
 impl fmt::Display for WorkspaceError {
@@ -105,11 +114,41 @@ impl fmt::Display for WorkspaceError {
             WorkspaceError::FlatMeasure => write!(f, "S is zero on the whole grid"),
             WorkspaceError::Eval(e) => write!(f, "evaluation failed: {e}"),
             WorkspaceError::Task(e) => write!(f, "task: {e}"),
+            WorkspaceError::OutOfMemory { points, bytes } => write!(
+                f,
+                "a grid of {points} points needs {:.1} MB that could not be reserved \
+                 (out of memory): choose a coarser --grid",
+                *bytes as f64 / 1e6
+            ),
         }
     }
 }
 
 impl std::error::Error for WorkspaceError {}
+
+impl From<EvalError> for WorkspaceError {
+    fn from(e: EvalError) -> Self {
+        WorkspaceError::Eval(e)
+    }
+}
+
+/// Pushes `p` onto a list of level-set points, reserving room first: a
+/// list too long for the memory is [`WorkspaceError::OutOfMemory`].
+fn push_point(
+    out: &mut Vec<LevelPoint>,
+    p: LevelPoint,
+    points: usize,
+) -> Result<(), WorkspaceError> {
+    out.try_reserve(1)
+        .map_err(|_| WorkspaceError::OutOfMemory {
+            points,
+            bytes: out
+                .len()
+                .saturating_mul(2 * size_of::<LevelPoint>() + p.x.len() * size_of::<f64>()),
+        })?;
+    out.push(p);
+    Ok(())
+}
 
 /// Largest grid, points per joint, for `d` gridded joints (index `d`,
 /// `0..=7`): at most about 1e8 grid points.
@@ -131,6 +170,52 @@ pub fn default_grid(d: usize) -> usize {
 
 /// Largest grid over every size (the command line checks it first).
 pub const MAX_GRID_ANY: usize = 1 << 20;
+
+/// Bytes per grid point held through an analysis ([`GridBuffers`]): `S`,
+/// the two radii and one index.
+pub const BYTES_PER_GRID_POINT: usize = 3 * size_of::<f64>() + size_of::<usize>();
+
+/// The grid-sized buffers of one analysis, all reserved before the first
+/// evaluation (`try_reserve_exact`): a grid too large for the memory is a
+/// [`WorkspaceError::OutOfMemory`] at once, not an abort hours later. The
+/// sorts run in place (`sort_unstable_by`, ties broken by index, the
+/// order a stable sort gives), so nothing else grows with the grid.
+struct GridBuffers {
+    /// `S` at every grid point (flat index).
+    s: Vec<f64>,
+    /// Least radius at every grid point.
+    lo: Vec<f64>,
+    /// Greatest radius at every grid point.
+    hi: Vec<f64>,
+    /// Grid indices, sorted by one key at a time.
+    order: Vec<usize>,
+}
+
+impl GridBuffers {
+    fn try_new(points: usize) -> Result<Self, WorkspaceError> {
+        let oom = || WorkspaceError::OutOfMemory {
+            points,
+            bytes: points.saturating_mul(BYTES_PER_GRID_POINT),
+        };
+        let mut b = GridBuffers {
+            s: Vec::new(),
+            lo: Vec::new(),
+            hi: Vec::new(),
+            order: Vec::new(),
+        };
+        b.s.try_reserve_exact(points).map_err(|_| oom())?;
+        b.lo.try_reserve_exact(points).map_err(|_| oom())?;
+        b.hi.try_reserve_exact(points).map_err(|_| oom())?;
+        b.order.try_reserve_exact(points).map_err(|_| oom())?;
+        Ok(b)
+    }
+}
+
+/// `order` set to `0..len` (within its reserved capacity).
+fn identity_order(order: &mut Vec<usize>, len: usize) {
+    order.clear();
+    order.extend(0..len);
+}
 
 /// Distance range of the end-effector from the system CM over a turn of the
 /// last joint, for fixed `x`.
@@ -874,10 +959,15 @@ fn newton(
     Ok(x)
 }
 
-/// Samples `S` on the grid.
-fn sample(probe: &mut Probe, grid: &Grid, progress: Progress<'_>) -> Result<Vec<f64>, EvalError> {
+/// Samples `S` on the grid into `s` (reserved for the whole grid).
+fn sample(
+    probe: &mut Probe,
+    grid: &Grid,
+    s: &mut Vec<f64>,
+    progress: Progress<'_>,
+) -> Result<(), EvalError> {
     let total = grid.len();
-    let mut s = Vec::with_capacity(total);
+    s.clear();
     let mut x = vec![0.0; grid.d];
     let every = (total / 100).max(1);
     for flat in 0..total {
@@ -888,7 +978,7 @@ fn sample(probe: &mut Probe, grid: &Grid, progress: Progress<'_>) -> Result<Vec<
         }
     }
     progress("sampling S on the grid", total as u64, total as u64);
-    Ok(s)
+    Ok(())
 }
 
 /// All grid-edge crossings of `S = level`: refined to `tol` when `refine`,
@@ -900,19 +990,21 @@ fn crossings(
     level: f64,
     tol: f64,
     refine: bool,
-) -> Result<Vec<LevelPoint>, EvalError> {
+) -> Result<Vec<LevelPoint>, WorkspaceError> {
     let mut out = Vec::new();
+    let points = s.len();
     let mut xa = vec![0.0; grid.d];
     for (flat, &sa) in s.iter().enumerate() {
         let ga = sa - level;
         grid.coords(flat, &mut xa);
         if ga == 0.0 {
             let r = probe.radii(&xa);
-            out.push(LevelPoint {
+            let p = LevelPoint {
                 x: xa.clone(),
                 r_min: r.r_min,
                 r_max: r.r_max,
-            });
+            };
+            push_point(&mut out, p, points)?;
             continue;
         }
         for dir in 0..grid.d {
@@ -938,11 +1030,12 @@ fn crossings(
             let mut x = base.clone();
             x[dir] = wrap(base[dir] + t * h);
             let r = probe.radii(&x);
-            out.push(LevelPoint {
+            let p = LevelPoint {
                 x,
                 r_min: r.r_min,
                 r_max: r.r_max,
-            });
+            };
+            push_point(&mut out, p, points)?;
         }
     }
     Ok(out)
@@ -1063,10 +1156,17 @@ struct ReachAt {
     x_max: Vec<f64>,
 }
 
-fn reach(probe: &mut Probe, grid: &Grid, progress: Progress<'_>) -> Result<ReachAt, EvalError> {
+fn reach(
+    probe: &mut Probe,
+    grid: &Grid,
+    buf: &mut GridBuffers,
+    progress: Progress<'_>,
+) -> Result<ReachAt, EvalError> {
     let total = grid.len();
     let mut x = vec![0.0; grid.d];
-    let (mut lo, mut hi) = (Vec::with_capacity(total), Vec::with_capacity(total));
+    let GridBuffers { lo, hi, order, .. } = buf;
+    lo.clear();
+    hi.clear();
     let every = (total / 100).max(1);
     for flat in 0..total {
         grid.coords(flat, &mut x);
@@ -1078,15 +1178,15 @@ fn reach(probe: &mut Probe, grid: &Grid, progress: Progress<'_>) -> Result<Reach
         }
     }
     progress("reachable shell", total as u64, total as u64);
-    let mut order: Vec<usize> = (0..total).collect();
-    order.sort_by(|&a, &b| lo[a].total_cmp(&lo[b]));
+    identity_order(order, total);
+    order.sort_unstable_by(|&a, &b| lo[a].total_cmp(&lo[b]).then(a.cmp(&b)));
     let mut x_min = vec![0.0; grid.d];
     let mut r_min = f64::INFINITY;
     if let Some(&i) = order.first() {
         r_min = lo[i];
         grid.coords(i, &mut x_min);
     }
-    for st in distinct_starts(grid, &order, POLISH_STARTS) {
+    for st in distinct_starts(grid, order, POLISH_STARTS) {
         let y = polish(probe, &st, None, Want::Min)?;
         let r = probe.radii(&y).r_min;
         if r < r_min {
@@ -1094,14 +1194,20 @@ fn reach(probe: &mut Probe, grid: &Grid, progress: Progress<'_>) -> Result<Reach
             x_min = y;
         }
     }
-    order.sort_by(|&a, &b| hi[b].total_cmp(&hi[a]));
+    // The order a stable sort by `hi` of the `lo` order gives.
+    order.sort_unstable_by(|&a, &b| {
+        hi[b]
+            .total_cmp(&hi[a])
+            .then(lo[a].total_cmp(&lo[b]))
+            .then(a.cmp(&b))
+    });
     let mut x_max = vec![0.0; grid.d];
     let mut r_max = 0.0;
     if let Some(&i) = order.first() {
         r_max = hi[i];
         grid.coords(i, &mut x_max);
     }
-    for st in distinct_starts(grid, &order, POLISH_STARTS) {
+    for st in distinct_starts(grid, order, POLISH_STARTS) {
         let y = polish(probe, &st, None, Want::Max)?;
         let r = probe.radii(&y).r_max;
         if r > r_max {
@@ -1239,13 +1345,14 @@ fn tube_points(
     probe: &mut Probe,
     grid: &Grid,
     s: &[f64],
+    order: &mut Vec<usize>,
     level: f64,
     tol: f64,
     progress: Progress<'_>,
 ) -> Result<Vec<LevelPoint>, EvalError> {
-    let mut order: Vec<usize> = (0..s.len()).collect();
-    order.sort_by(|&a, &b| s[a].abs().total_cmp(&s[b].abs()));
-    let starts = distinct_starts(grid, &order, 4 * POLISH_STARTS);
+    identity_order(order, s.len());
+    order.sort_unstable_by(|&a, &b| s[a].abs().total_cmp(&s[b].abs()).then(a.cmp(&b)));
+    let starts = distinct_starts(grid, order, 4 * POLISH_STARTS);
     let total = starts.len() as u64;
     let mut out = Vec::new();
     for (k, st) in starts.iter().enumerate() {
@@ -1314,10 +1421,10 @@ pub fn analyse(
     let mut probe = Probe::new(robot)?;
     let grid = checked_grid(probe.dims(), n, s0)?;
     let (n, d) = (grid.n, grid.d);
-    let e = WorkspaceError::Eval;
-    let s = sample(&mut probe, &grid, progress).map_err(e)?;
-    let (s_hi, s_lo) = measure_range(&s)?;
-    let s_peak = polished_peak(&mut probe, &grid, &s, s_hi, s_lo).map_err(e)?;
+    let mut buf = GridBuffers::try_new(grid.len())?;
+    sample(&mut probe, &grid, &mut buf.s, progress)?;
+    let (s_hi, s_lo) = measure_range(&buf.s)?;
+    let s_peak = polished_peak(&mut probe, &grid, &buf.s, &mut buf.order, s_hi, s_lo)?;
     let s_abs_max = s_hi.abs().max(s_lo.abs()).max(s_peak.abs());
     let s0 = s0
         .or_else(|| default_s0(s_peak))
@@ -1331,12 +1438,11 @@ pub fn analyse(
     let tube =
         one_sided.then(|| SINGULAR_TUBE_REL * s_abs_max * if s_hi > 0.0 { 1.0 } else { -1.0 });
     let (sing_pts, singular_method, mut singular) =
-        singular_set(&mut probe, &grid, &s, tol, tube, curves, progress).map_err(e)?;
-    let (marg_pts, margin) =
-        margin_set(&mut probe, &grid, &s, s0, tol, curves, progress).map_err(e)?;
-    let at = reach(&mut probe, &grid, progress).map_err(e)?;
+        singular_set(&mut probe, &grid, &mut buf, tol, tube, curves, progress)?;
+    let (marg_pts, margin) = margin_set(&mut probe, &grid, &buf.s, s0, tol, curves, progress)?;
+    let at = reach(&mut probe, &grid, &mut buf, progress)?;
     if let Some(level) = tube {
-        widen_by_shell(&mut probe, &at, &mut singular, level).map_err(e)?;
+        widen_by_shell(&mut probe, &at, &mut singular, level)?;
     }
     let reach = shell_with(&at.shell, [&singular, &margin]);
     let (pdw, piw) = working_intervals(&singular, &reach);
@@ -1359,7 +1465,7 @@ pub fn analyse(
     };
     let map = curves.then(|| PlanarMap {
         q: (0..n).map(|i| grid.angle(i)).collect(),
-        s,
+        s: buf.s,
         singular: sing_pts,
         margin: marg_pts,
     });
@@ -1409,17 +1515,18 @@ fn polished_peak(
     probe: &mut Probe,
     grid: &Grid,
     s: &[f64],
+    order: &mut Vec<usize>,
     s_hi: f64,
     s_lo: f64,
 ) -> Result<f64, EvalError> {
     let want = if s_hi > 0.0 { Want::SMax } else { Want::SMin };
-    let mut order: Vec<usize> = (0..s.len()).collect();
+    identity_order(order, s.len());
     if want == Want::SMax {
-        order.sort_by(|&a, &b| s[b].total_cmp(&s[a]));
+        order.sort_unstable_by(|&a, &b| s[b].total_cmp(&s[a]).then(a.cmp(&b)));
     } else {
-        order.sort_by(|&a, &b| s[a].total_cmp(&s[b]));
+        order.sort_unstable_by(|&a, &b| s[a].total_cmp(&s[b]).then(a.cmp(&b)));
     }
-    let starts = distinct_starts(grid, &order, POLISH_STARTS);
+    let starts = distinct_starts(grid, order, POLISH_STARTS);
     let mut s_peak = if want == Want::SMax { s_hi } else { s_lo };
     for st in &starts {
         let y = polish(probe, st, None, want)?;
@@ -1437,15 +1544,16 @@ fn polished_peak(
 fn singular_set(
     probe: &mut Probe,
     grid: &Grid,
-    s: &[f64],
+    buf: &mut GridBuffers,
     tol: f64,
     tube: Option<f64>,
     curves: bool,
     progress: Progress<'_>,
-) -> Result<(Vec<LevelPoint>, &'static str, LevelExtremes), EvalError> {
+) -> Result<(Vec<LevelPoint>, &'static str, LevelExtremes), WorkspaceError> {
+    let GridBuffers { s, order, .. } = buf;
     let (level, pts, method) = match tube {
         Some(level) => {
-            let pts = tube_points(probe, grid, s, level, tol, progress)?;
+            let pts = tube_points(probe, grid, s, order, level, tol, progress)?;
             (level, pts, SINGULAR_BY_TUBE)
         }
         None => {
@@ -1477,7 +1585,7 @@ fn margin_set(
     tol: f64,
     curves: bool,
     progress: Progress<'_>,
-) -> Result<(Vec<LevelPoint>, LevelExtremes), EvalError> {
+) -> Result<(Vec<LevelPoint>, LevelExtremes), WorkspaceError> {
     let pts = crossings(probe, grid, s, s0, tol, curves)?;
     let set = extremes(probe, &pts, s0, tol, grid.h, "extremes on S = S0", progress)?;
     Ok((pts, set))
