@@ -35,6 +35,7 @@ use dsguard::planner::planar::{
 use dsguard::planner::spatial::{Candidate, Refine, SpatialMap, SpatialPlanner, SpatialProblem};
 use dsguard::planner::{FeasibleSet, PlanError};
 use dsguard::rotation::rotation_vector;
+use dsguard::task::TaskError;
 use dsguard::{Evaluation, PlanarModel, RobotModel, Task};
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -42,7 +43,7 @@ use serde_json::{json, Value};
 
 use crate::plot::{self, HLine, LinePlot, Marker, ScatterMap, ScatterPanel, Series, Side, PALETTE};
 use dsguard_files::urdf::{
-    self, LoadError, LoadOptions, LoadedModel, Lock, PlanarMode, StateVisitor, Warning,
+    self, LoadError, LoadOptions, LoadedModel, LoadedRobot, Lock, PlanarMode, StateVisitor, Warning,
 };
 use dsguard_files::{keys, text};
 
@@ -63,7 +64,15 @@ pub enum PlanCliError {
     Output(String),
     /// The planner does not take this size yet (the model's kind).
     Unsupported(String),
+    /// A spatial arm with fewer than [`SPATIAL_PLAN_MIN_JOINTS`] joints:
+    /// the robot file and the joint count.
+    SpatialTooFewJoints(String, usize),
 }
+
+/// Fewest joints of a spatial arm that can be planned: a spatial path is
+/// followed with all of `vx vy vz` or none and all of `wx wy wz` or none,
+/// so every task of a plan has at least three rows.
+pub const SPATIAL_PLAN_MIN_JOINTS: usize = 3;
 
 impl fmt::Display for PlanCliError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -77,6 +86,13 @@ impl fmt::Display for PlanCliError {
             PlanCliError::Unsupported(kind) => {
                 write!(f, "plan: {kind} arms are not supported yet")
             }
+            PlanCliError::SpatialTooFewJoints(p, n) => write!(
+                f,
+                "robot '{p}': a {n}-joint spatial arm cannot be planned: a spatial path is \
+                 followed with all of vx vy vz or none and all of wx wy wz or none, so a plan \
+                 needs at least {SPATIAL_PLAN_MIN_JOINTS} joints (dsguard eval and dsguard \
+                 workspace take this arm)"
+            ),
         }
     }
 }
@@ -600,8 +616,7 @@ pub fn run_with_task(
         locks,
         task,
     };
-    let robot = urdf::load_file(&robot_path, &opts)
-        .map_err(|e| PlanCliError::Robot(robot_path.display().to_string(), e))?;
+    let robot = load_robot(&robot_path, &opts)?;
     robot.warnings.iter().for_each(&mut *warn);
     let auto = if sc.s0_auto {
         let a = crate::robust::auto_s0::resolve_report(&sc, &robot)?;
@@ -644,6 +659,41 @@ pub fn run_with_task(
         obj.insert("warnings".into(), json!(warnings));
     }
     Ok(report)
+}
+
+/// Loads the robot of a plan scenario (`dsguard plan`, `dsguard robust`).
+/// A spatial arm of fewer than [`SPATIAL_PLAN_MIN_JOINTS`] joints has no
+/// task a plan can follow: that is said with the count and the rule,
+/// whether the task fitted the arm (`vx`) or not (the default full task).
+///
+/// # Errors
+/// [`PlanCliError::Robot`] for the loader's errors,
+/// [`PlanCliError::SpatialTooFewJoints`].
+pub fn load_robot(robot_path: &Path, opts: &LoadOptions) -> Result<LoadedRobot, PlanCliError> {
+    let name = || robot_path.display().to_string();
+    let robot = urdf::load_file(robot_path, opts).map_err(|e| {
+        // Planar counts start at 2 and a planar 2-joint arm that misses
+        // rows is `Task`; a spatial 2-joint one is `SpatialTask`.
+        let spatial_count = match &e {
+            LoadError::Task(TaskError::TooFewJoints { joints: 1, .. }) => Some(1),
+            LoadError::SpatialTask {
+                task: TaskError::TooFewJoints { joints, .. },
+                ..
+            } if *joints < SPATIAL_PLAN_MIN_JOINTS => Some(*joints),
+            _ => None,
+        };
+        match spatial_count {
+            Some(n) => PlanCliError::SpatialTooFewJoints(name(), n),
+            None => PlanCliError::Robot(name(), e),
+        }
+    })?;
+    if !robot.model.is_planar() && robot.joint_count() < SPATIAL_PLAN_MIN_JOINTS {
+        return Err(PlanCliError::SpatialTooFewJoints(
+            name(),
+            robot.joint_count(),
+        ));
+    }
+    Ok(robot)
 }
 
 /// An arc `[lo, hi]` of initial base angles; `hi < lo` when it wraps through 0.

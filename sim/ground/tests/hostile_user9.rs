@@ -74,3 +74,112 @@ fn a_grid_beyond_the_memory_is_an_error_not_an_abort() {
     assert!(line.contains(&want), "{line}");
     assert!(text(&out.stdout).is_empty(), "no report for a failed run");
 }
+
+/// A spatial arm of `n` revolute joints (axes z, y, x, ...; tilted
+/// origins) on a 300 kg base, ending in a massless `tool` frame.
+fn spatial_arm(n: usize) -> String {
+    let inertial = |m: f64| {
+        format!(
+            r#"<inertial><origin xyz="0.25 0 0" rpy="0 0 0"/><mass value="{m}"/>
+            <inertia ixx="0.05" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>"#
+        )
+    };
+    let axes = ["0 0 1", "0 1 0", "1 0 0"];
+    let mut s = format!(r#"<?xml version="1.0"?><robot name="arm{n}"><link name="base">"#);
+    s += r#"<inertial><mass value="300"/><inertia ixx="50" ixy="0" ixz="0" iyy="60" iyz="0" izz="70"/></inertial></link>"#;
+    let mut parent = "base".to_owned();
+    for k in 1..=n {
+        s += &format!(r#"<link name="l{k}">{}</link>"#, inertial(5.0));
+        s += &format!(
+            r#"<joint name="j{k}" type="revolute"><parent link="{parent}"/><child link="l{k}"/>
+            <origin xyz="0.3 0.1 0.2" rpy="0.1 0.2 0.3"/><axis xyz="{}"/>
+            <limit lower="-3" upper="3" effort="0" velocity="0"/></joint>"#,
+            axes[(k - 1) % 3]
+        );
+        parent = format!("l{k}");
+    }
+    s += &format!(
+        r#"<link name="tool"/><joint name="tj" type="fixed"><parent link="{parent}"/>
+        <child link="tool"/><origin xyz="0.5 0 0" rpy="0 0 0"/></joint></robot>"#
+    );
+    s
+}
+
+/// Defect: a 1- or 2-joint spatial arm cannot be planned (a spatial path
+/// needs all of vx vy vz or none and all of wx wy wz or none: three rows at
+/// least), but `dsguard plan` and `dsguard robust` said only that the full
+/// task had too many rows and suggested `--task vx`, which then failed with
+/// the path rule and no joint count. Every task now gets one error naming
+/// the count and the rule.
+#[test]
+fn a_one_or_two_joint_spatial_arm_is_refused_by_plan_with_the_rule() {
+    let dir = tmp("few_joints");
+    for n in [1_usize, 2] {
+        let robot = dir.join(format!("arm{n}.urdf"));
+        std::fs::write(&robot, spatial_arm(n)).unwrap();
+        let sc = dir.join(format!("arm{n}.toml"));
+        std::fs::write(
+            &sc,
+            format!(
+                "robot = {robot:?}\nt_f = 10.0\nh = [0.0, 0.0, 0.0]\ns0 = 1e-6\n\
+                 [path]\nkind = \"line\"\ndelta = [0.01, 0.0, 0.0]\n"
+            ),
+        )
+        .unwrap();
+        let want = format!(
+            "a {n}-joint spatial arm cannot be planned: a spatial path is followed with all of \
+             vx vy vz or none and all of wx wy wz or none, so a plan needs at least 3 joints"
+        );
+        for task in [None, Some("vx"), Some("position"), Some("wx,wy")] {
+            let mut cmd = Command::new(bin());
+            cmd.args(["plan", "--quiet", "--scenario"])
+                .arg(&sc)
+                .arg("--out")
+                .arg(dir.join("out"));
+            if let Some(t) = task {
+                cmd.args(["--task", t]);
+            }
+            let out = cmd.output().unwrap();
+            let line = one_error_line(&out);
+            assert!(line.contains(&want), "{n} joints, task {task:?}: {line}");
+            assert!(line.contains(&format!("arm{n}.urdf")), "{line}");
+        }
+        // The same scenario under `dsguard robust`.
+        let rs = dir.join(format!("robust{n}.toml"));
+        std::fs::write(
+            &rs,
+            format!("plan = \"arm{n}.toml\"\ngrid = 4\n[dispersion]\nmass_rel = 0.01\n"),
+        )
+        .unwrap();
+        let out = Command::new(bin())
+            .args(["robust", "--quiet", "--samples", "2", "--scenario"])
+            .arg(&rs)
+            .arg("--out")
+            .arg(dir.join("robust"))
+            .output()
+            .unwrap();
+        let line = one_error_line(&out);
+        assert!(line.contains(&want), "robust, {n} joints: {line}");
+    }
+    // Three spatial joints with the position task are planned.
+    let robot = dir.join("arm3.urdf");
+    std::fs::write(&robot, spatial_arm(3)).unwrap();
+    let sc = dir.join("arm3.toml");
+    std::fs::write(
+        &sc,
+        format!(
+            "robot = {robot:?}\ntask = \"position\"\nt_f = 10.0\nh = [0.0, 0.0, 0.0]\n\
+             s0 = 1e-9\nsteps = 10\n[path]\nkind = \"line\"\ndelta = [0.01, 0.0, 0.0]\n\
+             [spatial]\ngrid = 4\nrefine_rounds = 0\nseed = [0.3, 0.8, -0.5]\n"
+        ),
+    )
+    .unwrap();
+    let out = Command::new(bin())
+        .args(["plan", "--quiet", "--scenario"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+}

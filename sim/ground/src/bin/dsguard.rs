@@ -108,7 +108,9 @@ configurations; if it does, the last joint is gridded too. The S map plot is dra
 planar arm gridded over two joints (its level sets are curves); other sizes give the radii.";
 
 /// `dsguard plan --help`: the sizes and tasks it takes.
-const PLAN_SIZES: &str = "Robots: spatial arms of 1 to 7 joints and planar arms of 2 to 4 joints. \
+const PLAN_SIZES: &str = "Robots: spatial arms of 3 to 7 joints and planar arms of 2 to 4 joints \
+(a spatial path is followed with all of vx vy vz or none and all of wx wy wz or none, so a 1- or \
+2-joint spatial arm has no task to plan; dsguard eval and dsguard workspace take it). \
 Task (--task, else the scenario key `task`): full (planar [vx vy wz]), position (planar [vx vy]) \
 or a row list whose linear rows vx,vy,vz and angular rows wx,wy,wz are each all or none. A \
 redundant arm (more joints than task rows) needs s0 > 0; each attitude's initial configuration \

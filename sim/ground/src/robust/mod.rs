@@ -716,9 +716,7 @@ impl Loaded {
                 .transpose()
                 .map_err(invalid)?,
         };
-        let robot = urdf::load_file(&robot_path, &opts).map_err(|e| {
-            RobustError::Plan(PlanCliError::Robot(robot_path.display().to_string(), e))
-        })?;
+        let robot = plan::load_robot(&robot_path, &opts).map_err(RobustError::Plan)?;
         let mut warnings = robot.warnings.clone();
         let s0 = if sc.s0_auto {
             let a = auto_s0::resolve_report(&sc, &robot).map_err(RobustError::Plan)?;
