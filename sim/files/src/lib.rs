@@ -2,6 +2,8 @@
 //! the user about a bad file.
 //!
 //! * [`urdf`]: URDF robot files → the core's models.
+//! * [`urdf_check`]: the numbers of a URDF file checked by name before
+//!   urdf-rs reads it; geometry removed.
 //! * [`text`]: bounded text-file reading, TOML errors on one line, escaped
 //!   control characters.
 //! * [`keys`]: the keys the scenario formats share (per-joint values, rate
@@ -21,3 +23,4 @@ pub mod cli;
 pub mod keys;
 pub mod text;
 pub mod urdf;
+pub mod urdf_check;

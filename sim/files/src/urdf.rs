@@ -105,6 +105,7 @@ use dsguard::task::{Row, TaskError};
 use dsguard::{PlanarModel, RobotModel, Task};
 
 use crate::text::escape_controls;
+use crate::urdf_check::{check_attributes, strip_geometry, AttrFault};
 
 /// Accepted `| |axis| - 1 |` for a joint axis: within it the axis is
 /// normalised (with a [`Warning::AxisNormalised`] beyond
@@ -745,6 +746,10 @@ pub enum LoadError {
         /// Its text in the file (at most 40 characters).
         text: String,
     },
+    /// A number of a joint or link that urdf-rs would refuse without a
+    /// name, a required attribute missing, or an element given twice
+    /// ([`crate::urdf_check`]).
+    Attribute(AttrFault),
     /// A moving link without `<inertial>`.
     MissingInertial(String),
     /// Neither the root link nor any link fixed to it has a mass.
@@ -945,6 +950,7 @@ impl LoadError {
                     "joint '{j}' has <mimic>; mimic joints are not supported: fix it with --lock {j}=VALUE"
                 ),
                 LoadError::NonFinite { element } => write!(f, "{element} has a NaN or infinite value"),
+                LoadError::Attribute(fault) => write!(f, "{fault}"),
                 LoadError::HugeAngle { element, value } => write!(
                     f,
                     "{element}: angle {value:e} rad is outside ±{:e} rad (an f64 that large does not hold the angle to 1e-12 rad; give it modulo 2 pi)",
@@ -1726,9 +1732,10 @@ impl DriveText {
 }
 
 /// The facts of the text, and the text urdf-rs is to read: `None` for the
-/// text itself, or the text with `velocity="0"` added to every `<limit>`
-/// without one (urdf-rs requires the attribute; a missing one means "not
-/// given", like 0). A drive attribute that is not a number is an error
+/// text itself, or the text without its geometry ([`strip_geometry`]) and
+/// with `velocity="0"` added to every `<limit>` without one (urdf-rs
+/// requires the attribute; a missing one means "not given", like 0). The
+/// numbers urdf-rs reads are checked first, by name ([`check_attributes`]). A drive attribute that is not a number is an error
 /// naming the joint, whether the joint moves or not (urdf-rs would refuse
 /// it without a name).
 fn xml_facts(text: &str) -> Result<(XmlFacts, Option<String>), LoadError> {
@@ -1755,6 +1762,7 @@ fn xml_facts(text: &str) -> Result<(XmlFacts, Option<String>), LoadError> {
         }
         drive_text.entry(joint).or_insert(t);
     }
+    check_attributes(&root).map_err(LoadError::Attribute)?;
     let facts = XmlFacts {
         with_inertial: root
             .get_children("link", None)
@@ -1773,7 +1781,7 @@ fn xml_facts(text: &str) -> Result<(XmlFacts, Option<String>), LoadError> {
             .collect(),
         drive_text,
     };
-    let mut patched = false;
+    let mut patched = strip_geometry(&mut root);
     for node in &mut root.children {
         let xml::Xml::ElementNode(j) = node else {
             continue;
