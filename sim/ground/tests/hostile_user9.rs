@@ -183,3 +183,77 @@ fn a_one_or_two_joint_spatial_arm_is_refused_by_plan_with_the_rule() {
         .unwrap();
     assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
 }
+
+/// Runs `dsguard robust --shard i/2 --samples 4` of the shipped planar
+/// campaign into `dir/shI` and returns the shard report's path.
+fn planar_shard(dir: &Path, i: u32) -> PathBuf {
+    let sc = root().join("scenarios/robust/planar3_robust.toml");
+    let out_dir = dir.join(format!("sh{i}"));
+    let out = Command::new(bin())
+        .args([
+            "robust",
+            "--quiet",
+            "--samples",
+            "4",
+            "--shard",
+            &format!("{i}/2"),
+        ])
+        .arg("--scenario")
+        .arg(&sc)
+        .arg("--out")
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    out_dir.join(format!("planar3_robust.shard-{i}-of-2.json"))
+}
+
+fn merge(dir: &Path, shards: &[&Path]) -> Output {
+    Command::new(bin())
+        .arg("merge")
+        .arg("--out")
+        .arg(dir.join("merged.json"))
+        .args(shards)
+        .output()
+        .unwrap()
+}
+
+/// Defect: `dsguard merge` took a shard's `index` and `covered` as written.
+/// Shard 0's report copied with its index set to 7 (of 2) merged with
+/// shard 0 into a "complete" campaign (2 of 2 shards, 4 of 4 samples)
+/// that counted shard 0's samples twice and shard 1's never; a shard
+/// claiming more or fewer samples than its share was refused only by the
+/// sum. Now the index must be below the count and each shard must cover
+/// exactly its share `k mod n = i` of the samples.
+#[test]
+fn merge_refuses_a_shard_index_or_sample_count_that_cannot_be() {
+    let dir = tmp("merge");
+    let s0 = planar_shard(&dir, 0);
+    let s1 = planar_shard(&dir, 1);
+    let good = merge(&dir, &[&s0, &s1]);
+    assert_eq!(good.status.code(), Some(0), "{}", text(&good.stderr));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&s0).unwrap()).unwrap();
+    let forge = |name: &str, f: &dyn Fn(&mut serde_json::Value)| {
+        let mut r = report.clone();
+        f(&mut r);
+        let p = dir.join(name);
+        std::fs::write(&p, serde_json::to_string(&r).unwrap()).unwrap();
+        p
+    };
+    let index7 = forge("index7.json", &|r| r["shard"]["index"] = 7.into());
+    let line = one_error_line(&merge(&dir, &[&s0, &index7]));
+    assert!(
+        line.contains("merge: shard 7/2: the index must be below the count"),
+        "{line}"
+    );
+    // Shard 0 of 2 over 4 samples holds k = 0, 2.
+    let covered3 = forge("covered3.json", &|r| r["covered"] = 3.into());
+    let line = one_error_line(&merge(&dir, &[&covered3, &s1]));
+    assert!(
+        line.contains(
+            "merge: shard 0/2 says it ran 3 samples; of 4 samples it holds 2 (k mod 2 = 0)"
+        ),
+        "{line}"
+    );
+}

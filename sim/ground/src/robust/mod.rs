@@ -987,6 +987,17 @@ pub struct Shard {
     pub count: u64,
 }
 
+impl Shard {
+    /// How many of the samples `0..samples` are this shard's (`k mod
+    /// count = index`); 0 for a malformed shard (`index >= count`).
+    pub fn share(&self, samples: u64) -> u64 {
+        if self.index >= self.count {
+            return 0;
+        }
+        samples / self.count + u64::from(self.index < samples % self.count)
+    }
+}
+
 impl std::str::FromStr for Shard {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
@@ -1278,7 +1289,7 @@ pub fn count<C: Verdicts>(
     }
     let sh = shard.unwrap_or(Shard { index: 0, count: 1 });
     // The shard's samples k = index + j count, j < total (no list kept).
-    let total = samples.saturating_sub(sh.index).div_ceil(sh.count);
+    let total = sh.share(samples);
     let done = AtomicU64::new(0);
     let n = c.attitude_count();
     let (clear, failed, deviation_max) = (0..total)
@@ -1413,10 +1424,24 @@ pub fn merge(parts: &[Report]) -> Result<Report, RobustError> {
         let s = p
             .shard
             .ok_or_else(|| invalid("merge: a report is not a shard"))?;
+        if s.index >= s.count {
+            return Err(invalid(format!(
+                "merge: shard {}/{}: the index must be below the count",
+                s.index, s.count
+            )));
+        }
         if s.count != n || !seen.insert(s.index) {
             return Err(invalid(format!(
                 "merge: shard {}/{} repeated or of another split",
                 s.index, s.count
+            )));
+        }
+        let share = s.share(p.samples);
+        if p.covered != share {
+            return Err(invalid(format!(
+                "merge: shard {}/{} says it ran {} samples; of {} samples it holds {share} \
+                 (k mod {} = {})",
+                s.index, s.count, p.covered, p.samples, s.count, s.index
             )));
         }
         for (a, b) in out.clear.iter_mut().zip(&p.clear) {
