@@ -103,6 +103,18 @@ pub fn finite(key: &str, v: &[f64]) -> Result<(), String> {
     }
 }
 
+/// A number as messages print it: plain between 1e-4 and 1e6 in
+/// magnitude (and 0), else in exponent form, so that a hostile `1e300`
+/// reads `1e300`, not 301 digits.
+pub fn shown(v: f64) -> String {
+    let a = v.abs();
+    if v == 0.0 || !v.is_finite() || (1e-4..1e6).contains(&a) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
 /// A finite value above zero.
 ///
 /// # Errors
@@ -111,7 +123,7 @@ pub fn positive(key: &str, v: f64) -> Result<f64, String> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
-        Err(format!("{key} must be finite and > 0 (got {v})"))
+        Err(format!("{key} must be finite and > 0 (got {})", shown(v)))
     }
 }
 

@@ -79,3 +79,22 @@ fn rates_give_periods_within_each_process_bounds() {
     );
     assert!(!is_flight_rate(0.0) && !is_flight_rate(f64::NAN) && is_flight_rate(1.0));
 }
+
+/// Audit 9: numbers in messages. `1e300` in a dispersion, a turn angle or
+/// a control gain was printed with 301 digits; [`keys::shown`] keeps the
+/// usual plain form for everyday magnitudes and the exponent form beyond.
+#[test]
+fn shown_numbers_stay_short() {
+    use dsguard_files::keys::shown;
+    assert_eq!(shown(1e300), "1e300");
+    assert_eq!(shown(-1e300), "-1e300");
+    assert_eq!(shown(2.5e-7), "2.5e-7");
+    assert_eq!(shown(0.02), "0.02");
+    assert_eq!(shown(-3.0), "-3");
+    assert_eq!(shown(123456.5), "123456.5");
+    assert_eq!(shown(1e6), "1e6");
+    assert_eq!(shown(0.0), "0");
+    assert_eq!(shown(f64::NAN), "NaN");
+    assert_eq!(shown(f64::INFINITY), "inf");
+    assert!(shown(f64::MAX).len() < 30);
+}

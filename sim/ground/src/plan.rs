@@ -105,7 +105,10 @@ impl From<PlanError> for PlanCliError {
 
 /// Angular momentum: `h_z` (planar) or `[hx, hy, hz]` (spatial), N m s.
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
-#[serde(untagged)]
+#[serde(
+    untagged,
+    expecting = "h: a number h_z (planar) or a list [hx, hy, hz] of three numbers (spatial), N m s"
+)]
 pub enum MomentumSpec {
     /// `h_z` (N m s).
     Scalar(f64),
@@ -449,7 +452,8 @@ pub fn validate_scenario(sc: &PlanScenario) -> Result<(), PlanCliError> {
         }
         if ang.abs() > 360.0 {
             return Err(invalid(format!(
-                "path.turn: the angle must be within [-360, 360] deg (got {ang})"
+                "path.turn: the angle must be within [-360, 360] deg (got {})",
+                keys::shown(ang)
             )));
         }
     }
@@ -463,8 +467,10 @@ pub fn validate_scenario(sc: &PlanScenario) -> Result<(), PlanCliError> {
     if let Some(tol) = sc.tol {
         if !(TOL_RANGE.0..=TOL_RANGE.1).contains(&tol) {
             return Err(invalid(format!(
-                "tol must be in {:e}..={:e} (got {tol})",
-                TOL_RANGE.0, TOL_RANGE.1
+                "tol must be in {:e}..={:e} (got {})",
+                TOL_RANGE.0,
+                TOL_RANGE.1,
+                keys::shown(tol)
             )));
         }
     }

@@ -257,3 +257,77 @@ fn merge_refuses_a_shard_index_or_sample_count_that_cannot_be() {
         "{line}"
     );
 }
+
+/// Defects in scenario messages: `h = [0.5, 0.3]` gave serde's "data did
+/// not match any variant of untagged enum MomentumSpec", and a turn angle
+/// of 1e300 deg was printed with 301 digits. Both now say what is wanted
+/// in a line a person can read.
+#[test]
+fn scenario_messages_for_h_and_a_huge_turn_are_readable() {
+    let dir = tmp("messages");
+    let base = std::fs::read_to_string(hostile_scenario(&dir, "", "")).unwrap();
+    let h2 = dir.join("h2.toml");
+    std::fs::write(&h2, base.replace("h = [0.5, 0.3, 0.1]", "h = [0.5, 0.3]")).unwrap();
+    let line = one_error_line(&plan_quiet(&h2, &dir));
+    assert!(
+        line.contains(
+            "h: a number h_z (planar) or a list [hx, hy, hz] of three numbers (spatial), N m s"
+        ) && line.contains("line 3"),
+        "{line}"
+    );
+    assert!(!line.contains("untagged"), "{line}");
+    let turn = hostile_scenario(&dir, "turn = [0.0, 0.0, 1.0, 1e300]\n", "");
+    let line = one_error_line(&plan_quiet(&turn, &dir));
+    assert!(
+        line.contains("path.turn: the angle must be within [-360, 360] deg (got 1e300)"),
+        "{line}"
+    );
+    assert!(line.len() < 200, "{line}");
+    // The same for a dispersion of `dsguard robust`.
+    let plan = root().join("scenarios/planar3_parabola.toml");
+    let rs = dir.join("robust.toml");
+    std::fs::write(
+        &rs,
+        format!("plan = {plan:?}\nscan = 8\n[dispersion]\nmass_rel = 1e300\n"),
+    )
+    .unwrap();
+    let out = Command::new(bin())
+        .args(["robust", "--quiet", "--samples", "2", "--scenario"])
+        .arg(&rs)
+        .arg("--out")
+        .arg(dir.join("robust"))
+        .output()
+        .unwrap();
+    let line = one_error_line(&out);
+    assert!(
+        line.contains("dispersion.mass_rel must be in 0..=0.3 (got 1e300)"),
+        "{line}"
+    );
+}
+
+/// The shipped 6-joint line on a 12-attitude grid; `path_extra` goes into
+/// `[path]`, `top_extra` before it.
+fn hostile_scenario(dir: &Path, path_extra: &str, top_extra: &str) -> PathBuf {
+    let robot = root().join("robots/spatial6.urdf");
+    let file = dir.join("line.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "robot = {robot:?}\nt_f = 20.0\nh = [0.5, 0.3, 0.1]\ns0 = -1.0e6\nsteps = 20\n\
+             {top_extra}[path]\nkind = \"line\"\ndelta = [0.1, -0.1, 0.05]\n{path_extra}\
+             [spatial]\nseed = [0.3, -1.0, 2.2, 0.4, 0.9, -0.5]\ngrid = 12\nrefine_rounds = 0\n"
+        ),
+    )
+    .unwrap();
+    file
+}
+
+fn plan_quiet(sc: &Path, dir: &Path) -> Output {
+    Command::new(bin())
+        .args(["plan", "--quiet", "--scenario"])
+        .arg(sc)
+        .arg("--out")
+        .arg(dir.join("out"))
+        .output()
+        .unwrap()
+}

@@ -54,6 +54,7 @@ use dsguard::path::{wrap_pi, PlanarPath, SpatialLine};
 use dsguard::rotation::{quat_from_rotation, rotation_vector_between};
 use dsguard::task::Task;
 use dsguard::{PlanarEvaluation, PlanarModel, RobotModel};
+use dsguard_files::keys;
 use serde::{Deserialize, Serialize};
 
 use super::Verdict;
@@ -505,7 +506,10 @@ impl Control {
     pub fn validate(&self) -> Result<(), String> {
         for (k, v) in [("kp_pos", self.kp_pos), ("kp_rot", self.kp_rot)] {
             if !(v.is_finite() && (0.0..=100.0).contains(&v)) {
-                return Err(format!("control.{k} must be in 0..=100 1/s (got {v})"));
+                return Err(format!(
+                    "control.{k} must be in 0..=100 1/s (got {})",
+                    keys::shown(v)
+                ));
             }
         }
         for (k, v) in [
@@ -513,7 +517,10 @@ impl Control {
             ("max_deviation_rad", self.max_deviation_rad),
         ] {
             if !(v.is_finite() && v > 0.0 && v <= 10.0) {
-                return Err(format!("control.{k} must be in (0, 10] (got {v})"));
+                return Err(format!(
+                    "control.{k} must be in (0, 10] (got {})",
+                    keys::shown(v)
+                ));
             }
         }
         Ok(())

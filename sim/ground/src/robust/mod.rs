@@ -76,8 +76,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::plan::{self, MomentumSpec, PlanCliError};
 use crate::plot::{self, HLine, LinePlot, Series, Side, PALETTE};
-use dsguard_files::text;
 use dsguard_files::urdf::{self, LoadOptions, LoadedModel, PlanarMode};
+use dsguard_files::{keys, text};
 
 /// Errors of `dsguard robust` and `dsguard merge`.
 #[derive(Debug)]
@@ -415,7 +415,8 @@ impl Dispersion {
             ] {
                 if !(v.is_finite() && (0.0..=hi).contains(&v)) {
                     return Err(invalid(format!(
-                        "dispersion.{key} (body {k}, 0 = base) must be in 0..={hi} (got {v})"
+                        "dispersion.{key} (body {k}, 0 = base) must be in 0..={hi} (got {})",
+                        keys::shown(v)
                     )));
                 }
             }
@@ -424,8 +425,9 @@ impl Dispersion {
             let v = self.encoder_bias.of(j);
             if !(v.is_finite() && (0.0..=0.5).contains(&v)) {
                 return Err(invalid(format!(
-                    "dispersion.encoder_bias (joint {}) must be in 0..=0.5 rad (got {v})",
-                    j + 1
+                    "dispersion.encoder_bias (joint {}) must be in 0..=0.5 rad (got {})",
+                    j + 1,
+                    keys::shown(v)
                 )));
             }
         }
@@ -436,7 +438,8 @@ impl Dispersion {
         ] {
             if !(v.is_finite() && (0.0..=hi).contains(&v)) {
                 return Err(invalid(format!(
-                    "dispersion.{k} must be in 0..={hi} (got {v})"
+                    "dispersion.{k} must be in 0..={hi} (got {})",
+                    keys::shown(v)
                 )));
             }
         }
@@ -696,7 +699,8 @@ impl Loaded {
         let confidence = rs.confidence.unwrap_or(0.95);
         if !(confidence > 0.0 && confidence <= 1.0) {
             return Err(invalid(format!(
-                "confidence must be in (0, 1] (got {confidence})"
+                "confidence must be in (0, 1] (got {})",
+                keys::shown(confidence)
             )));
         }
         let dir = file.parent().unwrap_or_else(|| Path::new("."));
