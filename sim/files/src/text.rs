@@ -8,8 +8,9 @@
 /// Largest scenario file accepted (bytes): 1 MiB.
 pub const MAX_SCENARIO_BYTES: usize = 1 << 20;
 
-/// Reads at most `max` bytes of UTF-8 text; a longer (or endless) file is
-/// an error naming the path, as are I/O errors.
+/// Reads at most `max` bytes of UTF-8 text, without a leading byte-order
+/// mark; a longer (or endless) file is an error naming the path, as are
+/// I/O errors.
 ///
 /// # Errors
 /// One line: `<path>: <problem>`.
@@ -24,11 +25,17 @@ pub fn read_text_file(path: &std::path::Path, max: usize) -> Result<String, Stri
     if bytes.len() > max {
         return Err(err(format!("longer than {max} bytes")));
     }
-    String::from_utf8(bytes).map_err(|e| {
+    let text = String::from_utf8(bytes).map_err(|e| {
         err(format!(
             "not UTF-8 text (byte {})",
             e.utf8_error().valid_up_to()
         ))
+    })?;
+    // A byte-order mark (U+FEFF, written by some Windows editors) is not
+    // part of the text: JSON readers would refuse it at "line 1 column 1".
+    Ok(match text.strip_prefix('\u{feff}') {
+        Some(rest) => rest.to_owned(),
+        None => text,
     })
 }
 

@@ -331,3 +331,31 @@ fn plan_quiet(sc: &Path, dir: &Path) -> Output {
         .output()
         .unwrap()
 }
+
+/// Defect: a configurations file with a UTF-8 byte-order mark was refused
+/// by `dsguard eval` ("expected value at line 1 column 1"); the same mark
+/// on a URDF or TOML file is accepted. The reader now drops it, and the
+/// records equal those of the file without it.
+#[test]
+fn eval_reads_a_configs_file_with_a_byte_order_mark() {
+    let dir = tmp("bom");
+    let body = r#"{"configs": [{"q": [0.1, 0.2, 0.3, 0.4, 0.5, 0.6], "quat_wxyz": [1, 0, 0, 0]}]}"#;
+    let plain = dir.join("plain.json");
+    std::fs::write(&plain, body).unwrap();
+    let bom = dir.join("bom.json");
+    std::fs::write(&bom, format!("\u{feff}{body}")).unwrap();
+    let robot = root().join("robots/spatial6.urdf");
+    let eval = |configs: &Path| {
+        Command::new(bin())
+            .args(["eval", "--robot"])
+            .arg(&robot)
+            .arg("--configs")
+            .arg(configs)
+            .output()
+            .unwrap()
+    };
+    let (a, b) = (eval(&plain), eval(&bom));
+    assert_eq!(b.status.code(), Some(0), "{}", text(&b.stderr));
+    assert_eq!(a.stdout, b.stdout);
+    assert!(text(&b.stdout).contains("\"S\":"));
+}
