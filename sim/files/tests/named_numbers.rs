@@ -131,20 +131,19 @@ fn bad_joint_numbers_name_the_joint_element_and_attribute() {
         "{line}"
     );
     // Unnamed or untyped joints.
-    let extra =
-        r#"<link name="x"/><joint type="fixed"><parent link="tool"/><child link="x"/></joint>"#;
-    let line = fault(&arm(None, None, extra));
-    assert!(
-        line.contains("the 9th <joint>: attribute name is missing"),
-        "{line}"
-    );
-    let extra =
-        r#"<link name="x"/><joint name="zj"><parent link="tool"/><child link="x"/></joint>"#;
-    let line = fault(&arm(None, None, extra));
-    assert!(
-        line.contains("joint 'zj': attribute type is missing"),
-        "{line}"
-    );
+    for (extra, want) in [
+        (
+            r#"<link name="x"/><joint type="fixed"><parent link="tool"/><child link="x"/></joint>"#,
+            "the 9th <joint>: attribute name is missing",
+        ),
+        (
+            r#"<link name="x"/><joint name="zj"><parent link="tool"/><child link="x"/></joint>"#,
+            "joint 'zj': attribute type is missing",
+        ),
+    ] {
+        let line = fault(&arm(None, None, extra));
+        assert!(line.contains(want), "'{line}' should say '{want}'");
+    }
 }
 
 #[test]

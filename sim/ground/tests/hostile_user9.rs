@@ -75,6 +75,21 @@ fn a_grid_beyond_the_memory_is_an_error_not_an_abort() {
     assert!(text(&out.stdout).is_empty(), "no report for a failed run");
 }
 
+/// The one error line of `dsguard robust --samples 2` on a robust
+/// scenario `dir/robust.toml` holding `body`.
+fn robust_error(dir: &Path, body: &str) -> String {
+    let rs = dir.join("robust.toml");
+    std::fs::write(&rs, body).unwrap();
+    let out = Command::new(bin())
+        .args(["robust", "--quiet", "--samples", "2", "--scenario"])
+        .arg(&rs)
+        .arg("--out")
+        .arg(dir.join("robust"))
+        .output()
+        .unwrap();
+    one_error_line(&out)
+}
+
 /// A spatial arm of `n` revolute joints (axes z, y, x, ...; tilted
 /// origins) on a 300 kg base, ending in a massless `tool` frame.
 fn spatial_arm(n: usize) -> String {
@@ -145,20 +160,10 @@ fn a_one_or_two_joint_spatial_arm_is_refused_by_plan_with_the_rule() {
             assert!(line.contains(&format!("arm{n}.urdf")), "{line}");
         }
         // The same scenario under `dsguard robust`.
-        let rs = dir.join(format!("robust{n}.toml"));
-        std::fs::write(
-            &rs,
-            format!("plan = \"arm{n}.toml\"\ngrid = 4\n[dispersion]\nmass_rel = 0.01\n"),
-        )
-        .unwrap();
-        let out = Command::new(bin())
-            .args(["robust", "--quiet", "--samples", "2", "--scenario"])
-            .arg(&rs)
-            .arg("--out")
-            .arg(dir.join("robust"))
-            .output()
-            .unwrap();
-        let line = one_error_line(&out);
+        let line = robust_error(
+            &dir,
+            &format!("plan = \"arm{n}.toml\"\ngrid = 4\n[dispersion]\nmass_rel = 0.01\n"),
+        );
         assert!(line.contains(&want), "robust, {n} joints: {line}");
     }
     // Three spatial joints with the position task are planned.
@@ -285,20 +290,10 @@ fn scenario_messages_for_h_and_a_huge_turn_are_readable() {
     assert!(line.len() < 200, "{line}");
     // The same for a dispersion of `dsguard robust`.
     let plan = root().join("scenarios/planar3_parabola.toml");
-    let rs = dir.join("robust.toml");
-    std::fs::write(
-        &rs,
-        format!("plan = {plan:?}\nscan = 8\n[dispersion]\nmass_rel = 1e300\n"),
-    )
-    .unwrap();
-    let out = Command::new(bin())
-        .args(["robust", "--quiet", "--samples", "2", "--scenario"])
-        .arg(&rs)
-        .arg("--out")
-        .arg(dir.join("robust"))
-        .output()
-        .unwrap();
-    let line = one_error_line(&out);
+    let line = robust_error(
+        &dir,
+        &format!("plan = {plan:?}\nscan = 8\n[dispersion]\nmass_rel = 1e300\n"),
+    );
     assert!(
         line.contains("dispersion.mass_rel must be in 0..=0.3 (got 1e300)"),
         "{line}"
