@@ -19,7 +19,7 @@ fn a_byte_order_mark_is_dropped_and_nothing_else() {
     let without = scratch("plain", body.as_bytes());
     assert_eq!(read_text_file(&without, 1 << 10).unwrap(), body);
     // Only a leading mark is dropped; one inside the text stays.
-    let inside = scratch("inside", format!("a\u{feff}b").as_bytes());
+    let inside = scratch("inside", "a\u{feff}b".as_bytes());
     assert_eq!(read_text_file(&inside, 1 << 10).unwrap(), "a\u{feff}b");
     // A file of the mark alone is empty text.
     let only = scratch("only", "\u{feff}".as_bytes());
