@@ -299,6 +299,12 @@ pub const THETA0_MAX_DEG: f64 = 360.0;
 /// angle nobody wrote.
 pub const PATH_ANGLE_MAX_DEG: f64 = 3600.0;
 
+/// Largest accepted magnitude of the path's lengths (m): `path.a`,
+/// `path.b`, `path.center`, `path.delta`, `path.sag`, `path.radius`. No
+/// arm reaches 10 km; a path beyond it (a unit slip, `1e300`) left the
+/// workspace at once and was reported as "singular" at t = 0.
+pub const PATH_LENGTH_MAX_M: f64 = 1e4;
+
 /// Reads a scenario and resolves the robot path against its directory.
 ///
 /// # Errors
@@ -433,6 +439,25 @@ pub fn validate_scenario(sc: &PlanScenario) -> Result<(), PlanCliError> {
         {
             return Err(invalid(format!(
                 "{key}: each angle must be within ±{PATH_ANGLE_MAX_DEG} deg (got {x:e})"
+            )));
+        }
+    }
+    for (key, v) in [
+        ("path.a", p.a.as_deref()),
+        ("path.b", p.b.as_deref()),
+        ("path.center", p.center.as_ref().map(|c| c.as_slice())),
+        ("path.delta", p.delta.as_ref().map(|c| c.as_slice())),
+        ("path.sag", p.sag.as_ref().map(std::slice::from_ref)),
+        ("path.radius", p.radius.as_ref().map(std::slice::from_ref)),
+    ] {
+        if let Some(x) = v
+            .unwrap_or_default()
+            .iter()
+            .find(|x| x.abs() > PATH_LENGTH_MAX_M)
+        {
+            return Err(invalid(format!(
+                "{key}: each length must be within ±{PATH_LENGTH_MAX_M:e} m (got {})",
+                keys::shown(*x)
             )));
         }
     }

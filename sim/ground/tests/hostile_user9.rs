@@ -354,3 +354,40 @@ fn eval_reads_a_configs_file_with_a_byte_order_mark() {
     assert_eq!(a.stdout, b.stdout);
     assert!(text(&b.stdout).contains("\"S\":"));
 }
+
+/// Defect: the path's lengths had no bound. `path.delta = [1e300, 0, 0]`
+/// on the 6-joint arm ran, found 10 of 12 attitudes "reachable" and
+/// reported each run "singular" at t = 0 (exit 0, a report and plots): the
+/// reason was wrong, the path simply leaves every workspace. Lengths
+/// beyond ±1e4 m are now refused by name; 10 m (beyond the reach) still
+/// runs and is infeasible.
+#[test]
+fn a_path_of_absurd_length_is_refused_by_name() {
+    let dir = tmp("path_length");
+    let sc = hostile_scenario(&dir, "", "");
+    let base = std::fs::read_to_string(&sc).unwrap();
+    let huge = dir.join("huge.toml");
+    std::fs::write(
+        &huge,
+        base.replace("delta = [0.1, -0.1, 0.05]", "delta = [1e300, 0.0, 0.0]"),
+    )
+    .unwrap();
+    let line = one_error_line(&plan_quiet(&huge, &dir));
+    assert!(
+        line.contains("path.delta: each length must be within ±1e4 m (got 1e300)"),
+        "{line}"
+    );
+    let far = dir.join("far.toml");
+    std::fs::write(
+        &far,
+        base.replace("delta = [0.1, -0.1, 0.05]", "delta = [10.0, 0.0, 0.0]"),
+    )
+    .unwrap();
+    let out = plan_quiet(&far, &dir);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stdout).contains("feasible grid attitudes: 0 of 12"),
+        "{}",
+        text(&out.stdout)
+    );
+}
