@@ -35,6 +35,7 @@ use dsguard::planner::planar::{
 use dsguard::planner::spatial::{Candidate, Refine, SpatialMap, SpatialPlanner, SpatialProblem};
 use dsguard::planner::{FeasibleSet, PlanError};
 use dsguard::rotation::rotation_vector;
+use dsguard::task::TaskError;
 use dsguard::{Evaluation, PlanarModel, RobotModel, Task};
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -42,7 +43,7 @@ use serde_json::{json, Value};
 
 use crate::plot::{self, HLine, LinePlot, Marker, ScatterMap, ScatterPanel, Series, Side, PALETTE};
 use dsguard_files::urdf::{
-    self, LoadError, LoadOptions, LoadedModel, Lock, PlanarMode, StateVisitor, Warning,
+    self, LoadError, LoadOptions, LoadedModel, LoadedRobot, Lock, PlanarMode, StateVisitor, Warning,
 };
 use dsguard_files::{keys, text};
 
@@ -63,7 +64,15 @@ pub enum PlanCliError {
     Output(String),
     /// The planner does not take this size yet (the model's kind).
     Unsupported(String),
+    /// A spatial arm with fewer than [`SPATIAL_PLAN_MIN_JOINTS`] joints:
+    /// the robot file and the joint count.
+    SpatialTooFewJoints(String, usize),
 }
+
+/// Fewest joints of a spatial arm that can be planned: a spatial path is
+/// followed with all of `vx vy vz` or none and all of `wx wy wz` or none,
+/// so every task of a plan has at least three rows.
+pub const SPATIAL_PLAN_MIN_JOINTS: usize = 3;
 
 impl fmt::Display for PlanCliError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -77,6 +86,13 @@ impl fmt::Display for PlanCliError {
             PlanCliError::Unsupported(kind) => {
                 write!(f, "plan: {kind} arms are not supported yet")
             }
+            PlanCliError::SpatialTooFewJoints(p, n) => write!(
+                f,
+                "robot '{p}': a {n}-joint spatial arm cannot be planned: a spatial path is \
+                 followed with all of vx vy vz or none and all of wx wy wz or none, so a plan \
+                 needs at least {SPATIAL_PLAN_MIN_JOINTS} joints (dsguard eval and dsguard \
+                 workspace take this arm)"
+            ),
         }
     }
 }
@@ -89,7 +105,10 @@ impl From<PlanError> for PlanCliError {
 
 /// Angular momentum: `h_z` (planar) or `[hx, hy, hz]` (spatial), N m s.
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
-#[serde(untagged)]
+#[serde(
+    untagged,
+    expecting = "h: a number h_z (planar) or a list [hx, hy, hz] of three numbers (spatial), N m s"
+)]
 pub enum MomentumSpec {
     /// `h_z` (N m s).
     Scalar(f64),
@@ -280,6 +299,12 @@ pub const THETA0_MAX_DEG: f64 = 360.0;
 /// angle nobody wrote.
 pub const PATH_ANGLE_MAX_DEG: f64 = 3600.0;
 
+/// Largest accepted magnitude of the path's lengths (m): `path.a`,
+/// `path.b`, `path.center`, `path.delta`, `path.sag`, `path.radius`. No
+/// arm reaches 10 km; a path beyond it (a unit slip, `1e300`) left the
+/// workspace at once and was reported as "singular" at t = 0.
+pub const PATH_LENGTH_MAX_M: f64 = 1e4;
+
 /// Reads a scenario and resolves the robot path against its directory.
 ///
 /// # Errors
@@ -417,6 +442,25 @@ pub fn validate_scenario(sc: &PlanScenario) -> Result<(), PlanCliError> {
             )));
         }
     }
+    for (key, v) in [
+        ("path.a", p.a.as_deref()),
+        ("path.b", p.b.as_deref()),
+        ("path.center", p.center.as_ref().map(|c| c.as_slice())),
+        ("path.delta", p.delta.as_ref().map(|c| c.as_slice())),
+        ("path.sag", p.sag.as_ref().map(std::slice::from_ref)),
+        ("path.radius", p.radius.as_ref().map(std::slice::from_ref)),
+    ] {
+        if let Some(x) = v
+            .unwrap_or_default()
+            .iter()
+            .find(|x| x.abs() > PATH_LENGTH_MAX_M)
+        {
+            return Err(invalid(format!(
+                "{key}: each length must be within ±{PATH_LENGTH_MAX_M:e} m (got {})",
+                keys::shown(*x)
+            )));
+        }
+    }
     if let Some(d) = p.delta {
         let len = d.iter().map(|x| x * x).sum::<f64>().sqrt();
         if len < MIN_DELTA {
@@ -433,7 +477,8 @@ pub fn validate_scenario(sc: &PlanScenario) -> Result<(), PlanCliError> {
         }
         if ang.abs() > 360.0 {
             return Err(invalid(format!(
-                "path.turn: the angle must be within [-360, 360] deg (got {ang})"
+                "path.turn: the angle must be within [-360, 360] deg (got {})",
+                keys::shown(ang)
             )));
         }
     }
@@ -447,8 +492,10 @@ pub fn validate_scenario(sc: &PlanScenario) -> Result<(), PlanCliError> {
     if let Some(tol) = sc.tol {
         if !(TOL_RANGE.0..=TOL_RANGE.1).contains(&tol) {
             return Err(invalid(format!(
-                "tol must be in {:e}..={:e} (got {tol})",
-                TOL_RANGE.0, TOL_RANGE.1
+                "tol must be in {:e}..={:e} (got {})",
+                TOL_RANGE.0,
+                TOL_RANGE.1,
+                keys::shown(tol)
             )));
         }
     }
@@ -600,8 +647,7 @@ pub fn run_with_task(
         locks,
         task,
     };
-    let robot = urdf::load_file(&robot_path, &opts)
-        .map_err(|e| PlanCliError::Robot(robot_path.display().to_string(), e))?;
+    let robot = load_robot(&robot_path, &opts)?;
     robot.warnings.iter().for_each(&mut *warn);
     let auto = if sc.s0_auto {
         let a = crate::robust::auto_s0::resolve_report(&sc, &robot)?;
@@ -644,6 +690,41 @@ pub fn run_with_task(
         obj.insert("warnings".into(), json!(warnings));
     }
     Ok(report)
+}
+
+/// Loads the robot of a plan scenario (`dsguard plan`, `dsguard robust`).
+/// A spatial arm of fewer than [`SPATIAL_PLAN_MIN_JOINTS`] joints has no
+/// task a plan can follow: that is said with the count and the rule,
+/// whether the task fitted the arm (`vx`) or not (the default full task).
+///
+/// # Errors
+/// [`PlanCliError::Robot`] for the loader's errors,
+/// [`PlanCliError::SpatialTooFewJoints`].
+pub fn load_robot(robot_path: &Path, opts: &LoadOptions) -> Result<LoadedRobot, PlanCliError> {
+    let name = || robot_path.display().to_string();
+    let robot = urdf::load_file(robot_path, opts).map_err(|e| {
+        // Planar counts start at 2 and a planar 2-joint arm that misses
+        // rows is `Task`; a spatial 2-joint one is `SpatialTask`.
+        let spatial_count = match &e {
+            LoadError::Task(TaskError::TooFewJoints { joints: 1, .. }) => Some(1),
+            LoadError::SpatialTask {
+                task: TaskError::TooFewJoints { joints, .. },
+                ..
+            } if *joints < SPATIAL_PLAN_MIN_JOINTS => Some(*joints),
+            _ => None,
+        };
+        match spatial_count {
+            Some(n) => PlanCliError::SpatialTooFewJoints(name(), n),
+            None => PlanCliError::Robot(name(), e),
+        }
+    })?;
+    if !robot.model.is_planar() && robot.joint_count() < SPATIAL_PLAN_MIN_JOINTS {
+        return Err(PlanCliError::SpatialTooFewJoints(
+            name(),
+            robot.joint_count(),
+        ));
+    }
+    Ok(robot)
 }
 
 /// An arc `[lo, hi]` of initial base angles; `hi < lo` when it wraps through 0.

@@ -76,8 +76,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::plan::{self, MomentumSpec, PlanCliError};
 use crate::plot::{self, HLine, LinePlot, Series, Side, PALETTE};
-use dsguard_files::text;
 use dsguard_files::urdf::{self, LoadOptions, LoadedModel, PlanarMode};
+use dsguard_files::{keys, text};
 
 /// Errors of `dsguard robust` and `dsguard merge`.
 #[derive(Debug)]
@@ -415,7 +415,8 @@ impl Dispersion {
             ] {
                 if !(v.is_finite() && (0.0..=hi).contains(&v)) {
                     return Err(invalid(format!(
-                        "dispersion.{key} (body {k}, 0 = base) must be in 0..={hi} (got {v})"
+                        "dispersion.{key} (body {k}, 0 = base) must be in 0..={hi} (got {})",
+                        keys::shown(v)
                     )));
                 }
             }
@@ -424,8 +425,9 @@ impl Dispersion {
             let v = self.encoder_bias.of(j);
             if !(v.is_finite() && (0.0..=0.5).contains(&v)) {
                 return Err(invalid(format!(
-                    "dispersion.encoder_bias (joint {}) must be in 0..=0.5 rad (got {v})",
-                    j + 1
+                    "dispersion.encoder_bias (joint {}) must be in 0..=0.5 rad (got {})",
+                    j + 1,
+                    keys::shown(v)
                 )));
             }
         }
@@ -436,7 +438,8 @@ impl Dispersion {
         ] {
             if !(v.is_finite() && (0.0..=hi).contains(&v)) {
                 return Err(invalid(format!(
-                    "dispersion.{k} must be in 0..={hi} (got {v})"
+                    "dispersion.{k} must be in 0..={hi} (got {})",
+                    keys::shown(v)
                 )));
             }
         }
@@ -696,7 +699,8 @@ impl Loaded {
         let confidence = rs.confidence.unwrap_or(0.95);
         if !(confidence > 0.0 && confidence <= 1.0) {
             return Err(invalid(format!(
-                "confidence must be in (0, 1] (got {confidence})"
+                "confidence must be in (0, 1] (got {})",
+                keys::shown(confidence)
             )));
         }
         let dir = file.parent().unwrap_or_else(|| Path::new("."));
@@ -716,9 +720,7 @@ impl Loaded {
                 .transpose()
                 .map_err(invalid)?,
         };
-        let robot = urdf::load_file(&robot_path, &opts).map_err(|e| {
-            RobustError::Plan(PlanCliError::Robot(robot_path.display().to_string(), e))
-        })?;
+        let robot = plan::load_robot(&robot_path, &opts).map_err(RobustError::Plan)?;
         let mut warnings = robot.warnings.clone();
         let s0 = if sc.s0_auto {
             let a = auto_s0::resolve_report(&sc, &robot).map_err(RobustError::Plan)?;
@@ -987,6 +989,17 @@ pub struct Shard {
     pub index: u64,
     /// Count.
     pub count: u64,
+}
+
+impl Shard {
+    /// How many of the samples `0..samples` are this shard's (`k mod
+    /// count = index`); 0 for a malformed shard (`index >= count`).
+    pub fn share(&self, samples: u64) -> u64 {
+        if self.index >= self.count {
+            return 0;
+        }
+        samples / self.count + u64::from(self.index < samples % self.count)
+    }
 }
 
 impl std::str::FromStr for Shard {
@@ -1280,7 +1293,7 @@ pub fn count<C: Verdicts>(
     }
     let sh = shard.unwrap_or(Shard { index: 0, count: 1 });
     // The shard's samples k = index + j count, j < total (no list kept).
-    let total = samples.saturating_sub(sh.index).div_ceil(sh.count);
+    let total = sh.share(samples);
     let done = AtomicU64::new(0);
     let n = c.attitude_count();
     let (clear, failed, deviation_max) = (0..total)
@@ -1415,10 +1428,24 @@ pub fn merge(parts: &[Report]) -> Result<Report, RobustError> {
         let s = p
             .shard
             .ok_or_else(|| invalid("merge: a report is not a shard"))?;
+        if s.index >= s.count {
+            return Err(invalid(format!(
+                "merge: shard {}/{}: the index must be below the count",
+                s.index, s.count
+            )));
+        }
         if s.count != n || !seen.insert(s.index) {
             return Err(invalid(format!(
                 "merge: shard {}/{} repeated or of another split",
                 s.index, s.count
+            )));
+        }
+        let share = s.share(p.samples);
+        if p.covered != share {
+            return Err(invalid(format!(
+                "merge: shard {}/{} says it ran {} samples; of {} samples it holds {share} \
+                 (k mod {} = {})",
+                s.index, s.count, p.covered, p.samples, s.count, s.index
             )));
         }
         for (a, b) in out.clear.iter_mut().zip(&p.clear) {
