@@ -45,9 +45,10 @@ struct Budget {
 /// slice (each measured inside a frame of its own, so the slice's figure
 /// includes `ReplanJob::step`'s frame, 15 KB since candidates are built in
 /// place; it was 49 KB), 32 KiB on the image (the software-float image's
-/// base is that of 2026-12-24 06:45, 319 424 B: issue 20's unrolled
-/// factorisations, inlined `sincos` and fused passes added 32.8 KB of text
-/// in two rebases, docs/target.md; the FPU image's base is that of
+/// base is that of 2026-12-24 15:35, 354 928 B: issue 20's unrolled
+/// factorisations, inlined `sincos`, fused passes, the stop path's floor
+/// and the first joint taken off the outward loop added 68 KB to it in
+/// four rebases, docs/target.md; the FPU image's base is that of
 /// 2026-12-24 12:30, 238 876 B, when the certified floor of the stop path
 /// halved the tick's instructions for 7.4 KB of text and 1.4 KB of
 /// statics; the image's memory is 4 MiB). The RAM as a whole is held
@@ -61,7 +62,7 @@ const VARIANTS: [Variant; 2] = [
             tick_insns: 1.25 * 1_148_400.0,
             tick_stack: 15_908 + 4_096,
             slice_stack: 19_956 + 4_096,
-            image: 319_424 + 32_768,
+            image: 354_928 + 32_768,
         },
     },
     Variant {
