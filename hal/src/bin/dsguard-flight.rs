@@ -1,6 +1,7 @@
 //! `dsguard-flight`: the flight process. Runs the executive at a fixed rate
-//! (or in lockstep with the simulator) over iceoryx2. See the README section
-//! "Flight process" for modes, reason codes, the scenario format and the CLI.
+//! (or in lockstep with the simulator) over iceoryx2. Modes, reason codes
+//! and the command line: docs/flight.md; the scenario format:
+//! docs/scenarios.md ("Flight scenarios").
 
 use std::process::ExitCode;
 use std::time::{Duration, Instant};

@@ -1,7 +1,7 @@
 //! `dsguard plan`: feasible initial base attitudes for a scenario file
 //! (issue 4, item 7), on top of the core planner ([`dsguard::planner`]).
 //!
-//! A scenario is a TOML file (format in the README, "Planning scenarios"):
+//! A scenario is a TOML file (format in docs/scenarios.md, "Plan scenarios"):
 //! the robot (URDF, path relative to the scenario file), the end-effector
 //! path, `t_f` (s), the angular momentum `h` (N m s; a number `h_z` for planar
 //! robots, `[hx, hy, hz]` inertial for spatial ones), the margin `S0`, and
