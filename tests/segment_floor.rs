@@ -101,6 +101,35 @@ fn column_rates_bound_the_columns_derivatives() {
     assert!(worst.iter().all(|w| *w > 0.2 && *w <= 1.0), "{worst:?}");
 }
 
+/// The least `|S|` of 401 evenly spaced points of the segment from `q` to
+/// `q + delta` (`probe` is the scratch evaluation); for six joints it also
+/// checks that `S` keeps the sign of `s0` there (the floor `floor` is
+/// positive: the message names it).
+fn least_on_segment<const N: usize>(
+    probe: &mut InboardEvaluation<N>,
+    m: &RobotModel<N>,
+    q: &[f64; N],
+    delta: &[f64; N],
+    s0: f64,
+    floor: f64,
+) -> f64 {
+    let mut least = f64::INFINITY;
+    for p in 0..=400 {
+        let t = p as f64 / 400.0;
+        let qt: [f64; N] = core::array::from_fn(|i| q[i] + t * delta[i]);
+        probe.update(m, &qt).unwrap();
+        let s = probe.measures().s;
+        if N == 6 {
+            assert!(
+                s * s0 > 0.0,
+                "S changed sign on a segment with floor {floor}"
+            );
+        }
+        least = least.min(s.abs());
+    }
+    least
+}
+
 /// Checks the floor on segments from random configurations in random
 /// directions, each scaled so that the bound's `f` is `frac` (spread over
 /// `(0, 1)`); returns (segments with a positive floor, the largest floor /
@@ -130,20 +159,7 @@ fn floor_holds<const N: usize>(m: &RobotModel<N>, d: &mut Draw, segments: usize)
             continue;
         }
         positive += 1;
-        let mut least = f64::INFINITY;
-        for p in 0..=400 {
-            let t = p as f64 / 400.0;
-            let qt: [f64; N] = core::array::from_fn(|i| q[i] + t * delta[i]);
-            probe.update(m, &qt).unwrap();
-            let s = probe.measures().s;
-            if N == 6 {
-                assert!(
-                    s * s0 > 0.0,
-                    "S changed sign on a segment with floor {floor}"
-                );
-            }
-            least = least.min(s.abs());
-        }
+        let least = least_on_segment(&mut probe, m, &q, &delta, s0, floor);
         assert!(
             floor <= least,
             "floor {floor:e} above the least |S| {least:e} (S(q) {s0:e}, f {frac})"
@@ -492,20 +508,7 @@ fn anchored_holds<const N: usize>(
         }
         given += 1;
         ratios.push(floor / fresh);
-        let mut least = f64::INFINITY;
-        for p in 0..=400 {
-            let t = p as f64 / 400.0;
-            let qt: [f64; N] = core::array::from_fn(|i| q[i] + t * delta[i]);
-            probe.update(m, &qt).unwrap();
-            let s = probe.measures().s;
-            if N == 6 {
-                assert!(
-                    s * s0 > 0.0,
-                    "S changed sign on a segment with floor {floor}"
-                );
-            }
-            least = least.min(s.abs());
-        }
+        let least = least_on_segment(&mut probe, m, &q, &delta, s0, floor);
         assert!(
             floor <= least,
             "anchored floor {floor:e} above the least |S| {least:e} (away {away}, f {frac})"
